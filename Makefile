@@ -1,0 +1,43 @@
+# Developer and CI entry points for pwlreduce.
+
+PYTHON      ?= python3
+VENV        ?= .venv
+VENV_PY     := $(VENV)/bin/python
+STAMP       := $(VENV)/.installed
+PYTEST_ARGS ?=
+
+# Command run by `make demo`. Switch to
+#   $(VENV)/bin/pwlreduce reproduce --out demo-output
+# once the `reproduce` sub-command exists.
+DEMO_CMD ?= $(VENV)/bin/pwlreduce derive bilinear-damping && $(VENV)/bin/pwlreduce derive bilinear-stiffness
+
+BENCH_SCRIPTS := $(wildcard bench/*.py)
+
+.PHONY: venv test demo bench clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(VENV_PY) || $(PYTHON) -m venv $(VENV)
+	$(VENV_PY) -m pip install --upgrade pip
+	$(VENV_PY) -m pip install -e '.[test]'
+	touch $@
+
+test: $(STAMP)
+	$(VENV_PY) -m pytest -q $(PYTEST_ARGS)
+
+demo: $(STAMP)
+	$(DEMO_CMD)
+
+bench: $(STAMP)
+	@set -e; \
+	if [ -z "$(BENCH_SCRIPTS)" ]; then echo "no bench/*.py scripts"; fi; \
+	for script in $(BENCH_SCRIPTS); do \
+		echo "==> $$script"; \
+		$(VENV_PY) $$script; \
+	done
+
+clean:
+	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis
+	find . -name '*.egg-info' -prune -exec rm -rf {} +
+	find . -name '__pycache__' -prune -exec rm -rf {} +

@@ -1,0 +1,86 @@
+"""Exception and warning classes of pwlreduce.
+
+Every error a user can cause is one of these: they subclass the built-in exception that fits
+(``ValueError`` for bad input, ``RuntimeError`` for a run that cannot go on), so ``except ValueError``
+keeps working, and their messages name the argument and what was expected.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "PwlReduceError",
+    "DimensionError",
+    "NonFiniteError",
+    "ParameterError",
+    "SingularFastBlockError",
+    "ContinuityError",
+    "SwitchingNormalError",
+    "SystemFileError",
+    "TimeSpanError",
+    "InitialStateError",
+    "TooManyEventsError",
+    "ConvergenceError",
+    "SlowFastWarning",
+    "LargeEpsilonWarning",
+    "RepellingManifoldWarning",
+]
+
+
+class PwlReduceError(Exception):
+    """Base class of every pwlreduce error."""
+
+
+class DimensionError(PwlReduceError, ValueError):
+    """An array argument has the wrong shape."""
+
+
+class NonFiniteError(PwlReduceError, ValueError):
+    """An array argument holds NaN or infinite entries."""
+
+
+class ParameterError(PwlReduceError, ValueError):
+    """A scalar or option argument is outside its admissible range."""
+
+
+class SingularFastBlockError(PwlReduceError, ValueError):
+    """A fast block D± at ε = 0 is singular: the critical manifold (Eq. 61) is not isolated."""
+
+
+class ContinuityError(PwlReduceError, ValueError):
+    """The two regions' vector fields differ on the switching hyperplane."""
+
+
+class SwitchingNormalError(PwlReduceError, ValueError):
+    """The switching normal is zero or does not fit the state."""
+
+
+class SystemFileError(PwlReduceError, ValueError):
+    """A system file (TOML) is malformed; the message names the key."""
+
+
+class TimeSpanError(PwlReduceError, ValueError):
+    """A time span is empty, reversed or not finite."""
+
+
+class InitialStateError(PwlReduceError, ValueError):
+    """An initial state has the wrong shape or non-finite entries."""
+
+
+class TooManyEventsError(PwlReduceError, RuntimeError):
+    """A simulation met more switching events than allowed (chattering or Zeno behaviour)."""
+
+
+class ConvergenceError(PwlReduceError, RuntimeError):
+    """An iterative solve (Newton, Riccati, shooting) did not converge."""
+
+
+class SlowFastWarning(UserWarning):
+    """Base class of the warnings about the slow–fast assumptions."""
+
+
+class LargeEpsilonWarning(SlowFastWarning):
+    """ε is not small (≥ 0.2): the O(ε) reduction may be inaccurate."""
+
+
+class RepellingManifoldWarning(SlowFastWarning):
+    """A critical half-manifold is not attracting (an eigenvalue of D± has real part ≥ 0)."""

@@ -1,0 +1,239 @@
+"""Critical and slow half-manifolds of each linear region, numerically.
+
+In one region every manifold is affine in x with periodic time dependence, y = H x + V φ(t)
+(:class:`AffineManifold`).  Inserting it into the invariance equation (13),
+
+    ε (∂h/∂t + ∂h/∂x f) = g,     f = A x + B y + R1 φ,   g = C x + D y + R2 φ,
+
+splits into a matrix equation for H and one for V (∂φ/∂t = ΩΛφ):
+
+    ε H (A + B H) = C + D H,                       (x terms)
+    ε (V ΩΛ + H (B V + R1)) = D V + R2.             (φ terms)
+
+With every block a polynomial in ε these are solved order by order (the ε^0 terms give the critical
+manifold, Eq. 61; the ε^1 terms give Eq. 15; the ε^k terms one linear solve with D0 each), or exactly:
+the x-equation is a non-symmetric algebraic Riccati equation solved by Newton's method started at
+the critical manifold, and the φ-equation then is a Sylvester equation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import ConvergenceError, ParameterError
+from .forcing import basis, derivative_matrix
+from .system import SIDES, CPWLSystem
+
+__all__ = [
+    "AffineManifold",
+    "critical_manifold",
+    "slow_manifold_terms",
+    "slow_manifold",
+    "invariance_residual",
+    "critical_continuity_gap",
+    "parse_order",
+]
+
+
+def parse_order(order) -> int | str:
+    """Validate an order argument: a non-negative integer or ``"exact"``."""
+    if isinstance(order, str):
+        if order == "exact":
+            return order
+        try:
+            order = int(order)
+        except ValueError:
+            raise ParameterError(f"argument 'order' must be a non-negative integer or 'exact', got {order!r}") from None
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+        raise ParameterError(f"argument 'order' must be a non-negative integer or 'exact', got {order!r}")
+    return int(order)
+
+
+@dataclass(frozen=True, eq=False)
+class AffineManifold:
+    """The graph y = H x + V φ(t) of one region.
+
+    Attributes
+    ----------
+    H : ndarray, shape (f, s)
+    V : ndarray, shape (f, 1 + 2K)
+    omega : float
+    side : str
+        ``"plus"`` or ``"minus"``.
+    order : int or str
+        Asymptotic order in ε, or ``"exact"``.
+    """
+
+    H: np.ndarray
+    V: np.ndarray
+    omega: float
+    side: str
+    order: int | str
+
+    @property
+    def n_harmonics(self) -> int:
+        return (self.V.shape[1] - 1) // 2
+
+    def __call__(self, x, t) -> np.ndarray:
+        """y at slow state x (shape (s,) or (n_t, s)) and time t (scalar or (n_t,))."""
+        x = np.asarray(x, dtype=float)
+        return x @ self.H.T + basis(t, self.omega, self.n_harmonics) @ self.V.T
+
+
+def _region_terms(system: CPWLSystem, side: str, omega: float, k: int):
+    """ε^k coefficients (A_k, B_k, C_k, D_k, R1_k, R2_k) of one region at frequency Ω."""
+    A, B, C, D = system.blocks(side, k)
+    R = system.forcing.eps_coefficient(k, omega)
+    s = system.n_slow
+    return A, B, C, D, R[:s], R[s:]
+
+
+def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The terms (H_j, V_j), j = 0..order, of h_s = Σ ε^j (H_j x + V_j φ) (Eq. 14).
+
+    The ε^k coefficient of the invariance equation gives D0 H_k and D0 V_k in terms of the lower
+    orders (for k = 1 this is Eq. 15):
+
+        D0 H_k = [H (A + B H)]_{k-1} − C_k − Σ_{j=1..k} D_j H_{k-j}
+        D0 V_k = [V ΩΛ + H (B V + R1)]_{k-1} − R2_k − Σ_{j=1..k} D_j V_{k-j}
+
+    where [·]_{k-1} is the ε^{k-1} coefficient of the product.
+
+    Returns
+    -------
+    list of (H_j (f, s), V_j (f, 1 + 2K))
+    """
+    if side not in SIDES:
+        raise ParameterError(f"argument 'side' must be 'plus' or 'minus', got {side!r}")
+    order = parse_order(order)
+    if order == "exact":
+        raise ParameterError("slow_manifold_terms: the exact manifold has no terms; use slow_manifold(order='exact')")
+    terms = [_region_terms(system, side, omega, k) for k in range(order + 1)]
+    A0, B0, C0, D0, R10, R20 = terms[0]
+    lu = sla.lu_factor(D0)
+    lam = omega * derivative_matrix(system.forcing.n_harmonics)
+    H = [-sla.lu_solve(lu, C0)]  # Eq. (61)
+    V = [-sla.lu_solve(lu, R20)]
+    for k in range(1, order + 1):
+        rhs_H = -terms[k][2].copy()
+        rhs_V = -terms[k][5].copy()
+        for j in range(1, k + 1):
+            rhs_H -= terms[j][3] @ H[k - j]
+            rhs_V -= terms[j][3] @ V[k - j]
+        # ε^{k-1} coefficients of H (A + B H) and V ΩΛ + H (B V + R1)
+        rhs_V += V[k - 1] @ lam
+        for a in range(k):
+            for b in range(k - a):
+                Ab, Bb, _, _, R1b, _ = terms[b]
+                c = k - 1 - a - b
+                if c == 0:
+                    rhs_H += H[a] @ Ab
+                    rhs_V += H[a] @ R1b
+                rhs_H += H[a] @ Bb @ H[c] if c >= 0 else 0.0
+                rhs_V += H[a] @ Bb @ V[c] if c >= 0 else 0.0
+        H.append(sla.lu_solve(lu, rhs_H))
+        V.append(sla.lu_solve(lu, rhs_V))
+    return list(zip(H, V))
+
+
+def _exact_manifold(system: CPWLSystem, side: str, omega: float, tol: float = 1e-13, max_iter: int = 50):
+    """Exact linear slow manifold: Newton on ε H (A + B H) = C + D H, then a Sylvester solve for V."""
+    eps = system.eps
+    A, B, C, D = system.blocks(side)
+    R = system.forcing.matrix(eps, omega)
+    s = system.n_slow
+    R1, R2 = R[:s], R[s:]
+    # start from the first-order series, well inside Newton's basin for small ε
+    H = sum(eps**j * Hj for j, (Hj, _) in enumerate(slow_manifold_terms(system, side, 1, omega)))
+    scale = max(np.linalg.norm(C), np.linalg.norm(D), 1.0)
+    for _ in range(max_iter):
+        F = eps * H @ (A + B @ H) - C - D @ H
+        if np.linalg.norm(F) <= tol * scale:
+            break
+        # derivative of F in direction Δ: (ε H B − D) Δ + Δ ε (A + B H)
+        delta = sla.solve_sylvester(eps * H @ B - D, eps * (A + B @ H), -F)
+        H = H + delta
+    else:
+        raise ConvergenceError(
+            f"exact slow manifold of region {side}: Newton's method on the Riccati equation did not converge "
+            f"in {max_iter} iterations (residual {np.linalg.norm(F):.2e}); ε = {eps:g} may be too large for a slow manifold"
+        )
+    lam = omega * derivative_matrix(system.forcing.n_harmonics)
+    # (D − ε H B) V − V ε ΩΛ = ε H R1 − R2
+    V = sla.solve_sylvester(D - eps * H @ B, -eps * lam, eps * H @ R1 - R2)
+    return H, V
+
+
+def slow_manifold(system: CPWLSystem, side: str, order=1, omega: float = 1.0) -> AffineManifold:
+    """Slow half-manifold of one region at the system's ε.
+
+    Parameters
+    ----------
+    system : CPWLSystem
+    side : {"plus", "minus"}
+    order : int or "exact"
+        0 is the critical manifold (Eq. 61), 1 the paper's h_c + ε h_1 (Eq. 19).
+    omega : float
+        Forcing frequency Ω.
+    """
+    order = parse_order(order)
+    if order == "exact":
+        H, V = _exact_manifold(system, side, omega)
+    else:
+        terms = slow_manifold_terms(system, side, order, omega)
+        H = sum(system.eps**j * Hj for j, (Hj, _) in enumerate(terms))
+        V = sum(system.eps**j * Vj for j, (_, Vj) in enumerate(terms))
+    return AffineManifold(np.asarray(H), np.asarray(V), float(omega), side, order)
+
+
+def critical_manifold(system: CPWLSystem, side: str, omega: float = 1.0) -> AffineManifold:
+    """h_c± = −(D0±)⁻¹ (C0 x + r2(t)) (Eq. 61)."""
+    return slow_manifold(system, side, 0, omega)
+
+
+def invariance_residual(system: CPWLSystem, manifold: AffineManifold) -> float:
+    """Frobenius norm of the residual of the invariance equation (13) for y = H x + V φ(t).
+
+    O(ε^{N+1}) for the order-N series; round-off for the exact manifold.
+    """
+    eps = system.eps
+    A, B, C, D = system.blocks(manifold.side)
+    R = system.forcing.matrix(eps, manifold.omega)
+    s = system.n_slow
+    H, V = manifold.H, manifold.V
+    lam = manifold.omega * derivative_matrix(system.forcing.n_harmonics)
+    res_x = eps * H @ (A + B @ H) - C - D @ H
+    res_t = eps * (V @ lam + H @ (B @ V + R[:s])) - D @ V - R[s:]
+    return float(np.sqrt(np.sum(res_x**2) + np.sum(res_t**2)))
+
+
+def critical_continuity_gap(system: CPWLSystem, omega: float = 1.0, n_samples: int = 64, seed: int = 0) -> float:
+    """Numerical check of Proposition 1: max |h_c⁺ − h_c⁻| over random points of Σ ∩ M_c.
+
+    Points (x, t) are sampled where the critical manifold meets the switching hyperplane, i.e.
+    nᵀ(x, h_c⁺(x, t)) = 0, by projecting random slow states onto that affine condition.
+    Returns the largest difference relative to the size of h_c there (0 up to round-off when the
+    proposition holds).
+    """
+    rng = np.random.default_rng(seed)
+    hp = critical_manifold(system, "plus", omega)
+    hm = critical_manifold(system, "minus", omega)
+    s = system.n_slow
+    nx, ny = system.normal[:s], system.normal[s:]
+    a = nx + ny @ hp.H  # switching on the critical manifold: a·x + b·φ(t) = 0
+    worst = 0.0
+    for _ in range(n_samples):
+        t = rng.uniform(0, 2 * np.pi / omega)
+        ph = basis(t, omega, system.forcing.n_harmonics)
+        b = ny @ hp.V @ ph
+        x = rng.normal(size=s)
+        if np.dot(a, a) > 0:
+            x = x - (a @ x + b) / np.dot(a, a) * a
+        elif abs(b) > 1e-12:
+            continue  # the critical manifold never meets Σ at this time
+        yp, ym = hp(x, t), hm(x, t)
+        worst = max(worst, float(np.max(np.abs(yp - ym)) / max(1.0, np.max(np.abs(yp)))))
+    return worst

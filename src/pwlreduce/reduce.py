@@ -1,0 +1,412 @@
+"""Reduced-order models of a slow–fast CPWL system, all in the runtime form of :mod:`.runtime`.
+
+Three constructions, each evaluated in the normal form of Eq. (24) (switching on one fast state
+ỹ_p or on slow states only) and lifted back to the user's coordinates:
+
+* **critical** (Eqs. 11, 48): y = h_c±(x, t) substituted into the slow field at ε = 0, region
+  chosen by the switching condition on the critical manifold, h(x, h_c⁺(x, t)) ≥ 0.  Continuous
+  by Proposition 1.
+* **discontinuous** (Eqs. 20, 53): the same switching condition with the order-N slow
+  half-manifolds h_s± = h_c± + ε h_1± + …; the field jumps across it (a Filippov system).
+* **matched** (Eqs. 32–33, 39–41, 57–58): each fast state i is given by a rule — ``min`` or
+  ``max`` of h_s,i⁺ and h_s,i⁻, or one side's manifold everywhere (``plus``/``minus``).  The
+  switch between h⁺ and h⁻ happens where they are equal (a switching function h⁺ − h⁻); when the
+  switching state ỹ_p is itself matched, the region (which B±, D± is active, Eq. 41) follows
+  the sign of its matched value, which the signs of h_s,p⁺ and h_s,p⁻ decide.  Continuous.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ParameterError
+from .manifolds import AffineManifold, parse_order, slow_manifold
+from .runtime import PWAModel
+from .system import CPWLSystem, NormalForm
+
+__all__ = [
+    "FullModel",
+    "ReducedModel",
+    "SubsystemTable",
+    "full_model",
+    "reduce",
+    "build_model",
+    "VARIANTS",
+    "RULES",
+]
+
+#: per-fast-state matching rules
+RULES = ("min", "max", "plus", "minus")
+#: model variants accepted by :func:`build_model` and the command line
+VARIANTS = ("full", "critical", "discontinuous", "min", "max")
+
+_SIGN = {"plus": "+", "minus": "-"}
+_SIDE_INDEX = {"plus": 0, "minus": 1}
+
+
+class FullModel:
+    """The full CPWL system in the runtime form: two regions split by nᵀz = 0.
+
+    Parameters
+    ----------
+    system : CPWLSystem
+    """
+
+    kind = "full"
+    variant = "full"
+
+    def __init__(self, system: CPWLSystem):
+        self.system = system
+        self._runtime: dict[float, PWAModel] = {}
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.system.state_names
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.system.state_names
+
+    @property
+    def n_states(self) -> int:
+        return self.system.n_states
+
+    @property
+    def continuous(self) -> bool:
+        return True
+
+    def runtime(self, omega: float) -> PWAModel:
+        """The model at forcing frequency Ω."""
+        omega = _check_omega(omega)
+        if omega not in self._runtime:
+            sys = self.system
+            Mp, Np = sys.first_order_matrices("plus", omega)
+            Mm, Nm = sys.first_order_matrices("minus", omega)
+            n, nb = sys.n_states, sys.forcing.n_basis
+            self._runtime[omega] = PWAModel(
+                omega=omega,
+                n_harmonics=sys.forcing.n_harmonics,
+                M=np.stack([Mp, Mm]),
+                N=np.stack([Np, Nm]),
+                S_z=sys.normal[None, :],
+                S_phi=np.zeros((1, nb)),
+                region_of_signs=np.array([1, 0]),
+                L=np.stack([np.eye(n)] * 2),
+                K=np.zeros((2, n, nb)),
+                jumps=np.array([False]),
+                state_names=sys.state_names,
+                output_names=sys.state_names,
+                surface_names=("h",),
+                region_labels=("+", "-"),
+            )
+        return self._runtime[omega]
+
+    def __repr__(self) -> str:
+        return f"FullModel({self.system.name}, eps={self.system.eps:g})"
+
+
+def full_model(system: CPWLSystem) -> FullModel:
+    """The full model of a system in the runtime form."""
+    return FullModel(system)
+
+
+def _check_omega(omega) -> float:
+    try:
+        w = float(omega)
+    except (TypeError, ValueError):
+        raise ParameterError(f"argument 'omega' must be a positive number, got {omega!r}") from None
+    if not np.isfinite(w) or w <= 0:
+        raise ParameterError(f"argument 'omega' must be a finite number > 0, got {omega!r}")
+    return w
+
+
+@dataclass(frozen=True)
+class SubsystemTable:
+    """The linear subsystems of a reduced model, like the paper's Tables 1 and 2.
+
+    Attributes
+    ----------
+    fast_names : tuple of str
+    rows : tuple of dict
+        One per linear subsystem: ``conditions`` (list of str), ``fast`` (dict fast name → the
+        expression it takes, e.g. ``"h_s1+"``), ``region`` (``"+"`` or ``"-"``: which of the full
+        system's regions, i.e. which coefficient, is active).
+    """
+
+    fast_names: tuple[str, ...]
+    rows: tuple[dict, ...]
+
+    def to_records(self) -> list[dict]:
+        return [dict(r) for r in self.rows]
+
+    def __str__(self) -> str:
+        head = ["conditions"] + list(self.fast_names) + ["region"]
+        body = [["; ".join(r["conditions"])] + [r["fast"][f] for f in self.fast_names] + [r["region"]] for r in self.rows]
+        widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
+        line = lambda cells: " | ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731
+        return "\n".join([line(head), "-+-".join("-" * w for w in widths)] + [line(b) for b in body])
+
+
+class ReducedModel:
+    """A reduced-order model: slow states only, fast states reconstructed by ``lift``.
+
+    Build with :func:`reduce`.
+
+    Attributes
+    ----------
+    system : CPWLSystem
+        The full system (user coordinates).
+    normal_form : NormalForm
+    kind : {"critical", "discontinuous", "matched"}
+    rules : tuple of str or None
+        Per fast state (normal-form order) for matched models.
+    order : int or "exact"
+    """
+
+    def __init__(self, system: CPWLSystem, kind: str, order, rules=None, variant: str | None = None):
+        self.system = system
+        self.normal_form: NormalForm = system.normal_form()
+        self.kind = kind
+        self.order = parse_order(order)
+        self.rules = None if rules is None else tuple(rules)
+        self.variant = variant or kind
+        self._runtime: dict[float, PWAModel] = {}
+
+    # -- names ---------------------------------------------------------------------------------
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.system.slow_names
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.system.state_names
+
+    @property
+    def n_states(self) -> int:
+        return self.system.n_slow
+
+    @property
+    def continuous(self) -> bool:
+        return self.kind != "discontinuous" or self.order == 0
+
+    def __repr__(self) -> str:
+        extra = f", rules={self.rules}" if self.rules else ""
+        return f"ReducedModel({self.system.name}, kind={self.kind!r}, order={self.order!r}{extra}, eps={self.system.eps:g})"
+
+    # -- manifolds -----------------------------------------------------------------------------
+    def manifolds(self, omega: float) -> dict[str, AffineManifold]:
+        """The half-manifolds used, in normal-form coordinates: {"plus": h⁺, "minus": h⁻}."""
+        order = 0 if self.kind == "critical" else self.order
+        nf = self.normal_form.system
+        return {side: slow_manifold(nf, side, order, omega) for side in ("plus", "minus")}
+
+    # -- structure -----------------------------------------------------------------------------
+    def _structure(self, omega: float):
+        """Switching functions and, per sign pattern, (region side, chosen side per fast state)."""
+        nf = self.normal_form
+        sysn = nf.system
+        s, f = sysn.n_slow, sysn.n_fast
+        h = self.manifolds(omega)
+        Hp, Vp, Hm, Vm = h["plus"].H, h["plus"].V, h["minus"].H, h["minus"].V
+        surfaces: list[tuple[np.ndarray, np.ndarray, str]] = []
+
+        def add(sz, sphi, name):
+            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name))
+            return len(surfaces) - 1
+
+        label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
+        fnames = sysn.fast_names
+        if self.kind in ("critical", "discontinuous"):
+            # switching condition on the critical manifold: nᵀ(x, h_c⁺(x, t)) ≥ 0 (Eq. 10)
+            hc = slow_manifold(sysn, "plus", 0, omega)
+            nx, ny = sysn.normal[:s], sysn.normal[s:]
+            j = add(nx + ny @ hc.H, ny @ hc.V, "h(x, h_c(x, t))")
+
+            def decide(bits):
+                side = "plus" if bits[j] else "minus"
+                return side, (side,) * f
+
+            return surfaces, decide, label
+
+        rules = self.rules
+        scale = max(np.max(np.abs(Hp)), np.max(np.abs(Vp)), 1.0)
+        d_index = {}
+        effective = list(rules)
+        for i, rule in enumerate(rules):
+            if rule in ("min", "max"):
+                dH, dV = Hp[i] - Hm[i], Vp[i] - Vm[i]
+                if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
+                    effective[i] = "plus"  # identical halves: nothing to match
+                else:
+                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
+        if nf.fast_switching:
+            p = nf.pivot
+            a = add(Hp[p], Vp[p], f"{label}_{fnames[p]}+") if effective[p] in ("min", "max", "plus") else None
+            b = add(Hm[p], Vm[p], f"{label}_{fnames[p]}-") if effective[p] in ("min", "max", "minus") else None
+        else:
+            r = add(sysn.normal[:s], np.zeros(Vp.shape[1]), "h(x)")
+
+        def choose(i, bits):
+            rule = effective[i]
+            if rule in ("plus", "minus"):
+                return rule
+            d_nonneg = bits[d_index[i]]  # h⁺ ≥ h⁻
+            if rule == "min":
+                return "minus" if d_nonneg else "plus"
+            return "plus" if d_nonneg else "minus"
+
+        def decide(bits):
+            chosen = tuple(choose(i, bits) for i in range(f))
+            if nf.fast_switching:
+                # sign of the matched switching state (Eq. 41)
+                side = "plus" if bits[a if chosen[p] == "plus" else b] else "minus"
+            else:
+                side = "plus" if bits[r] else "minus"
+            return side, chosen
+
+        return surfaces, decide, label
+
+    def runtime(self, omega: float) -> PWAModel:
+        """The reduced model at forcing frequency Ω in the runtime form."""
+        omega = _check_omega(omega)
+        if omega in self._runtime:
+            return self._runtime[omega]
+        nf = self.normal_form
+        sysn = nf.system
+        s, f, n = sysn.n_slow, sysn.n_fast, sysn.n_states
+        h = self.manifolds(omega)
+        surfaces, decide, _ = self._structure(omega)
+        m = len(surfaces)
+        # the critical ROM evaluates the slow field at ε = 0 (Eqs. 11, 48); the others keep f at ε (Eq. 39)
+        eps_f = 0.0 if self.kind == "critical" else sysn.eps
+        R = sysn.forcing.matrix(eps_f, omega)
+        keys, table = [], np.zeros(2**m, dtype=np.intp)
+        for pattern in range(2**m):
+            bits = [(pattern >> j) & 1 for j in range(m)]
+            key = decide(bits)
+            if key not in keys:
+                keys.append(key)
+            table[pattern] = keys.index(key)
+        Ms, Ns, Ls, Ks, labels = [], [], [], [], []
+        T_inv = nf.T_inv
+        for side, chosen in keys:
+            Hc = np.array([h[c].H[i] for i, c in enumerate(chosen)])
+            Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
+            A, B = sysn.K(side)(eps_f)[:s, :s], sysn.K(side)(eps_f)[:s, s:]
+            Ms.append(A + B @ Hc)
+            Ns.append(R[:s] + B @ Vc)
+            Ls.append(T_inv @ np.vstack([np.eye(s), Hc]))
+            Ks.append(T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
+            labels.append(f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen)))
+        jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
+        rt = PWAModel(
+            omega=omega,
+            n_harmonics=sysn.forcing.n_harmonics,
+            M=np.stack(Ms),
+            N=np.stack(Ns),
+            S_z=np.array([sf[0] for sf in surfaces]).reshape(m, s),
+            S_phi=np.array([sf[1] for sf in surfaces]).reshape(m, sysn.forcing.n_basis),
+            region_of_signs=table,
+            L=np.stack(Ls),
+            K=np.stack(Ks),
+            jumps=jumps,
+            state_names=self.state_names,
+            output_names=self.output_names,
+            surface_names=tuple(sf[2] for sf in surfaces),
+            region_labels=tuple(labels),
+        )
+        self._runtime[omega] = rt
+        return rt
+
+    def lift(self, x, t, omega: float) -> np.ndarray:
+        """Full state (user coordinates) reconstructed from slow states x at times t.
+
+        Parameters
+        ----------
+        x : array_like, shape (s,) or (n_t, s)
+        t : float or array_like, shape (n_t,)
+        omega : float
+
+        Returns
+        -------
+        ndarray, shape (n,) or (n_t, n)
+        """
+        return self.runtime(omega).lift(x, t)
+
+    def subsystem_table(self, omega: float = 1.0) -> SubsystemTable:
+        """The linear subsystems (Tables 1 and 2 of the paper) as data; ``str()`` prints them."""
+        sysn = self.normal_form.system
+        s, f = sysn.n_slow, sysn.n_fast
+        nf = self.normal_form
+        label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
+        fn = [nm.replace("y", "") if nm.startswith("y") else nm for nm in sysn.fast_names]
+        rows = []
+        if self.kind in ("critical", "discontinuous"):
+            for side in ("plus", "minus"):
+                cond = [f"h(x, h_c(x, t)) {'>=' if side == 'plus' else '<'} 0"]
+                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+            return SubsystemTable(sysn.fast_names, tuple(rows))
+        surfaces, decide, _ = self._structure(omega)
+        matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
+        options = [("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",) for i in range(f)]
+        for chosen in itertools.product(*options):
+            for side in ("plus", "minus"):
+                cond = []
+                for i in matched:
+                    other = "minus" if chosen[i] == "plus" else "plus"
+                    want_small = self.rules[i] == "min"
+                    # the chosen half is the smaller one for min, the larger one for max
+                    lo, hi = (chosen[i], other) if want_small else (other, chosen[i])
+                    cond.append(f"{label}{fn[i]}{_SIGN[lo]} < {label}{fn[i]}{_SIGN[hi]}")
+                if nf.fast_switching:
+                    p = nf.pivot
+                    cond.append(f"{label}{fn[p]}{_SIGN[chosen[p]]} {'>=' if side == 'plus' else '<'} 0")
+                else:
+                    cond.append(f"h(x) {'>=' if side == 'plus' else '<'} 0")
+                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[chosen[i]]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+        return SubsystemTable(sysn.fast_names, tuple(rows))
+
+
+def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
+    """Build a reduced-order model.
+
+    Parameters
+    ----------
+    system : CPWLSystem
+    variant : str or sequence of str
+        ``"critical"`` (Eq. 11), ``"discontinuous"`` (Eq. 20), ``"min"`` or ``"max"`` (the same rule
+        for every fast state, Eqs. 32–33), or one rule per fast state from ``("min", "max",
+        "plus", "minus")`` — in normal-form order, which is the user's order of the fast states.
+    order : int or "exact"
+        Order in ε of the slow half-manifolds (ignored by ``"critical"``).
+
+    Returns
+    -------
+    ReducedModel
+    """
+    f = system.n_fast
+    if isinstance(variant, str):
+        if variant in ("critical", "discontinuous"):
+            return ReducedModel(system, variant, 0 if variant == "critical" else order)
+        if variant in RULES:
+            return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
+        raise ParameterError(
+            f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'plus', 'minus' "
+            f"or a sequence of {f} rules, got {variant!r}"
+        )
+    rules = tuple(variant)
+    if len(rules) != f or any(r not in RULES for r in rules):
+        raise ParameterError(
+            f"argument 'variant' as a sequence must hold {f} rules (one per fast state) from {RULES}, got {rules!r}"
+        )
+    return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
+
+
+def build_model(system: CPWLSystem, variant: str = "full", order=1):
+    """The full model (``variant="full"``) or a reduced model (see :func:`reduce`)."""
+    if isinstance(variant, str) and variant == "full":
+        return FullModel(system)
+    return reduce(system, variant, order)

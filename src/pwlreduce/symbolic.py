@@ -1,0 +1,635 @@
+"""Symbolic slow–fast CPWL systems: closed-form manifolds and the bridge to :class:`CPWLSystem`.
+
+A :class:`SymbolicSystem` holds the right-hand sides of Eq. (5) as sympy expressions,
+
+    ẋ   = f±(x, y, t; ε)      (s rows)
+    ε ẏ = g±(x, y, t; ε)      (f rows),      region + where h(x, y) ≥ 0,
+
+affine in the states, with blocks polynomial in ε and a forcing that is a trigonometric polynomial
+in Ωt.  From it this module derives
+
+* the critical half-manifolds h_c± (Eq. 8b / 61) and the terms h_0, h_1, h_2, … of the slow
+  half-manifolds (Eqs. 13–15), by literal substitution into the invariance equation (13) and
+  sympy differentiation — an independent check of the numeric recursion in
+  :mod:`pwlreduce.manifolds`;
+* the numeric :class:`~pwlreduce.system.CPWLSystem` at given parameter values
+  (:func:`to_numeric`), through a lambdified function cached per system.
+
+Printed expressions (``str``) are sympy-parsable in the names ``x1, x2, …, y1, …, t, epsilon,
+Omega`` and the parameter names; :func:`parse_expression` maps those names back to the symbols
+used here (plain :func:`sympy.sympify` would create symbols without assumptions).
+"""
+
+from __future__ import annotations
+
+import re
+from collections import defaultdict
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import MappingProxyType
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+import sympy
+from sympy.simplify.fu import TR8
+
+from .errors import ContinuityError, DimensionError, ParameterError, SingularFastBlockError
+from .forcing import Forcing, basis_size
+from .polynomial import EpsPoly
+from .system import SIDES, CPWLSystem
+
+__all__ = [
+    "t",
+    "epsilon",
+    "Omega",
+    "m",
+    "k",
+    "c",
+    "c_plus",
+    "c_minus",
+    "k_plus",
+    "k_minus",
+    "R",
+    "PARAMETER_SYMBOLS",
+    "state_symbols",
+    "parameter_symbol",
+    "parse_expression",
+    "SymbolicSystem",
+    "critical_manifold",
+    "slow_manifold_terms",
+    "invariance_residual",
+    "to_numeric",
+    "latex",
+    "to_json_strings",
+]
+
+# -- canonical symbols -------------------------------------------------------------------------
+t = sympy.Symbol("t", real=True)
+epsilon = sympy.Symbol("epsilon", positive=True)
+Omega = sympy.Symbol("Omega", positive=True)
+m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols(
+    "m k c c_plus c_minus k_plus k_minus R", positive=True
+)
+
+#: the parameter symbols of the paper's models, by name
+PARAMETER_SYMBOLS: Mapping[str, sympy.Symbol] = MappingProxyType(
+    {s.name: s for s in (m, k, c, c_plus, c_minus, k_plus, k_minus, R)}
+)
+_INDEPENDENT = {s.name: s for s in (t, epsilon, Omega)}
+_STATE_NAME = re.compile(r"^[xy][1-9][0-9]*$")
+
+_LATEX_NAMES = {
+    epsilon: r"\varepsilon",
+    c_plus: "c^{+}",
+    c_minus: "c^{-}",
+    k_plus: "k^{+}",
+    k_minus: "k^{-}",
+}
+
+
+def _state_symbol(name: str) -> sympy.Symbol:
+    return sympy.Symbol(name, real=True)
+
+
+def state_symbols(n_slow: int, n_fast: int) -> tuple[tuple[sympy.Symbol, ...], tuple[sympy.Symbol, ...]]:
+    """The canonical state symbols ``(x1..xs), (y1..yf)`` (real)."""
+    return (
+        tuple(_state_symbol(f"x{i + 1}") for i in range(n_slow)),
+        tuple(_state_symbol(f"y{i + 1}") for i in range(n_fast)),
+    )
+
+
+def parameter_symbol(name: str) -> sympy.Symbol:
+    """The canonical symbol of a parameter: one of :data:`PARAMETER_SYMBOLS`, else a new positive symbol."""
+    return PARAMETER_SYMBOLS.get(name) or sympy.Symbol(name, positive=True)
+
+
+def parse_expression(text: str, system: "SymbolicSystem | None" = None) -> sympy.Expr:
+    """Parse a printed expression back into the symbols of this module.
+
+    ``t``, ``epsilon``, ``Omega``, the names of :data:`PARAMETER_SYMBOLS` and state names
+    ``x1, x2, …, y1, …`` become the canonical symbols; with ``system`` its own state and parameter
+    symbols take precedence.  Other names stay plain sympy symbols.  For any expression ``e`` built
+    from these symbols, ``parse_expression(str(e)) == e`` up to simplification.
+
+    Parameters
+    ----------
+    text : str
+    system : SymbolicSystem, optional
+
+    Returns
+    -------
+    sympy.Expr
+    """
+    names: dict[str, sympy.Basic] = {**_INDEPENDENT, **PARAMETER_SYMBOLS}
+    if system is not None:
+        names.update({s.name: s for s in system.states + tuple(system.params)})
+    expr = sympy.sympify(text, locals=names)
+    stray = {s: _state_symbol(s.name) for s in expr.free_symbols if s.name not in names and _STATE_NAME.match(s.name)}
+    return expr.xreplace(stray) if stray else expr
+
+
+# -- tidy printing -----------------------------------------------------------------------------
+def _tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
+    """Expand, then collect on the states and on cos/sin(jΩt) with factored coefficients."""
+    e = sympy.expand(expr)
+    trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
+    return sympy.collect(e, list(states) + trig, func=sympy.factor)
+
+
+def latex(expr) -> str:
+    """LaTeX of an expression or matrix in the paper's notation (ε, c⁺, k⁻, …)."""
+    return sympy.latex(expr, symbol_names=_LATEX_NAMES)
+
+
+def to_json_strings(matrix) -> list:
+    """``str()`` of the entries: a flat list for a vector (or a single expression), else a list of rows.
+
+    The strings are sympy-parsable in ``x1, x2, …, t, epsilon, Omega`` and the parameter names
+    (see :func:`parse_expression`).
+    """
+    if not isinstance(matrix, sympy.MatrixBase):
+        if isinstance(matrix, (list, tuple)):
+            return [str(sympy.sympify(e)) for e in matrix]
+        return [str(sympy.sympify(matrix))]
+    if 1 in matrix.shape:
+        return [str(e) for e in matrix]
+    return [[str(e) for e in matrix.row(i)] for i in range(matrix.rows)]
+
+
+# -- forcing in the harmonic basis -------------------------------------------------------------
+_theta = sympy.Dummy("theta")
+
+
+def _harmonics(expr: sympy.Expr, where: str) -> dict[int, sympy.Expr]:
+    """Coefficients of φ(t) = [1, cos Ωt, sin Ωt, cos 2Ωt, …] in a trig polynomial in Ωt.
+
+    Returns ``{column of φ: coefficient}``; the coefficients are free of t.
+    """
+    e = sympy.expand(TR8(sympy.expand(expr.xreplace({t: _theta / Omega}))))  # products → sums
+    out: dict[int, sympy.Expr] = defaultdict(lambda: sympy.S.Zero)
+
+    def fail():
+        raise ParameterError(
+            f"SymbolicSystem: {where} must be a trigonometric polynomial in Omega*t "
+            f"(sums of constants, cos(j*Omega*t), sin(j*Omega*t)), got {expr}"
+        )
+
+    for term in sympy.Add.make_args(e):
+        coef, rest = term.as_independent(_theta, as_Add=False)
+        if rest == 1:
+            out[0] += coef
+            continue
+        if not isinstance(rest, (sympy.sin, sympy.cos)):
+            fail()
+        phase, lin = rest.args[0].as_independent(_theta, as_Add=True)
+        j = sympy.simplify(lin / _theta)
+        if not (j.is_Integer and j != 0):
+            fail()
+        sign = 1
+        if j < 0:  # sin(-a) = -sin(a), cos(-a) = cos(a)
+            j, phase = -j, -phase
+            sign = -1 if isinstance(rest, sympy.sin) else 1
+        cos_col, sin_col = 2 * int(j) - 1, 2 * int(j)
+        cp, sp = sympy.cos(phase), sympy.sin(phase)
+        if isinstance(rest, sympy.sin):  # sin(jθ + φ) = sin jθ cos φ + cos jθ sin φ
+            out[sin_col] += sign * coef * cp
+            out[cos_col] += sign * coef * sp
+        else:  # cos(jθ + φ) = cos jθ cos φ − sin jθ sin φ
+            out[cos_col] += sign * coef * cp
+            out[sin_col] -= sign * coef * sp
+    return {col: v for col, v in out.items() if v != 0}
+
+
+def _poly_terms(expr: sympy.Expr, gens: tuple, where: str) -> list[tuple[tuple[int, ...], sympy.Expr]]:
+    """Monomials of ``expr`` as a polynomial in ``gens`` (coefficients free of them)."""
+    if expr == 0:
+        return []
+    try:
+        return sympy.Poly(expr, *gens).terms()
+    except sympy.PolynomialError:
+        names = ", ".join(str(g) for g in gens)
+        raise ParameterError(f"SymbolicSystem: {where} must be polynomial in {names}, got {expr}") from None
+
+
+# -- the system --------------------------------------------------------------------------------
+def _column(value, rows: int, name: str) -> sympy.ImmutableMatrix:
+    try:
+        mat = sympy.ImmutableMatrix(sympy.Matrix(value))
+    except (TypeError, ValueError, sympy.SympifyError) as exc:
+        raise DimensionError(f"SymbolicSystem: '{name}' must be a column of {rows} expressions ({exc})") from None
+    if mat.shape == (1, rows):
+        mat = mat.T
+    if mat.shape != (rows, 1):
+        raise DimensionError(f"SymbolicSystem: '{name}' must have {rows} rows (one per state), got shape {mat.shape}")
+    return mat
+
+
+@dataclass(frozen=True)
+class _Structure:
+    """The affine structure of a SymbolicSystem, parameters still symbolic."""
+
+    K: Mapping[str, tuple[sympy.ImmutableMatrix, ...]]  # ε-coefficients of K± = ∂[f; g]/∂[x; y]
+    forcing: Mapping[tuple[int, int, int, int], sympy.Expr]  # (ε power, Ω power, row, φ column)
+    n_harmonics: int
+    normal: sympy.ImmutableMatrix  # ∇h
+
+
+@dataclass(frozen=True)
+class _NumericTemplate:
+    """One lambdified function from parameter values to every nonzero numeric entry."""
+
+    func: object
+    index: np.ndarray  # flat positions of the lambdified entries in the concatenated output
+    shapes: tuple[tuple[int, ...], ...]  # K_plus, K_minus, forcing coef, normal
+
+    def evaluate(self, values: Sequence[float]) -> list[np.ndarray]:
+        out = np.zeros(sum(int(np.prod(s)) for s in self.shapes))
+        if self.index.size:
+            out[self.index] = self.func(*values)
+        parts, start = [], 0
+        for shape in self.shapes:
+            size = int(np.prod(shape))
+            parts.append(out[start : start + size].reshape(shape))
+            start += size
+        return parts
+
+
+@dataclass(frozen=True, eq=False)
+class SymbolicSystem:
+    """A slow–fast CPWL system (Eq. 5) with symbolic right-hand sides.
+
+    Parameters
+    ----------
+    slow : sequence of sympy.Symbol
+        Slow states x1..xs.
+    fast : sequence of sympy.Symbol
+        Fast states y1..yf.
+    f_plus, f_minus : sympy Matrix, shape (s, 1)
+        ẋ in regions + and − (a list of expressions is accepted).
+    g_plus, g_minus : sympy Matrix, shape (f, 1)
+        ε ẏ in regions + and −.
+    switching : sympy.Expr
+        h(x, y), linear and homogeneous in the states; region + where h ≥ 0.
+    params : mapping Symbol (or name) → float
+        Default value of every parameter that occurs in the expressions.
+    name : str
+
+    Notes
+    -----
+    The expressions may contain the states, :data:`t`, :data:`epsilon`, :data:`Omega` and the
+    parameters.  They must be affine in the states with coefficients free of t and Ω and
+    polynomial in ε (the blocks A, B±, C, D± of Eq. 27); the state-free part (the forcing) must be
+    a trigonometric polynomial in Ωt with coefficients polynomial in ε and Ω, and the same in both
+    regions.  The two regions may differ only along the switching direction (continuity,
+    Appendix A).  Violations raise :class:`~pwlreduce.errors.ParameterError`,
+    :class:`~pwlreduce.errors.DimensionError` or :class:`~pwlreduce.errors.ContinuityError`.
+    """
+
+    slow: tuple[sympy.Symbol, ...]
+    fast: tuple[sympy.Symbol, ...]
+    f_plus: sympy.ImmutableMatrix
+    f_minus: sympy.ImmutableMatrix
+    g_plus: sympy.ImmutableMatrix
+    g_minus: sympy.ImmutableMatrix
+    switching: sympy.Expr
+    params: Mapping[sympy.Symbol, float] = field(default_factory=dict)
+    name: str = "system"
+
+    def __post_init__(self):
+        slow, fast = tuple(self.slow), tuple(self.fast)
+        for label, group in (("slow", slow), ("fast", fast)):
+            if not group:
+                raise DimensionError(f"SymbolicSystem: '{label}' must list at least one state symbol")
+            if not all(isinstance(s, sympy.Symbol) for s in group):
+                raise ParameterError(f"SymbolicSystem: '{label}' must be a sequence of sympy Symbols, got {group!r}")
+        if len(set(slow + fast)) != len(slow + fast):
+            raise ParameterError(f"SymbolicSystem: the state symbols must be distinct, got {slow + fast}")
+        object.__setattr__(self, "slow", slow)
+        object.__setattr__(self, "fast", fast)
+        for side in SIDES:
+            object.__setattr__(self, f"f_{side}", _column(getattr(self, f"f_{side}"), len(slow), f"f_{side}"))
+            object.__setattr__(self, f"g_{side}", _column(getattr(self, f"g_{side}"), len(fast), f"g_{side}"))
+        object.__setattr__(self, "switching", sympy.sympify(self.switching))
+        object.__setattr__(self, "params", MappingProxyType(self._resolve_param_keys(self.params)))
+        self._check_symbols()
+        self._structure  # validates linearity, forcing and continuity
+
+    def _resolve_param_keys(self, params: Mapping) -> dict[sympy.Symbol, float]:
+        used = {s.name: s for s in self._free_symbols()}
+        out = {}
+        for key, value in dict(params).items():
+            sym = key if isinstance(key, sympy.Symbol) else used.get(str(key)) or parameter_symbol(str(key))
+            try:
+                out[sym] = float(value)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"SymbolicSystem: default of parameter '{sym}' must be a number, got {value!r}"
+                ) from None
+        return dict(sorted(out.items(), key=lambda kv: kv[0].name))
+
+    def _free_symbols(self) -> set:
+        syms = set(self.switching.free_symbols)
+        for side in SIDES:
+            syms |= self.f(side).free_symbols | self.g(side).free_symbols
+        return syms
+
+    def _check_symbols(self) -> None:
+        allowed = set(self.states) | {t, epsilon, Omega} | set(self.params)
+        stray = sorted(self._free_symbols() - allowed, key=lambda s: s.name)
+        if stray:
+            hints = []
+            for s in stray:
+                if s.name in _INDEPENDENT:
+                    hints.append(f"'{s}' must be pwlreduce.symbolic.{s.name} (same name, other assumptions)")
+                else:
+                    hints.append(f"'{s}' is neither a state, t, epsilon, Omega nor a key of 'params'")
+            raise ParameterError("SymbolicSystem: unknown symbol(s) in the expressions: " + "; ".join(hints))
+
+    # -- shapes and access --------------------------------------------------------------------
+    @property
+    def n_slow(self) -> int:
+        return len(self.slow)
+
+    @property
+    def n_fast(self) -> int:
+        return len(self.fast)
+
+    @property
+    def states(self) -> tuple[sympy.Symbol, ...]:
+        """(x1..xs, y1..yf)."""
+        return self.slow + self.fast
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the parameters, sorted."""
+        return tuple(s.name for s in self.params)
+
+    def f(self, side: str) -> sympy.ImmutableMatrix:
+        """f± (ẋ) of one region."""
+        return getattr(self, f"f_{_check_side(side)}")
+
+    def g(self, side: str) -> sympy.ImmutableMatrix:
+        """g± (ε ẏ) of one region."""
+        return getattr(self, f"g_{_check_side(side)}")
+
+    def rhs(self, side: str) -> sympy.ImmutableMatrix:
+        """[f±; g±], shape (s + f, 1)."""
+        return self.f(side).col_join(self.g(side))
+
+    def parameter_values(self, values: Mapping | None = None) -> dict[str, float]:
+        """Defaults overridden by ``values`` (keyed by name or Symbol), as ``{name: float}``.
+
+        Raises
+        ------
+        ParameterError
+            For a name that is not a parameter of the system (the message lists the valid ones),
+            or a value that is not a finite number.
+        """
+        out = {s.name: v for s, v in self.params.items()}
+        for key, value in dict(values or {}).items():
+            name = key.name if isinstance(key, sympy.Symbol) else str(key)
+            if name not in out:
+                hint = ""
+                if name in ("eps", "epsilon"):
+                    hint = " (ε is not a model parameter: pass it as argument 'eps')"
+                elif name in ("Omega", "omega"):
+                    hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
+                valid = ", ".join(self.parameter_names) or "(none)"
+                raise ParameterError(
+                    f"unknown parameter '{name}' for model '{self.name}'{hint}; valid parameters: {valid}"
+                )
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                number = float("nan")
+            if not np.isfinite(number):
+                raise ParameterError(f"parameter '{name}' of model '{self.name}' must be a finite number, got {value!r}")
+            out[name] = number
+        return out
+
+    # -- affine structure and the numeric template (cached) -----------------------------------
+    @cached_property
+    def _structure(self) -> _Structure:
+        states = sympy.Matrix(self.states)
+        K, forcing_rows = {}, {}
+        for side in SIDES:
+            rhs = self.rhs(side)
+            J = rhs.jacobian(states)  # K± of Eq. (27), ε still symbolic
+            polys = {}
+            for (i, j) in np.ndindex(J.shape):
+                entry = J[i, j]
+                where = f"the coefficient of {self.states[j]} in row {i} ({self._row_name(i)}) of region {side}"
+                bad = sorted(entry.free_symbols & (set(self.states) | {t, Omega}), key=str)
+                if bad:
+                    kind = "not affine in the states" if set(bad) & set(self.states) else "not time-invariant"
+                    raise ParameterError(
+                        f"SymbolicSystem: {where} depends on {', '.join(map(str, bad))}: the system is {kind} "
+                        "(only the state-free forcing may depend on t and Omega)"
+                    )
+                polys[i, j] = _poly_terms(entry, (epsilon,), where)
+            degree = max((p for terms in polys.values() for (p,), _ in terms), default=0)
+            coeffs = [sympy.zeros(*J.shape) for _ in range(degree + 1)]
+            for (i, j), terms in polys.items():
+                for (p,), val in terms:
+                    coeffs[p][i, j] = val
+            K[side] = tuple(sympy.ImmutableMatrix(cf) for cf in coeffs)
+            forcing_rows[side] = rhs.xreplace({s: 0 for s in self.states})
+        diff = (forcing_rows["plus"] - forcing_rows["minus"]).applyfunc(sympy.simplify)
+        if any(e != 0 for e in diff):
+            raise ContinuityError(
+                "SymbolicSystem: the forcing (state-free part) must be the same in both regions, "
+                f"f/g differ by {list(diff)} at zero state"
+            )
+        normal = sympy.ImmutableMatrix([sympy.diff(self.switching, s) for s in self.states])
+        if self.switching.xreplace({s: 0 for s in self.states}) != 0 or (
+            normal.free_symbols & (set(self.states) | {t, epsilon, Omega})
+        ):
+            raise ParameterError(
+                f"SymbolicSystem: 'switching' must be linear and homogeneous in the states with "
+                f"constant coefficients (h(0) = 0), got {self.switching}"
+            )
+        if all(e == 0 for e in normal):
+            raise ParameterError("SymbolicSystem: 'switching' does not depend on the states")
+        self._check_continuity(K, normal)
+        forcing: dict[tuple[int, int, int, int], sympy.Expr] = {}
+        for row, expr in enumerate(forcing_rows["plus"]):
+            where = f"the forcing of row {row} ({self._row_name(row)})"
+            for col, coef in _harmonics(expr, where).items():
+                for (pe, po), val in _poly_terms(coef, (epsilon, Omega), where + " (its coefficients)"):
+                    forcing[(pe, po, row, col)] = val
+        n_harm = max([1] + [(col + 1) // 2 for (_, _, _, col) in forcing])
+        return _Structure(MappingProxyType(K), MappingProxyType(forcing), n_harm, normal)
+
+    def _row_name(self, i: int) -> str:
+        return f"d{self.slow[i]}/dt" if i < self.n_slow else f"epsilon*d{self.fast[i - self.n_slow]}/dt"
+
+    def _check_continuity(self, K, normal) -> None:
+        """K+ − K− = u nᵀ at every power of ε (Appendix A)."""
+        n = sympy.Matrix(normal)
+        proj = sympy.eye(len(n)) - n * n.T / (n.T * n)[0, 0]
+        zero = sympy.zeros(len(n), len(n))
+        for p in range(max(len(K["plus"]), len(K["minus"]))):
+            Kp = K["plus"][p] if p < len(K["plus"]) else zero
+            Km = K["minus"][p] if p < len(K["minus"]) else zero
+            off = ((Kp - Km) * proj).applyfunc(sympy.simplify)
+            if any(e != 0 for e in off):
+                raise ContinuityError(
+                    "SymbolicSystem: the two regions differ off the switching direction "
+                    f"(ε^{p} coefficients of K+ − K− times the projector onto the switching plane: {off.tolist()}); "
+                    "f± and g± must agree where the switching function vanishes"
+                )
+
+    @cached_property
+    def _numeric(self) -> _NumericTemplate:
+        st = self._structure
+        n = self.n_slow + self.n_fast
+        deg = max(len(v) for v in st.K.values())
+        n_eps = 1 + max([0] + [key[0] for key in st.forcing])
+        n_om = 1 + max([0] + [key[1] for key in st.forcing])
+        shapes = ((deg, n, n), (deg, n, n), (n_eps, n_om, n, basis_size(st.n_harmonics)), (n,))
+        entries: list[tuple[int, sympy.Expr]] = []
+        offset = 0
+        for side in SIDES:
+            for p, mat in enumerate(st.K[side]):
+                for idx, e in enumerate(mat):
+                    if e != 0:
+                        entries.append((offset + p * n * n + idx, e))
+            offset += deg * n * n
+        for key, e in st.forcing.items():
+            entries.append((offset + int(np.ravel_multi_index(key, shapes[2])), e))
+        offset += int(np.prod(shapes[2]))
+        entries += [(offset + i, e) for i, e in enumerate(st.normal) if e != 0]
+        args = tuple(self.params)
+        func = sympy.lambdify(args, [e for _, e in entries], modules="numpy", cse=True)
+        return _NumericTemplate(func, np.array([i for i, _ in entries], dtype=int), shapes)
+
+
+def _check_side(side: str) -> str:
+    if side not in SIDES:
+        raise ParameterError(f"argument 'side' must be 'plus' or 'minus', got {side!r}")
+    return side
+
+
+# -- manifolds (Eqs. 8b, 13–15, 61) ------------------------------------------------------------
+def invariance_residual(system: SymbolicSystem, side: str, h) -> sympy.Matrix:
+    """Residual of the invariance equation (13) for y = h(x, t; ε), expanded.
+
+    ε (∂h/∂t + ∂h/∂x · f±(x, h, t; ε)) − g±(x, h, t; ε); zero for an exact slow manifold, O(ε^{N+1})
+    for the truncation h_0 + … + ε^N h_N.
+
+    Parameters
+    ----------
+    system : SymbolicSystem
+    side : {'plus', 'minus'}
+    h : sympy Matrix, shape (f, 1)
+        Expressions in the slow states, t and ε.
+
+    Returns
+    -------
+    sympy.Matrix, shape (f, 1)
+    """
+    h = _column(h, system.n_fast, "h")
+    on_h = dict(zip(system.fast, h))
+    f, g = system.f(side).xreplace(on_h), system.g(side).xreplace(on_h)
+    res = epsilon * (h.diff(t) + h.jacobian(sympy.Matrix(system.slow)) * f) - g
+    return res.applyfunc(sympy.expand)
+
+
+def slow_manifold_terms(system: SymbolicSystem, side: str, order: int = 1) -> list[sympy.ImmutableMatrix]:
+    """Terms h_0, …, h_order of the slow half-manifold y = Σ ε^j h_j(x, t) (Eq. 14).
+
+    Substitutes y = Σ_{i<j} ε^i h_i + ε^j u into the invariance equation (13) and solves the
+    ε^j coefficient of the residual — linear in the unknown u — for h_j = u.  h_0 is the critical
+    manifold (Eq. 8b / 61) and h_1 reproduces Eq. (15).
+
+    Parameters
+    ----------
+    system : SymbolicSystem
+    side : {'plus', 'minus'}
+    order : int
+        N ≥ 0.
+
+    Returns
+    -------
+    list of sympy.ImmutableMatrix, each shape (f, 1)
+        Expanded and collected on the states and on cos/sin(jΩt).
+
+    Raises
+    ------
+    SingularFastBlockError
+        If D± at ε = 0 is singular (no isolated critical manifold).
+    """
+    _check_side(side)
+    if not isinstance(order, (int, np.integer)) or order < 0:
+        raise ParameterError(f"slow_manifold_terms: argument 'order' must be an integer ≥ 0, got {order!r}")
+    u = sympy.Matrix(sympy.symbols(f"u1:{system.n_fast + 1}", cls=sympy.Dummy))
+    known = sympy.zeros(system.n_fast, 1)
+    terms: list[sympy.ImmutableMatrix] = []
+    for j in range(order + 1):
+        res = invariance_residual(system, side, known + epsilon**j * u).applyfunc(lambda e: e.coeff(epsilon, j))
+        A = res.jacobian(u)  # = −D±(0) at every order
+        if sympy.simplify(A.det()) == 0:
+            raise SingularFastBlockError(
+                f"slow_manifold_terms: D{'+' if side == 'plus' else '-'} at ε = 0 is singular for system "
+                f"'{system.name}': the critical manifold (Eq. 61) is not isolated"
+            )
+        h_j = A.LUsolve(-res.xreplace({ui: 0 for ui in u}))
+        h_j = sympy.ImmutableMatrix(h_j.applyfunc(lambda e: _tidy(e, system.slow)))
+        terms.append(h_j)
+        known = known + epsilon**j * h_j
+    return terms
+
+
+def critical_manifold(system: SymbolicSystem, side: str) -> sympy.ImmutableMatrix:
+    """The critical half-manifold y = h_c±(x, t), the solution of g±(x, y, t; 0) = 0 (Eqs. 8b, 61).
+
+    Returns
+    -------
+    sympy.ImmutableMatrix, shape (f, 1)
+    """
+    return slow_manifold_terms(system, side, 0)[0]
+
+
+# -- numeric system ----------------------------------------------------------------------------
+def to_numeric(system: SymbolicSystem, values: Mapping | None = None, eps: float | None = None) -> CPWLSystem:
+    """The numeric :class:`CPWLSystem` of a symbolic system at given parameter values.
+
+    K± = ∂[f±; g±]/∂[x; y] is stored by its ε-coefficients, the forcing [f; g] at zero state in the
+    harmonic basis with coefficients polynomial in ε and Ω, the switching normal is ∇h.
+
+    Parameters
+    ----------
+    system : SymbolicSystem
+    values : mapping name (or Symbol) → float, optional
+        Overrides of ``system.params``.
+    eps : float
+        The numeric ε of the system (required).
+
+    Returns
+    -------
+    CPWLSystem
+        With ``params`` the values used, ``state_names`` the symbol names, ``name`` the system's.
+
+    Raises
+    ------
+    ParameterError
+        If ``eps`` is missing or a key of ``values`` is not a parameter (the message lists them).
+    """
+    if eps is None:
+        raise ParameterError(
+            f"to_numeric: argument 'eps' (the numeric value of ε) is required for model '{system.name}', e.g. eps=0.01"
+        )
+    numbers = system.parameter_values(values)
+    K_plus, K_minus, coef, normal = system._numeric.evaluate(tuple(numbers.values()))
+    return CPWLSystem(
+        system.n_slow,
+        EpsPoly(K_plus),
+        EpsPoly(K_minus),
+        Forcing(coef),
+        normal,
+        eps,
+        state_names=tuple(s.name for s in system.states),
+        params=numbers,
+        name=system.name,
+    )
