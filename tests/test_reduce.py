@@ -115,3 +115,16 @@ def test_bad_variant(variant):
 def test_bad_omega():
     with pytest.raises(ParameterError, match="omega"):
         reduce(quarter_car_blocks(), "min").runtime(-1.0)
+
+
+def test_a_priori_rules_reproduce_the_papers_far_field_argument():
+    from pwlreduce.reduce import a_priori_rules
+
+    # Sect. 4.1 (c+ < c−): min for both fast states (Eqs. 35–38)
+    rules = a_priori_rules(quarter_car_blocks(eps=0.1, c_plus=0.1, c_minus=0.5))
+    assert [r.rule for r in rules] == ["min", "min"] and all(r.consistent for r in rules)
+    # swapping the damping coefficients swaps the far fields
+    rules = a_priori_rules(quarter_car_blocks(eps=0.1, c_plus=0.5, c_minus=0.1))
+    assert [r.rule for r in rules] == ["max", "max"]
+    model = reduce(quarter_car_blocks(eps=0.1), "auto")
+    assert model.rules == ("min", "min") and model.variant == "auto"

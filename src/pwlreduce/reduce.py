@@ -36,12 +36,14 @@ __all__ = [
     "build_model",
     "VARIANTS",
     "RULES",
+    "RuleChoice",
+    "a_priori_rules",
 ]
 
 #: per-fast-state matching rules
 RULES = ("min", "max", "plus", "minus")
 #: model variants accepted by :func:`build_model` and the command line
-VARIANTS = ("full", "critical", "discontinuous", "min", "max")
+VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
 
 _SIGN = {"plus": "+", "minus": "-"}
 _SIDE_INDEX = {"plus": 0, "minus": 1}
@@ -370,6 +372,65 @@ class ReducedModel:
         return SubsystemTable(sysn.fast_names, tuple(rows))
 
 
+@dataclass(frozen=True)
+class RuleChoice:
+    """The a priori choice of min or max for one fast state (the far-field argument of Sects. 4.1, 5).
+
+    Attributes
+    ----------
+    fast_name : str
+    rule : str
+        ``"min"``, ``"max"``, or ``"plus"`` when the two halves coincide (nothing to match).
+    slope : float
+        ∇(h_s,i⁺ − h_s,i⁻) · g, with g the gradient (in the slow states) of the switching function
+        on the critical manifold.  Negative: h⁺ < h⁻ deep in region +, so ``min`` returns the
+        manifold of the region the far field lies in; positive: ``max`` does.
+    consistent : bool
+        Whether the rule also returns h⁻ deep in region − (it does whenever slope ≠ 0, since the
+        difference is affine); False for a zero slope, where the far field does not decide.
+    """
+
+    fast_name: str
+    rule: str
+    slope: float
+    consistent: bool
+
+
+def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[RuleChoice, ...]:
+    """Choose min or max per fast state before simulating (``variant="auto"``).
+
+    The paper's far-field argument (Sect. 4.1, Eqs. 35–38; Sect. 5, Eqs. 54–56), automated: deep
+    inside region + trajectories are attracted to the + half-manifold, so the matched expression
+    should equal h_s,i⁺ there, and h_s,i⁻ deep inside region −.  We go "deep inside" along the
+    gradient g of the switching function restricted to the critical manifold, s_c(x) =
+    n_xᵀx + n_yᵀ h_c⁺(x, t) (a direction in the slow states, independent of t and Ω).  The
+    difference d_i = h_s,i⁺ − h_s,i⁻ is affine, so along g its sign is eventually that of
+    ∇d_i · g: negative means h⁺ is the smaller one deep in region + (and the larger one deep in
+    region −), so ``min`` follows the far field; positive means ``max`` does.
+
+    Returns
+    -------
+    tuple of RuleChoice, one per fast state (normal-form order = the user's order)
+    """
+    nf = system.normal_form().system
+    s = nf.n_slow
+    hc = slow_manifold(nf, "plus", 0, omega)
+    g = nf.normal[:s] + nf.normal[s:] @ hc.H
+    hp, hm = (slow_manifold(nf, side, order, omega) for side in ("plus", "minus"))
+    out = []
+    scale = max(np.max(np.abs(hp.H)), 1.0) * max(np.linalg.norm(g), 1e-300)
+    for i, name in enumerate(nf.fast_names):
+        dH, dV = hp.H[i] - hm.H[i], hp.V[i] - hm.V[i]
+        slope = float(dH @ g)
+        if not np.any(np.abs(dH) > 1e-13 * scale) and not np.any(np.abs(dV) > 1e-13 * scale):
+            out.append(RuleChoice(name, "plus", 0.0, True))
+        elif abs(slope) <= 1e-13 * scale:
+            out.append(RuleChoice(name, "min", slope, False))
+        else:
+            out.append(RuleChoice(name, "min" if slope < 0 else "max", slope, True))
+    return tuple(out)
+
+
 def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
     """Build a reduced-order model.
 
@@ -378,7 +439,8 @@ def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
     system : CPWLSystem
     variant : str or sequence of str
         ``"critical"`` (Eq. 11), ``"discontinuous"`` (Eq. 20), ``"min"`` or ``"max"`` (the same rule
-        for every fast state, Eqs. 32–33), or one rule per fast state from ``("min", "max",
+        for every fast state, Eqs. 32–33), ``"auto"`` (per fast state by :func:`a_priori_rules`),
+        or one rule per fast state from ``("min", "max",
         "plus", "minus")`` — in normal-form order, which is the user's order of the fast states.
     order : int or "exact"
         Order in ε of the slow half-manifolds (ignored by ``"critical"``).
@@ -393,8 +455,11 @@ def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
             return ReducedModel(system, variant, 0 if variant == "critical" else order)
         if variant in RULES:
             return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
+        if variant == "auto":
+            rules = tuple(c.rule for c in a_priori_rules(system, order))
+            return ReducedModel(system, "matched", order, rules, variant="auto")
         raise ParameterError(
-            f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'plus', 'minus' "
+            f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto', 'plus', 'minus' "
             f"or a sequence of {f} rules, got {variant!r}"
         )
     rules = tuple(variant)
