@@ -27,7 +27,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Iterable, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import sympy
@@ -131,10 +131,11 @@ def parse_expression(text: str, system: "SymbolicSystem | None" = None) -> sympy
 
 # -- tidy printing -----------------------------------------------------------------------------
 def _tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
-    """Expand, then collect on the states and on cos/sin(jΩt) with factored coefficients."""
-    e = sympy.expand(expr)
+    """Expand (trig products into harmonics), then collect on the states and on cos/sin(jΩt):
+    coefficients read like the paper's, e.g. ``x1*(c_plus**2/(k*m) - 1)`` in Eq. (17)."""
+    e = sympy.expand(TR8(sympy.expand(expr)))
     trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
-    return sympy.collect(e, list(states) + trig, func=sympy.factor)
+    return sympy.collect(e, list(states) + trig)
 
 
 def latex(expr) -> str:
@@ -175,7 +176,7 @@ def _harmonics(expr: sympy.Expr, where: str) -> dict[int, sympy.Expr]:
             f"(sums of constants, cos(j*Omega*t), sin(j*Omega*t)), got {expr}"
         )
 
-    for term in sympy.Add.make_args(e):
+    for term in sympy.Add.make_args(e) if e != 0 else ():
         coef, rest = term.as_independent(_theta, as_Add=False)
         if rest == 1:
             out[0] += coef
@@ -335,7 +336,14 @@ class SymbolicSystem:
         return syms
 
     def _check_symbols(self) -> None:
-        allowed = set(self.states) | {t, epsilon, Omega} | set(self.params)
+        reserved = set(self.states) | {t, epsilon, Omega}
+        clash = sorted((s.name for s in set(self.params) & reserved))
+        if clash:
+            raise ParameterError(
+                f"SymbolicSystem: {', '.join(clash)} cannot be a parameter (a state, t, epsilon or Omega); "
+                "remove it from 'params'"
+            )
+        allowed = reserved | set(self.params)
         stray = sorted(self._free_symbols() - allowed, key=lambda s: s.name)
         if stray:
             hints = []

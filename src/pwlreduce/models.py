@@ -1,0 +1,188 @@
+"""The paper's two example systems, symbolic and numeric, and a registry by command-line name.
+
+* ``bilinear-damping``: the quarter car with bilinear damping, Eqs. (1)–(6), defaults (42).
+* ``bilinear-stiffness``: the oscillator with a unilateral spring, Eqs. (43)–(46), defaults (59).
+
+Every parameter can be set (``bilinear_damping(eps=0.05, c_minus=1.8)``); the symbolic
+constructors return one cached :class:`~pwlreduce.symbolic.SymbolicSystem` each, so repeated
+numeric builds reuse its lambdified template.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Callable, Mapping, NamedTuple
+
+import sympy
+
+from .errors import ParameterError
+from .symbolic import (
+    Omega,
+    R,
+    SymbolicSystem,
+    c,
+    c_minus,
+    c_plus,
+    epsilon,
+    k,
+    k_minus,
+    k_plus,
+    m,
+    state_symbols,
+    t,
+    to_numeric,
+)
+from .system import CPWLSystem
+
+__all__ = [
+    "bilinear_damping_symbolic",
+    "bilinear_damping",
+    "bilinear_stiffness_symbolic",
+    "bilinear_stiffness",
+    "ModelSpec",
+    "MODELS",
+    "get_model",
+]
+
+
+@cache
+def bilinear_damping_symbolic() -> SymbolicSystem:
+    """Quarter car with bilinear damping, Eqs. (1)–(6).
+
+    States (Eq. 4): x1 = x, x2 = ẋ (car body, slow), ε y1 = z, y2 = ẋ − ż (wheel, fast);
+    switching h = y2 (Eq. 7), damping c⁺ for y2 ≥ 0 and c⁻ otherwise (Eq. 3); road r(t) = R sin Ωt.
+    Defaults (42): c_plus = 0.1, c_minus = 0.5, m = k = R = 1.
+    """
+    (x1, x2), (y1, y2) = state_symbols(2, 2)
+    r = R * sympy.sin(Omega * t)
+
+    def region(cd):  # Eq. (6) with damping coefficient cd
+        f = [x2, -k / m * (x1 - epsilon * y1) - cd / m * y2]
+        g = [
+            x2 - y2,
+            -k / m * (x1 - epsilon * y1) * (1 + epsilon) - cd / m * (1 + epsilon) * y2 + k / m * (y1 - r),
+        ]
+        return f, g
+
+    (fp, gp), (fm, gm) = region(c_plus), region(c_minus)
+    return SymbolicSystem(
+        slow=(x1, x2),
+        fast=(y1, y2),
+        f_plus=fp,
+        f_minus=fm,
+        g_plus=gp,
+        g_minus=gm,
+        switching=y2,
+        params={c_plus: 0.1, c_minus: 0.5, m: 1.0, k: 1.0, R: 1.0},
+        name="bilinear-damping",
+    )
+
+
+@cache
+def bilinear_stiffness_symbolic() -> SymbolicSystem:
+    """Oscillator with bilinear stiffness, Eqs. (43)–(46).
+
+    States (Eq. 43): x1 = x − z, x2 = ẋ (slow), ε y1 = z − r, y2 = ż (fast); switching h = x1,
+    spring k⁺ for x1 ≥ 0 and k⁻ otherwise (Eq. 46).  ``k`` is the stiffness of the road spring
+    k/ε, ``k_plus``/``k_minus`` the suspension stiffness in the two regions, ``c`` the damping;
+    road r(t) = R sin Ωt enters through ṙ = R Ω cos Ωt.
+    Defaults (59): k_plus = 1 (= k), k_minus = 2 (= 2k), k = 1, c = 0.1, m = 1, R = 1.
+    """
+    (x1, x2), (y1, y2) = state_symbols(2, 2)
+    r_dot = sympy.diff(R * sympy.sin(Omega * t), t)
+
+    def region(ks):  # Eq. (45) with suspension stiffness ks
+        f = [x2 - y2, -ks / m * x1 - c / m * (x2 - y2)]
+        g = [y2 - r_dot, ks / m * x1 + c / m * (x2 - y2) - k / m * y1]
+        return f, g
+
+    (fp, gp), (fm, gm) = region(k_plus), region(k_minus)
+    return SymbolicSystem(
+        slow=(x1, x2),
+        fast=(y1, y2),
+        f_plus=fp,
+        f_minus=fm,
+        g_plus=gp,
+        g_minus=gm,
+        switching=x1,
+        params={k_plus: 1.0, k_minus: 2.0, k: 1.0, c: 0.1, m: 1.0, R: 1.0},
+        name="bilinear-stiffness",
+    )
+
+
+class ModelSpec(NamedTuple):
+    """A registered model: its symbolic constructor, default ε and a one-line description."""
+
+    symbolic: Callable[[], SymbolicSystem]
+    eps: float
+    description: str
+
+    def build(self, eps: float | None = None, values: Mapping[str, float] | None = None) -> CPWLSystem:
+        """The numeric system at ``eps`` (default: the model's) with parameter overrides ``values``."""
+        return to_numeric(self.symbolic(), values, self.eps if eps is None else eps)
+
+
+#: command-line name → model
+MODELS: Mapping[str, ModelSpec] = {
+    "bilinear-damping": ModelSpec(
+        bilinear_damping_symbolic,
+        0.1,
+        "quarter car with bilinear damping c± (Sects. 2, 4; Eqs. 1–6, parameters 42, ε = 0.1 of Fig. 7)",
+    ),
+    "bilinear-stiffness": ModelSpec(
+        bilinear_stiffness_symbolic,
+        0.01,
+        "oscillator with bilinear stiffness k± (Sect. 5; Eqs. 43–46, parameters 59, ε = 0.01 of Fig. 11)",
+    ),
+}
+
+
+def get_model(name: str) -> ModelSpec:
+    """The registered model called ``name`` (underscores are accepted for dashes).
+
+    Raises
+    ------
+    ParameterError
+        If there is no such model; the message lists the valid names.
+    """
+    spec = MODELS.get(str(name).strip().lower().replace("_", "-"))
+    if spec is None:
+        raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")
+    return spec
+
+
+def bilinear_damping(eps: float = 0.1, **params: float) -> CPWLSystem:
+    """The bilinear-damping quarter car (Eq. 6) as a numeric system.
+
+    Parameters
+    ----------
+    eps : float
+        ε; the default 0.1 is the value of the paper's frequency-response curves (Fig. 7)
+        (Figs. 5–6 use 0.01).
+    **params : float
+        Overrides of ``c_plus`` (0.1), ``c_minus`` (0.5), ``m``, ``k``, ``R`` (1).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown parameter name.
+    """
+    return MODELS["bilinear-damping"].build(eps, params)
+
+
+def bilinear_stiffness(eps: float = 0.01, **params: float) -> CPWLSystem:
+    """The bilinear-stiffness oscillator (Eq. 45) as a numeric system.
+
+    Parameters
+    ----------
+    eps : float
+        ε; the default 0.01 is the value of Eq. (59) and Fig. 11.
+    **params : float
+        Overrides of ``k_plus`` (1), ``k_minus`` (2), ``k`` (1), ``c`` (0.1), ``m`` (1), ``R`` (1).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown parameter name.
+    """
+    return MODELS["bilinear-stiffness"].build(eps, params)
