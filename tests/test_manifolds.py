@@ -80,3 +80,33 @@ def test_bad_order(order):
 def test_bad_side():
     with pytest.raises(ParameterError, match="side"):
         slow_manifold_terms(quarter_car_blocks(), "up", 1, 1.0)
+
+
+@pytest.mark.parametrize("model", ["bilinear-damping", "bilinear-stiffness"])
+@pytest.mark.parametrize("side", ["plus", "minus"])
+def test_numeric_terms_equal_symbolic_at_random_parameters(model, side):
+    """The numeric matrix recursion and the sympy derivation of Eq. (13) are independent codes."""
+    import sympy
+
+    from pwlreduce import symbolic as S
+    from pwlreduce.forcing import basis
+    from pwlreduce.models import get_model
+
+    spec = get_model(model)
+    sym = spec.symbolic()
+    rng = np.random.default_rng(len(model) * 7 + len(side))
+    terms_sym = S.slow_manifold_terms(sym, side, 2)
+    for _ in range(3):
+        values = {name: float(rng.uniform(0.5, 2.0)) for name in sym.parameter_names}
+        eps, om = float(rng.uniform(0.01, 0.1)), float(rng.uniform(0.3, 3.0))
+        num = S.to_numeric(sym, values, eps=eps)
+        terms_num = slow_manifold_terms(num, side, 2, om)
+        x, tt = rng.normal(size=sym.n_slow), float(rng.uniform(0, 10))
+        subs = {S.parameter_symbol(k): v for k, v in values.items()}
+        subs.update({s: float(v) for s, v in zip(sym.slow, x)})
+        subs.update({S.t: tt, S.Omega: om})
+        for order in range(3):
+            expected = np.array(sympy.Matrix(terms_sym[order]).subs(subs).evalf(), dtype=float).ravel()
+            H, V = terms_num[order]
+            got = H @ x + V @ basis(tt, om, num.forcing.n_harmonics)
+            np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)

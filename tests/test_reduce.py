@@ -128,3 +128,12 @@ def test_a_priori_rules_reproduce_the_papers_far_field_argument():
     assert [r.rule for r in rules] == ["max", "max"]
     model = reduce(quarter_car_blocks(eps=0.1), "auto")
     assert model.rules == ("min", "min") and model.variant == "auto"
+
+
+def test_a_priori_rules_bilinear_stiffness_agree_with_eqs_54_56():
+    from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.reduce import a_priori_rules
+
+    # Sect. 5: min for y1 (Eq. 54), max for y2 (Eq. 56, which holds with the sign of Eq. 55 corrected)
+    rules = a_priori_rules(bilinear_stiffness(eps=0.01))
+    assert [r.rule for r in rules] == ["min", "max"]
