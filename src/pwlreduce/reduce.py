@@ -18,6 +18,7 @@ Three constructions, each evaluated in the normal form of Eq. (24) (switching on
 from __future__ import annotations
 
 import itertools
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -344,7 +345,8 @@ class ReducedModel:
         s, f = sysn.n_slow, sysn.n_fast
         nf = self.normal_form
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
-        fn = [nm.replace("y", "") if nm.startswith("y") else nm for nm in sysn.fast_names]
+        # "h_s1+" for the default names y1, y2, …; "h_s,q+" for a fast state named q
+        fn = [nm[1:] if re.fullmatch(r"y\d+", nm) else f",{nm}" for nm in sysn.fast_names]
         rows = []
         if self.kind in ("critical", "discontinuous"):
             for side in ("plus", "minus"):
