@@ -1,0 +1,316 @@
+"""Checks of a slow–fast CPWL system and its reduced models (``pwlreduce check``).
+
+:func:`check_system` gathers, in one JSON-serialisable dict:
+
+* **continuity** of the full model and of each reduced model ("critical", "discontinuous", "min",
+  "max"), *measured*: the jump of the vector field across every switching surface of the runtime
+  form at random points of the surface (:func:`field_jumps`).  :class:`~pwlreduce.system.CPWLSystem`
+  already rejects a discontinuous system at construction; the measurement checks the runtime form
+  that simulations actually use.  The discontinuous ROM (Eq. 20) is expected to jump (order ε).
+  Proposition 1 (the critical manifold meets Σ continuously) is measured too
+  (:func:`~pwlreduce.manifolds.critical_continuity_gap`).
+* **attractivity** of the critical half-manifolds: the eigenvalues of D± at ε = 0 (all real parts
+  < 0).
+* **convergence**: the common-quadratic-Lyapunov-function LMI
+  (:func:`~pwlreduce.convergence.check_convergence`) for the full model and each ROM.
+
+Top-level keys read by users' scripts (keep them): ``continuous`` (bool, the full model),
+``attracting`` (bool) and ``convergent`` (``{"feasible": bool, "margin": float}``, the full model;
+``margin`` is the certified common convergence rate in 1/time, > 0 ⇔ convergent, see
+:mod:`pwlreduce.convergence`).  The other keys are details.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Sequence
+
+import numpy as np
+
+from .convergence import check_convergence
+from .errors import ParameterError, PwlReduceError
+from .system import SIDES, CPWLSystem
+
+__all__ = ["check_system", "check_model", "field_jumps", "format_report", "add_check_command", "ROM_VARIANTS", "JUMP_RTOL"]
+
+#: the reduced models checked by default
+ROM_VARIANTS = ("critical", "discontinuous", "min", "max")
+
+#: a relative field jump above this counts as a discontinuity (round-off is ~1e-15)
+JUMP_RTOL = 1e-9
+
+
+def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> dict[str, Any]:
+    """Measured jumps of a runtime model's vector field (and lift) across each switching surface.
+
+    For each surface j, random (z, t) are projected onto s_j(z, t) = 0; the regions on the two sides
+    are those of the sign pattern at the point with bit j set and cleared, and the jump is
+
+        ‖f_{r1}(z, t) − f_{r0}(z, t)‖ / (max_r ‖M_r‖ ‖z‖ + ‖N_r‖ ‖φ(t)‖),
+
+    a relative size of the field (0 up to round-off for a continuous model).  The same is measured
+    for the lift z ↦ L_r z + K_r φ (the reconstructed full state).
+
+    Parameters
+    ----------
+    rt : PWAModel
+    n_samples : int
+        Points per surface.
+    seed : int
+    scale : float
+        Standard deviation of the random states before projection.
+
+    Returns
+    -------
+    dict
+        ``max_field_jump``, ``max_lift_jump`` (float) and ``surfaces`` ({surface name: {"field_jump",
+        "lift_jump", "declared_jump"}}); surfaces that do not involve the state are skipped.
+    """
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
+        raise ParameterError(f"argument 'n_samples' must be an integer ≥ 1, got {n_samples!r}")
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
+    Mn = np.array([np.linalg.norm(M, 2) for M in rt.M])
+    Nn = np.array([np.linalg.norm(N, 2) for N in rt.N])
+    Ln = np.array([np.linalg.norm(L, 2) for L in rt.L])
+    Kn = np.array([np.linalg.norm(K, 2) for K in rt.K])
+    for j in range(rt.n_surfaces):
+        sz = rt.S_z[j]
+        if not np.any(sz):
+            continue
+        worst_f = worst_l = 0.0
+        for _ in range(n_samples):
+            t = rng.uniform(0.0, rt.period)
+            ph = rt.phi(t)
+            z = rng.normal(size=rt.n_states) * scale
+            z = z - (sz @ z + rt.S_phi[j] @ ph) / (sz @ sz) * sz
+            pattern = int(rt.sign_pattern(rt.switching_values(z, t)))
+            r1 = int(rt.region_of_signs[pattern | (1 << j)])
+            r0 = int(rt.region_of_signs[pattern & ~(1 << j)])
+            if r1 == r0:
+                continue
+            nz, nph = np.linalg.norm(z), np.linalg.norm(ph)
+            df = rt.field_in(r1, t, z) - rt.field_in(r0, t, z)
+            sf = max(Mn[r1], Mn[r0]) * nz + max(Nn[r1], Nn[r0]) * nph
+            dl = (rt.L[r1] @ z + rt.K[r1] @ ph) - (rt.L[r0] @ z + rt.K[r0] @ ph)
+            sl = max(Ln[r1], Ln[r0]) * nz + max(Kn[r1], Kn[r0]) * nph
+            if sf > 0:
+                worst_f = max(worst_f, float(np.linalg.norm(df) / sf))
+            if sl > 0:
+                worst_l = max(worst_l, float(np.linalg.norm(dl) / sl))
+        out["surfaces"][rt.surface_names[j]] = {
+            "field_jump": worst_f,
+            "lift_jump": worst_l,
+            "declared_jump": bool(rt.jumps[j]),
+        }
+        out["max_field_jump"] = max(out["max_field_jump"], worst_f)
+        out["max_lift_jump"] = max(out["max_lift_jump"], worst_l)
+    return out
+
+
+def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, **lmi_options) -> dict[str, Any]:
+    """Continuity (measured) and the convergence LMI of one model (full or reduced).
+
+    Returns
+    -------
+    dict
+        ``continuous`` (bool: measured jump ≤ ``JUMP_RTOL``), ``declared_continuous`` (the model's own
+        flag), ``max_field_jump``, ``max_lift_jump``, ``surfaces``, ``n_regions`` (distinct linear
+        parts), ``convergent`` ({"feasible", "margin"}), ``convergence`` (the full
+        :meth:`~pwlreduce.convergence.ConvergenceResult.to_dict`), ``cqlf_implies_convergence``
+        (False for a discontinuous model).
+    """
+    rt = model.runtime(omega)
+    jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
+    continuous = jumps["max_field_jump"] <= JUMP_RTOL
+    res = check_convergence(model, omega=omega, **lmi_options)
+    return {
+        "continuous": bool(continuous),
+        "declared_continuous": bool(rt.continuous),
+        "max_field_jump": float(jumps["max_field_jump"]),
+        "max_lift_jump": float(jumps["max_lift_jump"]),
+        "surfaces": jumps["surfaces"],
+        "n_regions": int(res.n_regions),
+        "convergent": res.summary(),
+        "cqlf_implies_convergence": bool(continuous),
+        "convergence": res.to_dict(),
+    }
+
+
+def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:
+    ev = np.asarray(ev, dtype=complex)
+    order = np.lexsort((ev.imag, ev.real))
+    return {"real": [float(v) for v in ev.real[order]], "imag": [float(v) for v in ev.imag[order]]}
+
+
+def check_system(
+    system: CPWLSystem,
+    order=1,
+    *,
+    omega: float = 1.0,
+    variants: Sequence[str] = ROM_VARIANTS,
+    n_samples: int = 64,
+    seed: int = 0,
+    **lmi_options,
+) -> dict[str, Any]:
+    """Continuity, attractivity and the convergence LMI of a system's full model and its ROMs.
+
+    Parameters
+    ----------
+    system : CPWLSystem
+    order : int or "exact"
+        Order of the slow half-manifolds of the ROMs (the critical ROM is order 0 by definition).
+    omega : float
+        Forcing frequency of the runtime forms (continuity is checked at it; the linear parts, hence
+        the LMI, do not depend on it).
+    variants : sequence of str
+        Reduced models to check (default ``ROM_VARIANTS``).
+    n_samples, seed
+        Random points per switching surface for the continuity measurement.
+    **lmi_options
+        Passed to :func:`~pwlreduce.convergence.common_lyapunov` (``kappa``, ``rtol``, ``solver``, …).
+
+    Returns
+    -------
+    dict (JSON-serialisable)
+        ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
+        "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
+        ``omega``, ``params``, ``full``, ``roms`` ({variant: :func:`check_model` dict, or {"error":
+        message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
+        ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``.
+
+    Raises
+    ------
+    ParameterError
+        For a non-system argument or an unknown variant.
+    """
+    from .manifolds import critical_continuity_gap, parse_order
+    from .reduce import build_model
+
+    if not isinstance(system, CPWLSystem):
+        raise ParameterError(f"check_system: argument 'system' must be a CPWLSystem, got {type(system).__name__}")
+    order = parse_order(order)
+    if isinstance(variants, str):
+        variants = (variants,)
+    full = build_model(system, "full")
+    full_check = check_model(full, omega=omega, n_samples=n_samples, seed=seed, **lmi_options)
+    # the construction check of CPWLSystem passed (or it would not exist); the measurement must agree
+    continuous = bool(full_check["continuous"])
+    roms: dict[str, Any] = {}
+    for variant in variants:
+        try:
+            model = build_model(system, variant, order)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # Ω-dependence is reported in the dict
+                roms[str(variant)] = check_model(model, omega=omega, n_samples=n_samples, seed=seed, **lmi_options)
+        except ParameterError:
+            raise
+        except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+            roms[str(variant)] = {"error": " ".join(str(exc).split())}
+    eig = {side: _eigen_json(system.fast_eigenvalues(side)) for side in SIDES}
+    from .convergence import MARGIN_RTOL
+
+    return {
+        "model": system.name,
+        "eps": float(system.eps),
+        "order": order,
+        "omega": float(omega),
+        "params": {str(k): float(v) for k, v in system.params.items()},
+        "continuous": continuous,
+        "attracting": bool(system.attracting()),
+        "convergent": dict(full_check["convergent"]),
+        "full": full_check,
+        "roms": roms,
+        "eigenvalues": eig,
+        "critical_manifold_gap": float(critical_continuity_gap(system, omega, n_samples=n_samples, seed=seed)),
+        "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
+    }
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """A human-readable summary of :func:`check_system`'s dict."""
+    lines = [f"model: {report['model']}  (ε = {report['eps']:g}, ROM order {report['order']})"]
+    if report["params"]:
+        lines.append("parameters: " + ", ".join(f"{k} = {v:g}" for k, v in report["params"].items()))
+    lines.append("")
+    lines.append(f"critical half-manifolds attracting: {_yes(report['attracting'])}")
+    for side, sign in (("plus", "+"), ("minus", "-")):
+        ev = report["eigenvalues"][side]
+        vals = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in zip(ev["real"], ev["imag"]))
+        lines.append(f"  eigenvalues of D{sign} at ε = 0: {vals}")
+    lines.append(f"critical manifold continuous on Σ (Prop. 1): gap {report['critical_manifold_gap']:.2e}")
+    lines.append("")
+    head = f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'CQLF':>5} {'margin (1/time)':>16}  status"
+    lines.append(head)
+    lines.append("-" * len(head))
+
+    def row(name, c):
+        if "error" in c:
+            return f"{name:<18} error: {c['error']}"
+        conv = c["convergence"]
+        status = conv["status"] + ("" if c["cqlf_implies_convergence"] else " (jumps: no convergence claim)")
+        return (
+            f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} {c['n_regions']:>7} "
+            f"{_yes(conv['feasible']):>5} {conv['margin']:>16.6g}  {status}"
+        )
+
+    lines.append(row("full", report["full"]))
+    for name, c in report["roms"].items():
+        lines.append(row(f"ROM {name}", c))
+    lines.append("")
+    conv = report["convergent"]
+    verdict = "convergent" if conv["feasible"] else "no common quadratic Lyapunov function found"
+    lines.append(f"full model: continuous {_yes(report['continuous'])}, {verdict} (margin {conv['margin']:.6g})")
+    lines.append("  " + report["full"]["convergence"]["message"])
+    return "\n".join(lines)
+
+
+def add_check_command(subparsers, *, common_model_args=None, parser_kw=None, epilog=None):
+    """Add the ``check`` sub-command to an argparse sub-parsers object (used by :mod:`pwlreduce.cli`).
+
+    ``common_model_args`` adds MODEL | --system FILE, --set, --eps, --order (the CLI's helper); the
+    command function is :func:`run_check`.
+    """
+    p = subparsers.add_parser(
+        "check",
+        help="continuity, attractivity and the convergence LMI of a model and its ROMs",
+        description=(
+            "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
+            "the vector field across the switching surfaces (measured), attractivity of the critical\n"
+            "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
+            "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
+            "common convergence rate in 1/time, > 0 ⇔ convergent)."
+        ),
+        epilog=epilog,
+        **(parser_kw or {}),
+    )
+    if common_model_args is not None:
+        common_model_args(p)
+    g = p.add_argument_group("output")
+    g.add_argument(
+        "--json",
+        action="store_true",
+        help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
+    )
+    p.set_defaults(func=run_check)
+    return p
+
+
+def run_check(args, system: CPWLSystem | None = None) -> int:
+    """Run ``pwlreduce check`` for parsed arguments (exit code 0)."""
+    import json
+
+    if system is None:
+        from .cli import _load_model_system
+
+        _, system = _load_model_system(args)
+    report = check_system(system, order=getattr(args, "order", 1))
+    if getattr(args, "json", False):
+        print(json.dumps(report, indent=2, ensure_ascii=False))
+    else:
+        print(format_report(report))
+    return 0
