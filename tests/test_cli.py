@@ -149,7 +149,7 @@ def test_help_states_eps_defaults(capsys):
     for argv in (["derive", "--help"], ["--help"]):
         code, out, err = run(capsys, *argv)
         assert code == 0
-        assert "0.1 for bilinear-damping and 0.01 for bilinear-stiffness" in out
+        assert "0.1 for bilinear-damping, 0.01 for bilinear-stiffness" in out
     code, out, _ = run(capsys, "--version")
     assert code == 0 and "pwlreduce" in out
 

@@ -125,10 +125,10 @@ def test_symbolic_constructors_are_cached():
 
 
 def test_registry():
-    assert set(MODELS) == {"bilinear-damping", "bilinear-stiffness"}
+    assert set(MODELS) == {"bilinear-damping", "bilinear-stiffness", "chain"}
     for name, spec in MODELS.items():
         assert isinstance(spec, ModelSpec)
-        symbolic, eps, description = spec
+        symbolic, eps, description = spec[:3]
         assert symbolic().name == name
         assert isinstance(description, str) and description
         built = spec.build(values={"m": 1.5})

@@ -2,6 +2,9 @@
 
 * ``bilinear-damping``: the quarter car with bilinear damping, Eqs. (1)–(6), defaults (42).
 * ``bilinear-stiffness``: the oscillator with a unilateral spring, Eqs. (43)–(46), defaults (59).
+* ``chain``: the n-DOF generalisation (:mod:`pwlreduce.chain`): ``n_slow`` bodies, ``n_fast``
+  wheels, one bilinear damper or spring; built numerically (a :class:`ModelSpec` with a
+  ``numeric`` builder), its ``symbolic`` constructor gives the default structure.
 
 Every parameter can be set (``bilinear_damping(eps=0.05, c_minus=1.8)``); the symbolic
 constructors return one cached :class:`~pwlreduce.symbolic.SymbolicSystem` each, so repeated
@@ -11,7 +14,7 @@ numeric builds reuse its lambdified template.
 from __future__ import annotations
 
 from functools import cache
-from typing import Callable, Mapping, NamedTuple
+from typing import Any, Callable, Mapping, NamedTuple
 
 import sympy
 
@@ -32,6 +35,7 @@ from .symbolic import (
     t,
     to_numeric,
 )
+from .chain import CHAIN_EPS, chain, chain_from_values, chain_symbolic
 from .system import CPWLSystem
 
 __all__ = [
@@ -39,6 +43,7 @@ __all__ = [
     "bilinear_damping",
     "bilinear_stiffness_symbolic",
     "bilinear_stiffness",
+    "chain",
     "ModelSpec",
     "MODELS",
     "get_model",
@@ -111,15 +116,42 @@ def bilinear_stiffness_symbolic() -> SymbolicSystem:
 
 
 class ModelSpec(NamedTuple):
-    """A registered model: its symbolic constructor, default ε and a one-line description."""
+    """A registered model: its symbolic constructor, default ε and a one-line description.
+
+    ``numeric``, when given, builds the numeric system directly, ``numeric(eps, values) ->
+    CPWLSystem``: for generated families (the ``chain``) whose structure depends on parameters
+    (``n_slow``, ``nonlinearity``, …) and whose large members would be slow to build through sympy.
+    ``symbolic()`` then gives the default structure only.
+    """
 
     symbolic: Callable[[], SymbolicSystem]
     eps: float
     description: str
+    numeric: Callable[[float, Mapping[str, Any]], CPWLSystem] | None = None
 
-    def build(self, eps: float | None = None, values: Mapping[str, float] | None = None) -> CPWLSystem:
+    def build(self, eps: float | None = None, values: Mapping[str, Any] | None = None) -> CPWLSystem:
         """The numeric system at ``eps`` (default: the model's) with parameter overrides ``values``."""
-        return to_numeric(self.symbolic(), values, self.eps if eps is None else eps)
+        eps = self.eps if eps is None else eps
+        if self.numeric is not None:
+            return self.numeric(eps, dict(values or {}))
+        return to_numeric(self.symbolic(), values, eps)
+
+    def symbolic_for(self, values: Mapping[str, Any] | None = None) -> tuple[SymbolicSystem, dict[str, Any]]:
+        """The symbolic system of the structure ``values`` selects, and the remaining values.
+
+        For a model with a ``numeric`` builder, the values whose names are keyword arguments of
+        ``symbolic`` (the chain's ``n_slow``, ``n_fast``, ``nonlinearity``, ``at``) choose the
+        structure; the rest are returned for :func:`~pwlreduce.symbolic.to_numeric` or
+        substitution.  For the other models: ``(symbolic(), values)``.
+        """
+        values = dict(values or {})
+        if self.numeric is None:
+            return self.symbolic(), values
+        import inspect
+
+        names = set(inspect.signature(self.symbolic).parameters)
+        structure = {k: v for k, v in values.items() if k in names}
+        return self.symbolic(**structure), {k: v for k, v in values.items() if k not in names}
 
 
 #: command-line name → model
@@ -133,6 +165,14 @@ MODELS: Mapping[str, ModelSpec] = {
         bilinear_stiffness_symbolic,
         0.01,
         "oscillator with bilinear stiffness k± (Sect. 5; Eqs. 43–46, parameters 59, ε = 0.01 of Fig. 11)",
+    ),
+    "chain": ModelSpec(
+        chain_symbolic,
+        CHAIN_EPS,
+        "n_slow bodies in series with n_fast wheels (εm, tire k/ε); one bilinear damper "
+        "(nonlinearity=damper, at=wheel) or spring (nonlinearity=spring, at=link); "
+        "n_slow=n_fast=1 is bilinear-damping",
+        chain_from_values,
     ),
 }
 

@@ -1,0 +1,709 @@
+"""n-DOF slow–fast CPWL chains: the quarter car of Sect. 2 generalised.
+
+The mechanical model
+--------------------
+``n_slow`` heavy bodies i = 1..N_s (mass m, displacement X_i) in series, neighbours connected by
+a spring k and a damper c (link i joins bodies i and i+1).  The chain is *free*: body 1 is not
+attached to a frame, so the bodies are carried by the wheels only (this is what makes the
+quarter car the case N_s = N_f = 1).  A frame appears only as the anchor of a nonlinear spring
+with ``at=0`` (below).
+
+``n_fast ≤ n_slow`` light wheels j = 1..N_f (mass εm, displacement z_j), wheel j under body
+b(j) = 1 + ⌊(j − 1) N_s / N_f⌋ (evenly spread, wheel 1 under body 1, at most one wheel per
+body), each with a suspension spring k and damper c to its body and a stiff tire spring k/ε to
+the ground ε r(t), r(t) = R sin Ωt (all wheels in phase; the ground displacement is ε r as in
+Eq. 2, so that the tire force is −(k/ε) z_j + k r).
+
+Equations of motion (Eqs. 1–2 for one body and one wheel)::
+
+    m Ẍ_i     = − Σ_links [k_l (X_i − X_l) + c (Ẋ_i − Ẋ_l)] − Σ_{j: b(j)=i} [k (X_i − z_j) + c_j (Ẋ_i − ż_j)]
+    ε m z̈_j   = k (X_b − z_j) + c_j (Ẋ_b − ż_j) − (k/ε)(z_j − ε r(t))
+
+One element is piecewise linear (``nonlinearity``):
+
+* ``"damper"``: the suspension damper of wheel ``at`` (1..N_f, default 1) is bilinear, c⁺ for
+  Ẋ_b − ż_at ≥ 0 and c⁻ otherwise (Eq. 3); the switching is on a fast state.
+* ``"spring"``: link ``at`` is a bilinear spring, k⁺ where its elongation d ≥ 0 and k⁻ where
+  d < 0 (Sect. 5's unilateral spring: k⁺ = k, k⁻ = 2k).  ``at = i`` in 1..N_s−1 is the link
+  between bodies i and i+1 with d = X_i − X_{i+1} (replacing its linear spring k);  ``at = 0`` is a
+  spring between the frame and body 1 with d = X_1 (a stop; k⁺ = 0 makes it unilateral).  Default
+  ``at = 1`` (``at = 0`` when N_s = 1).  The switching is on slow states.
+
+Scaled coordinates (Eq. 4, per body and per wheel), in this order::
+
+    x_{2i−1} = X_i,  x_{2i} = Ẋ_i                     (slow, 2 N_s states)
+    ε y_{2j−1} = z_j,  y_{2j} = Ẋ_{b(j)} − ż_j          (fast, 2 N_f states)
+
+so that ``x1`` is the displacement of body 1 and the state names are the defaults ``x1..``,
+``y1..`` of :class:`~pwlreduce.system.CPWLSystem`.  With N_s = N_f = 1 and the damper on wheel 1
+the system equals :func:`pwlreduce.models.bilinear_damping` block for block, ε-polynomial terms
+included.  Note the naming: the chain's ``n_slow``/``n_fast`` count *degrees of freedom*; the
+system has ``2 n_slow`` slow and ``2 n_fast`` fast states.
+
+The blocks are assembled directly as ε-polynomials (:meth:`CPWLSystem.from_blocks`), so a chain
+of 200 states builds in milliseconds; :func:`chain_symbolic` assembles the same blocks with sympy
+entries (for ``derive`` and closed forms on small chains) and :func:`chain_toml` writes them as a
+system file in the ``[blocks]`` format.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import ParameterError
+from .forcing import Forcing
+from .system import CPWLSystem
+
+__all__ = [
+    "NONLINEARITIES",
+    "CHAIN_DEFAULTS",
+    "CHAIN_PARAMETERS",
+    "ChainParameters",
+    "ChainLayout",
+    "chain",
+    "chain_from_values",
+    "chain_parameters",
+    "chain_layout",
+    "chain_symbolic",
+    "chain_toml",
+    "chain_physical",
+]
+
+#: the piecewise-linear element of a chain
+NONLINEARITIES = ("damper", "spring")
+
+#: default values (``at=None``: wheel 1 for the damper, link 1 — or the frame link 0 when
+#: ``n_slow == 1`` — for the spring).  m, k, c_plus, c_minus, R are the quarter car's (42);
+#: c, k_plus, k_minus those of Sect. 5 (59).
+CHAIN_DEFAULTS: Mapping[str, Any] = {
+    "n_slow": 2,
+    "n_fast": 2,
+    "m": 1.0,
+    "k": 1.0,
+    "c": 0.1,
+    "c_plus": 0.1,
+    "c_minus": 0.5,
+    "k_plus": 1.0,
+    "k_minus": 2.0,
+    "R": 1.0,
+    "nonlinearity": "damper",
+    "at": None,
+}
+#: names accepted by :func:`chain` and ``--set``
+CHAIN_PARAMETERS = tuple(CHAIN_DEFAULTS)
+#: the numeric (physical) parameters, i.e. the ones a symbolic chain keeps as symbols
+_PHYSICAL = ("m", "k", "c", "c_plus", "c_minus", "k_plus", "k_minus", "R")
+
+#: default ε of the registered model (that of the quarter car's FRCs, Fig. 7)
+CHAIN_EPS = 0.1
+
+
+# -- parameters ----------------------------------------------------------------------------------
+def _integer(name: str, value, low: int, high: int | None = None) -> int:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"chain: argument '{name}' must be an integer, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(number) or not number.is_integer():
+        raise ParameterError(f"chain: argument '{name}' must be an integer, got {value!r}")
+    n = int(number)
+    if n < low or (high is not None and n > high):
+        rng = f"≥ {low}" if high is None else f"in {low}..{high}"
+        raise ParameterError(f"chain: argument '{name}' must be an integer {rng}, got {n}")
+    return n
+
+
+def _number(name: str, value, positive: bool = False, nonnegative: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"chain: argument '{name}' must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(f"chain: argument '{name}' must be a finite number, got {value!r}")
+    if positive and not number > 0:
+        raise ParameterError(f"chain: argument '{name}' must be > 0, got {number:g}")
+    if nonnegative and number < 0:
+        raise ParameterError(f"chain: argument '{name}' must be ≥ 0, got {number:g}")
+    return number
+
+
+@dataclass(frozen=True)
+class ChainParameters:
+    """Validated parameters of a chain (see the module docstring for their meaning).
+
+    Build with :func:`chain_parameters`; ``at`` is resolved (never None).
+    """
+
+    n_slow: int
+    n_fast: int
+    m: float
+    k: float
+    c: float
+    c_plus: float
+    c_minus: float
+    k_plus: float
+    k_minus: float
+    R: float
+    nonlinearity: str
+    at: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def numeric(self) -> dict[str, float]:
+        """Every parameter as a float (``nonlinearity`` as its index in :data:`NONLINEARITIES`), for
+        :attr:`CPWLSystem.params`."""
+        out = {key: float(v) for key, v in asdict(self).items() if key != "nonlinearity"}
+        out["nonlinearity"] = float(NONLINEARITIES.index(self.nonlinearity))
+        return out
+
+
+def chain_parameters(values: Mapping[str, Any] | None = None, **kwargs) -> ChainParameters:
+    """Defaults (:data:`CHAIN_DEFAULTS`) overridden by ``values`` and ``kwargs``, validated.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name (the message lists the valid ones) or a value out of range (the
+        message names the argument).
+    """
+    given = dict(values or {})
+    given.update(kwargs)
+    unknown = [key for key in given if key not in CHAIN_DEFAULTS]
+    if unknown:
+        hint = ""
+        if any(key in ("eps", "epsilon") for key in unknown):
+            hint = " (ε is not a model parameter: pass it as argument 'eps')"
+        raise ParameterError(
+            f"unknown parameter(s) {', '.join(map(repr, unknown))} for model 'chain'{hint}; "
+            f"valid parameters: {', '.join(CHAIN_PARAMETERS)}"
+        )
+    v = {**CHAIN_DEFAULTS, **given}
+    n_slow = _integer("n_slow", v["n_slow"], 1)
+    n_fast = _integer("n_fast", v["n_fast"], 1)
+    if n_fast > n_slow:
+        raise ParameterError(
+            f"chain: argument 'n_fast' must be ≤ n_slow = {n_slow} (one wheel under each body at most), got {n_fast}"
+        )
+    nonlin = v["nonlinearity"]
+    if isinstance(nonlin, (int, float)) and not isinstance(nonlin, bool) and float(nonlin) in (0.0, 1.0):
+        nonlin = NONLINEARITIES[int(nonlin)]  # the code stored in CPWLSystem.params
+    if not isinstance(nonlin, str) or nonlin.strip().lower() not in NONLINEARITIES:
+        raise ParameterError(
+            f"chain: argument 'nonlinearity' must be one of {', '.join(map(repr, NONLINEARITIES))}, got {nonlin!r}"
+        )
+    nonlin = nonlin.strip().lower()
+    if nonlin == "damper":
+        at = 1 if v["at"] is None else _integer("at", v["at"], 1, n_fast)
+    else:
+        at = (1 if n_slow >= 2 else 0) if v["at"] is None else _integer("at", v["at"], 0, n_slow - 1)
+    return ChainParameters(
+        n_slow=n_slow,
+        n_fast=n_fast,
+        m=_number("m", v["m"], positive=True),
+        k=_number("k", v["k"], positive=True),
+        c=_number("c", v["c"], nonnegative=True),
+        c_plus=_number("c_plus", v["c_plus"], nonnegative=True),
+        c_minus=_number("c_minus", v["c_minus"], nonnegative=True),
+        k_plus=_number("k_plus", v["k_plus"], nonnegative=True),
+        k_minus=_number("k_minus", v["k_minus"], nonnegative=True),
+        R=_number("R", v["R"]),
+        nonlinearity=nonlin,
+        at=at,
+    )
+
+
+# -- layout ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ChainLayout:
+    """Where each body and wheel lives in the state vector (0-based indices).
+
+    Attributes
+    ----------
+    n_slow, n_fast : int
+        Bodies and wheels (degrees of freedom).
+    wheel_body : tuple of int
+        1-based body under which each wheel sits.
+    """
+
+    n_slow: int
+    n_fast: int
+    wheel_body: tuple[int, ...]
+
+    @property
+    def n_slow_states(self) -> int:
+        return 2 * self.n_slow
+
+    @property
+    def n_fast_states(self) -> int:
+        return 2 * self.n_fast
+
+    @property
+    def n_states(self) -> int:
+        return self.n_slow_states + self.n_fast_states
+
+    def displacement(self, body: int) -> int:
+        """Index of X_body (x_{2i−1})."""
+        return 2 * (body - 1)
+
+    def velocity(self, body: int) -> int:
+        """Index of Ẋ_body (x_{2i})."""
+        return 2 * (body - 1) + 1
+
+    def wheel_position(self, wheel: int) -> int:
+        """Index of y_{2j−1} = z_j / ε."""
+        return self.n_slow_states + 2 * (wheel - 1)
+
+    def wheel_relative_velocity(self, wheel: int) -> int:
+        """Index of y_{2j} = Ẋ_b − ż_j."""
+        return self.n_slow_states + 2 * (wheel - 1) + 1
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(f"x{i + 1}" for i in range(self.n_slow_states)) + tuple(
+            f"y{i + 1}" for i in range(self.n_fast_states)
+        )
+
+    def describe(self) -> dict[str, str]:
+        """State name → physical meaning."""
+        names = self.state_names
+        out = {}
+        for i in range(1, self.n_slow + 1):
+            out[names[self.displacement(i)]] = f"X_{i} (displacement of body {i})"
+            out[names[self.velocity(i)]] = f"dX_{i}/dt (velocity of body {i})"
+        for j, b in enumerate(self.wheel_body, start=1):
+            out[names[self.wheel_position(j)]] = f"z_{j}/eps (wheel {j} under body {b})"
+            out[names[self.wheel_relative_velocity(j)]] = f"dX_{b}/dt - dz_{j}/dt (suspension velocity of wheel {j})"
+        return out
+
+
+def chain_layout(n_slow: int, n_fast: int) -> ChainLayout:
+    """The layout of a chain with ``n_slow`` bodies and ``n_fast`` wheels."""
+    n_slow = _integer("n_slow", n_slow, 1)
+    n_fast = _integer("n_fast", n_fast, 1, n_slow)
+    return ChainLayout(n_slow, n_fast, tuple(1 + (j * n_slow) // n_fast for j in range(n_fast)))
+
+
+# -- assembly (shared by the numeric and the symbolic build) ------------------------------------------
+def _assemble(p: ChainParameters, q: Mapping[str, Any], zeros):
+    """ε-coefficients of the blocks of both regions, the forcing row values and the normal.
+
+    ``q`` holds the physical parameters as numbers or sympy symbols, ``zeros(shape)`` makes an
+    array of that kind.  Returns ``blocks[side][name] = [M_0, M_1, ...]``, ``forcing`` (n,) the
+    coefficient of sin Ωt, and ``normal`` (n,) (numbers).
+    """
+    lay = chain_layout(p.n_slow, p.n_fast)
+    s, f = lay.n_slow_states, lay.n_fast_states
+    m, k = q["m"], q["k"]
+    blocks = {}
+    for side in ("plus", "minus"):
+        A = [zeros((s, s))]
+        B = [zeros((s, f)), zeros((s, f))]
+        C = [zeros((f, s)), zeros((f, s))]
+        D = [zeros((f, f)), zeros((f, f)), zeros((f, f))]
+        for i in range(1, p.n_slow + 1):
+            A[0][lay.displacement(i), lay.velocity(i)] += 1
+        # links between neighbours: link l joins bodies l and l+1
+        for link in range(1, p.n_slow):
+            kl = k
+            if p.nonlinearity == "spring" and p.at == link:
+                kl = q["k_plus"] if side == "plus" else q["k_minus"]
+            a, b = link, link + 1
+            for body, sign in ((a, 1), (b, -1)):
+                row = lay.velocity(body)
+                A[0][row, lay.displacement(a)] += -sign * kl / m
+                A[0][row, lay.displacement(b)] += sign * kl / m
+                A[0][row, lay.velocity(a)] += -sign * q["c"] / m
+                A[0][row, lay.velocity(b)] += sign * q["c"] / m
+        if p.nonlinearity == "spring" and p.at == 0:  # frame link on body 1
+            kf = q["k_plus"] if side == "plus" else q["k_minus"]
+            A[0][lay.velocity(1), lay.displacement(1)] += -kf / m
+        # wheels
+        for j, body in enumerate(lay.wheel_body, start=1):
+            cj = q["c"]
+            if p.nonlinearity == "damper" and p.at == j:
+                cj = q["c_plus"] if side == "plus" else q["c_minus"]
+            row, y1, y2 = lay.velocity(body), lay.wheel_position(j) - s, lay.wheel_relative_velocity(j) - s
+            # body: −(k/m)(X_b − ε y1_j) − (c_j/m) y2_j
+            A[0][row, lay.displacement(body)] += -k / m
+            B[1][row, y1] += k / m
+            B[0][row, y2] += -cj / m
+        for j, body in enumerate(lay.wheel_body, start=1):
+            cj = q["c"]
+            if p.nonlinearity == "damper" and p.at == j:
+                cj = q["c_plus"] if side == "plus" else q["c_minus"]
+            row_b = lay.velocity(body)
+            y1, y2 = lay.wheel_position(j) - s, lay.wheel_relative_velocity(j) - s
+            # ε ẏ1_j = ż_j = Ẋ_b − y2_j
+            C[0][y1, lay.velocity(body)] += 1
+            D[0][y1, y2] += -1
+            # ε ẏ2_j = ε Ẍ_b − (1/m)[k (X_b − ε y1_j) + c_j y2_j] + (k/m)(y1_j − r)
+            C[0][y2, lay.displacement(body)] += -k / m
+            D[0][y2, y1] += k / m
+            D[0][y2, y2] += -cj / m
+            D[1][y2, y1] += k / m
+            for col in range(s):
+                C[1][y2, col] += A[0][row_b, col]
+            for col in range(f):
+                D[1][y2, col] += B[0][row_b, col]
+                D[2][y2, col] += B[1][row_b, col]
+        blocks[side] = {"A": A, "B": B, "C": C, "D": D}
+    forcing = zeros((s + f,))
+    for j in range(1, p.n_fast + 1):
+        forcing[lay.wheel_relative_velocity(j)] += -k * q["R"] / m
+    normal = np.zeros(s + f)
+    if p.nonlinearity == "damper":
+        normal[lay.wheel_relative_velocity(p.at)] = 1.0
+    elif p.at == 0:
+        normal[lay.displacement(1)] = 1.0
+    else:
+        normal[lay.displacement(p.at)] = 1.0
+        normal[lay.displacement(p.at + 1)] = -1.0
+    return lay, blocks, forcing, normal
+
+
+def _assemble_fast(p: ChainParameters):
+    """Vectorised numeric assembly (the same equations as :func:`_assemble`), O(n²) memory only."""
+    lay = chain_layout(p.n_slow, p.n_fast)
+    s, f = lay.n_slow_states, lay.n_fast_states
+    m, k, c = p.m, p.k, p.c
+    bodies = np.arange(1, p.n_slow + 1)
+    X, V = 2 * (bodies - 1), 2 * (bodies - 1) + 1
+    wb = np.asarray(lay.wheel_body)
+    wj = np.arange(p.n_fast)
+    Y1, Y2 = 2 * wj, 2 * wj + 1
+    blocks = {}
+    for side in ("plus", "minus"):
+        A0 = np.zeros((s, s))
+        A0[X, V] = 1.0
+        kl = np.full(p.n_slow - 1, k)
+        if p.nonlinearity == "spring" and p.at >= 1:
+            kl[p.at - 1] = p.k_plus if side == "plus" else p.k_minus
+        a, b = X[:-1], X[1:]
+        va, vb = V[:-1], V[1:]
+        # body a: −kl (Xa − Xb) − c (Va − Vb); body b: + the same
+        np.add.at(A0, (va, a), -kl / m)
+        np.add.at(A0, (va, b), kl / m)
+        np.add.at(A0, (va, va), -c / m)
+        np.add.at(A0, (va, vb), c / m)
+        np.add.at(A0, (vb, a), kl / m)
+        np.add.at(A0, (vb, b), -kl / m)
+        np.add.at(A0, (vb, va), c / m)
+        np.add.at(A0, (vb, vb), -c / m)
+        if p.nonlinearity == "spring" and p.at == 0:
+            A0[V[0], X[0]] += -(p.k_plus if side == "plus" else p.k_minus) / m
+        cw = np.full(p.n_fast, c)
+        if p.nonlinearity == "damper":
+            cw[p.at - 1] = p.c_plus if side == "plus" else p.c_minus
+        rows = V[wb - 1]
+        np.add.at(A0, (rows, X[wb - 1]), -k / m)
+        B0, B1 = np.zeros((s, f)), np.zeros((s, f))
+        B1[rows, Y1] += k / m
+        B0[rows, Y2] += -cw / m
+        C0, C1 = np.zeros((f, s)), np.zeros((f, s))
+        D0, D1, D2 = np.zeros((f, f)), np.zeros((f, f)), np.zeros((f, f))
+        C0[Y1, rows] += 1.0
+        D0[Y1, Y2] += -1.0
+        C0[Y2, X[wb - 1]] += -k / m
+        D0[Y2, Y1] += k / m
+        D0[Y2, Y2] += -cw / m
+        D1[Y2, Y1] += k / m
+        C1[Y2] += A0[rows]
+        D1[Y2] += B0[rows]
+        D2[Y2] += B1[rows]
+        blocks[side] = {"A": [A0], "B": [B0, B1], "C": [C0, C1], "D": [D0, D1, D2]}
+    forcing = np.zeros(s + f)
+    forcing[s + Y2] = -k * p.R / m
+    normal = np.zeros(s + f)
+    if p.nonlinearity == "damper":
+        normal[s + Y2[p.at - 1]] = 1.0
+    elif p.at == 0:
+        normal[X[0]] = 1.0
+    else:
+        normal[X[p.at - 1]] = 1.0
+        normal[X[p.at]] = -1.0
+    return lay, blocks, forcing, normal
+
+
+# -- numeric build ---------------------------------------------------------------------------------
+def chain(eps: float = CHAIN_EPS, **params) -> CPWLSystem:
+    """A chain of ``n_slow`` bodies and ``n_fast`` wheels with one bilinear element, as a numeric system.
+
+    Parameters
+    ----------
+    eps : float
+        ε > 0 (wheel mass εm, tire stiffness k/ε).  Default 0.1.
+    **params
+        ``n_slow`` (2), ``n_fast`` (2, ≤ n_slow), ``m`` (1), ``k`` (1), ``c`` (0.1), ``c_plus``
+        (0.1), ``c_minus`` (0.5), ``k_plus`` (1), ``k_minus`` (2), ``R`` (1),
+        ``nonlinearity`` (``"damper"`` or ``"spring"``), ``at`` (wheel 1..n_fast for the damper;
+        link 0..n_slow−1 for the spring, 0 = frame–body 1; default 1, or 0 when n_slow = 1).
+
+    Returns
+    -------
+    CPWLSystem
+        With 2 n_slow slow and 2 n_fast fast states (ordering in the module docstring); ``params``
+        holds every parameter as a float (``nonlinearity``: 0 damper, 1 spring).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown parameter or a value out of range (the message names it).
+    """
+    p = chain_parameters(params)
+    lay, blocks, forcing, normal = _assemble_fast(p)
+    bp, bm = blocks["plus"], blocks["minus"]
+    n = lay.n_states
+    frc = Forcing.from_terms(n, {("sin", 1): forcing})
+    return CPWLSystem.from_blocks(
+        (bp["A"], bm["A"]),
+        (bp["B"], bm["B"]),
+        (bp["C"], bm["C"]),
+        (bp["D"], bm["D"]),
+        normal,
+        eps,
+        frc,
+        state_names=lay.state_names,
+        params=p.numeric(),
+        name="chain",
+    )
+
+
+def chain_from_values(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
+    """:func:`chain` with the parameters as a mapping (the registry's numeric builder)."""
+    return chain(eps, **dict(values or {}))
+
+
+def chain_physical(**params):
+    """The chain as a second-order system in physical coordinates, for cross-checks.
+
+    Returns the mass matrix, per region the damping and stiffness matrices, and the ground input,
+    for q = (X_1..X_Ns, z_1..z_Nf)::
+
+        M q̈ + C± q̇ + K±(ε) q = g sin Ωt,   K± = K0± + K1/ε,  g = k R e_wheels
+
+    Returns
+    -------
+    dict with ``M0`` (mass matrix at ε⁰: bodies m, wheels 0), ``M1`` (wheels m, so M = M0 + ε M1),
+    ``C_plus``, ``C_minus``, ``K_plus``, ``K_minus`` (the ε⁰ stiffness), ``K_tire`` (k on the wheels,
+    the stiffness k/ε is ``K_tire / ε``), ``g`` (ground input amplitude: k R per wheel),
+    ``layout``.
+    """
+    p = chain_parameters(params)
+    lay = chain_layout(p.n_slow, p.n_fast)
+    N, Nf = p.n_slow, p.n_fast
+    n = N + Nf
+    M0, M1 = np.zeros((n, n)), np.zeros((n, n))
+    M0[:N, :N] = np.eye(N) * p.m
+    M1[N:, N:] = np.eye(Nf) * p.m
+    out = {"M0": M0, "M1": M1, "layout": lay}
+
+    def add_element(Mat, i, j, value):  # element between dofs i, j (j None: to the frame)
+        Mat[i, i] += value
+        if j is not None:
+            Mat[j, j] += value
+            Mat[i, j] -= value
+            Mat[j, i] -= value
+
+    for side in ("plus", "minus"):
+        Kmat, Cmat = np.zeros((n, n)), np.zeros((n, n))
+        for link in range(1, N):
+            kl = p.k
+            if p.nonlinearity == "spring" and p.at == link:
+                kl = p.k_plus if side == "plus" else p.k_minus
+            add_element(Kmat, link - 1, link, kl)
+            add_element(Cmat, link - 1, link, p.c)
+        if p.nonlinearity == "spring" and p.at == 0:
+            add_element(Kmat, 0, None, p.k_plus if side == "plus" else p.k_minus)
+        for j, body in enumerate(lay.wheel_body):
+            cj = p.c
+            if p.nonlinearity == "damper" and p.at == j + 1:
+                cj = p.c_plus if side == "plus" else p.c_minus
+            add_element(Kmat, body - 1, N + j, p.k)
+            add_element(Cmat, body - 1, N + j, cj)
+        out[f"K_{side}"] = Kmat
+        out[f"C_{side}"] = Cmat
+    Kt = np.zeros((n, n))
+    Kt[N:, N:] = np.eye(Nf) * p.k
+    out["K_tire"] = Kt
+    g = np.zeros(n)
+    g[N:] = p.k * p.R
+    out["g"] = g
+    return out
+
+
+# -- symbolic build and system files ---------------------------------------------------------------
+def _structure_key(values: Mapping[str, Any] | None):
+    p = chain_parameters(values)
+    return p.n_slow, p.n_fast, p.nonlinearity, p.at
+
+
+def _symbolic_blocks(n_slow, n_fast, nonlinearity, at):
+    import sympy
+
+    from . import symbolic as S
+
+    p = chain_parameters(n_slow=n_slow, n_fast=n_fast, nonlinearity=nonlinearity, at=at)
+    q = {name: S.parameter_symbol(name) for name in _PHYSICAL}
+
+    def zeros(shape):
+        return np.full(shape, sympy.Integer(0), dtype=object)
+
+    lay, blocks, forcing, normal = _assemble(p, q, zeros)
+    return p, q, lay, blocks, forcing, normal
+
+
+@lru_cache(maxsize=32)
+def _chain_symbolic_cached(n_slow: int, n_fast: int, nonlinearity: str, at: int):
+    import sympy
+
+    from . import symbolic as S
+
+    p, q, lay, blocks, forcing, normal = _symbolic_blocks(n_slow, n_fast, nonlinearity, at)
+    x, y = S.state_symbols(lay.n_slow_states, lay.n_fast_states)
+    xv, yv = sympy.Matrix(x), sympy.Matrix(y)
+
+    def poly(mats, vec):
+        out = sympy.zeros(mats[0].shape[0], 1)
+        for d, M in enumerate(mats):
+            out += S.epsilon**d * (sympy.Matrix(M) * vec)
+        return out
+
+    r = q["R"] * sympy.sin(S.Omega * S.t)
+    fg = {}
+    for side in ("plus", "minus"):
+        b = blocks[side]
+        f_ = poly(b["A"], xv) + poly(b["B"], yv)
+        g_ = poly(b["C"], xv) + poly(b["D"], yv)
+        g_ = g_ + sympy.Matrix(forcing[lay.n_slow_states :]) / q["R"] * r
+        fg[side] = (f_.applyfunc(sympy.expand), g_.applyfunc(sympy.expand))
+    switching = sum((sympy.Integer(int(v)) * st for v, st in zip(normal, x + y) if v), sympy.Integer(0))
+    used = set()
+    for side in ("plus", "minus"):
+        for e in list(fg[side][0]) + list(fg[side][1]):
+            used |= e.free_symbols
+    defaults = chain_parameters().as_dict()
+    params = {q[name]: float(defaults[name]) for name in _PHYSICAL if q[name] in used}
+    return S.SymbolicSystem(
+        slow=x,
+        fast=y,
+        f_plus=list(fg["plus"][0]),
+        f_minus=list(fg["minus"][0]),
+        g_plus=list(fg["plus"][1]),
+        g_minus=list(fg["minus"][1]),
+        switching=switching,
+        params=params,
+        name="chain",
+    )
+
+
+def chain_symbolic(n_slow=CHAIN_DEFAULTS["n_slow"], n_fast=CHAIN_DEFAULTS["n_fast"], nonlinearity="damper", at=None):
+    """The chain with the given structure as a :class:`~pwlreduce.symbolic.SymbolicSystem`.
+
+    The physical parameters (m, k, c, c_plus, c_minus, k_plus, k_minus, R) stay symbols (those
+    that occur; defaults of :data:`CHAIN_DEFAULTS`).  Meant for small chains: the sympy build
+    grows like n² (about a second for 20 states).
+    """
+    p = chain_parameters(n_slow=n_slow, n_fast=n_fast, nonlinearity=nonlinearity, at=at)
+    return _chain_symbolic_cached(p.n_slow, p.n_fast, p.nonlinearity, p.at)
+
+
+def _toml_entry(mats, i, j) -> str | float:
+    import sympy
+
+    from . import symbolic as S
+
+    expr = sum((S.epsilon**d * M[i, j] for d, M in enumerate(mats)), sympy.Integer(0))
+    expr = sympy.expand(expr)
+    if expr == 0:
+        return 0
+    if expr.is_number:
+        return float(expr)
+    return str(expr)
+
+
+def chain_toml(eps: float | None = CHAIN_EPS, **params) -> str:
+    """A system file (``[blocks]`` format of :mod:`pwlreduce.systemfile`) describing the chain.
+
+    The structure (``n_slow``, ``n_fast``, ``nonlinearity``, ``at``) is fixed in the file; the
+    physical parameters become its ``[parameters]`` (so ``--set`` still works on them) and every
+    matrix entry an expression in them and ``epsilon``.  ``pwlreduce ... --system FILE`` then
+    reads the chain like any other system file.  Meant for small chains (the file has n² entries).
+
+    Returns
+    -------
+    str
+        TOML text.
+    """
+    import json
+
+    p = chain_parameters(params)
+    _, q, lay, blocks, forcing, normal = _symbolic_blocks(p.n_slow, p.n_fast, p.nonlinearity, p.at)
+    s, f = lay.n_slow_states, lay.n_fast_states
+
+    def fmt(value):
+        return json.dumps(value, ensure_ascii=False)
+
+    def matrix(mats, rows, cols) -> str:
+        lines = []
+        for i in range(rows):
+            lines.append("  [" + ", ".join(fmt(_toml_entry(mats, i, j)) for j in range(cols)) + "]")
+        return "[\n" + ",\n".join(lines) + "\n]"
+
+    used = set()
+    for side in ("plus", "minus"):
+        for mats in blocks[side].values():
+            for M in mats:
+                for e in M.ravel():
+                    used |= getattr(e, "free_symbols", set())
+    used.add(q["R"])  # the forcing amplitude -k*R/m
+    values = p.as_dict()
+    desc = (
+        f"chain of {p.n_slow} bodies and {p.n_fast} wheels, bilinear {p.nonlinearity} at "
+        f"{'wheel' if p.nonlinearity == 'damper' else 'link'} {p.at} (pwlreduce.chain)"
+    )
+    out = [
+        "# Generated by pwlreduce.chain.chain_toml: see the docstring of pwlreduce.chain for the model.",
+        "# States: " + "; ".join(f"{k} = {v}" for k, v in lay.describe().items()),
+        f"name = {fmt('chain')}",
+        f"description = {fmt(desc)}",
+    ]
+    if eps is not None:
+        out.append(f"eps = {float(eps)!r}")
+    out.append("")
+    out.append("[parameters]")
+    for name in _PHYSICAL:
+        if q[name] in used:
+            out.append(f"{name} = {float(values[name])!r}")
+    out.append("")
+    out.append("[blocks]")
+    out.append(f"slow = {fmt(list(lay.state_names[:s]))}")
+    out.append(f"fast = {fmt(list(lay.state_names[s:]))}")
+    shapes = {"A": (s, s), "B": (s, f), "C": (f, s), "D": (f, f)}
+    for name, (rows, cols) in shapes.items():
+        same = all(
+            _toml_entry(blocks["plus"][name], i, j) == _toml_entry(blocks["minus"][name], i, j)
+            for i in range(rows)
+            for j in range(cols)
+        )
+        if same:
+            out.append(f"{name} = {matrix(blocks['plus'][name], rows, cols)}")
+        else:
+            for side in ("plus", "minus"):
+                out.append(f"{name}_{side} = {matrix(blocks[side][name], rows, cols)}")
+    out.append("")
+    out.append("[switching]")
+    out.append(f"normal = {fmt([int(v) for v in normal])}")
+    for j in range(1, p.n_fast + 1):
+        out.append("")
+        out.append("[[forcing]]")
+        out.append(f"state = {fmt(lay.state_names[lay.wheel_relative_velocity(j)])}")
+        out.append('kind = "sin"')
+        out.append("harmonic = 1")
+        out.append('amplitude = "-k*R/m"')
+    return "\n".join(out) + "\n"
