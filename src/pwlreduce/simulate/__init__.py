@@ -1,0 +1,33 @@
+"""Simulation of full and reduced models: exact event-driven propagation and a scipy backend.
+
+``simulate(model, t_span, z0, omega=…)`` returns a :class:`Trajectory` sampled on a time grid,
+with the list of switching events and the lifted full state; ``flow(model_rt, z0, t0, t1,
+jacobian=True)`` is the fast flow map with its exact Jacobian for shooting and continuation.
+
+The exact method propagates each region in closed form (eigen-decomposition plus the periodic
+particular solution of a Sylvester equation; a dyadic expm ladder where that is ill-conditioned)
+and locates every event with certified Taylor bounds on the switching functions, which are
+exponential polynomials inside a region.
+"""
+
+from ._api import simulate
+from .exact import flow, saltation_matrix
+from .filippov import SlidingIntersectionError, filippov_flow
+from .result import EVENT_KINDS, Event, FlowResult, Trajectory
+from .strategies import METHODS, SCIPY_METHODS, Exact, Scipy
+
+__all__ = [
+    "simulate",
+    "flow",
+    "saltation_matrix",
+    "filippov_flow",
+    "SlidingIntersectionError",
+    "Trajectory",
+    "Event",
+    "FlowResult",
+    "Exact",
+    "Scipy",
+    "METHODS",
+    "SCIPY_METHODS",
+    "EVENT_KINDS",
+]

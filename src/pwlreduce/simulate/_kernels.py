@@ -1,0 +1,824 @@
+"""Compiled kernels of the exact simulator (numba, ``cache=True``).
+
+Everything that runs once per look-ahead interval or per root-finding iteration lives here; the
+Python driver in :mod:`.exact` only prepares the per-region data (:mod:`._regions`), calls
+:func:`propagate`, and turns its buffers into :class:`~.result.Event` objects.
+
+Two representations of the flow inside one region r
+---------------------------------------------------
+*modal* (``MODE_MODAL``): with M_r = V diag(λ) V⁻¹ and the periodic particular solution
+z_p(t) = P φ(t) (M_r P − P ΩΛ = −N_r), the exact solution from (t_a, z_a) is
+
+    z(t) = P φ(t) + Re( V diag(e^{λ (t − t_a)}) w ),     w = V⁻¹ (z_a − P φ(t_a)),
+
+and every switching function is an exponential polynomial
+
+    s_j(t_a + τ) = Re Σ_k c_jk e^{λ_k τ} + g_j · φ(t_a + τ),   c_jk = (S_z V)_jk w_k,
+    g_j = S_phi[j] + S_z[j] P,
+
+whose derivatives are exact and whose derivatives on [τ, τ + H] are bounded by
+
+    |s_j^{(p)}| ≤ Σ_k |c_jk e^{λ_k τ}| |λ_k|^p e^{max(Re λ_k, 0) H} + Σ_h |g_j,h| (hΩ)^p.
+
+*ladder* (``MODE_LADDER``, the fallback for ill-conditioned or resonant regions): the augmented
+state Z = (z, φ) obeys Ż = G Z with G = PWAModel.augmented(r); the propagators
+E_l = expm(G h_f 2^{-l}), l = 0 … n_levels − 1, are precomputed, steps are dyadic fractions of
+h_f, and |s_j^{(p)}| on a step of length H is bounded by ‖S̃_j G^p‖₂ ‖Z‖₂ e^{μ₂(G) H} with μ₂ the
+logarithmic 2-norm.
+
+Certified root exclusion
+------------------------
+On an interval (τ, τ + H] and for the current side σ_j ∈ {+1, −1} of surface j, with
+a_q = σ_j s_j^{(q)}(τ), K_p the bounds above and ν_j a round-off band
+(``noise_rtol`` × the size of the terms of s_j), the surface is
+
+* *clear* (no crossing) if  a_0 + ν + a_1 v − K_2 v²/2 > 0  or
+  a_0 + ν + a_1 v + a_2 v²/2 − K_3 v³/6 > 0  for all v in (0, H]  (Taylor with remainder);
+* *monotone* if |s'| cannot vanish:  |s_1| − K_2 H > 0  or  b_1 + b_2 v − K_3 v²/2 > 0 on (0, H]
+  (b = sign · (s_1, s_2)); then it crosses iff σ s(τ + H) < −ν, and the crossing is unique;
+* *unresolved* otherwise: H is reduced and the test repeated.
+
+A crossing is a sign change beyond the band ν; a trajectory that only touches the band is
+reported as "grazing" (kind 1) where the quadratic Taylor model has its minimum inside the band.
+The earliest crossing among all surfaces ends the segment; simultaneous crossings are processed
+one after the other (zero-length segments).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+from numba import njit
+
+MODE_MODAL = 0
+MODE_LADDER = 1
+
+KIND_CROSSING = 0
+KIND_GRAZING = 1
+KIND_SLIDING = 2
+
+STATUS_DONE = 0
+STATUS_SLIDING = 1
+STATUS_BUFFER = 2
+STATUS_TOO_MANY = -1
+STATUS_STALLED = -2
+
+CLS_CLEAR = 0
+CLS_MONOTONE = 1
+CLS_UNRESOLVED = 2
+CLS_ACROSS = 3
+
+#: consecutive look-ahead steps shorter than 1e3·h_min before the kernel gives up
+_MAX_SMALL_STEPS = 200_000
+
+
+# -- small helpers ------------------------------------------------------------------------------
+@njit(cache=True)
+def fill_phi(t, omega, nh, out):
+    """φ(t) into ``out`` (same arithmetic as :func:`pwlreduce.forcing.basis`)."""
+    out[0] = 1.0
+    for h in range(1, nh + 1):
+        a = t * (h * omega)
+        out[2 * h - 1] = math.cos(a)
+        out[2 * h] = math.sin(a)
+
+
+@njit(cache=True)
+def _fill_dphi(phi, omega, nh, out):
+    """dφ/dt = ΩΛ φ into ``out``."""
+    out[0] = 0.0
+    for h in range(1, nh + 1):
+        w = h * omega
+        out[2 * h - 1] = -w * phi[2 * h]
+        out[2 * h] = w * phi[2 * h - 1]
+
+
+@njit(cache=True)
+def _cubic_positive(c0, c1, c2, c3, H):
+    """Whether c0 + c1 v + c2 v² + c3 v³ > 0 for every v in (0, H], given c0 ≥ 0."""
+    pH = c0 + H * (c1 + H * (c2 + H * c3))
+    if not pH > 0.0:
+        return False
+    if c3 == 0.0:
+        if c2 > 0.0:
+            v = -c1 / (2.0 * c2)
+            if 0.0 < v < H and not (c0 + v * (c1 + v * c2)) > 0.0:
+                return False
+        elif c2 == 0.0 and c0 == 0.0 and not c1 > 0.0:
+            return False
+        return True
+    disc = 4.0 * c2 * c2 - 12.0 * c3 * c1
+    if disc < 0.0:
+        # p is monotone; p(0) = c0 ≥ 0 and p(H) > 0
+        return c0 > 0.0 or c1 > 0.0 or (c1 == 0.0 and c2 > 0.0) or (c1 == 0.0 and c2 == 0.0 and c3 > 0.0)
+    sq = math.sqrt(disc)
+    for v in ((-2.0 * c2 - sq) / (6.0 * c3), (-2.0 * c2 + sq) / (6.0 * c3)):
+        if 0.0 < v < H and not (c0 + v * (c1 + v * (c2 + v * c3))) > 0.0:
+            return False
+    if c0 == 0.0:
+        # p(v) ~ c1 v (or c2 v², c3 v³) near 0: its leading coefficient must be positive
+        if c1 != 0.0:
+            return c1 > 0.0
+        if c2 != 0.0:
+            return c2 > 0.0
+        return c3 > 0.0
+    return True
+
+
+@njit(cache=True)
+def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
+    """Classify surface j on (τ, τ + H]; see the module docstring.
+
+    Returns
+    -------
+    cls : int
+        CLS_CLEAR, CLS_MONOTONE, CLS_UNRESOLVED or CLS_ACROSS (already beyond the band at τ).
+    """
+    a0 = sg * s0 + nu
+    if a0 < 0.0:
+        return CLS_ACROSS
+    a1 = sg * s1
+    a2 = sg * s2
+    if a0 + a1 * H - 0.5 * K2 * H * H > 0.0:
+        return CLS_CLEAR
+    if K3 > 0.0:
+        if _cubic_positive(a0, a1, 0.5 * a2, -K3 / 6.0, H):
+            return CLS_CLEAR
+    elif K2 == 0.0:
+        # s is affine on the interval: the end value decides
+        return CLS_MONOTONE
+    # monotone: s' does not vanish on (0, H]
+    if abs(s1) > nu1 and abs(s1) - K2 * H > 0.0:
+        return CLS_MONOTONE
+    if abs(s1) > nu1:
+        sgn = 1.0 if s1 > 0.0 else -1.0
+        b1 = abs(s1)
+    else:
+        sgn = 1.0 if s2 > 0.0 else -1.0
+        b1 = 0.0
+    b2 = sgn * s2
+    if (b1 > 0.0 or b2 > 0.0) and b1 + b2 * H - 0.5 * K3 * H * H > 0.0:
+        return CLS_MONOTONE
+    return CLS_UNRESOLVED
+
+
+@njit(cache=True)
+def _clear_step(sg, s0, s1, nu, K2):
+    """Largest H with a0 + a1 H − K2 H²/2 > 0 (the order-2 certificate), a0 = σ s0 + ν."""
+    a0 = sg * s0 + nu
+    a1 = sg * s1
+    if a0 <= 0.0:
+        return 0.0
+    if K2 > 0.0:
+        return (a1 + math.sqrt(a1 * a1 + 2.0 * K2 * a0)) / K2
+    if a1 < 0.0:
+        return -a0 / a1
+    return np.inf
+
+
+@njit(cache=True)
+def _graze_point(sg, s0, s1, s2, nu, H):
+    """τ-offset of a touch of the band inside (0, H], or −1."""
+    a1 = sg * s1
+    a2 = sg * s2
+    if a1 < 0.0 and a2 > 0.0:
+        v = -a1 / a2
+        if 0.0 < v <= H:
+            smin = sg * s0 + a1 * v + 0.5 * a2 * v * v
+            if smin <= nu:
+                return v
+    return -1.0
+
+
+# -- modal representation -------------------------------------------------------------------------
+@njit(cache=True)
+def _modal_surfaces(r, tau, t, H, cw, wv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B):
+    """All surfaces at τ: D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size, K2, K3, scale)."""
+    m = cw.shape[0]
+    n = cw.shape[1]
+    for j in range(m):
+        for q in range(4):
+            D[j, q] = 0.0
+        for q in range(5):
+            B[j, q] = 0.0
+    zmag = 0.0
+    for k in range(n):
+        lk = lam[r, k]
+        e = cmath.exp(lk * tau)
+        zmag += abs(wv[k] * e)
+        lr = lk.real
+        al = abs(lk)
+        g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
+        l2 = lk * lk
+        for j in range(m):
+            a = cw[j, k] * e
+            D[j, 0] += a.real
+            D[j, 1] += (a * lk).real
+            D[j, 2] += (a * l2).real
+            am = abs(a)
+            B[j, 0] += am
+            B[j, 1] += am * al
+            B[j, 2] += am * al * al * g
+            B[j, 3] += am * al * al * al * g
+    phin = 1.0 + nh
+    # ‖z‖ is at most Σ|w_k e^{λ_k τ}| (unit eigenvectors) + ‖P‖_F ‖φ‖
+    zmag += Pn[r] * math.sqrt(phin)
+    for j in range(m):
+        g0 = Gs[r, j, 0]
+        D[j, 0] += g0
+        B[j, 0] += abs(g0)
+        B[j, 4] = Szn[j] * zmag + Sphin[j] * math.sqrt(phin)
+    for h in range(1, nh + 1):
+        wh = h * omega
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
+        for j in range(m):
+            gc = Gs[r, j, 2 * h - 1]
+            gs = Gs[r, j, 2 * h]
+            v = gc * c + gs * sn
+            d = wh * (-gc * sn + gs * c)
+            D[j, 0] += v
+            D[j, 1] += d
+            D[j, 2] += -wh * wh * v
+            A = math.sqrt(gc * gc + gs * gs)
+            B[j, 0] += A
+            B[j, 1] += A * wh
+            B[j, 2] += A * wh * wh
+            B[j, 3] += A * wh * wh * wh
+
+
+@njit(cache=True)
+def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
+    """(s_j, s_j') at τ."""
+    n = cw.shape[1]
+    s = 0.0
+    ds = 0.0
+    for k in range(n):
+        lk = lam[r, k]
+        a = cw[j, k] * cmath.exp(lk * tau)
+        s += a.real
+        ds += (a * lk).real
+    s += Gs[r, j, 0]
+    for h in range(1, nh + 1):
+        wh = h * omega
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
+        gc = Gs[r, j, 2 * h - 1]
+        gs = Gs[r, j, 2 * h]
+        s += gc * c + gs * sn
+        ds += wh * (-gc * sn + gs * c)
+    return s, ds
+
+
+@njit(cache=True)
+def _modal_root(r, j, sg, lo, hi, ta, cw, lam, Gs, omega, nh, xtol):
+    """The crossing in (lo, hi] of a surface that is monotone there (safeguarded Newton).
+
+    Returns the end of the final bracket on the new side (σ s ≤ 0), within ``xtol`` of the root.
+    """
+    a = lo
+    b = hi
+    fa, _ = _modal_s(r, j, a, ta + a, cw, lam, Gs, omega, nh)
+    if sg * fa <= 0.0:
+        return a, 0
+    fb, _ = _modal_s(r, j, b, ta + b, cw, lam, Gs, omega, nh)
+    if sg * fb >= 0.0:
+        return b, 0
+    x = a - fa * (b - a) / (fb - fa)
+    if not (a < x < b):
+        x = 0.5 * (a + b)
+    for it in range(200):
+        fx, dx = _modal_s(r, j, x, ta + x, cw, lam, Gs, omega, nh)
+        old_side = sg * fx > 0.0
+        if old_side:
+            a = x
+        else:
+            b = x
+        if b - a <= xtol:
+            return b, it + 1
+        step = fx / dx if dx != 0.0 else np.inf
+        xn = x - step
+        if not (a < xn < b):
+            xn = 0.5 * (a + b)
+        elif abs(step) <= 0.5 * xtol:
+            # converged: one probe just past the root closes the bracket
+            xn = x + 0.75 * xtol if old_side else x - 0.75 * xtol
+            if not (a < xn < b):
+                xn = 0.5 * (a + b)
+        x = xn
+    return b, 200
+
+
+@njit(cache=True)
+def _modal_bisect(r, j, sg, lo, hi, ta, cw, lam, Gs, omega, nh, xtol):
+    """Bisection for a sign change of surface j in (lo, hi] (no monotonicity known)."""
+    a = lo
+    b = hi
+    for _ in range(200):
+        if b - a <= xtol:
+            break
+        x = 0.5 * (a + b)
+        fx, _ = _modal_s(r, j, x, ta + x, cw, lam, Gs, omega, nh)
+        if sg * fx > 0.0:
+            a = x
+        else:
+            b = x
+    return b
+
+
+@njit(cache=True)
+def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
+    """z(t_a + τ) = P φ(t) + Re(V e^{λτ} w) into ``out``."""
+    n = out.shape[0]
+    nb = P.shape[2]
+    fill_phi(t, omega, nh, phi)
+    for i in range(n):
+        acc = 0.0
+        for b in range(nb):
+            acc += P[r, i, b] * phi[b]
+        out[i] = acc
+    for k in range(n):
+        e = cmath.exp(lam[r, k] * tau) * wv[k]
+        for i in range(n):
+            out[i] += (V[r, i, k] * e).real
+
+
+@njit(cache=True)
+def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv):
+    """w = V⁻¹ (z − P φ(t_a))."""
+    n = z.shape[0]
+    nb = P.shape[2]
+    fill_phi(ta, omega, nh, phi)
+    for k in range(n):
+        wv[k] = 0.0
+    for i in range(n):
+        zi = z[i]
+        for b in range(nb):
+            zi -= P[r, i, b] * phi[b]
+        for k in range(n):
+            wv[k] += Vinv[r, k, i] * zi
+
+
+@njit(cache=True)
+def _modal_propagator(r, tau, lam, V, Vinv, out):
+    """e^{M_r τ} = Re(V diag(e^{λτ}) V⁻¹) into ``out``."""
+    n = out.shape[0]
+    for i in range(n):
+        for l in range(n):
+            acc = 0.0 + 0.0j
+            for k in range(n):
+                acc += V[r, i, k] * cmath.exp(lam[r, k] * tau) * Vinv[r, k, l]
+            out[i, l] = acc.real
+
+
+# -- ladder representation ------------------------------------------------------------------------
+@njit(cache=True)
+def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B):
+    m = SGp.shape[1]
+    na = Z.shape[0]
+    nz = 0.0
+    for i in range(na):
+        nz += Z[i] * Z[i]
+    nz = math.sqrt(nz)
+    g = math.exp(min(mu[r] * H, 700.0))
+    for j in range(m):
+        for q in range(3):
+            acc = 0.0
+            for i in range(na):
+                acc += SGp[r, j, q, i] * Z[i]
+            D[j, q] = acc
+        mag = 0.0
+        for i in range(na):
+            mag += abs(SGp[r, j, 0, i] * Z[i])
+        B[j, 0] = mag
+        B[j, 1] = SGn[r, j, 1] * nz
+        B[j, 2] = SGn[r, j, 2] * nz * g
+        B[j, 3] = SGn[r, j, 3] * nz * g
+        B[j, 4] = Stn[j] * nz
+
+
+@njit(cache=True)
+def _matvec(A, x, out):
+    n = out.shape[0]
+    k = x.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for l in range(k):
+            acc += A[i, l] * x[l]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _phi_left_mult(E, Phi, tmp, n):
+    """Phi ← E[:n, :n] Phi."""
+    for i in range(n):
+        for l in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += E[i, k] * Phi[k, l]
+            tmp[i, l] = acc
+    for i in range(n):
+        for l in range(n):
+            Phi[i, l] = tmp[i, l]
+
+
+@njit(cache=True)
+def _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zout, Zm, want_jac, Phi, tmp, n):
+    """Dyadic bisection of a sign change of surface j in (0, h_f 2^-lev]; Z at the left end.
+
+    Writes the state at the right end of the final bracket to ``Zout`` and returns its offset.
+    When ``want_jac``, ``Phi`` is advanced along the same path.
+    """
+    NL = LAD.shape[1]
+    na = Z.shape[0]
+    for i in range(na):
+        Zout[i] = Z[i]
+    tlo = 0.0
+    l = lev
+    while l + 1 < NL and hf[r] * 2.0 ** (-l) > xtol:
+        l += 1
+        _matvec(LAD[r, l], Zout, Zm)
+        sm = 0.0
+        for i in range(na):
+            sm += SGp[r, j, 0, i] * Zm[i]
+        if sg * sm > 0.0:
+            for i in range(na):
+                Zout[i] = Zm[i]
+            tlo += hf[r] * 2.0 ** (-l)
+            if want_jac:
+                _phi_left_mult(LAD[r, l], Phi, tmp, n)
+    _matvec(LAD[r, l], Zout, Zm)
+    for i in range(na):
+        Zout[i] = Zm[i]
+    if want_jac:
+        _phi_left_mult(LAD[r, l], Phi, tmp, n)
+    return tlo + hf[r] * 2.0 ** (-l)
+
+
+# -- the driver -------------------------------------------------------------------------------------
+@njit(cache=True)
+def propagate(
+    t_start, t_stop, z, sigma, graze, H0,
+    mode, lam, V, Vinv, P, C, Gs, Pn,
+    LAD, hf, SGp, SGn, mu, AUG,
+    M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, omega, nh,
+    xrtol, noise_rtol, tscale, max_events, n_before,
+    want_jac, Phi, record,
+    ev_t, ev_z, ev_s, ev_k, ev_rb, ev_ra,
+    seg_t, seg_r, seg_z, stats,
+):
+    """Propagate (t_start, z) to t_stop through every switching event.
+
+    ``z``, ``sigma`` (side ±1 of each surface), ``graze`` (grazing already reported) and ``Phi``
+    are updated in place.  Returns ``(status, n_events, n_segments, t, H)``: status is one of the
+    ``STATUS_*`` codes (``STATUS_BUFFER``: the event buffers are full; call again from ``t``).
+    """
+    n = z.shape[0]
+    m = sigma.shape[0]
+    nb = P.shape[2]
+    na = n + nb
+    cap = ev_t.shape[0]
+    phi = np.empty(nb)
+    dphi = np.empty(nb)
+    wv = np.empty(n, dtype=np.complex128)
+    cw = np.empty((m, n), dtype=np.complex128)
+    D = np.empty((m, 4))
+    B = np.empty((m, 5))
+    cls = np.empty(m, dtype=np.int64)
+    Z = np.empty(na)
+    Zn = np.empty(na)
+    Zb = np.empty(na)
+    Zm = np.empty(na)
+    Zc = np.empty(na)
+    fb = np.empty(n)
+    fa = np.empty(n)
+    E = np.empty((n, n))
+    tmp = np.empty((n, n))
+    t = t_start
+    H = H0
+    n_ev = 0
+    n_seg = 0
+    NL = LAD.shape[1]
+    while True:
+        if n_ev >= cap:
+            return STATUS_BUFFER, n_ev, n_seg, t, H
+        pat = 0
+        for j in range(m):
+            if sigma[j] > 0:
+                pat |= 1 << j
+        r = ros[pat]
+        if record:
+            seg_t[n_seg] = t
+            seg_r[n_seg] = r
+            for i in range(n):
+                seg_z[n_seg, i] = z[i]
+            n_seg += 1
+        ta = t
+        u = 0.0
+        ladder = mode[r] == MODE_LADDER
+        if ladder:
+            fill_phi(ta, omega, nh, phi)
+            for i in range(n):
+                Z[i] = z[i]
+            for b in range(nb):
+                Z[n + b] = phi[b]
+            lev = 0
+            while lev + 1 < NL and hf[r] * 2.0 ** (-lev) > H:
+                lev += 1
+        else:
+            _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv)
+            for j in range(m):
+                for k in range(n):
+                    cw[j, k] = C[r, j, k] * wv[k]
+        # ---- march through the segment ----
+        code = 0  # 0 reached t_stop, 1 crossing, 2 grazing, -2 stalled
+        jev = -1
+        tau_ev = 0.0
+        n_small = 0
+        while True:
+            tnow = ta + u
+            rem = t_stop - tnow
+            if rem <= 0.0:
+                code = 0
+                break
+            if ladder:
+                while lev + 1 < NL and hf[r] * 2.0 ** (-lev) > rem:
+                    lev += 1
+                H = hf[r] * 2.0 ** (-lev)
+                if H > rem:
+                    # remainder below the finest level: one first-order step (error O((‖G‖ rem)²))
+                    _matvec(AUG[r], Z, Zm)
+                    for i in range(na):
+                        Z[i] += rem * Zm[i]
+                    if want_jac:
+                        for i in range(n):
+                            for l in range(n):
+                                E[i, l] = (1.0 if i == l else 0.0) + rem * AUG[r, i, l]
+                        _phi_left_mult(E, Phi, tmp, n)
+                    u = t_stop - ta
+                    code = 0
+                    break
+                last = False
+            else:
+                last = False
+                if H >= rem:
+                    H = rem
+                    last = True
+            xtol = xrtol * max(abs(tnow), tscale)
+            hmin = 64.0 * xtol
+            if ladder:
+                _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B)
+            else:
+                _modal_surfaces(r, u, tnow, H, cw, wv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B)
+            stats[0] += 1
+            unresolved = False
+            across = -1
+            for j in range(m):
+                nu = noise_rtol * (B[j, 0] + B[j, 4])
+                nu1 = noise_rtol * B[j, 1]
+                c = classify(sigma[j], D[j, 0], D[j, 1], D[j, 2], nu, nu1, B[j, 2], B[j, 3], H)
+                cls[j] = c
+                if c == CLS_ACROSS:
+                    across = j
+                elif c == CLS_UNRESOLVED:
+                    unresolved = True
+            if across >= 0:
+                code = 1
+                jev = across
+                tau_ev = u
+                if ladder:
+                    for i in range(na):
+                        Zc[i] = Z[i]
+                break
+            if unresolved and H > hmin:
+                stats[1] += 1
+                Hn = 0.25 * H
+                Hc = np.inf
+                for j in range(m):
+                    if cls[j] == CLS_UNRESOLVED:
+                        nu = noise_rtol * (B[j, 0] + B[j, 4])
+                        Hc = min(Hc, _clear_step(sigma[j], D[j, 0], D[j, 1], nu, B[j, 2]))
+                if 0.999 * Hc > Hn:
+                    Hn = 0.999 * Hc
+                if ladder:
+                    lev_n = lev + 1
+                    while lev_n + 1 < NL and hf[r] * 2.0 ** (-lev_n) > Hn:
+                        lev_n += 1
+                    if lev_n >= NL:
+                        lev_n = NL - 1
+                    if lev_n == lev:
+                        # finest level reached: treat as a tiny interval below
+                        pass
+                    else:
+                        lev = lev_n
+                        continue
+                else:
+                    H = max(Hn, hmin)
+                    continue
+            # resolved (or unresolved at the finest scale): look for sign changes at the end
+            if ladder:
+                _matvec(LAD[r, lev], Z, Zn)
+            best = np.inf
+            jbest = -1
+            jgraze = -1
+            vgraze = 0.0
+            for j in range(m):
+                c = cls[j]
+                sg = sigma[j]
+                nu = noise_rtol * (B[j, 0] + B[j, 4])
+                if c == CLS_CLEAR:
+                    if ladder:
+                        continue  # grazing reports need the state at an arbitrary τ: modal only
+                    if not graze[j]:
+                        vg = _graze_point(sg, D[j, 0], D[j, 1], D[j, 2], nu, H)
+                        if vg > 0.0 and u > 0.0 and (jgraze < 0 or vg < vgraze):
+                            jgraze = j
+                            vgraze = vg
+                    elif sg * D[j, 0] > 1e4 * nu:
+                        graze[j] = False
+                    continue
+                if ladder:
+                    se = 0.0
+                    for i in range(na):
+                        se += SGp[r, j, 0, i] * Zn[i]
+                else:
+                    se, _ = _modal_s(r, j, u + H, tnow + H, cw, lam, Gs, omega, nh)
+                if sg * se < -nu:
+                    if ladder:
+                        tr = u + _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zb, Zm, False, Phi, tmp, n)
+                    elif c == CLS_MONOTONE:
+                        stats[2] += 1
+                        tr, nit = _modal_root(r, j, sg, u, u + H, ta, cw, lam, Gs, omega, nh, xtol)
+                        stats[3] += nit
+                    else:
+                        tr = _modal_bisect(r, j, sg, u, u + H, ta, cw, lam, Gs, omega, nh, xtol)
+                    if tr < best:
+                        best = tr
+                        jbest = j
+            if jbest >= 0 and (jgraze < 0 or best <= u + vgraze):
+                code = 1
+                jev = jbest
+                tau_ev = best
+                if ladder:
+                    _ladder_root(r, jbest, sigma[jbest], Z, lev, LAD, hf, SGp, xtol, Zc, Zm, want_jac, Phi, tmp, n)
+                break
+            if jgraze >= 0 and not ladder:
+                code = 2
+                jev = jgraze
+                tau_ev = u + vgraze
+                break
+            # advance over the cleared interval
+            if H < 1e3 * hmin:
+                n_small += 1
+                if n_small > _MAX_SMALL_STEPS:
+                    return STATUS_STALLED, n_ev, n_seg, tnow, H
+            else:
+                n_small = 0
+            if ladder:
+                for i in range(na):
+                    Z[i] = Zn[i]
+                if want_jac:
+                    _phi_left_mult(LAD[r, lev], Phi, tmp, n)
+                u += H
+                if lev > 0:
+                    lev -= 1
+            else:
+                u += H
+                if last:
+                    u = t_stop - ta
+                    code = 0
+                    break
+                H = 2.0 * H
+        # ---- end of segment at τ ----
+        if code == 0:
+            tau_ev = t_stop - ta
+        te = ta + tau_ev
+        if ladder:
+            # Z (or Zc at a crossing) is the state at τ; Phi followed every ladder step
+            src = Zc if code == 1 else Z
+            for i in range(n):
+                z[i] = src[i]
+            H = hf[r] * 2.0 ** (-lev)
+        else:
+            _modal_state(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z)
+            if want_jac:
+                _modal_propagator(r, tau_ev, lam, V, Vinv, E)
+                _phi_left_mult(E, Phi, tmp, n)
+        if code == 0:
+            return STATUS_DONE, n_ev, n_seg, t_stop, H
+        t = te
+        if code == 2:
+            graze[jev] = True
+            ev_t[n_ev] = te
+            for i in range(n):
+                ev_z[n_ev, i] = z[i]
+            ev_s[n_ev] = jev
+            ev_k[n_ev] = KIND_GRAZING
+            ev_rb[n_ev] = r
+            ev_ra[n_ev] = r
+            n_ev += 1
+            if n_before + n_ev > max_events:
+                return STATUS_TOO_MANY, n_ev, n_seg, t, H
+            continue
+        # crossing of surface jev at te
+        j = jev
+        old = sigma[j]
+        sigma[j] = -old
+        pat = 0
+        for jj in range(m):
+            if sigma[jj] > 0:
+                pat |= 1 << jj
+        ra = ros[pat]
+        fill_phi(te, omega, nh, phi)
+        _fill_dphi(phi, omega, nh, dphi)
+        db = 0.0
+        da = 0.0
+        for i in range(n):
+            acc_b = 0.0
+            acc_a = 0.0
+            for l in range(n):
+                acc_b += M[r, i, l] * z[l]
+                acc_a += M[ra, i, l] * z[l]
+            for b in range(nb):
+                acc_b += N[r, i, b] * phi[b]
+                acc_a += N[ra, i, b] * phi[b]
+            fb[i] = acc_b
+            fa[i] = acc_a
+            db += S_z[j, i] * acc_b
+            da += S_z[j, i] * acc_a
+        for b in range(nb):
+            db += S_phi[j, b] * dphi[b]
+            da += S_phi[j, b] * dphi[b]
+        ev_t[n_ev] = te
+        for i in range(n):
+            ev_z[n_ev, i] = z[i]
+        ev_s[n_ev] = j
+        ev_rb[n_ev] = r
+        if jumps[j] and db * da < 0.0:
+            sigma[j] = old
+            ev_k[n_ev] = KIND_SLIDING
+            ev_ra[n_ev] = -1
+            n_ev += 1
+            return STATUS_SLIDING, n_ev, n_seg, t, H
+        ev_k[n_ev] = KIND_CROSSING
+        ev_ra[n_ev] = ra
+        n_ev += 1
+        graze[j] = False
+        if want_jac and ra != r and db != 0.0:
+            # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
+            for i in range(n):
+                coef = (fa[i] - fb[i]) / db
+                for l in range(n):
+                    tmp[i, l] = coef * S_z[j, l]
+            for i in range(n):
+                for l in range(n):
+                    acc = Phi[i, l]
+                    for k in range(n):
+                        acc += tmp[i, k] * Phi[k, l]
+                    E[i, l] = acc
+            for i in range(n):
+                for l in range(n):
+                    Phi[i, l] = E[i, l]
+        if n_before + n_ev > max_events:
+            return STATUS_TOO_MANY, n_ev, n_seg, t, H
+
+
+@njit(cache=True)
+def dense_modal(t_eval, seg_t, seg_r, seg_z, n_seg, t_end, mode, lam, V, Vinv, P, omega, nh, out_z, out_r):
+    """State at each t_eval ≤ t_end from the recorded segments (modal regions only).
+
+    ``out_r`` receives the region of each sample; samples in a ladder region get ``-1 - r`` and
+    are left to the caller; samples after ``t_end`` get ``-10**9``.
+    """
+    n = seg_z.shape[1]
+    nb = P.shape[2]
+    phi = np.empty(nb)
+    wv = np.empty(n, dtype=np.complex128)
+    zt = np.empty(n)
+    za = np.empty(n)
+    cur = -1
+    i = 0
+    for q in range(t_eval.shape[0]):
+        t = t_eval[q]
+        if t > t_end:
+            out_r[q] = -(10**9)
+            continue
+        while i + 1 < n_seg and seg_t[i + 1] <= t:
+            i += 1
+        r = seg_r[i]
+        if mode[r] != MODE_MODAL:
+            out_r[q] = -1 - r
+            continue
+        if cur != i:
+            for l in range(n):
+                za[l] = seg_z[i, l]
+            _modal_coords(r, seg_t[i], za, Vinv, P, omega, nh, phi, wv)
+            cur = i
+        _modal_state(r, t - seg_t[i], t, wv, lam, V, P, omega, nh, phi, zt)
+        for l in range(n):
+            out_z[q, l] = zt[l]
+        out_r[q] = r
