@@ -8,6 +8,10 @@ The exact method propagates each region in closed form (eigen-decomposition plus
 particular solution of a Sylvester equation; a dyadic expm ladder where that is ill-conditioned)
 and locates every event with certified Taylor bounds on the switching functions, which are
 exponential polynomials inside a region.
+
+Models with jump surfaces (the discontinuous ROM, Eq. 20) are Filippov systems: ``simulate``
+follows their sliding motions by default (``sliding="stop"`` stops at the first onset instead) and
+``filippov_flow`` is their flow map with Jacobian; see :mod:`pwlreduce.simulate.filippov`.
 """
 
 from ._api import simulate

@@ -13,7 +13,9 @@ The motion is a sequence of *phases*:
   motion is itself a runtime model in the n − 1 coordinates of the surface, propagated exactly
   with its exits σ⁻ = 0, σ⁺ = 0 located like any other event (:mod:`._sliding`).  Otherwise
   (the general fallback) the nonlinear sliding ODE is integrated with ``solve_ivp`` DOP853 at
-  rtol = :data:`ODE_RTOL` with terminal events σ⁻ = 0 and σ⁺ = 0.  After each sliding segment
+  rtol = :data:`ODE_RTOL`, steps ≤ 1/128 of the forcing period, with terminal events σ⁻ = 0 and
+  σ⁺ = 0 (step-based detection: an exit shorter than a step could be missed, unlike the
+  certified exclusion of the affine path).  After each sliding segment
   the state is put back on s_j = 0 (the lift z = U ξ + Z_φ φ, or a projection).
 
 Rules and conventions
@@ -34,6 +36,11 @@ Rules and conventions
 * Sliding on the intersection of two jump surfaces (codimension 2) is not supported:
   :class:`SlidingIntersectionError`.
 
+The paper's Fig. 2 (Ω = 0.94, ε = 0.01, m = k = R = 1): the caption's c⁺ = 0.01, c⁻ = 1.8 and the
+text's c⁺ = 1.8, c⁻ = 0.01 are mirror images ((c⁺, c⁻, r) ↦ (c⁻, c⁺, −r) under z ↦ −z), and the
+first-order discontinuous ROM slides in both: once per period for 0.05494 in steady state, at the
+turning point where the motion arrives from the strongly damped side (``bench/bench_filippov.py``).
+
 Jacobian (:func:`filippov_flow` with ``jacobian=True``): region propagators and the saltation
 matrices S = I + (f_after − f_before) ∇sᵀ/σ_before of the crossings (from the kernel); at a sliding
 onset the same formula with f_after = F (for a constant jump direction this is the oblique
@@ -47,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,7 +73,7 @@ from ._common import (
     pattern_of,
 )
 from ._regions import region_data
-from ._sliding import SlidingModel, filippov_field, filippov_jacobian, normal_components, sliding_model, surface_frame
+from ._sliding import SlidingModel, filippov_field, filippov_jacobian, normal_components, sliding_model
 from .exact import ExactRun, _call, dense_states
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory
 from .strategies import Exact, Scipy
@@ -116,7 +124,7 @@ class SlidingIntersectionError(PwlReduceError, RuntimeError):
 
 @dataclass
 class _Phase:
-    kind: str  # "region", "slide" (affine, exact), "slide-ode" (general fallback), "slide-scipy"
+    kind: str  # "region", "slide" (affine, exact) or "slide-ode" (general fallback)
     t0: float
     t1: float
     surface: int = -1
@@ -181,10 +189,21 @@ def _repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol:
     return out
 
 
+def _phi(rt: PWAModel, t: float) -> np.ndarray:
+    """φ(t) for one time (the arithmetic of :func:`pwlreduce.forcing.basis`, without its overhead)."""
+    out = np.empty(rt.n_basis)
+    out[0] = 1.0
+    for h in range(1, rt.n_harmonics + 1):
+        a = t * (h * rt.omega)
+        out[2 * h - 1] = math.cos(a)
+        out[2 * h] = math.sin(a)
+    return out
+
+
 def _project(rt: PWAModel, j: int, z: np.ndarray, t: float) -> np.ndarray:
     """z moved along S_z[j] onto s_j(z, t) = 0."""
     a = rt.S_z[j]
-    s = float(a @ z + rt.S_phi[j] @ rt.phi(t))
+    s = float(a @ z + rt.S_phi[j] @ _phi(rt, t))
     return z - a * (s / float(a @ a))
 
 
@@ -264,7 +283,7 @@ class _ExactDriver:
         rt, xrt, st = self.rt, sm.rt, self.strategy
         data = region_data(xrt, st.cond_max, st.sep_min, st.fallback)
         nx = xrt.n_states
-        xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ rt.phi(t)))
+        xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ _phi(rt, t)))
         sg = np.array([1, -1] + [int(sigma[k]) for k in sm.others], dtype=np.int64)
         graze = np.zeros(sg.size, np.bool_)
         Px = np.eye(nx)
@@ -289,7 +308,7 @@ class _ExactDriver:
                 hit = int(evb[2][0])
                 break
             raise ConvergenceError(f"{self.who}: unexpected status {status} of the sliding propagation at t={t:.12g}")
-        znew = sm.U @ xi + sm.Zphi @ rt.phi(t)
+        znew = sm.U @ xi + sm.Zphi @ _phi(rt, t)
         if self.want_jac:
             self.Phi = sm.U @ Px @ sm.U.T @ self.Phi
         if self.record:
@@ -315,14 +334,13 @@ class _ExactDriver:
         """Follow the sliding motion on j from (t, z); returns (t, z, side): side 0 at the end of the span."""
         rt = self.rt
         t_start = t
-        z = _project(rt, j, z, t)
         while True:
+            # both paths put the state on s_j = 0: ξ = Uᵀ(z − Z_φ φ) and its lift, or a projection
             sm = sliding_model(rt, j, pattern_of(sigma))
             if sm.affine:
                 t, z, hit = self._slide_affine(sm, t, t1, z, sigma)
             else:
-                t, z, hit = self._slide_ode(sm, t, t1, z, sigma)
-            z = _project(rt, j, z, t)
+                t, z, hit = self._slide_ode(sm, t, t1, _project(rt, j, z, t), sigma)
             if hit is None:
                 self.intervals.append((t_start, t, j))
                 return t, z, 0
@@ -421,9 +439,13 @@ def _cross_while_sliding(rt, sm, hit, t, z, sigma, who):
     return side, extra, Fb, Fa
 
 
-def _step_cap(rt: PWAModel) -> float:
-    """Largest solve_ivp step of the scipy paths: 1/16 of the period of the highest harmonic."""
-    return rt.period / (16 * max(1, rt.n_harmonics))
+def _step_cap(rt: PWAModel, per_period: int = 16) -> float:
+    """Largest solve_ivp step of the scipy paths: a fraction of the period of the highest harmonic.
+
+    solve_ivp sees an event only as a sign change between two steps; the cap bounds how long a
+    dip of a switching function below zero can be and still be missed.
+    """
+    return rt.period / (per_period * max(1, rt.n_harmonics))
 
 
 def _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, max_step, dense, noise_rtol):
@@ -465,8 +487,9 @@ def _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, 
         evs.append(ev)
     y0 = np.concatenate([z, Phi.ravel()]) if want_jac else np.array(z, float)
     # the exit functions oscillate with the forcing even where the state hardly moves (a sticking
-    # phase): a step cap keeps solve_ivp from stepping over two sign changes
-    max_step = min(max_step, _step_cap(rt))
+    # phase), and a brief dip of σ⁻ below zero is an exit: a tight step cap keeps solve_ivp from
+    # stepping over two sign changes
+    max_step = min(max_step, _step_cap(rt, 128))
     sol = solve_ivp(rhs, (t, t1), y0, method=method, rtol=rtol, atol=atol, max_step=max_step, events=evs, dense_output=dense)
     if not sol.success and sol.status != 1:
         raise ConvergenceError(f"Filippov sliding ODE: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
@@ -564,9 +587,11 @@ def run_filippov_scipy(
 
     Region segments integrate the affine field of the active region with terminal events on every
     switching function (as :mod:`.scipy_backend`, with the step capped at 1/16 of the forcing
-    period so that no double sign change is stepped over); sliding segments integrate the *nonlinear*
-    Filippov field f⁻ + α (f⁺ − f⁻) (never the affine form of :mod:`._sliding`) with terminal events
-    σ⁻ = 0, σ⁺ = 0; the state is projected back onto the surface after each sliding segment.
+    period); sliding segments integrate the *nonlinear* Filippov field f⁻ + α (f⁺ − f⁻) (never the
+    affine form of :mod:`._sliding`) with terminal events σ⁻ = 0, σ⁺ = 0 and the step capped at
+    1/128 of the period; the state is projected back onto the surface after each sliding segment.
+    Like any step-based event detection it can miss a sign change and its return inside one step
+    (a near-tangential crossing); the exact method cannot (certified root exclusion).
     Same method and tolerances (``strategy``) for both kinds of segments.
     """
     n, m = rt.n_states, rt.n_surfaces

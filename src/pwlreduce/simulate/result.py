@@ -149,7 +149,8 @@ class Trajectory:
 
         Variables ``z`` (t, state), ``y_full`` (t, output), ``region`` (t) and the events along
         a dimension ``event`` (``event_t``, ``event_surface``, ``event_kind``,
-        ``event_region_before``, ``event_region_after``, ``event_z``).
+        ``event_region_before``, ``event_region_after``, ``event_z``), and the sliding intervals
+        along ``sliding`` (``sliding_start``, ``sliding_end``, ``sliding_surface``).
         """
         try:
             import xarray as xr
@@ -168,6 +169,9 @@ class Trajectory:
                 "event_region_before": (("event",), np.array([e.region_before for e in ev], dtype=int)),
                 "event_region_after": (("event",), np.array([e.region_after for e in ev], dtype=int)),
                 "event_z": (("event", "state"), np.array([e.z for e in ev], dtype=float).reshape(len(ev), len(self.state_names))),
+                "sliding_start": (("sliding",), np.array([a for a, _, _ in self.sliding_intervals], dtype=float)),
+                "sliding_end": (("sliding",), np.array([b for _, b, _ in self.sliding_intervals], dtype=float)),
+                "sliding_surface": (("sliding",), np.array([j for _, _, j in self.sliding_intervals], dtype=int)),
             },
             coords={"t": self.t, "state": list(self.state_names), "output": list(self.output_names)},
             attrs={"status": self.status, "message": self.message, "t_end": self.t_end, "method": self.method},
