@@ -6,10 +6,9 @@ VENV_PY     := $(VENV)/bin/python
 STAMP       := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-# Command run by `make demo`. Switch to
-#   $(VENV)/bin/pwlreduce reproduce --out demo-output
-# once the `reproduce` sub-command exists.
-DEMO_CMD ?= $(VENV)/bin/pwlreduce derive bilinear-damping && $(VENV)/bin/pwlreduce derive bilinear-stiffness
+# Command run by `make demo`: every computed figure of the paper, its data and the claims
+# report (report.md, report.html) into demo-output/.
+DEMO_CMD ?= $(VENV)/bin/pwlreduce reproduce --out demo-output
 
 BENCH_SCRIPTS := $(wildcard bench/*.py)
 

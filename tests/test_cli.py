@@ -201,7 +201,6 @@ BAD_ARGS = {
     "model-and-file": (lambda p: ["derive", "bilinear-damping", "--system", str(EXAMPLES / "quarter_car.toml")], "not both"),
     "bad-eps": (lambda p: ["derive", "bilinear-damping", "--eps", "-1"], "--eps"),
     "bad-order": (lambda p: ["derive", "bilinear-damping", "--order", "two"], "--order"),
-    "order-exact": (lambda p: ["derive", "bilinear-damping", "--order", "exact"], "exact"),
     "no-command": (lambda p: [], "COMMAND"),
     "unknown-command": (lambda p: ["simulat"], "simulat"),
     "unknown-option": (lambda p: ["derive", "bilinear-damping", "--jsn"], "--jsn"),
@@ -291,3 +290,22 @@ def test_python_dash_m(tmp_path):
     assert good.returncode == 0, good.stderr
     doc = json.loads(good.stdout)
     same([sympy.sympify(e) for e in doc["h_1_plus"]], eq17(cp))
+
+
+def test_derive_order_exact_prints_the_numeric_exact_manifold(capsys):
+    import json
+
+    import numpy as np
+    import sympy
+
+    from pwlreduce.manifolds import slow_manifold
+    from pwlreduce.models import bilinear_stiffness
+
+    assert main(["derive", "bilinear-stiffness", "--order", "exact", "--omega", "1.3", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {"states", "h_c_plus", "h_c_minus", "h_1_plus", "h_1_minus", "h_exact_plus", "h_exact_minus"} <= set(doc)
+    h = slow_manifold(bilinear_stiffness(eps=0.01), "minus", "exact", 1.3)
+    x1, x2, t = sympy.symbols("x1 x2 t")
+    point = {x1: 0.3, x2: -0.7, t: 0.9}
+    got = [float(sympy.sympify(e).subs(point)) for e in doc["h_exact_minus"]]
+    np.testing.assert_allclose(got, h(np.array([0.3, -0.7]), 0.9), rtol=1e-12)

@@ -1,0 +1,202 @@
+"""Benchmark of the FRC sweeps and the continuation (issue 5).
+
+    .venv/bin/python bench/bench_frc.py [--baseline-frequencies 6] [--check] [--json PATH]
+
+* **sweep speed**: the sweep-up of the full bilinear-stiffness model (ε = 0.01, Eq. 59; Ω = 0.4 …
+  2.6 step 0.01, 221 frequencies; 60 + 4 periods each, extrema of all four states refined exactly)
+  with the exact kernel, against the same procedure with
+  ``solve_ivp(method="LSODA", rtol=1e-10, atol=1e-12)`` and the analytic Jacobian M_r.  The
+  baseline is timed on a handful of the grid's frequencies in the same run (each started from the
+  state the exact sweep carried to it, so it does the same work) and scaled per frequency to the
+  221 frequencies.  Two baselines: restarting solve_ivp at every crossing (located by its event
+  finder: the reference procedure) and one solve_ivp call per frequency with a right-hand side that
+  picks the region itself (cheaper, as a user would write it); the ratio is quoted against the
+  faster one.
+* **continuation speed**: the continuation FRC of the same model over the same range (stability,
+  special points, period-2 branch, exact solves at the 221 grid frequencies).
+* ``--check``: the agreement numbers of the issue — every paper model and variant swept with the
+  exact kernel and with the scipy reference (DOP853, rtol 1e-10, atol 1e-12, same procedure) on the
+  grid 0.4:2.6:0.1 (60 + 4 periods), and continuation vs sweeps converged to round-off (400 periods)
+  on the stable period-1 grid points of the full bilinear-stiffness model.
+
+numba compilation (or loading its on-disk cache) is kept out of every timing by a warm-up call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+
+from pwlreduce.continuation import continuation
+from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep
+from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.reduce import build_model
+
+VARIANTS = ("full", "critical", "discontinuous", "min", "max")
+
+
+def timed(fn):
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
+def bench_sweep(n_base: int) -> dict:
+    model = build_model(bilinear_stiffness(), "full")
+    grid = parse_grid("0.4:2.6:0.01")
+    opt = SweepOptions(periods=60, record=4)
+    sweep(model, grid[:2], SweepOptions(periods=2, record=1), progress=False)  # warm-up (numba cache)
+    t_exact, res = min((timed(lambda: sweep(model, grid, opt, progress=False)) for _ in range(3)), key=lambda x: x[0])
+    idx = np.unique(np.linspace(0, grid.size - 1, n_base).round().astype(int))
+    base = {}
+    for name, eng in (
+        ("lsoda_restart_at_events", ScipySweep(method="LSODA", rtol=1e-10, atol=1e-12, jacobian=True)),
+        ("lsoda_one_call", ScipySweep(method="LSODA", rtol=1e-10, atol=1e-12, jacobian=True, restart_at_events=False)),
+    ):
+        times, diffs = [], []
+        for i in idx:
+            z0 = np.zeros(4) if i == 0 else res.z_end[i - 1]
+            t, b = timed(lambda: sweep(model, [grid[i]], opt, z0=z0, engine=eng, progress=False))
+            times.append(t)
+            diffs.append(float(np.max(np.abs(b.maxima[0] - res.maxima[i]) / np.abs(res.maxima[i]))))
+        per = float(np.mean(times))
+        base[name] = {
+            "frequencies": grid[idx].tolist(),
+            "seconds_each": times,
+            "mean_seconds_per_frequency": per,
+            "estimated_seconds_221": per * grid.size,
+            "max_rel_diff_maxima_vs_exact": max(diffs),
+        }
+    fastest = min(v["estimated_seconds_221"] for v in base.values())
+    return {
+        "exact_seconds": t_exact,
+        "exact_seconds_per_frequency": t_exact / grid.size,
+        "periods": [int(p) for p in np.unique(res.period)],
+        "baselines": base,
+        "speedup_vs_fastest_baseline": fastest / t_exact,
+    }
+
+
+def bench_continuation() -> dict:
+    model = build_model(bilinear_stiffness(), "full")
+    grid = parse_grid("0.4:2.6:0.01")
+    continuation(model, (0.4, 0.45), progress=False)  # warm-up
+    t, res = min((timed(lambda: continuation(model, (0.4, 2.6), grid=grid, progress=False)) for _ in range(3)),
+                 key=lambda x: x[0])
+    return {
+        "seconds": t,
+        "rows": len(res),
+        "period_map_evaluations": int(res.attrs["n_flows"]),
+        "branches": [{"id": b.id, "period": b.n_periods, "points": b.n_points, "end": b.end_reason} for b in res.branches],
+        "special_points": [{"kind": s.kind, "omega": s.omega, "branch": s.branch} for s in res.special_points],
+    }
+
+
+def check_sweeps() -> dict:
+    grid = parse_grid("0.4:2.6:0.1")
+    opt = SweepOptions(periods=60, record=4)
+    out = {}
+    for factory in (bilinear_damping, bilinear_stiffness):
+        system = factory()
+        for v in VARIANTS:
+            model = build_model(system, v)
+            z0 = np.full(model.n_states, 0.3) if v == "critical" and factory is bilinear_damping else None
+            t_a, a = timed(lambda: sweep(model, grid, opt, z0=z0, progress=False))
+            t_b, b = timed(lambda: sweep(model, grid, opt, z0=z0, engine=ScipySweep(), progress=False))
+            # relative to |max|, floored at 1e-12 (the unforced critical damping ROM decays to ~1e-20)
+            def rel_of(ref):
+                return np.max(np.abs(a.maxima - ref.maxima) / np.maximum(np.abs(ref.maxima), 1e-12), axis=1)
+
+            rel = rel_of(b)
+            entry = {
+                "max_rel_diff_maxima": float(rel.max()),
+                "worst_omega": float(grid[int(np.argmax(rel))]),
+                "median_rel_diff": float(np.median(rel)),
+                "periods_agree": bool(np.all(a.period == b.period)),
+                "seconds_exact": t_a,
+                "seconds_scipy": t_b,
+            }
+            line = (f"  {system.name:19s} {v:13s} max rel diff {rel.max():.2e} (at Ω = {grid[int(np.argmax(rel))]:.2f}), "
+                    f"exact {t_a:.2f} s, scipy {t_b:.1f} s")
+            if np.max(np.abs(b.maxima[:, : model.n_states])) < 1e-9:
+                # the unforced critical damping ROM (Eq. 11): its steady state is zero; scipy's solution
+                # cannot decay below its atol, the exact one decays to ~1e-60 — no relative comparison
+                entry["zero_response"] = True
+                entry["max_abs_diff_states"] = float(np.max(np.abs(a.maxima - b.maxima)[:, : model.n_states]))
+                line += f"; zero response (unforced ROM): max abs diff of the states {entry['max_abs_diff_states']:.1e}"
+            elif rel.max() > 1e-7:  # is it the reference? re-run it at rtol 1e-13
+                c = sweep(model, grid, opt, z0=z0, engine=ScipySweep(rtol=1e-13, atol=1e-15), progress=False)
+                entry["max_rel_diff_vs_scipy_rtol_1e-13"] = float(rel_of(c).max())
+                line += f"; vs scipy at rtol 1e-13: {rel_of(c).max():.2e}"
+            out[f"{system.name}/{v}"] = entry
+            print(line, flush=True)
+    return out
+
+
+def check_continuation() -> dict:
+    model = build_model(bilinear_stiffness(), "full")
+    grid = parse_grid("0.4:2.6:0.01")
+    res = continuation(model, (0.4, 2.6), grid=grid, progress=False)
+    out = {}
+    for periods in (60, 400):
+        sw = sweep(model, grid, SweepOptions(periods=periods, record=4), progress=False)
+        rel = []
+        for j, w in enumerate(sw.omega):
+            rows = [i for i in res.rows(on_grid=True) if abs(res.omega[i] - w) < 1e-12 and res.stable[i]
+                    and res.period[i] == 1 and sw.period[j] == 1]
+            if rows:
+                rel.append(min(np.max(np.abs(res.maxima[i] - sw.maxima[j]) / np.abs(sw.maxima[j])) for i in rows))
+        rel = np.array(rel)
+        out[f"sweep_{periods}_periods"] = {
+            "stable_period1_grid_points": int(rel.size),
+            "max_rel_diff": float(rel.max()),
+            "within_1e-8": int(np.sum(rel < 1e-8)),
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--baseline-frequencies", type=int, default=6, help="grid frequencies the LSODA baseline is timed on")
+    ap.add_argument("--check", action="store_true", help="also the agreement checks (a few minutes)")
+    ap.add_argument("--json", default=None, help="write the results to this JSON file")
+    args = ap.parse_args()
+    out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version()}
+
+    print("sweep-up, full bilinear-stiffness model, ε = 0.01, Ω = 0.4:2.6:0.01, 60 + 4 periods", flush=True)
+    s = bench_sweep(args.baseline_frequencies)
+    out["sweep"] = s
+    print(f"  exact kernel: {s['exact_seconds']:.3f} s ({1e3 * s['exact_seconds_per_frequency']:.2f} ms per frequency)")
+    for name, b in s["baselines"].items():
+        print(f"  {name}: {b['mean_seconds_per_frequency']:.2f} s per frequency on {len(b['frequencies'])} frequencies "
+              f"-> {b['estimated_seconds_221']:.0f} s for 221 (max rel diff of the maxima vs exact "
+              f"{b['max_rel_diff_maxima_vs_exact']:.1e})")
+    print(f"  speed-up vs the faster baseline: {s['speedup_vs_fastest_baseline']:.0f}x")
+
+    print("continuation, same model and range, with stability", flush=True)
+    c = bench_continuation()
+    out["continuation"] = c
+    print(f"  {c['seconds']:.3f} s, {c['rows']} rows, {c['period_map_evaluations']} period-map evaluations")
+    for b in c["branches"]:
+        print(f"    branch {b['id']}: period {b['period']}, {b['points']} points, {b['end']}")
+    print("    special points: " + ", ".join(f"{p['kind']} {p['omega']:.6f}" for p in c["special_points"]))
+
+    if args.check:
+        print("agreement: exact sweep vs scipy sweep (DOP853, rtol 1e-10), grid 0.4:2.6:0.1, 60 + 4 periods", flush=True)
+        out["check_sweeps"] = check_sweeps()
+        print("agreement: continuation vs sweep on the stable period-1 grid points (full bilinear stiffness)", flush=True)
+        out["check_continuation"] = check_continuation()
+        for k, v in out["check_continuation"].items():
+            print(f"  {k}: {v['within_1e-8']} of {v['stable_period1_grid_points']} within 1e-8, max rel diff {v['max_rel_diff']:.1e}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

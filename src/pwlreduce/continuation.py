@@ -1,0 +1,955 @@
+"""Continuation of periodic orbits in the forcing frequency Ω, with bifurcation detection.
+
+Problem, algorithm and options are separate (as in BifurcationKit.jl):
+
+* the problem: periodic orbits of period k forcing periods of a model (anything with
+  ``runtime(omega) -> PWAModel``), unknowns u = (z₀, Ω), residual F(u) = P_Ω(z₀) − z₀ with P the
+  k-period map from t = 0 to 2πk/Ω (:class:`~pwlreduce.periodic.PeriodMap`);
+* the algorithm: pseudo-arclength predictor–corrector (Keller) with the θ-weighted inner product
+  ⟨u, v⟩ = θ z·z'/n + (1 − θ) Ω Ω'; where the branch is not steep in Ω and a frequency grid is
+  given, steps land exactly on the grid frequencies (natural-parameter steps at fixed Ω);
+* the options: :class:`ContinuationOptions` (frozen, validated at construction).
+
+Jacobian.  ∂F/∂z₀ = Φ − I with Φ the exact monodromy matrix from the period-map kernel (region
+propagators and saltation matrices).  ∂F/∂Ω is a forward difference with step
+``fd_rel_step``·max(1, Ω) (every Ω-dependence — forcing, ROM manifolds, switching surfaces, the
+period — goes through ``model.runtime``); its relative error is about 1e-7, which only slows the
+corrector from quadratic to fast linear convergence (contraction ~1e-7 per iteration) and tilts the
+tangent by ~1e-7: the residual that decides convergence, ‖F‖_∞ ≤ tol·max(1, ‖z₀‖_∞), is exact.
+
+Special points (:class:`SpecialPoint`) are detected between consecutive steps and located by
+bisection in arclength:
+
+* ``"fold"``: dΩ/ds changes sign (a multiplier crosses +1 at a turning point);
+* ``"pd"``: period doubling, det(Φ + I) changes sign (a real multiplier crosses −1); with
+  ``switch_period_doubling`` the period-2k branch is started along the −1 eigenvector and
+  continued (up to ``max_period``);
+* ``"bp"``: det(Φ − I) changes sign without a fold — on a period-2k branch the point where it
+  meets the period-k orbit again; the branch ends there;
+* ``"ns"``: Neimark–Sacker, a complex pair leaves/enters the unit circle;
+* ``"grazing"``: the number of crossings of some switching surface per period changes (the orbit
+  touches the surface: its switching sequence changes).
+
+The result (:class:`ContinuationResult`) is stored by column, converts to an ``xarray.Dataset``,
+and can seed the next run (:meth:`ContinuationResult.seed`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConvergenceError, ParameterError
+from .periodic import ExactStepping, PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
+
+__all__ = [
+    "ContinuationOptions",
+    "SpecialPoint",
+    "BranchInfo",
+    "ContinuationResult",
+    "continuation",
+    "SPECIAL_KINDS",
+]
+
+#: kinds of special points
+SPECIAL_KINDS = ("fold", "pd", "bp", "ns", "grazing", "endpoint")
+
+
+def _pos(owner, name, v, lo=0.0, hi=math.inf, incl_lo=False):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner}: '{name}' must be a number, got {v!r}") from None
+    ok = (x >= lo if incl_lo else x > lo) and x < hi and math.isfinite(x)
+    if not ok:
+        raise ParameterError(f"{owner}: '{name}' must be in {'[' if incl_lo else '('}{lo:g}, {hi:g}), got {v!r}")
+    return x
+
+
+def _int(owner, name, v, lo):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+        raise ParameterError(f"{owner}: '{name}' must be an integer ≥ {lo}, got {v!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class ContinuationOptions:
+    """Options of :func:`continuation` (all validated at construction).
+
+    Parameters
+    ----------
+    ds, ds_min, ds_max : float
+        Initial, smallest and largest arclength step (θ-weighted norm).
+    max_steps : int
+        Steps per branch.
+    tol : float
+        Corrector converged when ‖P(z₀) − z₀‖_∞ ≤ tol · max(1, ‖z₀‖_∞).
+    max_newton : int
+        Corrector iterations per step.
+    theta : float
+        Weight of the state in the arclength norm (BifurcationKit's θ), in (0, 1).
+    detect_bifurcations : bool
+        Detect and locate special points.
+    bisection_tol : float
+        Special points are located to this arclength.
+    max_bisection : int
+    switch_period_doubling : bool
+        Start and continue the period-2k branch at every period doubling.
+    max_period : int
+        Largest k of a branch started by period doubling.
+    pd_amplitude : float
+        Size of the branch-switching step along the −1 eigenvector, relative to max(1, ‖z₀‖).
+    fd_rel_step : float
+        Relative step of the finite difference ∂F/∂Ω.
+    natural_fraction : float
+        Land on grid frequencies with fixed-Ω steps where the Ω-part of the unit tangent carries at
+        least this fraction of its squared norm.
+    max_angle : float
+        Largest angle (radians) between successive tangents; larger turns reject the step.
+    warmup_periods : int
+        Without a starting orbit, periods integrated from rest before the first Newton solve.
+    secant_omega : bool
+        Update the ∂F/∂Ω column of the corrector by secants instead of a forward difference per
+        iteration (fewer model builds at Ω + δ, but smaller steps; off by default).
+    stepping : ExactStepping
+    """
+
+    ds: float = 0.02
+    ds_min: float = 1e-8
+    ds_max: float = 2.0
+    max_steps: int = 4000
+    tol: float = 1e-10
+    max_newton: int = 10
+    theta: float = 0.5
+    detect_bifurcations: bool = True
+    bisection_tol: float = 1e-7
+    max_bisection: int = 40
+    switch_period_doubling: bool = True
+    max_period: int = 2
+    pd_amplitude: float = 1e-3
+    fd_rel_step: float = 1e-7
+    natural_fraction: float = 0.1
+    max_angle: float = 0.5
+    warmup_periods: int = 40
+    secant_omega: bool = False
+    stepping: ExactStepping = field(default_factory=ExactStepping)
+
+    def __post_init__(self):
+        o = "ContinuationOptions"
+        ds_min = _pos(o, "ds_min", self.ds_min)
+        ds_max = _pos(o, "ds_max", self.ds_max)
+        ds = _pos(o, "ds", self.ds)
+        if not ds_min <= ds <= ds_max:
+            raise ParameterError(f"{o}: need ds_min ≤ ds ≤ ds_max, got {ds_min:g}, {ds:g}, {ds_max:g}")
+        _int(o, "max_steps", self.max_steps, 1)
+        _pos(o, "tol", self.tol, 0.0, 1e-3)
+        _int(o, "max_newton", self.max_newton, 1)
+        _pos(o, "theta", self.theta, 0.0, 1.0)
+        _pos(o, "bisection_tol", self.bisection_tol)
+        _int(o, "max_bisection", self.max_bisection, 0)
+        _int(o, "max_period", self.max_period, 1)
+        _pos(o, "pd_amplitude", self.pd_amplitude, 0.0, 1.0)
+        _pos(o, "fd_rel_step", self.fd_rel_step, 0.0, 1e-2)
+        _pos(o, "natural_fraction", self.natural_fraction, 0.0, 1.0, incl_lo=True)
+        _pos(o, "max_angle", self.max_angle, 0.0, math.pi)
+        _int(o, "warmup_periods", self.warmup_periods, 0)
+        if not isinstance(self.stepping, ExactStepping):
+            raise ParameterError(f"{o}: 'stepping' must be an ExactStepping")
+
+
+@dataclass(frozen=True, eq=False)
+class SpecialPoint:
+    """A special point of a branch.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`SPECIAL_KINDS`.
+    omega : float
+    index : int
+        Row of the result that holds this point (it is inserted as a row).
+    branch : int
+    n_periods : int
+        k of the branch.
+    z0 : ndarray, shape (n,)
+    multipliers : ndarray of complex, shape (n,)
+    info : dict
+        Kind-specific details (``surface`` of a grazing, ``child`` branch of a period doubling, …).
+    """
+
+    kind: str
+    omega: float
+    index: int
+    branch: int
+    n_periods: int
+    z0: np.ndarray
+    multipliers: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return f"SpecialPoint({self.kind!r}, omega={self.omega:.10g}, branch={self.branch}, index={self.index})"
+
+
+@dataclass(frozen=True)
+class BranchInfo:
+    """One continued branch: id, k, its parent branch and why it ended."""
+
+    id: int
+    n_periods: int
+    parent: int | None
+    end_reason: str
+    n_points: int
+
+
+@dataclass(frozen=True, eq=False)
+class ContinuationResult:
+    """Branches of periodic orbits, by column (all branches, one row per point along them).
+
+    Attributes
+    ----------
+    omega : ndarray, shape (P,)
+    z0 : ndarray, shape (P, n)
+        Orbit states at t = 0.
+    maxima, minima : ndarray, shape (P, n_out)
+        Extrema of the lifted outputs over the orbit.
+    period : ndarray of int, shape (P,)
+        Least period of the orbit in forcing periods.
+    stable : ndarray of bool, shape (P,)
+    multipliers : ndarray of complex, shape (P, n)
+    branch : ndarray of int, shape (P,)
+    on_grid : ndarray of bool, shape (P,)
+        True for points solved at a grid frequency (the rows a sweep can be compared with).
+    arclength : ndarray, shape (P,)
+        Along each branch.
+    special_points : list of SpecialPoint
+    branches : list of BranchInfo
+    output_names, state_names : tuple of str
+    attrs : dict
+    """
+
+    omega: np.ndarray
+    z0: np.ndarray
+    maxima: np.ndarray
+    minima: np.ndarray
+    period: np.ndarray
+    stable: np.ndarray
+    multipliers: np.ndarray
+    branch: np.ndarray
+    on_grid: np.ndarray
+    arclength: np.ndarray
+    special_points: list
+    branches: list
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    attrs: dict = field(default_factory=dict)
+
+    method = "continuation"
+
+    def __len__(self) -> int:
+        return int(self.omega.size)
+
+    def special(self, kind: str | None = None, branch: int | None = None) -> list[SpecialPoint]:
+        """The special points of one kind and/or branch."""
+        return [s for s in self.special_points if (kind is None or s.kind == kind) and (branch is None or s.branch == branch)]
+
+    def rows(self, branch: int | None = None, on_grid: bool | None = None) -> np.ndarray:
+        """Row indices of one branch and/or of the grid points."""
+        ok = np.ones(len(self), bool)
+        if branch is not None:
+            ok &= self.branch == branch
+        if on_grid is not None:
+            ok &= self.on_grid == on_grid
+        return np.nonzero(ok)[0]
+
+    def column(self, name: str) -> np.ndarray:
+        """A CSV column by name (``omega``, ``period``, ``<state>_max``, ``<state>_min``, ``branch``, ``stable``)."""
+        if name in ("branch", "stable"):
+            return getattr(self, name)
+        from .frc import _column
+
+        return _column(self, name)
+
+    def seed(self, index: int | SpecialPoint = -1) -> dict:
+        """Keyword arguments that start :func:`continuation` from a row (default: the last one) or a special point."""
+        if isinstance(index, SpecialPoint):
+            return {"z0": index.z0.copy(), "omega0": index.omega, "n_periods": index.n_periods}
+        i = int(index) % len(self)
+        b = int(self.branch[i])
+        k = next((br.n_periods for br in self.branches if br.id == b), int(self.period[i]))
+        return {"z0": self.z0[i].copy(), "omega0": float(self.omega[i]), "n_periods": k}
+
+    def to_dataset(self):
+        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc.to_dataset`)."""
+        import xarray as xr
+
+        sp = self.special_points
+        ds = xr.Dataset(
+            {
+                "maxima": (("omega", "state"), self.maxima),
+                "minima": (("omega", "state"), self.minima),
+                "period": (("omega",), self.period.astype(np.int64)),
+                "stable": (("omega",), self.stable.astype(bool)),
+                "branch": (("omega",), self.branch.astype(np.int64)),
+                "on_grid": (("omega",), self.on_grid.astype(bool)),
+                "arclength": (("omega",), self.arclength),
+                "z0": (("omega", "component"), self.z0),
+                "multiplier_real": (("omega", "floquet"), self.multipliers.real),
+                "multiplier_imag": (("omega", "floquet"), self.multipliers.imag),
+                "special_kind": (("special",), np.array([s.kind for s in sp], dtype=str).astype(object)),
+                "special_omega": (("special",), np.array([s.omega for s in sp], dtype=float)),
+                "special_index": (("special",), np.array([s.index for s in sp], dtype=np.int64)),
+                "special_branch": (("special",), np.array([s.branch for s in sp], dtype=np.int64)),
+            },
+            coords={"omega": self.omega, "state": list(self.output_names), "component": list(self.state_names)},
+            attrs=dict(self.attrs),
+        )
+        ds.attrs["method"] = "continuation"
+        ds.attrs["branch_periods"] = ",".join(f"{b.id}:{b.n_periods}" for b in self.branches)
+        ds.attrs["branch_end"] = ";".join(f"{b.id}:{b.end_reason}" for b in self.branches)
+        return ds
+
+    def write(self, path):
+        from .frc import write_frc
+
+        return write_frc(self, path)
+
+
+# ------------------------------------------------------------------------------------------------
+# the problem: residual and Jacobian
+# ------------------------------------------------------------------------------------------------
+class _Problem:
+    """F(z, Ω) = P_Ω(z) − z for k periods, with period maps cached for a few recent Ω."""
+
+    def __init__(self, model, options: ContinuationOptions):
+        self.model = model
+        self.opt = options
+        self._maps: OrderedDict = OrderedDict()
+        self.n_flows = 0
+
+    def pmap(self, omega: float) -> PeriodMap:
+        pm = self._maps.get(omega)
+        if pm is None:
+            pm = PeriodMap(self.model.runtime(omega), self.opt.stepping)
+            self._maps[omega] = pm
+            if len(self._maps) > 16:
+                self._maps.popitem(last=False)
+        else:
+            self._maps.move_to_end(omega)
+        return pm
+
+    def F(self, z, omega, k, jacobian=True):
+        self.n_flows += 1
+        res = self.pmap(omega).run(z, k, jacobian=jacobian, log_events=0, max_logged_events=1)
+        return res.z_end - z, res.Phi
+
+    def F_omega(self, z, omega, k, F0):
+        d = self.opt.fd_rel_step * max(1.0, abs(omega))
+        F1, _ = self.F(z, omega + d, k, jacobian=False)
+        return (F1 - F0) / d
+
+    def orbit(self, z, omega, k) -> PeriodicOrbit:
+        self.n_flows += 1
+        return orbit_at(self.pmap(omega), z, k)
+
+
+@dataclass
+class _Point:
+    z: np.ndarray
+    omega: float
+    orbit: PeriodicOrbit
+    tangent: np.ndarray | None  # (n + 1,), unit in the θ-norm
+    s: float  # arclength along the branch
+    on_grid: bool
+    is_step: bool = True
+    special: str | None = None
+    Fw: np.ndarray | None = None  # ∂F/∂Ω there (when the tangent was computed)
+
+
+class _Continuer:
+    def __init__(self, model, lo, hi, grid, options: ContinuationOptions, bar):
+        self.prob = _Problem(model, options)
+        self.opt = options
+        self.lo, self.hi = float(lo), float(hi)
+        self.grid = None if grid is None else np.unique(np.asarray(grid, dtype=float))
+        self.bar = bar
+        self.half_ref = None  # PD eigenvector of the current period-2k branch
+        self.half_max = 0.0
+
+    # -- norms -------------------------------------------------------------------------------
+    def W(self, n):
+        w = np.full(n + 1, self.opt.theta / n)
+        w[-1] = 1.0 - self.opt.theta
+        return w
+
+    def unit(self, t):
+        w = self.W(t.size - 1)
+        return t / math.sqrt(float(np.sum(w * t * t)))
+
+    def inner(self, a, b):
+        return float(np.sum(self.W(a.size - 1) * a * b))
+
+    def is_grid(self, omega):
+        if self.grid is None:
+            return False
+        i = np.searchsorted(self.grid, omega)
+        for j in (i - 1, i):
+            if 0 <= j < self.grid.size and abs(self.grid[j] - omega) <= 1e-12 * max(1.0, omega):
+                return True
+        return False
+
+    # -- tangent -----------------------------------------------------------------------------
+    def tangent(self, z, omega, k, Phi, t_prev, F0=None):
+        n = z.size
+        if F0 is None:  # ≈ 0, but the difference quotient needs it
+            F0, _ = self.prob.F(z, omega, k, jacobian=False)
+        Fw = self.prob.F_omega(z, omega, k, F0)
+        A = np.zeros((n + 1, n + 1))
+        A[:n, :n] = Phi - np.eye(n)
+        A[:n, n] = Fw
+        A[n] = self.W(n) * t_prev
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0
+        try:
+            t = np.linalg.solve(A, rhs)
+        except np.linalg.LinAlgError:
+            t = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        return self.unit(t), Fw
+
+    # -- correctors --------------------------------------------------------------------------
+    def correct_arclength(self, z0, om0, k, tau, u_base, ds, Fw0=None, far_ok=False):
+        """Newton on F = 0, ⟨τ, u − u_base⟩ = ds from the predictor (z0, om0).
+
+        With ``Fw0`` (∂F/∂Ω at a nearby point, e.g. the base point's) the Ω-column of the
+        Jacobian starts from it and is updated by secants, F(u⁺) − F(u) − (Φ⁺ − I)Δz = ∂F/∂Ω ΔΩ +
+        O(|Δu|²), instead of a forward difference per iteration: every forward difference costs a
+        model build at Ω + δ, which dominates the cost for reduced models.  The z-block is exact.
+        """
+        opt = self.opt
+        n = z0.size
+        z, om = z0.copy(), float(om0)
+        wt = self.W(n) * tau
+        Fw = None if Fw0 is None else np.array(Fw0, dtype=float)
+        F_prev = None
+        du = None
+        for it in range(1, opt.max_newton + 1):
+            if not (self.lo - 0.5 * (self.hi - self.lo) - 1 < om) or om <= 0:
+                return None
+            F, Phi = self.prob.F(z, om, k)
+            N = float(np.dot(wt[:n], z - u_base[:n]) + wt[n] * (om - u_base[n]) - ds)
+            fn = float(np.max(np.abs(F)))
+            if not np.isfinite(fn):
+                return None
+            if fn <= opt.tol * max(1.0, float(np.max(np.abs(z)))) and abs(N) <= 1e-9 * max(ds, 1e-12) + 1e-14:
+                du = np.concatenate([z - z0, [om - om0]])
+                if not far_ok and math.sqrt(self.inner(du, du)) > 0.5 * max(ds, 1e-12) + 1e-12:
+                    return None  # converged far from the predictor: possibly another branch
+                return z, om, Phi, it - 1
+            if Fw0 is not None and F_prev is not None and abs(du[n]) > 1e-7 * max(1.0, abs(om)):
+                Fw = (F - F_prev - (Phi - np.eye(n)) @ du[:n]) / du[n]
+            if Fw0 is None or Fw is None or it > 4:
+                Fw = self.prob.F_omega(z, om, k, F)
+            F_prev = F
+            J = np.zeros((n + 1, n + 1))
+            J[:n, :n] = Phi - np.eye(n)
+            J[:n, n] = Fw
+            J[n] = wt
+            try:
+                du = np.linalg.solve(J, -np.concatenate([F, [N]]))
+            except np.linalg.LinAlgError:
+                return None
+            z = z + du[:n]
+            om = om + float(du[n])
+            if om <= 0:
+                return None
+        return None
+
+    def correct_fixed(self, z0, om, k):
+        z, fn, it, ok = newton_fixed_point(self.prob.pmap(om), z0, k, self.opt.tol, self.opt.max_newton)
+        self.prob.n_flows += it + 1
+        if not ok:
+            return None
+        return z, it
+
+    # -- points ------------------------------------------------------------------------------
+    def make_point(self, z, om, k, t_prev, s, is_step=True, with_tangent=True):
+        orb = self.prob.orbit(z, om, k)
+        F0 = orb.z_periods[-1] - np.asarray(z, float)
+        tan, Fw = self.tangent(z, om, k, orb.monodromy, t_prev, F0) if with_tangent else (None, None)
+        return _Point(z=z, omega=om, orbit=orb, tangent=tan, s=s, on_grid=self.is_grid(om), is_step=is_step, Fw=Fw)
+
+    # -- tests -------------------------------------------------------------------------------
+    def tests(self, p: _Point):
+        """Test functions: continuous values (fold, pd, bp, half) or discrete signatures (ns, grazing)."""
+        mu = p.orbit.multipliers
+        n = mu.size
+        Phi = p.orbit.monodromy
+        pd = float(np.linalg.det(Phi + np.eye(n)))
+        bp = float(np.linalg.det(Phi - np.eye(n)))
+        cplx = np.abs(mu.imag) > 1e-9 * np.maximum(np.abs(mu), 1e-300)
+        ns = (int(np.sum(cplx & (np.abs(mu) > 1.0))), int(np.sum(np.abs(mu) > 1.0)))
+        fold = float(p.tangent[-1]) if p.tangent is not None else np.nan
+        sig = tuple(map(int, p.orbit.crossings.sum(axis=1)))
+        half = np.nan
+        if self.half_ref is not None and p.orbit.z_periods is not None:
+            k = p.orbit.n_periods
+            half = float(np.dot(self.half_ref, p.z - p.orbit.z_periods[k // 2]))
+        return {"fold": fold, "pd": pd, "bp": bp, "ns": ns, "grazing": sig, "half": half}
+
+    @staticmethod
+    def _flip(x, y):
+        return np.isfinite(x) and np.isfinite(y) and x != 0 and y != 0 and (x > 0) != (y > 0)
+
+    def changes(self, a: _Point, b: _Point):
+        ta, tb = self.tests(a), self.tests(b)
+        out = []
+        fold = self._flip(ta["fold"], tb["fold"])
+        if fold:
+            out.append("fold")
+        if self._flip(ta["pd"], tb["pd"]):
+            out.append("pd")
+        if self._flip(ta["bp"], tb["bp"]) and not fold:
+            out.append("bp")
+        if ta["ns"][0] != tb["ns"][0] and ta["ns"][1] != tb["ns"][1]:
+            out.append("ns")
+        if ta["grazing"] != tb["grazing"]:
+            out.append("grazing")
+        if self._flip(ta["half"], tb["half"]):
+            # the period-2k orbit passes through a period-k one (a period doubling of the parent)
+            za = a.z - a.orbit.z_periods[a.orbit.n_periods // 2]
+            if np.max(np.abs(za)) <= 0.25 * self.half_max:
+                out.append("half")
+        return out, ta
+
+    def locate(self, a: _Point, b: _Point, kind: str, k: int, ta: dict):
+        """Locate the point between two steps where test ``kind`` changes (Illinois / bisection in arclength)."""
+        opt = self.opt
+        u_a = np.concatenate([a.z, [a.omega]])
+        u_b = np.concatenate([b.z, [b.omega]])
+        tau = a.tangent
+        total = self.inner(tau, u_b - u_a)
+        if total <= 0:
+            return _Point(b.z, b.omega, b.orbit, b.tangent, b.s, False, False, kind)
+        continuous = kind in ("fold", "pd", "bp", "half")
+        lo, hi = 0.0, total
+        f_lo, f_hi = (ta[kind], self.tests(b)[kind]) if continuous else (None, None)
+        best = None
+        side = 0
+        for _ in range(opt.max_bisection):
+            if hi - lo <= opt.bisection_tol:
+                break
+            if continuous and np.isfinite(f_lo) and np.isfinite(f_hi) and f_hi != f_lo:
+                mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+                if not (lo + 0.01 * (hi - lo) < mid < hi - 0.01 * (hi - lo)):
+                    mid = 0.5 * (lo + hi)
+            else:
+                mid = 0.5 * (lo + hi)
+            up = u_a + (mid / total) * (u_b - u_a)
+            c = self.correct_arclength(up[:-1], up[-1], k, tau, u_a, mid, a.Fw if self.opt.secant_omega else None)
+            if c is None:
+                break
+            z, om, Phi, _ = c
+            p = self.make_point(z, om, k, tau, a.s + mid, is_step=False, with_tangent=(kind == "fold"))
+            v = self.tests(p)[kind]
+            same = (v == ta[kind]) if not continuous else not self._flip(v, ta[kind])
+            if same:
+                lo, f_lo = mid, v
+                if side == -1 and continuous:
+                    f_hi *= 0.5
+                side = -1
+            else:
+                hi, f_hi = mid, v
+                best = p
+                if side == 1 and continuous:
+                    f_lo *= 0.5
+                side = 1
+            if continuous and v == 0:
+                break
+        if best is None:
+            best = _Point(b.z, b.omega, b.orbit, b.tangent, b.s, False, False)
+        elif best.tangent is None:
+            best.tangent = a.tangent
+        best.special = kind
+        best.is_step = False
+        best.on_grid = False
+        return best
+
+    # -- one branch --------------------------------------------------------------------------
+    def run_branch(self, first: _Point, k: int, bid: int, max_steps: int, half_ref=None):
+        """Continue from ``first`` (with its tangent); returns (points, specials, end_reason).
+
+        ``half_ref`` (a period-2k branch started at a period doubling): the −1 eigenvector there;
+        the branch ends where the orbit passes through a period-k orbit again.
+        """
+        opt = self.opt
+        self.half_ref = half_ref
+        self.half_max = 0.0
+        if half_ref is not None:
+            self.half_max = float(np.max(np.abs(first.z - first.orbit.z_periods[k // 2])))
+        pts = [first]
+        specials = []
+        ds = opt.ds
+        last = first
+        n = first.z.size
+        reason = "max_steps"
+        for _ in range(max_steps):
+            tau = last.tangent
+            u = np.concatenate([last.z, [last.omega]])
+            frac = (1.0 - opt.theta) * tau[-1] ** 2
+            new = None
+            inserted: list[_Point] = []
+            direction = 1.0 if tau[-1] > 0 else -1.0
+            # a boundary or a grid frequency ahead in natural mode
+            target = None
+            if frac >= opt.natural_fraction:
+                om_reach = last.omega + ds * tau[-1]
+                cands = []
+                if self.grid is not None:
+                    if direction > 0:
+                        j = np.searchsorted(self.grid, last.omega * (1 + 1e-12) + 1e-14, side="left")
+                        if j < self.grid.size:
+                            cands.append(self.grid[j])
+                    else:
+                        j = np.searchsorted(self.grid, last.omega * (1 - 1e-12) - 1e-14, side="right") - 1
+                        if j >= 0:
+                            cands.append(self.grid[j])
+                cands.append(self.hi if direction > 0 else self.lo)
+                cands = [c for c in cands if (c - last.omega) * direction > 1e-14]
+                if cands:
+                    g = min(cands, key=lambda c: abs(c - last.omega))
+                    if (g - om_reach) * direction <= 1e-12:
+                        target = g
+            if target is not None:
+                dz = tau[:n] / tau[-1] * (target - last.omega)
+                c = self.correct_fixed(last.z + dz, target, k)
+                if c is not None:
+                    z, it = c
+                    uz = np.concatenate([z, [target]])
+                    s_new = last.s + math.sqrt(max(self.inner(uz - u, uz - u), 0.0))
+                    new = self.make_point(z, target, k, tau, s_new)
+                    new_it = it
+                    # keep ds near the length of the steps actually taken
+                    ds = min(ds, max(2.0 * (s_new - last.s), opt.ds_min))
+            if new is None:
+                up = u + ds * tau
+                ds_try = ds
+                c = self.correct_arclength(up[:n], up[n], k, tau, u, ds_try, last.Fw if self.opt.secant_omega else None)
+                if c is None:
+                    ds *= 0.5
+                    if ds < opt.ds_min:
+                        reason = "corrector failed (ds < ds_min)"
+                        break
+                    continue
+                z, om, Phi, new_it = c
+                new = self.make_point(z, om, k, tau, last.s + ds_try)
+            # step acceptance: angle between tangents
+            cosang = self.inner(tau, new.tangent)
+            if cosang < math.cos(opt.max_angle) and ds > 2 * opt.ds_min:
+                if cosang < 0:
+                    # the tangent flipped: keep orientation along the step
+                    new.tangent = -new.tangent
+                    cosang = -cosang
+                if cosang < math.cos(opt.max_angle):
+                    ds = max(0.5 * ds, opt.ds_min)
+                    continue
+            # grid points passed by an arclength step
+            if self.grid is not None and not new.on_grid:
+                inserted = self.insert_grid(last, new, k)
+            # special points
+            kinds, ta = self.changes(last, new) if (opt.detect_bifurcations or half_ref is not None) else ([], None)
+            if not opt.detect_bifurcations:
+                kinds = [kd for kd in kinds if kd == "half"]
+            if "half" in kinds and "fold" in kinds:
+                # a period-2k branch runs into a period doubling of the period-k orbit as into a
+                # pitchfork: Ω turns back there, so the fold test locates it robustly
+                kinds.remove("half")
+                kinds[kinds.index("fold")] = "fold+half"
+            for kind in kinds:
+                sp = self.locate(last, new, "fold" if kind == "fold+half" else kind, k, ta)
+                if kind == "fold+half":
+                    sp.special = "half"
+                inserted.append(sp)
+                specials.append(sp)
+            inserted.sort(key=lambda p: p.s)
+            pts.extend(inserted)
+            pts.append(new)
+            last = new
+            self.bar.advance(0, description=f"continuation: branch {bid} (k={k}) Ω = {new.omega:.4f}",
+                             completed=max(0.0, min(self.hi, new.omega) - self.lo))
+            # adapt the step
+            if new_it <= 2:
+                ds = min(ds * 1.5, opt.ds_max)
+            elif new_it >= 5:
+                ds = max(ds * 0.6, opt.ds_min)
+            # stops
+            if half_ref is not None:
+                self.half_max = max(self.half_max, float(np.max(np.abs(new.z - new.orbit.z_periods[k // 2]))))
+                ends = [p for p in inserted if p.special == "half"]
+                if ends:
+                    # end the branch at the period-k orbit it meets (drop what lies beyond)
+                    e = ends[0]
+                    e.special = "bp"
+                    keep = [p for p in pts if p.s <= e.s]
+                    pts[:] = keep
+                    specials[:] = [sp for sp in specials if sp.s <= e.s]
+                    reason = "met a period-k/2 orbit (period doubling of the parent)"
+                    break
+                if new.orbit.least_period < k:
+                    reason = "collapsed onto a period-k/2 orbit"
+                    break
+            if new.omega >= self.hi * (1 - 1e-12) - 1e-14 and new.tangent[-1] > 0:
+                reason = "reached the upper end of the range"
+                break
+            if new.omega <= self.lo * (1 + 1e-12) + 1e-14 and new.tangent[-1] < 0:
+                reason = "reached the lower end of the range"
+                break
+            if new.omega > self.hi or new.omega < self.lo:
+                # an arclength step overshot the range: end exactly on its boundary instead
+                edge = self.hi if new.omega > self.hi else self.lo
+                prev = pts[-2] if len(pts) >= 2 else last
+                f = (edge - prev.omega) / (new.omega - prev.omega) if new.omega != prev.omega else 1.0
+                guess = prev.z + min(max(f, 0.0), 1.0) * (new.z - prev.z)
+                end_name = "reached the " + ("upper" if edge == self.hi else "lower") + " end of the range"
+                if any(p.omega == edge for p in inserted):
+                    pts.pop()  # the boundary was a grid frequency, already solved
+                    reason = end_name
+                    break
+                c = self.correct_fixed(guess, edge, k)
+                if c is not None:
+                    pts.pop()
+                    pts.append(self.make_point(c[0], edge, k, prev.tangent if prev.tangent is not None else tau,
+                                               prev.s + f * (new.s - prev.s)))
+                    reason = end_name
+                else:
+                    reason = "left the range"
+                break
+        return pts, specials, reason
+
+    def insert_grid(self, a: _Point, b: _Point, k: int):
+        """Solve exactly at every grid frequency strictly between two consecutive steps."""
+        lo, hi = sorted((a.omega, b.omega))
+        gs = self.grid[(self.grid > lo * (1 + 1e-12) + 1e-14) & (self.grid < hi * (1 - 1e-12) - 1e-14)]
+        out = []
+        if gs.size == 0:
+            return out
+        ua = np.concatenate([a.z, [a.omega]])
+        ub = np.concatenate([b.z, [b.omega]])
+        L = b.s - a.s
+        ta, tb = a.tangent * L, b.tangent * L  # derivatives w.r.t. the normalized parameter
+        # cubic Hermite in σ ∈ [0, 1]
+        def herm(sig):
+            h00 = 2 * sig**3 - 3 * sig**2 + 1
+            h10 = sig**3 - 2 * sig**2 + sig
+            h01 = -2 * sig**3 + 3 * sig**2
+            h11 = sig**3 - sig**2
+            return h00 * ua + h10 * ta + h01 * ub + h11 * tb
+
+        # Ω(σ) as a cubic polynomial
+        c3 = 2 * ua[-1] + ta[-1] - 2 * ub[-1] + tb[-1]
+        c2 = -3 * ua[-1] - 2 * ta[-1] + 3 * ub[-1] - tb[-1]
+        c1 = ta[-1]
+        c0 = ua[-1]
+        for g in gs:
+            roots = np.roots([c3, c2, c1, c0 - g]) if abs(c3) > 0 else np.roots([c2, c1, c0 - g])
+            sigs = sorted(float(r.real) for r in roots if abs(r.imag) < 1e-9 and -1e-9 <= r.real <= 1 + 1e-9)
+            if not sigs:
+                sigs = [(g - a.omega) / (b.omega - a.omega)]
+            for sg in sigs:
+                guess = herm(min(max(sg, 0.0), 1.0))
+                c = self.correct_fixed(guess[:-1], float(g), k)
+                if c is None:
+                    continue
+                z, _ = c
+                if any(np.max(np.abs(p.z - z)) <= 1e-8 * max(1.0, np.max(np.abs(z))) and p.omega == g for p in out):
+                    continue
+                p = self.make_point(z, float(g), k, a.tangent, a.s + sg * L, is_step=False, with_tangent=False)
+                out.append(p)
+        return out
+
+    # -- branch switching at a period doubling ----------------------------------------------
+    def switch_pd(self, sp: _Point, k: int):
+        """The first point of the period-2k branch at a period doubling, with its tangent."""
+        opt = self.opt
+        n = sp.z.size
+        mu, V = np.linalg.eig(sp.orbit.monodromy)
+        i = int(np.argmin(np.abs(mu + 1.0)))
+        v = np.real(V[:, i])
+        v = v / np.linalg.norm(v)
+        t0 = np.concatenate([v, [0.0]])
+        tp = sp.tangent
+        t0 = t0 - self.inner(t0, tp) / self.inner(tp, tp) * tp
+        t0 = self.unit(t0)
+        u0 = np.concatenate([sp.z, [sp.omega]])
+        k2 = 2 * k
+        scale = max(1.0, float(np.max(np.abs(sp.z))))
+        for attempt in range(5):
+            ds = opt.pd_amplitude * scale * (4.0**attempt) * math.sqrt(opt.theta / n)
+            up = u0 + ds * t0
+            # (far_ok: at a nonsmooth period doubling Ω may move like the amplitude, not its square)
+            c = self.correct_arclength(up[:n], up[n], k2, t0, u0, ds, far_ok=True)
+            if c is None:
+                continue
+            z, om, Phi, _ = c
+            p = self.make_point(z, om, k2, t0, ds)
+            if p.orbit.least_period == k2:
+                return p, v
+        return None, v
+
+
+def _initial_orbit(model, omega0, z0, k, options: ContinuationOptions):
+    from .periodic import ShootingOptions, shoot
+
+    so = ShootingOptions(tol=options.tol, max_iter=max(options.max_newton, 30),
+                         warmup_periods=options.warmup_periods, stepping=options.stepping)
+    try:
+        return shoot(model, omega0, z0, n_periods=k, options=so)
+    except ConvergenceError:
+        if z0 is not None:
+            raise
+        # a longer transient from rest
+        pm = PeriodMap(model.runtime(omega0), options.stepping)
+        z = pm.run(np.zeros(pm.n_states), 10 * max(options.warmup_periods, 10)).z_end
+        return shoot(model, omega0, z, n_periods=k, options=so)
+
+
+def continuation(
+    model,
+    omega_span,
+    *,
+    z0=None,
+    omega0: float | None = None,
+    n_periods: int = 1,
+    grid=None,
+    options: ContinuationOptions | None = None,
+    progress: bool = True,
+) -> ContinuationResult:
+    """Continue periodic orbits of ``model`` in Ω over ``omega_span`` (pseudo-arclength).
+
+    Parameters
+    ----------
+    model : FullModel or ReducedModel
+        Anything with ``runtime(omega) -> PWAModel``.
+    omega_span : (float, float)
+        (Ω_lo, Ω_hi): branches are followed while Ω stays in this range.
+    z0 : array_like, shape (n,), optional
+        Initial guess of the first orbit's state at t = 0 (default: after
+        ``options.warmup_periods`` periods from rest).
+    omega0 : float, optional
+        Where to start (default Ω_lo); the first branch is continued towards increasing Ω.
+    n_periods : int
+        k of the first branch.
+    grid : array_like, optional
+        Frequencies at which every branch is also solved exactly (``on_grid`` rows).
+    options : ContinuationOptions, optional
+    progress : bool
+        Progress bar (only on a terminal).
+
+    Returns
+    -------
+    ContinuationResult
+        Branch 0 is the one started at ``omega0``; branches from period doublings follow.
+    """
+    from .frc import progress_bar
+
+    options = options or ContinuationOptions()
+    try:
+        lo, hi = (float(v) for v in omega_span)
+    except (TypeError, ValueError):
+        raise ParameterError(f"continuation: 'omega_span' must be a pair (lo, hi), got {omega_span!r}") from None
+    if not (0 < lo < hi and math.isfinite(hi)):
+        raise ParameterError(f"continuation: need 0 < lo < hi in 'omega_span', got {omega_span!r}")
+    omega0 = lo if omega0 is None else float(omega0)
+    k = int(n_periods)
+    if grid is not None:
+        grid = np.asarray(grid, dtype=float)
+        grid = grid[(grid >= lo * (1 - 1e-12)) & (grid <= hi * (1 + 1e-12))]
+
+    with single_blas(), progress_bar(hi - lo, "continuation", progress) as bar:
+        cont = _Continuer(model, lo, hi, grid, options, bar)
+        orb0 = _initial_orbit(model, omega0, z0, k, options)
+        n = orb0.z0.size
+        t_prev = np.zeros(n + 1)
+        t_prev[-1] = 1.0
+        first = cont.make_point(orb0.z0, omega0, k, t_prev, 0.0)
+        branches = []  # (bid, k, parent, points, specials, reason)
+        # work items: ("start", point, k, parent, half_ref, origin) or ("pd", special point, k, parent)
+        queue: list[tuple] = [("start", first, k, None, None, None)]
+        done_pd: list[float] = []  # Ω of period doublings whose period-2k branch is known
+        bid = 0
+        while queue:
+            item = queue.pop(0)
+            if item[0] == "pd":
+                _, sp, kb, parent = item
+                if any(abs(om - sp.omega) <= 1e-6 * max(1.0, sp.omega) for om in done_pd):
+                    sp.info_end = True  # the period-2k branch from another period doubling ended here
+                    continue
+                child, v = cont.switch_pd(sp, kb)
+                if child is None:
+                    warnings.warn(f"continuation: branch switching at the period doubling Ω = {sp.omega:.6g} failed",
+                                  RuntimeWarning, stacklevel=2)
+                    continue
+                sp.child = bid
+                done_pd.append(sp.omega)
+                queue.insert(0, ("start", child, 2 * kb, parent, v, sp))
+                continue
+            _, start, kb, parent, half_ref, origin = item
+            pts, sps, reason = cont.run_branch(start, kb, bid, options.max_steps, half_ref)
+            if origin is not None:
+                # the branch starts at the period doubling itself
+                pts.insert(0, _Point(origin.z, origin.omega, origin.orbit, origin.tangent, 0.0, False, False))
+            branches.append((bid, kb, parent, pts, sps, reason))
+            if half_ref is not None and pts and pts[-1].special == "bp":
+                done_pd.append(pts[-1].omega)
+            if options.switch_period_doubling and 2 * kb <= options.max_period:
+                queue.extend(("pd", sp, kb, bid) for sp in sps if sp.special == "pd")
+            bid += 1
+
+    return _assemble(branches, orb0, model, options, (lo, hi), cont)
+
+
+def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
+    from .frc import _model_attrs
+
+    rows = []
+    specials = []
+    infos = []
+    for bid, kb, parent, pts, sps, reason in branches:
+        infos.append(BranchInfo(bid, kb, parent, reason, len(pts)))
+        for p in pts:
+            idx = len(rows)
+            rows.append((bid, p))
+            if p.special:
+                info = {}
+                if p.special == "grazing":
+                    info["crossings"] = p.orbit.crossings.tolist()
+                if p.special == "pd":
+                    if getattr(p, "child", None) is not None:
+                        info["child"] = p.child  # the period-2k branch started here
+                    if getattr(p, "info_end", False):
+                        info["child_ends_here"] = True  # a period-2k branch from another doubling ends here
+                specials.append(SpecialPoint(p.special, p.omega, idx, bid, kb, p.z.copy(), p.orbit.multipliers.copy(), info))
+    no = len(orb0.output_names)
+    n = orb0.z0.size
+    P = len(rows)
+    res = ContinuationResult(
+        omega=np.array([p.omega for _, p in rows]),
+        z0=np.array([p.z for _, p in rows]).reshape(P, n),
+        maxima=np.array([p.orbit.maxima for _, p in rows]).reshape(P, no),
+        minima=np.array([p.orbit.minima for _, p in rows]).reshape(P, no),
+        period=np.array([p.orbit.least_period for _, p in rows], dtype=np.int64),
+        stable=np.array([p.orbit.stable for _, p in rows], dtype=bool),
+        multipliers=np.array([p.orbit.multipliers for _, p in rows]).reshape(P, n),
+        branch=np.array([b for b, _ in rows], dtype=np.int64),
+        on_grid=np.array([p.on_grid for _, p in rows], dtype=bool),
+        arclength=np.array([p.s for _, p in rows]),
+        special_points=specials,
+        branches=infos,
+        output_names=tuple(orb0.output_names),
+        state_names=tuple(orb0.state_names),
+        attrs={**_model_attrs(model), "method": "continuation", "omega_lo": span[0], "omega_hi": span[1],
+               "tol": options.tol, "n_flows": cont.prob.n_flows},
+    )
+    return res

@@ -1,0 +1,201 @@
+"""Continuation of periodic orbits in Ω: branches, stability, special points, agreement with sweeps."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from pwlreduce import CPWLSystem, Forcing, ParameterError
+from pwlreduce.continuation import ContinuationOptions, ContinuationResult, continuation
+from pwlreduce.frc import SweepOptions, parse_grid, sweep, write_frc
+from pwlreduce.models import bilinear_stiffness
+from pwlreduce.periodic import shoot
+from pwlreduce.reduce import build_model
+
+from systems import quarter_car_blocks
+from test_periodic import linear_system
+
+
+@pytest.fixture(scope="module")
+def stiffness_full():
+    """Fig. 11 model (ε = 0.01, Eq. 59), continued over the paper's range and a little beyond."""
+    model = build_model(bilinear_stiffness(), "full")
+    grid = parse_grid("0.4:2.65:0.01")
+    return model, grid, continuation(model, (0.4, 2.65), grid=grid, progress=False)
+
+
+def grid_row(res, omega, branch=0):
+    rows = [i for i in res.rows(branch=branch, on_grid=True) if abs(res.omega[i] - omega) < 1e-12]
+    assert len(rows) == 1, (omega, rows)
+    return rows[0]
+
+
+def test_linear_branch_is_the_frequency_response():
+    model = build_model(linear_system(1), "full")
+    grid = parse_grid("0.5:2:0.25")
+    res = continuation(model, (0.5, 2.0), grid=grid, progress=False)
+    assert res.special_points == [] and np.all(res.stable) and np.all(res.period == 1)
+    assert set(res.omega[res.on_grid].round(12)) == set(grid)
+    for i in range(len(res)):
+        rt = model.runtime(res.omega[i])
+        V = sla.solve_sylvester(rt.M[0], -rt.Lambda, -rt.N[0])  # periodic particular solution
+        amp = np.hypot(V[:, 1], V[:, 2])
+        np.testing.assert_allclose(res.maxima[i], V[:, 0] + amp, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(res.z0[i], V @ rt.phi(0.0), rtol=1e-9, atol=1e-12)
+
+
+def test_continuation_agrees_with_converged_sweeps(stiffness_full):
+    """Stable period-1 branch vs sweeps long enough to converge (|μ|^periods below 1e-12).
+
+    With the paper's 60 periods the sweep is converged only to about max|μ|^60 (up to 1e-4 at
+    Ω ≈ 2, where |μ| ≈ 0.86): the comparison is made with sweeps that are converged.
+    """
+    model, _, res = stiffness_full
+    om = np.array([0.5, 0.9, 1.3, 1.8])
+    sw = sweep(model, om, SweepOptions(periods=250, record=2), progress=False)
+    for j, w in enumerate(om):
+        i = grid_row(res, w)
+        assert res.stable[i] and res.period[i] == 1 == sw.period[j]
+        np.testing.assert_allclose(res.maxima[i], sw.maxima[j], rtol=1e-8)
+        np.testing.assert_allclose(res.minima[i], sw.minima[j], rtol=1e-8)
+
+
+def test_period_doubling_and_the_subharmonic_branch(stiffness_full):
+    """Sect. 5: a period-2 subharmonic resonance near Ω = 2.31, whose onset the paper's ROMs put near 2.11."""
+    model, _, res = stiffness_full
+    pds = res.special("pd", branch=0)
+    assert len(pds) == 2
+    onset, end = sorted(p.omega for p in pds)
+    assert abs(onset - 2.11) < 0.05 and 2.5 < end < 2.65
+    for p in pds:  # a multiplier at −1 there
+        assert np.min(np.abs(p.multipliers + 1)) < 1e-6
+    child = [b for b in res.branches if b.parent == 0]
+    assert len(child) == 1 and child[0].n_periods == 2  # both doublings bound one period-2 branch
+    rows = res.rows(branch=child[0].id)
+    assert np.all(res.period[rows[1:-1]] == 2) and np.all(res.stable[rows[1:-1]])
+    peak = res.omega[rows][np.argmax(res.maxima[rows, 0])]
+    assert abs(peak - 2.31) < 0.05
+    bp = res.special("bp", branch=child[0].id)
+    assert len(bp) == 1 and abs(bp[0].omega - end) < 1e-6  # it ends at the second doubling
+    # the period-1 orbit between the doublings is unstable, outside stable
+    b0 = res.rows(branch=0)
+    w = res.omega[b0]
+    inside = (w > onset + 1e-6) & (w < end - 1e-6)
+    outside = (w < onset - 1e-6) | (w > end + 1e-6)
+    assert not np.any(res.stable[b0][inside]) and np.all(res.stable[b0][outside])
+
+
+def test_period_two_branch_agrees_with_a_converged_sweep(stiffness_full):
+    model, _, res = stiffness_full
+    z = sweep(model, [2.2, 2.3], SweepOptions(periods=300, record=4), progress=False)
+    assert z.period.tolist() == [2, 2]
+    for j, w in enumerate([2.2, 2.3]):
+        i = grid_row(res, w, branch=1)
+        np.testing.assert_allclose(res.maxima[i], z.maxima[j], rtol=1e-8)
+
+
+def test_grazing_points_change_the_switching_sequence(stiffness_full):
+    model, _, res = stiffness_full
+    graz = res.special("grazing", branch=0)
+    assert len(graz) >= 2  # near the superharmonic resonance the orbit grazes x1 = 0
+    for g in graz:
+        sig = []
+        for d in (-2e-4, 2e-4):
+            o = shoot(model, g.omega + d, g.z0)
+            sig.append(o.crossings.sum())
+        assert sig[0] != sig[1]
+
+
+def test_folds_and_hysteresis_of_a_preloaded_oscillator():
+    """A constant load breaks the homogeneity of the bilinear oscillator: a softening resonance with folds."""
+    base = bilinear_stiffness(c=0.03)
+    coef = np.array(base.forcing.coef)
+    coef[0, 0, 1, 0] -= 6.0
+    sysm = CPWLSystem(base.n_slow, base.K_plus, base.K_minus, Forcing(coef), base.normal, base.eps, base.state_names)
+    model = build_model(sysm, "max")
+    res = continuation(model, (1.1, 1.35), progress=False)
+    folds = res.special("fold")
+    assert len(folds) == 2
+    for f in folds:  # a multiplier through +1 at a fold
+        assert np.min(np.abs(f.multipliers - 1)) < 1e-4
+    lo, hi = sorted(f.omega for f in folds)
+    i_lo, i_hi = sorted(f.index for f in folds)
+    mid = np.arange(i_lo + 1, i_hi)
+    assert mid.size and not np.any(res.stable[mid])  # the middle branch is unstable
+    assert np.all(res.stable[: i_lo]) and np.all(res.stable[i_hi + 1 :])
+    assert np.all((res.omega[mid] > lo - 1e-9) & (res.omega[mid] < hi + 1e-9))
+
+
+def test_result_is_columns_dataset_and_seed(stiffness_full, tmp_path):
+    model, grid, res = stiffness_full
+    assert isinstance(res, ContinuationResult)
+    P = len(res)
+    assert res.maxima.shape == (P, 4) and res.multipliers.shape == (P, 4) and res.branch.shape == (P,)
+    ds = res.to_dataset()
+    assert ds["maxima"].dims == ("omega", "state") and ds["stable"].dtype == bool
+    assert list(ds["special_kind"].values).count("pd") == 2
+    write_frc(res, tmp_path / "c.nc")
+    assert (tmp_path / "c.nc").stat().st_size > 0
+    # seed a new run from a row of this one
+    i = grid_row(res, 1.5)
+    again = continuation(model, (1.5, 1.6), **res.seed(int(i)), progress=False)
+    np.testing.assert_allclose(again.z0[0], res.z0[i], rtol=1e-9, atol=1e-12)
+
+
+def test_convergent_system_has_one_stable_branch():
+    # bilinear damping, Sect. 4.2: a common Lyapunov function, so no bifurcation at all
+    model = build_model(quarter_car_blocks(eps=0.1), "full")
+    res = continuation(model, (0.5, 1.5), grid=parse_grid("0.5:1.5:0.1"), progress=False)
+    assert len(res.branches) == 1 and np.all(res.stable)
+    assert not [s for s in res.special_points if s.kind != "grazing"]
+    sw = sweep(model, [0.9, 1.1], SweepOptions(periods=300, record=2), progress=False)
+    for j, w in enumerate([0.9, 1.1]):
+        np.testing.assert_allclose(res.maxima[grid_row(res, w)], sw.maxima[j], rtol=1e-8)
+
+
+def test_options_and_arguments_are_validated():
+    for kw in (dict(ds=0.0), dict(ds=1.0, ds_max=0.5), dict(theta=1.0), dict(max_steps=0), dict(tol=0.1),
+               dict(max_period=0)):
+        with pytest.raises(ParameterError):
+            ContinuationOptions(**kw)
+    model = build_model(bilinear_stiffness(), "max")
+    with pytest.raises(ParameterError, match="omega_span"):
+        continuation(model, (2.0, 1.0), progress=False)
+
+
+def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
+    """A continuation point whose monodromy has the multipliers ``mu_pair`` (and 0.1)."""
+    from pwlreduce.continuation import _Point
+    from pwlreduce.periodic import PeriodicOrbit
+
+    a, b = mu_pair
+    if isinstance(a, complex):  # rotation-scaling block with eigenvalues a, conj(a)
+        blk = np.array([[a.real, -a.imag], [a.imag, a.real]])
+    else:
+        blk = np.diag([a, b])
+    Phi = sla.block_diag(blk, [[0.1]])
+    mu = np.linalg.eigvals(Phi)
+    orb = PeriodicOrbit(1.0, 1, np.zeros(3), Phi, mu, bool(np.all(np.abs(mu) < 1)), 0.0, 0, np.zeros(3), np.zeros(3),
+                        1, np.array(crossings), np.zeros((2, 3)))
+    t = np.array([0.0, 0.0, 0.0, tangent_omega])
+    return _Point(np.zeros(3), 1.0, orb, t, 0.0, False)
+
+
+def test_test_functions_classify_the_bifurcations():
+    from pwlreduce.continuation import _Continuer
+    from pwlreduce.frc import _NoBar
+
+    c = _Continuer(None, 0.5, 2.0, None, ContinuationOptions(), _NoBar())
+    r = 0.95
+    cases = [
+        ((r * np.exp(0.7j), 0), (1.05 * np.exp(0.7j), 0), {}, "ns"),
+        ((-0.9, 0.5), (-1.1, 0.5), {}, "pd"),
+        ((0.9, 0.5), (1.1, 0.5), dict(tangent_omega=-1.0), "fold"),
+        ((0.9, 0.5), (1.1, 0.5), {}, "bp"),
+        ((0.5, 0.2), (0.5, 0.2), dict(crossings=((2, 2),)), "grazing"),
+        ((0.5, 0.2), (0.5, 0.2), {}, None),
+        ((0.9, 0.99), (complex(0.9, 0.1), 0), {}, None),  # real pair → complex pair inside: nothing
+    ]
+    for mu_a, mu_b, kw_b, expected in cases:
+        a, b = _fake_point(mu_a), _fake_point(mu_b, **kw_b)
+        kinds, _ = c.changes(a, b)
+        assert kinds == ([expected] if expected else []), (mu_a, mu_b, kinds)

@@ -1,0 +1,196 @@
+"""``pwlreduce reproduce --quick``: every file is written and every claim has a measured value.
+
+One quick reproduction is run once for the module through the command line (about 15 s with a
+warm numba cache, about 35 s when the kernels compile first); the tests marked ``slow`` read its
+output (they still run in CI: ``make test`` deselects nothing).
+"""
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from pwlreduce import cli
+from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.reproduce import (
+    FIGURES,
+    VERDICTS,
+    Claim,
+    Settings,
+    _non_feedback_rules,
+    verdict_at_least,
+    verdict_at_most,
+    verdict_close,
+    verdict_count,
+    verdict_equal,
+    verdict_shift,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: claims the issue asks for explicitly (by id)
+REQUIRED_CLAIMS = (
+    "eq09", "eq17", "eq47", "eq50", "eq51", "eq37", "eq55",
+    "fig02-sliding-caption", "fig02-sliding-text", "fig02-no-sliding",
+    "fig07-peaks", "fig09-fast", "fig07-no-nonlinear-resonance",
+    "fig11-super", "fig11-main", "fig11-sub", "fig11-onset", "fig11-error-peak", "fig11-error-size",
+    "fig11-critical",
+)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    code = cli.main(["reproduce", "--out", str(out), "--quick", "--no-progress"])
+    assert code == 0
+    return out
+
+
+# -- the files ------------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_every_figure_is_written_as_png_and_pdf(quick_run):
+    for key in FIGURES:
+        png = quick_run / "figures" / f"{key}.png"
+        pdf = quick_run / "figures" / f"{key}.pdf"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
+        assert pdf.read_bytes()[:5] == b"%PDF-", key
+        assert png.stat().st_size > 10_000 and pdf.stat().st_size > 5_000, key
+
+
+@pytest.mark.slow
+def test_every_figure_has_its_data(quick_run):
+    data = quick_run / "data"
+    for key in FIGURES:
+        files = sorted(data.glob(f"{key}*.csv")) + sorted(data.glob(f"{key}*.nc"))
+        assert files, f"no data file for {key}"
+        for f in files:
+            lines = f.read_text().splitlines()
+            assert len(lines) >= 2, f
+            header = lines[0].split(",")
+            assert all(len(line.split(",")) == len(header) for line in lines[1:]), f
+
+
+@pytest.mark.slow
+def test_report_files_exist(quick_run):
+    for name in ("report.md", "report.html", "claims.json", "claims.csv"):
+        assert (quick_run / name).stat().st_size > 1000, name
+
+
+# -- the claims -----------------------------------------------------------------------------------
+def _claims(out):
+    return json.loads((out / "claims.json").read_text())
+
+
+@pytest.mark.slow
+def test_every_claim_has_a_measured_value_and_an_allowed_verdict(quick_run):
+    claims = _claims(quick_run)
+    assert len(claims) >= len(REQUIRED_CLAIMS)
+    for c in claims:
+        for key in ("paper", "measured", "how", "criterion"):
+            assert c[key].strip(), (c["id"], key)
+        assert re.search(r"\d|True|False", c["measured"]), c["id"]
+        assert c["verdict"] in VERDICTS, c["id"]
+        if c["value"] is not None:
+            assert math.isfinite(c["value"]), c["id"]
+    ids = [c["id"] for c in claims]
+    assert len(ids) == len(set(ids))
+    for required in REQUIRED_CLAIMS:
+        assert required in ids, required
+
+
+@pytest.mark.slow
+def test_the_known_sign_typos_are_flagged(quick_run):
+    claims = {c["id"]: c for c in _claims(quick_run)}
+    for key in ("eq37", "eq55"):
+        assert claims[key]["verdict"] == "disagrees"
+        assert "corrected" in claims[key]["measured"] and "True" in claims[key]["measured"]
+    for key in ("eq09", "eq17", "eq47", "eq50", "eq51"):
+        assert claims[key]["verdict"] == "agrees", key
+
+
+@pytest.mark.slow
+def test_sliding_only_in_the_discontinuous_rom(quick_run):
+    claims = {c["id"]: c for c in _claims(quick_run)}
+    assert claims["fig02-sliding-caption"]["value"] > 0
+    assert claims["fig02-sliding-text"]["value"] > 0
+    assert claims["fig02-no-sliding"]["value"] == 0
+    assert claims["fig02-no-sliding"]["verdict"] == "agrees"
+
+
+@pytest.mark.slow
+def test_report_md_table_has_every_claim_with_a_measured_value(quick_run):
+    claims = _claims(quick_run)
+    text = (quick_run / "report.md").read_text()
+    table = text.split("## Claims", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in table.splitlines() if re.match(r"^\| \d+ \|", line)]
+    assert len(rows) == len(claims)
+    for line in rows:
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
+        assert len(cells) == 7, line[:80]
+        assert cells[3], line[:80]  # measured
+        assert cells[6].strip("*") in VERDICTS, cells[6]
+    for key in FIGURES:
+        assert f"figures/{key}.png" in text
+
+
+@pytest.mark.slow
+def test_report_html_is_self_contained(quick_run):
+    html = (quick_run / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(FIGURES)
+    assert not re.search(r"""(src|href)=["']https?:""", html)
+    assert "<link" not in html and "<script" not in html
+    assert html.count('class="verdict"') == len(_claims(quick_run))
+
+
+# -- units ----------------------------------------------------------------------------------------
+def test_verdict_rules():
+    assert verdict_close(1.17, 1.09, 0.02, 0.05) == "disagrees"
+    assert verdict_close(2.14, 2.11, 0.02, 0.05) == "partly"
+    assert verdict_close(0.58, 0.58, 0.02, 0.05) == "agrees"
+    assert verdict_close(float("nan"), 1, 1, 1) == "disagrees"
+    assert verdict_at_most(0.005, 0.01, 0.03) == "agrees"
+    assert verdict_at_most(0.02, 0.01, 0.03) == "partly"
+    assert verdict_at_most(0.5, 0.01, 0.03) == "disagrees"
+    assert verdict_at_least(16.0, 3.16, 1.0) == "agrees"
+    assert verdict_at_least(2.0, 3.16, 1.0) == "partly"
+    assert verdict_at_least(0.5, 3.16, 1.0) == "disagrees"
+    assert verdict_shift(-0.004, 0.02, 0.05) == "agrees"
+    assert verdict_shift(0.0, 0.02, 0.05) == "disagrees"
+    assert verdict_shift(0.04, 0.02, 0.05) == "partly"
+    assert verdict_count(2, 2) == "agrees"
+    assert verdict_count(1, 2) == "partly"
+    assert verdict_count(0, 2) == "disagrees"
+    assert verdict_count(0, 0) == "disagrees"
+    assert verdict_equal(True) == "agrees" and verdict_equal(False) == "disagrees"
+
+
+def test_claim_rejects_bad_verdicts_and_empty_measurements():
+    kw = dict(id="x", source="s", paper="p", how="h", criterion="c")
+    with pytest.raises(ValueError):
+        Claim(measured="1", verdict="maybe", **kw)
+    with pytest.raises(ValueError):
+        Claim(measured="  ", verdict="agrees", **kw)
+
+
+def test_quick_settings_are_coarser():
+    full, quick = Settings.full(), Settings.quick()
+    assert full.periods == 60 and full.record == 4
+    assert full.damping_grid.endswith(":0.01") and full.stiffness_grid.endswith(":0.01")
+    assert quick.periods < full.periods
+    assert float(quick.stiffness_grid.split(":")[2]) > float(full.stiffness_grid.split(":")[2])
+
+
+def test_non_feedback_rules():
+    # bilinear stiffness: y1 does not enter the slow equations (Eq. 57), y2 does
+    assert _non_feedback_rules(bilinear_stiffness(0.01), "min") == ("plus", "min")
+    assert _non_feedback_rules(bilinear_stiffness(0.01), "max") == ("plus", "max")
+    assert _non_feedback_rules(bilinear_damping(0.1), "min") is None
+    assert _non_feedback_rules(bilinear_stiffness(0.01), "critical") is None
+
+
+def test_make_demo_runs_reproduce():
+    text = (ROOT / "Makefile").read_text()
+    line = next(line for line in text.splitlines() if line.startswith("DEMO_CMD"))
+    assert "pwlreduce reproduce --out demo-output" in line
