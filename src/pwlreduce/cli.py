@@ -152,6 +152,21 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _integer(minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer ≥ ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer ≥ {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer ≥ {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
 def _order(text: str):
     from .manifolds import parse_order
 
@@ -452,26 +467,6 @@ def _omega_range(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 1, got {text!r}")
-    return value
-
-
-def _nonneg_count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 0, got {text!r}")
-    return value
-
-
 @subcommand
 def _add_study(subparsers) -> None:
     p = subparsers.add_parser(
@@ -516,17 +511,17 @@ def _add_study(subparsers) -> None:
     )
     g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
     g.add_argument("--output", metavar="STATE", default="x1", help="state whose amplitude enters E(Ω) (default x1)")
-    g.add_argument("--periods", metavar="N", type=_nonneg_count, default=None, help="periods before recording at each Ω (default 60)")
-    g.add_argument("--record", metavar="N", type=_count, default=None, help="periods recorded at each Ω (default 4)")
+    g.add_argument("--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)")
+    g.add_argument("--record", metavar="N", type=_integer(1), default=None, help="periods recorded at each Ω (default 4)")
     g.add_argument("--direction", choices=("up", "down"), default=None, help="sweep direction (default up)")
     run = p.add_argument_group("execution")
-    run.add_argument("--workers", metavar="N", type=_count, default=None, help="local worker processes (default: number of cores)")
+    run.add_argument("--workers", metavar="N", type=_integer(1), default=None, help="local worker processes (default: number of cores)")
     run.add_argument("--dask", metavar="ADDRESS", default=None, help="submit to this Dask scheduler, e.g. tcp://127.0.0.1:8786")
     run.add_argument("--restart", action="store_true", help="ignore and overwrite an existing --out file instead of resuming")
     run.add_argument("--checkpoint", metavar="SECONDS", type=float, default=5.0, help="rewrite --out at most this often (default 5)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
-        "--blas-threads", metavar="N", type=_nonneg_count, default=1,
+        "--blas-threads", metavar="N", type=_integer(0), default=1,
         help="OpenBLAS threads per worker (default 1: parallelism comes from the workers; 0: leave BLAS alone)",
     )
     run.add_argument("--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes")
@@ -632,16 +627,6 @@ def _sim_vector(text: str) -> list[float]:
     return values
 
 
-def _sim_samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 2, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ 2, got {text!r}")
-    return value
-
-
 @subcommand
 def _add_simulate(subparsers) -> None:
     p = subparsers.add_parser(
@@ -672,7 +657,7 @@ def _add_simulate(subparsers) -> None:
         help="initial model state (default: rest); for a ROM its slow states (a full state is accepted: "
         "its slow components are used)",
     )
-    g.add_argument("--samples", metavar="N", type=_sim_samples, default=2000, help="equally spaced samples (default 2000)")
+    g.add_argument("--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)")
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
     out.add_argument("--events", metavar="FILE", default=None, help="events and sliding intervals (CSV t,surface,kind)")
@@ -760,16 +745,6 @@ _FRC_VARIANTS = ("full", "critical", "discontinuous", "min", "max")
 _FRC_METHODS = ("sweep-up", "sweep-down", "continuation")
 
 
-def _frc_count(text: str, lo: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ {lo}, got {text!r}") from None
-    if value < lo:
-        raise argparse.ArgumentTypeError(f"must be an integer ≥ {lo}, got {text!r}")
-    return value
-
-
 @subcommand
 def _add_frc(subparsers) -> None:
     """``pwlreduce frc``: a frequency-response curve by sweep or continuation."""
@@ -800,9 +775,9 @@ def _add_frc(subparsers) -> None:
     g.add_argument("--variant", choices=_FRC_VARIANTS, default="full", help="the model (default full)")
     g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
-    g.add_argument("--periods", metavar="N", type=lambda t: _frc_count(t, 0), default=60,
+    g.add_argument("--periods", metavar="N", type=_integer(0), default=60,
                    help="sweeps: periods integrated before recording at each Ω (default 60)")
-    g.add_argument("--record", metavar="M", type=lambda t: _frc_count(t, 1), default=4,
+    g.add_argument("--record", metavar="M", type=_integer(1), default=4,
                    help="sweeps: periods recorded at each Ω (default 4)")
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")

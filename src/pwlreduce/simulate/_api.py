@@ -117,20 +117,4 @@ def simulate(
         y = np.einsum("tab,tb->ta", rt.L[rs], zs) + np.einsum("tab,tb->ta", rt.K[rs], ph)
     else:
         y = np.zeros((0, len(rt.output_names)))
-    for a in (ts, zs, rs, y):
-        a.setflags(write=False)
-    return Trajectory(
-        t=ts,
-        z=zs,
-        y_full=y,
-        state_names=tuple(rt.state_names),
-        output_names=tuple(rt.output_names),
-        events=tuple(run.events),
-        region=rs,
-        z_end=np.array(run.z_end),
-        t_end=float(run.t_end),
-        status=int(run.status),
-        message=run.message,
-        method=strategy.name,
-        surface_names=tuple(rt.surface_names),
-    )
+    return Trajectory.from_run(rt, run, (ts, zs, rs, y), strategy.name)

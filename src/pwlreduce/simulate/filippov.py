@@ -733,29 +733,11 @@ def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_ev
     if isinstance(strategy, Exact):
         run = run_filippov(rt, t0, t1, z0, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs, ys = dense_filippov(rt, run, t_eval)
-        method = strategy.name
     else:
         run = run_filippov_scipy(rt, t0, t1, z0, t_eval, strategy, max_events, 2.0**-46)
         ts, zs, rs, ys = run.samples
-        method = strategy.name
-    for a in (ts, zs, rs, ys):
-        a.setflags(write=False)
-    return Trajectory(
-        t=ts,
-        z=zs,
-        y_full=ys,
-        state_names=tuple(rt.state_names),
-        output_names=tuple(rt.output_names),
-        events=tuple(run.events),
-        region=rs,
-        z_end=np.array(run.z_end),
-        t_end=float(run.t_end),
-        status=int(run.status),
-        message=run.message,
-        method=method,
-        surface_names=tuple(rt.surface_names),
-        sliding_intervals=tuple((float(a), float(b), int(s)) for a, b, s in run.intervals),
-    )
+    method = strategy.name
+    return Trajectory.from_run(rt, run, (ts, zs, rs, ys), method, run.intervals)
 
 
 def filippov_flow(

@@ -119,6 +119,39 @@ class Trajectory:
     surface_names: tuple[str, ...] = field(default=(), repr=False)
     sliding_intervals: tuple[tuple[float, float, int], ...] = ()
 
+    @classmethod
+    def from_run(cls, rt, run, samples, method: str, sliding_intervals=()) -> "Trajectory":
+        """Assemble the trajectory of a finished run.
+
+        Parameters
+        ----------
+        rt : PWAModel
+        run : object
+            Any run record with ``events``, ``z_end``, ``t_end``, ``status``, ``message``.
+        samples : tuple (t (n_t,), z (n_t, n), region (n_t,), y_full (n_t, n_out))
+        method : str
+        sliding_intervals : sequence of (t_start, t_end, surface)
+        """
+        ts, zs, rs, ys = samples
+        for a in (ts, zs, rs, ys):
+            a.setflags(write=False)
+        return cls(
+            t=ts,
+            z=zs,
+            y_full=ys,
+            state_names=tuple(rt.state_names),
+            output_names=tuple(rt.output_names),
+            events=tuple(run.events),
+            region=rs,
+            z_end=np.array(run.z_end),
+            t_end=float(run.t_end),
+            status=int(run.status),
+            message=run.message,
+            method=method,
+            surface_names=tuple(rt.surface_names),
+            sliding_intervals=tuple((float(a), float(b), int(j)) for a, b, j in sliding_intervals),
+        )
+
     def sliding_time(self, t_from: float = -np.inf, t_to: float = np.inf) -> float:
         """Total time spent sliding inside [t_from, t_to]."""
         return float(sum(max(0.0, min(b, t_to) - max(a, t_from)) for a, b, _ in self.sliding_intervals))
