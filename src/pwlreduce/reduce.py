@@ -18,6 +18,7 @@ Three constructions, each evaluated in the normal form of Eq. (24) (switching on
 from __future__ import annotations
 
 import itertools
+from collections import OrderedDict
 import re
 from dataclasses import dataclass, field
 
@@ -50,6 +51,18 @@ _SIGN = {"plus": "+", "minus": "-"}
 _SIDE_INDEX = {"plus": 0, "minus": 1}
 
 
+class _RuntimeCache(OrderedDict):
+    """The runtime forms of the last few frequencies (a continuation visits thousands of Ω)."""
+
+    size = 64
+
+    def __setitem__(self, omega, rt):
+        super().__setitem__(omega, rt)
+        self.move_to_end(omega)
+        while len(self) > self.size:
+            self.popitem(last=False)
+
+
 class FullModel:
     """The full CPWL system in the runtime form: two regions split by nᵀz = 0.
 
@@ -63,7 +76,7 @@ class FullModel:
 
     def __init__(self, system: CPWLSystem):
         self.system = system
-        self._runtime: dict[float, PWAModel] = {}
+        self._runtime = _RuntimeCache()
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -176,7 +189,7 @@ class ReducedModel:
         self.order = parse_order(order)
         self.rules = None if rules is None else tuple(rules)
         self.variant = variant or kind
-        self._runtime: dict[float, PWAModel] = {}
+        self._runtime = _RuntimeCache()
 
     # -- names ---------------------------------------------------------------------------------
     @property
