@@ -309,3 +309,13 @@ def test_derive_order_exact_prints_the_numeric_exact_manifold(capsys):
     point = {x1: 0.3, x2: -0.7, t: 0.9}
     got = [float(sympy.sympify(e).subs(point)) for e in doc["h_exact_minus"]]
     np.testing.assert_allclose(got, h(np.array([0.3, -0.7]), 0.9), rtol=1e-12)
+
+
+def test_model_option_is_an_alias_of_the_positional_model(tmp_path, capsys):
+    out = tmp_path / "traj.csv"
+    argv = ["simulate", "--model", "chain", "--set", "n_slow=2,n_fast=1", "--variant", "min",
+            "--omega", "1", "--t-end", "3", "--samples", "5", "--out", str(out)]
+    assert main(argv) == 0
+    assert out.read_text().splitlines()[0] == "t,x1,x2,x3,x4,y1,y2"
+    assert main(["derive", "bilinear-damping", "--model", "bilinear-stiffness"]) == 2
+    assert "give the model once" in capsys.readouterr().err

@@ -163,3 +163,24 @@ def test_argument_errors():
     rt = model.runtime(1.0)
     with pytest.raises(ParameterError, match="PWAModel"):
         period_map(rt, 2.0, np.zeros(4))
+
+
+def test_shooting_a_sliding_filippov_orbit():
+    """Fig. 2 case: the discontinuous ROM's periodic orbit slides once per period; shooting uses the
+    Filippov flow map with its exact Jacobian and converges to the orbit a long simulation reaches."""
+    from pwlreduce.models import bilinear_damping
+    from pwlreduce.periodic import shoot
+    from pwlreduce.reduce import reduce
+    from pwlreduce.simulate import simulate
+
+    rom = reduce(bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8), "discontinuous")
+    om = 0.94
+    orbit = shoot(rom, om)
+    assert orbit.residual < 1e-10
+    rt = rom.runtime(om)
+    T = rt.period
+    long_run = simulate(rt, (0.0, 400 * T), np.zeros(2), t_eval=np.array([400 * T]))
+    np.testing.assert_allclose(orbit.z0, long_run.z_end, atol=1e-9)
+    one = simulate(rt, (0.0, T), orbit.z0, n_samples=10)
+    assert len(one.sliding_intervals) == 1
+    assert orbit.stable and np.max(np.abs(orbit.multipliers)) < 1

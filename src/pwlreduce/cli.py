@@ -191,6 +191,10 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
         type=_model_name,
         help=f"a built-in model: {models}",
     )
+    group.add_argument(
+        "--model", dest="model_option", metavar="MODEL", type=_model_name, default=None,
+        help="the same as the positional MODEL (e.g. --model chain --set n_slow=4,n_fast=2)",
+    )
     group.add_argument("--system", metavar="FILE", help="read the system from a TOML file instead (see examples/*.toml)")
     group.add_argument(
         "--set",
@@ -233,6 +237,20 @@ class LoadedModel(NamedTuple):
 _STRUCTURE_EPS = 0.01
 
 
+def _model_choice(args) -> tuple[str | None, str | None]:
+    """(MODEL, --system FILE) of the common model arguments: exactly one of them is given."""
+    model, path = getattr(args, "model", None), getattr(args, "system", None)
+    option = getattr(args, "model_option", None)
+    if model and option and model != option:
+        raise ParameterError(f"give the model once: MODEL is {model} but --model is {option}")
+    model = model or option
+    if model and path:
+        raise ParameterError(f"give either MODEL ({model}) or --system FILE ({path}), not both")
+    if not model and not path:
+        raise ParameterError(f"give a MODEL ({', '.join(_models())}) or --system FILE")
+    return model, path
+
+
 def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
     """The SymbolicSystem and the numeric CPWLSystem chosen by the common model arguments.
 
@@ -250,9 +268,7 @@ def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -
     """
     from .symbolic import to_numeric
 
-    model, path = getattr(args, "model", None), getattr(args, "system", None)
-    if model and path:
-        raise ParameterError(f"give either MODEL ({model}) or --system FILE ({path}), not both")
+    model, path = _model_choice(args)
     values = _set_values(args)
     for name in values:
         if name in ("eps", "epsilon"):
@@ -267,8 +283,6 @@ def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -
                 raise ParameterError(f"system file {path} sets no 'eps': give --eps E")
             eps = _STRUCTURE_EPS
         return LoadedModel(sf.system, to_numeric(sf.system, values, eps))
-    if not model:
-        raise ParameterError(f"give a MODEL ({', '.join(_models())}) or --system FILE")
     spec = _models()[model]
     eps = args.eps if args.eps is not None else spec.eps
     if spec.numeric is not None:
@@ -533,10 +547,7 @@ def _cmd_study(args) -> int:
 
     from .studies import StudySpec, plot_error_map, run_study
 
-    if args.model and args.system:
-        raise ParameterError(f"give either MODEL ({args.model}) or --system FILE ({args.system}), not both")
-    if not args.model and not args.system:
-        raise ParameterError(f"give a MODEL ({', '.join(_models())}) or --system FILE")
+    model, path = _model_choice(args)
     values = _set_values(args)
     for name in values:
         if name in ("eps", "epsilon"):
@@ -546,8 +557,8 @@ def _cmd_study(args) -> int:
         grid=tuple(args.grid),
         omega=tuple(args.omega),
         variants=tuple(args.variant),
-        model=args.model,
-        system_file=args.system,
+        model=model,
+        system_file=path,
         fixed=values,
         eps=args.eps,
         order=args.order,

@@ -38,7 +38,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import ParameterError
-from .periodic import ExactStepping, PeriodMap, SlidingMotionError, single_blas
+from .periodic import ExactStepping, PeriodMap, single_blas
 
 __all__ = [
     "SweepOptions",
@@ -390,15 +390,11 @@ def sweep(
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
             if engine == "exact":
-                try:
-                    # (not PeriodMap.of: its phase table would stay cached in every runtime model)
-                    res = PeriodMap(rt, options.stepping).run(z, total, record=options.record, log_events=0,
-                                                              max_logged_events=1)
-                    mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
-                except SlidingMotionError:
-                    # a Filippov model slides: this frequency goes through the Filippov simulator
-                    mx, mn, zb, z = _filippov_window(rt, z, options.periods, options.record)
-                    n_sliding += 1
+                # (not PeriodMap.of: its phase table would stay cached in every runtime model)
+                res = PeriodMap(rt, options.stepping).run(z, total, record=options.record, log_events=0,
+                                                          max_logged_events=1)
+                mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
+                n_sliding += res.sliding
             else:
                 mx, mn, zb, z = _scipy_window(rt, z, options.periods, options.record, engine)
             maxima[i], minima[i], z_end[i] = mx, mn, z
@@ -412,42 +408,6 @@ def sweep(
         attrs["n_sliding_frequencies"] = n_sliding
     return SweepResult(grid.astype(float), maxima, minima, period, z_end, tuple(rt0.output_names),
                        tuple(rt0.state_names), options.method, attrs)
-
-
-def _filippov_window(rt, z0, periods: int, record: int, samples_per_period: int = 4000):
-    """One frequency of the sweep of a Filippov model that slides, with :func:`pwlreduce.simulate.simulate`.
-
-    The extrema come from ``samples_per_period`` samples per period with a parabolic refinement
-    around each extreme sample (relative error ~(π/N)⁴ at a smooth extremum; exact at a kink that
-    falls on a sample) — the exact kernel does not follow sliding motions.
-    """
-    from .simulate import simulate
-
-    T = rt.period
-    z = np.array(z0, dtype=float)
-    if periods:
-        t1 = periods * T
-        z = simulate(rt, (0.0, t1), z, t_eval=np.array([t1])).z_end
-    t0, t1 = periods * T, (periods + record) * T
-    N = int(samples_per_period)
-    te = np.linspace(t0, t1, record * N + 1)
-    tr = simulate(rt, (t0, t1), z, t_eval=te)
-    y = np.asarray(tr.y_full)
-    no = y.shape[1]
-    omax, omin = np.empty(no), np.empty(no)
-    for i in range(no):
-        for sign, out in ((1.0, omax), (-1.0, omin)):
-            v = sign * y[:, i]
-            j = int(np.argmax(v))
-            best = v[j]
-            if 0 < j < v.size - 1:
-                a, b, c = v[j - 1], v[j], v[j + 1]
-                den = a - 2 * b + c
-                if den < 0:
-                    best = b - 0.125 * (a - c) ** 2 / den
-            out[i] = sign * best
-    zb = np.asarray(tr.z)[::N][: record + 1]
-    return omax, omin, zb, np.array(tr.z_end)
 
 
 def _scipy_window(rt, z0, periods: int, record: int, eng: ScipySweep):

@@ -30,8 +30,9 @@ or their time derivatives — is a polynomial in τ that is solved to round-off:
 
 The kernel is compiled with numba (``cache=True``; the first call of a session compiles or loads it).
 
-Limits: an attracting sliding motion of a Filippov model is not followed (the kernel stops and
-:class:`SlidingMotionError` is raised: use :mod:`pwlreduce.simulate`).  Two sign changes of ṡ_j or ȯ_i
+When a Filippov model enters an attracting sliding motion the kernel stops and the period map is
+computed by :func:`pwlreduce.simulate.filippov_flow` instead (exact end state and Jacobian, with
+the saltation and sliding-flow terms; extrema from dense samples).  Limits: two sign changes of ṡ_j or ȯ_i
 within one step (ρh ≤ θ) are not resolved; lower ``theta`` if a model has such fine structure.
 """
 
@@ -43,7 +44,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from .errors import ConvergenceError, InitialStateError, ParameterError, PwlReduceError, TooManyEventsError
+from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from .runtime import PWAModel
 
 __all__ = [
@@ -52,7 +53,6 @@ __all__ = [
     "PeriodMap",
     "PeriodMapResult",
     "PeriodicOrbit",
-    "SlidingMotionError",
     "shoot",
     "period_map",
     "floquet_multipliers",
@@ -62,10 +62,6 @@ __all__ = [
 
 _KMAX = 64  # highest Taylor degree inside one step
 _OK, _TOO_MANY_EVENTS, _SLIDING = 0, 1, 2
-
-
-class SlidingMotionError(PwlReduceError, RuntimeError):
-    """A Filippov model entered an attracting sliding motion, which the period-map kernel does not follow."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -711,6 +707,8 @@ class PeriodMapResult:
         Number of logged crossings of each surface downwards (column 0) and upwards (column 1).
     n_events : int
         All events, logged or not.
+    sliding : bool
+        True when the motion slid (a Filippov model; then the extrema come from dense samples).
     """
 
     z_end: np.ndarray
@@ -723,6 +721,7 @@ class PeriodMapResult:
     event_up: np.ndarray
     crossings: np.ndarray
     n_events: int
+    sliding: bool = False
 
 
 class PeriodMap:
@@ -850,10 +849,9 @@ class PeriodMap:
                 "ExactStepping(max_events_per_period=...) if the motion is genuine"
             )
         if status == _SLIDING:
-            raise SlidingMotionError(
-                f"the Filippov model enters an attracting sliding motion at t = {t_end:.6g} (Ω = {self.rt.omega:g}); "
-                "the period-map kernel follows crossings only: use pwlreduce.simulate for sliding motions"
-            )
+            # the kernel follows crossings only: a sliding Filippov motion goes through the Filippov
+            # simulator, whose flow map carries the exact Jacobian of the sliding segments too
+            return self._run_filippov(z0, n_periods, jacobian, record)
         return PeriodMapResult(
             z_end=z_out,
             Phi=Phi if jacobian else None,
@@ -866,6 +864,58 @@ class PeriodMap:
             crossings=counts,
             n_events=int(n_tot),
         )
+
+
+    def _run_filippov(self, z0: np.ndarray, n_periods: int, jacobian: bool, record: int,
+                      samples_per_period: int = 4000) -> "PeriodMapResult":
+        """:meth:`run` for a Filippov model that slides: exact end state and Jacobian from
+        :func:`pwlreduce.simulate.filippov_flow`; extrema from dense samples (:func:`_sampled_extrema`)."""
+        from .simulate import filippov_flow, simulate
+
+        rt, T = self.rt, self.rt.period
+        t_rec = (n_periods - record) * T
+        res = filippov_flow(rt, z0, 0.0, n_periods * T, jacobian=jacobian,
+                            max_events=self.stepping.max_events_per_period * n_periods)
+        crossings = [e for e in res.events if e.kind == "crossing"]
+        times = np.array([e.t for e in crossings])
+        surfaces = np.array([e.surface for e in crossings], dtype=np.int64)
+        # upward where ṡ_j = S_z·f + S_phi·φ' > 0 in the region entered
+        up = np.array([int(rt.S_z[e.surface] @ rt.field_in(e.region_after, e.t, e.z)
+                           + rt.S_phi[e.surface] @ (rt.Lambda @ rt.phi(e.t)) > 0) for e in crossings], dtype=np.int64)
+        counts = np.zeros((rt.n_surfaces, 2), dtype=np.int64)
+        for j, u in zip(surfaces, up):
+            counts[j, u] += 1
+        omax = omin = zb = None
+        if record:
+            z_rec = simulate(rt, (0.0, t_rec), z0, t_eval=np.array([t_rec])).z_end if t_rec > 0 else z0
+            N = int(samples_per_period)
+            tr = simulate(rt, (t_rec, n_periods * T), z_rec, t_eval=np.linspace(t_rec, n_periods * T, record * N + 1))
+            omax, omin = _sampled_extrema(np.asarray(tr.y_full))
+            zb = np.asarray(tr.z)[::N][: record + 1]
+        return PeriodMapResult(
+            z_end=np.array(res.z1), Phi=np.array(res.Phi) if jacobian else None, maxima=omax, minima=omin,
+            z_periods=zb, event_times=times, event_surfaces=surfaces, event_up=up, crossings=counts,
+            n_events=len(res.events), sliding=bool(res.sliding_intervals),
+        )
+
+def _sampled_extrema(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Maxima and minima of each column of densely sampled outputs, refined by a parabola through
+    the extreme sample and its neighbours (relative error ~(π/N)⁴ at a smooth extremum with N
+    samples per period; exact at a kink that falls on a sample)."""
+    no = y.shape[1]
+    omax, omin = np.empty(no), np.empty(no)
+    for i in range(no):
+        for sign, out in ((1.0, omax), (-1.0, omin)):
+            v = sign * y[:, i]
+            j = int(np.argmax(v))
+            best = v[j]
+            if 0 < j < v.size - 1:
+                a, b, c = v[j - 1], v[j], v[j + 1]
+                den = a - 2 * b + c
+                if den < 0:
+                    best = b - 0.125 * (a - c) ** 2 / den
+            out[i] = sign * best
+    return omax, omin
 
 
 def single_blas():
