@@ -14,7 +14,6 @@ Writes bench/results/orders.md, orders.json, orders.png and apriori.md.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import time
 from pathlib import Path
@@ -22,13 +21,12 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from pwlreduce.frc import SweepOptions, frc_error, sweep
-from pwlreduce.manifolds import invariance_residual, slow_manifold
+from pwlreduce.frc import SweepOptions
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model, reduce
+from pwlreduce.orders import ORDERS, order_study, order_table, plot_order_study
+from pwlreduce.reduce import reduce
 
 RESULTS = Path(__file__).resolve().parent / "results"
-ORDERS = (0, 1, 2, 3, "exact")
 
 CASES = [
     # (label, builder, eps, frequency grid): the paper's ranges (Fig. 7 around the main resonance, Fig. 11)
@@ -40,13 +38,8 @@ CASES = [
 
 def errors(system, omegas, options, variants, order):
     """max and mean |E| of each variant against the full model on one grid."""
-    ref = sweep(build_model(system, "full"), omegas, options, progress=False)
-    out = {}
-    for v in variants:
-        rom = sweep(reduce(system, v, order), omegas, options, progress=False)
-        E = np.abs(frc_error(ref, rom, "x1")["E"].values)
-        out[v] = (float(np.nanmax(E)), float(np.nanmean(E)))
-    return out
+    row = order_study(system, omegas, orders=(order,), variants=variants, options=options)[0]
+    return {v: (row[f"{v}_max"], row[f"{v}_mean"]) for v in variants}
 
 
 def orders_table(quick: bool):
@@ -55,15 +48,10 @@ def orders_table(quick: bool):
     for label, build, eps, grid in CASES:
         if quick:
             grid = grid.rsplit(":", 1)[0] + ":0.1"
-        system = build(eps=eps)
-        for order in ORDERS:
-            t0 = time.perf_counter()
-            e = errors(system, grid, options, ("min", "max"), order)
-            res = invariance_residual(system, slow_manifold(system, "plus", order, 1.0))
-            rows.append(dict(case=label, order=str(order), residual=res, seconds=time.perf_counter() - t0,
-                             **{f"{v}_{k}": e[v][i] for v in e for i, k in enumerate(("max", "mean"))}))
-            print(f"{label:32s} order {order!s:5s} residual {res:.2e}  "
-                  + "  ".join(f"{v}: max|E| {e[v][0]:.2e} mean {e[v][1]:.2e}" for v in e), flush=True)
+        rows += order_study(build(eps=eps), grid, options=options, label=label)
+        for r in rows[-len(ORDERS):]:
+            print(f"{label:32s} order {r['order']:5s} residual {r['residual']:.2e}  "
+                  + "  ".join(f"{v}: max|E| {r[v + '_max']:.2e} mean {r[v + '_mean']:.2e}" for v in ("min", "max")), flush=True)
     return rows
 
 
@@ -99,11 +87,9 @@ def write(rows, arows, quick):
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if quick else ""
     (RESULTS / f"orders{suffix}.json").write_text(json.dumps(dict(orders=rows, apriori=arows), indent=1))
-    lines = ["| case | order | residual (Eq. 13) | min: max\\|E\\| | min: mean\\|E\\| | max: max\\|E\\| | max: mean\\|E\\| |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['case']} | {r['order']} | {r['residual']:.1e} | {r['min_max']:.2e} | {r['min_mean']:.2e} "
-                     f"| {r['max_max']:.2e} | {r['max_mean']:.2e} |")
+    head, body = order_table(rows)
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in body]
     (RESULTS / f"orders{suffix}.md").write_text("\n".join(lines) + "\n")
     n_right = sum(r["right"] for r in arows)
     alines = [f"a priori choice right in {n_right} of {len(arows)} grid points", "",
@@ -118,23 +104,7 @@ def write(rows, arows, quick):
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(CASES), figsize=(4.2 * len(CASES), 3.6), sharey=True)
-    for ax, (label, *_rest) in zip(axes, CASES):
-        sub = [r for r in rows if r["case"] == label]
-        xs = np.arange(len(sub))
-        for v, colour in (("min", "tab:blue"), ("max", "tab:orange")):
-            ax.semilogy(xs, [r[f"{v}_max"] for r in sub], "o-", color=colour, label=f"{v}: max |E|")
-            ax.semilogy(xs, [r[f"{v}_mean"] for r in sub], "s--", color=colour, label=f"{v}: mean |E|", alpha=0.7)
-        ax.semilogy(xs, [r["residual"] for r in sub], "k^:", label="invariance residual")
-        ax.set_xticks(xs, [r["order"] for r in sub])
-        ax.set_xlabel("order of the slow half-manifolds")
-        ax.set_title(label, fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_ylabel("error")
-    axes[-1].legend(fontsize=7)
-    fig.tight_layout()
+    fig = plot_order_study(rows)
     fig.savefig(RESULTS / f"orders{suffix}.png", dpi=130)
 
 

@@ -15,6 +15,7 @@ import pytest
 from pwlreduce import cli
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.reproduce import (
+    EXTRA_FIGURES,
     FIGURES,
     VERDICTS,
     Claim,
@@ -138,7 +139,7 @@ def test_report_md_table_has_every_claim_with_a_measured_value(quick_run):
 @pytest.mark.slow
 def test_report_html_is_self_contained(quick_run):
     html = (quick_run / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == len(FIGURES)
+    assert html.count("data:image/png;base64,") == len(FIGURES) + len(EXTRA_FIGURES)
     assert not re.search(r"""(src|href)=["']https?:""", html)
     assert "<link" not in html and "<script" not in html
     assert html.count('class="verdict"') == len(_claims(quick_run))
@@ -194,3 +195,11 @@ def test_make_demo_runs_reproduce():
     text = (ROOT / "Makefile").read_text()
     line = next(line for line in text.splitlines() if line.startswith("DEMO_CMD"))
     assert "pwlreduce reproduce --out demo-output" in line
+
+
+def test_order_study_is_in_the_report(quick_run):
+    text = (quick_run / "report.md").read_text()
+    assert "Beyond the paper: the order of the slow half-manifolds" in text
+    assert (quick_run / "figures" / "orders.png").exists() and (quick_run / "data" / "orders.csv").exists()
+    rows = (quick_run / "data" / "orders.csv").read_text().splitlines()
+    assert rows[0].startswith("case,order,residual") and len(rows) == 1 + 3 * 5

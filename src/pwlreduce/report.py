@@ -64,7 +64,7 @@ def _fmt_time(seconds: float) -> str:
 
 def build_blocks(rep) -> list:
     """The report as a list of blocks (see the module docstring)."""
-    from .reproduce import FIGURES, VERDICTS
+    from .reproduce import EXTRA_FIGURES, FIGURES, VERDICTS
 
     st = rep.settings
     counts = rep.verdict_counts()
@@ -111,6 +111,20 @@ def build_blocks(rep) -> list:
         blocks.append(_Para(f"**The paper's caption:** {f.paper_caption}"))
         files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)
         blocks.append(_Para(f"Files: `{_rel(f.png, rep.out)}`, `{_rel(f.pdf, rep.out)}`; data: {files}."))
+
+    if rep.orders:
+        from .orders import order_table
+
+        blocks.append(_Heading(2, "Beyond the paper: the order of the slow half-manifolds", "orders"))
+        head, body = order_table(rep.orders)
+        blocks.append(_Table(head, tuple(body)))
+    for key in EXTRA_FIGURES:
+        f = rep.figures.get(key)
+        if f is not None:
+            blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
+            blocks.append(_Para(f"**This reproduction:** {f.caption}"))
+            files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)
+            blocks.append(_Para(f"Files: `{_rel(f.png, rep.out)}`, `{_rel(f.pdf, rep.out)}`; data: {files}."))
 
     blocks.append(_Heading(2, "Run", "run"))
     blocks.append(_Para(

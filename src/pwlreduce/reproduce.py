@@ -70,6 +70,9 @@ __all__ = [
 #: the paper's figures that show a computed result, in order
 FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
 
+#: figures beyond the paper, in their own section of the report
+EXTRA_FIGURES = ("orders",)
+
 #: the allowed verdicts of a claim
 VERDICTS = ("agrees", "partly", "disagrees")
 
@@ -141,6 +144,8 @@ class Settings:
     mode: str = "full"
     damping_grid: str = "0.5:1.5:0.01"
     stiffness_grid: str = "0.3:2.6:0.01"
+    #: frequency grids (stiffness, damping) of the order study beyond the paper
+    orders_grids: tuple[str, str] = ("0.4:2.6:0.01", "0.5:1.5:0.01")
     periods: int = 60
     record: int = 4
     continuation_span: tuple[float, float] = (1.9, 2.5)
@@ -166,6 +171,7 @@ class Settings:
             mode="quick",
             damping_grid="0.5:1.5:0.05",
             stiffness_grid="0.3:2.6:0.02",
+            orders_grids=("0.4:2.6:0.1", "0.5:1.5:0.1"),
             periods=30,
             record=4,
             continuation_span=(2.0, 2.3),
@@ -258,6 +264,8 @@ class Reproduction:
     total_seconds : float
     report_md, report_html, claims_json, claims_csv : Path or None
     environment : dict
+    orders : list of dict
+        Rows of the order study beyond the paper (:func:`pwlreduce.orders.order_study`).
     """
 
     out: Path
@@ -272,6 +280,7 @@ class Reproduction:
     claims_json: Path | None = None
     claims_csv: Path | None = None
     environment: dict[str, str] = field(default_factory=dict)
+    orders: list[dict] = field(default_factory=list)
 
     def verdict_counts(self) -> dict[str, int]:
         return {v: sum(1 for c in self.claims if c.verdict == v) for v in VERDICTS}
@@ -1648,6 +1657,34 @@ def _step_fig12(ctx: _Context) -> None:
              "Time histories at the peak of the subharmonic resonance at Ω = 2.31.", files)
 
 
+def _step_orders(ctx: _Context) -> None:
+    """Beyond the paper: FRC errors and invariance residual against the order of the slow manifolds."""
+    from .frc import SweepOptions
+    from .models import bilinear_damping, bilinear_stiffness
+    from .orders import ORDERS, order_study, plot_order_study
+
+    st = ctx.settings
+    opts = SweepOptions(periods=st.periods, record=st.record, direction="up")
+    g_stiff, g_damp = st.orders_grids
+    cases = (("bilinear stiffness, ε = 0.01", bilinear_stiffness(0.01), g_stiff),
+             ("bilinear stiffness, ε = 0.05", bilinear_stiffness(0.05), g_stiff),
+             ("bilinear damping, ε = 0.1", bilinear_damping(0.1), g_damp))
+    rows = []
+    for label, system, grid in cases:
+        rows += order_study(system, grid, orders=ORDERS, options=opts, label=label)
+    ctx.store["orders"] = rows
+    path = _write_csv(ctx.data_dir / "orders.csv", {k: [r[k] for r in rows] for k in rows[0]})
+    fig = plot_order_study(rows)
+    fig.suptitle("Beyond the paper — error against the order of the slow half-manifolds", fontsize=11)
+    ctx.save("orders", fig, "Beyond the paper — the order of the slow half-manifolds",
+             f"max and mean |E(Ω)| (Eq. 60, max x1) of the min and max ROMs with slow half-manifolds of order "
+             f"0–3 and exact, against the full model (sweep-up, {st.periods} + {st.record} periods; stiffness on "
+             f"Ω = {g_stiff}, damping on Ω = {g_damp}), and the invariance residual of Eq. (13). The residual "
+             "falls as ε^(N+1) to round-off; the FRC error stops falling after the first orders, where the matching "
+             "at the kink, not the order, dominates.",
+             "(not in the paper: it stops at first order)", [path])
+
+
 # ------------------------------------------------------------------------------------------------
 # the run
 # ------------------------------------------------------------------------------------------------
@@ -1673,6 +1710,7 @@ _STEPS: tuple[tuple[str, Callable[[_Context], None]], ...] = (
     ("Figs. 8–9: time histories at Ω = 0.94 (ε = 0.1)", _step_fig08_09),
     ("Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)", _step_fig11),
     ("Fig. 12: time histories at Ω = 2.31", _step_fig12),
+    ("beyond the paper: orders 0–3 and exact", _step_orders),
 )
 
 
@@ -1731,7 +1769,7 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
                 continue
             ctx.note(f"warning during the run ({w.category.__name__}): {msg}")
         rep = Reproduction(out=out, settings=settings, figures=ctx.figures, claims=ctx.claims, timings=timings,
-                           notes=ctx.notes, environment=_environment())
+                           notes=ctx.notes, environment=_environment(), orders=ctx.store.get("orders", []))
         rep.claims_json = out / "claims.json"
         rep.claims_json.write_text(json.dumps([c.to_dict() for c in ctx.claims], indent=2, ensure_ascii=False) + "\n")
         rep.claims_csv = out / "claims.csv"
