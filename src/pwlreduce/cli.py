@@ -39,6 +39,7 @@ import sympy
 
 from . import __version__
 from .errors import ParameterError, PwlReduceError
+from .reduce import VARIANTS
 
 __all__ = ["main", "build_parser", "subcommand"]
 
@@ -623,7 +624,6 @@ def _cmd_check(args) -> int:
 
 
 # -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
-_SIM_VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
 #: event kinds written to --events (grazings and repulsive departures are left out)
 _SIM_EVENT_KINDS = ("crossing", "sliding-start", "sliding-end")
 
@@ -660,7 +660,7 @@ def _add_simulate(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("simulation")
-    g.add_argument("--variant", required=True, choices=_SIM_VARIANTS, help="the model: full, or a reduced model")
+    g.add_argument("--variant", required=True, choices=VARIANTS, help="the model: full, or a reduced model")
     g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
     g.add_argument("--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)")
     g.add_argument(
@@ -752,7 +752,6 @@ def _sim_plot(tr, args, model) -> None:
 
 
 # -- frc and error (pwlreduce.frc; added by the FRC/continuation module) -------------------------
-_FRC_VARIANTS = ("full", "critical", "discontinuous", "min", "max")
 _FRC_METHODS = ("sweep-up", "sweep-down", "continuation")
 
 
@@ -783,7 +782,7 @@ def _add_frc(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("frequency-response curve")
-    g.add_argument("--variant", choices=_FRC_VARIANTS, default="full", help="the model (default full)")
+    g.add_argument("--variant", choices=VARIANTS, default="full", help="the model (default full)")
     g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
     g.add_argument("--periods", metavar="N", type=_integer(0), default=60,
