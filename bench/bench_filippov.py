@@ -27,10 +27,14 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import best_of  # noqa: E402
 
 from pwlreduce.models import bilinear_damping
 from pwlreduce.reduce import build_model
@@ -46,13 +50,7 @@ REFERENCE = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 
 
 def _best(fn, repeat: int) -> float:
-    fn()  # warm-up (numba cache, per-model set-up)
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return best_of(fn, repeat, warmup=True)
 
 
 def _window_stats(tr, a: float, b: float) -> dict:

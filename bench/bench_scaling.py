@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import best_of  # noqa: E402
+
 from pwlreduce.chain import chain
 from pwlreduce.frc import SweepOptions, frc_error, sweep
 from pwlreduce.reduce import build_model
@@ -42,12 +45,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def _best(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return best_of(fn, repeat, warmup=False)
 
 
 def _sim_cost(system, variant, omega, periods, repeat):

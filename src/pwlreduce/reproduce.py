@@ -295,18 +295,8 @@ class Reproduction:
 # ------------------------------------------------------------------------------------------------
 # verdict rules
 # ------------------------------------------------------------------------------------------------
-def verdict_close(value: float, target: float, agree_tol: float, partly_tol: float) -> str:
-    """``agrees`` if |value − target| ≤ agree_tol, ``partly`` if ≤ partly_tol, else ``disagrees``."""
-    d = abs(float(value) - float(target))
-    if not math.isfinite(d):
-        return "disagrees"
-    if d <= agree_tol:
-        return "agrees"
-    return "partly" if d <= partly_tol else "disagrees"
-
-
 def verdict_at_most(value: float, agree_bound: float, partly_bound: float) -> str:
-    """``agrees`` if value ≤ agree_bound, ``partly`` if ≤ partly_bound, else ``disagrees``."""
+    """``agrees`` if value ≤ agree_bound, ``partly`` if ≤ partly_bound, else ``disagrees`` (also for NaN)."""
     v = float(value)
     if not math.isfinite(v):
         return "disagrees"
@@ -315,24 +305,20 @@ def verdict_at_most(value: float, agree_bound: float, partly_bound: float) -> st
     return "partly" if v <= partly_bound else "disagrees"
 
 
+def verdict_close(value: float, target: float, agree_tol: float, partly_tol: float) -> str:
+    """``agrees`` if |value − target| ≤ agree_tol, ``partly`` if ≤ partly_tol, else ``disagrees``."""
+    return verdict_at_most(abs(float(value) - float(target)), agree_tol, partly_tol)
+
+
 def verdict_at_least(value: float, agree_bound: float, partly_bound: float) -> str:
     """``agrees`` if value ≥ agree_bound, ``partly`` if ≥ partly_bound, else ``disagrees``."""
-    v = float(value)
-    if not math.isfinite(v):
-        return "disagrees"
-    if v >= agree_bound:
-        return "agrees"
-    return "partly" if v >= partly_bound else "disagrees"
+    return verdict_at_most(-float(value), -agree_bound, -partly_bound)
 
 
 def verdict_shift(delta: float, agree_tol: float, partly_tol: float, zero: float = 1e-6) -> str:
     """A claimed small but nonzero shift: ``agrees`` if zero < |delta| ≤ agree_tol, ``partly`` if ≤ partly_tol."""
     d = abs(float(delta))
-    if not math.isfinite(d) or d <= zero:
-        return "disagrees"
-    if d <= agree_tol:
-        return "agrees"
-    return "partly" if d <= partly_tol else "disagrees"
+    return "disagrees" if d <= zero else verdict_at_most(d, agree_tol, partly_tol)
 
 
 def verdict_count(n_true: int, n_total: int) -> str:
