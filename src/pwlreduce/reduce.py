@@ -220,12 +220,14 @@ class ReducedModel:
         return {side: slow_manifold(nf, side, order, omega) for side in ("plus", "minus")}
 
     # -- structure -----------------------------------------------------------------------------
-    def _structure(self, omega: float):
-        """Switching functions and, per sign pattern, (region side, chosen side per fast state)."""
+    def _structure(self, omega: float, h: dict[str, AffineManifold]):
+        """Switching functions and, per sign pattern, (region side, chosen side per fast state).
+
+        ``h`` is :meth:`manifolds` at ``omega`` (passed in: the caller needs it too).
+        """
         nf = self.normal_form
         sysn = nf.system
         s, f = sysn.n_slow, sysn.n_fast
-        h = self.manifolds(omega)
         Hp, Vp, Hm, Vm = h["plus"].H, h["plus"].V, h["minus"].H, h["minus"].V
         surfaces: list[tuple[np.ndarray, np.ndarray, str]] = []
 
@@ -294,7 +296,7 @@ class ReducedModel:
         sysn = nf.system
         s, f, n = sysn.n_slow, sysn.n_fast, sysn.n_states
         h = self.manifolds(omega)
-        surfaces, decide, _ = self._structure(omega)
+        surfaces, decide, _ = self._structure(omega, h)
         m = len(surfaces)
         # the critical ROM evaluates the slow field at ε = 0 (Eqs. 11, 48); the others keep f at ε (Eq. 39)
         eps_f = 0.0 if self.kind == "critical" else sysn.eps
@@ -366,7 +368,7 @@ class ReducedModel:
                 cond = [f"h(x, h_c(x, t)) {'>=' if side == 'plus' else '<'} 0"]
                 rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
             return SubsystemTable(sysn.fast_names, tuple(rows))
-        surfaces, decide, _ = self._structure(omega)
+        surfaces, decide, _ = self._structure(omega, self.manifolds(omega))
         matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
         options = [("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",) for i in range(f)]
         for chosen in itertools.product(*options):
