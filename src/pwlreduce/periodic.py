@@ -269,9 +269,9 @@ def _bracket(cs, K, lo, hi, lo_nonneg):
 
 
 @numba.njit(cache=True)
-def _expm_taylor(M, dt, X, T1, T2):
-    """X = expm(M dt) by its Taylor series (‖M dt‖ moderate: dt is at most one step)."""
-    n = M.shape[0]
+def _taylor_series(A, scale, X, T1, T2, kmax):
+    """X = Σ_k (scale·A)^k / k! summed until two consecutive terms are below 1e-18 (or k = kmax)."""
+    n = A.shape[0]
     for i in range(n):
         for j in range(n):
             X[i, j] = 0.0
@@ -279,14 +279,14 @@ def _expm_taylor(M, dt, X, T1, T2):
         X[i, i] = 1.0
         T1[i, i] = 1.0
     small = 0
-    for k in range(1, _KMAX + 1):
+    for k in range(1, kmax + 1):
         nrm = 0.0
         for i in range(n):
             for j in range(n):
                 acc = 0.0
                 for l in range(n):
-                    acc += M[i, l] * T1[l, j]
-                T2[i, j] = acc * dt / k
+                    acc += A[i, l] * T1[l, j]
+                T2[i, j] = acc * scale / k
                 if abs(T2[i, j]) > nrm:
                     nrm = abs(T2[i, j])
         for i in range(n):
@@ -299,6 +299,12 @@ def _expm_taylor(M, dt, X, T1, T2):
                 break
         else:
             small = 0
+
+
+@numba.njit(cache=True)
+def _expm_taylor(M, dt, X, T1, T2):
+    """X = expm(M dt) by its Taylor series (‖M dt‖ moderate: dt is at most one step)."""
+    _taylor_series(M, dt, X, T1, T2, _KMAX)
 
 
 @numba.njit(cache=True)
@@ -398,29 +404,10 @@ def _expm(A, out):
     while nrm > 0.25 and sq < 60:
         nrm *= 0.5
         sq += 1
-    scale = 0.5**sq
     T = np.zeros((d, d))
     X = np.zeros((d, d))
     Y = np.zeros((d, d))
-    for i in range(d):
-        T[i, i] = 1.0
-        X[i, i] = 1.0
-    for k in range(1, 30):
-        tn = 0.0
-        for i in range(d):
-            for j in range(d):
-                acc = 0.0
-                for l in range(d):
-                    acc += A[i, l] * T[l, j]
-                Y[i, j] = acc * scale / k
-                if abs(Y[i, j]) > tn:
-                    tn = abs(Y[i, j])
-        for i in range(d):
-            for j in range(d):
-                T[i, j] = Y[i, j]
-                X[i, j] += Y[i, j]
-        if tn <= 1e-18:
-            break
+    _taylor_series(A, 0.5**sq, X, T, Y, 29)
     for _ in range(sq):
         for i in range(d):
             for j in range(d):
