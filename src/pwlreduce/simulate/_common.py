@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import InitialStateError, ParameterError, TimeSpanError
 from ..runtime import PWAModel
+from ._regions import compiled
 from .result import EVENT_KINDS, Event
 
 _EPS = np.finfo(float).eps
@@ -143,9 +144,7 @@ def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     sigma = np.ones(m, dtype=np.int64)
     if m == 0:
         return sigma, None
-    abs_S = rt._cache.get("pwlreduce.simulate.abs_S")
-    if abs_S is None:
-        abs_S = rt._cache["pwlreduce.simulate.abs_S"] = (np.abs(rt.S_z), np.abs(rt.S_phi))
+    abs_S = compiled(rt, ("abs_S",), lambda: (np.abs(rt.S_z), np.abs(rt.S_phi)))
     phi = phi_at(t0, rt.omega, rt.n_harmonics)
     s = rt.S_z @ z0 + rt.S_phi @ phi
     sigma[s < 0] = -1

@@ -459,6 +459,44 @@ def _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zout, Zm, want_jac, Phi, 
     return tlo + hf[r] * 2.0 ** (-l)
 
 
+# -- watches: output extrema ----------------------------------------------------------------------
+@njit(cache=True)
+def _watch_sides(D, B, noise_rtol, sw):
+    """Side of each watch function ȯ_q at the current point: its sign, or the sign of its derivative
+    where it lies within its round-off band."""
+    for q in range(sw.shape[0]):
+        nu = noise_rtol * (B[q, 0] + B[q, 4])
+        v = D[q, 0]
+        if abs(v) <= nu:
+            v = D[q, 1]
+        sw[q] = 1 if v >= 0.0 else -1
+
+
+@njit(cache=True)
+def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin):
+    """Fold the outputs o_q(t_a + τ) of a modal segment into the running extrema."""
+    for q in range(omax.shape[0]):
+        v, _ = _modal_s(r, q, tau, t, coc, lam, OG, omega, nh)
+        if v > omax[q]:
+            omax[q] = v
+        if v < omin[q]:
+            omin[q] = v
+
+
+@njit(cache=True)
+def _ext_ladder(r, Z, OP, omax, omin):
+    """Fold the outputs o_q = OP_r[q]·Z of the augmented state into the running extrema."""
+    na = Z.shape[0]
+    for q in range(omax.shape[0]):
+        v = 0.0
+        for i in range(na):
+            v += OP[r, q, i] * Z[i]
+        if v > omax[q]:
+            omax[q] = v
+        if v < omin[q]:
+            omin[q] = v
+
+
 # -- the driver -------------------------------------------------------------------------------------
 @njit(cache=True)
 def propagate(
@@ -466,34 +504,63 @@ def propagate(
     mode, lam, V, Vinv, P, C, Gs, Pn,
     LAD, hf, SGp, SGn, mu, AUG,
     M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, omega, nh,
-    xrtol, noise_rtol, tscale, max_events, n_before,
-    want_jac, Phi, record,
-    ev_t, ev_z, ev_s, ev_k, ev_rb, ev_ra,
+    WC, WG, OC, OG, Wzn, Wphin, WSGp, WSGn, Wstn, OP,
+    xrtol, noise_rtol, tscale, max_events,
+    want_jac, Phi, record, log_from, ext_from,
+    marks, ctr, mark_z, omax, omin, counts,
+    ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
     seg_t, seg_r, seg_z, stats,
 ):
-    """Propagate (t_start, z) to t_stop through every switching event.
+    """Propagate (t_start, z) to t_stop through every switching event, with watches and marks.
 
-    ``z``, ``sigma`` (side ±1 of each surface), ``graze`` (grazing already reported) and ``Phi``
-    are updated in place.  Returns ``(status, n_events, n_segments, t, H)``: status is one of the
-    ``STATUS_*`` codes (``STATUS_BUFFER``: the event buffers are full; call again from ``t``).
+    Terminal events are the crossings of the switching surfaces (the region changes); the
+    non-terminal *watches* are the time derivatives ȯ_q of the lifted outputs o_q = L_r z + K_r φ,
+    whose sign changes are the interior extrema of the outputs (certified exactly like the
+    surfaces: ȯ_q is an exponential polynomial in a modal region, a row of G_r^p Z in a ladder
+    region); *marks* are time events at which the state is stored.
+
+    ``z``, ``sigma`` (side ±1 of each surface), ``graze`` (grazing already reported), ``Phi`` and
+    the accumulators are updated in place:
+
+    * ``ctr[0]``: events so far (all of them; ``max_events`` bounds it), ``ctr[1]``: index of the
+      next mark in ``marks`` (sorted times), ``ctr[2]``: 1 once the watches are active;
+    * ``mark_z[i]``: the state at ``marks[i]``;
+    * ``omax``, ``omin`` (n_out,): the extrema of the outputs over the times t ≥ ``ext_from``
+      (segment ends, marks and the roots of ȯ_q), once the watches are active — they switch on
+      at ``t_start`` or at the first mark at or after ``ext_from``;
+    * events at t ≥ ``log_from`` are written to the buffers (``ev_d``: the side entered) and
+      counted in ``counts[j, side > 0]``; earlier ones only count towards ``max_events``.
+
+    Returns ``(status, n_events, n_segments, t, H)``: status is one of the ``STATUS_*`` codes
+    (``STATUS_BUFFER``: the event buffers are full; call again from ``t``).
     """
     n = z.shape[0]
     m = sigma.shape[0]
+    nq = WC.shape[1]
     nb = P.shape[2]
     na = n + nb
     cap = ev_t.shape[0]
+    nmk = marks.shape[0]
     phi = np.empty(nb)
     dphi = np.empty(nb)
     wv = np.empty(n, dtype=np.complex128)
     cw = np.empty((m, n), dtype=np.complex128)
+    cww = np.empty((nq, n), dtype=np.complex128)
+    coc = np.empty((nq, n), dtype=np.complex128)
     D = np.empty((m, 4))
     B = np.empty((m, 5))
+    Dw = np.empty((nq, 4))
+    Bw = np.empty((nq, 5))
     cls = np.empty(m, dtype=np.int64)
+    clsw = np.empty(nq, dtype=np.int64)
+    sw = np.ones(nq, dtype=np.int64)
     Z = np.empty(na)
     Zn = np.empty(na)
     Zb = np.empty(na)
     Zm = np.empty(na)
     Zc = np.empty(na)
+    Zw = np.empty(na)
+    zt = np.empty(n)
     fb = np.empty(n)
     fa = np.empty(n)
     E = np.empty((n, n))
@@ -503,6 +570,8 @@ def propagate(
     n_ev = 0
     n_seg = 0
     NL = LAD.shape[1]
+    if nq > 0 and ctr[2] == 0 and t_start >= ext_from:
+        ctr[2] = 1
     while True:
         if n_ev >= cap:
             return STATUS_BUFFER, n_ev, n_seg, t, H
@@ -534,17 +603,63 @@ def propagate(
             for j in range(m):
                 for k in range(n):
                     cw[j, k] = C[r, j, k] * wv[k]
+            for q in range(nq):
+                for k in range(n):
+                    cww[q, k] = WC[r, q, k] * wv[k]
+                    coc[q, k] = OC[r, q, k] * wv[k]
+        wact = ctr[2] == 1
+        if wact:
+            # the outputs at the segment start (a lift may jump across a surface) and the watch sides
+            if ladder:
+                _ext_ladder(r, Z, OP, omax, omin)
+                _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+            else:
+                _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin)
+                _modal_surfaces(r, 0.0, ta, H, cww, wv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw)
+            _watch_sides(Dw, Bw, noise_rtol, sw)
         # ---- march through the segment ----
         code = 0  # 0 reached t_stop, 1 crossing, 2 grazing, -2 stalled
         jev = -1
         tau_ev = 0.0
         n_small = 0
+        at_lim = False
+        Hfree = H
         while True:
             tnow = ta + u
-            rem = t_stop - tnow
-            if rem <= 0.0:
-                code = 0
-                break
+            mi = ctr[1]
+            is_mark = mi < nmk and marks[mi] <= t_stop
+            tlim = marks[mi] if is_mark else t_stop
+            rem = tlim - tnow
+            if at_lim or rem <= 0.0:
+                at_lim = False
+                if not is_mark:
+                    code = 0
+                    break
+                # a mark: store the state, fold the outputs in, maybe switch the watches on
+                if ladder:
+                    for i in range(n):
+                        mark_z[mi, i] = Z[i]
+                else:
+                    _modal_state(r, u, tnow, wv, lam, V, P, omega, nh, phi, zt)
+                    for i in range(n):
+                        mark_z[mi, i] = zt[i]
+                ctr[1] = mi + 1
+                if nq > 0 and not wact and marks[mi] >= ext_from:
+                    ctr[2] = 1
+                    wact = True
+                    if ladder:
+                        _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+                    else:
+                        _modal_surfaces(r, u, tnow, H, cww, wv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw)
+                    _watch_sides(Dw, Bw, noise_rtol, sw)
+                if wact:
+                    if ladder:
+                        _ext_ladder(r, Z, OP, omax, omin)
+                    else:
+                        _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin)
+                if not ladder:
+                    H = max(H, Hfree)
+                continue
             if ladder:
                 while lev + 1 < NL and hf[r] * 2.0 ** (-lev) > rem:
                     lev += 1
@@ -559,12 +674,13 @@ def propagate(
                             for l in range(n):
                                 E[i, l] = (1.0 if i == l else 0.0) + rem * AUG[r, i, l]
                         _phi_left_mult(E, Phi, tmp, n)
-                    u = t_stop - ta
-                    code = 0
-                    break
+                    u = tlim - ta
+                    at_lim = True
+                    continue
                 last = False
             else:
                 last = False
+                Hfree = H
                 if H >= rem:
                     H = rem
                     last = True
@@ -594,6 +710,28 @@ def propagate(
                     for i in range(na):
                         Zc[i] = Z[i]
                 break
+            if wact:
+                if ladder:
+                    _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+                else:
+                    _modal_surfaces(r, u, tnow, H, cww, wv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw)
+                for q in range(nq):
+                    nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
+                    nu1 = noise_rtol * Bw[q, 1]
+                    c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
+                    if c == CLS_ACROSS:
+                        # ȯ_q left its band on the other side at τ: the extremum is here
+                        sw[q] = -sw[q]
+                        if ladder:
+                            _ext_ladder(r, Z, OP, omax, omin)
+                        else:
+                            _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin)
+                        c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
+                        if c == CLS_ACROSS:
+                            c = CLS_UNRESOLVED
+                    clsw[q] = c
+                    if c == CLS_UNRESOLVED:
+                        unresolved = True
             if unresolved and H > hmin:
                 stats[1] += 1
                 Hn = 0.25 * H
@@ -602,6 +740,11 @@ def propagate(
                     if cls[j] == CLS_UNRESOLVED:
                         nu = noise_rtol * (B[j, 0] + B[j, 4])
                         Hc = min(Hc, _clear_step(sigma[j], D[j, 0], D[j, 1], nu, B[j, 2]))
+                if wact:
+                    for q in range(nq):
+                        if clsw[q] == CLS_UNRESOLVED:
+                            nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
+                            Hc = min(Hc, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
                 if 0.999 * Hc > Hn:
                     Hn = 0.999 * Hc
                 if ladder:
@@ -610,12 +753,10 @@ def propagate(
                         lev_n += 1
                     if lev_n >= NL:
                         lev_n = NL - 1
-                    if lev_n == lev:
-                        # finest level reached: treat as a tiny interval below
-                        pass
-                    else:
+                    if lev_n != lev:
                         lev = lev_n
                         continue
+                    # finest level reached: treat as a tiny interval below
                 else:
                     H = max(Hn, hmin)
                     continue
@@ -659,14 +800,55 @@ def propagate(
                     if tr < best:
                         best = tr
                         jbest = j
+            ends = 0  # 0: the step is cleared, 1: a crossing ends it, 2: a grazing
             if jbest >= 0 and (jgraze < 0 or best <= u + vgraze):
+                ends = 1
+                tau_end = best
+            elif jgraze >= 0 and not ladder:
+                ends = 2
+                tau_end = u + vgraze
+            else:
+                tau_end = u + H
+            if wact:
+                # interior extrema of the outputs on (τ, τ_end]: the sign changes of ȯ_q
+                if ladder and ends == 1:
+                    _ladder_root(r, jbest, sigma[jbest], Z, lev, LAD, hf, SGp, xtol, Zc, Zm, False, Phi, tmp, n)
+                for q in range(nq):
+                    if clsw[q] == CLS_CLEAR:
+                        continue
+                    nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
+                    if ladder:
+                        se = 0.0
+                        src = Zc if ends == 1 else Zn
+                        for i in range(na):
+                            se += WSGp[r, q, 0, i] * src[i]
+                    else:
+                        se, _ = _modal_s(r, q, tau_end, ta + tau_end, cww, lam, WG, omega, nh)
+                    if sw[q] * se < -nu:
+                        if ladder:
+                            _ladder_root(r, q, sw[q], Z, lev, LAD, hf, WSGp, xtol, Zw, Zm, False, Phi, tmp, n)
+                            v = 0.0
+                            for i in range(na):
+                                v += OP[r, q, i] * Zw[i]
+                        else:
+                            if clsw[q] == CLS_MONOTONE:
+                                tr, _ = _modal_root(r, q, sw[q], u, tau_end, ta, cww, lam, WG, omega, nh, xtol)
+                            else:
+                                tr = _modal_bisect(r, q, sw[q], u, tau_end, ta, cww, lam, WG, omega, nh, xtol)
+                            v, _ = _modal_s(r, q, tr, ta + tr, coc, lam, OG, omega, nh)
+                        if v > omax[q]:
+                            omax[q] = v
+                        if v < omin[q]:
+                            omin[q] = v
+                        sw[q] = -sw[q]
+            if ends == 1:
                 code = 1
                 jev = jbest
                 tau_ev = best
                 if ladder:
                     _ladder_root(r, jbest, sigma[jbest], Z, lev, LAD, hf, SGp, xtol, Zc, Zm, want_jac, Phi, tmp, n)
                 break
-            if jgraze >= 0 and not ladder:
+            if ends == 2:
                 code = 2
                 jev = jgraze
                 tau_ev = u + vgraze
@@ -689,9 +871,10 @@ def propagate(
             else:
                 u += H
                 if last:
-                    u = t_stop - ta
-                    code = 0
-                    break
+                    u = tlim - ta
+                    at_lim = True
+                    H = Hfree
+                    continue
                 H = 2.0 * H
         # ---- end of segment at τ ----
         if code == 0:
@@ -702,26 +885,34 @@ def propagate(
             src = Zc if code == 1 else Z
             for i in range(n):
                 z[i] = src[i]
+            if wact:
+                _ext_ladder(r, src, OP, omax, omin)
             H = hf[r] * 2.0 ** (-lev)
         else:
             _modal_state(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z)
+            if wact:
+                _ext_modal(r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin)
             if want_jac:
                 _modal_propagator(r, tau_ev, lam, V, Vinv, E)
                 _phi_left_mult(E, Phi, tmp, n)
         if code == 0:
             return STATUS_DONE, n_ev, n_seg, t_stop, H
         t = te
+        logged = te >= log_from
         if code == 2:
             graze[jev] = True
-            ev_t[n_ev] = te
-            for i in range(n):
-                ev_z[n_ev, i] = z[i]
-            ev_s[n_ev] = jev
-            ev_k[n_ev] = KIND_GRAZING
-            ev_rb[n_ev] = r
-            ev_ra[n_ev] = r
-            n_ev += 1
-            if n_before + n_ev > max_events:
+            ctr[0] += 1
+            if logged:
+                ev_t[n_ev] = te
+                for i in range(n):
+                    ev_z[n_ev, i] = z[i]
+                ev_s[n_ev] = jev
+                ev_k[n_ev] = KIND_GRAZING
+                ev_d[n_ev] = sigma[jev]
+                ev_rb[n_ev] = r
+                ev_ra[n_ev] = r
+                n_ev += 1
+            if ctr[0] > max_events:
                 return STATUS_TOO_MANY, n_ev, n_seg, t, H
             continue
         # crossing of surface jev at te
@@ -753,20 +944,31 @@ def propagate(
         for b in range(nb):
             db += S_phi[j, b] * dphi[b]
             da += S_phi[j, b] * dphi[b]
-        ev_t[n_ev] = te
-        for i in range(n):
-            ev_z[n_ev, i] = z[i]
-        ev_s[n_ev] = j
-        ev_rb[n_ev] = r
+        ctr[0] += 1
         if jumps[j] and db * da < 0.0:
+            # a sliding onset is always reported: the Filippov layer takes over from here
             sigma[j] = old
+            ev_t[n_ev] = te
+            for i in range(n):
+                ev_z[n_ev, i] = z[i]
+            ev_s[n_ev] = j
+            ev_rb[n_ev] = r
             ev_k[n_ev] = KIND_SLIDING
+            ev_d[n_ev] = -old
             ev_ra[n_ev] = -1
             n_ev += 1
             return STATUS_SLIDING, n_ev, n_seg, t, H
-        ev_k[n_ev] = KIND_CROSSING
-        ev_ra[n_ev] = ra
-        n_ev += 1
+        if logged:
+            ev_t[n_ev] = te
+            for i in range(n):
+                ev_z[n_ev, i] = z[i]
+            ev_s[n_ev] = j
+            ev_rb[n_ev] = r
+            ev_k[n_ev] = KIND_CROSSING
+            ev_d[n_ev] = -old
+            ev_ra[n_ev] = ra
+            n_ev += 1
+            counts[j, 1 if old < 0 else 0] += 1
         graze[j] = False
         if want_jac and ra != r and db != 0.0:
             # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
@@ -783,7 +985,7 @@ def propagate(
             for i in range(n):
                 for l in range(n):
                     Phi[i, l] = E[i, l]
-        if n_before + n_ev > max_events:
+        if ctr[0] > max_events:
             return STATUS_TOO_MANY, n_ev, n_seg, t, H
 
 

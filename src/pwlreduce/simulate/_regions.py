@@ -19,7 +19,10 @@ The arrays are stacked over regions so that one compiled kernel serves every mod
 
 from __future__ import annotations
 
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Callable, TypeVar
 
 import numpy as np
 import scipy.linalg
@@ -29,6 +32,60 @@ from ..runtime import PWAModel
 
 #: number of dyadic levels of the ladder: h_f 2^{-52} is below the resolution of any time
 N_LEVELS = 53
+
+#: compiled data kept per runtime model (region data, watches, sliding models, …); least recently used dropped
+MAX_ENTRIES_PER_MODEL = 32
+#: eigen-decompositions kept, keyed by the matrix (Ω-independent: shared by every Ω of a model)
+MAX_EIG_ENTRIES = 1024
+
+_T = TypeVar("_T")
+_STORE: "weakref.WeakKeyDictionary[PWAModel, OrderedDict]" = weakref.WeakKeyDictionary()
+_EIG: OrderedDict = OrderedDict()
+
+
+def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
+    """The one cache of the engine: ``build()`` computed once per runtime model and ``key``.
+
+    Entries live as long as their :class:`~pwlreduce.runtime.PWAModel` (weak keys) and at most
+    :data:`MAX_ENTRIES_PER_MODEL` of them per model (least recently used dropped), so the cache is
+    bounded by the models a program keeps.
+    """
+    per = _STORE.get(rt)
+    if per is None:
+        per = _STORE[rt] = OrderedDict()
+    got = per.get(key)
+    if got is None:
+        got = build()
+        per[key] = got
+        if len(per) > MAX_ENTRIES_PER_MODEL:
+            per.popitem(last=False)
+    else:
+        per.move_to_end(key)
+    return got
+
+
+def _eig(Mr: np.ndarray):
+    """(λ, V with unit columns, cond(V)) of a region matrix, cached by its value: M_r does not
+    depend on Ω, so a frequency sweep decomposes each region once."""
+    key = (Mr.shape, Mr.tobytes())
+    got = _EIG.get(key)
+    if got is not None:
+        _EIG.move_to_end(key)
+        return got
+    n = Mr.shape[0]
+    try:
+        lr, Vr = np.linalg.eig(Mr)
+        Vr = Vr / np.linalg.norm(Vr, axis=0)
+        cond = float(np.linalg.cond(Vr))
+    except np.linalg.LinAlgError:  # pragma: no cover - eig does not fail on finite input
+        lr, Vr, cond = np.zeros(n, complex), np.eye(n, dtype=complex), np.inf
+    lr.setflags(write=False)
+    Vr.setflags(write=False)
+    got = (lr, Vr, cond)
+    _EIG[key] = got
+    if len(_EIG) > MAX_EIG_ENTRIES:
+        _EIG.popitem(last=False)
+    return got
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,10 +163,11 @@ def _ladder(G: np.ndarray):
 
 def region_data(rt: PWAModel, cond_max: float = 1e7, sep_min: float = 1e-6, fallback: str = "auto") -> RegionData:
     """The cached :class:`RegionData` of a runtime model for the given fallback options."""
-    key = ("pwlreduce.simulate.regions", float(cond_max), float(sep_min), fallback)
-    cached = rt._cache.get(key)
-    if cached is not None:
-        return cached
+    key = ("regions", float(cond_max), float(sep_min), fallback)
+    return compiled(rt, key, lambda: _region_data(rt, float(cond_max), float(sep_min), fallback))
+
+
+def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -> RegionData:
     R, n, m, nb, nh = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis, rt.n_harmonics
     na = n + nb
     omega = float(rt.omega)
@@ -127,12 +185,7 @@ def region_data(rt: PWAModel, cond_max: float = 1e7, sep_min: float = 1e-6, fall
         reason = ""
         if fallback == "always":
             reason = "fallback='always'"
-        try:
-            lr, Vr = np.linalg.eig(Mr)
-            Vr = Vr / np.linalg.norm(Vr, axis=0)
-            cond = float(np.linalg.cond(Vr))
-        except np.linalg.LinAlgError:  # pragma: no cover - eig does not fail on finite input
-            lr, Vr, cond = np.zeros(n, complex), np.eye(n, dtype=complex), np.inf
+        lr, Vr, cond = _eig(np.ascontiguousarray(Mr))
         conds[r] = cond
         rates.append(float(np.max(np.abs(lr))) if n else 0.0)
         scale = max(float(np.max(np.abs(lr))) if n else 0.0, nh * omega, 1e-300)
@@ -209,5 +262,75 @@ def region_data(rt: PWAModel, cond_max: float = 1e7, sep_min: float = 1e-6, fall
         cond=conds,
         sep=seps,
     )
-    rt._cache[key] = data
     return data
+
+
+@dataclass(frozen=True, eq=False)
+class WatchData:
+    """Per-region arrays of the output watches of :func:`._kernels.propagate`.
+
+    For the outputs o = L_r z + K_r φ the watch functions are ȯ = W_r z + Wφ_r φ with
+    W_r = L_r M_r and Wφ_r = L_r N_r + K_r ΩΛ; their sign changes are the interior extrema of o.
+    Modal regions: ȯ = Re Σ_k (W_r V)_k w_k e^{λ_k τ} + (Wφ_r + W_r P_r)·φ (``WC``, ``WG``) and
+    o = Re Σ_k (L_r V)_k w_k e^{λ_k τ} + (K_r + L_r P_r)·φ (``OC``, ``OG``); ladder regions: the
+    rows [W_r, Wφ_r] G_r^p (``WSGp``) and [L_r, K_r] (``OP``) applied to Z = (z, φ).
+    """
+
+    WC: np.ndarray  # (R, q, n) complex
+    WG: np.ndarray  # (R, q, nb)
+    OC: np.ndarray  # (R, q, n) complex
+    OG: np.ndarray  # (R, q, nb)
+    Wzn: np.ndarray  # (R, q)
+    Wphin: np.ndarray  # (R, q)
+    WSGp: np.ndarray  # (R, q, 4, na)
+    WSGn: np.ndarray  # (R, q, 4)
+    Wstn: np.ndarray  # (R, q)
+    OP: np.ndarray  # (R, q, na)
+
+    @property
+    def arrays(self) -> tuple:
+        return (self.WC, self.WG, self.OC, self.OG, self.Wzn, self.Wphin, self.WSGp, self.WSGn, self.Wstn, self.OP)
+
+
+def no_watches(rt: PWAModel) -> WatchData:
+    """Empty watch arrays (q = 0): the kernel then tracks no extrema."""
+    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+
+    def build():
+        z = np.zeros
+        return WatchData(z((R, 0, n), complex), z((R, 0, nb)), z((R, 0, n), complex), z((R, 0, nb)), z((R, 0)),
+                         z((R, 0)), z((R, 0, 4, n + nb)), z((R, 0, 4)), z((R, 0)), z((R, 0, n + nb)))
+
+    return compiled(rt, ("no-watches",), build)
+
+
+def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
+    """The cached :class:`WatchData` of every lifted output of ``rt`` for the region data ``data``."""
+    return compiled(rt, ("watches", id(data)), lambda: _watch_data(rt, data))
+
+
+def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
+    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+    q, na = len(rt.output_names), n + nb
+    Lam = rt.Lambda
+    W = np.einsum("rqn,rnk->rqk", rt.L, rt.M)
+    Wphi = np.einsum("rqn,rnb->rqb", rt.L, rt.N) + rt.K @ Lam
+    WC = np.einsum("rqn,rnk->rqk", W.astype(complex), data.V)
+    WG = Wphi + np.einsum("rqn,rnb->rqb", W, data.P)
+    OC = np.einsum("rqn,rnk->rqk", rt.L.astype(complex), data.V)
+    OG = rt.K + np.einsum("rqn,rnb->rqb", rt.L, data.P)
+    Wt = np.concatenate([W, Wphi], axis=2)
+    OP = np.concatenate([rt.L, rt.K], axis=2)
+    WSGp = np.zeros((R, q, 4, na))
+    WSGn = np.zeros((R, q, 4))
+    for r in range(R):
+        if data.mode[r] != 1:
+            continue
+        Gp = np.eye(na)
+        for p in range(4):
+            WSGp[r, :, p, :] = Wt[r] @ Gp
+            WSGn[r, :, p] = np.linalg.norm(WSGp[r, :, p, :], axis=1)
+            Gp = Gp @ data.AUG[r]
+    c = np.ascontiguousarray
+    return WatchData(c(WC), c(WG), c(OC), c(OG), c(np.linalg.norm(W, axis=2)), c(np.linalg.norm(Wphi, axis=2)),
+                     WSGp, WSGn, c(np.linalg.norm(Wt, axis=2)), c(OP))

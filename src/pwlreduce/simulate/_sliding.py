@@ -38,6 +38,7 @@ import numpy as np
 import scipy.linalg
 
 from ..runtime import PWAModel
+from ._regions import compiled
 
 __all__ = ["SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian"]
 
@@ -94,15 +95,14 @@ class SlidingModel:
 
 def surface_frame(rt: PWAModel, j: int) -> tuple[np.ndarray, np.ndarray]:
     """(U, Z_φ) of surface j (cached: the ξ coordinates are the same for every sign pattern)."""
-    key = ("pwlreduce.filippov.frame", int(j))
-    got = rt._cache.get(key)
-    if got is None:
+
+    def build():
         a = np.asarray(rt.S_z[j], float)
         U = scipy.linalg.null_space(a[None, :]) if rt.n_states > 1 else np.zeros((1, 0))
         Zphi = -np.outer(a, rt.S_phi[j]) / float(a @ a)
-        got = (np.ascontiguousarray(U), Zphi)
-        rt._cache[key] = got
-    return got
+        return np.ascontiguousarray(U), Zphi
+
+    return compiled(rt, ("surface-frame", int(j)), build)
 
 
 def normal_components(rt: PWAModel, rm: int, rp: int, j: int, z: np.ndarray, t: float):
@@ -169,10 +169,10 @@ def sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
         Sign pattern of the surfaces (bit k set where s_k ≥ 0); bit j is ignored.
     """
     pattern = int(pattern) & ~(1 << j)
-    key = ("pwlreduce.filippov.sliding", int(j), pattern)
-    got = rt._cache.get(key)
-    if got is not None:
-        return got
+    return compiled(rt, ("sliding-model", int(j), pattern), lambda: _sliding_model(rt, int(j), pattern))
+
+
+def _sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
     n, m, nb = rt.n_states, rt.n_surfaces, rt.n_basis
     rm = int(rt.region_of_signs[pattern])
     rp = int(rt.region_of_signs[pattern | (1 << j)])
@@ -180,9 +180,7 @@ def sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
     others = tuple(k for k in range(m) if k != j)
     d, reason = _jump_direction(rt, j, rm, rp)
     if d is None:
-        got = SlidingModel(j, pattern, rm, rp, False, reason, U, Zphi, None, None, None, None, others)
-        rt._cache[key] = got
-        return got
+        return SlidingModel(j, pattern, rm, rp, False, reason, U, Zphi, None, None, None, None, others)
     a = rt.S_z[j]
     Sd = float(a @ d)
     Lam = rt.Lambda
@@ -218,6 +216,4 @@ def sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
         surface_names=tuple(names),
         region_labels=(f"sliding on {rt.surface_names[j]}",),
     )
-    got = SlidingModel(j, pattern, rm, rp, True, "", U, Zphi, d, MF, NF, xi_rt, others)
-    rt._cache[key] = got
-    return got
+    return SlidingModel(j, pattern, rm, rp, True, "", U, Zphi, d, MF, NF, xi_rt, others)

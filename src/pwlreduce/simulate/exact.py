@@ -24,62 +24,189 @@ from ._common import (
     make_events,
     sliding_message,
 )
-from ._regions import RegionData, region_data
+from ._regions import RegionData, no_watches, region_data, watch_data
 from .result import STATUS_MESSAGES, Event, FlowResult
 from .strategies import Exact
 
-__all__ = ["flow", "saltation_matrix", "run_exact", "ExactRun"]
+__all__ = ["flow", "saltation_matrix", "run_exact", "ExactRun", "Propagation"]
 
 _DEFAULT = Exact()
 
 
 @dataclass
 class ExactRun:
-    """Raw result of :func:`run_exact`."""
+    """Raw result of :func:`run_exact` (the engine's driver).
+
+    Attributes
+    ----------
+    t_end : float
+    z_end : ndarray, shape (n,)
+    status : int
+        A ``_kernels.STATUS_*`` code (0 done, 1 sliding onset).
+    message : str
+    raw_events : tuple of ndarray
+        The logged events as arrays (t, z, surface, kind, side entered, region before, region after).
+    Phi : ndarray, shape (n, n) or None
+    seg_t, seg_r, seg_z : ndarray
+        Recorded segments (start time, region, state) for dense output.
+    data : RegionData
+    stats : ndarray of int, shape (4,)
+        Kernel counters: look-ahead tests, rejected look-aheads, Newton refinements, Newton iterations.
+    mark_z : ndarray, shape (n_marks, n)
+        The state at each mark (NaN for marks after ``t_end``).
+    maxima, minima : ndarray, shape (n_out,)
+        Extrema of the lifted outputs over t ≥ ``extrema_from`` (±inf without watches).
+    counts : ndarray of int, shape (n_surfaces, 2)
+        Logged crossings of each surface downwards (column 0) and upwards (column 1).
+    n_events : int
+        All events, logged or not.
+    """
 
     t_end: float
     z_end: np.ndarray
     status: int
     message: str
-    events: list[Event]
+    raw_events: tuple
     Phi: np.ndarray | None
     seg_t: np.ndarray
     seg_r: np.ndarray
     seg_z: np.ndarray
     data: RegionData
-    #: kernel counters: look-ahead tests, rejected look-aheads, Newton refinements, Newton iterations
     stats: np.ndarray
+    mark_z: np.ndarray
+    maxima: np.ndarray
+    minima: np.ndarray
+    counts: np.ndarray
+    n_events: int
+    rt: PWAModel | None = None
+
+    @property
+    def events(self) -> list[Event]:
+        """The logged events as :class:`~.result.Event` objects."""
+        t, z, s, k, _, rb, ra = self.raw_events
+        return make_events(self.rt, t, z, s, k, rb, ra)
 
 
-def _call(data: RegionData, t, t1, z, sigma, graze, H, strategy, max_events, n_before, want_jac, Phi, record, cap, stats):
-    n = z.shape[0]
-    ev_t = np.empty(cap)
-    ev_z = np.empty((cap, n))
-    ev_s = np.empty(cap, np.int64)
-    ev_k = np.empty(cap, np.int64)
-    ev_rb = np.empty(cap, np.int64)
-    ev_ra = np.empty(cap, np.int64)
-    ns = cap + 1 if record else 1
-    seg_t = np.empty(ns)
-    seg_r = np.empty(ns, np.int64)
-    seg_z = np.empty((ns, n))
-    d = data
-    out = K.propagate(
-        t, t1, z, sigma, graze, H,
-        d.mode, d.lam, d.V, d.Vinv, d.P, d.C, d.Gs, d.Pn,
-        d.LAD, d.hf, d.SGp, d.SGn, d.mu, d.AUG,
-        d.M, d.N, d.S_z, d.S_phi, d.Szn, d.Sphin, d.Stn, d.ros, d.jumps, d.omega, d.nh,
-        strategy.event_rtol, strategy.noise_rtol, d.tscale, max_events, n_before,
-        want_jac, Phi, record,
-        ev_t, ev_z, ev_s, ev_k, ev_rb, ev_ra,
-        seg_t, seg_r, seg_z, stats,
-    )
-    status, n_ev, n_seg, t_out, H_out = out
-    return (
-        int(status), float(t_out), float(H_out),
-        (ev_t[:n_ev], ev_z[:n_ev], ev_s[:n_ev], ev_k[:n_ev], ev_rb[:n_ev], ev_ra[:n_ev]),
-        (seg_t[:n_seg], seg_r[:n_seg], seg_z[:n_seg]),
-    )
+def _empty_events(n: int) -> tuple:
+    i = np.zeros(0, np.int64)
+    return (np.zeros(0), np.zeros((0, n)), i, i, i, i, i)
+
+
+def _raise_status(status: int, who: str, t: float, max_events: int, rt: PWAModel, raw) -> None:
+    if status == K.STATUS_TOO_MANY:
+        where = ""
+        if len(raw[0]):
+            where = f" (the last on surface {rt.surface_names[int(raw[2][-1])]!r} at t={float(raw[0][-1]):.12g})"
+        raise TooManyEventsError(
+            f"{who}: more than max_events={max_events} switching events before t={t:.12g}{where}: the trajectory "
+            "chatters between regions or is Zeno; raise 'max_events', shorten 't_span', or check the model near "
+            "that surface"
+        )
+    if status == K.STATUS_STALLED:
+        raise ConvergenceError(
+            f"{who}: event location stalled at t={t:.12g}: a switching function stays within round-off of zero "
+            "without crossing; perturb the initial state or widen Exact(noise_rtol=…)"
+        )
+
+
+class Propagation:
+    """One propagation through the compiled kernel, resumable: the state, the sides of the
+    surfaces, the Jacobian, the marks and the extrema are carried between calls of :meth:`run`.
+
+    This is the engine's one driver: :func:`run_exact` (simulate, flow), the Filippov layer's
+    region and sliding phases and the period map all go through it.
+
+    Parameters
+    ----------
+    rt : PWAModel
+    strategy : Exact
+    z0 : ndarray, shape (n,)
+    t0 : float
+    sigma : ndarray of int, shape (n_surfaces,)
+        Side ±1 of each surface at the start.
+    want_jac, record : bool
+        Track ∂z/∂z0; record segments for dense output.
+    marks : ndarray, shape (n_marks,), optional
+        Sorted times at which to store the state.
+    extrema_from : float
+        Track the extrema of the lifted outputs from this time on (``inf``: none); it must be
+        ≤ t0 or one of the marks.
+    log_from : float
+        Log the events from this time on.
+    max_events : int
+    """
+
+    def __init__(self, rt, strategy, z0, t0, sigma, *, want_jac=False, record=False, marks=None,
+                 extrema_from=np.inf, log_from=-np.inf, max_events=100_000, Phi=None):
+        self.rt = rt
+        self.strategy = strategy
+        self.data = data = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
+        n = rt.n_states
+        self.watch = no_watches(rt) if not np.isfinite(extrema_from) else watch_data(rt, data)
+        self.z = np.array(z0, dtype=float)
+        self.t = float(t0)
+        self.H = float(data.tscale)
+        self.sigma = np.ascontiguousarray(sigma, dtype=np.int64)
+        self.graze = np.zeros(rt.n_surfaces, np.bool_)
+        self.want_jac = bool(want_jac)
+        self.Phi = np.eye(n) if Phi is None else Phi
+        self.record = bool(record)
+        self.marks = np.ascontiguousarray(np.zeros(0) if marks is None else marks, dtype=float)
+        self.mark_z = np.full((self.marks.size, n), np.nan)
+        q = self.watch.WC.shape[1]
+        self.maxima = np.full(q, -np.inf)
+        self.minima = np.full(q, np.inf)
+        self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
+        self.ctr = np.array([0, int(np.searchsorted(self.marks, self.t, side="left")), 0], np.int64)
+        self.extrema_from = float(extrema_from)
+        self.log_from = float(log_from)
+        self.max_events = int(max_events)
+        self.stats = np.zeros(4, np.int64)
+
+    def run(self, t1: float, cap: int = 512, max_events: int | None = None):
+        """Propagate to ``t1`` or to the first sliding onset / terminal status.
+
+        Returns ``(status, raw_events, segments)``: the logged events of this call as arrays,
+        and the recorded segments (empty arrays without ``record``).
+        """
+        d, w, st = self.data, self.watch, self.strategy
+        n = self.z.shape[0]
+        limit = self.max_events if max_events is None else int(max_events)
+        evs, segs = [], []
+        while True:
+            ev = (np.empty(cap), np.empty((cap, n)), np.empty(cap, np.int64), np.empty(cap, np.int64),
+                  np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64))
+            ns = cap + 1 if self.record else 1
+            seg = (np.empty(ns), np.empty(ns, np.int64), np.empty((ns, n)))
+            status, n_ev, n_seg, t, H = K.propagate(
+                self.t, float(t1), self.z, self.sigma, self.graze, self.H,
+                d.mode, d.lam, d.V, d.Vinv, d.P, d.C, d.Gs, d.Pn,
+                d.LAD, d.hf, d.SGp, d.SGn, d.mu, d.AUG,
+                d.M, d.N, d.S_z, d.S_phi, d.Szn, d.Sphin, d.Stn, d.ros, d.jumps, d.omega, d.nh,
+                *w.arrays,
+                st.event_rtol, st.noise_rtol, d.tscale, limit,
+                self.want_jac, self.Phi, self.record, self.log_from, self.extrema_from,
+                self.marks, self.ctr, self.mark_z, self.maxima, self.minima, self.counts,
+                *ev, *seg, self.stats,
+            )
+            self.t, self.H = float(t), float(H)
+            evs.append(tuple(a[:n_ev] for a in ev))
+            if self.record:
+                segs.append(tuple(a[:n_seg] for a in seg))
+            if status == K.STATUS_BUFFER:
+                cap = min(4 * cap, 1 << 16)
+                continue
+            break
+        raw = evs[0] if len(evs) == 1 else tuple(np.concatenate(parts) for parts in zip(*evs))
+        if self.record and segs:
+            segments = tuple(np.concatenate(parts) for parts in zip(*segs))
+        else:
+            segments = (np.empty(0), np.empty(0, np.int64), np.empty((0, n)))
+        return int(status), raw, segments
+
+    @property
+    def n_events(self) -> int:
+        return int(self.ctr[0])
 
 
 def run_exact(
@@ -92,65 +219,36 @@ def run_exact(
     want_jac: bool = False,
     record: bool = True,
     who: str = "simulate",
+    *,
+    marks=None,
+    extrema_from: float = np.inf,
+    log_from: float = -np.inf,
 ) -> ExactRun:
-    """Propagate from (t0, z0) to t1 (arguments already validated)."""
-    data = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
+    """Propagate from (t0, z0) to t1 (arguments already validated); see :class:`Propagation`."""
     n, m = rt.n_states, rt.n_surfaces
     z = np.array(z0, dtype=float)
-    Phi = np.eye(n)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
+    prop = Propagation(rt, strategy, z, t0, sigma, want_jac=want_jac, record=record, marks=marks,
+                       extrema_from=extrema_from, log_from=log_from, max_events=max_events)
     if slide is not None:
         pat = int(sum(1 << j for j in range(m) if sigma[j] > 0))
         r = int(rt.region_of_signs[pat])
-        ev = Event(t0, z.copy(), slide, rt.surface_names[slide], "sliding-start", r, -1)
+        i = np.array([slide], np.int64)
+        raw = (np.array([t0]), z[None].copy(), i, np.array([K.KIND_SLIDING]), np.array([sigma[slide]]),
+               np.array([r]), np.array([-1]))
         return ExactRun(
-            t0, z, 1, sliding_message(t0, rt, slide), [ev], Phi if want_jac else None,
-            np.array([t0]), np.array([r]), z[None].copy(), data, np.zeros(4, np.int64),
+            t0, z, 1, sliding_message(t0, rt, slide), raw, prop.Phi if want_jac else None,
+            np.array([t0]), np.array([r]), z[None].copy(), prop.data, prop.stats, prop.mark_z,
+            prop.maxima, prop.minima, prop.counts, 1, rt,
         )
-    graze = np.zeros(m, np.bool_)
-    cap = 64 if not record else 512
-    events: list[Event] = []
-    segs = []
-    t, H = float(t0), float(data.tscale)
-    n_total = 0
-    stats = np.zeros(4, np.int64)
-    while True:
-        status, t, H, evb, segb = _call(
-            data, t, float(t1), z, sigma, graze, H, strategy, max_events, n_total, want_jac, Phi, record,
-            min(cap, max_events + 1), stats,
-        )
-        n_total += len(evb[0])
-        events.extend(make_events(rt, *evb))
-        if record:
-            segs.append([a.copy() for a in segb])
-        if status == K.STATUS_BUFFER:
-            cap = min(4 * cap, 1 << 16)
-            continue
-        break
-    if status == K.STATUS_TOO_MANY:
-        last = events[-1] if events else None
-        where = f" (the last on surface {last.surface_name!r} at t={last.t:.12g})" if last else ""
-        raise TooManyEventsError(
-            f"{who}: more than max_events={max_events} switching events before t={t:.12g}{where}: the trajectory "
-            "chatters between regions or is Zeno; raise 'max_events', shorten 't_span', or check the model near "
-            "that surface"
-        )
-    if status == K.STATUS_STALLED:
-        raise ConvergenceError(
-            f"{who}: event location stalled at t={t:.12g}: a switching function stays within round-off of zero "
-            "without crossing; perturb the initial state or widen Exact(noise_rtol=…)"
-        )
-    if record:
-        seg_t = np.concatenate([s[0] for s in segs])
-        seg_r = np.concatenate([s[1] for s in segs])
-        seg_z = np.concatenate([s[2] for s in segs])
-    else:
-        seg_t = seg_r = seg_z = np.empty(0)
+    status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 64 if not record else 512)
+    _raise_status(status, who, prop.t, max_events, rt, raw)
     if status == K.STATUS_SLIDING:
-        message = sliding_message(t, rt, events[-1].surface)
+        message = sliding_message(prop.t, rt, int(raw[2][-1]))
     else:
         message = STATUS_MESSAGES[0]
-    return ExactRun(t, z, status, message, events, Phi if want_jac else None, seg_t, seg_r, seg_z, data, stats)
+    return ExactRun(prop.t, prop.z, status, message, raw, prop.Phi if want_jac else None, seg_t, seg_r, seg_z,
+                    prop.data, prop.stats, prop.mark_z, prop.maxima, prop.minima, prop.counts, prop.n_events, rt)
 
 
 def dense_states(rt: PWAModel, run: ExactRun, t_eval: np.ndarray):

@@ -52,8 +52,6 @@ repulsive departure the Jacobian is that of the chosen branch.
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import math
 from dataclasses import dataclass, field
 
@@ -72,9 +70,9 @@ from ._common import (
     make_events,
     pattern_of,
 )
-from ._regions import region_data
+from ._regions import compiled, region_data
 from ._sliding import SlidingModel, filippov_field, filippov_jacobian, normal_components, sliding_model
-from .exact import ExactRun, _call, dense_states
+from .exact import ExactRun, Propagation, _raise_status, dense_states
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory
 from .strategies import Exact, Scipy
 
@@ -97,24 +95,13 @@ ODE_RTOL = 1e-13
 ODE_ATOL = 1e-15
 
 
-# -- adapters over the exact simulator's private driver (its signature may still grow) ---------------
-_CALL_HAS_STATS = "stats" in inspect.signature(_call).parameters
-
-
-def _kernel(data, t, t1, z, sigma, graze, H, strategy, max_events, n_before, want_jac, Phi, record, cap):
-    """One call of the compiled exact kernel through :func:`.exact._call`."""
-    if _CALL_HAS_STATS:
-        return _call(data, t, t1, z, sigma, graze, H, strategy, max_events, n_before, want_jac, Phi, record, cap,
-                     np.zeros(4, np.int64))
-    return _call(data, t, t1, z, sigma, graze, H, strategy, max_events, n_before, want_jac, Phi, record, cap)
-
-
-def _segments_run(t_end, z_end, segs, data) -> ExactRun:
-    """An :class:`.exact.ExactRun` holding recorded segments, for :func:`.exact.dense_states`."""
-    vals = dict(t_end=t_end, z_end=z_end, status=0, message="", events=[], Phi=None, data=data,
-                seg_t=np.concatenate([s[0] for s in segs]), seg_r=np.concatenate([s[1] for s in segs]),
-                seg_z=np.concatenate([s[2] for s in segs]))
-    return ExactRun(**{f.name: vals.get(f.name, np.zeros(4, np.int64)) for f in dataclasses.fields(ExactRun)})
+def _segments_run(rt, t_end, z_end, segments, data) -> ExactRun:
+    """An :class:`.exact.ExactRun` holding one phase's recorded segments, for :func:`.exact.dense_states`."""
+    n = z_end.shape[0]
+    seg_t, seg_r, seg_z = segments
+    e = np.zeros(0)
+    return ExactRun(t_end, z_end, 0, "", (), None, seg_t, seg_r, seg_z, data, np.zeros(4, np.int64),
+                    np.zeros((0, n)), e, e, np.zeros((0, 2), np.int64), 0, rt)
 
 
 class SlidingIntersectionError(PwlReduceError, RuntimeError):
@@ -147,6 +134,12 @@ class FilippovRun:
     phases: list[_Phase] = field(default_factory=list)
     # scipy reference: the samples directly
     samples: tuple | None = None
+    #: the period-map extras (see :class:`_ExactDriver`): states at the marks, output extrema,
+    #: logged crossings per surface (down, up) and the number of events
+    mark_z: np.ndarray | None = None
+    maxima: np.ndarray | None = None
+    minima: np.ndarray | None = None
+    counts: np.ndarray | None = None
 
 
 # -- shared decisions -------------------------------------------------------------------------------
@@ -219,7 +212,18 @@ def _too_many(who: str, max_events: int, t: float, events: list[Event]) -> TooMa
 
 # -- the exact Filippov driver ----------------------------------------------------------------------
 class _ExactDriver:
-    def __init__(self, rt, strategy, max_events, want_jac, record, who):
+    """The exact Filippov driver: region phases and affine sliding phases are runs of the one
+    engine driver (:class:`.exact.Propagation`), on the model and on its sliding models.
+
+    ``marks``, ``extrema_from`` and ``log_from`` are those of :class:`.exact.Propagation`, carried
+    across the phases: the states at the marks, the extrema of the lifted outputs (exact in the
+    region phases and, for the outputs whose lift is the same on both sides of the surface, in
+    the sliding phases; the Filippov-weighted lift of the others is sampled densely along each
+    sliding phase and refined, :func:`_sliding_extrema`) and the crossing counts.
+    """
+
+    def __init__(self, rt, strategy, max_events, want_jac, record, who, marks=None, extrema_from=np.inf,
+                 log_from=-np.inf):
         self.rt = rt
         self.strategy = strategy
         self.max_events = max_events
@@ -231,6 +235,15 @@ class _ExactDriver:
         self.intervals: list[tuple[float, float, int]] = []
         self.phases: list[_Phase] = []
         self.Phi = np.eye(rt.n_states)
+        self.marks = np.zeros(0) if marks is None else np.asarray(marks, float)
+        self.mark_z = np.full((self.marks.size, rt.n_states), np.nan)
+        self.extrema_from = float(extrema_from)
+        self.log_from = float(log_from)
+        no = len(rt.output_names)
+        self.maxima = np.full(no, -np.inf)
+        self.minima = np.full(no, np.inf)
+        self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
+        self.H = float(self.data.tscale)
 
     # -- bookkeeping --
     def _add(self, ev: Event):
@@ -251,68 +264,96 @@ class _ExactDriver:
         fb, db = (fp, sp_) if sigma[j] > 0 else (fm, sm_)
         self._salt(fb, filippov_field(rt, rm, rp, j, z, t), rt.S_z[j], db)
 
+    def _phase_marks(self, t):
+        """The marks from t on, and from which time this phase tracks extrema."""
+        k = int(np.searchsorted(self.marks, t, side="left"))
+        ext = self.extrema_from
+        if np.isfinite(ext) and t >= ext:
+            ext = t
+        return k, self.marks[k:], ext
+
+    def _fold(self, k, mark_z, lift=None):
+        got = ~np.isnan(mark_z[:, 0]) if mark_z.size else np.zeros(0, bool)
+        for i in np.flatnonzero(got):
+            self.mark_z[k + i] = mark_z[i] if lift is None else lift(self.marks[k + i], mark_z[i])
+
     # -- region phases --
-    def _regular(self, t, t1, z, sigma, graze, H):
-        segs = []
+    def _regular(self, t, t1, z, sigma, graze):
         t_start = t
-        while True:
-            status, t, H, evb, segb = _kernel(
-                self.data, t, t1, z, sigma, graze, H, self.strategy, self.max_events, len(self.events),
-                self.want_jac, self.Phi, self.record, 512,
-            )
-            self.events.extend(make_events(self.rt, *evb))
-            if self.record:
-                segs.append([a.copy() for a in segb])
-            if status == K.STATUS_BUFFER:
-                continue
-            break
-        if status == K.STATUS_TOO_MANY:
-            raise _too_many(self.who, self.max_events, t, self.events)
-        if status == K.STATUS_STALLED:
-            raise ConvergenceError(
-                f"{self.who}: event location stalled at t={t:.12g}: a switching function stays within round-off of "
-                "zero without crossing; perturb the initial state or widen Exact(noise_rtol=…)"
-            )
+        k, marks, ext = self._phase_marks(t)
+        prop = Propagation(self.rt, self.strategy, z, t, sigma, want_jac=self.want_jac, record=self.record,
+                           marks=marks, extrema_from=ext, log_from=self.log_from, Phi=self.Phi)
+        prop.graze[:] = graze
+        prop.H = self.H
+        status, raw, segments = prop.run(t1, max_events=max(self.max_events - len(self.events), 0))
+        self.events.extend(make_events(self.rt, raw[0], raw[1], raw[2], raw[3], raw[5], raw[6]))
+        _raise_status(status, self.who, prop.t, self.max_events, self.rt, raw)
+        z[:] = prop.z
+        sigma[:] = prop.sigma
+        graze[:] = prop.graze
+        self.Phi, self.H = prop.Phi, prop.H
+        self._fold(k, prop.mark_z)
+        if prop.maxima.size:
+            np.maximum(self.maxima, prop.maxima, out=self.maxima)
+            np.minimum(self.minima, prop.minima, out=self.minima)
+        self.counts += prop.counts
         if self.record:
-            run = _segments_run(t, z.copy(), segs, self.data)
-            self.phases.append(_Phase("region", t_start, t, run=run))
-        return status, t, H
+            run = _segments_run(self.rt, prop.t, z.copy(), segments, self.data)
+            self.phases.append(_Phase("region", t_start, prop.t, run=run))
+        return status, prop.t
 
     # -- sliding phases --
     def _slide_affine(self, sm: SlidingModel, t, t1, z, sigma):
-        rt, xrt, st = self.rt, sm.rt, self.strategy
-        data = region_data(xrt, st.cond_max, st.sep_min, st.fallback)
-        nx = xrt.n_states
+        rt, st = self.rt, self.strategy
+        want_ext = np.isfinite(self.extrema_from) and t1 > self.extrema_from
+        xrt = _sliding_outputs(rt, sm) if want_ext else sm.rt
         xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ _phi(rt, t)))
         sg = np.array([1, -1] + [int(sigma[k]) for k in sm.others], dtype=np.int64)
-        graze = np.zeros(sg.size, np.bool_)
-        Px = np.eye(nx)
-        H = float(data.tscale)
-        segs = []
+        k, marks, ext = self._phase_marks(t)
+        record = self.record or want_ext
+        prop = Propagation(xrt, st, xi, t, sg, want_jac=self.want_jac, record=record, marks=marks,
+                           extrema_from=ext, max_events=0)
         t_start = t
         hit = None
+        segs = []
         while True:
-            status, t, H, evb, segb = _kernel(data, t, t1, xi, sg, graze, H, st, 0, 0, self.want_jac, Px, self.record, 4)
-            if self.record:
-                segs.append([a.copy() for a in segb])
+            # max_events = 0: the kernel returns at the first event (an exit or another surface)
+            status, raw, segments = prop.run(t1, cap=4)
+            if record:
+                segs.append(segments)
             if status == K.STATUS_DONE:
                 break
             if status == K.STATUS_STALLED:
                 raise ConvergenceError(
                     f"{self.who}: exit location of the sliding motion on {rt.surface_names[sm.surface]!r} stalled at "
-                    f"t={t:.12g}; perturb the initial state or widen Exact(noise_rtol=…)"
+                    f"t={prop.t:.12g}; perturb the initial state or widen Exact(noise_rtol=…)"
                 )
-            if status == K.STATUS_TOO_MANY and len(evb[0]):
-                if int(evb[3][0]) == K.KIND_GRAZING:
+            if status == K.STATUS_TOO_MANY and len(raw[0]):
+                prop.ctr[0] = 0
+                if int(raw[3][0]) == K.KIND_GRAZING:
                     continue  # a touch of σ⁻ = 0 or σ⁺ = 0 without exit: the sliding goes on
-                hit = int(evb[2][0])
+                hit = int(raw[2][0])
                 break
-            raise ConvergenceError(f"{self.who}: unexpected status {status} of the sliding propagation at t={t:.12g}")
+            raise ConvergenceError(f"{self.who}: unexpected status {status} of the sliding propagation at t={prop.t:.12g}")
+        t = prop.t
+        xi = prop.z
         znew = sm.U @ xi + sm.Zphi @ _phi(rt, t)
         if self.want_jac:
-            self.Phi = sm.U @ Px @ sm.U.T @ self.Phi
+            self.Phi = sm.U @ prop.Phi @ sm.U.T @ self.Phi
+        self._fold(k, prop.mark_z, lambda tm, x: sm.U @ x + sm.Zphi @ _phi(rt, tm))
+        run = None
+        if record:
+            segments = tuple(np.concatenate(p) for p in zip(*segs))
+            run = _segments_run(xrt, t, xi.copy(), segments, prop.data)
+        if want_ext and t > ext:
+            exact_rows = _affine_lift_rows(rt, sm)
+            np.maximum(self.maxima, np.where(exact_rows, prop.maxima, -np.inf), out=self.maxima)
+            np.minimum(self.minima, np.where(exact_rows, prop.minima, np.inf), out=self.minima)
+            if not exact_rows.all():
+                mx, mn = _sliding_extrema(rt, sm, run, max(ext, t_start), t)
+                np.maximum(self.maxima, np.where(exact_rows, -np.inf, mx), out=self.maxima)
+                np.minimum(self.minima, np.where(exact_rows, np.inf, mn), out=self.minima)
         if self.record:
-            run = _segments_run(t, xi.copy(), segs, data)
             self.phases.append(_Phase("slide", t_start, t, surface=sm.surface, run=run, sm=sm))
         return t, znew, hit
 
@@ -374,7 +415,7 @@ class _ExactDriver:
         z = np.array(z0, dtype=float)
         sigma, slide = initial_sides(rt, t0, z, self.strategy.noise_rtol)
         graze = np.zeros(m, np.bool_)
-        t, H = float(t0), float(self.data.tscale)
+        t = float(t0)
         j = None
         if slide is None:
             for ev in _repulsive_start(rt, t0, z, sigma, self.strategy.noise_rtol):
@@ -385,7 +426,7 @@ class _ExactDriver:
             self._entry_saltation(j, sigma, z, t)
         while True:
             if j is None:
-                status, t, H = self._regular(t, t1, z, sigma, graze, H)
+                status, t = self._regular(t, t1, z, sigma, graze)
                 if status == K.STATUS_DONE:
                     break
                 j = self.events[-1].surface
@@ -400,7 +441,7 @@ class _ExactDriver:
             j = None
         return FilippovRun(
             float(t1), z, 0, STATUS_MESSAGES[0], self.events, self.Phi if self.want_jac else None,
-            self.intervals, self.phases,
+            self.intervals, self.phases, None, self.mark_z, self.maxima, self.minima, self.counts,
         )
 
 
@@ -513,9 +554,65 @@ def run_filippov(
     want_jac: bool = False,
     record: bool = True,
     who: str = "simulate",
+    *,
+    marks=None,
+    extrema_from: float = np.inf,
+    log_from: float = -np.inf,
 ) -> FilippovRun:
-    """Exact Filippov propagation from (t0, z0) to t1 (arguments already validated)."""
-    return _ExactDriver(rt, strategy, max_events, want_jac, record, who).run(t0, t1, z0)
+    """Exact Filippov propagation from (t0, z0) to t1 (arguments already validated).
+
+    ``marks``, ``extrema_from``, ``log_from``: as :class:`.exact.Propagation` (the period map's needs).
+    """
+    return _ExactDriver(rt, strategy, max_events, want_jac, record, who, marks, extrema_from, log_from).run(t0, t1, z0)
+
+
+def _affine_lift_rows(rt: PWAModel, sm: SlidingModel) -> np.ndarray:
+    """Outputs whose lift is the same in r⁻ and r⁺: on the surface they are affine in (z, φ)."""
+    rm, rp = sm.region_minus, sm.region_plus
+    return np.all(rt.L[rm] == rt.L[rp], axis=1) & np.all(rt.K[rm] == rt.K[rp], axis=1)
+
+
+def _sliding_outputs(rt: PWAModel, sm: SlidingModel) -> PWAModel:
+    """The sliding model with the lifted outputs of ``rt`` (in r⁻'s lift) as its outputs, so the
+    engine tracks their extrema along the sliding motion: o = L⁻ (U ξ + Z_φ φ) + K⁻ φ."""
+
+    def build():
+        rm = sm.region_minus
+        return PWAModel(
+            omega=sm.rt.omega, n_harmonics=sm.rt.n_harmonics, M=sm.rt.M, N=sm.rt.N, S_z=sm.rt.S_z,
+            S_phi=sm.rt.S_phi, region_of_signs=sm.rt.region_of_signs, L=(rt.L[rm] @ sm.U)[None],
+            K=(rt.L[rm] @ sm.Zphi + rt.K[rm])[None], jumps=sm.rt.jumps, state_names=sm.rt.state_names,
+            output_names=tuple(rt.output_names), surface_names=sm.rt.surface_names,
+            region_labels=sm.rt.region_labels,
+        )
+
+    return compiled(rt, ("sliding-outputs", sm.surface, sm.pattern), build)
+
+
+#: samples per sliding phase for the extrema of the Filippov-weighted lift
+SLIDING_SAMPLES = 257
+
+
+def _sliding_extrema(rt: PWAModel, sm: SlidingModel, run: ExactRun, ta: float, tb: float):
+    """Extrema of the Filippov-weighted lift (1 − α) lift⁻ + α lift⁺ over a sliding phase [ta, tb]:
+    :data:`SLIDING_SAMPLES` exact samples, the extreme one refined by a parabola through its neighbours."""
+    ts = np.linspace(ta, tb, SLIDING_SAMPLES)
+    tt, xi, _ = dense_states(sm.rt if run.rt is None else run.rt, run, ts)
+    zz = xi @ sm.U.T + rt.phi(tt).reshape(len(tt), rt.n_basis) @ sm.Zphi.T
+    y = _sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
+    no = y.shape[1]
+    mx, mn = np.empty(no), np.empty(no)
+    for i in range(no):
+        for sign, out in ((1.0, mx), (-1.0, mn)):
+            v = sign * y[:, i]
+            q = int(np.argmax(v))
+            best = v[q]
+            if 0 < q < v.size - 1:
+                den = v[q - 1] - 2 * v[q] + v[q + 1]
+                if den < 0:
+                    best = v[q] - 0.125 * (v[q - 1] - v[q + 1]) ** 2 / den
+            out[i] = sign * best
+    return mx, mn
 
 
 # -- dense output -------------------------------------------------------------------------------------
