@@ -60,7 +60,7 @@ def bench_sweep(n_base: int) -> dict:
         times, diffs = [], []
         for i in idx:
             z0 = np.zeros(4) if i == 0 else res.z_end[i - 1]
-            t, b = timed(lambda: sweep(model, [grid[i]], opt, z0=z0, engine=eng, progress=False))
+            t, b = timed(lambda: sweep(model, [grid[i]], opt, z0=z0, method=eng, progress=False))
             times.append(t)
             diffs.append(float(np.max(np.abs(b.maxima[0] - res.maxima[i]) / np.abs(res.maxima[i]))))
         per = float(np.mean(times))
@@ -106,7 +106,7 @@ def check_sweeps() -> dict:
             model = build_model(system, v)
             z0 = np.full(model.n_states, 0.3) if v == "critical" and factory is bilinear_damping else None
             t_a, a = timed(lambda: sweep(model, grid, opt, z0=z0, progress=False))
-            t_b, b = timed(lambda: sweep(model, grid, opt, z0=z0, engine=ScipySweep(), progress=False))
+            t_b, b = timed(lambda: sweep(model, grid, opt, z0=z0, method=ScipySweep(), progress=False))
             # relative to |max|, floored at 1e-12 (the unforced critical damping ROM decays to ~1e-20)
             def rel_of(ref):
                 return np.max(np.abs(a.maxima - ref.maxima) / np.maximum(np.abs(ref.maxima), 1e-12), axis=1)
@@ -129,7 +129,7 @@ def check_sweeps() -> dict:
                 entry["max_abs_diff_states"] = float(np.max(np.abs(a.maxima - b.maxima)[:, : model.n_states]))
                 line += f"; zero response (unforced ROM): max abs diff of the states {entry['max_abs_diff_states']:.1e}"
             elif rel.max() > 1e-7:  # is it the reference? re-run it at rtol 1e-13
-                c = sweep(model, grid, opt, z0=z0, engine=ScipySweep(rtol=1e-13, atol=1e-15), progress=False)
+                c = sweep(model, grid, opt, z0=z0, method=ScipySweep(rtol=1e-13, atol=1e-15), progress=False)
                 entry["max_rel_diff_vs_scipy_rtol_1e-13"] = float(rel_of(c).max())
                 line += f"; vs scipy at rtol 1e-13: {rel_of(c).max():.2e}"
             out[f"{system.name}/{v}"] = entry

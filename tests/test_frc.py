@@ -48,7 +48,7 @@ def test_sweep_matches_scipy_sweep(factory, omegas, variant):
     opt = SweepOptions(periods=8, record=2)
     z0 = np.full(model.n_states, 0.3)  # (the critical damping ROM is unforced: start off rest)
     a = sweep(model, omegas, opt, z0=z0, progress=False)
-    b = sweep(model, omegas, opt, z0=z0, engine=ScipySweep(rtol=1e-10, atol=1e-12), progress=False)
+    b = sweep(model, omegas, opt, z0=z0, method=ScipySweep(rtol=1e-10, atol=1e-12), progress=False)
     assert a.output_names == b.output_names == tuple(model.output_names)
     np.testing.assert_allclose(a.maxima, b.maxima, rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(a.minima, b.minima, rtol=1e-7, atol=1e-9)

@@ -1,6 +1,8 @@
 """Exact period maps, monodromy matrices, shooting and Floquet multipliers (pwlreduce.periodic)."""
 
 import numpy as np
+
+from pwlreduce.simulate import Exact
 import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
@@ -8,7 +10,6 @@ from scipy.integrate import solve_ivp
 from pwlreduce import CPWLSystem, InitialStateError, ParameterError
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import (
-    ExactStepping,
     PeriodMap,
     ShootingOptions,
     floquet_multipliers,
@@ -106,12 +107,13 @@ def test_monodromy_is_the_jacobian_of_the_period_map(variant):
     np.testing.assert_allclose(Phi, J, rtol=1e-5, atol=1e-7 * np.max(np.abs(Phi)))
 
 
-def test_results_do_not_depend_on_the_step_size():
-    # every step is exact: a coarse cut (ρh = 1.5, 8 steps per period) must give the same orbit
+def test_results_do_not_depend_on_the_representation():
+    # both region representations of the engine are exact: the modal formula and the dyadic
+    # expm ladder (forced everywhere) must give the same orbit, extrema and signature
     model = build_model(bilinear_stiffness(), "max")
-    coarse = ShootingOptions(stepping=ExactStepping(theta=1.5, min_steps_per_period=8))
-    fine = ShootingOptions(stepping=ExactStepping(theta=0.1, min_steps_per_period=200))
-    a, b = shoot(model, 1.16, options=coarse), shoot(model, 1.16, options=fine)
+    modal = ShootingOptions(method=Exact())
+    ladder = ShootingOptions(method=Exact(fallback="always"))
+    a, b = shoot(model, 1.16, options=modal), shoot(model, 1.16, options=ladder)
     np.testing.assert_allclose(a.z0, b.z0, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a.maxima, b.maxima, rtol=1e-10, atol=1e-12)
     np.testing.assert_array_equal(a.crossings, b.crossings)
@@ -154,8 +156,8 @@ def test_argument_errors():
         shoot(model, 1.0, np.zeros(3))
     with pytest.raises(ParameterError, match="n_periods"):
         shoot(model, 1.0, n_periods=0)
-    with pytest.raises(ParameterError, match="theta"):
-        ExactStepping(theta=0.0)
+    with pytest.raises(ParameterError, match="method"):
+        ShootingOptions(method="exact")
     with pytest.raises(ParameterError, match="tol"):
         ShootingOptions(tol=1.0)
     with pytest.raises(ParameterError, match="omega"):

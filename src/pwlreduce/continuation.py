@@ -44,7 +44,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConvergenceError, ParameterError
-from .periodic import ExactStepping, PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
+from .simulate.strategies import Exact
+from .periodic import PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
 
 __all__ = [
     "ContinuationOptions",
@@ -115,7 +116,8 @@ class ContinuationOptions:
     secant_omega : bool
         Update the ∂F/∂Ω column of the corrector by secants instead of a forward difference per
         iteration (fewer model builds at Ω + δ, but smaller steps; off by default).
-    stepping : ExactStepping
+    method : Exact
+        Options of the exact engine (:class:`pwlreduce.simulate.Exact`).
     """
 
     ds: float = 0.02
@@ -136,7 +138,7 @@ class ContinuationOptions:
     max_angle: float = 0.5
     warmup_periods: int = 40
     secant_omega: bool = False
-    stepping: ExactStepping = field(default_factory=ExactStepping)
+    method: Exact = field(default_factory=Exact)
 
     def __post_init__(self):
         o = "ContinuationOptions"
@@ -157,8 +159,8 @@ class ContinuationOptions:
         _pos(o, "natural_fraction", self.natural_fraction, 0.0, 1.0, incl_lo=True)
         _pos(o, "max_angle", self.max_angle, 0.0, math.pi)
         _int(o, "warmup_periods", self.warmup_periods, 0)
-        if not isinstance(self.stepping, ExactStepping):
-            raise ParameterError(f"{o}: 'stepping' must be an ExactStepping")
+        if not isinstance(self.method, Exact):
+            raise ParameterError(f"{o}: 'method' must be an Exact(...), got {type(self.method).__name__}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -333,7 +335,7 @@ class _Problem:
     def pmap(self, omega: float) -> PeriodMap:
         pm = self._maps.get(omega)
         if pm is None:
-            pm = PeriodMap(self.model.runtime(omega), self.opt.stepping)
+            pm = PeriodMap(self.model.runtime(omega), self.opt.method)
             self._maps[omega] = pm
             if len(self._maps) > 16:
                 self._maps.popitem(last=False)
@@ -803,14 +805,14 @@ def _initial_orbit(model, omega0, z0, k, options: ContinuationOptions):
     from .periodic import ShootingOptions, shoot
 
     so = ShootingOptions(tol=options.tol, max_iter=max(options.max_newton, 30),
-                         warmup_periods=options.warmup_periods, stepping=options.stepping)
+                         warmup_periods=options.warmup_periods, method=options.method)
     try:
         return shoot(model, omega0, z0, n_periods=k, options=so)
     except ConvergenceError:
         if z0 is not None:
             raise
         # a longer transient from rest
-        pm = PeriodMap(model.runtime(omega0), options.stepping)
+        pm = PeriodMap(model.runtime(omega0), options.method)
         z = pm.run(np.zeros(pm.n_states), 10 * max(options.warmup_periods, 10)).z_end
         return shoot(model, omega0, z, n_periods=k, options=so)
 

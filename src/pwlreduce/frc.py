@@ -38,7 +38,8 @@ from typing import Sequence
 import numpy as np
 
 from .errors import ParameterError
-from .periodic import ExactStepping, PeriodMap, single_blas
+from .periodic import PeriodMap, check_events_per_period, single_blas
+from .simulate.strategies import Exact
 
 __all__ = [
     "SweepOptions",
@@ -78,15 +79,15 @@ class SweepOptions:
     period_rtol : float
         Tolerance of the period detection, relative to the largest |output| in the window
         (see :func:`detect_period`).
-    stepping : ExactStepping
-        Step control of the exact engine.
+    max_events_per_period : int
+        Chattering guard of the exact engine (events per forcing period on average).
     """
 
     periods: int = 60
     record: int = 4
     direction: str = "up"
     period_rtol: float = 1e-3
-    stepping: ExactStepping = field(default_factory=ExactStepping)
+    max_events_per_period: int = 1000
 
     def __post_init__(self):
         if isinstance(self.periods, bool) or not isinstance(self.periods, (int, np.integer)) or self.periods < 0:
@@ -97,11 +98,11 @@ class SweepOptions:
             raise ParameterError(f"SweepOptions: 'direction' must be 'up' or 'down', got {self.direction!r}")
         if not (0 < float(self.period_rtol) < 1):
             raise ParameterError(f"SweepOptions: 'period_rtol' must be in (0, 1), got {self.period_rtol!r}")
-        if not isinstance(self.stepping, ExactStepping):
-            raise ParameterError("SweepOptions: 'stepping' must be an ExactStepping")
+        check_events_per_period("SweepOptions", self.max_events_per_period)
 
     @property
-    def method(self) -> str:
+    def algorithm(self) -> str:
+        """The FRC algorithm's name: ``"sweep-up"`` or ``"sweep-down"``."""
         return f"sweep-{self.direction}"
 
 
@@ -343,7 +344,7 @@ def sweep(
     options: SweepOptions | None = None,
     *,
     z0=None,
-    engine: str | ScipySweep = "exact",
+    method: str | Exact | ScipySweep = "exact",
     progress: bool = True,
 ) -> SweepResult:
     """A brute-force FRC sweep (the paper's procedure; see the module docstring).
@@ -358,8 +359,9 @@ def sweep(
     options : SweepOptions, optional
     z0 : array_like, shape (n,), optional
         State at the first frequency (default: rest, z = 0).
-    engine : "exact" or ScipySweep
-        The exact kernel, or the scipy reference (``"scipy"`` means ``ScipySweep()``).
+    method : "exact", Exact, "scipy" or ScipySweep
+        The integrator, as in :func:`pwlreduce.simulate.simulate`: the exact engine (with its
+        options), or the scipy reference (``"scipy"`` means ``ScipySweep()``).
     progress : bool
         Show a progress bar (only on a terminal).
 
@@ -371,10 +373,12 @@ def sweep(
     grid = np.unique(parse_grid(omegas))
     if options.direction == "down":
         grid = grid[::-1]
-    if engine == "scipy":
-        engine = ScipySweep()
-    if not (engine == "exact" or isinstance(engine, ScipySweep)):
-        raise ParameterError(f"sweep: 'engine' must be 'exact', 'scipy' or a ScipySweep, got {engine!r}")
+    if isinstance(method, str) and method in ("exact", "scipy"):
+        method = Exact() if method == "exact" else ScipySweep()
+    if not isinstance(method, (Exact, ScipySweep)):
+        raise ParameterError(f"sweep: 'method' must be 'exact', 'scipy', an Exact or a ScipySweep, got {method!r}")
+    exact = isinstance(method, Exact)
+    label = "exact" if exact else f"scipy:{method.method}"
     rt0 = model.runtime(float(grid[0]))
     n, no = rt0.n_states, len(rt0.output_names)
     z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
@@ -385,29 +389,26 @@ def sweep(
     z_end = np.empty((F, n))
     total = options.periods + options.record
     n_sliding = 0
-    with single_blas(), progress_bar(F, f"{options.method} ({'exact' if engine == 'exact' else 'scipy:' + engine.method})",
-                                     progress) as bar:
+    with single_blas(), progress_bar(F, f"{options.algorithm} ({label})", progress) as bar:
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
-            if engine == "exact":
-                # (not PeriodMap.of: its phase table would stay cached in every runtime model)
-                res = PeriodMap(rt, options.stepping).run(z, total, record=options.record, log_events=0,
-                                                          max_logged_events=1)
+            if exact:
+                res = PeriodMap(rt, method, options.max_events_per_period).run(
+                    z, total, record=options.record, log_events=0)
                 mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
                 n_sliding += res.sliding
             else:
-                mx, mn, zb, z = _scipy_window(rt, z, options.periods, options.record, engine)
+                mx, mn, zb, z = _scipy_window(rt, z, options.periods, options.record, method)
             maxima[i], minima[i], z_end[i] = mx, mn, z
             scale = float(max(np.max(np.abs(mx)), np.max(np.abs(mn))))
             period[i] = detect_period(zb, scale, options.period_rtol)
-            bar.advance(1, description=f"{options.method} Ω = {om:.4g}")
+            bar.advance(1, description=f"{options.algorithm} Ω = {om:.4g}")
     attrs = _model_attrs(model)
-    attrs.update(method=options.method, periods=int(options.periods), record=int(options.record),
-                 engine="exact" if engine == "exact" else f"scipy:{engine.method}")
+    attrs.update(method=options.algorithm, periods=int(options.periods), record=int(options.record), engine=label)
     if n_sliding:
         attrs["n_sliding_frequencies"] = n_sliding
     return SweepResult(grid.astype(float), maxima, minima, period, z_end, tuple(rt0.output_names),
-                       tuple(rt0.state_names), options.method, attrs)
+                       tuple(rt0.state_names), options.algorithm, attrs)
 
 
 def _scipy_window(rt, z0, periods: int, record: int, eng: ScipySweep):
@@ -528,9 +529,9 @@ def _scipy_window(rt, z0, periods: int, record: int, eng: ScipySweep):
 # ------------------------------------------------------------------------------------------------
 # one entry for every method
 # ------------------------------------------------------------------------------------------------
-def compute_frc(model, omegas, method: str = "sweep-up", *, periods: int = 60, record: int = 4,
+def compute_frc(model, omegas, algorithm: str = "sweep-up", *, periods: int = 60, record: int = 4,
                 options=None, progress: bool = True):
-    """An FRC by ``method`` in :data:`FRC_METHODS`.
+    """An FRC by ``algorithm`` in :data:`FRC_METHODS` (the CLI's ``frc --method``).
 
     ``sweep-up``/``sweep-down`` run :func:`sweep` (``options``: a :class:`SweepOptions`, else one is
     built from ``periods``/``record``); ``continuation`` runs
@@ -539,16 +540,16 @@ def compute_frc(model, omegas, method: str = "sweep-up", *, periods: int = 60, r
     :class:`~pwlreduce.continuation.ContinuationOptions`).
     """
     grid = parse_grid(omegas)
-    if method in ("sweep-up", "sweep-down"):
+    if algorithm in ("sweep-up", "sweep-down"):
         if options is None:
-            options = SweepOptions(periods=periods, record=record, direction=method.split("-")[1])
+            options = SweepOptions(periods=periods, record=record, direction=algorithm.split("-")[1])
         return sweep(model, grid, options, progress=progress)
-    if method == "continuation":
+    if algorithm == "continuation":
         from .continuation import continuation
 
         return continuation(model, (float(grid.min()), float(grid.max())), grid=grid, options=options,
                             progress=progress)
-    raise ParameterError(f"unknown FRC method {method!r}; valid: {', '.join(FRC_METHODS)}")
+    raise ParameterError(f"compute_frc: unknown FRC algorithm {algorithm!r}; valid: {', '.join(FRC_METHODS)}")
 
 
 # ------------------------------------------------------------------------------------------------

@@ -12,43 +12,36 @@ Everything here works on whole forcing periods T = 2π/Ω of a :class:`~pwlreduc
 
 How the period map is exact
 ---------------------------
-Inside one region the augmented state w = (z, φ) obeys the autonomous linear system ẇ = G_r w,
-G_r = [[M_r, N_r], [0, ΩΛ]] (:meth:`PWAModel.augmented`).  The period is cut into n equal steps
-h = T/n with n ≥ ``min_steps_per_period`` and ρ h ≤ θ, ρ the largest |eigenvalue| of any M_r and of
-ΩΛ (``theta`` of :class:`ExactStepping`).  A step is one product with expm(G_r h)
-(precomputed per region and per Ω); φ at the step ends comes from an exact table.  Within a step
-the in-region solution w(τ) = Σ_k G_r^k w₀ τ^k / k! is a rapidly convergent Taylor series
-(ρτ ≤ θ; summed to round-off), so any scalar along it — a switching function s_j, an output o_i
-or their time derivatives — is a polynomial in τ that is solved to round-off:
+It is one run of the engine (:func:`pwlreduce.simulate.exact.run_exact`, or for a model with
+jump surfaces the Filippov layer :func:`pwlreduce.simulate.filippov.run_filippov`) from t = 0 to
+kT with
 
-* a crossing of surface j: s_j changes sign between the step ends, or ṡ_j changes sign with s_j
-  turning back towards the surface and reaching it inside the step (the double crossing a plain
-  sign test misses);
-* an extremum of an output: ȯ_i changes sign between the ends of a segment; the extremum value is
-  the polynomial at the root.  The window's maximum/minimum is the largest/smallest of the segment
-  end values and these interior extrema, so it is exact to round-off, not to the sampling.
+* *period marks* at the recorded period boundaries (the states ``z_periods``);
+* *output watches* from the first recorded period on: the lifted outputs o = L_r z + K_r φ are
+  exponential polynomials inside a region, their derivatives ȯ are certified and root-found like
+  the switching functions, so the window's maxima/minima are the largest/smallest of the segment
+  ends, the marks and the interior extrema (roots of ȯ) — exact to round-off, not to a sampling;
+* the Jacobian (region propagators, saltation matrices at crossings and sliding onsets, the
+  sliding flow's Jacobian) when asked.
 
-The kernel is compiled with numba (``cache=True``; the first call of a session compiles or loads it).
-
-When a Filippov model enters an attracting sliding motion the kernel stops and the period map is
-computed by :func:`pwlreduce.simulate.filippov_flow` instead (exact end state and Jacobian, with
-the saltation and sliding-flow terms; extrema from dense samples).  Limits: two sign changes of ṡ_j or ȯ_i
-within one step (ρh ≤ θ) are not resolved; lower ``theta`` if a model has such fine structure.
+Sliding motions of a Filippov model are followed by the same engine; along a sliding phase the
+outputs whose lift is the same on both sides of the surface stay exact, the Filippov-weighted lift
+of the others is sampled densely and refined (see :mod:`pwlreduce.simulate.filippov`).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from .runtime import PWAModel
+from .simulate.exact import run_exact
+from .simulate.filippov import run_filippov
+from .simulate.strategies import Exact
 
 __all__ = [
-    "ExactStepping",
     "ShootingOptions",
     "PeriodMap",
     "PeriodMapResult",
@@ -60,47 +53,9 @@ __all__ = [
     "single_blas",
 ]
 
-_KMAX = 64  # highest Taylor degree inside one step
-_OK, _TOO_MANY_EVENTS, _SLIDING = 0, 1, 2
-
-
 # ------------------------------------------------------------------------------------------------
 # options
 # ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ExactStepping:
-    """How the exact period-map kernel cuts a forcing period into steps.
-
-    Parameters
-    ----------
-    theta : float
-        ρ h ≤ theta with ρ the largest |eigenvalue| of any region's M_r and of ΩΛ (0 < theta ≤ 1.5).
-        Every step is exact whatever theta is; theta only sets how finely sign changes of
-        switching functions and output derivatives are looked for.
-    min_steps_per_period : int
-        At least this many steps per forcing period (≥ 4).
-    max_events_per_period : int
-        Stop with :class:`~pwlreduce.errors.TooManyEventsError` beyond this many switching events
-        per forcing period on average (chattering).
-    """
-
-    theta: float = 0.5
-    min_steps_per_period: int = 32
-    max_events_per_period: int = 1000
-
-    def __post_init__(self):
-        if not (isinstance(self.theta, (int, float)) and 0 < float(self.theta) <= 1.5):
-            raise ParameterError(f"ExactStepping: 'theta' must be in (0, 1.5], got {self.theta!r}")
-        if not isinstance(self.min_steps_per_period, (int, np.integer)) or self.min_steps_per_period < 4:
-            raise ParameterError(
-                f"ExactStepping: 'min_steps_per_period' must be an integer ≥ 4, got {self.min_steps_per_period!r}"
-            )
-        if not isinstance(self.max_events_per_period, (int, np.integer)) or self.max_events_per_period < 1:
-            raise ParameterError(
-                f"ExactStepping: 'max_events_per_period' must be an integer ≥ 1, got {self.max_events_per_period!r}"
-            )
-
-
 @dataclass(frozen=True)
 class ShootingOptions:
     """Options of :func:`shoot`.
@@ -113,13 +68,18 @@ class ShootingOptions:
         Newton iterations.
     warmup_periods : int
         Without an initial guess, integrate this many periods from rest (z = 0) first.
-    stepping : ExactStepping
+    method : Exact
+        Options of the exact engine (:class:`pwlreduce.simulate.Exact`).
+    max_events_per_period : int
+        Stop with :class:`~pwlreduce.errors.TooManyEventsError` beyond this many switching events
+        per forcing period on average (chattering).
     """
 
     tol: float = 1e-10
     max_iter: int = 30
     warmup_periods: int = 20
-    stepping: ExactStepping = field(default_factory=ExactStepping)
+    method: Exact = field(default_factory=Exact)
+    max_events_per_period: int = 1000
 
     def __post_init__(self):
         if not (0 < float(self.tol) < 1e-2):
@@ -130,543 +90,15 @@ class ShootingOptions:
             raise ParameterError(
                 f"ShootingOptions: 'warmup_periods' must be an integer ≥ 0, got {self.warmup_periods!r}"
             )
-        if not isinstance(self.stepping, ExactStepping):
-            raise ParameterError("ShootingOptions: 'stepping' must be an ExactStepping")
+        if not isinstance(self.method, Exact):
+            raise ParameterError(f"ShootingOptions: 'method' must be an Exact(...), got {type(self.method).__name__}")
+        check_events_per_period("ShootingOptions", self.max_events_per_period)
 
 
-# ------------------------------------------------------------------------------------------------
-# the compiled kernel
-# ------------------------------------------------------------------------------------------------
-@numba.njit(cache=True)
-def _basis_into(t, omega, nh, out):
-    out[0] = 1.0
-    for j in range(1, nh + 1):
-        a = j * omega * t
-        out[2 * j - 1] = math.cos(a)
-        out[2 * j] = math.sin(a)
-
-
-@numba.njit(cache=True, inline="always")
-def _dot(a, b):
-    acc = 0.0
-    for i in range(a.size):
-        acc += a[i] * b[i]
-    return acc
-
-
-@numba.njit(cache=True)
-def _taylor(G, w, dt, U):
-    """U[k] = G^k w / k!; returns the highest degree K kept (terms below round-off dropped)."""
-    d = w.size
-    wn = 1e-300
-    for i in range(d):
-        U[0, i] = w[i]
-        if abs(w[i]) > wn:
-            wn = abs(w[i])
-    small = 0
-    k = 0
-    p = 1.0
-    while k < _KMAX:
-        nrm = 0.0
-        for i in range(d):
-            acc = 0.0
-            for j in range(d):
-                acc += G[i, j] * U[k, j]
-            acc /= k + 1
-            U[k + 1, i] = acc
-            if abs(acc) > nrm:
-                nrm = abs(acc)
-        k += 1
-        p *= dt
-        term = nrm * p
-        if term > wn:
-            wn = term
-        if term <= 1e-18 * wn:
-            small += 1
-            if small >= 2:
-                break
-        else:
-            small = 0
-    return k
-
-
-@numba.njit(cache=True)
-def _poly_vec(U, K, tau, out):
-    d = out.size
-    for i in range(d):
-        acc = U[K, i]
-        for k in range(K - 1, -1, -1):
-            acc = acc * tau + U[k, i]
-        out[i] = acc
-
-
-@numba.njit(cache=True)
-def _row_coeffs(c, U, K, cs):
-    d = c.size
-    for k in range(K + 1):
-        acc = 0.0
-        for i in range(d):
-            acc += c[i] * U[k, i]
-        cs[k] = acc
-
-
-@numba.njit(cache=True)
-def _peval(cs, K, tau):
-    acc = cs[K]
-    for k in range(K - 1, -1, -1):
-        acc = acc * tau + cs[k]
-    return acc
-
-
-@numba.njit(cache=True)
-def _pderiv(cs, K, dcs):
-    for k in range(K):
-        dcs[k] = (k + 1) * cs[k + 1]
-    dcs[K] = 0.0
-
-
-@numba.njit(cache=True)
-def _bracket(cs, K, lo, hi, lo_nonneg):
-    """Shrink [lo, hi] around the sign change of the polynomial; return the end on the far side.
-
-    ``lo_nonneg`` is the side (p ≥ 0 or not) of ``lo``; ``hi`` is assumed on the other side.
-    Illinois regula falsi with bisection safeguard, to round-off.
-    """
-    flo = _peval(cs, K, lo)
-    fhi = _peval(cs, K, hi)
-    side = 0
-    for _ in range(200):
-        width = hi - lo
-        if width <= 2.5e-16 * max(abs(hi), abs(lo)) or width <= 1e-300:
-            break
-        if flo != fhi:
-            x = hi - fhi * (hi - lo) / (fhi - flo)
-        else:
-            x = 0.5 * (lo + hi)
-        if not (lo < x < hi):
-            x = 0.5 * (lo + hi)
-        # keep the bracket shrinking fast: fall back to bisection every other stagnant step
-        fx = _peval(cs, K, x)
-        if (fx >= 0.0) == lo_nonneg:
-            lo, flo = x, fx
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        else:
-            hi, fhi = x, fx
-            if side == 1:
-                flo *= 0.5
-            side = 1
-        if hi - lo > 0.5 * width:  # poor progress: bisect
-            x = 0.5 * (lo + hi)
-            fx = _peval(cs, K, x)
-            if (fx >= 0.0) == lo_nonneg:
-                lo, flo = x, fx
-            else:
-                hi, fhi = x, fx
-            side = 0
-    return hi
-
-
-@numba.njit(cache=True)
-def _taylor_series(A, scale, X, T1, T2, kmax):
-    """X = Σ_k (scale·A)^k / k! summed until two consecutive terms are below 1e-18 (or k = kmax)."""
-    n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            X[i, j] = 0.0
-            T1[i, j] = 0.0
-        X[i, i] = 1.0
-        T1[i, i] = 1.0
-    small = 0
-    for k in range(1, kmax + 1):
-        nrm = 0.0
-        for i in range(n):
-            for j in range(n):
-                acc = 0.0
-                for l in range(n):
-                    acc += A[i, l] * T1[l, j]
-                T2[i, j] = acc * scale / k
-                if abs(T2[i, j]) > nrm:
-                    nrm = abs(T2[i, j])
-        for i in range(n):
-            for j in range(n):
-                T1[i, j] = T2[i, j]
-                X[i, j] += T2[i, j]
-        if nrm <= 1e-18:
-            small += 1
-            if small >= 2:
-                break
-        else:
-            small = 0
-
-
-@numba.njit(cache=True)
-def _expm_taylor(M, dt, X, T1, T2):
-    """X = expm(M dt) by its Taylor series (‖M dt‖ moderate: dt is at most one step)."""
-    _taylor_series(M, dt, X, T1, T2, _KMAX)
-
-
-@numba.njit(cache=True)
-def _left_mul(A, Phi, tmp):
-    """Phi ← A @ Phi for square n × n (A may be a view with leading n columns used)."""
-    n = Phi.shape[0]
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for l in range(n):
-                acc += A[i, l] * Phi[l, j]
-            tmp[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            Phi[i, j] = tmp[i, j]
-
-
-@numba.njit(cache=True, inline="always")
-def _segment_extrema(r, wa, wb, dt, U, K, have_u, G, P, D, oa, da, ob, db, omax, omin, cs, dcs):
-    """Update omax/omin with the extrema of every output on one in-region segment [0, dt].
-
-    ``oa``/``da`` hold the outputs and their derivatives at the segment start (region r); ``ob``/``db``
-    receive them at the end.
-    """
-    no = P.shape[1]
-    d = wb.size
-    for i in range(no):
-        acc_o = 0.0
-        acc_d = 0.0
-        for l in range(d):
-            acc_o += P[r, i, l] * wb[l]
-            acc_d += D[r, i, l] * wb[l]
-        ob[i] = acc_o
-        db[i] = acc_d
-    for i in range(no):
-        o_b = ob[i]
-        d_b = db[i]
-        if oa[i] > omax[i]:
-            omax[i] = oa[i]
-        if oa[i] < omin[i]:
-            omin[i] = oa[i]
-        if o_b > omax[i]:
-            omax[i] = o_b
-        if o_b < omin[i]:
-            omin[i] = o_b
-        if da[i] * d_b < 0.0:
-            # an interior extremum: a local max (da > 0 > db) can only raise omax, a local min only
-            # lower omin; skip it when a generous bound shows it cannot (|ȯ| ≤ max(|da|, |db|) on
-            # a short segment, doubled for safety)
-            reach = 2.0 * dt * max(abs(da[i]), abs(d_b))
-            if da[i] > 0.0:
-                if max(oa[i], o_b) + reach < omax[i]:
-                    continue
-            elif min(oa[i], o_b) - reach > omin[i]:
-                continue
-            if not have_u:
-                K = _taylor(G[r], wa, dt, U)
-                have_u = True
-            _row_coeffs(P[r, i], U, K, cs)
-            _pderiv(cs, K, dcs)
-            # the derivative polynomial's sign change, by the exact polynomial
-            d0 = _peval(dcs, K, 0.0)
-            d1 = _peval(dcs, K, dt)
-            if (d0 >= 0.0) != (d1 >= 0.0):
-                tm = _bracket(dcs, K, 0.0, dt, d0 >= 0.0)
-                om = _peval(cs, K, tm)
-                if om > omax[i]:
-                    omax[i] = om
-                if om < omin[i]:
-                    omin[i] = om
-    return K, have_u
-
-
-@numba.njit(cache=True)
-def _start_values(r, w, P, D, dSw, oa, da, dsa, recording):
-    """Outputs, their derivatives and the switching derivatives at w in region r."""
-    for j in range(dSw.shape[1]):
-        dsa[j] = _dot(dSw[r, j], w)
-    if recording:
-        for i in range(P.shape[1]):
-            oa[i] = _dot(P[r, i], w)
-            da[i] = _dot(D[r, i], w)
-
-
-@numba.njit(cache=True)
-def _expm(A, out):
-    """out = expm(A) by scaling and squaring of a Taylor series (accurate to round-off)."""
-    d = A.shape[0]
-    nrm = 0.0
-    for j in range(d):
-        col = 0.0
-        for i in range(d):
-            col += abs(A[i, j])
-        if col > nrm:
-            nrm = col
-    sq = 0
-    while nrm > 0.25 and sq < 60:
-        nrm *= 0.5
-        sq += 1
-    T = np.zeros((d, d))
-    X = np.zeros((d, d))
-    Y = np.zeros((d, d))
-    _taylor_series(A, 0.5**sq, X, T, Y, 29)
-    for _ in range(sq):
-        for i in range(d):
-            for j in range(d):
-                acc = 0.0
-                for l in range(d):
-                    acc += X[i, l] * X[l, j]
-                Y[i, j] = acc
-        for i in range(d):
-            for j in range(d):
-                X[i, j] = Y[i, j]
-    for i in range(d):
-        for j in range(d):
-            out[i, j] = X[i, j]
-
-
-@numba.njit(cache=True)
-def _run(
-    z0, n_steps, n_per, h, t0, omega, nh,
-    G, E, M, N, Sw, dSw, table, jumps, P, D, phi_tab,
-    jacobian, rec_start, log_start, max_events,
-    z_out, Phi, omax, omin, zb, ev_t, ev_j, ev_up, counts,
-):
-    """Advance z0 over n_steps steps of length h from t0 (see the module docstring).
-
-    Returns (status, n_events_logged, n_events_total, t_end).
-    """
-    n = z0.size
-    nb = phi_tab.shape[1]
-    d = n + nb
-    m = Sw.shape[0]
-    no = P.shape[1]
-    w = np.empty(d)
-    wb = np.empty(d)
-    ws = np.empty(d)
-    U = np.empty((_KMAX + 1, d))
-    cs = np.empty(_KMAX + 1)
-    dcs = np.empty(_KMAX + 1)
-    X = np.empty((n, n))
-    T1 = np.empty((n, n))
-    T2 = np.empty((n, n))
-    tmp = np.empty((n, n))
-    Sal = np.empty((n, n))
-    fo = np.empty(n)
-    fn = np.empty(n)
-    oa = np.empty(no)
-    da = np.empty(no)
-    ob = np.empty(no)
-    db = np.empty(no)
-    dsa = np.empty(m)
-    dsb = np.empty(m)
-    for i in range(n):
-        w[i] = z0[i]
-    for i in range(nb):
-        w[n + i] = phi_tab[0, i]
-    if jacobian:
-        for i in range(n):
-            for j in range(n):
-                Phi[i, j] = 1.0 if i == j else 0.0
-    for i in range(no):
-        omax[i] = -np.inf
-        omin[i] = np.inf
-    # initial sign bits
-    bits = 0
-    for j in range(m):
-        if _dot(Sw[j], w) >= 0.0:
-            bits |= 1 << j
-    r = table[bits]
-    n_log = 0
-    n_tot = 0
-    status = 0
-    valid = False  # oa, da, dsa hold the values at w in region r
-    for step in range(n_steps):
-        if step == rec_start:
-            for i in range(n):
-                zb[0, i] = w[i]
-            valid = False
-        nxt = (step + 1) % n_per
-        t_step = t0 + step * h
-        recording = step >= rec_start
-        logging = step >= log_start
-        a = 0.0
-        suppress = -1
-        while True:
-            if not valid:
-                _start_values(r, w, P, D, dSw, oa, da, dsa, recording)
-                valid = True
-            dt = h - a
-            full = a == 0.0
-            have_u = False
-            K = 0
-            if full:
-                for i in range(n):
-                    acc = 0.0
-                    for j in range(d):
-                        acc += E[r, i, j] * w[j]
-                    wb[i] = acc
-            else:
-                K = _taylor(G[r], w, dt, U)
-                have_u = True
-                _poly_vec(U, K, dt, wb)
-            for i in range(nb):
-                wb[n + i] = phi_tab[nxt, i]
-            # --- crossings --------------------------------------------------------------------
-            cand = -1
-            best = np.inf
-            for j in range(m):
-                bit = (bits >> j) & 1
-                sb = 0.0
-                acc = 0.0
-                for l in range(d):
-                    sb += Sw[j, l] * wb[l]
-                    acc += dSw[r, j, l] * wb[l]
-                dsb[j] = acc
-                need = False
-                hi = dt
-                if (sb >= 0.0) != (bit == 1):
-                    if j == suppress:
-                        scale = 0.0
-                        for i in range(d):
-                            scale += abs(Sw[j, i] * wb[i])
-                        if abs(sb) <= 1e-11 * scale:
-                            continue
-                    need = True
-                else:
-                    turning = (bit == 1 and dsa[j] < 0.0 and dsb[j] > 0.0) or (bit == 0 and dsa[j] > 0.0 and dsb[j] < 0.0)
-                    if turning:
-                        if not have_u:
-                            K = _taylor(G[r], w, dt, U)
-                            have_u = True
-                        _row_coeffs(Sw[j], U, K, cs)
-                        _pderiv(cs, K, dcs)
-                        d0 = _peval(dcs, K, 0.0)
-                        d1 = _peval(dcs, K, dt)
-                        if (d0 >= 0.0) != (d1 >= 0.0):
-                            tm = _bracket(dcs, K, 0.0, dt, d0 >= 0.0)
-                            sm = _peval(cs, K, tm)
-                            if (sm >= 0.0) != (bit == 1):
-                                need = True
-                                hi = tm
-                                if j == suppress:
-                                    scale = 0.0
-                                    for i in range(d):
-                                        scale += abs(Sw[j, i] * wb[i])
-                                    if abs(sm) <= 1e-11 * scale:
-                                        need = False
-                if need:
-                    if not have_u:
-                        K = _taylor(G[r], w, dt, U)
-                        have_u = True
-                    _row_coeffs(Sw[j], U, K, cs)
-                    p_hi = _peval(cs, K, hi)
-                    if (p_hi >= 0.0) == (bit == 1):
-                        continue  # round-off: the exact polynomial does not cross
-                    p_lo = _peval(cs, K, 0.0)
-                    if (p_lo >= 0.0) != (bit == 1):
-                        scale = 0.0
-                        for i in range(d):
-                            scale += abs(Sw[j, i] * w[i])
-                        if j == suppress and abs(p_lo) <= 1e-11 * scale:
-                            # round-off at the point of the last event on this surface: the start
-                            # belongs to the side just entered; look for the genuine return
-                            tau = _bracket(cs, K, 0.0, hi, bit == 1)
-                        else:
-                            tau = 0.0
-                    else:
-                        tau = _bracket(cs, K, 0.0, hi, bit == 1)
-                    if tau < best:
-                        best = tau
-                        cand = j
-            if cand < 0:
-                if recording:
-                    K, have_u = _segment_extrema(r, w, wb, dt, U, K, have_u, G, P, D, oa, da, ob, db, omax, omin, cs, dcs)
-                    for i in range(no):
-                        oa[i] = ob[i]
-                        da[i] = db[i]
-                for j in range(m):
-                    dsa[j] = dsb[j]
-                if jacobian:
-                    if full:
-                        _left_mul(E[r], Phi, tmp)
-                    else:
-                        _expm_taylor(M[r], dt, X, T1, T2)
-                        _left_mul(X, Phi, tmp)
-                for i in range(d):
-                    w[i] = wb[i]
-                break
-            # --- an event at a + best ------------------------------------------------------------
-            tau = best
-            j = cand
-            at_end = a + tau >= h * (1.0 - 1e-15)
-            _poly_vec(U, K, tau, ws)
-            if at_end:
-                for i in range(nb):
-                    ws[n + i] = phi_tab[nxt, i]
-            else:
-                _basis_into(t_step + a + tau, omega, nh, ws[n:])
-            if recording:
-                K, have_u = _segment_extrema(r, w, ws, tau, U, K, have_u, G, P, D, oa, da, ob, db, omax, omin, cs, dcs)
-            if jacobian and tau > 0.0:
-                _expm_taylor(M[r], tau, X, T1, T2)
-                _left_mul(X, Phi, tmp)
-            bit = (bits >> j) & 1
-            bits ^= 1 << j
-            r_new = table[bits]
-            if jumps[j]:
-                ds_old = _dot(dSw[r, j], ws)
-                ds_new = _dot(dSw[r_new, j], ws)
-                going_up = bit == 0
-                if (going_up and ds_new < 0.0) or ((not going_up) and ds_new > 0.0):
-                    status = 2
-                    for i in range(n):
-                        z_out[i] = ws[i]
-                    return status, n_log, n_tot, t_step + a + tau
-                if jacobian and ds_old != 0.0:
-                    for i in range(n):
-                        acc_o = 0.0
-                        acc_n = 0.0
-                        for l in range(d):
-                            if l < n:
-                                acc_o += M[r, i, l] * ws[l]
-                                acc_n += M[r_new, i, l] * ws[l]
-                            else:
-                                acc_o += N[r, i, l - n] * ws[l]
-                                acc_n += N[r_new, i, l - n] * ws[l]
-                        fo[i] = acc_o
-                        fn[i] = acc_n
-                    for i in range(n):
-                        for l in range(n):
-                            Sal[i, l] = (1.0 if i == l else 0.0) + (fn[i] - fo[i]) * Sw[j, l] / ds_old
-                    _left_mul(Sal, Phi, tmp)
-            n_tot += 1
-            if logging:
-                counts[j, 1 - bit] += 1
-                if n_log < ev_t.size:
-                    ev_t[n_log] = t_step + a + tau
-                    ev_j[n_log] = j
-                    ev_up[n_log] = 1 - bit
-                    n_log += 1
-            if n_tot > max_events:
-                status = 1
-                for i in range(n):
-                    z_out[i] = ws[i]
-                return status, n_log, n_tot, t_step + a + tau
-            r = r_new
-            for i in range(d):
-                w[i] = ws[i]
-            valid = False
-            suppress = j
-            if at_end:
-                break
-            a = a + tau
-        if recording and (step + 1 - rec_start) % n_per == 0:
-            q = (step + 1 - rec_start) // n_per
-            if q < zb.shape[0]:
-                for i in range(n):
-                    zb[q, i] = w[i]
-    for i in range(n):
-        z_out[i] = w[i]
-    return status, n_log, n_tot, t0 + n_steps * h
+def check_events_per_period(owner: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ParameterError(f"{owner}: 'max_events_per_period' must be an integer ≥ 1, got {value!r}")
+    return int(value)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -712,61 +144,31 @@ class PeriodMapResult:
 
 
 class PeriodMap:
-    """The exact k-period map of a :class:`PWAModel` (see the module docstring).
+    """The exact k-period map of a :class:`PWAModel` on the one engine (see the module docstring).
 
     Parameters
     ----------
     rt : PWAModel
-    stepping : ExactStepping, optional
-
-    Attributes
-    ----------
-    n_per : int
-        Steps per forcing period.
-    h : float
-        Step length T / n_per.
+    method : Exact, optional
+        Options of the exact engine.
+    max_events_per_period : int
+        Chattering guard: at most this many events per forcing period on average.
     """
 
-    def __init__(self, rt: PWAModel, stepping: ExactStepping | None = None):
+    def __init__(self, rt: PWAModel, method: Exact | None = None, max_events_per_period: int = 1000):
         if not isinstance(rt, PWAModel):
             raise ParameterError(f"PeriodMap: argument 'rt' must be a PWAModel, got {type(rt).__name__}")
-        stepping = stepping or ExactStepping()
+        method = Exact() if method is None else method
+        if not isinstance(method, Exact):
+            raise ParameterError(f"PeriodMap: 'method' must be an Exact(...), got {type(method).__name__}")
         self.rt = rt
-        self.stepping = stepping
-        n, nb, R = rt.n_states, rt.n_basis, rt.n_regions
-        rho = max(float(np.max(np.abs(np.linalg.eigvals(rt.M[r])))) if n else 0.0 for r in range(R))
-        rho = max(rho, rt.omega * rt.n_harmonics)
-        T = rt.period
-        self.n_per = int(max(stepping.min_steps_per_period, math.ceil(T * rho / stepping.theta)))
-        self.h = T / self.n_per
-        G = np.stack([rt.augmented(r) for r in range(R)])
-        self.G = np.ascontiguousarray(G)
-        E = np.empty((R, n + nb, n + nb))
-        for r in range(R):
-            _expm(np.ascontiguousarray(G[r] * self.h), E[r])
-        self.E = np.ascontiguousarray(E[:, :n])
-        Sw = np.hstack([rt.S_z, rt.S_phi]) if rt.n_surfaces else np.zeros((0, n + nb))
-        self.Sw = np.ascontiguousarray(Sw)
-        self.dSw = np.ascontiguousarray(np.stack([Sw @ G[r] for r in range(R)]))
-        P = np.concatenate([rt.L, rt.K], axis=2)
-        self.P = np.ascontiguousarray(P)
-        self.D = np.ascontiguousarray(np.einsum("rab,rbc->rac", P, G))
-        self.phi_tab = np.ascontiguousarray(rt.phi(np.arange(self.n_per) * self.h).reshape(self.n_per, nb))
-        self.table = np.ascontiguousarray(rt.region_of_signs.astype(np.int64))
-        self.jumps = np.ascontiguousarray(rt.jumps.astype(np.bool_))
-        self.M = np.ascontiguousarray(rt.M)
-        self.N = np.ascontiguousarray(rt.N)
+        self.method = method
+        self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
 
     @classmethod
-    def of(cls, rt: PWAModel, stepping: ExactStepping | None = None) -> "PeriodMap":
-        """The (cached) period map of ``rt``."""
-        stepping = stepping or ExactStepping()
-        key = ("PeriodMap", stepping)
-        pm = rt._cache.get(key)
-        if pm is None:
-            pm = cls(rt, stepping)
-            rt._cache[key] = pm
-        return pm
+    def of(cls, rt: PWAModel, method: Exact | None = None) -> "PeriodMap":
+        """The period map of ``rt`` (its compiled data is cached by the engine)."""
+        return cls(rt, method)
 
     @property
     def n_states(self) -> int:
@@ -780,7 +182,7 @@ class PeriodMap:
         jacobian: bool = False,
         record: int = 0,
         log_events: int | None = None,
-        max_logged_events: int = 100_000,
+        max_logged_events: int | None = None,
     ) -> PeriodMapResult:
         """Flow ``z0`` from t = 0 over ``n_periods`` forcing periods.
 
@@ -795,6 +197,8 @@ class PeriodMap:
             states at those period boundaries.
         log_events : int, optional
             Log the events of the last ``log_events`` periods (default: all periods).
+        max_logged_events : int, optional
+            Accepted for compatibility; the engine grows its event buffers as needed.
         """
         z0 = np.asarray(z0, dtype=float).reshape(-1)
         n = self.n_states
@@ -805,104 +209,68 @@ class PeriodMap:
         n_periods = int(n_periods)
         if n_periods < 1:
             raise ParameterError(f"PeriodMap.run: 'n_periods' must be ≥ 1, got {n_periods}")
+        rt, T = self.rt, self.rt.period
         record = int(min(max(record, 0), n_periods))
         log_events = n_periods if log_events is None else int(min(max(log_events, 0), n_periods))
-        n_steps = n_periods * self.n_per
-        rec_start = (n_periods - record) * self.n_per if record else n_steps + 1
-        log_start = (n_periods - log_events) * self.n_per
-        no = self.P.shape[1]
-        m = self.Sw.shape[0]
-        z_out = np.empty(n)
-        Phi = np.empty((n, n))
-        omax = np.empty(no)
-        omin = np.empty(no)
-        zb = np.full((record + 1, n), np.nan)
-        cap = int(max_logged_events)
-        ev_t = np.empty(cap)
-        ev_j = np.empty(cap, dtype=np.int64)
-        ev_up = np.empty(cap, dtype=np.int64)
-        counts = np.zeros((m, 2), dtype=np.int64)
-        max_events = self.stepping.max_events_per_period * n_periods
-        status, n_log, n_tot, t_end = _run(
-            z0, n_steps, self.n_per, self.h, 0.0, self.rt.omega, self.rt.n_harmonics,
-            self.G, self.E, self.M, self.N, self.Sw, self.dSw, self.table, self.jumps, self.P, self.D, self.phi_tab,
-            bool(jacobian), rec_start, log_start, max_events,
-            z_out, Phi, omax, omin, zb, ev_t, ev_j, ev_up, counts,
-        )
-        if status == _TOO_MANY_EVENTS:
+        t_end = n_periods * T
+        marks = (np.arange(n_periods - record, n_periods + 1) * T) if record else None
+        ext = (n_periods - record) * T if record else np.inf
+        log_from = (n_periods - log_events) * T if log_events else np.inf
+        max_events = self.max_events_per_period * n_periods
+        try:
+            if rt.continuous:
+                run = run_exact(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
+                                marks=marks, extrema_from=ext, log_from=log_from)
+                if run.status == 1:
+                    raise ParameterError(f"PeriodMap.run: {run.message}")
+                sliding = False
+                raw_t, raw_s, raw_d = run.raw_events[0], run.raw_events[2], run.raw_events[4]
+                kinds = run.raw_events[3]
+                counts, n_ev = run.counts, run.n_events
+            else:
+                run = run_filippov(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
+                                   marks=marks, extrema_from=ext, log_from=log_from)
+                sliding = bool(run.intervals)
+                cross = [e for e in run.events if e.kind == "crossing" and e.t >= log_from and e.region_before >= 0]
+                raw_t = np.array([e.t for e in cross])
+                raw_s = np.array([e.surface for e in cross], dtype=np.int64)
+                raw_d = np.array([_side_entered(rt, e) for e in cross], dtype=np.int64)
+                kinds = np.zeros(len(cross), np.int64)
+                counts = np.zeros((rt.n_surfaces, 2), np.int64)
+                for j, d in zip(raw_s, raw_d):
+                    counts[j, int(d > 0)] += 1
+                n_ev = len(run.events)
+        except TooManyEventsError:
             raise TooManyEventsError(
-                f"more than {self.stepping.max_events_per_period} switching events per period on average "
-                f"(Ω = {self.rt.omega:g}, stopped at t = {t_end:.6g}): chattering? Raise "
-                "ExactStepping(max_events_per_period=...) if the motion is genuine"
-            )
-        if status == _SLIDING:
-            # the kernel follows crossings only: a sliding Filippov motion goes through the Filippov
-            # simulator, whose flow map carries the exact Jacobian of the sliding segments too
-            return self._run_filippov(z0, n_periods, jacobian, record)
-        return PeriodMapResult(
-            z_end=z_out,
-            Phi=Phi if jacobian else None,
-            maxima=omax if record else None,
-            minima=omin if record else None,
-            z_periods=zb if record else None,
-            event_times=ev_t[:n_log].copy(),
-            event_surfaces=ev_j[:n_log].copy(),
-            event_up=ev_up[:n_log].copy(),
-            crossings=counts,
-            n_events=int(n_tot),
-        )
-
-
-    def _run_filippov(self, z0: np.ndarray, n_periods: int, jacobian: bool, record: int,
-                      samples_per_period: int = 4000) -> "PeriodMapResult":
-        """:meth:`run` for a Filippov model that slides: exact end state and Jacobian from
-        :func:`pwlreduce.simulate.filippov_flow`; extrema from dense samples (:func:`_sampled_extrema`)."""
-        from .simulate import filippov_flow, simulate
-
-        rt, T = self.rt, self.rt.period
-        t_rec = (n_periods - record) * T
-        res = filippov_flow(rt, z0, 0.0, n_periods * T, jacobian=jacobian,
-                            max_events=self.stepping.max_events_per_period * n_periods)
-        crossings = [e for e in res.events if e.kind == "crossing"]
-        times = np.array([e.t for e in crossings])
-        surfaces = np.array([e.surface for e in crossings], dtype=np.int64)
-        # upward where ṡ_j = S_z·f + S_phi·φ' > 0 in the region entered
-        up = np.array([int(rt.S_z[e.surface] @ rt.field_in(e.region_after, e.t, e.z)
-                           + rt.S_phi[e.surface] @ (rt.Lambda @ rt.phi(e.t)) > 0) for e in crossings], dtype=np.int64)
-        counts = np.zeros((rt.n_surfaces, 2), dtype=np.int64)
-        for j, u in zip(surfaces, up):
-            counts[j, u] += 1
-        omax = omin = zb = None
+                f"more than {self.max_events_per_period} switching events per period on average "
+                f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
+            ) from None
+        keep = kinds == 0
+        z_periods = None
         if record:
-            z_rec = simulate(rt, (0.0, t_rec), z0, t_eval=np.array([t_rec])).z_end if t_rec > 0 else z0
-            N = int(samples_per_period)
-            tr = simulate(rt, (t_rec, n_periods * T), z_rec, t_eval=np.linspace(t_rec, n_periods * T, record * N + 1))
-            omax, omin = _sampled_extrema(np.asarray(tr.y_full))
-            zb = np.asarray(tr.z)[::N][: record + 1]
+            z_periods = run.mark_z.copy()
+            z_periods[-1] = run.z_end
         return PeriodMapResult(
-            z_end=np.array(res.z1), Phi=np.array(res.Phi) if jacobian else None, maxima=omax, minima=omin,
-            z_periods=zb, event_times=times, event_surfaces=surfaces, event_up=up, crossings=counts,
-            n_events=len(res.events), sliding=bool(res.sliding_intervals),
+            z_end=np.array(run.z_end),
+            Phi=np.array(run.Phi) if jacobian else None,
+            maxima=run.maxima.copy() if record else None,
+            minima=run.minima.copy() if record else None,
+            z_periods=z_periods,
+            event_times=np.asarray(raw_t)[keep],
+            event_surfaces=np.asarray(raw_s, dtype=np.int64)[keep],
+            event_up=(np.asarray(raw_d)[keep] > 0).astype(np.int64),
+            crossings=counts,
+            n_events=int(n_ev),
+            sliding=sliding,
         )
 
-def _sampled_extrema(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Maxima and minima of each column of densely sampled outputs, refined by a parabola through
-    the extreme sample and its neighbours (relative error ~(π/N)⁴ at a smooth extremum with N
-    samples per period; exact at a kink that falls on a sample)."""
-    no = y.shape[1]
-    omax, omin = np.empty(no), np.empty(no)
-    for i in range(no):
-        for sign, out in ((1.0, omax), (-1.0, omin)):
-            v = sign * y[:, i]
-            j = int(np.argmax(v))
-            best = v[j]
-            if 0 < j < v.size - 1:
-                a, b, c = v[j - 1], v[j], v[j + 1]
-                den = a - 2 * b + c
-                if den < 0:
-                    best = b - 0.125 * (a - c) ** 2 / den
-            out[i] = sign * best
-    return omax, omin
+
+def _side_entered(rt: PWAModel, e) -> int:
+    """+1 where a crossing enters s_j ≥ 0: the region after it has bit j set."""
+    for pat, r in enumerate(rt.region_of_signs):
+        if r == e.region_after and r != e.region_before:
+            return 1 if (pat >> e.surface) & 1 else -1
+    return 1 if rt.switching_values(e.z, e.t)[e.surface] >= 0 else -1
 
 
 def single_blas():
@@ -939,9 +307,9 @@ def as_runtime(model, omega: float | None = None) -> PWAModel:
 
 
 def period_map(model, omega: float | None, z0, n_periods: int = 1, *, jacobian: bool = True,
-               record: int = 0, stepping: ExactStepping | None = None) -> PeriodMapResult:
+               record: int = 0, method: Exact | None = None) -> PeriodMapResult:
     """The exact k-period map of ``model`` at Ω from z₀ (see :class:`PeriodMap`)."""
-    return PeriodMap.of(as_runtime(model, omega), stepping).run(z0, n_periods, jacobian=jacobian, record=record)
+    return PeriodMap(as_runtime(model, omega), method).run(z0, n_periods, jacobian=jacobian, record=record)
 
 
 def floquet_multipliers(Phi) -> np.ndarray:
@@ -1112,7 +480,7 @@ def shoot(
     if k < 1:
         raise ParameterError(f"shoot: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
     rt = as_runtime(model, omega)
-    pm = PeriodMap.of(rt, options.stepping)
+    pm = PeriodMap(rt, options.method, options.max_events_per_period)
     n = rt.n_states
     if z0 is None:
         z = np.zeros(n)
