@@ -55,9 +55,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import ParameterError
-from .forcing import Forcing
-from .system import CPWLSystem
+from ..errors import ParameterError
+from ..forcing import Forcing
+from ..system import CPWLSystem
 
 __all__ = [
     "NONLINEARITIES",
@@ -546,7 +546,7 @@ def _structure_key(values: Mapping[str, Any] | None):
 def _symbolic_blocks(n_slow, n_fast, nonlinearity, at):
     import sympy
 
-    from . import symbolic as S
+    from .. import symbolic as S
 
     p = chain_parameters(n_slow=n_slow, n_fast=n_fast, nonlinearity=nonlinearity, at=at)
     q = {name: S.parameter_symbol(name) for name in _PHYSICAL}
@@ -562,7 +562,7 @@ def _symbolic_blocks(n_slow, n_fast, nonlinearity, at):
 def _chain_symbolic_cached(n_slow: int, n_fast: int, nonlinearity: str, at: int):
     import sympy
 
-    from . import symbolic as S
+    from .. import symbolic as S
 
     p, q, lay, blocks, forcing, normal = _symbolic_blocks(n_slow, n_fast, nonlinearity, at)
     x, y = S.state_symbols(lay.n_slow_states, lay.n_fast_states)
@@ -616,7 +616,7 @@ def chain_symbolic(n_slow=CHAIN_DEFAULTS["n_slow"], n_fast=CHAIN_DEFAULTS["n_fas
 def _toml_entry(mats, i, j) -> str | float:
     import sympy
 
-    from . import symbolic as S
+    from .. import symbolic as S
 
     expr = sum((S.epsilon**d * M[i, j] for d, M in enumerate(mats)), sympy.Integer(0))
     expr = sympy.expand(expr)

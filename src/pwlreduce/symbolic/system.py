@@ -33,10 +33,10 @@ import numpy as np
 import sympy
 from sympy.simplify.fu import TR8
 
-from .errors import ContinuityError, DimensionError, ParameterError, SingularFastBlockError
-from .forcing import Forcing, basis_size
-from .polynomial import EpsPoly
-from .system import SIDES, CPWLSystem
+from ..errors import ContinuityError, DimensionError, ParameterError, SingularFastBlockError
+from ..forcing import Forcing, basis_size
+from ..polynomial import EpsPoly
+from ..system import SIDES, CPWLSystem
 
 __all__ = [
     "t",

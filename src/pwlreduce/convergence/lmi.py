@@ -95,7 +95,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DimensionError, NonFiniteError, ParameterError
+from ..errors import DimensionError, NonFiniteError, ParameterError
 
 __all__ = [
     "ConvergenceResult",
@@ -750,7 +750,7 @@ def model_matrices(model, omega: float = 1.0) -> tuple[np.ndarray, dict[str, Any
         ``omega_independent`` (bool or None for a bare PWAModel), ``continuous`` (bool),
         ``n_runtime_regions`` (int).
     """
-    from .runtime import PWAModel
+    from ..runtime import PWAModel
 
     if isinstance(model, PWAModel):
         rt, other = model, None
@@ -800,11 +800,11 @@ def check_convergence(model_or_system, variant="full", order=1, omega: float = 1
     ConvergenceResult
         For a discontinuous model the message notes that a CQLF does not imply convergence.
     """
-    from .system import CPWLSystem
+    from ..system import CPWLSystem
 
     info: dict[str, Any] = {}
     if isinstance(model_or_system, CPWLSystem):
-        from .reduce import build_model
+        from ..reduce import build_model
 
         model = build_model(model_or_system, variant, order)
         A, info = model_matrices(model, omega)
