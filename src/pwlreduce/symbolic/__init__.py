@@ -1,4 +1,72 @@
-"""Interim: the module moved to system.py (split follows)."""
+"""Symbolic slow–fast CPWL systems: closed-form manifolds and the bridge to :class:`CPWLSystem`.
 
-from .system import *  # noqa: F401,F403
-from .system import __all__  # noqa: F401
+A :class:`SymbolicSystem` holds the right-hand sides of Eq. (5) as sympy expressions,
+
+    ẋ   = f±(x, y, t; ε)      (s rows)
+    ε ẏ = g±(x, y, t; ε)      (f rows),      region + where h(x, y) ≥ 0,
+
+affine in the states, with blocks polynomial in ε and a forcing that is a trigonometric polynomial
+in Ωt.  From it this module derives
+
+* the critical half-manifolds h_c± (Eq. 8b / 61) and the terms h_0, h_1, h_2, … of the slow
+  half-manifolds (Eqs. 13–15), by literal substitution into the invariance equation (13) and
+  sympy differentiation — an independent check of the numeric recursion in
+  :mod:`pwlreduce.manifolds`;
+* the numeric :class:`~pwlreduce.system.CPWLSystem` at given parameter values
+  (:func:`to_numeric`), through a lambdified function cached per system.
+
+Printed expressions (``str``) are sympy-parsable in the names ``x1, x2, …, y1, …, t, epsilon,
+Omega`` and the parameter names; :func:`parse_expression` maps those names back to the symbols
+used here (plain :func:`sympy.sympify` would create symbols without assumptions).
+
+Modules: :mod:`~pwlreduce.symbolic.symbols` (the canonical symbols, parsing and printing),
+:mod:`~pwlreduce.symbolic.system` (:class:`SymbolicSystem` and :func:`to_numeric`) and
+:mod:`~pwlreduce.symbolic.manifolds` (the closed-form manifolds).
+"""
+
+from .manifolds import critical_manifold, invariance_residual, slow_manifold_terms
+from .symbols import (
+    PARAMETER_SYMBOLS,
+    R,
+    Omega,
+    c,
+    c_minus,
+    c_plus,
+    epsilon,
+    k,
+    k_minus,
+    k_plus,
+    latex,
+    m,
+    parameter_symbol,
+    parse_expression,
+    state_symbols,
+    t,
+    to_json_strings,
+)
+from .system import SymbolicSystem, to_numeric
+
+__all__ = [
+    "t",
+    "epsilon",
+    "Omega",
+    "m",
+    "k",
+    "c",
+    "c_plus",
+    "c_minus",
+    "k_plus",
+    "k_minus",
+    "R",
+    "PARAMETER_SYMBOLS",
+    "state_symbols",
+    "parameter_symbol",
+    "parse_expression",
+    "SymbolicSystem",
+    "critical_manifold",
+    "slow_manifold_terms",
+    "invariance_residual",
+    "to_numeric",
+    "latex",
+    "to_json_strings",
+]

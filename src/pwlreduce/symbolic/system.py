@@ -1,28 +1,12 @@
-"""Symbolic slow–fast CPWL systems: closed-form manifolds and the bridge to :class:`CPWLSystem`.
+"""The symbolic system: :class:`SymbolicSystem` (validation, affine structure) and :func:`to_numeric`.
 
-A :class:`SymbolicSystem` holds the right-hand sides of Eq. (5) as sympy expressions,
-
-    ẋ   = f±(x, y, t; ε)      (s rows)
-    ε ẏ = g±(x, y, t; ε)      (f rows),      region + where h(x, y) ≥ 0,
-
-affine in the states, with blocks polynomial in ε and a forcing that is a trigonometric polynomial
-in Ωt.  From it this module derives
-
-* the critical half-manifolds h_c± (Eq. 8b / 61) and the terms h_0, h_1, h_2, … of the slow
-  half-manifolds (Eqs. 13–15), by literal substitution into the invariance equation (13) and
-  sympy differentiation — an independent check of the numeric recursion in
-  :mod:`pwlreduce.manifolds`;
-* the numeric :class:`~pwlreduce.system.CPWLSystem` at given parameter values
-  (:func:`to_numeric`), through a lambdified function cached per system.
-
-Printed expressions (``str``) are sympy-parsable in the names ``x1, x2, …, y1, …, t, epsilon,
-Omega`` and the parameter names; :func:`parse_expression` maps those names back to the symbols
-used here (plain :func:`sympy.sympify` would create symbols without assumptions).
+The forcing is split into the harmonic basis φ(t) and the blocks into their ε-coefficients here;
+the numeric :class:`~pwlreduce.system.CPWLSystem` comes from one lambdified function cached per
+system.
 """
 
 from __future__ import annotations
 
-import re
 from collections import defaultdict
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -33,129 +17,13 @@ import numpy as np
 import sympy
 from sympy.simplify.fu import TR8
 
-from ..errors import ContinuityError, DimensionError, ParameterError, SingularFastBlockError
+from ..errors import ContinuityError, DimensionError, ParameterError
 from ..forcing import Forcing, basis_size
 from ..polynomial import EpsPoly
 from ..system import SIDES, CPWLSystem
+from .symbols import _INDEPENDENT, Omega, epsilon, parameter_symbol, t
 
-__all__ = [
-    "t",
-    "epsilon",
-    "Omega",
-    "m",
-    "k",
-    "c",
-    "c_plus",
-    "c_minus",
-    "k_plus",
-    "k_minus",
-    "R",
-    "PARAMETER_SYMBOLS",
-    "state_symbols",
-    "parameter_symbol",
-    "parse_expression",
-    "SymbolicSystem",
-    "critical_manifold",
-    "slow_manifold_terms",
-    "invariance_residual",
-    "to_numeric",
-    "latex",
-    "to_json_strings",
-]
-
-# -- canonical symbols -------------------------------------------------------------------------
-t = sympy.Symbol("t", real=True)
-epsilon = sympy.Symbol("epsilon", positive=True)
-Omega = sympy.Symbol("Omega", positive=True)
-m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols(
-    "m k c c_plus c_minus k_plus k_minus R", positive=True
-)
-
-#: the parameter symbols of the paper's models, by name
-PARAMETER_SYMBOLS: Mapping[str, sympy.Symbol] = MappingProxyType(
-    {s.name: s for s in (m, k, c, c_plus, c_minus, k_plus, k_minus, R)}
-)
-_INDEPENDENT = {s.name: s for s in (t, epsilon, Omega)}
-_STATE_NAME = re.compile(r"^[xy][1-9][0-9]*$")
-
-_LATEX_NAMES = {
-    epsilon: r"\varepsilon",
-    c_plus: "c^{+}",
-    c_minus: "c^{-}",
-    k_plus: "k^{+}",
-    k_minus: "k^{-}",
-}
-
-
-def _state_symbol(name: str) -> sympy.Symbol:
-    return sympy.Symbol(name, real=True)
-
-
-def state_symbols(n_slow: int, n_fast: int) -> tuple[tuple[sympy.Symbol, ...], tuple[sympy.Symbol, ...]]:
-    """The canonical state symbols ``(x1..xs), (y1..yf)`` (real)."""
-    return (
-        tuple(_state_symbol(f"x{i + 1}") for i in range(n_slow)),
-        tuple(_state_symbol(f"y{i + 1}") for i in range(n_fast)),
-    )
-
-
-def parameter_symbol(name: str) -> sympy.Symbol:
-    """The canonical symbol of a parameter: one of :data:`PARAMETER_SYMBOLS`, else a new positive symbol."""
-    return PARAMETER_SYMBOLS.get(name) or sympy.Symbol(name, positive=True)
-
-
-def parse_expression(text: str, system: "SymbolicSystem | None" = None) -> sympy.Expr:
-    """Parse a printed expression back into the symbols of this module.
-
-    ``t``, ``epsilon``, ``Omega``, the names of :data:`PARAMETER_SYMBOLS` and state names
-    ``x1, x2, …, y1, …`` become the canonical symbols; with ``system`` its own state and parameter
-    symbols take precedence.  Other names stay plain sympy symbols.  For any expression ``e`` built
-    from these symbols, ``parse_expression(str(e)) == e`` up to simplification.
-
-    Parameters
-    ----------
-    text : str
-    system : SymbolicSystem, optional
-
-    Returns
-    -------
-    sympy.Expr
-    """
-    names: dict[str, sympy.Basic] = {**_INDEPENDENT, **PARAMETER_SYMBOLS}
-    if system is not None:
-        names.update({s.name: s for s in system.states + tuple(system.params)})
-    expr = sympy.sympify(text, locals=names)
-    stray = {s: _state_symbol(s.name) for s in expr.free_symbols if s.name not in names and _STATE_NAME.match(s.name)}
-    return expr.xreplace(stray) if stray else expr
-
-
-# -- tidy printing -----------------------------------------------------------------------------
-def _tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
-    """Expand (trig products into harmonics), then collect on the states and on cos/sin(jΩt):
-    coefficients read like the paper's, e.g. ``x1*(c_plus**2/(k*m) - 1)`` in Eq. (17)."""
-    e = sympy.expand(TR8(sympy.expand(expr)))
-    trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
-    return sympy.collect(e, list(states) + trig)
-
-
-def latex(expr) -> str:
-    """LaTeX of an expression or matrix in the paper's notation (ε, c⁺, k⁻, …)."""
-    return sympy.latex(expr, symbol_names=_LATEX_NAMES)
-
-
-def to_json_strings(matrix) -> list:
-    """``str()`` of the entries: a flat list for a vector (or a single expression), else a list of rows.
-
-    The strings are sympy-parsable in ``x1, x2, …, t, epsilon, Omega`` and the parameter names
-    (see :func:`parse_expression`).
-    """
-    if not isinstance(matrix, sympy.MatrixBase):
-        if isinstance(matrix, (list, tuple)):
-            return [str(sympy.sympify(e)) for e in matrix]
-        return [str(sympy.sympify(matrix))]
-    if 1 in matrix.shape:
-        return [str(e) for e in matrix]
-    return [[str(e) for e in matrix.row(i)] for i in range(matrix.rows)]
+__all__ = ["SymbolicSystem", "to_numeric"]
 
 
 # -- forcing in the harmonic basis -------------------------------------------------------------
@@ -517,87 +385,6 @@ def _check_side(side: str) -> str:
     if side not in SIDES:
         raise ParameterError(f"argument 'side' must be 'plus' or 'minus', got {side!r}")
     return side
-
-
-# -- manifolds (Eqs. 8b, 13–15, 61) ------------------------------------------------------------
-def invariance_residual(system: SymbolicSystem, side: str, h) -> sympy.Matrix:
-    """Residual of the invariance equation (13) for y = h(x, t; ε), expanded.
-
-    ε (∂h/∂t + ∂h/∂x · f±(x, h, t; ε)) − g±(x, h, t; ε); zero for an exact slow manifold, O(ε^{N+1})
-    for the truncation h_0 + … + ε^N h_N.
-
-    Parameters
-    ----------
-    system : SymbolicSystem
-    side : {'plus', 'minus'}
-    h : sympy Matrix, shape (f, 1)
-        Expressions in the slow states, t and ε.
-
-    Returns
-    -------
-    sympy.Matrix, shape (f, 1)
-    """
-    h = _column(h, system.n_fast, "h")
-    on_h = dict(zip(system.fast, h))
-    f, g = system.f(side).xreplace(on_h), system.g(side).xreplace(on_h)
-    res = epsilon * (h.diff(t) + h.jacobian(sympy.Matrix(system.slow)) * f) - g
-    return res.applyfunc(sympy.expand)
-
-
-def slow_manifold_terms(system: SymbolicSystem, side: str, order: int = 1) -> list[sympy.ImmutableMatrix]:
-    """Terms h_0, …, h_order of the slow half-manifold y = Σ ε^j h_j(x, t) (Eq. 14).
-
-    Substitutes y = Σ_{i<j} ε^i h_i + ε^j u into the invariance equation (13) and solves the
-    ε^j coefficient of the residual — linear in the unknown u — for h_j = u.  h_0 is the critical
-    manifold (Eq. 8b / 61) and h_1 reproduces Eq. (15).
-
-    Parameters
-    ----------
-    system : SymbolicSystem
-    side : {'plus', 'minus'}
-    order : int
-        N ≥ 0.
-
-    Returns
-    -------
-    list of sympy.ImmutableMatrix, each shape (f, 1)
-        Expanded and collected on the states and on cos/sin(jΩt).
-
-    Raises
-    ------
-    SingularFastBlockError
-        If D± at ε = 0 is singular (no isolated critical manifold).
-    """
-    _check_side(side)
-    if not isinstance(order, (int, np.integer)) or order < 0:
-        raise ParameterError(f"slow_manifold_terms: argument 'order' must be an integer ≥ 0, got {order!r}")
-    u = sympy.Matrix(sympy.symbols(f"u1:{system.n_fast + 1}", cls=sympy.Dummy))
-    known = sympy.zeros(system.n_fast, 1)
-    terms: list[sympy.ImmutableMatrix] = []
-    for j in range(order + 1):
-        res = invariance_residual(system, side, known + epsilon**j * u).applyfunc(lambda e: e.coeff(epsilon, j))
-        A = res.jacobian(u)  # = −D±(0) at every order
-        if sympy.simplify(A.det()) == 0:
-            raise SingularFastBlockError(
-                f"slow_manifold_terms: D{'+' if side == 'plus' else '-'} at ε = 0 is singular for system "
-                f"'{system.name}': the critical manifold (Eq. 61) is not isolated"
-            )
-        h_j = A.LUsolve(-res.xreplace({ui: 0 for ui in u}))
-        h_j = sympy.ImmutableMatrix(h_j.applyfunc(lambda e: _tidy(e, system.slow)))
-        terms.append(h_j)
-        known = known + epsilon**j * h_j
-    return terms
-
-
-def critical_manifold(system: SymbolicSystem, side: str) -> sympy.ImmutableMatrix:
-    """The critical half-manifold y = h_c±(x, t), the solution of g±(x, y, t; 0) = 0 (Eqs. 8b, 61).
-
-    Returns
-    -------
-    sympy.ImmutableMatrix, shape (f, 1)
-    """
-    return slow_manifold_terms(system, side, 0)[0]
-
 
 # -- numeric system ----------------------------------------------------------------------------
 def to_numeric(system: SymbolicSystem, values: Mapping | None = None, eps: float | None = None) -> CPWLSystem:
