@@ -75,6 +75,10 @@ A system whose regions do not meet continuously raises
 :class:`~pwlreduce.errors.ContinuityError` (prefixed with the file name); a singular fast block
 D± is reported by :class:`~pwlreduce.system.CPWLSystem` on conversion
 (:class:`~pwlreduce.errors.SingularFastBlockError`).  Unreadable files raise ``OSError``.
+
+Why one module of ~600 lines: an eighth of it is this format reference, and most of the rest is
+one reader class whose expression, matrix and table methods all raise through the same key-naming
+errors, so expression parsing and the file schema have no seam that would not split that class.
 """
 
 from __future__ import annotations
