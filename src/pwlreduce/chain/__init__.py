@@ -49,6 +49,7 @@ Modules: :mod:`~pwlreduce.chain.numeric` (parameters, layout, the numeric system
 physical matrices) and :mod:`~pwlreduce.chain.symbolic` (the sympy system and the system file).
 """
 
+from . import numeric, symbolic
 from .numeric import (
     CHAIN_DEFAULTS,
     CHAIN_EPS,  # not in __all__; imported by pwlreduce.models
@@ -64,17 +65,5 @@ from .numeric import (
 )
 from .symbolic import chain_symbolic, chain_toml
 
-__all__ = [
-    "NONLINEARITIES",
-    "CHAIN_DEFAULTS",
-    "CHAIN_PARAMETERS",
-    "ChainParameters",
-    "ChainLayout",
-    "chain",
-    "chain_from_values",
-    "chain_parameters",
-    "chain_layout",
-    "chain_symbolic",
-    "chain_toml",
-    "chain_physical",
-]
+#: the public names, as before the split (each submodule lists its own)
+__all__ = [*numeric.__all__, *symbolic.__all__]

@@ -20,7 +20,6 @@ __all__ = [
     "NONLINEARITIES",
     "CHAIN_DEFAULTS",
     "CHAIN_PARAMETERS",
-    "CHAIN_EPS",
     "ChainParameters",
     "ChainLayout",
     "chain",

@@ -32,6 +32,7 @@ Modules
 * :mod:`~pwlreduce.convergence.result` — :class:`ConvergenceResult`.
 """
 
+from . import certificates, lmi, result, sdp
 from .certificates import (  # DISTINCT_RTOL: not in __all__, importable as before
     DISTINCT_RTOL,
     PAIR_RTOL,
@@ -54,21 +55,5 @@ from .lmi import (
 from .result import ConvergenceResult
 from .sdp import SDP_SOLVERS
 
-__all__ = [
-    "ConvergenceResult",
-    "common_lyapunov",
-    "check_convergence",
-    "lyapunov_decay_rate",
-    "model_matrices",
-    "distinct_matrices",
-    "MARGIN_RTOL",
-    "ROUNDOFF_FACTOR",
-    "DUAL_FACTOR",
-    "INFEASIBLE_COND",
-    "INFEASIBLE_RTOL",
-    "PAIR_RTOL",
-    "pair_certificate",
-    "dual_value",
-    "DEFAULT_KAPPA",
-    "SDP_SOLVERS",
-]
+#: the public names, as before the split (each submodule lists its own)
+__all__ = [*result.__all__, *lmi.__all__, *certificates.__all__, *sdp.__all__]

@@ -14,7 +14,7 @@ import scipy.linalg as sla
 
 from ..errors import DimensionError, NonFiniteError, ParameterError
 
-__all__ = ["distinct_matrices", "lyapunov_decay_rate", "dual_value", "pair_certificate", "DISTINCT_RTOL", "PAIR_RTOL"]
+__all__ = ["distinct_matrices", "lyapunov_decay_rate", "dual_value", "pair_certificate", "PAIR_RTOL"]
 
 #: relative size (of max |eig(AᵢAⱼ)|) of a negative real eigenvalue, and of its separation from the
 #: others, that counts as a pair certificate (:func:`pair_certificate`)
