@@ -65,7 +65,7 @@ def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
 
 
 def _eig(Mr: np.ndarray):
-    """(λ, V with unit columns, cond(V)) of a region matrix, cached by its value: M_r does not
+    """(λ, V with unit columns, cond(V), V⁻¹) of a region matrix, cached by its value: M_r does not
     depend on Ω, so a frequency sweep decomposes each region once."""
     key = (Mr.shape, Mr.tobytes())
     got = _EIG.get(key)
@@ -79,9 +79,13 @@ def _eig(Mr: np.ndarray):
         cond = float(np.linalg.cond(Vr))
     except np.linalg.LinAlgError:  # pragma: no cover - eig does not fail on finite input
         lr, Vr, cond = np.zeros(n, complex), np.eye(n, dtype=complex), np.inf
-    lr.setflags(write=False)
-    Vr.setflags(write=False)
-    got = (lr, Vr, cond)
+    try:
+        Vi = np.linalg.inv(Vr)
+    except np.linalg.LinAlgError:
+        Vi, cond = np.eye(n, dtype=complex), np.inf
+    for a in (lr, Vr, Vi):
+        a.setflags(write=False)
+    got = (lr, Vr, cond, Vi)
     _EIG[key] = got
     if len(_EIG) > MAX_EIG_ENTRIES:
         _EIG.popitem(last=False)
@@ -144,9 +148,10 @@ def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.nda
         w = h * omega
         sep = min(sep, np.min(np.abs(lam - 1j * w)) / scale, np.min(np.abs(lam + 1j * w)) / scale)
         if sep > 0:
-            # X = [Pc, Ps]: M X − X Λ_h = −[Nc, Ns] with the block Λ_h = [[0, −w], [w, 0]] of ΩΛ
-            X = scipy.linalg.solve_sylvester(M, np.array([[0.0, w], [-w, 0.0]]), -N[:, [c, s]])
-            P[:, c], P[:, s] = X[:, 0], X[:, 1]
+            # M [Pc, Ps] − [Pc, Ps] ΩΛ_h = −[Nc, Ns] (ΩΛ_h = [[0, −w], [w, 0]] on (cos, sin)) is,
+            # for q = Pc + i Ps, the complex system (M + i w I) q = −(Nc + i Ns)
+            q = np.linalg.solve(M + 1j * w * np.eye(n), -(N[:, c] + 1j * N[:, s]))
+            P[:, c], P[:, s] = q.real, q.imag
     return P, sep
 
 
@@ -185,7 +190,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         reason = ""
         if fallback == "always":
             reason = "fallback='always'"
-        lr, Vr, cond = _eig(np.ascontiguousarray(Mr))
+        lr, Vr, cond, Vi = _eig(np.ascontiguousarray(Mr))
         conds[r] = cond
         rates.append(float(np.max(np.abs(lr))) if n else 0.0)
         scale = max(float(np.max(np.abs(lr))) if n else 0.0, nh * omega, 1e-300)
@@ -207,7 +212,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         if reason:
             mode[r] = 1
         else:
-            lam[r], V[r], Vinv[r], P[r] = lr, Vr, np.linalg.inv(Vr), Pr
+            lam[r], V[r], Vinv[r], P[r] = lr, Vr, Vi, Pr
         reasons.append(reason)
     S_z, S_phi = np.ascontiguousarray(rt.S_z), np.ascontiguousarray(rt.S_phi)
     C = np.einsum("jn,rnk->rjk", S_z.astype(complex), V)
