@@ -18,6 +18,7 @@ the critical manifold, and the φ-equation then is a Sylvester equation.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,40 @@ def _region_terms(system: CPWLSystem, side: str, omega: float, k: int):
     return A, B, C, D, R[:s], R[s:]
 
 
+#: Ω-independent parts of the slow manifolds (the blocks' ε-coefficients, the LU of D0 and the H
+#: series), per system: a frequency sweep of a ROM computes them once
+_H_SERIES: "weakref.WeakKeyDictionary[CPWLSystem, dict]" = weakref.WeakKeyDictionary()
+
+
+def _h_series(system: CPWLSystem, side: str, order: int):
+    """(blocks (A_k, B_k, C_k, D_k) for k ≤ order, LU of D0, [H_0 … H_order]) — independent of Ω.
+
+    The ε^k coefficient of the invariance equation for H (Eq. 15 for k = 1):
+    D0 H_k = [H (A + B H)]_{k-1} − C_k − Σ_{j=1..k} D_j H_{k-j}.
+    """
+    per = _H_SERIES.setdefault(system, {})
+    got = per.get((side, order))
+    if got is not None:
+        return got
+    blocks = [system.blocks(side, k) for k in range(order + 1)]
+    lu = sla.lu_factor(blocks[0][3])
+    H = [-sla.lu_solve(lu, blocks[0][2])]  # Eq. (61)
+    for k in range(1, order + 1):
+        rhs = -blocks[k][2].copy()
+        for j in range(1, k + 1):
+            rhs -= blocks[j][3] @ H[k - j]
+        for a in range(k):
+            for b in range(k - a):
+                Ab, Bb = blocks[b][0], blocks[b][1]
+                c = k - 1 - a - b
+                if c == 0:
+                    rhs += H[a] @ Ab
+                rhs += H[a] @ Bb @ H[c]
+        H.append(sla.lu_solve(lu, rhs))
+    got = per[(side, order)] = (blocks, lu, H)
+    return got
+
+
 def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """The terms (H_j, V_j), j = 0..order, of h_s = Σ ε^j (H_j x + V_j φ) (Eq. 14).
 
@@ -100,7 +135,8 @@ def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float)
         D0 H_k = [H (A + B H)]_{k-1} − C_k − Σ_{j=1..k} D_j H_{k-j}
         D0 V_k = [V ΩΛ + H (B V + R1)]_{k-1} − R2_k − Σ_{j=1..k} D_j V_{k-j}
 
-    where [·]_{k-1} is the ε^{k-1} coefficient of the product.
+    where [·]_{k-1} is the ε^{k-1} coefficient of the product.  The H_k do not depend on Ω and
+    are computed once per system (:func:`_h_series`); only the V_k are solved per Ω.
 
     Returns
     -------
@@ -111,43 +147,33 @@ def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float)
     order = parse_order(order)
     if order == "exact":
         raise ParameterError("slow_manifold_terms: the exact manifold has no terms; use slow_manifold(order='exact')")
-    terms = [_region_terms(system, side, omega, k) for k in range(order + 1)]
-    A0, B0, C0, D0, R10, R20 = terms[0]
-    lu = sla.lu_factor(D0)
+    blocks, lu, H = _h_series(system, side, order)
+    s = system.n_slow
+    R = [system.forcing.eps_coefficient(k, omega) for k in range(order + 1)]
+    R1, R2 = [Rk[:s] for Rk in R], [Rk[s:] for Rk in R]
     lam = omega * derivative_matrix(system.forcing.n_harmonics)
-    H = [-sla.lu_solve(lu, C0)]  # Eq. (61)
-    V = [-sla.lu_solve(lu, R20)]
+    V = [-sla.lu_solve(lu, R2[0])]
     for k in range(1, order + 1):
-        rhs_H = -terms[k][2].copy()
-        rhs_V = -terms[k][5].copy()
+        rhs_V = -R2[k].copy()
         for j in range(1, k + 1):
-            rhs_H -= terms[j][3] @ H[k - j]
-            rhs_V -= terms[j][3] @ V[k - j]
-        # ε^{k-1} coefficients of H (A + B H) and V ΩΛ + H (B V + R1)
+            rhs_V -= blocks[j][3] @ V[k - j]
+        # ε^{k-1} coefficient of V ΩΛ + H (B V + R1)
         rhs_V += V[k - 1] @ lam
         for a in range(k):
             for b in range(k - a):
-                Ab, Bb, _, _, R1b, _ = terms[b]
                 c = k - 1 - a - b
                 if c == 0:
-                    rhs_H += H[a] @ Ab
-                    rhs_V += H[a] @ R1b
-                rhs_H += H[a] @ Bb @ H[c] if c >= 0 else 0.0
-                rhs_V += H[a] @ Bb @ V[c] if c >= 0 else 0.0
-        H.append(sla.lu_solve(lu, rhs_H))
+                    rhs_V += H[a] @ R1[b]
+                rhs_V += H[a] @ blocks[b][1] @ V[c]
         V.append(sla.lu_solve(lu, rhs_V))
     return list(zip(H, V))
 
 
-def _exact_manifold(system: CPWLSystem, side: str, omega: float, tol: float = 1e-13, max_iter: int = 50):
-    """Exact linear slow manifold: Newton on ε H (A + B H) = C + D H, then a Sylvester solve for V."""
+def _exact_H(system: CPWLSystem, side: str, A, B, C, D, tol: float, max_iter: int) -> np.ndarray:
     eps = system.eps
-    A, B, C, D = system.blocks(side)
-    R = system.forcing.matrix(eps, omega)
-    s = system.n_slow
-    R1, R2 = R[:s], R[s:]
     # start from the first-order series, well inside Newton's basin for small ε
-    H = sum(eps**j * Hj for j, (Hj, _) in enumerate(slow_manifold_terms(system, side, 1, omega)))
+    _, _, Hs = _h_series(system, side, 1)
+    H = Hs[0] + eps * Hs[1]
     scale = max(np.linalg.norm(C), np.linalg.norm(D), 1.0)
     for _ in range(max_iter):
         F = eps * H @ (A + B @ H) - C - D @ H
@@ -161,6 +187,21 @@ def _exact_manifold(system: CPWLSystem, side: str, omega: float, tol: float = 1e
             f"exact slow manifold of region {side}: Newton's method on the Riccati equation did not converge "
             f"in {max_iter} iterations (residual {np.linalg.norm(F):.2e}); ε = {eps:g} may be too large for a slow manifold"
         )
+    return H
+
+
+def _exact_manifold(system: CPWLSystem, side: str, omega: float, tol: float = 1e-13, max_iter: int = 50):
+    """Exact linear slow manifold: Newton on ε H (A + B H) = C + D H (Ω-independent, once per
+    system), then a Sylvester solve for V at Ω."""
+    eps = system.eps
+    A, B, C, D = system.blocks(side)
+    R = system.forcing.matrix(eps, omega)
+    s = system.n_slow
+    R1, R2 = R[:s], R[s:]
+    per = _H_SERIES.setdefault(system, {})
+    H = per.get((side, "exact"))
+    if H is None:
+        H = per[(side, "exact")] = _exact_H(system, side, A, B, C, D, tol, max_iter)
     lam = omega * derivative_matrix(system.forcing.n_harmonics)
     # (D − ε H B) V − V ε ΩΛ = ε H R1 − R2
     V = sla.solve_sylvester(D - eps * H @ B, -eps * lam, eps * H @ R1 - R2)
