@@ -497,6 +497,19 @@ def _ext_ladder(r, Z, OP, omax, omin):
             omin[q] = v
 
 
+@njit(cache=True)
+def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra):
+    """Write event i of the buffers."""
+    ev_t[i] = te
+    for q in range(z.shape[0]):
+        ev_z[i, q] = z[q]
+    ev_s[i] = j
+    ev_k[i] = kind
+    ev_d[i] = side
+    ev_rb[i] = rb
+    ev_ra[i] = ra
+
+
 # -- the driver -------------------------------------------------------------------------------------
 @njit(cache=True)
 def propagate(
@@ -903,14 +916,7 @@ def propagate(
             graze[jev] = True
             ctr[0] += 1
             if logged:
-                ev_t[n_ev] = te
-                for i in range(n):
-                    ev_z[n_ev, i] = z[i]
-                ev_s[n_ev] = jev
-                ev_k[n_ev] = KIND_GRAZING
-                ev_d[n_ev] = sigma[jev]
-                ev_rb[n_ev] = r
-                ev_ra[n_ev] = r
+                _log_event(n_ev, te, z, jev, KIND_GRAZING, sigma[jev], r, r, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
                 n_ev += 1
             if ctr[0] > max_events:
                 return STATUS_TOO_MANY, n_ev, n_seg, t, H
@@ -948,25 +954,11 @@ def propagate(
         if jumps[j] and db * da < 0.0:
             # a sliding onset is always reported: the Filippov layer takes over from here
             sigma[j] = old
-            ev_t[n_ev] = te
-            for i in range(n):
-                ev_z[n_ev, i] = z[i]
-            ev_s[n_ev] = j
-            ev_rb[n_ev] = r
-            ev_k[n_ev] = KIND_SLIDING
-            ev_d[n_ev] = -old
-            ev_ra[n_ev] = -1
+            _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
             n_ev += 1
             return STATUS_SLIDING, n_ev, n_seg, t, H
         if logged:
-            ev_t[n_ev] = te
-            for i in range(n):
-                ev_z[n_ev, i] = z[i]
-            ev_s[n_ev] = j
-            ev_rb[n_ev] = r
-            ev_k[n_ev] = KIND_CROSSING
-            ev_d[n_ev] = -old
-            ev_ra[n_ev] = ra
+            _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
             n_ev += 1
             counts[j, 1 if old < 0 else 0] += 1
         graze[j] = False

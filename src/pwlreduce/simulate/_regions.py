@@ -155,6 +155,16 @@ def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.nda
     return P, sep
 
 
+def _row_powers(rows: np.ndarray, G: np.ndarray, out: np.ndarray, norms: np.ndarray) -> None:
+    """out[:, p] = rows G^p and norms[:, p] = their 2-norms, p = 0…3: the time derivatives of the
+    scalars rows·Z along Ż = G Z, for the ladder's certified bounds."""
+    Gp = np.eye(G.shape[0])
+    for p in range(4):
+        out[:, p, :] = rows @ Gp
+        norms[:, p] = np.linalg.norm(out[:, p, :], axis=1)
+        Gp = Gp @ G
+
+
 def _ladder(G: np.ndarray):
     na = G.shape[0]
     gn = np.linalg.norm(G, 2)
@@ -230,11 +240,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
             continue
         LAD[r], hf[r], mu[r] = _ladder(AUG[r])
         rates.append(1.0 / hf[r])
-        Gp = np.eye(na)
-        for p in range(4):
-            SGp[r, :, p, :] = St @ Gp
-            SGn[r, :, p] = np.linalg.norm(SGp[r, :, p, :], axis=1)
-            Gp = Gp @ AUG[r]
+        _row_powers(St, AUG[r], SGp[r], SGn[r])
     rate = max(rates)
     data = RegionData(
         mode=mode,
@@ -329,13 +335,8 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
     WSGp = np.zeros((R, q, 4, na))
     WSGn = np.zeros((R, q, 4))
     for r in range(R):
-        if data.mode[r] != 1:
-            continue
-        Gp = np.eye(na)
-        for p in range(4):
-            WSGp[r, :, p, :] = Wt[r] @ Gp
-            WSGn[r, :, p] = np.linalg.norm(WSGp[r, :, p, :], axis=1)
-            Gp = Gp @ data.AUG[r]
+        if data.mode[r] == 1:
+            _row_powers(Wt[r], data.AUG[r], WSGp[r], WSGn[r])
     c = np.ascontiguousarray
     return WatchData(c(WC), c(WG), c(OC), c(OG), c(np.linalg.norm(W, axis=2)), c(np.linalg.norm(Wphi, axis=2)),
                      WSGp, WSGn, c(np.linalg.norm(Wt, axis=2)), c(OP))
