@@ -1,8 +1,21 @@
-"""Compiled kernels of the exact simulator (numba, ``cache=True``).
+"""The one compiled kernel of pwlreduce (numba, ``cache=True``): the only module with numba code.
 
 Everything that runs once per look-ahead interval or per root-finding iteration lives here; the
-Python driver in :mod:`.exact` only prepares the per-region data (:mod:`._regions`), calls
-:func:`propagate`, and turns its buffers into :class:`~.result.Event` objects.
+Python driver (:class:`.exact.Propagation`) only prepares the per-region data (:mod:`._regions`),
+calls :func:`propagate`, and turns its buffers into results.  Every exact computation of the
+package goes through :func:`propagate`: ``simulate``/``flow``, the Filippov layer's region and
+sliding phases, the period map (shooting, Floquet multipliers, sweeps, continuation).  It reports,
+through one certified event loop,
+
+* the crossings of the switching surfaces (terminal: the region changes; with the saltation
+  matrix in the Jacobian), grazings, sliding onsets on jump surfaces;
+* the *watches*: the zeros of the time derivatives of the lifted outputs, i.e. their interior
+  extrema, folded into running maxima/minima (non-terminal);
+* *marks*: time events at which the state is stored (the period boundaries of a period map).
+
+The module is longer than the package's ~600-line guideline on purpose: the kernel and its
+helpers must be compiled together, and keeping every numba function in one module is the point
+of the one-engine design.
 
 Two representations of the flow inside one region r
 ---------------------------------------------------

@@ -1,0 +1,85 @@
+"""The one engine: output extrema (watches), period marks and crossing directions of the kernel,
+checked against dense exact samples and against the representation-independent results."""
+
+import numpy as np
+import pytest
+
+from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduce import build_model
+from pwlreduce.simulate import Exact, simulate
+from pwlreduce.simulate.exact import run_exact
+
+
+def _dense_extrema(rt, z0, t0, t1, n=200_001):
+    """Extrema of the lifted outputs from exact dense samples, each refined by resampling the
+    two sample intervals around the extreme sample 20 000 times finer."""
+    te = np.linspace(t0, t1, n)
+    tr = simulate(rt, (t0, t1), z0, t_eval=te)
+    y, z = np.asarray(tr.y_full), np.asarray(tr.z)
+    out = []
+    for sign in (1.0, -1.0):
+        best = np.empty(y.shape[1])
+        for i in range(y.shape[1]):
+            k = int(np.argmax(sign * y[:, i]))
+            a, b = max(k - 1, 0), min(k + 1, n - 1)
+            fine = simulate(rt, (te[a], te[b]), z[a], t_eval=np.linspace(te[a], te[b], 40_001))
+            best[i] = sign * np.max(sign * np.asarray(fine.y_full)[:, i])
+        out.append(best)
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize(
+    "system, variant, omega",
+    [
+        (bilinear_stiffness(eps=0.01), "full", 1.0),
+        (bilinear_stiffness(eps=0.01), "max", 2.31),
+        (bilinear_stiffness(eps=0.01), "min", 0.58),
+        (bilinear_damping(eps=0.1), "full", 0.94),
+        (bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8), "discontinuous", 0.94),
+    ],
+)
+def test_period_map_extrema_equal_dense_samples(system, variant, omega):
+    # the exact extrema over the recorded periods bound every dense sample and agree with the
+    # refined best sample to its sampling error (h² |ö| / 8 with h = T / 2e9: round-off)
+    rt = build_model(system, variant).runtime(omega)
+    T = rt.period
+    z0 = np.zeros(rt.n_states)
+    res = PeriodMap(rt).run(z0, 12, record=2)
+    z10 = simulate(rt, (0.0, 10 * T), z0, t_eval=[10 * T]).z_end
+    mx, mn = _dense_extrema(rt, z10, 10 * T, 12 * T)
+    scale = np.maximum(np.abs(mx), np.abs(mn))
+    assert np.all(res.maxima >= mx - 1e-12 * scale) and np.all(res.minima <= mn + 1e-12 * scale)
+    np.testing.assert_allclose(res.maxima, mx, rtol=0, atol=1e-11 * scale.max())
+    np.testing.assert_allclose(res.minima, mn, rtol=0, atol=1e-11 * scale.max())
+    # the marks are the states at the period boundaries
+    np.testing.assert_allclose(res.z_periods[0], z10, rtol=0, atol=1e-12 * max(1.0, np.abs(z10).max()))
+
+
+def test_modal_and_ladder_give_the_same_extrema_and_marks():
+    rt = build_model(bilinear_stiffness(eps=0.01), "full").runtime(1.3)
+    z0 = np.zeros(rt.n_states)
+    a = PeriodMap(rt, Exact()).run(z0, 8, record=3)
+    b = PeriodMap(rt, Exact(fallback="always")).run(z0, 8, record=3)
+    np.testing.assert_allclose(a.maxima, b.maxima, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(a.minima, b.minima, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(a.z_periods, b.z_periods, rtol=1e-10, atol=1e-13)
+    np.testing.assert_array_equal(a.crossings, b.crossings)
+
+
+def test_marks_inside_segments_and_logging_window():
+    rt = build_model(bilinear_damping(eps=0.1), "max").runtime(0.9)
+    T = rt.period
+    z0 = np.zeros(rt.n_states)
+    marks = np.linspace(0.0, 5 * T, 23)
+    run = run_exact(rt, 0.0, 5 * T, z0, Exact(), 10**5, False, False, marks=marks, log_from=2 * T)
+    ref = simulate(rt, (0.0, 5 * T), z0, t_eval=marks)
+    np.testing.assert_allclose(run.mark_z, ref.z, rtol=0, atol=1e-12)
+    full = run_exact(rt, 0.0, 5 * T, z0, Exact(), 10**5, False, False)
+    t_all = full.raw_events[0]
+    np.testing.assert_allclose(run.raw_events[0], t_all[t_all >= 2 * T], rtol=1e-13, atol=0)
+    assert run.n_events == full.n_events
+    # the side entered: + where the switching function becomes ≥ 0
+    for t, zz, j, side in zip(run.raw_events[0], run.raw_events[1], run.raw_events[2], run.raw_events[4]):
+        s_after = rt.switching_values(simulate(rt, (0.0, t + 1e-6), z0, t_eval=[t + 1e-6]).z_end, t + 1e-6)[j]
+        assert np.sign(s_after) == side
