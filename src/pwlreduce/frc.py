@@ -16,7 +16,7 @@ Two engines run the same procedure:
 
 * ``"exact"`` — the compiled exact period-map kernel (:class:`~pwlreduce.periodic.PeriodMap`),
   extrema refined to round-off between samples;
-* :class:`ScipySweep` — ``scipy.integrate.solve_ivp`` restarted at every crossing (located by its
+* :class:`ScipySweep` — the scipy reference driver (:mod:`pwlreduce.simulate.reference`): ``solve_ivp`` restarted at every crossing (located by its
   event finder), with extrema refined by ``brentq`` on the derivative of each output along the
   dense output — the independent reference.
 
@@ -39,6 +39,8 @@ import numpy as np
 
 from .errors import ParameterError
 from .periodic import ExactStepping, PeriodMap, single_blas
+from .simulate.reference import run_reference
+from .simulate.strategies import ScipySweep
 
 __all__ = [
     "SweepOptions",
@@ -103,36 +105,6 @@ class SweepOptions:
     @property
     def method(self) -> str:
         return f"sweep-{self.direction}"
-
-
-@dataclass(frozen=True)
-class ScipySweep:
-    """The scipy engine of :func:`sweep`: ``solve_ivp`` restarted at every crossing.
-
-    Parameters
-    ----------
-    method : str
-        A ``solve_ivp`` method (default DOP853: explicit, accurate at tight tolerances).
-    rtol, atol : float
-    jacobian : bool
-        Give the implicit methods (Radau, BDF, LSODA) the analytic Jacobian M_r.
-    restart_at_events : bool
-        Locate every crossing with solve_ivp's event finder and restart in the new region (the
-        default); False integrates the piecewise field across the switches in one go (cheaper,
-        less accurate at the kinks; the extrema are still refined on the dense output).
-    """
-
-    method: str = "DOP853"
-    rtol: float = 1e-10
-    atol: float = 1e-12
-    jacobian: bool = True
-    restart_at_events: bool = True
-
-    def __post_init__(self):
-        if self.method not in ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA"):
-            raise ParameterError(f"ScipySweep: unknown solve_ivp method {self.method!r}")
-        if not (0 < float(self.rtol) < 1) or not (float(self.atol) > 0):
-            raise ParameterError("ScipySweep: 'rtol' must be in (0, 1) and 'atol' > 0")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -396,7 +368,7 @@ def sweep(
                 mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
                 n_sliding += res.sliding
             else:
-                mx, mn, zb, z = _scipy_window(rt, z, options.periods, options.record, engine)
+                mx, mn, zb, z = _reference_window(rt, z, options.periods, options.record, engine)
             maxima[i], minima[i], z_end[i] = mx, mn, z
             scale = float(max(np.max(np.abs(mx)), np.max(np.abs(mn))))
             period[i] = detect_period(zb, scale, options.period_rtol)
@@ -410,118 +382,28 @@ def sweep(
                        tuple(rt0.state_names), options.method, attrs)
 
 
-def _scipy_window(rt, z0, periods: int, record: int, eng: ScipySweep):
-    """One frequency of the sweep with solve_ivp: returns (maxima, minima, z at period starts, z_end)."""
-    from scipy.integrate import solve_ivp
-    from scipy.optimize import brentq
+def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
+    """One frequency of the sweep with the scipy reference driver: (maxima, minima, z at period starts, z_end).
 
-    n, nb = rt.n_states, rt.n_basis
+    The transient and each recorded period are separate runs (the region is re-read at each start);
+    a model with jump surfaces follows its sliding motions (Filippov).
+    """
     T = rt.period
-    G = [rt.augmented(r) for r in range(rt.n_regions)]
-    P = [np.hstack([rt.L[r], rt.K[r]]) for r in range(rt.n_regions)]
-    D = [P[r] @ G[r] for r in range(rt.n_regions)]
-    Sw = np.hstack([rt.S_z, rt.S_phi])
-    m = rt.n_surfaces
-    no = len(rt.output_names)
-    omax = np.full(no, -np.inf)
-    omin = np.full(no, np.inf)
+    mode = "stop" if rt.continuous else "filippov"
+    kw = dict(sliding=mode, max_events=None, who=f"sweep (scipy reference, Ω = {rt.omega:g})")
     z = np.array(z0, dtype=float)
-    zb = np.full((record + 1, n), np.nan)
-    implicit = eng.method in ("Radau", "BDF", "LSODA")
-
-    def bits_of(t, zz):
-        s = Sw @ np.concatenate([zz, rt.phi(t)]) if m else np.zeros(0)
-        return int(sum(1 << j for j in range(m) if s[j] >= 0))
-
-    def window_extrema(sol, r, ta, tb):
-        """Extrema of the outputs of region r along the dense output on [ta, tb]."""
-        ts = np.asarray(sol.t)
-        # sample every solver step at its ends and 3 interior points
-        fine = [ts[0]]
-        for a, b in zip(ts[:-1], ts[1:]):
-            fine.extend(a + (b - a) * np.array([0.25, 0.5, 0.75, 1.0]))
-        fine = np.clip(np.array(fine), ta, tb)
-        zs = sol.sol(fine).T if sol.sol is not None else sol.y.T
-        ws = np.hstack([zs, rt.phi(fine).reshape(fine.size, nb)])
-        o = ws @ P[r].T
-        do = ws @ D[r].T
-        np.maximum(omax, o.max(axis=0), out=omax)
-        np.minimum(omin, o.min(axis=0), out=omin)
-
-        def deriv(t, i):
-            return D[r][i] @ np.concatenate([sol.sol(t), rt.phi(t)])
-
-        for i in range(no):
-            idx = np.nonzero(do[:-1, i] * do[1:, i] < 0)[0]
-            for k in idx:
-                tm = brentq(deriv, fine[k], fine[k + 1], args=(i,), xtol=1e-15, rtol=8.9e-16, maxiter=200)
-                val = P[r][i] @ np.concatenate([sol.sol(tm), rt.phi(tm)])
-                omax[i] = max(omax[i], val)
-                omin[i] = min(omin[i], val)
-
-    def integrate(t0, t1, z, recording):
-        """From t0 to t1 restarting at every crossing; returns z(t1)."""
-        t = t0
-        bits = bits_of(t, z)
-        stalled = touched = -1
-        while t < t1:
-            r = int(rt.region_of_signs[bits])
-            Mr, Nr = rt.M[r], rt.N[r]
-            if eng.restart_at_events:
-                def f(tt, zz, Mr=Mr, Nr=Nr):
-                    return Mr @ zz + Nr @ rt.phi(tt)
-
-                jac = (lambda tt, zz, Mr=Mr: Mr) if (implicit and eng.jacobian) else None
-            else:
-                f = rt.rhs
-                jac = (lambda tt, zz: rt.M[rt.region(zz, tt)]) if (implicit and eng.jacobian) else None
-            events, ev_surf = [], []
-            if eng.restart_at_events:
-                for j in range(m):
-                    if j == stalled:
-                        continue
-                    ev_surf.append(j)
-                    bit = (bits >> j) & 1
-
-                    def ev(tt, zz, j=j, bit=bit):
-                        v = Sw[j, :n] @ zz + Sw[j, n:] @ rt.phi(tt)
-                        # s = 0 belongs to the side s ≥ 0: an exact zero is no crossing from it
-                        return v if (v != 0.0 or not bit) else 1e-300
-
-                    ev.terminal = True
-                    ev.direction = -1.0 if bit else 1.0
-                    events.append(ev)
-            kw = dict(jac=jac) if jac is not None else {}
-            sol = solve_ivp(f, (t, t1), z, method=eng.method, rtol=eng.rtol, atol=eng.atol,
-                            events=events or None, dense_output=recording, **kw)
-            if sol.status < 0:
-                raise RuntimeError(f"solve_ivp failed at Ω = {rt.omega:g}: {sol.message}")
-            t_new = float(sol.t[-1])
-            z_new = sol.y[:, -1].copy()
-            if recording:
-                window_extrema(sol, r, t, t_new)
-            stalled = -1
-            if sol.status == 1:  # an event: flip the surface that fired
-                fired = [(sol.t_events[q][0], j) for q, j in enumerate(ev_surf) if sol.t_events[q].size]
-                jf = min(fired)[1]
-                bits ^= 1 << jf
-                if t_new - t <= 1e-13 * max(1.0, abs(t)):
-                    if jf == touched:
-                        # twice no progress on one surface (the state stays on it): integrate the
-                        # next segment without its event
-                        stalled = jf
-                    touched = jf
-                    t_new = max(t_new, float(np.nextafter(t, np.inf)))
-                else:
-                    touched = -1
-            t, z = t_new, z_new
-        return z
-
-    z = integrate(0.0, periods * T, z, False) if periods else z
+    if periods:
+        z = run_reference(rt, 0.0, periods * T, z, eng, **kw).z_end
+    zb = np.full((record + 1, rt.n_states), np.nan)
     zb[0] = z
+    omax = np.full(len(rt.output_names), -np.inf)
+    omin = np.full(len(rt.output_names), np.inf)
     for q in range(record):
-        z = integrate((periods + q) * T, (periods + q + 1) * T, z, True)
-        zb[q + 1] = z
+        ta, tb = (periods + q) * T, (periods + q + 1) * T
+        run = run_reference(rt, ta, tb, z, eng, windows=[(ta, tb)], **kw)
+        np.maximum(omax, run.maxima[0], out=omax)
+        np.minimum(omin, run.minima[0], out=omin)
+        z = zb[q + 1] = run.z_end
     return omax, omin, zb, z
 
 

@@ -10,7 +10,7 @@ from ..errors import ParameterError
 from ._common import check_max_events, check_t_eval, check_t_span, check_z0, resolve_model
 from .exact import dense_states, run_exact
 from .result import Trajectory
-from .scipy_backend import run_scipy
+from .reference import run_reference
 from .strategies import METHODS, Exact, Scipy
 
 __all__ = ["simulate"]
@@ -102,6 +102,10 @@ def simulate(
     max_events = check_max_events(max_events)
     if sliding not in ("filippov", "stop"):
         raise ParameterError(f"simulate: 'sliding' must be 'filippov' or 'stop', got {sliding!r}")
+    if isinstance(strategy, Scipy) and not strategy.restart_at_events:
+        raise ParameterError(
+            "simulate: Scipy(restart_at_events=False) locates no events (it is for sweeps); use restart_at_events=True"
+        )
     if sliding == "filippov" and not rt.continuous:
         from .filippov import filippov_trajectory
 
@@ -110,7 +114,7 @@ def simulate(
         run = run_exact(rt, t0, t1, z, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs = dense_states(rt, run, te)
     else:
-        run = run_scipy(rt, t0, t1, z, te, strategy, max_events)
+        run = run_reference(rt, t0, t1, z, strategy, t_eval=te, max_events=max_events, who="simulate (scipy backend)")
         ts, zs, rs = run.t, run.z, run.region
     ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
     if len(ts):

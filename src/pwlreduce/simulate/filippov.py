@@ -58,8 +58,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
 from ..errors import ConvergenceError, ParameterError, PwlReduceError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
@@ -75,6 +73,8 @@ from ._common import (
 from ._regions import region_data
 from ._sliding import SlidingModel, filippov_field, filippov_jacobian, normal_components, sliding_model
 from .exact import ExactRun, _call, dense_states
+from .reference import run_reference, step_cap
+from .reference import slide_ivp as _slide_ivp
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory
 from .strategies import Exact, Scipy
 
@@ -82,7 +82,6 @@ __all__ = [
     "filippov_flow",
     "filippov_trajectory",
     "run_filippov",
-    "run_filippov_scipy",
     "FilippovRun",
     "SlidingModel",
     "sliding_model",
@@ -135,7 +134,7 @@ class _Phase:
 
 @dataclass
 class FilippovRun:
-    """Raw result of :func:`run_filippov` / :func:`run_filippov_scipy`."""
+    """Raw result of :func:`run_filippov` (and of the scipy reference, :func:`filippov_trajectory`)."""
 
     t_end: float
     z_end: np.ndarray
@@ -322,7 +321,7 @@ class _ExactDriver:
         t_start = t
         sol, t, znew, hit, Phi = _slide_ivp(
             rt, j, rm, rp, sm.others, sigma, t, t1, z, self.Phi if self.want_jac else None,
-            "DOP853", ODE_RTOL, ODE_ATOL, np.inf, self.record, self.strategy.noise_rtol,
+            "DOP853", ODE_RTOL, ODE_ATOL, np.inf, self.record,
         )
         if self.want_jac:
             self.Phi = Phi
@@ -439,70 +438,6 @@ def _cross_while_sliding(rt, sm, hit, t, z, sigma, who):
     return side, extra, Fb, Fa
 
 
-def _step_cap(rt: PWAModel, per_period: int = 16) -> float:
-    """Largest solve_ivp step of the scipy paths: a fraction of the period of the highest harmonic.
-
-    solve_ivp sees an event only as a sign change between two steps; the cap bounds how long a
-    dip of a switching function below zero can be and still be missed.
-    """
-    return rt.period / (per_period * max(1, rt.n_harmonics))
-
-
-def _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, max_step, dense, noise_rtol):
-    """Integrate the nonlinear Filippov sliding ODE with solve_ivp until an exit or another surface.
-
-    Returns (sol, t, z, hit, Phi): hit None at t1, 0 for σ⁻ = 0, 1 for σ⁺ = 0, 2 + i for others[i].
-    """
-    n = rt.n_states
-    want_jac = Phi is not None
-
-    def rhs(tt, y):
-        zz = y[:n]
-        F = filippov_field(rt, rm, rp, j, zz, tt)
-        if not want_jac:
-            return F
-        Jf = filippov_jacobian(rt, rm, rp, j, zz, tt)
-        return np.concatenate([F, (Jf @ y[n:].reshape(n, n)).ravel()])
-
-    def e_minus(tt, y):
-        return normal_components(rt, rm, rp, j, y[:n], tt)[2]
-
-    def e_plus(tt, y):
-        return normal_components(rt, rm, rp, j, y[:n], tt)[3]
-
-    e_minus.terminal, e_minus.direction = True, -1.0
-    e_plus.terminal, e_plus.direction = True, 1.0
-    evs = [e_minus, e_plus]
-    nSz, nSphi = np.linalg.norm(rt.S_z, axis=1), np.linalg.norm(rt.S_phi, axis=1)
-    for k in others:
-        sgk = float(sigma[k])
-
-        def ev(tt, y, k=k, sgk=sgk):
-            ph = rt.phi(tt)
-            zz = y[:n]
-            band = max(noise_rtol * (nSz[k] * np.linalg.norm(zz) + nSphi[k] * np.linalg.norm(ph)), 1e-300)
-            return float(rt.S_z[k] @ zz + rt.S_phi[k] @ ph) + sgk * band
-
-        ev.terminal, ev.direction = True, -sgk
-        evs.append(ev)
-    y0 = np.concatenate([z, Phi.ravel()]) if want_jac else np.array(z, float)
-    # the exit functions oscillate with the forcing even where the state hardly moves (a sticking
-    # phase), and a brief dip of σ⁻ below zero is an exit: a tight step cap keeps solve_ivp from
-    # stepping over two sign changes
-    max_step = min(max_step, _step_cap(rt, 128))
-    sol = solve_ivp(rhs, (t, t1), y0, method=method, rtol=rtol, atol=atol, max_step=max_step, events=evs, dense_output=dense)
-    if not sol.success and sol.status != 1:
-        raise ConvergenceError(f"Filippov sliding ODE: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
-    if sol.status != 1:
-        y = sol.y[:, -1]
-        hit, tend = None, float(t1)
-    else:
-        hit = min((q for q in range(len(evs)) if len(sol.t_events[q])), key=lambda q: sol.t_events[q][0])
-        tend, y = float(sol.t_events[hit][0]), sol.y_events[hit][0]
-    znew = _project(rt, j, np.array(y[:n]), tend)
-    return (sol.sol if dense else None), tend, znew, hit, (y[n:].reshape(n, n).copy() if want_jac else None)
-
-
 def run_filippov(
     rt: PWAModel,
     t0: float,
@@ -572,161 +507,6 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
     return te, Z, Rg, Y
 
 
-# -- the scipy reference --------------------------------------------------------------------------------
-def run_filippov_scipy(
-    rt: PWAModel,
-    t0: float,
-    t1: float,
-    z0: np.ndarray,
-    t_eval: np.ndarray,
-    strategy: Scipy,
-    max_events: int = 100_000,
-    noise_rtol: float = 2.0**-46,
-) -> FilippovRun:
-    """Filippov simulation with ``solve_ivp`` only (an independent reference for cross-checks).
-
-    Region segments integrate the affine field of the active region with terminal events on every
-    switching function (as :mod:`.scipy_backend`, with the step capped at 1/16 of the forcing
-    period); sliding segments integrate the *nonlinear* Filippov field f⁻ + α (f⁺ − f⁻) (never the
-    affine form of :mod:`._sliding`) with terminal events σ⁻ = 0, σ⁺ = 0 and the step capped at
-    1/128 of the period; the state is projected back onto the surface after each sliding segment.
-    Like any step-based event detection it can miss a sign change and its return inside one step
-    (a near-tangential crossing); the exact method cannot (certified root exclusion).
-    Same method and tolerances (``strategy``) for both kinds of segments.
-    """
-    n, m = rt.n_states, rt.n_surfaces
-    nSz, nSphi = np.linalg.norm(rt.S_z, axis=1), np.linalg.norm(rt.S_phi, axis=1)
-    te_all = np.asarray(t_eval, float)
-    out_z = np.full((te_all.size, n), np.nan)
-    out_y = np.full((te_all.size, len(rt.output_names)), np.nan)
-    out_r = np.full(te_all.size, -1, dtype=np.int64)
-    filled = np.zeros(te_all.size, bool)
-    events: list[Event] = []
-    intervals: list[tuple[float, float, int]] = []
-    kw = dict(method=strategy.method, rtol=strategy.rtol, atol=strategy.atol,
-              max_step=min(strategy.max_step, _step_cap(rt)))
-    z = np.array(z0, float)
-    t = float(t0)
-    sigma, slide = initial_sides(rt, t, z, noise_rtol)
-    j = None
-
-    def add(ev):
-        events.append(ev)
-        if len(events) > max_events:
-            raise _too_many("simulate (scipy Filippov reference)", max_events, ev.t, events)
-
-    if slide is None:
-        for ev in _repulsive_start(rt, t, z, sigma, noise_rtol):
-            add(ev)
-    else:
-        j = int(slide)
-        add(Event(t, z.copy(), j, rt.surface_names[j], "sliding-start", int(rt.region_of_signs[pattern_of(sigma)]), -1))
-    slide_t0 = t
-
-    def band_value(k, tt, zz, sg):
-        ph = rt.phi(tt)
-        band = max(noise_rtol * (nSz[k] * np.linalg.norm(zz) + nSphi[k] * np.linalg.norm(ph)), 1e-300)
-        return float(rt.S_z[k] @ zz + rt.S_phi[k] @ ph) + sg * band
-
-    def fill(sol, ta, tb, region, jj=None, rm=None, rp=None):
-        sel = np.flatnonzero(~filled & (te_all >= ta) & (te_all <= tb))
-        if not sel.size:
-            return
-        ts = te_all[sel]
-        zz = np.atleast_2d(sol(ts)[:n].T).reshape(len(ts), n)
-        ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
-        if jj is None:
-            out_y[sel] = zz @ rt.L[region].T + ph @ rt.K[region].T
-            out_r[sel] = region
-        else:
-            a = rt.S_z[jj]
-            s = zz @ a + ph @ rt.S_phi[jj]
-            zz = zz - np.outer(s / float(a @ a), a)
-            out_y[sel] = _sliding_lift(rt, jj, rm, rp, zz, ts)
-            out_r[sel] = -1
-        out_z[sel] = zz
-        filled[sel] = True
-
-    while True:
-        if j is None:
-            r = int(rt.region_of_signs[pattern_of(sigma)])
-            across = [k for k in range(m) if sigma[k] * band_value(k, t, z, float(sigma[k])) < 0]
-            if across:
-                k = across[0]
-                te_, ze = t, z.copy()
-                sol = None
-            else:
-                Mr, Nr = rt.M[r], rt.N[r]
-                evfuns = []
-                for k in range(m):
-                    def ev(tt, zz, k=k, sg=float(sigma[k])):
-                        return band_value(k, tt, zz, sg)
-
-                    ev.terminal, ev.direction = True, -float(sigma[k])
-                    evfuns.append(ev)
-                extra = {"jac": (lambda tt, zz, Mr=Mr: Mr)} if (strategy.jacobian and strategy.implicit) else {}
-                sol = solve_ivp(lambda tt, zz: Mr @ zz + Nr @ rt.phi(tt), (t, t1), z, events=evfuns or None,
-                                dense_output=True, **kw, **extra)
-                if not sol.success and sol.status != 1:
-                    raise ConvergenceError(f"scipy Filippov reference: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
-                if sol.status != 1:
-                    fill(sol.sol, t, t1, r)
-                    t, z = float(t1), sol.y[:, -1].copy()
-                    break
-                k = min((q for q in range(m) if len(sol.t_events[q])), key=lambda q: sol.t_events[q][0])
-                te_, ze = float(sol.t_events[k][0]), np.array(sol.y_events[k][0])
-                fill(sol.sol, t, te_, r)
-            t, z = te_, ze
-            old = sigma[k]
-            sigma[k] = -old
-            ra = int(rt.region_of_signs[pattern_of(sigma)])
-            ph = rt.phi(t)
-            gt = float(rt.S_phi[k] @ (rt.Lambda @ ph))
-            db = float(rt.S_z[k] @ (rt.M[r] @ z + rt.N[r] @ ph)) + gt
-            da = float(rt.S_z[k] @ (rt.M[ra] @ z + rt.N[ra] @ ph)) + gt
-            if rt.jumps[k] and db * da < 0:
-                sigma[k] = old
-                add(Event(t, z.copy(), k, rt.surface_names[k], "sliding-start", r, -1))
-                j, slide_t0 = k, t
-                z = _project(rt, j, z, t)
-                continue
-            add(Event(t, z.copy(), k, rt.surface_names[k], "crossing", r, ra))
-            # on the surface exactly: the located state may lie a few ulp on the old side, which
-            # would read as a crossing back at the restart
-            z = _project(rt, k, z, t)
-            continue
-        # sliding on j
-        rm, rp = _regions_of(rt, sigma, j)
-        others = tuple(k for k in range(m) if k != j)
-        sol, te_, ze, hit, _ = _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, None, strategy.method,
-                                          strategy.rtol, strategy.atol, strategy.max_step, True, noise_rtol)
-        fill(sol, t, te_, -1, j, rm, rp)
-        t, z = te_, ze
-        if hit is None:
-            intervals.append((slide_t0, t, j))
-            break
-        if hit in (0, 1):
-            side = -1 if hit == 0 else 1
-        else:
-            sm = sliding_model(rt, j, pattern_of(sigma))
-            side, extra, _, _ = _cross_while_sliding(rt, sm, hit, t, z, sigma, "simulate (scipy Filippov reference)")
-            k = others[hit - 2]
-            add(Event(t, z.copy(), k, rt.surface_names[k], "crossing", -1, -1))
-            for ev in extra:
-                add(ev)
-            if side == 0:
-                continue
-        intervals.append((slide_t0, t, j))
-        sigma[j] = side
-        add(Event(t, z.copy(), j, rt.surface_names[j], "sliding-end", -1, _region_with(rt, sigma, j, side)))
-        j = None
-    keep = filled
-    return FilippovRun(
-        t, z, 0, STATUS_MESSAGES[0], events, None, intervals,
-        samples=(te_all[keep], out_z[keep], out_r[keep], out_y[keep]),
-    )
-
-
 # -- public entry points ----------------------------------------------------------------------------------
 def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_eval: np.ndarray, strategy, max_events: int) -> Trajectory:
     """The Filippov :class:`Trajectory` (arguments already validated; used by ``simulate``)."""
@@ -734,7 +514,11 @@ def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_ev
         run = run_filippov(rt, t0, t1, z0, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs, ys = dense_filippov(rt, run, t_eval)
     else:
-        run = run_filippov_scipy(rt, t0, t1, z0, t_eval, strategy, max_events, 2.0**-46)
+        # the scipy reference: region steps capped at 1/16 of the period (sliding: 1/128)
+        ref = run_reference(rt, t0, t1, z0, strategy, t_eval=t_eval, sliding="filippov", max_events=max_events,
+                            region_max_step=step_cap(rt), who="simulate (scipy Filippov reference)")
+        run = FilippovRun(ref.t_end, ref.z_end, ref.status, ref.message, ref.events, None, ref.intervals,
+                          samples=(ref.t, ref.z, ref.region, ref.y))
         ts, zs, rs, ys = run.samples
     method = strategy.name
     return Trajectory.from_run(rt, run, (ts, zs, rs, ys), method, run.intervals)

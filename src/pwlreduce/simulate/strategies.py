@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 
-__all__ = ["Exact", "Scipy", "METHODS", "SCIPY_METHODS"]
+__all__ = ["Exact", "Scipy", "ScipySweep", "METHODS", "SCIPY_METHODS"]
 
 #: solve_ivp methods the scipy backend accepts
 SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -74,11 +74,12 @@ class Exact:
 
 @dataclass(frozen=True)
 class Scipy:
-    """``scipy.integrate.solve_ivp`` with terminal events, restarted at every crossing.
+    """``scipy.integrate.solve_ivp`` with terminal events, restarted at every crossing (the reference).
 
     Each segment integrates one region's smooth affine field; the crossing of each switching
     function is an event (``brentq`` on the dense output), after which the region changes and the
-    integration restarts.  For cross-checks: it can miss a double crossing inside one step.
+    integration restarts (:mod:`pwlreduce.simulate.reference`).  For cross-checks: it can miss a
+    double crossing inside one step.
 
     Parameters
     ----------
@@ -89,6 +90,10 @@ class Scipy:
         Pass the analytic Jacobian M_r to the implicit methods (Radau, BDF, LSODA).
     max_step : float
         solve_ivp's ``max_step``.
+    restart_at_events : bool
+        True (the default): locate every crossing and restart in the new region.  False: one
+        solve_ivp call across the switches with the region-picking right-hand side
+        ``PWAModel.rhs`` and no events (cheaper, less accurate at the kinks; sweeps only).
     """
 
     method: str = "LSODA"
@@ -96,17 +101,20 @@ class Scipy:
     atol: float = 1e-12
     jacobian: bool = True
     max_step: float = math.inf
+    restart_at_events: bool = True
 
     def __post_init__(self):
+        who = type(self).__name__
         if self.method not in SCIPY_METHODS:
-            raise ParameterError(f"Scipy: 'method' must be one of {', '.join(SCIPY_METHODS)}, got {self.method!r}")
-        object.__setattr__(self, "rtol", _positive("Scipy", "rtol", self.rtol, 1.0))
-        object.__setattr__(self, "atol", _positive("Scipy", "atol", self.atol))
-        if not isinstance(self.jacobian, bool):
-            raise ParameterError(f"Scipy: 'jacobian' must be True or False, got {self.jacobian!r}")
+            raise ParameterError(f"{who}: 'method' must be one of {', '.join(SCIPY_METHODS)}, got {self.method!r}")
+        object.__setattr__(self, "rtol", _positive(who, "rtol", self.rtol, 1.0))
+        object.__setattr__(self, "atol", _positive(who, "atol", self.atol))
+        for name in ("jacobian", "restart_at_events"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{who}: '{name}' must be True or False, got {getattr(self, name)!r}")
         ms = float(self.max_step) if self.max_step is not None else math.inf
         if not ms > 0:
-            raise ParameterError(f"Scipy: 'max_step' must be > 0, got {self.max_step!r}")
+            raise ParameterError(f"{who}: 'max_step' must be > 0, got {self.max_step!r}")
         object.__setattr__(self, "max_step", ms)
 
     @property
@@ -116,6 +124,14 @@ class Scipy:
     @property
     def implicit(self) -> bool:
         return self.method in _IMPLICIT
+
+
+@dataclass(frozen=True)
+class ScipySweep(Scipy):
+    """The scipy engine of :func:`pwlreduce.frc.sweep`: :class:`Scipy` with DOP853 by default
+    (explicit, accurate at tight tolerances)."""
+
+    method: str = "DOP853"
 
 
 #: name → strategy class (``simulate(method=name, **options)`` builds ``METHODS[name](**options)``)
