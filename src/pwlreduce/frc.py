@@ -16,9 +16,10 @@ Two engines run the same procedure:
 
 * ``"exact"`` — the compiled exact period-map kernel (:class:`~pwlreduce.periodic.PeriodMap`),
   extrema refined to round-off between samples;
-* :class:`ScipySweep` — the scipy reference driver (:mod:`pwlreduce.simulate.reference`): ``solve_ivp`` restarted at every crossing (located by its
-  event finder), with extrema refined by ``brentq`` on the derivative of each output along the
-  dense output — the independent reference.
+* :class:`ScipySweep` — the scipy reference driver (:mod:`pwlreduce.simulate.reference`):
+  ``solve_ivp`` restarted at every crossing (located by its event finder; Filippov sliding for a
+  model with jump surfaces), with extrema refined by ``brentq`` on the derivative of each output
+  along the dense output — the independent reference.
 
 Results are :class:`SweepResult` or :class:`~pwlreduce.continuation.ContinuationResult`; both
 convert to an ``xarray.Dataset`` (:func:`to_dataset`) with dimensions ``omega`` and ``state``, and

@@ -1,0 +1,138 @@
+"""Timing probe of :mod:`bench_engine` (run in a fresh interpreter, against the ``src`` on ``PYTHONPATH``).
+
+    PYTHONPATH=<checkout>/src python bench/_engine_probe.py [--lsoda N]
+
+Prints one JSON object: for each model (full stiffness, max ROM, min ROM, full damping; ε = 0.01)
+the best-of-5 time of the 64-period run from rest at Ω = 1 by ``PeriodMap(rt).run(z0, 64,
+record=4)`` (``period_map``; with the ``PeriodMap`` construction: ``period_map_built``) and by
+``flow(rt, z0, 0, 64 T)`` (``flow``), and the best-of-3 time of the 221-frequency sweep
+``sweep(model, parse_grid("0.4:2.6:0.01"), SweepOptions(periods=60, record=4))`` (``sweep``).
+Each figure is null when a name it needs is missing in the version probed.  ``--lsoda N`` adds
+the LSODA figures (``solve_ivp(method="LSODA", rtol=1e-10, atol=1e-12)``, analytic Jacobian, by
+the scipy reference driver): the 64-period run (one call) and the 221 sweep estimated from N grid
+frequencies as ``bench_frc.py`` does (each started from the state the exact sweep carried to it,
+the mean time per frequency scaled to 221).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+
+import numpy as np
+
+from _timing import best_of
+
+MODELS = (("stiffness-full", "bilinear_stiffness", "full"), ("stiffness-max", "bilinear_stiffness", "max"),
+          ("stiffness-min", "bilinear_stiffness", "min"), ("damping-full", "bilinear_damping", "full"))
+N_PERIODS = 64
+GRID = "0.4:2.6:0.01"
+
+
+def _try(label, fn):
+    try:
+        return fn()
+    except Exception:  # a name missing in the version probed, or a failure: null, with the reason on stderr
+        print(f"[probe] {label}: {traceback.format_exc(limit=1).strip().splitlines()[-1]}", file=sys.stderr)
+        return None
+
+
+def _model(factory: str, variant: str):
+    import warnings
+
+    from pwlreduce import models
+    from pwlreduce.reduce import build_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return build_model(getattr(models, factory)(eps=0.01), variant)
+
+
+def probe_model(model, lsoda_frequencies: int) -> dict:
+    out = {}
+    rt = model.runtime(1.0)
+    z0 = np.zeros(rt.n_states)
+    T = 2 * np.pi / 1.0
+
+    def period_map():
+        from pwlreduce.periodic import PeriodMap
+
+        pm = PeriodMap(rt)
+        out["period_map"] = best_of(lambda: pm.run(z0, N_PERIODS, record=4), 5)
+        out["period_map_built"] = best_of(lambda: PeriodMap(rt).run(z0, N_PERIODS, record=4), 5)
+
+    def flow():
+        from pwlreduce.simulate import flow as fl
+
+        out["flow"] = best_of(lambda: fl(rt, z0, 0.0, N_PERIODS * T), 5)
+
+    def sweep():
+        from pwlreduce.frc import SweepOptions, parse_grid, sweep as sw
+
+        grid = parse_grid(GRID)
+        opt = SweepOptions(periods=60, record=4)
+        sw(model, grid[:2], SweepOptions(periods=2, record=1), progress=False)  # warm-up
+        best, res = np.inf, None
+        for _ in range(3):
+            t0 = time.perf_counter()
+            res = sw(model, grid, opt, progress=False)
+            best = min(best, time.perf_counter() - t0)
+        out["sweep"] = best
+        return res
+
+    out["period_map"] = out["period_map_built"] = out["flow"] = out["sweep"] = None
+    _try("PeriodMap", period_map)
+    _try("flow", flow)
+    res = _try("sweep", sweep)
+    if lsoda_frequencies:
+        out.update(lsoda_64=None, lsoda_sweep_estimate=None)
+
+        def lsoda_run():
+            from pwlreduce.simulate import Scipy
+            from pwlreduce.simulate.reference import run_reference
+
+            eng = Scipy(method="LSODA", rtol=1e-10, atol=1e-12, jacobian=True)
+            t0 = time.perf_counter()
+            run_reference(rt, 0.0, N_PERIODS * T, z0, eng, max_events=None)
+            out["lsoda_64"] = time.perf_counter() - t0
+
+        def lsoda_sweep():
+            from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep as sw
+
+            grid = parse_grid(GRID)
+            opt = SweepOptions(periods=60, record=4)
+            eng = ScipySweep(method="LSODA", rtol=1e-10, atol=1e-12, jacobian=True)
+            idx = np.unique(np.linspace(0, grid.size - 1, lsoda_frequencies + 2)[1:-1].round().astype(int))
+            times = []
+            for i in idx:
+                zs = res.z_end[i - 1] if (res is not None and i > 0) else np.zeros(rt.n_states)
+                t0 = time.perf_counter()
+                sw(model, [grid[i]], opt, z0=zs, engine=eng, progress=False)
+                times.append(time.perf_counter() - t0)
+            out["lsoda_sweep_frequencies"] = grid[idx].tolist()
+            out["lsoda_sweep_estimate"] = float(np.mean(times)) * grid.size
+
+        _try("LSODA 64-period run", lsoda_run)
+        _try("LSODA sweep", lsoda_sweep)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--lsoda", type=int, default=0, help="also the LSODA figures, the sweep from this many frequencies")
+    args = ap.parse_args()
+    import pwlreduce
+
+    out = {"pwlreduce": pwlreduce.__file__, "models": {}}
+    for name, factory, variant in MODELS:
+        model = _try(f"build {name}", lambda: _model(factory, variant))
+        out["models"][name] = probe_model(model, args.lsoda) if model is not None else None
+        print(f"[probe] {name} done", file=sys.stderr, flush=True)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""Benchmark of the one exact engine (issue 11): the new code against today's two kernels and LSODA.
+
+    .venv/bin/python bench/bench_engine.py [--baseline e398a61] [--lsoda-frequencies 2]
+
+Acceptance of the issue: for each of the full stiffness model, the max ROM, the min ROM and the
+full damping model (ε = 0.01), the 64-period run from rest at Ω = 1 and the 221-frequency sweep
+(Ω = 0.4:2.6:0.01, 60 + 4 periods) are at least as fast as the faster of the baseline's two
+kernels (``PeriodMap(rt).run`` and ``flow``; for the sweep, the baseline sweep).
+
+Each side is timed by ``bench/_engine_probe.py`` in a fresh interpreter with its own ``src`` on
+``PYTHONPATH`` (best of 5 for the 64-period runs, best of 3 for the sweeps, numba warmed up).  The
+baseline is a git worktree of the baseline commit at ``/tmp/pwlreduce-baseline`` (created when
+missing; skipped, with a message, when git is unavailable or fails).  LSODA
+(``solve_ivp(method="LSODA", rtol=1e-10, atol=1e-12)`` with the analytic Jacobian, by the scipy
+reference driver) is timed on the current checkout: the 64-period run once, the sweep estimated
+from a few grid frequencies as in ``bench_frc.py``.  The "new" figure of the 64-period run is
+``PeriodMap(rt).run(z0, 64, record=4)`` of the current checkout (its ``flow`` is in the JSON).
+
+Writes ``bench/results/engine.md`` and ``bench/results/engine.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+BASELINE_DIR = Path("/tmp/pwlreduce-baseline")
+
+
+def ensure_baseline(commit: str) -> Path | None:
+    """The baseline checkout (a detached git worktree), or None with the reason printed."""
+    if (BASELINE_DIR / "src" / "pwlreduce").is_dir():
+        return BASELINE_DIR
+    try:
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(BASELINE_DIR), commit],
+                       check=True, capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        detail = getattr(exc, "stderr", "") or str(exc)
+        print(f"baseline skipped: git worktree add {BASELINE_DIR} {commit} failed: {detail.strip()}", flush=True)
+        return None
+    return BASELINE_DIR
+
+
+def probe(src: Path, lsoda: int = 0) -> dict | None:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    cmd = [sys.executable, str(HERE / "_engine_probe.py")] + (["--lsoda", str(lsoda)] if lsoda else [])
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=str(HERE))
+    for line in proc.stderr.splitlines():
+        if not line.startswith("[probe]") or "done" not in line:
+            print(f"  {line}")
+    if proc.returncode != 0:
+        print(f"  probe against {src} failed (exit {proc.returncode})")
+        return None
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _fmt_s(v) -> str:
+    if v is None:
+        return "—"
+    return f"{1e3 * v:.1f} ms" if v < 1 else f"{v:.2f} s"
+
+
+def _ratio(a, b, fmt="{:.2f}") -> str:
+    return fmt.format(a / b) if (a is not None and b) else "—"
+
+
+def rows(new: dict, base: dict | None) -> list[dict]:
+    out = []
+    for name, nm in new["models"].items():
+        bm = (base or {}).get("models", {}).get(name) or {}
+        nm = nm or {}
+        for case in ("64-period run", "sweep"):
+            if case == "sweep":
+                t_new, t_new_flow, b_pm, b_fl, t_lsoda = nm.get("sweep"), None, bm.get("sweep"), None, nm.get("lsoda_sweep_estimate")
+            else:
+                t_new, t_new_flow, b_pm, b_fl, t_lsoda = (nm.get("period_map"), nm.get("flow"), bm.get("period_map"),
+                                                         bm.get("flow"), nm.get("lsoda_64"))
+            cands = [v for v in (b_pm, b_fl) if v is not None]
+            faster = min(cands) if cands else None
+            out.append(dict(model=name, case=case, new=t_new, new_flow=t_new_flow, new_period_map_built=(
+                nm.get("period_map_built") if case != "sweep" else None), baseline_period_map=b_pm,
+                baseline_flow=b_fl, faster_baseline=faster,
+                ratio_new_to_faster_baseline=(t_new / faster if (t_new is not None and faster) else None),
+                lsoda=t_lsoda, speedup_vs_lsoda=(t_lsoda / t_new if (t_new and t_lsoda is not None) else None)))
+    return out
+
+
+def table(rs: list[dict]) -> str:
+    head = ("| model | case | new | new flow | baseline PeriodMap | baseline flow | faster baseline | "
+            "new / faster baseline | LSODA | speed-up vs LSODA |")
+    lines = [head, "|" + "---|" * 10]
+    for r in rs:
+        lines.append(
+            f"| {r['model']} | {r['case']} | {_fmt_s(r['new'])} | {_fmt_s(r['new_flow'])} | "
+            f"{_fmt_s(r['baseline_period_map'])} | {_fmt_s(r['baseline_flow'])} | {_fmt_s(r['faster_baseline'])} | "
+            f"{_ratio(r['new'], r['faster_baseline'])} | {_fmt_s(r['lsoda'])} | "
+            f"{_ratio(r['lsoda'], r['new'], '{:.0f}×')} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--baseline", default="e398a61", help="baseline commit (default: the one before issue 11)")
+    ap.add_argument("--lsoda-frequencies", type=int, default=2, help="grid frequencies the LSODA sweep is timed on")
+    args = ap.parse_args()
+    base_dir = ensure_baseline(args.baseline)
+    base = None
+    if base_dir is not None:
+        print(f"baseline {args.baseline} ({base_dir / 'src'})", flush=True)
+        base = probe(base_dir / "src")
+    print(f"current checkout ({REPO / 'src'}), with LSODA", flush=True)
+    new = probe(REPO / "src", lsoda=args.lsoda_frequencies)
+    if new is None:
+        raise SystemExit("the probe of the current checkout failed")
+    rs = rows(new, base)
+    md = table(rs)
+    print(md)
+    res_dir = HERE / "results"
+    res_dir.mkdir(exist_ok=True)
+    note = (f"\n\n64-period run from rest at Ω = 1 (best of 5; \"new\" is `PeriodMap(rt).run(z0, 64, record=4)`, "
+            f"PeriodMap construction excluded: with it see engine.json) and the 221-frequency sweep "
+            f"0.4:2.6:0.01, 60 + 4 periods (best of 3); baseline {args.baseline}"
+            f"{'' if base is not None else ' (not available: skipped)'}; LSODA rtol 1e-10, atol 1e-12, analytic "
+            f"Jacobian (sweep: estimated from {args.lsoda_frequencies} frequencies). "
+            f"{platform.processor() or platform.machine()}, Python {platform.python_version()}.\n")
+    (res_dir / "engine.md").write_text(md + note)
+    (res_dir / "engine.json").write_text(json.dumps(
+        {"baseline_commit": args.baseline, "baseline": base, "new": new, "rows": rs}, indent=2))
+    print(f"wrote {res_dir / 'engine.md'} and {res_dir / 'engine.json'}")
+
+
+if __name__ == "__main__":
+    main()
