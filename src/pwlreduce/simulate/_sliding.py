@@ -37,10 +37,19 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+import math
+
+from ..errors import PwlReduceError
 from ..runtime import PWAModel
+from ._common import _departure_sign, pattern_of
+from .result import Event
 from ._regions import compiled
 
-__all__ = ["SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian"]
+__all__ = [
+    "SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian",
+    "SlidingIntersectionError", "regions_of", "region_with", "leave_side", "repulsive_start", "phi_of",
+    "project_on_surface", "cross_while_sliding", "sliding_lift",
+]
 
 #: relative tolerance of the rank decision for the jump restricted to the surface
 RANK_RTOL = 1e-11
@@ -217,3 +226,115 @@ def _sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
         region_labels=(f"sliding on {rt.surface_names[j]}",),
     )
     return SlidingModel(j, pattern, rm, rp, True, "", U, Zphi, d, MF, NF, xi_rt, others)
+
+
+# -- decisions shared by the exact Filippov layer and the scipy reference ----------------------------
+class SlidingIntersectionError(PwlReduceError, RuntimeError):
+    """A sliding motion reached another jump surface where both sliding fields point into it
+    (sliding on the intersection of two jump surfaces, which the Filippov layer does not follow)."""
+
+
+def regions_of(rt: PWAModel, sigma, j: int) -> tuple[int, int]:
+    pat = pattern_of(sigma) & ~(1 << j)
+    return int(rt.region_of_signs[pat]), int(rt.region_of_signs[pat | (1 << j)])
+
+
+def region_with(rt: PWAModel, sigma, j: int, side: int) -> int:
+    rm, rp = regions_of(rt, sigma, j)
+    return rp if side > 0 else rm
+
+
+def leave_side(sm_: float, sp_: float) -> tuple[int, bool]:
+    """Side (±1) to leave a jump surface with normal components σ⁻, σ⁺ that are not attractive,
+    and whether the point is repulsive (larger normal component rule)."""
+    if sm_ < 0.0 < sp_:
+        return (1 if sp_ >= -sm_ else -1), True
+    if sm_ >= 0.0 and sp_ >= 0.0:
+        return 1, False
+    return -1, False
+
+
+def repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol: float) -> list[Event]:
+    """Apply the repulsive rule to the jump surfaces the start lies on; returns the events."""
+    out = []
+    ph = rt.phi(t0)
+    s = rt.S_z @ z0 + rt.S_phi @ ph
+    mag = np.abs(rt.S_z) @ np.abs(z0) + np.abs(rt.S_phi) @ np.abs(ph)
+    Z0 = np.concatenate([z0, ph])
+    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps):
+        j = int(j)
+        rm, rp = regions_of(rt, sigma, j)
+        if _departure_sign(rt, rp, j, Z0) > 0 and _departure_sign(rt, rm, j, Z0) < 0:
+            _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z0, t0)
+            side = 1 if sp_ >= -sm_ else -1
+            sigma[j] = side
+            r = region_with(rt, sigma, j, side)
+            out.append(Event(float(t0), z0.copy(), j, rt.surface_names[j], "repulsive", -1, r))
+    return out
+
+
+def phi_of(rt: PWAModel, t: float) -> np.ndarray:
+    """φ(t) for one time (the arithmetic of :func:`pwlreduce.forcing.basis`, without its overhead)."""
+    out = np.empty(rt.n_basis)
+    out[0] = 1.0
+    for h in range(1, rt.n_harmonics + 1):
+        a = t * (h * rt.omega)
+        out[2 * h - 1] = math.cos(a)
+        out[2 * h] = math.sin(a)
+    return out
+
+
+def project_on_surface(rt: PWAModel, j: int, z: np.ndarray, t: float) -> np.ndarray:
+    """z moved along S_z[j] onto s_j(z, t) = 0."""
+    a = rt.S_z[j]
+    s = float(a @ z + rt.S_phi[j] @ phi_of(rt, t))
+    return z - a * (s / float(a @ a))
+
+
+def cross_while_sliding(rt, sm, hit, t, z, sigma, who):
+    """Flip the side of surface k = sm.others[hit − 2] during a sliding motion on j.
+
+    Returns (side, extra events, F_before, F_after): side 0 when the sliding goes on under the new
+    sign pattern, else the side to leave to (crossing-type fields, or the repulsive rule).
+    """
+    j = sm.surface
+    k = sm.others[hit - 2]
+    Fb = filippov_field(rt, sm.region_minus, sm.region_plus, j, z, t)
+    sigma[k] = -sigma[k]
+    rm, rp = regions_of(rt, sigma, j)
+    Fa = filippov_field(rt, rm, rp, j, z, t)
+    ph = rt.phi(t)
+    gt = float(rt.S_phi[k] @ (rt.Lambda @ ph))
+    gb, ga = float(rt.S_z[k] @ Fb) + gt, float(rt.S_z[k] @ Fa) + gt
+    if gb * ga < 0.0:
+        raise SlidingIntersectionError(
+            f"{who}: at t={t:.12g} the sliding motion on {rt.surface_names[j]!r} reaches the jump surface "
+            f"{rt.surface_names[k]!r} where the sliding fields on both sides point into it: sliding on the "
+            "intersection of two jump surfaces is not supported"
+        )
+    _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z, t)
+    if sm_ > 0.0 > sp_:
+        return 0, [], Fb, Fa
+    side, repulsive = leave_side(sm_, sp_)
+    if side > 0:
+        Fa = rt.M[rp] @ z + rt.N[rp] @ ph
+    else:
+        Fa = rt.M[rm] @ z + rt.N[rm] @ ph
+    extra = []
+    if repulsive:
+        extra.append(Event(float(t), z.copy(), j, rt.surface_names[j], "repulsive", -1, rp if side > 0 else rm))
+    return side, extra, Fb, Fa
+
+
+def sliding_lift(rt: PWAModel, j: int, rm: int, rp: int, z: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(1 − α) lift⁻ + α lift⁺ on a sliding segment, rows of z at times t."""
+    ph = rt.phi(t).reshape(len(t), rt.n_basis)
+    dph = ph @ rt.Lambda.T
+    gt = dph @ rt.S_phi[j]
+    sm_ = z @ (rt.S_z[j] @ rt.M[rm]) + ph @ (rt.S_z[j] @ rt.N[rm]) + gt
+    sp_ = z @ (rt.S_z[j] @ rt.M[rp]) + ph @ (rt.S_z[j] @ rt.N[rp]) + gt
+    den = sm_ - sp_
+    alpha = np.clip(np.divide(sm_, den, out=np.full_like(den, 0.5), where=den != 0), 0.0, 1.0)
+    ym = z @ rt.L[rm].T + ph @ rt.K[rm].T
+    yp = z @ rt.L[rp].T + ph @ rt.K[rp].T
+    return ym + alpha[:, None] * (yp - ym)

@@ -225,7 +225,7 @@ def run_exact(
     log_from: float = -np.inf,
 ) -> ExactRun:
     """Propagate from (t0, z0) to t1 (arguments already validated); see :class:`Propagation`."""
-    n, m = rt.n_states, rt.n_surfaces
+    m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
     prop = Propagation(rt, strategy, z, t0, sigma, want_jac=want_jac, record=record, marks=marks,

@@ -52,17 +52,13 @@ repulsive departure the Jacobian is that of the chosen branch.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
-from ..errors import ConvergenceError, ParameterError, PwlReduceError, TooManyEventsError
+from ..errors import ConvergenceError, ParameterError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
 from ._common import (
-    _departure_sign,
     check_max_events,
     check_t_span,
     check_z0,
@@ -71,16 +67,30 @@ from ._common import (
     pattern_of,
 )
 from ._regions import compiled, region_data
-from ._sliding import SlidingModel, filippov_field, filippov_jacobian, normal_components, sliding_model
+from ._sliding import (
+    SlidingIntersectionError,
+    SlidingModel,
+    cross_while_sliding,
+    filippov_field,
+    normal_components,
+    phi_of,
+    project_on_surface,
+    region_with,
+    regions_of,
+    repulsive_start,
+    sliding_lift,
+    sliding_model,
+)
 from .exact import ExactRun, Propagation, _raise_status, dense_states
+from .reference import run_reference, step_cap
+from .reference import slide_ivp as _slide_ivp
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory
-from .strategies import Exact, Scipy
+from .strategies import Exact
 
 __all__ = [
     "filippov_flow",
     "filippov_trajectory",
     "run_filippov",
-    "run_filippov_scipy",
     "FilippovRun",
     "SlidingModel",
     "sliding_model",
@@ -104,11 +114,6 @@ def _segments_run(rt, t_end, z_end, segments, data) -> ExactRun:
                     np.zeros((0, n)), e, e, np.zeros((0, 2), np.int64), 0, rt)
 
 
-class SlidingIntersectionError(PwlReduceError, RuntimeError):
-    """A sliding motion reached another jump surface where both sliding fields point into it
-    (sliding on the intersection of two jump surfaces, which the Filippov layer does not follow)."""
-
-
 @dataclass
 class _Phase:
     kind: str  # "region", "slide" (affine, exact) or "slide-ode" (general fallback)
@@ -122,7 +127,7 @@ class _Phase:
 
 @dataclass
 class FilippovRun:
-    """Raw result of :func:`run_filippov` / :func:`run_filippov_scipy`."""
+    """Raw result of :func:`run_filippov` (and of the scipy reference, :func:`filippov_trajectory`)."""
 
     t_end: float
     z_end: np.ndarray
@@ -143,63 +148,6 @@ class FilippovRun:
 
 
 # -- shared decisions -------------------------------------------------------------------------------
-def _regions_of(rt: PWAModel, sigma, j: int) -> tuple[int, int]:
-    pat = pattern_of(sigma) & ~(1 << j)
-    return int(rt.region_of_signs[pat]), int(rt.region_of_signs[pat | (1 << j)])
-
-
-def _region_with(rt: PWAModel, sigma, j: int, side: int) -> int:
-    rm, rp = _regions_of(rt, sigma, j)
-    return rp if side > 0 else rm
-
-
-def _leave_side(sm_: float, sp_: float) -> tuple[int, bool]:
-    """Side (±1) to leave a jump surface with normal components σ⁻, σ⁺ that are not attractive,
-    and whether the point is repulsive (larger normal component rule)."""
-    if sm_ < 0.0 < sp_:
-        return (1 if sp_ >= -sm_ else -1), True
-    if sm_ >= 0.0 and sp_ >= 0.0:
-        return 1, False
-    return -1, False
-
-
-def _repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol: float) -> list[Event]:
-    """Apply the repulsive rule to the jump surfaces the start lies on; returns the events."""
-    out = []
-    ph = rt.phi(t0)
-    s = rt.S_z @ z0 + rt.S_phi @ ph
-    mag = np.abs(rt.S_z) @ np.abs(z0) + np.abs(rt.S_phi) @ np.abs(ph)
-    Z0 = np.concatenate([z0, ph])
-    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps):
-        j = int(j)
-        rm, rp = _regions_of(rt, sigma, j)
-        if _departure_sign(rt, rp, j, Z0) > 0 and _departure_sign(rt, rm, j, Z0) < 0:
-            _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z0, t0)
-            side = 1 if sp_ >= -sm_ else -1
-            sigma[j] = side
-            r = _region_with(rt, sigma, j, side)
-            out.append(Event(float(t0), z0.copy(), j, rt.surface_names[j], "repulsive", -1, r))
-    return out
-
-
-def _phi(rt: PWAModel, t: float) -> np.ndarray:
-    """φ(t) for one time (the arithmetic of :func:`pwlreduce.forcing.basis`, without its overhead)."""
-    out = np.empty(rt.n_basis)
-    out[0] = 1.0
-    for h in range(1, rt.n_harmonics + 1):
-        a = t * (h * rt.omega)
-        out[2 * h - 1] = math.cos(a)
-        out[2 * h] = math.sin(a)
-    return out
-
-
-def _project(rt: PWAModel, j: int, z: np.ndarray, t: float) -> np.ndarray:
-    """z moved along S_z[j] onto s_j(z, t) = 0."""
-    a = rt.S_z[j]
-    s = float(a @ z + rt.S_phi[j] @ _phi(rt, t))
-    return z - a * (s / float(a @ a))
-
-
 def _too_many(who: str, max_events: int, t: float, events: list[Event]) -> TooManyEventsError:
     last = events[-1] if events else None
     where = f" (the last on surface {last.surface_name!r} at t={last.t:.12g})" if last else ""
@@ -259,7 +207,7 @@ class _ExactDriver:
         if not self.want_jac:
             return
         rt = self.rt
-        rm, rp = _regions_of(rt, sigma, j)
+        rm, rp = regions_of(rt, sigma, j)
         fm, fp, sm_, sp_ = normal_components(rt, rm, rp, j, z, t)
         fb, db = (fp, sp_) if sigma[j] > 0 else (fm, sm_)
         self._salt(fb, filippov_field(rt, rm, rp, j, z, t), rt.S_z[j], db)
@@ -307,7 +255,7 @@ class _ExactDriver:
         rt, st = self.rt, self.strategy
         want_ext = np.isfinite(self.extrema_from) and t1 > self.extrema_from
         xrt = _sliding_outputs(rt, sm) if want_ext else sm.rt
-        xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ _phi(rt, t)))
+        xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ phi_of(rt, t)))
         sg = np.array([1, -1] + [int(sigma[k]) for k in sm.others], dtype=np.int64)
         k, marks, ext = self._phase_marks(t)
         record = self.record or want_ext
@@ -337,10 +285,10 @@ class _ExactDriver:
             raise ConvergenceError(f"{self.who}: unexpected status {status} of the sliding propagation at t={prop.t:.12g}")
         t = prop.t
         xi = prop.z
-        znew = sm.U @ xi + sm.Zphi @ _phi(rt, t)
+        znew = sm.U @ xi + sm.Zphi @ phi_of(rt, t)
         if self.want_jac:
             self.Phi = sm.U @ prop.Phi @ sm.U.T @ self.Phi
-        self._fold(k, prop.mark_z, lambda tm, x: sm.U @ x + sm.Zphi @ _phi(rt, tm))
+        self._fold(k, prop.mark_z, lambda tm, x: sm.U @ x + sm.Zphi @ phi_of(rt, tm))
         run = None
         if record:
             segments = tuple(np.concatenate(p) for p in zip(*segs))
@@ -363,7 +311,7 @@ class _ExactDriver:
         t_start = t
         sol, t, znew, hit, Phi = _slide_ivp(
             rt, j, rm, rp, sm.others, sigma, t, t1, z, self.Phi if self.want_jac else None,
-            "DOP853", ODE_RTOL, ODE_ATOL, np.inf, self.record, self.strategy.noise_rtol,
+            "DOP853", ODE_RTOL, ODE_ATOL, np.inf, self.record,
         )
         if self.want_jac:
             self.Phi = Phi
@@ -381,7 +329,7 @@ class _ExactDriver:
             if sm.affine:
                 t, z, hit = self._slide_affine(sm, t, t1, z, sigma)
             else:
-                t, z, hit = self._slide_ode(sm, t, t1, _project(rt, j, z, t), sigma)
+                t, z, hit = self._slide_ode(sm, t, t1, project_on_surface(rt, j, z, t), sigma)
             if hit is None:
                 self.intervals.append((t_start, t, j))
                 return t, z, 0
@@ -393,12 +341,12 @@ class _ExactDriver:
                 continue
             break
         self.intervals.append((t_start, t, j))
-        self._add(Event(float(t), z.copy(), j, rt.surface_names[j], "sliding-end", -1, _region_with(rt, sigma, j, side)))
+        self._add(Event(float(t), z.copy(), j, rt.surface_names[j], "sliding-end", -1, region_with(rt, sigma, j, side)))
         return t, z, side
 
     def _other_crossing(self, sm, hit, t, z, sigma):
         """Surface k = sm.others[hit − 2] crossed while sliding; returns 0 (sliding goes on) or the exit side."""
-        side, ev_extra, Fb, Fa = _cross_while_sliding(self.rt, sm, hit, t, z, sigma, self.who)
+        side, ev_extra, Fb, Fa = cross_while_sliding(self.rt, sm, hit, t, z, sigma, self.who)
         k = sm.others[hit - 2]
         self._add(Event(float(t), z.copy(), k, self.rt.surface_names[k], "crossing", -1, -1))
         ph = self.rt.phi(t)
@@ -418,7 +366,7 @@ class _ExactDriver:
         t = float(t0)
         j = None
         if slide is None:
-            for ev in _repulsive_start(rt, t0, z, sigma, self.strategy.noise_rtol):
+            for ev in repulsive_start(rt, t0, z, sigma, self.strategy.noise_rtol):
                 self._add(ev)
         else:
             j = int(slide)
@@ -443,105 +391,6 @@ class _ExactDriver:
             float(t1), z, 0, STATUS_MESSAGES[0], self.events, self.Phi if self.want_jac else None,
             self.intervals, self.phases, None, self.mark_z, self.maxima, self.minima, self.counts,
         )
-
-
-def _cross_while_sliding(rt, sm, hit, t, z, sigma, who):
-    """Flip the side of surface k = sm.others[hit − 2] during a sliding motion on j.
-
-    Returns (side, extra events, F_before, F_after): side 0 when the sliding goes on under the new
-    sign pattern, else the side to leave to (crossing-type fields, or the repulsive rule).
-    """
-    j = sm.surface
-    k = sm.others[hit - 2]
-    Fb = filippov_field(rt, sm.region_minus, sm.region_plus, j, z, t)
-    sigma[k] = -sigma[k]
-    rm, rp = _regions_of(rt, sigma, j)
-    Fa = filippov_field(rt, rm, rp, j, z, t)
-    ph = rt.phi(t)
-    gt = float(rt.S_phi[k] @ (rt.Lambda @ ph))
-    gb, ga = float(rt.S_z[k] @ Fb) + gt, float(rt.S_z[k] @ Fa) + gt
-    if gb * ga < 0.0:
-        raise SlidingIntersectionError(
-            f"{who}: at t={t:.12g} the sliding motion on {rt.surface_names[j]!r} reaches the jump surface "
-            f"{rt.surface_names[k]!r} where the sliding fields on both sides point into it: sliding on the "
-            "intersection of two jump surfaces is not supported"
-        )
-    _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z, t)
-    if sm_ > 0.0 > sp_:
-        return 0, [], Fb, Fa
-    side, repulsive = _leave_side(sm_, sp_)
-    if side > 0:
-        Fa = rt.M[rp] @ z + rt.N[rp] @ ph
-    else:
-        Fa = rt.M[rm] @ z + rt.N[rm] @ ph
-    extra = []
-    if repulsive:
-        extra.append(Event(float(t), z.copy(), j, rt.surface_names[j], "repulsive", -1, rp if side > 0 else rm))
-    return side, extra, Fb, Fa
-
-
-def _step_cap(rt: PWAModel, per_period: int = 16) -> float:
-    """Largest solve_ivp step of the scipy paths: a fraction of the period of the highest harmonic.
-
-    solve_ivp sees an event only as a sign change between two steps; the cap bounds how long a
-    dip of a switching function below zero can be and still be missed.
-    """
-    return rt.period / (per_period * max(1, rt.n_harmonics))
-
-
-def _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, max_step, dense, noise_rtol):
-    """Integrate the nonlinear Filippov sliding ODE with solve_ivp until an exit or another surface.
-
-    Returns (sol, t, z, hit, Phi): hit None at t1, 0 for σ⁻ = 0, 1 for σ⁺ = 0, 2 + i for others[i].
-    """
-    n = rt.n_states
-    want_jac = Phi is not None
-
-    def rhs(tt, y):
-        zz = y[:n]
-        F = filippov_field(rt, rm, rp, j, zz, tt)
-        if not want_jac:
-            return F
-        Jf = filippov_jacobian(rt, rm, rp, j, zz, tt)
-        return np.concatenate([F, (Jf @ y[n:].reshape(n, n)).ravel()])
-
-    def e_minus(tt, y):
-        return normal_components(rt, rm, rp, j, y[:n], tt)[2]
-
-    def e_plus(tt, y):
-        return normal_components(rt, rm, rp, j, y[:n], tt)[3]
-
-    e_minus.terminal, e_minus.direction = True, -1.0
-    e_plus.terminal, e_plus.direction = True, 1.0
-    evs = [e_minus, e_plus]
-    nSz, nSphi = np.linalg.norm(rt.S_z, axis=1), np.linalg.norm(rt.S_phi, axis=1)
-    for k in others:
-        sgk = float(sigma[k])
-
-        def ev(tt, y, k=k, sgk=sgk):
-            ph = rt.phi(tt)
-            zz = y[:n]
-            band = max(noise_rtol * (nSz[k] * np.linalg.norm(zz) + nSphi[k] * np.linalg.norm(ph)), 1e-300)
-            return float(rt.S_z[k] @ zz + rt.S_phi[k] @ ph) + sgk * band
-
-        ev.terminal, ev.direction = True, -sgk
-        evs.append(ev)
-    y0 = np.concatenate([z, Phi.ravel()]) if want_jac else np.array(z, float)
-    # the exit functions oscillate with the forcing even where the state hardly moves (a sticking
-    # phase), and a brief dip of σ⁻ below zero is an exit: a tight step cap keeps solve_ivp from
-    # stepping over two sign changes
-    max_step = min(max_step, _step_cap(rt, 128))
-    sol = solve_ivp(rhs, (t, t1), y0, method=method, rtol=rtol, atol=atol, max_step=max_step, events=evs, dense_output=dense)
-    if not sol.success and sol.status != 1:
-        raise ConvergenceError(f"Filippov sliding ODE: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
-    if sol.status != 1:
-        y = sol.y[:, -1]
-        hit, tend = None, float(t1)
-    else:
-        hit = min((q for q in range(len(evs)) if len(sol.t_events[q])), key=lambda q: sol.t_events[q][0])
-        tend, y = float(sol.t_events[hit][0]), sol.y_events[hit][0]
-    znew = _project(rt, j, np.array(y[:n]), tend)
-    return (sol.sol if dense else None), tend, znew, hit, (y[n:].reshape(n, n).copy() if want_jac else None)
 
 
 def run_filippov(
@@ -599,7 +448,7 @@ def _sliding_extrema(rt: PWAModel, sm: SlidingModel, run: ExactRun, ta: float, t
     ts = np.linspace(ta, tb, SLIDING_SAMPLES)
     tt, xi, _ = dense_states(sm.rt if run.rt is None else run.rt, run, ts)
     zz = xi @ sm.U.T + rt.phi(tt).reshape(len(tt), rt.n_basis) @ sm.Zphi.T
-    y = _sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
+    y = sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
     no = y.shape[1]
     mx, mn = np.empty(no), np.empty(no)
     for i in range(no):
@@ -616,20 +465,6 @@ def _sliding_extrema(rt: PWAModel, sm: SlidingModel, run: ExactRun, ta: float, t
 
 
 # -- dense output -------------------------------------------------------------------------------------
-def _sliding_lift(rt: PWAModel, j: int, rm: int, rp: int, z: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(1 − α) lift⁻ + α lift⁺ on a sliding segment, rows of z at times t."""
-    ph = rt.phi(t).reshape(len(t), rt.n_basis)
-    dph = ph @ rt.Lambda.T
-    gt = dph @ rt.S_phi[j]
-    sm_ = z @ (rt.S_z[j] @ rt.M[rm]) + ph @ (rt.S_z[j] @ rt.N[rm]) + gt
-    sp_ = z @ (rt.S_z[j] @ rt.M[rp]) + ph @ (rt.S_z[j] @ rt.N[rp]) + gt
-    den = sm_ - sp_
-    alpha = np.clip(np.divide(sm_, den, out=np.full_like(den, 0.5), where=den != 0), 0.0, 1.0)
-    ym = z @ rt.L[rm].T + ph @ rt.K[rm].T
-    yp = z @ rt.L[rp].T + ph @ rt.K[rp].T
-    return ym + alpha[:, None] * (yp - ym)
-
-
 def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
     """(t, z, region, y_full) at the sample times of an exact Filippov run."""
     te = np.asarray(t_eval, float)
@@ -665,163 +500,8 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
             zz = zz - np.outer(s / float(a @ a), a)
         Z[sel] = zz
         Rg[sel] = -1
-        Y[sel] = _sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
+        Y[sel] = sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
     return te, Z, Rg, Y
-
-
-# -- the scipy reference --------------------------------------------------------------------------------
-def run_filippov_scipy(
-    rt: PWAModel,
-    t0: float,
-    t1: float,
-    z0: np.ndarray,
-    t_eval: np.ndarray,
-    strategy: Scipy,
-    max_events: int = 100_000,
-    noise_rtol: float = 2.0**-46,
-) -> FilippovRun:
-    """Filippov simulation with ``solve_ivp`` only (an independent reference for cross-checks).
-
-    Region segments integrate the affine field of the active region with terminal events on every
-    switching function (as :mod:`.scipy_backend`, with the step capped at 1/16 of the forcing
-    period); sliding segments integrate the *nonlinear* Filippov field f⁻ + α (f⁺ − f⁻) (never the
-    affine form of :mod:`._sliding`) with terminal events σ⁻ = 0, σ⁺ = 0 and the step capped at
-    1/128 of the period; the state is projected back onto the surface after each sliding segment.
-    Like any step-based event detection it can miss a sign change and its return inside one step
-    (a near-tangential crossing); the exact method cannot (certified root exclusion).
-    Same method and tolerances (``strategy``) for both kinds of segments.
-    """
-    n, m = rt.n_states, rt.n_surfaces
-    nSz, nSphi = np.linalg.norm(rt.S_z, axis=1), np.linalg.norm(rt.S_phi, axis=1)
-    te_all = np.asarray(t_eval, float)
-    out_z = np.full((te_all.size, n), np.nan)
-    out_y = np.full((te_all.size, len(rt.output_names)), np.nan)
-    out_r = np.full(te_all.size, -1, dtype=np.int64)
-    filled = np.zeros(te_all.size, bool)
-    events: list[Event] = []
-    intervals: list[tuple[float, float, int]] = []
-    kw = dict(method=strategy.method, rtol=strategy.rtol, atol=strategy.atol,
-              max_step=min(strategy.max_step, _step_cap(rt)))
-    z = np.array(z0, float)
-    t = float(t0)
-    sigma, slide = initial_sides(rt, t, z, noise_rtol)
-    j = None
-
-    def add(ev):
-        events.append(ev)
-        if len(events) > max_events:
-            raise _too_many("simulate (scipy Filippov reference)", max_events, ev.t, events)
-
-    if slide is None:
-        for ev in _repulsive_start(rt, t, z, sigma, noise_rtol):
-            add(ev)
-    else:
-        j = int(slide)
-        add(Event(t, z.copy(), j, rt.surface_names[j], "sliding-start", int(rt.region_of_signs[pattern_of(sigma)]), -1))
-    slide_t0 = t
-
-    def band_value(k, tt, zz, sg):
-        ph = rt.phi(tt)
-        band = max(noise_rtol * (nSz[k] * np.linalg.norm(zz) + nSphi[k] * np.linalg.norm(ph)), 1e-300)
-        return float(rt.S_z[k] @ zz + rt.S_phi[k] @ ph) + sg * band
-
-    def fill(sol, ta, tb, region, jj=None, rm=None, rp=None):
-        sel = np.flatnonzero(~filled & (te_all >= ta) & (te_all <= tb))
-        if not sel.size:
-            return
-        ts = te_all[sel]
-        zz = np.atleast_2d(sol(ts)[:n].T).reshape(len(ts), n)
-        ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
-        if jj is None:
-            out_y[sel] = zz @ rt.L[region].T + ph @ rt.K[region].T
-            out_r[sel] = region
-        else:
-            a = rt.S_z[jj]
-            s = zz @ a + ph @ rt.S_phi[jj]
-            zz = zz - np.outer(s / float(a @ a), a)
-            out_y[sel] = _sliding_lift(rt, jj, rm, rp, zz, ts)
-            out_r[sel] = -1
-        out_z[sel] = zz
-        filled[sel] = True
-
-    while True:
-        if j is None:
-            r = int(rt.region_of_signs[pattern_of(sigma)])
-            across = [k for k in range(m) if sigma[k] * band_value(k, t, z, float(sigma[k])) < 0]
-            if across:
-                k = across[0]
-                te_, ze = t, z.copy()
-                sol = None
-            else:
-                Mr, Nr = rt.M[r], rt.N[r]
-                evfuns = []
-                for k in range(m):
-                    def ev(tt, zz, k=k, sg=float(sigma[k])):
-                        return band_value(k, tt, zz, sg)
-
-                    ev.terminal, ev.direction = True, -float(sigma[k])
-                    evfuns.append(ev)
-                extra = {"jac": (lambda tt, zz, Mr=Mr: Mr)} if (strategy.jacobian and strategy.implicit) else {}
-                sol = solve_ivp(lambda tt, zz: Mr @ zz + Nr @ rt.phi(tt), (t, t1), z, events=evfuns or None,
-                                dense_output=True, **kw, **extra)
-                if not sol.success and sol.status != 1:
-                    raise ConvergenceError(f"scipy Filippov reference: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
-                if sol.status != 1:
-                    fill(sol.sol, t, t1, r)
-                    t, z = float(t1), sol.y[:, -1].copy()
-                    break
-                k = min((q for q in range(m) if len(sol.t_events[q])), key=lambda q: sol.t_events[q][0])
-                te_, ze = float(sol.t_events[k][0]), np.array(sol.y_events[k][0])
-                fill(sol.sol, t, te_, r)
-            t, z = te_, ze
-            old = sigma[k]
-            sigma[k] = -old
-            ra = int(rt.region_of_signs[pattern_of(sigma)])
-            ph = rt.phi(t)
-            gt = float(rt.S_phi[k] @ (rt.Lambda @ ph))
-            db = float(rt.S_z[k] @ (rt.M[r] @ z + rt.N[r] @ ph)) + gt
-            da = float(rt.S_z[k] @ (rt.M[ra] @ z + rt.N[ra] @ ph)) + gt
-            if rt.jumps[k] and db * da < 0:
-                sigma[k] = old
-                add(Event(t, z.copy(), k, rt.surface_names[k], "sliding-start", r, -1))
-                j, slide_t0 = k, t
-                z = _project(rt, j, z, t)
-                continue
-            add(Event(t, z.copy(), k, rt.surface_names[k], "crossing", r, ra))
-            # on the surface exactly: the located state may lie a few ulp on the old side, which
-            # would read as a crossing back at the restart
-            z = _project(rt, k, z, t)
-            continue
-        # sliding on j
-        rm, rp = _regions_of(rt, sigma, j)
-        others = tuple(k for k in range(m) if k != j)
-        sol, te_, ze, hit, _ = _slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, None, strategy.method,
-                                          strategy.rtol, strategy.atol, strategy.max_step, True, noise_rtol)
-        fill(sol, t, te_, -1, j, rm, rp)
-        t, z = te_, ze
-        if hit is None:
-            intervals.append((slide_t0, t, j))
-            break
-        if hit in (0, 1):
-            side = -1 if hit == 0 else 1
-        else:
-            sm = sliding_model(rt, j, pattern_of(sigma))
-            side, extra, _, _ = _cross_while_sliding(rt, sm, hit, t, z, sigma, "simulate (scipy Filippov reference)")
-            k = others[hit - 2]
-            add(Event(t, z.copy(), k, rt.surface_names[k], "crossing", -1, -1))
-            for ev in extra:
-                add(ev)
-            if side == 0:
-                continue
-        intervals.append((slide_t0, t, j))
-        sigma[j] = side
-        add(Event(t, z.copy(), j, rt.surface_names[j], "sliding-end", -1, _region_with(rt, sigma, j, side)))
-        j = None
-    keep = filled
-    return FilippovRun(
-        t, z, 0, STATUS_MESSAGES[0], events, None, intervals,
-        samples=(te_all[keep], out_z[keep], out_r[keep], out_y[keep]),
-    )
 
 
 # -- public entry points ----------------------------------------------------------------------------------
@@ -831,7 +511,11 @@ def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_ev
         run = run_filippov(rt, t0, t1, z0, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs, ys = dense_filippov(rt, run, t_eval)
     else:
-        run = run_filippov_scipy(rt, t0, t1, z0, t_eval, strategy, max_events, 2.0**-46)
+        # the scipy reference: region steps capped at 1/16 of the period (sliding: 1/128)
+        ref = run_reference(rt, t0, t1, z0, strategy, t_eval=t_eval, sliding="filippov", max_events=max_events,
+                            region_max_step=step_cap(rt), who="simulate (scipy Filippov reference)")
+        run = FilippovRun(ref.t_end, ref.z_end, ref.status, ref.message, ref.events, None, ref.intervals,
+                          samples=(ref.t, ref.z, ref.region, ref.y))
         ts, zs, rs, ys = run.samples
     method = strategy.name
     return Trajectory.from_run(rt, run, (ts, zs, rs, ys), method, run.intervals)
