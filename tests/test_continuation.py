@@ -182,9 +182,9 @@ def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
 
 def test_test_functions_classify_the_bifurcations():
     from pwlreduce.continuation import _Continuer
-    from pwlreduce.frc import _NoBar
+    from pwlreduce._util import ProgressBar
 
-    c = _Continuer(None, 0.5, 2.0, None, ContinuationOptions(), _NoBar())
+    c = _Continuer(None, 0.5, 2.0, None, ContinuationOptions(), ProgressBar(None, "", enabled=False))
     r = 0.95
     cases = [
         ((r * np.exp(0.7j), 0), (1.05 * np.exp(0.7j), 0), {}, "ns"),

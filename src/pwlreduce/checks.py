@@ -27,6 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ._util import integer
 from .convergence import check_convergence
 from .errors import ParameterError, PwlReduceError
 from .system import SIDES, CPWLSystem
@@ -66,8 +67,7 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
         ``max_field_jump``, ``max_lift_jump`` (float) and ``surfaces`` ({surface name: {"field_jump",
         "lift_jump", "declared_jump"}}); surfaces that do not involve the state are skipped.
     """
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-        raise ParameterError(f"argument 'n_samples' must be an integer ≥ 1, got {n_samples!r}")
+    integer(None, "n_samples", n_samples, 1)
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
     Mn = np.array([np.linalg.norm(M, 2) for M in rt.M])

@@ -43,8 +43,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._util import integer as _int
+from ._util import number_in as _pos
+from ._util import progress_bar, single_blas
 from .errors import ConvergenceError, ParameterError
-from .periodic import ExactStepping, PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
+from .frc_io import model_attrs, result_column, write_frc
+from .periodic import ExactStepping, PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at
 
 __all__ = [
     "ContinuationOptions",
@@ -57,23 +61,6 @@ __all__ = [
 
 #: kinds of special points
 SPECIAL_KINDS = ("fold", "pd", "bp", "ns", "grazing", "endpoint")
-
-
-def _pos(owner, name, v, lo=0.0, hi=math.inf, incl_lo=False):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{owner}: '{name}' must be a number, got {v!r}") from None
-    ok = (x >= lo if incl_lo else x > lo) and x < hi and math.isfinite(x)
-    if not ok:
-        raise ParameterError(f"{owner}: '{name}' must be in {'[' if incl_lo else '('}{lo:g}, {hi:g}), got {v!r}")
-    return x
-
-
-def _int(owner, name, v, lo):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise ParameterError(f"{owner}: '{name}' must be an integer ≥ {lo}, got {v!r}")
-    return int(v)
 
 
 @dataclass(frozen=True)
@@ -269,9 +256,7 @@ class ContinuationResult:
         """A CSV column by name (``omega``, ``period``, ``<state>_max``, ``<state>_min``, ``branch``, ``stable``)."""
         if name in ("branch", "stable"):
             return getattr(self, name)
-        from .frc import _column
-
-        return _column(self, name)
+        return result_column(self, name)
 
     def seed(self, index: int | SpecialPoint = -1) -> dict:
         """Keyword arguments that start :func:`continuation` from a row (default: the last one) or a special point."""
@@ -283,7 +268,7 @@ class ContinuationResult:
         return {"z0": self.z0[i].copy(), "omega0": float(self.omega[i]), "n_periods": k}
 
     def to_dataset(self):
-        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc.to_dataset`)."""
+        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc_io.to_dataset`)."""
         import xarray as xr
 
         sp = self.special_points
@@ -313,8 +298,6 @@ class ContinuationResult:
         return ds
 
     def write(self, path):
-        from .frc import write_frc
-
         return write_frc(self, path)
 
 
@@ -852,8 +835,6 @@ def continuation(
     ContinuationResult
         Branch 0 is the one started at ``omega0``; branches from period doublings follow.
     """
-    from .frc import progress_bar
-
     options = options or ContinuationOptions()
     try:
         lo, hi = (float(v) for v in omega_span)
@@ -911,8 +892,6 @@ def continuation(
 
 
 def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
-    from .frc import _model_attrs
-
     rows = []
     specials = []
     infos = []
@@ -949,7 +928,7 @@ def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
         branches=infos,
         output_names=tuple(orb0.output_names),
         state_names=tuple(orb0.state_names),
-        attrs={**_model_attrs(model), "method": "continuation", "omega_lo": span[0], "omega_hi": span[1],
+        attrs={**model_attrs(model), "method": "continuation", "omega_lo": span[0], "omega_hi": span[1],
                "tol": options.tol, "n_flows": cont.prob.n_flows},
     )
     return res

@@ -14,13 +14,14 @@ displacement R sin Ωt enters the paper's Eq. 45 as R Ω cos Ωt).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import DimensionError, NonFiniteError, ParameterError
 
-__all__ = ["basis", "basis_size", "derivative_matrix", "Forcing", "basis_labels"]
+__all__ = ["basis", "basis_at", "basis_size", "derivative_matrix", "Forcing", "basis_labels"]
 
 
 def basis_size(n_harmonics: int) -> int:
@@ -50,6 +51,22 @@ def basis(t, omega: float, n_harmonics: int) -> np.ndarray:
     out[..., 0] = 1.0
     out[..., 1::2] = np.cos(arg)
     out[..., 2::2] = np.sin(arg)
+    return out
+
+
+def basis_at(t: float, omega: float, n_harmonics: int) -> np.ndarray:
+    """φ(t) at one time: the arithmetic of :func:`basis` without its array overhead.
+
+    Returns
+    -------
+    ndarray, shape (1 + 2K,)
+    """
+    out = np.empty(1 + 2 * n_harmonics)
+    out[0] = 1.0
+    for h in range(1, n_harmonics + 1):
+        a = t * (h * omega)
+        out[2 * h - 1] = math.cos(a)
+        out[2 * h] = math.sin(a)
     return out
 
 

@@ -45,6 +45,7 @@ import numba
 import numpy as np
 
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
+from ._util import single_blas  # re-exported (it was defined here)
 from .runtime import PWAModel
 
 __all__ = [
@@ -903,22 +904,6 @@ def _sampled_extrema(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                     best = b - 0.125 * (a - c) ** 2 / den
             out[i] = sign * best
     return omax, omin
-
-
-def single_blas():
-    """A context in which BLAS/LAPACK run on one thread (threadpoolctl; a no-op without it).
-
-    Every matrix here is tiny: a multi-threaded BLAS only adds synchronisation, and on a busy
-    machine its spinning threads make each small solve (the ROMs' manifolds, built once per Ω)
-    a hundred times slower.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        import contextlib
-
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def as_runtime(model, omega: float | None = None) -> PWAModel:

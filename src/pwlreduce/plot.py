@@ -76,7 +76,7 @@ def plot_frc(
     -------
     matplotlib Axes
     """
-    from .frc import read_frc, to_dataset
+    from .frc_io import read_frc, to_dataset
 
     ds = read_frc(result) if isinstance(result, (str, Path)) else to_dataset(result)
     if ax is None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._util import VARIANTS, positive_float
 from .errors import ParameterError
 from .manifolds import AffineManifold, parse_order, slow_manifold
 from .runtime import PWAModel
@@ -44,8 +45,7 @@ __all__ = [
 
 #: per-fast-state matching rules
 RULES = ("min", "max", "plus", "minus")
-#: model variants accepted by :func:`build_model` and the command line
-VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
+# VARIANTS, the model variants accepted by build_model and the command line, is pwlreduce._util's
 
 _SIGN = {"plus": "+", "minus": "-"}
 _SIDE_INDEX = {"plus": 0, "minus": 1}
@@ -130,13 +130,7 @@ def full_model(system: CPWLSystem) -> FullModel:
 
 
 def _check_omega(omega) -> float:
-    try:
-        w = float(omega)
-    except (TypeError, ValueError):
-        raise ParameterError(f"argument 'omega' must be a positive number, got {omega!r}") from None
-    if not np.isfinite(w) or w <= 0:
-        raise ParameterError(f"argument 'omega' must be a finite number > 0, got {omega!r}")
-    return w
+    return positive_float(None, "omega", omega)
 
 
 @dataclass(frozen=True)

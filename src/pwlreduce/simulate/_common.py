@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from ..forcing import basis_at as phi_at  # φ(t) at one time
 from ..errors import InitialStateError, ParameterError, TimeSpanError
 from ..runtime import PWAModel
 from .result import EVENT_KINDS, Event
@@ -118,17 +119,6 @@ def _departure_sign(rt: PWAModel, r: int, j: int, Z0: np.ndarray) -> int:
         if abs(d) > 64 * _EPS * float(np.abs(v) @ np.abs(Z0)):
             return 1 if d > 0 else -1
     return 0
-
-
-def phi_at(t: float, omega: float, nh: int) -> np.ndarray:
-    """φ(t) for one time (same arithmetic as :func:`pwlreduce.forcing.basis`, less overhead)."""
-    out = np.empty(1 + 2 * nh)
-    out[0] = 1.0
-    for h in range(1, nh + 1):
-        a = t * (h * omega)
-        out[2 * h - 1] = math.cos(a)
-        out[2 * h] = math.sin(a)
-    return out
 
 
 def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):

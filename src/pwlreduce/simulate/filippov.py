@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..forcing import basis_at
 from ..errors import ConvergenceError, ParameterError, PwlReduceError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
@@ -190,14 +191,8 @@ def _repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol:
 
 
 def _phi(rt: PWAModel, t: float) -> np.ndarray:
-    """φ(t) for one time (the arithmetic of :func:`pwlreduce.forcing.basis`, without its overhead)."""
-    out = np.empty(rt.n_basis)
-    out[0] = 1.0
-    for h in range(1, rt.n_harmonics + 1):
-        a = t * (h * rt.omega)
-        out[2 * h - 1] = math.cos(a)
-        out[2 * h] = math.sin(a)
-    return out
+    """φ(t) for one time."""
+    return basis_at(t, rt.omega, rt.n_harmonics)
 
 
 def _project(rt: PWAModel, j: int, z: np.ndarray, t: float) -> np.ndarray:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..forcing import basis_at
 from ..errors import TooManyEventsError
 from ..runtime import PWAModel
 from ._common import initial_sides, pattern_of, sliding_message
@@ -36,18 +37,8 @@ class ScipyRun:
 
 
 def _phi_fn(omega: float, nh: int):
-    hw = omega * np.arange(1, nh + 1)
-    nb = 1 + 2 * nh
-
-    def phi(t):
-        a = t * hw
-        out = np.empty(nb)
-        out[0] = 1.0
-        out[1::2] = np.cos(a)
-        out[2::2] = np.sin(a)
-        return out
-
-    return phi
+    """t ↦ φ(t) (:func:`pwlreduce.forcing.basis_at`)."""
+    return lambda t: basis_at(t, omega, nh)
 
 
 def run_scipy(

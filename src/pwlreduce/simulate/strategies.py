@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .._util import positive_float as _positive
 from ..errors import ParameterError
 
 __all__ = ["Exact", "Scipy", "METHODS", "SCIPY_METHODS"]
@@ -16,17 +17,6 @@ __all__ = ["Exact", "Scipy", "METHODS", "SCIPY_METHODS"]
 #: solve_ivp methods the scipy backend accepts
 SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 _IMPLICIT = ("Radau", "BDF", "LSODA")
-
-
-def _positive(owner: str, name: str, value, upper: float | None = None) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{owner}: '{name}' must be a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0 or (upper is not None and v >= upper):
-        rng = f"in (0, {upper:g})" if upper is not None else "> 0"
-        raise ParameterError(f"{owner}: '{name}' must be a finite number {rng}, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,388 @@
+"""Small shared helpers: scalar validators, grid parsers, the BLAS guard, the progress bar, name lists.
+
+The lowest module of the package after :mod:`pwlreduce.errors`: it imports only the standard
+library, numpy and :mod:`pwlreduce.errors` (rich and threadpoolctl are imported when used), so
+every other module may use it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = [
+    "VARIANTS",
+    "FRC_METHODS",
+    "positive_float",
+    "number_in",
+    "finite_float",
+    "integer",
+    "choice",
+    "step_range",
+    "count_range",
+    "single_blas",
+    "ProgressBar",
+    "progress_bar",
+]
+
+#: the models :func:`pwlreduce.reduce.build_model` builds (and the command line's ``--variant``)
+VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
+
+#: the methods of :func:`pwlreduce.frc.compute_frc` and the command line's ``frc --method``
+FRC_METHODS = ("sweep-up", "sweep-down", "continuation")
+
+
+# ------------------------------------------------------------------------------------------------
+# scalar validators: each raises ParameterError naming the owner and the argument
+# ------------------------------------------------------------------------------------------------
+def _who(owner: str | None, name: str | None) -> str:
+    """``"Owner: 'name'"``, ``"argument 'name'"`` (no owner) or ``"value"`` (neither)."""
+    if owner is None:
+        return f"argument '{name}'" if name is not None else "value"
+    return f"{owner}: '{name}'"
+
+
+def _alternatives(options: Sequence[Any]) -> str:
+    """``'a'``, ``'a' or 'b'``, ``'a', 'b' or 'c'``."""
+    shown = [repr(o) for o in options]
+    return shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " or " + shown[-1]
+
+
+def positive_float(owner: str | None, name: str | None, value, upper: float | None = None) -> float:
+    """``value`` as a finite float > 0 (and < ``upper`` if given).
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be a finite number > 0 (or in (0, upper)), got <value>".
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{_who(owner, name)} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0 or (upper is not None and v >= upper):
+        rng = f"in (0, {upper:g})" if upper is not None else "> 0"
+        raise ParameterError(f"{_who(owner, name)} must be a finite number {rng}, got {value!r}")
+    return v
+
+
+def number_in(owner: str | None, name: str | None, value, lo: float = 0.0, hi: float = math.inf,
+              *, incl_lo: bool = False) -> float:
+    """``value`` as a finite float in (lo, hi) (or [lo, hi) with ``incl_lo``).
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be in (lo, hi), got <value>" (or "must be a number").
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{_who(owner, name)} must be a number, got {value!r}") from None
+    ok = (x >= lo if incl_lo else x > lo) and x < hi and math.isfinite(x)
+    if not ok:
+        raise ParameterError(f"{_who(owner, name)} must be in {'[' if incl_lo else '('}{lo:g}, {hi:g}), got {value!r}")
+    return x
+
+
+def finite_float(owner: str | None, name: str | None, value) -> float:
+    """``value`` as a finite float.
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be a (finite) number, got <value>".
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{_who(owner, name)} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{_who(owner, name)} must be a finite number, got {value!r}")
+    return x
+
+
+def integer(owner: str | None, name: str | None, value, minimum: int) -> int:
+    """``value`` as an int ≥ ``minimum`` (a Python or numpy integer, not a bool).
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be an integer ≥ <minimum>, got <value>".
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ParameterError(f"{_who(owner, name)} must be an integer ≥ {minimum}, got {value!r}")
+    return int(value)
+
+
+def choice(owner: str | None, name: str | None, value, options: Sequence[Any]):
+    """``value`` if it is one of ``options``.
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be 'a' or 'b', got <value>".
+    """
+    if value not in tuple(options):
+        raise ParameterError(f"{_who(owner, name)} must be {_alternatives(options)}, got {value!r}")
+    return value
+
+
+# ------------------------------------------------------------------------------------------------
+# grid parsers: text → ndarray (shape (n,))
+# ------------------------------------------------------------------------------------------------
+def _decimals(s: str) -> int:
+    """Decimal places of a number as written (``"0.01"`` → 2, ``"1e-3"`` → 3)."""
+    s = s.strip().lower()
+    if "e" in s:
+        mant, _, exp = s.partition("e")
+        return max(0, _decimals(mant) - int(exp))
+    return len(s.partition(".")[2])
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ParameterError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ParameterError(f"{what} must be a finite number, got {text!r}")
+    return value
+
+
+def step_range(text: str, what: str = "frequency grid", *, allow_list: bool = False,
+               down_hint: bool = True) -> np.ndarray:
+    """``START:STOP:STEP`` → START, START + STEP, … up to STOP (included when it falls on the
+    grid), rounded to the decimals written (so 0.43 is 0.43); all values must be > 0.
+
+    Parameters
+    ----------
+    text : str
+    what : str
+        Name of the grid in the messages.
+    allow_list : bool
+        Also accept ``V1,V2,...`` (or one number) without colons.
+    down_hint : bool
+        For STOP < START, mention ``--method sweep-down``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Raises
+    ------
+    ParameterError
+        For malformed text, non-finite numbers, START or STOP ≤ 0, STEP ≤ 0 or STOP < START.
+    """
+    text = str(text).strip()
+    if allow_list and ":" not in text:
+        vals = [_number(v, what) for v in text.split(",") if v.strip()]
+        if not vals:
+            raise ParameterError(f"{what} must be START:STOP:STEP or V1,V2,..., got {text!r}")
+        out = np.array(vals)
+        if np.any(out <= 0):
+            raise ParameterError(f"{what} {text!r}: frequencies must be > 0")
+        return out
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ParameterError(f"{what} must be START:STOP:STEP, got {text!r}")
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        raise ParameterError(f"{what} START:STOP:STEP must hold three numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in (start, stop, step)):
+        raise ParameterError(f"{what} {text!r}: START, STOP and STEP must be finite")
+    if start <= 0 or stop <= 0:
+        raise ParameterError(f"{what} {text!r}: START and STOP must be > 0")
+    if step <= 0:
+        raise ParameterError(f"{what} {text!r}: STEP must be > 0")
+    if stop < start:
+        hint = " (use --method sweep-down to go down)" if down_hint else ""
+        raise ParameterError(f"{what} {text!r}: STOP must be ≥ START{hint}")
+    n = int(math.floor((stop - start) / step * (1 + 1e-12) + 1e-9)) + 1
+    decimals = max(_decimals(parts[0]), _decimals(parts[2]))
+    grid = start + step * np.arange(n)
+    return np.round(grid, min(decimals + 3, 15))
+
+
+def count_range(text: str, what: str) -> np.ndarray:
+    """``START:STOP:COUNT`` → COUNT equally spaced values, both ends included; ``V1,V2,...`` → the
+    listed values (one number: one value).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Raises
+    ------
+    ParameterError
+        For malformed text, non-finite numbers, COUNT not an integer ≥ 1, or COUNT = 1 with
+        START ≠ STOP.
+    """
+    text = str(text).strip()
+    if ":" not in text:
+        return np.array([_number(v, f"{what}: value") for v in text.split(",") if v.strip()], dtype=float)
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ParameterError(f"{what}: expected START:STOP:COUNT, got {text!r}")
+    start = _number(parts[0], f"{what}: START")
+    stop = _number(parts[1], f"{what}: STOP")
+    count = _number(parts[2], f"{what}: COUNT")
+    if not count.is_integer() or count < 1:
+        raise ParameterError(f"{what}: COUNT must be an integer ≥ 1, got {parts[2]!r}")
+    if count == 1 and start != stop:
+        raise ParameterError(f"{what}: COUNT = 1 needs START = STOP, got {text!r}")
+    return np.linspace(start, stop, int(count))
+
+
+# ------------------------------------------------------------------------------------------------
+# BLAS threads
+# ------------------------------------------------------------------------------------------------
+def single_blas():
+    """A context in which BLAS/LAPACK run on one thread (threadpoolctl; a no-op without it).
+
+    Every matrix here is tiny: a multi-threaded BLAS only adds synchronisation, and on a busy
+    machine its spinning threads make each small solve (the ROMs' manifolds, built once per Ω)
+    a hundred times slower.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+# ------------------------------------------------------------------------------------------------
+# progress bar
+# ------------------------------------------------------------------------------------------------
+class ProgressBar:
+    """A rich progress bar on stderr, shown only when enabled and stderr is a terminal.
+
+    Use as a context manager; inside, ``advance(n, **fields)``, ``update(**fields)`` (rich's task
+    fields: ``description``, ``completed``, custom fields) and ``step(label)`` (a context that
+    counts one step and shows its label) work whether or not the bar is shown.
+
+    Parameters
+    ----------
+    total : int, float or None
+        Steps (an int shows "i/n") or an amount (a float shows a percentage).
+    description : str
+        Initial task description.
+    enabled : bool
+        False: nothing is shown.
+    prefix : str, optional
+        A bold label before the description (e.g. "study").
+    spinner : bool
+        A spinner column in front.
+    fields : mapping, optional
+        Custom task fields with initial values, each shown as "<value> <name>" (e.g. failed=0).
+    remaining : bool
+        A time-remaining column.
+    transient : bool
+        Remove the bar when done.
+    completed : int
+        Steps already done.
+    plain : bool
+        When enabled but stderr is not a terminal, print one line per :meth:`step` instead.
+    """
+
+    def __init__(self, total: float | None, description: str = "", enabled: bool = True, *, prefix: str | None = None,
+                 spinner: bool = False, fields: dict | None = None, remaining: bool = False, transient: bool = True,
+                 completed: int = 0, plain: bool = False):
+        self.total = total
+        self.description = description
+        self.enabled = bool(enabled)
+        self.prefix = prefix
+        self.spinner = spinner
+        self.fields = dict(fields or {})
+        self.remaining = remaining
+        self.transient = transient
+        self.completed = completed
+        self.plain = plain
+        self.i = 0
+        self._prog = None
+        self._task = None
+
+    @property
+    def shown(self) -> bool:
+        """True while the rich bar is displayed."""
+        return self._prog is not None
+
+    def __enter__(self) -> "ProgressBar":
+        if not self.enabled:
+            return self
+        try:
+            from rich.console import Console
+
+            console = Console(stderr=True)
+            if not console.is_terminal:
+                return self
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                SpinnerColumn,
+                TaskProgressColumn,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            text = f"[bold]{self.prefix}[/bold] {{task.description}}" if self.prefix else "{task.description}"
+            counted = isinstance(self.total, (int, np.integer))
+            columns = [SpinnerColumn()] if self.spinner else []
+            columns += [TextColumn(text), BarColumn(), MofNCompleteColumn() if counted else TaskProgressColumn()]
+            columns += [TextColumn(f"{{task.fields[{k}]}} {k}") for k in self.fields]
+            columns += [TimeElapsedColumn()] + ([TimeRemainingColumn()] if self.remaining else [])
+            prog = Progress(*columns, console=console, transient=self.transient)
+            prog.__enter__()
+            self._task = prog.add_task(self.description, total=self.total, completed=self.completed, **self.fields)
+            self._prog = prog
+        except Exception:  # pragma: no cover - rich missing or broken terminal
+            self._prog = None
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        if self._prog is not None:
+            prog, self._prog = self._prog, None
+            prog.__exit__(*exc)
+        return False
+
+    def advance(self, n: float = 1.0, **fields) -> None:
+        if self._prog is not None:
+            self._prog.update(self._task, advance=n, **fields)
+
+    def update(self, **fields) -> None:
+        if self._prog is not None:
+            self._prog.update(self._task, **fields)
+
+    @contextlib.contextmanager
+    def step(self, label: str):
+        """One counted step labelled ``label`` (plain lines "[ i/n] label …" when ``plain`` and no terminal)."""
+        self.i += 1
+        t0 = time.perf_counter()
+        lines = self.enabled and self.plain and self._prog is None
+        if self._prog is not None:
+            self._prog.update(self._task, description=label)
+        elif lines:
+            print(f"[{self.i:2d}/{self.total}] {label} …", file=sys.stderr, flush=True)
+        try:
+            yield
+        finally:
+            dt = time.perf_counter() - t0
+            if self._prog is not None:
+                self._prog.update(self._task, advance=1)
+            elif lines:
+                print(f"        done in {dt:.1f} s", file=sys.stderr, flush=True)
+
+
+def progress_bar(total: float | None, description: str, enabled: bool = True, **options) -> ProgressBar:
+    """A :class:`ProgressBar` (a context manager yielding itself); see there for ``options``."""
+    return ProgressBar(total, description, enabled, **options)

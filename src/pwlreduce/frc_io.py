@@ -1,0 +1,399 @@
+"""FRC files and datasets: CSV/netCDF writing and reading, and the error metric E(Ω) of Eq. (60).
+
+Works on any FRC result by duck typing — a sweep (:class:`~pwlreduce.frc.SweepResult`: ``omega``,
+``period``, ``maxima``, ``minima``, ``z_end``, ``output_names``, ``state_names``, ``method``,
+``attrs``) or a continuation (:class:`~pwlreduce.continuation.ContinuationResult`, which also has
+``branch``, ``stable``, ``special_points`` and its own ``to_dataset``) — so it imports neither
+:mod:`pwlreduce.frc` nor :mod:`pwlreduce.continuation`.  CSV files are written and read with the
+standard library and numpy; xarray is imported only for netCDF files and for
+:func:`to_dataset`/:func:`read_frc`/:func:`frc_error`, which return datasets.
+
+CSV header: ``omega,period,<state>_max,<state>_min,...`` (a continuation adds ``branch,stable``
+and writes its special points to ``<stem>.special.csv`` with the header ``kind,omega,index,branch``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = [
+    "result_column",
+    "model_attrs",
+    "to_dataset",
+    "write_frc",
+    "read_frc",
+    "read_frc_table",
+    "frc_error",
+    "frc_error_table",
+    "write_error",
+]
+
+
+# ------------------------------------------------------------------------------------------------
+# result helpers
+# ------------------------------------------------------------------------------------------------
+def result_column(res, name: str) -> np.ndarray:
+    """A CSV column of a result by name: ``omega``, ``period``, ``<state>_max``, ``<state>_min``.
+
+    Returns
+    -------
+    ndarray, shape (n_omega,)
+
+    Raises
+    ------
+    ParameterError
+        For an unknown column (the message lists the columns).
+    """
+    if name in ("omega", "period"):
+        return getattr(res, name)
+    stem, _, kind = name.rpartition("_")
+    if kind in ("max", "min") and stem in res.output_names:
+        i = res.output_names.index(stem)
+        return (res.maxima if kind == "max" else res.minima)[:, i]
+    raise ParameterError(f"unknown column {name!r}; columns: omega, period, " + ", ".join(
+        f"{s}_max, {s}_min" for s in res.output_names))
+
+
+def model_attrs(model) -> dict:
+    """Metadata of a model for a result's ``attrs``: model name, ε, params (JSON), variant, order."""
+    attrs = {}
+    sysm = getattr(model, "system", None)
+    if sysm is not None:
+        attrs["model"] = str(getattr(sysm, "name", ""))
+        attrs["eps"] = float(sysm.eps)
+        params = dict(getattr(sysm, "params", {}) or {})
+        if params:
+            attrs["params"] = json.dumps({str(k): float(v) for k, v in params.items()})
+    variant = getattr(model, "variant", None)
+    if variant is not None:
+        attrs["variant"] = str(variant)
+    order = getattr(model, "order", None)
+    if order is not None and getattr(model, "kind", "full") != "full":
+        attrs["order"] = str(order)
+    return attrs
+
+
+def _is_dataset(obj) -> bool:
+    return type(obj).__module__.split(".")[0] == "xarray"
+
+
+def _is_sweep(res) -> bool:
+    return getattr(res, "method", None) in ("sweep-up", "sweep-down") and hasattr(res, "z_end")
+
+
+# ------------------------------------------------------------------------------------------------
+# datasets
+# ------------------------------------------------------------------------------------------------
+def to_dataset(result):
+    """An ``xarray.Dataset`` with dimensions ``omega`` and ``state``.
+
+    Variables: ``maxima``, ``minima`` (omega, state), ``period`` (omega); for continuation results
+    also ``branch``, ``stable``, ``on_grid`` (omega), the Floquet multipliers
+    ``multiplier_real``/``multiplier_imag`` (omega, floquet), the orbit's initial state ``z0``
+    (omega, component), and the special points ``special_kind``, ``special_omega``,
+    ``special_index``, ``special_branch`` (special).
+    """
+    import xarray as xr
+
+    if isinstance(result, xr.Dataset):
+        return result
+    if hasattr(result, "to_dataset") and not _is_sweep(result):
+        return result.to_dataset()
+    ds = xr.Dataset(
+        {
+            "maxima": (("omega", "state"), np.asarray(result.maxima)),
+            "minima": (("omega", "state"), np.asarray(result.minima)),
+            "period": (("omega",), np.asarray(result.period, dtype=np.int64)),
+            "z_end": (("omega", "component"), np.asarray(result.z_end)),
+        },
+        coords={"omega": np.asarray(result.omega, float), "state": list(result.output_names),
+                "component": list(result.state_names)},
+        attrs={k: v for k, v in result.attrs.items()},
+    )
+    ds.attrs["method"] = result.method
+    return ds
+
+
+# ------------------------------------------------------------------------------------------------
+# columns, with or without xarray
+# ------------------------------------------------------------------------------------------------
+def _table(result) -> dict:
+    """The CSV content of a result or dataset: {"names", "cols", "special"} (special: rows or [])."""
+    names = ["omega", "period"]
+    if _is_dataset(result):
+        ds = result
+        cols = [ds["omega"].values, ds["period"].values]
+        for i, s in enumerate(ds["state"].values):
+            names += [f"{s}_max", f"{s}_min"]
+            cols += [ds["maxima"].values[:, i], ds["minima"].values[:, i]]
+        if "branch" in ds:
+            names += ["branch", "stable"]
+            cols += [ds["branch"].values, ds["stable"].values]
+        special = []
+        if "special_kind" in ds and ds.sizes.get("special", 0):
+            special = list(zip(ds["special_kind"].values, ds["special_omega"].values, ds["special_index"].values,
+                               ds["special_branch"].values))
+        return {"names": names, "cols": cols, "special": special}
+    # the arrays (and dtypes) to_dataset would store
+    cols = [np.asarray(result.omega, float), np.asarray(result.period, dtype=np.int64)]
+    maxima, minima = np.asarray(result.maxima), np.asarray(result.minima)
+    for i, s in enumerate(result.output_names):
+        names += [f"{s}_max", f"{s}_min"]
+        cols += [maxima[:, i], minima[:, i]]
+    special = []
+    if hasattr(result, "branch") and not _is_sweep(result):
+        names += ["branch", "stable"]
+        cols += [np.asarray(result.branch).astype(np.int64), np.asarray(result.stable).astype(bool)]
+        special = [(str(s.kind), float(s.omega), int(s.index), int(s.branch)) for s in result.special_points]
+    return {"names": names, "cols": cols, "special": special}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "True" if v else "False"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return repr(float(v)) if np.isfinite(v) else "nan"
+
+
+def _write_text(path: Path, lines: list[str]) -> None:
+    path.write_text("\n".join(lines) + "\n")
+
+
+# ------------------------------------------------------------------------------------------------
+# files
+# ------------------------------------------------------------------------------------------------
+def write_frc(result, path) -> Path:
+    """Write an FRC to ``path``: netCDF for ``.nc``, CSV for ``.csv`` (header ``omega,period,x1_max,...``).
+
+    A continuation CSV adds the columns ``branch,stable``; its special points (kind, Ω, row index,
+    branch) go to a second file ``<stem>.special.csv`` next to it.  A CSV is written without
+    xarray.
+
+    Raises
+    ------
+    ParameterError
+        For a suffix other than ``.csv`` or ``.nc``.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".nc":
+        out = to_dataset(result).copy()
+        for k, v in list(out.attrs.items()):
+            if isinstance(v, (bool, np.bool_)):
+                out.attrs[k] = int(v)
+            elif v is None:
+                del out.attrs[k]
+        if "stable" in out:
+            out["stable"] = out["stable"].astype(np.int8)
+            out["stable"].attrs["flag_values"] = "0: unstable, 1: stable"
+        if "on_grid" in out:
+            out["on_grid"] = out["on_grid"].astype(np.int8)
+        out.to_netcdf(path, engine="h5netcdf")
+        return path
+    if suffix != ".csv":
+        raise ParameterError(f"FRC output file must end in .csv or .nc, got {path.name!r}")
+    table = _table(result)
+    lines = [",".join(table["names"])]
+    for row in zip(*table["cols"]):
+        lines.append(",".join(_fmt(v) for v in row))
+    _write_text(path, lines)
+    if table["special"]:
+        sp = path.with_name(path.stem + ".special.csv")
+        rows = ["kind,omega,index,branch"]
+        for kd, om, ix, br in table["special"]:
+            rows.append(f"{kd},{_fmt(float(om))},{int(ix)},{int(br)}")
+        _write_text(sp, rows)
+    return path
+
+
+class FrcTable(dict):
+    """An FRC read from a CSV file as plain arrays (no xarray).
+
+    Keys: ``omega`` (n_omega,), ``state`` (list of names), ``maxima``/``minima`` (n_omega,
+    n_state), and where present ``period``, ``branch`` (int64) and ``stable`` (bool), each
+    (n_omega,).  ``source`` is the path.
+    """
+
+
+def read_frc_table(path) -> FrcTable:
+    """Read an FRC CSV written by :func:`write_frc` as plain arrays (see :class:`FrcTable`).
+
+    Raises
+    ------
+    ParameterError
+        For a file that is not such a CSV (the message names the problem).
+    OSError
+        If the file cannot be read.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        raise ParameterError(f"FRC file must end in .csv or .nc, got {path.name!r}")
+    text = path.read_text().strip().splitlines()
+    if not text:
+        raise ParameterError(f"FRC file {path} is empty")
+    header = [h.strip() for h in text[0].split(",")]
+    if header[:1] != ["omega"]:
+        raise ParameterError(f"FRC file {path}: the first column must be 'omega', got {header[:1]}")
+    rows = [line.split(",") for line in text[1:] if line.strip()]
+    if any(len(r) != len(header) for r in rows):
+        raise ParameterError(f"FRC file {path}: every row must have {len(header)} fields")
+    data = {h: [r[i].strip() for r in rows] for i, h in enumerate(header)}
+    states = [h[:-4] for h in header if h.endswith("_max") and f"{h[:-4]}_min" in header]
+    if not states:
+        raise ParameterError(f"FRC file {path}: no '<state>_max,<state>_min' columns")
+    out = FrcTable(
+        omega=np.array(data["omega"], dtype=float),
+        state=states,
+        maxima=np.array([data[f"{s}_max"] for s in states], dtype=float).T.reshape(-1, len(states)),
+        minima=np.array([data[f"{s}_min"] for s in states], dtype=float).T.reshape(-1, len(states)),
+        source=str(path),
+    )
+    if "period" in data:
+        out["period"] = np.array(data["period"], dtype=float).astype(np.int64)
+    if "branch" in data:
+        out["branch"] = np.array(data["branch"], dtype=float).astype(np.int64)
+    if "stable" in data:
+        out["stable"] = np.array([v.lower() in ("true", "1", "1.0") for v in data["stable"]])
+    return out
+
+
+def read_frc(path):
+    """Read an FRC written by :func:`write_frc` (CSV or netCDF) as an ``xarray.Dataset``."""
+    import xarray as xr
+
+    path = Path(path)
+    if path.suffix.lower() == ".nc":
+        ds = xr.load_dataset(path, engine="h5netcdf")
+        if "stable" in ds:
+            ds["stable"] = ds["stable"].astype(bool)
+        if "on_grid" in ds:
+            ds["on_grid"] = ds["on_grid"].astype(bool)
+        return ds
+    t = read_frc_table(path)
+    vars_ = {"maxima": (("omega", "state"), t["maxima"]), "minima": (("omega", "state"), t["minima"])}
+    for name in ("period", "branch", "stable"):
+        if name in t:
+            vars_[name] = (("omega",), t[name])
+    return xr.Dataset(vars_, coords={"omega": t["omega"], "state": t["state"]}, attrs={"source": t["source"]})
+
+
+# ------------------------------------------------------------------------------------------------
+# error metric (Eq. 60)
+# ------------------------------------------------------------------------------------------------
+def _amplitude_columns(src) -> dict:
+    """{"state", "omega", "maxima", "ok", "branched"} of a result, dataset, table or FRC file path."""
+    if isinstance(src, (str, Path)):
+        src = read_frc_table(src) if Path(src).suffix.lower() == ".csv" else read_frc(src)
+    if isinstance(src, FrcTable):
+        ok = np.ones(src["omega"].size, bool)
+        if "stable" in src:
+            ok &= src["stable"].astype(bool)
+        return {"state": list(src["state"]), "omega": src["omega"], "maxima": src["maxima"], "ok": ok,
+                "branched": "branch" in src}
+    ds = src if _is_dataset(src) else to_dataset(src)
+    ok = np.ones(ds["omega"].size, bool)
+    if "stable" in ds:
+        ok &= ds["stable"].values.astype(bool)
+    if "on_grid" in ds:
+        ok &= ds["on_grid"].values.astype(bool)
+    return {"state": [str(s) for s in ds["state"].values], "omega": ds["omega"].values, "maxima": ds["maxima"].values,
+            "ok": ok, "branched": "branch" in ds}
+
+
+def _amplitude_by_omega(cols: dict, state: str, rtol: float) -> dict:
+    """{rounded Ω key: (Ω, max of ``state``)}; several rows at one Ω (a continuation) → the largest stable one."""
+    if state not in cols["state"]:
+        raise ParameterError(f"state {state!r} is not in the FRC; states: {', '.join(cols['state'])}")
+    u = cols["maxima"][:, cols["state"].index(state)]
+    out: dict = {}
+    for w, v, good in zip(cols["omega"], u, cols["ok"]):
+        if not good:
+            continue
+        key = _omega_key(w, rtol)
+        if key not in out or v > out[key][1]:
+            out[key] = (float(w), float(v))
+    return out
+
+
+def _omega_key(w: float, rtol: float) -> int:
+    return int(round(float(w) / rtol))
+
+
+def frc_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dict:
+    """:func:`frc_error` as plain arrays: {"omega", "E", "u_ref", "u_other"} (each (n,)) and "attrs".
+
+    CSV inputs are read without xarray.
+    """
+    cols = [_amplitude_columns(x) for x in (ref, other)]
+    a, b = (_amplitude_by_omega(c, state, rtol) for c in cols)
+    if not any(c["branched"] for c in cols) and set(a) != set(b):
+        only_a = sorted(v[0] for k, v in a.items() if k not in b)[:3]
+        only_b = sorted(v[0] for k, v in b.items() if k not in a)[:3]
+        raise ParameterError(
+            "frc_error: the two FRCs are not on the same frequency grid "
+            f"(only in REF: {only_a}…, only in OTHER: {only_b}…); compute them on one grid"
+        )
+    keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
+    if not keys:
+        raise ParameterError("frc_error: the two FRCs have no frequency in common")
+    om = np.array([a[k][0] for k in keys])
+    u = np.array([a[k][1] for k in keys])
+    ut = np.array([b[k][1] for k in keys])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        E = (u - ut) / u
+    return {"omega": om, "E": E, "u_ref": u, "u_other": ut,
+            "attrs": {"state": state, "definition": "E = (u - u_tilde) / u (Eq. 60)"}}
+
+
+def frc_error(ref, other, state: str = "x1", *, rtol: float = 1e-9):
+    """The relative amplitude error E(Ω) = (u(Ω) − ũ(Ω)) / u(Ω) of Eq. (60).
+
+    u is the maximum of ``state`` over the recorded window in the reference FRC ``ref`` (the full
+    model), ũ the same in ``other`` (a ROM), on the frequencies the two have in common (matched to
+    ``rtol``·1 in Ω).  Sweeps must be on the same grid.  A continuation result contributes, at each
+    grid frequency, its largest *stable* maximum there.
+
+    Parameters
+    ----------
+    ref, other : SweepResult, ContinuationResult, xarray.Dataset, or path of an FRC file
+    state : str
+    rtol : float
+        Frequencies closer than this are the same grid point.
+
+    Returns
+    -------
+    xarray.Dataset
+        Variable ``E`` on dimension ``omega`` (also ``u_ref``, ``u_other``).
+    """
+    import xarray as xr
+
+    t = frc_error_table(ref, other, state, rtol=rtol)
+    return xr.Dataset({k: (("omega",), t[k]) for k in ("E", "u_ref", "u_other")}, coords={"omega": t["omega"]},
+                      attrs=t["attrs"])
+
+
+def write_error(err, path) -> Path:
+    """Write the error metric as CSV with columns ``omega,E`` (or netCDF for ``.nc``).
+
+    ``err``: the dataset of :func:`frc_error` or the dict of :func:`frc_error_table`.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".nc":
+        if not _is_dataset(err):
+            import xarray as xr
+
+            err = xr.Dataset({k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
+                             coords={"omega": err["omega"]}, attrs=err["attrs"])
+        err.to_netcdf(path, engine="h5netcdf")
+        return path
+    if path.suffix.lower() != ".csv":
+        raise ParameterError(f"error output file must end in .csv or .nc, got {path.name!r}")
+    lines = ["omega,E"] + [f"{_fmt(w)},{_fmt(e)}" for w, e in zip(np.asarray(err["omega"]), np.asarray(err["E"]))]
+    _write_text(path, lines)
+    return path
