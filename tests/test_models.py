@@ -150,3 +150,27 @@ def test_numeric_models_agree_with_set_values():
     b = bilinear_stiffness(k_minus=3.0)
     np.testing.assert_array_equal(a.K_minus.coef, b.K_minus.coef)
     assert a.K_minus.coef[0, 1, 0] == -3.0
+
+
+@pytest.mark.parametrize("name", ["bilinear-damping", "bilinear-stiffness"])
+def test_direct_numeric_form_equals_the_symbolic_one(name):
+    """The sympy-free builders of the paper's models give the systems of to_numeric, entry for entry."""
+    from pwlreduce.symbolic import to_numeric
+
+    spec = MODELS[name]
+    rng = np.random.default_rng(7)
+    defaults = spec.symbolic().parameter_values()
+    for trial in range(12):
+        values = {k: float(rng.uniform(0.2, 3.0)) for k in defaults} if trial else {}
+        eps = float(rng.uniform(0.005, 0.15))
+        a, b = spec.direct(eps, values), to_numeric(spec.symbolic(), values, eps)
+        for side in ("plus", "minus"):
+            np.testing.assert_array_equal(a.K(side).coef, b.K(side).coef)
+        np.testing.assert_array_equal(a.forcing.coef, b.forcing.coef)
+        np.testing.assert_array_equal(a.normal, b.normal)
+        assert (a.n_slow, a.eps, a.state_names, a.name) == (b.n_slow, b.eps, b.state_names, b.name)
+        assert list(a.params.items()) == list(b.params.items())
+    with pytest.raises(ParameterError, match=f"unknown parameter 'mass' for model '{name}'"):
+        spec.build(0.01, {"mass": 1.0})
+    with pytest.raises(ParameterError, match="must be a finite number"):
+        spec.build(0.01, {"m": float("nan")})

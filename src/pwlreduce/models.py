@@ -14,29 +14,18 @@ numeric builds reuse its lambdified template.
 from __future__ import annotations
 
 from functools import cache
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple
 
-import sympy
+import numpy as np
 
-from .errors import ParameterError
-from .symbolic import (
-    Omega,
-    R,
-    SymbolicSystem,
-    c,
-    c_minus,
-    c_plus,
-    epsilon,
-    k,
-    k_minus,
-    k_plus,
-    m,
-    state_symbols,
-    t,
-    to_numeric,
-)
 from .chain import CHAIN_EPS, chain, chain_from_values, chain_symbolic
+from .errors import ParameterError
+from .forcing import Forcing
+from .polynomial import EpsPoly
 from .system import CPWLSystem
+
+if TYPE_CHECKING:  # sympy is imported only where symbolic work is done
+    from .symbolic import SymbolicSystem
 
 __all__ = [
     "bilinear_damping_symbolic",
@@ -58,6 +47,10 @@ def bilinear_damping_symbolic() -> SymbolicSystem:
     switching h = y2 (Eq. 7), damping c⁺ for y2 ≥ 0 and c⁻ otherwise (Eq. 3); road r(t) = R sin Ωt.
     Defaults (42): c_plus = 0.1, c_minus = 0.5, m = k = R = 1.
     """
+    import sympy
+
+    from .symbolic import Omega, R, SymbolicSystem, c_minus, c_plus, epsilon, k, m, state_symbols, t
+
     (x1, x2), (y1, y2) = state_symbols(2, 2)
     r = R * sympy.sin(Omega * t)
 
@@ -93,6 +86,10 @@ def bilinear_stiffness_symbolic() -> SymbolicSystem:
     road r(t) = R sin Ωt enters through ṙ = R Ω cos Ωt.
     Defaults (59): k_plus = 1 (= k), k_minus = 2 (= 2k), k = 1, c = 0.1, m = 1, R = 1.
     """
+    import sympy
+
+    from .symbolic import Omega, R, SymbolicSystem, c, k, k_minus, k_plus, m, state_symbols, t
+
     (x1, x2), (y1, y2) = state_symbols(2, 2)
     r_dot = sympy.diff(R * sympy.sin(Omega * t), t)
 
@@ -115,6 +112,80 @@ def bilinear_stiffness_symbolic() -> SymbolicSystem:
     )
 
 
+# -- direct numeric forms (no sympy) --------------------------------------------------------------
+#: the paper models' parameters and defaults, sorted by name like SymbolicSystem.params
+_DAMPING_DEFAULTS = {"R": 1.0, "c_minus": 0.5, "c_plus": 0.1, "k": 1.0, "m": 1.0}
+_STIFFNESS_DEFAULTS = {"R": 1.0, "c": 0.1, "k": 1.0, "k_minus": 2.0, "k_plus": 1.0, "m": 1.0}
+
+
+def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any] | None) -> dict[str, float]:
+    """Defaults overridden by ``values``, checked like :meth:`SymbolicSystem.parameter_values`."""
+    out = dict(defaults)
+    for key, value in dict(values or {}).items():
+        name = str(getattr(key, "name", key))
+        if name not in out:
+            hint = ""
+            if name in ("eps", "epsilon"):
+                hint = " (ε is not a model parameter: pass it as argument 'eps')"
+            elif name in ("Omega", "omega"):
+                hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
+            raise ParameterError(
+                f"unknown parameter '{name}' for model '{model}'{hint}; valid parameters: {', '.join(out)}"
+            )
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number):
+            raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
+        out[name] = number
+    return out
+
+
+def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
+    """The numeric form of :func:`bilinear_damping_symbolic` (Eq. 6) without sympy.
+
+    K± = K0 + ε K1 + ε² K2 on z = (x1, x2, y1, y2); the ε-terms come from the ε y1 in the body
+    spring and the (1 + ε) of the wheel row; forcing −(k/m) R sin Ωt in the last row.
+    """
+    p = _values("bilinear-damping", _DAMPING_DEFAULTS, values)
+    inv_m = p["m"] ** -1.0  # the arithmetic of the lambdified symbolic form: bit-identical entries
+    km = p["k"] * inv_m
+
+    def K(cd):
+        cm = cd * inv_m
+        K = np.zeros((3, 4, 4))
+        K[0] = [[0, 1, 0, 0], [-km, 0, 0, -cm], [0, 1, 0, -1], [-km, 0, km, -cm]]
+        K[1, 1, 2] = km
+        K[1, 3] = [-km, 0, km, -cm]
+        K[2, 3, 2] = km
+        return EpsPoly(K)
+
+    coef = np.zeros((1, 1, 4, 3))
+    coef[0, 0, 3, 2] = -km * p["R"]
+    return CPWLSystem(2, K(p["c_plus"]), K(p["c_minus"]), Forcing(coef), np.array([0.0, 0.0, 0.0, 1.0]), eps,
+                      state_names=("x1", "x2", "y1", "y2"), params=p, name="bilinear-damping")
+
+
+def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
+    """The numeric form of :func:`bilinear_stiffness_symbolic` (Eq. 45) without sympy.
+
+    K± on z = (x1, x2, y1, y2) (no ε-terms); forcing −R Ω cos Ωt (the road velocity ṙ) in row y1.
+    """
+    p = _values("bilinear-stiffness", _STIFFNESS_DEFAULTS, values)
+    inv_m = p["m"] ** -1.0  # the arithmetic of the lambdified symbolic form: bit-identical entries
+    cm, km = p["c"] * inv_m, p["k"] * inv_m
+
+    def K(ks):
+        sm = ks * inv_m
+        return EpsPoly(np.array([[[0, 1, 0, -1], [-sm, -cm, 0, cm], [0, 0, 0, 1], [sm, cm, -km, -cm]]], dtype=float))
+
+    coef = np.zeros((1, 2, 4, 3))
+    coef[0, 1, 2, 1] = -p["R"]
+    return CPWLSystem(2, K(p["k_plus"]), K(p["k_minus"]), Forcing(coef), np.array([1.0, 0.0, 0.0, 0.0]), eps,
+                      state_names=("x1", "x2", "y1", "y2"), params=p, name="bilinear-stiffness")
+
+
 class ModelSpec(NamedTuple):
     """A registered model: its symbolic constructor, default ε and a one-line description.
 
@@ -128,12 +199,22 @@ class ModelSpec(NamedTuple):
     eps: float
     description: str
     numeric: Callable[[float, Mapping[str, Any]], CPWLSystem] | None = None
+    direct: Callable[[float, Mapping[str, Any]], CPWLSystem] | None = None
 
     def build(self, eps: float | None = None, values: Mapping[str, Any] | None = None) -> CPWLSystem:
-        """The numeric system at ``eps`` (default: the model's) with parameter overrides ``values``."""
+        """The numeric system at ``eps`` (default: the model's) with parameter overrides ``values``.
+
+        ``direct``, when given, is a sympy-free builder of the same system as ``symbolic`` (so that
+        commands that need only numbers do not import sympy); it must agree with
+        :func:`~pwlreduce.symbolic.to_numeric` of ``symbolic()`` (tests/test_models.py checks it).
+        """
         eps = self.eps if eps is None else eps
         if self.numeric is not None:
             return self.numeric(eps, dict(values or {}))
+        if self.direct is not None:
+            return self.direct(eps, dict(values or {}))
+        from .symbolic import to_numeric
+
         return to_numeric(self.symbolic(), values, eps)
 
     def symbolic_for(self, values: Mapping[str, Any] | None = None) -> tuple[SymbolicSystem, dict[str, Any]]:
@@ -160,11 +241,13 @@ MODELS: Mapping[str, ModelSpec] = {
         bilinear_damping_symbolic,
         0.1,
         "quarter car with bilinear damping c± (Sects. 2, 4; Eqs. 1–6, parameters 42, ε = 0.1 of Fig. 7)",
+        direct=_bilinear_damping_direct,
     ),
     "bilinear-stiffness": ModelSpec(
         bilinear_stiffness_symbolic,
         0.01,
         "oscillator with bilinear stiffness k± (Sect. 5; Eqs. 43–46, parameters 59, ε = 0.01 of Fig. 11)",
+        direct=_bilinear_stiffness_direct,
     ),
     "chain": ModelSpec(
         chain_symbolic,

@@ -48,6 +48,8 @@ from typing import Any, Callable
 import numpy as np
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
+from ._util import ProgressBar, single_blas
+
 __all__ = [
     "FIGURES",
     "VERDICTS",
@@ -348,57 +350,9 @@ def _g(x, digits: int = 4) -> str:
 # ------------------------------------------------------------------------------------------------
 # progress
 # ------------------------------------------------------------------------------------------------
-class _Progress:
-    """A rich progress display of the steps on stderr (plain lines when stderr is not a terminal)."""
-
-    def __init__(self, n_steps: int, enabled: bool):
-        self.n = n_steps
-        self.i = 0
-        self.enabled = enabled
-        self._prog = None
-        self._task = None
-
-    def __enter__(self):
-        if not self.enabled:
-            return self
-        try:
-            from rich.console import Console
-
-            console = Console(stderr=True)
-            if console.is_terminal:
-                from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-                self._prog = Progress(
-                    SpinnerColumn(), TextColumn("[bold]reproduce[/bold] {task.description}"), BarColumn(),
-                    MofNCompleteColumn(), TimeElapsedColumn(), console=console, transient=False,
-                )
-                self._prog.__enter__()
-                self._task = self._prog.add_task("", total=self.n)
-        except Exception:  # pragma: no cover - rich missing or broken terminal
-            self._prog = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._prog is not None:
-            self._prog.__exit__(*exc)
-        return False
-
-    @contextlib.contextmanager
-    def step(self, label: str):
-        self.i += 1
-        t0 = time.perf_counter()
-        if self._prog is not None:
-            self._prog.update(self._task, description=label)
-        elif self.enabled:
-            print(f"[{self.i:2d}/{self.n}] {label} …", file=sys.stderr, flush=True)
-        try:
-            yield
-        finally:
-            dt = time.perf_counter() - t0
-            if self._prog is not None:
-                self._prog.update(self._task, advance=1)
-            elif self.enabled:
-                print(f"        done in {dt:.1f} s", file=sys.stderr, flush=True)
+def _Progress(n_steps: int, enabled: bool) -> ProgressBar:
+    """The progress display of the steps on stderr (plain lines when stderr is not a terminal)."""
+    return ProgressBar(n_steps, "", enabled, prefix="reproduce", spinner=True, transient=False, plain=True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1700,15 +1654,6 @@ _STEPS: tuple[tuple[str, Callable[[_Context], None]], ...] = (
 )
 
 
-def _blas_single_thread():
-    """Limit BLAS to one thread: the matrices are tiny and OpenBLAS threads only add latency."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Settings | None = None,
               write_report: bool = True) -> Reproduction:
     """Reproduce the paper's computed figures, the data behind them and the claims report.
@@ -1741,7 +1686,7 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
     n_steps = len(_STEPS) + (1 if write_report else 0)
     rc = {"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.framealpha": 0.85,
           "savefig.bbox": "tight", "pdf.fonttype": 42}
-    with _blas_single_thread(), matplotlib.rc_context(rc), _Progress(n_steps, progress) as bar, \
+    with single_blas(), matplotlib.rc_context(rc), _Progress(n_steps, progress) as bar, \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for label, func in _STEPS:

@@ -59,6 +59,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from ._util import ProgressBar, count_range, step_range
 from .errors import ParameterError
 
 __all__ = [
@@ -86,16 +87,6 @@ _EPS_NAMES = ("eps", "epsilon")
 
 
 # -- grid and ranges -------------------------------------------------------------------------------
-def _float(text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ParameterError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise ParameterError(f"{what} must be a finite number, got {text!r}")
-    return value
-
-
 @dataclass(frozen=True)
 class GridAxis:
     """One axis of a study grid.
@@ -152,45 +143,22 @@ def parse_grid(text: str) -> GridAxis:
     name, sep, rng = str(text).partition("=")
     if not sep or not name.strip() or not rng.strip():
         raise ParameterError(f"grid: expected NAME=START:STOP:COUNT, got {text!r}")
-    rng = rng.strip()
-    if ":" in rng:
-        parts = rng.split(":")
-        if len(parts) != 3:
-            raise ParameterError(f"grid: expected NAME=START:STOP:COUNT, got {text!r}")
-        start = _float(parts[0], f"grid {name.strip()!r}: START")
-        stop = _float(parts[1], f"grid {name.strip()!r}: STOP")
-        count = _float(parts[2], f"grid {name.strip()!r}: COUNT")
-        if not count.is_integer() or count < 1:
-            raise ParameterError(f"grid {name.strip()!r}: COUNT must be an integer ≥ 1, got {parts[2]!r}")
-        if count == 1 and start != stop:
-            raise ParameterError(f"grid {name.strip()!r}: COUNT = 1 needs START = STOP, got {rng!r}")
-        values = np.linspace(start, stop, int(count))
-    else:
-        values = [_float(v, f"grid {name.strip()!r}: value") for v in rng.split(",") if v.strip()]
-    return GridAxis(name.strip(), tuple(values))
+    if ":" in rng and len(rng.split(":")) != 3:
+        raise ParameterError(f"grid: expected NAME=START:STOP:COUNT, got {text!r}")
+    return GridAxis(name.strip(), tuple(count_range(rng, f"grid {name.strip()!r}")))
 
 
 def parse_range(text: str) -> np.ndarray:
     """``START:STOP:STEP`` → START, START + STEP, … up to STOP (included when it lies on the
-    grid, to 1e-9 of a step); a single number gives one value; ``V1,V2,...`` the listed values."""
-    text = str(text).strip()
-    if ":" not in text:
-        vals = [_float(v, "omega") for v in text.split(",") if v.strip()]
-        if not vals:
-            raise ParameterError(f"omega: expected START:STOP:STEP, got {text!r}")
-        out = np.array(vals)
-    else:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ParameterError(f"omega: expected START:STOP:STEP, got {text!r}")
-        start, stop, step = (_float(p, f"omega {w}") for p, w in zip(parts, ("START", "STOP", "STEP")))
-        if step <= 0 or stop < start:
-            raise ParameterError(f"omega: need STEP > 0 and STOP ≥ START, got {text!r}")
-        n = int(math.floor((stop - start) / step + 1e-9)) + 1
-        out = start + step * np.arange(n)
-    if np.any(out <= 0):
-        raise ParameterError(f"omega: frequencies must be > 0, got {text!r}")
-    return out
+    grid); a single number gives one value; ``V1,V2,...`` the listed values (all > 0).
+
+    The frequency-grid parser of ``pwlreduce frc`` (:func:`pwlreduce._util.step_range`).
+
+    Returns
+    -------
+    ndarray, shape (n_omega,)
+    """
+    return step_range(text, "omega", allow_list=True, down_hint=False)
 
 
 _SYSTEM_FILES: dict = {}
@@ -813,25 +781,6 @@ class _DaskRunner:
             self.client = None
 
 
-def _progress(enabled: bool, total: int, completed: int):
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    progress = Progress(
-        TextColumn("[bold]study[/bold]"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[failed]} failed"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        disable=not enabled,
-        transient=False,
-    )
-    task = progress.add_task("study", total=total, completed=completed, failed=0)
-    return progress, task
-
-
 def run_study(
     spec: StudySpec,
     out: str | os.PathLike | None = None,
@@ -858,7 +807,7 @@ def run_study(
         Address ``tcp://HOST:PORT`` of an existing Dask scheduler (or a connected Client): the
         points are submitted there instead of a local pool.
     progress : bool
-        Show a rich progress bar on stderr.
+        Show a rich progress bar on stderr (on a terminal only).
     resume : bool
         If ``out`` exists and holds the same study, skip its points with status ``"ok"``.  With
         False an existing file is overwritten.
@@ -922,12 +871,12 @@ def run_study(
     n_failed = 0
     try:
         runner.start()
-        bar, task = _progress(progress, spec.n_points, len(done))
-        with bar:
+        with ProgressBar(spec.n_points, "", progress, prefix="study", fields={"failed": 0}, remaining=True,
+                         transient=False, completed=len(done)) as bar:
             for result in runner:
                 store.put(result)
                 n_failed += result.status != STATUS_OK
-                bar.update(task, advance=1, failed=n_failed)
+                bar.advance(1, failed=n_failed)
                 if on_point is not None:
                     on_point(result)
                 if path is not None and time.perf_counter() - last >= checkpoint:
