@@ -28,7 +28,6 @@ from typing import Any, Sequence
 import numpy as np
 
 from ._util import integer
-from .convergence import check_convergence
 from .errors import ParameterError, PwlReduceError
 from .system import SIDES, CPWLSystem
 
@@ -123,6 +122,8 @@ def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, *
     rt = model.runtime(omega)
     jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
     continuous = jumps["max_field_jump"] <= JUMP_RTOL
+    from .convergence import check_convergence  # scipy and cvxpy: only when checking
+
     res = check_convergence(model, omega=omega, **lmi_options)
     return {
         "continuous": bool(continuous),
@@ -305,9 +306,9 @@ def run_check(args, system: CPWLSystem | None = None) -> int:
     import json
 
     if system is None:
-        from .cli import _load_model_system
+        from .catalog import load_numeric
 
-        _, system = _load_model_system(args)
+        system = load_numeric(args)
     report = check_system(system, order=getattr(args, "order", 1))
     if getattr(args, "json", False):
         print(json.dumps(report, indent=2, ensure_ascii=False))

@@ -17,7 +17,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["write_report", "render_markdown", "render_html", "build_blocks"]
+__all__ = ["write_report", "render_markdown", "render_html", "build_blocks", "FIGURES", "EXTRA_FIGURES", "VERDICTS"]
+
+#: the paper's figures that show a computed result, in order (:mod:`pwlreduce.reproduce` computes them)
+FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
+
+#: figures beyond the paper, in their own section of the report
+EXTRA_FIGURES = ("orders",)
+
+#: the allowed verdicts of a claim
+VERDICTS = ("agrees", "partly", "disagrees")
 
 _TITLE = "Reproduction of “Model reduction of a periodically forced slow–fast continuous piecewise linear system”"
 _VERDICT_COLOR = {"agrees": "#1a7f37", "partly": "#9a6700", "disagrees": "#cf222e"}
@@ -64,8 +73,6 @@ def _fmt_time(seconds: float) -> str:
 
 def build_blocks(rep) -> list:
     """The report as a list of blocks (see the module docstring)."""
-    from .reproduce import EXTRA_FIGURES, FIGURES, VERDICTS
-
     st = rep.settings
     counts = rep.verdict_counts()
     blocks: list = [_Heading(1, _TITLE)]

@@ -49,6 +49,7 @@ import numpy as np
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
 from ._util import ProgressBar, single_blas
+from .report import EXTRA_FIGURES, FIGURES, VERDICTS
 
 __all__ = [
     "FIGURES",
@@ -69,14 +70,9 @@ __all__ = [
     "verdict_equal",
 ]
 
-#: the paper's figures that show a computed result, in order
-FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
-
-#: figures beyond the paper, in their own section of the report
-EXTRA_FIGURES = ("orders",)
-
-#: the allowed verdicts of a claim
-VERDICTS = ("agrees", "partly", "disagrees")
+# FIGURES (the paper's figures that show a computed result), EXTRA_FIGURES (beyond the paper)
+# and VERDICTS (of a claim) are defined in pwlreduce.report, which renders them: the report sits
+# below this module (no import cycle)
 
 #: the paper's line colours: full black, min blue, max orange, discontinuous yellow, critical green
 COLORS = {

@@ -161,24 +161,6 @@ def parse_range(text: str) -> np.ndarray:
     return step_range(text, "omega", allow_list=True, down_hint=False)
 
 
-_SYSTEM_FILES: dict = {}
-
-
-def _system_file(path):
-    """A system file read once per process (and again when it changes on disk)."""
-    from .systemfile import read_system_file
-
-    p = Path(path)
-    try:
-        key = (str(p.resolve()), p.stat().st_mtime_ns)
-    except OSError:
-        return read_system_file(p)  # raises the OSError with the file name
-    if key not in _SYSTEM_FILES:
-        _SYSTEM_FILES.clear()
-        _SYSTEM_FILES[key] = read_system_file(p)
-    return _SYSTEM_FILES[key]
-
-
 # -- the study definition -------------------------------------------------------------------------------
 def _jsonable(value):
     if isinstance(value, (np.floating, np.integer)):
@@ -269,7 +251,7 @@ class StudySpec:
         object.__setattr__(self, "sweep", {str(k): _jsonable(v) for k, v in dict(self.sweep).items()})
         _sweep_options(self.sweep)  # validates the options
         if self.model is not None:
-            from .models import get_model
+            from .catalog import get_model
 
             get_model(self.model)  # validates the name
 
@@ -296,15 +278,9 @@ class StudySpec:
 
     # -- the system at one point ---------------------------------------------------------------------
     def _source(self):
-        if self.model is not None:
-            from .models import get_model
+        from .catalog import system_builder
 
-            spec = get_model(self.model)
-            return spec.eps, lambda eps, values: spec.build(eps, values)
-        from .symbolic import to_numeric
-
-        sf = _system_file(self.system_file)
-        return sf.eps, lambda eps, values: to_numeric(sf.system, values, eps)
+        return system_builder(self.model, self.system_file)
 
     def system_at(self, index: Sequence[int]):
         """The numeric :class:`~pwlreduce.system.CPWLSystem` at a grid index."""

@@ -1,0 +1,137 @@
+"""The ``pwlreduce`` command line: a thin layer over the library.
+
+Structure (for adding sub-commands)
+-----------------------------------
+One module per sub-command (:mod:`.derive`, :mod:`.study`, :mod:`.check`, :mod:`.simulate`,
+:mod:`.frc`, :mod:`.error`, :mod:`.reproduce`), each with a function ``add(subparsers)`` that adds
+its parser and sets ``func`` to the function that runs it::
+
+    def _add_simulate(subparsers):
+        p = subparsers.add_parser("simulate", help="...", **_PARSER_KW)
+        _common_model_args(p)                 # MODEL | --system FILE, --set, --eps, --order
+        p.add_argument(...)
+        p.set_defaults(func=_cmd_simulate)
+
+    def _cmd_simulate(args) -> int:
+        from ..simulate import simulate       # heavy imports here, not at module level
+        system = _load_system(args)
+        ...
+        return 0
+
+    add = _add_simulate
+
+and listed in :data:`_SUBCOMMANDS` below (an extension may also register an adder with
+:func:`subcommand`).  The command function returns the exit code.  It may raise any library
+error: :func:`main` turns every :class:`~pwlreduce.errors.PwlReduceError`, ``ValueError`` and
+``OSError`` into one line ``pwlreduce: error: <message>`` on stderr and exit code 2 (never a
+traceback; ``--debug`` re-raises), and prints every warning as one line
+``pwlreduce: warning: <message>``.  Usage errors found by argparse are reported the same way.
+Helpers (:mod:`._common`): ``_common_model_args``, ``_load_model_system`` (symbolic and numeric),
+``_load_system`` (numeric only), ``_set_values``, ``_print_json``, ``_PARSER_KW``.
+
+Start-up time: the parser is built without importing sympy, numba, matplotlib, xarray, cvxpy or
+dask; every command imports what it needs inside its command function.  These function-local
+imports are for start-up time (``pwlreduce --help`` and argument errors stay fast), not to hide
+import cycles: there are none (tests/test_layers.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from typing import Callable
+
+from .. import __version__
+from .._util import single_blas
+from ..errors import PwlReduceError
+from . import check, derive, error, frc, reproduce, simulate, study
+from ._common import (  # noqa: F401  (the helpers of the module docstring, for extensions and tests)
+    _PARSER_KW,
+    PROG,
+    LoadedModel,
+    _ArgumentParser,
+    _common_model_args,
+    _eps_defaults_text,
+    _error,
+    _HelpFormatter,
+    _load_model_system,
+    _load_system,
+    _model_choice,
+    _model_epilog,
+    _os_message,
+    _print_json,
+    _set_values,
+    _show_warning,
+    _UsageError,
+)
+
+__all__ = ["main", "build_parser", "subcommand"]
+
+#: sub-command adders, in the order they appear in ``--help``
+_SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    derive.add,
+    study.add,
+    check.add,
+    simulate.add,
+    frc.add,
+    error.add,
+    reproduce.add,
+]
+
+
+def subcommand(adder: Callable[[argparse._SubParsersAction], None]):
+    """Register a function that adds one sub-command parser (see the module docstring)."""
+    _SUBCOMMANDS.append(adder)
+    return adder
+
+
+# -- parser and main ---------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (every registered sub-command)."""
+    parser = _ArgumentParser(
+        prog=PROG,
+        description="Model order reduction of slow–fast continuous piecewise-linear (CPWL) systems.",
+        epilog=_eps_defaults_text(),
+        formatter_class=_HelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks of errors (for bug reports)")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for adder in _SUBCOMMANDS:
+        adder(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 2 bad input)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        return _error(str(exc))
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else 0
+    # every matrix here is small: BLAS threads only add overhead (parallel studies use processes)
+    with warnings.catch_warnings(), single_blas():
+        warnings.simplefilter("default")
+        warnings.showwarning = _show_warning
+        try:
+            return int(args.func(args) or 0)
+        except BrokenPipeError:
+            # output piped into a closed reader (e.g. `| head`): stop quietly
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 1
+        except KeyboardInterrupt:
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            return 130
+        except (PwlReduceError, ValueError) as exc:
+            if args.debug:
+                raise
+            return _error(str(exc) or type(exc).__name__)
+        except OSError as exc:
+            if args.debug:
+                raise
+            return _error(_os_message(exc))

@@ -1,0 +1,238 @@
+"""Shared pieces of the command line: the parser class, argument types, the model arguments,
+the loaders and the one-line error and warning output.
+
+Imports only the standard library and light pwlreduce modules at module level (see the package
+docstring).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from typing import Callable
+
+from .._util import integer, positive_float
+from ..catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values
+from ..errors import ParameterError
+
+__all__ = ["PROG", "LoadedModel"]
+
+PROG = "pwlreduce"
+
+class _UsageError(Exception):
+    """A command-line usage error found by argparse."""
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-line errors: raises :class:`_UsageError` instead of printing usage."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the line breaks of descriptions and epilogs (so the ε-defaults line stays whole)."""
+
+    def __init__(self, prog):
+        super().__init__(prog, max_help_position=30)
+
+
+#: keyword arguments for every sub-parser
+_PARSER_KW = {"formatter_class": _HelpFormatter}
+
+
+# -- registry helpers --------------------------------------------------------------------------
+def _models():
+    from ..catalog import MODELS
+
+    return MODELS
+
+
+def _eps_defaults_text() -> str:
+    """'ε defaults: 0.1 for bilinear-damping and 0.01 for bilinear-stiffness ...' from the registry."""
+    items = [f"{spec.eps:g} for {name}" for name, spec in _models().items()]
+    listed = items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+    return (
+        f"ε defaults: {listed} (the values of the paper's main figures);\n"
+        "with --system FILE the file's 'eps'. --eps E overrides the default."
+    )
+
+
+def _model_epilog() -> str:
+    lines = ["models:"]
+    for name, spec in _models().items():
+        lines.append(f"  {name:<20} {spec.description}")
+    return "\n".join(lines) + "\n\n" + _eps_defaults_text()
+
+
+# -- argument types ----------------------------------------------------------------------------
+def _model_name(text: str) -> str:
+    models = _models()
+    name = text.strip().lower().replace("_", "-")
+    if name in models:
+        return name
+    hint = ""
+    if text.endswith(".toml") or os.path.sep in text:
+        hint = f"; to read a system file use --system {text}"
+    raise argparse.ArgumentTypeError(
+        f"unknown model {text!r}; valid models: {', '.join(models)} (or give --system FILE){hint}"
+    )
+
+
+_ASSIGN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _assignments(text: str) -> list[tuple[str, float]]:
+    """``NAME=VALUE`` or ``a=1,b=2`` → [(name, value), ...]."""
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, sep, value = part.partition("=")
+        name, value = name.strip(), value.strip()
+        if not sep or not _ASSIGN_NAME.match(name) or not value:
+            raise argparse.ArgumentTypeError(
+                f"expected NAME=VALUE (or comma-separated a=1,b=2), got {part!r}"
+            )
+        try:
+            number = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"value of {name!r} must be a number, got {value!r}") from None
+        if number != number or number in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"value of {name!r} must be a finite number, got {value!r}")
+        out.append((name, number))
+    if not out:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return out
+
+
+def _positive_float(text: str) -> float:
+    try:
+        return positive_float(None, None, text)
+    except ParameterError:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}") from None
+
+
+def _integer(minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer ≥ ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            return integer(None, None, int(text), minimum)
+        except (ValueError, ParameterError):
+            raise argparse.ArgumentTypeError(f"must be an integer ≥ {minimum}, got {text!r}") from None
+
+    return parse
+
+
+def _order(text: str):
+    from ..manifolds import parse_order
+
+    try:
+        return parse_order(text.strip())
+    except ParameterError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer or 'exact', got {text!r}") from None
+
+
+# -- shared model arguments --------------------------------------------------------------------
+def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, order_default=1) -> None:
+    """Add ``MODEL`` | ``--system FILE``, ``--set NAME=VALUE``, ``--eps E`` and (optionally) ``--order``.
+
+    Read them back with :func:`_load_model_system` and :func:`_set_values`.
+    """
+    models = ", ".join(_models())
+    group = parser.add_argument_group("model selection")
+    group.add_argument(
+        "model",
+        nargs="?",
+        metavar="MODEL",
+        type=_model_name,
+        help=f"a built-in model: {models}",
+    )
+    group.add_argument(
+        "--model", dest="model_option", metavar="MODEL", type=_model_name, default=None,
+        help="the same as the positional MODEL (e.g. --model chain --set n_slow=4,n_fast=2)",
+    )
+    group.add_argument("--system", metavar="FILE", help="read the system from a TOML file instead (see examples/*.toml)")
+    group.add_argument(
+        "--set",
+        metavar="NAME=VALUE",
+        action="append",
+        type=_assignments,
+        default=[],
+        help="override a parameter (repeatable; also comma-separated: a=1,b=2)",
+    )
+    group.add_argument(
+        "--eps", metavar="E", type=_positive_float, default=None, help="ε (default: the model's, see below)"
+    )
+    if order:
+        group.add_argument(
+            "--order",
+            metavar="N|exact",
+            type=_order,
+            default=order_default,
+            help=f"order in ε of the slow half-manifolds (default {order_default}); 'exact' where supported",
+        )
+
+
+def _set_values(args) -> dict[str, float]:
+    """The ``--set`` assignments as {name: value} (a later assignment wins)."""
+    return set_values(args)
+
+
+def _model_choice(args) -> tuple[str | None, str | None]:
+    """(MODEL, --system FILE) of the common model arguments: exactly one of them is given."""
+    return model_choice(args)
+
+
+def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
+    """The SymbolicSystem and the numeric CPWLSystem chosen by the common model arguments.
+
+    ε is ``--eps``, else the model's default (the registry's, or the system file's ``eps``).  The
+    symbolic system of a generated model (the chain) is built only with ``symbolic=True``.  For a
+    system file without ``eps``, ``require_eps=False`` uses a placeholder (for commands whose
+    output does not depend on ε); otherwise it is an error.  (:func:`pwlreduce.catalog.load_model_system`.)
+
+    Raises
+    ------
+    ParameterError
+        For neither or both of MODEL and --system, an unknown parameter in --set, or no ε.
+    SystemFileError, ContinuityError, OSError
+        From reading the system file.
+    """
+    return load_model_system(args, require_eps=require_eps, symbolic=symbolic)
+
+
+def _load_system(args, require_eps: bool = True):
+    """The numeric CPWLSystem of the common model arguments (no symbolic form; no sympy for a
+    built-in model): :func:`pwlreduce.catalog.load_numeric`."""
+    return load_numeric(args, require_eps=require_eps)
+
+
+def _print_json(obj) -> None:
+    """Print one JSON document on stdout."""
+    print(json.dumps(obj, indent=2, ensure_ascii=False))
+
+
+# -- one-line errors and warnings ------------------------------------------------------------
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
+
+
+def _error(message: str) -> int:
+    print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
+    return 2
+
+
+def _os_message(exc: OSError) -> str:
+    if exc.filename is not None and exc.strerror:
+        return f"cannot read {exc.filename}: {exc.strerror}"
+    return str(exc) or type(exc).__name__

@@ -1,0 +1,177 @@
+"""``pwlreduce derive``: closed-form manifolds and the reduced models' subsystem tables (sympy)."""
+
+from __future__ import annotations
+
+from ._common import _PARSER_KW, _common_model_args, _load_model_system, _model_epilog, _print_json, _set_values
+
+# -- derive ------------------------------------------------------------------------------------
+_SIDE_SIGN = {"plus": "+", "minus": "-"}
+
+
+def _add_derive(subparsers) -> None:
+    p = subparsers.add_parser(
+        "derive",
+        help="closed-form manifolds h_c±, h_1± and the reduced models' subsystem tables",
+        description=(
+            "Print the critical half-manifolds h_c± (Eq. 61) and the first-order terms h_1± (Eq. 15) of\n"
+            "the slow half-manifolds y = h_c± + ε h_1± + …, in the model's own coordinates and symbolic\n"
+            "in its parameters (--set substitutes numbers), and the linear subsystems of the min- and\n"
+            "max-matched reduced models (Tables 1 and 2)."
+        ),
+        epilog=_model_epilog(),
+        **_PARSER_KW,
+    )
+    _common_model_args(p)
+    p.add_argument(
+        "--omega",
+        type=float,
+        default=1.0,
+        metavar="W",
+        help="forcing frequency of the numeric exact manifold printed with --order exact (default 1)",
+    )
+    out = p.add_argument_group("output").add_mutually_exclusive_group()
+    out.add_argument("--latex", action="store_true", help="print the formulas as LaTeX")
+    out.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object {states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...]}",
+    )
+    p.set_defaults(func=_cmd_derive)
+
+
+def _tidy(expr, slow) -> sympy.Expr:
+    import sympy
+
+    e = sympy.expand(expr)
+    trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
+    return sympy.collect(e, list(slow) + trig, func=sympy.factor)
+
+
+def _substitute(expr, subs, slow):
+    new = expr.xreplace(subs)
+    return expr if new == expr else _tidy(new, slow)
+
+
+def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
+    """{'plus': [h_0, h_1, ...], 'minus': [...]} with ``values`` substituted (exact decimals)."""
+    import sympy
+
+    from ..symbolic import slow_manifold_terms
+
+    subs = {}
+    if values:
+        sym.parameter_values(values)  # validates the names (ParameterError lists the valid ones)
+        by_name = {s.name: s for s in sym.params}
+        subs = {by_name[n]: sympy.Rational(repr(float(v))) for n, v in values.items()}
+    out = {}
+    for side in ("plus", "minus"):
+        terms = slow_manifold_terms(sym, side, order)
+        if subs:
+            terms = [sympy.ImmutableMatrix(h.applyfunc(lambda e: _substitute(e, subs, sym.slow))) for h in terms]
+        out[side] = terms
+    return out
+
+
+def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
+    """The exact linear slow half-manifolds y = H x + V φ(t) at Ω, as expressions with float coefficients."""
+    import sympy
+
+    from ..forcing import basis_labels
+    from ..manifolds import slow_manifold
+
+    nh = system.forcing.n_harmonics
+    phi = [sympy.Integer(1)] + [sympy.sympify(lbl.replace("Omega", repr(float(omega)))) for lbl in basis_labels(nh)[1:]]
+    out = {}
+    for side in ("plus", "minus"):
+        h = slow_manifold(system, side, "exact", omega)
+        rows = [sum(sympy.Float(h.H[i, j], 15) * x for j, x in enumerate(sym.slow)) + sum(sympy.Float(h.V[i, k], 15) * phi[k] for k in range(len(phi))) for i in range(h.H.shape[0])]
+        out[side] = sympy.ImmutableMatrix(rows)
+    return out
+
+
+def _cmd_derive(args) -> int:
+    from ..reduce import reduce
+    from ..symbolic import latex as to_latex
+    from ..symbolic import to_json_strings
+
+    exact = args.order == "exact"
+    sym, system = _load_model_system(args, require_eps=exact, symbolic=True)
+    # structure parameters of a generated model (chain: n_slow, …) are not symbols of its formulas
+    values = {k: v for k, v in _set_values(args).items() if k in sym.parameter_names}
+    # the exact manifold has no closed form: it is printed numerically beside the first-order terms
+    n_terms = 1 if exact else max(int(args.order), 1)
+    terms = _derive_terms(sym, n_terms, values)
+    exact_terms = _exact_terms(sym, system, args.omega) if exact else {}
+
+    if args.json:
+        doc = {"states": [s.name for s in sym.states]}
+        for j in range(n_terms + 1):
+            label = "c" if j == 0 else str(j)
+            for side in ("plus", "minus"):
+                doc[f"h_{label}_{side}"] = to_json_strings(terms[side][j])
+        for side, h in exact_terms.items():
+            doc[f"h_exact_{side}"] = to_json_strings(h)
+        _print_json(doc)
+        return 0
+
+    tables = {}
+    for variant in ("min", "max"):
+        tables[variant] = reduce(system, variant, args.order).subsystem_table()
+    fast_names = [s.name for s in sym.fast]
+    title = {0: "critical manifold h_c (Eq. 61)", 1: "first-order terms h_1 (Eq. 15)"}
+
+    if args.latex:
+        print(f"% {sym.name}: slow {', '.join(s.name for s in sym.slow)}; fast {', '.join(fast_names)}; "
+              f"region + where {sym.switching} >= 0")
+        if values:
+            print("% with " + ", ".join(f"{n} = {v:g}" for n, v in values.items()))
+        print("% y_i = h_{c,i} + epsilon h_{1,i} + ..., i = " + ", ".join(f"{i + 1}: {n}" for i, n in enumerate(fast_names)))
+        for j in range(n_terms + 1):
+            print(f"% {title.get(j, f'order-{j} terms h_{j}')}")
+            for side in ("plus", "minus"):
+                for i, e in enumerate(terms[side][j]):
+                    sub = "c" if j == 0 else str(j)
+                    print(f"h_{{{sub},{i + 1}}}^{{{_SIDE_SIGN[side]}}} = {to_latex(e)}")
+        for variant, table in tables.items():
+            print(f"% subsystems of the {variant}-matched reduced model")
+            for line in str(table).splitlines():
+                print(f"% {line}")
+        return 0
+
+    params = ", ".join(
+        f"{s.name} = {values[s.name]:g} (substituted)" if s.name in values else f"{s.name} = {v:g}"
+        for s, v in sym.params.items()
+    )
+    print(f"model: {sym.name}")
+    print(f"states: slow {', '.join(s.name for s in sym.slow)}; fast {', '.join(fast_names)}")
+    print(f"switching: region + where {sym.switching} >= 0")
+    print(f"parameters: {params or '(none)'}")
+    for j in range(n_terms + 1):
+        print()
+        heading = title.get(j, f"order-{j} terms h_{j}")
+        print(f"{heading}, y = h_c± + ε h_1± + …:" if j == 1 else f"{heading}:")
+        for side in ("plus", "minus"):
+            label = ("h_c" if j == 0 else f"h_{j}") + _SIDE_SIGN[side]
+            for i, (name, e) in enumerate(zip(fast_names, terms[side][j])):
+                lead = f"  {label}" if i == 0 else " " * (len(label) + 2)
+                print(f"{lead}  {name}: {e}")
+    if exact_terms:
+        print()
+        print(f"exact slow half-manifolds (numeric, ε = {system.eps:g}, Ω = {args.omega:g}; Riccati + Sylvester):")
+        for side, h in exact_terms.items():
+            label = "h_s" + _SIDE_SIGN[side]
+            for i, (name, e) in enumerate(zip(fast_names, h)):
+                lead = f"  {label}" if i == 0 else " " * (len(label) + 2)
+                print(f"{lead}  {name}: {e}")
+    for variant, table in tables.items():
+        rule = "min" if variant == "min" else "max"
+        eq = "Eq. 32" if variant == "min" else "Eq. 33"
+        print()
+        print(f"subsystems of the {rule}-matched reduced model ({eq}, order {args.order}, ε = {system.eps:g}):")
+        print(table)
+    return 0
+
+
+
+
+add = _add_derive

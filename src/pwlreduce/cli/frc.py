@@ -1,0 +1,96 @@
+"""``pwlreduce frc``: a frequency-response curve by sweep or continuation (pwlreduce.frc)."""
+
+from __future__ import annotations
+
+import os
+
+from .._util import FRC_METHODS, VARIANTS
+from ..errors import ParameterError
+from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog
+
+# -- frc and error (pwlreduce.frc; added by the FRC/continuation module) -------------------------
+_FRC_METHODS = FRC_METHODS
+
+
+def _add_frc(subparsers) -> None:
+    """``pwlreduce frc``: a frequency-response curve by sweep or continuation."""
+    p = subparsers.add_parser(
+        "frc",
+        help="frequency-response curve: brute-force sweep up/down or continuation of periodic orbits",
+        description=(
+            "Compute the frequency-response curve of the full model or a reduced model on the grid\n"
+            "--omega START:STOP:STEP (STOP included when it falls on the grid) and write, for every\n"
+            "state (a ROM: its slow states and the lifted fast states), the maximum and minimum over\n"
+            "the steady state.  CSV header: omega,period,x1_max,x1_min,x2_max,x2_min,...; a\n"
+            "continuation adds branch,stable (and writes its special points to FILE.special.csv).\n\n"
+            "  sweep-up / sweep-down: the paper's procedure — start from rest, at each frequency\n"
+            "      integrate --periods N periods (default 60) from the state of the previous frequency\n"
+            "      (forcing phase restarting at 0), record --record M more (default 4); period =\n"
+            "      detected period in forcing periods (0: none within the window).\n"
+            "  continuation: pseudo-arclength continuation of periodic orbits over [START, STOP] with\n"
+            "      stability (Floquet multipliers), solved exactly at every grid frequency, folds,\n"
+            "      period doublings (with the period-2 branch), Neimark-Sacker and grazing points.\n\n"
+            "  pwlreduce frc bilinear-stiffness --variant max --omega 0.4:2.6:0.01 --method sweep-up \\\n"
+            "      --out max.csv --plot max.png"
+        ),
+        epilog=_model_epilog(),
+        **_PARSER_KW,
+    )
+    _common_model_args(p)
+    g = p.add_argument_group("frequency-response curve")
+    g.add_argument("--variant", choices=VARIANTS, default="full", help="the model (default full)")
+    g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
+    g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
+    g.add_argument("--periods", metavar="N", type=_integer(0), default=60,
+                   help="sweeps: periods integrated before recording at each Ω (default 60)")
+    g.add_argument("--record", metavar="M", type=_integer(1), default=4,
+                   help="sweeps: periods recorded at each Ω (default 4)")
+    out = p.add_argument_group("output")
+    out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
+    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC of the first state (PNG)")
+    p.set_defaults(func=_cmd_frc)
+
+
+def _cmd_frc(args) -> int:
+    from ..frc import compute_frc, parse_grid
+    from ..frc_io import write_frc
+    from ..reduce import build_model
+
+    suffix = os.path.splitext(args.out)[1].lower()
+    if suffix not in (".csv", ".nc"):
+        raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
+    grid = parse_grid(args.omega)
+    system = _load_system(args)
+    model = build_model(system, args.variant, args.order)
+    res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)
+    write_frc(res, args.out)
+    print(f"frc: {args.method} of the {args.variant} model of {system.name} (ε = {system.eps:g}), "
+          f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}")
+    if args.method == "continuation":
+        print(f"  {len(res)} points on {len(res.branches)} branch(es): "
+              + "; ".join(f"{b.id}: period {b.n_periods}, {b.n_points} points, {b.end_reason}" for b in res.branches))
+        for sp in res.special_points:
+            print(f"  {sp.kind} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
+    else:
+        counts = {int(k): int((res.period == k).sum()) for k in sorted(set(res.period.tolist()))}
+        print("  periods: " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..plot import plot_frc
+
+        state = res.output_names[0]
+        ax = plot_frc(res, state, label=f"{args.variant} ({args.method})")
+        ax.set_title(f"{system.name}, ε = {system.eps:g}")
+        ax.figure.tight_layout()
+        ax.figure.savefig(args.plot, dpi=130)
+        plt.close(ax.figure)
+        print(f"  plot: {args.plot}")
+    return 0
+
+
+
+add = _add_frc

@@ -1,0 +1,49 @@
+"""``pwlreduce reproduce``: the paper's figures, their data and the claims report."""
+
+from __future__ import annotations
+
+from ._common import _PARSER_KW
+
+# -- reproduce (pwlreduce.reproduce, pwlreduce.report) -------------------------------------
+def _add_reproduce(subparsers) -> None:
+    """``pwlreduce reproduce``: every computed figure of the paper, its data and the claims report."""
+    p = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the paper's figures (PNG, PDF, data) and check its claims (report.md, report.html)",
+        description=(
+            "Recompute every figure of the paper that shows a computed result (Figs. 2, 5, 6, 7a, 7b,\n"
+            "8, 9, 11a, 11b, 12) with the paper's parameters, and write into DIR\n"
+            "  figures/figNN.png, figures/figNN.pdf   the figures\n"
+            "  data/figNN*.csv, data/frc_*.csv        the numbers behind them\n"
+            "  claims.json, claims.csv                every quantitative claim: the paper's statement,\n"
+            "                                         the measured value, how, the criterion, the verdict\n"
+            "  report.md, report.html                 the report (the HTML embeds the figures)\n\n"
+            "  pwlreduce reproduce --out demo-output            # the paper's grids (well under 3 min)\n"
+            "  pwlreduce reproduce --out quick --quick          # coarser grids (under a minute)"
+        ),
+        **_PARSER_KW,
+    )
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
+    p.add_argument("--quick", action="store_true", help="coarser frequency grids and shorter transients (for tests)")
+    p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args) -> int:
+    from ..reproduce import reproduce
+
+    rep = reproduce(args.out, quick=args.quick, progress=not args.no_progress)
+    counts = rep.verdict_counts()
+    print(f"reproduce: {len(rep.figures)} figures, {len(rep.claims)} claims ({counts['agrees']} agree, "
+          f"{counts['partly']} partly, {counts['disagrees']} disagree) in {rep.total_seconds:.1f} s "
+          f"({rep.settings.mode} mode) -> {args.out}")
+    for c in rep.claims:
+        if c.verdict != "agrees":
+            print(f"  {c.verdict:<9} {c.source}: {c.paper}")
+    print(f"  report: {rep.report_md}, {rep.report_html}")
+    return 0
+
+
+
+
+add = _add_reproduce

@@ -1,0 +1,140 @@
+"""``pwlreduce simulate``: time histories with the exact event-driven simulator (pwlreduce.simulate)."""
+
+from __future__ import annotations
+
+import argparse
+
+from .._util import VARIANTS
+from ..errors import ParameterError
+from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _positive_float
+
+# -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
+#: event kinds written to --events (grazings and repulsive departures are left out)
+_SIM_EVENT_KINDS = ("crossing", "sliding-start", "sliding-end")
+
+
+def _sim_vector(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers v1,v2,..., got {text!r}") from None
+    if not values or any(v != v or v in (float("inf"), float("-inf")) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite comma-separated numbers v1,v2,..., got {text!r}")
+    return values
+
+
+def _add_simulate(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate",
+        help="time history of the full model or a reduced model (Filippov sliding for 'discontinuous')",
+        description=(
+            "Simulate a model under its harmonic forcing with the exact event-driven simulator, from\n"
+            "t = 0 (forcing phase 0) to --t-end, and write the time history of all full-model states\n"
+            "(for a ROM: its slow states and the lifted fast states) to --out as CSV with the header\n"
+            "t,x1,x2,...,y1,y2,...  The discontinuous ROM (Eq. 20) is a Filippov system: its sliding\n"
+            "motions are followed (and lifted with the Filippov weight α); --events lists the crossings\n"
+            "and sliding intervals as rows t,surface,kind with kind crossing, sliding-start or\n"
+            "sliding-end (surface: the switching function's name; grazings and departures from a\n"
+            "repulsive sliding set are not listed).\n\n"
+            "  pwlreduce simulate bilinear-damping --variant discontinuous --eps 0.01 \\\n"
+            "      --set c_plus=0.01,c_minus=1.8 --omega 0.94 --t-end 200 --out traj.csv --events events.csv"
+        ),
+        epilog=_model_epilog(),
+        **_PARSER_KW,
+    )
+    _common_model_args(p)
+    g = p.add_argument_group("simulation")
+    g.add_argument("--variant", required=True, choices=VARIANTS, help="the model: full, or a reduced model")
+    g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
+    g.add_argument("--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)")
+    g.add_argument(
+        "--x0", metavar="v1,v2,...", type=_sim_vector, default=None,
+        help="initial model state (default: rest); for a ROM its slow states (a full state is accepted: "
+        "its slow components are used)",
+    )
+    g.add_argument("--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)")
+    out = p.add_argument_group("output")
+    out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
+    out.add_argument("--events", metavar="FILE", default=None, help="events and sliding intervals (CSV t,surface,kind)")
+    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the time histories (PNG), sliding shaded")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _sim_initial_state(x0, model, system):
+    if x0 is None:
+        return None
+    n = model.n_states
+    if len(x0) == n:
+        return x0
+    if model.n_states != system.n_states and len(x0) == system.n_states:
+        by_name = dict(zip(system.state_names, x0))
+        return [by_name[name] for name in model.state_names]
+    raise ParameterError(
+        f"--x0 must have {n} values (the states {', '.join(model.state_names)} of the {model.variant} model)"
+        + (f" or {system.n_states} (a full state)" if n != system.n_states else "")
+        + f", got {len(x0)}"
+    )
+
+
+def _sim_write_csv(path, header, rows) -> None:
+    import csv
+
+    try:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(rows)
+    except OSError as exc:
+        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _cmd_simulate(args) -> int:
+    from ..reduce import build_model
+    from ..simulate import simulate
+
+    system = _load_system(args)
+    model = build_model(system, args.variant, args.order)
+    z0 = _sim_initial_state(args.x0, model, system)
+    tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples)
+    rows = [(e.t, e.surface_name, e.kind) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
+    _sim_write_csv(args.out, ["t", *tr.output_names],
+                   ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full)))
+    if args.events:
+        _sim_write_csv(args.events, ["t", "surface", "kind"], ([repr(float(t)), name, kind] for t, name, kind in rows))
+    n_cross = sum(1 for r in rows if r[2] == "crossing")
+    print(f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}")
+    print(f"  {len(tr.t)} samples of {', '.join(tr.output_names)} -> {args.out}")
+    print(f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
+          + (f" -> {args.events}" if args.events else ""))
+    if args.plot:
+        _sim_plot(tr, args, model)
+        print(f"  plot: {args.plot}")
+    return 0
+
+
+def _sim_plot(tr, args, model) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = tr.output_names
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.7 * len(names) + 0.6), sharex=True, squeeze=False)
+    for i, (ax, name) in enumerate(zip(axes[:, 0], names)):
+        ax.plot(tr.t, tr.y_full[:, i], lw=1.0)
+        for a, b, _ in tr.sliding_intervals:
+            ax.axvspan(a, b, color="tab:red", alpha=0.3, lw=0.8)
+        ax.set_ylabel(name)
+    axes[-1, 0].set_xlabel("t")
+    title = f"{model.variant} model, Ω = {args.omega:g}"
+    if tr.sliding_intervals:
+        title += f" (sliding shaded: {len(tr.sliding_intervals)} intervals)"
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(args.plot, dpi=120)
+    plt.close(fig)
+
+
+
+
+add = _add_simulate

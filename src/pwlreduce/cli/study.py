@@ -1,0 +1,155 @@
+"""``pwlreduce study``: FRC errors of reduced models over a parameter grid (pwlreduce.studies)."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+from ..errors import ParameterError
+from ._common import _PARSER_KW, _common_model_args, _integer, _model_choice, _model_epilog, _set_values
+
+# -- study (pwlreduce.studies) ------------------------------------------------------------------
+def _grid_axis(text: str):
+    from ..studies import parse_grid
+
+    try:
+        return parse_grid(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _omega_range(text: str):
+    from ..studies import parse_range
+
+    try:
+        return parse_range(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_study(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study",
+        help="FRC errors of reduced models over a parameter grid (local process pool or Dask)",
+        description=(
+            "For every point of a grid of model parameters, compute the FRC sweeps of the full model\n"
+            "and of each --variant, and their errors E(Ω) (Eq. 60), into one xarray dataset (netCDF,\n"
+            "or zarr for a .zarr path).  Runs on a local process pool (--workers, default: all cores)\n"
+            "or on an existing Dask scheduler (--dask tcp://HOST:PORT).  A failed point is recorded\n"
+            "with its message; an interrupted study resumes from its --out file.\n\n"
+            "  pwlreduce study bilinear-damping --grid eps=0.01:0.1:4 --grid c_minus/c_plus=1:10:5 \\\n"
+            "      --omega 0.5:1.5:0.05 --variant min --variant max --out study.nc --plot map.png\n"
+            "  pwlreduce study chain --set n_slow=3,n_fast=2 --grid c_minus=0.2:1:5 --grid eps=0.02:0.1:3 \\\n"
+            "      --omega 0.4:1.6:0.1 --variant min --out chain.nc\n\n"
+            "(chain: --set takes numbers, so nonlinearity=0 is the bilinear damper, nonlinearity=1 the\n"
+            "bilinear spring; at= picks the wheel or the link.)"
+        ),
+        epilog=_model_epilog(),
+        **_PARSER_KW,
+    )
+    _common_model_args(p)
+    g = p.add_argument_group("study")
+    g.add_argument(
+        "--grid",
+        metavar="NAME=START:STOP:COUNT",
+        action="append",
+        type=_grid_axis,
+        required=True,
+        help="a grid axis (repeatable): a parameter, eps, or a ratio A/B (sets A = value·B); "
+        "also NAME=V1,V2,...",
+    )
+    g.add_argument(
+        "--omega", metavar="START:STOP:STEP", type=_omega_range, required=True, help="forcing frequencies of each sweep"
+    )
+    g.add_argument(
+        "--variant",
+        metavar="V",
+        action="append",
+        required=True,
+        help="reduced model (repeatable): min, max, auto, critical, discontinuous, or one rule per fast state a/b/...",
+    )
+    g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
+    g.add_argument("--output", metavar="STATE", default="x1", help="state whose amplitude enters E(Ω) (default x1)")
+    g.add_argument("--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)")
+    g.add_argument("--record", metavar="N", type=_integer(1), default=None, help="periods recorded at each Ω (default 4)")
+    g.add_argument("--direction", choices=("up", "down"), default=None, help="sweep direction (default up)")
+    run = p.add_argument_group("execution")
+    run.add_argument("--workers", metavar="N", type=_integer(1), default=None, help="local worker processes (default: number of cores)")
+    run.add_argument("--dask", metavar="ADDRESS", default=None, help="submit to this Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    run.add_argument("--restart", action="store_true", help="ignore and overwrite an existing --out file instead of resuming")
+    run.add_argument("--checkpoint", metavar="SECONDS", type=float, default=5.0, help="rewrite --out at most this often (default 5)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--blas-threads", metavar="N", type=_integer(0), default=1,
+        help="OpenBLAS threads per worker (default 1: parallelism comes from the workers; 0: leave BLAS alone)",
+    )
+    run.add_argument("--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes")
+    p.set_defaults(func=_cmd_study)
+
+
+def _cmd_study(args) -> int:
+    import numpy as np
+
+    from ..studies import StudySpec, plot_error_map, run_study
+
+    model, path = _model_choice(args)
+    values = _set_values(args)
+    for name in values:
+        if name in ("eps", "epsilon"):
+            raise ParameterError(f"--set {name}=...: ε is not a model parameter; give it with --eps E or --grid eps=...")
+    sweep = {k: getattr(args, k) for k in ("periods", "record", "direction") if getattr(args, k) is not None}
+    spec = StudySpec(
+        grid=tuple(args.grid),
+        omega=tuple(args.omega),
+        variants=tuple(args.variant),
+        model=model,
+        system_file=path,
+        fixed=values,
+        eps=args.eps,
+        order=args.order,
+        output=args.output,
+        sweep=sweep,
+    )
+    ds = run_study(
+        spec,
+        args.out,
+        workers=args.workers,
+        dask=args.dask,
+        progress=not args.no_progress,
+        resume=not args.restart,
+        checkpoint=args.checkpoint,
+        blas_threads=args.blas_threads or None,
+    )
+    n_ok, n_failed = int(ds.attrs["n_ok"]), int(ds.attrs["n_failed"])
+    print(f"study: {n_ok} of {spec.n_points} grid points ok, {n_failed} failed; wrote {args.out}")
+    for v in spec.variants:
+        vals = ds["max_abs_E"].sel(variant=v).values
+        worst = float(vals[np.isfinite(vals)].max()) if np.any(np.isfinite(vals)) else float("nan")
+        print(f"  {v}: max |E(Ω)| over the grid = {worst:.3g}")
+    if n_failed:
+        first = next(str(e) for e, st in zip(ds["error"].values.ravel(), ds["status"].values.ravel()) if st == "failed")
+        warnings.warn(f"{n_failed} grid point(s) failed (their messages are in the 'error' variable), e.g.: {first}")
+    if args.plot:
+        if len(spec.grid) < 2:
+            raise ParameterError("--plot needs two grid axes (--grid ... --grid ...)")
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, len(spec.variants), figsize=(5.2 * len(spec.variants), 4.2), squeeze=False)
+        vals = ds["max_abs_E"].values
+        good = vals[np.isfinite(vals) & (vals > 0)]
+        limits = dict(vmin=float(good.min()), vmax=float(good.max())) if good.size else {}
+        for ax, v in zip(axes[0], spec.variants):
+            plot_error_map(ds, v, ax=ax, **limits)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=130)
+        plt.close(fig)
+        print(f"  heat map: {args.plot}")
+    return 0
+
+
+
+
+add = _add_study

@@ -1,0 +1,78 @@
+"""Start-up imports of the command line: which heavy packages a command loads (deterministic).
+
+Each case runs the CLI in a fresh interpreter and lists the modules in ``sys.modules`` at exit:
+``--help`` and argument errors must load none of the heavy packages; an FRC sweep or a simulation
+written as CSV needs numba (the compiled kernels) but not sympy, cvxpy, dask, matplotlib or xarray.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+HEAVY = ("numba", "sympy", "cvxpy", "dask", "xarray", "matplotlib")
+
+_PROBE = """
+import json, sys
+from pwlreduce.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "modules": sorted({m.split('.')[0] for m in sys.modules})}))
+"""
+
+
+def loaded(tmp_path, *argv):
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-c", _PROBE, *argv], capture_output=True, text=True, cwd=tmp_path,
+                          env=env, timeout=600)
+    doc = json.loads(proc.stdout.strip().splitlines()[-1])
+    return doc["code"], set(doc["modules"]), proc.stderr
+
+
+@pytest.mark.parametrize("argv", [("--help",), ("frc", "--help"), ("frc", "bogus-model"), ("simulate", "--omega", "x")])
+def test_help_and_argument_errors_import_nothing_heavy(tmp_path, argv):
+    code, modules, err = loaded(tmp_path, *argv)
+    assert code in (0, 2), err
+    assert modules.isdisjoint(HEAVY), sorted(modules & set(HEAVY))
+
+
+def test_frc_sweep_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
+    code, modules, err = loaded(tmp_path, "frc", "bilinear-stiffness", "--omega", "1:1.01:0.01", "--periods", "4",
+                                "--record", "1", "--out", "x.csv")
+    assert code == 0, err
+    assert (tmp_path / "x.csv").read_text().startswith("omega,period,x1_max,x1_min")
+    assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
+    assert "numba" in modules  # the sweep ran the compiled kernel
+
+
+def test_simulate_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
+    code, modules, err = loaded(tmp_path, "simulate", "bilinear-damping", "--variant", "min", "--omega", "0.9",
+                                "--t-end", "5", "--samples", "20", "--out", "t.csv")
+    assert code == 0, err
+    assert len((tmp_path / "t.csv").read_text().splitlines()) == 21
+    assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
+
+
+def test_error_of_two_csv_files_needs_no_xarray(tmp_path):
+    (tmp_path / "a.csv").write_text("omega,period,x1_max,x1_min\n1.0,1,2.0,-2.0\n1.1,1,4.0,-4.0\n")
+    (tmp_path / "b.csv").write_text("omega,period,x1_max,x1_min\n1.0,1,1.0,-1.0\n1.1,1,3.0,-3.0\n")
+    code, modules, err = loaded(tmp_path, "error", "a.csv", "b.csv", "--out", "E.csv")
+    assert code == 0, err
+    assert (tmp_path / "E.csv").read_text() == "omega,E\n1.0,0.5\n1.1,0.25\n"
+    assert modules.isdisjoint(HEAVY), sorted(modules & set(HEAVY))
+
+
+def test_package_import_is_light(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(SRC))
+    probe = "import sys, pwlreduce; print(sorted({m.split('.')[0] for m in sys.modules}))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path,
+                         timeout=120).stdout
+    assert "numpy" not in out and "sympy" not in out
+    env_code = "import pwlreduce; print(pwlreduce.CPWLSystem.__name__, pwlreduce.Forcing.__name__)"
+    out = subprocess.run([sys.executable, "-c", env_code], capture_output=True, text=True, env=env, cwd=tmp_path,
+                         timeout=120).stdout
+    assert out.split() == ["CPWLSystem", "Forcing"]

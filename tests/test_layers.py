@@ -1,0 +1,171 @@
+"""The import structure of the package: no cycles, and imports only go down the layers.
+
+Every import of a pwlreduce module in ``src/pwlreduce/**/*.py`` counts, at module level and inside
+functions alike (a function-local import hides a cycle from Python, not from this test).  The
+layers, lowest first (a module may import modules of its own layer or below; within a layer the
+graph must still be acyclic):
+
+0. ``errors``, ``_util`` — exceptions and small helpers (numpy and the standard library only);
+1. the system layer: ``polynomial``, ``forcing``, ``system``, ``symbolic``, ``systemfile``,
+   ``chain``, ``models``, ``catalog``, and the package itself (``pwlreduce/__init__.py``: it imports
+   ``errors`` and loads ``CPWLSystem``, ``Forcing``, … of this layer on first access; modules
+   above import ``__version__`` from it);
+2. ``runtime`` — the runtime form of a model.  It sits *below* the reduction layer (not above it,
+   as the order "reduction → runtime" might suggest): ``reduce`` and ``convergence`` build and
+   take :class:`~pwlreduce.runtime.PWAModel` objects;
+3. reduction: ``manifolds``, ``reduce``, ``convergence``, ``checks``;
+4. the engine: ``simulate`` and ``simulate.*``;
+5. ``periodic`` — period maps and shooting on the engine;
+6. ``frc_io`` — FRC files and the error metric.  It sits below ``continuation`` (not beside
+   ``frc``): ``continuation`` writes and labels its results with it, and it imports no other
+   pwlreduce module than ``errors``;
+7. ``continuation``;
+8. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``continuation``;
+9. ``studies``, ``orders`` — parameter studies and the order study, on top of the FRCs;
+10. ``plot``;
+11. the top: ``report``, ``reproduce``, ``cli``, ``cli.*``, ``__main__``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "src" / "pwlreduce"
+
+LAYERS: list[tuple[str, ...]] = [
+    ("errors", "_util"),
+    ("polynomial", "forcing", "system", "symbolic", "systemfile", "chain", "models", "catalog", ""),
+    ("runtime",),
+    ("manifolds", "reduce", "convergence", "checks"),
+    ("simulate",),
+    ("periodic",),
+    ("frc_io",),
+    ("continuation",),
+    ("frc",),
+    ("studies", "orders"),
+    ("plot",),
+    ("report", "reproduce", "cli", "__main__"),
+]
+
+
+def _module_name(path: Path) -> str:
+    """'pwlreduce.simulate.exact' for src/pwlreduce/simulate/exact.py ('pwlreduce' for __init__)."""
+    parts = list(path.relative_to(PKG.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """The pwlreduce modules ``path`` imports, anywhere in the file."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                stem = ".".join(base + ([node.module] if node.module else []))
+            else:
+                stem = node.module or ""
+            # `from . import x` / `from .pkg import mod` import modules; `from .mod import name` the module
+            targets = [f"{stem}.{a.name}" if f"{stem}.{a.name}" in modules else stem for a in node.names]
+        else:
+            continue
+        for target in targets:
+            while target and target not in modules:
+                target = target.rpartition(".")[0]
+            if target and target.startswith("pwlreduce") and target != name:
+                out.add(target)
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    files = sorted(PKG.rglob("*.py"))
+    modules = {_module_name(f) for f in files}
+    return {_module_name(f): _imports(f, modules) for f in files}
+
+
+def _layer(module: str) -> int:
+    rel = module.removeprefix("pwlreduce").removeprefix(".")
+    top = rel.split(".")[0]
+    for i, names in enumerate(LAYERS):
+        if top in names:
+            return i
+    raise AssertionError(f"module {module} is in no layer of tests/test_layers.py: add it to LAYERS")
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_graph_is_complete():
+    graph = _graph()
+    # the imports the tests rely on are seen, module level and function-local alike
+    assert "pwlreduce.frc_io" in graph["pwlreduce.continuation"]
+    assert "pwlreduce.continuation" in graph["pwlreduce.frc"]  # inside compute_frc
+    assert "pwlreduce.simulate" in graph["pwlreduce.periodic"]
+    assert "pwlreduce.simulate._kernels" in graph["pwlreduce.simulate.exact"]  # `from . import _kernels`
+    for module in graph:
+        _layer(module)
+
+
+def test_no_import_cycles():
+    assert _cycles(_graph()) == []
+
+
+def test_imports_go_down_the_layers():
+    graph = _graph()
+    upward = sorted(
+        f"{a} (layer {_layer(a)}) imports {b} (layer {_layer(b)})"
+        for a, targets in graph.items()
+        for b in targets
+        if _layer(b) > _layer(a)
+    )
+    assert upward == []
+
+
+@pytest.mark.parametrize("module", ["pwlreduce.checks", "pwlreduce.studies", "pwlreduce.reproduce"])
+def test_nothing_below_the_cli_imports_the_cli(module):
+    assert not any(m == "pwlreduce.cli" or m.startswith("pwlreduce.cli.") for m in _graph()[module])
+
+
+def test_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
