@@ -33,7 +33,6 @@ its verdicts are indicative only.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -49,7 +48,7 @@ import numpy as np
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
 from ._util import ProgressBar, single_blas
-from .report import EXTRA_FIGURES, FIGURES, VERDICTS
+from .report import EXTRA_FIGURES, FIGURES, VERDICTS  # noqa: F401  (re-exported)
 
 __all__ = [
     "FIGURES",
