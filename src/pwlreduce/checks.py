@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .convergence import check_convergence
+from ._util import integer
 from .errors import ParameterError, PwlReduceError
 from .system import SIDES, CPWLSystem
 
@@ -66,8 +66,7 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
         ``max_field_jump``, ``max_lift_jump`` (float) and ``surfaces`` ({surface name: {"field_jump",
         "lift_jump", "declared_jump"}}); surfaces that do not involve the state are skipped.
     """
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-        raise ParameterError(f"argument 'n_samples' must be an integer ≥ 1, got {n_samples!r}")
+    integer(None, "n_samples", n_samples, 1)
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
     Mn = np.array([np.linalg.norm(M, 2) for M in rt.M])
@@ -123,6 +122,8 @@ def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, *
     rt = model.runtime(omega)
     jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
     continuous = jumps["max_field_jump"] <= JUMP_RTOL
+    from .convergence import check_convergence  # scipy and cvxpy: only when checking
+
     res = check_convergence(model, omega=omega, **lmi_options)
     return {
         "continuous": bool(continuous),
@@ -305,9 +306,9 @@ def run_check(args, system: CPWLSystem | None = None) -> int:
     import json
 
     if system is None:
-        from .cli import _load_model_system
+        from .catalog import load_numeric
 
-        _, system = _load_model_system(args)
+        system = load_numeric(args)
     report = check_system(system, order=getattr(args, "order", 1))
     if getattr(args, "json", False):
         print(json.dumps(report, indent=2, ensure_ascii=False))

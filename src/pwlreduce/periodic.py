@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
+from ._util import single_blas  # re-exported (it was defined here)
 from .runtime import PWAModel
 from .simulate.exact import run_exact
 from .simulate.filippov import run_filippov
@@ -271,22 +272,6 @@ def _side_entered(rt: PWAModel, e) -> int:
         if r == e.region_after and r != e.region_before:
             return 1 if (pat >> e.surface) & 1 else -1
     return 1 if rt.switching_values(e.z, e.t)[e.surface] >= 0 else -1
-
-
-def single_blas():
-    """A context in which BLAS/LAPACK run on one thread (threadpoolctl; a no-op without it).
-
-    Every matrix here is tiny: a multi-threaded BLAS only adds synchronisation, and on a busy
-    machine its spinning threads make each small solve (the ROMs' manifolds, built once per Ω)
-    a hundred times slower.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        import contextlib
-
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def as_runtime(model, omega: float | None = None) -> PWAModel:

@@ -55,6 +55,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from ..errors import ConvergenceError, ParameterError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
