@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError, ParameterError
-from .simulate.strategies import Exact
-from .periodic import PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
+from ..errors import ConvergenceError, ParameterError
+from ..simulate.strategies import Exact
+from ..periodic import PeriodicOrbit, PeriodMap, newton_fixed_point, orbit_at, single_blas
 
 __all__ = [
     "ContinuationOptions",
@@ -271,7 +271,7 @@ class ContinuationResult:
         """A CSV column by name (``omega``, ``period``, ``<state>_max``, ``<state>_min``, ``branch``, ``stable``)."""
         if name in ("branch", "stable"):
             return getattr(self, name)
-        from .frc import _column
+        from ..frc import _column
 
         return _column(self, name)
 
@@ -315,7 +315,7 @@ class ContinuationResult:
         return ds
 
     def write(self, path):
-        from .frc import write_frc
+        from ..frc import write_frc
 
         return write_frc(self, path)
 
@@ -802,7 +802,7 @@ class _Continuer:
 
 
 def _initial_orbit(model, omega0, z0, k, options: ContinuationOptions):
-    from .periodic import ShootingOptions, shoot
+    from ..periodic import ShootingOptions, shoot
 
     so = ShootingOptions(tol=options.tol, max_iter=max(options.max_newton, 30),
                          warmup_periods=options.warmup_periods, method=options.method)
@@ -854,7 +854,7 @@ def continuation(
     ContinuationResult
         Branch 0 is the one started at ``omega0``; branches from period doublings follow.
     """
-    from .frc import progress_bar
+    from ..frc import progress_bar
 
     options = options or ContinuationOptions()
     try:
@@ -913,7 +913,7 @@ def continuation(
 
 
 def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
-    from .frc import _model_attrs
+    from ..frc import _model_attrs
 
     rows = []
     specials = []
