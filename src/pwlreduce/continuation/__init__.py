@@ -1,5 +1,57 @@
-"""Continuation of periodic orbits in the forcing frequency Ω (being split into modules)."""
+"""Continuation of periodic orbits in the forcing frequency Ω, with bifurcation detection.
 
-from ._continuer import *  # noqa: F401,F403
-from ._continuer import __all__  # noqa: F401
-from ._continuer import _Continuer, _Point, _Problem  # noqa: F401
+Problem, algorithm and options are separate (as in BifurcationKit.jl):
+
+* the problem: periodic orbits of period k forcing periods of a model (anything with
+  ``runtime(omega) -> PWAModel``), unknowns u = (z₀, Ω), residual F(u) = P_Ω(z₀) − z₀ with P the
+  k-period map from t = 0 to 2πk/Ω (:class:`~pwlreduce.periodic.PeriodMap`);
+* the algorithm: pseudo-arclength predictor–corrector (Keller) with the θ-weighted inner product
+  ⟨u, v⟩ = θ z·z'/n + (1 − θ) Ω Ω'; where the branch is not steep in Ω and a frequency grid is
+  given, steps land exactly on the grid frequencies (natural-parameter steps at fixed Ω);
+* the options: :class:`ContinuationOptions` (frozen, validated at construction).
+
+Jacobian.  ∂F/∂z₀ = Φ − I with Φ the exact monodromy matrix from the period-map kernel (region
+propagators and saltation matrices).  ∂F/∂Ω is a forward difference with step
+``fd_rel_step``·max(1, Ω) (every Ω-dependence — forcing, ROM manifolds, switching surfaces, the
+period — goes through ``model.runtime``); its relative error is about 1e-7, which only slows the
+corrector from quadratic to fast linear convergence (contraction ~1e-7 per iteration) and tilts the
+tangent by ~1e-7: the residual that decides convergence, ‖F‖_∞ ≤ tol·max(1, ‖z₀‖_∞), is exact.
+
+Special points (:class:`SpecialPoint`) are detected between consecutive steps and located by
+bisection in arclength:
+
+* ``"fold"``: dΩ/ds changes sign (a multiplier crosses +1 at a turning point);
+* ``"pd"``: period doubling, det(Φ + I) changes sign (a real multiplier crosses −1); with
+  ``switch_period_doubling`` the period-2k branch is started along the −1 eigenvector and
+  continued (up to ``max_period``);
+* ``"bp"``: det(Φ − I) changes sign without a fold — on a period-2k branch the point where it
+  meets the period-k orbit again; the branch ends there;
+* ``"ns"``: Neimark–Sacker, a complex pair leaves/enters the unit circle;
+* ``"grazing"``: the number of crossings of some switching surface per period changes (the orbit
+  touches the surface: its switching sequence changes).
+
+The result (:class:`ContinuationResult`) is stored by column, converts to an ``xarray.Dataset``,
+and can seed the next run (:meth:`ContinuationResult.seed`).
+
+Modules
+-------
+* :mod:`~pwlreduce.continuation.options` — :class:`ContinuationOptions`;
+* :mod:`~pwlreduce.continuation.result` — :class:`ContinuationResult`, :class:`SpecialPoint`,
+  :class:`BranchInfo`, :data:`SPECIAL_KINDS`;
+* ``_continuer`` — the problem and the predictor–corrector (tests, location, branch switching);
+* ``_api`` — :func:`continuation` itself.
+"""
+
+from ._api import _assemble, _initial_orbit, continuation  # the private names: importable as before
+from ._continuer import _Continuer, _Point, _Problem
+from .options import ContinuationOptions, _int, _pos
+from .result import SPECIAL_KINDS, BranchInfo, ContinuationResult, SpecialPoint
+
+__all__ = [
+    "ContinuationOptions",
+    "SpecialPoint",
+    "BranchInfo",
+    "ContinuationResult",
+    "continuation",
+    "SPECIAL_KINDS",
+]
