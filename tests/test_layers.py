@@ -151,7 +151,7 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_is_complete():
     graph = _graph()
     # the imports the tests rely on are seen, module level and function-local alike
-    assert "pwlreduce.frc_io" in graph["pwlreduce.continuation"]
+    assert "pwlreduce.frc_io" in graph["pwlreduce.continuation.result"]
     assert "pwlreduce.continuation" in graph["pwlreduce.frc"]
     assert "pwlreduce.simulate.exact" in graph["pwlreduce.periodic"]
     assert "pwlreduce.simulate._kernels" in graph["pwlreduce.simulate.exact"]  # `from . import _kernels`
