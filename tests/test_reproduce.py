@@ -20,7 +20,6 @@ from pwlreduce.reproduce import (
     VERDICTS,
     Claim,
     Settings,
-    _non_feedback_rules,
     verdict_at_least,
     verdict_at_most,
     verdict_close,
@@ -28,6 +27,7 @@ from pwlreduce.reproduce import (
     verdict_equal,
     verdict_shift,
 )
+from pwlreduce.reproduce._common import non_feedback_rules
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -183,12 +183,12 @@ def test_quick_settings_are_coarser():
     assert float(quick.stiffness_grid.split(":")[2]) > float(full.stiffness_grid.split(":")[2])
 
 
-def test_non_feedback_rules():
+def testnon_feedback_rules():
     # bilinear stiffness: y1 does not enter the slow equations (Eq. 57), y2 does
-    assert _non_feedback_rules(bilinear_stiffness(0.01), "min") == ("plus", "min")
-    assert _non_feedback_rules(bilinear_stiffness(0.01), "max") == ("plus", "max")
-    assert _non_feedback_rules(bilinear_damping(0.1), "min") is None
-    assert _non_feedback_rules(bilinear_stiffness(0.01), "critical") is None
+    assert non_feedback_rules(bilinear_stiffness(0.01), "min") == ("plus", "min")
+    assert non_feedback_rules(bilinear_stiffness(0.01), "max") == ("plus", "max")
+    assert non_feedback_rules(bilinear_damping(0.1), "min") is None
+    assert non_feedback_rules(bilinear_stiffness(0.01), "critical") is None
 
 
 def test_make_demo_runs_reproduce():

@@ -64,7 +64,7 @@ def _fmt_time(seconds: float) -> str:
 
 def build_blocks(rep) -> list:
     """The report as a list of blocks (see the module docstring)."""
-    from .reproduce import EXTRA_FIGURES, FIGURES, VERDICTS
+    from ._common import EXTRA_FIGURES, VERDICTS
 
     st = rep.settings
     counts = rep.verdict_counts()
@@ -82,6 +82,10 @@ def build_blocks(rep) -> list:
         "frequency quoted by the paper to two decimals agrees within 0.02 and partly within 0.05; “accurate” or "
         "“negligible” at a given ε means a relative error ≤ ε (agrees) or ≤ √10·ε (partly); “of order ε” means "
         "≤ √10·ε."))
+    if rep.steps and set(rep.steps) != {s.name for s in _all_steps()}:
+        blocks.append(_Para("Partial run: only the steps " + ", ".join(f"`{n}`" for n in rep.steps)
+                            + " were written (the steps they need were computed too); the claims and figures "
+                            "below are theirs."))
 
     # disagreements first
     bad = [c for c in rep.claims if c.verdict != "agrees"]
@@ -99,7 +103,7 @@ def build_blocks(rep) -> list:
                          rows, verdict_col=6))
 
     blocks.append(_Heading(2, "Figures", "figures"))
-    for key in FIGURES:
+    for key in rep.expected_figures:
         f = rep.figures.get(key)
         if f is None:
             blocks.append(_Heading(3, key))
@@ -113,7 +117,7 @@ def build_blocks(rep) -> list:
         blocks.append(_Para(f"Files: `{_rel(f.png, rep.out)}`, `{_rel(f.pdf, rep.out)}`; data: {files}."))
 
     if rep.orders:
-        from .orders import order_table
+        from ..orders import order_table
 
         blocks.append(_Heading(2, "Beyond the paper: the order of the slow half-manifolds", "orders"))
         head, body = order_table(rep.orders)
@@ -143,6 +147,12 @@ def build_blocks(rep) -> list:
         blocks.append(_Heading(3, "Notes", "notes"))
         blocks.append(_List(tuple(rep.notes)))
     return blocks
+
+
+def _all_steps():
+    from .runner import STEPS
+
+    return STEPS
 
 
 def _rel(path: Path, root: Path) -> str:

@@ -1,0 +1,260 @@
+"""Fig. 2 — sliding of the discontinuous ROM, and no sliding in the CPWL models.
+
+The bilinear-damping model (ε = 0.01, Ω = 0.94) with c± as in the paper's caption and as in its text
+(the paper contradicts itself), simulated from rest: the full model, the discontinuous ROM (Eq. 20)
+and the continuous ROMs (min, max).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._common import (
+    COLORS,
+    HALF_DECADE,
+    OMEGA_DAMPING,
+    Claim,
+    FigureSpec,
+    Settings,
+    Step,
+    StepData,
+    figure_axes,
+    fmt_g,
+    plot_line,
+    verdict_at_least,
+    verdict_count,
+    with_jumps,
+    write_csv,
+)
+
+#: the models simulated, in the columns of data/fig02_*.csv
+VARIANTS = ("full", "discontinuous", "min", "max")
+
+
+@dataclass
+class Fig02Data(StepData):
+    """The trajectories of Fig. 2.
+
+    Attributes
+    ----------
+    settings : Settings
+    sets : dict name → (c⁺, c⁻)
+        ``"caption"`` and ``"text"``: the two readings of the paper.
+    te : ndarray, shape (n,)
+        Sample times of the window shown, [fig2_transient T, (fig2_transient + fig2_shown) T].
+    t0w, t_end, period : float
+        Start and end of the window, the forcing period T.
+    runs : dict name → dict variant → Trajectory
+        Each model from rest, sampled at ``te``.
+    jumps : dict name → dict variant → float
+        Largest relative jump of the vector field across a switching surface (checks.field_jumps).
+    forced : dict name → dict variant → Trajectory
+        The full model and the continuous ROMs with every surface declared a jump surface.
+    """
+
+    settings: Settings
+    sets: dict[str, tuple[float, float]]
+    te: np.ndarray
+    t0w: float
+    t_end: float
+    period: float
+    runs: dict[str, dict[str, Any]]
+    jumps: dict[str, dict[str, float]]
+    forced: dict[str, dict[str, Any]]
+
+
+def _forced_filippov(model, omega, t_end, t_eval):
+    """Simulate a runtime model with every switching surface declared a jump surface."""
+    from ..simulate import simulate
+
+    rt = model.runtime(omega)
+    return simulate(with_jumps(rt, np.ones(rt.n_surfaces, dtype=bool)), (0.0, t_end), None, t_eval=t_eval)
+
+
+def compute(settings: Settings) -> Fig02Data:
+    from ..checks import field_jumps
+    from ..models import bilinear_damping
+    from ..reduce import build_model
+    from ..simulate import simulate
+
+    st = settings
+    om = OMEGA_DAMPING
+    T = 2 * np.pi / om
+    t_end = (st.fig2_transient + st.fig2_shown) * T
+    t0w = st.fig2_transient * T
+    te = np.linspace(t0w, t_end, st.fig2_shown * st.n_samples + 1)
+    sets = {"caption": (0.01, 1.8), "text": (1.8, 0.01)}
+    all_runs, all_jumps, all_forced = {}, {}, {}
+    for name, (cp, cm) in sets.items():
+        sysm = bilinear_damping(0.01, c_plus=cp, c_minus=cm)
+        runs = {}
+        for v in VARIANTS:
+            model = build_model(sysm, v)
+            runs[v] = simulate(model, (0.0, t_end), None, omega=om, t_eval=te)
+        all_runs[name] = runs
+        all_jumps[name] = {v: field_jumps(build_model(sysm, v).runtime(om))["max_field_jump"] for v in VARIANTS}
+        all_forced[name] = {v: _forced_filippov(build_model(sysm, v), om, t_end, te[::10]) for v in ("full", "min", "max")}
+    return Fig02Data(settings=st, sets=sets, te=te, t0w=t0w, t_end=t_end, period=T, runs=all_runs, jumps=all_jumps,
+                     forced=all_forced)
+
+
+def claims(data: Fig02Data) -> list[Claim]:
+    """fig02-sliding-caption, fig02-sliding-text, fig02-parameters, fig02-no-sliding, fig02-accuracy."""
+    from ..checks import JUMP_RTOL
+
+    st, sets, T, t0w, t_end = data.settings, data.sets, data.period, data.t0w, data.t_end
+    out: list[Claim] = []
+
+    def claim(**kw) -> None:
+        out.append(Claim(**kw))
+
+    for name in sets:
+        d = data.runs[name]["discontinuous"]
+        n_sl = len(d.sliding_intervals)
+        per_period = d.sliding_time(t0w, t_end) / st.fig2_shown
+        cp, cm = sets[name]
+        claim(
+            id=f"fig02-sliding-{name}", source=f"Fig. 2 ({'caption' if name == 'caption' else 'Sect. 2 text'})",
+            paper=f"the discontinuous ROM (Eq. 20) slides along Σ = {{x2 = 0}} for finite time intervals "
+                  f"(Ω = 0.94, ε = 0.01, c⁺ = {cp:g}, c⁻ = {cm:g} as in the {name})",
+            measured=f"{n_sl} sliding intervals in t ∈ [0, {st.fig2_transient + st.fig2_shown}T]; in the window of the "
+                     f"figure {fmt_g(per_period)} time units of sliding per forcing period ({fmt_g(100 * per_period / T, 3)} % of T)",
+            how="exact event-driven simulation from rest with the Filippov layer (Trajectory.sliding_intervals)",
+            criterion="agrees if at least one sliding interval occurs, else disagrees",
+            verdict=verdict_count(int(n_sl > 0), 1), value=float(n_sl))
+
+    pc = data.runs["caption"]["discontinuous"].sliding_time(t0w, t_end)
+    pt = data.runs["text"]["discontinuous"].sliding_time(t0w, t_end)
+    rel = abs(pc - pt) / max(pc, pt, 1e-300)
+    mirror = {}
+    for a, b in (("min", "max"), ("max", "min"), ("full", "full"), ("discontinuous", "discontinuous")):
+        ya = data.runs["caption"][a].y_full[:, :2]
+        yb = data.runs["text"][b].y_full[:, :2]
+        # z -> -z, t -> t + T/2: compare caption at t with -text at t + T/2 (shift by half a period of samples)
+        half = st.n_samples // 2
+        mirror[a] = float(np.max(np.abs(ya[:-half] + yb[half:])) / np.max(np.abs(ya)))
+    identical_params = sets["caption"] == sets["text"]
+    mirror_ok = rel <= 1e-6 and max(mirror.values()) <= 1e-3
+    claim(
+        id="fig02-parameters", source="Fig. 2 caption vs Sect. 2 text",
+        paper="caption: c⁺ = 0.01, c⁻ = 1.8; text: c⁺ = 1.8, c⁻ = 0.01 (the paper contradicts itself)",
+        measured=f"both readings slide; steady sliding time per window {fmt_g(pc, 6)} (caption) vs {fmt_g(pt, 6)} (text), "
+                 f"relative difference {fmt_g(rel)}; caption(t) = −text(t + T/2) to {fmt_g(max(mirror.values()))} "
+                 "(relative, x1 and x2, with min ↔ max): the two systems are mirror images under z → −z, "
+                 "t → t + T/2 (r(t + T/2) = −r(t)), so the swap is immaterial",
+        how="both parameter sets simulated as in the fig02 rows; sliding time over the figure's window; "
+            "mirror test on samples shifted by half a forcing period",
+        criterion="agrees if caption and text give the same c±; partly if they differ but the results are mirror "
+                  "images (sliding times equal to 1e-6, trajectories to 1e-3); disagrees otherwise",
+        verdict="agrees" if identical_params else ("partly" if mirror_ok else "disagrees"), value=rel)
+
+    max_jump = max(v for name in sets for k_, v in data.jumps[name].items() if k_ != "discontinuous")
+    n_forced = sum(len(tr.sliding_intervals) for name in sets for tr in data.forced[name].values())
+    kinds: dict[str, int] = {}
+    for name in sets:
+        for tr in data.forced[name].values():
+            for e in tr.events:
+                kinds[e.kind] = kinds.get(e.kind, 0) + 1
+    kinds_txt = ", ".join(f"{n} {k_}" for k_, n in sorted(kinds.items())) or "none"
+    disc_jump = min(data.jumps[name]["discontinuous"] for name in sets)
+    ok_nosl = int(max_jump <= JUMP_RTOL) + int(n_forced == 0)
+    claim(
+        id="fig02-no-sliding", source="Sect. 2 (Fig. 2), Sect. 3.2",
+        paper="the CPWL full system and the continuous ROMs (min, max) only cross Σ: no sliding",
+        measured=f"largest relative jump of the vector field across any switching surface: {fmt_g(max_jump)} "
+                 f"(full, min, max; the discontinuous ROM: {fmt_g(disc_jump)}); forced through the Filippov layer with "
+                 f"every surface declared a jump surface: {n_forced} sliding intervals; events: {kinds_txt}",
+        how="pwlreduce.checks.field_jumps on the runtime forms; simulate() of the runtime forms with jumps=True on "
+            "every surface (the Filippov layer then classifies each arrival by the normal components, Eq. 22)",
+        criterion=f"agrees if the field jump ≤ {JUMP_RTOL:g} and no sliding interval is found, partly if one holds",
+        verdict=verdict_count(ok_nosl, 2), value=float(n_forced))
+
+    errs = {}
+    for name in sets:
+        runs = data.runs[name]
+        yf = runs["full"].y_full[:, :2]
+        for v in ("discontinuous", "min", "max"):
+            e = np.max(np.abs(runs[v].y_full[:, :2] - yf), axis=0) / np.max(np.abs(yf), axis=0)
+            errs[name, v] = float(np.max(e))
+    ratio = min(errs[n, "discontinuous"] / max(errs[n, "min"], errs[n, "max"]) for n in sets)
+    claim(
+        id="fig02-accuracy", source="Fig. 2 caption, Sect. 2",
+        paper="the discontinuous ROM does not accurately approximate the full model; the continuous ROMs (min, max) are far more accurate",
+        measured="largest relative error of x1, x2 in the window: " + "; ".join(
+            f"{n}: disc. {fmt_g(errs[n, 'discontinuous'], 3)}, min {fmt_g(errs[n, 'min'], 3)}, max {fmt_g(errs[n, 'max'], 3)}" for n in sets)
+                 + f"; smallest ratio disc./continuous {fmt_g(ratio, 3)}",
+        how="max over the window of |x_ROM − x_full| / max |x_full| per slow state (same samples, all from rest)",
+        criterion="agrees if the discontinuous ROM's error is ≥ √10 × the continuous ROMs' (half a decade), partly if larger at all",
+        verdict=verdict_at_least(ratio, HALF_DECADE, 1.0), value=ratio)
+    return out
+
+
+def write_data(data: Fig02Data, data_dir: Path) -> dict[str, list[Path]]:
+    """``fig02_caption.csv``, ``fig02_text.csv`` (x1, x2 of every model) and ``fig02_sliding.csv``."""
+    sets, te, variants = data.sets, data.te, VARIANTS
+    files = []
+    for name in sets:
+        cols = {"t": te}
+        for v in variants:
+            y = data.runs[name][v].y_full
+            cols[f"{v}_x1"] = y[:, 0]
+            cols[f"{v}_x2"] = y[:, 1]
+        files.append(write_csv(data_dir / f"fig02_{name}.csv", cols))
+    rows = [(name, a, b) for name in sets for a, b, _ in data.runs[name]["discontinuous"].sliding_intervals]
+    files.append(write_csv(data_dir / "fig02_sliding.csv", {
+        "parameters": np.array([r_[0] for r_ in rows], dtype=object).astype(str),
+        "t_start": np.array([r_[1] for r_ in rows]), "t_end": np.array([r_[2] for r_ in rows])}))
+    return {"fig02": files}
+
+
+def plot(data: Fig02Data, axes=None):
+    """Fig. 2: rows = parameter sets, columns = x1, x2 (``axes``: 2 × 2 matplotlib axes, or None for a new figure)."""
+    st, sets, t0w, t_end, om = data.settings, data.sets, data.t0w, data.t_end, OMEGA_DAMPING
+    fig, axes = figure_axes(axes, 11, 6.4, 2, 2, sharex=True)
+    for i, name in enumerate(sets):
+        runs = data.runs[name]
+        cp, cm = sets[name]
+        for j, state in enumerate(("x1", "x2")):
+            ax = axes[i, j]
+            for v in ("discontinuous", "min", "max", "full"):
+                kw = {"ls": ":", "lw": 2.2} if v == "full" else {}
+                plot_line(ax, runs[v].t, runs[v].y_full[:, j], v, **kw)
+            for a, b, _ in runs["discontinuous"].sliding_intervals:
+                if b >= t0w and a <= t_end:
+                    ax.axvspan(max(a, t0w), min(b, t_end), color=COLORS["discontinuous"], alpha=0.45, lw=0)
+            ax.set_ylabel(state)
+            ax.set_title(f"({'ab'[j]}{i + 1}) {state}, {name}: c⁺ = {cp:g}, c⁻ = {cm:g}", fontsize=10)
+            ax.grid(alpha=0.3)
+            if j == 1:
+                ax.axhline(0, color="0.5", lw=0.6)
+    for ax in axes[-1]:
+        ax.set_xlabel("t")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    from matplotlib.patches import Patch
+
+    handles.append(Patch(color=COLORS["discontinuous"], alpha=0.45))
+    labels.append("sliding of the discontinuous ROM")
+    fig.legend(handles, labels, loc="outside lower center", ncol=5, fontsize=9)
+    fig.suptitle(f"Fig. 2 — slow variables, Ω = {om}, ε = 0.01, m = k = R = 1, t ∈ [{st.fig2_transient}T, "
+                 f"{st.fig2_transient + st.fig2_shown}T] (from rest)", fontsize=11)
+    return fig
+
+
+def _caption(data: Fig02Data) -> str:
+    st = data.settings
+    return (f"Time histories of x1 and x2 of the full model (black dotted), the discontinuous ROM (Eq. 20, yellow; its "
+            f"sliding intervals shaded) and the continuous ROMs with min (blue) and max (orange), Ω = 0.94, ε = 0.01, "
+            f"m = k = R = 1, after {st.fig2_transient} periods from rest. Top row: c± as in the paper's caption "
+            f"(c⁺ = 0.01, c⁻ = 1.8); bottom row: as in its text (c⁺ = 1.8, c⁻ = 0.01).")
+
+
+STEP = Step(
+    name="fig02", label="Fig. 2: sliding of the discontinuous ROM", compute=compute, claims=claims, write_data=write_data,
+    figures=(FigureSpec(
+        "fig02", "Fig. 2 — sliding of the discontinuous ROM", _caption,
+        "Time histories showing the sliding behavior in the discontinuous ROM for Ω = 0.94, c⁺ = 0.01, c⁻ = 1.8, "
+        "ε = 0.01, m = k = R = 1 (text: c⁺ = 1.8, c⁻ = 0.01).", plot),))

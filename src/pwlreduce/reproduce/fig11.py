@@ -1,0 +1,376 @@
+"""Fig. 11 — frequency-response curves, errors and the subharmonic onset with bilinear stiffness (ε = 0.01).
+
+Sweep-ups of the full model, the critical-manifold ROM and the min and max CPWL ROMs of the 2-DOF
+oscillator (59) (Fig. 11a: max x1; Fig. 11b: the errors E(Ω) of Eq. 60), continuations near the
+subharmonic onset with period-doubling detection, and sweeps at further ε for the order of the errors.
+Fig. 12 starts from these sweeps.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._common import (
+    COLORS,
+    FREQ_AGREE,
+    FREQ_PARTLY,
+    HALF_DECADE,
+    VERDICTS,
+    Claim,
+    FigureSpec,
+    Settings,
+    Step,
+    StepData,
+    add_note,
+    figure_axes,
+    fmt_g,
+    non_feedback_rules,
+    plot_line,
+    sweep_model,
+    verdict_close,
+    verdict_count,
+    verdict_shift,
+    window_peak,
+    write_csv,
+)
+
+EPS = 0.01
+VARIANTS = ("full", "critical", "min", "max")
+_NAMES = {"super": "superharmonic", "main": "main", "sub": "subharmonic"}
+
+
+@dataclass
+class Fig11Data(StepData):
+    """The sweeps, errors, period doublings and peaks of Fig. 11.
+
+    Attributes
+    ----------
+    settings : Settings
+    sweeps : dict variant → SweepResult
+        Sweep-ups on ``settings.stiffness_grid`` (variants :data:`VARIANTS`).
+    used : dict variant → str
+        The matching rules actually used (``"min"``, or ``"plus/min"`` after a chattering fallback).
+    omega : ndarray, shape (n,)
+    u : dict variant → ndarray, shape (n,)
+        max x1 over the recorded window.
+    E : dict variant → ndarray, shape (n,)
+        E(Ω) of Eq. (60) of the critical, min and max ROMs.
+    pd : dict variant → float
+        The first period doubling of the period-1 branch found by continuation (NaN if none).
+    windows : dict name → (lo, hi, paper's Ω)
+        Search windows of the superharmonic, main and subharmonic peaks.
+    peaks : dict (variant, window) → (Ω, u)
+    w_bilinear : float
+        The bilinear natural frequency 2/(1/ω⁺ + 1/ω⁻), ω± = √(k±/m).
+    median_E : dict ε → dict variant → float
+        median |E(Ω)| below the subharmonic onset (Ω ≤ 2) at ε = 0.01 and ``settings.eps_scaling``.
+    slope : dict variant → float
+        Least-squares exponent p of median |E| ∝ ε^p.
+    """
+
+    settings: Settings
+    sweeps: dict[str, Any]
+    used: dict[str, str]
+    omega: np.ndarray
+    u: dict[str, np.ndarray]
+    E: dict[str, np.ndarray]
+    pd: dict[str, float]
+    windows: dict[str, tuple[float, float, float]]
+    peaks: dict[tuple[str, str], tuple[float, float]]
+    w_bilinear: float
+    median_E: dict[float, dict[str, float]]
+    slope: dict[str, float]
+
+
+def compute(settings: Settings) -> Fig11Data:
+    from ..continuation import continuation
+    from ..errors import TooManyEventsError
+    from ..frc import frc_error
+    from ..models import bilinear_stiffness
+    from ..reduce import build_model
+
+    st = settings
+    eps = EPS
+    sysm = bilinear_stiffness(eps)
+    variants = VARIANTS
+    notes: list[str] = []
+    sweeps, used = {}, {}
+    for v in variants:
+        sweeps[v], used[v] = sweep_model(st, notes, sysm, v, st.stiffness_grid, "Fig. 11")
+    om = sweeps["full"].omega
+    u = {v: sweeps[v].maxima[:, 0] for v in variants}
+    E = {v: frc_error(sweeps["full"], sweeps[v], "x1")["E"].values for v in ("critical", "min", "max")}
+
+    # continuation near the subharmonic onset: period doublings
+    pd = {}
+    for v in variants:
+        model = build_model(sysm, v)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cres = continuation(model, st.continuation_span, progress=False)
+        except TooManyEventsError:
+            alt = non_feedback_rules(sysm, v)
+            if alt is None:
+                raise
+            add_note(notes, f"Fig. 11: continuation of the '{v}' ROM stopped with TooManyEventsError; rerun with the "
+                            f"equivalent rules {alt} (same slow dynamics).")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cres = continuation(build_model(sysm, alt), st.continuation_span, progress=False)
+        pds = [s_.omega for s_ in cres.special_points if s_.kind == "pd" and s_.n_periods == 1]
+        pd[v] = min(pds) if pds else float("nan")
+
+    # resonance peaks: the main one is the global maximum of the full model's FRC; the super- and
+    # subharmonic ones are the highest local maxima below 0.75 Ω_main and above 1.5 Ω_main
+    main_w = float(om[int(np.argmax(u["full"]))])
+    windows = {"super": (float(om.min()), 0.75 * main_w, 0.58), "main": (float(om.min()), float(om.max()), 1.09),
+               "sub": (1.5 * main_w, float(om.max()), 2.31)}
+    peaks = {(v, w): window_peak(om, u[v], lo, hi, local=(w != "main")) for v in variants for w, (lo, hi, _) in windows.items()}
+    kp, km = sysm.params["k_plus"], sysm.params["k_minus"]
+    mm = sysm.params["m"]
+    w_b = 2.0 / (1.0 / math.sqrt(kp / mm) + 1.0 / math.sqrt(km / mm))
+
+    # the order in ε of the errors: median |E| below the subharmonic onset at several ε
+    step = st.stiffness_grid.split(":")[2]
+    below = om <= 2.0 + 1e-9
+    med = {0.01: {v: float(np.nanmedian(np.abs(E[v][below]))) for v in E}}
+    for e2 in st.eps_scaling:
+        s2 = bilinear_stiffness(e2)
+        sw2 = {v: sweep_model(st, notes, s2, v, f"0.3:2.0:{step}", f"E(Ω) at ε = {e2:g}")[0] for v in variants}
+        med[e2] = {v: float(np.nanmedian(np.abs(frc_error(sw2["full"], sw2[v], "x1")["E"].values))) for v in E}
+    eps_list = sorted(med)
+    slope = {v: float(np.polyfit(np.log(eps_list), np.log([med[e_][v] for e_ in eps_list]), 1)[0]) for v in E}
+    return Fig11Data(settings=st, sweeps=sweeps, used=used, omega=om, u=u, E=E, pd=pd, windows=windows, peaks=peaks,
+                     w_bilinear=w_b, median_E=med, slope=slope, notes=notes)
+
+
+def _onset(res) -> float:
+    """Ω of the first of three consecutive period-2 responses of a sweep (NaN if none)."""
+    p = res.period
+    for i in range(p.size - 2):
+        if p[i] == p[i + 1] == p[i + 2] == 2:
+            return float(res.omega[i])
+    return float("nan")
+
+
+def claims(data: Fig11Data) -> list[Claim]:
+    """fig11-super, -main, -sub, -rom-peaks, -error-peak, -onset, -error-size, -critical, -error-order."""
+    st, eps, variants, names = data.settings, EPS, VARIANTS, _NAMES
+    sweeps, om, E, pd, windows, peaks, w_b = data.sweeps, data.omega, data.E, data.pd, data.windows, data.peaks, data.w_bilinear
+    out: list[Claim] = []
+
+    def claim(**kw) -> None:
+        out.append(Claim(**kw))
+
+    for w, (lo, hi, paper_w) in windows.items():
+        wf, uf = peaks["full", w]
+        extra = ""
+        if w == "main":
+            extra = (f"; the bilinear natural frequency of the slow oscillator, 2/(1/ω⁺ + 1/ω⁻) with ω± = √(k±/m), is "
+                     f"{fmt_g(w_b)} (the superharmonic and subharmonic peaks sit near ω_b/2 = {fmt_g(w_b / 2, 3)} and "
+                     f"2ω_b = {fmt_g(2 * w_b, 3)}), so 1.09 is inconsistent with the paper's own 0.58 and 2.31")
+        claim(
+            id=f"fig11-{w}", source="Fig. 11a, Sect. 5",
+            paper=f"{names[w]} resonance peak of the full system around Ω = {paper_w} rad/s",
+            measured=f"peak of max x1 (full model) at Ω = {fmt_g(wf, 4)} (max x1 = {fmt_g(uf)}), Δ = {wf - paper_w:+.3f}{extra}",
+            how=f"full model's sweep-up (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods): "
+                + ("the global maximum of max x1" if w == "main" else
+                   f"the highest local maximum of max x1 {'below 0.75' if w == 'super' else 'above 1.5'} × the main "
+                   f"resonance frequency (Ω ∈ [{fmt_g(lo, 3)}, {fmt_g(hi, 3)}])"),
+            criterion=f"agrees if |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
+            verdict=verdict_close(wf, paper_w, FREQ_AGREE, FREQ_PARTLY), value=wf)
+    ok = 0
+    parts = []
+    for v in ("min", "max"):
+        for w in windows:
+            dw = peaks[v, w][0] - peaks["full", w][0]
+            du = (peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]
+            parts.append(f"{v} {names[w][:5]}.: ΔΩ = {dw:+.2f}, Δu/u = {100 * du:+.2f} %")
+            ok += int(abs(dw) <= FREQ_AGREE and abs(du) <= eps)
+    part_ok = sum(int(abs(peaks[v, w][0] - peaks["full", w][0]) <= FREQ_PARTLY and
+                      abs((peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]) <= HALF_DECADE * eps)
+                  for v in ("min", "max") for w in windows)
+    claim(
+        id="fig11-rom-peaks", source="Fig. 11a, Sect. 5",
+        paper="the main, super- and subharmonic resonance peaks are approximated accurately by the CPWL ROMs using max and min",
+        measured="; ".join(parts),
+        how="the peaks of the ROMs' sweeps in the same windows as the full model's",
+        criterion=f"agrees if all six peaks have |ΔΩ| ≤ {FREQ_AGREE} and |Δu/u| ≤ ε; partly if all are within "
+                  f"{FREQ_PARTLY} and √10 ε; else disagrees",
+        verdict="agrees" if ok == 6 else ("partly" if part_ok == 6 else "disagrees"), value=float(ok))
+
+    win = (om >= 1.9) & (om <= 2.4)
+    epk = {v: float(om[win][int(np.nanargmax(np.abs(E[v][win])))]) for v in ("min", "max")}
+    claim(
+        id="fig11-error-peak", source="Fig. 11b, Sect. 5",
+        paper="small peaks in the errors of the CPWL ROMs at Ω = 2.11 rad/s",
+        measured="largest |E(Ω)| in [1.9, 2.4] at Ω = " + ", ".join(
+            f"{fmt_g(epk[v], 4)} ({v}, E = {fmt_g(E[v][np.argmin(np.abs(om - epk[v]))], 3)})" for v in epk),
+        how=f"E(Ω) = (u − ũ)/u of Eq. (60) with u = max x1 over the recorded window of the sweeps (pwlreduce.frc.frc_error)",
+        criterion=f"agrees if both within {FREQ_AGREE} of 2.11, partly if within {FREQ_PARTLY}, else disagrees",
+        verdict=max((verdict_close(epk[v], 2.11, FREQ_AGREE, FREQ_PARTLY) for v in epk), key=VERDICTS.index),
+        value=epk["min"])
+
+    ons = {v: _onset(sweeps[v]) for v in variants}
+    dpd = {v: pd[v] - pd["full"] for v in ("min", "max")}
+    shift_v = [verdict_shift(dpd[v], FREQ_AGREE, FREQ_PARTLY) for v in dpd]
+    claim(
+        id="fig11-onset", source="Fig. 11b, Sect. 5",
+        paper="the error peaks come from a slightly shifted onset of the subharmonic solution branch in the ROMs compared with the full system",
+        measured="period doubling (onset of the period-2 branch) by continuation: " + ", ".join(
+            f"{v} {fmt_g(pd[v], 5)}" for v in variants) + "; shift of min " + f"{dpd['min']:+.4f}, max {dpd['max']:+.4f}; "
+                 "first of three consecutive period-2 responses in the sweeps: " + ", ".join(f"{v} {fmt_g(ons[v], 4)}" for v in variants),
+        how=f"pseudo-arclength continuation of the period-1 orbits over Ω ∈ [{st.continuation_span[0]}, {st.continuation_span[1]}] "
+            "with period-doubling detection (det(Φ + I) = 0, located by bisection); sweep period detection",
+        criterion=f"agrees if both ROMs' onsets are shifted by 0 < |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
+        verdict=max(shift_v, key=VERDICTS.index), value=dpd["min"])
+
+    excl = np.abs(om - pd["full"]) <= 0.05 if math.isfinite(pd["full"]) else np.zeros(om.size, bool)
+    stats = {v: (float(np.nanmax(np.abs(E[v][~excl]))), float(np.nanmedian(np.abs(E[v][~excl])))) for v in E}
+    worst_max = max(stats[v][0] for v in ("min", "max"))
+    worst_med = max(stats[v][1] for v in ("min", "max"))
+    v_err = "agrees" if worst_max <= HALF_DECADE * eps else ("partly" if worst_med <= HALF_DECADE * eps else "disagrees")
+    claim(
+        id="fig11-error-size", source="Fig. 11b, Sect. 5",
+        paper="otherwise the errors of the CPWL ROMs are of the order of ε (read as: |E(Ω)| ≲ ε = 0.01 away from the onset)",
+        measured="away from the onset (|Ω − Ω_PD,full| > 0.05): " + "; ".join(
+            f"{v}: max |E| = {fmt_g(stats[v][0], 3)} ({fmt_g(stats[v][0] / eps, 3)} ε), median {fmt_g(stats[v][1], 3)} "
+            f"({fmt_g(stats[v][1] / eps, 3)} ε)" for v in ("min", "max")),
+        how="E(Ω) of Eq. (60) on the sweep grid, frequencies within 0.05 of the full model's period doubling excluded",
+        criterion="agrees if max |E| ≤ √10 ε (of order ε: within half a decade), partly if the median is, else disagrees",
+        verdict=v_err, value=worst_max)
+
+    n_better = sum(stats[v][1] < stats["critical"][1] for v in ("min", "max"))
+    claim(
+        id="fig11-critical", source="Fig. 11b, Sect. 5",
+        paper="the ROMs on the slow half-manifolds are more accurate than the reduction along the critical manifold",
+        measured="median |E| away from the onset: " + ", ".join(f"{v} {fmt_g(stats[v][1], 3)}" for v in ("critical", "min", "max"))
+                 + "; mean |E| over the whole grid: " + ", ".join(f"{v} {fmt_g(np.nanmean(np.abs(E[v])), 3)}" for v in E),
+        how="E(Ω) of Eq. (60) of the critical (Eq. 48), min and max ROMs (Eq. 57–58)",
+        criterion="agrees if both min and max have a smaller median |E| than the critical ROM, partly if one does",
+        verdict=verdict_count(n_better, 2), value=stats["critical"][1] / max(stats["min"][1], stats["max"][1]))
+
+    # the order in ε of the errors
+    step = st.stiffness_grid.split(":")[2]
+    med, slope = data.median_E, data.slope
+    eps_list = sorted(med)
+    n_first = sum(slope[v] >= 0.75 for v in ("min", "max"))
+    claim(
+        id="fig11-error-order", source="Fig. 11b, Sect. 5",
+        paper="the errors of the CPWL ROMs are of order ε",
+        measured="median |E(Ω)| on Ω ∈ [0.3, 2.0] (below the subharmonic onset): " + "; ".join(
+            f"ε = {e_:g}: " + ", ".join(f"{v} {fmt_g(med[e_][v], 3)}" for v in ("min", "max", "critical")) for e_ in eps_list)
+                 + "; fitted exponent p of median |E| ∝ ε^p: " + ", ".join(f"{v} {slope[v]:.2f}" for v in ("min", "max", "critical")),
+        how="sweep-ups of the full model and the ROMs of the bilinear-stiffness oscillator (59) at each ε on the grid "
+            f"step {step}, E(Ω) of Eq. (60), least-squares slope of log median |E| against log ε",
+        criterion="agrees if p ≥ 0.75 for both min and max (the errors fall at least linearly with ε), partly for one",
+        verdict=verdict_count(n_first, 2), value=min(slope["min"], slope["max"]))
+    return out
+
+
+def write_data(data: Fig11Data, data_dir: Path) -> dict[str, list[Path]]:
+    """``frc_stiffness_*.csv`` (the raw sweeps), ``fig11a*.csv`` and ``fig11b*.csv``."""
+    from ..frc import write_frc
+
+    variants, sweeps, om, u, E, pd = VARIANTS, data.sweeps, data.omega, data.u, data.E, data.pd
+    for v in variants:
+        write_frc(sweeps[v], data_dir / f"frc_stiffness_{v}.csv")
+    med = data.median_E
+    eps_list = sorted(med)
+    write_csv(data_dir / "fig11b_eps_scaling.csv", {
+        "eps": np.array(eps_list), **{f"median_abs_E_{v}": np.array([med[e_][v] for e_ in eps_list]) for v in E}})
+    cols = {"omega": om}
+    for v in variants:
+        cols[f"{v}_max_x1"] = u[v]
+        cols[f"{v}_period"] = sweeps[v].period
+    f11a = [write_csv(data_dir / "fig11a.csv", cols),
+            write_csv(data_dir / "fig11a_period_doubling.csv",
+                       {"model": np.array(list(pd), dtype=str), "omega_pd": np.array([pd[v] for v in pd])})]
+    f11a += [data_dir / f"frc_stiffness_{v}.csv" for v in variants]
+    f11b = [write_csv(data_dir / "fig11b.csv", {"omega": om, **{f"E_{v}": E[v] for v in E}}),
+            data_dir / "fig11b_eps_scaling.csv"]
+    return {"fig11a": f11a, "fig11b": f11b}
+
+
+def plot_fig11a(data: Fig11Data, ax=None):
+    """Fig. 11a: the FRCs (log scale) with an inset on the subharmonic onset; ``ax``: a matplotlib axes or None."""
+    variants, sweeps, om, u, pd, windows, peaks, names = VARIANTS, data.sweeps, data.omega, data.u, data.pd, data.windows, data.peaks, _NAMES
+    eps = EPS
+    fig, axes = figure_axes(None if ax is None else [ax], 8.6, 5.4)
+    ax = axes[0, 0]
+    p2 = sweeps["full"].period == 2
+    if np.any(p2):
+        ax.axvspan(float(om[p2].min()), float(om[p2].max()), color="0.85", lw=0, label="period-2 response (full)")
+    for v in ("critical", "min", "max", "full"):
+        plot_line(ax, om, u[v], v)
+    for v in variants:
+        if math.isfinite(pd[v]):
+            ax.axvline(pd[v], color=COLORS[v], lw=0.8, ls=":")
+    ax.set_yscale("log")
+    ax.set_ylim(top=3.0 * float(np.max(u["full"])))
+    ax.set_xlabel("Ω [rad/s]")
+    ax.set_ylabel("max x1 over one period")
+    zoom = (om >= 2.0) & (om <= 2.45)
+    if np.any(zoom):
+        ins = ax.inset_axes([0.40, 0.06, 0.33, 0.36])
+        for v in ("critical", "min", "max", "full"):
+            plot_line(ins, om[zoom], u[v][zoom], v)
+        ins.tick_params(labelsize=7)
+        ins.grid(alpha=0.3)
+        ins.set_title("subharmonic onset and peak (linear scale)", fontsize=7.5)
+    ax.grid(alpha=0.3, which="both")
+    for w in windows:
+        wf, uf = peaks["full", w]
+        ax.annotate(f"{names[w]}\nΩ = {wf:.2f}", (wf, uf), textcoords="offset points", xytext=(0, 8), ha="center", fontsize=8)
+    ax.legend(fontsize=8.5, loc="lower right")
+    ax.set_title(f"Fig. 11a — sweep-up FRC, bilinear stiffness, ε = {eps:g} (dotted: period doublings)", fontsize=10.5)
+    return fig
+
+
+def plot_fig11b(data: Fig11Data, ax=None):
+    """Fig. 11b: the errors E(Ω); ``ax``: a matplotlib axes or None."""
+    om, E, pd, eps = data.omega, data.E, data.pd, EPS
+    fig, axes = figure_axes(None if ax is None else [ax], 8.6, 4.8)
+    ax = axes[0, 0]
+    for v in ("critical", "min", "max"):
+        plot_line(ax, om, E[v], v)
+    ax.axhline(0, color="0.4", lw=0.6)
+    if math.isfinite(pd["full"]):
+        ax.axvline(pd["full"], color="k", lw=0.8, ls=":", label=f"period doubling of the full model, Ω = {pd['full']:.3f}")
+    ax.set_xlabel("Ω [rad/s]")
+    ax.set_ylabel("E(Ω) = (u − ũ)/u")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8.5, loc="lower left")
+    ax.set_title(f"Fig. 11b — relative error of max x1 (Eq. 60), ε = {eps:g}", fontsize=10.5)
+    return fig
+
+
+def _caption11a(data: Fig11Data) -> str:
+    st = data.settings
+    return (f"Sweep-up FRC (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods per frequency) of max x1 for the full "
+            "model (black), the critical-manifold ROM (green) and the CPWL ROMs with min (blue) and max (orange), "
+            f"parameters (59), ε = {EPS:g}; log scale; grey: period-2 responses of the full model; dotted verticals: "
+            "period doublings found by continuation.")
+
+
+def _caption11b(data: Fig11Data) -> str:
+    return ("Relative error E(Ω) of Eq. (60) of the maximal x1 of the critical-manifold ROM (green) and the CPWL ROMs "
+            "with min (blue) and max (orange) against the full model, on the sweep-up of Fig. 11a.")
+
+
+STEP = Step(
+    name="fig11", label="Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)", compute=compute,
+    claims=claims, write_data=write_data, figures=(
+        FigureSpec("fig11a", "Fig. 11a — FRC with bilinear stiffness", _caption11a,
+                   "Frequency-response curve of the harmonically forced 2-DOF oscillator with bilinear stiffness with the "
+                   "parameter setting (59): a maximum amplitude of x1.", plot_fig11a),
+        FigureSpec("fig11b", "Fig. 11b — errors E(Ω)", _caption11b,
+                   "Frequency-response curve … with the parameter setting (59): b errors E(Ω) of the ROMs.", plot_fig11b),
+    ))

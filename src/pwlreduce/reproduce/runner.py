@@ -1,0 +1,316 @@
+"""The runner of the reproduction: every step once, in order, its dependencies' data passed explicitly.
+
+:func:`reproduce` computes, plots and writes into one output directory
+
+* ``figures/figNN.png`` and ``figures/figNN.pdf`` for every figure of the paper that shows a
+  computed result (:data:`FIGURES`: Figs. 2, 5, 6, 7a, 7b, 8, 9, 11a, 11b, 12) and ``orders`` beyond it;
+* ``data/figNN*.csv`` — the numbers behind each figure (and ``data/frc_*.csv``, the raw sweeps in
+  the format of :func:`pwlreduce.frc.write_frc`; ``data/orders.csv``);
+* ``claims.json`` and ``claims.csv`` — every quantitative claim of the paper with pwlreduce's
+  measured value, how it was measured, the explicit criterion and the verdict;
+* ``report.md`` and ``report.html`` (self-contained, figures embedded) through
+  :mod:`pwlreduce.reproduce.report`.
+
+The steps (:data:`STEPS`) are one module each: :mod:`.closed_forms`, :mod:`.structure`,
+:mod:`.fig02`, :mod:`.fig05_06`, :mod:`.fig07`, :mod:`.fig08_09`, :mod:`.fig11`, :mod:`.fig12` and
+:mod:`.orders` (beyond the paper).  Each defines a :class:`~._common.Step`: ``compute(settings,
+**deps) -> data`` (a dataclass; ``deps`` are the data of the steps it ``needs`` — Fig. 12 starts
+from Fig. 11's sweeps), ``claims(data) -> [Claim]``, ``write_data(data, dir)`` for its CSV files and
+one ``plot(data) -> Figure`` per figure.  The runner computes each needed step once, in the order of
+:data:`STEPS`; with ``only`` it computes the named steps and what they need but writes the claims,
+figures and data of the named ones only.
+
+Every verdict is computed from the measured numbers by one of the rules :func:`verdict_close`,
+:func:`verdict_at_most`, :func:`verdict_count` or :func:`verdict_equal` with the tolerances written
+in the claim's ``criterion``; none is typed in.  Two conventions fix the tolerances once for all
+claims:
+
+* a frequency the paper quotes to two decimals agrees when the measured one is within
+  :data:`FREQ_AGREE` = 0.02 (two units of the quoted digit), partly within :data:`FREQ_PARTLY` = 0.05;
+* "accurate" / "negligible" at a given ε means a relative error ≤ ε (agrees), ≤ √10·ε (partly:
+  within half a decade), else disagrees; "of order ε" means ≤ √10·ε.
+
+Parameters are the paper's: (42) with ε = 0.01 (Figs. 5–6) and ε = 0.1 (Figs. 7–9), Fig. 2's
+c± both as in the caption and as in the text, (59) with ε = 0.01 (Figs. 11–12).  Simulations use
+the exact event-driven simulator (:func:`pwlreduce.simulate.simulate`), steady states the exact
+shooting method (:func:`pwlreduce.periodic.shoot`), FRCs the paper's brute-force sweep
+(:func:`pwlreduce.frc.sweep`, 60 + 4 periods per frequency) and pseudo-arclength continuation with
+period-doubling detection (:func:`pwlreduce.continuation.continuation`).  ``quick=True``
+(:meth:`Settings.quick`) uses coarser frequency grids and shorter transients (for the test suite);
+its verdicts are indicative only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import json
+import platform
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Iterable
+
+import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
+
+from ..errors import ParameterError
+from . import closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, structure
+from ._common import FIGURES, Claim, FigureOutput, Reproduction, Settings, Step, StepData, add_note
+
+#: the steps in the order they run (a step's ``needs`` come before it)
+STEPS: tuple[Step, ...] = (
+    closed_forms.STEP, structure.STEP, fig02.STEP, fig05_06.STEP, fig07.STEP, fig08_09.STEP, fig11.STEP,
+    fig12.STEP, orders.STEP,
+)
+
+#: the names ``only`` accepts besides the step names: each figure key → its step
+FIGURE_STEPS: dict[str, str] = {spec.key: s.name for s in STEPS for spec in s.figures}
+
+# ------------------------------------------------------------------------------------------------
+# progress
+# ------------------------------------------------------------------------------------------------
+class _Progress:
+    """A rich progress display of the steps on stderr (plain lines when stderr is not a terminal)."""
+
+    def __init__(self, n_steps: int, enabled: bool):
+        self.n = n_steps
+        self.i = 0
+        self.enabled = enabled
+        self._prog = None
+        self._task = None
+
+    def __enter__(self):
+        if not self.enabled:
+            return self
+        try:
+            from rich.console import Console
+
+            console = Console(stderr=True)
+            if console.is_terminal:
+                from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+                self._prog = Progress(
+                    SpinnerColumn(), TextColumn("[bold]reproduce[/bold] {task.description}"), BarColumn(),
+                    MofNCompleteColumn(), TimeElapsedColumn(), console=console, transient=False,
+                )
+                self._prog.__enter__()
+                self._task = self._prog.add_task("", total=self.n)
+        except Exception:  # pragma: no cover - rich missing or broken terminal
+            self._prog = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._prog is not None:
+            self._prog.__exit__(*exc)
+        return False
+
+    @contextlib.contextmanager
+    def step(self, label: str):
+        self.i += 1
+        t0 = time.perf_counter()
+        if self._prog is not None:
+            self._prog.update(self._task, description=label)
+        elif self.enabled:
+            print(f"[{self.i:2d}/{self.n}] {label} …", file=sys.stderr, flush=True)
+        try:
+            yield
+        finally:
+            dt = time.perf_counter() - t0
+            if self._prog is not None:
+                self._prog.update(self._task, advance=1)
+            elif self.enabled:
+                print(f"        done in {dt:.1f} s", file=sys.stderr, flush=True)
+
+
+def _environment() -> dict[str, str]:
+    import importlib.metadata as md
+    import os
+
+    env = {"python": platform.python_version(), "platform": platform.platform(), "cpus": str(os.cpu_count())}
+    for pkg in ("pwlreduce", "numpy", "scipy", "sympy", "numba", "matplotlib", "xarray", "cvxpy"):
+        try:
+            env[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:  # pragma: no cover
+            env[pkg] = "?"
+    return env
+
+
+def _blas_single_thread():
+    """Limit BLAS to one thread: the matrices are tiny and OpenBLAS threads only add latency."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def step_names(only: str | Iterable[str] | None = None, skip_beyond: bool = False) -> tuple[str, ...]:
+    """The steps whose claims, figures and data a run writes, in run order.
+
+    Parameters
+    ----------
+    only : str or iterable of str, optional
+        Step names (``fig11``, ``closed_forms``, …) or figure keys (``fig07a``: its step), a string
+        separated by commas or a sequence; ``-`` counts as ``_``.  None: every step.
+    skip_beyond : bool
+        Leave out the steps beyond the paper (the order study).
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ParameterError
+        An unknown name (the message lists the valid ones), or nothing left to run.
+    """
+    names = {s.name for s in STEPS}
+    if only is None:
+        chosen = set(names)
+    else:
+        items = only.split(",") if isinstance(only, str) else list(only)
+        wanted = [str(n).strip().lower().replace("-", "_") for n in items if str(n).strip()]
+        bad = [n for n in wanted if n not in names and n not in FIGURE_STEPS]
+        if bad or not wanted:
+            valid = ", ".join(s.name for s in STEPS)
+            figs = ", ".join(k for k, v in FIGURE_STEPS.items() if k != v)
+            raise ParameterError(f"only (--only): unknown name(s) {', '.join(map(repr, bad)) or 'none given'}; expected "
+                                 f"a comma-separated list of {valid} (or a figure: {figs})")
+        chosen = {FIGURE_STEPS.get(n, n) for n in wanted}
+    if skip_beyond:
+        chosen = {n for n in chosen if not _step(n).beyond}
+        if not chosen:
+            raise ParameterError("only (--only) names only steps beyond the paper, which skip_beyond (--skip-beyond) skips")
+    return tuple(s.name for s in STEPS if s.name in chosen)
+
+
+def _step(name: str) -> Step:
+    return next(s for s in STEPS if s.name == name)
+
+
+def _plan(written: tuple[str, ...]) -> list[Step]:
+    """The steps to compute: those written and everything they need, in the order of :data:`STEPS`."""
+    needed = set(written)
+    for s in reversed(STEPS):  # a step's needs come before it
+        if s.name in needed:
+            needed.update(s.needs)
+    return [s for s in STEPS if s.name in needed]
+
+
+def _save(fig_dir: Path, spec, data: StepData, files: list[Path]) -> FigureOutput:
+    fig = spec.plot(data)
+    png, pdf = fig_dir / f"{spec.key}.png", fig_dir / f"{spec.key}.pdf"
+    fig.savefig(png, dpi=150)
+    fig.savefig(pdf)
+    return FigureOutput(spec.key, spec.title, spec.caption(data), spec.paper_caption, png, pdf, list(files))
+
+
+def _write_claims(out: Path, claims: list[Claim]) -> tuple[Path, Path]:
+    """``claims.json`` and ``claims.csv``."""
+    path_json = out / "claims.json"
+    path_json.write_text(json.dumps([c.to_dict() for c in claims], indent=2, ensure_ascii=False) + "\n")
+    path_csv = out / "claims.csv"
+    with open(path_csv, "w", newline="") as fh:
+        w = csv.writer(fh)
+        fields = [f.name for f in dataclasses.fields(Claim)]
+        w.writerow(fields)
+        for c in claims:
+            w.writerow(["" if getattr(c, f) is None else getattr(c, f) for f in fields])
+    return path_json, path_csv
+
+
+def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Settings | None = None,
+              write_report: bool = True, only: str | Iterable[str] | None = None,
+              skip_beyond: bool = False) -> Reproduction:
+    """Reproduce the paper's computed figures, the data behind them and the claims report.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output directory (created; existing files of the same names are overwritten).
+    quick : bool
+        Coarser grids and shorter transients (:meth:`Settings.quick`); ignored if ``settings`` is given.
+    progress : bool
+        Show a progress display on stderr (rich on a terminal, plain lines otherwise).
+    settings : Settings, optional
+    write_report : bool
+        Write ``report.md`` and ``report.html`` (:mod:`pwlreduce.reproduce.report`).
+    only : str or iterable of str, optional
+        Write only these steps (names or figure keys, see :func:`step_names`); the steps they need
+        are computed too but not written.  The claims files and the report cover the steps written.
+    skip_beyond : bool
+        Skip the order study beyond the paper.
+
+    Returns
+    -------
+    Reproduction
+
+    Raises
+    ------
+    ParameterError
+        An unknown name in ``only`` (before anything is computed).
+    """
+    import matplotlib
+
+    written = step_names(only, skip_beyond)
+    plan = _plan(written)
+    t_start = time.perf_counter()
+    settings = settings or (Settings.quick() if quick else Settings.full())
+    out = Path(out)
+    fig_dir, data_dir = out / "figures", out / "data"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    data_dir.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    claims: list[Claim] = []
+    notes: list[str] = []
+    figures: dict[str, FigureOutput] = {}
+    data: dict[str, StepData] = {}
+    n_steps = len(plan) + (1 if write_report else 0)
+    rc = {"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.framealpha": 0.85,
+          "savefig.bbox": "tight", "pdf.fonttype": 42}
+    with _blas_single_thread(), matplotlib.rc_context(rc), _Progress(n_steps, progress) as bar, \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for step in plan:
+            label = step.label
+            if step.name not in written:
+                users = [s.name for s in plan if step.name in s.needs]
+                label += f" (needed by {', '.join(users)})"
+            with bar.step(label):
+                t0 = time.perf_counter()
+                d = data[step.name] = step.compute(settings, **{n: data[n] for n in step.needs})
+                for text in d.notes:
+                    add_note(notes, text)
+                if step.name in written:
+                    claims += step.claims(d)
+                    files = step.write_data(d, data_dir)
+                    for spec in step.figures:
+                        figures[spec.key] = _save(fig_dir, spec, d, files.get(spec.key, []))
+                timings[label] = time.perf_counter() - t0
+        for w in caught:
+            msg = " ".join(str(w.message).split())
+            if "divide" in msg or "invalid value" in msg:
+                continue
+            add_note(notes, f"warning during the run ({w.category.__name__}): {msg}")
+        rep = Reproduction(
+            out=out, settings=settings, figures=figures, claims=claims, timings=timings, notes=notes,
+            environment=_environment(), orders=data["orders"].rows if "orders" in written else [],
+            steps=written, expected_figures=tuple(k for k in FIGURES if FIGURE_STEPS[k] in written))
+        rep.claims_json, rep.claims_csv = _write_claims(out, claims)
+        if write_report:
+            from .report import write_report as _write
+
+            with bar.step("report.md and report.html"):
+                t0 = time.perf_counter()
+                rep.total_seconds = time.perf_counter() - t_start
+                rep.report_md, rep.report_html = _write(rep)
+                timings["report.md and report.html"] = time.perf_counter() - t0
+    rep.total_seconds = time.perf_counter() - t_start
+    if write_report:
+        # rewrite with the final total (cheap: the figures are already encoded)
+        from .report import write_report as _write
+
+        rep.report_md, rep.report_html = _write(rep)
+    return rep
