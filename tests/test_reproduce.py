@@ -27,7 +27,11 @@ from pwlreduce.reproduce import (
     verdict_equal,
     verdict_shift,
 )
+from pwlreduce.reproduce import STEPS, step_names
 from pwlreduce.reproduce._common import non_feedback_rules
+from pwlreduce.reproduce.runner import _plan
+
+STEP_NAMES = tuple(s.name for s in STEPS)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -203,3 +207,51 @@ def test_order_study_is_in_the_report(quick_run):
     assert (quick_run / "figures" / "orders.png").exists() and (quick_run / "data" / "orders.csv").exists()
     rows = (quick_run / "data" / "orders.csv").read_text().splitlines()
     assert rows[0].startswith("case,order,residual") and len(rows) == 1 + 3 * 5
+
+
+# -- --only and --skip-beyond ---------------------------------------------------------------------
+def _files(out):
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+
+
+def test_only_writes_one_step_with_the_claims_of_the_full_run(quick_run, tmp_path):
+    out = tmp_path / "only"
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--no-progress", "--only", "fig08_09"]) == 0
+    assert _files(out) == ["claims.csv", "claims.json", "data/fig08.csv", "data/fig09.csv", "figures/fig08.pdf",
+                           "figures/fig08.png", "figures/fig09.pdf", "figures/fig09.png", "report.html", "report.md"]
+    full = {c["id"]: c for c in _claims(quick_run)}
+    only = _claims(out)
+    assert [c["id"] for c in only] == ["fig08-slow", "fig09-fast"]
+    for c in only:
+        assert c == full[c["id"]]
+    for name in ("fig08.csv", "fig09.csv"):
+        assert (out / "data" / name).read_text() == (quick_run / "data" / name).read_text()
+    report = (out / "report.md").read_text()
+    assert "figures/fig08.png" in report and "figures/fig09.png" in report
+    assert "figures/fig02.png" not in report and "**missing**" not in report
+
+
+def test_skip_beyond_and_figure_names(tmp_path):
+    out = tmp_path / "skip"
+    argv = ["reproduce", "--out", str(out), "--quick", "--no-progress", "--only", "fig08,orders", "--skip-beyond"]
+    assert cli.main(argv) == 0
+    assert (out / "figures" / "fig09.png").exists()  # fig08 names its step, which draws Figs. 8 and 9
+    assert not (out / "figures" / "orders.png").exists() and not (out / "data" / "orders.csv").exists()
+    assert "Beyond the paper" not in (out / "report.md").read_text()
+
+
+def test_only_rejects_unknown_names(tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert cli.main(["reproduce", "--out", str(out), "--only", "fig02,fig99", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'fig99'" in err
+    for name in STEP_NAMES:
+        assert name in err
+    assert not out.exists()
+
+
+def test_dependencies_are_computed_but_not_written():
+    assert step_names("fig12") == ("fig12",)
+    assert [s.name for s in _plan(step_names("fig12"))] == ["fig11", "fig12"]
+    assert "orders" not in step_names(None, skip_beyond=True)
+    assert step_names(None) == STEP_NAMES

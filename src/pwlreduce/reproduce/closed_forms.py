@@ -64,7 +64,7 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     def show(expr) -> str:
         return str(sp.factor(sp.simplify(expr))) if not isinstance(expr, sp.MatrixBase) else \
-            "(" + ", ".join(str(sp.collect(sp.expand(e), list(expr.free_symbols), evaluate=True)) for e in expr) + ")"
+            "(" + ", ".join(str(sp.collect(sp.expand(e), sorted(expr.free_symbols, key=str), evaluate=True)) for e in expr) + ")"
 
     cos, sin = sp.cos(Omega * t), sp.sin(Omega * t)
 
