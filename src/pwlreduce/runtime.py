@@ -18,7 +18,7 @@ models through this form.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -68,7 +68,6 @@ class PWAModel:
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...] = ()
     region_labels: tuple[str, ...] = ()
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
         R, n, _ = np.shape(self.M)
@@ -168,12 +167,9 @@ class PWAModel:
 
     def augmented(self, r: int) -> np.ndarray:
         """Autonomous form d/dt (z, φ) = [[M_r, N_r], [0, ΩΛ]] (z, φ), shape (n + nb, n + nb)."""
-        key = ("aug", r)
-        if key not in self._cache:
-            n, nb = self.n_states, self.n_basis
-            G = np.zeros((n + nb, n + nb))
-            G[:n, :n] = self.M[r]
-            G[:n, n:] = self.N[r]
-            G[n:, n:] = self.Lambda
-            self._cache[key] = G
-        return self._cache[key]
+        n, nb = self.n_states, self.n_basis
+        G = np.zeros((n + nb, n + nb))
+        G[:n, :n] = self.M[r]
+        G[:n, n:] = self.N[r]
+        G[n:, n:] = self.Lambda
+        return G

@@ -17,16 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["write_report", "render_markdown", "render_html", "build_blocks", "FIGURES", "EXTRA_FIGURES", "VERDICTS"]
+from ._common import EXTRA_FIGURES, VERDICTS
 
-#: the paper's figures that show a computed result, in order (:mod:`pwlreduce.reproduce` computes them)
-FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
-
-#: figures beyond the paper, in their own section of the report
-EXTRA_FIGURES = ("orders",)
-
-#: the allowed verdicts of a claim
-VERDICTS = ("agrees", "partly", "disagrees")
+__all__ = ["write_report", "render_markdown", "render_html", "build_blocks"]
 
 _TITLE = "Reproduction of “Model reduction of a periodically forced slow–fast continuous piecewise linear system”"
 _VERDICT_COLOR = {"agrees": "#1a7f37", "partly": "#9a6700", "disagrees": "#cf222e"}
@@ -89,6 +82,10 @@ def build_blocks(rep) -> list:
         "frequency quoted by the paper to two decimals agrees within 0.02 and partly within 0.05; “accurate” or "
         "“negligible” at a given ε means a relative error ≤ ε (agrees) or ≤ √10·ε (partly); “of order ε” means "
         "≤ √10·ε."))
+    if rep.partial:
+        blocks.append(_Para("Partial run: only the steps " + ", ".join(f"`{n}`" for n in rep.steps)
+                            + " were written (the steps they need were computed too); the claims and figures "
+                            "below are theirs."))
 
     # disagreements first
     bad = [c for c in rep.claims if c.verdict != "agrees"]
@@ -106,7 +103,7 @@ def build_blocks(rep) -> list:
                          rows, verdict_col=6))
 
     blocks.append(_Heading(2, "Figures", "figures"))
-    for key in FIGURES:
+    for key in rep.expected_figures:
         f = rep.figures.get(key)
         if f is None:
             blocks.append(_Heading(3, key))
@@ -120,7 +117,7 @@ def build_blocks(rep) -> list:
         blocks.append(_Para(f"Files: `{_rel(f.png, rep.out)}`, `{_rel(f.pdf, rep.out)}`; data: {files}."))
 
     if rep.orders:
-        from .orders import order_table
+        from ..orders import order_table
 
         blocks.append(_Heading(2, "Beyond the paper: the order of the slow half-manifolds", "orders"))
         head, body = order_table(rep.orders)
