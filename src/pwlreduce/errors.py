@@ -8,6 +8,7 @@ keeps working, and their messages name the argument and what was expected.
 from __future__ import annotations
 
 __all__ = [
+    "StateRangeError",
     "PwlReduceError",
     "DimensionError",
     "NonFiniteError",
@@ -68,6 +69,12 @@ class InitialStateError(PwlReduceError, ValueError):
 
 class TooManyEventsError(PwlReduceError, RuntimeError):
     """A simulation met more switching events than allowed (chattering or Zeno behaviour)."""
+
+
+class StateRangeError(PwlReduceError, ArithmeticError):
+    """The state of a simulation left the range of floating-point numbers the engine can certify:
+    it grew without bound (an unstable model or a huge initial state) or decayed below the normal
+    range (an unforced model coming to rest); the run is stopped there with where, when and why."""
 
 
 class ConvergenceError(PwlReduceError, RuntimeError):

@@ -77,6 +77,13 @@ STATUS_SLIDING = 1
 STATUS_BUFFER = 2
 STATUS_TOO_MANY = -1
 STATUS_STALLED = -2
+STATUS_UNBOUNDED = -3
+
+#: range of state magnitudes the kernel propagates: beyond Z_MAX (or at a non-finite state), or
+#: below Z_MIN but not zero, it stops with STATUS_UNBOUNDED (every certificate is normalised, see
+#: :func:`_unit`, so the range is that of the numbers themselves, not of their powers)
+Z_MAX = 1e290
+Z_MIN = 1e-290
 
 CLS_CLEAR = 0
 CLS_MONOTONE = 1
@@ -141,6 +148,20 @@ def _cubic_positive(c0, c1, c2, c3, H):
 
 
 @njit(cache=True)
+def _unit(s0, s1, s2, nu, K2, K3):
+    """A positive divisor that brings the size of a switching function's Taylor data to ~1.
+
+    The tests below are homogeneous of degree one in (s, s', s'', ν, K2, K3), but their squares
+    (the discriminants) under- or overflow for states near 1e-160 or 1e+160; dividing everything by
+    one common size first keeps them exact whatever the scale of the state.
+    """
+    sc = abs(s0) + nu + abs(s1) + abs(s2) + K2 + K3
+    if sc > 0.0 and sc < np.inf:
+        return sc
+    return 1.0
+
+
+@njit(cache=True)
 def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
     """Classify surface j on (τ, τ + H]; see the module docstring.
 
@@ -149,6 +170,8 @@ def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
     cls : int
         CLS_CLEAR, CLS_MONOTONE, CLS_UNRESOLVED or CLS_ACROSS (already beyond the band at τ).
     """
+    sc = _unit(s0, s1, s2, nu, K2, K3)
+    s0, s1, s2, nu, nu1, K2, K3 = s0 / sc, s1 / sc, s2 / sc, nu / sc, nu1 / sc, K2 / sc, K3 / sc
     a0 = sg * s0 + nu
     if a0 < 0.0:
         return CLS_ACROSS
@@ -180,6 +203,8 @@ def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
 @njit(cache=True)
 def _clear_step(sg, s0, s1, nu, K2):
     """Largest H with a0 + a1 H − K2 H²/2 > 0 (the order-2 certificate), a0 = σ s0 + ν."""
+    sc = _unit(s0, s1, 0.0, nu, K2, 0.0)
+    s0, s1, nu, K2 = s0 / sc, s1 / sc, nu / sc, K2 / sc
     a0 = sg * s0 + nu
     a1 = sg * s1
     if a0 <= 0.0:
@@ -261,6 +286,7 @@ def _modal_surfaces(r, tau, t, H, cw, wv, lam, Gs, Pn, Szn, Sphin, omega, nh, D,
             B[j, 1] += A * wh
             B[j, 2] += A * wh * wh
             B[j, 3] += A * wh * wh * wh
+    return zmag
 
 
 @njit(cache=True)
@@ -412,6 +438,7 @@ def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B):
         B[j, 2] = SGn[r, j, 2] * nz * g
         B[j, 3] = SGn[r, j, 3] * nz * g
         B[j, 4] = Stn[j] * nz
+    return nz
 
 
 @njit(cache=True)
@@ -713,9 +740,11 @@ def propagate(
             xtol = xrtol * max(abs(tnow), tscale)
             hmin = 64.0 * xtol
             if ladder:
-                _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B)
+                zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B)
             else:
-                _modal_surfaces(r, u, tnow, H, cw, wv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B)
+                zmag = _modal_surfaces(r, u, tnow, H, cw, wv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B)
+            if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
+                return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
             stats[0] += 1
             unresolved = False
             across = -1
@@ -921,6 +950,9 @@ def propagate(
             if want_jac:
                 _modal_propagator(r, tau_ev, lam, V, Vinv, E)
                 _phi_left_mult(E, Phi, tmp, n)
+        for i in range(n):
+            if not abs(z[i]) < Z_MAX:
+                return STATUS_UNBOUNDED, n_ev, n_seg, te, H
         if code == 0:
             return STATUS_DONE, n_ev, n_seg, t_stop, H
         t = te

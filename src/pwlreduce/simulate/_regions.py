@@ -6,7 +6,8 @@ representations of :mod:`._kernels`:
 * **modal** — eigen-decomposition M_r = V diag(λ) V⁻¹ and the periodic particular solution
   P_r φ(t) from the Sylvester equation M_r P − P ΩΛ = −N_r, solved harmonic by harmonic (only
   for the harmonics the forcing excites).  Used when cond(V) ≤ ``cond_max`` and every excited
-  harmonic h is separated from the spectrum, min_i |λ_i − i h Ω| ≥ ``sep_min`` · scale.
+  harmonic h is separated from the spectrum: the resonance ratio
+  min_i |λ_i − i h Ω| / max(|λ_i|, hΩ) ≥ ``sep_min`` (:func:`_separation`).
 * **ladder** (fallback) — for a defective or nearly defective M_r (cond(V) large) or a forcing in
   resonance with a free mode, where the modal formula would lose the digits it should keep:
   dyadic propagators expm(G h_f 2^{-l}) of the augmented matrix G = PWAModel.augmented(r) with
@@ -132,13 +133,31 @@ class RegionData:
         return int(np.sum(self.mode == 1))
 
 
+def _separation(lam: np.ndarray, w: float, rho: float) -> float:
+    """Resonance ratio of the harmonic i w with the spectrum: min_k |λ_k − i w| / max(|λ_k|, w, 1e-9 ρ).
+
+    Per mode, the particular solution's coefficient is (V⁻¹N)_k / (λ_k − i w): the modal formula
+    z = P φ + V e^{λτ} w then cancels terms larger than z by the inverse of this ratio.  It is
+    measured against the mode's own size (not against the spectral radius ρ, so a stiff fast
+    block, |λ| ~ 1/ε, does not make a slow mode look resonant); the floor 1e-9 ρ keeps a mode that
+    is zero to round-off (an integrator) resonant with the constant term.
+    """
+    if not lam.size:
+        return np.inf
+    den = np.maximum(np.maximum(np.abs(lam), w), 1e-9 * rho)
+    if not np.all(den > 0):
+        return 0.0
+    return float(np.min(np.minimum(np.abs(lam - 1j * w), np.abs(lam + 1j * w)) / den))
+
+
 def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.ndarray, scale: float):
-    """P with M P − P ΩΛ = −N, and the relative separation of the excited harmonics."""
+    """P with M P − P ΩΛ = −N, and the resonance ratio of the excited harmonics (:func:`_separation`)."""
     n, nb = N.shape
     P = np.zeros((n, nb))
     sep = np.inf
+    rho = float(np.max(np.abs(lam))) if lam.size else 0.0
     if np.any(N[:, 0]):
-        sep = min(sep, np.min(np.abs(lam)) / scale)
+        sep = min(sep, _separation(lam, 0.0, rho))
         if sep > 0:
             P[:, 0] = np.linalg.solve(M, -N[:, 0])
     for h in range(1, nh + 1):
@@ -146,7 +165,7 @@ def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.nda
         if not (np.any(N[:, c]) or np.any(N[:, s])):
             continue
         w = h * omega
-        sep = min(sep, np.min(np.abs(lam - 1j * w)) / scale, np.min(np.abs(lam + 1j * w)) / scale)
+        sep = min(sep, _separation(lam, w, rho))
         if sep > 0:
             # M [Pc, Ps] − [Pc, Ps] ΩΛ_h = −[Nc, Ns] (ΩΛ_h = [[0, −w], [w, 0]] on (cos, sin)) is,
             # for q = Pc + i Ps, the complex system (M + i w I) q = −(Nc + i Ns)

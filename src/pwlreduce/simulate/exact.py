@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConvergenceError, ParameterError, TooManyEventsError
+from ..errors import ConvergenceError, ParameterError, TooManyEventsError, StateRangeError
 from ..runtime import PWAModel
 from . import _kernels as K
 from ._common import (
@@ -92,7 +92,30 @@ def _empty_events(n: int) -> tuple:
     return (np.zeros(0), np.zeros((0, n)), i, i, i, i, i)
 
 
-def _raise_status(status: int, who: str, t: float, max_events: int, rt: PWAModel, raw) -> None:
+def unbounded_message(who: str, t: float, rt: PWAModel, region: int, z=None) -> str:
+    """Why a run stopped with ``STATUS_UNBOUNDED``: where, when and which eigenvalue grows (or
+    that the state fell below the normal floating-point range)."""
+    if z is not None and np.all(np.isfinite(z)) and 0 < np.max(np.abs(z)) < 1e-200:
+        return (f"{who}: the state decayed below {K.Z_MIN:.0e} at t={t:.12g} (region {region}, "
+                f"{rt.region_labels[region]}): an unforced model has come to rest; its switching events would "
+                "no longer be resolved in floating point, so the run stops here; shorten the time span")
+    lam = np.linalg.eigvals(rt.M[region]) if rt.n_states else np.zeros(0)
+    k = int(np.argmax(lam.real)) if lam.size else -1
+    label = rt.region_labels[region]
+    if k >= 0 and lam[k].real > 0:
+        why = (f"region {region} ({label}) is unstable: its matrix has the eigenvalue {lam[k]:.6g} "
+               f"(growth rate {lam[k].real:.4g} per unit time)")
+    else:
+        why = (f"in region {region} ({label}), whose matrix is stable (largest real part of an eigenvalue "
+               f"{lam[k].real:.4g}): the initial state or the forcing is too large")
+    return (f"{who}: the state grew without bound (|z| beyond {K.Z_MAX:.0e}, or not finite) at t={t:.12g}; "
+            f"{why}; check the model's parameters (e.g. with `pwlreduce check`) or shorten the time span")
+
+
+def raise_for_status(status: int, who: str, t: float, max_events: int, rt: PWAModel, raw, sigma=None, z=None) -> None:
+    if status == K.STATUS_UNBOUNDED:
+        pat = 0 if sigma is None else int(sum(1 << j for j, sg in enumerate(sigma) if sg > 0))
+        raise StateRangeError(unbounded_message(who, t, rt, int(rt.region_of_signs[pat]), z))
     if status == K.STATUS_TOO_MANY:
         where = ""
         if len(raw[0]):
@@ -242,7 +265,7 @@ def run_exact(
             prop.maxima, prop.minima, prop.counts, 1, rt,
         )
     status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 64 if not record else 512)
-    _raise_status(status, who, prop.t, max_events, rt, raw)
+    raise_for_status(status, who, prop.t, max_events, rt, raw, prop.sigma, prop.z)
     if status == K.STATUS_SLIDING:
         message = sliding_message(prop.t, rt, int(raw[2][-1]))
     else:

@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, ParameterError, TooManyEventsError
+from ..errors import ConvergenceError, ParameterError, TooManyEventsError, StateRangeError
 from ..runtime import PWAModel
 from . import _kernels as K
 from ._common import (
@@ -82,7 +82,7 @@ from ._sliding import (
     sliding_lift,
     sliding_model,
 )
-from .exact import ExactRun, Propagation, _raise_status, dense_states
+from .exact import ExactRun, Propagation, raise_for_status, dense_states, unbounded_message
 from .reference import run_reference, step_cap
 from .reference import slide_ivp as _slide_ivp
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory
@@ -236,7 +236,7 @@ class _ExactDriver:
         prop.H = self.H
         status, raw, segments = prop.run(t1, max_events=max(self.max_events - len(self.events), 0))
         self.events.extend(make_events(self.rt, raw[0], raw[1], raw[2], raw[3], raw[5], raw[6]))
-        _raise_status(status, self.who, prop.t, self.max_events, self.rt, raw)
+        raise_for_status(status, self.who, prop.t, self.max_events, self.rt, raw, prop.sigma, prop.z)
         z[:] = prop.z
         sigma[:] = prop.sigma
         graze[:] = prop.graze
@@ -272,6 +272,8 @@ class _ExactDriver:
                 segs.append(segments)
             if status == K.STATUS_DONE:
                 break
+            if status == K.STATUS_UNBOUNDED:
+                raise StateRangeError(unbounded_message(self.who, prop.t, xrt, 0, prop.z))
             if status == K.STATUS_STALLED:
                 raise ConvergenceError(
                     f"{self.who}: exit location of the sliding motion on {rt.surface_names[sm.surface]!r} stalled at "
