@@ -75,3 +75,20 @@ def test_small_eps_stays_modal_and_agrees_with_radau(eps):
     tb = np.array([e.t for e in b.events])
     first = tb[np.concatenate([[True], np.diff(tb) > 1e-3])]
     np.testing.assert_allclose([e.t for e in a.events], first, rtol=0, atol=1e-6)
+
+
+def test_discontinuous_rom_at_omega_20_exact_and_scipy_filippov_agree():
+    # the case "exact: 3 crossings, DOP853: 80, end states 87 % apart": the motion slides from
+    # t = 0.566 on (Filippov); a plain event-based integrator chatters across the jump surface
+    # there, and a run that stops at the sliding onset sees only the first crossings.  Followed as a
+    # Filippov motion by both the exact engine and the scipy reference, they agree.
+    rt = build_model(bilinear_damping(eps=0.1), "discontinuous").runtime(20.0)
+    T = rt.period
+    a = simulate(rt, (0.0, 4 * T), None, n_samples=5)
+    b = simulate(rt, (0.0, 4 * T), None, n_samples=5, method=Scipy(method="DOP853", rtol=1e-13, atol=1e-15))
+    assert [e.kind for e in a.events] == [e.kind for e in b.events]
+    assert [e.kind for e in a.events].count("sliding-start") == 3
+    np.testing.assert_allclose([e.t for e in a.events], [e.t for e in b.events], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.z_end, b.z_end, rtol=1e-8, atol=1e-12)
+    stop = simulate(rt, (0.0, 4 * T), None, n_samples=5, sliding="stop")
+    assert stop.status == 1 and stop.t_end == pytest.approx(a.sliding_intervals[0][0], abs=1e-12)
