@@ -1,15 +1,69 @@
 """pwlreduce: model order reduction of slow–fast continuous piecewise-linear systems.
 
-The package imports only its exception classes eagerly; ``Forcing``, ``EpsPoly``, ``CPWLSystem``
-and ``NormalForm`` are loaded on first access (so ``pwlreduce --help`` starts fast).
+One entry function per job, in the style of ``scipy.integrate.solve_ivp``; options are frozen,
+validated objects passed by keyword, and the same keyword means the same thing everywhere
+(``method``: the integrator, ``"exact"``/:class:`Exact` or ``"scipy"``/:class:`Scipy`):
+
+============================  ======================================================
+job                           entry
+============================  ======================================================
+define a system               :class:`CPWLSystem`, :func:`bilinear_damping`, :func:`bilinear_stiffness`, :func:`chain`, :func:`read_system_file`
+manifolds                     :func:`slow_manifold`, :func:`critical_manifold`
+reduced models                :func:`build_model` (``"full"``, ``"critical"``, ``"min"``, ``"max"``, ``"discontinuous"``, ``"auto"``), :func:`reduce`
+simulate                      :func:`simulate`, :func:`flow`, :func:`filippov_flow`
+periodic orbits               :class:`PeriodMap`, :func:`shoot` (:class:`ShootingOptions`)
+FRCs                          :func:`sweep` (:class:`SweepOptions`), :func:`continuation` (:class:`ContinuationOptions`), :func:`compute_frc`, :func:`frc_error`
+convergence                   :func:`check_convergence`
+parameter studies             :func:`run_study`
+the paper                     :func:`reproduce`
+============================  ======================================================
+
+Everything but the exception classes is loaded on first access (so ``import pwlreduce`` and
+``pwlreduce --help`` stay fast).
 """
 
 from .errors import *  # noqa: F401,F403
+from .errors import __all__ as _errors_all
 
 __version__ = "0.1.0"
 
 #: lazily loaded attributes: name → module
-_LAZY = {"Forcing": "forcing", "EpsPoly": "polynomial", "CPWLSystem": "system", "NormalForm": "system"}
+_LAZY = {
+    "Forcing": "forcing",
+    "EpsPoly": "polynomial",
+    "CPWLSystem": "system",
+    "NormalForm": "system",
+    "bilinear_damping": "models",
+    "bilinear_stiffness": "models",
+    "chain": "chain",
+    "read_system_file": "systemfile",
+    "slow_manifold": "manifolds",
+    "critical_manifold": "manifolds",
+    "build_model": "reduce",
+    "reduce": "reduce",
+    "full_model": "reduce",
+    "simulate": "simulate",
+    "flow": "simulate",
+    "filippov_flow": "simulate",
+    "Exact": "simulate",
+    "Scipy": "simulate",
+    "Trajectory": "simulate",
+    "PWAModel": "runtime",
+    "PeriodMap": "periodic",
+    "shoot": "periodic",
+    "ShootingOptions": "periodic",
+    "sweep": "frc",
+    "SweepOptions": "frc",
+    "compute_frc": "frc",
+    "frc_error": "frc",
+    "continuation": "continuation",
+    "ContinuationOptions": "continuation",
+    "check_convergence": "convergence",
+    "run_study": "studies",
+    "reproduce": "reproduce",
+}
+
+__all__ = ["__version__", *_LAZY, *_errors_all]
 
 
 def __getattr__(name: str):

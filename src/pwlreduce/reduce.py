@@ -77,6 +77,7 @@ class FullModel:
     def __init__(self, system: CPWLSystem):
         self.system = system
         self._runtime = _RuntimeCache()
+        self._M = None
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -99,8 +100,11 @@ class FullModel:
         omega = _check_omega(omega)
         if omega not in self._runtime:
             sys = self.system
-            Mp, Np = sys.first_order_matrices("plus", omega)
-            Mm, Nm = sys.first_order_matrices("minus", omega)
+            if self._M is None:  # Ω-independent: once per model
+                self._M = np.stack([sys.first_order_matrices(side, 1.0)[0] for side in ("plus", "minus")])
+            Np = sys.first_order_matrices("plus", omega)[1]
+            Mp, Mm = self._M
+            Nm = Np
             n, nb = sys.n_states, sys.forcing.n_basis
             self._runtime[omega] = PWAModel(
                 omega=omega,
@@ -184,6 +188,7 @@ class ReducedModel:
         self.rules = None if rules is None else tuple(rules)
         self.variant = variant or kind
         self._runtime = _RuntimeCache()
+        self._block_values: dict = {}
 
     # -- names ---------------------------------------------------------------------------------
     @property
@@ -307,7 +312,10 @@ class ReducedModel:
         for side, chosen in keys:
             Hc = np.array([h[c].H[i] for i, c in enumerate(chosen)])
             Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
-            A, B = sysn.K(side)(eps_f)[:s, :s], sysn.K(side)(eps_f)[:s, s:]
+            Kf = self._block_values.get((side, eps_f))
+            if Kf is None:  # Ω-independent: once per model and side
+                Kf = self._block_values[(side, eps_f)] = sysn.K(side)(eps_f)
+            A, B = Kf[:s, :s], Kf[:s, s:]
             Ms.append(A + B @ Hc)
             Ns.append(R[:s] + B @ Vc)
             Ls.append(T_inv @ np.vstack([np.eye(s), Hc]))

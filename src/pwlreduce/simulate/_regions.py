@@ -7,7 +7,7 @@ representations of :mod:`._kernels`:
   P_r φ(t) from the Sylvester equation M_r P − P ΩΛ = −N_r, solved harmonic by harmonic (only
   for the harmonics the forcing excites).  Used when cond(V) ≤ ``cond_max`` and every excited
   harmonic h is separated from the spectrum: the resonance ratio
-  min_i |λ_i − i h Ω| / max(|λ_i|, hΩ) ≥ ``sep_min`` (:func:`_separation`).
+  min_i |λ_i − i h Ω| / max(|λ_i|, hΩ) ≥ ``sep_min`` (see :func:`_particular`).
 * **ladder** (fallback) — for a defective or nearly defective M_r (cond(V) large) or a forcing in
   resonance with a free mode, where the modal formula would lose the digits it should keep:
   dyadic propagators expm(G h_f 2^{-l}) of the augmented matrix G = PWAModel.augmented(r) with
@@ -133,44 +133,58 @@ class RegionData:
         return int(np.sum(self.mode == 1))
 
 
-def _separation(lam: np.ndarray, w: float, rho: float) -> float:
-    """Resonance ratio of the harmonic i w with the spectrum: min_k |λ_k − i w| / max(|λ_k|, w, 1e-9 ρ).
+def _eig_stack(M: np.ndarray):
+    """Stacked (λ (R, n), V, cond (R,), V⁻¹) of the region matrices, from the per-matrix cache."""
+    parts = [_eig(np.ascontiguousarray(Mr)) for Mr in M]
+    n = M.shape[1]
+    if not parts:
+        return np.zeros((0, n), complex), np.zeros((0, n, n), complex), np.zeros(0), np.zeros((0, n, n), complex)
+    return (np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts]), np.array([p[2] for p in parts]),
+            np.stack([p[3] for p in parts]))
 
-    Per mode, the particular solution's coefficient is (V⁻¹N)_k / (λ_k − i w): the modal formula
-    z = P φ + V e^{λτ} w then cancels terms larger than z by the inverse of this ratio.  It is
-    measured against the mode's own size (not against the spectral radius ρ, so a stiff fast
-    block, |λ| ~ 1/ε, does not make a slow mode look resonant); the floor 1e-9 ρ keeps a mode that
-    is zero to round-off (an integrator) resonant with the constant term.
+
+def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.ndarray):
+    """P (R, n, nb) with M_r P_r − P_r ΩΛ = −N_r, and the resonance ratio of the excited harmonics
+    per region, for a stack of regions (one batched solve per harmonic).
+
+    The resonance ratio of a harmonic i w is min_k |λ_k − i w| / max(|λ_k|, w, 1e-9 ρ): per mode,
+    the particular solution's coefficient is (V⁻¹N)_k / (λ_k − i w), and the modal formula
+    z = P φ + V e^{λτ} w cancels terms larger than z by the inverse of this ratio.  Each mode is
+    measured against its own size (not against the spectral radius ρ, so a stiff fast block,
+    |λ| ~ 1/ε, does not make a slow mode look resonant); the floor 1e-9 ρ keeps a mode that is
+    zero to round-off (an integrator) resonant with the constant term.
     """
-    if not lam.size:
-        return np.inf
-    den = np.maximum(np.maximum(np.abs(lam), w), 1e-9 * rho)
-    if not np.all(den > 0):
-        return 0.0
-    return float(np.min(np.minimum(np.abs(lam - 1j * w), np.abs(lam + 1j * w)) / den))
-
-
-def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.ndarray, scale: float):
-    """P with M P − P ΩΛ = −N, and the resonance ratio of the excited harmonics (:func:`_separation`)."""
-    n, nb = N.shape
-    P = np.zeros((n, nb))
-    sep = np.inf
-    rho = float(np.max(np.abs(lam))) if lam.size else 0.0
-    if np.any(N[:, 0]):
-        sep = min(sep, _separation(lam, 0.0, rho))
-        if sep > 0:
-            P[:, 0] = np.linalg.solve(M, -N[:, 0])
-    for h in range(1, nh + 1):
-        c, s = 2 * h - 1, 2 * h
-        if not (np.any(N[:, c]) or np.any(N[:, s])):
+    R, n, nb = N.shape
+    P = np.zeros((R, n, nb))
+    sep = np.full(R, np.inf)
+    if R == 0 or n == 0:
+        return P, sep
+    rho = np.max(np.abs(lam), axis=1)
+    alam = np.abs(lam)
+    eye = np.eye(n)
+    for h in range(0, nh + 1):
+        cols = [0] if h == 0 else [2 * h - 1, 2 * h]
+        excited = np.any(N[:, :, cols] != 0, axis=(1, 2))
+        if not excited.any():
             continue
         w = h * omega
-        sep = min(sep, _separation(lam, w, rho))
-        if sep > 0:
+        # the resonance ratio (see the docstring), for every region at once
+        den = np.maximum(np.maximum(alam, w), 1e-9 * rho[:, None])
+        dist = np.minimum(np.abs(lam - 1j * w), np.abs(lam + 1j * w))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(den > 0, dist / np.where(den > 0, den, 1.0), 0.0).min(axis=1)
+        sep = np.where(excited, np.minimum(sep, ratio), sep)
+        ok = excited & (sep > 0)
+        if not ok.any():
+            continue
+        if h == 0:
+            P[ok, :, 0] = np.linalg.solve(M[ok], -N[ok][:, :, [0]])[:, :, 0]
+        else:
             # M [Pc, Ps] − [Pc, Ps] ΩΛ_h = −[Nc, Ns] (ΩΛ_h = [[0, −w], [w, 0]] on (cos, sin)) is,
             # for q = Pc + i Ps, the complex system (M + i w I) q = −(Nc + i Ns)
-            q = np.linalg.solve(M + 1j * w * np.eye(n), -(N[:, c] + 1j * N[:, s]))
-            P[:, c], P[:, s] = q.real, q.imag
+            rhs = -(N[ok][:, :, 2 * h - 1] + 1j * N[ok][:, :, 2 * h])[:, :, None]
+            q = np.linalg.solve(M[ok] + 1j * w * eye, rhs)[:, :, 0]
+            P[ok, :, 2 * h - 1], P[ok, :, 2 * h] = q.real, q.imag
     return P, sep
 
 
@@ -205,48 +219,37 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     R, n, m, nb, nh = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis, rt.n_harmonics
     na = n + nb
     omega = float(rt.omega)
-    lam = np.zeros((R, n), complex)
-    V = np.zeros((R, n, n), complex)
-    Vinv = np.zeros((R, n, n), complex)
-    P = np.zeros((R, n, nb))
-    mode = np.zeros(R, np.int64)
-    conds = np.zeros(R)
-    seps = np.full(R, np.inf)
+    lam_all, V_all, conds, Vinv_all = _eig_stack(rt.M)
+    P_all, seps = _particular(rt.M, rt.N, omega, nh, lam_all)
+    rates = [nh * omega] + ([float(np.max(np.abs(lam_all)))] if R and n else [])
     reasons = []
-    rates = [nh * omega]
     for r in range(R):
-        Mr, Nr = rt.M[r], rt.N[r]
-        reason = ""
-        if fallback == "always":
-            reason = "fallback='always'"
-        lr, Vr, cond, Vi = _eig(np.ascontiguousarray(Mr))
-        conds[r] = cond
-        rates.append(float(np.max(np.abs(lr))) if n else 0.0)
-        scale = max(float(np.max(np.abs(lr))) if n else 0.0, nh * omega, 1e-300)
-        if not reason and (not np.isfinite(cond) or cond > cond_max):
-            reason = f"cond(V) = {cond:.3g} > cond_max = {cond_max:g} (defective or nearly defective M)"
-        Pr = np.zeros((n, nb))
-        if not reason:
-            Pr, sep = _particular(Mr, Nr, omega, nh, lr, scale)
-            seps[r] = sep
-            if sep < sep_min:
-                reason = f"forcing resonant with the spectrum (separation {sep:.3g} < sep_min = {sep_min:g})"
-            elif not np.all(np.isfinite(Pr)):
-                reason = "particular solution not finite"
+        reason = "fallback='always'" if fallback == "always" else ""
+        if not reason and (not np.isfinite(conds[r]) or conds[r] > cond_max):
+            reason = f"cond(V) = {conds[r]:.3g} > cond_max = {cond_max:g} (defective or nearly defective M)"
+        if not reason and seps[r] < sep_min:
+            reason = f"forcing resonant with the spectrum (separation {seps[r]:.3g} < sep_min = {sep_min:g})"
+        if not reason and not np.all(np.isfinite(P_all[r])):
+            reason = "particular solution not finite"
         if fallback == "never" and reason:
             raise ParameterError(
                 f"Exact(fallback='never'): region {r} ({rt.region_labels[r]}) needs the fallback path: {reason}; "
                 "use fallback='auto'"
             )
-        if reason:
-            mode[r] = 1
-        else:
-            lam[r], V[r], Vinv[r], P[r] = lr, Vr, Vi, Pr
         reasons.append(reason)
+    mode = np.array([1 if why else 0 for why in reasons], np.int64)
+    modal = (mode == 0)[:, None]
+    lam = np.where(modal, lam_all, 0)
+    V = np.where(modal[:, :, None], V_all, 0)
+    Vinv = np.where(modal[:, :, None], Vinv_all, 0)
+    P = np.where(modal[:, :, None], P_all, 0.0)
     S_z, S_phi = np.ascontiguousarray(rt.S_z), np.ascontiguousarray(rt.S_phi)
     C = np.einsum("jn,rnk->rjk", S_z.astype(complex), V)
     Gs = S_phi[None, :, :] + np.einsum("jn,rnb->rjb", S_z, P)
-    AUG = np.stack([rt.augmented(r) for r in range(R)]) if R else np.zeros((0, na, na))
+    # the augmented matrices are needed by ladder regions only
+    AUG = np.zeros((R, na, na))
+    for r in np.flatnonzero(mode):
+        AUG[r] = rt.augmented(int(r))
     n_lad = int(np.sum(mode))
     LAD = np.zeros((R, N_LEVELS if n_lad else 1, na, na))
     hf = np.ones(R)
