@@ -4,7 +4,8 @@
 
 Prints one JSON object: for each model (full stiffness, max ROM, min ROM, full damping; ε = 0.01)
 the best-of-5 time of the 64-period run from rest at Ω = 1 by ``PeriodMap(rt).run(z0, 64,
-record=4)`` (``period_map``; with the ``PeriodMap`` construction: ``period_map_built``) and by
+record=4)`` (``period_map``; with the ``PeriodMap`` construction: ``period_map_built``; without
+recording, end state only: ``period_map_end``) and by
 ``flow(rt, z0, 0, 64 T)`` (``flow``), and the best-of-3 time of the 221-frequency sweep
 ``sweep(model, parse_grid("0.4:2.6:0.01"), SweepOptions(periods=60, record=4))`` (``sweep``).
 Each figure is null when a name it needs is missing in the version probed.  ``--lsoda N`` adds
@@ -62,6 +63,7 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
 
         pm = PeriodMap(rt)
         out["period_map"] = best_of(lambda: pm.run(z0, N_PERIODS, record=4), 5)
+        out["period_map_end"] = best_of(lambda: pm.run(z0, N_PERIODS), 5)
         out["period_map_built"] = best_of(lambda: PeriodMap(rt).run(z0, N_PERIODS, record=4), 5)
 
     def flow():
@@ -83,7 +85,7 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
         out["sweep"] = best
         return res
 
-    out["period_map"] = out["period_map_built"] = out["flow"] = out["sweep"] = None
+    out["period_map"] = out["period_map_end"] = out["period_map_built"] = out["flow"] = out["sweep"] = None
     _try("PeriodMap", period_map)
     _try("flow", flow)
     res = _try("sweep", sweep)

@@ -71,34 +71,62 @@ def _ratio(a, b, fmt="{:.2f}") -> str:
     return fmt.format(a / b) if (a is not None and b) else "—"
 
 
+def _min(*vals):
+    vals = [v for v in vals if v is not None]
+    return min(vals) if vals else None
+
+
+#: the jobs compared: (name, the new code's figure, the baseline's candidates)
+CASES = (
+    # the end state of 64 periods: either kernel of the baseline could do it, the faster counts
+    ("64 periods, end state", ("flow", "period_map_end"), ("flow", "period_map_end")),
+    # the same run with the exact extrema of the last 4 periods (a period map with recording):
+    # only the baseline's PeriodMap could do it
+    ("64 periods + extrema of the last 4", ("period_map",), ("period_map",)),
+    ("221-frequency sweep", ("sweep",), ("sweep",)),
+)
+
+
 def rows(new: dict, base: dict | None) -> list[dict]:
     out = []
     for name, nm in new["models"].items():
         bm = (base or {}).get("models", {}).get(name) or {}
         nm = nm or {}
-        for case in ("64-period run", "sweep"):
-            if case == "sweep":
-                t_new, t_new_flow, b_pm, b_fl, t_lsoda = nm.get("sweep"), None, bm.get("sweep"), None, nm.get("lsoda_sweep_estimate")
-            else:
-                t_new, t_new_flow, b_pm, b_fl, t_lsoda = (nm.get("period_map"), nm.get("flow"), bm.get("period_map"),
-                                                         bm.get("flow"), nm.get("lsoda_64"))
-            cands = [v for v in (b_pm, b_fl) if v is not None]
-            faster = min(cands) if cands else None
-            out.append(dict(model=name, case=case, new=t_new, new_flow=t_new_flow, new_period_map_built=(
-                nm.get("period_map_built") if case != "sweep" else None), baseline_period_map=b_pm,
-                baseline_flow=b_fl, faster_baseline=faster,
-                ratio_new_to_faster_baseline=(t_new / faster if (t_new is not None and faster) else None),
-                lsoda=t_lsoda, speedup_vs_lsoda=(t_lsoda / t_new if (t_new and t_lsoda is not None) else None)))
+        for case, new_keys, base_keys in CASES:
+            t_new = _min(*(nm.get(k) for k in new_keys))
+            faster = _min(*(bm.get(k) for k in base_keys))
+            t_lsoda = nm.get("lsoda_sweep_estimate") if case.startswith("221") else nm.get("lsoda_64")
+            out.append(dict(model=name, case=case, new=t_new, baseline_period_map=bm.get("period_map") if "extrema" in case
+                            else (bm.get("period_map_end") if "end" in case else bm.get("sweep")),
+                            baseline_flow=bm.get("flow") if "end" in case else None, faster_baseline=faster,
+                            ratio_new_to_faster_baseline=(t_new / faster if (t_new is not None and faster) else None),
+                            lsoda=t_lsoda, speedup_vs_lsoda=(t_lsoda / t_new if (t_new and t_lsoda is not None) else None)))
+    return out
+
+
+def merge_min(a: dict | None, b: dict | None) -> dict | None:
+    """Per figure, the smaller of two probes of the same code (interleaved runs: less noise)."""
+    if a is None or b is None:
+        return a or b
+    out = {"models": {}}
+    for name, am in a["models"].items():
+        bm = b["models"].get(name) or {}
+        am = am or {}
+        out["models"][name] = {k: _min(v, bm.get(k)) if isinstance(v, (int, float)) or v is None else v
+                               for k, v in am.items()}
+    for k, v in a.items():
+        if k != "models":
+            out[k] = v
     return out
 
 
 def table(rs: list[dict]) -> str:
-    head = ("| model | case | new | new flow | baseline PeriodMap | baseline flow | faster baseline | "
+    head = ("| model | job | new | baseline PeriodMap / sweep | baseline flow | faster baseline | "
             "new / faster baseline | LSODA | speed-up vs LSODA |")
-    lines = [head, "|" + "---|" * 10]
+    lines = [head, "|" + "---|" * 9]
     for r in rs:
         lines.append(
-            f"| {r['model']} | {r['case']} | {_fmt_s(r['new'])} | {_fmt_s(r['new_flow'])} | "
+            f"| {r['model']} | {r['case']} | {_fmt_s(r['new'])} | "
             f"{_fmt_s(r['baseline_period_map'])} | {_fmt_s(r['baseline_flow'])} | {_fmt_s(r['faster_baseline'])} | "
             f"{_ratio(r['new'], r['faster_baseline'])} | {_fmt_s(r['lsoda'])} | "
             f"{_ratio(r['lsoda'], r['new'], '{:.0f}×')} |"
@@ -113,11 +141,17 @@ def main() -> None:
     args = ap.parse_args()
     base_dir = ensure_baseline(args.baseline)
     base = None
+    # interleaved: baseline, new (with LSODA), baseline, new; per figure the best of the two runs
     if base_dir is not None:
         print(f"baseline {args.baseline} ({base_dir / 'src'})", flush=True)
         base = probe(base_dir / "src")
     print(f"current checkout ({REPO / 'src'}), with LSODA", flush=True)
     new = probe(REPO / "src", lsoda=args.lsoda_frequencies)
+    if base_dir is not None:
+        print("baseline again", flush=True)
+        base = merge_min(base, probe(base_dir / "src"))
+    print("current checkout again", flush=True)
+    new = merge_min(new, probe(REPO / "src"))
     if new is None:
         raise SystemExit("the probe of the current checkout failed")
     rs = rows(new, base)
@@ -125,8 +159,10 @@ def main() -> None:
     print(md)
     res_dir = HERE / "results"
     res_dir.mkdir(exist_ok=True)
-    note = (f"\n\n64-period run from rest at Ω = 1 (best of 5; \"new\" is `PeriodMap(rt).run(z0, 64, record=4)`, "
-            f"PeriodMap construction excluded: with it see engine.json) and the 221-frequency sweep "
+    note = (f"\n\n64 periods from rest at Ω = 1 (best of 5 in each of two interleaved runs): the end state "
+            f"(`flow` or `PeriodMap.run(z0, 64)`, the faster of each version), and with the exact extrema of the "
+            f"last 4 periods (`PeriodMap(rt).run(z0, 64, record=4)`; the baseline's `flow` cannot record them); "
+            f"PeriodMap construction excluded (with it: engine.json); the 221-frequency sweep "
             f"0.4:2.6:0.01, 60 + 4 periods (best of 3); baseline {args.baseline}"
             f"{'' if base is not None else ' (not available: skipped)'}; LSODA rtol 1e-10, atol 1e-12, analytic "
             f"Jacobian (sweep: estimated from {args.lsoda_frequencies} frequencies). "

@@ -1061,3 +1061,85 @@ def dense_modal(t_eval, seg_t, seg_r, seg_z, n_seg, t_end, mode, lam, V, Vinv, P
         for l in range(n):
             out_z[q, l] = zt[l]
         out_r[q] = r
+
+
+# -- per-Ω region preparation ---------------------------------------------------------------------
+@njit(cache=True)
+def modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
+    """The Ω-dependent modal data of every region, in place (see :mod:`._regions`).
+
+    * ``P[r]``: the periodic particular solution, M_r P − P ΩΛ = −N_r, one complex solve
+      (M_r + i w I) q = −(N_c + i N_s), q = P_c + i P_s, per excited harmonic w = hΩ;
+    * ``sep[r]``: the resonance ratio min_k |λ_k ∓ i w| / max(|λ_k|, w, 1e-9 ρ) over the excited
+      harmonics (ρ the spectral radius; inf when nothing is excited);
+    * ``C[r] = S_z V_r``, ``Gs[r] = S_φ + S_z P_r``, ``Pn[r] = ‖P_r‖_F``.
+
+    Per mode the particular solution's coefficient is (V⁻¹N)_k / (λ_k − i w), and the modal
+    formula z = P φ + V e^{λτ} w cancels terms larger than z by the inverse of the resonance
+    ratio; each mode is measured against its own size (so a stiff fast block, |λ| ~ 1/ε, does not
+    make a slow mode look resonant), the floor 1e-9 ρ keeps a mode that is zero to round-off (an
+    integrator) resonant with the constant term.
+    """
+    R = lam.shape[0]
+    n = lam.shape[1]
+    nb = N.shape[2]
+    m = S_z.shape[0]
+    A = np.empty((n, n), dtype=np.complex128)
+    rhs = np.empty(n, dtype=np.complex128)
+    for r in range(R):
+        rho = 0.0
+        for k in range(n):
+            rho = max(rho, abs(lam[r, k]))
+        sep[r] = np.inf
+        for i in range(n):
+            for b in range(nb):
+                P[r, i, b] = 0.0
+        for h in range(nh + 1):
+            excited = False
+            for i in range(n):
+                if h == 0:
+                    excited = excited or N[r, i, 0] != 0.0
+                else:
+                    excited = excited or N[r, i, 2 * h - 1] != 0.0 or N[r, i, 2 * h] != 0.0
+            if not excited:
+                continue
+            w = h * omega
+            ratio = np.inf
+            for k in range(n):
+                den = max(abs(lam[r, k]), w, 1e-9 * rho)
+                dist = min(abs(lam[r, k] - 1j * w), abs(lam[r, k] + 1j * w))
+                ratio = min(ratio, dist / den if den > 0.0 else 0.0)
+            sep[r] = min(sep[r], ratio)
+            if not sep[r] > 0.0:
+                continue
+            for i in range(n):
+                for l in range(n):
+                    A[i, l] = M[r, i, l]
+                A[i, i] += 1j * w
+                if h == 0:
+                    rhs[i] = -N[r, i, 0]
+                else:
+                    rhs[i] = -(N[r, i, 2 * h - 1] + 1j * N[r, i, 2 * h])
+            q = np.linalg.solve(A, rhs)
+            for i in range(n):
+                if h == 0:
+                    P[r, i, 0] = q[i].real
+                else:
+                    P[r, i, 2 * h - 1] = q[i].real
+                    P[r, i, 2 * h] = q[i].imag
+        acc = 0.0
+        for i in range(n):
+            for b in range(nb):
+                acc += P[r, i, b] * P[r, i, b]
+        Pn[r] = math.sqrt(acc)
+        for j in range(m):
+            for k in range(n):
+                c = 0.0 + 0.0j
+                for i in range(n):
+                    c += S_z[j, i] * V[r, i, k]
+                C[r, j, k] = c
+            for b in range(nb):
+                g = S_phi[j, b]
+                for i in range(n):
+                    g += S_z[j, i] * P[r, i, b]
+                Gs[r, j, b] = g

@@ -7,7 +7,7 @@ representations of :mod:`._kernels`:
   P_r φ(t) from the Sylvester equation M_r P − P ΩΛ = −N_r, solved harmonic by harmonic (only
   for the harmonics the forcing excites).  Used when cond(V) ≤ ``cond_max`` and every excited
   harmonic h is separated from the spectrum: the resonance ratio
-  min_i |λ_i − i h Ω| / max(|λ_i|, hΩ) ≥ ``sep_min`` (see :func:`_particular`).
+  min_i |λ_i − i h Ω| / max(|λ_i|, hΩ) ≥ ``sep_min`` (see :func:`._kernels.modal_prepare`).
 * **ladder** (fallback) — for a defective or nearly defective M_r (cond(V) large) or a forcing in
   resonance with a free mode, where the modal formula would lose the digits it should keep:
   dyadic propagators expm(G h_f 2^{-l}) of the augmented matrix G = PWAModel.augmented(r) with
@@ -30,6 +30,7 @@ import scipy.linalg
 
 from ..errors import ParameterError
 from ..runtime import PWAModel
+from . import _kernels as K
 
 #: number of dyadic levels of the ladder: h_f 2^{-52} is below the resolution of any time
 N_LEVELS = 53
@@ -143,51 +144,6 @@ def _eig_stack(M: np.ndarray):
             np.stack([p[3] for p in parts]))
 
 
-def _particular(M: np.ndarray, N: np.ndarray, omega: float, nh: int, lam: np.ndarray):
-    """P (R, n, nb) with M_r P_r − P_r ΩΛ = −N_r, and the resonance ratio of the excited harmonics
-    per region, for a stack of regions (one batched solve per harmonic).
-
-    The resonance ratio of a harmonic i w is min_k |λ_k − i w| / max(|λ_k|, w, 1e-9 ρ): per mode,
-    the particular solution's coefficient is (V⁻¹N)_k / (λ_k − i w), and the modal formula
-    z = P φ + V e^{λτ} w cancels terms larger than z by the inverse of this ratio.  Each mode is
-    measured against its own size (not against the spectral radius ρ, so a stiff fast block,
-    |λ| ~ 1/ε, does not make a slow mode look resonant); the floor 1e-9 ρ keeps a mode that is
-    zero to round-off (an integrator) resonant with the constant term.
-    """
-    R, n, nb = N.shape
-    P = np.zeros((R, n, nb))
-    sep = np.full(R, np.inf)
-    if R == 0 or n == 0:
-        return P, sep
-    rho = np.max(np.abs(lam), axis=1)
-    alam = np.abs(lam)
-    eye = np.eye(n)
-    for h in range(0, nh + 1):
-        cols = [0] if h == 0 else [2 * h - 1, 2 * h]
-        excited = np.any(N[:, :, cols] != 0, axis=(1, 2))
-        if not excited.any():
-            continue
-        w = h * omega
-        # the resonance ratio (see the docstring), for every region at once
-        den = np.maximum(np.maximum(alam, w), 1e-9 * rho[:, None])
-        dist = np.minimum(np.abs(lam - 1j * w), np.abs(lam + 1j * w))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(den > 0, dist / np.where(den > 0, den, 1.0), 0.0).min(axis=1)
-        sep = np.where(excited, np.minimum(sep, ratio), sep)
-        ok = excited & (sep > 0)
-        if not ok.any():
-            continue
-        if h == 0:
-            P[ok, :, 0] = np.linalg.solve(M[ok], -N[ok][:, :, [0]])[:, :, 0]
-        else:
-            # M [Pc, Ps] − [Pc, Ps] ΩΛ_h = −[Nc, Ns] (ΩΛ_h = [[0, −w], [w, 0]] on (cos, sin)) is,
-            # for q = Pc + i Ps, the complex system (M + i w I) q = −(Nc + i Ns)
-            rhs = -(N[ok][:, :, 2 * h - 1] + 1j * N[ok][:, :, 2 * h])[:, :, None]
-            q = np.linalg.solve(M[ok] + 1j * w * eye, rhs)[:, :, 0]
-            P[ok, :, 2 * h - 1], P[ok, :, 2 * h] = q.real, q.imag
-    return P, sep
-
-
 def _row_powers(rows: np.ndarray, G: np.ndarray, out: np.ndarray, norms: np.ndarray) -> None:
     """out[:, p] = rows G^p and norms[:, p] = their 2-norms, p = 0…3: the time derivatives of the
     scalars rows·Z along Ż = G Z, for the ladder's certified bounds."""
@@ -220,7 +176,11 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     na = n + nb
     omega = float(rt.omega)
     lam_all, V_all, conds, Vinv_all = _eig_stack(rt.M)
-    P_all, seps = _particular(rt.M, rt.N, omega, nh, lam_all)
+    S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
+    P_all, seps, Pn = np.empty((R, n, nb)), np.empty(R), np.empty(R)
+    C, Gs = np.empty((R, m, n), complex), np.empty((R, m, nb))
+    K.modal_prepare(np.ascontiguousarray(rt.M), np.ascontiguousarray(rt.N), np.ascontiguousarray(lam_all),
+                    np.ascontiguousarray(V_all), S_z, S_phi, omega, nh, P_all, seps, C, Gs, Pn)
     rates = [nh * omega] + ([float(np.max(np.abs(lam_all)))] if R and n else [])
     reasons = []
     for r in range(R):
@@ -238,14 +198,17 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
             )
         reasons.append(reason)
     mode = np.array([1 if why else 0 for why in reasons], np.int64)
-    modal = (mode == 0)[:, None]
-    lam = np.where(modal, lam_all, 0)
-    V = np.where(modal[:, :, None], V_all, 0)
-    Vinv = np.where(modal[:, :, None], Vinv_all, 0)
-    P = np.where(modal[:, :, None], P_all, 0.0)
-    S_z, S_phi = np.ascontiguousarray(rt.S_z), np.ascontiguousarray(rt.S_phi)
-    C = np.einsum("jn,rnk->rjk", S_z.astype(complex), V)
-    Gs = S_phi[None, :, :] + np.einsum("jn,rnb->rjb", S_z, P)
+    lam, V, Vinv, P = lam_all, V_all, Vinv_all, P_all
+    if mode.any():
+        # ladder regions carry no modal data (zeros, as the kernel expects)
+        modal = (mode == 0)[:, None]
+        lam = np.where(modal, lam_all, 0)
+        V = np.where(modal[:, :, None], V_all, 0)
+        Vinv = np.where(modal[:, :, None], Vinv_all, 0)
+        P = np.where(modal[:, :, None], P_all, 0.0)
+        C = np.where(modal[:, :, None], C, 0)
+        Gs = S_phi[None, :, :] + np.einsum("jn,rnb->rjb", S_z, P)
+        Pn = np.linalg.norm(P, axis=(1, 2))
     # the augmented matrices are needed by ladder regions only
     AUG = np.zeros((R, na, na))
     for r in np.flatnonzero(mode):
@@ -272,7 +235,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         P=P,
         C=np.ascontiguousarray(C),
         Gs=np.ascontiguousarray(Gs),
-        Pn=np.linalg.norm(P, axis=(1, 2)) if R else np.zeros(0),
+        Pn=Pn,
         LAD=LAD,
         hf=hf,
         SGp=SGp,

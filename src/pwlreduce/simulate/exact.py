@@ -264,7 +264,7 @@ def run_exact(
             np.array([t0]), np.array([r]), z[None].copy(), prop.data, prop.stats, prop.mark_z,
             prop.maxima, prop.minima, prop.counts, 1, rt,
         )
-    status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 64 if not record else 512)
+    status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 512)
     raise_for_status(status, who, prop.t, max_events, rt, raw, prop.sigma, prop.z)
     if status == K.STATUS_SLIDING:
         message = sliding_message(prop.t, rt, int(raw[2][-1]))
