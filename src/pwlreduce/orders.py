@@ -69,13 +69,17 @@ def order_table(rows: list[dict], variants: Sequence[str] = ("min", "max")) -> t
     return head, body
 
 
-def plot_order_study(rows: list[dict], variants: Sequence[str] = ("min", "max")):
-    """Error and invariance residual against the order, one panel per case; returns the figure."""
+def plot_order_study(rows: list[dict], variants: Sequence[str] = ("min", "max"), title: str | None = None):
+    """Error and invariance residual against the order, one panel per case; returns the figure.
+
+    ``title``: a figure title above the panels' own titles (laid out so they do not overlap).
+    """
     import matplotlib.pyplot as plt
 
     colours = {"min": "tab:blue", "max": "tab:orange", "auto": "tab:purple"}
     cases = list(dict.fromkeys(r["case"] for r in rows))
-    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True, squeeze=False,
+                             layout="constrained")
     for ax, case in zip(axes[0], cases):
         sub = [r for r in rows if r["case"] == case]
         xs = np.arange(len(sub))
@@ -90,5 +94,6 @@ def plot_order_study(rows: list[dict], variants: Sequence[str] = ("min", "max"))
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("error")
     axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
+    if title:
+        fig.suptitle(title, fontsize=11)
     return fig

@@ -7,7 +7,7 @@ and the continuous ROMs (min, max).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,9 @@ class Fig02Data(StepData):
         Largest relative jump of the vector field across a switching surface (checks.field_jumps).
     forced : dict name → dict variant → Trajectory
         The full model and the continuous ROMs with every surface declared a jump surface.
+    zoom : dict name → (t_lo, t_hi, dict variant → Trajectory)
+        Every model from rest again, densely sampled on a short window around the discontinuous
+        ROM's first sliding interval in the window shown (:func:`zoom_window`); empty without one.
     """
 
     settings: Settings
@@ -65,6 +68,21 @@ class Fig02Data(StepData):
     runs: dict[str, dict[str, Any]]
     jumps: dict[str, dict[str, float]]
     forced: dict[str, dict[str, Any]]
+    zoom: dict[str, tuple[float, float, dict[str, Any]]] = field(default_factory=dict)
+
+
+#: samples of the zoom window
+ZOOM_SAMPLES = 600
+
+
+def zoom_window(intervals, t0w: float, t_end: float, period: float) -> tuple[float, float] | None:
+    """The window of the inset: the first sliding interval (a, b) inside [t0w, t_end], padded by
+    max(4 (b − a), T/40) on each side (clipped to the window); None without one."""
+    for a, b, *_ in intervals:
+        if a >= t0w and b <= t_end:
+            pad = max(4.0 * (b - a), period / 40.0)
+            return max(t0w, a - pad), min(t_end, b + pad)
+    return None
 
 
 def _forced_filippov(model, omega, t_end, t_eval):
@@ -88,7 +106,7 @@ def compute(settings: Settings) -> Fig02Data:
     t0w = st.fig2_transient * T
     te = np.linspace(t0w, t_end, st.fig2_shown * st.n_samples + 1)
     sets = {"caption": (0.01, 1.8), "text": (1.8, 0.01)}
-    all_runs, all_jumps, all_forced = {}, {}, {}
+    all_runs, all_jumps, all_forced, zoom = {}, {}, {}, {}
     for name, (cp, cm) in sets.items():
         sysm = bilinear_damping(0.01, c_plus=cp, c_minus=cm)
         runs = {}
@@ -98,8 +116,13 @@ def compute(settings: Settings) -> Fig02Data:
         all_runs[name] = runs
         all_jumps[name] = {v: field_jumps(build_model(sysm, v).runtime(om))["max_field_jump"] for v in VARIANTS}
         all_forced[name] = {v: _forced_filippov(build_model(sysm, v), om, t_end, te[::10]) for v in ("full", "min", "max")}
+        win = zoom_window(runs["discontinuous"].sliding_intervals, t0w, t_end, T)
+        if win is not None:
+            tz = np.linspace(win[0], win[1], ZOOM_SAMPLES + 1)
+            zoom[name] = (win[0], win[1], {v: simulate(build_model(sysm, v), (0.0, win[1]), None, omega=om, t_eval=tz)
+                                           for v in VARIANTS})
     return Fig02Data(settings=st, sets=sets, te=te, t0w=t0w, t_end=t_end, period=T, runs=all_runs, jumps=all_jumps,
-                     forced=all_forced)
+                     forced=all_forced, zoom=zoom)
 
 
 def claims(data: Fig02Data) -> list[Claim]:
@@ -214,7 +237,7 @@ def write_data(data: Fig02Data, data_dir: Path) -> dict[str, list[Path]]:
 def plot(data: Fig02Data, axes=None):
     """Fig. 2: rows = parameter sets, columns = x1, x2 (``axes``: 2 × 2 matplotlib axes, or None for a new figure)."""
     st, sets, t0w, t_end, om = data.settings, data.sets, data.t0w, data.t_end, OMEGA_DAMPING
-    fig, axes = figure_axes(axes, 11, 6.4, 2, 2, sharex=True)
+    fig, axes = figure_axes(axes, 13, 6.4, 2, 2, sharex=True)
     for i, name in enumerate(sets):
         runs = data.runs[name]
         cp, cm = sets[name]
@@ -226,6 +249,8 @@ def plot(data: Fig02Data, axes=None):
             for a, b, _ in runs["discontinuous"].sliding_intervals:
                 if b >= t0w and a <= t_end:
                     ax.axvspan(max(a, t0w), min(b, t_end), color=COLORS["discontinuous"], alpha=0.45, lw=0)
+            if j == 1 and name in data.zoom:
+                _zoom_inset(ax, data.zoom[name], j)
             ax.set_ylabel(state)
             ax.set_title(f"({'ab'[j]}{i + 1}) {state}, {name}: c⁺ = {cp:g}, c⁻ = {cm:g}", fontsize=10)
             ax.grid(alpha=0.3)
@@ -244,10 +269,36 @@ def plot(data: Fig02Data, axes=None):
     return fig
 
 
+def _zoom_inset(ax, zoom, j: int) -> None:
+    """An inset of the panel ``ax`` (state column ``j``) on the zoom window, its sliding shaded."""
+    lo, hi, runs = zoom
+    ins = ax.inset_axes([1.04, 0.08, 0.36, 0.84])  # beside the panel: the curves fill the panel itself
+    for v in ("discontinuous", "min", "max", "full"):
+        kw = {"ls": ":", "lw": 2.0} if v == "full" else {"lw": 1.2}
+        plot_line(ins, runs[v].t, runs[v].y_full[:, j], v, **kw)
+    for a, b, _ in runs["discontinuous"].sliding_intervals:
+        if b >= lo and a <= hi:
+            ins.axvspan(max(a, lo), min(b, hi), color=COLORS["discontinuous"], alpha=0.45, lw=0)
+    ins.axhline(0, color="0.5", lw=0.6)
+    ins.set_xlim(lo, hi)
+    from matplotlib.ticker import MaxNLocator
+
+    ins.xaxis.set_major_locator(MaxNLocator(3))
+    ins.yaxis.set_major_locator(MaxNLocator(3))
+    ins.tick_params(labelsize=7)
+    ins.grid(alpha=0.3)
+    ins.set_title("zoom on a sliding interval", fontsize=8)
+    ins.yaxis.tick_right()  # the left side borders the panel
+    indicator = ax.indicate_inset_zoom(ins, edgecolor="0.4")
+    connectors = indicator[1] if isinstance(indicator, tuple) else indicator.connectors  # matplotlib < 3.10: a tuple
+    for c in connectors or ():  # the rectangle only: the connectors would cross the curves
+        c.set_visible(False)
+
+
 def _caption(data: Fig02Data) -> str:
     st = data.settings
     return (f"Time histories of x1 and x2 of the full model (black dotted), the discontinuous ROM (Eq. 20, yellow; its "
-            f"sliding intervals shaded) and the continuous ROMs with min (blue) and max (orange), Ω = 0.94, ε = 0.01, "
+            f"sliding intervals shaded; beside each x2 panel a zoom on one of them) and the continuous ROMs with min (blue) and max (orange), Ω = 0.94, ε = 0.01, "
             f"m = k = R = 1, after {st.fig2_transient} periods from rest. Top row: c± as in the paper's caption "
             f"(c⁺ = 0.01, c⁻ = 1.8); bottom row: as in its text (c⁺ = 1.8, c⁻ = 0.01).")
 

@@ -185,6 +185,13 @@ def plot(data: Fig07Data, state: str = "x1", ax=None):
     sel = np.abs(om - wf) <= 0.08
     for v in VARIANTS:
         plot_line(ins, om[sel], amp[v, s][sel], v)
+    from matplotlib.ticker import MaxNLocator
+
+    # few ticks and none in the lowest fifth of the y range: the axes' labels do not collide at the corner
+    ins.xaxis.set_major_locator(MaxNLocator(4))
+    lo, hi = ins.get_ylim()
+    ins.set_yticks([t for t in MaxNLocator(4).tick_values(lo, hi) if lo + 0.2 * (hi - lo) <= t <= hi])
+    ins.set_ylim(lo, hi)
     ins.tick_params(labelsize=7)
     ins.grid(alpha=0.3)
     ins.set_title("peak", fontsize=8)

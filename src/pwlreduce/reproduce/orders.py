@@ -59,9 +59,7 @@ def plot(data: OrdersData):
     """The order study, one panel per case (:func:`pwlreduce.orders.plot_order_study` draws its own figure)."""
     from ..orders import plot_order_study
 
-    fig = plot_order_study(data.rows)
-    fig.suptitle("Beyond the paper — error against the order of the slow half-manifolds", fontsize=11)
-    return fig
+    return plot_order_study(data.rows, title="Beyond the paper — error against the order of the slow half-manifolds")
 
 
 def _caption(data: OrdersData) -> str:
