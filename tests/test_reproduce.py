@@ -255,3 +255,25 @@ def test_dependencies_are_computed_but_not_written():
     assert [s.name for s in _plan(step_names("fig12"))] == ["fig11", "fig12"]
     assert "orders" not in step_names(None, skip_beyond=True)
     assert step_names(None) == STEP_NAMES
+
+
+@pytest.mark.slow
+def test_fig11_band_and_onset_from_the_run(quick_run):
+    import numpy as np
+
+    from pwlreduce.reproduce.fig11 import period2_band
+
+    rows = [line.split(",") for line in (quick_run / "data" / "fig11a.csv").read_text().splitlines()]
+    head, body = rows[0], np.array(rows[1:], dtype=float)
+    om, period = body[:, head.index("omega")], body[:, head.index("full_period")].astype(int)
+    pd_rows = (quick_run / "data" / "fig11a_period_doubling.csv").read_text().splitlines()[1:]
+    pd = {r.split(",")[0]: float(r.split(",")[1]) for r in pd_rows}
+    assert all(math.isfinite(pd[v]) for v in ("full", "critical", "min", "max"))
+    lo, hi = period2_band(om, period, pd["full"])
+    assert lo == pd["full"] and hi > lo
+    # no sweep frequency below the full model's period doubling is inside the band
+    assert not np.any((om < pd["full"]) & (om >= lo))
+    onset = next(c for c in _claims(quick_run) if c["id"] == "fig11-onset")
+    assert "ROM onsets against the full model's, in grid steps" in onset["measured"]
+    size = next(c for c in _claims(quick_run) if c["id"] == "fig11-error-size")
+    assert "critical: max |E|" in size["measured"]

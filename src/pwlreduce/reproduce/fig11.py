@@ -151,13 +151,43 @@ def compute(settings: Settings) -> Fig11Data:
                      w_bilinear=w_b, median_E=med, slope=slope, notes=notes)
 
 
-def _onset(res) -> float:
-    """Ω of the first of three consecutive period-2 responses of a sweep (NaN if none)."""
-    p = res.period
-    for i in range(p.size - 2):
-        if p[i] == p[i + 1] == p[i + 2] == 2:
-            return float(res.omega[i])
-    return float("nan")
+def amplitude_jump(omega: np.ndarray, u: np.ndarray, lo: float, hi: float) -> tuple[float, float, float]:
+    """The jump of a sweep onto the subharmonic branch: the largest rise u[i+1]/u[i] with both
+    frequencies in [lo, hi].
+
+    Returns
+    -------
+    (Ω before, Ω after, ratio) : the grid frequencies around the jump and u[i+1]/u[i] (NaNs if the
+    window holds fewer than two frequencies).  The onset of the sweep is the Ω after.
+    """
+    idx = np.nonzero((omega >= lo - 1e-12) & (omega <= hi + 1e-12))[0]
+    if idx.size < 2:
+        return float("nan"), float("nan"), float("nan")
+    r = u[idx[1:]] / u[idx[:-1]]
+    k = int(np.nanargmax(r))
+    return float(omega[idx[k]]), float(omega[idx[k + 1]]), float(r[k])
+
+
+def period2_band(omega: np.ndarray, period: np.ndarray, omega_pd: float) -> tuple[float, float] | None:
+    """The Ω range shaded as the full model's period-2 response in Fig. 11a.
+
+    Near a period doubling the period-1 orbit's multiplier is close to −1, so a sweep's finite
+    window can still look period-2 below it (a decaying transient).  The band therefore starts at
+    the period doubling found by continuation, ``omega_pd``, and ends at the last period-2 sweep
+    response above it; without a period doubling (NaN) it starts at the first of three
+    consecutive period-2 responses.  None if there is no period-2 response in that range.
+    """
+    p2 = np.asarray(period) == 2
+    if math.isfinite(omega_pd):
+        lo = float(omega_pd)
+    else:
+        lo = next((float(omega[i]) for i in range(p2.size - 2) if p2[i] and p2[i + 1] and p2[i + 2]), float("nan"))
+        if not math.isfinite(lo):
+            return None
+    above = p2 & (np.asarray(omega) >= lo)
+    if not np.any(above):
+        return None
+    return lo, float(np.asarray(omega)[above].max())
 
 
 def claims(data: Fig11Data) -> list[Claim]:
@@ -218,7 +248,10 @@ def claims(data: Fig11Data) -> list[Claim]:
         verdict=max((verdict_close(epk[v], 2.11, FREQ_AGREE, FREQ_PARTLY) for v in epk), key=VERDICTS.index),
         value=epk["min"])
 
-    ons = {v: _onset(sweeps[v]) for v in variants}
+    sub_lo = windows["sub"][0]
+    jumps = {v: amplitude_jump(om, data.u[v], sub_lo, peaks[v, "sub"][0]) for v in variants}
+    d_om = float(st.stiffness_grid.split(":")[2])
+    steps = {v: int(round((jumps[v][1] - jumps["full"][1]) / d_om)) for v in ("critical", "min", "max")}
     dpd = {v: pd[v] - pd["full"] for v in ("min", "max")}
     shift_v = [verdict_shift(dpd[v], FREQ_AGREE, FREQ_PARTLY) for v in dpd]
     claim(
@@ -226,9 +259,14 @@ def claims(data: Fig11Data) -> list[Claim]:
         paper="the error peaks come from a slightly shifted onset of the subharmonic solution branch in the ROMs compared with the full system",
         measured="period doubling (onset of the period-2 branch) by continuation: " + ", ".join(
             f"{v} {fmt_g(pd[v], 5)}" for v in variants) + "; shift of min " + f"{dpd['min']:+.4f}, max {dpd['max']:+.4f}; "
-                 "first of three consecutive period-2 responses in the sweeps: " + ", ".join(f"{v} {fmt_g(ons[v], 4)}" for v in variants),
+                 "onset of the subharmonic branch in the sweeps (the largest rise of max x1 between neighbouring grid "
+                 "frequencies, Ω before → after, ratio): " + ", ".join(
+                     f"{v} {fmt_g(jumps[v][0], 4)} → {fmt_g(jumps[v][1], 4)} (×{jumps[v][2]:.2f})" for v in variants)
+                 + "; ROM onsets against the full model's, in grid steps: " + ", ".join(f"{v} {steps[v]:+d}" for v in steps),
         how=f"pseudo-arclength continuation of the period-1 orbits over Ω ∈ [{st.continuation_span[0]}, {st.continuation_span[1]}] "
-            "with period-doubling detection (det(Φ + I) = 0, located by bisection); sweep period detection",
+            "with period-doubling detection (det(Φ + I) = 0, located by bisection); in each model's sweep, the largest "
+            f"ratio u(Ω_i+1)/u(Ω_i) of max x1 with both frequencies between {fmt_g(sub_lo, 3)} (1.5 × the main resonance) "
+            "and the model's subharmonic peak",
         criterion=f"agrees if both ROMs' onsets are shifted by 0 < |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
         verdict=max(shift_v, key=VERDICTS.index), value=dpd["min"])
 
@@ -242,7 +280,8 @@ def claims(data: Fig11Data) -> list[Claim]:
         paper="otherwise the errors of the CPWL ROMs are of the order of ε (read as: |E(Ω)| ≲ ε = 0.01 away from the onset)",
         measured="away from the onset (|Ω − Ω_PD,full| > 0.05): " + "; ".join(
             f"{v}: max |E| = {fmt_g(stats[v][0], 3)} ({fmt_g(stats[v][0] / eps, 3)} ε), median {fmt_g(stats[v][1], 3)} "
-            f"({fmt_g(stats[v][1] / eps, 3)} ε)" for v in ("min", "max")),
+            f"({fmt_g(stats[v][1] / eps, 3)} ε)" for v in ("min", "max", "critical")) + " (the critical ROM for comparison, "
+                 "not in the verdict)",
         how="E(Ω) of Eq. (60) on the sweep grid, frequencies within 0.05 of the full model's period doubling excluded",
         criterion="agrees if max |E| ≤ √10 ε (of order ε: within half a decade), partly if the median is, else disagrees",
         verdict=v_err, value=worst_max)
@@ -305,9 +344,9 @@ def plot_fig11a(data: Fig11Data, ax=None):
     eps = EPS
     fig, axes = figure_axes(None if ax is None else [ax], 8.6, 5.4)
     ax = axes[0, 0]
-    p2 = sweeps["full"].period == 2
-    if np.any(p2):
-        ax.axvspan(float(om[p2].min()), float(om[p2].max()), color="0.85", lw=0, label="period-2 response (full)")
+    band = period2_band(om, sweeps["full"].period, pd["full"])
+    if band is not None:
+        ax.axvspan(*band, color="0.85", lw=0, label="period-2 response (full)")
     for v in ("critical", "min", "max", "full"):
         plot_line(ax, om, u[v], v)
     for v in variants:
@@ -320,8 +359,14 @@ def plot_fig11a(data: Fig11Data, ax=None):
     zoom = (om >= 2.0) & (om <= 2.45)
     if np.any(zoom):
         ins = ax.inset_axes([0.40, 0.06, 0.33, 0.36])
+        if band is not None:
+            ins.axvspan(*band, color="0.85", lw=0)
         for v in ("critical", "min", "max", "full"):
             plot_line(ins, om[zoom], u[v][zoom], v)
+        for v in variants:
+            if math.isfinite(pd[v]):
+                ins.axvline(pd[v], color=COLORS[v], lw=0.8, ls=":")
+        ins.set_xlim(float(om[zoom].min()), float(om[zoom].max()))
         ins.tick_params(labelsize=7)
         ins.grid(alpha=0.3)
         ins.set_title("subharmonic onset and peak (linear scale)", fontsize=7.5)
@@ -342,8 +387,25 @@ def plot_fig11b(data: Fig11Data, ax=None):
     for v in ("critical", "min", "max"):
         plot_line(ax, om, E[v], v)
     ax.axhline(0, color="0.4", lw=0.6)
-    if math.isfinite(pd["full"]):
-        ax.axvline(pd["full"], color="k", lw=0.8, ls=":", label=f"period doubling of the full model, Ω = {pd['full']:.3f}")
+    for v in ("full", "critical", "min", "max"):
+        if math.isfinite(pd[v]):
+            ax.axvline(pd[v], color=COLORS[v], lw=0.9, ls=":",
+                       label=f"period doubling, {'full model' if v == 'full' else v + ' ROM'}: Ω = {pd[v]:.3f}")
+    fin = [pd[v] for v in pd if math.isfinite(pd[v])]
+    if fin:  # the doublings lie within a few thousandths: an inset on them
+        lo, hi = min(fin) - 0.04, max(fin) + 0.06
+        zoom = (om >= lo) & (om <= hi)
+        ins = ax.inset_axes([0.07, 0.58, 0.36, 0.37])
+        for v in ("critical", "min", "max"):
+            plot_line(ins, om[zoom], E[v][zoom], v, marker=".", ms=4)
+        for v in ("full", "critical", "min", "max"):
+            if math.isfinite(pd[v]):
+                ins.axvline(pd[v], color=COLORS[v], lw=1.0, ls=":")
+        ins.axhline(0, color="0.4", lw=0.6)
+        ins.set_xlim(lo, hi)
+        ins.tick_params(labelsize=7)
+        ins.grid(alpha=0.3)
+        ins.set_title("period doublings (dotted) and the error peak", fontsize=7.5)
     ax.set_xlabel("Ω [rad/s]")
     ax.set_ylabel("E(Ω) = (u − ũ)/u")
     ax.grid(alpha=0.3)
@@ -356,13 +418,15 @@ def _caption11a(data: Fig11Data) -> str:
     st = data.settings
     return (f"Sweep-up FRC (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods per frequency) of max x1 for the full "
             "model (black), the critical-manifold ROM (green) and the CPWL ROMs with min (blue) and max (orange), "
-            f"parameters (59), ε = {EPS:g}; log scale; grey: period-2 responses of the full model; dotted verticals: "
-            "period doublings found by continuation.")
+            f"parameters (59), ε = {EPS:g}; log scale; grey: the full model's period-2 response, from its period "
+            "doubling (continuation) to its last period-2 sweep response; dotted verticals: period doublings found "
+            "by continuation.")
 
 
 def _caption11b(data: Fig11Data) -> str:
     return ("Relative error E(Ω) of Eq. (60) of the maximal x1 of the critical-manifold ROM (green) and the CPWL ROMs "
-            "with min (blue) and max (orange) against the full model, on the sweep-up of Fig. 11a.")
+            "with min (blue) and max (orange) against the full model, on the sweep-up of Fig. 11a; dotted verticals: the "
+            "period doublings of each model found by continuation, in its colour.")
 
 
 STEP = Step(
