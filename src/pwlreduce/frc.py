@@ -22,7 +22,8 @@ Two engines run the same procedure:
   along the dense output — the independent reference.
 
 Results are :class:`SweepResult` or :class:`~pwlreduce.continuation.ContinuationResult`; both
-convert to an ``xarray.Dataset`` (:func:`to_dataset`) with dimensions ``omega`` and ``state``, and
+convert to an ``xarray.Dataset`` (:func:`to_xarray`; ``to_dataset`` is its former name) with
+dimensions ``omega`` and ``state``, :func:`stack_frcs` stacks several along ``variant``, and
 :func:`write_frc` writes CSV or netCDF by the file's suffix.  :func:`frc_error` is Eq. (60).
 """
 
@@ -38,7 +39,8 @@ from . import _util
 from ._util import FRC_METHODS, progress_bar, single_blas
 from .errors import ParameterError
 from .continuation import continuation
-from .frc_io import frc_error, model_attrs, read_frc, result_column, to_dataset, write_error, write_frc
+from .frc_io import (frc_error, model_attrs, read_frc, result_column, stack_frcs, to_dataset, to_xarray, write_error,
+                     write_frc)
 from .periodic import PeriodMap, check_events_per_period
 from .simulate.reference import run_reference
 from .simulate.strategies import Exact, ScipySweep
@@ -50,7 +52,9 @@ __all__ = [
     "sweep",
     "parse_grid",
     "compute_frc",
+    "to_xarray",
     "to_dataset",
+    "stack_frcs",
     "write_frc",
     "read_frc",
     "frc_error",
@@ -60,7 +64,7 @@ __all__ = [
 ]
 
 # FRC_METHODS (the methods of compute_frc and the command line) and the file functions
-# (write_frc, read_frc, to_dataset, frc_error, write_error) live in pwlreduce._util and
+# (write_frc, read_frc, to_xarray, stack_frcs, frc_error, write_error) live in pwlreduce._util and
 # pwlreduce.frc_io; they are re-exported here.
 
 
@@ -170,8 +174,12 @@ class SweepResult:
         """A CSV column by name: ``omega``, ``period``, ``<state>_max``, ``<state>_min``."""
         return result_column(self, name)
 
-    def to_dataset(self):
-        return to_dataset(self)
+    def to_xarray(self):
+        """The sweep as an ``xarray.Dataset`` (:func:`pwlreduce.frc.to_xarray`)."""
+        return to_xarray(self)
+
+    #: the former name of :meth:`to_xarray`
+    to_dataset = to_xarray
 
     def write(self, path) -> Path:
         return write_frc(self, path)

@@ -6,7 +6,14 @@ Works on any FRC result by duck typing — a sweep (:class:`~pwlreduce.frc.Sweep
 ``branch``, ``stable``, ``special_points`` and its own ``to_dataset``) — so it imports neither
 :mod:`pwlreduce.frc` nor :mod:`pwlreduce.continuation`.  CSV files are written and read with the
 standard library and numpy; xarray is imported only for netCDF files and for
-:func:`to_dataset`/:func:`read_frc`/:func:`frc_error`, which return datasets.
+:func:`to_xarray`/:func:`stack_frcs`/:func:`read_frc`/:func:`frc_error`, which return datasets.
+
+Datasets follow one convention (also :meth:`pwlreduce.simulate.Trajectory.to_xarray`): every
+variable and coordinate has a ``long_name`` attribute and, where the quantity has a unit the
+package knows, ``units`` (``omega``: rad/s, ``period``: forcing periods, multipliers: 1; the states
+are in the user's units, which a system does not declare, so state-valued variables carry no
+``units``); an FRC has a scalar coordinate ``variant`` (``"full"``, ``"min"``, …) so that
+:func:`stack_frcs` can stack several along a ``variant`` dimension.
 
 CSV header: ``omega,period,<state>_max,<state>_min,...`` (a continuation adds ``branch,stable``
 and writes its special points to ``<stem>.special.csv`` with the header ``kind,omega,index,branch``).
@@ -24,7 +31,10 @@ from .errors import ParameterError
 __all__ = [
     "result_column",
     "model_attrs",
+    "to_xarray",
     "to_dataset",
+    "stack_frcs",
+    "VARIABLE_ATTRS",
     "write_frc",
     "read_frc",
     "read_frc_table",
@@ -89,21 +99,58 @@ def _is_sweep(res) -> bool:
 # ------------------------------------------------------------------------------------------------
 # datasets
 # ------------------------------------------------------------------------------------------------
-def to_dataset(result):
-    """An ``xarray.Dataset`` with dimensions ``omega`` and ``state``.
+#: ``long_name`` and (where known) ``units`` of the variables and coordinates of the FRC datasets
+VARIABLE_ATTRS = {
+    "omega": {"long_name": "forcing frequency Ω", "units": "rad/s"},
+    "state": {"long_name": "output (the lifted full state, in the user's coordinates)"},
+    "component": {"long_name": "state of the model (a ROM: its slow states)"},
+    "floquet": {"long_name": "index of the Floquet multiplier"},
+    "variant": {"long_name": "model variant (full, or the reduced model's rule)"},
+    "maxima": {"long_name": "maximum of the output over the recorded window (a continuation: the orbit)"},
+    "minima": {"long_name": "minimum of the output over the recorded window (a continuation: the orbit)"},
+    "period": {"long_name": "least period of the response (0: none detected)", "units": "forcing periods"},
+    "z_end": {"long_name": "model state at the end of the frequency's window"},
+    "z0": {"long_name": "orbit state at t = 0"},
+    "stable": {"long_name": "orbit is stable (all Floquet multipliers inside the unit circle)"},
+    "branch": {"long_name": "branch id"},
+    "on_grid": {"long_name": "point solved at a grid frequency"},
+    "arclength": {"long_name": "pseudo-arclength along the branch"},
+    "multiplier_real": {"long_name": "real part of the Floquet multiplier", "units": "1"},
+    "multiplier_imag": {"long_name": "imaginary part of the Floquet multiplier", "units": "1"},
+    "special_kind": {"long_name": "kind of the special point"},
+    "special_omega": {"long_name": "forcing frequency of the special point", "units": "rad/s"},
+    "special_index": {"long_name": "row of the special point (index along omega)"},
+    "special_branch": {"long_name": "branch of the special point"},
+}
 
-    Variables: ``maxima``, ``minima`` (omega, state), ``period`` (omega); for continuation results
-    also ``branch``, ``stable``, ``on_grid`` (omega), the Floquet multipliers
-    ``multiplier_real``/``multiplier_imag`` (omega, floquet), the orbit's initial state ``z0``
-    (omega, component), and the special points ``special_kind``, ``special_omega``,
-    ``special_index``, ``special_branch`` (special).
+
+def annotate(ds, variant: str | None = None):
+    """Add the :data:`VARIABLE_ATTRS` of every variable and coordinate and the scalar coordinate
+    ``variant`` (default: ``ds.attrs["variant"]``, else ``"full"``) to an FRC dataset, in place; returns it."""
+    if "variant" not in ds.coords:
+        ds = ds.assign_coords(variant=str(variant if variant is not None else ds.attrs.get("variant", "full")))
+    for name in list(ds.variables):
+        for k, v in VARIABLE_ATTRS.get(str(name), {}).items():
+            ds[name].attrs.setdefault(k, v)
+    return ds
+
+
+def to_xarray(result):
+    """An ``xarray.Dataset`` with dimensions ``omega`` and ``state`` (and the coordinate ``variant``).
+
+    Variables: ``maxima``, ``minima`` (omega, state), ``period`` (omega), and the model state
+    ``z_end`` (omega, component) of a sweep; for continuation results ``branch``, ``stable``,
+    ``on_grid``, ``arclength`` (omega), the Floquet multipliers ``multiplier_real``/``multiplier_imag``
+    (omega, floquet), the orbit's initial state ``z0`` (omega, component), and the special points
+    ``special_kind``, ``special_omega``, ``special_index``, ``special_branch`` (special).  Attributes
+    as in the module docstring.  A dataset is returned as it is.
     """
     import xarray as xr
 
     if isinstance(result, xr.Dataset):
         return result
-    if hasattr(result, "to_dataset") and not _is_sweep(result):
-        return result.to_dataset()
+    if hasattr(result, "to_xarray") and not _is_sweep(result):
+        return result.to_xarray()
     ds = xr.Dataset(
         {
             "maxima": (("omega", "state"), np.asarray(result.maxima)),
@@ -116,7 +163,62 @@ def to_dataset(result):
         attrs={k: v for k, v in result.attrs.items()},
     )
     ds.attrs["method"] = result.method
-    return ds
+    return annotate(ds)
+
+
+#: the former name of :func:`to_xarray`
+to_dataset = to_xarray
+
+
+def stack_frcs(frcs):
+    """Stack FRCs of several models into one ``xarray.Dataset`` along a new dimension ``variant``.
+
+    Parameters
+    ----------
+    frcs : mapping name → result or dataset
+        e.g. ``{"full": sweep_full, "max": sweep_max}``; the names become the ``variant``
+        coordinate.  All must share the ``omega`` coordinate (the same grid, in the same order)
+        and the ``state`` names (the lifted outputs are the same for a model and its ROMs).
+
+    Returns
+    -------
+    xarray.Dataset
+        The variables on ``omega`` and ``state`` only (``maxima``, ``minima``, ``period``, and a
+        continuation's ``stable``, ``branch``, …), each with a leading ``variant`` dimension.  The
+        model states (``z_end``, ``z0`` on ``component``), the multipliers (``floquet``) and the
+        special points are dropped: a ROM has fewer states than the full model.  Attributes that
+        differ between the inputs are dropped.
+
+    Raises
+    ------
+    ParameterError
+        For an empty mapping, or inputs on different grids or with different outputs.
+    """
+    import xarray as xr
+
+    if not frcs:
+        raise ParameterError("stack_frcs: argument 'frcs' must name at least one FRC, got none")
+    parts = []
+    first = None
+    for name, res in frcs.items():
+        ds = to_xarray(res)
+        keep = [v for v in ds.data_vars if set(ds[v].dims) <= {"omega", "state"}]
+        ds = ds[keep].drop_vars("variant", errors="ignore")
+        if first is None:
+            first = (name, ds)
+        else:
+            ref_name, ref = first
+            if ds.sizes.get("omega") != ref.sizes.get("omega") or not np.array_equal(ds["omega"].values, ref["omega"].values):
+                raise ParameterError(f"stack_frcs: {name!r} is not on the frequency grid of {ref_name!r}; compute them on one "
+                                     "grid (or compare with frc_error)")
+            if list(ds["state"].values) != list(ref["state"].values):
+                raise ParameterError(f"stack_frcs: {name!r} has the outputs {list(map(str, ds['state'].values))}, "
+                                     f"{ref_name!r} has {list(map(str, ref['state'].values))}")
+        parts.append(ds)
+    out = xr.concat(parts, dim="variant", combine_attrs="drop_conflicts", coords="minimal", compat="override")
+    out = out.assign_coords(variant=[str(k) for k in frcs])
+    out.attrs.pop("variant", None)
+    return annotate(out)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -183,7 +285,7 @@ def write_frc(result, path) -> Path:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".nc":
-        out = to_dataset(result).copy()
+        out = to_xarray(result).copy()
         for k, v in list(out.attrs.items()):
             if isinstance(v, (bool, np.bool_)):
                 out.attrs[k] = int(v)
@@ -296,7 +398,7 @@ def _amplitude_columns(src) -> dict:
             ok &= src["stable"].astype(bool)
         return {"state": list(src["state"]), "omega": src["omega"], "maxima": src["maxima"], "ok": ok,
                 "branched": "branch" in src}
-    ds = src if _is_dataset(src) else to_dataset(src)
+    ds = src if _is_dataset(src) else to_xarray(src)
     ok = np.ones(ds["omega"].size, bool)
     if "stable" in ds:
         ok &= ds["stable"].values.astype(bool)

@@ -76,9 +76,9 @@ def plot_frc(
     -------
     matplotlib Axes
     """
-    from .frc_io import read_frc, to_dataset
+    from .frc_io import read_frc, to_xarray
 
-    ds = read_frc(result) if isinstance(result, (str, Path)) else to_dataset(result)
+    ds = read_frc(result) if isinstance(result, (str, Path)) else to_xarray(result)
     if ax is None:
         import matplotlib.pyplot as plt
 

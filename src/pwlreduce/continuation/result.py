@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..frc_io import result_column, write_frc
+from ..frc_io import annotate, result_column, write_frc
 
 __all__ = ["SpecialPoint", "BranchInfo", "ContinuationResult", "SPECIAL_KINDS"]
 
@@ -135,8 +135,8 @@ class ContinuationResult:
         k = next((br.n_periods for br in self.branches if br.id == b), int(self.period[i]))
         return {"z0": self.z0[i].copy(), "omega0": float(self.omega[i]), "n_periods": k}
 
-    def to_dataset(self):
-        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc.to_dataset`)."""
+    def to_xarray(self):
+        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc.to_xarray`)."""
         import xarray as xr
 
         sp = self.special_points
@@ -163,7 +163,10 @@ class ContinuationResult:
         ds.attrs["method"] = "continuation"
         ds.attrs["branch_periods"] = ",".join(f"{b.id}:{b.n_periods}" for b in self.branches)
         ds.attrs["branch_end"] = ";".join(f"{b.id}:{b.end_reason}" for b in self.branches)
-        return ds
+        return annotate(ds)
+
+    #: the former name of :meth:`to_xarray`
+    to_dataset = to_xarray
 
     def write(self, path):
         return write_frc(self, path)

@@ -72,6 +72,26 @@ class Event(NamedTuple):
         )
 
 
+#: ``long_name`` and (for times) ``units`` of the variables of :meth:`Trajectory.to_xarray`
+_TRAJECTORY_ATTRS = {
+    "t": {"long_name": "time", "units": "s"},
+    "state": {"long_name": "state of the model (a ROM: its slow states)"},
+    "output": {"long_name": "output (the lifted full state, in the user's coordinates)"},
+    "z": {"long_name": "model state"},
+    "y_full": {"long_name": "full state in the user's coordinates"},
+    "region": {"long_name": "active region (-1: sliding)"},
+    "event_t": {"long_name": "time of the event", "units": "s"},
+    "event_surface": {"long_name": "switching surface of the event"},
+    "event_kind": {"long_name": "kind of the event"},
+    "event_region_before": {"long_name": "region before the event"},
+    "event_region_after": {"long_name": "region after the event (-1: sliding)"},
+    "event_z": {"long_name": "model state at the event"},
+    "sliding_start": {"long_name": "start of a sliding motion", "units": "s"},
+    "sliding_end": {"long_name": "end of a sliding motion", "units": "s"},
+    "sliding_surface": {"long_name": "surface of a sliding motion"},
+}
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A simulated trajectory, sampled on a time grid (scipy-like).
@@ -81,7 +101,10 @@ class Trajectory:
     t : ndarray, shape (n_t,)
         Sample times (the requested ``t_eval`` up to ``t_end``).
     z : ndarray, shape (n_t, n)
-        Model states at ``t``.
+        Model states at ``t``, one row per sample (time first, as in a table or a DataFrame).
+    y : ndarray, shape (n, n_t)
+        The same states one row per state, as scipy's ``solve_ivp(...).y`` (a read-only view
+        ``z.T``, no copy).
     y_full : ndarray, shape (n_t, n_out)
         Full state in the user's coordinates, ``L_r z + K_r φ(t)`` with r the region the
         simulation was in at ``t`` (:meth:`pwlreduce.runtime.PWAModel.lift`); for a reduced model
@@ -157,6 +180,11 @@ class Trajectory:
         return float(sum(max(0.0, min(b, t_to) - max(a, t_from)) for a, b, _ in self.sliding_intervals))
 
     @property
+    def y(self) -> np.ndarray:
+        """The model states as scipy's ``sol.y``: shape (n, n_t), a view of ``z.T``."""
+        return self.z.T
+
+    @property
     def n_events(self) -> int:
         return len(self.events)
 
@@ -183,7 +211,10 @@ class Trajectory:
         Variables ``z`` (t, state), ``y_full`` (t, output), ``region`` (t) and the events along
         a dimension ``event`` (``event_t``, ``event_surface``, ``event_kind``,
         ``event_region_before``, ``event_region_after``, ``event_z``), and the sliding intervals
-        along ``sliding`` (``sliding_start``, ``sliding_end``, ``sliding_surface``).
+        along ``sliding`` (``sliding_start``, ``sliding_end``, ``sliding_surface``).  Every
+        variable and coordinate has a ``long_name``, times ``units`` (``"s"``: the model's time
+        unit); the states are in the user's units, which a system does not declare (the convention
+        of :mod:`pwlreduce.frc_io`).
         """
         try:
             import xarray as xr
@@ -191,7 +222,7 @@ class Trajectory:
             raise ImportError("Trajectory.to_xarray needs xarray: pip install xarray") from None
 
         ev = self.events
-        return xr.Dataset(
+        ds = xr.Dataset(
             {
                 "z": (("t", "state"), self.z),
                 "y_full": (("t", "output"), self.y_full),
@@ -209,6 +240,9 @@ class Trajectory:
             coords={"t": self.t, "state": list(self.state_names), "output": list(self.output_names)},
             attrs={"status": self.status, "message": self.message, "t_end": self.t_end, "method": self.method},
         )
+        for name, attrs in _TRAJECTORY_ATTRS.items():
+            ds[name].attrs.update(attrs)
+        return ds
 
 
 @dataclass(frozen=True, eq=False)
