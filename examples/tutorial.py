@@ -91,7 +91,7 @@ import matplotlib.pyplot as plt
 from pwlreduce.plot import plot_frc
 
 fig, ax = plt.subplots(figsize=(6.4, 4.0))
-for variant, color in (("full", "black"), ("min", "tab:blue"), ("max", "tab:orange")):
+for variant, color in (("min", "tab:blue"), ("max", "tab:orange"), ("full", "black")):  # full model on top
     plot_frc(frcs[variant], "x", ax=ax, label=variant, color=color)
 ax.set_title(f"{sf.name}, eps = {system.eps:g}")
 fig.tight_layout()
