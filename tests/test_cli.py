@@ -69,7 +69,7 @@ def same(got, expected):
 # -- derive --------------------------------------------------------------------------------
 def test_derive_json_bilinear_damping_eq9_eq17(capsys):
     doc = derive_json(capsys, "bilinear-damping")
-    assert set(doc) == {"states", "h_c_plus", "h_c_minus", "h_1_plus", "h_1_minus"}
+    assert set(doc) == {"states", "h_c_plus", "h_c_minus", "h_1_plus", "h_1_minus", "subsystems"}
     assert doc["states"] == ["x1", "x2", "y1", "y2"]
     same(doc["h_c_plus"], eq9(cp))
     same(doc["h_c_minus"], eq9(cm))
@@ -103,7 +103,7 @@ def test_derive_order_adds_terms_and_keeps_five_keys(capsys):
     assert {"h_2_plus", "h_2_minus"} <= set(doc)
     assert len(doc["h_2_plus"]) == 2
     doc = derive_json(capsys, "bilinear-stiffness", "--order", "0")
-    assert set(doc) == {"states", "h_c_plus", "h_c_minus", "h_1_plus", "h_1_minus"}
+    assert set(doc) == {"states", "h_c_plus", "h_c_minus", "h_1_plus", "h_1_minus", "subsystems"}
 
 
 def test_derive_system_file_matches_model(capsys):

@@ -178,7 +178,9 @@ def check_system(
         "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
         ``omega``, ``params``, ``full``, ``roms`` ({variant: :func:`check_model` dict, or {"error":
         message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
-        ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``.
+        ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``, and ``auto_rules``: the
+        rule ``variant="auto"`` chooses per fast variable (a list of {"fast", "rule", "slope",
+        "consistent"}, :func:`pwlreduce.reduce.a_priori_rules`; {"error": message} if it cannot).
 
     Raises
     ------
@@ -186,7 +188,7 @@ def check_system(
         For a non-system argument or an unknown variant.
     """
     from .manifolds import critical_continuity_gap, parse_order
-    from .reduce import build_model
+    from .reduce import a_priori_rules, build_model
 
     if not isinstance(system, CPWLSystem):
         raise ParameterError(f"check_system: argument 'system' must be a CPWLSystem, got {type(system).__name__}")
@@ -208,6 +210,11 @@ def check_system(
             raise
         except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
             roms[str(variant)] = {"error": " ".join(str(exc).split())}
+    try:
+        auto_rules: Any = [{"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
+                           for c in a_priori_rules(system, order, omega)]
+    except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+        auto_rules = {"error": " ".join(str(exc).split())}
     eig = {side: _eigen_json(system.fast_eigenvalues(side)) for side in SIDES}
     from .convergence import MARGIN_RTOL
 
@@ -225,6 +232,7 @@ def check_system(
         "eigenvalues": eig,
         "critical_manifold_gap": float(critical_continuity_gap(system, omega, n_samples=n_samples, seed=seed)),
         "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
+        "auto_rules": auto_rules,
     }
 
 
@@ -262,6 +270,12 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append(row("full", report["full"]))
     for name, c in report["roms"].items():
         lines.append(row(f"ROM {name}", c))
+    auto = report.get("auto_rules")
+    if isinstance(auto, dict):
+        lines.append(f"ROM auto: error: {auto['error']}")
+    elif auto:
+        lines.append("ROM auto (--variant auto) chooses per fast variable: " + ", ".join(
+            f"{r['fast']} → {r['rule']}" + ("" if r["consistent"] else " (far field undecided)") for r in auto))
     lines.append("")
     conv = report["convergent"]
     verdict = "convergent" if conv["feasible"] else "no common quadratic Lyapunov function found"

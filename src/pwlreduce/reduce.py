@@ -476,7 +476,8 @@ def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
     rules = tuple(variant)
     if len(rules) != f or any(r not in RULES for r in rules):
         raise ParameterError(
-            f"argument 'variant' as a sequence must hold {f} rules (one per fast state) from {RULES}, got {rules!r}"
+            f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
+            f"({', '.join(system.fast_names)}), from {', '.join(RULES)}; got {','.join(map(str, rules))!r}"
         )
     return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
 

@@ -129,6 +129,41 @@ def _integer(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+#: the per-fast-variable matching rules of pwlreduce.reduce.RULES (not imported: reduce is heavy at parse time)
+_RULES = ("min", "max", "plus", "minus")
+
+#: help text of --variant
+VARIANT_HELP = ("full, critical, discontinuous, min, max, auto, or one rule per fast variable from min, max, plus, "
+                "minus, comma-separated in the order of the fast variables (e.g. max,max,min)")
+
+
+def _variant(text: str):
+    """An argparse type: a model variant name (``pwlreduce._util.VARIANTS``) or a tuple of rules,
+    one per fast variable (``max,max,min``; their number is checked when the model is built)."""
+    from .._util import VARIANTS
+
+    name = text.strip().lower()
+    if name in VARIANTS:
+        return name
+    rules = tuple(r.strip().lower() for r in name.split(","))
+    if "," in name and all(r in _RULES for r in rules):
+        return rules
+    raise argparse.ArgumentTypeError(f"expected one of {', '.join(VARIANTS)} or comma-separated rules from "
+                                     f"{', '.join(_RULES)} (one per fast variable), got {text!r}")
+
+
+def _variant_lines(model) -> list[str]:
+    """``  rules per fast variable: y1 → min, y2 → max`` for a ROM matched per fast variable (auto or a
+    rule list), else nothing."""
+    rules = getattr(model, "rules", None)
+    variant = getattr(model, "variant", "")
+    if not rules or (variant in _RULES and len(set(rules)) == 1):
+        return []
+    names = model.system.fast_names
+    how = " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)" if variant == "auto" else ""
+    return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
+
+
 def _order(text: str):
     from ..manifolds import parse_order
 

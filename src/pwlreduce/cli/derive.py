@@ -34,7 +34,8 @@ def _add_derive(subparsers) -> None:
     out.add_argument(
         "--json",
         action="store_true",
-        help="print one JSON object {states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...]}",
+        help="print one JSON object {states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...], "
+             "subsystems: {min, max}}",
     )
     p.set_defaults(func=_cmd_derive)
 
@@ -68,6 +69,8 @@ def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
         terms = slow_manifold_terms(sym, side, order)
         if subs:
             terms = [sympy.ImmutableMatrix(h.applyfunc(lambda e: _substitute(e, subs, sym.slow))) for h in terms]
+        else:  # collected in the slow states and the harmonics, each coefficient factored
+            terms = [sympy.ImmutableMatrix(h.applyfunc(lambda e: _tidy(e, sym.slow))) for h in terms]
         out[side] = terms
     return out
 
@@ -89,8 +92,14 @@ def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
     return out
 
 
-def _cmd_derive(args) -> int:
+def _tables(system, order) -> dict:
+    """{"min": SubsystemTable, "max": SubsystemTable} of the min- and max-matched reduced models."""
     from ..reduce import reduce
+
+    return {variant: reduce(system, variant, order).subsystem_table() for variant in ("min", "max")}
+
+
+def _cmd_derive(args) -> int:
     from ..symbolic import latex as to_latex
     from ..symbolic import to_json_strings
 
@@ -111,12 +120,13 @@ def _cmd_derive(args) -> int:
                 doc[f"h_{label}_{side}"] = to_json_strings(terms[side][j])
         for side, h in exact_terms.items():
             doc[f"h_exact_{side}"] = to_json_strings(h)
+        # the tables the text output prints: one row per linear subsystem (conditions, fast → manifold, region)
+        doc["subsystems"] = {v: {"rule": v, "order": args.order, "eps": float(system.eps), "fast": list(t.fast_names),
+                                 "rows": [dict(r) for r in t.rows]} for v, t in _tables(system, args.order).items()}
         _print_json(doc)
         return 0
 
-    tables = {}
-    for variant in ("min", "max"):
-        tables[variant] = reduce(system, variant, args.order).subsystem_table()
+    tables = _tables(system, args.order)
     fast_names = [s.name for s in sym.fast]
     title = {0: "critical manifold h_c (Eq. 61)", 1: "first-order terms h_1 (Eq. 15)"}
 

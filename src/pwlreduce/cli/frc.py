@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import os
 
-from .._util import FRC_METHODS, VARIANTS
+from .._util import FRC_METHODS
 from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog
+from ._common import VARIANT_HELP, _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _variant, _variant_lines
 
 # -- frc and error (pwlreduce.frc; added by the FRC/continuation module) -------------------------
 _FRC_METHODS = FRC_METHODS
@@ -38,7 +38,8 @@ def _add_frc(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("frequency-response curve")
-    g.add_argument("--variant", choices=VARIANTS, default="full", help="the model (default full)")
+    g.add_argument("--variant", type=_variant, metavar="VARIANT", default="full",
+                   help=f"the model (default full): {VARIANT_HELP}")
     g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
     g.add_argument("--periods", metavar="N", type=_integer(0), default=60,
@@ -64,8 +65,10 @@ def _cmd_frc(args) -> int:
     model = build_model(system, args.variant, args.order)
     res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)
     write_frc(res, args.out)
-    print(f"frc: {args.method} of the {args.variant} model of {system.name} (ε = {system.eps:g}), "
+    print(f"frc: {args.method} of the {model.variant} model of {system.name} (ε = {system.eps:g}), "
           f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}")
+    for line in _variant_lines(model):
+        print(line)
     if args.method == "continuation":
         print(f"  {len(res)} points on {len(res.branches)} branch(es): "
               + "; ".join(f"{b.id}: period {b.n_periods}, {b.n_points} points, {b.end_reason}" for b in res.branches))
@@ -83,7 +86,7 @@ def _cmd_frc(args) -> int:
         from ..plot import plot_frc
 
         state = res.output_names[0]
-        ax = plot_frc(res, state, label=f"{args.variant} ({args.method})")
+        ax = plot_frc(res, state, label=f"{model.variant} ({args.method})")
         ax.set_title(f"{system.name}, ε = {system.eps:g}")
         ax.figure.tight_layout()
         ax.figure.savefig(args.plot, dpi=130)

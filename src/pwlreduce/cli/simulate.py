@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from .._util import VARIANTS
 from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _positive_float
+from ._common import (VARIANT_HELP, _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog,
+                      _positive_float, _variant, _variant_lines)
 
 # -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
 #: event kinds written to --events (grazings and repulsive departures are left out)
@@ -44,7 +44,8 @@ def _add_simulate(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("simulation")
-    g.add_argument("--variant", required=True, choices=VARIANTS, help="the model: full, or a reduced model")
+    g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT",
+                   help=f"the model: {VARIANT_HELP}")
     g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
     g.add_argument("--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)")
     g.add_argument(
@@ -103,6 +104,8 @@ def _cmd_simulate(args) -> int:
         _sim_write_csv(args.events, ["t", "surface", "kind"], ([repr(float(t)), name, kind] for t, name, kind in rows))
     n_cross = sum(1 for r in rows if r[2] == "crossing")
     print(f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}")
+    for line in _variant_lines(model):
+        print(line)
     print(f"  {len(tr.t)} samples of {', '.join(tr.output_names)} -> {args.out}")
     print(f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
           + (f" -> {args.events}" if args.events else ""))
