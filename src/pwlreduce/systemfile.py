@@ -317,7 +317,7 @@ class _Reader:
                 **exprs,
             )
         except ContinuityError as exc:
-            raise ContinuityError(f"system file {self.source}: {exc}") from None
+            raise ContinuityError(f"system file {self.source}: {str(exc).removeprefix('SymbolicSystem: ')}") from None
         except PwlReduceError as exc:
             raise self.fail_file(str(exc)) from None
         return SystemFile(system, eps, self.source, description)
@@ -385,8 +385,10 @@ class _Reader:
         if poly_in and not expr.is_polynomial(*poly_in):
             names_txt = " and ".join(str(g) for g in poly_in)
             hint = ""
-            if poly_in == (symbolic.epsilon,):
-                hint = " (write the scaled form of Eq. 5: the row of a fast state gives epsilon*dy/dt, so k/epsilon is written k)"
+            if symbolic.epsilon in poly_in and not expr.is_polynomial(symbolic.epsilon):
+                what = "an amplitude a/epsilon" if symbolic.Omega in poly_in else "k/epsilon"
+                hint = (" (write the scaled form of Eq. 5: the row of a fast state gives epsilon*dy/dt, so "
+                        f"{what} is written {'a' if symbolic.Omega in poly_in else 'k'})")
             raise self.fail(key, f"must be a polynomial in {names_txt}, got {text!r}{hint}")
         return expr
 

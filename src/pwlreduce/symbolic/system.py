@@ -349,12 +349,23 @@ class SymbolicSystem:
             Kp = K["plus"][p] if p < len(K["plus"]) else zero
             Km = K["minus"][p] if p < len(K["minus"]) else zero
             off = ((Kp - Km) * proj).applyfunc(sympy.simplify)
-            if any(e != 0 for e in off):
+            bad = [(i, j) for i in range(off.rows) for j in range(off.cols) if off[i, j] != 0]
+            if bad:
+                shown = "; ".join(self._entry_text(i, j, p, off[i, j]) for i, j in bad[:4]) + ("; …" if len(bad) > 4 else "")
                 raise ContinuityError(
-                    "SymbolicSystem: the two regions differ off the switching direction "
-                    f"(ε^{p} coefficients of K+ − K− times the projector onto the switching plane: {off.tolist()}); "
-                    "f± and g± must agree where the switching function vanishes"
+                    f"SymbolicSystem: the two regions differ off the switching direction at {shown}: the right-hand "
+                    "sides of the two regions may differ only by a multiple of the switching function, so that they "
+                    "agree where it vanishes"
                 )
+
+    def _entry_text(self, i: int, j: int, power: int, value) -> str:
+        """``B[0][0] = K[0][2] (the y1 coefficient of dx1/dt: plus − minus = -1/2)`` of an entry of K."""
+        s = self.n_slow
+        block = ("A" if j < s else "B") if i < s else ("C" if j < s else "D")
+        col = self.slow[j] if j < s else self.fast[j - s]
+        term = "" if power == 0 else (" times epsilon" if power == 1 else f" times epsilon**{power}")
+        return (f"{block}[{i if i < s else i - s}][{j if j < s else j - s}] = K[{i}][{j}] (the {col} coefficient{term} of "
+                f"{self._row_name(i)}: plus − minus = {value})")
 
     @cached_property
     def _numeric(self) -> _NumericTemplate:
