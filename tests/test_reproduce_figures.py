@@ -47,3 +47,19 @@ def test_zoom_window_is_the_first_sliding_interval_in_the_window():
     lo, hi = zoom_window([(140.0, 141.0, 0)], 133.7, 160.4, T)
     assert (lo, hi) == (136.0, 145.0)  # padded by 4 × its length
     assert zoom_window([(10.0, 10.05, 0)], 133.7, 160.4, T) is None
+
+
+def test_order_study_title_sits_above_the_panel_titles():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pwlreduce.orders import plot_order_study
+
+    rows = [{"case": c, "order": o, "residual": 10.0 ** -k, "min_max": 0.1, "min_mean": 0.01, "max_max": 0.1,
+             "max_mean": 0.01} for c in ("a", "b") for k, o in enumerate(("0", "1", "exact"))]
+    fig = plot_order_study(rows, title="a long figure title " * 4)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    top = fig._suptitle.get_window_extent(r)
+    for ax in fig.axes:
+        assert ax.title.get_window_extent(r).y1 <= top.y0 + 1e-6
