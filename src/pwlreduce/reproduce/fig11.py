@@ -395,7 +395,7 @@ def plot_fig11b(data: Fig11Data, ax=None):
     if fin:  # the doublings lie within a few thousandths: an inset on them
         lo, hi = min(fin) - 0.04, max(fin) + 0.06
         zoom = (om >= lo) & (om <= hi)
-        ins = ax.inset_axes([0.07, 0.58, 0.36, 0.37])
+        ins = ax.inset_axes([0.40, 0.58, 0.34, 0.37])  # between the critical ROM's main hump and the onset
         for v in ("critical", "min", "max"):
             plot_line(ins, om[zoom], E[v][zoom], v, marker=".", ms=4)
         for v in ("full", "critical", "min", "max"):
