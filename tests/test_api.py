@@ -20,9 +20,24 @@ def _parameters(obj) -> set[str]:
     return set(inspect.signature(obj).parameters)
 
 
-@pytest.mark.parametrize("name", ["simulate", "sweep", "PeriodMap", "ShootingOptions", "ContinuationOptions"])
+def test_no_public_name_is_shadowed_by_a_submodule():
+    import pwlreduce.simulate  # noqa: F401  (binds the submodules on the package)
+    import pwlreduce.continuation  # noqa: F401
+
+    for name in pr.__all__:
+        assert not inspect.ismodule(getattr(pr, name)), name
+
+
+@pytest.mark.parametrize("name", ["simulate.simulate", "sweep", "PeriodMap", "ShootingOptions", "ContinuationOptions"])
 def test_the_integrator_is_called_method_everywhere(name):
-    params = _parameters(getattr(pr, name))
+    import importlib
+
+    if "." in name:
+        mod, attr = name.split(".")
+        obj = getattr(importlib.import_module(f"pwlreduce.{mod}"), attr)
+    else:
+        obj = getattr(pr, name)
+    params = _parameters(obj)
     assert "method" in params
     assert not params & {"engine", "stepping", "integrator", "solver"}
 

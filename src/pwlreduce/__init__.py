@@ -7,19 +7,22 @@ validated objects passed by keyword, and the same keyword means the same thing e
 ============================  ======================================================
 job                           entry
 ============================  ======================================================
-define a system               :class:`CPWLSystem`, :func:`bilinear_damping`, :func:`bilinear_stiffness`, :func:`chain`, :func:`read_system_file`
+define a system               :class:`CPWLSystem`, :func:`bilinear_damping`, :func:`bilinear_stiffness`, :func:`read_system_file`, ``pwlreduce.chain.chain``
 manifolds                     :func:`slow_manifold`, :func:`critical_manifold`
-reduced models                :func:`build_model` (``"full"``, ``"critical"``, ``"min"``, ``"max"``, ``"discontinuous"``, ``"auto"``), :func:`reduce`
-simulate                      :func:`simulate`, :func:`flow`, :func:`filippov_flow`
+reduced models                :func:`build_model` (``"full"``, ``"critical"``, ``"min"``, ``"max"``, ``"discontinuous"``, ``"auto"``), ``pwlreduce.reduce.reduce``
+simulate                      ``pwlreduce.simulate.simulate``, :func:`flow`, :func:`filippov_flow`
 periodic orbits               :class:`PeriodMap`, :func:`shoot` (:class:`ShootingOptions`)
-FRCs                          :func:`sweep` (:class:`SweepOptions`), :func:`continuation` (:class:`ContinuationOptions`), :func:`compute_frc`, :func:`frc_error`
+FRCs                          :func:`sweep` (:class:`SweepOptions`), ``pwlreduce.continuation.continuation`` (:class:`ContinuationOptions`), :func:`compute_frc`, :func:`frc_error`
 convergence                   :func:`check_convergence`
 parameter studies             :func:`run_study`
-the paper                     :func:`reproduce`
+the paper                     ``pwlreduce.reproduce.reproduce``
 ============================  ======================================================
 
 Everything but the exception classes is loaded on first access (so ``import pwlreduce`` and
-``pwlreduce --help`` stay fast).
+``pwlreduce --help`` stay fast).  The entry functions named like their module (``simulate``,
+``reduce``, ``continuation``, ``chain``, ``reproduce``) are not re-exported here: importing the
+module binds its name on the package, so the function could not be reached reliably as
+``pwlreduce.simulate``; use ``from pwlreduce.simulate import simulate``.
 """
 
 from .errors import *  # noqa: F401,F403
@@ -35,14 +38,11 @@ _LAZY = {
     "NormalForm": "system",
     "bilinear_damping": "models",
     "bilinear_stiffness": "models",
-    "chain": "chain",
     "read_system_file": "systemfile",
     "slow_manifold": "manifolds",
     "critical_manifold": "manifolds",
     "build_model": "reduce",
-    "reduce": "reduce",
     "full_model": "reduce",
-    "simulate": "simulate",
     "flow": "simulate",
     "filippov_flow": "simulate",
     "Exact": "simulate",
@@ -56,11 +56,9 @@ _LAZY = {
     "SweepOptions": "frc",
     "compute_frc": "frc",
     "frc_error": "frc",
-    "continuation": "continuation",
     "ContinuationOptions": "continuation",
     "check_convergence": "convergence",
     "run_study": "studies",
-    "reproduce": "reproduce",
 }
 
 __all__ = ["__version__", *_LAZY, *_errors_all]
