@@ -1,4 +1,5 @@
-"""Small shared helpers: scalar validators, grid parsers, the BLAS guard, the progress bar, name lists.
+"""Small shared helpers: scalar validators, grid parsers, the BLAS guard, the progress bar, name lists,
+atomic writes and the work/memory budgets.
 
 The lowest module of the package after :mod:`pwlreduce.errors`: it imports only the standard
 library, numpy and :mod:`pwlreduce.errors` (rich and threadpoolctl are imported when used), so
@@ -9,13 +10,17 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import signal
 import sys
+import tempfile
 import time
-from typing import Any, Sequence
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, WorkLimitError
 
 __all__ = [
     "VARIANTS",
@@ -30,7 +35,19 @@ __all__ = [
     "single_blas",
     "ProgressBar",
     "progress_bar",
+    "MAX_GRID_POINTS",
+    "atomic_write",
+    "atomic_open",
+    "check_writable",
+    "MEMORY_BUDGET",
+    "physical_memory",
+    "check_memory",
+    "format_bytes",
+    "deadline",
 ]
+
+#: most points a parsed grid (START:STOP:STEP or START:STOP:COUNT) may have
+MAX_GRID_POINTS = 1_000_000
 
 #: the models :func:`pwlreduce.reduce.build_model` builds (and the command line's ``--variant``)
 VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
@@ -206,7 +223,13 @@ def step_range(text: str, what: str = "frequency grid", *, allow_list: bool = Fa
     if stop < start:
         hint = " (use --method sweep-down to go down)" if down_hint else ""
         raise ParameterError(f"{what} {text!r}: STOP must be ≥ START{hint}")
-    n = int(math.floor((stop - start) / step * (1 + 1e-12) + 1e-9)) + 1
+    span = (stop - start) / step * (1 + 1e-12) + 1e-9
+    if span >= MAX_GRID_POINTS:
+        raise ParameterError(
+            f"{what} {text!r} has {math.floor(span) + 1:.4g} points, more than the limit of {MAX_GRID_POINTS}: "
+            "use a larger STEP"
+        )
+    n = int(math.floor(span)) + 1
     decimals = max(_decimals(parts[0]), _decimals(parts[2]))
     grid = start + step * np.arange(n)
     return np.round(grid, min(decimals + 3, 15))
@@ -237,6 +260,8 @@ def count_range(text: str, what: str) -> np.ndarray:
     count = _number(parts[2], f"{what}: COUNT")
     if not count.is_integer() or count < 1:
         raise ParameterError(f"{what}: COUNT must be an integer ≥ 1, got {parts[2]!r}")
+    if count > MAX_GRID_POINTS:
+        raise ParameterError(f"{what}: COUNT {parts[2]!r} is more than the limit of {MAX_GRID_POINTS} points")
     if count == 1 and start != stop:
         raise ParameterError(f"{what}: COUNT = 1 needs START = STOP, got {text!r}")
     return np.linspace(start, stop, int(count))
@@ -386,3 +411,185 @@ class ProgressBar:
 def progress_bar(total: float | None, description: str, enabled: bool = True, **options) -> ProgressBar:
     """A :class:`ProgressBar` (a context manager yielding itself); see there for ``options``."""
     return ProgressBar(total, description, enabled, **options)
+
+
+# ------------------------------------------------------------------------------------------------
+# atomic writes and output paths
+# ------------------------------------------------------------------------------------------------
+def _write_error(path, exc: OSError) -> OSError:
+    return OSError(f"cannot write {path}: {exc.strerror or exc}")
+
+
+@contextlib.contextmanager
+def atomic_open(path, mode: str = "w", **kwargs) -> Iterator[Any]:
+    """A file opened for writing whose content replaces ``path`` only when the block ends without error.
+
+    Writes to a temporary file in the same directory and renames it onto ``path`` (``os.replace``):
+    a run killed mid-write leaves the previous file intact.  ``mode`` is ``"w"`` or ``"wb"``;
+    ``kwargs`` go to :func:`open` (``newline``, ``encoding``).
+
+    Raises
+    ------
+    OSError
+        "cannot write <path>: <reason>".
+    """
+    path = Path(path)
+    with _temporary(path) as tmp:
+        try:
+            fh = open(tmp, mode, **kwargs)
+        except OSError as exc:
+            raise _write_error(path, exc) from None
+        with fh:
+            yield fh
+
+
+def atomic_write(path, content: str | bytes | Callable[[str], Any], **kwargs) -> Path:
+    """Write ``content`` to ``path`` atomically (see :func:`atomic_open`).
+
+    Parameters
+    ----------
+    path : str or path-like
+    content : str, bytes or callable
+        Text (``kwargs`` go to :func:`open`, e.g. ``encoding``), bytes, or a function
+        ``save(tmp_path)`` that writes the file itself (``fig.savefig``, ``Dataset.to_netcdf``;
+        the temporary path keeps the suffix of ``path``).
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    if callable(content):
+        with _temporary(path) as tmp:
+            try:
+                content(str(tmp))
+            except OSError as exc:
+                raise _write_error(path, exc) from None
+        return path
+    with atomic_open(path, "wb" if isinstance(content, bytes) else "w", **kwargs) as fh:
+        fh.write(content)
+    return path
+
+
+@contextlib.contextmanager
+def _temporary(path: Path) -> Iterator[Path]:
+    directory = path.parent
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{path.suffix}", dir=directory)
+    except OSError as exc:
+        raise _write_error(path, exc) from None
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 → what open() would have given
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise _write_error(path, exc) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def check_writable(path, what: str) -> bool:
+    """Check, before any work, that ``path`` can be written; returns whether it exists (an overwrite).
+
+    Creates and removes a temporary file in its directory (the test an atomic write will need).
+
+    Raises
+    ------
+    OSError
+        "cannot write <what> <path>: <reason>" (no such directory, permission, a directory).
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise OSError(f"cannot write {what} {path}: it is a directory")
+    if not p.parent.is_dir():
+        raise OSError(f"cannot write {what} {path}: no such directory {str(p.parent) or '.'}")
+    exists = p.exists()
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".check", dir=p.parent)
+    except OSError as exc:
+        raise OSError(f"cannot write {what} {path}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(name)
+    return exists
+
+
+# ------------------------------------------------------------------------------------------------
+# work and memory budgets
+# ------------------------------------------------------------------------------------------------
+def format_bytes(n: float) -> str:
+    """``1536`` → ``"1.5 KiB"``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+#: bytes one result may take without ``--force`` (a 2e7-sample trajectory of 8 states is ~2.7 GiB)
+MEMORY_BUDGET = 2 * 1024**3
+
+
+def physical_memory() -> int:
+    """Bytes of physical memory (16 GiB where it cannot be read)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return 16 * 1024**3
+
+
+def check_memory(nbytes: float, what: str, how: str | None = None, force: bool = False) -> None:
+    """Refuse a result estimated at ``nbytes`` bytes.
+
+    Beyond :data:`MEMORY_BUDGET` unless ``force``; beyond half the physical memory always (it
+    would not fit).
+
+    Raises
+    ------
+    WorkLimitError
+        "<what> needs about <size>, more than ...; <how>".
+    """
+    hard = physical_memory() // 2
+    if nbytes > hard:
+        raise WorkLimitError(
+            f"{what} needs about {format_bytes(nbytes)}, more than half the physical memory "
+            f"({format_bytes(hard)}): reduce the problem size"
+        )
+    if nbytes > MEMORY_BUDGET and not force:
+        hint = f"; {how}" if how else ""
+        raise WorkLimitError(
+            f"{what} needs about {format_bytes(nbytes)}, more than the budget of {format_bytes(MEMORY_BUDGET)}{hint}"
+        )
+
+
+@contextlib.contextmanager
+def deadline(seconds: float | None, message: str) -> Iterator[None]:
+    """Raise :class:`~pwlreduce.errors.WorkLimitError` (``message``) if the block runs longer than ``seconds``.
+
+    Uses SIGALRM (interrupts pure-Python work such as sympy at the next bytecode); a no-op for
+    ``seconds`` None or ≤ 0, off the main thread or where SIGALRM does not exist.
+    """
+    import threading
+
+    usable = (seconds is not None and seconds > 0 and hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread())
+    if not usable:
+        yield
+        return
+
+    def expire(signum, frame):
+        raise WorkLimitError(message)
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)

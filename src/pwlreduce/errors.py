@@ -20,6 +20,7 @@ __all__ = [
     "InitialStateError",
     "TooManyEventsError",
     "ConvergenceError",
+    "WorkLimitError",
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
@@ -72,6 +73,10 @@ class TooManyEventsError(PwlReduceError, RuntimeError):
 
 class ConvergenceError(PwlReduceError, RuntimeError):
     """An iterative solve (Newton, Riccati, shooting) did not converge."""
+
+
+class WorkLimitError(PwlReduceError, RuntimeError):
+    """A computation would exceed a work, memory or time budget (the message says how to override)."""
 
 
 class SlowFastWarning(UserWarning):

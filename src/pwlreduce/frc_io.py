@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._util import atomic_write
 from .errors import ParameterError
 
 __all__ = [
@@ -162,7 +163,7 @@ def _fmt(v) -> str:
 
 
 def _write_text(path: Path, lines: list[str]) -> None:
-    path.write_text("\n".join(lines) + "\n")
+    atomic_write(path, "\n".join(lines) + "\n")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -194,7 +195,7 @@ def write_frc(result, path) -> Path:
             out["stable"].attrs["flag_values"] = "0: unstable, 1: stable"
         if "on_grid" in out:
             out["on_grid"] = out["on_grid"].astype(np.int8)
-        out.to_netcdf(path, engine="h5netcdf")
+        atomic_write(path, lambda tmp: out.to_netcdf(tmp, engine="h5netcdf"))
         return path
     if suffix != ".csv":
         raise ParameterError(f"FRC output file must end in .csv or .nc, got {path.name!r}")
@@ -390,7 +391,7 @@ def write_error(err, path) -> Path:
 
             err = xr.Dataset({k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
                              coords={"omega": err["omega"]}, attrs=err["attrs"])
-        err.to_netcdf(path, engine="h5netcdf")
+        atomic_write(path, lambda tmp: err.to_netcdf(tmp, engine="h5netcdf"))
         return path
     if path.suffix.lower() != ".csv":
         raise ParameterError(f"error output file must end in .csv or .nc, got {path.name!r}")

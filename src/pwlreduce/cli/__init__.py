@@ -23,8 +23,9 @@ its parser and sets ``func`` to the function that runs it::
 and listed in :data:`_SUBCOMMANDS` below (an extension may also register an adder with
 :func:`subcommand`).  The command function returns the exit code.  It may raise any library
 error: :func:`main` turns every :class:`~pwlreduce.errors.PwlReduceError`, ``ValueError`` and
-``OSError`` into one line ``pwlreduce: error: <message>`` on stderr and exit code 2 (never a
-traceback; ``--debug`` re-raises), and prints every warning as one line
+``OSError`` — and, as a last resort, ``MemoryError``, arithmetic errors and any other exception
+(named by its type) — into one line ``pwlreduce: error: <message>`` on stderr and exit code 2
+(never a traceback; ``--debug`` re-raises; Ctrl-C exits 130), and prints every warning as one line
 ``pwlreduce: warning: <message>``.  Usage errors found by argparse are reported the same way.
 Helpers (:mod:`._common`): ``_common_model_args``, ``_load_model_system`` (symbolic and numeric),
 ``_load_system`` (numeric only), ``_set_values``, ``_print_json``, ``_PARSER_KW``.
@@ -135,3 +136,22 @@ def main(argv: list[str] | None = None) -> int:
             if args.debug:
                 raise
             return _error(_os_message(exc))
+        except MemoryError as exc:
+            if args.debug:
+                raise
+            detail = f" ({_lower_first(str(exc))})" if str(exc) else ""
+            return _error(f"out of memory{detail}: reduce the problem size (grid, samples, periods, states)")
+        except (ArithmeticError, RecursionError) as exc:  # ZeroDivisionError, OverflowError, FloatingPointError
+            if args.debug:
+                raise
+            return _error(f"numerical failure ({type(exc).__name__}: {exc}): check the parameter values for "
+                          "zeros, huge or tiny magnitudes")
+        except Exception as exc:  # noqa: BLE001 - the last resort: one line, never a traceback
+            if args.debug:
+                raise
+            return _error(f"unexpected {type(exc).__name__}: {exc or '(no message)'} "
+                          f"(a bug: please report it with the output of '{PROG} --debug ...')")
+
+
+def _lower_first(text: str) -> str:
+    return text[:1].lower() + text[1:]

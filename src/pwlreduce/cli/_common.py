@@ -14,7 +14,7 @@ import re
 import sys
 from typing import Callable
 
-from .._util import integer, positive_float
+from .._util import atomic_write, check_writable, integer, positive_float
 from ..catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values
 from ..errors import ParameterError
 
@@ -213,6 +213,40 @@ def _load_system(args, require_eps: bool = True):
     return load_numeric(args, require_eps=require_eps)
 
 
+# -- output files ------------------------------------------------------------------------------
+class _Outputs:
+    """The output files of one command, checked before any work is done.
+
+    ``_Outputs(("--out", path), ("--events", None), ...)`` refuses two outputs on one path and a
+    path that cannot be written (OSError "cannot write ..."); :meth:`write` writes atomically and
+    says on stderr when it replaces a file that existed before the run ("pwlreduce: overwriting X").
+    """
+
+    def __init__(self, *outputs: tuple[str, str | None]):
+        self._existed: set[str] = set()
+        seen: dict[str, str] = {}
+        for flag, path in outputs:
+            if path is None:
+                continue
+            key = os.path.realpath(path)
+            if key in seen:
+                raise ParameterError(f"{seen[key]} and {flag} name the same file {path!r}: give each output its own path")
+            seen[key] = flag
+            if check_writable(path, f"{flag} file"):
+                self._existed.add(key)
+
+    def write(self, path, content, **kwargs):
+        """:func:`pwlreduce._util.atomic_write` and the overwrite note."""
+        out = atomic_write(path, content, **kwargs)
+        self.written(path)
+        return out
+
+    def written(self, path) -> None:
+        """Say that ``path`` was replaced, if it existed before the run."""
+        if os.path.realpath(path) in self._existed:
+            print(f"{PROG}: overwriting {path}", file=sys.stderr)
+
+
 def _print_json(obj) -> None:
     """Print one JSON document on stdout."""
     print(json.dumps(obj, indent=2, ensure_ascii=False))
@@ -233,6 +267,7 @@ def _error(message: str) -> int:
 
 
 def _os_message(exc: OSError) -> str:
+    # writers raise "cannot write <path>: <reason>" (pwlreduce._util.atomic_write); the rest are reads
     if exc.filename is not None and exc.strerror:
         return f"cannot read {exc.filename}: {exc.strerror}"
     return str(exc) or type(exc).__name__

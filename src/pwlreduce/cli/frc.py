@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import os
 
-from .._util import FRC_METHODS, VARIANTS
-from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog
+import sys
+
+from .._util import FRC_METHODS, VARIANTS, check_memory
+from ..errors import ParameterError, WorkLimitError
+from ._common import PROG, _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _Outputs
+
+#: sweeps: forcing periods (frequencies × (--periods + --record)) refused without --force
+#: (~20 µs a period for the paper's models on one core: 2e7 periods are several minutes)
+MAX_SWEEP_PERIODS = 20_000_000
+#: sweeps: from this many periods the estimate is printed on stderr before the run
+NOTE_SWEEP_PERIODS = 1_000_000
 
 # -- frc and error (pwlreduce.frc; added by the FRC/continuation module) -------------------------
 _FRC_METHODS = FRC_METHODS
@@ -48,7 +56,26 @@ def _add_frc(subparsers) -> None:
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC of the first state (PNG)")
+    p.add_argument("--force", action="store_true",
+                   help=f"run sweeps beyond {MAX_SWEEP_PERIODS:.0e} forcing periods in all or the memory budget")
     p.set_defaults(func=_cmd_frc)
+
+
+def _sweep_budget(args, n_omega: int, n_states: int) -> None:
+    """Refuse (or announce) a sweep of n_omega × (periods + record) forcing periods; check its memory."""
+    periods = n_omega * (args.periods + args.record)
+    # the period marks of the recorded window (and a copy), and the table of results
+    check_memory(8 * 2 * ((args.record + 1) * n_states + n_omega * (3 * n_states + 2)),
+                 f"--record {args.record} at {n_omega} frequencies", "give a smaller --record (or --force)", args.force)
+    events = f"≈ {2 * periods:.2g} switching events at 2 crossings a period"
+    if periods > MAX_SWEEP_PERIODS and not args.force:
+        raise WorkLimitError(
+            f"the sweep integrates {n_omega} frequencies × {args.periods + args.record} periods = {periods:.3g} forcing "
+            f"periods ({events}), far beyond the budget of {MAX_SWEEP_PERIODS:.0e}: use fewer --periods or "
+            "frequencies, or --force to run it anyway"
+        )
+    if periods >= NOTE_SWEEP_PERIODS:
+        print(f"{PROG}: the sweep integrates {periods:.3g} forcing periods ({events})", file=sys.stderr)
 
 
 def _cmd_frc(args) -> int:
@@ -59,11 +86,18 @@ def _cmd_frc(args) -> int:
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".csv", ".nc"):
         raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
+    special = os.path.splitext(args.out)[0] + ".special.csv" if args.method == "continuation" and suffix == ".csv" else None
+    outputs = _Outputs(("--out", args.out), ("--out's special points", special), ("--plot", args.plot))
     grid = parse_grid(args.omega)
     system = _load_system(args)
     model = build_model(system, args.variant, args.order)
+    if args.method != "continuation":
+        _sweep_budget(args, grid.size, system.n_states)
     res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)
-    write_frc(res, args.out)
+    write_frc(res, args.out)  # atomic (pwlreduce._util.atomic_write)
+    outputs.written(args.out)
+    if special and os.path.exists(special):
+        outputs.written(special)
     print(f"frc: {args.method} of the {args.variant} model of {system.name} (ε = {system.eps:g}), "
           f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}")
     if args.method == "continuation":
@@ -86,8 +120,10 @@ def _cmd_frc(args) -> int:
         ax = plot_frc(res, state, label=f"{args.variant} ({args.method})")
         ax.set_title(f"{system.name}, ε = {system.eps:g}")
         ax.figure.tight_layout()
-        ax.figure.savefig(args.plot, dpi=130)
-        plt.close(ax.figure)
+        try:
+            outputs.write(args.plot, lambda path: ax.figure.savefig(path, dpi=130))
+        finally:
+            plt.close(ax.figure)
         print(f"  plot: {args.plot}")
     return 0
 

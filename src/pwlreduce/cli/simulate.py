@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from .._util import VARIANTS
+from .._util import VARIANTS, check_memory
 from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _positive_float
+from ._common import _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog, _Outputs, _positive_float
 
 # -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
 #: event kinds written to --events (grazings and repulsive departures are left out)
@@ -57,6 +57,8 @@ def _add_simulate(subparsers) -> None:
     out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
     out.add_argument("--events", metavar="FILE", default=None, help="events and sliding intervals (CSV t,surface,kind)")
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the time histories (PNG), sliding shaded")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the time history is estimated beyond the memory budget (half the RAM)")
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -76,43 +78,49 @@ def _sim_initial_state(x0, model, system):
     )
 
 
-def _sim_write_csv(path, header, rows) -> None:
+def _sim_csv(header, rows):
+    """A writer of the CSV rows into an open text file (for :meth:`_Outputs.write`)."""
     import csv
 
-    try:
+    def save(path):
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
             w.writerows(rows)
-    except OSError as exc:
-        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+    return save
 
 
 def _cmd_simulate(args) -> int:
     from ..reduce import build_model
     from ..simulate import simulate
 
+    outputs = _Outputs(("--out", args.out), ("--events", args.events), ("--plot", args.plot))
     system = _load_system(args)
     model = build_model(system, args.variant, args.order)
     z0 = _sim_initial_state(args.x0, model, system)
+    # samples of t, the model state and the lifted full state (and one working copy of each)
+    check_memory(2 * 8 * args.samples * (1 + model.n_states + system.n_states),
+                 f"--samples {args.samples}", "give fewer --samples (or --force)", args.force)
     tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples)
     rows = [(e.t, e.surface_name, e.kind) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
-    _sim_write_csv(args.out, ["t", *tr.output_names],
-                   ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full)))
+    outputs.write(args.out, _sim_csv(["t", *tr.output_names],
+                  ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full))))
     if args.events:
-        _sim_write_csv(args.events, ["t", "surface", "kind"], ([repr(float(t)), name, kind] for t, name, kind in rows))
+        outputs.write(args.events, _sim_csv(["t", "surface", "kind"],
+                                            ([repr(float(t)), name, kind] for t, name, kind in rows)))
     n_cross = sum(1 for r in rows if r[2] == "crossing")
     print(f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}")
     print(f"  {len(tr.t)} samples of {', '.join(tr.output_names)} -> {args.out}")
     print(f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
           + (f" -> {args.events}" if args.events else ""))
     if args.plot:
-        _sim_plot(tr, args, model)
+        _sim_plot(tr, args, model, outputs)
         print(f"  plot: {args.plot}")
     return 0
 
 
-def _sim_plot(tr, args, model) -> None:
+def _sim_plot(tr, args, model, outputs) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,9 +139,10 @@ def _sim_plot(tr, args, model) -> None:
         title += f" (sliding shaded: {len(tr.sliding_intervals)} intervals)"
     axes[0, 0].set_title(title)
     fig.tight_layout()
-    fig.savefig(args.plot, dpi=120)
-    plt.close(fig)
-
+    try:
+        outputs.write(args.plot, lambda path: fig.savefig(path, dpi=120))
+    finally:
+        plt.close(fig)
 
 
 
