@@ -559,7 +559,7 @@ def check_memory(nbytes: float, what: str, how: str | None = None, force: bool =
     if nbytes > hard:
         raise WorkLimitError(
             f"{what} needs about {format_bytes(nbytes)}, more than half the physical memory "
-            f"({format_bytes(hard)}): reduce the problem size"
+            f"({format_bytes(hard)}): {how.replace(' (or --force)', '') if how else 'reduce the problem size'}"
         )
     if nbytes > MEMORY_BUDGET and not force:
         hint = f"; {how}" if how else ""

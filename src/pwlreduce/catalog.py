@@ -179,9 +179,40 @@ def load(model: str | None = None, system_file: str | None = None, values: Mappi
         return LoadedModel(sf.system, to_numeric(sf.system, values, e))
     spec = get_model(model)
     e = eps if eps is not None else spec.eps
-    system = spec.build(e, values)
+    _check_size(model, values)
+    try:
+        system = spec.build(e, values)
+    except ArithmeticError as exc:  # ZeroDivisionError, OverflowError: e.g. --set m=0
+        shown = ", ".join(f"{k}={v:g}" for k, v in values.items()) or "the defaults"
+        raise ParameterError(
+            f"model {model}: the parameter values ({shown}) cannot be evaluated ({type(exc).__name__}: {exc}); "
+            "check --set (a mass or a damping of 0, huge or tiny magnitudes)"
+        ) from None
     want = symbolic if symbolic is not None else spec.numeric is None
     return LoadedModel(spec.symbolic_for(values)[0] if want else None, system)
+
+
+def _check_size(model: str, values: Mapping[str, Any]) -> None:
+    """Refuse a generated model (the chain: ``n_slow``/``n_fast`` bodies) whose dense matrices would not fit.
+
+    Raises
+    ------
+    WorkLimitError
+        With the number of states and the memory estimate.
+    """
+    from ._util import check_memory
+
+    if not {"n_slow", "n_fast"} & set(values):
+        return
+    bodies = [v for k, v in values.items() if k in ("n_slow", "n_fast")]
+    if not all(isinstance(v, (int, float)) and float(v).is_integer() and v >= 0 for v in bodies):
+        return  # the model's own validation names the bad value
+    n_slow = int(values.get("n_slow", 2))  # the chain's defaults
+    n_fast = int(values.get("n_fast", 2))
+    n = 2 * (n_slow + n_fast)
+    # K± with their ε-terms, the blocks, the manifolds and the kernel's tables: ~32 dense n × n arrays
+    check_memory(32 * 8 * float(n) ** 2, f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
+                 "use fewer bodies (n_slow, n_fast)")
 
 
 def load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:

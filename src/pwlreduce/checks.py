@@ -28,7 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ._util import integer
-from .errors import ParameterError, PwlReduceError
+from .errors import NonFiniteError, ParameterError, PwlReduceError
 from .system import SIDES, CPWLSystem
 
 __all__ = ["check_system", "check_model", "field_jumps", "format_report", "add_check_command", "ROM_VARIANTS", "JUMP_RTOL"]
@@ -309,9 +309,37 @@ def run_check(args, system: CPWLSystem | None = None) -> int:
         from .catalog import load_numeric
 
         system = load_numeric(args)
-    report = check_system(system, order=getattr(args, "order", 1))
+    with warnings.catch_warnings():
+        # numpy's overflow/invalid warnings: non-finite intermediate results, an error here
+        warnings.filterwarnings("error", r"(overflow|invalid value|divide by zero) encountered", RuntimeWarning)
+        try:
+            report = check_system(system, order=getattr(args, "order", 1))
+        except RuntimeWarning as exc:
+            raise NonFiniteError(f"check: non-finite intermediate results ({exc}): {_BADLY_SCALED}") from None
+    bad = _non_finite(report)
+    if bad:
+        raise NonFiniteError(f"check: non-finite result {bad[0]}: {_BADLY_SCALED}")
     if getattr(args, "json", False):
         print(json.dumps(report, indent=2, ensure_ascii=False))
     else:
         print(format_report(report))
     return 0
+
+
+_BADLY_SCALED = "the system's entries are too large or too badly scaled for the checks (rescale the model)"
+
+
+def _non_finite(report) -> list[str]:
+    """The keys of non-finite floats in the full model's part of a report (e.g. ``convergent.margin = nan``)."""
+    out = []
+    for key in ("convergent", "critical_manifold_gap", "full"):
+        out += _walk(report.get(key), key)
+    return out
+
+
+def _walk(value, where: str) -> list[str]:
+    if isinstance(value, float):
+        return [] if np.isfinite(value) else [f"{where} = {value}"]
+    if isinstance(value, dict):
+        return [b for k, v in value.items() for b in _walk(v, f"{where}.{k}")]
+    return []

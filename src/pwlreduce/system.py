@@ -42,6 +42,8 @@ _SIGN = {"plus": "+", "minus": "-"}
 
 #: relative tolerance of the continuity check (entries of K+ − K− off the switching direction)
 CONTINUITY_RTOL = 1e-10
+#: largest magnitude of a matrix or forcing entry (products of such entries stay far from overflow)
+MAX_ENTRY = 1e100
 
 
 def _default_names(n_slow: int, n_fast: int) -> tuple[str, ...]:
@@ -125,6 +127,7 @@ class CPWLSystem:
             raise DimensionError(f"CPWLSystem: 'state_names' must have {n} entries, got {len(names)}")
         object.__setattr__(self, "state_names", names)
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
+        self._check_magnitudes()
         self._check_continuity()
         self._check_fast_blocks()
 
@@ -302,6 +305,27 @@ class CPWLSystem:
         return M, N
 
     # -- validation ---------------------------------------------------------------------------
+    def _check_magnitudes(self) -> None:
+        """Every entry of K± and of the forcing finite and at most :data:`MAX_ENTRY` in magnitude."""
+        for side, K in (("plus", self.K_plus), ("minus", self.K_minus)):
+            bad = ~np.isfinite(K.coef) | (np.abs(K.coef) > MAX_ENTRY)
+            if np.any(bad):
+                k, i, j = (int(v) for v in np.argwhere(bad)[0])
+                name = self._entry_name(i, j, k).replace("[", f"{_SIGN[side]}[", 1)
+                raise NonFiniteError(
+                    f"CPWLSystem: entry {name} of K_{side} is {K.coef[k, i, j]:g}: entries must be finite and at most "
+                    f"{MAX_ENTRY:g} in magnitude (products of larger ones overflow); rescale the model or check "
+                    "the parameter values"
+                )
+        c = self.forcing.coef
+        bad = ~np.isfinite(c) | (np.abs(c) > MAX_ENTRY)
+        if np.any(bad):
+            idx = tuple(int(v) for v in np.argwhere(bad)[0])
+            raise NonFiniteError(
+                f"CPWLSystem: the forcing of state {self.state_names[idx[2]]} has the coefficient {c[idx]:g}: "
+                f"forcing coefficients must be finite and at most {MAX_ENTRY:g} in magnitude"
+            )
+
     def _check_continuity(self) -> None:
         n = self.normal / np.linalg.norm(self.normal)
         proj = np.eye(self.n_states) - np.outer(n, n)

@@ -46,7 +46,9 @@ Matrix entries are numbers or strings that sympy parses in the parameter names a
 (e.g. ``"epsilon*k/m"``, ``"-c_plus/m*(1 + epsilon)"``); every entry must be a polynomial in
 ``epsilon`` (a stiffness k/ε of a fast row is written k, as in Eq. 5).  Functions ``sqrt, exp, log,
 sin, cos, tan, atan, sinh, cosh, tanh, Abs`` and ``pi`` are available; ``**`` and ``^`` are powers.
-A 1 × 1 block may be a bare number or string.
+A 1 × 1 block may be a bare number or string.  Limits (against runaway work): an expression has at
+most 1000 characters, a number in it at most 10^100 in magnitude, and a power with a numeric
+exponent an exponent of magnitude at most 64 (``x**2``, ``(1 + epsilon)**3``; not ``9**9**9``).
 
 The switching hyperplane, in the same ordering of the states (``[blocks]``: slow then fast;
 ``[regions]``: the user's ordering)::
@@ -60,7 +62,7 @@ Forcing, any number of terms (none: unforced)::
     [[forcing]]
     state = "y2"                  # a state name, or its 0-based index in the ordering above
     kind = "sin"                  # "const", "cos" or "sin"
-    harmonic = 1                  # j ≥ 1 of cos(j Ω t) / sin(j Ω t); default 1; not for "const"
+    harmonic = 1                  # 1 ≤ j ≤ 64 of cos(j Ω t) / sin(j Ω t); default 1; not for "const"
     amplitude = "-k*R/m"          # number or expression in the parameters, epsilon and Omega
 
 Each term adds ``amplitude · cos(j Ω t)`` (or sin, or the constant) to the row of that state; for a
@@ -98,6 +100,7 @@ from sympy.parsing.sympy_parser import convert_xor, parse_expr, rationalize, sta
 from . import symbolic
 from .errors import ContinuityError, ParameterError, PwlReduceError, SystemFileError
 from .symbolic import SymbolicSystem, to_numeric
+from .symbolic.system import MAX_HARMONIC
 from .system import CPWLSystem
 
 __all__ = ["SystemFile", "load_system", "load_system_text", "read_system_file", "read_system_text"]
@@ -135,6 +138,10 @@ _TOKEN = re.compile(
     r"|(?P<other>.)"
 )
 _TRANSFORMS = standard_transformations + (convert_xor, rationalize)
+#: expression limits (module docstring): characters, |numeric exponent|, |number|
+MAX_EXPRESSION_LENGTH = 1000
+MAX_EXPONENT = 64
+MAX_NUMBER = 10**100
 
 
 # -- result ------------------------------------------------------------------------------------
@@ -230,6 +237,40 @@ def _describe(value) -> str:
     if isinstance(value, str):
         return f"the string {value!r}"
     return f"{type(value).__name__} {value!r}"
+
+
+class _TooLarge(Exception):
+    """An expression beyond the limits of the module docstring (the message says which)."""
+
+
+def _check_size(expr) -> float:
+    """log2 of an upper bound of |value| for a numeric (sub)expression, 0 for a symbolic one.
+
+    Walks an unevaluated parse tree bottom-up without computing powers.
+
+    Raises
+    ------
+    _TooLarge
+        For a numeric exponent above :data:`MAX_EXPONENT` or a number beyond 2^4096.
+    """
+    if isinstance(expr, sympy.Rational):
+        return max(math.log2(abs(int(expr.p)) + 1), math.log2(int(expr.q)))
+    if isinstance(expr, sympy.Float):
+        return math.log2(abs(float(expr)) + 1) if math.isfinite(float(expr)) else math.inf
+    sizes = [_check_size(a) for a in expr.args]
+    if isinstance(expr, sympy.Pow):
+        base, exponent = expr.args
+        if exponent.is_number:
+            if sizes[1] > math.log2(MAX_EXPONENT + 1) or abs(float(exponent.evalf())) > MAX_EXPONENT:
+                raise _TooLarge(f"a power with an exponent above {MAX_EXPONENT} in magnitude ({exponent})")
+            size = abs(float(exponent.evalf())) * sizes[0] if base.is_number else 0.0
+        else:
+            size = 0.0
+    else:
+        size = sum(sizes) + math.log2(len(sizes) + 1) if expr.is_number else 0.0
+    if size > 4096:
+        raise _TooLarge("a number beyond 2**4096")
+    return size
 
 
 def _is_number(value) -> bool:
@@ -365,6 +406,8 @@ class _Reader:
         text = value.strip()
         if not text:
             raise self.fail(key, "must not be an empty string")
+        if len(text) > MAX_EXPRESSION_LENGTH:
+            raise self.fail(key, f"is an expression of {len(text)} characters; at most {MAX_EXPRESSION_LENGTH} are allowed")
         names = {**_FUNCTIONS, **allowed}
         for tok in _TOKEN.finditer(text):
             if tok.group("other") is not None:
@@ -373,11 +416,18 @@ class _Reader:
             if word is not None and word not in names:
                 raise self.fail(key, f"has an unknown name '{word}' in expression {text!r}; {self.known_names(allowed, word)}")
         try:
+            # unevaluated first: a huge power (9**9**9) is refused before sympy computes it
+            _check_size(parse_expr(text, local_dict=names, transformations=_TRANSFORMS, evaluate=False))
             expr = parse_expr(text, local_dict=names, transformations=_TRANSFORMS, evaluate=True)
             expr = sympy.sympify(expr)
+        except _TooLarge as exc:
+            raise self.fail(key, f"is too large: {text!r} has {exc}") from None
         except Exception as exc:  # noqa: BLE001 - sympy raises many kinds for bad syntax
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise self.fail(key, f"cannot be parsed as an expression: {text!r} ({reason})") from None
+        big = [a for a in expr.atoms(sympy.Number) if abs(a) > MAX_NUMBER]
+        if big:
+            raise self.fail(key, f"is too large: {text!r} has a number of magnitude above 1e100")
         if not isinstance(expr, sympy.Expr):
             raise self.fail(key, f"must be an expression, got {text!r}")
         if expr.has(sympy.zoo, sympy.oo, -sympy.oo, sympy.nan, sympy.I):
@@ -597,8 +647,8 @@ class _Reader:
                 basis = sympy.S.One
             else:
                 hm = term.get("harmonic", 1)
-                if isinstance(hm, bool) or not isinstance(hm, int) or hm < 1:
-                    raise self.fail(f"{key}.harmonic", f"must be an integer ≥ 1, got {_describe(hm)}")
+                if isinstance(hm, bool) or not isinstance(hm, int) or not 1 <= hm <= MAX_HARMONIC:
+                    raise self.fail(f"{key}.harmonic", f"must be an integer in 1..{MAX_HARMONIC}, got {_describe(hm)}")
                 fn = sympy.cos if kind == "cos" else sympy.sin
                 basis = fn(hm * symbolic.Omega * symbolic.t)
             amp = self.expression(term["amplitude"], f"{key}.amplitude", allowed, (symbolic.epsilon, symbolic.Omega))

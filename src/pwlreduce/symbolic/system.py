@@ -29,6 +29,9 @@ __all__ = ["SymbolicSystem", "to_numeric"]
 # -- forcing in the harmonic basis -------------------------------------------------------------
 _theta = sympy.Dummy("theta")
 
+#: highest harmonic j of a forcing term cos(jΩt) / sin(jΩt) (the basis has 1 + 2j columns)
+MAX_HARMONIC = 64
+
 
 def _harmonics(expr: sympy.Expr, where: str) -> dict[int, sympy.Expr]:
     """Coefficients of φ(t) = [1, cos Ωt, sin Ωt, cos 2Ωt, …] in a trig polynomial in Ωt.
@@ -55,6 +58,11 @@ def _harmonics(expr: sympy.Expr, where: str) -> dict[int, sympy.Expr]:
         j = sympy.simplify(lin / _theta)
         if not (j.is_Integer and j != 0):
             fail()
+        if abs(j) > MAX_HARMONIC:
+            raise ParameterError(
+                f"SymbolicSystem: {where} has the harmonic {abs(j)} (cos/sin({abs(j)}*Omega*t)); at most "
+                f"{MAX_HARMONIC} harmonics are supported"
+            )
         sign = 1
         if j < 0:  # sin(-a) = -sin(a), cos(-a) = cos(a)
             j, phase = -j, -phase
@@ -416,7 +424,14 @@ def to_numeric(system: SymbolicSystem, values: Mapping | None = None, eps: float
             f"to_numeric: argument 'eps' (the numeric value of ε) is required for model '{system.name}', e.g. eps=0.01"
         )
     numbers = system.parameter_values(values)
-    K_plus, K_minus, coef, normal = system._numeric.evaluate(tuple(numbers.values()))
+    try:
+        with np.errstate(all="raise"):
+            K_plus, K_minus, coef, normal = system._numeric.evaluate(tuple(numbers.values()))
+    except ArithmeticError as exc:  # ZeroDivisionError, OverflowError, FloatingPointError
+        raise ParameterError(
+            f"model '{system.name}': {_failing_entry(system, numbers)} cannot be evaluated at "
+            f"{', '.join(f'{k} = {v:g}' for k, v in numbers.items())} ({type(exc).__name__}: {exc})"
+        ) from None
     return CPWLSystem(
         system.n_slow,
         EpsPoly(K_plus),
@@ -428,3 +443,27 @@ def to_numeric(system: SymbolicSystem, values: Mapping | None = None, eps: float
         params=numbers,
         name=system.name,
     )
+
+
+def _failing_entry(system: SymbolicSystem, numbers: Mapping[str, float]) -> str:
+    """Where a numeric evaluation fails: "the entry K_plus[1,0] (ε^0 term) = 1/a", or "an entry"."""
+    st = system._structure
+    subs = {sym: sympy.Float(numbers[sym.name]) for sym in system.params}
+    names = [s.name for s in system.states]
+    for side in SIDES:
+        for p, mat in enumerate(st.K[side]):
+            for (i, j), e in np.ndenumerate(np.array(mat.tolist(), dtype=object)):
+                if e != 0 and not _finite(e, subs):
+                    return f"the coefficient of {names[j]} in the row of {names[i]} (region {side}, ε^{p} term), {e},"
+    for (pe, po, row, col), e in st.forcing.items():
+        if not _finite(e, subs):
+            return f"the forcing of {names[row]}, {e},"
+    return "an entry of the system"
+
+
+def _finite(expr: sympy.Expr, subs: dict) -> bool:
+    try:
+        value = complex(expr.xreplace(subs).evalf())
+    except (ArithmeticError, TypeError, ValueError):
+        return False
+    return bool(np.isfinite(value.real) and np.isfinite(value.imag) and abs(value) <= 1e300)
