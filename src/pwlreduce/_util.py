@@ -587,7 +587,8 @@ def deadline(seconds: float | None, message: str) -> Iterator[None]:
         raise WorkLimitError(message)
 
     previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    # re-fires every second, in case a library swallows the first exception (sympy catches some)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds), 1.0)
     try:
         yield
     finally:

@@ -2,7 +2,30 @@
 
 from __future__ import annotations
 
-from ._common import _PARSER_KW, _common_model_args, _load_model_system, _model_epilog, _print_json, _set_values
+from .._util import deadline
+from ..errors import WorkLimitError
+from ._common import (
+    _PARSER_KW,
+    _common_model_args,
+    _load_model_system,
+    _load_system,
+    _model_choice,
+    _model_epilog,
+    _positive_float,
+    _print_json,
+    _set_values,
+)
+
+#: bounds on the symbolic work (sympy's cost grows about 2–4× per order: order 8 of
+#: bilinear-damping takes ~20 s, order 7 of bilinear-stiffness ~60 s, the 80-state chain minutes)
+MAX_SYMBOLIC_ORDER = 8
+MAX_SYMBOLIC_STATES = 48
+#: default --time-limit (seconds) of the symbolic derivation
+TIME_LIMIT = 120.0
+_NUMERIC_HINT = (
+    "the numeric manifolds have no such limit: --order exact prints the exact manifold numerically, and "
+    "check/simulate/frc --order N use pwlreduce.manifolds.slow_manifold(system, side, N)"
+)
 
 # -- derive ------------------------------------------------------------------------------------
 _SIDE_SIGN = {"plus": "+", "minus": "-"}
@@ -23,8 +46,12 @@ def _add_derive(subparsers) -> None:
     )
     _common_model_args(p)
     p.add_argument(
+        "--time-limit", metavar="S", type=float, default=TIME_LIMIT,
+        help=f"stop the symbolic derivation after S seconds (default {TIME_LIMIT:g}; 0: no limit)",
+    )
+    p.add_argument(
         "--omega",
-        type=float,
+        type=_positive_float,
         default=1.0,
         metavar="W",
         help="forcing frequency of the numeric exact manifold printed with --order exact (default 1)",
@@ -89,18 +116,32 @@ def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
     return out
 
 
+def _check_symbolic_size(n_states: int) -> None:
+    if n_states > MAX_SYMBOLIC_STATES:
+        raise WorkLimitError(f"derive: a symbolic derivation for {n_states} states is beyond the limit of "
+                             f"{MAX_SYMBOLIC_STATES} states; {_NUMERIC_HINT}")
+
+
 def _cmd_derive(args) -> int:
     from ..reduce import reduce
     from ..symbolic import latex as to_latex
     from ..symbolic import to_json_strings
 
     exact = args.order == "exact"
-    sym, system = _load_model_system(args, require_eps=exact, symbolic=True)
-    # structure parameters of a generated model (chain: n_slow, …) are not symbols of its formulas
-    values = {k: v for k, v in _set_values(args).items() if k in sym.parameter_names}
     # the exact manifold has no closed form: it is printed numerically beside the first-order terms
     n_terms = 1 if exact else max(int(args.order), 1)
-    terms = _derive_terms(sym, n_terms, values)
+    if n_terms > MAX_SYMBOLIC_ORDER:
+        raise WorkLimitError(f"derive: symbolic terms up to order {n_terms} are beyond the limit of order "
+                             f"{MAX_SYMBOLIC_ORDER} (sympy's work grows several-fold per order); {_NUMERIC_HINT}")
+    if _model_choice(args)[0] is not None:  # a built-in model: its size from the numeric form, before sympy
+        _check_symbolic_size(_load_system(args, require_eps=False).n_states)
+    limit = f"derive: the symbolic derivation took longer than --time-limit {args.time_limit:g} s"
+    with deadline(args.time_limit, f"{limit} (give a larger --time-limit, or 0 for none); {_NUMERIC_HINT}"):
+        sym, system = _load_model_system(args, require_eps=exact, symbolic=True)
+        _check_symbolic_size(system.n_states)
+        # structure parameters of a generated model (chain: n_slow, …) are not symbols of its formulas
+        values = {k: v for k, v in _set_values(args).items() if k in sym.parameter_names}
+        terms = _derive_terms(sym, n_terms, values)
     exact_terms = _exact_terms(sym, system, args.omega) if exact else {}
 
     if args.json:
