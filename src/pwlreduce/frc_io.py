@@ -15,6 +15,7 @@ and writes its special points to ``<stem>.special.csv`` with the header ``kind,o
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -333,16 +334,24 @@ def frc_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dic
     """
     cols = [_amplitude_columns(x) for x in (ref, other)]
     a, b = (_amplitude_by_omega(c, state, rtol) for c in cols)
+    keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
     if not any(c["branched"] for c in cols) and set(a) != set(b):
         only_a = sorted(v[0] for k, v in a.items() if k not in b)[:3]
         only_b = sorted(v[0] for k, v in b.items() if k not in a)[:3]
         raise ParameterError(
-            "frc_error: the two FRCs are not on the same frequency grid "
-            f"(only in REF: {only_a}…, only in OTHER: {only_b}…); compute them on one grid"
+            f"frc_error: the two FRCs are not on the same frequency grid: {len(keys)} of the {len(a)} frequencies "
+            f"of REF and the {len(b)} of OTHER match (only in REF: {only_a}…, only in OTHER: {only_b}…); "
+            "compute them on one grid"
         )
-    keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
     if not keys:
         raise ParameterError("frc_error: the two FRCs have no frequency in common")
+    # a continuation's path points between grid frequencies are not compared; a sweep's grid must be covered
+    for label, mine, col, theirs in (("REF", a, cols[0], b), ("OTHER", b, cols[1], a)):
+        if not col["branched"] and len(keys) < len(mine):
+            missing = sorted(v[0] for k, v in mine.items() if k not in theirs)[:3]
+            warnings.warn(
+                f"frc_error: E(Ω) on {len(keys)} of the {len(mine)} frequencies of {label}: the other FRC (a "
+                f"continuation) has no stable point at the rest ({missing}…)", stacklevel=2)
     om = np.array([a[k][0] for k in keys])
     u = np.array([a[k][1] for k in keys])
     ut = np.array([b[k][1] for k in keys])

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from ._common import _PARSER_KW
+import os
+
+from ..errors import ParameterError
+from ._common import _PARSER_KW, _Outputs
 
 # -- error (pwlreduce.frc_io) -------------------------------------------------------------------
 def _add_error(subparsers) -> None:
@@ -31,8 +34,16 @@ def _cmd_error(args) -> int:
 
     from ..frc_io import frc_error_table, write_error
 
+    for flag, path in (("REF", args.ref), ("OTHER", args.other)):
+        if os.path.realpath(path) == os.path.realpath(args.out):
+            raise ParameterError(f"--out {args.out!r} is the input {flag}: give the error file its own path")
+    suffix = os.path.splitext(args.out)[1].lower()
+    if suffix not in (".csv", ".nc"):
+        raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
+    outputs = _Outputs(("--out", args.out))
     err = frc_error_table(args.ref, args.other, args.state)  # CSV files are read without xarray
-    write_error(err, args.out)
+    write_error(err, args.out)  # atomic
+    outputs.written(args.out)
     E = err["E"]
     om = err["omega"]
     finite = np.isfinite(E)

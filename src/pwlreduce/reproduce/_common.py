@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from .._util import atomic_write
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
@@ -333,7 +335,7 @@ def write_csv(path: Path, columns: dict[str, Any]) -> Path:
     lines = [",".join(names)]
     for i in range(n):
         lines.append(",".join(fmt(a, i) for a in arrays))
-    path.write_text("\n".join(lines) + "\n")
+    atomic_write(path, "\n".join(lines) + "\n")
     return path
 
 

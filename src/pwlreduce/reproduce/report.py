@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from .._util import atomic_write
 from ._common import EXTRA_FIGURES, VERDICTS
 
 __all__ = ["write_report", "render_markdown", "render_html", "build_blocks"]
@@ -253,6 +254,6 @@ def write_report(rep) -> tuple[Path, Path]:
     blocks = build_blocks(rep)
     md = Path(rep.out) / "report.md"
     ht = Path(rep.out) / "report.html"
-    md.write_text(render_markdown(blocks), encoding="utf-8")
-    ht.write_text(render_html(blocks), encoding="utf-8")
+    atomic_write(md, render_markdown(blocks), encoding="utf-8")
+    atomic_write(ht, render_html(blocks), encoding="utf-8")
     return md, ht
