@@ -21,6 +21,7 @@ __all__ = [
     "InitialStateError",
     "TooManyEventsError",
     "ConvergenceError",
+    "WorkLimitError",
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
@@ -79,6 +80,10 @@ class StateRangeError(PwlReduceError, ArithmeticError):
 
 class ConvergenceError(PwlReduceError, RuntimeError):
     """An iterative solve (Newton, Riccati, shooting) did not converge."""
+
+
+class WorkLimitError(PwlReduceError, RuntimeError):
+    """A computation would exceed a work, memory or time budget (the message says how to override)."""
 
 
 class SlowFastWarning(UserWarning):

@@ -22,10 +22,12 @@ and writes its special points to ``<stem>.special.csv`` with the header ``kind,o
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ._util import atomic_write
 from .errors import ParameterError
 
 __all__ = [
@@ -264,7 +266,7 @@ def _fmt(v) -> str:
 
 
 def _write_text(path: Path, lines: list[str]) -> None:
-    path.write_text("\n".join(lines) + "\n")
+    atomic_write(path, "\n".join(lines) + "\n")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -296,7 +298,7 @@ def write_frc(result, path) -> Path:
             out["stable"].attrs["flag_values"] = "0: unstable, 1: stable"
         if "on_grid" in out:
             out["on_grid"] = out["on_grid"].astype(np.int8)
-        out.to_netcdf(path, engine="h5netcdf")
+        atomic_write(path, lambda tmp: out.to_netcdf(tmp, engine="h5netcdf"))
         return path
     if suffix != ".csv":
         raise ParameterError(f"FRC output file must end in .csv or .nc, got {path.name!r}")
@@ -434,16 +436,24 @@ def frc_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dic
     """
     cols = [_amplitude_columns(x) for x in (ref, other)]
     a, b = (_amplitude_by_omega(c, state, rtol) for c in cols)
+    keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
     if not any(c["branched"] for c in cols) and set(a) != set(b):
         only_a = sorted(v[0] for k, v in a.items() if k not in b)[:3]
         only_b = sorted(v[0] for k, v in b.items() if k not in a)[:3]
         raise ParameterError(
-            "frc_error: the two FRCs are not on the same frequency grid "
-            f"(only in REF: {only_a}…, only in OTHER: {only_b}…); compute them on one grid"
+            f"frc_error: the two FRCs are not on the same frequency grid: {len(keys)} of the {len(a)} frequencies "
+            f"of REF and the {len(b)} of OTHER match (only in REF: {only_a}…, only in OTHER: {only_b}…); "
+            "compute them on one grid"
         )
-    keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
     if not keys:
         raise ParameterError("frc_error: the two FRCs have no frequency in common")
+    # a continuation's path points between grid frequencies are not compared; a sweep's grid must be covered
+    for label, mine, col, theirs in (("REF", a, cols[0], b), ("OTHER", b, cols[1], a)):
+        if not col["branched"] and len(keys) < len(mine):
+            missing = sorted(v[0] for k, v in mine.items() if k not in theirs)[:3]
+            warnings.warn(
+                f"frc_error: E(Ω) on {len(keys)} of the {len(mine)} frequencies of {label}: the other FRC (a "
+                f"continuation) has no stable point at the rest ({missing}…)", stacklevel=2)
     om = np.array([a[k][0] for k in keys])
     u = np.array([a[k][1] for k in keys])
     ut = np.array([b[k][1] for k in keys])
@@ -492,7 +502,7 @@ def write_error(err, path) -> Path:
 
             err = xr.Dataset({k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
                              coords={"omega": err["omega"]}, attrs=err["attrs"])
-        err.to_netcdf(path, engine="h5netcdf")
+        atomic_write(path, lambda tmp: err.to_netcdf(tmp, engine="h5netcdf"))
         return path
     if path.suffix.lower() != ".csv":
         raise ParameterError(f"error output file must end in .csv or .nc, got {path.name!r}")
