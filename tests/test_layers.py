@@ -6,7 +6,8 @@ imports under ``if TYPE_CHECKING:`` (never executed) are left out.  The
 layers, lowest first (a module may import modules of its own layer or below; within a layer the
 graph must still be acyclic):
 
-0. ``errors``, ``_util`` — exceptions and small helpers (numpy and the standard library only);
+0. ``errors``, ``_util``, ``examples`` — exceptions, small helpers and the example files (numpy
+   and the standard library only);
 1. the system layer: ``polynomial``, ``forcing``, ``system``, ``symbolic``, ``systemfile``,
    ``chain``, ``models``, ``catalog``, and the package itself (``pwlreduce/__init__.py``: it imports
    ``errors`` and loads ``CPWLSystem``, ``Forcing``, … of this layer on first access; modules
@@ -37,7 +38,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "src" / "pwlreduce"
 
 LAYERS: list[tuple[str, ...]] = [
-    ("errors", "_util"),
+    ("errors", "_util", "examples"),
     ("polynomial", "forcing", "system", "symbolic", "systemfile", "chain", "models", "catalog", ""),
     ("runtime",),
     ("manifolds", "reduce", "convergence", "checks"),

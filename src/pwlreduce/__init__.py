@@ -1,18 +1,29 @@
 """pwlreduce: model order reduction of slow–fast continuous piecewise-linear systems.
 
 The package imports only its exception classes eagerly; ``Forcing``, ``EpsPoly``, ``CPWLSystem``
-and ``NormalForm`` are loaded on first access (so ``pwlreduce --help`` starts fast).
+and ``NormalForm`` are loaded on first access (so ``pwlreduce --help`` starts fast), and so is
+``__version__`` (the installed distribution's version, read by :mod:`importlib.metadata`).
 """
 
 from .errors import *  # noqa: F401,F403
-
-__version__ = "0.1.0"
 
 #: lazily loaded attributes: name → module
 _LAZY = {"Forcing": "forcing", "EpsPoly": "polynomial", "CPWLSystem": "system", "NormalForm": "system"}
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(__name__)
+    except PackageNotFoundError:  # a source tree on sys.path that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'pwlreduce' has no attribute {name!r}")
@@ -24,4 +35,4 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | {"__version__"})

@@ -43,7 +43,6 @@ import sys
 import warnings
 from typing import Callable
 
-from .. import __version__
 from .._util import single_blas
 from ..errors import PwlReduceError
 from . import check, derive, error, frc, reproduce, simulate, study
@@ -87,6 +86,19 @@ def subcommand(adder: Callable[[argparse._SubParsersAction], None]):
     return adder
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: reads the version only when asked (importlib.metadata costs start-up time)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        print(f"{parser.prog} {__version__}")
+        parser.exit()
+
+
 # -- parser and main ---------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (every registered sub-command)."""
@@ -96,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_eps_defaults_text(),
         formatter_class=_HelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--version", action=_VersionAction, help="show the program's version number and exit")
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks of errors (for bug reports)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for adder in _SUBCOMMANDS:

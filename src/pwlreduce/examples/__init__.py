@@ -1,0 +1,92 @@
+"""The example system files shipped with pwlreduce (package data), usable from any directory.
+
+``mixed_switch.toml`` is the system of the tutorial (``[regions]`` format, switching on a mix of a
+slow and a fast state), ``quarter_car.toml`` the quarter car of the paper's Sect. 2 (``[blocks]``
+format).  In a source checkout, ``examples/*.toml`` are links to these files.
+
+From Python::
+
+    from pwlreduce.examples import example_path
+    from pwlreduce.systemfile import read_system_file
+
+    sf = read_system_file(example_path("mixed_switch.toml"))
+
+From a shell, ``python -m pwlreduce.examples`` lists the files and ``python -m pwlreduce.examples
+NAME... [--to DIR]`` copies them into the current directory (or DIR), to be used as
+``pwlreduce derive --system NAME``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from importlib import resources
+from pathlib import Path
+
+from ..errors import ParameterError
+
+__all__ = ["example_names", "example_path", "copy_examples"]
+
+
+def example_names() -> list[str]:
+    """The names of the shipped example files, sorted (e.g. ``["mixed_switch.toml", ...]``)."""
+    return sorted(p.name for p in resources.files(__name__).iterdir() if p.name.endswith(".toml"))
+
+
+def example_path(name: str) -> Path:
+    """The file-system path of the shipped example file ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A file name from :func:`example_names`, e.g. ``"mixed_switch.toml"``.
+
+    Returns
+    -------
+    pathlib.Path
+        Its path inside the installed package (a regular file: pwlreduce is never imported from
+        a zip archive).
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is not one of the shipped example files.
+    """
+    names = example_names()
+    if name not in names:
+        raise ParameterError(f"example_path: name must be one of {', '.join(names)}; got {name!r}")
+    return Path(str(resources.files(__name__) / name))
+
+
+def copy_examples(names: list[str], to: str | Path = ".") -> list[Path]:
+    """Copy shipped example files into the directory ``to``; returns the new paths.
+
+    Raises
+    ------
+    ParameterError
+        If a name is not one of the shipped example files.
+    OSError
+        If ``to`` is not a writable directory.
+    """
+    sources = [example_path(n) for n in names]
+    return [Path(shutil.copyfile(src, Path(to) / src.name)) for src in sources]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pwlreduce.examples [NAME...] [--to DIR]``; returns the exit code."""
+    parser = argparse.ArgumentParser(prog="python -m pwlreduce.examples",
+                                     description="List the example system files of pwlreduce, or copy some of them.")
+    parser.add_argument("names", nargs="*", metavar="NAME", help="example files to copy (none: list them)")
+    parser.add_argument("--to", default=".", metavar="DIR", help="directory to copy into (default: the current one)")
+    args = parser.parse_args(argv)
+    if not args.names:
+        print("\n".join(example_names()))
+        return 0
+    try:
+        for path in copy_examples(args.names, args.to):
+            print(path)
+    except (ParameterError, OSError) as exc:
+        print(f"pwlreduce.examples: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
