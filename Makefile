@@ -40,3 +40,21 @@ clean:
 	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis
 	find . -name '*.egg-info' -prune -exec rm -rf {} +
 	find . -name '__pycache__' -prune -exec rm -rf {} +
+
+# -- documentation and packaging -------------------------------------------------------------
+.PHONY: docs dist-check
+
+DOCS_STAMP := $(VENV)/.docs-installed
+
+$(DOCS_STAMP): $(STAMP)
+	$(VENV_PY) -m pip install -e '.[test,docs,dist]'
+	touch $@
+
+# The documentation site into build/site (fails on any warning); the tutorial and example pages
+# are executed during the build (docs/hooks.py), the API reference comes from the docstrings.
+docs: $(DOCS_STAMP)
+	MPLBACKEND=Agg $(VENV)/bin/mkdocs build --strict
+
+# Build the sdist and the wheel, install each into a fresh venv in a temp dir, smoke-test them.
+dist-check: $(DOCS_STAMP)
+	bash tools/dist_check.sh $(VENV_PY)
