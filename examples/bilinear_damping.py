@@ -2,15 +2,14 @@
 
 Walked through in docs/example-bilinear-damping.md.  Run from anywhere:
 
-    python examples/bilinear_damping.py [OUTPUT_DIR]      # default: example-output/bilinear-damping
+    python examples/bilinear_damping.py      # writes into example-output/bilinear-damping
 """
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("example-output") / "bilinear-damping"
+OUT = Path("example-output") / "bilinear-damping"  # relative to the current directory
 OUT.mkdir(parents=True, exist_ok=True)
 
 # -- the model and its closed forms (Eqs. 6, 9, 17) ----------------------------------------------

@@ -2,15 +2,14 @@
 
 Walked through in docs/example-bilinear-stiffness.md.  Run from anywhere:
 
-    python examples/bilinear_stiffness.py [OUTPUT_DIR]    # default: example-output/bilinear-stiffness
+    python examples/bilinear_stiffness.py    # writes into example-output/bilinear-stiffness
 """
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("example-output") / "bilinear-stiffness"
+OUT = Path("example-output") / "bilinear-stiffness"  # relative to the current directory
 OUT.mkdir(parents=True, exist_ok=True)
 
 # -- the model, its manifolds and the a priori rules (Eqs. 45-56) --------------------------------

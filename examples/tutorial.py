@@ -2,26 +2,25 @@
 
 Walked through in docs/tutorial.md.  Run from anywhere:
 
-    python examples/tutorial.py [OUTPUT_DIR]      # default: example-output/tutorial
+    python examples/tutorial.py      # writes into example-output/tutorial
 
-The system is examples/mixed_switch.toml: a mass (x, v) on a spring and a damper, forced by
+The system is mixed_switch.toml (shipped: pwlreduce.examples): a mass (x, v) on a spring and a damper, forced by
 F cos(Ωt), tied through a bilinear spring to a light node q that is held by a spring and a weak
 damper ε·d; the spring switches on x − q, a mix of a slow and a fast state.
 """
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("example-output") / "tutorial"
+OUT = Path("example-output") / "tutorial"  # relative to the current directory
 OUT.mkdir(parents=True, exist_ok=True)
 
 # -- 1. read the system ---------------------------------------------------------------------------
+from pwlreduce.examples import example_path
 from pwlreduce.systemfile import read_system_file
 
-sf = read_system_file(HERE / "mixed_switch.toml")
+sf = read_system_file(example_path("mixed_switch.toml"))  # or the path of your own file
 system = sf.build()  # numeric, at the file's eps (sf.build(eps=0.05, values={"c": 0.2}) overrides)
 print(sf.name, "eps =", system.eps, "states", system.state_names,
       "slow", system.slow_names, "fast", system.fast_names)

@@ -42,6 +42,11 @@ The linear parts are given in **one** of two forms.
     K_plus  = [[...], [...], [...]]   # n × n, rows = d/dt of a slow state or ε d/dt of a fast one
     K_minus = [[...], [...], [...]]   # (the scaled form of Eq. 5)
 
+  The system built from such a file orders its states **slow first, then fast**, each group in
+  the order of ``names``: the example gives ``state_names == ("x", "v", "q")``.  Initial states
+  (``z0``, ``--x0``), trajectories, output columns and FRC files use that order; only
+  ``switching.normal`` and the matrices are read in the file's order.
+
 Matrix entries are numbers or strings that sympy parses in the parameter names and ``epsilon``
 (e.g. ``"epsilon*k/m"``, ``"-c_plus/m*(1 + epsilon)"``); every entry must be a polynomial in
 ``epsilon`` (a stiffness k/ε of a fast row is written k, as in Eq. 5).  Functions ``sqrt, exp, log,

@@ -50,7 +50,8 @@ def _add_simulate(subparsers) -> None:
     g.add_argument(
         "--x0", metavar="v1,v2,...", type=_sim_vector, default=None,
         help="initial model state (default: rest); for a ROM its slow states (a full state is accepted: "
-        "its slow components are used)",
+        "its slow components are used); states in the model's order, slow states first, then fast "
+        "(a --system file's [regions] order is not kept: x,q,v with q fast gives x,v,q)",
     )
     g.add_argument("--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)")
     out = p.add_argument_group("output")

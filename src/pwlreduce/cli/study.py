@@ -56,10 +56,12 @@ def _add_study(subparsers) -> None:
         type=_grid_axis,
         required=True,
         help="a grid axis (repeatable): a parameter, eps, or a ratio A/B (sets A = value·B); "
+        "COUNT is the number of points from START to STOP, both included (unlike the STEP of --omega); "
         "also NAME=V1,V2,...",
     )
     g.add_argument(
-        "--omega", metavar="START:STOP:STEP", type=_omega_range, required=True, help="forcing frequencies of each sweep"
+        "--omega", metavar="START:STOP:STEP", type=_omega_range, required=True, help="forcing frequencies of each sweep: STEP is the spacing "
+        "(unlike the COUNT of --grid), e.g. 0.5:1.5:0.02 is 51 frequencies"
     )
     g.add_argument(
         "--variant",
