@@ -33,8 +33,8 @@ bisection in arclength:
 The result (:class:`ContinuationResult`) is stored by column, converts to an ``xarray.Dataset``,
 and can seed the next run (:meth:`ContinuationResult.seed`).
 
-Modules
--------
+Package layout
+--------------
 * :mod:`~pwlreduce.continuation.options` — :class:`ContinuationOptions`;
 * :mod:`~pwlreduce.continuation.result` — :class:`ContinuationResult`, :class:`SpecialPoint`,
   :class:`BranchInfo`, :data:`SPECIAL_KINDS`;

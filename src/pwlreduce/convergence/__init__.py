@@ -21,8 +21,8 @@ sufficient but possibly conservative.  For a *discontinuous* model (the disconti
 a CQLF of the linear parts does not imply convergence: Pavlov et al.'s result needs a continuous
 right-hand side (a Filippov system needs further conditions on the jump); the result says so.
 
-Modules
--------
+Package layout
+--------------
 * :mod:`~pwlreduce.convergence.lmi` — :func:`common_lyapunov` (the search for the largest common
   rate and the infeasibility certificates, with what ``margin`` means and the numerical
   safeguards), :func:`model_matrices` and :func:`check_convergence`;
