@@ -157,7 +157,7 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
         "--model", dest="model_option", metavar="MODEL", type=_model_name, default=None,
         help="the same as the positional MODEL (e.g. --model chain --set n_slow=4,n_fast=2)",
     )
-    group.add_argument("--system", metavar="FILE", help="read the system from a TOML file instead (see examples/*.toml)")
+    group.add_argument("--system", metavar="FILE", help="read the system from a TOML file instead (examples: python -m pwlreduce.examples)")
     group.add_argument(
         "--set",
         metavar="NAME=VALUE",
