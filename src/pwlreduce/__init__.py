@@ -4,31 +4,10 @@ One entry function per job, in the style of ``scipy.integrate.solve_ivp``; optio
 validated objects passed by keyword, and the same keyword means the same thing everywhere
 (``method``: the integrator, ``"exact"``/:class:`Exact` or ``"scipy"``/:class:`Scipy`):
 
-============================  ======================================================
-job                           entry
-============================  ======================================================
-define a system               :class:`CPWLSystem`, :func:`bilinear_damping`, :func:`bilinear_stiffness`, :func:`read_system_file`, ``pwlreduce.chain.chain``
-manifolds                     :func:`slow_manifold`, :func:`critical_manifold`
-reduced models                :func:`build_model` (``"full"``, ``"critical"``, ``"min"``, ``"max"``, ``"discontinuous"``, ``"auto"``), ``pwlreduce.reduce.reduce``
-simulate                      ``pwlreduce.simulate.simulate``, :func:`flow`, :func:`filippov_flow`
-periodic orbits               :class:`PeriodMap`, :func:`shoot` (:class:`ShootingOptions`)
-FRCs                          :func:`sweep` (:class:`SweepOptions`), ``pwlreduce.continuation.continuation`` (:class:`ContinuationOptions`), :func:`compute_frc`, :func:`frc_error`
-convergence                   :func:`check_convergence`
-parameter studies             :func:`run_study`
-the paper                     ``pwlreduce.reproduce.reproduce``
-============================  ======================================================
-
-Everything but the exception classes is loaded on first access (so ``import pwlreduce`` and
-``pwlreduce --help`` stay fast).  The entry functions named like their module (``simulate``,
-``reduce``, ``continuation``, ``chain``, ``reproduce``) are not re-exported here: importing the
-module binds its name on the package, so the function could not be reached reliably as
-``pwlreduce.simulate``; use ``from pwlreduce.simulate import simulate``.
 """
 
 from .errors import *  # noqa: F401,F403
 from .errors import __all__ as _errors_all
-
-__version__ = "0.1.0"
 
 #: lazily loaded attributes: name → module
 _LAZY = {
@@ -64,7 +43,19 @@ _LAZY = {
 __all__ = ["__version__", *_LAZY, *_errors_all]
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(__name__)
+    except PackageNotFoundError:  # a source tree on sys.path that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'pwlreduce' has no attribute {name!r}")
@@ -76,4 +67,4 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | {"__version__"})
