@@ -18,6 +18,7 @@ nav:
       - Bilinear damping: example-bilinear-damping.md
       - Bilinear stiffness: example-bilinear-stiffness.md
   - Reproducing the paper: reproduce.md
+  - Design: design.md
   - API reference: api.md
 
 # the tutorial and example pages are executed during the build (their output and figures shown)
