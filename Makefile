@@ -4,6 +4,9 @@ PYTHON      ?= python3
 VENV        ?= .venv
 VENV_PY     := $(VENV)/bin/python
 STAMP       := $(VENV)/.installed
+# numba's on-disk cache of the kernel, filled once after installing (and again when the kernel changes)
+WARM        := $(VENV)/.warm
+KERNELS     := src/pwlreduce/simulate/_kernels.py
 PYTEST_ARGS ?=
 
 # Command run by `make demo`: every computed figure of the paper, its data and the claims
@@ -12,9 +15,11 @@ DEMO_CMD ?= $(VENV)/bin/pwlreduce reproduce --out demo-output
 
 BENCH_SCRIPTS := $(wildcard bench/*.py)
 
-.PHONY: venv test demo bench clean
+.PHONY: venv warmup test demo bench clean
 
 venv: $(STAMP)
+
+warmup: $(WARM)
 
 $(STAMP): pyproject.toml
 	test -x $(VENV_PY) || $(PYTHON) -m venv $(VENV)
@@ -22,13 +27,18 @@ $(STAMP): pyproject.toml
 	$(VENV_PY) -m pip install -e '.[test]'
 	touch $@
 
-test: $(STAMP)
+# compile the kernels now, so that the first command (or test) does not
+$(WARM): $(STAMP) $(KERNELS)
+	$(VENV)/bin/pwlreduce warmup
+	touch $@
+
+test: $(WARM)
 	$(VENV_PY) -m pytest -q $(PYTEST_ARGS)
 
-demo: $(STAMP)
+demo: $(WARM)
 	$(DEMO_CMD)
 
-bench: $(STAMP)
+bench: $(WARM)
 	@set -e; \
 	if [ -z "$(BENCH_SCRIPTS)" ]; then echo "no bench/*.py scripts"; fi; \
 	for script in $(BENCH_SCRIPTS); do \

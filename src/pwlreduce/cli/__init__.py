@@ -3,7 +3,7 @@
 Structure (for adding sub-commands)
 -----------------------------------
 One module per sub-command (:mod:`.derive`, :mod:`.study`, :mod:`.check`, :mod:`.simulate`,
-:mod:`.frc`, :mod:`.error`, :mod:`.reproduce`), each with a function ``add(subparsers)`` that adds
+:mod:`.frc`, :mod:`.error`, :mod:`.reproduce`, :mod:`.warmup`), each with a function ``add(subparsers)`` that adds
 its parser and sets ``func`` to the function that runs it::
 
     def _add_simulate(subparsers):
@@ -46,7 +46,7 @@ from typing import Callable
 from .. import __version__
 from .._util import single_blas
 from ..errors import PwlReduceError
-from . import check, derive, error, frc, reproduce, simulate, study
+from . import check, derive, error, frc, reproduce, simulate, study, warmup
 from ._common import (  # noqa: F401  (the helpers of the module docstring, for extensions and tests)
     _PARSER_KW,
     PROG,
@@ -78,6 +78,7 @@ _SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     frc.add,
     error.add,
     reproduce.add,
+    warmup.add,
 ]
 
 
