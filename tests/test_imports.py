@@ -2,7 +2,10 @@
 
 Each case runs the CLI in a fresh interpreter and lists the modules in ``sys.modules`` at exit:
 ``--help`` and argument errors must load none of the heavy packages; an FRC sweep or a simulation
-written as CSV needs numba (the compiled kernels) but not sympy, cvxpy, dask, matplotlib or xarray.
+written as CSV needs numba (the compiled kernels) but not sympy, cvxpy, dask, matplotlib or xarray,
+nor scipy.integrate/scipy.optimize (the scipy reference driver) or rich (no terminal here);
+``check`` needs cvxpy (the LMI) but not numba, sympy, dask, matplotlib or xarray; ``derive`` needs
+sympy but not numba, cvxpy, dask, matplotlib or xarray.
 """
 
 import json
@@ -21,16 +24,24 @@ _PROBE = """
 import json, sys
 from pwlreduce.cli import main
 code = main(sys.argv[1:])
-print(json.dumps({"code": code, "modules": sorted({m.split('.')[0] for m in sys.modules})}))
+print(json.dumps({"code": code, "modules": sorted(sys.modules)}))
 """
 
+#: scipy subpackages that only the scipy reference driver needs
+SCIPY_REFERENCE = {"scipy.integrate", "scipy.optimize"}
 
-def loaded(tmp_path, *argv):
+
+def loaded(tmp_path, *argv, full=False):
+    """(exit code, top-level packages imported, stderr) of ``pwlreduce ARGV`` in a fresh interpreter
+    (``full``: every module name instead of the top-level packages)."""
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("FORCE_COLOR", None)
+    env.pop("TTY_COMPATIBLE", None)
     proc = subprocess.run([sys.executable, "-c", _PROBE, *argv], capture_output=True, text=True, cwd=tmp_path,
                           env=env, timeout=600)
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
-    return doc["code"], set(doc["modules"]), proc.stderr
+    names = set(doc["modules"])
+    return doc["code"], names if full else {m.split(".")[0] for m in names}, proc.stderr
 
 
 @pytest.mark.parametrize("argv", [("--help",), ("frc", "--help"), ("frc", "bogus-model"), ("simulate", "--omega", "x")])
@@ -40,20 +51,49 @@ def test_help_and_argument_errors_import_nothing_heavy(tmp_path, argv):
     assert modules.isdisjoint(HEAVY), sorted(modules & set(HEAVY))
 
 
+def top(names):
+    return {m.split(".")[0] for m in names}
+
+
 def test_frc_sweep_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
-    code, modules, err = loaded(tmp_path, "frc", "bilinear-stiffness", "--omega", "1:1.01:0.01", "--periods", "4",
-                                "--record", "1", "--out", "x.csv")
+    code, names, err = loaded(tmp_path, "frc", "bilinear-stiffness", "--omega", "1:1.01:0.01", "--periods", "4",
+                              "--record", "1", "--out", "x.csv", full=True)
     assert code == 0, err
     assert (tmp_path / "x.csv").read_text().startswith("omega,period,x1_max,x1_min")
-    assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
+    modules = top(names)
+    assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray", "rich"}), modules & set(HEAVY)
+    assert names.isdisjoint(SCIPY_REFERENCE), sorted(names & SCIPY_REFERENCE)
     assert "numba" in modules  # the sweep ran the compiled kernel
 
 
 def test_simulate_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
-    code, modules, err = loaded(tmp_path, "simulate", "bilinear-damping", "--variant", "min", "--omega", "0.9",
-                                "--t-end", "5", "--samples", "20", "--out", "t.csv")
+    code, names, err = loaded(tmp_path, "simulate", "bilinear-damping", "--variant", "min", "--omega", "0.9",
+                              "--t-end", "5", "--samples", "20", "--out", "t.csv", full=True)
     assert code == 0, err
     assert len((tmp_path / "t.csv").read_text().splitlines()) == 21
+    modules = top(names)
+    assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray", "rich"}), modules & set(HEAVY)
+    assert names.isdisjoint(SCIPY_REFERENCE), sorted(names & SCIPY_REFERENCE)
+
+
+def test_check_needs_no_numba_sympy_dask_xarray_or_plotting(tmp_path):
+    code, modules, err = loaded(tmp_path, "check", "bilinear-stiffness", "--json")
+    assert code == 0, err
+    assert "cvxpy" in modules  # the convergence LMI was solved
+    assert modules.isdisjoint({"numba", "sympy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
+
+
+def test_derive_needs_no_numba_cvxpy_dask_xarray_or_plotting(tmp_path):
+    code, modules, err = loaded(tmp_path, "derive", "bilinear-stiffness", "--json")
+    assert code == 0, err
+    assert "sympy" in modules  # the derivation is symbolic
+    assert modules.isdisjoint({"numba", "cvxpy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
+
+
+def test_warmup_loads_the_kernels_and_nothing_else_heavy(tmp_path):
+    code, modules, err = loaded(tmp_path, "warmup", "--json")
+    assert code == 0, err
+    assert "numba" in modules
     assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray"}), modules & set(HEAVY)
 
 

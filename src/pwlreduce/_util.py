@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 import time
 from typing import Any, Sequence
@@ -262,6 +263,17 @@ def single_blas():
 # ------------------------------------------------------------------------------------------------
 # progress bar
 # ------------------------------------------------------------------------------------------------
+def _maybe_terminal() -> bool:
+    """False when rich's ``Console(stderr=True).is_terminal`` is surely False (stderr not a tty and
+    none of the environment variables that force it): rich is then not imported (start-up time)."""
+    if os.environ.get("TTY_COMPATIBLE") or os.environ.get("FORCE_COLOR") is not None:
+        return True
+    try:
+        return sys.stderr is not None and sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
 class ProgressBar:
     """A rich progress bar on stderr, shown only when enabled and stderr is a terminal.
 
@@ -316,7 +328,7 @@ class ProgressBar:
         return self._prog is not None
 
     def __enter__(self) -> "ProgressBar":
-        if not self.enabled:
+        if not self.enabled or not _maybe_terminal():
             return self
         try:
             from rich.console import Console

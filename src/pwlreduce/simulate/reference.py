@@ -39,8 +39,6 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq, minimize_scalar
 
 from ..errors import ConvergenceError, ParameterError, TooManyEventsError
 from ..runtime import PWAModel
@@ -58,6 +56,30 @@ from ._sliding import (
 )
 from .result import STATUS_MESSAGES, Event
 from .strategies import Scipy
+
+
+# scipy.integrate and scipy.optimize on first use: the exact engine imports this module (for the
+# nonlinear sliding ODE) but most commands never call it, and the two cost ~0.3 s of start-up
+def solve_ivp(*args, **kwargs):
+    """:func:`scipy.integrate.solve_ivp`, imported on first call."""
+    from scipy.integrate import solve_ivp as _solve_ivp
+
+    return _solve_ivp(*args, **kwargs)
+
+
+def brentq(*args, **kwargs):
+    """:func:`scipy.optimize.brentq`, imported on first call."""
+    from scipy.optimize import brentq as _brentq
+
+    return _brentq(*args, **kwargs)
+
+
+def minimize_scalar(*args, **kwargs):
+    """:func:`scipy.optimize.minimize_scalar`, imported on first call."""
+    from scipy.optimize import minimize_scalar as _minimize_scalar
+
+    return _minimize_scalar(*args, **kwargs)
+
 
 __all__ = ["ReferenceRun", "run_reference", "slide_ivp", "step_cap"]
 
