@@ -6,7 +6,8 @@ warm); the median wall time is compared with that of ``python -c "import numpy, 
 (the cost of starting any scipy-based program), run just before each run of the command so that
 a change of the machine's load cancels: the ratio is the median of the per-pair ratios, and is
 compared with the budget of the issue.  CPU is the user + system time of the process (and of its
-workers).
+workers), less sensitive to other work on the machine than wall time; "CPU ×" is its ratio to the
+import's CPU time.  Each command runs once untimed first.
 Results: ``bench/results/cli.md`` and ``cli.json``.
 
     .venv/bin/python bench/bench_cli.py [--repeat 3] [--skip-study] [--only help,simulate]
@@ -68,16 +69,19 @@ def _run_once(argv: list[str]) -> tuple[float, float]:
 def _time(argv: list[str], repeat: int) -> dict:
     """``repeat`` runs, each right after a run of the baseline import (so that a change of the
     machine's load between commands cancels in the ratio): medians and the median ratio."""
-    wall, cpu, base, ratios = [], [], [], []
+    _run_once(argv)  # untimed: the file-system cache, and the numba cache of an older tree without warmup
+    wall, cpu, base, ratios, cpu_ratios = [], [], [], [], []
     for _ in range(repeat):
-        b, _ = _run_once(BASELINE[1])
+        b, bc = _run_once(BASELINE[1])
         w, c = _run_once(argv)
         wall.append(w)
         cpu.append(c)
         base.append(b)
         ratios.append(w / b)
+        cpu_ratios.append(c / bc)
     return {"median": statistics.median(wall), "min": min(wall), "cpu": statistics.median(cpu),
-            "baseline": statistics.median(base), "ratio": statistics.median(ratios), "times": wall}
+            "baseline": statistics.median(base), "ratio": statistics.median(ratios),
+            "cpu_ratio": statistics.median(cpu_ratios), "times": wall}
 
 
 def _display(args: list[str]) -> str:
@@ -90,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-study", action="store_true", help="leave out the 6-point study")
     ap.add_argument("--only", default=None, help="comma-separated keys: " + ",".join(k for k, _, _ in COMMANDS))
     ap.add_argument("--no-write", action="store_true", help="print only; do not write bench/results/cli.*")
+    ap.add_argument("--no-warmup", action="store_true",
+                    help="skip `pwlreduce warmup` (for a tree without it; every command still runs once untimed)")
     opts = ap.parse_args(argv)
     keys = [k for k, _, _ in COMMANDS]
     wanted = keys if opts.only is None else [k.strip() for k in opts.only.split(",")]
@@ -100,9 +106,12 @@ def main(argv: list[str] | None = None) -> int:
         wanted.remove("study")
 
     py = [sys.executable, "-m", "pwlreduce"]
-    warm = subprocess.run([*py, "warmup"], capture_output=True, text=True)
-    if warm.returncode != 0:
-        raise SystemExit(f"bench_cli: pwlreduce warmup failed:\n{warm.stderr}")
+    if opts.no_warmup:
+        warm = subprocess.CompletedProcess([], 0, "(no warmup: each command ran once untimed)\n", "")
+    else:
+        warm = subprocess.run([*py, "warmup"], capture_output=True, text=True)
+        if warm.returncode != 0:
+            raise SystemExit(f"bench_cli: pwlreduce warmup failed:\n{warm.stderr}")
     print(warm.stdout.rstrip())
     _run_once(BASELINE[1])  # file-system cache of the imported packages
     bt = [_run_once(BASELINE[1])[0] for _ in range(max(opts.repeat, 5))]
@@ -110,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nbaseline  python -c \"import numpy, scipy.integrate\": median {base['median']:.2f} s "
           f"(min {base['min']:.2f} s)\n")
     rows = []
-    header = f"{'command':<14} {'median':>8} {'min':>7} {'CPU':>7} {'import':>7} {'ratio':>7} {'budget':>7}  ok"
+    header = (f"{'command':<14} {'median':>8} {'min':>7} {'CPU':>7} {'import':>7} {'ratio':>7} {'CPU ×':>7} "
+              f"{'budget':>7}  ok")
     print(header)
     for key, args, budget in COMMANDS:
         if key not in wanted:
@@ -121,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append({"key": key, "command": _display(args), **res, "ratio": ratio, "budget": budget, "ok": ok,
                      "before": BEFORE.get(key)})
         print(f"{key:<14} {res['median']:7.2f}s {res['min']:6.2f}s {res['cpu']:6.2f}s {res['baseline']:6.2f}s "
-              f"{ratio:6.2f}× {budget:6.1f}×  {'yes' if ok else 'NO'}")
+              f"{ratio:6.2f}× {res['cpu_ratio']:6.2f}× {budget:6.1f}×  {'yes' if ok else 'NO'}")
     doc = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
@@ -149,13 +159,13 @@ def _markdown(doc) -> str:
         f"Reference: `{base['command']}` takes {base['median']:.2f} s (median; min {base['min']:.2f} s); it is",
         "run before each run of a command, and × import is the median of the per-pair ratios.",
         "",
-        "| command | before (issue 12) | now (median) | min | CPU | × import | budget |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| command | before (issue 12) | now (median) | min | CPU | × import | CPU × import | budget |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in doc["commands"]:
         mark = "" if r["ok"] else " (over)"
         lines.append(f"| `{r['command']}` | {r['before']} s | {r['median']:.2f} s | {r['min']:.2f} s | "
-                     f"{r['cpu']:.2f} s | {r['ratio']:.2f}×{mark} | ≤ {r['budget']:g}× |")
+                     f"{r['cpu']:.2f} s | {r['ratio']:.2f}×{mark} | {r['cpu_ratio']:.2f}× | ≤ {r['budget']:g}× |")
     lines += ["", "`pwlreduce warmup` in the same run:", "", "```", doc["warmup"].rstrip(), "```", ""]
     return "\n".join(lines)
 

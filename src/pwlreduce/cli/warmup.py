@@ -4,8 +4,10 @@ The compiled kernel (:mod:`pwlreduce.simulate._kernels`) is called from Python t
 points, ``propagate`` (every exact computation) and ``dense_modal`` (sampled output).  Each is
 reached here through a tiny real computation — a flow, a period map with output watches, a
 Filippov run with sliding, a sampled simulation — so that numba compiles it into its on-disk cache
-(about a minute on a 2-core machine) or, when the cache is current, only loads it.  ``make``
-runs this once after installing, so that a user's first command does not compile.
+(about a minute on a 2-core machine) or, when the cache is current, only loads it.  It also
+byte-compiles the package's modules (``compileall``; Python reads the ``.pyc`` files even where
+``PYTHONDONTWRITEBYTECODE`` keeps it from writing them, and an editable install writes none).
+``make`` runs this once after installing, so that a user's first command compiles nothing.
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ def _add_warmup(subparsers) -> None:
         description=(
             "Compile, or load from numba's on-disk cache, every entry point of the exact kernel by\n"
             "running a tiny real computation through each (a flow, a period map with output watches,\n"
-            "a Filippov run with sliding, a sampled simulation), and print what was compiled or\n"
-            "loaded and how long it took.  Run once after installing (make does), so that the first\n"
-            "real command does not compile (compiling takes about a minute; loading about a second)."
+            "a Filippov run with sliding, a sampled simulation), byte-compile the package's modules,\n"
+            "and print what was compiled or loaded and how long it took.  Run once after installing\n"
+            "(make does), so that the first real command compiles nothing (compiling the kernel takes\n"
+            "about a minute; loading it well under a second)."
         ),
         **_PARSER_KW,
     )
@@ -75,6 +78,18 @@ def _steps():
     ]
 
 
+def _byte_compile() -> tuple[float, bool]:
+    """Byte-compile the pwlreduce package in place: (seconds, every module compiled)."""
+    import compileall
+    from pathlib import Path
+
+    from .. import __file__ as package_init
+
+    t0 = time.perf_counter()
+    ok = bool(compileall.compile_dir(Path(package_init).parent, quiet=2, workers=1))
+    return time.perf_counter() - t0, ok
+
+
 def _dispatchers():
     from ..simulate import _kernels as K
 
@@ -89,9 +104,10 @@ def _counts(disp) -> tuple[int, int]:
 
 def _cmd_warmup(args) -> int:
     t_start = time.perf_counter()
+    t_bytes, bytes_ok = _byte_compile()
     steps = _steps()
     disps = _dispatchers()
-    t_setup = time.perf_counter() - t_start
+    t_setup = time.perf_counter() - t_start - t_bytes
     rows = []
     for label, fn in steps:
         before = {n: _counts(d) for n, d in disps.items()}
@@ -113,10 +129,13 @@ def _cmd_warmup(args) -> int:
         for name, d in disps.items()
     }
     if args.json:
-        _print_json({"cache": cache, "setup_seconds": t_setup, "steps": rows, "entry_points": summary,
+        _print_json({"cache": cache, "byte_compiled": bytes_ok, "byte_compile_seconds": t_bytes,
+                     "setup_seconds": t_setup, "steps": rows, "entry_points": summary,
                      "total_seconds": total})
         return 0
     print(f"warmup: numba kernels of pwlreduce.simulate._kernels (cache: {cache})")
+    note = "" if bytes_ok else "  (some modules could not be written: read-only install?)"
+    print(f"  {'byte-compile the pwlreduce modules':<58} {t_bytes:7.2f} s{note}")
     print(f"  {'imports and model set-up':<58} {t_setup:7.2f} s")
     for row in rows:
         note = ", ".join(row["kernel"]) or "kernels already loaded"
