@@ -4,9 +4,10 @@ PYTHON      ?= python3
 VENV        ?= .venv
 VENV_PY     := $(VENV)/bin/python
 STAMP       := $(VENV)/.installed
-# numba's on-disk cache of the kernel, filled once after installing (and again when the kernel changes)
+# the compiled kernel (numba's cache and the ahead-of-time module), built once after installing
+# and again when the kernel or its caller changes
 WARM        := $(VENV)/.warm
-KERNELS     := src/pwlreduce/simulate/_kernels.py
+KERNELS     := $(addprefix src/pwlreduce/simulate/,_kernels.py exact.py _jit.py _aot.py)
 PYTEST_ARGS ?=
 
 # Command run by `make demo`: every computed figure of the paper, its data and the claims
@@ -27,7 +28,7 @@ $(STAMP): pyproject.toml
 	$(VENV_PY) -m pip install -e '.[test]'
 	touch $@
 
-# compile the kernels now, so that the first command (or test) does not
+# compile the kernel now (JIT cache, then ahead of time), so that no command or test compiles it
 $(WARM): $(STAMP) $(KERNELS)
 	$(VENV)/bin/pwlreduce warmup
 	touch $@

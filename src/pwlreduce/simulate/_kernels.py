@@ -63,7 +63,8 @@ import cmath
 import math
 
 import numpy as np
-from numba import njit
+
+from ._jit import njit  # numba.njit, or the ahead-of-time compiled entry points (see ._jit)
 
 MODE_MODAL = 0
 MODE_LADDER = 1
