@@ -48,6 +48,6 @@ bench: $(WARM)
 	done
 
 clean:
-	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis
+	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis src/pwlreduce/simulate/_kernels_aot_*
 	find . -name '*.egg-info' -prune -exec rm -rf {} +
 	find . -name '__pycache__' -prune -exec rm -rf {} +

@@ -154,7 +154,7 @@ def _markdown(doc) -> str:
         "# The command line, end to end",
         "",
         "`.venv/bin/python bench/bench_cli.py` — every command in a fresh process and a fresh working",
-        f"directory, median of {doc["repeat"]} runs, kernel warm (`pwlreduce warmup` first); {doc["machine"]},",
+        f"directory, median of {doc['repeat']} runs, kernel warm (`pwlreduce warmup` first); {doc['machine']},",
         f"load average {doc['load_average']:.2f} at the end (other work on the machine makes single runs noisy).",
         f"Reference: `{base['command']}` takes {base['median']:.2f} s (median; min {base['min']:.2f} s); it is",
         "run before each run of a command, and × import is the median of the per-pair ratios.",
