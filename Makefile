@@ -4,6 +4,10 @@ PYTHON      ?= python3
 VENV        ?= .venv
 VENV_PY     := $(VENV)/bin/python
 STAMP       := $(VENV)/.installed
+# the compiled kernel (numba's cache and the ahead-of-time module), built once after installing
+# and again when the kernel or its caller changes
+WARM        := $(VENV)/.warm
+KERNELS     := $(addprefix src/pwlreduce/simulate/,_kernels.py exact.py _regions.py _jit.py _aot.py)
 PYTEST_ARGS ?=
 
 # Command run by `make demo`: every computed figure of the paper, its data and the claims
@@ -12,9 +16,11 @@ DEMO_CMD ?= $(VENV)/bin/pwlreduce reproduce --out demo-output
 
 BENCH_SCRIPTS := $(wildcard bench/*.py)
 
-.PHONY: venv test demo bench clean
+.PHONY: venv warmup test demo bench clean
 
 venv: $(STAMP)
+
+warmup: $(WARM)
 
 $(STAMP): pyproject.toml
 	test -x $(VENV_PY) || $(PYTHON) -m venv $(VENV)
@@ -22,13 +28,18 @@ $(STAMP): pyproject.toml
 	$(VENV_PY) -m pip install -e '.[test]'
 	touch $@
 
-test: $(STAMP)
+# compile the kernel now (JIT cache, then ahead of time), so that no command or test compiles it
+$(WARM): $(STAMP) $(KERNELS)
+	$(VENV)/bin/pwlreduce warmup
+	touch $@
+
+test: $(WARM)
 	$(VENV_PY) -m pytest -q $(PYTEST_ARGS)
 
-demo: $(STAMP)
+demo: $(WARM)
 	$(DEMO_CMD)
 
-bench: $(STAMP)
+bench: $(WARM)
 	@set -e; \
 	if [ -z "$(BENCH_SCRIPTS)" ]; then echo "no bench/*.py scripts"; fi; \
 	for script in $(BENCH_SCRIPTS); do \
@@ -37,7 +48,7 @@ bench: $(STAMP)
 	done
 
 clean:
-	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis
+	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis src/pwlreduce/simulate/_kernels_aot_*
 	find . -name '*.egg-info' -prune -exec rm -rf {} +
 	find . -name '__pycache__' -prune -exec rm -rf {} +
 
