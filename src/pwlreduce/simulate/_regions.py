@@ -77,12 +77,14 @@ def _eig(Mr: np.ndarray):
     n = Mr.shape[0]
     try:
         lr, Vr = np.linalg.eig(Mr)
+        # complex even where the spectrum is real (eig returns real arrays then): one kernel signature
+        lr, Vr = lr.astype(complex), Vr.astype(complex)
         Vr = Vr / np.linalg.norm(Vr, axis=0)
         cond = float(np.linalg.cond(Vr))
     except np.linalg.LinAlgError:  # pragma: no cover - eig does not fail on finite input
         lr, Vr, cond = np.zeros(n, complex), np.eye(n, dtype=complex), np.inf
     try:
-        Vi = np.linalg.inv(Vr)
+        Vi = np.linalg.inv(Vr).astype(complex)
     except np.linalg.LinAlgError:
         Vi, cond = np.eye(n, dtype=complex), np.inf
     for a in (lr, Vr, Vi):
