@@ -157,7 +157,8 @@ def test_error_metric_with_a_continuation_uses_stable_grid_points():
     cont["stable"] = (("omega",), np.array([True, True, True, False]))
     cont["on_grid"] = (("omega",), np.array([True, True, False, True]))
     ref = _fake_sweep([1.0, 1.1], [4.0, 2.0])
-    err = frc_error(ref, cont)
+    with pytest.warns(UserWarning, match=r"1 of the 2 frequencies of REF.*no stable point"):
+        err = frc_error(ref, cont)
     # at 1.0 the largest stable maximum (5); 1.05 is off the grid; at 1.1 nothing is stable
     assert err["omega"].values.tolist() == [1.0]
     np.testing.assert_allclose(err["E"].values, [(4.0 - 5.0) / 4.0])
