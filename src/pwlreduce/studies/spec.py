@@ -59,8 +59,8 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from ._util import ProgressBar, count_range, step_range
-from .errors import ParameterError
+from .._util import ProgressBar, count_range, step_range
+from ..errors import ParameterError
 
 __all__ = [
     "GridAxis",
@@ -239,7 +239,7 @@ class StudySpec:
                 raise ParameterError(f"study: ε is not a model parameter ('{key}' in fixed values); give it as 'eps'")
         if self.eps is not None and not (float(self.eps) > 0):
             raise ParameterError(f"study: 'eps' must be > 0, got {self.eps!r}")
-        from .manifolds import parse_order
+        from ..manifolds import parse_order
 
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "omega", omega)
@@ -251,7 +251,7 @@ class StudySpec:
         object.__setattr__(self, "sweep", {str(k): _jsonable(v) for k, v in dict(self.sweep).items()})
         _sweep_options(self.sweep)  # validates the options
         if self.model is not None:
-            from .catalog import get_model
+            from ..catalog import get_model
 
             get_model(self.model)  # validates the name
 
@@ -278,7 +278,7 @@ class StudySpec:
 
     # -- the system at one point ---------------------------------------------------------------------
     def _source(self):
-        from .catalog import system_builder
+        from ..catalog import system_builder
 
         return system_builder(self.model, self.system_file)
 
@@ -391,7 +391,7 @@ SWEEP_KEYS = ("periods", "record", "direction", "period_rtol")
 
 
 def _sweep_options(options: Mapping[str, Any]):
-    from .frc import SweepOptions
+    from ..frc import SweepOptions
 
     unknown = [k for k in options if k not in SWEEP_KEYS]
     if unknown:
@@ -402,7 +402,7 @@ def _sweep_options(options: Mapping[str, Any]):
 def _sweep_amplitudes(model, omega: np.ndarray, output: str, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """u(Ω) — the maximum of ``output`` over the recorded window — and the detected period at each
     Ω of one brute-force FRC sweep (:func:`pwlreduce.frc.sweep`), in the order of ``omega``."""
-    from .frc import sweep
+    from ..frc import sweep
 
     res = sweep(model, omega, _sweep_options(options), progress=False)
     if output not in res.output_names:
@@ -439,7 +439,7 @@ def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     errors: list[str] = []
     omega = np.asarray(spec.omega)
     try:
-        from .reduce import build_model
+        from ..reduce import build_model
 
         system = spec.system_at(index)
     except Exception as exc:  # noqa: BLE001 - recorded, never fatal
@@ -522,7 +522,7 @@ class _Store:
     def dataset(self, attrs: Mapping[str, Any] | None = None):
         import xarray as xr
 
-        from . import __version__
+        from .. import __version__
 
         spec = self.spec
         dims = spec.dims
