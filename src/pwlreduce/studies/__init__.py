@@ -1,4 +1,66 @@
-"""Parameter studies (see :mod:`pwlreduce.studies.spec`)."""
+"""Parameter studies: FRC errors of reduced models over a grid of parameters, locally or on Dask.
 
-from .spec import *  # noqa: F401,F403
-from .spec import __all__  # noqa: F401
+A study evaluates, at every point of a grid of model parameters, the frequency-response curve
+(FRC) of the full model and of each chosen reduced model with :func:`pwlreduce.frc` sweeps, and
+their errors E(Ω) = (u(Ω) − ũ(Ω)) / u(Ω) (Eq. 60; u the amplitude of one output, ``x1`` by
+default).  The result is one :class:`xarray.Dataset`:
+
+==================  ===================================  =============================================
+variable            dims                                 meaning
+==================  ===================================  =============================================
+``u_full``          (grid..., omega)                     amplitude of the full model
+``u_rom``           (grid..., variant, omega)            amplitude of each reduced model
+``E``               (grid..., variant, omega)            E(Ω) of Eq. (60)
+``max_abs_E``       (grid..., variant)                   max over Ω of \\|E\\|
+``time_full``       (grid...)                            seconds of the full model's sweep
+``time_rom``        (grid..., variant)                   seconds of each reduced model's sweep
+``period_full``     (grid..., omega)                     detected response period (0: none), full
+``period_rom``      (grid..., variant, omega)            the same for each reduced model
+``status``          (grid...)                            ``"ok"``, ``"failed"`` or ``""`` (not run)
+``error``           (grid...)                            the error message of a failed point
+``warning``         (grid...)                            warnings raised at the point (e.g. large ε)
+==================  ===================================  =============================================
+
+A grid axis is a model parameter, ``eps``, or a ratio ``A/B`` (the axis value times B gives A:
+``c_minus/c_plus=1:10:10`` sweeps c⁻ = r c⁺ with c⁺ fixed), stored under the netCDF-safe name
+``A_over_B``.  The study's definition is kept in the dataset's ``study`` attribute (JSON).
+
+Running (:func:`run_study`): locally on a :class:`concurrent.futures.ProcessPoolExecutor`
+(``workers`` processes, default the number of cores; ``workers=1`` runs in this process), or on an
+existing Dask distributed scheduler (``dask="tcp://host:port"`` or a ``distributed.Client``).
+Each grid point is one task, :func:`evaluate_point`, a plain top-level function.  A point that
+raises is recorded with ``status="failed"`` and its message; a worker that dies is recorded the
+same way; neither stops the study.  The output file is rewritten (temp file + rename) at most every
+``checkpoint`` seconds and at the end or an interruption, and a study with the same definition
+resumes from it: points already ``"ok"`` in the file are skipped, failed ones are retried.
+
+Workers run with one OpenBLAS thread each (``blas_threads``): the models' matrices are small and
+the parallelism is across points.
+
+netCDF is written with h5netcdf when h5py is installed, else as netCDF-3 with scipy; a path
+ending in ``.zarr`` is written as zarr (needs the ``zarr`` package).
+"""
+
+from __future__ import annotations
+
+from .plots import plot_error_map
+from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult, evaluate_point
+from .run import run_study
+from .spec import GridAxis, StudySpec, parse_grid, parse_range
+from .store import open_study, write_dataset
+
+__all__ = [
+    "GridAxis",
+    "StudySpec",
+    "PointResult",
+    "parse_grid",
+    "parse_range",
+    "evaluate_point",
+    "run_study",
+    "open_study",
+    "write_dataset",
+    "plot_error_map",
+    "STATUS_OK",
+    "STATUS_FAILED",
+    "STATUS_PENDING",
+]

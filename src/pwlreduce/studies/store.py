@@ -1,0 +1,177 @@
+"""The study's arrays in memory and on disk: the dataset, atomic writes, resume checks."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ParameterError
+from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult
+from .spec import StudySpec
+
+
+class _Store:
+    """The study's arrays in memory, convertible to an xarray.Dataset."""
+
+    def __init__(self, spec: StudySpec):
+        self.spec = spec
+        shp, n_var, n_om = spec.shape, len(spec.variants), len(spec.omega)
+        self.u_full = np.full(shp + (n_om,), np.nan)
+        self.u_rom = np.full(shp + (n_var, n_om), np.nan)
+        self.time_full = np.full(shp, np.nan)
+        self.time_rom = np.full(shp + (n_var,), np.nan)
+        self.period_full = np.full(shp + (n_om,), np.nan)
+        self.period_rom = np.full(shp + (n_var, n_om), np.nan)
+        self.status = np.full(shp, STATUS_PENDING, dtype=object)
+        self.error = np.full(shp, "", dtype=object)
+        self.warning = np.full(shp, "", dtype=object)
+
+    def put(self, r: PointResult) -> None:
+        i = tuple(r.index)
+        self.u_full[i] = r.u_full
+        self.u_rom[i] = r.u_rom
+        self.time_full[i] = r.time_full
+        self.time_rom[i] = r.time_rom
+        self.period_full[i] = r.period_full
+        self.period_rom[i] = r.period_rom
+        self.status[i] = r.status
+        self.error[i] = r.error
+        self.warning[i] = r.warning
+
+    def load(self, ds) -> None:
+        self.u_full[...] = ds["u_full"].values
+        self.u_rom[...] = ds["u_rom"].values
+        self.time_full[...] = ds["time_full"].values
+        self.time_rom[...] = ds["time_rom"].values
+        self.period_full[...] = ds["period_full"].values
+        self.period_rom[...] = ds["period_rom"].values
+        self.status[...] = np.asarray(ds["status"].values, dtype=object)
+        self.error[...] = np.asarray(ds["error"].values, dtype=object)
+        if "warning" in ds:
+            self.warning[...] = np.asarray(ds["warning"].values, dtype=object)
+        # a point that was not finished keeps no partial numbers
+        for i in zip(*np.nonzero(self.status != STATUS_OK)):
+            if self.status[i] not in (STATUS_OK, STATUS_FAILED):
+                self.status[i] = STATUS_PENDING
+
+    def done(self) -> set[tuple[int, ...]]:
+        return {tuple(int(j) for j in i) for i in zip(*np.nonzero(self.status == STATUS_OK))}
+
+    def dataset(self, attrs: Mapping[str, Any] | None = None):
+        import xarray as xr
+
+        from .. import __version__
+
+        spec = self.spec
+        dims = spec.dims
+        with np.errstate(invalid="ignore", divide="ignore"):
+            E = (self.u_full[..., None, :] - self.u_rom) / self.u_full[..., None, :]
+            absE = np.abs(E)
+            all_nan = np.all(np.isnan(absE), axis=-1)
+            max_abs = np.where(all_nan, np.nan, np.nanmax(np.where(np.isnan(absE), -np.inf, absE), axis=-1))
+        coords = {a.dim: (a.dim, np.array(a.values), {"long_name": a.name}) for a in spec.grid}
+        coords["variant"] = ("variant", np.array(spec.variants, dtype=object))
+        coords["omega"] = ("omega", np.array(spec.omega), {"long_name": "forcing frequency Omega"})
+        g = dims
+        out = spec.output
+        data = {
+            "u_full": (g + ("omega",), self.u_full, {"long_name": f"amplitude of {out}, full model"}),
+            "u_rom": (g + ("variant", "omega"), self.u_rom, {"long_name": f"amplitude of {out}, reduced model"}),
+            "E": (g + ("variant", "omega"), E, {"long_name": "relative amplitude error E(Omega) = (u - u_rom)/u (Eq. 60)"}),
+            "max_abs_E": (g + ("variant",), max_abs, {"long_name": "max over Omega of |E(Omega)|"}),
+            "time_full": (g, self.time_full, {"long_name": "wall time of the full model's FRC sweep", "units": "s"}),
+            "time_rom": (g + ("variant",), self.time_rom, {"long_name": "wall time of the reduced model's FRC sweep", "units": "s"}),
+            "period_full": (g + ("omega",), self.period_full, {"long_name": "detected response period in forcing periods (0: none), full model"}),
+            "period_rom": (g + ("variant", "omega"), self.period_rom, {"long_name": "detected response period in forcing periods (0: none), reduced model"}),
+            "status": (g, self.status.astype(str).astype(object), {"long_name": "ok, failed, or empty (not run)"}),
+            "error": (g, self.error.astype(str).astype(object), {"long_name": "error message of a failed point"}),
+            "warning": (g, self.warning.astype(str).astype(object), {"long_name": "warnings raised at the point"}),
+        }
+        ds = xr.Dataset(data, coords=coords)
+        ds.attrs.update(
+            {
+                "title": "pwlreduce parameter study",
+                "study": spec.to_json(),
+                "model": spec.model or "",
+                "system_file": spec.system_file or "",
+                "output": spec.output,
+                "order": str(spec.order),
+                "pwlreduce_version": __version__,
+                "n_ok": int(np.sum(self.status == STATUS_OK)),
+                "n_failed": int(np.sum(self.status == STATUS_FAILED)),
+                "n_points": spec.n_points,
+            }
+        )
+        if attrs:
+            ds.attrs.update(attrs)
+        return ds
+
+
+def _netcdf_engine() -> str:
+    return "h5netcdf" if importlib.util.find_spec("h5py") is not None else "scipy"
+
+
+def _is_zarr(path: Path) -> bool:
+    return path.suffix == ".zarr"
+
+
+def write_dataset(ds, path: str | os.PathLike) -> None:
+    """Write a dataset atomically: to a temporary file beside ``path``, then rename.
+
+    ``.zarr`` paths are written as zarr (a directory), anything else as netCDF (h5netcdf with
+    h5py, else netCDF-3 with scipy).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    if _is_zarr(path):
+        if importlib.util.find_spec("zarr") is None:
+            raise ParameterError(f"writing {path}: zarr output needs the 'zarr' package; use a .nc path instead")
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        ds.to_zarr(tmp, mode="w")
+        old = path.with_name(f".{path.name}.old-{os.getpid()}")
+        if path.exists():
+            os.replace(path, old)
+        os.replace(tmp, path)
+        if old.exists():
+            shutil.rmtree(old)
+        return
+    try:
+        ds.to_netcdf(tmp, engine=_netcdf_engine())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def open_study(path: str | os.PathLike):
+    """Load a study's dataset (fully into memory; the file is closed)."""
+    import xarray as xr
+
+    path = Path(path)
+    if _is_zarr(path):
+        return xr.open_zarr(path).load()
+    return xr.load_dataset(path)
+
+
+def _check_resumable(spec: StudySpec, ds, path) -> None:
+    text = ds.attrs.get("study")
+    if not text:
+        raise ParameterError(f"{path} is not a pwlreduce study (no 'study' attribute); choose another output file")
+    try:
+        old = StudySpec.from_json(text)
+    except Exception as exc:  # noqa: BLE001
+        raise ParameterError(f"{path}: cannot read its study definition ({exc}); choose another output file") from None
+    if old.to_dict() != spec.to_dict():
+        a, b = old.to_dict(), spec.to_dict()
+        diff = [k for k in a if a[k] != b.get(k)]
+        raise ParameterError(
+            f"{path} holds a different study (it differs in: {', '.join(diff)}); "
+            "choose another output file, or start over (--restart / resume=False) to overwrite it"
+        )
