@@ -45,7 +45,7 @@ from __future__ import annotations
 
 from .plots import plot_error_map
 from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult, evaluate_point
-from .run import run_study
+from .run import StudyTerminated, run_study
 from .spec import GridAxis, StudySpec, parse_grid, parse_range
 from .store import open_study, write_dataset
 
@@ -57,6 +57,7 @@ __all__ = [
     "parse_range",
     "evaluate_point",
     "run_study",
+    "StudyTerminated",
     "open_study",
     "write_dataset",
     "plot_error_map",

@@ -121,6 +121,29 @@ def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     return r
 
 
+_WARM = False
+
+
+def warm_engine() -> None:
+    """Load the compiled kernel once in this process (numba's cache, ~1 s) with one tiny sweep
+    of a built-in model, so that the first point of a worker costs no more than the others.
+    Errors are ignored: a point that fails reports its own."""
+    global _WARM
+    if _WARM:
+        return
+    from ..frc import SweepOptions, sweep
+    from ..models import bilinear_damping
+    from ..reduce import build_model
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sweep(build_model(bilinear_damping(), "full"), [1.0], SweepOptions(periods=1, record=1), progress=False)
+    except Exception:  # noqa: BLE001, S110
+        pass
+    _WARM = True
+
+
 def _failed(spec: StudySpec, index, message: str) -> PointResult:
     n_om, n_var = len(spec.omega), len(spec.variants)
     return PointResult(

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import os
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -14,7 +17,11 @@ from ..errors import ParameterError
 from .point import STATUS_OK, PointResult
 from .runners import _DaskRunner, _PoolRunner, _SerialRunner
 from .spec import StudySpec
-from .store import _check_resumable, _Store, open_study, write_dataset
+from .store import _Store, check_output, open_existing, remove_stale_temporaries, write_dataset
+
+
+class StudyTerminated(KeyboardInterrupt):
+    """A study stopped by SIGTERM (after its finished points were written)."""
 
 
 def run_study(
@@ -48,7 +55,7 @@ def run_study(
         If ``out`` exists and holds the same study, skip its points with status ``"ok"``.  With
         False an existing file is overwritten.
     checkpoint : float
-        Seconds between rewrites of ``out`` (0: after every point).
+        Seconds between rewrites of ``out`` (0: after every point; ``inf``: only at the end).
     on_point : callable, optional
         Called with each :class:`PointResult` as it arrives (after it is stored).
     blas_threads : int or None
@@ -66,6 +73,19 @@ def run_study(
         If ``out`` holds a different study, or for bad arguments.
     KeyboardInterrupt
         Re-raised after the finished points are written.
+    StudyTerminated
+        The same for SIGTERM (what ``timeout`` and batch schedulers send): while a study runs in
+        the main thread of a process that left SIGTERM at its default, SIGTERM interrupts it like
+        Ctrl-C.  Killed outright (``kill -9``), a study loses the points since its last checkpoint
+        and its workers die with it; a temporary file it leaves is removed by the next run.
+
+    Notes
+    -----
+    Everything that would make the study fail as a whole is checked before any point runs: the
+    definition against the model (:meth:`StudySpec.check`), ``out`` (suffix ``.nc`` or
+    ``.zarr``, a writable directory, an existing file must be this study — or any pwlreduce study
+    with ``resume=False``; another file is never touched), the Dask scheduler (reached within a
+    few seconds).  An output file is written only once points run.
     """
     if not isinstance(spec, StudySpec):
         raise ParameterError("run_study: argument 'spec' must be a StudySpec")
@@ -73,13 +93,22 @@ def run_study(
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ParameterError(f"run_study: argument 'workers' must be an integer ≥ 1, got {workers!r}")
+    try:
+        checkpoint = float(checkpoint)
+    except (TypeError, ValueError):
+        checkpoint = math.nan
+    if not checkpoint >= 0:
+        raise ParameterError(f"run_study: argument 'checkpoint' must be a number of seconds ≥ 0, got {checkpoint!r}")
     spec.check()
     store = _Store(spec)
     path = Path(out) if out is not None else None
-    if path is not None and path.exists() and resume:
-        old = open_study(path)
-        _check_resumable(spec, old, path)
-        store.load(old)
+    if path is not None:
+        check_output(path)
+        remove_stale_temporaries(path)
+        if path.exists():
+            old = open_existing(spec, path, same_study=resume)
+            if resume:
+                store.load(old)
     done = store.done()
     todo = [idx for idx in spec.indices() if tuple(idx) not in done]
     started = time.perf_counter()
@@ -103,22 +132,51 @@ def run_study(
         n = min(workers, len(todo))
         runner = _PoolRunner(spec, todo, n, blas_threads)
         attrs["executor"] = f"process pool ({n} workers)"
-    last = time.perf_counter()
-    n_failed = 0
-    try:
-        runner.start()
-        with ProgressBar(spec.n_points, "", progress, prefix="study", fields={"failed": 0}, remaining=True,
-                         transient=False, completed=len(done)) as bar:
-            for result in runner:
-                store.put(result)
-                n_failed += result.status != STATUS_OK
-                bar.advance(1, failed=n_failed)
-                if on_point is not None:
-                    on_point(result)
-                if path is not None and time.perf_counter() - last >= checkpoint:
-                    save()
-                    last = time.perf_counter()
-    finally:
-        runner.close()
-        save()
+    with _sigterm_interrupts():
+        try:
+            runner.start()  # a scheduler that cannot be reached fails here: no file written
+        except BaseException:
+            runner.close(interrupted=True)
+            raise
+        import xarray  # noqa: F401 - needed for the dataset; loaded while the workers warm up
+
+        last = time.perf_counter()
+        n_failed = 0
+        finished = False
+        try:
+            with ProgressBar(spec.n_points, "", progress, prefix="study", fields={"failed": 0}, remaining=True,
+                             transient=False, completed=len(done)) as bar:
+                for result in runner:
+                    store.put(result)
+                    n_failed += result.status != STATUS_OK
+                    bar.advance(1, failed=n_failed)
+                    if on_point is not None:
+                        on_point(result)
+                    if path is not None and time.perf_counter() - last >= checkpoint:
+                        save()
+                        last = time.perf_counter()
+            finished = True
+        finally:
+            runner.close(interrupted=not finished)
+            save()
     return store.dataset(attrs)
+
+
+class _sigterm_interrupts:
+    """While active (main thread, SIGTERM at its default): SIGTERM raises :class:`StudyTerminated`."""
+
+    def __enter__(self):
+        self.previous = None
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+            self.previous = signal.signal(signal.SIGTERM, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM kills at once
+        raise StudyTerminated("terminated (SIGTERM)")
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+        return False

@@ -16,6 +16,12 @@ from ..errors import ParameterError
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _EPS_NAMES = ("eps", "epsilon")
+#: the most values of one grid axis and the most points of a study
+MAX_AXIS = 100_000
+MAX_POINTS = 1_000_000
+#: the single-word reduced-model variants (:func:`pwlreduce.reduce.reduce`); "a/b/..." gives one
+#: rule per fast state from :data:`pwlreduce.reduce.RULES`
+VARIANTS = ("min", "max", "plus", "minus", "auto", "critical", "discontinuous")
 
 
 # -- grid and ranges -------------------------------------------------------------------------------
@@ -51,6 +57,8 @@ class GridAxis:
             raise ParameterError(f"grid: axis {name!r} has non-finite values")
         if len(set(vals)) != len(vals):
             raise ParameterError(f"grid: axis {name!r} has repeated values")
+        if name == "eps" and min(vals) <= 0:
+            raise ParameterError(f"grid: axis 'eps' must have values > 0, got {min(vals):g}")
         object.__setattr__(self, "name", name)
         object.__setattr__(self, "values", vals)
 
@@ -77,6 +85,13 @@ def parse_grid(text: str) -> GridAxis:
         raise ParameterError(f"grid: expected NAME=START:STOP:COUNT, got {text!r}")
     if ":" in rng and len(rng.split(":")) != 3:
         raise ParameterError(f"grid: expected NAME=START:STOP:COUNT, got {text!r}")
+    count = rng.split(":")[-1] if ":" in rng else str(rng.count(",") + 1)
+    try:
+        too_many = float(count) > MAX_AXIS
+    except ValueError:
+        too_many = False  # count_range names the malformed COUNT
+    if too_many:
+        raise ParameterError(f"grid {name.strip()!r}: at most {MAX_AXIS} values per axis, got {count.strip()}")
     return GridAxis(name.strip(), tuple(count_range(rng, f"grid {name.strip()!r}")))
 
 
@@ -94,6 +109,17 @@ def parse_range(text: str) -> np.ndarray:
 
 
 # -- the study definition -------------------------------------------------------------------------------
+def _check_variant_name(variant: str) -> None:
+    from ..reduce import RULES
+
+    rules = variant.split("/")
+    if (len(rules) == 1 and variant not in VARIANTS) or (len(rules) > 1 and any(r not in RULES for r in rules)):
+        raise ParameterError(
+            f"study: unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}, "
+            f"or one rule per fast state a/b/... from {', '.join(RULES)}"
+        )
+
+
 def _jsonable(value):
     if isinstance(value, (np.floating, np.integer)):
         return value.item()
@@ -163,14 +189,19 @@ class StudySpec:
             raise ParameterError("study: 'full' is always computed; list only reduced-model variants")
         if len(set(variants)) != len(variants):
             raise ParameterError(f"study: repeated variant in {list(variants)}")
+        for v in variants:
+            _check_variant_name(v)
         if (self.model is None) == (self.system_file is None):
             raise ParameterError("study: give either a model name or a system file, not both or neither")
         fixed = {str(k): _jsonable(v) for k, v in dict(self.fixed).items()}
         for key in fixed:
             if key in _EPS_NAMES:
                 raise ParameterError(f"study: ε is not a model parameter ('{key}' in fixed values); give it as 'eps'")
-        if self.eps is not None and not (float(self.eps) > 0):
-            raise ParameterError(f"study: 'eps' must be > 0, got {self.eps!r}")
+        if self.eps is not None and not (math.isfinite(float(self.eps)) and float(self.eps) > 0):
+            raise ParameterError(f"study: 'eps' must be a finite number > 0, got {self.eps!r}")
+        n_points = math.prod(len(a.values) for a in grid)
+        if n_points > MAX_POINTS:
+            raise ParameterError(f"study: the grid has {n_points} points; at most {MAX_POINTS}")
         from ..manifolds import parse_order
 
         object.__setattr__(self, "grid", grid)
@@ -239,7 +270,8 @@ class StudySpec:
 
     def check(self) -> None:
         """Fail early on what would make every point fail: unknown fixed parameters or grid names,
-        an output the model does not have.  (Values are only checked point by point.)"""
+        an output the model does not have, a per-state variant ``a/b/...`` with the wrong number of
+        rules.  (Values are only checked point by point.)"""
         default_eps, build = self._source()
         eps = self.eps if self.eps is not None else default_eps
         if eps is None and "eps" not in [a.name for a in self.grid]:
@@ -254,6 +286,12 @@ class StudySpec:
                     )
         if self.output not in base.state_names:
             raise ParameterError(f"study: output {self.output!r} is not a state of the model ({', '.join(base.state_names)})")
+        for v in self.variants:
+            if "/" in v and len(v.split("/")) != base.n_fast:
+                raise ParameterError(
+                    f"study: variant {v!r} gives {len(v.split('/'))} rules; the model has {base.n_fast} fast "
+                    f"state(s), so give {base.n_fast} rule(s) a/b/... (or one of {', '.join(VARIANTS)})"
+                )
 
     # -- JSON -----------------------------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import re
 import shutil
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -117,7 +120,115 @@ def _netcdf_engine() -> str:
 
 
 def _is_zarr(path: Path) -> bool:
-    return path.suffix == ".zarr"
+    return path.suffix.lower() == ".zarr"
+
+
+#: output suffixes of a study: netCDF or zarr
+SUFFIXES = (".nc", ".zarr")
+
+
+@contextlib.contextmanager
+def _no_distributed_probe():
+    """xarray's netCDF writer asks dask whether a distributed Client is active, importing
+    ``distributed`` (~0.3 s) in a study that never uses it.  Unless it is already loaded, make
+    ``import distributed`` fail (xarray then takes "no Client") for the duration of the write.
+    (dask itself is imported by xarray whenever it is installed; nothing here changes that.)"""
+    if "distributed" in sys.modules:
+        yield
+        return
+    sys.modules["distributed"] = None  # type: ignore[assignment]  # `import distributed` raises ImportError
+    try:
+        yield
+    finally:
+        if sys.modules.get("distributed", 0) is None:
+            del sys.modules["distributed"]
+
+
+def _temporary(path: Path, kind: str = "tmp", pid: int | None = None) -> Path:
+    return path.with_name(f".{path.name}.{kind}-{os.getpid() if pid is None else pid}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporaries ``.NAME.tmp-PID`` / ``.NAME.old-PID`` beside ``path`` left by a run
+    that was killed while writing (PID no longer running); returns what was removed."""
+    path = Path(path)
+    pattern = re.compile(rf"^\.{re.escape(path.name)}\.(tmp|old)-(\d+)$")
+    removed = []
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        m = pattern.match(entry.name)
+        if m and int(m.group(2)) != os.getpid() and not _alive(int(m.group(2))):
+            try:
+                shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+                removed.append(entry)
+            except OSError:
+                pass  # not ours to remove (permissions): it is ignored all the same
+    return removed
+
+
+def check_output(path: Path) -> None:
+    """Before any point runs: ``path`` has a study suffix and its directory can take a file.
+
+    Raises
+    ------
+    ParameterError
+        For another suffix, or a directory that cannot be created or written.
+    """
+    if path.suffix.lower() not in SUFFIXES:
+        raise ParameterError(
+            f"study output {str(path)!r}: a study is written as netCDF (.nc) or zarr (.zarr), "
+            f"not {path.suffix or 'a file without suffix'}; give a .nc path"
+        )
+    if path.exists() and not _is_zarr(path) and not path.is_file():
+        raise ParameterError(f"study output {str(path)!r} exists and is not a file")
+    probe = _temporary(path, "probe")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(f"study output {str(path)!r} cannot be written: {exc.strerror or exc}") from None
+
+
+def open_existing(spec: StudySpec, path: Path, same_study: bool = True):
+    """The study in the existing file ``path``, checked without changing the file.
+
+    Parameters
+    ----------
+    same_study : bool
+        Require the file to hold ``spec`` (to resume it); False: any pwlreduce study (to
+        overwrite it).
+
+    Raises
+    ------
+    ParameterError
+        If the file is not a pwlreduce study, or (``same_study``) holds a different study.
+    """
+    try:
+        ds = open_study(path)
+    except Exception:  # noqa: BLE001 - any reader error means "not a study we wrote"
+        ds = None
+    if ds is None or not ds.attrs.get("study"):
+        raise ParameterError(
+            f"{path} exists and is not a pwlreduce study; it was left untouched: choose another output file"
+        )
+    if same_study:
+        _check_resumable(spec, ds, path)
+    return ds
 
 
 def write_dataset(ds, path: str | os.PathLike) -> None:
@@ -128,14 +239,14 @@ def write_dataset(ds, path: str | os.PathLike) -> None:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = _temporary(path)
     if _is_zarr(path):
         if importlib.util.find_spec("zarr") is None:
             raise ParameterError(f"writing {path}: zarr output needs the 'zarr' package; use a .nc path instead")
         if tmp.exists():
             shutil.rmtree(tmp)
         ds.to_zarr(tmp, mode="w")
-        old = path.with_name(f".{path.name}.old-{os.getpid()}")
+        old = _temporary(path, "old")
         if path.exists():
             os.replace(path, old)
         os.replace(tmp, path)
@@ -143,7 +254,8 @@ def write_dataset(ds, path: str | os.PathLike) -> None:
             shutil.rmtree(old)
         return
     try:
-        ds.to_netcdf(tmp, engine=_netcdf_engine())
+        with _no_distributed_probe():
+            ds.to_netcdf(tmp, engine=_netcdf_engine())
         os.replace(tmp, path)
     finally:
         if tmp.exists():
