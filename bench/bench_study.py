@@ -9,8 +9,24 @@ machine.  With ``--dask`` the study is also run on a local Dask cluster of 2 wor
 the bilinear-stiffness ROMs over ε × k⁻/k⁺ (k⁺ = 1), written as netCDF and PNG under
 ``bench/results/``.  Equivalent command lines are printed.
 
+``cli``: the 6-point study of issue 12 as a user runs it, ``pwlreduce study bilinear-damping
+--grid eps=0.02:0.1:3 --grid c_minus=0.2:1.0:2 --omega 0.8:1.2:0.05 --variant max --workers 2``,
+in a fresh process each time (start-up, imports, kernel loading, writing the netCDF included):
+best and median wall time of ``--repeat`` runs, and the CPU time of the process and its workers.
+
+``scale``: a 100-point study (the same, ``--grid eps=0.01:0.1:10 --grid c_minus=0.2:1.0:10``)
+through the command line with ``--workers 1`` and ``--workers 2`` (interleaved, best of
+``--repeat``): the speed-up, and the two results compared value for value.
+
+``cli`` and ``scale`` compare their datasets with ``--reference DIR`` (``cli6.nc`` and
+``scale100.nc`` written there by an earlier version) when given, and write
+``bench/results/study_cli.json`` and ``study_scale.json``.  The machine may be shared: the JSON
+records the load average.
+
     .venv/bin/python bench/bench_study.py speedup [--dask]
     .venv/bin/python bench/bench_study.py maps [--workers 2]
+    .venv/bin/python bench/bench_study.py cli [--repeat 3] [--reference DIR]
+    .venv/bin/python bench/bench_study.py scale [--repeat 2] [--reference DIR]
     .venv/bin/python bench/bench_study.py all
 """
 
@@ -20,6 +36,11 @@ import argparse
 import json
 import os
 import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -194,20 +215,122 @@ def maps(args) -> None:
         print(f"  wrote {path} and {png}")
 
 
+CLI6 = ("bilinear-damping --grid eps=0.02:0.1:3 --grid c_minus=0.2:1.0:2 --omega 0.8:1.2:0.05 --variant max").split()
+SCALE100 = ("bilinear-damping --grid eps=0.01:0.1:10 --grid c_minus=0.2:1.0:10 --omega 0.8:1.2:0.05 --variant max").split()
+COMPARED = ("u_full", "u_rom", "E", "max_abs_E", "period_full", "period_rom", "status", "error")
+
+
+def run_cli(args: list[str], out: Path) -> tuple[float, float]:
+    """``pwlreduce study ARGS --out OUT --no-progress`` in a fresh interpreter: (wall s, CPU s of it
+    and its workers)."""
+    out.unlink(missing_ok=True)
+    env = dict(os.environ)
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pwlreduce", "study", *args, "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, env=env)  # fmt: skip
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"study failed ({proc.returncode}): {proc.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def same_values(a, b) -> bool:
+    return all(np.array_equal(a[n].values, b[n].values, equal_nan=a[n].dtype.kind == "f") for n in COMPARED)
+
+
+def _environment() -> dict:
+    return {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+            "load_average_at_end": os.getloadavg()}  # fmt: skip
+
+
+def cli(args) -> dict:
+    """The 6-point study of issue 12 through the command line, fresh process each run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cli6.nc"
+        walls, cpus = [], []
+        for _ in range(args.repeat):
+            wall, cpu = run_cli([*CLI6, "--workers", "2"], out)
+            walls.append(wall)
+            cpus.append(cpu)
+            print(f"6 points, 2 workers: {wall:6.2f} s wall, {cpu:6.2f} s CPU", flush=True)
+        ds = open_study(out)
+        result = {
+            "command": "pwlreduce study " + " ".join(CLI6) + " --workers 2 --out cli6.nc --no-progress",
+            "wall_s": walls, "best_s": min(walls), "median_s": statistics.median(walls),
+            "cpu_s": cpus, "executor": ds.attrs["executor"], **_environment(),
+        }  # fmt: skip
+        if args.reference:
+            result["identical_to_reference"] = same_values(ds, open_study(Path(args.reference) / "cli6.nc"))
+        if args.save_reference:
+            write_copy(out, Path(args.save_reference) / "cli6.nc")
+    print(f"best {result['best_s']:.2f} s, median {result['median_s']:.2f} s (of {args.repeat}; load average at the end "
+          f"{result['load_average_at_end'][0]:.1f} on {os.cpu_count()} cores)"
+          + (f"; identical to the reference: {result['identical_to_reference']}" if "identical_to_reference" in result else ""))  # fmt: skip
+    (RESULTS / "study_cli.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def write_copy(src: Path, dst: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_bytes(src.read_bytes())
+
+
+def scale(args) -> dict:
+    """100 points with 1 and 2 workers through the command line (interleaved, best of)."""
+    times: dict[int, list[float]] = {1: [], 2: []}
+    cpus: dict[int, list[float]] = {1: [], 2: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        outs = {n: Path(tmp) / f"scale100-{n}.nc" for n in (1, 2)}
+        for _ in range(args.repeat):
+            for n in (1, 2):
+                wall, cpu = run_cli([*SCALE100, "--workers", str(n)], outs[n])
+                times[n].append(wall)
+                cpus[n].append(cpu)
+                print(f"100 points, {n} worker(s): {wall:6.2f} s wall, {cpu:6.2f} s CPU", flush=True)
+        one, two = open_study(outs[1]), open_study(outs[2])
+        result = {
+            "command": "pwlreduce study " + " ".join(SCALE100) + " --workers N --out scale100.nc --no-progress",
+            "wall_s": {str(n): v for n, v in times.items()}, "cpu_s": {str(n): v for n, v in cpus.items()},
+            "best_s": {str(n): min(v) for n, v in times.items()},
+            "speedup_best": min(times[1]) / min(times[2]),
+            "identical_1_vs_2_workers": same_values(one, two), **_environment(),
+        }  # fmt: skip
+        if args.reference:
+            result["identical_to_reference"] = same_values(two, open_study(Path(args.reference) / "scale100.nc"))
+        if args.save_reference:
+            write_copy(outs[2], Path(args.save_reference) / "scale100.nc")
+    print(f"speed-up 2 workers / 1 worker (best of {args.repeat}): {result['speedup_best']:.2f}x; "
+          f"1 and 2 workers identical: {result['identical_1_vs_2_workers']}"
+          + (f"; identical to the reference: {result['identical_to_reference']}" if "identical_to_reference" in result else ""))  # fmt: skip
+    (RESULTS / "study_scale.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", choices=("speedup", "maps", "all"), nargs="?", default="all")
+    ap.add_argument("what", choices=("speedup", "maps", "cli", "scale", "all"), nargs="?", default="all")
     ap.add_argument("--dask", action="store_true", help="also time a local Dask cluster (speedup)")
     ap.add_argument("--workers", type=int, default=None, help="workers for the maps (default: all cores)")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--plot-only", action="store_true", help="maps: redraw the PNGs from the existing .nc files")
-    ap.add_argument("--repeat", type=int, default=2, help="speedup: best of R interleaved runs")
+    ap.add_argument("--repeat", type=int, default=None, help="best of R (interleaved) runs (default 2; cli: 3)")
+    ap.add_argument("--reference", metavar="DIR", default=None, help="cli/scale: compare with DIR/cli6.nc, DIR/scale100.nc")
+    ap.add_argument("--save-reference", metavar="DIR", default=None, help="cli/scale: keep the datasets there")
     args = ap.parse_args(argv)
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.what in ("speedup", "all"):
-        speedup(args)
+        speedup(argparse.Namespace(**{**vars(args), "repeat": args.repeat or 2}))
     if args.what in ("maps", "all"):
         maps(args)
+    if args.what in ("cli", "all"):
+        cli(argparse.Namespace(**{**vars(args), "repeat": args.repeat or 3}))
+    if args.what in ("scale", "all"):
+        scale(argparse.Namespace(**{**vars(args), "repeat": args.repeat or 2}))
     return 0
 
 

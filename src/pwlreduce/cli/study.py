@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
 import warnings
 
 from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _model_choice, _model_epilog, _set_values
+from ._common import _PARSER_KW, _common_model_args, _integer, _model_choice, _model_epilog, _one_line, _set_values
 
 # -- study (pwlreduce.studies) ------------------------------------------------------------------
 def _grid_axis(text: str):
@@ -25,6 +27,17 @@ def _omega_range(text: str):
         return parse_range(text)
     except ParameterError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a number of seconds ≥ 0 (``inf``: never)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds ≥ 0, got {text!r}")
+    return value
 
 
 def _add_study(subparsers) -> None:
@@ -77,7 +90,8 @@ def _add_study(subparsers) -> None:
     run.add_argument("--workers", metavar="N", type=_integer(1), default=None, help="local worker processes (default: number of cores)")
     run.add_argument("--dask", metavar="ADDRESS", default=None, help="submit to this Dask scheduler, e.g. tcp://127.0.0.1:8786")
     run.add_argument("--restart", action="store_true", help="ignore and overwrite an existing --out file instead of resuming")
-    run.add_argument("--checkpoint", metavar="SECONDS", type=float, default=5.0, help="rewrite --out at most this often (default 5)")
+    run.add_argument("--checkpoint", metavar="SECONDS", type=_seconds, default=5.0,
+                     help="rewrite --out at most this often (default 5; 0: after every point, inf: at the end)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
         "--blas-threads", metavar="N", type=_integer(0), default=1,
@@ -88,10 +102,14 @@ def _add_study(subparsers) -> None:
 
 
 def _cmd_study(args) -> int:
+    from pathlib import Path
+
     import numpy as np
 
-    from ..studies import StudySpec, plot_error_map, run_study
+    from ..studies import StudySpec, StudyTerminated, plot_error_map, run_study
+    from ..studies.store import check_output
 
+    check_output(Path(args.out))  # before anything is imported or computed
     model, path = _model_choice(args)
     values = _set_values(args)
     for name in values:
@@ -110,18 +128,30 @@ def _cmd_study(args) -> int:
         output=args.output,
         sweep=sweep,
     )
-    ds = run_study(
-        spec,
-        args.out,
-        workers=args.workers,
-        dask=args.dask,
-        progress=not args.no_progress,
-        resume=not args.restart,
-        checkpoint=args.checkpoint,
-        blas_threads=args.blas_threads or None,
-    )
+    try:
+        ds = run_study(
+            spec,
+            args.out,
+            workers=args.workers,
+            dask=args.dask,
+            progress=not args.no_progress,
+            resume=not args.restart,
+            checkpoint=args.checkpoint,
+            blas_threads=args.blas_threads or None,
+        )
+    except StudyTerminated:
+        saved = f"the finished points are in {args.out}: run the same command to resume"
+        print(f"pwlreduce: terminated (SIGTERM); {saved if Path(args.out).exists() else 'no point was finished'}",
+              file=sys.stderr)  # fmt: skip
+        return 128 + signal.SIGTERM
     n_ok, n_failed = int(ds.attrs["n_ok"]), int(ds.attrs["n_failed"])
     print(f"study: {n_ok} of {spec.n_points} grid points ok, {n_failed} failed; wrote {args.out}")
+    if n_ok == 0 and n_failed:
+        # the command line was valid (checked up front, exit 2) but nothing could be computed
+        first = next(str(e) for e, st in zip(ds["error"].values.ravel(), ds["status"].values.ravel()) if st == "failed")
+        print(f"pwlreduce: error: every grid point of the study failed ({n_failed} of {spec.n_points}; their "
+              f"messages are in the 'error' variable of {args.out}), e.g.: {_one_line(first)}", file=sys.stderr)  # fmt: skip
+        return 1
     for v in spec.variants:
         vals = ds["max_abs_E"].sel(variant=v).values
         worst = float(vals[np.isfinite(vals)].max()) if np.any(np.isfinite(vals)) else float("nan")
@@ -148,8 +178,6 @@ def _cmd_study(args) -> int:
         plt.close(fig)
         print(f"  heat map: {args.plot}")
     return 0
-
-
 
 
 add = _add_study

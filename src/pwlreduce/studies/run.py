@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -114,10 +115,13 @@ def run_study(
     started = time.perf_counter()
     attrs = {}
 
+    interrupts = _Interrupts()
+
     def save():
         if path is not None:
             attrs["wall_time_s"] = time.perf_counter() - started
-            write_dataset(store.dataset(attrs), path)
+            with interrupts.writing():
+                write_dataset(store.dataset(attrs), path)
 
     if not todo:
         save()
@@ -132,7 +136,7 @@ def run_study(
         n = min(workers, len(todo))
         runner = _PoolRunner(spec, todo, n, blas_threads)
         attrs["executor"] = f"process pool ({n} workers)"
-    with _sigterm_interrupts():
+    with interrupts:
         try:
             runner.start()  # a scheduler that cannot be reached fails here: no file written
         except BaseException:
@@ -162,21 +166,46 @@ def run_study(
     return store.dataset(attrs)
 
 
-class _sigterm_interrupts:
-    """While active (main thread, SIGTERM at its default): SIGTERM raises :class:`StudyTerminated`."""
+class _Interrupts:
+    """While active in the main thread: SIGTERM (if at its default) raises :class:`StudyTerminated`
+    like Ctrl-C raises KeyboardInterrupt, and both wait until a file being written is complete
+    (:meth:`writing`), so an interrupted write never leaves a broken temporary file behind."""
+
+    def __init__(self):
+        self.previous: dict = {}
+        self.pending: BaseException | None = None
+        self.depth = 0
 
     def __enter__(self):
-        self.previous = None
-        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
-            self.previous = signal.signal(signal.SIGTERM, self._raise)
+        if threading.current_thread() is threading.main_thread():
+            for sig, default, exc in ((signal.SIGTERM, signal.SIG_DFL, StudyTerminated),
+                                      (signal.SIGINT, signal.default_int_handler, KeyboardInterrupt)):  # fmt: skip
+                if signal.getsignal(sig) == default:
+                    self.previous[sig] = signal.signal(sig, self._handler(exc))
         return self
 
-    @staticmethod
-    def _raise(signum, frame):
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM kills at once
-        raise StudyTerminated("terminated (SIGTERM)")
+    def _handler(self, exc_type):
+        def handle(signum, frame):
+            exc = exc_type("terminated (SIGTERM)" if exc_type is StudyTerminated else "")
+            if self.depth:
+                self.pending = self.pending or exc
+                return
+            raise exc
+
+        return handle
+
+    @contextlib.contextmanager
+    def writing(self):
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+        if self.pending is not None and not self.depth:
+            exc, self.pending = self.pending, None
+            raise exc
 
     def __exit__(self, *exc):
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
         return False

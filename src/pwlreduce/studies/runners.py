@@ -3,7 +3,9 @@
 The local pool's workers are started once per study (:func:`_init_worker`): each sets its BLAS
 threads, ties its life to the study process, keeps the study definition and loads the compiled
 kernel (:func:`~pwlreduce.studies.point.warm_engine`); the points then go to them in small chunks.
-On Linux the workers are forked, so they inherit the modules the study process has imported.
+On Linux the workers are forked after this process has warmed the kernel, so they inherit it and
+the imported modules (the kernel is loaded once, not once per worker: half the CPU time on a busy
+machine, and a cold numba cache is compiled once).
 
 Workers die with the study process however it ends (also ``kill -9``): on Linux the kernel sends
 them SIGKILL when their parent exits (``prctl(PR_SET_PDEATHSIG)``, set in the worker, then checked
@@ -145,6 +147,8 @@ class _PoolRunner:
 
     def start(self) -> None:
         ctx = multiprocessing.get_context("fork") if sys.platform.startswith("linux") else None
+        if ctx is not None:
+            warm_engine()  # once here rather than in every worker: forked workers inherit it
         self.executor = ProcessPoolExecutor(
             max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
             initargs=(self.spec, self.blas, os.getpid()),
@@ -167,13 +171,14 @@ class _PoolRunner:
         ex, self.executor = self.executor, None
         if ex is None:
             return
+        if interrupted and hasattr(ex, "terminate_workers"):  # Python ≥ 3.14
+            ex.terminate_workers()
+            return
+        procs = list((getattr(ex, "_processes", None) or {}).values())  # before shutdown clears it
         ex.shutdown(wait=False, cancel_futures=True)
         if interrupted:
-            if hasattr(ex, "terminate_workers"):  # Python ≥ 3.14
-                ex.terminate_workers()
-            else:
-                for proc in list(getattr(ex, "_processes", {}).values()):
-                    proc.terminate()
+            for proc in procs:
+                proc.terminate()
 
 
 def _probe_scheduler(address: str) -> None:
