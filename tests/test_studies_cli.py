@@ -1,0 +1,155 @@
+"""``pwlreduce study`` robustness (issue 15), through the command line in a subprocess: bad input
+fails up front (exit 2, one line, no file), a study of failed points exits 1, an existing file that
+is not a study is left alone, an unreachable Dask scheduler fails without a file, and a study killed
+with SIGTERM or SIGKILL takes its workers with it and resumes to the same result."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pwlreduce.studies import StudySpec, open_study, parse_grid, parse_range, run_study
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+FAST = ["--omega", "1", "--periods", "2", "--record", "1", "--no-progress", "--workers", "1"]
+
+
+def study(tmp_path, *argv, wait=True):
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [sys.executable, "-m", "pwlreduce", "study", *argv]
+    if not wait:
+        return subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+
+def one_error_line(proc) -> str:
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pwlreduce: error: "), proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--grid", "eps=0.05", "--variant", "bogus"], "unknown variant 'bogus'"),
+        (["--grid", "eps=0.05", "--variant", "min/max/min"], "variant 'min/max/min' gives 3 rules"),
+        (["--grid", "eps=-0.1,0.1", "--variant", "min"], "axis 'eps' must have values > 0"),
+        (["--grid", "eps=0:0.1:3", "--variant", "min"], "axis 'eps' must have values > 0"),
+        (["--grid", "mass=1,2", "--eps", "0.05", "--variant", "min"], "'mass' is not a parameter of the model"),
+        (["--grid", "eps=0.01:0.1:1e12", "--variant", "min"], "at most 100000 values per axis"),
+        (["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "nan"], "--checkpoint: must be a number of seconds ≥ 0"),
+        (["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "-1"], "--checkpoint: must be a number of seconds ≥ 0"),
+    ],
+)
+def test_bad_input_fails_up_front(tmp_path, args, message):
+    proc = study(tmp_path, "bilinear-damping", *args, *FAST, "--out", "s.nc")
+    assert proc.returncode == 2 and message in one_error_line(proc)
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize(
+    "out, message",
+    [("s.csv", "written as netCDF (.nc) or zarr (.zarr), not .csv"), ("/proc/x.nc", "cannot be written")],
+)
+def test_unusable_output_fails_before_computing(tmp_path, out, message):
+    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", out)
+    assert proc.returncode == 2 and message in one_error_line(proc)
+    assert proc.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("restart", [False, True])
+def test_an_existing_file_that_is_no_study_is_left_alone(tmp_path, restart):
+    (tmp_path / "data.nc").write_bytes(b"my measurements\n")
+    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", "data.nc",
+                 *(["--restart"] if restart else []))  # fmt: skip
+    assert proc.returncode == 2
+    assert "data.nc exists and is not a pwlreduce study" in one_error_line(proc)
+    assert (tmp_path / "data.nc").read_bytes() == b"my measurements\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.nc"]
+
+
+def test_a_study_whose_every_point_failed_exits_1(tmp_path):
+    proc = study(tmp_path, "chain", "--set", "n_slow=2,n_fast=1", "--grid", "m=-1,0", "--eps", "0.05", "--variant", "min",
+                 *FAST, "--out", "s.nc")  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    line = one_error_line(proc)
+    assert "every grid point of the study failed (2 of 2" in line and "'m' must be > 0" in line
+    ds = open_study(tmp_path / "s.nc")  # the failures are recorded, with the model's message
+    assert list(ds["status"].values) == ["failed", "failed"]
+    assert all("system: ParameterError" in e and "'m' must be > 0" in e for e in ds["error"].values)
+
+
+def test_an_unreachable_dask_scheduler_fails_without_a_file(tmp_path):
+    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", "s.nc",
+                 "--dask", "tcp://127.0.0.1:1")  # fmt: skip
+    assert proc.returncode == 2
+    assert "cannot connect to the Dask scheduler at tcp://127.0.0.1:1" in one_error_line(proc)
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- killed studies ----------------------------------------------------------------------------------------------
+KILL_GRID = ("eps=0.02:0.08:4", "c_minus=0.2:1.0:6")
+KILL_ARGS = ["bilinear-damping", "--grid", KILL_GRID[0], "--grid", KILL_GRID[1], "--omega", "0.8:1.2:0.1",
+             "--variant", "max", "--periods", "40", "--record", "2", "--no-progress"]  # fmt: skip
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = [ln for ln in Path(f"/proc/{pid}/status").read_text().splitlines() if ln.startswith("State:")]
+    except OSError:
+        return False
+    return bool(state) and "Z" not in state[0].split()[1]  # a zombie has ended
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_killed_study_takes_its_workers_along_and_resumes(tmp_path, sig):
+    out = tmp_path / "k.nc"
+    proc = study(tmp_path, *KILL_ARGS, "--workers", "2", "--checkpoint", "0", "--out", "k.nc", wait=False)
+    for _ in range(1200):  # the first checkpoint: some points are done, the workers are busy
+        if out.exists() or proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    workers = _children(proc.pid)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == (143 if sig == signal.SIGTERM else -signal.SIGKILL), err
+    if sig == signal.SIGTERM:
+        assert "terminated (SIGTERM)" in err and "Traceback" not in err
+        assert not list(tmp_path.glob(".k.nc.*"))  # no temporary left behind
+    assert len(workers) == 2
+    for _ in range(300):  # the workers end with their parent (not after their queued points)
+        if not any(_running(w) for w in workers):
+            break
+        time.sleep(0.1)
+    assert not any(_running(w) for w in workers)
+
+    partial = open_study(out)
+    saved = partial["status"].values == "ok"
+    assert 0 < saved.sum() < saved.size
+    stale = tmp_path / ".k.nc.tmp-999999999"  # as a run killed while writing leaves it (pid gone)
+    stale.write_bytes(b"partial")
+    resumed = study(tmp_path, *KILL_ARGS, "--workers", "2", "--out", "k.nc")
+    assert resumed.returncode == 0, resumed.stderr
+    assert not stale.exists()
+    ds = open_study(out)
+    assert (ds["status"].values == "ok").all()
+    # points saved before the kill were not recomputed: their recorded timings are the same
+    np.testing.assert_array_equal(ds["time_full"].values[saved], partial["time_full"].values[saved])
+    spec = StudySpec(grid=tuple(parse_grid(g) for g in KILL_GRID), omega=tuple(parse_range("0.8:1.2:0.1")), variants=("max",),
+                     model="bilinear-damping", sweep={"periods": 40, "record": 2})  # fmt: skip
+    ref = run_study(spec, None, workers=1, progress=False)
+    for name in ("u_full", "u_rom", "E", "period_full", "period_rom"):
+        np.testing.assert_array_equal(ds[name].values, ref[name].values, err_msg=name)
