@@ -28,11 +28,14 @@ A grid axis is a model parameter, ``eps``, or a ratio ``A/B`` (the axis value ti
 Running (:func:`run_study`): locally on a :class:`concurrent.futures.ProcessPoolExecutor`
 (``workers`` processes, default the number of cores; ``workers=1`` runs in this process), or on an
 existing Dask distributed scheduler (``dask="tcp://host:port"`` or a ``distributed.Client``).
-Each grid point is one task, :func:`evaluate_point`, a plain top-level function.  A point that
+Each grid point is evaluated by :func:`evaluate_point`, a plain top-level function; the local
+pool's workers are started once per study with the kernel loaded, take the points in small
+chunks and die with the study process (:mod:`pwlreduce.studies.runners`).  A point that
 raises is recorded with ``status="failed"`` and its message; a worker that dies is recorded the
 same way; neither stops the study.  The output file is rewritten (temp file + rename) at most every
-``checkpoint`` seconds and at the end or an interruption, and a study with the same definition
-resumes from it: points already ``"ok"`` in the file are skipped, failed ones are retried.
+``checkpoint`` seconds and at the end or an interruption (Ctrl-C, SIGTERM), and a study with the
+same definition resumes from it: points already ``"ok"`` in the file are skipped, failed ones are
+retried.  Bad definitions, outputs and schedulers are refused before any point runs.
 
 Workers run with one OpenBLAS thread each (``blas_threads``): the models' matrices are small and
 the parallelism is across points.
