@@ -69,7 +69,7 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
     A, B = frc_csv(d, "A.csv", [0.9, 1.0, 1.1]), frc_csv(d, "B.csv", [1.0, 1.2])
     return {
         # arithmetic failures that were tracebacks
-        "set-m-zero": (["check", "bilinear-damping", "--set", "m=0"], "cannot be evaluated (ZeroDivisionError"),
+        "set-m-zero": (["check", "bilinear-damping", "--set", "m=0"], "is a mass: it must be > 0, got 0.0"),
         "toml-1/a-with-a-zero": (["check", "--system", toml(d, "div0", '"1/a"', a="0.0")], "1/a, cannot be evaluated at a = 0"),
         "toml-1e400": (["check", "--system", toml(d, "ovf", '"1e400"')], "'blocks.B[1][0]' is too large"),
         # overflow reported as overflow, at construction, with the entry

@@ -138,8 +138,16 @@ def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any]
             number = float("nan")
         if not np.isfinite(number):
             raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
+        if name in _POSITIVE and not number > 0:
+            raise ParameterError(f"parameter '{name}' of model '{model}' is a {_POSITIVE[name]}: it must be > 0, "
+                                 f"got {value!r}")
         out[name] = number
     return out
+
+
+#: parameters of the paper's models that must be positive for the model to mean anything
+#: (dampings may be negative or zero: an unstable or undamped region is a model one may study)
+_POSITIVE = {"m": "mass"}
 
 
 def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
