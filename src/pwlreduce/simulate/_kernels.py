@@ -1013,16 +1013,8 @@ def propagate(
             for i in range(n):
                 coef = (fa[i] - fb[i]) / db
                 for l in range(n):
-                    tmp[i, l] = coef * S_z[j, l]
-            for i in range(n):
-                for l in range(n):
-                    acc = Phi[i, l]
-                    for k in range(n):
-                        acc += tmp[i, k] * Phi[k, l]
-                    E[i, l] = acc
-            for i in range(n):
-                for l in range(n):
-                    Phi[i, l] = E[i, l]
+                    E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
+            _phi_left_mult(E, Phi, tmp, n)
         if ctr[0] > max_events:
             return STATUS_TOO_MANY, n_ev, n_seg, t, H
 
