@@ -92,3 +92,16 @@ def test_discontinuous_rom_at_omega_20_exact_and_scipy_filippov_agree():
     np.testing.assert_allclose(a.z_end, b.z_end, rtol=1e-8, atol=1e-12)
     stop = simulate(rt, (0.0, 4 * T), None, n_samples=5, sliding="stop")
     assert stop.status == 1 and stop.t_end == pytest.approx(a.sliding_intervals[0][0], abs=1e-12)
+
+
+def test_lift_by_region_needs_no_copy_of_the_lift_per_sample():
+    # y = L_r z + K_r φ row by row, grouped by region (a 400-state chain with 2000 samples used to
+    # copy a 400×400 lift per sample: 2.8 GB); equal to the per-row product
+    rt = build_model(bilinear_damping(eps=0.1), "max").runtime(0.9)
+    rng = np.random.default_rng(1)
+    z = rng.normal(size=(50, rt.n_states))
+    t = rng.uniform(0, 10, size=50)
+    regions = rng.integers(0, rt.n_regions, size=50)
+    ph = rt.phi(t)
+    want = np.array([rt.L[r] @ zz + rt.K[r] @ pp for r, zz, pp in zip(regions, z, ph)])
+    np.testing.assert_allclose(rt.lift_in(regions, z, ph), want, rtol=1e-14, atol=1e-14)

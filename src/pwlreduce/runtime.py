@@ -163,7 +163,29 @@ class PWAModel:
         ph = self.phi(t)
         if z.ndim == 1:
             return self.L[r] @ z + self.K[r] @ ph
-        return np.einsum("tab,tb->ta", self.L[r], z) + np.einsum("tab,tb->ta", self.K[r], ph)
+        return self.lift_in(r, z, ph)
+
+    def lift_in(self, regions, z, phi) -> np.ndarray:
+        """L_r z + K_r φ row by row, each row in its own region, without a copy of L per row.
+
+        Parameters
+        ----------
+        regions : ndarray of int, shape (n_t,)
+        z : ndarray, shape (n_t, n)
+        phi : ndarray, shape (n_t, 1 + 2K)
+
+        Returns
+        -------
+        ndarray, shape (n_t, n_out)
+        """
+        regions = np.asarray(regions)
+        z = np.asarray(z, dtype=float)
+        phi = np.asarray(phi, dtype=float).reshape(len(z), self.n_basis)
+        out = np.empty((len(z), len(self.output_names)))
+        for r in np.unique(regions):
+            sel = regions == r
+            out[sel] = z[sel] @ self.L[r].T + phi[sel] @ self.K[r].T
+        return out
 
     def augmented(self, r: int) -> np.ndarray:
         """Autonomous form d/dt (z, φ) = [[M_r, N_r], [0, ΩΛ]] (z, φ), shape (n + nb, n + nb)."""

@@ -117,7 +117,7 @@ def simulate(
         ts, zs, rs = run.t, run.z, run.region
     ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
     if len(ts):
-        y = np.einsum("tab,tb->ta", rt.L[rs], zs) + np.einsum("tab,tb->ta", rt.K[rs], ph)
+        y = rt.lift_in(rs, zs, ph)
     else:
         y = np.zeros((0, len(rt.output_names)))
     return Trajectory.from_run(rt, run, (ts, zs, rs, y), strategy.name)

@@ -488,7 +488,7 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
             sel = sel[: len(tt)]
             Z[sel], Rg[sel] = zz, rr
             phi = rt.phi(tt).reshape(len(tt), rt.n_basis)
-            Y[sel] = np.einsum("tab,tb->ta", rt.L[rr], zz) + np.einsum("tab,tb->ta", rt.K[rr], phi)
+            Y[sel] = rt.lift_in(rr, zz, phi)
             continue
         sm = ph.sm
         if ph.kind == "slide":

@@ -285,7 +285,7 @@ class _Driver:
             else:
                 rr = np.full(len(ts), region, dtype=np.int64)
             ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
-            self.out_y[sel] = np.einsum("tab,tb->ta", rt.L[rr], zz) + np.einsum("tab,tb->ta", rt.K[rr], ph)
+            self.out_y[sel] = rt.lift_in(rr, zz, ph)
             self.out_r[sel] = rr
         else:
             zz = _onto_surface(rt, j, zz, ts)
