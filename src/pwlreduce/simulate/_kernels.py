@@ -749,6 +749,10 @@ def propagate(
             stats[0] += 1
             unresolved = False
             across = -1
+            # the longest step the order-2 certificates allow from here (a proposal for the next
+            # step, verified there): once a fast transient has decayed it is far beyond 2H, so the
+            # march does not double its way up from the fast time scale (cost flat as ε → 0)
+            h_clear = np.inf
             for j in range(m):
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
                 nu1 = noise_rtol * B[j, 1]
@@ -758,6 +762,8 @@ def propagate(
                     across = j
                 elif c == CLS_UNRESOLVED:
                     unresolved = True
+                elif not ladder:
+                    h_clear = min(h_clear, _clear_step(sigma[j], D[j, 0], D[j, 1], nu, B[j, 2]))
             if across >= 0:
                 code = 1
                 jev = across
@@ -931,7 +937,7 @@ def propagate(
                     at_lim = True
                     H = Hfree
                     continue
-                H = 2.0 * H
+                H = max(2.0 * H, 0.5 * (h_clear - H)) if h_clear < np.inf else 2.0 * H
         # ---- end of segment at τ ----
         if code == 0:
             tau_ev = t_stop - ta
