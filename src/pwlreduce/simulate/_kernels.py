@@ -794,6 +794,8 @@ def propagate(
                     clsw[q] = c
                     if c == CLS_UNRESOLVED:
                         unresolved = True
+                    elif not ladder:
+                        h_clear = min(h_clear, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
             if unresolved and H > hmin:
                 stats[1] += 1
                 Hn = 0.25 * H
