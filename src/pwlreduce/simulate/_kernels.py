@@ -753,6 +753,8 @@ def propagate(
             # step, verified there): once a fast transient has decayed it is far beyond 2H, so the
             # march does not double its way up from the fast time scale (cost flat as ε → 0)
             h_clear = np.inf
+            # only worth its cost where the march is far below the forcing's time scale
+            propose = not ladder and H * omega < 0.01
             for j in range(m):
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
                 nu1 = noise_rtol * B[j, 1]
@@ -762,7 +764,7 @@ def propagate(
                     across = j
                 elif c == CLS_UNRESOLVED:
                     unresolved = True
-                elif not ladder:
+                elif propose:
                     h_clear = min(h_clear, _clear_step(sigma[j], D[j, 0], D[j, 1], nu, B[j, 2]))
             if across >= 0:
                 code = 1
@@ -794,7 +796,7 @@ def propagate(
                     clsw[q] = c
                     if c == CLS_UNRESOLVED:
                         unresolved = True
-                    elif not ladder:
+                    elif propose:
                         h_clear = min(h_clear, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
             if unresolved and H > hmin:
                 stats[1] += 1
