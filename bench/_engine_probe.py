@@ -24,7 +24,6 @@ import time
 import traceback
 
 import numpy as np
-
 from _timing import best_of
 
 MODELS = (("stiffness-full", "bilinear_stiffness", "full"), ("stiffness-max", "bilinear_stiffness", "max"),
@@ -72,7 +71,8 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
         out["flow"] = best_of(lambda: fl(rt, z0, 0.0, N_PERIODS * T), 5)
 
     def sweep():
-        from pwlreduce.frc import SweepOptions, parse_grid, sweep as sw
+        from pwlreduce.frc import SweepOptions, parse_grid
+        from pwlreduce.frc import sweep as sw
 
         grid = parse_grid(GRID)
         opt = SweepOptions(periods=60, record=4)
@@ -102,7 +102,8 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
             out["lsoda_64"] = time.perf_counter() - t0
 
         def lsoda_sweep():
-            from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep as sw
+            from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid
+            from pwlreduce.frc import sweep as sw
 
             grid = parse_grid(GRID)
             opt = SweepOptions(periods=60, record=4)

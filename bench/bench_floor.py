@@ -79,7 +79,6 @@ def _s(r, j, tau, t, w, lam, C, Gs, omega, nh):
 @njit(cache=True)
 def _state(r, tau, t, w, lam, V, P, omega, nh, out):
     n = out.shape[0]
-    nb = P.shape[2]
     for i in range(n):
         acc = P[r, i, 0]
         for h in range(1, nh + 1):

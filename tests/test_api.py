@@ -21,8 +21,8 @@ def _parameters(obj) -> set[str]:
 
 
 def test_no_public_name_is_shadowed_by_a_submodule():
-    import pwlreduce.simulate  # noqa: F401  (binds the submodules on the package)
     import pwlreduce.continuation  # noqa: F401
+    import pwlreduce.simulate  # noqa: F401  (binds the submodules on the package)
 
     for name in pr.__all__:
         assert not inspect.ismodule(getattr(pr, name)), name
@@ -45,3 +45,30 @@ def test_the_integrator_is_called_method_everywhere(name):
 def test_the_frc_algorithm_is_not_called_method():
     assert "algorithm" in _parameters(pr.compute_frc)
     assert "method" not in _parameters(pr.compute_frc)
+
+
+@pytest.mark.parametrize(
+    "package, parts",
+    [
+        ("pwlreduce.chain", ("numeric", "symbolic")),
+        ("pwlreduce.convergence", ("result", "lmi", "certificates", "sdp")),
+        ("pwlreduce.symbolic", ("symbols", "system", "manifolds")),
+    ],
+)
+def test_a_split_package_exports_exactly_its_submodules_names(package, parts):
+    # the package lists its names literally (so that linters and type checkers can read them);
+    # the list must stay the union of the submodules' own lists, each name bound on the package
+    import importlib
+
+    pkg = importlib.import_module(package)
+    names = [n for part in parts for n in importlib.import_module(f"{package}.{part}").__all__]
+    assert sorted(pkg.__all__) == sorted(names)
+    assert len(set(pkg.__all__)) == len(pkg.__all__)
+    for name in pkg.__all__:
+        assert getattr(pkg, name) is getattr(importlib.import_module(f"{package}.{_home(package, parts, name)}"), name)
+
+
+def _home(package, parts, name):
+    import importlib
+
+    return next(p for p in parts if name in importlib.import_module(f"{package}.{p}").__all__)

@@ -78,7 +78,6 @@ def test_scaled_equations_equal_the_physical_second_order_model(structure):
     P = chain_physical(**structure, **p)
     lay = P["layout"]
     N, Nf = lay.n_slow, lay.n_fast
-    s = lay.n_slow_states
     for _ in range(6):
         z = RNG.normal(size=lay.n_states)
         t = float(RNG.uniform(0, 10))

@@ -8,14 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from systems import quarter_car_blocks
 
 from pwlreduce import CPWLSystem, Forcing, ParameterError, RepellingManifoldWarning
 from pwlreduce.checks import JUMP_RTOL, ROM_VARIANTS, check_model, check_system, field_jumps, format_report
 from pwlreduce.cli import main
 from pwlreduce.reduce import build_model
 from pwlreduce.runtime import PWAModel
-
-from systems import quarter_car_blocks
 
 try:
     from pwlreduce.models import bilinear_damping, bilinear_stiffness

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from pwlreduce.cli import main
-from pwlreduce.reduce import RULES, a_priori_rules, reduce
 from pwlreduce.models import bilinear_stiffness
+from pwlreduce.reduce import RULES, a_priori_rules, reduce
 
 
 def run(capsys, *argv):

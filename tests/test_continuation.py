@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from systems import quarter_car_blocks
+from test_periodic import linear_system
 
 from pwlreduce import CPWLSystem, Forcing, ParameterError
 from pwlreduce.continuation import ContinuationOptions, ContinuationResult, continuation
@@ -10,9 +12,6 @@ from pwlreduce.frc import SweepOptions, parse_grid, sweep, write_frc
 from pwlreduce.models import bilinear_stiffness
 from pwlreduce.periodic import shoot
 from pwlreduce.reduce import build_model
-
-from systems import quarter_car_blocks
-from test_periodic import linear_system
 
 
 @pytest.fixture(scope="module")
@@ -181,8 +180,8 @@ def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
 
 
 def test_test_functions_classify_the_bifurcations():
-    from pwlreduce.continuation import _Continuer
     from pwlreduce._util import ProgressBar
+    from pwlreduce.continuation import _Continuer
 
     c = _Continuer(None, 0.5, 2.0, None, ContinuationOptions(), ProgressBar(None, "", enabled=False))
     r = 0.95

@@ -13,6 +13,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import DimensionError, NonFiniteError, ParameterError
 from pwlreduce.convergence import (
@@ -24,8 +25,6 @@ from pwlreduce.convergence import (
     model_matrices,
 )
 from pwlreduce.reduce import build_model
-
-from systems import quarter_car_blocks, random_continuous_system
 
 try:
     from pwlreduce.models import bilinear_damping, bilinear_stiffness

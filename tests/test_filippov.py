@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from test_simulate_support import pwa
 
 from pwlreduce.errors import ParameterError, TooManyEventsError
 from pwlreduce.models import bilinear_damping
 from pwlreduce.reduce import build_model, reduce
 from pwlreduce.simulate import Scipy, filippov_flow, simulate
 from pwlreduce.simulate.filippov import sliding_model
-from test_simulate_support import pwa
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 W = 0.94

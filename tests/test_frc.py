@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import xarray as xr
+from systems import quarter_car_blocks
 
 from pwlreduce import ParameterError
 from pwlreduce.cli import main
@@ -19,8 +20,6 @@ from pwlreduce.frc import (
 )
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.reduce import build_model
-
-from systems import quarter_car_blocks
 
 VARIANTS = ["full", "critical", "discontinuous", "min", "max"]
 

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import ParameterError
 from pwlreduce.manifolds import (
@@ -8,8 +9,6 @@ from pwlreduce.manifolds import (
     slow_manifold,
     slow_manifold_terms,
 )
-
-from systems import quarter_car_blocks, random_continuous_system
 
 
 @pytest.mark.parametrize("side,c", [("plus", 0.1), ("minus", 0.5)])

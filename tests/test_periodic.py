@@ -1,11 +1,10 @@
 """Exact period maps, monodromy matrices, shooting and Floquet multipliers (pwlreduce.periodic)."""
 
 import numpy as np
-
-from pwlreduce.simulate import Exact
 import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
+from systems import random_continuous_system
 
 from pwlreduce import CPWLSystem, InitialStateError, ParameterError
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
@@ -17,8 +16,7 @@ from pwlreduce.periodic import (
     shoot,
 )
 from pwlreduce.reduce import build_model
-
-from systems import random_continuous_system
+from pwlreduce.simulate import Exact
 
 
 def linear_system(seed=0, eps=0.05, n_slow=2, n_fast=2, n_harmonics=1):

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
+from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import ParameterError
 from pwlreduce.manifolds import slow_manifold
 from pwlreduce.reduce import build_model, full_model, reduce
-
-from systems import quarter_car_blocks, random_continuous_system
 
 
 def field_jump_on_surfaces(rt, rng, n_points=100):

@@ -5,6 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
+from test_filippov import relay
 
 from pwlreduce.errors import ParameterError, SlowFastWarning
 from pwlreduce.frc import ScipySweep, SweepOptions, sweep
@@ -12,7 +13,6 @@ from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.reduce import build_model
 from pwlreduce.simulate import Scipy, simulate
 from pwlreduce.simulate.reference import run_reference
-from test_filippov import relay
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 

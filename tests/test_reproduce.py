@@ -17,9 +17,11 @@ from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.reproduce import (
     EXTRA_FIGURES,
     FIGURES,
+    STEPS,
     VERDICTS,
     Claim,
     Settings,
+    step_names,
     verdict_at_least,
     verdict_at_most,
     verdict_close,
@@ -27,7 +29,6 @@ from pwlreduce.reproduce import (
     verdict_equal,
     verdict_shift,
 )
-from pwlreduce.reproduce import STEPS, step_names
 from pwlreduce.reproduce._common import non_feedback_rules
 from pwlreduce.reproduce.runner import _plan
 

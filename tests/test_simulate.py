@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
 from pwlreduce.errors import InitialStateError, ParameterError, TimeSpanError, TooManyEventsError
 from pwlreduce.simulate import EVENT_KINDS, Event, Exact, Scipy, Trajectory, flow, simulate
-from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
 
 # -- closed forms ---------------------------------------------------------------------------------

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 from scipy.optimize import brentq
+from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
 from pwlreduce.errors import ParameterError
 from pwlreduce.simulate import Exact, FlowResult, Scipy, flow, saltation_matrix, simulate
 from pwlreduce.simulate._regions import region_data
-from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 
@@ -153,7 +153,8 @@ def test_resonant_forcing_uses_the_fallback():
     tr = simulate(rt, (0, 15), None, t_eval=t)
     np.testing.assert_allclose(tr.z[:, 0], t * np.sin(t) / 2, atol=1e-11)
     np.testing.assert_allclose(tr.z[:, 1], (np.sin(t) + t * np.cos(t)) / 2, atol=1e-11)
-    f = lambda tt: tt * np.sin(tt) / 2 - 1.0
+    def f(tt):
+        return tt * np.sin(tt) / 2 - 1.0
     grid = np.linspace(0.01, 15, 3000)
     fg = f(grid)
     idx = np.flatnonzero(np.sign(fg[:-1]) != np.sign(fg[1:]))

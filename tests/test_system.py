@@ -2,7 +2,9 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
+from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import (
     ContinuityError,
@@ -17,8 +19,6 @@ from pwlreduce import (
     SwitchingNormalError,
 )
 from pwlreduce.manifolds import critical_continuity_gap
-
-from systems import quarter_car_blocks, random_continuous_system
 
 A = np.array([[0.0, 1.0], [-1.0, 0.0]])
 B = np.array([[0.0, 0.0], [0.0, -0.1]])

@@ -40,7 +40,7 @@ _LAZY = {
     "run_study": "studies",
 }
 
-__all__ = ["__version__", *_LAZY, *_errors_all]
+__all__ = ["__version__", *_LAZY, *_errors_all]  # noqa: F405  (__version__: served by __getattr__)
 
 
 def _version() -> str:

@@ -18,8 +18,9 @@ sympy is imported only for system files and symbolic forms.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
 from ._util import VARIANTS
 from .errors import ParameterError

@@ -23,7 +23,8 @@ Top-level keys read by users' scripts (keep them): ``continuous`` (bool, the ful
 from __future__ import annotations
 
 import warnings
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

@@ -117,12 +117,12 @@ class Forcing:
 
     # -- constructors -------------------------------------------------------------------------
     @classmethod
-    def zero(cls, n_states: int, n_harmonics: int = 1) -> "Forcing":
+    def zero(cls, n_states: int, n_harmonics: int = 1) -> Forcing:
         """No forcing."""
         return cls(np.zeros((1, 1, n_states, basis_size(n_harmonics))))
 
     @classmethod
-    def from_terms(cls, n_states: int, terms: dict, n_harmonics: int | None = None) -> "Forcing":
+    def from_terms(cls, n_states: int, terms: dict, n_harmonics: int | None = None) -> Forcing:
         """Build a forcing from a dict of terms.
 
         Parameters
@@ -193,7 +193,7 @@ class Forcing:
         po = float(omega) ** np.arange(self.coef.shape[1])
         return np.einsum("i,j,ijab->ab", pe, po, self.coef)
 
-    def with_harmonics(self, n_harmonics: int) -> "Forcing":
+    def with_harmonics(self, n_harmonics: int) -> Forcing:
         """The same forcing in a basis with more harmonics (zero-padded)."""
         if n_harmonics < self.n_harmonics:
             raise ParameterError("Forcing.with_harmonics: cannot drop harmonics")
@@ -201,7 +201,7 @@ class Forcing:
         c[..., : self.n_basis] = self.coef
         return Forcing(c)
 
-    def transformed(self, S_coef: list[np.ndarray]) -> "Forcing":
+    def transformed(self, S_coef: list[np.ndarray]) -> Forcing:
         """Forcing premultiplied by the ε-polynomial matrix Σ ε^i S_i (used by coordinate changes)."""
         n_eps = len(S_coef) + self.coef.shape[0] - 1
         n_new = S_coef[0].shape[0]

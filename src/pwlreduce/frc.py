@@ -29,18 +29,27 @@ dimensions ``omega`` and ``state``, :func:`stack_frcs` stacks several along ``va
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from . import _util
 from ._util import FRC_METHODS, progress_bar, single_blas
-from .errors import ParameterError
 from .continuation import continuation
-from .frc_io import (frc_error, model_attrs, read_frc, result_column, stack_frcs, to_dataset, to_xarray, write_error,
-                     write_frc)
+from .errors import ParameterError
+from .frc_io import (
+    frc_error,
+    model_attrs,
+    read_frc,
+    result_column,
+    stack_frcs,
+    to_dataset,
+    to_xarray,
+    write_error,
+    write_frc,
+)
 from .periodic import PeriodMap, check_events_per_period
 from .simulate.reference import run_reference
 from .simulate.strategies import Exact, ScipySweep

@@ -94,7 +94,7 @@ def _region_terms(system: CPWLSystem, side: str, omega: float, k: int):
 
 #: Ω-independent parts of the slow manifolds (the blocks' ε-coefficients, the LU of D0 and the H
 #: series), per system: a frequency sweep of a ROM computes them once
-_H_SERIES: "weakref.WeakKeyDictionary[CPWLSystem, dict]" = weakref.WeakKeyDictionary()
+_H_SERIES: weakref.WeakKeyDictionary[CPWLSystem, dict] = weakref.WeakKeyDictionary()
 
 
 def _h_series(system: CPWLSystem, side: str, order: int):

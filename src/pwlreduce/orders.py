@@ -9,7 +9,7 @@ error stops falling once the matching at the kink, not the order, dominates.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from ._util import single_blas  # re-exported (it was defined here)
+from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from .runtime import PWAModel
 from .simulate.exact import run_exact
 from .simulate.filippov import run_filippov
@@ -167,7 +167,7 @@ class PeriodMap:
         self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
 
     @classmethod
-    def of(cls, rt: PWAModel, method: Exact | None = None) -> "PeriodMap":
+    def of(cls, rt: PWAModel, method: Exact | None = None) -> PeriodMap:
         """The period map of ``rt`` (its compiled data is cached by the engine)."""
         return cls(rt, method)
 
@@ -406,7 +406,7 @@ def newton_fixed_point(pm: PeriodMap, z, k: int, tol: float, max_iter: int) -> t
     """
     z = np.array(z, dtype=float)
     n = z.size
-    I = np.eye(n)
+    eye = np.eye(n)
     res = pm.run(z, k, jacobian=True)
     F = res.z_end - z
     fn = float(np.max(np.abs(F)))
@@ -414,9 +414,9 @@ def newton_fixed_point(pm: PeriodMap, z, k: int, tol: float, max_iter: int) -> t
         if fn <= tol * max(1.0, float(np.max(np.abs(z)))):
             return z, fn, it - 1, True
         try:
-            dz = np.linalg.solve(res.Phi - I, -F)
+            dz = np.linalg.solve(res.Phi - eye, -F)
         except np.linalg.LinAlgError:
-            dz = np.linalg.lstsq(res.Phi - I, -F, rcond=None)[0]
+            dz = np.linalg.lstsq(res.Phi - eye, -F, rcond=None)[0]
         lam = 1.0
         for _ in range(12):
             zt = z + lam * dz

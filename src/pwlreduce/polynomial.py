@@ -60,11 +60,11 @@ class EpsPoly:
             return np.array(self.coef[k])
         return np.zeros(self.shape)
 
-    def block(self, rows: slice, cols: slice) -> "EpsPoly":
+    def block(self, rows: slice, cols: slice) -> EpsPoly:
         """A sub-block of every coefficient."""
         return EpsPoly(self.coef[:, rows, cols])
 
-    def premultiply(self, S_coef: list[np.ndarray]) -> "EpsPoly":
+    def premultiply(self, S_coef: list[np.ndarray]) -> EpsPoly:
         """(Σ ε^i S_i) · self."""
         c = np.zeros((len(S_coef) + self.degree, S_coef[0].shape[0], self.shape[1]))
         for i, S in enumerate(S_coef):
@@ -72,11 +72,11 @@ class EpsPoly:
                 c[i + j] += S @ self.coef[j]
         return EpsPoly(c)
 
-    def postmultiply(self, T: np.ndarray) -> "EpsPoly":
+    def postmultiply(self, T: np.ndarray) -> EpsPoly:
         """self · T for a constant matrix T."""
         return EpsPoly(self.coef @ T)
 
-    def __sub__(self, other: "EpsPoly") -> "EpsPoly":
+    def __sub__(self, other: EpsPoly) -> EpsPoly:
         n = max(self.coef.shape[0], other.coef.shape[0])
         return EpsPoly(np.stack([self.term(k) - other.term(k) for k in range(n)]))
 

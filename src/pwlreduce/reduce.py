@@ -18,9 +18,9 @@ Three constructions, each evaluated in the normal form of Eq. (24) (switching on
 from __future__ import annotations
 
 import itertools
-from collections import OrderedDict
 import re
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -293,7 +293,7 @@ class ReducedModel:
             return self._runtime[omega]
         nf = self.normal_form
         sysn = nf.system
-        s, f, n = sysn.n_slow, sysn.n_fast, sysn.n_states
+        s = sysn.n_slow
         h = self.manifolds(omega)
         surfaces, decide, _ = self._structure(omega, h)
         m = len(surfaces)
@@ -359,7 +359,7 @@ class ReducedModel:
     def subsystem_table(self, omega: float = 1.0) -> SubsystemTable:
         """The linear subsystems (Tables 1 and 2 of the paper) as data; ``str()`` prints them."""
         sysn = self.normal_form.system
-        s, f = sysn.n_slow, sysn.n_fast
+        f = sysn.n_fast
         nf = self.normal_form
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
         # "h_s1+" for the default names y1, y2, …; "h_s,q+" for a fast state named q

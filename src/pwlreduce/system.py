@@ -16,9 +16,9 @@ power of ε: the two regions may only differ "along the switching column" (Appen
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -142,7 +142,7 @@ class CPWLSystem:
         eps: float,
         forcing: Forcing | None = None,
         **kwargs,
-    ) -> "CPWLSystem":
+    ) -> CPWLSystem:
         """Build from the blocks of Eq. (27).
 
         Parameters
@@ -211,7 +211,7 @@ class CPWLSystem:
         eps: float,
         forcing: Forcing | None = None,
         **kwargs,
-    ) -> "CPWLSystem":
+    ) -> CPWLSystem:
         """Build from full-state matrices per region and the lists of slow and fast indices.
 
         Parameters
@@ -283,7 +283,7 @@ class CPWLSystem:
         s = self.n_slow
         return M[:s, :s], M[:s, s:], M[s:, :s], M[s:, s:]
 
-    def with_eps(self, eps: float) -> "CPWLSystem":
+    def with_eps(self, eps: float) -> CPWLSystem:
         """The same system at another ε."""
         return CPWLSystem(
             self.n_slow, self.K_plus, self.K_minus, self.forcing, self.normal, eps, self.state_names, dict(self.params), self.name
@@ -383,7 +383,7 @@ class CPWLSystem:
         return all(np.all(self.fast_eigenvalues(side).real < 0) for side in SIDES)
 
     # -- normal form (Eq. 24) -----------------------------------------------------------------
-    def normal_form(self) -> "NormalForm":
+    def normal_form(self) -> NormalForm:
         """Coordinates in which the switching is on one fast state or on slow states only (Eq. 24).
 
         When the normal has fast components, the fast state p with the largest |n_y| is replaced by

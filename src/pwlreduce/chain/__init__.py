@@ -49,10 +49,8 @@ Modules: :mod:`~pwlreduce.chain.numeric` (parameters, layout, the numeric system
 physical matrices) and :mod:`~pwlreduce.chain.symbolic` (the sympy system and the system file).
 """
 
-from . import numeric, symbolic
 from .numeric import (
     CHAIN_DEFAULTS,
-    CHAIN_EPS,  # not in __all__; imported by pwlreduce.models
     CHAIN_PARAMETERS,
     NONLINEARITIES,
     ChainLayout,
@@ -63,7 +61,21 @@ from .numeric import (
     chain_parameters,
     chain_physical,
 )
+from .numeric import CHAIN_EPS as CHAIN_EPS  # not in __all__; imported by pwlreduce.models
 from .symbolic import chain_symbolic, chain_toml
 
-#: the public names, as before the split (each submodule lists its own)
-__all__ = [*numeric.__all__, *symbolic.__all__]
+#: the public names: those of ``numeric.__all__`` and ``symbolic.__all__`` (tests/test_api.py)
+__all__ = [
+    "NONLINEARITIES",
+    "CHAIN_DEFAULTS",
+    "CHAIN_PARAMETERS",
+    "ChainParameters",
+    "ChainLayout",
+    "chain",
+    "chain_from_values",
+    "chain_parameters",
+    "chain_layout",
+    "chain_physical",
+    "chain_symbolic",
+    "chain_toml",
+]

@@ -7,8 +7,9 @@ The blocks are assembled as numpy Îµ-polynomials by one vectorised routine, O(nÂ
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -7,8 +7,9 @@ numbers or symbols); the numeric system uses the vectorised assembly of
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

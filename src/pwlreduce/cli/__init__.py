@@ -42,7 +42,7 @@ import argparse
 import os
 import sys
 import warnings
-from typing import Callable
+from collections.abc import Callable
 
 from .._util import single_blas
 from ..errors import PwlReduceError

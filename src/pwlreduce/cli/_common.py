@@ -12,7 +12,7 @@ import json
 import os
 import re
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 from .._util import atomic_write, check_writable, integer, positive_float
 from ..catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ._common import _PARSER_KW, _common_model_args, _load_system, _model_epilog
 
+
 # -- check (pwlreduce.checks) -----------------------------------------------------------------
 def _add_check(subparsers) -> None:
     from ..checks import add_check_command

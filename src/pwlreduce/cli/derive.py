@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .._util import deadline
 from ..errors import WorkLimitError
 from ._common import (
@@ -15,6 +17,9 @@ from ._common import (
     _print_json,
     _set_values,
 )
+
+if TYPE_CHECKING:  # sympy is imported by the commands that use it, not at start-up
+    import sympy
 
 #: bounds on the symbolic work (sympy's cost grows about 2–4× per order: order 8 of
 #: bilinear-damping takes ~20 s, order 7 of bilinear-stiffness ~60 s, the 80-state chain minutes)

@@ -7,6 +7,7 @@ import os
 from ..errors import ParameterError
 from ._common import _PARSER_KW, _Outputs
 
+
 # -- error (pwlreduce.frc_io) -------------------------------------------------------------------
 def _add_error(subparsers) -> None:
     """``pwlreduce error``: the relative amplitude error E(Ω) of Eq. (60) between two FRC files."""

@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import os
-
 import sys
 
 from .._util import FRC_METHODS, check_memory
 from ..errors import ParameterError, WorkLimitError
-from ._common import (PROG, VARIANT_HELP, _PARSER_KW, _common_model_args, _integer, _load_system, _model_epilog,
-                      _Outputs, _variant, _variant_lines)
+from ._common import (
+    _PARSER_KW,
+    PROG,
+    VARIANT_HELP,
+    _common_model_args,
+    _integer,
+    _load_system,
+    _model_epilog,
+    _Outputs,
+    _variant,
+    _variant_lines,
+)
 
 #: sweeps: forcing periods (frequencies × (--periods + --record)) refused without --force
 #: (~20 µs a period for the paper's models on one core: 2e7 periods are several minutes)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ._common import _PARSER_KW
 
+
 # -- reproduce (pwlreduce.reproduce) -------------------------------------
 def _add_reproduce(subparsers) -> None:
     """``pwlreduce reproduce``: every computed figure of the paper, its data and the claims report."""

@@ -6,8 +6,18 @@ import argparse
 
 from .._util import check_memory
 from ..errors import ParameterError
-from ._common import (VARIANT_HELP, _PARSER_KW, _Outputs, _common_model_args, _integer, _load_system, _model_epilog,
-                      _positive_float, _variant, _variant_lines)
+from ._common import (
+    _PARSER_KW,
+    VARIANT_HELP,
+    _common_model_args,
+    _integer,
+    _load_system,
+    _model_epilog,
+    _Outputs,
+    _positive_float,
+    _variant,
+    _variant_lines,
+)
 
 # -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
 #: event kinds written to --events (grazings and repulsive departures are left out)

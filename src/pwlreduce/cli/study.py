@@ -10,6 +10,7 @@ import warnings
 from ..errors import ParameterError
 from ._common import _PARSER_KW, _common_model_args, _integer, _model_choice, _model_epilog, _one_line, _set_values
 
+
 # -- study (pwlreduce.studies) ------------------------------------------------------------------
 def _grid_axis(text: str):
     from ..studies import parse_grid

@@ -42,9 +42,16 @@ Package layout
 * ``_api`` — :func:`continuation` itself.
 """
 
-from ._api import _assemble, _initial_orbit, continuation  # the private names: importable as before
-from ._continuer import _Continuer, _Point, _Problem
-from .options import ContinuationOptions, _int, _pos
+# the private names: importable as before (the `as` marks them as deliberate re-exports)
+from ._api import _assemble as _assemble
+from ._api import _initial_orbit as _initial_orbit
+from ._api import continuation
+from ._continuer import _Continuer as _Continuer
+from ._continuer import _Point as _Point
+from ._continuer import _Problem as _Problem
+from .options import ContinuationOptions
+from .options import _int as _int
+from .options import _pos as _pos
 from .result import SPECIAL_KINDS, BranchInfo, ContinuationResult, SpecialPoint
 
 __all__ = [

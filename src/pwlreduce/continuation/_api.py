@@ -9,8 +9,8 @@ import warnings
 
 import numpy as np
 
-from ..errors import ConvergenceError, ParameterError
 from .._util import progress_bar, single_blas
+from ..errors import ConvergenceError, ParameterError
 from ..frc_io import model_attrs
 from ..periodic import PeriodMap, ShootingOptions, shoot
 from ._continuer import _Continuer, _Point

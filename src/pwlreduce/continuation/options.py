@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-
 from .._util import integer as _int
 from .._util import number_in as _pos
 from ..errors import ParameterError

@@ -32,9 +32,8 @@ Package layout
 * :mod:`~pwlreduce.convergence.result` — :class:`ConvergenceResult`.
 """
 
-from . import certificates, lmi, result, sdp
-from .certificates import (  # DISTINCT_RTOL: not in __all__, importable as before
-    DISTINCT_RTOL,
+from .certificates import DISTINCT_RTOL as DISTINCT_RTOL  # not in __all__, importable as before
+from .certificates import (
     PAIR_RTOL,
     distinct_matrices,
     dual_value,
@@ -55,5 +54,22 @@ from .lmi import (
 from .result import ConvergenceResult
 from .sdp import SDP_SOLVERS
 
-#: the public names, as before the split (each submodule lists its own)
-__all__ = [*result.__all__, *lmi.__all__, *certificates.__all__, *sdp.__all__]
+#: the public names: those of the submodules' ``__all__`` (tests/test_api.py)
+__all__ = [
+    "ConvergenceResult",
+    "common_lyapunov",
+    "check_convergence",
+    "model_matrices",
+    "MARGIN_RTOL",
+    "ROUNDOFF_FACTOR",
+    "DUAL_FACTOR",
+    "INFEASIBLE_COND",
+    "INFEASIBLE_RTOL",
+    "DEFAULT_KAPPA",
+    "distinct_matrices",
+    "lyapunov_decay_rate",
+    "dual_value",
+    "pair_certificate",
+    "PAIR_RTOL",
+    "SDP_SOLVERS",
+]

@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -109,8 +109,8 @@ def dual_value(matrices, Z: Sequence[np.ndarray], level: float = 0.0) -> float:
     A = _as_matrices(matrices)
     if len(Z) != A.shape[0]:
         raise DimensionError(f"argument 'Z' must hold {A.shape[0]} matrices, one per region, got {len(Z)}")
-    I = np.eye(A.shape[1])
-    S = sum((Ai + level * I) @ np.asarray(Zi, float) + np.asarray(Zi, float) @ (Ai + level * I).T for Ai, Zi in zip(A, Z))
+    eye = np.eye(A.shape[1])
+    S = sum((Ai + level * eye) @ np.asarray(Zi, float) + np.asarray(Zi, float) @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))
     return float(np.min(np.linalg.eigvalsh(0.5 * (S + S.T))))
 
 

@@ -72,7 +72,7 @@ class _Primal:
         import cvxpy as cp
 
         n = A.shape[1]
-        I = np.eye(n)
+        eye = np.eye(n)
         W = weight
         self.P = cp.Variable((n, n), symmetric=True)
         self.t = cp.Variable()
@@ -81,11 +81,11 @@ class _Primal:
         # satisfies this (so no certificate is lost), P is of the same magnitude as t (which the
         # interior-point solvers need), and P cannot shrink towards 0 when α is infeasible, so t(α)
         # grows at the same scale on both sides of the optimum (for the regula falsi)
-        cons = [self.P >> I / kappa, self.P << I, cp.trace(self.P) >= 1.0]
+        cons = [self.P >> eye / kappa, self.P << eye, cp.trace(self.P) >= 1.0]
         for Ai in A:
             S = Ai.T @ self.P + self.P @ Ai
             X = W @ (0.5 * (S + S.T) + 2 * self.alpha * self.P) @ W.T
-            cons.append(0.5 * (X + X.T) << self.t * I)
+            cons.append(0.5 * (X + X.T) << self.t * eye)
         self.problem = cp.Problem(cp.Minimize(self.t), cons)
 
     def solve(self, alpha: float, solvers: list[str]):
@@ -120,11 +120,11 @@ def _solve_dual(A: np.ndarray, solvers: list[str], level: float = 0.0):
     import cvxpy as cp
 
     R, n, _ = A.shape
-    I = np.eye(n)
+    eye = np.eye(n)
     Z = [cp.Variable((n, n), symmetric=True) for _ in range(R)]
     beta = cp.Variable()
-    S = sum((Ai + level * I) @ Zi + Zi @ (Ai + level * I).T for Ai, Zi in zip(A, Z))
-    cons = [Zi >> 0 for Zi in Z] + [sum(cp.trace(Zi) for Zi in Z) == 1, 0.5 * (S + S.T) >> beta * I, beta <= 1]
+    S = sum((Ai + level * eye) @ Zi + Zi @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))
+    cons = [Zi >> 0 for Zi in Z] + [sum(cp.trace(Zi) for Zi in Z) == 1, 0.5 * (S + S.T) >> beta * eye, beta <= 1]
     prob = cp.Problem(cp.Maximize(beta), cons)
     for name in solvers:
         try:

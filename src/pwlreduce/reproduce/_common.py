@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -115,12 +116,12 @@ class Settings:
     seed: int = 2024
 
     @classmethod
-    def full(cls) -> "Settings":
+    def full(cls) -> Settings:
         """The paper's grids: step 0.01 in Ω, 60 + 4 periods per frequency."""
         return cls()
 
     @classmethod
-    def quick(cls) -> "Settings":
+    def quick(cls) -> Settings:
         """Coarser grids and shorter runs (for the test suite; verdicts indicative only)."""
         return cls(
             mode="quick",
@@ -457,7 +458,7 @@ def add_note(notes: list[str], text: str) -> None:
         notes.append(text)
 
 
-def with_jumps(rt: "PWAModel", jumps: np.ndarray) -> "PWAModel":
+def with_jumps(rt: PWAModel, jumps: np.ndarray) -> PWAModel:
     """The runtime model ``rt`` with its jump-surface flags replaced by ``jumps`` (shape (n_surfaces,))."""
     return dataclasses.replace(rt, jumps=jumps)
 
@@ -493,7 +494,7 @@ class FigureSpec:
     title: str
     caption: Callable[[Any], str]
     paper_caption: str
-    plot: Callable[[Any], "Figure"]
+    plot: Callable[[Any], Figure]
 
 
 def _no_files(data, data_dir: Path) -> dict[str, list[Path]]:

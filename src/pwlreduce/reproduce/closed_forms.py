@@ -70,7 +70,7 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     # -- bilinear damping (Sects. 2, 4) --
     S = data.damping
-    (x1, x2), (y1, y2) = S.slow, S.fast
+    x1, x2 = S.slow
     r = R * sin
     cs = {"plus": c_plus, "minus": c_minus}
     terms = data.damping_terms

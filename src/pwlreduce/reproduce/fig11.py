@@ -193,7 +193,7 @@ def period2_band(omega: np.ndarray, period: np.ndarray, omega_pd: float) -> tupl
 def claims(data: Fig11Data) -> list[Claim]:
     """fig11-super, -main, -sub, -rom-peaks, -error-peak, -onset, -error-size, -critical, -error-order."""
     st, eps, variants, names = data.settings, EPS, VARIANTS, _NAMES
-    sweeps, om, E, pd, windows, peaks, w_b = data.sweeps, data.omega, data.E, data.pd, data.windows, data.peaks, data.w_bilinear
+    om, E, pd, windows, peaks, w_b = data.omega, data.E, data.pd, data.windows, data.peaks, data.w_bilinear
     out: list[Claim] = []
 
     def claim(**kw) -> None:
@@ -243,7 +243,7 @@ def claims(data: Fig11Data) -> list[Claim]:
         paper="small peaks in the errors of the CPWL ROMs at Ω = 2.11 rad/s",
         measured="largest |E(Ω)| in [1.9, 2.4] at Ω = " + ", ".join(
             f"{fmt_g(epk[v], 4)} ({v}, E = {fmt_g(E[v][np.argmin(np.abs(om - epk[v]))], 3)})" for v in epk),
-        how=f"E(Ω) = (u − ũ)/u of Eq. (60) with u = max x1 over the recorded window of the sweeps (pwlreduce.frc.frc_error)",
+        how="E(Ω) = (u − ũ)/u of Eq. (60) with u = max x1 over the recorded window of the sweeps (pwlreduce.frc.frc_error)",
         criterion=f"agrees if both within {FREQ_AGREE} of 2.11, partly if within {FREQ_PARTLY}, else disagrees",
         verdict=max((verdict_close(epk[v], 2.11, FREQ_AGREE, FREQ_PARTLY) for v in epk), key=VERDICTS.index),
         value=epk["min"])

@@ -13,9 +13,9 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 from .._util import atomic_write
 from ._common import EXTRA_FIGURES, VERDICTS

@@ -48,16 +48,16 @@ import json
 import platform
 import time
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
 from .._util import ProgressBar, single_blas
 from ..errors import ParameterError
 from . import closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, structure
-from .report import write_report as _write
 from ._common import FIGURES, Claim, FigureOutput, Reproduction, Settings, Step, StepData, add_note
+from .report import write_report as _write
 
 #: the steps in the order they run (a step's ``needs`` come before it)
 STEPS: tuple[Step, ...] = (

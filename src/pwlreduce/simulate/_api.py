@@ -10,8 +10,8 @@ from ..errors import ParameterError
 from ._common import check_max_events, check_t_eval, check_t_span, check_z0, resolve_model
 from .exact import dense_states, run_exact
 from .filippov import filippov_trajectory
-from .result import Trajectory
 from .reference import run_reference
+from .result import Trajectory
 from .strategies import METHODS, Exact, Scipy
 
 __all__ = ["simulate"]

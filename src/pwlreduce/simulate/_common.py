@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..forcing import basis_at as phi_at  # φ(t) at one time
 from ..errors import InitialStateError, ParameterError, TimeSpanError
+from ..forcing import basis_at as phi_at  # φ(t) at one time
 from ..runtime import PWAModel
 from ._regions import compiled
 from .result import EVENT_KINDS, Event

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import weakref
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, TypeVar
+from typing import TypeVar
 
 import numpy as np
 import scipy.linalg
@@ -41,7 +42,7 @@ MAX_ENTRIES_PER_MODEL = 32
 MAX_EIG_ENTRIES = 1024
 
 _T = TypeVar("_T")
-_STORE: "weakref.WeakKeyDictionary[PWAModel, OrderedDict]" = weakref.WeakKeyDictionary()
+_STORE: weakref.WeakKeyDictionary[PWAModel, OrderedDict] = weakref.WeakKeyDictionary()
 _EIG: OrderedDict = OrderedDict()
 
 

@@ -32,18 +32,17 @@ sliding ODE ż = F(z, t) is integrated by the caller (``solve_ivp`` DOP853 at ti
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-import math
-
 from ..errors import PwlReduceError
 from ..runtime import PWAModel
 from ._common import _departure_sign, pattern_of
-from .result import Event
 from ._regions import compiled
+from .result import Event
 
 __all__ = [
     "SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian",

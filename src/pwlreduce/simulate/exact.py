@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConvergenceError, ParameterError, TooManyEventsError, StateRangeError
+from ..errors import ConvergenceError, ParameterError, StateRangeError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
 from ._common import (

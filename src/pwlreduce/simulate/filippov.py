@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, ParameterError, TooManyEventsError, StateRangeError
+from ..errors import ConvergenceError, ParameterError, StateRangeError, TooManyEventsError
 from ..runtime import PWAModel
 from . import _kernels as K
 from ._common import (
@@ -82,7 +82,7 @@ from ._sliding import (
     sliding_lift,
     sliding_model,
 )
-from .exact import ExactRun, Propagation, raise_for_status, dense_states, unbounded_message
+from .exact import ExactRun, Propagation, dense_states, raise_for_status, unbounded_message
 from .reference import run_reference, step_cap
 from .reference import slide_ivp as _slide_ivp
 from .result import STATUS_MESSAGES, Event, FlowResult, Trajectory

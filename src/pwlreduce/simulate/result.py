@@ -143,7 +143,7 @@ class Trajectory:
     sliding_intervals: tuple[tuple[float, float, int], ...] = ()
 
     @classmethod
-    def from_run(cls, rt, run, samples, method: str, sliding_intervals=()) -> "Trajectory":
+    def from_run(cls, rt, run, samples, method: str, sliding_intervals=()) -> Trajectory:
         """Assemble the trajectory of a finished run.
 
         Parameters

@@ -23,8 +23,8 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Iterator
 from urllib.parse import urlsplit
 
 from ..errors import ParameterError

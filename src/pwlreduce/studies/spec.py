@@ -5,14 +5,14 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from .._util import count_range, step_range
 from ..errors import ParameterError
-
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _EPS_NAMES = ("eps", "epsilon")
@@ -313,7 +313,7 @@ class StudySpec:
         return json.dumps(self.to_dict(), ensure_ascii=False, sort_keys=True)
 
     @classmethod
-    def from_json(cls, text: str) -> "StudySpec":
+    def from_json(cls, text: str) -> StudySpec:
         d = json.loads(text)
         d["grid"] = tuple(GridAxis(a["name"], tuple(a["values"])) for a in d["grid"])
         return cls(**d)

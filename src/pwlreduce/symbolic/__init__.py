@@ -24,12 +24,11 @@ Modules: :mod:`~pwlreduce.symbolic.symbols` (the canonical symbols, parsing and 
 :mod:`~pwlreduce.symbolic.manifolds` (the closed-form manifolds).
 """
 
-from . import manifolds, symbols, system
 from .manifolds import critical_manifold, invariance_residual, slow_manifold_terms
 from .symbols import (
     PARAMETER_SYMBOLS,
-    R,
     Omega,
+    R,
     c,
     c_minus,
     c_plus,
@@ -47,5 +46,28 @@ from .symbols import (
 )
 from .system import SymbolicSystem, to_numeric
 
-#: the public names, as before the split (each submodule lists its own)
-__all__ = [*symbols.__all__, *system.__all__, *manifolds.__all__]
+#: the public names: those of the submodules' ``__all__`` (tests/test_api.py)
+__all__ = [
+    "t",
+    "epsilon",
+    "Omega",
+    "m",
+    "k",
+    "c",
+    "c_plus",
+    "c_minus",
+    "k_plus",
+    "k_minus",
+    "R",
+    "PARAMETER_SYMBOLS",
+    "state_symbols",
+    "parameter_symbol",
+    "parse_expression",
+    "latex",
+    "to_json_strings",
+    "SymbolicSystem",
+    "to_numeric",
+    "critical_manifold",
+    "slow_manifold_terms",
+    "invariance_residual",
+]

@@ -8,8 +8,9 @@ these symbols, or parsed with :func:`parse_expression`, to compare equal.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import sympy
 from sympy.simplify.fu import TR8
@@ -78,7 +79,7 @@ def parameter_symbol(name: str) -> sympy.Symbol:
     return PARAMETER_SYMBOLS.get(name) or sympy.Symbol(name, positive=True)
 
 
-def parse_expression(text: str, system: "SymbolicSystem | None" = None) -> sympy.Expr:
+def parse_expression(text: str, system: SymbolicSystem | None = None) -> sympy.Expr:
     """Parse a printed expression back into the symbols of this module.
 
     ``t``, ``epsilon``, ``Omega``, the names of :data:`PARAMETER_SYMBOLS` and state names

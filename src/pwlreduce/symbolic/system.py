@@ -8,10 +8,10 @@ system.
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import numpy as np
 import sympy
@@ -213,7 +213,7 @@ class SymbolicSystem:
 
     def _check_symbols(self) -> None:
         reserved = set(self.states) | {t, epsilon, Omega}
-        clash = sorted((s.name for s in set(self.params) & reserved))
+        clash = sorted(s.name for s in set(self.params) & reserved)
         if clash:
             raise ParameterError(
                 f"SymbolicSystem: {', '.join(clash)} cannot be a parameter (a state, t, epsilon or Omega); "
