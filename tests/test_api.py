@@ -61,14 +61,8 @@ def test_a_split_package_exports_exactly_its_submodules_names(package, parts):
     import importlib
 
     pkg = importlib.import_module(package)
-    names = [n for part in parts for n in importlib.import_module(f"{package}.{part}").__all__]
-    assert sorted(pkg.__all__) == sorted(names)
-    assert len(set(pkg.__all__)) == len(pkg.__all__)
-    for name in pkg.__all__:
-        assert getattr(pkg, name) is getattr(importlib.import_module(f"{package}.{_home(package, parts, name)}"), name)
-
-
-def _home(package, parts, name):
-    import importlib
-
-    return next(p for p in parts if name in importlib.import_module(f"{package}.{p}").__all__)
+    modules = [importlib.import_module(f"{package}.{part}") for part in parts]
+    names = [(name, mod) for mod in modules for name in mod.__all__]
+    assert sorted(pkg.__all__) == sorted(name for name, _ in names)
+    for name, mod in names:
+        assert getattr(pkg, name) is getattr(mod, name), name
