@@ -17,7 +17,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -344,8 +344,8 @@ class ProgressBar:
         self.completed = completed
         self.plain = plain
         self.i = 0
-        self._prog = None
-        self._task = None
+        self._prog: Any = None  # a rich Progress while shown (rich is imported on demand)
+        self._task: Any = None
 
     @property
     def shown(self) -> bool:
@@ -365,6 +365,7 @@ class ProgressBar:
                 BarColumn,
                 MofNCompleteColumn,
                 Progress,
+                ProgressColumn,
                 SpinnerColumn,
                 TaskProgressColumn,
                 TextColumn,
@@ -374,10 +375,10 @@ class ProgressBar:
 
             text = f"[bold]{self.prefix}[/bold] {{task.description}}" if self.prefix else "{task.description}"
             counted = isinstance(self.total, (int, np.integer))
-            columns = [SpinnerColumn()] if self.spinner else []
+            columns: list[ProgressColumn] = [SpinnerColumn()] if self.spinner else []
             columns += [TextColumn(text), BarColumn(), MofNCompleteColumn() if counted else TaskProgressColumn()]
             columns += [TextColumn(f"{{task.fields[{k}]}} {k}") for k in self.fields]
-            columns += [TimeElapsedColumn()] + ([TimeRemainingColumn()] if self.remaining else [])
+            columns += [TimeElapsedColumn(), *([TimeRemainingColumn()] if self.remaining else [])]
             prog = Progress(*columns, console=console, transient=self.transient)
             prog.__enter__()
             self._task = prog.add_task(self.description, total=self.total, completed=self.completed, **self.fields)
@@ -386,7 +387,7 @@ class ProgressBar:
             self._prog = None
         return self
 
-    def __exit__(self, *exc) -> bool:
+    def __exit__(self, *exc) -> Literal[False]:
         if self._prog is not None:
             prog, self._prog = self._prog, None
             prog.__exit__(*exc)
@@ -594,6 +595,7 @@ def deadline(seconds: float | None, message: str) -> Iterator[None]:
     if not usable:
         yield
         return
+    assert seconds is not None  # usable
 
     def expire(signum, frame):
         raise WorkLimitError(message)

@@ -20,11 +20,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ._util import VARIANTS
 from .errors import ParameterError
 from .models import MODELS, ModelSpec, get_model
+
+if TYPE_CHECKING:  # for the annotations only (the layers stay as they are at run time)
+    from .symbolic import SymbolicSystem
+    from .system import CPWLSystem
 
 __all__ = [
     "MODELS",
@@ -51,8 +55,8 @@ STRUCTURE_EPS = 0.01
 class LoadedModel(NamedTuple):
     """What :func:`load` returns: unpack as ``symbolic, system = ...``."""
 
-    symbolic: object  # SymbolicSystem, or None when not built
-    system: object  # CPWLSystem
+    symbolic: SymbolicSystem | None  # None when not built
+    system: CPWLSystem
 
 
 def model_names() -> tuple[str, ...]:
@@ -178,6 +182,7 @@ def load(model: str | None = None, system_file: str | None = None, values: Mappi
                 raise ParameterError(f"system file {system_file} sets no 'eps': give --eps E")
             e = STRUCTURE_EPS
         return LoadedModel(sf.system, to_numeric(sf.system, values, e))
+    assert model is not None  # exactly one of model and system_file
     spec = get_model(model)
     e = eps if eps is not None else spec.eps
     _check_size(model, values)

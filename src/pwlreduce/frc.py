@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -266,8 +267,7 @@ def sweep(
         method = Exact() if method == "exact" else ScipySweep()
     if not isinstance(method, (Exact, ScipySweep)):
         raise ParameterError(f"sweep: 'method' must be 'exact', 'scipy', an Exact or a ScipySweep, got {method!r}")
-    exact = isinstance(method, Exact)
-    label = "exact" if exact else f"scipy:{method.method}"
+    label = "exact" if isinstance(method, Exact) else f"scipy:{method.method}"
     rt0 = model.runtime(float(grid[0]))
     n, no = rt0.n_states, len(rt0.output_names)
     z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
@@ -281,9 +281,10 @@ def sweep(
     with single_blas(), progress_bar(F, f"{options.algorithm} ({label})", progress) as bar:
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
-            if exact:
+            if isinstance(method, Exact):
                 res = PeriodMap(rt, method, options.max_events_per_period).run(
                     z, total, record=options.record, log_events=0)
+                assert res.maxima is not None and res.minima is not None and res.z_periods is not None  # record ≥ 1
                 mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
                 n_sliding += res.sliding
             else:
@@ -308,7 +309,7 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
     """
     T = rt.period
     mode = "stop" if rt.continuous else "filippov"
-    kw = dict(sliding=mode, max_events=None, who=f"sweep (scipy reference, Ω = {rt.omega:g})")
+    kw: dict[str, Any] = dict(sliding=mode, max_events=None, who=f"sweep (scipy reference, Ω = {rt.omega:g})")
     z = np.array(z0, dtype=float)
     if periods:
         z = run_reference(rt, 0.0, periods * T, z, eng, **kw).z_end
@@ -319,6 +320,7 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
     for q in range(record):
         ta, tb = (periods + q) * T, (periods + q + 1) * T
         run = run_reference(rt, ta, tb, z, eng, windows=[(ta, tb)], **kw)
+        assert run.maxima is not None and run.minima is not None  # windows given
         np.maximum(omax, run.maxima[0], out=omax)
         np.minimum(omin, run.minima[0], out=omin)
         z = zb[q + 1] = run.z_end

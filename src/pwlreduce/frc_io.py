@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ def result_column(res, name: str) -> np.ndarray:
 
 def model_attrs(model) -> dict:
     """Metadata of a model for a result's ``attrs``: model name, ε, params (JSON), variant, order."""
-    attrs = {}
+    attrs: dict[str, Any] = {}
     sysm = getattr(model, "system", None)
     if sysm is not None:
         attrs["model"] = str(getattr(sysm, "name", ""))

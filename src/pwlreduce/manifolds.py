@@ -126,7 +126,7 @@ def _h_series(system: CPWLSystem, side: str, order: int):
     return got
 
 
-def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float) -> list[tuple[np.ndarray, np.ndarray]]:
+def slow_manifold_terms(system: CPWLSystem, side: str, order: int | str, omega: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """The terms (H_j, V_j), j = 0..order, of h_s = Σ ε^j (H_j x + V_j φ) (Eq. 14).
 
     The ε^k coefficient of the invariance equation gives D0 H_k and D0 V_k in terms of the lower
@@ -145,7 +145,7 @@ def slow_manifold_terms(system: CPWLSystem, side: str, order: int, omega: float)
     if side not in SIDES:
         raise ParameterError(f"argument 'side' must be 'plus' or 'minus', got {side!r}")
     order = parse_order(order)
-    if order == "exact":
+    if isinstance(order, str):  # "exact"
         raise ParameterError("slow_manifold_terms: the exact manifold has no terms; use slow_manifold(order='exact')")
     blocks, lu, H = _h_series(system, side, order)
     s = system.n_slow
@@ -174,7 +174,7 @@ def _exact_H(system: CPWLSystem, side: str, A, B, C, D, tol: float, max_iter: in
     # start from the first-order series, well inside Newton's basin for small ε
     _, _, Hs = _h_series(system, side, 1)
     H = Hs[0] + eps * Hs[1]
-    scale = max(np.linalg.norm(C), np.linalg.norm(D), 1.0)
+    scale = max(float(np.linalg.norm(C)), float(np.linalg.norm(D)), 1.0)
     for _ in range(max_iter):
         F = eps * H @ (A + B @ H) - C - D @ H
         if np.linalg.norm(F) <= tol * scale:

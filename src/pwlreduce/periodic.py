@@ -38,8 +38,8 @@ import numpy as np
 from ._util import single_blas  # re-exported (it was defined here)
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from .runtime import PWAModel
-from .simulate.exact import run_exact
-from .simulate.filippov import run_filippov
+from .simulate.exact import ExactRun, run_exact
+from .simulate.filippov import FilippovRun, run_filippov
 from .simulate.strategies import Exact
 
 __all__ = [
@@ -219,6 +219,7 @@ class PeriodMap:
         log_from = (n_periods - log_events) * T if log_events else np.inf
         max_events = self.max_events_per_period * n_periods
         try:
+            run: ExactRun | FilippovRun
             if rt.continuous:
                 run = run_exact(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
                                 marks=marks, extrema_from=ext, log_from=log_from)
@@ -247,15 +248,19 @@ class PeriodMap:
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
         keep = kinds == 0
-        z_periods = None
+        z_periods: np.ndarray | None = None
+        maxima: np.ndarray | None = None
+        minima: np.ndarray | None = None
         if record:
+            assert run.mark_z is not None and run.maxima is not None and run.minima is not None  # marks given
             z_periods = run.mark_z.copy()
             z_periods[-1] = run.z_end
+            maxima, minima = run.maxima.copy(), run.minima.copy()
         return PeriodMapResult(
             z_end=np.array(run.z_end),
             Phi=np.array(run.Phi) if jacobian else None,
-            maxima=run.maxima.copy() if record else None,
-            minima=run.minima.copy() if record else None,
+            maxima=maxima,
+            minima=minima,
             z_periods=z_periods,
             event_times=np.asarray(raw_t)[keep],
             event_surfaces=np.asarray(raw_s, dtype=np.int64)[keep],
@@ -376,6 +381,7 @@ def _least_period(zb: np.ndarray, k: int, tol: float = 1e-7) -> int:
 def orbit_at(pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int = 0) -> PeriodicOrbit:
     """Evaluate monodromy, multipliers, extrema and signature of the orbit through z₀ (k periods)."""
     res = pm.run(z0, k, jacobian=True, record=k)
+    assert res.Phi is not None and res.maxima is not None and res.minima is not None and res.z_periods is not None
     mu = floquet_multipliers(res.Phi)
     rt = pm.rt
     if not np.isfinite(residual):
@@ -413,6 +419,7 @@ def newton_fixed_point(pm: PeriodMap, z, k: int, tol: float, max_iter: int) -> t
     for it in range(1, max_iter + 1):
         if fn <= tol * max(1.0, float(np.max(np.abs(z)))):
             return z, fn, it - 1, True
+        assert res.Phi is not None  # jacobian=True
         try:
             dz = np.linalg.solve(res.Phi - eye, -F)
         except np.linalg.LinAlgError:

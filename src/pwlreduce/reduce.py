@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 import re
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +78,7 @@ class FullModel:
     def __init__(self, system: CPWLSystem):
         self.system = system
         self._runtime = _RuntimeCache()
-        self._M = None
+        self._M: np.ndarray | None = None
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -242,13 +243,14 @@ class ReducedModel:
             nx, ny = sysn.normal[:s], sysn.normal[s:]
             j = add(nx + ny @ hc.H, ny @ hc.V, "h(x, h_c(x, t))")
 
-            def decide(bits):
+            def decide_critical(bits):
                 side = "plus" if bits[j] else "minus"
                 return side, (side,) * f
 
-            return surfaces, decide, label
+            return surfaces, decide_critical, label
 
         rules = self.rules
+        assert rules is not None  # every matched (non-critical) model has rules
         scale = max(np.max(np.abs(Hp)), np.max(np.abs(Vp)), 1.0)
         d_index = {}
         effective = list(rules)
@@ -261,6 +263,7 @@ class ReducedModel:
                     d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
         if nf.fast_switching:
             p = nf.pivot
+            assert p is not None  # fast_switching: a pivot
             a = add(Hp[p], Vp[p], f"{label}_{fnames[p]}+") if effective[p] in ("min", "max", "plus") else None
             b = add(Hm[p], Vm[p], f"{label}_{fnames[p]}-") if effective[p] in ("min", "max", "minus") else None
         else:
@@ -371,6 +374,7 @@ class ReducedModel:
                 rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
             return SubsystemTable(sysn.fast_names, tuple(rows))
         surfaces, decide, _ = self._structure(omega, self.manifolds(omega))
+        assert self.rules is not None  # a matched model
         matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
         options = [("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",) for i in range(f)]
         for chosen in itertools.product(*options):
@@ -384,6 +388,7 @@ class ReducedModel:
                     cond.append(f"{label}{fn[i]}{_SIGN[lo]} < {label}{fn[i]}{_SIGN[hi]}")
                 if nf.fast_switching:
                     p = nf.pivot
+                    assert p is not None  # fast_switching: a pivot
                     cond.append(f"{label}{fn[p]}{_SIGN[chosen[p]]} {'>=' if side == 'plus' else '<'} 0")
                 else:
                     cond.append(f"h(x) {'>=' if side == 'plus' else '<'} 0")
@@ -490,7 +495,7 @@ def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
     return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
 
 
-def build_model(system: CPWLSystem, variant: str = "full", order=1):
+def build_model(system: CPWLSystem, variant: str | Sequence[str] = "full", order=1):
     """The full model (``variant="full"``) or a reduced model (see :func:`reduce`)."""
     if isinstance(variant, str) and variant == "full":
         return FullModel(system)

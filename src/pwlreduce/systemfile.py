@@ -98,7 +98,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import sympy
 from sympy.parsing.sympy_parser import convert_xor, parse_expr, rationalize, standard_transformations
@@ -304,6 +304,10 @@ class _Reader:
                 full = f"{prefix}.{key}" if prefix else key
                 raise self.fail(full, f"is not known; expected one of: {', '.join(allowed)}")
 
+    @overload
+    def table(self, key: str, required: Literal[True]) -> dict: ...
+    @overload
+    def table(self, key: str, required: bool = False) -> dict | None: ...
     def table(self, key: str, required: bool = False) -> dict | None:
         value = self.doc.get(key)
         if value is None:
@@ -340,6 +344,7 @@ class _Reader:
             states, slow, fast, rows = self.read_blocks(blocks)
             prefix_order = "slow states first, then fast"
         else:
+            assert regions is not None  # neither table: refused above
             states, slow, fast, rows = self.read_regions(regions)
             prefix_order = "the order of 'regions.names'"
         normal = self.read_switching(len(states), prefix_order)
@@ -545,7 +550,7 @@ class _Reader:
         states = self.make_states(slow_names + fast_names, keys)
         s, f = n_slow, n_fast
         shapes = {"A": (s, s, "s×s"), "B": (s, f, "s×f"), "C": (f, s, "f×s"), "D": (f, f, "f×f")}
-        mats = {}
+        mats: dict[tuple[str, str], Any] = {}
         for b in _BLOCK_NAMES:
             r, cl, what = shapes[b]
             for side in ("plus", "minus"):

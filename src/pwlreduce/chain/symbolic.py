@@ -214,7 +214,7 @@ def chain_toml(eps: float | None = CHAIN_EPS, **params) -> str:
             lines.append("  [" + ", ".join(fmt(_toml_entry(mats, i, j)) for j in range(cols)) + "]")
         return "[\n" + ",\n".join(lines) + "\n]"
 
-    used = set()
+    used: set = set()
     for side in ("plus", "minus"):
         for mats in blocks[side].values():
             for M in mats:

@@ -152,6 +152,7 @@ def _cmd_derive(args) -> int:
     limit = f"derive: the symbolic derivation took longer than --time-limit {args.time_limit:g} s"
     with deadline(args.time_limit, f"{limit} (give a larger --time-limit, or 0 for none); {_NUMERIC_HINT}"):
         sym, system = _load_model_system(args, require_eps=exact, symbolic=True)
+        assert sym is not None  # symbolic=True always builds it
         _check_symbolic_size(system.n_states)
         # structure parameters of a generated model (chain: n_slow, …) are not symbols of its formulas
         values = {k: v for k, v in _set_values(args).items() if k in sym.parameter_names}
@@ -159,7 +160,7 @@ def _cmd_derive(args) -> int:
     exact_terms = _exact_terms(sym, system, args.omega) if exact else {}
 
     if args.json:
-        doc = {"states": [s.name for s in sym.states]}
+        doc: dict[str, object] = {"states": [s.name for s in sym.states]}
         for j in range(n_terms + 1):
             label = "c" if j == 0 else str(j)
             for side in ("plus", "minus"):

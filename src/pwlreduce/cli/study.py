@@ -173,9 +173,9 @@ def _cmd_study(args) -> int:
         fig, axes = plt.subplots(1, len(spec.variants), figsize=(5.2 * len(spec.variants), 4.2), squeeze=False)
         vals = ds["max_abs_E"].values
         good = vals[np.isfinite(vals) & (vals > 0)]
-        limits = dict(vmin=float(good.min()), vmax=float(good.max())) if good.size else {}
+        vmin, vmax = (float(good.min()), float(good.max())) if good.size else (None, None)
         for ax, v in zip(axes[0], spec.variants):
-            plot_error_map(ds, v, ax=ax, **limits)
+            plot_error_map(ds, v, ax=ax, vmin=vmin, vmax=vmax)
         fig.tight_layout()
         fig.savefig(args.plot, dpi=130)
         plt.close(fig)

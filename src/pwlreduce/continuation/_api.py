@@ -128,7 +128,7 @@ def continuation(
 
 
 def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
-    rows = []
+    rows: list[tuple[int, _Point]] = []
     specials = []
     infos = []
     for bid, kb, parent, pts, sps, reason in branches:

@@ -215,6 +215,7 @@ class _Continuer:
             out.append("grazing")
         if self._flip(ta["half"], tb["half"]):
             # the period-2k orbit passes through a period-k one (a period doubling of the parent)
+            assert a.orbit.z_periods is not None  # orbits are evaluated with their period marks
             za = a.z - a.orbit.z_periods[a.orbit.n_periods // 2]
             if np.max(np.abs(za)) <= 0.25 * self.half_max:
                 out.append("half")
@@ -231,7 +232,8 @@ class _Continuer:
             return _Point(b.z, b.omega, b.orbit, b.tangent, b.s, False, False, kind)
         continuous = kind in ("fold", "pd", "bp", "half")
         lo, hi = 0.0, total
-        f_lo, f_hi = (ta[kind], self.tests(b)[kind]) if continuous else (None, None)
+        # the test values drive the Illinois steps of the continuous tests only (unused otherwise)
+        f_lo, f_hi = (ta[kind], self.tests(b)[kind]) if continuous else (np.nan, np.nan)
         best = None
         side = 0
         for _ in range(opt.max_bisection):
@@ -284,6 +286,7 @@ class _Continuer:
         self.half_ref = half_ref
         self.half_max = 0.0
         if half_ref is not None:
+            assert first.orbit.z_periods is not None  # orbits are evaluated with their period marks
             self.half_max = float(np.max(np.abs(first.z - first.orbit.z_periods[k // 2])))
         pts = [first]
         specials = []
@@ -293,6 +296,7 @@ class _Continuer:
         reason = "max_steps"
         for _ in range(max_steps):
             tau = last.tangent
+            assert tau is not None  # every step point carries its tangent
             u = np.concatenate([last.z, [last.omega]])
             frac = (1.0 - opt.theta) * tau[-1] ** 2
             new = None
@@ -427,8 +431,9 @@ class _Continuer:
     def insert_grid(self, a: _Point, b: _Point, k: int):
         """Solve exactly at every grid frequency strictly between two consecutive steps."""
         lo, hi = sorted((a.omega, b.omega))
+        assert self.grid is not None and a.tangent is not None and b.tangent is not None  # grid steps only
         gs = self.grid[(self.grid > lo * (1 + 1e-12) + 1e-14) & (self.grid < hi * (1 - 1e-12) - 1e-14)]
-        out = []
+        out: list[_Point] = []
         if gs.size == 0:
             return out
         ua = np.concatenate([a.z, [a.omega]])

@@ -103,7 +103,7 @@ class _Primal:
                 last = (name, f"solver error: {exc}")
                 continue
             status = self.problem.status
-            if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.P.value is not None:
+            if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.P.value is not None and self.t.value is not None:
                 return np.array(self.P.value), float(self.t.value), name, status
             last = (name, status)
         return None, float("nan"), last[0], last[1]

@@ -244,7 +244,7 @@ def plot(data: Fig02Data, axes=None):
         for j, state in enumerate(("x1", "x2")):
             ax = axes[i, j]
             for v in ("discontinuous", "min", "max", "full"):
-                kw = {"ls": ":", "lw": 2.2} if v == "full" else {}
+                kw: dict[str, Any] = {"ls": ":", "lw": 2.2} if v == "full" else {}
                 plot_line(ax, runs[v].t, runs[v].y_full[:, j], v, **kw)
             for a, b, _ in runs["discontinuous"].sliding_intervals:
                 if b >= t0w and a <= t_end:

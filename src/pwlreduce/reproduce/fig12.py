@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from ._common import (
     write_csv,
 )
 from .fig11 import EPS, VARIANTS, Fig11Data
+
+if TYPE_CHECKING:
+    from ..simulate import Trajectory
 
 #: forcing periods shown
 N_PERIODS = 4
@@ -66,7 +69,8 @@ def compute(settings: Settings, fig11: Fig11Data) -> Fig12Data:
     T = 2 * np.pi / om
     sysm = bilinear_stiffness(EPS)
     sweeps = fig11.sweeps
-    orbits, hist = {}, {}
+    orbits: dict[str, Any] = {}
+    hist: dict[str, Trajectory] = {}
     n_per = N_PERIODS
     te = np.linspace(0.0, n_per * T, n_per * st.n_samples + 1)
     for v in VARIANTS:
@@ -77,12 +81,13 @@ def compute(settings: Settings, fig11: Fig11Data) -> Fig12Data:
         orbits[v] = shoot(model, om, res.z_end[i], n_periods=2)
         # the two phases of a period-2 orbit: take the one closest to the full model's
         cands = [orbits[v].z0, orbits[v].z_periods[1]] if v != "full" else [orbits[v].z0]
-        best = None
+        best: tuple[float, Trajectory] | None = None
         for zc in cands:
             tr = simulate(model, (0.0, n_per * T), zc, omega=om, t_eval=te)
             d = 0.0 if v == "full" else float(np.max(np.abs(tr.y_full[:, 0] - hist["full"].y_full[:, 0])))
             if best is None or d < best[0]:
                 best = (d, tr)
+        assert best is not None  # at least one candidate
         hist[v] = best[1]
     return Fig12Data(te=te, r=sysm.params["R"] * np.sin(om * te), orbits=orbits, history=hist)
 

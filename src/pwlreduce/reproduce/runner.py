@@ -50,6 +50,7 @@ import time
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
+from typing import cast
 
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
@@ -211,9 +212,10 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
     figures: dict[str, FigureOutput] = {}
     data: dict[str, StepData] = {}
     n_steps = len(plan) + (1 if write_report else 0)
-    rc = {"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10, "legend.framealpha": 0.85,
-          "savefig.bbox": "tight", "pdf.fonttype": 42}
-    with single_blas(), matplotlib.rc_context(rc), _Progress(n_steps, progress) as bar, \
+    # the figures' style (a literal here, so that it type-checks against matplotlib's rc keys)
+    rc = matplotlib.rc_context({"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10,
+                                "legend.framealpha": 0.85, "savefig.bbox": "tight", "pdf.fonttype": 42})
+    with single_blas(), rc, _Progress(n_steps, progress) as bar, \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for step in plan:
@@ -239,7 +241,8 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
             add_note(notes, f"warning during the run ({w.category.__name__}): {msg}")
         rep = Reproduction(
             out=out, settings=settings, figures=figures, claims=claims, timings=timings, notes=notes,
-            environment=_environment(), orders=data["orders"].rows if "orders" in written else [],
+            environment=_environment(),
+            orders=cast(orders.OrdersData, data["orders"]).rows if "orders" in written else [],
             steps=written, partial=set(written) != {s.name for s in STEPS},
             expected_figures=tuple(k for k in FIGURES if FIGURE_STEPS[k] in written))
         rep.claims_json, rep.claims_csv = _write_claims(out, claims)

@@ -8,9 +8,9 @@ import numpy as np
 
 from ..errors import ParameterError
 from ._common import check_max_events, check_t_eval, check_t_span, check_z0, resolve_model
-from .exact import dense_states, run_exact
+from .exact import ExactRun, dense_states, run_exact
 from .filippov import filippov_trajectory
-from .reference import run_reference
+from .reference import ReferenceRun, run_reference
 from .result import Trajectory
 from .strategies import METHODS, Exact, Scipy
 
@@ -109,11 +109,13 @@ def simulate(
         )
     if sliding == "filippov" and not rt.continuous:
         return filippov_trajectory(rt, t0, t1, z, te, strategy, max_events)
+    run: ExactRun | ReferenceRun
     if isinstance(strategy, Exact):
         run = run_exact(rt, t0, t1, z, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs = dense_states(rt, run, te)
     else:
         run = run_reference(rt, t0, t1, z, strategy, t_eval=te, max_events=max_events, who="simulate (scipy backend)")
+        assert run.t is not None and run.z is not None and run.region is not None  # t_eval given: sampled
         ts, zs, rs = run.t, run.z, run.region
     ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
     if len(ts):

@@ -141,12 +141,12 @@ def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     on = np.abs(s) <= noise_rtol * (abs_S[0] @ np.abs(z0) + abs_S[1] @ np.abs(phi))
     if not on.any():
         return sigma, None
-    on = np.flatnonzero(on)
+    on_surfaces: list[int] = np.flatnonzero(on).tolist()
     Z0 = np.concatenate([z0, phi])
     ros = rt.region_of_signs
     for _ in range(3):
         changed = False
-        for j in on:
+        for j in on_surfaces:
             if rt.jumps[j]:
                 pat = pattern_of(sigma)
                 d_plus = _departure_sign(rt, ros[pat | (1 << j)], j, Z0)

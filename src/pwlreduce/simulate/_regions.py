@@ -214,8 +214,8 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         Pn = np.linalg.norm(P, axis=(1, 2))
     # the augmented matrices are needed by ladder regions only
     AUG = np.zeros((R, na, na))
-    for r in np.flatnonzero(mode):
-        AUG[r] = rt.augmented(int(r))
+    for r in np.flatnonzero(mode).tolist():
+        AUG[r] = rt.augmented(r)
     n_lad = int(np.sum(mode))
     LAD = np.zeros((R, N_LEVELS if n_lad else 1, na, na))
     hf = np.ones(R)

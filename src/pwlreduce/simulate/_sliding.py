@@ -151,7 +151,8 @@ def _jump_direction(rt: PWAModel, j: int, rm: int, rp: int):
     St = np.concatenate([rt.S_z[j], rt.S_phi[j]])
     Q = scipy.linalg.null_space(St[None, :])
     JQ = J @ Q
-    scale = max(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]])), np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]])), 1e-300)
+    scale = max(float(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]]))), float(np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]]))),
+                1e-300)
     u, sv, _ = np.linalg.svd(JQ)
     rank = int(np.sum(sv > RANK_RTOL * scale))
     if rank == 0:
@@ -260,8 +261,7 @@ def repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol: 
     s = rt.S_z @ z0 + rt.S_phi @ ph
     mag = np.abs(rt.S_z) @ np.abs(z0) + np.abs(rt.S_phi) @ np.abs(ph)
     Z0 = np.concatenate([z0, ph])
-    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps):
-        j = int(j)
+    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps).tolist():
         rm, rp = regions_of(rt, sigma, j)
         if _departure_sign(rt, rp, j, Z0) > 0 and _departure_sign(rt, rm, j, Z0) < 0:
             _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z0, t0)

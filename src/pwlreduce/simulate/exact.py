@@ -84,6 +84,7 @@ class ExactRun:
     def events(self) -> list[Event]:
         """The logged events as :class:`~.result.Event` objects."""
         t, z, s, k, _, rb, ra = self.raw_events
+        assert self.rt is not None  # every run built by run_exact or the Filippov driver has it
         return make_events(self.rt, t, z, s, k, rb, ra)
 
 

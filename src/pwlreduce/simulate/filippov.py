@@ -53,6 +53,7 @@ repulsive departure the Jacobian is that of the chosen branch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -123,7 +124,7 @@ class _Phase:
     surface: int = -1
     run: ExactRun | None = None
     sm: SlidingModel | None = None
-    sol: object = None
+    sol: Any = None  # the scipy OdeSolution of a "slide-ode" phase
 
 
 @dataclass
@@ -256,6 +257,7 @@ class _ExactDriver:
         rt, st = self.rt, self.strategy
         want_ext = np.isfinite(self.extrema_from) and t1 > self.extrema_from
         xrt = _sliding_outputs(rt, sm) if want_ext else sm.rt
+        assert xrt is not None  # an affine sliding model carries its runtime
         xi = np.ascontiguousarray(sm.U.T @ (z - sm.Zphi @ phi_of(rt, t)))
         sg = np.array([1, -1] + [int(sigma[k]) for k in sm.others], dtype=np.int64)
         k, marks, ext = self._phase_marks(t)
@@ -301,6 +303,7 @@ class _ExactDriver:
             np.maximum(self.maxima, np.where(exact_rows, prop.maxima, -np.inf), out=self.maxima)
             np.minimum(self.minima, np.where(exact_rows, prop.minima, np.inf), out=self.minima)
             if not exact_rows.all():
+                assert run is not None  # want_ext records the phase
                 mx, mn = _sliding_extrema(rt, sm, run, max(ext, t_start), t)
                 np.maximum(self.maxima, np.where(exact_rows, -np.inf, mx), out=self.maxima)
                 np.minimum(self.minima, np.where(exact_rows, np.inf, mn), out=self.minima)
@@ -449,7 +452,9 @@ def _sliding_extrema(rt: PWAModel, sm: SlidingModel, run: ExactRun, ta: float, t
     """Extrema of the Filippov-weighted lift (1 − α) lift⁻ + α lift⁺ over a sliding phase [ta, tb]:
     :data:`SLIDING_SAMPLES` exact samples, the extreme one refined by a parabola through its neighbours."""
     ts = np.linspace(ta, tb, SLIDING_SAMPLES)
-    tt, xi, _ = dense_states(sm.rt if run.rt is None else run.rt, run, ts)
+    xrt = sm.rt if run.rt is None else run.rt
+    assert xrt is not None  # an affine sliding model carries its runtime
+    tt, xi, _ = dense_states(xrt, run, ts)
     zz = xi @ sm.U.T + rt.phi(tt).reshape(len(tt), rt.n_basis) @ sm.Zphi.T
     y = sliding_lift(rt, sm.surface, sm.region_minus, sm.region_plus, zz, tt)
     no = y.shape[1]
@@ -484,6 +489,7 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
             continue
         ts = te[sel]
         if ph.kind == "region":
+            assert ph.run is not None  # recorded phases carry their run
             tt, zz, rr = dense_states(rt, ph.run, ts)
             sel = sel[: len(tt)]
             Z[sel], Rg[sel] = zz, rr
@@ -491,7 +497,9 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
             Y[sel] = rt.lift_in(rr, zz, phi)
             continue
         sm = ph.sm
+        assert sm is not None  # a sliding phase has its sliding model
         if ph.kind == "slide":
+            assert sm.rt is not None and ph.run is not None  # affine: exact, recorded
             tt, xi, _ = dense_states(sm.rt, ph.run, ts)
             sel = sel[: len(tt)]
             zz = xi @ sm.U.T + rt.phi(tt).reshape(len(tt), rt.n_basis) @ sm.Zphi.T
@@ -519,6 +527,7 @@ def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_ev
                             region_max_step=step_cap(rt), who="simulate (scipy Filippov reference)")
         run = FilippovRun(ref.t_end, ref.z_end, ref.status, ref.message, ref.events, None, ref.intervals,
                           samples=(ref.t, ref.z, ref.region, ref.y))
+        assert run.samples is not None
         ts, zs, rs, ys = run.samples
     method = strategy.name
     return Trajectory.from_run(rt, run, (ts, zs, rs, ys), method, run.intervals)

@@ -115,12 +115,12 @@ class ReferenceRun:
     message: str
     events: list[Event]
     intervals: list[tuple[float, float, int]] = field(default_factory=list)
-    t: np.ndarray = None
-    z: np.ndarray = None
-    region: np.ndarray = None
-    y: np.ndarray = None
-    maxima: np.ndarray = None
-    minima: np.ndarray = None
+    t: np.ndarray | None = None
+    z: np.ndarray | None = None
+    region: np.ndarray | None = None
+    y: np.ndarray | None = None
+    maxima: np.ndarray | None = None
+    minima: np.ndarray | None = None
 
 
 def step_cap(rt: PWAModel, per_period: int = 16) -> float:
@@ -145,8 +145,8 @@ def _switch_event(rt: PWAModel, k: int, side: int, n: int):
         v = float(a @ y[:n] + b @ rt.phi(t))
         return v if (v != 0.0 or not plus) else 1e-300
 
-    ev.terminal = True
-    ev.direction = -1.0 if plus else 1.0
+    ev.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads its options off the function
+    ev.direction = -1.0 if plus else 1.0  # type: ignore[attr-defined]
     return ev
 
 

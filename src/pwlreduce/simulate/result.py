@@ -63,13 +63,16 @@ class Event(NamedTuple):
         eq = self.__eq__(other)
         return eq if eq is NotImplemented else not eq
 
-    __hash__ = None
-
     def __repr__(self) -> str:
         return (
             f"Event(t={self.t:.15g}, surface={self.surface_name!r}, kind={self.kind!r}, "
             f"region {self.region_before} -> {self.region_after})"
         )
+
+
+# unhashable, like the array z it holds: set after the class, since a
+# type checker reads every name in a NamedTuple body as a field
+Event.__hash__ = None  # type: ignore[assignment]
 
 
 #: ``long_name`` and (for times) ``units`` of the variables of :meth:`Trajectory.to_xarray`

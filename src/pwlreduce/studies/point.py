@@ -43,7 +43,7 @@ class PointResult:
             self.period_rom = np.full(np.shape(self.u_rom), np.nan)
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
@@ -93,6 +93,7 @@ def evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
 def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     index = tuple(int(i) for i in index)
     r = _failed(spec, index, "")
+    assert r.period_full is not None and r.period_rom is not None  # filled by __post_init__
     r.worker = f"{os.uname().nodename}:{os.getpid()}"
     errors: list[str] = []
     omega = np.asarray(spec.omega)

@@ -126,6 +126,7 @@ def run_study(
     if not todo:
         save()
         return store.dataset(attrs)
+    runner: _DaskRunner | _SerialRunner | _PoolRunner
     if dask is not None:
         runner = _DaskRunner(spec, todo, dask, blas_threads)
         attrs["executor"] = f"dask {dask if isinstance(dask, str) else getattr(getattr(dask, 'scheduler', None), 'address', 'client')}"

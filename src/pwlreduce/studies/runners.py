@@ -25,6 +25,7 @@ import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any
 from urllib.parse import urlsplit
 
 from ..errors import ParameterError
@@ -92,6 +93,7 @@ def _init_worker(spec: StudySpec, blas: int | None, parent: int) -> None:
 
 def _run_chunk(indices) -> list[PointResult]:
     """One task of the pool: the points of a chunk, on the worker's study."""
+    assert _WORKER_SPEC is not None  # set by _init_worker
     return [evaluate_point(_WORKER_SPEC, index) for index in indices]
 
 
@@ -142,7 +144,7 @@ class _PoolRunner:
 
     def __init__(self, spec, todo, workers: int, blas: int | None = None):
         self.spec, self.todo, self.workers, self.blas = spec, list(todo), workers, blas
-        self.executor = None
+        self.executor: ProcessPoolExecutor | None = None
         self.futures: dict = {}
 
     def start(self) -> None:
@@ -204,7 +206,7 @@ class _DaskRunner:
 
     def __init__(self, spec, todo, dask, blas: int | None = None):
         self.spec, self.todo, self.dask, self.blas = spec, list(todo), dask, blas
-        self.client = None
+        self.client: Any = None  # a distributed.Client once started
         self.own_client = False
         self.futures: list = []
 

@@ -78,7 +78,7 @@ class _Store:
             absE = np.abs(E)
             all_nan = np.all(np.isnan(absE), axis=-1)
             max_abs = np.where(all_nan, np.nan, np.nanmax(np.where(np.isnan(absE), -np.inf, absE), axis=-1))
-        coords = {a.dim: (a.dim, np.array(a.values), {"long_name": a.name}) for a in spec.grid}
+        coords: dict[str, tuple] = {a.dim: (a.dim, np.array(a.values), {"long_name": a.name}) for a in spec.grid}
         coords["variant"] = ("variant", np.array(spec.variants, dtype=object))
         coords["omega"] = ("omega", np.array(spec.omega), {"long_name": "forcing frequency Omega"})
         g = dims
@@ -137,7 +137,7 @@ def _no_distributed_probe():
     if "distributed" in sys.modules:
         yield
         return
-    sys.modules["distributed"] = None  # type: ignore[assignment]  # `import distributed` raises ImportError
+    sys.modules["distributed"] = None  # type: ignore[assignment, unused-ignore]  # `import distributed` raises ImportError
     try:
         yield
     finally:
@@ -164,7 +164,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     that was killed while writing (PID no longer running); returns what was removed."""
     path = Path(path)
     pattern = re.compile(rf"^\.{re.escape(path.name)}\.(tmp|old)-(\d+)$")
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(path.parent.iterdir())
     except OSError:

@@ -8,10 +8,11 @@ system.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 import sympy
@@ -116,7 +117,7 @@ class _Structure:
 class _NumericTemplate:
     """One lambdified function from parameter values to every nonzero numeric entry."""
 
-    func: object
+    func: Callable[..., Any]
     index: np.ndarray  # flat positions of the lambdified entries in the concatenated output
     shapes: tuple[tuple[int, ...], ...]  # K_plus, K_minus, forcing coef, normal
 
