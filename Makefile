@@ -48,9 +48,24 @@ bench: $(WARM)
 	done
 
 clean:
-	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis src/pwlreduce/simulate/_kernels_aot_*
+	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis .mypy_cache .ruff_cache src/pwlreduce/simulate/_kernels_aot_*
 	find . -name '*.egg-info' -prune -exec rm -rf {} +
 	find . -name '__pycache__' -prune -exec rm -rf {} +
+
+# -- lint and types ----------------------------------------------------------------------------
+.PHONY: lint
+
+LINT_STAMP := $(VENV)/.lint-installed
+
+$(LINT_STAMP): $(STAMP)
+	$(VENV_PY) -m pip install -e '.[test,lint]'
+	touch $@
+
+# ruff (lint rules and the formatter) and mypy, configured in pyproject.toml
+lint: $(LINT_STAMP)
+	$(VENV)/bin/ruff check src tests bench
+	$(VENV)/bin/ruff format --check src tests
+	$(VENV)/bin/mypy
 
 # -- documentation and packaging -------------------------------------------------------------
 .PHONY: docs dist-check

@@ -32,7 +32,7 @@ def test_project_metadata():
     for url in PROJECT.get("urls", {}).values():  # no placeholders
         assert not re.search(r"example\.(com|org)|TODO|XXX|<", url), url
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
-    for name in ("test", "docs", "dist"):
+    for name in ("test", "docs", "dist", "lint"):
         assert all(re.search(r">=\d", req) for req in extras[name]), f"extra {name!r} needs lower bounds"
 
 
