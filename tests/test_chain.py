@@ -36,7 +36,9 @@ STRUCTURES = [
 
 
 def random_physical():
-    return {name: float(RNG.uniform(0.3, 2.0)) for name in ("m", "k", "c", "c_plus", "c_minus", "k_plus", "k_minus", "R")}
+    return {
+        name: float(RNG.uniform(0.3, 2.0)) for name in ("m", "k", "c", "c_plus", "c_minus", "k_plus", "k_minus", "R")
+    }
 
 
 # -- the quarter car is the case N_s = N_f = 1 --------------------------------------------------------
@@ -86,7 +88,9 @@ def test_scaled_equations_equal_the_physical_second_order_model(structure):
         X = z[[lay.displacement(i) for i in range(1, N + 1)]]
         V = z[[lay.velocity(i) for i in range(1, N + 1)]]
         zw = eps * z[[lay.wheel_position(j) for j in range(1, Nf + 1)]]
-        zdw = np.array([V[b - 1] for b in lay.wheel_body]) - z[[lay.wheel_relative_velocity(j) for j in range(1, Nf + 1)]]
+        zdw = (
+            np.array([V[b - 1] for b in lay.wheel_body]) - z[[lay.wheel_relative_velocity(j) for j in range(1, Nf + 1)]]
+        )
         q, qd = np.concatenate([X, zw]), np.concatenate([V, zdw])
         force = -P[f"C_{region}"] @ qd - (P[f"K_{region}"] + P["K_tire"] / eps) @ q + P["g"] * np.sin(omega * t)
         acc = force / np.diag(P["M0"] + eps * P["M1"])
@@ -228,7 +232,10 @@ def test_linear_chain_frc_equals_the_transfer_function():
 
 @pytest.mark.parametrize(
     "structure",
-    [dict(n_slow=2, n_fast=2, c=0.2), dict(n_slow=3, n_fast=1, nonlinearity="spring", at=0, c=0.2, k_plus=0.5, k_minus=1.5)],
+    [
+        dict(n_slow=2, n_fast=2, c=0.2),
+        dict(n_slow=3, n_fast=1, nonlinearity="spring", at=0, c=0.2, k_plus=0.5, k_minus=1.5),
+    ],
     ids=["damper", "spring-frame"],
 )
 def test_reduced_chain_converges_to_the_full_chain(structure):

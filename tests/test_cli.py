@@ -24,7 +24,10 @@ def eq9(cs):
 
 def eq17(cs):
     return [
-        (cs**2 / (k * m) - 1) * x1 - cs / k * (2 - cs**2 / (k * m)) * x2 - cs * R * Om / k * sympy.cos(Om * t) - R * sympy.sin(Om * t),
+        (cs**2 / (k * m) - 1) * x1
+        - cs / k * (2 - cs**2 / (k * m)) * x2
+        - cs * R * Om / k * sympy.cos(Om * t)
+        - R * sympy.sin(Om * t),
         cs / m * x1 + (cs**2 / (k * m) - 1) * x2 - R * Om * sympy.cos(Om * t),
     ]
 
@@ -184,7 +187,10 @@ def no_eps(tmp_path):
 BAD_ARGS = {
     "unknown-model": (lambda p: ["derive", "quarter-bus"], "unknown model 'quarter-bus'"),
     "toml-as-model": (lambda p: ["derive", "ex.toml"], "--system ex.toml"),
-    "unknown-parameter": (lambda p: ["derive", "bilinear-damping", "--set", "c_pluss=0.2"], "unknown parameter 'c_pluss'"),
+    "unknown-parameter": (
+        lambda p: ["derive", "bilinear-damping", "--set", "c_pluss=0.2"],
+        "unknown parameter 'c_pluss'",
+    ),
     "unknown-file-parameter": (
         lambda p: ["derive", "--system", str(EXAMPLES / "mixed_switch.toml"), "--set", "c_plus=1"],
         "unknown parameter 'c_plus'",
@@ -198,7 +204,10 @@ BAD_ARGS = {
     "invalid-toml": (lambda p: ["derive", "--system", bad_toml(p)], "invalid TOML"),
     "bad-key": (lambda p: ["derive", "--system", bad_key(p)], "forcing[0].kind"),
     "no-model": (lambda p: ["derive"], "MODEL"),
-    "model-and-file": (lambda p: ["derive", "bilinear-damping", "--system", str(EXAMPLES / "quarter_car.toml")], "not both"),
+    "model-and-file": (
+        lambda p: ["derive", "bilinear-damping", "--system", str(EXAMPLES / "quarter_car.toml")],
+        "not both",
+    ),
     "bad-eps": (lambda p: ["derive", "bilinear-damping", "--eps", "-1"], "--eps"),
     "bad-order": (lambda p: ["derive", "bilinear-damping", "--order", "two"], "--order"),
     "no-command": (lambda p: [], "COMMAND"),
@@ -284,7 +293,9 @@ def test_python_dash_m(tmp_path):
     assert bad.stdout == ""
     assert len(bad.stderr.splitlines()) == 1 and bad.stderr.startswith("pwlreduce: error: ")
     assert "Traceback" not in bad.stderr
-    missing = subprocess.run(cmd + ["derive", "--system", str(tmp_path / "x.toml")], capture_output=True, text=True, timeout=120)
+    missing = subprocess.run(
+        cmd + ["derive", "--system", str(tmp_path / "x.toml")], capture_output=True, text=True, timeout=120
+    )
     assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1
     good = subprocess.run(cmd + ["derive", "bilinear-damping", "--json"], capture_output=True, text=True, timeout=120)
     assert good.returncode == 0, good.stderr
@@ -313,8 +324,23 @@ def test_derive_order_exact_prints_the_numeric_exact_manifold(capsys):
 
 def test_model_option_is_an_alias_of_the_positional_model(tmp_path, capsys):
     out = tmp_path / "traj.csv"
-    argv = ["simulate", "--model", "chain", "--set", "n_slow=2,n_fast=1", "--variant", "min",
-            "--omega", "1", "--t-end", "3", "--samples", "5", "--out", str(out)]
+    argv = [
+        "simulate",
+        "--model",
+        "chain",
+        "--set",
+        "n_slow=2,n_fast=1",
+        "--variant",
+        "min",
+        "--omega",
+        "1",
+        "--t-end",
+        "3",
+        "--samples",
+        "5",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     assert out.read_text().splitlines()[0] == "t,x1,x2,x3,x4,y1,y2"
     assert main(["derive", "bilinear-damping", "--model", "bilinear-stiffness"]) == 2

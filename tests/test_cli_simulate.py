@@ -29,8 +29,9 @@ def read_csv(path):
 
 def test_discontinuous_rom_lists_the_sliding_intervals(capsys, tmp_path):
     traj, events = tmp_path / "traj.csv", tmp_path / "events.csv"
-    code, out, err = run(capsys, "simulate", *FIG2, "--variant", "discontinuous", "--t-end", 60,
-                         "--out", traj, "--events", events)
+    code, out, err = run(
+        capsys, "simulate", *FIG2, "--variant", "discontinuous", "--t-end", 60, "--out", traj, "--events", events
+    )
     assert code == 0, err
     assert err == ""
     head, rows = read_csv(traj)
@@ -59,8 +60,23 @@ def test_discontinuous_rom_lists_the_sliding_intervals(capsys, tmp_path):
 @pytest.mark.parametrize("variant", ["full", "critical", "min", "max", "auto"])
 def test_continuous_models_have_no_sliding_rows(variant, capsys, tmp_path):
     traj, events = tmp_path / "traj.csv", tmp_path / "events.csv"
-    code, out, err = run(capsys, "simulate", *FIG2, "--variant", variant, "--t-end", 30, "--samples", 301,
-                         "--x0", "0.01,0,0,0" if variant == "full" else "0.01,0", "--out", traj, "--events", events)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        *FIG2,
+        "--variant",
+        variant,
+        "--t-end",
+        30,
+        "--samples",
+        301,
+        "--x0",
+        "0.01,0,0,0" if variant == "full" else "0.01,0",
+        "--out",
+        traj,
+        "--events",
+        events,
+    )
     assert code == 0, err
     head, rows = read_csv(traj)
     assert head == ["t", "x1", "x2", "y1", "y2"] and len(rows) == 301
@@ -71,8 +87,21 @@ def test_continuous_models_have_no_sliding_rows(variant, capsys, tmp_path):
 
 def test_full_model_matches_the_library(capsys, tmp_path):
     traj = tmp_path / "traj.csv"
-    code, _, err = run(capsys, "simulate", *FIG2, "--variant", "full", "--t-end", 20, "--samples", 50,
-                       "--x0", "0.1,0,0,0", "--out", traj)
+    code, _, err = run(
+        capsys,
+        "simulate",
+        *FIG2,
+        "--variant",
+        "full",
+        "--t-end",
+        20,
+        "--samples",
+        50,
+        "--x0",
+        "0.1,0,0,0",
+        "--out",
+        traj,
+    )
     assert code == 0, err
     _, rows = read_csv(traj)
     model = build_model(bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8), "full")
@@ -85,16 +114,36 @@ def test_rom_accepts_a_full_initial_state_and_order(capsys, tmp_path):
     assert run(capsys, "simulate", *FIG2, "--variant", "min", "--t-end", 10, "--x0", "0.1,0.2", "--out", a)[0] == 0
     assert run(capsys, "simulate", *FIG2, "--variant", "min", "--t-end", 10, "--x0", "0.1,0.2,5,6", "--out", b)[0] == 0
     assert a.read_text() == b.read_text()
-    code, _, err = run(capsys, "simulate", *FIG2, "--variant", "discontinuous", "--order", "exact", "--t-end", 10,
-                       "--out", c)
+    code, _, err = run(
+        capsys, "simulate", *FIG2, "--variant", "discontinuous", "--order", "exact", "--t-end", 10, "--out", c
+    )
     assert code == 0, err
 
 
 def test_system_file_and_plot(capsys, tmp_path):
     traj, png = tmp_path / "traj.csv", tmp_path / "th.png"
-    code, out, err = run(capsys, "simulate", "--system", EXAMPLES / "quarter_car.toml", "--eps", "0.01",
-                         "--set", "c_plus=1.8,c_minus=0.01", "--variant", "discontinuous", "--omega", "0.94",
-                         "--t-end", 40, "--samples", 400, "--out", traj, "--plot", png)
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "--system",
+        EXAMPLES / "quarter_car.toml",
+        "--eps",
+        "0.01",
+        "--set",
+        "c_plus=1.8,c_minus=0.01",
+        "--variant",
+        "discontinuous",
+        "--omega",
+        "0.94",
+        "--t-end",
+        40,
+        "--samples",
+        400,
+        "--out",
+        traj,
+        "--plot",
+        png,
+    )
     assert code == 0, err
     assert png.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
     head, rows = read_csv(traj)

@@ -22,26 +22,68 @@ def test_cli_rules_are_the_library_rules():
 
 
 def test_simulate_auto_prints_its_choice_per_fast_variable(capsys, tmp_path):
-    code, out, err = run(capsys, "simulate", "bilinear-stiffness", "--variant", "auto", "--omega", "1", "--t-end", "2",
-                         "--samples", "10", "--out", str(tmp_path / "t.csv"))
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "bilinear-stiffness",
+        "--variant",
+        "auto",
+        "--omega",
+        "1",
+        "--t-end",
+        "2",
+        "--samples",
+        "10",
+        "--out",
+        str(tmp_path / "t.csv"),
+    )
     assert code == 0, err
     rules = [c.rule for c in a_priori_rules(bilinear_stiffness())]
     assert f"y1 → {rules[0]}, y2 → {rules[1]}" in out and "a_priori_rules" in out
 
 
 def test_frc_accepts_one_rule_per_fast_variable(capsys, tmp_path):
-    code, out, err = run(capsys, "frc", "bilinear-stiffness", "--variant", "max,min", "--omega", "1:1.1:0.1",
-                         "--periods", "2", "--record", "1", "--out", str(tmp_path / "f.csv"))
+    code, out, err = run(
+        capsys,
+        "frc",
+        "bilinear-stiffness",
+        "--variant",
+        "max,min",
+        "--omega",
+        "1:1.1:0.1",
+        "--periods",
+        "2",
+        "--record",
+        "1",
+        "--out",
+        str(tmp_path / "f.csv"),
+    )
     assert code == 0, err
     assert "max/min model" in out and "rules per fast variable: y1 → max, y2 → min" in out
     assert (tmp_path / "f.csv").read_text().startswith("omega,period,x1_max")
 
 
-@pytest.mark.parametrize("variant, needle", [("max,max,min", "must hold 2 rules, one per fast variable (y1, y2)"),
-                                             ("max,sideways", "comma-separated rules from min, max, plus, minus")])
+@pytest.mark.parametrize(
+    "variant, needle",
+    [
+        ("max,max,min", "must hold 2 rules, one per fast variable (y1, y2)"),
+        ("max,sideways", "comma-separated rules from min, max, plus, minus"),
+    ],
+)
 def test_bad_rule_lists_are_one_line_errors(capsys, tmp_path, variant, needle):
-    code, out, err = run(capsys, "simulate", "bilinear-stiffness", "--variant", variant, "--omega", "1", "--t-end", "1",
-                         "--out", str(tmp_path / "t.csv"))
+    code, out, err = run(
+        capsys,
+        "simulate",
+        "bilinear-stiffness",
+        "--variant",
+        variant,
+        "--omega",
+        "1",
+        "--t-end",
+        "1",
+        "--out",
+        str(tmp_path / "t.csv"),
+    )
     assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("pwlreduce: error:")
     assert needle in err and not (tmp_path / "t.csv").exists()
 

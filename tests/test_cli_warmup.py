@@ -49,8 +49,7 @@ def test_warmup_json_reaches_every_entry_point(capsys):
     assert code == 0, err
     doc = json.loads(out)
     steps = {row["step"].split(" (")[0]: row for row in doc["steps"]}
-    assert list(steps) == ["flow with Jacobian", "period map with watches", "Filippov run with sliding",
-                           "dense output"]
+    assert list(steps) == ["flow with Jacobian", "period map with watches", "Filippov run with sliding", "dense output"]
     assert int(steps["Filippov run with sliding"]["result"].split()[0]) > 0  # it slid
     assert int(steps["dense output"]["result"].split()[0]) == 20
     assert float(steps["period map with watches"]["result"].split("= ")[1]) > 0.0
@@ -83,9 +82,29 @@ def test_warmup_in_help(capsys):
 
 
 def _simulate_csv(tmp_path, name, env):
-    argv = [sys.executable, "-m", "pwlreduce", "simulate", "bilinear-damping", "--eps", "0.01",
-            "--set", "c_plus=0.01,c_minus=1.8", "--omega", "0.94", "--variant", "discontinuous",
-            "--t-end", "40", "--samples", "400", "--out", name, "--events", name + ".events"]
+    argv = [
+        sys.executable,
+        "-m",
+        "pwlreduce",
+        "simulate",
+        "bilinear-damping",
+        "--eps",
+        "0.01",
+        "--set",
+        "c_plus=0.01,c_minus=1.8",
+        "--omega",
+        "0.94",
+        "--variant",
+        "discontinuous",
+        "--t-end",
+        "40",
+        "--samples",
+        "400",
+        "--out",
+        name,
+        "--events",
+        name + ".events",
+    ]
     proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return (tmp_path / name).read_text(), (tmp_path / (name + ".events")).read_text()

@@ -120,7 +120,7 @@ def test_folds_and_hysteresis_of_a_preloaded_oscillator():
     i_lo, i_hi = sorted(f.index for f in folds)
     mid = np.arange(i_lo + 1, i_hi)
     assert mid.size and not np.any(res.stable[mid])  # the middle branch is unstable
-    assert np.all(res.stable[: i_lo]) and np.all(res.stable[i_hi + 1 :])
+    assert np.all(res.stable[:i_lo]) and np.all(res.stable[i_hi + 1 :])
     assert np.all((res.omega[mid] > lo - 1e-9) & (res.omega[mid] < hi + 1e-9))
 
 
@@ -152,8 +152,14 @@ def test_convergent_system_has_one_stable_branch():
 
 
 def test_options_and_arguments_are_validated():
-    for kw in (dict(ds=0.0), dict(ds=1.0, ds_max=0.5), dict(theta=1.0), dict(max_steps=0), dict(tol=0.1),
-               dict(max_period=0)):
+    for kw in (
+        dict(ds=0.0),
+        dict(ds=1.0, ds_max=0.5),
+        dict(theta=1.0),
+        dict(max_steps=0),
+        dict(tol=0.1),
+        dict(max_period=0),
+    ):
         with pytest.raises(ParameterError):
             ContinuationOptions(**kw)
     model = build_model(bilinear_stiffness(), "max")
@@ -173,8 +179,21 @@ def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
         blk = np.diag([a, b])
     Phi = sla.block_diag(blk, [[0.1]])
     mu = np.linalg.eigvals(Phi)
-    orb = PeriodicOrbit(1.0, 1, np.zeros(3), Phi, mu, bool(np.all(np.abs(mu) < 1)), 0.0, 0, np.zeros(3), np.zeros(3),
-                        1, np.array(crossings), np.zeros((2, 3)))
+    orb = PeriodicOrbit(
+        1.0,
+        1,
+        np.zeros(3),
+        Phi,
+        mu,
+        bool(np.all(np.abs(mu) < 1)),
+        0.0,
+        0,
+        np.zeros(3),
+        np.zeros(3),
+        1,
+        np.array(crossings),
+        np.zeros((2, 3)),
+    )
     t = np.array([0.0, 0.0, 0.0, tangent_omega])
     return _Point(np.zeros(3), 1.0, orb, t, 0.0, False)
 

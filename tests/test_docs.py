@@ -59,8 +59,13 @@ def _notebook_tool():
 
 def test_there_is_a_tutorial_and_a_page_per_example():
     names = {p.name for p in DOCS}
-    assert {"index.md", "tutorial.md", "example-bilinear-damping.md", "example-bilinear-stiffness.md",
-            "reproduce.md"} <= names
+    assert {
+        "index.md",
+        "tutorial.md",
+        "example-bilinear-damping.md",
+        "example-bilinear-stiffness.md",
+        "reproduce.md",
+    } <= names
     assert {p.name for p in SCRIPTS} >= {"tutorial.py", "bilinear_damping.py", "bilinear_stiffness.py"}
 
 
@@ -82,7 +87,8 @@ def test_example_script_is_the_pages_python_blocks(page):
     pieces.append(text[pos:])
     head = ast.parse(pieces[0]).body
     assert len(head) <= 1 and all(isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant) for n in head), (
-        f"{script.name}: only its docstring may come before the first block")
+        f"{script.name}: only its docstring may come before the first block"
+    )
     for piece in pieces[1:]:
         extra = [ln for ln in piece.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         assert not extra, f"{script.name} has code that {page.name} does not show: {extra[:3]}"
@@ -99,8 +105,9 @@ def test_python_blocks_run_from_an_empty_directory(page, tmp_path):
     run = tmp_path / "run"
     run.mkdir()
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, str(tmp_path / "blocks.py")], cwd=run, env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(tmp_path / "blocks.py")], cwd=run, env=env, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip()
     if _example_of(page) is not None:
@@ -138,7 +145,9 @@ def test_the_notebook_runs_from_an_empty_directory(tmp_path):
 def test_toml_blocks_are_part_of_a_shipped_example_file(page):
     files = [p.read_text() for p in PACKAGED.glob("*.toml")]
     for body in _blocks(page, "toml"):
-        assert any(body.strip("\n") in f for f in files), f"{page.name}: a toml block is not in pwlreduce/examples/*.toml"
+        assert any(body.strip("\n") in f for f in files), (
+            f"{page.name}: a toml block is not in pwlreduce/examples/*.toml"
+        )
 
 
 @pytest.mark.parametrize("page", DOCS, ids=lambda p: p.name)

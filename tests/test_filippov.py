@@ -43,8 +43,14 @@ def fd_jacobian(rt, z0, t0, t1, h=1e-6):
 #   the − field becomes tangent at x = 1.3, t_e = −2 ln 0.35, and the motion leaves to v < 0.
 def relay():
     M = np.array([[-0.5, 0.0], [-1.0, 0.0]])
-    return pwa(np.stack([M, M]), np.stack([N3(1.0, -0.7), N3(1.0, 1.3)]), [[0.0, 1.0]], ros=[1, 0], jumps=[True],
-               names=("x", "v"))
+    return pwa(
+        np.stack([M, M]),
+        np.stack([N3(1.0, -0.7), N3(1.0, 1.3)]),
+        [[0.0, 1.0]],
+        ros=[1, 0],
+        jumps=[True],
+        names=("x", "v"),
+    )
 
 
 def relay_v(t, v0=0.5):
@@ -242,8 +248,14 @@ def relay_with_kink():
         N = N3(1.0 + 0.3 * x_pos, -0.7 if v_pos else 1.3)
         Ms.append(M)
         Ns.append(N)
-    return pwa(np.stack(Ms), np.stack(Ns), [[0.0, 1.0], [1.0, 0.0]], [[0, 0, 0], [-1.0, 0, 0]], ros=np.arange(4),
-               jumps=[True, False])
+    return pwa(
+        np.stack(Ms),
+        np.stack(Ns),
+        [[0.0, 1.0], [1.0, 0.0]],
+        [[0, 0, 0], [-1.0, 0, 0]],
+        ros=np.arange(4),
+        jumps=[True, False],
+    )
 
 
 def test_other_surface_crossed_while_sliding():
@@ -294,8 +306,13 @@ def test_time_dependent_surface_stays_on_the_surface_and_matches_scipy():
 #   x1 = 3 − sqrt(9 − 4t) from (0, 0), and σ⁺ = x1 − 2 vanishes at t = 2: exit to x2 > 0.
 def nonconstant_jump():
     Mp = np.array([[1.0, 0.0], [1.0, 0.0]])
-    return pwa(np.stack([Mp, np.zeros((2, 2))]), np.stack([N3(0.0, -2.0), N3(1.0, 1.0)]), [[0.0, 1.0]], ros=[1, 0],
-               jumps=[True])
+    return pwa(
+        np.stack([Mp, np.zeros((2, 2))]),
+        np.stack([N3(0.0, -2.0), N3(1.0, 1.0)]),
+        [[0.0, 1.0]],
+        ros=[1, 0],
+        jumps=[True],
+    )
 
 
 def test_general_fallback_closed_form():
@@ -428,7 +445,9 @@ def random_filippov(rng, n, nh, omega, m_extra):
                 Mr, Nr = Mr + np.outer(U[k], S_z[k + 1]), Nr + np.outer(U[k], S_phi[k + 1])
         Ms.append(Mr)
         Ns.append(Nr)
-    return pwa(np.stack(Ms), np.stack(Ns), S_z, S_phi, omega=omega, ros=np.arange(2**m), jumps=[True] + [False] * m_extra)
+    return pwa(
+        np.stack(Ms), np.stack(Ns), S_z, S_phi, omega=omega, ros=np.arange(2**m), jumps=[True] + [False] * m_extra
+    )
 
 
 def test_random_filippov_systems_agree_with_the_scipy_reference():
@@ -451,7 +470,9 @@ def test_random_filippov_systems_agree_with_the_scipy_reference():
         np.testing.assert_allclose(tr.z, sc.z, rtol=0, atol=1e-8 * np.max(np.abs(tr.z)))
         n_sliding += len(a)
         # events lie on their surfaces; sliding samples too
-        assert all(abs(rt.switching_values(e.z, e.t)[e.surface]) < 1e-12 * max(1, np.max(np.abs(e.z))) for e in tr.events)
+        assert all(
+            abs(rt.switching_values(e.z, e.t)[e.surface]) < 1e-12 * max(1, np.max(np.abs(e.z))) for e in tr.events
+        )
         on = tr.region == -1
         if on.any():
             assert np.max(np.abs(rt.switching_values(tr.z[on], tr.t[on])[:, 0])) < 1e-13 * np.max(np.abs(tr.z))

@@ -128,9 +128,11 @@ def test_detect_period_on_constructed_sequences():
 # -- error metric (Eq. 60) ---------------------------------------------------------------------
 def _fake_sweep(omega, u, name="x1"):
     return xr.Dataset(
-        {"maxima": (("omega", "state"), np.asarray(u, float)[:, None]),
-         "minima": (("omega", "state"), -np.asarray(u, float)[:, None]),
-         "period": (("omega",), np.ones(len(omega), int))},
+        {
+            "maxima": (("omega", "state"), np.asarray(u, float)[:, None]),
+            "minima": (("omega", "state"), -np.asarray(u, float)[:, None]),
+            "period": (("omega",), np.ones(len(omega), int)),
+        },
         coords={"omega": np.asarray(omega, float), "state": [name]},
     )
 
@@ -219,8 +221,23 @@ def test_cli_frc_sweep_and_error(tmp_path, capsys):
 
 def test_cli_frc_continuation(tmp_path, capsys):
     out = tmp_path / "cont.csv"
-    assert main(["frc", "bilinear-damping", "--variant", "min", "--omega", "0.8:1.2:0.1",
-                 "--method", "continuation", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "frc",
+                "bilinear-damping",
+                "--variant",
+                "min",
+                "--omega",
+                "0.8:1.2:0.1",
+                "--method",
+                "continuation",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     lines = out.read_text().splitlines()
     assert lines[0] == "omega,period,x1_max,x1_min,x2_max,x2_min,y1_max,y1_min,y2_max,y2_min,branch,stable"
     rows = [line.split(",") for line in lines[1:]]

@@ -45,11 +45,15 @@ def test_stack_frcs_without_warnings(sweeps):
     assert ds["omega"].attrs["units"] == "rad/s" and ds["variant"].attrs["long_name"]
     assert "variant" not in ds.attrs and ds.attrs["method"] == "sweep-up"
     # the columns of one variant are the columns of its own dataset
-    xr.testing.assert_equal(ds["minima"].sel(variant="min", drop=True), sweeps["min"].to_xarray()["minima"].drop_vars("variant"))
+    xr.testing.assert_equal(
+        ds["minima"].sel(variant="min", drop=True), sweeps["min"].to_xarray()["minima"].drop_vars("variant")
+    )
 
 
 def test_stack_frcs_rejects_other_grids(sweeps):
-    other = sweep(build_model(bilinear_stiffness(), "max"), [1.0, 1.1], SweepOptions(periods=2, record=1), progress=False)
+    other = sweep(
+        build_model(bilinear_stiffness(), "max"), [1.0, 1.1], SweepOptions(periods=2, record=1), progress=False
+    )
     with pytest.raises(ParameterError, match="frequency grid of 'full'"):
         stack_frcs({"full": sweeps["full"], "max": other})
     with pytest.raises(ParameterError, match="at least one"):

@@ -70,16 +70,27 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
     return {
         # arithmetic failures that were tracebacks
         "set-m-zero": (["check", "bilinear-damping", "--set", "m=0"], "is a mass: it must be > 0, got 0.0"),
-        "toml-1/a-with-a-zero": (["check", "--system", toml(d, "div0", '"1/a"', a="0.0")], "1/a, cannot be evaluated at a = 0"),
+        "toml-1/a-with-a-zero": (
+            ["check", "--system", toml(d, "div0", '"1/a"', a="0.0")],
+            "1/a, cannot be evaluated at a = 0",
+        ),
         "toml-1e400": (["check", "--system", toml(d, "ovf", '"1e400"')], "'blocks.B[1][0]' is too large"),
         # overflow reported as overflow, at construction, with the entry
         "set-k-1e308": (["check", "bilinear-damping", "--set", "k=1e308"], "entry A+[1,0] of K_plus is -1e+308"),
         "set-m-1e-300": (["check", "bilinear-damping", "--set", "m=1e-300"], "at most 1e+100 in magnitude"),
-        "toml-A-1e308-check": (["check", "--system", toml(d, "huge", a00="1e308")], "entry A+[0,0] of K_plus is 1e+308"),
-        "toml-A-1e308-simulate": ([*SIM[:1], "--system", toml(d, "huge2", a00="1e308"), *SIM[2:], "--out", out],
-                                  "entry A+[0,0]"),
+        "toml-A-1e308-check": (
+            ["check", "--system", toml(d, "huge", a00="1e308")],
+            "entry A+[0,0] of K_plus is 1e+308",
+        ),
+        "toml-A-1e308-simulate": (
+            [*SIM[:1], "--system", toml(d, "huge2", a00="1e308"), *SIM[2:], "--out", out],
+            "entry A+[0,0]",
+        ),
         # outputs checked before any work
-        "plot-unwritable": ([*SIM, "--out", str(d / "never.csv"), "--plot", "/proc/x.png"], "cannot write --plot file /proc/x.png"),
+        "plot-unwritable": (
+            [*SIM, "--out", str(d / "never.csv"), "--plot", "/proc/x.png"],
+            "cannot write --plot file /proc/x.png",
+        ),
         "out-in-missing-dir": ([*SIM, "--out", str(d / "no" / "t.csv")], "no such directory"),
         "out-is-events": ([*SIM, "--out", out, "--events", out], "--out and --events name the same file"),
         "frc-out-is-plot": ([*FRC, "--out", str(d / "f.csv"), "--plot", str(d / "f.csv")], "the same file"),
@@ -90,10 +101,15 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
         # runaway work and memory, refused up front with the figure and the override
         "frc-1e8-periods": ([*FRC, "--periods", "100000000", "--out", str(d / "f.csv")], "or --force to run it anyway"),
         "frc-record-1e8": ([*FRC, "--record", "100000000", "--out", str(d / "f.csv")], "needs about 5.96 GiB"),
-        "frc-grid-1e9-points": (["frc", "bilinear-damping", "--omega", "1:2:1e-9", "--out", str(d / "f.csv")],
-                                "more than the limit of 1000000"),
+        "frc-grid-1e9-points": (
+            ["frc", "bilinear-damping", "--omega", "1:2:1e-9", "--out", str(d / "f.csv")],
+            "more than the limit of 1000000",
+        ),
         "simulate-1e9-samples": ([*SIM, "--samples", "1000000000", "--out", out], "more than half the physical memory"),
-        "simulate-3e7-samples": ([*SIM, "--samples", "30000000", "--out", out], "--samples 30000000 needs about 4.02 GiB"),
+        "simulate-3e7-samples": (
+            [*SIM, "--samples", "30000000", "--out", out],
+            "--samples 30000000 needs about 4.02 GiB",
+        ),
         "chain-100000-bodies": (["check", "chain", "--set", "n_slow=100000"], "(200004 states) needs about"),
         # bounded symbolic work, pointing to the numeric path
         "derive-order-30": (["derive", "bilinear-damping", "--order", "30", "--json"], "beyond the limit of order 8"),
@@ -101,8 +117,10 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
         "derive-deadline": (["derive", "bilinear-stiffness", "--order", "7", "--time-limit", "1"], "--time-limit 1 s"),
         # hostile system files
         "toml-9**9**9": (["check", "--system", toml(d, "pow", '"9**9**9"')], "exponent above 64"),
-        "toml-long-expression": (["check", "--system", toml(d, "long", '"' + "+".join(["a"] * 600) + '"')],
-                                 "at most 1000 are allowed"),
+        "toml-long-expression": (
+            ["check", "--system", toml(d, "long", '"' + "+".join(["a"] * 600) + '"')],
+            "at most 1000 are allowed",
+        ),
         "toml-harmonic-1000": (["check", "--system", toml(d, "h3", extra="harmonic = 1000\n")], "integer in 1..64"),
         "toml-harmonic-1e6": (["check", "--system", toml(d, "h6", extra="harmonic = 1000000\n")], "integer in 1..64"),
         # the earlier bad-input set (tests/test_cli*.py), now also through a real process
@@ -117,8 +135,9 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
 def _run(argv: list[str]) -> tuple[int | None, str, str]:
     env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
     try:
-        p = subprocess.run([sys.executable, "-m", "pwlreduce", *argv], capture_output=True, text=True,
-                           timeout=TIMEOUT, env=env)
+        p = subprocess.run(
+            [sys.executable, "-m", "pwlreduce", *argv], capture_output=True, text=True, timeout=TIMEOUT, env=env
+        )
     except subprocess.TimeoutExpired:
         return None, "", f"timed out after {TIMEOUT} s"
     return p.returncode, p.stdout, p.stderr
@@ -260,8 +279,10 @@ def test_unexpected_exceptions_are_one_line_and_interrupts_exit_130(monkeypatch,
     monkeypatch.setattr(derive, "_cmd_derive", memory)
     assert main(["derive", "bilinear-damping"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err == ["pwlreduce: error: out of memory (unable to allocate 29 TiB): reduce the problem size "
-                   "(grid, samples, periods, states)"]
+    assert err == [
+        "pwlreduce: error: out of memory (unable to allocate 29 TiB): reduce the problem size "
+        "(grid, samples, periods, states)"
+    ]
 
     def interrupted(args):
         raise KeyboardInterrupt

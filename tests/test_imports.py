@@ -37,8 +37,9 @@ def loaded(tmp_path, *argv, full=False):
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("FORCE_COLOR", None)
     env.pop("TTY_COMPATIBLE", None)
-    proc = subprocess.run([sys.executable, "-c", _PROBE, *argv], capture_output=True, text=True, cwd=tmp_path,
-                          env=env, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", _PROBE, *argv], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=600
+    )
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
     names = set(doc["modules"])
     return doc["code"], names if full else {m.split(".")[0] for m in names}, proc.stderr
@@ -56,8 +57,20 @@ def top(names):
 
 
 def test_frc_sweep_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
-    code, names, err = loaded(tmp_path, "frc", "bilinear-stiffness", "--omega", "1:1.01:0.01", "--periods", "4",
-                              "--record", "1", "--out", "x.csv", full=True)
+    code, names, err = loaded(
+        tmp_path,
+        "frc",
+        "bilinear-stiffness",
+        "--omega",
+        "1:1.01:0.01",
+        "--periods",
+        "4",
+        "--record",
+        "1",
+        "--out",
+        "x.csv",
+        full=True,
+    )
     assert code == 0, err
     assert (tmp_path / "x.csv").read_text().startswith("omega,period,x1_max,x1_min")
     modules = top(names)
@@ -68,8 +81,22 @@ def test_frc_sweep_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
 
 
 def test_simulate_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
-    code, names, err = loaded(tmp_path, "simulate", "bilinear-damping", "--variant", "min", "--omega", "0.9",
-                              "--t-end", "5", "--samples", "20", "--out", "t.csv", full=True)
+    code, names, err = loaded(
+        tmp_path,
+        "simulate",
+        "bilinear-damping",
+        "--variant",
+        "min",
+        "--omega",
+        "0.9",
+        "--t-end",
+        "5",
+        "--samples",
+        "20",
+        "--out",
+        "t.csv",
+        full=True,
+    )
     assert code == 0, err
     assert len((tmp_path / "t.csv").read_text().splitlines()) == 21
     modules = top(names)
@@ -109,10 +136,12 @@ def test_error_of_two_csv_files_needs_no_xarray(tmp_path):
 def test_package_import_is_light(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(SRC))
     probe = "import sys, pwlreduce; print(sorted({m.split('.')[0] for m in sys.modules}))"
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path,
-                         timeout=120).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120
+    ).stdout
     assert "numpy" not in out and "sympy" not in out
     env_code = "import pwlreduce; print(pwlreduce.CPWLSystem.__name__, pwlreduce.Forcing.__name__)"
-    out = subprocess.run([sys.executable, "-c", env_code], capture_output=True, text=True, env=env, cwd=tmp_path,
-                         timeout=120).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", env_code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120
+    ).stdout
     assert out.split() == ["CPWLSystem", "Forcing"]

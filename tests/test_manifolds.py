@@ -35,7 +35,10 @@ def test_invariance_residual_is_order_eps_power(order):
 
 
 def test_quarter_car_first_order_residual_divides_by_four():
-    r = [invariance_residual(quarter_car_blocks(eps=e), slow_manifold(quarter_car_blocks(eps=e), "plus", 1, 0.94)) for e in (0.02, 0.01)]
+    r = [
+        invariance_residual(quarter_car_blocks(eps=e), slow_manifold(quarter_car_blocks(eps=e), "plus", 1, 0.94))
+        for e in (0.02, 0.01)
+    ]
     assert r[0] / r[1] == pytest.approx(4, rel=0.05)
 
 
@@ -55,7 +58,9 @@ def test_exact_manifold_is_invariant_and_is_the_slow_eigenspace():
             gaps = []
             for e in (0.01, 0.005):
                 se = sysm.with_eps(e)
-                gaps.append(np.max(np.abs(slow_manifold(se, side, order, 0.8).H - slow_manifold(se, side, "exact", 0.8).H)))
+                gaps.append(
+                    np.max(np.abs(slow_manifold(se, side, order, 0.8).H - slow_manifold(se, side, "exact", 0.8).H))
+                )
             assert gaps[0] / gaps[1] == pytest.approx(2 ** (order + 1), rel=0.15)
 
 

@@ -55,7 +55,9 @@ def test_example_files_are_package_data():
 
 
 def test_example_path_rejects_unknown_names():
-    with pytest.raises(ParameterError, match="name must be one of mixed_switch.toml, quarter_car.toml; got 'nope.toml'"):
+    with pytest.raises(
+        ParameterError, match="name must be one of mixed_switch.toml, quarter_car.toml; got 'nope.toml'"
+    ):
         example_path("nope.toml")
 
 

@@ -74,12 +74,15 @@ def test_linear_with_two_harmonics_extrema_exact():
     np.testing.assert_allclose(orb.minima, z.min(axis=0), rtol=1e-8)
 
 
-@pytest.mark.parametrize("factory,variant,omega", [
-    (bilinear_stiffness, "full", 1.0),
-    (bilinear_stiffness, "max", 2.3),
-    (bilinear_damping, "full", 0.94),
-    (bilinear_damping, "min", 0.94),
-])
+@pytest.mark.parametrize(
+    "factory,variant,omega",
+    [
+        (bilinear_stiffness, "full", 1.0),
+        (bilinear_stiffness, "max", 2.3),
+        (bilinear_damping, "full", 0.94),
+        (bilinear_damping, "min", 0.94),
+    ],
+)
 def test_period_map_matches_solve_ivp(factory, variant, omega):
     model = build_model(factory(), variant)
     rt = model.runtime(omega)

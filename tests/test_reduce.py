@@ -77,8 +77,13 @@ def test_subsystem_table_has_the_papers_eight_rows():
     assert "h_s2+ >= 0" in text and text.count("\n") == 9
 
 
-@given(seed=st.integers(0, 2**32 - 1), n_slow=st.integers(1, 3), n_fast=st.integers(1, 3),
-       mixed=st.booleans(), rule=st.sampled_from(["min", "max", "critical"]))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_slow=st.integers(1, 3),
+    n_fast=st.integers(1, 3),
+    mixed=st.booleans(),
+    rule=st.sampled_from(["min", "max", "critical"]),
+)
 def test_random_roms_are_continuous(seed, n_slow, n_fast, mixed, rule):
     rng = np.random.default_rng(seed)
     n = n_slow + n_fast

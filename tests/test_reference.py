@@ -99,8 +99,10 @@ def test_sweep_of_a_sliding_rom_matches_the_exact_sweep():
     t = np.linspace(10 * T, 12 * T, 300_001)
     y = simulate(rt, (0.0, 12 * T), a.z_end[0], t_eval=t).y_full
     for i in range(y.shape[1]):
-        for k, ref, pick in ((int(np.argmax(y[:, i])), b.maxima[1, i], np.max),
-                             (int(np.argmin(y[:, i])), b.minima[1, i], np.min)):
+        for k, ref, pick in (
+            (int(np.argmax(y[:, i])), b.maxima[1, i], np.max),
+            (int(np.argmin(y[:, i])), b.minima[1, i], np.min),
+        ):
             tf = np.linspace(t[max(k - 2, 0)], t[min(k + 2, t.size - 1)], 4001)
             yf = simulate(rt, (0.0, 12 * T), a.z_end[0], t_eval=np.concatenate([[0.0], tf])).y_full[1:, i]
             assert abs(ref - pick(yf)) < 1e-12 * max(1.0, np.max(np.abs(y)))

@@ -38,10 +38,25 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: claims the issue asks for explicitly (by id)
 REQUIRED_CLAIMS = (
-    "eq09", "eq17", "eq47", "eq50", "eq51", "eq37", "eq55",
-    "fig02-sliding-caption", "fig02-sliding-text", "fig02-no-sliding",
-    "fig07-peaks", "fig09-fast", "fig07-no-nonlinear-resonance",
-    "fig11-super", "fig11-main", "fig11-sub", "fig11-onset", "fig11-error-peak", "fig11-error-size",
+    "eq09",
+    "eq17",
+    "eq47",
+    "eq50",
+    "eq51",
+    "eq37",
+    "eq55",
+    "fig02-sliding-caption",
+    "fig02-sliding-text",
+    "fig02-no-sliding",
+    "fig07-peaks",
+    "fig09-fast",
+    "fig07-no-nonlinear-resonance",
+    "fig11-super",
+    "fig11-main",
+    "fig11-sub",
+    "fig11-onset",
+    "fig11-error-peak",
+    "fig11-error-size",
     "fig11-critical",
 )
 
@@ -218,8 +233,18 @@ def _files(out):
 def test_only_writes_one_step_with_the_claims_of_the_full_run(quick_run, tmp_path):
     out = tmp_path / "only"
     assert cli.main(["reproduce", "--out", str(out), "--quick", "--no-progress", "--only", "fig08_09"]) == 0
-    assert _files(out) == ["claims.csv", "claims.json", "data/fig08.csv", "data/fig09.csv", "figures/fig08.pdf",
-                           "figures/fig08.png", "figures/fig09.pdf", "figures/fig09.png", "report.html", "report.md"]
+    assert _files(out) == [
+        "claims.csv",
+        "claims.json",
+        "data/fig08.csv",
+        "data/fig09.csv",
+        "figures/fig08.pdf",
+        "figures/fig08.png",
+        "figures/fig09.pdf",
+        "figures/fig09.png",
+        "report.html",
+        "report.md",
+    ]
     full = {c["id"]: c for c in _claims(quick_run)}
     only = _claims(out)
     assert [c["id"] for c in only] == ["fig08-slow", "fig09-fast"]

@@ -55,8 +55,19 @@ def test_order_study_title_sits_above_the_panel_titles():
     matplotlib.use("Agg")
     from pwlreduce.orders import plot_order_study
 
-    rows = [{"case": c, "order": o, "residual": 10.0 ** -k, "min_max": 0.1, "min_mean": 0.01, "max_max": 0.1,
-             "max_mean": 0.01} for c in ("a", "b") for k, o in enumerate(("0", "1", "exact"))]
+    rows = [
+        {
+            "case": c,
+            "order": o,
+            "residual": 10.0**-k,
+            "min_max": 0.1,
+            "min_mean": 0.01,
+            "max_max": 0.1,
+            "max_mean": 0.01,
+        }
+        for c in ("a", "b")
+        for k, o in enumerate(("0", "1", "exact"))
+    ]
     fig = plot_order_study(rows, title="a long figure title " * 4)
     fig.canvas.draw()
     r = fig.canvas.get_renderer()

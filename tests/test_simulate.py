@@ -182,7 +182,9 @@ def test_strategy_objects_and_options():
 
 
 # -- guards -----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("span, what", [((5.0, 1.0), "reversed"), ((2.0, 2.0), "empty"), ((0.0, np.inf), "finite"), ((0.0,), "pair")])
+@pytest.mark.parametrize(
+    "span, what", [((5.0, 1.0), "reversed"), ((2.0, 2.0), "empty"), ((0.0, np.inf), "finite"), ((0.0,), "pair")]
+)
 def test_bad_time_span(span, what):
     rt = bilinear_stiffness_full()
     with pytest.raises(TimeSpanError, match=what) as info:
@@ -200,7 +202,15 @@ def test_bad_t_eval():
         simulate(rt, (0, 1), t_eval=[0.5, 0.2])
 
 
-@pytest.mark.parametrize("z0, what", [(np.zeros(3), r"shape \(4,\)"), (np.zeros((4, 1)), r"shape \(4,\)"), ([0, np.nan, 0, 0], "x2"), ("abc", "numbers")])
+@pytest.mark.parametrize(
+    "z0, what",
+    [
+        (np.zeros(3), r"shape \(4,\)"),
+        (np.zeros((4, 1)), r"shape \(4,\)"),
+        ([0, np.nan, 0, 0], "x2"),
+        ("abc", "numbers"),
+    ],
+)
 def test_bad_initial_state(z0, what):
     rt = bilinear_stiffness_full()
     with pytest.raises(InitialStateError, match=what):

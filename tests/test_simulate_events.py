@@ -100,8 +100,10 @@ def test_fast_oscillating_switching_function_identical_fields():
     Z = linear_solution(rt, 0, z0, 0.0, t)
     s = Z @ rt.S_z[0]
     idx = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)
+
     def f(tt):
         return float(linear_solution(rt, 0, z0, 0.0, [tt])[0] @ rt.S_z[0])
+
     ref = np.array([brentq(f, t[i], t[i + 1], xtol=1e-15) for i in idx])
     got = tr.crossings()
     assert len(ref) > 30

@@ -86,8 +86,11 @@ def test_flow_jacobian_with_saltation_on_a_jump_surface():
     e = cross[0]
     S = saltation_matrix(rt, e.surface, e.t, e.z, e.region_before, e.region_after)
     P = scipy.linalg.expm(rt.M[e.region_after] * (2.5 - e.t)) @ scipy.linalg.expm(rt.M[e.region_before] * e.t)
-    np.testing.assert_allclose(scipy.linalg.expm(rt.M[e.region_after] * (2.5 - e.t)) @ S
-                               @ scipy.linalg.expm(rt.M[e.region_before] * e.t), fr.Phi, atol=1e-10)
+    np.testing.assert_allclose(
+        scipy.linalg.expm(rt.M[e.region_after] * (2.5 - e.t)) @ S @ scipy.linalg.expm(rt.M[e.region_before] * e.t),
+        fr.Phi,
+        atol=1e-10,
+    )
     assert np.max(np.abs(P - J)) > 1e-2
     # on a continuous model the saltation matrix is the identity
     rt_c = bilinear_stiffness_full()
@@ -153,8 +156,10 @@ def test_resonant_forcing_uses_the_fallback():
     tr = simulate(rt, (0, 15), None, t_eval=t)
     np.testing.assert_allclose(tr.z[:, 0], t * np.sin(t) / 2, atol=1e-11)
     np.testing.assert_allclose(tr.z[:, 1], (np.sin(t) + t * np.cos(t)) / 2, atol=1e-11)
+
     def f(tt):
         return tt * np.sin(tt) / 2 - 1.0
+
     grid = np.linspace(0.01, 15, 3000)
     fg = f(grid)
     idx = np.flatnonzero(np.sign(fg[:-1]) != np.sign(fg[1:]))

@@ -51,7 +51,9 @@ def test_a_huge_initial_state_is_propagated_exactly():
     a = simulate(rt, (0.0, 10.0), z0, n_samples=20)
     b = simulate(rt, (0.0, 10.0), z0 / 1e160, n_samples=20)
     # the forcing is negligible next to 1e160: the run is the unforced one, scaled
-    unforced = simulate(build_model(bilinear_damping(R=0.0), "full").runtime(1.0), (0.0, 10.0), z0 / 1e160, n_samples=20)
+    unforced = simulate(
+        build_model(bilinear_damping(R=0.0), "full").runtime(1.0), (0.0, 10.0), z0 / 1e160, n_samples=20
+    )
     np.testing.assert_allclose(a.z / 1e160, unforced.z, rtol=1e-9, atol=1e-12)
     assert a.n_events == unforced.n_events and b.n_events >= 1
 

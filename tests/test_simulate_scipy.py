@@ -107,11 +107,13 @@ def test_random_stable_cpwl_agree_with_scipy(seed, n, m, nh, omega):
     for e in tr.events:
         s = rt.switching_values(e.z, e.t)[e.surface]
         assert abs(s) < 1e-10 * max(1.0, float(np.max(np.abs(e.z))))
+
     # scipy cannot see a tangential double crossing inside one of its steps: leave those out
     def ph_dot(e):
         return rt.S_z[e.surface] @ rt.field_in(e.region_before, e.t, e.z) + rt.S_phi[e.surface] @ (
             rt.Lambda @ rt.phi(e.t)
         )
+
     slopes = [abs(ph_dot(e)) / max(1.0, np.linalg.norm(e.z)) for e in tr.events if e.kind == "crossing"]
     assume(all(s > 1e-3 for s in slopes))
     assume(not any(e.kind == "grazing" for e in tr.events))

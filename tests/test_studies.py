@@ -266,6 +266,8 @@ def test_system_file_study_and_recorded_warnings(tmp_path):
     assert all("LargeEpsilonWarning" in w for w in ds["warning"].values)  # collected, not printed by workers
     from pwlreduce.models import bilinear_damping
 
-    direct = evaluate_point(small_spec(grid=(parse_grid("c_minus=1.0"),), omega=(0.9, 1.1), variants=("min",), eps=0.25), (0,))
+    direct = evaluate_point(
+        small_spec(grid=(parse_grid("c_minus=1.0"),), omega=(0.9, 1.1), variants=("min",), eps=0.25), (0,)
+    )
     np.testing.assert_allclose(ds["u_full"].values[1], direct.u_full, rtol=1e-12)
     assert bilinear_damping().params["c_minus"] == 0.5

@@ -42,8 +42,14 @@ def one_error_line(proc) -> str:
         (["--grid", "eps=0:0.1:3", "--variant", "min"], "axis 'eps' must have values > 0"),
         (["--grid", "mass=1,2", "--eps", "0.05", "--variant", "min"], "'mass' is not a parameter of the model"),
         (["--grid", "eps=0.01:0.1:1e12", "--variant", "min"], "at most 100000 values per axis"),
-        (["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "nan"], "--checkpoint: must be a number of seconds ≥ 0"),
-        (["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "-1"], "--checkpoint: must be a number of seconds ≥ 0"),
+        (
+            ["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "nan"],
+            "--checkpoint: must be a number of seconds ≥ 0",
+        ),
+        (
+            ["--grid", "eps=0.05", "--variant", "min", "--checkpoint", "-1"],
+            "--checkpoint: must be a number of seconds ≥ 0",
+        ),
     ],
 )
 def test_bad_input_fails_up_front(tmp_path, args, message):

@@ -1,6 +1,5 @@
 """Tests of pwlreduce.symbolic: closed-form manifolds against the paper, the numeric bridge."""
 
-
 import numpy as np
 import pytest
 import sympy
@@ -168,7 +167,8 @@ def _generic_system(seed):
 
 
 @pytest.mark.parametrize(
-    "system", [bilinear_damping_symbolic(), bilinear_stiffness_symbolic(), _generic_system(1), _generic_system(2)],
+    "system",
+    [bilinear_damping_symbolic(), bilinear_stiffness_symbolic(), _generic_system(1), _generic_system(2)],
     ids=lambda s: s.name,
 )
 @pytest.mark.parametrize("side", ["plus", "minus"])
@@ -342,7 +342,9 @@ _SAMPLE = [
 ]
 
 
-@pytest.mark.parametrize("expr", _SAMPLE + [e for h in slow_manifold_terms(bilinear_stiffness_symbolic(), "minus", 2) for e in h])
+@pytest.mark.parametrize(
+    "expr", _SAMPLE + [e for h in slow_manifold_terms(bilinear_stiffness_symbolic(), "minus", 2) for e in h]
+)
 def test_parse_expression_round_trips(expr):
     assert sympy.simplify(parse_expression(str(expr)) - expr) == 0
 
@@ -350,8 +352,13 @@ def test_parse_expression_round_trips(expr):
 @given(st.lists(st.integers(-5, 5), min_size=6, max_size=6), st.integers(1, 4))
 def test_parse_expression_round_trips_random(coeffs, j):
     a0, a1, a2, a3, a4, a5 = coeffs
-    expr = (a0 * x1 + a1 * c_plus * x2 / (k + a2**2) + a3 * R * Omega**j * sympy.cos(j * Omega * t)
-            + a4 * epsilon * y1 / m + a5)
+    expr = (
+        a0 * x1
+        + a1 * c_plus * x2 / (k + a2**2)
+        + a3 * R * Omega**j * sympy.cos(j * Omega * t)
+        + a4 * epsilon * y1 / m
+        + a5
+    )
     assert sympy.simplify(parse_expression(str(expr)) - expr) == 0
 
 

@@ -100,8 +100,9 @@ def test_from_regions_matches_from_blocks():
     Km = [P @ ref.K_minus.term(k) @ P.T for k in range(ref.K_minus.degree + 1)]
     frc = Forcing(np.einsum("ab,ijbk->ijak", P, ref.forcing.coef))
     normal = P @ ref.normal
-    user = CPWLSystem.from_regions(Kp, Km, slow=[1, 3], fast=[2, 0], normal=normal, eps=0.05, forcing=frc,
-                                   state_names=["y2", "x1", "y1", "x2"])
+    user = CPWLSystem.from_regions(
+        Kp, Km, slow=[1, 3], fast=[2, 0], normal=normal, eps=0.05, forcing=frc, state_names=["y2", "x1", "y1", "x2"]
+    )
     assert user.state_names == ("x1", "x2", "y1", "y2")
     np.testing.assert_allclose(user.K_plus.coef, ref.K_plus.coef)
     np.testing.assert_allclose(user.forcing.coef, ref.forcing.coef)

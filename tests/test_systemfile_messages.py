@@ -39,7 +39,7 @@ def test_amplitude_over_epsilon_gets_the_scaled_form_hint():
     assert "'forcing[0].amplitude'" in msg and "scaled form of Eq. 5" in msg and "a/epsilon is written a" in msg
     # the matrix entries keep their hint
     with pytest.raises(SystemFileError, match="k/epsilon is written k"):
-        read_system_text(BASE.replace('D = [[-1]]', 'D = [["-1/epsilon"]]'))
+        read_system_text(BASE.replace("D = [[-1]]", 'D = [["-1/epsilon"]]'))
     # a polynomial amplitude in 1/Omega is not an ε problem: no hint
     with pytest.raises(SystemFileError) as info:
         read_system_text(BASE.replace('amplitude = "Omega"', 'amplitude = "1/Omega"'))

@@ -91,8 +91,9 @@ def positive_float(owner: str | None, name: str | None, value, upper: float | No
     return v
 
 
-def number_in(owner: str | None, name: str | None, value, lo: float = 0.0, hi: float = math.inf,
-              *, incl_lo: bool = False) -> float:
+def number_in(
+    owner: str | None, name: str | None, value, lo: float = 0.0, hi: float = math.inf, *, incl_lo: bool = False
+) -> float:
     """``value`` as a finite float in (lo, hi) (or [lo, hi) with ``incl_lo``).
 
     Raises
@@ -175,8 +176,9 @@ def _number(text: str, what: str) -> float:
     return value
 
 
-def step_range(text: str, what: str = "frequency grid", *, allow_list: bool = False,
-               down_hint: bool = True) -> np.ndarray:
+def step_range(
+    text: str, what: str = "frequency grid", *, allow_list: bool = False, down_hint: bool = True
+) -> np.ndarray:
     """``START:STOP:STEP`` → START, START + STEP, … up to STOP (included when it falls on the
     grid), rounded to the decimals written (so 0.43 is 0.43); all values must be > 0.
 
@@ -330,9 +332,20 @@ class ProgressBar:
         When enabled but stderr is not a terminal, print one line per :meth:`step` instead.
     """
 
-    def __init__(self, total: float | None, description: str = "", enabled: bool = True, *, prefix: str | None = None,
-                 spinner: bool = False, fields: dict | None = None, remaining: bool = False, transient: bool = True,
-                 completed: int = 0, plain: bool = False):
+    def __init__(
+        self,
+        total: float | None,
+        description: str = "",
+        enabled: bool = True,
+        *,
+        prefix: str | None = None,
+        spinner: bool = False,
+        fields: dict | None = None,
+        remaining: bool = False,
+        transient: bool = True,
+        completed: int = 0,
+        plain: bool = False,
+    ):
         self.total = total
         self.description = description
         self.enabled = bool(enabled)
@@ -590,8 +603,12 @@ def deadline(seconds: float | None, message: str) -> Iterator[None]:
     """
     import threading
 
-    usable = (seconds is not None and seconds > 0 and hasattr(signal, "setitimer")
-              and threading.current_thread() is threading.main_thread())
+    usable = (
+        seconds is not None
+        and seconds > 0
+        and hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+    )
     if not usable:
         yield
         return

@@ -135,8 +135,15 @@ def read_system_file_cached(path):
     return _SYSTEM_FILES[key]
 
 
-def load(model: str | None = None, system_file: str | None = None, values: Mapping[str, float] | None = None,
-         eps: float | None = None, *, require_eps: bool = True, symbolic: bool | None = None) -> LoadedModel:
+def load(
+    model: str | None = None,
+    system_file: str | None = None,
+    values: Mapping[str, float] | None = None,
+    eps: float | None = None,
+    *,
+    require_eps: bool = True,
+    symbolic: bool | None = None,
+) -> LoadedModel:
     """The SymbolicSystem and the numeric CPWLSystem of a built-in model or a system file.
 
     Parameters
@@ -217,8 +224,11 @@ def _check_size(model: str, values: Mapping[str, Any]) -> None:
     n_fast = int(values.get("n_fast", 2))
     n = 2 * (n_slow + n_fast)
     # K± with their ε-terms, the blocks, the manifolds and the kernel's tables: ~32 dense n × n arrays
-    check_memory(32 * 8 * float(n) ** 2, f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
-                 "use fewer bodies (n_slow, n_fast)")
+    check_memory(
+        32 * 8 * float(n) ** 2,
+        f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
+        "use fewer bodies (n_slow, n_fast)",
+    )
 
 
 def load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
@@ -235,8 +245,9 @@ def load_model_system(args, require_eps: bool = True, symbolic: bool = False) ->
     model, path = model_choice(args)
     values = set_values(args)
     check_no_eps(values)
-    return load(model, path, values, getattr(args, "eps", None), require_eps=require_eps,
-                symbolic=True if symbolic else None)
+    return load(
+        model, path, values, getattr(args, "eps", None), require_eps=require_eps, symbolic=True if symbolic else None
+    )
 
 
 def load_numeric(args, require_eps: bool = True):

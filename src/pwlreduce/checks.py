@@ -32,7 +32,15 @@ from ._util import integer
 from .errors import NonFiniteError, ParameterError, PwlReduceError
 from .system import SIDES, CPWLSystem
 
-__all__ = ["check_system", "check_model", "field_jumps", "format_report", "add_check_command", "ROM_VARIANTS", "JUMP_RTOL"]
+__all__ = [
+    "check_system",
+    "check_model",
+    "field_jumps",
+    "format_report",
+    "add_check_command",
+    "ROM_VARIANTS",
+    "JUMP_RTOL",
+]
 
 #: the reduced models checked by default
 ROM_VARIANTS = ("critical", "discontinuous", "min", "max")
@@ -212,8 +220,10 @@ def check_system(
         except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
             roms[str(variant)] = {"error": " ".join(str(exc).split())}
     try:
-        auto_rules: Any = [{"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
-                           for c in a_priori_rules(system, order, omega)]
+        auto_rules: Any = [
+            {"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
+            for c in a_priori_rules(system, order, omega)
+        ]
     except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
         auto_rules = {"error": " ".join(str(exc).split())}
     eig = {side: _eigen_json(system.fast_eigenvalues(side)) for side in SIDES}
@@ -254,7 +264,9 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"  eigenvalues of D{sign} at ε = 0: {vals}")
     lines.append(f"critical manifold continuous on Σ (Prop. 1): gap {report['critical_manifold_gap']:.2e}")
     lines.append("")
-    head = f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'CQLF':>5} {'margin (1/time)':>16}  status"
+    head = (
+        f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'CQLF':>5} {'margin (1/time)':>16}  status"
+    )
     lines.append(head)
     lines.append("-" * len(head))
 
@@ -275,8 +287,12 @@ def format_report(report: dict[str, Any]) -> str:
     if isinstance(auto, dict):
         lines.append(f"ROM auto: error: {auto['error']}")
     elif auto:
-        lines.append("ROM auto (--variant auto) chooses per fast variable: " + ", ".join(
-            f"{r['fast']} → {r['rule']}" + ("" if r["consistent"] else " (far field undecided)") for r in auto))
+        lines.append(
+            "ROM auto (--variant auto) chooses per fast variable: "
+            + ", ".join(
+                f"{r['fast']} → {r['rule']}" + ("" if r["consistent"] else " (far field undecided)") for r in auto
+            )
+        )
     lines.append("")
     conv = report["convergent"]
     verdict = "convergent" if conv["feasible"] else "no common quadratic Lyapunov function found"

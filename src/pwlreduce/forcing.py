@@ -145,21 +145,15 @@ class Forcing:
             kind, harm, pe, po = key
             v = np.asarray(value, dtype=float)
             if v.shape != (n_states,):
-                raise DimensionError(
-                    f"Forcing.from_terms: term {key!r} must have shape ({n_states},), got {v.shape}"
-                )
+                raise DimensionError(f"Forcing.from_terms: term {key!r} must have shape ({n_states},), got {v.shape}")
             if kind == "const":
                 col = 0
             elif kind in ("cos", "sin"):
                 if not 1 <= harm <= n_harmonics:
-                    raise ParameterError(
-                        f"Forcing.from_terms: harmonic of term {key!r} must be in 1..{n_harmonics}"
-                    )
+                    raise ParameterError(f"Forcing.from_terms: harmonic of term {key!r} must be in 1..{n_harmonics}")
                 col = 2 * harm - 1 + (kind == "sin")
             else:
-                raise ParameterError(
-                    f"Forcing.from_terms: kind of term {key!r} must be 'const', 'cos' or 'sin'"
-                )
+                raise ParameterError(f"Forcing.from_terms: kind of term {key!r} must be 'const', 'cos' or 'sin'")
             coef[pe, po, :, col] += v
         return cls(coef)
 

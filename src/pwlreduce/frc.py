@@ -283,7 +283,8 @@ def sweep(
             rt = model.runtime(float(om))
             if isinstance(method, Exact):
                 res = PeriodMap(rt, method, options.max_events_per_period).run(
-                    z, total, record=options.record, log_events=0)
+                    z, total, record=options.record, log_events=0
+                )
                 assert res.maxima is not None and res.minima is not None and res.z_periods is not None  # record ≥ 1
                 mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
                 n_sliding += res.sliding
@@ -297,8 +298,17 @@ def sweep(
     attrs.update(method=options.algorithm, periods=int(options.periods), record=int(options.record), engine=label)
     if n_sliding:
         attrs["n_sliding_frequencies"] = n_sliding
-    return SweepResult(grid.astype(float), maxima, minima, period, z_end, tuple(rt0.output_names),
-                       tuple(rt0.state_names), options.algorithm, attrs)
+    return SweepResult(
+        grid.astype(float),
+        maxima,
+        minima,
+        period,
+        z_end,
+        tuple(rt0.output_names),
+        tuple(rt0.state_names),
+        options.algorithm,
+        attrs,
+    )
 
 
 def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
@@ -330,8 +340,16 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
 # ------------------------------------------------------------------------------------------------
 # one entry for every method
 # ------------------------------------------------------------------------------------------------
-def compute_frc(model, omegas, algorithm: str = "sweep-up", *, periods: int = 60, record: int = 4,
-                options=None, progress: bool = True):
+def compute_frc(
+    model,
+    omegas,
+    algorithm: str = "sweep-up",
+    *,
+    periods: int = 60,
+    record: int = 4,
+    options=None,
+    progress: bool = True,
+):
     """An FRC by ``algorithm`` in :data:`FRC_METHODS` (the CLI's ``frc --method``).
 
     ``sweep-up``/``sweep-down`` run :func:`sweep` (``options``: a :class:`SweepOptions`, else one is
@@ -346,6 +364,7 @@ def compute_frc(model, omegas, algorithm: str = "sweep-up", *, periods: int = 60
             options = SweepOptions(periods=periods, record=record, direction=algorithm.split("-")[1])
         return sweep(model, grid, options, progress=progress)
     if algorithm == "continuation":
-        return continuation(model, (float(grid.min()), float(grid.max())), grid=grid, options=options,
-                            progress=progress)
+        return continuation(
+            model, (float(grid.min()), float(grid.max())), grid=grid, options=options, progress=progress
+        )
     raise ParameterError(f"compute_frc: unknown FRC algorithm {algorithm!r}; valid: {', '.join(FRC_METHODS)}")

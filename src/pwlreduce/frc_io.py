@@ -68,8 +68,9 @@ def result_column(res, name: str) -> np.ndarray:
     if kind in ("max", "min") and stem in res.output_names:
         i = res.output_names.index(stem)
         return (res.maxima if kind == "max" else res.minima)[:, i]
-    raise ParameterError(f"unknown column {name!r}; columns: omega, period, " + ", ".join(
-        f"{s}_max, {s}_min" for s in res.output_names))
+    raise ParameterError(
+        f"unknown column {name!r}; columns: omega, period, " + ", ".join(f"{s}_max, {s}_min" for s in res.output_names)
+    )
 
 
 def model_attrs(model) -> dict:
@@ -161,8 +162,11 @@ def to_xarray(result):
             "period": (("omega",), np.asarray(result.period, dtype=np.int64)),
             "z_end": (("omega", "component"), np.asarray(result.z_end)),
         },
-        coords={"omega": np.asarray(result.omega, float), "state": list(result.output_names),
-                "component": list(result.state_names)},
+        coords={
+            "omega": np.asarray(result.omega, float),
+            "state": list(result.output_names),
+            "component": list(result.state_names),
+        },
         attrs={k: v for k, v in result.attrs.items()},
     )
     ds.attrs["method"] = result.method
@@ -211,12 +215,18 @@ def stack_frcs(frcs):
             first = (name, ds)
         else:
             ref_name, ref = first
-            if ds.sizes.get("omega") != ref.sizes.get("omega") or not np.array_equal(ds["omega"].values, ref["omega"].values):
-                raise ParameterError(f"stack_frcs: {name!r} is not on the frequency grid of {ref_name!r}; compute them on one "
-                                     "grid (or compare with frc_error)")
+            if ds.sizes.get("omega") != ref.sizes.get("omega") or not np.array_equal(
+                ds["omega"].values, ref["omega"].values
+            ):
+                raise ParameterError(
+                    f"stack_frcs: {name!r} is not on the frequency grid of {ref_name!r}; compute them on one "
+                    "grid (or compare with frc_error)"
+                )
             if list(ds["state"].values) != list(ref["state"].values):
-                raise ParameterError(f"stack_frcs: {name!r} has the outputs {list(map(str, ds['state'].values))}, "
-                                     f"{ref_name!r} has {list(map(str, ref['state'].values))}")
+                raise ParameterError(
+                    f"stack_frcs: {name!r} has the outputs {list(map(str, ds['state'].values))}, "
+                    f"{ref_name!r} has {list(map(str, ref['state'].values))}"
+                )
         parts.append(ds)
     out = xr.concat(parts, dim="variant", combine_attrs="drop_conflicts", coords="minimal", compat="override")
     out = out.assign_coords(variant=[str(k) for k in frcs])
@@ -241,8 +251,14 @@ def _table(result) -> dict:
             cols += [ds["branch"].values, ds["stable"].values]
         special = []
         if "special_kind" in ds and ds.sizes.get("special", 0):
-            special = list(zip(ds["special_kind"].values, ds["special_omega"].values, ds["special_index"].values,
-                               ds["special_branch"].values))
+            special = list(
+                zip(
+                    ds["special_kind"].values,
+                    ds["special_omega"].values,
+                    ds["special_index"].values,
+                    ds["special_branch"].values,
+                )
+            )
         return {"names": names, "cols": cols, "special": special}
     # the arrays (and dtypes) to_dataset would store
     cols = [np.asarray(result.omega, float), np.asarray(result.period, dtype=np.int64)]
@@ -399,16 +415,26 @@ def _amplitude_columns(src) -> dict:
         ok = np.ones(src["omega"].size, bool)
         if "stable" in src:
             ok &= src["stable"].astype(bool)
-        return {"state": list(src["state"]), "omega": src["omega"], "maxima": src["maxima"], "ok": ok,
-                "branched": "branch" in src}
+        return {
+            "state": list(src["state"]),
+            "omega": src["omega"],
+            "maxima": src["maxima"],
+            "ok": ok,
+            "branched": "branch" in src,
+        }
     ds = src if _is_dataset(src) else to_xarray(src)
     ok = np.ones(ds["omega"].size, bool)
     if "stable" in ds:
         ok &= ds["stable"].values.astype(bool)
     if "on_grid" in ds:
         ok &= ds["on_grid"].values.astype(bool)
-    return {"state": [str(s) for s in ds["state"].values], "omega": ds["omega"].values, "maxima": ds["maxima"].values,
-            "ok": ok, "branched": "branch" in ds}
+    return {
+        "state": [str(s) for s in ds["state"].values],
+        "omega": ds["omega"].values,
+        "maxima": ds["maxima"].values,
+        "ok": ok,
+        "branched": "branch" in ds,
+    }
 
 
 def _amplitude_by_omega(cols: dict, state: str, rtol: float) -> dict:
@@ -454,14 +480,21 @@ def frc_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dic
             missing = sorted(v[0] for k, v in mine.items() if k not in theirs)[:3]
             warnings.warn(
                 f"frc_error: E(Ω) on {len(keys)} of the {len(mine)} frequencies of {label}: the other FRC (a "
-                f"continuation) has no stable point at the rest ({missing}…)", stacklevel=2)
+                f"continuation) has no stable point at the rest ({missing}…)",
+                stacklevel=2,
+            )
     om = np.array([a[k][0] for k in keys])
     u = np.array([a[k][1] for k in keys])
     ut = np.array([b[k][1] for k in keys])
     with np.errstate(divide="ignore", invalid="ignore"):
         E = (u - ut) / u
-    return {"omega": om, "E": E, "u_ref": u, "u_other": ut,
-            "attrs": {"state": state, "definition": "E = (u - u_tilde) / u (Eq. 60)"}}
+    return {
+        "omega": om,
+        "E": E,
+        "u_ref": u,
+        "u_other": ut,
+        "attrs": {"state": state, "definition": "E = (u - u_tilde) / u (Eq. 60)"},
+    }
 
 
 def frc_error(ref, other, state: str = "x1", *, rtol: float = 1e-9):
@@ -487,8 +520,9 @@ def frc_error(ref, other, state: str = "x1", *, rtol: float = 1e-9):
     import xarray as xr
 
     t = frc_error_table(ref, other, state, rtol=rtol)
-    return xr.Dataset({k: (("omega",), t[k]) for k in ("E", "u_ref", "u_other")}, coords={"omega": t["omega"]},
-                      attrs=t["attrs"])
+    return xr.Dataset(
+        {k: (("omega",), t[k]) for k in ("E", "u_ref", "u_other")}, coords={"omega": t["omega"]}, attrs=t["attrs"]
+    )
 
 
 def write_error(err, path) -> Path:
@@ -501,8 +535,11 @@ def write_error(err, path) -> Path:
         if not _is_dataset(err):
             import xarray as xr
 
-            err = xr.Dataset({k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
-                             coords={"omega": err["omega"]}, attrs=err["attrs"])
+            err = xr.Dataset(
+                {k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
+                coords={"omega": err["omega"]},
+                attrs=err["attrs"],
+            )
         atomic_write(path, lambda tmp: err.to_netcdf(tmp, engine="h5netcdf"))
         return path
     if path.suffix.lower() != ".csv":

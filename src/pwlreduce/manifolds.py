@@ -126,7 +126,9 @@ def _h_series(system: CPWLSystem, side: str, order: int):
     return got
 
 
-def slow_manifold_terms(system: CPWLSystem, side: str, order: int | str, omega: float) -> list[tuple[np.ndarray, np.ndarray]]:
+def slow_manifold_terms(
+    system: CPWLSystem, side: str, order: int | str, omega: float
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """The terms (H_j, V_j), j = 0..order, of h_s = Σ ε^j (H_j x + V_j φ) (Eq. 14).
 
     The ε^k coefficient of the invariance equation gives D0 H_k and D0 V_k in terms of the lower

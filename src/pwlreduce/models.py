@@ -140,8 +140,9 @@ def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any]
         if not np.isfinite(number):
             raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
         if name in _POSITIVE and not number > 0:
-            raise ParameterError(f"parameter '{name}' of model '{model}' is a {_POSITIVE[name]}: it must be > 0, "
-                                 f"got {value!r}")
+            raise ParameterError(
+                f"parameter '{name}' of model '{model}' is a {_POSITIVE[name]}: it must be > 0, got {value!r}"
+            )
         out[name] = number
     return out
 
@@ -172,8 +173,17 @@ def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None
 
     coef = np.zeros((1, 1, 4, 3))
     coef[0, 0, 3, 2] = -km * p["R"]
-    return CPWLSystem(2, K(p["c_plus"]), K(p["c_minus"]), Forcing(coef), np.array([0.0, 0.0, 0.0, 1.0]), eps,
-                      state_names=("x1", "x2", "y1", "y2"), params=p, name="bilinear-damping")
+    return CPWLSystem(
+        2,
+        K(p["c_plus"]),
+        K(p["c_minus"]),
+        Forcing(coef),
+        np.array([0.0, 0.0, 0.0, 1.0]),
+        eps,
+        state_names=("x1", "x2", "y1", "y2"),
+        params=p,
+        name="bilinear-damping",
+    )
 
 
 def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
@@ -191,8 +201,17 @@ def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = No
 
     coef = np.zeros((1, 2, 4, 3))
     coef[0, 1, 2, 1] = -p["R"]
-    return CPWLSystem(2, K(p["k_plus"]), K(p["k_minus"]), Forcing(coef), np.array([1.0, 0.0, 0.0, 0.0]), eps,
-                      state_names=("x1", "x2", "y1", "y2"), params=p, name="bilinear-stiffness")
+    return CPWLSystem(
+        2,
+        K(p["k_plus"]),
+        K(p["k_minus"]),
+        Forcing(coef),
+        np.array([1.0, 0.0, 0.0, 0.0]),
+        eps,
+        state_names=("x1", "x2", "y1", "y2"),
+        params=p,
+        name="bilinear-stiffness",
+    )
 
 
 class ModelSpec(NamedTuple):

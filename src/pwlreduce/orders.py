@@ -23,8 +23,16 @@ __all__ = ["ORDERS", "order_study", "order_table", "plot_order_study"]
 ORDERS = (0, 1, 2, 3, "exact")
 
 
-def order_study(system, omegas, *, orders: Sequence = ORDERS, variants: Sequence[str] = ("min", "max"),
-                options: SweepOptions | None = None, state: str = "x1", label: str = "") -> list[dict]:
+def order_study(
+    system,
+    omegas,
+    *,
+    orders: Sequence = ORDERS,
+    variants: Sequence[str] = ("min", "max"),
+    options: SweepOptions | None = None,
+    state: str = "x1",
+    label: str = "",
+) -> list[dict]:
     """Max and mean |E(Ω)| of each variant and order against the full model, and the residual.
 
     Parameters
@@ -51,8 +59,11 @@ def order_study(system, omegas, *, orders: Sequence = ORDERS, variants: Sequence
     ref = sweep(build_model(system, "full"), omegas, options, progress=False)
     rows = []
     for order in orders:
-        row = {"case": label, "order": str(order),
-               "residual": invariance_residual(system, slow_manifold(system, "plus", order, 1.0))}
+        row = {
+            "case": label,
+            "order": str(order),
+            "residual": invariance_residual(system, slow_manifold(system, "plus", order, 1.0)),
+        }
         for v in variants:
             rom = sweep(reduce(system, v, order), omegas, options, progress=False)
             E = np.abs(frc_error(ref, rom, state)["E"].values)
@@ -61,11 +72,16 @@ def order_study(system, omegas, *, orders: Sequence = ORDERS, variants: Sequence
     return rows
 
 
-def order_table(rows: list[dict], variants: Sequence[str] = ("min", "max")) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+def order_table(
+    rows: list[dict], variants: Sequence[str] = ("min", "max")
+) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """Header and rows of the order table (strings), for Markdown or HTML."""
     head = ("case", "order", "residual (Eq. 13)") + tuple(f"{v}: {k} |E|" for v in variants for k in ("max", "mean"))
-    body = [(r["case"], r["order"], f"{r['residual']:.1e}") + tuple(f"{r[f'{v}_{k}']:.2e}" for v in variants for k in ("max", "mean"))
-            for r in rows]
+    body = [
+        (r["case"], r["order"], f"{r['residual']:.1e}")
+        + tuple(f"{r[f'{v}_{k}']:.2e}" for v in variants for k in ("max", "mean"))
+        for r in rows
+    ]
     return head, body
 
 
@@ -78,8 +94,9 @@ def plot_order_study(rows: list[dict], variants: Sequence[str] = ("min", "max"),
 
     colours = {"min": "tab:blue", "max": "tab:orange", "auto": "tab:purple"}
     cases = list(dict.fromkeys(r["case"] for r in rows))
-    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True, squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True, squeeze=False, layout="constrained"
+    )
     for ax, case in zip(axes[0], cases):
         sub = [r for r in rows if r["case"] == case]
         xs = np.arange(len(sub))

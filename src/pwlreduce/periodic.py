@@ -54,6 +54,7 @@ __all__ = [
     "single_blas",
 ]
 
+
 # ------------------------------------------------------------------------------------------------
 # options
 # ------------------------------------------------------------------------------------------------
@@ -221,8 +222,20 @@ class PeriodMap:
         try:
             run: ExactRun | FilippovRun
             if rt.continuous:
-                run = run_exact(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
-                                marks=marks, extrema_from=ext, log_from=log_from)
+                run = run_exact(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
                 if run.status == 1:
                     raise ParameterError(f"PeriodMap.run: {run.message}")
                 sliding = False
@@ -230,8 +243,20 @@ class PeriodMap:
                 kinds = run.raw_events[3]
                 counts, n_ev = run.counts, run.n_events
             else:
-                run = run_filippov(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
-                                   marks=marks, extrema_from=ext, log_from=log_from)
+                run = run_filippov(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
                 sliding = bool(run.intervals)
                 cross = [e for e in run.events if e.kind == "crossing" and e.t >= log_from and e.region_before >= 0]
                 raw_t = np.array([e.t for e in cross])
@@ -296,8 +321,16 @@ def as_runtime(model, omega: float | None = None) -> PWAModel:
     return model.runtime(float(omega))
 
 
-def period_map(model, omega: float | None, z0, n_periods: int = 1, *, jacobian: bool = True,
-               record: int = 0, method: Exact | None = None) -> PeriodMapResult:
+def period_map(
+    model,
+    omega: float | None,
+    z0,
+    n_periods: int = 1,
+    *,
+    jacobian: bool = True,
+    record: int = 0,
+    method: Exact | None = None,
+) -> PeriodMapResult:
     """The exact k-period map of ``model`` at Ω from z₀ (see :class:`PeriodMap`)."""
     return PeriodMap(as_runtime(model, omega), method).run(z0, n_periods, jacobian=jacobian, record=record)
 

@@ -106,22 +106,28 @@ def plot_frc(
                 while end + 1 < idx.size and st[idx[end + 1]] == st[idx[start]]:
                     end += 1
                 seg = idx[start : min(end + 2, idx.size)]
-                (line,) = ax.plot(om[seg], u[seg], "-" if st[idx[start]] else "--", lw=1.2, color=color,
-                                  label=lab, **line_kw)
+                (line,) = ax.plot(
+                    om[seg], u[seg], "-" if st[idx[start]] else "--", lw=1.2, color=color, label=lab, **line_kw
+                )
                 color = line.get_color()
                 lab = None
                 start = end + 1
         if special and "special_kind" in ds and ds.sizes.get("special", 0):
             seen = set(h.get_label() for h in ax.get_lines())
             for kind_sp, (marker, name) in SPECIAL_MARKERS.items():
-                sel = [int(i) for k_, i in zip(ds["special_kind"].values, ds["special_index"].values) if str(k_) == kind_sp]
+                sel = [
+                    int(i) for k_, i in zip(ds["special_kind"].values, ds["special_index"].values) if str(k_) == kind_sp
+                ]
                 if not sel:
                     continue
                 lbl = name if (q == 0 and name not in seen) else None
                 ax.plot(om[sel], u[sel], linestyle="none", marker=marker, ms=6, mfc="none", color="k", label=lbl)
     ax.set_xlabel(r"$\Omega$ [rad/s]")
-    ax.set_ylabel(f"{'max ' if kind == 'max' else 'min ' if kind == 'min' else ''}{state}" if kind != "amplitude"
-                  else f"amplitude of {state}")
+    ax.set_ylabel(
+        f"{'max ' if kind == 'max' else 'min ' if kind == 'min' else ''}{state}"
+        if kind != "amplitude"
+        else f"amplitude of {state}"
+    )
     if legend:
         ax.legend(fontsize="small")
     return ax

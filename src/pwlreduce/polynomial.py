@@ -94,7 +94,11 @@ def as_eps_poly(value, name: str, shape: tuple[int, int] | None = None) -> EpsPo
     if isinstance(value, EpsPoly):
         poly = value
     else:
-        arr = np.array(value, dtype=float) if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2 else np.array([np.asarray(v, dtype=float) for v in value])
+        arr = (
+            np.array(value, dtype=float)
+            if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2
+            else np.array([np.asarray(v, dtype=float) for v in value])
+        )
         if arr.ndim == 0 and shape is not None and shape == (1, 1):
             arr = arr.reshape(1, 1)
         if arr.ndim == 1 and shape is not None and 1 in shape:

@@ -159,7 +159,9 @@ class SubsystemTable:
 
     def __str__(self) -> str:
         head = ["conditions"] + list(self.fast_names) + ["region"]
-        body = [["; ".join(r["conditions"])] + [r["fast"][f] for f in self.fast_names] + [r["region"]] for r in self.rows]
+        body = [
+            ["; ".join(r["conditions"])] + [r["fast"][f] for f in self.fast_names] + [r["region"]] for r in self.rows
+        ]
         widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
         line = lambda cells: " | ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731
         return "\n".join([line(head), "-+-".join("-" * w for w in widths)] + [line(b) for b in body])
@@ -323,7 +325,9 @@ class ReducedModel:
             Ns.append(R[:s] + B @ Vc)
             Ls.append(T_inv @ np.vstack([np.eye(s), Hc]))
             Ks.append(T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
-            labels.append(f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen)))
+            labels.append(
+                f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen))
+            )
         jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
         rt = PWAModel(
             omega=omega,
@@ -371,12 +375,21 @@ class ReducedModel:
         if self.kind in ("critical", "discontinuous"):
             for side in ("plus", "minus"):
                 cond = [f"h(x, h_c(x, t)) {'>=' if side == 'plus' else '<'} 0"]
-                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+                rows.append(
+                    {
+                        "conditions": cond,
+                        "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)},
+                        "region": _SIGN[side],
+                    }
+                )
             return SubsystemTable(sysn.fast_names, tuple(rows))
         surfaces, decide, _ = self._structure(omega, self.manifolds(omega))
         assert self.rules is not None  # a matched model
         matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
-        options = [("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",) for i in range(f)]
+        options = [
+            ("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",)
+            for i in range(f)
+        ]
         for chosen in itertools.product(*options):
             for side in ("plus", "minus"):
                 cond = []
@@ -392,7 +405,13 @@ class ReducedModel:
                     cond.append(f"{label}{fn[p]}{_SIGN[chosen[p]]} {'>=' if side == 'plus' else '<'} 0")
                 else:
                     cond.append(f"h(x) {'>=' if side == 'plus' else '<'} 0")
-                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[chosen[i]]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+                rows.append(
+                    {
+                        "conditions": cond,
+                        "fast": {nm: f"{label}{fn[i]}{_SIGN[chosen[i]]}" for i, nm in enumerate(sysn.fast_names)},
+                        "region": _SIGN[side],
+                    }
+                )
         return SubsystemTable(sysn.fast_names, tuple(rows))
 
 

@@ -103,9 +103,7 @@ class CPWLSystem:
         if not isinstance(self.forcing, Forcing):
             raise ParameterError("CPWLSystem: 'forcing' must be a pwlreduce.Forcing")
         if self.forcing.n_states != n:
-            raise DimensionError(
-                f"CPWLSystem: 'forcing' must act on {n} states, it acts on {self.forcing.n_states}"
-            )
+            raise DimensionError(f"CPWLSystem: 'forcing' must act on {n} states, it acts on {self.forcing.n_states}")
         nrm = np.array(self.normal, dtype=float).reshape(-1)
         if nrm.shape != (n,):
             raise DimensionError(f"CPWLSystem: 'normal' must have shape ({n},), got {np.shape(self.normal)}")
@@ -286,7 +284,15 @@ class CPWLSystem:
     def with_eps(self, eps: float) -> CPWLSystem:
         """The same system at another ε."""
         return CPWLSystem(
-            self.n_slow, self.K_plus, self.K_minus, self.forcing, self.normal, eps, self.state_names, dict(self.params), self.name
+            self.n_slow,
+            self.K_plus,
+            self.K_minus,
+            self.forcing,
+            self.normal,
+            eps,
+            self.state_names,
+            dict(self.params),
+            self.name,
         )
 
     def first_order_matrices(self, side: str, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -409,7 +415,15 @@ class CPWLSystem:
         if not np.allclose(T, np.eye(n)):
             names[s + p] = f"h({names[s + p]})"
         transformed = CPWLSystem(
-            s, Kp, Km, self.forcing.transformed([S0, S1]), np.eye(n)[s + p], self.eps, tuple(names), dict(self.params), self.name
+            s,
+            Kp,
+            Km,
+            self.forcing.transformed([S0, S1]),
+            np.eye(n)[s + p],
+            self.eps,
+            tuple(names),
+            dict(self.params),
+            self.name,
         )
         return NormalForm(self, transformed, T, p)
 

@@ -418,14 +418,18 @@ class _Reader:
         if not text:
             raise self.fail(key, "must not be an empty string")
         if len(text) > MAX_EXPRESSION_LENGTH:
-            raise self.fail(key, f"is an expression of {len(text)} characters; at most {MAX_EXPRESSION_LENGTH} are allowed")
+            raise self.fail(
+                key, f"is an expression of {len(text)} characters; at most {MAX_EXPRESSION_LENGTH} are allowed"
+            )
         names = {**_FUNCTIONS, **allowed}
         for tok in _TOKEN.finditer(text):
             if tok.group("other") is not None:
                 raise self.fail(key, f"has an unexpected character {tok.group('other')!r} in expression {text!r}")
             word = tok.group("name")
             if word is not None and word not in names:
-                raise self.fail(key, f"has an unknown name '{word}' in expression {text!r}; {self.known_names(allowed, word)}")
+                raise self.fail(
+                    key, f"has an unknown name '{word}' in expression {text!r}; {self.known_names(allowed, word)}"
+                )
         try:
             # unevaluated first: a huge power (9**9**9) is refused before sympy computes it
             _check_size(parse_expr(text, local_dict=names, transformations=_TRANSFORMS, evaluate=False))
@@ -448,8 +452,10 @@ class _Reader:
             hint = ""
             if symbolic.epsilon in poly_in and not expr.is_polynomial(symbolic.epsilon):
                 what = "an amplitude a/epsilon" if symbolic.Omega in poly_in else "k/epsilon"
-                hint = (" (write the scaled form of Eq. 5: the row of a fast state gives epsilon*dy/dt, so "
-                        f"{what} is written {'a' if symbolic.Omega in poly_in else 'k'})")
+                hint = (
+                    " (write the scaled form of Eq. 5: the row of a fast state gives epsilon*dy/dt, so "
+                    f"{what} is written {'a' if symbolic.Omega in poly_in else 'k'})"
+                )
             raise self.fail(key, f"must be a polynomial in {names_txt}, got {text!r}{hint}")
         return expr
 
@@ -482,7 +488,9 @@ class _Reader:
                 raise self.fail(key, f"must be a {label}, but row {i} is {_describe(row)}, not a list")
             if len(row) != cols:
                 raise self.fail(key, f"must be a {label}, but row {i} has {len(row)} entries")
-            out.append([self.expression(e, f"{key}[{i}][{j}]", allowed, (symbolic.epsilon,)) for j, e in enumerate(row)])
+            out.append(
+                [self.expression(e, f"{key}[{i}][{j}]", allowed, (symbolic.epsilon,)) for j, e in enumerate(row)]
+            )
         return out
 
     # -- state names ------------------------------------------------------------------------
@@ -504,7 +512,9 @@ class _Reader:
             if nm in seen:
                 raise self.fail(key, f"repeats the state name '{nm}'; state names must be distinct")
             if nm in self.params:
-                raise self.fail(key, f"uses the name '{nm}' for a state and a parameter; states and parameters need distinct names")
+                raise self.fail(
+                    key, f"uses the name '{nm}' for a state and a parameter; states and parameters need distinct names"
+                )
             seen.add(nm)
         syms = [sympy.Symbol(nm, real=True) for nm in names]
         self.state_syms = dict(zip(names, syms))
@@ -518,7 +528,10 @@ class _Reader:
             shared, plus, minus = (f"{b}{s}" in blocks for s in ("", "_plus", "_minus"))
             if shared and (plus or minus):
                 other = f"{b}_plus" if plus else f"{b}_minus"
-                raise self.fail(f"blocks.{other}", f"conflicts with 'blocks.{b}': give {b} for both regions or {b}_plus and {b}_minus")
+                raise self.fail(
+                    f"blocks.{other}",
+                    f"conflicts with 'blocks.{b}': give {b} for both regions or {b}_plus and {b}_minus",
+                )
             if plus != minus:
                 missing = f"{b}_minus" if plus else f"{b}_plus"
                 raise self.fail_file(
@@ -558,7 +571,9 @@ class _Reader:
                 if side == "minus" and k == sources[b]["plus"]:
                     mats[b, side] = mats[b, "plus"]
                     continue
-                mats[b, side] = sympy.Matrix(self.matrix(blocks[k], f"blocks.{k}", (r, cl), f"{what} with s = {s}, f = {f}"))
+                mats[b, side] = sympy.Matrix(
+                    self.matrix(blocks[k], f"blocks.{k}", (r, cl), f"{what} with s = {s}, f = {f}")
+                )
         xs, ys = sympy.Matrix(states[:s]), sympy.Matrix(states[s:])
         rows = {}
         for side in ("plus", "minus"):
@@ -583,7 +598,9 @@ class _Reader:
         for key in ("slow", "fast"):
             v = regions[key]
             if not isinstance(v, list) or not v:
-                raise self.fail(f"regions.{key}", f"must be a non-empty list of 0-based state indices, got {_describe(v)}")
+                raise self.fail(
+                    f"regions.{key}", f"must be a non-empty list of 0-based state indices, got {_describe(v)}"
+                )
             for i, e in enumerate(v):
                 if isinstance(e, bool) or not isinstance(e, int) or not 0 <= e < n:
                     raise self.fail(f"regions.{key}", f"entry {i} must be a state index in 0..{n - 1}, got {e!r}")
@@ -592,8 +609,10 @@ class _Reader:
         if sorted(both) != list(range(n)):
             dup = sorted({i for i in both if both.count(i) > 1})
             miss = sorted(set(range(n)) - set(both))
-            detail = (f"index {dup[0]} appears twice" if dup else f"index {miss[0]} is in neither")
-            raise self.fail("regions.slow", f"and 'regions.fast' must together list each index 0..{n - 1} once; {detail}")
+            detail = f"index {dup[0]} appears twice" if dup else f"index {miss[0]} is in neither"
+            raise self.fail(
+                "regions.slow", f"and 'regions.fast' must together list each index 0..{n - 1} once; {detail}"
+            )
         default = [""] * n
         for j, i in enumerate(idx["slow"]):
             default[i] = f"x{j + 1}"

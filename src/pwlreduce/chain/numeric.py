@@ -245,7 +245,6 @@ def chain_layout(n_slow: int, n_fast: int) -> ChainLayout:
     return ChainLayout(n_slow, n_fast, tuple(1 + (j * n_slow) // n_fast for j in range(n_fast)))
 
 
-
 def _assemble_fast(p: ChainParameters):
     """Vectorised numeric assembly (the same equations as :func:`pwlreduce.chain.symbolic._assemble`), O(n²) memory only."""
     lay = chain_layout(p.n_slow, p.n_fast)

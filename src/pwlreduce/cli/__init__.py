@@ -157,13 +157,17 @@ def main(argv: list[str] | None = None) -> int:
         except (ArithmeticError, RecursionError) as exc:  # ZeroDivisionError, OverflowError, FloatingPointError
             if args.debug:
                 raise
-            return _error(f"numerical failure ({type(exc).__name__}: {exc}): check the parameter values for "
-                          "zeros, huge or tiny magnitudes")
+            return _error(
+                f"numerical failure ({type(exc).__name__}: {exc}): check the parameter values for "
+                "zeros, huge or tiny magnitudes"
+            )
         except Exception as exc:  # noqa: BLE001 - the last resort: one line, never a traceback
             if args.debug:
                 raise
-            return _error(f"unexpected {type(exc).__name__}: {exc or '(no message)'} "
-                          f"(a bug: please report it with the output of '{PROG} --debug ...')")
+            return _error(
+                f"unexpected {type(exc).__name__}: {exc or '(no message)'} "
+                f"(a bug: please report it with the output of '{PROG} --debug ...')"
+            )
 
 
 def _lower_first(text: str) -> str:

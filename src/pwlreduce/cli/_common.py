@@ -22,6 +22,7 @@ __all__ = ["PROG", "LoadedModel"]
 
 PROG = "pwlreduce"
 
+
 class _UsageError(Exception):
     """A command-line usage error found by argparse."""
 
@@ -95,9 +96,7 @@ def _assignments(text: str) -> list[tuple[str, float]]:
         name, sep, value = part.partition("=")
         name, value = name.strip(), value.strip()
         if not sep or not _ASSIGN_NAME.match(name) or not value:
-            raise argparse.ArgumentTypeError(
-                f"expected NAME=VALUE (or comma-separated a=1,b=2), got {part!r}"
-            )
+            raise argparse.ArgumentTypeError(f"expected NAME=VALUE (or comma-separated a=1,b=2), got {part!r}")
         try:
             number = float(value)
         except ValueError:
@@ -133,8 +132,10 @@ def _integer(minimum: int) -> Callable[[str], int]:
 _RULES = ("min", "max", "plus", "minus")
 
 #: help text of --variant
-VARIANT_HELP = ("full, critical, discontinuous, min, max, auto, or one rule per fast variable from min, max, plus, "
-                "minus, comma-separated in the order of the fast variables (e.g. max,max,min)")
+VARIANT_HELP = (
+    "full, critical, discontinuous, min, max, auto, or one rule per fast variable from min, max, plus, "
+    "minus, comma-separated in the order of the fast variables (e.g. max,max,min)"
+)
 
 
 def _variant(text: str):
@@ -148,8 +149,10 @@ def _variant(text: str):
     rules = tuple(r.strip().lower() for r in name.split(","))
     if "," in name and all(r in _RULES for r in rules):
         return rules
-    raise argparse.ArgumentTypeError(f"expected one of {', '.join(VARIANTS)} or comma-separated rules from "
-                                     f"{', '.join(_RULES)} (one per fast variable), got {text!r}")
+    raise argparse.ArgumentTypeError(
+        f"expected one of {', '.join(VARIANTS)} or comma-separated rules from "
+        f"{', '.join(_RULES)} (one per fast variable), got {text!r}"
+    )
 
 
 def _variant_lines(model) -> list[str]:
@@ -189,10 +192,18 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
         help=f"a built-in model: {models}",
     )
     group.add_argument(
-        "--model", dest="model_option", metavar="MODEL", type=_model_name, default=None,
+        "--model",
+        dest="model_option",
+        metavar="MODEL",
+        type=_model_name,
+        default=None,
         help="the same as the positional MODEL (e.g. --model chain --set n_slow=4,n_fast=2)",
     )
-    group.add_argument("--system", metavar="FILE", help="read the system from a TOML file instead (examples: python -m pwlreduce.examples)")
+    group.add_argument(
+        "--system",
+        metavar="FILE",
+        help="read the system from a TOML file instead (examples: python -m pwlreduce.examples)",
+    )
     group.add_argument(
         "--set",
         metavar="NAME=VALUE",
@@ -265,7 +276,9 @@ class _Outputs:
                 continue
             key = os.path.realpath(path)
             if key in seen:
-                raise ParameterError(f"{seen[key]} and {flag} name the same file {path!r}: give each output its own path")
+                raise ParameterError(
+                    f"{seen[key]} and {flag} name the same file {path!r}: give each output its own path"
+                )
             seen[key] = flag
             if check_writable(path, f"{flag} file"):
                 self._existed.add(key)

@@ -9,7 +9,9 @@ from ._common import _PARSER_KW, _common_model_args, _load_system, _model_epilog
 def _add_check(subparsers) -> None:
     from ..checks import add_check_command
 
-    p = add_check_command(subparsers, common_model_args=_common_model_args, parser_kw=_PARSER_KW, epilog=_model_epilog())
+    p = add_check_command(
+        subparsers, common_model_args=_common_model_args, parser_kw=_PARSER_KW, epilog=_model_epilog()
+    )
     p.set_defaults(func=_cmd_check)
 
 
@@ -19,8 +21,6 @@ def _cmd_check(args) -> int:
 
     system = _load_system(args)
     return run_check(args, system)
-
-
 
 
 add = _add_check

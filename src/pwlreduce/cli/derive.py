@@ -51,7 +51,10 @@ def _add_derive(subparsers) -> None:
     )
     _common_model_args(p)
     p.add_argument(
-        "--time-limit", metavar="S", type=float, default=TIME_LIMIT,
+        "--time-limit",
+        metavar="S",
+        type=float,
+        default=TIME_LIMIT,
         help=f"stop the symbolic derivation after S seconds (default {TIME_LIMIT:g}; 0: no limit)",
     )
     p.add_argument(
@@ -67,7 +70,7 @@ def _add_derive(subparsers) -> None:
         "--json",
         action="store_true",
         help="print one JSON object {states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...], "
-             "subsystems: {min, max}}",
+        "subsystems: {min, max}}",
     )
     p.set_defaults(func=_cmd_derive)
 
@@ -119,7 +122,11 @@ def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
     out = {}
     for side in ("plus", "minus"):
         h = slow_manifold(system, side, "exact", omega)
-        rows = [sum(sympy.Float(h.H[i, j], 15) * x for j, x in enumerate(sym.slow)) + sum(sympy.Float(h.V[i, k], 15) * phi[k] for k in range(len(phi))) for i in range(h.H.shape[0])]
+        rows = [
+            sum(sympy.Float(h.H[i, j], 15) * x for j, x in enumerate(sym.slow))
+            + sum(sympy.Float(h.V[i, k], 15) * phi[k] for k in range(len(phi)))
+            for i in range(h.H.shape[0])
+        ]
         out[side] = sympy.ImmutableMatrix(rows)
     return out
 
@@ -133,8 +140,10 @@ def _tables(system, order) -> dict:
 
 def _check_symbolic_size(n_states: int) -> None:
     if n_states > MAX_SYMBOLIC_STATES:
-        raise WorkLimitError(f"derive: a symbolic derivation for {n_states} states is beyond the limit of "
-                             f"{MAX_SYMBOLIC_STATES} states; {_NUMERIC_HINT}")
+        raise WorkLimitError(
+            f"derive: a symbolic derivation for {n_states} states is beyond the limit of "
+            f"{MAX_SYMBOLIC_STATES} states; {_NUMERIC_HINT}"
+        )
 
 
 def _cmd_derive(args) -> int:
@@ -145,8 +154,10 @@ def _cmd_derive(args) -> int:
     # the exact manifold has no closed form: it is printed numerically beside the first-order terms
     n_terms = 1 if exact else max(int(args.order), 1)
     if n_terms > MAX_SYMBOLIC_ORDER:
-        raise WorkLimitError(f"derive: symbolic terms up to order {n_terms} are beyond the limit of order "
-                             f"{MAX_SYMBOLIC_ORDER} (sympy's work grows several-fold per order); {_NUMERIC_HINT}")
+        raise WorkLimitError(
+            f"derive: symbolic terms up to order {n_terms} are beyond the limit of order "
+            f"{MAX_SYMBOLIC_ORDER} (sympy's work grows several-fold per order); {_NUMERIC_HINT}"
+        )
     if _model_choice(args)[0] is not None:  # a built-in model: its size from the numeric form, before sympy
         _check_symbolic_size(_load_system(args, require_eps=False).n_states)
     limit = f"derive: the symbolic derivation took longer than --time-limit {args.time_limit:g} s"
@@ -168,8 +179,16 @@ def _cmd_derive(args) -> int:
         for side, h in exact_terms.items():
             doc[f"h_exact_{side}"] = to_json_strings(h)
         # the tables the text output prints: one row per linear subsystem (conditions, fast → manifold, region)
-        doc["subsystems"] = {v: {"rule": v, "order": args.order, "eps": float(system.eps), "fast": list(t.fast_names),
-                                 "rows": [dict(r) for r in t.rows]} for v, t in _tables(system, args.order).items()}
+        doc["subsystems"] = {
+            v: {
+                "rule": v,
+                "order": args.order,
+                "eps": float(system.eps),
+                "fast": list(t.fast_names),
+                "rows": [dict(r) for r in t.rows],
+            }
+            for v, t in _tables(system, args.order).items()
+        }
         _print_json(doc)
         return 0
 
@@ -178,11 +197,16 @@ def _cmd_derive(args) -> int:
     title = {0: "critical manifold h_c (Eq. 61)", 1: "first-order terms h_1 (Eq. 15)"}
 
     if args.latex:
-        print(f"% {sym.name}: slow {', '.join(s.name for s in sym.slow)}; fast {', '.join(fast_names)}; "
-              f"region + where {sym.switching} >= 0")
+        print(
+            f"% {sym.name}: slow {', '.join(s.name for s in sym.slow)}; fast {', '.join(fast_names)}; "
+            f"region + where {sym.switching} >= 0"
+        )
         if values:
             print("% with " + ", ".join(f"{n} = {v:g}" for n, v in values.items()))
-        print("% y_i = h_{c,i} + epsilon h_{1,i} + ..., i = " + ", ".join(f"{i + 1}: {n}" for i, n in enumerate(fast_names)))
+        print(
+            "% y_i = h_{c,i} + epsilon h_{1,i} + ..., i = "
+            + ", ".join(f"{i + 1}: {n}" for i, n in enumerate(fast_names))
+        )
         for j in range(n_terms + 1):
             print(f"% {title.get(j, f'order-{j} terms h_{j}')}")
             for side in ("plus", "minus"):
@@ -227,8 +251,6 @@ def _cmd_derive(args) -> int:
         print(f"subsystems of the {rule}-matched reduced model ({eq}, order {args.order}, ε = {system.eps:g}):")
         print(table)
     return 0
-
-
 
 
 add = _add_derive

@@ -50,12 +50,12 @@ def _cmd_error(args) -> int:
     finite = np.isfinite(E)
     if np.any(finite):
         i = int(np.nanargmax(np.abs(np.where(finite, E, np.nan))))
-        print(f"error: E(Ω) of {args.state} on {E.size} frequencies; max |E| = {abs(E[i]):.3g} at Ω = {om[i]:g} -> {args.out}")
+        print(
+            f"error: E(Ω) of {args.state} on {E.size} frequencies; max |E| = {abs(E[i]):.3g} at Ω = {om[i]:g} -> {args.out}"
+        )
     else:
         print(f"error: E(Ω) of {args.state} on {E.size} frequencies (no finite value) -> {args.out}")
     return 0
-
-
 
 
 add = _add_error

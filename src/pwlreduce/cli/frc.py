@@ -56,19 +56,29 @@ def _add_frc(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("frequency-response curve")
-    g.add_argument("--variant", type=_variant, metavar="VARIANT", default="full",
-                   help=f"the model (default full): {VARIANT_HELP}")
+    g.add_argument(
+        "--variant", type=_variant, metavar="VARIANT", default="full", help=f"the model (default full): {VARIANT_HELP}"
+    )
     g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
-    g.add_argument("--periods", metavar="N", type=_integer(0), default=60,
-                   help="sweeps: periods integrated before recording at each Ω (default 60)")
-    g.add_argument("--record", metavar="M", type=_integer(1), default=4,
-                   help="sweeps: periods recorded at each Ω (default 4)")
+    g.add_argument(
+        "--periods",
+        metavar="N",
+        type=_integer(0),
+        default=60,
+        help="sweeps: periods integrated before recording at each Ω (default 60)",
+    )
+    g.add_argument(
+        "--record", metavar="M", type=_integer(1), default=4, help="sweeps: periods recorded at each Ω (default 4)"
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC of the first state (PNG)")
-    p.add_argument("--force", action="store_true",
-                   help=f"run sweeps beyond {MAX_SWEEP_PERIODS:.0e} forcing periods in all or the memory budget")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help=f"run sweeps beyond {MAX_SWEEP_PERIODS:.0e} forcing periods in all or the memory budget",
+    )
     p.set_defaults(func=_cmd_frc)
 
 
@@ -76,8 +86,12 @@ def _sweep_budget(args, n_omega: int, n_states: int) -> None:
     """Refuse (or announce) a sweep of n_omega × (periods + record) forcing periods; check its memory."""
     periods = n_omega * (args.periods + args.record)
     # the period marks of the recorded window (and a copy), and the table of results
-    check_memory(8 * 2 * ((args.record + 1) * n_states + n_omega * (3 * n_states + 2)),
-                 f"--record {args.record} at {n_omega} frequencies", "give a smaller --record (or --force)", args.force)
+    check_memory(
+        8 * 2 * ((args.record + 1) * n_states + n_omega * (3 * n_states + 2)),
+        f"--record {args.record} at {n_omega} frequencies",
+        "give a smaller --record (or --force)",
+        args.force,
+    )
     events = f"≈ {2 * periods:.2g} switching events at 2 crossings a period"
     if periods > MAX_SWEEP_PERIODS and not args.force:
         raise WorkLimitError(
@@ -97,7 +111,9 @@ def _cmd_frc(args) -> int:
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".csv", ".nc"):
         raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
-    special = os.path.splitext(args.out)[0] + ".special.csv" if args.method == "continuation" and suffix == ".csv" else None
+    special = (
+        os.path.splitext(args.out)[0] + ".special.csv" if args.method == "continuation" and suffix == ".csv" else None
+    )
     outputs = _Outputs(("--out", args.out), ("--out's special points", special), ("--plot", args.plot))
     grid = parse_grid(args.omega)
     system = _load_system(args)
@@ -109,13 +125,17 @@ def _cmd_frc(args) -> int:
     outputs.written(args.out)
     if special and os.path.exists(special):
         outputs.written(special)
-    print(f"frc: {args.method} of the {model.variant} model of {system.name} (ε = {system.eps:g}), "
-          f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}")
+    print(
+        f"frc: {args.method} of the {model.variant} model of {system.name} (ε = {system.eps:g}), "
+        f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}"
+    )
     for line in _variant_lines(model):
         print(line)
     if args.method == "continuation":
-        print(f"  {len(res)} points on {len(res.branches)} branch(es): "
-              + "; ".join(f"{b.id}: period {b.n_periods}, {b.n_points} points, {b.end_reason}" for b in res.branches))
+        print(
+            f"  {len(res)} points on {len(res.branches)} branch(es): "
+            + "; ".join(f"{b.id}: period {b.n_periods}, {b.n_points} points, {b.end_reason}" for b in res.branches)
+        )
         for sp in res.special_points:
             print(f"  {sp.kind} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
     else:
@@ -139,7 +159,6 @@ def _cmd_frc(args) -> int:
             plt.close(ax.figure)
         print(f"  plot: {args.plot}")
     return 0
-
 
 
 add = _add_frc

@@ -28,9 +28,12 @@ def _add_reproduce(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
     p.add_argument("--quick", action="store_true", help="coarser frequency grids and shorter transients (for tests)")
     p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
-    p.add_argument("--only", metavar="NAME[,NAME...]",
-                   help="write only these steps: closed_forms, structure, fig02, fig05_06, fig07, fig08_09, fig11, "
-                        "fig12, orders, or figure keys (fig07a, ...); the steps they need are computed too")
+    p.add_argument(
+        "--only",
+        metavar="NAME[,NAME...]",
+        help="write only these steps: closed_forms, structure, fig02, fig05_06, fig07, fig08_09, fig11, "
+        "fig12, orders, or figure keys (fig07a, ...); the steps they need are computed too",
+    )
     p.add_argument("--skip-beyond", action="store_true", help="skip the order study beyond the paper")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -38,19 +41,20 @@ def _add_reproduce(subparsers) -> None:
 def _cmd_reproduce(args) -> int:
     from ..reproduce import reproduce
 
-    rep = reproduce(args.out, quick=args.quick, progress=not args.no_progress, only=args.only,
-                    skip_beyond=args.skip_beyond)
+    rep = reproduce(
+        args.out, quick=args.quick, progress=not args.no_progress, only=args.only, skip_beyond=args.skip_beyond
+    )
     counts = rep.verdict_counts()
-    print(f"reproduce: {len(rep.figures)} figures, {len(rep.claims)} claims ({counts['agrees']} agree, "
-          f"{counts['partly']} partly, {counts['disagrees']} disagree) in {rep.total_seconds:.1f} s "
-          f"({rep.settings.mode} mode) -> {args.out}")
+    print(
+        f"reproduce: {len(rep.figures)} figures, {len(rep.claims)} claims ({counts['agrees']} agree, "
+        f"{counts['partly']} partly, {counts['disagrees']} disagree) in {rep.total_seconds:.1f} s "
+        f"({rep.settings.mode} mode) -> {args.out}"
+    )
     for c in rep.claims:
         if c.verdict != "agrees":
             print(f"  {c.verdict:<9} {c.source}: {c.paper}")
     print(f"  report: {rep.report_md}, {rep.report_html}")
     return 0
-
-
 
 
 add = _add_reproduce

@@ -55,23 +55,32 @@ def _add_simulate(subparsers) -> None:
     )
     _common_model_args(p)
     g = p.add_argument_group("simulation")
-    g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT",
-                   help=f"the model: {VARIANT_HELP}")
+    g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT", help=f"the model: {VARIANT_HELP}")
     g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
-    g.add_argument("--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)")
     g.add_argument(
-        "--x0", metavar="v1,v2,...", type=_sim_vector, default=None,
+        "--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)"
+    )
+    g.add_argument(
+        "--x0",
+        metavar="v1,v2,...",
+        type=_sim_vector,
+        default=None,
         help="initial model state (default: rest); for a ROM its slow states (a full state is accepted: "
         "its slow components are used); states in the model's order, slow states first, then fast "
         "(a --system file's [regions] order is not kept: x,q,v with q fast gives x,v,q)",
     )
-    g.add_argument("--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)")
+    g.add_argument(
+        "--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)"
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
     out.add_argument("--events", metavar="FILE", default=None, help="events and sliding intervals (CSV t,surface,kind)")
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the time histories (PNG), sliding shaded")
-    p.add_argument("--force", action="store_true",
-                   help="run even when the time history is estimated beyond the memory budget (half the RAM)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the time history is estimated beyond the memory budget (half the RAM)",
+    )
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -113,22 +122,35 @@ def _cmd_simulate(args) -> int:
     model = build_model(system, args.variant, args.order)
     z0 = _sim_initial_state(args.x0, model, system)
     # samples of t, the model state and the lifted full state (and one working copy of each)
-    check_memory(2 * 8 * args.samples * (1 + model.n_states + system.n_states),
-                 f"--samples {args.samples}", "give fewer --samples (or --force)", args.force)
+    check_memory(
+        2 * 8 * args.samples * (1 + model.n_states + system.n_states),
+        f"--samples {args.samples}",
+        "give fewer --samples (or --force)",
+        args.force,
+    )
     tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples)
     rows = [(e.t, e.surface_name, e.kind) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
-    outputs.write(args.out, _sim_csv(["t", *tr.output_names],
-                  ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full))))
+    outputs.write(
+        args.out,
+        _sim_csv(
+            ["t", *tr.output_names], ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full))
+        ),
+    )
     if args.events:
-        outputs.write(args.events, _sim_csv(["t", "surface", "kind"],
-                                            ([repr(float(t)), name, kind] for t, name, kind in rows)))
+        outputs.write(
+            args.events, _sim_csv(["t", "surface", "kind"], ([repr(float(t)), name, kind] for t, name, kind in rows))
+        )
     n_cross = sum(1 for r in rows if r[2] == "crossing")
-    print(f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}")
+    print(
+        f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}"
+    )
     for line in _variant_lines(model):
         print(line)
     print(f"  {len(tr.t)} samples of {', '.join(tr.output_names)} -> {args.out}")
-    print(f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
-          + (f" -> {args.events}" if args.events else ""))
+    print(
+        f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
+        + (f" -> {args.events}" if args.events else "")
+    )
     if args.plot:
         _sim_plot(tr, args, model, outputs)
         print(f"  plot: {args.plot}")
@@ -158,7 +180,6 @@ def _sim_plot(tr, args, model, outputs) -> None:
         outputs.write(args.plot, lambda path: fig.savefig(path, dpi=120))
     finally:
         plt.close(fig)
-
 
 
 add = _add_simulate

@@ -74,8 +74,12 @@ def _add_study(subparsers) -> None:
         "also NAME=V1,V2,...",
     )
     g.add_argument(
-        "--omega", metavar="START:STOP:STEP", type=_omega_range, required=True, help="forcing frequencies of each sweep: STEP is the spacing "
-        "(unlike the COUNT of --grid), e.g. 0.5:1.5:0.02 is 51 frequencies"
+        "--omega",
+        metavar="START:STOP:STEP",
+        type=_omega_range,
+        required=True,
+        help="forcing frequencies of each sweep: STEP is the spacing "
+        "(unlike the COUNT of --grid), e.g. 0.5:1.5:0.02 is 51 frequencies",
     )
     g.add_argument(
         "--variant",
@@ -86,21 +90,45 @@ def _add_study(subparsers) -> None:
     )
     g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
     g.add_argument("--output", metavar="STATE", default="x1", help="state whose amplitude enters E(Ω) (default x1)")
-    g.add_argument("--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)")
-    g.add_argument("--record", metavar="N", type=_integer(1), default=None, help="periods recorded at each Ω (default 4)")
+    g.add_argument(
+        "--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)"
+    )
+    g.add_argument(
+        "--record", metavar="N", type=_integer(1), default=None, help="periods recorded at each Ω (default 4)"
+    )
     g.add_argument("--direction", choices=("up", "down"), default=None, help="sweep direction (default up)")
     run = p.add_argument_group("execution")
-    run.add_argument("--workers", metavar="N", type=_integer(1), default=None, help="local worker processes (default: number of cores)")
-    run.add_argument("--dask", metavar="ADDRESS", default=None, help="submit to this Dask scheduler, e.g. tcp://127.0.0.1:8786")
-    run.add_argument("--restart", action="store_true", help="ignore and overwrite an existing --out file instead of resuming")
-    run.add_argument("--checkpoint", metavar="SECONDS", type=_seconds, default=5.0,
-                     help="rewrite --out at most this often (default 5; 0: after every point, inf: at the end)")
+    run.add_argument(
+        "--workers",
+        metavar="N",
+        type=_integer(1),
+        default=None,
+        help="local worker processes (default: number of cores)",
+    )
+    run.add_argument(
+        "--dask", metavar="ADDRESS", default=None, help="submit to this Dask scheduler, e.g. tcp://127.0.0.1:8786"
+    )
+    run.add_argument(
+        "--restart", action="store_true", help="ignore and overwrite an existing --out file instead of resuming"
+    )
+    run.add_argument(
+        "--checkpoint",
+        metavar="SECONDS",
+        type=_seconds,
+        default=5.0,
+        help="rewrite --out at most this often (default 5; 0: after every point, inf: at the end)",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
-        "--blas-threads", metavar="N", type=_integer(0), default=1,
+        "--blas-threads",
+        metavar="N",
+        type=_integer(0),
+        default=1,
         help="OpenBLAS threads per worker (default 1: parallelism comes from the workers; 0: leave BLAS alone)",
     )
-    run.add_argument("--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes")
+    run.add_argument(
+        "--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes"
+    )
     p.set_defaults(func=_cmd_study)
 
 
@@ -117,7 +145,9 @@ def _cmd_study(args) -> int:
     values = _set_values(args)
     for name in values:
         if name in ("eps", "epsilon"):
-            raise ParameterError(f"--set {name}=...: ε is not a model parameter; give it with --eps E or --grid eps=...")
+            raise ParameterError(
+                f"--set {name}=...: ε is not a model parameter; give it with --eps E or --grid eps=..."
+            )
     sweep = {k: getattr(args, k) for k in ("periods", "record", "direction") if getattr(args, k) is not None}
     spec = StudySpec(
         grid=tuple(args.grid),

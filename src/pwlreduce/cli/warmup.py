@@ -146,7 +146,11 @@ def _build_aot(steps, K, rows) -> dict:
             setattr(K, name, fn)
     if not same:
         path.unlink(missing_ok=True)
-        return {"status": "removed", "message": "its results differ from the JIT's", "seconds": time.perf_counter() - t0}
+        return {
+            "status": "removed",
+            "message": "its results differ from the JIT's",
+            "seconds": time.perf_counter() - t0,
+        }
     _aot.remove_stale()
     return {"status": "built", "path": str(path), "seconds": time.perf_counter() - t0}
 
@@ -176,9 +180,18 @@ def _cmd_warmup(args) -> int:
     for row in rows:
         del row["values"]
     if args.json:
-        _print_json({"numba_cache": cache, "byte_compiled": bytes_ok, "byte_compile_seconds": t_bytes,
-                     "setup_seconds": t_setup, "steps": rows, "entry_points": summary, "aot": aot,
-                     "total_seconds": total})
+        _print_json(
+            {
+                "numba_cache": cache,
+                "byte_compiled": bytes_ok,
+                "byte_compile_seconds": t_bytes,
+                "setup_seconds": t_setup,
+                "steps": rows,
+                "entry_points": summary,
+                "aot": aot,
+                "total_seconds": total,
+            }
+        )
         return 0
     where = f"numba JIT, cache {cache}" if cache else "ahead-of-time module, numba not imported"
     print(f"warmup: the kernels of pwlreduce.simulate._kernels ({where})")
@@ -189,8 +202,10 @@ def _cmd_warmup(args) -> int:
         done = ", ".join(row["kernel"]) or ("ahead-of-time kernel" if not cache else "kernels already loaded")
         print(f"  {row['step']:<58} {row['seconds']:7.2f} s  {done}; {row['result']}")
     if cache:
-        parts = [f"{name}: {s['signatures']} signature(s), {s['loaded']} loaded, {s['compiled']} compiled"
-                 for name, s in summary.items()]
+        parts = [
+            f"{name}: {s['signatures']} signature(s), {s['loaded']} loaded, {s['compiled']} compiled"
+            for name, s in summary.items()
+        ]
         print(f"  numba entry points: {'; '.join(parts)}")
     detail = aot.get("path") or aot.get("message", "")
     print(f"  {'ahead-of-time module: ' + aot['status']:<58} {aot['seconds']:7.2f} s  {detail}")

@@ -21,8 +21,12 @@ __all__ = ["continuation"]
 
 
 def _initial_orbit(model, omega0, z0, k, options: ContinuationOptions):
-    so = ShootingOptions(tol=options.tol, max_iter=max(options.max_newton, 30),
-                         warmup_periods=options.warmup_periods, method=options.method)
+    so = ShootingOptions(
+        tol=options.tol,
+        max_iter=max(options.max_newton, 30),
+        warmup_periods=options.warmup_periods,
+        method=options.method,
+    )
     try:
         return shoot(model, omega0, z0, n_periods=k, options=so)
     except ConvergenceError:
@@ -105,8 +109,11 @@ def continuation(
                     continue
                 child, v = cont.switch_pd(sp, kb)
                 if child is None:
-                    warnings.warn(f"continuation: branch switching at the period doubling Ω = {sp.omega:.6g} failed",
-                                  RuntimeWarning, stacklevel=2)
+                    warnings.warn(
+                        f"continuation: branch switching at the period doubling Ω = {sp.omega:.6g} failed",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
                     continue
                 sp.child = bid
                 done_pd.append(sp.omega)
@@ -145,7 +152,9 @@ def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
                         info["child"] = p.child  # the period-2k branch started here
                     if getattr(p, "info_end", False):
                         info["child_ends_here"] = True  # a period-2k branch from another doubling ends here
-                specials.append(SpecialPoint(p.special, p.omega, idx, bid, kb, p.z.copy(), p.orbit.multipliers.copy(), info))
+                specials.append(
+                    SpecialPoint(p.special, p.omega, idx, bid, kb, p.z.copy(), p.orbit.multipliers.copy(), info)
+                )
     no = len(orb0.output_names)
     n = orb0.z0.size
     P = len(rows)
@@ -164,7 +173,13 @@ def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
         branches=infos,
         output_names=tuple(orb0.output_names),
         state_names=tuple(orb0.state_names),
-        attrs={**model_attrs(model), "method": "continuation", "omega_lo": span[0], "omega_hi": span[1],
-               "tol": options.tol, "n_flows": cont.prob.n_flows},
+        attrs={
+            **model_attrs(model),
+            "method": "continuation",
+            "omega_lo": span[0],
+            "omega_hi": span[1],
+            "tol": options.tol,
+            "n_flows": cont.prob.n_flows,
+        },
     )
     return res

@@ -377,8 +377,11 @@ class _Continuer:
             pts.extend(inserted)
             pts.append(new)
             last = new
-            self.bar.advance(0, description=f"continuation: branch {bid} (k={k}) Ω = {new.omega:.4f}",
-                             completed=max(0.0, min(self.hi, new.omega) - self.lo))
+            self.bar.advance(
+                0,
+                description=f"continuation: branch {bid} (k={k}) Ω = {new.omega:.4f}",
+                completed=max(0.0, min(self.hi, new.omega) - self.lo),
+            )
             # adapt the step
             if new_it <= 2:
                 ds = min(ds * 1.5, opt.ds_max)
@@ -420,8 +423,15 @@ class _Continuer:
                 c = self.correct_fixed(guess, edge, k)
                 if c is not None:
                     pts.pop()
-                    pts.append(self.make_point(c[0], edge, k, prev.tangent if prev.tangent is not None else tau,
-                                               prev.s + f * (new.s - prev.s)))
+                    pts.append(
+                        self.make_point(
+                            c[0],
+                            edge,
+                            k,
+                            prev.tangent if prev.tangent is not None else tau,
+                            prev.s + f * (new.s - prev.s),
+                        )
+                    )
                     reason = end_name
                 else:
                     reason = "left the range"
@@ -440,6 +450,7 @@ class _Continuer:
         ub = np.concatenate([b.z, [b.omega]])
         L = b.s - a.s
         ta, tb = a.tangent * L, b.tangent * L  # derivatives w.r.t. the normalized parameter
+
         # cubic Hermite in σ ∈ [0, 1]
         def herm(sig):
             h00 = 2 * sig**3 - 3 * sig**2 + 1

@@ -98,4 +98,3 @@ class ContinuationOptions:
         _int(o, "warmup_periods", self.warmup_periods, 0)
         if not isinstance(self.method, Exact):
             raise ParameterError(f"{o}: 'method' must be an Exact(...), got {type(self.method).__name__}")
-

@@ -109,7 +109,11 @@ class ContinuationResult:
 
     def special(self, kind: str | None = None, branch: int | None = None) -> list[SpecialPoint]:
         """The special points of one kind and/or branch."""
-        return [s for s in self.special_points if (kind is None or s.kind == kind) and (branch is None or s.branch == branch)]
+        return [
+            s
+            for s in self.special_points
+            if (kind is None or s.kind == kind) and (branch is None or s.branch == branch)
+        ]
 
     def rows(self, branch: int | None = None, on_grid: bool | None = None) -> np.ndarray:
         """Row indices of one branch and/or of the grid points."""

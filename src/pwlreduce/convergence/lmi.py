@@ -195,9 +195,16 @@ def common_lyapunov(
         rho = float(2.0 ** np.ceil(np.log2(rho)))  # a power of two: the scaling is exact
     else:
         return ConvergenceResult(
-            False, 0.0, None, "none", "inconclusive",
+            False,
+            0.0,
+            None,
+            "none",
+            "inconclusive",
             "every linear part is zero: solutions neither converge nor diverge (margin 0); no strict CQLF exists",
-            upper_bound=0.0, threshold=0.0, time_scale=0.0, matrices=A,
+            upper_bound=0.0,
+            threshold=0.0,
+            time_scale=0.0,
+            matrices=A,
         )
     Ah = Ab / rho
     ub_hat = min(-_spectral_abscissa(M) for M in Ah)  # normalised upper bound on any common rate

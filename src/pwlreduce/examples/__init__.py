@@ -75,8 +75,10 @@ def copy_examples(names: list[str], to: str | Path = ".") -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pwlreduce.examples [NAME...] [--to DIR]``; returns the exit code."""
-    parser = argparse.ArgumentParser(prog="python -m pwlreduce.examples",
-                                     description="List the example system files of pwlreduce, or copy some of them.")
+    parser = argparse.ArgumentParser(
+        prog="python -m pwlreduce.examples",
+        description="List the example system files of pwlreduce, or copy some of them.",
+    )
     parser.add_argument("names", nargs="*", metavar="NAME", help="example files to copy (none: list them)")
     parser.add_argument("--to", default=".", metavar="DIR", help="directory to copy into (default: the current one)")
     args = parser.parse_args(argv)

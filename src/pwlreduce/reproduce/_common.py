@@ -310,7 +310,6 @@ def fmt_g(x, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-
 # ------------------------------------------------------------------------------------------------
 # small helpers
 # ------------------------------------------------------------------------------------------------
@@ -443,11 +442,12 @@ def sweep_model(settings: Settings, notes: list[str], system, variant: str, grid
         alt = non_feedback_rules(system, variant)
         if alt is None:
             raise
-        add_note(notes,
+        add_note(
+            notes,
             f"{label}: the sweep of the '{variant}' ROM stopped with TooManyEventsError ({exc}); it was rerun "
             f"with the rules {alt}, which give the same slow dynamics (the fast states with rule 'plus' do "
             "not enter the slow equations, B± has a zero column for them) and differ only in their "
-            "reconstruction."
+            "reconstruction.",
         )
         return sweep(build_model(system, alt), grid, opts, progress=False), "/".join(alt)
 

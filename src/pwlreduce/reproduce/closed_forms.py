@@ -38,8 +38,11 @@ def compute(settings: Settings) -> ClosedFormsData:
 
     S, S2 = bilinear_damping_symbolic(), bilinear_stiffness_symbolic()
     return ClosedFormsData(
-        damping=S, damping_terms={side: slow_manifold_terms(S, side, 1) for side in ("plus", "minus")},
-        stiffness=S2, stiffness_terms={side: slow_manifold_terms(S2, side, 1) for side in ("plus", "minus")})
+        damping=S,
+        damping_terms={side: slow_manifold_terms(S, side, 1) for side in ("plus", "minus")},
+        stiffness=S2,
+        stiffness_terms={side: slow_manifold_terms(S2, side, 1) for side in ("plus", "minus")},
+    )
 
 
 def claims(data: ClosedFormsData) -> list[Claim]:
@@ -53,9 +56,11 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     def claim(**kw) -> None:
         out.append(Claim(**kw))
 
-    how_sym = ("sympy: the invariance equation (13) solved order by order (pwlreduce.symbolic."
-               "slow_manifold_terms) and compared with the paper's formula typed into reproduce.py; "
-               "identical means sympy.simplify(derived − paper) == 0 for every component")
+    how_sym = (
+        "sympy: the invariance equation (13) solved order by order (pwlreduce.symbolic."
+        "slow_manifold_terms) and compared with the paper's formula typed into reproduce.py; "
+        "identical means sympy.simplify(derived − paper) == 0 for every component"
+    )
     crit_sym = "agrees iff simplify(derived − paper) == 0 (exact identity), else disagrees"
 
     def same(a, b) -> bool:
@@ -63,8 +68,13 @@ def claims(data: ClosedFormsData) -> list[Claim]:
         return all(sp.simplify(e) == 0 for e in (a - b))
 
     def show(expr) -> str:
-        return str(sp.factor(sp.simplify(expr))) if not isinstance(expr, sp.MatrixBase) else \
-            "(" + ", ".join(str(sp.collect(sp.expand(e), sorted(expr.free_symbols, key=str), evaluate=True)) for e in expr) + ")"
+        return (
+            str(sp.factor(sp.simplify(expr)))
+            if not isinstance(expr, sp.MatrixBase)
+            else "("
+            + ", ".join(str(sp.collect(sp.expand(e), sorted(expr.free_symbols, key=str), evaluate=True)) for e in expr)
+            + ")"
+        )
 
     cos, sin = sp.cos(Omega * t), sp.sin(Omega * t)
 
@@ -78,22 +88,32 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     paper9 = {side: sp.Matrix([x1 + cs[side] / k * x2 + r, x2]) for side in cs}
     ok9 = all(same(terms[s][0], paper9[s]) for s in cs)
     claim(
-        id="eq09", source="Eq. (9), Sect. 2",
+        id="eq09",
+        source="Eq. (9), Sect. 2",
         paper="critical half-manifolds of the bilinear-damping model: h_c± = (x1 + c±/k x2 + r(t), x2)",
         measured=f"derived h_c+ = {show(terms['plus'][0])}; identical to Eq. (9) for both sides: {ok9}",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok9))
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok9),
+    )
 
     B_paper = {side: sp.Matrix([[0, -1], [k / m, -cs[side] / m]]) for side in cs}
     B_derived = {side: S.g(side).jacobian(sp.Matrix(S.fast)).subs(epsilon, 0) for side in cs}
     ok12 = all(same(B_derived[s], B_paper[s]) for s in cs)
-    eig = {side: sp.Matrix(B_paper[side]).subs({k: 1, m: 1, cs[side]: v}).eigenvals()
-           for side, v in (("plus", 0.1), ("minus", 0.5))}
+    eig = {
+        side: sp.Matrix(B_paper[side]).subs({k: 1, m: 1, cs[side]: v}).eigenvals()
+        for side, v in (("plus", 0.1), ("minus", 0.5))
+    }
     claim(
-        id="eq12", source="Eq. (12), Sect. 2",
+        id="eq12",
+        source="Eq. (12), Sect. 2",
         paper="fast Jacobians B± = ∂g±/∂y at ε = 0 are [[0, −1], [k/m, −c±/m]], stable for k, m, c± > 0",
         measured=f"derived ∂g±/∂y|ε=0 identical to Eq. (12): {ok12}; eigenvalues at (42): "
-                 + "; ".join(f"{s}: " + ", ".join(f"{complex(e):.3g}" for e in eig[s]) for s in eig),
-        how=how_sym + "; Jacobian of g± (Eq. 6) with sympy, ε = 0", criterion=crit_sym, verdict=verdict_equal(ok12))
+        + "; ".join(f"{s}: " + ", ".join(f"{complex(e):.3g}" for e in eig[s]) for s in eig),
+        how=how_sym + "; Jacobian of g± (Eq. 6) with sympy, ε = 0",
+        criterion=crit_sym,
+        verdict=verdict_equal(ok12),
+    )
 
     def h11(cc):
         return (cc**2 / (k * m) - 1) * x1 - cc / k * (2 - cc**2 / (k * m)) * x2 - cc * R * Omega / k * cos - R * sin
@@ -103,34 +123,45 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     ok17 = all(same(terms[s][1], [h11(cs[s]), h12(cs[s])]) for s in cs)
     claim(
-        id="eq17", source="Eq. (17), Sect. 2",
+        id="eq17",
+        source="Eq. (17), Sect. 2",
         paper="first-order terms h_1,1±, h_1,2± of the slow half-manifolds of the bilinear-damping model",
         measured=f"derived h_1+ = {show(terms['plus'][1])}; identical to Eq. (17) for both sides: {ok17}",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok17))
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok17),
+    )
 
     hs = {s: terms[s][0] + epsilon * terms[s][1] for s in cs}
     d2 = sp.simplify(hs["plus"][1] - hs["minus"][1])
     line34 = epsilon * (c_plus - c_minus) / m * (x1 + (c_plus + c_minus) / k * x2)
     ok34 = sp.simplify(d2 - line34) == 0
     claim(
-        id="eq34", source="Eq. (34), Sect. 4.1",
+        id="eq34",
+        source="Eq. (34), Sect. 4.1",
         paper="for c⁺ < c⁻: min(h_s,2⁺, h_s,2⁻) = h_s,2⁺ for x2 ≥ −k/(c⁺ + c⁻) x1, else h_s,2⁻ (and max the other way)",
         measured=f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d2)}, which is negative (min = h_s,2⁺) exactly for "
-                 f"x2 > −k/(c⁺ + c⁻) x1 when c⁺ < c⁻: {ok34}",
+        f"x2 > −k/(c⁺ + c⁻) x1 when c⁺ < c⁻: {ok34}",
         how=how_sym + "; h_s = h_c + ε h_1 (Eq. 19), difference compared with ε (c⁺ − c⁻)/m (x1 + (c⁺ + c⁻)/k x2)",
-        criterion=crit_sym, verdict=verdict_equal(ok34))
+        criterion=crit_sym,
+        verdict=verdict_equal(ok34),
+    )
 
     d1 = sp.simplify((terms["plus"][0] - terms["minus"][0])[0])
     paper37 = (c_minus - c_plus) / k * x2
     ok37 = sp.simplify(d1 - paper37) == 0
     corrected37 = sp.simplify(d1 - (c_plus - c_minus) / k * x2) == 0
     claim(
-        id="eq37", source="Eq. (37), Sect. 4.1",
+        id="eq37",
+        source="Eq. (37), Sect. 4.1",
         paper="h_s,1⁺ − h_s,1⁻ = (c⁻ − c⁺)/k · x2 at ε = 0",
         measured=f"derived h_s,1⁺ − h_s,1⁻ |ε=0 = h_c,1⁺ − h_c,1⁻ = {d1} (from Eq. 9: (x1 + c⁺x2/k + r) − (x1 + c⁻x2/k + r)); "
-                 f"equal to the paper's (c⁻ − c⁺)/k x2: {ok37}; equal to the corrected (c⁺ − c⁻)/k x2: {corrected37}. "
-                 "A sign typo: Eq. (38) (min = h_s,1⁺ for x2 ≥ 0 when c⁺ < c⁻) follows from the corrected sign, not the printed one",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok37))
+        f"equal to the paper's (c⁻ − c⁺)/k x2: {ok37}; equal to the corrected (c⁺ − c⁻)/k x2: {corrected37}. "
+        "A sign typo: Eq. (38) (min = h_s,1⁺ for x2 ≥ 0 when c⁺ < c⁻) follows from the corrected sign, not the printed one",
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok37),
+    )
 
     # -- bilinear stiffness (Sect. 5) --
     S2 = data.stiffness
@@ -140,31 +171,51 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     paper47 = {s: sp.Matrix([ks[s] / k * x1 + c / k * x2 - c * R * Omega / k * cos, R * Omega * cos]) for s in ks}
     ok47 = all(same(terms2[s][0], paper47[s]) for s in ks)
     claim(
-        id="eq47", source="Eq. (47), Sect. 5",
+        id="eq47",
+        source="Eq. (47), Sect. 5",
         paper="critical half-manifolds of the bilinear-stiffness model: h_c± = (k±/k x1 + c/k x2 − cRΩ/k cos Ωt, RΩ cos Ωt)",
         measured=f"derived h_c+ = {show(terms2['plus'][0])}; identical to Eq. (47) for both sides: {ok47}",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok47))
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok47),
+    )
 
     def h1_50(kk):
-        return (c**2 * kk / (m * k**2) * x1 - c / k * (kk / k - c**2 / (m * k)) * x2
-                - c * R * Omega / k * (c**2 / (m * k) - kk / k) * cos + R * Omega**2 * (m / k - c**2 / k**2) * sin)
+        return (
+            c**2 * kk / (m * k**2) * x1
+            - c / k * (kk / k - c**2 / (m * k)) * x2
+            - c * R * Omega / k * (c**2 / (m * k) - kk / k) * cos
+            + R * Omega**2 * (m / k - c**2 / k**2) * sin
+        )
 
     def h1_51(kk):
-        return (-c * kk / (m * k) * x1 + (kk / k - c**2 / (k * m)) * x2 + R * Omega * (c**2 / (m * k) - kk / k) * cos
-                + c * R * Omega**2 / k * sin)
+        return (
+            -c * kk / (m * k) * x1
+            + (kk / k - c**2 / (k * m)) * x2
+            + R * Omega * (c**2 / (m * k) - kk / k) * cos
+            + c * R * Omega**2 / k * sin
+        )
 
     ok50 = all(sp.simplify(terms2[s][1][0] - h1_50(ks[s])) == 0 for s in ks)
     ok51 = all(sp.simplify(terms2[s][1][1] - h1_51(ks[s])) == 0 for s in ks)
     claim(
-        id="eq50", source="Eq. (50), Sect. 5",
+        id="eq50",
+        source="Eq. (50), Sect. 5",
         paper="first-order term h_1,1± of the bilinear-stiffness model",
         measured=f"derived h_1,1+ = {terms2['plus'][1][0]}; identical to Eq. (50) for both sides: {ok50}",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok50))
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok50),
+    )
     claim(
-        id="eq51", source="Eq. (51), Sect. 5",
+        id="eq51",
+        source="Eq. (51), Sect. 5",
         paper="first-order term h_1,2± of the bilinear-stiffness model",
         measured=f"derived h_1,2+ = {terms2['plus'][1][1]}; identical to Eq. (51) for both sides: {ok51}",
-        how=how_sym, criterion=crit_sym, verdict=verdict_equal(ok51))
+        how=how_sym,
+        criterion=crit_sym,
+        verdict=verdict_equal(ok51),
+    )
 
     hs2 = {s: terms2[s][0] + epsilon * terms2[s][1] for s in ks}
     d55 = sp.simplify(hs2["plus"][1] - hs2["minus"][1])
@@ -173,16 +224,24 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok55 = sp.simplify(d55 - paper55) == 0
     corrected55 = sp.simplify(d55 - epsilon * (k_plus - k_minus) / (m * k) * bracket) == 0
     claim(
-        id="eq55", source="Eq. (55), Sect. 5",
+        id="eq55",
+        source="Eq. (55), Sect. 5",
         paper="h_s,2⁺ − h_s,2⁻ = ε (k⁻ − k⁺)/(mk) (−c x1 + m(x2 − RΩ cos Ωt))",
         measured=f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d55)}; equal to the paper's: {ok55}; equal to the corrected "
-                 f"ε (k⁺ − k⁻)/(mk)(−c x1 + m(x2 − RΩ cos Ωt)): {corrected55}. A sign typo: from Eq. (51) the x1 "
-                 "coefficient of h_1,2⁺ − h_1,2⁻ is −c(k⁺ − k⁻)/(mk); Eq. (56) (max = h_s,2⁺ for large positive x1, "
-                 "k⁻ = 2k⁺) follows from the corrected sign",
-        how=how_sym + "; h_s = h_c + ε h_1 (Eq. 52)", criterion=crit_sym, verdict=verdict_equal(ok55))
+        f"ε (k⁺ − k⁻)/(mk)(−c x1 + m(x2 − RΩ cos Ωt)): {corrected55}. A sign typo: from Eq. (51) the x1 "
+        "coefficient of h_1,2⁺ − h_1,2⁻ is −c(k⁺ − k⁻)/(mk); Eq. (56) (max = h_s,2⁺ for large positive x1, "
+        "k⁻ = 2k⁺) follows from the corrected sign",
+        how=how_sym + "; h_s = h_c + ε h_1 (Eq. 52)",
+        criterion=crit_sym,
+        verdict=verdict_equal(ok55),
+    )
 
     return out
 
 
-STEP = Step(name="closed_forms", label="closed forms (sympy): Eqs. 9, 12, 17, 34, 37, 47, 50, 51, 55",
-            compute=compute, claims=claims)
+STEP = Step(
+    name="closed_forms",
+    label="closed forms (sympy): Eqs. 9, 12, 17, 34, 37, 47, 50, 51, 55",
+    compute=compute,
+    claims=claims,
+)

@@ -115,14 +115,29 @@ def compute(settings: Settings) -> Fig02Data:
             runs[v] = simulate(model, (0.0, t_end), None, omega=om, t_eval=te)
         all_runs[name] = runs
         all_jumps[name] = {v: field_jumps(build_model(sysm, v).runtime(om))["max_field_jump"] for v in VARIANTS}
-        all_forced[name] = {v: _forced_filippov(build_model(sysm, v), om, t_end, te[::10]) for v in ("full", "min", "max")}
+        all_forced[name] = {
+            v: _forced_filippov(build_model(sysm, v), om, t_end, te[::10]) for v in ("full", "min", "max")
+        }
         win = zoom_window(runs["discontinuous"].sliding_intervals, t0w, t_end, T)
         if win is not None:
             tz = np.linspace(win[0], win[1], ZOOM_SAMPLES + 1)
-            zoom[name] = (win[0], win[1], {v: simulate(build_model(sysm, v), (0.0, win[1]), None, omega=om, t_eval=tz)
-                                           for v in VARIANTS})
-    return Fig02Data(settings=st, sets=sets, te=te, t0w=t0w, t_end=t_end, period=T, runs=all_runs, jumps=all_jumps,
-                     forced=all_forced, zoom=zoom)
+            zoom[name] = (
+                win[0],
+                win[1],
+                {v: simulate(build_model(sysm, v), (0.0, win[1]), None, omega=om, t_eval=tz) for v in VARIANTS},
+            )
+    return Fig02Data(
+        settings=st,
+        sets=sets,
+        te=te,
+        t0w=t0w,
+        t_end=t_end,
+        period=T,
+        runs=all_runs,
+        jumps=all_jumps,
+        forced=all_forced,
+        zoom=zoom,
+    )
 
 
 def claims(data: Fig02Data) -> list[Claim]:
@@ -141,14 +156,17 @@ def claims(data: Fig02Data) -> list[Claim]:
         per_period = d.sliding_time(t0w, t_end) / st.fig2_shown
         cp, cm = sets[name]
         claim(
-            id=f"fig02-sliding-{name}", source=f"Fig. 2 ({'caption' if name == 'caption' else 'Sect. 2 text'})",
+            id=f"fig02-sliding-{name}",
+            source=f"Fig. 2 ({'caption' if name == 'caption' else 'Sect. 2 text'})",
             paper=f"the discontinuous ROM (Eq. 20) slides along Σ = {{x2 = 0}} for finite time intervals "
-                  f"(Ω = 0.94, ε = 0.01, c⁺ = {cp:g}, c⁻ = {cm:g} as in the {name})",
+            f"(Ω = 0.94, ε = 0.01, c⁺ = {cp:g}, c⁻ = {cm:g} as in the {name})",
             measured=f"{n_sl} sliding intervals in t ∈ [0, {st.fig2_transient + st.fig2_shown}T]; in the window of the "
-                     f"figure {fmt_g(per_period)} time units of sliding per forcing period ({fmt_g(100 * per_period / T, 3)} % of T)",
+            f"figure {fmt_g(per_period)} time units of sliding per forcing period ({fmt_g(100 * per_period / T, 3)} % of T)",
             how="exact event-driven simulation from rest with the Filippov layer (Trajectory.sliding_intervals)",
             criterion="agrees if at least one sliding interval occurs, else disagrees",
-            verdict=verdict_count(int(n_sl > 0), 1), value=float(n_sl))
+            verdict=verdict_count(int(n_sl > 0), 1),
+            value=float(n_sl),
+        )
 
     pc = data.runs["caption"]["discontinuous"].sliding_time(t0w, t_end)
     pt = data.runs["text"]["discontinuous"].sliding_time(t0w, t_end)
@@ -163,17 +181,20 @@ def claims(data: Fig02Data) -> list[Claim]:
     identical_params = sets["caption"] == sets["text"]
     mirror_ok = rel <= 1e-6 and max(mirror.values()) <= 1e-3
     claim(
-        id="fig02-parameters", source="Fig. 2 caption vs Sect. 2 text",
+        id="fig02-parameters",
+        source="Fig. 2 caption vs Sect. 2 text",
         paper="caption: c⁺ = 0.01, c⁻ = 1.8; text: c⁺ = 1.8, c⁻ = 0.01 (the paper contradicts itself)",
         measured=f"both readings slide; steady sliding time per window {fmt_g(pc, 6)} (caption) vs {fmt_g(pt, 6)} (text), "
-                 f"relative difference {fmt_g(rel)}; caption(t) = −text(t + T/2) to {fmt_g(max(mirror.values()))} "
-                 "(relative, x1 and x2, with min ↔ max): the two systems are mirror images under z → −z, "
-                 "t → t + T/2 (r(t + T/2) = −r(t)), so the swap is immaterial",
+        f"relative difference {fmt_g(rel)}; caption(t) = −text(t + T/2) to {fmt_g(max(mirror.values()))} "
+        "(relative, x1 and x2, with min ↔ max): the two systems are mirror images under z → −z, "
+        "t → t + T/2 (r(t + T/2) = −r(t)), so the swap is immaterial",
         how="both parameter sets simulated as in the fig02 rows; sliding time over the figure's window; "
-            "mirror test on samples shifted by half a forcing period",
+        "mirror test on samples shifted by half a forcing period",
         criterion="agrees if caption and text give the same c±; partly if they differ but the results are mirror "
-                  "images (sliding times equal to 1e-6, trajectories to 1e-3); disagrees otherwise",
-        verdict="agrees" if identical_params else ("partly" if mirror_ok else "disagrees"), value=rel)
+        "images (sliding times equal to 1e-6, trajectories to 1e-3); disagrees otherwise",
+        verdict="agrees" if identical_params else ("partly" if mirror_ok else "disagrees"),
+        value=rel,
+    )
 
     max_jump = max(v for name in sets for k_, v in data.jumps[name].items() if k_ != "discontinuous")
     n_forced = sum(len(tr.sliding_intervals) for name in sets for tr in data.forced[name].values())
@@ -186,15 +207,18 @@ def claims(data: Fig02Data) -> list[Claim]:
     disc_jump = min(data.jumps[name]["discontinuous"] for name in sets)
     ok_nosl = int(max_jump <= JUMP_RTOL) + int(n_forced == 0)
     claim(
-        id="fig02-no-sliding", source="Sect. 2 (Fig. 2), Sect. 3.2",
+        id="fig02-no-sliding",
+        source="Sect. 2 (Fig. 2), Sect. 3.2",
         paper="the CPWL full system and the continuous ROMs (min, max) only cross Σ: no sliding",
         measured=f"largest relative jump of the vector field across any switching surface: {fmt_g(max_jump)} "
-                 f"(full, min, max; the discontinuous ROM: {fmt_g(disc_jump)}); forced through the Filippov layer with "
-                 f"every surface declared a jump surface: {n_forced} sliding intervals; events: {kinds_txt}",
+        f"(full, min, max; the discontinuous ROM: {fmt_g(disc_jump)}); forced through the Filippov layer with "
+        f"every surface declared a jump surface: {n_forced} sliding intervals; events: {kinds_txt}",
         how="pwlreduce.checks.field_jumps on the runtime forms; simulate() of the runtime forms with jumps=True on "
-            "every surface (the Filippov layer then classifies each arrival by the normal components, Eq. 22)",
+        "every surface (the Filippov layer then classifies each arrival by the normal components, Eq. 22)",
         criterion=f"agrees if the field jump ≤ {JUMP_RTOL:g} and no sliding interval is found, partly if one holds",
-        verdict=verdict_count(ok_nosl, 2), value=float(n_forced))
+        verdict=verdict_count(ok_nosl, 2),
+        value=float(n_forced),
+    )
 
     errs = {}
     for name in sets:
@@ -205,14 +229,20 @@ def claims(data: Fig02Data) -> list[Claim]:
             errs[name, v] = float(np.max(e))
     ratio = min(errs[n, "discontinuous"] / max(errs[n, "min"], errs[n, "max"]) for n in sets)
     claim(
-        id="fig02-accuracy", source="Fig. 2 caption, Sect. 2",
+        id="fig02-accuracy",
+        source="Fig. 2 caption, Sect. 2",
         paper="the discontinuous ROM does not accurately approximate the full model; the continuous ROMs (min, max) are far more accurate",
-        measured="largest relative error of x1, x2 in the window: " + "; ".join(
-            f"{n}: disc. {fmt_g(errs[n, 'discontinuous'], 3)}, min {fmt_g(errs[n, 'min'], 3)}, max {fmt_g(errs[n, 'max'], 3)}" for n in sets)
-                 + f"; smallest ratio disc./continuous {fmt_g(ratio, 3)}",
+        measured="largest relative error of x1, x2 in the window: "
+        + "; ".join(
+            f"{n}: disc. {fmt_g(errs[n, 'discontinuous'], 3)}, min {fmt_g(errs[n, 'min'], 3)}, max {fmt_g(errs[n, 'max'], 3)}"
+            for n in sets
+        )
+        + f"; smallest ratio disc./continuous {fmt_g(ratio, 3)}",
         how="max over the window of |x_ROM − x_full| / max |x_full| per slow state (same samples, all from rest)",
         criterion="agrees if the discontinuous ROM's error is ≥ √10 × the continuous ROMs' (half a decade), partly if larger at all",
-        verdict=verdict_at_least(ratio, HALF_DECADE, 1.0), value=ratio)
+        verdict=verdict_at_least(ratio, HALF_DECADE, 1.0),
+        value=ratio,
+    )
     return out
 
 
@@ -228,9 +258,16 @@ def write_data(data: Fig02Data, data_dir: Path) -> dict[str, list[Path]]:
             cols[f"{v}_x2"] = y[:, 1]
         files.append(write_csv(data_dir / f"fig02_{name}.csv", cols))
     rows = [(name, a, b) for name in sets for a, b, _ in data.runs[name]["discontinuous"].sliding_intervals]
-    files.append(write_csv(data_dir / "fig02_sliding.csv", {
-        "parameters": np.array([r_[0] for r_ in rows], dtype=object).astype(str),
-        "t_start": np.array([r_[1] for r_ in rows]), "t_end": np.array([r_[2] for r_ in rows])}))
+    files.append(
+        write_csv(
+            data_dir / "fig02_sliding.csv",
+            {
+                "parameters": np.array([r_[0] for r_ in rows], dtype=object).astype(str),
+                "t_start": np.array([r_[1] for r_ in rows]),
+                "t_end": np.array([r_[2] for r_ in rows]),
+            },
+        )
+    )
     return {"fig02": files}
 
 
@@ -264,8 +301,11 @@ def plot(data: Fig02Data, axes=None):
     handles.append(Patch(color=COLORS["discontinuous"], alpha=0.45))
     labels.append("sliding of the discontinuous ROM")
     fig.legend(handles, labels, loc="outside lower center", ncol=5, fontsize=9)
-    fig.suptitle(f"Fig. 2 — slow variables, Ω = {om}, ε = 0.01, m = k = R = 1, t ∈ [{st.fig2_transient}T, "
-                 f"{st.fig2_transient + st.fig2_shown}T] (from rest)", fontsize=11)
+    fig.suptitle(
+        f"Fig. 2 — slow variables, Ω = {om}, ε = 0.01, m = k = R = 1, t ∈ [{st.fig2_transient}T, "
+        f"{st.fig2_transient + st.fig2_shown}T] (from rest)",
+        fontsize=11,
+    )
     return fig
 
 
@@ -297,15 +337,28 @@ def _zoom_inset(ax, zoom, j: int) -> None:
 
 def _caption(data: Fig02Data) -> str:
     st = data.settings
-    return (f"Time histories of x1 and x2 of the full model (black dotted), the discontinuous ROM (Eq. 20, yellow; its "
-            f"sliding intervals shaded; beside each x2 panel a zoom on one of them) and the continuous ROMs with min (blue) and max (orange), Ω = 0.94, ε = 0.01, "
-            f"m = k = R = 1, after {st.fig2_transient} periods from rest. Top row: c± as in the paper's caption "
-            f"(c⁺ = 0.01, c⁻ = 1.8); bottom row: as in its text (c⁺ = 1.8, c⁻ = 0.01).")
+    return (
+        f"Time histories of x1 and x2 of the full model (black dotted), the discontinuous ROM (Eq. 20, yellow; its "
+        f"sliding intervals shaded; beside each x2 panel a zoom on one of them) and the continuous ROMs with min (blue) and max (orange), Ω = 0.94, ε = 0.01, "
+        f"m = k = R = 1, after {st.fig2_transient} periods from rest. Top row: c± as in the paper's caption "
+        f"(c⁺ = 0.01, c⁻ = 1.8); bottom row: as in its text (c⁺ = 1.8, c⁻ = 0.01)."
+    )
 
 
 STEP = Step(
-    name="fig02", label="Fig. 2: sliding of the discontinuous ROM", compute=compute, claims=claims, write_data=write_data,
-    figures=(FigureSpec(
-        "fig02", "Fig. 2 — sliding of the discontinuous ROM", _caption,
-        "Time histories showing the sliding behavior in the discontinuous ROM for Ω = 0.94, c⁺ = 0.01, c⁻ = 1.8, "
-        "ε = 0.01, m = k = R = 1 (text: c⁺ = 1.8, c⁻ = 0.01).", plot),))
+    name="fig02",
+    label="Fig. 2: sliding of the discontinuous ROM",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    figures=(
+        FigureSpec(
+            "fig02",
+            "Fig. 2 — sliding of the discontinuous ROM",
+            _caption,
+            "Time histories showing the sliding behavior in the discontinuous ROM for Ω = 0.94, c⁺ = 0.01, c⁻ = 1.8, "
+            "ε = 0.01, m = k = R = 1 (text: c⁺ = 1.8, c⁻ = 0.01).",
+            plot,
+        ),
+    ),
+)

@@ -145,8 +145,12 @@ def compute(settings: Settings) -> Fig05Data:
 
     # vicinity of the steady state to the manifolds
     yf = hist["full"].y_full
-    dist = {v: float(np.max(np.abs(yf[:, 2:] - models[v].lift(yf[:, :2], hist["full"].t, om)[:, 2:])) / np.max(np.abs(yf[:, 2:])))
-            for v in ("min", "max")}
+    dist = {
+        v: float(
+            np.max(np.abs(yf[:, 2:] - models[v].lift(yf[:, :2], hist["full"].t, om)[:, 2:])) / np.max(np.abs(yf[:, 2:]))
+        )
+        for v in ("min", "max")
+    }
 
     # Fig. 6: fast convergence of y toward the ROMs' reconstruction
     t6 = np.linspace(0.0, st.fig6_t_end, 3001)
@@ -156,9 +160,25 @@ def compute(settings: Settings) -> Fig05Data:
     d_rom = {v: np.linalg.norm(tr6.y_full[:, 2:] - rom6[v].y_full[:, 2:], axis=1) for v in rom6}
     rtm = models["min"].runtime(om)
     sigma_s = float(min(-np.max(np.linalg.eigvals(M).real) for M in rtm.M))
-    return Fig05Data(settings=st, z0=z0, trajectory=tr, t_star=t_star, orbits=orbits, history=hist, X1=X1, X2=X2, Y1=Y1,
-                     kink=kink_line(models["min"], om, t_star, x1r, x2r), dist=dist, t6=t6, full6=tr6, rom6=rom6,
-                     d_manifold=d_man, d_rom=d_rom, sigma_slow=sigma_s)
+    return Fig05Data(
+        settings=st,
+        z0=z0,
+        trajectory=tr,
+        t_star=t_star,
+        orbits=orbits,
+        history=hist,
+        X1=X1,
+        X2=X2,
+        Y1=Y1,
+        kink=kink_line(models["min"], om, t_star, x1r, x2r),
+        dist=dist,
+        t6=t6,
+        full6=tr6,
+        rom6=rom6,
+        d_manifold=d_man,
+        d_rom=d_rom,
+        sigma_slow=sigma_s,
+    )
 
 
 def claims(data: Fig05Data) -> list[Claim]:
@@ -167,36 +187,53 @@ def claims(data: Fig05Data) -> list[Claim]:
     out: list[Claim] = []
     dist, hist, orbits = data.dist, data.history, data.orbits
     worst = max(dist.values())
-    out.append(Claim(
-        id="fig05-vicinity", source="Fig. 5, Sect. 4.2",
-        paper="the steady-state solution of the full system lies in the immediate vicinity of the PWL slow manifolds at every time instant (ε = 0.01, Ω = 0.94)",
-        measured="max over one period of |y − h_s(x, t)| / max |y| on the full periodic orbit: "
-                 + ", ".join(f"{v} manifold {fmt_g(dist[v], 3)}" for v in dist) + f" (ε = {eps:g})",
-        how="full periodic orbit by exact shooting, simulated over one period; h_s(x, t) = ReducedModel.lift of its slow states",
-        criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-        verdict=verdict_at_most(worst, eps, HALF_DECADE * eps), value=worst))
+    out.append(
+        Claim(
+            id="fig05-vicinity",
+            source="Fig. 5, Sect. 4.2",
+            paper="the steady-state solution of the full system lies in the immediate vicinity of the PWL slow manifolds at every time instant (ε = 0.01, Ω = 0.94)",
+            measured="max over one period of |y − h_s(x, t)| / max |y| on the full periodic orbit: "
+            + ", ".join(f"{v} manifold {fmt_g(dist[v], 3)}" for v in dist)
+            + f" (ε = {eps:g})",
+            how="full periodic orbit by exact shooting, simulated over one period; h_s(x, t) = ReducedModel.lift of its slow states",
+            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
+            verdict=verdict_at_most(worst, eps, HALF_DECADE * eps),
+            value=worst,
+        )
+    )
 
     xf = hist["full"].y_full[:, :2]
     amp = np.max(np.abs(xf), axis=0)
     err = {v: float(np.max(np.max(np.abs(hist[v].y_full[:, :2] - xf), axis=0) / amp)) for v in ("min", "max")}
-    out.append(Claim(
-        id="fig05-rom-orbit", source="Fig. 5, Sect. 4.2",
-        paper="the CPWL ROM converges to a periodic solution which approximates the steady state of the full system very accurately",
-        measured="max over one period of |x_ROM − x_full| / max |x_full| (x1, x2): "
-                 + ", ".join(f"{v} {fmt_g(err[v], 3)}" for v in err),
-        how="periodic orbits of the full model and the ROMs by exact shooting (Floquet-stable: "
-            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in orbits) + "), compared on one period",
-        criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-        verdict=verdict_at_most(max(err.values()), eps, HALF_DECADE * eps), value=max(err.values())))
+    out.append(
+        Claim(
+            id="fig05-rom-orbit",
+            source="Fig. 5, Sect. 4.2",
+            paper="the CPWL ROM converges to a periodic solution which approximates the steady state of the full system very accurately",
+            measured="max over one period of |x_ROM − x_full| / max |x_full| (x1, x2): "
+            + ", ".join(f"{v} {fmt_g(err[v], 3)}" for v in err),
+            how="periodic orbits of the full model and the ROMs by exact shooting (Floquet-stable: "
+            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in orbits)
+            + "), compared on one period",
+            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
+            verdict=verdict_at_most(max(err.values()), eps, HALF_DECADE * eps),
+            value=max(err.values()),
+        )
+    )
 
     dmm = float(np.max(np.max(np.abs(hist["min"].y_full[:, :2] - hist["max"].y_full[:, :2]), axis=0) / amp))
-    out.append(Claim(
-        id="fig05-min-max", source="Fig. 5, Sect. 4.2",
-        paper="for ε = 0.01 the difference between the periodic orbits obtained with max and with min is negligible",
-        measured=f"max over one period of |x_min − x_max| / max |x_full|: {fmt_g(dmm, 3)}",
-        how="the two ROMs' periodic orbits by exact shooting, compared sample by sample",
-        criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-        verdict=verdict_at_most(dmm, eps, HALF_DECADE * eps), value=dmm))
+    out.append(
+        Claim(
+            id="fig05-min-max",
+            source="Fig. 5, Sect. 4.2",
+            paper="for ε = 0.01 the difference between the periodic orbits obtained with max and with min is negligible",
+            measured=f"max over one period of |x_min − x_max| / max |x_full|: {fmt_g(dmm, 3)}",
+            how="the two ROMs' periodic orbits by exact shooting, compared sample by sample",
+            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
+            verdict=verdict_at_most(dmm, eps, HALF_DECADE * eps),
+            value=dmm,
+        )
+    )
 
     # the rate of the fast convergence: time for |y − h_s(x, t)| to fall by 100×
     t6, d_man, sigma_s, z0 = data.t6, data.d_manifold, data.sigma_slow, data.z0
@@ -205,17 +242,23 @@ def claims(data: Fig05Data) -> list[Claim]:
     t100 = float(t6[min(above[-1] + 1, t6.size - 1)]) if above.size else float(t6[1])
     sigma_f = math.log(100.0) / t100
     ratio = sigma_f / sigma_s
-    out.append(Claim(
-        id="fig06-fast", source="Fig. 6, Sect. 4.2",
-        paper="the fast coordinates y1, y2 of the full trajectory converge exponentially fast toward the reduced dynamics",
-        measured=f"distance |y − h_s(x, t)| falls by 100× within t = {fmt_g(t100, 3)} (from {fmt_g(d_man[0], 3)}): rate "
-                 f"{fmt_g(sigma_f, 3)} 1/time, against the slowest decay rate of the ROM's slow dynamics {fmt_g(sigma_s, 3)} "
-                 f"1/time: ratio {fmt_g(ratio, 3)} (1/ε = {1 / eps:g})",
-        how="exact simulation of the full model from the random initial point z0 = ("
-            + ", ".join(fmt_g(v, 3) for v in z0) + "); h_s = min-matched manifold (ReducedModel.lift); slow rate = "
+    out.append(
+        Claim(
+            id="fig06-fast",
+            source="Fig. 6, Sect. 4.2",
+            paper="the fast coordinates y1, y2 of the full trajectory converge exponentially fast toward the reduced dynamics",
+            measured=f"distance |y − h_s(x, t)| falls by 100× within t = {fmt_g(t100, 3)} (from {fmt_g(d_man[0], 3)}): rate "
+            f"{fmt_g(sigma_f, 3)} 1/time, against the slowest decay rate of the ROM's slow dynamics {fmt_g(sigma_s, 3)} "
+            f"1/time: ratio {fmt_g(ratio, 3)} (1/ε = {1 / eps:g})",
+            how="exact simulation of the full model from the random initial point z0 = ("
+            + ", ".join(fmt_g(v, 3) for v in z0)
+            + "); h_s = min-matched manifold (ReducedModel.lift); slow rate = "
             "min over the ROM's regions of −max Re λ(M_r)",
-        criterion="agrees if the fast rate is ≥ 10 × the slow rate (an order of magnitude), partly if faster at all",
-        verdict=verdict_at_least(ratio, 10.0, 1.0), value=ratio))
+            criterion="agrees if the fast rate is ≥ 10 × the slow rate (an order of magnitude), partly if faster at all",
+            verdict=verdict_at_least(ratio, 10.0, 1.0),
+            value=ratio,
+        )
+    )
     return out
 
 
@@ -224,17 +267,45 @@ def write_data(data: Fig05Data, data_dir: Path) -> dict[str, list[Path]]:
     tr, X1, X2, Y1, hist = data.trajectory, data.X1, data.X2, data.Y1, data.history
     t6, tr6, rom6, d_man, d_rom = data.t6, data.full6, data.rom6, data.d_manifold, data.d_rom
     files5 = [
-        write_csv(data_dir / "fig05_trajectory.csv", {"t": tr.t, **{n: tr.y_full[:, i] for i, n in enumerate(tr.output_names)}}),
-        write_csv(data_dir / "fig05_manifolds.csv", {"x1": X1.ravel(), "x2": X2.ravel(), "y1_min": Y1["min"].ravel(),
-                                                     "y1_max": Y1["max"].ravel(), "t_star": np.full(X1.size, data.t_star)}),
-        write_csv(data_dir / "fig05_orbits.csv", {"t": hist["full"].t, **{f"{v}_{n}": hist[v].y_full[:, i]
-                                                  for v in hist for i, n in enumerate(("x1", "x2", "y1", "y2"))}}),
+        write_csv(
+            data_dir / "fig05_trajectory.csv",
+            {"t": tr.t, **{n: tr.y_full[:, i] for i, n in enumerate(tr.output_names)}},
+        ),
+        write_csv(
+            data_dir / "fig05_manifolds.csv",
+            {
+                "x1": X1.ravel(),
+                "x2": X2.ravel(),
+                "y1_min": Y1["min"].ravel(),
+                "y1_max": Y1["max"].ravel(),
+                "t_star": np.full(X1.size, data.t_star),
+            },
+        ),
+        write_csv(
+            data_dir / "fig05_orbits.csv",
+            {
+                "t": hist["full"].t,
+                **{f"{v}_{n}": hist[v].y_full[:, i] for v in hist for i, n in enumerate(("x1", "x2", "y1", "y2"))},
+            },
+        ),
     ]
-    files6 = [write_csv(data_dir / "fig06.csv", {
-        "t": t6, "full_y1": tr6.y_full[:, 2], "full_y2": tr6.y_full[:, 3],
-        "min_y1": rom6["min"].y_full[:, 2], "min_y2": rom6["min"].y_full[:, 3],
-        "max_y1": rom6["max"].y_full[:, 2], "max_y2": rom6["max"].y_full[:, 3],
-        "dist_manifold_min": d_man, "dist_rom_min": d_rom["min"], "dist_rom_max": d_rom["max"]})]
+    files6 = [
+        write_csv(
+            data_dir / "fig06.csv",
+            {
+                "t": t6,
+                "full_y1": tr6.y_full[:, 2],
+                "full_y2": tr6.y_full[:, 3],
+                "min_y1": rom6["min"].y_full[:, 2],
+                "min_y2": rom6["min"].y_full[:, 3],
+                "max_y1": rom6["max"].y_full[:, 2],
+                "max_y2": rom6["max"].y_full[:, 3],
+                "dist_manifold_min": d_man,
+                "dist_rom_min": d_rom["min"],
+                "dist_rom_max": d_rom["max"],
+            },
+        )
+    ]
     return {"fig05": files5, "fig06": files6}
 
 
@@ -263,11 +334,22 @@ def plot_fig05(data: Fig05Data, ax=None):
     ax.set_ylabel("x2")
     ax.set_zlabel("y1")
     ax.view_init(elev=18, azim=-40)
-    handles = [Line2D([], [], color="k", ls="--", lw=0.8), Line2D([], [], color="k", marker="o", ls="none"),
-               Line2D([], [], color="red", lw=2.2), Patch(color="deepskyblue", alpha=0.5), Patch(color="hotpink", alpha=0.5),
-               Line2D([], [], color="purple", lw=2.0)]
-    labels = ["full trajectory from a random point", f"full state at t* = {t_star:.4g}", "periodic orbit of the CPWL ROM (min)",
-              "PWL slow manifold at t*, min", "PWL slow manifold at t*, max", "kink: h_s,1⁺ = h_s,1⁻ at t*"]
+    handles = [
+        Line2D([], [], color="k", ls="--", lw=0.8),
+        Line2D([], [], color="k", marker="o", ls="none"),
+        Line2D([], [], color="red", lw=2.2),
+        Patch(color="deepskyblue", alpha=0.5),
+        Patch(color="hotpink", alpha=0.5),
+        Line2D([], [], color="purple", lw=2.0),
+    ]
+    labels = [
+        "full trajectory from a random point",
+        f"full state at t* = {t_star:.4g}",
+        "periodic orbit of the CPWL ROM (min)",
+        "PWL slow manifold at t*, min",
+        "PWL slow manifold at t*, max",
+        "kink: h_s,1⁺ = h_s,1⁻ at t*",
+    ]
     fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=9)
     fig.suptitle(f"Fig. 5 — projection on (x1, x2, y1), ε = {eps:g}, Ω = {om}", fontsize=11)
     return fig
@@ -300,25 +382,43 @@ def plot_fig06(data: Fig05Data, axes=None):
 
 def _caption05(data: Fig05Data) -> str:
     eps, om = EPS, OMEGA_DAMPING
-    return (f"Full trajectory (dashed) from the random initial point z0 = ({', '.join(fmt_g(v, 3) for v in data.z0)}) over "
-            f"{data.settings.fig5_periods} forcing periods, its state at t* (black dot), the instantaneous PWL slow manifolds "
-            "y1 = min/max(h_s,1⁺, h_s,1⁻)(x, t*) (sky blue: min, pink: max) and the periodic orbit of the min-matched "
-            f"CPWL ROM (red), parameters (42), ε = {eps:g}, Ω = {om}.")
+    return (
+        f"Full trajectory (dashed) from the random initial point z0 = ({', '.join(fmt_g(v, 3) for v in data.z0)}) over "
+        f"{data.settings.fig5_periods} forcing periods, its state at t* (black dot), the instantaneous PWL slow manifolds "
+        "y1 = min/max(h_s,1⁺, h_s,1⁻)(x, t*) (sky blue: min, pink: max) and the periodic orbit of the min-matched "
+        f"CPWL ROM (red), parameters (42), ε = {eps:g}, Ω = {om}."
+    )
 
 
 def _caption06(data: Fig05Data) -> str:
-    return ("y1 and y2 along the full trajectory of Fig. 5 (black) and as reconstructed by the CPWL ROMs started from "
-            "the same slow state (blue: min, orange: max); bottom: the distances on a log scale.")
+    return (
+        "y1 and y2 along the full trajectory of Fig. 5 (black) and as reconstructed by the CPWL ROMs started from "
+        "the same slow state (blue: min, orange: max); bottom: the distances on a log scale."
+    )
 
 
 STEP = Step(
-    name="fig05_06", label="Figs. 5–6: convergence to the slow manifolds (ε = 0.01)", compute=compute, claims=claims,
-    write_data=write_data, figures=(
-        FigureSpec("fig05", "Fig. 5 — trajectory and the PWL slow manifolds", _caption05,
-                   "Instantaneous projection of the four-dimensional dynamics in the three-dimensional space (x1, x2, y1) of "
-                   "the computed PWL time-dependent manifolds (here depicted for t = t*) for ε = 0.01 and Ω = 0.94.",
-                   plot_fig05),
-        FigureSpec("fig06", "Fig. 6 — fast convergence of the fast variables", _caption06,
-                   "Fast convergence of the fast coordinates y1 and y2 along the full trajectory toward the same coordinates "
-                   "along the continuous PWL reduced systems with ε = 0.01, Ω = 0.94.", plot_fig06),
-    ))
+    name="fig05_06",
+    label="Figs. 5–6: convergence to the slow manifolds (ε = 0.01)",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    figures=(
+        FigureSpec(
+            "fig05",
+            "Fig. 5 — trajectory and the PWL slow manifolds",
+            _caption05,
+            "Instantaneous projection of the four-dimensional dynamics in the three-dimensional space (x1, x2, y1) of "
+            "the computed PWL time-dependent manifolds (here depicted for t = t*) for ε = 0.01 and Ω = 0.94.",
+            plot_fig05,
+        ),
+        FigureSpec(
+            "fig06",
+            "Fig. 6 — fast convergence of the fast variables",
+            _caption06,
+            "Fast convergence of the fast coordinates y1 and y2 along the full trajectory toward the same coordinates "
+            "along the continuous PWL reduced systems with ε = 0.01, Ω = 0.94.",
+            plot_fig06,
+        ),
+    ),
+)

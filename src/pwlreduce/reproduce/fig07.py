@@ -92,8 +92,17 @@ def compute(settings: Settings) -> Fig07Data:
             cres = continuation(build_model(sysm, "full"), (float(om.min()), float(om.max())), progress=False)
         specials = [s_ for s_ in cres.special_points if s_.kind in ("fold", "pd", "ns", "bp")]
         stable = bool(cres.stable.all())
-    return Fig07Data(settings=st, sweeps=sweeps, omega=om, amp=amp, peaks=peaks, lmi=lmi, specials=specials,
-                     continuation_stable=stable, notes=notes)
+    return Fig07Data(
+        settings=st,
+        sweeps=sweeps,
+        omega=om,
+        amp=amp,
+        peaks=peaks,
+        lmi=lmi,
+        specials=specials,
+        continuation_stable=stable,
+        notes=notes,
+    )
 
 
 def claims(data: Fig07Data) -> list[Claim]:
@@ -102,28 +111,49 @@ def claims(data: Fig07Data) -> list[Claim]:
     out: list[Claim] = []
 
     # accuracy over the whole FRC
-    rel = {(v, s): float(np.max(np.abs(amp[v, s] - amp["full", s]) / amp["full", s])) for v in ("min", "max") for s in ("x1", "x2")}
+    rel = {
+        (v, s): float(np.max(np.abs(amp[v, s] - amp["full", s]) / amp["full", s]))
+        for v in ("min", "max")
+        for s in ("x1", "x2")
+    }
     worst = max(rel.values())
-    out.append(Claim(
-        id="fig07-accuracy", source="Fig. 7, Sect. 4.2",
-        paper="the reduced models capture the forced response of the full system with a great accuracy (ε = 0.1)",
-        measured="largest relative error of max |x1| and max |x2| over the grid: "
-                 + ", ".join(f"{v} {s}: {fmt_g(rel[v, s], 3)}" for (v, s) in rel),
-        how=f"sweep-up on Ω = {st.damping_grid} ({st.periods} + {st.record} periods per frequency, exact period map)",
-        criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-        verdict=verdict_at_most(worst, eps, HALF_DECADE * eps), value=worst))
+    out.append(
+        Claim(
+            id="fig07-accuracy",
+            source="Fig. 7, Sect. 4.2",
+            paper="the reduced models capture the forced response of the full system with a great accuracy (ε = 0.1)",
+            measured="largest relative error of max |x1| and max |x2| over the grid: "
+            + ", ".join(f"{v} {s}: {fmt_g(rel[v, s], 3)}" for (v, s) in rel),
+            how=f"sweep-up on Ω = {st.damping_grid} ({st.periods} + {st.record} periods per frequency, exact period map)",
+            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
+            verdict=verdict_at_most(worst, eps, HALF_DECADE * eps),
+            value=worst,
+        )
+    )
 
-    perr = {(v, s): (peaks[v, s][1] - peaks["full", s][1]) / peaks["full", s][1] for v in ("min", "max") for s in ("x1", "x2")}
+    perr = {
+        (v, s): (peaks[v, s][1] - peaks["full", s][1]) / peaks["full", s][1]
+        for v in ("min", "max")
+        for s in ("x1", "x2")
+    }
     better = sum(abs(perr["max", s]) < abs(perr["min", s]) for s in ("x1", "x2"))
-    out.append(Claim(
-        id="fig07-peaks", source="Figs. 7–8, Sect. 4.2",
-        paper="with ε = 0.1 the ROM with max gives a slightly better agreement than min with the peak amplitudes of the slow variables around the main resonance",
-        measured="peak of max |x1| / max |x2| over Ω: " + "; ".join(
-            f"{s}: full {fmt_g(peaks['full', s][1])} at Ω = {fmt_g(peaks['full', s][0], 3)}, min {fmt_g(peaks['min', s][1])} "
-            f"({100 * perr['min', s]:+.2f} %), max {fmt_g(peaks['max', s][1])} ({100 * perr['max', s]:+.2f} %)" for s in ("x1", "x2")),
-        how="largest value of each FRC of Fig. 7 on the sweep grid",
-        criterion="agrees if |error| of max < |error| of min for both x1 and x2, partly for one, disagrees for none",
-        verdict=verdict_count(better, 2), value=float(better)))
+    out.append(
+        Claim(
+            id="fig07-peaks",
+            source="Figs. 7–8, Sect. 4.2",
+            paper="with ε = 0.1 the ROM with max gives a slightly better agreement than min with the peak amplitudes of the slow variables around the main resonance",
+            measured="peak of max |x1| / max |x2| over Ω: "
+            + "; ".join(
+                f"{s}: full {fmt_g(peaks['full', s][1])} at Ω = {fmt_g(peaks['full', s][0], 3)}, min {fmt_g(peaks['min', s][1])} "
+                f"({100 * perr['min', s]:+.2f} %), max {fmt_g(peaks['max', s][1])} ({100 * perr['max', s]:+.2f} %)"
+                for s in ("x1", "x2")
+            ),
+            how="largest value of each FRC of Fig. 7 on the sweep grid",
+            criterion="agrees if |error| of max < |error| of min for both x1 and x2, partly for one, disagrees for none",
+            verdict=verdict_count(better, 2),
+            value=float(better),
+        )
+    )
 
     lmi, specials = data.lmi, data.specials
     n_p1 = {v: int(np.sum(sweeps[v].period == 1)) for v in sweeps}
@@ -135,15 +165,21 @@ def claims(data: Fig07Data) -> list[Claim]:
         cont_txt = "continuation: skipped in quick mode"
         cont_ok = 1
     checks = [lmi.feasible, all(n == len(om) for n in n_p1.values()), n_locmax == 1, bool(cont_ok)]
-    out.append(Claim(
-        id="fig07-no-nonlinear-resonance", source="Fig. 7, Sect. 4.2",
-        paper="the bilinear-damping system is convergent (a CQLF exists): a unique period-1 steady state, an FRC like a linear system's, no super- or subharmonic resonances",
-        measured=f"LMI at ε = 0.1: {lmi.status} (certified rate {fmt_g(lmi.margin, 3)} 1/time); period-1 responses on "
-                 + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1) + f" grid frequencies; local maxima of the full "
-                 f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
-        how="pwlreduce.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
-        criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
-        verdict=verdict_count(sum(map(bool, checks)), len(checks)), value=float(lmi.margin)))
+    out.append(
+        Claim(
+            id="fig07-no-nonlinear-resonance",
+            source="Fig. 7, Sect. 4.2",
+            paper="the bilinear-damping system is convergent (a CQLF exists): a unique period-1 steady state, an FRC like a linear system's, no super- or subharmonic resonances",
+            measured=f"LMI at ε = 0.1: {lmi.status} (certified rate {fmt_g(lmi.margin, 3)} 1/time); period-1 responses on "
+            + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1)
+            + f" grid frequencies; local maxima of the full "
+            f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
+            how="pwlreduce.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
+            criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
+            verdict=verdict_count(sum(map(bool, checks)), len(checks)),
+            value=float(lmi.margin),
+        )
+    )
     return out
 
 
@@ -202,19 +238,31 @@ def plot(data: Fig07Data, state: str = "x1", ax=None):
 def _caption(s: str):
     def caption(data: Fig07Data) -> str:
         st = data.settings
-        return (f"Sweep-up FRC (Ω = {st.damping_grid}, {st.periods} + {st.record} periods per frequency) of max |{s}| "
-                f"for the full model (black), the CPWL ROMs with min (blue) and max (orange), parameters (42), ε = {EPS:g}; "
-                "inset: the peak.")
+        return (
+            f"Sweep-up FRC (Ω = {st.damping_grid}, {st.periods} + {st.record} periods per frequency) of max |{s}| "
+            f"for the full model (black), the CPWL ROMs with min (blue) and max (orange), parameters (42), ε = {EPS:g}; "
+            "inset: the peak."
+        )
+
     return caption
 
 
 def _spec(key: str, s: str) -> FigureSpec:
     return FigureSpec(
-        key, f"Fig. 7{key[-1]} — FRC of the maximal {_WHAT[s]}", _caption(s),
+        key,
+        f"Fig. 7{key[-1]} — FRC of the maximal {_WHAT[s]}",
+        _caption(s),
         f"Frequency-response curves of the quarter car model with bilinear damping for ε = 0.1. "
         f"{'a Maximal car displacement' if s == 'x1' else 'b Maximal car velocity'}.",
-        lambda data: plot(data, s))
+        lambda data: plot(data, s),
+    )
 
 
-STEP = Step(name="fig07", label="Fig. 7: FRCs with bilinear damping (ε = 0.1)", compute=compute, claims=claims,
-            write_data=write_data, figures=(_spec("fig07a", "x1"), _spec("fig07b", "x2")))
+STEP = Step(
+    name="fig07",
+    label="Fig. 7: FRCs with bilinear damping (ε = 0.1)",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    figures=(_spec("fig07a", "x1"), _spec("fig07b", "x2")),
+)

@@ -66,28 +66,37 @@ def claims(data: Fig08Data) -> list[Claim]:
     hist = data.history
     yf = hist["full"].y_full
     n1 = data.settings.n_samples + 1  # one period of samples for the error measures
-    rms = {(v, i): float(np.sqrt(np.mean((hist[v].y_full[:n1, i] - yf[:n1, i]) ** 2)) / np.max(np.abs(yf[:n1, i])))
-           for v in ("min", "max") for i in range(4)}
+    rms = {
+        (v, i): float(np.sqrt(np.mean((hist[v].y_full[:n1, i] - yf[:n1, i]) ** 2)) / np.max(np.abs(yf[:n1, i])))
+        for v in ("min", "max")
+        for i in range(4)
+    }
     names = NAMES
     better_slow = sum(rms["max", i] < rms["min", i] for i in (0, 1))
     better_fast = sum(rms["min", i] < rms["max", i] for i in (2, 3))
     return [
         Claim(
-            id="fig08-slow", source="Fig. 8, Sect. 4.2",
+            id="fig08-slow",
+            source="Fig. 8, Sect. 4.2",
             paper="at the main resonance (Ω = 0.94, ε = 0.1) the ROM with max approximates the slow variables slightly better than min",
-            measured="relative RMS error over one steady period: " + "; ".join(
-                f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (0, 1)),
+            measured="relative RMS error over one steady period: "
+            + "; ".join(f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (0, 1)),
             how="steady states by exact shooting (full, min, max), sampled on one forcing period; RMS(x_ROM − x_full) / max |x_full|",
             criterion="agrees if max's error < min's for both x1 and x2, partly for one, disagrees for none",
-            verdict=verdict_count(better_slow, 2), value=float(better_slow)),
+            verdict=verdict_count(better_slow, 2),
+            value=float(better_slow),
+        ),
         Claim(
-            id="fig09-fast", source="Fig. 9, Sect. 4.2",
+            id="fig09-fast",
+            source="Fig. 9, Sect. 4.2",
             paper="min gives the better overall reconstruction of the fast variables y1 and y2 (Ω = 0.94, ε = 0.1)",
-            measured="relative RMS error over one steady period: " + "; ".join(
-                f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (2, 3)),
+            measured="relative RMS error over one steady period: "
+            + "; ".join(f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (2, 3)),
             how="as for Fig. 8, on the reconstructed fast states (ReducedModel lift)",
             criterion="agrees if min's error < max's for both y1 and y2, partly for one, disagrees for none",
-            verdict=verdict_count(better_fast, 2), value=float(better_fast)),
+            verdict=verdict_count(better_fast, 2),
+            value=float(better_fast),
+        ),
     ]
 
 
@@ -98,8 +107,12 @@ def write_data(data: Fig08Data, data_dir: Path) -> dict[str, list[Path]]:
     for v in hist:
         for i, n in enumerate(NAMES):
             cols[f"{v}_{n}"] = hist[v].y_full[:, i]
-    f8 = [write_csv(data_dir / "fig08.csv", {k_: v_ for k_, v_ in cols.items() if k_ == "t" or k_[-2:] in ("x1", "x2")})]
-    f9 = [write_csv(data_dir / "fig09.csv", {k_: v_ for k_, v_ in cols.items() if k_ == "t" or k_[-2:] in ("y1", "y2")})]
+    f8 = [
+        write_csv(data_dir / "fig08.csv", {k_: v_ for k_, v_ in cols.items() if k_ == "t" or k_[-2:] in ("x1", "x2")})
+    ]
+    f9 = [
+        write_csv(data_dir / "fig09.csv", {k_: v_ for k_, v_ in cols.items() if k_ == "t" or k_[-2:] in ("y1", "y2")})
+    ]
     return {"fig08": f8, "fig09": f9}
 
 
@@ -117,22 +130,36 @@ def plot(data: Fig08Data, which: str = "slow", axes=None):
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t")
     axes[0, 0].legend(fontsize=9, loc="upper right")
-    fig.suptitle(f"Fig. {key[-1]} — {which} variables at Ω = {OMEGA_DAMPING}, ε = {EPS:g} (steady state, two periods)",
-                 fontsize=11)
+    fig.suptitle(
+        f"Fig. {key[-1]} — {which} variables at Ω = {OMEGA_DAMPING}, ε = {EPS:g} (steady state, two periods)",
+        fontsize=11,
+    )
     return fig
 
 
 def _spec(key: str, idx: tuple[int, int], what: str) -> FigureSpec:
     def caption(data: Fig08Data) -> str:
-        return (f"Steady-state time histories (two forcing periods, phase 0 at t = 0) of {NAMES[idx[0]]} and "
-                f"{NAMES[idx[1]]} for the full model (black) and the CPWL ROMs with min (blue) and max (orange), "
-                f"parameters (42), ε = {EPS:g}, Ω = {OMEGA_DAMPING}"
-                + ("; for the ROMs the fast variables are reconstructed by the lift." if what == "fast" else "."))
+        return (
+            f"Steady-state time histories (two forcing periods, phase 0 at t = 0) of {NAMES[idx[0]]} and "
+            f"{NAMES[idx[1]]} for the full model (black) and the CPWL ROMs with min (blue) and max (orange), "
+            f"parameters (42), ε = {EPS:g}, Ω = {OMEGA_DAMPING}"
+            + ("; for the ROMs the fast variables are reconstructed by the lift." if what == "fast" else ".")
+        )
 
-    return FigureSpec(key, f"Fig. {key[-1]} — time histories of the {what} variables", caption,
-                      f"Time histories of the {what} variables for Ω = 0.94 and ε = 0.1 (the same legend as in Fig. 7).",
-                      lambda data: plot(data, what))
+    return FigureSpec(
+        key,
+        f"Fig. {key[-1]} — time histories of the {what} variables",
+        caption,
+        f"Time histories of the {what} variables for Ω = 0.94 and ε = 0.1 (the same legend as in Fig. 7).",
+        lambda data: plot(data, what),
+    )
 
 
-STEP = Step(name="fig08_09", label="Figs. 8–9: time histories at Ω = 0.94 (ε = 0.1)", compute=compute, claims=claims,
-            write_data=write_data, figures=(_spec("fig08", (0, 1), "slow"), _spec("fig09", (2, 3), "fast")))
+STEP = Step(
+    name="fig08_09",
+    label="Figs. 8–9: time histories at Ω = 0.94 (ε = 0.1)",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    figures=(_spec("fig08", (0, 1), "slow"), _spec("fig09", (2, 3), "fast")),
+)

@@ -119,8 +119,11 @@ def compute(settings: Settings) -> Fig11Data:
             alt = non_feedback_rules(sysm, v)
             if alt is None:
                 raise
-            add_note(notes, f"Fig. 11: continuation of the '{v}' ROM stopped with TooManyEventsError; rerun with the "
-                            f"equivalent rules {alt} (same slow dynamics).")
+            add_note(
+                notes,
+                f"Fig. 11: continuation of the '{v}' ROM stopped with TooManyEventsError; rerun with the "
+                f"equivalent rules {alt} (same slow dynamics).",
+            )
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 cres = continuation(build_model(sysm, alt), st.continuation_span, progress=False)
@@ -130,9 +133,16 @@ def compute(settings: Settings) -> Fig11Data:
     # resonance peaks: the main one is the global maximum of the full model's FRC; the super- and
     # subharmonic ones are the highest local maxima below 0.75 Ω_main and above 1.5 Ω_main
     main_w = float(om[int(np.argmax(u["full"]))])
-    windows = {"super": (float(om.min()), 0.75 * main_w, 0.58), "main": (float(om.min()), float(om.max()), 1.09),
-               "sub": (1.5 * main_w, float(om.max()), 2.31)}
-    peaks = {(v, w): window_peak(om, u[v], lo, hi, local=(w != "main")) for v in variants for w, (lo, hi, _) in windows.items()}
+    windows = {
+        "super": (float(om.min()), 0.75 * main_w, 0.58),
+        "main": (float(om.min()), float(om.max()), 1.09),
+        "sub": (1.5 * main_w, float(om.max()), 2.31),
+    }
+    peaks = {
+        (v, w): window_peak(om, u[v], lo, hi, local=(w != "main"))
+        for v in variants
+        for w, (lo, hi, _) in windows.items()
+    }
     kp, km = sysm.params["k_plus"], sysm.params["k_minus"]
     mm = sysm.params["m"]
     w_b = 2.0 / (1.0 / math.sqrt(kp / mm) + 1.0 / math.sqrt(km / mm))
@@ -147,8 +157,21 @@ def compute(settings: Settings) -> Fig11Data:
         med[e2] = {v: float(np.nanmedian(np.abs(frc_error(sw2["full"], sw2[v], "x1")["E"].values))) for v in E}
     eps_list = sorted(med)
     slope = {v: float(np.polyfit(np.log(eps_list), np.log([med[e_][v] for e_ in eps_list]), 1)[0]) for v in E}
-    return Fig11Data(settings=st, sweeps=sweeps, used=used, omega=om, u=u, E=E, pd=pd, windows=windows, peaks=peaks,
-                     w_bilinear=w_b, median_E=med, slope=slope, notes=notes)
+    return Fig11Data(
+        settings=st,
+        sweeps=sweeps,
+        used=used,
+        omega=om,
+        u=u,
+        E=E,
+        pd=pd,
+        windows=windows,
+        peaks=peaks,
+        w_bilinear=w_b,
+        median_E=med,
+        slope=slope,
+        notes=notes,
+    )
 
 
 def amplitude_jump(omega: np.ndarray, u: np.ndarray, lo: float, hi: float) -> tuple[float, float, float]:
@@ -203,19 +226,27 @@ def claims(data: Fig11Data) -> list[Claim]:
         wf, uf = peaks["full", w]
         extra = ""
         if w == "main":
-            extra = (f"; the bilinear natural frequency of the slow oscillator, 2/(1/ω⁺ + 1/ω⁻) with ω± = √(k±/m), is "
-                     f"{fmt_g(w_b)} (the superharmonic and subharmonic peaks sit near ω_b/2 = {fmt_g(w_b / 2, 3)} and "
-                     f"2ω_b = {fmt_g(2 * w_b, 3)}), so 1.09 is inconsistent with the paper's own 0.58 and 2.31")
+            extra = (
+                f"; the bilinear natural frequency of the slow oscillator, 2/(1/ω⁺ + 1/ω⁻) with ω± = √(k±/m), is "
+                f"{fmt_g(w_b)} (the superharmonic and subharmonic peaks sit near ω_b/2 = {fmt_g(w_b / 2, 3)} and "
+                f"2ω_b = {fmt_g(2 * w_b, 3)}), so 1.09 is inconsistent with the paper's own 0.58 and 2.31"
+            )
         claim(
-            id=f"fig11-{w}", source="Fig. 11a, Sect. 5",
+            id=f"fig11-{w}",
+            source="Fig. 11a, Sect. 5",
             paper=f"{names[w]} resonance peak of the full system around Ω = {paper_w} rad/s",
             measured=f"peak of max x1 (full model) at Ω = {fmt_g(wf, 4)} (max x1 = {fmt_g(uf)}), Δ = {wf - paper_w:+.3f}{extra}",
             how=f"full model's sweep-up (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods): "
-                + ("the global maximum of max x1" if w == "main" else
-                   f"the highest local maximum of max x1 {'below 0.75' if w == 'super' else 'above 1.5'} × the main "
-                   f"resonance frequency (Ω ∈ [{fmt_g(lo, 3)}, {fmt_g(hi, 3)}])"),
+            + (
+                "the global maximum of max x1"
+                if w == "main"
+                else f"the highest local maximum of max x1 {'below 0.75' if w == 'super' else 'above 1.5'} × the main "
+                f"resonance frequency (Ω ∈ [{fmt_g(lo, 3)}, {fmt_g(hi, 3)}])"
+            ),
             criterion=f"agrees if |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
-            verdict=verdict_close(wf, paper_w, FREQ_AGREE, FREQ_PARTLY), value=wf)
+            verdict=verdict_close(wf, paper_w, FREQ_AGREE, FREQ_PARTLY),
+            value=wf,
+        )
     ok = 0
     parts = []
     for v in ("min", "max"):
@@ -224,29 +255,39 @@ def claims(data: Fig11Data) -> list[Claim]:
             du = (peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]
             parts.append(f"{v} {names[w][:5]}.: ΔΩ = {dw:+.2f}, Δu/u = {100 * du:+.2f} %")
             ok += int(abs(dw) <= FREQ_AGREE and abs(du) <= eps)
-    part_ok = sum(int(abs(peaks[v, w][0] - peaks["full", w][0]) <= FREQ_PARTLY and
-                      abs((peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]) <= HALF_DECADE * eps)
-                  for v in ("min", "max") for w in windows)
+    part_ok = sum(
+        int(
+            abs(peaks[v, w][0] - peaks["full", w][0]) <= FREQ_PARTLY
+            and abs((peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]) <= HALF_DECADE * eps
+        )
+        for v in ("min", "max")
+        for w in windows
+    )
     claim(
-        id="fig11-rom-peaks", source="Fig. 11a, Sect. 5",
+        id="fig11-rom-peaks",
+        source="Fig. 11a, Sect. 5",
         paper="the main, super- and subharmonic resonance peaks are approximated accurately by the CPWL ROMs using max and min",
         measured="; ".join(parts),
         how="the peaks of the ROMs' sweeps in the same windows as the full model's",
         criterion=f"agrees if all six peaks have |ΔΩ| ≤ {FREQ_AGREE} and |Δu/u| ≤ ε; partly if all are within "
-                  f"{FREQ_PARTLY} and √10 ε; else disagrees",
-        verdict="agrees" if ok == 6 else ("partly" if part_ok == 6 else "disagrees"), value=float(ok))
+        f"{FREQ_PARTLY} and √10 ε; else disagrees",
+        verdict="agrees" if ok == 6 else ("partly" if part_ok == 6 else "disagrees"),
+        value=float(ok),
+    )
 
     win = (om >= 1.9) & (om <= 2.4)
     epk = {v: float(om[win][int(np.nanargmax(np.abs(E[v][win])))]) for v in ("min", "max")}
     claim(
-        id="fig11-error-peak", source="Fig. 11b, Sect. 5",
+        id="fig11-error-peak",
+        source="Fig. 11b, Sect. 5",
         paper="small peaks in the errors of the CPWL ROMs at Ω = 2.11 rad/s",
-        measured="largest |E(Ω)| in [1.9, 2.4] at Ω = " + ", ".join(
-            f"{fmt_g(epk[v], 4)} ({v}, E = {fmt_g(E[v][np.argmin(np.abs(om - epk[v]))], 3)})" for v in epk),
+        measured="largest |E(Ω)| in [1.9, 2.4] at Ω = "
+        + ", ".join(f"{fmt_g(epk[v], 4)} ({v}, E = {fmt_g(E[v][np.argmin(np.abs(om - epk[v]))], 3)})" for v in epk),
         how="E(Ω) = (u − ũ)/u of Eq. (60) with u = max x1 over the recorded window of the sweeps (pwlreduce.frc.frc_error)",
         criterion=f"agrees if both within {FREQ_AGREE} of 2.11, partly if within {FREQ_PARTLY}, else disagrees",
         verdict=max((verdict_close(epk[v], 2.11, FREQ_AGREE, FREQ_PARTLY) for v in epk), key=VERDICTS.index),
-        value=epk["min"])
+        value=epk["min"],
+    )
 
     sub_lo = windows["sub"][0]
     jumps = {v: amplitude_jump(om, data.u[v], sub_lo, peaks[v, "sub"][0]) for v in variants}
@@ -255,46 +296,66 @@ def claims(data: Fig11Data) -> list[Claim]:
     dpd = {v: pd[v] - pd["full"] for v in ("min", "max")}
     shift_v = [verdict_shift(dpd[v], FREQ_AGREE, FREQ_PARTLY) for v in dpd]
     claim(
-        id="fig11-onset", source="Fig. 11b, Sect. 5",
+        id="fig11-onset",
+        source="Fig. 11b, Sect. 5",
         paper="the error peaks come from a slightly shifted onset of the subharmonic solution branch in the ROMs compared with the full system",
-        measured="period doubling (onset of the period-2 branch) by continuation: " + ", ".join(
-            f"{v} {fmt_g(pd[v], 5)}" for v in variants) + "; shift of min " + f"{dpd['min']:+.4f}, max {dpd['max']:+.4f}; "
-                 "onset of the subharmonic branch in the sweeps (the largest rise of max x1 between neighbouring grid "
-                 "frequencies, Ω before → after, ratio): " + ", ".join(
-                     f"{v} {fmt_g(jumps[v][0], 4)} → {fmt_g(jumps[v][1], 4)} (×{jumps[v][2]:.2f})" for v in variants)
-                 + "; ROM onsets against the full model's, in grid steps: " + ", ".join(f"{v} {steps[v]:+d}" for v in steps),
+        measured="period doubling (onset of the period-2 branch) by continuation: "
+        + ", ".join(f"{v} {fmt_g(pd[v], 5)}" for v in variants)
+        + "; shift of min "
+        + f"{dpd['min']:+.4f}, max {dpd['max']:+.4f}; "
+        "onset of the subharmonic branch in the sweeps (the largest rise of max x1 between neighbouring grid "
+        "frequencies, Ω before → after, ratio): "
+        + ", ".join(f"{v} {fmt_g(jumps[v][0], 4)} → {fmt_g(jumps[v][1], 4)} (×{jumps[v][2]:.2f})" for v in variants)
+        + "; ROM onsets against the full model's, in grid steps: "
+        + ", ".join(f"{v} {steps[v]:+d}" for v in steps),
         how=f"pseudo-arclength continuation of the period-1 orbits over Ω ∈ [{st.continuation_span[0]}, {st.continuation_span[1]}] "
-            "with period-doubling detection (det(Φ + I) = 0, located by bisection); in each model's sweep, the largest "
-            f"ratio u(Ω_i+1)/u(Ω_i) of max x1 with both frequencies between {fmt_g(sub_lo, 3)} (1.5 × the main resonance) "
-            "and the model's subharmonic peak",
+        "with period-doubling detection (det(Φ + I) = 0, located by bisection); in each model's sweep, the largest "
+        f"ratio u(Ω_i+1)/u(Ω_i) of max x1 with both frequencies between {fmt_g(sub_lo, 3)} (1.5 × the main resonance) "
+        "and the model's subharmonic peak",
         criterion=f"agrees if both ROMs' onsets are shifted by 0 < |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
-        verdict=max(shift_v, key=VERDICTS.index), value=dpd["min"])
+        verdict=max(shift_v, key=VERDICTS.index),
+        value=dpd["min"],
+    )
 
     excl = np.abs(om - pd["full"]) <= 0.05 if math.isfinite(pd["full"]) else np.zeros(om.size, bool)
     stats = {v: (float(np.nanmax(np.abs(E[v][~excl]))), float(np.nanmedian(np.abs(E[v][~excl])))) for v in E}
     worst_max = max(stats[v][0] for v in ("min", "max"))
     worst_med = max(stats[v][1] for v in ("min", "max"))
-    v_err = "agrees" if worst_max <= HALF_DECADE * eps else ("partly" if worst_med <= HALF_DECADE * eps else "disagrees")
+    v_err = (
+        "agrees" if worst_max <= HALF_DECADE * eps else ("partly" if worst_med <= HALF_DECADE * eps else "disagrees")
+    )
     claim(
-        id="fig11-error-size", source="Fig. 11b, Sect. 5",
+        id="fig11-error-size",
+        source="Fig. 11b, Sect. 5",
         paper="otherwise the errors of the CPWL ROMs are of the order of ε (read as: |E(Ω)| ≲ ε = 0.01 away from the onset)",
-        measured="away from the onset (|Ω − Ω_PD,full| > 0.05): " + "; ".join(
+        measured="away from the onset (|Ω − Ω_PD,full| > 0.05): "
+        + "; ".join(
             f"{v}: max |E| = {fmt_g(stats[v][0], 3)} ({fmt_g(stats[v][0] / eps, 3)} ε), median {fmt_g(stats[v][1], 3)} "
-            f"({fmt_g(stats[v][1] / eps, 3)} ε)" for v in ("min", "max", "critical")) + " (the critical ROM for comparison, "
-                 "not in the verdict)",
+            f"({fmt_g(stats[v][1] / eps, 3)} ε)"
+            for v in ("min", "max", "critical")
+        )
+        + " (the critical ROM for comparison, "
+        "not in the verdict)",
         how="E(Ω) of Eq. (60) on the sweep grid, frequencies within 0.05 of the full model's period doubling excluded",
         criterion="agrees if max |E| ≤ √10 ε (of order ε: within half a decade), partly if the median is, else disagrees",
-        verdict=v_err, value=worst_max)
+        verdict=v_err,
+        value=worst_max,
+    )
 
     n_better = sum(stats[v][1] < stats["critical"][1] for v in ("min", "max"))
     claim(
-        id="fig11-critical", source="Fig. 11b, Sect. 5",
+        id="fig11-critical",
+        source="Fig. 11b, Sect. 5",
         paper="the ROMs on the slow half-manifolds are more accurate than the reduction along the critical manifold",
-        measured="median |E| away from the onset: " + ", ".join(f"{v} {fmt_g(stats[v][1], 3)}" for v in ("critical", "min", "max"))
-                 + "; mean |E| over the whole grid: " + ", ".join(f"{v} {fmt_g(np.nanmean(np.abs(E[v])), 3)}" for v in E),
+        measured="median |E| away from the onset: "
+        + ", ".join(f"{v} {fmt_g(stats[v][1], 3)}" for v in ("critical", "min", "max"))
+        + "; mean |E| over the whole grid: "
+        + ", ".join(f"{v} {fmt_g(np.nanmean(np.abs(E[v])), 3)}" for v in E),
         how="E(Ω) of Eq. (60) of the critical (Eq. 48), min and max ROMs (Eq. 57–58)",
         criterion="agrees if both min and max have a smaller median |E| than the critical ROM, partly if one does",
-        verdict=verdict_count(n_better, 2), value=stats["critical"][1] / max(stats["min"][1], stats["max"][1]))
+        verdict=verdict_count(n_better, 2),
+        value=stats["critical"][1] / max(stats["min"][1], stats["max"][1]),
+    )
 
     # the order in ε of the errors
     step = st.stiffness_grid.split(":")[2]
@@ -302,15 +363,22 @@ def claims(data: Fig11Data) -> list[Claim]:
     eps_list = sorted(med)
     n_first = sum(slope[v] >= 0.75 for v in ("min", "max"))
     claim(
-        id="fig11-error-order", source="Fig. 11b, Sect. 5",
+        id="fig11-error-order",
+        source="Fig. 11b, Sect. 5",
         paper="the errors of the CPWL ROMs are of order ε",
-        measured="median |E(Ω)| on Ω ∈ [0.3, 2.0] (below the subharmonic onset): " + "; ".join(
-            f"ε = {e_:g}: " + ", ".join(f"{v} {fmt_g(med[e_][v], 3)}" for v in ("min", "max", "critical")) for e_ in eps_list)
-                 + "; fitted exponent p of median |E| ∝ ε^p: " + ", ".join(f"{v} {slope[v]:.2f}" for v in ("min", "max", "critical")),
+        measured="median |E(Ω)| on Ω ∈ [0.3, 2.0] (below the subharmonic onset): "
+        + "; ".join(
+            f"ε = {e_:g}: " + ", ".join(f"{v} {fmt_g(med[e_][v], 3)}" for v in ("min", "max", "critical"))
+            for e_ in eps_list
+        )
+        + "; fitted exponent p of median |E| ∝ ε^p: "
+        + ", ".join(f"{v} {slope[v]:.2f}" for v in ("min", "max", "critical")),
         how="sweep-ups of the full model and the ROMs of the bilinear-stiffness oscillator (59) at each ε on the grid "
-            f"step {step}, E(Ω) of Eq. (60), least-squares slope of log median |E| against log ε",
+        f"step {step}, E(Ω) of Eq. (60), least-squares slope of log median |E| against log ε",
         criterion="agrees if p ≥ 0.75 for both min and max (the errors fall at least linearly with ε), partly for one",
-        verdict=verdict_count(n_first, 2), value=min(slope["min"], slope["max"]))
+        verdict=verdict_count(n_first, 2),
+        value=min(slope["min"], slope["max"]),
+    )
     return out
 
 
@@ -323,24 +391,41 @@ def write_data(data: Fig11Data, data_dir: Path) -> dict[str, list[Path]]:
         write_frc(sweeps[v], data_dir / f"frc_stiffness_{v}.csv")
     med = data.median_E
     eps_list = sorted(med)
-    write_csv(data_dir / "fig11b_eps_scaling.csv", {
-        "eps": np.array(eps_list), **{f"median_abs_E_{v}": np.array([med[e_][v] for e_ in eps_list]) for v in E}})
+    write_csv(
+        data_dir / "fig11b_eps_scaling.csv",
+        {"eps": np.array(eps_list), **{f"median_abs_E_{v}": np.array([med[e_][v] for e_ in eps_list]) for v in E}},
+    )
     cols = {"omega": om}
     for v in variants:
         cols[f"{v}_max_x1"] = u[v]
         cols[f"{v}_period"] = sweeps[v].period
-    f11a = [write_csv(data_dir / "fig11a.csv", cols),
-            write_csv(data_dir / "fig11a_period_doubling.csv",
-                       {"model": np.array(list(pd), dtype=str), "omega_pd": np.array([pd[v] for v in pd])})]
+    f11a = [
+        write_csv(data_dir / "fig11a.csv", cols),
+        write_csv(
+            data_dir / "fig11a_period_doubling.csv",
+            {"model": np.array(list(pd), dtype=str), "omega_pd": np.array([pd[v] for v in pd])},
+        ),
+    ]
     f11a += [data_dir / f"frc_stiffness_{v}.csv" for v in variants]
-    f11b = [write_csv(data_dir / "fig11b.csv", {"omega": om, **{f"E_{v}": E[v] for v in E}}),
-            data_dir / "fig11b_eps_scaling.csv"]
+    f11b = [
+        write_csv(data_dir / "fig11b.csv", {"omega": om, **{f"E_{v}": E[v] for v in E}}),
+        data_dir / "fig11b_eps_scaling.csv",
+    ]
     return {"fig11a": f11a, "fig11b": f11b}
 
 
 def plot_fig11a(data: Fig11Data, ax=None):
     """Fig. 11a: the FRCs (log scale) with an inset on the subharmonic onset; ``ax``: a matplotlib axes or None."""
-    variants, sweeps, om, u, pd, windows, peaks, names = VARIANTS, data.sweeps, data.omega, data.u, data.pd, data.windows, data.peaks, _NAMES
+    variants, sweeps, om, u, pd, windows, peaks, names = (
+        VARIANTS,
+        data.sweeps,
+        data.omega,
+        data.u,
+        data.pd,
+        data.windows,
+        data.peaks,
+        _NAMES,
+    )
     eps = EPS
     fig, axes = figure_axes(None if ax is None else [ax], 8.6, 5.4)
     ax = axes[0, 0]
@@ -373,7 +458,9 @@ def plot_fig11a(data: Fig11Data, ax=None):
     ax.grid(alpha=0.3, which="both")
     for w in windows:
         wf, uf = peaks["full", w]
-        ax.annotate(f"{names[w]}\nΩ = {wf:.2f}", (wf, uf), textcoords="offset points", xytext=(0, 8), ha="center", fontsize=8)
+        ax.annotate(
+            f"{names[w]}\nΩ = {wf:.2f}", (wf, uf), textcoords="offset points", xytext=(0, 8), ha="center", fontsize=8
+        )
     ax.legend(fontsize=8.5, loc="lower right")
     ax.set_title(f"Fig. 11a — sweep-up FRC, bilinear stiffness, ε = {eps:g} (dotted: period doublings)", fontsize=10.5)
     return fig
@@ -389,8 +476,13 @@ def plot_fig11b(data: Fig11Data, ax=None):
     ax.axhline(0, color="0.4", lw=0.6)
     for v in ("full", "critical", "min", "max"):
         if math.isfinite(pd[v]):
-            ax.axvline(pd[v], color=COLORS[v], lw=0.9, ls=":",
-                       label=f"period doubling, {'full model' if v == 'full' else v + ' ROM'}: Ω = {pd[v]:.3f}")
+            ax.axvline(
+                pd[v],
+                color=COLORS[v],
+                lw=0.9,
+                ls=":",
+                label=f"period doubling, {'full model' if v == 'full' else v + ' ROM'}: Ω = {pd[v]:.3f}",
+            )
     fin = [pd[v] for v in pd if math.isfinite(pd[v])]
     if fin:  # the doublings lie within a few thousandths: an inset on them
         lo, hi = min(fin) - 0.04, max(fin) + 0.06
@@ -416,25 +508,44 @@ def plot_fig11b(data: Fig11Data, ax=None):
 
 def _caption11a(data: Fig11Data) -> str:
     st = data.settings
-    return (f"Sweep-up FRC (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods per frequency) of max x1 for the full "
-            "model (black), the critical-manifold ROM (green) and the CPWL ROMs with min (blue) and max (orange), "
-            f"parameters (59), ε = {EPS:g}; log scale; grey: the full model's period-2 response, from its period "
-            "doubling (continuation) to its last period-2 sweep response; dotted verticals: period doublings found "
-            "by continuation.")
+    return (
+        f"Sweep-up FRC (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods per frequency) of max x1 for the full "
+        "model (black), the critical-manifold ROM (green) and the CPWL ROMs with min (blue) and max (orange), "
+        f"parameters (59), ε = {EPS:g}; log scale; grey: the full model's period-2 response, from its period "
+        "doubling (continuation) to its last period-2 sweep response; dotted verticals: period doublings found "
+        "by continuation."
+    )
 
 
 def _caption11b(data: Fig11Data) -> str:
-    return ("Relative error E(Ω) of Eq. (60) of the maximal x1 of the critical-manifold ROM (green) and the CPWL ROMs "
-            "with min (blue) and max (orange) against the full model, on the sweep-up of Fig. 11a; dotted verticals: the "
-            "period doublings of each model found by continuation, in its colour.")
+    return (
+        "Relative error E(Ω) of Eq. (60) of the maximal x1 of the critical-manifold ROM (green) and the CPWL ROMs "
+        "with min (blue) and max (orange) against the full model, on the sweep-up of Fig. 11a; dotted verticals: the "
+        "period doublings of each model found by continuation, in its colour."
+    )
 
 
 STEP = Step(
-    name="fig11", label="Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)", compute=compute,
-    claims=claims, write_data=write_data, figures=(
-        FigureSpec("fig11a", "Fig. 11a — FRC with bilinear stiffness", _caption11a,
-                   "Frequency-response curve of the harmonically forced 2-DOF oscillator with bilinear stiffness with the "
-                   "parameter setting (59): a maximum amplitude of x1.", plot_fig11a),
-        FigureSpec("fig11b", "Fig. 11b — errors E(Ω)", _caption11b,
-                   "Frequency-response curve … with the parameter setting (59): b errors E(Ω) of the ROMs.", plot_fig11b),
-    ))
+    name="fig11",
+    label="Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    figures=(
+        FigureSpec(
+            "fig11a",
+            "Fig. 11a — FRC with bilinear stiffness",
+            _caption11a,
+            "Frequency-response curve of the harmonically forced 2-DOF oscillator with bilinear stiffness with the "
+            "parameter setting (59): a maximum amplitude of x1.",
+            plot_fig11a,
+        ),
+        FigureSpec(
+            "fig11b",
+            "Fig. 11b — errors E(Ω)",
+            _caption11b,
+            "Frequency-response curve … with the parameter setting (59): b errors E(Ω) of the ROMs.",
+            plot_fig11b,
+        ),
+    ),
+)

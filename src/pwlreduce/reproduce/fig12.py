@@ -98,15 +98,23 @@ def claims(data: Fig12Data) -> list[Claim]:
     lp = {v: orbits[v].least_period for v in variants}
     ok = sum(int(lp[v] == 2) for v in variants)
     amp = {v: float(np.max(hist[v].y_full[:, 0])) for v in variants}
-    return [Claim(
-        id="fig12-subharmonic", source="Fig. 12, Sect. 5",
-        paper="at Ω = 2.31 (the peak of the subharmonic resonance) the response of the full system and of the ROMs is subharmonic (period 2T)",
-        measured="least period of the steady state in forcing periods: " + ", ".join(f"{v} {lp[v]}" for v in variants)
-                 + "; max x1: " + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
-        how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
-            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants) + ")",
-        criterion="agrees if every model's least period is 2, partly if some are",
-        verdict=verdict_count(ok, len(variants)), value=float(lp["full"]))]
+    return [
+        Claim(
+            id="fig12-subharmonic",
+            source="Fig. 12, Sect. 5",
+            paper="at Ω = 2.31 (the peak of the subharmonic resonance) the response of the full system and of the ROMs is subharmonic (period 2T)",
+            measured="least period of the steady state in forcing periods: "
+            + ", ".join(f"{v} {lp[v]}" for v in variants)
+            + "; max x1: "
+            + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
+            how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
+            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants)
+            + ")",
+            criterion="agrees if every model's least period is 2, partly if some are",
+            verdict=verdict_count(ok, len(variants)),
+            value=float(lp["full"]),
+        )
+    ]
 
 
 def write_data(data: Fig12Data, data_dir: Path) -> dict[str, list[Path]]:
@@ -140,19 +148,35 @@ def plot(data: Fig12Data, axes=None):
     for k_ in range(1, N_PERIODS):
         for a in axes[:, 0]:
             a.axvline(k_ * T, color="0.6", lw=0.5, ls=":")
-    fig.suptitle(f"Fig. 12 — time histories at the subharmonic peak, Ω = {om}, ε = {EPS:g} (dotted: forcing periods)",
-                 fontsize=11)
+    fig.suptitle(
+        f"Fig. 12 — time histories at the subharmonic peak, Ω = {om}, ε = {EPS:g} (dotted: forcing periods)",
+        fontsize=11,
+    )
     return fig
 
 
 def _caption(data: Fig12Data) -> str:
-    return (f"Steady-state time histories over four forcing periods at Ω = {OMEGA_SUBHARMONIC} (the period-2 orbits of "
-            "the full model, black; the critical-manifold ROM, green; the CPWL ROMs with min, blue, and max, orange; each "
-            "from the sweep-up state, refined by shooting) and the excitation r(t).")
+    return (
+        f"Steady-state time histories over four forcing periods at Ω = {OMEGA_SUBHARMONIC} (the period-2 orbits of "
+        "the full model, black; the critical-manifold ROM, green; the CPWL ROMs with min, blue, and max, orange; each "
+        "from the sweep-up state, refined by shooting) and the excitation r(t)."
+    )
 
 
 STEP = Step(
-    name="fig12", label="Fig. 12: time histories at Ω = 2.31", compute=compute, claims=claims, write_data=write_data,
-    needs=("fig11",), figures=(FigureSpec(
-        "fig12", "Fig. 12 — time histories at the subharmonic resonance", _caption,
-        "Time histories at the peak of the subharmonic resonance at Ω = 2.31.", plot),))
+    name="fig12",
+    label="Fig. 12: time histories at Ω = 2.31",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    needs=("fig11",),
+    figures=(
+        FigureSpec(
+            "fig12",
+            "Fig. 12 — time histories at the subharmonic resonance",
+            _caption,
+            "Time histories at the peak of the subharmonic resonance at Ω = 2.31.",
+            plot,
+        ),
+    ),
+)

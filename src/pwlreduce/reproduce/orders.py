@@ -35,9 +35,11 @@ def compute(settings: Settings) -> OrdersData:
     st = settings
     opts = SweepOptions(periods=st.periods, record=st.record, direction="up")
     g_stiff, g_damp = st.orders_grids
-    cases = (("bilinear stiffness, ε = 0.01", bilinear_stiffness(0.01), g_stiff),
-             ("bilinear stiffness, ε = 0.05", bilinear_stiffness(0.05), g_stiff),
-             ("bilinear damping, ε = 0.1", bilinear_damping(0.1), g_damp))
+    cases = (
+        ("bilinear stiffness, ε = 0.01", bilinear_stiffness(0.01), g_stiff),
+        ("bilinear stiffness, ε = 0.05", bilinear_stiffness(0.05), g_stiff),
+        ("bilinear damping, ε = 0.1", bilinear_damping(0.1), g_damp),
+    )
     rows = []
     for label, system, grid in cases:
         rows += order_study(system, grid, orders=ORDERS, options=opts, label=label)
@@ -65,15 +67,29 @@ def plot(data: OrdersData):
 def _caption(data: OrdersData) -> str:
     st = data.settings
     g_stiff, g_damp = st.orders_grids
-    return (f"max and mean |E(Ω)| (Eq. 60, max x1) of the min and max ROMs with slow half-manifolds of order "
-            f"0–3 and exact, against the full model (sweep-up, {st.periods} + {st.record} periods; stiffness on "
-            f"Ω = {g_stiff}, damping on Ω = {g_damp}), and the invariance residual of Eq. (13). The residual "
-            "falls as ε^(N+1) to round-off; the FRC error stops falling after the first orders, where the matching "
-            "at the kink, not the order, dominates.")
+    return (
+        f"max and mean |E(Ω)| (Eq. 60, max x1) of the min and max ROMs with slow half-manifolds of order "
+        f"0–3 and exact, against the full model (sweep-up, {st.periods} + {st.record} periods; stiffness on "
+        f"Ω = {g_stiff}, damping on Ω = {g_damp}), and the invariance residual of Eq. (13). The residual "
+        "falls as ε^(N+1) to round-off; the FRC error stops falling after the first orders, where the matching "
+        "at the kink, not the order, dominates."
+    )
 
 
 STEP = Step(
-    name="orders", label="beyond the paper: orders 0–3 and exact", compute=compute, claims=claims,
-    write_data=write_data, beyond=True, figures=(FigureSpec(
-        "orders", "Beyond the paper — the order of the slow half-manifolds", _caption,
-        "(not in the paper: it stops at first order)", plot),))
+    name="orders",
+    label="beyond the paper: orders 0–3 and exact",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    beyond=True,
+    figures=(
+        FigureSpec(
+            "orders",
+            "Beyond the paper — the order of the slow half-manifolds",
+            _caption,
+            "(not in the paper: it stops at first order)",
+            plot,
+        ),
+    ),
+)

@@ -62,12 +62,20 @@ from .report import write_report as _write
 
 #: the steps in the order they run (a step's ``needs`` come before it)
 STEPS: tuple[Step, ...] = (
-    closed_forms.STEP, structure.STEP, fig02.STEP, fig05_06.STEP, fig07.STEP, fig08_09.STEP, fig11.STEP,
-    fig12.STEP, orders.STEP,
+    closed_forms.STEP,
+    structure.STEP,
+    fig02.STEP,
+    fig05_06.STEP,
+    fig07.STEP,
+    fig08_09.STEP,
+    fig11.STEP,
+    fig12.STEP,
+    orders.STEP,
 )
 
 #: the names ``only`` accepts besides the step names: each figure key → its step
 FIGURE_STEPS: dict[str, str] = {spec.key: s.name for s in STEPS for spec in s.figures}
+
 
 # ------------------------------------------------------------------------------------------------
 # progress
@@ -120,13 +128,17 @@ def step_names(only: str | Iterable[str] | None = None, skip_beyond: bool = Fals
         if bad or not wanted:
             valid = ", ".join(s.name for s in STEPS)
             figs = ", ".join(k for k, v in FIGURE_STEPS.items() if k != v)
-            raise ParameterError(f"only (--only): unknown name(s) {', '.join(map(repr, bad)) or 'none given'}; expected "
-                                 f"a comma-separated list of {valid} (or a figure: {figs})")
+            raise ParameterError(
+                f"only (--only): unknown name(s) {', '.join(map(repr, bad)) or 'none given'}; expected "
+                f"a comma-separated list of {valid} (or a figure: {figs})"
+            )
         chosen = {FIGURE_STEPS.get(n, n) for n in wanted}
     if skip_beyond:
         chosen = {n for n in chosen if not _step(n).beyond}
         if not chosen:
-            raise ParameterError("only (--only) names only steps beyond the paper, which skip_beyond (--skip-beyond) skips")
+            raise ParameterError(
+                "only (--only) names only steps beyond the paper, which skip_beyond (--skip-beyond) skips"
+            )
     return tuple(s.name for s in STEPS if s.name in chosen)
 
 
@@ -165,9 +177,16 @@ def _write_claims(out: Path, claims: list[Claim]) -> tuple[Path, Path]:
     return path_json, path_csv
 
 
-def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Settings | None = None,
-              write_report: bool = True, only: str | Iterable[str] | None = None,
-              skip_beyond: bool = False) -> Reproduction:
+def reproduce(
+    out,
+    quick: bool = False,
+    *,
+    progress: bool = True,
+    settings: Settings | None = None,
+    write_report: bool = True,
+    only: str | Iterable[str] | None = None,
+    skip_beyond: bool = False,
+) -> Reproduction:
     """Reproduce the paper's computed figures, the data behind them and the claims report.
 
     Parameters
@@ -213,10 +232,17 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
     data: dict[str, StepData] = {}
     n_steps = len(plan) + (1 if write_report else 0)
     # the figures' style (a literal here, so that it type-checks against matplotlib's rc keys)
-    rc = matplotlib.rc_context({"font.size": 10, "axes.titlesize": 10.5, "axes.labelsize": 10,
-                                "legend.framealpha": 0.85, "savefig.bbox": "tight", "pdf.fonttype": 42})
-    with single_blas(), rc, _Progress(n_steps, progress) as bar, \
-            warnings.catch_warnings(record=True) as caught:
+    rc = matplotlib.rc_context(
+        {
+            "font.size": 10,
+            "axes.titlesize": 10.5,
+            "axes.labelsize": 10,
+            "legend.framealpha": 0.85,
+            "savefig.bbox": "tight",
+            "pdf.fonttype": 42,
+        }
+    )
+    with single_blas(), rc, _Progress(n_steps, progress) as bar, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         for step in plan:
             label = step.label
@@ -240,11 +266,18 @@ def reproduce(out, quick: bool = False, *, progress: bool = True, settings: Sett
                 continue
             add_note(notes, f"warning during the run ({w.category.__name__}): {msg}")
         rep = Reproduction(
-            out=out, settings=settings, figures=figures, claims=claims, timings=timings, notes=notes,
+            out=out,
+            settings=settings,
+            figures=figures,
+            claims=claims,
+            timings=timings,
+            notes=notes,
             environment=_environment(),
             orders=cast(orders.OrdersData, data["orders"]).rows if "orders" in written else [],
-            steps=written, partial=set(written) != {s.name for s in STEPS},
-            expected_figures=tuple(k for k in FIGURES if FIGURE_STEPS[k] in written))
+            steps=written,
+            partial=set(written) != {s.name for s in STEPS},
+            expected_figures=tuple(k for k in FIGURES if FIGURE_STEPS[k] in written),
+        )
         rep.claims_json, rep.claims_csv = _write_claims(out, claims)
         if write_report:
             with bar.step("report.md and report.html"):

@@ -21,12 +21,16 @@ def _strategy(method, options) -> Exact | Scipy:
     if isinstance(method, str):
         cls = METHODS.get(method.lower())
         if cls is None:
-            raise ParameterError(f"simulate: 'method' must be one of {', '.join(METHODS)} or a strategy object, got {method!r}")
+            raise ParameterError(
+                f"simulate: 'method' must be one of {', '.join(METHODS)} or a strategy object, got {method!r}"
+            )
         try:
             return cls(**options)
         except TypeError as exc:
             fields = ", ".join(f.name for f in dataclasses.fields(cls))
-            raise ParameterError(f"simulate: bad option for method={method!r} ({exc}); its options are: {fields}") from None
+            raise ParameterError(
+                f"simulate: bad option for method={method!r} ({exc}); its options are: {fields}"
+            ) from None
     if isinstance(method, (Exact, Scipy)):
         if options:
             try:

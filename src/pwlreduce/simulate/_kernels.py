@@ -552,6 +552,7 @@ def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev
 
 
 # -- the driver -------------------------------------------------------------------------------------
+# the signature keeps its arguments grouped by role, as the caller passes them (fmt: skip)
 @njit(cache=True)
 def propagate(
     t_start, t_stop, z, sigma, graze, H0,
@@ -564,7 +565,7 @@ def propagate(
     marks, ctr, mark_z, omax, omin, counts,
     ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
     seg_t, seg_r, seg_z, stats,
-):
+):  # fmt: skip
     """Propagate (t_start, z) to t_stop through every switching event, with watches and marks.
 
     Terminal events are the crossings of the switching surfaces (the region changes); the

@@ -143,8 +143,12 @@ def _eig_stack(M: np.ndarray):
     n = M.shape[1]
     if not parts:
         return np.zeros((0, n), complex), np.zeros((0, n, n), complex), np.zeros(0), np.zeros((0, n, n), complex)
-    return (np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts]), np.array([p[2] for p in parts]),
-            np.stack([p[3] for p in parts]))
+    return (
+        np.stack([p[0] for p in parts]),
+        np.stack([p[1] for p in parts]),
+        np.array([p[2] for p in parts]),
+        np.stack([p[3] for p in parts]),
+    )
 
 
 def _row_powers(rows: np.ndarray, G: np.ndarray, out: np.ndarray, norms: np.ndarray) -> None:
@@ -182,8 +186,21 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
     P_all, seps, Pn = np.empty((R, n, nb)), np.empty(R), np.empty(R)
     C, Gs = np.empty((R, m, n), complex), np.empty((R, m, nb))
-    K.modal_prepare(np.ascontiguousarray(rt.M), np.ascontiguousarray(rt.N), np.ascontiguousarray(lam_all),
-                    np.ascontiguousarray(V_all), S_z, S_phi, omega, nh, P_all, seps, C, Gs, Pn)
+    K.modal_prepare(
+        np.ascontiguousarray(rt.M),
+        np.ascontiguousarray(rt.N),
+        np.ascontiguousarray(lam_all),
+        np.ascontiguousarray(V_all),
+        S_z,
+        S_phi,
+        omega,
+        nh,
+        P_all,
+        seps,
+        C,
+        Gs,
+        Pn,
+    )
     rates = [nh * omega] + ([float(np.max(np.abs(lam_all)))] if R and n else [])
     reasons = []
     for r in range(R):
@@ -297,8 +314,18 @@ def no_watches(rt: PWAModel) -> WatchData:
 
     def build():
         z = np.zeros
-        return WatchData(z((R, 0, n), complex), z((R, 0, nb)), z((R, 0, n), complex), z((R, 0, nb)), z((R, 0)),
-                         z((R, 0)), z((R, 0, 4, n + nb)), z((R, 0, 4)), z((R, 0)), z((R, 0, n + nb)))
+        return WatchData(
+            z((R, 0, n), complex),
+            z((R, 0, nb)),
+            z((R, 0, n), complex),
+            z((R, 0, nb)),
+            z((R, 0)),
+            z((R, 0)),
+            z((R, 0, 4, n + nb)),
+            z((R, 0, 4)),
+            z((R, 0)),
+            z((R, 0, n + nb)),
+        )
 
     return compiled(rt, ("no-watches",), build)
 
@@ -326,5 +353,15 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
         if data.mode[r] == 1:
             _row_powers(Wt[r], data.AUG[r], WSGp[r], WSGn[r])
     c = np.ascontiguousarray
-    return WatchData(c(WC), c(WG), c(OC), c(OG), c(np.linalg.norm(W, axis=2)), c(np.linalg.norm(Wphi, axis=2)),
-                     WSGp, WSGn, c(np.linalg.norm(Wt, axis=2)), c(OP))
+    return WatchData(
+        c(WC),
+        c(WG),
+        c(OC),
+        c(OG),
+        c(np.linalg.norm(W, axis=2)),
+        c(np.linalg.norm(Wphi, axis=2)),
+        WSGp,
+        WSGn,
+        c(np.linalg.norm(Wt, axis=2)),
+        c(OP),
+    )

@@ -45,9 +45,21 @@ from ._regions import compiled
 from .result import Event
 
 __all__ = [
-    "SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian",
-    "SlidingIntersectionError", "regions_of", "region_with", "leave_side", "repulsive_start", "phi_of",
-    "project_on_surface", "cross_while_sliding", "sliding_lift",
+    "SlidingModel",
+    "sliding_model",
+    "surface_frame",
+    "normal_components",
+    "filippov_field",
+    "filippov_jacobian",
+    "SlidingIntersectionError",
+    "regions_of",
+    "region_with",
+    "leave_side",
+    "repulsive_start",
+    "phi_of",
+    "project_on_surface",
+    "cross_while_sliding",
+    "sliding_lift",
 ]
 
 #: relative tolerance of the rank decision for the jump restricted to the surface
@@ -151,8 +163,11 @@ def _jump_direction(rt: PWAModel, j: int, rm: int, rp: int):
     St = np.concatenate([rt.S_z[j], rt.S_phi[j]])
     Q = scipy.linalg.null_space(St[None, :])
     JQ = J @ Q
-    scale = max(float(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]]))), float(np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]]))),
-                1e-300)
+    scale = max(
+        float(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]]))),
+        float(np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]]))),
+        1e-300,
+    )
     u, sv, _ = np.linalg.svd(JQ)
     rank = int(np.sum(sv > RANK_RTOL * scale))
     if rank == 0:

@@ -97,20 +97,28 @@ def unbounded_message(who: str, t: float, rt: PWAModel, region: int, z=None) -> 
     """Why a run stopped with ``STATUS_UNBOUNDED``: where, when and which eigenvalue grows (or
     that the state fell below the normal floating-point range)."""
     if z is not None and np.all(np.isfinite(z)) and 0 < np.max(np.abs(z)) < 1e-200:
-        return (f"{who}: the state decayed below {K.Z_MIN:.0e} at t={t:.12g} (region {region}, "
-                f"{rt.region_labels[region]}): an unforced model has come to rest; its switching events would "
-                "no longer be resolved in floating point, so the run stops here; shorten the time span")
+        return (
+            f"{who}: the state decayed below {K.Z_MIN:.0e} at t={t:.12g} (region {region}, "
+            f"{rt.region_labels[region]}): an unforced model has come to rest; its switching events would "
+            "no longer be resolved in floating point, so the run stops here; shorten the time span"
+        )
     lam = np.linalg.eigvals(rt.M[region]) if rt.n_states else np.zeros(0)
     k = int(np.argmax(lam.real)) if lam.size else -1
     label = rt.region_labels[region]
     if k >= 0 and lam[k].real > 0:
-        why = (f"region {region} ({label}) is unstable: its matrix has the eigenvalue {lam[k]:.6g} "
-               f"(growth rate {lam[k].real:.4g} per unit time)")
+        why = (
+            f"region {region} ({label}) is unstable: its matrix has the eigenvalue {lam[k]:.6g} "
+            f"(growth rate {lam[k].real:.4g} per unit time)"
+        )
     else:
-        why = (f"in region {region} ({label}), whose matrix is stable (largest real part of an eigenvalue "
-               f"{lam[k].real:.4g}): the initial state or the forcing is too large")
-    return (f"{who}: the state grew without bound (|z| beyond {K.Z_MAX:.0e}, or not finite) at t={t:.12g}; "
-            f"{why}; check the model's parameters (e.g. with `pwlreduce check`) or shorten the time span")
+        why = (
+            f"in region {region} ({label}), whose matrix is stable (largest real part of an eigenvalue "
+            f"{lam[k].real:.4g}): the initial state or the forcing is too large"
+        )
+    return (
+        f"{who}: the state grew without bound (|z| beyond {K.Z_MAX:.0e}, or not finite) at t={t:.12g}; "
+        f"{why}; check the model's parameters (e.g. with `pwlreduce check`) or shorten the time span"
+    )
 
 
 def raise_for_status(status: int, who: str, t: float, max_events: int, rt: PWAModel, raw, sigma=None, z=None) -> None:
@@ -160,8 +168,22 @@ class Propagation:
     max_events : int
     """
 
-    def __init__(self, rt, strategy, z0, t0, sigma, *, want_jac=False, record=False, marks=None,
-                 extrema_from=np.inf, log_from=-np.inf, max_events=100_000, Phi=None):
+    def __init__(
+        self,
+        rt,
+        strategy,
+        z0,
+        t0,
+        sigma,
+        *,
+        want_jac=False,
+        record=False,
+        marks=None,
+        extrema_from=np.inf,
+        log_from=-np.inf,
+        max_events=100_000,
+        Phi=None,
+    ):
         self.rt = rt
         self.strategy = strategy
         self.data = data = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
@@ -198,10 +220,18 @@ class Propagation:
         limit = self.max_events if max_events is None else int(max_events)
         evs, segs = [], []
         while True:
-            ev = (np.empty(cap), np.empty((cap, n)), np.empty(cap, np.int64), np.empty(cap, np.int64),
-                  np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64))
+            ev = (
+                np.empty(cap),
+                np.empty((cap, n)),
+                np.empty(cap, np.int64),
+                np.empty(cap, np.int64),
+                np.empty(cap, np.int64),
+                np.empty(cap, np.int64),
+                np.empty(cap, np.int64),
+            )
             ns = cap + 1 if self.record else 1
             seg = (np.empty(ns), np.empty(ns, np.int64), np.empty((ns, n)))
+            # the arguments grouped by role, as in the kernel's signature (fmt: skip)
             status, n_ev, n_seg, t, H = K.propagate(
                 self.t, float(t1), self.z, self.sigma, self.graze, self.H,
                 d.mode, d.lam, d.V, d.Vinv, d.P, d.C, d.Gs, d.Pn,
@@ -212,7 +242,7 @@ class Propagation:
                 self.want_jac, self.Phi, self.record, self.log_from, self.extrema_from,
                 self.marks, self.ctr, self.mark_z, self.maxima, self.minima, self.counts,
                 *ev, *seg, self.stats,
-            )
+            )  # fmt: skip
             self.t, self.H = float(t), float(H)
             evs.append(tuple(a[:n_ev] for a in ev))
             if self.record:
@@ -252,18 +282,50 @@ def run_exact(
     m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
-    prop = Propagation(rt, strategy, z, t0, sigma, want_jac=want_jac, record=record, marks=marks,
-                       extrema_from=extrema_from, log_from=log_from, max_events=max_events)
+    prop = Propagation(
+        rt,
+        strategy,
+        z,
+        t0,
+        sigma,
+        want_jac=want_jac,
+        record=record,
+        marks=marks,
+        extrema_from=extrema_from,
+        log_from=log_from,
+        max_events=max_events,
+    )
     if slide is not None:
         pat = int(sum(1 << j for j in range(m) if sigma[j] > 0))
         r = int(rt.region_of_signs[pat])
         i = np.array([slide], np.int64)
-        raw = (np.array([t0]), z[None].copy(), i, np.array([K.KIND_SLIDING]), np.array([sigma[slide]]),
-               np.array([r]), np.array([-1]))
+        raw = (
+            np.array([t0]),
+            z[None].copy(),
+            i,
+            np.array([K.KIND_SLIDING]),
+            np.array([sigma[slide]]),
+            np.array([r]),
+            np.array([-1]),
+        )
         return ExactRun(
-            t0, z, 1, sliding_message(t0, rt, slide), raw, prop.Phi if want_jac else None,
-            np.array([t0]), np.array([r]), z[None].copy(), prop.data, prop.stats, prop.mark_z,
-            prop.maxima, prop.minima, prop.counts, 1, rt,
+            t0,
+            z,
+            1,
+            sliding_message(t0, rt, slide),
+            raw,
+            prop.Phi if want_jac else None,
+            np.array([t0]),
+            np.array([r]),
+            z[None].copy(),
+            prop.data,
+            prop.stats,
+            prop.mark_z,
+            prop.maxima,
+            prop.minima,
+            prop.counts,
+            1,
+            rt,
         )
     status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 512)
     raise_for_status(status, who, prop.t, max_events, rt, raw, prop.sigma, prop.z)
@@ -271,8 +333,25 @@ def run_exact(
         message = sliding_message(prop.t, rt, int(raw[2][-1]))
     else:
         message = STATUS_MESSAGES[0]
-    return ExactRun(prop.t, prop.z, status, message, raw, prop.Phi if want_jac else None, seg_t, seg_r, seg_z,
-                    prop.data, prop.stats, prop.mark_z, prop.maxima, prop.minima, prop.counts, prop.n_events, rt)
+    return ExactRun(
+        prop.t,
+        prop.z,
+        status,
+        message,
+        raw,
+        prop.Phi if want_jac else None,
+        seg_t,
+        seg_r,
+        seg_z,
+        prop.data,
+        prop.stats,
+        prop.mark_z,
+        prop.maxima,
+        prop.minima,
+        prop.counts,
+        prop.n_events,
+        rt,
+    )
 
 
 def dense_states(rt: PWAModel, run: ExactRun, t_eval: np.ndarray):
@@ -283,8 +362,21 @@ def dense_states(rt: PWAModel, run: ExactRun, t_eval: np.ndarray):
     out_z = np.full((te.size, n), np.nan)
     out_r = np.empty(te.size, np.int64)
     K.dense_modal(
-        te, run.seg_t, run.seg_r, run.seg_z, len(run.seg_t), run.t_end, d.mode, d.lam, d.V, d.Vinv, d.P,
-        d.omega, d.nh, out_z, out_r,
+        te,
+        run.seg_t,
+        run.seg_r,
+        run.seg_z,
+        len(run.seg_t),
+        run.t_end,
+        d.mode,
+        d.lam,
+        d.V,
+        d.Vinv,
+        d.P,
+        d.omega,
+        d.nh,
+        out_z,
+        out_r,
     )
     keep = out_r != -(10**9)
     lad = np.flatnonzero(keep & (out_r < 0))
@@ -346,7 +438,9 @@ def flow(
     return FlowResult(run.z_end, run.Phi, tuple(run.events), run.t_end, run.status, run.message)
 
 
-def saltation_matrix(model_rt: PWAModel, surface: int, t: float, z, region_before: int, region_after: int) -> np.ndarray:
+def saltation_matrix(
+    model_rt: PWAModel, surface: int, t: float, z, region_before: int, region_after: int
+) -> np.ndarray:
     """Saltation matrix of a crossing of ``surface`` at (t, z) from one region into another.
 
         S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t),

@@ -112,8 +112,25 @@ def _segments_run(rt, t_end, z_end, segments, data) -> ExactRun:
     n = z_end.shape[0]
     seg_t, seg_r, seg_z = segments
     e = np.zeros(0)
-    return ExactRun(t_end, z_end, 0, "", (), None, seg_t, seg_r, seg_z, data, np.zeros(4, np.int64),
-                    np.zeros((0, n)), e, e, np.zeros((0, 2), np.int64), 0, rt)
+    return ExactRun(
+        t_end,
+        z_end,
+        0,
+        "",
+        (),
+        None,
+        seg_t,
+        seg_r,
+        seg_z,
+        data,
+        np.zeros(4, np.int64),
+        np.zeros((0, n)),
+        e,
+        e,
+        np.zeros((0, 2), np.int64),
+        0,
+        rt,
+    )
 
 
 @dataclass
@@ -172,8 +189,9 @@ class _ExactDriver:
     sliding phase and refined, :func:`_sliding_extrema`) and the crossing counts.
     """
 
-    def __init__(self, rt, strategy, max_events, want_jac, record, who, marks=None, extrema_from=np.inf,
-                 log_from=-np.inf):
+    def __init__(
+        self, rt, strategy, max_events, want_jac, record, who, marks=None, extrema_from=np.inf, log_from=-np.inf
+    ):
         self.rt = rt
         self.strategy = strategy
         self.max_events = max_events
@@ -231,8 +249,19 @@ class _ExactDriver:
     def _regular(self, t, t1, z, sigma, graze):
         t_start = t
         k, marks, ext = self._phase_marks(t)
-        prop = Propagation(self.rt, self.strategy, z, t, sigma, want_jac=self.want_jac, record=self.record,
-                           marks=marks, extrema_from=ext, log_from=self.log_from, Phi=self.Phi)
+        prop = Propagation(
+            self.rt,
+            self.strategy,
+            z,
+            t,
+            sigma,
+            want_jac=self.want_jac,
+            record=self.record,
+            marks=marks,
+            extrema_from=ext,
+            log_from=self.log_from,
+            Phi=self.Phi,
+        )
         prop.graze[:] = graze
         prop.H = self.H
         status, raw, segments = prop.run(t1, max_events=max(self.max_events - len(self.events), 0))
@@ -262,8 +291,9 @@ class _ExactDriver:
         sg = np.array([1, -1] + [int(sigma[k]) for k in sm.others], dtype=np.int64)
         k, marks, ext = self._phase_marks(t)
         record = self.record or want_ext
-        prop = Propagation(xrt, st, xi, t, sg, want_jac=self.want_jac, record=record, marks=marks,
-                           extrema_from=ext, max_events=0)
+        prop = Propagation(
+            xrt, st, xi, t, sg, want_jac=self.want_jac, record=record, marks=marks, extrema_from=ext, max_events=0
+        )
         t_start = t
         hit = None
         segs = []
@@ -287,7 +317,9 @@ class _ExactDriver:
                     continue  # a touch of σ⁻ = 0 or σ⁺ = 0 without exit: the sliding goes on
                 hit = int(raw[2][0])
                 break
-            raise ConvergenceError(f"{self.who}: unexpected status {status} of the sliding propagation at t={prop.t:.12g}")
+            raise ConvergenceError(
+                f"{self.who}: unexpected status {status} of the sliding propagation at t={prop.t:.12g}"
+            )
         t = prop.t
         xi = prop.z
         znew = sm.U @ xi + sm.Zphi @ phi_of(rt, t)
@@ -316,8 +348,21 @@ class _ExactDriver:
         j, rm, rp = sm.surface, sm.region_minus, sm.region_plus
         t_start = t
         sol, t, znew, hit, Phi = _slide_ivp(
-            rt, j, rm, rp, sm.others, sigma, t, t1, z, self.Phi if self.want_jac else None,
-            "DOP853", ODE_RTOL, ODE_ATOL, np.inf, self.record,
+            rt,
+            j,
+            rm,
+            rp,
+            sm.others,
+            sigma,
+            t,
+            t1,
+            z,
+            self.Phi if self.want_jac else None,
+            "DOP853",
+            ODE_RTOL,
+            ODE_ATOL,
+            np.inf,
+            self.record,
         )
         if self.want_jac:
             self.Phi = Phi
@@ -376,7 +421,17 @@ class _ExactDriver:
                 self._add(ev)
         else:
             j = int(slide)
-            self._add(Event(float(t0), z.copy(), j, rt.surface_names[j], "sliding-start", int(rt.region_of_signs[pattern_of(sigma)]), -1))
+            self._add(
+                Event(
+                    float(t0),
+                    z.copy(),
+                    j,
+                    rt.surface_names[j],
+                    "sliding-start",
+                    int(rt.region_of_signs[pattern_of(sigma)]),
+                    -1,
+                )
+            )
             self._entry_saltation(j, sigma, z, t)
         while True:
             if j is None:
@@ -394,8 +449,19 @@ class _ExactDriver:
             graze[j] = True
             j = None
         return FilippovRun(
-            float(t1), z, 0, STATUS_MESSAGES[0], self.events, self.Phi if self.want_jac else None,
-            self.intervals, self.phases, None, self.mark_z, self.maxima, self.minima, self.counts,
+            float(t1),
+            z,
+            0,
+            STATUS_MESSAGES[0],
+            self.events,
+            self.Phi if self.want_jac else None,
+            self.intervals,
+            self.phases,
+            None,
+            self.mark_z,
+            self.maxima,
+            self.minima,
+            self.counts,
         )
 
 
@@ -434,10 +500,19 @@ def _sliding_outputs(rt: PWAModel, sm: SlidingModel) -> PWAModel:
     def build():
         rm = sm.region_minus
         return PWAModel(
-            omega=sm.rt.omega, n_harmonics=sm.rt.n_harmonics, M=sm.rt.M, N=sm.rt.N, S_z=sm.rt.S_z,
-            S_phi=sm.rt.S_phi, region_of_signs=sm.rt.region_of_signs, L=(rt.L[rm] @ sm.U)[None],
-            K=(rt.L[rm] @ sm.Zphi + rt.K[rm])[None], jumps=sm.rt.jumps, state_names=sm.rt.state_names,
-            output_names=tuple(rt.output_names), surface_names=sm.rt.surface_names,
+            omega=sm.rt.omega,
+            n_harmonics=sm.rt.n_harmonics,
+            M=sm.rt.M,
+            N=sm.rt.N,
+            S_z=sm.rt.S_z,
+            S_phi=sm.rt.S_phi,
+            region_of_signs=sm.rt.region_of_signs,
+            L=(rt.L[rm] @ sm.U)[None],
+            K=(rt.L[rm] @ sm.Zphi + rt.K[rm])[None],
+            jumps=sm.rt.jumps,
+            state_names=sm.rt.state_names,
+            output_names=tuple(rt.output_names),
+            surface_names=sm.rt.surface_names,
             region_labels=sm.rt.region_labels,
         )
 
@@ -516,17 +591,37 @@ def dense_filippov(rt: PWAModel, run: FilippovRun, t_eval: np.ndarray):
 
 
 # -- public entry points ----------------------------------------------------------------------------------
-def filippov_trajectory(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_eval: np.ndarray, strategy, max_events: int) -> Trajectory:
+def filippov_trajectory(
+    rt: PWAModel, t0: float, t1: float, z0: np.ndarray, t_eval: np.ndarray, strategy, max_events: int
+) -> Trajectory:
     """The Filippov :class:`Trajectory` (arguments already validated; used by ``simulate``)."""
     if isinstance(strategy, Exact):
         run = run_filippov(rt, t0, t1, z0, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs, ys = dense_filippov(rt, run, t_eval)
     else:
         # the scipy reference: region steps capped at 1/16 of the period (sliding: 1/128)
-        ref = run_reference(rt, t0, t1, z0, strategy, t_eval=t_eval, sliding="filippov", max_events=max_events,
-                            region_max_step=step_cap(rt), who="simulate (scipy Filippov reference)")
-        run = FilippovRun(ref.t_end, ref.z_end, ref.status, ref.message, ref.events, None, ref.intervals,
-                          samples=(ref.t, ref.z, ref.region, ref.y))
+        ref = run_reference(
+            rt,
+            t0,
+            t1,
+            z0,
+            strategy,
+            t_eval=t_eval,
+            sliding="filippov",
+            max_events=max_events,
+            region_max_step=step_cap(rt),
+            who="simulate (scipy Filippov reference)",
+        )
+        run = FilippovRun(
+            ref.t_end,
+            ref.z_end,
+            ref.status,
+            ref.message,
+            ref.events,
+            None,
+            ref.intervals,
+            samples=(ref.t, ref.z, ref.region, ref.y),
+        )
         assert run.samples is not None
         ts, zs, rs, ys = run.samples
     method = strategy.name
@@ -574,8 +669,15 @@ def filippov_flow(
     strategy = _DEFAULT if method is None else method
     if not isinstance(strategy, Exact):
         raise ParameterError(f"filippov_flow: 'method' must be an Exact(...) strategy, got {type(strategy).__name__}")
-    run = run_filippov(model_rt, t0, t1, z, strategy, check_max_events(max_events), bool(jacobian), False, "filippov_flow")
+    run = run_filippov(
+        model_rt, t0, t1, z, strategy, check_max_events(max_events), bool(jacobian), False, "filippov_flow"
+    )
     return FlowResult(
-        run.z_end, run.Phi, tuple(run.events), run.t_end, run.status, run.message,
+        run.z_end,
+        run.Phi,
+        tuple(run.events),
+        run.t_end,
+        run.status,
+        run.message,
         sliding_intervals=tuple((float(a), float(b), int(s)) for a, b, s in run.intervals),
     )

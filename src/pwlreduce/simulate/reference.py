@@ -219,7 +219,9 @@ def slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, m
     # phase), and a brief dip of σ⁻ below zero is an exit: a tight step cap keeps solve_ivp from
     # stepping over two sign changes
     max_step = min(max_step, step_cap(rt, 128))
-    sol = solve_ivp(rhs, (t, t1), y0, method=method, rtol=rtol, atol=atol, max_step=max_step, events=evs, dense_output=dense)
+    sol = solve_ivp(
+        rhs, (t, t1), y0, method=method, rtol=rtol, atol=atol, max_step=max_step, events=evs, dense_output=dense
+    )
     if not sol.success and sol.status != 1:
         raise ConvergenceError(f"Filippov sliding ODE: solve_ivp failed at t={sol.t[-1]:.12g}: {sol.message}")
     if sol.status != 1:
@@ -364,12 +366,18 @@ class _Driver:
         for i in range(o.shape[1]):
             for sgn, best in ((1.0, omax), (-1.0, omin)):
                 u = sgn * o[:, i]
-                for k in np.nonzero((u[1:-1] >= u[:-2]) & (u[1:-1] >= u[2:]) & ((u[1:-1] > u[:-2]) | (u[1:-1] > u[2:])))[0]:
+                for k in np.nonzero(
+                    (u[1:-1] >= u[:-2]) & (u[1:-1] >= u[2:]) & ((u[1:-1] > u[:-2]) | (u[1:-1] > u[2:]))
+                )[0]:
                     a, b = fine[k], fine[k + 2]
                     if not b > a:
                         continue
-                    res = minimize_scalar(lambda t: -sgn * lift(t)[0, i], bounds=(a, b), method="bounded",
-                                          options={"xatol": 1e-14 * max(1.0, abs(b))})
+                    res = minimize_scalar(
+                        lambda t: -sgn * lift(t)[0, i],
+                        bounds=(a, b),
+                        method="bounded",
+                        options={"xatol": 1e-14 * max(1.0, abs(b))},
+                    )
                     val = float(lift(res.x)[0, i])
                     best[i] = max(best[i], val) if sgn > 0 else min(best[i], val)
 
@@ -378,10 +386,21 @@ class _Driver:
         rt, st = self.rt, self.st
         jac = (lambda tt, zz: rt.M[rt.region(zz, tt)]) if self._implicit_jac else None
         kw = dict(jac=jac) if jac is not None else {}
-        sol = solve_ivp(rt.rhs, (t, t1), z, method=st.method, rtol=st.rtol, atol=st.atol, max_step=self.max_step,
-                        dense_output=self.dense, **kw)
+        sol = solve_ivp(
+            rt.rhs,
+            (t, t1),
+            z,
+            method=st.method,
+            rtol=st.rtol,
+            atol=st.atol,
+            max_step=self.max_step,
+            dense_output=self.dense,
+            **kw,
+        )
         if sol.status < 0:
-            raise ConvergenceError(f"{self.who}: solve_ivp failed at t={sol.t[-1]:.12g} (Ω = {rt.omega:g}): {sol.message}")
+            raise ConvergenceError(
+                f"{self.who}: solve_ivp failed at t={sol.t[-1]:.12g} (Ω = {rt.omega:g}): {sol.message}"
+            )
         if self.dense:
             self._fill(sol.sol, t, t1, None)
             if self.windows:
@@ -437,10 +456,22 @@ class _Driver:
             surf = [q for q in range(m) if q != stalled]
             events = [_switch_event(rt, q, int(sigma[q]), n) for q in surf]
             kw = {"jac": (lambda tt, zz, Mr=Mr: Mr)} if self._implicit_jac else {}
-            sol = solve_ivp(f, (t, t1), z, method=st.method, rtol=st.rtol, atol=st.atol, max_step=self.max_step,
-                            events=events or None, dense_output=self.dense, **kw)
+            sol = solve_ivp(
+                f,
+                (t, t1),
+                z,
+                method=st.method,
+                rtol=st.rtol,
+                atol=st.atol,
+                max_step=self.max_step,
+                events=events or None,
+                dense_output=self.dense,
+                **kw,
+            )
             if sol.status < 0:
-                raise ConvergenceError(f"{self.who}: solve_ivp failed at t={sol.t[-1]:.12g} (Ω = {rt.omega:g}): {sol.message}")
+                raise ConvergenceError(
+                    f"{self.who}: solve_ivp failed at t={sol.t[-1]:.12g} (Ω = {rt.omega:g}): {sol.message}"
+                )
             t_new = float(sol.t[-1])
             z_new = sol.y[:, -1].copy()
             if self.dense:
@@ -477,8 +508,9 @@ class _Driver:
         while True:
             rm, rp = regions_of(rt, sigma, j)
             others = tuple(k for k in range(m) if k != j)
-            sol, t_new, z_new, hit, _ = slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, None, st.method, st.rtol,
-                                                  st.atol, st.max_step, self.dense, skip)
+            sol, t_new, z_new, hit, _ = slide_ivp(
+                rt, j, rm, rp, others, sigma, t, t1, z, None, st.method, st.rtol, st.atol, st.max_step, self.dense, skip
+            )
             if self.dense:
                 self._fill(sol, t, t_new, -1, j, rm, rp)
                 if self.windows:
@@ -525,7 +557,6 @@ class _Driver:
                 self.out_y[keep] = rt.L[_region_of(rt, sigma)] @ z + rt.K[_region_of(rt, sigma)] @ rt.phi(t)
                 return self._result(t, z, 1, sliding_message(t, rt, j))
         elif self.sliding == "filippov":
-
             for ev in repulsive_start(rt, t, z, sigma, _NOISE_RTOL):
                 self._add(ev)
         exclude = -1
@@ -546,8 +577,18 @@ class _Driver:
     def _result(self, t, z, status, message) -> ReferenceRun:
         keep = self.filled
         return ReferenceRun(
-            float(t), z, status, message, self.events, self.intervals,
-            self.te[keep], self.out_z[keep], self.out_r[keep], self.out_y[keep], self.omax, self.omin,
+            float(t),
+            z,
+            status,
+            message,
+            self.events,
+            self.intervals,
+            self.te[keep],
+            self.out_z[keep],
+            self.out_r[keep],
+            self.out_y[keep],
+            self.omax,
+            self.omin,
         )
 
 

@@ -53,11 +53,13 @@ class Event(NamedTuple):
     def __eq__(self, other):
         if not isinstance(other, Event):
             return NotImplemented
-        return (
-            (self.t, self.surface, self.kind, self.region_before, self.region_after)
-            == (other.t, other.surface, other.kind, other.region_before, other.region_after)
-            and np.array_equal(self.z, other.z)
-        )
+        return (self.t, self.surface, self.kind, self.region_before, self.region_after) == (
+            other.t,
+            other.surface,
+            other.kind,
+            other.region_before,
+            other.region_after,
+        ) and np.array_equal(self.z, other.z)
 
     def __ne__(self, other):
         eq = self.__eq__(other)
@@ -235,7 +237,10 @@ class Trajectory:
                 "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
                 "event_region_before": (("event",), np.array([e.region_before for e in ev], dtype=int)),
                 "event_region_after": (("event",), np.array([e.region_after for e in ev], dtype=int)),
-                "event_z": (("event", "state"), np.array([e.z for e in ev], dtype=float).reshape(len(ev), len(self.state_names))),
+                "event_z": (
+                    ("event", "state"),
+                    np.array([e.z for e in ev], dtype=float).reshape(len(ev), len(self.state_names)),
+                ),
                 "sliding_start": (("sliding",), np.array([a for a, _, _ in self.sliding_intervals], dtype=float)),
                 "sliding_end": (("sliding",), np.array([b for _, b, _ in self.sliding_intervals], dtype=float)),
                 "sliding_surface": (("sliding",), np.array([j for _, _, j in self.sliding_intervals], dtype=int)),

@@ -9,8 +9,16 @@ from .point import STATUS_FAILED
 
 
 def plot_error_map(
-    ds, variant: str | None = None, x: str | None = None, y: str | None = None, *, ax=None, log: bool = True,
-    vmin: float | None = None, vmax: float | None = None, **kwargs,
+    ds,
+    variant: str | None = None,
+    x: str | None = None,
+    y: str | None = None,
+    *,
+    ax=None,
+    log: bool = True,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    **kwargs,
 ):
     """Heat map of ``max_abs_E`` of one variant over two grid parameters.
 

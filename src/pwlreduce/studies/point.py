@@ -56,8 +56,9 @@ def _variant_arg(variant: str):
     return tuple(variant.split("/")) if "/" in variant else variant
 
 
-
-def _sweep_amplitudes(model, omega: np.ndarray, output: str, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def _sweep_amplitudes(
+    model, omega: np.ndarray, output: str, options: Mapping[str, Any]
+) -> tuple[np.ndarray, np.ndarray]:
     """u(Ω) — the maximum of ``output`` over the recorded window — and the detected period at each
     Ω of one brute-force FRC sweep (:func:`pwlreduce.frc.sweep`), in the order of ``omega``."""
     from ..frc import sweep
@@ -149,5 +150,11 @@ def warm_engine() -> None:
 def _failed(spec: StudySpec, index, message: str) -> PointResult:
     n_om, n_var = len(spec.omega), len(spec.variants)
     return PointResult(
-        tuple(index), STATUS_FAILED, message, np.full(n_om, np.nan), np.full((n_var, n_om), np.nan), math.nan, np.full(n_var, np.nan)
+        tuple(index),
+        STATUS_FAILED,
+        message,
+        np.full(n_om, np.nan),
+        np.full((n_var, n_om), np.nan),
+        math.nan,
+        np.full(n_var, np.nan),
     )

@@ -129,7 +129,9 @@ def run_study(
     runner: _DaskRunner | _SerialRunner | _PoolRunner
     if dask is not None:
         runner = _DaskRunner(spec, todo, dask, blas_threads)
-        attrs["executor"] = f"dask {dask if isinstance(dask, str) else getattr(getattr(dask, 'scheduler', None), 'address', 'client')}"
+        attrs["executor"] = (
+            f"dask {dask if isinstance(dask, str) else getattr(getattr(dask, 'scheduler', None), 'address', 'client')}"
+        )
     elif workers == 1 or len(todo) == 1:
         runner = _SerialRunner(spec, todo, blas_threads)
         attrs["executor"] = "serial"
@@ -149,8 +151,16 @@ def run_study(
         n_failed = 0
         finished = False
         try:
-            with ProgressBar(spec.n_points, "", progress, prefix="study", fields={"failed": 0}, remaining=True,
-                             transient=False, completed=len(done)) as bar:
+            with ProgressBar(
+                spec.n_points,
+                "",
+                progress,
+                prefix="study",
+                fields={"failed": 0},
+                remaining=True,
+                transient=False,
+                completed=len(done),
+            ) as bar:
                 for result in runner:
                     store.put(result)
                     n_failed += result.status != STATUS_OK

@@ -165,7 +165,9 @@ class _PoolRunner:
                 try:
                     results = fut.result()
                 except Exception as exc:  # noqa: BLE001 - a dead worker process (BrokenProcessPool)
-                    results = [_failed(self.spec, idx, f"worker: {_describe_exception(exc)}") for idx in self.futures[fut]]
+                    results = [
+                        _failed(self.spec, idx, f"worker: {_describe_exception(exc)}") for idx in self.futures[fut]
+                    ]
                 yield from results
 
     def close(self, interrupted: bool = False) -> None:

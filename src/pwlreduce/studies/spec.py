@@ -178,7 +178,9 @@ class StudySpec:
         dims = [a.dim for a in grid]
         targets = [a.target for a in grid]
         if len(set(dims)) != len(dims) or len(set(targets)) != len(targets):
-            raise ParameterError(f"study: each parameter may be swept by one grid axis only, got {', '.join(a.name for a in grid)}")
+            raise ParameterError(
+                f"study: each parameter may be swept by one grid axis only, got {', '.join(a.name for a in grid)}"
+            )
         omega = tuple(float(w) for w in np.unique(np.asarray(self.omega, dtype=float).reshape(-1)))
         if not omega or any(not (w > 0 and math.isfinite(w)) for w in omega):
             raise ParameterError("study: 'omega' must be a non-empty list of finite frequencies > 0")
@@ -276,7 +278,9 @@ class StudySpec:
         eps = self.eps if self.eps is not None else default_eps
         if eps is None and "eps" not in [a.name for a in self.grid]:
             raise ParameterError("study: the system file sets no 'eps': give eps (--eps E) or a grid over eps")
-        base = build(eps if eps is not None else self.grid[[a.name for a in self.grid].index("eps")].values[0], dict(self.fixed))
+        base = build(
+            eps if eps is not None else self.grid[[a.name for a in self.grid].index("eps")].values[0], dict(self.fixed)
+        )
         for axis in self.grid:
             for name in axis.name.split("/"):
                 if name != "eps" and name not in base.params:
@@ -285,7 +289,9 @@ class StudySpec:
                         f"(parameters: {', '.join(base.params)})"
                     )
         if self.output not in base.state_names:
-            raise ParameterError(f"study: output {self.output!r} is not a state of the model ({', '.join(base.state_names)})")
+            raise ParameterError(
+                f"study: output {self.output!r} is not a state of the model ({', '.join(base.state_names)})"
+            )
         for v in self.variants:
             if "/" in v and len(v.split("/")) != base.n_fast:
                 raise ParameterError(
@@ -328,5 +334,7 @@ def _sweep_options(options: Mapping[str, Any]):
 
     unknown = [k for k in options if k not in SWEEP_KEYS]
     if unknown:
-        raise ParameterError(f"study: unknown sweep option(s) {', '.join(map(repr, unknown))}; valid: {', '.join(SWEEP_KEYS)}")
+        raise ParameterError(
+            f"study: unknown sweep option(s) {', '.join(map(repr, unknown))}; valid: {', '.join(SWEEP_KEYS)}"
+        )
     return SweepOptions(**dict(options))

@@ -86,12 +86,28 @@ class _Store:
         data = {
             "u_full": (g + ("omega",), self.u_full, {"long_name": f"amplitude of {out}, full model"}),
             "u_rom": (g + ("variant", "omega"), self.u_rom, {"long_name": f"amplitude of {out}, reduced model"}),
-            "E": (g + ("variant", "omega"), E, {"long_name": "relative amplitude error E(Omega) = (u - u_rom)/u (Eq. 60)"}),
+            "E": (
+                g + ("variant", "omega"),
+                E,
+                {"long_name": "relative amplitude error E(Omega) = (u - u_rom)/u (Eq. 60)"},
+            ),
             "max_abs_E": (g + ("variant",), max_abs, {"long_name": "max over Omega of |E(Omega)|"}),
             "time_full": (g, self.time_full, {"long_name": "wall time of the full model's FRC sweep", "units": "s"}),
-            "time_rom": (g + ("variant",), self.time_rom, {"long_name": "wall time of the reduced model's FRC sweep", "units": "s"}),
-            "period_full": (g + ("omega",), self.period_full, {"long_name": "detected response period in forcing periods (0: none), full model"}),
-            "period_rom": (g + ("variant", "omega"), self.period_rom, {"long_name": "detected response period in forcing periods (0: none), reduced model"}),
+            "time_rom": (
+                g + ("variant",),
+                self.time_rom,
+                {"long_name": "wall time of the reduced model's FRC sweep", "units": "s"},
+            ),
+            "period_full": (
+                g + ("omega",),
+                self.period_full,
+                {"long_name": "detected response period in forcing periods (0: none), full model"},
+            ),
+            "period_rom": (
+                g + ("variant", "omega"),
+                self.period_rom,
+                {"long_name": "detected response period in forcing periods (0: none), reduced model"},
+            ),
             "status": (g, self.status.astype(str).astype(object), {"long_name": "ok, failed, or empty (not run)"}),
             "error": (g, self.error.astype(str).astype(object), {"long_name": "error message of a failed point"}),
             "warning": (g, self.warning.astype(str).astype(object), {"long_name": "warnings raised at the point"}),

@@ -42,9 +42,7 @@ __all__ = [
 t = sympy.Symbol("t", real=True)
 epsilon = sympy.Symbol("epsilon", positive=True)
 Omega = sympy.Symbol("Omega", positive=True)
-m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols(
-    "m k c c_plus c_minus k_plus k_minus R", positive=True
-)
+m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols("m k c c_plus c_minus k_plus k_minus R", positive=True)
 
 #: the parameter symbols of the paper's models, by name
 PARAMETER_SYMBOLS: Mapping[str, sympy.Symbol] = MappingProxyType(

@@ -289,7 +289,9 @@ class SymbolicSystem:
             except (TypeError, ValueError):
                 number = float("nan")
             if not np.isfinite(number):
-                raise ParameterError(f"parameter '{name}' of model '{self.name}' must be a finite number, got {value!r}")
+                raise ParameterError(
+                    f"parameter '{name}' of model '{self.name}' must be a finite number, got {value!r}"
+                )
             out[name] = number
         return out
 
@@ -302,7 +304,7 @@ class SymbolicSystem:
             rhs = self.rhs(side)
             J = rhs.jacobian(states)  # K± of Eq. (27), ε still symbolic
             polys = {}
-            for (i, j) in np.ndindex(J.shape):
+            for i, j in np.ndindex(J.shape):
                 entry = J[i, j]
                 where = f"the coefficient of {self.states[j]} in row {i} ({self._row_name(i)}) of region {side}"
                 bad = sorted(entry.free_symbols & (set(self.states) | {t, Omega}), key=str)
@@ -360,7 +362,9 @@ class SymbolicSystem:
             off = ((Kp - Km) * proj).applyfunc(sympy.simplify)
             bad = [(i, j) for i in range(off.rows) for j in range(off.cols) if off[i, j] != 0]
             if bad:
-                shown = "; ".join(self._entry_text(i, j, p, off[i, j]) for i, j in bad[:4]) + ("; …" if len(bad) > 4 else "")
+                shown = "; ".join(self._entry_text(i, j, p, off[i, j]) for i, j in bad[:4]) + (
+                    "; …" if len(bad) > 4 else ""
+                )
                 raise ContinuityError(
                     f"SymbolicSystem: the two regions differ off the switching direction at {shown}: the right-hand "
                     "sides of the two regions may differ only by a multiple of the switching function, so that they "
@@ -373,8 +377,10 @@ class SymbolicSystem:
         block = ("A" if j < s else "B") if i < s else ("C" if j < s else "D")
         col = self.slow[j] if j < s else self.fast[j - s]
         term = "" if power == 0 else (" times epsilon" if power == 1 else f" times epsilon**{power}")
-        return (f"{block}[{i if i < s else i - s}][{j if j < s else j - s}] = K[{i}][{j}] (the {col} coefficient{term} of "
-                f"{self._row_name(i)}: plus − minus = {value})")
+        return (
+            f"{block}[{i if i < s else i - s}][{j if j < s else j - s}] = K[{i}][{j}] (the {col} coefficient{term} of "
+            f"{self._row_name(i)}: plus − minus = {value})"
+        )
 
     @cached_property
     def _numeric(self) -> _NumericTemplate:
@@ -405,6 +411,7 @@ def _check_side(side: str) -> str:
     if side not in SIDES:
         raise ParameterError(f"argument 'side' must be 'plus' or 'minus', got {side!r}")
     return side
+
 
 # -- numeric system ----------------------------------------------------------------------------
 def to_numeric(system: SymbolicSystem, values: Mapping | None = None, eps: float | None = None) -> CPWLSystem:
