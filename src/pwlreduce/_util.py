@@ -15,8 +15,9 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
@@ -90,8 +91,9 @@ def positive_float(owner: str | None, name: str | None, value, upper: float | No
     return v
 
 
-def number_in(owner: str | None, name: str | None, value, lo: float = 0.0, hi: float = math.inf,
-              *, incl_lo: bool = False) -> float:
+def number_in(
+    owner: str | None, name: str | None, value, lo: float = 0.0, hi: float = math.inf, *, incl_lo: bool = False
+) -> float:
     """``value`` as a finite float in (lo, hi) (or [lo, hi) with ``incl_lo``).
 
     Raises
@@ -174,8 +176,9 @@ def _number(text: str, what: str) -> float:
     return value
 
 
-def step_range(text: str, what: str = "frequency grid", *, allow_list: bool = False,
-               down_hint: bool = True) -> np.ndarray:
+def step_range(
+    text: str, what: str = "frequency grid", *, allow_list: bool = False, down_hint: bool = True
+) -> np.ndarray:
     """``START:STOP:STEP`` → START, START + STEP, … up to STOP (included when it falls on the
     grid), rounded to the decimals written (so 0.43 is 0.43); all values must be > 0.
 
@@ -329,9 +332,20 @@ class ProgressBar:
         When enabled but stderr is not a terminal, print one line per :meth:`step` instead.
     """
 
-    def __init__(self, total: float | None, description: str = "", enabled: bool = True, *, prefix: str | None = None,
-                 spinner: bool = False, fields: dict | None = None, remaining: bool = False, transient: bool = True,
-                 completed: int = 0, plain: bool = False):
+    def __init__(
+        self,
+        total: float | None,
+        description: str = "",
+        enabled: bool = True,
+        *,
+        prefix: str | None = None,
+        spinner: bool = False,
+        fields: dict | None = None,
+        remaining: bool = False,
+        transient: bool = True,
+        completed: int = 0,
+        plain: bool = False,
+    ):
         self.total = total
         self.description = description
         self.enabled = bool(enabled)
@@ -343,15 +357,15 @@ class ProgressBar:
         self.completed = completed
         self.plain = plain
         self.i = 0
-        self._prog = None
-        self._task = None
+        self._prog: Any = None  # a rich Progress while shown (rich is imported on demand)
+        self._task: Any = None
 
     @property
     def shown(self) -> bool:
         """True while the rich bar is displayed."""
         return self._prog is not None
 
-    def __enter__(self) -> "ProgressBar":
+    def __enter__(self) -> ProgressBar:
         if not self.enabled or not _maybe_terminal():
             return self
         try:
@@ -364,6 +378,7 @@ class ProgressBar:
                 BarColumn,
                 MofNCompleteColumn,
                 Progress,
+                ProgressColumn,
                 SpinnerColumn,
                 TaskProgressColumn,
                 TextColumn,
@@ -373,10 +388,10 @@ class ProgressBar:
 
             text = f"[bold]{self.prefix}[/bold] {{task.description}}" if self.prefix else "{task.description}"
             counted = isinstance(self.total, (int, np.integer))
-            columns = [SpinnerColumn()] if self.spinner else []
+            columns: list[ProgressColumn] = [SpinnerColumn()] if self.spinner else []
             columns += [TextColumn(text), BarColumn(), MofNCompleteColumn() if counted else TaskProgressColumn()]
             columns += [TextColumn(f"{{task.fields[{k}]}} {k}") for k in self.fields]
-            columns += [TimeElapsedColumn()] + ([TimeRemainingColumn()] if self.remaining else [])
+            columns += [TimeElapsedColumn(), *([TimeRemainingColumn()] if self.remaining else [])]
             prog = Progress(*columns, console=console, transient=self.transient)
             prog.__enter__()
             self._task = prog.add_task(self.description, total=self.total, completed=self.completed, **self.fields)
@@ -385,7 +400,7 @@ class ProgressBar:
             self._prog = None
         return self
 
-    def __exit__(self, *exc) -> bool:
+    def __exit__(self, *exc) -> Literal[False]:
         if self._prog is not None:
             prog, self._prog = self._prog, None
             prog.__exit__(*exc)
@@ -588,11 +603,16 @@ def deadline(seconds: float | None, message: str) -> Iterator[None]:
     """
     import threading
 
-    usable = (seconds is not None and seconds > 0 and hasattr(signal, "setitimer")
-              and threading.current_thread() is threading.main_thread())
+    usable = (
+        seconds is not None
+        and seconds > 0
+        and hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+    )
     if not usable:
         yield
         return
+    assert seconds is not None  # usable
 
     def expire(signum, frame):
         raise WorkLimitError(message)

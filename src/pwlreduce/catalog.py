@@ -18,12 +18,17 @@ sympy is imported only for system files and symbolic forms.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ._util import VARIANTS
 from .errors import ParameterError
 from .models import MODELS, ModelSpec, get_model
+
+if TYPE_CHECKING:  # for the annotations only (the layers stay as they are at run time)
+    from .symbolic import SymbolicSystem
+    from .system import CPWLSystem
 
 __all__ = [
     "MODELS",
@@ -50,8 +55,8 @@ STRUCTURE_EPS = 0.01
 class LoadedModel(NamedTuple):
     """What :func:`load` returns: unpack as ``symbolic, system = ...``."""
 
-    symbolic: object  # SymbolicSystem, or None when not built
-    system: object  # CPWLSystem
+    symbolic: SymbolicSystem | None  # None when not built
+    system: CPWLSystem
 
 
 def model_names() -> tuple[str, ...]:
@@ -130,8 +135,15 @@ def read_system_file_cached(path):
     return _SYSTEM_FILES[key]
 
 
-def load(model: str | None = None, system_file: str | None = None, values: Mapping[str, float] | None = None,
-         eps: float | None = None, *, require_eps: bool = True, symbolic: bool | None = None) -> LoadedModel:
+def load(
+    model: str | None = None,
+    system_file: str | None = None,
+    values: Mapping[str, float] | None = None,
+    eps: float | None = None,
+    *,
+    require_eps: bool = True,
+    symbolic: bool | None = None,
+) -> LoadedModel:
     """The SymbolicSystem and the numeric CPWLSystem of a built-in model or a system file.
 
     Parameters
@@ -177,6 +189,7 @@ def load(model: str | None = None, system_file: str | None = None, values: Mappi
                 raise ParameterError(f"system file {system_file} sets no 'eps': give --eps E")
             e = STRUCTURE_EPS
         return LoadedModel(sf.system, to_numeric(sf.system, values, e))
+    assert model is not None  # exactly one of model and system_file
     spec = get_model(model)
     e = eps if eps is not None else spec.eps
     _check_size(model, values)
@@ -211,8 +224,11 @@ def _check_size(model: str, values: Mapping[str, Any]) -> None:
     n_fast = int(values.get("n_fast", 2))
     n = 2 * (n_slow + n_fast)
     # K± with their ε-terms, the blocks, the manifolds and the kernel's tables: ~32 dense n × n arrays
-    check_memory(32 * 8 * float(n) ** 2, f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
-                 "use fewer bodies (n_slow, n_fast)")
+    check_memory(
+        32 * 8 * float(n) ** 2,
+        f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
+        "use fewer bodies (n_slow, n_fast)",
+    )
 
 
 def load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
@@ -229,8 +245,9 @@ def load_model_system(args, require_eps: bool = True, symbolic: bool = False) ->
     model, path = model_choice(args)
     values = set_values(args)
     check_no_eps(values)
-    return load(model, path, values, getattr(args, "eps", None), require_eps=require_eps,
-                symbolic=True if symbolic else None)
+    return load(
+        model, path, values, getattr(args, "eps", None), require_eps=require_eps, symbolic=True if symbolic else None
+    )
 
 
 def load_numeric(args, require_eps: bool = True):

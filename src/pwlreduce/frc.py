@@ -29,18 +29,28 @@ dimensions ``omega`` and ``state``, :func:`stack_frcs` stacks several along ``va
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import numpy as np
 
 from . import _util
 from ._util import FRC_METHODS, progress_bar, single_blas
-from .errors import ParameterError
 from .continuation import continuation
-from .frc_io import (frc_error, model_attrs, read_frc, result_column, stack_frcs, to_dataset, to_xarray, write_error,
-                     write_frc)
+from .errors import ParameterError
+from .frc_io import (
+    frc_error,
+    model_attrs,
+    read_frc,
+    result_column,
+    stack_frcs,
+    to_dataset,
+    to_xarray,
+    write_error,
+    write_frc,
+)
 from .periodic import PeriodMap, check_events_per_period
 from .simulate.reference import run_reference
 from .simulate.strategies import Exact, ScipySweep
@@ -257,8 +267,7 @@ def sweep(
         method = Exact() if method == "exact" else ScipySweep()
     if not isinstance(method, (Exact, ScipySweep)):
         raise ParameterError(f"sweep: 'method' must be 'exact', 'scipy', an Exact or a ScipySweep, got {method!r}")
-    exact = isinstance(method, Exact)
-    label = "exact" if exact else f"scipy:{method.method}"
+    label = "exact" if isinstance(method, Exact) else f"scipy:{method.method}"
     rt0 = model.runtime(float(grid[0]))
     n, no = rt0.n_states, len(rt0.output_names)
     z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
@@ -272,9 +281,11 @@ def sweep(
     with single_blas(), progress_bar(F, f"{options.algorithm} ({label})", progress) as bar:
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
-            if exact:
+            if isinstance(method, Exact):
                 res = PeriodMap(rt, method, options.max_events_per_period).run(
-                    z, total, record=options.record, log_events=0)
+                    z, total, record=options.record, log_events=0
+                )
+                assert res.maxima is not None and res.minima is not None and res.z_periods is not None  # record ≥ 1
                 mx, mn, zb, z = res.maxima, res.minima, res.z_periods, res.z_end
                 n_sliding += res.sliding
             else:
@@ -287,8 +298,17 @@ def sweep(
     attrs.update(method=options.algorithm, periods=int(options.periods), record=int(options.record), engine=label)
     if n_sliding:
         attrs["n_sliding_frequencies"] = n_sliding
-    return SweepResult(grid.astype(float), maxima, minima, period, z_end, tuple(rt0.output_names),
-                       tuple(rt0.state_names), options.algorithm, attrs)
+    return SweepResult(
+        grid.astype(float),
+        maxima,
+        minima,
+        period,
+        z_end,
+        tuple(rt0.output_names),
+        tuple(rt0.state_names),
+        options.algorithm,
+        attrs,
+    )
 
 
 def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
@@ -299,7 +319,7 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
     """
     T = rt.period
     mode = "stop" if rt.continuous else "filippov"
-    kw = dict(sliding=mode, max_events=None, who=f"sweep (scipy reference, Ω = {rt.omega:g})")
+    kw: dict[str, Any] = dict(sliding=mode, max_events=None, who=f"sweep (scipy reference, Ω = {rt.omega:g})")
     z = np.array(z0, dtype=float)
     if periods:
         z = run_reference(rt, 0.0, periods * T, z, eng, **kw).z_end
@@ -310,6 +330,7 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
     for q in range(record):
         ta, tb = (periods + q) * T, (periods + q + 1) * T
         run = run_reference(rt, ta, tb, z, eng, windows=[(ta, tb)], **kw)
+        assert run.maxima is not None and run.minima is not None  # windows given
         np.maximum(omax, run.maxima[0], out=omax)
         np.minimum(omin, run.minima[0], out=omin)
         z = zb[q + 1] = run.z_end
@@ -319,8 +340,16 @@ def _reference_window(rt, z0, periods: int, record: int, eng: ScipySweep):
 # ------------------------------------------------------------------------------------------------
 # one entry for every method
 # ------------------------------------------------------------------------------------------------
-def compute_frc(model, omegas, algorithm: str = "sweep-up", *, periods: int = 60, record: int = 4,
-                options=None, progress: bool = True):
+def compute_frc(
+    model,
+    omegas,
+    algorithm: str = "sweep-up",
+    *,
+    periods: int = 60,
+    record: int = 4,
+    options=None,
+    progress: bool = True,
+):
     """An FRC by ``algorithm`` in :data:`FRC_METHODS` (the CLI's ``frc --method``).
 
     ``sweep-up``/``sweep-down`` run :func:`sweep` (``options``: a :class:`SweepOptions`, else one is
@@ -335,6 +364,7 @@ def compute_frc(model, omegas, algorithm: str = "sweep-up", *, periods: int = 60
             options = SweepOptions(periods=periods, record=record, direction=algorithm.split("-")[1])
         return sweep(model, grid, options, progress=progress)
     if algorithm == "continuation":
-        return continuation(model, (float(grid.min()), float(grid.max())), grid=grid, options=options,
-                            progress=progress)
+        return continuation(
+            model, (float(grid.min()), float(grid.max())), grid=grid, options=options, progress=progress
+        )
     raise ParameterError(f"compute_frc: unknown FRC algorithm {algorithm!r}; valid: {', '.join(FRC_METHODS)}")

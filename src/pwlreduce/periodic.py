@@ -35,11 +35,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from ._util import single_blas  # re-exported (it was defined here)
+from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
 from .runtime import PWAModel
-from .simulate.exact import run_exact
-from .simulate.filippov import run_filippov
+from .simulate.exact import ExactRun, run_exact
+from .simulate.filippov import FilippovRun, run_filippov
 from .simulate.strategies import Exact
 
 __all__ = [
@@ -53,6 +53,7 @@ __all__ = [
     "as_runtime",
     "single_blas",
 ]
+
 
 # ------------------------------------------------------------------------------------------------
 # options
@@ -167,7 +168,7 @@ class PeriodMap:
         self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
 
     @classmethod
-    def of(cls, rt: PWAModel, method: Exact | None = None) -> "PeriodMap":
+    def of(cls, rt: PWAModel, method: Exact | None = None) -> PeriodMap:
         """The period map of ``rt`` (its compiled data is cached by the engine)."""
         return cls(rt, method)
 
@@ -219,9 +220,22 @@ class PeriodMap:
         log_from = (n_periods - log_events) * T if log_events else np.inf
         max_events = self.max_events_per_period * n_periods
         try:
+            run: ExactRun | FilippovRun
             if rt.continuous:
-                run = run_exact(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
-                                marks=marks, extrema_from=ext, log_from=log_from)
+                run = run_exact(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
                 if run.status == 1:
                     raise ParameterError(f"PeriodMap.run: {run.message}")
                 sliding = False
@@ -229,8 +243,20 @@ class PeriodMap:
                 kinds = run.raw_events[3]
                 counts, n_ev = run.counts, run.n_events
             else:
-                run = run_filippov(rt, 0.0, t_end, z0, self.method, max_events, bool(jacobian), False, "PeriodMap.run",
-                                   marks=marks, extrema_from=ext, log_from=log_from)
+                run = run_filippov(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
                 sliding = bool(run.intervals)
                 cross = [e for e in run.events if e.kind == "crossing" and e.t >= log_from and e.region_before >= 0]
                 raw_t = np.array([e.t for e in cross])
@@ -247,15 +273,19 @@ class PeriodMap:
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
         keep = kinds == 0
-        z_periods = None
+        z_periods: np.ndarray | None = None
+        maxima: np.ndarray | None = None
+        minima: np.ndarray | None = None
         if record:
+            assert run.mark_z is not None and run.maxima is not None and run.minima is not None  # marks given
             z_periods = run.mark_z.copy()
             z_periods[-1] = run.z_end
+            maxima, minima = run.maxima.copy(), run.minima.copy()
         return PeriodMapResult(
             z_end=np.array(run.z_end),
             Phi=np.array(run.Phi) if jacobian else None,
-            maxima=run.maxima.copy() if record else None,
-            minima=run.minima.copy() if record else None,
+            maxima=maxima,
+            minima=minima,
             z_periods=z_periods,
             event_times=np.asarray(raw_t)[keep],
             event_surfaces=np.asarray(raw_s, dtype=np.int64)[keep],
@@ -291,8 +321,16 @@ def as_runtime(model, omega: float | None = None) -> PWAModel:
     return model.runtime(float(omega))
 
 
-def period_map(model, omega: float | None, z0, n_periods: int = 1, *, jacobian: bool = True,
-               record: int = 0, method: Exact | None = None) -> PeriodMapResult:
+def period_map(
+    model,
+    omega: float | None,
+    z0,
+    n_periods: int = 1,
+    *,
+    jacobian: bool = True,
+    record: int = 0,
+    method: Exact | None = None,
+) -> PeriodMapResult:
     """The exact k-period map of ``model`` at Ω from z₀ (see :class:`PeriodMap`)."""
     return PeriodMap(as_runtime(model, omega), method).run(z0, n_periods, jacobian=jacobian, record=record)
 
@@ -376,6 +414,7 @@ def _least_period(zb: np.ndarray, k: int, tol: float = 1e-7) -> int:
 def orbit_at(pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int = 0) -> PeriodicOrbit:
     """Evaluate monodromy, multipliers, extrema and signature of the orbit through z₀ (k periods)."""
     res = pm.run(z0, k, jacobian=True, record=k)
+    assert res.Phi is not None and res.maxima is not None and res.minima is not None and res.z_periods is not None
     mu = floquet_multipliers(res.Phi)
     rt = pm.rt
     if not np.isfinite(residual):
@@ -406,17 +445,18 @@ def newton_fixed_point(pm: PeriodMap, z, k: int, tol: float, max_iter: int) -> t
     """
     z = np.array(z, dtype=float)
     n = z.size
-    I = np.eye(n)
+    eye = np.eye(n)
     res = pm.run(z, k, jacobian=True)
     F = res.z_end - z
     fn = float(np.max(np.abs(F)))
     for it in range(1, max_iter + 1):
         if fn <= tol * max(1.0, float(np.max(np.abs(z)))):
             return z, fn, it - 1, True
+        assert res.Phi is not None  # jacobian=True
         try:
-            dz = np.linalg.solve(res.Phi - I, -F)
+            dz = np.linalg.solve(res.Phi - eye, -F)
         except np.linalg.LinAlgError:
-            dz = np.linalg.lstsq(res.Phi - I, -F, rcond=None)[0]
+            dz = np.linalg.lstsq(res.Phi - eye, -F, rcond=None)[0]
         lam = 1.0
         for _ in range(12):
             zt = z + lam * dz

@@ -60,11 +60,11 @@ class EpsPoly:
             return np.array(self.coef[k])
         return np.zeros(self.shape)
 
-    def block(self, rows: slice, cols: slice) -> "EpsPoly":
+    def block(self, rows: slice, cols: slice) -> EpsPoly:
         """A sub-block of every coefficient."""
         return EpsPoly(self.coef[:, rows, cols])
 
-    def premultiply(self, S_coef: list[np.ndarray]) -> "EpsPoly":
+    def premultiply(self, S_coef: list[np.ndarray]) -> EpsPoly:
         """(Σ ε^i S_i) · self."""
         c = np.zeros((len(S_coef) + self.degree, S_coef[0].shape[0], self.shape[1]))
         for i, S in enumerate(S_coef):
@@ -72,11 +72,11 @@ class EpsPoly:
                 c[i + j] += S @ self.coef[j]
         return EpsPoly(c)
 
-    def postmultiply(self, T: np.ndarray) -> "EpsPoly":
+    def postmultiply(self, T: np.ndarray) -> EpsPoly:
         """self · T for a constant matrix T."""
         return EpsPoly(self.coef @ T)
 
-    def __sub__(self, other: "EpsPoly") -> "EpsPoly":
+    def __sub__(self, other: EpsPoly) -> EpsPoly:
         n = max(self.coef.shape[0], other.coef.shape[0])
         return EpsPoly(np.stack([self.term(k) - other.term(k) for k in range(n)]))
 
@@ -94,7 +94,11 @@ def as_eps_poly(value, name: str, shape: tuple[int, int] | None = None) -> EpsPo
     if isinstance(value, EpsPoly):
         poly = value
     else:
-        arr = np.array(value, dtype=float) if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2 else np.array([np.asarray(v, dtype=float) for v in value])
+        arr = (
+            np.array(value, dtype=float)
+            if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2
+            else np.array([np.asarray(v, dtype=float) for v in value])
+        )
         if arr.ndim == 0 and shape is not None and shape == (1, 1):
             arr = arr.reshape(1, 1)
         if arr.ndim == 1 and shape is not None and 1 in shape:

@@ -18,9 +18,10 @@ Three constructions, each evaluated in the normal form of Eq. (24) (switching on
 from __future__ import annotations
 
 import itertools
-from collections import OrderedDict
 import re
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -77,7 +78,7 @@ class FullModel:
     def __init__(self, system: CPWLSystem):
         self.system = system
         self._runtime = _RuntimeCache()
-        self._M = None
+        self._M: np.ndarray | None = None
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -158,7 +159,9 @@ class SubsystemTable:
 
     def __str__(self) -> str:
         head = ["conditions"] + list(self.fast_names) + ["region"]
-        body = [["; ".join(r["conditions"])] + [r["fast"][f] for f in self.fast_names] + [r["region"]] for r in self.rows]
+        body = [
+            ["; ".join(r["conditions"])] + [r["fast"][f] for f in self.fast_names] + [r["region"]] for r in self.rows
+        ]
         widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
         line = lambda cells: " | ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731
         return "\n".join([line(head), "-+-".join("-" * w for w in widths)] + [line(b) for b in body])
@@ -242,13 +245,14 @@ class ReducedModel:
             nx, ny = sysn.normal[:s], sysn.normal[s:]
             j = add(nx + ny @ hc.H, ny @ hc.V, "h(x, h_c(x, t))")
 
-            def decide(bits):
+            def decide_critical(bits):
                 side = "plus" if bits[j] else "minus"
                 return side, (side,) * f
 
-            return surfaces, decide, label
+            return surfaces, decide_critical, label
 
         rules = self.rules
+        assert rules is not None  # every matched (non-critical) model has rules
         scale = max(np.max(np.abs(Hp)), np.max(np.abs(Vp)), 1.0)
         d_index = {}
         effective = list(rules)
@@ -261,6 +265,7 @@ class ReducedModel:
                     d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
         if nf.fast_switching:
             p = nf.pivot
+            assert p is not None  # fast_switching: a pivot
             a = add(Hp[p], Vp[p], f"{label}_{fnames[p]}+") if effective[p] in ("min", "max", "plus") else None
             b = add(Hm[p], Vm[p], f"{label}_{fnames[p]}-") if effective[p] in ("min", "max", "minus") else None
         else:
@@ -293,7 +298,7 @@ class ReducedModel:
             return self._runtime[omega]
         nf = self.normal_form
         sysn = nf.system
-        s, f, n = sysn.n_slow, sysn.n_fast, sysn.n_states
+        s = sysn.n_slow
         h = self.manifolds(omega)
         surfaces, decide, _ = self._structure(omega, h)
         m = len(surfaces)
@@ -320,7 +325,9 @@ class ReducedModel:
             Ns.append(R[:s] + B @ Vc)
             Ls.append(T_inv @ np.vstack([np.eye(s), Hc]))
             Ks.append(T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
-            labels.append(f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen)))
+            labels.append(
+                f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen))
+            )
         jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
         rt = PWAModel(
             omega=omega,
@@ -359,7 +366,7 @@ class ReducedModel:
     def subsystem_table(self, omega: float = 1.0) -> SubsystemTable:
         """The linear subsystems (Tables 1 and 2 of the paper) as data; ``str()`` prints them."""
         sysn = self.normal_form.system
-        s, f = sysn.n_slow, sysn.n_fast
+        f = sysn.n_fast
         nf = self.normal_form
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
         # "h_s1+" for the default names y1, y2, …; "h_s,q+" for a fast state named q
@@ -368,11 +375,21 @@ class ReducedModel:
         if self.kind in ("critical", "discontinuous"):
             for side in ("plus", "minus"):
                 cond = [f"h(x, h_c(x, t)) {'>=' if side == 'plus' else '<'} 0"]
-                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+                rows.append(
+                    {
+                        "conditions": cond,
+                        "fast": {nm: f"{label}{fn[i]}{_SIGN[side]}" for i, nm in enumerate(sysn.fast_names)},
+                        "region": _SIGN[side],
+                    }
+                )
             return SubsystemTable(sysn.fast_names, tuple(rows))
         surfaces, decide, _ = self._structure(omega, self.manifolds(omega))
+        assert self.rules is not None  # a matched model
         matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
-        options = [("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",) for i in range(f)]
+        options = [
+            ("plus", "minus") if i in matched else (self.rules[i] if self.rules[i] in ("plus", "minus") else "plus",)
+            for i in range(f)
+        ]
         for chosen in itertools.product(*options):
             for side in ("plus", "minus"):
                 cond = []
@@ -384,10 +401,17 @@ class ReducedModel:
                     cond.append(f"{label}{fn[i]}{_SIGN[lo]} < {label}{fn[i]}{_SIGN[hi]}")
                 if nf.fast_switching:
                     p = nf.pivot
+                    assert p is not None  # fast_switching: a pivot
                     cond.append(f"{label}{fn[p]}{_SIGN[chosen[p]]} {'>=' if side == 'plus' else '<'} 0")
                 else:
                     cond.append(f"h(x) {'>=' if side == 'plus' else '<'} 0")
-                rows.append({"conditions": cond, "fast": {nm: f"{label}{fn[i]}{_SIGN[chosen[i]]}" for i, nm in enumerate(sysn.fast_names)}, "region": _SIGN[side]})
+                rows.append(
+                    {
+                        "conditions": cond,
+                        "fast": {nm: f"{label}{fn[i]}{_SIGN[chosen[i]]}" for i, nm in enumerate(sysn.fast_names)},
+                        "region": _SIGN[side],
+                    }
+                )
         return SubsystemTable(sysn.fast_names, tuple(rows))
 
 
@@ -490,7 +514,7 @@ def reduce(system: CPWLSystem, variant="min", order=1) -> ReducedModel:
     return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
 
 
-def build_model(system: CPWLSystem, variant: str = "full", order=1):
+def build_model(system: CPWLSystem, variant: str | Sequence[str] = "full", order=1):
     """The full model (``variant="full"``) or a reduced model (see :func:`reduce`)."""
     if isinstance(variant, str) and variant == "full":
         return FullModel(system)

@@ -7,8 +7,9 @@ The blocks are assembled as numpy Îµ-polynomials by one vectorised routine, O(nÂ
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -242,7 +243,6 @@ def chain_layout(n_slow: int, n_fast: int) -> ChainLayout:
     n_slow = _integer("n_slow", n_slow, 1)
     n_fast = _integer("n_fast", n_fast, 1, n_slow)
     return ChainLayout(n_slow, n_fast, tuple(1 + (j * n_slow) // n_fast for j in range(n_fast)))
-
 
 
 def _assemble_fast(p: ChainParameters):

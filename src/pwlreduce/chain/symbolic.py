@@ -7,8 +7,9 @@ numbers or symbols); the numeric system uses the vectorised assembly of
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -213,7 +214,7 @@ def chain_toml(eps: float | None = CHAIN_EPS, **params) -> str:
             lines.append("  [" + ", ".join(fmt(_toml_entry(mats, i, j)) for j in range(cols)) + "]")
         return "[\n" + ",\n".join(lines) + "\n]"
 
-    used = set()
+    used: set = set()
     for side in ("plus", "minus"):
         for mats in blocks[side].values():
             for M in mats:

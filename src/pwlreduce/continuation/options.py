@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-
 from .._util import integer as _int
 from .._util import number_in as _pos
 from ..errors import ParameterError
@@ -99,4 +98,3 @@ class ContinuationOptions:
         _int(o, "warmup_periods", self.warmup_periods, 0)
         if not isinstance(self.method, Exact):
             raise ParameterError(f"{o}: 'method' must be an Exact(...), got {type(self.method).__name__}")
-

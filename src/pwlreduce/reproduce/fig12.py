@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from ._common import (
     write_csv,
 )
 from .fig11 import EPS, VARIANTS, Fig11Data
+
+if TYPE_CHECKING:
+    from ..simulate import Trajectory
 
 #: forcing periods shown
 N_PERIODS = 4
@@ -66,7 +69,8 @@ def compute(settings: Settings, fig11: Fig11Data) -> Fig12Data:
     T = 2 * np.pi / om
     sysm = bilinear_stiffness(EPS)
     sweeps = fig11.sweeps
-    orbits, hist = {}, {}
+    orbits: dict[str, Any] = {}
+    hist: dict[str, Trajectory] = {}
     n_per = N_PERIODS
     te = np.linspace(0.0, n_per * T, n_per * st.n_samples + 1)
     for v in VARIANTS:
@@ -77,12 +81,13 @@ def compute(settings: Settings, fig11: Fig11Data) -> Fig12Data:
         orbits[v] = shoot(model, om, res.z_end[i], n_periods=2)
         # the two phases of a period-2 orbit: take the one closest to the full model's
         cands = [orbits[v].z0, orbits[v].z_periods[1]] if v != "full" else [orbits[v].z0]
-        best = None
+        best: tuple[float, Trajectory] | None = None
         for zc in cands:
             tr = simulate(model, (0.0, n_per * T), zc, omega=om, t_eval=te)
             d = 0.0 if v == "full" else float(np.max(np.abs(tr.y_full[:, 0] - hist["full"].y_full[:, 0])))
             if best is None or d < best[0]:
                 best = (d, tr)
+        assert best is not None  # at least one candidate
         hist[v] = best[1]
     return Fig12Data(te=te, r=sysm.params["R"] * np.sin(om * te), orbits=orbits, history=hist)
 
@@ -93,15 +98,23 @@ def claims(data: Fig12Data) -> list[Claim]:
     lp = {v: orbits[v].least_period for v in variants}
     ok = sum(int(lp[v] == 2) for v in variants)
     amp = {v: float(np.max(hist[v].y_full[:, 0])) for v in variants}
-    return [Claim(
-        id="fig12-subharmonic", source="Fig. 12, Sect. 5",
-        paper="at Ω = 2.31 (the peak of the subharmonic resonance) the response of the full system and of the ROMs is subharmonic (period 2T)",
-        measured="least period of the steady state in forcing periods: " + ", ".join(f"{v} {lp[v]}" for v in variants)
-                 + "; max x1: " + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
-        how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
-            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants) + ")",
-        criterion="agrees if every model's least period is 2, partly if some are",
-        verdict=verdict_count(ok, len(variants)), value=float(lp["full"]))]
+    return [
+        Claim(
+            id="fig12-subharmonic",
+            source="Fig. 12, Sect. 5",
+            paper="at Ω = 2.31 (the peak of the subharmonic resonance) the response of the full system and of the ROMs is subharmonic (period 2T)",
+            measured="least period of the steady state in forcing periods: "
+            + ", ".join(f"{v} {lp[v]}" for v in variants)
+            + "; max x1: "
+            + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
+            how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
+            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants)
+            + ")",
+            criterion="agrees if every model's least period is 2, partly if some are",
+            verdict=verdict_count(ok, len(variants)),
+            value=float(lp["full"]),
+        )
+    ]
 
 
 def write_data(data: Fig12Data, data_dir: Path) -> dict[str, list[Path]]:
@@ -135,19 +148,35 @@ def plot(data: Fig12Data, axes=None):
     for k_ in range(1, N_PERIODS):
         for a in axes[:, 0]:
             a.axvline(k_ * T, color="0.6", lw=0.5, ls=":")
-    fig.suptitle(f"Fig. 12 — time histories at the subharmonic peak, Ω = {om}, ε = {EPS:g} (dotted: forcing periods)",
-                 fontsize=11)
+    fig.suptitle(
+        f"Fig. 12 — time histories at the subharmonic peak, Ω = {om}, ε = {EPS:g} (dotted: forcing periods)",
+        fontsize=11,
+    )
     return fig
 
 
 def _caption(data: Fig12Data) -> str:
-    return (f"Steady-state time histories over four forcing periods at Ω = {OMEGA_SUBHARMONIC} (the period-2 orbits of "
-            "the full model, black; the critical-manifold ROM, green; the CPWL ROMs with min, blue, and max, orange; each "
-            "from the sweep-up state, refined by shooting) and the excitation r(t).")
+    return (
+        f"Steady-state time histories over four forcing periods at Ω = {OMEGA_SUBHARMONIC} (the period-2 orbits of "
+        "the full model, black; the critical-manifold ROM, green; the CPWL ROMs with min, blue, and max, orange; each "
+        "from the sweep-up state, refined by shooting) and the excitation r(t)."
+    )
 
 
 STEP = Step(
-    name="fig12", label="Fig. 12: time histories at Ω = 2.31", compute=compute, claims=claims, write_data=write_data,
-    needs=("fig11",), figures=(FigureSpec(
-        "fig12", "Fig. 12 — time histories at the subharmonic resonance", _caption,
-        "Time histories at the peak of the subharmonic resonance at Ω = 2.31.", plot),))
+    name="fig12",
+    label="Fig. 12: time histories at Ω = 2.31",
+    compute=compute,
+    claims=claims,
+    write_data=write_data,
+    needs=("fig11",),
+    figures=(
+        FigureSpec(
+            "fig12",
+            "Fig. 12 — time histories at the subharmonic resonance",
+            _caption,
+            "Time histories at the peak of the subharmonic resonance at Ω = 2.31.",
+            plot,
+        ),
+    ),
+)

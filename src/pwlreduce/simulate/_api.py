@@ -8,10 +8,10 @@ import numpy as np
 
 from ..errors import ParameterError
 from ._common import check_max_events, check_t_eval, check_t_span, check_z0, resolve_model
-from .exact import dense_states, run_exact
+from .exact import ExactRun, dense_states, run_exact
 from .filippov import filippov_trajectory
+from .reference import ReferenceRun, run_reference
 from .result import Trajectory
-from .reference import run_reference
 from .strategies import METHODS, Exact, Scipy
 
 __all__ = ["simulate"]
@@ -21,12 +21,16 @@ def _strategy(method, options) -> Exact | Scipy:
     if isinstance(method, str):
         cls = METHODS.get(method.lower())
         if cls is None:
-            raise ParameterError(f"simulate: 'method' must be one of {', '.join(METHODS)} or a strategy object, got {method!r}")
+            raise ParameterError(
+                f"simulate: 'method' must be one of {', '.join(METHODS)} or a strategy object, got {method!r}"
+            )
         try:
             return cls(**options)
         except TypeError as exc:
             fields = ", ".join(f.name for f in dataclasses.fields(cls))
-            raise ParameterError(f"simulate: bad option for method={method!r} ({exc}); its options are: {fields}") from None
+            raise ParameterError(
+                f"simulate: bad option for method={method!r} ({exc}); its options are: {fields}"
+            ) from None
     if isinstance(method, (Exact, Scipy)):
         if options:
             try:
@@ -109,11 +113,13 @@ def simulate(
         )
     if sliding == "filippov" and not rt.continuous:
         return filippov_trajectory(rt, t0, t1, z, te, strategy, max_events)
+    run: ExactRun | ReferenceRun
     if isinstance(strategy, Exact):
         run = run_exact(rt, t0, t1, z, strategy, max_events, want_jac=False, record=True)
         ts, zs, rs = dense_states(rt, run, te)
     else:
         run = run_reference(rt, t0, t1, z, strategy, t_eval=te, max_events=max_events, who="simulate (scipy backend)")
+        assert run.t is not None and run.z is not None and run.region is not None  # t_eval given: sampled
         ts, zs, rs = run.t, run.z, run.region
     ph = rt.phi(ts).reshape(len(ts), rt.n_basis)
     if len(ts):

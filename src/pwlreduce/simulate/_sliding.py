@@ -32,23 +32,34 @@ sliding ODE ż = F(z, t) is integrated by the caller (``solve_ivp`` DOP853 at ti
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-import math
-
 from ..errors import PwlReduceError
 from ..runtime import PWAModel
 from ._common import _departure_sign, pattern_of
-from .result import Event
 from ._regions import compiled
+from .result import Event
 
 __all__ = [
-    "SlidingModel", "sliding_model", "surface_frame", "normal_components", "filippov_field", "filippov_jacobian",
-    "SlidingIntersectionError", "regions_of", "region_with", "leave_side", "repulsive_start", "phi_of",
-    "project_on_surface", "cross_while_sliding", "sliding_lift",
+    "SlidingModel",
+    "sliding_model",
+    "surface_frame",
+    "normal_components",
+    "filippov_field",
+    "filippov_jacobian",
+    "SlidingIntersectionError",
+    "regions_of",
+    "region_with",
+    "leave_side",
+    "repulsive_start",
+    "phi_of",
+    "project_on_surface",
+    "cross_while_sliding",
+    "sliding_lift",
 ]
 
 #: relative tolerance of the rank decision for the jump restricted to the surface
@@ -152,7 +163,11 @@ def _jump_direction(rt: PWAModel, j: int, rm: int, rp: int):
     St = np.concatenate([rt.S_z[j], rt.S_phi[j]])
     Q = scipy.linalg.null_space(St[None, :])
     JQ = J @ Q
-    scale = max(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]])), np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]])), 1e-300)
+    scale = max(
+        float(np.linalg.norm(np.hstack([rt.M[rm], rt.N[rm]]))),
+        float(np.linalg.norm(np.hstack([rt.M[rp], rt.N[rp]]))),
+        1e-300,
+    )
     u, sv, _ = np.linalg.svd(JQ)
     rank = int(np.sum(sv > RANK_RTOL * scale))
     if rank == 0:
@@ -261,8 +276,7 @@ def repulsive_start(rt: PWAModel, t0: float, z0: np.ndarray, sigma, noise_rtol: 
     s = rt.S_z @ z0 + rt.S_phi @ ph
     mag = np.abs(rt.S_z) @ np.abs(z0) + np.abs(rt.S_phi) @ np.abs(ph)
     Z0 = np.concatenate([z0, ph])
-    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps):
-        j = int(j)
+    for j in np.flatnonzero((np.abs(s) <= noise_rtol * mag) & rt.jumps).tolist():
         rm, rp = regions_of(rt, sigma, j)
         if _departure_sign(rt, rp, j, Z0) > 0 and _departure_sign(rt, rm, j, Z0) < 0:
             _, _, sm_, sp_ = normal_components(rt, rm, rp, j, z0, t0)

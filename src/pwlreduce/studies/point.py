@@ -6,8 +6,9 @@ import math
 import os
 import time
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class PointResult:
             self.period_rom = np.full(np.shape(self.u_rom), np.nan)
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
@@ -55,8 +56,9 @@ def _variant_arg(variant: str):
     return tuple(variant.split("/")) if "/" in variant else variant
 
 
-
-def _sweep_amplitudes(model, omega: np.ndarray, output: str, options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def _sweep_amplitudes(
+    model, omega: np.ndarray, output: str, options: Mapping[str, Any]
+) -> tuple[np.ndarray, np.ndarray]:
     """u(Ω) — the maximum of ``output`` over the recorded window — and the detected period at each
     Ω of one brute-force FRC sweep (:func:`pwlreduce.frc.sweep`), in the order of ``omega``."""
     from ..frc import sweep
@@ -92,6 +94,7 @@ def evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
 def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     index = tuple(int(i) for i in index)
     r = _failed(spec, index, "")
+    assert r.period_full is not None and r.period_rom is not None  # filled by __post_init__
     r.worker = f"{os.uname().nodename}:{os.getpid()}"
     errors: list[str] = []
     omega = np.asarray(spec.omega)
@@ -147,5 +150,11 @@ def warm_engine() -> None:
 def _failed(spec: StudySpec, index, message: str) -> PointResult:
     n_om, n_var = len(spec.omega), len(spec.variants)
     return PointResult(
-        tuple(index), STATUS_FAILED, message, np.full(n_om, np.nan), np.full((n_var, n_om), np.nan), math.nan, np.full(n_var, np.nan)
+        tuple(index),
+        STATUS_FAILED,
+        message,
+        np.full(n_om, np.nan),
+        np.full((n_var, n_om), np.nan),
+        math.nan,
+        np.full(n_var, np.nan),
     )

@@ -8,8 +8,8 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -126,9 +126,12 @@ def run_study(
     if not todo:
         save()
         return store.dataset(attrs)
+    runner: _DaskRunner | _SerialRunner | _PoolRunner
     if dask is not None:
         runner = _DaskRunner(spec, todo, dask, blas_threads)
-        attrs["executor"] = f"dask {dask if isinstance(dask, str) else getattr(getattr(dask, 'scheduler', None), 'address', 'client')}"
+        attrs["executor"] = (
+            f"dask {dask if isinstance(dask, str) else getattr(getattr(dask, 'scheduler', None), 'address', 'client')}"
+        )
     elif workers == 1 or len(todo) == 1:
         runner = _SerialRunner(spec, todo, blas_threads)
         attrs["executor"] = "serial"
@@ -148,8 +151,16 @@ def run_study(
         n_failed = 0
         finished = False
         try:
-            with ProgressBar(spec.n_points, "", progress, prefix="study", fields={"failed": 0}, remaining=True,
-                             transient=False, completed=len(done)) as bar:
+            with ProgressBar(
+                spec.n_points,
+                "",
+                progress,
+                prefix="study",
+                fields={"failed": 0},
+                remaining=True,
+                transient=False,
+                completed=len(done),
+            ) as bar:
                 for result in runner:
                     store.put(result)
                     n_failed += result.status != STATUS_OK

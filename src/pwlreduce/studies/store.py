@@ -8,8 +8,9 @@ import os
 import re
 import shutil
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +78,7 @@ class _Store:
             absE = np.abs(E)
             all_nan = np.all(np.isnan(absE), axis=-1)
             max_abs = np.where(all_nan, np.nan, np.nanmax(np.where(np.isnan(absE), -np.inf, absE), axis=-1))
-        coords = {a.dim: (a.dim, np.array(a.values), {"long_name": a.name}) for a in spec.grid}
+        coords: dict[str, tuple] = {a.dim: (a.dim, np.array(a.values), {"long_name": a.name}) for a in spec.grid}
         coords["variant"] = ("variant", np.array(spec.variants, dtype=object))
         coords["omega"] = ("omega", np.array(spec.omega), {"long_name": "forcing frequency Omega"})
         g = dims
@@ -85,12 +86,28 @@ class _Store:
         data = {
             "u_full": (g + ("omega",), self.u_full, {"long_name": f"amplitude of {out}, full model"}),
             "u_rom": (g + ("variant", "omega"), self.u_rom, {"long_name": f"amplitude of {out}, reduced model"}),
-            "E": (g + ("variant", "omega"), E, {"long_name": "relative amplitude error E(Omega) = (u - u_rom)/u (Eq. 60)"}),
+            "E": (
+                g + ("variant", "omega"),
+                E,
+                {"long_name": "relative amplitude error E(Omega) = (u - u_rom)/u (Eq. 60)"},
+            ),
             "max_abs_E": (g + ("variant",), max_abs, {"long_name": "max over Omega of |E(Omega)|"}),
             "time_full": (g, self.time_full, {"long_name": "wall time of the full model's FRC sweep", "units": "s"}),
-            "time_rom": (g + ("variant",), self.time_rom, {"long_name": "wall time of the reduced model's FRC sweep", "units": "s"}),
-            "period_full": (g + ("omega",), self.period_full, {"long_name": "detected response period in forcing periods (0: none), full model"}),
-            "period_rom": (g + ("variant", "omega"), self.period_rom, {"long_name": "detected response period in forcing periods (0: none), reduced model"}),
+            "time_rom": (
+                g + ("variant",),
+                self.time_rom,
+                {"long_name": "wall time of the reduced model's FRC sweep", "units": "s"},
+            ),
+            "period_full": (
+                g + ("omega",),
+                self.period_full,
+                {"long_name": "detected response period in forcing periods (0: none), full model"},
+            ),
+            "period_rom": (
+                g + ("variant", "omega"),
+                self.period_rom,
+                {"long_name": "detected response period in forcing periods (0: none), reduced model"},
+            ),
             "status": (g, self.status.astype(str).astype(object), {"long_name": "ok, failed, or empty (not run)"}),
             "error": (g, self.error.astype(str).astype(object), {"long_name": "error message of a failed point"}),
             "warning": (g, self.warning.astype(str).astype(object), {"long_name": "warnings raised at the point"}),
@@ -136,7 +153,7 @@ def _no_distributed_probe():
     if "distributed" in sys.modules:
         yield
         return
-    sys.modules["distributed"] = None  # type: ignore[assignment]  # `import distributed` raises ImportError
+    sys.modules["distributed"] = None  # type: ignore[assignment, unused-ignore]  # `import distributed` raises ImportError
     try:
         yield
     finally:
@@ -163,7 +180,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     that was killed while writing (PID no longer running); returns what was removed."""
     path = Path(path)
     pattern = re.compile(rf"^\.{re.escape(path.name)}\.(tmp|old)-(\d+)$")
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(path.parent.iterdir())
     except OSError:

@@ -8,8 +8,9 @@ these symbols, or parsed with :func:`parse_expression`, to compare equal.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import sympy
 from sympy.simplify.fu import TR8
@@ -41,9 +42,7 @@ __all__ = [
 t = sympy.Symbol("t", real=True)
 epsilon = sympy.Symbol("epsilon", positive=True)
 Omega = sympy.Symbol("Omega", positive=True)
-m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols(
-    "m k c c_plus c_minus k_plus k_minus R", positive=True
-)
+m, k, c, c_plus, c_minus, k_plus, k_minus, R = sympy.symbols("m k c c_plus c_minus k_plus k_minus R", positive=True)
 
 #: the parameter symbols of the paper's models, by name
 PARAMETER_SYMBOLS: Mapping[str, sympy.Symbol] = MappingProxyType(
@@ -78,7 +77,7 @@ def parameter_symbol(name: str) -> sympy.Symbol:
     return PARAMETER_SYMBOLS.get(name) or sympy.Symbol(name, positive=True)
 
 
-def parse_expression(text: str, system: "SymbolicSystem | None" = None) -> sympy.Expr:
+def parse_expression(text: str, system: SymbolicSystem | None = None) -> sympy.Expr:
     """Parse a printed expression back into the symbols of this module.
 
     ``t``, ``epsilon``, ``Omega``, the names of :data:`PARAMETER_SYMBOLS` and state names
