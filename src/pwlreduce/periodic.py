@@ -220,53 +220,37 @@ class PeriodMap:
         log_from = (n_periods - log_events) * T if log_events else np.inf
         max_events = self.max_events_per_period * n_periods
         try:
-            run: ExactRun | FilippovRun
-            if rt.continuous:
-                run = run_exact(
-                    rt,
-                    0.0,
-                    t_end,
-                    z0,
-                    self.method,
-                    max_events,
-                    bool(jacobian),
-                    False,
-                    "PeriodMap.run",
-                    marks=marks,
-                    extrema_from=ext,
-                    log_from=log_from,
-                )
+            # one engine run; a model with jump surfaces goes through the Filippov layer on it
+            driver = run_exact if rt.continuous else run_filippov
+            run: ExactRun | FilippovRun = driver(
+                rt,
+                0.0,
+                t_end,
+                z0,
+                self.method,
+                max_events,
+                bool(jacobian),
+                False,
+                "PeriodMap.run",
+                marks=marks,
+                extrema_from=ext,
+                log_from=log_from,
+            )
+            counts, n_ev = run.counts, len(run.events) if isinstance(run, FilippovRun) else run.n_events
+            assert counts is not None  # both drivers count the logged crossings per surface and side
+            if isinstance(run, ExactRun):
                 if run.status == 1:
                     raise ParameterError(f"PeriodMap.run: {run.message}")
                 sliding = False
                 raw_t, raw_s, raw_d = run.raw_events[0], run.raw_events[2], run.raw_events[4]
                 kinds = run.raw_events[3]
-                counts, n_ev = run.counts, run.n_events
             else:
-                run = run_filippov(
-                    rt,
-                    0.0,
-                    t_end,
-                    z0,
-                    self.method,
-                    max_events,
-                    bool(jacobian),
-                    False,
-                    "PeriodMap.run",
-                    marks=marks,
-                    extrema_from=ext,
-                    log_from=log_from,
-                )
                 sliding = bool(run.intervals)
                 cross = [e for e in run.events if e.kind == "crossing" and e.t >= log_from and e.region_before >= 0]
                 raw_t = np.array([e.t for e in cross])
                 raw_s = np.array([e.surface for e in cross], dtype=np.int64)
                 raw_d = np.array([_side_entered(rt, e) for e in cross], dtype=np.int64)
                 kinds = np.zeros(len(cross), np.int64)
-                counts = np.zeros((rt.n_surfaces, 2), np.int64)
-                for j, d in zip(raw_s, raw_d):
-                    counts[j, int(d > 0)] += 1
-                n_ev = len(run.events)
         except TooManyEventsError:
             raise TooManyEventsError(
                 f"more than {self.max_events_per_period} switching events per period on average "
