@@ -1,7 +1,7 @@
 """The scipy reference driver: ``solve_ivp`` with events, region by region (the independent cross-check).
 
 One driver behind ``simulate(method="scipy")``, the scipy Filippov reference (``simulate`` of a
-model with jump surfaces with a :class:`~.strategies.Scipy` method) and ``sweep(engine=ScipySweep(…))``;
+model with jump surfaces with a :class:`~.strategies.Scipy` method) and ``sweep(method=ScipySweep(…))``;
 the callers choose the solver and tolerances (:class:`~.strategies.Scipy`).
 
 * **Region phases** integrate the affine field ż = M_r z + N_r φ(t) of the active region r, so the
