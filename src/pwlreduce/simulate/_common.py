@@ -112,7 +112,7 @@ def pattern_of(sigma: np.ndarray) -> int:
 
 def _departure_sign(rt: PWAModel, r: int, j: int, Z0: np.ndarray) -> int:
     """Sign of the first non-vanishing time derivative of s_j at Z0 = (z, φ) under region r."""
-    G = rt.augmented(r)
+    G = compiled(rt, ("augmented", int(r)), lambda: rt.augmented(int(r)))
     v = np.concatenate([rt.S_z[j], rt.S_phi[j]])
     for _ in range(G.shape[0]):
         v = v @ G

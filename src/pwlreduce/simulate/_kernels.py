@@ -172,7 +172,8 @@ def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
         CLS_CLEAR, CLS_MONOTONE, CLS_UNRESOLVED or CLS_ACROSS (already beyond the band at τ).
     """
     sc = _unit(s0, s1, s2, nu, K2, K3)
-    s0, s1, s2, nu, nu1, K2, K3 = s0 / sc, s1 / sc, s2 / sc, nu / sc, nu1 / sc, K2 / sc, K3 / sc
+    if sc < 1e-100 or sc > 1e100:  # far from 1: normalise (squares below would under/overflow)
+        s0, s1, s2, nu, nu1, K2, K3 = s0 / sc, s1 / sc, s2 / sc, nu / sc, nu1 / sc, K2 / sc, K3 / sc
     a0 = sg * s0 + nu
     if a0 < 0.0:
         return CLS_ACROSS
@@ -205,7 +206,8 @@ def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
 def _clear_step(sg, s0, s1, nu, K2):
     """Largest H with a0 + a1 H − K2 H²/2 > 0 (the order-2 certificate), a0 = σ s0 + ν."""
     sc = _unit(s0, s1, 0.0, nu, K2, 0.0)
-    s0, s1, nu, K2 = s0 / sc, s1 / sc, nu / sc, K2 / sc
+    if sc < 1e-100 or sc > 1e100:
+        s0, s1, nu, K2 = s0 / sc, s1 / sc, nu / sc, K2 / sc
     a0 = sg * s0 + nu
     a1 = sg * s1
     if a0 <= 0.0:
