@@ -1,35 +1,10 @@
 """System-file messages: the scaled-form hint for forcing amplitudes, the block entry of a continuity error."""
 
 import pytest
+from test_systemfile import BASE  # the small valid system of the reader's tests
 
 from pwlreduce.errors import ContinuityError, SystemFileError
 from pwlreduce.systemfile import read_system_text
-
-BASE = """
-name = "small"
-eps = 0.05
-
-[parameters]
-k = 2.0
-c_plus = 0.5
-c_minus = 1.5
-
-[blocks]
-A = [[0, 1], ["-k", "-c_plus"]]
-B = [[0], [1]]
-C_plus = [["c_plus", 0]]
-C_minus = [["c_minus", 0]]
-D = [[-1]]
-
-[switching]
-normal = [1, 0, 0]
-
-[[forcing]]
-state = "y1"
-kind = "cos"
-harmonic = 1
-amplitude = "Omega"
-"""
 
 
 def test_amplitude_over_epsilon_gets_the_scaled_form_hint():
