@@ -29,6 +29,7 @@ __all__ = [
     "positive_float",
     "number_in",
     "finite_float",
+    "parameter_values",
     "integer",
     "choice",
     "step_range",
@@ -109,6 +110,44 @@ def number_in(
     if not ok:
         raise ParameterError(f"{_who(owner, name)} must be in {'[' if incl_lo else '('}{lo:g}, {hi:g}), got {value!r}")
     return x
+
+
+def parameter_values(
+    model: str, defaults: dict[str, float], values=None, positive: dict[str, str] | None = None
+) -> dict[str, float]:
+    """A model's parameter defaults overridden by ``values`` (keyed by name or sympy Symbol).
+
+    ``positive`` names the parameters that must be > 0, with what they are (``{"m": "mass"}``).
+
+    Raises
+    ------
+    ParameterError
+        For a name that is not a parameter of the model (the message lists the valid ones), a value
+        that is not a finite number, or a non-positive value of a ``positive`` parameter.
+    """
+    out = dict(defaults)
+    for key, value in dict(values or {}).items():
+        name = str(getattr(key, "name", key))
+        if name not in out:
+            hint = ""
+            if name in ("eps", "epsilon"):
+                hint = " (ε is not a model parameter: pass it as argument 'eps')"
+            elif name in ("Omega", "omega"):
+                hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
+            valid = ", ".join(defaults) or "(none)"
+            raise ParameterError(f"unknown parameter '{name}' for model '{model}'{hint}; valid parameters: {valid}")
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number):
+            raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
+        if positive and name in positive and not number > 0:
+            raise ParameterError(
+                f"parameter '{name}' of model '{model}' is a {positive[name]}: it must be > 0, got {value!r}"
+            )
+        out[name] = number
+    return out
 
 
 def finite_float(owner: str | None, name: str | None, value) -> float:

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from ._util import parameter_values
 from .chain import CHAIN_EPS, chain, chain_from_values, chain_symbolic
 from .errors import ParameterError
 from .forcing import Forcing
@@ -120,31 +121,9 @@ _STIFFNESS_DEFAULTS = {"R": 1.0, "c": 0.1, "k": 1.0, "k_minus": 2.0, "k_plus": 1
 
 
 def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any] | None) -> dict[str, float]:
-    """Defaults overridden by ``values``, checked like :meth:`SymbolicSystem.parameter_values`."""
-    out = dict(defaults)
-    for key, value in dict(values or {}).items():
-        name = str(getattr(key, "name", key))
-        if name not in out:
-            hint = ""
-            if name in ("eps", "epsilon"):
-                hint = " (ε is not a model parameter: pass it as argument 'eps')"
-            elif name in ("Omega", "omega"):
-                hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
-            raise ParameterError(
-                f"unknown parameter '{name}' for model '{model}'{hint}; valid parameters: {', '.join(out)}"
-            )
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = float("nan")
-        if not np.isfinite(number):
-            raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
-        if name in _POSITIVE and not number > 0:
-            raise ParameterError(
-                f"parameter '{name}' of model '{model}' is a {_POSITIVE[name]}: it must be > 0, got {value!r}"
-            )
-        out[name] = number
-    return out
+    """Defaults overridden by ``values``, checked like :meth:`SymbolicSystem.parameter_values`
+    (the same :func:`pwlreduce._util.parameter_values`), and the paper's masses positive."""
+    return parameter_values(model, dict(defaults), values, _POSITIVE)
 
 
 #: parameters of the paper's models that must be positive for the model to mean anything

@@ -18,6 +18,7 @@ import numpy as np
 import sympy
 from sympy.simplify.fu import TR8
 
+from .._util import parameter_values
 from ..errors import ContinuityError, DimensionError, ParameterError
 from ..forcing import Forcing, basis_size
 from ..polynomial import EpsPoly
@@ -271,29 +272,7 @@ class SymbolicSystem:
             For a name that is not a parameter of the system (the message lists the valid ones),
             or a value that is not a finite number.
         """
-        out = {s.name: v for s, v in self.params.items()}
-        for key, value in dict(values or {}).items():
-            name = key.name if isinstance(key, sympy.Symbol) else str(key)
-            if name not in out:
-                hint = ""
-                if name in ("eps", "epsilon"):
-                    hint = " (ε is not a model parameter: pass it as argument 'eps')"
-                elif name in ("Omega", "omega"):
-                    hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
-                valid = ", ".join(self.parameter_names) or "(none)"
-                raise ParameterError(
-                    f"unknown parameter '{name}' for model '{self.name}'{hint}; valid parameters: {valid}"
-                )
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                number = float("nan")
-            if not np.isfinite(number):
-                raise ParameterError(
-                    f"parameter '{name}' of model '{self.name}' must be a finite number, got {value!r}"
-                )
-            out[name] = number
-        return out
+        return parameter_values(self.name, {s.name: v for s, v in self.params.items()}, values)
 
     # -- affine structure and the numeric template (cached) -----------------------------------
     @cached_property
