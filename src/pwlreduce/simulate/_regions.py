@@ -44,9 +44,13 @@ LAZY_REGIONS = 256
 #: stacks of eigen-decompositions kept, keyed by the region matrices (Ω-independent: shared by every Ω of a model)
 MAX_EIG_ENTRIES = 64
 
+#: families of runtime forms kept (see _family)
+MAX_FAMILIES = 64
+
 _T = TypeVar("_T")
 _STORE: weakref.WeakKeyDictionary[PWAModel, OrderedDict] = weakref.WeakKeyDictionary()
 _EIG: OrderedDict = OrderedDict()
+_FAMILY: OrderedDict = OrderedDict()
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -194,6 +198,109 @@ def _ladder(G: np.ndarray):
     return LAD, hf, mu
 
 
+@dataclass(eq=False)
+class _Family:
+    """The Ω-independent region and watch data of the runtime forms that share their region
+    matrices, surfaces and outputs (the same objects: ``FullModel.runtime`` replaces only Ω and N).
+
+    ``modal`` holds the :class:`RegionData` fields that do not depend on Ω when every region is
+    modal; they are shared by the data of every such Ω (nothing writes them: only a ladder or a
+    pending region is written after its preparation), so a new Ω redoes only the Ω-dependent parts
+    (:func:`._kernels.modal_prepare`: P, C, Gs, Pn, the separations; the watch rows that involve
+    N, Ω and P).
+    """
+
+    src: tuple  # (M, S_z, S_phi, L, K, jumps, selector, n_harmonics): the objects it was made of
+    eig: tuple  # (λ, V) read-only, as _eig_stack gives them (modal_prepare's argument types)
+    cond_worst: float  # max cond(V) over the regions (inf if one is not finite)
+    lam_max: float | None  # max |λ| (None without regions or states)
+    modal: dict  # the Ω-independent RegionData fields of an all-modal model
+    watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn), built on first use
+    no_watch: WatchData | None = None  # the empty watches (no_watches)
+
+
+def _family(rt: PWAModel) -> _Family:
+    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family)."""
+    src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.n_harmonics)
+    key = id(rt.M)
+    got = _FAMILY.get(key)
+    if got is not None:
+        for x, y in zip(got.src, src):
+            if x is not y:
+                break
+        else:
+            _FAMILY.move_to_end(key)
+            return got
+    R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
+    na = n + nb
+    lam, V, cond, Vinv = _eig_stack(rt.M)
+    S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
+    modal = dict(
+        lam=np.array(lam),  # writable copies (propagate's argument types)
+        V=np.array(V),
+        Vinv=np.array(Vinv),
+        LAD=np.zeros((R, 1, na, na)),
+        hf=np.ones(R),
+        SGp=np.zeros((R, m, 4, na)),
+        SGn=np.zeros((R, m, 4)),
+        mu=np.zeros(R),
+        AUG=np.zeros((R, na, na)),
+        M=np.ascontiguousarray(rt.M),
+        S_z=S_z,
+        S_phi=S_phi,
+        Szn=np.linalg.norm(S_z, axis=1),
+        Sphin=np.linalg.norm(S_phi, axis=1),
+        Stn=np.linalg.norm(np.hstack([S_z, S_phi]), axis=1),
+        ros=rt.selector.program(),
+        jumps=np.asarray(rt.jumps, dtype=np.bool_),
+        nh=int(rt.n_harmonics),
+        cond=cond,
+    )
+    got = _Family(
+        src=src,
+        eig=(lam, V),
+        cond_worst=float(np.max(cond)) if R and np.all(np.isfinite(cond)) else (0.0 if not R else np.inf),
+        lam_max=float(np.max(np.abs(lam))) if R and n else None,
+        modal=modal,
+    )
+    _FAMILY[key] = got
+    if len(_FAMILY) > MAX_FAMILIES:
+        _FAMILY.popitem(last=False)
+    return got
+
+
+def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | None:
+    """The data of a model whose regions are all modal at this Ω, on the family's shared arrays;
+    None when some region needs the ladder (the caller builds the data in full)."""
+    R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
+    sh = fam.modal
+    omega = float(rt.omega)
+    P, seps, Pn = np.zeros((R, n, nb)), np.full(R, np.inf), np.zeros(R)
+    C, Gs = np.zeros((R, m, n), complex), np.zeros((R, m, nb))
+    N = np.ascontiguousarray(rt.N)
+    K.modal_prepare(sh["M"], N, *fam.eig, sh["S_z"], sh["S_phi"], omega, sh["nh"], P, seps, C, Gs, Pn)
+    # the reasons of _fallback_reason, for every region at once
+    if R and not (float(np.min(seps)) >= opts[1] and np.isfinite(P).all()):
+        return None
+    rate = max(sh["nh"] * omega, fam.lam_max if fam.lam_max is not None else 0.0)
+    data = object.__new__(RegionData)  # a frozen dataclass: its fields set at once
+    data.__dict__.update(
+        sh,
+        mode=np.zeros(R, np.int64),
+        P=P,
+        C=C,
+        Gs=Gs,
+        Pn=Pn,
+        N=N,
+        omega=omega,
+        tscale=1.0 / rate if rate > 0 else 1.0,
+        reasons=[""] * R,
+        sep=seps,
+        options=opts,
+    )
+    return data
+
+
 def region_data(rt: PWAModel, cond_max: float = 1e7, sep_min: float = 1e-6, fallback: str = "auto") -> RegionData:
     """The cached :class:`RegionData` of a runtime model for the given fallback options.
 
@@ -242,26 +349,19 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     na = n + nb
     omega = float(rt.omega)
     opts = (cond_max, sep_min, fallback)
-    lam_all, V_all, conds, Vinv_all = _eig_stack(rt.M)
-    S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
+    fam = _family(rt)
     lazy = R > LAZY_REGIONS
+    if not lazy and fallback != "always" and fam.cond_worst <= cond_max:
+        got = _modal_region_data(rt, fam, opts)
+        if got is not None:
+            return got
+    sh = fam.modal
+    conds = sh["cond"]
     P, seps, Pn = np.zeros((R, n, nb)), np.full(R, np.inf), np.zeros(R)
     C, Gs = np.zeros((R, m, n), complex), np.zeros((R, m, nb))
     if not lazy:
         K.modal_prepare(
-            np.ascontiguousarray(rt.M),
-            np.ascontiguousarray(rt.N),
-            np.ascontiguousarray(lam_all),
-            np.ascontiguousarray(V_all),
-            S_z,
-            S_phi,
-            omega,
-            nh,
-            P,
-            seps,
-            C,
-            Gs,
-            Pn,
+            sh["M"], np.ascontiguousarray(rt.N), *fam.eig, sh["S_z"], sh["S_phi"], omega, nh, P, seps, C, Gs, Pn
         )
         reasons = [_fallback_reason(rt, r, conds[r], seps[r], P[r], opts) for r in range(R)]
         mode = np.array([K.MODE_LADDER if why else K.MODE_MODAL for why in reasons], np.int64)
@@ -269,12 +369,11 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         reasons = [""] * R
         mode = np.full(R, K.MODE_PENDING, np.int64)
     n_lad = int(np.sum(mode == K.MODE_LADDER))
-    St = np.hstack([S_z, S_phi])
     data = RegionData(
         mode=mode,
-        lam=np.array(lam_all),
-        V=np.array(V_all),
-        Vinv=np.array(Vinv_all),
+        lam=np.array(sh["lam"]),
+        V=np.array(sh["V"]),
+        Vinv=np.array(sh["Vinv"]),
         P=P,
         C=C,
         Gs=Gs,
@@ -285,15 +384,15 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         SGn=np.zeros((R, m, 4)),
         mu=np.zeros(R),
         AUG=np.zeros((R, na, na)),
-        M=np.ascontiguousarray(rt.M),
+        M=sh["M"],
         N=np.ascontiguousarray(rt.N),
-        S_z=S_z,
-        S_phi=S_phi,
-        Szn=np.linalg.norm(S_z, axis=1),
-        Sphin=np.linalg.norm(S_phi, axis=1),
-        Stn=np.linalg.norm(St, axis=1),
-        ros=rt.selector.program(),
-        jumps=np.asarray(rt.jumps, dtype=np.bool_),
+        S_z=sh["S_z"],
+        S_phi=sh["S_phi"],
+        Szn=sh["Szn"],
+        Sphin=sh["Sphin"],
+        Stn=sh["Stn"],
+        ros=sh["ros"],
+        jumps=sh["jumps"],
         omega=omega,
         nh=int(nh),
         tscale=1.0,
@@ -304,7 +403,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     )
     for r in np.flatnonzero(mode == K.MODE_LADDER).tolist():
         _make_ladder(data, rt, r)
-    rates = [nh * omega] + ([float(np.max(np.abs(lam_all)))] if R and n else [])
+    rates = [nh * omega] + ([fam.lam_max] if fam.lam_max is not None else [])
     rates += [1.0 / data.hf[r] for r in np.flatnonzero(mode == K.MODE_LADDER).tolist()]
     rate = max(rates)
     object.__setattr__(data, "tscale", 1.0 / rate if rate > 0 else 1.0)
@@ -380,7 +479,10 @@ def no_watches(rt: PWAModel) -> WatchData:
             np.ones(R, bool),
         )
 
-    return compiled(rt, ("no-watches",), build)
+    fam = _family(rt)  # the same empty arrays for every Ω of a family
+    if fam.no_watch is None:
+        fam.no_watch = build()
+    return fam.no_watch
 
 
 def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
@@ -392,6 +494,9 @@ def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
 def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
     R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
     q, na = len(rt.output_names), n + nb
+    fam = _family(rt)
+    if q and data.lam is fam.modal["lam"]:  # every region modal, the family's data shared
+        return _modal_watches(rt, data, fam)
     z = np.zeros
     w = WatchData(
         z((R, q, n), complex),
@@ -408,6 +513,39 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
     )
     sync_watches(rt, data, w)
     return w
+
+
+def _modal_watches(rt: PWAModel, data: RegionData, fam: _Family) -> WatchData:
+    """The watches of a model whose regions are all modal: the Ω-independent rows from the family,
+    the rows that involve N, Ω and P computed here (the same expressions as :func:`sync_watches`)."""
+    L, Kr = rt.L, rt.K
+    if fam.watch is None:
+        R, q, na = rt.n_regions, L.shape[1], rt.n_states + rt.n_basis
+        W = L @ rt.M
+        fam.watch = (
+            W,
+            W.astype(complex) @ fam.modal["V"],
+            L.astype(complex) @ fam.modal["V"],
+            np.linalg.norm(W, axis=2),
+            np.concatenate([L, Kr], axis=2),
+            np.zeros((R, q, 4, na)),
+            np.zeros((R, q, 4)),
+        )
+    W, WC, OC, Wzn, OP, WSGp, WSGn = fam.watch
+    Wphi = L @ rt.N + Kr @ rt.Lambda
+    return WatchData(
+        WC,
+        Wphi + W @ data.P,
+        OC,
+        Kr + L @ data.P,
+        Wzn,
+        np.linalg.norm(Wphi, axis=2),
+        WSGp,
+        WSGn,
+        np.linalg.norm(np.concatenate([W, Wphi], axis=2), axis=2),
+        OP,
+        np.ones(rt.n_regions, bool),
+    )
 
 
 def sync_watches(rt: PWAModel, data: RegionData, w: WatchData) -> None:
