@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import PwlReduceError
 from ..forcing import Forcing, basis, derivative_matrix
 from ..reduce import FullModel
+from ..simulate._regions import modal_sylvester
 
 
 def full_model_family(model):
@@ -107,7 +108,9 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
     omega, nh, t_end = rt.omega, rt.n_harmonics, run.t_end
     Lam = derivative_matrix(nh)
     PL = d.P @ Lam  # (R, n, nb)
-    Pd = _sylvester_modal(d, PL - dN, omega, nh)
+    Pd = modal_sylvester(rt, d, PL - dN)
+    if Pd is None:
+        return None
     bounds = np.empty(times.size + 2)
     bounds[0], bounds[1:-1], bounds[-1] = 0.0, times, t_end
     ph = basis(bounds, omega, nh)  # (n_seg + 1, nb)
@@ -123,21 +126,3 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
     r = int(regions[-1])
     zdot = d.M[r] @ run.z_end + d.N[r] @ ph[-1]
     return v - (t_end / omega) * zdot
-
-
-def _sylvester_modal(d, Y, omega: float, nh: int) -> np.ndarray:
-    """X with M_r X − X ΩΛ = Y_r for every region, in the modal form M_r = V diag(λ) V⁻¹ of the
-    region data: per harmonic h the pair (cos, sin) decouples, (λ ± i hΩ)(X̃_c ± i X̃_s) = W_c ± i W_s
-    with X̃ = V⁻¹X, W = V⁻¹Y."""
-    W = d.Vinv @ Y  # (R, n, nb) complex
-    lam = d.lam[:, :, None]
-    X = np.empty_like(W)
-    X[:, :, :1] = W[:, :, :1] / lam
-    if nh:
-        iw = 1j * omega * np.arange(1, nh + 1)
-        c, s = W[:, :, 1::2], W[:, :, 2::2]
-        a = (c + 1j * s) / (lam + iw)
-        b = (c - 1j * s) / (lam - iw)
-        X[:, :, 1::2] = 0.5 * (a + b)
-        X[:, :, 2::2] = -0.5j * (a - b)
-    return (d.V @ X).real

@@ -410,6 +410,24 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     return data
 
 
+def modal_sylvester(rt: PWAModel, d: RegionData, Y: np.ndarray) -> np.ndarray | None:
+    """X with M_r X − X ΩΛ = Y_r for every region, shape (R, n, nb), by the kernel's particular
+    solution (:func:`._kernels.modal_prepare` with N = −Y); None when a harmonic of Y is closer
+    to the spectrum than the region data's ``sep_min`` allows."""
+    fam = _family(rt)
+    R, n, m, nb = Y.shape[0], Y.shape[1], d.S_z.shape[0], Y.shape[2]
+    mY = np.ascontiguousarray(-Y, dtype=float)
+    mY.setflags(write=False)  # the argument types of the region data's call
+    X, sep, Xn = np.zeros((R, n, nb)), np.empty(R), np.empty(R)
+    K.modal_prepare(
+        fam.modal["M"], mY, *fam.eig, fam.modal["S_z"], fam.modal["S_phi"], d.omega, d.nh,
+        X, sep, np.empty((R, m, n), complex), np.empty((R, m, nb)), Xn,
+    )  # fmt: skip
+    if R and not float(np.min(sep)) >= d.options[1]:
+        return None
+    return X
+
+
 def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
     """Fill the modal (or ladder) data of one pending region of a lazily prepared model."""
     if d.mode[r] != K.MODE_PENDING:
