@@ -169,6 +169,7 @@ class PeriodMap:
         self.rt = rt
         self.method = method
         self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
+        self._continuous = rt.continuous
 
     @classmethod
     def of(cls, rt: PWAModel, method: Exact | None = None) -> PeriodMap:
@@ -213,7 +214,7 @@ class PeriodMap:
         n = self.n_states
         if z0.shape != (n,):
             raise InitialStateError(f"PeriodMap.run: argument 'z0' must have shape ({n},), got {z0.shape}")
-        if not np.all(np.isfinite(z0)):
+        if not np.isfinite(z0).all():
             raise InitialStateError("PeriodMap.run: argument 'z0' has NaN or infinite entries")
         n_periods = int(n_periods)
         if n_periods < 1:
@@ -228,7 +229,7 @@ class PeriodMap:
         max_events = self.max_events_per_period * n_periods
         try:
             # one engine run; a model with jump surfaces goes through the Filippov layer on it
-            driver = run_exact if rt.continuous else run_filippov
+            driver = run_exact if self._continuous else run_filippov
             run: ExactRun | FilippovRun = driver(
                 rt,
                 0.0,
@@ -263,7 +264,7 @@ class PeriodMap:
                 f"more than {self.max_events_per_period} switching events per period on average "
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
-        keep = kinds == 0
+        keep = None if not kinds.any() else kinds == 0  # (None: every logged event is a crossing)
         z_periods: np.ndarray | None = None
         maxima: np.ndarray | None = None
         minima: np.ndarray | None = None
@@ -279,9 +280,9 @@ class PeriodMap:
             maxima=maxima,
             minima=minima,
             z_periods=z_periods,
-            event_times=np.asarray(raw_t)[keep],
-            event_surfaces=np.asarray(raw_s, dtype=np.int64)[keep],
-            event_up=(np.asarray(raw_d)[keep] > 0).astype(np.int64),
+            event_times=np.asarray(raw_t) if keep is None else np.asarray(raw_t)[keep],
+            event_surfaces=np.asarray(raw_s, dtype=np.int64) if keep is None else np.asarray(raw_s, dtype=np.int64)[keep],
+            event_up=((np.asarray(raw_d) if keep is None else np.asarray(raw_d)[keep]) > 0).astype(np.int64),
             crossings=counts,
             n_events=int(n_ev),
             sliding=sliding,

@@ -89,6 +89,7 @@ class _Point:
     is_step: bool = True
     special: str | None = None
     Fw: np.ndarray | None = None  # ∂F/∂Ω there (when the tangent was computed)
+    tested: tuple | None = None  # (half_ref, tangent, orbit, the tests): _Continuer.tests' cache
 
 
 class _Continuer:
@@ -225,7 +226,16 @@ class _Continuer:
 
     # -- tests -------------------------------------------------------------------------------
     def tests(self, p: _Point):
-        """Test functions: continuous values (fold, pd, bp, half) or discrete signatures (ns, grazing)."""
+        """Test functions: continuous values (fold, pd, bp, half) or discrete signatures (ns, grazing);
+        kept on the point while its orbit, its tangent and the branch's half reference stay the same."""
+        got = p.tested
+        if got is not None and got[0] is self.half_ref and got[1] is p.tangent and got[2] is p.orbit:
+            return got[3]
+        out = self._tests(p)
+        p.tested = (self.half_ref, p.tangent, p.orbit, out)
+        return out
+
+    def _tests(self, p: _Point):
         mu = p.orbit.multipliers
         n = mu.size
         Phi = p.orbit.monodromy

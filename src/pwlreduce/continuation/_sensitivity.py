@@ -96,33 +96,42 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
     if d.mode.any():
         return None
     t_ev, _, _, _, _, rb, ra = run.raw_events
-    cross = (ra != rb) & (ra >= 0) & (rb >= 0)
-    if cross.any():
-        times = t_ev[cross]
-        regions = np.empty(times.size + 1, np.int64)
-        regions[0] = rb[cross][0]
+    cross = np.flatnonzero((ra != rb) & (ra >= 0) & (rb >= 0))
+    omega, nh, t_end = d.omega, d.nh, run.t_end
+    n_seg = cross.size + 1
+    bounds = np.empty(n_seg + 1)
+    bounds[0], bounds[-1] = 0.0, t_end
+    regions = np.empty(n_seg, np.int64)
+    if cross.size:
+        bounds[1:-1] = t_ev[cross]
+        regions[0] = rb[cross[0]]
         regions[1:] = ra[cross]
     else:
-        times = t_ev[:0]
-        regions = np.array([rt.region(run.z_end, run.t_end)])
-    omega, nh, t_end = rt.omega, rt.n_harmonics, run.t_end
-    Lam = derivative_matrix(nh)
-    PL = d.P @ Lam  # (R, n, nb)
+        regions[0] = rt.region(run.z_end, run.t_end)
+    PL = d.P @ _lambda(nh)  # (R, n, nb)
     Pd = modal_sylvester(rt, d, PL - dN)
     if Pd is None:
         return None
-    bounds = np.empty(times.size + 2)
-    bounds[0], bounds[1:-1], bounds[-1] = 0.0, times, t_end
     ph = basis(bounds, omega, nh)  # (n_seg + 1, nb)
-    dt = np.diff(bounds)
-    E = ((d.V[regions] * np.exp(d.lam[regions] * dt[:, None])[:, None, :]) @ d.Vinv[regions]).real
-    # q_r(t) = (P'_r + t P_r Λ) φ(t) at both ends of every segment
+    # segment i in region r_i: v ← e^{M_r Δt}(v − q_r(t_i)) + q_r(t_{i+1}), q_r(t) = (P'_r + t P_r Λ) φ(t)
+    E = ((d.V[regions] * np.exp(d.lam[regions] * np.diff(bounds)[:, None])[:, None, :]) @ d.Vinv[regions]).real
     Pr, PLr = Pd[regions], PL[regions]
-    qa = ((Pr + bounds[:-1, None, None] * PLr) @ ph[:-1, :, None])[:, :, 0]
-    qb = ((Pr + bounds[1:, None, None] * PLr) @ ph[1:, :, None])[:, :, 0]
+    qa = np.einsum("sij,sj->si", Pr + bounds[:-1, None, None] * PLr, ph[:-1])
+    qb = np.einsum("sij,sj->si", Pr + bounds[1:, None, None] * PLr, ph[1:])
     v = qb[0] - E[0] @ qa[0]
-    for i in range(1, regions.size):
+    for i in range(1, n_seg):
         v = E[i] @ (v - qa[i]) + qb[i]
     r = int(regions[-1])
     zdot = d.M[r] @ run.z_end + d.N[r] @ ph[-1]
     return v - (t_end / omega) * zdot
+
+
+_LAMBDA: dict = {}
+
+
+def _lambda(nh: int) -> np.ndarray:
+    """Λ of K = ``nh`` harmonics (cached)."""
+    got = _LAMBDA.get(nh)
+    if got is None:
+        got = _LAMBDA[nh] = derivative_matrix(nh)
+    return got

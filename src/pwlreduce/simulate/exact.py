@@ -42,6 +42,7 @@ from .strategies import Exact
 __all__ = ["flow", "saltation_matrix", "run_exact", "ExactRun", "Propagation"]
 
 _DEFAULT = Exact()
+_NO_MARKS = np.zeros(0)
 
 
 @dataclass
@@ -209,13 +210,16 @@ class Propagation:
         self.want_jac = bool(want_jac)
         self.Phi = np.eye(n) if Phi is None else Phi
         self.record = bool(record)
-        self.marks = np.ascontiguousarray(np.zeros(0) if marks is None else marks, dtype=float)
-        self.mark_z = np.full((self.marks.size, n), np.nan)
+        if marks is None:  # (the kernel only reads the marks; empty arrays stay empty)
+            self.marks, self.mark_z, first = _NO_MARKS, np.empty((0, n)), 0
+        else:
+            self.marks = np.ascontiguousarray(marks, dtype=float)
+            self.mark_z = np.full((self.marks.size, n), np.nan)
+            first = int(np.searchsorted(self.marks, self.t, side="left")) if self.marks.size else 0
         q = self.watch.WC.shape[1]
         self.maxima = np.full(q, -np.inf)
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
-        first = int(np.searchsorted(self.marks, self.t, side="left")) if self.marks.size else 0
         self.ctr = np.array([0, first, 0], np.int64)
         self.extrema_from = float(extrema_from)
         self.log_from = float(log_from)
