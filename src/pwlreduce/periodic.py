@@ -264,7 +264,10 @@ class PeriodMap:
                 f"more than {self.max_events_per_period} switching events per period on average "
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
-        keep = None if not kinds.any() else kinds == 0  # (None: every logged event is a crossing)
+        raw_t, raw_s, raw_d = np.asarray(raw_t), np.asarray(raw_s, dtype=np.int64), np.asarray(raw_d)
+        if kinds.any():  # only the crossings
+            keep = kinds == 0
+            raw_t, raw_s, raw_d = raw_t[keep], raw_s[keep], raw_d[keep]
         z_periods: np.ndarray | None = None
         maxima: np.ndarray | None = None
         minima: np.ndarray | None = None
@@ -280,9 +283,9 @@ class PeriodMap:
             maxima=maxima,
             minima=minima,
             z_periods=z_periods,
-            event_times=np.asarray(raw_t) if keep is None else np.asarray(raw_t)[keep],
-            event_surfaces=np.asarray(raw_s, dtype=np.int64) if keep is None else np.asarray(raw_s, dtype=np.int64)[keep],
-            event_up=((np.asarray(raw_d) if keep is None else np.asarray(raw_d)[keep]) > 0).astype(np.int64),
+            event_times=raw_t,
+            event_surfaces=raw_s,
+            event_up=(raw_d > 0).astype(np.int64),
             crossings=counts,
             n_events=int(n_ev),
             sliding=sliding,
@@ -392,14 +395,14 @@ class PeriodicOrbit:
 
     @property
     def spectral_radius(self) -> float:
-        return float(np.max(np.abs(self.multipliers)))
+        return float(np.abs(self.multipliers).max())
 
 
 def _least_period(zb: np.ndarray, k: int, tol: float = 1e-7) -> int:
     z0 = zb[0]
-    scale = max(1.0, float(np.max(np.abs(z0))))
+    scale = max(1.0, float(np.abs(z0).max()))
     for p in range(1, k + 1):
-        if k % p == 0 and np.max(np.abs(zb[p] - z0)) <= tol * scale:
+        if k % p == 0 and np.abs(zb[p] - z0).max() <= tol * scale:
             return p
     return k
 
@@ -418,14 +421,14 @@ def orbit_from(
     nan = np.full(len(rt.output_names), np.nan)
     mu = floquet_multipliers(res.Phi)
     if not np.isfinite(residual):
-        residual = float(np.max(np.abs(res.z_end - np.asarray(z0, float))))
+        residual = float(np.abs(res.z_end - np.asarray(z0, float)).max())
     return PeriodicOrbit(
         omega=rt.omega,
         n_periods=k,
         z0=np.array(z0, dtype=float),
         monodromy=res.Phi,
         multipliers=mu,
-        stable=bool(np.max(np.abs(mu)) < 1.0),
+        stable=bool(np.abs(mu).max() < 1.0),
         residual=residual,
         n_iter=n_iter,
         maxima=nan if res.maxima is None else res.maxima,
@@ -476,10 +479,10 @@ def newton_fixed_point_run(
     eye = np.eye(n)
     res = evaluate(z, False)
     F = res.z_end - z
-    fn = float(np.max(np.abs(F)))
+    fn = float(np.abs(F).max())
     f_prev = np.nan
     for it in range(1, max_iter + 1):
-        if fn <= tol * max(1.0, float(np.max(np.abs(z)))):
+        if fn <= tol * max(1.0, float(np.abs(z).max())):
             return z, fn, it - 1, True, res
         assert res.Phi is not None  # jacobian=True
         try:
@@ -489,16 +492,16 @@ def newton_fixed_point_run(
         lam = 1.0
         for _ in range(12):
             zt = z + lam * dz
-            final = lam == 1.0 and likely_converged(fn, f_prev, tol * max(1.0, float(np.max(np.abs(zt)))))
+            final = lam == 1.0 and likely_converged(fn, f_prev, tol * max(1.0, float(np.abs(zt).max())))
             rt_ = evaluate(zt, final)
             Ft = rt_.z_end - zt
-            ft = float(np.max(np.abs(Ft)))
-            if np.isfinite(ft) and (ft < fn or lam < 1e-3 or ft <= tol * max(1.0, float(np.max(np.abs(zt))))):
+            ft = float(np.abs(Ft).max())
+            if np.isfinite(ft) and (ft < fn or lam < 1e-3 or ft <= tol * max(1.0, float(np.abs(zt).max()))):
                 break
             lam *= 0.5
         f_prev = fn
         z, res, F, fn = zt, rt_, Ft, ft
-    return z, fn, max_iter, fn <= tol * max(1.0, float(np.max(np.abs(z)))), res
+    return z, fn, max_iter, fn <= tol * max(1.0, float(np.abs(z).max())), res
 
 
 def shoot(

@@ -174,10 +174,10 @@ class _Continuer:
             F, res = self.prob.run(z, om, k, record=final, extrema=extrema)
             Phi = res.Phi
             N = float(np.dot(wt[:n], z - u_base[:n]) + wt[n] * (om - u_base[n]) - ds)
-            fn = float(np.max(np.abs(F)))
+            fn = float(np.abs(F).max())
             if not np.isfinite(fn):
                 return None
-            if fn <= opt.tol * max(1.0, float(np.max(np.abs(z)))) and abs(N) <= 1e-9 * max(ds, 1e-12) + 1e-14:
+            if fn <= opt.tol * max(1.0, float(np.abs(z).max())) and abs(N) <= 1e-9 * max(ds, 1e-12) + 1e-14:
                 du = np.concatenate([z - z0, [om - om0]])
                 if not far_ok and math.sqrt(self.inner(du, du)) > 0.5 * max(ds, 1e-12) + 1e-12:
                     return None  # converged far from the predictor: possibly another branch
@@ -199,7 +199,7 @@ class _Continuer:
             om = om + float(du[n])
             if om <= 0:
                 return None
-            final = not extrema or likely_converged(fn, f_prev, opt.tol * max(1.0, float(np.max(np.abs(z)))))
+            final = not extrema or likely_converged(fn, f_prev, opt.tol * max(1.0, float(np.abs(z).max())))
             f_prev = fn
         return None
 
@@ -273,7 +273,7 @@ class _Continuer:
             # the period-2k orbit passes through a period-k one (a period doubling of the parent)
             assert a.orbit.z_periods is not None  # orbits are evaluated with their period marks
             za = a.z - a.orbit.z_periods[a.orbit.n_periods // 2]
-            if np.max(np.abs(za)) <= 0.25 * self.half_max:
+            if np.abs(za).max() <= 0.25 * self.half_max:
                 out.append("half")
         return out, ta
 
@@ -301,10 +301,21 @@ class _Continuer:
             if hi - lo <= opt.bisection_tol:
                 break
             mid = 0.5 * (lo + hi)
-            if continuous and np.isfinite(f_lo) and np.isfinite(f_hi) and f_hi != f_lo:
+            if (
+                continuous
+                and np.isfinite(f_lo)
+                and np.isfinite(f_hi)
+                and f_hi != f_lo
+                and (len(widths) < 3 or widths[-1] <= 0.5 * widths[-3])
+            ):
+                # Illinois (a bisection step whenever two steps did not halve the bracket); a root
+                # estimate close to an end is kept a quarter of the tolerance inside, so that the
+                # bracket closes at the tolerance instead of by halvings
                 mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
-                if not (lo + 0.01 * (hi - lo) < mid < hi - 0.01 * (hi - lo)):
+                margin = min(0.25 * opt.bisection_tol, 0.01 * (hi - lo))
+                if not lo < mid < hi:
                     mid = 0.5 * (lo + hi)
+                mid = min(max(mid, lo + margin), hi - margin)
             elif graze is not None and (len(widths) < 3 or widths[-1] <= 0.5 * widths[-3]):
                 # (a bisection step whenever two secant steps did not halve the bracket)
                 mid = graze.next(side, 0.5 * opt.bisection_tol, mid)
@@ -363,7 +374,7 @@ class _Continuer:
         self.half_max = 0.0
         if half_ref is not None:
             assert first.orbit.z_periods is not None  # orbits are evaluated with their period marks
-            self.half_max = float(np.max(np.abs(first.z - first.orbit.z_periods[k // 2])))
+            self.half_max = float(np.abs(first.z - first.orbit.z_periods[k // 2]).max())
         pts = [first]
         specials = []
         ds = opt.ds
@@ -477,7 +488,7 @@ class _Continuer:
                 ds = max(ds * 0.6, opt.ds_min)
             # stops
             if half_ref is not None:
-                self.half_max = max(self.half_max, float(np.max(np.abs(new.z - new.orbit.z_periods[k // 2]))))
+                self.half_max = max(self.half_max, float(np.abs(new.z - new.orbit.z_periods[k // 2]).max()))
                 ends = [p for p in inserted if p.special == "half"]
                 if ends:
                     # end the branch at the period-k orbit it meets (drop what lies beyond)
@@ -564,7 +575,7 @@ class _Continuer:
                 if c is None:
                     continue
                 z, _, res = c
-                if any(np.max(np.abs(p.z - z)) <= 1e-8 * max(1.0, np.max(np.abs(z))) and p.omega == g for p in out):
+                if any(np.abs(p.z - z).max() <= 1e-8 * max(1.0, np.abs(z).max()) and p.omega == g for p in out):
                     continue
                 p = self.make_point(z, float(g), k, a.tangent, a.s + sg * L, is_step=False, with_tangent=False, res=res)
                 out.append(p)
@@ -585,7 +596,7 @@ class _Continuer:
         t0 = self.unit(t0)
         u0 = np.concatenate([sp.z, [sp.omega]])
         k2 = 2 * k
-        scale = max(1.0, float(np.max(np.abs(sp.z))))
+        scale = max(1.0, float(np.abs(sp.z).max()))
         for attempt in range(5):
             ds = opt.pd_amplitude * scale * (4.0**attempt) * math.sqrt(opt.theta / n)
             up = u0 + ds * t0

@@ -134,6 +134,8 @@ class RegionData:
     cond: np.ndarray  # (R,) cond(V)
     sep: np.ndarray  # (R,) relative separation of the excited harmonics from the spectrum
     options: tuple  # (cond_max, sep_min, fallback)
+    #: the _Family whose arrays the data shares (every region modal), else None
+    family: object = None
 
     @property
     def lazy(self) -> bool:
@@ -217,6 +219,7 @@ class _Family:
     modal: dict  # the Ω-independent RegionData fields of an all-modal model
     watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn), built on first use
     no_watch: WatchData | None = None  # the empty watches (no_watches)
+    scratch: tuple | None = None  # discarded outputs of modal_prepare in modal_sylvester
 
 
 def _family(rt: PWAModel) -> _Family:
@@ -297,6 +300,7 @@ def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | 
         reasons=[""] * R,
         sep=seps,
         options=opts,
+        family=fam,
     )
     return data
 
@@ -414,15 +418,15 @@ def modal_sylvester(rt: PWAModel, d: RegionData, Y: np.ndarray) -> np.ndarray | 
     """X with M_r X − X ΩΛ = Y_r for every region, shape (R, n, nb), by the kernel's particular
     solution (:func:`._kernels.modal_prepare` with N = −Y); None when a harmonic of Y is closer
     to the spectrum than the region data's ``sep_min`` allows."""
-    fam = _family(rt)
+    fam = d.family if d.family is not None else _family(rt)
     R, n, m, nb = Y.shape[0], Y.shape[1], d.S_z.shape[0], Y.shape[2]
-    mY = np.ascontiguousarray(-Y, dtype=float)
+    mY = np.negative(Y, dtype=float)
     mY.setflags(write=False)  # the argument types of the region data's call
-    X, sep, Xn = np.zeros((R, n, nb)), np.empty(R), np.empty(R)
-    K.modal_prepare(
-        fam.modal["M"], mY, *fam.eig, fam.modal["S_z"], fam.modal["S_phi"], d.omega, d.nh,
-        X, sep, np.empty((R, m, n), complex), np.empty((R, m, nb)), Xn,
-    )  # fmt: skip
+    X, sep = np.zeros((R, n, nb)), np.empty(R)
+    if fam.scratch is None:  # outputs of modal_prepare that are not used here
+        fam.scratch = (np.empty((R, m, n), complex), np.empty((R, m, nb)), np.empty(R))
+    sh = fam.modal
+    K.modal_prepare(sh["M"], mY, *fam.eig, sh["S_z"], sh["S_phi"], d.omega, d.nh, X, sep, *fam.scratch)
     if R and not float(np.min(sep)) >= d.options[1]:
         return None
     return X
@@ -512,9 +516,8 @@ def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
 def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
     R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
     q, na = len(rt.output_names), n + nb
-    fam = _family(rt)
-    if q and data.lam is fam.modal["lam"]:  # every region modal, the family's data shared
-        return _modal_watches(rt, data, fam)
+    if q and data.family is not None:  # every region modal, the family's data shared
+        return _modal_watches(rt, data, data.family)
     z = np.zeros
     w = WatchData(
         z((R, q, n), complex),
