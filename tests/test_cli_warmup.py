@@ -28,7 +28,8 @@ def run(capsys, *argv):
 
 
 def test_entry_points_are_the_kernel_functions_python_calls():
-    assert set(ENTRY_POINTS) == set(_aot.ENTRY_POINTS) == {"propagate", "dense_modal", "modal_prepare"}
+    expected = {"propagate", "dense_modal", "modal_prepare", "omega_sensitivity"}
+    assert set(ENTRY_POINTS) == set(_aot.ENTRY_POINTS) == expected
     for name in ENTRY_POINTS:
         fn = getattr(K, name)
         if _jit.AOT is None:

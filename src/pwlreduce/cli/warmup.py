@@ -1,10 +1,11 @@
 """``pwlreduce warmup``: compile every kernel entry point once, ahead of the first real command.
 
-The compiled kernel (:mod:`pwlreduce.simulate._kernels`) is called from Python through three entry
-points, ``propagate`` (every exact computation), ``dense_modal`` (sampled output) and
-``modal_prepare`` (the per-Ω data of a model's regions).  Each is
-reached here through a tiny real computation — a flow, a period map with output watches, a
-Filippov run with sliding, a sampled simulation — so that numba compiles it into its on-disk cache
+The compiled kernel (:mod:`pwlreduce.simulate._kernels`) is called from Python through four entry
+points, ``propagate`` (every exact computation), ``dense_modal`` (sampled output),
+``modal_prepare`` (the per-Ω data of a model's regions) and ``omega_sensitivity`` (the
+continuation's ∂/∂Ω of a period map).  Each is
+reached here through a tiny real computation — a flow, a period map with output watches and its
+Ω-derivative, a Filippov run with sliding, a sampled simulation — so that numba compiles it into its on-disk cache
 (about a minute on a 2-core machine) or, when the cache is current, only loads it.  Then the two
 are compiled ahead of time into an extension module (:mod:`pwlreduce.simulate._aot`), the same
 computations are repeated through it and must give bit-identical results; from then on commands
@@ -20,7 +21,7 @@ import time
 from ._common import _PARSER_KW, _print_json
 
 #: the entry points of the kernel that Python calls (see the module docstring)
-ENTRY_POINTS = ("propagate", "dense_modal", "modal_prepare")
+ENTRY_POINTS = ("propagate", "dense_modal", "modal_prepare", "omega_sensitivity")
 
 
 def _add_warmup(subparsers) -> None:
@@ -29,12 +30,12 @@ def _add_warmup(subparsers) -> None:
         help="compile the kernels ahead of the first command (run once after installing)",
         description=(
             "Compile, or load from numba's on-disk cache, every entry point of the exact kernel by\n"
-            "running a tiny real computation through each (a flow, a period map with output watches,\n"
-            "a Filippov run with sliding, a sampled simulation); compile them ahead of time into an\n"
-            "extension module (checked bit for bit against the JIT on the same computations), so that\n"
-            "later commands do not import numba; byte-compile the package's modules; print what was\n"
-            "done and how long it took.  Run once after installing (make does).  PWLREDUCE_NO_AOT=1\n"
-            "makes every command use numba's JIT instead of the ahead-of-time module."
+            "running a tiny real computation through each (a flow, a period map with output watches and\n"
+            "its Ω-derivative, a Filippov run with sliding, a sampled simulation); compile them ahead of\n"
+            "time into an extension module (checked bit for bit against the JIT on the same\n"
+            "computations), so that later commands do not import numba; byte-compile the package's\n"
+            "modules; print what was done and how long it took.  Run once after installing (make does).\n"
+            "PWLREDUCE_NO_AOT=1 makes every command use numba's JIT instead of the ahead-of-time module."
         ),
         **_PARSER_KW,
     )
@@ -48,6 +49,7 @@ def _steps():
     import numpy as np
 
     from ..catalog import load
+    from ..continuation._sensitivity import full_model_family, period_map_omega_derivative
     from ..periodic import PeriodMap
     from ..reduce import build_model
     from ..simulate import flow, simulate
@@ -65,7 +67,10 @@ def _steps():
 
     def _period_map():
         res = PeriodMap(rt).run(z0, 3, jacobian=True, record=1)
-        return f"max x1 = {res.maxima[0]:.4g}", np.concatenate([res.z_end, res.Phi.ravel(), res.maxima, res.minima])
+        # and its Ω-derivative, as the continuation takes it (omega_sensitivity)
+        dz = period_map_omega_derivative(rt, res.run, full_model_family(full)(rt.omega))
+        values = np.concatenate([res.z_end, res.Phi.ravel(), res.maxima, res.minima, dz])
+        return f"max x1 = {res.maxima[0]:.4g}", values
 
     def _filippov():
         tr = simulate(disc, (0.0, 50.0), omega=0.94, n_samples=50)
@@ -78,7 +83,7 @@ def _steps():
 
     return [
         ("flow with Jacobian (full bilinear-stiffness, 2 periods)", _flow),
-        ("period map with watches (3 periods, Jacobian)", _period_map),
+        ("period map with watches (3 periods, Jacobian, dz/dΩ)", _period_map),
         ("Filippov run with sliding (discontinuous ROM)", _filippov),
         ("dense output (simulate, 20 samples)", _dense),
     ]

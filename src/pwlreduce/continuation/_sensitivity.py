@@ -24,9 +24,9 @@ import dataclasses
 import numpy as np
 
 from ..errors import PwlReduceError
-from ..forcing import Forcing, basis, derivative_matrix
+from ..forcing import Forcing, derivative_matrix
 from ..reduce import FullModel
-from ..simulate._regions import modal_sylvester
+from ..simulate._regions import modal_sylvester, omega_sensitivity
 
 
 def full_model_family(model):
@@ -95,35 +95,11 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
     d = run.data
     if d.mode.any():
         return None
-    t_ev, _, _, _, _, rb, ra = run.raw_events
-    cross = np.flatnonzero((ra != rb) & (ra >= 0) & (rb >= 0))
-    omega, nh, t_end = d.omega, d.nh, run.t_end
-    n_seg = cross.size + 1
-    bounds = np.empty(n_seg + 1)
-    bounds[0], bounds[-1] = 0.0, t_end
-    regions = np.empty(n_seg, np.int64)
-    if cross.size:
-        bounds[1:-1] = t_ev[cross]
-        regions[0] = rb[cross[0]]
-        regions[1:] = ra[cross]
-    else:
-        regions[0] = rt.region(run.z_end, run.t_end)
-    PL = d.P @ _lambda(nh)  # (R, n, nb)
-    Pd = modal_sylvester(rt, d, PL - dN)
+    Pd = modal_sylvester(rt, d, d.P @ _lambda(d.nh) - dN)
     if Pd is None:
         return None
-    ph = basis(bounds, omega, nh)  # (n_seg + 1, nb)
-    # segment i in region r_i: v ← e^{M_r Δt}(v − q_r(t_i)) + q_r(t_{i+1}), q_r(t) = (P'_r + t P_r Λ) φ(t)
-    E = ((d.V[regions] * np.exp(d.lam[regions] * np.diff(bounds)[:, None])[:, None, :]) @ d.Vinv[regions]).real
-    Pr, PLr = Pd[regions], PL[regions]
-    qa = np.einsum("sij,sj->si", Pr + bounds[:-1, None, None] * PLr, ph[:-1])
-    qb = np.einsum("sij,sj->si", Pr + bounds[1:, None, None] * PLr, ph[1:])
-    v = qb[0] - E[0] @ qa[0]
-    for i in range(1, n_seg):
-        v = E[i] @ (v - qa[i]) + qb[i]
-    r = int(regions[-1])
-    zdot = d.M[r] @ run.z_end + d.N[r] @ ph[-1]
-    return v - (t_end / omega) * zdot
+    # segment by segment, v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b), then v − (kT/Ω) ż (compiled)
+    return omega_sensitivity(rt, d, run.raw_events, run.t_end, run.z_end, Pd)
 
 
 _LAMBDA: dict = {}

@@ -18,7 +18,7 @@ from pathlib import Path
 from ._jit import _HERE, PREFIX, aot_module_name
 
 #: the kernel's functions that Python calls
-ENTRY_POINTS = ("propagate", "dense_modal", "modal_prepare")
+ENTRY_POINTS = ("propagate", "dense_modal", "modal_prepare", "omega_sensitivity")
 
 
 def module_path() -> Path:

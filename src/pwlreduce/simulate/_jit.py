@@ -1,7 +1,7 @@
 """The decorator of the compiled kernel: numba's ``njit``, or the ahead-of-time compiled kernel.
 
 ``pwlreduce warmup`` compiles the kernel's entry points (``propagate``, ``dense_modal``,
-``modal_prepare``) ahead of
+``modal_prepare``, ``omega_sensitivity``) ahead of
 time (:mod:`._aot`, numba.pycc) into an extension module next to ``_kernels.py`` whose name holds
 a hash of the kernel's source, of its callers ``exact.py`` and ``_regions.py`` (the argument types) and of numpy's
 version.  When that module is there, :func:`njit` returns its function for an entry point and

@@ -1215,3 +1215,90 @@ def modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
                 for i in range(n):
                     g += S_z[j, i] * P[r, i, b]
                 Gs[r, j, b] = g
+
+
+# -- the Ω-derivative of a period map (continuation) --------------------------------------------
+@njit(cache=True)
+def _sens_q(r, t, Pd, P, omega, nh, phi, q):
+    """q_r(t) = (P'_r + t P_r Λ) φ(t) into ``q`` (``phi``: scratch)."""
+    n = q.shape[0]
+    nb = P.shape[2]
+    fill_phi(t, omega, nh, phi)
+    for i in range(n):
+        a = 0.0
+        for b in range(nb):
+            a += Pd[r, i, b] * phi[b]
+        c = 0.0
+        for h in range(1, nh + 1):  # (Λφ)_cos = −h sin, (Λφ)_sin = h cos
+            c += P[r, i, 2 * h] * (h * phi[2 * h - 1]) - P[r, i, 2 * h - 1] * (h * phi[2 * h])
+        q[i] = a + t * c
+
+
+@njit(cache=True)
+def omega_sensitivity(t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, Pd, omega, nh, out):
+    """dz(t_end)/dΩ of a run from t = 0 of a continuous model whose M_r do not depend on Ω, into
+    ``out`` (see :mod:`pwlreduce.continuation._sensitivity`).
+
+    The segments are the run's logged crossings (events with ``ra != rb``, both ≥ 0; ``r_end``
+    is the region of a run without any, else ignored); over a segment [t_a, t_b] of region r
+
+        v ← Re(V_r e^{λ_r (t_b − t_a)} V_r⁻¹ (v − q_r(t_a))) + q_r(t_b),
+        q_r(t) = (P'_r + t P_r Λ) φ(t),  P' = ``Pd``,
+
+    from v(0) = 0, and ``out`` = v(t_end) − (t_end/Ω) ż(t_end).  Returns False (``out``
+    untouched) for a run without crossings and ``r_end < 0``.
+    """
+    n = z_end.shape[0]
+    nb = P.shape[2]
+    n_ev = t_ev.shape[0]
+    phi = np.empty(nb)
+    q = np.empty(n)
+    v = np.zeros(n)
+    w = np.empty(n, dtype=np.complex128)
+    r = -1
+    for i in range(n_ev):
+        if ra[i] != rb[i] and ra[i] >= 0 and rb[i] >= 0:
+            r = rb[i]
+            break
+    if r < 0:
+        if r_end < 0:
+            return False
+        r = r_end
+    ta = 0.0
+    i = 0
+    while True:
+        tb = t_end
+        nxt = -1
+        while i < n_ev:
+            cross = ra[i] != rb[i] and ra[i] >= 0 and rb[i] >= 0
+            i += 1
+            if cross:
+                tb = t_ev[i - 1]
+                nxt = ra[i - 1]
+                break
+        _sens_q(r, ta, Pd, P, omega, nh, phi, q)
+        for k in range(n):
+            acc = 0.0 + 0.0j
+            for l in range(n):
+                acc += Vinv[r, k, l] * (v[l] - q[l])
+            w[k] = acc * cmath.exp(lam[r, k] * (tb - ta))
+        _sens_q(r, tb, Pd, P, omega, nh, phi, q)
+        for l in range(n):
+            acc = 0.0 + 0.0j
+            for k in range(n):
+                acc += V[r, l, k] * w[k]
+            v[l] = acc.real + q[l]
+        if nxt < 0:
+            break
+        r = nxt
+        ta = tb
+    fill_phi(t_end, omega, nh, phi)
+    c = t_end / omega
+    for l in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += M[r, l, k] * z_end[k]
+        for b in range(nb):
+            acc += N[r, l, b] * phi[b]
+        out[l] = v[l] - c * acc
+    return True

@@ -432,6 +432,17 @@ def modal_sylvester(rt: PWAModel, d: RegionData, Y: np.ndarray) -> np.ndarray | 
     return X
 
 
+def omega_sensitivity(rt: PWAModel, d: RegionData, raw_events: tuple, t_end: float, z_end, Pd) -> np.ndarray:
+    """dz(t_end)/dΩ of a run on the region data ``d`` (all regions modal) from its logged events,
+    with P' = ``Pd`` (see :func:`._kernels.omega_sensitivity`), shape (n,)."""
+    t_ev, _, _, _, _, rb, ra = raw_events
+    out = np.empty(rt.n_states)
+    args = (d.lam, d.V, d.Vinv, d.M, d.N, d.P, Pd, d.omega, d.nh, out)
+    if not K.omega_sensitivity(t_ev, rb, ra, t_end, z_end, -1, *args):  # no crossing: one region
+        K.omega_sensitivity(t_ev, rb, ra, t_end, z_end, int(rt.region(z_end, t_end)), *args)
+    return out
+
+
 def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
     """Fill the modal (or ladder) data of one pending region of a lazily prepared model."""
     if d.mode[r] != K.MODE_PENDING:
