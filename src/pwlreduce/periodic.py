@@ -278,8 +278,8 @@ class PeriodMap:
             if extrema:
                 maxima, minima = run.maxima.copy(), run.minima.copy()
         return PeriodMapResult(
-            z_end=np.array(run.z_end),
-            Phi=np.array(run.Phi) if jacobian else None,
+            z_end=run.z_end.copy(),
+            Phi=run.Phi.copy() if jacobian and run.Phi is not None else None,
             maxima=maxima,
             minima=minima,
             z_periods=z_periods,

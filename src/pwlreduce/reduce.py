@@ -67,6 +67,7 @@ class FullModel(FullModelBase):
     def __init__(self, system: CPWLSystem):
         super().__init__(system)
         self._template: PWAModel | None = None
+        self._scale: np.ndarray | None = None  # E⁻¹ as a column, set with the template
 
     def runtime(self, omega: float) -> PWAModel:
         """The model at forcing frequency Ω."""
@@ -75,11 +76,14 @@ class FullModel(FullModelBase):
         if got is not None:
             return got
         sys = self.system
-        scale = np.ones(sys.n_states)
-        scale[sys.n_slow :] = 1.0 / sys.eps
+        if self._template is None:
+            scale = np.ones(sys.n_states)
+            scale[sys.n_slow :] = 1.0 / sys.eps
+            self._scale = scale[:, None]
         # the forcing, the same in both regions, is all that depends on Ω (Eq. 27, scaled by E⁻¹)
-        N = sys.forcing.matrix(sys.eps, omega) * scale[:, None]
-        N2 = np.stack([N, N])
+        N = sys.forcing.matrix(sys.eps, omega) * self._scale
+        N2 = np.empty((2,) + N.shape)
+        N2[0] = N2[1] = N
         if self._template is None:  # built and validated once; then only Ω and N change
             M = np.stack([sys.first_order_matrices(side, 1.0)[0] for side in ("plus", "minus")])
             n, nb = sys.n_states, sys.forcing.n_basis

@@ -149,13 +149,12 @@ def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
 
 def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     m = rt.n_surfaces
-    sigma = np.ones(m, dtype=np.int64)
     if m == 0:
-        return sigma, None
+        return np.ones(0, dtype=np.int64), None
     abs_S = compiled(rt, ("abs_S",), lambda: (np.abs(rt.S_z), np.abs(rt.S_phi)))
     phi = phi_at(t0, rt.omega, rt.n_harmonics)
     s = rt.S_z @ z0 + rt.S_phi @ phi
-    sigma[s < 0] = -1
+    sigma = np.where(s < 0, -1, 1).astype(np.int64, copy=False)
     on = np.abs(s) <= noise_rtol * (abs_S[0] @ np.abs(z0) + abs_S[1] @ np.abs(phi))
     if not on.any():
         return sigma, None

@@ -135,7 +135,7 @@ class RegionData:
     sep: np.ndarray  # (R,) relative separation of the excited harmonics from the spectrum
     options: tuple  # (cond_max, sep_min, fallback)
     #: the _Family whose arrays the data shares (every region modal), else None
-    family: object = None
+    family: _Family | None = None
 
     @property
     def lazy(self) -> bool:

@@ -260,9 +260,11 @@ class Propagation:
                 *ev, *seg, self.stats,
             )  # fmt: skip
             self.t, self.H = float(t), float(H)
-            evs.append(tuple(a[:n_ev] for a in ev))
+            evs.append(
+                (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
+            )
             if self.record:
-                segs.append(tuple(a[:n_seg] for a in seg))
+                segs.append((seg[0][:n_seg], seg[1][:n_seg], seg[2][:n_seg]))
             if status == K.STATUS_BUFFER:
                 cap = min(4 * cap, 1 << 16)
                 continue
