@@ -15,6 +15,17 @@ from ._grazing import _GrazeGap
 from ._sensitivity import full_model_family, period_map_omega_derivative
 from .options import ContinuationOptions
 
+_EYES: dict = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """The identity of size n, read-only and shared."""
+    got = _EYES.get(n)
+    if got is None:
+        got = _EYES[n] = np.eye(n)
+        got.setflags(write=False)
+    return got
+
 
 # ------------------------------------------------------------------------------------------------
 # the problem: residual and Jacobian
@@ -136,7 +147,7 @@ class _Continuer:
             F0, _ = self.prob.F(z, omega, k, jacobian=False)
         Fw = self.prob.F_omega(z, omega, k, F0, res)
         A = np.zeros((n + 1, n + 1))
-        A[:n, :n] = Phi - np.eye(n)
+        A[:n, :n] = Phi - _eye(n)
         A[:n, n] = Fw
         A[n] = self.W(n) * t_prev
         rhs = np.zeros(n + 1)
@@ -183,12 +194,12 @@ class _Continuer:
                     return None  # converged far from the predictor: possibly another branch
                 return z, om, Phi, it - 1, res
             if Fw0 is not None and F_prev is not None and abs(du[n]) > 1e-7 * max(1.0, abs(om)):
-                Fw = (F - F_prev - (Phi - np.eye(n)) @ du[:n]) / du[n]
+                Fw = (F - F_prev - (Phi - _eye(n)) @ du[:n]) / du[n]
             if Fw0 is None or Fw is None or it > 4:
                 Fw = self.prob.F_omega(z, om, k, F, res)
             F_prev = F
             J = np.zeros((n + 1, n + 1))
-            J[:n, :n] = Phi - np.eye(n)
+            J[:n, :n] = Phi - _eye(n)
             J[:n, n] = Fw
             J[n] = wt
             try:
@@ -239,8 +250,8 @@ class _Continuer:
         mu = p.orbit.multipliers
         n = mu.size
         Phi = p.orbit.monodromy
-        pd = float(np.linalg.det(Phi + np.eye(n)))
-        bp = float(np.linalg.det(Phi - np.eye(n)))
+        pd = float(np.linalg.det(Phi + _eye(n)))
+        bp = float(np.linalg.det(Phi - _eye(n)))
         cplx = np.abs(mu.imag) > 1e-9 * np.maximum(np.abs(mu), 1e-300)
         ns = (int(np.sum(cplx & (np.abs(mu) > 1.0))), int(np.sum(np.abs(mu) > 1.0)))
         fold = float(p.tangent[-1]) if p.tangent is not None else np.nan

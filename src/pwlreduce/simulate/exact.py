@@ -43,6 +43,15 @@ __all__ = ["flow", "saltation_matrix", "run_exact", "ExactRun", "Propagation"]
 
 _DEFAULT = Exact()
 _NO_MARKS = np.zeros(0)
+_EYES: dict = {}
+
+
+def _identity(n: int) -> np.ndarray:
+    """A new identity matrix of size n (a copy of a cached one: cheaper than np.eye)."""
+    got = _EYES.get(n)
+    if got is None:
+        got = _EYES[n] = np.eye(n)
+    return got.copy()
 
 
 @dataclass
@@ -208,7 +217,7 @@ class Propagation:
         self.sigma = np.ascontiguousarray(sigma, dtype=np.int64)
         self.graze = np.zeros(rt.n_surfaces, np.bool_)
         self.want_jac = bool(want_jac)
-        self.Phi = np.eye(n) if Phi is None else Phi
+        self.Phi = _identity(n) if Phi is None else Phi
         self.record = bool(record)
         if marks is None:  # (the kernel only reads the marks; empty arrays stay empty)
             self.marks, self.mark_z, first = _NO_MARKS, np.empty((0, n)), 0
