@@ -147,15 +147,24 @@ def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     return got[0].copy(), got[1]
 
 
+def _surface_terms(rt: PWAModel, t0: float) -> tuple:
+    """(|S_z|, φ(t0), S_phi φ(t0), |S_phi| |φ(t0)|) of the surfaces at time t0."""
+    phi = phi_at(t0, rt.omega, rt.n_harmonics)
+    return np.abs(rt.S_z), phi, rt.S_phi @ phi, np.abs(rt.S_phi) @ np.abs(phi)
+
+
 def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     m = rt.n_surfaces
     if m == 0:
         return np.ones(0, dtype=np.int64), None
-    abs_S = compiled(rt, ("abs_S",), lambda: (np.abs(rt.S_z), np.abs(rt.S_phi)))
-    phi = phi_at(t0, rt.omega, rt.n_harmonics)
-    s = rt.S_z @ z0 + rt.S_phi @ phi
+    # |S_z|, and the forcing's terms S_phi φ(t0), |S_phi| |φ(t0)| (kept for t0 = 0: every period map)
+    if t0 == 0.0:
+        abs_Sz, phi, s_phi, b_phi = compiled(rt, ("sides-at-0",), lambda: _surface_terms(rt, 0.0))
+    else:
+        abs_Sz, phi, s_phi, b_phi = _surface_terms(rt, t0)
+    s = rt.S_z @ z0 + s_phi
     sigma = np.where(s < 0, -1, 1).astype(np.int64, copy=False)
-    on = np.abs(s) <= noise_rtol * (abs_S[0] @ np.abs(z0) + abs_S[1] @ np.abs(phi))
+    on = np.abs(s) <= noise_rtol * (abs_Sz @ np.abs(z0) + b_phi)
     if not on.any():
         return sigma, None
     on_surfaces: list[int] = np.flatnonzero(on).tolist()
