@@ -93,7 +93,7 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
         ∂N_r/∂Ω (the same in every region).
     """
     d = run.data
-    if d.mode.any():
+    if d.family is None and d.mode.any():  # (data on a family's shared arrays is all modal)
         return None
     Pd = modal_sylvester(rt, d, d.P @ _lambda(d.nh) - dN)
     if Pd is None:

@@ -242,7 +242,7 @@ class Propagation:
         and the recorded segments (empty arrays without ``record``).
         """
         d, w, st = self.data, self.watch, self.strategy
-        if not w.ready.all():
+        if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
         n = self.z.shape[0]
         limit = self.max_events if max_events is None else int(max_events)
