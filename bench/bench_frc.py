@@ -1,6 +1,6 @@
 """Benchmark of the FRC sweeps and the continuation (issues 5 and 12).
 
-    .venv/bin/python bench/bench_frc.py [--baseline-frequencies 6] [--versions e7c2e15 ...] [--check] [--json PATH]
+    .venv/bin/python bench/bench_frc.py [--baseline-frequencies 6] [--versions 67a4471 ...] [--check] [--json PATH]
 
 * **sweep speed**: the sweep-up of the full bilinear-stiffness model (ε = 0.01, Eq. 59; Ω = 0.4 …
   2.6 step 0.01, 221 frequencies; 60 + 4 periods each, extrema of all four states refined exactly)
@@ -14,13 +14,15 @@
   faster one.
 * **continuation speed**: the continuation FRC of the same model over the same range (stability,
   special points, period-2 branch, exact solves at the 221 grid frequencies).
-* **previous versions** (``--versions``, default ``e7c2e15`` — main before the continuation work
-  of issue 12 — and ``e398a61`` — before issue 11): the same sweep and continuation timed with each
+* **previous versions** (``--versions``, default ``67a4471`` — the last landed continuation,
+  before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main before the continuation
+  work of issue 12 — and ``e398a61`` — before issue 11): the same sweep and continuation timed with each
   version's library (its ``src`` from ``git archive`` into ``/tmp/pwlreduce-frc-<commit>``, or the
   ``/tmp/pwlreduce-baseline`` worktree when it holds that commit) and with the current checkout:
   one worker process per version, the calls alternated between them (``--repeat`` times, best
-  per version), with the ratios.  The machine is shared: alternating call by call keeps the ratios
-  fair when the load drifts.
+  per version), with the ratios; a version with the ahead-of-time kernel (``pwlreduce warmup``)
+  gets it built in its extracted tree first, as the current checkout has it.  The machine is
+  shared: alternating call by call keeps the ratios fair when the load drifts.
 * ``--check``: the agreement numbers of the issue — every paper model and variant swept with the
   exact kernel and with the scipy reference (DOP853, rtol 1e-10, atol 1e-12, same procedure) on the
   grid 0.4:2.6:0.1 (60 + 4 periods), and continuation vs sweeps converged to round-off (400 periods)
@@ -233,7 +235,19 @@ def version_src(commit: str) -> Path | None:
             dest.mkdir(parents=True, exist_ok=True)
             arch = subprocess.run(["git", "-C", str(REPO), "archive", full, "src"], check=True, capture_output=True)
             subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
-        return dest / "src"
+        src = dest / "src"
+        kernels = src / "pwlreduce" / "simulate"
+        if (kernels / "_aot.py").exists() and not any(kernels.glob("_kernels_aot_*")):
+            # a version with the ahead-of-time kernel: built once, as the current checkout's is
+            print(f"  version {commit}: building its ahead-of-time kernel (pwlreduce warmup)", flush=True)
+            subprocess.run(
+                [sys.executable, "-m", "pwlreduce", "warmup"],
+                env=dict(os.environ, PYTHONPATH=str(src)),
+                cwd=str(dest),
+                capture_output=True,
+                check=False,
+            )
+        return src
     except (OSError, subprocess.CalledProcessError) as exc:
         print(f"  version {commit} skipped: {getattr(exc, 'stderr', '') or exc}", flush=True)
         return None
@@ -316,7 +330,7 @@ def main() -> None:
     ap.add_argument(
         "--versions",
         nargs="*",
-        default=["e7c2e15", "e398a61"],
+        default=["67a4471", "e7c2e15", "e398a61"],
         help="earlier commits timed against the current checkout (none: skip)",
     )
     ap.add_argument("--repeat", type=int, default=5, help="alternated calls per version in that comparison")
