@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InitialStateError, ParameterError, TimeSpanError
 from ..forcing import basis_at as phi_at  # φ(t) at one time
 from ..runtime import PWAModel
-from ._regions import compiled
+from ._regions import compiled, sides_at_0
 from .result import EVENT_KINDS, Event
 
 _EPS = np.finfo(float).eps
@@ -157,9 +157,10 @@ def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     m = rt.n_surfaces
     if m == 0:
         return np.ones(0, dtype=np.int64), None
-    # |S_z|, and the forcing's terms S_phi φ(t0), |S_phi| |φ(t0)| (kept for t0 = 0: every period map)
+    # |S_z|, and the forcing's terms S_phi φ(t0), |S_phi| |φ(t0)| (kept for t0 = 0, the start of
+    # every period map: φ(0) does not depend on Ω)
     if t0 == 0.0:
-        abs_Sz, phi, s_phi, b_phi = compiled(rt, ("sides-at-0",), lambda: _surface_terms(rt, 0.0))
+        abs_Sz, phi, s_phi, b_phi = sides_at_0(rt, lambda: _surface_terms(rt, 0.0))
     else:
         abs_Sz, phi, s_phi, b_phi = _surface_terms(rt, t0)
     s = rt.S_z @ z0 + s_phi

@@ -51,6 +51,7 @@ _T = TypeVar("_T")
 _STORE: weakref.WeakKeyDictionary[PWAModel, OrderedDict] = weakref.WeakKeyDictionary()
 _EIG: OrderedDict = OrderedDict()
 _FAMILY: OrderedDict = OrderedDict()
+_SIDES0: OrderedDict = OrderedDict()
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -270,6 +271,21 @@ def _family(rt: PWAModel) -> _Family:
     if len(_FAMILY) > MAX_FAMILIES:
         _FAMILY.popitem(last=False)
     return got
+
+
+def sides_at_0(rt: PWAModel, build: Callable[[], tuple]) -> tuple:
+    """``build()`` (the surfaces' terms at t = 0 for the initial sides, which φ(0) makes
+    Ω-independent) computed once per set of surfaces (the same S_z and S_phi objects: every Ω of
+    a family)."""
+    key = id(rt.S_z)
+    got = _SIDES0.get(key)
+    if got is not None and got[0] is rt.S_z and got[1] is rt.S_phi:
+        return got[2]
+    terms = build()
+    _SIDES0[key] = (rt.S_z, rt.S_phi, terms)
+    if len(_SIDES0) > MAX_FAMILIES:
+        _SIDES0.popitem(last=False)
+    return terms
 
 
 def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | None:
