@@ -13,8 +13,9 @@ saltation, so v is continuous at the crossings and within a segment [t_a, t_b] o
 
 where P_r solves M_r P − P ΩΛ = −N_r (the engine's region data) and P'_r solves
 M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω.  The segments are the run's logged crossings, so the cost is a
-few small matrix products per crossing instead of a second period map at Ω + δ.  Models with
-Ω-dependent region matrices (the ROMs) keep the finite difference.
+few small matrix products per crossing instead of a second period map at Ω + δ; P' and the
+recursion are one call of the compiled kernel (``simulate._kernels.omega_sensitivity``).  Models
+with Ω-dependent region matrices (the ROMs) keep the finite difference.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ import dataclasses
 import numpy as np
 
 from ..errors import PwlReduceError
-from ..forcing import Forcing, derivative_matrix
+from ..forcing import Forcing
 from ..reduce import FullModel
-from ..simulate._regions import modal_sylvester, omega_sensitivity
+from ..simulate._regions import omega_sensitivity
 
 
 def full_model_family(model):
@@ -95,19 +96,6 @@ def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
     d = run.data
     if d.family is None and d.mode.any():  # (data on a family's shared arrays is all modal)
         return None
-    Pd = modal_sylvester(rt, d, d.P @ _lambda(d.nh) - dN)
-    if Pd is None:
-        return None
-    # segment by segment, v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b), then v − (kT/Ω) ż (compiled)
-    return omega_sensitivity(rt, d, run.raw_events, run.t_end, run.z_end, Pd)
-
-
-_LAMBDA: dict = {}
-
-
-def _lambda(nh: int) -> np.ndarray:
-    """Λ of K = ``nh`` harmonics (cached)."""
-    got = _LAMBDA.get(nh)
-    if got is None:
-        got = _LAMBDA[nh] = derivative_matrix(nh)
-    return got
+    # P' by modal_prepare, then segment by segment v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b) and
+    # v − (kT/Ω) ż, all compiled
+    return omega_sensitivity(rt, d, run, dN)

@@ -1138,6 +1138,12 @@ def dense_modal(t_eval, seg_t, seg_r, seg_z, n_seg, t_end, mode, lam, V, Vinv, P
 # -- per-Ω region preparation ---------------------------------------------------------------------
 @njit(cache=True)
 def modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
+    """:func:`_modal_prepare`, the entry point (one signature: the region data's argument types)."""
+    _modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn)
+
+
+@njit(cache=True)
+def _modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
     """The Ω-dependent modal data of every region, in place (see :mod:`._regions`).
 
     * ``P[r]``: the periodic particular solution, M_r P − P ΩΛ = −N_r, one complex solve
@@ -1235,19 +1241,41 @@ def _sens_q(r, t, Pd, P, omega, nh, phi, q):
 
 
 @njit(cache=True)
-def omega_sensitivity(t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, Pd, omega, nh, out):
+def omega_sensitivity(
+    t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, dN, S_z, S_phi, sep_min, omega, nh, out
+):
     """dz(t_end)/dΩ of a run from t = 0 of a continuous model whose M_r do not depend on Ω, into
     ``out`` (see :mod:`pwlreduce.continuation._sensitivity`).
 
-    The segments are the run's logged crossings (events with ``ra != rb``, both ≥ 0; ``r_end``
-    is the region of a run without any, else ignored); over a segment [t_a, t_b] of region r
+    P'_r solves M_r P' − P' ΩΛ = P_r Λ − ∂N/∂Ω (``dN``, the same in every region), by
+    :func:`_modal_prepare`.  The segments are the run's logged crossings (events with
+    ``ra != rb``, both ≥ 0; ``r_end`` is the region of a run without any, else ignored); over a
+    segment [t_a, t_b] of region r
 
         v ← Re(V_r e^{λ_r (t_b − t_a)} V_r⁻¹ (v − q_r(t_a))) + q_r(t_b),
-        q_r(t) = (P'_r + t P_r Λ) φ(t),  P' = ``Pd``,
+        q_r(t) = (P'_r + t P_r Λ) φ(t),
 
-    from v(0) = 0, and ``out`` = v(t_end) − (t_end/Ω) ż(t_end).  Returns False (``out``
-    untouched) for a run without crossings and ``r_end < 0``.
+    from v(0) = 0, and ``out`` = v(t_end) − (t_end/Ω) ż(t_end).  Returns 0, or (``out``
+    untouched) 1 for a run without crossings and ``r_end < 0``, 2 when a harmonic of P'_r's
+    equation is closer to the spectrum than ``sep_min`` (the separation of :func:`_modal_prepare`).
     """
+    R = P.shape[0]
+    m = S_z.shape[0]
+    # N of modal_prepare: −(P Λ − ∂N/∂Ω), with (PΛ)_cos = h P_sin, (PΛ)_sin = −h P_cos
+    Ym = np.empty(P.shape)
+    for r in range(R):
+        for i in range(P.shape[1]):
+            Ym[r, i, 0] = dN[i, 0]
+            for h in range(1, nh + 1):
+                Ym[r, i, 2 * h - 1] = dN[i, 2 * h - 1] - h * P[r, i, 2 * h]
+                Ym[r, i, 2 * h] = dN[i, 2 * h] + h * P[r, i, 2 * h - 1]
+    Pd = np.zeros(P.shape)
+    sep = np.empty(R)
+    scratch_C = np.empty((R, m, P.shape[1]), dtype=np.complex128)
+    _modal_prepare(M, Ym, lam, V, S_z, S_phi, omega, nh, Pd, sep, scratch_C, np.empty((R, m, P.shape[2])), np.empty(R))
+    for r in range(R):
+        if not sep[r] >= sep_min:
+            return 2
     n = z_end.shape[0]
     nb = P.shape[2]
     n_ev = t_ev.shape[0]
@@ -1262,7 +1290,7 @@ def omega_sensitivity(t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, 
             break
     if r < 0:
         if r_end < 0:
-            return False
+            return 1
         r = r_end
     ta = 0.0
     i = 0
@@ -1301,4 +1329,4 @@ def omega_sensitivity(t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, 
         for b in range(nb):
             acc += N[r, l, b] * phi[b]
         out[l] = v[l] - c * acc
-    return True
+    return 0

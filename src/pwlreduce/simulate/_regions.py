@@ -220,7 +220,6 @@ class _Family:
     modal: dict  # the Ω-independent RegionData fields of an all-modal model
     watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn), built on first use
     no_watch: WatchData | None = None  # the empty watches (no_watches)
-    scratch: tuple | None = None  # discarded outputs of modal_prepare in modal_sylvester
 
 
 def _family(rt: PWAModel) -> _Family:
@@ -430,33 +429,18 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     return data
 
 
-def modal_sylvester(rt: PWAModel, d: RegionData, Y: np.ndarray) -> np.ndarray | None:
-    """X with M_r X − X ΩΛ = Y_r for every region, shape (R, n, nb), by the kernel's particular
-    solution (:func:`._kernels.modal_prepare` with N = −Y); None when a harmonic of Y is closer
-    to the spectrum than the region data's ``sep_min`` allows."""
-    fam = d.family if d.family is not None else _family(rt)
-    R, n, m, nb = Y.shape[0], Y.shape[1], d.S_z.shape[0], Y.shape[2]
-    mY = np.negative(Y, dtype=float)
-    mY.setflags(write=False)  # the argument types of the region data's call
-    X, sep = np.zeros((R, n, nb)), np.empty(R)
-    if fam.scratch is None:  # outputs of modal_prepare that are not used here
-        fam.scratch = (np.empty((R, m, n), complex), np.empty((R, m, nb)), np.empty(R))
-    sh = fam.modal
-    K.modal_prepare(sh["M"], mY, *fam.eig, sh["S_z"], sh["S_phi"], d.omega, d.nh, X, sep, *fam.scratch)
-    if R and not float(np.min(sep)) >= d.options[1]:
-        return None
-    return X
-
-
-def omega_sensitivity(rt: PWAModel, d: RegionData, raw_events: tuple, t_end: float, z_end, Pd) -> np.ndarray:
-    """dz(t_end)/dΩ of a run on the region data ``d`` (all regions modal) from its logged events,
-    with P' = ``Pd`` (see :func:`._kernels.omega_sensitivity`), shape (n,)."""
-    t_ev, _, _, _, _, rb, ra = raw_events
+def omega_sensitivity(rt: PWAModel, d: RegionData, run, dN: np.ndarray) -> np.ndarray | None:
+    """dz(t_end)/dΩ of an engine run on the region data ``d`` (all regions modal) from its logged
+    events, with ∂N/∂Ω = ``dN`` (n, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,);
+    None when a harmonic of P' is closer to the spectrum than ``d``'s ``sep_min`` allows."""
+    t_ev, _, _, _, _, rb, ra = run.raw_events
     out = np.empty(rt.n_states)
-    args = (d.lam, d.V, d.Vinv, d.M, d.N, d.P, Pd, d.omega, d.nh, out)
-    if not K.omega_sensitivity(t_ev, rb, ra, t_end, z_end, -1, *args):  # no crossing: one region
-        K.omega_sensitivity(t_ev, rb, ra, t_end, z_end, int(rt.region(z_end, t_end)), *args)
-    return out
+    dN = np.ascontiguousarray(dN, dtype=float)
+    args = (d.lam, d.V, d.Vinv, d.M, d.N, d.P, dN, d.S_z, d.S_phi, float(d.options[1]), d.omega, d.nh, out)
+    status = K.omega_sensitivity(t_ev, rb, ra, run.t_end, run.z_end, -1, *args)
+    if status == 1:  # no crossing: one region
+        status = K.omega_sensitivity(t_ev, rb, ra, run.t_end, run.z_end, int(rt.region(run.z_end, run.t_end)), *args)
+    return None if status else out
 
 
 def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
