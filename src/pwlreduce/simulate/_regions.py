@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ParameterError
+from ..forcing import derivative_matrix
 from ..runtime import PWAModel
 from . import _kernels as K
 
@@ -217,8 +218,9 @@ class _Family:
     eig: tuple  # (λ, V) read-only, as _eig_stack gives them (modal_prepare's argument types)
     cond_worst: float  # max cond(V) over the regions (inf if one is not finite)
     lam_max: float | None  # max |λ| (None without regions or states)
-    modal: dict  # the Ω-independent RegionData fields of an all-modal model
-    watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn), built on first use
+    modal: dict  # the Ω-independent RegionData fields of an all-modal model, and "shapes"
+    fields: dict  # those fields alone
+    watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn, W², Λ), built on first use
     no_watch: WatchData | None = None  # the empty watches (no_watches)
 
 
@@ -258,6 +260,7 @@ def _family(rt: PWAModel) -> _Family:
         jumps=np.asarray(rt.jumps, dtype=np.bool_),
         nh=int(rt.n_harmonics),
         cond=cond,
+        shapes=(R, (R, n, nb), (R, m, n), (R, m, nb)),  # of P, C, Gs
     )
     got = _Family(
         src=src,
@@ -265,6 +268,7 @@ def _family(rt: PWAModel) -> _Family:
         cond_worst=float(np.max(cond)) if R and np.all(np.isfinite(cond)) else (0.0 if not R else np.inf),
         lam_max=float(np.max(np.abs(lam))) if R and n else None,
         modal=modal,
+        fields={k: v for k, v in modal.items() if k != "shapes"},
     )
     _FAMILY[key] = got
     if len(_FAMILY) > MAX_FAMILIES:
@@ -290,20 +294,20 @@ def sides_at_0(rt: PWAModel, build: Callable[[], tuple]) -> tuple:
 def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | None:
     """The data of a model whose regions are all modal at this Ω, on the family's shared arrays;
     None when some region needs the ladder (the caller builds the data in full)."""
-    R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
     sh = fam.modal
+    R, sP, sC, sG = sh["shapes"]
     omega = float(rt.omega)
-    P, seps, Pn = np.zeros((R, n, nb)), np.full(R, np.inf), np.zeros(R)
-    C, Gs = np.zeros((R, m, n), complex), np.zeros((R, m, nb))
+    # (modal_prepare writes every entry of its outputs)
+    P, seps, Pn, C, Gs = np.empty(sP), np.empty(R), np.empty(R), np.empty(sC, complex), np.empty(sG)
     N = np.ascontiguousarray(rt.N)
     K.modal_prepare(sh["M"], N, *fam.eig, sh["S_z"], sh["S_phi"], omega, sh["nh"], P, seps, C, Gs, Pn)
     # the reasons of _fallback_reason, for every region at once
-    if R and not (float(np.min(seps)) >= opts[1] and np.isfinite(P).all()):
+    if R and not (float(seps.min()) >= opts[1] and np.isfinite(P).all()):
         return None
     rate = max(sh["nh"] * omega, fam.lam_max if fam.lam_max is not None else 0.0)
     data = object.__new__(RegionData)  # a frozen dataclass: its fields set at once
     data.__dict__.update(
-        sh,
+        fam.fields,
         mode=np.zeros(R, np.int64),
         P=P,
         C=C,
@@ -562,19 +566,23 @@ def _modal_watches(rt: PWAModel, data: RegionData, fam: _Family) -> WatchData:
             np.concatenate([L, Kr], axis=2),
             np.zeros((R, q, 4, na)),
             np.zeros((R, q, 4)),
+            W * W,
+            derivative_matrix(rt.n_harmonics),
         )
-    W, WC, OC, Wzn, OP, WSGp, WSGn = fam.watch
-    Wphi = L @ rt.N + Kr @ rt.Lambda
+    W, WC, OC, Wzn, OP, WSGp, WSGn, WW, Lam = fam.watch
+    Wphi = L @ rt.N + Kr @ (rt.omega * Lam)  # (rt.Lambda)
+    Wphi2 = Wphi * Wphi
+    # the row norms as np.linalg.norm computes them, sqrt(Σ x²), of Wφ and [W, Wφ]
     return WatchData(
         WC,
         Wphi + W @ data.P,
         OC,
         Kr + L @ data.P,
         Wzn,
-        np.linalg.norm(Wphi, axis=2),
+        np.sqrt(np.add.reduce(Wphi2, axis=2)),
         WSGp,
         WSGn,
-        np.linalg.norm(np.concatenate([W, Wphi], axis=2), axis=2),
+        np.sqrt(np.add.reduce(np.concatenate([WW, Wphi2], axis=2), axis=2)),
         OP,
         np.ones(rt.n_regions, bool),
     )
