@@ -214,7 +214,7 @@ class PeriodMap:
         n = self.n_states
         if z0.shape != (n,):
             raise InitialStateError(f"PeriodMap.run: argument 'z0' must have shape ({n},), got {z0.shape}")
-        if not np.isfinite(z0).all():
+        if np.count_nonzero(np.isfinite(z0)) != n:  # (count_nonzero: the cheapest all/any on small arrays)
             raise InitialStateError("PeriodMap.run: argument 'z0' has NaN or infinite entries")
         n_periods = int(n_periods)
         if n_periods < 1:
@@ -265,7 +265,7 @@ class PeriodMap:
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
         raw_t, raw_s, raw_d = np.asarray(raw_t), np.asarray(raw_s, dtype=np.int64), np.asarray(raw_d)
-        if kinds.any():  # only the crossings
+        if np.count_nonzero(kinds):  # only the crossings
             keep = kinds == 0
             raw_t, raw_s, raw_d = raw_t[keep], raw_s[keep], raw_d[keep]
         z_periods: np.ndarray | None = None

@@ -104,7 +104,7 @@ class FullModel(FullModelBase):
                 region_labels=("+", "-"),
             )
         else:
-            if not np.all(np.isfinite(N2)):
+            if np.count_nonzero(np.isfinite(N2)) != N2.size:
                 raise NonFiniteError(f"FullModel: the forcing at Ω = {omega:g} is not finite")
             N2.setflags(write=False)
             rt = object.__new__(PWAModel)

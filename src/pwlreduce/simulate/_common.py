@@ -135,7 +135,7 @@ def initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     is a sliding one from the start: its index is returned (else None).  The answer for a start
     from rest (z0 = 0) is cached per model, t0 and ``noise_rtol``.
     """
-    if z0.any():
+    if np.count_nonzero(z0):  # (not at rest; count_nonzero: the cheapest any on small arrays)
         return _initial_sides(rt, t0, z0, noise_rtol)
     rest: dict = compiled(rt, ("sides-at-rest",), dict)
     key = (float(t0), float(noise_rtol))
@@ -166,7 +166,7 @@ def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
     s = rt.S_z @ z0 + s_phi
     sigma = np.where(s < 0, -1, 1).astype(np.int64, copy=False)
     on = np.abs(s) <= noise_rtol * (abs_Sz @ np.abs(z0) + b_phi)
-    if not on.any():
+    if not np.count_nonzero(on):
         return sigma, None
     on_surfaces: list[int] = np.flatnonzero(on).tolist()
     Z0 = np.concatenate([z0, phi])

@@ -302,7 +302,7 @@ def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | 
     N = np.ascontiguousarray(rt.N)
     K.modal_prepare(sh["M"], N, *fam.eig, sh["S_z"], sh["S_phi"], omega, sh["nh"], P, seps, C, Gs, Pn)
     # the reasons of _fallback_reason, for every region at once
-    if R and not (float(seps.min()) >= opts[1] and np.isfinite(P).all()):
+    if R and not (float(seps.min()) >= opts[1] and np.count_nonzero(np.isfinite(P)) == P.size):
         return None
     rate = max(sh["nh"] * omega, fam.lam_max if fam.lam_max is not None else 0.0)
     data = object.__new__(RegionData)  # a frozen dataclass: its fields set at once
