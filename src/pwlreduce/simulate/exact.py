@@ -44,6 +44,24 @@ __all__ = ["flow", "saltation_matrix", "run_exact", "ExactRun", "Propagation"]
 _DEFAULT = Exact()
 _NO_MARKS = np.zeros(0)
 _EYES: dict = {}
+_SEG1: dict = {}
+_NO_SEGMENTS: dict = {}
+
+
+def _seg1(n: int) -> tuple:
+    """Scratch segment buffers of one entry (a run that records no segments)."""
+    got = _SEG1.get(n)
+    if got is None:
+        got = _SEG1[n] = (np.empty(1), np.empty(1, np.int64), np.empty((1, n)))
+    return got
+
+
+def _no_segments(n: int) -> tuple:
+    """The (shared, empty) segments of a run that records none."""
+    got = _NO_SEGMENTS.get(n)
+    if got is None:
+        got = _NO_SEGMENTS[n] = (np.empty(0), np.empty(0, np.int64), np.empty((0, n)))
+    return got
 
 
 def _identity(n: int) -> np.ndarray:
@@ -257,8 +275,8 @@ class Propagation:
                 np.empty(cap, np.int64),
                 np.empty(cap, np.int64),
             )
-            ns = cap + 1 if self.record else 1
-            seg = (np.empty(ns), np.empty(ns, np.int64), np.empty((ns, n)))
+            # (without recording, the kernel's one-entry segment buffers are scratch, never read)
+            seg = (np.empty(cap + 1), np.empty(cap + 1, np.int64), np.empty((cap + 1, n))) if self.record else _seg1(n)
             # the arguments grouped by role, as in the kernel's signature (fmt: skip)
             status, n_ev, n_seg, t, H = K.propagate(
                 self.t, float(t1), self.z, self.sigma, self.graze, self.H,
@@ -289,7 +307,7 @@ class Propagation:
         if self.record and segs:
             segments = tuple(np.concatenate(parts) for parts in zip(*segs))
         else:
-            segments = (np.empty(0), np.empty(0, np.int64), np.empty((0, n)))
+            segments = _no_segments(n)
         return int(status), raw, segments
 
     @property
