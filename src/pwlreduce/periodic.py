@@ -31,6 +31,7 @@ of the others is sampled densely and refined (see :mod:`pwlreduce.simulate.filip
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -420,7 +421,7 @@ def orbit_from(
     assert res.Phi is not None and res.z_periods is not None  # jacobian=True, record=k
     nan = np.full(len(rt.output_names), np.nan)
     mu = floquet_multipliers(res.Phi)
-    if not np.isfinite(residual):
+    if not math.isfinite(residual):
         residual = float(np.abs(res.z_end - np.asarray(z0, float)).max())
     return PeriodicOrbit(
         omega=rt.omega,
@@ -455,7 +456,7 @@ def likely_converged(fn: float, f_prev: float, tol_abs: float) -> bool:
     will probably land within ``tol_abs``: quadratic convergence f⁺ ≈ C fn², with C estimated
     from the last step (fn / f_prev²) and at least 0.1."""
     c = 0.1
-    if np.isfinite(f_prev) and f_prev > 0:
+    if math.isfinite(f_prev) and f_prev > 0:
         c = max(c, fn / (f_prev * f_prev))
     return c * fn * fn <= tol_abs
 
@@ -496,7 +497,7 @@ def newton_fixed_point_run(
             rt_ = evaluate(zt, final)
             Ft = rt_.z_end - zt
             ft = float(np.abs(Ft).max())
-            if np.isfinite(ft) and (ft < fn or lam < 1e-3 or ft <= tol * max(1.0, float(np.abs(zt).max()))):
+            if math.isfinite(ft) and (ft < fn or lam < 1e-3 or ft <= tol * max(1.0, float(np.abs(zt).max()))):
                 break
             lam *= 0.5
         f_prev = fn

@@ -186,7 +186,7 @@ class _Continuer:
             Phi = res.Phi
             N = float(np.dot(wt[:n], z - u_base[:n]) + wt[n] * (om - u_base[n]) - ds)
             fn = float(np.abs(F).max())
-            if not np.isfinite(fn):
+            if not math.isfinite(fn):
                 return None
             if fn <= opt.tol * max(1.0, float(np.abs(z).max())) and abs(N) <= 1e-9 * max(ds, 1e-12) + 1e-14:
                 du = np.concatenate([z - z0, [om - om0]])
@@ -264,7 +264,7 @@ class _Continuer:
 
     @staticmethod
     def _flip(x, y):
-        return np.isfinite(x) and np.isfinite(y) and x != 0 and y != 0 and (x > 0) != (y > 0)
+        return math.isfinite(x) and math.isfinite(y) and x != 0 and y != 0 and (x > 0) != (y > 0)
 
     def changes(self, a: _Point, b: _Point):
         ta, tb = self.tests(a), self.tests(b)
@@ -314,8 +314,8 @@ class _Continuer:
             mid = 0.5 * (lo + hi)
             if (
                 continuous
-                and np.isfinite(f_lo)
-                and np.isfinite(f_hi)
+                and math.isfinite(f_lo)
+                and math.isfinite(f_hi)
                 and f_hi != f_lo
                 and (len(widths) < 3 or widths[-1] <= 0.5 * widths[-3])
             ):
