@@ -170,7 +170,7 @@ class PeriodMap:
         self.rt = rt
         self.method = method
         self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
-        self._continuous = rt.continuous
+        self._continuous = not np.count_nonzero(rt.jumps)  # (rt.continuous, without np.any's overhead)
 
     @classmethod
     def of(cls, rt: PWAModel, method: Exact | None = None) -> PeriodMap:

@@ -198,12 +198,15 @@ class _Continuer:
             if Fw0 is None or Fw is None or it > 4:
                 Fw = self.prob.F_omega(z, om, k, F, res)
             F_prev = F
-            J = np.zeros((n + 1, n + 1))
-            J[:n, :n] = Phi - _eye(n)
+            J = np.empty((n + 1, n + 1))  # [[Φ − I, ∂F/∂Ω], [wτ]], every entry set
+            np.subtract(Phi, _eye(n), out=J[:n, :n])
             J[:n, n] = Fw
             J[n] = wt
+            rhs = np.empty(n + 1)
+            np.negative(F, out=rhs[:n])
+            rhs[n] = -N
             try:
-                du = np.linalg.solve(J, -np.concatenate([F, [N]]))
+                du = np.linalg.solve(J, rhs)
             except np.linalg.LinAlgError:
                 return None
             z = z + du[:n]
