@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.checks import field_jumps as check_continuity
-from pwlreduce.errors import ElementError, ModelSizeError, ParameterError, SingularFastBlockError
+from pwlreduce.errors import DimensionError, ElementError, ModelSizeError, ParameterError, SingularFastBlockError
 from pwlreduce.forcing import Forcing
 from pwlreduce.hinge import Element, HingeSystem, clearance_elements
 from pwlreduce.hinge_lattice import lattice_choices
@@ -440,3 +440,68 @@ def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
     )  # fmt: skip
     with pytest.raises(SlidingIntersectionError, match="intersection of two jump surfaces"):
         simulate(rt, (0.0, 3.0), np.array([0.5, 1.0]))
+
+
+def _watching_all(src: PWAModel) -> PWAModel:
+    """The same runtime model with every surface watched in every region (a fresh engine cache entry)."""
+    keep = [f for f in src.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
+    return PWAModel(**{f: getattr(src, f) for f in keep}, region_of_signs=src.selector, watched=None)
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+@pytest.mark.parametrize("variant", ["auto", "min", "max", "critical"])
+def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
+    """A lattice ROM's region watches the surfaces of its own pieces only: the runs equal those that
+    watch every surface (state, extrema, Jacobian, samples), with no more events, every logged
+    crossing of a min or max composition changes the region, and the sides the engine hands back
+    are the surfaces' signs at the end state."""
+    from pwlreduce.simulate import Exact
+    from pwlreduce.simulate._common import initial_sides
+    from pwlreduce.simulate._kernels import STATUS_DONE
+    from pwlreduce.simulate.exact import Propagation
+
+    rom = reduce(SYSTEMS[name](), variant)
+    rt = rom.runtime(0.9)
+    assert rt.watched is not None and rt.watched.shape == (rt.n_regions, rt.n_surfaces)
+    ref = _watching_all(rt)
+    z0 = np.zeros(rt.n_states)
+    pa = PeriodMap(ref).run(z0, 16, record=2, jacobian=True)
+    pb = PeriodMap(rt).run(z0, 16, record=2, jacobian=True)
+    scale = np.max(np.abs(pa.maxima))
+    np.testing.assert_allclose(pb.z_end, pa.z_end, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.maxima, pa.maxima, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.minima, pa.minima, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.Phi, pa.Phi, rtol=0, atol=1e-9 * np.max(np.abs(pa.Phi)))
+    ta = simulate(ref, (0.0, 6 * rt.period), z0, n_samples=300)
+    tb = simulate(rt, (0.0, 6 * rt.period), z0, n_samples=300)
+    np.testing.assert_allclose(tb.z, ta.z, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(tb.region, ta.region)
+    assert len(tb.events) <= len(ta.events)
+    changes = [
+        [(e.t, e.surface, e.region_after) for e in tr.events if e.region_before != e.region_after] for tr in (ta, tb)
+    ]
+    assert [c[1:] for c in changes[0]] == [c[1:] for c in changes[1]]
+    np.testing.assert_allclose([c[0] for c in changes[1]], [c[0] for c in changes[0]], rtol=1e-12)
+    if variant in ("min", "max"):  # a crossing of the top piece's surfaces always changes the top
+        assert len(tb.events) < len(ta.events)  # and pairs of the other pieces swap unwatched
+        assert all(e.region_before != e.region_after for e in tb.events if e.kind == "crossing")
+    # the sides the engine hands back (to resume from) are the signs of the switching functions there
+    st = Exact()
+    t1 = 5.3 * rt.period
+    prop = Propagation(rt, st, z0, 0.0, initial_sides(rt, 0.0, z0, st.noise_rtol)[0])
+    status, _, _ = prop.run(t1)
+    assert status == STATUS_DONE and prop.t == t1
+    np.testing.assert_array_equal(prop.sigma, np.where(rt.switching_values(prop.z, t1) >= 0, 1, -1))
+
+
+def test_watched_surfaces_are_validated():
+    """PWAModel.watched: shape (n_regions, n_surfaces), and a jump surface is watched everywhere."""
+    rt = reduce(two_dampers(), "discontinuous").runtime(1.0)
+    keep = [f for f in rt.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
+    base = {f: getattr(rt, f) for f in keep}
+    with pytest.raises(DimensionError, match="'watched' must have shape"):
+        PWAModel(**base, region_of_signs=rt.selector, watched=np.ones((rt.n_regions, rt.n_surfaces + 1), bool))
+    w = np.ones((rt.n_regions, rt.n_surfaces), bool)
+    w[0, int(np.flatnonzero(rt.jumps)[0])] = False
+    with pytest.raises(DimensionError, match="jumps"):
+        PWAModel(**base, region_of_signs=rt.selector, watched=w)

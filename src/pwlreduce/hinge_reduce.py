@@ -137,6 +137,8 @@ class _Structure:
     selector : RegionSelector
     keys : ndarray of int, shape (n_regions, 1 + f)
         Per region: its element pattern and the region whose piece each fast variable takes.
+    watched : ndarray of bool, shape (n_regions, n_surfaces), or None
+        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them.
     """
 
     merged: list
@@ -146,6 +148,7 @@ class _Structure:
     jumps: list
     selector: RegionSelector
     keys: np.ndarray
+    watched: np.ndarray | None
 
     def holds(self, sel, nf, scales, e0) -> bool:
         """Whether the merged pieces and surfaces are still merged at these pieces."""
@@ -271,7 +274,7 @@ def _build_structure(model, sel) -> _Structure:
             for q, j in enumerate(mine):
                 ebits |= bit(elem_bit[(j, top)]) << q
             table[sub] = top + n_u * ebits
-        factors.append((bits, table, n_u << len(mine), ("fast", i, reps, mine)))
+        factors.append((bits, table, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit)))
     slow_el = [j for j in range(m) if nfo.pivots[j] is None]
     if slow_el:
         read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
@@ -298,7 +301,7 @@ def _build_structure(model, sel) -> _Structure:
         v = (flat // mul) % r
         mul *= r
         if dec[0] == "fast":
-            _, i, reps, mine = dec
+            _, i, reps, mine = dec[:4]
             chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
             eb = v // len(reps)
             for q, j in enumerate(mine):
@@ -315,13 +318,37 @@ def _build_structure(model, sel) -> _Structure:
             f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
             "order=0 (variant='critical') or fewer elements"
         )
+    watched = None if model.kind == "discontinuous" else _watched(factors, keys, len(units))
     selector = RegionSelector(
         tuple(np.array(fac[0], dtype=np.int64) for fac in factors),
         tuple(fac[1] for fac in factors),
         tuple(radix),
         index.reshape(-1),
     )
-    return _Structure(merged, terms, first, names, jumps, selector, keys)
+    return _Structure(merged, terms, first, names, jumps, selector, keys, watched)
+
+
+def _watched(factors, keys: np.ndarray, m: int) -> np.ndarray:
+    """The surfaces each region of a lattice ROM must watch, shape (n_regions, m).
+
+    Fast variable i is in the region where its piece t is the lattice's value ĥ_i = max_g min_{G_g}:
+    t is the least of its group and every other group has a piece ≤ t.  Both statements hold as long
+    as t keeps its order with every other piece, so the region is left only across a surface
+    h_t − h_q (or an element's surface on h_t); differences of two other pieces cannot change it.
+    """
+    watched = np.zeros((len(keys), m), dtype=bool)
+    for bits, _, _, dec in factors:
+        if dec[0] != "fast":  # elements of the slow variables: always watched
+            watched[:, bits] = True
+            continue
+        _, i, reps, _, pair_bit, elem_bit = dec
+        position = {rep: u for u, rep in enumerate(reps)}
+        top = np.array([position[c] for c in keys[:, 1 + i].tolist()], dtype=np.int64)
+        for (a, b), (pos, _) in pair_bit.items():
+            watched[(top == a) | (top == b), bits[pos]] = True
+        for (_, u), (pos, _) in elem_bit.items():
+            watched[top == u, bits[pos]] = True
+    return watched
 
 
 class HingeReducedModel(ReducedModelBase):
@@ -353,6 +380,7 @@ class HingeReducedModel(ReducedModelBase):
         self.rules = tuple(c.rule for c in self.choices) if kind == "matched" else None
         self._runtime = RuntimeCache()
         self._structure: _Structure | None = None
+        self._static: tuple | None = None  # (structure, H of the pieces, M, L): Ω-independent
         self._blocks: dict = {}
         self._labels: tuple[str, ...] | None = None
 
@@ -392,21 +420,30 @@ class HingeReducedModel(ReducedModelBase):
         # per pattern: the slow blocks A, B (Ω-independent) and the slow forcing R1 (offsets included)
         blocks = self._blocks.setdefault(eps_f, {})
         R_of = {}
-        for p in np.unique(keys[:, 0]).tolist():
+        for p in pats:
             if p not in blocks:
                 Kr = nf.region_K(p)(eps_f)
                 blocks[p] = (Kr[:s, :s], Kr[:s, s:])
             R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
         n_r = len(keys)
-        Hc = np.empty((n_r, f, s))
-        Vc = np.empty((n_r, f, nb))
-        for i in range(f):
-            Hc[:, i, :] = np.array([h[c].H[i] for c in keys[:, 1 + i].tolist()])
-            Vc[:, i, :] = np.array([h[c].V[i] for c in keys[:, 1 + i].tolist()])
-        A = np.array([blocks[p][0] for p in keys[:, 0].tolist()])
-        B = np.array([blocks[p][1] for p in keys[:, 0].tolist()])
-        R1 = np.array([R_of[p] for p in keys[:, 0].tolist()])
         T_inv = nfo.T_inv
+        # per region, the pattern's row and each fast variable's piece (rows of the per-pattern stacks)
+        row = {p: k for k, p in enumerate(pats)}
+        p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
+        c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64).reshape(f, n_r)
+        Vp = np.array([h[p].V for p in pats])  # (patterns, f, nb)
+        Vc = np.stack([Vp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
+        B = np.array([blocks[p][1] for p in pats])[p_ix]
+        R1 = np.array([R_of[p] for p in pats])[p_ix]
+        # M and L need only the H parts of the pieces, which do not depend on Ω: reused while they agree
+        Hp = np.array([h[p].H for p in pats])  # (patterns, f, s)
+        static = self._static
+        if static is None or static[0] is not st or not np.array_equal(static[1], Hp):
+            Hc = np.stack([Hp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, s))
+            A = np.array([blocks[p][0] for p in pats])[p_ix]
+            L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1)
+            static = self._static = (st, Hp, A + B @ Hc, L)
+        M, L = static[2], static[3]
         if self._labels is None or len(self._labels) != n_r:
             lab = {p: nf.label(p) for p in pats}
             self._labels = tuple(
@@ -416,18 +453,19 @@ class HingeReducedModel(ReducedModelBase):
         rt = PWAModel(
             omega=omega,
             n_harmonics=nf.forcing.n_harmonics,
-            M=A + B @ Hc,
+            M=M,
             N=R1 + B @ Vc,
             S_z=rows[:, :s],
             S_phi=rows[:, s:],
             region_of_signs=st.selector,
-            L=T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1),
+            L=L,
             K=T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1),
             jumps=np.array(st.jumps, dtype=bool),
             state_names=self.state_names,
             output_names=self.output_names,
             surface_names=tuple(st.names),
             region_labels=self._labels,
+            watched=st.watched,
         )
         self._runtime[omega] = rt
         return rt

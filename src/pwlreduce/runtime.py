@@ -266,6 +266,12 @@ class PWAModel:
     output_names : tuple of str, length n_out
     surface_names : tuple of str, length n_surfaces
     region_labels : tuple of str, length n_regions
+    watched : ndarray of bool, shape (n_regions, n_surfaces), or None
+        ``watched[r, j]``: the engine tracks surface j while in region r.  A region need only
+        watch the surfaces whose crossing can change it (a lattice ROM's region is left only
+        where its own piece meets another); the others' sides are taken again from their values
+        where the region is left.  None (the default): every surface everywhere.  Surfaces across
+        which the field jumps are watched everywhere.
     """
 
     omega: float
@@ -282,6 +288,7 @@ class PWAModel:
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...] = ()
     region_labels: tuple[str, ...] = ()
+    watched: np.ndarray | None = None
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
     selector: RegionSelector = field(init=False, repr=False)
 
@@ -336,6 +343,14 @@ class PWAModel:
         if int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0:
             raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
         object.__setattr__(self, "selector", selector)
+        if self.watched is not None:
+            w = np.array(self.watched, dtype=bool)
+            if w.shape != (R, m):
+                raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
+            if not w[:, self.jumps].all():
+                raise DimensionError("PWAModel: 'watched' must hold every surface across which the field jumps")
+            w.setflags(write=False)
+            object.__setattr__(self, "watched", w)
         if len(self.state_names) != n:
             raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
         if not self.surface_names:

@@ -261,9 +261,9 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 # -- modal representation -------------------------------------------------------------------------
 @njit(cache=True)
-def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B):
-    """All surfaces at τ: D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size, K2, K3, scale);
-    ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|)."""
+def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
+    """The watched surfaces at τ (``act[j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
+    K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|)."""
     m = cw.shape[0]
     n = cw.shape[1]
     for j in range(m):
@@ -287,6 +287,8 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
         g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
         l2 = lk * lk
         for j in range(m):
+            if not act[j]:
+                continue
             a = cw[j, k] * e
             D[j, 0] += a.real
             D[j, 1] += (a * lk).real
@@ -300,6 +302,8 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
     # ‖z‖ is at most Σ|w_k e^{λ_k τ}| (unit eigenvectors) + ‖P‖_F ‖φ‖
     zmag += Pn[r] * math.sqrt(phin)
     for j in range(m):
+        if not act[j]:
+            continue
         g0 = Gs[r, j, 0]
         D[j, 0] += g0
         B[j, 0] += abs(g0)
@@ -310,6 +314,8 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
         c = math.cos(a)
         sn = math.sin(a)
         for j in range(m):
+            if not act[j]:
+                continue
             gc = Gs[r, j, 2 * h - 1]
             gs = Gs[r, j, 2 * h]
             v = gc * c + gs * sn
@@ -461,7 +467,8 @@ def _modal_propagator(r, tau, lam, V, Vinv, out):
 
 # -- ladder representation ------------------------------------------------------------------------
 @njit(cache=True)
-def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B):
+def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act):
+    """The watched surfaces (``act[j]``) at the ladder state Z, as :func:`_modal_surfaces`; returns ‖Z‖."""
     m = SGp.shape[1]
     na = Z.shape[0]
     nz = 0.0
@@ -470,6 +477,8 @@ def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B):
     nz = math.sqrt(nz)
     g = math.exp(min(mu[r] * H, 700.0))
     for j in range(m):
+        if not act[j]:
+            continue
         for q in range(3):
             acc = 0.0
             for i in range(na):
@@ -583,6 +592,55 @@ def _ext_ladder(r, Z, OP, omax, omin):
 
 
 @njit(cache=True)
+def _refresh_sides(r, skip, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma):
+    """The sides of the surfaces region r does not watch, from their values at (z, φ).
+
+    Region r watches only the surfaces whose crossing can change it (``act[r]``); the others'
+    sides go stale inside r and are taken again where r is left (and where a run stops).  A value
+    within the noise band takes the side the flow of region r moves to; an exact tie keeps the side.
+    """
+    m = S_z.shape[0]
+    n = z.shape[0]
+    nb = phi.shape[0]
+    zn = 0.0
+    for i in range(n):
+        zn += z[i] * z[i]
+    zn = math.sqrt(zn)
+    pn = 0.0
+    for b in range(nb):
+        pn += phi[b] * phi[b]
+    pn = math.sqrt(pn)
+    for j in range(m):
+        if act[r, j] or j == skip:
+            continue
+        s = 0.0
+        for i in range(n):
+            s += S_z[j, i] * z[i]
+        for b in range(nb):
+            s += S_phi[j, b] * phi[b]
+        nu = noise_rtol * (Szn[j] * zn + Sphin[j] * pn)
+        if s > nu:
+            sigma[j] = 1
+        elif s < -nu:
+            sigma[j] = -1
+        else:
+            ds = 0.0
+            for i in range(n):
+                f = 0.0
+                for l in range(n):
+                    f += M[r, i, l] * z[l]
+                for b in range(nb):
+                    f += N[r, i, b] * phi[b]
+                ds += S_z[j, i] * f
+            for b in range(nb):
+                ds += S_phi[j, b] * dphi[b]
+            if ds > 0.0:
+                sigma[j] = 1
+            elif ds < 0.0:
+                sigma[j] = -1
+
+
+@njit(cache=True)
 def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra):
     """Write event i of the buffers."""
     ev_t[i] = te
@@ -602,7 +660,7 @@ def propagate(
     t_start, t_stop, z, sigma, graze, H0,
     mode, lam, V, Vinv, P, C, Gs, Pn,
     LAD, hf, SGp, SGn, mu, AUG,
-    M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, omega, nh,
+    M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, act, omega, nh,
     WC, WG, OC, OG, Wzn, Wphin, WSGp, WSGn, Wstn, OP,
     xrtol, noise_rtol, tscale, max_events,
     want_jac, Phi, record, log_from, ext_from,
@@ -622,7 +680,8 @@ def propagate(
     the accumulators are updated in place:
 
     * ``ctr[0]``: events so far (all of them; ``max_events`` bounds it), ``ctr[1]``: index of the
-      next mark in ``marks`` (sorted times), ``ctr[2]``: 1 once the watches are active;
+      next mark in ``marks`` (sorted times), ``ctr[2]``: 1 once the watches are active,
+      ``ctr[3]``: the pending region entered (``STATUS_REGION``);
     * ``mark_z[i]``: the state at ``marks[i]``;
     * ``omax``, ``omin`` (n_out,): the extrema of the outputs over the times t ≥ ``ext_from``
       (segment ends, marks and the roots of ȯ_q), once the watches are active — they switch on
@@ -656,6 +715,7 @@ def propagate(
     cls = np.empty(m, dtype=np.int64)
     clsw = np.empty(nq, dtype=np.int64)
     sw = np.ones(nq, dtype=np.int64)
+    wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
     Z = np.empty(na)
     Zn = np.empty(na)
     Zb = np.empty(na)
@@ -683,6 +743,7 @@ def propagate(
                 pat |= 1 << j
         r = region_of(ros, pat)
         if mode[r] == MODE_PENDING:
+            ctr[3] = r
             return STATUS_REGION, n_ev, n_seg, t, H
         if record:
             seg_t[n_seg] = t
@@ -716,6 +777,8 @@ def propagate(
             for k in range(n):
                 awv[k] = abs(wv[k])
             for j in range(m):
+                if not act[r, j]:
+                    continue
                 for k in range(n):
                     cw[j, k] = C[r, j, k] * wv[k]
                     acw[j, k] = abs(cw[j, k])
@@ -729,10 +792,12 @@ def propagate(
             # the outputs at the segment start (a lift may jump across a surface) and the watch sides
             if ladder:
                 _ext_ladder(r, Z, OP, omax, omin)
-                _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+                _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
             else:
                 _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin)
-                _modal_surfaces(r, 0.0, ta, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw)
+                _modal_surfaces(
+                    r, 0.0, ta, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                )
             _watch_sides(Dw, Bw, noise_rtol, sw)
         # ---- march through the segment ----
         code = 0  # 0 reached t_stop, 1 crossing, 2 grazing, -2 stalled
@@ -765,10 +830,10 @@ def propagate(
                     ctr[2] = 1
                     wact = True
                     if ladder:
-                        _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+                        _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
                         _modal_surfaces(
-                            r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw
+                            r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
                         )
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
@@ -806,9 +871,11 @@ def propagate(
             xtol = xrtol * max(abs(tnow), tscale)
             hmin = 64.0 * xtol
             if ladder:
-                zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B)
+                zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act[r])
             elif not reuse:
-                zmag = _modal_surfaces(r, u, tnow, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B)
+                zmag = _modal_surfaces(
+                    r, u, tnow, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act[r]
+                )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
             stats[0] += 1
@@ -821,6 +888,9 @@ def propagate(
             # only worth its cost where the march is far below the forcing's time scale
             propose = not ladder and H * omega < 0.01
             for j in range(m):
+                if not act[r, j]:
+                    cls[j] = CLS_CLEAR
+                    continue
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
                 nu1 = noise_rtol * B[j, 1]
                 c = classify(sigma[j], D[j, 0], D[j, 1], D[j, 2], nu, nu1, B[j, 2], B[j, 3], H)
@@ -841,9 +911,11 @@ def propagate(
                 break
             if wact:
                 if ladder:
-                    _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw)
+                    _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                 elif not reuse:
-                    _modal_surfaces(r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw)
+                    _modal_surfaces(
+                        r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                    )
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
                     nu1 = noise_rtol * Bw[q, 1]
@@ -901,6 +973,8 @@ def propagate(
             jgraze = -1
             vgraze = 0.0
             for j in range(m):
+                if not act[r, j]:
+                    continue
                 c = cls[j]
                 sg = sigma[j]
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
@@ -1034,6 +1108,9 @@ def propagate(
             if not abs(z[i]) < Z_MAX:
                 return STATUS_UNBOUNDED, n_ev, n_seg, te, H
         if code == 0:
+            fill_phi(t_stop, omega, nh, phi)
+            _fill_dphi(phi, omega, nh, dphi)
+            _refresh_sides(r, -1, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
             return STATUS_DONE, n_ev, n_seg, t_stop, H
         t = te
         logged = te >= log_from
@@ -1050,13 +1127,14 @@ def propagate(
         j = jev
         old = sigma[j]
         sigma[j] = -old
+        fill_phi(te, omega, nh, phi)
+        _fill_dphi(phi, omega, nh, dphi)
+        _refresh_sides(r, j, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
         pat = 0
         for jj in range(m):
             if sigma[jj] > 0:
                 pat |= 1 << jj
         ra = region_of(ros, pat)
-        fill_phi(te, omega, nh, phi)
-        _fill_dphi(phi, omega, nh, dphi)
         db = 0.0
         da = 0.0
         for i in range(n):

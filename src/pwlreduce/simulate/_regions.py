@@ -122,6 +122,7 @@ class RegionData:
     Stn: np.ndarray  # (m,)
     ros: np.ndarray  # int64, the region selector's program (runtime.RegionSelector.program)
     jumps: np.ndarray  # (m,) bool
+    act: np.ndarray  # (R, m) bool: the surfaces each region watches (PWAModel.watched)
     omega: float
     nh: int
     tscale: float
@@ -229,9 +230,13 @@ def _make_ladder(d: RegionData, rt: PWAModel, r: int) -> None:
     d.lam[r], d.V[r], d.Vinv[r], d.P[r], d.C[r] = 0, 0, 0, 0.0, 0
     d.Gs[r] = d.S_phi
     d.Pn[r] = 0.0
-    d.AUG[r] = rt.augmented(r)
     if d.LAD.shape[1] != N_LEVELS:  # the first ladder region of a lazily prepared model
-        object.__setattr__(d, "LAD", np.zeros((d.LAD.shape[0], N_LEVELS) + d.LAD.shape[2:]))
+        R = d.mode.shape[0]
+        object.__setattr__(d, "LAD", np.zeros((R, N_LEVELS) + d.LAD.shape[2:]))
+        for name in ("SGp", "SGn", "AUG"):  # held for one region until a ladder region needs them
+            a = getattr(d, name)
+            object.__setattr__(d, name, np.zeros((R,) + a.shape[1:]))
+    d.AUG[r] = rt.augmented(r)
     d.LAD[r], d.hf[r], d.mu[r] = _ladder(d.AUG[r])
     _row_powers(np.hstack([d.S_z, d.S_phi]), d.AUG[r], d.SGp[r], d.SGn[r])
     d.mode[r] = K.MODE_LADDER
@@ -281,10 +286,11 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         Pn=Pn,
         LAD=np.zeros((R, N_LEVELS if n_lad else 1, na, na)),
         hf=np.ones(R),
-        SGp=np.zeros((R, m, 4, na)),
-        SGn=np.zeros((R, m, 4)),
+        # the ladder rows: for one region only while no region is on the ladder (see _make_ladder)
+        SGp=np.zeros((R if n_lad else 1, m, 4, na)),
+        SGn=np.zeros((R if n_lad else 1, m, 4)),
         mu=np.zeros(R),
-        AUG=np.zeros((R, na, na)),
+        AUG=np.zeros((R if n_lad else 1, na, na)),
         M=np.ascontiguousarray(rt.M),
         N=np.ascontiguousarray(rt.N),
         S_z=S_z,
@@ -294,6 +300,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         Stn=np.linalg.norm(St, axis=1),
         ros=rt.selector.program(),
         jumps=np.asarray(rt.jumps, dtype=np.bool_),
+        act=np.ones((R, m), np.bool_) if rt.watched is None else np.ascontiguousarray(rt.watched, dtype=np.bool_),
         omega=omega,
         nh=int(nh),
         tscale=1.0,
@@ -393,6 +400,7 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
     R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
     q, na = len(rt.output_names), n + nb
     z = np.zeros
+    RL = R if data.SGp.shape[0] == R else 1  # ladder rows: as many as the region data has (_make_ladder)
     w = WatchData(
         z((R, q, n), complex),
         z((R, q, nb)),
@@ -400,10 +408,10 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
         z((R, q, nb)),
         z((R, q)),
         z((R, q)),
-        z((R, q, 4, na)),
-        z((R, q, 4)),
+        z((RL, q, 4, na)),
+        z((RL, q, 4)),
         z((R, q)),
-        z((R, q, na)),
+        z((RL, q, na)),
         np.zeros(R, bool),
     )
     sync_watches(rt, data, w)
@@ -419,6 +427,11 @@ def sync_watches(rt: PWAModel, data: RegionData, w: WatchData) -> None:
     if rs.size == 0 or w.WC.shape[1] == 0:
         w.ready[rs] = True
         return
+    if w.OP.shape[0] != data.SGp.shape[0]:  # the first ladder region: ladder rows for every region
+        R = data.mode.shape[0]
+        for name in ("WSGp", "WSGn", "OP"):
+            object.__setattr__(w, name, np.zeros((R,) + getattr(w, name).shape[1:]))
+        w.OP[:] = np.concatenate([rt.L, rt.K], axis=2)
     L, M, N, Kr = rt.L[rs], rt.M[rs], rt.N[rs], rt.K[rs]
     W = L @ M
     Wphi = L @ N + Kr @ rt.Lambda
@@ -427,7 +440,8 @@ def sync_watches(rt: PWAModel, data: RegionData, w: WatchData) -> None:
     w.OC[rs] = L.astype(complex) @ data.V[rs]
     w.OG[rs] = Kr + L @ data.P[rs]
     Wt = np.concatenate([W, Wphi], axis=2)
-    w.OP[rs] = np.concatenate([L, Kr], axis=2)
+    if w.OP.shape[0] == data.mode.shape[0]:
+        w.OP[rs] = np.concatenate([L, Kr], axis=2)
     w.Wzn[rs] = np.linalg.norm(W, axis=2)
     w.Wphin[rs] = np.linalg.norm(Wphi, axis=2)
     w.Wstn[rs] = np.linalg.norm(Wt, axis=2)

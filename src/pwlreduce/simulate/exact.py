@@ -23,7 +23,6 @@ from ._common import (
     check_z0,
     initial_sides,
     make_events,
-    pattern_of,
     sliding_message,
 )
 from ._regions import (
@@ -216,7 +215,7 @@ class Propagation:
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
         first = int(np.searchsorted(self.marks, self.t, side="left")) if self.marks.size else 0
-        self.ctr = np.array([0, first, 0], np.int64)
+        self.ctr = np.array([0, first, 0, -1], np.int64)
         self.extrema_from = float(extrema_from)
         self.log_from = float(log_from)
         self.max_events = int(max_events)
@@ -264,7 +263,7 @@ class Propagation:
                 continue
             if status == K.STATUS_REGION:
                 # entering a region of a lazily prepared model for the first time
-                prepare_region(self.rt, d, self.rt.region_of(pattern_of(self.sigma)))
+                prepare_region(self.rt, d, int(self.ctr[3]))
                 sync_watches(self.rt, d, w)
                 if self._kernel[2][8] is not d.LAD:  # the first ladder region enlarged the ladder array
                     self._kernel[2] = _kernel_args(d, w)
@@ -288,7 +287,7 @@ def _kernel_args(d: RegionData, w: WatchData) -> tuple:
     return (
         d.mode, d.lam, d.V, d.Vinv, d.P, d.C, d.Gs, d.Pn,
         d.LAD, d.hf, d.SGp, d.SGn, d.mu, d.AUG,
-        d.M, d.N, d.S_z, d.S_phi, d.Szn, d.Sphin, d.Stn, d.ros, d.jumps, d.omega, d.nh,
+        d.M, d.N, d.S_z, d.S_phi, d.Szn, d.Sphin, d.Stn, d.ros, d.jumps, d.act, d.omega, d.nh,
         *w.arrays,
     )
     # fmt: on
