@@ -445,10 +445,14 @@ def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
 def _watching_all(src: PWAModel) -> PWAModel:
     """The same runtime model with every surface watched in every region (a fresh engine cache entry)."""
     keep = [f for f in src.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
-    return PWAModel(**{f: getattr(src, f) for f in keep}, region_of_signs=src.selector, watched=None)
+    every = np.ones((src.n_regions, src.n_surfaces), bool)
+    return PWAModel(**{f: getattr(src, f) for f in keep}, region_of_signs=src.selector, watched=every)
 
 
-@pytest.mark.parametrize("name", SYSTEMS)
+WATCH_SYSTEMS = {**SYSTEMS, "quarter-car": bilinear_damping, "oscillator": bilinear_stiffness}
+
+
+@pytest.mark.parametrize("name", WATCH_SYSTEMS)
 @pytest.mark.parametrize("variant", ["auto", "min", "max", "critical"])
 def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
     """A lattice ROM's region watches the surfaces of its own pieces only: the runs equal those that
@@ -460,7 +464,7 @@ def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
     from pwlreduce.simulate._kernels import STATUS_DONE
     from pwlreduce.simulate.exact import Propagation
 
-    rom = reduce(SYSTEMS[name](), variant)
+    rom = reduce(WATCH_SYSTEMS[name](), variant)
     rt = rom.runtime(0.9)
     assert rt.watched is not None and rt.watched.shape == (rt.n_regions, rt.n_surfaces)
     ref = _watching_all(rt)
@@ -483,7 +487,8 @@ def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
     assert [c[1:] for c in changes[0]] == [c[1:] for c in changes[1]]
     np.testing.assert_allclose([c[0] for c in changes[1]], [c[0] for c in changes[0]], rtol=1e-12)
     if variant in ("min", "max"):  # a crossing of the top piece's surfaces always changes the top
-        assert len(tb.events) < len(ta.events)  # and pairs of the other pieces swap unwatched
+        if not rt.watched.all():  # pairs of the other pieces swap unwatched
+            assert len(tb.events) < len(ta.events)
         assert all(e.region_before != e.region_after for e in tb.events if e.kind == "crossing")
     # the sides the engine hands back (to resume from) are the signs of the switching functions there
     st = Exact()
@@ -495,13 +500,20 @@ def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
 
 
 def test_watched_surfaces_are_validated():
-    """PWAModel.watched: shape (n_regions, n_surfaces), and a jump surface is watched everywhere."""
+    """PWAModel.watched: shape (n_regions, n_surfaces), and a jump surface is watched everywhere;
+    by default a dense table's regions watch the surfaces whose flip can change them."""
     rt = reduce(two_dampers(), "discontinuous").runtime(1.0)
     keep = [f for f in rt.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
     base = {f: getattr(rt, f) for f in keep}
     with pytest.raises(DimensionError, match="'watched' must have shape"):
         PWAModel(**base, region_of_signs=rt.selector, watched=np.ones((rt.n_regions, rt.n_surfaces + 1), bool))
-    w = np.ones((rt.n_regions, rt.n_surfaces), bool)
-    w[0, int(np.flatnonzero(rt.jumps)[0])] = False
-    with pytest.raises(DimensionError, match="jumps"):
-        PWAModel(**base, region_of_signs=rt.selector, watched=w)
+    w = np.zeros((rt.n_regions, rt.n_surfaces), bool)
+    assert rt.jumps.any()
+    np.testing.assert_array_equal(PWAModel(**base, region_of_signs=rt.selector, watched=w).watched[:, rt.jumps], True)
+    # the paper's damper ROM (one element): a region choosing h_s2+ never watches the element on h_s2-
+    rom = reduce(bilinear_damping(), "max").runtime(1.0)
+    names = rom.surface_names
+    for r, label in enumerate(rom.region_labels):
+        chosen = label.split("y2:")[1][0]
+        other = {"+": "h_s_y2-", "-": "h_s_y2+"}[chosen]
+        assert not rom.watched[r, names.index(other)] and rom.watched[r, names.index(f"h_s_y2{chosen}")]

@@ -30,7 +30,7 @@ from .hinge import HingeSystem
 from .hinge_reduce import HingeFullModel, HingeReducedModel, reduce_hinge
 from .hinge_tables import SubsystemTable
 from .manifolds import AffineManifold, parse_order, slow_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from .runtime import FullModelBase, PWAModel, ReducedModelBase, RegionSelector, RuntimeCache, check_omega
 from .system import CPWLSystem, NormalForm
 
 __all__ = [
@@ -267,6 +267,7 @@ class ReducedModel(ReducedModelBase):
                 f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen))
             )
         jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
+        selector = RegionSelector.dense(table)
         rt = PWAModel(
             omega=omega,
             n_harmonics=sysn.forcing.n_harmonics,
@@ -274,7 +275,7 @@ class ReducedModel(ReducedModelBase):
             N=np.stack(Ns),
             S_z=np.array([sf[0] for sf in surfaces]).reshape(m, s),
             S_phi=np.array([sf[1] for sf in surfaces]).reshape(m, sysn.forcing.n_basis),
-            region_of_signs=table,
+            region_of_signs=selector,
             L=np.stack(Ls),
             K=np.stack(Ks),
             jumps=jumps,
@@ -282,6 +283,9 @@ class ReducedModel(ReducedModelBase):
             output_names=self.output_names,
             surface_names=tuple(sf[2] for sf in surfaces),
             region_labels=tuple(labels),
+            # the internal surfaces (pairs of pieces, an element on the piece not chosen) need not
+            # be tracked where they cannot change the region
+            watched=selector.relevance(len(keys), m),
         )
         self._runtime[omega] = rt
         return rt

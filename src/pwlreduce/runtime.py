@@ -220,6 +220,35 @@ class RegionSelector:
         out = self.index[flat]
         return int(out) if out.ndim == 0 else out
 
+    def relevance(self, n_regions: int, n_surfaces: int) -> np.ndarray:
+        """Which surfaces can change each region, shape (n_regions, n_surfaces) of bool.
+
+        ``out[r, j]`` is True where flipping the side of surface j in some pattern of region r
+        gives another region.  A region then stays the same while only the other surfaces
+        change sides, one at a time or together (each flip keeps the pattern in the region), so
+        watching these surfaces is enough; every pattern counts, those no state can have too.
+        """
+        radix = np.array(self.radix, dtype=np.int64)
+        n_combos = int(np.prod(radix)) if radix.size else 1
+        mul = np.cumprod(np.r_[1, radix[:-1]]).astype(np.int64) if radix.size else radix
+        combos = np.arange(n_combos, dtype=np.int64)
+        out = np.zeros((n_regions, n_surfaces), dtype=bool)
+        for k, (bits, table) in enumerate(zip(self.bits, self.tables)):
+            digit = (combos // mul[k]) % radix[k]
+            sub = np.arange(len(table))
+            for q, j in enumerate(bits.tolist()):
+                before, after = table[sub], table[sub ^ (1 << q)]
+                moved = before != after
+                if self.is_dense:  # the value is the region
+                    out[before[moved], j] = True
+                    continue
+                # the factor's value moves a → b: which regions does that leave?
+                for a, b in np.unique(np.stack([before[moved], after[moved]], axis=1), axis=0).tolist():
+                    at = combos[digit == a]
+                    r0, r1 = self.index[at], self.index[at + (b - a) * mul[k]]
+                    out[r0[r0 != r1], j] = True
+        return out
+
     def program(self) -> np.ndarray:
         """The flat int64 encoding the kernel reads (see ``_kernels.region_of``).
 
@@ -270,8 +299,10 @@ class PWAModel:
         ``watched[r, j]``: the engine tracks surface j while in region r.  A region need only
         watch the surfaces whose crossing can change it (a lattice ROM's region is left only
         where its own piece meets another); the others' sides are taken again from their values
-        where the region is left.  None (the default): every surface everywhere.  Surfaces across
-        which the field jumps are watched everywhere.
+        where the region is left.  None (the default): every surface everywhere, so that a
+        surface that changes no region still reports its crossings as events;
+        :meth:`RegionSelector.relevance` gives the surfaces the selector can change a region
+        by.  Surfaces across which the field jumps are watched everywhere.
     """
 
     omega: float
@@ -347,8 +378,7 @@ class PWAModel:
             w = np.array(self.watched, dtype=bool)
             if w.shape != (R, m):
                 raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
-            if not w[:, self.jumps].all():
-                raise DimensionError("PWAModel: 'watched' must hold every surface across which the field jumps")
+            w[:, self.jumps] = True  # the Filippov layer needs every jump surface
             w.setflags(write=False)
             object.__setattr__(self, "watched", w)
         if len(self.state_names) != n:

@@ -411,11 +411,26 @@ class _Driver:
                 self._extrema(sol, t, t1, None)
         return float(t1), sol.y[:, -1].copy()
 
+    def _watched(self, r: int) -> np.ndarray:
+        """The surfaces region r tracks (PWAModel.watched), shape (m,) of bool."""
+        w = self.rt.watched
+        return np.ones(self.rt.n_surfaces, bool) if w is None else w[r]
+
+    def _refresh(self, r, t, z, sigma, skip=-1):
+        """The sides of the surfaces region r does not track, from their signs at (t, z) (a tie keeps the side)."""
+        stale = ~self._watched(r)
+        if skip >= 0:
+            stale[skip] = False
+        if stale.any():
+            s = self.rt.S_z[stale] @ z + self.rt.S_phi[stale] @ self.rt.phi(t)
+            sigma[stale] = np.where(s > 0, 1, np.where(s < 0, -1, sigma[stale]))
+
     def _crossing(self, k, r, t, z, sigma):
         """Flip surface k at (t, z) from region r; returns True at a sliding onset (side not flipped)."""
         rt = self.rt
         old = sigma[k]
         sigma[k] = -old
+        self._refresh(r, t, z, sigma, skip=k)
         ra = _region_of(rt, sigma)
         ph = rt.phi(t)
         gt = float(rt.S_phi[k] @ (rt.Lambda @ ph))
@@ -436,7 +451,8 @@ class _Driver:
         ph = rt.phi(t)
         s = rt.S_z @ z + rt.S_phi @ ph
         band = _NOISE_RTOL * (np.abs(rt.S_z) @ np.abs(z) + np.abs(rt.S_phi) @ np.abs(ph))
-        bad = [k for k in np.flatnonzero(sigma * s < -band) if k != exclude]
+        w = self._watched(_region_of(rt, sigma))
+        bad = [k for k in np.flatnonzero((sigma * s < -band) & w) if k != exclude]
         return int(bad[0]) if bad else None
 
     def _regular(self, t, t1, z, sigma, exclude=-1):
@@ -457,7 +473,8 @@ class _Driver:
             def f(tt, zz, Mr=Mr, Nr=Nr):
                 return Mr @ zz + Nr @ rt.phi(tt)
 
-            surf = [q for q in range(m) if q != stalled]
+            tracked = self._watched(r)
+            surf = [q for q in range(m) if q != stalled and tracked[q]]
             events = [_switch_event(rt, q, int(sigma[q]), n) for q in surf]
             kw = {"jac": (lambda tt, zz, Mr=Mr: Mr)} if self._implicit_jac else {}
             sol = solve_ivp(
@@ -484,6 +501,7 @@ class _Driver:
                     self._extrema(sol, t, t_new, r)
             stalled = -1
             if sol.status != 1:
+                self._refresh(r, t_new, z_new, sigma)
                 return t_new, z_new, None
             q = min((q for q in range(len(surf)) if sol.t_events[q].size), key=lambda q: sol.t_events[q][0])
             jf = surf[q]
