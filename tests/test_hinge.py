@@ -289,6 +289,30 @@ def test_factored_selector_matches_its_program():
     assert [region_of(dense.program(), p) for p in range(4)] == [1, 0, 1, 1]
 
 
+def test_selector_relevance_is_the_brute_force_flip_test():
+    """RegionSelector.relevance[r, j]: some pattern of region r changes region when bit j flips."""
+    rng = np.random.default_rng(1)
+    bits = (np.array([0, 3]), np.array([1, 2, 4]))
+    for _ in range(5):
+        sel = RegionSelector(bits, (rng.integers(0, 3, 4), rng.integers(0, 5, 8)), (3, 5), rng.integers(0, 6, 15))
+        want = np.zeros((6, 5), bool)
+        for pat in range(32):
+            for j in range(5):
+                if sel(pat) != sel(pat ^ (1 << j)):
+                    want[sel(pat), j] = True
+        np.testing.assert_array_equal(sel.relevance(6, 5), want)
+    # a surface read by two factors: relevant everywhere, and the flip test still holds
+    sel = RegionSelector((np.array([0, 1]), np.array([1, 2])), (rng.integers(0, 3, 4), rng.integers(0, 2, 4)), (3, 2),
+                         np.arange(6))  # fmt: skip
+    rel = sel.relevance(6, 3)
+    assert rel[:, 1].all()
+    for pat in range(8):
+        for j in range(3):
+            assert sel(pat) == sel(pat ^ (1 << j)) or rel[sel(pat), j]
+    dense = RegionSelector.dense(np.array([0, 1, 2, 2]))  # region 2: bit 0 does not matter
+    np.testing.assert_array_equal(dense.relevance(3, 2), [[True, True], [True, True], [False, True]])
+
+
 def test_a_dense_table_beyond_16_surfaces_is_refused():
     m = 17
     with pytest.raises(ModelSizeError, match="factored RegionSelector"):

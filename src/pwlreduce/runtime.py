@@ -227,14 +227,21 @@ class RegionSelector:
         gives another region.  A region then stays the same while only the other surfaces
         change sides, one at a time or together (each flip keeps the pattern in the region), so
         watching these surfaces is enough; every pattern counts, those no state can have too.
+        A surface read by two factors is taken as relevant everywhere.
         """
         radix = np.array(self.radix, dtype=np.int64)
         n_combos = int(np.prod(radix)) if radix.size else 1
         mul = np.cumprod(np.r_[1, radix[:-1]]).astype(np.int64) if radix.size else radix
         combos = np.arange(n_combos, dtype=np.int64)
+        digits = [(combos // mul[k]) % radix[k] for k in range(len(radix))]
+        # the combinations some pattern gives (each factor's value one its table takes)
+        real = np.ones(n_combos, dtype=bool)
+        for d, table in zip(digits, self.tables):
+            real &= np.isin(d, table)
         out = np.zeros((n_regions, n_surfaces), dtype=bool)
+        readers = np.bincount(np.concatenate(self.bits), minlength=n_surfaces) if self.bits else np.zeros(0, int)
+        out[:, np.flatnonzero(readers > 1)] = True
         for k, (bits, table) in enumerate(zip(self.bits, self.tables)):
-            digit = (combos // mul[k]) % radix[k]
             sub = np.arange(len(table))
             for q, j in enumerate(bits.tolist()):
                 before, after = table[sub], table[sub ^ (1 << q)]
@@ -244,7 +251,7 @@ class RegionSelector:
                     continue
                 # the factor's value moves a → b: which regions does that leave?
                 for a, b in np.unique(np.stack([before[moved], after[moved]], axis=1), axis=0).tolist():
-                    at = combos[digit == a]
+                    at = combos[(digits[k] == a) & real]
                     r0, r1 = self.index[at], self.index[at + (b - a) * mul[k]]
                     out[r0[r0 != r1], j] = True
         return out
