@@ -448,6 +448,21 @@ def test_usable_frequencies_leave_out_jumps_and_subharmonics():
     assert log_slope([0.005, 0.01, 0.02], [2e-3, 4e-3, 8e-3]) == pytest.approx(1.0)
 
 
+def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
+    """The frequencies left out near bifurcations are those of every FRC of the study together
+    (so the error's slope in ε compares like with like); the error is O(ε) there."""
+    from pwlreduce.hinge_study import _amplitude, hinge_accuracy_study, usable_frequencies
+
+    rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min",))
+    ok = usable_frequencies([_amplitude(r, "x1") for r in frcs.values()], [r.period for r in frcs.values()])
+    assert 0 < ok.sum() < len(ok)
+    assert [r["n_used"] for r in rows] == [int(ok.sum())] * 2
+    for r in rows:
+        u, v = (_amplitude(frcs[(r["eps"], k)], "x1") for k in ("full", "min"))
+        assert r["max_E"] == pytest.approx(np.max(np.abs(u - v)[ok]) / np.max(u))
+        assert r["max_E_over_eps"] < 2.0
+
+
 def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
     """ż = (−sign x, −sign y) (four constant fields, both axes jump surfaces): the motion reaches
     x = 0, slides down it and meets y = 0 where both sliding fields point into it: a clear error."""

@@ -9,7 +9,9 @@ error away from bifurcations,
 (Eq. 60 divides by u(Ω) itself, which fails where a mean offset makes max x1 cross zero, as for an
 asymmetric damper).  Frequencies where either model's response is not 1-periodic, and the grid
 steps next to a jump of either FRC, are left out: there the ROM's O(ε) shift of a bifurcation
-gives O(1) errors that say nothing about the manifolds.  Used by ``bench/bench_hinge.py`` and by
+gives O(1) errors that say nothing about the manifolds.  The frequencies left out are the same
+for every ε and variant of a study (the union of what each FRC excludes), so that the errors at
+different ε are measured on the same frequencies.  Used by ``bench/bench_hinge.py`` and by
 the reproduction's section on several elements.
 """
 
@@ -101,24 +103,27 @@ def hinge_accuracy_study(
     opts = options or SweepOptions()
     rows: list[dict] = []
     frcs: dict = {}
+    systems = {}
     for eps in eps_values:
-        system = build(float(eps))
+        system = systems[eps] = build(float(eps))
         t0 = time.perf_counter()
         full = sweep(build_model(system, "full"), grid, opts, progress=progress)
-        t_full = time.perf_counter() - t0
+        full.attrs["seconds"] = time.perf_counter() - t0
         frcs[(eps, "full")] = full
-        u = _amplitude(full, state)
-        roms = {}
         for v in variants:
             model = build_model(system, v)
             t0 = time.perf_counter()
-            roms[v] = sweep(model, grid, opts, progress=progress)
-            roms[v].attrs["seconds"] = time.perf_counter() - t0
-            frcs[(eps, v)] = roms[v]
-        amps = [u] + [_amplitude(r, state) for r in roms.values()]
-        ok = usable_frequencies(amps, [full.period] + [r.period for r in roms.values()])
+            frcs[(eps, v)] = sweep(model, grid, opts, progress=progress)
+            frcs[(eps, v)].attrs["seconds"] = time.perf_counter() - t0
+    # one set of frequencies for every ε and variant, so that the errors compare like with like
+    ok = usable_frequencies([_amplitude(r, state) for r in frcs.values()], [r.period for r in frcs.values()])
+    for eps in eps_values:
+        system, full = systems[eps], frcs[(eps, "full")]
+        u = _amplitude(full, state)
+        t_full = full.attrs["seconds"]
         peak = float(np.max(np.abs(u)))
-        for v, r in roms.items():
+        for v in variants:
+            r = frcs[(eps, v)]
             E = np.abs(_amplitude(r, state) - u) / peak
             rt = build_model(system, v).runtime(float(full.omega[0]))
             rows.append(
