@@ -60,7 +60,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("frc_io",),
     ("continuation",),
     ("frc",),
-    ("studies", "orders", "hinge_study"),
+    ("studies", "orders", "hinge_study", "hinge_nearfield"),
     ("plot",),
     ("report", "reproduce", "cli", "__main__"),
 ]

@@ -460,6 +460,12 @@ def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedMo
         if variant in ("plus", "minus") and system.n_elements == 1:
             lab = "+" if variant == "plus" else "-"
             return HingeReducedModel(system, "matched", order, (lab,) * f, variant=variant)
+        if variant == "near-field":  # chosen from runs of the ROM: a layer above this one
+            raise ParameterError(
+                "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
+                "pwlreduce.hinge_nearfield.near_field_rules(system, omegas) as the variant (or use "
+                "pwlreduce.hinge_nearfield.resolve_variant)"
+            )
         raise ParameterError(
             "argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto' or a sequence of "
             f"{f} rules, got {variant!r}"
@@ -470,4 +476,5 @@ def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedMo
             f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
             f"({', '.join(system.fast_names)}); got {len(rules)}"
         )
-    return HingeReducedModel(system, "matched", order, rules, variant="/".join(variant))
+    label = getattr(variant, "label", None)  # a NearFieldChoice names itself "near-field"
+    return HingeReducedModel(system, "matched", order, rules, variant=label or "/".join(variant))

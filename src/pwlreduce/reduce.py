@@ -429,6 +429,11 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
         if variant == "auto":
             rules = tuple(c.rule for c in a_priori_rules(system, order))
             return ReducedModel(system, "matched", order, rules, variant="auto")
+        if variant == "near-field":
+            raise ParameterError(
+                "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
+                "pwlreduce.hinge_nearfield.near_field_rules(system, omegas) as the variant"
+            )
         raise ParameterError(
             f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto', 'plus', 'minus' "
             f"or a sequence of {f} rules, got {variant!r}"
@@ -439,7 +444,8 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
             f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
             f"({', '.join(system.fast_names)}), from {', '.join(RULES)}; got {','.join(map(str, rules))!r}"
         )
-    return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
+    label = getattr(variant, "label", None)  # a NearFieldChoice (pwlreduce.hinge_nearfield) names itself
+    return ReducedModel(system, "matched", order, rules, variant=label or "/".join(rules))
 
 
 def build_model(system: CPWLSystem | HingeSystem, variant: str | Sequence[str] = "full", order=1):

@@ -134,12 +134,15 @@ _RULES = ("min", "max", "plus", "minus")
 #: further rules of systems with several elements (pwlreduce.hinge_reduce.HINGE_RULES), besides a
 #: region label such as +- (one character per element)
 _HINGE_RULES = ("auto",)
+#: the rule chosen from runs of the ROM over the requested frequencies (pwlreduce.hinge_nearfield)
+_NEAR_FIELD = "near-field"
 _LABEL = re.compile(r"^[+-]+$")
 
 #: help text of --variant
 VARIANT_HELP = (
-    "full, critical, discontinuous, min, max, auto, or one rule per fast variable from min, max, plus, "
-    "minus, comma-separated in the order of the fast variables (e.g. max,max,min); for a system with "
+    "full, critical, discontinuous, min, max, auto, near-field (chosen from runs of the reduced model over "
+    "the requested frequencies, docs/lattice.md), or one rule per fast variable from min, max, plus, "
+    "minus, near-field, comma-separated in the order of the fast variables (e.g. max,max,min); for a system with "
     "several elements ([[element]] tables) the rules are min, max, auto or a region label such as +- "
     "(write --variant=-+,max when the value starts with '-')"
 )
@@ -152,13 +155,14 @@ def _variant(text: str):
     from .._util import VARIANTS
 
     name = text.strip().lower()
-    if name in VARIANTS:
+    if name in VARIANTS or name == _NEAR_FIELD:
         return name
     rules = tuple(r.strip().lower() for r in name.split(","))
-    if all(r in _RULES or r in _HINGE_RULES or _LABEL.match(r) for r in rules) and ("," in name or _LABEL.match(name)):
+    known = (*_RULES, *_HINGE_RULES, _NEAR_FIELD)
+    if all(r in known or _LABEL.match(r) for r in rules) and ("," in name or _LABEL.match(name)):
         return rules
     raise argparse.ArgumentTypeError(
-        f"expected one of {', '.join(VARIANTS)} or comma-separated rules from "
+        f"expected one of {', '.join(VARIANTS)}, near-field or comma-separated rules from "
         f"{', '.join(_RULES)} (one per fast variable; with several elements also auto or a region label "
         f"such as +-), got {text!r}"
     )
@@ -173,6 +177,7 @@ def _variant_lines(model) -> list[str]:
     choices = getattr(model, "choices", None)
     if choices is not None and rules:
         how = " (a priori, Ovchinnikov's groups; docs/lattice.md)" if "auto" in variant.split("/") else ""
+        how = " (near-field: chosen from the ROM's orbits; docs/lattice.md)" if variant == _NEAR_FIELD else how
         out = [f"  composition per fast variable{how}:"]
         for c in choices:
             note = "" if c.consistent else " (far field undecided)"
@@ -182,7 +187,17 @@ def _variant_lines(model) -> list[str]:
         return []
     names = model.system.fast_names
     how = " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)" if variant == "auto" else ""
+    how = " (near-field: chosen from the ROM's orbits, pwlreduce.hinge_nearfield)" if variant == _NEAR_FIELD else how
     return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
+
+
+def resolve_variant(system, variant, order, omegas):
+    """``--variant`` with ``near-field`` resolved on the frequencies ``omegas`` (the others unchanged)."""
+    if variant != _NEAR_FIELD and (isinstance(variant, str) or _NEAR_FIELD not in variant):
+        return variant
+    from ..hinge_nearfield import resolve_variant as resolve
+
+    return resolve(system, variant, order, omegas)
 
 
 def _order(text: str):

@@ -18,6 +18,7 @@ from ._common import (
     _Outputs,
     _variant,
     _variant_lines,
+    resolve_variant,
 )
 
 #: sweeps: forcing periods (frequencies × (--periods + --record)) refused without --force
@@ -117,7 +118,7 @@ def _cmd_frc(args) -> int:
     outputs = _Outputs(("--out", args.out), ("--out's special points", special), ("--plot", args.plot))
     grid = parse_grid(args.omega)
     system = _load_system(args)
-    model = build_model(system, args.variant, args.order)
+    model = build_model(system, resolve_variant(system, args.variant, args.order, grid), args.order)
     if args.method != "continuation":
         _sweep_budget(args, grid.size, system.n_states)
     res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)
