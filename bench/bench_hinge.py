@@ -2,10 +2,12 @@
 composition, and their cost against the full model.
 
 For ``half-car`` and ``clearance`` at ε = 0.005, 0.01, 0.02: sweep-up FRCs (60 + 4 periods) of the
-full model and of the ``auto`` (a priori max–min lattice), ``min`` and ``max`` ROMs; the
-peak-normalised amplitude error away from bifurcations (:mod:`pwlreduce.hinge_study`), its slope in
-ε, and the sweeps' wall times; the paper's one-element quarter car (and with c⁺ and c⁻ swapped)
-for comparison.  Writes ``bench/results/hinge.md``, ``hinge.json`` and
+full model and of the ``auto`` (far-field max–min lattice), ``min``, ``max`` and ``near-field``
+ROMs (the a priori choice of :mod:`pwlreduce.hinge_nearfield`, from runs of the ROM at 12
+frequencies of the sweep's range); the peak-normalised amplitude error away from bifurcations
+(:mod:`pwlreduce.hinge_study`), its slope in ε, and the sweeps' wall times; the paper's
+one-element quarter car (and with c⁺ and c⁻ swapped) and bilinear-stiffness oscillator for
+comparison.  Writes ``bench/results/hinge.md``, ``hinge.json`` and
 ``hinge.png`` (FRCs at ε = 0.01 and the error against ε).
 
     .venv/bin/python bench/bench_hinge.py            # the whole study, a few minutes
@@ -18,6 +20,7 @@ import argparse
 import json
 import platform
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +30,9 @@ sys.path.insert(0, str(HERE.parent / "src"))
 
 from pwlreduce._util import single_blas  # noqa: E402
 from pwlreduce.hinge_models import clearance, half_car  # noqa: E402
+from pwlreduce.hinge_nearfield import NEAR_FIELD, near_field_rules  # noqa: E402
 from pwlreduce.hinge_study import hinge_accuracy_study, log_slope  # noqa: E402
-from pwlreduce.models import bilinear_damping  # noqa: E402
+from pwlreduce.models import bilinear_damping, bilinear_stiffness  # noqa: E402
 
 CASES = {
     "clearance": (clearance, "0.3:3.0:0.025", "x1"),
@@ -36,8 +40,11 @@ CASES = {
     # one element, for comparison: the paper's quarter car (c+ < c-) and with c+ and c- swapped
     "quarter-car": (bilinear_damping, "0.5:1.5:0.01", "x1"),
     "quarter-car c+>c-": (lambda eps: bilinear_damping(eps, c_plus=0.5, c_minus=0.1), "0.5:1.5:0.01", "x1"),
+    "bilinear-stiffness": (bilinear_stiffness, "0.3:3.0:0.025", "x1"),
 }
-VARIANTS = ("auto", "min", "max")
+VARIANTS = ("auto", "min", "max", NEAR_FIELD)
+#: frequencies of the sweep's range the near-field choice runs the ROM at
+N_CRITERION = 12
 EPS = (0.005, 0.01, 0.02)
 
 
@@ -48,7 +55,20 @@ def run(quick: bool) -> dict:
         if quick:
             start, stop, _ = grid.split(":")
             grid = f"{start}:{stop}:0.1"
-        rows, frcs = hinge_accuracy_study(build, name, eps_values, grid, VARIANTS, state=state)
+        rows, frcs = [], {}
+        lo, hi = (float(v) for v in grid.split(":")[:2])
+        for eps in eps_values:
+            t0 = time.perf_counter()
+            choice = near_field_rules(build(eps), np.linspace(lo, hi, N_CRITERION))
+            t_choice = time.perf_counter() - t0
+            rules = tuple(choice)
+            r_eps, f_eps = hinge_accuracy_study(build, name, [eps], grid, VARIANTS[:-1] + (rules,), state=state)
+            for r in r_eps:
+                if r["variant"] == rules:
+                    r.update(variant=NEAR_FIELD, rules="/".join(rules), choice_seconds=t_choice)
+            f_eps[(eps, NEAR_FIELD)] = f_eps.pop((eps, rules))
+            rows += r_eps
+            frcs.update(f_eps)
         out["rows"] += rows
         out["frcs"][name] = frcs
         for r in rows:
@@ -56,7 +76,8 @@ def run(quick: bool) -> dict:
                 f"{name:10s} ε={r['eps']:<6g} {r['variant']:5s} max E = {r['max_E_over_eps']:.2f} ε, "
                 f"median {r['median_E'] / r['eps']:.2f} ε ({r['n_used']}/{r['n_freq']} frequencies); "
                 f"sweep {r['seconds']:.2f} s vs full {r['full_seconds']:.2f} s; "
-                f"{r['n_surfaces']} surfaces, {r['n_regions']} regions",
+                f"{r['n_surfaces']} surfaces, {r['n_regions']} regions"
+                + (f"; near-field rules {r['rules']} ({r['choice_seconds']:.1f} s)" if "rules" in r else ""),
                 flush=True,
             )
     return out
@@ -73,6 +94,7 @@ def summarise(rows: list[dict]) -> list[dict]:
                 {
                     "model": name,
                     "variant": v,
+                    "rules": {e: by[(e, v)]["rules"] for e in eps_values} if v == NEAR_FIELD else None,
                     "max_E_over_eps": {e: by[(e, v)]["max_E_over_eps"] for e in eps_values},
                     "slope": log_slope(eps_values, errs) if len(eps_values) > 1 else float("nan"),
                     "speed_up": float(
@@ -94,7 +116,7 @@ def plot(out: dict, path: Path) -> None:
         frcs = out["frcs"][name]
         eps0 = 0.01
         ax = axes[0, col]
-        for v, style in (("full", "k-"), ("auto", "C0--"), ("min", "C1:"), ("max", "C2:")):
+        for v, style in (("full", "k-"), ("auto", "C0--"), ("min", "C1:"), ("max", "C2:"), (NEAR_FIELD, "C3-.")):
             r = frcs[(eps0, v)]
             i = r.output_names.index(CASES[name][2])
             ax.plot(r.omega, 0.5 * (r.maxima[:, i] - r.minima[:, i]), style, lw=1.2, label=v)
@@ -103,7 +125,7 @@ def plot(out: dict, path: Path) -> None:
         ax.legend()
         ax = axes[1, col]
         rows = [r for r in out["rows"] if r["model"] == name]
-        for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--")):
+        for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--"), (NEAR_FIELD, "D-")):
             pts = sorted((r["eps"], r["max_E"]) for r in rows if r["variant"] == v)
             ax.loglog([p[0] for p in pts], [p[1] for p in pts], mk, label=v)
         e = np.array(sorted({r["eps"] for r in rows}))
@@ -130,11 +152,19 @@ def write(out: dict, summary: list[dict], quick: bool) -> None:
     for s in summary:
         errs = ", ".join(f"{v:.2f}" for _, v in sorted(s["max_E_over_eps"].items()))
         lines.append(f"| {s['model']} | {s['variant']} | {errs} | {s['slope']:.2f} | {s['speed_up']:.2f}× |")
+    lines += ["", "Near-field rules per fast variable (at each ε):", ""]
+    for s in summary:
+        if s["rules"]:
+            rules = sorted(s["rules"].items())
+            same = len({r for _, r in rules}) == 1
+            txt = rules[0][1] if same else "; ".join(f"ε = {e:g}: {r}" for e, r in rules)
+            lines.append(f"* {s['model']}: {txt}")
     lines += [
         "",
         "E(Ω) = |u − ũ| / max u, u the amplitude (max − min)/2 of x1 over the recorded window, on the "
         "frequencies where every FRC is 1-periodic and away from jumps (pwlreduce.hinge_study); sweep-up, "
-        f"60 + 4 periods; grids {', '.join(f'{k}: {v[1]}' for k, v in CASES.items())}. "
+        f"60 + 4 periods; grids {', '.join(f'{k}: {v[1]}' for k, v in CASES.items())}; near-field: "
+        f"pwlreduce.hinge_nearfield.near_field_rules at {N_CRITERION} frequencies of the grid's range. "
         f"{platform.machine()}, Python {platform.python_version()}.",
     ]
     (res / f"{stem}.md").write_text("\n".join(lines) + "\n")
