@@ -35,9 +35,10 @@ import numpy as np
 
 from ._util import integer, positive_float
 from .errors import ConvergenceError, ModelSizeError, ParameterError
+from .forcing import basis
 from .hinge import HingeSystem
 from .hinge_lattice import lattice_choices
-from .hinge_reduce import HingeReducedModel, reduce_hinge
+from .hinge_reduce import reduce_hinge
 from .manifolds import parse_order, region_manifold
 from .periodic import PeriodMap
 from .simulate import simulate
@@ -145,6 +146,61 @@ def _field(rt, z, t) -> np.ndarray:
     return np.einsum("kij,kj->ki", rt.M[r], z) + np.einsum("kij,kj->ki", rt.N[r], rt.phi(t))
 
 
+class _MatchedFields:
+    """The matched field f_L(x, t) = A_ρ x + B_ρ ĥ(x, t) + r_1,ρ(t) of any combination of rules along
+    the sampled orbits, from the pieces (what ``reduce_hinge(system, rules, order).runtime(Ω)``
+    evaluates, without building each model): ĥ_i is the lattice of the pieces of fast variable i
+    with the rule's groups, and ρ the elements' activity on it (docs/lattice.md, Sect. 7)."""
+
+    def __init__(self, nfo, order, comps, start, fixed, data):
+        nf = self.nf = nfo.system
+        self.nfo = nfo
+        self.pats = list(nf.patterns)
+        s, eps = nf.n_slow, nf.eps
+        self.blocks = {p: (nf.region_K(p)(eps)[:s, :s], nf.region_K(p)(eps)[:s, s:]) for p in self.pats}
+        self.groups = {}  # (fast variable, rule) -> groups as pattern ints
+        for i in range(nf.n_fast):
+            for c, ch in comps.items():
+                self.groups[(i, c)] = [[nf.pattern(lb) for lb in g] for g in ch[i].groups]
+        for i, r in enumerate(start):  # the caller's fixed rules
+            self.groups.setdefault((i, r), [[nf.pattern(lb) for lb in g] for g in fixed[i].groups])
+        self.orbits = []  # per orbit: (x, φ, pieces {pattern: (n_t, f)}, forcing {pattern: (s, nb)}, lattice cache)
+        for om, t, z, _, _ in data:
+            ph = basis(t, om, nf.forcing.n_harmonics)
+            h = {p: region_manifold(nf.region(p), order, om) for p in self.pats}
+            vals = {p: z @ h[p].H.T + ph @ h[p].V.T for p in self.pats}
+            R = {p: nf.region_forcing(p).matrix(eps, om)[:s] for p in self.pats}
+            self.orbits.append((z, ph, vals, R, {}))
+        m = nf.n_elements
+        self.nearest = np.array([min(self.pats, key=lambda q: (bin(q ^ p).count("1"), q)) for p in range(1 << m)])
+
+    def _lattice(self, k: int, i: int, rule: str) -> np.ndarray:
+        z, ph, vals, R, cache = self.orbits[k]
+        if (i, rule) not in cache:
+            cache[(i, rule)] = np.max(
+                [np.min([vals[p][:, i] for p in g], axis=0) for g in self.groups[(i, rule)]], axis=0
+            )
+        return cache[(i, rule)]
+
+    def __call__(self, k: int, rules: tuple) -> np.ndarray:
+        """The matched slow field along orbit k, shape (n_t, s)."""
+        z, ph, vals, R, _ = self.orbits[k]
+        nf, nfo = self.nf, self.nfo
+        hh = np.column_stack([self._lattice(k, i, r) for i, r in enumerate(rules)])
+        pat = np.zeros(len(z), dtype=np.int64)
+        for j, e in enumerate(nf.elements):
+            p = nfo.pivots[j]
+            sj = (z @ e.normal[: nf.n_slow] if p is None else nfo.scales[j] * hh[:, p]) + e.offset
+            pat |= (sj >= 0).astype(np.int64) << j
+        pat = self.nearest[pat]
+        out = np.empty_like(z)
+        for p in np.unique(pat).tolist():
+            sel = pat == p
+            A, B = self.blocks[p]
+            out[sel] = z[sel] @ A.T + hh[sel] @ B.T + ph[sel] @ R[p].T
+        return out
+
+
 def near_field_rules(
     system: HingeSystem | CPWLSystem,
     omegas=None,
@@ -205,7 +261,7 @@ def near_field_rules(
     if rules is not None and (isinstance(rules, str) or len(rules) != f):
         raise ParameterError(f"near_field_rules: 'rules' must hold {f} entries, one per fast variable, got {rules!r}")
     start = tuple("auto" if fr else r for fr, r in zip(free, rules or ("auto",) * f))
-    lattice_choices(system, order, start)  # validates the fixed rules (ParameterError, CompositionError)
+    fixed = lattice_choices(system, order, start)  # validates the fixed rules (ParameterError, CompositionError)
     # per fast variable the candidates with distinct compositions (for one element auto is min or max)
     comp = {c: lattice_choices(system, order, (c,) * f) for c in CANDIDATES}
     cands = []
@@ -234,19 +290,14 @@ def near_field_rules(
             f"near_field_rules: the reduced model of {system.name} has no 1-periodic orbit at any of the frequencies "
             f"{', '.join(f'{w:g}' for w in oms)}; give other 'omegas'"
         )
-    models: dict[tuple, HingeReducedModel] = {}
+    nfo = system.normal_form()
+    fields = _MatchedFields(nfo, order, comp, start, fixed, data)
     scores: dict[tuple, float] = {}
 
     def score(rs: tuple) -> float:
         if rs not in scores:
-            m = models.setdefault(rs, reduce_hinge(system, rs, order))
             scores[rs] = float(
-                np.mean(
-                    [
-                        np.mean(np.linalg.norm((fr - _field(m.runtime(om), z, t)) / w, axis=1))
-                        for om, t, z, fr, w in data
-                    ]
-                )
+                np.mean([np.mean(np.linalg.norm((d[3] - fields(k, rs)) / d[4], axis=1)) for k, d in enumerate(data)])
             )
         return scores[rs]
 
