@@ -83,6 +83,45 @@ def run(quick: bool) -> dict:
     return out
 
 
+def manifold_tracking(eps: float = 0.01, omega: float = 1.0) -> list[dict]:
+    """How closely the full quarter car's fast state follows its region's slow manifold: the mean
+    over one steady period of |y_i − h_σ,i(x, t)| for the region σ the full state is in, with the
+    exact manifolds and with the order-1 ones, against the mean |h_+,i − h_−,i| of the order-1
+    pieces (what a lattice's choice changes); the premise of the near-field choice."""
+    from pwlreduce.hinge import HingeSystem
+    from pwlreduce.manifolds import region_manifold
+    from pwlreduce.reduce import full_model
+    from pwlreduce.simulate import simulate
+
+    system = HingeSystem.from_cpwl(bilinear_damping(eps))
+    nfo = system.normal_form()
+    nf, s = nfo.system, system.n_slow
+    T = 2 * np.pi / omega
+    t = np.linspace(60 * T, 61 * T, 4001)
+    z = simulate(full_model(system), (0.0, 61 * T), omega=omega, t_eval=t).z @ nfo.T.T
+    phi = np.stack([np.ones_like(t), np.cos(omega * t), np.sin(omega * t)], axis=1)
+    x, y = z[:, :s], z[:, s:]
+    active = (z @ nf.elements[0].normal + nf.elements[0].offset >= 0).astype(int)
+
+    def pieces(order):
+        h = {p: region_manifold(nf.region(p), order, omega) for p in (0, 1)}
+        return {p: x @ h[p].H.T + phi @ h[p].V.T for p in h}
+
+    rows = []
+    exact, first = pieces("exact"), pieces(1)
+    for i, name in enumerate(nf.fast_names):
+        own = {k: np.where(active == 1, v[1][:, i], v[0][:, i]) for k, v in (("exact", exact), ("order 1", first))}
+        rows.append(
+            {
+                "fast": name,
+                "exact": float(np.mean(np.abs(y[:, i] - own["exact"]))),
+                "order1": float(np.mean(np.abs(y[:, i] - own["order 1"]))),
+                "pieces": float(np.mean(np.abs(first[1][:, i] - first[0][:, i]))),
+            }
+        )
+    return rows
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     summary = []
     for name in CASES:
@@ -142,7 +181,10 @@ def write(out: dict, summary: list[dict], quick: bool) -> None:
     res = HERE / "results"
     res.mkdir(exist_ok=True)
     stem = "hinge_quick" if quick else "hinge"
-    (res / f"{stem}.json").write_text(json.dumps({"rows": out["rows"], "summary": summary}, indent=1, default=str))
+    track = out.get("tracking", [])
+    (res / f"{stem}.json").write_text(
+        json.dumps({"rows": out["rows"], "summary": summary, "tracking": track}, indent=1, default=str)
+    )
     lines = [
         "| model | variant | max E / ε at ε = "
         + ", ".join(f"{e:g}" for e in sorted(summary[0]["max_E_over_eps"]))
@@ -159,6 +201,16 @@ def write(out: dict, summary: list[dict], quick: bool) -> None:
             same = len({r for _, r in rules}) == 1
             txt = rules[0][1] if same else "; ".join(f"ε = {e:g}: {r}" for e, r in rules)
             lines.append(f"* {s['model']}: {txt}")
+    if track:
+        lines += [
+            "",
+            "The full quarter car's fast state against its region's slow manifold (ε = 0.01, Ω = 1, one steady "
+            "period; mean |y − h_σ| with σ the full state's region; `bench_hinge.manifold_tracking`):",
+            "",
+            "| fast | exact h_σ | order-1 h_σ | order-1 pieces \\|h₊ − h₋\\| |",
+            "|---|---|---|---|",
+        ]
+        lines += [f"| {r['fast']} | {r['exact']:.1e} | {r['order1']:.1e} | {r['pieces']:.1e} |" for r in track]
     lines += [
         "",
         "E(Ω) = |u − ũ| / max u, u the amplitude (max − min)/2 of x1 over the recorded window, on the "
@@ -178,6 +230,7 @@ def main() -> None:
     args = ap.parse_args()
     with single_blas():
         out = run(args.quick)
+        out["tracking"] = manifold_tracking()
     write(out, summarise(out["rows"]), args.quick)
 
 
