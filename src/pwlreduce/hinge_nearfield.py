@@ -56,7 +56,7 @@ PERIOD_RTOL = 1e-3
 MAX_COMBINATIONS = 256
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NearFieldChoice(Sequence):
     """The near-field rules, one per fast variable; a sequence of rules that ``reduce`` accepts.
 
@@ -240,6 +240,8 @@ def near_field_rules(
     ------
     ParameterError
         For an invalid argument.
+    ModelSizeError
+        For more than ``MAX_COMBINATIONS`` combinations of candidates (fix some with ``rules``).
     ConvergenceError
         When the ROM has no 1-periodic orbit at any of the frequencies.
     """
