@@ -249,7 +249,8 @@ def _build_structure(model, sel) -> _Structure:
             raise ModelSizeError(
                 f"the composition of fast variable {fn} reads {len(bits)} surfaces ({len(live)} distinct pieces); "
                 f"at most {MAX_FACTOR_BITS} are supported. The elements are coupled at O(ε) through the slow dynamics "
-                "(docs/lattice.md, Sect. 7); what builds: variant='discontinuous', or order=0 (the critical pieces)"
+                "(docs/lattice.md, Sect. 7); what builds: variant='critical' (the exact critical manifold, order 0), "
+                "variant='discontinuous', or this variant with order=0 (the critical pieces)"
             )
         n_u = len(reps)
         table = np.zeros(1 << len(bits), dtype=np.int64)

@@ -26,14 +26,24 @@ from .hinge import HingeSystem
 from .reduce import build_model
 from .system import CPWLSystem
 
-__all__ = ["hinge_accuracy_study", "usable_frequencies", "log_slope", "JUMP_FRACTION"]
+__all__ = [
+    "hinge_accuracy_study",
+    "usable_frequencies",
+    "peak_errors",
+    "amplitude",
+    "study_peak_errors",
+    "log_slope",
+    "JUMP_FRACTION",
+]
 
 #: a change of the amplitude between neighbouring frequencies beyond this fraction of its peak is a jump
 JUMP_FRACTION = 0.1
 
 
-def _amplitude(res, state: str) -> np.ndarray:
+def amplitude(res, state: str) -> np.ndarray:
+    """u(Ω) = (max − min)/2 of ``state`` over the recorded window of a sweep result, shape (F,)."""
     return 0.5 * (result_column(res, f"{state}_max") - result_column(res, f"{state}_min"))
+
 
 
 def usable_frequencies(amplitudes: Sequence[np.ndarray], periods: Sequence[np.ndarray]) -> np.ndarray:
@@ -53,6 +63,62 @@ def usable_frequencies(amplitudes: Sequence[np.ndarray], periods: Sequence[np.nd
         for k in np.flatnonzero(jump):
             ok[max(0, k - 1) : k + 3] = False
     return ok
+
+
+def peak_errors(
+    u: np.ndarray, u_roms: Sequence[np.ndarray], period: np.ndarray, periods_rom: Sequence[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Peak-normalised errors E(Ω) = |u − ũ| / max_Ω |u| of several ROMs, and the mask of the
+    frequencies away from bifurcations (:func:`usable_frequencies` over the full FRC and all ROMs).
+
+    Parameters
+    ----------
+    u, period : ndarray, shape (F,)
+        The full model's amplitude and detected period.
+    u_roms, periods_rom : sequences of ndarray, shape (F,)
+        The same for each ROM.
+
+    Returns
+    -------
+    E : ndarray, shape (n_rom, F)
+    ok : ndarray of bool, shape (F,)
+    """
+    u = np.asarray(u, float)
+    ok = usable_frequencies([u] + [np.asarray(r, float) for r in u_roms], [period] + list(periods_rom))
+    peak = float(np.max(np.abs(u)))
+    E = np.array([np.abs(np.asarray(r, float) - u) / peak for r in u_roms]).reshape(len(u_roms), len(u))
+    return E, ok
+
+
+def study_peak_errors(ds) -> dict[str, np.ndarray]:
+    """The largest peak-normalised error away from bifurcations at every point of a study dataset.
+
+    :func:`peak_errors` on the ``u_full``/``u_rom`` (the maximum of the study's output over the
+    recorded window) and ``period_full``/``period_rom`` variables of a
+    :func:`pwlreduce.studies.run_study` dataset, instead of its Eq. 60 ``max_abs_E``, which
+    divides by u(Ω) itself (unusable where a mean offset brings the maximum near zero).
+
+    Returns
+    -------
+    dict
+        ``variant -> ndarray`` of the grid's shape: max E over the usable frequencies (NaN for a
+        failed point or none usable); also ``"n_used"`` (int array, frequencies kept per point).
+    """
+    variants = [str(v) for v in ds["variant"].values]
+    u_full, u_rom = ds["u_full"].values, ds["u_rom"].values
+    p_full, p_rom = ds["period_full"].values, ds["period_rom"].values
+    shape = u_full.shape[:-1]
+    out = {v: np.full(shape, np.nan) for v in variants}
+    out["n_used"] = np.zeros(shape, int)
+    for idx in np.ndindex(*shape):
+        if not np.all(np.isfinite(u_full[idx])) or not np.all(np.isfinite(u_rom[idx])):
+            continue
+        E, ok = peak_errors(u_full[idx], list(u_rom[idx]), p_full[idx], list(p_rom[idx]))
+        out["n_used"][idx] = int(ok.sum())
+        if ok.any():
+            for k, v in enumerate(variants):
+                out[v][idx] = float(np.max(E[k][ok]))
+    return out
 
 
 def log_slope(eps: Sequence[float], err: Sequence[float]) -> float:
@@ -107,20 +173,19 @@ def hinge_accuracy_study(
         full = sweep(build_model(system, "full"), grid, opts, progress=progress)
         t_full = time.perf_counter() - t0
         frcs[(eps, "full")] = full
-        u = _amplitude(full, state)
-        roms = {}
+        u = amplitude(full, state)
+        roms, models = {}, {}
         for v in variants:
-            model = build_model(system, v)
+            model = models[v] = build_model(system, v)
             t0 = time.perf_counter()
             roms[v] = sweep(model, grid, opts, progress=progress)
             roms[v].attrs["seconds"] = time.perf_counter() - t0
             frcs[(eps, v)] = roms[v]
-        amps = [u] + [_amplitude(r, state) for r in roms.values()]
-        ok = usable_frequencies(amps, [full.period] + [r.period for r in roms.values()])
-        peak = float(np.max(np.abs(u)))
-        for v, r in roms.items():
-            E = np.abs(_amplitude(r, state) - u) / peak
-            rt = build_model(system, v).runtime(float(full.omega[0]))
+        E_all, ok = peak_errors(
+            u, [amplitude(r, state) for r in roms.values()], full.period, [r.period for r in roms.values()]
+        )
+        for (v, r), E in zip(roms.items(), E_all):
+            rt = models[v].runtime(float(full.omega[0]))
             rows.append(
                 {
                     "model": name,

@@ -156,6 +156,10 @@ def build_blocks(rep) -> list:
         if f is not None:
             if key == "several":
                 blocks.append(_Heading(2, "Beyond the paper: several piecewise-linear elements", "several"))
+            if key == "several_fullcar":
+                if "several" not in rep.figures:
+                    blocks.append(_Heading(2, "Beyond the paper: several piecewise-linear elements", "several"))
+                blocks.append(_Heading(3, "The full car", "several-fullcar"))
             blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
             blocks.append(_Para(f"**This reproduction:** {f.caption}"))
             files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)

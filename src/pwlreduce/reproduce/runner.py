@@ -76,6 +76,7 @@ STEPS: tuple[Step, ...] = (
     fig12.STEP,
     orders.STEP,
     several.STEP,
+    several.FULLCAR_STEP,
 )
 
 #: the names ``only`` accepts besides the step names: each figure key → its step

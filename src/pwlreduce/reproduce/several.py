@@ -6,6 +6,11 @@ oscillator with a symmetric clearance instead of its one-sided spring
 max–min lattice), ``min`` and ``max`` ROMs at three ε, and the peak-normalised amplitude error away
 from bifurcations (:func:`pwlreduce.hinge_study.hinge_accuracy_study`).  No claim of the paper:
 a table and a figure in their own section of the report.
+
+A subsection on the full car (:func:`pwlreduce.hinge_models.full_car`, four bilinear dampers, 16
+regions) at its default ε = 0.1: the FRCs of the full model and of the two ROMs that build for it
+today, ``critical`` and ``discontinuous`` (the order-1 continuous lattice ROMs are refused:
+ModelSizeError), in a step of its own (:data:`FULLCAR_STEP`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
 #: (model name, state) of the two cases
 CASES = (("clearance", "x1"), ("half-car", "x1"))
 VARIANTS = ("auto", "min", "max")
+#: the full car: its ROMs that build, and its outputs shown (heave, pitch, roll)
+FULLCAR_VARIANTS = ("critical", "discontinuous")
+FULLCAR_STATES = (("x1", "heave"), ("x3", "pitch"), ("x5", "roll"))
 
 
 def _plan(settings: Settings) -> tuple[tuple[float, ...], dict[str, str]]:
@@ -128,6 +136,118 @@ def _caption(data: SeveralData) -> str:
         + "; ".join(parts)
         + "."
     )
+
+
+# -- the full car ---------------------------------------------------------------------------------
+def _fullcar_grid(settings: Settings) -> str:
+    return "0.3:3.0:0.15" if settings.mode == "quick" else "0.3:3.0:0.05"
+
+
+@dataclass
+class FullCarData(StepData):
+    """The full car's FRCs at its default ε and the errors of its ROMs.
+
+    Attributes
+    ----------
+    settings : Settings
+    eps : float
+    frcs : dict
+        ``(model, state) -> (omega, amplitude)``, model ``"full"`` or a ROM variant.
+    errors : dict
+        ``(variant, state) -> (max E away from bifurcations, max E over every Ω, n_used, n_freq)``.
+    """
+
+    settings: Settings
+    eps: float
+    frcs: dict
+    errors: dict
+
+
+def compute_fullcar(settings: Settings) -> FullCarData:
+    from ..frc import SweepOptions, sweep
+    from ..hinge_models import VEHICLE_EPS, full_car
+    from ..hinge_study import amplitude, peak_errors
+    from ..reduce import build_model
+
+    system = full_car(VEHICLE_EPS)
+    opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
+    grid = _fullcar_grid(settings)
+    res = {v: sweep(build_model(system, v), grid, opts, progress=False) for v in ("full",) + FULLCAR_VARIANTS}
+    frcs, errors = {}, {}
+    for st, _ in FULLCAR_STATES:
+        amps = {v: amplitude(r, st) for v, r in res.items()}
+        frcs.update({(v, st): (r.omega, amps[v]) for v, r in res.items()})
+        E, ok = peak_errors(
+            amps["full"], [amps[v] for v in FULLCAR_VARIANTS], res["full"].period,
+            [res[v].period for v in FULLCAR_VARIANTS],
+        )  # fmt: skip
+        for k, v in enumerate(FULLCAR_VARIANTS):
+            used = float(np.max(E[k][ok])) if ok.any() else float("nan")
+            errors[(v, st)] = (used, float(np.max(E[k])), int(ok.sum()), int(len(ok)))
+    return FullCarData(settings=settings, eps=VEHICLE_EPS, frcs=frcs, errors=errors)
+
+
+def write_fullcar(data: FullCarData, data_dir: Path) -> dict[str, list[Path]]:
+    """``several_fullcar.csv``: the FRCs (amplitudes of x1, x3, x5) of the full car and its ROMs."""
+    cols: dict = {"omega": data.frcs[("full", "x1")][0]}
+    for (v, st), (_, amp) in data.frcs.items():
+        cols[f"{v}_{st}_amplitude"] = amp
+    return {"several_fullcar": [write_csv(data_dir / "several_fullcar.csv", cols)]}
+
+
+def plot_fullcar(data: FullCarData):
+    import matplotlib.pyplot as plt
+
+    from ._common import COLORS
+
+    fig, axes = plt.subplots(1, len(FULLCAR_STATES), figsize=(13, 3.8))
+    styles = {"full": "-", "critical": ":", "discontinuous": "--"}
+    for ax, (st, label) in zip(axes, FULLCAR_STATES):
+        for v, ls in styles.items():
+            om, amp = data.frcs[(v, st)]
+            ax.plot(om, amp, color=COLORS[v], ls=ls, lw=1.3, label=v)
+        ax.set_title(f"full car, ε = {data.eps:g}: amplitude of {st} ({label})")
+        ax.set_xlabel("Ω")
+        ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def _fullcar_caption(data: FullCarData) -> str:
+    e = data.errors
+    disc = ", ".join(f"{st} {e[('discontinuous', st)][0]:.3f}" for st, _ in FULLCAR_STATES)
+    crit = ", ".join(f"{st} {e[('critical', st)][1]:.2f}" for st, _ in FULLCAR_STATES)
+    n_used, n_freq = e[("discontinuous", "x1")][2:]
+    return (
+        f"The amplitudes (max − min)/2 of heave x1, pitch x3 and roll x5 of the full car (four bilinear dampers, "
+        f"16 regions) at ε = {data.eps:g}, sweep-up on Ω = {_fullcar_grid(data.settings)}, {data.settings.periods} + "
+        f"{data.settings.record} periods: the full model, the discontinuous ROM (order 1, Filippov) and the critical "
+        "ROM (order 0, the exact critical manifold as a max–min lattice). The order-1 continuous lattice ROMs "
+        "(min, max, auto) are not built for the full car yet (ModelSizeError: the body couples the four dampers at "
+        "O(ε), and each fast variable's lattice would read 61–77 surfaces). Largest peak-normalised error "
+        f"|u − ũ| / max u away from bifurcations ({n_used} of {n_freq} frequencies), discontinuous ROM: {disc}. "
+        "The critical ROM has no response at all (error over every Ω: "
+        f"{crit}): the road moves the wheels by ε r(t), so at ε = 0 nothing forces the body."
+    )
+
+
+FULLCAR_STEP = Step(
+    name="several_fullcar",
+    label="beyond the paper: the full car (four bilinear dampers)",
+    compute=compute_fullcar,
+    claims=claims,
+    write_data=write_fullcar,
+    beyond=True,
+    figures=(
+        FigureSpec(
+            "several_fullcar",
+            "Beyond the paper — the full car",
+            _fullcar_caption,
+            "(not in the paper: it has one element)",
+            plot_fullcar,
+        ),
+    ),
+)
 
 
 STEP = Step(
