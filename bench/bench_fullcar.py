@@ -11,8 +11,10 @@ four dampers at O(ε)).
 roll resonances at Ω ≈ 1.0–1.3; the wheel hop is at Ω ≈ 1/ε, outside), at ε = 0.025, 0.05, 0.1
 (0.1 is the model's default); the peak-normalised amplitude error E = |u − ũ| / max u away from
 bifurcations (:func:`pwlreduce.hinge_study.peak_errors`) of heave x1, pitch x3 and roll x5; the
-wall times: building each model, its first sweep (with the per-Ω set-up) and a repeated sweep
-(best of 3, ``bench/_timing.best_of``), and the speed-ups over the full model in the same run.
+wall times (best of 3, ``bench/_timing.best_of``): the sweep of the 271 frequencies (more than a
+model caches runtime forms for, so it includes the per-Ω set-up), a repeated sweep of 28
+frequencies with cached runtime forms (the integration alone) and building each model, with the
+ROMs' speed-ups over the full model in the same run.
 
 ``study``: front and rear rebound/compression ratios ζ⁺/ζ⁻ on a 5 × 4 grid (ζ⁻ = 0.1 held),
 Ω = 0.3 … 3.0 step 0.02, variants critical and discontinuous, through
@@ -53,12 +55,15 @@ from pwlreduce.frc_io import result_column  # noqa: E402
 from pwlreduce.hinge_models import VEHICLE_EPS, full_car  # noqa: E402
 from pwlreduce.hinge_study import amplitude, log_slope, peak_errors, study_peak_errors  # noqa: E402
 from pwlreduce.reduce import build_model  # noqa: E402
+from pwlreduce.runtime import RuntimeCache  # noqa: E402
 from pwlreduce.studies import StudySpec, parse_range, run_study  # noqa: E402
 
 VARIANTS = ("critical", "discontinuous")
 STATES = {"x1": "heave", "x3": "pitch", "x5": "roll"}
 EPS = (0.025, 0.05, VEHICLE_EPS)
 GRID = "0.3:3.0:0.01"
+#: a grid of ≤ RuntimeCache.size frequencies: repeated sweeps reuse the runtime forms
+WARM_GRID = "0.3:3.0:0.1"
 STUDY_GRID = ("zeta_f_plus/zeta_f_minus=1.5:4.5:5", "zeta_r_plus/zeta_r_minus=1.5:4.5:4")
 STUDY_OMEGA = "0.3:3.0:0.02"
 QUICK = {"grid": "0.3:3.0:0.1", "eps": (VEHICLE_EPS,), "study_omega": "0.3:3.0:0.1"}
@@ -88,9 +93,12 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
         for v in ("full",) + VARIANTS:
             model, t_build = _timed(lambda v=v: build_model(system, v))
             res[v], t_first = _timed(lambda m=model: sweep(m, grid, OPTS, progress=False))
+            # the fine grid holds more frequencies than a model caches runtime forms: every sweep
+            # of it pays the per-Ω set-up again; the coarse one stays cached (integration only)
             t_best = best_of(lambda m=model: sweep(m, grid, OPTS, progress=False), repeat, warmup=False)
+            t_warm = best_of(lambda m=model: sweep(m, WARM_GRID, OPTS, progress=False), repeat, warmup=True)
             rt = model.runtime(float(res[v].omega[0]))
-            t[v] = {"build": t_build, "first": t_first, "best": t_best, "surfaces": rt.n_surfaces,
+            t[v] = {"build": t_build, "first": t_first, "best": t_best, "warm": t_warm, "surfaces": rt.n_surfaces,
                     "regions": rt.n_regions}  # fmt: skip
             frcs[(eps, v)] = res[v]
         errs = {}
@@ -119,12 +127,11 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
             row["max_E_x1max"] = float(np.max(E_max[k][ok_max])) if ok_max.any() else float("nan")
             row["omega_worst_x1"] = float(res["full"].omega[np.flatnonzero(errs["x1"][1])[np.argmax(
                 errs["x1"][0][k][errs["x1"][1]])]]) if errs["x1"][1].any() else float("nan")  # fmt: skip
-            for key in ("build", "first", "best"):
+            for key in ("build", "first", "best", "warm"):
                 row[f"t_{key}"] = t[v][key]
                 row[f"t_full_{key}"] = t["full"][key]
-            row["speedup_best"] = t["full"]["best"] / t[v]["best"]
-            row["speedup_first"] = t["full"]["first"] / t[v]["first"]
-            row["speedup_with_build"] = (t["full"]["build"] + t["full"]["first"]) / (t[v]["build"] + t[v]["first"])
+                row[f"speedup_{key}"] = t["full"][key] / t[v][key]
+            row["speedup_with_build"] = (t["full"]["build"] + t["full"]["best"]) / (t[v]["build"] + t[v]["best"])
             row["n_surfaces"], row["n_regions"] = t[v]["surfaces"], t[v]["regions"]
             row["full_regions"] = t["full"]["regions"]
             rows.append(row)
@@ -132,8 +139,9 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
                 f"ε={eps:<6g} {v:13s} max E(x1) = {row['max_E_x1']:.3f} ({row['max_E_x1'] / eps:.2f} ε) at "
                 f"Ω = {row['omega_worst_x1']:.2f}, median {row['median_E_x1']:.3f}; x3 {row['max_E_x3']:.3f}, "
                 f"x5 {row['max_E_x5']:.3f} ({row['n_used_x1']}/{row['n_freq']} frequencies); sweep best "
-                f"{row['t_best']:.4f} s vs full {row['t_full_best']:.4f} s ({row['speedup_best']:.2f}×), first "
-                f"{row['t_first']:.3f} vs {row['t_full_first']:.3f} s, build {row['t_build']:.2f} s; "
+                f"{row['t_best']:.3f} s vs full {row['t_full_best']:.3f} s ({row['speedup_best']:.2f}×), cached "
+                f"{row['t_warm']:.4f} vs {row['t_full_warm']:.4f} s ({row['speedup_warm']:.2f}×), build "
+                f"{row['t_build']:.2f} s; "
                 f"{row['n_surfaces']} surfaces, {row['n_regions']} regions",
                 flush=True,
             )
@@ -279,18 +287,20 @@ def write(out: dict, quick: bool) -> None:
         out["slopes"] = slopes
     lines += [
         "",
-        f"Wall times ({rows[0]['n_freq']} frequencies; best of 3 repeated sweeps, the first sweep "
-        "with its per-Ω set-up, and building the model), speed-up = full / ROM in the same run:",
+        f"Wall times, best of 3 (bench/_timing.best_of), speed-up = full / ROM in the same run: a sweep of the "
+        f"{rows[0]['n_freq']} frequencies (more than the {RuntimeCache.size} runtime forms a model caches, so every "
+        "sweep pays the per-Ω set-up: the cost a user sees), a repeated sweep of the 28 frequencies "
+        f"{WARM_GRID} with the runtime forms cached (integration only), and building the model once:",
         "",
-        "| ε | ROM | sweep (best of 3) | full | speed-up | first sweep | full | speed-up | build | "
-        "build + first sweep: speed-up |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| ε | ROM | sweep ({rows[0]['n_freq']} Ω) | full | speed-up | cached sweep (28 Ω) | full | speed-up | "
+        "build | full | build + sweep: speed-up |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['eps']:g} | {r['variant']} | {r['t_best']:.4f} s | {r['t_full_best']:.4f} s | "
-            f"{r['speedup_best']:.2f}× | {r['t_first']:.3f} s | {r['t_full_first']:.3f} s | {r['speedup_first']:.2f}× | "
-            f"{r['t_build']:.2f} s | {r['speedup_with_build']:.2f}× |"
+            f"| {r['eps']:g} | {r['variant']} | {r['t_best']:.3f} s | {r['t_full_best']:.3f} s | "
+            f"{r['speedup_best']:.2f}× | {r['t_warm']:.4f} s | {r['t_full_warm']:.4f} s | {r['speedup_warm']:.2f}× | "
+            f"{r['t_build']:.2f} s | {r['t_full_build']:.1e} s | {r['speedup_with_build']:.2f}× |"
         )
     pts = study["points"]
     lines += [
