@@ -111,6 +111,8 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
             )
             errs[st] = (E, ok)
         # the same on the maximum of x1 (what a study records), and over every frequency
+        means = {v: 0.5 * (result_column(res[v], "x1_max") + result_column(res[v], "x1_min")) for v in res}
+        peak = float(np.max(amplitude(res["full"], "x1")))
         E_max, ok_max = peak_errors(
             result_column(res["full"], "x1_max"),
             [result_column(res[v], "x1_max") for v in VARIANTS],
@@ -124,6 +126,8 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
                 row[f"median_E_{st}"] = float(np.median(E[k][ok])) if ok.any() else float("nan")
                 row[f"n_used_{st}"] = int(ok.sum())
             row["max_E_x1_all"] = float(np.max(errs["x1"][0][k]))
+            # the mean offset of x1 (the asymmetric dampers' jacking), its error relative to the amplitude's peak
+            row["max_E_x1mean"] = float(np.max(np.abs(means[v] - means["full"])[errs["x1"][1]]) / peak)
             row["max_E_x1max"] = float(np.max(E_max[k][ok_max])) if ok_max.any() else float("nan")
             row["omega_worst_x1"] = float(res["full"].omega[np.flatnonzero(errs["x1"][1])[np.argmax(
                 errs["x1"][0][k][errs["x1"][1]])]]) if errs["x1"][1].any() else float("nan")  # fmt: skip
@@ -138,7 +142,7 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
             print(
                 f"ε={eps:<6g} {v:13s} max E(x1) = {row['max_E_x1']:.3f} ({row['max_E_x1'] / eps:.2f} ε) at "
                 f"Ω = {row['omega_worst_x1']:.2f}, median {row['median_E_x1']:.3f}; x3 {row['max_E_x3']:.3f}, "
-                f"x5 {row['max_E_x5']:.3f} ({row['n_used_x1']}/{row['n_freq']} frequencies); sweep best "
+                f"x5 {row['max_E_x5']:.3f}, mean of x1 {row['max_E_x1mean']:.3f} ({row['n_used_x1']}/{row['n_freq']} frequencies); sweep best "
                 f"{row['t_best']:.3f} s vs full {row['t_full_best']:.3f} s ({row['speedup_best']:.2f}×), cached "
                 f"{row['t_warm']:.4f} vs {row['t_full_warm']:.4f} s ({row['speedup_warm']:.2f}×), build "
                 f"{row['t_build']:.2f} s; "
@@ -222,10 +226,13 @@ def plot(frcs: dict, rows: list[dict], study: dict, path: Path) -> None:
         ax.legend()
     ax = axes[1, 0]
     eps = sorted({r["eps"] for r in rows})
-    for v, mk in (("discontinuous", "o-"), ("critical", "s:")):
-        for st, c in zip(STATES, ("C0", "C1", "C2")):
-            pts = [next(r[f"max_E_{st}"] for r in rows if r["eps"] == e and r["variant"] == v) for e in eps]
-            ax.loglog(eps, pts, mk, color=c, label=f"{v} {st}" if v == "discontinuous" or st == "x1" else None)
+    for st, c in zip(STATES, ("C0", "C1", "C2")):
+        pts = [next(r[f"max_E_{st}"] for r in rows if r["eps"] == e and r["variant"] == "discontinuous") for e in eps]
+        ax.loglog(eps, pts, "o-", color=c, label=f"discontinuous, amplitude of {st}")
+    pts = [next(r["max_E_x1mean"] for r in rows if r["eps"] == e and r["variant"] == "discontinuous") for e in eps]
+    ax.loglog(eps, pts, "^--", color="C4", label="discontinuous, mean of x1")
+    pts = [next(r["max_E_x1"] for r in rows if r["eps"] == e and r["variant"] == "critical") for e in eps]
+    ax.loglog(eps, pts, "ks:", label="critical, every output (no response)")
     if len(eps) > 1:
         ax.loglog(eps, eps, "k:", lw=0.8, label="ε")
     ax.set_xlabel("ε")
@@ -242,10 +249,12 @@ def plot(frcs: dict, rows: list[dict], study: dict, path: Path) -> None:
             g[fr.index(p["front_ratio"]), rr.index(p["rear_ratio"])] = p[key]
         return g
 
-    for ax, key, title in ((axes[1, 1], "max_E_discontinuous", "discontinuous ROM: max E (x1)"),
-                           (axes[1, 2], "speedup_discontinuous", "discontinuous ROM: time_full / time_rom")):  # fmt: skip
+    for ax, key, title in ((axes[1, 1], "max_E_discontinuous", "discontinuous ROM: max E on max x1 (study)"),
+                           (axes[1, 2], "speedup_discontinuous", "discontinuous ROM: time_full / time_rom (study)")):  # fmt: skip
         g = grid_of(key)
-        im = ax.imshow(g.T, origin="lower", aspect="auto", extent=(fr[0], fr[-1], rr[0], rr[-1]), cmap="viridis")
+        hf, hr = 0.5 * (fr[1] - fr[0]) if len(fr) > 1 else 0.5, 0.5 * (rr[1] - rr[0]) if len(rr) > 1 else 0.5
+        im = ax.imshow(g.T, origin="lower", aspect="auto", cmap="viridis",
+                       extent=(fr[0] - hf, fr[-1] + hf, rr[0] - hr, rr[-1] + hr))  # fmt: skip
         for i, a in enumerate(fr):
             for j, b in enumerate(rr):
                 ax.text(a, b, f"{g[i, j]:.3f}" if "E" in key else f"{g[i, j]:.2f}", ha="center", va="center",
@@ -270,26 +279,30 @@ def write(out: dict, quick: bool) -> None:
         f"E = |u − ũ| / max u away from bifurcations (pwlreduce.hinge_study), u = (max − min)/2.",
         "",
         "| ε | ROM | max E x1 (heave) | / ε | at Ω | median E x1 | max E x3 (pitch) | max E x5 (roll) | "
-        "max E x1, every Ω | max E on max x1 | surfaces, regions |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "max E x1, every Ω | max E on max x1 | mean of x1: max error / max u | surfaces, regions |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['eps']:g} | {r['variant']} | {r['max_E_x1']:.4f} | {r['max_E_x1'] / r['eps']:.2f} | "
             f"{r['omega_worst_x1']:.2f} | {r['median_E_x1']:.4f} | {r['max_E_x3']:.4f} | {r['max_E_x5']:.4f} | "
-            f"{r['max_E_x1_all']:.4f} | {r['max_E_x1max']:.4f} | {r['n_surfaces']}, {r['n_regions']} |"
+            f"{r['max_E_x1_all']:.4f} | {r['max_E_x1max']:.4f} | {r['max_E_x1mean']:.4f} | {r['n_surfaces']}, "
+            f"{r['n_regions']} |"
         )
     if len(eps) > 1:
         d = [r for r in rows if r["variant"] == "discontinuous"]
         slopes = {st: log_slope([r["eps"] for r in d], [r[f"max_E_{st}"] for r in d]) for st in STATES}
+        slopes["x1 mean"] = log_slope([r["eps"] for r in d], [r["max_E_x1mean"] for r in d])
         lines += ["", "Slope of log max E against log ε, discontinuous ROM: "
                   + ", ".join(f"{st} {s:.2f}" for st, s in slopes.items()) + "."]  # fmt: skip
         out["slopes"] = slopes
     lines += [
         "",
         f"Wall times, best of 3 (bench/_timing.best_of), speed-up = full / ROM in the same run: a sweep of the "
-        f"{rows[0]['n_freq']} frequencies (more than the {RuntimeCache.size} runtime forms a model caches, so every "
-        "sweep pays the per-Ω set-up: the cost a user sees), a repeated sweep of the 28 frequencies "
+        f"{rows[0]['n_freq']} frequencies ("
+        + (f"more than the {RuntimeCache.size} runtime forms a model caches, so every sweep pays the per-Ω set-up: "
+           "the cost a user sees" if rows[0]["n_freq"] > RuntimeCache.size else "cached after the first sweep")
+        + "), a repeated sweep of the 28 frequencies "
         f"{WARM_GRID} with the runtime forms cached (integration only), and building the model once:",
         "",
         f"| ε | ROM | sweep ({rows[0]['n_freq']} Ω) | full | speed-up | cached sweep (28 Ω) | full | speed-up | "
