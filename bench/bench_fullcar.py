@@ -300,8 +300,12 @@ def write(out: dict, quick: bool) -> None:
         "",
         f"Wall times, best of 3 (bench/_timing.best_of), speed-up = full / ROM in the same run: a sweep of the "
         f"{rows[0]['n_freq']} frequencies ("
-        + (f"more than the {RuntimeCache.size} runtime forms a model caches, so every sweep pays the per-Ω set-up: "
-           "the cost a user sees" if rows[0]["n_freq"] > RuntimeCache.size else "cached after the first sweep")
+        + (
+            f"more than the {RuntimeCache.size} runtime forms a model caches, so every sweep pays the per-Ω set-up: "
+            "the cost a user sees"
+            if rows[0]["n_freq"] > RuntimeCache.size
+            else "cached after the first sweep"
+        )
         + "), a repeated sweep of the 28 frequencies "
         f"{WARM_GRID} with the runtime forms cached (integration only), and building the model once:",
         "",

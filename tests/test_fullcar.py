@@ -74,6 +74,7 @@ def test_critical_rom_has_no_forcing_so_its_frc_is_zero(critical):
         assert np.max(np.abs(pr.maxima[:s])) == 0.0 and np.max(np.abs(pr.minima[:s])) == 0.0  # the body rests
         assert pr.maxima[s] == pytest.approx(0.1, rel=1e-12)  # y1: the tyre deflection follows the road, R
 
+
 def _amplitude(model, omega, periods=50):
     rt = model.runtime(omega)
     pr = PeriodMap(rt).run(np.zeros(rt.n_states), periods, record=4)
@@ -141,7 +142,9 @@ def _cli(capsys, *argv):
 
 
 def test_cli_frc_of_a_refused_variant_is_one_line_naming_critical(capsys, tmp_path):
-    code, _, err = _cli(capsys, "frc", "full-car", "--variant", "max", "--omega", "0.9:1.0:0.1", "--out", tmp_path / "f.csv")
+    code, _, err = _cli(
+        capsys, "frc", "full-car", "--variant", "max", "--omega", "0.9:1.0:0.1", "--out", tmp_path / "f.csv"
+    )
     assert code == 2
     assert err.startswith("pwlreduce: error: ") and err.count("\n") == 1
     assert "variant='critical'" in err and "Traceback" not in err

@@ -45,7 +45,6 @@ def amplitude(res, state: str) -> np.ndarray:
     return 0.5 * (result_column(res, f"{state}_max") - result_column(res, f"{state}_min"))
 
 
-
 def usable_frequencies(amplitudes: Sequence[np.ndarray], periods: Sequence[np.ndarray]) -> np.ndarray:
     """Mask of the frequencies away from bifurcations: every FRC 1-periodic there and no jump of
     any of them (a change > JUMP_FRACTION of its peak) at or next to it.
