@@ -7,7 +7,8 @@ import pytest
 from pwlreduce.checks import field_jumps
 from pwlreduce.cli import main
 from pwlreduce.errors import ModelSizeError
-from pwlreduce.hinge_models import full_car
+from pwlreduce.hinge_models import full_car, half_car
+from pwlreduce.models import bilinear_damping
 from pwlreduce.hinge_study import peak_errors, study_peak_errors
 from pwlreduce.periodic import PeriodMap
 from pwlreduce.reduce import build_model, full_model, reduce
@@ -73,6 +74,12 @@ def test_critical_rom_has_no_forcing_so_its_frc_is_zero(critical):
         s = rt.n_states
         assert np.max(np.abs(pr.maxima[:s])) == 0.0 and np.max(np.abs(pr.minima[:s])) == 0.0  # the body rests
         assert pr.maxima[s] == pytest.approx(0.1, rel=1e-12)  # y1: the tyre deflection follows the road, R
+
+
+@pytest.mark.parametrize("make", [half_car, bilinear_damping], ids=["half-car", "quarter-car"])
+def test_the_other_vehicles_critical_roms_are_unforced_too(make):
+    rt = reduce(make(), "critical").runtime(1.0)
+    assert np.max(np.abs(rt.N)) == 0.0
 
 
 def _amplitude(model, omega, periods=50):
