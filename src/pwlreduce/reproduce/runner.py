@@ -183,6 +183,8 @@ _RC = {
 #: parallel run hands out its work (the longest first)
 _COST = {
     "orders": 12.4,
+    "several": 9.5,
+    "several_fullcar": 2.7,
     "fig11": 8.5,
     "fig12": 0.9,
     "fig05_06": 2.6,
