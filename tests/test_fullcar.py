@@ -8,8 +8,8 @@ from pwlreduce.checks import field_jumps
 from pwlreduce.cli import main
 from pwlreduce.errors import ModelSizeError
 from pwlreduce.hinge_models import full_car, half_car
-from pwlreduce.models import bilinear_damping
 from pwlreduce.hinge_study import peak_errors, study_peak_errors
+from pwlreduce.models import bilinear_damping
 from pwlreduce.periodic import PeriodMap
 from pwlreduce.reduce import build_model, full_model, reduce
 from pwlreduce.studies import StudySpec, run_study
@@ -171,3 +171,15 @@ def test_cli_frc_and_study_of_the_full_car(capsys, tmp_path):
     )  # fmt: skip
     assert code == 0, text
     assert "2 of 2 grid points ok" in text and nc.exists()
+
+
+def test_cli_frc_sliding_on_two_dampers_at_once_is_a_one_line_error(capsys, tmp_path):
+    """Strongly asymmetric dampers (ζ⁺ = 0.01, ζ⁻ = 0.6, as in Fig. 2): the discontinuous ROM slides
+    on one damper's surface into another's; that is refused, on one line, naming both surfaces."""
+    code, _, err = _cli(
+        capsys, "frc", "full-car", "--variant", "discontinuous", "--omega", "0.3:0.6:0.3", "--out", tmp_path / "f.csv",
+        "--set", "zeta_f_plus=0.01,zeta_f_minus=0.6,zeta_r_plus=0.01,zeta_r_minus=0.6",
+    )  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("pwlreduce: error: ") and "sliding on the intersection of two jump surfaces" in err
+    assert err.count(" - h_c_y") == 2  # the two surfaces, each a difference of critical pieces
