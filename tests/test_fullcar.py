@@ -6,7 +6,7 @@ import pytest
 
 from pwlreduce.checks import field_jumps
 from pwlreduce.cli import main
-from pwlreduce.errors import ModelSizeError
+from pwlreduce.errors import ModelSizeError, ParameterError
 from pwlreduce.hinge_models import full_car, half_car
 from pwlreduce.hinge_study import peak_errors, study_peak_errors
 from pwlreduce.models import bilinear_damping
@@ -183,3 +183,10 @@ def test_cli_frc_sliding_on_two_dampers_at_once_is_a_one_line_error(capsys, tmp_
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("pwlreduce: error: ") and "sliding on the intersection of two jump surfaces" in err
     assert err.count(" - h_c_y") == 2  # the two surfaces, each a difference of critical pieces
+
+
+@pytest.mark.parametrize("make", [full_car, half_car], ids=["full-car", "half-car"])
+def test_equal_damping_ratios_are_refused_naming_both_parameters(make):
+    with pytest.raises(ParameterError, match="'zeta_f_plus' and 'zeta_f_minus' .* are equal .*linear") as info:
+        make(zeta_f_plus=0.1)
+    assert "ratio zeta_f_plus/zeta_f_minus ≠ 1" in str(info.value)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ._util import parameter_values
+from .errors import ParameterError
 from .forcing import Forcing
 from .hinge import Element, HingeSystem, clearance_elements
 from .polynomial import EpsPoly
@@ -124,6 +125,18 @@ _POSITIVE_VEHICLE = {
     "lr_ratio": "amplitude ratio",
 }
 _POSITIVE_CLEARANCE = {"m": "mass", "k": "stiffness", "gap": "clearance (half-width δ)"}
+
+
+def _check_bilinear(model: str, p: Mapping[str, float]) -> None:
+    """Each axle's dampers must switch: ζ⁺ = ζ⁻ would make an element of zero gain."""
+    for axle, where in (("f", "front"), ("r", "rear")):
+        plus, minus = p[f"zeta_{axle}_plus"], p[f"zeta_{axle}_minus"]
+        if plus == minus:
+            raise ParameterError(
+                f"parameters 'zeta_{axle}_plus' and 'zeta_{axle}_minus' of model '{model}' are equal ({plus:g}): "
+                f"the {where} dampers would be linear, not bilinear; give two different damping ratios "
+                f"(a ratio zeta_{axle}_plus/zeta_{axle}_minus ≠ 1)"
+            )
 
 
 # -- the delayed road input ------------------------------------------------------------------------
@@ -237,9 +250,11 @@ def half_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
     ------
     ParameterError
         For an unknown name, a value that is not a finite number, a non-positive mass, inertia,
-        distance, stiffness, speed or ratio.
+        distance, stiffness, speed or ratio, or equal rebound and compression damping ratios
+        (ζ⁺ = ζ⁻: a linear damper).
     """
     p = parameter_values("half-car", dict(HALF_CAR_DEFAULTS), params, _POSITIVE_VEHICLE)
+    _check_bilinear("half-car", p)
     M, L = p["M"], p["a"] + p["b"]
     K0 = p["k_f"] + p["k_r"]
     tau = (L / p["v"]) / _time_unit(M, K0)
@@ -294,6 +309,7 @@ def full_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
         As for :func:`half_car`.
     """
     p = parameter_values("full-car", dict(FULL_CAR_DEFAULTS), params, _POSITIVE_VEHICLE)
+    _check_bilinear("full-car", p)
     M, a, b = p["M"], p["a"], p["b"]
     L = a + b
     K0 = 2.0 * (p["k_f"] + p["k_r"])
