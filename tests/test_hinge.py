@@ -451,14 +451,14 @@ def test_usable_frequencies_leave_out_jumps_and_subharmonics():
 def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
     """The frequencies left out near bifurcations are those of every FRC of the study together
     (so the error's slope in ε compares like with like); the error is O(ε) there."""
-    from pwlreduce.hinge_study import _amplitude, hinge_accuracy_study, usable_frequencies
+    from pwlreduce.hinge_study import amplitude, hinge_accuracy_study, usable_frequencies
 
     rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min",))
-    ok = usable_frequencies([_amplitude(r, "x1") for r in frcs.values()], [r.period for r in frcs.values()])
+    ok = usable_frequencies([amplitude(r, "x1") for r in frcs.values()], [r.period for r in frcs.values()])
     assert 0 < ok.sum() < len(ok)
     assert [r["n_used"] for r in rows] == [int(ok.sum())] * 2
     for r in rows:
-        u, v = (_amplitude(frcs[(r["eps"], k)], "x1") for k in ("full", "min"))
+        u, v = (amplitude(frcs[(r["eps"], k)], "x1") for k in ("full", "min"))
         assert r["max_E"] == pytest.approx(np.max(np.abs(u - v)[ok]) / np.max(u))
         assert r["max_E_over_eps"] < 2.0
 
