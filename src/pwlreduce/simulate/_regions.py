@@ -300,7 +300,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         Stn=np.linalg.norm(St, axis=1),
         ros=rt.selector.program(),
         jumps=np.asarray(rt.jumps, dtype=np.bool_),
-        act=np.ones((R, m), np.bool_) if rt.watched is None else np.ascontiguousarray(rt.watched, dtype=np.bool_),
+        act=np.ones((R, m), np.bool_) if rt.watched is None else np.array(rt.watched, dtype=np.bool_),
         omega=omega,
         nh=int(nh),
         tscale=1.0,
