@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.checks import field_jumps as check_continuity
-from pwlreduce.errors import ElementError, ModelSizeError, ParameterError, SingularFastBlockError
+from pwlreduce.errors import DimensionError, ElementError, ModelSizeError, ParameterError, SingularFastBlockError
 from pwlreduce.forcing import Forcing
 from pwlreduce.hinge import Element, HingeSystem, clearance_elements
 from pwlreduce.hinge_lattice import lattice_choices
@@ -289,6 +289,30 @@ def test_factored_selector_matches_its_program():
     assert [region_of(dense.program(), p) for p in range(4)] == [1, 0, 1, 1]
 
 
+def test_selector_relevance_is_the_brute_force_flip_test():
+    """RegionSelector.relevance[r, j]: some pattern of region r changes region when bit j flips."""
+    rng = np.random.default_rng(1)
+    bits = (np.array([0, 3]), np.array([1, 2, 4]))
+    for _ in range(5):
+        sel = RegionSelector(bits, (rng.integers(0, 3, 4), rng.integers(0, 5, 8)), (3, 5), rng.integers(0, 6, 15))
+        want = np.zeros((6, 5), bool)
+        for pat in range(32):
+            for j in range(5):
+                if sel(pat) != sel(pat ^ (1 << j)):
+                    want[sel(pat), j] = True
+        np.testing.assert_array_equal(sel.relevance(6, 5), want)
+    # a surface read by two factors: relevant everywhere, and the flip test still holds
+    sel = RegionSelector((np.array([0, 1]), np.array([1, 2])), (rng.integers(0, 3, 4), rng.integers(0, 2, 4)), (3, 2),
+                         np.arange(6))  # fmt: skip
+    rel = sel.relevance(6, 3)
+    assert rel[:, 1].all()
+    for pat in range(8):
+        for j in range(3):
+            assert sel(pat) == sel(pat ^ (1 << j)) or rel[sel(pat), j]
+    dense = RegionSelector.dense(np.array([0, 1, 2, 2]))  # region 2: bit 0 does not matter
+    np.testing.assert_array_equal(dense.relevance(3, 2), [[True, True], [True, True], [False, True]])
+
+
 def test_a_dense_table_beyond_16_surfaces_is_refused():
     m = 17
     with pytest.raises(ModelSizeError, match="factored RegionSelector"):
@@ -424,6 +448,21 @@ def test_usable_frequencies_leave_out_jumps_and_subharmonics():
     assert log_slope([0.005, 0.01, 0.02], [2e-3, 4e-3, 8e-3]) == pytest.approx(1.0)
 
 
+def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
+    """The frequencies left out near bifurcations are those of every FRC of the study together
+    (so the error's slope in ε compares like with like); the error is O(ε) there."""
+    from pwlreduce.hinge_study import amplitude, hinge_accuracy_study, usable_frequencies
+
+    rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min",))
+    ok = usable_frequencies([amplitude(r, "x1") for r in frcs.values()], [r.period for r in frcs.values()])
+    assert 0 < ok.sum() < len(ok)
+    assert [r["n_used"] for r in rows] == [int(ok.sum())] * 2
+    for r in rows:
+        u, v = (amplitude(frcs[(r["eps"], k)], "x1") for k in ("full", "min"))
+        assert r["max_E"] == pytest.approx(np.max(np.abs(u - v)[ok]) / np.max(u))
+        assert r["max_E_over_eps"] < 2.0
+
+
 def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
     """ż = (−sign x, −sign y) (four constant fields, both axes jump surfaces): the motion reaches
     x = 0, slides down it and meets y = 0 where both sliding fields point into it: a clear error."""
@@ -440,3 +479,80 @@ def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
     )  # fmt: skip
     with pytest.raises(SlidingIntersectionError, match="intersection of two jump surfaces"):
         simulate(rt, (0.0, 3.0), np.array([0.5, 1.0]))
+
+
+def _watching_all(src: PWAModel) -> PWAModel:
+    """The same runtime model with every surface watched in every region (a fresh engine cache entry)."""
+    keep = [f for f in src.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
+    every = np.ones((src.n_regions, src.n_surfaces), bool)
+    return PWAModel(**{f: getattr(src, f) for f in keep}, region_of_signs=src.selector, watched=every)
+
+
+WATCH_SYSTEMS = {**SYSTEMS, "quarter-car": bilinear_damping, "oscillator": bilinear_stiffness}
+
+
+@pytest.mark.parametrize("name", WATCH_SYSTEMS)
+@pytest.mark.parametrize("variant", ["auto", "min", "max", "critical"])
+def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
+    """A lattice ROM's region watches the surfaces of its own pieces only: the runs equal those that
+    watch every surface (state, extrema, Jacobian, samples), with no more events, every logged
+    crossing of a min or max composition changes the region, and the sides the engine hands back
+    are the surfaces' signs at the end state."""
+    from pwlreduce.simulate import Exact
+    from pwlreduce.simulate._common import initial_sides
+    from pwlreduce.simulate._kernels import STATUS_DONE
+    from pwlreduce.simulate.exact import Propagation
+
+    rom = reduce(WATCH_SYSTEMS[name](), variant)
+    rt = rom.runtime(0.9)
+    assert rt.watched is not None and rt.watched.shape == (rt.n_regions, rt.n_surfaces)
+    ref = _watching_all(rt)
+    z0 = np.zeros(rt.n_states)
+    pa = PeriodMap(ref).run(z0, 16, record=2, jacobian=True)
+    pb = PeriodMap(rt).run(z0, 16, record=2, jacobian=True)
+    scale = np.max(np.abs(pa.maxima))
+    np.testing.assert_allclose(pb.z_end, pa.z_end, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.maxima, pa.maxima, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.minima, pa.minima, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(pb.Phi, pa.Phi, rtol=0, atol=1e-9 * np.max(np.abs(pa.Phi)))
+    ta = simulate(ref, (0.0, 6 * rt.period), z0, n_samples=300)
+    tb = simulate(rt, (0.0, 6 * rt.period), z0, n_samples=300)
+    np.testing.assert_allclose(tb.z, ta.z, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(tb.region, ta.region)
+    assert len(tb.events) <= len(ta.events)
+    changes = [
+        [(e.t, e.surface, e.region_after) for e in tr.events if e.region_before != e.region_after] for tr in (ta, tb)
+    ]
+    assert [c[1:] for c in changes[0]] == [c[1:] for c in changes[1]]
+    np.testing.assert_allclose([c[0] for c in changes[1]], [c[0] for c in changes[0]], rtol=1e-12)
+    if variant in ("min", "max"):  # a crossing of the top piece's surfaces always changes the top
+        if not rt.watched.all():  # pairs of the other pieces swap unwatched
+            assert len(tb.events) < len(ta.events)
+        assert all(e.region_before != e.region_after for e in tb.events if e.kind == "crossing")
+    # the sides the engine hands back (to resume from) are the signs of the switching functions there
+    st = Exact()
+    t1 = 5.3 * rt.period
+    prop = Propagation(rt, st, z0, 0.0, initial_sides(rt, 0.0, z0, st.noise_rtol)[0])
+    status, _, _ = prop.run(t1)
+    assert status == STATUS_DONE and prop.t == t1
+    np.testing.assert_array_equal(prop.sigma, np.where(rt.switching_values(prop.z, t1) >= 0, 1, -1))
+
+
+def test_watched_surfaces_are_validated():
+    """PWAModel.watched: shape (n_regions, n_surfaces), and a jump surface is watched everywhere;
+    by default a dense table's regions watch the surfaces whose flip can change them."""
+    rt = reduce(two_dampers(), "discontinuous").runtime(1.0)
+    keep = [f for f in rt.__dataclass_fields__ if f not in ("region_of_signs", "selector", "watched")]
+    base = {f: getattr(rt, f) for f in keep}
+    with pytest.raises(DimensionError, match="'watched' must have shape"):
+        PWAModel(**base, region_of_signs=rt.selector, watched=np.ones((rt.n_regions, rt.n_surfaces + 1), bool))
+    w = np.zeros((rt.n_regions, rt.n_surfaces), bool)
+    assert rt.jumps.any()
+    np.testing.assert_array_equal(PWAModel(**base, region_of_signs=rt.selector, watched=w).watched[:, rt.jumps], True)
+    # the paper's damper ROM (one element): a region choosing h_s2+ never watches the element on h_s2-
+    rom = reduce(bilinear_damping(), "max").runtime(1.0)
+    names = rom.surface_names
+    for r, label in enumerate(rom.region_labels):
+        chosen = label.split("y2:")[1][0]
+        other = {"+": "h_s_y2-", "-": "h_s_y2+"}[chosen]
+        assert not rom.watched[r, names.index(other)] and rom.watched[r, names.index(f"h_s_y2{chosen}")]

@@ -30,7 +30,7 @@ from .hinge import HingeSystem
 from .hinge_reduce import HingeFullModel, HingeReducedModel, reduce_hinge
 from .hinge_tables import SubsystemTable
 from .manifolds import AffineManifold, parse_order, slow_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from .runtime import FullModelBase, PWAModel, ReducedModelBase, RegionSelector, RuntimeCache, check_omega
 from .system import CPWLSystem, NormalForm
 
 __all__ = [
@@ -271,6 +271,7 @@ class ReducedModel(ReducedModelBase):
                 f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen))
             )
         jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
+        selector = RegionSelector.dense(table)
         rt = PWAModel(
             omega=omega,
             n_harmonics=sysn.forcing.n_harmonics,
@@ -278,7 +279,7 @@ class ReducedModel(ReducedModelBase):
             N=np.stack(Ns),
             S_z=np.array([sf[0] for sf in surfaces]).reshape(m, s),
             S_phi=np.array([sf[1] for sf in surfaces]).reshape(m, sysn.forcing.n_basis),
-            region_of_signs=table,
+            region_of_signs=selector,
             L=np.stack(Ls),
             K=np.stack(Ks),
             jumps=jumps,
@@ -286,6 +287,9 @@ class ReducedModel(ReducedModelBase):
             output_names=self.output_names,
             surface_names=tuple(sf[2] for sf in surfaces),
             region_labels=tuple(labels),
+            # the internal surfaces (pairs of pieces, an element on the piece not chosen) need not
+            # be tracked where they cannot change the region
+            watched=selector.relevance(len(keys), m),
         )
         self._runtime[omega] = rt
         return rt
@@ -433,6 +437,11 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
         if variant == "auto":
             rules = tuple(c.rule for c in a_priori_rules(system, order))
             return ReducedModel(system, "matched", order, rules, variant="auto")
+        if variant == "near-field":
+            raise ParameterError(
+                "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
+                "pwlreduce.hinge_nearfield.near_field_rules(system, omegas) as the variant"
+            )
         raise ParameterError(
             f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto', 'plus', 'minus' "
             f"or a sequence of {f} rules, got {variant!r}"
@@ -443,7 +452,8 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
             f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
             f"({', '.join(system.fast_names)}), from {', '.join(RULES)}; got {','.join(map(str, rules))!r}"
         )
-    return ReducedModel(system, "matched", order, rules, variant="/".join(rules))
+    label = getattr(variant, "label", None)  # a NearFieldChoice (pwlreduce.hinge_nearfield) names itself
+    return ReducedModel(system, "matched", order, rules, variant=label or "/".join(rules))
 
 
 def build_model(system: CPWLSystem | HingeSystem, variant: str | Sequence[str] = "full", order=1):

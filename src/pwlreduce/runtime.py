@@ -220,6 +220,42 @@ class RegionSelector:
         out = self.index[flat]
         return int(out) if out.ndim == 0 else out
 
+    def relevance(self, n_regions: int, n_surfaces: int) -> np.ndarray:
+        """Which surfaces can change each region, shape (n_regions, n_surfaces) of bool.
+
+        ``out[r, j]`` is True where flipping the side of surface j in some pattern of region r
+        gives another region.  A region then stays the same while only the other surfaces
+        change sides, one at a time or together (each flip keeps the pattern in the region), so
+        watching these surfaces is enough; every pattern counts, those no state can have too.
+        A surface read by two factors is taken as relevant everywhere.
+        """
+        radix = np.array(self.radix, dtype=np.int64)
+        n_combos = int(np.prod(radix)) if radix.size else 1
+        mul = np.cumprod(np.r_[1, radix[:-1]]).astype(np.int64) if radix.size else radix
+        combos = np.arange(n_combos, dtype=np.int64)
+        digits = [(combos // mul[k]) % radix[k] for k in range(len(radix))]
+        # the combinations some pattern gives (each factor's value one its table takes)
+        real = np.ones(n_combos, dtype=bool)
+        for d, table in zip(digits, self.tables):
+            real &= np.isin(d, table)
+        out = np.zeros((n_regions, n_surfaces), dtype=bool)
+        readers = np.bincount(np.concatenate(self.bits), minlength=n_surfaces) if self.bits else np.zeros(0, int)
+        out[:, np.flatnonzero(readers > 1)] = True
+        for k, (bits, table) in enumerate(zip(self.bits, self.tables)):
+            sub = np.arange(len(table))
+            for q, j in enumerate(bits.tolist()):
+                before, after = table[sub], table[sub ^ (1 << q)]
+                moved = before != after
+                if self.is_dense:  # the value is the region
+                    out[before[moved], j] = True
+                    continue
+                # the factor's value moves a → b: which regions does that leave?
+                for a, b in np.unique(np.stack([before[moved], after[moved]], axis=1), axis=0).tolist():
+                    at = combos[(digits[k] == a) & real]
+                    r0, r1 = self.index[at], self.index[at + (b - a) * mul[k]]
+                    out[r0[r0 != r1], j] = True
+        return out
+
     def program(self) -> np.ndarray:
         """The flat int64 encoding the kernel reads (see ``_kernels.region_of``).
 
@@ -266,6 +302,14 @@ class PWAModel:
     output_names : tuple of str, length n_out
     surface_names : tuple of str, length n_surfaces
     region_labels : tuple of str, length n_regions
+    watched : ndarray of bool, shape (n_regions, n_surfaces), or None
+        ``watched[r, j]``: the engine tracks surface j while in region r.  A region need only
+        watch the surfaces whose crossing can change it (a lattice ROM's region is left only
+        where its own piece meets another); the others' sides are taken again from their values
+        where the region is left.  None (the default): every surface everywhere, so that a
+        surface that changes no region still reports its crossings as events;
+        :meth:`RegionSelector.relevance` gives the surfaces the selector can change a region
+        by.  Surfaces across which the field jumps are watched everywhere.
     """
 
     omega: float
@@ -282,6 +326,7 @@ class PWAModel:
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...] = ()
     region_labels: tuple[str, ...] = ()
+    watched: np.ndarray | None = None
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
     selector: RegionSelector = field(init=False, repr=False)
 
@@ -336,6 +381,13 @@ class PWAModel:
         if int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0:
             raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
         object.__setattr__(self, "selector", selector)
+        if self.watched is not None:
+            w = np.array(self.watched, dtype=bool)
+            if w.shape != (R, m):
+                raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
+            w[:, self.jumps] = True  # the Filippov layer needs every jump surface
+            w.setflags(write=False)
+            object.__setattr__(self, "watched", w)
         if len(self.state_names) != n:
             raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
         if not self.surface_names:
