@@ -20,7 +20,6 @@ import argparse
 import json
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -55,20 +54,15 @@ def run(quick: bool) -> dict:
         if quick:
             start, stop, _ = grid.split(":")
             grid = f"{start}:{stop}:0.1"
-        rows, frcs = [], {}
         lo, hi = (float(v) for v in grid.split(":")[:2])
-        for eps in eps_values:
-            t0 = time.perf_counter()
-            choice = near_field_rules(build(eps), np.linspace(lo, hi, N_CRITERION))
-            t_choice = time.perf_counter() - t0
-            rules = tuple(choice)
-            r_eps, f_eps = hinge_accuracy_study(build, name, [eps], grid, VARIANTS[:-1] + (rules,), state=state)
-            for r in r_eps:
-                if r["variant"] == rules:
-                    r.update(variant=NEAR_FIELD, rules="/".join(rules), choice_seconds=t_choice)
-            f_eps[(eps, NEAR_FIELD)] = f_eps.pop((eps, rules))
-            rows += r_eps
-            frcs.update(f_eps)
+
+        def near_field(system, lo=lo, hi=hi):
+            return tuple(near_field_rules(system, np.linspace(lo, hi, N_CRITERION)))
+
+        # one study over every ε: the same frequencies are left out at each ε
+        rows, frcs = hinge_accuracy_study(
+            build, name, eps_values, grid, VARIANTS[:-1] + ((NEAR_FIELD, near_field),), state=state
+        )
         out["rows"] += rows
         out["frcs"][name] = frcs
         for r in rows:

@@ -453,10 +453,15 @@ def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
     (so the error's slope in ε compares like with like); the error is O(ε) there."""
     from pwlreduce.hinge_study import amplitude, hinge_accuracy_study, usable_frequencies
 
-    rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min",))
+    pair = ("chosen", lambda system: "min")  # an a priori choice made at each ε
+    rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min", pair))
     ok = usable_frequencies([amplitude(r, "x1") for r in frcs.values()], [r.period for r in frcs.values()])
     assert 0 < ok.sum() < len(ok)
-    assert [r["n_used"] for r in rows] == [int(ok.sum())] * 2
+    assert [r["n_used"] for r in rows] == [int(ok.sum())] * 4
+    chosen = [r for r in rows if r["variant"] == "chosen"]
+    assert [r["rules"] for r in chosen] == ["min", "min"] and all(r["choice_seconds"] >= 0 for r in chosen)
+    assert [r["max_E"] for r in chosen] == [r["max_E"] for r in rows if r["variant"] == "min"]
+    rows = [r for r in rows if r["variant"] == "min"]
     for r in rows:
         u, v = (amplitude(frcs[(r["eps"], k)], "x1") for k in ("full", "min"))
         assert r["max_E"] == pytest.approx(np.max(np.abs(u - v)[ok]) / np.max(u))

@@ -127,12 +127,21 @@ def log_slope(eps: Sequence[float], err: Sequence[float]) -> float:
     return float(np.polyfit(np.log(np.asarray(eps, float)), np.log(np.asarray(err, float)), 1)[0])
 
 
+def _label(variant) -> str:
+    """The name of a variant in a study's rows: itself, its rules joined by '/', or a pair's label."""
+    if isinstance(variant, str):
+        return variant
+    if isinstance(variant, tuple) and len(variant) == 2 and callable(variant[1]):
+        return str(variant[0])
+    return "/".join(variant)
+
+
 def hinge_accuracy_study(
     build: Callable[[float], CPWLSystem | HingeSystem],
     name: str,
     eps_values: Sequence[float],
     grid: str,
-    variants: Sequence[str] = ("auto", "min", "max"),
+    variants: Sequence = ("auto", "min", "max"),
     *,
     state: str = "x1",
     options: SweepOptions | None = None,
@@ -149,8 +158,11 @@ def hinge_accuracy_study(
     eps_values : sequence of float
     grid : str
         ``"START:STOP:STEP"`` of the sweeps.
-    variants : sequence of str
-        Reduced variants (see :func:`pwlreduce.reduce.reduce`).
+    variants : sequence
+        Reduced variants (see :func:`pwlreduce.reduce.reduce`), or ``(label, choose)`` pairs with
+        ``choose(system) -> variant`` called at each ε (an a priori choice such as
+        :func:`pwlreduce.hinge_nearfield.near_field_rules`; its rows carry ``rules`` and
+        ``choice_seconds``).
     state : str
         The output whose amplitude is compared.
     options : SweepOptions, optional
@@ -163,38 +175,49 @@ def hinge_accuracy_study(
         ``max_E_over_eps``, ``n_used``, ``n_freq``, ``seconds`` (the ROM's sweep), ``full_seconds``,
         ``n_surfaces``, ``n_regions`` (of the runtime form at the first frequency).
     frcs : dict
-        ``(eps, variant) -> SweepResult`` (``variant = "full"`` for the full model).
+        ``(eps, label) -> SweepResult`` (``"full"`` for the full model; the label of a variant is
+        the variant, its rules joined by ``/``, or the label of a ``(label, choose)`` pair).
     """
     opts = options or SweepOptions()
     rows: list[dict] = []
     frcs: dict = {}
     models: dict = {}
+    chosen: dict = {}
+    labels = [_label(v) for v in variants]
     for eps in eps_values:
         system = build(float(eps))
         t0 = time.perf_counter()
         full = sweep(build_model(system, "full"), grid, opts, progress=progress)
         full.attrs["seconds"] = time.perf_counter() - t0
         frcs[(eps, "full")] = full
-        for v in variants:
-            model = models[(eps, v)] = build_model(system, v)
+        for v, label in zip(variants, labels):
+            if isinstance(v, tuple) and len(v) == 2 and callable(v[1]):
+                t0 = time.perf_counter()
+                chosen[(eps, label)] = (v[1](system), time.perf_counter() - t0)
+            model = models[(eps, label)] = build_model(system, chosen[(eps, label)][0] if (eps, label) in chosen else v)
             t0 = time.perf_counter()
-            frcs[(eps, v)] = sweep(model, grid, opts, progress=progress)
-            frcs[(eps, v)].attrs["seconds"] = time.perf_counter() - t0
+            frcs[(eps, label)] = sweep(model, grid, opts, progress=progress)
+            frcs[(eps, label)].attrs["seconds"] = time.perf_counter() - t0
     # one set of frequencies for every ε and variant, so that the errors compare like with like
     ok = usable_frequencies([amplitude(r, state) for r in frcs.values()], [r.period for r in frcs.values()])
     for eps in eps_values:
         full = frcs[(eps, "full")]
         t_full = full.attrs["seconds"]
-        roms = [frcs[(eps, v)] for v in variants]
+        roms = [frcs[(eps, label)] for label in labels]
         E_all, _ = peak_errors(amplitude(full, state), [amplitude(r, state) for r in roms], full.period,
                                [r.period for r in roms])  # fmt: skip
-        for v, r, E in zip(variants, roms, E_all):
-            rt = models[(eps, v)].runtime(float(full.omega[0]))
+        for label, r, E in zip(labels, roms, E_all):
+            rt = models[(eps, label)].runtime(float(full.omega[0]))
+            extra = {}
+            if (eps, label) in chosen:
+                rules, secs = chosen[(eps, label)]
+                extra = {"rules": rules if isinstance(rules, str) else "/".join(rules), "choice_seconds": secs}
             rows.append(
                 {
+                    **extra,
                     "model": name,
                     "eps": float(eps),
-                    "variant": v,
+                    "variant": label,
                     "max_E": float(np.max(E[ok])) if ok.any() else float("nan"),
                     "median_E": float(np.median(E[ok])) if ok.any() else float("nan"),
                     "max_E_over_eps": float(np.max(E[ok]) / eps) if ok.any() else float("nan"),

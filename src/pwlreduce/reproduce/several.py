@@ -2,9 +2,11 @@
 
 The half car (a bilinear damper at each wheel, the rear road input delayed) and the Sect. 5
 oscillator with a symmetric clearance instead of its one-sided spring
-(:mod:`pwlreduce.hinge_models`): FRC sweeps of the full model and of the ``auto`` (a priori
-max–min lattice), ``min`` and ``max`` ROMs at three ε, and the peak-normalised amplitude error away
-from bifurcations (:func:`pwlreduce.hinge_study.hinge_accuracy_study`).  No claim of the paper:
+(:mod:`pwlreduce.hinge_models`): FRC sweeps of the full model and of the ``auto`` (far-field
+max–min lattice), ``min``, ``max`` and ``near-field`` (the a priori choice of
+:func:`pwlreduce.hinge_nearfield.near_field_rules`, made at each ε) ROMs at three ε, and the
+peak-normalised amplitude error away from bifurcations
+(:func:`pwlreduce.hinge_study.hinge_accuracy_study`).  No claim of the paper:
 a table and a figure in their own section of the report.
 
 A subsection on the full car (:func:`pwlreduce.hinge_models.full_car`, four bilinear dampers, 16
@@ -24,7 +26,9 @@ from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
 
 #: (model name, state) of the two cases
 CASES = (("clearance", "x1"), ("half-car", "x1"))
-VARIANTS = ("auto", "min", "max")
+VARIANTS = ("auto", "min", "max", "near-field")
+#: frequencies of each case's range the near-field choice runs the ROM at (as bench_hinge)
+NEAR_FIELD_FREQUENCIES = 12
 #: the full car: its ROMs that build, and its outputs shown (heave, pitch, roll)
 FULLCAR_VARIANTS = ("critical", "discontinuous")
 FULLCAR_STATES = (("x1", "heave"), ("x3", "pitch"), ("x5", "roll"))
@@ -61,9 +65,17 @@ def compute(settings: Settings) -> SeveralData:
 
     eps_values, grids = _plan(settings)
     opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
+    from ..hinge_nearfield import near_field_rules
+
     rows, frcs = [], {}
     for (name, state), build in zip(CASES, (clearance, half_car)):
-        r, f = hinge_accuracy_study(build, name, eps_values, grids[name], VARIANTS, state=state, options=opts)
+        lo, hi = (float(v) for v in grids[name].split(":")[:2])
+
+        def near_field(system, lo=lo, hi=hi):
+            return tuple(near_field_rules(system, np.linspace(lo, hi, NEAR_FIELD_FREQUENCIES)))
+
+        variants = VARIANTS[:-1] + ((VARIANTS[-1], near_field),)
+        r, f = hinge_accuracy_study(build, name, eps_values, grids[name], variants, state=state, options=opts)
         rows += r
         for v in ("full",) + VARIANTS:
             res = f[(0.01, v)]
@@ -81,7 +93,9 @@ def write_data(data: SeveralData, data_dir: Path) -> dict[str, list[Path]]:
     """``several.csv`` (one row per model, ε and variant) and ``several_frc.csv`` (the FRCs at ε = 0.01)."""
     rows = data.rows
     keys = ("model", "eps", "variant", "max_E", "median_E", "n_used", "n_freq", "n_surfaces", "n_regions")
-    files = [write_csv(data_dir / "several.csv", {k: [r[k] for r in rows] for k in keys})]
+    table = {k: [r[k] for r in rows] for k in keys}
+    table["rules"] = [r.get("rules", r["variant"]) for r in rows]
+    files = [write_csv(data_dir / "several.csv", table)]
     cols: dict = {}
     for (name, v), (om, amp) in data.frcs.items():
         cols[f"{name}_omega"] = om
@@ -94,7 +108,13 @@ def plot(data: SeveralData):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    styles = {"full": ("k", "-"), "auto": ("C0", "--"), "min": ("C1", ":"), "max": ("C2", ":")}
+    styles = {
+        "full": ("k", "-"),
+        "auto": ("C0", "--"),
+        "min": ("C1", ":"),
+        "max": ("C2", ":"),
+        "near-field": ("C3", "-."),
+    }
     for col, (name, state) in enumerate(CASES):
         ax = axes[0, col]
         for v, (c, ls) in styles.items():
@@ -105,7 +125,7 @@ def plot(data: SeveralData):
         ax.legend()
         ax = axes[1, col]
         rows = [r for r in data.rows if r["model"] == name]
-        for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--")):
+        for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--"), ("near-field", "D-")):
             pts = sorted((r["eps"], r["max_E"]) for r in rows if r["variant"] == v)
             ax.loglog([p[0] for p in pts], [p[1] for p in pts], mk, color=styles[v][0], label=v)
         e = np.array(sorted({r["eps"] for r in rows}))
@@ -126,8 +146,9 @@ def _caption(data: SeveralData) -> str:
             errs = [r["max_E"] / r["eps"] for r in data.rows if r["model"] == name and r["variant"] == v]
             parts.append(f"{name} {v}: " + ", ".join(f"{e:.2f}" for e in errs))
     return (
-        "Top: the amplitude (max − min)/2 of x1 of the full model and of the auto (a priori max–min lattice), "
-        "min and max ROMs at ε = 0.01 (sweep-up, "
+        "Top: the amplitude (max − min)/2 of x1 of the full model and of the auto (far-field max–min lattice), "
+        "min, max and near-field (the a priori choice along the ROM's orbits, docs/lattice.md Sect. 9) ROMs at "
+        "ε = 0.01 (sweep-up, "
         f"{data.settings.periods} + {data.settings.record} periods; clearance on Ω = {grids['clearance']}, half car "
         f"on Ω = {grids['half-car']}). Bottom: the largest peak-normalised error |u − ũ| / max u on the "
         "frequencies where every FRC is 1-periodic and away from jumps, against ε = "
