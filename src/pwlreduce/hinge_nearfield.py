@@ -102,12 +102,12 @@ def default_frequencies(system: HingeSystem, n: int = 12) -> np.ndarray:
     """
     nf = system.normal_form().system
     s = nf.n_slow
-    mags = []
+    found: list[float] = []
     for p in nf.patterns:
         K = nf.region_K(p)(0.0)
         h = region_manifold(nf.region(p), 0, 1.0)
-        mags.extend(np.abs(np.linalg.eigvals(K[:s, :s] + K[:s, s:] @ h.H)))
-    mags = np.array(mags)
+        found.extend(np.abs(np.linalg.eigvals(K[:s, :s] + K[:s, s:] @ h.H)).tolist())
+    mags = np.array(found)
     mags = mags[mags > 1e-9 * max(1.0, float(np.max(mags, initial=0.0)))]
     if not len(mags):
         raise ParameterError(
@@ -312,7 +312,8 @@ def near_field_rules(
         )
     best = min(itertools.product(*options), key=score)  # ties: the first (candidates in CANDIDATES order)
     # name auto by the rule it equals where it is min or max (one element)
-    named = tuple(_plain(comp, i, r) if free[i] else given[i] for i, r in enumerate(best))
+    by_caller = given if given is not None else ()  # free[i] is False only for a rule the caller gave
+    named = tuple(_plain(comp, i, r) if free[i] else by_caller[i] for i, r in enumerate(best))
     return NearFieldChoice(named, system.fast_names, np.array([d[0] for d in data]), scores)
 
 
