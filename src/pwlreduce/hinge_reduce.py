@@ -252,8 +252,9 @@ def _build_structure(model, sel) -> _Structure:
             raise ModelSizeError(
                 f"the composition of fast variable {fn} reads {len(bits)} surfaces ({len(live)} distinct pieces); "
                 f"at most {MAX_FACTOR_BITS} are supported. The elements are coupled at O(ε) through the slow dynamics "
-                "(docs/lattice.md, Sect. 7); what builds: variant='critical' (the exact critical manifold, order 0), "
-                "variant='discontinuous', or this variant with order=0 (the critical pieces)"
+                "(docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, Filippov), "
+                "variant='critical' (the exact critical manifold, order 0; it has no forcing where the forcing "
+                "enters the fast rows only at O(ε), as the vehicles' road input does), or this variant with order=0"
             )
         n_u = len(reps)
         table = np.zeros(1 << len(bits), dtype=np.int64)
