@@ -241,12 +241,13 @@ class RegionSelector:
         out = np.zeros((n_regions, n_surfaces), dtype=bool)
         readers = np.bincount(np.concatenate(self.bits), minlength=n_surfaces) if self.bits else np.zeros(0, int)
         out[:, np.flatnonzero(readers > 1)] = True
+        dense = self.is_dense
         for k, (bits, table) in enumerate(zip(self.bits, self.tables)):
             sub = np.arange(len(table))
             for q, j in enumerate(bits.tolist()):
                 before, after = table[sub], table[sub ^ (1 << q)]
                 moved = before != after
-                if self.is_dense:  # the value is the region
+                if dense:  # the value is the region
                     out[before[moved], j] = True
                     continue
                 # the factor's value moves a → b: which regions does that leave?

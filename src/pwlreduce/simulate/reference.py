@@ -443,16 +443,15 @@ class _Driver:
         self._add(Event(t, z.copy(), k, rt.surface_names[k], "crossing", r, ra))
         return False
 
-    def _across(self, t, z, sigma, exclude):
-        """A surface other than ``exclude`` clearly (beyond its round-off band) on the other side of
-        its recorded side (a simultaneous crossing), or None.  The surface just crossed is left out:
+    def _across(self, r, t, z, sigma, exclude):
+        """A surface region r watches, other than ``exclude``, clearly (beyond its round-off band) on
+        the other side of its recorded side (a simultaneous crossing), or None.  The surface just crossed is left out:
         its located state may lie on the old side by the event finder's tolerance."""
         rt = self.rt
         ph = rt.phi(t)
         s = rt.S_z @ z + rt.S_phi @ ph
         band = _NOISE_RTOL * (np.abs(rt.S_z) @ np.abs(z) + np.abs(rt.S_phi) @ np.abs(ph))
-        w = self._watched(_region_of(rt, sigma))
-        bad = [k for k in np.flatnonzero((sigma * s < -band) & w) if k != exclude]
+        bad = [k for k in np.flatnonzero((sigma * s < -band) & self._watched(r)) if k != exclude]
         return int(bad[0]) if bad else None
 
     def _regular(self, t, t1, z, sigma, exclude=-1):
@@ -462,7 +461,7 @@ class _Driver:
         stalled = touched = -1
         while t < t1:
             r = _region_of(rt, sigma)
-            k = self._across(t, z, sigma, exclude) if m else None
+            k = self._across(r, t, z, sigma, exclude) if m else None
             if k is not None:
                 if self._crossing(k, r, t, z, sigma):
                     return t, z, k
