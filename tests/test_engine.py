@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.periodic import PeriodMap
+from pwlreduce.periodic import PeriodMap, shoot
 from pwlreduce.reduce import build_model
 from pwlreduce.simulate import Exact, simulate
 from pwlreduce.simulate.exact import run_exact
@@ -54,6 +54,23 @@ def test_period_map_extrema_equal_dense_samples(system, variant, omega):
     np.testing.assert_allclose(res.minima, mn, rtol=0, atol=1e-11 * scale.max())
     # the marks are the states at the period boundaries
     np.testing.assert_allclose(res.z_periods[0], z10, rtol=0, atol=1e-12 * max(1.0, np.abs(z10).max()))
+
+
+@pytest.mark.parametrize("omega", [0.5, 1.0, 2.0])
+def test_orbit_extrema_with_fast_modes_equal_dense_samples(omega):
+    # the continuation's evaluation: one period from a point of the periodic orbit, whose start is
+    # inside the fast transient of the last crossing (lightly damped fast modes, λ ≈ −5 ± 100i)
+    model = build_model(bilinear_stiffness(eps=0.01), "full")
+    rt = model.runtime(omega)
+    orb = shoot(model, omega)
+    res = PeriodMap(rt).run(orb.z0, 1, jacobian=True, record=1)
+    mx, mn = _dense_extrema(rt, orb.z0, 0.0, rt.period)
+    scale = np.maximum(np.abs(mx), np.abs(mn)).max()
+    np.testing.assert_allclose(res.maxima, mx, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(res.minima, mn, rtol=0, atol=1e-11 * scale)
+    # the watches of the fast outputs no longer resolve the fast modes step by step: far fewer
+    # look-ahead tests than the 146–199 per period of the plain Taylor certificate
+    assert res.run.stats[0] < 130
 
 
 def test_modal_and_ladder_give_the_same_extrema_and_marks():

@@ -578,6 +578,119 @@ def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin):
 
 
 @njit(cache=True)
+def _ext_room(r, q, tau, t, coc, lam, OG, omega, nh, dv, S0, S1, noise_rtol, omax, omin):
+    """Largest H for which o_q stays strictly inside its running extrema (omin_q, omax_q) on
+    (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
+
+    With ``S0``, ``S1`` bounds of |ȯ_q|, |ö_q| on the step (the watch's B[q, 0], B[q, 1]: the
+    terms' moduli at τ, which no mode makes grow) and ``dv`` = ȯ_q(τ), o_q(τ + v) − o_q(τ) lies
+    in [−v S0, v S0] and below v ȯ + v² S1/2 (above v ȯ − v² S1/2); a margin of ``noise_rtol``
+    × the size of o_q's terms covers the round-off of its value.  Inside that room no extremum of
+    o_q can change the running ones: the step need not resolve the sign of ȯ_q (its fast modes).
+    """
+    n = coc.shape[1]
+    o = 0.0
+    size = 0.0
+    e = 0.0j
+    for k in range(n):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)
+        else:
+            e = cmath.exp(lk * tau)
+        a = coc[q, k] * e
+        o += a.real
+        size += abs(a)
+    o += OG[r, q, 0]
+    size += abs(OG[r, q, 0])
+    for h in range(1, nh + 1):
+        a = t * h * omega
+        gc = OG[r, q, 2 * h - 1]
+        gs = OG[r, q, 2 * h]
+        o += gc * math.cos(a) + gs * math.sin(a)
+        size += abs(gc) + abs(gs)
+    nu = noise_rtol * size
+    up = omax[q] - nu - o
+    dn = o - omin[q] - nu
+    if not (up > 0.0 and dn > 0.0):
+        return 0.0
+    h1 = min(up, dn) / S0 if S0 > 0.0 else np.inf
+    # the quadratic bounds: v ȯ + v² S1/2 < up and −v ȯ + v² S1/2 < dn for v ≤ H
+    h2 = np.inf
+    for b, c in ((dv, up), (-dv, dn)):
+        if S1 > 0.0:
+            h2 = min(h2, (-b + math.sqrt(b * b + 2.0 * S1 * c)) / S1)
+        elif b > 0.0:
+            h2 = min(h2, c / b)
+    return max(h1, h2)
+
+
+@njit(cache=True)
+def _modal_split(r, q, tau, t, H, cw, lam, Gs, omega, nh, thr, out):
+    """ȯ_q split into its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``) and the rest.
+
+    ``out`` = (S, S', S'', K2, K3, A): the rest's value and derivatives at τ and the bounds of its
+    2nd and 3rd derivatives on (τ, τ + H] (as :func:`_modal_surfaces`), and A = Σ |c_k e^{λ_k τ}|
+    over the fast modes, which bounds their sum on the whole step (|e^{λ_k v}| ≤ 1 for v ≥ 0).
+    """
+    n = cw.shape[1]
+    for i in range(6):
+        out[i] = 0.0
+    e = 0.0j
+    for k in range(n):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)
+        else:
+            e = cmath.exp(lk * tau)
+        a = cw[q, k] * e
+        al = abs(lk)
+        if lk.real < 0.0 and al > thr:
+            out[5] += abs(a)
+            continue
+        g = 1.0 if lk.real <= 0.0 else math.exp(min(lk.real * H, 700.0))
+        out[0] += a.real
+        out[1] += (a * lk).real
+        out[2] += (a * lk * lk).real
+        am = abs(a)
+        out[3] += am * al * al * g
+        out[4] += am * al * al * al * g
+    out[0] += Gs[r, q, 0]
+    for h in range(1, nh + 1):
+        wh = h * omega
+        a = t * wh
+        gc = Gs[r, q, 2 * h - 1]
+        gs = Gs[r, q, 2 * h]
+        v = gc * math.cos(a) + gs * math.sin(a)
+        out[0] += v
+        out[1] += wh * (-gc * math.sin(a) + gs * math.cos(a))
+        out[2] += -wh * wh * v
+        A = math.sqrt(gc * gc + gs * gs)
+        out[3] += A * wh * wh
+        out[4] += A * wh * wh * wh
+
+
+@njit(cache=True)
+def _split_step(sg, nu, sp, H):
+    """(clear on (0, H], the longest step the order-2 test allows) for a watch split by
+    :func:`_modal_split` (``sp``): σ ȯ + ν > 0 holds where σ S + ν − A > 0, which the Taylor
+    tests of :func:`classify` certify with the rest's bounds alone."""
+    s0, s1, s2, K2, K3 = sp[0], sp[1], sp[2], sp[3], sp[4]
+    nu_a = nu - sp[5]
+    sc = abs(s0) + abs(nu_a) + abs(s1) + abs(s2) + K2 + K3
+    if sc > 0.0 and sc < np.inf and (sc < 1e-100 or sc > 1e100):
+        s0, s1, s2, nu_a, K2, K3 = s0 / sc, s1 / sc, s2 / sc, nu_a / sc, K2 / sc, K3 / sc
+    a0 = sg * s0 + nu_a
+    if not a0 > 0.0:
+        return False, 0.0
+    a1 = sg * s1
+    a2 = sg * s2
+    h2 = (a1 + math.sqrt(a1 * a1 + 2.0 * K2 * a0)) / K2 if K2 > 0.0 else (-a0 / a1 if a1 < 0.0 else np.inf)
+    ok = a0 + a1 * H - 0.5 * K2 * H * H > 0.0 or _cubic_positive(a0, a1, 0.5 * a2, -K3 / 6.0, H)
+    return ok, h2
+
+
+@njit(cache=True)
 def _ext_ladder(r, Z, OP, omax, omin):
     """Fold the outputs o_q = OP_r[q]·Z of the augmented state into the running extrema."""
     na = Z.shape[0]
@@ -716,6 +829,9 @@ def propagate(
     clsw = np.empty(nq, dtype=np.int64)
     sw = np.ones(nq, dtype=np.int64)
     wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
+    wst = np.zeros(nq, dtype=np.bool_)  # side of ȯ_q to take again (a step cleared by the range)
+    hroom = np.zeros(nq)
+    sp = np.empty(6)
     Z = np.empty(na)
     Zn = np.empty(na)
     Zb = np.empty(na)
@@ -762,6 +878,14 @@ def propagate(
             for k in range(n):
                 if lam[r, k].real > 0.0:
                     fixed_bounds = False
+        # the fast decaying modes of the watches' split (:func:`_modal_split`): beyond 16 times the
+        # slower of the forcing and the region's slowest mode
+        thr = 0.0
+        if not ladder:
+            lmin = np.inf
+            for k in range(n):
+                lmin = min(lmin, abs(lam[r, k]))
+            thr = 16.0 * max(nh * omega, lmin if lmin < np.inf else 0.0)
         reuse = False
         if ladder:
             fill_phi(ta, omega, nh, phi)
@@ -799,6 +923,8 @@ def propagate(
                     r, 0.0, ta, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
                 )
             _watch_sides(Dw, Bw, noise_rtol, sw)
+            for q in range(nq):
+                wst[q] = False
         # ---- march through the segment ----
         code = 0  # 0 reached t_stop, 1 crossing, 2 grazing, -2 stalled
         jev = -1
@@ -919,6 +1045,11 @@ def propagate(
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
                     nu1 = noise_rtol * Bw[q, 1]
+                    if wst[q]:
+                        # the side of ȯ_q after steps cleared by the range (as _watch_sides takes it)
+                        v = Dw[q, 0] if abs(Dw[q, 0]) > nu else Dw[q, 1]
+                        sw[q] = 1 if v >= 0.0 else -1
+                        wst[q] = False
                     c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                     if c == CLS_ACROSS:
                         # ȯ_q left its band on the other side at τ: the extremum is here
@@ -930,11 +1061,29 @@ def propagate(
                         c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                         if c == CLS_ACROSS:
                             c = CLS_UNRESOLVED
+                    hroom[q] = 0.0
+                    if c != CLS_CLEAR and fixed_bounds:
+                        # the fast modes bounded by their moduli: the step need not resolve them
+                        _modal_split(r, q, u, tnow, H, cww, lam, WG, omega, nh, thr, sp)
+                        ok, hs = _split_step(sw[q], nu, sp, H)
+                        if ok:
+                            c = CLS_CLEAR
+                        hroom[q] = hs
+                    if c != CLS_CLEAR and fixed_bounds:
+                        # o_q cannot leave its running extrema on the step: its extrema there do not count
+                        hr = _ext_room(
+                            r, q, u, tnow, coc, lam, OG, omega, nh, Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax, omin
+                        )
+                        hroom[q] = max(hroom[q], hr)
+                        if hr > H:
+                            c = CLS_CLEAR
+                            wst[q] = True
                     clsw[q] = c
                     if c == CLS_UNRESOLVED:
                         unresolved = True
                     elif propose:
-                        h_clear = min(h_clear, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
+                        hc = _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2])
+                        h_clear = min(h_clear, max(hc, hroom[q]))
             reuse = False
             if unresolved and H > hmin:
                 stats[1] += 1
@@ -948,7 +1097,7 @@ def propagate(
                     for q in range(nq):
                         if clsw[q] == CLS_UNRESOLVED:
                             nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
-                            Hc = min(Hc, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
+                            Hc = min(Hc, max(_clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]), 0.999 * hroom[q]))
                 if 0.999 * Hc > Hn:
                     Hn = 0.999 * Hc
                 if ladder:
