@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from ._util import single_blas  # re-exported (it was defined here)
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
@@ -171,6 +172,8 @@ class PeriodMap:
         self.method = method
         self.max_events_per_period = check_events_per_period("PeriodMap", max_events_per_period)
         self._continuous = not np.count_nonzero(rt.jumps)  # (rt.continuous, without np.any's overhead)
+        self._T = rt.period
+        self._mark_cache: dict = {}
 
     @classmethod
     def of(cls, rt: PWAModel, method: Exact | None = None) -> PeriodMap:
@@ -220,31 +223,47 @@ class PeriodMap:
         n_periods = int(n_periods)
         if n_periods < 1:
             raise ParameterError(f"PeriodMap.run: 'n_periods' must be ≥ 1, got {n_periods}")
-        rt, T = self.rt, self.rt.period
+        rt, T = self.rt, self._T
         record = int(min(max(record, 0), n_periods))
         log_events = n_periods if log_events is None else int(min(max(log_events, 0), n_periods))
         t_end = n_periods * T
-        marks = (np.arange(n_periods - record, n_periods + 1) * T) if record else None
-        ext = (n_periods - record) * T if record and extrema else np.inf
-        log_from = (n_periods - log_events) * T if log_events else np.inf
+        marks = self._marks(n_periods, record) if record else None
+        ext = (n_periods - record) * T if record and extrema else math.inf
+        log_from = (n_periods - log_events) * T if log_events else math.inf
         max_events = self.max_events_per_period * n_periods
         try:
             # one engine run; a model with jump surfaces goes through the Filippov layer on it
-            driver = run_exact if self._continuous else run_filippov
-            run: ExactRun | FilippovRun = driver(
-                rt,
-                0.0,
-                t_end,
-                z0,
-                self.method,
-                max_events,
-                bool(jacobian),
-                False,
-                "PeriodMap.run",
-                marks=marks,
-                extrema_from=ext,
-                log_from=log_from,
-            )
+            run: ExactRun | FilippovRun
+            if self._continuous:
+                run = run_exact(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
+            else:
+                run = run_filippov(
+                    rt,
+                    0.0,
+                    t_end,
+                    z0,
+                    self.method,
+                    max_events,
+                    bool(jacobian),
+                    False,
+                    "PeriodMap.run",
+                    marks=marks,
+                    extrema_from=ext,
+                    log_from=log_from,
+                )
             counts, n_ev = run.counts, len(run.events) if isinstance(run, FilippovRun) else run.n_events
             assert counts is not None  # both drivers count the logged crossings per surface and side
             if isinstance(run, ExactRun):
@@ -265,33 +284,47 @@ class PeriodMap:
                 f"more than {self.max_events_per_period} switching events per period on average "
                 f"(Ω = {rt.omega:g}): chattering? Raise max_events_per_period if the motion is genuine"
             ) from None
-        raw_t, raw_s, raw_d = np.asarray(raw_t), np.asarray(raw_s, dtype=np.int64), np.asarray(raw_d)
-        if np.count_nonzero(kinds):  # only the crossings
+        if kinds.size and np.count_nonzero(kinds):  # only the crossings
             keep = kinds == 0
             raw_t, raw_s, raw_d = raw_t[keep], raw_s[keep], raw_d[keep]
         z_periods: np.ndarray | None = None
         maxima: np.ndarray | None = None
         minima: np.ndarray | None = None
+        # (an exact run's arrays are its own, made for this run: no copies; a Filippov run's may
+        # be shared with its phases)
+        own = isinstance(run, ExactRun)
         if record:
             assert run.mark_z is not None and run.maxima is not None and run.minima is not None  # marks given
-            z_periods = run.mark_z.copy()
+            z_periods = run.mark_z if own else run.mark_z.copy()
             z_periods[-1] = run.z_end
             if extrema:
-                maxima, minima = run.maxima.copy(), run.minima.copy()
+                maxima, minima = (run.maxima, run.minima) if own else (run.maxima.copy(), run.minima.copy())
+        Phi = None
+        if jacobian and run.Phi is not None:
+            Phi = run.Phi if own else run.Phi.copy()
         return PeriodMapResult(
-            z_end=run.z_end.copy(),
-            Phi=run.Phi.copy() if jacobian and run.Phi is not None else None,
-            maxima=maxima,
-            minima=minima,
-            z_periods=z_periods,
-            event_times=raw_t,
-            event_surfaces=raw_s,
-            event_up=(raw_d > 0).astype(np.int64),
-            crossings=counts,
-            n_events=int(n_ev),
-            sliding=sliding,
-            run=run,
+            run.z_end.copy(),
+            Phi,
+            maxima,
+            minima,
+            z_periods,
+            raw_t,
+            raw_s,
+            (raw_d > 0).astype(np.int64),
+            counts,
+            int(n_ev),
+            sliding,
+            run,
         )
+
+    def _marks(self, n_periods: int, record: int) -> np.ndarray:
+        """The period boundaries of the recorded periods (kept per (n_periods, record); the kernel
+        only reads them)."""
+        key = (n_periods, record)
+        got = self._mark_cache.get(key)
+        if got is None:
+            got = self._mark_cache[key] = np.arange(n_periods - record, n_periods + 1) * self._T
+        return got
 
 
 def _side_entered(rt: PWAModel, e) -> int:
@@ -334,8 +367,28 @@ def period_map(
 
 def floquet_multipliers(Phi) -> np.ndarray:
     """Eigenvalues of a monodromy matrix, sorted by decreasing modulus, shape (n,)."""
-    mu = np.linalg.eigvals(np.asarray(Phi, dtype=float))
+    mu = eigvals_small(np.asarray(Phi, dtype=float))
     return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def eigvals_small(A: np.ndarray) -> np.ndarray:
+    """``np.linalg.eigvals`` of a small real square matrix, shape (n,): LAPACK's geev called
+    directly (the routine numpy calls, without its wrapper's cost); real when every eigenvalue is."""
+    if np.count_nonzero(np.isfinite(A)) != A.size:
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs")
+    wr, wi, _, _, info = _lapack.dgeev(A, compute_vl=0, compute_vr=0)
+    if info != 0:
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    return wr + 1j * wi if np.count_nonzero(wi) else wr
+
+
+def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(A, b)`` for a small real system, A (n, n), b (n,): LAPACK's gesv called
+    directly; raises ``np.linalg.LinAlgError`` when A is singular."""
+    _, _, x, info = _lapack.dgesv(A, b)
+    if info != 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return x
 
 
 # ------------------------------------------------------------------------------------------------
@@ -487,7 +540,7 @@ def newton_fixed_point_run(
             return z, fn, it - 1, True, res
         assert res.Phi is not None  # jacobian=True
         try:
-            dz = np.linalg.solve(res.Phi - eye, -F)
+            dz = solve_small(res.Phi - eye, -F)
         except np.linalg.LinAlgError:
             dz = np.linalg.lstsq(res.Phi - eye, -F, rcond=None)[0]
         lam = 1.0

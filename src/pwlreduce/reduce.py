@@ -68,6 +68,7 @@ class FullModel(FullModelBase):
         super().__init__(system)
         self._template: PWAModel | None = None
         self._scale: np.ndarray | None = None  # E⁻¹ as a column, set with the template
+        self._npoly: np.ndarray | None = None  # N(Ω)'s coefficients of Ω^j without delays, with the template
 
     def runtime(self, omega: float) -> PWAModel:
         """The model at forcing frequency Ω."""
@@ -80,8 +81,20 @@ class FullModel(FullModelBase):
             scale = np.ones(sys.n_states)
             scale[sys.n_slow :] = 1.0 / sys.eps
             self._scale = scale[:, None]
+            if not sys.forcing.delayed:
+                # without delays N(Ω) = Σ_j Ω^j N_j: the N_j (ε summed, scaled) kept
+                c = sys.forcing.coef
+                self._npoly = np.einsum("i,ijab->jab", float(sys.eps) ** np.arange(c.shape[0]), c) * self._scale
         # the forcing, the same in both regions, is all that depends on Ω (Eq. 27, scaled by E⁻¹)
-        N = sys.forcing.matrix(sys.eps, omega) * self._scale
+        if self._npoly is not None:
+            P = self._npoly
+            N = P[0].copy()
+            p = 1.0
+            for j in range(1, P.shape[0]):
+                p *= omega
+                N += p * P[j]
+        else:
+            N = sys.forcing.matrix(sys.eps, omega) * self._scale
         N2 = np.empty((2,) + N.shape)
         N2[0] = N2[1] = N
         if self._template is None:  # built and validated once; then only Ω and N change

@@ -10,7 +10,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..periodic import PeriodicOrbit, PeriodMap, PeriodMapResult, likely_converged, newton_fixed_point_run, orbit_from
+from ..periodic import (
+    PeriodicOrbit,
+    PeriodMap,
+    PeriodMapResult,
+    likely_converged,
+    newton_fixed_point_run,
+    orbit_from,
+    solve_small,
+)
 from ._grazing import _GrazeGap
 from ._sensitivity import full_model_family, period_map_omega_derivative
 from .options import ContinuationOptions
@@ -153,7 +161,7 @@ class _Continuer:
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
         try:
-            t = np.linalg.solve(A, rhs)
+            t = solve_small(A, rhs)
         except np.linalg.LinAlgError:
             t = np.linalg.lstsq(A, rhs, rcond=None)[0]
         return self.unit(t), Fw
@@ -206,7 +214,7 @@ class _Continuer:
             np.negative(F, out=rhs[:n])
             rhs[n] = -N
             try:
-                du = np.linalg.solve(J, rhs)
+                du = solve_small(J, rhs)
             except np.linalg.LinAlgError:
                 return None
             z = z + du[:n]

@@ -26,6 +26,7 @@ from ._common import (
     sliding_message,
 )
 from ._regions import (
+    LAZY_REGIONS,
     RegionData,
     WatchData,
     compiled,
@@ -339,6 +340,60 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
     return compiled(rt, key, build)
 
 
+def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who):
+    """:func:`run_exact` without segments as one kernel call on fresh buffers (the common case of
+    flows and period maps: it saves :class:`Propagation`'s set-up); None when that call stops to
+    continue (full event buffers, a region to prepare): then the caller runs it from the start."""
+    n = z.shape[0]
+    kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
+    d, w = kd[0], kd[1]
+    if d.family is None and not w.ready.all():
+        return None  # (watch rows to fill first: Propagation.run does it)
+    if marks is None:
+        mk, mark_z, first = _NO_MARKS, np.empty((0, n)), 0
+    else:
+        mk = np.ascontiguousarray(marks, dtype=float)
+        mark_z = np.full((mk.size, n), np.nan)
+        first = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
+    q = w.WC.shape[1]
+    omax, omin = np.full(q, -np.inf), np.full(q, np.inf)
+    counts = np.zeros((rt.n_surfaces, 2), np.int64)
+    ctr = np.array([0, first, 0, -1], np.int64)
+    stats = np.zeros(4, np.int64)
+    Phi = _identity(n)
+    zz = z.copy()  # (z stays the start for a restart)
+    sg = sigma.copy()
+    cap = 512
+    ev = (
+        np.empty(cap),
+        np.empty((cap, n)),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+    )
+    # (fmt: skip) the arguments as Propagation.run passes them
+    status, n_ev, _, t, _ = K.propagate(
+        float(t0), float(t1), zz, sg, np.zeros(rt.n_surfaces, np.bool_), float(d.tscale),
+        *kd[2],
+        strategy.event_rtol, strategy.noise_rtol, d.tscale, int(max_events),
+        bool(want_jac), Phi, False, float(log_from), float(extrema_from),
+        mk, ctr, mark_z, omax, omin, counts,
+        *ev, *_seg1(n), stats,
+    )  # fmt: skip
+    if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
+        return None
+    raw = (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
+    raise_for_status(int(status), who, float(t), max_events, rt, raw, sg, zz)
+    message = sliding_message(float(t), rt, int(raw[2][-1])) if status == K.STATUS_SLIDING else STATUS_MESSAGES[0]
+    seg_t, seg_r, seg_z = _no_segments(n)
+    return ExactRun(
+        float(t), zz, int(status), message, raw, Phi if want_jac else None, seg_t, seg_r, seg_z, d, stats,
+        mark_z, omax, omin, counts, int(ctr[0]), rt,
+    )  # fmt: skip
+
+
 def run_exact(
     rt: PWAModel,
     t0: float,
@@ -358,6 +413,10 @@ def run_exact(
     m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
+    if slide is None and not record and rt.n_regions <= LAZY_REGIONS:
+        got = _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who)
+        if got is not None:
+            return got
     prop = Propagation(
         rt,
         strategy,
