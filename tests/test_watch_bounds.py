@@ -1,6 +1,7 @@
 """The certificates that let an output watch take long steps through fast decaying modes
-(simulate._kernels: ``_modal_split``/``_split_step`` and ``_ext_room``), checked against dense
-evaluations of the same exponential polynomials (the period-map extrema they give: tests/test_engine.py)."""
+(simulate._kernels: ``_modal_watch_terms`` with ``_split_step`` and ``_ext_room``), checked against
+dense evaluations of the same exponential polynomials (the period-map extrema they give:
+tests/test_engine.py)."""
 
 import cmath
 import math
@@ -38,22 +39,33 @@ def _at(lam, c, tau):
     return np.array([[c[0, k] * cmath.exp(lam[0, k] * tau) for k in range(lam.shape[1])]])
 
 
+def _terms(lam, c, g, co, og, omega, nh, tau, t, H, thr=10.0):
+    """(D, B, SP) of one watch with modal coefficients ``c`` (of ȯ) and ``co`` (of o), forcing
+    rows ``g`` (of ȯ) and ``og`` (of o), at τ with t the time at τ."""
+    D, B, SP = np.empty((1, 4)), np.empty((1, 5)), np.empty((1, 8))
+    z1 = np.zeros(1)
+    K._modal_watch_terms(
+        0, tau, t, H, c, np.abs(c), co, np.ones(lam.shape[1]), lam, g, og, z1, z1, z1, omega, nh, thr, D, B, SP
+    )
+    return D[0], B[0], SP[0]
+
+
 @pytest.mark.parametrize("seed", range(40))
 def test_split_certificate_holds_on_dense_samples(seed):
     rng = np.random.default_rng(seed)
     lam, c, g, omega, nh = _poly(rng)
     t = rng.uniform(0.0, 5.0)
-    sp = np.empty(6)
     cleared = 0
     for tau in (0.0, 0.05, 0.2, 0.5, 1.0):
         for H in (0.01, 0.1, 0.3, 1.0):
-            K._modal_split(0, 0, tau, t, H, c, lam, g, omega, nh, 10.0, sp)
+            D, B, sp = _terms(lam, c, g, c, g, omega, nh, tau, t, H)
             taus = np.linspace(tau, tau + H, 4001)
             s = _values(lam, c, g, omega, nh, t - tau, taus)  # (the kernel's t is the time at τ)
-            # the split's parts at τ: its slow value plus the fast part give s(τ)
+            # the split's parts at τ: its slow value plus the fast part give s(τ), as D does
             fast = float(np.real(_at(lam, c, tau)[0, :2].sum()))
             assert sp[0] + fast == pytest.approx(s[0], rel=1e-12, abs=1e-12)
-            assert sp[5] >= abs(fast)
+            assert D[0] == pytest.approx(s[0], rel=1e-12, abs=1e-12)
+            assert sp[5] >= abs(fast) and sp[3] <= B[2] and sp[4] <= B[3]
             for sg in (1, -1):
                 ok, h2 = K._split_step(sg, 0.0, sp, H)
                 if ok:
@@ -74,25 +86,21 @@ def test_output_room_holds_on_dense_samples(seed):
     t = rng.uniform(0.0, 5.0)
     taus = np.linspace(0.0, 2.0, 20001)
     o = _values(lam, c, g, omega, nh, t, taus)
-    # ȯ and the bounds of |ȯ|, |ö| as the watch's B[q, 0], B[q, 1] (moduli of the terms at τ)
-    dc = c * lam
-    amp = [math.hypot(g[0, 0, 2 * h - 1], g[0, 0, 2 * h]) * h * omega for h in range(1, nh + 1)]
+    # ȯ's coefficients: c λ, and the forcing rows differentiated
+    dg = np.zeros_like(g)
+    for h in range(1, nh + 1):
+        dg[0, 0, 2 * h - 1], dg[0, 0, 2 * h] = h * omega * g[0, 0, 2 * h], -h * omega * g[0, 0, 2 * h - 1]
     omax, omin = np.array([o.max() * 1.05 + 0.01]), np.array([o.min() * 1.05 - 0.01])
     hits = 0
     for i in range(0, 15001, 500):
         tau = taus[i]
-        e = np.exp(lam[0] * tau)
-        dv = float(np.real(np.sum(dc[0] * e))) + sum(
-            h * omega * (-g[0, 0, 2 * h - 1] * math.sin((t + tau) * h * omega) + g[0, 0, 2 * h] * math.cos((t + tau) * h * omega))
-            for h in range(1, nh + 1)
-        )
-        S0 = float(np.sum(np.abs(dc[0] * e))) + sum(amp)
-        S1 = float(np.sum(np.abs(dc[0] * lam[0] * e))) + sum(a * h * omega for h, a in zip(range(1, nh + 1), amp))
-        hr = K._ext_room(0, 0, tau, t + tau, c, lam, g, omega, nh, dv, S0, S1, 2.0**-46, omax, omin)
+        D, B, sp = _terms(lam, c * lam, dg, c, g, omega, nh, tau, t + tau, 1.0)
+        assert sp[6] == pytest.approx(o[i], rel=1e-12, abs=1e-12)
+        hr = K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, omax[0], omin[0])
         if hr > 0.0:
             hits += 1
             seg = o[(taus > tau) & (taus <= tau + min(hr, 2.0 - tau))]
             assert np.all(seg < omax[0]) and np.all(seg > omin[0])
         # a range the output already touches leaves no room
-        assert K._ext_room(0, 0, tau, t + tau, c, lam, g, omega, nh, dv, S0, S1, 2.0**-46, o[i : i + 1], omin) == 0.0
+        assert K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, o[i], omin[0]) == 0.0
     assert hits > 0

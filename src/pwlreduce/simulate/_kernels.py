@@ -332,6 +332,105 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
 
 
 @njit(cache=True)
+def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP):
+    """The watch functions ȯ_q at τ as :func:`_modal_surfaces` gives the surfaces' D and B (every
+    watch), and SP[q] = (S, S', S'', K2, K3, A, o_q, |o_q|-size) in the same pass: S is ȯ_q without
+    its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``), with its derivatives at τ and the bounds
+    K2, K3 of its 2nd and 3rd derivatives on (τ, τ + H]; A = Σ |c_k e^{λ_k τ}| over the fast modes
+    bounds their sum on the whole step (|e^{λ_k v}| ≤ 1 for v ≥ 0); o_q(τ) and the sum of its
+    terms' moduli (the round-off band of :func:`_ext_room`)."""
+    nq = cw.shape[0]
+    n = cw.shape[1]
+    for q in range(nq):
+        for i in range(4):
+            D[q, i] = 0.0
+        for i in range(5):
+            B[q, i] = 0.0
+        for i in range(8):
+            SP[q, i] = 0.0
+    zmag = 0.0
+    e = 0.0j
+    ae = 0.0
+    for k in range(n):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)  # (as in _modal_surfaces)
+        else:
+            e = cmath.exp(lk * tau)
+            ae = abs(e)
+        zmag += awv[k] * ae
+        lr = lk.real
+        al = abs(lk)
+        g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
+        l2 = lk * lk
+        fast = lr < 0.0 and al > thr
+        for q in range(nq):
+            a = cw[q, k] * e
+            d0 = a.real
+            d1 = (a * lk).real
+            d2 = (a * l2).real
+            D[q, 0] += d0
+            D[q, 1] += d1
+            D[q, 2] += d2
+            am = acw[q, k] * ae
+            b2 = am * al * al * g
+            b3 = am * al * al * al * g
+            B[q, 0] += am
+            B[q, 1] += am * al
+            B[q, 2] += b2
+            B[q, 3] += b3
+            if fast:
+                SP[q, 5] += am
+            else:
+                SP[q, 0] += d0
+                SP[q, 1] += d1
+                SP[q, 2] += d2
+                SP[q, 3] += b2
+                SP[q, 4] += b3
+            c = coc[q, k] * e
+            SP[q, 6] += c.real
+            SP[q, 7] += abs(c)
+    phin = 1.0 + nh
+    zmag += Pn[r] * math.sqrt(phin)
+    for q in range(nq):
+        g0 = WG[r, q, 0]
+        D[q, 0] += g0
+        B[q, 0] += abs(g0)
+        B[q, 4] = Wzn[q] * zmag + Wphin[q] * math.sqrt(phin)
+        SP[q, 0] += g0
+        SP[q, 6] += OG[r, q, 0]
+        SP[q, 7] += abs(OG[r, q, 0])
+    for h in range(1, nh + 1):
+        wh = h * omega
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
+        for q in range(nq):
+            gc = WG[r, q, 2 * h - 1]
+            gs = WG[r, q, 2 * h]
+            v = gc * c + gs * sn
+            d = wh * (-gc * sn + gs * c)
+            D[q, 0] += v
+            D[q, 1] += d
+            D[q, 2] += -wh * wh * v
+            A = math.sqrt(gc * gc + gs * gs)
+            B[q, 0] += A
+            B[q, 1] += A * wh
+            B[q, 2] += A * wh * wh
+            B[q, 3] += A * wh * wh * wh
+            SP[q, 0] += v
+            SP[q, 1] += d
+            SP[q, 2] += -wh * wh * v
+            SP[q, 3] += A * wh * wh
+            SP[q, 4] += A * wh * wh * wh
+            oc = OG[r, q, 2 * h - 1]
+            os_ = OG[r, q, 2 * h]
+            SP[q, 6] += oc * c + os_ * sn
+            SP[q, 7] += abs(oc) + abs(os_)
+    return zmag
+
+
+@njit(cache=True)
 def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
     """(s_j, s_j') at τ."""
     n = cw.shape[1]
@@ -578,40 +677,20 @@ def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin):
 
 
 @njit(cache=True)
-def _ext_room(r, q, tau, t, coc, lam, OG, omega, nh, dv, S0, S1, noise_rtol, omax, omin):
-    """Largest H for which o_q stays strictly inside its running extrema (omin_q, omax_q) on
-    (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
+def _ext_room(o, size, dv, S0, S1, noise_rtol, omax, omin):
+    """Largest H for which an output o_q stays strictly inside its running extrema (omin, omax)
+    on (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
 
-    With ``S0``, ``S1`` bounds of |ȯ_q|, |ö_q| on the step (the watch's B[q, 0], B[q, 1]: the
-    terms' moduli at τ, which no mode makes grow) and ``dv`` = ȯ_q(τ), o_q(τ + v) − o_q(τ) lies
-    in [−v S0, v S0] and below v ȯ + v² S1/2 (above v ȯ − v² S1/2); a margin of ``noise_rtol``
-    × the size of o_q's terms covers the round-off of its value.  Inside that room no extremum of
-    o_q can change the running ones: the step need not resolve the sign of ȯ_q (its fast modes).
+    ``o`` = o_q(τ) and ``size`` the sum of its terms' moduli (:func:`_modal_watch_terms`), ``dv`` =
+    ȯ_q(τ), ``S0``, ``S1`` bounds of |ȯ_q|, |ö_q| on the step (the watch's B[q, 0], B[q, 1]: the
+    terms' moduli at τ, which no mode makes grow): o_q(τ + v) − o_q(τ) lies in [−v S0, v S0] and
+    below v ȯ + v² S1/2 (above v ȯ − v² S1/2); a margin of ``noise_rtol`` × ``size`` covers the
+    round-off of o.  Inside that room no extremum of o_q can change the running ones: the step
+    need not resolve the sign of ȯ_q.
     """
-    n = coc.shape[1]
-    o = 0.0
-    size = 0.0
-    e = 0.0j
-    for k in range(n):
-        lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)
-        else:
-            e = cmath.exp(lk * tau)
-        a = coc[q, k] * e
-        o += a.real
-        size += abs(a)
-    o += OG[r, q, 0]
-    size += abs(OG[r, q, 0])
-    for h in range(1, nh + 1):
-        a = t * h * omega
-        gc = OG[r, q, 2 * h - 1]
-        gs = OG[r, q, 2 * h]
-        o += gc * math.cos(a) + gs * math.sin(a)
-        size += abs(gc) + abs(gs)
     nu = noise_rtol * size
-    up = omax[q] - nu - o
-    dn = o - omin[q] - nu
+    up = omax - nu - o
+    dn = o - omin - nu
     if not (up > 0.0 and dn > 0.0):
         return 0.0
     h1 = min(up, dn) / S0 if S0 > 0.0 else np.inf
@@ -626,55 +705,10 @@ def _ext_room(r, q, tau, t, coc, lam, OG, omega, nh, dv, S0, S1, noise_rtol, oma
 
 
 @njit(cache=True)
-def _modal_split(r, q, tau, t, H, cw, lam, Gs, omega, nh, thr, out):
-    """ȯ_q split into its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``) and the rest.
-
-    ``out`` = (S, S', S'', K2, K3, A): the rest's value and derivatives at τ and the bounds of its
-    2nd and 3rd derivatives on (τ, τ + H] (as :func:`_modal_surfaces`), and A = Σ |c_k e^{λ_k τ}|
-    over the fast modes, which bounds their sum on the whole step (|e^{λ_k v}| ≤ 1 for v ≥ 0).
-    """
-    n = cw.shape[1]
-    for i in range(6):
-        out[i] = 0.0
-    e = 0.0j
-    for k in range(n):
-        lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)
-        else:
-            e = cmath.exp(lk * tau)
-        a = cw[q, k] * e
-        al = abs(lk)
-        if lk.real < 0.0 and al > thr:
-            out[5] += abs(a)
-            continue
-        g = 1.0 if lk.real <= 0.0 else math.exp(min(lk.real * H, 700.0))
-        out[0] += a.real
-        out[1] += (a * lk).real
-        out[2] += (a * lk * lk).real
-        am = abs(a)
-        out[3] += am * al * al * g
-        out[4] += am * al * al * al * g
-    out[0] += Gs[r, q, 0]
-    for h in range(1, nh + 1):
-        wh = h * omega
-        a = t * wh
-        gc = Gs[r, q, 2 * h - 1]
-        gs = Gs[r, q, 2 * h]
-        v = gc * math.cos(a) + gs * math.sin(a)
-        out[0] += v
-        out[1] += wh * (-gc * math.sin(a) + gs * math.cos(a))
-        out[2] += -wh * wh * v
-        A = math.sqrt(gc * gc + gs * gs)
-        out[3] += A * wh * wh
-        out[4] += A * wh * wh * wh
-
-
-@njit(cache=True)
 def _split_step(sg, nu, sp, H):
     """(clear on (0, H], the longest step the order-2 test allows) for a watch split by
-    :func:`_modal_split` (``sp``): σ ȯ + ν > 0 holds where σ S + ν − A > 0, which the Taylor
-    tests of :func:`classify` certify with the rest's bounds alone."""
+    :func:`_modal_watch_terms` (``sp``: S, S', S'', K2, K3, A): σ ȯ + ν > 0 holds where
+    σ S + ν − A > 0, which the Taylor tests of :func:`classify` certify with the rest's bounds alone."""
     s0, s1, s2, K2, K3 = sp[0], sp[1], sp[2], sp[3], sp[4]
     nu_a = nu - sp[5]
     sc = abs(s0) + abs(nu_a) + abs(s1) + abs(s2) + K2 + K3
@@ -831,7 +865,7 @@ def propagate(
     wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
     wst = np.zeros(nq, dtype=np.bool_)  # side of ȯ_q to take again (a step cleared by the range)
     hroom = np.zeros(nq)
-    sp = np.empty(6)
+    SPw = np.empty((nq, 8))
     Z = np.empty(na)
     Zn = np.empty(na)
     Zb = np.empty(na)
@@ -919,8 +953,8 @@ def propagate(
                 _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
             else:
                 _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin)
-                _modal_surfaces(
-                    r, 0.0, ta, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                _modal_watch_terms(
+                    r, 0.0, ta, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
                 )
             _watch_sides(Dw, Bw, noise_rtol, sw)
             for q in range(nq):
@@ -958,8 +992,9 @@ def propagate(
                     if ladder:
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
-                        _modal_surfaces(
-                            r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                        _modal_watch_terms(
+                            r, u, tnow, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr,
+                            Dw, Bw, SPw,
                         )
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
@@ -1039,8 +1074,8 @@ def propagate(
                 if ladder:
                     _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                 elif not reuse:
-                    _modal_surfaces(
-                        r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                    _modal_watch_terms(
+                        r, u, tnow, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
                     )
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
@@ -1064,15 +1099,14 @@ def propagate(
                     hroom[q] = 0.0
                     if c != CLS_CLEAR and fixed_bounds:
                         # the fast modes bounded by their moduli: the step need not resolve them
-                        _modal_split(r, q, u, tnow, H, cww, lam, WG, omega, nh, thr, sp)
-                        ok, hs = _split_step(sw[q], nu, sp, H)
+                        ok, hs = _split_step(sw[q], nu, SPw[q], H)
                         if ok:
                             c = CLS_CLEAR
                         hroom[q] = hs
                     if c != CLS_CLEAR and fixed_bounds:
                         # o_q cannot leave its running extrema on the step: its extrema there do not count
                         hr = _ext_room(
-                            r, q, u, tnow, coc, lam, OG, omega, nh, Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax, omin
+                            SPw[q, 6], SPw[q, 7], Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax[q], omin[q]
                         )
                         hroom[q] = max(hroom[q], hr)
                         if hr > H:
