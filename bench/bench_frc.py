@@ -14,10 +14,11 @@
   faster one.
 * **continuation speed**: the continuation FRC of the same model over the same range (stability,
   special points, period-2 branch, exact solves at the 221 grid frequencies).
-* **previous versions** (``--versions``, default ``67a4471`` — the last landed continuation,
-  before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main before the continuation
-  work of issue 12 — and ``e398a61`` — before issue 11): the same sweep and continuation timed with each
-  version's library (its ``src`` from ``git archive`` into ``/tmp/pwlreduce-frc-<commit>``, or the
+* **previous versions** (``--versions``, default ``e4a5e90`` — main before the watches that step
+  through fast decaying modes and the leaner per-map and per-Ω paths — ``67a4471`` — the last
+  landed continuation before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main
+  before the continuation work of issue 12 — and ``e398a61`` — before issue 11): the same sweep
+  and continuation timed with each version's library (its ``src`` from ``git archive`` into ``/tmp/pwlreduce-frc-<commit>``, or the
   ``/tmp/pwlreduce-baseline`` worktree when it holds that commit) and with the current checkout:
   one worker process per version, the calls alternated between them (``--repeat`` times, best
   per version), with the ratios; a version with the ahead-of-time kernel (``pwlreduce warmup``)
@@ -330,7 +331,7 @@ def main() -> None:
     ap.add_argument(
         "--versions",
         nargs="*",
-        default=["67a4471", "e7c2e15", "e398a61"],
+        default=["e4a5e90", "67a4471", "e7c2e15", "e398a61"],
         help="earlier commits timed against the current checkout (none: skip)",
     )
     ap.add_argument("--repeat", type=int, default=5, help="alternated calls per version in that comparison")

@@ -4,7 +4,6 @@ dense evaluations of the same exponential polynomials (the period-map extrema th
 tests/test_engine.py)."""
 
 import cmath
-import math
 
 import numpy as np
 import pytest

@@ -993,8 +993,26 @@ def propagate(
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
                         _modal_watch_terms(
-                            r, u, tnow, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr,
-                            Dw, Bw, SPw,
+                            r,
+                            u,
+                            tnow,
+                            H,
+                            cww,
+                            acww,
+                            coc,
+                            awv,
+                            lam,
+                            WG,
+                            OG,
+                            Pn,
+                            Wzn[r],
+                            Wphin[r],
+                            omega,
+                            nh,
+                            thr,
+                            Dw,
+                            Bw,
+                            SPw,
                         )
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
@@ -1075,7 +1093,26 @@ def propagate(
                     _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                 elif not reuse:
                     _modal_watch_terms(
-                        r, u, tnow, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
+                        r,
+                        u,
+                        tnow,
+                        H,
+                        cww,
+                        acww,
+                        coc,
+                        awv,
+                        lam,
+                        WG,
+                        OG,
+                        Pn,
+                        Wzn[r],
+                        Wphin[r],
+                        omega,
+                        nh,
+                        thr,
+                        Dw,
+                        Bw,
+                        SPw,
                     )
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
@@ -1105,9 +1142,7 @@ def propagate(
                         hroom[q] = hs
                     if c != CLS_CLEAR and fixed_bounds:
                         # o_q cannot leave its running extrema on the step: its extrema there do not count
-                        hr = _ext_room(
-                            SPw[q, 6], SPw[q, 7], Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax[q], omin[q]
-                        )
+                        hr = _ext_room(SPw[q, 6], SPw[q, 7], Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax[q], omin[q])
                         hroom[q] = max(hroom[q], hr)
                         if hr > H:
                             c = CLS_CLEAR
