@@ -14,6 +14,7 @@ from ..periodic import (
     PeriodicOrbit,
     PeriodMap,
     PeriodMapResult,
+    eigvals_small,
     likely_converged,
     newton_fixed_point_run,
     orbit_from,
@@ -95,6 +96,24 @@ class _Problem:
         if res is None or res.z_periods is None or (extrema and res.maxima is None):
             _, res = self.run(z, omega, k, record=True, extrema=extrema)
         return orbit_from(self.pmap(omega).rt, z, k, res), res
+
+
+def _roots(coef) -> np.ndarray:
+    """``np.roots`` of a short real polynomial (highest power first), its companion matrix's
+    eigenvalues by :func:`~pwlreduce.periodic.eigvals_small`."""
+    p = np.asarray(coef, dtype=float)
+    nz = np.flatnonzero(p)
+    if nz.size == 0:
+        return np.zeros(0)
+    trailing = p.size - 1 - int(nz[-1])
+    p = p[int(nz[0]) : int(nz[-1]) + 1]
+    if p.size > 1:
+        A = np.diag(np.ones(p.size - 2), -1)
+        A[0, :] = -p[1:] / p[0]
+        r = eigvals_small(A)
+    else:
+        r = np.zeros(0)
+    return np.concatenate([r, np.zeros(trailing, r.dtype)]) if trailing else r
 
 
 @dataclass
@@ -587,7 +606,7 @@ class _Continuer:
         c1 = ta[-1]
         c0 = ua[-1]
         for g in gs:
-            roots = np.roots([c3, c2, c1, c0 - g]) if abs(c3) > 0 else np.roots([c2, c1, c0 - g])
+            roots = _roots([c3, c2, c1, c0 - g]) if abs(c3) > 0 else _roots([c2, c1, c0 - g])
             sigs = sorted(float(r.real) for r in roots if abs(r.imag) < 1e-9 and -1e-9 <= r.real <= 1 + 1e-9)
             if not sigs:
                 sigs = [(g - a.omega) / (b.omega - a.omega)]

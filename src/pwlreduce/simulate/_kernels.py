@@ -52,6 +52,17 @@ a_q = σ_j s_j^{(q)}(τ), K_p the bounds above and ν_j a round-off band
 * *unresolved* otherwise: H is reduced and the test repeated (in a modal region without
   growing modes K_p do not depend on H: the same Taylor data is classified again).
 
+The watches ȯ_q of the outputs are classified the same way, with two more certificates in a
+modal region without growing modes, so that a step need not resolve the fast decaying modes an
+output carries (re-excited at every crossing, they would cut the step to the fast time scale):
+
+* *split*: the fast decaying modes (Re λ_k < 0, |λ_k| above 16 times the slower of the forcing
+  and the region's slowest mode) are bounded on the whole step by A = Σ |c_k e^{λ_k τ}|; the
+  Taylor tests above applied to the rest, with the band ν − A, certify that ȯ_q keeps its sign;
+* *room*: where |o_q(τ + v) − o_q(τ)| ≤ v sup|ȯ_q| (or its quadratic bound) keeps o_q strictly
+  inside its running extrema over the step, no extremum there can change them: the step is
+  cleared for that watch, and the side of ȯ_q is taken again at the next point.
+
 A crossing is a sign change beyond the band ν; a trajectory that only touches the band is
 reported as "grazing" (kind 1) where the quadratic Taylor model has its minimum inside the band.
 The earliest crossing among all surfaces ends the segment; simultaneous crossings are processed
