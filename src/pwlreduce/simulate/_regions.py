@@ -221,8 +221,7 @@ class _Family:
     lam_max: float | None  # max |λ| (None without regions or states)
     modal: dict  # the Ω-independent RegionData fields of an all-modal model, and "shapes"
     fields: dict  # those fields alone
-    # (WC, OC, Wzn, OP, WSGp, WSGn, Σ W², [[W, L], [L, 0], [0, L]], K Λ, K), built on first use
-    watch: tuple | None = None
+    watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn, W², Λ), built on first use
     no_watch: WatchData | None = None  # the empty watches (no_watches)
 
 
@@ -563,48 +562,36 @@ def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
 
 def _modal_watches(rt: PWAModel, data: RegionData, fam: _Family) -> WatchData:
     """The watches of a model whose regions are all modal: the Ω-independent rows from the family,
-    the rows that involve N, Ω and P computed here (the same expressions as :func:`sync_watches`,
-    the three products with P and N as one: [[W, L], [L, 0], [0, L]] [P; N])."""
+    the rows that involve N, Ω and P computed here (the same expressions as :func:`sync_watches`)."""
     L, Kr = rt.L, rt.K
     if fam.watch is None:
-        R, q, n, nb = L.shape[0], L.shape[1], rt.n_states, rt.n_basis
+        q, na = L.shape[1], rt.n_states + rt.n_basis
         W = L @ rt.M
-        X = np.zeros((R, 3 * q, 2 * n))
-        X[:, :q, :n], X[:, :q, n:], X[:, q : 2 * q, :n], X[:, 2 * q :, n:] = W, L, L, L
-        KL = Kr @ derivative_matrix(rt.n_harmonics)  # (K_r ΩΛ = Ω K_r Λ)
         fam.watch = (
+            W,
             W.astype(complex) @ fam.modal["V"],
             L.astype(complex) @ fam.modal["V"],
             np.linalg.norm(W, axis=2),
-            np.zeros((1, q, n + nb)),  # OP and the ladder rows: one region's, as _watch_data without ladder
-            np.zeros((1, q, 4, n + nb)),
+            np.zeros((1, q, na)),  # OP and the ladder rows: one region's, as _watch_data without ladder
+            np.zeros((1, q, 4, na)),
             np.zeros((1, q, 4)),
-            np.add.reduce(W * W, axis=2),
-            X,
-            KL if np.count_nonzero(KL) else None,
-            Kr if np.count_nonzero(Kr) else None,
+            W * W,
+            derivative_matrix(rt.n_harmonics),
         )
-    WC, OC, Wzn, OP, WSGp, WSGn, WWs, X, KL, Kn = fam.watch
-    q = WC.shape[1]
-    Y = X @ np.concatenate([data.P, rt.N], axis=1)  # (W P + L N, L P, L N)
-    WG, OG, Wphi = Y[:, :q], Y[:, q : 2 * q], Y[:, 2 * q :]
-    if KL is not None:
-        WG = WG + rt.omega * KL
-        Wphi = Wphi + rt.omega * KL
-    if Kn is not None:
-        OG = OG + Kn
-    s2 = np.add.reduce(Wphi * Wphi, axis=2)
-    # the row norms sqrt(Σ x²) of Wφ and [W, Wφ]
+    W, WC, OC, Wzn, OP, WSGp, WSGn, WW, Lam = fam.watch
+    Wphi = L @ rt.N + Kr @ (rt.omega * Lam)  # (rt.Lambda)
+    Wphi2 = Wphi * Wphi
+    # the row norms as np.linalg.norm computes them, sqrt(Σ x²), of Wφ and [W, Wφ]
     return WatchData(
         WC,
-        np.ascontiguousarray(WG),
+        Wphi + W @ data.P,
         OC,
-        np.ascontiguousarray(OG),
+        Kr + L @ data.P,
         Wzn,
-        np.sqrt(s2),
+        np.sqrt(np.add.reduce(Wphi2, axis=2)),
         WSGp,
         WSGn,
-        np.sqrt(WWs + s2),
+        np.sqrt(np.add.reduce(np.concatenate([WW, Wphi2], axis=2), axis=2)),
         OP,
         np.ones(rt.n_regions, bool),
     )
