@@ -26,7 +26,6 @@ from ._common import (
     sliding_message,
 )
 from ._regions import (
-    LAZY_REGIONS,
     RegionData,
     WatchData,
     compiled,
@@ -347,8 +346,8 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     n = z.shape[0]
     kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
     d, w = kd[0], kd[1]
-    if d.family is None and not w.ready.all():
-        return None  # (watch rows to fill first: Propagation.run does it)
+    if d.family is None and (d.lazy or not w.ready.all()):
+        return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
     if marks is None:
         mk, mark_z, first = _NO_MARKS, np.empty((0, n)), 0
     else:
@@ -413,7 +412,7 @@ def run_exact(
     m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
-    if slide is None and not record and rt.n_regions <= LAZY_REGIONS:
+    if slide is None and not record:
         got = _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who)
         if got is not None:
             return got
