@@ -45,6 +45,7 @@ _NO_MARKS = np.zeros(0)
 _EYES: dict = {}
 _SEG1: dict = {}
 _NO_SEGMENTS: dict = {}
+_TEMPLATES: dict = {}
 
 
 def _seg1(n: int) -> tuple:
@@ -348,16 +349,26 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     d, w = kd[0], kd[1]
     if d.family is None and (d.lazy or not w.ready.all()):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
+    q = w.WC.shape[1]
+    m = rt.n_surfaces
+    tpl = _TEMPLATES.get((n, q, m))
+    if tpl is None:  # (copies of small templates: cheaper than np.full and np.array)
+        tpl = _TEMPLATES[(n, q, m)] = (
+            np.full(q, -np.inf),
+            np.full(q, np.inf),
+            np.array([0, 0, 0, -1], np.int64),
+            np.zeros((m, 2), np.int64),
+            np.zeros(m, np.bool_),
+        )
+    ctr = tpl[2].copy()
     if marks is None:
-        mk, mark_z, first = _NO_MARKS, np.empty((0, n)), 0
+        mk, mark_z = _NO_MARKS, np.empty((0, n))
     else:
         mk = np.ascontiguousarray(marks, dtype=float)
         mark_z = np.full((mk.size, n), np.nan)
-        first = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
-    q = w.WC.shape[1]
-    omax, omin = np.full(q, -np.inf), np.full(q, np.inf)
-    counts = np.zeros((rt.n_surfaces, 2), np.int64)
-    ctr = np.array([0, first, 0, -1], np.int64)
+        ctr[1] = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
+    omax, omin = tpl[0].copy(), tpl[1].copy()
+    counts = tpl[3].copy()
     stats = np.zeros(4, np.int64)
     Phi = _identity(n)
     zz = z.copy()  # (z stays the start for a restart)
@@ -374,7 +385,7 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     )
     # (fmt: skip) the arguments as Propagation.run passes them
     status, n_ev, _, t, _ = K.propagate(
-        float(t0), float(t1), zz, sg, np.zeros(rt.n_surfaces, np.bool_), float(d.tscale),
+        float(t0), float(t1), zz, sg, tpl[4].copy(), float(d.tscale),
         *kd[2],
         strategy.event_rtol, strategy.noise_rtol, d.tscale, int(max_events),
         bool(want_jac), Phi, False, float(log_from), float(extrema_from),
