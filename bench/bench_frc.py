@@ -13,7 +13,7 @@
   picks the region itself (cheaper, as a user would write it); the ratio is quoted against the
   faster one.
 * **continuation speed**: the continuation FRC of the same model over the same range (stability,
-  special points, period-2 branch, exact solves at the 221 grid frequencies).
+  special points, period-2 branch, exact solves at the 221 grid frequencies), best of 7 calls.
 * **previous versions** (``--versions``, default ``e4a5e90`` — main before the watches that step
   through fast decaying modes and the leaner per-map and per-Ω paths — ``67a4471`` — the last
   landed continuation before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main
@@ -102,7 +102,8 @@ def bench_continuation() -> dict:
     grid = parse_grid("0.4:2.6:0.01")
     continuation(model, (0.4, 0.45), progress=False)  # warm-up
     t, res = min(
-        (timed(lambda: continuation(model, (0.4, 2.6), grid=grid, progress=False)) for _ in range(3)),
+        # best of 7: a quarter of a second each, on a machine whose load comes and goes
+        (timed(lambda: continuation(model, (0.4, 2.6), grid=grid, progress=False)) for _ in range(7)),
         key=lambda x: x[0],
     )
     return {
@@ -355,7 +356,7 @@ def main() -> None:
     print("continuation, same model and range, with stability", flush=True)
     c = bench_continuation()
     out["continuation"] = c
-    print(f"  {c['seconds']:.3f} s, {c['rows']} rows, {c['period_map_evaluations']} period-map evaluations")
+    print(f"  {c['seconds']:.3f} s (best of 7), {c['rows']} rows, {c['period_map_evaluations']} period-map evaluations")
     for b in c["branches"]:
         print(f"    branch {b['id']}: period {b['period']}, {b['points']} points, {b['end']}")
     print("    special points: " + ", ".join(f"{p['kind']} {p['omega']:.6f}" for p in c["special_points"]))
