@@ -14,6 +14,7 @@ from ._regions import compiled, sides_at_0
 from .result import EVENT_KINDS, Event
 
 _EPS = np.finfo(float).eps
+_PLUS, _MINUS = np.ones(1, np.int64), -np.ones(1, np.int64)
 
 
 def resolve_model(model, omega) -> PWAModel:
@@ -163,6 +164,10 @@ def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
         abs_Sz, phi, s_phi, b_phi = sides_at_0(rt, lambda: _surface_terms(rt, 0.0))
     else:
         abs_Sz, phi, s_phi, b_phi = _surface_terms(rt, t0)
+    if m == 1:  # (one surface off its band: the common case, in scalars)
+        s1 = float(rt.S_z[0] @ z0) + float(s_phi[0])
+        if abs(s1) > noise_rtol * (float(abs_Sz[0] @ np.abs(z0)) + float(b_phi[0])):
+            return (_MINUS if s1 < 0 else _PLUS).copy(), None
     s = rt.S_z @ z0 + s_phi
     sigma = np.where(s < 0, -1, 1).astype(np.int64, copy=False)
     on = np.abs(s) <= noise_rtol * (abs_Sz @ np.abs(z0) + b_phi)

@@ -333,7 +333,11 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 
     def build():
         d = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
-        w = watch_data(rt, d) if watched else no_watches(rt)
+        if watched:
+            w = watch_data(rt, d)
+        else:  # (the family's empty watches, without looking the family up again)
+            nw = None if d.family is None else d.family.no_watch
+            w = nw if nw is not None else no_watches(rt)
         return [d, w, _kernel_args(d, w)]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)
