@@ -13,11 +13,12 @@
   picks the region itself (cheaper, as a user would write it); the ratio is quoted against the
   faster one.
 * **continuation speed**: the continuation FRC of the same model over the same range (stability,
-  special points, period-2 branch, exact solves at the 221 grid frequencies).
-* **previous versions** (``--versions``, default ``67a4471`` — the last landed continuation,
-  before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main before the continuation
-  work of issue 12 — and ``e398a61`` — before issue 11): the same sweep and continuation timed with each
-  version's library (its ``src`` from ``git archive`` into ``/tmp/pwlreduce-frc-<commit>``, or the
+  special points, period-2 branch, exact solves at the 221 grid frequencies), best of 7 calls.
+* **previous versions** (``--versions``, default ``e4a5e90`` — main before the watches that step
+  through fast decaying modes and the leaner per-map and per-Ω paths — ``67a4471`` — the last
+  landed continuation before the per-Ω family data and the compiled ∂/∂Ω — ``e7c2e15`` — main
+  before the continuation work of issue 12 — and ``e398a61`` — before issue 11): the same sweep
+  and continuation timed with each version's library (its ``src`` from ``git archive`` into ``/tmp/pwlreduce-frc-<commit>``, or the
   ``/tmp/pwlreduce-baseline`` worktree when it holds that commit) and with the current checkout:
   one worker process per version, the calls alternated between them (``--repeat`` times, best
   per version), with the ratios; a version with the ahead-of-time kernel (``pwlreduce warmup``)
@@ -101,7 +102,8 @@ def bench_continuation() -> dict:
     grid = parse_grid("0.4:2.6:0.01")
     continuation(model, (0.4, 0.45), progress=False)  # warm-up
     t, res = min(
-        (timed(lambda: continuation(model, (0.4, 2.6), grid=grid, progress=False)) for _ in range(3)),
+        # best of 7: a quarter of a second each, on a machine whose load comes and goes
+        (timed(lambda: continuation(model, (0.4, 2.6), grid=grid, progress=False)) for _ in range(7)),
         key=lambda x: x[0],
     )
     return {
@@ -330,7 +332,7 @@ def main() -> None:
     ap.add_argument(
         "--versions",
         nargs="*",
-        default=["67a4471", "e7c2e15", "e398a61"],
+        default=["e4a5e90", "67a4471", "e7c2e15", "e398a61"],
         help="earlier commits timed against the current checkout (none: skip)",
     )
     ap.add_argument("--repeat", type=int, default=5, help="alternated calls per version in that comparison")
@@ -354,7 +356,7 @@ def main() -> None:
     print("continuation, same model and range, with stability", flush=True)
     c = bench_continuation()
     out["continuation"] = c
-    print(f"  {c['seconds']:.3f} s, {c['rows']} rows, {c['period_map_evaluations']} period-map evaluations")
+    print(f"  {c['seconds']:.3f} s (best of 7), {c['rows']} rows, {c['period_map_evaluations']} period-map evaluations")
     for b in c["branches"]:
         print(f"    branch {b['id']}: period {b['period']}, {b['points']} points, {b['end']}")
     print("    special points: " + ", ".join(f"{p['kind']} {p['omega']:.6f}" for p in c["special_points"]))

@@ -52,6 +52,17 @@ a_q = σ_j s_j^{(q)}(τ), K_p the bounds above and ν_j a round-off band
 * *unresolved* otherwise: H is reduced and the test repeated (in a modal region without
   growing modes K_p do not depend on H: the same Taylor data is classified again).
 
+The watches ȯ_q of the outputs are classified the same way, with two more certificates in a
+modal region without growing modes, so that a step need not resolve the fast decaying modes an
+output carries (re-excited at every crossing, they would cut the step to the fast time scale):
+
+* *split*: the fast decaying modes (Re λ_k < 0, |λ_k| above 16 times the slower of the forcing
+  and the region's slowest mode) are bounded on the whole step by A = Σ |c_k e^{λ_k τ}|; the
+  Taylor tests above applied to the rest, with the band ν − A, certify that ȯ_q keeps its sign;
+* *room*: where |o_q(τ + v) − o_q(τ)| ≤ v sup|ȯ_q| (or its quadratic bound) keeps o_q strictly
+  inside its running extrema over the step, no extremum there can change them: the step is
+  cleared for that watch, and the side of ȯ_q is taken again at the next point.
+
 A crossing is a sign change beyond the band ν; a trajectory that only touches the band is
 reported as "grazing" (kind 1) where the quadratic Taylor model has its minimum inside the band.
 The earliest crossing among all surfaces ends the segment; simultaneous crossings are processed
@@ -332,6 +343,105 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
 
 
 @njit(cache=True)
+def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP):
+    """The watch functions ȯ_q at τ as :func:`_modal_surfaces` gives the surfaces' D and B (every
+    watch), and SP[q] = (S, S', S'', K2, K3, A, o_q, |o_q|-size) in the same pass: S is ȯ_q without
+    its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``), with its derivatives at τ and the bounds
+    K2, K3 of its 2nd and 3rd derivatives on (τ, τ + H]; A = Σ |c_k e^{λ_k τ}| over the fast modes
+    bounds their sum on the whole step (|e^{λ_k v}| ≤ 1 for v ≥ 0); o_q(τ) and the sum of its
+    terms' moduli (the round-off band of :func:`_ext_room`)."""
+    nq = cw.shape[0]
+    n = cw.shape[1]
+    for q in range(nq):
+        for i in range(4):
+            D[q, i] = 0.0
+        for i in range(5):
+            B[q, i] = 0.0
+        for i in range(8):
+            SP[q, i] = 0.0
+    zmag = 0.0
+    e = 0.0j
+    ae = 0.0
+    for k in range(n):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)  # (as in _modal_surfaces)
+        else:
+            e = cmath.exp(lk * tau)
+            ae = abs(e)
+        zmag += awv[k] * ae
+        lr = lk.real
+        al = abs(lk)
+        g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
+        l2 = lk * lk
+        fast = lr < 0.0 and al > thr
+        for q in range(nq):
+            a = cw[q, k] * e
+            d0 = a.real
+            d1 = (a * lk).real
+            d2 = (a * l2).real
+            D[q, 0] += d0
+            D[q, 1] += d1
+            D[q, 2] += d2
+            am = acw[q, k] * ae
+            b2 = am * al * al * g
+            b3 = am * al * al * al * g
+            B[q, 0] += am
+            B[q, 1] += am * al
+            B[q, 2] += b2
+            B[q, 3] += b3
+            if fast:
+                SP[q, 5] += am
+            else:
+                SP[q, 0] += d0
+                SP[q, 1] += d1
+                SP[q, 2] += d2
+                SP[q, 3] += b2
+                SP[q, 4] += b3
+            c = coc[q, k] * e
+            SP[q, 6] += c.real
+            SP[q, 7] += abs(c)
+    phin = 1.0 + nh
+    zmag += Pn[r] * math.sqrt(phin)
+    for q in range(nq):
+        g0 = WG[r, q, 0]
+        D[q, 0] += g0
+        B[q, 0] += abs(g0)
+        B[q, 4] = Wzn[q] * zmag + Wphin[q] * math.sqrt(phin)
+        SP[q, 0] += g0
+        SP[q, 6] += OG[r, q, 0]
+        SP[q, 7] += abs(OG[r, q, 0])
+    for h in range(1, nh + 1):
+        wh = h * omega
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
+        for q in range(nq):
+            gc = WG[r, q, 2 * h - 1]
+            gs = WG[r, q, 2 * h]
+            v = gc * c + gs * sn
+            d = wh * (-gc * sn + gs * c)
+            D[q, 0] += v
+            D[q, 1] += d
+            D[q, 2] += -wh * wh * v
+            A = math.sqrt(gc * gc + gs * gs)
+            B[q, 0] += A
+            B[q, 1] += A * wh
+            B[q, 2] += A * wh * wh
+            B[q, 3] += A * wh * wh * wh
+            SP[q, 0] += v
+            SP[q, 1] += d
+            SP[q, 2] += -wh * wh * v
+            SP[q, 3] += A * wh * wh
+            SP[q, 4] += A * wh * wh * wh
+            oc = OG[r, q, 2 * h - 1]
+            os_ = OG[r, q, 2 * h]
+            SP[q, 6] += oc * c + os_ * sn
+            SP[q, 7] += abs(oc) + abs(os_)
+    return zmag
+
+
+@njit(cache=True)
 def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
     """(s_j, s_j') at τ."""
     n = cw.shape[1]
@@ -578,6 +688,54 @@ def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin):
 
 
 @njit(cache=True)
+def _ext_room(o, size, dv, S0, S1, noise_rtol, omax, omin):
+    """Largest H for which an output o_q stays strictly inside its running extrema (omin, omax)
+    on (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
+
+    ``o`` = o_q(τ) and ``size`` the sum of its terms' moduli (:func:`_modal_watch_terms`), ``dv`` =
+    ȯ_q(τ), ``S0``, ``S1`` bounds of |ȯ_q|, |ö_q| on the step (the watch's B[q, 0], B[q, 1]: the
+    terms' moduli at τ, which no mode makes grow): o_q(τ + v) − o_q(τ) lies in [−v S0, v S0] and
+    below v ȯ + v² S1/2 (above v ȯ − v² S1/2); a margin of ``noise_rtol`` × ``size`` covers the
+    round-off of o.  Inside that room no extremum of o_q can change the running ones: the step
+    need not resolve the sign of ȯ_q.
+    """
+    nu = noise_rtol * size
+    up = omax - nu - o
+    dn = o - omin - nu
+    if not (up > 0.0 and dn > 0.0):
+        return 0.0
+    h1 = min(up, dn) / S0 if S0 > 0.0 else np.inf
+    # the quadratic bounds: v ȯ + v² S1/2 < up and −v ȯ + v² S1/2 < dn for v ≤ H
+    h2 = np.inf
+    for b, c in ((dv, up), (-dv, dn)):
+        if S1 > 0.0:
+            h2 = min(h2, (-b + math.sqrt(b * b + 2.0 * S1 * c)) / S1)
+        elif b > 0.0:
+            h2 = min(h2, c / b)
+    return max(h1, h2)
+
+
+@njit(cache=True)
+def _split_step(sg, nu, sp, H):
+    """(clear on (0, H], the longest step the order-2 test allows) for a watch split by
+    :func:`_modal_watch_terms` (``sp``: S, S', S'', K2, K3, A): σ ȯ + ν > 0 holds where
+    σ S + ν − A > 0, which the Taylor tests of :func:`classify` certify with the rest's bounds alone."""
+    s0, s1, s2, K2, K3 = sp[0], sp[1], sp[2], sp[3], sp[4]
+    nu_a = nu - sp[5]
+    sc = abs(s0) + abs(nu_a) + abs(s1) + abs(s2) + K2 + K3
+    if sc > 0.0 and sc < np.inf and (sc < 1e-100 or sc > 1e100):
+        s0, s1, s2, nu_a, K2, K3 = s0 / sc, s1 / sc, s2 / sc, nu_a / sc, K2 / sc, K3 / sc
+    a0 = sg * s0 + nu_a
+    if not a0 > 0.0:
+        return False, 0.0
+    a1 = sg * s1
+    a2 = sg * s2
+    h2 = (a1 + math.sqrt(a1 * a1 + 2.0 * K2 * a0)) / K2 if K2 > 0.0 else (-a0 / a1 if a1 < 0.0 else np.inf)
+    ok = a0 + a1 * H - 0.5 * K2 * H * H > 0.0 or _cubic_positive(a0, a1, 0.5 * a2, -K3 / 6.0, H)
+    return ok, h2
+
+
+@njit(cache=True)
 def _ext_ladder(r, Z, OP, omax, omin):
     """Fold the outputs o_q = OP_r[q]·Z of the augmented state into the running extrema."""
     na = Z.shape[0]
@@ -716,6 +874,9 @@ def propagate(
     clsw = np.empty(nq, dtype=np.int64)
     sw = np.ones(nq, dtype=np.int64)
     wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
+    wst = np.zeros(nq, dtype=np.bool_)  # side of ȯ_q to take again (a step cleared by the range)
+    hroom = np.zeros(nq)
+    SPw = np.empty((nq, 8))
     Z = np.empty(na)
     Zn = np.empty(na)
     Zb = np.empty(na)
@@ -762,6 +923,14 @@ def propagate(
             for k in range(n):
                 if lam[r, k].real > 0.0:
                     fixed_bounds = False
+        # the fast decaying modes of the watches' split (:func:`_modal_split`): beyond 16 times the
+        # slower of the forcing and the region's slowest mode
+        thr = 0.0
+        if not ladder:
+            lmin = np.inf
+            for k in range(n):
+                lmin = min(lmin, abs(lam[r, k]))
+            thr = 16.0 * max(nh * omega, lmin if lmin < np.inf else 0.0)
         reuse = False
         if ladder:
             fill_phi(ta, omega, nh, phi)
@@ -795,10 +964,12 @@ def propagate(
                 _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
             else:
                 _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin)
-                _modal_surfaces(
-                    r, 0.0, ta, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                _modal_watch_terms(
+                    r, 0.0, ta, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
                 )
             _watch_sides(Dw, Bw, noise_rtol, sw)
+            for q in range(nq):
+                wst[q] = False
         # ---- march through the segment ----
         code = 0  # 0 reached t_stop, 1 crossing, 2 grazing, -2 stalled
         jev = -1
@@ -832,8 +1003,27 @@ def propagate(
                     if ladder:
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
-                        _modal_surfaces(
-                            r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                        _modal_watch_terms(
+                            r,
+                            u,
+                            tnow,
+                            H,
+                            cww,
+                            acww,
+                            coc,
+                            awv,
+                            lam,
+                            WG,
+                            OG,
+                            Pn,
+                            Wzn[r],
+                            Wphin[r],
+                            omega,
+                            nh,
+                            thr,
+                            Dw,
+                            Bw,
+                            SPw,
                         )
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
@@ -913,12 +1103,36 @@ def propagate(
                 if ladder:
                     _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                 elif not reuse:
-                    _modal_surfaces(
-                        r, u, tnow, H, cww, acww, wv, awv, lam, WG, Pn, Wzn[r], Wphin[r], omega, nh, Dw, Bw, wall
+                    _modal_watch_terms(
+                        r,
+                        u,
+                        tnow,
+                        H,
+                        cww,
+                        acww,
+                        coc,
+                        awv,
+                        lam,
+                        WG,
+                        OG,
+                        Pn,
+                        Wzn[r],
+                        Wphin[r],
+                        omega,
+                        nh,
+                        thr,
+                        Dw,
+                        Bw,
+                        SPw,
                     )
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
                     nu1 = noise_rtol * Bw[q, 1]
+                    if wst[q]:
+                        # the side of ȯ_q after steps cleared by the range (as _watch_sides takes it)
+                        v = Dw[q, 0] if abs(Dw[q, 0]) > nu else Dw[q, 1]
+                        sw[q] = 1 if v >= 0.0 else -1
+                        wst[q] = False
                     c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                     if c == CLS_ACROSS:
                         # ȯ_q left its band on the other side at τ: the extremum is here
@@ -930,11 +1144,26 @@ def propagate(
                         c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                         if c == CLS_ACROSS:
                             c = CLS_UNRESOLVED
+                    hroom[q] = 0.0
+                    if c != CLS_CLEAR and fixed_bounds:
+                        # the fast modes bounded by their moduli: the step need not resolve them
+                        ok, hs = _split_step(sw[q], nu, SPw[q], H)
+                        if ok:
+                            c = CLS_CLEAR
+                        hroom[q] = hs
+                    if c != CLS_CLEAR and fixed_bounds:
+                        # o_q cannot leave its running extrema on the step: its extrema there do not count
+                        hr = _ext_room(SPw[q, 6], SPw[q, 7], Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax[q], omin[q])
+                        hroom[q] = max(hroom[q], hr)
+                        if hr > H:
+                            c = CLS_CLEAR
+                            wst[q] = True
                     clsw[q] = c
                     if c == CLS_UNRESOLVED:
                         unresolved = True
                     elif propose:
-                        h_clear = min(h_clear, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
+                        hc = _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2])
+                        h_clear = min(h_clear, max(hc, hroom[q]))
             reuse = False
             if unresolved and H > hmin:
                 stats[1] += 1
@@ -948,7 +1177,7 @@ def propagate(
                     for q in range(nq):
                         if clsw[q] == CLS_UNRESOLVED:
                             nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
-                            Hc = min(Hc, _clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]))
+                            Hc = min(Hc, max(_clear_step(sw[q], Dw[q, 0], Dw[q, 1], nu, Bw[q, 2]), 0.999 * hroom[q]))
                 if 0.999 * Hc > Hn:
                     Hn = 0.999 * Hc
                 if ladder:

@@ -45,6 +45,7 @@ _NO_MARKS = np.zeros(0)
 _EYES: dict = {}
 _SEG1: dict = {}
 _NO_SEGMENTS: dict = {}
+_TEMPLATES: dict = {}
 
 
 def _seg1(n: int) -> tuple:
@@ -332,11 +333,79 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 
     def build():
         d = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
-        w = watch_data(rt, d) if watched else no_watches(rt)
+        if watched:
+            w = watch_data(rt, d)
+        else:  # (the family's empty watches, without looking the family up again)
+            nw = None if d.family is None else d.family.no_watch
+            w = nw if nw is not None else no_watches(rt)
         return [d, w, _kernel_args(d, w)]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)
     return compiled(rt, key, build)
+
+
+def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who):
+    """:func:`run_exact` without segments as one kernel call on fresh buffers (the common case of
+    flows and period maps: it saves :class:`Propagation`'s set-up); None when that call stops to
+    continue (full event buffers, a region to prepare): then the caller runs it from the start."""
+    n = z.shape[0]
+    kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
+    d, w = kd[0], kd[1]
+    if d.family is None and (d.lazy or not w.ready.all()):
+        return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
+    q = w.WC.shape[1]
+    m = rt.n_surfaces
+    tpl = _TEMPLATES.get((n, q, m))
+    if tpl is None:  # (copies of small templates: cheaper than np.full and np.array)
+        tpl = _TEMPLATES[(n, q, m)] = (
+            np.full(q, -np.inf),
+            np.full(q, np.inf),
+            np.array([0, 0, 0, -1], np.int64),
+            np.zeros((m, 2), np.int64),
+            np.zeros(m, np.bool_),
+        )
+    ctr = tpl[2].copy()
+    if marks is None:
+        mk, mark_z = _NO_MARKS, np.empty((0, n))
+    else:
+        mk = np.ascontiguousarray(marks, dtype=float)
+        mark_z = np.full((mk.size, n), np.nan)
+        ctr[1] = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
+    omax, omin = tpl[0].copy(), tpl[1].copy()
+    counts = tpl[3].copy()
+    stats = np.zeros(4, np.int64)
+    Phi = _identity(n)
+    zz = z.copy()  # (z stays the start for a restart)
+    sg = sigma.copy()
+    cap = 512
+    ev = (
+        np.empty(cap),
+        np.empty((cap, n)),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+        np.empty(cap, np.int64),
+    )
+    # (fmt: skip) the arguments as Propagation.run passes them
+    status, n_ev, _, t, _ = K.propagate(
+        float(t0), float(t1), zz, sg, tpl[4].copy(), float(d.tscale),
+        *kd[2],
+        strategy.event_rtol, strategy.noise_rtol, d.tscale, int(max_events),
+        bool(want_jac), Phi, False, float(log_from), float(extrema_from),
+        mk, ctr, mark_z, omax, omin, counts,
+        *ev, *_seg1(n), stats,
+    )  # fmt: skip
+    if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
+        return None
+    raw = (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
+    raise_for_status(int(status), who, float(t), max_events, rt, raw, sg, zz)
+    message = sliding_message(float(t), rt, int(raw[2][-1])) if status == K.STATUS_SLIDING else STATUS_MESSAGES[0]
+    seg_t, seg_r, seg_z = _no_segments(n)
+    return ExactRun(
+        float(t), zz, int(status), message, raw, Phi if want_jac else None, seg_t, seg_r, seg_z, d, stats,
+        mark_z, omax, omin, counts, int(ctr[0]), rt,
+    )  # fmt: skip
 
 
 def run_exact(
@@ -358,6 +427,10 @@ def run_exact(
     m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
+    if slide is None and not record:
+        got = _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who)
+        if got is not None:
+            return got
     prop = Propagation(
         rt,
         strategy,
