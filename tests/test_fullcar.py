@@ -6,7 +6,7 @@ import pytest
 
 from pwlreduce.checks import field_jumps
 from pwlreduce.cli import main
-from pwlreduce.errors import ModelSizeError, ParameterError
+from pwlreduce.errors import ParameterError
 from pwlreduce.hinge_models import full_car, half_car
 from pwlreduce.hinge_study import peak_errors, study_peak_errors
 from pwlreduce.models import bilinear_damping
@@ -114,10 +114,13 @@ def test_peak_errors_mask_and_normalisation():
     assert ok.tolist() == [True, False, False, False, False, False, True, False]
 
 
-def test_continuous_lattice_roms_are_refused_naming_what_builds(car):
-    with pytest.raises(ModelSizeError, match="variant='critical'") as info:
-        build_model(car, "auto").runtime(1.0)
-    assert "variant='discontinuous'" in str(info.value)
+def test_continuous_lattice_roms_build_with_regions_on_first_entry(car):
+    """The order-1 lattice ROMs couple the dampers through the body: each fast variable has up to
+    14 distinct pieces, far too many for factor tables; they build with lattice factors, and
+    their regions are built as trajectories enter them (tests/test_keyed_regions.py)."""
+    for variant in ("auto", "min", "max"):
+        rt = build_model(car, variant).runtime(1.0)
+        assert rt.selector.keyed and rt.n_surfaces > 62 and rt.continuous
 
 
 @pytest.mark.slow
@@ -148,13 +151,14 @@ def _cli(capsys, *argv):
     return code, out, err
 
 
-def test_cli_frc_of_a_refused_variant_is_one_line_naming_critical(capsys, tmp_path):
-    code, _, err = _cli(
-        capsys, "frc", "full-car", "--variant", "max", "--omega", "0.9:1.0:0.1", "--out", tmp_path / "f.csv"
-    )
-    assert code == 2
-    assert err.startswith("pwlreduce: error: ") and err.count("\n") == 1
-    assert "variant='critical'" in err and "Traceback" not in err
+def test_cli_frc_of_the_continuous_rom(capsys, tmp_path):
+    out = tmp_path / "f.csv"
+    code, text, err = _cli(capsys, "frc", "full-car", "--variant", "max", "--omega", "0.9:1.0:0.1", "--out", out)
+    assert code == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("omega,period,x1_max") and len(lines) == 3
+    x1_max = [float(line.split(",")[2]) for line in lines[1:]]
+    assert all(0.01 < v < 0.05 for v in x1_max)  # the body heaves by a few cm under the 0.1 road
 
 
 @pytest.mark.slow

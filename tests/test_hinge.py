@@ -284,9 +284,14 @@ def test_factored_selector_matches_its_program():
             + 3 * tables[1][((pat >> 1) & 1) | ((pat >> 2) & 1) << 1 | ((pat >> 4) & 1) << 2]
         ]
         assert sel(pat) == want
-        assert region_of(prog, pat) == want
+        assert region_of(prog, _sides(pat, 5)) == want
     dense = RegionSelector.dense(np.array([1, 0, 1, 1]))
-    assert [region_of(dense.program(), p) for p in range(4)] == [1, 0, 1, 1]
+    assert [region_of(dense.program(), _sides(p, 2)) for p in range(4)] == [1, 0, 1, 1]
+
+
+def _sides(pat: int, m: int) -> np.ndarray:
+    """The kernel's sides (±1) of a sign pattern (bit j set: s_j ≥ 0)."""
+    return np.array([1 if (pat >> j) & 1 else -1 for j in range(m)], dtype=np.int64)
 
 
 def test_selector_relevance_is_the_brute_force_flip_test():

@@ -12,7 +12,7 @@ graph must still be acyclic):
    ``symbolic``, ``systemfile``, ``chain``, ``models``, ``catalog``, and the package itself (``pwlreduce/__init__.py``: it imports
    ``errors`` and loads ``CPWLSystem``, ``Forcing``, … of this layer on first access; modules
    above import ``__version__`` from it);
-2. ``runtime`` — the runtime form of a model.  It sits *below* the reduction layer (not above it,
+2. ``runtime``, ``selector`` — the runtime form of a model and its region selector.  It sits *below* the reduction layer (not above it,
    as the order "reduction → runtime" might suggest): ``reduce`` and ``convergence`` build and
    take :class:`~pwlreduce.runtime.PWAModel` objects;
 3. reduction: ``manifolds``, ``reduce``, ``convergence``, ``checks``;
@@ -53,7 +53,7 @@ LAYERS: list[tuple[str, ...]] = [
         "catalog",
         "",
     ),
-    ("runtime",),
+    ("runtime", "selector"),
     ("manifolds", "hinge_lattice", "hinge_reduce", "hinge_tables", "reduce", "convergence", "checks"),
     ("simulate",),
     ("periodic",),

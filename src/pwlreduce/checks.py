@@ -89,10 +89,14 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
     integer(None, "n_samples", n_samples, 1)
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
-    Mn = np.array([np.linalg.norm(M, 2) for M in rt.M])
-    Nn = np.array([np.linalg.norm(N, 2) for N in rt.N])
-    Ln = np.array([np.linalg.norm(L, 2) for L in rt.L])
-    Kn = np.array([np.linalg.norm(K, 2) for K in rt.K])
+    norms: list[list[float]] = [[], [], [], []]  # ‖M_r‖, ‖N_r‖, ‖L_r‖, ‖K_r‖ of the regions built so far
+
+    def region_norms():
+        for r in range(len(norms[0]), rt.n_regions):  # (a keyed model builds regions as they are met)
+            for k, A in enumerate((rt.M, rt.N, rt.L, rt.K)):
+                norms[k].append(float(np.linalg.norm(A[r], 2)))
+        return norms
+
     for j in range(rt.n_surfaces):
         sz = rt.S_z[j]
         if not np.any(sz):
@@ -108,6 +112,7 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
             r0 = int(rt.region_of_pattern(pattern & ~(1 << j)))
             if r1 == r0:
                 continue
+            Mn, Nn, Ln, Kn = region_norms()
             nz, nph = np.linalg.norm(z), np.linalg.norm(ph)
             df = rt.field_in(r1, t, z) - rt.field_in(r0, t, z)
             sf = max(Mn[r1], Mn[r0]) * nz + max(Nn[r1], Nn[r0]) * nph

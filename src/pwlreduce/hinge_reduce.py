@@ -37,10 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelSizeError, ParameterError
+from .forcing import basis
 from .hinge import HingeNormalForm, HingeSystem
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RegionSelector, RuntimeCache, check_omega
+from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector
 
 __all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
 
@@ -135,10 +137,14 @@ class _Structure:
         The defining term of each surface.
     names, jumps : list
     selector : RegionSelector
-    keys : ndarray of int, shape (n_regions, 1 + f)
-        Per region: its element pattern and the region whose piece each fast variable takes.
+    keys : ndarray of int, shape (n_regions, 1 + f), or None
+        Per region: its element pattern and the region whose piece each fast variable takes
+        (None for a keyed selector: its RegionIndex holds them, as the regions are met).
     watched : ndarray of bool, shape (n_regions, n_surfaces), or None
-        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them.
+        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them (or a
+        keyed selector's, computed per region from ``factors``).
+    factors : list
+        Per factor: (surfaces read, table, radix, decoding, surfaces of its terms), see _watched.
     """
 
     merged: list
@@ -147,8 +153,9 @@ class _Structure:
     names: list
     jumps: list
     selector: RegionSelector
-    keys: np.ndarray
+    keys: np.ndarray | None
     watched: np.ndarray | None
+    factors: list
 
     def holds(self, sel, nf, scales, e0) -> bool:
         """Whether the merged pieces and surfaces are still merged at these pieces."""
@@ -219,7 +226,8 @@ def _build_structure(model, sel) -> _Structure:
         jumps.append(is_jump)
         return len(units) - 1, 1
 
-    factors: list = []  # per factor: (surfaces read, table, radix, decoding)
+    factors: list = []  # per factor: (surfaces read, table, radix, decoding, surfaces of the terms)
+    lattices: list = []  # per fast variable: its LatticeFactor (a keyed selector)
     for i in range(f):
         reps, index = _unique_pieces(pats, sel, i)
         merged.extend((i, p, reps[index[p]]) for p in pats if reps[index[p]] != p)
@@ -234,28 +242,94 @@ def _build_structure(model, sel) -> _Structure:
             return bits.index(k), sg
 
         fn = nf.fast_names[i]
-        pair_bit = {
-            (a, b): read(
-                add(("pair", i, reps[a], reps[b]), f"{tag}_{fn}[{nf.label(reps[a])}] - {tag}_{fn}[{nf.label(reps[b])}]")
+        pair_ks = {
+            (a, b): add(
+                ("pair", i, reps[a], reps[b]), f"{tag}_{fn}[{nf.label(reps[a])}] - {tag}_{fn}[{nf.label(reps[b])}]"
             )
             for a, b in itertools.combinations(live, 2)
         }
+        pair_bit = {key: read(ks) for key, ks in pair_ks.items()}
         mine = [j for j in range(m) if nfo.pivots[j] == i]
-        elem_bit = {
-            (j, u): read(
-                add(("elem", i, j, reps[u]), f"{nf.elements[j].name} on {tag}_{fn}[{nf.label(reps[u])}]", jump)
-            )
+        elem_ks = {
+            (j, u): add(("elem", i, j, reps[u]), f"{nf.elements[j].name} on {tag}_{fn}[{nf.label(reps[u])}]", jump)
             for j in mine
             for u in live
         }
-        if len(bits) > MAX_FACTOR_BITS:
-            raise ModelSizeError(
-                f"the composition of fast variable {fn} reads {len(bits)} surfaces ({len(live)} distinct pieces); "
-                f"at most {MAX_FACTOR_BITS} are supported. The elements are coupled at O(ε) through the slow dynamics "
-                "(docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, Filippov), "
-                "variant='critical' (the exact critical manifold, order 0; it has no forcing where the forcing "
-                "enters the fast rows only at O(ε), as the vehicles' road input does), or this variant with order=0"
+        elem_bit = {key: read(ks) for key, ks in elem_ks.items()}
+        n_u = len(reps)
+        pair = np.full((n_u, n_u), -1, dtype=np.int64)
+        elem = np.full((len(mine), n_u), -1, dtype=np.int64)
+        for (a, b), (k, sg) in pair_ks.items():
+            pair[a, b] = 2 * k + int(sg > 0)
+        for (j, u), (k, sg) in elem_ks.items():
+            elem[mine.index(j), u] = 2 * k + int(sg > 0)
+        lattices.append(LatticeFactor(n_u, tuple(tuple(g) for g in groups), pair, elem))
+        surf = ({key: k for key, (k, _) in pair_ks.items()}, {key: k for key, (k, _) in elem_ks.items()})
+        factors.append((bits, None, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit), surf))
+    slow_el = [j for j in range(m) if nfo.pivots[j] is None]
+    if slow_el:
+        read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
+        table = np.zeros(1 << len(slow_el), dtype=np.int64)
+        for sub in range(1 << len(slow_el)):
+            table[sub] = sum(
+                (((sub >> q) & 1) if sg > 0 else 1 - ((sub >> q) & 1)) << q for q, (_, sg) in enumerate(read_s)
             )
+        factors.append(([k for k, _ in read_s], table, 1 << len(slow_el), ("slow", slow_el), None))
+
+    radix = [fac[2] for fac in factors]
+    n_combos = int(np.prod(radix)) if radix else 1
+    wide = [(nf.fast_names[fac[3][1]], len(fac[0]), fac[3]) for fac in factors[:f] if len(fac[0]) > MAX_FACTOR_BITS]
+    # a continuous ROM whose tables or regions would be too large: lattice factors, regions built on first entry
+    keyed = model.kind == "matched" and (bool(wide) or n_combos > MAX_REGIONS * 16 or len(units) > MAX_SURFACES)
+    if wide and not keyed:
+        fn, n_bits, dec = wide[0]
+        raise ModelSizeError(
+            f"the composition of fast variable {fn} reads {n_bits} surfaces ({len(dec[2])} distinct pieces); "
+            f"at most {MAX_FACTOR_BITS} are supported for the {model.kind} ROM. The elements are coupled at O(ε) "
+            "through the slow dynamics (docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, "
+            "Filippov), variant='critical' (the exact critical manifold, order 0; it has no forcing where the "
+            "forcing enters the fast rows only at O(ε), as the vehicles' road input does), or a continuous "
+            "variant ('auto', 'min', 'max': regions built on first entry)"
+        )
+    nearest = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)
+
+    def decode(flat: np.ndarray) -> np.ndarray:
+        """Per combination of the factors' values (the first factor varies fastest): its element
+        pattern and the region whose piece each fast variable takes, shape (k, 1 + f)."""
+        pat = np.zeros(len(flat), dtype=np.int64)
+        chosen = np.zeros((len(flat), f), dtype=np.int64)
+        mul = 1
+        for _, _, r, dec, _ in factors:
+            v = (flat // mul) % r
+            mul *= r
+            if dec[0] == "fast":
+                _, i, reps, mine = dec[:4]
+                chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
+                eb = v // len(reps)
+                for q, j in enumerate(mine):
+                    pat |= ((eb >> q) & 1) << j
+            else:
+                for q, j in enumerate(dec[1]):
+                    pat |= ((v >> q) & 1) << j
+        pat = nearest[pat]
+        if model.kind == "discontinuous":
+            chosen[:] = pat[:, None]
+        return np.column_stack([pat, chosen])
+
+    if keyed:
+        n_slow = len(factors) - f
+        selector = RegionSelector(
+            tuple(lf.surfaces for lf in lattices) + tuple(np.array(fac[0], dtype=np.int64) for fac in factors[f:]),
+            tuple(np.zeros(0, np.int64) for _ in range(f)) + tuple(fac[1] for fac in factors[f:]),
+            tuple(radix),
+            np.zeros(0, np.int64),
+            tuple(lattices) + (None,) * n_slow,
+            RegionIndex(lambda flat: [tuple(row) for row in decode(flat).tolist()]),
+        )
+        return _Structure(merged, terms, first, names, jumps, selector, None, None, factors)
+    for bits, _, _, dec, _ in factors[:f]:
+        _, i, reps, mine, pair_bit, elem_bit = dec
+        groups = [list(g) for g in lattices[i].groups]
         n_u = len(reps)
         table = np.zeros(1 << len(bits), dtype=np.int64)
         for sub in range(1 << len(bits)):
@@ -276,45 +350,13 @@ def _build_structure(model, sel) -> _Structure:
             for q, j in enumerate(mine):
                 ebits |= bit(elem_bit[(j, top)]) << q
             table[sub] = top + n_u * ebits
-        factors.append((bits, table, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit)))
-    slow_el = [j for j in range(m) if nfo.pivots[j] is None]
-    if slow_el:
-        read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
-        table = np.zeros(1 << len(slow_el), dtype=np.int64)
-        for sub in range(1 << len(slow_el)):
-            table[sub] = sum(
-                (((sub >> q) & 1) if sg > 0 else 1 - ((sub >> q) & 1)) << q for q, (_, sg) in enumerate(read_s)
-            )
-        factors.append(([k for k, _ in read_s], table, 1 << len(slow_el), ("slow", slow_el)))
-
-    radix = [fac[2] for fac in factors]
-    n_combos = int(np.prod(radix)) if radix else 1
+        factors[i] = (bits, table) + factors[i][2:]
     if n_combos > MAX_REGIONS * 16:
         raise ModelSizeError(
             f"the reduced model of {model.system.name} would have {n_combos} region combinations (limit "
             f"{MAX_REGIONS * 16}); use order=0 (variant='critical') or fewer elements"
         )
-    # every combination of the factors' values (the first factor varies fastest)
-    flat = np.arange(n_combos, dtype=np.int64)
-    pat = np.zeros(n_combos, dtype=np.int64)
-    chosen = np.zeros((n_combos, f), dtype=np.int64)  # the region whose piece each fast variable takes
-    mul = 1
-    for _, _, r, dec in factors:
-        v = (flat // mul) % r
-        mul *= r
-        if dec[0] == "fast":
-            _, i, reps, mine = dec[:4]
-            chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
-            eb = v // len(reps)
-            for q, j in enumerate(mine):
-                pat |= ((eb >> q) & 1) << j
-        else:
-            for q, j in enumerate(dec[1]):
-                pat |= ((v >> q) & 1) << j
-    pat = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)[pat]
-    if model.kind == "discontinuous":
-        chosen[:] = pat[:, None]
-    keys, index = np.unique(np.column_stack([pat, chosen]), axis=0, return_inverse=True)
+    keys, index = np.unique(decode(np.arange(n_combos, dtype=np.int64)), axis=0, return_inverse=True)
     if len(keys) > MAX_REGIONS:
         raise ModelSizeError(
             f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
@@ -327,7 +369,7 @@ def _build_structure(model, sel) -> _Structure:
         tuple(radix),
         index.reshape(-1),
     )
-    return _Structure(merged, terms, first, names, jumps, selector, keys, watched)
+    return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
 
 
 def _watched(factors, keys: np.ndarray, m: int) -> np.ndarray:
@@ -339,17 +381,19 @@ def _watched(factors, keys: np.ndarray, m: int) -> np.ndarray:
     h_t − h_q (or an element's surface on h_t); differences of two other pieces cannot change it.
     """
     watched = np.zeros((len(keys), m), dtype=bool)
-    for bits, _, _, dec in factors:
+    for bits, _, _, dec, surf in factors:
         if dec[0] != "fast":  # elements of the slow variables: always watched
             watched[:, bits] = True
             continue
-        _, i, reps, _, pair_bit, elem_bit = dec
+        i, reps = dec[1], dec[2]
         position = {rep: u for u, rep in enumerate(reps)}
         top = np.array([position[c] for c in keys[:, 1 + i].tolist()], dtype=np.int64)
-        for (a, b), (pos, _) in pair_bit.items():
-            watched[(top == a) | (top == b), bits[pos]] = True
-        for (_, u), (pos, _) in elem_bit.items():
-            watched[top == u, bits[pos]] = True
+        by_top = np.zeros((len(reps), m), dtype=bool)  # the surfaces watched where piece u is the value
+        for (a, b), k in surf[0].items():
+            by_top[[a, b], k] = True
+        for (_, u), k in surf[1].items():
+            by_top[u, k] = True
+        watched |= by_top[top]
     return watched
 
 
@@ -427,6 +471,10 @@ class HingeReducedModel(ReducedModelBase):
                 Kr = nf.region_K(p)(eps_f)
                 blocks[p] = (Kr[:s, :s], Kr[:s, s:])
             R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
+        if keys is None:  # regions built on first entry
+            rt = self._keyed_runtime(omega, st, rows, h, blocks, R_of)
+            self._runtime[omega] = rt
+            return rt
         n_r = len(keys)
         T_inv = nfo.T_inv
         # per region, the pattern's row and each fast variable's piece (rows of the per-pattern stacks)
@@ -471,6 +519,66 @@ class HingeReducedModel(ReducedModelBase):
         )
         self._runtime[omega] = rt
         return rt
+
+    def _keyed_runtime(self, omega: float, st: _Structure, rows: np.ndarray, h, blocks, R_of) -> PWAModel:
+        """The runtime form of a keyed structure: the regions met so far (at any Ω) built now, the
+        others when a trajectory first enters them (PWAModel.grow: the formulas of :meth:`runtime`)."""
+        nfo = self.normal_form
+        nf = nfo.system
+        s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
+        pats = nf.patterns
+        row = {p: k for k, p in enumerate(pats)}
+        Vp, Hp = np.array([h[p].V for p in pats]), np.array([h[p].H for p in pats])
+        Ap, Bp = np.array([blocks[p][0] for p in pats]), np.array([blocks[p][1] for p in pats])
+        Rp = np.array([R_of[p] for p in pats])
+        T_inv = nfo.T_inv
+        lab = {p: nf.label(p) for p in pats}
+        idx = st.selector.regions
+        assert idx is not None
+        m, n_out = len(st.first), len(self.output_names)
+        if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
+            st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
+
+        def grow(r0: int, r1: int) -> dict:
+            keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, 1 + f)
+            n_r = len(keys)
+            p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
+            c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64)
+            c_ix = c_ix.reshape(f, n_r)
+            Vc = np.stack([Vp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
+            Hc = np.stack([Hp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, s))
+            B = Bp[p_ix]
+            labels = tuple(
+                f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
+                for k in keys
+            )
+            return {
+                "M": Ap[p_ix] + B @ Hc,
+                "N": Rp[p_ix] + B @ Vc,
+                "L": T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1),
+                "K": T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1),
+                "watched": _watched(st.factors, keys, m),
+                "labels": labels,
+            }
+
+        return PWAModel(
+            omega=omega,
+            n_harmonics=nf.forcing.n_harmonics,
+            M=np.zeros((0, s, s)),
+            N=np.zeros((0, s, nb)),
+            S_z=rows[:, :s],
+            S_phi=rows[:, s:],
+            region_of_signs=st.selector,
+            L=np.zeros((0, n_out, s)),
+            K=np.zeros((0, n_out, nb)),
+            jumps=np.array(st.jumps, dtype=bool),
+            state_names=self.state_names,
+            output_names=self.output_names,
+            surface_names=tuple(st.names),
+            region_labels=(),
+            watched=np.zeros((0, m), dtype=bool),
+            grow=grow,
+        )
 
     def subsystem_table(self, omega: float = 1.0):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.hinge_tables.subsystem_table`."""

@@ -24,7 +24,7 @@ models through this form.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,8 +32,18 @@ import numpy as np
 from ._util import positive_float
 from .errors import DimensionError, ModelSizeError
 from .forcing import basis, derivative_matrix
+from .selector import MAX_DENSE_SURFACES, MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, sides_of_patterns
 
-__all__ = ["PWAModel", "RegionSelector", "RuntimeCache", "FullModelBase", "ReducedModelBase", "check_omega"]
+__all__ = [
+    "PWAModel",
+    "RegionSelector",
+    "LatticeFactor",
+    "RegionIndex",
+    "RuntimeCache",
+    "FullModelBase",
+    "ReducedModelBase",
+    "check_omega",
+]
 
 
 class RuntimeCache(OrderedDict):
@@ -121,162 +131,6 @@ def check_omega(omega) -> float:
     return positive_float(None, "omega", omega)
 
 
-#: at most this many switching surfaces (a sign pattern is one 64-bit integer)
-MAX_SURFACES = 62
-#: a dense selector table holds at most this many sign patterns
-MAX_DENSE_SURFACES = 16
-#: at most this many entries in the selector's tables and region index
-MAX_SELECTOR_ENTRIES = 1 << 22
-
-
-@dataclass(frozen=True, eq=False)
-class RegionSelector:
-    """The region of each sign pattern, as a product of small tables.
-
-    Surfaces are split into groups (factors); factor k reads the bits ``bits[k]`` of the pattern
-    (bit j set where s_j ≥ 0), looks up ``tables[k]`` and gives a value in ``range(radix[k])``;
-    the region is ``index[Σ_k v_k Π_{l<k} radix_l]``.  A plain table over all 2**m patterns is
-    the one-factor case (:meth:`dense`).
-
-    Attributes
-    ----------
-    bits : tuple of ndarray of int
-        Per factor, the surface indices it reads; ``len(bits[k]) ≤ 22``.
-    tables : tuple of ndarray of int
-        Per factor, shape (2**len(bits[k]),).
-    radix : tuple of int
-    index : ndarray of int, shape (prod(radix),)
-    """
-
-    bits: tuple[np.ndarray, ...]
-    tables: tuple[np.ndarray, ...]
-    radix: tuple[int, ...]
-    index: np.ndarray
-
-    def __post_init__(self):
-        if not (len(self.bits) == len(self.tables) == len(self.radix)):
-            raise DimensionError("RegionSelector: 'bits', 'tables' and 'radix' must have one entry per factor")
-        bits = tuple(np.asarray(b, dtype=np.int64).reshape(-1) for b in self.bits)
-        tables = tuple(np.asarray(t, dtype=np.int64).reshape(-1) for t in self.tables)
-        size = 1
-        for k, (b, t, r) in enumerate(zip(bits, tables, self.radix)):
-            if t.shape != (1 << len(b),):
-                raise DimensionError(f"RegionSelector: table {k} must have 2**{len(b)} entries, got {t.shape}")
-            if len(t) and (t.min() < 0 or t.max() >= r):
-                raise DimensionError(f"RegionSelector: table {k} has values outside range({r})")
-            size *= int(r)
-        if size + sum(len(t) for t in tables) > MAX_SELECTOR_ENTRIES:
-            raise ModelSizeError(
-                f"RegionSelector: {size} combinations and tables of {sum(len(t) for t in tables)} entries exceed "
-                f"the limit of {MAX_SELECTOR_ENTRIES} entries"
-            )
-        index = np.asarray(self.index, dtype=np.int64).reshape(-1)
-        if index.shape != (size,):
-            raise DimensionError(f"RegionSelector: 'index' must have {size} entries, got {index.shape}")
-        for b, t in zip(bits, tables):
-            b.setflags(write=False)
-            t.setflags(write=False)
-        index.setflags(write=False)
-        object.__setattr__(self, "bits", bits)
-        object.__setattr__(self, "tables", tables)
-        object.__setattr__(self, "radix", tuple(int(r) for r in self.radix))
-        object.__setattr__(self, "index", index)
-
-    @classmethod
-    def dense(cls, table: Sequence[int] | np.ndarray) -> RegionSelector:
-        """The selector of a table over all 2**m patterns."""
-        table = np.asarray(table, dtype=np.int64).reshape(-1)
-        m = int(len(table)).bit_length() - 1
-        if len(table) != 1 << m:
-            raise DimensionError(f"RegionSelector.dense: the table must have 2**m entries, got {len(table)}")
-        n_regions = int(table.max()) + 1 if len(table) else 1
-        return cls((np.arange(m),), (table,), (n_regions,), np.arange(n_regions))
-
-    @classmethod
-    def constant(cls, region: int = 0) -> RegionSelector:
-        """Every pattern in one region."""
-        return cls((), (), (), np.array([region]))
-
-    @property
-    def is_dense(self) -> bool:
-        """One factor reading the surfaces 0..m-1 in order, with the identity index."""
-        return (
-            len(self.bits) == 1
-            and np.array_equal(self.bits[0], np.arange(len(self.bits[0])))
-            and np.array_equal(self.index, np.arange(len(self.index)))
-        )
-
-    def __call__(self, pattern) -> int | np.ndarray:
-        """Region of a pattern (an int, or an array of them)."""
-        pat = np.asarray(pattern, dtype=np.int64)
-        flat = np.zeros(pat.shape, dtype=np.int64)
-        mul = 1
-        for b, t, r in zip(self.bits, self.tables, self.radix):
-            sub = np.zeros(pat.shape, dtype=np.int64)
-            for q, j in enumerate(b):
-                sub |= ((pat >> j) & 1) << q
-            flat += t[sub] * mul
-            mul *= r
-        out = self.index[flat]
-        return int(out) if out.ndim == 0 else out
-
-    def relevance(self, n_regions: int, n_surfaces: int) -> np.ndarray:
-        """Which surfaces can change each region, shape (n_regions, n_surfaces) of bool.
-
-        ``out[r, j]`` is True where flipping the side of surface j in some pattern of region r
-        gives another region.  A region then stays the same while only the other surfaces
-        change sides, one at a time or together (each flip keeps the pattern in the region), so
-        watching these surfaces is enough; every pattern counts, those no state can have too.
-        A surface read by two factors is taken as relevant everywhere.
-        """
-        radix = np.array(self.radix, dtype=np.int64)
-        n_combos = int(np.prod(radix)) if radix.size else 1
-        mul = np.cumprod(np.r_[1, radix[:-1]]).astype(np.int64) if radix.size else radix
-        combos = np.arange(n_combos, dtype=np.int64)
-        digits = [(combos // mul[k]) % radix[k] for k in range(len(radix))]
-        # the combinations some pattern gives (each factor's value one its table takes)
-        real = np.ones(n_combos, dtype=bool)
-        for d, table in zip(digits, self.tables):
-            real &= np.isin(d, table)
-        out = np.zeros((n_regions, n_surfaces), dtype=bool)
-        readers = np.bincount(np.concatenate(self.bits), minlength=n_surfaces) if self.bits else np.zeros(0, int)
-        out[:, np.flatnonzero(readers > 1)] = True
-        dense = self.is_dense
-        for k, (bits, table) in enumerate(zip(self.bits, self.tables)):
-            sub = np.arange(len(table))
-            for q, j in enumerate(bits.tolist()):
-                before, after = table[sub], table[sub ^ (1 << q)]
-                moved = before != after
-                if dense:  # the value is the region
-                    out[before[moved], j] = True
-                    continue
-                # the factor's value moves a → b: which regions does that leave?
-                for a, b in np.unique(np.stack([before[moved], after[moved]], axis=1), axis=0).tolist():
-                    at = combos[(digits[k] == a) & real]
-                    r0, r1 = self.index[at], self.index[at + (b - a) * mul[k]]
-                    out[r0[r0 != r1], j] = True
-        return out
-
-    def program(self) -> np.ndarray:
-        """The flat int64 encoding the kernel reads (see ``_kernels.region_of``).
-
-        A dense selector is ``[-1, 2, table...]``; a factored one is ``[F, offset of the index,
-        then per factor (n_bits, radix, offset of its table, bit positions...), the tables, the
-        index]``.
-        """
-        if self.is_dense:
-            return np.concatenate([[-1, 2], self.tables[0]]).astype(np.int64)
-        head = [len(self.bits), 0]
-        body_len = sum(3 + len(b) for b in self.bits)
-        off = 2 + body_len
-        entries = []
-        for b, t, r in zip(self.bits, self.tables, self.radix):
-            entries.extend([len(b), r, off, *b.tolist()])
-            off += len(t)
-        head[1] = off
-        return np.concatenate([np.array(head + entries, dtype=np.int64), *self.tables, self.index]).astype(np.int64)
-
-
 @dataclass(frozen=True, eq=False)
 class PWAModel:
     """Piecewise-affine model at one forcing frequency.
@@ -311,6 +165,10 @@ class PWAModel:
         surface that changes no region still reports its crossings as events;
         :meth:`RegionSelector.relevance` gives the surfaces the selector can change a region
         by.  Surfaces across which the field jumps are watched everywhere.
+    grow : callable, optional
+        For a keyed selector (regions built on first entry, :class:`RegionIndex`): ``grow(r0, r1)``
+        gives the rows of regions r0..r1-1 as a dict of ``M``, ``N``, ``L``, ``K`` (leading axis
+        r1 - r0), ``watched`` (or None) and ``labels``; :meth:`sync_regions` appends them.
     """
 
     omega: float
@@ -328,6 +186,7 @@ class PWAModel:
     surface_names: tuple[str, ...] = ()
     region_labels: tuple[str, ...] = ()
     watched: np.ndarray | None = None
+    grow: Callable[[int, int], dict] | None = field(default=None, repr=False)
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
     selector: RegionSelector = field(init=False, repr=False)
 
@@ -335,9 +194,14 @@ class PWAModel:
         R, n, _ = np.shape(self.M)
         nb = 1 + 2 * self.n_harmonics
         m = np.shape(self.S_z)[0]
-        if m > MAX_SURFACES:
-            raise ModelSizeError(f"PWAModel: at most {MAX_SURFACES} switching surfaces, got {m}")
         ros = self.region_of_signs
+        keyed = isinstance(ros, RegionSelector) and ros.keyed
+        if m > MAX_SURFACES and not keyed:
+            raise ModelSizeError(
+                f"PWAModel: at most {MAX_SURFACES} switching surfaces without a keyed RegionSelector, got {m}"
+            )
+        if keyed and self.grow is None:
+            raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
         if isinstance(ros, RegionSelector):
             selector = ros
             if selector.is_dense and len(selector.bits[0]) == m:
@@ -379,7 +243,7 @@ class PWAModel:
             object.__setattr__(self, "region_of_signs", None)
         else:
             selector = RegionSelector.dense(self.region_of_signs)
-        if int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0:
+        if not keyed and (int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0):
             raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
         object.__setattr__(self, "selector", selector)
         if self.watched is not None:
@@ -395,6 +259,64 @@ class PWAModel:
             object.__setattr__(self, "surface_names", tuple(f"s{j}" for j in range(m)))
         if not self.region_labels:
             object.__setattr__(self, "region_labels", tuple(f"r{j}" for j in range(R)))
+        if keyed:
+            object.__setattr__(self, "_rows", {})
+            self.sync_regions()
+
+    # -- regions built on first entry (a keyed selector) -------------------------------------------
+    def sync_regions(self) -> bool:
+        """Append the rows of the regions the keyed selector has met since (False: none new).
+
+        The arrays are replaced by longer ones (views of buffers grown by doubling); indices of
+        the regions already there do not change.
+        """
+        idx = self.selector.regions
+        R0 = self.M.shape[0]
+        if idx is None or idx.n_regions <= R0:
+            return False
+        R1 = idx.n_regions
+        rows = self.grow(R0, R1)  # type: ignore[misc]
+        m = self.S_z.shape[0]
+        if self.watched is not None:
+            w = np.ones((R1 - R0, m), bool) if rows.get("watched") is None else np.array(rows["watched"], bool)
+            w[:, self.jumps] = True
+            rows = {**rows, "watched": w}
+        bufs = self._rows  # type: ignore[attr-defined]
+        for name in ("M", "N", "L", "K") + (("watched",) if self.watched is not None else ()):
+            old = getattr(self, name)
+            new = np.asarray(rows[name], dtype=old.dtype).reshape((R1 - R0,) + old.shape[1:])
+            buf = bufs.get(name)
+            if buf is None or buf.shape[0] < R1:
+                buf = np.empty((max(2 * R1, 8),) + old.shape[1:], dtype=old.dtype)
+                buf[:R0] = old
+                bufs[name] = buf
+            buf[R0:R1] = new
+            view = buf[:R1]
+            view.setflags(write=False)
+            object.__setattr__(self, name, view)
+        object.__setattr__(self, "region_labels", tuple(self.region_labels) + tuple(rows["labels"]))
+        return True
+
+    def region_of_key(self, key: int) -> int:
+        """Region of a keyed selector's combination (registered, and its rows built, if new)."""
+        idx = self.selector.regions
+        if idx is None:
+            raise DimensionError("PWAModel.region_of_key: the model's selector is not keyed")
+        r = int(idx.add(np.array([key], dtype=np.int64))[0])
+        self.sync_regions()
+        return r
+
+    def region_of_sides(self, sides) -> int | np.ndarray:
+        """Region of the sides (m,) or (k, m) of bool (s_j ≥ 0), or ±1 sides (positive: s_j ≥ 0)."""
+        sides = np.asarray(sides)
+        if sides.dtype != bool:
+            sides = sides > 0
+        if not self.selector.keyed:
+            pat = sides.astype(np.int64) @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
+            return self.region_of_pattern(int(pat) if pat.ndim == 0 else pat)
+        out = self.selector.of_sides(sides)
+        self.sync_regions()
+        return out
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -438,7 +360,11 @@ class PWAModel:
         return z @ self.S_z.T + self.phi(t) @ self.S_phi.T
 
     def sign_pattern(self, s_values) -> int | np.ndarray:
-        """Integer pattern with bit j set where s_j ≥ 0."""
+        """Integer pattern with bit j set where s_j ≥ 0 (Python ints beyond 62 surfaces)."""
+        if self.n_surfaces > MAX_SURFACES:
+            bits = np.asarray(s_values) >= 0
+            flat = [sum(1 << j for j in np.flatnonzero(row).tolist()) for row in bits.reshape(-1, self.n_surfaces)]
+            return flat[0] if bits.ndim == 1 else np.array(flat, dtype=object)
         bits = (np.asarray(s_values) >= 0).astype(np.int64)
         return bits @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
 
@@ -448,6 +374,8 @@ class PWAModel:
         if isinstance(table, np.ndarray):
             out = table[pattern]
             return int(out) if np.ndim(out) == 0 else out
+        if self.selector.keyed:
+            return self.region_of_sides(sides_of_patterns(pattern, self.n_surfaces))
         return self.selector(pattern)
 
     def region_of(self, pattern: int) -> int:
@@ -456,6 +384,8 @@ class PWAModel:
 
     def region(self, z, t) -> int | np.ndarray:
         """Active region index at (z, t) (arrays: one per row)."""
+        if self.selector.keyed:
+            return self.region_of_sides(self.switching_values(z, t) >= 0)
         return self.region_of_pattern(self.sign_pattern(self.switching_values(z, t)))
 
     def rhs(self, t: float, z) -> np.ndarray:

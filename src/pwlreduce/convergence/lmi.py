@@ -369,6 +369,13 @@ def model_matrices(model, omega: float = 1.0) -> tuple[np.ndarray, dict[str, Any
             f"expected a CPWLSystem, a model with runtime(omega) (FullModel, ReducedModel) or a PWAModel, got {type(model).__name__}"
         )
     info: dict[str, Any] = {"continuous": bool(rt.continuous), "n_runtime_regions": int(rt.n_regions)}
+    if rt.selector.keyed:
+        warnings.warn(
+            f"the regions of this model are built as trajectories enter them: the convergence test covers the "
+            f"{rt.n_regions} built so far only",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     if other is None:
         info["omega_independent"] = None
     else:

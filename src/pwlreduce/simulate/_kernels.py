@@ -82,6 +82,8 @@ STATUS_BUFFER = 2
 #: the trajectory enters a pending region: prepare it (``_regions.prepare_region``) and call again
 STATUS_REGION = 3
 STATUS_TOO_MANY = -1
+#: (not a status: the propagation goes on after a crossing)
+_GO_ON = 100
 STATUS_STALLED = -2
 STATUS_UNBOUNDED = -3
 
@@ -112,24 +114,121 @@ def fill_phi(t, omega, nh, out):
 
 
 @njit(cache=True)
-def region_of(prog, pat):
-    """Region of sign pattern ``pat`` from a RegionSelector's program (runtime.RegionSelector.program)."""
+def _holds(sigma, code):
+    """The coded statement of a lattice factor: s ≥ 0 (code 2s + 1) or s < 0 (code 2s)."""
+    if code & 1:
+        return sigma[code >> 1] > 0
+    return sigma[code >> 1] <= 0
+
+
+@njit(cache=True)
+def _ge(prog, off_pair, n_u, sigma, a, b):
+    """h_a ≥ h_b for the pieces a, b of a lattice factor."""
+    if a == b:
+        return True
+    if a < b:
+        return _holds(sigma, prog[off_pair + a * n_u + b])
+    return not _holds(sigma, prog[off_pair + b * n_u + a])
+
+
+@njit(cache=True)
+def _lattice_value(prog, pos, sigma):
+    """Value of the lattice factor at ``prog[pos]`` (runtime.LatticeFactor): its piece and elements' sides."""
+    n_u = prog[pos + 2]
+    n_e = prog[pos + 3]
+    n_g = prog[pos + 4]
+    off_pair = prog[pos + 5]
+    mins = np.empty(n_g, dtype=np.int64)
+    gp = prog[pos + 7]
+    for g in range(n_g):
+        size = prog[gp]
+        pick = prog[gp + 1]
+        for ia in range(size):
+            a = prog[gp + 1 + ia]
+            least = True
+            for ib in range(size):
+                if not _ge(prog, off_pair, n_u, sigma, prog[gp + 1 + ib], a):
+                    least = False
+                    break
+            if least:
+                pick = a
+                break
+        mins[g] = pick
+        gp += 1 + size
+    top = mins[0]
+    for ia in range(n_g):
+        largest = True
+        for ib in range(n_g):
+            if not _ge(prog, off_pair, n_u, sigma, mins[ia], mins[ib]):
+                largest = False
+                break
+        if largest:
+            top = mins[ia]
+            break
+    eb = 0
+    for q in range(n_e):
+        if _holds(sigma, prog[prog[pos + 6] + q * n_u + top]):
+            eb |= 1 << q
+    return top + n_u * eb
+
+
+@njit(cache=True)
+def region_of(prog, sigma):
+    """Region of the sides ``sigma`` (±1) from a RegionSelector's program (runtime.RegionSelector.program).
+
+    A keyed selector's combination not met yet gives ``-2 - key`` (the driver builds its region).
+    """
     nf = prog[0]
-    if nf < 0:  # a dense table
+    if nf == -1:  # a dense table
+        pat = 0
+        for j in range(sigma.shape[0]):
+            if sigma[j] > 0:
+                pat |= 1 << j
         return prog[2 + pat]
-    pos = 2
-    flat = 0
+    if nf >= 0:
+        pos = 2
+        flat = 0
+        mul = 1
+        for _ in range(nf):
+            nbk = prog[pos]
+            sub = 0
+            for q in range(nbk):
+                if sigma[prog[pos + 3 + q]] > 0:
+                    sub |= 1 << q
+            flat += prog[prog[pos + 2] + sub] * mul
+            mul *= prog[pos + 1]
+            pos += 3 + nbk
+        return prog[prog[1] + flat]
+    # keyed: the factors' combination, then its region among the sorted keys met so far
+    pos = 4
+    key = 0
     mul = 1
-    for _ in range(nf):
-        nbk = prog[pos]
-        sub = 0
-        for q in range(nbk):
-            if (pat >> prog[pos + 3 + q]) & 1:
-                sub |= 1 << q
-        flat += prog[prog[pos + 2] + sub] * mul
-        mul *= prog[pos + 1]
-        pos += 3 + nbk
-    return prog[prog[1] + flat]
+    for _ in range(prog[1]):
+        radix = prog[pos + 1]
+        if prog[pos] == 0:
+            nbk = prog[pos + 2]
+            sub = 0
+            for q in range(nbk):
+                if sigma[prog[pos + 4 + q]] > 0:
+                    sub |= 1 << q
+            key += prog[prog[pos + 3] + sub] * mul
+            pos += 4 + nbk
+        else:
+            key += _lattice_value(prog, pos, sigma) * mul
+            pos += 8
+        mul *= radix
+    lo = prog[2]
+    n_keys = prog[3]
+    hi = lo + n_keys
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if prog[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < prog[2] + n_keys and prog[lo] == key:
+        return prog[lo + n_keys]
+    return -2 - key
 
 
 @njit(cache=True)
@@ -654,6 +753,60 @@ def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev
 
 
 # -- the driver -------------------------------------------------------------------------------------
+# the signature keeps its arguments grouped by role (fmt: skip)
+@njit(cache=True)
+def _crossed(
+    r, ra, j, old, te, logged, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
+    ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
+    n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
+):  # fmt: skip
+    """The crossing of surface j at te from region r into ra (sides already flipped): the sliding
+    test of a jump surface, the event, the saltation.  Returns ``(status, n_events)``, status
+    ``_GO_ON`` when the propagation goes on."""
+    n = z.shape[0]
+    nb = phi.shape[0]
+    db = 0.0
+    da = 0.0
+    for i in range(n):
+        acc_b = 0.0
+        acc_a = 0.0
+        for l in range(n):
+            acc_b += M[r, i, l] * z[l]
+            acc_a += M[ra, i, l] * z[l]
+        for b in range(nb):
+            acc_b += N[r, i, b] * phi[b]
+            acc_a += N[ra, i, b] * phi[b]
+        fb[i] = acc_b
+        fa[i] = acc_a
+        db += S_z[j, i] * acc_b
+        da += S_z[j, i] * acc_a
+    for b in range(nb):
+        db += S_phi[j, b] * dphi[b]
+        da += S_phi[j, b] * dphi[b]
+    ctr[0] += 1
+    if jumps[j] and db * da < 0.0:
+        # a sliding onset is always reported: the Filippov layer takes over from here
+        sigma[j] = old
+        _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
+        n_ev += 1
+        return STATUS_SLIDING, n_ev
+    if logged:
+        _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
+        n_ev += 1
+        counts[j, 1 if old < 0 else 0] += 1
+    graze[j] = False
+    if want_jac and ra != r and db != 0.0:
+        # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
+        for i in range(n):
+            coef = (fa[i] - fb[i]) / db
+            for l in range(n):
+                E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
+        _phi_left_mult(E, Phi, tmp, n)
+    if ctr[0] > max_events:
+        return STATUS_TOO_MANY, n_ev
+    return _GO_ON, n_ev
+
+
 # the signature keeps its arguments grouped by role, as the caller passes them (fmt: skip)
 @njit(cache=True)
 def propagate(
@@ -681,7 +834,9 @@ def propagate(
 
     * ``ctr[0]``: events so far (all of them; ``max_events`` bounds it), ``ctr[1]``: index of the
       next mark in ``marks`` (sorted times), ``ctr[2]``: 1 once the watches are active,
-      ``ctr[3]``: the pending region entered (``STATUS_REGION``);
+      ``ctr[3]``: the pending region entered (``STATUS_REGION``), or ``-2 - key`` for a keyed
+      selector's combination not met yet; ``ctr[4]``, ``ctr[5]`` (optional): the surface and the
+      region left of a crossing into such a combination, completed by the next call (−1: none);
     * ``mark_z[i]``: the state at ``marks[i]``;
     * ``omax``, ``omin`` (n_out,): the extrema of the outputs over the times t ≥ ``ext_from``
       (segment ends, marks and the roots of ȯ_q), once the watches are active — they switch on
@@ -734,15 +889,28 @@ def propagate(
     NL = LAD.shape[1]
     if nq > 0 and ctr[2] == 0 and t_start >= ext_from:
         ctr[2] = 1
+    if ctr.shape[0] > 5 and ctr[4] >= 0:
+        # the crossing the last call stopped at (its region was not built): completed here
+        j, r = ctr[4], ctr[5]
+        ctr[4] = -1
+        fill_phi(t, omega, nh, phi)
+        _fill_dphi(phi, omega, nh, dphi)
+        ra = region_of(ros, sigma)
+        if ra < 0:
+            ctr[3], ctr[4] = ra, j
+            return STATUS_REGION, n_ev, n_seg, t, H
+        status, n_ev = _crossed(
+            r, ra, j, -sigma[j], t, t >= log_from, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
+            ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
+            n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
+        )  # fmt: skip
+        if status != _GO_ON:
+            return status, n_ev, n_seg, t, H
     while True:
         if n_ev >= cap:
             return STATUS_BUFFER, n_ev, n_seg, t, H
-        pat = 0
-        for j in range(m):
-            if sigma[j] > 0:
-                pat |= 1 << j
-        r = region_of(ros, pat)
-        if mode[r] == MODE_PENDING:
+        r = region_of(ros, sigma)
+        if r < 0 or mode[r] == MODE_PENDING:
             ctr[3] = r
             return STATUS_REGION, n_ev, n_seg, t, H
         if record:
@@ -1130,50 +1298,19 @@ def propagate(
         fill_phi(te, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
         _refresh_sides(r, j, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
-        pat = 0
-        for jj in range(m):
-            if sigma[jj] > 0:
-                pat |= 1 << jj
-        ra = region_of(ros, pat)
-        db = 0.0
-        da = 0.0
-        for i in range(n):
-            acc_b = 0.0
-            acc_a = 0.0
-            for l in range(n):
-                acc_b += M[r, i, l] * z[l]
-                acc_a += M[ra, i, l] * z[l]
-            for b in range(nb):
-                acc_b += N[r, i, b] * phi[b]
-                acc_a += N[ra, i, b] * phi[b]
-            fb[i] = acc_b
-            fa[i] = acc_a
-            db += S_z[j, i] * acc_b
-            da += S_z[j, i] * acc_a
-        for b in range(nb):
-            db += S_phi[j, b] * dphi[b]
-            da += S_phi[j, b] * dphi[b]
-        ctr[0] += 1
-        if jumps[j] and db * da < 0.0:
-            # a sliding onset is always reported: the Filippov layer takes over from here
-            sigma[j] = old
-            _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-            n_ev += 1
-            return STATUS_SLIDING, n_ev, n_seg, t, H
-        if logged:
-            _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-            n_ev += 1
-            counts[j, 1 if old < 0 else 0] += 1
-        graze[j] = False
-        if want_jac and ra != r and db != 0.0:
-            # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
-            for i in range(n):
-                coef = (fa[i] - fb[i]) / db
-                for l in range(n):
-                    E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
-            _phi_left_mult(E, Phi, tmp, n)
-        if ctr[0] > max_events:
-            return STATUS_TOO_MANY, n_ev, n_seg, t, H
+        ra = region_of(ros, sigma)
+        if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
+            ctr[3] = ra
+            ctr[4] = j
+            ctr[5] = r
+            return STATUS_REGION, n_ev, n_seg, t, H
+        status, n_ev = _crossed(
+            r, ra, j, old, te, logged, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
+            ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
+            n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
+        )  # fmt: skip
+        if status != _GO_ON:
+            return status, n_ev, n_seg, t, H
 
 
 @njit(cache=True)

@@ -139,6 +139,8 @@ class RegionData:
     options: tuple  # (cond_max, sep_min, fallback)
     #: the _Family whose arrays the data shares (every region modal), else None
     family: _Family | None = None
+    #: a keyed model's data: [regions filled, version of the keys in ``ros``] (see sync_region_data)
+    grown: list | None = None
 
     @property
     def lazy(self) -> bool:
@@ -379,7 +381,8 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     omega = float(rt.omega)
     opts = (cond_max, sep_min, fallback)
     fam = _family(rt)
-    lazy = R > LAZY_REGIONS
+    keyed = rt.selector.keyed
+    lazy = R > LAZY_REGIONS or keyed
     if not lazy and fallback != "always" and fam.cond_worst <= cond_max:
         got = _modal_region_data(rt, fam, opts)
         if got is not None:
@@ -431,6 +434,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         cond=conds,
         sep=seps,
         options=opts,
+        grown=[R, rt.selector.regions.version] if keyed else None,  # type: ignore[union-attr]
     )
     for r in np.flatnonzero(mode == K.MODE_LADDER).tolist():
         _make_ladder(data, rt, r)
@@ -474,6 +478,63 @@ def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
         return
     d.P[r], d.C[r], d.Gs[r], d.Pn[r] = P1[0], C1[0], Gs1[0], Pn1[0]
     d.mode[r] = K.MODE_MODAL
+
+
+#: the RegionData and WatchData arrays with one row per region (grown for a keyed model)
+_DATA_ROWS = ("mode", "lam", "V", "Vinv", "P", "C", "Gs", "Pn", "LAD", "hf", "SGp", "SGn", "mu", "AUG", "M", "N",
+              "act", "cond", "sep")  # fmt: skip
+_WATCH_ROWS = ("WC", "WG", "OC", "OG", "Wzn", "Wphin", "WSGp", "WSGn", "Wstn", "OP", "ready")
+_FILL = {"mode": K.MODE_PENDING, "hf": 1.0, "cond": np.inf, "sep": np.inf}
+
+
+def _enlarge(obj, names, old: int, new: int) -> None:
+    """Replace the arrays of ``obj`` with ``old`` rows by ones of ``new`` rows (the old rows kept;
+    arrays held for one region only, see _make_ladder, stay as they are)."""
+    for name in names:
+        a = getattr(obj, name)
+        if a.shape[0] != old or old >= new:
+            continue
+        b = np.full((new,) + a.shape[1:], _FILL.get(name, 0), dtype=a.dtype)
+        b[:old] = a
+        object.__setattr__(obj, name, b)
+
+
+def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
+    """Bring the data of a keyed model (regions built on first entry) up to its regions and keys.
+
+    New regions get their rows (M, N, watched surfaces, eigen-decomposition) and stay pending until
+    :func:`prepare_region`; the arrays grow by doubling (rows beyond the model's regions are never
+    entered: the selector's program maps no key to them).  Returns True when the kernel's
+    arguments must be packed again.
+    """
+    idx = rt.selector.regions
+    if d.grown is None or idx is None:
+        return False
+    rt.sync_regions()
+    have, R = d.grown[0], rt.n_regions
+    if have >= R and d.grown[1] == idx.version:
+        return False
+    cap = d.mode.shape[0]
+    if R > cap:
+        new = max(2 * cap, R, 8)
+        _enlarge(d, _DATA_ROWS, cap, new)
+        _enlarge(w, _WATCH_ROWS, cap, new)
+        object.__setattr__(d, "reasons", d.reasons + [""] * (new - cap))
+    if R > have:
+        rows = slice(have, R)
+        for name, src in (("M", rt.M), ("N", rt.N)):  # read-only, as for every model (one kernel signature)
+            a = np.array(getattr(d, name))
+            a[rows] = src[rows]
+            a.setflags(write=False)
+            object.__setattr__(d, name, a)
+        d.act[rows] = True if rt.watched is None else rt.watched[rows]
+        lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M[rows]))
+        d.lam[rows], d.V[rows], d.cond[rows], d.Vinv[rows] = lam, V, cond, Vinv
+        d.mode[rows] = K.MODE_PENDING
+        w.ready[rows] = False
+    object.__setattr__(d, "ros", rt.selector.program())
+    d.grown[:] = [R, idx.version]
+    return True
 
 
 @dataclass(frozen=True, eq=False)

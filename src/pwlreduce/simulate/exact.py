@@ -32,6 +32,7 @@ from ._regions import (
     no_watches,
     prepare_region,
     region_data,
+    sync_region_data,
     sync_watches,
     watch_data,
 )
@@ -246,7 +247,7 @@ class Propagation:
         self.maxima = np.full(q, -np.inf)
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
-        self.ctr = np.array([0, first, 0, -1], np.int64)
+        self.ctr = np.array([0, first, 0, -1, -1, -1], np.int64)
         self.extrema_from = float(extrema_from)
         self.log_from = float(log_from)
         self.max_events = int(max_events)
@@ -259,6 +260,8 @@ class Propagation:
         and the recorded segments (empty arrays without ``record``).
         """
         d, w, st = self.data, self.watch, self.strategy
+        if d.grown is not None and sync_region_data(self.rt, d, w):  # regions met elsewhere since
+            self._kernel[2] = _kernel_args(d, w)
         if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
         n = self.z.shape[0]
@@ -296,9 +299,14 @@ class Propagation:
                 continue
             if status == K.STATUS_REGION:
                 # entering a region of a lazily prepared model for the first time
-                prepare_region(self.rt, d, int(self.ctr[3]))
+                r = int(self.ctr[3])
+                repack = False
+                if r <= -2:  # a keyed selector's combination not met yet: its region built now
+                    r = self.rt.region_of_key(-2 - r)
+                    repack = sync_region_data(self.rt, d, w)
+                prepare_region(self.rt, d, r)
                 sync_watches(self.rt, d, w)
-                if self._kernel[2][8] is not d.LAD:  # the first ladder region enlarged the ladder array
+                if repack or self._kernel[2][8] is not d.LAD:  # new rows, or the first ladder region
                     self._kernel[2] = _kernel_args(d, w)
                 continue
             break

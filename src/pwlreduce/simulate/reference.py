@@ -155,6 +155,8 @@ def _switch_event(rt: PWAModel, k: int, side: int, n: int):
 
 
 def _region_of(rt: PWAModel, sigma) -> int:
+    if rt.selector.keyed:  # (the sides themselves: the pattern of many surfaces is a long integer)
+        return int(rt.region_of_sides(sigma))
     return int(rt.region_of_pattern(pattern_of(sigma)))
 
 
@@ -258,12 +260,21 @@ class _Driver:
         self.dense = bool(self.te.size or self.windows)
         self.events: list[Event] = []
         self.intervals: list[tuple[float, float, int]] = []
-        self._P = self._D = None
+        self._P: list = []
+        self._D: list = []
         if self.windows:
-            P = [np.hstack([rt.L[r], rt.K[r]]) for r in range(rt.n_regions)]
-            self._P = P
-            self._D = [P[r] @ rt.augmented(r) for r in range(rt.n_regions)]
+            self._outs()
         self._implicit_jac = strategy.jacobian and strategy.implicit
+
+    def _outs(self) -> tuple[list, list]:
+        """Per region the output rows [L_r, K_r] on (z, φ) and those of their time derivative,
+        extended to the regions built since (a keyed selector's regions are built on first entry)."""
+        rt = self.rt
+        for r in range(len(self._P), rt.n_regions):
+            P = np.hstack([rt.L[r], rt.K[r]])
+            self._P.append(P)
+            self._D.append(P @ rt.augmented(r))
+        return self._P, self._D
 
     # -- bookkeeping --
     def _add(self, ev: Event):
@@ -328,11 +339,13 @@ class _Driver:
         ws = np.hstack([zs, rt.phi(fine).reshape(fine.size, nb)])
         if region is None:
             regs = np.atleast_1d(rt.region(zs, fine))
-            o = np.einsum("tab,tb->ta", np.stack(self._P)[regs], ws)
-            do = np.einsum("tab,tb->ta", np.stack(self._D)[regs], ws)
+            P, D = self._outs()
+            o = np.einsum("tab,tb->ta", np.stack(P)[regs], ws)
+            do = np.einsum("tab,tb->ta", np.stack(D)[regs], ws)
         else:
-            o = ws @ self._P[region].T
-            do = ws @ self._D[region].T
+            P, D = self._outs()
+            o = ws @ P[region].T
+            do = ws @ D[region].T
         omax, omin = self.omax[w], self.omin[w]
         np.maximum(omax, o.max(axis=0), out=omax)
         np.minimum(omin, o.min(axis=0), out=omin)
@@ -343,13 +356,13 @@ class _Driver:
 
         def deriv(t, i):
             v, r = state(t)
-            return self._D[r][i] @ v
+            return self._outs()[1][r][i] @ v
 
         for i in range(o.shape[1]):
             for k in np.nonzero(do[:-1, i] * do[1:, i] < 0)[0]:
                 tm = brentq(deriv, fine[k], fine[k + 1], args=(i,), xtol=1e-15, rtol=8.9e-16, maxiter=200)
                 v, r = state(tm)
-                val = self._P[r][i] @ v
+                val = self._outs()[0][r][i] @ v
                 omax[i] = max(omax[i], val)
                 omin[i] = min(omin[i], val)
 

@@ -1,0 +1,130 @@
+"""Regions built on first entry (issue 13, the full car's continuous ROM): lattice factors of the
+region selector, keyed selectors whose regions grow, and models with more than 62 surfaces."""
+
+import numpy as np
+import pytest
+
+from pwlreduce import hinge_reduce
+from pwlreduce.checks import field_jumps
+from pwlreduce.hinge_models import clearance, full_car, half_car
+from pwlreduce.models import chain
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduce import reduce
+from pwlreduce.simulate import Scipy, simulate
+from pwlreduce.simulate._kernels import region_of
+
+TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
+
+
+def _both(monkeypatch, system, variant, omega):
+    """The runtime form of a ROM with its factor tables, and the same ROM with lattice factors
+    and regions built on first entry (forced by a factor limit of 0 surfaces)."""
+    table = reduce(system, variant).runtime(omega)
+    with monkeypatch.context() as mp:
+        mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+        keyed = reduce(system, variant).runtime(omega)
+    assert keyed.selector.keyed and not table.selector.keyed
+    return table, keyed
+
+
+@pytest.mark.parametrize(
+    "make, variant",
+    [
+        (half_car, "auto"),
+        (half_car, "min"),
+        (half_car, "max"),
+        (clearance, "auto"),
+        (lambda e: chain(e, n_elements=2), "auto"),
+    ],
+    ids=["half-car-auto", "half-car-min", "half-car-max", "clearance-auto", "chain2-auto"],
+)
+def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, variant):
+    table, keyed = _both(monkeypatch, make(0.01), variant, 0.9)
+    np.testing.assert_array_equal(keyed.S_z, table.S_z)
+    np.testing.assert_array_equal(keyed.S_phi, table.S_phi)
+    assert keyed.surface_names == table.surface_names
+    m = table.n_surfaces
+    rng = np.random.default_rng(3)
+    sides = rng.random((3000, m)) < 0.5
+    want_v = table.selector.factor_values(sides)
+    np.testing.assert_array_equal(keyed.selector.factor_values(sides), want_v)
+    one_by_one = np.array([keyed.selector.factor_values(row[None])[0] for row in sides[:300]])  # (the scalar path)
+    np.testing.assert_array_equal(one_by_one, want_v[:300])
+    # the regions: the same element pattern and pieces (labels), however numbered
+    pats = sides.astype(np.int64) @ (1 << np.arange(m))
+    want = [table.region_labels[r] for r in table.region_of_pattern(pats)]
+    got = keyed.region_of_sides(sides)
+    assert [keyed.region_labels[r] for r in got] == want
+    # the kernel reads the same program: every combination met gives its region, others their key
+    prog = keyed.selector.program()
+    for row, r in zip(sides[:400], got[:400]):
+        assert region_of(prog, np.where(row, 1, -1).astype(np.int64)) == r
+    fresh = reduce(make(0.01), variant)
+    with monkeypatch.context() as mp:
+        mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+        sel = fresh.runtime(0.9).selector
+    prog = sel.program()
+    for row in sides[:200]:
+        r = region_of(prog, np.where(row, 1, -1).astype(np.int64))
+        key = int(sel.keys(row[None])[0])
+        assert r == -2 - key or r == int(sel.regions.find([key])[0])
+
+
+def test_regions_built_on_first_entry_give_the_run_of_regions_built_up_front(monkeypatch):
+    omega = 1.1
+    table, keyed = _both(monkeypatch, half_car(0.01), "auto", omega)
+    n0 = keyed.n_regions
+    T = 2 * np.pi / omega
+    runs = [simulate(rt, (0.0, 6 * T), np.zeros(rt.n_states), n_samples=200) for rt in (keyed, keyed, table)]
+    assert keyed.n_regions > n0  # the first run built the regions it entered
+    first, again, ref = runs
+    # the second run finds every region built: the same run, to the bit
+    np.testing.assert_array_equal([e.t for e in first.events], [e.t for e in again.events])
+    np.testing.assert_array_equal(first.z, again.z)
+    # and the regions built up front: the same events in the same regions (by label), to round-off
+    assert len(first.events) == len(ref.events) > 20
+    assert [e.surface for e in first.events] == [e.surface for e in ref.events]
+    assert [keyed.region_labels[e.region_after] for e in first.events] == [
+        table.region_labels[e.region_after] for e in ref.events
+    ]
+    np.testing.assert_allclose([e.t for e in first.events], [e.t for e in ref.events], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(first.z, ref.z, rtol=0, atol=1e-13 * np.max(np.abs(ref.z)))
+    # a later frequency builds the regions met so far up front
+    assert reduce is not None and keyed.selector.regions.n_regions == keyed.n_regions
+
+
+@pytest.fixture(scope="module")
+def car_auto():
+    return reduce(full_car(), "auto")
+
+
+def test_full_car_continuous_rom_builds_with_regions_on_first_entry(car_auto):
+    rt = car_auto.runtime(0.9)
+    assert rt.selector.keyed and rt.n_surfaces > 62 and not rt.jumps.any()
+    assert rt.n_regions >= 1 and rt.region_of_sides(np.ones(rt.n_surfaces, bool)) >= 0
+    n = rt.n_regions
+    pr = PeriodMap(rt).run(np.zeros(rt.n_states), 4, record=4)
+    assert rt.n_regions > n and np.all(np.isfinite(pr.maxima))
+    # every region's rows: as many as regions, watched rows included
+    assert rt.M.shape[0] == rt.N.shape[0] == rt.L.shape[0] == rt.watched.shape[0] == len(rt.region_labels)
+    # a new frequency has the regions met so far from the start
+    assert car_auto.runtime(0.95).n_regions == rt.n_regions
+
+
+def test_full_car_continuous_rom_is_continuous_across_its_surfaces(car_auto):
+    rt = car_auto.runtime(1.1)
+    res = field_jumps(rt, n_samples=4, seed=5, scale=0.05)
+    assert len(res["surfaces"]) == rt.n_surfaces
+    assert res["max_field_jump"] <= 1e-12
+    assert res["max_lift_jump"] <= 1e-12
+
+
+def test_full_car_rom_with_more_than_62_surfaces_matches_the_scipy_reference(car_auto):
+    rt = car_auto.runtime(0.9)
+    T = rt.period
+    ex = simulate(rt, (0.0, T), np.zeros(rt.n_states), n_samples=20)
+    ref = simulate(rt, (0.0, T), np.zeros(rt.n_states), n_samples=20, method=TIGHT)
+    assert len(ex.events) == len(ref.events) > 50
+    assert [e.surface for e in ex.events] == [e.surface for e in ref.events]
+    np.testing.assert_allclose([e.t for e in ex.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ex.z, ref.z, rtol=0, atol=1e-10 * np.max(np.abs(ex.z)))
