@@ -199,7 +199,13 @@ def region_of(prog, sigma):
             mul *= prog[pos + 1]
             pos += 3 + nbk
         return prog[prog[1] + flat]
-    # keyed: the factors' combination, then its region among the sorted keys met so far
+    return _region_keyed(prog, sigma)
+
+
+@njit(cache=True)
+def _region_keyed(prog, sigma):
+    """:func:`region_of` for a keyed selector: the factors' combination, then its region among the
+    sorted keys met so far (``-2 - key`` for a combination not met yet)."""
     pos = 4
     key = 0
     mul = 1
@@ -1304,13 +1310,45 @@ def propagate(
             ctr[4] = j
             ctr[5] = r
             return STATUS_REGION, n_ev, n_seg, t, H
-        status, n_ev = _crossed(
-            r, ra, j, old, te, logged, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
-            ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
-            n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
-        )  # fmt: skip
-        if status != _GO_ON:
-            return status, n_ev, n_seg, t, H
+        db = 0.0
+        da = 0.0
+        for i in range(n):
+            acc_b = 0.0
+            acc_a = 0.0
+            for l in range(n):
+                acc_b += M[r, i, l] * z[l]
+                acc_a += M[ra, i, l] * z[l]
+            for b in range(nb):
+                acc_b += N[r, i, b] * phi[b]
+                acc_a += N[ra, i, b] * phi[b]
+            fb[i] = acc_b
+            fa[i] = acc_a
+            db += S_z[j, i] * acc_b
+            da += S_z[j, i] * acc_a
+        for b in range(nb):
+            db += S_phi[j, b] * dphi[b]
+            da += S_phi[j, b] * dphi[b]
+        ctr[0] += 1
+        if jumps[j] and db * da < 0.0:
+            # a sliding onset is always reported: the Filippov layer takes over from here
+            sigma[j] = old
+            _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
+            n_ev += 1
+            return STATUS_SLIDING, n_ev, n_seg, t, H
+        if logged:
+            _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
+            n_ev += 1
+            counts[j, 1 if old < 0 else 0] += 1
+        graze[j] = False
+        if want_jac and ra != r and db != 0.0:
+            # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
+            for i in range(n):
+                coef = (fa[i] - fb[i]) / db
+                for l in range(n):
+                    E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
+            _phi_left_mult(E, Phi, tmp, n)
+        if ctr[0] > max_events:
+            return STATUS_TOO_MANY, n_ev, n_seg, t, H
 
 
 @njit(cache=True)
