@@ -2,22 +2,26 @@
 and a 20-point design study over the damper ratios.
 
 The full car (:func:`pwlreduce.hinge_models.full_car`: heave, pitch, roll, four wheels, four
-bilinear dampers, 16 regions) has two ROMs today: ``critical`` (the exact critical manifold, order
-0, a max–min lattice: 256 regions on 4 surfaces) and ``discontinuous`` (order 1, Filippov).  The
-order-1 continuous lattice ROMs (min/max/auto) are refused (ModelSizeError: the body couples the
-four dampers at O(ε)).
+bilinear dampers, 16 regions) has these ROMs: ``critical`` (the exact critical manifold, order 0,
+a max–min lattice: 256 regions on 4 surfaces), ``discontinuous`` (order 1, Filippov) and the
+order-1 continuous lattice ROMs ``auto``, ``min`` and ``max`` (the body couples the four dampers
+at O(ε): up to 16 distinct pieces per fast variable, 488–620 surfaces, lattice factors evaluated
+from the sides and regions built when a trajectory first enters them).
 
 ``frc``: sweep-up FRCs (60 + 4 periods) on Ω = 0.3 … 3.0, step 0.01 (the body's heave, pitch and
 roll resonances at Ω ≈ 1.0–1.3; the wheel hop is at Ω ≈ 1/ε, outside), at ε = 0.025, 0.05, 0.1
 (0.1 is the model's default); the peak-normalised amplitude error E = |u − ũ| / max u away from
 bifurcations (:func:`pwlreduce.hinge_study.peak_errors`) of heave x1, pitch x3 and roll x5; the
-wall times (best of 3, ``bench/_timing.best_of``): the sweep of the 271 frequencies (more than a
-model caches runtime forms for, so it includes the per-Ω set-up), a repeated sweep of 28
-frequencies with cached runtime forms (the integration alone) and building each model, with the
-ROMs' speed-ups over the full model in the same run.
+wall times (best of 3, ``bench/_timing.best_of``; of 1 for the continuous ROMs, whose sweeps take
+minutes): the sweep of the 271 frequencies (more than a model caches runtime forms for, so it
+includes the per-Ω set-up; the continuous ROMs' regions are those the first sweep met), a repeated
+sweep of 28 frequencies with cached runtime forms (the integration alone; a continuous ROM keeps
+8 runtime forms, so it pays the set-up there too) and building each model, with the ROMs'
+speed-ups over the full model in the same run; the first sweep (regions built on the way) is in
+the JSON (``t_first``).
 
 ``study``: front and rear rebound/compression ratios ζ⁺/ζ⁻ on a 5 × 4 grid (ζ⁻ = 0.1 held),
-Ω = 0.3 … 3.0 step 0.02, variants critical and discontinuous, through
+Ω = 0.3 … 3.0 step 0.02, variants critical, discontinuous and min, through
 :func:`pwlreduce.studies.run_study` with 2 worker processes; per point the largest error away from
 bifurcations (:func:`pwlreduce.hinge_study.study_peak_errors`, on the maximum of x1 that the study
 records) and the speed-up time_full / time_rom (the study's time_rom includes building the ROM);
@@ -25,7 +29,7 @@ then the same study with ``--variant critical`` from the command line in a fresh
 
 Writes ``bench/results/fullcar.md``, ``fullcar.json`` and ``fullcar.png``.
 
-    .venv/bin/python bench/bench_fullcar.py            # everything, ~2 min on 2 cores
+    .venv/bin/python bench/bench_fullcar.py            # everything, ~30 min on 2 cores
     .venv/bin/python bench/bench_fullcar.py --quick    # coarse grids, one ε, no CLI run
 """
 
@@ -59,6 +63,11 @@ from pwlreduce.runtime import RuntimeCache  # noqa: E402
 from pwlreduce.studies import StudySpec, parse_range, run_study  # noqa: E402
 
 VARIANTS = ("critical", "discontinuous")
+#: the order-1 continuous lattice ROMs (FRCs only: their sweeps take minutes)
+CONTINUOUS = ("auto", "min", "max")
+ROMS = VARIANTS + CONTINUOUS
+#: the variants of the design study (min: the fastest continuous ROM of the full car)
+STUDY_VARIANTS = VARIANTS + ("min",)
 STATES = {"x1": "heave", "x3": "pitch", "x5": "roll"}
 EPS = (0.025, 0.05, VEHICLE_EPS)
 GRID = "0.3:3.0:0.01"
@@ -79,7 +88,7 @@ def _timed(fn):
 def warm_up() -> None:
     """Load the kernel and touch every model kind once (one frequency, one period) before timing."""
     system = full_car(VEHICLE_EPS, v=21.0)
-    for v in ("full",) + VARIANTS:
+    for v in ("full",) + ROMS:
         sweep(build_model(system, v), [1.0], SweepOptions(periods=1, record=1), progress=False)
 
 
@@ -90,13 +99,14 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
     for eps in eps_values:
         system = full_car(eps)
         res, t = {}, {}
-        for v in ("full",) + VARIANTS:
+        for v in ("full",) + ROMS:
             model, t_build = _timed(lambda v=v: build_model(system, v))
             res[v], t_first = _timed(lambda m=model: sweep(m, grid, OPTS, progress=False))
             # the fine grid holds more frequencies than a model caches runtime forms: every sweep
             # of it pays the per-Ω set-up again; the coarse one stays cached (integration only)
-            t_best = best_of(lambda m=model: sweep(m, grid, OPTS, progress=False), repeat, warmup=False)
-            t_warm = best_of(lambda m=model: sweep(m, WARM_GRID, OPTS, progress=False), repeat, warmup=True)
+            k = 1 if v in CONTINUOUS else repeat
+            t_best = best_of(lambda m=model: sweep(m, grid, OPTS, progress=False), k, warmup=False)
+            t_warm = best_of(lambda m=model: sweep(m, WARM_GRID, OPTS, progress=False), k, warmup=True)
             rt = model.runtime(float(res[v].omega[0]))
             t[v] = {"build": t_build, "first": t_first, "best": t_best, "warm": t_warm, "surfaces": rt.n_surfaces,
                     "regions": rt.n_regions}  # fmt: skip
@@ -105,9 +115,9 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
         for st in STATES:
             E, ok = peak_errors(
                 amplitude(res["full"], st),
-                [amplitude(res[v], st) for v in VARIANTS],
+                [amplitude(res[v], st) for v in ROMS],
                 res["full"].period,
-                [res[v].period for v in VARIANTS],
+                [res[v].period for v in ROMS],
             )
             errs[st] = (E, ok)
         # the same on the maximum of x1 (what a study records), and over every frequency
@@ -115,11 +125,11 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
         peak = float(np.max(amplitude(res["full"], "x1")))
         E_max, ok_max = peak_errors(
             result_column(res["full"], "x1_max"),
-            [result_column(res[v], "x1_max") for v in VARIANTS],
+            [result_column(res[v], "x1_max") for v in ROMS],
             res["full"].period,
-            [res[v].period for v in VARIANTS],
+            [res[v].period for v in ROMS],
         )
-        for k, v in enumerate(VARIANTS):
+        for k, v in enumerate(ROMS):
             row = {"eps": float(eps), "variant": v, "n_freq": int(len(res["full"].omega))}
             for st, (E, ok) in errs.items():
                 row[f"max_E_{st}"] = float(np.max(E[k][ok])) if ok.any() else float("nan")
@@ -152,7 +162,7 @@ def frc_run(eps_values, grid: str, repeat: int = 3) -> tuple[list[dict], dict]:
     return rows, frcs
 
 
-def study_spec(omega: str, variants=VARIANTS) -> StudySpec:
+def study_spec(omega: str, variants=STUDY_VARIANTS) -> StudySpec:
     return StudySpec(
         grid=STUDY_GRID, omega=tuple(parse_range(omega)), variants=tuple(variants), model="full-car",
         sweep={"periods": 60, "record": 4, "direction": "up"},
@@ -186,7 +196,7 @@ def study_run(omega: str, workers: int = 2) -> dict:
             flush=True,
         )
     return {"wall_s": wall, "workers": workers, "n_ok": n_ok, "n_points": spec.n_points, "points": points,
-            "omega": omega, "grid": list(STUDY_GRID)}  # fmt: skip
+            "omega": omega, "grid": list(STUDY_GRID), "variants": list(spec.variants)}  # fmt: skip
 
 
 def cli_run(omega: str) -> dict:
@@ -216,7 +226,8 @@ def plot(frcs: dict, rows: list[dict], study: dict, path: Path) -> None:
 
     fig, axes = plt.subplots(2, 3, figsize=(16, 8.5))
     eps0 = max(r["eps"] for r in rows)
-    styles = {"full": ("k", "-"), "critical": ("C3", ":"), "discontinuous": ("C0", "--")}
+    styles = {"full": ("k", "-"), "critical": ("C3", ":"), "discontinuous": ("C0", "--"), "auto": ("C1", "-."),
+              "min": ("C2", (0, (3, 1, 1, 1))), "max": ("C4", (0, (5, 2)))}  # fmt: skip
     for ax, (st, label) in zip(axes[0], STATES.items()):
         for v, (c, ls) in styles.items():
             r = frcs[(eps0, v)]
@@ -231,6 +242,9 @@ def plot(frcs: dict, rows: list[dict], study: dict, path: Path) -> None:
         ax.loglog(eps, pts, "o-", color=c, label=f"discontinuous, amplitude of {st}")
     pts = [next(r["max_E_x1mean"] for r in rows if r["eps"] == e and r["variant"] == "discontinuous") for e in eps]
     ax.loglog(eps, pts, "^--", color="C4", label="discontinuous, mean of x1")
+    for v, mk in zip(CONTINUOUS, ("v", "D", "s")):
+        pts = [next(r["max_E_x1"] for r in rows if r["eps"] == e and r["variant"] == v) for e in eps]
+        ax.loglog(eps, pts, mk + "-.", color=styles[v][0], mfc="none", label=f"{v}, amplitude of x1")
     pts = [next(r["max_E_x1"] for r in rows if r["eps"] == e and r["variant"] == "critical") for e in eps]
     ax.loglog(eps, pts, "ks:", label="critical, every output (no response)")
     if len(eps) > 1:
@@ -290,15 +304,18 @@ def write(out: dict, quick: bool) -> None:
             f"{r['n_regions']} |"
         )
     if len(eps) > 1:
-        d = [r for r in rows if r["variant"] == "discontinuous"]
-        slopes = {st: log_slope([r["eps"] for r in d], [r[f"max_E_{st}"] for r in d]) for st in STATES}
-        slopes["x1 mean"] = log_slope([r["eps"] for r in d], [r["max_E_x1mean"] for r in d])
-        lines += ["", "Slope of log max E against log ε, discontinuous ROM: "
-                  + ", ".join(f"{st} {s:.2f}" for st, s in slopes.items()) + "."]  # fmt: skip
-        out["slopes"] = slopes
+        out["slopes"] = {}
+        for v in ROMS[1:]:
+            d = [r for r in rows if r["variant"] == v]
+            slopes = {st: log_slope([r["eps"] for r in d], [r[f"max_E_{st}"] for r in d]) for st in STATES}
+            slopes["x1 mean"] = log_slope([r["eps"] for r in d], [r["max_E_x1mean"] for r in d])
+            lines += ["", f"Slope of log max E against log ε, {v} ROM: "
+                      + ", ".join(f"{st} {s:.2f}" for st, s in slopes.items()) + "."]  # fmt: skip
+            out["slopes"][v] = slopes
     lines += [
         "",
-        f"Wall times, best of 3 (bench/_timing.best_of), speed-up = full / ROM in the same run: a sweep of the "
+        f"Wall times, best of 3 (bench/_timing.best_of; of 1 for {', '.join(CONTINUOUS)}), speed-up = full / ROM "
+        "in the same run: a sweep of the "
         f"{rows[0]['n_freq']} frequencies ("
         + (
             f"more than the {RuntimeCache.size} runtime forms a model caches, so every sweep pays the per-Ω set-up: "
@@ -320,6 +337,7 @@ def write(out: dict, quick: bool) -> None:
             f"{r['t_build']:.2f} s | {r['t_full_build']:.1e} s | {r['speedup_with_build']:.2f}× |"
         )
     pts = study["points"]
+    sv = study["variants"]
     lines += [
         "",
         f"Design study: {' × '.join(study['grid'])} (ζ⁻ = 0.1 held), Ω = {study['omega']}, "
@@ -327,16 +345,16 @@ def write(out: dict, quick: bool) -> None:
         f"{study['workers']} workers (pwlreduce.studies.run_study). E on the maximum of x1 "
         "(pwlreduce.hinge_study.study_peak_errors); speed-up = time_full / time_rom (ROM build included).",
         "",
-        "| front ζ⁺/ζ⁻ | rear ζ⁺/ζ⁻ | " + " | ".join(f"{v} max E | {v} speed-up" for v in VARIANTS) + " | full sweep |",
-        "|---|---|" + "---|---|" * len(VARIANTS) + "---|",
+        "| front ζ⁺/ζ⁻ | rear ζ⁺/ζ⁻ | " + " | ".join(f"{v} max E | {v} speed-up" for v in sv) + " | full sweep |",
+        "|---|---|" + "---|---|" * len(sv) + "---|",
     ]
     for p in pts:
         lines.append(
             f"| {p['front_ratio']:g} | {p['rear_ratio']:g} | "
-            + " | ".join(f"{p[f'max_E_{v}']:.4f} | {p[f'speedup_{v}']:.2f}×" for v in VARIANTS)
+            + " | ".join(f"{p[f'max_E_{v}']:.4f} | {p[f'speedup_{v}']:.2f}×" for v in sv)
             + f" | {p['time_full']:.2f} s |"
         )
-    for v in VARIANTS:
+    for v in sv:
         e = [p[f"max_E_{v}"] for p in pts]
         s = [p[f"speedup_{v}"] for p in pts]
         lines.append(f"\n{v}: max E over the grid {np.nanmax(e):.4f} (median {np.nanmedian(e):.4f}); speed-up "

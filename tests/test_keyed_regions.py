@@ -128,3 +128,20 @@ def test_full_car_rom_with_more_than_62_surfaces_matches_the_scipy_reference(car
     assert [e.surface for e in ex.events] == [e.surface for e in ref.events]
     np.testing.assert_allclose([e.t for e in ex.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
     np.testing.assert_allclose(ex.z, ref.z, rtol=0, atol=1e-10 * np.max(np.abs(ex.z)))
+
+
+def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch):
+    """Region data made before regions were added (another strategy, watches or none) catch up with
+    them: every run on the same model gives the same result."""
+    from pwlreduce.simulate import Exact
+
+    _, rt = _both(monkeypatch, half_car(0.01), "auto", 0.8)
+    z0 = np.zeros(rt.n_states)
+    a = simulate(rt, (0.0, 0.5), z0, n_samples=5, method=Exact(cond_max=1e6))  # data made with few regions
+    pm = PeriodMap(rt).run(z0, 8, record=4)  # watches; builds regions
+    n = rt.n_regions
+    b = simulate(rt, (0.0, 8 * rt.period), z0, n_samples=50, method=Exact(cond_max=1e6))  # the old data, grown
+    c = simulate(rt, (0.0, 8 * rt.period), z0, n_samples=50)
+    assert rt.n_regions == n and len(a.events) < len(b.events)
+    np.testing.assert_allclose(b.z, c.z, rtol=0, atol=1e-13 * np.max(np.abs(c.z)))
+    np.testing.assert_allclose(b.z[-1], pm.z_end, rtol=0, atol=1e-12 * np.max(np.abs(c.z)))

@@ -48,8 +48,11 @@ __all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
 
 #: at most this many surfaces read by one fast variable's table
 MAX_FACTOR_BITS = 20
-#: at most this many regions in a reduced model's runtime form
+#: at most this many regions in a reduced model's runtime form (regions built up front)
 MAX_REGIONS = 4096
+#: runtime forms a model with regions built on first entry keeps (each holds the engine data of the
+#: regions met at its Ω, about 60 kB a region for the full car's 488 surfaces)
+KEYED_RUNTIME_FORMS = 8
 
 
 def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
@@ -472,6 +475,7 @@ class HingeReducedModel(ReducedModelBase):
                 blocks[p] = (Kr[:s, :s], Kr[:s, s:])
             R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
         if keys is None:  # regions built on first entry
+            self._runtime.size = KEYED_RUNTIME_FORMS
             rt = self._keyed_runtime(omega, st, rows, h, blocks, R_of)
             self._runtime[omega] = rt
             return rt

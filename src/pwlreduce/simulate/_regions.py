@@ -228,7 +228,10 @@ class _Family:
 
 
 def _family(rt: PWAModel) -> _Family:
-    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family)."""
+    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family; a runtime form
+    whose regions grow, a keyed selector's, is a family of its own, kept with it)."""
+    if rt.selector.keyed:
+        return compiled(rt, ("family",), lambda: _new_family(rt, True))
     src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
     key = id(rt.M)
     got = _FAMILY.get(key)
@@ -239,9 +242,18 @@ def _family(rt: PWAModel) -> _Family:
         else:
             _FAMILY.move_to_end(key)
             return got
+    got = _new_family(rt, False)
+    _FAMILY[key] = got
+    if len(_FAMILY) > MAX_FAMILIES:
+        _FAMILY.popitem(last=False)
+    return got
+
+
+def _new_family(rt: PWAModel, keyed: bool) -> _Family:
+    src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
     R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
     na = n + nb
-    lam, V, cond, Vinv = _eig_stack(rt.M)
+    lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M)) if keyed else _eig_stack(rt.M)
     S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
     modal = dict(
         lam=np.array(lam),  # writable copies (propagate's argument types)
@@ -274,9 +286,6 @@ def _family(rt: PWAModel) -> _Family:
         modal=modal,
         fields={k: v for k, v in modal.items() if k != "shapes"},
     )
-    _FAMILY[key] = got
-    if len(_FAMILY) > MAX_FAMILIES:
-        _FAMILY.popitem(last=False)
     return got
 
 
@@ -382,6 +391,8 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     opts = (cond_max, sep_min, fallback)
     fam = _family(rt)
     keyed = rt.selector.keyed
+    if keyed:  # the regions of the family (sync_region_data adds those built since)
+        R = fam.modal["shapes"][0]
     lazy = R > LAZY_REGIONS or keyed
     if not lazy and fallback != "always" and fam.cond_worst <= cond_max:
         got = _modal_region_data(rt, fam, opts)
@@ -434,7 +445,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         cond=conds,
         sep=seps,
         options=opts,
-        grown=[R, rt.selector.regions.version] if keyed else None,  # type: ignore[union-attr]
+        grown=[R, -1] if keyed else None,  # (the keys of the program: taken again on the first run)
     )
     for r in np.flatnonzero(mode == K.MODE_LADDER).tolist():
         _make_ladder(data, rt, r)
@@ -487,15 +498,24 @@ _WATCH_ROWS = ("WC", "WG", "OC", "OG", "Wzn", "Wphin", "WSGp", "WSGn", "Wstn", "
 _FILL = {"mode": K.MODE_PENDING, "hf": 1.0, "cond": np.inf, "sep": np.inf}
 
 
-def _enlarge(obj, names, old: int, new: int) -> None:
+#: rows above this many bytes (C, Gs, the ladder's) are copied only for the prepared regions: the
+#: others are zero, and np.zeros leaves their pages untouched (a keyed model meets few of its regions at one Ω)
+_SPARSE_ROW_BYTES = 4096
+
+
+def _enlarge(obj, names, old: int, new: int, prepared: np.ndarray) -> None:
     """Replace the arrays of ``obj`` with ``old`` rows by ones of ``new`` rows (the old rows kept;
     arrays held for one region only, see _make_ladder, stay as they are)."""
     for name in names:
         a = getattr(obj, name)
         if a.shape[0] != old or old >= new:
             continue
-        b = np.full((new,) + a.shape[1:], _FILL.get(name, 0), dtype=a.dtype)
-        b[:old] = a
+        fill = _FILL.get(name, 0)
+        b = np.full((new,) + a.shape[1:], fill, dtype=a.dtype) if fill else np.zeros((new,) + a.shape[1:], a.dtype)
+        if a[:1].nbytes > _SPARSE_ROW_BYTES:
+            b[prepared] = a[prepared]
+        else:
+            b[:old] = a
         object.__setattr__(obj, name, b)
 
 
@@ -517,8 +537,9 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
     cap = d.mode.shape[0]
     if R > cap:
         new = max(2 * cap, R, 8)
-        _enlarge(d, _DATA_ROWS, cap, new)
-        _enlarge(w, _WATCH_ROWS, cap, new)
+        prepared = np.flatnonzero(d.mode != K.MODE_PENDING)
+        _enlarge(d, _DATA_ROWS, cap, new, prepared)
+        _enlarge(w, _WATCH_ROWS, cap, new, prepared)
         object.__setattr__(d, "reasons", d.reasons + [""] * (new - cap))
     if R > have:
         rows = slice(have, R)
@@ -565,9 +586,10 @@ class WatchData:
         return (self.WC, self.WG, self.OC, self.OG, self.Wzn, self.Wphin, self.WSGp, self.WSGn, self.Wstn, self.OP)
 
 
-def no_watches(rt: PWAModel) -> WatchData:
-    """Empty watch arrays (q = 0): the kernel then tracks no extrema."""
-    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+def no_watches(rt: PWAModel, rows: int | None = None) -> WatchData:
+    """Empty watch arrays (q = 0): the kernel then tracks no extrema (``rows``: as many regions as
+    the region data has, for a keyed model's)."""
+    R, n, nb = rt.n_regions if rows is None else rows, rt.n_states, rt.n_basis
 
     def build():
         z = np.zeros
@@ -585,6 +607,8 @@ def no_watches(rt: PWAModel) -> WatchData:
             np.ones(R, bool),
         )
 
+    if rt.selector.keyed:  # (grown with the region data they go with: one set per data)
+        return build()
     fam = _family(rt)  # the same empty arrays for every Ω of a family
     if fam.no_watch is None:
         fam.no_watch = build()
@@ -598,7 +622,7 @@ def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
 
 
 def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
-    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+    R, n, nb = data.mode.shape[0], rt.n_states, rt.n_basis  # (a keyed model's data: its own rows)
     q, na = len(rt.output_names), n + nb
     if q and data.family is not None:  # every region modal, the family's data shared
         return _modal_watches(rt, data, data.family)

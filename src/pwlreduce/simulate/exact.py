@@ -340,7 +340,7 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 
     def build():
         d = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
-        w = watch_data(rt, d) if watched else no_watches(rt)
+        w = watch_data(rt, d) if watched else no_watches(rt, d.mode.shape[0])
         return [d, w, _kernel_args(d, w)]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)
