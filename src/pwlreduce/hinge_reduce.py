@@ -25,7 +25,10 @@ each fast variable i therefore has the affine *pieces* h_σ,i.  The models:
 
 In the runtime form the surfaces are the pairwise differences of the pieces of each fast
 variable and the elements' switching values on each piece (shared surfaces appear once); the
-region selector is a product of one table per fast variable (:class:`~pwlreduce.runtime.RegionSelector`).
+region selector is a product of one table per fast variable (:class:`~pwlreduce.runtime.RegionSelector`),
+or, for a continuous ROM whose tables would be too large (the full car at order 1), of one
+:class:`~pwlreduce.selector.LatticeFactor` per fast variable with its regions built as
+trajectories enter them (a keyed selector, :class:`~pwlreduce.selector.RegionIndex`).
 """
 
 from __future__ import annotations
@@ -37,8 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelSizeError, ParameterError
-from .forcing import basis
 from .hinge import HingeNormalForm, HingeSystem
+from .hinge_keyed import keyed_runtime, watched_surfaces
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
 from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
@@ -147,7 +150,7 @@ class _Structure:
         The surfaces each region's engine run tracks (PWAModel.watched); None: all of them (or a
         keyed selector's, computed per region from ``factors``).
     factors : list
-        Per factor: (surfaces read, table, radix, decoding, surfaces of its terms), see _watched.
+        Per factor: (surfaces read, table, radix, decoding, surfaces of its terms), see hinge_keyed.watched_surfaces.
     """
 
     merged: list
@@ -365,7 +368,7 @@ def _build_structure(model, sel) -> _Structure:
             f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
             "order=0 (variant='critical') or fewer elements"
         )
-    watched = None if model.kind == "discontinuous" else _watched(factors, keys, len(units))
+    watched = None if model.kind == "discontinuous" else watched_surfaces(factors, keys, len(units))
     selector = RegionSelector(
         tuple(np.array(fac[0], dtype=np.int64) for fac in factors),
         tuple(fac[1] for fac in factors),
@@ -373,31 +376,6 @@ def _build_structure(model, sel) -> _Structure:
         index.reshape(-1),
     )
     return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
-
-
-def _watched(factors, keys: np.ndarray, m: int) -> np.ndarray:
-    """The surfaces each region of a lattice ROM must watch, shape (n_regions, m).
-
-    Fast variable i is in the region where its piece t is the lattice's value ĥ_i = max_g min_{G_g}:
-    t is the least of its group and every other group has a piece ≤ t.  Both statements hold as long
-    as t keeps its order with every other piece, so the region is left only across a surface
-    h_t − h_q (or an element's surface on h_t); differences of two other pieces cannot change it.
-    """
-    watched = np.zeros((len(keys), m), dtype=bool)
-    for bits, _, _, dec, surf in factors:
-        if dec[0] != "fast":  # elements of the slow variables: always watched
-            watched[:, bits] = True
-            continue
-        i, reps = dec[1], dec[2]
-        position = {rep: u for u, rep in enumerate(reps)}
-        top = np.array([position[c] for c in keys[:, 1 + i].tolist()], dtype=np.int64)
-        by_top = np.zeros((len(reps), m), dtype=bool)  # the surfaces watched where piece u is the value
-        for (a, b), k in surf[0].items():
-            by_top[[a, b], k] = True
-        for (_, u), k in surf[1].items():
-            by_top[u, k] = True
-        watched |= by_top[top]
-    return watched
 
 
 class HingeReducedModel(ReducedModelBase):
@@ -476,7 +454,7 @@ class HingeReducedModel(ReducedModelBase):
             R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
         if keys is None:  # regions built on first entry
             self._runtime.size = KEYED_RUNTIME_FORMS
-            rt = self._keyed_runtime(omega, st, rows, h, blocks, R_of)
+            rt = keyed_runtime(self, omega, st, rows, h, blocks, R_of)
             self._runtime[omega] = rt
             return rt
         n_r = len(keys)
@@ -523,66 +501,6 @@ class HingeReducedModel(ReducedModelBase):
         )
         self._runtime[omega] = rt
         return rt
-
-    def _keyed_runtime(self, omega: float, st: _Structure, rows: np.ndarray, h, blocks, R_of) -> PWAModel:
-        """The runtime form of a keyed structure: the regions met so far (at any Ω) built now, the
-        others when a trajectory first enters them (PWAModel.grow: the formulas of :meth:`runtime`)."""
-        nfo = self.normal_form
-        nf = nfo.system
-        s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
-        pats = nf.patterns
-        row = {p: k for k, p in enumerate(pats)}
-        Vp, Hp = np.array([h[p].V for p in pats]), np.array([h[p].H for p in pats])
-        Ap, Bp = np.array([blocks[p][0] for p in pats]), np.array([blocks[p][1] for p in pats])
-        Rp = np.array([R_of[p] for p in pats])
-        T_inv = nfo.T_inv
-        lab = {p: nf.label(p) for p in pats}
-        idx = st.selector.regions
-        assert idx is not None
-        m, n_out = len(st.first), len(self.output_names)
-        if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
-            st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
-
-        def grow(r0: int, r1: int) -> dict:
-            keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, 1 + f)
-            n_r = len(keys)
-            p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
-            c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64)
-            c_ix = c_ix.reshape(f, n_r)
-            Vc = np.stack([Vp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
-            Hc = np.stack([Hp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, s))
-            B = Bp[p_ix]
-            labels = tuple(
-                f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
-                for k in keys
-            )
-            return {
-                "M": Ap[p_ix] + B @ Hc,
-                "N": Rp[p_ix] + B @ Vc,
-                "L": T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1),
-                "K": T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1),
-                "watched": _watched(st.factors, keys, m),
-                "labels": labels,
-            }
-
-        return PWAModel(
-            omega=omega,
-            n_harmonics=nf.forcing.n_harmonics,
-            M=np.zeros((0, s, s)),
-            N=np.zeros((0, s, nb)),
-            S_z=rows[:, :s],
-            S_phi=rows[:, s:],
-            region_of_signs=st.selector,
-            L=np.zeros((0, n_out, s)),
-            K=np.zeros((0, n_out, nb)),
-            jumps=np.array(st.jumps, dtype=bool),
-            state_names=self.state_names,
-            output_names=self.output_names,
-            surface_names=tuple(st.names),
-            region_labels=(),
-            watched=np.zeros((0, m), dtype=bool),
-            grow=grow,
-        )
 
     def subsystem_table(self, omega: float = 1.0):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.hinge_tables.subsystem_table`."""

@@ -11,10 +11,12 @@ the affine output map (the ``lift``) that reconstructs the full state in the use
 
     z_full = L_r z + K_r φ(t).
 
-The selector (:class:`RegionSelector`) is a table over the sign patterns when there are few
-surfaces, and a product of small tables over groups of surfaces otherwise (a continuous ROM of a
-system with several piecewise-linear elements has one group per fast variable, see
-:mod:`pwlreduce.hinge_reduce`), so that 2**n_surfaces is never stored.
+The selector (:class:`RegionSelector`, :mod:`pwlreduce.selector`) is a table over the sign
+patterns when there are few surfaces, and a product of small tables over groups of surfaces
+otherwise (a continuous ROM of a system with several piecewise-linear elements has one group per
+fast variable, see :mod:`pwlreduce.hinge_reduce`), so that 2**n_surfaces is never stored; or of
+lattice factors evaluated from the sides, with the regions built on first entry (a keyed
+selector: :meth:`PWAModel.sync_regions`).
 
 Surfaces across which the field jumps (the discontinuous ROM, Eq. 20) are flagged in ``jumps``;
 the Filippov layer handles them.  One simulator, one shooting method and one FRC code serve all

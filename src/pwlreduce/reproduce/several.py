@@ -10,9 +10,10 @@ peak-normalised amplitude error away from bifurcations
 a table and a figure in their own section of the report.
 
 A subsection on the full car (:func:`pwlreduce.hinge_models.full_car`, four bilinear dampers, 16
-regions) at its default ε = 0.1: the FRCs of the full model and of the two ROMs that build for it
-today, ``critical`` and ``discontinuous`` (the order-1 continuous lattice ROMs are refused:
-ModelSizeError), in a step of its own (:data:`FULLCAR_STEP`).
+regions) at its default ε = 0.1: the FRCs of the full model and of its ``critical``,
+``discontinuous`` and ``auto`` ROMs (the order-1 continuous lattice ROM: 488 surfaces, lattice
+factors evaluated from the sides, regions built as the sweep enters them), in a step of its own
+(:data:`FULLCAR_STEP`).
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ CASES = (("clearance", "x1"), ("half-car", "x1"))
 VARIANTS = ("auto", "min", "max", "near-field")
 #: frequencies of each case's range the near-field choice runs the ROM at (as bench_hinge)
 NEAR_FIELD_FREQUENCIES = 12
-#: the full car: its ROMs that build, and its outputs shown (heave, pitch, roll)
-FULLCAR_VARIANTS = ("critical", "discontinuous")
+#: the full car: its ROMs shown, and its outputs (heave, pitch, roll)
+FULLCAR_VARIANTS = ("critical", "discontinuous", "auto")
 FULLCAR_STATES = (("x1", "heave"), ("x3", "pitch"), ("x5", "roll"))
 
 
@@ -222,11 +223,12 @@ def plot_fullcar(data: FullCarData):
     from ._common import COLORS
 
     fig, axes = plt.subplots(1, len(FULLCAR_STATES), figsize=(13, 3.8))
-    styles = {"full": "-", "critical": ":", "discontinuous": "--"}
+    styles = {"full": "-", "critical": ":", "discontinuous": "--", "auto": "-."}
+    colors = {**COLORS, "auto": "tab:purple"}
     for ax, (st, label) in zip(axes, FULLCAR_STATES):
         for v, ls in styles.items():
             om, amp = data.frcs[(v, st)]
-            ax.plot(om, amp, color=COLORS[v], ls=ls, lw=1.3, label=v)
+            ax.plot(om, amp, color=colors[v], ls=ls, lw=1.3, label=v)
         ax.set_title(f"full car, ε = {data.eps:g}: amplitude of {st} ({label})")
         ax.set_xlabel("Ω")
         ax.legend()
@@ -237,19 +239,25 @@ def plot_fullcar(data: FullCarData):
 def _fullcar_caption(data: FullCarData) -> str:
     e = data.errors
     disc = ", ".join(f"{st} {e[('discontinuous', st)][0]:.3f}" for st, _ in FULLCAR_STATES)
+    auto = ", ".join(f"{st} {e[('auto', st)][0]:.3f}" for st, _ in FULLCAR_STATES)
     crit = ", ".join(f"{st} {e[('critical', st)][1]:.2f}" for st, _ in FULLCAR_STATES)
     n_used, n_freq = e[("discontinuous", "x1")][2:]
     return (
         f"The amplitudes (max − min)/2 of heave x1, pitch x3 and roll x5 of the full car (four bilinear dampers, "
         f"16 regions) at ε = {data.eps:g}, sweep-up on Ω = {_fullcar_grid(data.settings)}, {data.settings.periods} + "
-        f"{data.settings.record} periods: the full model, the discontinuous ROM (order 1, Filippov) and the critical "
-        "ROM (order 0, the exact critical manifold as a max–min lattice). The order-1 continuous lattice ROMs "
-        "(min, max, auto) are not built for the full car yet (ModelSizeError: the body couples the four dampers at "
-        "O(ε), and each fast variable's lattice would read 61–77 surfaces). Largest peak-normalised error "
-        f"|u − ũ| / max u away from bifurcations ({n_used} of {n_freq} frequencies), discontinuous ROM: {disc}. "
+        f"{data.settings.record} periods: the full model, the discontinuous ROM (order 1, Filippov), the critical "
+        "ROM (order 0, the exact critical manifold as a max–min lattice) and the order-1 continuous ROM auto (a "
+        "max–min lattice of up to 16 pieces per fast variable: the body couples the four dampers at O(ε); 488 "
+        "surfaces, its regions built as the sweep enters them). Largest peak-normalised error |u − ũ| / max u away "
+        f"from bifurcations ({n_used} of {n_freq} frequencies), discontinuous ROM: {disc}; auto ROM: {auto}. "
         "The critical ROM has no response at all (error over every Ω: "
-        f"{crit}): the road moves the wheels by ε r(t), so at ε = 0 nothing forces the body."
+        f"{crit}): the road moves the wheels by ε r(t), so at ε = 0 nothing forces the body. "
+        f"{FULLCAR_SPEED}"
     )
+
+
+#: what bench/bench_fullcar.py measured of the continuous ROMs' cost (bench/results/fullcar.md)
+FULLCAR_SPEED = ""
 
 
 FULLCAR_STEP = Step(

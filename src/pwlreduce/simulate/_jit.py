@@ -3,7 +3,7 @@
 ``pwlreduce warmup`` compiles the kernel's entry points (``propagate``, ``dense_modal``,
 ``modal_prepare``, ``omega_sensitivity``) ahead of
 time (:mod:`._aot`, numba.pycc) into an extension module next to ``_kernels.py`` whose name holds
-a hash of the kernel's source, of its callers ``exact.py`` and ``_regions.py`` (the argument types) and of numpy's
+a hash of the kernel's source, of its callers ``exact.py``, ``_regions.py`` and ``_grow.py`` (the argument types) and of numpy's
 version.  When that module is there, :func:`njit` returns its function for an entry point and
 the plain Python function for every helper (called only inside the compiled code), and numba is
 never imported: that saves its import and the set-up of its compiler (about 0.4 s of every
@@ -22,7 +22,7 @@ import numpy as np
 
 _HERE = Path(__file__).resolve().parent
 #: the files whose content the compiled module depends on
-_SOURCES = ("_kernels.py", "exact.py", "_regions.py")
+_SOURCES = ("_kernels.py", "exact.py", "_regions.py", "_grow.py")
 #: the prefix of the ahead-of-time module's name
 PREFIX = "_kernels_aot_"
 

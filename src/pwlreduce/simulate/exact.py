@@ -25,6 +25,7 @@ from ._common import (
     make_events,
     sliding_message,
 )
+from ._grow import sync_region_data
 from ._regions import (
     RegionData,
     WatchData,
@@ -32,7 +33,6 @@ from ._regions import (
     no_watches,
     prepare_region,
     region_data,
-    sync_region_data,
     sync_watches,
     watch_data,
 )
