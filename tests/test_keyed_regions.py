@@ -145,3 +145,42 @@ def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch)
     assert rt.n_regions == n and len(a.events) < len(b.events)
     np.testing.assert_allclose(b.z, c.z, rtol=0, atol=1e-13 * np.max(np.abs(c.z)))
     np.testing.assert_allclose(b.z[-1], pm.z_end, rtol=0, atol=1e-12 * np.max(np.abs(c.z)))
+
+
+def test_check_of_a_keyed_model_measures_continuity_and_skips_the_lmi(monkeypatch):
+    from pwlreduce.checks import check_model
+
+    _, rt = _both(monkeypatch, half_car(0.01), "auto", 1.0)
+
+    class _Model:  # (check_model takes a model with runtime(Ω))
+        def runtime(self, omega):
+            return rt
+
+    out = check_model(_Model(), omega=1.0, n_samples=8)
+    assert out["continuous"] and out["max_field_jump"] <= 1e-12
+    assert out["convergence"]["status"] == "not checked" and out["convergent"]["margin"] is None
+    assert out["n_regions"] == rt.n_regions > 1
+
+
+@pytest.mark.slow
+def test_full_car_continuous_rom_is_within_its_measured_error_of_the_full_model():
+    """A coarse sweep-up at ε = 0.1: the auto ROM's peak-normalised amplitude errors of heave,
+    pitch and roll away from bifurcations within the largest bench_fullcar measures on its
+    271-frequency sweep (0.045, 0.044, 0.059, near the heave resonance), and the mean offset of the
+    heave, which the discontinuous ROM misses by 6.4 % of the peak, within 1.5 % (the bench: 1.0 %)."""
+    from pwlreduce.frc import SweepOptions, sweep
+    from pwlreduce.frc_io import result_column
+    from pwlreduce.hinge_study import amplitude, peak_errors
+    from pwlreduce.reduce import build_model
+
+    eps = 0.1
+    car = full_car(eps)
+    opts = SweepOptions(periods=60, record=4, direction="up")
+    res = {v: sweep(build_model(car, v), "0.3:3.0:0.15", opts, progress=False) for v in ("full", "auto")}
+    for st in ("x1", "x3", "x5"):
+        E, ok = peak_errors(
+            amplitude(res["full"], st), [amplitude(res["auto"], st)], res["full"].period, [res["auto"].period]
+        )
+        assert ok.sum() >= 8 and np.max(E[0][ok]) < 0.06
+    mean = {v: 0.5 * (result_column(r, "x1_max") + result_column(r, "x1_min")) for v, r in res.items()}
+    assert np.max(np.abs(mean["auto"] - mean["full"])) < 0.015 * np.max(amplitude(res["full"], "x1"))

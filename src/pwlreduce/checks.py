@@ -145,6 +145,8 @@ def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, *
         (False for a discontinuous model).
     """
     rt = model.runtime(omega)
+    if rt.selector.keyed:
+        return _check_keyed(rt, n_samples, seed)
     jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
     continuous = jumps["max_field_jump"] <= JUMP_RTOL
     from .convergence import check_convergence  # scipy and cvxpy: only when checking
@@ -160,6 +162,36 @@ def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, *
         "convergent": res.summary(),
         "cqlf_implies_convergence": bool(continuous),
         "convergence": res.to_dict(),
+    }
+
+
+#: points in all (over its surfaces) at which the continuity of a keyed model is measured
+KEYED_CHECK_POINTS = 2048
+
+
+def _check_keyed(rt, n_samples: int, seed: int) -> dict[str, Any]:
+    """:func:`check_model` of a runtime form whose regions are built on first entry (a keyed
+    selector): continuity at ``KEYED_CHECK_POINTS`` points over its surfaces (at most ``n_samples``
+    a surface); no convergence LMI (its linear parts are those of the regions met so far)."""
+    per = max(1, min(n_samples, KEYED_CHECK_POINTS // max(1, rt.n_surfaces)))
+    jumps = field_jumps(rt, n_samples=per, seed=seed)
+    continuous = jumps["max_field_jump"] <= JUMP_RTOL
+    why = (
+        f"not checked: the regions are built as trajectories enter them ({rt.n_surfaces} surfaces; continuity "
+        f"measured at {per} points a surface)"
+    )
+    conv = {"feasible": False, "margin": None, "status": "not checked", "solver": None, "message": why,
+            "n_regions": int(rt.n_regions)}  # fmt: skip
+    return {
+        "continuous": bool(continuous),
+        "declared_continuous": bool(rt.continuous),
+        "max_field_jump": float(jumps["max_field_jump"]),
+        "max_lift_jump": float(jumps["max_lift_jump"]),
+        "surfaces": jumps["surfaces"],
+        "n_regions": int(rt.n_regions),
+        "convergent": {"feasible": False, "margin": None},
+        "cqlf_implies_convergence": False,
+        "convergence": conv,
     }
 
 
@@ -412,6 +444,11 @@ def format_report(report: dict[str, Any]) -> str:
         if "error" in c:
             return f"{name:<18} error: {c['error']}"
         conv = c["convergence"]
+        if conv["status"] == "not checked":  # (a model whose regions are built on first entry)
+            return (
+                f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} {c['n_regions']:>7} "
+                f"{'—':>5} {'—':>16}  {conv['message']}"
+            )
         status = conv["status"] + ("" if c["cqlf_implies_convergence"] else " (jumps: no convergence claim)")
         return (
             f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} {c['n_regions']:>7} "
