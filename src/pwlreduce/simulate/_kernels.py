@@ -1307,8 +1307,9 @@ def propagate(
         ra = region_of(ros, sigma)
         if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
             ctr[3] = ra
-            ctr[4] = j
-            ctr[5] = r
+            if ctr.shape[0] > 5:  # (a caller without these entries runs again from its start)
+                ctr[4] = j
+                ctr[5] = r
             return STATUS_REGION, n_ev, n_seg, t, H
         db = 0.0
         da = 0.0
