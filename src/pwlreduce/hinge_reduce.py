@@ -25,7 +25,10 @@ each fast variable i therefore has the affine *pieces* h_σ,i.  The models:
 
 In the runtime form the surfaces are the pairwise differences of the pieces of each fast
 variable and the elements' switching values on each piece (shared surfaces appear once); the
-region selector is a product of one table per fast variable (:class:`~pwlreduce.runtime.RegionSelector`).
+region selector is a product of one table per fast variable (:class:`~pwlreduce.runtime.RegionSelector`),
+or, for a continuous ROM whose tables would be too large (the full car at order 1), of one
+:class:`~pwlreduce.selector.LatticeFactor` per fast variable with its regions built as
+trajectories enter them (a keyed selector, :class:`~pwlreduce.selector.RegionIndex`).
 """
 
 from __future__ import annotations
@@ -38,16 +41,21 @@ import numpy as np
 
 from .errors import ModelSizeError, ParameterError
 from .hinge import HingeNormalForm, HingeSystem
+from .hinge_keyed import keyed_runtime, watched_surfaces
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RegionSelector, RuntimeCache, check_omega
+from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector
 
 __all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
 
 #: at most this many surfaces read by one fast variable's table
 MAX_FACTOR_BITS = 20
-#: at most this many regions in a reduced model's runtime form
+#: at most this many regions in a reduced model's runtime form (regions built up front)
 MAX_REGIONS = 4096
+#: runtime forms a model with regions built on first entry keeps (each holds the engine data of the
+#: regions met at its Ω, about 60 kB a region for the full car's 488 surfaces)
+KEYED_RUNTIME_FORMS = 8
 
 
 def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
@@ -135,10 +143,14 @@ class _Structure:
         The defining term of each surface.
     names, jumps : list
     selector : RegionSelector
-    keys : ndarray of int, shape (n_regions, 1 + f)
-        Per region: its element pattern and the region whose piece each fast variable takes.
+    keys : ndarray of int, shape (n_regions, 1 + f), or None
+        Per region: its element pattern and the region whose piece each fast variable takes
+        (None for a keyed selector: its RegionIndex holds them, as the regions are met).
     watched : ndarray of bool, shape (n_regions, n_surfaces), or None
-        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them.
+        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them (or a
+        keyed selector's, computed per region from ``factors``).
+    factors : list
+        Per factor: (surfaces read, table, radix, decoding, surfaces of its terms), see hinge_keyed.watched_surfaces.
     """
 
     merged: list
@@ -147,8 +159,9 @@ class _Structure:
     names: list
     jumps: list
     selector: RegionSelector
-    keys: np.ndarray
+    keys: np.ndarray | None
     watched: np.ndarray | None
+    factors: list
 
     def holds(self, sel, nf, scales, e0) -> bool:
         """Whether the merged pieces and surfaces are still merged at these pieces."""
@@ -219,7 +232,8 @@ def _build_structure(model, sel) -> _Structure:
         jumps.append(is_jump)
         return len(units) - 1, 1
 
-    factors: list = []  # per factor: (surfaces read, table, radix, decoding)
+    factors: list = []  # per factor: (surfaces read, table, radix, decoding, surfaces of the terms)
+    lattices: list = []  # per fast variable: its LatticeFactor (a keyed selector)
     for i in range(f):
         reps, index = _unique_pieces(pats, sel, i)
         merged.extend((i, p, reps[index[p]]) for p in pats if reps[index[p]] != p)
@@ -234,28 +248,94 @@ def _build_structure(model, sel) -> _Structure:
             return bits.index(k), sg
 
         fn = nf.fast_names[i]
-        pair_bit = {
-            (a, b): read(
-                add(("pair", i, reps[a], reps[b]), f"{tag}_{fn}[{nf.label(reps[a])}] - {tag}_{fn}[{nf.label(reps[b])}]")
+        pair_ks = {
+            (a, b): add(
+                ("pair", i, reps[a], reps[b]), f"{tag}_{fn}[{nf.label(reps[a])}] - {tag}_{fn}[{nf.label(reps[b])}]"
             )
             for a, b in itertools.combinations(live, 2)
         }
+        pair_bit = {key: read(ks) for key, ks in pair_ks.items()}
         mine = [j for j in range(m) if nfo.pivots[j] == i]
-        elem_bit = {
-            (j, u): read(
-                add(("elem", i, j, reps[u]), f"{nf.elements[j].name} on {tag}_{fn}[{nf.label(reps[u])}]", jump)
-            )
+        elem_ks = {
+            (j, u): add(("elem", i, j, reps[u]), f"{nf.elements[j].name} on {tag}_{fn}[{nf.label(reps[u])}]", jump)
             for j in mine
             for u in live
         }
-        if len(bits) > MAX_FACTOR_BITS:
-            raise ModelSizeError(
-                f"the composition of fast variable {fn} reads {len(bits)} surfaces ({len(live)} distinct pieces); "
-                f"at most {MAX_FACTOR_BITS} are supported. The elements are coupled at O(ε) through the slow dynamics "
-                "(docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, Filippov), "
-                "variant='critical' (the exact critical manifold, order 0; it has no forcing where the forcing "
-                "enters the fast rows only at O(ε), as the vehicles' road input does), or this variant with order=0"
+        elem_bit = {key: read(ks) for key, ks in elem_ks.items()}
+        n_u = len(reps)
+        pair = np.full((n_u, n_u), -1, dtype=np.int64)
+        elem = np.full((len(mine), n_u), -1, dtype=np.int64)
+        for (a, b), (k, sg) in pair_ks.items():
+            pair[a, b] = 2 * k + int(sg > 0)
+        for (j, u), (k, sg) in elem_ks.items():
+            elem[mine.index(j), u] = 2 * k + int(sg > 0)
+        lattices.append(LatticeFactor(n_u, tuple(tuple(g) for g in groups), pair, elem))
+        surf = ({key: k for key, (k, _) in pair_ks.items()}, {key: k for key, (k, _) in elem_ks.items()})
+        factors.append((bits, None, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit), surf))
+    slow_el = [j for j in range(m) if nfo.pivots[j] is None]
+    if slow_el:
+        read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
+        table = np.zeros(1 << len(slow_el), dtype=np.int64)
+        for sub in range(1 << len(slow_el)):
+            table[sub] = sum(
+                (((sub >> q) & 1) if sg > 0 else 1 - ((sub >> q) & 1)) << q for q, (_, sg) in enumerate(read_s)
             )
+        factors.append(([k for k, _ in read_s], table, 1 << len(slow_el), ("slow", slow_el), None))
+
+    radix = [fac[2] for fac in factors]
+    n_combos = int(np.prod(radix)) if radix else 1
+    wide = [(nf.fast_names[fac[3][1]], len(fac[0]), fac[3]) for fac in factors[:f] if len(fac[0]) > MAX_FACTOR_BITS]
+    # a continuous ROM whose tables or regions would be too large: lattice factors, regions built on first entry
+    keyed = model.kind == "matched" and (bool(wide) or n_combos > MAX_REGIONS * 16 or len(units) > MAX_SURFACES)
+    if wide and not keyed:
+        fn, n_bits, dec = wide[0]
+        raise ModelSizeError(
+            f"the composition of fast variable {fn} reads {n_bits} surfaces ({len(dec[2])} distinct pieces); "
+            f"at most {MAX_FACTOR_BITS} are supported for the {model.kind} ROM. The elements are coupled at O(ε) "
+            "through the slow dynamics (docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, "
+            "Filippov), variant='critical' (the exact critical manifold, order 0; it has no forcing where the "
+            "forcing enters the fast rows only at O(ε), as the vehicles' road input does), or a continuous "
+            "variant ('auto', 'min', 'max': regions built on first entry)"
+        )
+    nearest = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)
+
+    def decode(flat: np.ndarray) -> np.ndarray:
+        """Per combination of the factors' values (the first factor varies fastest): its element
+        pattern and the region whose piece each fast variable takes, shape (k, 1 + f)."""
+        pat = np.zeros(len(flat), dtype=np.int64)
+        chosen = np.zeros((len(flat), f), dtype=np.int64)
+        mul = 1
+        for _, _, r, dec, _ in factors:
+            v = (flat // mul) % r
+            mul *= r
+            if dec[0] == "fast":
+                _, i, reps, mine = dec[:4]
+                chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
+                eb = v // len(reps)
+                for q, j in enumerate(mine):
+                    pat |= ((eb >> q) & 1) << j
+            else:
+                for q, j in enumerate(dec[1]):
+                    pat |= ((v >> q) & 1) << j
+        pat = nearest[pat]
+        if model.kind == "discontinuous":
+            chosen[:] = pat[:, None]
+        return np.column_stack([pat, chosen])
+
+    if keyed:
+        n_slow = len(factors) - f
+        selector = RegionSelector(
+            tuple(lf.surfaces for lf in lattices) + tuple(np.array(fac[0], dtype=np.int64) for fac in factors[f:]),
+            tuple(np.zeros(0, np.int64) for _ in range(f)) + tuple(fac[1] for fac in factors[f:]),
+            tuple(radix),
+            np.zeros(0, np.int64),
+            tuple(lattices) + (None,) * n_slow,
+            RegionIndex(lambda flat: [tuple(row) for row in decode(flat).tolist()]),
+        )
+        return _Structure(merged, terms, first, names, jumps, selector, None, None, factors)
+    for bits, _, _, dec, _ in factors[:f]:
+        _, i, reps, mine, pair_bit, elem_bit = dec
+        groups = [list(g) for g in lattices[i].groups]
         n_u = len(reps)
         table = np.zeros(1 << len(bits), dtype=np.int64)
         for sub in range(1 << len(bits)):
@@ -276,81 +356,26 @@ def _build_structure(model, sel) -> _Structure:
             for q, j in enumerate(mine):
                 ebits |= bit(elem_bit[(j, top)]) << q
             table[sub] = top + n_u * ebits
-        factors.append((bits, table, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit)))
-    slow_el = [j for j in range(m) if nfo.pivots[j] is None]
-    if slow_el:
-        read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
-        table = np.zeros(1 << len(slow_el), dtype=np.int64)
-        for sub in range(1 << len(slow_el)):
-            table[sub] = sum(
-                (((sub >> q) & 1) if sg > 0 else 1 - ((sub >> q) & 1)) << q for q, (_, sg) in enumerate(read_s)
-            )
-        factors.append(([k for k, _ in read_s], table, 1 << len(slow_el), ("slow", slow_el)))
-
-    radix = [fac[2] for fac in factors]
-    n_combos = int(np.prod(radix)) if radix else 1
+        factors[i] = (bits, table) + factors[i][2:]
     if n_combos > MAX_REGIONS * 16:
         raise ModelSizeError(
             f"the reduced model of {model.system.name} would have {n_combos} region combinations (limit "
             f"{MAX_REGIONS * 16}); use order=0 (variant='critical') or fewer elements"
         )
-    # every combination of the factors' values (the first factor varies fastest)
-    flat = np.arange(n_combos, dtype=np.int64)
-    pat = np.zeros(n_combos, dtype=np.int64)
-    chosen = np.zeros((n_combos, f), dtype=np.int64)  # the region whose piece each fast variable takes
-    mul = 1
-    for _, _, r, dec in factors:
-        v = (flat // mul) % r
-        mul *= r
-        if dec[0] == "fast":
-            _, i, reps, mine = dec[:4]
-            chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
-            eb = v // len(reps)
-            for q, j in enumerate(mine):
-                pat |= ((eb >> q) & 1) << j
-        else:
-            for q, j in enumerate(dec[1]):
-                pat |= ((v >> q) & 1) << j
-    pat = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)[pat]
-    if model.kind == "discontinuous":
-        chosen[:] = pat[:, None]
-    keys, index = np.unique(np.column_stack([pat, chosen]), axis=0, return_inverse=True)
+    keys, index = np.unique(decode(np.arange(n_combos, dtype=np.int64)), axis=0, return_inverse=True)
     if len(keys) > MAX_REGIONS:
         raise ModelSizeError(
             f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
             "order=0 (variant='critical') or fewer elements"
         )
-    watched = None if model.kind == "discontinuous" else _watched(factors, keys, len(units))
+    watched = None if model.kind == "discontinuous" else watched_surfaces(factors, keys, len(units))
     selector = RegionSelector(
         tuple(np.array(fac[0], dtype=np.int64) for fac in factors),
         tuple(fac[1] for fac in factors),
         tuple(radix),
         index.reshape(-1),
     )
-    return _Structure(merged, terms, first, names, jumps, selector, keys, watched)
-
-
-def _watched(factors, keys: np.ndarray, m: int) -> np.ndarray:
-    """The surfaces each region of a lattice ROM must watch, shape (n_regions, m).
-
-    Fast variable i is in the region where its piece t is the lattice's value ĥ_i = max_g min_{G_g}:
-    t is the least of its group and every other group has a piece ≤ t.  Both statements hold as long
-    as t keeps its order with every other piece, so the region is left only across a surface
-    h_t − h_q (or an element's surface on h_t); differences of two other pieces cannot change it.
-    """
-    watched = np.zeros((len(keys), m), dtype=bool)
-    for bits, _, _, dec in factors:
-        if dec[0] != "fast":  # elements of the slow variables: always watched
-            watched[:, bits] = True
-            continue
-        _, i, reps, _, pair_bit, elem_bit = dec
-        position = {rep: u for u, rep in enumerate(reps)}
-        top = np.array([position[c] for c in keys[:, 1 + i].tolist()], dtype=np.int64)
-        for (a, b), (pos, _) in pair_bit.items():
-            watched[(top == a) | (top == b), bits[pos]] = True
-        for (_, u), (pos, _) in elem_bit.items():
-            watched[top == u, bits[pos]] = True
-    return watched
+    return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
 
 
 class HingeReducedModel(ReducedModelBase):
@@ -427,6 +452,11 @@ class HingeReducedModel(ReducedModelBase):
                 Kr = nf.region_K(p)(eps_f)
                 blocks[p] = (Kr[:s, :s], Kr[:s, s:])
             R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
+        if keys is None:  # regions built on first entry
+            self._runtime.size = KEYED_RUNTIME_FORMS
+            rt = keyed_runtime(self, omega, st, rows, h, blocks, R_of)
+            self._runtime[omega] = rt
+            return rt
         n_r = len(keys)
         T_inv = nfo.T_inv
         # per region, the pattern's row and each fast variable's piece (rows of the per-pattern stacks)

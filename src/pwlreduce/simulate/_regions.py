@@ -139,6 +139,8 @@ class RegionData:
     options: tuple  # (cond_max, sep_min, fallback)
     #: the _Family whose arrays the data shares (every region modal), else None
     family: _Family | None = None
+    #: a keyed model's data: [regions filled, version of the keys in ``ros``] (see sync_region_data)
+    grown: list | None = None
 
     @property
     def lazy(self) -> bool:
@@ -226,7 +228,10 @@ class _Family:
 
 
 def _family(rt: PWAModel) -> _Family:
-    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family)."""
+    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family; a runtime form
+    whose regions grow, a keyed selector's, is a family of its own, kept with it)."""
+    if rt.selector.keyed:
+        return compiled(rt, ("family",), lambda: _new_family(rt, True))
     src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
     key = id(rt.M)
     got = _FAMILY.get(key)
@@ -237,9 +242,18 @@ def _family(rt: PWAModel) -> _Family:
         else:
             _FAMILY.move_to_end(key)
             return got
+    got = _new_family(rt, False)
+    _FAMILY[key] = got
+    if len(_FAMILY) > MAX_FAMILIES:
+        _FAMILY.popitem(last=False)
+    return got
+
+
+def _new_family(rt: PWAModel, keyed: bool) -> _Family:
+    src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
     R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
     na = n + nb
-    lam, V, cond, Vinv = _eig_stack(rt.M)
+    lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M)) if keyed else _eig_stack(rt.M)
     S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
     modal = dict(
         lam=np.array(lam),  # writable copies (propagate's argument types)
@@ -272,9 +286,6 @@ def _family(rt: PWAModel) -> _Family:
         modal=modal,
         fields={k: v for k, v in modal.items() if k != "shapes"},
     )
-    _FAMILY[key] = got
-    if len(_FAMILY) > MAX_FAMILIES:
-        _FAMILY.popitem(last=False)
     return got
 
 
@@ -379,7 +390,10 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     omega = float(rt.omega)
     opts = (cond_max, sep_min, fallback)
     fam = _family(rt)
-    lazy = R > LAZY_REGIONS
+    keyed = rt.selector.keyed
+    if keyed:  # the regions of the family (sync_region_data adds those built since)
+        R = fam.modal["shapes"][0]
+    lazy = R > LAZY_REGIONS or keyed
     if not lazy and fallback != "always" and fam.cond_worst <= cond_max:
         got = _modal_region_data(rt, fam, opts)
         if got is not None:
@@ -431,6 +445,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         cond=conds,
         sep=seps,
         options=opts,
+        grown=[R, -1] if keyed else None,  # (the keys of the program: taken again on the first run)
     )
     for r in np.flatnonzero(mode == K.MODE_LADDER).tolist():
         _make_ladder(data, rt, r)
@@ -504,9 +519,10 @@ class WatchData:
         return (self.WC, self.WG, self.OC, self.OG, self.Wzn, self.Wphin, self.WSGp, self.WSGn, self.Wstn, self.OP)
 
 
-def no_watches(rt: PWAModel) -> WatchData:
-    """Empty watch arrays (q = 0): the kernel then tracks no extrema."""
-    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+def no_watches(rt: PWAModel, rows: int | None = None) -> WatchData:
+    """Empty watch arrays (q = 0): the kernel then tracks no extrema (``rows``: as many regions as
+    the region data has, for a keyed model's)."""
+    R, n, nb = rt.n_regions if rows is None else rows, rt.n_states, rt.n_basis
 
     def build():
         z = np.zeros
@@ -524,6 +540,8 @@ def no_watches(rt: PWAModel) -> WatchData:
             np.ones(R, bool),
         )
 
+    if rt.selector.keyed:  # (grown with the region data they go with: one set per data)
+        return build()
     fam = _family(rt)  # the same empty arrays for every Ω of a family
     if fam.no_watch is None:
         fam.no_watch = build()
@@ -537,7 +555,7 @@ def watch_data(rt: PWAModel, data: RegionData) -> WatchData:
 
 
 def _watch_data(rt: PWAModel, data: RegionData) -> WatchData:
-    R, n, nb = rt.n_regions, rt.n_states, rt.n_basis
+    R, n, nb = data.mode.shape[0], rt.n_states, rt.n_basis  # (a keyed model's data: its own rows)
     q, na = len(rt.output_names), n + nb
     if q and data.family is not None:  # every region modal, the family's data shared
         return _modal_watches(rt, data, data.family)

@@ -25,6 +25,7 @@ from ._common import (
     make_events,
     sliding_message,
 )
+from ._grow import sync_region_data
 from ._regions import (
     RegionData,
     WatchData,
@@ -247,7 +248,7 @@ class Propagation:
         self.maxima = np.full(q, -np.inf)
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
-        self.ctr = np.array([0, first, 0, -1], np.int64)
+        self.ctr = np.array([0, first, 0, -1, -1, -1], np.int64)
         self.extrema_from = float(extrema_from)
         self.log_from = float(log_from)
         self.max_events = int(max_events)
@@ -260,6 +261,8 @@ class Propagation:
         and the recorded segments (empty arrays without ``record``).
         """
         d, w, st = self.data, self.watch, self.strategy
+        if d.grown is not None and sync_region_data(self.rt, d, w):  # regions met elsewhere since
+            self._kernel[2] = _kernel_args(d, w)
         if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
         n = self.z.shape[0]
@@ -297,9 +300,14 @@ class Propagation:
                 continue
             if status == K.STATUS_REGION:
                 # entering a region of a lazily prepared model for the first time
-                prepare_region(self.rt, d, int(self.ctr[3]))
+                r = int(self.ctr[3])
+                repack = False
+                if r <= -2:  # a keyed selector's combination not met yet: its region built now
+                    r = self.rt.region_of_key(-2 - r)
+                    repack = sync_region_data(self.rt, d, w)
+                prepare_region(self.rt, d, r)
                 sync_watches(self.rt, d, w)
-                if self._kernel[2][8] is not d.LAD:  # the first ladder region enlarged the ladder array
+                if repack or self._kernel[2][8] is not d.LAD:  # new rows, or the first ladder region
                     self._kernel[2] = _kernel_args(d, w)
                 continue
             break
@@ -337,7 +345,7 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
             w = watch_data(rt, d)
         else:  # (the family's empty watches, without looking the family up again)
             nw = None if d.family is None else d.family.no_watch
-            w = nw if nw is not None else no_watches(rt)
+            w = nw if nw is not None else no_watches(rt, d.mode.shape[0])
         return [d, w, _kernel_args(d, w)]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)

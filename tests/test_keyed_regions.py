@@ -1,0 +1,186 @@
+"""Regions built on first entry (issue 13, the full car's continuous ROM): lattice factors of the
+region selector, keyed selectors whose regions grow, and models with more than 62 surfaces."""
+
+import numpy as np
+import pytest
+
+from pwlreduce import hinge_reduce
+from pwlreduce.checks import field_jumps
+from pwlreduce.hinge_models import clearance, full_car, half_car
+from pwlreduce.models import chain
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduce import reduce
+from pwlreduce.simulate import Scipy, simulate
+from pwlreduce.simulate._kernels import region_of
+
+TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
+
+
+def _both(monkeypatch, system, variant, omega):
+    """The runtime form of a ROM with its factor tables, and the same ROM with lattice factors
+    and regions built on first entry (forced by a factor limit of 0 surfaces)."""
+    table = reduce(system, variant).runtime(omega)
+    with monkeypatch.context() as mp:
+        mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+        keyed = reduce(system, variant).runtime(omega)
+    assert keyed.selector.keyed and not table.selector.keyed
+    return table, keyed
+
+
+@pytest.mark.parametrize(
+    "make, variant",
+    [
+        (half_car, "auto"),
+        (half_car, "min"),
+        (half_car, "max"),
+        (clearance, "auto"),
+        (lambda e: chain(e, n_elements=2), "auto"),
+    ],
+    ids=["half-car-auto", "half-car-min", "half-car-max", "clearance-auto", "chain2-auto"],
+)
+def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, variant):
+    table, keyed = _both(monkeypatch, make(0.01), variant, 0.9)
+    np.testing.assert_array_equal(keyed.S_z, table.S_z)
+    np.testing.assert_array_equal(keyed.S_phi, table.S_phi)
+    assert keyed.surface_names == table.surface_names
+    m = table.n_surfaces
+    rng = np.random.default_rng(3)
+    sides = rng.random((3000, m)) < 0.5
+    want_v = table.selector.factor_values(sides)
+    np.testing.assert_array_equal(keyed.selector.factor_values(sides), want_v)
+    one_by_one = np.array([keyed.selector.factor_values(row[None])[0] for row in sides[:300]])  # (the scalar path)
+    np.testing.assert_array_equal(one_by_one, want_v[:300])
+    # the regions: the same element pattern and pieces (labels), however numbered
+    pats = sides.astype(np.int64) @ (1 << np.arange(m))
+    want = [table.region_labels[r] for r in table.region_of_pattern(pats)]
+    got = keyed.region_of_sides(sides)
+    assert [keyed.region_labels[r] for r in got] == want
+    # the kernel reads the same program: every combination met gives its region, others their key
+    prog = keyed.selector.program()
+    for row, r in zip(sides[:400], got[:400]):
+        assert region_of(prog, np.where(row, 1, -1).astype(np.int64)) == r
+    fresh = reduce(make(0.01), variant)
+    with monkeypatch.context() as mp:
+        mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+        sel = fresh.runtime(0.9).selector
+    prog = sel.program()
+    for row in sides[:200]:
+        r = region_of(prog, np.where(row, 1, -1).astype(np.int64))
+        key = int(sel.keys(row[None])[0])
+        assert r == -2 - key or r == int(sel.regions.find([key])[0])
+
+
+def test_regions_built_on_first_entry_give_the_run_of_regions_built_up_front(monkeypatch):
+    omega = 1.1
+    table, keyed = _both(monkeypatch, half_car(0.01), "auto", omega)
+    n0 = keyed.n_regions
+    T = 2 * np.pi / omega
+    runs = [simulate(rt, (0.0, 6 * T), np.zeros(rt.n_states), n_samples=200) for rt in (keyed, keyed, table)]
+    assert keyed.n_regions > n0  # the first run built the regions it entered
+    first, again, ref = runs
+    # the second run finds every region built: the same run, to the bit
+    np.testing.assert_array_equal([e.t for e in first.events], [e.t for e in again.events])
+    np.testing.assert_array_equal(first.z, again.z)
+    # and the regions built up front: the same events in the same regions (by label), to round-off
+    assert len(first.events) == len(ref.events) > 20
+    assert [e.surface for e in first.events] == [e.surface for e in ref.events]
+    assert [keyed.region_labels[e.region_after] for e in first.events] == [
+        table.region_labels[e.region_after] for e in ref.events
+    ]
+    np.testing.assert_allclose([e.t for e in first.events], [e.t for e in ref.events], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(first.z, ref.z, rtol=0, atol=1e-13 * np.max(np.abs(ref.z)))
+    # a later frequency builds the regions met so far up front
+    assert reduce is not None and keyed.selector.regions.n_regions == keyed.n_regions
+
+
+@pytest.fixture(scope="module")
+def car_auto():
+    return reduce(full_car(), "auto")
+
+
+def test_full_car_continuous_rom_builds_with_regions_on_first_entry(car_auto):
+    rt = car_auto.runtime(0.9)
+    assert rt.selector.keyed and rt.n_surfaces > 62 and not rt.jumps.any()
+    assert rt.n_regions >= 1 and rt.region_of_sides(np.ones(rt.n_surfaces, bool)) >= 0
+    n = rt.n_regions
+    pr = PeriodMap(rt).run(np.zeros(rt.n_states), 4, record=4)
+    assert rt.n_regions > n and np.all(np.isfinite(pr.maxima))
+    # every region's rows: as many as regions, watched rows included
+    assert rt.M.shape[0] == rt.N.shape[0] == rt.L.shape[0] == rt.watched.shape[0] == len(rt.region_labels)
+    # a new frequency has the regions met so far from the start
+    assert car_auto.runtime(0.95).n_regions == rt.n_regions
+
+
+def test_full_car_continuous_rom_is_continuous_across_its_surfaces(car_auto):
+    rt = car_auto.runtime(1.1)
+    res = field_jumps(rt, n_samples=4, seed=5, scale=0.05)
+    assert len(res["surfaces"]) == rt.n_surfaces
+    assert res["max_field_jump"] <= 1e-12
+    assert res["max_lift_jump"] <= 1e-12
+
+
+def test_full_car_rom_with_more_than_62_surfaces_matches_the_scipy_reference(car_auto):
+    rt = car_auto.runtime(0.9)
+    T = rt.period
+    ex = simulate(rt, (0.0, T), np.zeros(rt.n_states), n_samples=20)
+    ref = simulate(rt, (0.0, T), np.zeros(rt.n_states), n_samples=20, method=TIGHT)
+    assert len(ex.events) == len(ref.events) > 50
+    assert [e.surface for e in ex.events] == [e.surface for e in ref.events]
+    np.testing.assert_allclose([e.t for e in ex.events], [e.t for e in ref.events], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ex.z, ref.z, rtol=0, atol=1e-10 * np.max(np.abs(ex.z)))
+
+
+def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch):
+    """Region data made before regions were added (another strategy, watches or none) catch up with
+    them: every run on the same model gives the same result."""
+    from pwlreduce.simulate import Exact
+
+    _, rt = _both(monkeypatch, half_car(0.01), "auto", 0.8)
+    z0 = np.zeros(rt.n_states)
+    a = simulate(rt, (0.0, 0.5), z0, n_samples=5, method=Exact(cond_max=1e6))  # data made with few regions
+    pm = PeriodMap(rt).run(z0, 8, record=4)  # watches; builds regions
+    n = rt.n_regions
+    b = simulate(rt, (0.0, 8 * rt.period), z0, n_samples=50, method=Exact(cond_max=1e6))  # the old data, grown
+    c = simulate(rt, (0.0, 8 * rt.period), z0, n_samples=50)
+    assert rt.n_regions == n and len(a.events) < len(b.events)
+    np.testing.assert_allclose(b.z, c.z, rtol=0, atol=1e-13 * np.max(np.abs(c.z)))
+    np.testing.assert_allclose(b.z[-1], pm.z_end, rtol=0, atol=1e-12 * np.max(np.abs(c.z)))
+
+
+def test_check_of_a_keyed_model_measures_continuity_and_skips_the_lmi(monkeypatch):
+    from pwlreduce.checks import check_model
+
+    _, rt = _both(monkeypatch, half_car(0.01), "auto", 1.0)
+
+    class _Model:  # (check_model takes a model with runtime(Ω))
+        def runtime(self, omega):
+            return rt
+
+    out = check_model(_Model(), omega=1.0, n_samples=8)
+    assert out["continuous"] and out["max_field_jump"] <= 1e-12
+    assert out["convergence"]["status"] == "not checked" and out["convergent"]["margin"] is None
+    assert out["n_regions"] == rt.n_regions > 1
+
+
+@pytest.mark.slow
+def test_full_car_continuous_rom_is_within_its_measured_error_of_the_full_model():
+    """A coarse sweep-up at ε = 0.1: the auto ROM's peak-normalised amplitude errors of heave,
+    pitch and roll away from bifurcations within the largest bench_fullcar measures on its
+    271-frequency sweep (0.045, 0.044, 0.059, near the heave resonance), and the mean offset of the
+    heave, which the discontinuous ROM misses by 6.4 % of the peak, within 1.5 % (the bench: 1.0 %)."""
+    from pwlreduce.frc import SweepOptions, sweep
+    from pwlreduce.frc_io import result_column
+    from pwlreduce.hinge_study import amplitude, peak_errors
+    from pwlreduce.reduce import build_model
+
+    eps = 0.1
+    car = full_car(eps)
+    opts = SweepOptions(periods=60, record=4, direction="up")
+    res = {v: sweep(build_model(car, v), "0.3:3.0:0.15", opts, progress=False) for v in ("full", "auto")}
+    for st in ("x1", "x3", "x5"):
+        E, ok = peak_errors(
+            amplitude(res["full"], st), [amplitude(res["auto"], st)], res["full"].period, [res["auto"].period]
+        )
+        assert ok.sum() >= 8 and np.max(E[0][ok]) < 0.06
+    mean = {v: 0.5 * (result_column(r, "x1_max") + result_column(r, "x1_min")) for v, r in res.items()}
+    assert np.max(np.abs(mean["auto"] - mean["full"])) < 0.015 * np.max(amplitude(res["full"], "x1"))
