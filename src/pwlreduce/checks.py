@@ -152,16 +152,21 @@ def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, *
     from .convergence import check_convergence  # scipy and cvxpy: only when checking
 
     res = check_convergence(model, omega=omega, **lmi_options)
+    return _model_report(rt, jumps, int(res.n_regions), res.summary(), bool(continuous), res.to_dict())
+
+
+def _model_report(rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implies: bool, convergence: dict) -> dict:
+    """The dict :func:`check_model` returns, from the field jumps and the convergence result."""
     return {
-        "continuous": bool(continuous),
+        "continuous": bool(jumps["max_field_jump"] <= JUMP_RTOL),
         "declared_continuous": bool(rt.continuous),
         "max_field_jump": float(jumps["max_field_jump"]),
         "max_lift_jump": float(jumps["max_lift_jump"]),
         "surfaces": jumps["surfaces"],
-        "n_regions": int(res.n_regions),
-        "convergent": res.summary(),
-        "cqlf_implies_convergence": bool(continuous),
-        "convergence": res.to_dict(),
+        "n_regions": n_regions,
+        "convergent": convergent,
+        "cqlf_implies_convergence": cqlf_implies,
+        "convergence": convergence,
     }
 
 
@@ -175,24 +180,13 @@ def _check_keyed(rt, n_samples: int, seed: int) -> dict[str, Any]:
     a surface); no convergence LMI (its linear parts are those of the regions met so far)."""
     per = max(1, min(n_samples, KEYED_CHECK_POINTS // max(1, rt.n_surfaces)))
     jumps = field_jumps(rt, n_samples=per, seed=seed)
-    continuous = jumps["max_field_jump"] <= JUMP_RTOL
     why = (
         f"not checked: the regions are built as trajectories enter them ({rt.n_surfaces} surfaces; continuity "
         f"measured at {per} points a surface)"
     )
     conv = {"feasible": False, "margin": None, "status": "not checked", "solver": None, "message": why,
             "n_regions": int(rt.n_regions)}  # fmt: skip
-    return {
-        "continuous": bool(continuous),
-        "declared_continuous": bool(rt.continuous),
-        "max_field_jump": float(jumps["max_field_jump"]),
-        "max_lift_jump": float(jumps["max_lift_jump"]),
-        "surfaces": jumps["surfaces"],
-        "n_regions": int(rt.n_regions),
-        "convergent": {"feasible": False, "margin": None},
-        "cqlf_implies_convergence": False,
-        "convergence": conv,
-    }
+    return _model_report(rt, jumps, int(rt.n_regions), {"feasible": False, "margin": None}, False, conv)
 
 
 def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:

@@ -233,37 +233,21 @@ class PeriodMap:
         max_events = self.max_events_per_period * n_periods
         try:
             # one engine run; a model with jump surfaces goes through the Filippov layer on it
-            run: ExactRun | FilippovRun
-            if self._continuous:
-                run = run_exact(
-                    rt,
-                    0.0,
-                    t_end,
-                    z0,
-                    self.method,
-                    max_events,
-                    bool(jacobian),
-                    False,
-                    "PeriodMap.run",
-                    marks=marks,
-                    extrema_from=ext,
-                    log_from=log_from,
-                )
-            else:
-                run = run_filippov(
-                    rt,
-                    0.0,
-                    t_end,
-                    z0,
-                    self.method,
-                    max_events,
-                    bool(jacobian),
-                    False,
-                    "PeriodMap.run",
-                    marks=marks,
-                    extrema_from=ext,
-                    log_from=log_from,
-                )
+            driver = run_exact if self._continuous else run_filippov
+            run: ExactRun | FilippovRun = driver(
+                rt,
+                0.0,
+                t_end,
+                z0,
+                self.method,
+                max_events,
+                bool(jacobian),
+                False,
+                "PeriodMap.run",
+                marks=marks,
+                extrema_from=ext,
+                log_from=log_from,
+            )
             counts, n_ev = run.counts, len(run.events) if isinstance(run, FilippovRun) else run.n_events
             assert counts is not None  # both drivers count the logged crossings per surface and side
             if isinstance(run, ExactRun):
