@@ -226,6 +226,8 @@ def test_too_many_events_names_the_option():
     with pytest.raises(TooManyEventsError, match="max_events=100") as info:
         simulate(rt, (0, 100), [1.0, 0.0], max_events=100)
     assert "raise 'max_events'" in str(info.value)
+    # 100/π crossings per time unit is a regular rate, not chattering: the message says so
+    assert "normal switching rate" in str(info.value) and "Zeno" not in str(info.value)
     assert isinstance(info.value, RuntimeError)
     with pytest.raises(TooManyEventsError):
         flow(rt, [1.0, 0.0], 0.0, 100.0, max_events=100)
@@ -242,3 +244,20 @@ def test_unforced_system_at_rest_has_no_events():
     tr = simulate(rt, (0, 10), None)
     assert tr.n_events == 0
     np.testing.assert_array_equal(tr.z_end, 0.0)
+
+
+def test_too_many_events_message_tells_a_long_run_from_chattering():
+    from pwlreduce.simulate._common import CHATTER_EVENTS_PER_PERIOD, too_many_events_message
+
+    # 10 events a time unit at Ω = 1: 2π·10 ≈ 62.8 a forcing period
+    long_run = too_many_events_message("simulate", 50, 5.0, 1.0, np.arange(50) * 0.1, "s")
+    assert "62.8 per forcing period" in long_run and "Zeno" not in long_run
+    assert "the last on surface 's' at t=4.9" in long_run
+    # events 1e-9 apart: far above the threshold, a chattering or Zeno point
+    rate = 2 * math.pi / 1e-9
+    assert rate > CHATTER_EVENTS_PER_PERIOD
+    chatter = too_many_events_message("simulate", 50, 1.0, 1.0, 1.0 + np.arange(50) * 1e-9, "s")
+    assert "chatters" in chatter and "per forcing period" not in chatter
+    # no logged events (or a single one): no rate to tell, so the cautious message
+    assert "chatters" in too_many_events_message("simulate", 50, 1.0, 1.0, [], None)
+    assert "the last on surface" not in too_many_events_message("simulate", 50, 1.0, 1.0, [], None)

@@ -223,7 +223,7 @@ class RegionSelector:
     """The region of each sign pattern, as a product of factors.
 
     Factor k reads the surfaces ``bits[k]`` and gives a value in ``range(radix[k])``: from
-    ``tables[k]`` (indexed by the pattern of those surfaces, bit q set where s_bits[k][q] ≥ 0), or,
+    ``tables[k]`` (indexed by the pattern of those surfaces, bit q set where ``s_bits[k][q] ≥ 0``), or,
     where ``lattices[k]`` is given, from that :class:`LatticeFactor`.  The combination is the
     key ``Σ_k v_k Π_{l<k} radix_l``; the region is ``index[key]``, or, for a keyed selector
     (``regions`` given), the region the :class:`RegionIndex` gives it.  A plain table over all

@@ -213,3 +213,33 @@ def sliding_message(t: float, rt: PWAModel, j: int) -> str:
         f"sliding onset at t={t:.12g} on surface {rt.surface_names[j]!r} (index {j}): the field on the other "
         "side points back into the surface; use the Filippov simulator"
     )
+
+
+#: above this many switching events per forcing period (at the end of a run) the event budget is
+#: taken as spent on chattering or a Zeno point, below it on a long run
+CHATTER_EVENTS_PER_PERIOD = 1000.0
+
+
+def too_many_events_message(who: str, max_events: int, t: float, omega: float, times, surface: str | None) -> str:
+    """The message of a run stopped by its event budget.
+
+    ``times`` (array-like, sorted) are the times of the events logged last (any number, possibly
+    none) and ``surface`` the surface of the last one.  Their rate per forcing period 2π/Ω tells a
+    long run with a normal switching rate from chattering or a Zeno point.
+    """
+    times = np.asarray(times, dtype=float)[-int(max(2, min(max_events, 1000))) :]
+    where = (
+        f" (the last on surface {surface!r} at t={float(times[-1]):.12g})" if surface is not None and len(times) else ""
+    )
+    head = f"{who}: more than max_events={max_events} switching events before t={t:.12g}{where}: "
+    span = float(times[-1] - times[0]) if len(times) > 1 else 0.0
+    rate = (len(times) - 1) / (span * omega / (2.0 * math.pi)) if span > 0.0 else math.inf
+    if rate <= CHATTER_EVENTS_PER_PERIOD:
+        return head + (
+            f"the run is long for its event budget (the last {len(times)} events came at {rate:.3g} per forcing "
+            "period, a normal switching rate); raise 'max_events' or shorten 't_span'"
+        )
+    return head + (
+        "the trajectory chatters between regions or sliding motions (Zeno); raise 'max_events', shorten 't_span', "
+        "or check the model near that surface"
+    )

@@ -24,6 +24,7 @@ from ._common import (
     initial_sides,
     make_events,
     sliding_message,
+    too_many_events_message,
 )
 from ._grow import sync_region_data
 from ._regions import (
@@ -166,14 +167,8 @@ def raise_for_status(status: int, who: str, t: float, max_events: int, rt: PWAMo
         pat = 0 if sigma is None else int(sum(1 << j for j, sg in enumerate(sigma) if sg > 0))
         raise StateRangeError(unbounded_message(who, t, rt, int(rt.region_of_pattern(pat)), z))
     if status == K.STATUS_TOO_MANY:
-        where = ""
-        if len(raw[0]):
-            where = f" (the last on surface {rt.surface_names[int(raw[2][-1])]!r} at t={float(raw[0][-1]):.12g})"
-        raise TooManyEventsError(
-            f"{who}: more than max_events={max_events} switching events before t={t:.12g}{where}: the trajectory "
-            "chatters between regions or is Zeno; raise 'max_events', shorten 't_span', or check the model near "
-            "that surface"
-        )
+        last = rt.surface_names[int(raw[2][-1])] if len(raw[0]) else None
+        raise TooManyEventsError(too_many_events_message(who, max_events, t, rt.omega, raw[0], last))
     if status == K.STATUS_STALLED:
         raise ConvergenceError(
             f"{who}: event location stalled at t={t:.12g}: a switching function stays within round-off of zero "

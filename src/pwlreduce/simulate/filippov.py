@@ -71,6 +71,7 @@ from ._common import (
     initial_sides,
     make_events,
     pattern_of,
+    too_many_events_message,
 )
 from ._regions import compiled, region_data
 from ._sliding import (
@@ -171,14 +172,10 @@ class FilippovRun:
 
 
 # -- shared decisions -------------------------------------------------------------------------------
-def _too_many(who: str, max_events: int, t: float, events: list[Event]) -> TooManyEventsError:
-    last = events[-1] if events else None
-    where = f" (the last on surface {last.surface_name!r} at t={last.t:.12g})" if last else ""
-    return TooManyEventsError(
-        f"{who}: more than max_events={max_events} switching events before t={t:.12g}{where}: the trajectory "
-        "chatters between regions or sliding motions (Zeno); raise 'max_events', shorten 't_span', or check "
-        "the model near that surface"
-    )
+def _too_many(who: str, max_events: int, t: float, omega: float, events: list[Event]) -> TooManyEventsError:
+    last = events[-1].surface_name if events else None
+    times = [ev.t for ev in events[-1000:]]
+    return TooManyEventsError(too_many_events_message(who, max_events, t, omega, times, last))
 
 
 # -- the exact Filippov driver ----------------------------------------------------------------------
@@ -221,7 +218,7 @@ class _ExactDriver:
     def _add(self, ev: Event):
         self.events.append(ev)
         if len(self.events) > self.max_events:
-            raise _too_many(self.who, self.max_events, ev.t, self.events)
+            raise _too_many(self.who, self.max_events, ev.t, self.rt.omega, self.events)
 
     def _salt(self, f_before, f_after, grad, den):
         if self.want_jac and den != 0.0:

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, ParameterError, TooManyEventsError
 from ..runtime import PWAModel
-from ._common import initial_sides, pattern_of, sliding_message
+from ._common import initial_sides, pattern_of, sliding_message, too_many_events_message
 from ._sliding import (
     cross_while_sliding,
     filippov_field,
@@ -281,10 +281,9 @@ class _Driver:
         self.events.append(ev)
         if self.max_events is not None and len(self.events) > self.max_events:
             last = self.events[-1]
+            times = [e.t for e in self.events[-1000:]]
             raise TooManyEventsError(
-                f"{self.who}: more than max_events={self.max_events} switching events before t={ev.t:.12g} (the last on "
-                f"surface {last.surface_name!r}): the trajectory chatters between regions or sliding motions (Zeno); "
-                "raise 'max_events' or shorten 't_span'"
+                too_many_events_message(self.who, self.max_events, ev.t, self.rt.omega, times, last.surface_name)
             )
 
     def _fill(self, sol, ta, tb, region, j=None, rm=None, rp=None):
