@@ -264,15 +264,7 @@ class Propagation:
         limit = self.max_events if max_events is None else int(max_events)
         evs, segs = [], []
         while True:
-            ev = (
-                np.empty(cap),
-                np.empty((cap, n)),
-                np.empty(cap, np.int64),
-                np.empty(cap, np.int64),
-                np.empty(cap, np.int64),
-                np.empty(cap, np.int64),
-                np.empty(cap, np.int64),
-            )
+            ev = _event_buffers(cap, n)
             # (without recording, the kernel's one-entry segment buffers are scratch, never read)
             seg = (np.empty(cap + 1), np.empty(cap + 1, np.int64), np.empty((cap + 1, n))) if self.record else _seg1(n)
             # the arguments grouped by role, as in the kernel's signature (fmt: skip)
@@ -316,6 +308,12 @@ class Propagation:
     @property
     def n_events(self) -> int:
         return int(self.ctr[0])
+
+
+def _event_buffers(cap: int, n: int) -> tuple:
+    """The kernel's event buffers for ``cap`` events of an n-state model: times (cap,), states
+    (cap, n), surfaces, kinds, sides, regions before and after (cap,) each."""
+    return (np.empty(cap), np.empty((cap, n)), *(np.empty(cap, np.int64) for _ in range(5)))
 
 
 def _kernel_args(d: RegionData, w: WatchData) -> tuple:
@@ -381,15 +379,7 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     zz = z.copy()  # (z stays the start for a restart)
     sg = sigma.copy()
     cap = 512
-    ev = (
-        np.empty(cap),
-        np.empty((cap, n)),
-        np.empty(cap, np.int64),
-        np.empty(cap, np.int64),
-        np.empty(cap, np.int64),
-        np.empty(cap, np.int64),
-        np.empty(cap, np.int64),
-    )
+    ev = _event_buffers(cap, n)
     # (fmt: skip) the arguments as Propagation.run passes them
     status, n_ev, _, t, _ = K.propagate(
         float(t0), float(t1), zz, sg, tpl[4].copy(), float(d.tscale),
