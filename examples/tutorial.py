@@ -50,8 +50,11 @@ from pwlreduce.reduce import a_priori_rules, build_model
 
 for choice in a_priori_rules(system):
     print(f"a priori rule for {choice.fast_name}: {choice.rule}")
-rom = build_model(system, "auto")  # the a priori choice; also "min", "max", "critical", "discontinuous"
-print(rom.subsystem_table(1.0))
+far = build_model(system, "far-field")  # the paper's a priori min/max; also "min", "max", "critical", "discontinuous"
+print(far.subsystem_table(1.0))
+rom = build_model(system, "auto")  # the bridged composition
+for c in rom.choices:
+    print(f"auto: {c.fast_name} = {c.expression()}")
 
 # -- 5. simulate ----------------------------------------------------------------------------------
 from pwlreduce.simulate import simulate
@@ -72,12 +75,12 @@ from pwlreduce.frc import frc_error, sweep, write_frc
 
 grid = "0.6:2.0:0.05"
 frcs = {}
-for variant in ("full", "min", "max", "auto"):
+for variant in ("full", "min", "max", "far-field", "auto"):
     frcs[variant] = sweep(build_model(system, variant), grid, progress=False)  # 60 + 4 periods per Ω
     write_frc(frcs[variant], OUT / f"frc_{variant}.csv")
-for variant in ("min", "max", "auto"):
+for variant in ("min", "max", "far-field", "auto"):
     E = frc_error(frcs["full"], frcs[variant], "x")["E"].values
-    print(f"{variant:>4}: max |E(Omega)| of x = {np.nanmax(np.abs(E)):.3g}")
+    print(f"{variant:>9}: max |E(Omega)| of x = {np.nanmax(np.abs(E)):.3g}")
 peak = int(np.argmax(frcs["full"].column("x_max")))
 print("main resonance of the full model at Omega =", frcs["full"].omega[peak])
 

@@ -39,3 +39,68 @@ def random_continuous_system(rng, n_slow=2, n_fast=2, eps=0.01, normal=None, n_h
         terms[("cos", j)] = rng.normal(size=n)
         terms[("sin", j)] = rng.normal(size=n)
     return CPWLSystem(n_slow, Kp, Km, Forcing.from_terms(n, terms), nrm, eps)
+
+
+def random_hinge_system(rng, n_elements=3, n_slow=2, n_fast=2, eps=0.01, kinds=None):
+    """A random slow–fast hinge system (pwlreduce.hinge) with attracting fast blocks in every region.
+
+    Element kinds: ``"slow"`` (a normal on the slow states), ``"fast"`` (on a fast state of its own,
+    with slow components too: a mixed normal), ``"pair"`` (a clearance: two parallel elements
+    with offsets ±δ on a fast state of their own, counted as two elements).  Offsets are random
+    (some zero).  ``kinds`` fixes the list; by default it is drawn (at most ``n_fast`` fast classes).
+    """
+    from pwlreduce.hinge import Element, HingeSystem
+
+    n = n_slow + n_fast
+    for _ in range(200):
+        if kinds is None:
+            pool = []
+            free = list(range(n_fast))
+            while len(pool) < n_elements:
+                k = rng.choice(["slow", "fast", "pair"] if free else ["slow"])
+                if k == "pair" and len(pool) + 2 > n_elements:
+                    k = "slow" if not free else "fast"
+                if k != "slow":
+                    free.pop(0)
+                pool.append(str(k))
+                if k == "pair":
+                    pool.append("pair-")
+            kind_list = pool[:n_elements]
+        else:
+            kind_list = list(kinds)
+        K = rng.normal(size=(n, n)) * 0.7
+        D = K[n_slow:, n_slow:]
+        K[n_slow:, n_slow:] = D - (np.max(np.linalg.eigvals(D).real) + 1.5) * np.eye(n_fast)
+        A = K[:n_slow, :n_slow]
+        K[:n_slow, :n_slow] = A - (max(np.max(np.linalg.eigvals(A).real), 0.0) + 0.2) * np.eye(n_slow)
+        elements = []
+        p = 0
+        for q, k in enumerate(kind_list):
+            if k == "pair-":
+                e = elements[-1]
+                elements.append(Element(f"e{q}", -e.normal, -e.gain.coef[0, :, 0], e.offset))
+                continue
+            normal = np.zeros(n)
+            normal[:n_slow] = rng.normal(size=n_slow)
+            if k in ("fast", "pair"):
+                normal[n_slow + p] = 1.0 + rng.uniform()
+                p += 1
+            offset = 0.0 if rng.uniform() < 0.4 else -abs(rng.normal()) * 0.5
+            if k == "pair":
+                offset = -0.3 - abs(rng.normal()) * 0.3
+            gain = rng.normal(size=n) * 0.4
+            elements.append(Element(f"e{q}", normal, gain, offset))
+        ok = True
+        for pat in range(1 << len(elements)):
+            Kp = K.copy()
+            for j, e in enumerate(elements):
+                if (pat >> j) & 1:
+                    Kp += np.outer(e.gain.coef[0, :, 0], e.normal)
+            if not np.all(np.linalg.eigvals(Kp[n_slow:, n_slow:]).real < -0.2):
+                ok = False
+                break
+        if not ok:
+            continue
+        terms = {("const", 0): rng.normal(size=n) * 0.2, ("cos", 1): rng.normal(size=n), ("sin", 1): rng.normal(size=n)}
+        return HingeSystem(n_slow, K, tuple(elements), Forcing.from_terms(n, terms), eps, name="random")
+    raise RuntimeError("no random hinge system with attracting fast blocks")

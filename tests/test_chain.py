@@ -64,7 +64,7 @@ def test_one_body_one_wheel_is_the_quarter_car_block_for_block(trial):
 def test_one_body_quarter_car_reduced_models_are_equal():
     p = dict(c_plus=0.1, c_minus=1.8, m=1.0, k=1.0, R=1.0)
     a, b = chain(0.05, n_slow=1, n_fast=1, **p), bilinear_damping(0.05, **p)
-    for variant in ("min", "max", "critical", "auto"):
+    for variant in ("min", "max", "critical", "far-field"):
         ra, rb = build_model(a, variant).runtime(0.94), build_model(b, variant).runtime(0.94)
         for name in ("M", "N", "S_z", "S_phi", "L", "K", "region_of_signs"):
             np.testing.assert_allclose(getattr(ra, name), getattr(rb, name), rtol=1e-14, atol=1e-14)

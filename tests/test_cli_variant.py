@@ -21,13 +21,13 @@ def test_cli_rules_are_the_library_rules():
     assert _RULES == RULES
 
 
-def test_simulate_auto_prints_its_choice_per_fast_variable(capsys, tmp_path):
+def test_simulate_far_field_prints_its_choice_per_fast_variable(capsys, tmp_path):
     code, out, err = run(
         capsys,
         "simulate",
         "bilinear-stiffness",
         "--variant",
-        "auto",
+        "far-field",
         "--omega",
         "1",
         "--t-end",

@@ -118,7 +118,7 @@ def test_continuous_lattice_roms_build_with_regions_on_first_entry(car):
     """The order-1 lattice ROMs couple the dampers through the body: each fast variable has up to
     14 distinct pieces, far too many for factor tables; they build with lattice factors, and
     their regions are built as trajectories enter them (tests/test_keyed_regions.py)."""
-    for variant in ("auto", "min", "max"):
+    for variant in ("far-field", "min", "max"):
         rt = build_model(car, variant).runtime(1.0)
         assert rt.selector.keyed and rt.n_surfaces > 62 and rt.continuous
 

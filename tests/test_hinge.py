@@ -158,7 +158,7 @@ SYSTEMS = {"clearance": clearance, "two-dampers": two_dampers}
 
 
 @pytest.mark.parametrize("name", SYSTEMS)
-@pytest.mark.parametrize("variant", ["auto", "min", "max", "critical"])
+@pytest.mark.parametrize("variant", ["far-field", "min", "max", "critical"])
 def test_runtime_form_is_the_lattice_formula(name, variant):
     """rt.rhs and rt.lift equal the max–min composition and the hinge field evaluated directly."""
     sys = SYSTEMS[name]()
@@ -206,10 +206,10 @@ def test_discontinuous_model_jumps_only_on_element_surfaces(name):
             assert r["declared_jump"], nm
 
 
-def test_auto_follows_each_region_deep_inside():
-    """Deep inside each critical cell the auto composition picks that region's slow piece."""
+def test_far_field_follows_each_region_along_its_deep_direction():
+    """Along each critical cell's deepest direction the far-field lattice picks that region's slow piece."""
     sys = two_dampers()
-    rom = reduce(sys, "auto")
+    rom = reduce(sys, "far-field")
     nf = sys.normal_form().system
     h = rom.manifolds(1.0)
     from pwlreduce.hinge_lattice import _critical_cells, _deep_direction
@@ -342,10 +342,10 @@ def test_variant_errors():
     with pytest.raises(ParameterError, match="'variant'"):
         reduce_hinge(sys, "bogus")
     with pytest.raises(ParameterError, match="rule 'x'"):
-        reduce_hinge(sys, ["auto", "x"])
+        reduce_hinge(sys, ["far-field", "x"])
     with pytest.raises(ParameterError, match="2 rules"):
-        reduce_hinge(sys, ["auto"])
-    rom = reduce_hinge(sys, ["+-", "auto"])
+        reduce_hinge(sys, ["far-field"])
+    rom = reduce_hinge(sys, ["+-", "far-field"])
     assert rom.choices[0].groups == (("+-",),)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -359,7 +359,7 @@ def test_lazily_prepared_regions_give_the_same_runs(monkeypatch, name):
     clearance's ROM has ladder regions: resonant with its constant forcing)."""
     from pwlreduce.simulate import _regions
 
-    rom = reduce(SYSTEMS[name](), "auto")
+    rom = reduce(SYSTEMS[name](), "far-field")
     runs = []
     for lazy in (False, True):
         monkeypatch.setattr(_regions, "LAZY_REGIONS", 0 if lazy else 10**9)

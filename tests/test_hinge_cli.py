@@ -132,7 +132,7 @@ def test_derive_json_keys_per_region_and_values(capsys):
         for tag in ("c", "1", "2"):
             assert len(doc[f"h_{tag}[{lb}]"]) == 2
     assert "h_c_plus" not in doc  # the one-element keys only for one element
-    assert set(doc["subsystems"]) == {"auto", "min", "max"}
+    assert set(doc["subsystems"]) == {"far-field", "min", "max"}
     assert all(set(r) == {"conditions", "fast", "region"} for r in doc["subsystems"]["min"]["rows"])
     # the closed form at the defaults is the numeric manifold: h_c + ε h_1 + ε² h_2 at a point
     system = read_system_file(CLEARANCE).build()
@@ -190,7 +190,7 @@ def test_derive_text_and_latex(capsys, hinge_file):
     assert code == 0, err
     assert "stop: active where -g + x1 >= 0" in out and "regions: --, +-, -+, ++" in out
     assert "g = 0.5 (substituted)" in out and "h_c[++]" in out
-    assert "subsystems of the auto reduced model" in out
+    assert "subsystems of the far-field reduced model" in out
     code, out, err = run(capsys, "derive", "--system", hinge_file, "--latex")
     assert code == 0 and out.startswith("% two-hinges") and "h_{c,1}^{[+-]}" in out
 
@@ -272,7 +272,7 @@ def test_clearance_table_with_region_rules():
     assert t.rows[1]["conditions"] == ["x1 - 1 >= 0", "-x1 - 1 < 0"]
     text = str(t)
     assert text.splitlines()[0].split("|")[0].strip() == "conditions" and "h_s,y1[-+]" in text
-    auto = reduce(h, "auto", 1).subsystem_table(1.0)
+    auto = reduce(h, "far-field", 1).subsystem_table(1.0)
     # every row of the auto table: its conditions name the pieces it takes
     for r in auto.rows:
         for f, piece in r["fast"].items():

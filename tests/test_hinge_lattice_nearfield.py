@@ -36,13 +36,13 @@ def test_half_car_takes_min_across_each_damper(half_car_choice):
     the wheel deflections (y1, y3) a max across their own damper."""
     system, choice = half_car_choice
     assert choice.rules[1] == choice.rules[3] == "min"
-    assert reduce(system, "auto").choices[1].rule == "auto"
+    assert reduce(system, "far-field").choices[1].rule == "far-field"
     # auto takes the max across a damper's own surface (its pieces of the other damper in min groups)
-    assert reduce(system, "auto").choices[1].groups == (("--", "-+"), ("+-", "++"))
-    assert choice.rules[0] in ("max", "auto") and choice.rules[2] in ("max", "auto")
-    assert set(choice.scores) >= {tuple(choice.rules), ("auto",) * 4}
+    assert reduce(system, "far-field").choices[1].groups == (("--", "-+"), ("+-", "++"))
+    assert choice.rules[0] in ("max", "far-field") and choice.rules[2] in ("max", "far-field")
+    assert set(choice.scores) >= {tuple(choice.rules), ("far-field",) * 4}
     assert choice.scores[tuple(choice.rules)] == min(choice.scores.values())
-    assert choice.scores[tuple(choice.rules)] < choice.scores[("auto",) * 4]
+    assert choice.scores[tuple(choice.rules)] < choice.scores[("far-field",) * 4]
 
 
 def test_near_field_model_is_the_min_max_lattice_where_it_picks_them(half_car_choice):
@@ -83,7 +83,7 @@ def test_quarter_car_choice_per_fast_variable_and_its_mirror():
         model = reduce(cpwl, choice)
         assert model.variant == NEAR_FIELD and model.rules == want
         np.testing.assert_array_equal(model.runtime(1.0).M, reduce(cpwl, want).runtime(1.0).M)
-        assert reduce(cpwl, "auto").rules == (want[0], want[0])  # the far-field rule, unchanged
+        assert reduce(cpwl, "far-field").rules == (want[0], want[0])  # the far-field rule, unchanged
 
 
 def test_bilinear_stiffness_keeps_the_papers_choice():
@@ -106,7 +106,7 @@ def test_scores_equal_a_direct_evaluation_on_the_models_runtime():
     system = clearance(0.01)
     f = system.n_fast
     comp = {c: lattice_choices(system, 1, (c,) * f) for c in nfm.CANDIDATES}
-    start = ("auto",) * f
+    start = ("far-field",) * f
     rng = np.random.default_rng(2)
     t = np.linspace(0.0, 4.0, 200)
     z = rng.normal(size=(200, system.n_slow))

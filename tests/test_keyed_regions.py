@@ -30,11 +30,11 @@ def _both(monkeypatch, system, variant, omega):
 @pytest.mark.parametrize(
     "make, variant",
     [
-        (half_car, "auto"),
+        (half_car, "far-field"),
         (half_car, "min"),
         (half_car, "max"),
-        (clearance, "auto"),
-        (lambda e: chain(e, n_elements=2), "auto"),
+        (clearance, "far-field"),
+        (lambda e: chain(e, n_elements=2), "far-field"),
     ],
     ids=["half-car-auto", "half-car-min", "half-car-max", "clearance-auto", "chain2-auto"],
 )
@@ -72,7 +72,7 @@ def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, var
 
 def test_regions_built_on_first_entry_give_the_run_of_regions_built_up_front(monkeypatch):
     omega = 1.1
-    table, keyed = _both(monkeypatch, half_car(0.01), "auto", omega)
+    table, keyed = _both(monkeypatch, half_car(0.01), "far-field", omega)
     n0 = keyed.n_regions
     T = 2 * np.pi / omega
     runs = [simulate(rt, (0.0, 6 * T), np.zeros(rt.n_states), n_samples=200) for rt in (keyed, keyed, table)]
@@ -95,7 +95,7 @@ def test_regions_built_on_first_entry_give_the_run_of_regions_built_up_front(mon
 
 @pytest.fixture(scope="module")
 def car_auto():
-    return reduce(full_car(), "auto")
+    return reduce(full_car(), "far-field")
 
 
 def test_full_car_continuous_rom_builds_with_regions_on_first_entry(car_auto):
@@ -135,7 +135,7 @@ def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch)
     them: every run on the same model gives the same result."""
     from pwlreduce.simulate import Exact
 
-    _, rt = _both(monkeypatch, half_car(0.01), "auto", 0.8)
+    _, rt = _both(monkeypatch, half_car(0.01), "far-field", 0.8)
     z0 = np.zeros(rt.n_states)
     a = simulate(rt, (0.0, 0.5), z0, n_samples=5, method=Exact(cond_max=1e6))  # data made with few regions
     pm = PeriodMap(rt).run(z0, 8, record=4)  # watches; builds regions
@@ -150,7 +150,7 @@ def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch)
 def test_check_of_a_keyed_model_measures_continuity_and_skips_the_lmi(monkeypatch):
     from pwlreduce.checks import check_model
 
-    _, rt = _both(monkeypatch, half_car(0.01), "auto", 1.0)
+    _, rt = _both(monkeypatch, half_car(0.01), "far-field", 1.0)
 
     class _Model:  # (check_model takes a model with runtime(Ω))
         def runtime(self, omega):
@@ -176,11 +176,11 @@ def test_full_car_continuous_rom_is_within_its_measured_error_of_the_full_model(
     eps = 0.1
     car = full_car(eps)
     opts = SweepOptions(periods=60, record=4, direction="up")
-    res = {v: sweep(build_model(car, v), "0.3:3.0:0.15", opts, progress=False) for v in ("full", "auto")}
+    res = {v: sweep(build_model(car, v), "0.3:3.0:0.15", opts, progress=False) for v in ("full", "far-field")}
     for st in ("x1", "x3", "x5"):
         E, ok = peak_errors(
-            amplitude(res["full"], st), [amplitude(res["auto"], st)], res["full"].period, [res["auto"].period]
+            amplitude(res["full"], st), [amplitude(res["far-field"], st)], res["full"].period, [res["far-field"].period]
         )
         assert ok.sum() >= 8 and np.max(E[0][ok]) < 0.06
     mean = {v: 0.5 * (result_column(r, "x1_max") + result_column(r, "x1_min")) for v, r in res.items()}
-    assert np.max(np.abs(mean["auto"] - mean["full"])) < 0.015 * np.max(amplitude(res["full"], "x1"))
+    assert np.max(np.abs(mean["far-field"] - mean["full"])) < 0.015 * np.max(amplitude(res["full"], "x1"))

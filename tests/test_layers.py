@@ -54,7 +54,7 @@ LAYERS: list[tuple[str, ...]] = [
         "",
     ),
     ("runtime", "selector"),
-    ("manifolds", "hinge_lattice", "hinge_keyed", "hinge_reduce", "hinge_tables", "reduce", "convergence", "checks"),
+    ("manifolds", "hinge_deep", "hinge_lattice", "hinge_keyed", "hinge_bridge", "hinge_reduce", "hinge_tables", "reduce", "convergence", "checks"),
     ("simulate",),
     ("periodic",),
     ("frc_io",),

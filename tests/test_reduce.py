@@ -131,8 +131,8 @@ def test_a_priori_rules_reproduce_the_papers_far_field_argument():
     # swapping the damping coefficients swaps the far fields
     rules = a_priori_rules(quarter_car_blocks(eps=0.1, c_plus=0.5, c_minus=0.1))
     assert [r.rule for r in rules] == ["max", "max"]
-    model = reduce(quarter_car_blocks(eps=0.1), "auto")
-    assert model.rules == ("min", "min") and model.variant == "auto"
+    model = reduce(quarter_car_blocks(eps=0.1), "far-field")
+    assert model.rules == ("min", "min") and model.variant == "far-field"
 
 
 def test_a_priori_rules_bilinear_stiffness_agree_with_eqs_54_56():

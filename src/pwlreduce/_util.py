@@ -56,7 +56,7 @@ __all__ = [
 MAX_GRID_POINTS = 1_000_000
 
 #: the models :func:`pwlreduce.reduce.build_model` builds (and the command line's ``--variant``)
-VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
+VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto", "far-field")
 
 #: the methods of :func:`pwlreduce.frc.compute_frc` and the command line's ``frc --method``
 FRC_METHODS = ("sweep-up", "sweep-down", "continuation")

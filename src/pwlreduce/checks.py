@@ -54,7 +54,7 @@ __all__ = [
 #: the reduced models checked by default
 ROM_VARIANTS = ("critical", "discontinuous", "min", "max")
 #: ... for a system with several elements
-HINGE_ROM_VARIANTS = ("critical", "discontinuous", "min", "max", "auto")
+HINGE_ROM_VARIANTS = ("critical", "discontinuous", "min", "max", "far-field", "auto")
 
 #: a relative field jump above this counts as a discontinuity (round-off is ~1e-15)
 JUMP_RTOL = 1e-9
@@ -375,7 +375,7 @@ def check_hinge_system(
         choices: Any = [
             {"fast": c.fast_name, "expression": c.expression("h"), "groups": [list(g) for g in c.groups],
              "consistent": bool(c.consistent)}
-            for c in lattice_choices(system, order, "auto")
+            for c in lattice_choices(system, order, "far-field")
         ]  # fmt: skip
     except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
         choices = {"error": " ".join(str(exc).split())}

@@ -28,6 +28,7 @@ __all__ = [
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
+    "CompositionWarning",
 ]
 
 
@@ -112,3 +113,9 @@ class LargeEpsilonWarning(SlowFastWarning):
 
 class RepellingManifoldWarning(SlowFastWarning):
     """A critical half-manifold is not attracting (an eigenvalue of D± has real part ≥ 0)."""
+
+
+class CompositionWarning(SlowFastWarning):
+    """A continuous ROM's composition is not each region's own slow manifold deep inside that region,
+    or a uniform min/max does not reproduce the critical manifold (the message names the fast
+    variables, the regions and the choices that do)."""

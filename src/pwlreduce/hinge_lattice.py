@@ -27,7 +27,7 @@ from .manifolds import AffineManifold, region_manifold
 __all__ = ["LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
 
 #: per-fast-variable rules of a matched hinge ROM (besides a region label such as "+-")
-HINGE_RULES = ("min", "max", "auto")
+HINGE_RULES = ("min", "max", "far-field")
 _TOL = 1e-11
 
 
@@ -39,19 +39,23 @@ class LatticeChoice:
     ----------
     fast_name : str
     rule : str
-        ``"auto"``, ``"min"``, ``"max"`` or a region label.
+        ``"far-field"``, ``"min"``, ``"max"`` or a region label.
     groups : tuple of tuple of str
         ĥ = max over groups of min over the regions' pieces in the group (region labels).
     consistent : bool
-        Whether the far field decides every comparison the groups rest on (False where two
-        regions' pieces coincide at ε = 0 and their O(ε) difference changes sign deep inside a
-        region: there the composition is continuous but may follow the other piece).
+        Whether deep inside every region the composition is that region's own piece
+        (:func:`pwlreduce.hinge_deep.deep_mismatches`), and, for ``"far-field"``, whether the far
+        field decides every comparison the groups rest on.  False: the composition is continuous
+        but follows another region's piece deep inside the regions ``wrong_regions``.
+    wrong_regions : tuple of str
+        The regions deep inside which it is not the region's own piece.
     """
 
     fast_name: str
     rule: str
     groups: tuple[tuple[str, ...], ...]
     consistent: bool = True
+    wrong_regions: tuple[str, ...] = ()
 
     def expression(self, label: str = "h") -> str:
         """``max(min(h[++], h[+-]), h[--])``-style text."""
@@ -208,7 +212,7 @@ def lattice_value(groups, values) -> float:
     return max(min(values[p] for p in g) for g in groups)
 
 
-def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "auto") -> tuple[LatticeChoice, ...]:
+def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field") -> tuple[LatticeChoice, ...]:
     """The max–min composition of every fast variable (normal-form order = the user's order).
 
     ``"auto"`` (the a priori choice) is computed on the critical manifold with the forcing frozen
@@ -240,7 +244,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     pats = nf.patterns
     labels = [nf.label(p) for p in pats]
     out: list[LatticeChoice] = []
-    need_auto = "auto" in rules
+    need_auto = "far-field" in rules
     if need_auto:
         hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in pats}
         hs = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
@@ -251,7 +255,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
             out.append(LatticeChoice(name, rule, (tuple(labels),)))
         elif rule == "max":
             out.append(LatticeChoice(name, rule, tuple((lb,) for lb in labels)))
-        elif rule == "auto":
+        elif rule == "far-field":
             groups, consistent = _auto_groups(nf, i, hc, hs, cells)
             if not consistent and _same_critical_piece(hc, i):
                 # no O(1) structure and a far field that does not decide: the smallest piece, as for
@@ -259,7 +263,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
                 groups = [tuple(pats)]
             groups = _prune(groups)
             _check_critical_lattice(nf, i, groups, hc, cells)
-            out.append(LatticeChoice(name, "auto", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent))
+            out.append(LatticeChoice(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent))
         elif isinstance(rule, str) and rule in labels:
             out.append(LatticeChoice(name, rule, ((rule,),)))
         else:
@@ -267,7 +271,35 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
                 f"rule {rule!r} for fast variable {name}: expected one of {', '.join(HINGE_RULES)} or a region "
                 f"label ({', '.join(labels)})"
             )
-    return tuple(out)
+    return _with_deep_check(nf, order, tuple(out))
+
+
+def _with_deep_check(nf: HingeSystem, order, choices: tuple[LatticeChoice, ...]) -> tuple[LatticeChoice, ...]:
+    """The choices with ``consistent``/``wrong_regions`` from the deep test of :mod:`pwlreduce.hinge_deep`:
+    deep inside every region the lattice of the order-N pieces must take that region's piece."""
+    from dataclasses import replace
+
+    from .hinge_deep import deep_mismatches
+
+    pats = nf.patterns
+    pieces = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
+    index = {nf.label(p): k for k, p in enumerate(pats)}
+
+    def value(X, T):
+        from .forcing import basis
+
+        B = basis(T, 1.0, nf.forcing.n_harmonics)
+        out = np.empty((len(X), nf.n_fast))
+        for i, c in enumerate(choices):
+            vals = np.array([X @ pieces[p].H[i] + B @ pieces[p].V[i] for p in pats])  # (P, k)
+            out[:, i] = np.max([np.min(vals[[index[lb] for lb in g]], axis=0) for g in c.groups], axis=0)
+        return out
+
+    bad = deep_mismatches(nf, pieces, value)
+    return tuple(
+        replace(c, consistent=False, wrong_regions=tuple(nf.label(p) for p in bad[i])) if i in bad else c
+        for i, c in enumerate(choices)
+    )
 
 
 def _prune(groups) -> list[tuple]:

@@ -49,7 +49,7 @@ __all__ = ["NEAR_FIELD", "NearFieldChoice", "near_field_rules", "resolve_variant
 #: the name of the rule (a variant, or one entry of a per-fast-variable list)
 NEAR_FIELD = "near-field"
 #: the candidate compositions per fast variable, in the order ties are kept
-CANDIDATES = ("auto", "min", "max")
+CANDIDATES = ("far-field", "min", "max")
 #: an orbit is 1-periodic when z(T) − z(0) is below this fraction of max |z| (SweepOptions.period_rtol)
 PERIOD_RTOL = 1e-3
 #: at most this many combinations of candidate compositions are compared
@@ -262,7 +262,7 @@ def near_field_rules(
     free = [True] * f if rules is None else [r == NEAR_FIELD for r in rules]
     if rules is not None and (isinstance(rules, str) or len(rules) != f):
         raise ParameterError(f"near_field_rules: 'rules' must hold {f} entries, one per fast variable, got {rules!r}")
-    start = tuple("auto" if fr else r for fr, r in zip(free, rules or ("auto",) * f))
+    start = tuple("far-field" if fr else r for fr, r in zip(free, rules or ("far-field",) * f))
     fixed = lattice_choices(system, order, start)  # validates the fixed rules (ParameterError, CompositionError)
     # per fast variable the candidates with distinct compositions (for one element auto is min or max)
     comp = {c: lattice_choices(system, order, (c,) * f) for c in CANDIDATES}
@@ -319,9 +319,9 @@ def near_field_rules(
 
 def _plain(comp, i: int, rule: str) -> str:
     """``"min"``/``"max"`` where the auto composition of fast variable i is that one."""
-    if rule != "auto":
+    if rule != "far-field":
         return rule
-    g = frozenset(frozenset(x) for x in comp["auto"][i].groups)
+    g = frozenset(frozenset(x) for x in comp["far-field"][i].groups)
     for c in ("min", "max"):
         if g == frozenset(frozenset(x) for x in comp[c][i].groups):
             return c

@@ -16,7 +16,7 @@ each fast variable i therefore has the affine *pieces* h_σ,i.  The models:
 
   continuous because max and min of affine functions are.  The groups G_g are chosen per fast
   variable: ``"min"`` (one group: the smallest piece), ``"max"`` (singletons: the largest),
-  a region label (that region's piece everywhere) or ``"auto"``, the a priori choice of
+  a region label (that region's piece everywhere) or ``"far-field"``, the a priori choice of
   :func:`lattice_choices`: Ovchinnikov's groups S_σ = {τ : h_τ,i ≥ h_σ,i on region σ} computed
   on the critical manifold, which reproduce each region's piece deep inside that region and
   reduce to the paper's far-field choice of min or max for one element (docs/lattice.md).
@@ -34,18 +34,20 @@ trajectories enter them (a keyed selector, :class:`~pwlreduce.selector.RegionInd
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ModelSizeError, ParameterError
+from .errors import CompositionError, CompositionWarning, ModelSizeError, ParameterError
 from .hinge import HingeNormalForm, HingeSystem
+from .hinge_bridge import BridgedComposition
 from .hinge_keyed import keyed_runtime, watched_surfaces
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
 from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
-from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector
+from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 
 __all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
 
@@ -295,19 +297,17 @@ def _build_structure(model, sel) -> _Structure:
             "through the slow dynamics (docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, "
             "Filippov), variant='critical' (the exact critical manifold, order 0; it has no forcing where the "
             "forcing enters the fast rows only at O(ε), as the vehicles' road input does), or a continuous "
-            "variant ('auto', 'min', 'max': regions built on first entry)"
+            "variant ('auto', 'min', 'max', 'far-field': regions built on first entry)"
         )
     nearest = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)
 
-    def decode(flat: np.ndarray) -> np.ndarray:
-        """Per combination of the factors' values (the first factor varies fastest): its element
-        pattern and the region whose piece each fast variable takes, shape (k, 1 + f)."""
-        pat = np.zeros(len(flat), dtype=np.int64)
-        chosen = np.zeros((len(flat), f), dtype=np.int64)
-        mul = 1
-        for _, _, r, dec, _ in factors:
-            v = (flat // mul) % r
-            mul *= r
+    def decode(values: np.ndarray) -> np.ndarray:
+        """Per combination of the factors' values (k, n_factors): its element pattern and the region
+        whose piece each fast variable takes, shape (k, 1 + f)."""
+        pat = np.zeros(len(values), dtype=np.int64)
+        chosen = np.zeros((len(values), f), dtype=np.int64)
+        for k, (_, _, r, dec, _) in enumerate(factors):
+            v = values[:, k]
             if dec[0] == "fast":
                 _, i, reps, mine = dec[:4]
                 chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
@@ -330,7 +330,7 @@ def _build_structure(model, sel) -> _Structure:
             tuple(radix),
             np.zeros(0, np.int64),
             tuple(lattices) + (None,) * n_slow,
-            RegionIndex(lambda flat: [tuple(row) for row in decode(flat).tolist()]),
+            RegionIndex(lambda values: [tuple(row) for row in decode(values).tolist()]),
         )
         return _Structure(merged, terms, first, names, jumps, selector, None, None, factors)
     for bits, _, _, dec, _ in factors[:f]:
@@ -362,7 +362,8 @@ def _build_structure(model, sel) -> _Structure:
             f"the reduced model of {model.system.name} would have {n_combos} region combinations (limit "
             f"{MAX_REGIONS * 16}); use order=0 (variant='critical') or fewer elements"
         )
-    keys, index = np.unique(decode(np.arange(n_combos, dtype=np.int64)), axis=0, return_inverse=True)
+    keys, index = np.unique(decode(values_of_keys(np.arange(n_combos, dtype=np.int64), radix)), axis=0,
+                            return_inverse=True)  # fmt: skip
     if len(keys) > MAX_REGIONS:
         raise ModelSizeError(
             f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
@@ -400,11 +401,15 @@ class HingeReducedModel(ReducedModelBase):
         self.order = parse_order(order)
         self.variant = variant or kind
         f = system.n_fast
-        if kind == "matched":
-            self.choices = lattice_choices(system, self.order, rules if rules is not None else "auto")
+        self._bridged: BridgedComposition | None = None
+        if kind == "bridged":
+            self._bridged = BridgedComposition(system, self.order)
+            self.choices = self._bridged.choices()
+        elif kind == "matched":
+            self.choices = lattice_choices(system, self.order, rules if rules is not None else "far-field")
         else:  # the exact lattice of the critical manifold selects the region
-            self.choices = lattice_choices(system, 0, ("auto",) * f)
-        self.rules = tuple(c.rule for c in self.choices) if kind == "matched" else None
+            self.choices = lattice_choices(system, 0, ("far-field",) * f)
+        self.rules = tuple(c.rule for c in self.choices) if kind in ("matched", "bridged") else None
         self._runtime = RuntimeCache()
         self._structure: _Structure | None = None
         self._static: tuple | None = None  # (structure, H of the pieces, M, L): Ω-independent
@@ -428,6 +433,11 @@ class HingeReducedModel(ReducedModelBase):
         omega = check_omega(omega)
         if omega in self._runtime:
             return self._runtime[omega]
+        if self._bridged is not None:
+            self._runtime.size = KEYED_RUNTIME_FORMS
+            rt = self._bridged.runtime(omega, self)
+            self._runtime[omega] = rt
+            return rt
         nfo = self.normal_form
         nf = nfo.system
         s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
@@ -506,6 +516,12 @@ class HingeReducedModel(ReducedModelBase):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.hinge_tables.subsystem_table`."""
         from .hinge_tables import subsystem_table
 
+        if self._bridged is not None:
+            raise ParameterError(
+                "the bridged ROM (variant 'auto') has no table of subsystems: its regions are built as trajectories "
+                "enter them; deep inside each region it is the discontinuous ROM (variant='discontinuous' lists "
+                "those subsystems), and model.choices gives its composition"
+            )
         return subsystem_table(self, omega)
 
 
@@ -516,8 +532,9 @@ def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedMo
     ----------
     system : HingeSystem
     variant : str or sequence of str
-        ``"critical"``, ``"discontinuous"``, ``"min"``, ``"max"``, ``"auto"`` (the a priori
-        lattice), or one rule per fast variable (``"min"``, ``"max"``, ``"auto"`` or a region label
+        ``"critical"``, ``"discontinuous"``, ``"auto"`` (the bridged composition,
+        :mod:`pwlreduce.hinge_bridge`), ``"min"``, ``"max"``, ``"far-field"`` (the a priori max–min
+        lattice), or one lattice rule per fast variable (``"min"``, ``"max"``, ``"far-field"`` or a region label
         such as ``"+-"``); ``"plus"``/``"minus"`` of the one-element ROMs are the labels ``"+"``/``"-"``.
     order : int or "exact"
     """
@@ -525,6 +542,13 @@ def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedMo
     if isinstance(variant, str):
         if variant in ("critical", "discontinuous"):
             return HingeReducedModel(system, variant, 0 if variant == "critical" else order)
+        if variant == "auto":
+            try:
+                return HingeReducedModel(system, "bridged", order, variant="auto")
+            except CompositionError as exc:  # the critical manifold couples two classes of elements
+                warnings.warn(f"{exc}; variant 'auto' builds the far-field lattice instead", CompositionWarning,
+                              stacklevel=2)  # fmt: skip
+                return HingeReducedModel(system, "matched", order, ("far-field",) * f, variant="auto")
         if variant in HINGE_RULES:
             return HingeReducedModel(system, "matched", order, (variant,) * f, variant=variant)
         if variant in ("plus", "minus") and system.n_elements == 1:

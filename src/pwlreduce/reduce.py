@@ -384,7 +384,7 @@ class RuleChoice:
 
 
 def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[RuleChoice, ...]:
-    """Choose min or max per fast state before simulating (``variant="auto"``).
+    """Choose min or max per fast state before simulating (``variant="far-field"``).
 
     The paper's far-field argument (Sect. 4.1, Eqs. 35–38; Sect. 5, Eqs. 54–56), automated: deep
     inside region + trajectories are attracted to the + half-manifold, so the matched expression
@@ -429,7 +429,9 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
         variable and region labels).
     variant : str or sequence of str
         ``"critical"`` (Eq. 11), ``"discontinuous"`` (Eq. 20), ``"min"`` or ``"max"`` (the same rule
-        for every fast state, Eqs. 32–33), ``"auto"`` (per fast state by :func:`a_priori_rules`),
+        for every fast state, Eqs. 32–33), ``"far-field"`` (per fast state by :func:`a_priori_rules`),
+        ``"auto"`` (the bridged composition of :mod:`pwlreduce.hinge_bridge`, on
+        :meth:`HingeSystem.from_cpwl`: each region's own slow manifold outside O(ε) bands),
         or one rule per fast state from ``("min", "max",
         "plus", "minus")`` — in normal-form order, which is the user's order of the fast states.
     order : int or "exact"
@@ -447,16 +449,19 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
             return ReducedModel(system, variant, 0 if variant == "critical" else order)
         if variant in RULES:
             return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
-        if variant == "auto":
+        if variant == "auto":  # the bridged composition, on the system's hinge form
+            return reduce_hinge(HingeSystem.from_cpwl(system), "auto", order)
+        if variant == "far-field":
             rules = tuple(c.rule for c in a_priori_rules(system, order))
-            return ReducedModel(system, "matched", order, rules, variant="auto")
+            return ReducedModel(system, "matched", order, rules, variant="far-field")
         if variant == "near-field":
             raise ParameterError(
                 "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
                 "pwlreduce.hinge_nearfield.near_field_rules(system, omegas) as the variant"
             )
         raise ParameterError(
-            f"argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto', 'plus', 'minus' "
+            f"argument 'variant' must be one of 'critical', 'discontinuous', 'auto', 'min', 'max', 'far-field', "
+            "'plus', 'minus' "
             f"or a sequence of {f} rules, got {variant!r}"
         )
     rules = tuple(variant)

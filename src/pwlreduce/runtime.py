@@ -299,15 +299,6 @@ class PWAModel:
         object.__setattr__(self, "region_labels", tuple(self.region_labels) + tuple(rows["labels"]))
         return True
 
-    def region_of_key(self, key: int) -> int:
-        """Region of a keyed selector's combination (registered, and its rows built, if new)."""
-        idx = self.selector.regions
-        if idx is None:
-            raise DimensionError("PWAModel.region_of_key: the model's selector is not keyed")
-        r = int(idx.add(np.array([key], dtype=np.int64))[0])
-        self.sync_regions()
-        return r
-
     def region_of_sides(self, sides) -> int | np.ndarray:
         """Region of the sides (m,) or (k, m) of bool (s_j ≥ 0), or ±1 sides (positive: s_j ≥ 0)."""
         sides = np.asarray(sides)

@@ -18,13 +18,13 @@ regions of such a model are built on first entry (:meth:`pwlreduce.runtime.PWAMo
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import DimensionError, ModelSizeError
 
-__all__ = ["LatticeFactor", "RegionIndex", "RegionSelector", "sides_of_patterns"]
+__all__ = ["LatticeFactor", "RegionIndex", "RegionSelector", "sides_of_patterns", "values_of_keys"]
 
 #: at most this many switching surfaces for a selector without a lattice factor (a sign
 #: pattern is one 64-bit integer there); a keyed selector takes any number
@@ -49,6 +49,17 @@ def sides_of_patterns(pattern, m: int) -> np.ndarray:
     flat = pat.reshape(-1)
     out = np.array([[(int(p) >> j) & 1 for j in range(m)] for p in flat.tolist()], dtype=bool).reshape(-1, m)
     return out.reshape(pat.shape + (m,))
+
+
+def values_of_keys(flat, radix: Sequence[int]) -> np.ndarray:
+    """The factor values of mixed-radix keys (the first factor varies fastest), shape (k, n_factors)."""
+    flat = np.asarray(flat, dtype=np.int64).reshape(-1)
+    out = np.zeros((len(flat), len(radix)), dtype=np.int64)
+    mul = 1
+    for k, r in enumerate(radix):
+        out[:, k] = (flat // mul) % r
+        mul *= int(r)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,21 +176,23 @@ class LatticeFactor:
 class RegionIndex:
     """The regions of a keyed selector: the combinations of factor values met so far.
 
-    Keys (one int64 per combination) are added as trajectories meet them; ``identify`` gives the
-    region each new key belongs to as a hashable identity, and keys of one identity share a
-    region.  Region indices are append-only, so events logged earlier keep their meaning.  One
-    index serves every frequency of a model (regions met at one Ω are built up front at the next).
+    Keys (one int64 per combination) are added as trajectories meet them, with the factors'
+    values; ``identify`` gives the region of each new combination as a hashable identity, and
+    combinations of one identity share a region.  Region indices are append-only, so events logged
+    earlier keep their meaning.  One index serves every frequency of a model (regions met at one
+    Ω are built up front at the next).
 
     Parameters
     ----------
     identify : callable
-        ``identify(keys (k,) int64) -> sequence of k hashables``.
+        ``identify(values (k, n_factors) int64) -> sequence of k hashables``.
     """
 
     def __init__(self, identify: Callable[[np.ndarray], Sequence[Hashable]]):
         self._identify = identify
         self.keys = np.zeros(0, dtype=np.int64)  # sorted
         self.regions = np.zeros(0, dtype=np.int64)  # the region of each key
+        self.values = np.zeros((0, 0), dtype=np.int64)  # the factors' values of each key (in key order)
         self.ids: list = []  # the identity of each region
         self._of_id: dict = {}
         self.version = 0
@@ -196,14 +209,32 @@ class RegionIndex:
             return np.full(keys.shape, -1, dtype=np.int64)
         return np.where(self.keys[pos] == keys, self.regions[pos], -1)
 
-    def add(self, keys) -> np.ndarray:
-        """The region of each key, new keys registered (and new regions appended)."""
+    def add(self, keys, values) -> np.ndarray:
+        """The region of each key (its factors' values ``values``, shape (k, n_factors)), new keys
+        registered (and new regions appended).
+
+        Raises
+        ------
+        ModelSizeError
+            If a key is already registered with other values (two combinations of a hashed
+            selector with one key: practically never, see :class:`RegionSelector`).
+        """
         keys = np.asarray(keys, dtype=np.int64)
+        values = np.asarray(values, dtype=np.int64).reshape(len(keys), -1)
         out = self.find(keys)
-        new = np.unique(keys[out < 0])
+        known = out >= 0
+        if known.any() and self.values.size:
+            pos = np.searchsorted(self.keys, keys[known])
+            if np.any(self.values[pos] != values[known]):
+                raise ModelSizeError(
+                    "RegionSelector: two combinations of factor values share one hashed key; rebuild the model "
+                    "(a rare coincidence of 62-bit hashes)"
+                )
+        new, first = np.unique(keys[~known], return_index=True)
         if new.size:
+            new_values = values[~known][first]
             regs = []
-            for ident in self._identify(new):
+            for ident in self._identify(new_values):
                 r = self._of_id.get(ident)
                 if r is None:
                     r = self._of_id[ident] = len(self.ids)
@@ -213,6 +244,8 @@ class RegionIndex:
             order = np.argsort(allk, kind="stable")
             self.keys = allk[order]
             self.regions = np.concatenate([self.regions, np.array(regs, dtype=np.int64)])[order]
+            old_values = self.values if self.values.size else np.zeros((0, new_values.shape[1]), np.int64)
+            self.values = np.concatenate([old_values, new_values])[order]
             self.version += 1
             out = self.find(keys)
         return out
@@ -249,6 +282,9 @@ class RegionSelector:
     index: np.ndarray
     lattices: tuple[LatticeFactor | None, ...] = ()
     regions: RegionIndex | None = None
+    #: a keyed selector whose combinations exceed one int64 keys them by a 62-bit hash (set by
+    #: __post_init__): Σ_k v_k c_k mod 2**64 with fixed odd multipliers c_k, its top 62 bits
+    hashed: bool = field(init=False, default=False)
 
     def __post_init__(self):
         if not (len(self.bits) == len(self.tables) == len(self.radix)):
@@ -274,8 +310,7 @@ class RegionSelector:
             size *= int(r)
         index = np.asarray(self.index, dtype=np.int64).reshape(-1)
         if self.regions is not None:
-            if size > MAX_KEY:
-                raise ModelSizeError(f"RegionSelector: {size} combinations exceed the int64 keys (limit {MAX_KEY})")
+            object.__setattr__(self, "hashed", size > MAX_KEY)
             if index.size:
                 raise DimensionError("RegionSelector: a keyed selector has no 'index'")
             if sum(len(t) for t in tables) > MAX_SELECTOR_ENTRIES:
@@ -345,16 +380,32 @@ class RegionSelector:
                 out[:, k] = t[sub]
         return out
 
+    def keys_of_values(self, values: np.ndarray) -> np.ndarray:
+        """The key of each combination of factor values (k, n_factors), shape (k,)."""
+        values = np.asarray(values, dtype=np.int64).reshape(-1, len(self.radix))
+        if self.hashed:
+            h = (values.astype(np.uint64) * self.multipliers().astype(np.uint64)[None, :]).sum(axis=1, dtype=np.uint64)
+            return (h >> np.uint64(2)).astype(np.int64)
+        mul = np.cumprod(np.r_[1, self.radix[:-1]]).astype(np.int64) if self.radix else np.zeros(0, np.int64)
+        return values @ mul
+
     def keys(self, sides) -> np.ndarray:
         """The combination (key) of each row of sides (k, m), shape (k,)."""
-        mul = np.cumprod(np.r_[1, self.radix[:-1]]).astype(np.int64) if self.radix else np.zeros(0, np.int64)
-        return self.factor_values(sides) @ mul
+        return self.keys_of_values(self.factor_values(sides))
+
+    def multipliers(self) -> np.ndarray:
+        """The hashed selector's fixed odd multipliers c_k, one per factor (int64 bit patterns)."""
+        rng = np.random.default_rng(0x5EED)
+        c = rng.integers(0, 1 << 62, size=len(self.radix), dtype=np.int64) * 2 + 1
+        return c
 
     def of_sides(self, sides) -> int | np.ndarray:
         """Region of sides (m,) or (k, m) of bool (s_j ≥ 0); a keyed selector registers new keys."""
         sides = np.asarray(sides, dtype=bool)
-        flat = self.keys(sides.reshape(-1, sides.shape[-1]) if sides.size else sides.reshape(-1, max(1, self.n_read)))
-        out = self.regions.add(flat) if self.regions is not None else self.index[flat]
+        rows = sides.reshape(-1, sides.shape[-1]) if sides.size else sides.reshape(-1, max(1, self.n_read))
+        values = self.factor_values(rows)
+        flat = self.keys_of_values(values)
+        out = self.regions.add(flat, values) if self.regions is not None else self.index[flat]
         return int(out[0]) if sides.ndim == 1 else out.reshape(sides.shape[:-1])
 
     def __call__(self, pattern) -> int | np.ndarray:
@@ -421,7 +472,10 @@ class RegionSelector:
         index]``.  A keyed selector is ``[-2, F, offset of the keys, number of keys, then per factor
         (0, radix, n_bits, offset of its table, bit positions...) for a table or (1, radix, n_pieces,
         n_elements, n_groups, offsets of its pair codes, element codes and groups) for a lattice
-        factor, the tables and lattice data, the sorted keys, their regions]``.
+        factor, the tables and lattice data, the sorted keys, their regions]``; a hashed one is
+        ``[-3, F, offset of the keys, number of keys, offset of the multipliers, offset of the
+        values, the factors as above, their data, the multipliers, the sorted keys, their
+        regions, each key's factor values]``.
         """
         if self.keyed:
             return self._keyed_program()
@@ -440,7 +494,8 @@ class RegionSelector:
     def _keyed_program(self) -> np.ndarray:
         entries: list[int] = []
         sizes = [4 + len(b) if lf is None else 8 for b, lf in zip(self.bits, self.lattices)]
-        off = 4 + sum(sizes)
+        head_len = 6 if self.hashed else 4
+        off = head_len + sum(sizes)
         data: list[int] = []
         for b, t, r, lf in zip(self.bits, self.tables, self.radix, self.lattices):
             if lf is None:
@@ -453,5 +508,16 @@ class RegionSelector:
                 data.extend(body)
         idx = self.regions
         assert idx is not None
-        head = [-2, len(self.bits), off + len(data), len(idx.keys)]
-        return np.concatenate([np.array(head + entries + data, dtype=np.int64), idx.keys, idx.regions]).astype(np.int64)
+        if not self.hashed:
+            head = [-2, len(self.bits), off + len(data), len(idx.keys)]
+            return np.concatenate([np.array(head + entries + data, dtype=np.int64), idx.keys, idx.regions]).astype(
+                np.int64
+            )
+        F, n_keys = len(self.bits), len(idx.keys)
+        off_mult = off + len(data)
+        off_keys = off_mult + F
+        head = [-3, F, off_keys, n_keys, off_mult, off_keys + 2 * n_keys]
+        values = idx.values.reshape(-1) if idx.values.size else np.zeros(0, np.int64)
+        return np.concatenate(
+            [np.array(head + entries + data, dtype=np.int64), self.multipliers(), idx.keys, idx.regions, values]
+        ).astype(np.int64)

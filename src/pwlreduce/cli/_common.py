@@ -133,18 +133,19 @@ _RULES = ("min", "max", "plus", "minus")
 
 #: further rules of systems with several elements (pwlreduce.hinge_reduce.HINGE_RULES), besides a
 #: region label such as +- (one character per element)
-_HINGE_RULES = ("auto",)
+_HINGE_RULES = ("far-field",)
 #: the rule chosen from runs of the ROM over the requested frequencies (pwlreduce.hinge_nearfield)
 _NEAR_FIELD = "near-field"
 _LABEL = re.compile(r"^[+-]+$")
 
 #: help text of --variant
 VARIANT_HELP = (
-    "full, critical, discontinuous, min, max, auto, near-field (chosen from runs of the reduced model over "
-    "the requested frequencies, docs/lattice.md), or one rule per fast variable from min, max, plus, "
-    "minus, near-field, comma-separated in the order of the fast variables (e.g. max,max,min); for a system with "
-    "several elements ([[element]] tables) the rules are min, max, auto or a region label such as +- "
-    "(write --variant=-+,max when the value starts with '-')"
+    "full, critical, discontinuous, auto (the bridged composition: each region's own slow manifold outside O(ε) "
+    "bands, continuous; docs/lattice.md), min, max, far-field (the paper's a priori min/max lattice), near-field "
+    "(a lattice chosen from runs of the reduced model over the requested frequencies), or one lattice rule per "
+    "fast variable from min, max, plus, minus, far-field, near-field, comma-separated in the order of the fast "
+    "variables (e.g. max,max,min); for a system with several elements ([[element]] tables) the rules are min, "
+    "max, far-field or a region label such as +- (write --variant=-+,max when the value starts with '-')"
 )
 
 
@@ -161,9 +162,14 @@ def _variant(text: str):
     known = (*_RULES, *_HINGE_RULES, _NEAR_FIELD)
     if all(r in known or _LABEL.match(r) for r in rules) and ("," in name or _LABEL.match(name)):
         return rules
+    if "auto" in rules and "," in name:
+        raise argparse.ArgumentTypeError(
+            "auto is a composition of the whole model (the bridged ROM), not a rule per fast variable; per fast "
+            f"variable use {', '.join(_RULES[:2])}, far-field or a region label such as +-, got {text!r}"
+        )
     raise argparse.ArgumentTypeError(
         f"expected one of {', '.join(VARIANTS)}, near-field or comma-separated rules from "
-        f"{', '.join(_RULES)} (one per fast variable; with several elements also auto or a region label "
+        f"{', '.join(_RULES)} (one per fast variable; with several elements also far-field or a region label "
         f"such as +-), got {text!r}"
     )
 
@@ -176,19 +182,47 @@ def _variant_lines(model) -> list[str]:
     variant = getattr(model, "variant", "")
     choices = getattr(model, "choices", None)
     if choices is not None and rules:
-        how = " (a priori, Ovchinnikov's groups; docs/lattice.md)" if "auto" in variant.split("/") else ""
+        far = any(getattr(c, "rule", "") == "far-field" for c in choices)
+        how = " (a priori, Ovchinnikov's groups; docs/lattice.md)" if far else ""
+        if getattr(model, "kind", "") == "bridged":
+            how = " (bridged: each region's own manifold outside O(ε) bands; docs/lattice.md)"
         how = " (near-field: chosen from the ROM's orbits; docs/lattice.md)" if variant == _NEAR_FIELD else how
         out = [f"  composition per fast variable{how}:"]
         for c in choices:
-            note = "" if c.consistent else " (far field undecided)"
+            wrong = getattr(c, "wrong_regions", ())
+            note = "" if c.consistent else (f" (not the own piece deep inside {', '.join(wrong)})" if wrong else
+                                            " (far field undecided)")  # fmt: skip
             out.append(f"    {c.fast_name} = {c.expression('h')}{note}")
         return out
     if not rules or (variant in _RULES and len(set(rules)) == 1):
         return []
     names = model.system.fast_names
-    how = " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)" if variant == "auto" else ""
+    how = " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)" if variant == "far-field" else ""
     how = " (near-field: chosen from the ROM's orbits, pwlreduce.hinge_nearfield)" if variant == _NEAR_FIELD else how
     return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
+
+
+def warn_composition(model) -> None:
+    """Warn (one line each) where a continuous ROM's composition is not every region's own slow
+    manifold deep inside it (``consistent = False``), naming the fast variables and regions."""
+    import warnings
+
+    from ..errors import CompositionWarning
+
+    bad = [c for c in getattr(model, "choices", None) or () if not c.consistent]
+    if not bad or getattr(model, "kind", "") == "critical":
+        return
+    where = "; ".join(
+        f"{c.fast_name} in region{'s' if len(c.wrong_regions) != 1 else ''} {', '.join(c.wrong_regions)}"
+        if getattr(c, "wrong_regions", ()) else f"{c.fast_name} (far field undecided)"
+        for c in bad
+    )
+    warnings.warn(
+        f"the {model.variant} composition follows another region's slow manifold deep inside some regions: {where}; "
+        "variant 'auto' (the bridged composition) keeps every region's own manifold there",
+        CompositionWarning,
+        stacklevel=2,
+    )
 
 
 def resolve_variant(system, variant, order, omegas):

@@ -86,7 +86,7 @@ def _tables(system, order, omega: float) -> dict:
     from ..reduce import reduce
 
     out = {}
-    for v in ("auto", "min", "max"):
+    for v in ("far-field", "min", "max"):
         try:
             out[v] = reduce(system, v, order).subsystem_table(omega)
         except PwlReduceError as exc:  # e.g. no max–min composition (CompositionError): said in the output

@@ -18,6 +18,7 @@ from ._common import (
     _Outputs,
     _variant,
     _variant_lines,
+    warn_composition,
     resolve_variant,
 )
 
@@ -119,6 +120,7 @@ def _cmd_frc(args) -> int:
     grid = parse_grid(args.omega)
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, grid), args.order)
+    warn_composition(model)
     if args.method != "continuation":
         _sweep_budget(args, grid.size, system.n_states)
     res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)

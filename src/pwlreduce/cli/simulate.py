@@ -17,6 +17,7 @@ from ._common import (
     _positive_float,
     _variant,
     _variant_lines,
+    warn_composition,
     resolve_variant,
 )
 
@@ -121,6 +122,7 @@ def _cmd_simulate(args) -> int:
     outputs = _Outputs(("--out", args.out), ("--events", args.events), ("--plot", args.plot))
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, [args.omega]), args.order)
+    warn_composition(model)
     z0 = _sim_initial_state(args.x0, model, system)
     # samples of t, the model state and the lifted full state (and one working copy of each)
     check_memory(

@@ -214,26 +214,41 @@ def region_of(prog, sigma):
 
 
 @njit(cache=True)
+def _factor_value(prog, pos, sigma):
+    """(value, position of the next entry) of one factor of a keyed or hashed selector's program."""
+    if prog[pos] == 0:
+        nbk = prog[pos + 2]
+        sub = 0
+        for q in range(nbk):
+            if sigma[prog[pos + 4 + q]] > 0:
+                sub |= 1 << q
+        return prog[prog[pos + 3] + sub], pos + 4 + nbk
+    return _lattice_value(prog, pos, sigma), pos + 8
+
+
+@njit(cache=True)
 def _region_keyed(prog, sigma):
     """:func:`region_of` for a keyed selector: the factors' combination, then its region among the
-    sorted keys met so far (``-2 - key`` for a combination not met yet)."""
-    pos = 4
+    sorted keys met so far (``-2 - key`` for a combination not met yet).
+
+    A *hashed* selector (``prog[0] == -3``, too many combinations for one int64) keys a combination
+    by Σ_k v_k c_k (mod 2**64, then its top 62 bits) and checks the stored values of the key found.
+    """
+    hashed = prog[0] == -3
+    F = prog[1]
+    pos = 6 if hashed else 4
     key = 0
     mul = 1
-    for _ in range(prog[1]):
+    for k in range(F):
         radix = prog[pos + 1]
-        if prog[pos] == 0:
-            nbk = prog[pos + 2]
-            sub = 0
-            for q in range(nbk):
-                if sigma[prog[pos + 4 + q]] > 0:
-                    sub |= 1 << q
-            key += prog[prog[pos + 3] + sub] * mul
-            pos += 4 + nbk
+        v, pos = _factor_value(prog, pos, sigma)
+        if hashed:
+            key += v * prog[prog[4] + k]  # wraps modulo 2**64
         else:
-            key += _lattice_value(prog, pos, sigma) * mul
-            pos += 8
-        mul *= radix
+            key += v * mul
+            mul *= radix
+    if hashed:
+        key = (key >> 2) & 4611686018427387903  # the top 62 bits, non-negative
     lo = prog[2]
     n_keys = prog[3]
     hi = lo + n_keys
@@ -244,6 +259,13 @@ def _region_keyed(prog, sigma):
         else:
             hi = mid
     if lo < prog[2] + n_keys and prog[lo] == key:
+        if hashed:  # the combination stored with the key must be this one
+            at = prog[5] + (lo - prog[2]) * F
+            pos = 6
+            for k in range(F):
+                v, pos = _factor_value(prog, pos, sigma)
+                if v != prog[at + k]:
+                    return -2 - key
         return prog[lo + n_keys]
     return -2 - key
 

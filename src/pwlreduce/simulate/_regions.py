@@ -628,7 +628,7 @@ def sync_watches(rt: PWAModel, data: RegionData, w: WatchData) -> None:
         R = data.mode.shape[0]
         for name in ("WSGp", "WSGn", "OP"):
             object.__setattr__(w, name, np.zeros((R,) + getattr(w, name).shape[1:]))
-        w.OP[:] = np.concatenate([rt.L, rt.K], axis=2)
+        w.OP[: rt.n_regions] = np.concatenate([rt.L, rt.K], axis=2)  # (a keyed model's buffers may be longer)
     L, M, N, Kr = rt.L[rs], rt.M[rs], rt.N[rs], rt.K[rs]
     W = L @ M
     Wphi = L @ N + Kr @ rt.Lambda

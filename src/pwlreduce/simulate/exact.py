@@ -289,8 +289,8 @@ class Propagation:
                 # entering a region of a lazily prepared model for the first time
                 r = int(self.ctr[3])
                 repack = False
-                if r <= -2:  # a keyed selector's combination not met yet: its region built now
-                    r = self.rt.region_of_key(-2 - r)
+                if r <= -2:  # a keyed selector's combination not met yet: its region built now, from
+                    r = int(self.rt.region_of_sides(self.sigma > 0))  # the sides the kernel looked up
                     repack = sync_region_data(self.rt, d, w)
                 prepare_region(self.rt, d, r)
                 sync_watches(self.rt, d, w)

@@ -21,7 +21,7 @@ MAX_AXIS = 100_000
 MAX_POINTS = 1_000_000
 #: the single-word reduced-model variants (:func:`pwlreduce.reduce.reduce`); "a/b/..." gives one
 #: rule per fast state from :data:`pwlreduce.reduce.RULES`
-VARIANTS = ("min", "max", "plus", "minus", "auto", "critical", "discontinuous")
+VARIANTS = ("min", "max", "plus", "minus", "auto", "far-field", "critical", "discontinuous")
 
 
 # -- grid and ranges -------------------------------------------------------------------------------
@@ -114,13 +114,13 @@ def _check_variant_name(variant: str) -> None:
 
     rules = variant.split("/")
     # systems with several elements: also auto and region labels such as +- (checked on building)
-    ok = [r in RULES or r == "auto" or (r and set(r) <= {"+", "-"}) for r in rules]
+    ok = [r in RULES or r == "far-field" or (r and set(r) <= {"+", "-"}) for r in rules]
     if (len(rules) == 1 and variant not in VARIANTS and not (ok[0] and rules[0] not in RULES)) or (
         len(rules) > 1 and not all(ok)
     ):
         raise ParameterError(
             f"study: unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}, "
-            f"or one rule per fast state a/b/... from {', '.join(RULES)} (several elements: also auto or "
+            f"or one rule per fast state a/b/... from {', '.join(RULES)} (several elements: also far-field or "
             "a region label such as +-)"
         )
 

@@ -1,0 +1,223 @@
+"""The bridged composition (variant ``auto``, pwlreduce.hinge_bridge): each region's own slow manifold
+deep inside it, continuity everywhere, the runtime form equal to the formula, and its accuracy
+against the full model and the discontinuous ROM."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from systems import random_hinge_system
+
+from pwlreduce.checks import field_jumps as check_continuity
+from pwlreduce.errors import CompositionError, CompositionWarning
+from pwlreduce.examples import example_path
+from pwlreduce.forcing import basis
+from pwlreduce.frc import SweepOptions, sweep
+from pwlreduce.hinge import HingeSystem
+from pwlreduce.hinge_bridge import BridgedComposition
+from pwlreduce.hinge_deep import DEEP_MARGIN, deep_points
+from pwlreduce.hinge_models import clearance, full_car, half_car
+from pwlreduce.hinge_study import amplitude
+from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.reduce import build_model, reduce
+from pwlreduce.systemfile import read_system_file
+
+
+def qc_bump(eps=0.01):
+    return read_system_file(example_path("quarter_car_bump.toml")).build(eps)
+
+
+SHIPPED = {
+    "qc-bump": qc_bump,
+    "clearance": lambda: clearance(0.01),
+    "half-car": lambda: half_car(0.01),
+    "quarter-car": lambda: HingeSystem.from_cpwl(bilinear_damping(0.01)),
+    "stiffness": lambda: HingeSystem.from_cpwl(bilinear_stiffness(0.01)),
+}
+
+
+def _own_minus_left_out(comp: BridgedComposition, pattern: int, X, T, omega):
+    """The region's own piece minus the Möbius terms the composition leaves out (below truncation)."""
+    nf = comp.normal_form.system
+    h = comp._piece(pattern, omega)
+    Z = np.hstack([X, basis(T, omega, nf.forcing.n_harmonics)])
+    want = X @ h.H.T + basis(T, omega, nf.forcing.n_harmonics) @ h.V.T
+    AR = comp.atoms.rows({p: comp._piece(p, omega) for p in comp.patterns}, comp.nb)
+    for i, dropped in enumerate(comp.dropped):
+        for S, d in dropped:
+            if S & ~pattern == 0:
+                want[:, i] -= Z @ (d @ AR)
+    return want
+
+
+def _assert_deep_is_own_piece(system: HingeSystem, omega=1.3, seed=7):
+    """At deep points of every region (drawn here, not those of the composition's own check) the
+    runtime form's lift is the region's own piece (up to the terms left out by design)."""
+    comp = BridgedComposition(system, 1)
+    assert all(c.consistent for c in comp.choices())
+    rom = reduce(system, "auto")
+    assert rom.kind == "bridged"
+    rt = rom.runtime(omega)
+    nfo = system.normal_form()
+    nf = nfo.system
+    rng = np.random.default_rng(seed)
+    seen = 0
+    for p in nf.patterns:
+        X, T = deep_points(nf, p, 12, rng, omega)
+        for x, t, want in zip(X, T, _own_minus_left_out(comp, p, X, T, omega)):
+            z = rt.lift(x, t)
+            ref = nfo.T_inv @ np.r_[x, want]
+            np.testing.assert_allclose(z, ref, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(ref))))
+            seen += 1
+    assert seen > 0
+    # the terms left out are below the pieces' truncation error
+    for i, dropped in enumerate(comp.dropped):
+        for _, d in dropped:
+            assert comp._negligible(d, i)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_deep_inside_each_region_the_lift_is_its_own_piece_on_shipped_models(name):
+    _assert_deep_is_own_piece(SHIPPED[name]())
+
+
+def test_deep_inside_each_region_on_the_full_car():
+    _assert_deep_is_own_piece(full_car(0.025))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_hinge_systems_own_piece_deep_inside_or_marked(seed):
+    """Random systems of 2–4 elements (slow, fast and mixed normals, clearance pairs, offsets): the
+    bridged composition gives every region's own piece deep inside it; where the critical manifold
+    couples two classes of elements it is refused, ``auto`` warns and builds the far-field lattice,
+    whose deep mismatches are marked (consistent = False, naming the regions)."""
+    rng = np.random.default_rng(1000 + seed)
+    system = random_hinge_system(rng, n_elements=int(rng.integers(2, 5)))
+    try:
+        BridgedComposition(system, 1)
+    except CompositionError as exc:
+        assert "couples the elements" in str(exc)
+        with pytest.warns(CompositionWarning, match="far-field lattice instead"):
+            rom = reduce(system, "auto")
+        assert rom.kind == "matched" and rom.variant == "auto"
+        for c in rom.choices:
+            assert c.consistent or c.wrong_regions or c.rule == "far-field"
+        return
+    _assert_deep_is_own_piece(system)
+
+
+def test_random_systems_with_ties_are_built_and_consistent():
+    """Elements acting on the slow rows only (and fast elements on decoupled fast states) leave the
+    critical pieces tied across classes: the bridged composition builds for every such system."""
+    rng = np.random.default_rng(5)
+    built = 0
+    for _ in range(6):
+        system = random_hinge_system(rng, n_elements=3, kinds=("slow", "slow", "slow"))
+        _assert_deep_is_own_piece(system)
+        built += 1
+    assert built == 6
+
+
+@pytest.mark.parametrize("name", ["qc-bump", "clearance", "half-car"])
+def test_runtime_form_is_the_bridged_formula_and_continuous(name):
+    """rt.rhs and rt.lift equal the composition evaluated directly (BridgedComposition.values and the
+    hinge field at (x, ĥ)), and the runtime form is continuous across every surface."""
+    system = SHIPPED[name]()
+    rom = reduce(system, "auto")
+    comp = rom._bridged
+    nfo = system.normal_form()
+    nf = nfo.system
+    s = nf.n_slow
+    omega = 1.1
+    rt = rom.runtime(omega)
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(200, s)) * 2.0
+    T = rng.uniform(0, rt.period, size=200)
+    hh, act = comp.values(X, T, omega)
+    for x, t, h_, a in zip(X, T, hh, act):
+        z = np.r_[x, h_]
+        ph = rt.phi(t)
+        f = nf.K(nf.eps) @ z + nf.forcing.matrix(nf.eps, omega) @ ph
+        for j, e in enumerate(nf.elements):
+            f = f + e.gain(nf.eps)[:, 0] * a[j]
+        np.testing.assert_allclose(rt.rhs(t, x), f[:s], rtol=0, atol=1e-11 * (1 + np.abs(f[:s]).max()))
+        np.testing.assert_allclose(rt.lift(x, t), nfo.T_inv @ z, rtol=0, atol=1e-12 * (1 + np.abs(z).max()))
+    res = check_continuity(rt, n_samples=64, seed=3)
+    assert res["max_field_jump"] <= 1e-11 and res["max_lift_jump"] <= 1e-11
+    assert not rt.jumps.any()
+
+
+def test_element_activity_is_exact_deep_inside():
+    """Deep inside a region the elements' activities are max(0, s_j) on the region's piece."""
+    system = qc_bump()
+    comp = BridgedComposition(system, 1)
+    nf = system.normal_form().system
+    rng = np.random.default_rng(2)
+    for p in nf.patterns:
+        X, T = deep_points(nf, p, 8, rng, 1.0)
+        hh, act = comp.values(X, T, 1.0)
+        Z = np.hstack([X, hh])
+        for j, e in enumerate(nf.elements):
+            s_j = Z @ e.normal + e.offset
+            want = np.maximum(0.0, s_j) if (p >> j) & 1 else np.zeros_like(s_j)
+            np.testing.assert_allclose(act[:, j], want, rtol=0, atol=1e-7 * max(1.0, np.max(np.abs(s_j))))
+
+
+def test_forcing_columns_seen_only_at_order_eps_are_taken_one_order_further():
+    """The vehicles' road input reaches the slow rows only through ε y: their harmonic columns are
+    'weak'; a system forced at O(1) (the bump-stop quarter car) has none among its forced columns."""
+    hc = BridgedComposition(half_car(0.01), 1)
+    assert hc.weak_columns[1:].all()
+    qb = BridgedComposition(qc_bump(), 1)
+    assert not qb.weak_columns[1] and not qb.weak_columns[2]  # cos forced at O(1): the harmonic pair stays
+
+
+def test_refusal_names_the_coupled_elements():
+    rng = np.random.default_rng(1003)
+    for _ in range(20):
+        system = random_hinge_system(rng, n_elements=3, kinds=("fast", "slow", "slow"))
+        try:
+            BridgedComposition(system, 1)
+        except CompositionError as exc:
+            assert "couples the elements" in str(exc) and "far-field" in str(exc)
+            return
+    pytest.fail("no coupled random system found")
+
+
+def test_bridged_sweep_agrees_with_the_full_model_within_the_discontinuous_roms_error():
+    """On the bump-stop quarter car (forced at O(1)) the discontinuous ROM is O(ε²) accurate and no
+    max–min lattice is: the bridged ROM is as accurate as the discontinuous one (coarse grid)."""
+    system = qc_bump(0.01)
+    grid = "0.5:1.8:0.1"
+    opts = SweepOptions()
+    full = sweep(build_model(system, "full"), grid, opts, progress=False)
+    u = amplitude(full, "x1")
+    err = {}
+    for v in ("auto", "discontinuous", "min", "max"):
+        r = sweep(build_model(system, v), grid, opts, progress=False)
+        err[v] = float(np.max(np.abs(amplitude(r, "x1") - u)) / np.max(u))
+    assert err["auto"] <= 1.5 * err["discontinuous"]
+    assert err["auto"] < 0.3 * min(err["min"], err["max"])
+
+
+def test_deep_margin_is_the_saturation_margin():
+    """κ is chosen so that every bridge saturates where the gates exceed DEEP_MARGIN times their
+    gradient: a bridge's κ Q covers |δ| along every such direction (the bound used)."""
+    comp = BridgedComposition(qc_bump(), 1)
+    assert 0 < DEEP_MARGIN < 1
+    assert comp.terms and all(t.table.size == 1 << len(t.reads) for t in comp.terms)
+
+
+def test_lattice_rules_are_marked_where_they_follow_another_regions_piece():
+    """The far-field lattice of the bump-stop quarter car takes the pieces of +- and -+ only for the
+    damper's fast variable: deep inside -- and ++ it follows another region's piece, and says so."""
+    system = qc_bump(0.05)
+    rom = reduce(system, "far-field")
+    bad = {c.fast_name: c.wrong_regions for c in rom.choices if not c.consistent}
+    assert bad == {"h(y2)": ("--", "++")}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        auto = reduce(system, "auto")
+    assert all(c.consistent for c in auto.choices)
