@@ -244,7 +244,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     pats = nf.patterns
     labels = [nf.label(p) for p in pats]
     out: list[LatticeChoice] = []
-    need_auto = "far-field" in rules
+    need_auto = "far-field" in rules or "min" in rules or "max" in rules
     if need_auto:
         hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in pats}
         hs = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
@@ -271,7 +271,43 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
                 f"rule {rule!r} for fast variable {name}: expected one of {', '.join(HINGE_RULES)} or a region "
                 f"label ({', '.join(labels)})"
             )
+    if "min" in rules or "max" in rules:
+        _warn_if_not_critical(nf, rules, out, hc, cells)
     return _with_deep_check(nf, order, tuple(out))
+
+
+def _reproduces(nf: HingeSystem, i: int, groups, hc, cells) -> bool:
+    """Whether the lattice of the groups (labels) over the critical pieces is the critical manifold."""
+    try:
+        _check_critical_lattice(nf, i, [tuple(nf.pattern(lb) for lb in g) for g in groups], hc, cells)
+    except CompositionError:
+        return False
+    return True
+
+
+def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
+    """Warn where a min or max composition is not the critical manifold (it then follows another
+    region's piece at O(1) inside a region), naming the rules that reproduce it for that variable."""
+    import warnings
+
+    from .errors import CompositionWarning
+
+    labels = [nf.label(p) for p in nf.patterns]
+    bad = []
+    for i, (rule, c) in enumerate(zip(rules, choices)):
+        if rule not in ("min", "max") or _reproduces(nf, i, c.groups, hc, cells):
+            continue
+        works = [r for r, g in (("min", (tuple(labels),)), ("max", tuple((lb,) for lb in labels)))
+                 if r != rule and _reproduces(nf, i, g, hc, cells)]  # fmt: skip
+        bad.append(f"{c.fast_name} ({rule}; reproduces it: {', '.join(works + ['far-field'])})")
+    if bad:
+        warnings.warn(
+            "the composition is not the critical manifold for the fast variable(s) " + "; ".join(bad)
+            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
+            "composition) or the rules named reproduce it",
+            CompositionWarning,
+            stacklevel=3,
+        )
 
 
 def _with_deep_check(nf: HingeSystem, order, choices: tuple[LatticeChoice, ...]) -> tuple[LatticeChoice, ...]:

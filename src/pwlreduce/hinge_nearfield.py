@@ -27,6 +27,8 @@ systems), the first in the order of ``CANDIDATES`` is kept.
 
 from __future__ import annotations
 
+import warnings
+
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -34,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._util import integer, positive_float
-from .errors import ConvergenceError, ModelSizeError, ParameterError
+from .errors import CompositionWarning, ConvergenceError, ModelSizeError, ParameterError
 from .forcing import basis
 from .hinge import HingeSystem
 from .hinge_lattice import lattice_choices
@@ -265,7 +267,9 @@ def near_field_rules(
     start = tuple("far-field" if fr else r for fr, r in zip(free, rules or ("far-field",) * f))
     fixed = lattice_choices(system, order, start)  # validates the fixed rules (ParameterError, CompositionError)
     # per fast variable the candidates with distinct compositions (for one element auto is min or max)
-    comp = {c: lattice_choices(system, order, (c,) * f) for c in CANDIDATES}
+    with warnings.catch_warnings():  # candidates, not the user's choice: their warnings are not the user's
+        warnings.simplefilter("ignore", CompositionWarning)
+        comp = {c: lattice_choices(system, order, (c,) * f) for c in CANDIDATES}
     cands = []
     for i in range(f):
         seen, keep = [], []
