@@ -19,6 +19,7 @@ nav:
       - Bilinear stiffness: example-bilinear-stiffness.md
   - Reproducing the paper: reproduce.md
   - Several elements (max–min ROMs): lattice.md
+  - Reading the command line's output: command-line.md
   - Design: design.md
   - API reference: api.md
 

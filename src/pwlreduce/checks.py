@@ -49,6 +49,8 @@ __all__ = [
     "add_check_command",
     "ROM_VARIANTS",
     "JUMP_RTOL",
+    "LMI_POLICIES",
+    "LMI_AUTO_MAX",
 ]
 
 #: the reduced models checked by default
@@ -97,31 +99,45 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
                 norms[k].append(float(np.linalg.norm(A[r], 2)))
         return norms
 
+    # the points first (the same random sequence, surface by surface), then the regions on the two
+    # sides of every point in two lookups: a keyed model builds the regions it meets in one go
+    rows: list[tuple[int, float, np.ndarray]] = []
     for j in range(rt.n_surfaces):
         sz = rt.S_z[j]
         if not np.any(sz):
             continue
-        worst_f = worst_l = 0.0
         for _ in range(n_samples):
             t = rng.uniform(0.0, rt.period)
             ph = rt.phi(t)
             z = rng.normal(size=rt.n_states) * scale
-            z = z - (sz @ z + rt.S_phi[j] @ ph) / (sz @ sz) * sz
-            pattern = int(rt.sign_pattern(rt.switching_values(z, t)))
-            r1 = int(rt.region_of_pattern(pattern | (1 << j)))
-            r0 = int(rt.region_of_pattern(pattern & ~(1 << j)))
+            rows.append((j, t, z - (sz @ z + rt.S_phi[j] @ ph) / (sz @ sz) * sz))
+    worst: dict[int, list[float]] = {j: [0.0, 0.0] for j, _, _ in rows}
+    if rows:
+        js = np.array([j for j, _, _ in rows], dtype=np.int64)
+        ts = np.array([t for _, t, _ in rows])
+        zs = np.array([z for _, _, z in rows]).reshape(len(rows), rt.n_states)
+        phs = rt.phi(ts).reshape(len(rows), rt.n_basis)
+        sides = (zs @ rt.S_z.T + phs @ rt.S_phi.T) >= 0
+        at = np.arange(len(rows))
+        sides[at, js] = True
+        r1s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
+        sides[at, js] = False
+        r0s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
+        Mn, Nn, Ln, Kn = region_norms()
+        for j, z, ph, r1, r0 in zip(js.tolist(), zs, phs, r1s.tolist(), r0s.tolist()):
             if r1 == r0:
                 continue
-            Mn, Nn, Ln, Kn = region_norms()
             nz, nph = np.linalg.norm(z), np.linalg.norm(ph)
-            df = rt.field_in(r1, t, z) - rt.field_in(r0, t, z)
+            df = (rt.M[r1] - rt.M[r0]) @ z + (rt.N[r1] - rt.N[r0]) @ ph
             sf = max(Mn[r1], Mn[r0]) * nz + max(Nn[r1], Nn[r0]) * nph
-            dl = (rt.L[r1] @ z + rt.K[r1] @ ph) - (rt.L[r0] @ z + rt.K[r0] @ ph)
+            dl = (rt.L[r1] - rt.L[r0]) @ z + (rt.K[r1] - rt.K[r0]) @ ph
             sl = max(Ln[r1], Ln[r0]) * nz + max(Kn[r1], Kn[r0]) * nph
+            w = worst[j]
             if sf > 0:
-                worst_f = max(worst_f, float(np.linalg.norm(df) / sf))
+                w[0] = max(w[0], float(np.linalg.norm(df) / sf))
             if sl > 0:
-                worst_l = max(worst_l, float(np.linalg.norm(dl) / sl))
+                w[1] = max(w[1], float(np.linalg.norm(dl) / sl))
+    for j, (worst_f, worst_l) in worst.items():
         out["surfaces"][rt.surface_names[j]] = {
             "field_jump": worst_f,
             "lift_jump": worst_l,
@@ -132,37 +148,94 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
     return out
 
 
-def check_model(model, omega: float = 1.0, n_samples: int = 64, seed: int = 0, **lmi_options) -> dict[str, Any]:
+def check_model(
+    model,
+    omega: float = 1.0,
+    n_samples: int = 64,
+    seed: int = 0,
+    *,
+    lmi_limit: int | None = None,
+    lmi_cache: dict | None = None,
+    **lmi_options,
+) -> dict[str, Any]:
     """Continuity (measured) and the convergence LMI of one model (full or reduced).
+
+    Parameters
+    ----------
+    model : FullModel, ReducedModel, HingeFullModel or HingeReducedModel
+    omega : float
+    n_samples, seed
+        Random points per switching surface for the continuity measurement.
+    lmi_limit : int, optional
+        Run the LMI only if the model has at most this many distinct linear subsystems (None: always);
+        otherwise the ``convergence`` entry has the status ``"skipped"`` and says why.
+    lmi_cache : dict, optional
+        Results by set of linear subsystems, shared between the calls of one report: a model with
+        the same linear subsystems as one checked before (a lattice ROM's min, max and auto
+        compositions often have the same pieces) takes its result instead of solving again.
+    **lmi_options
+        Passed to :func:`~pwlreduce.convergence.common_lyapunov`.
 
     Returns
     -------
     dict
         ``continuous`` (bool: measured jump ≤ ``JUMP_RTOL``), ``declared_continuous`` (the model's own
-        flag), ``max_field_jump``, ``max_lift_jump``, ``surfaces``, ``n_regions`` (distinct linear
-        parts), ``convergent`` ({"feasible", "margin"}), ``convergence`` (the full
-        :meth:`~pwlreduce.convergence.ConvergenceResult.to_dict`), ``cqlf_implies_convergence``
+        flag), ``max_field_jump``, ``max_lift_jump``, ``surfaces``, ``n_runtime_regions`` (the regions
+        of the runtime form: the combinations of pieces and element activity its selector tells
+        apart), ``n_subsystems`` (its distinct linear parts, what the LMI takes; None when the
+        regions are built on first entry), ``n_regions`` (the former name of ``n_subsystems``; the
+        regions built so far for a keyed model), ``convergent`` ({"feasible", "margin"}),
+        ``convergence`` (the full :meth:`~pwlreduce.convergence.ConvergenceResult.to_dict`, or
+        {"status": "skipped" | "not checked", "message", ...}), ``cqlf_implies_convergence``
         (False for a discontinuous model).
     """
+    if lmi_limit is not None:
+        integer(None, "lmi_limit", lmi_limit, 0)
     rt = model.runtime(omega)
     if rt.selector.keyed:
         return _check_keyed(rt, n_samples, seed)
     jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
     continuous = jumps["max_field_jump"] <= JUMP_RTOL
-    from .convergence import check_convergence  # scipy and cvxpy: only when checking
+    from .convergence.lmi import _convergence_of, model_matrices  # scipy and cvxpy: only when checking
 
-    res = check_convergence(model, omega=omega, **lmi_options)
-    return _model_report(rt, jumps, int(res.n_regions), res.summary(), bool(continuous), res.to_dict())
+    A, info = model_matrices(model, omega)
+    n_sub = int(len(A))
+    if lmi_limit is not None and n_sub > lmi_limit:
+        if lmi_limit == 0:
+            why = f"skipped: the LMI of the full model only was asked (--lmi full); {n_sub} distinct linear subsystems"
+        else:
+            why = (
+                f"skipped: {n_sub} distinct linear subsystems, more than {lmi_limit} (--lmi auto); "
+                "--lmi all (lmi='all') runs it"
+            )
+        conv = {"feasible": False, "margin": None, "status": "skipped", "solver": None, "message": why,
+                "n_regions": n_sub}  # fmt: skip
+        return _model_report(rt, jumps, n_sub, {"feasible": False, "margin": None}, False, conv)
+    key = None
+    if lmi_cache is not None:
+        flat = A.reshape(n_sub, -1)
+        order = np.lexsort(flat.T[::-1])
+        key = (A.shape, flat[order].tobytes(), info.get("continuous"), info.get("omega_independent"),
+               tuple(sorted((k, repr(v)) for k, v in lmi_options.items())))  # fmt: skip
+    res = lmi_cache.get(key) if lmi_cache is not None else None
+    if res is None:
+        res = _convergence_of(A, info, omega, **lmi_options)
+        if lmi_cache is not None:
+            lmi_cache[key] = res
+    return _model_report(rt, jumps, n_sub, res.summary(), bool(continuous), res.to_dict())
 
 
 def _model_report(rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implies: bool, convergence: dict) -> dict:
     """The dict :func:`check_model` returns, from the field jumps and the convergence result."""
+    keyed = bool(rt.selector.keyed)
     return {
         "continuous": bool(jumps["max_field_jump"] <= JUMP_RTOL),
         "declared_continuous": bool(rt.continuous),
         "max_field_jump": float(jumps["max_field_jump"]),
         "max_lift_jump": float(jumps["max_lift_jump"]),
         "surfaces": jumps["surfaces"],
+        "n_runtime_regions": int(rt.n_regions),
+        "n_subsystems": None if keyed else n_regions,
         "n_regions": n_regions,
         "convergent": convergent,
         "cqlf_implies_convergence": cqlf_implies,
@@ -189,6 +262,25 @@ def _check_keyed(rt, n_samples: int, seed: int) -> dict[str, Any]:
     return _model_report(rt, jumps, int(rt.n_regions), {"feasible": False, "margin": None}, False, conv)
 
 
+#: which models the convergence LMI runs on (:func:`check_system`, ``pwlreduce check --lmi``)
+LMI_POLICIES = ("auto", "full", "all")
+#: ``lmi="auto"``: the LMI of a reduced model with more distinct linear subsystems than this is
+#: skipped (the half car's lattice ROMs have 1024: about 15 s for the one solve their three compositions share;
+#: the two-element chain's 64: under a second)
+LMI_AUTO_MAX = 64
+
+
+def _lmi_limits(lmi) -> tuple[int | None, int | None]:
+    """(limit of the full model, limit of the ROMs) of an ``lmi`` policy (:func:`check_model`'s lmi_limit)."""
+    if lmi not in LMI_POLICIES:
+        raise ParameterError(f"argument 'lmi' (--lmi) must be one of {', '.join(LMI_POLICIES)}, got {lmi!r}")
+    return None, {"auto": LMI_AUTO_MAX, "full": 0, "all": None}[lmi]
+
+
+def _lmi_note(lmi) -> dict[str, Any]:
+    return {"policy": lmi, "max_subsystems": LMI_AUTO_MAX if lmi == "auto" else (0 if lmi == "full" else None)}
+
+
 def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:
     ev = np.asarray(ev, dtype=complex)
     order = np.lexsort((ev.imag, ev.real))
@@ -203,6 +295,7 @@ def check_system(
     variants: Sequence[str] = ROM_VARIANTS,
     n_samples: int = 64,
     seed: int = 0,
+    lmi: str = "auto",
     **lmi_options,
 ) -> dict[str, Any]:
     """Continuity, attractivity and the convergence LMI of a system's full model and its ROMs.
@@ -219,6 +312,11 @@ def check_system(
         Reduced models to check (default ``ROM_VARIANTS``).
     n_samples, seed
         Random points per switching surface for the continuity measurement.
+    lmi : {"auto", "full", "all"}
+        Which models the convergence LMI runs on (:data:`LMI_POLICIES`): ``"auto"`` (default) the
+        full model and every ROM with at most :data:`LMI_AUTO_MAX` distinct linear subsystems (the
+        others are reported with the status ``"skipped"`` and why); ``"full"`` the full model only;
+        ``"all"`` every model.  ROMs with the same set of linear subsystems share one solve.
     **lmi_options
         Passed to :func:`~pwlreduce.convergence.common_lyapunov` (``kappa``, ``rtol``, ``solver``, …).
 
@@ -227,8 +325,8 @@ def check_system(
     dict (JSON-serialisable)
         ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
         "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
-        ``omega``, ``params``, ``full``, ``roms`` ({variant: :func:`check_model` dict, or {"error":
-        message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
+        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems"}), ``full``, ``roms`` ({variant:
+        :func:`check_model` dict, or {"error": message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
         ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``, and ``auto_rules``: the
         rule ``variant="auto"`` chooses per fast variable (a list of {"fast", "rule", "slope",
         "consistent"}, :func:`pwlreduce.reduce.a_priori_rules`; {"error": message} if it cannot).
@@ -244,13 +342,17 @@ def check_system(
     if not isinstance(system, CPWLSystem):
         raise ParameterError(f"check_system: argument 'system' must be a CPWLSystem, got {type(system).__name__}")
     order = parse_order(order)
+    full_limit, rom_limit = _lmi_limits(lmi)
     if isinstance(variants, str):
         variants = (variants,)
     full = build_model(system, "full")
-    full_check = check_model(full, omega=omega, n_samples=n_samples, seed=seed, **lmi_options)
+    cache: dict = {}
+    full_check = check_model(
+        full, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit, lmi_cache=cache, **lmi_options
+    )
     # the construction check of CPWLSystem passed (or it would not exist); the measurement must agree
     continuous = bool(full_check["continuous"])
-    roms = _checked_roms(system, variants, order, omega, n_samples, seed, **lmi_options)
+    roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, **lmi_options)
     try:
         auto_rules: Any = [
             {"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
@@ -267,6 +369,7 @@ def check_system(
         "order": order,
         "omega": float(omega),
         "params": {str(k): float(v) for k, v in system.params.items()},
+        "lmi": _lmi_note(lmi),
         "continuous": continuous,
         "attracting": bool(system.attracting()),
         "convergent": dict(full_check["convergent"]),
@@ -279,16 +382,24 @@ def check_system(
     }
 
 
-def _checked_roms(system, variants, order, omega, n_samples, seed, **lmi_options) -> dict[str, Any]:
+def _checked_roms(
+    system, variants, order, omega, n_samples, seed, lmi_limit, cache, models=None, **lmi_options
+) -> dict[str, Any]:
+    """{variant: check_model dict or {"error": message}}; the models built go into ``models``."""
     from .reduce import build_model
 
     roms: dict[str, Any] = {}
     for variant in variants:
         try:
             model = build_model(system, variant, order)
+            if models is not None:
+                models[str(variant)] = model
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # Ω-dependence is reported in the dict
-                roms[str(variant)] = check_model(model, omega=omega, n_samples=n_samples, seed=seed, **lmi_options)
+                roms[str(variant)] = check_model(
+                    model, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=lmi_limit, lmi_cache=cache,
+                    **lmi_options,
+                )  # fmt: skip
         except ParameterError:
             raise
         except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
@@ -338,15 +449,19 @@ def check_hinge_system(
     variants: Sequence[str] = HINGE_ROM_VARIANTS,
     n_samples: int = 64,
     seed: int = 0,
+    lmi: str = "auto",
     **lmi_options,
 ) -> dict[str, Any]:
     """:func:`check_system` for a system with several elements (:class:`~pwlreduce.hinge.HingeSystem`).
+
+    ``lmi`` as for :func:`check_system`: by default the LMI of a lattice ROM with more than
+    :data:`LMI_AUTO_MAX` distinct linear subsystems (the half car's 1024) is skipped and said so.
 
     Returns
     -------
     dict (JSON-serialisable)
         The keys of :func:`check_system` (``continuous``, ``attracting``, ``convergent``, ``model``,
-        ``eps``, ``order``, ``omega``, ``params``, ``full``, ``roms``, ``thresholds``) with
+        ``eps``, ``order``, ``omega``, ``params``, ``lmi``, ``full``, ``roms``, ``thresholds``) with
         ``eigenvalues`` per region label ({"--": {"real", "imag"}, ...}), ``critical_manifold_gap``
         (the largest of) ``critical_manifold_gaps`` ({element: gap}, :func:`critical_gaps`),
         ``invariance_residuals`` ({region label: Frobenius norm of the residual of the invariance
@@ -364,9 +479,15 @@ def check_hinge_system(
             f"check_hinge_system: argument 'system' must be a HingeSystem, got {type(system).__name__}"
         )
     order = parse_order(order)
+    full_limit, rom_limit = _lmi_limits(lmi)
     variants = (variants,) if isinstance(variants, str) else tuple(variants)
-    full_check = check_model(build_model(system, "full"), omega=omega, n_samples=n_samples, seed=seed, **lmi_options)
-    roms = _checked_roms(system, variants, order, omega, n_samples, seed, **lmi_options)
+    cache: dict = {}
+    full_check = check_model(
+        build_model(system, "full"), omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit,
+        lmi_cache=cache, **lmi_options,
+    )  # fmt: skip
+    models: dict[str, Any] = {}
+    roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, models, **lmi_options)
     s = system.n_slow
     labels = [system.label(p) for p in system.patterns]
     eig = {system.label(p): _eigen_json(np.linalg.eigvals(system.region_K(p).term(0)[s:, s:])) for p in system.patterns}
@@ -375,7 +496,7 @@ def check_hinge_system(
         choices: Any = [
             {"fast": c.fast_name, "expression": c.expression("h"), "groups": [list(g) for g in c.groups],
              "consistent": bool(c.consistent)}
-            for c in lattice_choices(system, order, "auto")
+            for c in getattr(models.get("auto"), "choices", None) or lattice_choices(system, order, "auto")
         ]  # fmt: skip
     except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
         choices = {"error": " ".join(str(exc).split())}
@@ -386,6 +507,7 @@ def check_hinge_system(
         "order": order,
         "omega": float(omega),
         "params": {str(k): float(v) for k, v in system.params.items()},
+        "lmi": _lmi_note(lmi),
         "elements": list(system.element_names),
         "regions": labels,
         "continuous": bool(full_check["continuous"]),
@@ -429,7 +551,8 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append("  " + ", ".join(f"[{lb}] {v:.2e}" for lb, v in res.items()))
     lines.append("")
     head = (
-        f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'CQLF':>5} {'margin (1/time)':>16}  status"
+        f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'subsystems':>10} {'CQLF':>5} "
+        f"{'margin (1/time)':>16}  status"
     )
     lines.append(head)
     lines.append("-" * len(head))
@@ -438,20 +561,23 @@ def format_report(report: dict[str, Any]) -> str:
         if "error" in c:
             return f"{name:<18} error: {c['error']}"
         conv = c["convergence"]
-        if conv["status"] == "not checked":  # (a model whose regions are built on first entry)
-            return (
-                f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} {c['n_regions']:>7} "
-                f"{'—':>5} {'—':>16}  {conv['message']}"
-            )
-        status = conv["status"] + ("" if c["cqlf_implies_convergence"] else " (jumps: no convergence claim)")
-        return (
-            f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} {c['n_regions']:>7} "
-            f"{_yes(conv['feasible']):>5} {conv['margin']:>16.6g}  {status}"
+        n_sub = c.get("n_subsystems", c["n_regions"])
+        lead = (
+            f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} "
+            f"{c.get('n_runtime_regions', c['n_regions']):>7} {'—' if n_sub is None else n_sub:>10}"
         )
+        if conv["status"] in ("not checked", "skipped"):  # (regions built on first entry; a large LMI)
+            return f"{lead} {'—':>5} {'—':>16}  {conv['message']}"
+        status = conv["status"] + ("" if c["cqlf_implies_convergence"] else " (jumps: no convergence claim)")
+        return f"{lead} {_yes(conv['feasible']):>5} {conv['margin']:>16.6g}  {status}"
 
     lines.append(row("full", report["full"]))
     for name, c in report["roms"].items():
         lines.append(row(f"ROM {name}", c))
+    lines.append(
+        "(regions: those of the model's runtime form, one per combination of the pieces and element states it "
+        "tells apart; subsystems: its distinct linear parts, which the convergence LMI takes)"
+    )
     auto = report.get("auto_rules")
     choices = report.get("auto_choices")
     if isinstance(choices, dict):
@@ -493,13 +619,26 @@ def add_check_command(subparsers, *, common_model_args=None, parser_kw=None, epi
             "the vector field across the switching surfaces (measured), attractivity of the critical\n"
             "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
             "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
-            "common convergence rate in 1/time, > 0 ⇔ convergent)."
+            "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
+            f"LMI runs on the full model and on every ROM with at most {LMI_AUTO_MAX} distinct linear\n"
+            "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
+            "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
+            "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
         ),
         epilog=epilog,
         **(parser_kw or {}),
     )
     if common_model_args is not None:
         common_model_args(p)
+    c = p.add_argument_group("convergence LMI")
+    c.add_argument(
+        "--lmi",
+        choices=LMI_POLICIES,
+        default="auto",
+        help=f"which models the LMI runs on: auto (default) the full model and every ROM with at most {LMI_AUTO_MAX} "
+        "distinct linear subsystems (larger ones, such as the half car's lattice ROMs with 1024, are listed as "
+        "skipped); full: the full model only; all: every model (the half car: about 20 s)",
+    )
     g = p.add_argument_group("output")
     g.add_argument(
         "--json",
@@ -522,10 +661,11 @@ def run_check(args, system: CPWLSystem | None = None) -> int:
         # numpy's overflow/invalid warnings: non-finite intermediate results, an error here
         warnings.filterwarnings("error", r"(overflow|invalid value|divide by zero) encountered", RuntimeWarning)
         try:
+            lmi = getattr(args, "lmi", "auto")
             if isinstance(system, HingeSystem):
-                report = check_hinge_system(system, order=getattr(args, "order", 1))
+                report = check_hinge_system(system, order=getattr(args, "order", 1), lmi=lmi)
             else:
-                report = check_system(system, order=getattr(args, "order", 1))
+                report = check_system(system, order=getattr(args, "order", 1), lmi=lmi)
         except RuntimeWarning as exc:
             raise NonFiniteError(f"check: non-finite intermediate results ({exc}): {_BADLY_SCALED}") from None
     bad = _non_finite(report)

@@ -56,11 +56,18 @@ def distinct_matrices(matrices, rtol: float = DISTINCT_RTOL) -> np.ndarray:
     """The distinct matrices of a stack (relative tolerance ``rtol`` of the largest entry)."""
     arr = _as_matrices(matrices)
     scale = max(float(np.max(np.abs(arr))), np.finfo(float).tiny)
-    kept: list[np.ndarray] = []
-    for M in arr:
-        if not any(np.max(np.abs(M - K)) <= rtol * scale for K in kept):
-            kept.append(M)
-    return np.stack(kept)
+    tol = rtol * scale
+    flat = arr.reshape(len(arr), -1)
+    # the first of each group, in order (as comparing each matrix with every kept one would), but
+    # one numpy comparison per matrix: a lattice ROM has a thousand regions
+    kept = np.empty_like(flat)
+    k = 0
+    for M in flat:
+        if k and float(np.min(np.max(np.abs(kept[:k] - M), axis=1))) <= tol:
+            continue
+        kept[k] = M
+        k += 1
+    return kept[:k].reshape((k,) + arr.shape[1:])
 
 
 def lyapunov_decay_rate(P, matrices) -> float:

@@ -398,10 +398,12 @@ def check_convergence(model_or_system, variant="full", order=1, omega: float = 1
 
     Parameters
     ----------
-    model_or_system : CPWLSystem, FullModel, ReducedModel, PWAModel or array_like (n_regions, n, n)
-        A :class:`~pwlreduce.system.CPWLSystem` is turned into ``build_model(system, variant, order)``.
-    variant : str, optional
-        ``"full"`` (default), ``"critical"``, ``"discontinuous"``, ``"min"``, ``"max"``, … (systems only).
+    model_or_system : CPWLSystem, HingeSystem, FullModel, ReducedModel, PWAModel or array_like (n_regions, n, n)
+        A system (one element, :class:`~pwlreduce.system.CPWLSystem`, or several,
+        :class:`~pwlreduce.hinge.HingeSystem`) is turned into ``build_model(system, variant, order)``.
+    variant : str or sequence of str, optional
+        ``"full"`` (default), ``"critical"``, ``"discontinuous"``, ``"min"``, ``"max"``, ``"auto"``, …
+        (systems only).
     order : int or "exact", optional
         Order of the slow manifolds of a ROM (systems only).
     omega : float, optional
@@ -412,21 +414,41 @@ def check_convergence(model_or_system, variant="full", order=1, omega: float = 1
     Returns
     -------
     ConvergenceResult
-        For a discontinuous model the message notes that a CQLF does not imply convergence.
+        For a discontinuous model the message notes that a CQLF does not imply convergence.  For a
+        model whose regions are built as trajectories enter them (a keyed lattice ROM) the test
+        covers the regions built so far (a RuntimeWarning says so).
+
+    Raises
+    ------
+    ParameterError
+        For an argument that is none of these (the message names its type).
     """
+    from ..hinge import HingeSystem
     from ..system import CPWLSystem
 
     info: dict[str, Any] = {}
-    if isinstance(model_or_system, CPWLSystem):
+    if isinstance(model_or_system, (CPWLSystem, HingeSystem)):
         from ..reduce import build_model
 
         model = build_model(model_or_system, variant, order)
         A, info = model_matrices(model, omega)
     elif hasattr(model_or_system, "runtime") or type(model_or_system).__name__ == "PWAModel":
         A, info = model_matrices(model_or_system, omega)
-    else:
+    elif isinstance(model_or_system, (np.ndarray, list, tuple)) or hasattr(model_or_system, "__array__"):
         A = model_or_system
-    res = common_lyapunov(A, **options)
+    else:
+        raise ParameterError(
+            "check_convergence: argument 'model_or_system' must be a CPWLSystem, a HingeSystem, a model with "
+            "runtime(omega) (FullModel, ReducedModel, HingeReducedModel), a PWAModel or an array of matrices "
+            f"(n_regions, n, n), got {type(model_or_system).__name__}"
+        )
+    return _convergence_of(A, info, omega, **options)
+
+
+def _convergence_of(matrices, info: dict[str, Any], omega: float = 1.0, **options) -> ConvergenceResult:
+    """:func:`common_lyapunov` of the linear parts of a model (:func:`model_matrices`), with the notes
+    its ``info`` calls for (a discontinuous model, Ω-dependent linear parts)."""
+    res = common_lyapunov(matrices, **options)
     notes = []
     if info.get("continuous") is False:
         notes.append(

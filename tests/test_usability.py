@@ -1,0 +1,179 @@
+"""Output a person can read (issue 21): ``check`` of several elements (the LMI on what it needs,
+regions and subsystems named), ``derive``'s summary, the warning of an unforced critical ROM, the
+elements named in continuation and events, ``error --measure amplitude``, ``study --variant`` and
+``study``'s default output.  CLI cases run in a subprocess (like tests/test_hostile.py) where the
+command's own process matters, else in-process through :func:`pwlreduce.cli.main`."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pwlreduce.checks import LMI_AUTO_MAX, check_hinge_system, check_model
+from pwlreduce.cli import main
+from pwlreduce.convergence import check_convergence, distinct_matrices
+from pwlreduce.errors import ParameterError
+from pwlreduce.hinge_models import clearance
+from pwlreduce.reduce import build_model
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+TIMEOUT = 120
+
+#: a user's system (issue 21): a quarter car with a bilinear damper and a bump stop
+QC_BUMP = """\
+name = "qc-bump"
+eps = 0.05
+[parameters]
+m = 1.0
+k = 1.0
+k_s = 1.0
+c_plus = 0.3
+c_minus = 0.1
+R = 1.0
+k_b = 4.0
+delta = 0.5
+[blocks]                      # x1 = x - z, x2 = xdot (slow); eps*y1 = z - r, y2 = zdot (fast)
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], ["-k_s/m", "-c_minus/m"]]
+B = [[0, -1], [0, "c_minus/m"]]
+C = [[0, 0], ["k_s/m", "c_minus/m"]]
+D = [[0, 1], ["-k/m", "-c_minus/m"]]
+[[element]]                   # damper: extra (c+ - c-) in rebound, x2 - y2 >= 0
+name = "damper"
+normal = { x2 = 1, y2 = -1 }
+gain = { x2 = "-(c_plus - c_minus)/m", y2 = "(c_plus - c_minus)/m" }
+[[element]]                   # bump stop: k_b * max(0, -x1 - delta)
+name = "bump"
+normal = { x1 = -1 }
+offset = "-delta"
+gain = { x2 = "k_b/m", y2 = "-k_b/m" }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-R*Omega"
+"""
+
+
+@pytest.fixture
+def qc_bump(tmp_path) -> str:
+    path = tmp_path / "qc_bump.toml"
+    path.write_text(QC_BUMP)
+    return str(path)
+
+
+def process(*argv, cwd=None) -> subprocess.CompletedProcess:
+    """``python -m pwlreduce ARGV`` in a fresh process."""
+    env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
+    return subprocess.run(
+        [sys.executable, "-m", "pwlreduce", *map(str, argv)],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+        env=env,
+        cwd=cwd,
+    )
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(err: str, *words: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pwlreduce: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+# -- a. check: the LMI on what it needs ------------------------------------------------------------
+def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
+    """`pwlreduce check half-car`: the full model's LMI runs, the lattice ROMs' (1024 distinct
+    linear subsystems each) are skipped by default with the reason; the text names both counts."""
+    p = process("check", "half-car", "--json")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert doc["lmi"] == {"policy": "auto", "max_subsystems": LMI_AUTO_MAX}
+    assert doc["convergent"]["feasible"] and doc["full"]["convergence"]["status"] == "feasible"
+    for v in ("min", "max", "auto"):
+        rom = doc["roms"][v]
+        assert rom["n_runtime_regions"] == 1024 and rom["n_subsystems"] == 1024
+        assert rom["convergence"]["status"] == "skipped"
+        assert (
+            "--lmi all" in rom["convergence"]["message"]
+            and "1024 distinct linear subsystems" in (rom["convergence"]["message"])
+        )
+        assert rom["continuous"]
+    # the small ROMs are still checked
+    assert doc["roms"]["critical"]["convergence"]["status"] == "feasible"
+    assert doc["roms"]["critical"]["n_runtime_regions"] == 16 and doc["roms"]["critical"]["n_subsystems"] == 4
+    text = process("check", "half-car")
+    assert text.returncode == 0, text.stderr
+    head = next(line for line in text.stdout.splitlines() if line.startswith("model "))
+    assert "regions" in head and "subsystems" in head
+    assert "skipped: 1024 distinct linear subsystems" in text.stdout
+    assert "subsystems: its distinct linear parts" in text.stdout
+
+
+@pytest.mark.parametrize("lmi", ["full", "all"])
+def test_check_hinge_system_lmi_policies(lmi):
+    rep = check_hinge_system(clearance(), variants=("critical", "min", "max"), n_samples=4, lmi=lmi, rtol=1e-2)
+    statuses = {v: r["convergence"]["status"] for v, r in rep["roms"].items()}
+    assert rep["full"]["convergence"]["status"] == "infeasible"  # the full model's LMI always runs
+    if lmi == "full":
+        assert set(statuses.values()) == {"skipped"}
+        assert "--lmi full" in rep["roms"]["min"]["convergence"]["message"]
+    else:
+        assert "skipped" not in statuses.values()
+        # min and max have the same linear subsystems: one solve, the same result
+        assert rep["roms"]["min"]["convergence"] == rep["roms"]["max"]["convergence"]
+
+
+def test_check_model_lmi_limit():
+    model = build_model(clearance(), "min")
+    out = check_model(model, n_samples=4, lmi_limit=1, rtol=1e-2)
+    assert out["convergence"]["status"] == "skipped" and out["n_subsystems"] == 4 and out["n_runtime_regions"] == 27
+    assert out["n_regions"] == out["n_subsystems"]  # the former key, kept
+    with pytest.raises(ParameterError, match="lmi_limit"):
+        check_model(model, lmi_limit=-1)
+    with pytest.raises(ParameterError, match="'lmi'"):
+        check_hinge_system(clearance(), lmi="most")
+
+
+def test_cli_check_lmi_option(capsys):
+    code, _, err = run(capsys, "check", "clearance", "--lmi", "most")
+    assert code == 2
+    one_error_line(err, "--lmi", "auto", "all")
+    code, out, err = run(capsys, "check", "clearance", "--lmi", "full", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["lmi"]["policy"] == "full" and doc["roms"]["auto"]["convergence"]["status"] == "skipped"
+    code, out, _ = run(capsys, "check", "--help")
+    assert "--lmi" in out and "subsystems" in out
+
+
+def test_check_convergence_takes_every_system_and_model():
+    system = clearance()
+    res = check_convergence(system)  # a HingeSystem: its full model (was a DimensionError)
+    assert res.status == "infeasible" and res.n_regions == 2
+    assert check_convergence(system, "min", rtol=1e-2).n_regions == 4
+    assert check_convergence(build_model(system, "critical"), rtol=1e-2).n_regions == 2
+    with pytest.raises(ParameterError, match="'model_or_system' must be a CPWLSystem, a HingeSystem"):
+        check_convergence("clearance")
+
+
+def test_distinct_matrices_keeps_the_first_of_each_group_in_order():
+    rng = np.random.default_rng(3)
+    base = rng.normal(size=(5, 3, 3))
+    stack = base[[0, 1, 0, 2, 3, 1, 4, 4, 2]] + 1e-15 * rng.normal(size=(9, 3, 3))
+    got = distinct_matrices(stack)
+    assert got.shape == (5, 3, 3)
+    np.testing.assert_array_equal(got, stack[[0, 1, 3, 4, 6]])
