@@ -177,3 +177,33 @@ def test_distinct_matrices_keeps_the_first_of_each_group_in_order():
     got = distinct_matrices(stack)
     assert got.shape == (5, 3, 3)
     np.testing.assert_array_equal(got, stack[[0, 1, 3, 4, 6]])
+
+
+# -- b. derive: a summary by default -------------------------------------------------------------
+def test_derive_half_car_summarises_its_tables(capsys):
+    code, out, err = run(capsys, "derive", "half-car")
+    assert code == 0, err
+    assert len(out) < 20_000  # was 1.2 MB
+    assert out.count("1024 linear subsystems; not printed (--tables prints them") == 3
+    assert "    y1 = max(min(h[--], h[-+]), min(h[+-], h[++]))" in out  # the auto composition
+    assert "first-order terms h_1 per region" in out  # the manifolds are all there
+    code, full, err = run(capsys, "derive", "half-car", "--tables")
+    assert code == 0, err
+    assert full.count("conditions ") == 3 and len(full) > 1_000_000
+    code, tex, err = run(capsys, "derive", "half-car", "--latex")
+    assert code == 0 and "% " + "  1024 linear subsystems; not printed" in tex
+
+
+def test_derive_small_tables_and_json_stay_complete(capsys, qc_bump):
+    code, out, _ = run(capsys, "derive", "bilinear-damping")
+    assert code == 0 and out.count("h_s1- < h_s1+; h_s2- < h_s2+; h_s2+ >= 0") == 1  # Table 2's rows
+    code, text, _ = run(capsys, "derive", "--system", qc_bump)
+    assert code == 0
+    code, out, _ = run(capsys, "derive", "--system", qc_bump, "--json")
+    doc = json.loads(out)
+    counts = [len(doc["subsystems"][v]["rows"]) for v in ("auto", "min", "max")]
+    assert code == 0 and min(counts) > 16  # every row in --json, the text says how many
+    for n in counts:
+        assert f"  {n} linear subsystems; not printed" in text
+    code, out, _ = run(capsys, "derive", "--help")
+    assert "--tables" in out

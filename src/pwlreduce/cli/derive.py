@@ -18,7 +18,7 @@ from ._common import (
     _print_json,
     _set_values,
 )
-from .derive_hinge import derive_hinge
+from .derive_hinge import MAX_SUMMARY_ROWS, derive_hinge, table_summary
 
 if TYPE_CHECKING:  # sympy is imported by the commands that use it, not at start-up
     import sympy
@@ -46,7 +46,11 @@ def _add_derive(subparsers) -> None:
             "Print the critical half-manifolds h_c± (Eq. 61) and the first-order terms h_1± (Eq. 15) of\n"
             "the slow half-manifolds y = h_c± + ε h_1± + …, in the model's own coordinates and symbolic\n"
             "in its parameters (--set substitutes numbers), and the linear subsystems of the min- and\n"
-            "max-matched reduced models (Tables 1 and 2)."
+            "max-matched reduced models (Tables 1 and 2).  With several elements ([[element]] tables,\n"
+            "the half car, the full car, the clearance) the manifolds of every region and the tables\n"
+            "of the auto, min and max ROMs; a table of more than "
+            f"{MAX_SUMMARY_ROWS} rows is summarised (its size and\n"
+            "the composition of each fast variable) unless --tables is given."
         ),
         epilog=_model_epilog(),
         **_PARSER_KW,
@@ -66,7 +70,15 @@ def _add_derive(subparsers) -> None:
         metavar="W",
         help="forcing frequency of the numeric exact manifold printed with --order exact (default 1)",
     )
-    out = p.add_argument_group("output").add_mutually_exclusive_group()
+    group = p.add_argument_group("output")
+    group.add_argument(
+        "--tables",
+        action="store_true",
+        help=f"print every subsystem table in full; by default a table of more than {MAX_SUMMARY_ROWS} rows (a "
+        "system with several elements: the half car's ROMs have 1024) is summarised by its size and the "
+        "composition of each fast variable (--json always lists every row)",
+    )
+    out = group.add_mutually_exclusive_group()
     out.add_argument("--latex", action="store_true", help="print the formulas as LaTeX")
     out.add_argument(
         "--json",
@@ -262,7 +274,7 @@ def _cmd_derive(args) -> int:
                     print(f"h_{{{sub},{i + 1}}}^{{{_SIDE_SIGN[side]}}} = {to_latex(e)}")
         for variant, table in tables.items():
             print(f"% subsystems of the {variant}-matched reduced model")
-            for line in str(table).splitlines():
+            for line in table_summary(table, None, args.omega, args.tables):
                 print(f"% {line}")
         return 0
 
@@ -296,7 +308,7 @@ def _cmd_derive(args) -> int:
         eq = "Eq. 32" if variant == "min" else "Eq. 33"
         print()
         print(f"subsystems of the {rule}-matched reduced model ({eq}, order {args.order}, ε = {system.eps:g}):")
-        print(table)
+        print("\n".join(table_summary(table, None, args.omega, args.tables)))
     return 0
 
 

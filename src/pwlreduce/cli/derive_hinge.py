@@ -14,6 +14,8 @@ from ._common import _print_json, _set_values
 #: the largest systems with several elements derived symbolically (sympy's work grows with both)
 MAX_SYMBOLIC_ELEMENTS = 4
 MAX_SYMBOLIC_HINGE_STATES = 8
+#: without --tables, a subsystem table of more rows is summarised (its size and compositions)
+MAX_SUMMARY_ROWS = 16
 
 
 def _tidy(expr, slow):
@@ -81,16 +83,42 @@ def _exact(system, omega: float) -> dict:
     return out
 
 
-def _tables(system, order, omega: float) -> dict:
+def _tables(system, order, omega: float, models: dict | None = None) -> dict:
+    """{variant: SubsystemTable, or the message why there is none}; the models built go into ``models``."""
     from ..errors import PwlReduceError
     from ..reduce import reduce
 
     out = {}
     for v in ("auto", "min", "max"):
         try:
-            out[v] = reduce(system, v, order).subsystem_table(omega)
+            model = reduce(system, v, order)
+            out[v] = model.subsystem_table(omega)
+            if models is not None:
+                models[v] = model
         except PwlReduceError as exc:  # e.g. no max–min composition (CompositionError): said in the output
             out[v] = " ".join(str(exc).split())
+    return out
+
+
+def table_summary(table, model, omega: float, full: bool) -> list[str]:
+    """The lines that stand for a subsystem table: the table itself when ``full`` or when it has at
+    most :data:`MAX_SUMMARY_ROWS` rows (and is complete: a ROM whose regions are built on first
+    entry lists only those built so far), else its size and the composition of each fast variable."""
+    rows = len(table.rows)
+    keyed = model is not None and model.runtime(omega).selector.keyed
+    if full or (rows <= MAX_SUMMARY_ROWS and not keyed):
+        return str(table).splitlines()
+    what = (
+        f"{rows} linear subsystem(s) listed, those of the regions built so far (its regions are built as "
+        "trajectories enter them)"
+        if keyed
+        else f"{rows} linear subsystems"
+    )
+    out = [f"  {what}; not printed (--tables prints them, --json lists them)"]
+    choices = getattr(model, "choices", None)
+    if choices:
+        out.append("  composition per fast variable:")
+        out += [f"    {c.fast_name} = {c.expression('h')}" for c in choices]
     return out
 
 
@@ -136,7 +164,9 @@ def derive_hinge(args, sym, system, n_terms: int, exact: bool) -> int:
         note += f": the terms are numeric, at the parameter values and Ω = {args.omega:g} (--omega)"
         terms = _numeric_terms(system, n_terms, args.omega)
     exact_terms = _exact(system, args.omega) if exact else {}
-    tables = _tables(system, args.order, args.omega)
+    models: dict = {}
+    tables = _tables(system, args.order, args.omega, models)
+    full_tables = bool(getattr(args, "tables", False))
     labels = list(terms)
     names = list(system.state_names)
     fast = list(system.fast_names)
@@ -182,7 +212,8 @@ def derive_hinge(args, sym, system, n_terms: int, exact: bool) -> int:
                     print(f"h_{{{'c' if j == 0 else j},{i + 1}}}^{{[{lb}]}} = {to_latex(e)}")
         for v, t in tables.items():
             print(f"% subsystems of the {v} reduced model")
-            for line in str(t).splitlines():
+            lines = [f"  not available: {t}"] if isinstance(t, str) else table_summary(t, models.get(v), args.omega, full_tables)
+            for line in lines:
                 print(f"% {line}")
         return 0
 
@@ -215,5 +246,8 @@ def derive_hinge(args, sym, system, n_terms: int, exact: bool) -> int:
     for v, t in tables.items():
         print()
         print(f"subsystems of the {v} reduced model (order {args.order}, ε = {system.eps:g}, normal-form coordinates):")
-        print(t if not isinstance(t, str) else f"  not available: {t}")
+        if isinstance(t, str):
+            print(f"  not available: {t}")
+        else:
+            print("\n".join(table_summary(t, models.get(v), args.omega, full_tables)))
     return 0
