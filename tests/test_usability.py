@@ -207,3 +207,66 @@ def test_derive_small_tables_and_json_stay_complete(capsys, qc_bump):
         assert f"  {n} linear subsystems; not printed" in text
     code, out, _ = run(capsys, "derive", "--help")
     assert "--tables" in out
+
+
+# -- c. the critical ROM of a system forced at order ε only ----------------------------------------
+def _variant_file(tmp_path, name, old, new) -> str:
+    path = tmp_path / f"{name}.toml"
+    assert old in QC_BUMP
+    path.write_text(QC_BUMP.replace(old, new))
+    return str(path)
+
+
+def test_critical_forcing_from_the_matrices(tmp_path):
+    from pwlreduce.hinge_models import half_car
+    from pwlreduce.models import bilinear_damping, bilinear_stiffness
+    from pwlreduce.reduce import critical_forcing
+    from pwlreduce.systemfile import read_system_file
+
+    assert critical_forcing(bilinear_damping())[0] == 0.0  # the road input ε r(t) of Sect. 2
+    assert critical_forcing(half_car())[0] == 0.0
+    kept, forcing = critical_forcing(bilinear_stiffness())
+    assert kept > 0.5 * forcing > 0  # forced in the fast rows at ε⁰ (Sect. 5)
+
+    def system(path):
+        return read_system_file(path).build(0.05, {})
+
+    qc = system(_variant_file(tmp_path, "qc", "", ""))
+    assert critical_forcing(qc)[0] > 0  # the damper passes the road velocity to the body at ε⁰
+    at_eps = system(_variant_file(tmp_path, "eps", 'amplitude = "-R*Omega"', 'amplitude = "-eps*R*Omega"'))
+    kept, forcing = critical_forcing(at_eps)
+    assert kept == 0.0 and forcing > 0  # the bump stop's offset (a constant) is no forcing
+    const = system(_variant_file(tmp_path, "const", 'kind = "cos"', 'kind = "const"'))
+    assert critical_forcing(const) == (0.0, 0.0)  # a constant forcing only: nothing to warn about
+
+
+def test_critical_rom_warns_when_unforced(tmp_path):
+    import warnings
+
+    from pwlreduce.errors import SlowFastWarning, UnforcedCriticalWarning
+    from pwlreduce.hinge_models import half_car
+    from pwlreduce.models import bilinear_damping, bilinear_stiffness
+    from pwlreduce.reduce import reduce
+
+    assert issubclass(UnforcedCriticalWarning, SlowFastWarning) and issubclass(UnforcedCriticalWarning, UserWarning)
+    for system in (bilinear_damping(), half_car()):
+        with pytest.warns(UnforcedCriticalWarning, match=f"critical ROM of {system.name} is unforced at ε = 0"):
+            reduce(system, "critical")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnforcedCriticalWarning)
+        reduce(bilinear_stiffness(), "critical")
+        reduce(bilinear_damping(), "min")  # only the critical ROM drops the forcing
+
+
+def test_cli_critical_rom_warning_is_one_line(tmp_path, qc_bump):
+    at_eps = _variant_file(tmp_path, "eps", 'amplitude = "-R*Omega"', 'amplitude = "-eps*R*Omega"')
+    argv = ["--variant", "critical", "--omega", 1, "--t-end", 5, "--samples", 10]
+    p = process("simulate", "--system", at_eps, *argv, "--out", tmp_path / "a.csv")
+    assert p.returncode == 0, p.stderr
+    warning = [line for line in p.stderr.splitlines() if "unforced" in line]
+    assert len(warning) == 1 and warning[0].startswith("pwlreduce: warning: the critical ROM of qc-bump is unforced")
+    p = process("simulate", "--system", qc_bump, *argv, "--out", tmp_path / "b.csv")
+    assert p.returncode == 0 and "unforced" not in p.stderr
+    p = process("frc", "half-car", "--variant", "critical", "--omega", "1:1.1:0.1", "--periods", 2, "--record", 1,
+                "--out", tmp_path / "c.csv")  # fmt: skip
+    assert p.returncode == 0 and p.stderr.count("pwlreduce: warning: the critical ROM of half-car is unforced") == 1

@@ -28,6 +28,7 @@ __all__ = [
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
+    "UnforcedCriticalWarning",
 ]
 
 
@@ -112,3 +113,10 @@ class LargeEpsilonWarning(SlowFastWarning):
 
 class RepellingManifoldWarning(SlowFastWarning):
     """A critical half-manifold is not attracting (an eigenvalue of D± has real part ≥ 0)."""
+
+
+class UnforcedCriticalWarning(SlowFastWarning):
+    """The critical ROM (``variant="critical"``, ε = 0) has no forcing: the harmonic forcing reaches
+    the slow dynamics, and the switching on the critical manifold, only at order ε (a vehicle's road
+    input ε r(t)), so the ROM's slow states tend to an equilibrium whatever Ω
+    (:func:`pwlreduce.reduce.critical_forcing`)."""

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import itertools
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._util import VARIANTS
-from .errors import NonFiniteError, ParameterError
+from .errors import NonFiniteError, ParameterError, UnforcedCriticalWarning
 from .hinge import HingeSystem
 from .hinge_reduce import HingeFullModel, HingeReducedModel, reduce_hinge
 from .hinge_tables import SubsystemTable
@@ -44,6 +45,7 @@ __all__ = [
     "RULES",
     "RuleChoice",
     "a_priori_rules",
+    "critical_forcing",
 ]
 
 #: per-fast-state matching rules
@@ -418,6 +420,63 @@ def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[Rul
     return tuple(out)
 
 
+def critical_forcing(system: CPWLSystem | HingeSystem) -> tuple[float, float]:
+    """How much of the harmonic forcing the critical ROM (ε = 0) keeps: (kept, forcing).
+
+    At ε = 0 the fast rows give y = h_c,σ(x, t) = −D_σ⁻¹ (C_σ x + r_y(t)) in each region σ (Eq. 61)
+    and the slow field becomes ẋ = (A_σ − B_σ D_σ⁻¹ C_σ) x + r_x(t) − B_σ D_σ⁻¹ r_y(t) (Eq. 11); the
+    element σ switches where n_xᵀx + n_yᵀ h_c,σ(x, t) + b = 0.  The forcing that reaches the critical
+    ROM is therefore r_x − B_σ D_σ⁻¹ r_y in its field and −n_yᵀ D_σ⁻¹ r_y on its surfaces, at ε = 0.
+    Only the harmonic columns count (cos kΩt, sin kΩt: a constant, such as the regions' constants
+    Σ σ_j u_j b_j of the elements' offsets, shifts the equilibrium but forces nothing), for every
+    power of Ω and every delayed part of the forcing.
+
+    Returns
+    -------
+    kept : float
+        The largest harmonic coefficient of that forcing, over the regions and elements.
+    forcing : float
+        The largest harmonic coefficient of the system's forcing at any order in ε (0: unforced).
+        ``kept <= 1e-12 * forcing`` (with ``forcing > 0``) means the critical ROM is unforced although
+        the system is not: the forcing enters at order ε only (the vehicles, whose road input is
+        ε r(t), and the paper's quarter car of Sect. 2).
+    """
+    s = system.n_slow
+    if isinstance(system, HingeSystem):
+        regions = [system.region_K(p).term(0) for p in system.patterns]
+        normals = [e.normal for e in system.elements]
+    else:
+        regions = [system.K(side).term(0) for side in ("plus", "minus")]
+        normals = [system.normal]
+    parts = [c[..., 1:] for _, c in system.forcing.parts()]  # (n_eps, n_omega, n, 2K): the harmonic columns
+    forcing = max((float(np.max(np.abs(c), initial=0.0)) for c in parts), default=0.0)
+    kept = 0.0
+    for K0 in regions:
+        B, D = K0[:s, s:], K0[s:, s:]
+        BD = np.linalg.solve(D.T, B.T).T  # B D⁻¹
+        for c in parts:
+            r = c[0]  # ε⁰: (n_omega, n, 2K)
+            field = r[:, :s] - np.einsum("ij,wjk->wik", BD, r[:, s:])
+            kept = max(kept, float(np.max(np.abs(field), initial=0.0)))
+            for nrm in normals:
+                ny = np.linalg.solve(D.T, nrm[s:])  # D⁻ᵀ n_y
+                kept = max(kept, float(np.max(np.abs(np.einsum("j,wjk->wk", ny, r[:, s:])), initial=0.0)))
+    return kept, forcing
+
+
+def _warn_if_unforced(system, stacklevel: int) -> None:
+    kept, forcing = critical_forcing(system)
+    if forcing > 0 and kept <= 1e-12 * forcing:
+        warnings.warn(
+            f"the critical ROM of {system.name} is unforced at ε = 0: the forcing reaches its slow dynamics (and "
+            "its switching) only at order ε, as a vehicle's road input ε r(t) does, so its slow states tend to an "
+            "equilibrium whatever Ω (only the lifted fast states follow the forcing); a ROM of order ≥ 1 keeps it "
+            "(variant 'auto', 'min', 'max' or 'discontinuous')",
+            UnforcedCriticalWarning,
+            stacklevel=stacklevel,
+        )
+
+
 def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedModel | HingeReducedModel:
     """Build a reduced-order model.
 
@@ -438,7 +497,15 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
     Returns
     -------
     ReducedModel
+
+    Warns
+    -----
+    UnforcedCriticalWarning
+        For ``"critical"`` when the forcing reaches the slow dynamics only at order ε
+        (:func:`critical_forcing`): the critical ROM then has no response to it.
     """
+    if isinstance(variant, str) and variant == "critical":
+        _warn_if_unforced(system, stacklevel=3)
     if isinstance(system, HingeSystem):
         return reduce_hinge(system, variant, order)
     f = system.n_fast

@@ -18,11 +18,13 @@ factors evaluated from the sides, regions built as the sweep enters them), in a 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import UnforcedCriticalWarning
 from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
 
 #: (model name, state) of the two cases
@@ -194,7 +196,10 @@ def compute_fullcar(settings: Settings) -> FullCarData:
     system = full_car(VEHICLE_EPS)
     opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
     grid = _fullcar_grid(settings)
-    res = {v: sweep(build_model(system, v), grid, opts, progress=False) for v in ("full",) + FULLCAR_VARIANTS}
+    with warnings.catch_warnings():  # the critical ROM is unforced at ε = 0: the section says so
+        warnings.simplefilter("ignore", UnforcedCriticalWarning)
+        models = {v: build_model(system, v) for v in ("full",) + FULLCAR_VARIANTS}
+    res = {v: sweep(models[v], grid, opts, progress=False) for v in models}
     frcs, errors = {}, {}
     for st, _ in FULLCAR_STATES:
         amps = {v: amplitude(r, st) for v, r in res.items()}

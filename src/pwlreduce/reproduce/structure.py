@@ -8,11 +8,13 @@ sect2-critical, tables12, apriori-damping, apriori-stiffness, lmi-damping and lm
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..errors import UnforcedCriticalWarning
 from ._common import (
     OMEGA_DAMPING,
     OMEGA_SUBHARMONIC,
@@ -79,7 +81,9 @@ def compute(settings: Settings) -> StructureData:
         )
     }
 
-    crit = build_model(sd, "critical")
+    with warnings.catch_warnings():  # unforced at ε = 0 (Sect. 2): what this claim measures
+        warnings.simplefilter("ignore", UnforcedCriticalWarning)
+        crit = build_model(sd, "critical")
     rt = crit.runtime(OMEGA_DAMPING)
     n_forcing = float(np.max(np.abs(rt.N)))
     orb = shoot(crit, OMEGA_DAMPING)
