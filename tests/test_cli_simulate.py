@@ -41,7 +41,8 @@ def test_discontinuous_rom_lists_the_sliding_intervals(capsys, tmp_path):
     assert data[0, 0] == 0.0 and data[-1, 0] == 60.0
     np.testing.assert_allclose(data[0, 1:3], 0.0, atol=1e-15)  # from rest
     head, rows = read_csv(events)
-    assert head == ["t", "surface", "kind"]
+    assert head == ["t", "surface", "kind", "element"]
+    assert {r[3] for r in rows} == {"h"}  # the one element's switching function (Eq. 5)
     kinds = [r[2] for r in rows]
     assert set(kinds) <= {"crossing", "sliding-start", "sliding-end"}
     starts = [float(r[0]) for r in rows if r[2] == "sliding-start"]

@@ -270,3 +270,107 @@ def test_cli_critical_rom_warning_is_one_line(tmp_path, qc_bump):
     p = process("frc", "half-car", "--variant", "critical", "--omega", "1:1.1:0.1", "--periods", 2, "--record", 1,
                 "--out", tmp_path / "c.csv")  # fmt: skip
     assert p.returncode == 0 and p.stderr.count("pwlreduce: warning: the critical ROM of half-car is unforced") == 1
+
+
+# -- d. the elements named: PWAModel.surface_elements, continuation, simulate --events -------------
+def test_surface_elements_of_every_model(qc_bump):
+    from pwlreduce.hinge_models import full_car
+    from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.runtime import PWAModel
+    from pwlreduce.systemfile import read_system_file
+
+    one = bilinear_stiffness()
+    assert build_model(one, "full").runtime(1.0).surface_elements == ("h",)
+    rt = build_model(one, "min").runtime(1.0)
+    by_name = dict(zip(rt.surface_names, rt.surface_elements))
+    assert by_name["h_s_y1+ - h_s_y1-"] is None  # h⁺ − h⁻: internal
+    assert by_name["h(x)"] == "h"  # the element's switching on the slow states
+    rt = build_model(bilinear_stiffness(), "critical").runtime(1.0)
+    assert rt.surface_elements == ("h",)
+
+    system = read_system_file(qc_bump).build(0.05, {})
+    assert build_model(system, "full").runtime(1.0).surface_elements == ("damper", "bump")
+    rt = build_model(system, "critical").runtime(1.0)
+    # the bump stop's own surface is stored under a piece-difference name: its element is named
+    by_name = dict(zip(rt.surface_names, rt.surface_elements))
+    assert by_name["h_c_y1[--] - h_c_y1[-+]"] == "bump" and by_name["h_c_y1[--] - h_c_y1[+-]"] == "damper"
+    assert set(rt.surface_elements) == {"damper", "bump", None}
+    rt = build_model(system, "auto").runtime(1.0)
+    for name, element in zip(rt.surface_names, rt.surface_elements):
+        if name.startswith("damper on "):
+            assert element == "damper"
+        elif name == "bump":
+            assert element == "bump"
+        else:
+            assert " - " in name and element is None  # h_a − h_b of the lattice
+    np.testing.assert_array_equal(rt.element_surfaces, [e is not None for e in rt.surface_elements])
+    # a keyed lattice ROM (regions built on first entry)
+    car = full_car()
+    rt = build_model(car, "auto").runtime(1.0)
+    assert rt.selector.keyed and set(rt.surface_elements) == {None, *car.element_names}
+
+    # a model built by hand: every surface its own element unless it says otherwise
+    base = build_model(one, "full").runtime(1.0)
+    fields = {k: getattr(base, k) for k in ("omega", "n_harmonics", "M", "N", "S_z", "S_phi", "L", "K", "jumps")}
+    fields.update(region_of_signs=base.region_of_signs, state_names=base.state_names, output_names=base.output_names)
+    assert PWAModel(**fields, surface_names=("s",)).surface_elements == ("s",)
+    assert PWAModel(**fields, surface_elements=(None,)).surface_elements == (None,)
+    with pytest.raises(Exception, match="'surface_elements' must hold 1 entries"):
+        PWAModel(**fields, surface_elements=("a", "b"))
+
+
+def test_continuation_names_the_elements_and_lists_internal_surfaces_apart(capsys, tmp_path, qc_bump):
+    out = tmp_path / "cont.csv"
+    argv = ["frc", "--system", qc_bump, "--variant", "auto", "--omega", "0.5:1.5:0.05", "--method", "continuation"]
+    code, text, err = run(capsys, *argv, "--out", out)
+    assert code == 0, err
+    special = (tmp_path / "cont.special.csv").read_text().splitlines()
+    internal = (tmp_path / "cont.internal.csv").read_text().splitlines()
+    assert special[0] == "kind,omega,index,branch,element" and internal[0] == "omega,index,branch,surface"
+    grazings = [row.split(",") for row in special[1:] if row.startswith("grazing")]
+    assert grazings and {g[4] for g in grazings} <= {"damper", "bump"} and "bump" in {g[4] for g in grazings}
+    assert len(internal) > 1 and all(" - " in row for row in internal[1:])  # piece differences only
+    for kind, omega, _, _, element in grazings:
+        assert f"  grazing of {element} at Ω = {float(omega):.10g}" in text
+    assert "internal surfaces (differences of its pieces) change their crossings; no grazings of the system" in text
+
+    from pwlreduce.continuation import continuation
+    from pwlreduce.frc_io import write_frc
+    from pwlreduce.systemfile import read_system_file
+
+    model = build_model(read_system_file(qc_bump).build(0.05, {}), "auto")
+    res = continuation(model, (0.5, 0.6), progress=False)
+    assert all(s.kind != "internal" for s in res.special_points)
+    for s in res.special("grazing"):
+        assert s.info["element"] in ("damper", "bump") and s.info["elements"] and s.info["surfaces"]
+    for s in res.internal_points:
+        assert s.kind == "internal" and s.info["element"] is None and set(s.info["elements"]) == {None}
+        assert 0 <= s.index < len(res) and res.omega[s.index] == s.omega  # a row of the result
+    assert res.internal_points  # (this ROM changes pieces near the bump's grazing)
+    write_frc(res, tmp_path / "c.nc")
+    import xarray as xr
+
+    ds = xr.load_dataset(tmp_path / "c.nc", engine="h5netcdf")
+    assert list(ds["special_element"].values) == [s.info.get("element") or "" for s in res.special_points]
+    assert ds.sizes["internal"] == len(res.internal_points) and ds["internal_surface"].attrs["long_name"]
+    # the full model has no internal surface
+    full = continuation(build_model(read_system_file(qc_bump).build(0.05, {}), "full"), (0.5, 0.6), progress=False)
+    assert not full.internal_points and [s.info["element"] for s in full.special("grazing")] == ["bump"]
+
+
+def test_simulate_events_name_the_element(capsys, tmp_path, qc_bump):
+    import csv
+
+    events = tmp_path / "ev.csv"
+    argv = ["simulate", "--system", qc_bump, "--variant", "auto", "--omega", 1, "--t-end", 20, "--samples", 20]
+    code, text, err = run(capsys, *argv, "--out", tmp_path / "t.csv", "--events", events)
+    assert code == 0, err
+    with open(events, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "surface", "kind", "element"]
+    elements = {r[3] for r in rows[1:]}
+    assert {"damper", "bump", ""} <= elements
+    for r in rows[1:]:
+        assert (r[3] == "") == (" - " in r[1])  # empty: a piece difference, internal to the ROM
+    n_bump = sum(r[3] == "bump" for r in rows[1:] if r[2] == "crossing")
+    assert f"bump {n_bump}" in text and "of the ROM's internal surfaces (no switching of the system)" in text

@@ -16,7 +16,10 @@ are in the user's units, which a system does not declare, so state-valued variab
 :func:`stack_frcs` can stack several along a ``variant`` dimension.
 
 CSV header: ``omega,period,<state>_max,<state>_min,...`` (a continuation adds ``branch,stable``
-and writes its special points to ``<stem>.special.csv`` with the header ``kind,omega,index,branch``).
+and writes its special points to ``<stem>.special.csv`` with the header
+``kind,omega,index,branch,element`` (element: the system element whose surface a grazing grazes),
+and the points where a reduced model's internal surfaces change their crossings, which are no
+grazings of the system, to ``<stem>.internal.csv`` with the header ``omega,index,branch,surface``).
 """
 
 from __future__ import annotations
@@ -125,6 +128,15 @@ VARIABLE_ATTRS = {
     "special_omega": {"long_name": "forcing frequency of the special point", "units": "rad/s"},
     "special_index": {"long_name": "row of the special point (index along omega)"},
     "special_branch": {"long_name": "branch of the special point"},
+    "special_element": {"long_name": "system element whose switching surface a grazing grazes (else empty)"},
+    "internal_omega": {
+        "long_name": "forcing frequency where a reduced model's internal surface changes its crossings (no grazing "
+        "of the system)",
+        "units": "rad/s",
+    },
+    "internal_index": {"long_name": "row of the internal point (index along omega)"},
+    "internal_branch": {"long_name": "branch of the internal point"},
+    "internal_surface": {"long_name": "internal surface(s) of the reduced model (differences of pieces)"},
 }
 
 
@@ -238,7 +250,8 @@ def stack_frcs(frcs):
 # columns, with or without xarray
 # ------------------------------------------------------------------------------------------------
 def _table(result) -> dict:
-    """The CSV content of a result or dataset: {"names", "cols", "special"} (special: rows or [])."""
+    """The CSV content of a result or dataset: {"names", "cols", "special", "internal"} (special:
+    rows (kind, Ω, index, branch, element), internal: rows (Ω, index, branch, surface), or [])."""
     names = ["omega", "period"]
     if _is_dataset(result):
         ds = result
@@ -249,29 +262,48 @@ def _table(result) -> dict:
         if "branch" in ds:
             names += ["branch", "stable"]
             cols += [ds["branch"].values, ds["stable"].values]
-        special = []
+        special, internal = [], []
         if "special_kind" in ds and ds.sizes.get("special", 0):
+            n_sp = ds.sizes["special"]
+            elements = ds["special_element"].values if "special_element" in ds else [""] * n_sp
             special = list(
                 zip(
                     ds["special_kind"].values,
                     ds["special_omega"].values,
                     ds["special_index"].values,
                     ds["special_branch"].values,
+                    elements,
                 )
             )
-        return {"names": names, "cols": cols, "special": special}
+        if "internal_omega" in ds and ds.sizes.get("internal", 0):
+            internal = list(
+                zip(
+                    ds["internal_omega"].values,
+                    ds["internal_index"].values,
+                    ds["internal_branch"].values,
+                    ds["internal_surface"].values,
+                )
+            )
+        return {"names": names, "cols": cols, "special": special, "internal": internal}
     # the arrays (and dtypes) to_dataset would store
     cols = [np.asarray(result.omega, float), np.asarray(result.period, dtype=np.int64)]
     maxima, minima = np.asarray(result.maxima), np.asarray(result.minima)
     for i, s in enumerate(result.output_names):
         names += [f"{s}_max", f"{s}_min"]
         cols += [maxima[:, i], minima[:, i]]
-    special = []
+    special, internal = [], []
     if hasattr(result, "branch") and not _is_sweep(result):
         names += ["branch", "stable"]
         cols += [np.asarray(result.branch).astype(np.int64), np.asarray(result.stable).astype(bool)]
-        special = [(str(s.kind), float(s.omega), int(s.index), int(s.branch)) for s in result.special_points]
-    return {"names": names, "cols": cols, "special": special}
+        special = [
+            (str(s.kind), float(s.omega), int(s.index), int(s.branch), str(s.info.get("element") or ""))
+            for s in result.special_points
+        ]
+        internal = [
+            (float(s.omega), int(s.index), int(s.branch), "; ".join(s.info.get("surfaces", ())))
+            for s in getattr(result, "internal_points", ())
+        ]
+    return {"names": names, "cols": cols, "special": special, "internal": internal}
 
 
 def _fmt(v) -> str:
@@ -293,8 +325,9 @@ def write_frc(result, path) -> Path:
     """Write an FRC to ``path``: netCDF for ``.nc``, CSV for ``.csv`` (header ``omega,period,x1_max,...``).
 
     A continuation CSV adds the columns ``branch,stable``; its special points (kind, Ω, row index,
-    branch) go to a second file ``<stem>.special.csv`` next to it.  A CSV is written without
-    xarray.
+    branch, the element of a grazing) go to a second file ``<stem>.special.csv`` next to it, and its
+    internal points (a reduced model's internal surfaces, ``ContinuationResult.internal_points``:
+    Ω, row index, branch, surface) to ``<stem>.internal.csv``.  A CSV is written without xarray.
 
     Raises
     ------
@@ -326,11 +359,22 @@ def write_frc(result, path) -> Path:
     _write_text(path, lines)
     if table["special"]:
         sp = path.with_name(path.stem + ".special.csv")
-        rows = ["kind,omega,index,branch"]
-        for kd, om, ix, br in table["special"]:
-            rows.append(f"{kd},{_fmt(float(om))},{int(ix)},{int(br)}")
+        rows = ["kind,omega,index,branch,element"]
+        for kd, om, ix, br, el in table["special"]:
+            rows.append(f"{kd},{_fmt(float(om))},{int(ix)},{int(br)},{_csv_text(el)}")
         _write_text(sp, rows)
+    if table.get("internal"):
+        rows = ["omega,index,branch,surface"]
+        for om, ix, br, sf in table["internal"]:
+            rows.append(f"{_fmt(float(om))},{int(ix)},{int(br)},{_csv_text(sf)}")
+        _write_text(path.with_name(path.stem + ".internal.csv"), rows)
     return path
+
+
+def _csv_text(value) -> str:
+    """A text field of a CSV row, quoted when it holds a comma or a quote (surface names can)."""
+    text = str(value)
+    return '"' + text.replace('"', '""') + '"' if ("," in text or '"' in text) else text
 
 
 class FrcTable(dict):

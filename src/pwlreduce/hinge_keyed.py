@@ -19,7 +19,31 @@ from .runtime import PWAModel
 if TYPE_CHECKING:
     from .hinge_reduce import HingeReducedModel, _Structure
 
-__all__ = ["keyed_runtime", "watched_surfaces"]
+__all__ = ["keyed_runtime", "watched_surfaces", "surface_elements"]
+
+
+def surface_elements(st: _Structure, nf) -> tuple[str | None, ...]:
+    """``PWAModel.surface_elements`` of a hinge ROM's surfaces: the element's name for a surface of
+    an "elem" term (element j on a piece of its normal-form coordinate) or a "slow" term (an element
+    on the slow states), None for one of "pair" terms only (h_a − h_b: internal to the ROM).  A
+    surface stored once for several terms (two pieces that differ by a multiple of an element's
+    switching function) is the element's; several elements on one surface are joined by '; '.
+
+    Parameters
+    ----------
+    st : hinge_reduce._Structure
+        ``first`` (the defining term of each surface) and ``terms`` ((surface, term, sign) of every
+        term, the defining ones included).
+    nf : HingeSystem
+        The normal-form system (its ``elements`` give the names).
+    """
+    names: list[list[str]] = [[] for _ in st.first]
+    for k, term in [(k, t) for k, t in enumerate(st.first)] + [(k, t) for k, t, _ in st.terms]:
+        if term[0] in ("elem", "slow"):
+            name = nf.elements[term[2] if term[0] == "elem" else term[1]].name
+            if name not in names[k]:
+                names[k].append(name)
+    return tuple("; ".join(n) if n else None for n in names)
 
 
 def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
@@ -119,6 +143,7 @@ def keyed_runtime(
         state_names=model.state_names,
         output_names=model.output_names,
         surface_names=tuple(st.names),
+        surface_elements=surface_elements(st, nf),
         region_labels=(),
         watched=np.zeros((0, m), dtype=bool),
         grow=grow,

@@ -41,7 +41,7 @@ import numpy as np
 
 from .errors import ModelSizeError, ParameterError
 from .hinge import HingeNormalForm, HingeSystem
-from .hinge_keyed import keyed_runtime, watched_surfaces
+from .hinge_keyed import keyed_runtime, surface_elements, watched_surfaces
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
 from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
@@ -497,6 +497,7 @@ class HingeReducedModel(ReducedModelBase):
             output_names=self.output_names,
             surface_names=tuple(st.names),
             region_labels=self._labels,
+            surface_elements=surface_elements(st, nf),
             watched=st.watched,
         )
         self._runtime[omega] = rt

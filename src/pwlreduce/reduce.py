@@ -50,6 +50,9 @@ __all__ = [
 
 #: per-fast-state matching rules
 RULES = ("min", "max", "plus", "minus")
+#: the name of a one-element system's element in ``PWAModel.surface_elements`` (its switching
+#: function h of Eq. 5; ``HingeSystem.from_cpwl`` names its element so too)
+ELEMENT_NAME = "h"
 # VARIANTS, the model variants accepted by build_model and the command line, is pwlreduce._util's
 
 _SIGN = {"plus": "+", "minus": "-"}
@@ -117,6 +120,7 @@ class FullModel(FullModelBase):
                 output_names=sys.state_names,
                 surface_names=("h",),
                 region_labels=("+", "-"),
+                surface_elements=(ELEMENT_NAME,),
             )
         else:
             if np.count_nonzero(np.isfinite(N2)) != N2.size:
@@ -188,10 +192,11 @@ class ReducedModel(ReducedModelBase):
         sysn = nf.system
         s, f = sysn.n_slow, sysn.n_fast
         Hp, Vp, Hm, Vm = h["plus"].H, h["plus"].V, h["minus"].H, h["minus"].V
-        surfaces: list[tuple[np.ndarray, np.ndarray, str]] = []
+        # (S_z row, S_phi row, name, the system element whose switching it is or None: internal)
+        surfaces: list[tuple[np.ndarray, np.ndarray, str, str | None]] = []
 
-        def add(sz, sphi, name):
-            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name))
+        def add(sz, sphi, name, element=ELEMENT_NAME):
+            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name, element))
             return len(surfaces) - 1
 
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
@@ -219,7 +224,7 @@ class ReducedModel(ReducedModelBase):
                 if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
                     effective[i] = "plus"  # identical halves: nothing to match
                 else:
-                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
+                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-", None)  # internal
         if nf.fast_switching:
             p = nf.pivot
             assert p is not None  # fast_switching: a pivot
@@ -302,6 +307,7 @@ class ReducedModel(ReducedModelBase):
             output_names=self.output_names,
             surface_names=tuple(sf[2] for sf in surfaces),
             region_labels=tuple(labels),
+            surface_elements=tuple(sf[3] for sf in surfaces),
             # the internal surfaces (pairs of pieces, an element on the piece not chosen) need not
             # be tracked where they cannot change the region
             watched=selector.relevance(len(keys), m),
@@ -407,7 +413,7 @@ def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[Rul
     g = nf.normal[:s] + nf.normal[s:] @ hc.H
     hp, hm = (slow_manifold(nf, side, order, omega) for side in ("plus", "minus"))
     out = []
-    scale = max(np.max(np.abs(hp.H)), 1.0) * max(np.linalg.norm(g), 1e-300)
+    scale = max(float(np.max(np.abs(hp.H))), 1.0) * max(float(np.linalg.norm(g)), 1e-300)
     for i, name in enumerate(nf.fast_names):
         dH, dV = hp.H[i] - hm.H[i], hp.V[i] - hm.V[i]
         slope = float(dH @ g)

@@ -159,6 +159,21 @@ class PWAModel:
     output_names : tuple of str, length n_out
     surface_names : tuple of str, length n_surfaces
     region_labels : tuple of str, length n_regions
+    surface_elements : tuple of (str or None), length n_surfaces
+        What each switching surface is to the *system*: the name of the system element whose
+        switching it is, or None for a surface internal to a reduced model.  A full model's surfaces
+        are its elements (one element: ``"h"``, the switching function of Eq. 5).  A reduced model
+        has the elements' surfaces, the element's switching condition evaluated on a piece of the
+        reduced fast values (the one-element ROMs' h_s,p± = 0 of Eq. 41 on the chosen piece, an
+        element's c_j ĥ_p + b_j = 0 on a lattice piece, or an element on the slow states), and
+        internal ones: the differences of two pieces (h⁺ − h⁻ of a min/max matching, h_a − h_b of a
+        lattice) or ramps of a composition, where the model changes which piece it takes but the
+        system switches nothing.  A surface that is both (two pieces that differ by a multiple of
+        an element's switching function, stored once) is the element's.  Reports of grazings and
+        crossings (continuation, ``simulate --events``) name the element and list the internal
+        surfaces apart.  Default (empty): every surface is an element named by its surface name,
+        which is right for a model built by hand from a system's own surfaces; a model with
+        internal surfaces must say so.
     watched : ndarray of bool, shape (n_regions, n_surfaces), or None
         ``watched[r, j]``: the engine tracks surface j while in region r.  A region need only
         watch the surfaces whose crossing can change it (a lattice ROM's region is left only
@@ -187,6 +202,7 @@ class PWAModel:
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...] = ()
     region_labels: tuple[str, ...] = ()
+    surface_elements: tuple[str | None, ...] = ()
     watched: np.ndarray | None = None
     grow: Callable[[int, int], dict] | None = field(default=None, repr=False)
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
@@ -259,6 +275,13 @@ class PWAModel:
             raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
         if not self.surface_names:
             object.__setattr__(self, "surface_names", tuple(f"s{j}" for j in range(m)))
+        elements = tuple(self.surface_elements) if len(self.surface_elements) else tuple(self.surface_names)
+        if len(elements) != m or any(e is not None and not isinstance(e, str) for e in elements):
+            raise DimensionError(
+                f"PWAModel: 'surface_elements' must hold {m} entries, each an element name (str) or None (a surface "
+                "internal to a reduced model)"
+            )
+        object.__setattr__(self, "surface_elements", elements)
         if not self.region_labels:
             object.__setattr__(self, "region_labels", tuple(f"r{j}" for j in range(R)))
         if keyed:
@@ -345,6 +368,11 @@ class PWAModel:
     @property
     def continuous(self) -> bool:
         return not bool(np.any(self.jumps))
+
+    @property
+    def element_surfaces(self) -> np.ndarray:
+        """Mask of the surfaces that are a system element's switching (``surface_elements`` not None), shape (m,)."""
+        return np.array([e is not None for e in self.surface_elements], dtype=bool)
 
     @property
     def Lambda(self) -> np.ndarray:

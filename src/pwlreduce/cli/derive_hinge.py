@@ -212,7 +212,11 @@ def derive_hinge(args, sym, system, n_terms: int, exact: bool) -> int:
                     print(f"h_{{{'c' if j == 0 else j},{i + 1}}}^{{[{lb}]}} = {to_latex(e)}")
         for v, t in tables.items():
             print(f"% subsystems of the {v} reduced model")
-            lines = [f"  not available: {t}"] if isinstance(t, str) else table_summary(t, models.get(v), args.omega, full_tables)
+            lines = (
+                [f"  not available: {t}"]
+                if isinstance(t, str)
+                else table_summary(t, models.get(v), args.omega, full_tables)
+            )
             for line in lines:
                 print(f"% {line}")
         return 0

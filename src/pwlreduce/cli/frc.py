@@ -41,7 +41,11 @@ def _add_frc(subparsers) -> None:
             "--omega START:STOP:STEP (STOP included when it falls on the grid) and write, for every\n"
             "state (a ROM: its slow states and the lifted fast states), the maximum and minimum over\n"
             "the steady state.  CSV header: omega,period,x1_max,x1_min,x2_max,x2_min,...; a\n"
-            "continuation adds branch,stable (and writes its special points to FILE.special.csv).\n\n"
+            "continuation adds branch,stable (and writes its special points to FILE.special.csv:\n"
+            "kind,omega,index,branch,element, element naming the system element whose surface a grazing\n"
+            "grazes; the points where a reduced model's internal surfaces (differences of its pieces,\n"
+            "where it changes the piece it takes) change their crossings are no grazings of the system\n"
+            "and go to FILE.internal.csv: omega,index,branch,surface).\n\n"
             "  sweep-up / sweep-down: the paper's procedure — start from rest, at each frequency\n"
             "      integrate --periods N periods (default 60) from the state of the previous frequency\n"
             "      (forcing phase restarting at 0), record --record M more (default 4); period =\n"
@@ -112,10 +116,15 @@ def _cmd_frc(args) -> int:
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".csv", ".nc"):
         raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
-    special = (
-        os.path.splitext(args.out)[0] + ".special.csv" if args.method == "continuation" and suffix == ".csv" else None
+    csv_extras = args.method == "continuation" and suffix == ".csv"
+    special = os.path.splitext(args.out)[0] + ".special.csv" if csv_extras else None
+    internal = os.path.splitext(args.out)[0] + ".internal.csv" if csv_extras else None
+    outputs = _Outputs(
+        ("--out", args.out),
+        ("--out's special points", special),
+        ("--out's internal points", internal),
+        ("--plot", args.plot),
     )
-    outputs = _Outputs(("--out", args.out), ("--out's special points", special), ("--plot", args.plot))
     grid = parse_grid(args.omega)
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, grid), args.order)
@@ -124,8 +133,9 @@ def _cmd_frc(args) -> int:
     res = compute_frc(model, grid, args.method, periods=args.periods, record=args.record, progress=True)
     write_frc(res, args.out)  # atomic (pwlreduce._util.atomic_write)
     outputs.written(args.out)
-    if special and os.path.exists(special):
-        outputs.written(special)
+    for extra in (special, internal):
+        if extra and os.path.exists(extra):
+            outputs.written(extra)
     print(
         f"frc: {args.method} of the {model.variant} model of {system.name} (ε = {system.eps:g}), "
         f"Ω = {grid.min():g} … {grid.max():g} ({grid.size} grid frequencies) -> {args.out}"
@@ -138,7 +148,15 @@ def _cmd_frc(args) -> int:
             + "; ".join(f"{b.id}: period {b.n_periods}, {b.n_points} points, {b.end_reason}" for b in res.branches)
         )
         for sp in res.special_points:
-            print(f"  {sp.kind} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
+            what = f" of {sp.info['element']}" if sp.kind == "grazing" and sp.info.get("element") else ""
+            print(f"  {sp.kind}{what} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
+        if res.internal_points:
+            print(
+                f"  {len(res.internal_points)} point(s) where the ROM's internal surfaces (differences of its pieces) "
+                "change their crossings; no grazings of the system" + (f" (-> {internal})" if internal else "") + ":"
+            )
+            for ip in res.internal_points:
+                print(f"    Ω = {ip.omega:.10g} (branch {ip.branch}, row {ip.index}): {', '.join(ip.info['surfaces'])}")
     else:
         counts = {int(k): int((res.period == k).sum()) for k in sorted(set(res.period.tolist()))}
         print("  periods: " + ", ".join(f"{k}: {v}" for k, v in counts.items()))

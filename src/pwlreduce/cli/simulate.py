@@ -45,8 +45,10 @@ def _add_simulate(subparsers) -> None:
             "(for a ROM: its slow states and the lifted fast states) to --out as CSV with the header\n"
             "t,x1,x2,...,y1,y2,...  The discontinuous ROM (Eq. 20) is a Filippov system: its sliding\n"
             "motions are followed (and lifted with the Filippov weight α); --events lists the crossings\n"
-            "and sliding intervals as rows t,surface,kind with kind crossing, sliding-start or\n"
-            "sliding-end (surface: the switching function's name; grazings and departures from a\n"
+            "and sliding intervals as rows t,surface,kind,element with kind crossing, sliding-start or\n"
+            "sliding-end (surface: the switching function's name; element: the system element whose\n"
+            "switching it is, empty for a reduced model's internal surface, where the ROM changes the\n"
+            "piece it takes, such as h+ - h- of a min/max matching; grazings and departures from a\n"
             "repulsive sliding set are not listed).\n\n"
             "  pwlreduce simulate bilinear-damping --variant discontinuous --eps 0.01 \\\n"
             "      --set c_plus=0.01,c_minus=1.8 --omega 0.94 --t-end 200 --out traj.csv --events events.csv"
@@ -75,7 +77,12 @@ def _add_simulate(subparsers) -> None:
     )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
-    out.add_argument("--events", metavar="FILE", default=None, help="events and sliding intervals (CSV t,surface,kind)")
+    out.add_argument(
+        "--events",
+        metavar="FILE",
+        default=None,
+        help="events and sliding intervals (CSV t,surface,kind,element; element empty: a surface internal to the ROM)",
+    )
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the time histories (PNG), sliding shaded")
     p.add_argument(
         "--force",
@@ -130,7 +137,7 @@ def _cmd_simulate(args) -> int:
         args.force,
     )
     tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples)
-    rows = [(e.t, e.surface_name, e.kind) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
+    rows = [(e.t, e.surface_name, e.kind, tr.element_of(e)) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
     outputs.write(
         args.out,
         _sim_csv(
@@ -139,9 +146,16 @@ def _cmd_simulate(args) -> int:
     )
     if args.events:
         outputs.write(
-            args.events, _sim_csv(["t", "surface", "kind"], ([repr(float(t)), name, kind] for t, name, kind in rows))
+            args.events,
+            _sim_csv(
+                ["t", "surface", "kind", "element"],
+                ([repr(float(t)), name, kind, element or ""] for t, name, kind, element in rows),
+            ),
         )
-    n_cross = sum(1 for r in rows if r[2] == "crossing")
+    crossed = [r[3] for r in rows if r[2] == "crossing"]
+    n_cross = len(crossed)
+    by_element = {e: crossed.count(e) for e in dict.fromkeys(e for e in crossed if e is not None)}
+    n_internal = crossed.count(None)
     print(
         f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}"
     )
@@ -152,6 +166,11 @@ def _cmd_simulate(args) -> int:
         f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
         + (f" -> {args.events}" if args.events else "")
     )
+    if by_element or n_internal:
+        parts = [f"{name} {k}" for name, k in by_element.items()]
+        if n_internal:
+            parts.append(f"{n_internal} of the ROM's internal surfaces (no switching of the system)")
+        print("  crossings by element: " + ", ".join(parts))
     if args.plot:
         _sim_plot(tr, args, model, outputs)
         print(f"  plot: {args.plot}")

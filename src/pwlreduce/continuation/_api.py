@@ -134,19 +134,43 @@ def continuation(
     return _assemble(branches, orb0, model, options, (lo, hi), cont)
 
 
+def _grazing_info(model, p: _Point) -> dict:
+    """``info`` of a located grazing (of an element's surface, or internal to a reduced model): the
+    crossings per surface there, the surfaces whose number of crossings changes and their elements
+    (``PWAModel.surface_elements``; None for an internal surface)."""
+    rt = model.runtime(p.omega)
+    grazed = [j for j in p.grazed if 0 <= j < rt.n_surfaces]
+    elements = [rt.surface_elements[j] for j in grazed]
+    return {
+        "crossings": p.orbit.crossings.tolist(),
+        "surfaces": [rt.surface_names[j] for j in grazed],
+        "surface_indices": grazed,
+        "elements": elements,
+        # what a report names: the element(s) grazed (the surface names of an internal grazing)
+        "element": "; ".join(dict.fromkeys(e for e in elements if e is not None)) or None,
+    }
+
+
 def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
     rows: list[tuple[int, _Point]] = []
     specials = []
+    internal = []
     infos = []
     for bid, kb, parent, pts, sps, reason in branches:
         infos.append(BranchInfo(bid, kb, parent, reason, len(pts)))
         for p in pts:
             idx = len(rows)
             rows.append((bid, p))
+            if p.special == "internal":  # a reduced model's internal surface: not a grazing of the system
+                internal.append(
+                    SpecialPoint("internal", p.omega, idx, bid, kb, p.z.copy(), p.orbit.multipliers.copy(),
+                                 _grazing_info(model, p))
+                )  # fmt: skip
+                continue
             if p.special:
                 info = {}
                 if p.special == "grazing":
-                    info["crossings"] = p.orbit.crossings.tolist()
+                    info = _grazing_info(model, p)
                 if p.special == "pd":
                     if getattr(p, "child", None) is not None:
                         info["child"] = p.child  # the period-2k branch started here
@@ -171,6 +195,7 @@ def _assemble(branches, orb0, model, options, span, cont) -> ContinuationResult:
         arclength=np.array([p.s for _, p in rows]),
         special_points=specials,
         branches=infos,
+        internal_points=internal,
         output_names=tuple(orb0.output_names),
         state_names=tuple(orb0.state_names),
         attrs={

@@ -128,6 +128,7 @@ class _Point:
     special: str | None = None
     Fw: np.ndarray | None = None  # ∂F/∂Ω there (when the tangent was computed)
     tested: tuple | None = None  # (half_ref, tangent, orbit, the tests): _Continuer.tests' cache
+    grazed: tuple = ()  # a located grazing: the surfaces whose number of crossings changes there
 
 
 class _Continuer:
@@ -267,7 +268,8 @@ class _Continuer:
 
     # -- tests -------------------------------------------------------------------------------
     def tests(self, p: _Point):
-        """Test functions: continuous values (fold, pd, bp, half) or discrete signatures (ns, grazing);
+        """Test functions: continuous values (fold, pd, bp, half) or discrete signatures (ns, grazing
+        of the elements' surfaces, internal: of a reduced model's internal surfaces);
         kept on the point while its orbit, its tangent and the branch's half reference stay the same."""
         got = p.tested
         if got is not None and got[0] is self.half_ref and got[1] is p.tangent and got[2] is p.orbit:
@@ -275,6 +277,12 @@ class _Continuer:
         out = self._tests(p)
         p.tested = (self.half_ref, p.tangent, p.orbit, out)
         return out
+
+    def element_mask(self, omega: float) -> np.ndarray | None:
+        """Which surfaces of the runtime form at Ω are a system element's (PWAModel.surface_elements);
+        None without a model (every surface counts as an element's)."""
+        model = self.prob.model
+        return None if model is None else model.runtime(omega).element_surfaces
 
     def _tests(self, p: _Point):
         mu = p.orbit.multipliers
@@ -285,12 +293,19 @@ class _Continuer:
         cplx = np.abs(mu.imag) > 1e-9 * np.maximum(np.abs(mu), 1e-300)
         ns = (int(np.sum(cplx & (np.abs(mu) > 1.0))), int(np.sum(np.abs(mu) > 1.0)))
         fold = float(p.tangent[-1]) if p.tangent is not None else np.nan
-        sig = tuple(map(int, p.orbit.crossings.sum(axis=1)))
+        counts = p.orbit.crossings.sum(axis=1).astype(int)
+        elem = self.element_mask(p.omega)
+        if elem is None or elem.shape != counts.shape:  # (surfaces changed with Ω: every one counts)
+            elem = np.ones(counts.shape, dtype=bool)
+        # crossings per surface of the system's elements, and of the ROM's internal surfaces (the
+        # others' counts zeroed, so that a change of one kind is located on a surface of that kind)
+        sig = tuple(int(c) if e else 0 for c, e in zip(counts, elem))
+        internal = tuple(0 if e else int(c) for c, e in zip(counts, elem))
         half = np.nan
         if self.half_ref is not None and p.orbit.z_periods is not None:
             k = p.orbit.n_periods
             half = float(np.dot(self.half_ref, p.z - p.orbit.z_periods[k // 2]))
-        return {"fold": fold, "pd": pd, "bp": bp, "ns": ns, "grazing": sig, "half": half}
+        return {"fold": fold, "pd": pd, "bp": bp, "ns": ns, "grazing": sig, "internal": internal, "half": half}
 
     @staticmethod
     def _flip(x, y):
@@ -310,6 +325,8 @@ class _Continuer:
             out.append("ns")
         if ta["grazing"] != tb["grazing"]:
             out.append("grazing")
+        if ta["internal"] != tb["internal"]:
+            out.append("internal")
         if self._flip(ta["half"], tb["half"]):
             # the period-2k orbit passes through a period-k one (a period doubling of the parent)
             assert a.orbit.z_periods is not None  # orbits are evaluated with their period marks
@@ -336,7 +353,7 @@ class _Continuer:
         # the converged points at the bracket ends: the predictor interpolates between them (a
         # point on the hyperplane ⟨τ, u − u_a⟩ = mid, closer to the branch as the bracket shrinks)
         u_lo, u_hi = u_a, u_b
-        graze = _GrazeGap(ta["grazing"], self.tests(b)["grazing"], k) if kind == "grazing" else None
+        graze = _GrazeGap(ta[kind], self.tests(b)[kind], k) if kind in ("grazing", "internal") else None
         widths = [hi - lo]
         for _ in range(opt.max_bisection):
             if hi - lo <= opt.bisection_tol:
@@ -398,6 +415,9 @@ class _Continuer:
             best.orbit, _ = self.prob.orbit(best.z, best.omega, k)  # with the extrema
             if best.tangent is None:
                 best.tangent = a.tangent
+        if not continuous:  # the surfaces whose crossings change there (grazing, internal)
+            after = self.tests(best)[kind]
+            best.grazed = tuple(j for j, (x, y) in enumerate(zip(ta[kind], after)) if x != y)
         best.special = kind
         best.is_step = False
         best.on_grid = False
@@ -499,7 +519,12 @@ class _Continuer:
             if self.grid is not None and not new.on_grid:
                 inserted = self.insert_grid(last, new, k)
             # special points
-            kinds, ta = self.changes(last, new) if (opt.detect_bifurcations or half_ref is not None) else ([], None)
+            kinds: list[str]
+            ta: dict = {}
+            if opt.detect_bifurcations or half_ref is not None:
+                kinds, ta = self.changes(last, new)
+            else:
+                kinds = []
             if not opt.detect_bifurcations:
                 kinds = [kd for kd in kinds if kd == "half"]
             if "half" in kinds and "fold" in kinds:

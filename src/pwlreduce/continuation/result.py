@@ -33,7 +33,12 @@ class SpecialPoint:
     z0 : ndarray, shape (n,)
     multipliers : ndarray of complex, shape (n,)
     info : dict
-        Kind-specific details (``surface`` of a grazing, ``child`` branch of a period doubling, …).
+        Kind-specific details.  A grazing (and an internal point): ``element`` (the system element
+        whose surface is grazed, several joined by '; '; None for an internal point), ``surfaces``
+        and ``surface_indices`` (the surfaces whose number of crossings changes there),
+        ``elements`` (each one's element, ``PWAModel.surface_elements``) and ``crossings`` (per
+        surface, down and up, over the orbit).  A period doubling: ``child`` (the period-2k branch
+        started there), ``child_ends_here``.
     """
 
     kind: str
@@ -81,7 +86,14 @@ class ContinuationResult:
     arclength : ndarray, shape (P,)
         Along each branch.
     special_points : list of SpecialPoint
+        Folds, period doublings, branch points, Neimark–Sacker points, grazings of the system's
+        elements' surfaces (:data:`SPECIAL_KINDS`).
     branches : list of BranchInfo
+    internal_points : list of SpecialPoint
+        Kind ``"internal"``: where the number of crossings of a reduced model's *internal* surface
+        changes (a difference of two pieces h_a − h_b, h⁺ − h⁻ of a matching: where the ROM
+        changes the piece it takes, PWAModel.surface_elements None).  They are not grazings of the
+        system and are listed apart; each is a row of the result like a special point.
     output_names, state_names : tuple of str
     attrs : dict
     """
@@ -101,6 +113,7 @@ class ContinuationResult:
     output_names: tuple[str, ...]
     state_names: tuple[str, ...]
     attrs: dict = field(default_factory=dict)
+    internal_points: list = field(default_factory=list)
 
     method = "continuation"
 
@@ -144,6 +157,11 @@ class ContinuationResult:
         import xarray as xr
 
         sp = self.special_points
+        ip = self.internal_points
+
+        def element(s) -> str:
+            return str(s.info.get("element") or "")
+
         ds = xr.Dataset(
             {
                 "maxima": (("omega", "state"), self.maxima),
@@ -160,6 +178,14 @@ class ContinuationResult:
                 "special_omega": (("special",), np.array([s.omega for s in sp], dtype=float)),
                 "special_index": (("special",), np.array([s.index for s in sp], dtype=np.int64)),
                 "special_branch": (("special",), np.array([s.branch for s in sp], dtype=np.int64)),
+                "special_element": (("special",), np.array([element(s) for s in sp], dtype=str).astype(object)),
+                "internal_omega": (("internal",), np.array([s.omega for s in ip], dtype=float)),
+                "internal_index": (("internal",), np.array([s.index for s in ip], dtype=np.int64)),
+                "internal_branch": (("internal",), np.array([s.branch for s in ip], dtype=np.int64)),
+                "internal_surface": (
+                    ("internal",),
+                    np.array(["; ".join(s.info.get("surfaces", ())) for s in ip], dtype=str).astype(object),
+                ),
             },
             coords={"omega": self.omega, "state": list(self.output_names), "component": list(self.state_names)},
             attrs=dict(self.attrs),

@@ -118,8 +118,11 @@ def dual_value(matrices, Z: Sequence[np.ndarray], level: float = 0.0) -> float:
         raise DimensionError(f"argument 'Z' must hold {A.shape[0]} matrices, one per region, got {len(Z)}")
     eye = np.eye(A.shape[1])
     S = sum(
-        (Ai + level * eye) @ np.asarray(Zi, float) + np.asarray(Zi, float) @ (Ai + level * eye).T
-        for Ai, Zi in zip(A, Z)
+        (
+            (Ai + level * eye) @ np.asarray(Zi, float) + np.asarray(Zi, float) @ (Ai + level * eye).T
+            for Ai, Zi in zip(A, Z)
+        ),
+        np.zeros_like(eye),
     )
     return float(np.min(np.linalg.eigvalsh(0.5 * (S + S.T))))
 

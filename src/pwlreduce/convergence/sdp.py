@@ -8,6 +8,7 @@ theorem-of-alternatives certificate; both are verified with numpy afterwards
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -123,7 +124,7 @@ def _solve_dual(A: np.ndarray, solvers: list[str], level: float = 0.0):
     eye = np.eye(n)
     Z = [cp.Variable((n, n), symmetric=True) for _ in range(R)]
     beta = cp.Variable()
-    S = sum((Ai + level * eye) @ Zi + Zi @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))
+    S: Any = sum((Ai + level * eye) @ Zi + Zi @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))
     cons = [Zi >> 0 for Zi in Z] + [sum(cp.trace(Zi) for Zi in Z) == 1, 0.5 * (S + S.T) >> beta * eye, beta <= 1]
     prob = cp.Problem(cp.Maximize(beta), cons)
     for name in solvers:

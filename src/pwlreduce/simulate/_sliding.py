@@ -213,16 +213,18 @@ def _sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
     NF = P @ rt.N[rm] - np.outer(d, rt.S_phi[j] @ Lam) / Sd
     A_xi = U.T @ MF @ U
     B_xi = U.T @ (MF @ Zphi + NF - Zphi @ Lam)
-    Sz_rows, Sphi_rows, names = [], [], []
+    Sz_rows, Sphi_rows, names, elements = [], [], [], []
     for r, label in ((rm, "-"), (rp, "+")):
         g = a @ rt.M[r]
         Sz_rows.append(g @ U)
         Sphi_rows.append(g @ Zphi + a @ rt.N[r] + rt.S_phi[j] @ Lam)
         names.append(f"sigma{label}[{rt.surface_names[j]}]")
+        elements.append(rt.surface_elements[j])  # the end of the sliding on surface j
     for k in others:
         Sz_rows.append(rt.S_z[k] @ U)
         Sphi_rows.append(rt.S_z[k] @ Zphi + rt.S_phi[k])
         names.append(rt.surface_names[k])
+        elements.append(rt.surface_elements[k])
     ms = len(Sz_rows)
     xi_rt = PWAModel(
         omega=rt.omega,
@@ -239,6 +241,7 @@ def _sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
         output_names=tuple(rt.state_names),
         surface_names=tuple(names),
         region_labels=(f"sliding on {rt.surface_names[j]}",),
+        surface_elements=tuple(elements),
     )
     return SlidingModel(j, pattern, rm, rp, True, "", U, Zphi, d, MF, NF, xi_rt, others)
 

@@ -515,6 +515,7 @@ def _sliding_outputs(rt: PWAModel, sm: SlidingModel) -> PWAModel:
             output_names=tuple(rt.output_names),
             surface_names=sm.rt.surface_names,
             region_labels=sm.rt.region_labels,
+            surface_elements=sm.rt.surface_elements,
         )
 
     return compiled(rt, ("sliding-outputs", sm.surface, sm.pattern), build)

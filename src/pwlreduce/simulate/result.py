@@ -87,6 +87,7 @@ _TRAJECTORY_ATTRS = {
     "region": {"long_name": "active region (-1: sliding)"},
     "event_t": {"long_name": "time of the event", "units": "s"},
     "event_surface": {"long_name": "switching surface of the event"},
+    "event_element": {"long_name": "system element whose switching surface it is (empty: internal to a reduced model)"},
     "event_kind": {"long_name": "kind of the event"},
     "event_region_before": {"long_name": "region before the event"},
     "event_region_after": {"long_name": "region after the event (-1: sliding)"},
@@ -130,6 +131,10 @@ class Trajectory:
     sliding_intervals : tuple of (float, float, int)
         Filippov sliding motions (t_start, t_end, surface index); empty for continuous models
         (and for ``simulate(..., sliding="stop")``).  Samples inside them have ``region == -1``.
+    surface_names, surface_elements : tuple
+        Of the model's surfaces (``PWAModel.surface_names`` and ``surface_elements``: the system
+        element whose switching each surface is, None for one internal to a reduced model);
+        :meth:`element_of` gives an event's.
     """
 
     t: np.ndarray
@@ -145,6 +150,7 @@ class Trajectory:
     message: str
     method: str = "exact"
     surface_names: tuple[str, ...] = field(default=(), repr=False)
+    surface_elements: tuple[str | None, ...] = field(default=(), repr=False)
     sliding_intervals: tuple[tuple[float, float, int], ...] = ()
 
     @classmethod
@@ -177,6 +183,7 @@ class Trajectory:
             message=run.message,
             method=method,
             surface_names=tuple(rt.surface_names),
+            surface_elements=tuple(rt.surface_elements),
             sliding_intervals=tuple((float(a), float(b), int(j)) for a, b, j in sliding_intervals),
         )
 
@@ -197,6 +204,12 @@ class Trajectory:
     def success(self) -> bool:
         """True when the end of the time span was reached."""
         return self.status == 0
+
+    def element_of(self, event: Event) -> str | None:
+        """The system element whose switching surface the event is on (``PWAModel.surface_elements``),
+        None for a surface internal to a reduced model (a piece difference) or an unknown one."""
+        j = int(event.surface)
+        return self.surface_elements[j] if 0 <= j < len(self.surface_elements) else None
 
     def events_table(self) -> list[tuple[float, str, str]]:
         """Rows ``(t, surface_name, kind)``, one per event."""
@@ -234,6 +247,7 @@ class Trajectory:
                 "region": (("t",), self.region),
                 "event_t": (("event",), np.array([e.t for e in ev], dtype=float)),
                 "event_surface": (("event",), np.array([e.surface_name for e in ev], dtype=object)),
+                "event_element": (("event",), np.array([self.element_of(e) or "" for e in ev], dtype=object)),
                 "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
                 "event_region_before": (("event",), np.array([e.region_before for e in ev], dtype=int)),
                 "event_region_after": (("event",), np.array([e.region_after for e in ev], dtype=int)),
