@@ -374,3 +374,68 @@ def test_simulate_events_name_the_element(capsys, tmp_path, qc_bump):
         assert (r[3] == "") == (" - " in r[1])  # empty: a piece difference, internal to the ROM
     n_bump = sum(r[3] == "bump" for r in rows[1:] if r[2] == "crossing")
     assert f"bump {n_bump}" in text and "of the ROM's internal surfaces (no switching of the system)" in text
+
+
+# -- e. error --measure amplitude -----------------------------------------------------------------
+def _frc_file(path: Path, rows) -> str:
+    """An FRC CSV with the columns omega,period,x1_max,x1_min (rows of four numbers)."""
+    path.write_text("omega,period,x1_max,x1_min\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
+    return str(path)
+
+
+def test_error_amplitude_measure(capsys, tmp_path):
+    # A = (max - min)/2: REF 1, 2, (period 2), 4 (a mean offset: max near 0 at Ω = 1.0); OTHER 1.1, 2, 3, 3.5
+    ref = _frc_file(
+        tmp_path / "ref.csv", [(0.5, 1, 1.0, -1.0), (1.0, 1, 0.001, -3.999), (1.5, 2, 3, -3), (2.0, 1, 4, -4)]
+    )
+    rom = _frc_file(
+        tmp_path / "rom.csv", [(0.5, 1, 1.1, -1.1), (1.0, 1, 0.2, -3.8), (1.5, 1, 3, -3), (2.0, 1, 3.5, -3.5)]
+    )
+    out = tmp_path / "A.csv"
+    code, text, err = run(capsys, "error", ref, rom, "--measure", "amplitude", "--out", out)
+    assert code == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0] == "omega,E,A_ref,A_other"
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    np.testing.assert_allclose(rows[:, 0], [0.5, 1.0, 2.0])  # 1.5 left out: REF has period 2 there
+    np.testing.assert_allclose(rows[:, 2], [1.0, 2.0, 4.0])
+    np.testing.assert_allclose(rows[:, 3], [1.1, 2.0, 3.5])
+    np.testing.assert_allclose(rows[:, 1], np.abs(rows[:, 3] - rows[:, 2]) / 4.0)
+    assert "E = max |Ã - A| / max A = 0.125 at Ω = 2" in text
+    assert err.strip() == "pwlreduce: note: 1 frequencies of REF left out: 1.5 (period 2)"
+    # the default, Eq. (60), and its columns are unchanged
+    code, text, err = run(capsys, "error", ref, rom, "--out", tmp_path / "E.csv")
+    assert code == 0 and (tmp_path / "E.csv").read_text().splitlines()[0] == "omega,E"
+    assert "max |E| = 199 at Ω = 1" in text  # Eq. (60) divides by u = max x1 = 0.001 there
+
+    from pwlreduce.frc_io import frc_amplitude_error_table
+
+    t = frc_amplitude_error_table(ref, rom, "x1")
+    assert t["E_max"] == pytest.approx(0.125) and t["omega_max"] == 2.0 and t["left_out"] == {1.5: "period 2"}
+    code, _, err = run(capsys, "error", ref, rom, "--measure", "amplitude", "--out", tmp_path / "A.nc")
+    assert code == 0
+    import xarray as xr
+
+    ds = xr.load_dataset(tmp_path / "A.nc", engine="h5netcdf")
+    assert set(ds.data_vars) == {"E", "A_ref", "A_other"} and ds.attrs["measure"] == "amplitude"
+    assert ds.attrs["left_out"] == "1.5"
+
+
+def test_error_amplitude_measure_bad_input(capsys, tmp_path):
+    ref = _frc_file(tmp_path / "ref.csv", [(0.5, 2, 1.0, -1.0), (1.0, 0, 1, -1)])
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "amplitude", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "no frequency where REF is period 1")
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "peak", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "--measure", "amplitude", "eq60")
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "amplitude", "--state", "q", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "state 'q' is not in the FRC REF")
+    no_period = tmp_path / "np.csv"
+    no_period.write_text("omega,x1_max,x1_min\n1.0,1,-1\n")
+    code, _, err = run(capsys, "error", no_period, ref, "--measure", "amplitude", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "needs the 'period' column of REF")
+    code, out, _ = run(capsys, "error", "--help")
+    assert "--measure" in out and "A_ref,A_other" in out

@@ -46,6 +46,8 @@ __all__ = [
     "read_frc_table",
     "frc_error",
     "frc_error_table",
+    "frc_amplitude_error_table",
+    "ERROR_MEASURES",
     "write_error",
 ]
 
@@ -452,7 +454,8 @@ def read_frc(path):
 # error metric (Eq. 60)
 # ------------------------------------------------------------------------------------------------
 def _amplitude_columns(src) -> dict:
-    """{"state", "omega", "maxima", "ok", "branched"} of a result, dataset, table or FRC file path."""
+    """{"state", "omega", "maxima", "minima", "period" (or None), "ok", "branched"} of a result,
+    dataset, table or FRC file path."""
     if isinstance(src, (str, Path)):
         src = read_frc_table(src) if Path(src).suffix.lower() == ".csv" else read_frc(src)
     if isinstance(src, FrcTable):
@@ -463,6 +466,8 @@ def _amplitude_columns(src) -> dict:
             "state": list(src["state"]),
             "omega": src["omega"],
             "maxima": src["maxima"],
+            "minima": src["minima"],
+            "period": src.get("period"),
             "ok": ok,
             "branched": "branch" in src,
         }
@@ -472,6 +477,8 @@ def _amplitude_columns(src) -> dict:
             "state": [str(n) for n in src.output_names],
             "omega": omega,
             "maxima": np.asarray(src.maxima),
+            "minima": np.asarray(src.minima),
+            "period": np.asarray(src.period),
             "ok": np.ones(omega.size, bool),
             "branched": False,
         }
@@ -485,6 +492,8 @@ def _amplitude_columns(src) -> dict:
         "state": [str(s) for s in ds["state"].values],
         "omega": ds["omega"].values,
         "maxima": ds["maxima"].values,
+        "minima": ds["minima"].values,
+        "period": ds["period"].values if "period" in ds else None,
         "ok": ok,
         "branched": "branch" in ds,
     }
@@ -578,18 +587,141 @@ def frc_error(ref, other, state: str = "x1", *, rtol: float = 1e-9):
     )
 
 
+#: ``pwlreduce error --measure``: the paper's Eq. (60), or the peak-normalised amplitude error
+ERROR_MEASURES = ("eq60", "amplitude")
+
+
+def frc_amplitude_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dict:
+    """The peak-normalised amplitude error of an FRC against a reference, as plain arrays.
+
+    With A(Ω) = (max − min)/2 of ``state`` over the recorded window (half its peak-to-peak value)
+    in the reference FRC ``ref`` (the full model) and Ã(Ω) in ``other`` (a ROM),
+
+        E(Ω) = |Ã(Ω) − A(Ω)| / max_Ω' A(Ω'),       E = max_Ω E(Ω),
+
+    over Ω₁, the frequencies where the reference's response is period 1 (a continuation: its
+    stable period-1 rows on the grid, the largest A where several coexist; ``other`` contributes
+    its largest stable Ã there).  Unlike Eq. (60), which divides by u(Ω) itself, it stays finite
+    where a mean offset brings the maximum of the state near zero, and it leaves out the
+    frequencies where the reference is not period 1 (sub- and superharmonic responses, a period not
+    detected), where an amplitude says little.  What is left out is returned, never dropped
+    silently.
+
+    Returns
+    -------
+    dict
+        ``omega``, ``E``, ``A_ref``, ``A_other`` (each (n,), on Ω₁ ∩ the frequencies of ``other``),
+        ``E_max`` and ``omega_max`` (the largest E(Ω) and where), ``peak`` (max A over Ω₁),
+        ``left_out`` ({Ω: reason} of the reference's frequencies not used) and ``attrs``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown state, a reference without the ``period`` column, sweeps on different grids,
+        or no period-1 frequency in common.
+    """
+    cols = [_amplitude_columns(x) for x in (ref, other)]
+    for label, c in (("REF", cols[0]), ("OTHER", cols[1])):
+        if state not in c["state"]:
+            raise ParameterError(f"state {state!r} is not in the FRC {label}; states: {', '.join(c['state'])}")
+    if cols[0]["period"] is None:
+        raise ParameterError(
+            "the amplitude measure needs the 'period' column of REF (the period-1 frequencies of the full model)"
+        )
+
+    def by_omega(c: dict, period_one: bool) -> tuple[dict, dict]:
+        i = c["state"].index(state)
+        amp = 0.5 * (np.asarray(c["maxima"], float)[:, i] - np.asarray(c["minima"], float)[:, i])
+        out: dict = {}
+        reason: dict = {}
+        for k, (w, a, good) in enumerate(zip(c["omega"], amp, c["ok"])):
+            key = _omega_key(w, rtol)
+            if not good:
+                reason.setdefault(key, (float(w), "no stable point"))
+                continue
+            if period_one and int(c["period"][k]) != 1:
+                k_per = int(c["period"][k])  # (a stable orbit's period says more than an unstable row)
+                reason[key] = (float(w), f"period {k_per}" if k_per > 0 else "no period detected")
+                continue
+            if key not in out or a > out[key][1]:
+                out[key] = (float(w), float(a))
+        return out, {key: v for key, v in reason.items() if key not in out}
+
+    a, why_a = by_omega(cols[0], True)
+    b, _ = by_omega(cols[1], False)
+    all_a = {_omega_key(w, rtol): float(w) for w in cols[0]["omega"]}
+    all_b = {_omega_key(w, rtol): float(w) for w in cols[1]["omega"]}
+    if not any(c["branched"] for c in cols) and set(all_a) != set(all_b):
+        raise ParameterError(
+            f"the amplitude measure: the two FRCs are not on the same frequency grid ({len(set(all_a) & set(all_b))} "
+            f"of the {len(all_a)} frequencies of REF are in OTHER); compute them on one grid"
+        )
+    # the grid compared: a sweep's frequencies (a continuation's path points between them are not
+    # compared), or those two continuations both solved
+    if not cols[0]["branched"]:
+        grid = all_a
+    elif not cols[1]["branched"]:
+        grid = all_b
+    else:
+        grid = {k: w for k, w in all_a.items() if k in all_b}
+    left_out: dict = {}
+    for key, w in grid.items():
+        if key in a and key in b:
+            continue
+        if key in a:
+            left_out[a[key][0]] = "no stable point of OTHER"
+        elif key in why_a:
+            left_out[why_a[key][0]] = why_a[key][1]
+        else:
+            left_out[w] = "not in REF"
+    keys = sorted((k for k in grid if k in a and k in b), key=lambda k: a[k][0])
+    if not keys:
+        raise ParameterError(
+            "the amplitude measure: no frequency where REF is period 1 and OTHER has a stable point "
+            f"({len(left_out)} left out)"
+        )
+    om = np.array([a[k][0] for k in keys])
+    A = np.array([a[k][1] for k in keys])
+    At = np.array([b[k][1] for k in keys])
+    peak = float(np.max(A))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        E = np.abs(At - A) / peak
+    i = int(np.nanargmax(E)) if np.any(np.isfinite(E)) else 0
+    return {
+        "omega": om,
+        "E": E,
+        "A_ref": A,
+        "A_other": At,
+        "E_max": float(E[i]),
+        "omega_max": float(om[i]),
+        "peak": peak,
+        "left_out": dict(sorted(left_out.items())),
+        "attrs": {
+            "state": state,
+            "measure": "amplitude",
+            "definition": "E = |A_other - A_ref| / max A_ref, A = (max - min)/2, on the period-1 frequencies of REF",
+            "E_max": float(E[i]),
+            "omega_max": float(om[i]),
+            "left_out": ",".join(repr(w) for w in sorted(left_out)),
+        },
+    }
+
+
 def write_error(err, path) -> Path:
     """Write the error metric as CSV with columns ``omega,E`` (or netCDF for ``.nc``).
 
-    ``err``: the dataset of :func:`frc_error` or the dict of :func:`frc_error_table`.
+    ``err``: the dataset of :func:`frc_error` or the dict of :func:`frc_error_table`; or the dict
+    of :func:`frc_amplitude_error_table`, written with the columns ``omega,E,A_ref,A_other``.
     """
     path = Path(path)
+    amplitude = not _is_dataset(err) and "A_ref" in err
+    extra = ("A_ref", "A_other") if amplitude else ("u_ref", "u_other")
     if path.suffix.lower() == ".nc":
         if not _is_dataset(err):
             import xarray as xr
 
             err = xr.Dataset(
-                {k: (("omega",), err[k]) for k in ("E", "u_ref", "u_other")},
+                {k: (("omega",), err[k]) for k in ("E",) + extra},
                 coords={"omega": err["omega"]},
                 attrs=err["attrs"],
             )
@@ -597,6 +729,12 @@ def write_error(err, path) -> Path:
         return path
     if path.suffix.lower() != ".csv":
         raise ParameterError(f"error output file must end in .csv or .nc, got {path.name!r}")
-    lines = ["omega,E"] + [f"{_fmt(w)},{_fmt(e)}" for w, e in zip(np.asarray(err["omega"]), np.asarray(err["E"]))]
+    if amplitude:
+        lines = ["omega,E,A_ref,A_other"] + [
+            f"{_fmt(w)},{_fmt(e)},{_fmt(u)},{_fmt(v)}"
+            for w, e, u, v in zip(*(np.asarray(err[k]) for k in ("omega", "E", "A_ref", "A_other")))
+        ]
+    else:
+        lines = ["omega,E"] + [f"{_fmt(w)},{_fmt(e)}" for w, e in zip(np.asarray(err["omega"]), np.asarray(err["E"]))]
     _write_text(path, lines)
     return path
