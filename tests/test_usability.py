@@ -439,3 +439,61 @@ def test_error_amplitude_measure_bad_input(capsys, tmp_path):
     one_error_line(err, "needs the 'period' column of REF")
     code, out, _ = run(capsys, "error", "--help")
     assert "--measure" in out and "A_ref,A_other" in out
+
+
+# -- f, g. study --variant as frc takes it; the default output is the model's first state ----------
+def test_study_variant_takes_the_syntax_of_frc(tmp_path, qc_bump):
+    import xarray as xr
+
+    out = tmp_path / "q.nc"
+    p = process(
+        "study", "--system", qc_bump, "--grid", "eps=0.05", "--omega", "0.9:1.1:0.1", "--periods", 20, "--record", 2,
+        "--variant", "min,max", "--variant=-+,auto", "--variant", "near-field,max", "--variant", "auto/min",
+        "--out", out, "--no-progress", "--workers", 1,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    ds = xr.load_dataset(out)
+    assert list(ds["variant"].values) == ["min/max", "-+/auto", "near-field/max", "auto/min"]
+    assert (ds["status"].values == "ok").all() and np.all(np.isfinite(ds["u_rom"].values))
+    assert "  near-field/max: max |E(Ω)| over the grid" in p.stdout
+    # the near-field rule is chosen at the point: the same FRC as frc --variant near-field,max
+    frc = tmp_path / "f.csv"
+    q = process("frc", "--system", qc_bump, "--variant", "near-field,max", "--omega", "0.9:1.1:0.1", "--periods", 20,
+                "--record", 2, "--out", frc)  # fmt: skip
+    assert q.returncode == 0, q.stderr
+    x1_max = [float(r.split(",")[2]) for r in frc.read_text().splitlines()[1:]]
+    np.testing.assert_allclose(ds["u_rom"].sel(variant="near-field/max").values.ravel(), x1_max, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "variant, words",
+    [
+        ("min,bogus", ("--variant", "unknown variant 'min,bogus'", "near-field")),
+        ("full", ("--variant", "'full' is always computed")),
+        ("min,max,min", ("variant 'min/max/min' gives 3 rules", "2 fast state(s)")),
+    ],
+)
+def test_study_variant_errors_are_one_line(capsys, tmp_path, qc_bump, variant, words):
+    argv = ["study", "--system", qc_bump, "--grid", "eps=0.05", "--omega", "1", "--out", tmp_path / "s.nc"]
+    code, _, err = run(capsys, *argv, f"--variant={variant}")
+    assert code == 2
+    one_error_line(err, *words)
+
+
+def test_study_default_output_is_the_first_state(tmp_path):
+    import xarray as xr
+
+    from pwlreduce.examples import example_path
+    from pwlreduce.studies import StudySpec, parse_grid
+
+    path = example_path("mixed_switch.toml")  # states x, v, q (not x1, x2, ...)
+    spec = StudySpec(grid=(parse_grid("eps=0.05"),), omega=(1.0,), variants=("min",), system_file=str(path))
+    assert spec.output == "x" and StudySpec.from_json(spec.to_json()).output == "x"
+    assert StudySpec(grid=(parse_grid("eps=0.05"),), omega=(1.0,), model="bilinear-damping").output == "x1"
+    out = tmp_path / "m.nc"
+    p = process("study", "--system", path, "--grid", "eps=0.05", "--omega", "1:1.2:0.1", "--variant", "min",
+                "--periods", 20, "--record", 2, "--out", out, "--no-progress", "--workers", 1)  # fmt: skip
+    assert p.returncode == 0, p.stderr  # was: output 'x1' is not a state of the model (x, v, q)
+    assert xr.load_dataset(out).attrs["output"] == "x"
+    code = process("study", "--help")
+    assert "default: the model's first state" in code.stdout

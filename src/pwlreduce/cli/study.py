@@ -8,7 +8,17 @@ import sys
 import warnings
 
 from ..errors import ParameterError
-from ._common import _PARSER_KW, _common_model_args, _integer, _model_choice, _model_epilog, _one_line, _set_values
+from ._common import (
+    _PARSER_KW,
+    VARIANT_HELP,
+    _common_model_args,
+    _integer,
+    _model_choice,
+    _model_epilog,
+    _one_line,
+    _set_values,
+    _variant,
+)
 
 
 # -- study (pwlreduce.studies) ------------------------------------------------------------------
@@ -28,6 +38,19 @@ def _omega_range(text: str):
         return parse_range(text)
     except ParameterError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _study_variant(text: str) -> str:
+    """An argparse type: ``--variant`` as ``frc --variant`` takes it (a variant name, ``near-field``,
+    or rules per fast variable ``min,max``, region labels ``+-``), also the older ``min/max``; the
+    study's name of it (rules joined by '/', as the models name themselves)."""
+    try:
+        v = _variant(text.replace("/", ",") if "/" in text else text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"unknown variant {text!r}: {str(exc).replace('full, ', '', 1)}") from None
+    if v == "full":
+        raise argparse.ArgumentTypeError("'full' is always computed: list only reduced models")
+    return v if isinstance(v, str) else "/".join(v)
 
 
 def _seconds(text: str) -> float:
@@ -83,13 +106,22 @@ def _add_study(subparsers) -> None:
     )
     g.add_argument(
         "--variant",
-        metavar="V",
+        metavar="VARIANT",
         action="append",
         required=True,
-        help="reduced model (repeatable): min, max, auto, critical, discontinuous, or one rule per fast state a/b/...",
+        type=_study_variant,
+        help="a reduced model (repeatable), as frc --variant takes it (the full model is always computed): "
+        + VARIANT_HELP.replace("full, critical", "critical", 1)
+        + "; near-field is chosen at each grid point from runs of its ROM at the --omega frequencies; "
+        "a/b/... is the same as a,b,...",
     )
     g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
-    g.add_argument("--output", metavar="STATE", default="x1", help="state whose amplitude enters E(Ω) (default x1)")
+    g.add_argument(
+        "--output",
+        metavar="STATE",
+        default=None,
+        help="state whose amplitude enters E(Ω) (default: the model's first state, x1 for the built-in models)",
+    )
     g.add_argument(
         "--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)"
     )

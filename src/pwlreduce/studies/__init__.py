@@ -2,8 +2,11 @@
 
 A study evaluates, at every point of a grid of model parameters, the frequency-response curve
 (FRC) of the full model and of each chosen reduced model with :func:`pwlreduce.frc` sweeps, and
-their errors E(Ω) = (u(Ω) − ũ(Ω)) / u(Ω) (Eq. 60; u the amplitude of one output, ``x1`` by
-default).  The result is one :class:`xarray.Dataset`:
+their errors E(Ω) = (u(Ω) − ũ(Ω)) / u(Ω) (Eq. 60; u the amplitude of one output, by default the
+model's first state).  The reduced models are named as ``pwlreduce frc --variant`` names them: a
+variant, ``near-field`` (chosen at each point from runs of the ROM), or rules per fast variable
+``min/max`` (``min,max`` on the command line; region labels such as ``+-`` with several
+elements).  The result is one :class:`xarray.Dataset`:
 
 ==================  ===================================  =============================================
 variable            dims                                 meaning

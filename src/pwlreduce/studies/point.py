@@ -57,6 +57,17 @@ def _variant_arg(variant: str):
     return tuple(variant.split("/")) if "/" in variant or set(variant) <= {"+", "-"} else variant
 
 
+def _model_variant(system, variant: str, spec: StudySpec, omega: np.ndarray):
+    """The argument of ``build_model`` for a study's variant: rules a/b/... as a tuple, and
+    ``near-field`` (alone or among the rules) chosen from runs of the ROM at the study's frequencies."""
+    arg = _variant_arg(variant)
+    if arg == "near-field" or (isinstance(arg, tuple) and "near-field" in arg):
+        from ..hinge_nearfield import resolve_variant
+
+        arg = resolve_variant(system, arg, spec.order, omega)
+    return arg
+
+
 def _sweep_amplitudes(
     model, omega: np.ndarray, output: str, options: Mapping[str, Any]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -115,7 +126,7 @@ def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     for v, variant in enumerate(spec.variants):
         try:
             t0 = time.perf_counter()
-            model = build_model(system, _variant_arg(variant), spec.order)
+            model = build_model(system, _model_variant(system, variant, spec, omega), spec.order)
             r.u_rom[v], r.period_rom[v] = _sweep_amplitudes(model, omega, spec.output, spec.sweep)
             r.time_rom[v] = time.perf_counter() - t0
         except Exception as exc:  # noqa: BLE001

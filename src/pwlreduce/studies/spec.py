@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,9 +20,13 @@ _EPS_NAMES = ("eps", "epsilon")
 #: the most values of one grid axis and the most points of a study
 MAX_AXIS = 100_000
 MAX_POINTS = 1_000_000
-#: the single-word reduced-model variants (:func:`pwlreduce.reduce.reduce`); "a/b/..." gives one
-#: rule per fast state from :data:`pwlreduce.reduce.RULES`
-VARIANTS = ("min", "max", "plus", "minus", "auto", "critical", "discontinuous")
+#: the single-word reduced-model variants (:func:`pwlreduce.reduce.reduce`; ``near-field`` is chosen
+#: from runs of the ROM at the study's frequencies, :mod:`pwlreduce.hinge_nearfield`); "a/b/..."
+#: gives one rule per fast state from :data:`pwlreduce.reduce.RULES`, ``auto``, ``near-field`` or a
+#: region label such as ``+-`` (systems with several elements)
+VARIANTS = ("min", "max", "plus", "minus", "auto", "critical", "discontinuous", "near-field")
+#: the rules of a per-fast-state variant a/b/... besides the region labels
+RULE_NAMES = ("min", "max", "plus", "minus", "auto", "near-field")
 
 
 # -- grid and ranges -------------------------------------------------------------------------------
@@ -110,18 +115,16 @@ def parse_range(text: str) -> np.ndarray:
 
 # -- the study definition -------------------------------------------------------------------------------
 def _check_variant_name(variant: str) -> None:
-    from ..reduce import RULES
-
     rules = variant.split("/")
-    # systems with several elements: also auto and region labels such as +- (checked on building)
-    ok = [r in RULES or r == "auto" or (r and set(r) <= {"+", "-"}) for r in rules]
-    if (len(rules) == 1 and variant not in VARIANTS and not (ok[0] and rules[0] not in RULES)) or (
+    # systems with several elements: also region labels such as +- (their number is checked on building)
+    ok = [r in RULE_NAMES or bool(r and set(r) <= {"+", "-"}) for r in rules]
+    if (len(rules) == 1 and variant not in VARIANTS and not (ok[0] and set(variant) <= {"+", "-"})) or (
         len(rules) > 1 and not all(ok)
     ):
         raise ParameterError(
             f"study: unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}, "
-            f"or one rule per fast state a/b/... from {', '.join(RULES)} (several elements: also auto or "
-            "a region label such as +-)"
+            f"or one rule per fast state a/b/... (on the command line also a,b,...) from {', '.join(RULE_NAMES)} "
+            "(several elements: also a region label such as +-)"
         )
 
 
@@ -146,8 +149,10 @@ class StudySpec:
         downwards with ``sweep={"direction": "down"}``).
     variants : sequence of str
         Reduced models (:func:`pwlreduce.reduce.build_model` variants: ``"min"``, ``"max"``,
-        ``"auto"``, ``"critical"``, ``"discontinuous"``; ``"min/max/..."`` gives one rule per fast
-        state).  The full model is always computed.
+        ``"auto"``, ``"critical"``, ``"discontinuous"``, ``"near-field"`` (chosen at each point from
+        runs of the ROM at the study's frequencies); ``"min/max/..."`` gives one rule per fast
+        state, from min, max, plus, minus, auto, near-field or a region label such as ``+-``, the
+        rules of ``pwlreduce frc --variant min,max,...``).  The full model is always computed.
     model : str, optional
         A registered model (:data:`pwlreduce.models.MODELS`) …
     system_file : str, optional
@@ -158,8 +163,9 @@ class StudySpec:
         ε unless the grid sweeps it; default the model's (or the file's).
     order : int or "exact"
         Order of the slow half-manifolds.
-    output : str
-        Output whose amplitude enters E(Ω) (default ``"x1"``).
+    output : str, optional
+        Output whose amplitude enters E(Ω); default (None) the model's first state (a system file
+        may name its states otherwise than x1, x2, …), resolved at construction.
     sweep : mapping, optional
         Options of the FRC sweep, :class:`pwlreduce.frc.SweepOptions`: ``periods`` (60),
         ``record`` (4), ``direction`` (``"up"``), ``period_rtol``.
@@ -173,7 +179,7 @@ class StudySpec:
     fixed: Mapping[str, Any] = field(default_factory=dict)
     eps: float | None = None
     order: int | str = 1
-    output: str = "x1"
+    output: str | None = None
     sweep: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -217,13 +223,15 @@ class StudySpec:
         object.__setattr__(self, "fixed", fixed)
         object.__setattr__(self, "order", parse_order(self.order))
         object.__setattr__(self, "eps", None if self.eps is None else float(self.eps))
-        object.__setattr__(self, "output", str(self.output))
+        object.__setattr__(self, "output", None if self.output is None else str(self.output))
         object.__setattr__(self, "sweep", {str(k): _jsonable(v) for k, v in dict(self.sweep).items()})
         _sweep_options(self.sweep)  # validates the options
         if self.model is not None:
             from ..catalog import get_model
 
             get_model(self.model)  # validates the name
+        if self.output is None:  # the model's first state (stored, so a resumed study compares it)
+            object.__setattr__(self, "output", self._first_state())
 
     # -- shapes --------------------------------------------------------------------------------------
     @property
@@ -275,6 +283,20 @@ class StudySpec:
                 values[a] = r * float(values.get(b, base[b]))
         return build(eps, values)
 
+    def _first_state(self) -> str:
+        """The model's first state (the default output): the system built at the study's ε, else its
+        first grid value of ε, else a placeholder ε (the state names do not depend on ε)."""
+        from ..catalog import STRUCTURE_EPS
+
+        default_eps, build = self._source()
+        eps = self.eps if self.eps is not None else default_eps
+        if eps is None:
+            axis = [a for a in self.grid if a.name == "eps"]
+            eps = axis[0].values[0] if axis else STRUCTURE_EPS
+        with warnings.catch_warnings():  # (check() warns about the system, once)
+            warnings.simplefilter("ignore")
+            return str(build(eps, dict(self.fixed)).state_names[0])
+
     def check(self) -> None:
         """Fail early on what would make every point fail: unknown fixed parameters or grid names,
         an output the model does not have, a per-state variant ``a/b/...`` with the wrong number of
@@ -301,7 +323,8 @@ class StudySpec:
             if "/" in v and len(v.split("/")) != base.n_fast:
                 raise ParameterError(
                     f"study: variant {v!r} gives {len(v.split('/'))} rules; the model has {base.n_fast} fast "
-                    f"state(s), so give {base.n_fast} rule(s) a/b/... (or one of {', '.join(VARIANTS)})"
+                    f"state(s), so give {base.n_fast} rule(s) a/b/... (on the command line also a,b,...) or one of "
+                    f"{', '.join(VARIANTS)}"
                 )
 
     # -- JSON -----------------------------------------------------------------------------------------
