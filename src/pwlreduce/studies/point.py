@@ -110,6 +110,7 @@ def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     r.worker = f"{os.uname().nodename}:{os.getpid()}"
     errors: list[str] = []
     omega = np.asarray(spec.omega)
+    assert spec.output is not None  # resolved by StudySpec (the model's first state by default)
     try:
         from ..reduce import build_model
 
