@@ -471,7 +471,10 @@ def critical_forcing(system: CPWLSystem | HingeSystem) -> tuple[float, float]:
 
 
 def _warn_if_unforced(system, stacklevel: int) -> None:
-    kept, forcing = critical_forcing(system)
+    try:
+        kept, forcing = critical_forcing(system)
+    except np.linalg.LinAlgError:  # (a singular fast block: the critical ROM's own construction says so)
+        return
     if forcing > 0 and kept <= 1e-12 * forcing:
         warnings.warn(
             f"the critical ROM of {system.name} is unforced at ε = 0: the forcing reaches its slow dynamics (and "
