@@ -478,7 +478,7 @@ def _warn_if_unforced(system, stacklevel: int) -> None:
     if forcing > 0 and kept <= 1e-12 * forcing:
         warnings.warn(
             f"the critical ROM of {system.name} is unforced at ε = 0: the forcing reaches its slow dynamics (and "
-            "its switching) only at order ε, as a vehicle's road input ε r(t) does, so its slow states tend to an "
+            "its switching) only at order ε (as a road input ε r(t) does), so its slow states tend to an "
             "equilibrium whatever Ω (only the lifted fast states follow the forcing); a ROM of order ≥ 1 keeps it "
             "(variant 'auto', 'min', 'max' or 'discontinuous')",
             UnforcedCriticalWarning,
