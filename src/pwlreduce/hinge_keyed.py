@@ -9,6 +9,7 @@ keyed and the tabled ROMs alike.
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,13 +38,22 @@ def surface_elements(st: _Structure, nf) -> tuple[str | None, ...]:
     nf : HingeSystem
         The normal-form system (its ``elements`` give the names).
     """
+    got = _ELEMENTS.get(st)
+    if got is not None:  # (the structure is Ω-independent: one pass per structure, not per Ω)
+        return got
     names: list[list[str]] = [[] for _ in st.first]
     for k, term in [(k, t) for k, t in enumerate(st.first)] + [(k, t) for k, t, _ in st.terms]:
         if term[0] in ("elem", "slow"):
             name = nf.elements[term[2] if term[0] == "elem" else term[1]].name
             if name not in names[k]:
                 names[k].append(name)
-    return tuple("; ".join(n) if n else None for n in names)
+    out = tuple("; ".join(n) if n else None for n in names)
+    _ELEMENTS[st] = out
+    return out
+
+
+#: surface_elements per structure (weak: a structure rebuilt at a coincidence frees its entry)
+_ELEMENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
