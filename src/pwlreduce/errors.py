@@ -29,6 +29,7 @@ __all__ = [
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
     "CompositionWarning",
+    "UnforcedCriticalWarning",
 ]
 
 
@@ -119,3 +120,10 @@ class CompositionWarning(SlowFastWarning):
     """A continuous ROM's composition is not each region's own slow manifold deep inside that region,
     or a uniform min/max does not reproduce the critical manifold (the message names the fast
     variables, the regions and the choices that do)."""
+
+
+class UnforcedCriticalWarning(SlowFastWarning):
+    """The critical ROM (``variant="critical"``, ε = 0) has no forcing: the harmonic forcing reaches
+    the slow dynamics, and the switching on the critical manifold, only at order ε (a vehicle's road
+    input ε r(t)), so the ROM's slow states tend to an equilibrium whatever Ω
+    (:func:`pwlreduce.reduce.critical_forcing`)."""

@@ -724,6 +724,7 @@ class BridgedComposition:
             state_names=model.state_names,
             output_names=model.output_names,
             surface_names=tuple(self.surf.names),
+            surface_elements=tuple(self.surf.elements),
             region_labels=(),
             watched=np.zeros((0, len(rows)), dtype=bool),
             grow=grow,

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import itertools
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._util import VARIANTS
-from .errors import NonFiniteError, ParameterError
+from .errors import NonFiniteError, ParameterError, UnforcedCriticalWarning
 from .hinge import HingeSystem
 from .hinge_reduce import HingeFullModel, HingeReducedModel, reduce_hinge
 from .hinge_tables import SubsystemTable
@@ -44,10 +45,14 @@ __all__ = [
     "RULES",
     "RuleChoice",
     "a_priori_rules",
+    "critical_forcing",
 ]
 
 #: per-fast-state matching rules
 RULES = ("min", "max", "plus", "minus")
+#: the name of a one-element system's element in ``PWAModel.surface_elements`` (its switching
+#: function h of Eq. 5; ``HingeSystem.from_cpwl`` names its element so too)
+ELEMENT_NAME = "h"
 # VARIANTS, the model variants accepted by build_model and the command line, is pwlreduce._util's
 
 _SIGN = {"plus": "+", "minus": "-"}
@@ -115,6 +120,7 @@ class FullModel(FullModelBase):
                 output_names=sys.state_names,
                 surface_names=("h",),
                 region_labels=("+", "-"),
+                surface_elements=(ELEMENT_NAME,),
             )
         else:
             if np.count_nonzero(np.isfinite(N2)) != N2.size:
@@ -186,10 +192,11 @@ class ReducedModel(ReducedModelBase):
         sysn = nf.system
         s, f = sysn.n_slow, sysn.n_fast
         Hp, Vp, Hm, Vm = h["plus"].H, h["plus"].V, h["minus"].H, h["minus"].V
-        surfaces: list[tuple[np.ndarray, np.ndarray, str]] = []
+        # (S_z row, S_phi row, name, the system element whose switching it is or None: internal)
+        surfaces: list[tuple[np.ndarray, np.ndarray, str, str | None]] = []
 
-        def add(sz, sphi, name):
-            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name))
+        def add(sz, sphi, name, element=ELEMENT_NAME):
+            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name, element))
             return len(surfaces) - 1
 
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
@@ -217,7 +224,7 @@ class ReducedModel(ReducedModelBase):
                 if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
                     effective[i] = "plus"  # identical halves: nothing to match
                 else:
-                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
+                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-", None)  # internal
         if nf.fast_switching:
             p = nf.pivot
             assert p is not None  # fast_switching: a pivot
@@ -300,6 +307,7 @@ class ReducedModel(ReducedModelBase):
             output_names=self.output_names,
             surface_names=tuple(sf[2] for sf in surfaces),
             region_labels=tuple(labels),
+            surface_elements=tuple(sf[3] for sf in surfaces),
             # the internal surfaces (pairs of pieces, an element on the piece not chosen) need not
             # be tracked where they cannot change the region
             watched=selector.relevance(len(keys), m),
@@ -405,7 +413,7 @@ def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[Rul
     g = nf.normal[:s] + nf.normal[s:] @ hc.H
     hp, hm = (slow_manifold(nf, side, order, omega) for side in ("plus", "minus"))
     out = []
-    scale = max(np.max(np.abs(hp.H)), 1.0) * max(np.linalg.norm(g), 1e-300)
+    scale = max(float(np.max(np.abs(hp.H))), 1.0) * max(float(np.linalg.norm(g)), 1e-300)
     for i, name in enumerate(nf.fast_names):
         dH, dV = hp.H[i] - hm.H[i], hp.V[i] - hm.V[i]
         slope = float(dH @ g)
@@ -416,6 +424,66 @@ def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[Rul
         else:
             out.append(RuleChoice(name, "min" if slope < 0 else "max", slope, True))
     return tuple(out)
+
+
+def critical_forcing(system: CPWLSystem | HingeSystem) -> tuple[float, float]:
+    """How much of the harmonic forcing the critical ROM (ε = 0) keeps: (kept, forcing).
+
+    At ε = 0 the fast rows give y = h_c,σ(x, t) = −D_σ⁻¹ (C_σ x + r_y(t)) in each region σ (Eq. 61)
+    and the slow field becomes ẋ = (A_σ − B_σ D_σ⁻¹ C_σ) x + r_x(t) − B_σ D_σ⁻¹ r_y(t) (Eq. 11); the
+    element σ switches where n_xᵀx + n_yᵀ h_c,σ(x, t) + b = 0.  The forcing that reaches the critical
+    ROM is therefore r_x − B_σ D_σ⁻¹ r_y in its field and −n_yᵀ D_σ⁻¹ r_y on its surfaces, at ε = 0.
+    Only the harmonic columns count (cos kΩt, sin kΩt: a constant, such as the regions' constants
+    Σ σ_j u_j b_j of the elements' offsets, shifts the equilibrium but forces nothing), for every
+    power of Ω and every delayed part of the forcing.
+
+    Returns
+    -------
+    kept : float
+        The largest harmonic coefficient of that forcing, over the regions and elements.
+    forcing : float
+        The largest harmonic coefficient of the system's forcing at any order in ε (0: unforced).
+        ``kept <= 1e-12 * forcing`` (with ``forcing > 0``) means the critical ROM is unforced although
+        the system is not: the forcing enters at order ε only (the vehicles, whose road input is
+        ε r(t), and the paper's quarter car of Sect. 2).
+    """
+    s = system.n_slow
+    if isinstance(system, HingeSystem):
+        regions = [system.region_K(p).term(0) for p in system.patterns]
+        normals = [e.normal for e in system.elements]
+    else:
+        regions = [system.K(side).term(0) for side in ("plus", "minus")]
+        normals = [system.normal]
+    parts = [c[..., 1:] for _, c in system.forcing.parts()]  # (n_eps, n_omega, n, 2K): the harmonic columns
+    forcing = max((float(np.max(np.abs(c), initial=0.0)) for c in parts), default=0.0)
+    kept = 0.0
+    for K0 in regions:
+        B, D = K0[:s, s:], K0[s:, s:]
+        BD = np.linalg.solve(D.T, B.T).T  # B D⁻¹
+        for c in parts:
+            r = c[0]  # ε⁰: (n_omega, n, 2K)
+            field = r[:, :s] - np.einsum("ij,wjk->wik", BD, r[:, s:])
+            kept = max(kept, float(np.max(np.abs(field), initial=0.0)))
+            for nrm in normals:
+                ny = np.linalg.solve(D.T, nrm[s:])  # D⁻ᵀ n_y
+                kept = max(kept, float(np.max(np.abs(np.einsum("j,wjk->wk", ny, r[:, s:])), initial=0.0)))
+    return kept, forcing
+
+
+def _warn_if_unforced(system, stacklevel: int) -> None:
+    try:
+        kept, forcing = critical_forcing(system)
+    except np.linalg.LinAlgError:  # (a singular fast block: the critical ROM's own construction says so)
+        return
+    if forcing > 0 and kept <= 1e-12 * forcing:
+        warnings.warn(
+            f"the critical ROM of {system.name} is unforced at ε = 0: the forcing reaches its slow dynamics (and "
+            "its switching) only at order ε (as a road input ε r(t) does), so its slow states tend to an "
+            "equilibrium whatever Ω (only the lifted fast states follow the forcing); a ROM of order ≥ 1 keeps it "
+            "(variant 'auto', 'min', 'max' or 'discontinuous')",
+            UnforcedCriticalWarning,
+            stacklevel=stacklevel,
+        )
 
 
 def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedModel | HingeReducedModel:
@@ -440,7 +508,15 @@ def reduce(system: CPWLSystem | HingeSystem, variant="min", order=1) -> ReducedM
     Returns
     -------
     ReducedModel
+
+    Warns
+    -----
+    UnforcedCriticalWarning
+        For ``"critical"`` when the forcing reaches the slow dynamics only at order ε
+        (:func:`critical_forcing`): the critical ROM then has no response to it.
     """
+    if isinstance(variant, str) and variant == "critical":
+        _warn_if_unforced(system, stacklevel=3)
     if isinstance(system, HingeSystem):
         return reduce_hinge(system, variant, order)
     f = system.n_fast

@@ -1,0 +1,499 @@
+"""Output a person can read (issue 21): ``check`` of several elements (the LMI on what it needs,
+regions and subsystems named), ``derive``'s summary, the warning of an unforced critical ROM, the
+elements named in continuation and events, ``error --measure amplitude``, ``study --variant`` and
+``study``'s default output.  CLI cases run in a subprocess (like tests/test_hostile.py) where the
+command's own process matters, else in-process through :func:`pwlreduce.cli.main`."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pwlreduce.checks import LMI_AUTO_MAX, check_hinge_system, check_model
+from pwlreduce.cli import main
+from pwlreduce.convergence import check_convergence, distinct_matrices
+from pwlreduce.errors import ParameterError
+from pwlreduce.hinge_models import clearance
+from pwlreduce.reduce import build_model
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+TIMEOUT = 120
+
+#: a user's system (issue 21): a quarter car with a bilinear damper and a bump stop
+QC_BUMP = """\
+name = "qc-bump"
+eps = 0.05
+[parameters]
+m = 1.0
+k = 1.0
+k_s = 1.0
+c_plus = 0.3
+c_minus = 0.1
+R = 1.0
+k_b = 4.0
+delta = 0.5
+[blocks]                      # x1 = x - z, x2 = xdot (slow); eps*y1 = z - r, y2 = zdot (fast)
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], ["-k_s/m", "-c_minus/m"]]
+B = [[0, -1], [0, "c_minus/m"]]
+C = [[0, 0], ["k_s/m", "c_minus/m"]]
+D = [[0, 1], ["-k/m", "-c_minus/m"]]
+[[element]]                   # damper: extra (c+ - c-) in rebound, x2 - y2 >= 0
+name = "damper"
+normal = { x2 = 1, y2 = -1 }
+gain = { x2 = "-(c_plus - c_minus)/m", y2 = "(c_plus - c_minus)/m" }
+[[element]]                   # bump stop: k_b * max(0, -x1 - delta)
+name = "bump"
+normal = { x1 = -1 }
+offset = "-delta"
+gain = { x2 = "k_b/m", y2 = "-k_b/m" }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-R*Omega"
+"""
+
+
+@pytest.fixture
+def qc_bump(tmp_path) -> str:
+    path = tmp_path / "qc_bump.toml"
+    path.write_text(QC_BUMP)
+    return str(path)
+
+
+def process(*argv, cwd=None) -> subprocess.CompletedProcess:
+    """``python -m pwlreduce ARGV`` in a fresh process."""
+    env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
+    return subprocess.run(
+        [sys.executable, "-m", "pwlreduce", *map(str, argv)],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+        env=env,
+        cwd=cwd,
+    )
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(err: str, *words: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pwlreduce: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+# -- a. check: the LMI on what it needs ------------------------------------------------------------
+def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
+    """`pwlreduce check half-car`: the full model's LMI runs, the lattice ROMs' (1024 distinct
+    linear subsystems each) are skipped by default with the reason; the text names both counts."""
+    p = process("check", "half-car", "--json")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert doc["lmi"] == {"policy": "auto", "max_subsystems": LMI_AUTO_MAX}
+    assert doc["convergent"]["feasible"] and doc["full"]["convergence"]["status"] == "feasible"
+    for v in ("min", "max", "auto"):
+        rom = doc["roms"][v]
+        assert rom["n_runtime_regions"] == 1024 and rom["n_subsystems"] == 1024
+        assert rom["convergence"]["status"] == "skipped"
+        assert (
+            "--lmi all" in rom["convergence"]["message"]
+            and "1024 distinct linear subsystems" in (rom["convergence"]["message"])
+        )
+        assert rom["continuous"]
+    # the small ROMs are still checked
+    assert doc["roms"]["critical"]["convergence"]["status"] == "feasible"
+    assert doc["roms"]["critical"]["n_runtime_regions"] == 16 and doc["roms"]["critical"]["n_subsystems"] == 4
+    text = process("check", "half-car")
+    assert text.returncode == 0, text.stderr
+    head = next(line for line in text.stdout.splitlines() if line.startswith("model "))
+    assert "regions" in head and "subsystems" in head
+    assert "skipped: 1024 distinct linear subsystems" in text.stdout
+    assert "subsystems: its distinct linear parts" in text.stdout
+
+
+@pytest.mark.parametrize("lmi", ["full", "all"])
+def test_check_hinge_system_lmi_policies(lmi):
+    rep = check_hinge_system(clearance(), variants=("critical", "min", "max"), n_samples=4, lmi=lmi, rtol=1e-2)
+    statuses = {v: r["convergence"]["status"] for v, r in rep["roms"].items()}
+    assert rep["full"]["convergence"]["status"] == "infeasible"  # the full model's LMI always runs
+    if lmi == "full":
+        assert set(statuses.values()) == {"skipped"}
+        assert "--lmi full" in rep["roms"]["min"]["convergence"]["message"]
+    else:
+        assert "skipped" not in statuses.values()
+        # min and max have the same linear subsystems: one solve, the same result
+        assert rep["roms"]["min"]["convergence"] == rep["roms"]["max"]["convergence"]
+
+
+def test_check_model_lmi_limit():
+    model = build_model(clearance(), "min")
+    out = check_model(model, n_samples=4, lmi_limit=1, rtol=1e-2)
+    assert out["convergence"]["status"] == "skipped" and out["n_subsystems"] == 4 and out["n_runtime_regions"] == 27
+    assert out["n_regions"] == out["n_subsystems"]  # the former key, kept
+    with pytest.raises(ParameterError, match="lmi_limit"):
+        check_model(model, lmi_limit=-1)
+    with pytest.raises(ParameterError, match="'lmi'"):
+        check_hinge_system(clearance(), lmi="most")
+
+
+def test_cli_check_lmi_option(capsys):
+    code, _, err = run(capsys, "check", "clearance", "--lmi", "most")
+    assert code == 2
+    one_error_line(err, "--lmi", "auto", "all")
+    code, out, err = run(capsys, "check", "clearance", "--lmi", "full", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["lmi"]["policy"] == "full" and doc["roms"]["auto"]["convergence"]["status"] == "skipped"
+    code, out, _ = run(capsys, "check", "--help")
+    assert "--lmi" in out and "subsystems" in out
+
+
+def test_check_convergence_takes_every_system_and_model():
+    system = clearance()
+    res = check_convergence(system)  # a HingeSystem: its full model (was a DimensionError)
+    assert res.status == "infeasible" and res.n_regions == 2
+    assert check_convergence(system, "min", rtol=1e-2).n_regions == 4
+    assert check_convergence(build_model(system, "critical"), rtol=1e-2).n_regions == 2
+    with pytest.raises(ParameterError, match="'model_or_system' must be a CPWLSystem, a HingeSystem"):
+        check_convergence("clearance")
+
+
+def test_distinct_matrices_keeps_the_first_of_each_group_in_order():
+    rng = np.random.default_rng(3)
+    base = rng.normal(size=(5, 3, 3))
+    stack = base[[0, 1, 0, 2, 3, 1, 4, 4, 2]] + 1e-15 * rng.normal(size=(9, 3, 3))
+    got = distinct_matrices(stack)
+    assert got.shape == (5, 3, 3)
+    np.testing.assert_array_equal(got, stack[[0, 1, 3, 4, 6]])
+
+
+# -- b. derive: a summary by default -------------------------------------------------------------
+def test_derive_half_car_summarises_its_tables(capsys):
+    code, out, err = run(capsys, "derive", "half-car")
+    assert code == 0, err
+    assert len(out) < 20_000  # was 1.2 MB
+    assert out.count("1024 linear subsystems; not printed (--tables prints them") == 3
+    assert "    y1 = max(min(h[--], h[-+]), min(h[+-], h[++]))" in out  # the auto composition
+    assert "first-order terms h_1 per region" in out  # the manifolds are all there
+    code, full, err = run(capsys, "derive", "half-car", "--tables")
+    assert code == 0, err
+    assert full.count("conditions ") == 3 and len(full) > 1_000_000
+    code, tex, err = run(capsys, "derive", "half-car", "--latex")
+    assert code == 0 and "% " + "  1024 linear subsystems; not printed" in tex
+
+
+def test_derive_small_tables_and_json_stay_complete(capsys, qc_bump):
+    code, out, _ = run(capsys, "derive", "bilinear-damping")
+    assert code == 0 and out.count("h_s1- < h_s1+; h_s2- < h_s2+; h_s2+ >= 0") == 1  # Table 2's rows
+    code, text, _ = run(capsys, "derive", "--system", qc_bump)
+    assert code == 0
+    code, out, _ = run(capsys, "derive", "--system", qc_bump, "--json")
+    doc = json.loads(out)
+    counts = [len(doc["subsystems"][v]["rows"]) for v in ("auto", "min", "max")]
+    assert code == 0 and min(counts) > 16  # every row in --json, the text says how many
+    for n in counts:
+        assert f"  {n} linear subsystems; not printed" in text
+    code, out, _ = run(capsys, "derive", "--help")
+    assert "--tables" in out
+
+
+# -- c. the critical ROM of a system forced at order ε only ----------------------------------------
+def _variant_file(tmp_path, name, old, new) -> str:
+    path = tmp_path / f"{name}.toml"
+    assert old in QC_BUMP
+    path.write_text(QC_BUMP.replace(old, new))
+    return str(path)
+
+
+def test_critical_forcing_from_the_matrices(tmp_path):
+    from pwlreduce.hinge_models import half_car
+    from pwlreduce.models import bilinear_damping, bilinear_stiffness
+    from pwlreduce.reduce import critical_forcing
+    from pwlreduce.systemfile import read_system_file
+
+    assert critical_forcing(bilinear_damping())[0] == 0.0  # the road input ε r(t) of Sect. 2
+    assert critical_forcing(half_car())[0] == 0.0
+    kept, forcing = critical_forcing(bilinear_stiffness())
+    assert kept > 0.5 * forcing > 0  # forced in the fast rows at ε⁰ (Sect. 5)
+
+    def system(path):
+        return read_system_file(path).build(0.05, {})
+
+    qc = system(_variant_file(tmp_path, "qc", "", ""))
+    assert critical_forcing(qc)[0] > 0  # the damper passes the road velocity to the body at ε⁰
+    at_eps = system(_variant_file(tmp_path, "eps", 'amplitude = "-R*Omega"', 'amplitude = "-eps*R*Omega"'))
+    kept, forcing = critical_forcing(at_eps)
+    assert kept == 0.0 and forcing > 0  # the bump stop's offset (a constant) is no forcing
+    const = system(_variant_file(tmp_path, "const", 'kind = "cos"', 'kind = "const"'))
+    assert critical_forcing(const) == (0.0, 0.0)  # a constant forcing only: nothing to warn about
+
+
+def test_critical_rom_warns_when_unforced(tmp_path):
+    import warnings
+
+    from pwlreduce.errors import SlowFastWarning, UnforcedCriticalWarning
+    from pwlreduce.hinge_models import half_car
+    from pwlreduce.models import bilinear_damping, bilinear_stiffness
+    from pwlreduce.reduce import reduce
+
+    assert issubclass(UnforcedCriticalWarning, SlowFastWarning) and issubclass(UnforcedCriticalWarning, UserWarning)
+    for system in (bilinear_damping(), half_car()):
+        with pytest.warns(UnforcedCriticalWarning, match=f"critical ROM of {system.name} is unforced at ε = 0"):
+            reduce(system, "critical")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnforcedCriticalWarning)
+        reduce(bilinear_stiffness(), "critical")
+        reduce(bilinear_damping(), "min")  # only the critical ROM drops the forcing
+
+
+def test_cli_critical_rom_warning_is_one_line(tmp_path, qc_bump):
+    at_eps = _variant_file(tmp_path, "eps", 'amplitude = "-R*Omega"', 'amplitude = "-eps*R*Omega"')
+    argv = ["--variant", "critical", "--omega", 1, "--t-end", 5, "--samples", 10]
+    p = process("simulate", "--system", at_eps, *argv, "--out", tmp_path / "a.csv")
+    assert p.returncode == 0, p.stderr
+    warning = [line for line in p.stderr.splitlines() if "unforced" in line]
+    assert len(warning) == 1 and warning[0].startswith("pwlreduce: warning: the critical ROM of qc-bump is unforced")
+    p = process("simulate", "--system", qc_bump, *argv, "--out", tmp_path / "b.csv")
+    assert p.returncode == 0 and "unforced" not in p.stderr
+    p = process("frc", "half-car", "--variant", "critical", "--omega", "1:1.1:0.1", "--periods", 2, "--record", 1,
+                "--out", tmp_path / "c.csv")  # fmt: skip
+    assert p.returncode == 0 and p.stderr.count("pwlreduce: warning: the critical ROM of half-car is unforced") == 1
+
+
+# -- d. the elements named: PWAModel.surface_elements, continuation, simulate --events -------------
+def test_surface_elements_of_every_model(qc_bump):
+    from pwlreduce.hinge_models import full_car
+    from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.runtime import PWAModel
+    from pwlreduce.systemfile import read_system_file
+
+    one = bilinear_stiffness()
+    assert build_model(one, "full").runtime(1.0).surface_elements == ("h",)
+    rt = build_model(one, "min").runtime(1.0)
+    by_name = dict(zip(rt.surface_names, rt.surface_elements))
+    assert by_name["h_s_y1+ - h_s_y1-"] is None  # h⁺ − h⁻: internal
+    assert by_name["h(x)"] == "h"  # the element's switching on the slow states
+    rt = build_model(bilinear_stiffness(), "critical").runtime(1.0)
+    assert rt.surface_elements == ("h",)
+
+    system = read_system_file(qc_bump).build(0.05, {})
+    assert build_model(system, "full").runtime(1.0).surface_elements == ("damper", "bump")
+    rt = build_model(system, "critical").runtime(1.0)
+    # the bump stop's own surface is stored under a piece-difference name: its element is named
+    by_name = dict(zip(rt.surface_names, rt.surface_elements))
+    assert by_name["h_c_y1[--] - h_c_y1[-+]"] == "bump" and by_name["h_c_y1[--] - h_c_y1[+-]"] == "damper"
+    assert set(rt.surface_elements) == {"damper", "bump", None}
+    rt = build_model(system, "auto").runtime(1.0)
+    for name, element in zip(rt.surface_names, rt.surface_elements):
+        if name.startswith("damper on "):
+            assert element == "damper"
+        elif name == "bump":
+            assert element == "bump"
+        else:
+            assert " - " in name and element is None  # h_a − h_b of the lattice
+    np.testing.assert_array_equal(rt.element_surfaces, [e is not None for e in rt.surface_elements])
+    # a keyed lattice ROM (regions built on first entry)
+    car = full_car()
+    rt = build_model(car, "auto").runtime(1.0)
+    assert rt.selector.keyed and set(rt.surface_elements) == {None, *car.element_names}
+
+    # a model built by hand: every surface its own element unless it says otherwise
+    base = build_model(one, "full").runtime(1.0)
+    fields = {k: getattr(base, k) for k in ("omega", "n_harmonics", "M", "N", "S_z", "S_phi", "L", "K", "jumps")}
+    fields.update(region_of_signs=base.region_of_signs, state_names=base.state_names, output_names=base.output_names)
+    assert PWAModel(**fields, surface_names=("s",)).surface_elements == ("s",)
+    assert PWAModel(**fields, surface_elements=(None,)).surface_elements == (None,)
+    with pytest.raises(Exception, match="'surface_elements' must hold 1 entries"):
+        PWAModel(**fields, surface_elements=("a", "b"))
+
+
+def test_continuation_names_the_elements_and_lists_internal_surfaces_apart(capsys, tmp_path, qc_bump):
+    out = tmp_path / "cont.csv"
+    argv = ["frc", "--system", qc_bump, "--variant", "auto", "--omega", "0.5:1.5:0.05", "--method", "continuation"]
+    code, text, err = run(capsys, *argv, "--out", out)
+    assert code == 0, err
+    special = (tmp_path / "cont.special.csv").read_text().splitlines()
+    internal = (tmp_path / "cont.internal.csv").read_text().splitlines()
+    assert special[0] == "kind,omega,index,branch,element" and internal[0] == "omega,index,branch,surface"
+    grazings = [row.split(",") for row in special[1:] if row.startswith("grazing")]
+    assert grazings and {g[4] for g in grazings} <= {"damper", "bump"} and "bump" in {g[4] for g in grazings}
+    assert len(internal) > 1 and all(" - " in row for row in internal[1:])  # piece differences only
+    for kind, omega, _, _, element in grazings:
+        assert f"  grazing of {element} at Ω = {float(omega):.10g}" in text
+    assert "internal surfaces (differences of its pieces) change their crossings; no grazings of the system" in text
+
+    from pwlreduce.continuation import continuation
+    from pwlreduce.frc_io import write_frc
+    from pwlreduce.systemfile import read_system_file
+
+    model = build_model(read_system_file(qc_bump).build(0.05, {}), "auto")
+    res = continuation(model, (0.5, 0.6), progress=False)
+    assert all(s.kind != "internal" for s in res.special_points)
+    for s in res.special("grazing"):
+        assert s.info["element"] in ("damper", "bump") and s.info["elements"] and s.info["surfaces"]
+    for s in res.internal_points:
+        assert s.kind == "internal" and s.info["element"] is None and set(s.info["elements"]) == {None}
+        assert 0 <= s.index < len(res) and res.omega[s.index] == s.omega  # a row of the result
+    assert res.internal_points  # (this ROM changes pieces near the bump's grazing)
+    write_frc(res, tmp_path / "c.nc")
+    import xarray as xr
+
+    ds = xr.load_dataset(tmp_path / "c.nc", engine="h5netcdf")
+    assert list(ds["special_element"].values) == [s.info.get("element") or "" for s in res.special_points]
+    assert ds.sizes["internal"] == len(res.internal_points) and ds["internal_surface"].attrs["long_name"]
+    # the full model has no internal surface
+    full = continuation(build_model(read_system_file(qc_bump).build(0.05, {}), "full"), (0.5, 0.6), progress=False)
+    assert not full.internal_points and [s.info["element"] for s in full.special("grazing")] == ["bump"]
+
+
+def test_simulate_events_name_the_element(capsys, tmp_path, qc_bump):
+    import csv
+
+    events = tmp_path / "ev.csv"
+    argv = ["simulate", "--system", qc_bump, "--variant", "auto", "--omega", 1, "--t-end", 20, "--samples", 20]
+    code, text, err = run(capsys, *argv, "--out", tmp_path / "t.csv", "--events", events)
+    assert code == 0, err
+    with open(events, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "surface", "kind", "element"]
+    elements = {r[3] for r in rows[1:]}
+    assert {"damper", "bump", ""} <= elements
+    for r in rows[1:]:
+        assert (r[3] == "") == (" - " in r[1])  # empty: a piece difference, internal to the ROM
+    n_bump = sum(r[3] == "bump" for r in rows[1:] if r[2] == "crossing")
+    assert f"bump {n_bump}" in text and "of the ROM's internal surfaces (no switching of the system)" in text
+
+
+# -- e. error --measure amplitude -----------------------------------------------------------------
+def _frc_file(path: Path, rows) -> str:
+    """An FRC CSV with the columns omega,period,x1_max,x1_min (rows of four numbers)."""
+    path.write_text("omega,period,x1_max,x1_min\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
+    return str(path)
+
+
+def test_error_amplitude_measure(capsys, tmp_path):
+    # A = (max - min)/2: REF 1, 2, (period 2), 4 (a mean offset: max near 0 at Ω = 1.0); OTHER 1.1, 2, 3, 3.5
+    ref = _frc_file(
+        tmp_path / "ref.csv", [(0.5, 1, 1.0, -1.0), (1.0, 1, 0.001, -3.999), (1.5, 2, 3, -3), (2.0, 1, 4, -4)]
+    )
+    rom = _frc_file(
+        tmp_path / "rom.csv", [(0.5, 1, 1.1, -1.1), (1.0, 1, 0.2, -3.8), (1.5, 1, 3, -3), (2.0, 1, 3.5, -3.5)]
+    )
+    out = tmp_path / "A.csv"
+    code, text, err = run(capsys, "error", ref, rom, "--measure", "amplitude", "--out", out)
+    assert code == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0] == "omega,E,A_ref,A_other"
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    np.testing.assert_allclose(rows[:, 0], [0.5, 1.0, 2.0])  # 1.5 left out: REF has period 2 there
+    np.testing.assert_allclose(rows[:, 2], [1.0, 2.0, 4.0])
+    np.testing.assert_allclose(rows[:, 3], [1.1, 2.0, 3.5])
+    np.testing.assert_allclose(rows[:, 1], np.abs(rows[:, 3] - rows[:, 2]) / 4.0)
+    assert "E = max |Ã - A| / max A = 0.125 at Ω = 2" in text
+    assert err.strip() == "pwlreduce: note: 1 frequencies of REF left out: 1.5 (period 2)"
+    # the default, Eq. (60), and its columns are unchanged
+    code, text, err = run(capsys, "error", ref, rom, "--out", tmp_path / "E.csv")
+    assert code == 0 and (tmp_path / "E.csv").read_text().splitlines()[0] == "omega,E"
+    assert "max |E| = 199 at Ω = 1" in text  # Eq. (60) divides by u = max x1 = 0.001 there
+
+    from pwlreduce.frc_io import frc_amplitude_error_table
+
+    t = frc_amplitude_error_table(ref, rom, "x1")
+    assert t["E_max"] == pytest.approx(0.125) and t["omega_max"] == 2.0 and t["left_out"] == {1.5: "period 2"}
+    code, _, err = run(capsys, "error", ref, rom, "--measure", "amplitude", "--out", tmp_path / "A.nc")
+    assert code == 0
+    import xarray as xr
+
+    ds = xr.load_dataset(tmp_path / "A.nc", engine="h5netcdf")
+    assert set(ds.data_vars) == {"E", "A_ref", "A_other"} and ds.attrs["measure"] == "amplitude"
+    assert ds.attrs["left_out"] == "1.5"
+
+
+def test_error_amplitude_measure_bad_input(capsys, tmp_path):
+    ref = _frc_file(tmp_path / "ref.csv", [(0.5, 2, 1.0, -1.0), (1.0, 0, 1, -1)])
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "amplitude", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "no frequency where REF is period 1")
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "peak", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "--measure", "amplitude", "eq60")
+    code, _, err = run(capsys, "error", ref, ref, "--measure", "amplitude", "--state", "q", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "state 'q' is not in the FRC REF")
+    no_period = tmp_path / "np.csv"
+    no_period.write_text("omega,x1_max,x1_min\n1.0,1,-1\n")
+    code, _, err = run(capsys, "error", no_period, ref, "--measure", "amplitude", "--out", tmp_path / "A.csv")
+    assert code == 2
+    one_error_line(err, "needs the 'period' column of REF")
+    code, out, _ = run(capsys, "error", "--help")
+    assert "--measure" in out and "A_ref,A_other" in out
+
+
+# -- f, g. study --variant as frc takes it; the default output is the model's first state ----------
+def test_study_variant_takes_the_syntax_of_frc(tmp_path, qc_bump):
+    import xarray as xr
+
+    out = tmp_path / "q.nc"
+    p = process(
+        "study", "--system", qc_bump, "--grid", "eps=0.05", "--omega", "0.9:1.1:0.1", "--periods", 20, "--record", 2,
+        "--variant", "min,max", "--variant=-+,auto", "--variant", "near-field,max", "--variant", "auto/min",
+        "--out", out, "--no-progress", "--workers", 1,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    ds = xr.load_dataset(out)
+    assert list(ds["variant"].values) == ["min/max", "-+/auto", "near-field/max", "auto/min"]
+    assert (ds["status"].values == "ok").all() and np.all(np.isfinite(ds["u_rom"].values))
+    assert "  near-field/max: max |E(Ω)| over the grid" in p.stdout
+    # the near-field rule is chosen at the point: the same FRC as frc --variant near-field,max
+    frc = tmp_path / "f.csv"
+    q = process("frc", "--system", qc_bump, "--variant", "near-field,max", "--omega", "0.9:1.1:0.1", "--periods", 20,
+                "--record", 2, "--out", frc)  # fmt: skip
+    assert q.returncode == 0, q.stderr
+    x1_max = [float(r.split(",")[2]) for r in frc.read_text().splitlines()[1:]]
+    np.testing.assert_allclose(ds["u_rom"].sel(variant="near-field/max").values.ravel(), x1_max, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "variant, words",
+    [
+        ("min,bogus", ("--variant", "unknown variant 'min,bogus'", "near-field")),
+        ("full", ("--variant", "'full' is always computed")),
+        ("min,max,min", ("variant 'min/max/min' gives 3 rules", "2 fast state(s)")),
+    ],
+)
+def test_study_variant_errors_are_one_line(capsys, tmp_path, qc_bump, variant, words):
+    argv = ["study", "--system", qc_bump, "--grid", "eps=0.05", "--omega", "1", "--out", tmp_path / "s.nc"]
+    code, _, err = run(capsys, *argv, f"--variant={variant}")
+    assert code == 2
+    one_error_line(err, *words)
+
+
+def test_study_default_output_is_the_first_state(tmp_path):
+    import xarray as xr
+
+    from pwlreduce.examples import example_path
+    from pwlreduce.studies import StudySpec, parse_grid
+
+    path = example_path("mixed_switch.toml")  # states x, v, q (not x1, x2, ...)
+    spec = StudySpec(grid=(parse_grid("eps=0.05"),), omega=(1.0,), variants=("min",), system_file=str(path))
+    assert spec.output == "x" and StudySpec.from_json(spec.to_json()).output == "x"
+    assert StudySpec(grid=(parse_grid("eps=0.05"),), omega=(1.0,), model="bilinear-damping").output == "x1"
+    out = tmp_path / "m.nc"
+    p = process("study", "--system", path, "--grid", "eps=0.05", "--omega", "1:1.2:0.1", "--variant", "min",
+                "--periods", 20, "--record", 2, "--out", out, "--no-progress", "--workers", 1)  # fmt: skip
+    assert p.returncode == 0, p.stderr  # was: output 'x1' is not a state of the model (x, v, q)
+    assert xr.load_dataset(out).attrs["output"] == "x"
+    code = process("study", "--help")
+    assert "default: the model's first state" in code.stdout
