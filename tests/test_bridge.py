@@ -221,3 +221,83 @@ def test_lattice_rules_are_marked_where_they_follow_another_regions_piece():
         warnings.simplefilter("error")
         auto = reduce(system, "auto")
     assert all(c.consistent for c in auto.choices)
+
+
+# -- a normal that depends on ε (issue 21, item 5) ---------------------------------------------------------
+STOP_FILE = """
+name = "quarter-car-stop"
+eps = 0.02
+[parameters]
+m = 1.0
+k = 1.0
+c_plus = 0.1
+c_minus = 0.5
+R = 1.0
+k_b = 3.0
+delta = 0.02
+[blocks]
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], ["-k/m", 0]]
+B = [[0, 0], ["epsilon*k/m", "-c_minus/m"]]
+C = [[0, 1], ["-k/m*(1 + epsilon)", 0]]
+D = [[0, -1], ["k/m*(1 + epsilon*(1 + epsilon))", "-c_minus/m*(1 + epsilon)"]]
+[[element]]
+name = "damper"
+normal = { y2 = 1 }
+gain = { x2 = "-(c_plus - c_minus)/m", y2 = "-(c_plus - c_minus)/m*(1 + epsilon)" }
+[[element]]
+name = "stop"
+normal = { x1 = -1, y1 = "epsilon" }
+offset = "-delta"
+gain = { x2 = "k_b/m", y2 = "k_b/m*(1 + epsilon)" }
+[[forcing]]
+state = "y2"
+kind = "sin"
+amplitude = "-k*R/m"
+"""
+
+
+def _stop_system(eps):
+    from pwlreduce.systemfile import read_system_text
+
+    return read_system_text(STOP_FILE).build(eps)
+
+
+def test_a_normal_that_depends_on_eps_is_read_and_used_at_the_systems_eps():
+    """A bump stop on the paper's quarter car's deflection x − z = x1 − ε y1: the normal is a polynomial
+    in ε, evaluated at the system's ε for the full model; its ε⁰ part (on the slow states) is where the
+    element switches on the critical manifold, so it is an element of the slow states."""
+    system = _stop_system(0.02)
+    stop = system.elements[1]
+    assert stop.eps_dependent
+    np.testing.assert_allclose(stop.normal, [-1.0, 0.0, 0.02, 0.0])
+    np.testing.assert_allclose(stop.normal0, [-1.0, 0.0, 0.0, 0.0])
+    assert system.normal_form().pivots == (1, None)
+    # the region's matrix is K + u(ε) n(ε)ᵀ at every power of ε
+    np.testing.assert_allclose(
+        system.region_K(0b10)(0.02), system.K(0.02) + np.outer(stop.gain(0.02)[:, 0], stop.normal)
+    )
+    np.testing.assert_allclose(system.with_eps(0.01).elements[1].normal, [-1.0, 0.0, 0.01, 0.0])
+
+
+def test_eps_dependent_normal_roms():
+    """auto builds, keeps every region's own piece deep inside and follows the full model to O(ε);
+    the lattice rules refuse such an element with a message that names the usable variants."""
+    errs = []
+    for eps in (0.02, 0.01):
+        system = _stop_system(eps)
+        _assert_deep_is_own_piece(system)
+        grid = "0.7:1.3:0.05"
+        full = sweep(build_model(system, "full"), grid, SweepOptions(), progress=False)
+        u = amplitude(full, "x1")
+        assert np.min(full.column("x1_min")) < -0.02  # the stop is hit
+        rom = sweep(build_model(system, "auto"), grid, SweepOptions(), progress=False)
+        errs.append(float(np.max(np.abs(amplitude(rom, "x1") - u)) / np.max(u)))
+    assert errs[0] < 0.3 * 0.02 and errs[1] < 0.3 * 0.01
+    from pwlreduce.errors import ElementError
+
+    with pytest.raises(ElementError, match="fast part of order ε.*'auto'"):
+        build_model(_stop_system(0.02), "min")
+    build_model(_stop_system(0.02), "discontinuous").runtime(1.0)
+    build_model(_stop_system(0.02), "critical").runtime(1.0)

@@ -138,7 +138,9 @@ def test_the_notebook_runs_from_an_empty_directory(tmp_path):
     assert "main resonance of the full model at Omega =" in printed
     out = tmp_path / "example-output" / "tutorial"
     assert (out / "frc_x.png").stat().st_size > 1000
-    assert {p.name for p in out.glob("frc_*.csv")} == {f"frc_{v}.csv" for v in ("full", "min", "max", "far-field", "auto")}
+    assert {p.name for p in out.glob("frc_*.csv")} == {
+        f"frc_{v}.csv" for v in ("full", "min", "max", "far-field", "auto")
+    }
 
 
 @pytest.mark.parametrize("page", DOCS, ids=lambda p: p.name)

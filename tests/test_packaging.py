@@ -45,7 +45,7 @@ def test_version_is_the_installed_distributions(capsys):
 def test_example_files_are_package_data():
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert setuptools["package-data"]["pwlreduce.examples"] == ["*.toml"]
-    assert example_names() == ["clearance.toml", "mixed_switch.toml", "quarter_car.toml"]
+    assert example_names() == ["clearance.toml", "mixed_switch.toml", "quarter_car.toml", "quarter_car_bump.toml"]
     for name in example_names():
         path = example_path(name)
         assert path.is_file() and path.parent.name == "examples"
@@ -56,7 +56,8 @@ def test_example_files_are_package_data():
 
 def test_example_path_rejects_unknown_names():
     with pytest.raises(
-        ParameterError, match="name must be one of clearance.toml, mixed_switch.toml, quarter_car.toml; got 'nope.toml'"
+        ParameterError,
+        match="name must be one of clearance.toml, mixed_switch.toml, quarter_car.toml, quarter_car_bump.toml; got 'nope.toml'",
     ):
         example_path("nope.toml")
 

@@ -425,11 +425,12 @@ def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, 
             if q not in hc or p > q:
                 continue
             hp, hq = hc[p], hc[q]
-            a = e.normal[:s] + e.normal[s:] @ hp.H  # s_j on the critical manifold: a·x + b(t) = 0
+            n0 = e.normal0  # s_j on the critical manifold (ε = 0): a·x + b(t) = 0
+            a = n0[:s] + n0[s:] @ hp.H
             for _ in range(n_samples):
                 t = rng.uniform(0, 2 * np.pi / omega)
                 ph = basis(t, omega, system.forcing.n_harmonics)
-                b = float(e.normal[s:] @ hp.V @ ph) + e.offset
+                b = float(n0[s:] @ hp.V @ ph) + e.offset
                 x = rng.normal(size=s) * (1.0 + abs(e.offset))
                 if a @ a > 0:
                     x = x - (a @ x + b) / (a @ a) * a
@@ -470,7 +471,6 @@ def check_hinge_system(
         "consistent"}, or {"error": message}).
     """
     from .convergence import MARGIN_RTOL
-    from .hinge_reduce import lattice_choices
     from .manifolds import invariance_residual, parse_order, slow_manifold
     from .reduce import build_model
 
@@ -493,10 +493,16 @@ def check_hinge_system(
     eig = {system.label(p): _eigen_json(np.linalg.eigvals(system.region_K(p).term(0)[s:, s:])) for p in system.patterns}
     residuals = {lb: float(invariance_residual(system, slow_manifold(system, lb, order, omega))) for lb in labels}
     try:
+        auto_model = models.get("auto")
+        if auto_model is None:
+            from .hinge_reduce import reduce_hinge
+
+            auto_model = reduce_hinge(system, "auto", order)
         choices: Any = [
-            {"fast": c.fast_name, "expression": c.expression("h"), "groups": [list(g) for g in c.groups],
-             "consistent": bool(c.consistent)}
-            for c in getattr(models.get("far-field"), "choices", None) or lattice_choices(system, order, "far-field")
+            {"fast": c.fast_name, "expression": c.expression("h"), "rule": c.rule, "consistent": bool(c.consistent),
+             "wrong_regions": list(getattr(c, "wrong_regions", ()))}
+            | ({"groups": [list(g) for g in c.groups]} if hasattr(c, "groups") else {})
+            for c in auto_model.choices
         ]  # fmt: skip
     except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
         choices = {"error": " ".join(str(exc).split())}
@@ -585,7 +591,8 @@ def format_report(report: dict[str, Any]) -> str:
     elif choices:
         lines.append("ROM auto (--variant auto) composes per fast variable:")
         lines.extend(
-            f"  {c['fast']} = {c['expression']}" + ("" if c["consistent"] else " (far field undecided)")
+            f"  {c['fast']} = {c['expression']}"
+            + ("" if c["consistent"] else f" (not the own piece deep inside {', '.join(c['wrong_regions']) or '?'})")
             for c in choices
         )
     if isinstance(auto, dict):

@@ -58,8 +58,11 @@ class Element:
     Parameters
     ----------
     name : str
-    normal : array_like, shape (n,)
-        n, in the system's state ordering (slow states first).
+    normal : array_like, shape (n,), or its ε-coefficients, shape (degree + 1, n)
+        n(ε), in the system's state ordering (slow states first).  A normal that depends on ε
+        (a bump stop on the deflection x1 − ε y1 in the paper's quarter-car coordinates) is given by
+        its coefficients; in a :class:`HingeSystem` :attr:`normal` is its value at the system's ε
+        (:meth:`at`), :attr:`normal_coef` keeps the coefficients.
     gain : array_like (n,), list of such ε-coefficients, or EpsPoly of shape (n, 1)
         u(ε), in the scaled form of Eq. (5) (fast rows give ε ẏ).
     offset : float
@@ -70,15 +73,34 @@ class Element:
     normal: np.ndarray
     gain: EpsPoly
     offset: float = 0.0
+    #: the normal's ε-coefficients, shape (degree + 1, n) (set by __post_init__ from ``normal``)
+    normal_coef: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise ElementError(f"Element: 'name' must be a non-empty string, got {self.name!r}")
-        nrm = np.array(self.normal, dtype=float).reshape(-1)
-        if not np.all(np.isfinite(nrm)):
+        try:
+            coef = np.array(self.normal, dtype=float)
+        except (TypeError, ValueError):
+            raise ElementError(
+                f"element {self.name!r}: 'normal' must be a vector of numbers, got {self.normal!r}"
+            ) from None
+        if coef.ndim not in (1, 2):
+            raise ElementError(
+                f"element {self.name!r}: 'normal' must be a vector (n,) or its ε-coefficients (degree + 1, n), "
+                f"got shape {coef.shape}"
+            )
+        coef = coef.reshape(1 if coef.ndim == 1 else coef.shape[0], -1)
+        if not np.all(np.isfinite(coef)):
             raise ElementError(f"element {self.name!r}: 'normal' has NaN or infinite entries")
-        if not np.any(nrm):
-            raise ElementError(f"element {self.name!r}: 'normal' is zero; expected a nonzero vector")
+        if not np.any(coef[0]):
+            raise ElementError(
+                f"element {self.name!r}: 'normal' is zero at ε = 0; expected a nonzero vector (its ε⁰ part "
+                "decides where the element switches on the critical manifold)"
+            )
+        coef.setflags(write=False)
+        object.__setattr__(self, "normal_coef", coef)
+        nrm = np.array(coef[0])
         nrm.setflags(write=False)
         object.__setattr__(self, "normal", nrm)
         g = self.gain
@@ -106,6 +128,26 @@ class Element:
         if not np.isfinite(b) or abs(b) > MAX_ENTRY:
             raise ElementError(f"element {self.name!r}: 'offset' must be finite, got {self.offset!r}")
         object.__setattr__(self, "offset", b)
+
+    @property
+    def normal0(self) -> np.ndarray:
+        """The normal at ε = 0, shape (n,) (the normal itself unless it depends on ε)."""
+        return self.normal_coef[0]
+
+    @property
+    def eps_dependent(self) -> bool:
+        """Whether the normal depends on ε."""
+        return self.normal_coef.shape[0] > 1 and bool(np.any(self.normal_coef[1:]))
+
+    def at(self, eps: float) -> Element:
+        """The element with :attr:`normal` evaluated at ε (itself if the normal does not depend on ε)."""
+        if not self.eps_dependent:
+            return self
+        out = Element(self.name, self.normal_coef, self.gain, self.offset)
+        value = np.tensordot(float(eps) ** np.arange(self.normal_coef.shape[0]), self.normal_coef, axes=(0, 0))
+        value.setflags(write=False)
+        object.__setattr__(out, "normal", value)
+        return out
 
     def switching(self, z) -> np.ndarray:
         """s(z) = nᵀz + b; z shape (n,) or (n_t, n)."""
@@ -191,11 +233,18 @@ class HingeSystem:
                 raise ElementError(f"HingeSystem: 'elements' must hold pwlreduce.hinge.Element, got {type(e).__name__}")
             if e.normal.shape != (n,):
                 raise ElementError(f"element {e.name!r}: 'normal' must have {n} entries, got {e.normal.shape[0]}")
+            if e.eps_dependent and np.any(e.normal0[self.n_slow :]) and np.any(e.normal_coef[1:, self.n_slow :]):
+                raise ElementError(
+                    f"element {e.name!r}: its normal's fast part depends on ε although it is not zero at ε = 0; "
+                    "give an ε-independent fast part (an ε-dependent slow part, or a fast part that is O(ε), is "
+                    "accepted)"
+                )
             if e.gain.shape != (n, 1):
                 raise ElementError(f"element {e.name!r}: 'gain' must have {n} entries, got {e.gain.shape[0]}")
         dup = sorted({x for x in names if names.count(x) > 1})
         if dup:
             raise ElementError(f"HingeSystem: element names must be unique; repeated: {', '.join(dup)}")
+        elements = tuple(e.at(self.eps) for e in elements)  # ε-dependent normals: their value at ε
         object.__setattr__(self, "elements", elements)
         if not isinstance(self.forcing, Forcing):
             raise ParameterError("HingeSystem: 'forcing' must be a pwlreduce.Forcing")
@@ -303,12 +352,14 @@ class HingeSystem:
     # -- regions ------------------------------------------------------------------------------
     def region_K(self, pattern: int) -> EpsPoly:
         """K + Σ_j σ_j u_j n_jᵀ, shape (n, n) in ε."""
-        deg = max([self.K.degree] + [e.gain.degree for e in self.elements])
+        deg = max([self.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in self.elements])
         c = np.zeros((deg + 1, self.n_states, self.n_states))
         c[: self.K.degree + 1] = self.K.coef
         for j, e in enumerate(self.elements):
-            if (pattern >> j) & 1:
-                c[: e.gain.degree + 1] += e.gain.coef[:, :, 0][:, :, None] * e.normal[None, None, :]
+            if (pattern >> j) & 1:  # u(ε) n(ε)ᵀ: the product of the two polynomials
+                for a in range(e.gain.degree + 1):
+                    for b in range(e.normal_coef.shape[0]):
+                        c[a + b] += np.outer(e.gain.coef[a, :, 0], e.normal_coef[b])
         return EpsPoly(c)
 
     def region_forcing(self, pattern: int) -> Forcing:
@@ -429,7 +480,7 @@ class HingeSystem:
         used: set[int] = set()
         for cl in self.parallel_classes():
             rep = self.elements[cl[0]].normal
-            ny = np.abs(rep[s:])
+            ny = np.abs(self.elements[cl[0]].normal0[s:])  # a fast part of order ε: an element of the slow states
             if np.max(ny) <= 1e-12 * np.max(np.abs(rep)):
                 pivot_of_class.append(None)
                 continue
@@ -463,8 +514,17 @@ class HingeSystem:
                 pivot_of[j] = piv
             if piv is not None and not np.array_equal(T[s + piv], np.eye(n)[s + piv]):
                 new_names[s + piv] = f"h({new_names[s + piv]})"
+        def transformed(j: int, e: Element) -> np.ndarray:
+            """The normal's coefficients in the new coordinates; an element of the slow states keeps no
+            round-off in its fast part (only an ε-dependent fast part, which it may have)."""
+            coef = e.normal_coef @ T_inv
+            if pivot_of[j] is None:
+                tiny = np.abs(coef[:, s:]) <= 1e-12 * np.max(np.abs(coef))
+                coef[:, s:][tiny] = 0.0
+            return coef
+
         elements = tuple(
-            Element(e.name, T_inv.T @ e.normal, e.gain.premultiply([S0, S1]), e.offset) for e in self.elements
+            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset) for j, e in enumerate(self.elements)
         )
         with warnings.catch_warnings():  # the user's system has warned already
             warnings.simplefilter("ignore")

@@ -245,7 +245,7 @@ class BridgedComposition:
             )
         self.s, self.f, self.m = s, f, m
         self.nb = nf.forcing.n_basis
-        self._regions: dict[int, LinearRegion] = {}
+        self._regions: dict[int, LinearRegion | None] = {}
         self.patterns = [p for p in range(1 << m) if self._region(p) is not None]
         self.weak_columns = np.zeros(self.nb, dtype=bool)
         self.weak_columns = self._weak_columns()
@@ -267,6 +267,13 @@ class BridgedComposition:
         self._build(nf, nfo, ref)
 
     # -- construction ----------------------------------------------------------------------------
+    def _linear(self, p: int) -> LinearRegion:
+        """The linear system of a pattern with a slow manifold (one of :attr:`patterns`)."""
+        got = self._region(p)
+        if got is None:
+            raise CompositionError(f"bridged composition: pattern {_label(p, self.m)} has a singular fast block")
+        return got
+
     def _region(self, p: int) -> LinearRegion | None:
         """The linear system of pattern p (occurring or not), None if its fast block is singular."""
         if p in self._regions:
@@ -274,7 +281,7 @@ class BridgedComposition:
         nf = self.normal_form.system
         K = nf.region_K(p)
         D0 = K.term(0)[nf.n_slow :, nf.n_slow :]
-        got = None
+        got: LinearRegion | None = None
         if np.linalg.matrix_rank(D0) == nf.n_fast:
             got = nf.region(p) if p in nf.patterns else LinearRegion(
                 nf.n_slow, K, nf.region_forcing(p), nf.eps, _label(p, nf.n_elements))  # fmt: skip
@@ -284,11 +291,11 @@ class BridgedComposition:
     def _piece(self, p: int, omega: float) -> AffineManifold:
         """The slow manifold of pattern p at Ω; a forcing column forced only at O(ε) (in every row
         and region, :attr:`weak_columns`) one order further (see :meth:`_weak_columns`)."""
-        h = region_manifold(self._region(p), self.order, omega)
+        h = region_manifold(self._linear(p), self.order, omega)
         if self.order == "exact" or not self.weak_columns.any():
             return h
         V = h.V.copy()
-        V[:, self.weak_columns] = region_manifold(self._region(p), self.order + 1, omega).V[:, self.weak_columns]
+        V[:, self.weak_columns] = region_manifold(self._linear(p), self.order + 1, omega).V[:, self.weak_columns]
         return AffineManifold(h.H, V, h.omega, h.side, h.order)
 
     def _weak_columns(self) -> np.ndarray:
@@ -304,7 +311,7 @@ class BridgedComposition:
         weak = np.ones(self.nb, dtype=bool)
         for w in _OMEGA_REF:
             for p in self.patterns:
-                reg = self._region(p)
+                reg = self._linear(p)
                 B0 = reg.K.term(0)[:s, s:]
                 N0 = reg.forcing.eps_coefficient(0, w)[:s] + B0 @ region_manifold(reg, 0, w).V
                 scale = max(1.0, float(np.max(np.abs(reg.forcing.eps_coefficient(0, w)))))
@@ -327,14 +334,14 @@ class BridgedComposition:
         nf = nfo.system
         m = self.m
         cls = [nfo.pivots[j] if nfo.pivots[j] is not None else ("slow", j) for j in range(m)]
-        hc = {p: region_manifold(self._region(p), 0, 1.0) for p in self.patterns}
+        hc = {p: region_manifold(self._linear(p), 0, 1.0) for p in self.patterns}
         scale = max(1.0, max(float(np.max(np.abs(np.c_[h.H, h.V]))) for h in hc.values()))
         for S in range(1, 1 << m):
             js = [j for j in range(m) if (S >> j) & 1]
             subs = [T for T in range(1 << m) if T & ~S == 0]
             if any(T not in hc for T in subs):
                 continue
-            d = sum(((-1) ** bin(S ^ T).count("1")) * np.c_[hc[T].H, hc[T].V] for T in subs)
+            d = np.sum([((-1) ** bin(S ^ T).count("1")) * np.c_[hc[T].H, hc[T].V] for T in subs], axis=0)
             for i in range(self.f):
                 own = {j for j in js if nfo.pivots[j] == i}
                 coupled = len({cls[j] for j in js}) > 1 or (own and len(own) < len(js))
@@ -358,7 +365,7 @@ class BridgedComposition:
         s = self.s
         for w in _OMEGA_REF:
             for p in self.patterns:
-                reg = self._region(p)
+                reg = self._linear(p)
                 now = self._piece(p, w)
                 nxt = region_manifold(reg, self.order + 1, w)
                 V = nxt.V.copy()
@@ -384,7 +391,7 @@ class BridgedComposition:
         subs = [T for T in range(1 << self.m) if T & ~S == 0]
         if any(T not in self.patterns for T in subs):
             return None
-        d = sum(((-1) ** bin(S ^ T).count("1")) * at.piece(T, i) for T in subs)
+        d = np.sum([((-1) ** bin(S ^ T).count("1")) * at.piece(T, i) for T in subs], axis=0)
         rows = np.concatenate([d @ R for R in self.ref_rows])
         scale = max(float(np.max(np.abs(np.concatenate([at.piece(T, i) @ R for R in self.ref_rows])))) for T in subs)
         if np.max(np.abs(rows)) <= _ZERO_RTOL * max(1.0, scale):
@@ -407,7 +414,11 @@ class BridgedComposition:
             betas = sorted({-nf.elements[j].offset / nfo.scales[j] for j in members})
             pats = []
             for r in range(len(betas) + 1):  # interval r: (β_r, β_{r+1}), β_0 = −∞
-                mid = betas[0] - 1.0 if r == 0 else (betas[-1] + 1.0 if r == len(betas) else 0.5 * (betas[r - 1] + betas[r]))
+                mid = (
+                    betas[0] - 1.0
+                    if r == 0
+                    else (betas[-1] + 1.0 if r == len(betas) else 0.5 * (betas[r - 1] + betas[r]))
+                )
                 pat = 0
                 for j in members:
                     if nfo.scales[j] * mid + nf.elements[j].offset > 0:
@@ -417,8 +428,15 @@ class BridgedComposition:
         gate_of: dict[int, np.ndarray] = {}
         for j, e in enumerate(nf.elements):
             p = nfo.pivots[j]
-            if p is None:
+            if p is None:  # on the slow states; an O(ε) fast part of its normal on the piece where j alone is active
                 g = sum(e.normal[k] * at.vec(("x", k)) for k in range(s)) + at.one(e.offset)
+                for q in np.flatnonzero(e.normal[s:]).tolist():
+                    if (1 << j) not in self.patterns:
+                        raise CompositionError(
+                            f"bridged composition: the region where element {e.name} alone is active has no slow "
+                            "manifold (its fast block is singular)"
+                        )
+                    g = g + e.normal[s + q] * at.piece(1 << j, q)
             else:
                 betas, pats = self.class_intervals[p]
                 beta = -e.offset / nfo.scales[j]
@@ -494,7 +512,11 @@ class BridgedComposition:
                 idx, sg = surf.add(c, name, element)
                 reads.append(idx)
                 sign.append(sg)
-            branches = [at.one(lo) if lo is not None else np.zeros(at.n), u, at.one(hi) if hi is not None else np.zeros(at.n)]
+            branches = [
+                at.one(lo) if lo is not None else np.zeros(at.n),
+                u,
+                at.one(hi) if hi is not None else np.zeros(at.n),
+            ]
 
             def rule(sides):
                 ge = [v if sg > 0 else not v for v, sg in zip(sides, sign)]
@@ -552,12 +574,32 @@ class BridgedComposition:
                 parts.append(f"B{{{what}}}")
             self.value.append((base, terms))
             self.parts.append(parts)
+
+        def gated_cross(i: int, j: int, keep_out: int, weight: float, terms: list) -> None:
+            """The bridges of fast variable i, gated by element j as well: Σ_T B(δ_T + δ_T∖j, Q_T) over
+            T ∋ j, for the Möbius sets S ⊄ keep_out (those already in the element's own part)."""
+            gated: dict[int, np.ndarray] = {}
+            for S in range(1, 1 << m):
+                if not (S & ~keep_out):
+                    continue
+                d = self._mobius(S, i)
+                if d is None or self._negligible(d, i):
+                    continue
+                T = S | (1 << j)
+                gated[T] = gated.get(T, 0.0) + d
+            for T, d in sorted(gated.items()):
+                what = "∧".join(names[q] for q in range(m) if (T >> q) & 1)
+                terms.append((weight, bridge(d, T, i, f"{what} on {names[j]}'s force")))
+
         # the elements' activities
         for j, e in enumerate(nf.elements):
             p = nfo.pivots[j]
-            if p is None:
+            if p is None:  # max(0, g_j), and for an O(ε) fast part n_y the pieces' change from j's own
                 k = clip(gate_of[j], 0.0, None, names[j], names[j])
-                self.activity[j] = (np.zeros(at.n), [(1.0, k)])
+                terms = [(1.0, k)]
+                for q in np.flatnonzero(e.normal[s:]).tolist():
+                    gated_cross(q, j, 1 << j, float(e.normal[s + q]), terms)
+                self.activity[j] = (np.zeros(at.n), terms)
                 self.active_when.append((k, (1,)))
                 continue
             betas, pats = self.class_intervals[p]
@@ -576,19 +618,7 @@ class BridgedComposition:
                 for r in range(rb + 1):
                     terms.append((c, ks[r]))
                     const -= c * at.one(betas[r])
-            own_mask = sum(1 << q for q in classes[p])
-            gated: dict[int, np.ndarray] = {}
-            for S in range(1, 1 << m):
-                if not (S & ~own_mask):
-                    continue
-                d = self._mobius(S, p)
-                if d is None or self._negligible(d, p):
-                    continue
-                T = S | (1 << j)
-                gated[T] = gated.get(T, 0.0) + d
-            for T, d in sorted(gated.items()):
-                what = "∧".join(names[q] for q in range(m) if (T >> q) & 1)
-                terms.append((c, bridge(d, T, p, f"{what} on {names[j]}'s force")))
+            gated_cross(p, j, sum(1 << q for q in classes[p]), c, terms)
             self.activity[j] = (const, terms)
         if sum(len(t.reads) for t in self.terms) == 0:
             raise CompositionError("bridged composition: no surfaces")
@@ -635,9 +665,7 @@ class BridgedComposition:
             return out
 
         bad = deep_mismatches(nf, pieces, lambda X, T: self.values(X, T, 1.0)[0], left_out=left_out)
-        return tuple(
-            BridgedChoice(nf.fast_names[i], "auto", tuple(self.parts[i]), i not in bad) for i in range(self.f)
-        )
+        return tuple(BridgedChoice(nf.fast_names[i], "auto", tuple(self.parts[i]), i not in bad) for i in range(self.f))
 
     # -- the runtime form ----------------------------------------------------------------------
     def selector(self) -> RegionSelector:
@@ -672,8 +700,6 @@ class BridgedComposition:
         Rx = nf.forcing.matrix(nf.eps, omega)[:s]
         T_inv = nfo.T_inv
         BR = [t.branches @ AR for t in self.terms]  # per term (n_branches, s + nb)
-        val_base = np.array([b @ AR for b, _ in self.value]).reshape(f, s + nb)
-        act_base = np.array([b @ AR for b, _ in self.activity]).reshape(m, s + nb)
         idx = sel.regions
         assert idx is not None
         n_out = len(model.output_names)
@@ -739,5 +765,3 @@ class BridgedComposition:
 
 def _label(pattern: int, m: int) -> str:
     return "".join("+" if (pattern >> j) & 1 else "-" for j in range(m))
-
-

@@ -41,8 +41,9 @@ def _switch_rows(nf: HingeSystem, pattern: int, omega: float) -> tuple[np.ndarra
     rows_x, rows_p = [], []
     for j, e in enumerate(nf.elements):
         sg = 1.0 if (pattern >> j) & 1 else -1.0
-        ax = e.normal[:s] + e.normal[s:] @ hc.H
-        ap = e.normal[s:] @ hc.V
+        n0 = e.normal0  # switching on the critical manifold: the normal at ε = 0
+        ax = n0[:s] + n0[s:] @ hc.H
+        ap = n0[s:] @ hc.V
         ap = ap.copy()
         ap[0] += e.offset
         rows_x.append(sg * ax)
@@ -77,7 +78,8 @@ def deep_points(
     Sx, Sp = _switch_rows(nf, pattern, omega)
     grad = np.abs(Sx).sum(axis=1)
     scale = max(1.0, float(np.max(np.abs(Sp))))
-    out_x, out_t = [], []
+    out_x: list[np.ndarray] = []
+    out_t: list[float] = []
     for far in (True, False):
         R = radius * scale if far else 4.0 * scale / DEEP_MARGIN
         for _ in range(200):

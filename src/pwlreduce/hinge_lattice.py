@@ -78,8 +78,9 @@ def _critical_cells(nf: HingeSystem, hc: dict[int, AffineManifold]):
     for pat, h in hc.items():
         rows, rhs = [], []
         for j, e in enumerate(nf.elements):
-            a = e.normal[:s] + e.normal[s:] @ h.H
-            beta = e.normal[s:] @ h.V[:, 0] + e.offset
+            n0 = e.normal0  # the critical manifold's cells: the normal at ε = 0
+            a = n0[:s] + n0[s:] @ h.H
+            beta = n0[s:] @ h.V[:, 0] + e.offset
             sg = 1.0 if (pat >> j) & 1 else -1.0
             rows.append(-sg * a)  # σ (a·x + β) ≥ 0  ⇔  −σ a·x ≤ σ β
             rhs.append(sg * beta)
@@ -212,7 +213,9 @@ def lattice_value(groups, values) -> float:
     return max(min(values[p] for p in g) for g in groups)
 
 
-def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field") -> tuple[LatticeChoice, ...]:
+def lattice_choices(
+    system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field"
+) -> tuple[LatticeChoice, ...]:
     """The max–min composition of every fast variable (normal-form order = the user's order).
 
     ``"auto"`` (the a priori choice) is computed on the critical manifold with the forcing frozen
@@ -263,7 +266,9 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
                 groups = [tuple(pats)]
             groups = _prune(groups)
             _check_critical_lattice(nf, i, groups, hc, cells)
-            out.append(LatticeChoice(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent))
+            out.append(
+                LatticeChoice(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent)
+            )
         elif isinstance(rule, str) and rule in labels:
             out.append(LatticeChoice(name, rule, ((rule,),)))
         else:
@@ -302,7 +307,8 @@ def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
         bad.append(f"{c.fast_name} ({rule}; reproduces it: {', '.join(works + ['far-field'])})")
     if bad:
         warnings.warn(
-            "the composition is not the critical manifold for the fast variable(s) " + "; ".join(bad)
+            "the composition is not the critical manifold for the fast variable(s) "
+            + "; ".join(bad)
             + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
             "composition) or the rules named reproduce it",
             CompositionWarning,

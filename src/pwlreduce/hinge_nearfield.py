@@ -27,9 +27,8 @@ systems), the first in the order of ``CANDIDATES`` is kept.
 
 from __future__ import annotations
 
-import warnings
-
 import itertools
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 

@@ -40,11 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CompositionError, CompositionWarning, ModelSizeError, ParameterError
+from .errors import CompositionError, CompositionWarning, ElementError, ModelSizeError, ParameterError
 from .hinge import HingeNormalForm, HingeSystem
-from .hinge_bridge import BridgedComposition
+from .hinge_bridge import BridgedChoice, BridgedComposition
 from .hinge_keyed import keyed_runtime, surface_elements, watched_surfaces
-from .hinge_lattice import HINGE_RULES, lattice_choices
+from .hinge_lattice import HINGE_RULES, LatticeChoice, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
 from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
@@ -120,8 +120,8 @@ def _term_row(term, sel, nf: HingeSystem, scales, e0) -> np.ndarray:
         e = nf.elements[j]
         return np.concatenate([scales[j] * sel[u].H[i], scales[j] * sel[u].V[i] + e.offset * e0])
     _, j = term
-    e = nf.elements[j]
-    return np.concatenate([e.normal[:s], e.offset * e0])
+    e = nf.elements[j]  # (an O(ε) fast part of its normal is refused by the lattices: critical and
+    return np.concatenate([e.normal0[:s], e.offset * e0])  # discontinuous ROMs switch at ε = 0)
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, int]:
@@ -402,10 +402,21 @@ class HingeReducedModel(ReducedModelBase):
         self.variant = variant or kind
         f = system.n_fast
         self._bridged: BridgedComposition | None = None
+        self.choices: tuple[BridgedChoice, ...] | tuple[LatticeChoice, ...]
         if kind == "bridged":
             self._bridged = BridgedComposition(system, self.order)
             self.choices = self._bridged.choices()
         elif kind == "matched":
+            nfo = self.normal_form
+            odd = [e.name for j, e in enumerate(nfo.system.elements) if nfo.pivots[j] is None
+                   and np.any(e.normal[nfo.system.n_slow:])]  # fmt: skip
+            if odd:
+                raise ElementError(
+                    f"the normal of element(s) {', '.join(odd)} has a fast part of order ε (it switches on the slow "
+                    "states at ε = 0): the lattice rules (min, max, far-field, region labels) take elements whose "
+                    "switching is on the slow states or on a fast coordinate; use variant 'auto', 'discontinuous' "
+                    "or 'critical'"
+                )
             self.choices = lattice_choices(system, self.order, rules if rules is not None else "far-field")
         else:  # the exact lattice of the critical manifold selects the region
             self.choices = lattice_choices(system, 0, ("far-field",) * f)

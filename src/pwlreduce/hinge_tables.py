@@ -161,7 +161,7 @@ def subsystem_table(model, omega: float = 1.0) -> SubsystemTable:
             active = pattern[j] == "+"
             p = nfo.pivots[j]
             if p is None:
-                cond.append(f"{_linear_text(e.normal[:s], nf.slow_names, e.offset)} {'>=' if active else '<'} 0")
+                cond.append(f"{_linear_text(e.normal0[:s], nf.slow_names, e.offset)} {'>=' if active else '<'} 0")
                 continue
             c = nfo.scales[j]
             piece = f"{sel_tag},{fast[p]}[{sel_piece[p]}]"

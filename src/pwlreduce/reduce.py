@@ -450,7 +450,7 @@ def critical_forcing(system: CPWLSystem | HingeSystem) -> tuple[float, float]:
     s = system.n_slow
     if isinstance(system, HingeSystem):
         regions = [system.region_K(p).term(0) for p in system.patterns]
-        normals = [e.normal for e in system.elements]
+        normals = [e.normal0 for e in system.elements]
     else:
         regions = [system.K(side).term(0) for side in ("plus", "minus")]
         normals = [system.normal]

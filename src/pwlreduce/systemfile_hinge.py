@@ -121,7 +121,9 @@ class ElementTables:
             for req in ("normal", "gain"):
                 if req not in table:
                     raise self.fail_file(f"key '{prefix}.{req}' ({who}) is missing")
-            normal = self.element_vector(table["normal"], f"{prefix}.normal", who, states, order, coef)
+            normal = self.element_vector(
+                table["normal"], f"{prefix}.normal", who, states, order, with_eps, (symbolic.epsilon,)
+            )
             if all(e == 0 for e in normal):
                 raise self.fail(f"{prefix}.normal", f"({who}) must not be zero")
             gain = self.element_vector(

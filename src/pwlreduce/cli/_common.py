@@ -197,7 +197,11 @@ def _variant_lines(model) -> list[str]:
     if not rules or (variant in _RULES and len(set(rules)) == 1):
         return []
     names = model.system.fast_names
-    how = " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)" if variant == "far-field" else ""
+    how = (
+        " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)"
+        if variant == "far-field"
+        else ""
+    )
     how = " (near-field: chosen from the ROM's orbits, pwlreduce.hinge_nearfield)" if variant == _NEAR_FIELD else how
     return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
 
@@ -214,7 +218,8 @@ def warn_composition(model) -> None:
         return
     where = "; ".join(
         f"{c.fast_name} in region{'s' if len(c.wrong_regions) != 1 else ''} {', '.join(c.wrong_regions)}"
-        if getattr(c, "wrong_regions", ()) else f"{c.fast_name} (far field undecided)"
+        if getattr(c, "wrong_regions", ())
+        else f"{c.fast_name} (far field undecided)"
         for c in bad
     )
     warnings.warn(

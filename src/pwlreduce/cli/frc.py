@@ -18,8 +18,8 @@ from ._common import (
     _Outputs,
     _variant,
     _variant_lines,
-    warn_composition,
     resolve_variant,
+    warn_composition,
 )
 
 #: sweeps: forcing periods (frequencies × (--periods + --record)) refused without --force

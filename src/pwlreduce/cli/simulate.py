@@ -17,8 +17,8 @@ from ._common import (
     _positive_float,
     _variant,
     _variant_lines,
-    warn_composition,
     resolve_variant,
+    warn_composition,
 )
 
 # -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------

@@ -4,7 +4,8 @@
 slow and a fast state), ``quarter_car.toml`` the quarter car of the paper's Sect. 2 (``[blocks]``
 format), ``clearance.toml`` the oscillator of Sect. 5 with a symmetric clearance: two
 piecewise-linear elements with offsets ±δ (``[[element]]`` tables on ``[blocks]`` of the linear
-part).  In a source checkout, ``examples/*.toml`` are links to these files.
+part), ``quarter_car_bump.toml`` a quarter car with a bilinear damper and a bump stop (a user's
+system of issue 21: a fast and a slow element).  In a source checkout, ``examples/*.toml`` are links to these files.
 
 From Python::
 

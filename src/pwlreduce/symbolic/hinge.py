@@ -69,12 +69,14 @@ class _HingeTemplate:
     func: Callable[..., Any]
     n_states: int
     degree: int  # of the gains in ε
+    normal_degree: int = 0  # of the normals in ε
 
     def evaluate(self, values: Sequence[float], m: int):
-        """Per element (normal (n,), gain ε-coefficients (degree + 1, n), offset)."""
-        n, d = self.n_states, self.degree
-        flat = np.asarray(self.func(*values), dtype=float).reshape(m, n + 1 + (d + 1) * n)
-        return [(row[:n], row[n + 1 :].reshape(d + 1, n), float(row[n])) for row in flat]
+        """Per element (normal ε-coefficients (normal_degree + 1, n), gain ε-coefficients (degree + 1, n), offset)."""
+        n, d, dn = self.n_states, self.degree, self.normal_degree
+        k = (dn + 1) * n
+        flat = np.asarray(self.func(*values), dtype=float).reshape(m, k + 1 + (d + 1) * n)
+        return [(row[:k].reshape(dn + 1, n), row[k + 1 :].reshape(d + 1, n), float(row[k])) for row in flat]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,7 +119,7 @@ class SymbolicHingeSystem:
             if len(e.normal) != n or len(e.gain) != n:
                 raise DimensionError(f"element {e.name!r}: 'normal' and 'gain' must have {n} entries")
             for what, exprs, extra in (
-                ("normal", e.normal, set()),
+                ("normal", e.normal, {epsilon}),
                 ("offset", (e.offset,), set()),
                 ("gain", e.gain, {epsilon}),
             ):
@@ -130,6 +132,8 @@ class SymbolicHingeSystem:
                     )
             for i, g in enumerate(e.gain):
                 _poly_terms(g, (epsilon,), f"entry {i} of the gain of element {e.name!r}")
+            for i, v in enumerate(e.normal):
+                _poly_terms(v, (epsilon,), f"entry {i} of the normal of element {e.name!r}")
         self._linear  # validates the linear part (affine, time-invariant, forcing a trig polynomial)
 
     # -- shapes -------------------------------------------------------------------------------
@@ -192,21 +196,27 @@ class SymbolicHingeSystem:
     # -- numeric ------------------------------------------------------------------------------
     @cached_property
     def _element_template(self) -> _HingeTemplate:
-        deg = 0
+        deg = dn = 0
         for e in self.elements:
             for g in e.gain:
                 deg = max([deg] + [p for (p,), _ in _poly_terms(g, (epsilon,), "a gain")])
+            for v in e.normal:
+                dn = max([dn] + [p for (p,), _ in _poly_terms(v, (epsilon,), "a normal")])
         n = len(self.states)
         entries: list[sympy.Expr] = []
         for e in self.elements:
-            entries += list(e.normal) + [e.offset]
+            ncoef = [[sympy.S.Zero] * n for _ in range(dn + 1)]
+            for i, v in enumerate(e.normal):
+                for (p,), c in _poly_terms(v, (epsilon,), "a normal"):
+                    ncoef[p][i] = c
+            entries += [v for row in ncoef for v in row] + [e.offset]
             coef = [[sympy.S.Zero] * n for _ in range(deg + 1)]
             for i, g in enumerate(e.gain):
                 for (p,), v in _poly_terms(g, (epsilon,), "a gain"):
                     coef[p][i] = v
             entries += [v for row in coef for v in row]
         func = sympy.lambdify(tuple(self.params), entries, modules="numpy", cse=True)
-        return _HingeTemplate(func, n, deg)
+        return _HingeTemplate(func, n, deg, dn)
 
 
 def hinge_to_numeric(system: SymbolicHingeSystem, values: Mapping | None = None, eps: float | None = None):
