@@ -103,7 +103,7 @@ def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
     doc = json.loads(p.stdout)
     assert doc["lmi"] == {"policy": "auto", "max_subsystems": LMI_AUTO_MAX}
     assert doc["convergent"]["feasible"] and doc["full"]["convergence"]["status"] == "feasible"
-    for v in ("min", "max", "auto"):
+    for v in ("min", "max", "far-field"):
         rom = doc["roms"][v]
         assert rom["n_runtime_regions"] == 1024 and rom["n_subsystems"] == 1024
         assert rom["convergence"]["status"] == "skipped"
@@ -155,7 +155,7 @@ def test_cli_check_lmi_option(capsys):
     code, out, err = run(capsys, "check", "clearance", "--lmi", "full", "--json")
     assert code == 0, err
     doc = json.loads(out)
-    assert doc["lmi"]["policy"] == "full" and doc["roms"]["auto"]["convergence"]["status"] == "skipped"
+    assert doc["lmi"]["policy"] == "full" and doc["roms"]["far-field"]["convergence"]["status"] == "skipped"
     code, out, _ = run(capsys, "check", "--help")
     assert "--lmi" in out and "subsystems" in out
 
@@ -201,7 +201,7 @@ def test_derive_small_tables_and_json_stay_complete(capsys, qc_bump):
     assert code == 0
     code, out, _ = run(capsys, "derive", "--system", qc_bump, "--json")
     doc = json.loads(out)
-    counts = [len(doc["subsystems"][v]["rows"]) for v in ("auto", "min", "max")]
+    counts = [len(doc["subsystems"][v]["rows"]) for v in ("far-field", "min", "max")]
     assert code == 0 and min(counts) > 16  # every row in --json, the text says how many
     for n in counts:
         assert f"  {n} linear subsystems; not printed" in text
@@ -295,7 +295,7 @@ def test_surface_elements_of_every_model(qc_bump):
     by_name = dict(zip(rt.surface_names, rt.surface_elements))
     assert by_name["h_c_y1[--] - h_c_y1[-+]"] == "bump" and by_name["h_c_y1[--] - h_c_y1[+-]"] == "damper"
     assert set(rt.surface_elements) == {"damper", "bump", None}
-    rt = build_model(system, "auto").runtime(1.0)
+    rt = build_model(system, "far-field").runtime(1.0)
     for name, element in zip(rt.surface_names, rt.surface_elements):
         if name.startswith("damper on "):
             assert element == "damper"
@@ -304,9 +304,14 @@ def test_surface_elements_of_every_model(qc_bump):
         else:
             assert " - " in name and element is None  # h_a − h_b of the lattice
     np.testing.assert_array_equal(rt.element_surfaces, [e is not None for e in rt.surface_elements])
+    # the bridged ROM: its gates and self-consistent clips are the elements' switchings, its bands internal
+    rt = build_model(system, "auto").runtime(1.0)
+    for name, element in zip(rt.surface_names, rt.surface_elements):
+        assert (element is None) == (name.startswith("band ") or " − " in name), name
+    assert set(rt.surface_elements) == {"damper", "bump", None}
     # a keyed lattice ROM (regions built on first entry)
     car = full_car()
-    rt = build_model(car, "auto").runtime(1.0)
+    rt = build_model(car, "far-field").runtime(1.0)
     assert rt.selector.keyed and set(rt.surface_elements) == {None, *car.element_names}
 
     # a model built by hand: every surface its own element unless it says otherwise
@@ -321,7 +326,7 @@ def test_surface_elements_of_every_model(qc_bump):
 
 def test_continuation_names_the_elements_and_lists_internal_surfaces_apart(capsys, tmp_path, qc_bump):
     out = tmp_path / "cont.csv"
-    argv = ["frc", "--system", qc_bump, "--variant", "auto", "--omega", "0.5:1.5:0.05", "--method", "continuation"]
+    argv = ["frc", "--system", qc_bump, "--variant", "far-field", "--omega", "0.5:1.5:0.05", "--method", "continuation"]
     code, text, err = run(capsys, *argv, "--out", out)
     assert code == 0, err
     special = (tmp_path / "cont.special.csv").read_text().splitlines()
@@ -338,7 +343,7 @@ def test_continuation_names_the_elements_and_lists_internal_surfaces_apart(capsy
     from pwlreduce.frc_io import write_frc
     from pwlreduce.systemfile import read_system_file
 
-    model = build_model(read_system_file(qc_bump).build(0.05, {}), "auto")
+    model = build_model(read_system_file(qc_bump).build(0.05, {}), "far-field")
     res = continuation(model, (0.5, 0.6), progress=False)
     assert all(s.kind != "internal" for s in res.special_points)
     for s in res.special("grazing"):
@@ -362,7 +367,7 @@ def test_simulate_events_name_the_element(capsys, tmp_path, qc_bump):
     import csv
 
     events = tmp_path / "ev.csv"
-    argv = ["simulate", "--system", qc_bump, "--variant", "auto", "--omega", 1, "--t-end", 20, "--samples", 20]
+    argv = ["simulate", "--system", qc_bump, "--variant", "far-field", "--omega", 1, "--t-end", 20, "--samples", 20]
     code, text, err = run(capsys, *argv, "--out", tmp_path / "t.csv", "--events", events)
     assert code == 0, err
     with open(events, newline="") as fh:
@@ -448,12 +453,12 @@ def test_study_variant_takes_the_syntax_of_frc(tmp_path, qc_bump):
     out = tmp_path / "q.nc"
     p = process(
         "study", "--system", qc_bump, "--grid", "eps=0.05", "--omega", "0.9:1.1:0.1", "--periods", 20, "--record", 2,
-        "--variant", "min,max", "--variant=-+,auto", "--variant", "near-field,max", "--variant", "auto/min",
+        "--variant", "min,max", "--variant=-+,far-field", "--variant", "near-field,max", "--variant", "far-field/min",
         "--out", out, "--no-progress", "--workers", 1,
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     ds = xr.load_dataset(out)
-    assert list(ds["variant"].values) == ["min/max", "-+/auto", "near-field/max", "auto/min"]
+    assert list(ds["variant"].values) == ["min/max", "-+/far-field", "near-field/max", "far-field/min"]
     assert (ds["status"].values == "ok").all() and np.all(np.isfinite(ds["u_rom"].values))
     assert "  near-field/max: max |E(Ω)| over the grid" in p.stdout
     # the near-field rule is chosen at the point: the same FRC as frc --variant near-field,max

@@ -514,6 +514,7 @@ class HingeSystem:
                 pivot_of[j] = piv
             if piv is not None and not np.array_equal(T[s + piv], np.eye(n)[s + piv]):
                 new_names[s + piv] = f"h({new_names[s + piv]})"
+
         def transformed(j: int, e: Element) -> np.ndarray:
             """The normal's coefficients in the new coordinates; an element of the slow states keeps no
             round-off in its fast part (only an ε-dependent fast part, which it may have)."""
@@ -524,7 +525,8 @@ class HingeSystem:
             return coef
 
         elements = tuple(
-            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset) for j, e in enumerate(self.elements)
+            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset)
+            for j, e in enumerate(self.elements)
         )
         with warnings.catch_warnings():  # the user's system has warned already
             warnings.simplefilter("ignore")

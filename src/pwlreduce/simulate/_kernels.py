@@ -1047,6 +1047,9 @@ def propagate(
     cww = np.empty((nq, n), dtype=np.complex128)
     acw = np.empty((m, n))
     acww = np.empty((nq, n))
+    cand = np.empty(m, dtype=np.int64)  # the monotone surfaces that change sign on a step,
+    cand_se = np.empty(m)  # their values at its end
+    cand_est = np.empty(m)  # and the secant estimate of their crossing
     awv = np.empty(n)
     coc = np.empty((nq, n), dtype=np.complex128)
     D = np.empty((m, 4))
@@ -1397,6 +1400,7 @@ def propagate(
             jbest = -1
             jgraze = -1
             vgraze = 0.0
+            nc = 0
             for j in range(m):
                 if not act[r, j]:
                     continue
@@ -1423,15 +1427,44 @@ def propagate(
                 if sg * se < -nu:
                     if ladder:
                         tr = u + _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zb, Zm, False, Phi, tmp, n)
-                    elif c == CLS_MONOTONE:
-                        stats[2] += 1
-                        tr, nit = _modal_root(r, j, sg, u, u + H, D[j, 0], se, ta, cw, lam, Gs, omega, nh, xtol)
-                        stats[3] += nit
+                    elif c == CLS_MONOTONE:  # refined below, earliest estimate first
+                        cand[nc] = j
+                        cand_se[nc] = se
+                        a0 = sg * D[j, 0]
+                        cand_est[nc] = u + H * (a0 / (a0 - sg * se)) if a0 > 0.0 else u
+                        nc += 1
+                        continue
                     else:
                         tr = _modal_bisect(r, j, sg, u, u + H, ta, cw, lam, Gs, omega, nh, xtol)
-                    if tr < best:
+                    if tr < best or (tr == best and j < jbest):
                         best = tr
                         jbest = j
+            if nc > 0:
+                # the earliest crossing among the monotone surfaces: refine the one estimated first,
+                # then only those still on their old side there have a later crossing (one each on
+                # the step) and need no refinement; the others are refined on the same bracket as
+                # before, so the surface and time found are those of refining every one of them
+                k0 = 0
+                for k in range(1, nc):
+                    if cand_est[k] < cand_est[k0]:
+                        k0 = k
+                for pass_ in range(2):
+                    for k in range(nc):
+                        j = cand[k]
+                        if (pass_ == 0) != (k == k0):
+                            continue
+                        sg = sigma[j]
+                        if pass_ == 1 and best < np.inf:
+                            nu = noise_rtol * (B[j, 0] + B[j, 4])
+                            sb, _ = _modal_s(r, j, best, ta + best, cw, lam, Gs, omega, nh)
+                            if sg * sb > nu:
+                                continue  # still on its old side at the earliest so far: crosses later
+                        stats[2] += 1
+                        tr, nit = _modal_root(r, j, sg, u, u + H, D[j, 0], cand_se[k], ta, cw, lam, Gs, omega, nh, xtol)
+                        stats[3] += nit
+                        if tr < best or (tr == best and j < jbest):
+                            best = tr
+                            jbest = j
             ends = 0  # 0: the step is cleared, 1: a crossing ends it, 2: a grazing
             if jbest >= 0 and (jgraze < 0 or best <= u + vgraze):
                 ends = 1
