@@ -159,20 +159,25 @@ class _Term:
     branches: np.ndarray  # (n_branches, n_atoms)
     reads: list[int]
     table: np.ndarray  # (2**len(reads),) of int
+    #: the patterns that can occur (a saturated bridge whose gate is negative cannot: κ Q > |δ| ≥ 0)
+    feasible: np.ndarray | None = None
 
     @property
     def radix(self) -> int:
         return len(self.branches)
 
     def relevant(self) -> list[np.ndarray]:
-        """Per value, the surfaces whose flip in some pattern of that value changes the value."""
+        """Per value, the surfaces whose flip in some feasible pattern of that value gives another
+        feasible pattern of another value."""
         out = []
         sub = np.arange(len(self.table))
+        ok = np.ones(len(self.table), bool) if self.feasible is None else self.feasible
         for v in range(self.radix):
             rel = []
+            here = (self.table[sub] == v) & ok
             for q, k in enumerate(self.reads):
-                here = self.table[sub] == v
-                if np.any(here & (self.table[sub ^ (1 << q)] != v)):
+                flipped = sub ^ (1 << q)
+                if np.any(here & ok[flipped] & (self.table[flipped] != v)):
                     rel.append(k)
             out.append(np.array(rel, dtype=np.int64))
         return out
@@ -490,19 +495,34 @@ class BridgedComposition:
                 def ge(q):  # the statement "combination q ≥ 0" (sides hold the stored surfaces' signs)
                     return sides[q] if sign[q] > 0 else not sides[q]
 
-                if not all(ge(q) for q in gpos):
-                    return 0  # some element of S inactive: Q < 0
                 arg = 0
                 for b in range(1, nj):  # the smallest gate (arg < b throughout)
                     if ge(cmp[(arg, b)]):  # g_arg ≥ g_b
                         arg = b
+                if not ge(up[arg]) and ge(dn[arg]):
+                    # saturated, |d| < κ g: which implies g > 0 for every gate, so the gates' own sides
+                    # are taken as they are implied (a region of saturated bridges need not watch them)
+                    return 1
+                if not all(ge(q) for q in gpos):
+                    return 0  # some element of S inactive: Q < 0
                 if ge(up[arg]):
                     return 2 + arg  # d ≥ κ g: the ramp +κQ
-                if not ge(dn[arg]):
-                    return 2 + nj + arg  # d < −κ g: the ramp −κQ
-                return 1  # saturated: d
+                return 2 + nj + arg  # d < −κ g: the ramp −κQ
 
-            self.terms.append(_Term(f"B{{{what}}}", np.array(branches), reads, _table(len(reads), rule)))
+            def feasible(sides):
+                def ge(q):
+                    return sides[q] if sign[q] > 0 else not sides[q]
+
+                arg = 0
+                for b in range(1, nj):
+                    if ge(cmp[(arg, b)]):
+                        arg = b
+                saturated = not ge(up[arg]) and ge(dn[arg])
+                return not saturated or all(ge(q) for q in gpos)
+
+            table = _table(len(reads), rule)
+            ok = _table(len(reads), feasible).astype(bool)
+            self.terms.append(_Term(f"B{{{what}}}", np.array(branches), reads, table, ok))
             return len(self.terms) - 1
 
         def clip(u: np.ndarray, lo: float | None, hi: float | None, name: str, element=None) -> int:
