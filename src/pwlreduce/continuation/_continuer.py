@@ -296,9 +296,9 @@ class _Continuer:
     def _flip(x, y):
         return math.isfinite(x) and math.isfinite(y) and x != 0 and y != 0 and (x > 0) != (y > 0)
 
-    def changes(self, a: _Point, b: _Point):
+    def changes(self, a: _Point, b: _Point) -> tuple[list[str], dict]:
         ta, tb = self.tests(a), self.tests(b)
-        out = []
+        out: list[str] = []
         fold = self._flip(ta["fold"], tb["fold"])
         if fold:
             out.append("fold")
@@ -499,7 +499,7 @@ class _Continuer:
             if self.grid is not None and not new.on_grid:
                 inserted = self.insert_grid(last, new, k)
             # special points
-            kinds, ta = self.changes(last, new) if (opt.detect_bifurcations or half_ref is not None) else ([], None)
+            kinds, ta = self.changes(last, new) if (opt.detect_bifurcations or half_ref is not None) else ([], {})
             if not opt.detect_bifurcations:
                 kinds = [kd for kd in kinds if kd == "half"]
             if "half" in kinds and "fold" in kinds:

@@ -110,7 +110,7 @@ def dual_value(matrices, Z: Sequence[np.ndarray], level: float = 0.0) -> float:
     if len(Z) != A.shape[0]:
         raise DimensionError(f"argument 'Z' must hold {A.shape[0]} matrices, one per region, got {len(Z)}")
     eye = np.eye(A.shape[1])
-    S = sum(
+    S: np.ndarray = sum(  # type: ignore[assignment]
         (Ai + level * eye) @ np.asarray(Zi, float) + np.asarray(Zi, float) @ (Ai + level * eye).T
         for Ai, Zi in zip(A, Z)
     )

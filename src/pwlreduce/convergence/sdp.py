@@ -123,7 +123,7 @@ def _solve_dual(A: np.ndarray, solvers: list[str], level: float = 0.0):
     eye = np.eye(n)
     Z = [cp.Variable((n, n), symmetric=True) for _ in range(R)]
     beta = cp.Variable()
-    S = sum((Ai + level * eye) @ Zi + Zi @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))
+    S: cp.Expression = sum((Ai + level * eye) @ Zi + Zi @ (Ai + level * eye).T for Ai, Zi in zip(A, Z))  # type: ignore[assignment]
     cons = [Zi >> 0 for Zi in Z] + [sum(cp.trace(Zi) for Zi in Z) == 1, 0.5 * (S + S.T) >> beta * eye, beta <= 1]
     prob = cp.Problem(cp.Maximize(beta), cons)
     for name in solvers:
