@@ -23,7 +23,16 @@ import numpy as np
 
 from .errors import DimensionError, NonFiniteError, ParameterError
 
-__all__ = ["basis", "basis_at", "basis_size", "derivative_matrix", "Forcing", "basis_labels"]
+__all__ = [
+    "basis",
+    "basis_at",
+    "basis_size",
+    "derivative_matrix",
+    "delay_matrix",
+    "Forcing",
+    "OmegaPolynomial",
+    "basis_labels",
+]
 
 
 def basis_size(n_harmonics: int) -> int:
@@ -81,6 +90,96 @@ def derivative_matrix(n_harmonics: int) -> np.ndarray:
         lam[c, s] = -j  # d/dt cos(jΩt) = -jΩ sin(jΩt)
         lam[s, c] = j  # d/dt sin(jΩt) =  jΩ cos(jΩt)
     return lam
+
+
+def delay_matrix(n_harmonics: int, theta: float) -> np.ndarray:
+    """D with φ(t − τ) = D φ(t) for θ = Ωτ, shape (1 + 2K, 1 + 2K).
+
+    A rotation of each harmonic pair, so it commutes with Λ (:func:`derivative_matrix`).
+    """
+    nb = basis_size(n_harmonics)
+    D = np.eye(nb)
+    for h in range(1, n_harmonics + 1):
+        c, s = math.cos(h * theta), math.sin(h * theta)
+        i = 2 * h - 1
+        D[i, i], D[i, i + 1], D[i + 1, i], D[i + 1, i + 1] = c, s, -s, c
+    return D
+
+
+@dataclass(frozen=True, eq=False)
+class OmegaPolynomial:
+    """An array that depends on Ω through its Ω-coefficients and delays:
+
+        X(Ω) = Σ_d (Σ_j Ω^j C_d[j]) D(Ω τ_d),
+
+    with the harmonic basis on the last axis and D the delay rotation of :func:`delay_matrix`
+    (the identity for τ = 0).  Every Ω-dependent array of a runtime form (the forcing, the V of
+    the slow manifolds, and what is linear in them) has this form, so a new Ω costs one
+    evaluation instead of a new derivation.
+
+    Parameters
+    ----------
+    parts : tuple of (float, ndarray)
+        ``(τ_d, C_d)``, C_d of shape (n_powers, ..., 1 + 2K); the same shape after the first axis
+        in every part, distinct delays.
+    """
+
+    parts: tuple
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The shape of X(Ω)."""
+        return self.parts[0][1].shape[1:]
+
+    @property
+    def n_harmonics(self) -> int:
+        return (self.shape[-1] - 1) // 2
+
+    def __call__(self, omega: float) -> np.ndarray:
+        """X(Ω), a new array (Horner-free: Ω^j accumulated as the full model's N(Ω) is)."""
+        omega = float(omega)
+        out = None
+        for tau, C in self.parts:
+            acc = C[0].copy()
+            p = 1.0
+            for j in range(1, C.shape[0]):
+                p *= omega
+                acc += p * C[j]
+            if tau != 0.0:
+                acc = acc @ delay_matrix(self.n_harmonics, omega * tau)
+            if out is None:
+                out = acc
+            else:
+                out += acc
+        assert out is not None  # (at least one part)
+        return out
+
+    def map(self, fn) -> OmegaPolynomial:
+        """The polynomial of ``fn(X(Ω))`` for a map ``fn`` linear in X and acting on its leading
+        axes only (a left multiplication, a selection of rows: it commutes with each D)."""
+        return OmegaPolynomial(tuple((tau, np.stack([fn(c) for c in C])) for tau, C in self.parts))
+
+    @staticmethod
+    def combine(polys, fn) -> OmegaPolynomial:
+        """The polynomial of ``fn(X_1(Ω), X_2(Ω), …)`` for a map linear in all its arguments
+        jointly (acting on their leading axes): the parts of the same delay are combined
+        coefficient by coefficient (missing ones are zero)."""
+        taus: list[float] = []
+        for poly in polys:
+            taus += [tau for tau, _ in poly.parts if tau not in taus]
+        taus.sort(key=lambda tau: (tau != 0.0, tau))
+        parts = []
+        for tau in taus:
+            got = [dict(poly.parts).get(tau) for poly in polys]
+            n_pow = max(c.shape[0] for c in got if c is not None)
+            coefs = []
+            for j in range(n_pow):
+                args = [
+                    c[j] if c is not None and j < c.shape[0] else np.zeros(poly.shape) for c, poly in zip(got, polys)
+                ]
+                coefs.append(fn(*args))
+            parts.append((tau, np.stack(coefs)))
+        return OmegaPolynomial(tuple(parts))
 
 
 def basis_labels(n_harmonics: int) -> list[str]:
@@ -212,13 +311,7 @@ class Forcing:
 
     def delay_matrix(self, theta: float) -> np.ndarray:
         """D with φ(t − τ) = D φ(t) for θ = Ωτ, shape (1 + 2K, 1 + 2K)."""
-        nb = self.n_basis
-        D = np.eye(nb)
-        for h in range(1, self.n_harmonics + 1):
-            c, s = math.cos(h * theta), math.sin(h * theta)
-            i = 2 * h - 1
-            D[i, i], D[i, i + 1], D[i + 1, i], D[i + 1, i + 1] = c, s, -s, c
-        return D
+        return delay_matrix(self.n_harmonics, theta)
 
     def eps_coefficient(self, k: int, omega: float) -> np.ndarray:
         """Coefficient of ε^k at frequency Ω, shape (n_states, 1 + 2K)."""
@@ -239,6 +332,24 @@ class Forcing:
             term = np.einsum("i,j,ijab->ab", pe, po, c)
             out += term if tau == 0.0 else term @ self.delay_matrix(float(omega) * tau)
         return out
+
+    def omega_polynomial(self, eps: float | None = None, k: int | None = None) -> OmegaPolynomial:
+        """R(Ω) as an :class:`OmegaPolynomial`: at the given ε (``eps``), or its ε^k coefficient
+        (``k``; the undelayed part always present, zero where it has no such term)."""
+        if (eps is None) == (k is None):
+            raise ParameterError("Forcing.omega_polynomial: give exactly one of 'eps' and 'k'")
+        parts = []
+        for tau, c in self.parts():
+            if k is None:
+                C = np.einsum("i,ijab->jab", float(eps) ** np.arange(c.shape[0]), c)  # type: ignore[arg-type]
+            elif k < c.shape[0]:
+                C = np.array(c[k])
+            elif tau == 0.0:
+                C = np.zeros((1,) + c.shape[2:])
+            else:
+                continue
+            parts.append((tau, C))
+        return OmegaPolynomial(tuple(parts))
 
     def with_harmonics(self, n_harmonics: int) -> Forcing:
         """The same forcing in a basis with more harmonics (zero-padded)."""

@@ -40,11 +40,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelSizeError, ParameterError
+from .forcing import OmegaPolynomial
 from .hinge import HingeNormalForm, HingeSystem
-from .hinge_keyed import keyed_runtime, watched_surfaces
+from .hinge_keyed import HingePieces, keyed_runtime, omega_form, surface_rows, watched_surfaces
 from .hinge_lattice import HINGE_RULES, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from .runtime import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector
 
 __all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
@@ -68,33 +69,48 @@ class HingeFullModel(FullModelBase):
 
     system: HingeSystem
 
+    def __init__(self, system: HingeSystem):
+        super().__init__(system)
+        self._form: tuple | None = None  # (structure, N(Ω), S_phi, K): built at the first Ω
+
     def runtime(self, omega: float) -> PWAModel:
-        """The model at forcing frequency Ω."""
+        """The model at forcing frequency Ω (its structure built once, N(Ω) from Ω-coefficients)."""
         omega = check_omega(omega)
         if omega not in self._runtime:
             sys = self.system
             pats = sys.patterns
             m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
-            mats = [sys.first_order_matrices(p, omega) for p in pats]
-            table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
-            S_phi = np.zeros((m, nb))
-            S_phi[:, 0] = [e.offset for e in sys.elements]
-            self._runtime[omega] = PWAModel(
-                omega=omega,
-                n_harmonics=sys.forcing.n_harmonics,
-                M=np.stack([M for M, _ in mats]),
-                N=np.stack([N for _, N in mats]),
-                S_z=np.array([e.normal for e in sys.elements]),
-                S_phi=S_phi,
-                region_of_signs=table,
-                L=np.stack([np.eye(n)] * len(pats)),
-                K=np.zeros((len(pats), n, nb)),
-                jumps=np.zeros(m, bool),
-                state_names=sys.state_names,
-                output_names=sys.state_names,
-                surface_names=sys.element_names,
-                region_labels=tuple(sys.label(p) for p in pats),
-            )
+            if self._form is None:  # the regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)
+                scale = np.ones(n)
+                scale[sys.n_slow :] = 1.0 / sys.eps
+                N = OmegaPolynomial.combine(
+                    [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
+                    lambda *rows: np.stack(rows) * scale[:, None],
+                )
+                table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
+                S_phi = np.zeros((m, nb))
+                S_phi[:, 0] = [e.offset for e in sys.elements]
+                rt0 = PWAModel(
+                    omega=omega,
+                    n_harmonics=sys.forcing.n_harmonics,
+                    M=np.stack([sys.first_order_matrices(p, omega)[0] for p in pats]),
+                    N=N(omega),
+                    S_z=np.array([e.normal for e in sys.elements]),
+                    S_phi=S_phi,
+                    region_of_signs=table,
+                    L=np.stack([np.eye(n)] * len(pats)),
+                    K=np.zeros((len(pats), n, nb)),
+                    jumps=np.zeros(m, bool),
+                    state_names=sys.state_names,
+                    output_names=sys.state_names,
+                    surface_names=sys.element_names,
+                    region_labels=tuple(sys.label(p) for p in pats),
+                )
+                self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
+                self._runtime[omega] = rt0
+            else:
+                structure, N, S_phi, K = self._form
+                self._runtime[omega] = structure.at(omega, N(omega), S_phi, K)
         return self._runtime[omega]
 
     def __repr__(self) -> str:
@@ -407,9 +423,8 @@ class HingeReducedModel(ReducedModelBase):
         self.rules = tuple(c.rule for c in self.choices) if kind == "matched" else None
         self._runtime = RuntimeCache()
         self._structure: _Structure | None = None
-        self._static: tuple | None = None  # (structure, H of the pieces, M, L): Ω-independent
-        self._blocks: dict = {}
-        self._labels: tuple[str, ...] | None = None
+        self._pieces: HingePieces | None = None  # Ω-independent: the pieces' H, blocks, Ω-coefficients
+        self._form: tuple | None = None  # (structure, its OmegaForm; keyed: its surfaces' S_z and OmegaRows)
 
     def __repr__(self) -> str:
         return (
@@ -424,81 +439,41 @@ class HingeReducedModel(ReducedModelBase):
         return {nf.label(p): region_manifold(nf.region(p), order, omega) for p in nf.patterns}
 
     def runtime(self, omega: float) -> PWAModel:
-        """The reduced model at forcing frequency Ω in the runtime form."""
+        """The reduced model at forcing frequency Ω in the runtime form.
+
+        The pieces' H, the slow blocks and the forcing's Ω-coefficients are derived once
+        (:class:`~pwlreduce.hinge_keyed.HingePieces`); a tabled structure's runtime forms share one
+        :class:`~pwlreduce.runtime.RuntimeStructure` and evaluate only S_phi, N and K at a new Ω
+        (:func:`~pwlreduce.hinge_keyed.omega_form`).
+        """
         omega = check_omega(omega)
         if omega in self._runtime:
             return self._runtime[omega]
         nfo = self.normal_form
         nf = nfo.system
-        s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
-        pats = nf.patterns
-        order = 0 if self.kind == "critical" else self.order
-        h = {p: region_manifold(nf.region(p), order, omega) for p in pats}
-        # the pieces that select: the critical ones for the discontinuous model (Eq. 20), else h
-        sel = h if self.kind != "discontinuous" else {p: region_manifold(nf.region(p), 0, omega) for p in pats}
+        nb = nf.forcing.n_basis
+        if self._pieces is None:
+            self._pieces = HingePieces.of(self)
+        pieces = self._pieces
+        h, sel, R_of = pieces.at(omega)
         e0 = np.zeros(nb)
         e0[0] = 1.0
         st = self._structure
         if st is None or not st.holds(sel, nf, nfo.scales, e0):  # Ω-independent but for coincidences
             st = self._structure = _build_structure(self, sel)
-        keys = st.keys
-        rows = np.array([_term_row(t, sel, nf, nfo.scales, e0) for t in st.first]).reshape(len(st.first), s + nb)
-        eps_f = 0.0 if self.kind == "critical" else nf.eps
-        # per pattern: the slow blocks A, B (Ω-independent) and the slow forcing R1 (offsets included)
-        blocks = self._blocks.setdefault(eps_f, {})
-        R_of = {}
-        for p in pats:
-            if p not in blocks:
-                Kr = nf.region_K(p)(eps_f)
-                blocks[p] = (Kr[:s, :s], Kr[:s, s:])
-            R_of[p] = nf.region_forcing(p).matrix(eps_f, omega)[:s]
-        if keys is None:  # regions built on first entry
+        if st.keys is None:  # regions built on first entry
+            if self._form is None or self._form[0] is not st:  # the surfaces as a tabled structure's
+                S_z, G_s = surface_rows(self, st, pieces, _term_row)
+                self._form = (st, (S_z, OmegaRows(G_s, pieces.inputs())))
+            S_z, S_phi = self._form[1]
+            rows = np.concatenate([S_z, S_phi(omega)], axis=1)
             self._runtime.size = KEYED_RUNTIME_FORMS
-            rt = keyed_runtime(self, omega, st, rows, h, blocks, R_of)
+            rt = keyed_runtime(self, omega, st, rows, h, pieces.blocks, R_of)
             self._runtime[omega] = rt
             return rt
-        n_r = len(keys)
-        T_inv = nfo.T_inv
-        # per region, the pattern's row and each fast variable's piece (rows of the per-pattern stacks)
-        row = {p: k for k, p in enumerate(pats)}
-        p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
-        c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64).reshape(f, n_r)
-        Vp = np.array([h[p].V for p in pats])  # (patterns, f, nb)
-        Vc = np.stack([Vp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
-        B = np.array([blocks[p][1] for p in pats])[p_ix]
-        R1 = np.array([R_of[p] for p in pats])[p_ix]
-        # M and L need only the H parts of the pieces, which do not depend on Ω: reused while they agree
-        Hp = np.array([h[p].H for p in pats])  # (patterns, f, s)
-        static = self._static
-        if static is None or static[0] is not st or not np.array_equal(static[1], Hp):
-            Hc = np.stack([Hp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, s))
-            A = np.array([blocks[p][0] for p in pats])[p_ix]
-            L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1)
-            static = self._static = (st, Hp, A + B @ Hc, L)
-        M, L = static[2], static[3]
-        if self._labels is None or len(self._labels) != n_r:
-            lab = {p: nf.label(p) for p in pats}
-            self._labels = tuple(
-                f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
-                for k in keys
-            )
-        rt = PWAModel(
-            omega=omega,
-            n_harmonics=nf.forcing.n_harmonics,
-            M=M,
-            N=R1 + B @ Vc,
-            S_z=rows[:, :s],
-            S_phi=rows[:, s:],
-            region_of_signs=st.selector,
-            L=L,
-            K=T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1),
-            jumps=np.array(st.jumps, dtype=bool),
-            state_names=self.state_names,
-            output_names=self.output_names,
-            surface_names=tuple(st.names),
-            region_labels=self._labels,
-            watched=st.watched,
-        )
+        if self._form is None or self._form[0] is not st:
+            self._form = (st, omega_form(self, st, pieces, _term_row))
+        rt = self._form[1](omega, h, R_of, pieces.patterns)
         self._runtime[omega] = rt
         return rt
 

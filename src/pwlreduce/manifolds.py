@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import ConvergenceError, ParameterError
-from .forcing import basis, derivative_matrix
+from .forcing import OmegaPolynomial, basis, derivative_matrix
 from .system import CPWLSystem, LinearRegion
 
 __all__ = [
@@ -34,6 +34,8 @@ __all__ = [
     "slow_manifold_terms",
     "slow_manifold",
     "region_manifold",
+    "ManifoldFamily",
+    "manifold_family",
     "invariance_residual",
     "critical_continuity_gap",
     "parse_order",
@@ -245,6 +247,142 @@ def region_manifold(region: LinearRegion, order=1, omega: float = 1.0) -> Affine
         H = sum(region.eps**j * Hj for j, (Hj, _) in enumerate(terms))
         V = sum(region.eps**j * Vj for j, (_, Vj) in enumerate(terms))
     return AffineManifold(np.asarray(H), np.asarray(V), float(omega), region.label, order)
+
+
+@dataclass(frozen=True, eq=False)
+class ManifoldFamily:
+    """The slow manifold of one region at every Ω: y = H x + V(Ω) φ(t).
+
+    H does not depend on Ω and is the one of :func:`region_manifold` (the same value); V(Ω)
+    is evaluated from what was derived once per region:
+
+    * an order-N series: V = Σ_k ε^k V_k is linear in the forcing, whose ε^k coefficients are
+      polynomials in Ω (with delays, rotated by D(Ωτ)); the recursion of
+      :func:`slow_manifold_terms` run on those coefficients gives V(Ω) as an
+      :class:`~pwlreduce.forcing.OmegaPolynomial` (``V_poly``): a new Ω costs one evaluation,
+      no solve;
+    * the exact manifold: (D − εHB) V − V εΩΛ = εH R1 − R2 splits per harmonic h into
+      (D − εHB + iεΩh) (V_cos + i V_sin) = Q_cos + i Q_sin with Q(Ω) an OmegaPolynomial: one small
+      solve per harmonic, no Schur decompositions.
+
+    Both equal :func:`region_manifold`'s V up to round-off (not bit for bit: the sums run in
+    another order); ``tests/test_manifolds.py`` holds them to 1e-12.
+
+    Attributes
+    ----------
+    H : ndarray, shape (f, s)
+    V_poly : OmegaPolynomial or None
+        V(Ω) of a series manifold (None for the exact one).
+    side : str
+    order : int or str
+    """
+
+    H: np.ndarray
+    V_poly: OmegaPolynomial | None
+    side: str
+    order: int | str
+    #: the exact manifold's (D − εHB, Q(Ω), ε) (None for a series)
+    sylvester: tuple | None = None
+
+    def V(self, omega: float) -> np.ndarray:
+        """V(Ω), shape (f, 1 + 2K)."""
+        if self.V_poly is not None:
+            return self.V_poly(omega)
+        assert self.sylvester is not None
+        A, Q_poly, eps = self.sylvester
+        Q = Q_poly(omega)
+        K = (Q.shape[1] - 1) // 2
+        V = np.empty(Q.shape)
+        V[:, 0] = np.linalg.solve(A, Q[:, 0])
+        if K:
+            h = np.arange(1, K + 1)
+            lhs = A[None].astype(complex) + (1j * eps * float(omega) * h)[:, None, None] * np.eye(A.shape[0])
+            rhs = (Q[:, 1::2] + 1j * Q[:, 2::2]).T[:, :, None]  # (K, f, 1)
+            w = np.linalg.solve(lhs, rhs)[:, :, 0].T  # (f, K)
+            V[:, 1::2], V[:, 2::2] = w.real, w.imag
+        return V
+
+    def at(self, omega: float) -> AffineManifold:
+        """The manifold at Ω."""
+        return AffineManifold(self.H, self.V(omega), float(omega), self.side, self.order)
+
+
+def _v_polynomial(region: LinearRegion, order: int) -> OmegaPolynomial:
+    """V(Ω) = Σ_k ε^k V_k of the order-``order`` series as Ω-coefficients (see ManifoldFamily).
+
+    The recursion of :func:`slow_manifold_terms` on polynomials in Ω with matrix coefficients
+    (leading axis: the power of Ω), per delayed part of the forcing: every step is a left
+    multiplication, a solve with D0 or a right multiplication by Λ, all of which commute with the
+    delay rotation.
+    """
+    blocks, lu, H = _h_series(region, order)
+    s, f = region.n_slow, region.n_fast
+    nb = region.forcing.n_basis
+    lam = derivative_matrix(region.forcing.n_harmonics)
+
+    def solve(X: np.ndarray) -> np.ndarray:  # D0⁻¹ X for every coefficient at once
+        P = X.shape[0]
+        flat = np.ascontiguousarray(X.transpose(1, 0, 2)).reshape(f, P * nb)
+        return sla.lu_solve(lu, flat).reshape(f, P, nb).transpose(1, 0, 2)
+
+    def add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        if a.shape[0] < b.shape[0]:
+            a, b = b, a
+        out = a.copy()
+        out[: b.shape[0]] += b
+        return out
+
+    parts = []
+    for tau, c in region.forcing.parts():
+
+        def R(k: int, c=c) -> np.ndarray:  # (powers of Ω, n, nb): the ε^k coefficient of this part
+            return c[k] if k < c.shape[0] else np.zeros((1,) + c.shape[2:])
+
+        V = [-solve(R(0)[:, s:])]
+        for k in range(1, order + 1):
+            rhs = -R(k)[:, s:]
+            for j in range(1, k + 1):
+                rhs = add(rhs, -(blocks[j][3] @ V[k - j]))
+            # Ω V_{k-1} Λ: one power of Ω up
+            rhs = add(rhs, np.concatenate([np.zeros((1, f, nb)), V[k - 1] @ lam]))
+            for a in range(k):
+                for b in range(k - a):
+                    cc = k - 1 - a - b
+                    if cc == 0:
+                        rhs = add(rhs, H[a] @ R(b)[:, :s])
+                    rhs = add(rhs, H[a] @ blocks[b][1] @ V[cc])
+            V.append(solve(rhs))
+        total = V[0]
+        for k in range(1, order + 1):
+            total = add(total, region.eps**k * V[k])
+        parts.append((tau, total))
+    return OmegaPolynomial(tuple(parts))
+
+
+def manifold_family(region: LinearRegion, order=1) -> ManifoldFamily:
+    """The :class:`ManifoldFamily` of one region and order (derived once per region and order)."""
+    order = parse_order(order)
+    per = _H_SERIES.setdefault(region, {})
+    key = ("family", order)
+    got = per.get(key)
+    if got is not None:
+        return got
+    if order == "exact":
+        eps = region.eps
+        A, B, C, D = region.blocks()
+        H = per.get("exact")
+        if H is None:
+            H = per["exact"] = _exact_H(region, A, B, C, D, 1e-13, 50)
+        s = region.n_slow
+        Q = region.forcing.omega_polynomial(eps=eps).map(lambda R: eps * H @ R[:s] - R[s:])
+        got = ManifoldFamily(H, None, region.label, order, (D - eps * H @ B, Q, eps))
+    else:
+        _, _, Hs = _h_series(region, order)
+        # the H of region_manifold, summed the same way (bit for bit)
+        H = np.asarray(sum(region.eps**j * Hj for j, Hj in enumerate(Hs)))
+        got = ManifoldFamily(H, _v_polynomial(region, order), region.label, order)
+    per[key] = got
+    return got
 
 
 def critical_manifold(system: CPWLSystem, side: str, omega: float = 1.0) -> AffineManifold:

@@ -26,11 +26,21 @@ import numpy as np
 
 from ._util import VARIANTS
 from .errors import NonFiniteError, ParameterError
+from .forcing import OmegaPolynomial
 from .hinge import HingeSystem
 from .hinge_reduce import HingeFullModel, HingeReducedModel, reduce_hinge
 from .hinge_tables import SubsystemTable
-from .manifolds import AffineManifold, parse_order, slow_manifold
-from .runtime import FullModelBase, PWAModel, ReducedModelBase, RegionSelector, RuntimeCache, check_omega
+from .manifolds import AffineManifold, manifold_family, parse_order, slow_manifold
+from .runtime import (
+    FullModelBase,
+    OmegaForm,
+    PWAModel,
+    ReducedModelBase,
+    RegionSelector,
+    RuntimeCache,
+    RuntimeStructure,
+    check_omega,
+)
 from .system import CPWLSystem, NormalForm
 
 __all__ = [
@@ -120,8 +130,9 @@ class FullModel(FullModelBase):
             if np.count_nonzero(np.isfinite(N2)) != N2.size:
                 raise NonFiniteError(f"FullModel: the forcing at Ω = {omega:g} is not finite")
             N2.setflags(write=False)
-            rt = object.__new__(PWAModel)
-            rt.__dict__.update(self._template.__dict__, omega=omega, N=N2)
+            tpl = self._template
+            # the template's structure, S_phi and K (read-only: shared by every Ω)
+            rt = tpl.structure.at(omega, N2, tpl.S_phi, tpl.K)
         self._runtime[omega] = rt
         return rt
 
@@ -163,6 +174,8 @@ class ReducedModel(ReducedModelBase):
         self.variant = variant or kind
         self._runtime = RuntimeCache()
         self._block_values: dict = {}
+        self._omega_parts: tuple | None = None  # _families: the Ω-independent derivations
+        self._forms: dict = {}  # per structure (see _effective): its OmegaForm
 
     # -- names ---------------------------------------------------------------------------------
     def __repr__(self) -> str:
@@ -177,28 +190,79 @@ class ReducedModel(ReducedModelBase):
         return {side: slow_manifold(nf, side, order, omega) for side in ("plus", "minus")}
 
     # -- structure -----------------------------------------------------------------------------
-    def _structure(self, omega: float, h: dict[str, AffineManifold]):
+    def _families(self) -> tuple:
+        """(the manifold families of h⁺ and h⁻, that of h_c⁺ for the critical switching condition
+        or None, the slow forcing R[:s](Ω) as an OmegaPolynomial): Ω-independent, once per model."""
+        got = self._omega_parts
+        if got is None:
+            sysn = self.normal_form.system
+            order = 0 if self.kind == "critical" else self.order
+            fam = {side: manifold_family(sysn.region(side), order) for side in ("plus", "minus")}
+            hc = manifold_family(sysn.region("plus"), 0) if self.kind in ("critical", "discontinuous") else None
+            # the critical ROM evaluates the slow field at ε = 0 (Eqs. 11, 48); the others keep f at ε (Eq. 39)
+            eps_f = 0.0 if self.kind == "critical" else sysn.eps
+            s = sysn.n_slow
+            R1 = sysn.forcing.omega_polynomial(eps=eps_f).map(lambda R: R[:s])
+            got = self._omega_parts = (fam["plus"], fam["minus"], hc, R1)
+        return got
+
+    def _inputs(self):
+        """Y(Ω) of the runtime form (:class:`~pwlreduce.runtime.OmegaForm`): the rows
+        [V⁺ (f), V⁻ (f), V_c⁺ (f, critical switching only), R[:s] (s)], as an OmegaPolynomial
+        (series manifolds) or a function of Ω (the exact ones)."""
+        hp, hm, hc, R1 = self._families()
+        fams = [hp, hm] + ([hc] if hc is not None else [])
+        if all(fm.V_poly is not None for fm in fams):
+            return OmegaPolynomial.combine([fm.V_poly for fm in fams] + [R1], lambda *rows: np.concatenate(rows))
+        return lambda omega: np.concatenate([fm.V(omega) for fm in fams] + [R1(omega)])
+
+    def _effective(self, omega: float) -> tuple[str, ...]:
+        """Per fast state its rule, ``"plus"`` where h⁺ and h⁻ coincide at Ω (nothing to match;
+        the one thing of the structure that could depend on Ω)."""
+        rules = self.rules
+        assert rules is not None  # a matched model
+        matched = [i for i, rule in enumerate(rules) if rule in ("min", "max")]
+        if not matched:
+            return rules
+        hp, hm, _, _ = self._families()
+        Vp, Vm = hp.V(omega), hm.V(omega)
+        scale = max(np.max(np.abs(hp.H)), np.max(np.abs(Vp)), 1.0)
+        effective = list(rules)
+        for i in matched:
+            dH, dV = hp.H[i] - hm.H[i], Vp[i] - Vm[i]
+            if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
+                effective[i] = "plus"  # identical halves: nothing to match
+        return tuple(effective)
+
+    def _structure(self, effective: tuple[str, ...] | None):
         """Switching functions and, per sign pattern, (region side, chosen side per fast state).
 
-        ``h`` is :meth:`manifolds` at ``omega`` (passed in: the caller needs it too).
+        Returns (surfaces, decide, label): each surface is (S_z row, its S_phi as a row over the
+        inputs Y of :meth:`_inputs`, name); ``effective`` is :meth:`_effective` (None for the
+        critical and discontinuous ROMs).
         """
         nf = self.normal_form
         sysn = nf.system
         s, f = sysn.n_slow, sysn.n_fast
-        Hp, Vp, Hm, Vm = h["plus"].H, h["plus"].V, h["minus"].H, h["minus"].V
+        hp, hm, hc, _ = self._families()
+        Hp, Hm = hp.H, hm.H
+        n_in = (3 if hc is not None else 2) * f + s
         surfaces: list[tuple[np.ndarray, np.ndarray, str]] = []
 
-        def add(sz, sphi, name):
-            surfaces.append((np.asarray(sz, float), np.asarray(sphi, float), name))
+        def add(sz, rows: dict, name):
+            g = np.zeros(n_in)
+            for k, c in rows.items():
+                g[k] = c
+            surfaces.append((np.asarray(sz, float), g, name))
             return len(surfaces) - 1
 
         label = "h_c" if (self.kind == "critical" or self.order == 0) else "h_s"
         fnames = sysn.fast_names
         if self.kind in ("critical", "discontinuous"):
+            assert hc is not None
             # switching condition on the critical manifold: nᵀ(x, h_c⁺(x, t)) ≥ 0 (Eq. 10)
-            hc = slow_manifold(sysn, "plus", 0, omega)
             nx, ny = sysn.normal[:s], sysn.normal[s:]
-            j = add(nx + ny @ hc.H, ny @ hc.V, "h(x, h_c(x, t))")
+            j = add(nx + ny @ hc.H, {2 * f + i: ny[i] for i in range(f)}, "h(x, h_c(x, t))")
 
             def decide_critical(bits):
                 side = "plus" if bits[j] else "minus"
@@ -206,25 +270,18 @@ class ReducedModel(ReducedModelBase):
 
             return surfaces, decide_critical, label
 
-        rules = self.rules
-        assert rules is not None  # every matched (non-critical) model has rules
-        scale = max(np.max(np.abs(Hp)), np.max(np.abs(Vp)), 1.0)
+        assert effective is not None  # a matched model
         d_index = {}
-        effective = list(rules)
-        for i, rule in enumerate(rules):
+        for i, rule in enumerate(effective):
             if rule in ("min", "max"):
-                dH, dV = Hp[i] - Hm[i], Vp[i] - Vm[i]
-                if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
-                    effective[i] = "plus"  # identical halves: nothing to match
-                else:
-                    d_index[i] = add(dH, dV, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
+                d_index[i] = add(Hp[i] - Hm[i], {i: 1.0, f + i: -1.0}, f"{label}_{fnames[i]}+ - {label}_{fnames[i]}-")
         if nf.fast_switching:
             p = nf.pivot
             assert p is not None  # fast_switching: a pivot
-            a = add(Hp[p], Vp[p], f"{label}_{fnames[p]}+") if effective[p] in ("min", "max", "plus") else None
-            b = add(Hm[p], Vm[p], f"{label}_{fnames[p]}-") if effective[p] in ("min", "max", "minus") else None
+            a = add(Hp[p], {p: 1.0}, f"{label}_{fnames[p]}+") if effective[p] in ("min", "max", "plus") else None
+            b = add(Hm[p], {f + p: 1.0}, f"{label}_{fnames[p]}-") if effective[p] in ("min", "max", "minus") else None
         else:
-            r = add(sysn.normal[:s], np.zeros(Vp.shape[1]), "h(x)")
+            r = add(sysn.normal[:s], {}, "h(x)")
 
         def choose(i, bits):
             rule = effective[i]
@@ -246,20 +303,24 @@ class ReducedModel(ReducedModelBase):
 
         return surfaces, decide, label
 
-    def runtime(self, omega: float) -> PWAModel:
-        """The reduced model at forcing frequency Ω in the runtime form."""
-        omega = check_omega(omega)
-        if omega in self._runtime:
-            return self._runtime[omega]
+    def _form(self, effective: tuple[str, ...] | None) -> OmegaForm:
+        """The runtime forms of one structure (built once per ``effective``, see :meth:`_effective`):
+        regions, surfaces and lift from the H of the manifolds, and the map G from the inputs Y(Ω)
+        to S_phi, N = R[:s] + B V_c and K = T⁻¹ [0; V_c]."""
+        got = self._forms.get(effective)
+        if got is not None:
+            return got
         nf = self.normal_form
         sysn = nf.system
-        s = sysn.n_slow
-        h = self.manifolds(omega)
-        surfaces, decide, _ = self._structure(omega, h)
+        s, f = sysn.n_slow, sysn.n_fast
+        hp, hm, hc, _ = self._families()
+        H = {"plus": hp.H, "minus": hm.H}
+        row0 = {"plus": 0, "minus": f}  # the first row of each side's V in Y
+        r1 = (3 if hc is not None else 2) * f  # the first row of R[:s]
+        n_in = r1 + s
+        surfaces, decide, _ = self._structure(effective)
         m = len(surfaces)
-        # the critical ROM evaluates the slow field at ε = 0 (Eqs. 11, 48); the others keep f at ε (Eq. 39)
         eps_f = 0.0 if self.kind == "critical" else sysn.eps
-        R = sysn.forcing.matrix(eps_f, omega)
         keys, table = [], np.zeros(2**m, dtype=np.intp)
         for pattern in range(2**m):
             bits = [(pattern >> j) & 1 for j in range(m)]
@@ -267,34 +328,34 @@ class ReducedModel(ReducedModelBase):
             if key not in keys:
                 keys.append(key)
             table[pattern] = keys.index(key)
-        Ms, Ns, Ls, Ks, labels = [], [], [], [], []
         T_inv = nf.T_inv
-        for side, chosen in keys:
-            Hc = np.array([h[c].H[i] for i, c in enumerate(chosen)])
-            Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
+        n_out = T_inv.shape[0]
+        R = len(keys)
+        Ms, Ls, labels = [], [], []
+        GN, GK = np.zeros((R, s, n_in)), np.zeros((R, n_out, n_in))
+        for r, (side, chosen) in enumerate(keys):
+            Hc = np.array([H[c][i] for i, c in enumerate(chosen)])
             Kf = self._block_values.get((side, eps_f))
             if Kf is None:  # Ω-independent: once per model and side
                 Kf = self._block_values[(side, eps_f)] = sysn.K(side)(eps_f)
             A, B = Kf[:s, :s], Kf[:s, s:]
             Ms.append(A + B @ Hc)
-            Ns.append(R[:s] + B @ Vc)
             Ls.append(T_inv @ np.vstack([np.eye(s), Hc]))
-            Ks.append(T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
+            GN[r, :, r1:] = np.eye(s)  # N_r = R[:s] + B V_c
+            for i, c in enumerate(chosen):
+                GN[r, :, row0[c] + i] += B[:, i]
+                GK[r, :, row0[c] + i] += T_inv[:, s + i]  # K_r = T⁻¹ [0; V_c]
             labels.append(
                 f"region {_SIGN[side]}; " + ", ".join(f"{nm}:{_SIGN[c]}" for nm, c in zip(sysn.fast_names, chosen))
             )
         jumps = np.array([not self.continuous] * m) if self.kind == "discontinuous" else np.zeros(m, bool)
         selector = RegionSelector.dense(table)
-        rt = PWAModel(
-            omega=omega,
+        structure = RuntimeStructure(
             n_harmonics=sysn.forcing.n_harmonics,
             M=np.stack(Ms),
-            N=np.stack(Ns),
             S_z=np.array([sf[0] for sf in surfaces]).reshape(m, s),
-            S_phi=np.array([sf[1] for sf in surfaces]).reshape(m, sysn.forcing.n_basis),
             region_of_signs=selector,
             L=np.stack(Ls),
-            K=np.stack(Ks),
             jumps=jumps,
             state_names=self.state_names,
             output_names=self.output_names,
@@ -302,8 +363,25 @@ class ReducedModel(ReducedModelBase):
             region_labels=tuple(labels),
             # the internal surfaces (pairs of pieces, an element on the piece not chosen) need not
             # be tracked where they cannot change the region
-            watched=selector.relevance(len(keys), m),
+            watched=selector.relevance(R, m),
         )
+        Gs = np.array([sf[1] for sf in surfaces]).reshape(m, n_in)
+        Gr = np.concatenate([GN.reshape(R * s, n_in), GK.reshape(R * n_out, n_in)])
+        got = self._forms[effective] = OmegaForm(structure, Gs, Gr, self._inputs())
+        return got
+
+    def runtime(self, omega: float) -> PWAModel:
+        """The reduced model at forcing frequency Ω in the runtime form.
+
+        Its :class:`~pwlreduce.runtime.RuntimeStructure` (regions, surfaces, M, S_z, L) is built
+        once and shared by every Ω; a new Ω evaluates only S_phi, N and K (linear in the V of the
+        manifolds and the forcing, from their Ω-coefficients: :class:`~pwlreduce.runtime.OmegaForm`).
+        """
+        omega = check_omega(omega)
+        got = self._runtime.get(omega)
+        if got is not None:
+            return got
+        rt = self._form(self._effective(omega) if self.kind == "matched" else None)(omega)
         self._runtime[omega] = rt
         return rt
 
@@ -327,7 +405,7 @@ class ReducedModel(ReducedModelBase):
                     }
                 )
             return SubsystemTable(sysn.fast_names, tuple(rows))
-        surfaces, decide, _ = self._structure(omega, self.manifolds(omega))
+        surfaces, decide, _ = self._structure(self._effective(omega))
         assert self.rules is not None  # a matched model
         matched = [i for i in range(f) if any(sf[2].startswith(f"{label}_{sysn.fast_names[i]}+ -") for sf in surfaces)]
         options = [
@@ -405,7 +483,7 @@ def a_priori_rules(system: CPWLSystem, order=1, omega: float = 1.0) -> tuple[Rul
     g = nf.normal[:s] + nf.normal[s:] @ hc.H
     hp, hm = (slow_manifold(nf, side, order, omega) for side in ("plus", "minus"))
     out = []
-    scale = max(np.max(np.abs(hp.H)), 1.0) * max(np.linalg.norm(g), 1e-300)
+    scale = max(float(np.max(np.abs(hp.H))), 1.0) * max(float(np.linalg.norm(g)), 1e-300)
     for i, name in enumerate(nf.fast_names):
         dH, dV = hp.H[i] - hm.H[i], hp.V[i] - hm.V[i]
         slope = float(dH @ g)

@@ -32,12 +32,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._util import positive_float
-from .errors import DimensionError, ModelSizeError
-from .forcing import basis, derivative_matrix
+from .errors import DimensionError, ModelSizeError, NonFiniteError
+from .forcing import OmegaPolynomial, basis, derivative_matrix
 from .selector import MAX_DENSE_SURFACES, MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, sides_of_patterns
 
 __all__ = [
     "PWAModel",
+    "RuntimeStructure",
+    "OmegaForm",
+    "OmegaRows",
     "RegionSelector",
     "LatticeFactor",
     "RegionIndex",
@@ -133,6 +136,278 @@ def check_omega(omega) -> float:
     return positive_float(None, "omega", omega)
 
 
+def _frozen(a, dtype, name: str, shape: tuple) -> np.ndarray:
+    """``a`` as a read-only array of ``dtype`` and ``shape`` (a copy unless it already is one)."""
+    if not (isinstance(a, np.ndarray) and a.dtype == dtype and not a.flags.writeable):
+        a = np.array(a, dtype=dtype)
+        a.setflags(write=False)
+    if a.shape != shape:
+        raise DimensionError(f"PWAModel: '{name}' must have shape {shape}, got {a.shape}")
+    return a
+
+
+class RuntimeStructure:
+    """The Ω-independent part of a model's runtime forms: regions, surfaces, selector, lift.
+
+    A :class:`PWAModel` at one Ω is this object plus the arrays that depend on Ω (``omega``,
+    ``N``, ``S_phi``, ``K``): for a reduced model M_r = A + B H_r, the surfaces' S_z (the H rows
+    of the pieces) and the lift's L_r (its H part) do not depend on Ω; the forcing columns
+    (the V of the pieces) do.  A model builds its structure once and makes its runtime form at
+    each Ω with :meth:`at`, so that every Ω shares it; the engine keeps its Ω-independent
+    per-region data (eigen-decompositions, norms, the selector's program, watch rows) per
+    structure (``simulate._regions``), not per runtime form.  A :class:`PWAModel` made from
+    arrays by its constructor gets a structure of its own.
+
+    Parameters
+    ----------
+    n_harmonics, M, S_z, region_of_signs, L, jumps, state_names, output_names, surface_names,
+    region_labels, watched
+        As for :class:`PWAModel` (validated the same way).
+
+    The attributes are read-only arrays (``region_of_signs`` is None for a factored selector;
+    :attr:`selector` holds the selector either way).  A structure with a keyed selector (regions
+    built on first entry) belongs to its one runtime form and grows with it
+    (:meth:`PWAModel.sync_regions`).
+    """
+
+    n_harmonics: int
+    M: np.ndarray
+    S_z: np.ndarray
+    L: np.ndarray
+    jumps: np.ndarray
+    selector: RegionSelector
+    region_of_signs: np.ndarray | None
+    watched: np.ndarray | None
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    surface_names: tuple[str, ...]
+    region_labels: tuple[str, ...]
+    fields: dict
+
+    __slots__ = (
+        "n_harmonics",
+        "M",
+        "S_z",
+        "L",
+        "jumps",
+        "selector",
+        "region_of_signs",
+        "watched",
+        "state_names",
+        "output_names",
+        "surface_names",
+        "region_labels",
+        "fields",
+        "__weakref__",
+    )
+
+    def __init__(
+        self,
+        *,
+        n_harmonics: int,
+        M,
+        S_z,
+        region_of_signs,
+        L,
+        jumps,
+        state_names,
+        output_names,
+        surface_names=(),
+        region_labels=(),
+        watched=None,
+    ):
+        set_ = object.__setattr__
+        R, n, _ = np.shape(M)
+        m = np.shape(S_z)[0]
+        ros = region_of_signs
+        keyed = isinstance(ros, RegionSelector) and ros.keyed
+        if m > MAX_SURFACES and not keyed:
+            raise ModelSizeError(
+                f"PWAModel: at most {MAX_SURFACES} switching surfaces without a keyed RegionSelector, got {m}"
+            )
+        if isinstance(ros, RegionSelector):
+            selector = ros
+            if selector.is_dense and len(selector.bits[0]) == m:
+                ros = selector.tables[0]
+            else:
+                ros = None
+                used = np.concatenate(selector.bits) if selector.bits else np.zeros(0, np.int64)
+                if used.size and (used.min() < 0 or used.max() >= m):
+                    raise DimensionError(f"PWAModel: the region selector reads surfaces outside 0..{m - 1}")
+        elif ros is None:
+            raise DimensionError(
+                "PWAModel: 'region_of_signs' must be a table over the sign patterns or a RegionSelector"
+            )
+        else:
+            if m > MAX_DENSE_SURFACES:
+                raise ModelSizeError(
+                    f"PWAModel: a table over all sign patterns of {m} surfaces is too large (at most "
+                    f"{MAX_DENSE_SURFACES}); give a factored RegionSelector"
+                )
+            selector = None
+        set_(self, "n_harmonics", n_harmonics)
+        set_(self, "M", _frozen(M, float, "M", (R, n, n)))
+        set_(self, "S_z", _frozen(S_z, float, "S_z", (m, n)))
+        set_(self, "L", _frozen(L, float, "L", (R, len(output_names), n)))
+        jumps = _frozen(jumps, bool, "jumps", (m,))
+        set_(self, "jumps", jumps)
+        if ros is not None:
+            ros = _frozen(ros, np.intp, "region_of_signs", (2**m,))
+            selector = RegionSelector.dense(ros)
+        set_(self, "region_of_signs", ros)
+        assert selector is not None
+        if not keyed and (int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0):
+            raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
+        set_(self, "selector", selector)
+        if watched is not None:
+            w = np.array(watched, dtype=bool)
+            if w.shape != (R, m):
+                raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
+            w[:, jumps] = True  # the Filippov layer needs every jump surface
+            w.setflags(write=False)
+            watched = w
+        set_(self, "watched", watched)
+        if len(state_names) != n:
+            raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
+        set_(self, "state_names", tuple(state_names))
+        set_(self, "output_names", tuple(output_names))
+        set_(self, "surface_names", tuple(surface_names) or tuple(f"s{j}" for j in range(m)))
+        set_(self, "region_labels", tuple(region_labels) or tuple(f"r{j}" for j in range(R)))
+        set_(self, "fields", None)
+        self._set_fields()
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"RuntimeStructure is read-only (attribute {name!r})")
+
+    def _set_fields(self) -> None:
+        """The PWAModel fields this structure gives (``fields``, read by :meth:`at`)."""
+        names = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps", "state_names", "output_names") + (
+            "surface_names",
+            "region_labels",
+            "watched",
+            "selector",
+        )
+        object.__setattr__(self, "fields", {k: getattr(self, k) for k in names})
+
+    def _grown(self, rt: PWAModel) -> None:
+        """Follow the regions a keyed selector's runtime form has built (its one runtime form)."""
+        for name in ("M", "L", "watched", "region_labels"):
+            object.__setattr__(self, name, getattr(rt, name))
+        self._set_fields()
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def keyed(self) -> bool:
+        return self.selector.keyed
+
+    @property
+    def n_states(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def n_regions(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def n_surfaces(self) -> int:
+        return self.S_z.shape[0]
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + 2 * self.n_harmonics
+
+    # -- the runtime form at one Ω -------------------------------------------------------------
+    def omega_arrays(self, N, S_phi, K) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, S_phi, K) validated against this structure: read-only float arrays (copies unless
+        they already are)."""
+        R, n, _ = self.M.shape
+        nb = 1 + 2 * self.n_harmonics
+        return (
+            _frozen(N, float, "N", (R, n, nb)),
+            _frozen(S_phi, float, "S_phi", (self.S_z.shape[0], nb)),
+            _frozen(K, float, "K", (R, len(self.output_names), nb)),
+        )
+
+    def at(self, omega: float, N, S_phi, K) -> PWAModel:
+        """The runtime form at Ω: this structure and the Ω-dependent arrays.
+
+        Parameters
+        ----------
+        omega : float
+        N : array_like, shape (n_regions, n, 1 + 2K)
+        S_phi : array_like, shape (n_surfaces, 1 + 2K)
+        K : array_like, shape (n_regions, n_out, 1 + 2K)
+            Read-only float arrays are taken as they are (shared, e.g. the full model's S_phi
+            and K at every Ω), others copied.
+        """
+        if self.keyed:
+            raise DimensionError("RuntimeStructure.at: a keyed selector's structure grows with its runtime form")
+        N, S_phi, K = self.omega_arrays(N, S_phi, K)
+        rt = object.__new__(PWAModel)
+        rt.__dict__.update(self.fields, omega=omega, N=N, S_phi=S_phi, K=K, grow=None, _structure=self)
+        return rt
+
+
+class OmegaForm:
+    """A model's runtime forms at every Ω: one :class:`RuntimeStructure` and the Ω-dependent
+    arrays as linear maps of a few input rows,
+
+        S_phi(Ω) = G_s Y(Ω),        [N; K](Ω) = G_r Y(Ω)    (rows stacked: n_regions·n, n_regions·n_out),
+
+    where Y(Ω) (rows × 1 + 2K) holds what the model's Ω-dependent arrays are made of (the V rows
+    of its manifolds' pieces, the slow forcing rows, a constant row).  With Y an
+    :class:`~pwlreduce.forcing.OmegaPolynomial` the products are taken once per coefficient, so
+    a new Ω costs one evaluation of the polynomials; otherwise (the exact manifolds) ``Y`` is a
+    function of Ω and the products are taken at each Ω.
+
+    Parameters
+    ----------
+    structure : RuntimeStructure
+    G_s : ndarray, shape (m, n_inputs)
+    G_r : ndarray, shape (n_regions (n + n_out), n_inputs)
+    Y : OmegaPolynomial of shape (n_inputs, 1 + 2K), or callable Ω ↦ ndarray of that shape
+    """
+
+    def __init__(self, structure: RuntimeStructure, G_s: np.ndarray, G_r: np.ndarray, Y):
+        self.structure = structure
+        R, n, _ = structure.M.shape
+        m, q = structure.S_z.shape[0], len(structure.output_names)
+        nb = structure.n_basis
+        self._split = (R * n, (R, n, nb), (R, q, nb))
+        if G_s.shape[0] != m or G_r.shape[0] != R * (n + q):
+            raise DimensionError(f"OmegaForm: 'G_s' and 'G_r' must have {m} and {R * (n + q)} rows")
+        self.surfaces = OmegaRows(G_s, Y)
+        self.regions = OmegaRows(G_r, Y)
+
+    def __call__(self, omega: float) -> PWAModel:
+        """The runtime form at Ω."""
+        S_phi, X = self.surfaces(omega), self.regions(omega)
+        if np.count_nonzero(np.isfinite(X)) != X.size or np.count_nonzero(np.isfinite(S_phi)) != S_phi.size:
+            raise NonFiniteError(f"the runtime form at Ω = {omega:g} is not finite")
+        S_phi.setflags(write=False)
+        X.setflags(write=False)  # (its slices become the model's arrays, read-only, no copies)
+        e, sN, sK = self._split
+        return self.structure.at(omega, X[:e].reshape(sN), S_phi, X[e:].reshape(sK))
+
+
+class OmegaRows:
+    """G Y(Ω) (see :class:`OmegaForm`): from G times each Ω-coefficient of Y when Y is an
+    OmegaPolynomial, else G Y(Ω) at each Ω; the same arithmetic for the same G and Y."""
+
+    def __init__(self, G: np.ndarray, Y):
+        self.G = np.asarray(G, dtype=float)
+        if isinstance(Y, OmegaPolynomial):
+            self._X: OmegaPolynomial | None = Y.map(lambda c: self.G @ c)
+            self._Y = None
+        else:
+            self._X, self._Y = None, Y
+
+    def __call__(self, omega: float) -> np.ndarray:
+        if self._X is not None:
+            return self._X(omega)
+        return self.G @ self._Y(omega)  # type: ignore[misc]
+
+
 @dataclass(frozen=True, eq=False)
 class PWAModel:
     """Piecewise-affine model at one forcing frequency.
@@ -193,77 +468,32 @@ class PWAModel:
     selector: RegionSelector = field(init=False, repr=False)
 
     def __post_init__(self):
-        R, n, _ = np.shape(self.M)
-        nb = 1 + 2 * self.n_harmonics
-        m = np.shape(self.S_z)[0]
-        ros = self.region_of_signs
-        keyed = isinstance(ros, RegionSelector) and ros.keyed
-        if m > MAX_SURFACES and not keyed:
-            raise ModelSizeError(
-                f"PWAModel: at most {MAX_SURFACES} switching surfaces without a keyed RegionSelector, got {m}"
-            )
-        if keyed and self.grow is None:
+        # the Ω-independent part validated and made its own object, then the arrays of this Ω
+        st = RuntimeStructure(
+            n_harmonics=self.n_harmonics,
+            M=self.M,
+            S_z=self.S_z,
+            region_of_signs=self.region_of_signs,
+            L=self.L,
+            jumps=self.jumps,
+            state_names=self.state_names,
+            output_names=self.output_names,
+            surface_names=self.surface_names,
+            region_labels=self.region_labels,
+            watched=self.watched,
+        )
+        if st.keyed and self.grow is None:
             raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
-        if isinstance(ros, RegionSelector):
-            selector = ros
-            if selector.is_dense and len(selector.bits[0]) == m:
-                ros = selector.tables[0]
-            else:
-                ros = None
-                used = np.concatenate(selector.bits) if selector.bits else np.zeros(0, np.int64)
-                if used.size and (used.min() < 0 or used.max() >= m):
-                    raise DimensionError(f"PWAModel: the region selector reads surfaces outside 0..{m - 1}")
-        elif ros is None:
-            raise DimensionError(
-                "PWAModel: 'region_of_signs' must be a table over the sign patterns or a RegionSelector"
-            )
-        else:
-            if m > MAX_DENSE_SURFACES:
-                raise ModelSizeError(
-                    f"PWAModel: a table over all sign patterns of {m} surfaces is too large (at most "
-                    f"{MAX_DENSE_SURFACES}); give a factored RegionSelector"
-                )
-            selector = None
-        checks = {
-            "M": (self.M, (R, n, n)),
-            "N": (self.N, (R, n, nb)),
-            "S_z": (self.S_z, (m, n)),
-            "S_phi": (self.S_phi, (m, nb)),
-            "L": (self.L, (R, len(self.output_names), n)),
-            "K": (self.K, (R, len(self.output_names), nb)),
-            "jumps": (self.jumps, (m,)),
-        }
-        if ros is not None:
-            checks["region_of_signs"] = (ros, (2**m,))
-        for name, (arr, shape) in checks.items():
-            a = np.array(arr, dtype=bool if name == "jumps" else (np.intp if name == "region_of_signs" else float))
-            if a.shape != shape:
-                raise DimensionError(f"PWAModel: '{name}' must have shape {shape}, got {a.shape}")
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-        if ros is None:
-            object.__setattr__(self, "region_of_signs", None)
-        else:
-            selector = RegionSelector.dense(self.region_of_signs)
-        if not keyed and (int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0):
-            raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
-        object.__setattr__(self, "selector", selector)
-        if self.watched is not None:
-            w = np.array(self.watched, dtype=bool)
-            if w.shape != (R, m):
-                raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
-            w[:, self.jumps] = True  # the Filippov layer needs every jump surface
-            w.setflags(write=False)
-            object.__setattr__(self, "watched", w)
-        if len(self.state_names) != n:
-            raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
-        if not self.surface_names:
-            object.__setattr__(self, "surface_names", tuple(f"s{j}" for j in range(m)))
-        if not self.region_labels:
-            object.__setattr__(self, "region_labels", tuple(f"r{j}" for j in range(R)))
-        if keyed:
+        N, S_phi, K = st.omega_arrays(self.N, self.S_phi, self.K)
+        self.__dict__.update(st.fields, N=N, S_phi=S_phi, K=K, omega=self.omega, _structure=st)
+        if st.keyed:
             object.__setattr__(self, "_rows", {})
             self.sync_regions()
+
+    @property
+    def structure(self) -> RuntimeStructure:
+        """The Ω-independent part (shared by the runtime forms of a model at every Ω)."""
+        return self._structure  # type: ignore[attr-defined]
 
     # -- regions built on first entry (a keyed selector) -------------------------------------------
     def sync_regions(self) -> bool:
@@ -297,6 +527,7 @@ class PWAModel:
             view.setflags(write=False)
             object.__setattr__(self, name, view)
         object.__setattr__(self, "region_labels", tuple(self.region_labels) + tuple(rows["labels"]))
+        self.structure._grown(self)
         return True
 
     def region_of_key(self, key: int) -> int:

@@ -32,7 +32,7 @@ import scipy.linalg
 
 from ..errors import ParameterError
 from ..forcing import derivative_matrix
-from ..runtime import PWAModel
+from ..runtime import PWAModel, RuntimeStructure
 from . import _kernels as K
 
 #: number of dyadic levels of the ladder: h_f 2^{-52} is below the resolution of any time
@@ -45,14 +45,11 @@ LAZY_REGIONS = 256
 #: stacks of eigen-decompositions kept, keyed by the region matrices (Ω-independent: shared by every Ω of a model)
 MAX_EIG_ENTRIES = 64
 
-#: families of runtime forms kept (see _family)
-MAX_FAMILIES = 64
-
 _T = TypeVar("_T")
 _STORE: weakref.WeakKeyDictionary[PWAModel, OrderedDict] = weakref.WeakKeyDictionary()
 _EIG: OrderedDict = OrderedDict()
-_FAMILY: OrderedDict = OrderedDict()
-_SIDES0: OrderedDict = OrderedDict()
+#: the engine's Ω-independent data of each runtime structure (see _family): as long as the structure lives
+_FAMILIES: weakref.WeakKeyDictionary[RuntimeStructure, _Family] = weakref.WeakKeyDictionary()
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -207,17 +204,17 @@ def _ladder(G: np.ndarray):
 
 @dataclass(eq=False)
 class _Family:
-    """The Ω-independent region and watch data of the runtime forms that share their region
-    matrices, surfaces and outputs (the same objects: ``FullModel.runtime`` replaces only Ω and N).
+    """The Ω-independent region and watch data of the runtime forms of one
+    :class:`~pwlreduce.runtime.RuntimeStructure` (a model's forms at every Ω: only Ω, N, S_phi
+    and K change).
 
     ``modal`` holds the :class:`RegionData` fields that do not depend on Ω when every region is
     modal; they are shared by the data of every such Ω (nothing writes them: only a ladder or a
     pending region is written after its preparation), so a new Ω redoes only the Ω-dependent parts
-    (:func:`._kernels.modal_prepare`: P, C, Gs, Pn, the separations; the watch rows that involve
-    N, Ω and P).
+    (:func:`._kernels.modal_prepare`: P, C, Gs, Pn, the separations; the norms of S_phi; the watch
+    rows that involve N, K, Ω and P).
     """
 
-    src: tuple  # (M, S_z, S_phi, L, K, jumps, selector, watched, n_harmonics): the objects it was made of
     eig: tuple  # (λ, V) read-only, as _eig_stack gives them (modal_prepare's argument types)
     cond_worst: float  # max cond(V) over the regions (inf if one is not finite)
     lam_max: float | None  # max |λ| (None without regions or states)
@@ -225,36 +222,30 @@ class _Family:
     fields: dict  # those fields alone
     watch: tuple | None = None  # (W, WC, OC, Wzn, OP, WSGp, WSGn, W², Λ), built on first use
     no_watch: WatchData | None = None  # the empty watches (no_watches)
+    #: the terms of the last S_phi met: (S_phi, its RegionData fields S_phi, Sphin, Stn), see _sphi_fields
+    sphi: tuple | None = None
+    #: the surfaces' terms at t = 0 for the last S_phi met: (S_phi, terms), see sides_at_0
+    sides0: tuple | None = None
 
 
 def _family(rt: PWAModel) -> _Family:
-    """The :class:`_Family` of ``rt`` (built on the first runtime form of the family; a runtime form
-    whose regions grow, a keyed selector's, is a family of its own, kept with it)."""
+    """The :class:`_Family` of ``rt``: its structure's (built on the first runtime form of the
+    structure; a runtime form whose regions grow, a keyed selector's, is a family of its own,
+    kept with it)."""
     if rt.selector.keyed:
         return compiled(rt, ("family",), lambda: _new_family(rt, True))
-    src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
-    key = id(rt.M)
-    got = _FAMILY.get(key)
-    if got is not None:
-        for x, y in zip(got.src, src):
-            if x is not y:
-                break
-        else:
-            _FAMILY.move_to_end(key)
-            return got
-    got = _new_family(rt, False)
-    _FAMILY[key] = got
-    if len(_FAMILY) > MAX_FAMILIES:
-        _FAMILY.popitem(last=False)
+    st = rt.structure
+    got = _FAMILIES.get(st)
+    if got is None:
+        got = _FAMILIES[st] = _new_family(rt, False)
     return got
 
 
 def _new_family(rt: PWAModel, keyed: bool) -> _Family:
-    src = (rt.M, rt.S_z, rt.S_phi, rt.L, rt.K, rt.jumps, rt.selector, rt.watched, rt.n_harmonics)
     R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
     na = n + nb
     lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M)) if keyed else _eig_stack(rt.M)
-    S_z, S_phi = np.ascontiguousarray(rt.S_z, dtype=float), np.ascontiguousarray(rt.S_phi, dtype=float)
+    S_z = np.ascontiguousarray(rt.S_z, dtype=float)
     modal = dict(
         lam=np.array(lam),  # writable copies (propagate's argument types)
         V=np.array(V),
@@ -267,10 +258,7 @@ def _new_family(rt: PWAModel, keyed: bool) -> _Family:
         AUG=np.zeros((1, na, na)),
         M=np.ascontiguousarray(rt.M),
         S_z=S_z,
-        S_phi=S_phi,
         Szn=np.linalg.norm(S_z, axis=1),
-        Sphin=np.linalg.norm(S_phi, axis=1),
-        Stn=np.linalg.norm(np.hstack([S_z, S_phi]), axis=1),
         ros=rt.selector.program(),
         jumps=np.asarray(rt.jumps, dtype=np.bool_),
         act=np.ones((R, m), np.bool_) if rt.watched is None else np.array(rt.watched, dtype=np.bool_),
@@ -279,7 +267,6 @@ def _new_family(rt: PWAModel, keyed: bool) -> _Family:
         shapes=(R, (R, n, nb), (R, m, n), (R, m, nb)),  # of P, C, Gs
     )
     got = _Family(
-        src=src,
         eig=(lam, V),
         cond_worst=float(np.max(cond)) if R and np.all(np.isfinite(cond)) else (0.0 if not R else np.inf),
         lam_max=float(np.max(np.abs(lam))) if R and n else None,
@@ -289,19 +276,33 @@ def _new_family(rt: PWAModel, keyed: bool) -> _Family:
     return got
 
 
+def _sphi_fields(rt: PWAModel, fam: _Family) -> dict:
+    """The RegionData fields of the surfaces' forcing terms at this Ω: S_phi, its row norms and
+    those of [S_z, S_phi] (computed again only for another S_phi: the full model's is the same
+    array at every Ω)."""
+    got = fam.sphi
+    if got is None or got[0] is not rt.S_phi:
+        S_phi = np.ascontiguousarray(rt.S_phi, dtype=float)
+        fields = dict(
+            S_phi=S_phi,
+            Sphin=np.linalg.norm(S_phi, axis=1),
+            Stn=np.linalg.norm(np.hstack([fam.modal["S_z"], S_phi]), axis=1),
+        )
+        got = fam.sphi = (rt.S_phi, fields)
+    return got[1]
+
+
 def sides_at_0(rt: PWAModel, build: Callable[[], tuple]) -> tuple:
     """``build()`` (the surfaces' terms at t = 0 for the initial sides, which φ(0) makes
-    Ω-independent) computed once per set of surfaces (the same S_z and S_phi objects: every Ω of
-    a family)."""
-    key = id(rt.S_z)
-    got = _SIDES0.get(key)
-    if got is not None and got[0] is rt.S_z and got[1] is rt.S_phi:
-        return got[2]
-    terms = build()
-    _SIDES0[key] = (rt.S_z, rt.S_phi, terms)
-    if len(_SIDES0) > MAX_FAMILIES:
-        _SIDES0.popitem(last=False)
-    return terms
+    Ω-independent) computed once per structure and S_phi (every Ω of a full model; a reduced
+    model's S_phi changes with Ω)."""
+    if rt.selector.keyed:  # (its family is made with its region data, of the regions met by then)
+        return compiled(rt, ("sides-at-0",), build)
+    fam = _family(rt)
+    got = fam.sides0
+    if got is None or got[0] is not rt.S_phi:
+        got = fam.sides0 = (rt.S_phi, build())
+    return got[1]
 
 
 def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | None:
@@ -313,7 +314,8 @@ def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | 
     # (modal_prepare writes every entry of its outputs)
     P, seps, Pn, C, Gs = np.empty(sP), np.empty(R), np.empty(R), np.empty(sC, complex), np.empty(sG)
     N = np.ascontiguousarray(rt.N)
-    K.modal_prepare(sh["M"], N, *fam.eig, sh["S_z"], sh["S_phi"], omega, sh["nh"], P, seps, C, Gs, Pn)
+    sf = _sphi_fields(rt, fam)
+    K.modal_prepare(sh["M"], N, *fam.eig, sh["S_z"], sf["S_phi"], omega, sh["nh"], P, seps, C, Gs, Pn)
     # the reasons of _fallback_reason, for every region at once
     if R and not (float(seps.min()) >= opts[1] and np.count_nonzero(np.isfinite(P)) == P.size):
         return None
@@ -321,6 +323,7 @@ def _modal_region_data(rt: PWAModel, fam: _Family, opts: tuple) -> RegionData | 
     data = object.__new__(RegionData)  # a frozen dataclass: its fields set at once
     data.__dict__.update(
         fam.fields,
+        **sf,
         mode=np.zeros(R, np.int64),
         P=P,
         C=C,
@@ -399,12 +402,13 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         if got is not None:
             return got
     sh = fam.modal
+    sf = _sphi_fields(rt, fam)
     conds = sh["cond"]
     P, seps, Pn = np.zeros((R, n, nb)), np.full(R, np.inf), np.zeros(R)
     C, Gs = np.zeros((R, m, n), complex), np.zeros((R, m, nb))
     if not lazy:
         K.modal_prepare(
-            sh["M"], np.ascontiguousarray(rt.N), *fam.eig, sh["S_z"], sh["S_phi"], omega, nh, P, seps, C, Gs, Pn
+            sh["M"], np.ascontiguousarray(rt.N), *fam.eig, sh["S_z"], sf["S_phi"], omega, nh, P, seps, C, Gs, Pn
         )
         reasons = [_fallback_reason(rt, r, conds[r], seps[r], P[r], opts) for r in range(R)]
         mode = np.array([K.MODE_LADDER if why else K.MODE_MODAL for why in reasons], np.int64)
@@ -429,12 +433,13 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         mu=np.zeros(R),
         AUG=np.zeros((R if n_lad else 1, na, na)),
         M=sh["M"],
-        N=np.ascontiguousarray(rt.N),
+        # (a keyed model's: the rows of the family's regions; sync_region_data adds those built since)
+        N=np.ascontiguousarray(rt.N[:R] if keyed else rt.N),
         S_z=sh["S_z"],
-        S_phi=sh["S_phi"],
+        S_phi=sf["S_phi"],
         Szn=sh["Szn"],
-        Sphin=sh["Sphin"],
-        Stn=sh["Stn"],
+        Sphin=sf["Sphin"],
+        Stn=sf["Stn"],
         ros=sh["ros"],
         jumps=sh["jumps"],
         act=sh["act"],
