@@ -1,6 +1,7 @@
 """Benchmark of the FRC sweeps and the continuation (issues 5 and 12).
 
     .venv/bin/python bench/bench_frc.py [--baseline-frequencies 6] [--versions 67a4471 ...] [--check] [--json PATH]
+    .venv/bin/python bench/bench_frc.py --roms [--versions 5169c02] [--repeat 3] [--json PATH]
 
 * **sweep speed**: the sweep-up of the full bilinear-stiffness model (ε = 0.01, Eq. 59; Ω = 0.4 …
   2.6 step 0.01, 221 frequencies; 60 + 4 periods each, extrema of all four states refined exactly)
@@ -24,6 +25,15 @@
   per version), with the ratios; a version with the ahead-of-time kernel (``pwlreduce warmup``)
   gets it built in its extracted tree first, as the current checkout has it.  The machine is
   shared: alternating call by call keeps the ratios fair when the load drifts.
+* ``--roms``: every reduced model's sweep beside its full model's (issue 26: a reduced model
+  is never slower than its full model): the paper's two one-element models (ε = 0.01; the
+  critical, discontinuous, min and max ROMs; Ω = 0.4:2.6:0.01) and the hinge models
+  ``half_car`` and ``clearance`` (their critical, discontinuous, min, max and auto ROMs; Ω =
+  0.4:2.6:0.05), 60 + 4 periods, with the engine's work per forcing period (events: crossings
+  and grazings; steps: the kernel's look-ahead tests), timed in one worker process per version
+  (the current checkout and ``--versions``), the calls alternated, best of ``--repeat``; each
+  sweep of a new model object whose Ω-independent set-up is done (what it costs per frequency);
+  "kernel": the time inside the compiled kernel in the (untimed) counting pass.
 * ``--check``: the agreement numbers of the issue — every paper model and variant swept with the
   exact kernel and with the scipy reference (DOP853, rtol 1e-10, atol 1e-12, same procedure) on the
   grid 0.4:2.6:0.1 (60 + 4 periods), and continuation vs sweeps converged to round-off (400 periods)
@@ -321,9 +331,196 @@ def compare_versions(commits: list[str], repeat: int) -> dict:
     return best
 
 
+#: the models of --roms: (system, its factory's module and name, its ε or None for the default,
+#: the frequency grid, the variants besides "full")
+ROM_SYSTEMS = (
+    ("bilinear_stiffness", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
+    ("bilinear_damping", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
+    ("half_car", "pwlreduce.hinge_models", None, "0.4:2.6:0.05", ("critical", "discontinuous", "min", "max", "auto")),
+    ("clearance", "pwlreduce.hinge_models", None, "0.4:2.6:0.05", ("critical", "discontinuous", "min", "max", "auto")),
+)
+ROM_OPTIONS = dict(periods=60, record=4)
+
+
+def _rom_models() -> dict:
+    """name → (model, grid) for every model of ROM_SYSTEMS."""
+    import importlib
+    import warnings
+
+    out = {}
+    for name, module, eps, grid, variants in ROM_SYSTEMS:
+        factory = getattr(importlib.import_module(module), name)
+        system = factory() if eps is None else factory(eps)
+        for v in ("full",) + variants:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out[f"{name}/{v}"] = (build_model(system, v), parse_grid(grid))
+    return out
+
+
+def _engine_work(model, grid) -> dict:
+    """The sweep's procedure (frc.sweep: the state carried from one frequency to the next), run
+    again for the engine's counters: events (crossings and grazings, the kernel's event count)
+    and steps (its look-ahead tests) per forcing period over the sweep, summed over every engine
+    run (the one-call runs and each :class:`Propagation` run, the Filippov layer's phases too)."""
+    from pwlreduce._util import single_blas
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.simulate import exact
+
+    got = [0, 0, 0.0]  # events, steps, seconds in the kernel
+    run_once, prop_run, kernel = exact._run_once, exact.Propagation.run, exact.K.propagate
+
+    def timed_kernel(*args):
+        t0 = time.perf_counter()
+        try:
+            return kernel(*args)
+        finally:
+            got[2] += time.perf_counter() - t0
+
+    def counted_once(*args, **kw):
+        run = run_once(*args, **kw)
+        if run is not None:
+            got[0] += run.n_events
+            got[1] += int(run.stats[0])
+        return run
+
+    def counted_run(self, *args, **kw):
+        e0, s0 = int(self.ctr[0]), int(self.stats[0])
+        try:
+            return prop_run(self, *args, **kw)
+        finally:
+            got[0] += int(self.ctr[0]) - e0
+            got[1] += int(self.stats[0]) - s0
+
+    opt = SweepOptions(**ROM_OPTIONS)
+    total = opt.periods + opt.record
+    z = np.zeros(model.n_states)
+    exact._run_once, exact.Propagation.run, exact.K.propagate = counted_once, counted_run, timed_kernel
+    try:
+        with single_blas():
+            for om in grid:
+                pm = PeriodMap(model.runtime(float(om)), None, opt.max_events_per_period)
+                z = pm.run(z, total, record=opt.record, log_events=0).z_end
+    finally:
+        exact._run_once, exact.Propagation.run, exact.K.propagate = run_once, prop_run, kernel
+    n = total * len(grid)
+    return {"events_per_period": got[0] / n, "steps_per_period": got[1] / n, "kernel_seconds": got[2]}
+
+
+def serve_roms() -> None:
+    """Worker mode of ``--roms`` (``--serve-roms``): answer ``sweep <name>`` with one timed sweep
+    of that model and ``work <name>`` with its engine counters, each as a JSON line.
+
+    Each timed sweep is of a new model object of the same system whose Ω-independent set-up is
+    done (one runtime form at an Ω off the grid, untimed), so that it times the work per
+    frequency and no runtime form kept from an earlier sweep (a model keeps its last 64).
+    """
+    from pwlreduce._util import single_blas
+
+    models = _rom_models()
+    opt = SweepOptions(**ROM_OPTIONS)
+    for model, grid in models.values():  # warm-up: numba, and each system's Ω-independent set-up
+        sweep(model, grid[:2], SweepOptions(periods=2, record=1), progress=False)
+    print(json.dumps({"ready": True, "models": list(models)}), flush=True)
+    for line in sys.stdin:
+        job, _, name = line.strip().partition(" ")
+        if job == "sweep":
+            model, grid = models[name]
+            fresh = build_model(model.system, name.split("/")[1])
+            with single_blas():
+                fresh.runtime(0.37)
+            t, _ = timed(lambda: sweep(fresh, grid, opt, progress=False))
+            print(json.dumps({"seconds": t}), flush=True)
+        elif job == "work":
+            print(json.dumps(_engine_work(*models[name])), flush=True)
+        else:
+            break
+
+
+def compare_roms(commits: list[str], repeat: int) -> dict:
+    """Every ROM's sweep beside its full model's, for the current checkout and each of
+    ``commits``: one worker process per version (:func:`serve_roms`), every sweep alternated
+    between the versions ``repeat`` times (best per version and model), the engine counters
+    once per version."""
+    srcs = {"current": REPO / "src"}
+    for c in commits:
+        src = version_src(c)
+        if src is not None:
+            srcs[c] = src
+    workers, names = {}, None
+    for label, src in srcs.items():
+        proc = subprocess.Popen(
+            [sys.executable, str(Path(__file__).resolve()), "--serve-roms"],
+            cwd=str(HERE),
+            env=dict(os.environ, PYTHONPATH=str(src)),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert proc.stdout is not None
+        hello = json.loads(proc.stdout.readline() or "{}")
+        if hello.get("ready"):
+            workers[label] = proc
+            names = hello["models"] if names is None else [n for n in names if n in hello["models"]]
+        else:
+            print(f"  the worker with {src} failed to start", flush=True)
+    out: dict = {label: {} for label in workers}
+
+    def ask(proc, line: str) -> dict:
+        assert proc.stdin is not None and proc.stdout is not None
+        proc.stdin.write(line + "\n")
+        proc.stdin.flush()
+        return json.loads(proc.stdout.readline())
+
+    try:
+        for name in names or []:
+            for label, proc in workers.items():
+                out[label][name] = ask(proc, f"work {name}")
+        for _ in range(repeat):
+            for name in names or []:
+                for label, proc in workers.items():
+                    got = ask(proc, f"sweep {name}")
+                    row = out[label][name]
+                    row["sweep_seconds"] = min(row.get("sweep_seconds", np.inf), got["seconds"])
+    finally:
+        for proc in workers.values():
+            proc.communicate("quit\n", timeout=60)
+    for rows in out.values():  # each ROM against its full model, in the same version
+        for name, row in rows.items():
+            full = rows.get(name.split("/")[0] + "/full")
+            if full:
+                row["over_full"] = row["sweep_seconds"] / full["sweep_seconds"]
+    return out
+
+
+def rom_table(res: dict) -> str:
+    """The ROM rows beside their full models', the current checkout against each other version."""
+    cur = res.get("current", {})
+    others = [label for label in res if label != "current"]
+    head = "| model | sweep | / full model | events / period | steps / period | kernel |"
+    head += "".join(f" {c}: sweep | {c}: / full | now / {c} |" for c in others)
+    lines = [head, "|" + "---|" * (6 + 3 * len(others))]
+    for name, row in cur.items():
+        line = (
+            f"| {name} | {row['sweep_seconds']:.3f} s | {row.get('over_full', 1.0):.2f} | "
+            f"{row['events_per_period']:.2f} | {row['steps_per_period']:.1f} | {row['kernel_seconds']:.3f} s |"
+        )
+        for c in others:
+            b = res[c].get(name)
+            if b is None:
+                line += " — | — | — |"
+            else:
+                line += f" {b['sweep_seconds']:.3f} s | {b.get('over_full', 1.0):.2f} | {row['sweep_seconds'] / b['sweep_seconds']:.2f} |"
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def main() -> None:
     if sys.argv[1:] == ["--serve"]:
         serve()
+        return
+    if sys.argv[1:] == ["--serve-roms"]:
+        serve_roms()
         return
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument(
@@ -337,9 +534,27 @@ def main() -> None:
     )
     ap.add_argument("--repeat", type=int, default=5, help="alternated calls per version in that comparison")
     ap.add_argument("--check", action="store_true", help="also the agreement checks (a few minutes)")
+    ap.add_argument(
+        "--roms",
+        action="store_true",
+        help="only the ROM sweeps beside their full models' (current checkout and --versions, alternated)",
+    )
     ap.add_argument("--json", default=None, help="write the results to this JSON file")
     args = ap.parse_args()
     out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version()}
+    if args.roms:
+        print(
+            f"ROM sweeps beside their full models (60 + 4 periods; versions: current, {', '.join(args.versions) or '-'}; "
+            f"one process each, calls alternated, best of {args.repeat})",
+            flush=True,
+        )
+        out["roms"] = compare_roms(args.versions, args.repeat)
+        print(rom_table(out["roms"]))
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(out, fh, indent=2)
+            print(f"wrote {args.json}")
+        return
 
     print("sweep-up, full bilinear-stiffness model, ε = 0.01, Ω = 0.4:2.6:0.01, 60 + 4 periods", flush=True)
     s = bench_sweep(args.baseline_frequencies)

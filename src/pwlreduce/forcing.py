@@ -136,7 +136,7 @@ class OmegaPolynomial:
         return (self.shape[-1] - 1) // 2
 
     def __call__(self, omega: float) -> np.ndarray:
-        """X(Ω), a new array (Horner-free: Ω^j accumulated as the full model's N(Ω) is)."""
+        """X(Ω), a new array (Ω^j accumulated term by term, as the full model's N(Ω) is)."""
         omega = float(omega)
         out = None
         for tau, C in self.parts:
@@ -145,8 +145,8 @@ class OmegaPolynomial:
             for j in range(1, C.shape[0]):
                 p *= omega
                 acc += p * C[j]
-            if tau != 0.0:
-                acc = acc @ delay_matrix(self.n_harmonics, omega * tau)
+            if tau != 0.0:  # (row by row: einsum's loops, the same numbers whatever the other rows)
+                acc = np.einsum("...b,bc->...c", acc, delay_matrix(self.n_harmonics, omega * tau))
             if out is None:
                 out = acc
             else:

@@ -268,7 +268,8 @@ def sweep(
     if not isinstance(method, (Exact, ScipySweep)):
         raise ParameterError(f"sweep: 'method' must be 'exact', 'scipy', an Exact or a ScipySweep, got {method!r}")
     label = "exact" if isinstance(method, Exact) else f"scipy:{method.method}"
-    rt0 = model.runtime(float(grid[0]))
+    with single_blas():  # (a model's first runtime form does its Ω-independent work: small solves too)
+        rt0 = model.runtime(float(grid[0]))
     n, no = rt0.n_states, len(rt0.output_names)
     z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
     F = grid.size

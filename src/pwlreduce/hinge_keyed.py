@@ -7,24 +7,26 @@ large (:mod:`pwlreduce.hinge_reduce`): its regions are those the model's
 trajectories enter them.  :func:`watched_surfaces` gives each region's watched surfaces, for the
 keyed and the tabled ROMs alike.  :class:`HingePieces` holds what the pieces of a ROM are made of
 at every Ω (derived once per model), :func:`omega_form` the runtime forms of one tabled
-structure at every Ω (a :class:`HingeForm`, built once per structure).
+structure at every Ω (built once per structure), from the rows of :func:`surface_rows` and
+:func:`region_rows` (which a keyed structure's regions take too).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .forcing import OmegaPolynomial, basis
 from .manifolds import AffineManifold, manifold_family
-from .runtime import OmegaRows, PWAModel, RuntimeStructure
+from .runtime import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
 
 if TYPE_CHECKING:
     from .hinge_reduce import HingeReducedModel, _Structure
 
-__all__ = ["keyed_runtime", "watched_surfaces", "HingePieces", "HingeForm", "surface_rows", "omega_form"]
+__all__ = ["keyed_runtime", "watched_surfaces", "HingePieces", "surface_rows", "region_rows", "omega_form"]
 
 
 def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
@@ -52,12 +54,10 @@ def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
     return watched
 
 
-def keyed_runtime(
-    model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, h, blocks, R_of
-) -> PWAModel:
+def keyed_runtime(model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces) -> PWAModel:
     """The runtime form of a keyed structure at Ω: the regions met so far (at any Ω) built now, the
-    others when a trajectory first enters them (PWAModel.grow: the formulas of
-    :meth:`~pwlreduce.hinge_reduce.HingeReducedModel.runtime`).
+    others when a trajectory first enters them (PWAModel.grow: the rows of :func:`region_rows`,
+    as a tabled structure's).
 
     Parameters
     ----------
@@ -67,45 +67,27 @@ def keyed_runtime(
         With a keyed selector (its RegionIndex holds the regions' keys).
     rows : ndarray, shape (n_surfaces, s + nb)
         The surfaces' rows (S_z, S_phi) at Ω.
-    h : dict
-        Per pattern the manifold (AffineManifold) of its region at Ω.
-    blocks, R_of : dict
-        Per pattern the slow blocks (A, B) and the slow forcing at Ω.
+    pieces : HingePieces
     """
-    nfo = model.normal_form
-    nf = nfo.system
+    nf = model.normal_form.system
     s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
-    pats = nf.patterns
-    row = {p: k for k, p in enumerate(pats)}
-    Vp, Hp = np.array([h[p].V for p in pats]), np.array([h[p].H for p in pats])
-    Ap, Bp = np.array([blocks[p][0] for p in pats]), np.array([blocks[p][1] for p in pats])
-    Rp = np.array([R_of[p] for p in pats])
-    T_inv = nfo.T_inv
-    lab = {p: nf.label(p) for p in pats}
     idx = st.selector.regions
     assert idx is not None
     m, n_out = len(st.first), len(model.output_names)
     if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
         st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
+    Y = pieces.inputs
 
     def grow(r0: int, r1: int) -> dict:
         keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, 1 + f)
-        n_r = len(keys)
-        p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
-        c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64)
-        c_ix = c_ix.reshape(f, n_r)
-        Vc = np.stack([Vp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
-        Hc = np.stack([Hp[c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, s))
-        B = Bp[p_ix]
-        labels = tuple(
-            f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
-            for k in keys
-        )
+        M, L, labels, G_r = region_rows(model, pieces, keys)
+        X = OmegaRows(G_r, Y)(omega)
+        e = len(keys) * s
         return {
-            "M": Ap[p_ix] + B @ Hc,
-            "N": Rp[p_ix] + B @ Vc,
-            "L": T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1),
-            "K": T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1),
+            "M": M,
+            "N": X[:e].reshape(len(keys), s, nb),
+            "L": L,
+            "K": X[e:].reshape(len(keys), n_out, nb),
             "watched": watched_surfaces(st.factors, keys, m),
             "labels": labels,
         }
@@ -171,14 +153,13 @@ class HingePieces:
             R1[p] = nf.region_forcing(p).omega_polynomial(eps=eps_f).map(lambda R: R[:s])
         return cls(pats, h, sel, blocks, R1)
 
-    def at(self, omega: float) -> tuple[dict, dict, dict]:
-        """(h, sel, R_of) at Ω: per pattern the manifolds (AffineManifold) and the slow forcing."""
-        h = {p: fm.at(omega) for p, fm in self.h.items()}
-        sel = h if self.sel is self.h else {p: fm.at(omega) for p, fm in self.sel.items()}
-        return h, sel, {p: poly(omega) for p, poly in self.R1.items()}
+    def selecting(self, omega: float) -> dict:
+        """The selecting pieces at Ω: per pattern its AffineManifold."""
+        return {p: fm.at(omega) for p, fm in self.sel.items()}
 
+    @cached_property
     def inputs(self):
-        """Y(Ω) of :func:`omega_form`: the rows [V of h per pattern (f each), V of sel per pattern
+        """Y(Ω) of :func:`omega_form` (made once): the rows [V of h per pattern (f each), V of sel per pattern
         (the discontinuous ROM only), slow forcing per pattern (s each), e0 (the constant basis
         function, for the offsets)], an OmegaPolynomial or (exact manifolds) a function of Ω."""
         fams = [self.h[p] for p in self.patterns]
@@ -198,7 +179,7 @@ class HingePieces:
 
 def surface_rows(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> tuple:
     """(S_z (m, s), G_s (m, n_inputs)) of a structure's surfaces: S_phi(Ω) = G_s Y(Ω) for the
-    inputs Y of :meth:`HingePieces.inputs`.
+    inputs Y of :attr:`HingePieces.inputs`.
 
     ``term_row`` is :func:`pwlreduce.hinge_reduce._term_row` (affine in the pieces' V): called
     on pieces with their H and unit rows over the inputs for V, it gives each surface's S_z row
@@ -221,47 +202,22 @@ def surface_rows(model: HingeReducedModel, st: _Structure, pieces: HingePieces, 
     return rows[:, :s], rows[:, s:]
 
 
-class HingeForm:
-    """The runtime forms at every Ω of a tabled structure (see :func:`omega_form`)."""
-
-    def __init__(self, structure: RuntimeStructure, surfaces: OmegaRows, p_ix, c_ix, B, T_inv):
-        self.structure = structure
-        self.surfaces = surfaces
-        self._p_ix, self._c_ix, self._B, self._T_inv = p_ix, c_ix, B, T_inv
-
-    def __call__(self, omega: float, h: dict, R_of: dict, patterns) -> PWAModel:
-        """The runtime form at Ω from the pieces h and slow forcing R_of at Ω (:meth:`HingePieces.at`):
-        N = R1 + B V_c and K = T⁻¹ [0; V_c] region by region, as :func:`keyed_runtime` grows them."""
-        st = self.structure
-        n_r, s = st.M.shape[0], st.M.shape[1]
-        f = self._c_ix.shape[0]
-        Vp = np.array([h[p].V for p in patterns])  # (patterns, f, nb)
-        nb = Vp.shape[2]
-        Vc = np.stack([Vp[self._c_ix[i], i, :] for i in range(f)], axis=1) if f else np.empty((n_r, 0, nb))
-        R1 = np.array([R_of[p] for p in patterns])[self._p_ix]
-        N = R1 + self._B @ Vc
-        K = self._T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Vc], axis=1)
-        return st.at(omega, N, self.surfaces(omega), K)
-
-
-def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> HingeForm:
-    """The runtime forms at every Ω of a tabled structure (``st.keys`` given): the structure
-    (M = A + B H_c, the surfaces' S_z, L = T⁻¹ [I; H_c], as the per-Ω construction had them), the
-    surfaces' S_phi(Ω) from the inputs of :meth:`HingePieces.inputs` (:func:`surface_rows`) and
-    what N = R1 + B V_c and K = T⁻¹ [0; V_c] take per region.
-
-    ``term_row``: see :func:`surface_rows`.
-    """
+def region_rows(model: HingeReducedModel, pieces: HingePieces, keys: np.ndarray) -> tuple:
+    """The rows of the regions ``keys`` (per region its element pattern and the region whose piece
+    each fast variable takes, shape (k, 1 + f)): M = A + B H_c, L = T⁻¹ [I; H_c] (k, ·, ·), the
+    labels, and G_r (k (s + n_out), n_inputs) with [N; K](Ω) = G_r Y(Ω) for the inputs of
+    :attr:`HingePieces.inputs`: N = R1 + B V_c, K = T⁻¹ [0; V_c]."""
     nfo = model.normal_form
     nf = nfo.system
     s, f = nf.n_slow, nf.n_fast
     pats = pieces.patterns
-    keys = st.keys
-    assert keys is not None  # a tabled structure
+    P = len(pats)
     row = {p: k for k, p in enumerate(pats)}
-    S_z, G_s = surface_rows(model, st, pieces, term_row)
+    r_R1 = (2 if pieces.sel is not pieces.h else 1) * P * f  # the first row of the slow forcing in the inputs
+    n_in = r_R1 + P * s + 1
     n_r = len(keys)
     T_inv = nfo.T_inv
+    n_out = T_inv.shape[0]
     p_ix = np.array([row[p] for p in keys[:, 0].tolist()], dtype=np.int64)
     c_ix = np.array([[row[c] for c in keys[:, 1 + i].tolist()] for i in range(f)], dtype=np.int64).reshape(f, n_r)
     Hp = np.array([pieces.h[p].H for p in pats])  # (patterns, f, s)
@@ -269,14 +225,38 @@ def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, te
     A = np.array([pieces.blocks[p][0] for p in pats])[p_ix]
     B = np.array([pieces.blocks[p][1] for p in pats])[p_ix]
     L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1)
+    GN, GK = np.zeros((n_r, s, n_in)), np.zeros((n_r, n_out, n_in))
+    ar = np.arange(n_r)
+    for a in range(s):  # N_r = R1 of its pattern + B V_c
+        GN[ar, a, r_R1 + p_ix * s + a] = 1.0
+    for i in range(f):  # (the columns of different i differ: no index repeats within one assignment)
+        col = c_ix[i] * f + i
+        GN[ar, :, col] += B[:, :, i]
+        GK[ar, :, col] += T_inv[None, :, s + i]
     lab = {p: nf.label(p) for p in pats}
     labels = tuple(
         f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
         for k in keys
     )
+    G_r = np.concatenate([GN.reshape(n_r * s, n_in), GK.reshape(n_r * n_out, n_in)])
+    return A + B @ Hc, L, labels, G_r
+
+
+def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> OmegaForm:
+    """The runtime forms at every Ω of a tabled structure (``st.keys`` given): the structure
+    (M = A + B H_c, the surfaces' S_z, L = T⁻¹ [I; H_c], as the per-Ω construction had them) and
+    S_phi, N, K from the inputs of :attr:`HingePieces.inputs` (:func:`surface_rows`,
+    :func:`region_rows`).
+
+    ``term_row``: see :func:`surface_rows`.
+    """
+    keys = st.keys
+    assert keys is not None  # a tabled structure
+    S_z, G_s = surface_rows(model, st, pieces, term_row)
+    M, L, labels, G_r = region_rows(model, pieces, keys)
     structure = RuntimeStructure(
-        n_harmonics=nf.forcing.n_harmonics,
-        M=A + B @ Hc,
+        n_harmonics=model.normal_form.system.forcing.n_harmonics,
+        M=M,
         S_z=S_z,
         region_of_signs=st.selector,
         L=L,
@@ -287,4 +267,4 @@ def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, te
         region_labels=labels,
         watched=st.watched,
     )
-    return HingeForm(structure, OmegaRows(G_s, pieces.inputs()), p_ix, c_ix, B, T_inv)
+    return OmegaForm(structure, G_s, G_r, pieces.inputs)

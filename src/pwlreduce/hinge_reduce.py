@@ -455,7 +455,7 @@ class HingeReducedModel(ReducedModelBase):
         if self._pieces is None:
             self._pieces = HingePieces.of(self)
         pieces = self._pieces
-        h, sel, R_of = pieces.at(omega)
+        sel = pieces.selecting(omega)
         e0 = np.zeros(nb)
         e0[0] = 1.0
         st = self._structure
@@ -464,16 +464,16 @@ class HingeReducedModel(ReducedModelBase):
         if st.keys is None:  # regions built on first entry
             if self._form is None or self._form[0] is not st:  # the surfaces as a tabled structure's
                 S_z, G_s = surface_rows(self, st, pieces, _term_row)
-                self._form = (st, (S_z, OmegaRows(G_s, pieces.inputs())))
+                self._form = (st, (S_z, OmegaRows(G_s, pieces.inputs)))
             S_z, S_phi = self._form[1]
             rows = np.concatenate([S_z, S_phi(omega)], axis=1)
             self._runtime.size = KEYED_RUNTIME_FORMS
-            rt = keyed_runtime(self, omega, st, rows, h, pieces.blocks, R_of)
+            rt = keyed_runtime(self, omega, st, rows, pieces)
             self._runtime[omega] = rt
             return rt
         if self._form is None or self._form[0] is not st:
             self._form = (st, omega_form(self, st, pieces, _term_row))
-        rt = self._form[1](omega, h, R_of, pieces.patterns)
+        rt = self._form[1](omega)
         self._runtime[omega] = rt
         return rt
 

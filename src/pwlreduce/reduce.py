@@ -176,6 +176,7 @@ class ReducedModel(ReducedModelBase):
         self._block_values: dict = {}
         self._omega_parts: tuple | None = None  # _families: the Ω-independent derivations
         self._forms: dict = {}  # per structure (see _effective): its OmegaForm
+        self._coincide: tuple | None = None  # what _effective reads
 
     # -- names ---------------------------------------------------------------------------------
     def __repr__(self) -> str:
@@ -221,18 +222,28 @@ class ReducedModel(ReducedModelBase):
         the one thing of the structure that could depend on Ω)."""
         rules = self.rules
         assert rules is not None  # a matched model
-        matched = [i for i, rule in enumerate(rules) if rule in ("min", "max")]
-        if not matched:
+        chk = self._coincide
+        if chk is None:  # (the fast states matched, max |H⁺_i − H⁻_i|, max |H⁺|, [V⁺; V⁻](Ω))
+            hp, hm, _, _ = self._families()
+            matched = np.array([i for i, rule in enumerate(rules) if rule in ("min", "max")], dtype=np.intp)
+            if matched.size and hp.V_poly is not None and hm.V_poly is not None:
+                V = OmegaPolynomial.combine([hp.V_poly, hm.V_poly], lambda a, b: np.concatenate([a, b]))
+            else:
+                V = lambda omega: np.concatenate([hp.V(omega), hm.V(omega)])  # noqa: E731
+            dH = np.max(np.abs(hp.H[matched] - hm.H[matched]), axis=1, initial=0.0)
+            chk = self._coincide = (matched, dH, float(np.max(np.abs(hp.H))), V)
+        matched, dH, Hmax, V = chk
+        if not matched.size:
             return rules
-        hp, hm, _, _ = self._families()
-        Vp, Vm = hp.V(omega), hm.V(omega)
-        scale = max(np.max(np.abs(hp.H)), np.max(np.abs(Vp)), 1.0)
-        effective = list(rules)
-        for i in matched:
-            dH, dV = hp.H[i] - hm.H[i], Vp[i] - Vm[i]
-            if max(np.max(np.abs(dH)), np.max(np.abs(dV))) <= 1e-13 * scale:
-                effective[i] = "plus"  # identical halves: nothing to match
-        return tuple(effective)
+        f = self.normal_form.system.n_fast
+        Vpm = V(omega)
+        scale = max(Hmax, float(np.max(np.abs(Vpm[:f]))), 1.0)
+        dV = np.max(np.abs(Vpm[matched] - Vpm[f + matched]), axis=1)
+        same = np.maximum(dH, dV) <= 1e-13 * scale
+        if not same.any():
+            return rules
+        # identical halves: nothing to match
+        return tuple("plus" if i in set(matched[same].tolist()) else rule for i, rule in enumerate(rules))
 
     def _structure(self, effective: tuple[str, ...] | None):
         """Switching functions and, per sign pattern, (region side, chosen side per fast state).

@@ -390,14 +390,21 @@ class OmegaForm:
         return self.structure.at(omega, X[:e].reshape(sN), S_phi, X[e:].reshape(sK))
 
 
+def _rows_times(G: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """G Y row by row (einsum's own loops, not BLAS: each row's sum the same whatever the other
+    rows, so that the rows of a subset of regions equal those of all of them)."""
+    return np.einsum("rw,wb->rb", G, Y)
+
+
 class OmegaRows:
     """G Y(Ω) (see :class:`OmegaForm`): from G times each Ω-coefficient of Y when Y is an
-    OmegaPolynomial, else G Y(Ω) at each Ω; the same arithmetic for the same G and Y."""
+    OmegaPolynomial, else G Y(Ω) at each Ω.  Row by row the same numbers whatever G's other
+    rows (a keyed model's regions built later equal those of a table)."""
 
     def __init__(self, G: np.ndarray, Y):
         self.G = np.asarray(G, dtype=float)
         if isinstance(Y, OmegaPolynomial):
-            self._X: OmegaPolynomial | None = Y.map(lambda c: self.G @ c)
+            self._X: OmegaPolynomial | None = Y.map(lambda c: _rows_times(self.G, c))
             self._Y = None
         else:
             self._X, self._Y = None, Y
@@ -405,7 +412,7 @@ class OmegaRows:
     def __call__(self, omega: float) -> np.ndarray:
         if self._X is not None:
             return self._X(omega)
-        return self.G @ self._Y(omega)  # type: ignore[misc]
+        return _rows_times(self.G, self._Y(omega))  # type: ignore[misc]
 
 
 @dataclass(frozen=True, eq=False)

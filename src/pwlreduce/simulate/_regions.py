@@ -226,6 +226,8 @@ class _Family:
     sphi: tuple | None = None
     #: the surfaces' terms at t = 0 for the last S_phi met: (S_phi, terms), see sides_at_0
     sides0: tuple | None = None
+    #: a lazily prepared structure's regions entered at some Ω (prepared up front at the next), or None
+    entered: np.ndarray | None = None
 
 
 def _family(rt: PWAModel) -> _Family:
@@ -458,6 +460,10 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     rates += [1.0 / data.hf[r] for r in np.flatnonzero(mode == K.MODE_LADDER).tolist()]
     rate = max(rates)
     object.__setattr__(data, "tscale", 1.0 / rate if rate > 0 else 1.0)
+    if lazy and fam.entered is not None:
+        # the regions entered at other frequencies, prepared now as on their first entry (the
+        # same data; the kernel then need not stop there)
+        prepare_regions(rt, data, np.flatnonzero(fam.entered).tolist())
     return data
 
 
@@ -477,23 +483,47 @@ def omega_sensitivity(rt: PWAModel, d: RegionData, run, dN: np.ndarray) -> np.nd
 
 def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
     """Fill the modal (or ladder) data of one pending region of a lazily prepared model."""
-    if d.mode[r] != K.MODE_PENDING:
+    prepare_regions(rt, d, [r])
+
+
+def _rows_like(a: np.ndarray, rs: np.ndarray) -> np.ndarray:
+    """The rows ``rs`` of ``a`` as a new array with ``a``'s writeability (one kernel signature)."""
+    out = a[rs]
+    if not a.flags.writeable:
+        out.setflags(write=False)
+    return out
+
+
+def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
+    """Fill the modal (or ladder) data of the pending ones of ``regions`` of a lazily prepared
+    model, in one call of :func:`._kernels.modal_prepare` (region by region the same numbers as
+    one at a time), and note them in the structure's family: a new Ω of the same structure
+    prepares them up front (see :func:`_region_data`)."""
+    rs = np.array([r for r in regions if d.mode[r] == K.MODE_PENDING], dtype=np.intp)
+    if rs.size == 0:
         return
+    k = rs.size
     n, m, nb = rt.n_states, rt.n_surfaces, rt.n_basis
-    P1, sep1, Pn1 = np.zeros((1, n, nb)), np.zeros(1), np.zeros(1)
-    C1, Gs1 = np.zeros((1, m, n), complex), np.zeros((1, m, nb))
+    P1, sep1, Pn1 = np.zeros((k, n, nb)), np.zeros(k), np.zeros(k)
+    C1, Gs1 = np.zeros((k, m, n), complex), np.zeros((k, m, nb))
     K.modal_prepare(
-        d.M[r : r + 1], d.N[r : r + 1], d.lam[r : r + 1], d.V[r : r + 1], d.S_z, d.S_phi, d.omega, d.nh,
-        P1, sep1, C1, Gs1, Pn1,
+        _rows_like(d.M, rs), _rows_like(d.N, rs), _rows_like(d.lam, rs), _rows_like(d.V, rs), d.S_z, d.S_phi,
+        d.omega, d.nh, P1, sep1, C1, Gs1, Pn1,
     )  # fmt: skip
-    d.sep[r] = sep1[0]
-    reason = _fallback_reason(rt, r, d.cond[r], sep1[0], P1[0], d.options)
-    d.reasons[r] = reason
-    if reason:
-        _make_ladder(d, rt, r)
-        return
-    d.P[r], d.C[r], d.Gs[r], d.Pn[r] = P1[0], C1[0], Gs1[0], Pn1[0]
-    d.mode[r] = K.MODE_MODAL
+    for q, r in enumerate(rs.tolist()):
+        d.sep[r] = sep1[q]
+        reason = _fallback_reason(rt, r, d.cond[r], sep1[q], P1[q], d.options)
+        d.reasons[r] = reason
+        if reason:
+            _make_ladder(d, rt, r)
+            continue
+        d.P[r], d.C[r], d.Gs[r], d.Pn[r] = P1[q], C1[q], Gs1[q], Pn1[q]
+        d.mode[r] = K.MODE_MODAL
+    if not rt.selector.keyed:  # (a keyed model is a family of its own)
+        fam = _family(rt)
+        if fam.entered is None:
+            fam.entered = np.zeros(d.mode.shape[0], bool)
+        fam.entered[rs] = True
 
 
 @dataclass(frozen=True, eq=False)

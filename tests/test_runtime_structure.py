@@ -1,0 +1,275 @@
+"""A model's Ω-independent part as one object (issue 22, item 4; issue 26): the runtime forms of a
+model at every Ω share one :class:`~pwlreduce.runtime.RuntimeStructure`, and a new Ω computes
+only what depends on Ω (the V of the manifolds from their Ω-coefficients)."""
+
+import re
+
+import numpy as np
+import pytest
+
+from pwlreduce import hinge_reduce
+from pwlreduce.errors import DimensionError
+from pwlreduce.forcing import OmegaPolynomial
+from pwlreduce.hinge_models import clearance, half_car
+from pwlreduce.manifolds import manifold_family, region_manifold, slow_manifold
+from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduce import build_model, reduce
+from pwlreduce.runtime import PWAModel, RuntimeStructure
+from pwlreduce.simulate import _regions, simulate
+
+MODELS = {
+    "stiffness-full": (bilinear_stiffness, "full", 1),
+    "stiffness-critical": (bilinear_stiffness, "critical", 1),
+    "stiffness-discontinuous": (bilinear_stiffness, "discontinuous", 1),
+    "stiffness-max": (bilinear_stiffness, "max", 1),
+    "stiffness-max-exact": (bilinear_stiffness, "max", "exact"),
+    "damping-full": (bilinear_damping, "full", 1),
+    "damping-min": (bilinear_damping, "min", 1),
+    "damping-discontinuous": (bilinear_damping, "discontinuous", 1),
+    "damping-min-order2": (bilinear_damping, "min", 2),
+    "clearance-full": (clearance, "full", 1),
+    "clearance-critical": (clearance, "critical", 1),
+    "clearance-discontinuous": (clearance, "discontinuous", 1),
+    "clearance-auto": (clearance, "auto", 1),
+    "clearance-auto-exact": (clearance, "auto", "exact"),
+    "half-car-full": (half_car, "full", 1),
+    "half-car-min": (half_car, "min", 1),
+    "half-car-discontinuous": (half_car, "discontinuous", 1),
+}
+
+
+def _model(name):
+    factory, variant, order = MODELS[name]
+    return build_model(factory(), variant, order)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_runtime_forms_at_two_frequencies_share_one_structure(name):
+    model = _model(name)
+    a, b = model.runtime(0.9), model.runtime(1.3)
+    assert isinstance(a.structure, RuntimeStructure) and a.structure is b.structure
+    for field in ("M", "S_z", "L", "jumps", "selector", "watched", "region_labels", "surface_names"):
+        assert getattr(a, field) is getattr(b, field), field
+    assert a.omega == 0.9 and b.omega == 1.3
+    # the engine's Ω-independent data: one family for both (eigen-decompositions, norms, program)
+    z0 = np.zeros(a.n_states)
+    for rt in (a, b):
+        PeriodMap(rt).run(z0, 2, record=1)
+    assert _regions._family(a) is _regions._family(b)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "stiffness-max",
+        "stiffness-max-exact",
+        "damping-discontinuous",
+        "clearance-auto",
+        "half-car-min",  # 1024 regions, prepared on first entry (and up front at a later Ω)
+        "half-car-discontinuous",
+    ],
+)
+def test_results_at_a_frequency_do_not_depend_on_the_frequencies_before(name):
+    """The runtime form and the period map at Ω = 1 of a new model equal, to the bit, those of a
+    model that computed other frequencies first (its structure, families and the regions it
+    entered there are shared)."""
+
+    def run(model, omega):
+        rt = model.runtime(omega)
+        return rt, PeriodMap(rt).run(np.zeros(rt.n_states), 12, record=3, jacobian=True)
+
+    rt_a, a = run(_model(name), 1.0)
+    other = _model(name)
+    for omega in (0.9, 1.1, 0.95):
+        run(other, omega)
+    rt_b, b = run(other, 1.0)
+    for field in ("M", "N", "S_z", "S_phi", "L", "K"):
+        np.testing.assert_array_equal(getattr(rt_b, field), getattr(rt_a, field))
+    for field in ("z_end", "Phi", "maxima", "minima", "z_periods", "event_times", "event_surfaces"):
+        np.testing.assert_array_equal(getattr(b, field), getattr(a, field))
+    if name == "half-car-min":  # the regions entered at the other frequencies were prepared up front
+        d = b.run.data
+        assert np.count_nonzero(d.mode != -1) >= np.count_nonzero(a.run.data.mode != -1) > 0
+
+
+REGION_SYSTEMS = [
+    (bilinear_stiffness, "plus"),
+    (bilinear_stiffness, "minus"),
+    (bilinear_damping, "plus"),
+    (bilinear_damping, "minus"),
+    (clearance, 0),  # offsets in the forcing
+    (clearance, 2),
+    (half_car, 0),  # delayed forcing (the rear axle)
+    (half_car, 3),
+]
+
+
+@pytest.mark.parametrize("order", [0, 1, 2, 3, "exact"])
+@pytest.mark.parametrize("system, region", REGION_SYSTEMS)
+def test_V_from_omega_coefficients_equals_the_solves_per_frequency(system, region, order):
+    reg = system().normal_form().system.region(region)
+    fam = manifold_family(reg, order)
+    for omega in (0.4, 0.83, 1.0, 1.7, 2.6):
+        ref = region_manifold(reg, order, omega)
+        np.testing.assert_array_equal(fam.H, ref.H)  # H: the same value
+        V = fam.V(omega)
+        np.testing.assert_allclose(V, ref.V, rtol=0, atol=1e-12 * max(np.max(np.abs(ref.V)), 1e-300))
+    assert (fam.V_poly is None) == (order == "exact")
+
+
+def _one_element_reference(model, omega):
+    """S_phi, N and K of a one-element ROM built at Ω from its manifolds (region_manifold) as the
+    runtime form was built before it shared a structure."""
+    nf = model.normal_form
+    sysn = nf.system
+    s, f = sysn.n_slow, sysn.n_fast
+    h = model.manifolds(omega)
+    eps_f = 0.0 if model.kind == "critical" else sysn.eps
+    R = sysn.forcing.matrix(eps_f, omega)
+    rt = model.runtime(omega)
+    N, K = [], []
+    sign = {"+": "plus", "-": "minus"}
+    for label in rt.region_labels:
+        side = sign[re.match(r"region ([+-])", label).group(1)]
+        chosen = [sign[c] for c in re.findall(r":([+-])", label)]
+        Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
+        B = sysn.K(side)(eps_f)[:s, s:]
+        N.append(R[:s] + B @ Vc)
+        K.append(nf.T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
+    S_phi = []
+    for name in rt.surface_names:
+        pieces = re.findall(r"h_[cs]_([A-Za-z0-9]+)([+-])", name)
+        if name == "h(x, h_c(x, t))":  # the switching condition on the critical manifold
+            S_phi.append(sysn.normal[s:] @ slow_manifold(sysn, "plus", 0, omega).V)
+        elif name == "h(x)":
+            S_phi.append(np.zeros(R.shape[1]))
+        elif len(pieces) == 2:  # h⁺_i − h⁻_i
+            i = sysn.fast_names.index(pieces[0][0])
+            S_phi.append(h["plus"].V[i] - h["minus"].V[i])
+        else:  # the matched switching state on one piece
+            i = sysn.fast_names.index(pieces[0][0])
+            S_phi.append(h[sign[pieces[0][1]]].V[i])
+    assert f == len(sysn.fast_names)
+    return np.array(S_phi), np.array(N), np.array(K)
+
+
+@pytest.mark.parametrize("system", [bilinear_stiffness, bilinear_damping])
+@pytest.mark.parametrize(
+    "variant, order", [("critical", 1), ("discontinuous", 1), ("min", 1), ("max", 2), ("max", "exact")]
+)
+def test_rom_forcing_columns_equal_the_construction_per_frequency(system, variant, order):
+    """A one-element ROM's S_phi, N and K (from Ω-coefficients) equal those built at Ω from its
+    manifolds to 1e-12 (relative to each array's largest entry)."""
+    model = reduce(system(), variant, order)
+    for omega in (0.4, 1.0, 2.3):
+        rt = model.runtime(omega)
+        for got, want in zip((rt.S_phi, rt.N, rt.K), _one_element_reference(model, omega)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(np.max(np.abs(want)), 1e-300))
+
+
+@pytest.mark.parametrize("make, variant", [(half_car, "min"), (clearance, "auto"), (clearance, "discontinuous")])
+def test_hinge_rom_forcing_columns_equal_the_construction_per_frequency(make, variant):
+    """A hinge ROM's S_phi, N and K equal those built at Ω from region_manifold (the surfaces'
+    rows by hinge_reduce._term_row, N = R1 + B V_c, K = T⁻¹ [0; V_c]) to 1e-12."""
+    model = reduce(make(), variant)
+    nfo = model.normal_form
+    nf = nfo.system
+    s, nb = nf.n_slow, nf.forcing.n_basis
+    e0 = np.eye(nb)[0]
+    pat = {nf.label(p): p for p in nf.patterns}
+    eps_f = 0.0 if model.kind == "critical" else nf.eps
+    for omega in (0.5, 1.3):
+        rt = model.runtime(omega)
+        h = {p: region_manifold(nf.region(p), model.order, omega) for p in nf.patterns}
+        sel = h if model.kind != "discontinuous" else {p: region_manifold(nf.region(p), 0, omega) for p in nf.patterns}
+        st = model._structure
+        rows = np.array([hinge_reduce._term_row(t, sel, nf, nfo.scales, e0) for t in st.first])
+        np.testing.assert_array_equal(rt.S_z, rows[:, :s])
+        np.testing.assert_allclose(rt.S_phi, rows[:, s:], rtol=0, atol=1e-12 * np.max(np.abs(rows[:, s:])))
+        N, K = [], []
+        for label in rt.region_labels:
+            p = pat[re.match(r"region ([+-]+);", label).group(1)]
+            chosen = [pat[c] for c in re.findall(r":([+-]+)", label)]
+            Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
+            B = nf.region_K(p)(eps_f)[:s, s:]
+            N.append(nf.region_forcing(p).matrix(eps_f, omega)[:s] + B @ Vc)
+            K.append(nfo.T_inv @ np.vstack([np.zeros((s, nb)), Vc]))
+        np.testing.assert_allclose(rt.N, N, rtol=0, atol=1e-12 * np.max(np.abs(N)))
+        np.testing.assert_allclose(rt.K, K, rtol=0, atol=1e-12 * np.max(np.abs(K)))
+
+
+def test_hinge_full_model_forcing_from_omega_coefficients_with_a_delay():
+    model = build_model(half_car(), "full")
+    sys = model.system
+    assert sys.forcing.delayed
+    for omega in (0.4, 1.0, 2.6):
+        rt = model.runtime(omega)
+        want = np.array([sys.first_order_matrices(p, omega)[1] for p in sys.patterns])
+        np.testing.assert_allclose(rt.N, want, rtol=0, atol=1e-13 * np.max(np.abs(want)))
+
+
+def test_omega_polynomial_combines_parts_by_delay():
+    a = OmegaPolynomial(((0.0, np.array([[[1.0, 2.0, 3.0]], [[0.5, 0.0, 1.0]]])),))
+    b = OmegaPolynomial(((0.0, np.array([[[1.0, 0.0, 0.0]]])), (0.7, np.array([[[0.0, 1.0, 0.0]]]))))
+    c = OmegaPolynomial.combine([a, b], lambda x, y: np.concatenate([x, 2 * y]))
+    for omega in (0.3, 1.9):
+        np.testing.assert_allclose(c(omega), np.concatenate([a(omega), 2 * b(omega)]), rtol=1e-15)
+    D = np.array([[1, 0, 0], [0, np.cos(1.33), np.sin(1.33)], [0, -np.sin(1.33), np.cos(1.33)]])
+    np.testing.assert_allclose(b(1.9), np.array([[1.0, 0.0, 0.0]]) + np.array([[0.0, 1.0, 0.0]]) @ D, rtol=1e-15)
+
+
+def _arrays():
+    n, nb = 2, 3
+    M = np.array([[[0.0, 1.0], [-1.0, -0.1]], [[0.0, 1.0], [-4.0, -0.1]]])
+    N = np.zeros((2, n, nb))
+    N[:, 1, 1] = 1.0
+    return dict(
+        omega=1.0,
+        n_harmonics=1,
+        M=M,
+        N=N,
+        S_z=np.array([[1.0, 0.0]]),
+        S_phi=np.zeros((1, nb)),
+        region_of_signs=np.array([1, 0]),
+        L=np.stack([np.eye(n)] * 2),
+        K=np.zeros((2, n, nb)),
+        jumps=np.array([False]),
+        state_names=("x", "v"),
+        output_names=("x", "v"),
+    )
+
+
+def test_a_model_made_from_arrays_gets_a_structure_of_its_own():
+    a, b = PWAModel(**_arrays()), PWAModel(**_arrays())
+    assert a.structure is not b.structure
+    assert a.structure.M is a.M and a.structure.selector is a.selector
+    assert a.surface_names == ("s0",) and a.region_labels == ("r0", "r1")
+    st = a.structure
+    c = st.at(2.0, a.N * 2, a.S_phi, a.K)
+    assert c.structure is st and c.M is a.M and c.omega == 2.0
+    np.testing.assert_array_equal(c.N, 2 * a.N)
+    assert not c.N.flags.writeable
+    z0 = np.array([0.1, 0.0])
+    np.testing.assert_array_equal(
+        simulate(c, (0.0, 5.0), z0).z, simulate(PWAModel(**{**_arrays(), "N": 2 * a.N, "omega": 2.0}), (0.0, 5.0), z0).z
+    )
+    with pytest.raises(DimensionError, match="'N' must have shape"):
+        st.at(2.0, a.N[:1], a.S_phi, a.K)
+    with pytest.raises(AttributeError, match="read-only"):
+        st.M = a.M  # type: ignore[misc]
+
+
+def test_keyed_region_data_does_not_depend_on_when_its_family_was_made(monkeypatch):
+    """A keyed model whose engine family was made before its runtime form grew (here by hand, before
+    the first run) runs as one whose family was made with its region data."""
+    monkeypatch.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+    runs = []
+    for early in (False, True):
+        rt = reduce(half_car(0.01), "auto").runtime(1.1)
+        assert rt.selector.keyed
+        if early:
+            _regions._family(rt)
+        runs.append(simulate(rt, (0.0, 4 * rt.period), np.zeros(rt.n_states), n_samples=50))
+    np.testing.assert_array_equal([e.t for e in runs[1].events], [e.t for e in runs[0].events])
+    np.testing.assert_array_equal(runs[1].z, runs[0].z)
