@@ -54,7 +54,9 @@ def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
     return watched
 
 
-def keyed_runtime(model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces) -> PWAModel:
+def keyed_runtime(
+    model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces
+) -> PWAModel:
     """The runtime form of a keyed structure at Ω: the regions met so far (at any Ω) built now, the
     others when a trajectory first enters them (PWAModel.grow: the rows of :func:`region_rows`,
     as a tabled structure's).

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import itertools
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -226,6 +226,7 @@ class ReducedModel(ReducedModelBase):
         if chk is None:  # (the fast states matched, max |H⁺_i − H⁻_i|, max |H⁺|, [V⁺; V⁻](Ω))
             hp, hm, _, _ = self._families()
             matched = np.array([i for i, rule in enumerate(rules) if rule in ("min", "max")], dtype=np.intp)
+            V: OmegaPolynomial | Callable[[float], np.ndarray]
             if matched.size and hp.V_poly is not None and hm.V_poly is not None:
                 V = OmegaPolynomial.combine([hp.V_poly, hm.V_poly], lambda a, b: np.concatenate([a, b]))
             else:
