@@ -8,6 +8,9 @@ record=4)`` (``period_map``; with the ``PeriodMap`` construction: ``period_map_b
 recording, end state only: ``period_map_end``) and by
 ``flow(rt, z0, 0, 64 T)`` (``flow``), and the best-of-3 time of the 221-frequency sweep
 ``sweep(model, parse_grid("0.4:2.6:0.01"), SweepOptions(periods=60, record=4))`` (``sweep``).
+With them the engine's work per forcing period of the 64-period run and of the sweep
+(``*_events_per_period``: crossings and grazings, the kernel's event count; ``*_steps_per_period``:
+its look-ahead tests), counted over every engine run (a separate, untimed pass).
 Each figure is null when a name it needs is missing in the version probed.  ``--lsoda N`` adds
 the LSODA figures (``solve_ivp(method="LSODA", rtol=1e-10, atol=1e-12)``, analytic Jacobian, by
 the scipy reference driver): the 64-period run (one call) and the 221 sweep estimated from N grid
@@ -30,7 +33,13 @@ MODELS = (
     ("stiffness-full", "bilinear_stiffness", "full"),
     ("stiffness-max", "bilinear_stiffness", "max"),
     ("stiffness-min", "bilinear_stiffness", "min"),
+    ("stiffness-critical", "bilinear_stiffness", "critical"),
+    ("stiffness-discontinuous", "bilinear_stiffness", "discontinuous"),
     ("damping-full", "bilinear_damping", "full"),
+    ("damping-max", "bilinear_damping", "max"),
+    ("damping-min", "bilinear_damping", "min"),
+    ("damping-critical", "bilinear_damping", "critical"),
+    ("damping-discontinuous", "bilinear_damping", "discontinuous"),
 )
 N_PERIODS = 64
 GRID = "0.4:2.6:0.01"
@@ -53,6 +62,37 @@ def _model(factory: str, variant: str):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return build_model(getattr(models, factory)(eps=0.01), variant)
+
+
+def engine_work(fn, n_periods: int) -> dict:
+    """Run ``fn()`` counting the engine's events and look-ahead steps over all its runs (the
+    one-call runs and every Propagation run, a Filippov run's phases too), per forcing period."""
+    from pwlreduce.simulate import exact
+
+    got = [0, 0]
+    run_once, prop_run = exact._run_once, exact.Propagation.run
+
+    def counted_once(*args, **kw):
+        run = run_once(*args, **kw)
+        if run is not None:
+            got[0] += run.n_events
+            got[1] += int(run.stats[0])
+        return run
+
+    def counted_run(self, *args, **kw):
+        e0, s0 = int(self.ctr[0]), int(self.stats[0])
+        try:
+            return prop_run(self, *args, **kw)
+        finally:
+            got[0] += int(self.ctr[0]) - e0
+            got[1] += int(self.stats[0]) - s0
+
+    exact._run_once, exact.Propagation.run = counted_once, counted_run
+    try:
+        fn()
+    finally:
+        exact._run_once, exact.Propagation.run = run_once, prop_run
+    return {"events_per_period": got[0] / n_periods, "steps_per_period": got[1] / n_periods}
 
 
 def probe_model(model, lsoda_frequencies: int) -> dict:
@@ -89,10 +129,25 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
         out["sweep"] = best
         return res
 
+    def work():
+        from pwlreduce.frc import SweepOptions, parse_grid
+        from pwlreduce.frc import sweep as sw
+        from pwlreduce.periodic import PeriodMap
+
+        pm = PeriodMap(rt)
+        for key, val in engine_work(lambda: pm.run(z0, N_PERIODS, record=4), N_PERIODS).items():
+            out[f"run_{key}"] = val
+        grid = parse_grid(GRID)
+        for key, val in engine_work(
+            lambda: sw(model, grid, SweepOptions(periods=60, record=4), progress=False), 64 * grid.size
+        ).items():
+            out[f"sweep_{key}"] = val
+
     out["period_map"] = out["period_map_end"] = out["period_map_built"] = out["flow"] = out["sweep"] = None
     _try("PeriodMap", period_map)
     _try("flow", flow)
     res = _try("sweep", sweep)
+    _try("engine work", work)
     if lsoda_frequencies:
         out.update(lsoda_64=None, lsoda_sweep_estimate=None)
 

@@ -9,8 +9,11 @@ kernels (``PeriodMap(rt).run`` and ``flow``; for the sweep, the baseline sweep).
 
 Each side is timed by ``bench/_engine_probe.py`` in a fresh interpreter with its own ``src`` on
 ``PYTHONPATH`` (best of 5 for the 64-period runs, best of 3 for the sweeps, numba warmed up).  The
-baseline is a git worktree of the baseline commit at ``/tmp/pwlreduce-baseline`` (created when
-missing; skipped, with a message, when git is unavailable or fails).  LSODA
+baseline's ``src`` is extracted with ``git archive`` (``_timing.version_src``; skipped, with a
+message, when git is unavailable or fails).  A second table puts every reduced model beside its
+full model (issue 26): the sweep, its ratio to the full model's in the same version, and the
+engine's work per forcing period (events: crossings and grazings; steps: the kernel's look-ahead
+tests) of the 64-period run and of the sweep.  LSODA
 (``solve_ivp(method="LSODA", rtol=1e-10, atol=1e-12)`` with the analytic Jacobian, by the scipy
 reference driver) is timed on the current checkout: the 64-period run once, the sweep estimated
 from a few grid frequencies as in ``bench_frc.py``.  The "new" figure of the 64-period run is
@@ -29,27 +32,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from _timing import version_src
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-BASELINE_DIR = Path("/tmp/pwlreduce-baseline")
 
 
 def ensure_baseline(commit: str) -> Path | None:
-    """The baseline checkout (a detached git worktree), or None with the reason printed."""
-    if (BASELINE_DIR / "src" / "pwlreduce").is_dir():
-        return BASELINE_DIR
-    try:
-        subprocess.run(
-            ["git", "-C", str(REPO), "worktree", "add", "--detach", str(BASELINE_DIR), commit],
-            check=True,
-            capture_output=True,
-            text=True,
-        )
-    except (OSError, subprocess.CalledProcessError) as exc:
-        detail = getattr(exc, "stderr", "") or str(exc)
-        print(f"baseline skipped: git worktree add {BASELINE_DIR} {commit} failed: {detail.strip()}", flush=True)
-        return None
-    return BASELINE_DIR
+    """The baseline's ``src`` (:func:`_timing.version_src`: extracted with ``git archive``, its
+    ahead-of-time kernel built), or None with the reason printed."""
+    return version_src(commit)
 
 
 def probe(src: Path, lsoda: int = 0) -> dict | None:
@@ -151,6 +143,33 @@ def table(rs: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _num(v, fmt: str) -> str:
+    return "—" if v is None else fmt.format(v)
+
+
+def rom_table(new: dict, base: dict | None, baseline: str) -> str:
+    """Every reduced model beside its full model: sweeps, their ratio to the full model's in the
+    same version, and the engine's work per period."""
+    head = (
+        "| model | 64 periods, end state | 221-frequency sweep | / full model | events / period (64 periods; sweep) "
+        f"| steps / period (64 periods; sweep) | {baseline}: sweep | {baseline}: / full model | new / {baseline} |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for name, nm in new["models"].items():
+        nm = nm or {}
+        full = (new["models"].get(name.split("-")[0] + "-full") or {}).get("sweep")
+        bm = ((base or {}).get("models", {}).get(name)) or {}
+        bfull = (((base or {}).get("models", {}).get(name.split("-")[0] + "-full")) or {}).get("sweep")
+        t_end = _min(nm.get("flow"), nm.get("period_map_end"))
+        lines.append(
+            f"| {name} | {_fmt_s(t_end)} | {_fmt_s(nm.get('sweep'))} | {_ratio(nm.get('sweep'), full)} | "
+            f"{_num(nm.get('run_events_per_period'), '{:.2f}')}; {_num(nm.get('sweep_events_per_period'), '{:.2f}')} | "
+            f"{_num(nm.get('run_steps_per_period'), '{:.1f}')}; {_num(nm.get('sweep_steps_per_period'), '{:.1f}')} | "
+            f"{_fmt_s(bm.get('sweep'))} | {_ratio(bm.get('sweep'), bfull)} | {_ratio(nm.get('sweep'), bm.get('sweep'))} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--baseline", default="e398a61", help="baseline commit (default: the one before issue 11)")
@@ -160,13 +179,13 @@ def main() -> None:
     base = None
     # interleaved: baseline, new (with LSODA), baseline, new; per figure the best of the two runs
     if base_dir is not None:
-        print(f"baseline {args.baseline} ({base_dir / 'src'})", flush=True)
-        base = probe(base_dir / "src")
+        print(f"baseline {args.baseline} ({base_dir})", flush=True)
+        base = probe(base_dir)
     print(f"current checkout ({REPO / 'src'}), with LSODA", flush=True)
     new = probe(REPO / "src", lsoda=args.lsoda_frequencies)
     if base_dir is not None:
         print("baseline again", flush=True)
-        base = merge_min(base, probe(base_dir / "src"))
+        base = merge_min(base, probe(base_dir))
     print("current checkout again", flush=True)
     new = merge_min(new, probe(REPO / "src"))
     if new is None:
@@ -174,6 +193,9 @@ def main() -> None:
     rs = rows(new, base)
     md = table(rs)
     print(md)
+    md_roms = rom_table(new, base, args.baseline)
+    print()
+    print(md_roms)
     res_dir = HERE / "results"
     res_dir.mkdir(exist_ok=True)
     note = (
@@ -186,7 +208,7 @@ def main() -> None:
         f"Jacobian (sweep: estimated from {args.lsoda_frequencies} frequencies). "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}.\n"
     )
-    (res_dir / "engine.md").write_text(md + note)
+    (res_dir / "engine.md").write_text(md + note + "\n" + md_roms + "\n")
     (res_dir / "engine.json").write_text(
         json.dumps({"baseline_commit": args.baseline, "baseline": base, "new": new, "rows": rs}, indent=2)
     )

@@ -54,6 +54,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import version_src
 
 from pwlreduce.continuation import continuation
 from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep
@@ -228,41 +229,6 @@ def serve() -> None:
             )
         else:
             break
-
-
-def version_src(commit: str) -> Path | None:
-    """The ``src`` of ``commit``: the /tmp/pwlreduce-baseline worktree when it is at that commit,
-    else extracted once with ``git archive`` (None, with the reason printed, when that fails)."""
-    wt = Path("/tmp/pwlreduce-baseline")
-    try:
-        full = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", commit], check=True, capture_output=True, text=True
-        ).stdout.strip()
-        if (wt / "src").is_dir():
-            head = subprocess.run(["git", "-C", str(wt), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
-            if head.strip() == full:
-                return wt / "src"
-        dest = Path(f"/tmp/pwlreduce-frc-{commit}")
-        if not (dest / "src" / "pwlreduce").is_dir():
-            dest.mkdir(parents=True, exist_ok=True)
-            arch = subprocess.run(["git", "-C", str(REPO), "archive", full, "src"], check=True, capture_output=True)
-            subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
-        src = dest / "src"
-        kernels = src / "pwlreduce" / "simulate"
-        if (kernels / "_aot.py").exists() and not any(kernels.glob("_kernels_aot_*")):
-            # a version with the ahead-of-time kernel: built once, as the current checkout's is
-            print(f"  version {commit}: building its ahead-of-time kernel (pwlreduce warmup)", flush=True)
-            subprocess.run(
-                [sys.executable, "-m", "pwlreduce", "warmup"],
-                env=dict(os.environ, PYTHONPATH=str(src)),
-                cwd=str(dest),
-                capture_output=True,
-                check=False,
-            )
-        return src
-    except (OSError, subprocess.CalledProcessError) as exc:
-        print(f"  version {commit} skipped: {getattr(exc, 'stderr', '') or exc}", flush=True)
-        return None
 
 
 def compare_versions(commits: list[str], repeat: int) -> dict:

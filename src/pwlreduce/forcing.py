@@ -106,6 +106,20 @@ def delay_matrix(n_harmonics: int, theta: float) -> np.ndarray:
     return D
 
 
+def _delayed(X: np.ndarray, theta: float) -> np.ndarray:
+    """X D(θ) (:func:`delay_matrix`) by columns: each harmonic pair rotated, entry by entry the
+    same numbers whatever X's other rows."""
+    out = np.empty_like(X)
+    out[..., 0] = X[..., 0]
+    for h in range(1, (X.shape[-1] - 1) // 2 + 1):
+        c, s = math.cos(h * theta), math.sin(h * theta)
+        i = 2 * h - 1
+        a, b = X[..., i], X[..., i + 1]
+        out[..., i] = c * a - s * b
+        out[..., i + 1] = s * a + c * b
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class OmegaPolynomial:
     """An array that depends on Ω through its Ω-coefficients and delays:
@@ -145,8 +159,8 @@ class OmegaPolynomial:
             for j in range(1, C.shape[0]):
                 p *= omega
                 acc += p * C[j]
-            if tau != 0.0:  # (row by row: einsum's loops, the same numbers whatever the other rows)
-                acc = np.einsum("...b,bc->...c", acc, delay_matrix(self.n_harmonics, omega * tau))
+            if tau != 0.0:
+                acc = _delayed(acc, omega * tau)
             if out is None:
                 out = acc
             else:
