@@ -273,3 +273,33 @@ def test_keyed_region_data_does_not_depend_on_when_its_family_was_made(monkeypat
         runs.append(simulate(rt, (0.0, 4 * rt.period), np.zeros(rt.n_states), n_samples=50))
     np.testing.assert_array_equal([e.t for e in runs[1].events], [e.t for e in runs[0].events])
     np.testing.assert_array_equal(runs[1].z, runs[0].z)
+
+
+def test_a_keyed_structure_shares_its_regions_rows_across_frequencies(monkeypatch):
+    """Regions built on first entry: the rows a structure's regions were given at one Ω (M, L,
+    watched surfaces, labels) serve the next Ω; its rows equal those of a new model region by
+    region (numbered in the order they were met) and so does its run, to round-off (a region met
+    before is entered without the kernel's stop for a new one: the engine's order of operations
+    differs by an ulp there, as before the rows were shared)."""
+    monkeypatch.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
+
+    def run(model, omega):
+        rt = model.runtime(omega)
+        assert rt.selector.keyed
+        return rt, PeriodMap(rt).run(np.zeros(rt.n_states), 6, record=2)
+
+    rt_a, a = run(reduce(half_car(0.01), "auto"), 1.0)
+    other = reduce(half_car(0.01), "auto")
+    rt_0, _ = run(other, 0.9)
+    rt_b, b = run(other, 1.0)
+    np.testing.assert_array_equal(b.event_surfaces, a.event_surfaces)
+    for field in ("z_end", "maxima", "minima", "z_periods", "event_times"):
+        want = getattr(a, field)
+        np.testing.assert_allclose(getattr(b, field), want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+    # the same region (by label) has the same rows; M and L those built at 0.9
+    order = {lab: r for r, lab in enumerate(rt_b.region_labels)}
+    for r, lab in enumerate(rt_a.region_labels):
+        for field in ("M", "N", "L", "K"):
+            np.testing.assert_array_equal(getattr(rt_b, field)[order[lab]], getattr(rt_a, field)[r])
+    shared = [lab for lab in rt_0.region_labels if lab in order]
+    assert shared and all(np.array_equal(rt_0.M[rt_0.region_labels.index(lab)], rt_b.M[order[lab]]) for lab in shared)

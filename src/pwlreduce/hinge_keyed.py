@@ -13,6 +13,7 @@ structure at every Ω (built once per structure), from the rows of :func:`surfac
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -26,7 +27,15 @@ from .runtime import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
 if TYPE_CHECKING:
     from .hinge_reduce import HingeReducedModel, _Structure
 
-__all__ = ["keyed_runtime", "watched_surfaces", "HingePieces", "surface_rows", "region_rows", "omega_form"]
+__all__ = [
+    "keyed_runtime",
+    "KeyedRows",
+    "watched_surfaces",
+    "HingePieces",
+    "surface_rows",
+    "region_rows",
+    "omega_form",
+]
 
 
 def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
@@ -54,6 +63,53 @@ def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
     return watched
 
 
+class KeyedRows:
+    """The Ω-independent rows of a keyed structure's regions, in the order its
+    :class:`~pwlreduce.selector.RegionIndex` met them: M, L, the watched surfaces, the labels and
+    the maps GN, GK of :func:`region_rows` (N = GN Y(Ω), K = GK Y(Ω)), computed once per region
+    and shared by the runtime forms at every Ω, which add only their N and K."""
+
+    _NAMES = ("M", "L", "watched", "GN", "GK")
+
+    def __init__(self):
+        self.n = 0
+        self._bufs: dict = {}  # per name a buffer grown by doubling; rows 0..n-1 filled
+        self.labels: list[str] = []
+
+    def __getattr__(self, name):
+        if name in KeyedRows._NAMES:
+            return self._bufs[name]
+        raise AttributeError(name)
+
+    def extend(self, r1: int, compute) -> None:
+        """The rows of regions up to ``r1`` (``compute(r0, r1)`` gives those of r0..r1-1)."""
+        if r1 <= self.n:
+            return
+        r0 = self.n
+        M, L, watched, labels, GN, GK = compute(r0, r1)
+        for name, new in zip(KeyedRows._NAMES, (M, L, watched, GN, GK)):
+            buf = self._bufs.get(name)
+            if buf is None or buf.shape[0] < r1:
+                grown = np.empty((max(2 * r1, 8),) + new.shape[1:], dtype=new.dtype)
+                if buf is not None:
+                    grown[:r0] = buf[:r0]
+                buf = self._bufs[name] = grown
+            buf[r0:r1] = new
+        self.labels += list(labels)
+        self.n = r1
+
+
+#: per keyed structure (hinge_reduce._Structure) its KeyedRows, as long as the structure lives
+_KEYED_ROWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _static_rows(model: HingeReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> tuple:
+    f = model.normal_form.system.n_fast
+    keys = keys.reshape(-1, 1 + f)
+    M, L, labels, GN, GK = region_rows(model, pieces, keys)
+    return M, L, watched_surfaces(st.factors, keys, m), labels, GN, GK
+
+
 def keyed_runtime(
     model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces
 ) -> PWAModel:
@@ -72,26 +128,29 @@ def keyed_runtime(
     pieces : HingePieces
     """
     nf = model.normal_form.system
-    s, f, nb = nf.n_slow, nf.n_fast, nf.forcing.n_basis
+    s, nb = nf.n_slow, nf.forcing.n_basis
     idx = st.selector.regions
     assert idx is not None
     m, n_out = len(st.first), len(model.output_names)
     if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
         st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
     Y = pieces.inputs
+    static = _KEYED_ROWS.get(st)
+    if static is None:
+        static = _KEYED_ROWS[st] = KeyedRows()
 
     def grow(r0: int, r1: int) -> dict:
-        keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, 1 + f)
-        M, L, labels, G_r = region_rows(model, pieces, keys)
+        static.extend(r1, lambda a, b: _static_rows(model, pieces, st, np.array(idx.ids[a:b], dtype=np.int64), m))
+        k = r1 - r0
+        G_r = np.concatenate([static.GN[r0:r1].reshape(k * s, -1), static.GK[r0:r1].reshape(k * n_out, -1)])
         X = OmegaRows(G_r, Y)(omega)
-        e = len(keys) * s
         return {
-            "M": M,
-            "N": X[:e].reshape(len(keys), s, nb),
-            "L": L,
-            "K": X[e:].reshape(len(keys), n_out, nb),
-            "watched": watched_surfaces(st.factors, keys, m),
-            "labels": labels,
+            "M": static.M[r0:r1],
+            "N": X[: k * s].reshape(k, s, nb),
+            "L": static.L[r0:r1],
+            "K": X[k * s :].reshape(k, n_out, nb),
+            "watched": static.watched[r0:r1],
+            "labels": tuple(static.labels[r0:r1]),
         }
 
     return PWAModel(
@@ -207,8 +266,9 @@ def surface_rows(model: HingeReducedModel, st: _Structure, pieces: HingePieces, 
 def region_rows(model: HingeReducedModel, pieces: HingePieces, keys: np.ndarray) -> tuple:
     """The rows of the regions ``keys`` (per region its element pattern and the region whose piece
     each fast variable takes, shape (k, 1 + f)): M = A + B H_c, L = T⁻¹ [I; H_c] (k, ·, ·), the
-    labels, and G_r (k (s + n_out), n_inputs) with [N; K](Ω) = G_r Y(Ω) for the inputs of
-    :attr:`HingePieces.inputs`: N = R1 + B V_c, K = T⁻¹ [0; V_c]."""
+    labels, and GN (k, s, n_inputs), GK (k, n_out, n_inputs) with N_r(Ω) = GN_r Y(Ω),
+    K_r(Ω) = GK_r Y(Ω) for the inputs of :attr:`HingePieces.inputs`: N = R1 + B V_c,
+    K = T⁻¹ [0; V_c]."""
     nfo = model.normal_form
     nf = nfo.system
     s, f = nf.n_slow, nf.n_fast
@@ -240,8 +300,7 @@ def region_rows(model: HingeReducedModel, pieces: HingePieces, keys: np.ndarray)
         f"region {lab[int(k[0])]}; " + ", ".join(f"{nm}:{lab[int(c)]}" for nm, c in zip(nf.fast_names, k[1:]))
         for k in keys
     )
-    G_r = np.concatenate([GN.reshape(n_r * s, n_in), GK.reshape(n_r * n_out, n_in)])
-    return A + B @ Hc, L, labels, G_r
+    return A + B @ Hc, L, labels, GN, GK
 
 
 def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> OmegaForm:
@@ -255,7 +314,9 @@ def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, te
     keys = st.keys
     assert keys is not None  # a tabled structure
     S_z, G_s = surface_rows(model, st, pieces, term_row)
-    M, L, labels, G_r = region_rows(model, pieces, keys)
+    M, L, labels, GN, GK = region_rows(model, pieces, keys)
+    n_in = GN.shape[2]
+    G_r = np.concatenate([GN.reshape(-1, n_in), GK.reshape(-1, n_in)])
     structure = RuntimeStructure(
         n_harmonics=model.normal_form.system.forcing.n_harmonics,
         M=M,
