@@ -193,7 +193,7 @@ class ReducedModel(ReducedModelBase):
     # -- structure -----------------------------------------------------------------------------
     def _families(self) -> tuple:
         """(the manifold families of h⁺ and h⁻, that of h_c⁺ for the critical switching condition
-        or None, the slow forcing R[:s](Ω) as an OmegaPolynomial): Ω-independent, once per model."""
+        or None, the slow forcing rows of R(Ω) as an OmegaPolynomial): Ω-independent, once per model."""
         got = self._omega_parts
         if got is None:
             sysn = self.normal_form.system

@@ -21,6 +21,12 @@ selector: :meth:`PWAModel.sync_regions`).
 Surfaces across which the field jumps (the discontinuous ROM, Eq. 20) are flagged in ``jumps``;
 the Filippov layer handles them.  One simulator, one shooting method and one FRC code serve all
 models through this form.
+
+What does not depend on Ω (M, S_z, L, jumps, the selector, the watched surfaces, names and
+labels) is one :class:`RuntimeStructure`, shared by a model's runtime forms at every Ω
+(:meth:`RuntimeStructure.at`, :attr:`PWAModel.structure`); :class:`OmegaForm` makes a reduced
+model's forms at every Ω from its structure and the Ω-coefficients of what S_phi, N and K are
+made of.
 """
 
 from __future__ import annotations
@@ -352,7 +358,7 @@ class OmegaForm:
     """A model's runtime forms at every Ω: one :class:`RuntimeStructure` and the Ω-dependent
     arrays as linear maps of a few input rows,
 
-        S_phi(Ω) = G_s Y(Ω),        [N; K](Ω) = G_r Y(Ω)    (rows stacked: n_regions·n, n_regions·n_out),
+        S_phi(Ω) = G_s Y(Ω),        (N(Ω) rows, then K(Ω) rows) = G_r Y(Ω),
 
     where Y(Ω) (rows × 1 + 2K) holds what the model's Ω-dependent arrays are made of (the V rows
     of its manifolds' pieces, the slow forcing rows, a constant row).  With Y an

@@ -15,7 +15,10 @@ representations of :mod:`._kernels`:
   round-off as well, but it steps at most h_f at a time and locates events by dyadic bisection,
   so it is slower.
 
-The arrays are stacked over regions so that one compiled kernel serves every model.
+The arrays are stacked over regions so that one compiled kernel serves every model.  What does
+not depend on Ω (the eigen-decompositions, the norms of S_z, the selector's program, the watch
+rows made of L, M and V) is kept per :class:`~pwlreduce.runtime.RuntimeStructure` (``_family``),
+so a model's runtime forms at every Ω share it.
 """
 
 from __future__ import annotations
