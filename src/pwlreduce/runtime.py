@@ -142,9 +142,10 @@ def check_omega(omega) -> float:
     return positive_float(None, "omega", omega)
 
 
-def _frozen(a, dtype, name: str, shape: tuple) -> np.ndarray:
-    """``a`` as a read-only array of ``dtype`` and ``shape`` (a copy unless it already is one)."""
-    if not (isinstance(a, np.ndarray) and a.dtype == dtype and not a.flags.writeable):
+def _frozen(a, dtype, name: str, shape: tuple, share: bool = False) -> np.ndarray:
+    """``a`` as a read-only array of ``dtype`` and ``shape``: a copy, or with ``share`` ``a``
+    itself when it already is one."""
+    if not (share and isinstance(a, np.ndarray) and a.dtype == dtype and not a.flags.writeable):
         a = np.array(a, dtype=dtype)
         a.setflags(write=False)
     if a.shape != shape:
@@ -170,9 +171,9 @@ class RuntimeStructure:
     region_labels, watched
         As for :class:`PWAModel` (validated the same way).
 
-    The attributes are read-only arrays (``region_of_signs`` is None for a factored selector;
-    :attr:`selector` holds the selector either way).  A structure with a keyed selector (regions
-    built on first entry) belongs to its one runtime form and grows with it
+    The attributes are read-only copies of the arrays given (``region_of_signs`` is None for a
+    factored selector; :attr:`selector` holds the selector either way).  A structure with a keyed
+    selector (regions built on first entry) belongs to its one runtime form and grows with it
     (:meth:`PWAModel.sync_regions`).
     """
 
@@ -323,15 +324,15 @@ class RuntimeStructure:
         return 1 + 2 * self.n_harmonics
 
     # -- the runtime form at one Ω -------------------------------------------------------------
-    def omega_arrays(self, N, S_phi, K) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(N, S_phi, K) validated against this structure: read-only float arrays (copies unless
-        they already are)."""
+    def omega_arrays(self, N, S_phi, K, share: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, S_phi, K) validated against this structure: read-only float copies (with ``share``,
+        arrays that already are read-only float arrays are taken as they are)."""
         R, n, _ = self.M.shape
         nb = 1 + 2 * self.n_harmonics
         return (
-            _frozen(N, float, "N", (R, n, nb)),
-            _frozen(S_phi, float, "S_phi", (self.S_z.shape[0], nb)),
-            _frozen(K, float, "K", (R, len(self.output_names), nb)),
+            _frozen(N, float, "N", (R, n, nb), share),
+            _frozen(S_phi, float, "S_phi", (self.S_z.shape[0], nb), share),
+            _frozen(K, float, "K", (R, len(self.output_names), nb), share),
         )
 
     def at(self, omega: float, N, S_phi, K) -> PWAModel:
@@ -348,7 +349,7 @@ class RuntimeStructure:
         """
         if self.keyed:
             raise DimensionError("RuntimeStructure.at: a keyed selector's structure grows with its runtime form")
-        N, S_phi, K = self.omega_arrays(N, S_phi, K)
+        N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)
         rt = object.__new__(PWAModel)
         rt.__dict__.update(self.fields, omega=omega, N=N, S_phi=S_phi, K=K, grow=None, _structure=self)
         return rt
