@@ -190,6 +190,8 @@ class RuntimeStructure:
     surface_names: tuple[str, ...]
     region_labels: tuple[str, ...]
     fields: dict
+    #: the shapes of N, S_phi and K at one Ω (None for a keyed selector's: its regions grow)
+    omega_shapes: tuple | None
 
     __slots__ = (
         "n_harmonics",
@@ -205,6 +207,7 @@ class RuntimeStructure:
         "surface_names",
         "region_labels",
         "fields",
+        "omega_shapes",
         "__weakref__",
     )
 
@@ -282,6 +285,8 @@ class RuntimeStructure:
         set_(self, "region_labels", tuple(region_labels) or tuple(f"r{j}" for j in range(R)))
         set_(self, "fields", None)
         self._set_fields()
+        nb = 1 + 2 * n_harmonics
+        set_(self, "omega_shapes", None if keyed else ((R, n, nb), (m, nb), (R, len(output_names), nb)))
 
     def __setattr__(self, name, value):
         raise AttributeError(f"RuntimeStructure is read-only (attribute {name!r})")
@@ -347,9 +352,17 @@ class RuntimeStructure:
             Read-only float arrays are taken as they are (shared, e.g. the full model's S_phi
             and K at every Ω), others copied.
         """
-        if self.keyed:
+        shapes = self.omega_shapes
+        if shapes is None:
             raise DimensionError("RuntimeStructure.at: a keyed selector's structure grows with its runtime form")
-        N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)
+        # (_frozen's checks inline: this is every Ω's path)
+        for a in (N, S_phi, K):
+            if not (isinstance(a, np.ndarray) and a.dtype == float and not a.flags.writeable):
+                N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)
+                break
+        else:
+            if N.shape != shapes[0] or S_phi.shape != shapes[1] or K.shape != shapes[2]:
+                N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)  # (raises)
         rt = object.__new__(PWAModel)
         rt.__dict__.update(self.fields, omega=omega, N=N, S_phi=S_phi, K=K, grow=None, _structure=self)
         return rt
