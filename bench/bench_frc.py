@@ -45,6 +45,7 @@ numba compilation (or loading its on-disk cache) is kept out of every timing by 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -387,6 +388,10 @@ def serve_roms() -> None:
     opt = SweepOptions(**ROM_OPTIONS)
     for model, grid in models.values():  # warm-up: numba, and each system's Ω-independent set-up
         sweep(model, grid[:2], SweepOptions(periods=2, record=1), progress=False)
+    # what the worker holds from here on is left out of the garbage collector's passes (they would
+    # grow with it, and with the models' kept runtime forms), and each timed sweep starts collected
+    gc.collect()
+    gc.freeze()
     print(json.dumps({"ready": True, "models": list(models)}), flush=True)
     for line in sys.stdin:
         job, _, name = line.strip().partition(" ")
@@ -395,6 +400,7 @@ def serve_roms() -> None:
             fresh = build_model(model.system, name.split("/")[1])
             with single_blas():
                 fresh.runtime(0.37)
+            gc.collect()
             t, _ = timed(lambda: sweep(fresh, grid, opt, progress=False))
             print(json.dumps({"seconds": t}), flush=True)
         elif job == "work":
