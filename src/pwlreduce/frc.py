@@ -268,18 +268,17 @@ def sweep(
     if not isinstance(method, (Exact, ScipySweep)):
         raise ParameterError(f"sweep: 'method' must be 'exact', 'scipy', an Exact or a ScipySweep, got {method!r}")
     label = "exact" if isinstance(method, Exact) else f"scipy:{method.method}"
-    with single_blas():  # (a model's first runtime form does its Ω-independent work: small solves too)
-        rt0 = model.runtime(float(grid[0]))
-    n, no = rt0.n_states, len(rt0.output_names)
-    z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
     F = grid.size
-    maxima = np.empty((F, no))
-    minima = np.empty((F, no))
-    period = np.zeros(F, dtype=np.int64)
-    z_end = np.empty((F, n))
     total = options.periods + options.record
     n_sliding = 0
     with single_blas(), progress_bar(F, f"{options.algorithm} ({label})", progress) as bar:
+        rt0 = model.runtime(float(grid[0]))  # (a model's Ω-independent set-up: on one BLAS thread too)
+        n, no = rt0.n_states, len(rt0.output_names)
+        z = np.zeros(n) if z0 is None else np.asarray(z0, dtype=float).reshape(n)
+        maxima = np.empty((F, no))
+        minima = np.empty((F, no))
+        period = np.zeros(F, dtype=np.int64)
+        z_end = np.empty((F, n))
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
             if isinstance(method, Exact):
