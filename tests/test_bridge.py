@@ -149,6 +149,42 @@ def test_runtime_form_is_the_bridged_formula_and_continuous(name):
     assert not rt.jumps.any()
 
 
+@pytest.mark.parametrize("name", ["qc-bump", "half-car"])
+def test_runtime_forms_share_the_regions_rows_and_agree_with_a_new_model(name):
+    """The regions met at one Ω keep their Ω-independent rows (M, L, watched surfaces, labels) and
+    their eigen-decompositions at the next; a model that ran other frequencies first gives, at
+    Ω = 1, the rows of a new model region by region and its run to round-off (a region met
+    before is prepared up front instead of at the kernel's stop)."""
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.simulate import _regions
+
+    def run(model, omega):
+        rt = model.runtime(omega)
+        return rt, PeriodMap(rt).run(np.zeros(rt.n_states), 6, record=2)
+
+    rt_a, a = run(reduce(SHIPPED[name](), "auto"), 1.0)
+    other = reduce(SHIPPED[name](), "auto")
+    rt_0, _ = run(other, 0.9)
+    rt_b, b = run(other, 1.0)
+    assert rt_b.M.base is rt_0.M.base or np.array_equal(rt_b.M[: rt_0.n_regions], rt_0.M)
+    # (regions by their key, the terms' values: labels name the elements' sides, not every term)
+    order = {tuple(k): r for r, k in enumerate(rt_b.selector.regions.ids)}
+    for r, lab in enumerate(map(tuple, rt_a.selector.regions.ids)):
+        for field in ("M", "L", "watched"):
+            np.testing.assert_array_equal(getattr(rt_b, field)[order[lab]], getattr(rt_a, field)[r])
+        for field in ("N", "K"):
+            want = getattr(rt_a, field)[r]
+            np.testing.assert_allclose(
+                getattr(rt_b, field)[order[lab]], want, rtol=0, atol=1e-13 * (1 + np.abs(want).max())
+            )
+    lam_0 = _regions.keyed_eig(rt_0, 0, rt_0.n_regions)[0]
+    assert lam_0 is not None and np.array_equal(_regions.keyed_eig(rt_b, 0, rt_0.n_regions)[0], lam_0)
+    np.testing.assert_array_equal(b.event_surfaces, a.event_surfaces)
+    for field in ("z_end", "maxima", "minima"):
+        want = getattr(a, field)
+        np.testing.assert_allclose(getattr(b, field), want, rtol=0, atol=1e-11 * np.max(np.abs(want)))
+
+
 def test_element_activity_is_exact_deep_inside():
     """Deep inside a region the elements' activities are max(0, s_j) on the region's piece."""
     system = qc_bump()

@@ -31,8 +31,8 @@ MODELS = {
     "clearance-full": (clearance, "full", 1),
     "clearance-critical": (clearance, "critical", 1),
     "clearance-discontinuous": (clearance, "discontinuous", 1),
-    "clearance-auto": (clearance, "auto", 1),
-    "clearance-auto-exact": (clearance, "auto", "exact"),
+    "clearance-far-field": (clearance, "far-field", 1),
+    "clearance-far-field-exact": (clearance, "far-field", "exact"),
     "half-car-full": (half_car, "full", 1),
     "half-car-min": (half_car, "min", 1),
     "half-car-discontinuous": (half_car, "discontinuous", 1),
@@ -65,7 +65,7 @@ def test_runtime_forms_at_two_frequencies_share_one_structure(name):
         "stiffness-max",
         "stiffness-max-exact",
         "damping-discontinuous",
-        "clearance-auto",
+        "clearance-far-field",
         "half-car-min",  # 1024 regions, prepared on first entry (and up front at a later Ω)
         "half-car-discontinuous",
     ],
@@ -168,7 +168,7 @@ def test_rom_forcing_columns_equal_the_construction_per_frequency(system, varian
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(np.max(np.abs(want)), 1e-300))
 
 
-@pytest.mark.parametrize("make, variant", [(half_car, "min"), (clearance, "auto"), (clearance, "discontinuous")])
+@pytest.mark.parametrize("make, variant", [(half_car, "min"), (clearance, "far-field"), (clearance, "discontinuous")])
 def test_hinge_rom_forcing_columns_equal_the_construction_per_frequency(make, variant):
     """A hinge ROM's S_phi, N and K equal those built at Ω from region_manifold (the surfaces'
     rows by hinge_reduce._term_row, N = R1 + B V_c, K = T⁻¹ [0; V_c]) to 1e-12."""
@@ -266,7 +266,7 @@ def test_keyed_region_data_does_not_depend_on_when_its_family_was_made(monkeypat
     monkeypatch.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
     runs = []
     for early in (False, True):
-        rt = reduce(half_car(0.01), "auto").runtime(1.1)
+        rt = reduce(half_car(0.01), "far-field").runtime(1.1)
         assert rt.selector.keyed
         if early:
             _regions._family(rt)
@@ -288,8 +288,8 @@ def test_a_keyed_structure_shares_its_regions_rows_across_frequencies(monkeypatc
         assert rt.selector.keyed
         return rt, PeriodMap(rt).run(np.zeros(rt.n_states), 6, record=2)
 
-    rt_a, a = run(reduce(half_car(0.01), "auto"), 1.0)
-    other = reduce(half_car(0.01), "auto")
+    rt_a, a = run(reduce(half_car(0.01), "far-field"), 1.0)
+    other = reduce(half_car(0.01), "far-field")
     rt_0, _ = run(other, 0.9)
     rt_b, b = run(other, 1.0)
     np.testing.assert_array_equal(b.event_surfaces, a.event_surfaces)

@@ -51,10 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import CompositionError, ModelSizeError
-from .forcing import basis
+from .forcing import OmegaPolynomial, basis
 from .hinge import HingeSystem
 from .hinge_deep import DEEP_MARGIN, deep_mismatches
-from .manifolds import AffineManifold, region_manifold
+from .hinge_keyed import KeyedRows
+from .manifolds import AffineManifold, ManifoldFamily, manifold_family, region_manifold
 from .runtime import PWAModel
 from .selector import RegionIndex, RegionSelector
 from .system import LinearRegion
@@ -293,15 +294,68 @@ class BridgedComposition:
         self._regions[p] = got
         return got
 
+    def _families(self, p: int) -> tuple[ManifoldFamily, ManifoldFamily | None]:
+        """Pattern p's manifold family of order N and, where there are weak columns (see
+        :meth:`_weak_columns`), that of order N + 1 (derived once per region: Ω-independent)."""
+        reg = self._linear(p)
+        weak = self.order != "exact" and bool(self.weak_columns.any())
+        return manifold_family(reg, self.order), (manifold_family(reg, self.order + 1) if weak else None)
+
     def _piece(self, p: int, omega: float) -> AffineManifold:
         """The slow manifold of pattern p at Ω; a forcing column forced only at O(ε) (in every row
         and region, :attr:`weak_columns`) one order further (see :meth:`_weak_columns`)."""
-        h = region_manifold(self._linear(p), self.order, omega)
-        if self.order == "exact" or not self.weak_columns.any():
+        fam, fam_next = self._families(p)
+        h = fam.at(omega)
+        if fam_next is None:
             return h
         V = h.V.copy()
-        V[:, self.weak_columns] = region_manifold(self._linear(p), self.order + 1, omega).V[:, self.weak_columns]
+        V[:, self.weak_columns] = fam_next.V(omega)[:, self.weak_columns]
         return AffineManifold(h.H, V, h.omega, h.side, h.order)
+
+    def _inputs(self):
+        """Y(Ω) of the runtime forms (made once): the atoms' V rows (n_atoms, nb) at Ω, then the
+        slow forcing rows R_x(Ω) (s, nb); an OmegaPolynomial (series pieces) or a function of Ω
+        (exact ones).  Every Ω-dependent array of the ROM is linear in Y: the surfaces' S_phi,
+        and per region N = R_x + K_xy V̂ + U V_a and K = T⁻¹ [0; V̂] (see :meth:`runtime`)."""
+        got = self.__dict__.get("_Y")
+        if got is not None:
+            return got
+        nf = self.normal_form.system
+        s, nb, pats, at = self.s, self.nb, self.patterns, self.atoms
+        fams = [self._families(p) for p in pats]
+        weak = self.weak_columns.astype(float)
+        P = len(pats)
+        pos = {p: k for k, p in enumerate(pats)}
+
+        def assemble(*args):
+            """The rows of Y from [V_N per pattern, V_N+1 per pattern (weak columns), R_x, e0]."""
+            out = np.zeros((at.n + s, nb))
+            for a, key in enumerate(at.key):
+                if key[0] == "piece":
+                    k, i = pos[key[1]], key[2]
+                    row = args[k][i]
+                    if fams[k][1] is not None:  # (masks of whole column pairs commute with the delays)
+                        row = row * (1.0 - weak) + args[P + k][i] * weak
+                    out[a] = row
+                elif key[0] == "one":
+                    out[a] = args[-1][0]
+            out[at.n :] = args[-2]
+            return out
+
+        Rx = nf.forcing.omega_polynomial(eps=nf.eps).map(lambda R: R[:s])
+        e0 = np.zeros((1, 1, nb))
+        e0[0, 0, 0] = 1.0
+        const = OmegaPolynomial(((0.0, e0),))
+        nexts = [fn for _, fn in fams if fn is not None]
+        if all(fm.V_poly is not None for fm, _ in fams):
+            polys = [fm.V_poly for fm, _ in fams] + [fn.V_poly for fn in nexts] + [Rx, const]
+            got = OmegaPolynomial.combine(polys, assemble)
+        else:
+            got = lambda omega: assemble(  # noqa: E731
+                *[fm.V(omega) for fm, _ in fams], *[fn.V(omega) for fn in nexts], Rx(omega), e0[0]
+            )
+        self._Y = got
+        return got
 
     def _weak_columns(self) -> np.ndarray:
         """The forcing columns (the constant φ_0, or both columns of a harmonic) that the critical
@@ -705,55 +759,92 @@ class BridgedComposition:
             self._relevant = [t.relevant() for t in self.terms]
         return got
 
-    def runtime(self, omega: float, model) -> PWAModel:
-        """The runtime form at Ω (regions of the model's index built now, the others on first entry)."""
+    def _static(self, model) -> tuple:
+        """What the runtime forms share at every Ω (made once): the surfaces' S_z and their S_phi
+        as rows G_s over the inputs Y of :meth:`_inputs`, the regions' Ω-independent rows
+        (:class:`~pwlreduce.hinge_keyed.KeyedRows`, grown as the index meets regions) and the
+        function that computes them."""
+        got = self.__dict__.get("_shared")
+        if got is not None:
+            return got
         nfo = self.normal_form
         nf = nfo.system
-        s, f, nb, m = self.s, self.f, self.nb, self.m
-        h = {p: self._piece(p, omega) for p in self.patterns}
-        AR = self.atoms.rows(h, nb)
-        rows = np.array([c @ AR for c in self.surf.combos]).reshape(len(self.surf.combos), s + nb)
-        sel = self.selector()
+        s, f, m, n_at = self.s, self.f, self.m, self.atoms.n
+        H = {p: self._families(p)[0].H for p in self.patterns}
+        AH = self.atoms.rows({p: AffineManifold(H[p], np.zeros((f, self.nb)), 1.0, "", 0) for p in H}, self.nb)[:, :s]
+        combos = np.array(self.surf.combos).reshape(len(self.surf.combos), n_at)
+        S_z = combos @ AH
+        G_s = np.concatenate([combos, np.zeros((len(combos), s))], axis=1)
         K0 = nf.K(nf.eps)
         Kxx, Kxy = K0[:s, :s], K0[:s, s:]
         U = np.array([np.asarray(e.gain(nf.eps))[:s, 0] for e in nf.elements]).T.reshape(s, m)  # (s, m)
-        Rx = nf.forcing.matrix(nf.eps, omega)[:s]
         T_inv = nfo.T_inv
-        BR = [t.branches @ AR for t in self.terms]  # per term (n_branches, s + nb)
+        sel = self.selector()
+        relevant, value, activity = self._relevant, self.value, self.activity
+        idx = sel.regions
+        assert idx is not None
+
+        def coef(spec, keys: np.ndarray) -> np.ndarray:
+            """A value (base, [(coefficient, term)]) in each region of the keys, over the atoms (k, n_atoms)."""
+            base, terms = spec
+            out = np.broadcast_to(base, (len(keys), n_at)).copy()
+            for c, t in terms:
+                out += c * self.terms[t].branches[keys[:, t]]
+            return out
+
+        def compute(r0: int, r1: int) -> tuple:
+            """(M, L, watched, labels, GN, GK) of regions r0..r1-1: with the fast values
+            ĥ = C Y_atoms and the activities a = D Y_atoms over the atoms, M = K_xx + K_xy Ĥ + U A_x,
+            L = T⁻¹ [I; Ĥ]; N = GN Y, K = GK Y (GN = [K_xy C + U D, I], GK = [T⁻¹_y C, 0])."""
+            keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, len(self.terms))
+            n_r = len(keys)
+            C = np.stack([coef(v, keys) for v in value], axis=1).reshape(n_r, f, n_at)
+            D = np.stack([coef(a, keys) for a in activity], axis=1).reshape(n_r, m, n_at)
+            Hx, Ax = C @ AH, D @ AH
+            watched = np.zeros((n_r, len(combos)), dtype=bool)
+            for t in range(len(self.terms)):
+                for v in np.unique(keys[:, t]).tolist():
+                    watched[np.ix_(keys[:, t] == v, relevant[t][v])] = True
+            GN = np.concatenate([Kxy @ C + U @ D, np.broadcast_to(np.eye(s), (n_r, s, s))], axis=2)
+            GK = np.concatenate([T_inv[:, s:] @ C, np.zeros((n_r, T_inv.shape[0], s))], axis=2)
+            M = Kxx + Kxy @ Hx + U @ Ax
+            L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hx], axis=1)
+            labels = tuple(self._region_label(key) for key in keys.tolist())
+            return M, L, watched, labels, GN, GK
+
+        got = self._shared = (S_z, G_s, KeyedRows(), compute)
+        return got
+
+    def runtime(self, omega: float, model) -> PWAModel:
+        """The runtime form at Ω: the regions the index has met (at any Ω) built now, the others
+        on first entry.  Their M, L, watched surfaces and labels are computed once per region and
+        shared by the forms at every Ω (:meth:`_static`); a new Ω evaluates only S_phi and the
+        regions' N and K, linear in the inputs Y(Ω) (:meth:`_inputs`)."""
+        nf = self.normal_form.system
+        s, nb = self.s, self.nb
+        S_z, G_s, rows, compute = self._static(model)
+        Y = self._inputs()(omega)  # (evaluated once: every Ω-dependent row is G Y)
+        S_phi = G_s @ Y
+        sel = self.selector()
         idx = sel.regions
         assert idx is not None
         n_out = len(model.output_names)
         if not idx.n_regions:  # the region at rest at t = 0 first
-            sel.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
-        relevant = self._relevant
-        value, activity = self.value, self.activity
-
-        def total(spec, keys: np.ndarray) -> np.ndarray:
-            """A value (base, [(coefficient, term)]) in each region of the keys, rows (k, s + nb)."""
-            base, terms = spec
-            out = np.broadcast_to(base @ AR, (len(keys), s + nb)).copy()
-            for c, t in terms:
-                out += c * BR[t][keys[:, t]]
-            return out
+            sel.of_sides(S_phi @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
+        m = len(S_z)
 
         def grow(r0: int, r1: int) -> dict:
-            keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, len(self.terms))
-            n_r = len(keys)
-            Hh = np.stack([total(v, keys) for v in value], axis=1).reshape(n_r, f, s + nb)
-            Ha = np.stack([total(a, keys) for a in activity], axis=1).reshape(n_r, m, s + nb)
-            watched = np.zeros((n_r, len(rows)), dtype=bool)
-            for t in range(len(self.terms)):
-                for v in np.unique(keys[:, t]).tolist():
-                    watched[np.ix_(keys[:, t] == v, relevant[t][v])] = True
-            Hx, Hv = Hh[:, :, :s], Hh[:, :, s:]
-            Ax, Av = Ha[:, :, :s], Ha[:, :, s:]
+            rows.extend(r1, compute)
+            k = r1 - r0
+            G_r = np.concatenate([rows.GN[r0:r1].reshape(k * s, -1), rows.GK[r0:r1].reshape(k * n_out, -1)])
+            X = G_r @ Y
             return {
-                "M": Kxx + Kxy @ Hx + U @ Ax,
-                "N": Rx + Kxy @ Hv + U @ Av,
-                "L": T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hx], axis=1),
-                "K": T_inv @ np.concatenate([np.zeros((n_r, s, nb)), Hv], axis=1),
-                "watched": watched,
-                "labels": tuple(self._region_label(key) for key in keys.tolist()),
+                "M": rows.M[r0:r1],
+                "N": X[: k * s].reshape(k, s, nb),
+                "L": rows.L[r0:r1],
+                "K": X[k * s :].reshape(k, n_out, nb),
+                "watched": rows.watched[r0:r1],
+                "labels": tuple(rows.labels[r0:r1]),
             }
 
         return PWAModel(
@@ -761,18 +852,18 @@ class BridgedComposition:
             n_harmonics=nf.forcing.n_harmonics,
             M=np.zeros((0, s, s)),
             N=np.zeros((0, s, nb)),
-            S_z=rows[:, :s],
-            S_phi=rows[:, s:],
+            S_z=S_z,
+            S_phi=S_phi,
             region_of_signs=sel,
             L=np.zeros((0, n_out, s)),
             K=np.zeros((0, n_out, nb)),
-            jumps=np.zeros(len(rows), dtype=bool),
+            jumps=np.zeros(m, dtype=bool),
             state_names=model.state_names,
             output_names=model.output_names,
             surface_names=tuple(self.surf.names),
             surface_elements=tuple(self.surf.elements),
             region_labels=(),
-            watched=np.zeros((0, len(rows)), dtype=bool),
+            watched=np.zeros((0, m), dtype=bool),
             grow=grow,
         )
 

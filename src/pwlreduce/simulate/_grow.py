@@ -12,7 +12,7 @@ import numpy as np
 
 from ..runtime import PWAModel
 from . import _kernels as K
-from ._regions import RegionData, WatchData, _eig_batch
+from ._regions import RegionData, WatchData, keyed_eig
 
 __all__ = ["sync_region_data"]
 
@@ -74,7 +74,7 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
             a.setflags(write=False)
             object.__setattr__(d, name, a)
         d.act[rows] = True if rt.watched is None else rt.watched[rows]
-        lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M[rows]))
+        lam, V, cond, Vinv = keyed_eig(rt, have, R)
         d.lam[rows], d.V[rows], d.cond[rows], d.Vinv[rows] = lam, V, cond, Vinv
         d.mode[rows] = K.MODE_PENDING
         w.ready[rows] = False

@@ -53,6 +53,9 @@ _STORE: weakref.WeakKeyDictionary[PWAModel, OrderedDict] = weakref.WeakKeyDictio
 _EIG: OrderedDict = OrderedDict()
 #: the engine's Ω-independent data of each runtime structure (see _family): as long as the structure lives
 _FAMILIES: weakref.WeakKeyDictionary[RuntimeStructure, _Family] = weakref.WeakKeyDictionary()
+#: per keyed selector's RegionIndex (shared by a model's runtime forms at every Ω) the regions some
+#: runtime form has entered: a new Ω's form prepares them up front (see _region_data)
+_KEYED_ENTERED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -99,6 +102,27 @@ def _eig_batch(M: np.ndarray):
     for a in (lam, V, cond, Vi):
         a.setflags(write=False)
     return lam, V, cond, Vi
+
+
+#: per keyed selector's RegionIndex: (M rows, λ, V, cond, V⁻¹) of the regions decomposed so far
+_KEYED_EIG: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def keyed_eig(rt: PWAModel, r0: int, r1: int):
+    """:func:`_eig_batch` of regions r0..r1-1 of a keyed model, kept with its RegionIndex: the
+    runtime forms at every Ω share the regions' M (their index is the model's), so each region is
+    decomposed once (a row whose M differs from the one kept is decomposed again)."""
+    idx = rt.selector.regions
+    got = _KEYED_EIG.get(idx)
+    k = 0 if got is None else min(got[0].shape[0], r1)
+    if got is not None and not np.array_equal(got[0][:k], rt.M[:k]):
+        got, k = None, 0
+    if got is None or got[0].shape[0] < r1:
+        new = _eig_batch(np.ascontiguousarray(rt.M[k:r1]))
+        kept = (rt.M[k:r1],) + tuple(new)
+        got = kept if got is None else tuple(np.concatenate([a[:k], b]) for a, b in zip(got, kept))
+        _KEYED_EIG[idx] = got
+    return tuple(a[r0:r1] for a in got[1:])
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,7 +273,7 @@ def _family(rt: PWAModel) -> _Family:
 def _new_family(rt: PWAModel, keyed: bool) -> _Family:
     R, n, m, nb = rt.n_regions, rt.n_states, rt.n_surfaces, rt.n_basis
     na = n + nb
-    lam, V, cond, Vinv = _eig_batch(np.ascontiguousarray(rt.M)) if keyed else _eig_stack(rt.M)
+    lam, V, cond, Vinv = keyed_eig(rt, 0, R) if keyed else _eig_stack(rt.M)
     S_z = np.ascontiguousarray(rt.S_z, dtype=float)
     modal = dict(
         lam=np.array(lam),  # writable copies (propagate's argument types)
@@ -463,10 +487,11 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     rates += [1.0 / data.hf[r] for r in np.flatnonzero(mode == K.MODE_LADDER).tolist()]
     rate = max(rates)
     object.__setattr__(data, "tscale", 1.0 / rate if rate > 0 else 1.0)
-    if lazy and fam.entered is not None:
+    entered = _KEYED_ENTERED.get(rt.selector.regions) if keyed else fam.entered
+    if lazy and entered is not None:
         # the regions entered at other frequencies, prepared now as on their first entry (the
         # same data; the kernel then need not stop there)
-        prepare_regions(rt, data, np.flatnonzero(fam.entered).tolist())
+        prepare_regions(rt, data, np.flatnonzero(entered[:R]).tolist())
     return data
 
 
@@ -522,7 +547,16 @@ def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
             continue
         d.P[r], d.C[r], d.Gs[r], d.Pn[r] = P1[q], C1[q], Gs1[q], Pn1[q]
         d.mode[r] = K.MODE_MODAL
-    if not rt.selector.keyed:  # (a keyed model is a family of its own)
+    if rt.selector.keyed:  # (a family per runtime form: noted with the regions' index, shared by every Ω)
+        idx = rt.selector.regions
+        got = _KEYED_ENTERED.get(idx)
+        if got is None or got.shape[0] <= int(rs.max()):
+            grown = np.zeros(max(2 * (int(rs.max()) + 1), 8), bool)
+            if got is not None:
+                grown[: got.shape[0]] = got
+            got = _KEYED_ENTERED[idx] = grown
+        got[rs] = True
+    else:
         fam = _family(rt)
         if fam.entered is None:
             fam.entered = np.zeros(d.mode.shape[0], bool)

@@ -352,6 +352,8 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     n = z.shape[0]
     kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
     d, w = kd[0], kd[1]
+    if d.grown is not None and sync_region_data(rt, d, w):  # a keyed model's regions met elsewhere since
+        kd[2] = _kernel_args(d, w)
     if d.family is None and (d.lazy or not w.ready.all()):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
     q = w.WC.shape[1]
