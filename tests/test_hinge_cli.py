@@ -251,17 +251,16 @@ def test_a_region_label_is_a_rule(capsys, tmp_path, hinge_file):
 
 
 # -- subsystem tables -----------------------------------------------------------------------------
-def test_one_element_tables_match_the_paper_tables():
-    """For one element the hinge tables have the rows of Tables 1–2: the same pieces per region."""
+def test_one_element_tables_are_the_paper_tables():
+    """One element, as a CPWLSystem or in its hinge form: the rows of Tables 1–2 (one model class)."""
     cpwl = bilinear_damping(0.1)
     hinge = HingeSystem.from_cpwl(cpwl)
-    sign = {"+": "+", "-": "-"}
     for v in ("min", "max", "discontinuous"):
         want = reduce(cpwl, v, 1).subsystem_table()
         got = reduce(hinge, v, 1).subsystem_table(1.0)
-        expected = {(r["region"], tuple(r["fast"][f][-1] for f in want.fast_names)) for r in want.rows}
-        found = {(r["region"], tuple(sign[r["fast"][f][-2]] for f in got.fast_names)) for r in got.rows}
-        assert found == expected, v
+        assert got.rows == want.rows, v
+        assert {r["region"] for r in got.rows} == {"+", "-"}
+        assert all(r["fast"]["y1"][-1] in "+-" and r["fast"]["y1"].startswith("h_s1") for r in got.rows)
 
 
 def test_clearance_table_with_region_rules():

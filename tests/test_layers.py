@@ -60,6 +60,7 @@ LAYERS: list[tuple[str, ...]] = [
         "hinge_lattice",
         "hinge_keyed",
         "hinge_bridge",
+        "matching",
         "hinge_reduce",
         "hinge_tables",
         "reduce",

@@ -11,7 +11,7 @@ from pwlreduce import hinge_reduce
 from pwlreduce.errors import DimensionError
 from pwlreduce.forcing import OmegaPolynomial
 from pwlreduce.hinge_models import clearance, half_car
-from pwlreduce.manifolds import manifold_family, region_manifold, slow_manifold
+from pwlreduce.manifolds import manifold_family, region_manifold
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import PeriodMap
 from pwlreduce.reduce import build_model, reduce
@@ -120,36 +120,42 @@ def test_V_from_omega_coefficients_equals_the_solves_per_frequency(system, regio
 
 def _one_element_reference(model, omega):
     """S_phi, N and K of a one-element ROM built at Ω from its manifolds (region_manifold) as the
-    runtime form was built before it shared a structure."""
+    runtime form was built before it shared a structure (in the hinge normal form: patterns 1 and
+    0 are the regions + and −)."""
     nf = model.normal_form
     sysn = nf.system
     s, f = sysn.n_slow, sysn.n_fast
-    h = model.manifolds(omega)
+    h = model.manifolds(omega)  # by region label, "+" and "-"
     eps_f = 0.0 if model.kind == "critical" else sysn.eps
-    R = sysn.forcing.matrix(eps_f, omega)
+    pattern = {"+": 1, "-": 0}
     rt = model.runtime(omega)
     N, K = [], []
-    sign = {"+": "plus", "-": "minus"}
     for label in rt.region_labels:
-        side = sign[re.match(r"region ([+-])", label).group(1)]
-        chosen = [sign[c] for c in re.findall(r":([+-])", label)]
+        side = re.match(r"region ([+-])", label).group(1)
+        chosen = re.findall(r":([+-])", label)
         Vc = np.array([h[c].V[i] for i, c in enumerate(chosen)])
-        B = sysn.K(side)(eps_f)[:s, s:]
+        B = sysn.region_K(pattern[side])(eps_f)[:s, s:]
+        R = sysn.region_forcing(pattern[side]).matrix(eps_f, omega)
         N.append(R[:s] + B @ Vc)
         K.append(nf.T_inv @ np.vstack([np.zeros((s, Vc.shape[1])), Vc]))
+    el = sysn.elements[0]
+    c, p = nf.scales[0], nf.pivots[0]
     S_phi = []
     for name in rt.surface_names:
         pieces = re.findall(r"h_[cs]_([A-Za-z0-9]+)([+-])", name)
         if name == "h(x, h_c(x, t))":  # the switching condition on the critical manifold
-            S_phi.append(sysn.normal[s:] @ slow_manifold(sysn, "plus", 0, omega).V)
+            ny = np.zeros(f) if p is None else c * np.eye(f)[p]
+            S_phi.append(ny @ region_manifold(sysn.region(1), 0, omega).V)
         elif name == "h(x)":
-            S_phi.append(np.zeros(R.shape[1]))
+            S_phi.append(np.zeros(rt.n_basis))
         elif len(pieces) == 2:  # h⁺_i − h⁻_i
             i = sysn.fast_names.index(pieces[0][0])
-            S_phi.append(h["plus"].V[i] - h["minus"].V[i])
-        else:  # the matched switching state on one piece
+            S_phi.append(h["+"].V[i] - h["-"].V[i])
+        else:  # the element's switching value on one piece of the matched switching state
             i = sysn.fast_names.index(pieces[0][0])
-            S_phi.append(h[sign[pieces[0][1]]].V[i])
+            S_phi.append(c * h[pieces[0][1]].V[i])
+        if len(pieces) != 2:  # (the element's offset b in its switching value; 0 for these systems)
+            S_phi[-1] = S_phi[-1] + el.offset * np.eye(rt.n_basis)[0]
     assert f == len(sysn.fast_names)
     return np.array(S_phi), np.array(N), np.array(K)
 

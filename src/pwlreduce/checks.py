@@ -162,7 +162,7 @@ def check_model(
 
     Parameters
     ----------
-    model : FullModel, ReducedModel, HingeFullModel or HingeReducedModel
+    model : FullModel or ReducedModel
     omega : float
     n_samples, seed
         Random points per switching surface for the continuity measurement.

@@ -173,6 +173,22 @@ class OmegaPolynomial:
         axes only (a left multiplication, a selection of rows: it commutes with each D)."""
         return OmegaPolynomial(tuple((tau, np.stack([fn(c) for c in C])) for tau, C in self.parts))
 
+    def derivative(self) -> OmegaPolynomial:
+        """dX/dΩ, of the same form: D(θ) = exp(−θΛ) (:func:`delay_matrix`) commutes with Λ, so
+
+        dX/dΩ = Σ_d (Σ_j j Ω^(j−1) C_d[j] − τ_d Σ_j Ω^j C_d[j] Λ) D(Ω τ_d).
+        """
+        lam = derivative_matrix(self.n_harmonics)
+        parts = []
+        for tau, C in self.parts:
+            out = np.zeros(C.shape)
+            for j in range(1, C.shape[0]):
+                out[j - 1] += j * C[j]
+            if tau != 0.0:
+                out -= tau * (C @ lam)
+            parts.append((tau, out))
+        return OmegaPolynomial(tuple(parts))
+
     @staticmethod
     def combine(polys, fn) -> OmegaPolynomial:
         """The polynomial of ``fn(X_1(Ω), X_2(Ω), …)`` for a map linear in all its arguments

@@ -24,6 +24,7 @@ components gets its own fast coordinate ỹ_p = n_repᵀ z (:meth:`HingeSystem.n
 from __future__ import annotations
 
 import warnings
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -43,7 +44,7 @@ from .forcing import Forcing
 from .polynomial import EpsPoly, as_eps_poly
 from .system import MAX_ENTRY, CPWLSystem, LinearRegion, normal_form_rows, set_common_fields
 
-__all__ = ["Element", "HingeSystem", "HingeNormalForm", "clearance_elements", "MAX_ELEMENTS"]
+__all__ = ["Element", "HingeSystem", "HingeNormalForm", "as_hinge", "clearance_elements", "MAX_ELEMENTS"]
 
 #: at most this many elements (the sign patterns are enumerated)
 MAX_ELEMENTS = 12
@@ -67,12 +68,16 @@ class Element:
         u(ε), in the scaled form of Eq. (5) (fast rows give ε ẏ).
     offset : float
         b: the element is active where nᵀz + b ≥ 0 (a gap δ of a support: b = −δ).
+    inert : bool
+        A zero gain is allowed (refused otherwise): the element of a CPWLSystem whose two regions
+        coincide (a linear system), which keeps its surface and its two regions.
     """
 
     name: str
     normal: np.ndarray
     gain: EpsPoly
     offset: float = 0.0
+    inert: bool = field(default=False, repr=False)
     #: the normal's ε-coefficients, shape (degree + 1, n) (set by __post_init__ from ``normal``)
     normal_coef: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -118,7 +123,7 @@ class Element:
         g = as_eps_poly(g, f"gain of element {self.name!r}", (len(nrm), 1))
         if not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY):
             raise ElementError(f"element {self.name!r}: 'gain' entries must be finite and at most {MAX_ENTRY:g}")
-        if not np.any(g.coef):
+        if not np.any(g.coef) and not self.inert:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
         try:
@@ -143,7 +148,7 @@ class Element:
         """The element with :attr:`normal` evaluated at ε (itself if the normal does not depend on ε)."""
         if not self.eps_dependent:
             return self
-        out = Element(self.name, self.normal_coef, self.gain, self.offset)
+        out = Element(self.name, self.normal_coef, self.gain, self.offset, self.inert)
         value = np.tensordot(float(eps) ** np.arange(self.normal_coef.shape[0]), self.normal_coef, axes=(0, 0))
         value.setflags(write=False)
         object.__setattr__(out, "normal", value)
@@ -262,19 +267,20 @@ class HingeSystem:
         diff = system.K_plus - system.K_minus
         # K⁺ − K⁻ = u nᵀ at every power of ε (the continuity the system checked): u = (K⁺ − K⁻) n / |n|²
         u = np.einsum("kij,j->ki", diff.coef, nrm) / float(nrm @ nrm)
+        # (K⁺ = K⁻, a linear system: an element of zero gain keeps the surface and the two regions)
         gain = EpsPoly(u[:, :, None]) if np.any(u) else EpsPoly(np.zeros((1, len(nrm), 1)))
-        if not np.any(u):
-            raise ElementError("HingeSystem.from_cpwl: the two regions are identical (K⁺ = K⁻); there is no element")
-        return cls(
-            system.n_slow,
-            system.K_minus,
-            (Element("h", nrm, gain, 0.0),),
-            system.forcing,
-            system.eps,
-            system.state_names,
-            dict(system.params),
-            system.name,
-        )
+        with warnings.catch_warnings():  # the CPWLSystem has warned already (ε, repelling regions)
+            warnings.simplefilter("ignore")
+            return cls(
+                system.n_slow,
+                system.K_minus,
+                (Element("h", nrm, gain, 0.0, inert=not np.any(u)),),
+                system.forcing,
+                system.eps,
+                system.state_names,
+                dict(system.params),
+                system.name,
+            )
 
     @classmethod
     def from_blocks(cls, A, B, C, D, elements: Sequence[Element], eps: float, forcing: Forcing | None = None, **kwargs):
@@ -525,7 +531,7 @@ class HingeSystem:
             return coef
 
         elements = tuple(
-            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset)
+            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset, e.inert)
             for j, e in enumerate(self.elements)
         )
         with warnings.catch_warnings():  # the user's system has warned already
@@ -570,3 +576,29 @@ class HingeNormalForm:
     @property
     def T_inv(self) -> np.ndarray:
         return np.linalg.inv(self.T)
+
+
+#: the hinge form of each CPWLSystem converted (the system's own, as long as it lives)
+_HINGE_FORMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def as_hinge(system, name: str = "system") -> HingeSystem:
+    """The hinge form every model is built on: a HingeSystem as it is, a CPWLSystem converted
+    once (:meth:`HingeSystem.from_cpwl`: one element named ``h``, K = K⁻, u nᵀ = K⁺ − K⁻).
+
+    Raises
+    ------
+    ParameterError
+        ``system`` (named ``name`` in the message) is neither.
+    """
+    if isinstance(system, HingeSystem):
+        return system
+    if isinstance(system, CPWLSystem):
+        got = _HINGE_FORMS.get(system)
+        if got is None:
+            got = _HINGE_FORMS[system] = HingeSystem.from_cpwl(system)
+        return got
+    raise ParameterError(
+        f"argument {name!r} must be a CPWLSystem or a HingeSystem (pwlreduce.system, pwlreduce.hinge), "
+        f"got {type(system).__name__}"
+    )

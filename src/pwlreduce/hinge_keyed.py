@@ -25,7 +25,7 @@ from .manifolds import AffineManifold, manifold_family
 from .runtime import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
 
 if TYPE_CHECKING:
-    from .hinge_reduce import HingeReducedModel, _Structure
+    from .hinge_reduce import ReducedModel, _Structure
 
 __all__ = [
     "keyed_runtime",
@@ -137,23 +137,21 @@ class KeyedRows:
 _KEYED_ROWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _static_rows(model: HingeReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> tuple:
+def _static_rows(model: ReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> tuple:
     f = model.normal_form.system.n_fast
     keys = keys.reshape(-1, 1 + f)
     M, L, labels, GN, GK = region_rows(model, pieces, keys)
     return M, L, watched_surfaces(st.factors, keys, m), labels, GN, GK
 
 
-def keyed_runtime(
-    model: HingeReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces
-) -> PWAModel:
+def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces) -> PWAModel:
     """The runtime form of a keyed structure at Ω: the regions met so far (at any Ω) built now, the
     others when a trajectory first enters them (PWAModel.grow: the rows of :func:`region_rows`,
     as a tabled structure's).
 
     Parameters
     ----------
-    model : HingeReducedModel
+    model : ReducedModel
     omega : float
     st : hinge_reduce._Structure
         With a keyed selector (its RegionIndex holds the regions' keys).
@@ -234,7 +232,7 @@ class HingePieces:
     R1: dict
 
     @classmethod
-    def of(cls, model: HingeReducedModel) -> HingePieces:
+    def of(cls, model: ReducedModel) -> HingePieces:
         nf = model.normal_form.system
         s = nf.n_slow
         order = 0 if model.kind == "critical" else model.order
@@ -273,7 +271,7 @@ class HingePieces:
         return lambda omega: np.concatenate([fm.V(omega) for fm in fams] + [r(omega) for r in R1] + [e0[0]])
 
 
-def surface_rows(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> tuple:
+def surface_rows(model: ReducedModel, st: _Structure, pieces: HingePieces, term_row) -> tuple:
     """(S_z (m, s), G_s (m, n_inputs)) of a structure's surfaces: S_phi(Ω) = G_s Y(Ω) for the
     inputs Y of :attr:`HingePieces.inputs`.
 
@@ -298,7 +296,7 @@ def surface_rows(model: HingeReducedModel, st: _Structure, pieces: HingePieces, 
     return rows[:, :s], rows[:, s:]
 
 
-def region_rows(model: HingeReducedModel, pieces: HingePieces, keys: np.ndarray) -> tuple:
+def region_rows(model: ReducedModel, pieces: HingePieces, keys: np.ndarray) -> tuple:
     """The rows of the regions ``keys`` (per region its element pattern and the region whose piece
     each fast variable takes, shape (k, 1 + f)): M = A + B H_c, L = T⁻¹ [I; H_c] (k, ·, ·), the
     labels, and GN (k, s, n_inputs), GK (k, n_out, n_inputs) with N_r(Ω) = GN_r Y(Ω),
@@ -338,7 +336,7 @@ def region_rows(model: HingeReducedModel, pieces: HingePieces, keys: np.ndarray)
     return A + B @ Hc, L, labels, GN, GK
 
 
-def omega_form(model: HingeReducedModel, st: _Structure, pieces: HingePieces, term_row) -> OmegaForm:
+def omega_form(model: ReducedModel, st: _Structure, pieces: HingePieces, term_row) -> OmegaForm:
     """The runtime forms at every Ω of a tabled structure (``st.keys`` given): the structure
     (M = A + B H_c, the surfaces' S_z, L = T⁻¹ [I; H_c], as the per-Ω construction had them) and
     S_phi, N, K from the inputs of :attr:`HingePieces.inputs` (:func:`surface_rows`,

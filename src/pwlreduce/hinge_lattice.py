@@ -295,6 +295,7 @@ def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
     region's piece at O(1) inside a region), naming the rules that reproduce it for that variable."""
     import warnings
 
+    from ._util import user_stacklevel
     from .errors import CompositionWarning
 
     labels = [nf.label(p) for p in nf.patterns]
@@ -312,7 +313,7 @@ def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
             + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
             "composition) or the rules named reproduce it",
             CompositionWarning,
-            stacklevel=3,
+            stacklevel=user_stacklevel(),
         )
 
 

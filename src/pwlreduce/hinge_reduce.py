@@ -40,17 +40,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._util import user_stacklevel
 from .errors import CompositionError, CompositionWarning, ElementError, ModelSizeError, ParameterError
 from .forcing import OmegaPolynomial
-from .hinge import HingeNormalForm, HingeSystem
-from .hinge_bridge import BridgedChoice, BridgedComposition
+from .hinge import HingeNormalForm, HingeSystem, as_hinge
+from .hinge_bridge import BridgedComposition
 from .hinge_keyed import HingePieces, keyed_runtime, omega_form, surface_rows, watched_surfaces
 from .hinge_lattice import HINGE_RULES, LatticeChoice, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
+from .matching import PairMatching, a_priori_rules
 from .runtime import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from .selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 
-__all__ = ["HingeFullModel", "HingeReducedModel", "reduce_hinge"]
+__all__ = ["FullModel", "ReducedModel", "reduce_hinge"]
 
 #: at most this many surfaces read by one fast variable's table
 MAX_FACTOR_BITS = 20
@@ -66,57 +68,88 @@ def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
     return min(patterns, key=lambda p: (bin(p ^ pat).count("1"), p))
 
 
-class HingeFullModel(FullModelBase):
-    """The full hinge system in the runtime form: one surface n_jᵀz + b_j per element."""
+class FullModel(FullModelBase):
+    """The full system in the runtime form: a region per occurring pattern of the elements, one
+    surface n_jᵀz + b_j per element (E⁻¹ applied: M_σ = E⁻¹ K_σ, N_σ(Ω) = E⁻¹ R_σ(Ω)).
+
+    Parameters
+    ----------
+    system : HingeSystem or CPWLSystem
+        A CPWLSystem is taken in its hinge form (:meth:`~pwlreduce.hinge.HingeSystem.from_cpwl`,
+        one element named ``h``); ``system`` is that form, ``source`` what was given.
+    """
 
     system: HingeSystem
 
-    def __init__(self, system: HingeSystem):
-        super().__init__(system)
+    def __init__(self, system):
+        self.source = system
+        super().__init__(as_hinge(system, "system"))
         self._form: tuple | None = None  # (structure, N(Ω), S_phi, K): built at the first Ω
+
+    def _regions(self) -> tuple[int, ...]:
+        """The patterns in region order: the paper's (+, −) for one element, else ascending."""
+        pats = self.system.patterns
+        return tuple(sorted(pats, reverse=True)) if self.system.n_elements == 1 else pats
 
     def runtime(self, omega: float) -> PWAModel:
         """The model at forcing frequency Ω (its structure built once, N(Ω) from Ω-coefficients)."""
         omega = check_omega(omega)
-        if omega not in self._runtime:
-            sys = self.system
-            pats = sys.patterns
-            m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
-            if self._form is None:  # the regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)
-                scale = np.ones(n)
-                scale[sys.n_slow :] = 1.0 / sys.eps
-                N = OmegaPolynomial.combine(
-                    [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
-                    lambda *rows: np.stack(rows) * scale[:, None],
-                )
-                table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
-                S_phi = np.zeros((m, nb))
-                S_phi[:, 0] = [e.offset for e in sys.elements]
-                rt0 = PWAModel(
-                    omega=omega,
-                    n_harmonics=sys.forcing.n_harmonics,
-                    M=np.stack([sys.first_order_matrices(p, omega)[0] for p in pats]),
-                    N=N(omega),
-                    S_z=np.array([e.normal for e in sys.elements]),
-                    S_phi=S_phi,
-                    region_of_signs=table,
-                    L=np.stack([np.eye(n)] * len(pats)),
-                    K=np.zeros((len(pats), n, nb)),
-                    jumps=np.zeros(m, bool),
-                    state_names=sys.state_names,
-                    output_names=sys.state_names,
-                    surface_names=sys.element_names,
-                    region_labels=tuple(sys.label(p) for p in pats),
-                )
-                self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
-                self._runtime[omega] = rt0
-            else:
-                structure, N, S_phi, K = self._form
-                self._runtime[omega] = structure.at(omega, N(omega), S_phi, K)
-        return self._runtime[omega]
+        got = self._runtime.get(omega)
+        if got is not None:
+            return got
+        if self._form is None:
+            self._runtime[omega] = rt0 = self._first(omega)
+            return rt0
+        structure, N, S_phi, K = self._form
+        self._runtime[omega] = rt = structure.at(omega, N(omega), S_phi, K)
+        return rt
+
+    def _first(self, omega: float) -> PWAModel:
+        """The runtime form at the first Ω, and the structure and N(Ω) kept for the others: the
+        regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)."""
+        sys = self.system
+        pats = self._regions()
+        m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
+        scale = np.ones(n)
+        scale[sys.n_slow :] = 1.0 / sys.eps
+        N = OmegaPolynomial.combine(
+            [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
+            lambda *rows: np.stack(rows) * scale[:, None],
+        )
+        table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
+        S_phi = np.zeros((m, nb))
+        S_phi[:, 0] = [e.offset for e in sys.elements]
+        rt0 = PWAModel(
+            omega=omega,
+            n_harmonics=sys.forcing.n_harmonics,
+            M=np.stack([sys.first_order_matrices(p, omega)[0] for p in pats]),
+            N=N(omega),
+            S_z=np.array([e.normal for e in sys.elements]),
+            S_phi=S_phi,
+            region_of_signs=table,
+            L=np.stack([np.eye(n)] * len(pats)),
+            K=np.zeros((len(pats), n, nb)),
+            jumps=np.zeros(m, bool),
+            state_names=sys.state_names,
+            output_names=sys.state_names,
+            surface_names=sys.element_names,
+            region_labels=tuple(sys.label(p) for p in pats),
+        )
+        self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
+        return rt0
+
+    def forcing_derivative(self) -> OmegaPolynomial:
+        """∂N_σ/∂Ω of every region σ as an OmegaPolynomial of shape (n_regions, n, 1 + 2K): the
+        regions' M do not depend on Ω, so this is all of ∂F/∂Ω (the closed form of
+        :mod:`pwlreduce.continuation._sensitivity`; the same in every region, as the regions'
+        forcing differs only by constants)."""
+        if self._form is None:
+            self.runtime(1.0)
+        assert self._form is not None
+        return self._form[1].derivative()
 
     def __repr__(self) -> str:
-        return f"HingeFullModel({self.system.name}, {self.system.n_elements} elements, eps={self.system.eps:g})"
+        return f"FullModel({self.system.name}, {self.system.n_elements} element(s), eps={self.system.eps:g})"
 
 
 # -- the structure of a reduced model's runtime form -------------------------------------------------
@@ -395,35 +428,50 @@ def _build_structure(model, sel) -> _Structure:
     return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
 
 
-class HingeReducedModel(ReducedModelBase):
-    """A reduced model of a hinge-form system (see the module docstring); build with :func:`reduce_hinge`.
+class ReducedModel(ReducedModelBase):
+    """A reduced model of a system with one or several elements (see the module docstring); build
+    with :func:`reduce`.
+
+    One element gets the paper's closed forms (:class:`~pwlreduce.matching.PairMatching`: the
+    min/max matching of Eqs. 32–33, no linear programs), several the lattices of
+    :mod:`pwlreduce.hinge_lattice` or the bridged composition of :mod:`pwlreduce.hinge_bridge`.
 
     Attributes
     ----------
     system : HingeSystem
+        The hinge form the model is built on (a CPWLSystem's :func:`~pwlreduce.hinge.as_hinge`).
+    source : CPWLSystem or HingeSystem
+        The system given.
     normal_form : HingeNormalForm
-    kind : {"critical", "discontinuous", "matched"}
+    kind : {"critical", "discontinuous", "matched", "bridged"}
     order : int or "exact"
-    choices : tuple of LatticeChoice
-        The composition of each fast variable (matched and critical models).
+    rules : tuple of str or None
+        Per fast variable its rule (matched and bridged models): for one element ``"min"``,
+        ``"max"``, ``"plus"`` or ``"minus"`` (the far-field rule resolved), else a lattice rule.
+    choices : tuple of LatticeChoice or BridgedChoice
+        The composition of each fast variable (not for the one-element critical and
+        discontinuous ROMs: their region is the critical manifold's).
     """
 
     system: HingeSystem
 
-    def __init__(self, system: HingeSystem, kind: str, order, rules=None, variant: str | None = None):
-        self.system = system
+    def __init__(self, system, kind: str, order, rules=None, variant: str | None = None):
+        self.source = system
+        system = self.system = as_hinge(system, "system")
         self.normal_form: HingeNormalForm = system.normal_form()
         self.kind = kind
         self.order = parse_order(order)
         self.variant = variant or kind
         f = system.n_fast
         self._bridged: BridgedComposition | None = None
-        self.choices: tuple[BridgedChoice, ...] | tuple[LatticeChoice, ...]
-        if kind == "bridged":
-            self._bridged = BridgedComposition(system, self.order)
-            self.choices = self._bridged.choices()
-        elif kind == "matched":
-            nfo = self.normal_form
+        self._pair: PairMatching | None = None
+        self._choices: tuple | None = None
+        self._runtime = RuntimeCache()
+        self._structure: _Structure | None = None
+        self._pieces: HingePieces | None = None  # Ω-independent: the pieces' H, blocks, Ω-coefficients
+        self._form: tuple | None = None  # (structure, its OmegaForm; keyed: its surfaces' S_z and OmegaRows)
+        nfo = self.normal_form
+        if kind == "matched":
             odd = [e.name for j, e in enumerate(nfo.system.elements) if nfo.pivots[j] is None
                    and np.any(e.normal[nfo.system.n_slow:])]  # fmt: skip
             if odd:
@@ -433,23 +481,41 @@ class HingeReducedModel(ReducedModelBase):
                     "switching is on the slow states or on a fast coordinate; use variant 'auto', 'discontinuous' "
                     "or 'critical'"
                 )
-            self.choices = lattice_choices(system, self.order, rules if rules is not None else "far-field")
+        if kind == "bridged":
+            self._bridged = BridgedComposition(system, self.order)
+            self._choices = self._bridged.choices()
+            self.rules = tuple(c.rule for c in self._choices)
+        elif system.n_elements == 1:  # the paper's closed forms
+            self.rules = None if kind != "matched" else _pair_rules(system, rules, self.order)
+            self._pair = PairMatching(self)
+            if kind == "matched":
+                _warn_if_pair_not_critical(self)
+        elif kind == "matched":
+            self._choices = lattice_choices(system, self.order, rules if rules is not None else "far-field")
+            self.rules = tuple(c.rule for c in self._choices)
         else:  # the exact lattice of the critical manifold selects the region
-            self.choices = lattice_choices(system, 0, ("far-field",) * f)
-        self.rules = tuple(c.rule for c in self.choices) if kind in ("matched", "bridged") else None
-        self._runtime = RuntimeCache()
-        self._structure: _Structure | None = None
-        self._pieces: HingePieces | None = None  # Ω-independent: the pieces' H, blocks, Ω-coefficients
-        self._form: tuple | None = None  # (structure, its OmegaForm; keyed: its surfaces' S_z and OmegaRows)
+            self._choices = lattice_choices(system, 0, ("far-field",) * f)
+            self.rules = None
+
+    @property
+    def choices(self) -> tuple:
+        """The composition of each fast variable (LatticeChoice or BridgedChoice); for one element
+        computed on first access (the closed forms need none to build)."""
+        if self._choices is None:
+            self._choices = _pair_choices(self)
+        return self._choices
 
     def __repr__(self) -> str:
+        extra = f", rules={self.rules}" if self.rules else ""
         return (
-            f"HingeReducedModel({self.system.name}, kind={self.kind!r}, variant={self.variant!r}, "
-            f"order={self.order!r}, eps={self.system.eps:g})"
+            f"ReducedModel({self.system.name}, kind={self.kind!r}, variant={self.variant!r}, "
+            f"order={self.order!r}{extra}, eps={self.system.eps:g})"
         )
 
     def manifolds(self, omega: float) -> dict[str, AffineManifold]:
         """The regions' slow manifolds used, in normal-form coordinates, by region label."""
+        if self._pair is not None:
+            return self._pair.manifolds(omega)
         nf = self.normal_form.system
         order = 0 if self.kind == "critical" else self.order
         return {nf.label(p): region_manifold(nf.region(p), order, omega) for p in nf.patterns}
@@ -469,6 +535,9 @@ class HingeReducedModel(ReducedModelBase):
             self._runtime.size = KEYED_RUNTIME_FORMS
             rt = self._bridged.runtime(omega, self)
             self._runtime[omega] = rt
+            return rt
+        if self._pair is not None:
+            self._runtime[omega] = rt = self._pair.runtime(omega)
             return rt
         nfo = self.normal_form
         nf = nfo.system
@@ -502,6 +571,8 @@ class HingeReducedModel(ReducedModelBase):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.hinge_tables.subsystem_table`."""
         from .hinge_tables import subsystem_table
 
+        if self._pair is not None:
+            return self._pair.subsystem_table(omega)
         if self._bridged is not None:
             raise ParameterError(
                 "the bridged ROM (variant 'auto') has no table of subsystems: its regions are built as trajectories "
@@ -511,35 +582,104 @@ class HingeReducedModel(ReducedModelBase):
         return subsystem_table(self, omega)
 
 
-def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedModel:
-    """A reduced model of a hinge-form system.
+def _pair_rules(system: HingeSystem, rules, order) -> tuple[str, ...]:
+    """One element's rules in the paper's names: per fast variable ``"min"``, ``"max"``,
+    ``"plus"`` or ``"minus"`` from a lattice rule (``"+"``/``"-"`` are the region labels of
+    ``"plus"``/``"minus"``; ``"far-field"`` is resolved by :func:`~pwlreduce.matching.a_priori_rules`)."""
+    f = system.n_fast
+    rules = ("far-field",) * f if rules is None else ((rules,) * f if isinstance(rules, str) else tuple(rules))
+    far = None
+    out = []
+    for i, rule in enumerate(rules):
+        if rule == "far-field":
+            if far is None:
+                far = a_priori_rules(system, order)
+            out.append(far[i].rule)
+        elif rule in ("min", "max", "plus", "minus"):
+            out.append(rule)
+        elif rule in ("+", "-"):
+            out.append("plus" if rule == "+" else "minus")
+        else:
+            raise ParameterError(
+                f"argument 'variant' (--variant): rule {rule!r} for fast variable {system.fast_names[i]}: expected "
+                "one of min, max, far-field, plus, minus or a region label (+, -)"
+            )
+    return tuple(out)
+
+
+def _pair_critical(model: ReducedModel) -> list[tuple[float, bool]]:
+    """Per fast variable of a one-element ROM (the slope of h_c⁺ − h_c⁻ along the switching's
+    gradient on the critical manifold, whether the critical pieces coincide): the closed form of
+    the lattice's critical check (min reproduces the critical manifold where the slope is negative,
+    max where it is positive, both where the pieces coincide)."""
+    crit = a_priori_rules(model.system, 0)
+    return [(c.slope, c.rule == "plus") for c in crit]
+
+
+def _warn_if_pair_not_critical(model: ReducedModel) -> None:
+    """Warn where a one-element min or max is not the critical manifold (as the lattices do)."""
+    assert model.rules is not None
+    bad = []
+    for (slope, same), rule, name in zip(_pair_critical(model), model.rules, model.system.fast_names):
+        if rule in ("min", "max") and not same and slope != 0.0 and (rule == "min") != (slope < 0):
+            bad.append(f"{name} ({rule}; reproduces it: {'max' if rule == 'min' else 'min'}, far-field)")
+    if bad:
+        warnings.warn(
+            "the composition is not the critical manifold for the fast variable(s) "
+            + "; ".join(bad)
+            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
+            "composition) or the rules named reproduce it",
+            CompositionWarning,
+            stacklevel=user_stacklevel(),
+        )
+
+
+def _pair_choices(model: ReducedModel) -> tuple:
+    """The LatticeChoice of each fast variable of a one-element ROM (its groups over the region
+    labels ``-``, ``+``), marked by the deep test as the lattices' are."""
+    from .hinge_lattice import _with_deep_check
+
+    groups = {"min": (("-", "+"),), "max": (("-",), ("+",)), "plus": (("+",),), "minus": (("-",),)}
+    nf = model.normal_form.system
+    if model.rules is None:  # critical and discontinuous: the critical manifold's lattice
+        rules = tuple(c.rule for c in a_priori_rules(model.system, 0))
+        order = 0
+    else:
+        rules, order = model.rules, model.order
+    out = tuple(LatticeChoice(name, rule, groups[rule]) for name, rule in zip(nf.fast_names, rules))
+    return _with_deep_check(nf, order, out)
+
+
+def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
+    """A reduced model of a system of one or several elements (:func:`pwlreduce.reduce.reduce`,
+    which also warns where the critical ROM is unforced).
 
     Parameters
     ----------
-    system : HingeSystem
+    system : HingeSystem or CPWLSystem
     variant : str or sequence of str
         ``"critical"``, ``"discontinuous"``, ``"auto"`` (the bridged composition,
         :mod:`pwlreduce.hinge_bridge`), ``"min"``, ``"max"``, ``"far-field"`` (the a priori max–min
-        lattice), or one lattice rule per fast variable (``"min"``, ``"max"``, ``"far-field"`` or a region label
-        such as ``"+-"``); ``"plus"``/``"minus"`` of the one-element ROMs are the labels ``"+"``/``"-"``.
+        lattice; for one element the paper's far-field choice of min or max), or one rule per fast
+        variable (``"min"``, ``"max"``, ``"far-field"`` or a region label such as ``"+-"``); the
+        paper's ``"plus"``/``"minus"`` are the labels ``"+"``/``"-"`` of one element.
     order : int or "exact"
     """
-    f = system.n_fast
+    hs = as_hinge(system, "system")
+    f = hs.n_fast
+    one = hs.n_elements == 1
     if isinstance(variant, str):
         if variant in ("critical", "discontinuous"):
-            return HingeReducedModel(system, variant, 0 if variant == "critical" else order)
+            return ReducedModel(system, variant, 0 if variant == "critical" else order)
         if variant == "auto":
             try:
-                return HingeReducedModel(system, "bridged", order, variant="auto")
+                return ReducedModel(system, "bridged", order, variant="auto")
             except CompositionError as exc:  # the critical manifold couples two classes of elements
                 warnings.warn(f"{exc}; variant 'auto' builds the far-field lattice instead", CompositionWarning,
-                              stacklevel=2)  # fmt: skip
-                return HingeReducedModel(system, "matched", order, ("far-field",) * f, variant="auto")
-        if variant in HINGE_RULES:
-            return HingeReducedModel(system, "matched", order, (variant,) * f, variant=variant)
-        if variant in ("plus", "minus") and system.n_elements == 1:
-            lab = "+" if variant == "plus" else "-"
-            return HingeReducedModel(system, "matched", order, (lab,) * f, variant=variant)
+                              stacklevel=user_stacklevel())  # fmt: skip
+                return ReducedModel(system, "matched", order, ("far-field",) * f, variant="auto")
+        if variant in HINGE_RULES or (one and variant in ("plus", "minus", "+", "-")):
+            return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
         if variant == "near-field":  # chosen from runs of the ROM: a layer above this one
             raise ParameterError(
                 "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
@@ -547,14 +687,15 @@ def reduce_hinge(system: HingeSystem, variant="auto", order=1) -> HingeReducedMo
                 "pwlreduce.hinge_nearfield.resolve_variant)"
             )
         raise ParameterError(
-            "argument 'variant' must be one of 'critical', 'discontinuous', 'min', 'max', 'auto' or a sequence of "
-            f"{f} rules, got {variant!r}"
+            "argument 'variant' must be one of 'critical', 'discontinuous', 'auto', 'min', 'max', 'far-field'"
+            + (", 'plus', 'minus'" if one else "")
+            + f" or a sequence of {f} rules, got {variant!r}"
         )
-    rules = tuple({"plus": "+", "minus": "-"}.get(r, r) if system.n_elements == 1 else r for r in variant)
+    rules = tuple(variant)
     if len(rules) != f:
         raise ParameterError(
             f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
-            f"({', '.join(system.fast_names)}); got {len(rules)}"
+            f"({', '.join(hs.fast_names)}); got {len(rules)}"
         )
     label = getattr(variant, "label", None)  # a NearFieldChoice names itself "near-field"
-    return HingeReducedModel(system, "matched", order, rules, variant=label or "/".join(variant))
+    return ReducedModel(system, "matched", order, rules, variant=label or "/".join(map(str, rules)))

@@ -1,7 +1,7 @@
 """The linear subsystems of a reduced model of a system with several elements (Tables 1–2 generalised).
 
 :func:`subsystem_table` lists every linear subsystem of a
-:class:`~pwlreduce.hinge_reduce.HingeReducedModel`'s runtime form with
+:class:`~pwlreduce.hinge_reduce.ReducedModel`'s runtime form with
 
 * its **conditions**: which piece of each fast variable's max–min composition is the value (a
   sufficient set: the piece is the smallest of its group S_c and that group's minimum is not below
@@ -110,12 +110,12 @@ def _lattice_conditions(piece: str, groups, rep: dict[str, str], name) -> list[s
 
 
 def subsystem_table(model, omega: float = 1.0) -> SubsystemTable:
-    """The linear subsystems of a :class:`~pwlreduce.hinge_reduce.HingeReducedModel` at Ω (see the
+    """The linear subsystems of a :class:`~pwlreduce.hinge_reduce.ReducedModel` at Ω (see the
     module docstring).
 
     Parameters
     ----------
-    model : HingeReducedModel
+    model : ReducedModel
     omega : float
         Forcing frequency of the runtime form (the subsystems' structure does not depend on it for
         harmonic forcing; the pieces are compared at Ω).

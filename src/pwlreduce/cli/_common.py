@@ -180,7 +180,8 @@ def _variant_lines(model) -> list[str]:
     fast variable (``y1 = max(min(h[--], h[+-]), h[-+])``)."""
     rules = getattr(model, "rules", None)
     variant = getattr(model, "variant", "")
-    choices = getattr(model, "choices", None)
+    one = _one_element(model)  # the paper's rules, not a lattice (nor its choices: computed on access)
+    choices = None if one else getattr(model, "choices", None)
     if choices is not None and rules:
         far = any(getattr(c, "rule", "") == "far-field" for c in choices)
         how = " (a priori, Ovchinnikov's groups; docs/lattice.md)" if far else ""
@@ -206,6 +207,12 @@ def _variant_lines(model) -> list[str]:
     return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
 
 
+def _one_element(model) -> bool:
+    """Whether ``model`` is a one-element ROM other than the bridged one (the paper's closed forms)."""
+    system = getattr(model, "system", None)
+    return getattr(system, "n_elements", 0) == 1 and getattr(model, "kind", "") != "bridged"
+
+
 def warn_composition(model) -> None:
     """Warn (one line each) where a continuous ROM's composition is not every region's own slow
     manifold deep inside it (``consistent = False``), naming the fast variables and regions."""
@@ -213,6 +220,8 @@ def warn_composition(model) -> None:
 
     from ..errors import CompositionWarning
 
+    if _one_element(model):  # the paper's min/max: a composition that is not the critical manifold warned at build
+        return
     bad = [c for c in getattr(model, "choices", None) or () if not c.consistent]
     if not bad or getattr(model, "kind", "") == "critical":
         return

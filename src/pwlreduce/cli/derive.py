@@ -148,9 +148,14 @@ def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
 
 def _tables(system, order) -> dict:
     """{"min": SubsystemTable, "max": SubsystemTable} of the min- and max-matched reduced models."""
+    import warnings
+
+    from ..errors import CompositionWarning
     from ..reduce import reduce
 
-    return {variant: reduce(system, variant, order).subsystem_table() for variant in ("min", "max")}
+    with warnings.catch_warnings():  # (both tables are printed whichever is the critical manifold)
+        warnings.simplefilter("ignore", CompositionWarning)
+        return {variant: reduce(system, variant, order).subsystem_table() for variant in ("min", "max")}
 
 
 def _check_symbolic_size(n_states: int) -> None:

@@ -85,13 +85,17 @@ def _exact(system, omega: float) -> dict:
 
 def _tables(system, order, omega: float, models: dict | None = None) -> dict:
     """{variant: SubsystemTable, or the message why there is none}; the models built go into ``models``."""
-    from ..errors import PwlReduceError
+    import warnings
+
+    from ..errors import CompositionWarning, PwlReduceError
     from ..reduce import reduce
 
     out = {}
     for v in ("far-field", "min", "max"):
         try:
-            model = reduce(system, v, order)
+            with warnings.catch_warnings():  # (every table is printed whichever is the critical manifold)
+                warnings.simplefilter("ignore", CompositionWarning)
+                model = reduce(system, v, order)
             out[v] = model.subsystem_table(omega)
             if models is not None:
                 models[v] = model

@@ -14,19 +14,16 @@ saltation, so v is continuous at the crossings and within a segment [t_a, t_b] o
 where P_r solves M_r P − P ΩΛ = −N_r (the engine's region data) and P'_r solves
 M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω.  The segments are the run's logged crossings, so the cost is a
 few small matrix products per crossing instead of a second period map at Ω + δ; P' and the
-recursion are one call of the compiled kernel (``simulate._kernels.omega_sensitivity``).  Models
-with Ω-dependent region matrices (the ROMs) keep the finite difference.
+recursion are one call of the compiled kernel (``simulate._kernels.omega_sensitivity``).  Every
+full model (one element or several, delayed forcing included) has it; models with Ω-dependent
+region matrices (the ROMs) keep the finite difference.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from ..errors import PwlReduceError
-from ..forcing import Forcing
-from ..reduce import FullModel
+from ..hinge_reduce import FullModel
 from ..simulate._regions import omega_sensitivity
 
 
@@ -34,47 +31,28 @@ def full_model_family(model):
     """``dN`` with dN(Ω) = ∂N/∂Ω, shape (n, nb), for a model whose region matrices do not depend on
     Ω, else None.
 
-    Only the :class:`~pwlreduce.reduce.FullModel` qualifies: its M_r are Ω-independent and its N
-    (the same in every region) is a polynomial in Ω, N(Ω) = Σ_j Ω^j N_j (its runtime form at each Ω
-    is cheap: ``FullModel.runtime`` validates once and then replaces only Ω and N).  The structure
-    is checked once against the model's own runtime data (any other structure: None, and the
-    caller uses differences).
+    Only the :class:`~pwlreduce.hinge_reduce.FullModel` qualifies: its M_r are Ω-independent and
+    its N_r(Ω) an :class:`~pwlreduce.forcing.OmegaPolynomial` (delays included), whose derivative
+    is the same in every region (the regions' forcing differs only by the elements' constants).
+    The structure is checked once against the model's own runtime data (a finite difference of N
+    at Ω = 1; any other structure: None, and the caller uses differences).
     """
     if not isinstance(model, FullModel) or not getattr(model, "continuous", False):
         return None
-    sys = model.system
-    if sys.forcing.delayed:  # a delay rotates the harmonics with Ω: not a polynomial
-        return None
-    coef = np.asarray(sys.forcing.coef)
-    n_om = coef.shape[1]
-
-    def power(j: int, c_j) -> np.ndarray:
-        """The first-order N of the Ω^j slice ``c_j`` alone, in the system's own scaling."""
-        c = np.zeros((coef.shape[0], 1) + coef.shape[2:])
-        c[:, 0] = c_j
-        return dataclasses.replace(sys, forcing=Forcing(c)).first_order_matrices("plus", 1.0)[1]
-
-    try:
-        D_j = [power(j, (j + 1) * coef[:, j + 1]) for j in range(n_om - 1)]
-    except (PwlReduceError, TypeError, ValueError, KeyError, AttributeError):  # a system of another structure
-        return None
+    dN_all = model.forcing_derivative()
 
     def dN(omega: float) -> np.ndarray:
-        out, p = np.zeros((sys.n_states, coef.shape[3])), 1.0
-        for m in D_j:
-            out = out + p * m
-            p *= omega
-        return out
+        return dN_all(omega)[0]
 
-    # the structure assumed above, on the model's own data
     h = 1e-4
     a, b, c = (model.runtime(w) for w in (1.0 - h, 1.0 + h, 1.3))
     fd = (b.N - a.N) / (2 * h)
+    d1 = dN_all(1.0)
     if not (
         np.array_equal(a.M, c.M)
-        and np.array_equal(c.N[0], c.N[-1])
         and c.continuous
-        and np.allclose(fd, dN(1.0)[None], rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(fd)))))
+        and np.all(d1 == d1[:1])
+        and np.allclose(fd, d1, rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(fd)))))
     ):
         return None
     return dN

@@ -439,7 +439,7 @@ def check_convergence(model_or_system, variant="full", order=1, omega: float = 1
     else:
         raise ParameterError(
             "check_convergence: argument 'model_or_system' must be a CPWLSystem, a HingeSystem, a model with "
-            "runtime(omega) (FullModel, ReducedModel, HingeReducedModel), a PWAModel or an array of matrices "
+            "runtime(omega) (FullModel, ReducedModel), a PWAModel or an array of matrices "
             f"(n_regions, n, n), got {type(model_or_system).__name__}"
         )
     return _convergence_of(A, info, omega, **options)
