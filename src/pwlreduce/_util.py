@@ -19,6 +19,7 @@ import signal
 import sys
 import tempfile
 import time
+import types
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -683,7 +684,8 @@ def user_stacklevel() -> int:
     """The ``stacklevel`` of ``warnings.warn`` that names the caller's first frame outside this
     package (the user's line, however deep inside pwlreduce the warning is raised)."""
     root = str(Path(__file__).resolve().parent)
-    frame, level = sys._getframe(1), 1
+    frame: types.FrameType | None = sys._getframe(1)
+    level = 1
     while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(root):
         frame, level = frame.f_back, level + 1
     return level

@@ -470,6 +470,7 @@ class ReducedModel(ReducedModelBase):
         self._structure: _Structure | None = None
         self._pieces: HingePieces | None = None  # Ω-independent: the pieces' H, blocks, Ω-coefficients
         self._form: tuple | None = None  # (structure, its OmegaForm; keyed: its surfaces' S_z and OmegaRows)
+        self.rules: tuple[str, ...] | None = None
         nfo = self.normal_form
         if kind == "matched":
             odd = [e.name for j, e in enumerate(nfo.system.elements) if nfo.pivots[j] is None
@@ -641,11 +642,9 @@ def _pair_choices(model: ReducedModel) -> tuple:
 
     groups = {"min": (("-", "+"),), "max": (("-",), ("+",)), "plus": (("+",),), "minus": (("-",),)}
     nf = model.normal_form.system
-    if model.rules is None:  # critical and discontinuous: the critical manifold's lattice
-        rules = tuple(c.rule for c in a_priori_rules(model.system, 0))
-        order = 0
-    else:
-        rules, order = model.rules, model.order
+    order = 0 if model.rules is None else model.order
+    # (critical and discontinuous: the critical manifold's lattice)
+    rules = tuple(c.rule for c in a_priori_rules(model.system, 0)) if model.rules is None else model.rules
     out = tuple(LatticeChoice(name, rule, groups[rule]) for name, rule in zip(nf.fast_names, rules))
     return _with_deep_check(nf, order, out)
 
