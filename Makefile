@@ -7,7 +7,7 @@ STAMP       := $(VENV)/.installed
 # the compiled kernel (numba's cache and the ahead-of-time module), built once after installing
 # and again when the kernel or its caller changes
 WARM        := $(VENV)/.warm
-KERNELS     := $(addprefix src/pwlreduce/simulate/,_kernels.py exact.py _regions.py _jit.py _aot.py)
+KERNELS     := $(addprefix src/pwlreduce/engine/,_kernels.py exact.py _regions.py _jit.py _aot.py)
 PYTEST_ARGS ?=
 
 # Command run by `make demo`: every computed figure of the paper, its data and the claims
@@ -48,7 +48,7 @@ bench: $(WARM)
 	done
 
 clean:
-	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis .mypy_cache .ruff_cache src/pwlreduce/simulate/_kernels_aot_*
+	rm -rf $(VENV) build dist demo-output .pytest_cache .hypothesis .mypy_cache .ruff_cache src/pwlreduce/engine/_kernels_aot_*
 	find . -name '*.egg-info' -prune -exec rm -rf {} +
 	find . -name '__pycache__' -prune -exec rm -rf {} +
 

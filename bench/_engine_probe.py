@@ -57,7 +57,7 @@ def _model(factory: str, variant: str):
     import warnings
 
     from pwlreduce import models
-    from pwlreduce.reduce import build_model
+    from pwlreduce.reduction import build_model
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -67,7 +67,7 @@ def _model(factory: str, variant: str):
 def engine_work(fn, n_periods: int) -> dict:
     """Run ``fn()`` counting the engine's events and look-ahead steps over all its runs (the
     one-call runs and every Propagation run, a Filippov run's phases too), per forcing period."""
-    from pwlreduce.simulate import exact
+    from pwlreduce.engine import exact
 
     got = [0, 0]
     run_once, prop_run = exact._run_once, exact.Propagation.run
@@ -110,7 +110,7 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
         out["period_map_built"] = best_of(lambda: PeriodMap(rt).run(z0, N_PERIODS, record=4), 5)
 
     def flow():
-        from pwlreduce.simulate import flow as fl
+        from pwlreduce.engine import flow as fl
 
         out["flow"] = best_of(lambda: fl(rt, z0, 0.0, N_PERIODS * T), 5)
 
@@ -152,8 +152,8 @@ def probe_model(model, lsoda_frequencies: int) -> dict:
         out.update(lsoda_64=None, lsoda_sweep_estimate=None)
 
         def lsoda_run():
-            from pwlreduce.simulate import Scipy
-            from pwlreduce.simulate.reference import run_reference
+            from pwlreduce.engine import Scipy
+            from pwlreduce.engine.reference import run_reference
 
             eng = Scipy(method="LSODA", rtol=1e-10, atol=1e-12, jacobian=True)
             t0 = time.perf_counter()

@@ -19,8 +19,8 @@ the same max–min function) are measured once; the duplicates are listed with `
 **Item 2, the measure.** E = max over Ω₁ of |A_rom − A_full| / max over Ω₁ of A_full, with Ω₁
 the grid frequencies where the *full* model's response is period 1 (nothing else left out: the
 ROM's shifted bifurcations count), A = (max − min)/2 of x1 over the recorded window
-(``pwlreduce.hinge_study.amplitude``); for the full car also pitch x3 and roll x5.  Reported as
-max E / ε.  For comparison the JSON also has the old measure of ``pwlreduce.hinge_study``
+(``pwlreduce.studies.measures.amplitude``); for the full car also pitch x3 and roll x5.  Reported as
+max E / ε.  For comparison the JSON also has the old measure of ``pwlreduce.studies.measures``
 (``peak_errors``: away from bifurcations of either FRC, normalised by the full model's peak over the
 whole grid), here per pair (one ROM against the full model at one ε), not over the union of a whole
 study.  Per model and ε: the best list (least E among the lattice lists, uniform ones included)
@@ -71,15 +71,15 @@ sys.path.insert(0, str(HERE))
 from _timing import best_of  # noqa: E402
 
 from pwlreduce._util import single_blas  # noqa: E402
-from pwlreduce.chain import chain  # noqa: E402
 from pwlreduce.examples import example_path  # noqa: E402
+from pwlreduce.files.system_file import read_system_file  # noqa: E402
 from pwlreduce.frc import SweepOptions, parse_grid, sweep  # noqa: E402
-from pwlreduce.hinge_lattice import HINGE_RULES  # noqa: E402
-from pwlreduce.hinge_models import clearance, full_car, half_car  # noqa: E402
-from pwlreduce.hinge_study import amplitude, log_slope, peak_errors  # noqa: E402
+from pwlreduce.models.chain import chain  # noqa: E402
+from pwlreduce.models.vehicles import clearance, full_car, half_car  # noqa: E402
 from pwlreduce.periodic import PeriodMap  # noqa: E402
-from pwlreduce.reduce import build_model  # noqa: E402
-from pwlreduce.systemfile import read_system_file  # noqa: E402
+from pwlreduce.reduction import build_model  # noqa: E402
+from pwlreduce.reduction.lattice import HINGE_RULES  # noqa: E402
+from pwlreduce.studies.measures import amplitude, log_slope, peak_errors  # noqa: E402
 
 EPS = (0.005, 0.01, 0.02)
 QUICK_EPS = (0.01,)

@@ -35,9 +35,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import best_of  # noqa: E402
 
+from pwlreduce.engine import Scipy, filippov_flow, simulate
 from pwlreduce.models import bilinear_damping
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Scipy, filippov_flow, simulate
+from pwlreduce.reduction import build_model
 
 RESULTS = Path(__file__).resolve().parent / "results"
 OMEGA, EPS = 0.94, 0.01

@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from pwlreduce.engine import flow
+from pwlreduce.engine._common import initial_sides
+from pwlreduce.engine._regions import region_data
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import flow
-from pwlreduce.simulate._common import initial_sides
-from pwlreduce.simulate._regions import region_data
+from pwlreduce.reduction import build_model
 
 N_PERIODS = 64
 STEPS_PER_PERIOD = 32

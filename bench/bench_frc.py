@@ -57,10 +57,10 @@ from pathlib import Path
 import numpy as np
 from _timing import version_src
 
-from pwlreduce.continuation import continuation
+from pwlreduce.branches import continuation
 from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
 
 VARIANTS = ("full", "critical", "discontinuous", "min", "max")
 HERE = Path(__file__).resolve().parent
@@ -303,8 +303,20 @@ def compare_versions(commits: list[str], repeat: int) -> dict:
 ROM_SYSTEMS = (
     ("bilinear_stiffness", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
     ("bilinear_damping", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
-    ("half_car", "pwlreduce.hinge_models", None, "0.4:2.6:0.05", ("critical", "discontinuous", "min", "max", "auto")),
-    ("clearance", "pwlreduce.hinge_models", None, "0.4:2.6:0.05", ("critical", "discontinuous", "min", "max", "auto")),
+    (
+        "half_car",
+        "pwlreduce.models.vehicles",
+        None,
+        "0.4:2.6:0.05",
+        ("critical", "discontinuous", "min", "max", "auto"),
+    ),
+    (
+        "clearance",
+        "pwlreduce.models.vehicles",
+        None,
+        "0.4:2.6:0.05",
+        ("critical", "discontinuous", "min", "max", "auto"),
+    ),
 )
 ROM_OPTIONS = dict(periods=60, record=4)
 
@@ -331,8 +343,8 @@ def _engine_work(model, grid) -> dict:
     and steps (its look-ahead tests) per forcing period over the sweep, summed over every engine
     run (the one-call runs and each :class:`Propagation` run, the Filippov layer's phases too)."""
     from pwlreduce._util import single_blas
+    from pwlreduce.engine import exact
     from pwlreduce.periodic import PeriodMap
-    from pwlreduce.simulate import exact
 
     got = [0, 0, 0.0]  # events, steps, seconds in the kernel
     run_once, prop_run, kernel = exact._run_once, exact.Propagation.run, exact.K.propagate

@@ -1,7 +1,7 @@
 """The full car (issue 13): FRCs of the full model and of the ROMs that build for it, their cost,
 and a 20-point design study over the damper ratios.
 
-The full car (:func:`pwlreduce.hinge_models.full_car`: heave, pitch, roll, four wheels, four
+The full car (:func:`pwlreduce.models.vehicles.full_car`: heave, pitch, roll, four wheels, four
 bilinear dampers, 16 regions) has these ROMs: ``critical`` (the exact critical manifold, order 0,
 a max–min lattice: 256 regions on 4 surfaces), ``discontinuous`` (order 1, Filippov) and the
 order-1 continuous lattice ROMs ``auto``, ``min`` and ``max`` (the body couples the four dampers
@@ -11,7 +11,7 @@ from the sides and regions built when a trajectory first enters them).
 ``frc``: sweep-up FRCs (60 + 4 periods) on Ω = 0.3 … 3.0, step 0.01 (the body's heave, pitch and
 roll resonances at Ω ≈ 1.0–1.3; the wheel hop is at Ω ≈ 1/ε, outside), at ε = 0.025, 0.05, 0.1
 (0.1 is the model's default); the peak-normalised amplitude error E = |u − ũ| / max u away from
-bifurcations (:func:`pwlreduce.hinge_study.peak_errors`) of heave x1, pitch x3 and roll x5; the
+bifurcations (:func:`pwlreduce.studies.measures.peak_errors`) of heave x1, pitch x3 and roll x5; the
 wall times (best of 3, ``bench/_timing.best_of``; of 1 for the continuous ROMs, whose sweeps take
 minutes): the sweep of the 271 frequencies (more than a model caches runtime forms for, so it
 includes the per-Ω set-up; the continuous ROMs' regions are those the first sweep met), a repeated
@@ -23,7 +23,7 @@ the JSON (``t_first``).
 ``study``: front and rear rebound/compression ratios ζ⁺/ζ⁻ on a 5 × 4 grid (ζ⁻ = 0.1 held),
 Ω = 0.3 … 3.0 step 0.02, variants critical, discontinuous and min, through
 :func:`pwlreduce.studies.run_study` with 2 worker processes; per point the largest error away from
-bifurcations (:func:`pwlreduce.hinge_study.study_peak_errors`, on the maximum of x1 that the study
+bifurcations (:func:`pwlreduce.studies.measures.study_peak_errors`, on the maximum of x1 that the study
 records) and the speed-up time_full / time_rom (the study's time_rom includes building the ROM);
 then the same study with ``--variant critical`` from the command line in a fresh process.
 
@@ -54,13 +54,13 @@ sys.path.insert(0, str(HERE))
 from _timing import best_of  # noqa: E402
 
 from pwlreduce._util import single_blas  # noqa: E402
+from pwlreduce.files.frc_file import result_column  # noqa: E402
 from pwlreduce.frc import SweepOptions, sweep  # noqa: E402
-from pwlreduce.frc_io import result_column  # noqa: E402
-from pwlreduce.hinge_models import VEHICLE_EPS, full_car  # noqa: E402
-from pwlreduce.hinge_study import amplitude, log_slope, peak_errors, study_peak_errors  # noqa: E402
-from pwlreduce.reduce import build_model  # noqa: E402
+from pwlreduce.models.vehicles import VEHICLE_EPS, full_car  # noqa: E402
+from pwlreduce.reduction import build_model  # noqa: E402
 from pwlreduce.runtime import RuntimeCache  # noqa: E402
 from pwlreduce.studies import StudySpec, parse_range, run_study  # noqa: E402
+from pwlreduce.studies.measures import amplitude, log_slope, peak_errors, study_peak_errors  # noqa: E402
 
 VARIANTS = ("critical", "discontinuous")
 #: the order-1 continuous lattice ROMs (FRCs only: their sweeps take minutes)
@@ -290,7 +290,7 @@ def write(out: dict, quick: bool) -> None:
     eps = sorted({r["eps"] for r in rows})
     lines = [
         f"Full car (14 states, 4 bilinear dampers, 16 regions), sweep-up Ω = {out['grid']}, 60 + 4 periods; "
-        f"E = |u − ũ| / max u away from bifurcations (pwlreduce.hinge_study), u = (max − min)/2.",
+        f"E = |u − ũ| / max u away from bifurcations (pwlreduce.studies.measures), u = (max − min)/2.",
         "",
         "| ε | ROM | max E x1 (heave) | / ε | at Ω | median E x1 | max E x3 (pitch) | max E x5 (roll) | "
         "max E x1, every Ω | max E on max x1 | mean of x1: max error / max u | surfaces, regions |",
@@ -343,7 +343,7 @@ def write(out: dict, quick: bool) -> None:
         f"Design study: {' × '.join(study['grid'])} (ζ⁻ = 0.1 held), Ω = {study['omega']}, "
         f"{study['n_ok']}/{study['n_points']} points ok, wall time {study['wall_s']:.1f} s with "
         f"{study['workers']} workers (pwlreduce.studies.run_study). E on the maximum of x1 "
-        "(pwlreduce.hinge_study.study_peak_errors); speed-up = time_full / time_rom (ROM build included).",
+        "(pwlreduce.studies.measures.study_peak_errors); speed-up = time_full / time_rom (ROM build included).",
         "",
         "| front ζ⁺/ζ⁻ | rear ζ⁺/ζ⁻ | " + " | ".join(f"{v} max E | {v} speed-up" for v in sv) + " | full sweep |",
         "|---|---|" + "---|---|" * len(sv) + "---|",

@@ -3,9 +3,9 @@ composition, and their cost against the full model.
 
 For ``half-car`` and ``clearance`` at ε = 0.005, 0.01, 0.02: sweep-up FRCs (60 + 4 periods) of the
 full model and of the ``auto`` (far-field max–min lattice), ``min``, ``max`` and ``near-field``
-ROMs (the a priori choice of :mod:`pwlreduce.hinge_nearfield`, from runs of the ROM at 12
+ROMs (the a priori choice of :mod:`pwlreduce.studies.nearfield`, from runs of the ROM at 12
 frequencies of the sweep's range); the peak-normalised amplitude error away from bifurcations
-(:mod:`pwlreduce.hinge_study`), its slope in ε, and the sweeps' wall times; the paper's
+(:mod:`pwlreduce.studies.measures`), its slope in ε, and the sweeps' wall times; the paper's
 one-element quarter car (and with c⁺ and c⁻ swapped) and bilinear-stiffness oscillator for
 comparison.  Writes ``bench/results/hinge.md``, ``hinge.json`` and
 ``hinge.png`` (FRCs at ε = 0.01 and the error against ε).
@@ -28,10 +28,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 
 from pwlreduce._util import single_blas  # noqa: E402
-from pwlreduce.hinge_models import clearance, half_car  # noqa: E402
-from pwlreduce.hinge_nearfield import NEAR_FIELD, near_field_rules  # noqa: E402
-from pwlreduce.hinge_study import hinge_accuracy_study, log_slope  # noqa: E402
 from pwlreduce.models import bilinear_damping, bilinear_stiffness  # noqa: E402
+from pwlreduce.models.vehicles import clearance, half_car  # noqa: E402
+from pwlreduce.studies.measures import hinge_accuracy_study, log_slope  # noqa: E402
+from pwlreduce.studies.nearfield import NEAR_FIELD, near_field_rules  # noqa: E402
 
 CASES = {
     "clearance": (clearance, "0.3:3.0:0.025", "x1"),
@@ -82,10 +82,10 @@ def manifold_tracking(eps: float = 0.01, omega: float = 1.0) -> list[dict]:
     over one steady period of |y_i − h_σ,i(x, t)| for the region σ the full state is in, with the
     exact manifolds and with the order-1 ones, against the mean |h_+,i − h_−,i| of the order-1
     pieces (what a lattice's choice changes); the premise of the near-field choice."""
-    from pwlreduce.hinge import HingeSystem
-    from pwlreduce.manifolds import region_manifold
-    from pwlreduce.reduce import full_model
-    from pwlreduce.simulate import simulate
+    from pwlreduce.engine import simulate
+    from pwlreduce.reduction import full_model
+    from pwlreduce.reduction.manifolds import region_manifold
+    from pwlreduce.system.hinge import HingeSystem
 
     system = HingeSystem.from_cpwl(bilinear_damping(eps))
     nfo = system.normal_form()
@@ -208,9 +208,9 @@ def write(out: dict, summary: list[dict], quick: bool) -> None:
     lines += [
         "",
         "E(Ω) = |u − ũ| / max u, u the amplitude (max − min)/2 of x1 over the recorded window, on the "
-        "frequencies where every FRC is 1-periodic and away from jumps (pwlreduce.hinge_study); sweep-up, "
+        "frequencies where every FRC is 1-periodic and away from jumps (pwlreduce.studies.measures); sweep-up, "
         f"60 + 4 periods; grids {', '.join(f'{k}: {v[1]}' for k, v in CASES.items())}; near-field: "
-        f"pwlreduce.hinge_nearfield.near_field_rules at {N_CRITERION} frequencies of the grid's range. "
+        f"pwlreduce.studies.nearfield.near_field_rules at {N_CRITERION} frequencies of the grid's range. "
         f"{platform.machine()}, Python {platform.python_version()}.",
     ]
     (res / f"{stem}.md").write_text("\n".join(lines) + "\n")

@@ -32,10 +32,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from pwlreduce.files.system_file import read_system_file  # noqa: E402
 from pwlreduce.frc import SweepOptions, sweep  # noqa: E402
-from pwlreduce.hinge_study import amplitude  # noqa: E402
-from pwlreduce.reduce import build_model  # noqa: E402
-from pwlreduce.systemfile import read_system_file  # noqa: E402
+from pwlreduce.reduction import build_model  # noqa: E402
+from pwlreduce.studies.measures import amplitude  # noqa: E402
 
 GRID = "0.3:2.5:0.05"
 EPS = (0.005, 0.01, 0.02)
@@ -44,7 +44,9 @@ VARIANTS = ("auto", "discontinuous", "critical")
 
 def run() -> list[dict]:
     sf = read_system_file(HERE / "holdout" / "seat_car.toml")
-    warm = sf.build(EPS[0])  # the process's one-time costs (the compiled kernel's import, first calls) outside the timings
+    warm = sf.build(
+        EPS[0]
+    )  # the process's one-time costs (the compiled kernel's import, first calls) outside the timings
     for v in ("full",) + VARIANTS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -67,14 +69,19 @@ def run() -> list[dict]:
             err = float(np.max(np.abs(amplitude(res, "x1") - u)[ok]) / np.max(u))
             rows.append({"eps": eps, "variant": v, "max_E": err, "max_E_over_eps": err / eps, "n_period1": int(ok.sum()),
                          "n_freq": int(ok.size), "t_full": t_full, "t_rom": t_rom, "speed": t_full / t_rom})  # fmt: skip
-            print(f"ε = {eps:<6g} {v:14s} max E = {err / eps:8.3f} ε   sweep {t_rom:.2f} s, full {t_full:.2f} s", flush=True)
+            print(
+                f"ε = {eps:<6g} {v:14s} max E = {err / eps:8.3f} ε   sweep {t_rom:.2f} s, full {t_full:.2f} s",
+                flush=True,
+            )
     return rows
 
 
 def write(rows: list[dict]) -> None:
     out = HERE / "results"
     out.mkdir(exist_ok=True)
-    (out / "holdout.json").write_text(json.dumps({"rows": rows, "grid": GRID, "python": platform.python_version()}, indent=1))
+    (out / "holdout.json").write_text(
+        json.dumps({"rows": rows, "grid": GRID, "python": platform.python_version()}, indent=1)
+    )
     lines = [
         "| variant | max E / ε at ε = " + ", ".join(f"{e:g}" for e in EPS) + " | full sweep / ROM sweep |",
         "|---|---|---|",

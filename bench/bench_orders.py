@@ -22,8 +22,8 @@ from threadpoolctl import threadpool_limits
 
 from pwlreduce.frc import SweepOptions
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.orders import ORDERS, order_study, order_table, plot_order_study
-from pwlreduce.reduce import reduce
+from pwlreduce.reduction import reduce
+from pwlreduce.studies.orders import ORDERS, order_study, order_table, plot_order_study
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

@@ -1,9 +1,9 @@
 """Scaling of the full model and the ROM with the state dimension (issue 8, item 2).
 
-For chains (``pwlreduce.chain``) with n_slow = n_fast = N, i.e. n = 4N states (the ROM has 2N),
+For chains (``pwlreduce.models.chain``) with n_slow = n_fast = N, i.e. n = 4N states (the ROM has 2N),
 this measures
 
-* the exact simulator's cost per forcing period (``pwlreduce.simulate.simulate``; setup — the
+* the exact simulator's cost per forcing period (``pwlreduce.engine.simulate``; setup — the
   runtime form and the per-region decompositions — separated from the per-period cost by timing
   1 and 1 + P periods on fresh models),
 * the time of one brute-force FRC sweep (``pwlreduce.frc.sweep``, the period-map engine),
@@ -36,10 +36,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import best_of  # noqa: E402
 
-from pwlreduce.chain import chain
+from pwlreduce.engine import simulate
 from pwlreduce.frc import SweepOptions, frc_error, sweep
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import simulate
+from pwlreduce.models.chain import chain
+from pwlreduce.reduction import build_model
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

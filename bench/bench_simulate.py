@@ -25,9 +25,9 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from pwlreduce.engine import Scipy, flow, simulate
 from pwlreduce.models import bilinear_stiffness
-from pwlreduce.reduce import full_model, reduce
-from pwlreduce.simulate import Scipy, flow, simulate
+from pwlreduce.reduction import full_model, reduce
 
 
 def best_time(fn, repeat: int) -> tuple[float, object]:

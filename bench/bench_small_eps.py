@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pwlreduce.engine import Scipy, flow, simulate
+from pwlreduce.engine._regions import region_data
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Scipy, flow, simulate
-from pwlreduce.simulate._regions import region_data
+from pwlreduce.reduction import build_model
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

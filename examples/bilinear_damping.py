@@ -25,8 +25,8 @@ system = bilinear_damping(eps=0.1)  # parameters (42): c+ = 0.1, c- = 0.5, m = k
 print(system.params)
 
 # -- Fig. 2: the discontinuous ROM slides, the continuous ROMs do not -----------------------------
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import simulate
+from pwlreduce.reduction import build_model
+from pwlreduce.engine import simulate
 
 fig2 = bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8)  # the caption's values
 omega = 0.94
@@ -61,7 +61,7 @@ for v, res in frcs.items():
           f"periods detected: {sorted(set(res.period.tolist()))}")
 
 # -- no super- or subharmonic resonances: the convergence LMI -------------------------------------
-from pwlreduce.convergence import check_convergence
+from pwlreduce.reduction.convergence import check_convergence
 
 lmi = check_convergence(system)
 print("common quadratic Lyapunov function:", lmi.feasible, f"(rate {lmi.margin:.4f} 1/time)")

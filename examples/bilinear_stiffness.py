@@ -14,7 +14,7 @@ OUT.mkdir(parents=True, exist_ok=True)
 
 # -- the model, its manifolds and the a priori rules (Eqs. 45-56) --------------------------------
 from pwlreduce.models import bilinear_stiffness, bilinear_stiffness_symbolic
-from pwlreduce.reduce import a_priori_rules
+from pwlreduce.reduction import a_priori_rules
 from pwlreduce.symbolic import slow_manifold_terms
 
 h_c, h_1 = slow_manifold_terms(bilinear_stiffness_symbolic(), "minus", order=1)
@@ -24,13 +24,13 @@ system = bilinear_stiffness(eps=0.01)  # parameters (59): k+ = k, k- = 2k, m = k
 print({c.fast_name: c.rule for c in a_priori_rules(system)})  # min for y1 (Eq. 54), max for y2 (Eq. 56)
 
 # -- no common quadratic Lyapunov function: nonlinear resonances are possible --------------------
-from pwlreduce.convergence import check_convergence
+from pwlreduce.reduction.convergence import check_convergence
 
 print("convergence LMI:", check_convergence(system).status)
 
 # -- Fig. 11a: brute-force sweep-up FRCs (a coarse grid) ------------------------------------------
 from pwlreduce.frc import frc_error, sweep, write_frc
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
 
 grid = "0.4:2.6:0.04"
 frcs = {}
@@ -46,7 +46,7 @@ for variant in ("critical", "min", "max"):
     print(f"{variant:>8}: median |E| = {float(np.nanmedian(np.abs(E['E'].values))):.4f}")
 
 # -- the onset of the subharmonic branch: continuation with period doubling ----------------------
-from pwlreduce.continuation import continuation
+from pwlreduce.branches import continuation
 
 cont = continuation(build_model(system, "full"), (2.0, 2.3), progress=False)
 for sp in cont.special_points:

@@ -18,7 +18,7 @@ OUT.mkdir(parents=True, exist_ok=True)
 
 # -- 1. read the system ---------------------------------------------------------------------------
 from pwlreduce.examples import example_path
-from pwlreduce.systemfile import read_system_file
+from pwlreduce.files.system_file import read_system_file
 
 sf = read_system_file(example_path("mixed_switch.toml"))  # or the path of your own file
 system = sf.build()  # numeric, at the file's eps (sf.build(eps=0.05, values={"c": 0.2}) overrides)
@@ -26,7 +26,7 @@ print(sf.name, "eps =", system.eps, "states", system.state_names,
       "slow", system.slow_names, "fast", system.fast_names)
 
 # -- 2. derive the manifolds ----------------------------------------------------------------------
-from pwlreduce.manifolds import slow_manifold
+from pwlreduce.reduction.manifolds import slow_manifold
 from pwlreduce.symbolic import latex, slow_manifold_terms
 
 h_c, h_1 = slow_manifold_terms(sf.system, "plus", order=1)  # closed forms in the parameters
@@ -39,14 +39,14 @@ print("H =", h_plus.H, "V =", h_plus.V)
 print("q on the manifold at x = 0.1, v = 0, t = 0:", h_plus([0.1, 0.0], 0.0))
 
 # -- 3. check the assumptions ---------------------------------------------------------------------
-from pwlreduce.checks import check_system
+from pwlreduce.reduction.checks import check_system
 
 checks = check_system(system)
 print("continuous:", checks["continuous"], "attracting:", checks["attracting"],
       "convergent:", checks["convergent"])
 
 # -- 4. reduce ------------------------------------------------------------------------------------
-from pwlreduce.reduce import a_priori_rules, build_model
+from pwlreduce.reduction import a_priori_rules, build_model
 
 for choice in a_priori_rules(system):
     print(f"a priori rule for {choice.fast_name}: {choice.rule}")
@@ -57,7 +57,7 @@ for c in rom.choices:
     print(f"auto: {c.fast_name} = {c.expression()}")
 
 # -- 5. simulate ----------------------------------------------------------------------------------
-from pwlreduce.simulate import simulate
+from pwlreduce.engine import simulate
 
 omega = 1.25
 full = build_model(system, "full")

@@ -42,14 +42,14 @@ def random_continuous_system(rng, n_slow=2, n_fast=2, eps=0.01, normal=None, n_h
 
 
 def random_hinge_system(rng, n_elements=3, n_slow=2, n_fast=2, eps=0.01, kinds=None):
-    """A random slow–fast hinge system (pwlreduce.hinge) with attracting fast blocks in every region.
+    """A random slow–fast hinge system (pwlreduce.system.hinge) with attracting fast blocks in every region.
 
     Element kinds: ``"slow"`` (a normal on the slow states), ``"fast"`` (on a fast state of its own,
     with slow components too: a mixed normal), ``"pair"`` (a clearance: two parallel elements
     with offsets ±δ on a fast state of their own, counted as two elements).  Offsets are random
     (some zero).  ``kinds`` fixes the list; by default it is drawn (at most ``n_fast`` fast classes).
     """
-    from pwlreduce.hinge import Element, HingeSystem
+    from pwlreduce.system.hinge import Element, HingeSystem
 
     n = n_slow + n_fast
     for _ in range(200):

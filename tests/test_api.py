@@ -21,8 +21,8 @@ def _parameters(obj) -> set[str]:
 
 
 def test_no_public_name_is_shadowed_by_a_submodule():
-    import pwlreduce.continuation  # noqa: F401
-    import pwlreduce.simulate  # noqa: F401  (binds the submodules on the package)
+    import pwlreduce.branches  # noqa: F401
+    import pwlreduce.engine  # noqa: F401  (binds the submodules on the package)
 
     for name in pr.__all__:
         assert not inspect.ismodule(getattr(pr, name)), name
@@ -50,8 +50,8 @@ def test_the_frc_algorithm_is_not_called_method():
 @pytest.mark.parametrize(
     "package, parts",
     [
-        ("pwlreduce.chain", ("numeric", "symbolic")),
-        ("pwlreduce.convergence", ("result", "lmi", "certificates", "sdp")),
+        ("pwlreduce.models.chain", ("numeric", "symbolic")),
+        ("pwlreduce.reduction.convergence", ("result", "lmi", "certificates", "sdp")),
         ("pwlreduce.symbolic", ("symbols", "system", "manifolds")),
     ],
 )

@@ -1,4 +1,4 @@
-"""The bridged composition (variant ``auto``, pwlreduce.hinge_bridge): each region's own slow manifold
+"""The bridged composition (variant ``auto``, pwlreduce.reduction.bridged): each region's own slow manifold
 deep inside it, continuity everywhere, the runtime form equal to the formula, and its accuracy
 against the full model and the discontinuous ROM."""
 
@@ -10,19 +10,19 @@ import numpy as np
 import pytest
 from systems import random_hinge_system
 
-from pwlreduce.checks import field_jumps as check_continuity
 from pwlreduce.errors import CompositionError, CompositionWarning
 from pwlreduce.examples import example_path
-from pwlreduce.forcing import basis
+from pwlreduce.files.system_file import read_system_file
 from pwlreduce.frc import SweepOptions, sweep
-from pwlreduce.hinge import HingeSystem
-from pwlreduce.hinge_bridge import BridgedComposition
-from pwlreduce.hinge_deep import DEEP_MARGIN, deep_points
-from pwlreduce.hinge_models import clearance, full_car, half_car
-from pwlreduce.hinge_study import amplitude
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model, reduce
-from pwlreduce.systemfile import read_system_file
+from pwlreduce.models.vehicles import clearance, full_car, half_car
+from pwlreduce.reduction import build_model, reduce
+from pwlreduce.reduction.bridged import BridgedComposition
+from pwlreduce.reduction.checks import field_jumps as check_continuity
+from pwlreduce.reduction.deep import DEEP_MARGIN, deep_points
+from pwlreduce.studies.measures import amplitude
+from pwlreduce.system.forcing import basis
+from pwlreduce.system.hinge import HingeSystem
 
 
 def qc_bump(eps=0.01):
@@ -155,8 +155,8 @@ def test_runtime_forms_share_the_regions_rows_and_agree_with_a_new_model(name):
     their eigen-decompositions at the next; a model that ran other frequencies first gives, at
     Ω = 1, the rows of a new model region by region and its run to round-off (a region met
     before is prepared up front instead of at the kernel's stop)."""
+    from pwlreduce.engine import _regions
     from pwlreduce.periodic import PeriodMap
-    from pwlreduce.simulate import _regions
 
     def run(model, omega):
         rt = model.runtime(omega)
@@ -295,7 +295,7 @@ amplitude = "-k*R/m"
 
 
 def _stop_system(eps):
-    from pwlreduce.systemfile import read_system_text
+    from pwlreduce.files.system_file import read_system_text
 
     return read_system_text(STOP_FILE).build(eps)
 

@@ -1,11 +1,14 @@
-"""Tests of pwlreduce.chain: the n-DOF slow–fast chain, its registry entry, and its reduction."""
+"""Tests of pwlreduce.models.chain: the n-DOF slow–fast chain, its registry entry, and its reduction."""
 
 import time
 
 import numpy as np
 import pytest
 
-from pwlreduce.chain import (
+from pwlreduce.errors import ParameterError
+from pwlreduce.files.system_file import read_system_text
+from pwlreduce.models import MODELS, ModelSpec, bilinear_damping, get_model
+from pwlreduce.models.chain import (
     CHAIN_PARAMETERS,
     chain,
     chain_layout,
@@ -14,13 +17,10 @@ from pwlreduce.chain import (
     chain_symbolic,
     chain_toml,
 )
-from pwlreduce.errors import ParameterError
-from pwlreduce.forcing import basis
-from pwlreduce.manifolds import critical_continuity_gap, invariance_residual, slow_manifold
-from pwlreduce.models import MODELS, ModelSpec, bilinear_damping, get_model
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
+from pwlreduce.reduction.manifolds import critical_continuity_gap, invariance_residual, slow_manifold
 from pwlreduce.symbolic import to_numeric
-from pwlreduce.systemfile import read_system_text
+from pwlreduce.system.forcing import basis
 
 RNG = np.random.default_rng(8)
 

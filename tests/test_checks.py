@@ -1,4 +1,4 @@
-"""Tests of pwlreduce.checks and of `pwlreduce check`: continuity, attractivity, convergence."""
+"""Tests of pwlreduce.reduction.checks and of `pwlreduce check`: continuity, attractivity, convergence."""
 
 import contextlib
 import io
@@ -11,9 +11,9 @@ import pytest
 from systems import quarter_car_blocks
 
 from pwlreduce import CPWLSystem, Forcing, ParameterError, RepellingManifoldWarning
-from pwlreduce.checks import JUMP_RTOL, ROM_VARIANTS, check_model, check_system, field_jumps, format_report
 from pwlreduce.cli import main
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
+from pwlreduce.reduction.checks import JUMP_RTOL, ROM_VARIANTS, check_model, check_system, field_jumps, format_report
 from pwlreduce.runtime import PWAModel
 
 try:

@@ -309,8 +309,8 @@ def test_derive_order_exact_prints_the_numeric_exact_manifold(capsys):
     import numpy as np
     import sympy
 
-    from pwlreduce.manifolds import slow_manifold
     from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.reduction.manifolds import slow_manifold
 
     assert main(["derive", "bilinear-stiffness", "--order", "exact", "--omega", "1.3", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from pwlreduce.cli import main
+from pwlreduce.engine import simulate
 from pwlreduce.models import bilinear_damping
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import simulate
+from pwlreduce.reduction import build_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FIG2 = ["bilinear-damping", "--eps", "0.01", "--set", "c_plus=0.01,c_minus=1.8", "--omega", "0.94"]

@@ -6,7 +6,7 @@ import pytest
 
 from pwlreduce.cli import main
 from pwlreduce.models import bilinear_stiffness
-from pwlreduce.reduce import RULES, a_priori_rules, reduce
+from pwlreduce.reduction import RULES, a_priori_rules, reduce
 
 
 def run(capsys, *argv):

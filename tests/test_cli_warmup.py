@@ -1,7 +1,7 @@
 """The ``pwlreduce warmup`` sub-command and the ahead-of-time kernel it builds.
 
 The kernel in this process is numba's JIT or, once ``pwlreduce warmup`` has built it, the
-ahead-of-time module (:mod:`pwlreduce.simulate._jit`); the tests hold for both, and one compares
+ahead-of-time module (:mod:`pwlreduce.engine._jit`); the tests hold for both, and one compares
 the two on a real command.
 """
 
@@ -15,8 +15,8 @@ import numpy as np
 
 from pwlreduce.cli import main
 from pwlreduce.cli.warmup import ENTRY_POINTS
-from pwlreduce.simulate import _aot, _jit
-from pwlreduce.simulate import _kernels as K
+from pwlreduce.engine import _aot, _jit
+from pwlreduce.engine import _kernels as K
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -70,7 +70,7 @@ def test_warmup_table(capsys):
     code, out, err = run(capsys, "warmup", "--no-aot")
     assert code == 0, err
     lines = out.splitlines()
-    assert lines[0].startswith("warmup: the kernels of pwlreduce.simulate._kernels (")
+    assert lines[0].startswith("warmup: the kernels of pwlreduce.engine._kernels (")
     assert any(line.strip().startswith("Filippov run with sliding") for line in lines)
     assert lines[-2].strip().startswith("ahead-of-time module: ")
     assert lines[-1].strip().startswith("total ") and lines[-1].endswith(" s")

@@ -7,11 +7,11 @@ from systems import quarter_car_blocks
 from test_periodic import linear_system
 
 from pwlreduce import CPWLSystem, Forcing, ParameterError
-from pwlreduce.continuation import ContinuationOptions, ContinuationResult, continuation
+from pwlreduce.branches import ContinuationOptions, ContinuationResult, continuation
 from pwlreduce.frc import SweepOptions, parse_grid, sweep, write_frc
 from pwlreduce.models import bilinear_stiffness
 from pwlreduce.periodic import shoot
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
 
 
 @pytest.fixture(scope="module")
@@ -169,7 +169,7 @@ def test_options_and_arguments_are_validated():
 
 def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
     """A continuation point whose monodromy has the multipliers ``mu_pair`` (and 0.1)."""
-    from pwlreduce.continuation import _Point
+    from pwlreduce.branches import _Point
     from pwlreduce.periodic import PeriodicOrbit
 
     a, b = mu_pair
@@ -200,7 +200,7 @@ def _fake_point(mu_pair, tangent_omega=1.0, crossings=((1, 1),)):
 
 def test_test_functions_classify_the_bifurcations():
     from pwlreduce._util import ProgressBar
-    from pwlreduce.continuation import _Continuer
+    from pwlreduce.branches import _Continuer
 
     c = _Continuer(None, 0.5, 2.0, None, ContinuationOptions(), ProgressBar(None, "", enabled=False))
     r = 0.95
@@ -221,7 +221,7 @@ def test_test_functions_classify_the_bifurcations():
 
 def test_closed_form_omega_derivative_matches_a_central_difference():
     """∂z(kT)/∂Ω from the period map's run (full models) against a 4th-order central difference."""
-    from pwlreduce.continuation._sensitivity import full_model_family, period_map_omega_derivative
+    from pwlreduce.branches._sensitivity import full_model_family, period_map_omega_derivative
     from pwlreduce.models import bilinear_damping
     from pwlreduce.periodic import PeriodMap
 

@@ -1,4 +1,4 @@
-"""Tests of the convergence LMI (pwlreduce.convergence): a common quadratic Lyapunov function.
+"""Tests of the convergence LMI (pwlreduce.reduction.convergence): a common quadratic Lyapunov function.
 
 Reference values: closed forms (the spectral abscissa of one matrix; the Shorten–Narendra test for
 two matrices with a rank-one difference: a CQLF exists iff A₁A₂ has no negative real eigenvalue;
@@ -16,7 +16,8 @@ import scipy.linalg as sla
 from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import DimensionError, NonFiniteError, ParameterError
-from pwlreduce.convergence import (
+from pwlreduce.reduction import build_model
+from pwlreduce.reduction.convergence import (
     ConvergenceResult,
     check_convergence,
     common_lyapunov,
@@ -24,7 +25,6 @@ from pwlreduce.convergence import (
     lyapunov_decay_rate,
     model_matrices,
 )
-from pwlreduce.reduce import build_model
 
 try:
     from pwlreduce.models import bilinear_damping, bilinear_stiffness

@@ -4,11 +4,11 @@ checked against dense exact samples and against the representation-independent r
 import numpy as np
 import pytest
 
+from pwlreduce.engine import Exact, simulate
+from pwlreduce.engine.exact import run_exact
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import PeriodMap, shoot
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Exact, simulate
-from pwlreduce.simulate.exact import run_exact
+from pwlreduce.reduction import build_model
 
 
 def _dense_extrema(rt, z0, t0, t1, n=200_001):

@@ -1,4 +1,4 @@
-"""Filippov simulation (pwlreduce.simulate.filippov): closed forms of sliding motions and exits,
+"""Filippov simulation (pwlreduce.engine.filippov): closed forms of sliding motions and exits,
 repulsive sliding, pure crossing, the general (non-affine) fallback, the Jacobian, the paper's
 Fig. 2 case against the scipy reference."""
 
@@ -9,11 +9,11 @@ import pytest
 from scipy.optimize import brentq
 from test_simulate_support import pwa
 
+from pwlreduce.engine import Scipy, filippov_flow, simulate
+from pwlreduce.engine.filippov import sliding_model
 from pwlreduce.errors import ParameterError, TooManyEventsError
 from pwlreduce.models import bilinear_damping
-from pwlreduce.reduce import build_model, reduce
-from pwlreduce.simulate import Scipy, filippov_flow, simulate
-from pwlreduce.simulate.filippov import sliding_model
+from pwlreduce.reduction import build_model, reduce
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 W = 0.94

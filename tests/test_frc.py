@@ -19,7 +19,7 @@ from pwlreduce.frc import (
     write_frc,
 )
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model
+from pwlreduce.reduction import build_model
 
 VARIANTS = ["full", "critical", "discontinuous", "min", "max"]
 
@@ -255,7 +255,7 @@ def test_cli_frc_errors(tmp_path, capsys):
 
 def test_sweep_of_a_sliding_filippov_model():
     """Fig. 2 parameters: the discontinuous ROM slides; those frequencies go through the Filippov simulator."""
-    pytest.importorskip("pwlreduce.simulate")
+    pytest.importorskip("pwlreduce.engine")
     system = bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8)
     opt = SweepOptions(periods=15, record=2)
     disc = sweep(build_model(system, "discontinuous"), [0.9, 0.94], opt, progress=True)

@@ -5,11 +5,11 @@ import warnings
 import numpy as np
 import pytest
 
+from pwlreduce.engine import simulate
 from pwlreduce.errors import ParameterError
 from pwlreduce.frc import SweepOptions, read_frc, stack_frcs, sweep, to_dataset, to_xarray, write_frc
 from pwlreduce.models import bilinear_stiffness
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import simulate
+from pwlreduce.reduction import build_model
 
 xr = pytest.importorskip("xarray")
 
@@ -77,7 +77,7 @@ def test_trajectory_y_is_scipy_shaped_and_attrs():
 
 
 def test_error_of_sweeps_is_that_of_their_datasets(sweeps):
-    from pwlreduce.frc_io import frc_error_table
+    from pwlreduce.files.frc_file import frc_error_table
 
     direct = frc_error_table(sweeps["full"], sweeps["max"], "x1")  # read from the results, no dataset
     via = frc_error_table(to_xarray(sweeps["full"]), to_xarray(sweeps["max"]), "x1")

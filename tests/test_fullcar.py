@@ -4,15 +4,15 @@ model, a design study over the damper ratios through the library, and the comman
 import numpy as np
 import pytest
 
-from pwlreduce.checks import field_jumps
 from pwlreduce.cli import main
 from pwlreduce.errors import ParameterError
-from pwlreduce.hinge_models import full_car, half_car
-from pwlreduce.hinge_study import peak_errors, study_peak_errors
 from pwlreduce.models import bilinear_damping
+from pwlreduce.models.vehicles import full_car, half_car
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import build_model, full_model, reduce
+from pwlreduce.reduction import build_model, full_model, reduce
+from pwlreduce.reduction.checks import field_jumps
 from pwlreduce.studies import StudySpec, run_study
+from pwlreduce.studies.measures import peak_errors, study_peak_errors
 
 
 @pytest.fixture(scope="module")

@@ -7,17 +7,17 @@ import warnings
 import numpy as np
 import pytest
 
-from pwlreduce.checks import field_jumps as check_continuity
+from pwlreduce.engine import simulate
 from pwlreduce.errors import DimensionError, ElementError, ModelSizeError, ParameterError, SingularFastBlockError
-from pwlreduce.forcing import Forcing
-from pwlreduce.hinge import Element, HingeSystem, clearance_elements
-from pwlreduce.hinge_lattice import lattice_choices
-from pwlreduce.hinge_reduce import reduce_hinge
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import build_model, full_model, reduce
+from pwlreduce.reduction import build_model, full_model, reduce
+from pwlreduce.reduction.checks import field_jumps as check_continuity
+from pwlreduce.reduction.lattice import lattice_choices
+from pwlreduce.reduction.rom import reduce_hinge
 from pwlreduce.runtime import PWAModel, RegionSelector
-from pwlreduce.simulate import simulate
+from pwlreduce.system.forcing import Forcing
+from pwlreduce.system.hinge import Element, HingeSystem, clearance_elements
 
 
 def clearance(eps=0.01, gap=0.2):
@@ -143,7 +143,7 @@ def test_one_element_hinge_models_equal_the_cpwl_models(make, variant):
 
 
 def test_one_element_auto_is_the_papers_far_field_choice():
-    from pwlreduce.reduce import a_priori_rules
+    from pwlreduce.reduction import a_priori_rules
 
     for sysm in (bilinear_stiffness(0.01), bilinear_damping(0.05)):
         hs = HingeSystem.from_cpwl(sysm)
@@ -212,8 +212,8 @@ def test_far_field_follows_each_region_along_its_deep_direction():
     rom = reduce(sys, "far-field")
     nf = sys.normal_form().system
     h = rom.manifolds(1.0)
-    from pwlreduce.hinge_lattice import _critical_cells, _deep_direction
-    from pwlreduce.manifolds import region_manifold
+    from pwlreduce.reduction.lattice import _critical_cells, _deep_direction
+    from pwlreduce.reduction.manifolds import region_manifold
 
     hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns}
     cells = _critical_cells(nf, hc)
@@ -270,7 +270,7 @@ def test_two_crossings_inside_one_step_are_both_located():
 
 # -- the region selector ----------------------------------------------------------------------------------
 def test_factored_selector_matches_its_program():
-    from pwlreduce.simulate._kernels import region_of
+    from pwlreduce.engine._kernels import region_of
 
     rng = np.random.default_rng(0)
     bits = (np.array([0, 3]), np.array([1, 2, 4]))
@@ -357,7 +357,7 @@ def test_lazily_prepared_regions_give_the_same_runs(monkeypatch, name):
     """A model with more than LAZY_REGIONS regions prepares each region when first entered: the
     runs (end state, extrema, Jacobian, dense output) equal the eagerly prepared ones (the
     clearance's ROM has ladder regions: resonant with its constant forcing)."""
-    from pwlreduce.simulate import _regions
+    from pwlreduce.engine import _regions
 
     rom = reduce(SYSTEMS[name](), "far-field")
     runs = []
@@ -384,7 +384,7 @@ def test_lazily_prepared_regions_give_the_same_runs(monkeypatch, name):
 def test_delayed_forcing_is_exact():
     """r(t) = a sin Ωt + b cos(2Ω(t − τ)): the delayed part is rotated exactly at every Ω,
     and coordinate changes, extra harmonics and constants keep it."""
-    from pwlreduce.forcing import basis
+    from pwlreduce.system.forcing import basis
 
     n, tau = 3, 0.37
     base = np.zeros((1, 1, n, 5))
@@ -410,7 +410,7 @@ def test_delayed_forcing_is_exact():
 def test_one_element_auto_in_oblique_slow_coordinates():
     """Under a change of the slow coordinates the switching direction g is oblique: the far-field
     choice still follows g itself (the paper's argument), as the one-element a priori rules do."""
-    from pwlreduce.reduce import a_priori_rules
+    from pwlreduce.reduction import a_priori_rules
     from pwlreduce.system import CPWLSystem
 
     rng = np.random.default_rng(7)
@@ -444,7 +444,7 @@ def test_discontinuous_model_slides_on_either_surface_as_the_scipy_reference():
 
 
 def test_usable_frequencies_leave_out_jumps_and_subharmonics():
-    from pwlreduce.hinge_study import log_slope, usable_frequencies
+    from pwlreduce.studies.measures import log_slope, usable_frequencies
 
     u = np.array([1.0, 1.1, 1.2, 5.0, 5.1, 1.0, 0.9, 0.8, 0.7])  # a jump up at 2→3 and down at 4→5
     p = np.array([1, 1, 1, 1, 1, 1, 2, 1, 1])  # a 2-periodic response at index 6
@@ -456,7 +456,7 @@ def test_usable_frequencies_leave_out_jumps_and_subharmonics():
 def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
     """The frequencies left out near bifurcations are those of every FRC of the study together
     (so the error's slope in ε compares like with like); the error is O(ε) there."""
-    from pwlreduce.hinge_study import amplitude, hinge_accuracy_study, usable_frequencies
+    from pwlreduce.studies.measures import amplitude, hinge_accuracy_study, usable_frequencies
 
     pair = ("chosen", lambda system: "min")  # an a priori choice made at each ε
     rows, frcs = hinge_accuracy_study(clearance, "clearance", (0.01, 0.02), "0.5:2.0:0.1", ("min", pair))
@@ -476,7 +476,7 @@ def test_accuracy_study_measures_every_eps_on_the_same_frequencies():
 def test_sliding_onto_the_intersection_of_two_jump_surfaces_is_refused():
     """ż = (−sign x, −sign y) (four constant fields, both axes jump surfaces): the motion reaches
     x = 0, slides down it and meets y = 0 where both sliding fields point into it: a clear error."""
-    from pwlreduce.simulate import SlidingIntersectionError
+    from pwlreduce.engine import SlidingIntersectionError
 
     N = np.zeros((4, 2, 3))
     for pat in range(4):
@@ -508,10 +508,10 @@ def test_regions_watch_only_the_surfaces_that_can_change_them(name, variant):
     watch every surface (state, extrema, Jacobian, samples), with no more events, every logged
     crossing of a min or max composition changes the region, and the sides the engine hands back
     are the surfaces' signs at the end state."""
-    from pwlreduce.simulate import Exact
-    from pwlreduce.simulate._common import initial_sides
-    from pwlreduce.simulate._kernels import STATUS_DONE
-    from pwlreduce.simulate.exact import Propagation
+    from pwlreduce.engine import Exact
+    from pwlreduce.engine._common import initial_sides
+    from pwlreduce.engine._kernels import STATUS_DONE
+    from pwlreduce.engine.exact import Propagation
 
     rom = reduce(WATCH_SYSTEMS[name](), variant)
     rt = rom.runtime(0.9)

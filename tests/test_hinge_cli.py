@@ -11,12 +11,12 @@ import sympy
 from test_systemfile_hinge import DAMPER_ONLY, DAMPER_SWITCHING, HINGE
 
 from pwlreduce.cli import main
-from pwlreduce.forcing import basis
-from pwlreduce.hinge import HingeSystem
-from pwlreduce.manifolds import slow_manifold
+from pwlreduce.files.system_file import read_system_file, read_system_text
 from pwlreduce.models import bilinear_damping
-from pwlreduce.reduce import reduce
-from pwlreduce.systemfile import read_system_file, read_system_text
+from pwlreduce.reduction import reduce
+from pwlreduce.reduction.manifolds import slow_manifold
+from pwlreduce.system.forcing import basis
+from pwlreduce.system.hinge import HingeSystem
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CLEARANCE = str(EXAMPLES / "clearance.toml")

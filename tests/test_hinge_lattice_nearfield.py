@@ -1,21 +1,21 @@
-"""The near-field choice of the max–min compositions (pwlreduce.hinge_nearfield)."""
+"""The near-field choice of the max–min compositions (pwlreduce.studies.nearfield)."""
 
 import itertools
 
 import numpy as np
 import pytest
 
-import pwlreduce.hinge_nearfield as nfm
-from pwlreduce.checks import field_jumps
+import pwlreduce.studies.nearfield as nfm
 from pwlreduce.cli import main
 from pwlreduce.errors import ConvergenceError, ModelSizeError, ParameterError
-from pwlreduce.hinge import HingeSystem
-from pwlreduce.hinge_lattice import lattice_choices
-from pwlreduce.hinge_models import clearance, half_car
-from pwlreduce.hinge_nearfield import NEAR_FIELD, near_field_rules, resolve_variant
-from pwlreduce.hinge_reduce import reduce_hinge
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import reduce
+from pwlreduce.models.vehicles import clearance, half_car
+from pwlreduce.reduction import reduce
+from pwlreduce.reduction.checks import field_jumps
+from pwlreduce.reduction.lattice import lattice_choices
+from pwlreduce.reduction.rom import reduce_hinge
+from pwlreduce.studies.nearfield import NEAR_FIELD, near_field_rules, resolve_variant
+from pwlreduce.system.hinge import HingeSystem
 
 #: few frequencies and samples: the choice is the same as with the defaults for these systems
 FAST = {"n_frequencies": 4, "n_samples": 400}

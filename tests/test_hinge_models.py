@@ -1,13 +1,12 @@
-"""Tests of pwlreduce.hinge_models (half car, full car, clearance), the chain's n_elements and their registry entries."""
+"""Tests of pwlreduce.models.vehicles (half car, full car, clearance), the chain's n_elements and their registry entries."""
 
 import numpy as np
 import pytest
 
-from pwlreduce import catalog
-from pwlreduce.chain import chain, chain_physical
 from pwlreduce.errors import ModelSizeError, ParameterError
-from pwlreduce.hinge import HingeSystem
-from pwlreduce.hinge_models import (
+from pwlreduce.models import MODELS, bilinear_damping, bilinear_stiffness, catalog
+from pwlreduce.models.chain import chain, chain_physical
+from pwlreduce.models.vehicles import (
     CLEARANCE_DEFAULTS,
     FULL_CAR_DEFAULTS,
     HALF_CAR_DEFAULTS,
@@ -15,10 +14,10 @@ from pwlreduce.hinge_models import (
     full_car,
     half_car,
 )
-from pwlreduce.models import MODELS, bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import full_model, reduce
+from pwlreduce.reduction import full_model, reduce
 from pwlreduce.system import CPWLSystem
+from pwlreduce.system.hinge import HingeSystem
 
 
 def _time_unit(M, K0):
@@ -242,7 +241,7 @@ def test_chain_n_elements_errors():
         chain(0.1, n_elements=0)
     with pytest.raises(ModelSizeError):
         chain(0.1, n_slow=13, n_fast=13, n_elements=13)
-    from pwlreduce.chain import chain_symbolic
+    from pwlreduce.models.chain import chain_symbolic
 
     with pytest.raises(ParameterError, match="'n_elements' must be 1"):
         chain_symbolic(n_elements=2)

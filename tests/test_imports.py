@@ -78,7 +78,7 @@ def test_frc_sweep_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):
     assert modules.isdisjoint({"sympy", "cvxpy", "dask", "matplotlib", "xarray", "rich"}), modules & set(HEAVY)
     assert names.isdisjoint(SCIPY_REFERENCE), sorted(names & SCIPY_REFERENCE)
     # the sweep ran the compiled kernel: numba's JIT, or the ahead-of-time module without numba
-    assert "numba" in modules or any(m.startswith("pwlreduce.simulate._kernels_aot_") for m in names), modules
+    assert "numba" in modules or any(m.startswith("pwlreduce.engine._kernels_aot_") for m in names), modules
 
 
 def test_simulate_to_csv_needs_no_sympy_xarray_or_plotting(tmp_path):

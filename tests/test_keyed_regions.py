@@ -4,14 +4,14 @@ region selector, keyed selectors whose regions grow, and models with more than 6
 import numpy as np
 import pytest
 
-from pwlreduce import hinge_reduce
-from pwlreduce.checks import field_jumps
-from pwlreduce.hinge_models import clearance, full_car, half_car
-from pwlreduce.models import chain
+from pwlreduce.engine import Scipy, simulate
+from pwlreduce.engine._kernels import region_of
+from pwlreduce.models.chain import chain
+from pwlreduce.models.vehicles import clearance, full_car, half_car
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import reduce
-from pwlreduce.simulate import Scipy, simulate
-from pwlreduce.simulate._kernels import region_of
+from pwlreduce.reduction import reduce
+from pwlreduce.reduction import rom as hinge_reduce
+from pwlreduce.reduction.checks import field_jumps
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 
@@ -133,7 +133,7 @@ def test_full_car_rom_with_more_than_62_surfaces_matches_the_scipy_reference(car
 def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch):
     """Region data made before regions were added (another strategy, watches or none) catch up with
     them: every run on the same model gives the same result."""
-    from pwlreduce.simulate import Exact
+    from pwlreduce.engine import Exact
 
     _, rt = _both(monkeypatch, half_car(0.01), "far-field", 0.8)
     z0 = np.zeros(rt.n_states)
@@ -148,7 +148,7 @@ def test_engine_data_of_several_strategies_follow_the_regions_built(monkeypatch)
 
 
 def test_check_of_a_keyed_model_measures_continuity_and_skips_the_lmi(monkeypatch):
-    from pwlreduce.checks import check_model
+    from pwlreduce.reduction.checks import check_model
 
     _, rt = _both(monkeypatch, half_car(0.01), "far-field", 1.0)
 
@@ -168,10 +168,10 @@ def test_full_car_continuous_rom_is_within_its_measured_error_of_the_full_model(
     pitch and roll away from bifurcations within the largest bench_fullcar measures on its
     271-frequency sweep (0.045, 0.044, 0.059, near the heave resonance), and the mean offset of the
     heave, which the discontinuous ROM misses by 6.4 % of the peak, within 1.5 % (the bench: 1.0 %)."""
+    from pwlreduce.files.frc_file import result_column
     from pwlreduce.frc import SweepOptions, sweep
-    from pwlreduce.frc_io import result_column
-    from pwlreduce.hinge_study import amplitude, peak_errors
-    from pwlreduce.reduce import build_model
+    from pwlreduce.reduction import build_model
+    from pwlreduce.studies.measures import amplitude, peak_errors
 
     eps = 0.1
     car = full_car(eps)

@@ -3,29 +3,25 @@
 Every import of a pwlreduce module in ``src/pwlreduce/**/*.py`` counts, at module level and inside
 functions alike (a function-local import hides a cycle from Python, not from this test); only
 imports under ``if TYPE_CHECKING:`` (never executed) are left out.  The
-layers, lowest first (a module may import modules of its own layer or below; within a layer the
-graph must still be acyclic):
+layers, lowest first, are the package's folders (a module may import modules of its own layer or
+below; within a layer the graph must still be acyclic):
 
 0. ``errors``, ``_util``, ``examples`` — exceptions, small helpers and the example files (numpy
    and the standard library only);
-1. the system layer: ``polynomial``, ``forcing``, ``system``, ``hinge``, ``hinge_models``,
-   ``symbolic``, ``systemfile``, ``chain``, ``models``, ``catalog``, and the package itself (``pwlreduce/__init__.py``: it imports
-   ``errors`` and loads ``CPWLSystem``, ``Forcing``, … of this layer on first access; modules
-   above import ``__version__`` from it);
-2. ``runtime``, ``selector`` — the runtime form of a model and its region selector.  It sits *below* the reduction layer (not above it,
-   as the order "reduction → runtime" might suggest): ``reduce`` and ``convergence`` build and
-   take :class:`~pwlreduce.runtime.PWAModel` objects;
-3. reduction: ``manifolds``, ``reduce``, ``convergence``, ``checks``;
-4. the engine: ``simulate`` and ``simulate.*``;
+1. the systems: ``system/`` (the hinge form, the paper's CPWL front end, the forcing),
+   ``symbolic/``, ``files/`` (system files and FRC files), ``models/`` (the shipped systems), and
+   the package itself (``pwlreduce/__init__.py``: it imports ``errors`` and loads the public names
+   of the layers above on first access);
+2. ``runtime/`` — the runtime form of a model and its region selector.  It sits *below* the
+   reduction layer: ``reduction`` builds and takes :class:`~pwlreduce.runtime.PWAModel` objects;
+3. ``reduction/`` — manifolds, the full and reduced models, the convergence LMI and checks;
+4. ``engine/`` — the simulator;
 5. ``periodic`` — period maps and shooting on the engine;
-6. ``frc_io`` — FRC files and the error metric.  It sits below ``continuation`` (not beside
-   ``frc``): ``continuation`` writes and labels its results with it, and it imports no other
-   pwlreduce module than ``errors``;
-7. ``continuation``;
-8. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``continuation``;
-9. ``studies``, ``orders`` — parameter studies and the order study, on top of the FRCs;
-10. ``plot``;
-11. the top: ``report``, ``reproduce``, ``cli``, ``cli.*``, ``__main__``.
+6. ``branches/`` — continuation;
+7. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``branches``;
+8. ``studies/`` — parameter studies, the order study, the near-field choice and the measures;
+9. ``plot``;
+10. the top: ``reproduce/``, ``cli/``, ``__main__``.
 """
 
 from __future__ import annotations
@@ -39,47 +35,21 @@ PKG = Path(__file__).resolve().parents[1] / "src" / "pwlreduce"
 
 LAYERS: list[tuple[str, ...]] = [
     ("errors", "_util", "examples"),
-    (
-        "polynomial",
-        "forcing",
-        "system",
-        "hinge",
-        "hinge_models",
-        "symbolic",
-        "systemfile",
-        "systemfile_hinge",
-        "chain",
-        "models",
-        "catalog",
-        "",
-    ),
-    ("runtime", "selector"),
-    (
-        "manifolds",
-        "hinge_deep",
-        "hinge_lattice",
-        "hinge_keyed",
-        "hinge_bridge",
-        "matching",
-        "hinge_reduce",
-        "hinge_tables",
-        "reduce",
-        "convergence",
-        "checks",
-    ),
-    ("simulate",),
+    ("system", "symbolic", "files", "models", ""),
+    ("runtime",),
+    ("reduction",),
+    ("engine",),
     ("periodic",),
-    ("frc_io",),
-    ("continuation",),
+    ("branches",),
     ("frc",),
-    ("studies", "orders", "hinge_study", "hinge_nearfield"),
+    ("studies",),
     ("plot",),
-    ("report", "reproduce", "cli", "__main__"),
+    ("reproduce", "cli", "__main__"),
 ]
 
 
 def _module_name(path: Path) -> str:
-    """'pwlreduce.simulate.exact' for src/pwlreduce/simulate/exact.py ('pwlreduce' for __init__)."""
+    """'pwlreduce.engine.exact' for src/pwlreduce/engine/exact.py ('pwlreduce' for __init__)."""
     parts = list(path.relative_to(PKG.parent).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts = parts[:-1]
@@ -177,10 +147,10 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_is_complete():
     graph = _graph()
     # the imports the tests rely on are seen, module level and function-local alike
-    assert "pwlreduce.frc_io" in graph["pwlreduce.continuation.result"]
-    assert "pwlreduce.continuation" in graph["pwlreduce.frc"]
-    assert "pwlreduce.simulate.exact" in graph["pwlreduce.periodic"]
-    assert "pwlreduce.simulate._kernels" in graph["pwlreduce.simulate.exact"]  # `from . import _kernels`
+    assert "pwlreduce.files.frc_file" in graph["pwlreduce.branches.result"]
+    assert "pwlreduce.branches" in graph["pwlreduce.frc"]
+    assert "pwlreduce.engine.exact" in graph["pwlreduce.periodic"]
+    assert "pwlreduce.engine._kernels" in graph["pwlreduce.engine.exact"]  # `from . import _kernels`
     for module in graph:
         _layer(module)
 
@@ -200,7 +170,7 @@ def test_imports_go_down_the_layers():
     assert upward == []
 
 
-@pytest.mark.parametrize("module", ["pwlreduce.checks", "pwlreduce.studies", "pwlreduce.reproduce"])
+@pytest.mark.parametrize("module", ["pwlreduce.reduction.checks", "pwlreduce.studies", "pwlreduce.reproduce"])
 def test_nothing_below_the_cli_imports_the_cli(module):
     assert not any(m == "pwlreduce.cli" or m.startswith("pwlreduce.cli.") for m in _graph()[module])
 

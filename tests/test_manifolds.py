@@ -3,7 +3,7 @@ import pytest
 from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import ParameterError
-from pwlreduce.manifolds import (
+from pwlreduce.reduction.manifolds import (
     critical_manifold,
     invariance_residual,
     slow_manifold,
@@ -93,8 +93,8 @@ def test_numeric_terms_equal_symbolic_at_random_parameters(model, side):
     import sympy
 
     from pwlreduce import symbolic as S
-    from pwlreduce.forcing import basis
     from pwlreduce.models import get_model
+    from pwlreduce.system.forcing import basis
 
     spec = get_model(model)
     sym = spec.symbolic()

@@ -5,7 +5,6 @@ import pytest
 
 from pwlreduce import CPWLSystem
 from pwlreduce.errors import ParameterError
-from pwlreduce.forcing import basis
 from pwlreduce.models import (
     MODELS,
     ModelSpec,
@@ -16,6 +15,7 @@ from pwlreduce.models import (
     get_model,
 )
 from pwlreduce.symbolic import SymbolicSystem
+from pwlreduce.system.forcing import basis
 
 RNG = np.random.default_rng(20240611)
 

@@ -17,7 +17,7 @@ import pwlreduce
 from pwlreduce import cli
 from pwlreduce.errors import ParameterError
 from pwlreduce.examples import copy_examples, example_names, example_path, main
-from pwlreduce.systemfile import read_system_file
+from pwlreduce.files.system_file import read_system_file
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]

@@ -7,6 +7,7 @@ from scipy.integrate import solve_ivp
 from systems import random_continuous_system
 
 from pwlreduce import CPWLSystem, InitialStateError, ParameterError
+from pwlreduce.engine import Exact
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import (
     PeriodMap,
@@ -15,8 +16,7 @@ from pwlreduce.periodic import (
     period_map,
     shoot,
 )
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Exact
+from pwlreduce.reduction import build_model
 
 
 def linear_system(seed=0, eps=0.05, n_slow=2, n_fast=2, n_harmonics=1):
@@ -121,7 +121,7 @@ def test_results_do_not_depend_on_the_representation():
 
 
 def test_agrees_with_the_simulator_flow():
-    sim = pytest.importorskip("pwlreduce.simulate")
+    sim = pytest.importorskip("pwlreduce.engine")
     model = build_model(bilinear_stiffness(), "full")
     rt = model.runtime(1.0)
     z0 = np.array([0.3, -0.2, 0.1, 0.4])
@@ -171,10 +171,10 @@ def test_argument_errors():
 def test_shooting_a_sliding_filippov_orbit():
     """Fig. 2 case: the discontinuous ROM's periodic orbit slides once per period; shooting uses the
     Filippov flow map with its exact Jacobian and converges to the orbit a long simulation reaches."""
+    from pwlreduce.engine import simulate
     from pwlreduce.models import bilinear_damping
     from pwlreduce.periodic import shoot
-    from pwlreduce.reduce import reduce
-    from pwlreduce.simulate import simulate
+    from pwlreduce.reduction import reduce
 
     rom = reduce(bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8), "discontinuous")
     om = 0.94

@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 from systems import quarter_car_blocks, random_continuous_system
 
 from pwlreduce import ParameterError
-from pwlreduce.manifolds import slow_manifold
-from pwlreduce.reduce import build_model, full_model, reduce
+from pwlreduce.reduction import build_model, full_model, reduce
+from pwlreduce.reduction.manifolds import slow_manifold
 
 
 def field_jump_on_surfaces(rt, rng, n_points=100):
@@ -123,7 +123,7 @@ def test_bad_omega():
 
 
 def test_a_priori_rules_reproduce_the_papers_far_field_argument():
-    from pwlreduce.reduce import a_priori_rules
+    from pwlreduce.reduction import a_priori_rules
 
     # Sect. 4.1 (c+ < c−): min for both fast states (Eqs. 35–38)
     rules = a_priori_rules(quarter_car_blocks(eps=0.1, c_plus=0.1, c_minus=0.5))
@@ -137,7 +137,7 @@ def test_a_priori_rules_reproduce_the_papers_far_field_argument():
 
 def test_a_priori_rules_bilinear_stiffness_agree_with_eqs_54_56():
     from pwlreduce.models import bilinear_stiffness
-    from pwlreduce.reduce import a_priori_rules
+    from pwlreduce.reduction import a_priori_rules
 
     # Sect. 5: min for y1 (Eq. 54), max for y2 (Eq. 56, which holds with the sign of Eq. 55 corrected)
     rules = a_priori_rules(bilinear_stiffness(eps=0.01))

@@ -1,4 +1,4 @@
-"""The one scipy reference driver (pwlreduce.simulate.reference) against the exact simulator:
+"""The one scipy reference driver (pwlreduce.engine.reference) against the exact simulator:
 region restarts, Filippov sliding, output extrema over windows, and the sweep engine."""
 
 import warnings
@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from test_filippov import relay
 
+from pwlreduce.engine import Scipy, simulate
+from pwlreduce.engine.reference import run_reference
 from pwlreduce.errors import ParameterError, SlowFastWarning
 from pwlreduce.frc import ScipySweep, SweepOptions, sweep
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Scipy, simulate
-from pwlreduce.simulate.reference import run_reference
+from pwlreduce.reduction import build_model
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 

@@ -53,7 +53,7 @@ def test_order_study_title_sits_above_the_panel_titles():
     import matplotlib
 
     matplotlib.use("Agg")
-    from pwlreduce.orders import plot_order_study
+    from pwlreduce.studies.orders import plot_order_study
 
     rows = [
         {

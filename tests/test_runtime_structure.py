@@ -7,16 +7,16 @@ import re
 import numpy as np
 import pytest
 
-from pwlreduce import hinge_reduce
+from pwlreduce.engine import _regions, simulate
 from pwlreduce.errors import DimensionError
-from pwlreduce.forcing import OmegaPolynomial
-from pwlreduce.hinge_models import clearance, half_car
-from pwlreduce.manifolds import manifold_family, region_manifold
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
+from pwlreduce.models.vehicles import clearance, half_car
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import build_model, reduce
+from pwlreduce.reduction import build_model, reduce
+from pwlreduce.reduction import rom as hinge_reduce
+from pwlreduce.reduction.manifolds import manifold_family, region_manifold
 from pwlreduce.runtime import PWAModel, RuntimeStructure
-from pwlreduce.simulate import _regions, simulate
+from pwlreduce.system.forcing import OmegaPolynomial
 
 MODELS = {
     "stiffness-full": (bilinear_stiffness, "full", 1),

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
+from pwlreduce.engine import EVENT_KINDS, Event, Exact, Scipy, Trajectory, flow, simulate
 from pwlreduce.errors import InitialStateError, ParameterError, TimeSpanError, TooManyEventsError
-from pwlreduce.simulate import EVENT_KINDS, Event, Exact, Scipy, Trajectory, flow, simulate
 
 
 # -- closed forms ---------------------------------------------------------------------------------
@@ -97,7 +97,7 @@ def test_model_with_runtime_needs_omega():
 
 def test_rom_lift_reconstructs_fast_variables():
     from pwlreduce.models import bilinear_stiffness
-    from pwlreduce.reduce import reduce
+    from pwlreduce.reduction import reduce
 
     rom = reduce(bilinear_stiffness(eps=0.01), "max")
     rt = rom.runtime(1.0)
@@ -247,7 +247,7 @@ def test_unforced_system_at_rest_has_no_events():
 
 
 def test_too_many_events_message_tells_a_long_run_from_chattering():
-    from pwlreduce.simulate._common import CHATTER_EVENTS_PER_PERIOD, too_many_events_message
+    from pwlreduce.engine._common import CHATTER_EVENTS_PER_PERIOD, too_many_events_message
 
     # 10 events a time unit at Ω = 1: 2π·10 ≈ 62.8 a forcing period
     long_run = too_many_events_message("simulate", 50, 5.0, 1.0, np.arange(50) * 0.1, "s")

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import brentq
 from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
-from pwlreduce.simulate import Scipy, simulate
+from pwlreduce.engine import Scipy, simulate
 
 TWO_PI = 2 * np.pi
 

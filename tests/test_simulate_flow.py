@@ -9,9 +9,9 @@ import scipy.linalg
 from scipy.optimize import brentq
 from test_simulate_support import bilinear_stiffness_full, continuous_cpwl, linear_solution, pwa
 
+from pwlreduce.engine import Exact, FlowResult, Scipy, flow, saltation_matrix, simulate
+from pwlreduce.engine._regions import region_data
 from pwlreduce.errors import ParameterError
-from pwlreduce.simulate import Exact, FlowResult, Scipy, flow, saltation_matrix, simulate
-from pwlreduce.simulate._regions import region_data
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 

@@ -5,12 +5,12 @@ import warnings
 import numpy as np
 import pytest
 
+from pwlreduce.engine import Scipy, simulate
+from pwlreduce.engine._regions import region_data
 from pwlreduce.errors import SlowFastWarning, StateRangeError
 from pwlreduce.models import bilinear_damping
 from pwlreduce.periodic import PeriodMap
-from pwlreduce.reduce import build_model
-from pwlreduce.simulate import Scipy, simulate
-from pwlreduce.simulate._regions import region_data
+from pwlreduce.reduction import build_model
 
 
 @pytest.mark.parametrize("scale", [1e-100, 1e100])

@@ -9,8 +9,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from test_simulate_support import random_stable_cpwl
 
+from pwlreduce.engine import Scipy, simulate
 from pwlreduce.errors import SlowFastWarning
-from pwlreduce.simulate import Scipy, simulate
 
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 
@@ -29,7 +29,7 @@ def _agree(tr, sc, tol=1e-8):
 
 def _models():
     from pwlreduce.models import bilinear_damping, bilinear_stiffness
-    from pwlreduce.reduce import full_model, reduce
+    from pwlreduce.reduction import full_model, reduce
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SlowFastWarning)
@@ -59,7 +59,7 @@ def test_paper_models_agree_with_scipy(name, model, omega):
 
 def test_discontinuous_rom_stops_at_sliding_onset():
     from pwlreduce.models import bilinear_damping
-    from pwlreduce.reduce import reduce
+    from pwlreduce.reduction import reduce
 
     rom = reduce(bilinear_damping(eps=0.01, c_plus=1.8, c_minus=0.01), "discontinuous")
     tr = simulate(rom, (0, 40), omega=0.94, n_samples=400, sliding="stop")
@@ -81,7 +81,7 @@ def test_discontinuous_rom_stops_at_sliding_onset():
 
 def test_lsoda_default_backend_agrees_on_the_full_model():
     from pwlreduce.models import bilinear_stiffness
-    from pwlreduce.reduce import full_model
+    from pwlreduce.reduction import full_model
 
     fm = full_model(bilinear_stiffness(eps=0.01))
     tr = simulate(fm, (0, 15), omega=1.0, n_samples=100)

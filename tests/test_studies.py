@@ -99,7 +99,7 @@ def test_spec_validation():
 def test_point_matches_direct_sweeps_and_eq60():
     from pwlreduce.frc import SweepOptions, sweep
     from pwlreduce.models import bilinear_damping
-    from pwlreduce.reduce import build_model
+    from pwlreduce.reduction import build_model
 
     spec = small_spec()
     r = evaluate_point(spec, (1, 0))  # eps = 0.08, c_minus = 2 c_plus

@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 
 from pwlreduce import symbolic as S
 from pwlreduce.errors import ContinuityError, DimensionError, ParameterError, SingularFastBlockError
-from pwlreduce.forcing import basis
 from pwlreduce.models import bilinear_damping_symbolic, bilinear_stiffness_symbolic
 from pwlreduce.symbolic import (
     Omega,
@@ -29,6 +28,7 @@ from pwlreduce.symbolic import (
     t,
     to_numeric,
 )
+from pwlreduce.system.forcing import basis
 
 (x1, x2), (y1, y2) = S.state_symbols(2, 2)
 SIDES = {"plus": (c_plus, k_plus), "minus": (c_minus, k_minus)}

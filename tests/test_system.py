@@ -18,7 +18,7 @@ from pwlreduce import (
     SingularFastBlockError,
     SwitchingNormalError,
 )
-from pwlreduce.manifolds import critical_continuity_gap
+from pwlreduce.reduction.manifolds import critical_continuity_gap
 
 A = np.array([[0.0, 1.0], [-1.0, 0.0]])
 B = np.array([[0.0, 0.0], [0.0, -0.1]])

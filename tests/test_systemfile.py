@@ -1,4 +1,4 @@
-"""Tests of pwlreduce.systemfile: the TOML system format, its errors and the shipped examples."""
+"""Tests of pwlreduce.files.system_file: the TOML system format, its errors and the shipped examples."""
 
 from pathlib import Path
 
@@ -9,9 +9,9 @@ import sympy
 from pwlreduce import CPWLSystem, Forcing
 from pwlreduce import symbolic as S
 from pwlreduce.errors import ContinuityError, ParameterError, SingularFastBlockError, SystemFileError
+from pwlreduce.files.system_file import SystemFile, load_system, load_system_text, read_system_file, read_system_text
 from pwlreduce.models import bilinear_damping, bilinear_damping_symbolic
-from pwlreduce.reduce import build_model
-from pwlreduce.systemfile import SystemFile, load_system, load_system_text, read_system_file, read_system_text
+from pwlreduce.reduction import build_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from pwlreduce.errors import ContinuityError, SystemFileError
-from pwlreduce.hinge import HingeSystem
-from pwlreduce.reduce import reduce
+from pwlreduce.files.system_file import read_system_file, read_system_text
+from pwlreduce.reduction import reduce
 from pwlreduce.symbolic.hinge import SymbolicHingeSystem
-from pwlreduce.systemfile import read_system_file, read_system_text
+from pwlreduce.system.hinge import HingeSystem
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -126,8 +126,8 @@ def test_set_values_and_eps_reach_the_elements():
 
 
 def test_clearance_example_is_the_built_in_model():
-    """The shipped clearance.toml is ``--model clearance`` (pwlreduce.hinge_models.clearance) as a file."""
-    from pwlreduce.hinge_models import clearance
+    """The shipped clearance.toml is ``--model clearance`` (pwlreduce.models.vehicles.clearance) as a file."""
+    from pwlreduce.models.vehicles import clearance
 
     got = read_system_file(EXAMPLES / "clearance.toml").build()
     want = clearance(0.01)

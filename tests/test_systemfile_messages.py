@@ -4,7 +4,7 @@ import pytest
 from test_systemfile import BASE  # the small valid system of the reader's tests
 
 from pwlreduce.errors import ContinuityError, SystemFileError
-from pwlreduce.systemfile import read_system_text
+from pwlreduce.files.system_file import read_system_text
 
 
 def test_amplitude_over_epsilon_gets_the_scaled_form_hint():

@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pwlreduce.checks import LMI_AUTO_MAX, check_hinge_system, check_model
 from pwlreduce.cli import main
-from pwlreduce.convergence import check_convergence, distinct_matrices
 from pwlreduce.errors import ParameterError
-from pwlreduce.hinge_models import clearance
-from pwlreduce.reduce import build_model
+from pwlreduce.models.vehicles import clearance
+from pwlreduce.reduction import build_model
+from pwlreduce.reduction.checks import LMI_AUTO_MAX, check_hinge_system, check_model
+from pwlreduce.reduction.convergence import check_convergence, distinct_matrices
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 TIMEOUT = 120
@@ -218,10 +218,10 @@ def _variant_file(tmp_path, name, old, new) -> str:
 
 
 def test_critical_forcing_from_the_matrices(tmp_path):
-    from pwlreduce.hinge_models import half_car
+    from pwlreduce.files.system_file import read_system_file
     from pwlreduce.models import bilinear_damping, bilinear_stiffness
-    from pwlreduce.reduce import critical_forcing
-    from pwlreduce.systemfile import read_system_file
+    from pwlreduce.models.vehicles import half_car
+    from pwlreduce.reduction import critical_forcing
 
     assert critical_forcing(bilinear_damping())[0] == 0.0  # the road input ε r(t) of Sect. 2
     assert critical_forcing(half_car())[0] == 0.0
@@ -244,9 +244,9 @@ def test_critical_rom_warns_when_unforced(tmp_path):
     import warnings
 
     from pwlreduce.errors import SlowFastWarning, UnforcedCriticalWarning
-    from pwlreduce.hinge_models import half_car
     from pwlreduce.models import bilinear_damping, bilinear_stiffness
-    from pwlreduce.reduce import reduce
+    from pwlreduce.models.vehicles import half_car
+    from pwlreduce.reduction import reduce
 
     assert issubclass(UnforcedCriticalWarning, SlowFastWarning) and issubclass(UnforcedCriticalWarning, UserWarning)
     for system in (bilinear_damping(), half_car()):
@@ -274,10 +274,10 @@ def test_cli_critical_rom_warning_is_one_line(tmp_path, qc_bump):
 
 # -- d. the elements named: PWAModel.surface_elements, continuation, simulate --events -------------
 def test_surface_elements_of_every_model(qc_bump):
-    from pwlreduce.hinge_models import full_car
+    from pwlreduce.files.system_file import read_system_file
     from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.models.vehicles import full_car
     from pwlreduce.runtime import PWAModel
-    from pwlreduce.systemfile import read_system_file
 
     one = bilinear_stiffness()
     assert build_model(one, "full").runtime(1.0).surface_elements == ("h",)
@@ -339,9 +339,9 @@ def test_continuation_names_the_elements_and_lists_internal_surfaces_apart(capsy
         assert f"  grazing of {element} at Ω = {float(omega):.10g}" in text
     assert "internal surfaces (differences of its pieces) change their crossings; no grazings of the system" in text
 
-    from pwlreduce.continuation import continuation
-    from pwlreduce.frc_io import write_frc
-    from pwlreduce.systemfile import read_system_file
+    from pwlreduce.branches import continuation
+    from pwlreduce.files.frc_file import write_frc
+    from pwlreduce.files.system_file import read_system_file
 
     model = build_model(read_system_file(qc_bump).build(0.05, {}), "far-field")
     res = continuation(model, (0.5, 0.6), progress=False)
@@ -413,7 +413,7 @@ def test_error_amplitude_measure(capsys, tmp_path):
     assert code == 0 and (tmp_path / "E.csv").read_text().splitlines()[0] == "omega,E"
     assert "max |E| = 199 at Ω = 1" in text  # Eq. (60) divides by u = max x1 = 0.001 there
 
-    from pwlreduce.frc_io import frc_amplitude_error_table
+    from pwlreduce.files.frc_file import frc_amplitude_error_table
 
     t = frc_amplitude_error_table(ref, rom, "x1")
     assert t["E_max"] == pytest.approx(0.125) and t["omega_max"] == 2.0 and t["left_out"] == {1.5: "period 2"}

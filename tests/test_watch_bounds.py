@@ -8,7 +8,7 @@ import cmath
 import numpy as np
 import pytest
 
-from pwlreduce.simulate import _kernels as K
+from pwlreduce.engine import _kernels as K
 
 
 def _poly(rng, n_fast=2, nh=2):

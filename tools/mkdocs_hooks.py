@@ -42,7 +42,7 @@ def _run_page(markdown: str, name: str) -> str:
         os.chdir(tmp)
         try:
             for i, m in enumerate(FENCE.finditer(markdown)):
-                parts.append(markdown[pos:m.end()])
+                parts.append(markdown[pos : m.end()])
                 pos = m.end()
                 if m.group(1) != "python":
                     continue

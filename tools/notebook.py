@@ -31,7 +31,7 @@ def cells(page_text: str) -> list[tuple[str, str]]:
     for m in FENCE.finditer(text):
         if m.group(1) != "python":
             continue
-        prose = text[pos:m.start()].strip("\n")
+        prose = text[pos : m.start()].strip("\n")
         if prose:
             out.append(("markdown", prose))
         out.append(("code", m.group(2).rstrip("\n")))

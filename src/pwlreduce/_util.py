@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 import types
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -56,7 +56,7 @@ __all__ = [
 #: most points a parsed grid (START:STOP:STEP or START:STOP:COUNT) may have
 MAX_GRID_POINTS = 1_000_000
 
-#: the models :func:`pwlreduce.reduce.build_model` builds (and the command line's ``--variant``)
+#: the models :func:`pwlreduce.reduction.build_model` builds (and the command line's ``--variant``)
 VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto", "far-field")
 
 #: the methods of :func:`pwlreduce.frc.compute_frc` and the command line's ``frc --method``
@@ -689,3 +689,25 @@ def user_stacklevel() -> int:
     while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(root):
         frame, level = frame.f_back, level + 1
     return level
+
+
+def lazy_exports(package: str, names: Mapping[str, str]):
+    """``(__getattr__, __dir__)`` for a package whose public names live in its submodules,
+    imported on first access (PEP 562): ``names`` maps each name to its submodule (relative to
+    ``package``).  Keeps ``import pwlreduce.x`` light (the command line starts without sympy)."""
+    import importlib
+
+    module = sys.modules[package]
+
+    def __getattr__(name: str):
+        sub = names.get(name)
+        if sub is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f".{sub}", package), name)
+        setattr(module, name, value)
+        return value
+
+    def __dir__():
+        return sorted(set(vars(module)) | set(names))
+
+    return __getattr__, __dir__

@@ -126,4 +126,4 @@ class UnforcedCriticalWarning(SlowFastWarning):
     """The critical ROM (``variant="critical"``, ε = 0) has no forcing: the harmonic forcing reaches
     the slow dynamics, and the switching on the critical manifold, only at order ε (a vehicle's road
     input ε r(t)), so the ROM's slow states tend to an equilibrium whatever Ω
-    (:func:`pwlreduce.reduce.critical_forcing`)."""
+    (:func:`pwlreduce.reduction.critical_forcing`)."""

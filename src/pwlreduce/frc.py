@@ -16,12 +16,12 @@ Two engines run the same procedure:
 
 * ``"exact"`` — the compiled exact period-map kernel (:class:`~pwlreduce.periodic.PeriodMap`),
   extrema refined to round-off between samples;
-* :class:`ScipySweep` — the scipy reference driver (:mod:`pwlreduce.simulate.reference`):
+* :class:`ScipySweep` — the scipy reference driver (:mod:`pwlreduce.engine.reference`):
   ``solve_ivp`` restarted at every crossing (located by its event finder; Filippov sliding for a
   model with jump surfaces), with extrema refined by ``brentq`` on the derivative of each output
   along the dense output — the independent reference.
 
-Results are :class:`SweepResult` or :class:`~pwlreduce.continuation.ContinuationResult`; both
+Results are :class:`SweepResult` or :class:`~pwlreduce.branches.ContinuationResult`; both
 convert to an ``xarray.Dataset`` (:func:`to_xarray`; ``to_dataset`` is its former name) with
 dimensions ``omega`` and ``state``, :func:`stack_frcs` stacks several along ``variant``, and
 :func:`write_frc` writes CSV or netCDF by the file's suffix.  :func:`frc_error` is Eq. (60).
@@ -38,9 +38,11 @@ import numpy as np
 
 from . import _util
 from ._util import FRC_METHODS, progress_bar, single_blas
-from .continuation import continuation
+from .branches import continuation
+from .engine.reference import run_reference
+from .engine.strategies import Exact, ScipySweep
 from .errors import ParameterError
-from .frc_io import (
+from .files.frc_file import (
     frc_error,
     model_attrs,
     read_frc,
@@ -52,8 +54,6 @@ from .frc_io import (
     write_frc,
 )
 from .periodic import PeriodMap, check_events_per_period
-from .simulate.reference import run_reference
-from .simulate.strategies import Exact, ScipySweep
 
 __all__ = [
     "SweepOptions",
@@ -75,7 +75,7 @@ __all__ = [
 
 # FRC_METHODS (the methods of compute_frc and the command line) and the file functions
 # (write_frc, read_frc, to_xarray, stack_frcs, frc_error, write_error) live in pwlreduce._util and
-# pwlreduce.frc_io; they are re-exported here.
+# pwlreduce.files.frc_file; they are re-exported here.
 
 
 # ------------------------------------------------------------------------------------------------
@@ -250,7 +250,7 @@ def sweep(
     z0 : array_like, shape (n,), optional
         State at the first frequency (default: rest, z = 0).
     method : "exact", Exact, "scipy" or ScipySweep
-        The integrator, as in :func:`pwlreduce.simulate.simulate`: the exact engine (with its
+        The integrator, as in :func:`pwlreduce.engine.simulate`: the exact engine (with its
         options), or the scipy reference (``"scipy"`` means ``ScipySweep()``).
     progress : bool
         Show a progress bar (only on a terminal).
@@ -354,9 +354,9 @@ def compute_frc(
 
     ``sweep-up``/``sweep-down`` run :func:`sweep` (``options``: a :class:`SweepOptions`, else one is
     built from ``periods``/``record``); ``continuation`` runs
-    :func:`~pwlreduce.continuation.continuation` over [min, max] of the grid, with the branches
+    :func:`~pwlreduce.branches.continuation` over [min, max] of the grid, with the branches
     also solved exactly at every grid frequency they cross (``options``: a
-    :class:`~pwlreduce.continuation.ContinuationOptions`).
+    :class:`~pwlreduce.branches.ContinuationOptions`).
     """
     grid = parse_grid(omegas)
     if algorithm in ("sweep-up", "sweep-down"):

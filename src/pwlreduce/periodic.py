@@ -12,8 +12,8 @@ Everything here works on whole forcing periods T = 2π/Ω of a :class:`~pwlreduc
 
 How the period map is exact
 ---------------------------
-It is one run of the engine (:func:`pwlreduce.simulate.exact.run_exact`, or for a model with
-jump surfaces the Filippov layer :func:`pwlreduce.simulate.filippov.run_filippov`) from t = 0 to
+It is one run of the engine (:func:`pwlreduce.engine.exact.run_exact`, or for a model with
+jump surfaces the Filippov layer :func:`pwlreduce.engine.filippov.run_filippov`) from t = 0 to
 kT with
 
 * *period marks* at the recorded period boundaries (the states ``z_periods``);
@@ -26,7 +26,7 @@ kT with
 
 Sliding motions of a Filippov model are followed by the same engine; along a sliding phase the
 outputs whose lift is the same on both sides of the surface stay exact, the Filippov-weighted lift
-of the others is sampled densely and refined (see :mod:`pwlreduce.simulate.filippov`).
+of the others is sampled densely and refined (see :mod:`pwlreduce.engine.filippov`).
 """
 
 from __future__ import annotations
@@ -38,11 +38,11 @@ import numpy as np
 from scipy.linalg import lapack as _lapack
 
 from ._util import single_blas  # re-exported (it was defined here)
+from .engine.exact import ExactRun, run_exact
+from .engine.filippov import FilippovRun, run_filippov
+from .engine.strategies import Exact
 from .errors import ConvergenceError, InitialStateError, ParameterError, TooManyEventsError
-from .runtime import PWAModel
-from .simulate.exact import ExactRun, run_exact
-from .simulate.filippov import FilippovRun, run_filippov
-from .simulate.strategies import Exact
+from .runtime.form import PWAModel
 
 __all__ = [
     "ShootingOptions",
@@ -73,7 +73,7 @@ class ShootingOptions:
     warmup_periods : int
         Without an initial guess, integrate this many periods from rest (z = 0) first.
     method : Exact
-        Options of the exact engine (:class:`pwlreduce.simulate.Exact`).
+        Options of the exact engine (:class:`pwlreduce.engine.Exact`).
     max_events_per_period : int
         Stop with :class:`~pwlreduce.errors.TooManyEventsError` beyond this many switching events
         per forcing period on average (chattering).

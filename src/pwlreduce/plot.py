@@ -76,7 +76,7 @@ def plot_frc(
     -------
     matplotlib Axes
     """
-    from .frc_io import read_frc, to_xarray
+    from .files.frc_file import read_frc, to_xarray
 
     ds = read_frc(result) if isinstance(result, (str, Path)) else to_xarray(result)
     if ax is None:

@@ -15,8 +15,8 @@ import sys
 from collections.abc import Callable
 
 from .._util import atomic_write, check_writable, integer, positive_float
-from ..catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values
 from ..errors import ParameterError
+from ..models.catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values
 
 __all__ = ["PROG", "LoadedModel"]
 
@@ -47,7 +47,7 @@ _PARSER_KW = {"formatter_class": _HelpFormatter}
 
 # -- registry helpers --------------------------------------------------------------------------
 def _models():
-    from ..catalog import MODELS
+    from ..models.catalog import MODELS
 
     return MODELS
 
@@ -128,13 +128,13 @@ def _integer(minimum: int) -> Callable[[str], int]:
     return parse
 
 
-#: the per-fast-variable matching rules of pwlreduce.reduce.RULES (not imported: reduce is heavy at parse time)
+#: the per-fast-variable matching rules of pwlreduce.reduction.RULES (not imported: reduce is heavy at parse time)
 _RULES = ("min", "max", "plus", "minus")
 
-#: further rules of systems with several elements (pwlreduce.hinge_reduce.HINGE_RULES), besides a
+#: further rules of systems with several elements (pwlreduce.reduction.rom.HINGE_RULES), besides a
 #: region label such as +- (one character per element)
 _HINGE_RULES = ("far-field",)
-#: the rule chosen from runs of the ROM over the requested frequencies (pwlreduce.hinge_nearfield)
+#: the rule chosen from runs of the ROM over the requested frequencies (pwlreduce.studies.nearfield)
 _NEAR_FIELD = "near-field"
 _LABEL = re.compile(r"^[+-]+$")
 
@@ -199,11 +199,11 @@ def _variant_lines(model) -> list[str]:
         return []
     names = model.system.fast_names
     how = (
-        " (chosen a priori by the far-field argument, pwlreduce.reduce.a_priori_rules)"
+        " (chosen a priori by the far-field argument, pwlreduce.reduction.a_priori_rules)"
         if variant == "far-field"
         else ""
     )
-    how = " (near-field: chosen from the ROM's orbits, pwlreduce.hinge_nearfield)" if variant == _NEAR_FIELD else how
+    how = " (near-field: chosen from the ROM's orbits, pwlreduce.studies.nearfield)" if variant == _NEAR_FIELD else how
     return [f"  rules per fast variable{how}: " + ", ".join(f"{n} → {r}" for n, r in zip(names, rules))]
 
 
@@ -243,13 +243,13 @@ def resolve_variant(system, variant, order, omegas):
     """``--variant`` with ``near-field`` resolved on the frequencies ``omegas`` (the others unchanged)."""
     if variant != _NEAR_FIELD and (isinstance(variant, str) or _NEAR_FIELD not in variant):
         return variant
-    from ..hinge_nearfield import resolve_variant as resolve
+    from ..studies.nearfield import resolve_variant as resolve
 
     return resolve(system, variant, order, omegas)
 
 
 def _order(text: str):
-    from ..manifolds import parse_order
+    from ..reduction.manifolds import parse_order
 
     try:
         return parse_order(text.strip())
@@ -322,7 +322,7 @@ def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -
     ε is ``--eps``, else the model's default (the registry's, or the system file's ``eps``).  The
     symbolic system of a generated model (the chain) is built only with ``symbolic=True``.  For a
     system file without ``eps``, ``require_eps=False`` uses a placeholder (for commands whose
-    output does not depend on ε); otherwise it is an error.  (:func:`pwlreduce.catalog.load_model_system`.)
+    output does not depend on ε); otherwise it is an error.  (:func:`pwlreduce.models.catalog.load_model_system`.)
 
     Raises
     ------
@@ -336,7 +336,7 @@ def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -
 
 def _load_system(args, require_eps: bool = True):
     """The numeric CPWLSystem of the common model arguments (no symbolic form; no sympy for a
-    built-in model): :func:`pwlreduce.catalog.load_numeric`."""
+    built-in model): :func:`pwlreduce.models.catalog.load_numeric`."""
     return load_numeric(args, require_eps=require_eps)
 
 

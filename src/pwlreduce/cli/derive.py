@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from .._util import deadline
-from ..catalog import is_hinge
 from ..errors import PwlReduceError, WorkLimitError
+from ..models.catalog import is_hinge
 from ._common import (
     _PARSER_KW,
     _common_model_args,
@@ -31,7 +31,7 @@ MAX_SYMBOLIC_STATES = 48
 TIME_LIMIT = 120.0
 _NUMERIC_HINT = (
     "the numeric manifolds have no such limit: --order exact prints the exact manifold numerically, and "
-    "check/simulate/frc --order N use pwlreduce.manifolds.slow_manifold(system, side, N)"
+    "check/simulate/frc --order N use pwlreduce.reduction.manifolds.slow_manifold(system, side, N)"
 )
 
 # -- derive ------------------------------------------------------------------------------------
@@ -129,8 +129,8 @@ def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
     """The exact linear slow half-manifolds y = H x + V φ(t) at Ω, as expressions with float coefficients."""
     import sympy
 
-    from ..forcing import basis_labels
-    from ..manifolds import slow_manifold
+    from ..reduction.manifolds import slow_manifold
+    from ..system.forcing import basis_labels
 
     nh = system.forcing.n_harmonics
     phi = [sympy.Integer(1)] + [sympy.sympify(lbl.replace("Omega", repr(float(omega)))) for lbl in basis_labels(nh)[1:]]
@@ -151,7 +151,7 @@ def _tables(system, order) -> dict:
     import warnings
 
     from ..errors import CompositionWarning
-    from ..reduce import reduce
+    from ..reduction.build import reduce
 
     with warnings.catch_warnings():  # (both tables are printed whichever is the critical manifold)
         warnings.simplefilter("ignore", CompositionWarning)
@@ -172,7 +172,7 @@ def _shipped_symbolic(system, args):
     import numpy as np
 
     from ..examples import example_names, example_path
-    from ..systemfile import read_system_file
+    from ..files.system_file import read_system_file
 
     name = f"{system.name}.toml"
     if name not in example_names():

@@ -3,7 +3,7 @@
 Symbolic (sympy, :mod:`pwlreduce.symbolic.manifolds` on each region of a
 :class:`~pwlreduce.symbolic.hinge.SymbolicHingeSystem`) for a system file of at most
 :data:`MAX_SYMBOLIC_ELEMENTS` elements and :data:`MAX_SYMBOLIC_HINGE_STATES` states; otherwise,
-or for a built-in model without a symbolic form, numeric (:func:`pwlreduce.manifolds.slow_manifold_terms`
+or for a built-in model without a symbolic form, numeric (:func:`pwlreduce.reduction.manifolds.slow_manifold_terms`
 at ``--omega``), with a note saying so.
 """
 
@@ -50,7 +50,7 @@ def _rows(system, H, V, omega: float) -> list:
     """y = H x + V φ(t) at Ω as expressions with float coefficients (15 digits)."""
     import sympy
 
-    from ..forcing import basis_labels
+    from ..system.forcing import basis_labels
 
     slow = [sympy.Symbol(n, real=True) for n in system.slow_names]
     nh = system.forcing.n_harmonics
@@ -65,7 +65,7 @@ def _rows(system, H, V, omega: float) -> list:
 
 
 def _numeric_terms(system, order: int, omega: float) -> dict[str, list]:
-    from ..manifolds import slow_manifold_terms
+    from ..reduction.manifolds import slow_manifold_terms
 
     return {
         system.label(p): [_rows(system, H, V, omega) for H, V in slow_manifold_terms(system, p, order, omega)]
@@ -74,7 +74,7 @@ def _numeric_terms(system, order: int, omega: float) -> dict[str, list]:
 
 
 def _exact(system, omega: float) -> dict:
-    from ..manifolds import slow_manifold
+    from ..reduction.manifolds import slow_manifold
 
     out = {}
     for p in system.patterns:
@@ -88,7 +88,7 @@ def _tables(system, order, omega: float, models: dict | None = None) -> dict:
     import warnings
 
     from ..errors import CompositionWarning, PwlReduceError
-    from ..reduce import reduce
+    from ..reduction.build import reduce
 
     out = {}
     for v in ("far-field", "min", "max"):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 
 from ..errors import ParameterError
-from ..frc_io import ERROR_MEASURES
+from ..files.frc_file import ERROR_MEASURES
 from ._common import _PARSER_KW, PROG, _Outputs
 
 
-# -- error (pwlreduce.frc_io) -------------------------------------------------------------------
+# -- error (pwlreduce.files.frc_file) -------------------------------------------------------------------
 def _add_error(subparsers) -> None:
     """``pwlreduce error``: the relative amplitude error E(Ω) of Eq. (60) between two FRC files."""
     p = subparsers.add_parser(
@@ -54,7 +54,7 @@ def _add_error(subparsers) -> None:
 def _cmd_error(args) -> int:
     import numpy as np
 
-    from ..frc_io import frc_error_table, write_error
+    from ..files.frc_file import frc_error_table, write_error
 
     for flag, path in (("REF", args.ref), ("OTHER", args.other)):
         if os.path.realpath(path) == os.path.realpath(args.out):
@@ -85,7 +85,7 @@ def _amplitude(args, outputs) -> int:
     """``--measure amplitude``: E = max |Ã − A| / max A on the period-1 frequencies of REF."""
     import sys
 
-    from ..frc_io import frc_amplitude_error_table, write_error
+    from ..files.frc_file import frc_amplitude_error_table, write_error
 
     err = frc_amplitude_error_table(args.ref, args.other, args.state)
     write_error(err, args.out)  # atomic

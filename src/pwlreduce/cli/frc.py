@@ -110,9 +110,9 @@ def _sweep_budget(args, n_omega: int, n_states: int) -> None:
 
 
 def _cmd_frc(args) -> int:
+    from ..files.frc_file import write_frc
     from ..frc import compute_frc, parse_grid
-    from ..frc_io import write_frc
-    from ..reduce import build_model
+    from ..reduction.build import build_model
 
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".csv", ".nc"):

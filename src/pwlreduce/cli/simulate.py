@@ -1,4 +1,4 @@
-"""``pwlreduce simulate``: time histories with the exact event-driven simulator (pwlreduce.simulate)."""
+"""``pwlreduce simulate``: time histories with the exact event-driven simulator (pwlreduce.engine)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from ._common import (
     warn_composition,
 )
 
-# -- simulate (pwlreduce.simulate; Filippov sliding for the discontinuous ROM) ------------------
+# -- simulate (pwlreduce.engine; Filippov sliding for the discontinuous ROM) ------------------
 #: event kinds written to --events (grazings and repulsive departures are left out)
 _SIM_EVENT_KINDS = ("crossing", "sliding-start", "sliding-end")
 
@@ -123,8 +123,8 @@ def _sim_csv(header, rows):
 
 
 def _cmd_simulate(args) -> int:
-    from ..reduce import build_model
-    from ..simulate import simulate
+    from ..engine import simulate
+    from ..reduction.build import build_model
 
     outputs = _Outputs(("--out", args.out), ("--events", args.events), ("--plot", args.plot))
     system = _load_system(args)

@@ -1,15 +1,15 @@
 """``pwlreduce warmup``: compile every kernel entry point once, ahead of the first real command.
 
-The compiled kernel (:mod:`pwlreduce.simulate._kernels`) is called from Python through four entry
+The compiled kernel (:mod:`pwlreduce.engine._kernels`) is called from Python through four entry
 points, ``propagate`` (every exact computation), ``dense_modal`` (sampled output),
 ``modal_prepare`` (the per-Ω data of a model's regions) and ``omega_sensitivity`` (the
 continuation's ∂/∂Ω of a period map).  Each is
 reached here through a tiny real computation — a flow, a period map with output watches and its
 Ω-derivative, a Filippov run with sliding, a sampled simulation — so that numba compiles it into its on-disk cache
 (about a minute on a 2-core machine) or, when the cache is current, only loads it.  Then the two
-are compiled ahead of time into an extension module (:mod:`pwlreduce.simulate._aot`), the same
+are compiled ahead of time into an extension module (:mod:`pwlreduce.engine._aot`), the same
 computations are repeated through it and must give bit-identical results; from then on commands
-load that module and never import numba (:mod:`pwlreduce.simulate._jit`).  It also byte-compiles
+load that module and never import numba (:mod:`pwlreduce.engine._jit`).  It also byte-compiles
 the package (``compileall``: Python reads ``.pyc`` files even where ``PYTHONDONTWRITEBYTECODE``
 keeps it from writing them).  ``make`` runs this once after installing.
 """
@@ -48,11 +48,11 @@ def _steps():
     """(label, function) of the warm-up computations; each returns (short text, result array)."""
     import numpy as np
 
-    from ..catalog import load
-    from ..continuation._sensitivity import full_model_family, period_map_omega_derivative
+    from ..branches._sensitivity import full_model_family, period_map_omega_derivative
+    from ..engine import flow, simulate
+    from ..models.catalog import load
     from ..periodic import PeriodMap
-    from ..reduce import build_model
-    from ..simulate import flow, simulate
+    from ..reduction.build import build_model
 
     full = build_model(load("bilinear-stiffness", symbolic=False).system, "full", 1)
     rt = full.runtime(1.0)
@@ -133,12 +133,12 @@ def _build_aot(steps, K, rows) -> dict:
 
     import numpy as np
 
-    from ..simulate import _aot, _jit
+    from ..engine import _aot, _jit
 
     t0 = time.perf_counter()
     try:
         path = _aot.build()
-        mod = importlib.import_module(f"pwlreduce.simulate.{_jit.aot_module_name()}")
+        mod = importlib.import_module(f"pwlreduce.engine.{_jit.aot_module_name()}")
     except (RuntimeError, ImportError, OSError) as exc:
         return {"status": "not built", "message": str(exc), "seconds": time.perf_counter() - t0}
     saved = {n: getattr(K, n) for n in ENTRY_POINTS}
@@ -164,8 +164,8 @@ def _cmd_warmup(args) -> int:
     t_start = time.perf_counter()
     t_bytes, bytes_ok = _byte_compile()
     steps = _steps()
-    from ..simulate import _jit
-    from ..simulate import _kernels as K
+    from ..engine import _jit
+    from ..engine import _kernels as K
 
     t_setup = time.perf_counter() - t_start - t_bytes
     rows = _run_steps(steps, K)
@@ -199,7 +199,7 @@ def _cmd_warmup(args) -> int:
         )
         return 0
     where = f"numba JIT, cache {cache}" if cache else "ahead-of-time module, numba not imported"
-    print(f"warmup: the kernels of pwlreduce.simulate._kernels ({where})")
+    print(f"warmup: the kernels of pwlreduce.engine._kernels ({where})")
     note = "" if bytes_ok else "  (some modules could not be written: read-only install?)"
     print(f"  {'byte-compile the pwlreduce modules':<58} {t_bytes:7.2f} s{note}")
     print(f"  {'imports and model set-up':<58} {t_setup:7.2f} s")

@@ -10,7 +10,7 @@ system of issue 21: a fast and a slow element).  In a source checkout, ``example
 From Python::
 
     from pwlreduce.examples import example_path
-    from pwlreduce.systemfile import read_system_file
+    from pwlreduce.files.system_file import read_system_file
 
     sf = read_system_file(example_path("mixed_switch.toml"))
 

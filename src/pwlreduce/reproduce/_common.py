@@ -20,7 +20,7 @@ from .._util import atomic_write
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from ..runtime import PWAModel
+    from ..runtime.form import PWAModel
 
 
 #: the paper's figures that show a computed result, in order
@@ -221,7 +221,7 @@ class Reproduction:
     report_md, report_html, claims_json, claims_csv : Path or None
     environment : dict
     orders : list of dict
-        Rows of the order study beyond the paper (:func:`pwlreduce.orders.order_study`).
+        Rows of the order study beyond the paper (:func:`pwlreduce.studies.orders.order_study`).
     steps : tuple of str
         Names of the steps whose claims, figures and data were written (all but the order study with
         ``skip_beyond``; those of ``only`` with it).
@@ -421,7 +421,7 @@ def plot_line(ax, t, y, variant: str, label: str | None = None, **kw):
 
 def orbit_history(model, orbit, omega, n_periods: int, n_samples: int):
     """``n_periods`` forcing periods of a periodic orbit from its phase 0, ``n_samples`` samples per period."""
-    from ..simulate import simulate
+    from ..engine import simulate
 
     T = 2 * np.pi / omega
     te = np.linspace(0.0, n_periods * T, n_periods * n_samples + 1)
@@ -435,7 +435,7 @@ def sweep_model(settings: Settings, notes: list[str], system, variant: str, grid
     """
     from ..errors import TooManyEventsError
     from ..frc import SweepOptions, sweep
-    from ..reduce import build_model
+    from ..reduction.build import build_model
 
     opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
     try:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..models import bilinear_damping_symbolic, bilinear_stiffness_symbolic
+from ..models.paper import bilinear_damping_symbolic, bilinear_stiffness_symbolic
 from ._common import Claim, Settings, Step, StepData, verdict_equal
 
 

@@ -87,17 +87,17 @@ def zoom_window(intervals, t0w: float, t_end: float, period: float) -> tuple[flo
 
 def _forced_filippov(model, omega, t_end, t_eval):
     """Simulate a runtime model with every switching surface declared a jump surface."""
-    from ..simulate import simulate
+    from ..engine import simulate
 
     rt = model.runtime(omega)
     return simulate(with_jumps(rt, np.ones(rt.n_surfaces, dtype=bool)), (0.0, t_end), None, t_eval=t_eval)
 
 
 def compute(settings: Settings) -> Fig02Data:
-    from ..checks import field_jumps
-    from ..models import bilinear_damping
-    from ..reduce import build_model
-    from ..simulate import simulate
+    from ..engine import simulate
+    from ..models.paper import bilinear_damping
+    from ..reduction.build import build_model
+    from ..reduction.checks import field_jumps
 
     st = settings
     om = OMEGA_DAMPING
@@ -142,7 +142,7 @@ def compute(settings: Settings) -> Fig02Data:
 
 def claims(data: Fig02Data) -> list[Claim]:
     """fig02-sliding-caption, fig02-sliding-text, fig02-parameters, fig02-no-sliding, fig02-accuracy."""
-    from ..checks import JUMP_RTOL
+    from ..reduction.checks import JUMP_RTOL
 
     st, sets, T, t0w, t_end = data.settings, data.sets, data.period, data.t0w, data.t_end
     out: list[Claim] = []
@@ -213,7 +213,7 @@ def claims(data: Fig02Data) -> list[Claim]:
         measured=f"largest relative jump of the vector field across any switching surface: {fmt_g(max_jump)} "
         f"(full, min, max; the discontinuous ROM: {fmt_g(disc_jump)}); forced through the Filippov layer with "
         f"every surface declared a jump surface: {n_forced} sliding intervals; events: {kinds_txt}",
-        how="pwlreduce.checks.field_jumps on the runtime forms; simulate() of the runtime forms with jumps=True on "
+        how="pwlreduce.reduction.checks.field_jumps on the runtime forms; simulate() of the runtime forms with jumps=True on "
         "every surface (the Filippov layer then classifies each arrival by the normal components, Eq. 22)",
         criterion=f"agrees if the field jump ≤ {JUMP_RTOL:g} and no sliding interval is found, partly if one holds",
         verdict=verdict_count(ok_nosl, 2),

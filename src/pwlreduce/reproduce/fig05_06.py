@@ -116,10 +116,10 @@ def kink_line(rom, omega: float, t: float, x1r: np.ndarray, x2r: np.ndarray):
 
 
 def compute(settings: Settings) -> Fig05Data:
-    from ..models import bilinear_damping
+    from ..engine import simulate
+    from ..models.paper import bilinear_damping
     from ..periodic import shoot
-    from ..reduce import build_model
-    from ..simulate import simulate
+    from ..reduction.build import build_model
 
     st = settings
     eps, om = EPS, OMEGA_DAMPING

@@ -70,9 +70,9 @@ class Fig07Data(StepData):
 
 
 def compute(settings: Settings) -> Fig07Data:
-    from ..convergence import check_convergence
-    from ..models import bilinear_damping
-    from ..reduce import build_model
+    from ..models.paper import bilinear_damping
+    from ..reduction.build import build_model
+    from ..reduction.convergence import check_convergence
 
     st = settings
     sysm = bilinear_damping(EPS)
@@ -85,7 +85,7 @@ def compute(settings: Settings) -> Fig07Data:
     specials: list = []
     stable = None
     if st.damping_continuation:
-        from ..continuation import continuation
+        from ..branches import continuation
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -174,7 +174,7 @@ def claims(data: Fig07Data) -> list[Claim]:
             + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1)
             + f" grid frequencies; local maxima of the full "
             f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
-            how="pwlreduce.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
+            how="pwlreduce.reduction.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
             criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
             verdict=verdict_count(sum(map(bool, checks)), len(checks)),
             value=float(lmi.margin),

@@ -49,9 +49,9 @@ class Fig08Data(StepData):
 
 
 def compute(settings: Settings) -> Fig08Data:
-    from ..models import bilinear_damping
+    from ..models.paper import bilinear_damping
     from ..periodic import shoot
-    from ..reduce import build_model
+    from ..reduction.build import build_model
 
     om = OMEGA_DAMPING
     sysm = bilinear_damping(EPS)

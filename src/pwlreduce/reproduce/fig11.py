@@ -89,11 +89,11 @@ class Fig11Data(StepData):
 
 
 def compute(settings: Settings) -> Fig11Data:
-    from ..continuation import continuation
+    from ..branches import continuation
     from ..errors import TooManyEventsError
-    from ..frc_io import frc_error_table  # E(Ω) as arrays: no xarray to import
-    from ..models import bilinear_stiffness
-    from ..reduce import build_model
+    from ..files.frc_file import frc_error_table  # E(Ω) as arrays: no xarray to import
+    from ..models.paper import bilinear_stiffness
+    from ..reduction.build import build_model
 
     st = settings
     eps = EPS

@@ -29,7 +29,7 @@ from ._common import (
 from .fig11 import EPS, VARIANTS, Fig11Data
 
 if TYPE_CHECKING:
-    from ..simulate import Trajectory
+    from ..engine import Trajectory
 
 #: forcing periods shown
 N_PERIODS = 4
@@ -59,10 +59,10 @@ class Fig12Data(StepData):
 
 def compute(settings: Settings, fig11: Fig11Data) -> Fig12Data:
     """Shoot the period-2 orbits from the end states of ``fig11``'s sweeps at Ω = 2.31."""
-    from ..models import bilinear_stiffness
+    from ..engine import simulate
+    from ..models.paper import bilinear_stiffness
     from ..periodic import shoot
-    from ..reduce import build_model
-    from ..simulate import simulate
+    from ..reduction.build import build_model
 
     st = settings
     om = OMEGA_SUBHARMONIC

@@ -1,6 +1,6 @@
 """Beyond the paper: FRC errors and invariance residual against the order of the slow half-manifolds.
 
-The paper stops at first order; :func:`pwlreduce.orders.order_study` compares orders 0–3 and the
+The paper stops at first order; :func:`pwlreduce.studies.orders.order_study` compares orders 0–3 and the
 exact half-manifolds on both models.  No claim: a table and a figure in their own section of the report.
 """
 
@@ -14,7 +14,7 @@ from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
 
 @dataclass
 class OrdersData(StepData):
-    """The rows of :func:`pwlreduce.orders.order_study` for the three cases, and the grids used.
+    """The rows of :func:`pwlreduce.studies.orders.order_study` for the three cases, and the grids used.
 
     Attributes
     ----------
@@ -29,8 +29,8 @@ class OrdersData(StepData):
 
 def compute(settings: Settings) -> OrdersData:
     from ..frc import SweepOptions
-    from ..models import bilinear_damping, bilinear_stiffness
-    from ..orders import ORDERS, order_study
+    from ..models.paper import bilinear_damping, bilinear_stiffness
+    from ..studies.orders import ORDERS, order_study
 
     st = settings
     opts = SweepOptions(periods=st.periods, record=st.record, direction="up")
@@ -58,8 +58,8 @@ def write_data(data: OrdersData, data_dir: Path) -> dict[str, list[Path]]:
 
 
 def plot(data: OrdersData):
-    """The order study, one panel per case (:func:`pwlreduce.orders.plot_order_study` draws its own figure)."""
-    from ..orders import plot_order_study
+    """The order study, one panel per case (:func:`pwlreduce.studies.orders.plot_order_study` draws its own figure)."""
+    from ..studies.orders import plot_order_study
 
     return plot_order_study(data.rows, title="Beyond the paper — error against the order of the slow half-manifolds")
 

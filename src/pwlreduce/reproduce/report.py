@@ -146,7 +146,7 @@ def build_blocks(rep) -> list:
         blocks.append(_Para(f"Files: `{_rel(f.png, rep.out)}`, `{_rel(f.pdf, rep.out)}`; data: {files}."))
 
     if rep.orders:
-        from ..orders import order_table
+        from ..studies.orders import order_table
 
         blocks.append(_Heading(2, "Beyond the paper: the order of the slow half-manifolds", "orders"))
         head, body = order_table(rep.orders)

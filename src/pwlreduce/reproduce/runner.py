@@ -35,10 +35,10 @@ claims:
 
 Parameters are the paper's: (42) with ε = 0.01 (Figs. 5–6) and ε = 0.1 (Figs. 7–9), Fig. 2's
 c± both as in the caption and as in the text, (59) with ε = 0.01 (Figs. 11–12).  Simulations use
-the exact event-driven simulator (:func:`pwlreduce.simulate.simulate`), steady states the exact
+the exact event-driven simulator (:func:`pwlreduce.engine.simulate`), steady states the exact
 shooting method (:func:`pwlreduce.periodic.shoot`), FRCs the paper's brute-force sweep
 (:func:`pwlreduce.frc.sweep`, 60 + 4 periods per frequency) and pseudo-arclength continuation with
-period-doubling detection (:func:`pwlreduce.continuation.continuation`).  ``quick=True``
+period-doubling detection (:func:`pwlreduce.branches.continuation`).  ``quick=True``
 (:meth:`Settings.quick`) uses coarser frequency grids and shorter transients (for the test suite);
 its verdicts are indicative only.
 """
@@ -258,7 +258,7 @@ def _preload() -> None:
     from matplotlib.mathtext import MathTextParser
 
     MathTextParser("path").parse("$x_1$")  # builds the parser's grammar once (kept by the class)
-    from .. import frc, models, periodic, reduce, simulate  # noqa: F401
+    from ..reduction import build as reduce  # noqa: F401
 
 
 def _ignore_sigint() -> None:

@@ -2,14 +2,14 @@
 
 The half car (a bilinear damper at each wheel, the rear road input delayed) and the Sect. 5
 oscillator with a symmetric clearance instead of its one-sided spring
-(:mod:`pwlreduce.hinge_models`): FRC sweeps of the full model and of the ``auto`` (far-field
+(:mod:`pwlreduce.models.vehicles`): FRC sweeps of the full model and of the ``auto`` (far-field
 max–min lattice), ``min``, ``max`` and ``near-field`` (the a priori choice of
-:func:`pwlreduce.hinge_nearfield.near_field_rules`, made at each ε) ROMs at three ε, and the
+:func:`pwlreduce.studies.nearfield.near_field_rules`, made at each ε) ROMs at three ε, and the
 peak-normalised amplitude error away from bifurcations
-(:func:`pwlreduce.hinge_study.hinge_accuracy_study`).  No claim of the paper:
+(:func:`pwlreduce.studies.measures.hinge_accuracy_study`).  No claim of the paper:
 a table and a figure in their own section of the report.
 
-A subsection on the full car (:func:`pwlreduce.hinge_models.full_car`, four bilinear dampers, 16
+A subsection on the full car (:func:`pwlreduce.models.vehicles.full_car`, four bilinear dampers, 16
 regions) at its default ε = 0.1: the FRCs of the full model and of its ``critical``,
 ``discontinuous`` and ``auto`` ROMs (the order-1 continuous lattice ROM: 488 surfaces, lattice
 factors evaluated from the sides, regions built as the sweep enters them), in a step of its own
@@ -46,7 +46,7 @@ def _plan(settings: Settings) -> tuple[tuple[float, ...], dict[str, str]]:
 
 @dataclass
 class SeveralData(StepData):
-    """Rows of :func:`~pwlreduce.hinge_study.hinge_accuracy_study` and the FRCs at ε = 0.01.
+    """Rows of :func:`~pwlreduce.studies.measures.hinge_accuracy_study` and the FRCs at ε = 0.01.
 
     Attributes
     ----------
@@ -63,12 +63,12 @@ class SeveralData(StepData):
 
 def compute(settings: Settings) -> SeveralData:
     from ..frc import SweepOptions
-    from ..hinge_models import clearance, half_car
-    from ..hinge_study import hinge_accuracy_study
+    from ..models.vehicles import clearance, half_car
+    from ..studies.measures import hinge_accuracy_study
 
     eps_values, grids = _plan(settings)
     opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
-    from ..hinge_nearfield import near_field_rules
+    from ..studies.nearfield import near_field_rules
 
     rows, frcs = [], {}
     for (name, state), build in zip(CASES, (clearance, half_car)):
@@ -189,9 +189,9 @@ class FullCarData(StepData):
 
 def compute_fullcar(settings: Settings) -> FullCarData:
     from ..frc import SweepOptions, sweep
-    from ..hinge_models import VEHICLE_EPS, full_car
-    from ..hinge_study import amplitude, peak_errors
-    from ..reduce import build_model
+    from ..models.vehicles import VEHICLE_EPS, full_car
+    from ..reduction.build import build_model
+    from ..studies.measures import amplitude, peak_errors
 
     system = full_car(VEHICLE_EPS)
     opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")

@@ -66,11 +66,11 @@ class StructureData(StepData):
 
 
 def compute(settings: Settings) -> StructureData:
-    from ..convergence import check_convergence
-    from ..manifolds import critical_continuity_gap
-    from ..models import bilinear_damping, bilinear_stiffness
+    from ..models.paper import bilinear_damping, bilinear_stiffness
     from ..periodic import shoot
-    from ..reduce import a_priori_rules, build_model, reduce
+    from ..reduction.build import a_priori_rules, build_model, reduce
+    from ..reduction.convergence import check_convergence
+    from ..reduction.manifolds import critical_continuity_gap
 
     sd, ss = bilinear_damping(0.1), bilinear_stiffness(0.01)
     gaps = {
@@ -128,7 +128,7 @@ def claims(data: StructureData) -> list[Claim]:
             source="Proposition 1, Sect. 3.1",
             paper="the critical manifold (union of the critical half-manifolds) is continuous at the switching manifold Σ",
             measured="max |h_c⁺ − h_c⁻| on Σ ∩ M_c, relative: " + ", ".join(f"{n} {fmt_g(v)}" for n, v in gaps.items()),
-            how="pwlreduce.manifolds.critical_continuity_gap: 64 random points (x, t) on Σ ∩ M_c⁺ of each model, "
+            how="pwlreduce.reduction.manifolds.critical_continuity_gap: 64 random points (x, t) on Σ ∩ M_c⁺ of each model, "
             "largest |h_c⁺ − h_c⁻| relative to max(1, |h_c|)",
             criterion="agrees if ≤ 1e-12 (round-off), partly if ≤ 1e-6",
             verdict=verdict_at_most(worst, 1e-12, 1e-6),
@@ -174,7 +174,7 @@ def claims(data: StructureData) -> list[Claim]:
             id="apriori-damping",
             source="Sect. 4.1, Eqs. (35)–(38)",
             paper="far-field argument for bilinear damping: min is the better choice for y2 (Eq. 35–36) and for y1 (Eq. 38)",
-            measured="pwlreduce.reduce.a_priori_rules: " + ", ".join(f"{k_}: {v}" for k_, v in rules_d.items()),
+            measured="pwlreduce.reduction.a_priori_rules: " + ", ".join(f"{k_}: {v}" for k_, v in rules_d.items()),
             how="automated far-field argument: sign of ∇(h_s,i⁺ − h_s,i⁻) along the switching direction on the critical manifold",
             criterion="agrees if the rule equals the paper's for both fast states, partly for one",
             verdict=verdict_count(sum(rules_d.get(k_) == v for k_, v in expect_d.items()), 2),
@@ -187,7 +187,7 @@ def claims(data: StructureData) -> list[Claim]:
             id="apriori-stiffness",
             source="Sect. 5, Eqs. (54)–(56)",
             paper="far-field argument for bilinear stiffness: min is the better choice for y1 (Eq. 54), max for y2 (Eq. 56)",
-            measured="pwlreduce.reduce.a_priori_rules: " + ", ".join(f"{k_}: {v}" for k_, v in rules_s.items()),
+            measured="pwlreduce.reduction.a_priori_rules: " + ", ".join(f"{k_}: {v}" for k_, v in rules_s.items()),
             how="automated far-field argument (as above)",
             criterion="agrees if the rule equals the paper's for both fast states, partly for one",
             verdict=verdict_count(sum(rules_s.get(k_) == v for k_, v in expect_s.items()), 2),
@@ -204,7 +204,7 @@ def claims(data: StructureData) -> list[Claim]:
             paper="the LMI yields a common quadratic Lyapunov function for every combination of positive damping coefficients",
             measured=f"CQLF found for {n_ok} of {len(results)} combinations (c⁺, c⁻) ∈ {{{', '.join(fmt_g(v) for v in vals)}}}², "
             f"ε = 0.1, m = k = R = 1; smallest certified convergence rate {fmt_g(worst_margin)} 1/time",
-            how="pwlreduce.convergence.check_convergence (cvxpy LMI, verified certificate) on the full model of each combination",
+            how="pwlreduce.reduction.convergence.check_convergence (cvxpy LMI, verified certificate) on the full model of each combination",
             criterion="agrees if every combination is feasible, partly if some are (a finite grid cannot prove 'every')",
             verdict=verdict_count(n_ok, len(results)),
             value=float(n_ok),
@@ -218,7 +218,7 @@ def claims(data: StructureData) -> list[Claim]:
             source="Sect. 5 (first paragraph)",
             paper="with bilinear stiffness the convergence property is lost: no common quadratic Lyapunov function",
             measured=f"LMI status at (59), ε = 0.01: {res_s.status} (best rate {fmt_g(res_s.margin)} 1/time; {res_s.message.split(';')[0]})",
-            how="pwlreduce.convergence.check_convergence on the full model (pair certificate / dual)",
+            how="pwlreduce.reduction.convergence.check_convergence on the full model (pair certificate / dual)",
             criterion="agrees if proven infeasible, partly if inconclusive, disagrees if a CQLF is found",
             verdict={"infeasible": "agrees", "inconclusive": "partly"}.get(res_s.status, "disagrees"),
             value=float(res_s.margin),

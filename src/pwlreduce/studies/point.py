@@ -62,7 +62,7 @@ def _model_variant(system, variant: str, spec: StudySpec, omega: np.ndarray):
     ``near-field`` (alone or among the rules) chosen from runs of the ROM at the study's frequencies."""
     arg = _variant_arg(variant)
     if arg == "near-field" or (isinstance(arg, tuple) and "near-field" in arg):
-        from ..hinge_nearfield import resolve_variant
+        from .nearfield import resolve_variant
 
         arg = resolve_variant(system, arg, spec.order, omega)
     return arg
@@ -112,7 +112,7 @@ def _evaluate_point(spec: StudySpec, index: Sequence[int]) -> PointResult:
     omega = np.asarray(spec.omega)
     assert spec.output is not None  # resolved by StudySpec (the model's first state by default)
     try:
-        from ..reduce import build_model
+        from ..reduction.build import build_model
 
         system = spec.system_at(index)
     except Exception as exc:  # noqa: BLE001 - recorded, never fatal
@@ -148,8 +148,8 @@ def warm_engine() -> None:
     if _WARM:
         return
     from ..frc import SweepOptions, sweep
-    from ..models import bilinear_damping
-    from ..reduce import build_model
+    from ..models.paper import bilinear_damping
+    from ..reduction.build import build_model
 
     try:
         with warnings.catch_warnings():

@@ -20,9 +20,9 @@ _EPS_NAMES = ("eps", "epsilon")
 #: the most values of one grid axis and the most points of a study
 MAX_AXIS = 100_000
 MAX_POINTS = 1_000_000
-#: the single-word reduced-model variants (:func:`pwlreduce.reduce.reduce`; ``near-field`` is chosen
-#: from runs of the ROM at the study's frequencies, :mod:`pwlreduce.hinge_nearfield`); "a/b/..."
-#: gives one lattice rule per fast state from :data:`pwlreduce.reduce.RULES`, ``far-field``,
+#: the single-word reduced-model variants (:func:`pwlreduce.reduction.reduce`; ``near-field`` is chosen
+#: from runs of the ROM at the study's frequencies, :mod:`pwlreduce.studies.nearfield`); "a/b/..."
+#: gives one lattice rule per fast state from :data:`pwlreduce.reduction.RULES`, ``far-field``,
 #: ``near-field`` or a region label such as ``+-`` (systems with several elements)
 VARIANTS = ("min", "max", "plus", "minus", "auto", "far-field", "critical", "discontinuous", "near-field")
 #: the rules of a per-fast-state variant a/b/... besides the region labels
@@ -148,7 +148,7 @@ class StudySpec:
         Forcing frequencies of every FRC sweep (stored sorted; the sweep visits them upwards, or
         downwards with ``sweep={"direction": "down"}``).
     variants : sequence of str
-        Reduced models (:func:`pwlreduce.reduce.build_model` variants: ``"min"``, ``"max"``,
+        Reduced models (:func:`pwlreduce.reduction.build_model` variants: ``"min"``, ``"max"``,
         ``"auto"``, ``"critical"``, ``"discontinuous"``, ``"near-field"`` (chosen at each point from
         runs of the ROM at the study's frequencies); ``"min/max/..."`` gives one rule per fast
         state, from min, max, plus, minus, auto, near-field or a region label such as ``+-``, the
@@ -215,7 +215,7 @@ class StudySpec:
         n_points = math.prod(len(a.values) for a in grid)
         if n_points > MAX_POINTS:
             raise ParameterError(f"study: the grid has {n_points} points; at most {MAX_POINTS}")
-        from ..manifolds import parse_order
+        from ..reduction.manifolds import parse_order
 
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "omega", omega)
@@ -227,7 +227,7 @@ class StudySpec:
         object.__setattr__(self, "sweep", {str(k): _jsonable(v) for k, v in dict(self.sweep).items()})
         _sweep_options(self.sweep)  # validates the options
         if self.model is not None:
-            from ..catalog import get_model
+            from ..models.catalog import get_model
 
             get_model(self.model)  # validates the name
         if self.output is None:  # the model's first state (stored, so a resumed study compares it)
@@ -256,7 +256,7 @@ class StudySpec:
 
     # -- the system at one point ---------------------------------------------------------------------
     def _source(self):
-        from ..catalog import system_builder
+        from ..models.catalog import system_builder
 
         return system_builder(self.model, self.system_file)
 
@@ -286,7 +286,7 @@ class StudySpec:
     def _first_state(self) -> str:
         """The model's first state (the default output): the system built at the study's ε, else its
         first grid value of ε, else a placeholder ε (the state names do not depend on ε)."""
-        from ..catalog import STRUCTURE_EPS
+        from ..models.catalog import STRUCTURE_EPS
 
         default_eps, build = self._source()
         eps = self.eps if self.eps is not None else default_eps

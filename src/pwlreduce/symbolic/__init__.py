@@ -11,7 +11,7 @@ in Ωt.  From it this module derives
 * the critical half-manifolds h_c± (Eq. 8b / 61) and the terms h_0, h_1, h_2, … of the slow
   half-manifolds (Eqs. 13–15), by literal substitution into the invariance equation (13) and
   sympy differentiation — an independent check of the numeric recursion in
-  :mod:`pwlreduce.manifolds`;
+  :mod:`pwlreduce.reduction.manifolds`;
 * the numeric :class:`~pwlreduce.system.CPWLSystem` at given parameter values
   (:func:`to_numeric`), through a lambdified function cached per system.
 

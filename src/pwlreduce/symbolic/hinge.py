@@ -1,7 +1,7 @@
 """Symbolic hinge-form systems (several piecewise-linear elements): :class:`SymbolicHingeSystem`.
 
-The symbolic counterpart of :class:`~pwlreduce.hinge.HingeSystem`, as a system file with
-``[[element]]`` tables reads it (:mod:`pwlreduce.systemfile`):
+The symbolic counterpart of :class:`~pwlreduce.system.hinge.HingeSystem`, as a system file with
+``[[element]]`` tables reads it (:mod:`pwlreduce.files.system_file`):
 
     E ż = [f; g](z, t; ε) + Σ_j u_j(ε) max(0, n_jᵀ z + b_j),
 
@@ -26,8 +26,8 @@ import sympy
 
 from .._util import parameter_values
 from ..errors import DimensionError, ElementError, ParameterError
-from ..forcing import Forcing
-from ..polynomial import EpsPoly
+from ..system.forcing import Forcing
+from ..system.polynomial import EpsPoly
 from .symbols import epsilon
 from .system import SymbolicSystem, _poly_terms
 
@@ -220,7 +220,7 @@ class SymbolicHingeSystem:
 
 
 def hinge_to_numeric(system: SymbolicHingeSystem, values: Mapping | None = None, eps: float | None = None):
-    """The numeric :class:`~pwlreduce.hinge.HingeSystem` at given parameter values and ε.
+    """The numeric :class:`~pwlreduce.system.hinge.HingeSystem` at given parameter values and ε.
 
     Raises
     ------
@@ -228,9 +228,9 @@ def hinge_to_numeric(system: SymbolicHingeSystem, values: Mapping | None = None,
         If ``eps`` is missing, a key of ``values`` is not a parameter, or an entry cannot be
         evaluated (a division by zero at the values given).
     ElementError
-        From :class:`~pwlreduce.hinge.Element` (a zero normal or gain at these values).
+        From :class:`~pwlreduce.system.hinge.Element` (a zero normal or gain at these values).
     """
-    from ..hinge import Element, HingeSystem
+    from ..system.hinge import Element, HingeSystem
 
     if eps is None:
         raise ParameterError(f"hinge_to_numeric: argument 'eps' is required for model '{system.name}', e.g. eps=0.01")

@@ -1,7 +1,7 @@
 """Closed-form critical and slow half-manifolds of a :class:`~pwlreduce.symbolic.SymbolicSystem`.
 
 By literal substitution into the invariance equation (13) and sympy differentiation: an
-independent check of the numeric recursion in :mod:`pwlreduce.manifolds`.
+independent check of the numeric recursion in :mod:`pwlreduce.reduction.manifolds`.
 """
 
 from __future__ import annotations

@@ -20,9 +20,9 @@ from sympy.simplify.fu import TR8
 
 from .._util import parameter_values
 from ..errors import ContinuityError, DimensionError, ParameterError
-from ..forcing import Forcing, basis_size
-from ..polynomial import EpsPoly
-from ..system import SIDES, CPWLSystem
+from ..system.cpwl import SIDES, CPWLSystem
+from ..system.forcing import Forcing, basis_size
+from ..system.polynomial import EpsPoly
 from .symbols import _INDEPENDENT, Omega, epsilon, parameter_symbol, t
 
 __all__ = ["SymbolicSystem", "to_numeric"]

@@ -1,0 +1,704 @@
+"""Checks of a slow–fast CPWL system and its reduced models (``pwlreduce check``).
+
+:func:`check_system` gathers, in one JSON-serialisable dict:
+
+* **continuity** of the full model and of each reduced model ("critical", "discontinuous", "min",
+  "max"), *measured*: the jump of the vector field across every switching surface of the runtime
+  form at random points of the surface (:func:`field_jumps`).  :class:`~pwlreduce.system.CPWLSystem`
+  already rejects a discontinuous system at construction; the measurement checks the runtime form
+  that simulations actually use.  The discontinuous ROM (Eq. 20) is expected to jump (order ε).
+  Proposition 1 (the critical manifold meets Σ continuously) is measured too
+  (:func:`~pwlreduce.reduction.manifolds.critical_continuity_gap`).
+* **attractivity** of the critical half-manifolds: the eigenvalues of D± at ε = 0 (all real parts
+  < 0).
+* **convergence**: the common-quadratic-Lyapunov-function LMI
+  (:func:`~pwlreduce.reduction.convergence.check_convergence`) for the full model and each ROM.
+
+For a system with several elements (:class:`~pwlreduce.system.hinge.HingeSystem`),
+:func:`check_hinge_system` gives the same top-level keys and the same checks per element and per
+region: field and lift jumps across every surface of each model, the eigenvalues of every region's
+fast block, the critical manifold's gap across each element's surface (Prop. 1 per pair of
+neighbouring regions), the invariance residual of every region's slow manifold, and the a priori
+composition ``auto`` chooses.
+
+Top-level keys read by users' scripts (keep them): ``continuous`` (bool, the full model),
+``attracting`` (bool) and ``convergent`` (``{"feasible": bool, "margin": float}``, the full model;
+``margin`` is the certified common convergence rate in 1/time, > 0 ⇔ convergent, see
+:mod:`pwlreduce.reduction.convergence`).  The other keys are details.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._util import integer
+from ..errors import NonFiniteError, ParameterError, PwlReduceError
+from ..system.cpwl import SIDES, CPWLSystem
+from ..system.hinge import HingeSystem
+
+__all__ = [
+    "check_system",
+    "check_hinge_system",
+    "check_model",
+    "field_jumps",
+    "format_report",
+    "add_check_command",
+    "ROM_VARIANTS",
+    "JUMP_RTOL",
+    "LMI_POLICIES",
+    "LMI_AUTO_MAX",
+]
+
+#: the reduced models checked by default
+ROM_VARIANTS = ("critical", "discontinuous", "min", "max")
+#: ... for a system with several elements
+HINGE_ROM_VARIANTS = ("critical", "discontinuous", "min", "max", "far-field", "auto")
+
+#: a relative field jump above this counts as a discontinuity (round-off is ~1e-15)
+JUMP_RTOL = 1e-9
+
+
+def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> dict[str, Any]:
+    """Measured jumps of a runtime model's vector field (and lift) across each switching surface.
+
+    For each surface j, random (z, t) are projected onto s_j(z, t) = 0; the regions on the two sides
+    are those of the sign pattern at the point with bit j set and cleared, and the jump is
+
+        ‖f_{r1}(z, t) − f_{r0}(z, t)‖ / (max_r ‖M_r‖ ‖z‖ + ‖N_r‖ ‖φ(t)‖),
+
+    a relative size of the field (0 up to round-off for a continuous model).  The same is measured
+    for the lift z ↦ L_r z + K_r φ (the reconstructed full state).
+
+    Parameters
+    ----------
+    rt : PWAModel
+    n_samples : int
+        Points per surface.
+    seed : int
+    scale : float
+        Standard deviation of the random states before projection.
+
+    Returns
+    -------
+    dict
+        ``max_field_jump``, ``max_lift_jump`` (float) and ``surfaces`` ({surface name: {"field_jump",
+        "lift_jump", "declared_jump"}}); surfaces that do not involve the state are skipped.
+    """
+    integer(None, "n_samples", n_samples, 1)
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
+    norms: list[list[float]] = [[], [], [], []]  # ‖M_r‖, ‖N_r‖, ‖L_r‖, ‖K_r‖ of the regions built so far
+
+    def region_norms():
+        for r in range(len(norms[0]), rt.n_regions):  # (a keyed model builds regions as they are met)
+            for k, A in enumerate((rt.M, rt.N, rt.L, rt.K)):
+                norms[k].append(float(np.linalg.norm(A[r], 2)))
+        return norms
+
+    # the points first (the same random sequence, surface by surface), then the regions on the two
+    # sides of every point in two lookups: a keyed model builds the regions it meets in one go
+    rows: list[tuple[int, float, np.ndarray]] = []
+    for j in range(rt.n_surfaces):
+        sz = rt.S_z[j]
+        if not np.any(sz):
+            continue
+        for _ in range(n_samples):
+            t = rng.uniform(0.0, rt.period)
+            ph = rt.phi(t)
+            z = rng.normal(size=rt.n_states) * scale
+            rows.append((j, t, z - (sz @ z + rt.S_phi[j] @ ph) / (sz @ sz) * sz))
+    worst: dict[int, list[float]] = {j: [0.0, 0.0] for j, _, _ in rows}
+    if rows:
+        js = np.array([j for j, _, _ in rows], dtype=np.int64)
+        ts = np.array([t for _, t, _ in rows])
+        zs = np.array([z for _, _, z in rows]).reshape(len(rows), rt.n_states)
+        phs = rt.phi(ts).reshape(len(rows), rt.n_basis)
+        sides = (zs @ rt.S_z.T + phs @ rt.S_phi.T) >= 0
+        at = np.arange(len(rows))
+        sides[at, js] = True
+        r1s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
+        sides[at, js] = False
+        r0s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
+        Mn, Nn, Ln, Kn = region_norms()
+        for j, z, ph, r1, r0 in zip(js.tolist(), zs, phs, r1s.tolist(), r0s.tolist()):
+            if r1 == r0:
+                continue
+            nz, nph = np.linalg.norm(z), np.linalg.norm(ph)
+            df = (rt.M[r1] - rt.M[r0]) @ z + (rt.N[r1] - rt.N[r0]) @ ph
+            sf = max(Mn[r1], Mn[r0]) * nz + max(Nn[r1], Nn[r0]) * nph
+            dl = (rt.L[r1] - rt.L[r0]) @ z + (rt.K[r1] - rt.K[r0]) @ ph
+            sl = max(Ln[r1], Ln[r0]) * nz + max(Kn[r1], Kn[r0]) * nph
+            w = worst[j]
+            if sf > 0:
+                w[0] = max(w[0], float(np.linalg.norm(df) / sf))
+            if sl > 0:
+                w[1] = max(w[1], float(np.linalg.norm(dl) / sl))
+    for j, (worst_f, worst_l) in worst.items():
+        out["surfaces"][rt.surface_names[j]] = {
+            "field_jump": worst_f,
+            "lift_jump": worst_l,
+            "declared_jump": bool(rt.jumps[j]),
+        }
+        out["max_field_jump"] = max(out["max_field_jump"], worst_f)
+        out["max_lift_jump"] = max(out["max_lift_jump"], worst_l)
+    return out
+
+
+def check_model(
+    model,
+    omega: float = 1.0,
+    n_samples: int = 64,
+    seed: int = 0,
+    *,
+    lmi_limit: int | None = None,
+    lmi_cache: dict | None = None,
+    **lmi_options,
+) -> dict[str, Any]:
+    """Continuity (measured) and the convergence LMI of one model (full or reduced).
+
+    Parameters
+    ----------
+    model : FullModel or ReducedModel
+    omega : float
+    n_samples, seed
+        Random points per switching surface for the continuity measurement.
+    lmi_limit : int, optional
+        Run the LMI only if the model has at most this many distinct linear subsystems (None: always);
+        otherwise the ``convergence`` entry has the status ``"skipped"`` and says why.
+    lmi_cache : dict, optional
+        Results by set of linear subsystems, shared between the calls of one report: a model with
+        the same linear subsystems as one checked before (a lattice ROM's min, max and auto
+        compositions often have the same pieces) takes its result instead of solving again.
+    **lmi_options
+        Passed to :func:`~pwlreduce.reduction.convergence.common_lyapunov`.
+
+    Returns
+    -------
+    dict
+        ``continuous`` (bool: measured jump ≤ ``JUMP_RTOL``), ``declared_continuous`` (the model's own
+        flag), ``max_field_jump``, ``max_lift_jump``, ``surfaces``, ``n_runtime_regions`` (the regions
+        of the runtime form: the combinations of pieces and element activity its selector tells
+        apart), ``n_subsystems`` (its distinct linear parts, what the LMI takes; None when the
+        regions are built on first entry), ``n_regions`` (the former name of ``n_subsystems``; the
+        regions built so far for a keyed model), ``convergent`` ({"feasible", "margin"}),
+        ``convergence`` (the full :meth:`~pwlreduce.reduction.convergence.ConvergenceResult.to_dict`, or
+        {"status": "skipped" | "not checked", "message", ...}), ``cqlf_implies_convergence``
+        (False for a discontinuous model).
+    """
+    if lmi_limit is not None:
+        integer(None, "lmi_limit", lmi_limit, 0)
+    rt = model.runtime(omega)
+    if rt.selector.keyed:
+        return _check_keyed(rt, n_samples, seed)
+    jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
+    continuous = jumps["max_field_jump"] <= JUMP_RTOL
+    from .convergence.lmi import _convergence_of, model_matrices  # scipy and cvxpy: only when checking
+
+    A, info = model_matrices(model, omega)
+    n_sub = int(len(A))
+    if lmi_limit is not None and n_sub > lmi_limit:
+        if lmi_limit == 0:
+            why = f"skipped: the LMI of the full model only was asked (--lmi full); {n_sub} distinct linear subsystems"
+        else:
+            why = (
+                f"skipped: {n_sub} distinct linear subsystems, more than {lmi_limit} (--lmi auto); "
+                "--lmi all (lmi='all') runs it"
+            )
+        conv = {"feasible": False, "margin": None, "status": "skipped", "solver": None, "message": why,
+                "n_regions": n_sub}  # fmt: skip
+        return _model_report(rt, jumps, n_sub, {"feasible": False, "margin": None}, False, conv)
+    key = None
+    if lmi_cache is not None:
+        flat = A.reshape(n_sub, -1)
+        order = np.lexsort(flat.T[::-1])
+        key = (A.shape, flat[order].tobytes(), info.get("continuous"), info.get("omega_independent"),
+               tuple(sorted((k, repr(v)) for k, v in lmi_options.items())))  # fmt: skip
+    res = lmi_cache.get(key) if lmi_cache is not None else None
+    if res is None:
+        res = _convergence_of(A, info, omega, **lmi_options)
+        if lmi_cache is not None:
+            lmi_cache[key] = res
+    return _model_report(rt, jumps, n_sub, res.summary(), bool(continuous), res.to_dict())
+
+
+def _model_report(rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implies: bool, convergence: dict) -> dict:
+    """The dict :func:`check_model` returns, from the field jumps and the convergence result."""
+    keyed = bool(rt.selector.keyed)
+    return {
+        "continuous": bool(jumps["max_field_jump"] <= JUMP_RTOL),
+        "declared_continuous": bool(rt.continuous),
+        "max_field_jump": float(jumps["max_field_jump"]),
+        "max_lift_jump": float(jumps["max_lift_jump"]),
+        "surfaces": jumps["surfaces"],
+        "n_runtime_regions": int(rt.n_regions),
+        "n_subsystems": None if keyed else n_regions,
+        "n_regions": n_regions,
+        "convergent": convergent,
+        "cqlf_implies_convergence": cqlf_implies,
+        "convergence": convergence,
+    }
+
+
+#: points in all (over its surfaces) at which the continuity of a keyed model is measured
+KEYED_CHECK_POINTS = 2048
+
+
+def _check_keyed(rt, n_samples: int, seed: int) -> dict[str, Any]:
+    """:func:`check_model` of a runtime form whose regions are built on first entry (a keyed
+    selector): continuity at ``KEYED_CHECK_POINTS`` points over its surfaces (at most ``n_samples``
+    a surface); no convergence LMI (its linear parts are those of the regions met so far)."""
+    per = max(1, min(n_samples, KEYED_CHECK_POINTS // max(1, rt.n_surfaces)))
+    jumps = field_jumps(rt, n_samples=per, seed=seed)
+    why = (
+        f"not checked: the regions are built as trajectories enter them ({rt.n_surfaces} surfaces; continuity "
+        f"measured at {per} points a surface)"
+    )
+    conv = {"feasible": False, "margin": None, "status": "not checked", "solver": None, "message": why,
+            "n_regions": int(rt.n_regions)}  # fmt: skip
+    return _model_report(rt, jumps, int(rt.n_regions), {"feasible": False, "margin": None}, False, conv)
+
+
+#: which models the convergence LMI runs on (:func:`check_system`, ``pwlreduce check --lmi``)
+LMI_POLICIES = ("auto", "full", "all")
+#: ``lmi="auto"``: the LMI of a reduced model with more distinct linear subsystems than this is
+#: skipped (the half car's lattice ROMs have 1024: about 15 s for the one solve their three compositions share;
+#: the two-element chain's 64: under a second)
+LMI_AUTO_MAX = 64
+
+
+def _lmi_limits(lmi) -> tuple[int | None, int | None]:
+    """(limit of the full model, limit of the ROMs) of an ``lmi`` policy (:func:`check_model`'s lmi_limit)."""
+    if lmi not in LMI_POLICIES:
+        raise ParameterError(f"argument 'lmi' (--lmi) must be one of {', '.join(LMI_POLICIES)}, got {lmi!r}")
+    return None, {"auto": LMI_AUTO_MAX, "full": 0, "all": None}[lmi]
+
+
+def _lmi_note(lmi) -> dict[str, Any]:
+    return {"policy": lmi, "max_subsystems": LMI_AUTO_MAX if lmi == "auto" else (0 if lmi == "full" else None)}
+
+
+def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:
+    ev = np.asarray(ev, dtype=complex)
+    order = np.lexsort((ev.imag, ev.real))
+    return {"real": [float(v) for v in ev.real[order]], "imag": [float(v) for v in ev.imag[order]]}
+
+
+def check_system(
+    system: CPWLSystem,
+    order=1,
+    *,
+    omega: float = 1.0,
+    variants: Sequence[str] = ROM_VARIANTS,
+    n_samples: int = 64,
+    seed: int = 0,
+    lmi: str = "auto",
+    **lmi_options,
+) -> dict[str, Any]:
+    """Continuity, attractivity and the convergence LMI of a system's full model and its ROMs.
+
+    Parameters
+    ----------
+    system : CPWLSystem
+    order : int or "exact"
+        Order of the slow half-manifolds of the ROMs (the critical ROM is order 0 by definition).
+    omega : float
+        Forcing frequency of the runtime forms (continuity is checked at it; the linear parts, hence
+        the LMI, do not depend on it).
+    variants : sequence of str
+        Reduced models to check (default ``ROM_VARIANTS``).
+    n_samples, seed
+        Random points per switching surface for the continuity measurement.
+    lmi : {"auto", "full", "all"}
+        Which models the convergence LMI runs on (:data:`LMI_POLICIES`): ``"auto"`` (default) the
+        full model and every ROM with at most :data:`LMI_AUTO_MAX` distinct linear subsystems (the
+        others are reported with the status ``"skipped"`` and why); ``"full"`` the full model only;
+        ``"all"`` every model.  ROMs with the same set of linear subsystems share one solve.
+    **lmi_options
+        Passed to :func:`~pwlreduce.reduction.convergence.common_lyapunov` (``kappa``, ``rtol``, ``solver``, …).
+
+    Returns
+    -------
+    dict (JSON-serialisable)
+        ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
+        "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
+        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems"}), ``full``, ``roms`` ({variant:
+        :func:`check_model` dict, or {"error": message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
+        ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``, and ``auto_rules``: the
+        rule ``variant="auto"`` chooses per fast variable (a list of {"fast", "rule", "slope",
+        "consistent"}, :func:`pwlreduce.reduction.a_priori_rules`; {"error": message} if it cannot).
+
+    Raises
+    ------
+    ParameterError
+        For a non-system argument or an unknown variant.
+    """
+    from .build import a_priori_rules, build_model
+    from .manifolds import critical_continuity_gap, parse_order
+
+    if not isinstance(system, CPWLSystem):
+        raise ParameterError(f"check_system: argument 'system' must be a CPWLSystem, got {type(system).__name__}")
+    order = parse_order(order)
+    full_limit, rom_limit = _lmi_limits(lmi)
+    if isinstance(variants, str):
+        variants = (variants,)
+    full = build_model(system, "full")
+    cache: dict = {}
+    full_check = check_model(
+        full, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit, lmi_cache=cache, **lmi_options
+    )
+    # the construction check of CPWLSystem passed (or it would not exist); the measurement must agree
+    continuous = bool(full_check["continuous"])
+    roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, **lmi_options)
+    try:
+        auto_rules: Any = [
+            {"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
+            for c in a_priori_rules(system, order, omega)
+        ]
+    except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+        auto_rules = {"error": " ".join(str(exc).split())}
+    eig = {side: _eigen_json(system.fast_eigenvalues(side)) for side in SIDES}
+    from .convergence import MARGIN_RTOL
+
+    return {
+        "model": system.name,
+        "eps": float(system.eps),
+        "order": order,
+        "omega": float(omega),
+        "params": {str(k): float(v) for k, v in system.params.items()},
+        "lmi": _lmi_note(lmi),
+        "continuous": continuous,
+        "attracting": bool(system.attracting()),
+        "convergent": dict(full_check["convergent"]),
+        "full": full_check,
+        "roms": roms,
+        "eigenvalues": eig,
+        "critical_manifold_gap": float(critical_continuity_gap(system, omega, n_samples=n_samples, seed=seed)),
+        "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
+        "auto_rules": auto_rules,
+    }
+
+
+def _checked_roms(
+    system, variants, order, omega, n_samples, seed, lmi_limit, cache, models=None, **lmi_options
+) -> dict[str, Any]:
+    """{variant: check_model dict or {"error": message}}; the models built go into ``models``."""
+    from .build import build_model
+
+    roms: dict[str, Any] = {}
+    for variant in variants:
+        try:
+            model = build_model(system, variant, order)
+            if models is not None:
+                models[str(variant)] = model
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # Ω-dependence is reported in the dict
+                roms[str(variant)] = check_model(
+                    model, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=lmi_limit, lmi_cache=cache,
+                    **lmi_options,
+                )  # fmt: skip
+        except ParameterError:
+            raise
+        except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+            roms[str(variant)] = {"error": " ".join(str(exc).split())}
+    return roms
+
+
+def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, seed: int = 0) -> dict[str, float]:
+    """Proposition 1 per element: max |h_c,σ − h_c,σ'| over random points where the critical manifold
+    of σ meets element j's surface, σ' = σ with bit j flipped (both occurring), relative to the size
+    of h_c there; {element name: gap} (0 up to round-off)."""
+    from ..system.forcing import basis
+    from .manifolds import region_manifold
+
+    rng = np.random.default_rng(seed)
+    s = system.n_slow
+    hc = {p: region_manifold(system.region(p), 0, omega) for p in system.patterns}
+    out: dict[str, float] = {}
+    for j, e in enumerate(system.elements):
+        worst = 0.0
+        for p in system.patterns:
+            q = p ^ (1 << j)
+            if q not in hc or p > q:
+                continue
+            hp, hq = hc[p], hc[q]
+            n0 = e.normal0  # s_j on the critical manifold (ε = 0): a·x + b(t) = 0
+            a = n0[:s] + n0[s:] @ hp.H
+            for _ in range(n_samples):
+                t = rng.uniform(0, 2 * np.pi / omega)
+                ph = basis(t, omega, system.forcing.n_harmonics)
+                b = float(n0[s:] @ hp.V @ ph) + e.offset
+                x = rng.normal(size=s) * (1.0 + abs(e.offset))
+                if a @ a > 0:
+                    x = x - (a @ x + b) / (a @ a) * a
+                elif abs(b) > 1e-12:
+                    continue
+                yp, yq = hp(x, t), hq(x, t)
+                worst = max(worst, float(np.max(np.abs(yp - yq)) / max(1.0, np.max(np.abs(yp)))))
+        out[e.name] = worst
+    return out
+
+
+def check_hinge_system(
+    system: HingeSystem,
+    order=1,
+    *,
+    omega: float = 1.0,
+    variants: Sequence[str] = HINGE_ROM_VARIANTS,
+    n_samples: int = 64,
+    seed: int = 0,
+    lmi: str = "auto",
+    **lmi_options,
+) -> dict[str, Any]:
+    """:func:`check_system` for a system with several elements (:class:`~pwlreduce.system.hinge.HingeSystem`).
+
+    ``lmi`` as for :func:`check_system`: by default the LMI of a lattice ROM with more than
+    :data:`LMI_AUTO_MAX` distinct linear subsystems (the half car's 1024) is skipped and said so.
+
+    Returns
+    -------
+    dict (JSON-serialisable)
+        The keys of :func:`check_system` (``continuous``, ``attracting``, ``convergent``, ``model``,
+        ``eps``, ``order``, ``omega``, ``params``, ``lmi``, ``full``, ``roms``, ``thresholds``) with
+        ``eigenvalues`` per region label ({"--": {"real", "imag"}, ...}), ``critical_manifold_gap``
+        (the largest of) ``critical_manifold_gaps`` ({element: gap}, :func:`critical_gaps`),
+        ``invariance_residuals`` ({region label: Frobenius norm of the residual of the invariance
+        equation of its order-``order`` slow manifold}), ``elements``, ``regions`` (labels, character
+        j for element j) and ``auto_choices`` (per fast variable {"fast", "expression", "groups",
+        "consistent"}, or {"error": message}).
+    """
+    from .build import build_model
+    from .convergence import MARGIN_RTOL
+    from .manifolds import invariance_residual, parse_order, slow_manifold
+
+    if not isinstance(system, HingeSystem):
+        raise ParameterError(
+            f"check_hinge_system: argument 'system' must be a HingeSystem, got {type(system).__name__}"
+        )
+    order = parse_order(order)
+    full_limit, rom_limit = _lmi_limits(lmi)
+    variants = (variants,) if isinstance(variants, str) else tuple(variants)
+    cache: dict = {}
+    full_check = check_model(
+        build_model(system, "full"), omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit,
+        lmi_cache=cache, **lmi_options,
+    )  # fmt: skip
+    models: dict[str, Any] = {}
+    roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, models, **lmi_options)
+    s = system.n_slow
+    labels = [system.label(p) for p in system.patterns]
+    eig = {system.label(p): _eigen_json(np.linalg.eigvals(system.region_K(p).term(0)[s:, s:])) for p in system.patterns}
+    residuals = {lb: float(invariance_residual(system, slow_manifold(system, lb, order, omega))) for lb in labels}
+    try:
+        auto_model = models.get("auto")
+        if auto_model is None:
+            from .rom import reduce_hinge
+
+            auto_model = reduce_hinge(system, "auto", order)
+        choices: Any = [
+            {"fast": c.fast_name, "expression": c.expression("h"), "rule": c.rule, "consistent": bool(c.consistent),
+             "wrong_regions": list(getattr(c, "wrong_regions", ()))}
+            | ({"groups": [list(g) for g in c.groups]} if hasattr(c, "groups") else {})
+            for c in auto_model.choices
+        ]  # fmt: skip
+    except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+        choices = {"error": " ".join(str(exc).split())}
+    gaps = critical_gaps(system, omega, n_samples=n_samples, seed=seed)
+    return {
+        "model": system.name,
+        "eps": float(system.eps),
+        "order": order,
+        "omega": float(omega),
+        "params": {str(k): float(v) for k, v in system.params.items()},
+        "lmi": _lmi_note(lmi),
+        "elements": list(system.element_names),
+        "regions": labels,
+        "continuous": bool(full_check["continuous"]),
+        "attracting": bool(system.attracting()),
+        "convergent": dict(full_check["convergent"]),
+        "full": full_check,
+        "roms": roms,
+        "eigenvalues": eig,
+        "critical_manifold_gap": max(gaps.values(), default=0.0),
+        "critical_manifold_gaps": gaps,
+        "invariance_residuals": residuals,
+        "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
+        "auto_choices": choices,
+    }
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """A human-readable summary of :func:`check_system`'s dict."""
+    lines = [f"model: {report['model']}  (ε = {report['eps']:g}, ROM order {report['order']})"]
+    if report["params"]:
+        lines.append("parameters: " + ", ".join(f"{k} = {v:g}" for k, v in report["params"].items()))
+    lines.append("")
+    lines.append(f"critical half-manifolds attracting: {_yes(report['attracting'])}")
+    for side, ev in report["eigenvalues"].items():
+        sign = {"plus": "+", "minus": "-"}.get(side, f"[{side}]")
+        vals = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in zip(ev["real"], ev["imag"]))
+        lines.append(f"  eigenvalues of D{sign} at ε = 0: {vals}")
+    gaps = report.get("critical_manifold_gaps")
+    if gaps is None:
+        lines.append(f"critical manifold continuous on Σ (Prop. 1): gap {report['critical_manifold_gap']:.2e}")
+    else:
+        lines.append("critical manifold continuous across each element's surface (Prop. 1):")
+        lines.extend(f"  {name}: gap {g:.2e}" for name, g in gaps.items())
+    res = report.get("invariance_residuals")
+    if res:
+        lines.append(f"invariance residual of each region's slow manifold (order {report['order']}):")
+        lines.append("  " + ", ".join(f"[{lb}] {v:.2e}" for lb, v in res.items()))
+    lines.append("")
+    head = (
+        f"{'model':<18} {'continuous':>10} {'max jump':>10} {'regions':>7} {'subsystems':>10} {'CQLF':>5} "
+        f"{'margin (1/time)':>16}  status"
+    )
+    lines.append(head)
+    lines.append("-" * len(head))
+
+    def row(name, c):
+        if "error" in c:
+            return f"{name:<18} error: {c['error']}"
+        conv = c["convergence"]
+        n_sub = c.get("n_subsystems", c["n_regions"])
+        lead = (
+            f"{name:<18} {_yes(c['continuous']):>10} {c['max_field_jump']:>10.2e} "
+            f"{c.get('n_runtime_regions', c['n_regions']):>7} {'—' if n_sub is None else n_sub:>10}"
+        )
+        if conv["status"] in ("not checked", "skipped"):  # (regions built on first entry; a large LMI)
+            return f"{lead} {'—':>5} {'—':>16}  {conv['message']}"
+        status = conv["status"] + ("" if c["cqlf_implies_convergence"] else " (jumps: no convergence claim)")
+        return f"{lead} {_yes(conv['feasible']):>5} {conv['margin']:>16.6g}  {status}"
+
+    lines.append(row("full", report["full"]))
+    for name, c in report["roms"].items():
+        lines.append(row(f"ROM {name}", c))
+    lines.append(
+        "(regions: those of the model's runtime form, one per combination of the pieces and element states it "
+        "tells apart; subsystems: its distinct linear parts, which the convergence LMI takes)"
+    )
+    auto = report.get("auto_rules")
+    choices = report.get("auto_choices")
+    if isinstance(choices, dict):
+        lines.append(f"ROM auto: error: {choices['error']}")
+    elif choices:
+        lines.append("ROM auto (--variant auto) composes per fast variable:")
+        lines.extend(
+            f"  {c['fast']} = {c['expression']}"
+            + ("" if c["consistent"] else f" (not the own piece deep inside {', '.join(c['wrong_regions']) or '?'})")
+            for c in choices
+        )
+    if isinstance(auto, dict):
+        lines.append(f"ROM auto: error: {auto['error']}")
+    elif auto:
+        lines.append(
+            "ROM auto (--variant auto) chooses per fast variable: "
+            + ", ".join(
+                f"{r['fast']} → {r['rule']}" + ("" if r["consistent"] else " (far field undecided)") for r in auto
+            )
+        )
+    lines.append("")
+    conv = report["convergent"]
+    verdict = "convergent" if conv["feasible"] else "no common quadratic Lyapunov function found"
+    lines.append(f"full model: continuous {_yes(report['continuous'])}, {verdict} (margin {conv['margin']:.6g})")
+    lines.append("  " + report["full"]["convergence"]["message"])
+    return "\n".join(lines)
+
+
+def add_check_command(subparsers, *, common_model_args=None, parser_kw=None, epilog=None):
+    """Add the ``check`` sub-command to an argparse sub-parsers object (used by :mod:`pwlreduce.cli`).
+
+    ``common_model_args`` adds MODEL | --system FILE, --set, --eps, --order (the CLI's helper); the
+    command function is :func:`run_check`.
+    """
+    p = subparsers.add_parser(
+        "check",
+        help="continuity, attractivity and the convergence LMI of a model and its ROMs",
+        description=(
+            "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
+            "the vector field across the switching surfaces (measured), attractivity of the critical\n"
+            "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
+            "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
+            "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
+            f"LMI runs on the full model and on every ROM with at most {LMI_AUTO_MAX} distinct linear\n"
+            "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
+            "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
+            "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
+        ),
+        epilog=epilog,
+        **(parser_kw or {}),
+    )
+    if common_model_args is not None:
+        common_model_args(p)
+    c = p.add_argument_group("convergence LMI")
+    c.add_argument(
+        "--lmi",
+        choices=LMI_POLICIES,
+        default="auto",
+        help=f"which models the LMI runs on: auto (default) the full model and every ROM with at most {LMI_AUTO_MAX} "
+        "distinct linear subsystems (larger ones, such as the half car's lattice ROMs with 1024, are listed as "
+        "skipped); full: the full model only; all: every model (the half car: about 20 s)",
+    )
+    g = p.add_argument_group("output")
+    g.add_argument(
+        "--json",
+        action="store_true",
+        help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
+    )
+    p.set_defaults(func=run_check)
+    return p
+
+
+def run_check(args, system: CPWLSystem | None = None) -> int:
+    """Run ``pwlreduce check`` for parsed arguments (exit code 0)."""
+    import json
+
+    if system is None:
+        from ..models.catalog import load_numeric
+
+        system = load_numeric(args)
+    with warnings.catch_warnings():
+        # numpy's overflow/invalid warnings: non-finite intermediate results, an error here
+        warnings.filterwarnings("error", r"(overflow|invalid value|divide by zero) encountered", RuntimeWarning)
+        try:
+            lmi = getattr(args, "lmi", "auto")
+            if isinstance(system, HingeSystem):
+                report = check_hinge_system(system, order=getattr(args, "order", 1), lmi=lmi)
+            else:
+                report = check_system(system, order=getattr(args, "order", 1), lmi=lmi)
+        except RuntimeWarning as exc:
+            raise NonFiniteError(f"check: non-finite intermediate results ({exc}): {_BADLY_SCALED}") from None
+    bad = _non_finite(report)
+    if bad:
+        raise NonFiniteError(f"check: non-finite result {bad[0]}: {_BADLY_SCALED}")
+    if getattr(args, "json", False):
+        print(json.dumps(report, indent=2, ensure_ascii=False))
+    else:
+        print(format_report(report))
+    return 0
+
+
+_BADLY_SCALED = "the system's entries are too large or too badly scaled for the checks (rescale the model)"
+
+
+def _non_finite(report) -> list[str]:
+    """The keys of non-finite floats in the full model's part of a report (e.g. ``convergent.margin = nan``)."""
+    out = []
+    for key in ("convergent", "critical_manifold_gap", "full"):
+        out += _walk(report.get(key), key)
+    return out
+
+
+def _walk(value, where: str) -> list[str]:
+    if isinstance(value, float):
+        return [] if np.isfinite(value) else [f"{where} = {value}"]
+    if isinstance(value, dict):
+        return [b for k, v in value.items() for b in _walk(v, f"{where}.{k}")]
+    return []

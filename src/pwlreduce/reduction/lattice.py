@@ -1,0 +1,388 @@
+"""The max–min (lattice) composition of the regions' slow manifolds, per fast variable.
+
+For one fast variable i with affine pieces h_σ,i (one per region σ that occurs) the composition is
+
+    ĥ_i = max_g min_{σ ∈ G_g} h_σ,i,
+
+continuous for any groups G_g.  ``"auto"`` builds Ovchinnikov's groups (Ovchinnikov 2002:
+every continuous piecewise-affine function f with pieces f_σ on cells P_σ is
+max_σ min_{τ ∈ S_σ} f_τ with S_σ = {τ : f_τ ≥ f_σ on P_σ}) on the cells of the critical manifold,
+with linear programs, so that the composition of the critical pieces *is* the critical manifold
+and that of the O(ε) pieces follows each region's piece deep inside its cell.  Where two regions'
+pieces coincide at ε = 0 the O(ε) difference decides in the far field of the cell (the paper's
+argument of Sect. 4.1, Eqs. 35–38, along the cell's deepest recession direction).  See docs/lattice.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import CompositionError, ParameterError
+from ..system.hinge import HingeSystem
+from .manifolds import AffineManifold, region_manifold
+
+__all__ = ["LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
+
+#: per-fast-variable rules of a matched hinge ROM (besides a region label such as "+-")
+HINGE_RULES = ("min", "max", "far-field")
+_TOL = 1e-11
+
+
+@dataclass(frozen=True)
+class LatticeChoice:
+    """The max–min composition of one fast variable.
+
+    Attributes
+    ----------
+    fast_name : str
+    rule : str
+        ``"far-field"``, ``"min"``, ``"max"`` or a region label.
+    groups : tuple of tuple of str
+        ĥ = max over groups of min over the regions' pieces in the group (region labels).
+    consistent : bool
+        Whether deep inside every region the composition is that region's own piece
+        (:func:`pwlreduce.reduction.deep.deep_mismatches`), and, for ``"far-field"``, whether the far
+        field decides every comparison the groups rest on.  False: the composition is continuous
+        but follows another region's piece deep inside the regions ``wrong_regions``.
+    wrong_regions : tuple of str
+        The regions deep inside which it is not the region's own piece.
+    """
+
+    fast_name: str
+    rule: str
+    groups: tuple[tuple[str, ...], ...]
+    consistent: bool = True
+    wrong_regions: tuple[str, ...] = ()
+
+    def expression(self, label: str = "h") -> str:
+        """``max(min(h[++], h[+-]), h[--])``-style text."""
+
+        def grp(g):
+            return g[0] if len(g) == 1 else f"min({', '.join(g)})"
+
+        parts = [grp(tuple(f"{label}[{r}]" for r in g)) for g in self.groups]
+        return parts[0] if len(parts) == 1 else f"max({', '.join(parts)})"
+
+
+def _critical_cells(nf: HingeSystem, hc: dict[int, AffineManifold]):
+    """Per pattern σ the cell P_σ = {x : σ_j s_j(x, h_c,σ(x)) ≥ 0} of the critical manifold
+    (forcing frozen at its constant part, φ = e_0) as (A_ub, b_ub) with A_ub x ≤ b_ub, and an
+    interior point (None when the cell has no interior)."""
+    from scipy.optimize import linprog
+
+    s = nf.n_slow
+    cells = {}
+    for pat, h in hc.items():
+        rows, rhs = [], []
+        for j, e in enumerate(nf.elements):
+            n0 = e.normal0  # the critical manifold's cells: the normal at ε = 0
+            a = n0[:s] + n0[s:] @ h.H
+            beta = n0[s:] @ h.V[:, 0] + e.offset
+            sg = 1.0 if (pat >> j) & 1 else -1.0
+            rows.append(-sg * a)  # σ (a·x + β) ≥ 0  ⇔  −σ a·x ≤ σ β
+            rhs.append(sg * beta)
+        A_ub, b_ub = np.array(rows), np.array(rhs)
+        # interior: maximise τ with A_ub x + τ |a| ≤ b_ub, τ ≤ 1
+        norms = np.maximum(np.linalg.norm(A_ub, axis=1), 1e-300)
+        res = linprog(
+            np.r_[np.zeros(s), -1.0],
+            A_ub=np.hstack([A_ub, norms[:, None]]),
+            b_ub=b_ub,
+            bounds=[(None, None)] * s + [(None, 1.0)],
+            method="highs",
+        )
+        inside = res.x[:s] if res.status == 0 and -res.fun > 1e-9 else None
+        cells[pat] = (A_ub, b_ub, inside)
+    return cells
+
+
+def _lp_min(c, A_ub, b_ub, box: float | None = None):
+    """min c·x over {A_ub x ≤ b_ub} (and |x_i| ≤ box); None when unbounded below."""
+    from scipy.optimize import linprog
+
+    bounds = [(None, None) if box is None else (-box, box)] * len(c)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status == 3:
+        return None
+    if res.status != 0:
+        return None
+    return float(res.fun)
+
+
+def _auto_groups(nf: HingeSystem, i: int, hc, hs, cells):
+    """Ovchinnikov's groups for fast variable i and whether the far field decided every test."""
+    consistent = True
+    groups = []
+    live = [p for p in hc if cells[p][2] is not None]
+    scale = max(1.0, max(float(np.max(np.abs(h.H[i]))) for h in hc.values()))
+    for sig in live:
+        A_ub, b_ub, _ = cells[sig]
+        members = [sig]
+        for tau in live:
+            if tau == sig:
+                continue
+            dH = hc[tau].H[i] - hc[sig].H[i]
+            dg = hc[tau].V[i, 0] - hc[sig].V[i, 0]
+            if np.max(np.abs(dH)) > _TOL * scale or abs(dg) > _TOL * scale:
+                low = _lp_min(dH, A_ub, b_ub)
+                if low is not None and low + dg >= -1e-9 * scale:
+                    members.append(tau)
+                continue
+            # equal at ε = 0: the O(ε) difference decides, deep inside the cell (the paper's far field)
+            dS = hs[tau].H[i] - hs[sig].H[i]
+            dS0 = hs[tau].V[i, 0] - hs[sig].V[i, 0]
+            if np.max(np.abs(dS)) <= _TOL * scale and abs(dS0) <= _TOL * scale:
+                members.append(tau)  # the same piece: either is the one
+                continue
+            deep, point = _deep_direction(A_ub, b_ub)
+            slope = float(dS @ deep) if deep is not None else float(dS @ point + dS0)
+            if abs(slope) <= 1e-9 * max(float(np.max(np.abs(dS))), abs(dS0)):
+                consistent = False  # the far field does not decide: min, as for one element (RuleChoice)
+                members.append(tau)
+                continue
+            if deep is None and _varies_along_cone(dS, A_ub):
+                consistent = False  # a slab whose pieces cross along it: decided at its centre only
+            if slope > 0:
+                members.append(tau)
+        groups.append(tuple(members))
+    return groups, consistent
+
+
+def _deep_direction(A_ub, b_ub):
+    """(v, None) with v the unit direction of the cell's recession cone farthest from its walls
+    (for a half-space: its inward normal, the paper's g), or (None, x) with x the point farthest
+    from the walls when the cone has no interior (a slab between parallel surfaces)."""
+    from scipy.optimize import linprog
+
+    s = A_ub.shape[1]
+    norms = np.maximum(np.linalg.norm(A_ub, axis=1), 1e-300)
+    units = A_ub / norms[:, None]
+    if all(np.max(np.abs(u - units[0])) <= 1e-12 for u in units):  # one wall: its normal
+        return -units[0], None
+    # maximise τ with A_ub v + τ |a| ≤ 0 and |v|_1 ≤ 1 (v = p − q, p, q ≥ 0)
+    res = linprog(
+        np.r_[np.zeros(2 * s), -1.0],
+        A_ub=np.vstack([np.hstack([A_ub, -A_ub, norms[:, None]]), np.r_[np.ones(2 * s), 0.0][None, :]]),
+        b_ub=np.r_[np.zeros(len(b_ub)), 1.0],
+        bounds=[(0.0, None)] * (2 * s) + [(None, None)],
+        method="highs",
+    )
+    if res.status == 0 and -res.fun > 1e-9:
+        v = res.x[:s] - res.x[s : 2 * s]
+        return v / np.linalg.norm(v), None
+    # no interior cone: the point farthest from the walls, and of those the smallest (|x|_1)
+    res = linprog(
+        np.r_[np.zeros(s), -1.0],
+        A_ub=np.hstack([A_ub, norms[:, None]]),
+        b_ub=b_ub,
+        bounds=[(None, None)] * s + [(None, None)],
+        method="highs",
+    )
+    if res.status != 0:
+        return None, np.zeros(s)
+    tau = -res.fun
+    res2 = linprog(
+        np.r_[np.zeros(s), np.ones(2 * s)],
+        A_ub=np.vstack(
+            [
+                np.hstack([A_ub, np.zeros((len(b_ub), 2 * s))]),
+                np.hstack([np.eye(s), -np.eye(s), np.zeros((s, s))]),
+                np.hstack([-np.eye(s), np.zeros((s, s)), -np.eye(s)]),
+            ]
+        ),
+        b_ub=np.r_[b_ub - (tau - 1e-12 * max(1.0, abs(tau))) * norms, np.zeros(2 * s)],
+        bounds=[(None, None)] * s + [(0.0, None)] * (2 * s),
+        method="highs",
+    )
+    return None, (res2.x[:s] if res2.status == 0 else res.x[:s])
+
+
+def _varies_along_cone(d: np.ndarray, A_ub: np.ndarray) -> bool:
+    """Whether d·v takes both signs on the recession cone {A_ub v ≤ 0} (|v|_∞ ≤ 1)."""
+    lo = _lp_min(d, A_ub, np.zeros(A_ub.shape[0]), box=1.0)
+    hi = _lp_min(-d, A_ub, np.zeros(A_ub.shape[0]), box=1.0)
+    tol = 1e-9 * float(np.max(np.abs(d)))
+    return lo is not None and hi is not None and lo < -tol and -hi > tol
+
+
+def lattice_value(groups, values) -> float:
+    """max over groups of min over the members' values (``values``: a mapping member → value)."""
+    return max(min(values[p] for p in g) for g in groups)
+
+
+def lattice_choices(
+    system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field"
+) -> tuple[LatticeChoice, ...]:
+    """The max–min composition of every fast variable (normal-form order = the user's order).
+
+    ``"auto"`` (the a priori choice) is computed on the critical manifold with the forcing frozen
+    at its constant part, so it does not depend on Ω; it is then checked: the lattice of the
+    critical pieces must equal each region's critical piece inside that region, or a
+    :class:`~pwlreduce.errors.CompositionError` says where it does not (the critical manifold is
+    then not the graph of a continuous function there) and that ``variant="critical"``, or a
+    region's manifold for that fast variable, is the usable choice.
+
+    Parameters
+    ----------
+    system : HingeSystem
+    order : int or "exact"
+        Order of the pieces used where the critical pieces coincide.
+    rules : str or sequence of str
+        One rule for every fast variable or one per fast variable: ``"auto"``, ``"min"``,
+        ``"max"`` or a region label.
+
+    Returns
+    -------
+    tuple of LatticeChoice
+    """
+    nfo = system.normal_form()
+    nf = nfo.system
+    f = nf.n_fast
+    rules = (rules,) * f if isinstance(rules, str) else tuple(rules)
+    if len(rules) != f:
+        raise ParameterError(f"argument 'rules' must hold {f} rules (one per fast variable), got {len(rules)}")
+    pats = nf.patterns
+    labels = [nf.label(p) for p in pats]
+    out: list[LatticeChoice] = []
+    need_auto = "far-field" in rules or "min" in rules or "max" in rules
+    if need_auto:
+        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in pats}
+        hs = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
+        cells = _critical_cells(nf, hc)
+    for i, rule in enumerate(rules):
+        name = nf.fast_names[i]
+        if rule == "min":
+            out.append(LatticeChoice(name, rule, (tuple(labels),)))
+        elif rule == "max":
+            out.append(LatticeChoice(name, rule, tuple((lb,) for lb in labels)))
+        elif rule == "far-field":
+            groups, consistent = _auto_groups(nf, i, hc, hs, cells)
+            if not consistent and _same_critical_piece(hc, i):
+                # no O(1) structure and a far field that does not decide: the smallest piece, as for
+                # one element when the slope vanishes (RuleChoice, the paper's Sect. 4.1 undecided)
+                groups = [tuple(pats)]
+            groups = _prune(groups)
+            _check_critical_lattice(nf, i, groups, hc, cells)
+            out.append(
+                LatticeChoice(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent)
+            )
+        elif isinstance(rule, str) and rule in labels:
+            out.append(LatticeChoice(name, rule, ((rule,),)))
+        else:
+            raise ParameterError(
+                f"rule {rule!r} for fast variable {name}: expected one of {', '.join(HINGE_RULES)} or a region "
+                f"label ({', '.join(labels)})"
+            )
+    if "min" in rules or "max" in rules:
+        _warn_if_not_critical(nf, rules, out, hc, cells)
+    return _with_deep_check(nf, order, tuple(out))
+
+
+def _reproduces(nf: HingeSystem, i: int, groups, hc, cells) -> bool:
+    """Whether the lattice of the groups (labels) over the critical pieces is the critical manifold."""
+    try:
+        _check_critical_lattice(nf, i, [tuple(nf.pattern(lb) for lb in g) for g in groups], hc, cells)
+    except CompositionError:
+        return False
+    return True
+
+
+def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
+    """Warn where a min or max composition is not the critical manifold (it then follows another
+    region's piece at O(1) inside a region), naming the rules that reproduce it for that variable."""
+    import warnings
+
+    from .._util import user_stacklevel
+    from ..errors import CompositionWarning
+
+    labels = [nf.label(p) for p in nf.patterns]
+    bad = []
+    for i, (rule, c) in enumerate(zip(rules, choices)):
+        if rule not in ("min", "max") or _reproduces(nf, i, c.groups, hc, cells):
+            continue
+        works = [r for r, g in (("min", (tuple(labels),)), ("max", tuple((lb,) for lb in labels)))
+                 if r != rule and _reproduces(nf, i, g, hc, cells)]  # fmt: skip
+        bad.append(f"{c.fast_name} ({rule}; reproduces it: {', '.join(works + ['far-field'])})")
+    if bad:
+        warnings.warn(
+            "the composition is not the critical manifold for the fast variable(s) "
+            + "; ".join(bad)
+            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
+            "composition) or the rules named reproduce it",
+            CompositionWarning,
+            stacklevel=user_stacklevel(),
+        )
+
+
+def _with_deep_check(nf: HingeSystem, order, choices: tuple[LatticeChoice, ...]) -> tuple[LatticeChoice, ...]:
+    """The choices with ``consistent``/``wrong_regions`` from the deep test of :mod:`pwlreduce.reduction.deep`:
+    deep inside every region the lattice of the order-N pieces must take that region's piece."""
+    from dataclasses import replace
+
+    from .deep import deep_mismatches
+
+    pats = nf.patterns
+    pieces = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
+    index = {nf.label(p): k for k, p in enumerate(pats)}
+
+    def value(X, T):
+        from ..system.forcing import basis
+
+        B = basis(T, 1.0, nf.forcing.n_harmonics)
+        out = np.empty((len(X), nf.n_fast))
+        for i, c in enumerate(choices):
+            vals = np.array([X @ pieces[p].H[i] + B @ pieces[p].V[i] for p in pats])  # (P, k)
+            out[:, i] = np.max([np.min(vals[[index[lb] for lb in g]], axis=0) for g in c.groups], axis=0)
+        return out
+
+    bad = deep_mismatches(nf, pieces, value)
+    return tuple(
+        replace(c, consistent=False, wrong_regions=tuple(nf.label(p) for p in bad[i])) if i in bad else c
+        for i, c in enumerate(choices)
+    )
+
+
+def _prune(groups) -> list[tuple]:
+    """The groups without repeats and without supersets of another group: max(min A, min B) =
+    min A when A ⊆ B, so the lattice's value is the same with fewer comparisons."""
+    sets = [frozenset(g) for g in groups]
+    keep = []
+    for k, g in enumerate(groups):
+        dominated = any(sets[q] < sets[k] or (sets[q] == sets[k] and q < k) for q in range(len(groups)))
+        if not dominated:
+            keep.append(tuple(g))
+    return keep
+
+
+def _same_critical_piece(hc, i: int) -> bool:
+    """Whether every region has the same critical piece for fast variable i."""
+    rows = [np.r_[h.H[i], h.V[i]] for h in hc.values()]
+    scale = max(1.0, max(float(np.max(np.abs(r))) for r in rows))
+    return all(np.max(np.abs(r - rows[0])) <= _TOL * scale for r in rows)
+
+
+def _check_critical_lattice(nf: HingeSystem, i: int, groups, hc, cells) -> None:
+    """The lattice of the critical pieces equals h_c,σ,i at interior points of each cell."""
+    rng = np.random.default_rng(0)
+    s = nf.n_slow
+    for sig, (A_ub, b_ub, inside) in cells.items():
+        if inside is None:
+            continue
+        pts = [inside]
+        for _ in range(6):  # random points of the cell around its centre, pushed outwards
+            x = inside + rng.normal(size=s) * (1.0 + np.linalg.norm(inside))
+            if np.all(A_ub @ x <= b_ub - 1e-6 * (1 + np.abs(b_ub))):
+                pts.append(x)
+        for x in pts:
+            vals = {p: float(h.H[i] @ x + h.V[i, 0]) for p, h in hc.items()}
+            got, want = lattice_value(groups, vals), vals[sig]
+            if abs(got - want) > 1e-8 * max(1.0, abs(want), float(np.max(np.abs(list(vals.values()))))):
+                raise CompositionError(
+                    f"no max–min composition of the critical pieces of fast variable {nf.fast_names[i]} equals the "
+                    f"critical manifold of region {nf.label(sig)} inside that region (the critical manifold is not the "
+                    "graph of a continuous function of the slow states there); usable choices for "
+                    f"{nf.fast_names[i]}: the rule 'min', 'max' or {nf.label(sig)!r} (that region's manifold)"
+                )

@@ -1,0 +1,700 @@
+"""Reduced models of hinge-form systems with several elements (:mod:`pwlreduce.system.hinge`).
+
+Everything happens in the normal form of :meth:`HingeSystem.normal_form` and is lifted back.
+Every region σ that occurs has its slow manifold y = h_σ(x, t) (``order`` N or exact, Eq. 14);
+each fast variable i therefore has the affine *pieces* h_σ,i.  The models:
+
+* **critical**: the pieces at ε = 0 form a continuous piecewise-affine function (the critical
+  manifold, Prop. 1 generalised); it is written exactly as a max–min lattice of its pieces
+  (Ovchinnikov 2002, below) and the slow field is evaluated at ε = 0.
+* **discontinuous**: the region is the one the critical manifold is in (Eq. 20 generalised);
+  there the order-N pieces h_σ are used.  The field jumps across the elements' surfaces
+  (a Filippov system).
+* **matched** (continuous): each fast variable is a lattice of its order-N pieces,
+
+      ĥ_i(x, t) = max_g min_{σ ∈ G_g} h_σ,i(x, t),
+
+  continuous because max and min of affine functions are.  The groups G_g are chosen per fast
+  variable: ``"min"`` (one group: the smallest piece), ``"max"`` (singletons: the largest),
+  a region label (that region's piece everywhere) or ``"far-field"``, the a priori choice of
+  :func:`lattice_choices`: Ovchinnikov's groups S_σ = {τ : h_τ,i ≥ h_σ,i on region σ} computed
+  on the critical manifold, which reproduce each region's piece deep inside that region and
+  reduce to the paper's far-field choice of min or max for one element (docs/lattice.md).
+  The elements' activity on the reduced model follows the matched fast values (Eq. 41
+  generalised): element j is active where c_j ĥ_p + b_j ≥ 0, ỹ_p its normal-form coordinate.
+
+In the runtime form the surfaces are the pairwise differences of the pieces of each fast
+variable and the elements' switching values on each piece (shared surfaces appear once); the
+region selector is a product of one table per fast variable (:class:`~pwlreduce.runtime.RegionSelector`),
+or, for a continuous ROM whose tables would be too large (the full car at order 1), of one
+:class:`~pwlreduce.runtime.selector.LatticeFactor` per fast variable with its regions built as
+trajectories enter them (a keyed selector, :class:`~pwlreduce.runtime.selector.RegionIndex`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._util import user_stacklevel
+from ..errors import CompositionError, CompositionWarning, ElementError, ModelSizeError, ParameterError
+from ..runtime.form import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
+from ..system.forcing import OmegaPolynomial
+from ..system.hinge import HingeNormalForm, HingeSystem, as_hinge
+from .bridged import BridgedComposition
+from .keyed import HingePieces, keyed_runtime, omega_form, surface_rows, watched_surfaces
+from .lattice import HINGE_RULES, LatticeChoice, lattice_choices
+from .manifolds import AffineManifold, parse_order, region_manifold
+from .matching import PairMatching, a_priori_rules
+
+__all__ = ["FullModel", "ReducedModel", "reduce_hinge"]
+
+#: at most this many surfaces read by one fast variable's table
+MAX_FACTOR_BITS = 20
+#: at most this many regions in a reduced model's runtime form (regions built up front)
+MAX_REGIONS = 4096
+#: runtime forms a model with regions built on first entry keeps (each holds the engine data of the
+#: regions met at its Ω, about 60 kB a region for the full car's 488 surfaces)
+KEYED_RUNTIME_FORMS = 8
+
+
+def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
+    """The occurring pattern with the fewest bits differing from ``pat`` (lowest on ties)."""
+    return min(patterns, key=lambda p: (bin(p ^ pat).count("1"), p))
+
+
+class FullModel(FullModelBase):
+    """The full system in the runtime form: a region per occurring pattern of the elements, one
+    surface n_jᵀz + b_j per element (E⁻¹ applied: M_σ = E⁻¹ K_σ, N_σ(Ω) = E⁻¹ R_σ(Ω)).
+
+    Parameters
+    ----------
+    system : HingeSystem or CPWLSystem
+        A CPWLSystem is taken in its hinge form (:meth:`~pwlreduce.system.hinge.HingeSystem.from_cpwl`,
+        one element named ``h``); ``system`` is that form, ``source`` what was given.
+    """
+
+    system: HingeSystem
+
+    def __init__(self, system):
+        self.source = system
+        super().__init__(as_hinge(system, "system"))
+        self._form: tuple | None = None  # (structure, N(Ω), S_phi, K): built at the first Ω
+
+    def _regions(self) -> tuple[int, ...]:
+        """The patterns in region order: the paper's (+, −) for one element, else ascending."""
+        pats = self.system.patterns
+        return tuple(sorted(pats, reverse=True)) if self.system.n_elements == 1 else pats
+
+    def runtime(self, omega: float) -> PWAModel:
+        """The model at forcing frequency Ω (its structure built once, N(Ω) from Ω-coefficients)."""
+        omega = check_omega(omega)
+        got = self._runtime.get(omega)
+        if got is not None:
+            return got
+        if self._form is None:
+            self._runtime[omega] = rt0 = self._first(omega)
+            return rt0
+        structure, N, S_phi, K = self._form
+        self._runtime[omega] = rt = structure.at(omega, N(omega), S_phi, K)
+        return rt
+
+    def _first(self, omega: float) -> PWAModel:
+        """The runtime form at the first Ω, and the structure and N(Ω) kept for the others: the
+        regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)."""
+        sys = self.system
+        pats = self._regions()
+        m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
+        scale = np.ones(n)
+        scale[sys.n_slow :] = 1.0 / sys.eps
+        N = OmegaPolynomial.combine(
+            [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
+            lambda *rows: np.stack(rows) * scale[:, None],
+        )
+        table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
+        S_phi = np.zeros((m, nb))
+        S_phi[:, 0] = [e.offset for e in sys.elements]
+        rt0 = PWAModel(
+            omega=omega,
+            n_harmonics=sys.forcing.n_harmonics,
+            M=np.stack([sys.first_order_matrices(p, omega)[0] for p in pats]),
+            N=N(omega),
+            S_z=np.array([e.normal for e in sys.elements]),
+            S_phi=S_phi,
+            region_of_signs=table,
+            L=np.stack([np.eye(n)] * len(pats)),
+            K=np.zeros((len(pats), n, nb)),
+            jumps=np.zeros(m, bool),
+            state_names=sys.state_names,
+            output_names=sys.state_names,
+            surface_names=sys.element_names,
+            region_labels=tuple(sys.label(p) for p in pats),
+        )
+        self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
+        return rt0
+
+    def forcing_derivative(self) -> OmegaPolynomial:
+        """∂N_σ/∂Ω of every region σ as an OmegaPolynomial of shape (n_regions, n, 1 + 2K): the
+        regions' M do not depend on Ω, so this is all of ∂F/∂Ω (the closed form of
+        :mod:`pwlreduce.branches._sensitivity`; the same in every region, as the regions'
+        forcing differs only by constants)."""
+        if self._form is None:
+            self.runtime(1.0)
+        assert self._form is not None
+        return self._form[1].derivative()
+
+    def __repr__(self) -> str:
+        return f"FullModel({self.system.name}, {self.system.n_elements} element(s), eps={self.system.eps:g})"
+
+
+# -- the structure of a reduced model's runtime form -------------------------------------------------
+def _term_row(term, sel, nf: HingeSystem, scales, e0) -> np.ndarray:
+    """The row (S_z, S_phi) of a surface term at the pieces ``sel`` of one Ω.
+
+    Terms: ("pair", i, a, b): h_a,i − h_b,i; ("elem", i, j, u): c_j h_u,i + b_j (element j on the
+    piece of region u of its normal-form coordinate i); ("slow", j): n_j,x·x + b_j.
+    """
+    kind = term[0]
+    s = nf.n_slow
+    if kind == "pair":
+        _, i, a, b = term
+        return np.concatenate([sel[a].H[i] - sel[b].H[i], sel[a].V[i] - sel[b].V[i]])
+    if kind == "elem":
+        _, i, j, u = term
+        e = nf.elements[j]
+        return np.concatenate([scales[j] * sel[u].H[i], scales[j] * sel[u].V[i] + e.offset * e0])
+    _, j = term
+    e = nf.elements[j]  # (an O(ε) fast part of its normal is refused by the lattices: critical and
+    return np.concatenate([e.normal0[:s], e.offset * e0])  # discontinuous ROMs switch at ε = 0)
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, int]:
+    """v/|v| with its leading entry positive, and the sign used."""
+    u = v / np.linalg.norm(v)
+    sign = 1 if u[np.flatnonzero(np.abs(u) > 1e-12)[0]] > 0 else -1
+    return u * sign, sign
+
+
+@dataclass(frozen=True, eq=False)
+class _Structure:
+    """The Ω-independent part of a hinge ROM's runtime form (checked again at every Ω).
+
+    Attributes
+    ----------
+    merged : list of (i, p, q)
+        Region p's piece of fast variable i is region q's (the same affine function).
+    terms : list of (surface, term, sign)
+        Every surface term and the surface it is (up to a factor of that sign).
+    first : list of term
+        The defining term of each surface.
+    names, jumps : list
+    selector : RegionSelector
+    keys : ndarray of int, shape (n_regions, 1 + f), or None
+        Per region: its element pattern and the region whose piece each fast variable takes
+        (None for a keyed selector: its RegionIndex holds them, as the regions are met).
+    watched : ndarray of bool, shape (n_regions, n_surfaces), or None
+        The surfaces each region's engine run tracks (PWAModel.watched); None: all of them (or a
+        keyed selector's, computed per region from ``factors``).
+    factors : list
+        Per factor: (surfaces read, table, radix, decoding, surfaces of its terms), see hinge_keyed.watched_surfaces.
+    """
+
+    merged: list
+    terms: list
+    first: list
+    names: list
+    jumps: list
+    selector: RegionSelector
+    keys: np.ndarray | None
+    watched: np.ndarray | None
+    factors: list
+
+    def holds(self, sel, nf, scales, e0) -> bool:
+        """Whether the merged pieces and surfaces are still merged at these pieces."""
+        for i, p, q in self.merged:
+            a = np.r_[sel[p].H[i], sel[p].V[i]]
+            b = np.r_[sel[q].H[i], sel[q].V[i]]
+            if np.max(np.abs(a - b)) > 1e-13 * max(1.0, float(np.max(np.abs(a)))):
+                return False
+        units = [_unit(_term_row(t, sel, nf, scales, e0)) for t in self.first]
+        for k, t, sign in self.terms:
+            v = _term_row(t, sel, nf, scales, e0)
+            if not np.any(v):
+                return False
+            u, sg = _unit(v)
+            if sg * units[k][1] != sign or np.max(np.abs(u - units[k][0])) > 1e-12:
+                return False
+        return True
+
+
+def _unique_pieces(pats, h: dict[int, AffineManifold], i: int):
+    """Representative patterns of the distinct pieces of fast variable i, and piece index per pattern."""
+    reps: list[int] = []
+    index: dict[int, int] = {}
+    scale = max(1.0, max(float(np.max(np.abs(np.r_[m.H[i], m.V[i]]))) for m in h.values()))
+    for p in pats:
+        row = np.r_[h[p].H[i], h[p].V[i]]
+        for k, q in enumerate(reps):
+            if np.max(np.abs(np.r_[h[q].H[i], h[q].V[i]] - row)) <= 1e-13 * scale:
+                index[p] = k
+                break
+        else:
+            index[p] = len(reps)
+            reps.append(p)
+    return reps, index
+
+
+def _build_structure(model, sel) -> _Structure:
+    """Surfaces, factor tables and regions of a hinge ROM from its selecting pieces at one Ω."""
+    nfo = model.normal_form
+    nf = nfo.system
+    f, m, nb = nf.n_fast, nf.n_elements, nf.forcing.n_basis
+    pats = nf.patterns
+    e0 = np.zeros(nb)
+    e0[0] = 1.0
+    tag = "h_c" if (model.kind != "matched" or model.order == 0) else "h_s"
+    jump = model.kind == "discontinuous" and not model.continuous
+    units: list[np.ndarray] = []
+    first: list = []
+    terms: list = []
+    names: list[str] = []
+    jumps: list[bool] = []
+    merged: list = []
+
+    signs: list[int] = []
+
+    def add(term, name: str, is_jump: bool = False) -> tuple[int, int]:
+        """(surface, sign): the term is the surface's row (the first term's) times a factor of that sign."""
+        u, sign = _unit(_term_row(term, sel, nf, nfo.scales, e0))
+        for k, w in enumerate(units):
+            if np.max(np.abs(w - u)) <= 1e-12:
+                jumps[k] = jumps[k] or is_jump
+                terms.append((k, term, sign * signs[k]))
+                return k, sign * signs[k]
+        units.append(u)
+        signs.append(sign)
+        first.append(term)
+        names.append(name)
+        jumps.append(is_jump)
+        return len(units) - 1, 1
+
+    factors: list = []  # per factor: (surfaces read, table, radix, decoding, surfaces of the terms)
+    lattices: list = []  # per fast variable: its LatticeFactor (a keyed selector)
+    for i in range(f):
+        reps, index = _unique_pieces(pats, sel, i)
+        merged.extend((i, p, reps[index[p]]) for p in pats if reps[index[p]] != p)
+        groups = [sorted({index[nf.pattern(lb)] for lb in g}) for g in model.choices[i].groups]
+        live = sorted({u for g in groups for u in g})
+        bits: list[int] = []
+
+        def read(k_sign, bits=bits):
+            k, sg = k_sign
+            if k not in bits:
+                bits.append(k)
+            return bits.index(k), sg
+
+        fn = nf.fast_names[i]
+        pair_ks = {
+            (a, b): add(
+                ("pair", i, reps[a], reps[b]), f"{tag}_{fn}[{nf.label(reps[a])}] - {tag}_{fn}[{nf.label(reps[b])}]"
+            )
+            for a, b in itertools.combinations(live, 2)
+        }
+        pair_bit = {key: read(ks) for key, ks in pair_ks.items()}
+        mine = [j for j in range(m) if nfo.pivots[j] == i]
+        elem_ks = {
+            (j, u): add(("elem", i, j, reps[u]), f"{nf.elements[j].name} on {tag}_{fn}[{nf.label(reps[u])}]", jump)
+            for j in mine
+            for u in live
+        }
+        elem_bit = {key: read(ks) for key, ks in elem_ks.items()}
+        n_u = len(reps)
+        pair = np.full((n_u, n_u), -1, dtype=np.int64)
+        elem = np.full((len(mine), n_u), -1, dtype=np.int64)
+        for (a, b), (k, sg) in pair_ks.items():
+            pair[a, b] = 2 * k + int(sg > 0)
+        for (j, u), (k, sg) in elem_ks.items():
+            elem[mine.index(j), u] = 2 * k + int(sg > 0)
+        lattices.append(LatticeFactor(n_u, tuple(tuple(g) for g in groups), pair, elem))
+        surf = ({key: k for key, (k, _) in pair_ks.items()}, {key: k for key, (k, _) in elem_ks.items()})
+        factors.append((bits, None, n_u << len(mine), ("fast", i, reps, mine, pair_bit, elem_bit), surf))
+    slow_el = [j for j in range(m) if nfo.pivots[j] is None]
+    if slow_el:
+        read_s = [add(("slow", j), nf.elements[j].name, jump) for j in slow_el]
+        table = np.zeros(1 << len(slow_el), dtype=np.int64)
+        for sub in range(1 << len(slow_el)):
+            table[sub] = sum(
+                (((sub >> q) & 1) if sg > 0 else 1 - ((sub >> q) & 1)) << q for q, (_, sg) in enumerate(read_s)
+            )
+        factors.append(([k for k, _ in read_s], table, 1 << len(slow_el), ("slow", slow_el), None))
+
+    radix = [fac[2] for fac in factors]
+    n_combos = int(np.prod(radix)) if radix else 1
+    wide = [(nf.fast_names[fac[3][1]], len(fac[0]), fac[3]) for fac in factors[:f] if len(fac[0]) > MAX_FACTOR_BITS]
+    # a continuous ROM whose tables or regions would be too large: lattice factors, regions built on first entry
+    keyed = model.kind == "matched" and (bool(wide) or n_combos > MAX_REGIONS * 16 or len(units) > MAX_SURFACES)
+    if wide and not keyed:
+        fn, n_bits, dec = wide[0]
+        raise ModelSizeError(
+            f"the composition of fast variable {fn} reads {n_bits} surfaces ({len(dec[2])} distinct pieces); "
+            f"at most {MAX_FACTOR_BITS} are supported for the {model.kind} ROM. The elements are coupled at O(ε) "
+            "through the slow dynamics (docs/lattice.md, Sect. 7); what builds: variant='discontinuous' (order 1, "
+            "Filippov), variant='critical' (the exact critical manifold, order 0; it has no forcing where the "
+            "forcing enters the fast rows only at O(ε), as the vehicles' road input does), or a continuous "
+            "variant ('auto', 'min', 'max', 'far-field': regions built on first entry)"
+        )
+    nearest = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)
+
+    def decode(values: np.ndarray) -> np.ndarray:
+        """Per combination of the factors' values (k, n_factors): its element pattern and the region
+        whose piece each fast variable takes, shape (k, 1 + f)."""
+        pat = np.zeros(len(values), dtype=np.int64)
+        chosen = np.zeros((len(values), f), dtype=np.int64)
+        for k, (_, _, r, dec, _) in enumerate(factors):
+            v = values[:, k]
+            if dec[0] == "fast":
+                _, i, reps, mine = dec[:4]
+                chosen[:, i] = np.asarray(reps, dtype=np.int64)[v % len(reps)]
+                eb = v // len(reps)
+                for q, j in enumerate(mine):
+                    pat |= ((eb >> q) & 1) << j
+            else:
+                for q, j in enumerate(dec[1]):
+                    pat |= ((v >> q) & 1) << j
+        pat = nearest[pat]
+        if model.kind == "discontinuous":
+            chosen[:] = pat[:, None]
+        return np.column_stack([pat, chosen])
+
+    if keyed:
+        n_slow = len(factors) - f
+        selector = RegionSelector(
+            tuple(lf.surfaces for lf in lattices) + tuple(np.array(fac[0], dtype=np.int64) for fac in factors[f:]),
+            tuple(np.zeros(0, np.int64) for _ in range(f)) + tuple(fac[1] for fac in factors[f:]),
+            tuple(radix),
+            np.zeros(0, np.int64),
+            tuple(lattices) + (None,) * n_slow,
+            RegionIndex(lambda values: [tuple(row) for row in decode(values).tolist()]),
+        )
+        return _Structure(merged, terms, first, names, jumps, selector, None, None, factors)
+    for bits, _, _, dec, _ in factors[:f]:
+        _, i, reps, mine, pair_bit, elem_bit = dec
+        groups = [list(g) for g in lattices[i].groups]
+        n_u = len(reps)
+        table = np.zeros(1 << len(bits), dtype=np.int64)
+        for sub in range(1 << len(bits)):
+
+            def bit(pos_sign, sub=sub):
+                pos, sg = pos_sign
+                v = (sub >> pos) & 1
+                return v if sg > 0 else 1 - v
+
+            def ge(a, b):  # h_a ≥ h_b
+                if a == b:
+                    return True
+                return bool(bit(pair_bit[(a, b)])) if a < b else not bit(pair_bit[(b, a)])
+
+            mins = [next((a for a in g if all(ge(b, a) for b in g)), g[0]) for g in groups]
+            top = next((a for a in mins if all(ge(a, b) for b in mins)), mins[0])
+            ebits = 0
+            for q, j in enumerate(mine):
+                ebits |= bit(elem_bit[(j, top)]) << q
+            table[sub] = top + n_u * ebits
+        factors[i] = (bits, table) + factors[i][2:]
+    if n_combos > MAX_REGIONS * 16:
+        raise ModelSizeError(
+            f"the reduced model of {model.system.name} would have {n_combos} region combinations (limit "
+            f"{MAX_REGIONS * 16}); use order=0 (variant='critical') or fewer elements"
+        )
+    keys, index = np.unique(decode(values_of_keys(np.arange(n_combos, dtype=np.int64), radix)), axis=0,
+                            return_inverse=True)  # fmt: skip
+    if len(keys) > MAX_REGIONS:
+        raise ModelSizeError(
+            f"the reduced model of {model.system.name} has {len(keys)} regions (limit {MAX_REGIONS}); use "
+            "order=0 (variant='critical') or fewer elements"
+        )
+    watched = None if model.kind == "discontinuous" else watched_surfaces(factors, keys, len(units))
+    selector = RegionSelector(
+        tuple(np.array(fac[0], dtype=np.int64) for fac in factors),
+        tuple(fac[1] for fac in factors),
+        tuple(radix),
+        index.reshape(-1),
+    )
+    return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
+
+
+class ReducedModel(ReducedModelBase):
+    """A reduced model of a system with one or several elements (see the module docstring); build
+    with :func:`reduce`.
+
+    One element gets the paper's closed forms (:class:`~pwlreduce.reduction.matching.PairMatching`: the
+    min/max matching of Eqs. 32–33, no linear programs), several the lattices of
+    :mod:`pwlreduce.reduction.lattice` or the bridged composition of :mod:`pwlreduce.reduction.bridged`.
+
+    Attributes
+    ----------
+    system : HingeSystem
+        The hinge form the model is built on (a CPWLSystem's :func:`~pwlreduce.system.hinge.as_hinge`).
+    source : CPWLSystem or HingeSystem
+        The system given.
+    normal_form : HingeNormalForm
+    kind : {"critical", "discontinuous", "matched", "bridged"}
+    order : int or "exact"
+    rules : tuple of str or None
+        Per fast variable its rule (matched and bridged models): for one element ``"min"``,
+        ``"max"``, ``"plus"`` or ``"minus"`` (the far-field rule resolved), else a lattice rule.
+    choices : tuple of LatticeChoice or BridgedChoice
+        The composition of each fast variable (not for the one-element critical and
+        discontinuous ROMs: their region is the critical manifold's).
+    """
+
+    system: HingeSystem
+
+    def __init__(self, system, kind: str, order, rules=None, variant: str | None = None):
+        self.source = system
+        system = self.system = as_hinge(system, "system")
+        self.normal_form: HingeNormalForm = system.normal_form()
+        self.kind = kind
+        self.order = parse_order(order)
+        self.variant = variant or kind
+        f = system.n_fast
+        self._bridged: BridgedComposition | None = None
+        self._pair: PairMatching | None = None
+        self._choices: tuple | None = None
+        self._runtime = RuntimeCache()
+        self._structure: _Structure | None = None
+        self._pieces: HingePieces | None = None  # Ω-independent: the pieces' H, blocks, Ω-coefficients
+        self._form: tuple | None = None  # (structure, its OmegaForm; keyed: its surfaces' S_z and OmegaRows)
+        self.rules: tuple[str, ...] | None = None
+        nfo = self.normal_form
+        if kind == "matched":
+            odd = [e.name for j, e in enumerate(nfo.system.elements) if nfo.pivots[j] is None
+                   and np.any(e.normal[nfo.system.n_slow:])]  # fmt: skip
+            if odd:
+                raise ElementError(
+                    f"the normal of element(s) {', '.join(odd)} has a fast part of order ε (it switches on the slow "
+                    "states at ε = 0): the lattice rules (min, max, far-field, region labels) take elements whose "
+                    "switching is on the slow states or on a fast coordinate; use variant 'auto', 'discontinuous' "
+                    "or 'critical'"
+                )
+        if kind == "bridged":
+            self._bridged = BridgedComposition(system, self.order)
+            self._choices = self._bridged.choices()
+            self.rules = tuple(c.rule for c in self._choices)
+        elif system.n_elements == 1:  # the paper's closed forms
+            self.rules = None if kind != "matched" else _pair_rules(system, rules, self.order)
+            self._pair = PairMatching(self)
+            if kind == "matched":
+                _warn_if_pair_not_critical(self)
+        elif kind == "matched":
+            self._choices = lattice_choices(system, self.order, rules if rules is not None else "far-field")
+            self.rules = tuple(c.rule for c in self._choices)
+        else:  # the exact lattice of the critical manifold selects the region
+            self._choices = lattice_choices(system, 0, ("far-field",) * f)
+            self.rules = None
+
+    @property
+    def choices(self) -> tuple:
+        """The composition of each fast variable (LatticeChoice or BridgedChoice); for one element
+        computed on first access (the closed forms need none to build)."""
+        if self._choices is None:
+            self._choices = _pair_choices(self)
+        return self._choices
+
+    def __repr__(self) -> str:
+        extra = f", rules={self.rules}" if self.rules else ""
+        return (
+            f"ReducedModel({self.system.name}, kind={self.kind!r}, variant={self.variant!r}, "
+            f"order={self.order!r}{extra}, eps={self.system.eps:g})"
+        )
+
+    def manifolds(self, omega: float) -> dict[str, AffineManifold]:
+        """The regions' slow manifolds used, in normal-form coordinates, by region label."""
+        if self._pair is not None:
+            return self._pair.manifolds(omega)
+        nf = self.normal_form.system
+        order = 0 if self.kind == "critical" else self.order
+        return {nf.label(p): region_manifold(nf.region(p), order, omega) for p in nf.patterns}
+
+    def runtime(self, omega: float) -> PWAModel:
+        """The reduced model at forcing frequency Ω in the runtime form.
+
+        The pieces' H, the slow blocks and the forcing's Ω-coefficients are derived once
+        (:class:`~pwlreduce.reduction.keyed.HingePieces`); a tabled structure's runtime forms share one
+        :class:`~pwlreduce.runtime.RuntimeStructure` and evaluate only S_phi, N and K at a new Ω
+        (:func:`~pwlreduce.reduction.keyed.omega_form`).
+        """
+        omega = check_omega(omega)
+        if omega in self._runtime:
+            return self._runtime[omega]
+        if self._bridged is not None:
+            self._runtime.size = KEYED_RUNTIME_FORMS
+            rt = self._bridged.runtime(omega, self)
+            self._runtime[omega] = rt
+            return rt
+        if self._pair is not None:
+            self._runtime[omega] = rt = self._pair.runtime(omega)
+            return rt
+        nfo = self.normal_form
+        nf = nfo.system
+        nb = nf.forcing.n_basis
+        if self._pieces is None:
+            self._pieces = HingePieces.of(self)
+        pieces = self._pieces
+        sel = pieces.selecting(omega)
+        e0 = np.zeros(nb)
+        e0[0] = 1.0
+        st = self._structure
+        if st is None or not st.holds(sel, nf, nfo.scales, e0):  # Ω-independent but for coincidences
+            st = self._structure = _build_structure(self, sel)
+        if st.keys is None:  # regions built on first entry
+            if self._form is None or self._form[0] is not st:  # the surfaces as a tabled structure's
+                S_z, G_s = surface_rows(self, st, pieces, _term_row)
+                self._form = (st, (S_z, OmegaRows(G_s, pieces.inputs)))
+            S_z, S_phi = self._form[1]
+            rows = np.concatenate([S_z, S_phi(omega)], axis=1)
+            self._runtime.size = KEYED_RUNTIME_FORMS
+            rt = keyed_runtime(self, omega, st, rows, pieces)
+            self._runtime[omega] = rt
+            return rt
+        if self._form is None or self._form[0] is not st:
+            self._form = (st, omega_form(self, st, pieces, _term_row))
+        rt = self._form[1](omega)
+        self._runtime[omega] = rt
+        return rt
+
+    def subsystem_table(self, omega: float = 1.0):
+        """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.reduction.tables.subsystem_table`."""
+        from .tables import subsystem_table
+
+        if self._pair is not None:
+            return self._pair.subsystem_table(omega)
+        if self._bridged is not None:
+            raise ParameterError(
+                "the bridged ROM (variant 'auto') has no table of subsystems: its regions are built as trajectories "
+                "enter them; deep inside each region it is the discontinuous ROM (variant='discontinuous' lists "
+                "those subsystems), and model.choices gives its composition"
+            )
+        return subsystem_table(self, omega)
+
+
+def _pair_rules(system: HingeSystem, rules, order) -> tuple[str, ...]:
+    """One element's rules in the paper's names: per fast variable ``"min"``, ``"max"``,
+    ``"plus"`` or ``"minus"`` from a lattice rule (``"+"``/``"-"`` are the region labels of
+    ``"plus"``/``"minus"``; ``"far-field"`` is resolved by :func:`~pwlreduce.reduction.matching.a_priori_rules`)."""
+    f = system.n_fast
+    rules = ("far-field",) * f if rules is None else ((rules,) * f if isinstance(rules, str) else tuple(rules))
+    far = None
+    out = []
+    for i, rule in enumerate(rules):
+        if rule == "far-field":
+            if far is None:
+                far = a_priori_rules(system, order)
+            out.append(far[i].rule)
+        elif rule in ("min", "max", "plus", "minus"):
+            out.append(rule)
+        elif rule in ("+", "-"):
+            out.append("plus" if rule == "+" else "minus")
+        else:
+            raise ParameterError(
+                f"argument 'variant' (--variant): rule {rule!r} for fast variable {system.fast_names[i]}: expected "
+                "one of min, max, far-field, plus, minus or a region label (+, -)"
+            )
+    return tuple(out)
+
+
+def _pair_critical(model: ReducedModel) -> list[tuple[float, bool]]:
+    """Per fast variable of a one-element ROM (the slope of h_c⁺ − h_c⁻ along the switching's
+    gradient on the critical manifold, whether the critical pieces coincide): the closed form of
+    the lattice's critical check (min reproduces the critical manifold where the slope is negative,
+    max where it is positive, both where the pieces coincide)."""
+    crit = a_priori_rules(model.system, 0)
+    return [(c.slope, c.rule == "plus") for c in crit]
+
+
+def _warn_if_pair_not_critical(model: ReducedModel) -> None:
+    """Warn where a one-element min or max is not the critical manifold (as the lattices do)."""
+    assert model.rules is not None
+    bad = []
+    for (slope, same), rule, name in zip(_pair_critical(model), model.rules, model.system.fast_names):
+        if rule in ("min", "max") and not same and slope != 0.0 and (rule == "min") != (slope < 0):
+            bad.append(f"{name} ({rule}; reproduces it: {'max' if rule == 'min' else 'min'}, far-field)")
+    if bad:
+        warnings.warn(
+            "the composition is not the critical manifold for the fast variable(s) "
+            + "; ".join(bad)
+            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
+            "composition) or the rules named reproduce it",
+            CompositionWarning,
+            stacklevel=user_stacklevel(),
+        )
+
+
+def _pair_choices(model: ReducedModel) -> tuple:
+    """The LatticeChoice of each fast variable of a one-element ROM (its groups over the region
+    labels ``-``, ``+``), marked by the deep test as the lattices' are."""
+    from .lattice import _with_deep_check
+
+    groups = {"min": (("-", "+"),), "max": (("-",), ("+",)), "plus": (("+",),), "minus": (("-",),)}
+    nf = model.normal_form.system
+    order = 0 if model.rules is None else model.order
+    # (critical and discontinuous: the critical manifold's lattice)
+    rules = tuple(c.rule for c in a_priori_rules(model.system, 0)) if model.rules is None else model.rules
+    out = tuple(LatticeChoice(name, rule, groups[rule]) for name, rule in zip(nf.fast_names, rules))
+    return _with_deep_check(nf, order, out)
+
+
+def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
+    """A reduced model of a system of one or several elements (:func:`pwlreduce.reduction.reduce`,
+    which also warns where the critical ROM is unforced).
+
+    Parameters
+    ----------
+    system : HingeSystem or CPWLSystem
+    variant : str or sequence of str
+        ``"critical"``, ``"discontinuous"``, ``"auto"`` (the bridged composition,
+        :mod:`pwlreduce.reduction.bridged`), ``"min"``, ``"max"``, ``"far-field"`` (the a priori max–min
+        lattice; for one element the paper's far-field choice of min or max), or one rule per fast
+        variable (``"min"``, ``"max"``, ``"far-field"`` or a region label such as ``"+-"``); the
+        paper's ``"plus"``/``"minus"`` are the labels ``"+"``/``"-"`` of one element.
+    order : int or "exact"
+    """
+    hs = as_hinge(system, "system")
+    f = hs.n_fast
+    one = hs.n_elements == 1
+    if isinstance(variant, str):
+        if variant in ("critical", "discontinuous"):
+            return ReducedModel(system, variant, 0 if variant == "critical" else order)
+        if variant == "auto":
+            try:
+                return ReducedModel(system, "bridged", order, variant="auto")
+            except CompositionError as exc:  # the critical manifold couples two classes of elements
+                warnings.warn(f"{exc}; variant 'auto' builds the far-field lattice instead", CompositionWarning,
+                              stacklevel=user_stacklevel())  # fmt: skip
+                return ReducedModel(system, "matched", order, ("far-field",) * f, variant="auto")
+        if variant in HINGE_RULES or (one and variant in ("plus", "minus", "+", "-")):
+            return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
+        if variant == "near-field":  # chosen from runs of the ROM: a layer above this one
+            raise ParameterError(
+                "argument 'variant': 'near-field' is chosen from runs of the reduced model; pass "
+                "pwlreduce.studies.nearfield.near_field_rules(system, omegas) as the variant (or use "
+                "pwlreduce.studies.nearfield.resolve_variant)"
+            )
+        raise ParameterError(
+            "argument 'variant' must be one of 'critical', 'discontinuous', 'auto', 'min', 'max', 'far-field'"
+            + (", 'plus', 'minus'" if one else "")
+            + f" or a sequence of {f} rules, got {variant!r}"
+        )
+    rules = tuple(variant)
+    if len(rules) != f:
+        raise ParameterError(
+            f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "
+            f"({', '.join(hs.fast_names)}); got {len(rules)}"
+        )
+    label = getattr(variant, "label", None)  # a NearFieldChoice names itself "near-field"
+    return ReducedModel(system, "matched", order, rules, variant=label or "/".join(map(str, rules)))

@@ -1,0 +1,723 @@
+"""The one runtime form shared by the full model and every reduced model.
+
+A :class:`PWAModel` is a piecewise-affine, periodically forced system at one forcing frequency Ω:
+
+    ż = M_r z + N_r φ(t),        r = selector( sign bits of s_j(z, t) ),
+    s_j(z, t) = S_z[j] · z + S_phi[j] · φ(t)       (affine switching functions),
+
+with φ(t) the harmonic basis of :mod:`pwlreduce.system.forcing`.  A min/max matching is one more
+switching function (h⁺ − h⁻), the damping switch of Eq. (41) another.  Each region also carries
+the affine output map (the ``lift``) that reconstructs the full state in the user's coordinates:
+
+    z_full = L_r z + K_r φ(t).
+
+The selector (:class:`RegionSelector`, :mod:`pwlreduce.runtime.selector`) is a table over the sign
+patterns when there are few surfaces, and a product of small tables over groups of surfaces
+otherwise (a continuous ROM of a system with several piecewise-linear elements has one group per
+fast variable, see :mod:`pwlreduce.reduction.rom`), so that 2**n_surfaces is never stored; or of
+lattice factors evaluated from the sides, with the regions built on first entry (a keyed
+selector: :meth:`PWAModel.sync_regions`).
+
+Surfaces across which the field jumps (the discontinuous ROM, Eq. 20) are flagged in ``jumps``;
+the Filippov layer handles them.  One simulator, one shooting method and one FRC code serve all
+models through this form.
+
+What does not depend on Ω (M, S_z, L, jumps, the selector, the watched surfaces, names and
+labels) is one :class:`RuntimeStructure`, shared by a model's runtime forms at every Ω
+(:meth:`RuntimeStructure.at`, :attr:`PWAModel.structure`); :class:`OmegaForm` makes a reduced
+model's forms at every Ω from its structure and the Ω-coefficients of what S_phi, N and K are
+made of.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._util import positive_float
+from ..errors import DimensionError, ModelSizeError, NonFiniteError
+from ..system.forcing import OmegaPolynomial, basis, derivative_matrix
+from .selector import MAX_DENSE_SURFACES, MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, sides_of_patterns
+
+__all__ = [
+    "PWAModel",
+    "RuntimeStructure",
+    "OmegaForm",
+    "OmegaRows",
+    "RegionSelector",
+    "LatticeFactor",
+    "RegionIndex",
+    "RuntimeCache",
+    "FullModelBase",
+    "ReducedModelBase",
+    "check_omega",
+]
+
+
+class RuntimeCache(OrderedDict):
+    """The runtime forms of a model's last few frequencies (a continuation visits thousands of Ω)."""
+
+    size = 64
+
+    def __setitem__(self, omega, rt):
+        super().__setitem__(omega, rt)
+        self.move_to_end(omega)
+        while len(self) > self.size:
+            self.popitem(last=False)
+
+
+class FullModelBase:
+    """What every full model says of itself, from its system: names, sizes, continuity."""
+
+    kind = "full"
+    variant = "full"
+    system: object
+
+    def __init__(self, system):
+        self.system = system
+        self._runtime = RuntimeCache()
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.system.state_names  # type: ignore[attr-defined]
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.system.state_names  # type: ignore[attr-defined]
+
+    @property
+    def n_states(self) -> int:
+        return self.system.n_states  # type: ignore[attr-defined]
+
+    @property
+    def continuous(self) -> bool:
+        return True
+
+
+class ReducedModelBase:
+    """What every reduced model says of itself: slow states in, the full state out (its lift)."""
+
+    system: object
+    kind: str
+    order: object
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.system.slow_names  # type: ignore[attr-defined]
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.system.state_names  # type: ignore[attr-defined]
+
+    @property
+    def n_states(self) -> int:
+        return self.system.n_slow  # type: ignore[attr-defined]
+
+    @property
+    def continuous(self) -> bool:
+        """False for the discontinuous ROM of order ≥ 1 (a Filippov system)."""
+        return self.kind != "discontinuous" or self.order == 0
+
+    def lift(self, x, t, omega: float) -> np.ndarray:
+        """Full state (user coordinates) reconstructed from slow states x at times t.
+
+        Parameters
+        ----------
+        x : array_like, shape (s,) or (n_t, s)
+        t : float or array_like, shape (n_t,)
+        omega : float
+
+        Returns
+        -------
+        ndarray, shape (n,) or (n_t, n)
+        """
+        return self.runtime(omega).lift(x, t)  # type: ignore[attr-defined]
+
+
+def check_omega(omega) -> float:
+    """Ω as a finite float > 0 (the message names 'omega')."""
+    return positive_float(None, "omega", omega)
+
+
+def _frozen(a, dtype, name: str, shape: tuple, share: bool = False) -> np.ndarray:
+    """``a`` as a read-only array of ``dtype`` and ``shape``: a copy, or with ``share`` ``a``
+    itself when it already is one."""
+    if not (share and isinstance(a, np.ndarray) and a.dtype == dtype and not a.flags.writeable):
+        a = np.array(a, dtype=dtype)
+        a.setflags(write=False)
+    if a.shape != shape:
+        raise DimensionError(f"PWAModel: '{name}' must have shape {shape}, got {a.shape}")
+    return a
+
+
+class RuntimeStructure:
+    """The Ω-independent part of a model's runtime forms: regions, surfaces, selector, lift.
+
+    A :class:`PWAModel` at one Ω is this object plus the arrays that depend on Ω (``omega``,
+    ``N``, ``S_phi``, ``K``): for a reduced model M_r = A + B H_r, the surfaces' S_z (the H rows
+    of the pieces) and the lift's L_r (its H part) do not depend on Ω; the forcing columns
+    (the V of the pieces) do.  A model builds its structure once and makes its runtime form at
+    each Ω with :meth:`at`, so that every Ω shares it; the engine keeps its Ω-independent
+    per-region data (eigen-decompositions, norms, the selector's program, watch rows) per
+    structure (``simulate._regions``), not per runtime form.  A :class:`PWAModel` made from
+    arrays by its constructor gets a structure of its own.
+
+    Parameters
+    ----------
+    n_harmonics, M, S_z, region_of_signs, L, jumps, state_names, output_names, surface_names,
+    region_labels, surface_elements, watched
+        As for :class:`PWAModel` (validated the same way).
+
+    The attributes are read-only copies of the arrays given (``region_of_signs`` is None for a
+    factored selector; :attr:`selector` holds the selector either way).  A structure with a keyed
+    selector (regions built on first entry) belongs to its one runtime form and grows with it
+    (:meth:`PWAModel.sync_regions`).
+    """
+
+    n_harmonics: int
+    M: np.ndarray
+    S_z: np.ndarray
+    L: np.ndarray
+    jumps: np.ndarray
+    selector: RegionSelector
+    region_of_signs: np.ndarray | None
+    watched: np.ndarray | None
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    surface_names: tuple[str, ...]
+    region_labels: tuple[str, ...]
+    surface_elements: tuple[str | None, ...]
+    fields: dict
+    #: the shapes of N, S_phi and K at one Ω (None for a keyed selector's: its regions grow)
+    omega_shapes: tuple | None
+
+    __slots__ = (
+        "n_harmonics",
+        "M",
+        "S_z",
+        "L",
+        "jumps",
+        "selector",
+        "region_of_signs",
+        "watched",
+        "state_names",
+        "output_names",
+        "surface_names",
+        "region_labels",
+        "surface_elements",
+        "fields",
+        "omega_shapes",
+        "__weakref__",
+    )
+
+    def __init__(
+        self,
+        *,
+        n_harmonics: int,
+        M,
+        S_z,
+        region_of_signs,
+        L,
+        jumps,
+        state_names,
+        output_names,
+        surface_names=(),
+        region_labels=(),
+        surface_elements=(),
+        watched=None,
+    ):
+        set_ = object.__setattr__
+        R, n, _ = np.shape(M)
+        m = np.shape(S_z)[0]
+        ros = region_of_signs
+        keyed = isinstance(ros, RegionSelector) and ros.keyed
+        if m > MAX_SURFACES and not keyed:
+            raise ModelSizeError(
+                f"PWAModel: at most {MAX_SURFACES} switching surfaces without a keyed RegionSelector, got {m}"
+            )
+        if isinstance(ros, RegionSelector):
+            selector = ros
+            if selector.is_dense and len(selector.bits[0]) == m:
+                ros = selector.tables[0]
+            else:
+                ros = None
+                used = np.concatenate(selector.bits) if selector.bits else np.zeros(0, np.int64)
+                if used.size and (used.min() < 0 or used.max() >= m):
+                    raise DimensionError(f"PWAModel: the region selector reads surfaces outside 0..{m - 1}")
+        elif ros is None:
+            raise DimensionError(
+                "PWAModel: 'region_of_signs' must be a table over the sign patterns or a RegionSelector"
+            )
+        else:
+            if m > MAX_DENSE_SURFACES:
+                raise ModelSizeError(
+                    f"PWAModel: a table over all sign patterns of {m} surfaces is too large (at most "
+                    f"{MAX_DENSE_SURFACES}); give a factored RegionSelector"
+                )
+            selector = None
+        set_(self, "n_harmonics", n_harmonics)
+        set_(self, "M", _frozen(M, float, "M", (R, n, n)))
+        set_(self, "S_z", _frozen(S_z, float, "S_z", (m, n)))
+        set_(self, "L", _frozen(L, float, "L", (R, len(output_names), n)))
+        jumps = _frozen(jumps, bool, "jumps", (m,))
+        set_(self, "jumps", jumps)
+        if ros is not None:
+            ros = _frozen(ros, np.intp, "region_of_signs", (2**m,))
+            selector = RegionSelector.dense(ros)
+        set_(self, "region_of_signs", ros)
+        assert selector is not None
+        if not keyed and (int(np.max(selector.index, initial=0)) >= R or int(np.min(selector.index, initial=0)) < 0):
+            raise DimensionError(f"PWAModel: the region selector gives regions outside 0..{R - 1}")
+        set_(self, "selector", selector)
+        if watched is not None:
+            w = np.array(watched, dtype=bool)
+            if w.shape != (R, m):
+                raise DimensionError(f"PWAModel: 'watched' must have shape {(R, m)}, got {w.shape}")
+            w[:, jumps] = True  # the Filippov layer needs every jump surface
+            w.setflags(write=False)
+            watched = w
+        set_(self, "watched", watched)
+        if len(state_names) != n:
+            raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
+        set_(self, "state_names", tuple(state_names))
+        set_(self, "output_names", tuple(output_names))
+        set_(self, "surface_names", tuple(surface_names) or tuple(f"s{j}" for j in range(m)))
+        set_(self, "region_labels", tuple(region_labels) or tuple(f"r{j}" for j in range(R)))
+        elements = tuple(surface_elements) if len(surface_elements) else self.surface_names
+        if len(elements) != m or any(e is not None and not isinstance(e, str) for e in elements):
+            raise DimensionError(
+                f"PWAModel: 'surface_elements' must hold {m} entries, each an element name (str) or None (a surface "
+                "internal to a reduced model)"
+            )
+        set_(self, "surface_elements", elements)
+        set_(self, "fields", None)
+        self._set_fields()
+        nb = 1 + 2 * n_harmonics
+        set_(self, "omega_shapes", None if keyed else ((R, n, nb), (m, nb), (R, len(output_names), nb)))
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"RuntimeStructure is read-only (attribute {name!r})")
+
+    def _set_fields(self) -> None:
+        """The PWAModel fields this structure gives (``fields``, read by :meth:`at`)."""
+        names = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps", "state_names", "output_names") + (
+            "surface_names",
+            "region_labels",
+            "surface_elements",
+            "watched",
+            "selector",
+        )
+        object.__setattr__(self, "fields", {k: getattr(self, k) for k in names})
+
+    def _grown(self, rt: PWAModel) -> None:
+        """Follow the regions a keyed selector's runtime form has built (its one runtime form)."""
+        for name in ("M", "L", "watched", "region_labels"):
+            object.__setattr__(self, name, getattr(rt, name))
+        self._set_fields()
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def keyed(self) -> bool:
+        return self.selector.keyed
+
+    @property
+    def n_states(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def n_regions(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def n_surfaces(self) -> int:
+        return self.S_z.shape[0]
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + 2 * self.n_harmonics
+
+    # -- the runtime form at one Ω -------------------------------------------------------------
+    def omega_arrays(self, N, S_phi, K, share: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, S_phi, K) validated against this structure: read-only float copies (with ``share``,
+        arrays that already are read-only float arrays are taken as they are)."""
+        R, n, _ = self.M.shape
+        nb = 1 + 2 * self.n_harmonics
+        return (
+            _frozen(N, float, "N", (R, n, nb), share),
+            _frozen(S_phi, float, "S_phi", (self.S_z.shape[0], nb), share),
+            _frozen(K, float, "K", (R, len(self.output_names), nb), share),
+        )
+
+    def at(self, omega: float, N, S_phi, K) -> PWAModel:
+        """The runtime form at Ω: this structure and the Ω-dependent arrays.
+
+        Parameters
+        ----------
+        omega : float
+        N : array_like, shape (n_regions, n, 1 + 2K)
+        S_phi : array_like, shape (n_surfaces, 1 + 2K)
+        K : array_like, shape (n_regions, n_out, 1 + 2K)
+            Read-only float arrays are taken as they are (shared, e.g. the full model's S_phi
+            and K at every Ω), others copied.
+        """
+        shapes = self.omega_shapes
+        if shapes is None:
+            raise DimensionError("RuntimeStructure.at: a keyed selector's structure grows with its runtime form")
+        # (_frozen's checks inline: this is every Ω's path)
+        for a in (N, S_phi, K):
+            if not (isinstance(a, np.ndarray) and a.dtype == float and not a.flags.writeable):
+                N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)
+                break
+        else:
+            if N.shape != shapes[0] or S_phi.shape != shapes[1] or K.shape != shapes[2]:
+                N, S_phi, K = self.omega_arrays(N, S_phi, K, share=True)  # (raises)
+        rt = object.__new__(PWAModel)
+        rt.__dict__.update(self.fields, omega=omega, N=N, S_phi=S_phi, K=K, grow=None, _structure=self)
+        return rt
+
+
+class OmegaForm:
+    """A model's runtime forms at every Ω: one :class:`RuntimeStructure` and the Ω-dependent
+    arrays as linear maps of a few input rows,
+
+        S_phi(Ω) = G_s Y(Ω),        (N(Ω) rows, then K(Ω) rows) = G_r Y(Ω),
+
+    where Y(Ω) (rows × 1 + 2K) holds what the model's Ω-dependent arrays are made of (the V rows
+    of its manifolds' pieces, the slow forcing rows, a constant row).  With Y an
+    :class:`~pwlreduce.system.forcing.OmegaPolynomial` the products are taken once per coefficient, so
+    a new Ω costs one evaluation of the polynomials; otherwise (the exact manifolds) ``Y`` is a
+    function of Ω and the products are taken at each Ω.
+
+    Parameters
+    ----------
+    structure : RuntimeStructure
+    G_s : ndarray, shape (m, n_inputs)
+    G_r : ndarray, shape (n_regions (n + n_out), n_inputs)
+    Y : OmegaPolynomial of shape (n_inputs, 1 + 2K), or callable Ω ↦ ndarray of that shape
+    """
+
+    def __init__(self, structure: RuntimeStructure, G_s: np.ndarray, G_r: np.ndarray, Y):
+        self.structure = structure
+        R, n, _ = structure.M.shape
+        m, q = structure.S_z.shape[0], len(structure.output_names)
+        nb = structure.n_basis
+        self._split = (R * n, (R, n, nb), (R, q, nb))
+        if G_s.shape[0] != m or G_r.shape[0] != R * (n + q):
+            raise DimensionError(f"OmegaForm: 'G_s' and 'G_r' must have {m} and {R * (n + q)} rows")
+        self.surfaces = OmegaRows(G_s, Y)
+        self.regions = OmegaRows(G_r, Y)
+
+    def __call__(self, omega: float) -> PWAModel:
+        """The runtime form at Ω."""
+        S_phi, X = self.surfaces(omega), self.regions(omega)
+        if np.count_nonzero(np.isfinite(X)) != X.size or np.count_nonzero(np.isfinite(S_phi)) != S_phi.size:
+            raise NonFiniteError(f"the runtime form at Ω = {omega:g} is not finite")
+        S_phi.setflags(write=False)
+        X.setflags(write=False)  # (its slices become the model's arrays, read-only, no copies)
+        e, sN, sK = self._split
+        return self.structure.at(omega, X[:e].reshape(sN), S_phi, X[e:].reshape(sK))
+
+
+def _rows_times(G: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """G Y row by row (einsum's own loops, not BLAS: each row's sum the same whatever the other
+    rows, so that the rows of a subset of regions equal those of all of them)."""
+    return np.einsum("rw,wb->rb", G, Y)
+
+
+class OmegaRows:
+    """G Y(Ω) (see :class:`OmegaForm`): from G times each Ω-coefficient of Y when Y is an
+    OmegaPolynomial, else G Y(Ω) at each Ω.  Row by row the same numbers whatever G's other
+    rows (a keyed model's regions built later equal those of a table)."""
+
+    def __init__(self, G: np.ndarray, Y):
+        self.G = np.asarray(G, dtype=float)
+        if isinstance(Y, OmegaPolynomial):
+            self._X: OmegaPolynomial | None = Y.map(lambda c: _rows_times(self.G, c))
+            self._Y = None
+        else:
+            self._X, self._Y = None, Y
+
+    def __call__(self, omega: float) -> np.ndarray:
+        if self._X is not None:
+            return self._X(omega)
+        return _rows_times(self.G, self._Y(omega))  # type: ignore[misc]
+
+
+@dataclass(frozen=True, eq=False)
+class PWAModel:
+    """Piecewise-affine model at one forcing frequency.
+
+    Attributes
+    ----------
+    omega : float
+        Ω.
+    n_harmonics : int
+        K of the basis φ (length 1 + 2K).
+    M : ndarray, shape (n_regions, n, n)
+    N : ndarray, shape (n_regions, n, 1 + 2K)
+    S_z : ndarray, shape (n_surfaces, n)
+    S_phi : ndarray, shape (n_surfaces, 1 + 2K)
+    region_of_signs : ndarray of int, shape (2**n_surfaces,), or RegionSelector
+        Region index for each sign pattern; bit j of the pattern is 1 where s_j ≥ 0.  Given as a
+        RegionSelector with several factors (many surfaces), the attribute is None and
+        :attr:`selector` holds it; look regions up with :meth:`region_of_pattern`.
+    L : ndarray, shape (n_regions, n_out, n)
+    K : ndarray, shape (n_regions, n_out, 1 + 2K)
+    jumps : ndarray of bool, shape (n_surfaces,)
+        True for surfaces across which the vector field is discontinuous.
+    state_names : tuple of str, length n
+    output_names : tuple of str, length n_out
+    surface_names : tuple of str, length n_surfaces
+    region_labels : tuple of str, length n_regions
+    surface_elements : tuple of (str or None), length n_surfaces
+        What each switching surface is to the *system*: the name of the system element whose
+        switching it is, or None for a surface internal to a reduced model.  A full model's surfaces
+        are its elements (one element: ``"h"``, the switching function of Eq. 5).  A reduced model
+        has the elements' surfaces, the element's switching condition evaluated on a piece of the
+        reduced fast values (the one-element ROMs' h_s,p± = 0 of Eq. 41 on the chosen piece, an
+        element's c_j ĥ_p + b_j = 0 on a lattice piece, or an element on the slow states), and
+        internal ones: the differences of two pieces (h⁺ − h⁻ of a min/max matching, h_a − h_b of a
+        lattice) or ramps of a composition, where the model changes which piece it takes but the
+        system switches nothing.  A surface that is both (two pieces that differ by a multiple of
+        an element's switching function, stored once) is the element's.  Reports of grazings and
+        crossings (continuation, ``simulate --events``) name the element and list the internal
+        surfaces apart.  Default (empty): every surface is an element named by its surface name,
+        which is right for a model built by hand from a system's own surfaces; a model with
+        internal surfaces must say so.
+    watched : ndarray of bool, shape (n_regions, n_surfaces), or None
+        ``watched[r, j]``: the engine tracks surface j while in region r.  A region need only
+        watch the surfaces whose crossing can change it (a lattice ROM's region is left only
+        where its own piece meets another); the others' sides are taken again from their values
+        where the region is left.  None (the default): every surface everywhere, so that a
+        surface that changes no region still reports its crossings as events;
+        :meth:`RegionSelector.relevance` gives the surfaces the selector can change a region
+        by.  Surfaces across which the field jumps are watched everywhere.
+    grow : callable, optional
+        For a keyed selector (regions built on first entry, :class:`RegionIndex`): ``grow(r0, r1)``
+        gives the rows of regions r0..r1-1 as a dict of ``M``, ``N``, ``L``, ``K`` (leading axis
+        r1 - r0), ``watched`` (or None) and ``labels``; :meth:`sync_regions` appends them.
+    """
+
+    omega: float
+    n_harmonics: int
+    M: np.ndarray
+    N: np.ndarray
+    S_z: np.ndarray
+    S_phi: np.ndarray
+    region_of_signs: np.ndarray | RegionSelector | None
+    L: np.ndarray
+    K: np.ndarray
+    jumps: np.ndarray
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    surface_names: tuple[str, ...] = ()
+    region_labels: tuple[str, ...] = ()
+    surface_elements: tuple[str | None, ...] = ()
+    watched: np.ndarray | None = None
+    grow: Callable[[int, int], dict] | None = field(default=None, repr=False)
+    #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
+    selector: RegionSelector = field(init=False, repr=False)
+
+    def __post_init__(self):
+        # the Ω-independent part validated and made its own object, then the arrays of this Ω
+        st = RuntimeStructure(
+            n_harmonics=self.n_harmonics,
+            M=self.M,
+            S_z=self.S_z,
+            region_of_signs=self.region_of_signs,
+            L=self.L,
+            jumps=self.jumps,
+            state_names=self.state_names,
+            output_names=self.output_names,
+            surface_names=self.surface_names,
+            region_labels=self.region_labels,
+            surface_elements=self.surface_elements,
+            watched=self.watched,
+        )
+        if st.keyed and self.grow is None:
+            raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
+        N, S_phi, K = st.omega_arrays(self.N, self.S_phi, self.K)
+        self.__dict__.update(st.fields, N=N, S_phi=S_phi, K=K, omega=self.omega, _structure=st)
+        if st.keyed:
+            object.__setattr__(self, "_rows", {})
+            self.sync_regions()
+
+    @property
+    def structure(self) -> RuntimeStructure:
+        """The Ω-independent part (shared by the runtime forms of a model at every Ω)."""
+        return self._structure  # type: ignore[attr-defined]
+
+    # -- regions built on first entry (a keyed selector) -------------------------------------------
+    def sync_regions(self) -> bool:
+        """Append the rows of the regions the keyed selector has met since (False: none new).
+
+        The arrays are replaced by longer ones (views of buffers grown by doubling); indices of
+        the regions already there do not change.
+        """
+        idx = self.selector.regions
+        R0 = self.M.shape[0]
+        if idx is None or idx.n_regions <= R0:
+            return False
+        R1 = idx.n_regions
+        rows = self.grow(R0, R1)  # type: ignore[misc]
+        m = self.S_z.shape[0]
+        if self.watched is not None:
+            w = np.ones((R1 - R0, m), bool) if rows.get("watched") is None else np.array(rows["watched"], bool)
+            w[:, self.jumps] = True
+            rows = {**rows, "watched": w}
+        bufs = self._rows  # type: ignore[attr-defined]
+        for name in ("M", "N", "L", "K") + (("watched",) if self.watched is not None else ()):
+            old = getattr(self, name)
+            new = np.asarray(rows[name], dtype=old.dtype).reshape((R1 - R0,) + old.shape[1:])
+            buf = bufs.get(name)
+            if buf is None or buf.shape[0] < R1:
+                buf = np.empty((max(2 * R1, 8),) + old.shape[1:], dtype=old.dtype)
+                buf[:R0] = old
+                bufs[name] = buf
+            buf[R0:R1] = new
+            view = buf[:R1]
+            view.setflags(write=False)
+            object.__setattr__(self, name, view)
+        object.__setattr__(self, "region_labels", tuple(self.region_labels) + tuple(rows["labels"]))
+        self.structure._grown(self)
+        return True
+
+    def region_of_sides(self, sides) -> int | np.ndarray:
+        """Region of the sides (m,) or (k, m) of bool (s_j ≥ 0), or ±1 sides (positive: s_j ≥ 0)."""
+        sides = np.asarray(sides)
+        if sides.dtype != bool:
+            sides = sides > 0
+        if not self.selector.keyed:
+            pat = sides.astype(np.int64) @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
+            return self.region_of_pattern(int(pat) if pat.ndim == 0 else pat)
+        out = self.selector.of_sides(sides)
+        self.sync_regions()
+        return out
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def n_states(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def n_regions(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def n_surfaces(self) -> int:
+        return self.S_z.shape[0]
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + 2 * self.n_harmonics
+
+    @property
+    def period(self) -> float:
+        """Forcing period 2π/Ω."""
+        return 2 * np.pi / self.omega
+
+    @property
+    def continuous(self) -> bool:
+        return not bool(np.any(self.jumps))
+
+    @property
+    def element_surfaces(self) -> np.ndarray:
+        """Mask of the surfaces that are a system element's switching (``surface_elements`` not None), shape (m,)."""
+        return np.array([e is not None for e in self.surface_elements], dtype=bool)
+
+    @property
+    def Lambda(self) -> np.ndarray:
+        """Ω Λ with dφ/dt = Ω Λ φ, shape (1 + 2K, 1 + 2K)."""
+        return self.omega * derivative_matrix(self.n_harmonics)
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def phi(self, t) -> np.ndarray:
+        """φ(t), shape (1 + 2K,) or (n_t, 1 + 2K)."""
+        return basis(t, self.omega, self.n_harmonics)
+
+    def switching_values(self, z, t) -> np.ndarray:
+        """s_j(z, t); z shape (n,) or (n_t, n), returns (m,) or (n_t, m)."""
+        z = np.asarray(z, dtype=float)
+        return z @ self.S_z.T + self.phi(t) @ self.S_phi.T
+
+    def sign_pattern(self, s_values) -> int | np.ndarray:
+        """Integer pattern with bit j set where s_j ≥ 0 (Python ints beyond 62 surfaces)."""
+        if self.n_surfaces > MAX_SURFACES:
+            bits = np.asarray(s_values) >= 0
+            flat = [sum(1 << j for j in np.flatnonzero(row).tolist()) for row in bits.reshape(-1, self.n_surfaces)]
+            return flat[0] if bits.ndim == 1 else np.array(flat, dtype=object)
+        bits = (np.asarray(s_values) >= 0).astype(np.int64)
+        return bits @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
+
+    def region_of_pattern(self, pattern) -> int | np.ndarray:
+        """Region index of a sign pattern (an int, or an array of them)."""
+        table = self.region_of_signs
+        if isinstance(table, np.ndarray):
+            out = table[pattern]
+            return int(out) if np.ndim(out) == 0 else out
+        if self.selector.keyed:
+            return self.region_of_sides(sides_of_patterns(pattern, self.n_surfaces))
+        return self.selector(pattern)
+
+    def region_of(self, pattern: int) -> int:
+        """Region index of one sign pattern."""
+        return int(self.region_of_pattern(int(pattern)))
+
+    def region(self, z, t) -> int | np.ndarray:
+        """Active region index at (z, t) (arrays: one per row)."""
+        if self.selector.keyed:
+            return self.region_of_sides(self.switching_values(z, t) >= 0)
+        return self.region_of_pattern(self.sign_pattern(self.switching_values(z, t)))
+
+    def rhs(self, t: float, z) -> np.ndarray:
+        """ż at (t, z), shape (n,)."""
+        r = self.region(z, t)
+        return self.M[r] @ z + self.N[r] @ self.phi(t)
+
+    def field_in(self, r: int, t: float, z) -> np.ndarray:
+        """The affine field of region r evaluated at (t, z), whatever region (t, z) lies in."""
+        return self.M[r] @ z + self.N[r] @ self.phi(t)
+
+    def lift(self, z, t) -> np.ndarray:
+        """Full state in the user's coordinates; z shape (n,) or (n_t, n), returns (n_out,) or (n_t, n_out)."""
+        z = np.asarray(z, dtype=float)
+        t = np.asarray(t, dtype=float)
+        r = self.region(z, t)
+        ph = self.phi(t)
+        if z.ndim == 1:
+            return self.L[r] @ z + self.K[r] @ ph
+        return self.lift_in(r, z, ph)
+
+    def lift_in(self, regions, z, phi) -> np.ndarray:
+        """L_r z + K_r φ row by row, each row in its own region, without a copy of L per row.
+
+        Parameters
+        ----------
+        regions : ndarray of int, shape (n_t,)
+        z : ndarray, shape (n_t, n)
+        phi : ndarray, shape (n_t, 1 + 2K)
+
+        Returns
+        -------
+        ndarray, shape (n_t, n_out)
+        """
+        regions = np.asarray(regions)
+        z = np.asarray(z, dtype=float)
+        phi = np.asarray(phi, dtype=float).reshape(len(z), self.n_basis)
+        out = np.empty((len(z), len(self.output_names)))
+        for r in np.unique(regions):
+            sel = regions == r
+            out[sel] = z[sel] @ self.L[r].T + phi[sel] @ self.K[r].T
+        return out
+
+    def augmented(self, r: int) -> np.ndarray:
+        """Autonomous form d/dt (z, φ) = [[M_r, N_r], [0, ΩΛ]] (z, φ), shape (n + nb, n + nb)."""
+        n, nb = self.n_states, self.n_basis
+        G = np.zeros((n + nb, n + nb))
+        G[:n, :n] = self.M[r]
+        G[:n, n:] = self.N[r]
+        G[n:, n:] = self.Lambda
+        return G
