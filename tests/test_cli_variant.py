@@ -94,7 +94,10 @@ def test_check_lists_the_auto_rules(capsys):
     assert code == 0 and f"chooses per fast variable: y1 → {rules[0]}, y2 → {rules[1]}" in out
     code, out, _ = run(capsys, "check", "bilinear-stiffness", "--json")
     doc = json.loads(out)
-    assert [r["rule"] for r in doc["auto_rules"]] == rules and [r["fast"] for r in doc["auto_rules"]] == ["y1", "y2"]
+    assert [r["rule"] for r in doc["far_field_rules"]] == rules and [r["fast"] for r in doc["far_field_rules"]] == [
+        "y1",
+        "y2",
+    ]
 
 
 def test_derive_json_has_the_subsystem_tables_and_tidy_expressions(capsys):

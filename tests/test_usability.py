@@ -19,7 +19,7 @@ from pwlreduce.cli import main
 from pwlreduce.errors import ParameterError
 from pwlreduce.models.vehicles import clearance
 from pwlreduce.reduction import build_model
-from pwlreduce.reduction.checks import LMI_AUTO_MAX, check_hinge_system, check_model
+from pwlreduce.reduction.checks import LMI_AUTO_MAX, check_model, check_system
 from pwlreduce.reduction.convergence import check_convergence, distinct_matrices
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -124,8 +124,8 @@ def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
 
 
 @pytest.mark.parametrize("lmi", ["full", "all"])
-def test_check_hinge_system_lmi_policies(lmi):
-    rep = check_hinge_system(clearance(), variants=("critical", "min", "max"), n_samples=4, lmi=lmi, rtol=1e-2)
+def test_check_system_lmi_policies(lmi):
+    rep = check_system(clearance(), variants=("critical", "min", "max"), n_samples=4, lmi=lmi, rtol=1e-2)
     statuses = {v: r["convergence"]["status"] for v, r in rep["roms"].items()}
     assert rep["full"]["convergence"]["status"] == "infeasible"  # the full model's LMI always runs
     if lmi == "full":
@@ -145,7 +145,7 @@ def test_check_model_lmi_limit():
     with pytest.raises(ParameterError, match="lmi_limit"):
         check_model(model, lmi_limit=-1)
     with pytest.raises(ParameterError, match="'lmi'"):
-        check_hinge_system(clearance(), lmi="most")
+        check_system(clearance(), lmi="most")
 
 
 def test_cli_check_lmi_option(capsys):

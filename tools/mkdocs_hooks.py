@@ -3,7 +3,9 @@
 A page with the marker ``<!-- example: examples/NAME.py -->`` has its ```python blocks run in order
 in one namespace, in an empty temporary directory (so, as in tests/test_docs.py, nothing of the
 checkout is needed).  After each block the page shows what it printed and the figures (PNG) it
-wrote, embedded as data URIs.  An exception fails the build.
+wrote, embedded as data URIs, and the warnings pwlreduce gave (a page that builds a composition the
+paper shows to be wrong shows the warning a user would see).  An exception, or any other warning,
+fails the build.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import os
 import re
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```\n?", re.S | re.M)
@@ -32,6 +35,19 @@ def _figures(workdir: Path, seen: set[Path]) -> list[str]:
     return out
 
 
+def _shown_warnings(caught: list) -> list[str]:
+    """The pwlreduce warnings of one block as text lines; any other warning is re-issued."""
+    from pwlreduce.errors import SlowFastWarning
+
+    lines = []
+    for w in caught:
+        if issubclass(w.category, SlowFastWarning):
+            lines.append(f"{w.category.__name__}: {w.message}")
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return lines
+
+
 def _run_page(markdown: str, name: str) -> str:
     parts: list[str] = []
     namespace: dict = {"__name__": "__main__"}
@@ -47,9 +63,11 @@ def _run_page(markdown: str, name: str) -> str:
                 if m.group(1) != "python":
                     continue
                 printed = io.StringIO()
-                with contextlib.redirect_stdout(printed):
+                with contextlib.redirect_stdout(printed), warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
                     exec(compile(m.group(2), f"{name}, python block {i + 1}", "exec"), namespace)
                 text = printed.getvalue().rstrip()
+                text = "\n".join([text] * bool(text) + _shown_warnings(caught))
                 if text:
                     parts.append(f"\n```text\n{text}\n```\n\n")
                 parts.extend(_figures(Path(tmp), seen))

@@ -5,22 +5,54 @@ from __future__ import annotations
 from ._common import _PARSER_KW, _common_model_args, _load_system, _model_epilog
 
 
-# -- check (pwlreduce.reduction.checks) -----------------------------------------------------------------
 def _add_check(subparsers) -> None:
-    from ..reduction.checks import add_check_command
+    from ..reduction.checks import LMI_AUTO_MAX, LMI_POLICIES
 
-    p = add_check_command(
-        subparsers, common_model_args=_common_model_args, parser_kw=_PARSER_KW, epilog=_model_epilog()
+    p = subparsers.add_parser(
+        "check",
+        help="continuity, attractivity and the convergence LMI of a model and its ROMs",
+        description=(
+            "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
+            "the vector field across the switching surfaces (measured), attractivity of the critical\n"
+            "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
+            "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
+            "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
+            f"LMI runs on the full model and on every ROM with at most {LMI_AUTO_MAX} distinct linear\n"
+            "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
+            "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
+            "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
+        ),
+        epilog=_model_epilog(),
+        **_PARSER_KW,
+    )
+    _common_model_args(p)
+    c = p.add_argument_group("convergence LMI")
+    c.add_argument(
+        "--lmi",
+        choices=LMI_POLICIES,
+        default="auto",
+        help=f"which models the LMI runs on: auto (default) the full model and every ROM with at most {LMI_AUTO_MAX} "
+        "distinct linear subsystems (larger ones, such as the half car's lattice ROMs with 1024, are listed as "
+        "skipped); full: the full model only; all: every model (the half car: about 20 s)",
+    )
+    g = p.add_argument_group("output")
+    g.add_argument(
+        "--json",
+        action="store_true",
+        help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
     )
     p.set_defaults(func=_cmd_check)
 
 
 def _cmd_check(args) -> int:
     """Continuity, attractivity and the convergence LMI; ``--json``: one object (see pwlreduce.reduction.checks)."""
-    from ..reduction.checks import run_check
+    import json
 
-    system = _load_system(args)
-    return run_check(args, system)
+    from ..reduction.checks import check_report, format_report
+
+    report = check_report(_load_system(args), order=getattr(args, "order", 1), lmi=getattr(args, "lmi", "auto"))
+    print(json.dumps(report, indent=2, ensure_ascii=False) if args.json else format_report(report))
+    return 0
 
 
 add = _add_check

@@ -1,25 +1,21 @@
 """Checks of a slow–fast CPWL system and its reduced models (``pwlreduce check``).
 
-:func:`check_system` gathers, in one JSON-serialisable dict:
+:func:`check_system` takes any system (one element or several, a CPWLSystem in its hinge form) and
+gathers, in one JSON-serialisable dict:
 
-* **continuity** of the full model and of each reduced model ("critical", "discontinuous", "min",
-  "max"), *measured*: the jump of the vector field across every switching surface of the runtime
-  form at random points of the surface (:func:`field_jumps`).  :class:`~pwlreduce.system.CPWLSystem`
-  already rejects a discontinuous system at construction; the measurement checks the runtime form
-  that simulations actually use.  The discontinuous ROM (Eq. 20) is expected to jump (order ε).
-  Proposition 1 (the critical manifold meets Σ continuously) is measured too
-  (:func:`~pwlreduce.reduction.manifolds.critical_continuity_gap`).
-* **attractivity** of the critical half-manifolds: the eigenvalues of D± at ε = 0 (all real parts
-  < 0).
+* **continuity** of the full model and of each reduced model (:data:`ROM_VARIANTS`), *measured*:
+  the field and lift jumps across every switching surface of the runtime form at random points of
+  the surface (:func:`field_jumps`).  The systems reject a discontinuous system at construction;
+  the measurement checks the runtime form that simulations actually use.  The discontinuous ROM
+  (Eq. 20) is expected to jump (order ε).  Proposition 1 (the critical manifold meets each
+  element's surface continuously) is measured per element (:func:`critical_gaps`).
+* **attractivity** of the critical manifold: the eigenvalues of every region's fast block at ε = 0
+  (all real parts < 0; D± of the paper for one element), and the invariance residual of every
+  region's slow manifold.
 * **convergence**: the common-quadratic-Lyapunov-function LMI
   (:func:`~pwlreduce.reduction.convergence.check_convergence`) for the full model and each ROM.
-
-For a system with several elements (:class:`~pwlreduce.system.hinge.HingeSystem`),
-:func:`check_hinge_system` gives the same top-level keys and the same checks per element and per
-region: field and lift jumps across every surface of each model, the eigenvalues of every region's
-fast block, the critical manifold's gap across each element's surface (Prop. 1 per pair of
-neighbouring regions), the invariance residual of every region's slow manifold, and the a priori
-composition ``auto`` chooses.
+* the composition ``auto`` takes per fast variable and, for one element, the paper's far-field
+  choice of min or max.
 
 Top-level keys read by users' scripts (keep them): ``continuous`` (bool, the full model),
 ``attracting`` (bool) and ``convergent`` (``{"feasible": bool, "margin": float}``, the full model;
@@ -37,16 +33,15 @@ import numpy as np
 
 from .._util import integer
 from ..errors import NonFiniteError, ParameterError, PwlReduceError
-from ..system.cpwl import SIDES, CPWLSystem
 from ..system.hinge import HingeSystem
 
 __all__ = [
     "check_system",
-    "check_hinge_system",
+    "check_report",
     "check_model",
+    "critical_gaps",
     "field_jumps",
     "format_report",
-    "add_check_command",
     "ROM_VARIANTS",
     "JUMP_RTOL",
     "LMI_POLICIES",
@@ -54,9 +49,7 @@ __all__ = [
 ]
 
 #: the reduced models checked by default
-ROM_VARIANTS = ("critical", "discontinuous", "min", "max")
-#: ... for a system with several elements
-HINGE_ROM_VARIANTS = ("critical", "discontinuous", "min", "max", "far-field", "auto")
+ROM_VARIANTS = ("critical", "discontinuous", "min", "max", "far-field", "auto")
 
 #: a relative field jump above this counts as a discontinuity (round-off is ~1e-15)
 JUMP_RTOL = 1e-9
@@ -192,8 +185,15 @@ def check_model(
     if lmi_limit is not None:
         integer(None, "lmi_limit", lmi_limit, 0)
     rt = model.runtime(omega)
+    enumerated = False
     if rt.selector.keyed:
-        return _check_keyed(rt, n_samples, seed)
+        if rt.n_surfaces > KEYED_ENUMERATE_SURFACES:
+            return _check_keyed(rt, n_samples, seed)
+        # every sign pattern's region built now (some may be empty sets: a CQLF of more linear parts
+        # than occur still certifies the ROM)
+        m = rt.n_surfaces
+        rt.region_of_sides(((np.arange(1 << m)[:, None] >> np.arange(m)) & 1).astype(bool))
+        enumerated = True
     jumps = field_jumps(rt, n_samples=n_samples, seed=seed)
     continuous = jumps["max_field_jump"] <= JUMP_RTOL
     from .convergence.lmi import _convergence_of, model_matrices  # scipy and cvxpy: only when checking
@@ -210,7 +210,7 @@ def check_model(
             )
         conv = {"feasible": False, "margin": None, "status": "skipped", "solver": None, "message": why,
                 "n_regions": n_sub}  # fmt: skip
-        return _model_report(rt, jumps, n_sub, {"feasible": False, "margin": None}, False, conv)
+        return _model_report(rt, jumps, n_sub, {"feasible": False, "margin": None}, False, conv, enumerated)
     key = None
     if lmi_cache is not None:
         flat = A.reshape(n_sub, -1)
@@ -222,12 +222,15 @@ def check_model(
         res = _convergence_of(A, info, omega, **lmi_options)
         if lmi_cache is not None:
             lmi_cache[key] = res
-    return _model_report(rt, jumps, n_sub, res.summary(), bool(continuous), res.to_dict())
+    return _model_report(rt, jumps, n_sub, res.summary(), bool(continuous), res.to_dict(), enumerated)
 
 
-def _model_report(rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implies: bool, convergence: dict) -> dict:
-    """The dict :func:`check_model` returns, from the field jumps and the convergence result."""
-    keyed = bool(rt.selector.keyed)
+def _model_report(
+    rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implies: bool, convergence: dict, enumerated=False
+) -> dict:
+    """The dict :func:`check_model` returns, from the field jumps and the convergence result
+    (``enumerated``: a keyed model's regions all built for the check)."""
+    keyed = bool(rt.selector.keyed) and not enumerated
     return {
         "continuous": bool(jumps["max_field_jump"] <= JUMP_RTOL),
         "declared_continuous": bool(rt.continuous),
@@ -243,6 +246,9 @@ def _model_report(rt, jumps: dict, n_regions: int, convergent: dict, cqlf_implie
     }
 
 
+#: a model whose regions are built on first entry (the bridged ROM, a keyed lattice) with at most this
+#: many surfaces has every sign pattern's region built for the LMI (2**12 patterns: milliseconds)
+KEYED_ENUMERATE_SURFACES = 12
 #: points in all (over its surfaces) at which the continuity of a keyed model is measured
 KEYED_CHECK_POINTS = 2048
 
@@ -285,101 +291,6 @@ def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:
     ev = np.asarray(ev, dtype=complex)
     order = np.lexsort((ev.imag, ev.real))
     return {"real": [float(v) for v in ev.real[order]], "imag": [float(v) for v in ev.imag[order]]}
-
-
-def check_system(
-    system: CPWLSystem,
-    order=1,
-    *,
-    omega: float = 1.0,
-    variants: Sequence[str] = ROM_VARIANTS,
-    n_samples: int = 64,
-    seed: int = 0,
-    lmi: str = "auto",
-    **lmi_options,
-) -> dict[str, Any]:
-    """Continuity, attractivity and the convergence LMI of a system's full model and its ROMs.
-
-    Parameters
-    ----------
-    system : CPWLSystem
-    order : int or "exact"
-        Order of the slow half-manifolds of the ROMs (the critical ROM is order 0 by definition).
-    omega : float
-        Forcing frequency of the runtime forms (continuity is checked at it; the linear parts, hence
-        the LMI, do not depend on it).
-    variants : sequence of str
-        Reduced models to check (default ``ROM_VARIANTS``).
-    n_samples, seed
-        Random points per switching surface for the continuity measurement.
-    lmi : {"auto", "full", "all"}
-        Which models the convergence LMI runs on (:data:`LMI_POLICIES`): ``"auto"`` (default) the
-        full model and every ROM with at most :data:`LMI_AUTO_MAX` distinct linear subsystems (the
-        others are reported with the status ``"skipped"`` and why); ``"full"`` the full model only;
-        ``"all"`` every model.  ROMs with the same set of linear subsystems share one solve.
-    **lmi_options
-        Passed to :func:`~pwlreduce.reduction.convergence.common_lyapunov` (``kappa``, ``rtol``, ``solver``, …).
-
-    Returns
-    -------
-    dict (JSON-serialisable)
-        ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
-        "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
-        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems"}), ``full``, ``roms`` ({variant:
-        :func:`check_model` dict, or {"error": message}}), ``eigenvalues`` ({"plus"/"minus": {"real", "imag"}} of D± at ε = 0),
-        ``critical_manifold_gap`` (Proposition 1, relative), ``thresholds``, and ``auto_rules``: the
-        rule ``variant="auto"`` chooses per fast variable (a list of {"fast", "rule", "slope",
-        "consistent"}, :func:`pwlreduce.reduction.a_priori_rules`; {"error": message} if it cannot).
-
-    Raises
-    ------
-    ParameterError
-        For a non-system argument or an unknown variant.
-    """
-    from .build import a_priori_rules, build_model
-    from .manifolds import critical_continuity_gap, parse_order
-
-    if not isinstance(system, CPWLSystem):
-        raise ParameterError(f"check_system: argument 'system' must be a CPWLSystem, got {type(system).__name__}")
-    order = parse_order(order)
-    full_limit, rom_limit = _lmi_limits(lmi)
-    if isinstance(variants, str):
-        variants = (variants,)
-    full = build_model(system, "full")
-    cache: dict = {}
-    full_check = check_model(
-        full, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit, lmi_cache=cache, **lmi_options
-    )
-    # the construction check of CPWLSystem passed (or it would not exist); the measurement must agree
-    continuous = bool(full_check["continuous"])
-    roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, **lmi_options)
-    try:
-        auto_rules: Any = [
-            {"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
-            for c in a_priori_rules(system, order, omega)
-        ]
-    except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
-        auto_rules = {"error": " ".join(str(exc).split())}
-    eig = {side: _eigen_json(system.fast_eigenvalues(side)) for side in SIDES}
-    from .convergence import MARGIN_RTOL
-
-    return {
-        "model": system.name,
-        "eps": float(system.eps),
-        "order": order,
-        "omega": float(omega),
-        "params": {str(k): float(v) for k, v in system.params.items()},
-        "lmi": _lmi_note(lmi),
-        "continuous": continuous,
-        "attracting": bool(system.attracting()),
-        "convergent": dict(full_check["convergent"]),
-        "full": full_check,
-        "roms": roms,
-        "eigenvalues": eig,
-        "critical_manifold_gap": float(critical_continuity_gap(system, omega, n_samples=n_samples, seed=seed)),
-        "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
-        "auto_rules": auto_rules,
-    }
 
 
 def _checked_roms(
@@ -442,45 +353,75 @@ def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, 
     return out
 
 
-def check_hinge_system(
-    system: HingeSystem,
+def check_system(
+    system,
     order=1,
     *,
     omega: float = 1.0,
-    variants: Sequence[str] = HINGE_ROM_VARIANTS,
+    variants: Sequence[str] | None = None,
     n_samples: int = 64,
     seed: int = 0,
     lmi: str = "auto",
     **lmi_options,
 ) -> dict[str, Any]:
-    """:func:`check_system` for a system with several elements (:class:`~pwlreduce.system.hinge.HingeSystem`).
+    """Continuity, attractivity and the convergence LMI of a system's full model and its ROMs.
 
-    ``lmi`` as for :func:`check_system`: by default the LMI of a lattice ROM with more than
-    :data:`LMI_AUTO_MAX` distinct linear subsystems (the half car's 1024) is skipped and said so.
+    Parameters
+    ----------
+    system : CPWLSystem or HingeSystem
+        Any system (one element or several; a CPWLSystem is checked in its hinge form).
+    order : int or "exact"
+        Order of the slow manifolds of the ROMs (the critical ROM is order 0 by definition).
+    omega : float
+        Forcing frequency of the runtime forms (continuity is checked at it; the linear parts, hence
+        the LMI, do not depend on it).
+    variants : sequence of str, optional
+        Reduced models to check (default :data:`ROM_VARIANTS`).
+    n_samples, seed
+        Random points per switching surface for the continuity measurement.
+    lmi : {"auto", "full", "all"}
+        Which models the convergence LMI runs on (:data:`LMI_POLICIES`): ``"auto"`` (default) the
+        full model and every ROM with at most :data:`LMI_AUTO_MAX` distinct linear subsystems (the
+        others are reported with the status ``"skipped"`` and why); ``"full"`` the full model only;
+        ``"all"`` every model.  ROMs with the same set of linear subsystems share one solve.
+    **lmi_options
+        Passed to :func:`~pwlreduce.reduction.convergence.common_lyapunov` (``kappa``, ``rtol``, ``solver``, …).
 
     Returns
     -------
     dict (JSON-serialisable)
-        The keys of :func:`check_system` (``continuous``, ``attracting``, ``convergent``, ``model``,
-        ``eps``, ``order``, ``omega``, ``params``, ``lmi``, ``full``, ``roms``, ``thresholds``) with
-        ``eigenvalues`` per region label ({"--": {"real", "imag"}, ...}), ``critical_manifold_gap``
-        (the largest of) ``critical_manifold_gaps`` ({element: gap}, :func:`critical_gaps`),
-        ``invariance_residuals`` ({region label: Frobenius norm of the residual of the invariance
-        equation of its order-``order`` slow manifold}), ``elements``, ``regions`` (labels, character
-        j for element j) and ``auto_choices`` (per fast variable {"fast", "expression", "groups",
-        "consistent"}, or {"error": message}).
+        ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
+        "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
+        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems"}), ``full``, ``roms`` ({variant:
+        :func:`check_model` dict, or {"error": message}}), ``elements``, ``regions`` (labels,
+        character j for element j), ``eigenvalues`` (of each region's fast block at ε = 0,
+        {"real", "imag"}, by region label; for one element by the paper's ``plus``/``minus``),
+        ``critical_manifold_gap`` (the largest of) ``critical_manifold_gaps`` ({element: gap},
+        Proposition 1, :func:`critical_gaps`), ``invariance_residuals`` ({region label: Frobenius
+        norm of the residual of the invariance equation of its order-``order`` slow manifold}),
+        ``thresholds``, ``auto_choices`` (the composition of ``variant="auto"`` per fast variable:
+        {"fast", "expression", "rule", "consistent", "wrong_regions"}, or {"error": message}) and,
+        for one element, ``far_field_rules`` (the paper's far-field choice of min or max,
+        :func:`~pwlreduce.reduction.matching.a_priori_rules`: a list of {"fast", "rule", "slope",
+        "consistent"}).
+
+    Raises
+    ------
+    ParameterError
+        For a non-system argument or an unknown variant.
     """
+    from ..system.hinge import as_hinge
     from .build import build_model
     from .convergence import MARGIN_RTOL
     from .manifolds import invariance_residual, parse_order, slow_manifold
+    from .matching import a_priori_rules
+    from .rom import reduce_hinge
 
-    if not isinstance(system, HingeSystem):
-        raise ParameterError(
-            f"check_hinge_system: argument 'system' must be a HingeSystem, got {type(system).__name__}"
-        )
+    hs = as_hinge(system, "system")
+    one = hs.n_elements == 1
     order = parse_order(order)
     full_limit, rom_limit = _lmi_limits(lmi)
-    variants = (variants,) if isinstance(variants, str) else tuple(variants)
+    variants = ROM_VARIANTS if variants is None else ((variants,) if isinstance(variants, str) else tuple(variants))
     cache: dict = {}
     full_check = check_model(
         build_model(system, "full"), omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit,
@@ -488,15 +429,17 @@ def check_hinge_system(
     )  # fmt: skip
     models: dict[str, Any] = {}
     roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, models, **lmi_options)
-    s = system.n_slow
-    labels = [system.label(p) for p in system.patterns]
-    eig = {system.label(p): _eigen_json(np.linalg.eigvals(system.region_K(p).term(0)[s:, s:])) for p in system.patterns}
-    residuals = {lb: float(invariance_residual(system, slow_manifold(system, lb, order, omega))) for lb in labels}
+    s = hs.n_slow
+    labels = [hs.label(p) for p in hs.patterns]
+    side = {"+": "plus", "-": "minus"} if one else {}
+    eig = {
+        side.get(hs.label(p), hs.label(p)): _eigen_json(np.linalg.eigvals(hs.region_K(p).term(0)[s:, s:]))
+        for p in sorted(hs.patterns, reverse=one)
+    }
+    residuals = {lb: float(invariance_residual(hs, slow_manifold(hs, lb, order, omega))) for lb in labels}
     try:
         auto_model = models.get("auto")
         if auto_model is None:
-            from .rom import reduce_hinge
-
             auto_model = reduce_hinge(system, "auto", order)
         choices: Any = [
             {"fast": c.fast_name, "expression": c.expression("h"), "rule": c.rule, "consistent": bool(c.consistent),
@@ -506,18 +449,18 @@ def check_hinge_system(
         ]  # fmt: skip
     except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
         choices = {"error": " ".join(str(exc).split())}
-    gaps = critical_gaps(system, omega, n_samples=n_samples, seed=seed)
-    return {
-        "model": system.name,
-        "eps": float(system.eps),
+    gaps = critical_gaps(hs, omega, n_samples=n_samples, seed=seed)
+    out = {
+        "model": hs.name,
+        "eps": float(hs.eps),
         "order": order,
         "omega": float(omega),
-        "params": {str(k): float(v) for k, v in system.params.items()},
+        "params": {str(k): float(v) for k, v in hs.params.items()},
         "lmi": _lmi_note(lmi),
-        "elements": list(system.element_names),
+        "elements": list(hs.element_names),
         "regions": labels,
         "continuous": bool(full_check["continuous"]),
-        "attracting": bool(system.attracting()),
+        "attracting": bool(hs.attracting()),
         "convergent": dict(full_check["convergent"]),
         "full": full_check,
         "roms": roms,
@@ -528,6 +471,15 @@ def check_hinge_system(
         "thresholds": {"jump_rtol": JUMP_RTOL, "margin_rtol": lmi_options.get("margin_rtol", MARGIN_RTOL)},
         "auto_choices": choices,
     }
+    if one:
+        try:
+            out["far_field_rules"] = [
+                {"fast": c.fast_name, "rule": c.rule, "slope": float(c.slope), "consistent": bool(c.consistent)}
+                for c in a_priori_rules(hs, order, omega)
+            ]
+        except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
+            out["far_field_rules"] = {"error": " ".join(str(exc).split())}
+    return out
 
 
 def _yes(flag: bool) -> str:
@@ -542,7 +494,7 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append("")
     lines.append(f"critical half-manifolds attracting: {_yes(report['attracting'])}")
     for side, ev in report["eigenvalues"].items():
-        sign = {"plus": "+", "minus": "-"}.get(side, f"[{side}]")
+        sign = {"plus": "+", "minus": "-"}.get(side, f"[{side}]")  # (the paper's D± for one element)
         vals = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in zip(ev["real"], ev["imag"]))
         lines.append(f"  eigenvalues of D{sign} at ε = 0: {vals}")
     gaps = report.get("critical_manifold_gaps")
@@ -584,7 +536,7 @@ def format_report(report: dict[str, Any]) -> str:
         "(regions: those of the model's runtime form, one per combination of the pieces and element states it "
         "tells apart; subsystems: its distinct linear parts, which the convergence LMI takes)"
     )
-    auto = report.get("auto_rules")
+    auto = report.get("far_field_rules")
     choices = report.get("auto_choices")
     if isinstance(choices, dict):
         lines.append(f"ROM auto: error: {choices['error']}")
@@ -596,10 +548,10 @@ def format_report(report: dict[str, Any]) -> str:
             for c in choices
         )
     if isinstance(auto, dict):
-        lines.append(f"ROM auto: error: {auto['error']}")
+        lines.append(f"ROM far-field: error: {auto['error']}")
     elif auto:
         lines.append(
-            "ROM auto (--variant auto) chooses per fast variable: "
+            "ROM far-field (--variant far-field, the paper's Sect. 4.1) chooses per fast variable: "
             + ", ".join(
                 f"{r['fast']} → {r['rule']}" + ("" if r["consistent"] else " (far field undecided)") for r in auto
             )
@@ -612,77 +564,26 @@ def format_report(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def add_check_command(subparsers, *, common_model_args=None, parser_kw=None, epilog=None):
-    """Add the ``check`` sub-command to an argparse sub-parsers object (used by :mod:`pwlreduce.cli`).
+def check_report(system, order=1, lmi: str = "auto") -> dict[str, Any]:
+    """:func:`check_system` with numpy's overflow and invalid-value warnings raised, and the
+    report's full-model part checked finite (the command line's ``check``).
 
-    ``common_model_args`` adds MODEL | --system FILE, --set, --eps, --order (the CLI's helper); the
-    command function is :func:`run_check`.
+    Raises
+    ------
+    NonFiniteError
+        Non-finite intermediate results or a non-finite value in the full model's part.
     """
-    p = subparsers.add_parser(
-        "check",
-        help="continuity, attractivity and the convergence LMI of a model and its ROMs",
-        description=(
-            "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
-            "the vector field across the switching surfaces (measured), attractivity of the critical\n"
-            "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
-            "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
-            "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
-            f"LMI runs on the full model and on every ROM with at most {LMI_AUTO_MAX} distinct linear\n"
-            "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
-            "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
-            "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
-        ),
-        epilog=epilog,
-        **(parser_kw or {}),
-    )
-    if common_model_args is not None:
-        common_model_args(p)
-    c = p.add_argument_group("convergence LMI")
-    c.add_argument(
-        "--lmi",
-        choices=LMI_POLICIES,
-        default="auto",
-        help=f"which models the LMI runs on: auto (default) the full model and every ROM with at most {LMI_AUTO_MAX} "
-        "distinct linear subsystems (larger ones, such as the half car's lattice ROMs with 1024, are listed as "
-        "skipped); full: the full model only; all: every model (the half car: about 20 s)",
-    )
-    g = p.add_argument_group("output")
-    g.add_argument(
-        "--json",
-        action="store_true",
-        help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
-    )
-    p.set_defaults(func=run_check)
-    return p
-
-
-def run_check(args, system: CPWLSystem | None = None) -> int:
-    """Run ``pwlreduce check`` for parsed arguments (exit code 0)."""
-    import json
-
-    if system is None:
-        from ..models.catalog import load_numeric
-
-        system = load_numeric(args)
     with warnings.catch_warnings():
         # numpy's overflow/invalid warnings: non-finite intermediate results, an error here
         warnings.filterwarnings("error", r"(overflow|invalid value|divide by zero) encountered", RuntimeWarning)
         try:
-            lmi = getattr(args, "lmi", "auto")
-            if isinstance(system, HingeSystem):
-                report = check_hinge_system(system, order=getattr(args, "order", 1), lmi=lmi)
-            else:
-                report = check_system(system, order=getattr(args, "order", 1), lmi=lmi)
+            report = check_system(system, order=order, lmi=lmi)
         except RuntimeWarning as exc:
             raise NonFiniteError(f"check: non-finite intermediate results ({exc}): {_BADLY_SCALED}") from None
     bad = _non_finite(report)
     if bad:
         raise NonFiniteError(f"check: non-finite result {bad[0]}: {_BADLY_SCALED}")
-    if getattr(args, "json", False):
-        print(json.dumps(report, indent=2, ensure_ascii=False))
-    else:
-        print(format_report(report))
-    return 0
+    return report
 
 
 _BADLY_SCALED = "the system's entries are too large or too badly scaled for the checks (rescale the model)"

@@ -628,8 +628,8 @@ def _warn_if_pair_not_critical(model: ReducedModel) -> None:
         warnings.warn(
             "the composition is not the critical manifold for the fast variable(s) "
             + "; ".join(bad)
-            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
-            "composition) or the rules named reproduce it",
+            + ": it follows another region's slow manifold at O(1) inside some regions; the rules named (variant "
+            "'auto' picks them) reproduce it",
             CompositionWarning,
             stacklevel=user_stacklevel(),
         )

@@ -171,6 +171,8 @@ class RuntimeStructure:
     region_labels, surface_elements, watched
         As for :class:`PWAModel` (validated the same way).
 
+    Notes
+    -----
     The attributes are read-only copies of the arrays given (``region_of_signs`` is None for a
     factored selector; :attr:`selector` holds the selector either way).  A structure with a keyed
     selector (regions built on first entry) belongs to its one runtime form and grows with it
