@@ -21,6 +21,7 @@ nav:
   - Several elements (max–min ROMs): lattice.md
   - Reading the command line's output: command-line.md
   - Design: design.md
+  - Performance: performance.md
   - API reference: api.md
 
 # the tutorial and example pages are executed during the build (their output and figures shown)

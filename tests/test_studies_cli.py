@@ -111,6 +111,15 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _saved_points(path: Path) -> int:
+    """The points of a study file saved with status ok (0 while the file is being replaced)."""
+    try:
+        with open_study(path) as ds:
+            return int((ds["status"].values == "ok").sum())
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
 def _running(pid: int) -> bool:
     try:
         state = [ln for ln in Path(f"/proc/{pid}/status").read_text().splitlines() if ln.startswith("State:")]
@@ -124,8 +133,8 @@ def _running(pid: int) -> bool:
 def test_a_killed_study_takes_its_workers_along_and_resumes(tmp_path, sig):
     out = tmp_path / "k.nc"
     proc = study(tmp_path, *KILL_ARGS, "--workers", "2", "--checkpoint", "0", "--out", "k.nc", wait=False)
-    for _ in range(1200):  # the first checkpoint: some points are done, the workers are busy
-        if out.exists() or proc.poll() is not None:
+    for _ in range(1200):  # the first checkpoint with a point done (the workers busy with others)
+        if proc.poll() is not None or (out.exists() and _saved_points(out) > 0):
             break
         time.sleep(0.1)
     workers = _children(proc.pid)

@@ -112,6 +112,11 @@ _MOVED = {
     "orders": "studies.orders",
 }
 
+#: the layers, reachable as attributes (``pr.models``) without an import of their own
+_SUBPACKAGES = frozenset(
+    ("system", "files", "models", "runtime", "reduction", "engine", "branches", "studies", "symbolic", "reproduce")
+)
+
 __all__ = ["__version__", *_LAZY, *_errors_all]  # noqa: F405  (__version__: served by __getattr__)
 
 
@@ -128,6 +133,8 @@ def __getattr__(name: str):
     if name == "__version__":
         globals()[name] = value = _version()
         return value
+    if name in _SUBPACKAGES:  # ``pr.models.half_car``: the layer imported on first use, as scipy's are
+        return importlib.import_module(f".{name}", __name__)
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'pwlreduce' has no attribute {name!r}")
@@ -137,7 +144,7 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY) | {"__version__"})
+    return sorted(set(globals()) | set(_LAZY) | _SUBPACKAGES | {"__version__"})
 
 
 class _Package(types.ModuleType):

@@ -79,6 +79,14 @@ def _alternatives(options: Sequence[Any]) -> str:
     return shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " or " + shown[-1]
 
 
+def _as_float(owner: str | None, name: str | None, value, what: str = "a number") -> float:
+    """``float(value)``, or a ParameterError "<owner>: '<name>' must be <what>, got <value>"."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{_who(owner, name)} must be {what}, got {value!r}") from None
+
+
 def positive_float(owner: str | None, name: str | None, value, upper: float | None = None) -> float:
     """``value`` as a finite float > 0 (and < ``upper`` if given).
 
@@ -87,10 +95,7 @@ def positive_float(owner: str | None, name: str | None, value, upper: float | No
     ParameterError
         "<owner>: '<name>' must be a finite number > 0 (or in (0, upper)), got <value>".
     """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{_who(owner, name)} must be a positive number, got {value!r}") from None
+    v = _as_float(owner, name, value, "a positive number")
     if not math.isfinite(v) or v <= 0 or (upper is not None and v >= upper):
         rng = f"in (0, {upper:g})" if upper is not None else "> 0"
         raise ParameterError(f"{_who(owner, name)} must be a finite number {rng}, got {value!r}")
@@ -107,10 +112,7 @@ def number_in(
     ParameterError
         "<owner>: '<name>' must be in (lo, hi), got <value>" (or "must be a number").
     """
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{_who(owner, name)} must be a number, got {value!r}") from None
+    x = _as_float(owner, name, value)
     ok = (x >= lo if incl_lo else x > lo) and x < hi and math.isfinite(x)
     if not ok:
         raise ParameterError(f"{_who(owner, name)} must be in {'[' if incl_lo else '('}{lo:g}, {hi:g}), got {value!r}")
@@ -163,10 +165,7 @@ def finite_float(owner: str | None, name: str | None, value) -> float:
     ParameterError
         "<owner>: '<name>' must be a (finite) number, got <value>".
     """
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{_who(owner, name)} must be a number, got {value!r}") from None
+    x = _as_float(owner, name, value)
     if not math.isfinite(x):
         raise ParameterError(f"{_who(owner, name)} must be a finite number, got {value!r}")
     return x

@@ -47,6 +47,25 @@ __all__ = [
 ]
 
 
+def _two_regions(region, p_plus, p_minus, slow, fast, switching, params, name) -> SymbolicSystem:
+    """The paper's two-region :class:`SymbolicSystem`: ``region(p)`` gives the rows (f, g) of Eq. (5)
+    with the element's coefficient p, taken as ``p_plus`` where the switching is ≥ 0."""
+    from ..symbolic import SymbolicSystem
+
+    (fp, gp), (fm, gm) = region(p_plus), region(p_minus)
+    return SymbolicSystem(
+        slow=slow,
+        fast=fast,
+        f_plus=fp,
+        f_minus=fm,
+        g_plus=gp,
+        g_minus=gm,
+        switching=switching,
+        params=params,
+        name=name,
+    )
+
+
 @cache
 def bilinear_damping_symbolic() -> SymbolicSystem:
     """Quarter car with bilinear damping, Eqs. (1)–(6).
@@ -57,7 +76,7 @@ def bilinear_damping_symbolic() -> SymbolicSystem:
     """
     import sympy
 
-    from ..symbolic import Omega, R, SymbolicSystem, c_minus, c_plus, epsilon, k, m, state_symbols, t
+    from ..symbolic import Omega, R, c_minus, c_plus, epsilon, k, m, state_symbols, t
 
     (x1, x2), (y1, y2) = state_symbols(2, 2)
     r = R * sympy.sin(Omega * t)
@@ -70,17 +89,15 @@ def bilinear_damping_symbolic() -> SymbolicSystem:
         ]
         return f, g
 
-    (fp, gp), (fm, gm) = region(c_plus), region(c_minus)
-    return SymbolicSystem(
-        slow=(x1, x2),
-        fast=(y1, y2),
-        f_plus=fp,
-        f_minus=fm,
-        g_plus=gp,
-        g_minus=gm,
-        switching=y2,
-        params={c_plus: 0.1, c_minus: 0.5, m: 1.0, k: 1.0, R: 1.0},
-        name="bilinear-damping",
+    return _two_regions(
+        region,
+        c_plus,
+        c_minus,
+        (x1, x2),
+        (y1, y2),
+        y2,
+        {c_plus: 0.1, c_minus: 0.5, m: 1.0, k: 1.0, R: 1.0},
+        "bilinear-damping",
     )
 
 
@@ -96,7 +113,7 @@ def bilinear_stiffness_symbolic() -> SymbolicSystem:
     """
     import sympy
 
-    from ..symbolic import Omega, R, SymbolicSystem, c, k, k_minus, k_plus, m, state_symbols, t
+    from ..symbolic import Omega, R, c, k, k_minus, k_plus, m, state_symbols, t
 
     (x1, x2), (y1, y2) = state_symbols(2, 2)
     r_dot = sympy.diff(R * sympy.sin(Omega * t), t)
@@ -106,17 +123,15 @@ def bilinear_stiffness_symbolic() -> SymbolicSystem:
         g = [y2 - r_dot, ks / m * x1 + c / m * (x2 - y2) - k / m * y1]
         return f, g
 
-    (fp, gp), (fm, gm) = region(k_plus), region(k_minus)
-    return SymbolicSystem(
-        slow=(x1, x2),
-        fast=(y1, y2),
-        f_plus=fp,
-        f_minus=fm,
-        g_plus=gp,
-        g_minus=gm,
-        switching=x1,
-        params={k_plus: 1.0, k_minus: 2.0, k: 1.0, c: 0.1, m: 1.0, R: 1.0},
-        name="bilinear-stiffness",
+    return _two_regions(
+        region,
+        k_plus,
+        k_minus,
+        (x1, x2),
+        (y1, y2),
+        x1,
+        {k_plus: 1.0, k_minus: 2.0, k: 1.0, c: 0.1, m: 1.0, R: 1.0},
+        "bilinear-stiffness",
     )
 
 

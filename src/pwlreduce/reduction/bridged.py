@@ -57,10 +57,11 @@ from ..system.cpwl import LinearRegion
 from ..system.forcing import OmegaPolynomial, basis
 from ..system.hinge import HingeSystem
 from .deep import DEEP_MARGIN, deep_mismatches
-from .keyed import KeyedRows
+from .keyed import KeyedRows, growing_form
+from .lattice import Composition
 from .manifolds import AffineManifold, ManifoldFamily, manifold_family, region_manifold
 
-__all__ = ["BridgedComposition", "BridgedChoice", "MAX_BRIDGED_ELEMENTS"]
+__all__ = ["BridgedComposition", "MAX_BRIDGED_ELEMENTS"]
 
 #: the bridged composition needs the pieces of all 2**m patterns (Möbius coefficients)
 MAX_BRIDGED_ELEMENTS = 8
@@ -68,33 +69,6 @@ MAX_BRIDGED_ELEMENTS = 8
 _ZERO_RTOL = 1e-11
 #: the reference frequencies at which pieces are compared (coincidences must hold at both)
 _OMEGA_REF = (1.0, 1.7320508075688772)
-
-
-@dataclass(frozen=True)
-class BridgedChoice:
-    """The composition of one fast variable, for reading (``derive``, ``model.choices``).
-
-    Attributes
-    ----------
-    fast_name : str
-    rule : str
-        ``"auto"`` (the bridged composition).
-    parts : tuple of str
-        The terms of ĥ: the self-consistent value over the variable's own elements, and one
-        bridge per set of elements whose Möbius coefficient is not zero.
-    consistent : bool
-        Deep inside every region the lift equals that region's own piece (True by construction;
-        :func:`pwlreduce.reduction.deep.deep_check` measures it).
-    """
-
-    fast_name: str
-    rule: str
-    parts: tuple[str, ...]
-    consistent: bool = True
-
-    def expression(self, label: str = "h") -> str:
-        """``SC(h[--], h[+-]) + B{bump}`` style text."""
-        return " + ".join(p.replace("h[", f"{label}[") for p in self.parts)
 
 
 # -- the algebra: affine functions as combinations of atoms ----------------------------------------
@@ -723,7 +697,7 @@ class BridgedComposition:
 
         return np.array([total(v) for v in self.value]).T, np.array([total(a) for a in self.activity]).T
 
-    def choices(self) -> tuple[BridgedChoice, ...]:
+    def choices(self) -> tuple[Composition, ...]:
         """The composition of each fast variable; ``consistent`` from :func:`deep_mismatches`."""
         nf = self.normal_form.system
         pieces = {p: self._piece(p, 1.0) for p in nf.patterns}
@@ -739,7 +713,10 @@ class BridgedComposition:
             return out
 
         bad = deep_mismatches(nf, pieces, lambda X, T: self.values(X, T, 1.0)[0], left_out=left_out)
-        return tuple(BridgedChoice(nf.fast_names[i], "auto", tuple(self.parts[i]), i not in bad) for i in range(self.f))
+        return tuple(
+            Composition(nf.fast_names[i], "auto", consistent=i not in bad, parts=tuple(self.parts[i]))
+            for i in range(self.f)
+        )
 
     # -- the runtime form ----------------------------------------------------------------------
     def selector(self) -> RegionSelector:
@@ -821,50 +798,27 @@ class BridgedComposition:
         shared by the forms at every Ω (:meth:`_static`); a new Ω evaluates only S_phi and the
         regions' N and K, linear in the inputs Y(Ω) (:meth:`_inputs`)."""
         nf = self.normal_form.system
-        s, nb = self.s, self.nb
         S_z, G_s, rows, compute = self._static(model)
         Y = self._inputs()(omega)  # (evaluated once: every Ω-dependent row is G Y)
         S_phi = G_s @ Y
         sel = self.selector()
         idx = sel.regions
         assert idx is not None
-        n_out = len(model.output_names)
         if not idx.n_regions:  # the region at rest at t = 0 first
             sel.of_sides(S_phi @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
         m = len(S_z)
-
-        def grow(r0: int, r1: int) -> dict:
-            rows.extend(r1, compute)
-            k = r1 - r0
-            G_r = np.concatenate([rows.GN[r0:r1].reshape(k * s, -1), rows.GK[r0:r1].reshape(k * n_out, -1)])
-            X = G_r @ Y
-            return {
-                "M": rows.M[r0:r1],
-                "N": X[: k * s].reshape(k, s, nb),
-                "L": rows.L[r0:r1],
-                "K": X[k * s :].reshape(k, n_out, nb),
-                "watched": rows.watched[r0:r1],
-                "labels": tuple(rows.labels[r0:r1]),
-            }
-
-        return PWAModel(
-            omega=omega,
-            n_harmonics=nf.forcing.n_harmonics,
-            M=np.zeros((0, s, s)),
-            N=np.zeros((0, s, nb)),
-            S_z=S_z,
-            S_phi=S_phi,
-            region_of_signs=sel,
-            L=np.zeros((0, n_out, s)),
-            K=np.zeros((0, n_out, nb)),
-            jumps=np.zeros(m, dtype=bool),
-            state_names=model.state_names,
-            output_names=model.output_names,
-            surface_names=tuple(self.surf.names),
-            surface_elements=tuple(self.surf.elements),
-            region_labels=(),
-            watched=np.zeros((0, m), dtype=bool),
-            grow=grow,
+        return growing_form(
+            model,
+            omega,
+            rows,
+            compute,
+            lambda G_r: G_r @ Y,
+            S_z,
+            S_phi,
+            sel,
+            np.zeros(m, dtype=bool),
+            tuple(self.surf.names),
+            tuple(self.surf.elements),
         )
 
     def _region_label(self, key: Sequence[int]) -> str:

@@ -160,22 +160,58 @@ def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.nd
     pieces : HingePieces
     """
     nf = model.normal_form.system
-    s, nb = nf.n_slow, nf.forcing.n_basis
+    s = nf.n_slow
     idx = st.selector.regions
     assert idx is not None
-    m, n_out = len(st.first), len(model.output_names)
+    m = len(st.first)
     if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
         st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
-    Y = pieces.inputs
     static = _KEYED_ROWS.get(st)
     if static is None:
         static = _KEYED_ROWS[st] = KeyedRows()
+    return growing_form(
+        model,
+        omega,
+        static,
+        lambda a, b: _static_rows(model, pieces, st, np.array(idx.ids[a:b], dtype=np.int64), m),
+        lambda G_r: OmegaRows(G_r, pieces.inputs)(omega),
+        rows[:, :s],
+        rows[:, s:],
+        st.selector,
+        np.array(st.jumps, dtype=bool),
+        tuple(st.names),
+        surface_elements(st, nf),
+    )
+
+
+def growing_form(model, omega, static, compute, evaluate, S_z, S_phi, selector, jumps, surface_names, elements):
+    """A runtime form at Ω with no regions yet, each built when a trajectory first enters it
+    (``PWAModel.grow``): its Ω-independent rows from ``static`` (a :class:`KeyedRows`, extended by
+    ``compute(r0, r1)``), its N and K rows ``evaluate(G_r)`` at Ω.
+
+    Parameters
+    ----------
+    model : ReducedModel
+    omega : float
+    static : KeyedRows
+    compute : callable
+        ``compute(r0, r1)``: the rows (M, L, watched, labels, GN, GK) of regions r0..r1-1.
+    evaluate : callable
+        ``evaluate(G_r)``: ``G_r @ Y(Ω)``, G_r of shape (k (s + n_out), ·).
+    S_z, S_phi : ndarray, shapes (m, s), (m, nb)
+    selector : RegionSelector
+        Keyed: its RegionIndex orders the regions.
+    jumps : ndarray of bool, shape (m,)
+    surface_names, elements : tuple of str
+    """
+    nf = model.normal_form.system
+    s, nb = nf.n_slow, nf.forcing.n_basis
+    n_out, m = len(model.output_names), len(S_z)
 
     def grow(r0: int, r1: int) -> dict:
-        static.extend(r1, lambda a, b: _static_rows(model, pieces, st, np.array(idx.ids[a:b], dtype=np.int64), m))
+        static.extend(r1, compute)
         k = r1 - r0
-        G_r = np.concatenate([static.GN[r0:r1].reshape(k * s, -1), static.GK[r0:r1].reshape(k * n_out, -1)])
-        X = OmegaRows(G_r, Y)(omega)
+        X = evaluate(np.concatenate([static.GN[r0:r1].reshape(k * s, -1), static.GK[r0:r1].reshape(k * n_out, -1)]))
         return {
             "M": static.M[r0:r1],
             "N": X[: k * s].reshape(k, s, nb),
@@ -190,16 +226,16 @@ def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.nd
         n_harmonics=nf.forcing.n_harmonics,
         M=np.zeros((0, s, s)),
         N=np.zeros((0, s, nb)),
-        S_z=rows[:, :s],
-        S_phi=rows[:, s:],
-        region_of_signs=st.selector,
+        S_z=S_z,
+        S_phi=S_phi,
+        region_of_signs=selector,
         L=np.zeros((0, n_out, s)),
         K=np.zeros((0, n_out, nb)),
-        jumps=np.array(st.jumps, dtype=bool),
+        jumps=jumps,
         state_names=model.state_names,
         output_names=model.output_names,
-        surface_names=tuple(st.names),
-        surface_elements=surface_elements(st, nf),
+        surface_names=surface_names,
+        surface_elements=elements,
         region_labels=(),
         watched=np.zeros((0, m), dtype=bool),
         grow=grow,

@@ -24,7 +24,7 @@ from ..errors import CompositionError, ParameterError
 from ..system.hinge import HingeSystem
 from .manifolds import AffineManifold, region_manifold
 
-__all__ = ["LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
+__all__ = ["Composition", "LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
 
 #: per-fast-variable rules of a matched hinge ROM (besides a region label such as "+-")
 HINGE_RULES = ("min", "max", "far-field")
@@ -32,16 +32,18 @@ _TOL = 1e-11
 
 
 @dataclass(frozen=True)
-class LatticeChoice:
-    """The max–min composition of one fast variable.
+class Composition:
+    """How a continuous ROM composes one fast variable from the regions' pieces (``model.choices``):
+    a max–min lattice (``groups``) or the bridged composition of variant ``"auto"`` (``parts``).
 
     Attributes
     ----------
     fast_name : str
     rule : str
-        ``"far-field"``, ``"min"``, ``"max"`` or a region label.
+        ``"far-field"``, ``"min"``, ``"max"`` or a region label (a lattice), ``"auto"`` (bridged).
     groups : tuple of tuple of str
-        ĥ = max over groups of min over the regions' pieces in the group (region labels).
+        A lattice: ĥ = max over groups of min over the regions' pieces in the group (region
+        labels); empty for the bridged composition.
     consistent : bool
         Whether deep inside every region the composition is that region's own piece
         (:func:`pwlreduce.reduction.deep.deep_mismatches`), and, for ``"far-field"``, whether the far
@@ -49,22 +51,33 @@ class LatticeChoice:
         but follows another region's piece deep inside the regions ``wrong_regions``.
     wrong_regions : tuple of str
         The regions deep inside which it is not the region's own piece.
+    parts : tuple of str
+        The bridged composition: the terms of ĥ, the self-consistent value over the variable's own
+        elements and one bridge per set of elements whose Möbius coefficient is not zero; empty
+        for a lattice.
     """
 
     fast_name: str
     rule: str
-    groups: tuple[tuple[str, ...], ...]
+    groups: tuple[tuple[str, ...], ...] = ()
     consistent: bool = True
     wrong_regions: tuple[str, ...] = ()
+    parts: tuple[str, ...] = ()
 
     def expression(self, label: str = "h") -> str:
-        """``max(min(h[++], h[+-]), h[--])``-style text."""
+        """``max(min(h[++], h[+-]), h[--])`` (a lattice) or ``SC(h[--], h[+-]) + B{bump}`` (bridged)."""
+        if self.parts:
+            return " + ".join(p.replace("h[", f"{label}[") for p in self.parts)
 
         def grp(g):
             return g[0] if len(g) == 1 else f"min({', '.join(g)})"
 
         parts = [grp(tuple(f"{label}[{r}]" for r in g)) for g in self.groups]
         return parts[0] if len(parts) == 1 else f"max({', '.join(parts)})"
+
+
+#: the former name of :class:`Composition` (a lattice's composition), kept for scripts that use it
+LatticeChoice = Composition
 
 
 def _critical_cells(nf: HingeSystem, hc: dict[int, AffineManifold]):
@@ -213,9 +226,7 @@ def lattice_value(groups, values) -> float:
     return max(min(values[p] for p in g) for g in groups)
 
 
-def lattice_choices(
-    system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field"
-) -> tuple[LatticeChoice, ...]:
+def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "far-field") -> tuple[Composition, ...]:
     """The max–min composition of every fast variable (normal-form order = the user's order).
 
     ``"auto"`` (the a priori choice) is computed on the critical manifold with the forcing frozen
@@ -236,7 +247,7 @@ def lattice_choices(
 
     Returns
     -------
-    tuple of LatticeChoice
+    tuple of Composition
     """
     nfo = system.normal_form()
     nf = nfo.system
@@ -246,7 +257,7 @@ def lattice_choices(
         raise ParameterError(f"argument 'rules' must hold {f} rules (one per fast variable), got {len(rules)}")
     pats = nf.patterns
     labels = [nf.label(p) for p in pats]
-    out: list[LatticeChoice] = []
+    out: list[Composition] = []
     need_auto = "far-field" in rules or "min" in rules or "max" in rules
     if need_auto:
         hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in pats}
@@ -255,9 +266,9 @@ def lattice_choices(
     for i, rule in enumerate(rules):
         name = nf.fast_names[i]
         if rule == "min":
-            out.append(LatticeChoice(name, rule, (tuple(labels),)))
+            out.append(Composition(name, rule, (tuple(labels),)))
         elif rule == "max":
-            out.append(LatticeChoice(name, rule, tuple((lb,) for lb in labels)))
+            out.append(Composition(name, rule, tuple((lb,) for lb in labels)))
         elif rule == "far-field":
             groups, consistent = _auto_groups(nf, i, hc, hs, cells)
             if not consistent and _same_critical_piece(hc, i):
@@ -266,11 +277,9 @@ def lattice_choices(
                 groups = [tuple(pats)]
             groups = _prune(groups)
             _check_critical_lattice(nf, i, groups, hc, cells)
-            out.append(
-                LatticeChoice(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent)
-            )
+            out.append(Composition(name, "far-field", tuple(tuple(nf.label(p) for p in g) for g in groups), consistent))
         elif isinstance(rule, str) and rule in labels:
-            out.append(LatticeChoice(name, rule, ((rule,),)))
+            out.append(Composition(name, rule, ((rule,),)))
         else:
             raise ParameterError(
                 f"rule {rule!r} for fast variable {name}: expected one of {', '.join(HINGE_RULES)} or a region "
@@ -317,7 +326,7 @@ def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
         )
 
 
-def _with_deep_check(nf: HingeSystem, order, choices: tuple[LatticeChoice, ...]) -> tuple[LatticeChoice, ...]:
+def _with_deep_check(nf: HingeSystem, order, choices: tuple[Composition, ...]) -> tuple[Composition, ...]:
     """The choices with ``consistent``/``wrong_regions`` from the deep test of :mod:`pwlreduce.reduction.deep`:
     deep inside every region the lattice of the order-N pieces must take that region's piece."""
     from dataclasses import replace

@@ -48,7 +48,7 @@ from ..system.forcing import OmegaPolynomial
 from ..system.hinge import HingeNormalForm, HingeSystem, as_hinge
 from .bridged import BridgedComposition
 from .keyed import HingePieces, keyed_runtime, omega_form, surface_rows, watched_surfaces
-from .lattice import HINGE_RULES, LatticeChoice, lattice_choices
+from .lattice import HINGE_RULES, Composition, lattice_choices
 from .manifolds import AffineManifold, parse_order, region_manifold
 from .matching import PairMatching, a_priori_rules
 
@@ -448,7 +448,7 @@ class ReducedModel(ReducedModelBase):
     rules : tuple of str or None
         Per fast variable its rule (matched and bridged models): for one element ``"min"``,
         ``"max"``, ``"plus"`` or ``"minus"`` (the far-field rule resolved), else a lattice rule.
-    choices : tuple of LatticeChoice or BridgedChoice
+    choices : tuple of Composition
         The composition of each fast variable (not for the one-element critical and
         discontinuous ROMs: their region is the critical manifold's).
     """
@@ -500,7 +500,7 @@ class ReducedModel(ReducedModelBase):
 
     @property
     def choices(self) -> tuple:
-        """The composition of each fast variable (LatticeChoice or BridgedChoice); for one element
+        """The composition of each fast variable (:class:`~pwlreduce.reduction.lattice.Composition`); for one element
         computed on first access (the closed forms need none to build)."""
         if self._choices is None:
             self._choices = _pair_choices(self)
@@ -636,7 +636,7 @@ def _warn_if_pair_not_critical(model: ReducedModel) -> None:
 
 
 def _pair_choices(model: ReducedModel) -> tuple:
-    """The LatticeChoice of each fast variable of a one-element ROM (its groups over the region
+    """The Composition of each fast variable of a one-element ROM (its groups over the region
     labels ``-``, ``+``), marked by the deep test as the lattices' are."""
     from .lattice import _with_deep_check
 
@@ -645,7 +645,7 @@ def _pair_choices(model: ReducedModel) -> tuple:
     order = 0 if model.rules is None else model.order
     # (critical and discontinuous: the critical manifold's lattice)
     rules = tuple(c.rule for c in a_priori_rules(model.system, 0)) if model.rules is None else model.rules
-    out = tuple(LatticeChoice(name, rule, groups[rule]) for name, rule in zip(nf.fast_names, rules))
+    out = tuple(Composition(name, rule, groups[rule]) for name, rule in zip(nf.fast_names, rules))
     return _with_deep_check(nf, order, out)
 
 

@@ -6,28 +6,7 @@
   in (:class:`RegionSelector`: tables, lattice factors, regions built on first entry).
 """
 
-from .form import (
-    FullModelBase,
-    OmegaForm,
-    OmegaRows,
-    PWAModel,
-    ReducedModelBase,
-    RuntimeCache,
-    RuntimeStructure,
-    check_omega,
-)
-from .selector import LatticeFactor, RegionIndex, RegionSelector
+from . import form as _form
+from .form import *  # noqa: F403
 
-__all__ = [
-    "PWAModel",
-    "RuntimeStructure",
-    "OmegaForm",
-    "OmegaRows",
-    "RegionSelector",
-    "LatticeFactor",
-    "RegionIndex",
-    "RuntimeCache",
-    "FullModelBase",
-    "ReducedModelBase",
-    "check_omega",
-]
+__all__ = list(_form.__all__)

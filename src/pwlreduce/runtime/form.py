@@ -69,52 +69,49 @@ class RuntimeCache(OrderedDict):
             self.popitem(last=False)
 
 
-class FullModelBase:
+class _ModelFromSystem:
+    """Names and sizes of a model, read from its system: its states (the attribute named by
+    ``_state_attr``, of size ``_size_attr``) and its outputs, always the full state."""
+
+    system: object
+    _state_attr = "state_names"
+    _size_attr = "n_states"
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return getattr(self.system, self._state_attr)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.system.state_names  # type: ignore[attr-defined]
+
+    @property
+    def n_states(self) -> int:
+        return getattr(self.system, self._size_attr)
+
+
+class FullModelBase(_ModelFromSystem):
     """What every full model says of itself, from its system: names, sizes, continuity."""
 
     kind = "full"
     variant = "full"
-    system: object
 
     def __init__(self, system):
         self.system = system
         self._runtime = RuntimeCache()
 
     @property
-    def state_names(self) -> tuple[str, ...]:
-        return self.system.state_names  # type: ignore[attr-defined]
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        return self.system.state_names  # type: ignore[attr-defined]
-
-    @property
-    def n_states(self) -> int:
-        return self.system.n_states  # type: ignore[attr-defined]
-
-    @property
     def continuous(self) -> bool:
         return True
 
 
-class ReducedModelBase:
+class ReducedModelBase(_ModelFromSystem):
     """What every reduced model says of itself: slow states in, the full state out (its lift)."""
 
-    system: object
     kind: str
     order: object
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        return self.system.slow_names  # type: ignore[attr-defined]
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        return self.system.state_names  # type: ignore[attr-defined]
-
-    @property
-    def n_states(self) -> int:
-        return self.system.n_slow  # type: ignore[attr-defined]
+    _state_attr = "slow_names"
+    _size_attr = "n_slow"
 
     @property
     def continuous(self) -> bool:
@@ -153,7 +150,33 @@ def _frozen(a, dtype, name: str, shape: tuple, share: bool = False) -> np.ndarra
     return a
 
 
-class RuntimeStructure:
+class _RegionSizes:
+    """The sizes of a piecewise-affine system from its arrays M (regions, n, n), S_z (surfaces, n)
+    and its number of harmonics."""
+
+    __slots__ = ()
+    M: np.ndarray
+    S_z: np.ndarray
+    n_harmonics: int
+
+    @property
+    def n_states(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def n_regions(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def n_surfaces(self) -> int:
+        return self.S_z.shape[0]
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + 2 * self.n_harmonics
+
+
+class RuntimeStructure(_RegionSizes):
     """The Ω-independent part of a model's runtime forms: regions, surfaces, selector, lift.
 
     A :class:`PWAModel` at one Ω is this object plus the arrays that depend on Ω (``omega``,
@@ -325,22 +348,6 @@ class RuntimeStructure:
     def keyed(self) -> bool:
         return self.selector.keyed
 
-    @property
-    def n_states(self) -> int:
-        return self.M.shape[1]
-
-    @property
-    def n_regions(self) -> int:
-        return self.M.shape[0]
-
-    @property
-    def n_surfaces(self) -> int:
-        return self.S_z.shape[0]
-
-    @property
-    def n_basis(self) -> int:
-        return 1 + 2 * self.n_harmonics
-
     # -- the runtime form at one Ω -------------------------------------------------------------
     def omega_arrays(self, N, S_phi, K, share: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(N, S_phi, K) validated against this structure: read-only float copies (with ``share``,
@@ -449,7 +456,7 @@ class OmegaRows:
 
 
 @dataclass(frozen=True, eq=False)
-class PWAModel:
+class PWAModel(_RegionSizes):
     """Piecewise-affine model at one forcing frequency.
 
     Attributes
@@ -593,28 +600,14 @@ class PWAModel:
         if sides.dtype != bool:
             sides = sides > 0
         if not self.selector.keyed:
+            if self.n_surfaces > MAX_SURFACES:  # (Python ints: patterns beyond 62 bits)
+                flat = [sum(1 << j for j in np.flatnonzero(row).tolist()) for row in sides.reshape(-1, self.n_surfaces)]
+                return self.region_of_pattern(flat[0] if sides.ndim == 1 else np.array(flat, dtype=object))
             pat = sides.astype(np.int64) @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
             return self.region_of_pattern(int(pat) if pat.ndim == 0 else pat)
         out = self.selector.of_sides(sides)
         self.sync_regions()
         return out
-
-    # -- sizes ---------------------------------------------------------------------------------
-    @property
-    def n_states(self) -> int:
-        return self.M.shape[1]
-
-    @property
-    def n_regions(self) -> int:
-        return self.M.shape[0]
-
-    @property
-    def n_surfaces(self) -> int:
-        return self.S_z.shape[0]
-
-    @property
-    def n_basis(self) -> int:
-        return 1 + 2 * self.n_harmonics
 
     @property
     def period(self) -> float:
@@ -645,17 +638,9 @@ class PWAModel:
         z = np.asarray(z, dtype=float)
         return z @ self.S_z.T + self.phi(t) @ self.S_phi.T
 
-    def sign_pattern(self, s_values) -> int | np.ndarray:
-        """Integer pattern with bit j set where s_j ≥ 0 (Python ints beyond 62 surfaces)."""
-        if self.n_surfaces > MAX_SURFACES:
-            bits = np.asarray(s_values) >= 0
-            flat = [sum(1 << j for j in np.flatnonzero(row).tolist()) for row in bits.reshape(-1, self.n_surfaces)]
-            return flat[0] if bits.ndim == 1 else np.array(flat, dtype=object)
-        bits = (np.asarray(s_values) >= 0).astype(np.int64)
-        return bits @ (np.int64(1) << np.arange(self.n_surfaces, dtype=np.int64))
-
     def region_of_pattern(self, pattern) -> int | np.ndarray:
-        """Region index of a sign pattern (an int, or an array of them)."""
+        """Region index of a sign pattern (an int, or an array of them): bit j set where s_j ≥ 0,
+        the engine's encoding of the sides (:meth:`region_of_sides`)."""
         table = self.region_of_signs
         if isinstance(table, np.ndarray):
             out = table[pattern]
@@ -665,14 +650,12 @@ class PWAModel:
         return self.selector(pattern)
 
     def region_of(self, pattern: int) -> int:
-        """Region index of one sign pattern."""
+        """Region index of one sign pattern (an int)."""
         return int(self.region_of_pattern(int(pattern)))
 
     def region(self, z, t) -> int | np.ndarray:
-        """Active region index at (z, t) (arrays: one per row)."""
-        if self.selector.keyed:
-            return self.region_of_sides(self.switching_values(z, t) >= 0)
-        return self.region_of_pattern(self.sign_pattern(self.switching_values(z, t)))
+        """Active region index at (z, t) (arrays: one per row): the region of the sides there."""
+        return self.region_of_sides(self.switching_values(z, t) >= 0)
 
     def rhs(self, t: float, z) -> np.ndarray:
         """ż at (t, z), shape (n,)."""

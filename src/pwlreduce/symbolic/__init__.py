@@ -24,50 +24,12 @@ Modules: :mod:`~pwlreduce.symbolic.symbols` (the canonical symbols, parsing and 
 :mod:`~pwlreduce.symbolic.manifolds` (the closed-form manifolds).
 """
 
-from .manifolds import critical_manifold, invariance_residual, slow_manifold_terms
-from .symbols import (
-    PARAMETER_SYMBOLS,
-    Omega,
-    R,
-    c,
-    c_minus,
-    c_plus,
-    epsilon,
-    k,
-    k_minus,
-    k_plus,
-    latex,
-    m,
-    parameter_symbol,
-    parse_expression,
-    state_symbols,
-    t,
-    to_json_strings,
-)
-from .system import SymbolicSystem, to_numeric
+from . import manifolds as _manifolds
+from . import symbols as _symbols
+from . import system as _system
+from .manifolds import *  # noqa: F403
+from .symbols import *  # noqa: F403
+from .system import *  # noqa: F403
 
 #: the public names: those of the submodules' ``__all__`` (tests/test_api.py)
-__all__ = [
-    "t",
-    "epsilon",
-    "Omega",
-    "m",
-    "k",
-    "c",
-    "c_plus",
-    "c_minus",
-    "k_plus",
-    "k_minus",
-    "R",
-    "PARAMETER_SYMBOLS",
-    "state_symbols",
-    "parameter_symbol",
-    "parse_expression",
-    "latex",
-    "to_json_strings",
-    "SymbolicSystem",
-    "to_numeric",
-    "critical_manifold",
-    "slow_manifold_terms",
-    "invariance_residual",
-]
+__all__ = [*_symbols.__all__, *_system.__all__, *_manifolds.__all__]

@@ -27,9 +27,10 @@ import sympy
 from .._util import parameter_values
 from ..errors import DimensionError, ElementError, ParameterError
 from ..system.forcing import Forcing
+from ..system.hinge import ElementNames
 from ..system.polynomial import EpsPoly
 from .symbols import epsilon
-from .system import SymbolicSystem, _poly_terms
+from .system import SymbolicStates, SymbolicSystem, _poly_terms
 
 __all__ = ["SymbolicElement", "SymbolicHingeSystem", "hinge_to_numeric"]
 
@@ -80,7 +81,7 @@ class _HingeTemplate:
 
 
 @dataclass(frozen=True, eq=False)
-class SymbolicHingeSystem:
+class SymbolicHingeSystem(SymbolicStates, ElementNames):
     """A slow–fast CPWL system in hinge form with symbolic entries (see the module docstring).
 
     Parameters
@@ -135,31 +136,6 @@ class SymbolicHingeSystem:
             for i, v in enumerate(e.normal):
                 _poly_terms(v, (epsilon,), f"entry {i} of the normal of element {e.name!r}")
         self._linear  # validates the linear part (affine, time-invariant, forcing a trig polynomial)
-
-    # -- shapes -------------------------------------------------------------------------------
-    @property
-    def states(self) -> tuple[sympy.Symbol, ...]:
-        return self.slow + self.fast
-
-    @property
-    def n_slow(self) -> int:
-        return len(self.slow)
-
-    @property
-    def n_fast(self) -> int:
-        return len(self.fast)
-
-    @property
-    def n_elements(self) -> int:
-        return len(self.elements)
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        return tuple(e.name for e in self.elements)
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        return tuple(s.name for s in self.params)
 
     def parameter_values(self, values: Mapping | None = None) -> dict[str, float]:
         """Defaults overridden by ``values`` (ParameterError for an unknown name)."""

@@ -134,8 +134,34 @@ class _NumericTemplate:
         return parts
 
 
+class SymbolicStates:
+    """The states (x1..xs, y1..yf) of a symbolic system, its sizes and its parameter names."""
+
+    slow: tuple[sympy.Symbol, ...]
+    fast: tuple[sympy.Symbol, ...]
+    params: Mapping
+
+    @property
+    def n_slow(self) -> int:
+        return len(self.slow)
+
+    @property
+    def n_fast(self) -> int:
+        return len(self.fast)
+
+    @property
+    def states(self) -> tuple[sympy.Symbol, ...]:
+        """(x1..xs, y1..yf)."""
+        return self.slow + self.fast
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the parameters, sorted."""
+        return tuple(s.name for s in self.params)
+
+
 @dataclass(frozen=True, eq=False)
-class SymbolicSystem:
+class SymbolicSystem(SymbolicStates):
     """A slow–fast CPWL system (Eq. 5) with symbolic right-hand sides.
 
     Parameters
@@ -232,25 +258,7 @@ class SymbolicSystem:
                     hints.append(f"'{s}' is neither a state, t, epsilon, Omega nor a key of 'params'")
             raise ParameterError("SymbolicSystem: unknown symbol(s) in the expressions: " + "; ".join(hints))
 
-    # -- shapes and access --------------------------------------------------------------------
-    @property
-    def n_slow(self) -> int:
-        return len(self.slow)
-
-    @property
-    def n_fast(self) -> int:
-        return len(self.fast)
-
-    @property
-    def states(self) -> tuple[sympy.Symbol, ...]:
-        """(x1..xs, y1..yf)."""
-        return self.slow + self.fast
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        """Names of the parameters, sorted."""
-        return tuple(s.name for s in self.params)
-
+    # -- access -------------------------------------------------------------------------------
     def f(self, side: str) -> sympy.ImmutableMatrix:
         """f± (ẋ) of one region."""
         return getattr(self, f"f_{_check_side(side)}")

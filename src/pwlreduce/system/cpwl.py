@@ -50,8 +50,36 @@ def _default_names(n_slow: int, n_fast: int) -> tuple[str, ...]:
     return tuple(f"x{i + 1}" for i in range(n_slow)) + tuple(f"y{i + 1}" for i in range(n_fast))
 
 
+class SlowFastSizes:
+    """The sizes of a slow–fast state (x, y): n_fast from ``n_states`` and ``n_slow``."""
+
+    n_slow: int
+
+    @property
+    def n_states(self) -> int:  # (overridden by each class: the size of its matrices)
+        raise NotImplementedError
+
+    @property
+    def n_fast(self) -> int:
+        return self.n_states - self.n_slow
+
+
+class SlowFastNames(SlowFastSizes):
+    """The names of the slow states x and the fast states y, the first ``n_slow`` of ``state_names``."""
+
+    state_names: tuple[str, ...]
+
+    @property
+    def slow_names(self) -> tuple[str, ...]:
+        return self.state_names[: self.n_slow]
+
+    @property
+    def fast_names(self) -> tuple[str, ...]:
+        return self.state_names[self.n_slow :]
+
+
 @dataclass(frozen=True, eq=False)
-class LinearRegion:
+class LinearRegion(SlowFastSizes):
     """One linear region of a slow–fast CPWL system: E ż = K(ε) z + r(t; ε, Ω) (Eq. 27).
 
     The manifolds of :mod:`pwlreduce.reduction.manifolds` are computed per region; a region of a system
@@ -79,15 +107,46 @@ class LinearRegion:
     def n_states(self) -> int:
         return self.K.shape[0]
 
-    @property
-    def n_fast(self) -> int:
-        return self.K.shape[0] - self.n_slow
-
     def blocks(self, k: int | None = None) -> tuple[np.ndarray, ...]:
         """(A, B, C, D) at the region's ε, or the ε^k coefficients when ``k`` is given."""
         M = self.K(self.eps) if k is None else self.K.term(k)
         s = self.n_slow
         return M[:s, :s], M[:s, s:], M[s:, :s], M[s:, s:]
+
+
+def state_matrix(owner: str, name: str, value, n_slow) -> EpsPoly:
+    """The right-hand side matrix ``name`` (n, n) of a system with ``n_slow`` slow states, as an
+    EpsPoly: square, with n_slow ≥ 1 and at least one fast state (DimensionError otherwise)."""
+    if not isinstance(n_slow, (int, np.integer)) or n_slow < 1:
+        raise DimensionError(f"{owner}: 'n_slow' must be an integer ≥ 1, got {n_slow!r}")
+    K = as_eps_poly(value, name)
+    n = K.shape[0]
+    if K.shape != (n, n):
+        raise DimensionError(f"{owner}: '{name}' must be square, got shape {K.shape}")
+    if n - n_slow < 1:
+        raise DimensionError(f"{owner}: need at least one fast state: n_slow = {n_slow} but the state has {n} entries")
+    return K
+
+
+def check_fast_block(D0: np.ndarray, owner: str, block: str, where: str) -> None:
+    """The fast block ``D0`` (f, f) of one region at ε = 0: invertible, or the critical manifold
+    (Eq. 61) is not isolated (SingularFastBlockError); Hurwitz, or it repels (RepellingManifoldWarning).
+    ``block`` names the block (``"D+"``) and ``where`` the region in the messages."""
+    f = D0.shape[0]
+    rank = np.linalg.matrix_rank(D0)
+    if rank < f:
+        raise SingularFastBlockError(
+            f"{owner}: {block} at ε = 0 is singular in {where} (rank {rank} < {f}): the critical manifold "
+            "(Eq. 61) is not isolated there; give a fast block with full rank"
+        )
+    ev = np.linalg.eigvals(D0)
+    if np.any(ev.real >= 0):
+        warnings.warn(
+            f"the critical manifold of {where} is not attracting: {block} at ε = 0 has eigenvalues "
+            f"{np.array2string(ev, precision=4)} with real part ≥ 0",
+            RepellingManifoldWarning,
+            stacklevel=4,
+        )
 
 
 def set_common_fields(system, owner: str, n: int) -> None:
@@ -127,7 +186,7 @@ def normal_form_rows(n_slow: int, T: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
-class CPWLSystem:
+class CPWLSystem(SlowFastNames):
     """A slow–fast CPWL system with one switching hyperplane.
 
     Use :meth:`from_blocks` or :meth:`from_regions` rather than the raw constructor.
@@ -163,17 +222,9 @@ class CPWLSystem:
 
     # -- construction -------------------------------------------------------------------------
     def __post_init__(self):
-        if not isinstance(self.n_slow, (int, np.integer)) or self.n_slow < 1:
-            raise DimensionError(f"CPWLSystem: 'n_slow' must be an integer ≥ 1, got {self.n_slow!r}")
-        Kp = as_eps_poly(self.K_plus, "K_plus")
+        Kp = state_matrix("CPWLSystem", "K_plus", self.K_plus, self.n_slow)
         n = Kp.shape[0]
-        if Kp.shape != (n, n):
-            raise DimensionError(f"CPWLSystem: 'K_plus' must be square, got shape {Kp.shape}")
         Km = as_eps_poly(self.K_minus, "K_minus", (n, n))
-        if n - self.n_slow < 1:
-            raise DimensionError(
-                f"CPWLSystem: need at least one fast state: n_slow = {self.n_slow} but the state has {n} entries"
-            )
         object.__setattr__(self, "K_plus", Kp)
         object.__setattr__(self, "K_minus", Km)
         if not isinstance(self.forcing, Forcing):
@@ -318,20 +369,8 @@ class CPWLSystem:
 
     # -- shapes -------------------------------------------------------------------------------
     @property
-    def n_fast(self) -> int:
-        return self.K_plus.shape[0] - self.n_slow
-
-    @property
     def n_states(self) -> int:
         return self.K_plus.shape[0]
-
-    @property
-    def slow_names(self) -> tuple[str, ...]:
-        return self.state_names[: self.n_slow]
-
-    @property
-    def fast_names(self) -> tuple[str, ...]:
-        return self.state_names[self.n_slow :]
 
     def K(self, side: str) -> EpsPoly:
         """K± as a polynomial in ε."""
@@ -434,20 +473,7 @@ class CPWLSystem:
                 stacklevel=3,
             )
         for side in SIDES:
-            D0 = self.blocks(side, 0)[3]
-            if np.linalg.matrix_rank(D0) < self.n_fast:
-                raise SingularFastBlockError(
-                    f"CPWLSystem: D{_SIGN[side]} at ε = 0 is singular (rank {np.linalg.matrix_rank(D0)} < {self.n_fast}): "
-                    "the critical manifold (Eq. 61) is not isolated; give a fast block with full rank"
-                )
-            ev = np.linalg.eigvals(D0)
-            if np.any(ev.real >= 0):
-                warnings.warn(
-                    f"the critical half-manifold of region {_SIGN[side]} is not attracting: D{_SIGN[side]} at ε = 0 "
-                    f"has eigenvalues {np.array2string(ev, precision=4)} with real part ≥ 0",
-                    RepellingManifoldWarning,
-                    stacklevel=3,
-                )
+            check_fast_block(self.blocks(side, 0)[3], "CPWLSystem", f"D{_SIGN[side]}", f"region {_SIGN[side]}")
 
     def fast_eigenvalues(self, side: str) -> np.ndarray:
         """Eigenvalues of D± at ε = 0 (all real parts < 0 ⇔ the critical half-manifold attracts)."""

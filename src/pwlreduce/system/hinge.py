@@ -37,10 +37,17 @@ from ..errors import (
     ModelSizeError,
     NonFiniteError,
     ParameterError,
-    RepellingManifoldWarning,
-    SingularFastBlockError,
 )
-from .cpwl import MAX_ENTRY, CPWLSystem, LinearRegion, normal_form_rows, set_common_fields
+from .cpwl import (
+    MAX_ENTRY,
+    CPWLSystem,
+    LinearRegion,
+    SlowFastNames,
+    check_fast_block,
+    normal_form_rows,
+    set_common_fields,
+    state_matrix,
+)
 from .forcing import Forcing
 from .polynomial import EpsPoly, as_eps_poly
 
@@ -185,8 +192,22 @@ def _label(pattern: int, m: int) -> str:
     return "".join("+" if (pattern >> j) & 1 else "-" for j in range(m))
 
 
+class ElementNames:
+    """The number and the names of a system's piecewise-linear elements (numeric or symbolic)."""
+
+    elements: tuple
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.elements)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return tuple(e.name for e in self.elements)
+
+
 @dataclass(frozen=True, eq=False)
-class HingeSystem:
+class HingeSystem(SlowFastNames, ElementNames):
     """A slow–fast CPWL system with m piecewise-linear elements (see the module docstring).
 
     Parameters
@@ -216,14 +237,8 @@ class HingeSystem:
         return self._patterns  # type: ignore[attr-defined]
 
     def __post_init__(self):
-        if not isinstance(self.n_slow, (int, np.integer)) or self.n_slow < 1:
-            raise DimensionError(f"HingeSystem: 'n_slow' must be an integer ≥ 1, got {self.n_slow!r}")
-        K = as_eps_poly(self.K, "K")
+        K = state_matrix("HingeSystem", "K", self.K, self.n_slow)
         n = K.shape[0]
-        if K.shape != (n, n):
-            raise DimensionError(f"HingeSystem: 'K' must be square, got shape {K.shape}")
-        if n - self.n_slow < 1:
-            raise DimensionError(f"HingeSystem: need at least one fast state: n_slow = {self.n_slow}, n = {n}")
         if not np.all(np.isfinite(K.coef)) or np.any(np.abs(K.coef) > MAX_ENTRY):
             raise NonFiniteError(f"HingeSystem: entries of 'K' must be finite and at most {MAX_ENTRY:g} in magnitude")
         object.__setattr__(self, "K", K)
@@ -311,26 +326,6 @@ class HingeSystem:
     @property
     def n_states(self) -> int:
         return self.K.shape[0]
-
-    @property
-    def n_fast(self) -> int:
-        return self.K.shape[0] - self.n_slow
-
-    @property
-    def n_elements(self) -> int:
-        return len(self.elements)
-
-    @property
-    def slow_names(self) -> tuple[str, ...]:
-        return self.state_names[: self.n_slow]
-
-    @property
-    def fast_names(self) -> tuple[str, ...]:
-        return self.state_names[self.n_slow :]
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        return tuple(e.name for e in self.elements)
 
     def label(self, pattern: int) -> str:
         """``"+-"``: character j is + where element j is active."""
@@ -437,24 +432,11 @@ class HingeSystem:
                 LargeEpsilonWarning,
                 stacklevel=3,
             )
-        f = self.n_fast
         for pat in self.patterns:
             D0 = self.region_K(pat).term(0)[self.n_slow :, self.n_slow :]
             active = [e.name for j, e in enumerate(self.elements) if (pat >> j) & 1]
             where = f"region {self.label(pat)} (active elements: {', '.join(active) or 'none'})"
-            if np.linalg.matrix_rank(D0) < f:
-                raise SingularFastBlockError(
-                    f"HingeSystem: the fast block D at ε = 0 of {where} is singular (rank "
-                    f"{np.linalg.matrix_rank(D0)} < {f}): the critical manifold is not isolated there"
-                )
-            ev = np.linalg.eigvals(D0)
-            if np.any(ev.real >= 0):
-                warnings.warn(
-                    f"the critical manifold of {where} is not attracting: D at ε = 0 has eigenvalues "
-                    f"{np.array2string(ev, precision=4)} with real part ≥ 0",
-                    RepellingManifoldWarning,
-                    stacklevel=3,
-                )
+            check_fast_block(D0, "HingeSystem", "the fast block D", where)
 
     def attracting(self) -> bool:
         """Whether every region's critical manifold attracts (D at ε = 0 Hurwitz)."""

@@ -53,33 +53,11 @@ Modules: :mod:`~pwlreduce.models.chain.numeric` (parameters, layout, the numeric
 physical matrices) and :mod:`~pwlreduce.models.chain.symbolic` (the sympy system and the system file).
 """
 
-from .numeric import (
-    CHAIN_DEFAULTS,
-    CHAIN_PARAMETERS,
-    NONLINEARITIES,
-    ChainLayout,
-    ChainParameters,
-    chain,
-    chain_from_values,
-    chain_layout,
-    chain_parameters,
-    chain_physical,
-)
+from . import numeric as _numeric
+from . import symbolic as _symbolic
+from .numeric import *  # noqa: F403
 from .numeric import CHAIN_EPS as CHAIN_EPS  # not in __all__; imported by pwlreduce.models
-from .symbolic import chain_symbolic, chain_toml
+from .symbolic import *  # noqa: F403
 
 #: the public names: those of ``numeric.__all__`` and ``symbolic.__all__`` (tests/test_api.py)
-__all__ = [
-    "NONLINEARITIES",
-    "CHAIN_DEFAULTS",
-    "CHAIN_PARAMETERS",
-    "ChainParameters",
-    "ChainLayout",
-    "chain",
-    "chain_from_values",
-    "chain_parameters",
-    "chain_layout",
-    "chain_physical",
-    "chain_symbolic",
-    "chain_toml",
-]
+__all__ = [*_numeric.__all__, *_symbolic.__all__]

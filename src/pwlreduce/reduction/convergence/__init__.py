@@ -32,38 +32,15 @@ Package layout
 * :mod:`~pwlreduce.reduction.convergence.result` — :class:`ConvergenceResult`.
 """
 
+from . import certificates as _certificates
+from . import lmi as _lmi
+from . import result as _result
+from . import sdp as _sdp
+from .certificates import *  # noqa: F403
 from .certificates import DISTINCT_RTOL as DISTINCT_RTOL  # not in __all__, importable as before
-from .certificates import PAIR_RTOL, distinct_matrices, dual_value, lyapunov_decay_rate, pair_certificate
-from .lmi import (
-    DEFAULT_KAPPA,
-    DUAL_FACTOR,
-    INFEASIBLE_COND,
-    INFEASIBLE_RTOL,
-    MARGIN_RTOL,
-    ROUNDOFF_FACTOR,
-    check_convergence,
-    common_lyapunov,
-    model_matrices,
-)
-from .result import ConvergenceResult
-from .sdp import SDP_SOLVERS
+from .lmi import *  # noqa: F403
+from .result import *  # noqa: F403
+from .sdp import *  # noqa: F403
 
 #: the public names: those of the submodules' ``__all__`` (tests/test_api.py)
-__all__ = [
-    "ConvergenceResult",
-    "common_lyapunov",
-    "check_convergence",
-    "model_matrices",
-    "MARGIN_RTOL",
-    "ROUNDOFF_FACTOR",
-    "DUAL_FACTOR",
-    "INFEASIBLE_COND",
-    "INFEASIBLE_RTOL",
-    "DEFAULT_KAPPA",
-    "distinct_matrices",
-    "lyapunov_decay_rate",
-    "dual_value",
-    "pair_certificate",
-    "PAIR_RTOL",
-    "SDP_SOLVERS",
-]
+__all__ = [*_result.__all__, *_lmi.__all__, *_certificates.__all__, *_sdp.__all__]
