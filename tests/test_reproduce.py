@@ -211,6 +211,56 @@ def testnon_feedback_rules():
     assert non_feedback_rules(bilinear_stiffness(0.01), "critical") is None
 
 
+def test_equivalent_rules_fallback_reruns_and_notes_once():
+    from pwlreduce.errors import TooManyEventsError
+    from pwlreduce.reproduce._common import with_equivalent_rules
+
+    calls = []
+
+    def chatter_once(model):
+        calls.append(model)
+        if len(calls) == 1:
+            raise TooManyEventsError("chatter")
+        return "done"
+
+    def always_chatter(model):
+        raise TooManyEventsError("again")
+
+    notes = ["earlier"]
+    res, used = with_equivalent_rules(notes, bilinear_stiffness(0.01), "min", chatter_once, lambda e, a: f"{e}: {a}")
+    assert (res, used) == ("done", "plus/min") and len(calls) == 2 and calls[0] is not calls[1]
+    assert notes == ["earlier", "chatter: ('plus', 'min')"]
+    assert with_equivalent_rules(notes, bilinear_stiffness(0.01), "max", lambda m: 1, str) == (1, "max")
+    # no equivalent rules (bilinear damping): the error propagates, no note
+    with pytest.raises(TooManyEventsError):
+        with_equivalent_rules(notes, bilinear_damping(0.1), "min", always_chatter, str)
+    assert len(notes) == 2
+
+
+def test_step_helpers():
+    from pwlreduce.reproduce import closed_forms, fig07, orders
+    from pwlreduce.reproduce._common import peak_change
+    from pwlreduce.reproduce._step import Claims, of_order_eps
+
+    # a paper step is its module's functions, named as the module
+    assert fig07.STEP.name == "fig07" and fig07.STEP.compute is fig07.compute
+    assert fig07.STEP.claims is fig07.claims and fig07.STEP.write_data is fig07.write_data
+    assert [f.key for f in fig07.STEP.figures] == ["fig07a", "fig07b"] and not fig07.STEP.beyond
+    assert closed_forms.STEP.write_data(None, Path(".")) == {}  # no write_data: no file
+    # a step beyond the paper: no claim, one figure
+    assert orders.STEP.beyond and orders.STEP.claims(None) == [] and len(orders.STEP.figures) == 1
+    rule = of_order_eps(0.02, 0.01)
+    assert rule["verdict"] == "partly" and rule["value"] == 0.02 and "√10 ε" in rule["criterion"]
+    assert of_order_eps(0.01, 0.01)["verdict"] == "agrees" and of_order_eps(0.04, 0.01)["verdict"] == "disagrees"
+    dw, du = peak_change({("full", "a"): (1.0, 2.0), ("min", "a"): (1.25, 2.5)}, "min", "a")
+    assert (dw, du) == (0.25, 0.25)
+    out = Claims()
+    out.add(id="x", source="s", paper="p", measured="1", how="h", criterion="c", verdict="agrees", value=1.0)
+    assert isinstance(out[0], Claim) and out[0].id == "x"
+    with pytest.raises(ValueError):
+        out.add(id="y", source="s", paper="p", measured="1", how="h", criterion="c", verdict="maybe")
+
+
 def test_make_demo_runs_reproduce():
     text = (ROOT / "Makefile").read_text()
     line = next(line for line in text.splitlines() if line.startswith("DEMO_CMD"))

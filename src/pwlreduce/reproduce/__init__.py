@@ -17,19 +17,18 @@ figure can be recomputed and redrawn alone::
     data = fig11.compute(Settings.quick())
     fig = fig11.plot_fig11a(data)
 
-The shared parts (settings, claims, verdict rules, CSV and plot helpers) are in :mod:`._common`;
+The settings, claims, verdict rules and steps are in :mod:`._step`, the shared sweeps, CSV and plot
+helpers in :mod:`._common`;
 :mod:`.runner` runs the steps (``reproduce(out, only=..., skip_beyond=...)``) and documents the
 conventions that fix the verdicts' tolerances.
 """
 
-from ._common import (
-    COLORS,
+from ._common import COLORS, OMEGA_DAMPING, OMEGA_SUBHARMONIC
+from ._step import (
     EXTRA_FIGURES,
     FIGURES,
     FREQ_AGREE,
     FREQ_PARTLY,
-    OMEGA_DAMPING,
-    OMEGA_SUBHARMONIC,
     VERDICTS,
     Claim,
     FigureOutput,

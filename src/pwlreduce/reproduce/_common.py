@@ -1,36 +1,26 @@
-"""Shared parts of the reproduction: settings, claims, results, verdict rules, CSV and plot helpers.
+"""Shared computations and plot helpers of the reproduction's steps: CSV, sweeps, peaks, figures.
 
-Every figure module (:mod:`.fig02`, …) and the runner (:mod:`.runner`) import from here; nothing here
-imports a figure module.
+Every figure module (:mod:`.fig02`, …) imports from here and from :mod:`._step` (the settings,
+claims, verdict rules and steps); nothing here imports a figure module.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._util import atomic_write
+from ._step import Settings
 
 if TYPE_CHECKING:  # pragma: no cover
-    from matplotlib.figure import Figure
-
     from ..runtime.form import PWAModel
 
-
-#: the paper's figures that show a computed result, in order
-FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
-
-#: figures beyond the paper, in their own section of the report
-EXTRA_FIGURES = ("orders", "several", "several_fullcar")
-
-#: the allowed verdicts of a claim
-VERDICTS = ("agrees", "partly", "disagrees")
 
 #: the paper's line colours: full black, min blue, max orange, discontinuous yellow, critical green
 COLORS = {
@@ -51,265 +41,12 @@ _LABELS = {
     "critical": "critical-manifold ROM",
 }
 
-#: frequency tolerances for frequencies the paper quotes to two decimals
-FREQ_AGREE = 0.02
-FREQ_PARTLY = 0.05
-HALF_DECADE = math.sqrt(10.0)
-
 #: Ω of Figs. 2, 5, 6, 8, 9 and Fig. 12
 OMEGA_DAMPING = 0.94
 OMEGA_SUBHARMONIC = 2.31
 
-
-# ------------------------------------------------------------------------------------------------
-# settings, claims, results
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Settings:
-    """Grids and run lengths of one reproduction (:meth:`full` or :meth:`quick`).
-
-    Attributes
-    ----------
-    mode : str
-        ``"full"`` or ``"quick"``.
-    damping_grid, stiffness_grid : str
-        Frequency grids ``START:STOP:STEP`` of the sweeps of Figs. 7 and 11.
-    periods, record : int
-        Sweep periods per frequency before recording and recorded (the paper: 60 and 4).
-    continuation_span : (float, float)
-        Ω range of the continuation near the subharmonic onset (Fig. 11).
-    damping_continuation : bool
-        Also continue the bilinear-damping full model over its grid (no special points expected).
-    lmi_values : tuple of float
-        Values of c⁺ and c⁻ whose combinations are tested with the convergence LMI.
-    eps_scaling : tuple of float
-        Further values of ε (besides 0.01) at which the bilinear-stiffness errors E(Ω) are measured
-        below the subharmonic onset, for their order in ε.
-    fig2_transient, fig2_shown : int
-        Forcing periods before and in the window of Fig. 2.
-    fig5_periods : int
-        Length of the trajectory of Fig. 5 in forcing periods.
-    fig6_t_end : float
-        Time window of Fig. 6.
-    n_samples : int
-        Samples per forcing period of the time histories.
-    seed : int
-        Seed of the random initial point of Figs. 5–6.
-    """
-
-    mode: str = "full"
-    damping_grid: str = "0.5:1.5:0.01"
-    stiffness_grid: str = "0.3:2.6:0.01"
-    #: frequency grids (stiffness, damping) of the order study beyond the paper
-    orders_grids: tuple[str, str] = ("0.4:2.6:0.01", "0.5:1.5:0.01")
-    periods: int = 60
-    record: int = 4
-    continuation_span: tuple[float, float] = (1.9, 2.5)
-    damping_continuation: bool = True
-    lmi_values: tuple[float, ...] = (0.01, 0.1, 0.5, 2.0, 10.0)
-    eps_scaling: tuple[float, ...] = (0.005, 0.02)
-    fig2_transient: int = 60
-    fig2_shown: int = 4
-    fig5_periods: int = 40
-    fig6_t_end: float = 3.0
-    n_samples: int = 400
-    seed: int = 2024
-
-    @classmethod
-    def full(cls) -> Settings:
-        """The paper's grids: step 0.01 in Ω, 60 + 4 periods per frequency."""
-        return cls()
-
-    @classmethod
-    def quick(cls) -> Settings:
-        """Coarser grids and shorter runs (for the test suite; verdicts indicative only)."""
-        return cls(
-            mode="quick",
-            damping_grid="0.5:1.5:0.05",
-            stiffness_grid="0.3:2.6:0.02",
-            orders_grids=("0.4:2.6:0.1", "0.5:1.5:0.1"),
-            periods=30,
-            record=4,
-            continuation_span=(2.0, 2.3),
-            damping_continuation=False,
-            lmi_values=(0.1, 2.0),
-            eps_scaling=(0.02,),
-            fig2_transient=20,
-            fig2_shown=4,
-            fig5_periods=20,
-            fig6_t_end=3.0,
-            n_samples=200,
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One quantitative claim of the paper beside what pwlreduce measures.
-
-    Attributes
-    ----------
-    id : str
-        Short identifier (``eq37``, ``fig11-main``, …).
-    source : str
-        Where the paper makes the claim (equation, figure, section).
-    paper : str
-        What the paper states.
-    measured : str
-        pwlreduce's measured value(s), with numbers.
-    how : str
-        How it was measured.
-    criterion : str
-        The explicit rule and tolerances that turn the numbers into the verdict.
-    verdict : str
-        One of :data:`VERDICTS`, computed by the rule.
-    value : float or None
-        The main measured number (None for symbolic identities).
-    """
-
-    id: str
-    source: str
-    paper: str
-    measured: str
-    how: str
-    criterion: str
-    verdict: str
-    value: float | None = None
-
-    def __post_init__(self):
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"Claim {self.id}: verdict must be one of {VERDICTS}, got {self.verdict!r}")
-        if not str(self.measured).strip():
-            raise ValueError(f"Claim {self.id}: no measured value")
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        if d["value"] is not None and not math.isfinite(d["value"]):
-            d["value"] = None
-        return d
-
-
-@dataclass
-class FigureOutput:
-    """The files of one reproduced figure."""
-
-    key: str
-    title: str
-    caption: str
-    paper_caption: str
-    png: Path
-    pdf: Path
-    data: list[Path] = field(default_factory=list)
-
-
-@dataclass
-class Reproduction:
-    """Everything one :func:`reproduce` run produced.
-
-    Attributes
-    ----------
-    out : Path
-    settings : Settings
-    figures : dict key → FigureOutput
-    claims : list of Claim
-    timings : dict step → seconds
-    notes : list of str
-        Workarounds, warnings and measurement conventions worth reading.
-    total_seconds : float
-    report_md, report_html, claims_json, claims_csv : Path or None
-    environment : dict
-    orders : list of dict
-        Rows of the order study beyond the paper (:func:`pwlreduce.studies.orders.order_study`).
-    steps : tuple of str
-        Names of the steps whose claims, figures and data were written (all but the order study with
-        ``skip_beyond``; those of ``only`` with it).
-    expected_figures : tuple of str
-        The paper's figures these steps produce (all of :data:`FIGURES` for a full run).    processes : int
-        The processes that ran the steps (their times then add up to more than the total).
-    """
-
-    out: Path
-    settings: Settings
-    figures: dict[str, FigureOutput] = field(default_factory=dict)
-    claims: list[Claim] = field(default_factory=list)
-    timings: dict[str, float] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-    total_seconds: float = float("nan")
-    report_md: Path | None = None
-    report_html: Path | None = None
-    claims_json: Path | None = None
-    claims_csv: Path | None = None
-    environment: dict[str, str] = field(default_factory=dict)
-    orders: list[dict] = field(default_factory=list)
-    steps: tuple[str, ...] = ()
-    #: True when ``steps`` is not every step (``--only``, ``--skip-beyond``)
-    partial: bool = False
-    expected_figures: tuple[str, ...] = FIGURES
-    processes: int = 1
-
-    def verdict_counts(self) -> dict[str, int]:
-        return {v: sum(1 for c in self.claims if c.verdict == v) for v in VERDICTS}
-
-    def claim(self, claim_id: str) -> Claim:
-        for c in self.claims:
-            if c.id == claim_id:
-                return c
-        raise KeyError(claim_id)
-
-
-# ------------------------------------------------------------------------------------------------
-# verdict rules
-# ------------------------------------------------------------------------------------------------
-def verdict_at_most(value: float, agree_bound: float, partly_bound: float) -> str:
-    """``agrees`` if value ≤ agree_bound, ``partly`` if ≤ partly_bound, else ``disagrees`` (also for NaN)."""
-    v = float(value)
-    if not math.isfinite(v):
-        return "disagrees"
-    if v <= agree_bound:
-        return "agrees"
-    return "partly" if v <= partly_bound else "disagrees"
-
-
-def verdict_close(value: float, target: float, agree_tol: float, partly_tol: float) -> str:
-    """``agrees`` if |value − target| ≤ agree_tol, ``partly`` if ≤ partly_tol, else ``disagrees``."""
-    return verdict_at_most(abs(float(value) - float(target)), agree_tol, partly_tol)
-
-
-def verdict_at_least(value: float, agree_bound: float, partly_bound: float) -> str:
-    """``agrees`` if value ≥ agree_bound, ``partly`` if ≥ partly_bound, else ``disagrees``."""
-    return verdict_at_most(-float(value), -agree_bound, -partly_bound)
-
-
-def verdict_shift(delta: float, agree_tol: float, partly_tol: float, zero: float = 1e-6) -> str:
-    """A claimed small but nonzero shift: ``agrees`` if zero < |delta| ≤ agree_tol, ``partly`` if ≤ partly_tol."""
-    d = abs(float(delta))
-    return "disagrees" if d <= zero else verdict_at_most(d, agree_tol, partly_tol)
-
-
-def verdict_count(n_true: int, n_total: int) -> str:
-    """``agrees`` if all of n_total checks hold, ``partly`` if some do, ``disagrees`` if none."""
-    if n_total <= 0:
-        return "disagrees"
-    if n_true == n_total:
-        return "agrees"
-    return "partly" if n_true > 0 else "disagrees"
-
-
-def verdict_equal(identical: bool) -> str:
-    """``agrees`` for an identity that holds (sympy: simplify(a − b) == 0), else ``disagrees``."""
-    return "agrees" if identical else "disagrees"
-
-
-def fmt_g(x, digits: int = 4) -> str:
-    """A number for the report."""
-    x = float(x)
-    if not math.isfinite(x):
-        return str(x)
-    if x != 0 and (abs(x) < 1e-3 or abs(x) >= 1e5):
-        return f"{x:.{max(digits - 1, 1)}e}"
-    return f"{x:.{digits}g}"
+#: the states of the 2-DOF models of the paper (both have two slow and two fast states)
+STATE_NAMES = ("x1", "x2", "y1", "y2")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -369,6 +106,12 @@ def local_maxima(u: np.ndarray) -> int:
     return int(np.sum((u[1:-1] > u[:-2]) & (u[1:-1] > u[2:])))
 
 
+def peak_change(peaks: dict, variant: str, key: str) -> tuple[float, float]:
+    """(ΔΩ, Δu/u) of the peak ``peaks[variant, key]`` against the full model's ``peaks["full", key]``."""
+    (w, u), (wf, uf) = peaks[variant, key], peaks["full", key]
+    return w - wf, (u - uf) / uf
+
+
 def non_feedback_rules(system, variant: str) -> tuple[str, ...] | None:
     """Rules equivalent to ``variant`` for the slow dynamics, with unmatched non-feedback fast states.
 
@@ -412,6 +155,34 @@ def figure_axes(axes, width: float, height: float, nrows: int = 1, ncols: int = 
     return grid.flat[0].figure, grid
 
 
+def figure_ax(ax, width: float, height: float):
+    """``(figure, axes)`` of a one-panel figure: ``ax`` and its figure, or a new figure of that size."""
+    fig, axes = figure_axes(None if ax is None else [ax], width, height)
+    return fig, axes[0, 0]
+
+
+def plot_histories(axes, t, runs: dict, variants, states) -> None:
+    """Time histories, one panel a state: row ``k`` of ``axes`` shows state ``states[k]`` of every variant.
+
+    Parameters
+    ----------
+    axes : ndarray of matplotlib Axes, shape (n_rows, 1)
+    t : ndarray
+        The sample times of every trajectory in ``runs``.
+    runs : dict variant → Trajectory
+    variants : sequence of str
+        The variants drawn, in drawing order.
+    states : sequence of int
+        Column of ``y_full`` per row (named by :data:`STATE_NAMES`).
+    """
+    for row, i in enumerate(states):
+        ax = axes[row, 0]
+        for v in variants:
+            plot_line(ax, t, runs[v].y_full[:, i], v)
+        ax.set_ylabel(STATE_NAMES[i])
+        ax.grid(alpha=0.3)
+
+
 def plot_line(ax, t, y, variant: str, label: str | None = None, **kw):
     kw.setdefault("color", COLORS[variant])
     kw.setdefault("ls", _STYLES[variant])
@@ -428,30 +199,73 @@ def orbit_history(model, orbit, omega, n_periods: int, n_samples: int):
     return simulate(model, (0.0, n_periods * T), orbit.z0, omega=omega, t_eval=te)
 
 
+def sweep_options(settings: Settings):
+    """The :class:`~pwlreduce.frc.SweepOptions` of every sweep-up of the reproduction."""
+    from ..frc import SweepOptions
+
+    return SweepOptions(periods=settings.periods, record=settings.record, direction="up")
+
+
+def with_equivalent_rules(
+    notes: list[str], system, variant: str, run: Callable, note: Callable[[Exception, tuple], str]
+):
+    """``run(model)`` of the ``variant`` ROM; on a chattering failure, of the ROM with the equivalent rules.
+
+    ``run`` takes a built model.  A :class:`~pwlreduce.errors.TooManyEventsError` is retried with
+    :func:`non_feedback_rules` (same slow dynamics) and explained by ``note(exc, rules)``, appended to
+    ``notes``; without equivalent rules it is raised.  Returns ``(result, rules used)``, the rules as
+    ``variant`` or ``"plus/min"``-style.
+    """
+    from ..errors import TooManyEventsError
+    from ..reduction.build import build_model
+
+    try:
+        return run(build_model(system, variant)), variant
+    except TooManyEventsError as exc:
+        alt = non_feedback_rules(system, variant)
+        if alt is None:
+            raise
+        add_note(notes, note(exc, alt))
+        return run(build_model(system, alt)), "/".join(alt)
+
+
 def sweep_model(settings: Settings, notes: list[str], system, variant: str, grid: str, label: str):
     """A sweep-up of one model on ``grid``; a chattering failure falls back to the equivalent rules.
 
     Returns ``(SweepResult, rules used)``; a fallback is explained by a line appended to ``notes``.
     """
-    from ..errors import TooManyEventsError
-    from ..frc import SweepOptions, sweep
-    from ..reduction.build import build_model
+    from ..frc import sweep
 
-    opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
-    try:
-        return sweep(build_model(system, variant), grid, opts, progress=False), variant
-    except TooManyEventsError as exc:
-        alt = non_feedback_rules(system, variant)
-        if alt is None:
-            raise
-        add_note(
-            notes,
+    opts = sweep_options(settings)
+    return with_equivalent_rules(
+        notes,
+        system,
+        variant,
+        lambda model: sweep(model, grid, opts, progress=False),
+        lambda exc, alt: (
             f"{label}: the sweep of the '{variant}' ROM stopped with TooManyEventsError ({exc}); it was rerun "
             f"with the rules {alt}, which give the same slow dynamics (the fast states with rule 'plus' do "
             "not enter the slow equations, B± has a zero column for them) and differ only in their "
-            "reconstruction.",
-        )
-        return sweep(build_model(system, alt), grid, opts, progress=False), "/".join(alt)
+            "reconstruction."
+        ),
+    )
+
+
+def sweep_models(settings: Settings, notes: list[str], system, variants, grid: str, label: str):
+    """:func:`sweep_model` of each of ``variants``: ``({variant: SweepResult}, {variant: rules used})``."""
+    sweeps, used = {}, {}
+    for v in variants:
+        sweeps[v], used[v] = sweep_model(settings, notes, system, v, grid, label)
+    return sweeps, used
+
+
+def quiet_continuation(model, span: tuple[float, float]):
+    """:func:`pwlreduce.branches.continuation` of ``model`` over Ω ∈ ``span``, its warnings silenced."""
+    from ..branches import continuation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return continuation(model, span, progress=False)
 
 
 def add_note(notes: list[str], text: str) -> None:
@@ -463,74 +277,3 @@ def add_note(notes: list[str], text: str) -> None:
 def with_jumps(rt: PWAModel, jumps: np.ndarray) -> PWAModel:
     """The runtime model ``rt`` with its jump-surface flags replaced by ``jumps`` (shape (n_surfaces,))."""
     return dataclasses.replace(rt, jumps=jumps)
-
-
-# ------------------------------------------------------------------------------------------------
-# the steps
-# ------------------------------------------------------------------------------------------------
-@dataclass(kw_only=True)
-class StepData:
-    """Base of the data one step computes: the notes of the computation (fallbacks, workarounds)."""
-
-    notes: list[str] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class FigureSpec:
-    """One figure of a step.
-
-    Attributes
-    ----------
-    key : str
-        File stem (``fig07a``); one of :data:`FIGURES` or :data:`EXTRA_FIGURES`.
-    title : str
-    caption : callable
-        ``caption(data) -> str``: this reproduction's caption.
-    paper_caption : str
-        The paper's caption.
-    plot : callable
-        ``plot(data) -> matplotlib.figure.Figure``.
-    """
-
-    key: str
-    title: str
-    caption: Callable[[Any], str]
-    paper_caption: str
-    plot: Callable[[Any], Figure]
-
-
-def _no_files(data, data_dir: Path) -> dict[str, list[Path]]:
-    return {}
-
-
-@dataclass(frozen=True)
-class Step:
-    """One step of the reproduction: what it needs, how it computes, what it claims, plots and writes.
-
-    Attributes
-    ----------
-    name : str
-        Name for ``--only`` (``fig11``) and for the dependencies of other steps.
-    label : str
-        The progress label (also the key of the timings).
-    compute : callable
-        ``compute(settings, **deps) -> data``: ``deps`` maps each name of ``needs`` to that step's data.
-    claims : callable
-        ``claims(data) -> list[Claim]``.
-    figures : tuple of FigureSpec
-    write_data : callable
-        ``write_data(data, data_dir) -> {figure key: [Path, ...]}``: writes the CSV files.
-    needs : tuple of str
-        Names of the steps whose data ``compute`` takes.
-    beyond : bool
-        Beyond the paper (skipped by ``skip_beyond``).
-    """
-
-    name: str
-    label: str
-    compute: Callable[..., StepData]
-    claims: Callable[[Any], list[Claim]]
-    figures: tuple[FigureSpec, ...] = ()
-    write_data: Callable[[Any, Path], dict[str, list[Path]]] = _no_files
-    needs: tuple[str, ...] = ()
-    beyond: bool = False

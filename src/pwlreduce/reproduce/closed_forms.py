@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..models.paper import bilinear_damping_symbolic, bilinear_stiffness_symbolic
-from ._common import Claim, Settings, Step, StepData, verdict_equal
+from ._step import Claim, Claims, Settings, StepData, paper_step, verdict_equal
 
 
 @dataclass
@@ -51,17 +51,24 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     from ..symbolic import Omega, R, c, c_minus, c_plus, epsilon, k, k_minus, k_plus, m, t
 
-    out: list[Claim] = []
-
-    def claim(**kw) -> None:
-        out.append(Claim(**kw))
-
+    out = Claims()
     how_sym = (
         "sympy: the invariance equation (13) solved order by order (pwlreduce.symbolic."
         "slow_manifold_terms) and compared with the paper's formula typed into reproduce.py; "
         "identical means sympy.simplify(derived − paper) == 0 for every component"
     )
-    crit_sym = "agrees iff simplify(derived − paper) == 0 (exact identity), else disagrees"
+
+    def identity(id: str, source: str, paper: str, measured: str, ok: bool, how: str = "") -> None:
+        """The claim that a derived formula equals the paper's: ``ok``, the sympy comparison."""
+        out.add(
+            id=id,
+            source=source,
+            paper=paper,
+            measured=measured,
+            how=how_sym + how,
+            criterion="agrees iff simplify(derived − paper) == 0 (exact identity), else disagrees",
+            verdict=verdict_equal(ok),
+        )
 
     def same(a, b) -> bool:
         a, b = sp.Matrix(a), sp.Matrix(b)
@@ -76,6 +83,11 @@ def claims(data: ClosedFormsData) -> list[Claim]:
             + ")"
         )
 
+    def slow_gap(terms, i: int):
+        """h_s,i⁺ − h_s,i⁻ of the slow half-manifolds h_s = h_c + ε h_1 (Eqs. 19, 52), simplified."""
+        hs = {side: terms[side][0] + epsilon * terms[side][1] for side in ("plus", "minus")}
+        return sp.simplify(hs["plus"][i] - hs["minus"][i])
+
     cos, sin = sp.cos(Omega * t), sp.sin(Omega * t)
 
     # -- bilinear damping (Sects. 2, 4) --
@@ -87,14 +99,12 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     paper9 = {side: sp.Matrix([x1 + cs[side] / k * x2 + r, x2]) for side in cs}
     ok9 = all(same(terms[s][0], paper9[s]) for s in cs)
-    claim(
-        id="eq09",
-        source="Eq. (9), Sect. 2",
-        paper="critical half-manifolds of the bilinear-damping model: h_c± = (x1 + c±/k x2 + r(t), x2)",
-        measured=f"derived h_c+ = {show(terms['plus'][0])}; identical to Eq. (9) for both sides: {ok9}",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok9),
+    identity(
+        "eq09",
+        "Eq. (9), Sect. 2",
+        "critical half-manifolds of the bilinear-damping model: h_c± = (x1 + c±/k x2 + r(t), x2)",
+        f"derived h_c+ = {show(terms['plus'][0])}; identical to Eq. (9) for both sides: {ok9}",
+        ok9,
     )
 
     B_paper = {side: sp.Matrix([[0, -1], [k / m, -cs[side] / m]]) for side in cs}
@@ -104,15 +114,14 @@ def claims(data: ClosedFormsData) -> list[Claim]:
         side: sp.Matrix(B_paper[side]).subs({k: 1, m: 1, cs[side]: v}).eigenvals()
         for side, v in (("plus", 0.1), ("minus", 0.5))
     }
-    claim(
-        id="eq12",
-        source="Eq. (12), Sect. 2",
-        paper="fast Jacobians B± = ∂g±/∂y at ε = 0 are [[0, −1], [k/m, −c±/m]], stable for k, m, c± > 0",
-        measured=f"derived ∂g±/∂y|ε=0 identical to Eq. (12): {ok12}; eigenvalues at (42): "
+    identity(
+        "eq12",
+        "Eq. (12), Sect. 2",
+        "fast Jacobians B± = ∂g±/∂y at ε = 0 are [[0, −1], [k/m, −c±/m]], stable for k, m, c± > 0",
+        f"derived ∂g±/∂y|ε=0 identical to Eq. (12): {ok12}; eigenvalues at (42): "
         + "; ".join(f"{s}: " + ", ".join(f"{complex(e):.3g}" for e in eig[s]) for s in eig),
-        how=how_sym + "; Jacobian of g± (Eq. 6) with sympy, ε = 0",
-        criterion=crit_sym,
-        verdict=verdict_equal(ok12),
+        ok12,
+        how="; Jacobian of g± (Eq. 6) with sympy, ε = 0",
     )
 
     def h11(cc):
@@ -122,45 +131,39 @@ def claims(data: ClosedFormsData) -> list[Claim]:
         return cc / m * x1 + (cc**2 / (k * m) - 1) * x2 - R * Omega * cos
 
     ok17 = all(same(terms[s][1], [h11(cs[s]), h12(cs[s])]) for s in cs)
-    claim(
-        id="eq17",
-        source="Eq. (17), Sect. 2",
-        paper="first-order terms h_1,1±, h_1,2± of the slow half-manifolds of the bilinear-damping model",
-        measured=f"derived h_1+ = {show(terms['plus'][1])}; identical to Eq. (17) for both sides: {ok17}",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok17),
+    identity(
+        "eq17",
+        "Eq. (17), Sect. 2",
+        "first-order terms h_1,1±, h_1,2± of the slow half-manifolds of the bilinear-damping model",
+        f"derived h_1+ = {show(terms['plus'][1])}; identical to Eq. (17) for both sides: {ok17}",
+        ok17,
     )
 
-    hs = {s: terms[s][0] + epsilon * terms[s][1] for s in cs}
-    d2 = sp.simplify(hs["plus"][1] - hs["minus"][1])
+    d2 = slow_gap(terms, 1)
     line34 = epsilon * (c_plus - c_minus) / m * (x1 + (c_plus + c_minus) / k * x2)
     ok34 = sp.simplify(d2 - line34) == 0
-    claim(
-        id="eq34",
-        source="Eq. (34), Sect. 4.1",
-        paper="for c⁺ < c⁻: min(h_s,2⁺, h_s,2⁻) = h_s,2⁺ for x2 ≥ −k/(c⁺ + c⁻) x1, else h_s,2⁻ (and max the other way)",
-        measured=f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d2)}, which is negative (min = h_s,2⁺) exactly for "
+    identity(
+        "eq34",
+        "Eq. (34), Sect. 4.1",
+        "for c⁺ < c⁻: min(h_s,2⁺, h_s,2⁻) = h_s,2⁺ for x2 ≥ −k/(c⁺ + c⁻) x1, else h_s,2⁻ (and max the other way)",
+        f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d2)}, which is negative (min = h_s,2⁺) exactly for "
         f"x2 > −k/(c⁺ + c⁻) x1 when c⁺ < c⁻: {ok34}",
-        how=how_sym + "; h_s = h_c + ε h_1 (Eq. 19), difference compared with ε (c⁺ − c⁻)/m (x1 + (c⁺ + c⁻)/k x2)",
-        criterion=crit_sym,
-        verdict=verdict_equal(ok34),
+        ok34,
+        how="; h_s = h_c + ε h_1 (Eq. 19), difference compared with ε (c⁺ − c⁻)/m (x1 + (c⁺ + c⁻)/k x2)",
     )
 
     d1 = sp.simplify((terms["plus"][0] - terms["minus"][0])[0])
     paper37 = (c_minus - c_plus) / k * x2
     ok37 = sp.simplify(d1 - paper37) == 0
     corrected37 = sp.simplify(d1 - (c_plus - c_minus) / k * x2) == 0
-    claim(
-        id="eq37",
-        source="Eq. (37), Sect. 4.1",
-        paper="h_s,1⁺ − h_s,1⁻ = (c⁻ − c⁺)/k · x2 at ε = 0",
-        measured=f"derived h_s,1⁺ − h_s,1⁻ |ε=0 = h_c,1⁺ − h_c,1⁻ = {d1} (from Eq. 9: (x1 + c⁺x2/k + r) − (x1 + c⁻x2/k + r)); "
+    identity(
+        "eq37",
+        "Eq. (37), Sect. 4.1",
+        "h_s,1⁺ − h_s,1⁻ = (c⁻ − c⁺)/k · x2 at ε = 0",
+        f"derived h_s,1⁺ − h_s,1⁻ |ε=0 = h_c,1⁺ − h_c,1⁻ = {d1} (from Eq. 9: (x1 + c⁺x2/k + r) − (x1 + c⁻x2/k + r)); "
         f"equal to the paper's (c⁻ − c⁺)/k x2: {ok37}; equal to the corrected (c⁺ − c⁻)/k x2: {corrected37}. "
         "A sign typo: Eq. (38) (min = h_s,1⁺ for x2 ≥ 0 when c⁺ < c⁻) follows from the corrected sign, not the printed one",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok37),
+        ok37,
     )
 
     # -- bilinear stiffness (Sect. 5) --
@@ -170,14 +173,12 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     terms2 = data.stiffness_terms
     paper47 = {s: sp.Matrix([ks[s] / k * x1 + c / k * x2 - c * R * Omega / k * cos, R * Omega * cos]) for s in ks}
     ok47 = all(same(terms2[s][0], paper47[s]) for s in ks)
-    claim(
-        id="eq47",
-        source="Eq. (47), Sect. 5",
-        paper="critical half-manifolds of the bilinear-stiffness model: h_c± = (k±/k x1 + c/k x2 − cRΩ/k cos Ωt, RΩ cos Ωt)",
-        measured=f"derived h_c+ = {show(terms2['plus'][0])}; identical to Eq. (47) for both sides: {ok47}",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok47),
+    identity(
+        "eq47",
+        "Eq. (47), Sect. 5",
+        "critical half-manifolds of the bilinear-stiffness model: h_c± = (k±/k x1 + c/k x2 − cRΩ/k cos Ωt, RΩ cos Ωt)",
+        f"derived h_c+ = {show(terms2['plus'][0])}; identical to Eq. (47) for both sides: {ok47}",
+        ok47,
     )
 
     def h1_50(kk):
@@ -198,50 +199,42 @@ def claims(data: ClosedFormsData) -> list[Claim]:
 
     ok50 = all(sp.simplify(terms2[s][1][0] - h1_50(ks[s])) == 0 for s in ks)
     ok51 = all(sp.simplify(terms2[s][1][1] - h1_51(ks[s])) == 0 for s in ks)
-    claim(
-        id="eq50",
-        source="Eq. (50), Sect. 5",
-        paper="first-order term h_1,1± of the bilinear-stiffness model",
-        measured=f"derived h_1,1+ = {terms2['plus'][1][0]}; identical to Eq. (50) for both sides: {ok50}",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok50),
+    identity(
+        "eq50",
+        "Eq. (50), Sect. 5",
+        "first-order term h_1,1± of the bilinear-stiffness model",
+        f"derived h_1,1+ = {terms2['plus'][1][0]}; identical to Eq. (50) for both sides: {ok50}",
+        ok50,
     )
-    claim(
-        id="eq51",
-        source="Eq. (51), Sect. 5",
-        paper="first-order term h_1,2± of the bilinear-stiffness model",
-        measured=f"derived h_1,2+ = {terms2['plus'][1][1]}; identical to Eq. (51) for both sides: {ok51}",
-        how=how_sym,
-        criterion=crit_sym,
-        verdict=verdict_equal(ok51),
+    identity(
+        "eq51",
+        "Eq. (51), Sect. 5",
+        "first-order term h_1,2± of the bilinear-stiffness model",
+        f"derived h_1,2+ = {terms2['plus'][1][1]}; identical to Eq. (51) for both sides: {ok51}",
+        ok51,
     )
 
-    hs2 = {s: terms2[s][0] + epsilon * terms2[s][1] for s in ks}
-    d55 = sp.simplify(hs2["plus"][1] - hs2["minus"][1])
+    d55 = slow_gap(terms2, 1)
     bracket = -c * x1 + m * (x2 - R * Omega * cos)
     paper55 = epsilon * (k_minus - k_plus) / (m * k) * bracket
     ok55 = sp.simplify(d55 - paper55) == 0
     corrected55 = sp.simplify(d55 - epsilon * (k_plus - k_minus) / (m * k) * bracket) == 0
-    claim(
-        id="eq55",
-        source="Eq. (55), Sect. 5",
-        paper="h_s,2⁺ − h_s,2⁻ = ε (k⁻ − k⁺)/(mk) (−c x1 + m(x2 − RΩ cos Ωt))",
-        measured=f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d55)}; equal to the paper's: {ok55}; equal to the corrected "
+    identity(
+        "eq55",
+        "Eq. (55), Sect. 5",
+        "h_s,2⁺ − h_s,2⁻ = ε (k⁻ − k⁺)/(mk) (−c x1 + m(x2 − RΩ cos Ωt))",
+        f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d55)}; equal to the paper's: {ok55}; equal to the corrected "
         f"ε (k⁺ − k⁻)/(mk)(−c x1 + m(x2 − RΩ cos Ωt)): {corrected55}. A sign typo: from Eq. (51) the x1 "
         "coefficient of h_1,2⁺ − h_1,2⁻ is −c(k⁺ − k⁻)/(mk); Eq. (56) (max = h_s,2⁺ for large positive x1, "
         "k⁻ = 2k⁺) follows from the corrected sign",
-        how=how_sym + "; h_s = h_c + ε h_1 (Eq. 52)",
-        criterion=crit_sym,
-        verdict=verdict_equal(ok55),
+        ok55,
+        how="; h_s = h_c + ε h_1 (Eq. 52)",
     )
 
     return out
 
 
-STEP = Step(
-    name="closed_forms",
-    label="closed forms (sympy): Eqs. 9, 12, 17, 34, 37, 47, 50, 51, 55",
-    compute=compute,
-    claims=claims,
+STEP = paper_step(
+    __name__,
+    "closed forms (sympy): Eqs. 9, 12, 17, 34, 37, 47, 50, 51, 55",
 )

@@ -13,22 +13,18 @@ from typing import Any
 
 import numpy as np
 
-from ._common import (
-    COLORS,
+from ._common import COLORS, OMEGA_DAMPING, figure_axes, plot_line, with_jumps, write_csv
+from ._step import (
     HALF_DECADE,
-    OMEGA_DAMPING,
     Claim,
+    Claims,
     FigureSpec,
     Settings,
-    Step,
     StepData,
-    figure_axes,
     fmt_g,
-    plot_line,
+    paper_step,
     verdict_at_least,
     verdict_count,
-    with_jumps,
-    write_csv,
 )
 
 #: the models simulated, in the columns of data/fig02_*.csv
@@ -145,17 +141,13 @@ def claims(data: Fig02Data) -> list[Claim]:
     from ..reduction.checks import JUMP_RTOL
 
     st, sets, T, t0w, t_end = data.settings, data.sets, data.period, data.t0w, data.t_end
-    out: list[Claim] = []
-
-    def claim(**kw) -> None:
-        out.append(Claim(**kw))
-
+    out = Claims()
     for name in sets:
         d = data.runs[name]["discontinuous"]
         n_sl = len(d.sliding_intervals)
         per_period = d.sliding_time(t0w, t_end) / st.fig2_shown
         cp, cm = sets[name]
-        claim(
+        out.add(
             id=f"fig02-sliding-{name}",
             source=f"Fig. 2 ({'caption' if name == 'caption' else 'Sect. 2 text'})",
             paper=f"the discontinuous ROM (Eq. 20) slides along Σ = {{x2 = 0}} for finite time intervals "
@@ -180,7 +172,7 @@ def claims(data: Fig02Data) -> list[Claim]:
         mirror[a] = float(np.max(np.abs(ya[:-half] + yb[half:])) / np.max(np.abs(ya)))
     identical_params = sets["caption"] == sets["text"]
     mirror_ok = rel <= 1e-6 and max(mirror.values()) <= 1e-3
-    claim(
+    out.add(
         id="fig02-parameters",
         source="Fig. 2 caption vs Sect. 2 text",
         paper="caption: c⁺ = 0.01, c⁻ = 1.8; text: c⁺ = 1.8, c⁻ = 0.01 (the paper contradicts itself)",
@@ -206,7 +198,7 @@ def claims(data: Fig02Data) -> list[Claim]:
     kinds_txt = ", ".join(f"{n} {k_}" for k_, n in sorted(kinds.items())) or "none"
     disc_jump = min(data.jumps[name]["discontinuous"] for name in sets)
     ok_nosl = int(max_jump <= JUMP_RTOL) + int(n_forced == 0)
-    claim(
+    out.add(
         id="fig02-no-sliding",
         source="Sect. 2 (Fig. 2), Sect. 3.2",
         paper="the CPWL full system and the continuous ROMs (min, max) only cross Σ: no sliding",
@@ -228,7 +220,7 @@ def claims(data: Fig02Data) -> list[Claim]:
             e = np.max(np.abs(runs[v].y_full[:, :2] - yf), axis=0) / np.max(np.abs(yf), axis=0)
             errs[name, v] = float(np.max(e))
     ratio = min(errs[n, "discontinuous"] / max(errs[n, "min"], errs[n, "max"]) for n in sets)
-    claim(
+    out.add(
         id="fig02-accuracy",
         source="Fig. 2 caption, Sect. 2",
         paper="the discontinuous ROM does not accurately approximate the full model; the continuous ROMs (min, max) are far more accurate",
@@ -345,20 +337,15 @@ def _caption(data: Fig02Data) -> str:
     )
 
 
-STEP = Step(
-    name="fig02",
-    label="Fig. 2: sliding of the discontinuous ROM",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    figures=(
-        FigureSpec(
-            "fig02",
-            "Fig. 2 — sliding of the discontinuous ROM",
-            _caption,
-            "Time histories showing the sliding behavior in the discontinuous ROM for Ω = 0.94, c⁺ = 0.01, c⁻ = 1.8, "
-            "ε = 0.01, m = k = R = 1 (text: c⁺ = 1.8, c⁻ = 0.01).",
-            plot,
-        ),
+STEP = paper_step(
+    __name__,
+    "Fig. 2: sliding of the discontinuous ROM",
+    FigureSpec(
+        "fig02",
+        "Fig. 2 — sliding of the discontinuous ROM",
+        _caption,
+        "Time histories showing the sliding behavior in the discontinuous ROM for Ω = 0.94, c⁺ = 0.01, c⁻ = 1.8, "
+        "ε = 0.01, m = k = R = 1 (text: c⁺ = 1.8, c⁻ = 0.01).",
+        plot,
     ),
 )

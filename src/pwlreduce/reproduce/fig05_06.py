@@ -14,23 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import (
-    COLORS,
-    HALF_DECADE,
-    OMEGA_DAMPING,
-    Claim,
-    FigureSpec,
-    Settings,
-    Step,
-    StepData,
-    figure_axes,
-    fmt_g,
-    orbit_history,
-    plot_line,
-    verdict_at_least,
-    verdict_at_most,
-    write_csv,
-)
+from ._common import COLORS, OMEGA_DAMPING, STATE_NAMES, figure_axes, orbit_history, plot_line, write_csv
+from ._step import Claim, Claims, FigureSpec, Settings, StepData, fmt_g, of_order_eps, paper_step, verdict_at_least
 
 EPS = 0.01
 
@@ -184,55 +169,47 @@ def compute(settings: Settings) -> Fig05Data:
 def claims(data: Fig05Data) -> list[Claim]:
     """fig05-vicinity, fig05-rom-orbit, fig05-min-max, fig06-fast."""
     eps = EPS
-    out: list[Claim] = []
+    out = Claims()
     dist, hist, orbits = data.dist, data.history, data.orbits
     worst = max(dist.values())
-    out.append(
-        Claim(
-            id="fig05-vicinity",
-            source="Fig. 5, Sect. 4.2",
-            paper="the steady-state solution of the full system lies in the immediate vicinity of the PWL slow manifolds at every time instant (ε = 0.01, Ω = 0.94)",
-            measured="max over one period of |y − h_s(x, t)| / max |y| on the full periodic orbit: "
-            + ", ".join(f"{v} manifold {fmt_g(dist[v], 3)}" for v in dist)
-            + f" (ε = {eps:g})",
-            how="full periodic orbit by exact shooting, simulated over one period; h_s(x, t) = ReducedModel.lift of its slow states",
-            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-            verdict=verdict_at_most(worst, eps, HALF_DECADE * eps),
-            value=worst,
-        )
+    out.add(
+        id="fig05-vicinity",
+        source="Fig. 5, Sect. 4.2",
+        paper="the steady-state solution of the full system lies in the immediate vicinity of the PWL slow manifolds at every time instant (ε = 0.01, Ω = 0.94)",
+        measured="max over one period of |y − h_s(x, t)| / max |y| on the full periodic orbit: "
+        + ", ".join(f"{v} manifold {fmt_g(dist[v], 3)}" for v in dist)
+        + f" (ε = {eps:g})",
+        how="full periodic orbit by exact shooting, simulated over one period; h_s(x, t) = ReducedModel.lift of its slow states",
+        **of_order_eps(worst, eps),
     )
 
-    xf = hist["full"].y_full[:, :2]
-    amp = np.max(np.abs(xf), axis=0)
-    err = {v: float(np.max(np.max(np.abs(hist[v].y_full[:, :2] - xf), axis=0) / amp)) for v in ("min", "max")}
-    out.append(
-        Claim(
-            id="fig05-rom-orbit",
-            source="Fig. 5, Sect. 4.2",
-            paper="the CPWL ROM converges to a periodic solution which approximates the steady state of the full system very accurately",
-            measured="max over one period of |x_ROM − x_full| / max |x_full| (x1, x2): "
-            + ", ".join(f"{v} {fmt_g(err[v], 3)}" for v in err),
-            how="periodic orbits of the full model and the ROMs by exact shooting (Floquet-stable: "
-            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in orbits)
-            + "), compared on one period",
-            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-            verdict=verdict_at_most(max(err.values()), eps, HALF_DECADE * eps),
-            value=max(err.values()),
-        )
+    amp = np.max(np.abs(hist["full"].y_full[:, :2]), axis=0)
+
+    def gap(a: str, b: str) -> float:
+        """max over one period of |x_a − x_b| / max |x_full| (the larger of x1 and x2)."""
+        return float(np.max(np.max(np.abs(hist[a].y_full[:, :2] - hist[b].y_full[:, :2]), axis=0) / amp))
+
+    err = {v: gap(v, "full") for v in ("min", "max")}
+    out.add(
+        id="fig05-rom-orbit",
+        source="Fig. 5, Sect. 4.2",
+        paper="the CPWL ROM converges to a periodic solution which approximates the steady state of the full system very accurately",
+        measured="max over one period of |x_ROM − x_full| / max |x_full| (x1, x2): "
+        + ", ".join(f"{v} {fmt_g(err[v], 3)}" for v in err),
+        how="periodic orbits of the full model and the ROMs by exact shooting (Floquet-stable: "
+        + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in orbits)
+        + "), compared on one period",
+        **of_order_eps(max(err.values()), eps),
     )
 
-    dmm = float(np.max(np.max(np.abs(hist["min"].y_full[:, :2] - hist["max"].y_full[:, :2]), axis=0) / amp))
-    out.append(
-        Claim(
-            id="fig05-min-max",
-            source="Fig. 5, Sect. 4.2",
-            paper="for ε = 0.01 the difference between the periodic orbits obtained with max and with min is negligible",
-            measured=f"max over one period of |x_min − x_max| / max |x_full|: {fmt_g(dmm, 3)}",
-            how="the two ROMs' periodic orbits by exact shooting, compared sample by sample",
-            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-            verdict=verdict_at_most(dmm, eps, HALF_DECADE * eps),
-            value=dmm,
-        )
+    dmm = gap("min", "max")
+    out.add(
+        id="fig05-min-max",
+        source="Fig. 5, Sect. 4.2",
+        paper="for ε = 0.01 the difference between the periodic orbits obtained with max and with min is negligible",
+        measured=f"max over one period of |x_min − x_max| / max |x_full|: {fmt_g(dmm, 3)}",
+        how="the two ROMs' periodic orbits by exact shooting, compared sample by sample",
+        **of_order_eps(dmm, eps),
     )
 
     # the rate of the fast convergence: time for |y − h_s(x, t)| to fall by 100×
@@ -242,22 +219,20 @@ def claims(data: Fig05Data) -> list[Claim]:
     t100 = float(t6[min(above[-1] + 1, t6.size - 1)]) if above.size else float(t6[1])
     sigma_f = math.log(100.0) / t100
     ratio = sigma_f / sigma_s
-    out.append(
-        Claim(
-            id="fig06-fast",
-            source="Fig. 6, Sect. 4.2",
-            paper="the fast coordinates y1, y2 of the full trajectory converge exponentially fast toward the reduced dynamics",
-            measured=f"distance |y − h_s(x, t)| falls by 100× within t = {fmt_g(t100, 3)} (from {fmt_g(d_man[0], 3)}): rate "
-            f"{fmt_g(sigma_f, 3)} 1/time, against the slowest decay rate of the ROM's slow dynamics {fmt_g(sigma_s, 3)} "
-            f"1/time: ratio {fmt_g(ratio, 3)} (1/ε = {1 / eps:g})",
-            how="exact simulation of the full model from the random initial point z0 = ("
-            + ", ".join(fmt_g(v, 3) for v in z0)
-            + "); h_s = min-matched manifold (ReducedModel.lift); slow rate = "
-            "min over the ROM's regions of −max Re λ(M_r)",
-            criterion="agrees if the fast rate is ≥ 10 × the slow rate (an order of magnitude), partly if faster at all",
-            verdict=verdict_at_least(ratio, 10.0, 1.0),
-            value=ratio,
-        )
+    out.add(
+        id="fig06-fast",
+        source="Fig. 6, Sect. 4.2",
+        paper="the fast coordinates y1, y2 of the full trajectory converge exponentially fast toward the reduced dynamics",
+        measured=f"distance |y − h_s(x, t)| falls by 100× within t = {fmt_g(t100, 3)} (from {fmt_g(d_man[0], 3)}): rate "
+        f"{fmt_g(sigma_f, 3)} 1/time, against the slowest decay rate of the ROM's slow dynamics {fmt_g(sigma_s, 3)} "
+        f"1/time: ratio {fmt_g(ratio, 3)} (1/ε = {1 / eps:g})",
+        how="exact simulation of the full model from the random initial point z0 = ("
+        + ", ".join(fmt_g(v, 3) for v in z0)
+        + "); h_s = min-matched manifold (ReducedModel.lift); slow rate = "
+        "min over the ROM's regions of −max Re λ(M_r)",
+        criterion="agrees if the fast rate is ≥ 10 × the slow rate (an order of magnitude), partly if faster at all",
+        verdict=verdict_at_least(ratio, 10.0, 1.0),
+        value=ratio,
     )
     return out
 
@@ -285,7 +260,7 @@ def write_data(data: Fig05Data, data_dir: Path) -> dict[str, list[Path]]:
             data_dir / "fig05_orbits.csv",
             {
                 "t": hist["full"].t,
-                **{f"{v}_{n}": hist[v].y_full[:, i] for v in hist for i, n in enumerate(("x1", "x2", "y1", "y2"))},
+                **{f"{v}_{n}": hist[v].y_full[:, i] for v in hist for i, n in enumerate(STATE_NAMES)},
             },
         ),
     ]
@@ -397,28 +372,23 @@ def _caption06(data: Fig05Data) -> str:
     )
 
 
-STEP = Step(
-    name="fig05_06",
-    label="Figs. 5–6: convergence to the slow manifolds (ε = 0.01)",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    figures=(
-        FigureSpec(
-            "fig05",
-            "Fig. 5 — trajectory and the PWL slow manifolds",
-            _caption05,
-            "Instantaneous projection of the four-dimensional dynamics in the three-dimensional space (x1, x2, y1) of "
-            "the computed PWL time-dependent manifolds (here depicted for t = t*) for ε = 0.01 and Ω = 0.94.",
-            plot_fig05,
-        ),
-        FigureSpec(
-            "fig06",
-            "Fig. 6 — fast convergence of the fast variables",
-            _caption06,
-            "Fast convergence of the fast coordinates y1 and y2 along the full trajectory toward the same coordinates "
-            "along the continuous PWL reduced systems with ε = 0.01, Ω = 0.94.",
-            plot_fig06,
-        ),
+STEP = paper_step(
+    __name__,
+    "Figs. 5–6: convergence to the slow manifolds (ε = 0.01)",
+    FigureSpec(
+        "fig05",
+        "Fig. 5 — trajectory and the PWL slow manifolds",
+        _caption05,
+        "Instantaneous projection of the four-dimensional dynamics in the three-dimensional space (x1, x2, y1) of "
+        "the computed PWL time-dependent manifolds (here depicted for t = t*) for ε = 0.01 and Ω = 0.94.",
+        plot_fig05,
+    ),
+    FigureSpec(
+        "fig06",
+        "Fig. 6 — fast convergence of the fast variables",
+        _caption06,
+        "Fast convergence of the fast coordinates y1 and y2 along the full trajectory toward the same coordinates "
+        "along the continuous PWL reduced systems with ε = 0.01, Ω = 0.94.",
+        plot_fig06,
     ),
 )

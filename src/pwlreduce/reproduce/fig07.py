@@ -6,7 +6,6 @@ the convergence LMI and, in full mode, a continuation of the full model looking 
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,23 +13,17 @@ from typing import Any
 import numpy as np
 
 from ._common import (
-    HALF_DECADE,
-    Claim,
-    FigureSpec,
-    Settings,
-    Step,
-    StepData,
     abs_max,
-    figure_axes,
-    fmt_g,
+    figure_ax,
     local_maxima,
+    peak_change,
     plot_line,
-    sweep_model,
-    verdict_at_most,
-    verdict_count,
+    quiet_continuation,
+    sweep_models,
     window_peak,
     write_csv,
 )
+from ._step import Claim, Claims, FigureSpec, Settings, StepData, fmt_g, of_order_eps, paper_step, verdict_count
 
 EPS = 0.1
 VARIANTS = ("full", "min", "max")
@@ -77,7 +70,7 @@ def compute(settings: Settings) -> Fig07Data:
     st = settings
     sysm = bilinear_damping(EPS)
     notes: list[str] = []
-    sweeps = {v: sweep_model(st, notes, sysm, v, st.damping_grid, "Fig. 7")[0] for v in VARIANTS}
+    sweeps, _ = sweep_models(st, notes, sysm, VARIANTS, st.damping_grid, "Fig. 7")
     om = sweeps["full"].omega
     amp = {(v, s): abs_max(sweeps[v], s) for v in sweeps for s in ("x1", "x2")}
     peaks = {(v, s): window_peak(om, amp[v, s], -np.inf, np.inf) for v in sweeps for s in ("x1", "x2")}
@@ -85,11 +78,7 @@ def compute(settings: Settings) -> Fig07Data:
     specials: list = []
     stable = None
     if st.damping_continuation:
-        from ..branches import continuation
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cres = continuation(build_model(sysm, "full"), (float(om.min()), float(om.max())), progress=False)
+        cres = quiet_continuation(build_model(sysm, "full"), (float(om.min()), float(om.max())))
         specials = [s_ for s_ in cres.special_points if s_.kind in ("fold", "pd", "ns", "bp")]
         stable = bool(cres.stable.all())
     return Fig07Data(
@@ -108,7 +97,7 @@ def compute(settings: Settings) -> Fig07Data:
 def claims(data: Fig07Data) -> list[Claim]:
     """fig07-accuracy, fig07-peaks, fig07-no-nonlinear-resonance."""
     st, eps, sweeps, om, amp, peaks = data.settings, EPS, data.sweeps, data.omega, data.amp, data.peaks
-    out: list[Claim] = []
+    out = Claims()
 
     # accuracy over the whole FRC
     rel = {
@@ -117,42 +106,32 @@ def claims(data: Fig07Data) -> list[Claim]:
         for s in ("x1", "x2")
     }
     worst = max(rel.values())
-    out.append(
-        Claim(
-            id="fig07-accuracy",
-            source="Fig. 7, Sect. 4.2",
-            paper="the reduced models capture the forced response of the full system with a great accuracy (ε = 0.1)",
-            measured="largest relative error of max |x1| and max |x2| over the grid: "
-            + ", ".join(f"{v} {s}: {fmt_g(rel[v, s], 3)}" for (v, s) in rel),
-            how=f"sweep-up on Ω = {st.damping_grid} ({st.periods} + {st.record} periods per frequency, exact period map)",
-            criterion="agrees if ≤ ε, partly if ≤ √10 ε, else disagrees",
-            verdict=verdict_at_most(worst, eps, HALF_DECADE * eps),
-            value=worst,
-        )
+    out.add(
+        id="fig07-accuracy",
+        source="Fig. 7, Sect. 4.2",
+        paper="the reduced models capture the forced response of the full system with a great accuracy (ε = 0.1)",
+        measured="largest relative error of max |x1| and max |x2| over the grid: "
+        + ", ".join(f"{v} {s}: {fmt_g(rel[v, s], 3)}" for (v, s) in rel),
+        how=f"sweep-up on Ω = {st.damping_grid} ({st.periods} + {st.record} periods per frequency, exact period map)",
+        **of_order_eps(worst, eps),
     )
 
-    perr = {
-        (v, s): (peaks[v, s][1] - peaks["full", s][1]) / peaks["full", s][1]
-        for v in ("min", "max")
-        for s in ("x1", "x2")
-    }
+    perr = {(v, s): peak_change(peaks, v, s)[1] for v in ("min", "max") for s in ("x1", "x2")}
     better = sum(abs(perr["max", s]) < abs(perr["min", s]) for s in ("x1", "x2"))
-    out.append(
-        Claim(
-            id="fig07-peaks",
-            source="Figs. 7–8, Sect. 4.2",
-            paper="with ε = 0.1 the ROM with max gives a slightly better agreement than min with the peak amplitudes of the slow variables around the main resonance",
-            measured="peak of max |x1| / max |x2| over Ω: "
-            + "; ".join(
-                f"{s}: full {fmt_g(peaks['full', s][1])} at Ω = {fmt_g(peaks['full', s][0], 3)}, min {fmt_g(peaks['min', s][1])} "
-                f"({100 * perr['min', s]:+.2f} %), max {fmt_g(peaks['max', s][1])} ({100 * perr['max', s]:+.2f} %)"
-                for s in ("x1", "x2")
-            ),
-            how="largest value of each FRC of Fig. 7 on the sweep grid",
-            criterion="agrees if |error| of max < |error| of min for both x1 and x2, partly for one, disagrees for none",
-            verdict=verdict_count(better, 2),
-            value=float(better),
-        )
+    out.add(
+        id="fig07-peaks",
+        source="Figs. 7–8, Sect. 4.2",
+        paper="with ε = 0.1 the ROM with max gives a slightly better agreement than min with the peak amplitudes of the slow variables around the main resonance",
+        measured="peak of max |x1| / max |x2| over Ω: "
+        + "; ".join(
+            f"{s}: full {fmt_g(peaks['full', s][1])} at Ω = {fmt_g(peaks['full', s][0], 3)}, min {fmt_g(peaks['min', s][1])} "
+            f"({100 * perr['min', s]:+.2f} %), max {fmt_g(peaks['max', s][1])} ({100 * perr['max', s]:+.2f} %)"
+            for s in ("x1", "x2")
+        ),
+        how="largest value of each FRC of Fig. 7 on the sweep grid",
+        criterion="agrees if |error| of max < |error| of min for both x1 and x2, partly for one, disagrees for none",
+        verdict=verdict_count(better, 2),
+        value=float(better),
     )
 
     lmi, specials = data.lmi, data.specials
@@ -165,20 +144,18 @@ def claims(data: Fig07Data) -> list[Claim]:
         cont_txt = "continuation: skipped in quick mode"
         cont_ok = 1
     checks = [lmi.feasible, all(n == len(om) for n in n_p1.values()), n_locmax == 1, bool(cont_ok)]
-    out.append(
-        Claim(
-            id="fig07-no-nonlinear-resonance",
-            source="Fig. 7, Sect. 4.2",
-            paper="the bilinear-damping system is convergent (a CQLF exists): a unique period-1 steady state, an FRC like a linear system's, no super- or subharmonic resonances",
-            measured=f"LMI at ε = 0.1: {lmi.status} (certified rate {fmt_g(lmi.margin, 3)} 1/time); period-1 responses on "
-            + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1)
-            + f" grid frequencies; local maxima of the full "
-            f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
-            how="pwlreduce.reduction.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
-            criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
-            verdict=verdict_count(sum(map(bool, checks)), len(checks)),
-            value=float(lmi.margin),
-        )
+    out.add(
+        id="fig07-no-nonlinear-resonance",
+        source="Fig. 7, Sect. 4.2",
+        paper="the bilinear-damping system is convergent (a CQLF exists): a unique period-1 steady state, an FRC like a linear system's, no super- or subharmonic resonances",
+        measured=f"LMI at ε = 0.1: {lmi.status} (certified rate {fmt_g(lmi.margin, 3)} 1/time); period-1 responses on "
+        + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1)
+        + f" grid frequencies; local maxima of the full "
+        f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
+        how="pwlreduce.reduction.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
+        criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
+        verdict=verdict_count(sum(map(bool, checks)), len(checks)),
+        value=float(lmi.margin),
     )
     return out
 
@@ -207,8 +184,7 @@ def plot(data: Fig07Data, state: str = "x1", ax=None):
     """Fig. 7a (``state="x1"``) or 7b (``"x2"``) with an inset on the peak; ``ax``: a matplotlib axes or None."""
     om, amp, s = data.omega, data.amp, state
     key = "fig07a" if s == "x1" else "fig07b"
-    fig, axes = figure_axes(None if ax is None else [ax], 7.6, 5.0)
-    ax = axes[0, 0]
+    fig, ax = figure_ax(ax, 7.6, 5.0)
     for v in VARIANTS:
         plot_line(ax, om, amp[v, s], v)
     ax.set_xlabel("Ω [rad/s]")
@@ -258,11 +234,9 @@ def _spec(key: str, s: str) -> FigureSpec:
     )
 
 
-STEP = Step(
-    name="fig07",
-    label="Fig. 7: FRCs with bilinear damping (ε = 0.1)",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    figures=(_spec("fig07a", "x1"), _spec("fig07b", "x2")),
+STEP = paper_step(
+    __name__,
+    "Fig. 7: FRCs with bilinear damping (ε = 0.1)",
+    _spec("fig07a", "x1"),
+    _spec("fig07b", "x2"),
 )

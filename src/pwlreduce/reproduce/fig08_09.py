@@ -12,24 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from ._common import (
-    OMEGA_DAMPING,
-    Claim,
-    FigureSpec,
-    Settings,
-    Step,
-    StepData,
-    figure_axes,
-    fmt_g,
-    orbit_history,
-    plot_line,
-    verdict_count,
-    write_csv,
-)
-
-EPS = 0.1
-VARIANTS = ("full", "min", "max")
-NAMES = ("x1", "x2", "y1", "y2")
+from ._common import OMEGA_DAMPING, STATE_NAMES, figure_axes, orbit_history, plot_histories, write_csv
+from ._step import Claim, Claims, FigureSpec, Settings, StepData, fmt_g, paper_step, verdict_count
+from .fig07 import EPS, VARIANTS
 
 
 @dataclass
@@ -71,33 +56,43 @@ def claims(data: Fig08Data) -> list[Claim]:
         for v in ("min", "max")
         for i in range(4)
     }
-    names = NAMES
-    better_slow = sum(rms["max", i] < rms["min", i] for i in (0, 1))
-    better_fast = sum(rms["min", i] < rms["max", i] for i in (2, 3))
-    return [
-        Claim(
-            id="fig08-slow",
-            source="Fig. 8, Sect. 4.2",
-            paper="at the main resonance (Ω = 0.94, ε = 0.1) the ROM with max approximates the slow variables slightly better than min",
-            measured="relative RMS error over one steady period: "
-            + "; ".join(f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (0, 1)),
-            how="steady states by exact shooting (full, min, max), sampled on one forcing period; RMS(x_ROM − x_full) / max |x_full|",
-            criterion="agrees if max's error < min's for both x1 and x2, partly for one, disagrees for none",
-            verdict=verdict_count(better_slow, 2),
-            value=float(better_slow),
+    out = Claims()
+    for id_, source, paper, better, states, how in (
+        (
+            "fig08-slow",
+            "Fig. 8, Sect. 4.2",
+            "at the main resonance (Ω = 0.94, ε = 0.1) the ROM with max approximates the slow variables slightly better than min",
+            "max",
+            (0, 1),
+            "steady states by exact shooting (full, min, max), sampled on one forcing period; RMS(x_ROM − x_full) / max |x_full|",
         ),
-        Claim(
-            id="fig09-fast",
-            source="Fig. 9, Sect. 4.2",
-            paper="min gives the better overall reconstruction of the fast variables y1 and y2 (Ω = 0.94, ε = 0.1)",
-            measured="relative RMS error over one steady period: "
-            + "; ".join(f"{names[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in (2, 3)),
-            how="as for Fig. 8, on the reconstructed fast states (ReducedModel lift)",
-            criterion="agrees if min's error < max's for both y1 and y2, partly for one, disagrees for none",
-            verdict=verdict_count(better_fast, 2),
-            value=float(better_fast),
+        (
+            "fig09-fast",
+            "Fig. 9, Sect. 4.2",
+            "min gives the better overall reconstruction of the fast variables y1 and y2 (Ω = 0.94, ε = 0.1)",
+            "min",
+            (2, 3),
+            "as for Fig. 8, on the reconstructed fast states (ReducedModel lift)",
         ),
-    ]
+    ):
+        # the number of the states on which the ROM ``better`` has the smaller error
+        worse = "min" if better == "max" else "max"
+        n_better = sum(rms[better, i] < rms[worse, i] for i in states)
+        a, b = (STATE_NAMES[i] for i in states)
+        out.add(
+            id=id_,
+            source=source,
+            paper=paper,
+            measured="relative RMS error over one steady period: "
+            + "; ".join(
+                f"{STATE_NAMES[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in states
+            ),
+            how=how,
+            criterion=f"agrees if {better}'s error < {worse}'s for both {a} and {b}, partly for one, disagrees for none",
+            verdict=verdict_count(n_better, 2),
+            value=float(n_better),
+        )
+    return out
 
 
 def write_data(data: Fig08Data, data_dir: Path) -> dict[str, list[Path]]:
@@ -105,7 +100,7 @@ def write_data(data: Fig08Data, data_dir: Path) -> dict[str, list[Path]]:
     hist = data.history
     cols = {"t": hist["full"].t}
     for v in hist:
-        for i, n in enumerate(NAMES):
+        for i, n in enumerate(STATE_NAMES):
             cols[f"{v}_{n}"] = hist[v].y_full[:, i]
     f8 = [
         write_csv(data_dir / "fig08.csv", {k_: v_ for k_, v_ in cols.items() if k_ == "t" or k_[-2:] in ("x1", "x2")})
@@ -122,12 +117,7 @@ def plot(data: Fig08Data, which: str = "slow", axes=None):
     t = hist["full"].t
     key, idx = ("fig08", (0, 1)) if which == "slow" else ("fig09", (2, 3))
     fig, axes = figure_axes(axes, 9.0, 6.0, 2, 1, sharex=True)
-    for row, i in enumerate(idx):
-        ax = axes[row, 0]
-        for v in VARIANTS:
-            plot_line(ax, t, hist[v].y_full[:, i], v)
-        ax.set_ylabel(NAMES[i])
-        ax.grid(alpha=0.3)
+    plot_histories(axes, t, hist, VARIANTS, idx)
     axes[-1, 0].set_xlabel("t")
     axes[0, 0].legend(fontsize=9, loc="upper right")
     fig.suptitle(
@@ -140,8 +130,8 @@ def plot(data: Fig08Data, which: str = "slow", axes=None):
 def _spec(key: str, idx: tuple[int, int], what: str) -> FigureSpec:
     def caption(data: Fig08Data) -> str:
         return (
-            f"Steady-state time histories (two forcing periods, phase 0 at t = 0) of {NAMES[idx[0]]} and "
-            f"{NAMES[idx[1]]} for the full model (black) and the CPWL ROMs with min (blue) and max (orange), "
+            f"Steady-state time histories (two forcing periods, phase 0 at t = 0) of {STATE_NAMES[idx[0]]} and "
+            f"{STATE_NAMES[idx[1]]} for the full model (black) and the CPWL ROMs with min (blue) and max (orange), "
             f"parameters (42), ε = {EPS:g}, Ω = {OMEGA_DAMPING}"
             + ("; for the ROMs the fast variables are reconstructed by the lift." if what == "fast" else ".")
         )
@@ -155,11 +145,9 @@ def _spec(key: str, idx: tuple[int, int], what: str) -> FigureSpec:
     )
 
 
-STEP = Step(
-    name="fig08_09",
-    label="Figs. 8–9: time histories at Ω = 0.94 (ε = 0.1)",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    figures=(_spec("fig08", (0, 1), "slow"), _spec("fig09", (2, 3), "fast")),
+STEP = paper_step(
+    __name__,
+    "Figs. 8–9: time histories at Ω = 0.94 (ε = 0.1)",
+    _spec("fig08", (0, 1), "slow"),
+    _spec("fig09", (2, 3), "fast"),
 )

@@ -9,7 +9,6 @@ Fig. 12 starts from these sweeps.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,26 +17,30 @@ import numpy as np
 
 from ._common import (
     COLORS,
+    figure_ax,
+    peak_change,
+    plot_line,
+    quiet_continuation,
+    sweep_models,
+    window_peak,
+    with_equivalent_rules,
+    write_csv,
+)
+from ._step import (
     FREQ_AGREE,
     FREQ_PARTLY,
     HALF_DECADE,
     VERDICTS,
     Claim,
+    Claims,
     FigureSpec,
     Settings,
-    Step,
     StepData,
-    add_note,
-    figure_axes,
     fmt_g,
-    non_feedback_rules,
-    plot_line,
-    sweep_model,
+    paper_step,
     verdict_close,
     verdict_count,
     verdict_shift,
-    window_peak,
-    write_csv,
 )
 
 EPS = 0.01
@@ -89,20 +92,15 @@ class Fig11Data(StepData):
 
 
 def compute(settings: Settings) -> Fig11Data:
-    from ..branches import continuation
-    from ..errors import TooManyEventsError
     from ..files.frc_file import frc_error_table  # E(Ω) as arrays: no xarray to import
     from ..models.paper import bilinear_stiffness
-    from ..reduction.build import build_model
 
     st = settings
     eps = EPS
     sysm = bilinear_stiffness(eps)
     variants = VARIANTS
     notes: list[str] = []
-    sweeps, used = {}, {}
-    for v in variants:
-        sweeps[v], used[v] = sweep_model(st, notes, sysm, v, st.stiffness_grid, "Fig. 11")
+    sweeps, used = sweep_models(st, notes, sysm, variants, st.stiffness_grid, "Fig. 11")
     om = sweeps["full"].omega
     u = {v: sweeps[v].maxima[:, 0] for v in variants}
     E = {v: frc_error_table(sweeps["full"], sweeps[v], "x1")["E"] for v in ("critical", "min", "max")}
@@ -110,23 +108,16 @@ def compute(settings: Settings) -> Fig11Data:
     # continuation near the subharmonic onset: period doublings
     pd = {}
     for v in variants:
-        model = build_model(sysm, v)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                cres = continuation(model, st.continuation_span, progress=False)
-        except TooManyEventsError:
-            alt = non_feedback_rules(sysm, v)
-            if alt is None:
-                raise
-            add_note(
-                notes,
+        cres, _ = with_equivalent_rules(
+            notes,
+            sysm,
+            v,
+            lambda model: quiet_continuation(model, st.continuation_span),
+            lambda exc, alt: (
                 f"Fig. 11: continuation of the '{v}' ROM stopped with TooManyEventsError; rerun with the "
-                f"equivalent rules {alt} (same slow dynamics).",
-            )
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                cres = continuation(build_model(sysm, alt), st.continuation_span, progress=False)
+                f"equivalent rules {alt} (same slow dynamics)."
+            ),
+        )
         pds = [s_.omega for s_ in cres.special_points if s_.kind == "pd" and s_.n_periods == 1]
         pd[v] = min(pds) if pds else float("nan")
 
@@ -153,7 +144,7 @@ def compute(settings: Settings) -> Fig11Data:
     med = {0.01: {v: float(np.nanmedian(np.abs(E[v][below]))) for v in E}}
     for e2 in st.eps_scaling:
         s2 = bilinear_stiffness(e2)
-        sw2 = {v: sweep_model(st, notes, s2, v, f"0.3:2.0:{step}", f"E(Ω) at ε = {e2:g}")[0] for v in variants}
+        sw2, _ = sweep_models(st, notes, s2, variants, f"0.3:2.0:{step}", f"E(Ω) at ε = {e2:g}")
         med[e2] = {v: float(np.nanmedian(np.abs(frc_error_table(sw2["full"], sw2[v], "x1")["E"]))) for v in E}
     eps_list = sorted(med)
     slope = {v: float(np.polyfit(np.log(eps_list), np.log([med[e_][v] for e_ in eps_list]), 1)[0]) for v in E}
@@ -217,11 +208,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     """fig11-super, -main, -sub, -rom-peaks, -error-peak, -onset, -error-size, -critical, -error-order."""
     st, eps, variants, names = data.settings, EPS, VARIANTS, _NAMES
     om, E, pd, windows, peaks, w_b = data.omega, data.E, data.pd, data.windows, data.peaks, data.w_bilinear
-    out: list[Claim] = []
-
-    def claim(**kw) -> None:
-        out.append(Claim(**kw))
-
+    out = Claims()
     for w, (lo, hi, paper_w) in windows.items():
         wf, uf = peaks["full", w]
         extra = ""
@@ -231,7 +218,7 @@ def claims(data: Fig11Data) -> list[Claim]:
                 f"{fmt_g(w_b)} (the superharmonic and subharmonic peaks sit near ω_b/2 = {fmt_g(w_b / 2, 3)} and "
                 f"2ω_b = {fmt_g(2 * w_b, 3)}), so 1.09 is inconsistent with the paper's own 0.58 and 2.31"
             )
-        claim(
+        out.add(
             id=f"fig11-{w}",
             source="Fig. 11a, Sect. 5",
             paper=f"{names[w]} resonance peak of the full system around Ω = {paper_w} rad/s",
@@ -247,23 +234,11 @@ def claims(data: Fig11Data) -> list[Claim]:
             verdict=verdict_close(wf, paper_w, FREQ_AGREE, FREQ_PARTLY),
             value=wf,
         )
-    ok = 0
-    parts = []
-    for v in ("min", "max"):
-        for w in windows:
-            dw = peaks[v, w][0] - peaks["full", w][0]
-            du = (peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]
-            parts.append(f"{v} {names[w][:5]}.: ΔΩ = {dw:+.2f}, Δu/u = {100 * du:+.2f} %")
-            ok += int(abs(dw) <= FREQ_AGREE and abs(du) <= eps)
-    part_ok = sum(
-        int(
-            abs(peaks[v, w][0] - peaks["full", w][0]) <= FREQ_PARTLY
-            and abs((peaks[v, w][1] - peaks["full", w][1]) / peaks["full", w][1]) <= HALF_DECADE * eps
-        )
-        for v in ("min", "max")
-        for w in windows
-    )
-    claim(
+    change = {(v, w): peak_change(peaks, v, w) for v in ("min", "max") for w in windows}
+    parts = [f"{v} {names[w][:5]}.: ΔΩ = {dw:+.2f}, Δu/u = {100 * du:+.2f} %" for (v, w), (dw, du) in change.items()]
+    ok = sum(int(abs(dw) <= FREQ_AGREE and abs(du) <= eps) for dw, du in change.values())
+    part_ok = sum(int(abs(dw) <= FREQ_PARTLY and abs(du) <= HALF_DECADE * eps) for dw, du in change.values())
+    out.add(
         id="fig11-rom-peaks",
         source="Fig. 11a, Sect. 5",
         paper="the main, super- and subharmonic resonance peaks are approximated accurately by the CPWL ROMs using max and min",
@@ -277,7 +252,7 @@ def claims(data: Fig11Data) -> list[Claim]:
 
     win = (om >= 1.9) & (om <= 2.4)
     epk = {v: float(om[win][int(np.nanargmax(np.abs(E[v][win])))]) for v in ("min", "max")}
-    claim(
+    out.add(
         id="fig11-error-peak",
         source="Fig. 11b, Sect. 5",
         paper="small peaks in the errors of the CPWL ROMs at Ω = 2.11 rad/s",
@@ -295,7 +270,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     steps = {v: int(round((jumps[v][1] - jumps["full"][1]) / d_om)) for v in ("critical", "min", "max")}
     dpd = {v: pd[v] - pd["full"] for v in ("min", "max")}
     shift_v = [verdict_shift(dpd[v], FREQ_AGREE, FREQ_PARTLY) for v in dpd]
-    claim(
+    out.add(
         id="fig11-onset",
         source="Fig. 11b, Sect. 5",
         paper="the error peaks come from a slightly shifted onset of the subharmonic solution branch in the ROMs compared with the full system",
@@ -324,7 +299,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     v_err = (
         "agrees" if worst_max <= HALF_DECADE * eps else ("partly" if worst_med <= HALF_DECADE * eps else "disagrees")
     )
-    claim(
+    out.add(
         id="fig11-error-size",
         source="Fig. 11b, Sect. 5",
         paper="otherwise the errors of the CPWL ROMs are of the order of ε (read as: |E(Ω)| ≲ ε = 0.01 away from the onset)",
@@ -343,7 +318,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     )
 
     n_better = sum(stats[v][1] < stats["critical"][1] for v in ("min", "max"))
-    claim(
+    out.add(
         id="fig11-critical",
         source="Fig. 11b, Sect. 5",
         paper="the ROMs on the slow half-manifolds are more accurate than the reduction along the critical manifold",
@@ -362,7 +337,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     med, slope = data.median_E, data.slope
     eps_list = sorted(med)
     n_first = sum(slope[v] >= 0.75 for v in ("min", "max"))
-    claim(
+    out.add(
         id="fig11-error-order",
         source="Fig. 11b, Sect. 5",
         paper="the errors of the CPWL ROMs are of order ε",
@@ -427,8 +402,7 @@ def plot_fig11a(data: Fig11Data, ax=None):
         _NAMES,
     )
     eps = EPS
-    fig, axes = figure_axes(None if ax is None else [ax], 8.6, 5.4)
-    ax = axes[0, 0]
+    fig, ax = figure_ax(ax, 8.6, 5.4)
     band = period2_band(om, sweeps["full"].period, pd["full"])
     if band is not None:
         ax.axvspan(*band, color="0.85", lw=0, label="period-2 response (full)")
@@ -469,8 +443,7 @@ def plot_fig11a(data: Fig11Data, ax=None):
 def plot_fig11b(data: Fig11Data, ax=None):
     """Fig. 11b: the errors E(Ω); ``ax``: a matplotlib axes or None."""
     om, E, pd, eps = data.omega, data.E, data.pd, EPS
-    fig, axes = figure_axes(None if ax is None else [ax], 8.6, 4.8)
-    ax = axes[0, 0]
+    fig, ax = figure_ax(ax, 8.6, 4.8)
     for v in ("critical", "min", "max"):
         plot_line(ax, om, E[v], v)
     ax.axhline(0, color="0.4", lw=0.6)
@@ -525,27 +498,22 @@ def _caption11b(data: Fig11Data) -> str:
     )
 
 
-STEP = Step(
-    name="fig11",
-    label="Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    figures=(
-        FigureSpec(
-            "fig11a",
-            "Fig. 11a — FRC with bilinear stiffness",
-            _caption11a,
-            "Frequency-response curve of the harmonically forced 2-DOF oscillator with bilinear stiffness with the "
-            "parameter setting (59): a maximum amplitude of x1.",
-            plot_fig11a,
-        ),
-        FigureSpec(
-            "fig11b",
-            "Fig. 11b — errors E(Ω)",
-            _caption11b,
-            "Frequency-response curve … with the parameter setting (59): b errors E(Ω) of the ROMs.",
-            plot_fig11b,
-        ),
+STEP = paper_step(
+    __name__,
+    "Fig. 11: FRCs, errors and onset with bilinear stiffness (ε = 0.01)",
+    FigureSpec(
+        "fig11a",
+        "Fig. 11a — FRC with bilinear stiffness",
+        _caption11a,
+        "Frequency-response curve of the harmonically forced 2-DOF oscillator with bilinear stiffness with the "
+        "parameter setting (59): a maximum amplitude of x1.",
+        plot_fig11a,
+    ),
+    FigureSpec(
+        "fig11b",
+        "Fig. 11b — errors E(Ω)",
+        _caption11b,
+        "Frequency-response curve … with the parameter setting (59): b errors E(Ω) of the ROMs.",
+        plot_fig11b,
     ),
 )

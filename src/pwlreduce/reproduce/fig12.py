@@ -12,20 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._common import (
-    COLORS,
-    OMEGA_SUBHARMONIC,
-    Claim,
-    FigureSpec,
-    Settings,
-    Step,
-    StepData,
-    figure_axes,
-    fmt_g,
-    plot_line,
-    verdict_count,
-    write_csv,
-)
+from ._common import COLORS, OMEGA_SUBHARMONIC, figure_axes, plot_histories, write_csv
+from ._step import Claim, FigureSpec, Settings, StepData, fmt_g, paper_step, verdict_count
 from .fig11 import EPS, VARIANTS, Fig11Data
 
 if TYPE_CHECKING:
@@ -131,12 +119,7 @@ def plot(data: Fig12Data, axes=None):
     te, r, hist, om = data.te, data.r, data.history, OMEGA_SUBHARMONIC
     T = 2 * np.pi / om
     fig, axes = figure_axes(axes, 9.0, 7.0, 3, 1, sharex=True, gridspec_kw={"height_ratios": [2, 2, 1]})
-    for row, (i, name) in enumerate(((0, "x1"), (1, "x2"))):
-        ax = axes[row, 0]
-        for v in ("critical", "min", "max", "full"):
-            plot_line(ax, te, hist[v].y_full[:, i], v)
-        ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
+    plot_histories(axes, te, hist, ("critical", "min", "max", "full"), (0, 1))
     ax = axes[2, 0]
     ax.plot(te, r, color=COLORS["excitation"], lw=1.5, label="excitation r(t) = R sin Ωt")
     ax.set_ylabel("r")
@@ -163,20 +146,15 @@ def _caption(data: Fig12Data) -> str:
     )
 
 
-STEP = Step(
-    name="fig12",
-    label="Fig. 12: time histories at Ω = 2.31",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    needs=("fig11",),
-    figures=(
-        FigureSpec(
-            "fig12",
-            "Fig. 12 — time histories at the subharmonic resonance",
-            _caption,
-            "Time histories at the peak of the subharmonic resonance at Ω = 2.31.",
-            plot,
-        ),
+STEP = paper_step(
+    __name__,
+    "Fig. 12: time histories at Ω = 2.31",
+    FigureSpec(
+        "fig12",
+        "Fig. 12 — time histories at the subharmonic resonance",
+        _caption,
+        "Time histories at the peak of the subharmonic resonance at Ω = 2.31.",
+        plot,
     ),
+    needs=("fig11",),
 )

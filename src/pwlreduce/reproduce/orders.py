@@ -9,7 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
+from ._common import sweep_options, write_csv
+from ._step import FigureSpec, Settings, StepData, beyond_step
 
 
 @dataclass
@@ -28,12 +29,11 @@ class OrdersData(StepData):
 
 
 def compute(settings: Settings) -> OrdersData:
-    from ..frc import SweepOptions
     from ..models.paper import bilinear_damping, bilinear_stiffness
     from ..studies.orders import ORDERS, order_study
 
     st = settings
-    opts = SweepOptions(periods=st.periods, record=st.record, direction="up")
+    opts = sweep_options(st)
     g_stiff, g_damp = st.orders_grids
     cases = (
         ("bilinear stiffness, ε = 0.01", bilinear_stiffness(0.01), g_stiff),
@@ -44,11 +44,6 @@ def compute(settings: Settings) -> OrdersData:
     for label, system, grid in cases:
         rows += order_study(system, grid, orders=ORDERS, options=opts, label=label)
     return OrdersData(settings=st, rows=rows)
-
-
-def claims(data: OrdersData) -> list[Claim]:
-    """None: the order study is beyond the paper."""
-    return []
 
 
 def write_data(data: OrdersData, data_dir: Path) -> dict[str, list[Path]]:
@@ -76,20 +71,16 @@ def _caption(data: OrdersData) -> str:
     )
 
 
-STEP = Step(
-    name="orders",
-    label="beyond the paper: orders 0–3 and exact",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    beyond=True,
-    figures=(
-        FigureSpec(
-            "orders",
-            "Beyond the paper — the order of the slow half-manifolds",
-            _caption,
-            "(not in the paper: it stops at first order)",
-            plot,
-        ),
+STEP = beyond_step(
+    "orders",
+    "beyond the paper: orders 0–3 and exact",
+    compute,
+    write_data,
+    FigureSpec(
+        "orders",
+        "Beyond the paper — the order of the slow half-manifolds",
+        _caption,
+        "(not in the paper: it stops at first order)",
+        plot,
     ),
 )

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._util import atomic_write
-from ._common import EXTRA_FIGURES, VERDICTS
+from ._step import EXTRA_FIGURES, VERDICTS
 
 __all__ = ["write_report", "render_markdown", "render_html", "build_blocks"]
 

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UnforcedCriticalWarning
-from ._common import Claim, FigureSpec, Settings, Step, StepData, write_csv
+from ._common import COLORS, sweep_options, write_csv
+from ._step import FigureSpec, Settings, StepData, beyond_step
 
 #: (model name, state) of the two cases
 CASES = (("clearance", "x1"), ("half-car", "x1"))
@@ -35,6 +36,14 @@ NEAR_FIELD_FREQUENCIES = 12
 #: the full car: its ROMs shown, and its outputs (heave, pitch, roll)
 FULLCAR_VARIANTS = ("critical", "discontinuous", "auto")
 FULLCAR_STATES = (("x1", "heave"), ("x3", "pitch"), ("x5", "roll"))
+#: colour and line style of each model's FRC: the two cases, the full car
+STYLES = {"full": ("k", "-"), "auto": ("C0", "--"), "min": ("C1", ":"), "max": ("C2", ":"), "near-field": ("C3", "-.")}
+FULLCAR_STYLES = {
+    "full": (COLORS["full"], "-"),
+    "critical": (COLORS["critical"], ":"),
+    "discontinuous": (COLORS["discontinuous"], "--"),
+    "auto": ("tab:purple", "-."),
+}
 
 
 def _plan(settings: Settings) -> tuple[tuple[float, ...], dict[str, str]]:
@@ -62,12 +71,11 @@ class SeveralData(StepData):
 
 
 def compute(settings: Settings) -> SeveralData:
-    from ..frc import SweepOptions
     from ..models.vehicles import clearance, half_car
     from ..studies.measures import hinge_accuracy_study
 
     eps_values, grids = _plan(settings)
-    opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
+    opts = sweep_options(settings)
     from ..studies.nearfield import near_field_rules
 
     rows, frcs = [], {}
@@ -87,11 +95,6 @@ def compute(settings: Settings) -> SeveralData:
     return SeveralData(settings=settings, rows=rows, frcs=frcs)
 
 
-def claims(data: SeveralData) -> list[Claim]:
-    """None: several elements are beyond the paper."""
-    return []
-
-
 def write_data(data: SeveralData, data_dir: Path) -> dict[str, list[Path]]:
     """``several.csv`` (one row per model, ε and variant) and ``several_frc.csv`` (the FRCs at ε = 0.01)."""
     rows = data.rows
@@ -107,30 +110,29 @@ def write_data(data: SeveralData, data_dir: Path) -> dict[str, list[Path]]:
     return {"several": files}
 
 
+def _frc_panel(ax, frcs: dict, styles: dict[str, tuple[str, str]], lw: float, title: str) -> None:
+    """One panel of FRCs: ``frcs[v] = (omega, amplitude)`` of each model ``v`` of ``styles`` (colour, line style)."""
+    for v, (color, ls) in styles.items():
+        om, amp = frcs[v]
+        ax.plot(om, amp, color=color, ls=ls, lw=lw, label=v)
+    ax.set_title(title)
+    ax.set_xlabel("Ω")
+    ax.legend()
+
+
 def plot(data: SeveralData):
+    """Top: the FRCs of each case at ε = 0.01; bottom: the largest error against ε."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    styles = {
-        "full": ("k", "-"),
-        "auto": ("C0", "--"),
-        "min": ("C1", ":"),
-        "max": ("C2", ":"),
-        "near-field": ("C3", "-."),
-    }
     for col, (name, state) in enumerate(CASES):
-        ax = axes[0, col]
-        for v, (c, ls) in styles.items():
-            om, amp = data.frcs[(name, v)]
-            ax.plot(om, amp, color=c, ls=ls, lw=1.2, label=v)
-        ax.set_title(f"{name}, ε = 0.01: amplitude of {state}")
-        ax.set_xlabel("Ω")
-        ax.legend()
+        frcs = {v: data.frcs[(name, v)] for v in STYLES}
+        _frc_panel(axes[0, col], frcs, STYLES, 1.2, f"{name}, ε = 0.01: amplitude of {state}")
         ax = axes[1, col]
         rows = [r for r in data.rows if r["model"] == name]
         for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--"), ("near-field", "D-")):
             pts = sorted((r["eps"], r["max_E"]) for r in rows if r["variant"] == v)
-            ax.loglog([p[0] for p in pts], [p[1] for p in pts], mk, color=styles[v][0], label=v)
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], mk, color=STYLES[v][0], label=v)
         e = np.array(sorted({r["eps"] for r in rows}))
         ax.loglog(e, e, "k:", lw=0.8, label="ε")
         ax.set_xlabel("ε")
@@ -188,13 +190,13 @@ class FullCarData(StepData):
 
 
 def compute_fullcar(settings: Settings) -> FullCarData:
-    from ..frc import SweepOptions, sweep
+    from ..frc import sweep
     from ..models.vehicles import VEHICLE_EPS, full_car
     from ..reduction.build import build_model
     from ..studies.measures import amplitude, peak_errors
 
     system = full_car(VEHICLE_EPS)
-    opts = SweepOptions(periods=settings.periods, record=settings.record, direction="up")
+    opts = sweep_options(settings)
     grid = _fullcar_grid(settings)
     with warnings.catch_warnings():  # the critical ROM is unforced at ε = 0: the section says so
         warnings.simplefilter("ignore", UnforcedCriticalWarning)
@@ -223,20 +225,13 @@ def write_fullcar(data: FullCarData, data_dir: Path) -> dict[str, list[Path]]:
 
 
 def plot_fullcar(data: FullCarData):
+    """The FRCs of the full car and its ROMs, one panel per output."""
     import matplotlib.pyplot as plt
 
-    from ._common import COLORS
-
     fig, axes = plt.subplots(1, len(FULLCAR_STATES), figsize=(13, 3.8))
-    styles = {"full": "-", "critical": ":", "discontinuous": "--", "auto": "-."}
-    colors = {**COLORS, "auto": "tab:purple"}
     for ax, (st, label) in zip(axes, FULLCAR_STATES):
-        for v, ls in styles.items():
-            om, amp = data.frcs[(v, st)]
-            ax.plot(om, amp, color=colors[v], ls=ls, lw=1.3, label=v)
-        ax.set_title(f"full car, ε = {data.eps:g}: amplitude of {st} ({label})")
-        ax.set_xlabel("Ω")
-        ax.legend()
+        frcs = {v: data.frcs[(v, st)] for v in FULLCAR_STYLES}
+        _frc_panel(ax, frcs, FULLCAR_STYLES, 1.3, f"full car, ε = {data.eps:g}: amplitude of {st} ({label})")
     fig.tight_layout()
     return fig
 
@@ -270,39 +265,31 @@ FULLCAR_SPEED = (
 )
 
 
-FULLCAR_STEP = Step(
-    name="several_fullcar",
-    label="beyond the paper: the full car (four bilinear dampers)",
-    compute=compute_fullcar,
-    claims=claims,
-    write_data=write_fullcar,
-    beyond=True,
-    figures=(
-        FigureSpec(
-            "several_fullcar",
-            "Beyond the paper — the full car",
-            _fullcar_caption,
-            "(not in the paper: it has one element)",
-            plot_fullcar,
-        ),
+FULLCAR_STEP = beyond_step(
+    "several_fullcar",
+    "beyond the paper: the full car (four bilinear dampers)",
+    compute_fullcar,
+    write_fullcar,
+    FigureSpec(
+        "several_fullcar",
+        "Beyond the paper — the full car",
+        _fullcar_caption,
+        "(not in the paper: it has one element)",
+        plot_fullcar,
     ),
 )
 
 
-STEP = Step(
-    name="several",
-    label="beyond the paper: several piecewise-linear elements",
-    compute=compute,
-    claims=claims,
-    write_data=write_data,
-    beyond=True,
-    figures=(
-        FigureSpec(
-            "several",
-            "Beyond the paper — several piecewise-linear elements",
-            _caption,
-            "(not in the paper: it has one element)",
-            plot,
-        ),
+STEP = beyond_step(
+    "several",
+    "beyond the paper: several piecewise-linear elements",
+    compute,
+    write_data,
+    FigureSpec(
+        "several",
+        "Beyond the paper — several piecewise-linear elements",
+        _caption,
+        "(not in the paper: it has one element)",
+        plot,
     ),
 )
