@@ -128,6 +128,16 @@ def state_matrix(owner: str, name: str, value, n_slow) -> EpsPoly:
     return K
 
 
+def warn_if_eps_large(eps: float) -> None:
+    """LargeEpsilonWarning for ε ≥ 0.2, where the O(ε) accuracy of the reduction means little."""
+    if eps >= 0.2:
+        warnings.warn(
+            f"eps = {eps:g} is not small (≥ 0.2): the slow–fast reduction may be inaccurate",
+            LargeEpsilonWarning,
+            stacklevel=4,
+        )
+
+
 def check_fast_block(D0: np.ndarray, owner: str, block: str, where: str) -> None:
     """The fast block ``D0`` (f, f) of one region at ε = 0: invertible, or the critical manifold
     (Eq. 61) is not isolated (SingularFastBlockError); Hurwitz, or it repels (RepellingManifoldWarning).
@@ -466,12 +476,7 @@ class CPWLSystem(SlowFastNames):
         return f"{block}[{ii},{jj}]{power}"
 
     def _check_fast_blocks(self) -> None:
-        if self.eps >= 0.2:
-            warnings.warn(
-                f"eps = {self.eps:g} is not small (≥ 0.2): the slow–fast reduction may be inaccurate",
-                LargeEpsilonWarning,
-                stacklevel=3,
-            )
+        warn_if_eps_large(self.eps)
         for side in SIDES:
             check_fast_block(self.blocks(side, 0)[3], "CPWLSystem", f"D{_SIGN[side]}", f"region {_SIGN[side]}")
 

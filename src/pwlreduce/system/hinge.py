@@ -33,7 +33,6 @@ import numpy as np
 from ..errors import (
     DimensionError,
     ElementError,
-    LargeEpsilonWarning,
     ModelSizeError,
     NonFiniteError,
     ParameterError,
@@ -47,6 +46,7 @@ from .cpwl import (
     normal_form_rows,
     set_common_fields,
     state_matrix,
+    warn_if_eps_large,
 )
 from .forcing import Forcing
 from .polynomial import EpsPoly, as_eps_poly
@@ -426,12 +426,7 @@ class HingeSystem(SlowFastNames, ElementNames):
 
     # -- validation ---------------------------------------------------------------------------
     def _check_fast_blocks(self) -> None:
-        if self.eps >= 0.2:
-            warnings.warn(
-                f"eps = {self.eps:g} is not small (≥ 0.2): the slow–fast reduction may be inaccurate",
-                LargeEpsilonWarning,
-                stacklevel=3,
-            )
+        warn_if_eps_large(self.eps)
         for pat in self.patterns:
             D0 = self.region_K(pat).term(0)[self.n_slow :, self.n_slow :]
             active = [e.name for j, e in enumerate(self.elements) if (pat >> j) & 1]
