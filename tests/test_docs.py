@@ -29,7 +29,7 @@ from pathlib import Path
 import pytest
 
 from pwlreduce import cli
-from pwlreduce import examples as pr_examples
+from pwlreduce.cli import examples as pr_examples
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = sorted((ROOT / "docs").glob("*.md"))

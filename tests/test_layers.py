@@ -21,7 +21,10 @@ below; within a layer the graph must still be acyclic):
 7. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``branches``;
 8. ``studies/`` — parameter studies, the order study, the near-field choice and the measures;
 9. ``plot``;
-10. the top: ``reproduce/``, ``cli/``, ``__main__``.
+10. the top: ``reproduce/``, ``cli/`` and the ``python -m`` entry points (``__main__``, and the
+    ``__main__`` of a package such as ``examples/__main__.py``: it runs its command from ``cli/``).
+
+The command-line parsers live in ``cli/`` only: no other module imports argparse.
 """
 
 from __future__ import annotations
@@ -103,6 +106,8 @@ def _graph() -> dict[str, set[str]]:
 def _layer(module: str) -> int:
     rel = module.removeprefix("pwlreduce").removeprefix(".")
     top = rel.split(".")[0]
+    if rel.split(".")[-1] == "__main__":  # a `python -m` entry point runs a command of the top layer
+        top = "__main__"
     for i, names in enumerate(LAYERS):
         if top in names:
             return i
@@ -173,6 +178,30 @@ def test_imports_go_down_the_layers():
 @pytest.mark.parametrize("module", ["pwlreduce.reduction.checks", "pwlreduce.studies", "pwlreduce.reproduce"])
 def test_nothing_below_the_cli_imports_the_cli(module):
     assert not any(m == "pwlreduce.cli" or m.startswith("pwlreduce.cli.") for m in _graph()[module])
+
+
+def test_main_modules_are_entry_points_of_the_top_layer():
+    graph = _graph()
+    assert _layer("pwlreduce.examples.__main__") == _layer("pwlreduce.cli") == len(LAYERS) - 1
+    assert "pwlreduce.cli.examples" in graph["pwlreduce.examples.__main__"]
+    assert not any(m.startswith("pwlreduce.cli") for m in graph["pwlreduce.examples"])
+
+
+def _imports_argparse(path: Path) -> bool:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "argparse" for a in node.names):
+            return True
+        if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").split(".")[0] == "argparse":
+            return True
+    return False
+
+
+def test_argparse_only_in_the_cli():
+    users = sorted(str(f.relative_to(PKG)) for f in PKG.rglob("*.py") if _imports_argparse(f))
+    outside = [u for u in users if not u.startswith("cli/")]
+    assert outside == []
+    assert "cli/_common.py" in users and "cli/examples.py" in users  # the finder sees them
 
 
 def test_cycle_finder_finds_a_cycle():

@@ -15,8 +15,9 @@ import pytest
 
 import pwlreduce
 from pwlreduce import cli
+from pwlreduce.cli.examples import main
 from pwlreduce.errors import ParameterError
-from pwlreduce.examples import copy_examples, example_names, example_path, main
+from pwlreduce.examples import copy_examples, example_names, example_path
 from pwlreduce.files.system_file import read_system_file
 
 ROOT = Path(__file__).resolve().parents[1]

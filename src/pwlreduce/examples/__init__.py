@@ -16,14 +16,12 @@ From Python::
 
 From a shell, ``python -m pwlreduce.examples`` lists the files and ``python -m pwlreduce.examples
 NAME... [--to DIR]`` copies them into the current directory (or DIR), to be used as
-``pwlreduce derive --system NAME``.
+``pwlreduce derive --system NAME`` (the command: :mod:`pwlreduce.cli.examples`).
 """
 
 from __future__ import annotations
 
-import argparse
 import shutil
-import sys
 from importlib import resources
 from pathlib import Path
 
@@ -74,24 +72,3 @@ def copy_examples(names: list[str], to: str | Path = ".") -> list[Path]:
     """
     sources = [example_path(n) for n in names]
     return [Path(shutil.copyfile(src, Path(to) / src.name)) for src in sources]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m pwlreduce.examples [NAME...] [--to DIR]``; returns the exit code."""
-    parser = argparse.ArgumentParser(
-        prog="python -m pwlreduce.examples",
-        description="List the example system files of pwlreduce, or copy some of them.",
-    )
-    parser.add_argument("names", nargs="*", metavar="NAME", help="example files to copy (none: list them)")
-    parser.add_argument("--to", default=".", metavar="DIR", help="directory to copy into (default: the current one)")
-    args = parser.parse_args(argv)
-    if not args.names:
-        print("\n".join(example_names()))
-        return 0
-    try:
-        for path in copy_examples(args.names, args.to):
-            print(path)
-    except (ParameterError, OSError) as exc:
-        print(f"pwlreduce.examples: error: {exc}", file=sys.stderr)
-        return 2
-    return 0

@@ -1,5 +1,7 @@
+"""``python -m pwlreduce.examples``: the command is :func:`pwlreduce.cli.examples.main`."""
+
 import sys
 
-from . import main
+from ..cli.examples import main
 
 sys.exit(main())
