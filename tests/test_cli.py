@@ -253,6 +253,33 @@ def test_load_model_system_defaults_and_overrides():
     assert system.eps == 0.01 and system.params["c"] == 0.3 and sym.name == "bilinear-stiffness"
     args = argparse.Namespace(model="bilinear-damping", system=None, set=[], eps=0.05)
     assert cli._load_model_system(args).system.eps == 0.05
+    # the numeric loader: the same system, no symbolic form built
+    numeric = cli._load_system(args)
+    assert numeric.eps == 0.05 and numeric.n_states == cli._load_model_system(args).system.n_states
+
+
+def test_model_arguments_are_read_in_the_cli_only():
+    """The catalog takes plain arguments; the parsed command line is read by pwlreduce.cli._common."""
+    import argparse
+
+    from pwlreduce.models import catalog
+
+    for name in ("model_choice", "set_values", "load_model_system", "load_numeric"):
+        assert not hasattr(catalog, name), name
+    args = argparse.Namespace(
+        model=None, model_option="chain", system=None, set=[[("a", 1.0)], [("a", 2.0), ("b", 3.0)]]
+    )
+    assert cli._model_choice(args) == ("chain", None)
+    assert cli._set_values(args) == {"a": 2.0, "b": 3.0}
+    assert cli._set_values(argparse.Namespace()) == {}
+    with pytest.raises(ParameterError, match="give the model once: MODEL is clearance but --model is chain"):
+        cli._model_choice(argparse.Namespace(model="clearance", model_option="chain", system=None))
+    with pytest.raises(ParameterError, match=r"give either MODEL \(chain\) or --system FILE \(x.toml\), not both"):
+        cli._model_choice(argparse.Namespace(model="chain", system="x.toml"))
+    with pytest.raises(ParameterError, match=r"give a MODEL \(bilinear-damping, .*\) or --system FILE"):
+        cli._model_choice(argparse.Namespace())
+    with pytest.raises(ParameterError, match=r"--set eps=\.\.\.: ε is not a model parameter; give it with --eps E"):
+        cli._load_system(argparse.Namespace(model="bilinear-damping", set=[[("eps", 0.1)]]))
 
 
 def test_library_errors_become_one_line(monkeypatch, capsys):

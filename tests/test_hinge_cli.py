@@ -166,11 +166,11 @@ def test_derive_one_element_file_has_the_switching_keys_and_formulas(capsys, tmp
 
 
 def test_derive_numeric_beyond_the_symbolic_limit(capsys, monkeypatch, hinge_file):
-    from pwlreduce.cli import derive_hinge
+    from pwlreduce.cli import derive_tables
 
     code, out, _ = run(capsys, "derive", "--system", hinge_file, "--json")
     symbolic = json.loads(out)
-    monkeypatch.setattr(derive_hinge, "MAX_SYMBOLIC_ELEMENTS", 1)
+    monkeypatch.setattr(derive_tables, "MAX_SYMBOLIC_ELEMENTS", 1)
     code, out, err = run(capsys, "derive", "--system", hinge_file, "--json", "--omega", 1.0)
     assert code == 0, err
     doc = json.loads(out)

@@ -4,21 +4,21 @@ Structure (for adding sub-commands)
 -----------------------------------
 One module per sub-command (:mod:`.derive`, :mod:`.study`, :mod:`.check`, :mod:`.simulate`,
 :mod:`.frc`, :mod:`.error`, :mod:`.reproduce`, :mod:`.warmup`), each with a function ``add(subparsers)`` that adds
-its parser and sets ``func`` to the function that runs it::
+its parser with :func:`~._common._add_command` (the help, the description, the formatter, the
+function that runs it and, for a command on a model, the model arguments) and then its own options::
 
-    def _add_simulate(subparsers):
-        p = subparsers.add_parser("simulate", help="...", **_PARSER_KW)
-        _common_model_args(p)                 # MODEL | --system FILE, --set, --eps, --order
-        p.add_argument(...)
-        p.set_defaults(func=_cmd_simulate)
+    HELP = "..."                               # the line in `pwlreduce --help`
+    DESCRIPTION = "..."                        # the text of `pwlreduce simulate --help`
+
+    def add(subparsers) -> None:
+        p = _add_command(subparsers, "simulate", _cmd_simulate, HELP, DESCRIPTION, model_args=True)
+        p.add_argument(...)                    # model_args: MODEL | --system FILE, --set, --eps, --order
 
     def _cmd_simulate(args) -> int:
-        from ..simulate import simulate       # heavy imports here, not at module level
+        from ..engine import simulate          # heavy imports here, not at module level
         system = _load_system(args)
         ...
         return 0
-
-    add = _add_simulate
 
 and listed in :data:`_SUBCOMMANDS` below (an extension may also register an adder with
 :func:`subcommand`).  The command function returns the exit code.  It may raise any library
@@ -27,8 +27,9 @@ error: :func:`main` turns every :class:`~pwlreduce.errors.PwlReduceError`, ``Val
 (named by its type) — into one line ``pwlreduce: error: <message>`` on stderr and exit code 2
 (never a traceback; ``--debug`` re-raises; Ctrl-C exits 130), and prints every warning as one line
 ``pwlreduce: warning: <message>``.  Usage errors found by argparse are reported the same way.
-Helpers (:mod:`._common`): ``_common_model_args``, ``_load_model_system`` (symbolic and numeric),
-``_load_system`` (numeric only), ``_set_values``, ``_print_json``, ``_PARSER_KW``.
+Helpers (:mod:`._common`): ``_add_command``, ``_common_model_args``, ``_load_model_system`` (symbolic
+and numeric), ``_load_system`` (numeric only), ``_model_choice``, ``_set_values``, ``_print_json``,
+``_PARSER_KW``.  The example files' command ``python -m pwlreduce.examples`` is :mod:`.examples`.
 
 Start-up time: the parser is built without importing sympy, numba, matplotlib, xarray, cvxpy or
 dask; every command imports what it needs inside its command function.  These function-local
@@ -51,6 +52,7 @@ from ._common import (  # noqa: F401  (the helpers of the module docstring, for 
     _PARSER_KW,
     PROG,
     LoadedModel,
+    _add_command,
     _ArgumentParser,
     _common_model_args,
     _eps_defaults_text,

@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 from .._util import atomic_write, check_writable, integer, positive_float
 from ..errors import ParameterError
-from ..models.catalog import LoadedModel, load_model_system, load_numeric, model_choice, set_values
+from ..models.catalog import LoadedModel, check_no_eps, load
 
 __all__ = ["PROG", "LoadedModel"]
 
@@ -43,6 +43,42 @@ class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
 #: keyword arguments for every sub-parser
 _PARSER_KW = {"formatter_class": _HelpFormatter}
+
+
+def _add_command(
+    subparsers, name: str, func: Callable, help: str, description: str, *, model_args: bool = False
+) -> argparse.ArgumentParser:
+    """Add the parser of the sub-command ``name``, run by ``func``.
+
+    Every sub-command's parser takes its one-line ``help`` (in ``pwlreduce --help``), its
+    ``description`` (line breaks kept) and :data:`_PARSER_KW`; a command on a model also takes
+    the common model arguments (:func:`_common_model_args`) and the models with their ε defaults
+    as its epilog.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        What ``add_subparsers`` returned.
+    name : str
+        The sub-command.
+    func : callable
+        ``func(args) -> int``, the command (``args.func``).
+    help, description : str
+        The texts of ``pwlreduce --help`` and ``pwlreduce NAME --help``.
+    model_args : bool
+        Add the model arguments and the models' epilog.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The new parser, for the command's own arguments.
+    """
+    epilog = _model_epilog() if model_args else None
+    parser = subparsers.add_parser(name, help=help, description=description, epilog=epilog, **_PARSER_KW)
+    if model_args:
+        _common_model_args(parser)
+    parser.set_defaults(func=func)
+    return parser
 
 
 # -- registry helpers --------------------------------------------------------------------------
@@ -307,37 +343,115 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
 
 
 def _set_values(args) -> dict[str, float]:
-    """The ``--set`` assignments as {name: value} (a later assignment wins)."""
-    return set_values(args)
+    """The ``--set`` assignments as {name: value}.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line; ``args.set`` (absent or empty: none) holds one list of
+        (name, value) pairs per ``--set`` option.
+
+    Returns
+    -------
+    dict of str to float
+        Every assigned value by name; of two assignments to one name the later wins.
+    """
+    out: dict[str, float] = {}
+    for group in getattr(args, "set", None) or []:
+        for name, value in group:
+            out[name] = value
+    return out
 
 
 def _model_choice(args) -> tuple[str | None, str | None]:
-    """(MODEL, --system FILE) of the common model arguments: exactly one of them is given."""
-    return model_choice(args)
+    """(MODEL, --system FILE) of the common model arguments: exactly one of them is given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line, with the attributes ``model``, ``model_option`` (``--model``)
+        and ``system`` (any may be missing).
+
+    Returns
+    -------
+    tuple of (str or None, str or None)
+        The model name (positional MODEL or ``--model``) and the system file; one is None.
+
+    Raises
+    ------
+    ParameterError
+        For neither or both of them, or two different model names.
+    """
+    model, path = getattr(args, "model", None), getattr(args, "system", None)
+    option = getattr(args, "model_option", None)
+    if model and option and model != option:
+        raise ParameterError(f"give the model once: MODEL is {model} but --model is {option}")
+    model = model or option
+    if model and path:
+        raise ParameterError(f"give either MODEL ({model}) or --system FILE ({path}), not both")
+    if not model and not path:
+        raise ParameterError(f"give a MODEL ({', '.join(_models())}) or --system FILE")
+    return model, path
+
+
+def _load(args, require_eps: bool, symbolic: bool | None) -> LoadedModel:
+    """:func:`pwlreduce.models.catalog.load` of the common model arguments (``--set eps=`` refused)."""
+    model, path = _model_choice(args)
+    values = _set_values(args)
+    check_no_eps(values)
+    return load(model, path, values, getattr(args, "eps", None), require_eps=require_eps, symbolic=symbolic)
 
 
 def _load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
     """The SymbolicSystem and the numeric CPWLSystem chosen by the common model arguments.
 
-    ε is ``--eps``, else the model's default (the registry's, or the system file's ``eps``).  The
-    symbolic system of a generated model (the chain) is built only with ``symbolic=True``.  For a
-    system file without ``eps``, ``require_eps=False`` uses a placeholder (for commands whose
-    output does not depend on ε); otherwise it is an error.  (:func:`pwlreduce.models.catalog.load_model_system`.)
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (the arguments of :func:`_common_model_args`).
+    require_eps : bool
+        For a system file without ``eps`` and no ``--eps``: an error (True), or a placeholder ε
+        (for commands whose output does not depend on ε).
+    symbolic : bool
+        Build the symbolic system of a generated model (the chain) too; the other models and
+        system files always have it.
+
+    Returns
+    -------
+    LoadedModel
+        ``(symbolic, system)``; ε is ``--eps``, else the model's default (the registry's, or the
+        system file's ``eps``).
 
     Raises
     ------
     ParameterError
-        For neither or both of MODEL and --system, an unknown parameter in --set, or no ε.
+        For neither or both of MODEL and --system, ε in --set, an unknown parameter, or no ε.
     SystemFileError, ContinuityError, OSError
         From reading the system file.
     """
-    return load_model_system(args, require_eps=require_eps, symbolic=symbolic)
+    return _load(args, require_eps, True if symbolic else None)
 
 
 def _load_system(args, require_eps: bool = True):
-    """The numeric CPWLSystem of the common model arguments (no symbolic form; no sympy for a
-    built-in model): :func:`pwlreduce.models.catalog.load_numeric`."""
-    return load_numeric(args, require_eps=require_eps)
+    """The numeric system of the common model arguments (no symbolic form; no sympy for a built-in model).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (the arguments of :func:`_common_model_args`).
+    require_eps : bool
+        As for :func:`_load_model_system`.
+
+    Returns
+    -------
+    CPWLSystem or HingeSystem
+
+    Raises
+    ------
+    ParameterError, SystemFileError, ContinuityError, OSError
+        As :func:`_load_model_system`.
+    """
+    return _load(args, require_eps, False).system
 
 
 # -- output files ------------------------------------------------------------------------------

@@ -2,30 +2,28 @@
 
 from __future__ import annotations
 
-from ._common import _PARSER_KW, _common_model_args, _load_system, _model_epilog
+from ._common import _add_command, _load_system, _print_json
+
+HELP = "continuity, attractivity and the convergence LMI of a model and its ROMs"
+#: the description of ``pwlreduce check --help`` ({max}: LMI_AUTO_MAX of pwlreduce.reduction.checks)
+DESCRIPTION = (
+    "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
+    "the vector field across the switching surfaces (measured), attractivity of the critical\n"
+    "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
+    "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
+    "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
+    "LMI runs on the full model and on every ROM with at most {max} distinct linear\n"
+    "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
+    "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
+    "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
+)
 
 
-def _add_check(subparsers) -> None:
+def add(subparsers) -> None:
+    """Add ``pwlreduce check`` to ``subparsers``."""
     from ..reduction.checks import LMI_AUTO_MAX, LMI_POLICIES
 
-    p = subparsers.add_parser(
-        "check",
-        help="continuity, attractivity and the convergence LMI of a model and its ROMs",
-        description=(
-            "Check a model and its reduced models (critical, discontinuous, min, max): continuity of\n"
-            "the vector field across the switching surfaces (measured), attractivity of the critical\n"
-            "half-manifolds (eigenvalues of D± at ε = 0) and the convergence property (a common\n"
-            "quadratic Lyapunov function of all linear subsystems, by an LMI; margin = certified\n"
-            "common convergence rate in 1/time, > 0 ⇔ convergent).  By default (--lmi auto) the\n"
-            f"LMI runs on the full model and on every ROM with at most {LMI_AUTO_MAX} distinct linear\n"
-            "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
-            "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
-            "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
-        ),
-        epilog=_model_epilog(),
-        **_PARSER_KW,
-    )
-    _common_model_args(p)
+    p = _add_command(subparsers, "check", _cmd_check, HELP, DESCRIPTION.format(max=LMI_AUTO_MAX), model_args=True)
     c = p.add_argument_group("convergence LMI")
     c.add_argument(
         "--lmi",
@@ -41,18 +39,15 @@ def _add_check(subparsers) -> None:
         action="store_true",
         help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
     )
-    p.set_defaults(func=_cmd_check)
 
 
 def _cmd_check(args) -> int:
     """Continuity, attractivity and the convergence LMI; ``--json``: one object (see pwlreduce.reduction.checks)."""
-    import json
-
     from ..reduction.checks import check_report, format_report
 
     report = check_report(_load_system(args), order=getattr(args, "order", 1), lmi=getattr(args, "lmi", "auto"))
-    print(json.dumps(report, indent=2, ensure_ascii=False) if args.json else format_report(report))
+    if args.json:
+        _print_json(report)
+    else:
+        print(format_report(report))
     return 0
-
-
-add = _add_check

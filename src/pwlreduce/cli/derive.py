@@ -8,17 +8,15 @@ from .._util import deadline
 from ..errors import PwlReduceError, WorkLimitError
 from ..models.catalog import is_hinge
 from ._common import (
-    _PARSER_KW,
-    _common_model_args,
+    _add_command,
     _load_model_system,
     _load_system,
     _model_choice,
-    _model_epilog,
     _positive_float,
     _print_json,
     _set_values,
 )
-from .derive_hinge import MAX_SUMMARY_ROWS, derive_hinge, table_summary
+from .derive_tables import MAX_SUMMARY_ROWS, _linear_rows, _substitutions, _tidy, derive_tables, table_summary
 
 if TYPE_CHECKING:  # sympy is imported by the commands that use it, not at start-up
     import sympy
@@ -38,24 +36,22 @@ _NUMERIC_HINT = (
 _SIDE_SIGN = {"plus": "+", "minus": "-"}
 
 
-def _add_derive(subparsers) -> None:
-    p = subparsers.add_parser(
-        "derive",
-        help="closed-form manifolds h_c±, h_1± and the reduced models' subsystem tables",
-        description=(
-            "Print the critical half-manifolds h_c± (Eq. 61) and the first-order terms h_1± (Eq. 15) of\n"
-            "the slow half-manifolds y = h_c± + ε h_1± + …, in the model's own coordinates and symbolic\n"
-            "in its parameters (--set substitutes numbers), and the linear subsystems of the min- and\n"
-            "max-matched reduced models (Tables 1 and 2).  With several elements ([[element]] tables,\n"
-            "the half car, the full car, the clearance) the manifolds of every region and the tables\n"
-            "of the auto, min and max ROMs; a table of more than "
-            f"{MAX_SUMMARY_ROWS} rows is summarised (its size and\n"
-            "the composition of each fast variable) unless --tables is given."
-        ),
-        epilog=_model_epilog(),
-        **_PARSER_KW,
-    )
-    _common_model_args(p)
+HELP = "closed-form manifolds h_c±, h_1± and the reduced models' subsystem tables"
+DESCRIPTION = (
+    "Print the critical half-manifolds h_c± (Eq. 61) and the first-order terms h_1± (Eq. 15) of\n"
+    "the slow half-manifolds y = h_c± + ε h_1± + …, in the model's own coordinates and symbolic\n"
+    "in its parameters (--set substitutes numbers), and the linear subsystems of the min- and\n"
+    "max-matched reduced models (Tables 1 and 2).  With several elements ([[element]] tables,\n"
+    "the half car, the full car, the clearance) the manifolds of every region and the tables\n"
+    "of the auto, min and max ROMs; a table of more than "
+    f"{MAX_SUMMARY_ROWS} rows is summarised (its size and\n"
+    "the composition of each fast variable) unless --tables is given."
+)
+
+
+def add(subparsers) -> None:
+    """Add ``pwlreduce derive`` to ``subparsers``."""
+    p = _add_command(subparsers, "derive", _cmd_derive, HELP, DESCRIPTION, model_args=True)
     p.add_argument(
         "--time-limit",
         metavar="S",
@@ -87,15 +83,6 @@ def _add_derive(subparsers) -> None:
         "subsystems: {min, max}}; with several elements ([[element]] tables) {states, elements, regions, "
         "symbolic, h_c[LABEL], h_1[LABEL], ..., subsystems: {auto, min, max}} per region label such as +-",
     )
-    p.set_defaults(func=_cmd_derive)
-
-
-def _tidy(expr, slow) -> sympy.Expr:
-    import sympy
-
-    e = sympy.expand(expr)
-    trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
-    return sympy.collect(e, list(slow) + trig, func=sympy.factor)
 
 
 def _substitute(expr, subs, slow):
@@ -109,11 +96,7 @@ def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
 
     from ..symbolic import slow_manifold_terms
 
-    subs = {}
-    if values:
-        sym.parameter_values(values)  # validates the names (ParameterError lists the valid ones)
-        by_name = {s.name: s for s in sym.params}
-        subs = {by_name[n]: sympy.Rational(repr(float(v))) for n, v in values.items()}
+    subs = _substitutions(sym, values)  # validates the names (ParameterError lists the valid ones)
     out = {}
     for side in ("plus", "minus"):
         terms = slow_manifold_terms(sym, side, order)
@@ -127,22 +110,12 @@ def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
 
 def _exact_terms(sym, system, omega: float) -> dict[str, sympy.ImmutableMatrix]:
     """The exact linear slow half-manifolds y = H x + V φ(t) at Ω, as expressions with float coefficients."""
-    import sympy
-
     from ..reduction.manifolds import slow_manifold
-    from ..system.forcing import basis_labels
 
-    nh = system.forcing.n_harmonics
-    phi = [sympy.Integer(1)] + [sympy.sympify(lbl.replace("Omega", repr(float(omega)))) for lbl in basis_labels(nh)[1:]]
     out = {}
     for side in ("plus", "minus"):
         h = slow_manifold(system, side, "exact", omega)
-        rows = [
-            sum(sympy.Float(h.H[i, j], 15) * x for j, x in enumerate(sym.slow))
-            + sum(sympy.Float(h.V[i, k], 15) * phi[k] for k in range(len(phi)))
-            for i in range(h.H.shape[0])
-        ]
-        out[side] = sympy.ImmutableMatrix(rows)
+        out[side] = _linear_rows(sym.slow, system.forcing.n_harmonics, h.H, h.V, omega)
     return out
 
 
@@ -213,19 +186,19 @@ def _cmd_derive(args) -> int:
             f"derive: symbolic terms up to order {n_terms} are beyond the limit of order "
             f"{MAX_SYMBOLIC_ORDER} (sympy's work grows several-fold per order); {_NUMERIC_HINT}"
         )
-    hinge_model = None
+    several = None
     if _model_choice(args)[0] is not None:  # a built-in model: its size from the numeric form, before sympy
         numeric = _load_system(args, require_eps=False)
         _check_symbolic_size(numeric.n_states)
         if is_hinge(numeric):  # a built-in model always has its ε
-            hinge_model = numeric
+            several = numeric
     limit = f"derive: the symbolic derivation took longer than --time-limit {args.time_limit:g} s"
     with deadline(args.time_limit, f"{limit} (give a larger --time-limit, or 0 for none); {_NUMERIC_HINT}"):
-        if hinge_model is not None:  # several elements: symbolic through the model's example file, if any
-            return derive_hinge(args, _shipped_symbolic(hinge_model, args), hinge_model, n_terms, exact)
+        if several is not None:  # several elements: symbolic through the model's example file, if any
+            return derive_tables(args, _shipped_symbolic(several, args), several, n_terms, exact)
         sym, system = _load_model_system(args, require_eps=exact, symbolic=True)
         if is_hinge(system):
-            return derive_hinge(args, sym, system, n_terms, exact)
+            return derive_tables(args, sym, system, n_terms, exact)
         assert isinstance(sym, SymbolicSystem)  # one switching hyperplane
         assert sym is not None  # symbolic=True always builds it
         _check_symbolic_size(system.n_states)
@@ -315,6 +288,3 @@ def _cmd_derive(args) -> int:
         print(f"subsystems of the {rule}-matched reduced model ({eq}, order {args.order}, ε = {system.eps:g}):")
         print("\n".join(table_summary(table, None, args.omega, args.tables)))
     return 0
-
-
-add = _add_derive

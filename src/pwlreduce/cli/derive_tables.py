@@ -1,4 +1,6 @@
-"""``pwlreduce derive`` for systems with several elements: the manifolds of every region.
+"""``pwlreduce derive`` for systems with several elements: the manifolds of every region and the
+subsystem tables of the far-field, min and max ROMs (:func:`derive_tables`), and the symbolic
+helpers and the table summary that :mod:`.derive` shares.
 
 Symbolic (sympy, :mod:`pwlreduce.symbolic.manifolds` on each region of a
 :class:`~pwlreduce.symbolic.hinge.SymbolicHingeSystem`) for a system file of at most
@@ -19,11 +21,86 @@ MAX_SUMMARY_ROWS = 16
 
 
 def _tidy(expr, slow):
+    """``expr`` expanded and collected in the slow states and the harmonics, each coefficient factored.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+    slow : sequence of sympy.Symbol
+        The slow states.
+
+    Returns
+    -------
+    sympy.Expr
+    """
     import sympy
 
     e = sympy.expand(expr)
     trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
     return sympy.collect(e, list(slow) + trig, func=sympy.factor)
+
+
+def _substitutions(sym, values: dict) -> dict:
+    """{parameter symbol: exact decimal} of the ``--set`` values ``values`` of the symbolic system ``sym``.
+
+    Parameters
+    ----------
+    sym : SymbolicSystem or SymbolicHingeSystem
+    values : dict of str to float
+        Parameter values by name.
+
+    Returns
+    -------
+    dict
+        ``{symbol: sympy.Rational}`` (empty for no values).
+
+    Raises
+    ------
+    ParameterError
+        For a name that is not a parameter of ``sym`` (the message lists the valid ones).
+    """
+    import sympy
+
+    if not values:
+        return {}
+    sym.parameter_values(values)  # validates the names
+    by_name = {s.name: s for s in sym.params}
+    return {by_name[n]: sympy.Rational(repr(float(v))) for n, v in values.items()}
+
+
+def _linear_rows(slow, n_harmonics: int, H, V, omega: float):
+    """y = H x + V φ(t) at Ω as expressions with float coefficients (15 digits).
+
+    Parameters
+    ----------
+    slow : sequence of sympy.Symbol
+        The slow states x.
+    n_harmonics : int
+        The harmonics of the forcing (φ = 1, its harmonics at Ω).
+    H, V : numpy.ndarray
+        The coefficients of x and φ.
+    omega : float
+        Ω.
+
+    Returns
+    -------
+    sympy.ImmutableMatrix
+        One expression per row of ``H``.
+    """
+    import sympy
+
+    from ..system.forcing import basis_labels
+
+    phi = [sympy.Integer(1)] + [
+        sympy.sympify(lbl.replace("Omega", repr(float(omega)))) for lbl in basis_labels(n_harmonics)[1:]
+    ]
+    return sympy.ImmutableMatrix(
+        [
+            sum(sympy.Float(H[i, j], 15) * x for j, x in enumerate(slow))
+            + sum(sympy.Float(V[i, k], 15) * phi[k] for k in range(len(phi)))
+            for i in range(H.shape[0])
+        ]
+    )
 
 
 def _symbolic_terms(sym, system, order: int, values: dict) -> dict[str, list]:
@@ -32,11 +109,7 @@ def _symbolic_terms(sym, system, order: int, values: dict) -> dict[str, list]:
 
     from ..symbolic import slow_manifold_terms
 
-    subs = {}
-    if values:
-        sym.parameter_values(values)  # validates the names
-        by_name = {s.name: s for s in sym.params}
-        subs = {by_name[n]: sympy.Rational(repr(float(v))) for n, v in values.items()}
+    subs = _substitutions(sym, values)
     out = {}
     for p in system.patterns:
         terms = slow_manifold_terms(sym.region(p), "plus", order)
@@ -46,22 +119,12 @@ def _symbolic_terms(sym, system, order: int, values: dict) -> dict[str, list]:
     return out
 
 
-def _rows(system, H, V, omega: float) -> list:
-    """y = H x + V φ(t) at Ω as expressions with float coefficients (15 digits)."""
+def _rows(system, H, V, omega: float):
+    """:func:`_linear_rows` in the slow states of the numeric ``system`` (real symbols by name)."""
     import sympy
 
-    from ..system.forcing import basis_labels
-
     slow = [sympy.Symbol(n, real=True) for n in system.slow_names]
-    nh = system.forcing.n_harmonics
-    phi = [sympy.Integer(1)] + [sympy.sympify(lbl.replace("Omega", repr(float(omega)))) for lbl in basis_labels(nh)[1:]]
-    return sympy.ImmutableMatrix(
-        [
-            sum(sympy.Float(H[i, j], 15) * x for j, x in enumerate(slow))
-            + sum(sympy.Float(V[i, k], 15) * phi[k] for k in range(len(phi)))
-            for i in range(H.shape[0])
-        ]
-    )
+    return _linear_rows(slow, system.forcing.n_harmonics, H, V, omega)
 
 
 def _numeric_terms(system, order: int, omega: float) -> dict[str, list]:
@@ -145,8 +208,30 @@ def _element_text(system, sym) -> list[str]:
     return out
 
 
-def derive_hinge(args, sym, system, n_terms: int, exact: bool) -> int:
-    """Print (or ``--json``) the manifolds of every region and the auto/min/max subsystem tables."""
+def derive_tables(args, sym, system, n_terms: int, exact: bool) -> int:
+    """``pwlreduce derive`` of a system with several elements: print (or ``--json``, ``--latex``) the
+    manifolds of every region and the far-field/min/max subsystem tables.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``derive`` command line (``--set``, ``--omega``, ``--order``, ``--tables``,
+        ``--json``, ``--latex``).
+    sym : SymbolicHingeSystem or None
+        The symbolic form, if there is one (else, or beyond :data:`MAX_SYMBOLIC_ELEMENTS` elements
+        or :data:`MAX_SYMBOLIC_HINGE_STATES` states, the terms are numeric at ``--omega``).
+    system : HingeSystem
+        The numeric system.
+    n_terms : int
+        The highest order of the printed terms h_0 … h_n.
+    exact : bool
+        Also print the exact slow manifolds (numeric, at ``--omega``).
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
     from ..symbolic import latex as to_latex
     from ..symbolic import to_json_strings
     from ..symbolic.hinge import SymbolicHingeSystem

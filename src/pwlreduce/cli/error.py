@@ -6,32 +6,29 @@ import os
 
 from ..errors import ParameterError
 from ..files.frc_file import ERROR_MEASURES
-from ._common import _PARSER_KW, PROG, _Outputs
+from ._common import PROG, _add_command, _Outputs
+
+HELP = "relative amplitude error E(Ω) = (u - ũ)/u (Eq. 60) between two FRCs on one grid"
+DESCRIPTION = (
+    "--measure eq60 (default): E(Ω) = (u(Ω) - ũ(Ω)) / u(Ω) (Eq. 60), u the maximum of --state in\n"
+    "the reference FRC (the full model), ũ in the other (a ROM), at every frequency of their\n"
+    "common grid; written as CSV with the columns omega,E.  A continuation FRC contributes its\n"
+    "largest stable maximum at each grid frequency.\n\n"
+    "--measure amplitude: the peak-normalised amplitude error E(Ω) = |Ã(Ω) - A(Ω)| / max A,\n"
+    "A = (max - min)/2 of --state (half its peak-to-peak value) in REF, Ã in OTHER, on the\n"
+    "frequencies where REF is period 1 (a continuation: its stable period-1 grid rows); its\n"
+    "maximum E = max_Ω E(Ω) is printed.  It stays finite where a mean offset brings the\n"
+    "maximum near zero, where Eq. (60) does not.  Columns omega,E,A_ref,A_other (the used\n"
+    "frequencies); the frequencies left out (REF not period 1, or no stable point) are listed\n"
+    "on stderr.\n\n"
+    "  pwlreduce error full.csv max.csv --state x1 --out E.csv\n"
+    "  pwlreduce error full.csv max.csv --state x1 --measure amplitude --out A.csv"
+)
 
 
-# -- error (pwlreduce.files.frc_file) -------------------------------------------------------------------
-def _add_error(subparsers) -> None:
-    """``pwlreduce error``: the relative amplitude error E(Ω) of Eq. (60) between two FRC files."""
-    p = subparsers.add_parser(
-        "error",
-        help="relative amplitude error E(Ω) = (u - ũ)/u (Eq. 60) between two FRCs on one grid",
-        description=(
-            "--measure eq60 (default): E(Ω) = (u(Ω) - ũ(Ω)) / u(Ω) (Eq. 60), u the maximum of --state in\n"
-            "the reference FRC (the full model), ũ in the other (a ROM), at every frequency of their\n"
-            "common grid; written as CSV with the columns omega,E.  A continuation FRC contributes its\n"
-            "largest stable maximum at each grid frequency.\n\n"
-            "--measure amplitude: the peak-normalised amplitude error E(Ω) = |Ã(Ω) - A(Ω)| / max A,\n"
-            "A = (max - min)/2 of --state (half its peak-to-peak value) in REF, Ã in OTHER, on the\n"
-            "frequencies where REF is period 1 (a continuation: its stable period-1 grid rows); its\n"
-            "maximum E = max_Ω E(Ω) is printed.  It stays finite where a mean offset brings the\n"
-            "maximum near zero, where Eq. (60) does not.  Columns omega,E,A_ref,A_other (the used\n"
-            "frequencies); the frequencies left out (REF not period 1, or no stable point) are listed\n"
-            "on stderr.\n\n"
-            "  pwlreduce error full.csv max.csv --state x1 --out E.csv\n"
-            "  pwlreduce error full.csv max.csv --state x1 --measure amplitude --out A.csv"
-        ),
-        **_PARSER_KW,
-    )
+def add(subparsers) -> None:
+    """Add ``pwlreduce error`` to ``subparsers``."""
+    p = _add_command(subparsers, "error", _cmd_error, HELP, DESCRIPTION)
     p.add_argument("ref", metavar="REF", help="reference FRC (.csv or .nc), e.g. of the full model")
     p.add_argument("other", metavar="OTHER", help="FRC to compare (.csv or .nc), e.g. of a ROM")
     p.add_argument("--state", metavar="NAME", default="x1", help="state whose maximum is compared (default x1)")
@@ -48,7 +45,6 @@ def _add_error(subparsers) -> None:
         required=True,
         help="E(Ω) as CSV (columns omega,E; amplitude: omega,E,A_ref,A_other) or .nc",
     )
-    p.set_defaults(func=_cmd_error)
 
 
 def _cmd_error(args) -> int:
@@ -100,6 +96,3 @@ def _amplitude(args, outputs) -> int:
         listed = ", ".join(f"{w:g} ({why})" for w, why in left.items())
         print(f"{PROG}: note: {len(left)} frequencies of REF left out: {listed}", file=sys.stderr)
     return 0
-
-
-add = _add_error

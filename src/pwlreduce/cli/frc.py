@@ -8,18 +8,38 @@ import sys
 from .._util import FRC_METHODS, check_memory
 from ..errors import ParameterError, WorkLimitError
 from ._common import (
-    _PARSER_KW,
     PROG,
     VARIANT_HELP,
-    _common_model_args,
+    _add_command,
     _integer,
     _load_system,
-    _model_epilog,
     _Outputs,
     _variant,
     _variant_lines,
     resolve_variant,
     warn_composition,
+)
+
+HELP = "frequency-response curve: brute-force sweep up/down or continuation of periodic orbits"
+DESCRIPTION = (
+    "Compute the frequency-response curve of the full model or a reduced model on the grid\n"
+    "--omega START:STOP:STEP (STOP included when it falls on the grid) and write, for every\n"
+    "state (a ROM: its slow states and the lifted fast states), the maximum and minimum over\n"
+    "the steady state.  CSV header: omega,period,x1_max,x1_min,x2_max,x2_min,...; a\n"
+    "continuation adds branch,stable (and writes its special points to FILE.special.csv:\n"
+    "kind,omega,index,branch,element, element naming the system element whose surface a grazing\n"
+    "grazes; the points where a reduced model's internal surfaces (differences of its pieces,\n"
+    "where it changes the piece it takes) change their crossings are no grazings of the system\n"
+    "and go to FILE.internal.csv: omega,index,branch,surface).\n\n"
+    "  sweep-up / sweep-down: the paper's procedure — start from rest, at each frequency\n"
+    "      integrate --periods N periods (default 60) from the state of the previous frequency\n"
+    "      (forcing phase restarting at 0), record --record M more (default 4); period =\n"
+    "      detected period in forcing periods (0: none within the window).\n"
+    "  continuation: pseudo-arclength continuation of periodic orbits over [START, STOP] with\n"
+    "      stability (Floquet multipliers), solved exactly at every grid frequency, folds,\n"
+    "      period doublings (with the period-2 branch), Neimark-Sacker and grazing points.\n\n"
+    "  pwlreduce frc bilinear-stiffness --variant max --omega 0.4:2.6:0.01 --method sweep-up \\\n"
+    "      --out max.csv --plot max.png"
 )
 
 #: sweeps: forcing periods (frequencies × (--periods + --record)) refused without --force
@@ -28,39 +48,12 @@ MAX_SWEEP_PERIODS = 20_000_000
 #: sweeps: from this many periods the estimate is printed on stderr before the run
 NOTE_SWEEP_PERIODS = 1_000_000
 
-# -- frc and error (pwlreduce.frc; added by the FRC/continuation module) -------------------------
 _FRC_METHODS = FRC_METHODS
 
 
-def _add_frc(subparsers) -> None:
-    """``pwlreduce frc``: a frequency-response curve by sweep or continuation."""
-    p = subparsers.add_parser(
-        "frc",
-        help="frequency-response curve: brute-force sweep up/down or continuation of periodic orbits",
-        description=(
-            "Compute the frequency-response curve of the full model or a reduced model on the grid\n"
-            "--omega START:STOP:STEP (STOP included when it falls on the grid) and write, for every\n"
-            "state (a ROM: its slow states and the lifted fast states), the maximum and minimum over\n"
-            "the steady state.  CSV header: omega,period,x1_max,x1_min,x2_max,x2_min,...; a\n"
-            "continuation adds branch,stable (and writes its special points to FILE.special.csv:\n"
-            "kind,omega,index,branch,element, element naming the system element whose surface a grazing\n"
-            "grazes; the points where a reduced model's internal surfaces (differences of its pieces,\n"
-            "where it changes the piece it takes) change their crossings are no grazings of the system\n"
-            "and go to FILE.internal.csv: omega,index,branch,surface).\n\n"
-            "  sweep-up / sweep-down: the paper's procedure — start from rest, at each frequency\n"
-            "      integrate --periods N periods (default 60) from the state of the previous frequency\n"
-            "      (forcing phase restarting at 0), record --record M more (default 4); period =\n"
-            "      detected period in forcing periods (0: none within the window).\n"
-            "  continuation: pseudo-arclength continuation of periodic orbits over [START, STOP] with\n"
-            "      stability (Floquet multipliers), solved exactly at every grid frequency, folds,\n"
-            "      period doublings (with the period-2 branch), Neimark-Sacker and grazing points.\n\n"
-            "  pwlreduce frc bilinear-stiffness --variant max --omega 0.4:2.6:0.01 --method sweep-up \\\n"
-            "      --out max.csv --plot max.png"
-        ),
-        epilog=_model_epilog(),
-        **_PARSER_KW,
-    )
-    _common_model_args(p)
+def add(subparsers) -> None:
+    """Add ``pwlreduce frc`` (a frequency-response curve by sweep or continuation) to ``subparsers``."""
+    p = _add_command(subparsers, "frc", _cmd_frc, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("frequency-response curve")
     g.add_argument(
         "--variant", type=_variant, metavar="VARIANT", default="full", help=f"the model (default full): {VARIANT_HELP}"
@@ -85,7 +78,6 @@ def _add_frc(subparsers) -> None:
         action="store_true",
         help=f"run sweeps beyond {MAX_SWEEP_PERIODS:.0e} forcing periods in all or the memory budget",
     )
-    p.set_defaults(func=_cmd_frc)
 
 
 def _sweep_budget(args, n_omega: int, n_states: int) -> None:
@@ -180,6 +172,3 @@ def _cmd_frc(args) -> int:
             plt.close(ax.figure)
         print(f"  plot: {args.plot}")
     return 0
-
-
-add = _add_frc

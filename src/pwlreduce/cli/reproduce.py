@@ -2,29 +2,26 @@
 
 from __future__ import annotations
 
-from ._common import _PARSER_KW
+from ._common import _add_command
+
+HELP = "reproduce the paper's figures (PNG, PDF, data) and check its claims (report.md, report.html)"
+DESCRIPTION = (
+    "Recompute every figure of the paper that shows a computed result (Figs. 2, 5, 6, 7a, 7b,\n"
+    "8, 9, 11a, 11b, 12) with the paper's parameters, and write into DIR\n"
+    "  figures/figNN.png, figures/figNN.pdf   the figures\n"
+    "  data/figNN*.csv, data/frc_*.csv        the numbers behind them\n"
+    "  claims.json, claims.csv                every quantitative claim: the paper's statement,\n"
+    "                                         the measured value, how, the criterion, the verdict\n"
+    "  report.md, report.html                 the report (the HTML embeds the figures)\n\n"
+    "  pwlreduce reproduce --out demo-output            # the paper's grids \n"
+    "  pwlreduce reproduce --out quick --quick          # coarser grids\n"
+    "  pwlreduce reproduce --out f11 --quick --only fig11   # one figure (and what it needs)"
+)
 
 
-# -- reproduce (pwlreduce.reproduce) -------------------------------------
-def _add_reproduce(subparsers) -> None:
-    """``pwlreduce reproduce``: every computed figure of the paper, its data and the claims report."""
-    p = subparsers.add_parser(
-        "reproduce",
-        help="reproduce the paper's figures (PNG, PDF, data) and check its claims (report.md, report.html)",
-        description=(
-            "Recompute every figure of the paper that shows a computed result (Figs. 2, 5, 6, 7a, 7b,\n"
-            "8, 9, 11a, 11b, 12) with the paper's parameters, and write into DIR\n"
-            "  figures/figNN.png, figures/figNN.pdf   the figures\n"
-            "  data/figNN*.csv, data/frc_*.csv        the numbers behind them\n"
-            "  claims.json, claims.csv                every quantitative claim: the paper's statement,\n"
-            "                                         the measured value, how, the criterion, the verdict\n"
-            "  report.md, report.html                 the report (the HTML embeds the figures)\n\n"
-            "  pwlreduce reproduce --out demo-output            # the paper's grids \n"
-            "  pwlreduce reproduce --out quick --quick          # coarser grids\n"
-            "  pwlreduce reproduce --out f11 --quick --only fig11   # one figure (and what it needs)"
-        ),
-        **_PARSER_KW,
-    )
+def add(subparsers) -> None:
+    """Add ``pwlreduce reproduce`` (every computed figure of the paper, its data and the claims report)."""
+    p = _add_command(subparsers, "reproduce", _cmd_reproduce, HELP, DESCRIPTION)
     p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
     p.add_argument("--quick", action="store_true", help="coarser frequency grids and shorter transients (for tests)")
     p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
@@ -35,7 +32,6 @@ def _add_reproduce(subparsers) -> None:
         "fig12, orders, or figure keys (fig07a, ...); the steps they need are computed too",
     )
     p.add_argument("--skip-beyond", action="store_true", help="skip the order study beyond the paper")
-    p.set_defaults(func=_cmd_reproduce)
 
 
 def _cmd_reproduce(args) -> int:
@@ -55,6 +51,3 @@ def _cmd_reproduce(args) -> int:
             print(f"  {c.verdict:<9} {c.source}: {c.paper}")
     print(f"  report: {rep.report_md}, {rep.report_html}")
     return 0
-
-
-add = _add_reproduce

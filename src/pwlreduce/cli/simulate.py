@@ -7,18 +7,32 @@ import argparse
 from .._util import check_memory
 from ..errors import ParameterError
 from ._common import (
-    _PARSER_KW,
     VARIANT_HELP,
-    _common_model_args,
+    _add_command,
     _integer,
     _load_system,
-    _model_epilog,
     _Outputs,
     _positive_float,
     _variant,
     _variant_lines,
     resolve_variant,
     warn_composition,
+)
+
+HELP = "time history of the full model or a reduced model (Filippov sliding for 'discontinuous')"
+DESCRIPTION = (
+    "Simulate a model under its harmonic forcing with the exact event-driven simulator, from\n"
+    "t = 0 (forcing phase 0) to --t-end, and write the time history of all full-model states\n"
+    "(for a ROM: its slow states and the lifted fast states) to --out as CSV with the header\n"
+    "t,x1,x2,...,y1,y2,...  The discontinuous ROM (Eq. 20) is a Filippov system: its sliding\n"
+    "motions are followed (and lifted with the Filippov weight α); --events lists the crossings\n"
+    "and sliding intervals as rows t,surface,kind,element with kind crossing, sliding-start or\n"
+    "sliding-end (surface: the switching function's name; element: the system element whose\n"
+    "switching it is, empty for a reduced model's internal surface, where the ROM changes the\n"
+    "piece it takes, such as h+ - h- of a min/max matching; grazings and departures from a\n"
+    "repulsive sliding set are not listed).\n\n"
+    "  pwlreduce simulate bilinear-damping --variant discontinuous --eps 0.01 \\\n"
+    "      --set c_plus=0.01,c_minus=1.8 --omega 0.94 --t-end 200 --out traj.csv --events events.csv"
 )
 
 # -- simulate (pwlreduce.engine; Filippov sliding for the discontinuous ROM) ------------------
@@ -36,28 +50,9 @@ def _sim_vector(text: str) -> list[float]:
     return values
 
 
-def _add_simulate(subparsers) -> None:
-    p = subparsers.add_parser(
-        "simulate",
-        help="time history of the full model or a reduced model (Filippov sliding for 'discontinuous')",
-        description=(
-            "Simulate a model under its harmonic forcing with the exact event-driven simulator, from\n"
-            "t = 0 (forcing phase 0) to --t-end, and write the time history of all full-model states\n"
-            "(for a ROM: its slow states and the lifted fast states) to --out as CSV with the header\n"
-            "t,x1,x2,...,y1,y2,...  The discontinuous ROM (Eq. 20) is a Filippov system: its sliding\n"
-            "motions are followed (and lifted with the Filippov weight α); --events lists the crossings\n"
-            "and sliding intervals as rows t,surface,kind,element with kind crossing, sliding-start or\n"
-            "sliding-end (surface: the switching function's name; element: the system element whose\n"
-            "switching it is, empty for a reduced model's internal surface, where the ROM changes the\n"
-            "piece it takes, such as h+ - h- of a min/max matching; grazings and departures from a\n"
-            "repulsive sliding set are not listed).\n\n"
-            "  pwlreduce simulate bilinear-damping --variant discontinuous --eps 0.01 \\\n"
-            "      --set c_plus=0.01,c_minus=1.8 --omega 0.94 --t-end 200 --out traj.csv --events events.csv"
-        ),
-        epilog=_model_epilog(),
-        **_PARSER_KW,
-    )
-    _common_model_args(p)
+def add(subparsers) -> None:
+    """Add ``pwlreduce simulate`` to ``subparsers``."""
+    p = _add_command(subparsers, "simulate", _cmd_simulate, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("simulation")
     g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT", help=f"the model: {VARIANT_HELP}")
     g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
@@ -90,7 +85,6 @@ def _add_simulate(subparsers) -> None:
         action="store_true",
         help="run even when the time history is estimated beyond the memory budget (half the RAM)",
     )
-    p.set_defaults(func=_cmd_simulate)
 
 
 def _sim_initial_state(x0, model, system):
@@ -202,6 +196,3 @@ def _sim_plot(tr, args, model, outputs) -> None:
         outputs.write(args.plot, lambda path: fig.savefig(path, dpi=120))
     finally:
         plt.close(fig)
-
-
-add = _add_simulate

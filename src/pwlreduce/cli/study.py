@@ -8,16 +8,30 @@ import sys
 import warnings
 
 from ..errors import ParameterError
+from ..models.catalog import check_no_eps
 from ._common import (
-    _PARSER_KW,
     VARIANT_HELP,
-    _common_model_args,
+    _add_command,
     _integer,
     _model_choice,
-    _model_epilog,
     _one_line,
     _set_values,
     _variant,
+)
+
+HELP = "FRC errors of reduced models over a parameter grid (local process pool or Dask)"
+DESCRIPTION = (
+    "For every point of a grid of model parameters, compute the FRC sweeps of the full model\n"
+    "and of each --variant, and their errors E(Ω) (Eq. 60), into one xarray dataset (netCDF,\n"
+    "or zarr for a .zarr path).  Runs on a local process pool (--workers, default: all cores)\n"
+    "or on an existing Dask scheduler (--dask tcp://HOST:PORT).  A failed point is recorded\n"
+    "with its message; an interrupted study resumes from its --out file.\n\n"
+    "  pwlreduce study bilinear-damping --grid eps=0.01:0.1:4 --grid c_minus/c_plus=1:10:5 \\\n"
+    "      --omega 0.5:1.5:0.05 --variant min --variant max --out study.nc --plot map.png\n"
+    "  pwlreduce study chain --set n_slow=3,n_fast=2 --grid c_minus=0.2:1:5 --grid eps=0.02:0.1:3 \\\n"
+    "      --omega 0.4:1.6:0.1 --variant min --out chain.nc\n\n"
+    "(chain: --set takes numbers, so nonlinearity=0 is the bilinear damper, nonlinearity=1 the\n"
+    "bilinear spring; at= picks the wheel or the link.)"
 )
 
 
@@ -64,27 +78,9 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _add_study(subparsers) -> None:
-    p = subparsers.add_parser(
-        "study",
-        help="FRC errors of reduced models over a parameter grid (local process pool or Dask)",
-        description=(
-            "For every point of a grid of model parameters, compute the FRC sweeps of the full model\n"
-            "and of each --variant, and their errors E(Ω) (Eq. 60), into one xarray dataset (netCDF,\n"
-            "or zarr for a .zarr path).  Runs on a local process pool (--workers, default: all cores)\n"
-            "or on an existing Dask scheduler (--dask tcp://HOST:PORT).  A failed point is recorded\n"
-            "with its message; an interrupted study resumes from its --out file.\n\n"
-            "  pwlreduce study bilinear-damping --grid eps=0.01:0.1:4 --grid c_minus/c_plus=1:10:5 \\\n"
-            "      --omega 0.5:1.5:0.05 --variant min --variant max --out study.nc --plot map.png\n"
-            "  pwlreduce study chain --set n_slow=3,n_fast=2 --grid c_minus=0.2:1:5 --grid eps=0.02:0.1:3 \\\n"
-            "      --omega 0.4:1.6:0.1 --variant min --out chain.nc\n\n"
-            "(chain: --set takes numbers, so nonlinearity=0 is the bilinear damper, nonlinearity=1 the\n"
-            "bilinear spring; at= picks the wheel or the link.)"
-        ),
-        epilog=_model_epilog(),
-        **_PARSER_KW,
-    )
-    _common_model_args(p)
+def add(subparsers) -> None:
+    """Add ``pwlreduce study`` to ``subparsers``."""
+    p = _add_command(subparsers, "study", _cmd_study, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("study")
     g.add_argument(
         "--grid",
@@ -161,7 +157,6 @@ def _add_study(subparsers) -> None:
     run.add_argument(
         "--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes"
     )
-    p.set_defaults(func=_cmd_study)
 
 
 def _cmd_study(args) -> int:
@@ -175,11 +170,7 @@ def _cmd_study(args) -> int:
     check_output(Path(args.out))  # before anything is imported or computed
     model, path = _model_choice(args)
     values = _set_values(args)
-    for name in values:
-        if name in ("eps", "epsilon"):
-            raise ParameterError(
-                f"--set {name}=...: ε is not a model parameter; give it with --eps E or --grid eps=..."
-            )
+    check_no_eps(values, "--eps E or --grid eps=...")
     sweep = {k: getattr(args, k) for k in ("periods", "record", "direction") if getattr(args, k) is not None}
     spec = StudySpec(
         grid=tuple(args.grid),
@@ -243,6 +234,3 @@ def _cmd_study(args) -> int:
         plt.close(fig)
         print(f"  heat map: {args.plot}")
     return 0
-
-
-add = _add_study

@@ -18,30 +18,28 @@ from __future__ import annotations
 
 import time
 
-from ._common import _PARSER_KW, _print_json
+from ._common import _add_command, _print_json
+
+HELP = "compile the kernels ahead of the first command (run once after installing)"
+DESCRIPTION = (
+    "Compile, or load from numba's on-disk cache, every entry point of the exact kernel by\n"
+    "running a tiny real computation through each (a flow, a period map with output watches and\n"
+    "its Ω-derivative, a Filippov run with sliding, a sampled simulation); compile them ahead of\n"
+    "time into an extension module (checked bit for bit against the JIT on the same\n"
+    "computations), so that later commands do not import numba; byte-compile the package's\n"
+    "modules; print what was done and how long it took.  Run once after installing (make does).\n"
+    "PWLREDUCE_NO_AOT=1 makes every command use numba's JIT instead of the ahead-of-time module."
+)
 
 #: the entry points of the kernel that Python calls (see the module docstring)
 ENTRY_POINTS = ("propagate", "dense_modal", "modal_prepare", "omega_sensitivity")
 
 
-def _add_warmup(subparsers) -> None:
-    p = subparsers.add_parser(
-        "warmup",
-        help="compile the kernels ahead of the first command (run once after installing)",
-        description=(
-            "Compile, or load from numba's on-disk cache, every entry point of the exact kernel by\n"
-            "running a tiny real computation through each (a flow, a period map with output watches and\n"
-            "its Ω-derivative, a Filippov run with sliding, a sampled simulation); compile them ahead of\n"
-            "time into an extension module (checked bit for bit against the JIT on the same\n"
-            "computations), so that later commands do not import numba; byte-compile the package's\n"
-            "modules; print what was done and how long it took.  Run once after installing (make does).\n"
-            "PWLREDUCE_NO_AOT=1 makes every command use numba's JIT instead of the ahead-of-time module."
-        ),
-        **_PARSER_KW,
-    )
+def add(subparsers) -> None:
+    """Add ``pwlreduce warmup`` to ``subparsers``."""
+    p = _add_command(subparsers, "warmup", _cmd_warmup, HELP, DESCRIPTION)
     p.add_argument("--no-aot", action="store_true", help="do not build the ahead-of-time module")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.set_defaults(func=_cmd_warmup)
 
 
 def _steps():
@@ -216,6 +214,3 @@ def _cmd_warmup(args) -> int:
     print(f"  {'ahead-of-time module: ' + aot['status']:<58} {aot['seconds']:7.2f} s  {detail}")
     print(f"  total {total:.2f} s")
     return 0
-
-
-add = _add_warmup

@@ -1,15 +1,16 @@
 """The model catalog: built-in model names, system files and ``--set`` values → systems.
 
 What the command line's model arguments (``MODEL`` | ``--model MODEL`` | ``--system FILE``,
-``--set NAME=VALUE``, ``--eps E``) select, for every layer that needs it (the CLI, :mod:`checks
-<pwlreduce.reduction.checks>`, :mod:`studies <pwlreduce.studies>`), so nothing below the CLI imports the CLI.
+``--set NAME=VALUE``, ``--eps E``) select, as plain arguments, for every layer that needs it (the
+CLI, :mod:`checks <pwlreduce.reduction.checks>`, :mod:`studies <pwlreduce.studies>`), so nothing
+below the CLI imports the CLI (the CLI reads its parsed arguments itself, :mod:`pwlreduce.cli._common`).
 
 * :data:`MODELS`, :func:`get_model`, :func:`model_names`, :func:`eps_defaults` — the registry
   (:mod:`pwlreduce.models`);
 * :data:`VARIANTS` — the model variants (with ``auto``) of :func:`pwlreduce.reduction.build_model`;
-* :func:`model_choice`, :func:`set_values` — read the model arguments of a parsed namespace;
-* :func:`load` / :func:`load_model_system` — the symbolic and the numeric system;
-  :func:`load_numeric` — the numeric system only (no sympy for a built-in model);
+* :func:`load` — the symbolic and the numeric system of a model name or a system file, parameter
+  values and ε (``symbolic=False``: the numeric system only, no sympy for a built-in model);
+* :func:`check_no_eps` — refuse ε among the parameter values;
 * :func:`system_builder` — ``(default ε, build(eps, values))`` of a model or a system file (the
   file read once per process, for studies).
 
@@ -45,12 +46,8 @@ __all__ = [
     "get_model",
     "model_names",
     "eps_defaults",
-    "model_choice",
-    "set_values",
     "check_no_eps",
     "load",
-    "load_model_system",
-    "load_numeric",
     "system_builder",
     "read_system_file_cached",
     "is_hinge",
@@ -83,39 +80,7 @@ def eps_defaults() -> dict[str, float]:
     return {name: spec.eps for name, spec in MODELS.items()}
 
 
-# -- the model arguments of a parsed command line -----------------------------------------------
-def model_choice(args) -> tuple[str | None, str | None]:
-    """(MODEL, --system FILE) of the model arguments of ``args``: exactly one of them is given.
-
-    ``args`` has the attributes ``model``, ``model_option`` (``--model``) and ``system`` (any
-    may be missing).
-
-    Raises
-    ------
-    ParameterError
-        For neither or both of them, or two different model names.
-    """
-    model, path = getattr(args, "model", None), getattr(args, "system", None)
-    option = getattr(args, "model_option", None)
-    if model and option and model != option:
-        raise ParameterError(f"give the model once: MODEL is {model} but --model is {option}")
-    model = model or option
-    if model and path:
-        raise ParameterError(f"give either MODEL ({model}) or --system FILE ({path}), not both")
-    if not model and not path:
-        raise ParameterError(f"give a MODEL ({', '.join(MODELS)}) or --system FILE")
-    return model, path
-
-
-def set_values(args) -> dict[str, float]:
-    """The ``--set`` assignments of ``args.set`` (groups of (name, value)) as {name: value}; a later one wins."""
-    out: dict[str, float] = {}
-    for group in getattr(args, "set", None) or []:
-        for name, value in group:
-            out[name] = value
-    return out
-
-
+# -- parameter values ---------------------------------------------------------------------------
 def check_no_eps(values: Mapping[str, Any], how: str = "--eps E") -> None:
     """Reject ε among ``--set`` values (it is not a model parameter).
 
@@ -242,34 +207,6 @@ def _check_size(model: str, values: Mapping[str, Any]) -> None:
         f"model {model} with n_slow={n_slow}, n_fast={n_fast} ({n} states)",
         "use fewer bodies (n_slow, n_fast)",
     )
-
-
-def load_model_system(args, require_eps: bool = True, symbolic: bool = False) -> LoadedModel:
-    """:func:`load` for the model arguments of a parsed command line (``args``).
-
-    The symbolic system of a generated model (the chain) is built only with ``symbolic=True``;
-    for the other models always (the command line's ``_load_model_system``).
-
-    Raises
-    ------
-    ParameterError
-        For neither or both of MODEL and --system, ε in --set, an unknown parameter, or no ε.
-    """
-    model, path = model_choice(args)
-    values = set_values(args)
-    check_no_eps(values)
-    return load(
-        model, path, values, getattr(args, "eps", None), require_eps=require_eps, symbolic=True if symbolic else None
-    )
-
-
-def load_numeric(args, require_eps: bool = True):
-    """The numeric :class:`~pwlreduce.system.CPWLSystem` of the model arguments (no symbolic form,
-    no sympy for a built-in model)."""
-    model, path = model_choice(args)
-    values = set_values(args)
-    check_no_eps(values)
-    return load(model, path, values, getattr(args, "eps", None), require_eps=require_eps, symbolic=False).system
 
 
 def system_builder(model: str | None = None, system_file: str | None = None) -> tuple[float | None, Callable]:
