@@ -152,6 +152,16 @@ def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any]
 _POSITIVE = {"m": "mass"}
 
 
+def _paper_system(name: str, K_plus: EpsPoly, K_minus: EpsPoly, coef, switch: int, eps: float, p) -> CPWLSystem:
+    """A paper model on z = (x1, x2, y1, y2): two slow states, forcing coefficients ``coef`` and
+    the switching h = z[switch] (Eq. 7: y2; Eq. 46: x1)."""
+    normal = np.zeros(4)
+    normal[switch] = 1.0
+    return CPWLSystem(
+        2, K_plus, K_minus, Forcing(coef), normal, eps, state_names=("x1", "x2", "y1", "y2"), params=p, name=name
+    )
+
+
 def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
     """The numeric form of :func:`bilinear_damping_symbolic` (Eq. 6) without sympy.
 
@@ -173,17 +183,7 @@ def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None
 
     coef = np.zeros((1, 1, 4, 3))
     coef[0, 0, 3, 2] = -km * p["R"]
-    return CPWLSystem(
-        2,
-        K(p["c_plus"]),
-        K(p["c_minus"]),
-        Forcing(coef),
-        np.array([0.0, 0.0, 0.0, 1.0]),
-        eps,
-        state_names=("x1", "x2", "y1", "y2"),
-        params=p,
-        name="bilinear-damping",
-    )
+    return _paper_system("bilinear-damping", K(p["c_plus"]), K(p["c_minus"]), coef, 3, eps, p)
 
 
 def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = None) -> CPWLSystem:
@@ -201,17 +201,7 @@ def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = No
 
     coef = np.zeros((1, 2, 4, 3))
     coef[0, 1, 2, 1] = -p["R"]
-    return CPWLSystem(
-        2,
-        K(p["k_plus"]),
-        K(p["k_minus"]),
-        Forcing(coef),
-        np.array([1.0, 0.0, 0.0, 0.0]),
-        eps,
-        state_names=("x1", "x2", "y1", "y2"),
-        params=p,
-        name="bilinear-stiffness",
-    )
+    return _paper_system("bilinear-stiffness", K(p["k_plus"]), K(p["k_minus"]), coef, 0, eps, p)
 
 
 class ModelSpec(NamedTuple):
