@@ -70,22 +70,24 @@ def engine_work(fn, n_periods: int) -> dict:
     from pwlreduce.engine import exact
 
     got = [0, 0]
+    # the counters' slots (named in the kernel since issue 22; an older version probed: 0 and 0)
+    ev, st = getattr(exact.K, "CTR_EVENTS", 0), getattr(exact.K, "STAT_STEPS", 0)
     run_once, prop_run = exact._run_once, exact.Propagation.run
 
     def counted_once(*args, **kw):
         run = run_once(*args, **kw)
         if run is not None:
             got[0] += run.n_events
-            got[1] += int(run.stats[0])
+            got[1] += int(run.stats[st])
         return run
 
     def counted_run(self, *args, **kw):
-        e0, s0 = int(self.ctr[0]), int(self.stats[0])
+        e0, s0 = int(self.ctr[ev]), int(self.stats[st])
         try:
             return prop_run(self, *args, **kw)
         finally:
-            got[0] += int(self.ctr[0]) - e0
-            got[1] += int(self.stats[0]) - s0
+            got[0] += int(self.ctr[ev]) - e0
+            got[1] += int(self.stats[st]) - s0
 
     exact._run_once, exact.Propagation.run = counted_once, counted_run
     try:

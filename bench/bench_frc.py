@@ -347,6 +347,8 @@ def _engine_work(model, grid) -> dict:
     from pwlreduce.periodic import PeriodMap
 
     got = [0, 0, 0.0]  # events, steps, seconds in the kernel
+    # the counters' slots (named in the kernel since issue 22; an older version probed: 0 and 0)
+    ev, st = getattr(exact.K, "CTR_EVENTS", 0), getattr(exact.K, "STAT_STEPS", 0)
     run_once, prop_run, kernel = exact._run_once, exact.Propagation.run, exact.K.propagate
 
     def timed_kernel(*args):
@@ -360,16 +362,16 @@ def _engine_work(model, grid) -> dict:
         run = run_once(*args, **kw)
         if run is not None:
             got[0] += run.n_events
-            got[1] += int(run.stats[0])
+            got[1] += int(run.stats[st])
         return run
 
     def counted_run(self, *args, **kw):
-        e0, s0 = int(self.ctr[0]), int(self.stats[0])
+        e0, s0 = int(self.ctr[ev]), int(self.stats[st])
         try:
             return prop_run(self, *args, **kw)
         finally:
-            got[0] += int(self.ctr[0]) - e0
-            got[1] += int(self.stats[0]) - s0
+            got[0] += int(self.ctr[ev]) - e0
+            got[1] += int(self.stats[st]) - s0
 
     opt = SweepOptions(**ROM_OPTIONS)
     total = opt.periods + opt.record

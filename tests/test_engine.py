@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 from pwlreduce.engine import Exact, simulate
+from pwlreduce.engine import _kernels as K
+from pwlreduce.engine._regions import RegionData, WatchData
 from pwlreduce.engine.exact import run_exact
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
 from pwlreduce.periodic import PeriodMap, shoot
@@ -70,7 +72,7 @@ def test_orbit_extrema_with_fast_modes_equal_dense_samples(omega):
     np.testing.assert_allclose(res.minima, mn, rtol=0, atol=1e-11 * scale)
     # the watches of the fast outputs no longer resolve the fast modes step by step: far fewer
     # look-ahead tests than the 146–199 per period of the plain Taylor certificate
-    assert res.run.stats[0] < 130
+    assert res.run.stats[K.STAT_STEPS] < 130
 
 
 def test_modal_and_ladder_give_the_same_extrema_and_marks():
@@ -100,3 +102,28 @@ def test_marks_inside_segments_and_logging_window():
     for t, zz, j, side in zip(run.raw_events[0], run.raw_events[1], run.raw_events[2], run.raw_events[4]):
         s_after = rt.switching_values(simulate(rt, (0.0, t + 1e-6), z0, t_eval=[t + 1e-6]).z_end, t + 1e-6)[j]
         assert np.sign(s_after) == side
+
+
+def test_kernel_interface_tuples_follow_the_field_lists():
+    """propagate takes its arguments in a few tuples: the kernel unpacks ``region`` and ``watch``
+    in the order of REGION_FIELDS and WATCH_FIELDS, the fields of RegionData and WatchData that
+    their ``arrays`` give it."""
+    import ast
+    import dataclasses
+    from pathlib import Path
+
+    tree = ast.parse(Path(K.__file__).read_text())
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "propagate")
+    assert len(fn.args.args) <= 20
+    unpacked = {
+        st.value.id: tuple(e.id for e in st.targets[0].elts)
+        for st in fn.body
+        if isinstance(st, ast.Assign) and isinstance(st.value, ast.Name) and isinstance(st.targets[0], ast.Tuple)
+    }
+    assert unpacked["region"] == K.REGION_FIELDS
+    assert unpacked["watch"] == K.WATCH_FIELDS
+    assert set(K.REGION_FIELDS) <= {f.name for f in dataclasses.fields(RegionData)}
+    assert set(K.WATCH_FIELDS) <= {f.name for f in dataclasses.fields(WatchData)}
+    rt = build_model(bilinear_stiffness(eps=0.01), "max").runtime(1.0)
+    run = run_exact(rt, 0.0, rt.period, np.zeros(rt.n_states), record=False, extrema_from=0.0)
+    assert run.n_events == len(run.raw_events[0]) > 0 and run.stats[K.STAT_STEPS] > 0

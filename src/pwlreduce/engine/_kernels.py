@@ -93,8 +93,6 @@ STATUS_BUFFER = 2
 #: the trajectory enters a pending region: prepare it (``_regions.prepare_region``) and call again
 STATUS_REGION = 3
 STATUS_TOO_MANY = -1
-#: (not a status: the propagation goes on after a crossing)
-_GO_ON = 100
 STATUS_STALLED = -2
 STATUS_UNBOUNDED = -3
 
@@ -111,6 +109,41 @@ CLS_ACROSS = 3
 
 #: consecutive look-ahead steps shorter than 1e3·h_min before the kernel gives up
 _MAX_SMALL_STEPS = 200_000
+
+# -- the interface of propagate -------------------------------------------------------------------
+#: the fields of :func:`propagate`'s ``region`` tuple, in order (:class:`._regions.RegionData`)
+REGION_FIELDS = (
+    "mode", "lam", "V", "Vinv", "P", "C", "Gs", "Pn",
+    "LAD", "hf", "SGp", "SGn", "mu", "AUG",
+    "M", "N", "S_z", "S_phi", "Szn", "Sphin", "Stn", "ros", "jumps", "act", "omega", "nh",
+)  # fmt: skip
+#: the fields of its ``watch`` tuple, in order (:class:`._regions.WatchData`)
+WATCH_FIELDS = ("WC", "WG", "OC", "OG", "Wzn", "Wphin", "WSGp", "WSGn", "Wstn", "OP")
+
+#: the slots of the counters ``ctr`` (int64, of length CTR_SHORT or CTR_LONG) of ``state``:
+#: events so far (all of them: logged or not; ``max_events`` bounds it)
+CTR_EVENTS = 0
+#: the index of the next mark in ``marks`` (sorted times)
+CTR_NEXT_MARK = 1
+#: 1 once the watches are active
+CTR_WATCHING = 2
+#: the pending region entered (``STATUS_REGION``), or ``-2 - key`` for a keyed selector's
+#: combination not met yet
+CTR_REGION = 3
+#: (CTR_LONG only) the surface and the region left of a crossing into such a combination,
+#: completed by the next call (−1: none); a caller without them runs again from its start
+CTR_RESUME_SURFACE = 4
+CTR_RESUME_REGION = 5
+CTR_SHORT = 4
+CTR_LONG = 6
+
+#: the slots of the work counters ``stats`` (int64, of length N_STATS) of ``track``: look-ahead
+#: tests, rejected look-aheads, Newton refinements of a crossing, their Newton iterations
+STAT_STEPS = 0
+STAT_REJECTED = 1
+STAT_NEWTON = 2
+STAT_NEWTON_ITERS = 3
+N_STATS = 4
 
 
 # -- small helpers ------------------------------------------------------------------------------
@@ -926,8 +959,9 @@ def _refresh_sides(r, skip, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noi
 
 
 @njit(cache=True)
-def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra):
-    """Write event i of the buffers."""
+def _log_event(i, te, z, j, kind, side, rb, ra, events):
+    """Write event i of the event buffers ``events`` (see :func:`propagate`)."""
+    ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra = events
     ev_t[i] = te
     for q in range(z.shape[0]):
         ev_z[i, q] = z[q]
@@ -939,75 +973,9 @@ def _log_event(i, te, z, j, kind, side, rb, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev
 
 
 # -- the driver -------------------------------------------------------------------------------------
-# the signature keeps its arguments grouped by role (fmt: skip)
 @njit(cache=True)
-def _crossed(
-    r, ra, j, old, te, logged, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
-    ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
-    n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
-):  # fmt: skip
-    """The crossing of surface j at te from region r into ra (sides already flipped): the sliding
-    test of a jump surface, the event, the saltation.  Returns ``(status, n_events)``, status
-    ``_GO_ON`` when the propagation goes on."""
-    n = z.shape[0]
-    nb = phi.shape[0]
-    db = 0.0
-    da = 0.0
-    for i in range(n):
-        acc_b = 0.0
-        acc_a = 0.0
-        for l in range(n):
-            acc_b += M[r, i, l] * z[l]
-            acc_a += M[ra, i, l] * z[l]
-        for b in range(nb):
-            acc_b += N[r, i, b] * phi[b]
-            acc_a += N[ra, i, b] * phi[b]
-        fb[i] = acc_b
-        fa[i] = acc_a
-        db += S_z[j, i] * acc_b
-        da += S_z[j, i] * acc_a
-    for b in range(nb):
-        db += S_phi[j, b] * dphi[b]
-        da += S_phi[j, b] * dphi[b]
-    ctr[0] += 1
-    if jumps[j] and db * da < 0.0:
-        # a sliding onset is always reported: the Filippov layer takes over from here
-        sigma[j] = old
-        _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-        n_ev += 1
-        return STATUS_SLIDING, n_ev
-    if logged:
-        _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-        n_ev += 1
-        counts[j, 1 if old < 0 else 0] += 1
-    graze[j] = False
-    if want_jac and ra != r and db != 0.0:
-        # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
-        for i in range(n):
-            coef = (fa[i] - fb[i]) / db
-            for l in range(n):
-                E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
-        _phi_left_mult(E, Phi, tmp, n)
-    if ctr[0] > max_events:
-        return STATUS_TOO_MANY, n_ev
-    return _GO_ON, n_ev
-
-
-# the signature keeps its arguments grouped by role, as the caller passes them (fmt: skip)
-@njit(cache=True)
-def propagate(
-    t_start, t_stop, z, sigma, graze, H0,
-    mode, lam, V, Vinv, P, C, Gs, Pn,
-    LAD, hf, SGp, SGn, mu, AUG,
-    M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, act, omega, nh,
-    WC, WG, OC, OG, Wzn, Wphin, WSGp, WSGn, Wstn, OP,
-    xrtol, noise_rtol, tscale, max_events,
-    want_jac, Phi, record, log_from, ext_from,
-    marks, ctr, mark_z, omax, omin, counts,
-    ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
-    seg_t, seg_r, seg_z, stats,
-):  # fmt: skip
-    """Propagate (t_start, z) to t_stop through every switching event, with watches and marks.
+def propagate(t_stop, state, region, watch, settings, track, events, segments):
+    """Propagate (t, z) of ``state`` to ``t_stop`` through every switching event, with watches and marks.
 
     Terminal events are the crossings of the switching surfaces (the region changes); the
     non-terminal *watches* are the time derivatives ȯ_q of the lifted outputs o_q = L_r z + K_r φ,
@@ -1015,30 +983,75 @@ def propagate(
     surfaces: ȯ_q is an exponential polynomial in a modal region, a row of G_r^p Z in a ladder
     region); *marks* are time events at which the state is stored.
 
-    ``z``, ``sigma`` (side ±1 of each surface), ``graze`` (grazing already reported), ``Phi`` and
-    the accumulators are updated in place:
+    The arguments come in tuples grouped by role (the driver, :class:`.exact.Propagation`, builds
+    ``region``, ``watch`` once per model and the others per call; their arrays are updated in place):
 
-    * ``ctr[0]``: events so far (all of them; ``max_events`` bounds it), ``ctr[1]``: index of the
-      next mark in ``marks`` (sorted times), ``ctr[2]``: 1 once the watches are active,
-      ``ctr[3]``: the pending region entered (``STATUS_REGION``), or ``-2 - key`` for a keyed
-      selector's combination not met yet; ``ctr[4]``, ``ctr[5]`` (optional): the surface and the
-      region left of a crossing into such a combination, completed by the next call (−1: none);
-    * ``mark_z[i]``: the state at ``marks[i]``;
-    * ``omax``, ``omin`` (n_out,): the extrema of the outputs over the times t ≥ ``ext_from``
-      (segment ends, marks and the roots of ȯ_q), once the watches are active — they switch on
-      at ``t_start`` or at the first mark at or after ``ext_from``;
-    * events at t ≥ ``log_from`` are written to the buffers (``ev_d``: the side entered) and
-      counted in ``counts[j, side > 0]``; earlier ones only count towards ``max_events``.
+    Parameters
+    ----------
+    t_stop : float
+        The time to stop at.
+    state : tuple
+        ``(t, H, z, sigma, graze, Phi, ctr)``: the start time, the first look-ahead step, the
+        state z (n,), the side ±1 of each surface ``sigma`` (m,) int64, ``graze`` (m,) bool
+        (grazing already reported), the Jacobian ``Phi`` (n, n) and the counters ``ctr``
+        (int64, :data:`CTR_SHORT` or :data:`CTR_LONG` slots ``CTR_*``: the events so far, the next
+        mark, the watches switched on, the pending region entered at ``STATUS_REGION`` and, with
+        ``CTR_LONG`` slots, the crossing into it that the next call completes).
+    region : tuple
+        The region data, the fields :data:`REGION_FIELDS` of :class:`._regions.RegionData` in
+        that order (the modal and ladder data, the fields, the surfaces, the selector's program,
+        Ω and the number of harmonics).
+    watch : tuple
+        The watches, the fields :data:`WATCH_FIELDS` of :class:`._regions.WatchData` (q = 0: none).
+    settings : tuple
+        ``(xrtol, noise_rtol, tscale, max_events, want_jac, record, log_from, ext_from)``: the
+        event tolerance relative to max(|t|, ``tscale``), the round-off band, the bound of
+        ``ctr[CTR_EVENTS]``, whether to advance ``Phi`` and to record segments, the time from
+        which events are logged and the extrema tracked.
+    track : tuple
+        ``(marks, mark_z, omax, omin, counts, stats)``: the sorted mark times (n_marks,), the
+        state at each mark ``mark_z`` (n_marks, n), the extrema of the outputs (q,), the logged
+        crossings of each surface ``counts`` (m, 2) and the work counters ``stats``
+        (:data:`N_STATS` slots ``STAT_*``).
+    events : tuple
+        The event buffers ``(ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)`` of equal length:
+        time, state (·, n), surface, kind, side entered, region before and after.
+    segments : tuple
+        The segment buffers ``(seg_t, seg_r, seg_z)`` (start time, region, state; one entry more
+        than the event buffers; scratch without ``record``).
 
-    Returns ``(status, n_events, n_segments, t, H)``: status is one of the ``STATUS_*`` codes
-    (``STATUS_BUFFER``: the event buffers are full; call again from ``t``).
+    Returns
+    -------
+    status, n_events, n_segments, t, H
+        ``status`` is one of the ``STATUS_*`` codes (``STATUS_BUFFER``: the event buffers are
+        full; call again from ``t``), then the events and segments written, the time reached and
+        the look-ahead step to go on with.
+
+    Notes
+    -----
+    * ``mark_z[i]`` receives the state at ``marks[i]``;
+    * ``omax``, ``omin``: the extrema of the outputs over the times t ≥ ``ext_from`` (segment
+      ends, marks and the roots of ȯ_q), once the watches are active — they switch on at the
+      start time or at the first mark at or after ``ext_from``;
+    * events at t ≥ ``log_from`` are written to the buffers and counted in ``counts[j, side > 0]``;
+      earlier ones only count towards ``max_events``.
     """
+    t_start, H0, z, sigma, graze, Phi, ctr = state
+    (
+        mode, lam, V, Vinv, P, C, Gs, Pn,
+        LAD, hf, SGp, SGn, mu, AUG,
+        M, N, S_z, S_phi, Szn, Sphin, Stn, ros, jumps, act, omega, nh,
+    ) = region  # fmt: skip
+    WC, WG, OC, OG, Wzn, Wphin, WSGp, WSGn, Wstn, OP = watch
+    xrtol, noise_rtol, tscale, max_events, want_jac, record, log_from, ext_from = settings
+    marks, mark_z, omax, omin, counts, stats = track
+    seg_t, seg_r, seg_z = segments
     n = z.shape[0]
     m = sigma.shape[0]
     nq = WC.shape[1]
     nb = P.shape[2]
     na = n + nb
-    cap = ev_t.shape[0]
+    cap = events[0].shape[0]  # (every event buffer has that length)
     nmk = marks.shape[0]
     phi = np.empty(nb)
     dphi = np.empty(nb)
@@ -1079,31 +1092,76 @@ def propagate(
     n_ev = 0
     n_seg = 0
     NL = LAD.shape[1]
-    if nq > 0 and ctr[2] == 0 and t_start >= ext_from:
-        ctr[2] = 1
-    if ctr.shape[0] > 5 and ctr[4] >= 0:
-        # the crossing the last call stopped at (its region was not built): completed here
-        j, r = ctr[4], ctr[5]
-        ctr[4] = -1
+    if nq > 0 and ctr[CTR_WATCHING] == 0 and t_start >= ext_from:
+        ctr[CTR_WATCHING] = 1
+    # the crossing to complete at the top of the loop (surface jx at t, from region rx and side ox;
+    # the sides already flipped, φ and φ' taken at t): the one the last call stopped at (its region
+    # was not built), then each one a segment ends with.  One crossing tail, inline rather than a
+    # call: as a call (~25 array arguments) it made the 64-period flow of the full stiffness model
+    # ~4 % slower (measured when the tail was made one).
+    jx, rx, ox = -1, -1, 0
+    if ctr.shape[0] == CTR_LONG and ctr[CTR_RESUME_SURFACE] >= 0:
+        jx, rx = ctr[CTR_RESUME_SURFACE], ctr[CTR_RESUME_REGION]
+        ox = -sigma[jx]
+        ctr[CTR_RESUME_SURFACE] = -1
         fill_phi(t, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
-        ra = region_of(ros, sigma)
-        if ra < 0:
-            ctr[3], ctr[4] = ra, j
-            return STATUS_REGION, n_ev, n_seg, t, H
-        status, n_ev = _crossed(
-            r, ra, j, -sigma[j], t, t >= log_from, z, phi, dphi, M, N, S_z, S_phi, jumps, sigma, graze,
-            ctr, counts, want_jac, Phi, E, tmp, fb, fa, max_events,
-            n_ev, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra,
-        )  # fmt: skip
-        if status != _GO_ON:
-            return status, n_ev, n_seg, t, H
     while True:
+        if jx >= 0:
+            j, r, old = jx, rx, ox
+            jx = -1
+            ra = region_of(ros, sigma)
+            if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
+                ctr[CTR_REGION] = ra
+                if ctr.shape[0] == CTR_LONG:  # (a caller without these slots runs again from its start)
+                    ctr[CTR_RESUME_SURFACE] = j
+                    ctr[CTR_RESUME_REGION] = r
+                return STATUS_REGION, n_ev, n_seg, t, H
+            # the sliding test of a jump surface, the event, the saltation
+            db = 0.0
+            da = 0.0
+            for i in range(n):
+                acc_b = 0.0
+                acc_a = 0.0
+                for l in range(n):
+                    acc_b += M[r, i, l] * z[l]
+                    acc_a += M[ra, i, l] * z[l]
+                for b in range(nb):
+                    acc_b += N[r, i, b] * phi[b]
+                    acc_a += N[ra, i, b] * phi[b]
+                fb[i] = acc_b
+                fa[i] = acc_a
+                db += S_z[j, i] * acc_b
+                da += S_z[j, i] * acc_a
+            for b in range(nb):
+                db += S_phi[j, b] * dphi[b]
+                da += S_phi[j, b] * dphi[b]
+            ctr[CTR_EVENTS] += 1
+            if jumps[j] and db * da < 0.0:
+                # a sliding onset is always reported: the Filippov layer takes over from here
+                sigma[j] = old
+                _log_event(n_ev, t, z, j, KIND_SLIDING, -old, r, -1, events)
+                n_ev += 1
+                return STATUS_SLIDING, n_ev, n_seg, t, H
+            if t >= log_from:
+                _log_event(n_ev, t, z, j, KIND_CROSSING, -old, r, ra, events)
+                n_ev += 1
+                counts[j, 1 if old < 0 else 0] += 1
+            graze[j] = False
+            if want_jac and ra != r and db != 0.0:
+                # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
+                for i in range(n):
+                    coef = (fa[i] - fb[i]) / db
+                    for l in range(n):
+                        E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
+                _phi_left_mult(E, Phi, tmp, n)
+            if ctr[CTR_EVENTS] > max_events:
+                return STATUS_TOO_MANY, n_ev, n_seg, t, H
         if n_ev >= cap:
             return STATUS_BUFFER, n_ev, n_seg, t, H
         r = region_of(ros, sigma)
         if r < 0 or mode[r] == MODE_PENDING:
-            ctr[3] = r
+            ctr[CTR_REGION] = r
             return STATUS_REGION, n_ev, n_seg, t, H
         if record:
             seg_t[n_seg] = t
@@ -1155,7 +1213,7 @@ def propagate(
                     cww[q, k] = WC[r, q, k] * wv[k]
                     acww[q, k] = abs(cww[q, k])
                     coc[q, k] = OC[r, q, k] * wv[k]
-        wact = ctr[2] == 1
+        wact = ctr[CTR_WATCHING] == 1
         if wact:
             # the outputs at the segment start (a lift may jump across a surface) and the watch sides
             if ladder:
@@ -1178,7 +1236,7 @@ def propagate(
         Hfree = H
         while True:
             tnow = ta + u
-            mi = ctr[1]
+            mi = ctr[CTR_NEXT_MARK]
             is_mark = mi < nmk and marks[mi] <= t_stop
             tlim = marks[mi] if is_mark else t_stop
             rem = tlim - tnow
@@ -1195,9 +1253,9 @@ def propagate(
                     _modal_state(r, u, tnow, wv, lam, V, P, omega, nh, phi, zt)
                     for i in range(n):
                         mark_z[mi, i] = zt[i]
-                ctr[1] = mi + 1
+                ctr[CTR_NEXT_MARK] = mi + 1
                 if nq > 0 and not wact and marks[mi] >= ext_from:
-                    ctr[2] = 1
+                    ctr[CTR_WATCHING] = 1
                     wact = True
                     if ladder:
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
@@ -1267,7 +1325,7 @@ def propagate(
                 )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
-            stats[0] += 1
+            stats[STAT_STEPS] += 1
             unresolved = False
             across = -1
             # the longest step the order-2 certificates allow from here (a proposal for the next
@@ -1365,7 +1423,7 @@ def propagate(
                         h_clear = min(h_clear, max(hc, hroom[q]))
             reuse = False
             if unresolved and H > hmin:
-                stats[1] += 1
+                stats[STAT_REJECTED] += 1
                 Hn = 0.25 * H
                 Hc = np.inf
                 for j in range(m):
@@ -1459,9 +1517,9 @@ def propagate(
                             sb, _ = _modal_s(r, j, best, ta + best, cw, lam, Gs, omega, nh)
                             if sg * sb > nu:
                                 continue  # still on its old side at the earliest so far: crosses later
-                        stats[2] += 1
+                        stats[STAT_NEWTON] += 1
                         tr, nit = _modal_root(r, j, sg, u, u + H, D[j, 0], cand_se[k], ta, cw, lam, Gs, omega, nh, xtol)
-                        stats[3] += nit
+                        stats[STAT_NEWTON_ITERS] += nit
                         if tr < best or (tr == best and j < jbest):
                             best = tr
                             jbest = j
@@ -1571,69 +1629,21 @@ def propagate(
             _refresh_sides(r, -1, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
             return STATUS_DONE, n_ev, n_seg, t_stop, H
         t = te
-        logged = te >= log_from
         if code == 2:
             graze[jev] = True
-            ctr[0] += 1
-            if logged:
-                _log_event(n_ev, te, z, jev, KIND_GRAZING, sigma[jev], r, r, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
+            ctr[CTR_EVENTS] += 1
+            if te >= log_from:
+                _log_event(n_ev, te, z, jev, KIND_GRAZING, sigma[jev], r, r, events)
                 n_ev += 1
-            if ctr[0] > max_events:
+            if ctr[CTR_EVENTS] > max_events:
                 return STATUS_TOO_MANY, n_ev, n_seg, t, H
             continue
-        # crossing of surface jev at te
-        j = jev
-        old = sigma[j]
-        sigma[j] = -old
+        # a crossing of surface jev at te: the sides flipped and refreshed here, completed at the top of the loop
+        jx, rx, ox = jev, r, sigma[jev]
+        sigma[jx] = -ox
         fill_phi(te, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
-        _refresh_sides(r, j, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
-        ra = region_of(ros, sigma)
-        if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
-            ctr[3] = ra
-            if ctr.shape[0] > 5:  # (a caller without these entries runs again from its start)
-                ctr[4] = j
-                ctr[5] = r
-            return STATUS_REGION, n_ev, n_seg, t, H
-        db = 0.0
-        da = 0.0
-        for i in range(n):
-            acc_b = 0.0
-            acc_a = 0.0
-            for l in range(n):
-                acc_b += M[r, i, l] * z[l]
-                acc_a += M[ra, i, l] * z[l]
-            for b in range(nb):
-                acc_b += N[r, i, b] * phi[b]
-                acc_a += N[ra, i, b] * phi[b]
-            fb[i] = acc_b
-            fa[i] = acc_a
-            db += S_z[j, i] * acc_b
-            da += S_z[j, i] * acc_a
-        for b in range(nb):
-            db += S_phi[j, b] * dphi[b]
-            da += S_phi[j, b] * dphi[b]
-        ctr[0] += 1
-        if jumps[j] and db * da < 0.0:
-            # a sliding onset is always reported: the Filippov layer takes over from here
-            sigma[j] = old
-            _log_event(n_ev, te, z, j, KIND_SLIDING, -old, r, -1, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-            n_ev += 1
-            return STATUS_SLIDING, n_ev, n_seg, t, H
-        if logged:
-            _log_event(n_ev, te, z, j, KIND_CROSSING, -old, r, ra, ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)
-            n_ev += 1
-            counts[j, 1 if old < 0 else 0] += 1
-        graze[j] = False
-        if want_jac and ra != r and db != 0.0:
-            # saltation S = I + (f_after − f_before) ∇sᵀ / (∇s·f_before + ∂s/∂t)
-            for i in range(n):
-                coef = (fa[i] - fb[i]) / db
-                for l in range(n):
-                    E[i, l] = (1.0 if i == l else 0.0) + coef * S_z[j, l]
-            _phi_left_mult(E, Phi, tmp, n)
-        if ctr[0] > max_events:
-            return STATUS_TOO_MANY, n_ev, n_seg, t, H
+        _refresh_sides(r, jx, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
 
 
 @njit(cache=True)

@@ -127,7 +127,8 @@ def keyed_eig(rt: PWAModel, r0: int, r1: int):
 
 @dataclass(frozen=True, eq=False)
 class RegionData:
-    """Stacked per-region arrays consumed by :func:`._kernels.propagate` (see there)."""
+    """Stacked per-region arrays consumed by :func:`._kernels.propagate` (its ``region`` tuple:
+    :attr:`arrays`; see there)."""
 
     mode: np.ndarray  # (R,) int64
     lam: np.ndarray  # (R, n) complex
@@ -174,6 +175,11 @@ class RegionData:
     @property
     def n_ladder(self) -> int:
         return int(np.sum(self.mode == 1))
+
+    @property
+    def arrays(self) -> tuple:
+        """The kernel's ``region`` tuple: the fields ``_kernels.REGION_FIELDS``, in that order."""
+        return tuple(getattr(self, f) for f in K.REGION_FIELDS)
 
 
 def _eig_stack(M: np.ndarray):
@@ -588,7 +594,8 @@ class WatchData:
 
     @property
     def arrays(self) -> tuple:
-        return (self.WC, self.WG, self.OC, self.OG, self.Wzn, self.Wphin, self.WSGp, self.WSGn, self.Wstn, self.OP)
+        """The kernel's ``watch`` tuple: the fields ``_kernels.WATCH_FIELDS``, in that order."""
+        return tuple(getattr(self, f) for f in K.WATCH_FIELDS)
 
 
 def no_watches(rt: PWAModel, rows: int | None = None) -> WatchData:

@@ -39,6 +39,12 @@ _EYES: dict = {}
 _SEG1: dict = {}
 _NO_SEGMENTS: dict = {}
 _TEMPLATES: dict = {}
+#: the kernel's counters at the start of a run (``_kernels.CTR_*``): no events, the first mark, the
+#: watches off, no pending region, no crossing to complete
+_CTR0 = np.full(K.CTR_LONG, -1, np.int64)
+_CTR0[[K.CTR_EVENTS, K.CTR_NEXT_MARK, K.CTR_WATCHING]] = 0
+#: where the region tuple of the kernel's arguments has the ladder propagators (see Propagation.run)
+_LAD = K.REGION_FIELDS.index("LAD")
 
 
 def _seg1(n: int) -> tuple:
@@ -83,7 +89,8 @@ class ExactRun:
         Recorded segments (start time, region, state) for dense output.
     data : RegionData
     stats : ndarray of int, shape (4,)
-        Kernel counters: look-ahead tests, rejected look-aheads, Newton refinements, Newton iterations.
+        Kernel counters (slots ``_kernels.STAT_*``): look-ahead tests, rejected look-aheads,
+        Newton refinements, Newton iterations.
     mark_z : ndarray, shape (n_marks, n)
         The state at each mark (NaN for marks after ``t_end``).
     maxima, minima : ndarray, shape (n_out,)
@@ -213,7 +220,7 @@ class Propagation:
         self.rt = rt
         self.strategy = strategy
         watched = math.isfinite(extrema_from)
-        self._kernel = _kernel_data(rt, strategy, watched)  # [data, watches, packed arguments], shared
+        self._kernel = _kernel_data(rt, strategy, watched)  # [data, watches, (region, watch) tuples], shared
         self.data, self.watch = self._kernel[0], self._kernel[1]
         n = rt.n_states
         self.z = np.array(z0, dtype=float)
@@ -234,11 +241,12 @@ class Propagation:
         self.maxima = np.full(q, -np.inf)
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
-        self.ctr = np.array([0, first, 0, -1, -1, -1], np.int64)
+        self.ctr = _CTR0.copy()
+        self.ctr[K.CTR_NEXT_MARK] = first
         self.extrema_from = float(extrema_from)
         self.log_from = float(log_from)
         self.max_events = int(max_events)
-        self.stats = np.zeros(4, np.int64)
+        self.stats = np.zeros(K.N_STATS, np.int64)
 
     def run(self, t1: float, cap: int = 512, max_events: int | None = None):
         """Propagate to ``t1`` or to the first sliding onset / terminal status.
@@ -253,24 +261,22 @@ class Propagation:
             sync_watches(self.rt, d, w)
         n = self.z.shape[0]
         limit = self.max_events if max_events is None else int(max_events)
+        # the kernel's settings and what it tracks (the tuples of _kernels.propagate), for every call
+        settings = (
+            st.event_rtol, st.noise_rtol, d.tscale, limit, self.want_jac, self.record, self.log_from, self.extrema_from,
+        )  # fmt: skip
+        track = (self.marks, self.mark_z, self.maxima, self.minima, self.counts, self.stats)
+        t_stop = float(t1)
         evs, segs = [], []
         while True:
             ev = _event_buffers(cap, n)
             # (without recording, the kernel's one-entry segment buffers are scratch, never read)
             seg = (np.empty(cap + 1), np.empty(cap + 1, np.int64), np.empty((cap + 1, n))) if self.record else _seg1(n)
-            # the arguments grouped by role, as in the kernel's signature (fmt: skip)
-            status, n_ev, n_seg, t, H = K.propagate(
-                self.t, float(t1), self.z, self.sigma, self.graze, self.H,
-                *self._kernel[2],  # the region data and the watches, as _kernel_data packs them
-                st.event_rtol, st.noise_rtol, d.tscale, limit,
-                self.want_jac, self.Phi, self.record, self.log_from, self.extrema_from,
-                self.marks, self.ctr, self.mark_z, self.maxima, self.minima, self.counts,
-                *ev, *seg, self.stats,
-            )  # fmt: skip
+            region, watch = self._kernel[2]
+            state = (self.t, self.H, self.z, self.sigma, self.graze, self.Phi, self.ctr)
+            status, n_ev, n_seg, t, H = K.propagate(t_stop, state, region, watch, settings, track, ev, seg)
             self.t, self.H = float(t), float(H)
-            evs.append(
-                (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
-            )
+            evs.append(_logged(ev, n_ev))
             if self.record:
                 segs.append((seg[0][:n_seg], seg[1][:n_seg], seg[2][:n_seg]))
             if status == K.STATUS_BUFFER:
@@ -278,14 +284,14 @@ class Propagation:
                 continue
             if status == K.STATUS_REGION:
                 # entering a region of a lazily prepared model for the first time
-                r = int(self.ctr[3])
+                r = int(self.ctr[K.CTR_REGION])
                 repack = False
                 if r <= -2:  # a keyed selector's combination not met yet: its region built now, from
                     r = int(self.rt.region_of_sides(self.sigma > 0))  # the sides the kernel looked up
                     repack = sync_region_data(self.rt, d, w)
                 prepare_region(self.rt, d, r)
                 sync_watches(self.rt, d, w)
-                if repack or self._kernel[2][8] is not d.LAD:  # new rows, or the first ladder region
+                if repack or self._kernel[2][0][_LAD] is not d.LAD:  # new rows, or the first ladder region
                     self._kernel[2] = _kernel_args(d, w)
                 continue
             break
@@ -298,7 +304,17 @@ class Propagation:
 
     @property
     def n_events(self) -> int:
-        return int(self.ctr[0])
+        return int(self.ctr[K.CTR_EVENTS])
+
+    def result(self, status: int, message: str, raw: tuple, segments: tuple, n_events: int) -> ExactRun:
+        """The run so far as an :class:`ExactRun`: its end (t, z), the Jacobian if tracked, the
+        marks, extrema and counters, with ``status``, ``message``, the logged events ``raw`` and the
+        ``segments`` (seg_t, seg_r, seg_z) given."""
+        seg_t, seg_r, seg_z = segments
+        return ExactRun(
+            self.t, self.z, status, message, raw, self.Phi if self.want_jac else None, seg_t, seg_r, seg_z,
+            self.data, self.stats, self.mark_z, self.maxima, self.minima, self.counts, n_events, self.rt,
+        )  # fmt: skip
 
 
 def _event_buffers(cap: int, n: int) -> tuple:
@@ -307,21 +323,21 @@ def _event_buffers(cap: int, n: int) -> tuple:
     return (np.empty(cap), np.empty((cap, n)), *(np.empty(cap, np.int64) for _ in range(5)))
 
 
+def _logged(ev: tuple, n_ev: int) -> tuple:
+    """The first ``n_ev`` entries of each event buffer (the events a kernel call wrote)."""
+    return (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
+
+
 def _kernel_args(d: RegionData, w: WatchData) -> tuple:
-    """The kernel's region and watch arguments, in the order of :func:`._kernels.propagate`'s signature."""
-    # fmt: off
-    return (
-        d.mode, d.lam, d.V, d.Vinv, d.P, d.C, d.Gs, d.Pn,
-        d.LAD, d.hf, d.SGp, d.SGn, d.mu, d.AUG,
-        d.M, d.N, d.S_z, d.S_phi, d.Szn, d.Sphin, d.Stn, d.ros, d.jumps, d.act, d.omega, d.nh,
-        *w.arrays,
-    )
-    # fmt: on
+    """The kernel's ``region`` and ``watch`` tuples (:func:`._kernels.propagate`), built once per
+    data (again only where a lazily prepared model replaces arrays)."""
+    return d.arrays, w.arrays
 
 
 def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
-    """[region data, watches (or none), the kernel's arguments made of them]; cached per model and
-    strategy (a list: a lazily prepared model may replace its packed arguments)."""
+    """[region data, watches (or none), the kernel's ``region`` and ``watch`` tuples made of them
+    (:func:`_kernel_args`)]; cached per model and strategy (a list: a lazily prepared model may
+    replace its tuples)."""
 
     def build():
         d = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
@@ -354,7 +370,7 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
         tpl = _TEMPLATES[(n, q, m)] = (
             np.full(q, -np.inf),
             np.full(q, np.inf),
-            np.array([0, 0, 0, -1], np.int64),
+            _CTR0[: K.CTR_SHORT].copy(),  # (no crossing to complete: a call that stops for a region starts over)
             np.zeros((m, 2), np.int64),
             np.zeros(m, np.bool_),
         )
@@ -364,33 +380,33 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     else:
         mk = np.ascontiguousarray(marks, dtype=float)
         mark_z = np.full((mk.size, n), np.nan)
-        ctr[1] = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
+        ctr[K.CTR_NEXT_MARK] = int(np.searchsorted(mk, t0, side="left")) if mk.size else 0
     omax, omin = tpl[0].copy(), tpl[1].copy()
     counts = tpl[3].copy()
-    stats = np.zeros(4, np.int64)
+    stats = np.zeros(K.N_STATS, np.int64)
     Phi = _identity(n)
     zz = z.copy()  # (z stays the start for a restart)
     sg = sigma.copy()
     cap = 512
     ev = _event_buffers(cap, n)
-    # (fmt: skip) the arguments as Propagation.run passes them
-    status, n_ev, _, t, _ = K.propagate(
-        float(t0), float(t1), zz, sg, tpl[4].copy(), float(d.tscale),
-        *kd[2],
+    region, watch = kd[2]
+    # the tuples of _kernels.propagate, of the types Propagation.run gives them (one signature)
+    state = (float(t0), float(d.tscale), zz, sg, tpl[4].copy(), Phi, ctr)
+    settings = (
         strategy.event_rtol, strategy.noise_rtol, d.tscale, int(max_events),
-        bool(want_jac), Phi, False, float(log_from), float(extrema_from),
-        mk, ctr, mark_z, omax, omin, counts,
-        *ev, *_seg1(n), stats,
+        bool(want_jac), False, float(log_from), float(extrema_from),
     )  # fmt: skip
+    track = (mk, mark_z, omax, omin, counts, stats)
+    status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
     if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
         return None
-    raw = (ev[0][:n_ev], ev[1][:n_ev], ev[2][:n_ev], ev[3][:n_ev], ev[4][:n_ev], ev[5][:n_ev], ev[6][:n_ev])
+    raw = _logged(ev, n_ev)
     raise_for_status(int(status), who, float(t), max_events, rt, raw, sg, zz)
     message = sliding_message(float(t), rt, int(raw[2][-1])) if status == K.STATUS_SLIDING else STATUS_MESSAGES[0]
     seg_t, seg_r, seg_z = _no_segments(n)
     return ExactRun(
         float(t), zz, int(status), message, raw, Phi if want_jac else None, seg_t, seg_r, seg_z, d, stats,
-        mark_z, omax, omin, counts, int(ctr[0]), rt,
+        mark_z, omax, omin, counts, int(ctr[K.CTR_EVENTS]), rt,
     )  # fmt: skip
 
 
@@ -443,50 +459,15 @@ def run_exact(
             np.array([r]),
             np.array([-1]),
         )
-        return ExactRun(
-            t0,
-            z,
-            1,
-            sliding_message(t0, rt, slide),
-            raw,
-            prop.Phi if want_jac else None,
-            np.array([t0]),
-            np.array([r]),
-            z[None].copy(),
-            prop.data,
-            prop.stats,
-            prop.mark_z,
-            prop.maxima,
-            prop.minima,
-            prop.counts,
-            1,
-            rt,
-        )
-    status, raw, (seg_t, seg_r, seg_z) = prop.run(t1, 512)
+        segments = (np.array([t0]), np.array([r]), z[None].copy())
+        return prop.result(K.STATUS_SLIDING, sliding_message(t0, rt, slide), raw, segments, 1)
+    status, raw, segments = prop.run(t1, 512)
     raise_for_status(status, who, prop.t, max_events, rt, raw, prop.sigma, prop.z)
     if status == K.STATUS_SLIDING:
         message = sliding_message(prop.t, rt, int(raw[2][-1]))
     else:
         message = STATUS_MESSAGES[0]
-    return ExactRun(
-        prop.t,
-        prop.z,
-        status,
-        message,
-        raw,
-        prop.Phi if want_jac else None,
-        seg_t,
-        seg_r,
-        seg_z,
-        prop.data,
-        prop.stats,
-        prop.mark_z,
-        prop.maxima,
-        prop.minima,
-        prop.counts,
-        prop.n_events,
-        rt,
-    )
+    return prop.result(status, message, raw, segments, prop.n_events)
 
 
 def dense_states(rt: PWAModel, run: ExactRun, t_eval: np.ndarray):

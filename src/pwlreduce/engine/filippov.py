@@ -128,7 +128,7 @@ def _segments_run(rt, t_end, z_end, segments, data) -> ExactRun:
         seg_r,
         seg_z,
         data,
-        np.zeros(4, np.int64),
+        np.zeros(K.N_STATS, np.int64),
         np.zeros((0, n)),
         e,
         e,
@@ -313,7 +313,7 @@ class _ExactDriver:
                     f"t={prop.t:.12g}; perturb the initial state or widen Exact(noise_rtol=…)"
                 )
             if status == K.STATUS_TOO_MANY and len(raw[0]):
-                prop.ctr[0] = 0
+                prop.ctr[K.CTR_EVENTS] = 0
                 if int(raw[3][0]) == K.KIND_GRAZING:
                     continue  # a touch of σ⁻ = 0 or σ⁺ = 0 without exit: the sliding goes on
                 hit = int(raw[2][0])
