@@ -57,7 +57,11 @@ def _model(factory: str, variant: str):
     import warnings
 
     from pwlreduce import models
-    from pwlreduce.reduction import build_model
+
+    try:
+        from pwlreduce.reduction import build_model
+    except ImportError:  # a version before the folders by layer
+        from pwlreduce.reduce import build_model  # type: ignore[no-redef]
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -67,7 +71,10 @@ def _model(factory: str, variant: str):
 def engine_work(fn, n_periods: int) -> dict:
     """Run ``fn()`` counting the engine's events and look-ahead steps over all its runs (the
     one-call runs and every Propagation run, a Filippov run's phases too), per forcing period."""
-    from pwlreduce.engine import exact
+    try:
+        from pwlreduce.engine import exact
+    except ImportError:  # a version before the folders by layer
+        from pwlreduce.simulate import exact  # type: ignore[no-redef]
 
     got = [0, 0]
     # the counters' slots (named in the kernel since issue 22; an older version probed: 0 and 0)

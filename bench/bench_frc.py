@@ -57,10 +57,15 @@ from pathlib import Path
 import numpy as np
 from _timing import version_src
 
-from pwlreduce.branches import continuation
 from pwlreduce.frc import ScipySweep, SweepOptions, parse_grid, sweep
 from pwlreduce.models import bilinear_damping, bilinear_stiffness
-from pwlreduce.reduction import build_model
+
+try:
+    from pwlreduce.branches import continuation
+    from pwlreduce.reduction import build_model
+except ImportError:  # a version before the folders by layer (--versions): the same functions at their old paths
+    from pwlreduce.continuation import continuation  # type: ignore[no-redef]
+    from pwlreduce.reduce import build_model  # type: ignore[no-redef]
 
 VARIANTS = ("full", "critical", "discontinuous", "min", "max")
 HERE = Path(__file__).resolve().parent
