@@ -17,7 +17,7 @@ below; within a layer the graph must still be acyclic):
 3. ``reduction/`` — manifolds, the full and reduced models, the convergence LMI and checks;
 4. ``engine/`` — the simulator;
 5. ``periodic`` — period maps and shooting on the engine;
-6. ``branches/`` — continuation;
+6. ``branches/`` — continuation, and ``sensitivity/`` — parameter sensitivities of periodic orbits;
 7. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``branches``;
 8. ``studies/`` — parameter studies, the order study, the near-field choice and the measures;
 9. ``plot``;
@@ -43,7 +43,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("reduction",),
     ("engine",),
     ("periodic",),
-    ("branches",),
+    ("branches", "sensitivity"),
     ("frc",),
     ("studies",),
     ("plot",),

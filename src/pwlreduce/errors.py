@@ -25,6 +25,8 @@ __all__ = [
     "ModelSizeError",
     "ElementError",
     "CompositionError",
+    "NotDifferentiableError",
+    "DiscontinuousSensitivityError",
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
@@ -102,6 +104,19 @@ class ElementError(PwlReduceError, ValueError):
 class CompositionError(PwlReduceError, ValueError):
     """No continuous max–min composition of the regions' slow manifolds meets the requested
     property; the message names the fast variable and region and offers a usable choice."""
+
+
+class NotDifferentiableError(PwlReduceError, ArithmeticError):
+    """A derivative asked for does not exist: a grazing orbit (a switching function touches zero
+    without crossing, or crosses tangentially), or a model whose region structure changes with
+    the parameter (the message says which and where); no number is returned."""
+
+
+class DiscontinuousSensitivityError(PwlReduceError, ValueError):
+    """Sensitivities of a model with jump surfaces (the discontinuous ROM, Eq. 20, a Filippov
+    system) are not implemented: its sensitivities jump at each crossing (the saltation of the
+    sensitivities) and follow the sliding flow, neither of which the continuous-field method
+    of :mod:`pwlreduce.sensitivity` has."""
 
 
 class SlowFastWarning(UserWarning):

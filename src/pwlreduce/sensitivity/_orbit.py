@@ -1,0 +1,895 @@
+"""Parameter sensitivities of a periodic orbit and of its output extrema (see the package docstring)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.linalg
+
+from ..engine.exact import ExactRun, dense_states, run_exact
+from ..engine.strategies import Exact
+from ..errors import (
+    ConvergenceError,
+    DiscontinuousSensitivityError,
+    NotDifferentiableError,
+    ParameterError,
+)
+from ..models.catalog import check_no_eps, system_builder
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot
+from ..reduction.build import build_model
+from ..runtime.form import PWAModel
+
+__all__ = [
+    "OrbitSensitivity",
+    "RuntimeDerivative",
+    "orbit_sensitivity",
+    "orbit_values",
+    "runtime_derivative",
+    "augmented_model",
+    "EPS_NAMES",
+]
+
+#: the names under which ε is a parameter
+EPS_NAMES = ("eps", "epsilon")
+#: samples per forcing period of the search for the extrema' times (refined by Newton)
+SAMPLES_PER_PERIOD = 400
+#: relative distance of a switching function's extremum from zero below which an orbit that does
+#: not cross the surface is taken to touch it (grazing), and relative rate ṡ below which a crossing is
+#: tangential
+GRAZING_RTOL = 1e-9
+#: largest cond(V) of an augmented region's eigenvectors for the engine's modal formula (above: the ladder)
+AUGMENTED_COND_MAX = 1e2
+#: relative tolerance of a tie between two extrema of one output (attained at two times)
+TIE_RTOL = 1e-9
+
+_KIND_CROSSING, _KIND_GRAZING = 0, 1
+
+
+# ------------------------------------------------------------------------------------------------
+# the derivatives of the runtime arrays
+# ------------------------------------------------------------------------------------------------
+def _richardson(d: Sequence[np.ndarray]) -> np.ndarray:
+    """Richardson extrapolation of central differences D(h), D(h/2), D(h/4) (error O(h⁶))."""
+    d1, d2, d3 = d
+    r1 = (4.0 * d2 - d1) / 3.0
+    r2 = (4.0 * d3 - d2) / 3.0
+    return (16.0 * r2 - r1) / 15.0
+
+
+def _selector_signature(rt: PWAModel) -> tuple:
+    """What fixes the regions of a non-keyed selector (tables and factors), as bytes."""
+    sel = rt.selector
+    parts: list = [tuple(int(r) for r in sel.radix), sel.index.tobytes()]
+    for b, t, lf in zip(sel.bits, sel.tables, sel.lattices):
+        parts.append((np.asarray(b).tobytes(), None if t is None else np.asarray(t).tobytes(), None if lf is None else lf.encode()))
+    return tuple(parts)
+
+
+class RuntimeDerivative:
+    """dA/dp of the runtime arrays A ∈ {M, N, S_z, S_phi, L, K} of a model at Ω, for one parameter.
+
+    The model is rebuilt at p ± h, p ± h/2, p ± h/4 (``make``) and the central differences of its
+    runtime arrays are Richardson-extrapolated (error O(h⁶); the arrays of the shipped models are
+    polynomial or rational in their parameters).  The regions of the rebuilt forms are those of
+    the base form, matched by label (a tabled selector) or by identity (a keyed selector, whose
+    regions are built on first entry: the base form's regions are built in the rebuilt forms in
+    the base form's order).
+
+    Parameters
+    ----------
+    make : callable
+        ``make(eps, values) -> model`` (a FullModel or ReducedModel).
+    eps : float
+    values : mapping of str to float
+        The base parameter values (overrides of the model's defaults).
+    name : str
+        The parameter ("eps" for ε).
+    p0 : float
+        Its base value.
+    rt : PWAModel
+        The base runtime form at Ω.
+    rel_step : float
+        h = rel_step · |p0| (rel_step itself when p0 = 0).
+
+    Attributes
+    ----------
+    steps : tuple of float, length 3
+    dS_z : ndarray, shape (m, n)
+    dS_phi : ndarray, shape (m, 1 + 2K)
+    models : dict
+        ``(level, sign) -> model`` at p0 + sign · steps[level] (for finite differences of the orbit).
+
+    Raises
+    ------
+    NotDifferentiableError
+        If the region structure (numbers of regions and surfaces, labels, the selector) differs
+        between p − h and p + h.
+    """
+
+    def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt, rel_step):
+        self.name = name
+        self.p0 = float(p0)
+        self.rt = rt
+        h = rel_step * abs(self.p0) if self.p0 != 0 else rel_step
+        self.steps = (h, h / 2.0, h / 4.0)
+        self.models: dict = {}
+        self.forms: dict = {}
+        for lv, hh in enumerate(self.steps):
+            for sg in (1, -1):
+                p = self.p0 + sg * hh
+                if name in EPS_NAMES:
+                    model = make(p, values)
+                else:
+                    model = make(eps, {**values, name: p})
+                form = model.runtime(rt.omega)
+                self._check(form, p)
+                self.models[lv, sg] = model
+                self.forms[lv, sg] = form
+        self.dS_z = self._diff(lambda f: f.S_z)
+        self.dS_phi = self._diff(lambda f: f.S_phi)
+        self._rows: dict = {}
+        self._n = 0
+
+    def _check(self, form: PWAModel, p: float) -> None:
+        rt = self.rt
+        why = ""
+        if form.n_states != rt.n_states or form.n_surfaces != rt.n_surfaces or form.n_harmonics != rt.n_harmonics:
+            why = (
+                f"{form.n_states} states, {form.n_surfaces} surfaces, {form.n_harmonics} harmonics instead of "
+                f"{rt.n_states}, {rt.n_surfaces}, {rt.n_harmonics}"
+            )
+        elif form.surface_names != rt.surface_names or form.output_names != rt.output_names:
+            why = "other switching surfaces"
+        elif form.selector.keyed != rt.selector.keyed:
+            why = "another kind of region selector"
+        elif not rt.selector.keyed and (
+            form.region_labels != rt.region_labels or _selector_signature(form) != _selector_signature(rt)
+        ):
+            why = "other regions"
+        if why:
+            raise NotDifferentiableError(
+                f"sensitivity to {self.name}: the model's region structure changes between {self.name} = "
+                f"{self.p0:g} and {p:.12g} ({why}); the runtime form is not differentiable in {self.name} there"
+            )
+
+    def _aligned(self, form: PWAModel, r0: int, r1: int) -> np.ndarray:
+        """The indices in ``form`` of the base form's regions r0..r1-1."""
+        if not self.rt.selector.keyed:
+            return np.arange(r0, r1)
+        base = self.rt.selector.regions
+        pos = np.array([int(np.flatnonzero(base.regions == r)[0]) for r in range(r0, r1)], dtype=np.int64)
+        got = form.selector.regions.add(base.keys[pos], base.values[pos])
+        form.sync_regions()
+        ids = form.selector.regions.ids
+        for r, g in zip(range(r0, r1), got):
+            if ids[int(g)] != base.ids[r]:
+                raise NotDifferentiableError(
+                    f"sensitivity to {self.name}: region {self.rt.region_labels[r]!r} of the model is another region "
+                    f"when {self.name} changes by {self.steps[0]:.3g}: the model is not differentiable in {self.name} there"
+                )
+        return got
+
+    def _diff(self, get: Callable[[PWAModel], np.ndarray]) -> np.ndarray:
+        d = []
+        for lv, hh in enumerate(self.steps):
+            d.append((get(self.forms[lv, 1]) - get(self.forms[lv, -1])) / (2.0 * hh))
+        return _richardson(d)
+
+    def rows(self, r0: int, r1: int) -> dict:
+        """dM, dN, dL, dK of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
+        if r1 > self._n:
+            idx = {key: self._aligned(form, self._n, r1) for key, form in self.forms.items()}
+            new = {
+                a: self._diff_rows(a, idx) for a in ("M", "N", "L", "K")
+            }
+            for a, v in new.items():
+                old = self._rows.get(a)
+                self._rows[a] = v if old is None else np.concatenate([old, v])
+            self._n = r1
+        return {a: v[r0:r1] for a, v in self._rows.items()}
+
+    def _diff_rows(self, a: str, idx: dict) -> np.ndarray:
+        d = []
+        for lv, hh in enumerate(self.steps):
+            up, dn = self.forms[lv, 1], self.forms[lv, -1]
+            d.append((getattr(up, a)[idx[lv, 1]] - getattr(dn, a)[idx[lv, -1]]) / (2.0 * hh))
+        return _richardson(d)
+
+
+def runtime_derivative(make, eps, values, name, p0, rt, rel_step: float = 1e-3) -> RuntimeDerivative:
+    """:class:`RuntimeDerivative` (the derivatives of the runtime arrays in one parameter)."""
+    return RuntimeDerivative(make, eps, values, name, p0, rt, rel_step)
+
+
+# ------------------------------------------------------------------------------------------------
+# the augmented model (z, s_1, …, s_P)
+# ------------------------------------------------------------------------------------------------
+def augmented_model(rt: PWAModel, derivs: Sequence[RuntimeDerivative]) -> PWAModel:
+    """The forward sensitivity system of ``rt`` for the parameters of ``derivs`` as one PWAModel.
+
+    On w = (z, s_1, …, s_P), s_i = ∂z/∂p_i, in every region r::
+
+        ż   = M_r z + N_r φ,
+        ṡ_i = M_r s_i + M'_{r,i} z + N'_{r,i} φ,
+
+    i.e. M_aug = [[M_r, 0, …], [M'_{r,1}, M_r, 0, …], …] (block lower triangular), N_aug = [N_r;
+    N'_{r,1}; …]; the surfaces read z only (S_z_aug = [S_z, 0, …], S_phi), with the base form's
+    selector (shared: a keyed selector's regions stay those of the base form) and no jump surfaces.
+    Its outputs are the base outputs (lift [L_r, 0, …], K_r) followed by the switching functions
+    s_j (rows [S_z, 0, …], S_phi), whose exact extrema over the orbit the engine then gives.
+
+    Parameters
+    ----------
+    rt : PWAModel
+        Continuous (no jump surfaces).
+    derivs : sequence of RuntimeDerivative
+
+    Returns
+    -------
+    PWAModel
+        n (1 + P) states, the base form's regions and surfaces, n_out + m outputs.
+    """
+    n, q, m, nb = rt.n_states, len(rt.output_names), rt.n_surfaces, rt.n_basis
+    P = len(derivs)
+    na = n * (1 + P)
+
+    def rows(r0: int, r1: int) -> dict:
+        k = r1 - r0
+        M = np.zeros((k, na, na))
+        N = np.zeros((k, na, nb))
+        M[:, :n, :n] = rt.M[r0:r1]
+        N[:, :n] = rt.N[r0:r1]
+        for i, dv in enumerate(derivs):
+            d = dv.rows(r0, r1)
+            a = n * (i + 1)
+            M[:, a : a + n, :n] = d["M"]
+            M[:, a : a + n, a : a + n] = rt.M[r0:r1]
+            N[:, a : a + n] = d["N"]
+        L = np.zeros((k, q + m, na))
+        L[:, :q, :n] = rt.L[r0:r1]
+        L[:, q:, :n] = rt.S_z
+        K = np.concatenate([rt.K[r0:r1], np.broadcast_to(rt.S_phi, (k, m, nb))], axis=1)
+        return {"M": M, "N": N, "L": L, "K": K}
+
+    names = tuple(rt.state_names) + tuple(f"d{z}/d{dv.name}" for dv in derivs for z in rt.state_names)
+    outputs = tuple(rt.output_names) + tuple(f"s[{s}]" for s in rt.surface_names)
+    S_z = np.zeros((m, na))
+    S_z[:, :n] = rt.S_z
+    common = dict(
+        omega=rt.omega,
+        n_harmonics=rt.n_harmonics,
+        S_z=S_z,
+        S_phi=rt.S_phi,
+        jumps=np.zeros(m, dtype=bool),
+        state_names=names,
+        output_names=outputs,
+        surface_names=rt.surface_names,
+        surface_elements=rt.surface_elements,
+    )
+    if rt.selector.keyed:
+
+        def grow(r0: int, r1: int) -> dict:
+            rt.sync_regions()
+            out = rows(r0, r1)
+            w = None if rt.watched is None else rt.watched[r0:r1]
+            return {**out, "watched": w, "labels": tuple(rt.region_labels[r0:r1])}
+
+        return PWAModel(
+            M=np.zeros((0, na, na)),
+            N=np.zeros((0, na, nb)),
+            region_of_signs=rt.selector,
+            L=np.zeros((0, q + m, na)),
+            K=np.zeros((0, q + m, nb)),
+            region_labels=(),
+            watched=None if rt.watched is None else np.zeros((0, m), dtype=bool),
+            grow=grow,
+            **common,
+        )
+    a = rows(0, rt.n_regions)
+    return PWAModel(
+        M=a["M"],
+        N=a["N"],
+        region_of_signs=rt.region_of_signs if rt.region_of_signs is not None else rt.selector,
+        L=a["L"],
+        K=a["K"],
+        region_labels=rt.region_labels,
+        watched=rt.watched,
+        **common,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# the result
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class OrbitSensitivity:
+    """Derivatives of a periodic orbit's quantities with respect to named parameters.
+
+    Attributes
+    ----------
+    omega : float
+        Ω.
+    variant : str
+        The model variant (``"full"``, ``"auto"``, …).
+    params : tuple of str
+        The parameters, in the order asked.
+    parameter_values : dict of str to float
+        Their values at the orbit.
+    values : dict of str to float
+        The orbit's quantities: ``<output>_max``, ``<output>_min`` (the extrema of each lifted
+        output over the orbit), ``<output>_t_max``, ``<output>_t_min`` (the times in [0, kT)
+        where they occur), ``period`` (kT) and ``floquet_max_abs`` (the largest modulus of the
+        Floquet multipliers).
+    derivatives : dict of str to dict of str to float
+        ``derivatives[param][name]``: d(value)/d(param).  A name that is not differentiable is
+        absent (see ``not_differentiable``).
+    not_differentiable : dict of str to str
+        The names without a derivative and why (an extremum at a kink of the output, attained at
+        several times, or a degenerate extremum for its time).
+    orbit_derivative : dict of str to ndarray, shape (n,)
+        dz*/dp, the derivative of the orbit's state at t = 0 (the period map's fixed point).
+    period_map_derivative : dict of str to ndarray, shape (n,)
+        ∂F/∂p at the fixed point: s(kT) from s(0) = 0.
+    orbit : PeriodicOrbit
+        The orbit (at the base values).
+    notes : tuple of str
+        How each kind of derivative was obtained.
+    """
+
+    omega: float
+    variant: str
+    params: tuple[str, ...]
+    parameter_values: dict[str, float]
+    values: dict[str, float]
+    derivatives: dict[str, dict[str, float]]
+    not_differentiable: dict[str, str]
+    orbit_derivative: dict[str, np.ndarray]
+    period_map_derivative: dict[str, np.ndarray]
+    orbit: PeriodicOrbit = field(repr=False)
+    notes: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        """The JSON object of ``pwlreduce sensitivity --json``.
+
+        ``{"omega": W, "values": {name: value}, "derivatives": {param: {name: value}}}`` and
+        ``variant``, ``parameters`` (their values), ``not_differentiable`` (name: why; those
+        names' derivatives are null) and ``notes``.
+        """
+        names = list(self.values)
+        return {
+            "omega": self.omega,
+            "variant": self.variant,
+            "parameters": dict(self.parameter_values),
+            "values": {k: float(v) for k, v in self.values.items()},
+            "derivatives": {
+                p: {k: (float(d[k]) if k in d else None) for k in names} for p, d in self.derivatives.items()
+            },
+            "not_differentiable": dict(self.not_differentiable),
+            "notes": list(self.notes),
+        }
+
+
+# ------------------------------------------------------------------------------------------------
+# the extrema of the outputs along the orbit
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class _Extremum:
+    value: float
+    t: float
+    region: int
+    kink: bool
+    z: np.ndarray
+
+
+class _Orbit:
+    """The base orbit's dense states on a grid that holds every crossing, and the closed-form flow
+    inside each grid interval (one region)."""
+
+    def __init__(self, rt: PWAModel, run: ExactRun, T: float, k: int):
+        self.rt = rt
+        self.T = T
+        lam = rt.Lambda
+        self.lam = lam
+        n_s = SAMPLES_PER_PERIOD * k
+        t_ev = np.asarray(run.seg_t, dtype=float)
+        grid = np.unique(np.concatenate([np.linspace(0.0, T, n_s + 1)[:-1], t_ev[(t_ev > 0) & (t_ev < T)]]))
+        te, z, _ = dense_states(rt, run, grid)
+        if te.size != grid.size:
+            raise ConvergenceError("orbit_sensitivity: the dense output of the orbit is incomplete")
+        i = np.searchsorted(run.seg_t, te, side="right") - 1
+        self.t = np.append(te, T)
+        self.z = np.vstack([z, run.z_end[None]])
+        self.r = np.asarray(run.seg_r, dtype=np.int64)[i]  # region of the interval [t_k, t_k+1]
+        self.crossing = np.zeros(self.t.size, bool)
+        self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
+        self.phi = rt.phi(self.t)
+        self._expm: dict = {}
+
+    def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
+        rt = self.rt
+        M, N, L, K = rt.M[region], rt.N[region], rt.L[region], rt.K[region]
+        dz = np.einsum("kij,kj->ki", M, z) + np.einsum("kij,kj->ki", N, phi)
+        dphi = phi @ self.lam.T
+        o = np.einsum("kij,kj->ki", L, z) + np.einsum("kij,kj->ki", K, phi)
+        do = np.einsum("kij,kj->ki", L, dz) + np.einsum("kij,kj->ki", K, dphi)
+        return o, do
+
+    def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(z(t), φ(t)) for t in the grid interval k, by the region's closed-form flow from t_k."""
+        rt, r = self.rt, int(self.r[k])
+        G = rt.augmented(r)
+        Z0 = np.concatenate([self.z[k], self.phi[k]])
+        Z = scipy.linalg.expm(G * (t - self.t[k])) @ Z0
+        return Z[: rt.n_states], rt.phi(t)
+
+    def derivs(self, r: int, z: np.ndarray, ph: np.ndarray, i: int) -> tuple[float, float, float]:
+        """(o_i, ȯ_i, ö_i) at (z, φ) in region r."""
+        rt = self.rt
+        dz = rt.M[r] @ z + rt.N[r] @ ph
+        dph = self.lam @ ph
+        ddz = rt.M[r] @ dz + rt.N[r] @ dph
+        L, K = rt.L[r][i], rt.K[r][i]
+        return float(L @ z + K @ ph), float(L @ dz + K @ dph), float(L @ ddz + K @ (self.lam @ dph))
+
+    def refine(self, k: int, i: int, sign: float) -> _Extremum:
+        """The extremum of output i (sign +1: maximum) inside grid interval k (σȯ > 0 at its start,
+        < 0 at its end): safeguarded Newton on ȯ = 0 with the closed-form flow."""
+        a, b = float(self.t[k]), float(self.t[k + 1])
+        r = int(self.r[k])
+        t = 0.5 * (a + b)
+        tol = 4 * np.finfo(float).eps * max(abs(b), self.T)
+        z, ph = self.at(k, t)
+        for _ in range(60):
+            _, do, ddo = self.derivs(r, z, ph, i)
+            g, dg = sign * do, sign * ddo
+            if g > 0:
+                a = t
+            else:
+                b = t
+            step = -g / dg if dg != 0 else math.nan
+            tn = t + step
+            if not (a < tn < b) or not math.isfinite(tn):
+                tn = 0.5 * (a + b)
+            done = abs(tn - t) <= tol or b - a <= tol
+            t = tn
+            z, ph = self.at(k, t)
+            if done:
+                break
+        o, _, _ = self.derivs(r, z, ph, i)
+        return _Extremum(o, t, r, False, z)
+
+    def extrema(self, i: int, sign: float, engine_value: float) -> list[_Extremum]:
+        """The times where output i reaches its maximum (sign +1) or minimum over the orbit, with
+        the value the engine found (``engine_value``) as the check; several for a tie."""
+        o, do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        _, do_right = self.rates(self.r, self.z[1:], self.phi[1:])
+        g0, g1 = sign * do_left[:, i], sign * do_right[:, i]
+        cands: list[_Extremum] = []
+        for k in np.flatnonzero((g0 > 0) & (g1 < 0)):
+            cands.append(self.refine(int(k), i, sign))
+        # at grid points: the interval before rises, the one after falls (a kink at a crossing, or ȯ = 0 there)
+        prev = np.roll(g1, 1)  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
+        for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
+            kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
+            if not kink and (prev[k] > 0 and g0[k] < 0):
+                continue  # (cannot happen where ȯ is continuous)
+            cands.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+        if not cands:
+            raise ConvergenceError(f"orbit_sensitivity: no extremum of output {self.rt.output_names[i]} found")
+        best = max(sign * c.value for c in cands)
+        scale = max(abs(best), float(np.max(np.abs(o[:, i]))), 1e-300)
+        if abs(best - sign * engine_value) > 1e-8 * scale:
+            raise ConvergenceError(
+                f"orbit_sensitivity: the extremum of {self.rt.output_names[i]} located at {sign * best!r} is not the "
+                f"engine's {engine_value!r}"
+            )
+        return [c for c in cands if sign * c.value >= best - TIE_RTOL * scale]
+
+
+# ------------------------------------------------------------------------------------------------
+# the API
+# ------------------------------------------------------------------------------------------------
+def _builder(model, system_file) -> tuple[float | None, Callable]:
+    if system_file is not None:
+        if model is not None:
+            raise ParameterError("orbit_sensitivity: give either a model or a system file, not both")
+        return system_builder(None, str(system_file))
+    if isinstance(model, str):
+        return system_builder(model)
+    if isinstance(model, tuple) and len(model) == 2 and callable(model[1]):
+        return model[0], model[1]
+    if callable(model):
+        return None, model
+    raise ParameterError(
+        "orbit_sensitivity: 'model' must be a model name, a builder build(eps, values) or (eps, build), "
+        f"got {type(model).__name__}"
+    )
+
+
+def _params(params) -> tuple[str, ...]:
+    if isinstance(params, str):
+        params = (params,)
+    out = tuple(dict.fromkeys(str(p).strip() for p in params))
+    if not out or any(not p for p in out):
+        raise ParameterError("orbit_sensitivity: give at least one parameter name")
+    return out
+
+
+def _floquet_max_abs(orbit: PeriodicOrbit) -> tuple[float, bool]:
+    """(|μ|max, whether it is differentiable: a simple multiplier or a complex-conjugate pair)."""
+    mu = orbit.multipliers
+    a = np.abs(mu)
+    top = a[0]
+    same = np.flatnonzero(np.abs(a - top) <= 1e-9 * max(top, 1e-300))
+    if same.size == 1:
+        return float(top), True
+    if same.size == 2 and abs(mu[same[0]].imag) > 1e-9 * top and abs(mu[same[0]] - np.conj(mu[same[1]])) <= 1e-9 * top:
+        return float(top), True
+    return float(top), False
+
+
+def orbit_sensitivity(
+    model,
+    omega: float,
+    params: str | Sequence[str],
+    variant="auto",
+    eps: float | None = None,
+    values: Mapping[str, float] | None = None,
+    *,
+    system_file=None,
+    order=1,
+    n_periods: int = 1,
+    z0=None,
+    options: ShootingOptions | None = None,
+    rel_step: float = 1e-3,
+) -> OrbitSensitivity:
+    """Derivatives of a periodic orbit, of its output extrema and of its largest Floquet multiplier
+    with respect to named parameters (see :mod:`pwlreduce.sensitivity`).
+
+    Parameters
+    ----------
+    model : str or callable or (float, callable)
+        A built-in model name (``bilinear-damping``, …), a builder ``build(eps, values) -> system``
+        (then ``eps`` is required), or ``(default eps, build)`` as
+        :func:`pwlreduce.models.catalog.system_builder` returns; None with ``system_file``.
+    omega : float
+        Ω.
+    params : str or sequence of str
+        Parameter names: the model's parameters (``system.params``) and ``eps``.
+    variant : str or sequence of str
+        ``full`` or a continuous ROM (see :func:`pwlreduce.reduction.build_model`); not
+        ``discontinuous`` (a Filippov system) nor ``near-field``.
+    eps : float, optional
+        ε (default: the model's).
+    values : mapping of str to float, optional
+        Parameter overrides (as ``--set``).
+    system_file : str or path, optional
+        A TOML system file instead of ``model``.
+    order : int or "exact"
+        Order of the slow manifolds of a ROM.
+    n_periods : int
+        k: the orbit is a fixed point of the k-period map.
+    z0 : array_like, shape (n,), optional
+        Initial guess of the orbit (default: from rest, see :func:`pwlreduce.periodic.shoot`).
+    options : ShootingOptions, optional
+        Default: ``ShootingOptions(tol=1e-12)``.
+    rel_step : float
+        Step of the finite differences of the runtime arrays (and of the Floquet multipliers),
+        relative to |p|: h, h/2, h/4 with h = rel_step |p|.
+
+    Returns
+    -------
+    OrbitSensitivity
+
+    Raises
+    ------
+    DiscontinuousSensitivityError
+        For a model with jump surfaces (the discontinuous ROM).
+    NotDifferentiableError
+        For a grazing orbit, a Floquet multiplier 1 (a fold: I − Φ singular), or a model whose
+        region structure changes with a parameter.
+    ParameterError
+        For an unknown parameter, no ε, or a bad variant.
+    ConvergenceError
+        If the orbit is not found.
+    """
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError("orbit_sensitivity: give 'eps' (the system sets none)")
+    values = {str(k): float(v) for k, v in dict(values or {}).items()}
+    check_no_eps(values, "eps=...")
+    names = _params(params)
+    if isinstance(variant, str) and variant == "near-field":
+        raise ParameterError(
+            "orbit_sensitivity: variant 'near-field' is chosen from runs of the ROM and may change with the "
+            "parameter; give the rules it chose (e.g. max,min)"
+        )
+    k = int(n_periods)
+    if k < 1:
+        raise ParameterError(f"orbit_sensitivity: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
+    if not (0 < float(rel_step) < 0.1):
+        raise ParameterError(f"orbit_sensitivity: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
+
+    def make(e, vals):
+        return build_model(build(e, vals), variant, order)
+
+    base = make(eps, values)
+    rt = base.runtime(float(omega))
+    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
+        raise DiscontinuousSensitivityError(
+            f"orbit_sensitivity: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
+            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
+            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
+        )
+    known = dict(getattr(base.system, "params", {}) or {})
+    p0: dict[str, float] = {}
+    for name in names:
+        if name in EPS_NAMES:
+            p0[name] = eps
+        elif name in known:
+            p0[name] = float(known[name])
+        else:
+            raise ParameterError(
+                f"orbit_sensitivity: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
+            )
+    options = options or ShootingOptions(tol=1e-12)
+    orbit = shoot(base, omega, z0, n_periods=k, options=options)
+    rt.sync_regions()
+    T = k * rt.period
+    n = rt.n_states
+    q = len(rt.output_names)
+    m = rt.n_surfaces
+    P = len(names)
+    derivs = [RuntimeDerivative(make, eps, values, name, p0[name], rt, rel_step) for name in names]
+    aug = augmented_model(rt, derivs)
+    # the augmented matrices have every eigenvalue of M_r twice: nearly defective (a Jordan block
+    # where M'_r couples them), so the modal formula, which loses eps·cond(V), is taken only where
+    # the eigenvectors are well conditioned (M'_r = 0: two copies of M_r); the ladder elsewhere
+    strategy = replace(options.method, cond_max=min(options.method.cond_max, AUGMENTED_COND_MAX))
+    max_events = options.max_events_per_period * k
+    who = "orbit_sensitivity"
+    # ∂F/∂p = s(kT) from s(0) = 0 along the orbit, exactly (the engine on the augmented model)
+    w0 = np.zeros(n * (1 + P))
+    w0[:n] = orbit.z0
+    run1 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, False, who)
+    dF = run1.z_end[n:].reshape(P, n).T.copy()
+    A = np.eye(n) - orbit.monodromy
+    try:
+        dz = np.linalg.solve(A, dF)
+    except np.linalg.LinAlgError:
+        raise NotDifferentiableError(
+            "orbit_sensitivity: I − Φ is singular (a Floquet multiplier 1: a fold of the branch); the orbit is not "
+            "a differentiable function of the parameters there"
+        ) from None
+    if np.linalg.cond(A) > 1e12:
+        raise NotDifferentiableError(
+            f"orbit_sensitivity: I − Φ is singular to working precision (cond {np.linalg.cond(A):.3g}: a Floquet "
+            "multiplier 1, a fold); the orbit is not a differentiable function of the parameters there"
+        )
+    # the orbit with its sensitivities: s(0) = dz*/dp
+    w0[n:] = dz.T.reshape(-1)
+    run2 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, True, who, extrema_from=0.0)
+    base_run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    _check_grazing(rt, base_run, run2, q, m)
+    orb = _Orbit(rt, base_run, T, k)
+
+    values_out, found_all = _extrema_values(rt, orb, base_run)
+    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
+    bad: dict[str, str] = {}
+    for (i, oname, tag), found in found_all.items():
+        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
+        if any(c.kink for c in found):
+            bad[vname] = bad[tname] = (
+                f"the {tag}imum of {oname} is at a kink of the output (a crossing at t = {found[0].t:.12g}, where "
+                "the lift changes region): not differentiable here"
+            )
+            continue
+        per = [_extremum_derivative(rt, aug, run2, derivs, c, i, n, P) for c in found]
+        d_val = np.array([p[0] for p in per])
+        if len(found) > 1:
+            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
+            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
+                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
+            else:
+                for j, p in enumerate(names):
+                    derivatives[p][vname] = float(d_val[0, j])
+            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
+            continue
+        dval, dt, degenerate = per[0]
+        for j, p in enumerate(names):
+            derivatives[p][vname] = float(dval[j])
+            if not degenerate:
+                derivatives[p][tname] = float(dt[j])
+        if degenerate:
+            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
+    values_out["period"] = float(T)
+    for p in names:
+        derivatives[p]["period"] = 0.0
+    mu_max, smooth = _floquet_max_abs(orbit)
+    values_out["floquet_max_abs"] = mu_max
+    if not smooth:
+        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
+    else:
+        for dv in derivs:
+            derivatives[dv.name]["floquet_max_abs"] = _floquet_derivative(dv, omega, orbit, k)
+    notes = (
+        "orbit and extrema: forward sensitivities through the engine (an augmented PWA model on (z, ∂z/∂p)), "
+        "exact to round-off given the runtime arrays' derivatives",
+        "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
+        f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
+        "floquet_max_abs: Richardson-extrapolated central differences of the multipliers of orbits shot at "
+        "p ± h, p ± h/2, p ± h/4 (not yet closed form)",
+        "period: kT with T = 2π/Ω does not depend on the parameters",
+    )
+    return OrbitSensitivity(
+        omega=float(omega),
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        params=names,
+        parameter_values=p0,
+        values=values_out,
+        derivatives=derivatives,
+        not_differentiable=bad,
+        orbit_derivative={p: dz[:, j].copy() for j, p in enumerate(names)},
+        period_map_derivative={p: dF[:, j].copy() for j, p in enumerate(names)},
+        orbit=orbit,
+        notes=notes,
+    )
+
+
+def _extrema_values(rt: PWAModel, orb: _Orbit, run: ExactRun) -> tuple[dict[str, float], dict]:
+    """The extrema of every output and their times, from the engine's exact extrema of ``run``
+    (watched from t = 0) located on ``orb``: (values, {(i, output, "max"|"min"): [_Extremum, …]})."""
+    values: dict[str, float] = {}
+    found_all: dict = {}
+    for i, oname in enumerate(rt.output_names):
+        for sign, tag in ((1.0, "max"), (-1.0, "min")):
+            engine_value = float(run.maxima[i] if sign > 0 else run.minima[i])
+            found = orb.extrema(i, sign, engine_value)
+            values[f"{oname}_{tag}"] = engine_value
+            values[f"{oname}_t_{tag}"] = float(found[0].t)
+            found_all[i, oname, tag] = found
+    return values, found_all
+
+
+def orbit_values(
+    model,
+    omega: float,
+    variant="auto",
+    eps: float | None = None,
+    values: Mapping[str, float] | None = None,
+    *,
+    system_file=None,
+    order=1,
+    n_periods: int = 1,
+    z0=None,
+    options: ShootingOptions | None = None,
+) -> tuple[dict[str, float], PeriodicOrbit]:
+    """The quantities of :class:`OrbitSensitivity` (``values``) of the orbit at the given
+    parameters, without derivatives (for finite-difference checks and studies).
+
+    Parameters
+    ----------
+    As for :func:`orbit_sensitivity` (no ``params``).
+
+    Returns
+    -------
+    values : dict of str to float
+    orbit : PeriodicOrbit
+    """
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError("orbit_values: give 'eps' (the system sets none)")
+    m = build_model(build(eps, dict(values or {})), variant, order)
+    rt = m.runtime(float(omega))
+    options = options or ShootingOptions(tol=1e-12)
+    k = int(n_periods)
+    orbit = shoot(m, omega, z0, n_periods=k, options=options)
+    T = k * rt.period
+    run = run_exact(
+        rt, 0.0, T, orbit.z0, options.method, options.max_events_per_period * k, False, True, "orbit_values",
+        extrema_from=0.0,
+    )
+    out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
+    out["period"] = float(T)
+    out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
+    return out, orbit
+
+
+def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun, q: int, m: int) -> None:
+    """Raise :class:`NotDifferentiableError` for an orbit that grazes a switching surface: a logged
+    grazing event, a crossing with ṡ_j ≈ 0, or a surface not crossed whose switching function's
+    extremum over the orbit is ≈ 0."""
+    kinds = base_run.raw_events[3]
+    t_ev, z_ev, s_ev = base_run.raw_events[0], base_run.raw_events[1], base_run.raw_events[2]
+    if np.any(kinds == _KIND_GRAZING):
+        e = int(np.flatnonzero(kinds == _KIND_GRAZING)[0])
+        raise NotDifferentiableError(
+            f"orbit_sensitivity: the orbit grazes surface {rt.surface_names[int(s_ev[e])]} at t = {t_ev[e]:.12g}: "
+            "it is not differentiable in the parameters there"
+        )
+    lam = rt.Lambda
+    for e in np.flatnonzero(kinds == _KIND_CROSSING):
+        j, t, z = int(s_ev[e]), float(t_ev[e]), z_ev[e]
+        ph = rt.phi(t)
+        r = int(base_run.raw_events[6][e])
+        f = rt.M[r] @ z + rt.N[r] @ ph
+        rate = float(rt.S_z[j] @ f + rt.S_phi[j] @ (lam @ ph))
+        size = float(np.abs(rt.S_z[j]) @ np.abs(f) + np.abs(rt.S_phi[j]) @ np.abs(lam @ ph))
+        if abs(rate) <= GRAZING_RTOL * max(size, 1e-300):
+            raise NotDifferentiableError(
+                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
+                "(a grazing): it is not differentiable in the parameters there"
+            )
+    smax, smin = run2.maxima[q : q + m], run2.minima[q : q + m]
+    for j in range(m):
+        if smax[j] < 0:
+            gap = -smax[j]
+        elif smin[j] > 0:
+            gap = smin[j]
+        else:
+            continue  # (crossed: a watched crossing is checked above, an unwatched one changes no region)
+        size = max(abs(smax[j]), abs(smin[j]), 1e-300)
+        if gap <= GRAZING_RTOL * size:
+            raise NotDifferentiableError(
+                f"orbit_sensitivity: the orbit touches surface {rt.surface_names[j]} without crossing it (its switching "
+                f"function reaches {smax[j] if smax[j] < 0 else smin[j]:.3g}): a grazing orbit, not differentiable"
+            )
+
+
+def _extremum_derivative(rt, aug, run2, derivs, c: _Extremum, i: int, n: int, P: int):
+    """(d o_i(t*)/dp (P,), dt*/dp (P,), degenerate) at an interior extremum ``c`` of output i.
+
+    d o/dp = L_r s + L'_r z + K'_r φ (the envelope: ȯ = 0 at t*), and
+    dt*/dp = −(L_r ṡ + L'_r ż + K'_r ΩΛ φ) / ö with ṡ = M_r s + M'_r z + N'_r φ.
+    """
+    t, r = c.t, c.region
+    i_seg = int(np.searchsorted(run2.seg_t, t, side="right") - 1)
+    ra = int(run2.seg_r[i_seg])
+    t_a = float(run2.seg_t[i_seg])
+    W0 = np.concatenate([run2.seg_z[i_seg], aug.phi(t_a)])
+    W = scipy.linalg.expm(aug.augmented(ra) * (t - t_a)) @ W0
+    ph = rt.phi(t)
+    z = W[:n]
+    lam = rt.Lambda
+    dph = lam @ ph
+    M, N, L, K = rt.M[r], rt.N[r], rt.L[r][i], rt.K[r][i]
+    dz = M @ z + N @ ph
+    ddz = M @ dz + N @ dph
+    ddo = float(L @ ddz + K @ (lam @ dph))
+    scale = float(np.abs(L) @ np.abs(ddz) + np.abs(K) @ np.abs(lam @ dph))
+    dval = np.empty(P)
+    dt = np.empty(P)
+    for j, dv in enumerate(derivs):
+        s = W[n * (j + 1) : n * (j + 2)]
+        d = dv.rows(r, r + 1)
+        dL, dK, dM, dN = d["L"][0][i], d["K"][0][i], d["M"][0], d["N"][0]
+        dval[j] = L @ s + dL @ z + dK @ ph
+        ds = M @ s + dM @ z + dN @ ph
+        dt[j] = -(L @ ds + dL @ dz + dK @ dph) / ddo if ddo != 0 else math.nan
+    degenerate = not (abs(ddo) > 1e-9 * max(scale, 1e-300))
+    return dval, dt, degenerate
+
+
+def _floquet_derivative(dv: RuntimeDerivative, omega: float, orbit: PeriodicOrbit, k: int) -> float:
+    """d|μ|max/dp by Richardson-extrapolated central differences of the multipliers of the orbits
+    of the rebuilt models (shot from the base orbit)."""
+    opts = ShootingOptions(tol=1e-12, warmup_periods=0)
+    d = []
+    for lv, hh in enumerate(dv.steps):
+        vals = []
+        for sg in (1, -1):
+            o = shoot(dv.models[lv, sg], omega, orbit.z0, n_periods=k, options=opts)
+            if not np.array_equal(o.crossings, orbit.crossings):
+                raise NotDifferentiableError(
+                    f"orbit_sensitivity: the orbit's switching signature changes when {dv.name} changes by "
+                    f"{sg * hh:.3g} (near a grazing): floquet_max_abs is not differentiable there"
+                )
+            vals.append(float(np.abs(o.multipliers).max()))
+        d.append(np.array((vals[0] - vals[1]) / (2.0 * hh)))
+    return float(_richardson(d))
