@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
 from ..engine.exact import ExactRun, dense_states, run_exact
-from ..engine.strategies import Exact
 from ..errors import (
     ConvergenceError,
     DiscontinuousSensitivityError,
@@ -64,7 +64,13 @@ def _selector_signature(rt: PWAModel) -> tuple:
     sel = rt.selector
     parts: list = [tuple(int(r) for r in sel.radix), sel.index.tobytes()]
     for b, t, lf in zip(sel.bits, sel.tables, sel.lattices):
-        parts.append((np.asarray(b).tobytes(), None if t is None else np.asarray(t).tobytes(), None if lf is None else lf.encode()))
+        parts.append(
+            (
+                np.asarray(b).tobytes(),
+                None if t is None else np.asarray(t).tobytes(),
+                None if lf is None else lf.encode(),
+            )
+        )
     return tuple(parts)
 
 
@@ -160,10 +166,12 @@ class RuntimeDerivative:
         if not self.rt.selector.keyed:
             return np.arange(r0, r1)
         base = self.rt.selector.regions
+        into = form.selector.regions
+        assert base is not None and into is not None  # keyed selectors
         pos = np.array([int(np.flatnonzero(base.regions == r)[0]) for r in range(r0, r1)], dtype=np.int64)
-        got = form.selector.regions.add(base.keys[pos], base.values[pos])
+        got = into.add(base.keys[pos], base.values[pos])
         form.sync_regions()
-        ids = form.selector.regions.ids
+        ids = into.ids
         for r, g in zip(range(r0, r1), got):
             if ids[int(g)] != base.ids[r]:
                 raise NotDifferentiableError(
@@ -182,9 +190,7 @@ class RuntimeDerivative:
         """dM, dN, dL, dK of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
         if r1 > self._n:
             idx = {key: self._aligned(form, self._n, r1) for key, form in self.forms.items()}
-            new = {
-                a: self._diff_rows(a, idx) for a in ("M", "N", "L", "K")
-            }
+            new = {a: self._diff_rows(a, idx) for a in ("M", "N", "L", "K")}
             for a, v in new.items():
                 old = self._rows.get(a)
                 self._rows[a] = v if old is None else np.concatenate([old, v])
@@ -258,7 +264,7 @@ def augmented_model(rt: PWAModel, derivs: Sequence[RuntimeDerivative]) -> PWAMod
     outputs = tuple(rt.output_names) + tuple(f"s[{s}]" for s in rt.surface_names)
     S_z = np.zeros((m, na))
     S_z[:, :n] = rt.S_z
-    common = dict(
+    common: dict[str, Any] = dict(
         omega=rt.omega,
         n_harmonics=rt.n_harmonics,
         S_z=S_z,
@@ -674,6 +680,12 @@ def orbit_sensitivity(
     # the orbit with its sensitivities: s(0) = dz*/dp
     w0[n:] = dz.T.reshape(-1)
     run2 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, True, who, extrema_from=0.0)
+    s_end = run2.z_end[n:].reshape(P, n).T
+    if not np.allclose(s_end, dz, rtol=1e-6, atol=1e-9 * max(1.0, float(np.max(np.abs(dz))))):
+        raise ConvergenceError(
+            f"orbit_sensitivity: the orbit's sensitivity is not periodic (|s(kT) − s(0)| = "
+            f"{float(np.max(np.abs(s_end - dz))):.3g}): the orbit or its switching is not resolved"
+        )
     base_run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
     _check_grazing(rt, base_run, run2, q, m)
     orb = _Orbit(rt, base_run, T, k)
@@ -792,7 +804,15 @@ def orbit_values(
     orbit = shoot(m, omega, z0, n_periods=k, options=options)
     T = k * rt.period
     run = run_exact(
-        rt, 0.0, T, orbit.z0, options.method, options.max_events_per_period * k, False, True, "orbit_values",
+        rt,
+        0.0,
+        T,
+        orbit.z0,
+        options.method,
+        options.max_events_per_period * k,
+        False,
+        True,
+        "orbit_values",
         extrema_from=0.0,
     )
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
@@ -808,9 +828,9 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun, q: int, m: 
     kinds = base_run.raw_events[3]
     t_ev, z_ev, s_ev = base_run.raw_events[0], base_run.raw_events[1], base_run.raw_events[2]
     if np.any(kinds == _KIND_GRAZING):
-        e = int(np.flatnonzero(kinds == _KIND_GRAZING)[0])
+        g = int(np.flatnonzero(kinds == _KIND_GRAZING)[0])
         raise NotDifferentiableError(
-            f"orbit_sensitivity: the orbit grazes surface {rt.surface_names[int(s_ev[e])]} at t = {t_ev[e]:.12g}: "
+            f"orbit_sensitivity: the orbit grazes surface {rt.surface_names[int(s_ev[g])]} at t = {t_ev[g]:.12g}: "
             "it is not differentiable in the parameters there"
         )
     lam = rt.Lambda

@@ -1,0 +1,158 @@
+"""Parameter sensitivities of periodic orbits (pwlreduce.sensitivity) against finite differences.
+
+Every derivative is compared with a Richardson-extrapolated central difference of the same
+quantity recomputed from orbits shot at p ± h, p ± h/2, p ± h/4 (h = 1e-2 |p| and 1e-3 |p|
+unless said: it must match one of the two, see _check).  The tolerance is 1e-8 relative to the reference, with a floor for
+derivatives much smaller than the quantity's own size v (for a time of an extremum, the period
+T): the reference's noise is about (round-off of the quantity)/h ≈ 1e-15 v / (1e-2 |p|); a time
+is located only to δt ≈ ε_mach |terms of ȯ| / |ö| (a flat extremum of a fast output: 1e-13 and
+more), so derivatives far below v/|p| (an extremum's time that barely moves: 1e-5 against
+T/p ≈ 8) cannot be checked to 1e-8 of themselves by differences.  The floor is
+1e-8 · 1e-3 v/|p| = 1e-11 v/|p|.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from pwlreduce.cli import main
+from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
+from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity._orbit import _richardson
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def _reference(model, omega, param, variant, p0, eps, z0, h_rel):
+    h = h_rel * abs(p0)
+    d = []
+    for hh in (h, h / 2, h / 4):
+        v = []
+        for sg in (1, -1):
+            p = p0 + sg * hh
+            if param == "eps":
+                v.append(orbit_values(model, omega, variant, eps=p, z0=z0)[0])
+            else:
+                v.append(orbit_values(model, omega, variant, eps=eps, values={param: p}, z0=z0)[0])
+        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
+    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
+
+
+def _check(model, omega, params, variant, rtol=1e-8, h_rel=(1e-2, 1e-3)):
+    """Every derivative against the references with steps ``h_rel`` (relative to |p|): it must
+    match one of them (a large step is truncation-limited where the quantity is strongly
+    nonlinear in p, a small one noise-limited for the times of flat extrema)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity(model, omega, params, variant)
+        eps = res.parameter_values.get("eps")
+        worst = {}
+        for p in params:
+            p0 = res.parameter_values[p]
+            steps = h_rel.get(p, (1e-2, 1e-3)) if isinstance(h_rel, dict) else h_rel
+            refs = [_reference(model, omega, p, variant, p0, eps, res.orbit.z0, h) for h in steps]
+            assert set(res.derivatives[p]) | set(res.not_differentiable) == set(res.values)
+            errs = {}
+            for name, d in res.derivatives[p].items():
+                size = res.values["period"] if "_t_" in name else abs(res.values[name])  # (a time: to ulps of T)
+                errs[name] = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
+            name = max(errs, key=errs.get)
+            worst[p] = (name, errs[name])
+            assert errs[name] <= rtol, (p, name, res.derivatives[p][name], [ref[name] for ref in refs])
+    return res, worst
+
+
+def test_quarter_car_full_model():
+    # (ε ± 1 % moves the full model's y2 maximum to another local maximum: a smaller step for ε)
+    res, _ = _check("bilinear-damping", 0.9, ["c_plus", "c_minus", "eps"], "full", h_rel={"eps": (1e-3, 3e-4)})
+    assert res.not_differentiable == {}
+    assert res.derivatives["c_plus"]["period"] == 0.0
+    # the envelope formula: the extremum's derivative is not the output's derivative at a fixed time elsewhere
+    assert res.values["x1_max"] > 0 > res.derivatives["c_plus"]["x1_max"]
+
+
+def test_quarter_car_min_rom():
+    _check("bilinear-damping", 0.9, ["c_plus", "c_minus"], "min")
+
+
+def test_bilinear_stiffness_full_and_min():
+    _check("bilinear-stiffness", 1.0, ["k_minus"], "full")
+    _check("bilinear-stiffness", 1.0, ["k_minus"], "min")
+
+
+def test_clearance_gap_full():
+    _check("clearance", 1.0, ["gap"], "full")
+
+
+@pytest.mark.slow
+def test_quarter_car_auto_and_max_rom():
+    _check("bilinear-damping", 0.9, ["c_plus", "c_minus", "eps"], "auto")
+    _check("bilinear-damping", 0.9, ["c_plus", "c_minus", "eps"], "max")
+
+
+@pytest.mark.slow
+def test_bilinear_stiffness_eps_and_auto():
+    # the full model's y2_t_min at ε = 0.01 varies on the scale δε ~ 1e-4 (the central difference's
+    # error is 2.6e5 δε² at δε ≤ 1e-5, with much larger higher terms at 1e-4), and below δε = 3e-6
+    # the reference is noise (y2's minimum is flat: its time is located to ~1e-13): no step resolves
+    # it to 1e-8; the h² law of the central differences agrees with the derivative to 1.5e-8
+    _check("bilinear-stiffness", 1.0, ["eps"], "full", rtol=1e-6, h_rel=(1e-3, 3e-4))
+    res, _ = _check("bilinear-stiffness", 1.0, ["k_minus", "eps"], "auto")
+    # the auto ROM's lifted y2 peaks where its lift changes region: reported, never a number
+    assert "y2_max" in res.not_differentiable and "kink" in res.not_differentiable["y2_max"]
+    assert all("y2_max" not in d for d in res.derivatives.values())
+
+
+@pytest.mark.slow
+def test_half_car():
+    _check("half-car", 8.0, ["zeta_f_plus", "zeta_r_minus", "eps"], "full")
+    _check("half-car", 8.0, ["zeta_f_plus", "zeta_r_minus"], "auto")
+
+
+@pytest.mark.slow
+def test_clearance_roms():
+    _check("clearance", 1.0, ["gap", "k_c", "eps"], "min")
+    _check("clearance", 1.0, ["gap", "k_c"], "auto")
+
+
+def test_discontinuous_rom_is_refused():
+    with pytest.raises(DiscontinuousSensitivityError, match="Filippov"):
+        orbit_sensitivity("bilinear-damping", 0.9, ["c_plus"], "discontinuous")
+
+
+def test_unknown_parameter():
+    with pytest.raises(ParameterError, match="unknown parameter 'nope'.*c_minus"):
+        orbit_sensitivity("bilinear-damping", 0.9, ["nope"], "full")
+
+
+def test_cli_json_shape(capsys):
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_plus", "--param", "eps",
+                 "--variant", "full", "--json"]) == 0  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert out["omega"] == 0.9
+    names = {f"{o}_{k}" for o in ("x1", "x2", "y1", "y2") for k in ("max", "min", "t_max", "t_min")}
+    assert names | {"period", "floquet_max_abs"} == set(out["values"])
+    assert set(out["derivatives"]) == {"c_plus", "eps"}
+    for d in out["derivatives"].values():
+        assert set(d) == set(out["values"]) and all(isinstance(v, float) for v in d.values())
+    assert out["not_differentiable"] == {} and out["notes"]
+
+
+def test_cli_table_and_bad_input(capsys):
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_minus", "--variant", "full"]) == 0
+    text = capsys.readouterr().out
+    assert "d/dc_minus" in text and "x1_max" in text and "floquet_max_abs" in text
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err.startswith("pwlreduce: error:") and "unknown parameter 'nope'" in err and len(err.strip().splitlines()) == 1
+    )
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_plus", "--variant",
+                 "discontinuous"]) == 2  # fmt: skip
+    assert "Filippov" in capsys.readouterr().err
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
+    assert "--param" in capsys.readouterr().err
