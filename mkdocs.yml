@@ -20,6 +20,7 @@ nav:
   - Reproducing the paper: reproduce.md
   - Several elements (max–min ROMs): lattice.md
   - Reading the command line's output: command-line.md
+  - Parameter sensitivities: sensitivity.md
   - Design: design.md
   - Performance: performance.md
   - API reference: api.md

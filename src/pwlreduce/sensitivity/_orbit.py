@@ -784,9 +784,7 @@ def orbit_values(
     """The quantities of :class:`OrbitSensitivity` (``values``) of the orbit at the given
     parameters, without derivatives (for finite-difference checks and studies).
 
-    Parameters
-    ----------
-    As for :func:`orbit_sensitivity` (no ``params``).
+    The parameters are those of :func:`orbit_sensitivity` (without ``params``).
 
     Returns
     -------
