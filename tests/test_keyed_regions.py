@@ -184,3 +184,47 @@ def test_full_car_continuous_rom_is_within_its_measured_error_of_the_full_model(
         assert ok.sum() >= 8 and np.max(E[0][ok]) < 0.06
     mean = {v: 0.5 * (result_column(r, "x1_max") + result_column(r, "x1_min")) for v, r in res.items()}
     assert np.max(np.abs(mean["far-field"] - mean["full"])) < 0.015 * np.max(amplitude(res["full"], "x1"))
+
+
+_INTERLEAVED = """
+import numpy as np, warnings
+warnings.simplefilter("ignore")
+from pwlreduce.engine import flow, simulate
+from pwlreduce.models import half_car
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduction import reduce
+
+def run(first):
+    model = reduce(half_car(eps=0.1), "auto")
+    rt = model.runtime(1.0)
+    z0 = np.zeros(rt.n_states)
+    if first:
+        flow(rt, z0, 0.0, 8 * rt.period, jacobian=True)  # no watches: the region data made with few rows
+        PeriodMap(rt).run(z0 + 0.01, 12, jacobian=True, record=4)  # watches: the data grows under them
+    tr = simulate(model, (0.0, 6 * rt.period), np.full(rt.n_states, 0.01), omega=1.0, n_samples=200)
+    return tr
+
+a, b = run(True), run(False)
+assert len(a.events) == len(b.events) > 0, (len(a.events), len(b.events))
+assert np.array_equal(a.z, b.z) and np.array_equal(a.t, b.t)
+print("ok", len(a.events))
+"""
+
+
+def test_a_keyed_model_runs_with_and_without_watches_in_turn(tmp_path):
+    # a keyed model's region data is shared by its runs with and without watches; when one of them
+    # grows it, the other's watch rows and packed kernel arguments must follow (they once went
+    # stale: an endless loop of region entries, or a shape error). In a subprocess with a memory
+    # limit and a timeout, so that a regression fails instead of hanging the suite.
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+    script = tmp_path / "interleaved.py"
+    script.write_text(_INTERLEAVED)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, preexec_fn=limit)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith("ok")

@@ -175,7 +175,7 @@ def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
         return sigma, None
     on_surfaces: list[int] = np.flatnonzero(on).tolist()
     Z0 = np.concatenate([z0, phi])
-    ros = rt.region_of
+    ros = rt.region_of_pattern
     for _ in range(3):
         changed = False
         for j in on_surfaces:

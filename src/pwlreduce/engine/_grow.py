@@ -56,10 +56,14 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
     if d.grown is None or idx is None:
         return False
     rt.sync_regions()
+    cap = d.mode.shape[0]
+    stale = w.ready.shape[0] < cap  # watches made before the data grew under another set of them
+    if stale:
+        old = w.ready.shape[0]
+        _enlarge(w, _WATCH_ROWS, old, cap, np.flatnonzero(d.mode[:old] != K.MODE_PENDING))
     have, R = d.grown[0], rt.n_regions
     if have >= R and d.grown[1] == idx.version:
-        return False
-    cap = d.mode.shape[0]
+        return stale
     if R > cap:
         new = max(2 * cap, R, 8)
         prepared = np.flatnonzero(d.mode != K.MODE_PENDING)

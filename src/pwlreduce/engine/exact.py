@@ -255,7 +255,8 @@ class Propagation:
         and the recorded segments (empty arrays without ``record``).
         """
         d, w, st = self.data, self.watch, self.strategy
-        if d.grown is not None and sync_region_data(self.rt, d, w):  # regions met elsewhere since
+        if d.grown is not None:  # a keyed model: regions met elsewhere since, or its data's arrays
+            sync_region_data(self.rt, d, w)  # replaced by a run with another set of watches
             self._kernel[2] = _kernel_args(d, w)
         if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
@@ -359,7 +360,8 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     n = z.shape[0]
     kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
     d, w = kd[0], kd[1]
-    if d.grown is not None and sync_region_data(rt, d, w):  # a keyed model's regions met elsewhere since
+    if d.grown is not None:  # a keyed model: regions met elsewhere since, or its data's arrays replaced
+        sync_region_data(rt, d, w)  # by a run with another set of watches (the tuples packed again)
         kd[2] = _kernel_args(d, w)
     if d.family is None and (d.lazy or not w.ready.all()):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)

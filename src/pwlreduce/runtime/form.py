@@ -649,10 +649,6 @@ class PWAModel(_RegionSizes):
             return self.region_of_sides(sides_of_patterns(pattern, self.n_surfaces))
         return self.selector(pattern)
 
-    def region_of(self, pattern: int) -> int:
-        """Region index of one sign pattern (an int)."""
-        return int(self.region_of_pattern(int(pattern)))
-
     def region(self, z, t) -> int | np.ndarray:
         """Active region index at (z, t) (arrays: one per row): the region of the sides there."""
         return self.region_of_sides(self.switching_values(z, t) >= 0)
