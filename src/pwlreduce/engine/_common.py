@@ -175,7 +175,10 @@ def _initial_sides(rt: PWAModel, t0: float, z0: np.ndarray, noise_rtol: float):
         return sigma, None
     on_surfaces: list[int] = np.flatnonzero(on).tolist()
     Z0 = np.concatenate([z0, phi])
-    ros = rt.region_of_pattern
+
+    def ros(pattern: int) -> int:  # the region of one sign pattern
+        return int(rt.region_of_pattern(pattern))
+
     for _ in range(3):
         changed = False
         for j in on_surfaces:
