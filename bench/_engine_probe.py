@@ -68,18 +68,26 @@ def _model(factory: str, variant: str):
         return build_model(getattr(models, factory)(eps=0.01), variant)
 
 
-def engine_work(fn, n_periods: int) -> dict:
+def engine_work(fn, n_periods: int, time_kernel: bool = False) -> dict:
     """Run ``fn()`` counting the engine's events and look-ahead steps over all its runs (the
-    one-call runs and every Propagation run, a Filippov run's phases too), per forcing period."""
+    one-call runs and every Propagation run, a Filippov run's phases too), per forcing period;
+    with ``time_kernel`` also the seconds spent in the kernel's calls (``kernel_seconds``)."""
     try:
         from pwlreduce.engine import exact
     except ImportError:  # a version before the folders by layer
         from pwlreduce.simulate import exact  # type: ignore[no-redef]
 
-    got = [0, 0]
+    got = [0, 0, 0.0]  # events, steps, seconds in the kernel
     # the counters' slots (named in the kernel since issue 22; an older version probed: 0 and 0)
     ev, st = getattr(exact.K, "CTR_EVENTS", 0), getattr(exact.K, "STAT_STEPS", 0)
-    run_once, prop_run = exact._run_once, exact.Propagation.run
+    run_once, prop_run, kernel = exact._run_once, exact.Propagation.run, exact.K.propagate
+
+    def timed_kernel(*args):
+        t0 = time.perf_counter()
+        try:
+            return kernel(*args)
+        finally:
+            got[2] += time.perf_counter() - t0
 
     def counted_once(*args, **kw):
         run = run_once(*args, **kw)
@@ -97,11 +105,14 @@ def engine_work(fn, n_periods: int) -> dict:
             got[1] += int(self.stats[st]) - s0
 
     exact._run_once, exact.Propagation.run = counted_once, counted_run
+    if time_kernel:
+        exact.K.propagate = timed_kernel
     try:
         fn()
     finally:
-        exact._run_once, exact.Propagation.run = run_once, prop_run
-    return {"events_per_period": got[0] / n_periods, "steps_per_period": got[1] / n_periods}
+        exact._run_once, exact.Propagation.run, exact.K.propagate = run_once, prop_run, kernel
+    out = {"events_per_period": got[0] / n_periods, "steps_per_period": got[1] / n_periods}
+    return {**out, "kernel_seconds": got[2]} if time_kernel else out
 
 
 def probe_model(model, lsoda_frequencies: int) -> dict:

@@ -346,51 +346,24 @@ def _engine_work(model, grid) -> dict:
     """The sweep's procedure (frc.sweep: the state carried from one frequency to the next), run
     again for the engine's counters: events (crossings and grazings, the kernel's event count)
     and steps (its look-ahead tests) per forcing period over the sweep, summed over every engine
-    run (the one-call runs and each :class:`Propagation` run, the Filippov layer's phases too)."""
+    run (the one-call runs and each :class:`Propagation` run, the Filippov layer's phases too),
+    and the seconds spent in the kernel (``_engine_probe.engine_work``)."""
+    from _engine_probe import engine_work
+
     from pwlreduce._util import single_blas
-    from pwlreduce.engine import exact
     from pwlreduce.periodic import PeriodMap
-
-    got = [0, 0, 0.0]  # events, steps, seconds in the kernel
-    # the counters' slots (named in the kernel since issue 22; an older version probed: 0 and 0)
-    ev, st = getattr(exact.K, "CTR_EVENTS", 0), getattr(exact.K, "STAT_STEPS", 0)
-    run_once, prop_run, kernel = exact._run_once, exact.Propagation.run, exact.K.propagate
-
-    def timed_kernel(*args):
-        t0 = time.perf_counter()
-        try:
-            return kernel(*args)
-        finally:
-            got[2] += time.perf_counter() - t0
-
-    def counted_once(*args, **kw):
-        run = run_once(*args, **kw)
-        if run is not None:
-            got[0] += run.n_events
-            got[1] += int(run.stats[st])
-        return run
-
-    def counted_run(self, *args, **kw):
-        e0, s0 = int(self.ctr[ev]), int(self.stats[st])
-        try:
-            return prop_run(self, *args, **kw)
-        finally:
-            got[0] += int(self.ctr[ev]) - e0
-            got[1] += int(self.stats[st]) - s0
 
     opt = SweepOptions(**ROM_OPTIONS)
     total = opt.periods + opt.record
-    z = np.zeros(model.n_states)
-    exact._run_once, exact.Propagation.run, exact.K.propagate = counted_once, counted_run, timed_kernel
-    try:
+
+    def run() -> None:
+        z = np.zeros(model.n_states)
         with single_blas():
             for om in grid:
                 pm = PeriodMap(model.runtime(float(om)), None, opt.max_events_per_period)
                 z = pm.run(z, total, record=opt.record, log_events=0).z_end
-    finally:
-        exact._run_once, exact.Propagation.run, exact.K.propagate = run_once, prop_run, kernel
-    n = total * len(grid)
-    return {"events_per_period": got[0] / n, "steps_per_period": got[1] / n, "kernel_seconds": got[2]}
+
+    return engine_work(run, total * len(grid), time_kernel=True)
 
 
 def serve_roms() -> None:
