@@ -237,18 +237,19 @@ def serve() -> None:
             break
 
 
-def compare_versions(commits: list[str], repeat: int) -> dict:
-    """The current checkout against the given versions: one worker process per version (see
-    :func:`serve`), the calls alternated between them ``repeat`` times, the best per version."""
+def _start_workers(commits: list[str], mode: str) -> dict:
+    """One worker process (this script with ``mode``: ``--serve`` or ``--serve-roms``) per
+    version, the current checkout first: {label: (process, its first JSON line)} for those that
+    said they are ready (the others are reported and left out)."""
     srcs = {"current": REPO / "src"}
     for c in commits:
         src = version_src(c)
         if src is not None:
             srcs[c] = src
-    workers = {}
-    for name, src in srcs.items():
+    out = {}
+    for label, src in srcs.items():
         proc = subprocess.Popen(
-            [sys.executable, str(Path(__file__).resolve()), "--serve"],
+            [sys.executable, str(Path(__file__).resolve()), mode],
             cwd=str(HERE),
             env=dict(os.environ, PYTHONPATH=str(src)),
             stdin=subprocess.PIPE,
@@ -256,10 +257,20 @@ def compare_versions(commits: list[str], repeat: int) -> dict:
             text=True,
         )
         assert proc.stdout is not None
-        if json.loads(proc.stdout.readline() or "{}").get("ready"):
-            workers[name] = proc
+        hello = json.loads(proc.stdout.readline() or "{}")
+        if hello.get("ready"):
+            out[label] = (proc, hello)
         else:
             print(f"  the worker with {src} failed to start", flush=True)
+    return out
+
+
+def compare_versions(commits: list[str], repeat: int) -> dict:
+    """The current checkout against the given versions: one worker process per version (see
+    :func:`serve`), the calls alternated between them ``repeat`` times, the best per version."""
+    workers = {}
+    for name, (proc, _) in _start_workers(commits, "--serve").items():
+        workers[name] = proc
     best: dict = {name: {} for name in workers}
     try:
         for _ in range(repeat):
@@ -406,28 +417,10 @@ def compare_roms(commits: list[str], repeat: int) -> dict:
     ``commits``: one worker process per version (:func:`serve_roms`), every sweep alternated
     between the versions ``repeat`` times (best per version and model), the engine counters
     once per version."""
-    srcs = {"current": REPO / "src"}
-    for c in commits:
-        src = version_src(c)
-        if src is not None:
-            srcs[c] = src
     workers, names = {}, None
-    for label, src in srcs.items():
-        proc = subprocess.Popen(
-            [sys.executable, str(Path(__file__).resolve()), "--serve-roms"],
-            cwd=str(HERE),
-            env=dict(os.environ, PYTHONPATH=str(src)),
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        assert proc.stdout is not None
-        hello = json.loads(proc.stdout.readline() or "{}")
-        if hello.get("ready"):
-            workers[label] = proc
-            names = hello["models"] if names is None else [n for n in names if n in hello["models"]]
-        else:
-            print(f"  the worker with {src} failed to start", flush=True)
+    for label, (proc, hello) in _start_workers(commits, "--serve-roms").items():
+        workers[label] = proc
+        names = hello["models"] if names is None else [n for n in names if n in hello["models"]]
     out: dict = {label: {} for label in workers}
 
     def ask(proc, line: str) -> dict:
