@@ -3,6 +3,7 @@ fails up front (exit 2, one line, no file), a study of failed points exits 1, an
 is not a study is left alone, an unreachable Dask scheduler fails without a file, and a study killed
 with SIGTERM or SIGKILL takes its workers with it and resumes to the same result."""
 
+import importlib.util
 import os
 import signal
 import subprocess
@@ -66,6 +67,34 @@ def test_unusable_output_fails_before_computing(tmp_path, out, message):
     proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", out)
     assert proc.returncode == 2 and message in one_error_line(proc)
     assert proc.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(importlib.util.find_spec("zarr") is not None, reason="zarr is installed here")
+def test_zarr_output_without_zarr_fails_before_computing(tmp_path):
+    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--checkpoint", "inf",
+                 "--out", "s.zarr")  # fmt: skip
+    assert proc.returncode == 2 and "zarr output needs the 'zarr' package" in one_error_line(proc)
+    assert proc.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+def test_a_second_study_on_the_same_output_is_refused_at_once(tmp_path):
+    first = study(tmp_path, "bilinear-damping", "--grid", "eps=0.02:0.1:40", "--variant", "min", "--omega", "1",
+                  "--periods", "40", "--no-progress", "--workers", "1", "--out", "s.nc", wait=False)  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while not (tmp_path / ".s.nc.lock").exists() and first.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        assert first.poll() is None, first.communicate()
+        t0 = time.perf_counter()
+        second = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "max", *FAST, "--out", "s.nc")
+        assert second.returncode == 2
+        assert f"is being written by another run (process {first.pid})" in one_error_line(second)
+        assert time.perf_counter() - t0 < 30  # at once, not after the first one's work
+    finally:
+        out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    assert open_study(tmp_path / "s.nc").sizes["eps"] == 40  # the first study's points are all there
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.nc"]  # the lock is gone with it
 
 
 @pytest.mark.parametrize("restart", [False, True])

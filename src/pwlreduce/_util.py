@@ -13,9 +13,13 @@ it uses none) and start-up cheap (one file to import).
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
+import re
+import shutil
 import signal
+import stat
 import sys
 import tempfile
 import time
@@ -45,6 +49,8 @@ __all__ = [
     "MAX_GRID_POINTS",
     "atomic_write",
     "atomic_open",
+    "remove_stale_temporaries",
+    "output_lock",
     "check_writable",
     "MEMORY_BUDGET",
     "physical_memory",
@@ -503,7 +509,10 @@ def atomic_open(path, mode: str = "w", **kwargs) -> Iterator[Any]:
     """A file opened for writing whose content replaces ``path`` only when the block ends without error.
 
     Writes to a temporary file in the same directory and renames it onto ``path`` (``os.replace``):
-    a run killed mid-write leaves the previous file intact.  ``mode`` is ``"w"`` or ``"wb"``;
+    a run killed mid-write leaves the previous file intact.  A symbolic link is followed: its
+    target is replaced, the link stays.  A device or a FIFO (``/dev/null``, ``/dev/stdout``, a
+    shell's process substitution) is written through, never replaced by a regular file; a FIFO
+    without a reader is refused rather than waited on.  ``mode`` is ``"w"`` or ``"wb"``;
     ``kwargs`` go to :func:`open` (``newline``, ``encoding``).
 
     Raises
@@ -512,16 +521,24 @@ def atomic_open(path, mode: str = "w", **kwargs) -> Iterator[Any]:
         "cannot write <path>: <reason>".
     """
     path = Path(path)
-    with _temporary(path) as tmp:
+    target = _write_target(path)
+    if target is None:  # a device or a FIFO
+        with _open_through(path, mode, **kwargs) as fh:
+            yield fh
+        return
+    with _temporary(target) as tmp:
         try:
             fh = open(tmp, mode, **kwargs)
         except OSError as exc:
             raise _write_error(path, exc) from None
-        with fh:
-            yield fh
+        try:
+            with fh:
+                yield fh
+        except OSError as exc:  # (a full disk while writing or flushing: the message names the path)
+            raise _write_error(path, exc) from None
 
 
-def atomic_write(path, content: str | bytes | Callable[[str], Any], **kwargs) -> Path:
+def atomic_write(path, content: str | bytes | Callable[[str], Any], needs_bytes: int | None = None, **kwargs) -> Path:
     """Write ``content`` to ``path`` atomically (see :func:`atomic_open`).
 
     Parameters
@@ -531,14 +548,35 @@ def atomic_write(path, content: str | bytes | Callable[[str], Any], **kwargs) ->
         Text (``kwargs`` go to :func:`open`, e.g. ``encoding``), bytes, or a function
         ``save(tmp_path)`` that writes the file itself (``fig.savefig``, ``Dataset.to_netcdf``;
         the temporary path keeps the suffix of ``path``).
+    needs_bytes : int, optional
+        About how large the file will be: a disk with less free space is refused before
+        writing (h5py can crash outright on a full disk, so it is not left to find out).
 
     Returns
     -------
     Path
+
+    Raises
+    ------
+    OSError
+        "cannot write <path>: <reason>" ("No space left on device …" included).
     """
     path = Path(path)
+    if needs_bytes is not None:
+        _check_space(path, needs_bytes)
     if callable(content):
-        with _temporary(path) as tmp:
+        target = _write_target(path)
+        if target is None:  # a device or a FIFO: the file written aside, then copied through
+            with tempfile.TemporaryDirectory(prefix="pwlreduce-") as aside:
+                tmp = Path(aside) / f"out{path.suffix}"
+                try:
+                    content(str(tmp))
+                except OSError as exc:
+                    raise _write_error(path, exc) from None
+                with _open_through(path, "wb") as fh, open(tmp, "rb") as src:
+                    shutil.copyfileobj(src, fh)
+            return path
+        with _temporary(target) as tmp:
             try:
                 content(str(tmp))
             except OSError as exc:
@@ -549,11 +587,108 @@ def atomic_write(path, content: str | bytes | Callable[[str], Any], **kwargs) ->
     return path
 
 
+def _check_space(path: Path, nbytes: int) -> None:
+    """Refuse to start a write of about ``nbytes`` where the disk has less free space (with a
+    margin for the format's overhead)."""
+    target = _write_target(path)
+    if target is None:
+        return
+    try:
+        free = shutil.disk_usage(target.parent).free
+    except OSError:
+        return  # (no such directory: the write says so)
+    need = int(1.1 * nbytes) + 2**20
+    if free < need:
+        raise OSError(
+            f"cannot write {path}: No space left on device (it needs about {need / 2**20:.3g} MiB, "
+            f"{free / 2**20:.3g} MiB are free); free some space or give a path on another disk"
+        )
+
+
+def _write_target(path: Path) -> Path | None:
+    """The regular file an atomic write replaces: ``path``, or a symbolic link's final target;
+    None for a device or a FIFO (written through)."""
+    real = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        st = os.stat(real)
+    except OSError:
+        return real  # (a new file)
+    if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) or stat.S_ISFIFO(st.st_mode) or stat.S_ISSOCK(st.st_mode):
+        return None
+    return real
+
+
+@contextlib.contextmanager
+def _open_through(path: Path, mode: str, **kwargs) -> Iterator[Any]:
+    """``path`` (a device or a FIFO) opened for writing in place; a FIFO without a reader is an error."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
+        os.set_blocking(fd, True)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:
+            raise OSError(f"cannot write {path}: it is a FIFO that no process reads") from None
+        raise _write_error(path, exc) from None
+    with open(fd, mode, **kwargs) as fh:
+        yield fh
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+#: a temporary without its writer's PID (pwlreduce before 2026-12) is stale after this many seconds
+_UNSTAMPED_STALE_S = 3600.0
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporaries beside ``path`` left by a run killed while writing it; returns
+    what was removed.
+
+    They are ``.NAME.part-PID-XXXX.SUFFIX`` (an atomic write, :func:`atomic_open`) and
+    ``.NAME.tmp-PID`` / ``.NAME.old-PID`` (a study's checkpoint), whose process PID no longer
+    runs, and the unstamped ``.NAME.XXXXXXXX.part.SUFFIX`` of earlier versions once they are an
+    hour old.
+    """
+    path = Path(path)
+    name = re.escape(path.name)
+    stamped = re.compile(rf"^\.{name}\.(tmp|old|part)-(\d+)(-[^/]*)?$")
+    unstamped = re.compile(rf"^\.{name}\.[A-Za-z0-9_]{{8}}\.part(\.[^./]+)?$")
+    removed: list[Path] = []
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        m = stamped.match(entry.name)
+        if m:
+            stale = int(m.group(2)) != os.getpid() and not _alive(int(m.group(2)))
+        else:
+            try:
+                stale = bool(unstamped.match(entry.name)) and now - entry.lstat().st_mtime > _UNSTAMPED_STALE_S
+            except OSError:
+                stale = False
+        if stale:
+            try:
+                shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+                removed.append(entry)
+            except OSError:
+                pass  # not ours to remove (permissions): it is ignored all the same
+    return removed
+
+
 @contextlib.contextmanager
 def _temporary(path: Path) -> Iterator[Path]:
     directory = path.parent
+    remove_stale_temporaries(path)
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{path.suffix}", dir=directory)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.part-{os.getpid()}-", suffix=path.suffix, dir=directory)
     except OSError as exc:
         raise _write_error(path, exc) from None
     os.close(fd)
@@ -573,17 +708,71 @@ def _temporary(path: Path) -> Iterator[Path]:
         raise
 
 
+@contextlib.contextmanager
+def output_lock(path, what: str = "output") -> Iterator[None]:
+    """Hold an OS lock on ``path`` as an output for the duration of the block.
+
+    The lock is ``fcntl.flock`` on ``.NAME.lock`` beside ``path`` (removed at the end), so two
+    runs started together on one output cannot both write it: the second is refused at once.
+    The OS drops the lock of a killed process.
+
+    Raises
+    ------
+    ParameterError
+        "<what> <path> is being written by another run (process PID)".
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not a POSIX system: no lock
+        yield
+        return
+    path = Path(path)
+    lock = path.with_name(f".{path.name}.lock")
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise ParameterError(
+                f"{what} {str(path)!r} is being written by another run (process {holder}); wait for it to end or "
+                "give another path"
+            ) from None
+        try:  # (the file locked must still be the one at that path: a run ending may have removed it)
+            same = os.path.samestat(os.fstat(fd), os.stat(lock))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)
+
+
 def check_writable(path, what: str) -> bool:
     """Check, before any work, that ``path`` can be written; returns whether it exists (an overwrite).
 
-    Creates and removes a temporary file in its directory (the test an atomic write will need).
+    Creates and removes a temporary file in its directory (the test an atomic write will need;
+    a symbolic link's target's directory).  A device or a FIFO (written through, see
+    :func:`atomic_open`) must be writable and is not an overwrite.
 
     Raises
     ------
     OSError
         "cannot write <what> <path>: <reason>" (no such directory, permission, a directory).
     """
-    p = Path(path)
+    p = _write_target(Path(path))
+    if p is None:
+        if not os.access(path, os.W_OK):
+            raise OSError(f"cannot write {what} {path}: permission denied")
+        return False
     if p.is_dir():
         raise OSError(f"cannot write {what} {path}: it is a directory")
     if not p.parent.is_dir():

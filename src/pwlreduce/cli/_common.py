@@ -12,7 +12,7 @@ import json
 import os
 import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from .._util import atomic_write, check_writable, integer, positive_float
 from ..errors import ParameterError
@@ -458,18 +458,25 @@ def _load_system(args, require_eps: bool = True):
 class _Outputs:
     """The output files of one command, checked before any work is done.
 
-    ``_Outputs(("--out", path), ("--events", None), ...)`` refuses two outputs on one path and a
-    path that cannot be written (OSError "cannot write ..."); :meth:`write` writes atomically and
-    says on stderr when it replaces a file that existed before the run ("pwlreduce: overwriting X").
+    ``_Outputs(("--out", path), ("--events", None), ..., inputs=[("--system", file)])`` refuses
+    two outputs on one path, an output that is one of the command's ``inputs`` (it would be
+    overwritten by the result) and a path that cannot be written (OSError "cannot write ...");
+    :meth:`write` writes atomically and says on stderr when it replaces a file that existed before
+    the run ("pwlreduce: overwriting X").
     """
 
-    def __init__(self, *outputs: tuple[str, str | None]):
+    def __init__(self, *outputs: tuple[str, str | None], inputs: Sequence[tuple[str, str | None]] = ()):
         self._existed: set[str] = set()
+        read = {os.path.realpath(path): flag for flag, path in inputs if path is not None}
         seen: dict[str, str] = {}
         for flag, path in outputs:
             if path is None:
                 continue
             key = os.path.realpath(path)
+            if key in read:
+                raise ParameterError(
+                    f"{flag} {path!r} is the input {read[key]}: the result would overwrite it; give {flag} its own path"
+                )
             if key in seen:
                 raise ParameterError(
                     f"{seen[key]} and {flag} name the same file {path!r}: give each output its own path"

@@ -52,13 +52,10 @@ def _cmd_error(args) -> int:
 
     from ..files.frc_file import frc_error_table, write_error
 
-    for flag, path in (("REF", args.ref), ("OTHER", args.other)):
-        if os.path.realpath(path) == os.path.realpath(args.out):
-            raise ParameterError(f"--out {args.out!r} is the input {flag}: give the error file its own path")
     suffix = os.path.splitext(args.out)[1].lower()
     if suffix not in (".csv", ".nc"):
         raise ParameterError(f"--out must end in .csv or .nc, got {args.out!r}")
-    outputs = _Outputs(("--out", args.out))
+    outputs = _Outputs(("--out", args.out), inputs=[("REF", args.ref), ("OTHER", args.other)])
     if args.measure == "amplitude":
         return _amplitude(args, outputs)
     err = frc_error_table(args.ref, args.other, args.state)  # CSV files are read without xarray

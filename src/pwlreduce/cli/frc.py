@@ -117,6 +117,7 @@ def _cmd_frc(args) -> int:
         ("--out's special points", special),
         ("--out's internal points", internal),
         ("--plot", args.plot),
+        inputs=[("--system", args.system)],
     )
     grid = parse_grid(args.omega)
     system = _load_system(args)

@@ -120,7 +120,9 @@ def _cmd_simulate(args) -> int:
     from ..engine import simulate
     from ..reduction.build import build_model
 
-    outputs = _Outputs(("--out", args.out), ("--events", args.events), ("--plot", args.plot))
+    outputs = _Outputs(
+        ("--out", args.out), ("--events", args.events), ("--plot", args.plot), inputs=[("--system", args.system)]
+    )
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, [args.omega]), args.order)
     warn_composition(model)

@@ -41,7 +41,7 @@ def _enlarge(obj, names, old: int, new: int, prepared: np.ndarray) -> None:
             b[prepared] = a[prepared]
         else:
             b[:old] = a
-        object.__setattr__(obj, name, b)
+        setattr(obj, name, b)
 
 
 def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
@@ -69,19 +69,19 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
         prepared = np.flatnonzero(d.mode != K.MODE_PENDING)
         _enlarge(d, _DATA_ROWS, cap, new, prepared)
         _enlarge(w, _WATCH_ROWS, cap, new, prepared)
-        object.__setattr__(d, "reasons", d.reasons + [""] * (new - cap))
+        d.reasons = d.reasons + [""] * (new - cap)
     if R > have:
         rows = slice(have, R)
         for name, src in (("M", rt.M), ("N", rt.N)):  # read-only, as for every model (one kernel signature)
             a = np.array(getattr(d, name))
             a[rows] = src[rows]
             a.setflags(write=False)
-            object.__setattr__(d, name, a)
+            setattr(d, name, a)
         d.act[rows] = True if rt.watched is None else rt.watched[rows]
         lam, V, cond, Vinv = keyed_eig(rt, have, R)
         d.lam[rows], d.V[rows], d.cond[rows], d.Vinv[rows] = lam, V, cond, Vinv
         d.mode[rows] = K.MODE_PENDING
         w.ready[rows] = False
-    object.__setattr__(d, "ros", rt.selector.program())
+    d.ros = rt.selector.program()
     d.grown[:] = [R, idx.version]
     return True

@@ -125,10 +125,12 @@ def keyed_eig(rt: PWAModel, r0: int, r1: int):
     return tuple(a[r0:r1] for a in got[1:])
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class RegionData:
     """Stacked per-region arrays consumed by :func:`._kernels.propagate` (its ``region`` tuple:
-    :attr:`arrays`; see there)."""
+    :attr:`arrays`; see there).  Mutable: regions are prepared on first entry (their rows
+    filled in place, the ladder's arrays made for every region when the first needs them) and a
+    keyed model's rows grow (:mod:`._grow`)."""
 
     mode: np.ndarray  # (R,) int64
     lam: np.ndarray  # (R, n) complex
@@ -412,10 +414,10 @@ def _make_ladder(d: RegionData, rt: PWAModel, r: int) -> None:
     d.Pn[r] = 0.0
     if d.LAD.shape[1] != N_LEVELS:  # the first ladder region of a lazily prepared model
         R = d.mode.shape[0]
-        object.__setattr__(d, "LAD", np.zeros((R, N_LEVELS) + d.LAD.shape[2:]))
+        d.LAD = np.zeros((R, N_LEVELS) + d.LAD.shape[2:])
         for name in ("SGp", "SGn", "AUG"):  # held for one region until a ladder region needs them
             a = getattr(d, name)
-            object.__setattr__(d, name, np.zeros((R,) + a.shape[1:]))
+            setattr(d, name, np.zeros((R,) + a.shape[1:]))
     d.AUG[r] = rt.augmented(r)
     d.LAD[r], d.hf[r], d.mu[r] = _ladder(d.AUG[r])
     _row_powers(np.hstack([d.S_z, d.S_phi]), d.AUG[r], d.SGp[r], d.SGn[r])
@@ -492,7 +494,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     rates = [nh * omega] + ([fam.lam_max] if fam.lam_max is not None else [])
     rates += [1.0 / data.hf[r] for r in np.flatnonzero(mode == K.MODE_LADDER).tolist()]
     rate = max(rates)
-    object.__setattr__(data, "tscale", 1.0 / rate if rate > 0 else 1.0)
+    data.tscale = 1.0 / rate if rate > 0 else 1.0
     entered = _KEYED_ENTERED.get(rt.selector.regions) if keyed else fam.entered
     if lazy and entered is not None:
         # the regions entered at other frequencies, prepared now as on their first entry (the
@@ -569,9 +571,10 @@ def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
         fam.entered[rs] = True
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class WatchData:
-    """Per-region arrays of the output watches of :func:`._kernels.propagate`.
+    """Per-region arrays of the output watches of :func:`._kernels.propagate` (mutable, prepared
+    and grown with their :class:`RegionData`).
 
     For the outputs o = L_r z + K_r φ the watch functions are ȯ = W_r z + Wφ_r φ with
     W_r = L_r M_r and Wφ_r = L_r N_r + K_r ΩΛ; their sign changes are the interior extrema of o.
@@ -706,7 +709,7 @@ def sync_watches(rt: PWAModel, data: RegionData, w: WatchData) -> None:
     if w.OP.shape[0] != data.SGp.shape[0]:  # the first ladder region: ladder rows for every region
         R = data.mode.shape[0]
         for name in ("WSGp", "WSGn", "OP"):
-            object.__setattr__(w, name, np.zeros((R,) + getattr(w, name).shape[1:]))
+            setattr(w, name, np.zeros((R,) + getattr(w, name).shape[1:]))
         w.OP[: rt.n_regions] = np.concatenate([rt.L, rt.K], axis=2)  # (a keyed model's buffers may be longer)
     L, M, N, Kr = rt.L[rs], rt.M[rs], rt.N[rs], rt.K[rs]
     W = L @ M

@@ -350,7 +350,7 @@ def write_frc(result, path) -> Path:
             out["stable"].attrs["flag_values"] = "0: unstable, 1: stable"
         if "on_grid" in out:
             out["on_grid"] = out["on_grid"].astype(np.int8)
-        atomic_write(path, lambda tmp: out.to_netcdf(tmp, engine="h5netcdf"))
+        atomic_write(path, lambda tmp: out.to_netcdf(tmp, engine="h5netcdf"), needs_bytes=int(out.nbytes))
         return path
     if suffix != ".csv":
         raise ParameterError(f"FRC output file must end in .csv or .nc, got {path.name!r}")
@@ -725,7 +725,7 @@ def write_error(err, path) -> Path:
                 coords={"omega": err["omega"]},
                 attrs=err["attrs"],
             )
-        atomic_write(path, lambda tmp: err.to_netcdf(tmp, engine="h5netcdf"))
+        atomic_write(path, lambda tmp: err.to_netcdf(tmp, engine="h5netcdf"), needs_bytes=int(err.nbytes))
         return path
     if path.suffix.lower() != ".csv":
         raise ParameterError(f"error output file must end in .csv or .nc, got {path.name!r}")

@@ -219,6 +219,10 @@ class SystemFile:
         return to_numeric(self.system, values, eps)
 
 
+#: the largest system file read (the largest shipped one is a few kB)
+MAX_SYSTEM_FILE_BYTES = 2**20
+
+
 def read_system_file(path: str | os.PathLike) -> SystemFile:
     """Read a system file (see the module docstring for the format).
 
@@ -232,8 +236,14 @@ def read_system_file(path: str | os.PathLike) -> SystemFile:
         If the file cannot be read.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():  # (/dev/zero is read until memory runs out, a FIFO waits)
+        raise SystemFileError(f"system file {path}: not a regular file; give the path of a TOML file")
     with open(path, "rb") as fh:
-        data = fh.read()
+        data = fh.read(MAX_SYSTEM_FILE_BYTES + 1)
+    if len(data) > MAX_SYSTEM_FILE_BYTES:
+        raise SystemFileError(
+            f"system file {path}: larger than {MAX_SYSTEM_FILE_BYTES // 2**20} MiB; a system file is a short TOML text"
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -57,7 +57,7 @@ from ..system.cpwl import LinearRegion
 from ..system.forcing import OmegaPolynomial, basis
 from ..system.hinge import HingeSystem
 from .deep import DEEP_MARGIN, deep_mismatches
-from .keyed import KeyedRows, growing_form
+from .keyed import growing_form
 from .lattice import Composition
 from .manifolds import AffineManifold, ManifoldFamily, manifold_family, region_manifold
 
@@ -738,9 +738,9 @@ class BridgedComposition:
 
     def _static(self, model) -> tuple:
         """What the runtime forms share at every Ω (made once): the surfaces' S_z and their S_phi
-        as rows G_s over the inputs Y of :meth:`_inputs`, the regions' Ω-independent rows
-        (:class:`~pwlreduce.reduction.keyed.KeyedRows`, grown as the index meets regions) and the
-        function that computes them."""
+        as rows G_s over the inputs Y of :meth:`_inputs`, and the function that computes the
+        regions' Ω-independent rows (kept in the index's
+        :attr:`~pwlreduce.runtime.selector.RegionIndex.rows`, grown as it meets regions)."""
         got = self.__dict__.get("_shared")
         if got is not None:
             return got
@@ -769,8 +769,8 @@ class BridgedComposition:
                 out += c * self.terms[t].branches[keys[:, t]]
             return out
 
-        def compute(r0: int, r1: int) -> tuple:
-            """(M, L, watched, labels, GN, GK) of regions r0..r1-1: with the fast values
+        def compute(r0: int, r1: int) -> dict:
+            """The rows M, L, watched, labels, GN, GK of regions r0..r1-1: with the fast values
             ĥ = C Y_atoms and the activities a = D Y_atoms over the atoms, M = K_xx + K_xy Ĥ + U A_x,
             L = T⁻¹ [I; Ĥ]; N = GN Y, K = GK Y (GN = [K_xy C + U D, I], GK = [T⁻¹_y C, 0])."""
             keys = np.array(idx.ids[r0:r1], dtype=np.int64).reshape(r1 - r0, len(self.terms))
@@ -787,9 +787,9 @@ class BridgedComposition:
             M = Kxx + Kxy @ Hx + U @ Ax
             L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hx], axis=1)
             labels = tuple(self._region_label(key) for key in keys.tolist())
-            return M, L, watched, labels, GN, GK
+            return {"M": M, "L": L, "watched": watched, "labels": labels, "GN": GN, "GK": GK}
 
-        got = self._shared = (S_z, G_s, KeyedRows(), compute)
+        got = self._shared = (S_z, G_s, compute)
         return got
 
     def runtime(self, omega: float, model) -> PWAModel:
@@ -798,7 +798,7 @@ class BridgedComposition:
         shared by the forms at every Ω (:meth:`_static`); a new Ω evaluates only S_phi and the
         regions' N and K, linear in the inputs Y(Ω) (:meth:`_inputs`)."""
         nf = self.normal_form.system
-        S_z, G_s, rows, compute = self._static(model)
+        S_z, G_s, compute = self._static(model)
         Y = self._inputs()(omega)  # (evaluated once: every Ω-dependent row is G Y)
         S_phi = G_s @ Y
         sel = self.selector()
@@ -810,7 +810,6 @@ class BridgedComposition:
         return growing_form(
             model,
             omega,
-            rows,
             compute,
             lambda G_r: G_r @ Y,
             S_z,

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..runtime.form import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
+from ..runtime.selector import RegionRows
 from ..system.forcing import OmegaPolynomial, basis
 from .manifolds import AffineManifold, manifold_family
 
@@ -29,7 +30,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "keyed_runtime",
-    "KeyedRows",
     "watched_surfaces",
     "HingePieces",
     "surface_rows",
@@ -97,51 +97,11 @@ def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
     return watched
 
 
-class KeyedRows:
-    """The Ω-independent rows of a keyed structure's regions, in the order its
-    :class:`~pwlreduce.runtime.selector.RegionIndex` met them: M, L, the watched surfaces, the labels and
-    the maps GN, GK of :func:`region_rows` (N = GN Y(Ω), K = GK Y(Ω)), computed once per region
-    and shared by the runtime forms at every Ω, which add only their N and K."""
-
-    _NAMES = ("M", "L", "watched", "GN", "GK")
-
-    def __init__(self):
-        self.n = 0
-        self._bufs: dict = {}  # per name a buffer grown by doubling; rows 0..n-1 filled
-        self.labels: list[str] = []
-
-    def __getattr__(self, name):
-        if name in KeyedRows._NAMES:
-            return self._bufs[name]
-        raise AttributeError(name)
-
-    def extend(self, r1: int, compute) -> None:
-        """The rows of regions up to ``r1`` (``compute(r0, r1)`` gives those of r0..r1-1)."""
-        if r1 <= self.n:
-            return
-        r0 = self.n
-        M, L, watched, labels, GN, GK = compute(r0, r1)
-        for name, new in zip(KeyedRows._NAMES, (M, L, watched, GN, GK)):
-            buf = self._bufs.get(name)
-            if buf is None or buf.shape[0] < r1:
-                grown = np.empty((max(2 * r1, 8),) + new.shape[1:], dtype=new.dtype)
-                if buf is not None:
-                    grown[:r0] = buf[:r0]
-                buf = self._bufs[name] = grown
-            buf[r0:r1] = new
-        self.labels += list(labels)
-        self.n = r1
-
-
-#: per keyed structure (hinge_reduce._Structure) its KeyedRows, as long as the structure lives
-_KEYED_ROWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def _static_rows(model: ReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> tuple:
     f = model.normal_form.system.n_fast
     keys = keys.reshape(-1, 1 + f)
     M, L, labels, GN, GK = region_rows(model, pieces, keys)
-    return M, L, watched_surfaces(st.factors, keys, m), labels, GN, GK
+    return {"M": M, "L": L, "watched": watched_surfaces(st.factors, keys, m), "labels": labels, "GN": GN, "GK": GK}
 
 
 def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.ndarray, pieces: HingePieces) -> PWAModel:
@@ -166,13 +126,9 @@ def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.nd
     m = len(st.first)
     if not idx.n_regions:  # the region at rest at t = 0 first: a runtime form has a region from the start
         st.selector.of_sides(rows[:, s:] @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
-    static = _KEYED_ROWS.get(st)
-    if static is None:
-        static = _KEYED_ROWS[st] = KeyedRows()
     return growing_form(
         model,
         omega,
-        static,
         lambda a, b: _static_rows(model, pieces, st, np.array(idx.ids[a:b], dtype=np.int64), m),
         lambda G_r: OmegaRows(G_r, pieces.inputs)(omega),
         rows[:, :s],
@@ -184,18 +140,19 @@ def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.nd
     )
 
 
-def growing_form(model, omega, static, compute, evaluate, S_z, S_phi, selector, jumps, surface_names, elements):
+def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, surface_names, elements):
     """A runtime form at Ω with no regions yet, each built when a trajectory first enters it
-    (``PWAModel.grow``): its Ω-independent rows from ``static`` (a :class:`KeyedRows`, extended by
-    ``compute(r0, r1)``), its N and K rows ``evaluate(G_r)`` at Ω.
+    (``PWAModel.grow``): its Ω-independent rows from the selector's
+    :attr:`RegionIndex.rows <pwlreduce.runtime.selector.RegionIndex.rows>` (shared by the forms at
+    every Ω, extended by ``compute(r0, r1)``), its N and K rows ``evaluate(G_r)`` at Ω.
 
     Parameters
     ----------
     model : ReducedModel
     omega : float
-    static : KeyedRows
     compute : callable
-        ``compute(r0, r1)``: the rows (M, L, watched, labels, GN, GK) of regions r0..r1-1.
+        ``compute(r0, r1)``: the rows of regions r0..r1-1, a dict of M, L, watched, labels, GN and GK
+        (N = GN Y(Ω), K = GK Y(Ω)).
     evaluate : callable
         ``evaluate(G_r)``: ``G_r @ Y(Ω)``, G_r of shape (k (s + n_out), ·).
     S_z, S_phi : ndarray, shapes (m, s), (m, nb)
@@ -207,6 +164,10 @@ def growing_form(model, omega, static, compute, evaluate, S_z, S_phi, selector, 
     nf = model.normal_form.system
     s, nb = nf.n_slow, nf.forcing.n_basis
     n_out, m = len(model.output_names), len(S_z)
+    idx = selector.regions
+    if idx.rows is None:
+        idx.rows = RegionRows(("M", "L", "watched", "GN", "GK"), labels=())
+    static = idx.rows
 
     def grow(r0: int, r1: int) -> dict:
         static.extend(r1, compute)

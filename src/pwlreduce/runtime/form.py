@@ -40,16 +40,26 @@ import numpy as np
 from .._util import positive_float
 from ..errors import DimensionError, ModelSizeError, NonFiniteError
 from ..system.forcing import OmegaPolynomial, basis, derivative_matrix
-from .selector import MAX_DENSE_SURFACES, MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, sides_of_patterns
+from .selector import (
+    MAX_DENSE_SURFACES,
+    MAX_SURFACES,
+    LatticeFactor,
+    RegionIndex,
+    RegionRows,
+    RegionSelector,
+    sides_of_patterns,
+)
 
 __all__ = [
     "PWAModel",
+    "GrowingPWAModel",
     "RuntimeStructure",
     "OmegaForm",
     "OmegaRows",
     "RegionSelector",
     "LatticeFactor",
     "RegionIndex",
+    "RegionRows",
     "RuntimeCache",
     "FullModelBase",
     "ReducedModelBase",
@@ -198,43 +208,44 @@ class RuntimeStructure(_RegionSizes):
     -----
     The attributes are read-only copies of the arrays given (``region_of_signs`` is None for a
     factored selector; :attr:`selector` holds the selector either way).  A structure with a keyed
-    selector (regions built on first entry) belongs to its one runtime form and grows with it
-    (:meth:`PWAModel.sync_regions`).
+    selector (regions built on first entry) belongs to its one runtime form
+    (:class:`GrowingPWAModel`): its region rows are a :class:`RegionRows` (:attr:`rows`), appended
+    as trajectories meet regions (:meth:`GrowingPWAModel.sync_regions`).
     """
 
     n_harmonics: int
-    M: np.ndarray
     S_z: np.ndarray
-    L: np.ndarray
     jumps: np.ndarray
     selector: RegionSelector
     region_of_signs: np.ndarray | None
-    watched: np.ndarray | None
     state_names: tuple[str, ...]
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...]
-    region_labels: tuple[str, ...]
     surface_elements: tuple[str | None, ...]
     fields: dict
+    #: a keyed selector's regions, appended as they are met (M, L, watched, region_labels read
+    #: them), or None
+    rows: RegionRows | None
     #: the shapes of N, S_phi and K at one Ω (None for a keyed selector's: its regions grow)
     omega_shapes: tuple | None
 
     __slots__ = (
         "n_harmonics",
-        "M",
+        "_M",
         "S_z",
-        "L",
+        "_L",
         "jumps",
         "selector",
         "region_of_signs",
-        "watched",
+        "_watched",
         "state_names",
         "output_names",
         "surface_names",
-        "region_labels",
+        "_region_labels",
         "surface_elements",
         "fields",
         "omega_shapes",
+        "rows",
         "__weakref__",
     )
 
@@ -284,9 +295,10 @@ class RuntimeStructure(_RegionSizes):
                 )
             selector = None
         set_(self, "n_harmonics", n_harmonics)
-        set_(self, "M", _frozen(M, float, "M", (R, n, n)))
+        set_(self, "rows", None)
+        set_(self, "_M", _frozen(M, float, "M", (R, n, n)))
         set_(self, "S_z", _frozen(S_z, float, "S_z", (m, n)))
-        set_(self, "L", _frozen(L, float, "L", (R, len(output_names), n)))
+        set_(self, "_L", _frozen(L, float, "L", (R, len(output_names), n)))
         jumps = _frozen(jumps, bool, "jumps", (m,))
         set_(self, "jumps", jumps)
         if ros is not None:
@@ -304,13 +316,13 @@ class RuntimeStructure(_RegionSizes):
             w[:, jumps] = True  # the Filippov layer needs every jump surface
             w.setflags(write=False)
             watched = w
-        set_(self, "watched", watched)
+        set_(self, "_watched", watched)
         if len(state_names) != n:
             raise DimensionError(f"PWAModel: 'state_names' must have {n} entries")
         set_(self, "state_names", tuple(state_names))
         set_(self, "output_names", tuple(output_names))
         set_(self, "surface_names", tuple(surface_names) or tuple(f"s{j}" for j in range(m)))
-        set_(self, "region_labels", tuple(region_labels) or tuple(f"r{j}" for j in range(R)))
+        set_(self, "_region_labels", tuple(region_labels) or tuple(f"r{j}" for j in range(R)))
         elements = tuple(surface_elements) if len(surface_elements) else self.surface_names
         if len(elements) != m or any(e is not None and not isinstance(e, str) for e in elements):
             raise DimensionError(
@@ -318,6 +330,9 @@ class RuntimeStructure(_RegionSizes):
                 "internal to a reduced model)"
             )
         set_(self, "surface_elements", elements)
+        if keyed:  # (its regions are appended as they are met: GrowingPWAModel.sync_regions)
+            first = {"M": self._M, "L": self._L} | ({} if watched is None else {"watched": watched})
+            set_(self, "rows", RegionRows(first, self._region_labels))
         set_(self, "fields", None)
         self._set_fields()
         nb = 1 + 2 * n_harmonics
@@ -327,21 +342,33 @@ class RuntimeStructure(_RegionSizes):
         raise AttributeError(f"RuntimeStructure is read-only (attribute {name!r})")
 
     def _set_fields(self) -> None:
-        """The PWAModel fields this structure gives (``fields``, read by :meth:`at`)."""
-        names = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps", "state_names", "output_names") + (
-            "surface_names",
-            "region_labels",
-            "surface_elements",
-            "watched",
-            "selector",
-        )
+        """The PWAModel fields this structure gives (``fields``, read by :meth:`at`; a keyed
+        structure's region rows are its runtime form's, read through :class:`GrowingPWAModel`)."""
+        rows = ("M", "L", "region_labels", "watched") if self.rows is not None else ()
+        names = tuple(k for k in _STRUCTURE_FIELDS if k not in rows) + ("selector",)
         object.__setattr__(self, "fields", {k: getattr(self, k) for k in names})
 
-    def _grown(self, rt: PWAModel) -> None:
-        """Follow the regions a keyed selector's runtime form has built (its one runtime form)."""
-        for name in ("M", "L", "watched", "region_labels"):
-            object.__setattr__(self, name, getattr(rt, name))
-        self._set_fields()
+    # -- the regions' Ω-independent rows (a keyed selector's grow with its runtime form) ------
+    @property
+    def M(self) -> np.ndarray:
+        """M_r, shape (n_regions, n, n)."""
+        return self._M if self.rows is None else self.rows.M
+
+    @property
+    def L(self) -> np.ndarray:
+        """L_r, shape (n_regions, n_out, n)."""
+        return self._L if self.rows is None else self.rows.L
+
+    @property
+    def watched(self) -> np.ndarray | None:
+        """The surfaces each region watches, shape (n_regions, n_surfaces), or None (all)."""
+        if self._watched is None or self.rows is None:
+            return self._watched
+        return self.rows.watched
+
+    @property
+    def region_labels(self) -> tuple[str, ...]:
+        return self._region_labels if self.rows is None else self.rows.labels
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -455,6 +482,15 @@ class OmegaRows:
         return _rows_times(self.G, self._Y(omega))  # type: ignore[misc]
 
 
+#: the fields of a PWAModel that make its RuntimeStructure
+_STRUCTURE_FIELDS = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps", "state_names", "output_names") + (
+    "surface_names",
+    "region_labels",
+    "surface_elements",
+    "watched",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class PWAModel(_RegionSizes):
     """Piecewise-affine model at one forcing frequency.
@@ -507,7 +543,8 @@ class PWAModel(_RegionSizes):
     grow : callable, optional
         For a keyed selector (regions built on first entry, :class:`RegionIndex`): ``grow(r0, r1)``
         gives the rows of regions r0..r1-1 as a dict of ``M``, ``N``, ``L``, ``K`` (leading axis
-        r1 - r0), ``watched`` (or None) and ``labels``; :meth:`sync_regions` appends them.
+        r1 - r0), ``watched`` (or None) and ``labels``.  Such a model is a :class:`GrowingPWAModel`
+        (which ``PWAModel(...)`` makes for a keyed selector); :meth:`sync_regions` appends them.
     """
 
     omega: float
@@ -530,29 +567,23 @@ class PWAModel(_RegionSizes):
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
     selector: RegionSelector = field(init=False, repr=False)
 
+    def __new__(cls, *args, **kwargs):
+        # a keyed selector's form grows (its regions built on first entry): GrowingPWAModel
+        ros = kwargs.get("region_of_signs", args[6] if len(args) > 6 else None)
+        if cls is PWAModel and isinstance(ros, RegionSelector) and ros.keyed:
+            cls = GrowingPWAModel
+        return object.__new__(cls)
+
     def __post_init__(self):
         # the Ω-independent part validated and made its own object, then the arrays of this Ω
-        st = RuntimeStructure(
-            n_harmonics=self.n_harmonics,
-            M=self.M,
-            S_z=self.S_z,
-            region_of_signs=self.region_of_signs,
-            L=self.L,
-            jumps=self.jumps,
-            state_names=self.state_names,
-            output_names=self.output_names,
-            surface_names=self.surface_names,
-            region_labels=self.region_labels,
-            surface_elements=self.surface_elements,
-            watched=self.watched,
-        )
-        if st.keyed and self.grow is None:
-            raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
+        st = RuntimeStructure(**{k: getattr(self, k) for k in _STRUCTURE_FIELDS})
+        if st.keyed:
+            raise DimensionError(
+                "PWAModel: a keyed RegionSelector's regions are built on first entry: make a GrowingPWAModel "
+                "(with 'grow', the rows of its regions)"
+            )
         N, S_phi, K = st.omega_arrays(self.N, self.S_phi, self.K)
         self.__dict__.update(st.fields, N=N, S_phi=S_phi, K=K, omega=self.omega, _structure=st)
-        if st.keyed:
-            object.__setattr__(self, "_rows", {})
-            self.sync_regions()
 
     @property
     def structure(self) -> RuntimeStructure:
@@ -561,38 +592,9 @@ class PWAModel(_RegionSizes):
 
     # -- regions built on first entry (a keyed selector) -------------------------------------------
     def sync_regions(self) -> bool:
-        """Append the rows of the regions the keyed selector has met since (False: none new).
-
-        The arrays are replaced by longer ones (views of buffers grown by doubling); indices of
-        the regions already there do not change.
-        """
-        idx = self.selector.regions
-        R0 = self.M.shape[0]
-        if idx is None or idx.n_regions <= R0:
-            return False
-        R1 = idx.n_regions
-        rows = self.grow(R0, R1)  # type: ignore[misc]
-        m = self.S_z.shape[0]
-        if self.watched is not None:
-            w = np.ones((R1 - R0, m), bool) if rows.get("watched") is None else np.array(rows["watched"], bool)
-            w[:, self.jumps] = True
-            rows = {**rows, "watched": w}
-        bufs = self._rows  # type: ignore[attr-defined]
-        for name in ("M", "N", "L", "K") + (("watched",) if self.watched is not None else ()):
-            old = getattr(self, name)
-            new = np.asarray(rows[name], dtype=old.dtype).reshape((R1 - R0,) + old.shape[1:])
-            buf = bufs.get(name)
-            if buf is None or buf.shape[0] < R1:
-                buf = np.empty((max(2 * R1, 8),) + old.shape[1:], dtype=old.dtype)
-                buf[:R0] = old
-                bufs[name] = buf
-            buf[R0:R1] = new
-            view = buf[:R1]
-            view.setflags(write=False)
-            object.__setattr__(self, name, view)
-        object.__setattr__(self, "region_labels", tuple(self.region_labels) + tuple(rows["labels"]))
-        self.structure._grown(self)
-        return True
+        """Build the regions the keyed selector has met since (False: none new; always False
+        for a model whose regions are all built: only a :class:`GrowingPWAModel` grows)."""
+        return False
 
     def region_of_sides(self, sides) -> int | np.ndarray:
         """Region of the sides (m,) or (k, m) of bool (s_j ≥ 0), or ±1 sides (positive: s_j ≥ 0)."""
@@ -702,3 +704,80 @@ class PWAModel(_RegionSizes):
         G[:n, n:] = self.N[r]
         G[n:, n:] = self.Lambda
         return G
+
+
+class GrowingPWAModel(PWAModel):
+    """A :class:`PWAModel` whose regions are built on first entry (a keyed selector).
+
+    Its selector's :class:`RegionIndex` adds a region whenever a trajectory meets a new
+    combination of factor values; :meth:`sync_regions` then appends that region's rows, from
+    ``grow(r0, r1)``: M, L, the watched surfaces and the labels to the structure's
+    :class:`RegionRows` (:attr:`RuntimeStructure.rows`), N and K to this form's own.  ``M``,
+    ``N``, ``L``, ``K``, ``watched`` and ``region_labels`` read those rows (read-only views of
+    regions 0..n_regions-1), so a model's arrays are never replaced; indices of the regions
+    already there do not change.
+
+    Parameters
+    ----------
+    **fields
+        As for :class:`PWAModel`, with ``region_of_signs`` a keyed :class:`RegionSelector` and
+        ``grow`` given; the arrays (usually of no region yet) are the first rows.
+    """
+
+    def __init__(self, **fields):
+        grow = fields.pop("grow", None)
+        unknown = set(fields) - set(_STRUCTURE_FIELDS) - {"omega", "N", "S_phi", "K"}
+        if unknown:
+            raise TypeError(f"GrowingPWAModel: unexpected fields {sorted(unknown)}")
+        if grow is None:
+            raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
+        st = RuntimeStructure(**{k: fields[k] for k in _STRUCTURE_FIELDS if k in fields})
+        if not st.keyed:
+            raise DimensionError("GrowingPWAModel: 'region_of_signs' must be a keyed RegionSelector")
+        N, S_phi, K = st.omega_arrays(fields["N"], fields["S_phi"], fields["K"])
+        self.__dict__.update(
+            st.fields, omega=fields["omega"], S_phi=S_phi, grow=grow, _structure=st, _rows=RegionRows({"N": N, "K": K})
+        )
+        self.sync_regions()
+
+    @property
+    def M(self) -> np.ndarray:  # type: ignore[override]
+        return self.structure.M
+
+    @property
+    def L(self) -> np.ndarray:  # type: ignore[override]
+        return self.structure.L
+
+    @property
+    def watched(self) -> np.ndarray | None:  # type: ignore[override]
+        return self.structure.watched
+
+    @property
+    def region_labels(self) -> tuple[str, ...]:  # type: ignore[override]
+        return self.structure.region_labels
+
+    @property
+    def N(self) -> np.ndarray:  # type: ignore[override]
+        return self._rows.N  # type: ignore[attr-defined]
+
+    @property
+    def K(self) -> np.ndarray:  # type: ignore[override]
+        return self._rows.K  # type: ignore[attr-defined]
+
+    def sync_regions(self) -> bool:
+        """Append the rows of the regions the keyed selector has met since (False: none new)."""
+        idx = self.selector.regions
+        rows = self._rows  # type: ignore[attr-defined]
+        if idx is None or idx.n_regions <= rows.n:
+            return False
+        got = self.grow(rows.n, idx.n_regions)  # type: ignore[misc]
+        static = self.structure.rows
+        assert static is not None
+        if "watched" in static.names:  # (the Filippov layer needs every jump surface)
+            w = got.get("watched")
+            w = np.ones((idx.n_regions - rows.n, self.n_surfaces), bool) if w is None else np.array(w, dtype=bool)
+            w[:, self.jumps] = True
+            got = {**got, "watched": w}
+        static.extend(idx.n_regions, lambda r0, r1: got)
+        rows.extend(idx.n_regions, lambda r0, r1: got)
+        return True

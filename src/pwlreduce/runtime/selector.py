@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import DimensionError, ModelSizeError
 
-__all__ = ["LatticeFactor", "RegionIndex", "RegionSelector", "sides_of_patterns", "values_of_keys"]
+__all__ = ["LatticeFactor", "RegionIndex", "RegionRows", "RegionSelector", "sides_of_patterns", "values_of_keys"]
 
 #: at most this many switching surfaces for a selector without a lattice factor (a sign
 #: pattern is one 64-bit integer there); a keyed selector takes any number
@@ -173,6 +173,89 @@ class LatticeFactor:
         return [u, ne, len(self.groups), 0, u * u, u * u + ne * u], data
 
 
+class RegionRows:
+    """Per-region arrays of regions built on first entry, appended in the order they are met.
+
+    Each named array has one row per region (leading axis); :meth:`extend` appends the rows of
+    new regions, into buffers grown by doubling, so that appending k regions costs O(k) and the
+    indices of the regions already there never change.  Reading a name gives the read-only view
+    of rows 0..n-1 (the same view object until the next :meth:`extend`).
+
+    Parameters
+    ----------
+    initial : dict of str to ndarray, or sequence of str
+        Per name its first rows, shape (n0, ...) (n0 may be 0: the trailing shape and the dtype
+        are what count; every array must have the same n0); or the names alone, each array then
+        taking its trailing shape and dtype from the first rows appended.
+    labels : sequence of str, optional
+        The labels of those n0 regions (None: the rows carry no labels).
+    """
+
+    def __init__(self, initial: dict | Sequence[str], labels: Sequence[str] | None = None):
+        arrays = {name: np.asarray(a) for name, a in initial.items()} if isinstance(initial, dict) else {}
+        sizes = {a.shape[0] for a in arrays.values()} | ({len(labels)} if labels is not None else set())
+        if len(sizes) > 1:
+            raise DimensionError(f"RegionRows: every array and the labels need one row per region, got {sizes}")
+        self.names = tuple(arrays) if arrays else tuple(initial)
+        self.n = sizes.pop() if sizes else 0
+        if not arrays and self.n:
+            raise DimensionError("RegionRows: regions given by their labels alone need their arrays too")
+        self._bufs = {name: np.array(a) for name, a in arrays.items()}  # (named only: made at the first extend)
+        self._labels: list[str] | None = None if labels is None else list(labels)
+        self._views: dict = {}
+
+    def __getattr__(self, name):
+        bufs = self.__dict__.get("_bufs")
+        if bufs is None or name not in bufs:
+            raise AttributeError(name)
+        view = self._views.get(name)
+        if view is None:
+            view = self._views[name] = bufs[name][: self.n]
+            view.setflags(write=False)
+        return view
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The regions' labels, length n (rows made with labels)."""
+        got = self._views.get("labels")
+        if got is None:
+            if self._labels is None:
+                raise AttributeError("RegionRows: these rows carry no labels")
+            got = self._views["labels"] = tuple(self._labels)
+        return got
+
+    def extend(self, r1: int, compute: Callable[[int, int], dict]) -> bool:
+        """Append the rows of regions n..r1-1 (False: there were none to append).
+
+        ``compute(r0, r1)`` gives a dict with, per name, the rows of regions r0..r1-1 (leading
+        axis r1 - r0) and, for rows with labels, ``labels`` (r1 - r0 strings).
+        """
+        r0 = self.n
+        if r1 <= r0:
+            return False
+        rows = compute(r0, r1)
+        for name in self.names:
+            buf = self._bufs.get(name)
+            if buf is None:
+                first = np.asarray(rows[name])
+                buf = np.empty((0,) + first.shape[1:], dtype=first.dtype)
+            new = np.asarray(rows[name], dtype=buf.dtype).reshape((r1 - r0,) + buf.shape[1:])
+            if buf.shape[0] < r1:
+                grown = np.empty((max(2 * r1, 8),) + buf.shape[1:], dtype=buf.dtype)
+                grown[:r0] = buf[:r0]
+                buf = grown
+            self._bufs[name] = buf
+            buf[r0:r1] = new
+        if self._labels is not None:
+            labels = tuple(rows["labels"])
+            if len(labels) != r1 - r0:
+                raise DimensionError(f"RegionRows: {r1 - r0} labels expected, got {len(labels)}")
+            self._labels += labels
+        self.n = r1
+        self._views = {}
+        return True
+
+
 class RegionIndex:
     """The regions of a keyed selector: the combinations of factor values met so far.
 
@@ -196,6 +279,9 @@ class RegionIndex:
         self.ids: list = []  # the identity of each region
         self._of_id: dict = {}
         self.version = 0
+        #: the Ω-independent rows of the regions met (a :class:`RegionRows`, set by the model that
+        #: builds them: one index serves every Ω of a model, so its regions' rows do too)
+        self.rows: RegionRows | None = None
 
     @property
     def n_regions(self) -> int:

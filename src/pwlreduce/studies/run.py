@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .._util import ProgressBar
+from .._util import ProgressBar, output_lock, remove_stale_temporaries
 from ..errors import ParameterError
 from .point import STATUS_OK, PointResult
 from .runners import _DaskRunner, _PoolRunner, _SerialRunner
 from .spec import StudySpec
-from .store import _Store, check_output, open_existing, remove_stale_temporaries, write_dataset
+from .store import _Store, check_output, open_existing, write_dataset
 
 
 class StudyTerminated(KeyboardInterrupt):
@@ -103,8 +103,19 @@ def run_study(
     spec.check()
     store = _Store(spec)
     path = Path(out) if out is not None else None
+    locks = contextlib.ExitStack()
     if path is not None:
         check_output(path)
+        locks.enter_context(output_lock(path, "study output"))  # (a second study on it is refused)
+    try:
+        return _run(spec, store, path, resume, workers, checkpoint, dask, progress, on_point, blas_threads)
+    finally:
+        locks.close()
+
+
+def _run(spec, store, path, resume, workers, checkpoint, dask, progress, on_point, blas_threads):
+    """:func:`run_study` once the arguments are checked and the output is locked."""
+    if path is not None:
         remove_stale_temporaries(path)
         if path.exists():
             old = open_existing(spec, path, same_study=resume)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import os
-import re
 import shutil
 import sys
 from collections.abc import Mapping
@@ -14,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .._util import atomic_write
 from ..errors import ParameterError
 from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult
 from .spec import StudySpec
@@ -140,6 +140,14 @@ def _is_zarr(path: Path) -> bool:
     return path.suffix.lower() == ".zarr"
 
 
+def _check_zarr(path: Path) -> None:
+    """A ``.zarr`` output needs the zarr package (checked before any point runs)."""
+    if _is_zarr(path) and importlib.util.find_spec("zarr") is None:
+        raise ParameterError(
+            f"study output {str(path)!r}: zarr output needs the 'zarr' package (pip install zarr); or give a .nc path"
+        )
+
+
 #: output suffixes of a study: netCDF or zarr
 SUFFIXES = (".nc", ".zarr")
 
@@ -165,50 +173,21 @@ def _temporary(path: Path, kind: str = "tmp", pid: int | None = None) -> Path:
     return path.with_name(f".{path.name}.{kind}-{os.getpid() if pid is None else pid}")
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
-
-
-def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
-    """Delete the temporaries ``.NAME.tmp-PID`` / ``.NAME.old-PID`` beside ``path`` left by a run
-    that was killed while writing (PID no longer running); returns what was removed."""
-    path = Path(path)
-    pattern = re.compile(rf"^\.{re.escape(path.name)}\.(tmp|old)-(\d+)$")
-    removed: list[Path] = []
-    try:
-        entries = list(path.parent.iterdir())
-    except OSError:
-        return removed
-    for entry in entries:
-        m = pattern.match(entry.name)
-        if m and int(m.group(2)) != os.getpid() and not _alive(int(m.group(2))):
-            try:
-                shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
-                removed.append(entry)
-            except OSError:
-                pass  # not ours to remove (permissions): it is ignored all the same
-    return removed
-
-
 def check_output(path: Path) -> None:
     """Before any point runs: ``path`` has a study suffix and its directory can take a file.
 
     Raises
     ------
     ParameterError
-        For another suffix, or a directory that cannot be created or written.
+        For another suffix, a ``.zarr`` path without the zarr package, or a directory that cannot
+        be created or written.
     """
     if path.suffix.lower() not in SUFFIXES:
         raise ParameterError(
             f"study output {str(path)!r}: a study is written as netCDF (.nc) or zarr (.zarr), "
             f"not {path.suffix or 'a file without suffix'}; give a .nc path"
         )
+    _check_zarr(path)
     if path.exists() and not _is_zarr(path) and not path.is_file():
         raise ParameterError(f"study output {str(path)!r} exists and is not a file")
     probe = _temporary(path, "probe")
@@ -256,10 +235,9 @@ def write_dataset(ds, path: str | os.PathLike) -> None:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary(path)
     if _is_zarr(path):
-        if importlib.util.find_spec("zarr") is None:
-            raise ParameterError(f"writing {path}: zarr output needs the 'zarr' package; use a .nc path instead")
+        _check_zarr(path)
+        tmp = _temporary(path)
         if tmp.exists():
             shutil.rmtree(tmp)
         ds.to_zarr(tmp, mode="w")
@@ -270,13 +248,9 @@ def write_dataset(ds, path: str | os.PathLike) -> None:
         if old.exists():
             shutil.rmtree(old)
         return
-    try:
-        with _no_distributed_probe():
-            ds.to_netcdf(tmp, engine=_netcdf_engine())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    engine = _netcdf_engine()
+    with _no_distributed_probe():  # (the previous checkpoint stays until the new one is complete)
+        atomic_write(path, lambda name: ds.to_netcdf(name, engine=engine), needs_bytes=int(ds.nbytes))
 
 
 def open_study(path: str | os.PathLike):

@@ -1,0 +1,243 @@
+"""Where results reach disk (issue 25, round two of hostile input): devices, FIFOs, symbolic
+links, outputs that are an input, and the temporaries a killed write leaves.
+
+The command-line cases run ``python -m pwlreduce`` in a subprocess, as tests/test_hostile.py does.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from pwlreduce import _util
+from test_hostile import SIM, SRC, TIMEOUT, toml
+
+FRC = ["frc", "--variant", "full", "--omega", "1:1.1:0.1"]
+
+
+def _run(argv: list[str]) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
+    return subprocess.run(
+        [sys.executable, "-m", "pwlreduce", *argv], capture_output=True, text=True, timeout=TIMEOUT, env=env
+    )
+
+
+def _one_error(p: subprocess.CompletedProcess, needle: str) -> None:
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pwlreduce: error: "), p.stderr
+    assert needle in lines[0], lines[0]
+
+
+# -- an output that is an input ------------------------------------------------------------------
+@pytest.mark.parametrize("flag", ["--out", "--plot"])
+def test_simulate_refuses_to_write_over_its_system_file(tmp_path, flag):
+    system = toml(tmp_path, "sys")
+    before = Path(system).read_text()
+    out = ["--out", str(tmp_path / "t.csv")] if flag == "--plot" else []
+    p = _run(["simulate", "--system", system, *SIM[2:], *out, flag, system])
+    _one_error(p, f"{flag} {system!r} is the input --system")
+    assert Path(system).read_text() == before
+
+
+def test_frc_refuses_to_write_over_its_system_file(tmp_path):
+    system = toml(tmp_path, "sys")
+    as_csv = tmp_path / "sys.csv"  # (a system file of any name is read)
+    as_csv.write_text(Path(system).read_text())
+    _one_error(_run([*FRC, "--system", str(as_csv), "--out", str(as_csv)]), "is the input --system")
+    assert as_csv.read_text() == Path(system).read_text()
+    before = Path(system).read_text()
+    p = _run([*FRC, "--system", system, "--out", str(tmp_path / "f.csv"), "--plot", system])
+    _one_error(p, "is the input --system")
+    assert Path(system).read_text() == before
+    assert not (tmp_path / "f.csv").exists()  # refused before any work
+
+
+# -- devices, FIFOs and symbolic links -------------------------------------------------------------
+def test_a_character_device_is_written_through_not_replaced(tmp_path):
+    dev = tmp_path / "null"
+    try:
+        os.mknod(dev, stat.S_IFCHR | 0o666, os.makedev(1, 3))  # a /dev/null of our own
+    except (PermissionError, OSError) as exc:
+        pytest.skip(f"cannot make a device node here: {exc}")
+    p = _run([*SIM, "--out", str(dev)])
+    assert p.returncode == 0, p.stderr
+    assert "overwriting" not in p.stderr
+    assert stat.S_ISCHR(os.lstat(dev).st_mode)
+    _util.atomic_write(dev, lambda tmp: Path(tmp).write_text("x"))  # a writer that makes its own file
+    assert stat.S_ISCHR(os.lstat(dev).st_mode)
+
+
+def test_a_fifo_is_written_through_to_its_reader(tmp_path):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    got: list[str] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()))
+    reader.start()
+    time.sleep(0.1)  # (the reader opens first; a writer before it would be refused, see below)
+    p = _run([*SIM, "--out", str(fifo)])
+    reader.join(timeout=TIMEOUT)
+    assert p.returncode == 0, p.stderr
+    assert got and got[0].splitlines()[0].startswith("t,")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_a_fifo_without_a_reader_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    t0 = time.perf_counter()
+    with pytest.raises(OSError, match="FIFO that no process reads"):
+        _util.atomic_write(fifo, "x\n")
+    assert time.perf_counter() - t0 < TIMEOUT
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_a_symbolic_link_is_followed_and_its_target_replaced(tmp_path):
+    (tmp_path / "data").mkdir()
+    target = tmp_path / "data" / "t.csv"
+    target.write_text("old\n")
+    link = tmp_path / "t.csv"
+    link.symlink_to(target)
+    p = _run([*SIM, "--out", str(link)])
+    assert p.returncode == 0, p.stderr
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    assert target.read_text().splitlines()[0].startswith("t,")
+    assert not [e for e in tmp_path.iterdir() if e.name.startswith(".")]  # the temporary went beside the target
+
+
+def test_a_dangling_link_writes_its_target(tmp_path):
+    link = tmp_path / "t.txt"
+    link.symlink_to(tmp_path / "new.txt")
+    _util.atomic_write(link, "x\n")
+    assert link.is_symlink() and (tmp_path / "new.txt").read_text() == "x\n"
+
+
+# -- temporaries left by a killed write --------------------------------------------------------------
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_stale_temporaries_of_an_output_are_removed_by_the_next_write(tmp_path):
+    out = tmp_path / "t.csv"
+    dead = tmp_path / f".t.csv.part-{_dead_pid()}-k3j2.csv"
+    old_style = tmp_path / ".t.csv.ab12cd34.part.csv"  # (the unstamped name of earlier versions)
+    fresh_old_style = tmp_path / ".t.csv.ef56gh78.part.csv"
+    alive = tmp_path / f".t.csv.part-{os.getpid()}-zz.csv"  # a write in progress (this process)
+    other = tmp_path / f".u.csv.part-{_dead_pid()}-k3j2.csv"  # another output's
+    for f in (dead, old_style, fresh_old_style, alive, other):
+        f.write_text("partial")
+    hour_ago = time.time() - 2 * 3600
+    os.utime(old_style, (hour_ago, hour_ago))
+    p = _run([*SIM, "--out", str(out)])
+    assert p.returncode == 0, p.stderr
+    assert not dead.exists() and not old_style.exists()
+    assert fresh_old_style.exists() and alive.exists() and other.exists()
+    assert out.read_text().startswith("t,")
+
+
+def test_a_killed_write_leaves_a_temporary_the_next_run_removes(tmp_path):
+    out = tmp_path / "big.csv"
+    code = (
+        "import os, signal, sys\n"
+        "from pwlreduce import _util\n"
+        "with _util.atomic_open(sys.argv[1]) as fh:\n"
+        "    fh.write('x' * 1000)\n"
+        "    fh.flush()\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(SRC))
+    p = subprocess.run([sys.executable, "-c", code, str(out)], env=env, timeout=TIMEOUT)
+    assert p.returncode == -9
+    left = [e for e in tmp_path.iterdir() if e.name.startswith(".big.csv.part-")]
+    assert len(left) == 1 and not out.exists()
+    _util.atomic_write(out, "done\n")
+    assert out.read_text() == "done\n"
+    assert not [e for e in tmp_path.iterdir() if e.name.startswith(".big.csv.")]
+
+
+# -- system files that are not files ------------------------------------------------------------------
+def test_a_system_file_from_a_device_or_fifo_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "sys.toml"
+    os.mkfifo(fifo)
+    for path in ("/dev/zero", str(fifo), str(tmp_path)):
+        _one_error(_run(["check", "--system", path]), "not a regular file")
+
+
+def test_a_huge_system_file_is_refused(tmp_path):
+    big = Path(toml(tmp_path, "big"))
+    big.write_text(big.read_text() + "#" * (2**20 + 10) + "\n")
+    _one_error(_run(["check", "--system", str(big)]), "larger than 1 MiB")
+
+
+# -- a full disk --------------------------------------------------------------------------------------
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 4 MiB tmpfs (root only: skipped elsewhere), filled by the test as it needs."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    try:
+        p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"cannot mount a tmpfs: {exc}")
+    if p.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {p.stderr.decode().strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=30)
+
+
+def _fill(disk: Path, leave: int) -> None:
+    free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+    with open(disk / "filler", "ab") as fh:
+        fh.write(b"\0" * max(free - leave, 0))
+
+
+def test_a_full_disk_is_one_clean_error_that_names_the_path(small_disk):
+    _fill(small_disk, leave=0)
+    for out in ("f.csv", "f.nc"):
+        path = small_disk / out
+        p = _run([*FRC, "bilinear-damping", "--out", str(path)])
+        _one_error(p, f"cannot write {path}: No space left on device")
+        assert not path.exists()
+        assert not [e for e in small_disk.iterdir() if e.name.startswith(".")]
+
+
+def test_a_study_on_a_full_disk_keeps_its_last_checkpoint(small_disk):
+    out = small_disk / "s.nc"
+    study = ["study", "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", "--omega", "1", "--periods", "2",
+             "--record", "1", "--no-progress", "--workers", "1", "--out", str(out)]  # fmt: skip
+    assert _run(study).returncode == 0
+    before = out.read_bytes()
+    _fill(small_disk, leave=64 * 1024)
+    p = _run(study)  # (a resume with nothing left to compute writes the file again)
+    assert p.returncode != 0 and p.returncode > 0, p.stderr  # no crash (a signal is a negative code)
+    assert "No space left on device" in p.stderr and str(out) in p.stderr and "Traceback" not in p.stderr
+    assert out.read_bytes() == before
+
+
+def test_write_dataset_refuses_a_disk_without_room_before_writing(tmp_path, monkeypatch):
+    xr = pytest.importorskip("xarray")
+    import numpy as np
+
+    from pwlreduce.studies.store import write_dataset
+
+    path = tmp_path / "s.nc"
+    ds = xr.Dataset({"a": ("x", np.arange(1000.0))})
+    write_dataset(ds, path)
+    before = path.read_bytes()
+    import shutil
+
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: shutil._ntuple_diskusage(10**9, 10**9 - 1000, 1000))
+    with pytest.raises(OSError, match=r"cannot write .*s\.nc: No space left on device \(it needs about"):
+        write_dataset(ds * 2, path)
+    assert path.read_bytes() == before
