@@ -197,3 +197,88 @@ def test_a_killed_study_takes_its_workers_along_and_resumes(tmp_path, sig):
     ref = run_study(spec, None, workers=1, progress=False)
     for name in ("u_full", "u_rom", "E", "period_full", "period_rom"):
         np.testing.assert_array_equal(ds[name].values, ref[name].values, err_msg=name)
+
+
+@pytest.mark.slow
+def test_losing_the_dask_scheduler_mid_study_exits_nonzero_and_resumes(tmp_path):
+    pytest.importorskip("distributed")
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    dask = [sys.executable, "-m", "distributed.cli"]
+    scheduler = subprocess.Popen([*dask[:2], "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)  # fmt: skip
+    worker = subprocess.Popen([*dask[:2], "distributed.cli.dask_worker", address, "--nworkers", "1", "--nthreads", "1",
+                               "--no-dashboard"], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:  # (the scheduler up before the study connects)
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        args = ["bilinear-damping", "--grid", "eps=0.02:0.1:30", "--variant", "min", "--omega", "0.8:1.2:0.05",
+                "--periods", "40", "--no-progress", "--checkpoint", "0", "--out", "s.nc"]  # fmt: skip
+        run = study(tmp_path, *args, "--dask", address, wait=False)
+        deadline = time.time() + 120
+        while not (tmp_path / "s.nc").exists() and run.poll() is None and time.time() < deadline:
+            time.sleep(0.1)  # (the first checkpoint: some points are done)
+        scheduler.kill()
+        out, err = run.communicate(timeout=180)
+        assert run.returncode not in (0, None), err
+        line = one_error_line(subprocess.CompletedProcess(run.args, run.returncode, out, err))
+        assert "lost the Dask scheduler" in line and "run the same command to resume" in line
+        assert "Traceback" not in err
+        ds = open_study(tmp_path / "s.nc")
+        assert int((ds["status"] == "failed").sum()) == 0  # lost points are not model failures
+        n_done = int((ds["status"] == "ok").sum())
+        assert 0 < n_done < 30
+        again = study(tmp_path, *args, "--workers", "1")
+        assert again.returncode == 0, again.stderr
+        assert f"resumed: {n_done} of 30 points were already done" in again.stdout
+        assert (open_study(tmp_path / "s.nc")["status"] == "ok").all()
+    finally:
+        for p in (worker, scheduler):
+            p.kill()
+            p.wait(timeout=30)
+
+
+def test_restart_overwrites_a_truncated_study_file_after_saying_so(tmp_path):
+    args = ["bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", "s.nc"]
+    assert study(tmp_path, *args).returncode == 0
+    data = (tmp_path / "s.nc").read_bytes()
+    (tmp_path / "s.nc").write_bytes(data[: len(data) // 3])  # killed while written by another tool
+    refused = study(tmp_path, *args)
+    assert refused.returncode == 2 and "is not a pwlreduce study" in one_error_line(refused)
+    proc = study(tmp_path, *args, "--restart")
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        "cannot be read (a truncated or damaged netCDF file" in proc.stderr and "--restart overwrites it" in proc.stderr
+    )
+    assert (open_study(tmp_path / "s.nc")["status"] == "ok").all()
+
+
+def test_a_resume_refuses_points_whose_checksum_fails(tmp_path):
+    import xarray as xr
+
+    args = ["bilinear-damping", "--grid", "eps=0.04,0.05,0.06", "--variant", "min", *FAST, "--out", "s.nc"]
+    assert study(tmp_path, *args).returncode == 0
+    ds = open_study(tmp_path / "s.nc")
+    assert (ds["checksum"] >= 0).all()
+    damaged = ds.copy(deep=True)
+    u = damaged["u_full"].values.copy()
+    u[1, 0] = 1.37e306  # a flipped value, still "ok"
+    damaged["u_full"] = (damaged["u_full"].dims, u, damaged["u_full"].attrs)
+    damaged.to_netcdf(tmp_path / "s.nc")
+    xr.backends.file_manager.FILE_CACHE.clear()
+    proc = study(tmp_path, *args)
+    assert proc.returncode == 2
+    line = one_error_line(proc)
+    assert "s.nc is damaged: 1 point(s) fail their checksum (eps=0.05)" in line and "--restart" in line
+    assert open_study(tmp_path / "s.nc")["u_full"].values[1, 0] == 1.37e306  # the file is left as it is

@@ -32,6 +32,7 @@ __all__ = [
     "RepellingManifoldWarning",
     "CompositionWarning",
     "UnforcedCriticalWarning",
+    "OutputWarning",
 ]
 
 
@@ -142,3 +143,8 @@ class UnforcedCriticalWarning(SlowFastWarning):
     the slow dynamics, and the switching on the critical manifold, only at order ε (a vehicle's road
     input ε r(t)), so the ROM's slow states tend to an equilibrium whatever Ω
     (:func:`pwlreduce.reduction.critical_forcing`)."""
+
+
+class OutputWarning(UserWarning):
+    """Something about an output file the user should know (an unreadable study file overwritten
+    on ``--restart``)."""

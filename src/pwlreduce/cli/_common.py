@@ -467,7 +467,10 @@ class _Outputs:
 
     def __init__(self, *outputs: tuple[str, str | None], inputs: Sequence[tuple[str, str | None]] = ()):
         self._existed: set[str] = set()
-        read = {os.path.realpath(path): flag for flag, path in inputs if path is not None}
+        read: dict[str, str] = {}
+        for flag, path in inputs:
+            if path is not None:
+                read.setdefault(os.path.realpath(path), flag)
         seen: dict[str, str] = {}
         for flag, path in outputs:
             if path is None:

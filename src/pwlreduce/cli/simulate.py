@@ -71,6 +71,14 @@ def add(subparsers) -> None:
     g.add_argument(
         "--samples", metavar="N", type=_integer(2), default=2000, help="equally spaced samples (default 2000)"
     )
+    g.add_argument(
+        "--max-events",
+        metavar="N",
+        type=_integer(1),
+        default=100_000,
+        help="the event budget: the run stops with an error after N switching events (default 100000; a long "
+        "run with a normal switching rate may need more, a chattering one is caught by it)",
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
     out.add_argument(
@@ -134,7 +142,7 @@ def _cmd_simulate(args) -> int:
         "give fewer --samples (or --force)",
         args.force,
     )
-    tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples)
+    tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples, max_events=args.max_events)
     rows = [(e.t, e.surface_name, e.kind, tr.element_of(e)) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
     outputs.write(
         args.out,

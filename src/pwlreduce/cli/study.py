@@ -184,6 +184,13 @@ def _cmd_study(args) -> int:
         output=args.output,
         sweep=sweep,
     )
+    if args.dask:  # (its client logs tracebacks when the scheduler goes: the error line below says it all)
+        import logging
+
+        import distributed  # noqa: F401 - its loggers exist once it is imported
+
+        for name in [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
         ds = run_study(
             spec,
@@ -201,6 +208,9 @@ def _cmd_study(args) -> int:
               file=sys.stderr)  # fmt: skip
         return 128 + signal.SIGTERM
     n_ok, n_failed = int(ds.attrs["n_ok"]), int(ds.attrs["n_failed"])
+    resumed = int(ds.attrs.get("n_resumed", 0))
+    if resumed:
+        print(f"study: resumed: {resumed} of {spec.n_points} points were already done in {args.out}")
     print(f"study: {n_ok} of {spec.n_points} grid points ok, {n_failed} failed; wrote {args.out}")
     if n_ok == 0 and n_failed:
         # the command line was valid (checked up front, exit 2) but nothing could be computed

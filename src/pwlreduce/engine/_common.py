@@ -240,9 +240,11 @@ def too_many_events_message(who: str, max_events: int, t: float, omega: float, t
     if rate <= CHATTER_EVENTS_PER_PERIOD:
         return head + (
             f"the run is long for its event budget (the last {len(times)} events came at {rate:.3g} per forcing "
-            "period, a normal switching rate); raise 'max_events' or shorten 't_span'"
+            "period, a normal switching rate); raise 'max_events' (command line: --max-events N) or shorten 't_span' "
+            "(--t-end)"
         )
     return head + (
-        "the trajectory chatters between regions or sliding motions (Zeno); raise 'max_events', shorten 't_span', "
+        "the trajectory chatters between regions or sliding motions (Zeno); raise 'max_events' (command line: "
+        "--max-events N), shorten 't_span' (--t-end), "
         "or check the model near that surface"
     )

@@ -218,6 +218,10 @@ class RuntimeStructure(_RegionSizes):
     jumps: np.ndarray
     selector: RegionSelector
     region_of_signs: np.ndarray | None
+    _M: np.ndarray
+    _L: np.ndarray
+    _watched: np.ndarray | None
+    _region_labels: tuple[str, ...]
     state_names: tuple[str, ...]
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...]
@@ -350,7 +354,7 @@ class RuntimeStructure(_RegionSizes):
 
     # -- the regions' Ω-independent rows (a keyed selector's grow with its runtime form) ------
     @property
-    def M(self) -> np.ndarray:
+    def M(self) -> np.ndarray:  # type: ignore[override]  # (_RegionSizes: an attribute of the classes below)
         """M_r, shape (n_regions, n, n)."""
         return self._M if self.rows is None else self.rows.M
 
@@ -745,23 +749,23 @@ class GrowingPWAModel(PWAModel):
         return self.structure.M
 
     @property
-    def L(self) -> np.ndarray:  # type: ignore[override]
+    def L(self) -> np.ndarray:
         return self.structure.L
 
     @property
-    def watched(self) -> np.ndarray | None:  # type: ignore[override]
+    def watched(self) -> np.ndarray | None:
         return self.structure.watched
 
     @property
-    def region_labels(self) -> tuple[str, ...]:  # type: ignore[override]
+    def region_labels(self) -> tuple[str, ...]:
         return self.structure.region_labels
 
     @property
-    def N(self) -> np.ndarray:  # type: ignore[override]
+    def N(self) -> np.ndarray:
         return self._rows.N  # type: ignore[attr-defined]
 
     @property
-    def K(self) -> np.ndarray:  # type: ignore[override]
+    def K(self) -> np.ndarray:
         return self._rows.K  # type: ignore[attr-defined]
 
     def sync_regions(self) -> bool:

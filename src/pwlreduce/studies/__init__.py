@@ -51,7 +51,7 @@ from __future__ import annotations
 
 from .plots import plot_error_map
 from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult, evaluate_point
-from .run import StudyTerminated, run_study
+from .run import SchedulerLostError, StudyTerminated, run_study
 from .spec import GridAxis, StudySpec, parse_grid, parse_range
 from .store import open_study, write_dataset
 
@@ -64,6 +64,7 @@ __all__ = [
     "evaluate_point",
     "run_study",
     "StudyTerminated",
+    "SchedulerLostError",
     "open_study",
     "write_dataset",
     "plot_error_map",

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._util import ProgressBar, output_lock, remove_stale_temporaries
-from ..errors import ParameterError
+from ..errors import ParameterError, PwlReduceError
 from .point import STATUS_OK, PointResult
 from .runners import _DaskRunner, _PoolRunner, _SerialRunner
 from .spec import StudySpec
@@ -23,6 +23,20 @@ from .store import _Store, check_output, open_existing, write_dataset
 
 class StudyTerminated(KeyboardInterrupt):
     """A study stopped by SIGTERM (after its finished points were written)."""
+
+
+class SchedulerLostError(PwlReduceError):
+    """The Dask scheduler went away during a study (after the finished points were written).
+
+    Attributes
+    ----------
+    n_lost : int
+        The points not computed (a resume computes them: they are not model failures).
+    """
+
+    def __init__(self, message: str, n_lost: int):
+        super().__init__(message)
+        self.n_lost = n_lost
 
 
 def run_study(
@@ -120,11 +134,11 @@ def _run(spec, store, path, resume, workers, checkpoint, dask, progress, on_poin
         if path.exists():
             old = open_existing(spec, path, same_study=resume)
             if resume:
-                store.load(old)
+                store.load(old, path)
     done = store.done()
     todo = [idx for idx in spec.indices() if tuple(idx) not in done]
     started = time.perf_counter()
-    attrs = {}
+    attrs: dict = {"n_resumed": len(done)} if done else {}
 
     interrupts = _Interrupts()
 
@@ -185,6 +199,14 @@ def _run(spec, store, path, resume, workers, checkpoint, dask, progress, on_poin
         finally:
             runner.close(interrupted=not finished)
             save()
+    lost = getattr(runner, "lost", [])
+    if lost:
+        where = f"the finished points are in {path}: run the same command to resume" if path else "run it again"
+        raise SchedulerLostError(
+            f"lost the Dask scheduler ({attrs['executor']}) during the study: {len(lost)} of {spec.n_points} points "
+            f"were not computed; {where}",
+            len(lost),
+        )
     return store.dataset(attrs)
 
 

@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -38,6 +38,9 @@ CHUNKS_PER_WORKER = 16
 MAX_CHUNK = 4
 #: seconds to reach a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 3.0
+#: seconds the client may stay disconnected from the scheduler before the points not finished
+#: are given up as lost (a resume computes them)
+DASK_LOST_AFTER = 10.0
 
 _PR_SET_PDEATHSIG = 1
 
@@ -211,6 +214,9 @@ class _DaskRunner:
         self.client: Any = None  # a distributed.Client once started
         self.own_client = False
         self.futures: list = []
+        #: the points not computed because the scheduler went away (not model failures: a
+        #: resume recomputes them)
+        self.lost: list = []
 
     def start(self) -> None:
         if isinstance(self.dask, str):
@@ -233,16 +239,46 @@ class _DaskRunner:
         ]
 
     def __iter__(self) -> Iterator[PointResult]:
-        from distributed import as_completed
+        import distributed
 
         index_of = {f.key: idx for f, idx in zip(self.futures, self.todo)}
-        for fut in as_completed(self.futures):
-            idx = index_of[fut.key]
+        pending = list(self.futures)
+        cut_off = None  # when the client lost the scheduler (it tries to reconnect meanwhile)
+        while pending:
             try:
-                yield fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
-                yield _failed(self.spec, idx, f"worker: {_describe_exception(exc)}")
-            fut.release()
+                done, not_done = distributed.wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            except CancelledError:  # (the client gave up on the scheduler and cancelled them)
+                self.lost += [index_of[f.key] for f in pending]
+                return
+            except TimeoutError:
+                if getattr(self.client, "status", "running") == "running":
+                    cut_off = None
+                elif cut_off is None:
+                    cut_off = time.monotonic()
+                elif time.monotonic() - cut_off > DASK_LOST_AFTER:
+                    self.lost += [index_of[f.key] for f in pending]
+                    return
+                continue
+            for fut in done:
+                idx = index_of[fut.key]
+                try:
+                    yield fut.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
+                    if self._scheduler_lost(exc):
+                        self.lost.append(idx)
+                    else:
+                        yield _failed(self.spec, idx, f"worker: {_describe_exception(exc)}")
+                fut.release()
+            pending = list(not_done)
+
+    def _scheduler_lost(self, exc: BaseException) -> bool:
+        """Whether a point failed because the connection to the scheduler went (its future
+        cancelled, the comm closed), not because of the point itself (KilledWorker, an error)."""
+        from distributed.comm import CommClosedError
+
+        if isinstance(exc, (CancelledError, CommClosedError, OSError, TimeoutError)):
+            return True
+        return getattr(self.client, "status", "running") not in ("running", "newly-created")
 
     def close(self, interrupted: bool = False) -> None:
         if self.client is not None:

@@ -7,6 +7,8 @@ import importlib.util
 import os
 import shutil
 import sys
+import warnings
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .._util import atomic_write
-from ..errors import ParameterError
+from ..errors import OutputWarning, ParameterError
 from .point import STATUS_FAILED, STATUS_OK, STATUS_PENDING, PointResult
 from .spec import StudySpec
 
@@ -47,7 +49,30 @@ class _Store:
         self.error[i] = r.error
         self.warning[i] = r.warning
 
-    def load(self, ds) -> None:
+    def checksums(self) -> np.ndarray:
+        """Per point a CRC-32 of its stored numbers and status (−1: not run), shape ``spec.shape``.
+
+        Written with every checkpoint and verified on resume, so that a point whose bytes changed
+        in the file (a damaged disk, an edit) is never taken as done."""
+        out = np.full(self.spec.shape, -1, dtype=np.int64)
+        for i in zip(*np.nonzero(self.status != STATUS_PENDING)):
+            parts = [np.ascontiguousarray(a[i], dtype=np.float64).tobytes() for a in self._numbers]
+            out[i] = zlib.crc32(b"".join(parts) + str(self.status[i]).encode())
+        return out
+
+    @property
+    def _numbers(self) -> tuple[np.ndarray, ...]:
+        return (self.u_full, self.u_rom, self.time_full, self.time_rom, self.period_full, self.period_rom)
+
+    def load(self, ds, path=None) -> None:
+        """Take the points of a study file; its points whose checksum fails are refused.
+
+        Raises
+        ------
+        ParameterError
+            Naming the points whose stored numbers do not match their checksum (a file written
+            before checksums were stored is taken as it is).
+        """
         self.u_full[...] = ds["u_full"].values
         self.u_rom[...] = ds["u_rom"].values
         self.time_full[...] = ds["time_full"].values
@@ -62,6 +87,18 @@ class _Store:
         for i in zip(*np.nonzero(self.status != STATUS_OK)):
             if self.status[i] not in (STATUS_OK, STATUS_FAILED):
                 self.status[i] = STATUS_PENDING
+        if "checksum" in ds:
+            stored = np.asarray(ds["checksum"].values, dtype=np.int64)
+            bad = np.argwhere((self.status != STATUS_PENDING) & (self.checksums() != stored))
+            if len(bad):
+                names = [
+                    ", ".join(f"{a.dim}={a.values[j]}" for a, j in zip(self.spec.grid, idx)) for idx in bad.tolist()
+                ]
+                shown = "; ".join(names[:5]) + (f"; and {len(names) - 5} more" if len(names) > 5 else "")
+                raise ParameterError(
+                    f"{path or 'the study file'} is damaged: {len(bad)} point(s) fail their checksum ({shown}); "
+                    "they must be recomputed: start over with --restart (resume=False), or restore the file"
+                )
 
     def done(self) -> set[tuple[int, ...]]:
         return {tuple(int(j) for j in i) for i in zip(*np.nonzero(self.status == STATUS_OK))}
@@ -111,6 +148,7 @@ class _Store:
             "status": (g, self.status.astype(str).astype(object), {"long_name": "ok, failed, or empty (not run)"}),
             "error": (g, self.error.astype(str).astype(object), {"long_name": "error message of a failed point"}),
             "warning": (g, self.warning.astype(str).astype(object), {"long_name": "warnings raised at the point"}),
+            "checksum": (g, self.checksums(), {"long_name": "CRC-32 of the point's numbers and status (-1: not run)"}),
         }
         ds = xr.Dataset(data, coords=coords)
         ds.attrs.update(
@@ -156,10 +194,16 @@ SUFFIXES = (".nc", ".zarr")
 def _no_distributed_probe():
     """xarray's netCDF writer asks dask whether a distributed Client is active, importing
     ``distributed`` (~0.3 s) in a study that never uses it.  Unless it is already loaded, make
-    ``import distributed`` fail (xarray then takes "no Client") for the duration of the write.
+    ``import distributed`` fail (xarray then takes "no Client") for the duration of the write;
+    when it is loaded, the write does not go through its Client.
     (dask itself is imported by xarray whenever it is installed; nothing here changes that.)"""
     if "distributed" in sys.modules:
-        yield
+        # loaded (a study on a Dask scheduler): the numpy-backed dataset is written here, with a
+        # local lock, not through the Client (a scheduler that went away would fail the write)
+        import dask
+
+        with dask.config.set(scheduler="synchronous"):
+            yield
         return
     sys.modules["distributed"] = None  # type: ignore[assignment, unused-ignore]  # `import distributed` raises ImportError
     try:
@@ -218,6 +262,14 @@ def open_existing(spec: StudySpec, path: Path, same_study: bool = True):
         ds = open_study(path)
     except Exception:  # noqa: BLE001 - any reader error means "not a study we wrote"
         ds = None
+    if ds is None and not same_study and _is_damaged_netcdf(path):
+        warnings.warn(
+            f"{path} cannot be read (a truncated or damaged netCDF file, such as a study killed while "
+            "writing it); --restart overwrites it",
+            OutputWarning,
+            stacklevel=2,
+        )
+        return None
     if ds is None or not ds.attrs.get("study"):
         raise ParameterError(
             f"{path} exists and is not a pwlreduce study; it was left untouched: choose another output file"
@@ -225,6 +277,15 @@ def open_existing(spec: StudySpec, path: Path, same_study: bool = True):
     if same_study:
         _check_resumable(spec, ds, path)
     return ds
+
+
+def _is_damaged_netcdf(path: Path) -> bool:
+    """A regular ``.nc`` file that starts like netCDF-4/HDF5 or netCDF-3 (and could not be read)."""
+    if _is_zarr(path) or not path.is_file():
+        return False
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    return head.startswith((b"\x89HDF\r\n\x1a\n", b"CDF\x01", b"CDF\x02"))
 
 
 def write_dataset(ds, path: str | os.PathLike) -> None:

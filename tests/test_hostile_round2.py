@@ -1,5 +1,6 @@
-"""Where results reach disk (issue 25, round two of hostile input): devices, FIFOs, symbolic
-links, outputs that are an input, and the temporaries a killed write leaves.
+"""Round two of hostile input (issue 25), mostly where results reach disk: devices, FIFOs,
+symbolic links, outputs that are an input, the temporaries a killed write leaves, a full disk,
+system files that are not files, and the event budget's option.
 
 The command-line cases run ``python -m pwlreduce`` in a subprocess, as tests/test_hostile.py does.
 """
@@ -15,9 +16,9 @@ import time
 from pathlib import Path
 
 import pytest
+from test_hostile import SIM, SRC, TIMEOUT, toml
 
 from pwlreduce import _util
-from test_hostile import SIM, SRC, TIMEOUT, toml
 
 FRC = ["frc", "--variant", "full", "--omega", "1:1.1:0.1"]
 
@@ -185,7 +186,9 @@ def small_disk(tmp_path):
     mnt = tmp_path / "disk"
     mnt.mkdir()
     try:
-        p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True, timeout=30)
+        p = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True, timeout=30
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f"cannot mount a tmpfs: {exc}")
     if p.returncode != 0:
@@ -241,3 +244,16 @@ def test_write_dataset_refuses_a_disk_without_room_before_writing(tmp_path, monk
     with pytest.raises(OSError, match=r"cannot write .*s\.nc: No space left on device \(it needs about"):
         write_dataset(ds * 2, path)
     assert path.read_bytes() == before
+
+
+# -- the event budget ----------------------------------------------------------------------------------
+def test_the_event_budget_is_an_option_the_message_names(tmp_path):
+    out = str(tmp_path / "t.csv")
+    p = _run(["simulate", "bilinear-damping", "--variant", "full", "--omega", "1", "--t-end", "200", "--max-events",
+              "10", "--out", out])  # fmt: skip
+    _one_error(p, "more than max_events=10 switching events")
+    assert "--max-events N" in p.stderr and not Path(out).exists()
+    p = _run(["simulate", "bilinear-damping", "--variant", "full", "--omega", "1", "--t-end", "200", "--max-events",
+              "1000", "--out", out])  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    _one_error(_run([*SIM, "--max-events", "0", "--out", out]), "--max-events")
