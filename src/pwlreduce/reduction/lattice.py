@@ -15,6 +15,7 @@ argument of Sect. 4.1, Eqs. 35–38, along the cell's deepest recession directio
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -260,9 +261,8 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     out: list[Composition] = []
     need_auto = "far-field" in rules or "min" in rules or "max" in rules
     if need_auto:
-        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in pats}
-        hs = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
-        cells = _critical_cells(nf, hc)
+        got = _geometry(nf, order)
+        hc, hs, cells = got["hc"], got["hs"], got["cells"]
     for i, rule in enumerate(rules):
         name = nf.fast_names[i]
         if rule == "min":
@@ -270,7 +270,10 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
         elif rule == "max":
             out.append(Composition(name, rule, tuple((lb,) for lb in labels)))
         elif rule == "far-field":
-            groups, consistent = _auto_groups(nf, i, hc, hs, cells)
+            known = got["groups"]
+            if i not in known:
+                known[i] = _auto_groups(nf, i, hc, hs, cells)
+            groups, consistent = known[i]
             if not consistent and _same_critical_piece(hc, i):
                 # no O(1) structure and a far field that does not decide: the smallest piece, as for
                 # one element when the slope vanishes (RuleChoice, the paper's Sect. 4.1 undecided)
@@ -288,6 +291,23 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     if "min" in rules or "max" in rules:
         _warn_if_not_critical(nf, rules, out, hc, cells)
     return _with_deep_check(nf, order, tuple(out))
+
+
+#: per normal-form system: per order its pieces, critical cells and far-field groups (the linear
+#: programs of a system of several elements, computed once for all its ROMs)
+_GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _geometry(nf: HingeSystem, order) -> dict:
+    """The critical and order-N pieces of every region, the critical cells (:func:`_critical_cells`)
+    and, filled as they are asked for, the far-field groups of each fast variable (:func:`_auto_groups`)."""
+    per_order = _GEOMETRY.setdefault(nf, {})
+    got = per_order.get(order)
+    if got is None:
+        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns}
+        hs = {p: region_manifold(nf.region(p), order, 1.0) for p in nf.patterns}
+        got = per_order[order] = {"hc": hc, "hs": hs, "cells": _critical_cells(nf, hc), "groups": {}}
+    return got
 
 
 def _reproduces(nf: HingeSystem, i: int, groups, hc, cells) -> bool:

@@ -268,14 +268,28 @@ def _build_structure(model, sel) -> _Structure:
 
     signs: list[int] = []
 
+    # the surfaces' unit rows, a term's found again by one vectorised comparison with all of them
+    # (the first within 1e-12; a system of many elements has thousands)
+    stack = np.zeros((0, 0))  # rows 0..len(units)-1 are the units
+
     def add(term, name: str, is_jump: bool = False) -> tuple[int, int]:
         """(surface, sign): the term is the surface's row (the first term's) times a factor of that sign."""
+        nonlocal stack
         u, sign = _unit(_term_row(term, sel, nf, nfo.scales, e0))
-        for k, w in enumerate(units):
-            if np.max(np.abs(w - u)) <= 1e-12:
-                jumps[k] = jumps[k] or is_jump
-                terms.append((k, term, sign * signs[k]))
-                return k, sign * signs[k]
+        k = None
+        if units:
+            close = np.flatnonzero(np.max(np.abs(stack[: len(units)] - u), axis=1) <= 1e-12)
+            k = int(close[0]) if close.size else None
+        if k is not None:
+            jumps[k] = jumps[k] or is_jump
+            terms.append((k, term, sign * signs[k]))
+            return k, sign * signs[k]
+        if stack.shape[0] <= len(units):
+            grown = np.empty((2 * len(units) + 8, u.size))
+            if units:
+                grown[: len(units)] = stack[: len(units)]
+            stack = grown
+        stack[len(units)] = u
         units.append(u)
         signs.append(sign)
         first.append(term)
