@@ -412,7 +412,8 @@ class _Orbit:
         self.crossing = np.zeros(self.t.size, bool)
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
-        self._expm: dict = {}
+        self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
@@ -441,53 +442,81 @@ class _Orbit:
         L, K = rt.L[r][i], rt.K[r][i]
         return float(L @ z + K @ ph), float(L @ dz + K @ dph), float(L @ ddz + K @ (self.lam @ dph))
 
-    def refine(self, k: int, i: int, sign: float) -> _Extremum:
-        """The extremum of output i (sign +1: maximum) inside grid interval k (σȯ > 0 at its start,
-        < 0 at its end): safeguarded Newton on ȯ = 0 with the closed-form flow."""
-        a, b = float(self.t[k]), float(self.t[k + 1])
-        r = int(self.r[k])
+    def refine(self, run: ExactRun, jobs: Sequence[tuple[int, int, float]]) -> list[_Extremum]:
+        """The extrema of outputs i (sign +1: maximum) inside grid intervals k, for every job
+        (k, i, sign) at once (σȯ_i > 0 at the interval's start, < 0 at its end): safeguarded Newton
+        on ȯ_i = 0, vectorised over the jobs, on the engine's dense output of ``run``; the state at
+        the located time is then taken from the region's closed-form flow."""
+        if not jobs:
+            return []
+        rt, lam = self.rt, self.lam
+        k = np.array([j[0] for j in jobs], dtype=np.int64)
+        i = np.array([j[1] for j in jobs], dtype=np.int64)
+        sg = np.array([j[2] for j in jobs], dtype=float)
+        a, b = self.t[k].copy(), self.t[k + 1].copy()
+        r = self.r[k]
+        M, N, L, K = rt.M[r], rt.N[r], rt.L[r, i], rt.K[r, i]
+        tol = 4 * np.finfo(float).eps * np.maximum(np.abs(b), self.T)
         t = 0.5 * (a + b)
-        tol = 4 * np.finfo(float).eps * max(abs(b), self.T)
-        z, ph = self.at(k, t)
+        live = np.ones(t.size, bool)
         for _ in range(60):
-            _, do, ddo = self.derivs(r, z, ph, i)
-            g, dg = sign * do, sign * ddo
-            if g > 0:
-                a = t
-            else:
-                b = t
-            step = -g / dg if dg != 0 else math.nan
-            tn = t + step
-            if not (a < tn < b) or not math.isfinite(tn):
-                tn = 0.5 * (a + b)
-            done = abs(tn - t) <= tol or b - a <= tol
-            t = tn
-            z, ph = self.at(k, t)
-            if done:
+            order = np.argsort(t, kind="stable")  # (the dense output walks the segments forwards)
+            z = np.empty((t.size, rt.n_states))
+            z[order] = dense_states(rt, run, t[order])[1]
+            ph = rt.phi(t)
+            dph = ph @ lam.T
+            dz = np.einsum("kij,kj->ki", M, z) + np.einsum("kij,kj->ki", N, ph)
+            ddz = np.einsum("kij,kj->ki", M, dz) + np.einsum("kij,kj->ki", N, dph)
+            g = sg * (np.einsum("kj,kj->k", L, dz) + np.einsum("kj,kj->k", K, dph))
+            dg = sg * (np.einsum("kj,kj->k", L, ddz) + np.einsum("kj,kj->k", K, dph @ lam.T))
+            # (at round-off: ȯ's terms, |L| (|M||z| + |N||φ|) + |K||dφ|, times a few ulps; steps are noise there)
+            size = np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(M), np.abs(z)))
+            size += np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(N), np.abs(ph)))
+            size += np.einsum("kj,kj->k", np.abs(K), np.abs(dph))
+            flat = np.abs(g) <= 8 * np.finfo(float).eps * size
+            a = np.where(live & (g > 0), t, a)
+            b = np.where(live & (g <= 0), t, b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tn = t - g / dg
+            # (converged: ȯ at round-off, or a Newton step below the time's ulps, which may land on
+            # the bracket's end: kept, not bisected)
+            conv = flat | (np.abs(tn - t) <= tol)
+            bad = ~((a < tn) & (tn < b)) | ~np.isfinite(tn)
+            tn = np.where(conv, t, np.where(bad, 0.5 * (a + b), tn))
+            done = conv | (b - a <= tol)
+            t = np.where(live, tn, t)
+            live &= ~done
+            if not live.any():
                 break
-        o, _, _ = self.derivs(r, z, ph, i)
-        return _Extremum(o, t, r, False, z)
+        out = []
+        for c in range(t.size):
+            zc, phc = self.at(int(k[c]), float(t[c]))
+            o, _, _ = self.derivs(int(r[c]), zc, phc, int(i[c]))
+            out.append(_Extremum(o, float(t[c]), int(r[c]), False, zc))
+        return out
 
-    def extrema(self, i: int, sign: float, engine_value: float) -> list[_Extremum]:
-        """The times where output i reaches its maximum (sign +1) or minimum over the orbit, with
-        the value the engine found (``engine_value``) as the check; several for a tie."""
-        o, do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        _, do_right = self.rates(self.r, self.z[1:], self.phi[1:])
-        g0, g1 = sign * do_left[:, i], sign * do_right[:, i]
-        cands: list[_Extremum] = []
-        for k in np.flatnonzero((g0 > 0) & (g1 < 0)):
-            cands.append(self.refine(int(k), i, sign))
-        # at grid points: the interval before rises, the one after falls (a kink at a crossing, or ȯ = 0 there)
+    def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
+        """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
+        changes sign from + to − (to refine), and the grid points where it does so across a
+        grid point (a kink at a crossing, or ȯ = 0 there)."""
+        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
+        intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
+        points: list[_Extremum] = []
         prev = np.roll(g1, 1)  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
         for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
             kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
             if not kink and (prev[k] > 0 and g0[k] < 0):
                 continue  # (cannot happen where ȯ is continuous)
-            cands.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+            points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+        return intervals, points
+
+    def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
+        """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
+        with the value the engine found (``engine_value``) as the check; several for a tie."""
         if not cands:
             raise ConvergenceError(f"orbit_sensitivity: no extremum of output {self.rt.output_names[i]} found")
         best = max(sign * c.value for c in cands)
-        scale = max(abs(best), float(np.max(np.abs(o[:, i]))), 1e-300)
+        scale = max(abs(best), float(np.max(np.abs(self._o[:, i]))), 1e-300)
         if abs(best - sign * engine_value) > 1e-8 * scale:
             raise ConvergenceError(
                 f"orbit_sensitivity: the extremum of {self.rt.output_names[i]} located at {sign * best!r} is not the "
@@ -727,8 +756,17 @@ def orbit_sensitivity(
     if not smooth:
         bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
     else:
-        for dv in derivs:
-            derivatives[dv.name]["floquet_max_abs"] = _floquet_derivative(dv, omega, orbit, k)
+        seg = _segments(run2, T, n)
+        Phi, dPhi = _monodromy_derivative(rt, seg, derivs, _crossing_time_derivatives(rt, seg, derivs))
+        scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
+        if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
+            raise ConvergenceError(
+                "orbit_sensitivity: the product of the regions' exponentials along the orbit is not the shooting's "
+                f"monodromy (difference {float(np.max(np.abs(Phi - orbit.monodromy))):.3g}): the switching is not resolved"
+            )
+        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
+        for j, p in enumerate(names):
+            derivatives[p]["floquet_max_abs"] = float(dmu[j])
     notes = (
         "orbit and extrema: forward sensitivities through the engine (an augmented PWA model on (z, ∂z/∂p)), "
         "exact to round-off given the runtime arrays' derivatives",
@@ -753,18 +791,30 @@ def orbit_sensitivity(
     )
 
 
-def _extrema_values(rt: PWAModel, orb: _Orbit, run: ExactRun) -> tuple[dict[str, float], dict]:
-    """The extrema of every output and their times, from the engine's exact extrema of ``run``
-    (watched from t = 0) located on ``orb``: (values, {(i, output, "max"|"min"): [_Extremum, …]})."""
+def _extrema_values(
+    rt: PWAModel, orb: _Orbit, run: ExactRun, outputs: Sequence[int] | None = None
+) -> tuple[dict[str, float], dict]:
+    """The extrema of the outputs (all, or the indices ``outputs``) and their times, from the
+    engine's exact extrema of ``run`` (watched from t = 0) located on ``orb``: (values,
+    {(i, output, "max"|"min"): [_Extremum, …]})."""
+    which = range(len(rt.output_names)) if outputs is None else outputs
+    keys, jobs, points = [], [], []
+    for i in which:
+        for sign, tag in ((1.0, "max"), (-1.0, "min")):
+            intervals, pts = orb.candidates(i, sign)
+            keys.append((i, sign, tag, len(jobs), len(jobs) + len(intervals)))
+            jobs.extend((k, i, sign) for k in intervals)
+            points.append(pts)
+    refined = orb.refine(run, jobs)
     values: dict[str, float] = {}
     found_all: dict = {}
-    for i, oname in enumerate(rt.output_names):
-        for sign, tag in ((1.0, "max"), (-1.0, "min")):
-            engine_value = float(run.maxima[i] if sign > 0 else run.minima[i])
-            found = orb.extrema(i, sign, engine_value)
-            values[f"{oname}_{tag}"] = engine_value
-            values[f"{oname}_t_{tag}"] = float(found[0].t)
-            found_all[i, oname, tag] = found
+    for (i, sign, tag, j0, j1), pts in zip(keys, points):
+        oname = rt.output_names[i]
+        engine_value = float(run.maxima[i] if sign > 0 else run.minima[i])
+        found = orb.select(i, sign, engine_value, refined[j0:j1] + pts)
+        values[f"{oname}_{tag}"] = engine_value
+        values[f"{oname}_t_{tag}"] = float(found[0].t)
+        found_all[i, oname, tag] = found
     return values, found_all
 
 
@@ -894,20 +944,117 @@ def _extremum_derivative(rt, aug, run2, derivs, c: _Extremum, i: int, n: int, P:
     return dval, dt, degenerate
 
 
-def _floquet_derivative(dv: RuntimeDerivative, omega: float, orbit: PeriodicOrbit, k: int) -> float:
-    """d|μ|max/dp by Richardson-extrapolated central differences of the multipliers of the orbits
-    of the rebuilt models (shot from the base orbit)."""
-    opts = ShootingOptions(tol=1e-12, warmup_periods=0)
-    d = []
-    for lv, hh in enumerate(dv.steps):
-        vals = []
-        for sg in (1, -1):
-            o = shoot(dv.models[lv, sg], omega, orbit.z0, n_periods=k, options=opts)
-            if not np.array_equal(o.crossings, orbit.crossings):
-                raise NotDifferentiableError(
-                    f"orbit_sensitivity: the orbit's switching signature changes when {dv.name} changes by "
-                    f"{sg * hh:.3g} (near a grazing): floquet_max_abs is not differentiable there"
-                )
-            vals.append(float(np.abs(o.multipliers).max()))
-        d.append(np.array((vals[0] - vals[1]) / (2.0 * hh)))
-    return float(_richardson(d))
+# ------------------------------------------------------------------------------------------------
+# the monodromy along the orbit and the derivative of the Floquet multipliers (closed form)
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class _Segments:
+    """The orbit's regions between crossings over [0, kT] and the crossings' data.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K + 1,)
+        0, the crossing times τ_1 < … < τ_{K-1}, kT: segment i is [t_i, t_{i+1}] in region r_i.
+    r : ndarray of int, shape (K,)
+    z : ndarray, shape (K, n)
+        The state at each segment's start.
+    surface : ndarray of int, shape (K - 1,)
+        The surface crossed at t_{i+1}.
+    w : ndarray, shape (K - 1, n (1 + P))
+        The augmented state (z, s_1, …, s_P) at each crossing (the total sensitivities).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    z: np.ndarray
+    surface: np.ndarray
+    w: np.ndarray
+
+
+def _segments(run2: ExactRun, T: float, n: int) -> _Segments:
+    """The segments of the augmented run ``run2`` over [0, T] with their crossings (every segment
+    boundary must be a logged crossing of a surface: else the region change is not a transversal
+    crossing and nothing is differentiable)."""
+    t_ev, w_ev, s_ev, kinds = run2.raw_events[0], run2.raw_events[1], run2.raw_events[2], run2.raw_events[3]
+    seg_t = np.asarray(run2.seg_t, dtype=float)
+    inner = seg_t[1:]
+    cross = np.flatnonzero(kinds == _KIND_CROSSING)
+    pos = np.searchsorted(t_ev[cross], inner)
+    ok = (pos < cross.size) & (np.take(t_ev[cross], np.minimum(pos, max(cross.size - 1, 0)), mode="clip") == inner)
+    if inner.size and (cross.size == 0 or not np.all(ok)):
+        raise NotDifferentiableError(
+            "orbit_sensitivity: the orbit changes region where no surface is crossed transversally: its "
+            "monodromy is not differentiable there"
+        )
+    e = cross[pos] if inner.size else np.zeros(0, np.int64)
+    return _Segments(
+        t=np.append(seg_t, T),
+        r=np.asarray(run2.seg_r, dtype=np.int64),
+        z=np.asarray(run2.seg_z, dtype=float)[:, :n],
+        surface=np.asarray(s_ev, dtype=np.int64)[e],
+        w=np.asarray(w_ev, dtype=float)[e],
+    )
+
+
+def _crossing_time_derivatives(rt: PWAModel, seg: _Segments, derivs: Sequence[RuntimeDerivative]) -> np.ndarray:
+    """dτ/dp at every crossing, shape (K - 1, P): τ' = −(S_z[j] s + S_z'[j] z + S_phi'[j] φ) / ṡ_j,
+    from differentiating s_j(z(τ(p); p), τ(p); p) = 0 along the orbit (s the total sensitivity)."""
+    n, P = rt.n_states, len(derivs)
+    out = np.zeros((seg.surface.size, P))
+    lam = rt.Lambda
+    for c, j in enumerate(seg.surface):
+        t = float(seg.t[c + 1])
+        z, ph = seg.w[c, :n], rt.phi(t)
+        r = int(seg.r[c])
+        rate = float(rt.S_z[j] @ (rt.M[r] @ z + rt.N[r] @ ph) + rt.S_phi[j] @ (lam @ ph))
+        for i, dv in enumerate(derivs):
+            s = seg.w[c, n * (i + 1) : n * (i + 2)]
+            out[c, i] = -(rt.S_z[j] @ s + dv.dS_z[j] @ z + dv.dS_phi[j] @ ph) / rate
+    return out
+
+
+def _monodromy_derivative(
+    rt: PWAModel, seg: _Segments, derivs: Sequence[RuntimeDerivative], dtau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ, dΦ/dp) with Φ = E_K ⋯ E_1, E_i = expm(M_{r_i} Δt_i) (no saltation: the field is continuous).
+
+    dE_i/dp is the Fréchet derivative of expm at M_{r_i} Δt_i in the direction
+    M'_{r_i} Δt_i + M_{r_i} Δt'_i, Δt'_i = τ'_{i+1} − τ'_i (τ' = 0 at t = 0 and t = kT).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    dPhi : ndarray, shape (P, n, n)
+    """
+    n, P, K = rt.n_states, len(derivs), seg.r.size
+    dt = np.diff(seg.t)
+    dtau_ext = np.zeros((K + 1, P))
+    dtau_ext[1:K] = dtau
+    ddt = np.diff(dtau_ext, axis=0)  # (K, P)
+    Phi = np.eye(n)
+    dPhi = np.zeros((P, n, n))
+    for i in range(K):
+        r = int(seg.r[i])
+        A = rt.M[r] * dt[i]
+        E = None
+        dE = np.empty((P, n, n))
+        for q, dv in enumerate(derivs):
+            E, dE[q] = scipy.linalg.expm_frechet(A, dv.rows(r, r + 1)["M"][0] * dt[i] + rt.M[r] * ddt[i, q])
+        if E is None:
+            E = scipy.linalg.expm(A)
+        dPhi = E @ dPhi + dE @ Phi
+        Phi = E @ Phi
+    return Phi, dPhi
+
+
+def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:
+    """(|μ|max, d|μ|max/dp (P,)) for the largest-modulus eigenvalue μ of Φ (simple, or one of a
+    complex pair): dμ = wᴴ dΦ v / (wᴴ v) with v, w its right and left eigenvectors, and
+    d|μ| = Re(μ̄ dμ) / |μ|."""
+    mu, W, V = scipy.linalg.eig(Phi, left=True, right=True)
+    k = int(np.argmax(np.abs(mu)))
+    v, w = V[:, k], W[:, k]
+    denom = np.conj(w) @ v
+    dmu = np.einsum("i,pij,j->p", np.conj(w), dPhi, v) / denom
+    a = abs(mu[k])
+    return float(a), np.real(np.conj(mu[k]) * dmu) / a

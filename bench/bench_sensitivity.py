@@ -1,0 +1,95 @@
+"""Cost of the parameter sensitivities against the orbit solve (issue 23, item 1).
+
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/bench_sensitivity.py [--rounds R]
+
+For the paper's quarter car (bilinear damping, Ω = 0.9), the bilinear-stiffness oscillator
+(Ω = 1), the half car (Ω = 8) and the clearance (Ω = 1), full model, in one process and in
+alternated rounds (each round times every case once; the best of R rounds is kept, after one
+untimed warm-up round), it times:
+
+- ``orbit``: the orbit solve itself — building the model and shooting the periodic orbit
+  (:func:`pwlreduce.periodic.shoot`, tol 1e-12), what every derivative needs;
+- ``values``: :func:`pwlreduce.sensitivity.orbit_values` (the orbit with the extrema of every
+  output, their times and the Floquet multipliers: the quantities, no derivative);
+- ``forward``: :func:`pwlreduce.sensitivity.orbit_sensitivity` with one parameter (all outputs'
+  extrema, their times, ``floquet_max_abs``);
+- ``grad p``: the gradient of one objective (``x1_max``, the first output's maximum) in p
+  parameters, p = 1, 2, …, up to 10 or the model's number of parameters (ε first, then the
+  model's parameters in sorted order): :func:`pwlreduce.sensitivity.orbit_gradient` (the adjoint)
+  and, for comparison, ``orbit_sensitivity`` with the p parameters (forward).
+
+and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Writes nothing;
+the numbers quoted in docs/sensitivity.md and bench/results/sensitivity.md are this script's output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+from pwlreduce.models.catalog import system_builder
+from pwlreduce.periodic import ShootingOptions, shoot
+from pwlreduce.reduction.build import build_model
+from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+
+try:  # (the adjoint; absent before it was added)
+    from pwlreduce.sensitivity import orbit_gradient
+except ImportError:  # pragma: no cover
+    orbit_gradient = None
+
+CASES = (
+    ("bilinear-damping", 0.9, "c_plus"),
+    ("bilinear-stiffness", 1.0, "k_minus"),
+    ("half-car", 8.0, "zeta_f_plus"),
+    ("clearance", 1.0, "gap"),
+)
+OBJECTIVE = "x1_max"
+P_MAX = 10
+
+
+def _cases(model: str, omega: float, param: str) -> dict:
+    eps, build = system_builder(model)
+    names = ["eps", *sorted(build(eps, {}).params)][:P_MAX]
+    opts = ShootingOptions(tol=1e-12)
+    out = {
+        "orbit": lambda: shoot(build_model(build(eps, {}), "full", 1), omega, None, n_periods=1, options=opts),
+        "values": lambda: orbit_values(model, omega, "full"),
+        "forward": lambda: orbit_sensitivity(model, omega, [param], "full"),
+    }
+    ps = sorted({1, 2, 3, 5, len(names)})
+    for p in ps:
+        if orbit_gradient is not None:
+            out[f"grad {p} adjoint"] = lambda p=p: orbit_gradient(model, omega, OBJECTIVE, names[:p], "full")
+        out[f"grad {p} forward"] = lambda p=p: orbit_sensitivity(model, omega, names[:p], "full")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--models", nargs="*", default=[c[0] for c in CASES])
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    for model, omega, param in CASES:
+        if model not in args.models:
+            continue
+        cases = _cases(model, omega, param)
+        best = {k: np.inf for k in cases}
+        for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
+            for k, fn in cases.items():
+                t0 = time.perf_counter()
+                fn()
+                dt = time.perf_counter() - t0
+                if rnd:
+                    best[k] = min(best[k], dt)
+        print(f"\n{model}, full model, Ω = {omega:g} (best of {args.rounds} alternated rounds)")
+        print(f"  {'case':<22} {'time [ms]':>10} {'/ orbit':>8} {'/ values':>9}")
+        for k, t in best.items():
+            print(f"  {k:<22} {1e3 * t:10.2f} {t / best['orbit']:8.2f} {t / best['values']:9.2f}")
+
+
+if __name__ == "__main__":
+    main()
