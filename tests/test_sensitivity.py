@@ -21,7 +21,7 @@ import pytest
 
 from pwlreduce.cli import main
 from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
-from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity, orbit_values
 from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -156,3 +156,68 @@ def test_cli_table_and_bad_input(capsys):
     assert "Filippov" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
     assert "--param" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------
+# the closed-form Floquet derivative and the adjoint gradient
+# ------------------------------------------------------------------------------------------------
+def test_floquet_derivative_is_closed_form():
+    # (its value is checked against the Richardson reference of reshot orbits by every _check above)
+    res = orbit_sensitivity("bilinear-damping", 0.9, ["c_plus"], "full")
+    assert any("floquet_max_abs: closed form" in n for n in res.notes)
+
+
+def _check_gradient(model, omega, objectives, params, variant, h_rel=(1e-2, 1e-3)):
+    """orbit_gradient against the Richardson references of reshot orbits (as _check: 1e-8 relative,
+    the same floor) and against the forward sensitivities of orbit_sensitivity (1e-9 relative)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fwd = orbit_sensitivity(model, omega, params, variant)
+        eps = fwd.parameter_values.get("eps")
+        refs = {
+            p: [_reference(model, omega, p, variant, fwd.parameter_values[p], eps, fwd.orbit.z0, h) for h in h_rel]
+            for p in params
+        }
+        for obj in objectives:
+            g = orbit_gradient(model, omega, obj, params, variant)
+            # (the same orbit and extremum; the engine's runs differ by their outputs, so to round-off)
+            assert g.value == pytest.approx(fwd.values[obj], rel=1e-14, abs=1e-15)
+            assert g.t == pytest.approx(fwd.values[obj.replace("_m", "_t_m")], abs=1e-12 * fwd.values["period"])
+            assert g.params == tuple(params) and set(g.gradient) == set(params)
+            for p in params:
+                p0 = fwd.parameter_values[p]
+                err = min(
+                    abs(g.gradient[p] - ref[obj]) / (abs(ref[obj]) + 1e-3 * abs(g.value) / abs(p0)) for ref in refs[p]
+                )
+                assert err <= 1e-8, (obj, p, g.gradient[p], [ref[obj] for ref in refs[p]])
+                d = fwd.derivatives[p][obj]
+                assert abs(g.gradient[p] - d) <= 1e-9 * abs(d) + 1e-12 * abs(g.value) / abs(p0), (
+                    obj,
+                    p,
+                    g.gradient[p],
+                    d,
+                )
+
+
+def test_gradient_quarter_car_full():
+    _check_gradient("bilinear-damping", 0.9, ["x1_max", "x2_min", "y2_max"], ["c_plus", "c_minus", "eps", "k", "m"],
+                    "full")  # fmt: skip
+
+
+def test_gradient_bilinear_stiffness_and_clearance_full():
+    _check_gradient("bilinear-stiffness", 1.0, ["x1_max", "y1_min"], ["k_minus", "c"], "full")
+    _check_gradient("clearance", 1.0, ["x1_max"], ["gap", "k_c"], "full")
+
+
+@pytest.mark.slow
+def test_gradient_half_car_and_roms():
+    _check_gradient("half-car", 8.0, ["x1_max", "y3_min"], ["zeta_f_plus", "zeta_r_minus", "eps"], "full")
+    _check_gradient("bilinear-damping", 0.9, ["x1_max", "x1_min"], ["c_plus", "c_minus"], "min")
+    _check_gradient("clearance", 1.0, ["x1_max"], ["gap", "k_c"], "min")
+
+
+def test_gradient_refuses():
+    with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
+        orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
+    with pytest.raises(DiscontinuousSensitivityError):
+        orbit_gradient("bilinear-damping", 0.9, "x1_max", ["c_plus"], "discontinuous")

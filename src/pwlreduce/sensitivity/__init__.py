@@ -87,6 +87,7 @@ See docs/sensitivity.md.
 
 from __future__ import annotations
 
+from ._adjoint import OrbitGradient, orbit_gradient
 from ._orbit import (
     EPS_NAMES,
     OrbitSensitivity,
@@ -98,6 +99,8 @@ from ._orbit import (
 )
 
 __all__ = [
+    "OrbitGradient",
+    "orbit_gradient",
     "OrbitSensitivity",
     "RuntimeDerivative",
     "orbit_sensitivity",

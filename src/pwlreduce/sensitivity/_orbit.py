@@ -567,6 +567,66 @@ def _floquet_max_abs(orbit: PeriodicOrbit) -> tuple[float, bool]:
     return float(top), False
 
 
+@dataclass
+class _Problem:
+    """A validated sensitivity problem: the builder, the base model and its runtime form at Ω,
+    the parameters and their base values."""
+
+    make: Callable
+    base: Any
+    rt: PWAModel
+    eps: float
+    values: dict[str, float]
+    names: tuple[str, ...]
+    p0: dict[str, float]
+    k: int
+
+
+def _problem(model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, who: str) -> _Problem:
+    """Check the arguments of :func:`orbit_sensitivity` / :func:`orbit_gradient` and build the base model."""
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError(f"{who}: give 'eps' (the system sets none)")
+    values = {str(k): float(v) for k, v in dict(values or {}).items()}
+    check_no_eps(values, "eps=...")
+    names = _params(params)
+    if isinstance(variant, str) and variant == "near-field":
+        raise ParameterError(
+            f"{who}: variant 'near-field' is chosen from runs of the ROM and may change with the "
+            "parameter; give the rules it chose (e.g. max,min)"
+        )
+    k = int(n_periods)
+    if k < 1:
+        raise ParameterError(f"{who}: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
+    if not (0 < float(rel_step) < 0.1):
+        raise ParameterError(f"{who}: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
+
+    def make(e, vals):
+        return build_model(build(e, vals), variant, order)
+
+    base = make(eps, values)
+    rt = base.runtime(float(omega))
+    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
+        raise DiscontinuousSensitivityError(
+            f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
+            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
+            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
+        )
+    known = dict(getattr(base.system, "params", {}) or {})
+    p0: dict[str, float] = {}
+    for name in names:
+        if name in EPS_NAMES:
+            p0[name] = eps
+        elif name in known:
+            p0[name] = float(known[name])
+        else:
+            raise ParameterError(
+                f"{who}: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
+            )
+    return _Problem(make, base, rt, eps, values, names, p0, k)
+
+
 def orbit_sensitivity(
     model,
     omega: float,
@@ -632,46 +692,10 @@ def orbit_sensitivity(
     ConvergenceError
         If the orbit is not found.
     """
-    eps0, build = _builder(model, system_file)
-    eps = eps0 if eps is None else float(eps)
-    if eps is None:
-        raise ParameterError("orbit_sensitivity: give 'eps' (the system sets none)")
-    values = {str(k): float(v) for k, v in dict(values or {}).items()}
-    check_no_eps(values, "eps=...")
-    names = _params(params)
-    if isinstance(variant, str) and variant == "near-field":
-        raise ParameterError(
-            "orbit_sensitivity: variant 'near-field' is chosen from runs of the ROM and may change with the "
-            "parameter; give the rules it chose (e.g. max,min)"
-        )
-    k = int(n_periods)
-    if k < 1:
-        raise ParameterError(f"orbit_sensitivity: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
-    if not (0 < float(rel_step) < 0.1):
-        raise ParameterError(f"orbit_sensitivity: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
-
-    def make(e, vals):
-        return build_model(build(e, vals), variant, order)
-
-    base = make(eps, values)
-    rt = base.runtime(float(omega))
-    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
-        raise DiscontinuousSensitivityError(
-            f"orbit_sensitivity: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
-            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
-            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
-        )
-    known = dict(getattr(base.system, "params", {}) or {})
-    p0: dict[str, float] = {}
-    for name in names:
-        if name in EPS_NAMES:
-            p0[name] = eps
-        elif name in known:
-            p0[name] = float(known[name])
-        else:
-            raise ParameterError(
-                f"orbit_sensitivity: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
-            )
+    pb = _problem(
+        model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, "orbit_sensitivity"
+    )
+    make, base, rt, eps, values, names, p0, k = pb.make, pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
     orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
@@ -772,8 +796,8 @@ def orbit_sensitivity(
         "exact to round-off given the runtime arrays' derivatives",
         "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
         f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
-        "floquet_max_abs: Richardson-extrapolated central differences of the multipliers of orbits shot at "
-        "p ± h, p ± h/2, p ± h/4 (not yet closed form)",
+        "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
+        "regions' exponentials along the orbit and the crossing times' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters",
     )
     return OrbitSensitivity(
@@ -798,7 +822,9 @@ def _extrema_values(
     engine's exact extrema of ``run`` (watched from t = 0) located on ``orb``: (values,
     {(i, output, "max"|"min"): [_Extremum, …]})."""
     which = range(len(rt.output_names)) if outputs is None else outputs
-    keys, jobs, points = [], [], []
+    keys: list = []
+    jobs: list[tuple[int, int, float]] = []
+    points: list = []
     for i in which:
         for sign, tag in ((1.0, "max"), (-1.0, "min")):
             intervals, pts = orb.candidates(i, sign)

@@ -1,0 +1,237 @@
+"""The gradient of one orbit objective in many parameters by the adjoint of the period map."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from ..engine.exact import run_exact
+from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot
+from ..runtime.form import PWAModel
+from ._orbit import (
+    RuntimeDerivative,
+    _check_grazing,
+    _extrema_values,
+    _Orbit,
+    _problem,
+    augmented_model,
+)
+
+__all__ = ["OrbitGradient", "orbit_gradient"]
+
+
+@dataclass(frozen=True, eq=False)
+class OrbitGradient:
+    """The gradient of one scalar quantity of a periodic orbit with respect to named parameters.
+
+    Attributes
+    ----------
+    objective : str
+        ``<output>_max`` or ``<output>_min``.
+    gradient : dict of str to float
+        d(objective)/d(param), for every parameter.
+    value : float
+        The objective (the engine's exact extremum of the output over the orbit).
+    t : float
+        The time in [0, kT) where it is reached.
+    adjoint : ndarray, shape (n,)
+        μ = (I − Φ_t*)⁻ᵀ ℓ: the adjoint state at t* (ℓ = L_rᵀ e_i, Φ_t* the monodromy based at t*).
+    orbit : PeriodicOrbit
+    omega : float
+        Ω.
+    variant : str
+    params : tuple of str
+    parameter_values : dict of str to float
+    notes : tuple of str
+    """
+
+    objective: str
+    gradient: dict[str, float]
+    value: float
+    t: float
+    adjoint: np.ndarray
+    orbit: PeriodicOrbit = field(repr=False)
+    omega: float = math.nan
+    variant: str = ""
+    params: tuple[str, ...] = ()
+    parameter_values: dict[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+
+def _objective(rt: PWAModel, objective: str) -> tuple[int, str]:
+    name, _, tag = str(objective).rpartition("_")
+    if tag not in ("max", "min") or name not in rt.output_names:
+        outs = ", ".join(f"{o}_max, {o}_min" for o in rt.output_names)
+        raise ParameterError(f"orbit_gradient: unknown objective {objective!r}; the objectives are {outs}")
+    return rt.output_names.index(name), tag
+
+
+def _pieces(
+    run, T: float, t_star: float, z_star: np.ndarray, rt: PWAModel
+) -> list[tuple[float, float, int, np.ndarray]]:
+    """The orbit over [0, T] as pieces (t_a, t_b, region, (z, φ)(t_a)) inside one region each,
+    split at t*."""
+    seg_t = np.append(np.asarray(run.seg_t, dtype=float), T)
+    out = []
+    for i, r in enumerate(np.asarray(run.seg_r, dtype=np.int64)):
+        a, b = float(seg_t[i]), float(seg_t[i + 1])
+        Za = np.concatenate([run.seg_z[i], rt.phi(a)])
+        if a < t_star < b:
+            out.append((a, t_star, int(r), Za))
+            out.append((t_star, b, int(r), np.concatenate([z_star, rt.phi(t_star)])))
+        elif b > a:
+            out.append((a, b, int(r), Za))
+    return out
+
+
+def orbit_gradient(
+    model,
+    omega: float,
+    objective: str,
+    params: str | Sequence[str],
+    variant="auto",
+    eps: float | None = None,
+    values: Mapping[str, float] | None = None,
+    **keywords,
+) -> OrbitGradient:
+    """The gradient of one output extremum of a periodic orbit in many parameters (the adjoint).
+
+    For g = o_i(t*) (the output's maximum or minimum over the orbit, reached at t*; ȯ_i(t*) = 0),
+    dg/dp = ℓᵀ s(t*) + L'_r z(t*) + K'_r φ(t*) with s the orbit's periodic sensitivity and ℓ = L_rᵀ e_i.
+    Over one period from t* − kT to t*, s(t*) = Φ_t* s(t*) + b_p with Φ_t* the monodromy based at t*
+    and b_p = ∫ Φ(t*, t) (M'_r z + N'_r φ)(t) dt, so ℓᵀ s(t*) = μᵀ b_p with (I − Φ_t*)ᵀ μ = ℓ.  With
+    the adjoint λ(t) = Φ(t*, t)ᵀ μ (λ̇ = −M_rᵀ λ, backwards from λ(t*) = μ), μᵀ b_p = Σ_r
+    tr([M'_r, N'_r] W_r), W_r = Σ over the orbit's pieces in region r of ∫ (z, φ)(t) λ(t)ᵀ dt: one
+    backward pass for every parameter at once.  Each piece's integral is the upper-right block of
+    expm([[G_r, (z, φ)(t_a) λ(t_b)ᵀ], [0, M_r]] Δt) (Van Loan), G_r = [[M_r, N_r], [0, ΩΛ]], whose
+    lower-right block e^{M_r Δt} carries λ back to t_a.  Only the runtime arrays' derivatives are
+    per parameter (see :class:`~pwlreduce.sensitivity.RuntimeDerivative`).
+
+    Parameters
+    ----------
+    model, omega, variant, eps, values
+        As :func:`~pwlreduce.sensitivity.orbit_sensitivity`.
+    **keywords
+        Its keywords ``system_file``, ``order``, ``n_periods``, ``z0``, ``options``, ``rel_step``.
+    objective : str
+        ``<output>_max`` or ``<output>_min`` for a lifted output of the model.
+    params : str or sequence of str
+        The parameters (the model's and ``eps``).
+
+    Returns
+    -------
+    OrbitGradient
+
+    Raises
+    ------
+    NotDifferentiableError
+        For a grazing orbit, a Floquet multiplier 1 (I − Φ singular), an extremum at a kink of the
+        output or reached at several times, or a region structure that changes with a parameter.
+    DiscontinuousSensitivityError, ParameterError, ConvergenceError
+        As :func:`~pwlreduce.sensitivity.orbit_sensitivity`.
+    """
+    who = "orbit_gradient"
+    unknown = set(keywords) - {"system_file", "order", "n_periods", "z0", "options", "rel_step"}
+    if unknown:
+        raise ParameterError(f"{who}: unknown keyword(s) {', '.join(sorted(unknown))}")
+    rel_step = float(keywords.get("rel_step", 1e-3))
+    z0, options = keywords.get("z0"), keywords.get("options")
+    pb = _problem(model, omega, params, variant, eps, values, keywords.get("system_file"), keywords.get("order", 1),
+                  keywords.get("n_periods", 1), rel_step, who)  # fmt: skip
+    rt, k = pb.rt, pb.k
+    i_out, tag = _objective(rt, objective)
+    options = options or ShootingOptions(tol=1e-12)
+    orbit = shoot(pb.base, omega, z0, n_periods=k, options=options)
+    rt.sync_regions()
+    T = k * rt.period
+    n, q = rt.n_states, len(rt.output_names)
+    # the orbit with the switching functions as outputs (their extrema: the grazing check)
+    watch = augmented_model(rt, [])
+    run = run_exact(watch, 0.0, T, orbit.z0, options.method, options.max_events_per_period * k, False, True, who,
+                    extrema_from=0.0)  # fmt: skip
+    _check_grazing(rt, run, run, q, rt.n_surfaces)
+    orb = _Orbit(rt, run, T, k)
+    vals, found_all = _extrema_values(rt, orb, run, outputs=[i_out])
+    found = found_all[i_out, rt.output_names[i_out], tag]
+    if found[0].kink:
+        raise NotDifferentiableError(
+            f"{who}: {objective} is at a kink of the output (a crossing at t = {found[0].t:.12g}): not differentiable"
+        )
+    if len(found) > 1:
+        raise NotDifferentiableError(f"{who}: {objective} is reached at {len(found)} times: not differentiable")
+    ext = found[0]
+    t_star, r_star = ext.t, ext.region
+    ph_star = rt.phi(t_star)
+    pieces = _pieces(run, T, t_star, ext.z, rt)
+    # the monodromy based at t*: Φ_t* = Φ(t*, 0) Φ(kT, t*)
+    E = [scipy.linalg.expm(rt.M[r] * (b - a)) for a, b, r, _ in pieces]
+    before, after = np.eye(n), np.eye(n)
+    for (a, _b, _r, _z), e in zip(pieces, E):
+        if a < t_star:
+            before = e @ before
+        else:
+            after = e @ after
+    scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
+    if float(np.max(np.abs(after @ before - orbit.monodromy))) > 1e-9 * scale:
+        raise ConvergenceError(
+            f"{who}: the product of the regions' exponentials along the orbit is not the shooting's monodromy: the "
+            "switching is not resolved"
+        )
+    A = np.eye(n) - before @ after
+    ell = rt.L[r_star][i_out]
+    if np.linalg.cond(A) > 1e12:
+        raise NotDifferentiableError(
+            f"{who}: I − Φ is singular to working precision (cond {np.linalg.cond(A):.3g}: a Floquet multiplier 1, "
+            "a fold); the orbit is not a differentiable function of the parameters there"
+        )
+    mu = np.linalg.solve(A.T, ell)
+    # the backward pass: from t* down to 0, then from kT down to t*
+    order_back = [c for c in range(len(pieces)) if pieces[c][0] < t_star][::-1]
+    order_back += [c for c in range(len(pieces)) if pieces[c][0] >= t_star][::-1]
+    nz = n + rt.n_basis
+    W: dict[int, np.ndarray] = {}
+    lam = mu.copy()
+    C = np.zeros((nz + n, nz + n))
+    for c in order_back:
+        a, b, r, Za = pieces[c]
+        C[:nz, :nz] = rt.augmented(r)
+        C[:nz, nz:] = np.outer(Za, lam)
+        C[nz:, nz:] = rt.M[r]
+        X = scipy.linalg.expm(C * (b - a))
+        W[r] = W.get(r, 0.0) + X[:nz, nz:]
+        lam = X[nz:, nz:].T @ lam
+    if not np.allclose(mu - lam, ell, rtol=1e-8, atol=1e-10 * max(1.0, float(np.max(np.abs(mu))))):
+        raise ConvergenceError(f"{who}: the adjoint is not periodic: the orbit or its switching is not resolved")
+    r_max = max(max(W), r_star) + 1
+    grad: dict[str, float] = {}
+    for name in pb.names:
+        dv = RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+        d = dv.rows(0, r_max)
+        tot = float(d["L"][r_star][i_out] @ ext.z + d["K"][r_star][i_out] @ ph_star)
+        for r, w in W.items():
+            tot += float(np.sum(np.concatenate([d["M"][r], d["N"][r]], axis=1) * w.T))
+        grad[name] = tot
+    notes = (
+        "gradient: the adjoint of the period map (one backward pass along the orbit, Van Loan exponentials per piece), "
+        "the envelope formula at the extremum",
+        "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
+        f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
+    )
+    return OrbitGradient(
+        omega=float(omega),
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        objective=str(objective),
+        value=float(vals[f"{rt.output_names[i_out]}_{tag}"]),
+        t=float(t_star),
+        params=pb.names,
+        parameter_values=dict(pb.p0),
+        gradient=grad,
+        adjoint=mu,
+        orbit=orbit,
+        notes=notes,
+    )
