@@ -4,7 +4,8 @@
 (a model parameter, a system file's ``[parameters]`` entry, or ε), the periodic orbit of the full
 model or of a continuous ROM, the maximum and minimum of every lifted output over the orbit,
 the times where they occur, and the largest modulus of the Floquet multipliers.
-:func:`orbit_values` gives the same quantities without derivatives.
+:func:`orbit_values` gives the same quantities without derivatives, and :func:`orbit_gradient`
+the gradient of one of the output extrema in many parameters by the adjoint of the period map.
 
 Derivation
 ----------
@@ -17,10 +18,13 @@ with φ the harmonic basis (dφ/dt = ΩΛ φ).  For the full model these are the
 forcing of Eq. (5) (with the 1/ε of the fast rows); for a ROM they hold the slow manifolds'
 coefficients (Eqs. 14–15, the min/max matching of Eqs. 32–33, the lattices and bands of several
 elements), so the manifolds' dependence on p is in them.  A' = dA/dp for A ∈ {M, N, S_z, S_phi,
-L, K} is taken from the model rebuilt at p ± h, p ± h/2, p ± h/4 (the builders cast to float, so
-no complex step): the central differences D(h) are Richardson-extrapolated,
-R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3, R₂ = (4D(h/4) − D(h/2))/3 (error O(h⁶); the
-shipped models' arrays are polynomial or rational in their parameters).  The rebuilt models must
+L, K} is taken from the model rebuilt at p ± h, p ± h/2, p ± h/4: the central differences D(h) are
+Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3, R₂ = (4D(h/4) − D(h/2))/3
+(error O(h⁶); the shipped models' arrays are polynomial or rational in their parameters).  There
+is no complex step: the builders cast to float all along the way (the paper models' and system
+files' matrices, ``EpsPoly``, ``Forcing``, the CPWL and hinge systems' checks and normals, the ROMs'
+manifolds and matching, ``PWAModel``'s arrays), so a complex parameter loses its imaginary part;
+this is the one derivative here that is a difference, not a closed form.  The rebuilt models must
 have the base model's region structure (numbers of regions and surfaces, labels, selector; the
 regions of a keyed selector are matched by identity), else :class:`~pwlreduce.errors.NotDifferentiableError`.
 
@@ -70,17 +74,42 @@ and differentiating ȯ_i(t*(p); p) = 0,
 
 (undefined for a degenerate extremum, ö_i = 0).  The extremum's value is the engine's exact one
 (its output watches); its time is found on the orbit's dense output (grid with every crossing,
-then safeguarded Newton on ȯ_i = 0 with the region's closed-form flow).  An extremum at a crossing
+then safeguarded Newton on ȯ_i = 0, all extrema at once, on the engine's dense output; the state
+there is the region's closed-form flow from the grid point).  An extremum at a crossing
 where the lift of a ROM changes region (a kink of o: ȯ changes sign across it) or reached at two
 times with different slopes is reported in ``not_differentiable``, never as a number.
 
-**Floquet multipliers.**  d|μ|max/dp is, for now, the Richardson-extrapolated central difference
-of the multipliers of the orbits shot at p ± h, p ± h/2, p ± h/4 (the rebuilt models of the
-arrays' differences, shot from z*); a closed form (the derivative of Φ through the crossing
-times and the Fréchet derivative of expm) is left to do.  A tie of two real multipliers of
-largest modulus is not differentiable.
+**Floquet multipliers (closed form).**  With no saltation the monodromy is the product of the
+regions' exponentials along the orbit, Φ = E_K ⋯ E_1, E_i = expm(M_{r_i} Δt_i), Δt_i = τ_i − τ_{i−1}
+between the crossings (τ_0 = 0, τ_K = kT).  At a crossing of surface j, differentiating
+s_j(z(τ(p); p), τ(p); p) = 0 along the orbit (s the total sensitivity, z₀ = z*(p) included),
 
-What is not done yet (issue 23): the adjoint of the period map (one objective, many parameters),
+    τ' = −(S_z[j] s(τ) + S_z'[j] z(τ) + S_phi'[j] φ(τ)) / ṡ_j,
+
+so Δt'_i = τ'_i − τ'_{i−1}, and dE_i/dp is the Fréchet derivative of expm at M_{r_i} Δt_i in the
+direction M'_{r_i} Δt_i + M_{r_i} Δt'_i (:func:`scipy.linalg.expm_frechet`): dΦ/dp =
+Σ_i E_K ⋯ E_{i+1} (dE_i/dp) E_{i−1} ⋯ E_1.  For the simple multiplier μ of largest modulus (or one
+of a complex pair), with right and left eigenvectors v, w, dμ/dp = wᴴ (dΦ/dp) v / (wᴴ v) and
+d|μ|/dp = Re(μ̄ dμ/dp)/|μ|.  A tie of two real multipliers of largest modulus is not differentiable.
+
+**The adjoint (one objective, many parameters).**  :func:`orbit_gradient` differentiates one output
+extremum g = o_i(t*) in any number of parameters.  By the envelope formula dg/dp = ℓᵀ s(t*) + L'_r z(t*)
++ K'_r φ(t*), ℓ = L_rᵀ e_i.  Over the period that ends at t*, s(t*) = Φ_t* s(t*) + b_p with Φ_t* =
+Φ(t*, 0) Φ(kT, t*) the monodromy based at t* and b_p = ∫ Φ(t*, t) (M'_r z + N'_r φ)(t) dt (no
+saltation), so ℓᵀ s(t*) = μᵀ b_p with
+
+    (I − Φ_t*)ᵀ μ = ℓ.
+
+The adjoint λ(t) = Φ(t*, t)ᵀ μ solves λ̇ = −M_rᵀ λ backwards from λ(t*) = μ, continuous across the
+crossings (the transposed saltation is I as well), and μᵀ b_p = Σ_r tr([M'_r, N'_r] W_r) with
+W_r = Σ over the pieces of the orbit in region r of ∫ (z, φ)(t) λ(t)ᵀ dt.  On a piece [t_a, t_b],
+(z, φ)(t) = e^{G_r (t − t_a)} (z, φ)(t_a) and λ(t) = e^{M_rᵀ (t_b − t)} λ(t_b), so the integral is the
+upper-right block of expm([[G_r, (z, φ)(t_a) λ(t_b)ᵀ], [0, M_r]] Δt) (Van Loan), whose lower-right block
+e^{M_r Δt} carries λ back to t_a.  One backward pass serves every parameter; per parameter only the
+traces (and the runtime arrays' derivatives) remain.  The pass ends with λ = Φ_t*ᵀ μ, which is
+checked (μ − λ = ℓ).
+
+What is not done yet (issue 23): exact (complex-step or closed-form) runtime arrays' derivatives,
 an FRC's peak and peak frequency, special points (fold, period doubling, grazing), design.
 See docs/sensitivity.md.
 """
