@@ -221,3 +221,35 @@ def test_gradient_refuses():
         orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
     with pytest.raises(DiscontinuousSensitivityError):
         orbit_gradient("bilinear-damping", 0.9, "x1_max", ["c_plus"], "discontinuous")
+
+
+@pytest.mark.parametrize(
+    ("model", "omega"), [("bilinear-damping", 0.9), ("bilinear-stiffness", 1.0), ("half-car", 8.0), ("clearance", 1.0)]
+)
+def test_complex_step_arrays(model, omega):
+    # the complex step's A' against the Richardson differences of rebuilt models (an independent
+    # reference, O(h⁶) with h = 1e-3 |p|: agreement to ~1e-12 of max |A'|), for every parameter the
+    # builder carries a complex value through; the real part is the base model's, to round-off
+    from pwlreduce.sensitivity._orbit import ComplexStepDerivative, ComplexStepError, RuntimeDerivative, _problem
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pb = _problem(model, omega, ["eps"], "full", None, None, None, 1, 1, 1e-3, "test")
+        stepped = 0
+        for name, p0 in sorted(pb.base.system.params.items()):
+            try:
+                cs = ComplexStepDerivative(pb.make, pb.eps, pb.values, name, p0, pb.rt)
+            except ComplexStepError:
+                continue
+            stepped += 1
+            ref = RuntimeDerivative(pb.make, pb.eps, pb.values, name, p0, pb.rt, 1e-3)
+            form = cs.forms[0, 1]
+            for a in ("M", "N", "L", "K"):
+                got, want = cs.rows(0, pb.rt.n_regions)[a], ref.rows(0, pb.rt.n_regions)[a]
+                assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), (name, a)
+                base = getattr(pb.rt, a)
+                assert np.allclose(np.real(getattr(form, a)), base, rtol=1e-15, atol=1e-300), (name, a)
+            for got, want in ((cs.dS_z, ref.dS_z), (cs.dS_phi, ref.dS_phi)):
+                assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), name
+    # (the half car's road delay depends on v, a, b, M, k_f, k_r: built in float, Richardson there)
+    assert stepped >= {"half-car": 8}.get(model, len(pb.base.system.params))

@@ -119,6 +119,25 @@ def number_in(
     return x
 
 
+def number_dtype(*values) -> Any:
+    """np.float64, or np.complex128 when any of ``values`` is complex (a builder's complex step:
+    arrays built from a complex parameter keep its imaginary part; real inputs stay float64)."""
+    return np.complex128 if any(np.iscomplexobj(v) for v in values) else np.float64
+
+
+def _parameter_number(value) -> Any:
+    """A parameter's value as a float, or as a complex for a complex step (a complex value with an
+    imaginary part below 1e-20 max(|real part|, 1): the sensitivities' derivative of a builder)."""
+    if isinstance(value, complex | np.complexfloating):
+        c = complex(value)
+        if c.imag != 0 and abs(c.imag) <= 1e-20 * max(abs(c.real), 1.0):
+            return c
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def parameter_values(
     model: str, defaults: dict[str, float], values=None, positive: dict[str, str] | None = None
 ) -> dict[str, float]:
@@ -143,13 +162,10 @@ def parameter_values(
                 hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
             valid = ", ".join(defaults) or "(none)"
             raise ParameterError(f"unknown parameter '{name}' for model '{model}'{hint}; valid parameters: {valid}")
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = float("nan")
+        number = _parameter_number(value)
         if not np.isfinite(number):
             raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
-        if positive and name in positive and not number > 0:
+        if positive and name in positive and not number.real > 0:
             raise ParameterError(
                 f"parameter '{name}' of model '{model}' is a {positive[name]}: it must be > 0, got {value!r}"
             )

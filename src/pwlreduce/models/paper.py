@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .._util import parameter_values
+from .._util import number_dtype, parameter_values
 from ..errors import ParameterError
 from ..system.cpwl import CPWLSystem
 from ..system.forcing import Forcing
@@ -174,14 +174,14 @@ def _bilinear_damping_direct(eps: float, values: Mapping[str, Any] | None = None
 
     def K(cd):
         cm = cd * inv_m
-        K = np.zeros((3, 4, 4))
+        K = np.zeros((3, 4, 4), dtype=number_dtype(cm, km))
         K[0] = [[0, 1, 0, 0], [-km, 0, 0, -cm], [0, 1, 0, -1], [-km, 0, km, -cm]]
         K[1, 1, 2] = km
         K[1, 3] = [-km, 0, km, -cm]
         K[2, 3, 2] = km
         return EpsPoly(K)
 
-    coef = np.zeros((1, 1, 4, 3))
+    coef = np.zeros((1, 1, 4, 3), dtype=number_dtype(km, p["R"]))
     coef[0, 0, 3, 2] = -km * p["R"]
     return _paper_system("bilinear-damping", K(p["c_plus"]), K(p["c_minus"]), coef, 3, eps, p)
 
@@ -197,9 +197,10 @@ def _bilinear_stiffness_direct(eps: float, values: Mapping[str, Any] | None = No
 
     def K(ks):
         sm = ks * inv_m
-        return EpsPoly(np.array([[[0, 1, 0, -1], [-sm, -cm, 0, cm], [0, 0, 0, 1], [sm, cm, -km, -cm]]], dtype=float))
+        rows = [[[0, 1, 0, -1], [-sm, -cm, 0, cm], [0, 0, 0, 1], [sm, cm, -km, -cm]]]
+        return EpsPoly(np.array(rows, dtype=number_dtype(sm, cm, km)))
 
-    coef = np.zeros((1, 2, 4, 3))
+    coef = np.zeros((1, 2, 4, 3), dtype=number_dtype(p["R"]))
     coef[0, 1, 2, 1] = -p["R"]
     return _paper_system("bilinear-stiffness", K(p["k_plus"]), K(p["k_minus"]), coef, 0, eps, p)
 

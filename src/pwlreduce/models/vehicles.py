@@ -25,6 +25,7 @@ r(t − τ) in the basis φ(t − τ) = D(Ωτ) φ(t) (both the cos and the sin 
 
 from __future__ import annotations
 
+import cmath
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -32,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .._util import parameter_values
+from .._util import number_dtype, parameter_values
 from ..errors import ParameterError
 from ..system.forcing import Forcing
 from ..system.hinge import Element, HingeSystem, clearance_elements
@@ -144,11 +145,11 @@ def _road_forcing(n: int, rows, gains, amps, phases, delays) -> Forcing:
     """−gain_i · amp_i sin(Ω(t − τ_i) − ψ_i) in state row_i: one delayed part per distinct delay."""
     parts: dict[float, np.ndarray] = {}
     for row, g, amp, psi, tau in zip(rows, gains, amps, phases, delays):
-        c = parts.setdefault(float(tau), np.zeros((1, 1, n, 3)))
+        c = parts.setdefault(float(tau), np.zeros((1, 1, n, 3), dtype=number_dtype(gains)))
         # sin(Ωt' − ψ) = cos ψ sin Ωt' − sin ψ cos Ωt', t' = t − τ
         c[0, 0, row, 2] += -g * amp * math.cos(psi)
         c[0, 0, row, 1] += g * amp * math.sin(psi)
-    base = parts.pop(0.0, np.zeros((1, 1, n, 3)))
+    base = parts.pop(0.0, np.zeros((1, 1, n, 3), dtype=number_dtype(gains)))
     return Forcing(base, tuple(sorted(parts.items())))
 
 
@@ -165,27 +166,29 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     ``road``: (amplitudes, phases, delays) per corner; the road at corner i is ε r_i(t) with
     r_i = R amp_i sin(Ω(t − τ_i) − ψ_i).
     """
-    P = np.asarray(P, dtype=float)
+    # (float; complex for a complex step in one of the parameters)
+    dt = number_dtype(P, inv_inertia, share, k, zeta_plus, zeta_minus, mu, kappa)
+    P = np.asarray(P, dtype=number_dtype(P))
     nc, nq = P.shape
     s_idx, f_idx = 2 * nq, 2 * nc
     n = s_idx + f_idx
     Minv = np.diag(inv_inertia)
     G = P @ Minv @ P.T
-    K0 = float(np.sum(k))
-    s = np.asarray(k, dtype=float) / K0
-    rho = np.asarray(share, dtype=float)
+    K0 = np.sum(k) if np.iscomplexobj(k) else float(np.sum(k))
+    s = np.asarray(k, dtype=number_dtype(k)) / K0
+    rho = np.asarray(share, dtype=number_dtype(share))
     d_plus = 2.0 * np.asarray(zeta_plus) * np.sqrt(s * rho)
     d_minus = 2.0 * np.asarray(zeta_minus) * np.sqrt(s * rho)
-    w = np.asarray(mu, dtype=float) * rho
-    kap = np.asarray(kappa, dtype=float)
+    w = np.asarray(mu, dtype=number_dtype(mu)) * rho
+    kap = np.asarray(kappa, dtype=number_dtype(kappa))
     disp, vel = 2 * np.arange(nq), 2 * np.arange(nq) + 1
     y1, y2 = s_idx + 2 * np.arange(nc), s_idx + 2 * np.arange(nc) + 1
     # F = (Φ0 + ε Φ1) z, with the dampers in compression (d⁻): the linear part K = K⁻
-    Phi = np.zeros((2, nc, n))
+    Phi = np.zeros((2, nc, n), dtype=dt)
     Phi[0][:, disp] = s[:, None] * P
     Phi[0][np.arange(nc), y2] = d_minus
     Phi[1][np.arange(nc), y1] = -s
-    Kc = np.zeros((3, n, n))
+    Kc = np.zeros((3, n, n), dtype=dt)
     Kc[0, disp, vel] = 1.0
     ForceToVel = -Minv @ P.T  # (nq, nc): q'' per unit F_i
     for deg in (0, 1):
@@ -200,7 +203,7 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     for i in range(nc):
         normal = np.zeros(n)
         normal[y2[i]] = 1.0
-        gain = np.zeros((2, n))
+        gain = np.zeros((2, n), dtype=dt)
         gain[0, vel] = ForceToVel[:, i]
         gain[0, y2[i]] = -1.0 / w[i]
         gain[1, y2] = -G[:, i]
@@ -212,7 +215,8 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
 
 
 def _time_unit(M: float, K0: float) -> float:
-    return math.sqrt(M / K0)
+    r = M / K0
+    return cmath.sqrt(r) if isinstance(r, complex) else math.sqrt(r)  # type: ignore[return-value]
 
 
 def half_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
@@ -372,10 +376,10 @@ def clearance(eps: float = CLEARANCE_EPS, **params: float) -> HingeSystem:
     p = parameter_values("clearance", dict(CLEARANCE_DEFAULTS), params, _POSITIVE_CLEARANCE)
     inv_m = 1.0 / p["m"]
     cm, km, sm = p["c"] * inv_m, p["k"] * inv_m, p["k_s"] * inv_m
-    K = np.array([[0, 1, 0, -1], [-sm, -cm, 0, cm], [0, 0, 0, 1], [sm, cm, -km, -cm]], dtype=float)
+    K = np.array([[0, 1, 0, -1], [-sm, -cm, 0, cm], [0, 0, 0, 1], [sm, cm, -km, -cm]], dtype=number_dtype(sm, cm, km))
     gain = p["k_c"] * inv_m * np.array([0.0, -1.0, 0.0, 1.0])
     elements = clearance_elements("gap", [1.0, 0.0, 0.0, 0.0], gain, p["gap"])
-    coef = np.zeros((1, 2, 4, 3))
+    coef = np.zeros((1, 2, 4, 3), dtype=number_dtype(p["R"]))
     coef[0, 1, 2, 1] = -p["R"]  # −ṙ = −R Ω cos Ωt in row y1
     names = ("x1", "x2", "y1", "y2")
     return HingeSystem(2, EpsPoly(K[None]), elements, Forcing(coef), eps, names, p, "clearance")

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util import user_stacklevel
+from .._util import number_dtype, user_stacklevel
 from ..errors import CompositionError, CompositionWarning, ElementError, ModelSizeError, ParameterError
 from ..runtime.form import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
@@ -117,7 +117,7 @@ class FullModel(FullModelBase):
             lambda *rows: np.stack(rows) * scale[:, None],
         )
         table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
-        S_phi = np.zeros((m, nb))
+        S_phi = np.zeros((m, nb), dtype=number_dtype(*[e.offset for e in sys.elements]))
         S_phi[:, 0] = [e.offset for e in sys.elements]
         rt0 = PWAModel(
             omega=omega,

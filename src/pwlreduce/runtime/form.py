@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._util import positive_float
+from .._util import number_dtype, positive_float
 from ..errors import DimensionError, ModelSizeError, NonFiniteError
 from ..system.forcing import OmegaPolynomial, basis, derivative_matrix
 from .selector import MAX_DENSE_SURFACES, MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, sides_of_patterns
@@ -284,9 +284,10 @@ class RuntimeStructure(_RegionSizes):
                 )
             selector = None
         set_(self, "n_harmonics", n_harmonics)
-        set_(self, "M", _frozen(M, float, "M", (R, n, n)))
-        set_(self, "S_z", _frozen(S_z, float, "S_z", (m, n)))
-        set_(self, "L", _frozen(L, float, "L", (R, len(output_names), n)))
+        # (float arrays; complex ones only for a builder's complex step, never run)
+        set_(self, "M", _frozen(M, number_dtype(M), "M", (R, n, n)))
+        set_(self, "S_z", _frozen(S_z, number_dtype(S_z), "S_z", (m, n)))
+        set_(self, "L", _frozen(L, number_dtype(L), "L", (R, len(output_names), n)))
         jumps = _frozen(jumps, bool, "jumps", (m,))
         set_(self, "jumps", jumps)
         if ros is not None:
@@ -355,9 +356,9 @@ class RuntimeStructure(_RegionSizes):
         R, n, _ = self.M.shape
         nb = 1 + 2 * self.n_harmonics
         return (
-            _frozen(N, float, "N", (R, n, nb), share),
-            _frozen(S_phi, float, "S_phi", (self.S_z.shape[0], nb), share),
-            _frozen(K, float, "K", (R, len(self.output_names), nb), share),
+            _frozen(N, number_dtype(N), "N", (R, n, nb), share),
+            _frozen(S_phi, number_dtype(S_phi), "S_phi", (self.S_z.shape[0], nb), share),
+            _frozen(K, number_dtype(K), "K", (R, len(self.output_names), nb), share),
         )
 
     def at(self, omega: float, N, S_phi, K) -> PWAModel:

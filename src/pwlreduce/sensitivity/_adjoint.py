@@ -19,7 +19,9 @@ from ._orbit import (
     _extrema_values,
     _Orbit,
     _problem,
+    array_derivative,
     augmented_model,
+    derivative_note,
 )
 
 __all__ = ["OrbitGradient", "orbit_gradient"]
@@ -209,8 +211,10 @@ def orbit_gradient(
         raise ConvergenceError(f"{who}: the adjoint is not periodic: the orbit or its switching is not resolved")
     r_max = max(max(W), r_star) + 1
     grad: dict[str, float] = {}
+    used: list[RuntimeDerivative] = []
     for name in pb.names:
-        dv = RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+        dv = array_derivative(pb, name, rt, rel_step)
+        used.append(dv)
         d = dv.rows(0, r_max)
         tot = float(d["L"][r_star][i_out] @ ext.z + d["K"][r_star][i_out] @ ph_star)
         for r, w in W.items():
@@ -219,8 +223,7 @@ def orbit_gradient(
     notes = (
         "gradient: the adjoint of the period map (one backward pass along the orbit, Van Loan exponentials per piece), "
         "the envelope formula at the extremum",
-        "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
-        f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
+        derivative_note(used, rel_step),
     )
     return OrbitGradient(
         omega=float(omega),

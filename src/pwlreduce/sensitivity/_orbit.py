@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -115,6 +116,8 @@ class RuntimeDerivative:
         between p − h and p + h.
     """
 
+    steps: tuple[float, ...]
+
     def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt, rel_step):
         self.name = name
         self.p0 = float(p0)
@@ -208,6 +211,91 @@ class RuntimeDerivative:
 def runtime_derivative(make, eps, values, name, p0, rt, rel_step: float = 1e-3) -> RuntimeDerivative:
     """:class:`RuntimeDerivative` (the derivatives of the runtime arrays in one parameter)."""
     return RuntimeDerivative(make, eps, values, name, p0, rt, rel_step)
+
+
+#: the complex step's imaginary part, relative to max(|p|, 1)
+COMPLEX_STEP = 1e-30
+
+
+class ComplexStepDerivative(RuntimeDerivative):
+    """dA/dp of the runtime arrays by one complex step: A' = Im A(p + i h) / h, h = 1e-30 max(|p|, 1).
+
+    Exact to round-off (no difference is taken) where the builder is complex-analytic in p: the
+    built-in models' full model (the paper models, the vehicles, the clearance: their parameters,
+    hinge elements, forcing and runtime form keep a complex parameter's imaginary part).  The
+    interface is :class:`RuntimeDerivative`'s (``dS_z``, ``dS_phi``, :meth:`rows`); ``steps`` and
+    ``models`` hold the one step and model.
+
+    Raises
+    ------
+    ComplexStepError
+        When the builder does not carry the imaginary part through (it casts the parameter to
+        float on the way, ``ComplexWarning``, or refuses a complex value): then the caller takes
+        the Richardson differences.
+    NotDifferentiableError
+        If the region structure differs at p + i h.
+    """
+
+    def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt):
+        self.name = name
+        self.p0 = float(p0)
+        self.rt = rt
+        h = COMPLEX_STEP * max(abs(self.p0), 1.0)
+        self.steps = (h,)
+        p = complex(self.p0, h)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", np.exceptions.ComplexWarning)
+                warnings.simplefilter("ignore", UserWarning)
+                model = make(eps, {**values, name: p})
+                form = model.runtime(rt.omega)
+        except Exception as exc:  # (any refusal of the complex value: Richardson instead)
+            raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
+        if not any(np.iscomplexobj(getattr(form, a)) for a in ("M", "N", "S_z", "S_phi", "L", "K")):
+            raise ComplexStepError("the runtime form is real: the parameter was cast to float on the way")
+        self._check(form, self.p0)
+        self.models = {(0, 1): model}
+        self.forms = {(0, 1): form}
+        self._h = h
+        self.dS_z = np.imag(form.S_z) / h
+        self.dS_phi = np.imag(form.S_phi) / h
+        self._rows = {a: np.imag(getattr(form, a)) / h for a in ("M", "N", "L", "K")}
+        self._n = form.n_regions
+
+    def rows(self, r0: int, r1: int) -> dict:
+        """dM, dN, dL, dK of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
+        return {a: v[r0:r1] for a, v in self._rows.items()}
+
+
+class ComplexStepError(Exception):
+    """The builder does not carry a complex step through (see :class:`ComplexStepDerivative`)."""
+
+
+def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDerivative:
+    """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step for a
+    built-in model's full model (not ε, whose 1/ε rows are built in float), the Richardson
+    differences of :class:`RuntimeDerivative` otherwise or when the builder refuses a complex value."""
+    if pb.complex_step and name not in EPS_NAMES and not rt.selector.keyed:
+        try:
+            return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
+        except ComplexStepError:
+            pass
+    return RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+
+
+def derivative_note(derivs: Sequence[RuntimeDerivative], rel_step: float) -> str:
+    """How the runtime arrays' derivatives of ``derivs`` were taken (for the results' notes)."""
+    cs = [d.name for d in derivs if isinstance(d, ComplexStepDerivative)]
+    rich = [d.name for d in derivs if not isinstance(d, ComplexStepDerivative)]
+    parts = []
+    if cs:
+        parts.append(f"complex step (h = {COMPLEX_STEP:g} max(|p|, 1), exact to round-off) for {', '.join(cs)}")
+    if rich:
+        parts.append(
+            "Richardson-extrapolated central differences of the rebuilt model (steps h, h/2, h/4, "
+            f"h = {rel_step:g} |p|) for {', '.join(rich)}"
+        )
+    return "runtime arrays' derivatives: " + "; ".join(parts)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -580,6 +668,8 @@ class _Problem:
     names: tuple[str, ...]
     p0: dict[str, float]
     k: int
+    #: whether the builder is one whose complex step is exact (a built-in model's full model)
+    complex_step: bool = False
 
 
 def _problem(model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, who: str) -> _Problem:
@@ -624,7 +714,8 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
             raise ParameterError(
                 f"{who}: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
             )
-    return _Problem(make, base, rt, eps, values, names, p0, k)
+    full = isinstance(variant, str) and variant == "full"
+    return _Problem(make, base, rt, eps, values, names, p0, k, full and isinstance(model, str) and system_file is None)
 
 
 def orbit_sensitivity(
@@ -695,7 +786,7 @@ def orbit_sensitivity(
     pb = _problem(
         model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, "orbit_sensitivity"
     )
-    make, base, rt, eps, values, names, p0, k = pb.make, pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
+    base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
     orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
@@ -704,7 +795,7 @@ def orbit_sensitivity(
     q = len(rt.output_names)
     m = rt.n_surfaces
     P = len(names)
-    derivs = [RuntimeDerivative(make, eps, values, name, p0[name], rt, rel_step) for name in names]
+    derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
     aug = augmented_model(rt, derivs)
     # the augmented matrices have every eigenvalue of M_r twice: nearly defective (a Jordan block
     # where M'_r couples them), so the modal formula, which loses eps·cond(V), is taken only where
@@ -794,8 +885,7 @@ def orbit_sensitivity(
     notes = (
         "orbit and extrema: forward sensitivities through the engine (an augmented PWA model on (z, ∂z/∂p)), "
         "exact to round-off given the runtime arrays' derivatives",
-        "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
-        f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
+        derivative_note(derivs, rel_step),
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
         "regions' exponentials along the orbit and the crossing times' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._util import number_dtype
 from ..errors import DimensionError, NonFiniteError, ParameterError
 
 __all__ = [
@@ -261,7 +262,7 @@ class Forcing:
 
     @staticmethod
     def _checked(coef, name: str) -> np.ndarray:
-        c = np.array(coef, dtype=float)
+        c = np.array(coef, dtype=number_dtype(coef))
         if c.ndim != 4 or c.shape[-1] % 2 != 1:
             raise DimensionError(
                 f"Forcing: argument '{name}' must have shape (n_eps_powers, n_omega_powers, n_states, 1 + 2K), "
@@ -345,7 +346,7 @@ class Forcing:
 
     def eps_coefficient(self, k: int, omega: float) -> np.ndarray:
         """Coefficient of ε^k at frequency Ω, shape (n_states, 1 + 2K)."""
-        out = np.zeros(self.coef.shape[2:])
+        out = np.zeros(self.coef.shape[2:], dtype=number_dtype(*(c for _, c in self.parts())))
         for tau, c in self.parts():
             if k < c.shape[0]:
                 powers = float(omega) ** np.arange(c.shape[1])
@@ -355,7 +356,7 @@ class Forcing:
 
     def matrix(self, eps: float, omega: float) -> np.ndarray:
         """R with r(t) = R φ(t) at the given ε and Ω, shape (n_states, 1 + 2K)."""
-        out = np.zeros(self.coef.shape[2:])
+        out = np.zeros(self.coef.shape[2:], dtype=number_dtype(*(c for _, c in self.parts())))
         for tau, c in self.parts():
             pe = float(eps) ** np.arange(c.shape[0])
             po = float(omega) ** np.arange(c.shape[1])
@@ -400,8 +401,8 @@ class Forcing:
         ----------
         constant : array_like, shape (n_eps_powers, n_states)
         """
-        k = np.asarray(constant, dtype=float)
-        c = np.zeros((max(self.coef.shape[0], k.shape[0]),) + self.coef.shape[1:])
+        k = np.asarray(constant, dtype=number_dtype(constant))
+        c = np.zeros((max(self.coef.shape[0], k.shape[0]),) + self.coef.shape[1:], dtype=number_dtype(k, self.coef))
         c[: self.coef.shape[0]] = self.coef
         c[: k.shape[0], 0, :, 0] += k
         return Forcing(c, self.delayed)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._util import number_dtype
 from ..errors import (
     DimensionError,
     ElementError,
@@ -92,7 +93,7 @@ class Element:
         if not isinstance(self.name, str) or not self.name:
             raise ElementError(f"Element: 'name' must be a non-empty string, got {self.name!r}")
         try:
-            coef = np.array(self.normal, dtype=float)
+            coef = np.array(self.normal, dtype=number_dtype(self.normal))
         except (TypeError, ValueError):
             raise ElementError(
                 f"element {self.name!r}: 'normal' must be a vector of numbers, got {self.normal!r}"
@@ -118,7 +119,7 @@ class Element:
         g = self.gain
         if not isinstance(g, EpsPoly):
             try:
-                arr = np.asarray(g, dtype=float)
+                arr = np.asarray(g, dtype=number_dtype(g))
             except (TypeError, ValueError):
                 raise ElementError(f"element {self.name!r}: 'gain' must be a vector of numbers, got {g!r}") from None
             if arr.ndim not in (1, 2):
@@ -134,7 +135,7 @@ class Element:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
         try:
-            b = float(self.offset)
+            b = complex(self.offset) if np.iscomplexobj(self.offset) else float(self.offset)
         except (TypeError, ValueError):
             raise ElementError(f"element {self.name!r}: 'offset' must be a number, got {self.offset!r}") from None
         if not np.isfinite(b) or abs(b) > MAX_ENTRY:
@@ -181,10 +182,10 @@ def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, El
     gap : float
         δ > 0.
     """
-    if not np.isfinite(gap) or gap <= 0:
+    if not np.isfinite(gap) or np.real(gap) <= 0:
         raise ElementError(f"clearance {name!r}: 'gap' must be a finite number > 0, got {gap!r}")
-    nrm = np.asarray(normal, dtype=float)
-    g = np.asarray(gain, dtype=float)
+    nrm = np.asarray(normal, dtype=number_dtype(normal))
+    g = np.asarray(gain, dtype=number_dtype(gain))
     return Element(f"{name}+", nrm, g, -gap), Element(f"{name}-", -nrm, -g, -gap)  # type: ignore[arg-type]
 
 
@@ -356,7 +357,8 @@ class HingeSystem(SlowFastNames, ElementNames):
     def region_K(self, pattern: int) -> EpsPoly:
         """K + Σ_j σ_j u_j n_jᵀ, shape (n, n) in ε."""
         deg = max([self.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in self.elements])
-        c = np.zeros((deg + 1, self.n_states, self.n_states))
+        parts = [self.K.coef] + [a for e in self.elements for a in (e.gain.coef, e.normal_coef)]
+        c = np.zeros((deg + 1, self.n_states, self.n_states), dtype=number_dtype(*parts))
         c[: self.K.degree + 1] = self.K.coef
         for j, e in enumerate(self.elements):
             if (pattern >> j) & 1:  # u(ε) n(ε)ᵀ: the product of the two polynomials
@@ -371,7 +373,9 @@ class HingeSystem(SlowFastNames, ElementNames):
         if not active:
             return self.forcing
         deg = max(e.gain.degree for e in active)
-        const = np.zeros((deg + 1, self.n_states))
+        const = np.zeros(
+            (deg + 1, self.n_states), dtype=number_dtype(*[e.gain.coef for e in active], *[e.offset for e in active])
+        )
         for e in active:
             const[: e.gain.degree + 1] += e.gain.coef[:, :, 0] * e.offset
         return self.forcing.with_constant(const)
@@ -400,8 +404,9 @@ class HingeSystem(SlowFastNames, ElementNames):
     def _occurring_patterns(self) -> tuple[int, ...]:
         """The sign patterns whose open cell {σ_j s_j(z) > 0} is non-empty."""
         m = self.n_elements
-        Nm = np.array([e.normal for e in self.elements])
-        b = np.array([e.offset for e in self.elements])
+        # (which cells are non-empty is decided on the real parts: a complex step does not change it)
+        Nm = np.real(np.array([e.normal for e in self.elements]))
+        b = np.real(np.array([e.offset for e in self.elements]))
         if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
             return tuple(range(1 << m))
         from scipy.optimize import linprog  # only for parallel or dependent normals

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._util import number_dtype
 from ..errors import DimensionError, NonFiniteError
 
 __all__ = ["EpsPoly", "as_eps_poly"]
@@ -29,7 +30,7 @@ class EpsPoly:
     coef: np.ndarray
 
     def __post_init__(self):
-        c = np.array(self.coef, dtype=float)
+        c = np.array(self.coef, dtype=number_dtype(self.coef))
         if c.ndim == 2:
             c = c[None]
         if c.ndim != 3:
