@@ -236,7 +236,7 @@ def test_complex_step_arrays(model, omega):
         warnings.simplefilter("ignore")
         pb = _problem(model, omega, ["eps"], "full", None, None, None, 1, 1, 1e-3, "test")
         stepped = 0
-        for name, p0 in sorted(pb.base.system.params.items()):
+        for name, p0 in [("eps", pb.eps), *sorted(pb.base.system.params.items())]:
             try:
                 cs = ComplexStepDerivative(pb.make, pb.eps, pb.values, name, p0, pb.rt)
             except ComplexStepError:
@@ -252,4 +252,4 @@ def test_complex_step_arrays(model, omega):
             for got, want in ((cs.dS_z, ref.dS_z), (cs.dS_phi, ref.dS_phi)):
                 assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), name
     # (the half car's road delay depends on v, a, b, M, k_f, k_r: built in float, Richardson there)
-    assert stepped >= {"half-car": 8}.get(model, len(pb.base.system.params))
+    assert stepped >= {"half-car": 9}.get(model, 1 + len(pb.base.system.params))

@@ -125,7 +125,12 @@ def number_dtype(*values) -> Any:
     return np.complex128 if any(np.iscomplexobj(v) for v in values) else np.float64
 
 
-def _parameter_number(value) -> Any:
+def real_or_complex(value) -> Any:
+    """``float(value)``, or ``complex(value)`` for a complex value (a builder's complex step)."""
+    return complex(value) if np.iscomplexobj(value) else float(value)
+
+
+def parameter_number(value) -> Any:
     """A parameter's value as a float, or as a complex for a complex step (a complex value with an
     imaginary part below 1e-20 max(|real part|, 1): the sensitivities' derivative of a builder)."""
     if isinstance(value, complex | np.complexfloating):
@@ -162,7 +167,7 @@ def parameter_values(
                 hint = " (Ω is the excitation frequency: the forcing keeps it as a variable)"
             valid = ", ".join(defaults) or "(none)"
             raise ParameterError(f"unknown parameter '{name}' for model '{model}'{hint}; valid parameters: {valid}")
-        number = _parameter_number(value)
+        number = parameter_number(value)
         if not np.isfinite(number):
             raise ParameterError(f"parameter '{name}' of model '{model}' must be a finite number, got {value!r}")
         if positive and name in positive and not number.real > 0:

@@ -110,7 +110,7 @@ class FullModel(FullModelBase):
         sys = self.system
         pats = self._regions()
         m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
-        scale = np.ones(n)
+        scale = np.ones(n, dtype=number_dtype(sys.eps))
         scale[sys.n_slow :] = 1.0 / sys.eps
         N = OmegaPolynomial.combine(
             [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],

@@ -247,7 +247,7 @@ class ComplexStepDerivative(RuntimeDerivative):
             with warnings.catch_warnings():
                 warnings.simplefilter("error", np.exceptions.ComplexWarning)
                 warnings.simplefilter("ignore", UserWarning)
-                model = make(eps, {**values, name: p})
+                model = make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
                 form = model.runtime(rt.omega)
         except Exception as exc:  # (any refusal of the complex value: Richardson instead)
             raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
@@ -275,7 +275,7 @@ def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDer
     """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step for a
     built-in model's full model (not ε, whose 1/ε rows are built in float), the Richardson
     differences of :class:`RuntimeDerivative` otherwise or when the builder refuses a complex value."""
-    if pb.complex_step and name not in EPS_NAMES and not rt.selector.keyed:
+    if pb.complex_step and not rt.selector.keyed:
         try:
             return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
         except ComplexStepError:

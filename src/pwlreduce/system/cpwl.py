@@ -22,6 +22,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._util import parameter_number
 from ..errors import (
     ContinuityError,
     DimensionError,
@@ -130,7 +131,7 @@ def state_matrix(owner: str, name: str, value, n_slow) -> EpsPoly:
 
 def warn_if_eps_large(eps: float) -> None:
     """LargeEpsilonWarning for ε ≥ 0.2, where the O(ε) accuracy of the reduction means little."""
-    if eps >= 0.2:
+    if np.real(eps) >= 0.2:
         warnings.warn(
             f"eps = {eps:g} is not small (≥ 0.2): the slow–fast reduction may be inaccurate",
             LargeEpsilonWarning,
@@ -164,10 +165,10 @@ def set_common_fields(system, owner: str, n: int) -> None:
     float > 0), ``state_names`` (default ``x1..xs, y1..yf``), ``params`` (read-only) and an empty
     region cache."""
     try:
-        eps = float(system.eps)
+        eps = parameter_number(system.eps) if np.iscomplexobj(system.eps) else float(system.eps)
     except (TypeError, ValueError):
         raise ParameterError(f"{owner}: 'eps' must be a positive number, got {system.eps!r}") from None
-    if not np.isfinite(eps) or eps <= 0:
+    if not np.isfinite(eps) or np.real(eps) <= 0:
         raise ParameterError(f"{owner}: 'eps' must be a finite number > 0, got {system.eps!r}")
     object.__setattr__(system, "eps", eps)
     names = tuple(system.state_names) or _default_names(system.n_slow, n - system.n_slow)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util import number_dtype
+from .._util import number_dtype, real_or_complex
 from ..errors import DimensionError, NonFiniteError, ParameterError
 
 __all__ = [
@@ -356,9 +356,9 @@ class Forcing:
 
     def matrix(self, eps: float, omega: float) -> np.ndarray:
         """R with r(t) = R φ(t) at the given ε and Ω, shape (n_states, 1 + 2K)."""
-        out = np.zeros(self.coef.shape[2:], dtype=number_dtype(*(c for _, c in self.parts())))
+        out = np.zeros(self.coef.shape[2:], dtype=number_dtype(eps, *(c for _, c in self.parts())))
         for tau, c in self.parts():
-            pe = float(eps) ** np.arange(c.shape[0])
+            pe = real_or_complex(eps) ** np.arange(c.shape[0])
             po = float(omega) ** np.arange(c.shape[1])
             term = np.einsum("i,j,ijab->ab", pe, po, c)
             out += term if tau == 0.0 else term @ self.delay_matrix(float(omega) * tau)
@@ -372,7 +372,7 @@ class Forcing:
         parts = []
         for tau, c in self.parts():
             if k is None:
-                C = np.einsum("i,ijab->jab", float(eps) ** np.arange(c.shape[0]), c)  # type: ignore[arg-type]
+                C = np.einsum("i,ijab->jab", real_or_complex(eps) ** np.arange(c.shape[0]), c)
             elif k < c.shape[0]:
                 C = np.array(c[k])
             elif tau == 0.0:

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._util import number_dtype
+from .._util import number_dtype, real_or_complex
 from ..errors import (
     DimensionError,
     ElementError,
@@ -157,7 +157,9 @@ class Element:
         if not self.eps_dependent:
             return self
         out = Element(self.name, self.normal_coef, self.gain, self.offset, self.inert)
-        value = np.tensordot(float(eps) ** np.arange(self.normal_coef.shape[0]), self.normal_coef, axes=(0, 0))
+        value = np.tensordot(
+            real_or_complex(eps) ** np.arange(self.normal_coef.shape[0]), self.normal_coef, axes=(0, 0)
+        )
         value.setflags(write=False)
         object.__setattr__(out, "normal", value)
         return out
@@ -392,7 +394,7 @@ class HingeSystem(SlowFastNames, ElementNames):
     def first_order_matrices(self, pattern: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
         """ż = M z + N φ(t) of one region at the system's ε: M (n, n), N (n, 1 + 2K)."""
         reg = self.region(pattern)
-        scale = np.ones(self.n_states)
+        scale = np.ones(self.n_states, dtype=number_dtype(self.eps))
         scale[self.n_slow :] = 1.0 / self.eps
         return reg.K(self.eps) * scale[:, None], reg.forcing.matrix(self.eps, omega) * scale[:, None]
 

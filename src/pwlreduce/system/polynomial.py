@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util import number_dtype
+from .._util import number_dtype, real_or_complex
 from ..errors import DimensionError, NonFiniteError
 
 __all__ = ["EpsPoly", "as_eps_poly"]
@@ -53,7 +53,7 @@ class EpsPoly:
 
     def __call__(self, eps: float) -> np.ndarray:
         """Value at ε, shape (rows, cols)."""
-        return np.tensordot(float(eps) ** np.arange(self.coef.shape[0]), self.coef, axes=(0, 0))
+        return np.tensordot(real_or_complex(eps) ** np.arange(self.coef.shape[0]), self.coef, axes=(0, 0))
 
     def term(self, k: int) -> np.ndarray:
         """M_k (zeros beyond the degree), shape (rows, cols)."""
