@@ -19,22 +19,20 @@ forcing of Eq. (5) (with the 1/ε of the fast rows); for a ROM they hold the slo
 coefficients (Eqs. 14–15, the min/max matching of Eqs. 32–33, the lattices and bands of several
 elements), so the manifolds' dependence on p is in them.  A' = dA/dp for A ∈ {M, N, S_z, S_phi,
 L, K} is, for a built-in model's full model (its parameters and ε), one complex step: the model
-is built at p + i h,
-h = 1e-30 max(|p|, 1), and A' = Im A(p + i h)/h, exact to round-off (no difference is taken).  The
-builders on that path keep a complex parameter's imaginary part (the parameter and ε checks, the
-paper models', the vehicles' and the clearance's matrices, ``EpsPoly``, ``Forcing``, the hinge
-elements and regions, the 1/ε rows, the full model's runtime form; real inputs build exactly what
-they built before),
-and a cast to float on the way raises (``ComplexWarning`` as an error, ``float()`` of a complex),
-which falls back to the Richardson differences below (:class:`ComplexStepDerivative`).  They are
-used for the ROMs (their manifolds, matching and lattices are not complex-analytic throughout),
-for system files and builder callables, and for the half car's parameters of the road delay
-(v, a, b, M, k_f, k_r: the delay is a float key):
-there the model is rebuilt at p ± h, p ± h/2, p ± h/4 and the central differences D(h) are
-Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3, R₂ = (4D(h/4) − D(h/2))/3
-(error O(h⁶), h = 10⁻³ |p|; the arrays are polynomial or rational in their parameters).  The
-notes of a result say which was used for which parameter.  The rebuilt models must
-have the base model's region structure (numbers of regions and surfaces, labels, selector; the
+is built at p + i h, h = 1e-30 max(|p|, 1), and A' = Im A(p + i h)/h, exact to round-off (no
+difference is taken).  The builders on that path keep a complex parameter's imaginary part (the
+parameter and ε checks, the paper models', the vehicles' and the clearance's matrices,
+``EpsPoly``, ``Forcing``, the hinge elements and regions, the 1/ε rows, the full model's runtime
+form; real inputs build exactly what they built before), and a cast to float on the way raises
+(``ComplexWarning`` as an error, ``float()`` of a complex), which falls back to the Richardson
+differences below (:class:`ComplexStepDerivative`).  These are used for the ROMs (their
+manifolds, matching and lattices are not complex-analytic throughout), for system files and
+builder callables, and for the half car's parameters of the road delay (v, a, b, M, k_f, k_r: the
+delay is a float key): there the model is rebuilt at p ± h, p ± h/2, p ± h/4 and the central
+differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
+R₂ = (4D(h/4) − D(h/2))/3 (error O(h⁶), h = 10⁻³ |p|; the arrays are polynomial or rational in
+their parameters).  A result's notes say which was used for which parameter.  The rebuilt models
+must have the base model's region structure (numbers of regions and surfaces, labels, selector; the
 regions of a keyed selector are matched by identity), else :class:`~pwlreduce.errors.NotDifferentiableError`.
 
 **Variational equations per region.**  s = ∂z/∂p at fixed t obeys, inside region r,

@@ -764,8 +764,8 @@ def orbit_sensitivity(
     options : ShootingOptions, optional
         Default: ``ShootingOptions(tol=1e-12)``.
     rel_step : float
-        Step of the finite differences of the runtime arrays (and of the Floquet multipliers),
-        relative to |p|: h, h/2, h/4 with h = rel_step |p|.
+        Step of the Richardson differences of the runtime arrays where they are not a complex
+        step (see :func:`array_derivative`), relative to |p|: h, h/2, h/4 with h = rel_step |p|.
 
     Returns
     -------
