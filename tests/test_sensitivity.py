@@ -21,7 +21,7 @@ import pytest
 
 from pwlreduce.cli import main
 from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
-from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity, orbit_values
 from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -156,3 +156,100 @@ def test_cli_table_and_bad_input(capsys):
     assert "Filippov" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
     assert "--param" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------
+# the closed-form Floquet derivative and the adjoint gradient
+# ------------------------------------------------------------------------------------------------
+def test_floquet_derivative_is_closed_form():
+    # (its value is checked against the Richardson reference of reshot orbits by every _check above)
+    res = orbit_sensitivity("bilinear-damping", 0.9, ["c_plus"], "full")
+    assert any("floquet_max_abs: closed form" in n for n in res.notes)
+
+
+def _check_gradient(model, omega, objectives, params, variant, h_rel=(1e-2, 1e-3)):
+    """orbit_gradient against the Richardson references of reshot orbits (as _check: 1e-8 relative,
+    the same floor) and against the forward sensitivities of orbit_sensitivity (1e-9 relative)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fwd = orbit_sensitivity(model, omega, params, variant)
+        eps = fwd.parameter_values.get("eps")
+        refs = {
+            p: [_reference(model, omega, p, variant, fwd.parameter_values[p], eps, fwd.orbit.z0, h) for h in h_rel]
+            for p in params
+        }
+        for obj in objectives:
+            g = orbit_gradient(model, omega, obj, params, variant)
+            # (the same orbit and extremum; the engine's runs differ by their outputs, so to round-off)
+            assert g.value == pytest.approx(fwd.values[obj], rel=1e-14, abs=1e-15)
+            assert g.t == pytest.approx(fwd.values[obj.replace("_m", "_t_m")], abs=1e-12 * fwd.values["period"])
+            assert g.params == tuple(params) and set(g.gradient) == set(params)
+            for p in params:
+                p0 = fwd.parameter_values[p]
+                err = min(
+                    abs(g.gradient[p] - ref[obj]) / (abs(ref[obj]) + 1e-3 * abs(g.value) / abs(p0)) for ref in refs[p]
+                )
+                assert err <= 1e-8, (obj, p, g.gradient[p], [ref[obj] for ref in refs[p]])
+                d = fwd.derivatives[p][obj]
+                assert abs(g.gradient[p] - d) <= 1e-9 * abs(d) + 1e-12 * abs(g.value) / abs(p0), (
+                    obj,
+                    p,
+                    g.gradient[p],
+                    d,
+                )
+
+
+def test_gradient_quarter_car_full():
+    _check_gradient("bilinear-damping", 0.9, ["x1_max", "x2_min", "y2_max"], ["c_plus", "c_minus", "eps", "k", "m"],
+                    "full")  # fmt: skip
+
+
+def test_gradient_bilinear_stiffness_and_clearance_full():
+    _check_gradient("bilinear-stiffness", 1.0, ["x1_max", "y1_min"], ["k_minus", "c"], "full")
+    _check_gradient("clearance", 1.0, ["x1_max"], ["gap", "k_c"], "full")
+
+
+@pytest.mark.slow
+def test_gradient_half_car_and_roms():
+    _check_gradient("half-car", 8.0, ["x1_max", "y3_min"], ["zeta_f_plus", "zeta_r_minus", "eps"], "full")
+    _check_gradient("bilinear-damping", 0.9, ["x1_max", "x1_min"], ["c_plus", "c_minus"], "min")
+    _check_gradient("clearance", 1.0, ["x1_max"], ["gap", "k_c"], "min")
+
+
+def test_gradient_refuses():
+    with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
+        orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
+    with pytest.raises(DiscontinuousSensitivityError):
+        orbit_gradient("bilinear-damping", 0.9, "x1_max", ["c_plus"], "discontinuous")
+
+
+@pytest.mark.parametrize(
+    ("model", "omega"), [("bilinear-damping", 0.9), ("bilinear-stiffness", 1.0), ("half-car", 8.0), ("clearance", 1.0)]
+)
+def test_complex_step_arrays(model, omega):
+    # the complex step's A' against the Richardson differences of rebuilt models (an independent
+    # reference, O(h⁶) with h = 1e-3 |p|: agreement to ~1e-12 of max |A'|), for every parameter the
+    # builder carries a complex value through; the real part is the base model's, to round-off
+    from pwlreduce.sensitivity._orbit import ComplexStepDerivative, ComplexStepError, RuntimeDerivative, _problem
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pb = _problem(model, omega, ["eps"], "full", None, None, None, 1, 1, 1e-3, "test")
+        stepped = 0
+        for name, p0 in [("eps", pb.eps), *sorted(pb.base.system.params.items())]:
+            try:
+                cs = ComplexStepDerivative(pb.make, pb.eps, pb.values, name, p0, pb.rt)
+            except ComplexStepError:
+                continue
+            stepped += 1
+            ref = RuntimeDerivative(pb.make, pb.eps, pb.values, name, p0, pb.rt, 1e-3)
+            form = cs.forms[0, 1]
+            for a in ("M", "N", "L", "K"):
+                got, want = cs.rows(0, pb.rt.n_regions)[a], ref.rows(0, pb.rt.n_regions)[a]
+                assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), (name, a)
+                base = getattr(pb.rt, a)
+                assert np.allclose(np.real(getattr(form, a)), base, rtol=1e-15, atol=1e-300), (name, a)
+            for got, want in ((cs.dS_z, ref.dS_z), (cs.dS_phi, ref.dS_phi)):
+                assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), name
+    # (the half car's road delay depends on v, a, b, M, k_f, k_r: built in float, Richardson there)
+    assert stepped >= {"half-car": 9}.get(model, 1 + len(pb.base.system.params))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -115,6 +116,8 @@ class RuntimeDerivative:
         between p − h and p + h.
     """
 
+    steps: tuple[float, ...]
+
     def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt, rel_step):
         self.name = name
         self.p0 = float(p0)
@@ -208,6 +211,91 @@ class RuntimeDerivative:
 def runtime_derivative(make, eps, values, name, p0, rt, rel_step: float = 1e-3) -> RuntimeDerivative:
     """:class:`RuntimeDerivative` (the derivatives of the runtime arrays in one parameter)."""
     return RuntimeDerivative(make, eps, values, name, p0, rt, rel_step)
+
+
+#: the complex step's imaginary part, relative to max(|p|, 1)
+COMPLEX_STEP = 1e-30
+
+
+class ComplexStepDerivative(RuntimeDerivative):
+    """dA/dp of the runtime arrays by one complex step: A' = Im A(p + i h) / h, h = 1e-30 max(|p|, 1).
+
+    Exact to round-off (no difference is taken) where the builder is complex-analytic in p: the
+    built-in models' full model (the paper models, the vehicles, the clearance: their parameters,
+    hinge elements, forcing and runtime form keep a complex parameter's imaginary part).  The
+    interface is :class:`RuntimeDerivative`'s (``dS_z``, ``dS_phi``, :meth:`rows`); ``steps`` and
+    ``models`` hold the one step and model.
+
+    Raises
+    ------
+    ComplexStepError
+        When the builder does not carry the imaginary part through (it casts the parameter to
+        float on the way, ``ComplexWarning``, or refuses a complex value): then the caller takes
+        the Richardson differences.
+    NotDifferentiableError
+        If the region structure differs at p + i h.
+    """
+
+    def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt):
+        self.name = name
+        self.p0 = float(p0)
+        self.rt = rt
+        h = COMPLEX_STEP * max(abs(self.p0), 1.0)
+        self.steps = (h,)
+        p = complex(self.p0, h)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", np.exceptions.ComplexWarning)
+                warnings.simplefilter("ignore", UserWarning)
+                model = make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
+                form = model.runtime(rt.omega)
+        except Exception as exc:  # (any refusal of the complex value: Richardson instead)
+            raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
+        if not any(np.iscomplexobj(getattr(form, a)) for a in ("M", "N", "S_z", "S_phi", "L", "K")):
+            raise ComplexStepError("the runtime form is real: the parameter was cast to float on the way")
+        self._check(form, self.p0)
+        self.models = {(0, 1): model}
+        self.forms = {(0, 1): form}
+        self._h = h
+        self.dS_z = np.imag(form.S_z) / h
+        self.dS_phi = np.imag(form.S_phi) / h
+        self._rows = {a: np.imag(getattr(form, a)) / h for a in ("M", "N", "L", "K")}
+        self._n = form.n_regions
+
+    def rows(self, r0: int, r1: int) -> dict:
+        """dM, dN, dL, dK of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
+        return {a: v[r0:r1] for a, v in self._rows.items()}
+
+
+class ComplexStepError(Exception):
+    """The builder does not carry a complex step through (see :class:`ComplexStepDerivative`)."""
+
+
+def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDerivative:
+    """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step for a
+    built-in model's full model (not ε, whose 1/ε rows are built in float), the Richardson
+    differences of :class:`RuntimeDerivative` otherwise or when the builder refuses a complex value."""
+    if pb.complex_step and not rt.selector.keyed:
+        try:
+            return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
+        except ComplexStepError:
+            pass
+    return RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+
+
+def derivative_note(derivs: Sequence[RuntimeDerivative], rel_step: float) -> str:
+    """How the runtime arrays' derivatives of ``derivs`` were taken (for the results' notes)."""
+    cs = [d.name for d in derivs if isinstance(d, ComplexStepDerivative)]
+    rich = [d.name for d in derivs if not isinstance(d, ComplexStepDerivative)]
+    parts = []
+    if cs:
+        parts.append(f"complex step (h = {COMPLEX_STEP:g} max(|p|, 1), exact to round-off) for {', '.join(cs)}")
+    if rich:
+        parts.append(
+            "Richardson-extrapolated central differences of the rebuilt model (steps h, h/2, h/4, "
+            f"h = {rel_step:g} |p|) for {', '.join(rich)}"
+        )
+    return "runtime arrays' derivatives: " + "; ".join(parts)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -412,7 +500,8 @@ class _Orbit:
         self.crossing = np.zeros(self.t.size, bool)
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
-        self._expm: dict = {}
+        self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
@@ -441,53 +530,81 @@ class _Orbit:
         L, K = rt.L[r][i], rt.K[r][i]
         return float(L @ z + K @ ph), float(L @ dz + K @ dph), float(L @ ddz + K @ (self.lam @ dph))
 
-    def refine(self, k: int, i: int, sign: float) -> _Extremum:
-        """The extremum of output i (sign +1: maximum) inside grid interval k (σȯ > 0 at its start,
-        < 0 at its end): safeguarded Newton on ȯ = 0 with the closed-form flow."""
-        a, b = float(self.t[k]), float(self.t[k + 1])
-        r = int(self.r[k])
+    def refine(self, run: ExactRun, jobs: Sequence[tuple[int, int, float]]) -> list[_Extremum]:
+        """The extrema of outputs i (sign +1: maximum) inside grid intervals k, for every job
+        (k, i, sign) at once (σȯ_i > 0 at the interval's start, < 0 at its end): safeguarded Newton
+        on ȯ_i = 0, vectorised over the jobs, on the engine's dense output of ``run``; the state at
+        the located time is then taken from the region's closed-form flow."""
+        if not jobs:
+            return []
+        rt, lam = self.rt, self.lam
+        k = np.array([j[0] for j in jobs], dtype=np.int64)
+        i = np.array([j[1] for j in jobs], dtype=np.int64)
+        sg = np.array([j[2] for j in jobs], dtype=float)
+        a, b = self.t[k].copy(), self.t[k + 1].copy()
+        r = self.r[k]
+        M, N, L, K = rt.M[r], rt.N[r], rt.L[r, i], rt.K[r, i]
+        tol = 4 * np.finfo(float).eps * np.maximum(np.abs(b), self.T)
         t = 0.5 * (a + b)
-        tol = 4 * np.finfo(float).eps * max(abs(b), self.T)
-        z, ph = self.at(k, t)
+        live = np.ones(t.size, bool)
         for _ in range(60):
-            _, do, ddo = self.derivs(r, z, ph, i)
-            g, dg = sign * do, sign * ddo
-            if g > 0:
-                a = t
-            else:
-                b = t
-            step = -g / dg if dg != 0 else math.nan
-            tn = t + step
-            if not (a < tn < b) or not math.isfinite(tn):
-                tn = 0.5 * (a + b)
-            done = abs(tn - t) <= tol or b - a <= tol
-            t = tn
-            z, ph = self.at(k, t)
-            if done:
+            order = np.argsort(t, kind="stable")  # (the dense output walks the segments forwards)
+            z = np.empty((t.size, rt.n_states))
+            z[order] = dense_states(rt, run, t[order])[1]
+            ph = rt.phi(t)
+            dph = ph @ lam.T
+            dz = np.einsum("kij,kj->ki", M, z) + np.einsum("kij,kj->ki", N, ph)
+            ddz = np.einsum("kij,kj->ki", M, dz) + np.einsum("kij,kj->ki", N, dph)
+            g = sg * (np.einsum("kj,kj->k", L, dz) + np.einsum("kj,kj->k", K, dph))
+            dg = sg * (np.einsum("kj,kj->k", L, ddz) + np.einsum("kj,kj->k", K, dph @ lam.T))
+            # (at round-off: ȯ's terms, |L| (|M||z| + |N||φ|) + |K||dφ|, times a few ulps; steps are noise there)
+            size = np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(M), np.abs(z)))
+            size += np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(N), np.abs(ph)))
+            size += np.einsum("kj,kj->k", np.abs(K), np.abs(dph))
+            flat = np.abs(g) <= 8 * np.finfo(float).eps * size
+            a = np.where(live & (g > 0), t, a)
+            b = np.where(live & (g <= 0), t, b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tn = t - g / dg
+            # (converged: ȯ at round-off, or a Newton step below the time's ulps, which may land on
+            # the bracket's end: kept, not bisected)
+            conv = flat | (np.abs(tn - t) <= tol)
+            bad = ~((a < tn) & (tn < b)) | ~np.isfinite(tn)
+            tn = np.where(conv, t, np.where(bad, 0.5 * (a + b), tn))
+            done = conv | (b - a <= tol)
+            t = np.where(live, tn, t)
+            live &= ~done
+            if not live.any():
                 break
-        o, _, _ = self.derivs(r, z, ph, i)
-        return _Extremum(o, t, r, False, z)
+        out = []
+        for c in range(t.size):
+            zc, phc = self.at(int(k[c]), float(t[c]))
+            o, _, _ = self.derivs(int(r[c]), zc, phc, int(i[c]))
+            out.append(_Extremum(o, float(t[c]), int(r[c]), False, zc))
+        return out
 
-    def extrema(self, i: int, sign: float, engine_value: float) -> list[_Extremum]:
-        """The times where output i reaches its maximum (sign +1) or minimum over the orbit, with
-        the value the engine found (``engine_value``) as the check; several for a tie."""
-        o, do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        _, do_right = self.rates(self.r, self.z[1:], self.phi[1:])
-        g0, g1 = sign * do_left[:, i], sign * do_right[:, i]
-        cands: list[_Extremum] = []
-        for k in np.flatnonzero((g0 > 0) & (g1 < 0)):
-            cands.append(self.refine(int(k), i, sign))
-        # at grid points: the interval before rises, the one after falls (a kink at a crossing, or ȯ = 0 there)
+    def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
+        """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
+        changes sign from + to − (to refine), and the grid points where it does so across a
+        grid point (a kink at a crossing, or ȯ = 0 there)."""
+        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
+        intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
+        points: list[_Extremum] = []
         prev = np.roll(g1, 1)  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
         for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
             kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
             if not kink and (prev[k] > 0 and g0[k] < 0):
                 continue  # (cannot happen where ȯ is continuous)
-            cands.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+            points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+        return intervals, points
+
+    def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
+        """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
+        with the value the engine found (``engine_value``) as the check; several for a tie."""
         if not cands:
             raise ConvergenceError(f"orbit_sensitivity: no extremum of output {self.rt.output_names[i]} found")
         best = max(sign * c.value for c in cands)
-        scale = max(abs(best), float(np.max(np.abs(o[:, i]))), 1e-300)
+        scale = max(abs(best), float(np.max(np.abs(self._o[:, i]))), 1e-300)
         if abs(best - sign * engine_value) > 1e-8 * scale:
             raise ConvergenceError(
                 f"orbit_sensitivity: the extremum of {self.rt.output_names[i]} located at {sign * best!r} is not the "
@@ -538,6 +655,69 @@ def _floquet_max_abs(orbit: PeriodicOrbit) -> tuple[float, bool]:
     return float(top), False
 
 
+@dataclass
+class _Problem:
+    """A validated sensitivity problem: the builder, the base model and its runtime form at Ω,
+    the parameters and their base values."""
+
+    make: Callable
+    base: Any
+    rt: PWAModel
+    eps: float
+    values: dict[str, float]
+    names: tuple[str, ...]
+    p0: dict[str, float]
+    k: int
+    #: whether the builder is one whose complex step is exact (a built-in model's full model)
+    complex_step: bool = False
+
+
+def _problem(model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, who: str) -> _Problem:
+    """Check the arguments of :func:`orbit_sensitivity` / :func:`orbit_gradient` and build the base model."""
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError(f"{who}: give 'eps' (the system sets none)")
+    values = {str(k): float(v) for k, v in dict(values or {}).items()}
+    check_no_eps(values, "eps=...")
+    names = _params(params)
+    if isinstance(variant, str) and variant == "near-field":
+        raise ParameterError(
+            f"{who}: variant 'near-field' is chosen from runs of the ROM and may change with the "
+            "parameter; give the rules it chose (e.g. max,min)"
+        )
+    k = int(n_periods)
+    if k < 1:
+        raise ParameterError(f"{who}: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
+    if not (0 < float(rel_step) < 0.1):
+        raise ParameterError(f"{who}: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
+
+    def make(e, vals):
+        return build_model(build(e, vals), variant, order)
+
+    base = make(eps, values)
+    rt = base.runtime(float(omega))
+    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
+        raise DiscontinuousSensitivityError(
+            f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
+            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
+            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
+        )
+    known = dict(getattr(base.system, "params", {}) or {})
+    p0: dict[str, float] = {}
+    for name in names:
+        if name in EPS_NAMES:
+            p0[name] = eps
+        elif name in known:
+            p0[name] = float(known[name])
+        else:
+            raise ParameterError(
+                f"{who}: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
+            )
+    full = isinstance(variant, str) and variant == "full"
+    return _Problem(make, base, rt, eps, values, names, p0, k, full and isinstance(model, str) and system_file is None)
+
+
 def orbit_sensitivity(
     model,
     omega: float,
@@ -584,8 +764,8 @@ def orbit_sensitivity(
     options : ShootingOptions, optional
         Default: ``ShootingOptions(tol=1e-12)``.
     rel_step : float
-        Step of the finite differences of the runtime arrays (and of the Floquet multipliers),
-        relative to |p|: h, h/2, h/4 with h = rel_step |p|.
+        Step of the Richardson differences of the runtime arrays where they are not a complex
+        step (see :func:`array_derivative`), relative to |p|: h, h/2, h/4 with h = rel_step |p|.
 
     Returns
     -------
@@ -603,46 +783,10 @@ def orbit_sensitivity(
     ConvergenceError
         If the orbit is not found.
     """
-    eps0, build = _builder(model, system_file)
-    eps = eps0 if eps is None else float(eps)
-    if eps is None:
-        raise ParameterError("orbit_sensitivity: give 'eps' (the system sets none)")
-    values = {str(k): float(v) for k, v in dict(values or {}).items()}
-    check_no_eps(values, "eps=...")
-    names = _params(params)
-    if isinstance(variant, str) and variant == "near-field":
-        raise ParameterError(
-            "orbit_sensitivity: variant 'near-field' is chosen from runs of the ROM and may change with the "
-            "parameter; give the rules it chose (e.g. max,min)"
-        )
-    k = int(n_periods)
-    if k < 1:
-        raise ParameterError(f"orbit_sensitivity: 'n_periods' must be an integer ≥ 1, got {n_periods!r}")
-    if not (0 < float(rel_step) < 0.1):
-        raise ParameterError(f"orbit_sensitivity: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
-
-    def make(e, vals):
-        return build_model(build(e, vals), variant, order)
-
-    base = make(eps, values)
-    rt = base.runtime(float(omega))
-    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
-        raise DiscontinuousSensitivityError(
-            f"orbit_sensitivity: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
-            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
-            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
-        )
-    known = dict(getattr(base.system, "params", {}) or {})
-    p0: dict[str, float] = {}
-    for name in names:
-        if name in EPS_NAMES:
-            p0[name] = eps
-        elif name in known:
-            p0[name] = float(known[name])
-        else:
-            raise ParameterError(
-                f"orbit_sensitivity: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
-            )
+    pb = _problem(
+        model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, "orbit_sensitivity"
+    )
+    base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
     orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
@@ -651,7 +795,7 @@ def orbit_sensitivity(
     q = len(rt.output_names)
     m = rt.n_surfaces
     P = len(names)
-    derivs = [RuntimeDerivative(make, eps, values, name, p0[name], rt, rel_step) for name in names]
+    derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
     aug = augmented_model(rt, derivs)
     # the augmented matrices have every eigenvalue of M_r twice: nearly defective (a Jordan block
     # where M'_r couples them), so the modal formula, which loses eps·cond(V), is taken only where
@@ -727,15 +871,23 @@ def orbit_sensitivity(
     if not smooth:
         bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
     else:
-        for dv in derivs:
-            derivatives[dv.name]["floquet_max_abs"] = _floquet_derivative(dv, omega, orbit, k)
+        seg = _segments(run2, T, n)
+        Phi, dPhi = _monodromy_derivative(rt, seg, derivs, _crossing_time_derivatives(rt, seg, derivs))
+        scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
+        if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
+            raise ConvergenceError(
+                "orbit_sensitivity: the product of the regions' exponentials along the orbit is not the shooting's "
+                f"monodromy (difference {float(np.max(np.abs(Phi - orbit.monodromy))):.3g}): the switching is not resolved"
+            )
+        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
+        for j, p in enumerate(names):
+            derivatives[p]["floquet_max_abs"] = float(dmu[j])
     notes = (
         "orbit and extrema: forward sensitivities through the engine (an augmented PWA model on (z, ∂z/∂p)), "
         "exact to round-off given the runtime arrays' derivatives",
-        "runtime arrays' derivatives: Richardson-extrapolated central differences of the rebuilt model "
-        f"(steps h, h/2, h/4, h = {rel_step:g} |p|)",
-        "floquet_max_abs: Richardson-extrapolated central differences of the multipliers of orbits shot at "
-        "p ± h, p ± h/2, p ± h/4 (not yet closed form)",
+        derivative_note(derivs, rel_step),
+        "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
+        "regions' exponentials along the orbit and the crossing times' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters",
     )
     return OrbitSensitivity(
@@ -753,18 +905,32 @@ def orbit_sensitivity(
     )
 
 
-def _extrema_values(rt: PWAModel, orb: _Orbit, run: ExactRun) -> tuple[dict[str, float], dict]:
-    """The extrema of every output and their times, from the engine's exact extrema of ``run``
-    (watched from t = 0) located on ``orb``: (values, {(i, output, "max"|"min"): [_Extremum, …]})."""
+def _extrema_values(
+    rt: PWAModel, orb: _Orbit, run: ExactRun, outputs: Sequence[int] | None = None
+) -> tuple[dict[str, float], dict]:
+    """The extrema of the outputs (all, or the indices ``outputs``) and their times, from the
+    engine's exact extrema of ``run`` (watched from t = 0) located on ``orb``: (values,
+    {(i, output, "max"|"min"): [_Extremum, …]})."""
+    which = range(len(rt.output_names)) if outputs is None else outputs
+    keys: list = []
+    jobs: list[tuple[int, int, float]] = []
+    points: list = []
+    for i in which:
+        for sign, tag in ((1.0, "max"), (-1.0, "min")):
+            intervals, pts = orb.candidates(i, sign)
+            keys.append((i, sign, tag, len(jobs), len(jobs) + len(intervals)))
+            jobs.extend((k, i, sign) for k in intervals)
+            points.append(pts)
+    refined = orb.refine(run, jobs)
     values: dict[str, float] = {}
     found_all: dict = {}
-    for i, oname in enumerate(rt.output_names):
-        for sign, tag in ((1.0, "max"), (-1.0, "min")):
-            engine_value = float(run.maxima[i] if sign > 0 else run.minima[i])
-            found = orb.extrema(i, sign, engine_value)
-            values[f"{oname}_{tag}"] = engine_value
-            values[f"{oname}_t_{tag}"] = float(found[0].t)
-            found_all[i, oname, tag] = found
+    for (i, sign, tag, j0, j1), pts in zip(keys, points):
+        oname = rt.output_names[i]
+        engine_value = float(run.maxima[i] if sign > 0 else run.minima[i])
+        found = orb.select(i, sign, engine_value, refined[j0:j1] + pts)
+        values[f"{oname}_{tag}"] = engine_value
+        values[f"{oname}_t_{tag}"] = float(found[0].t)
+        found_all[i, oname, tag] = found
     return values, found_all
 
 
@@ -894,20 +1060,117 @@ def _extremum_derivative(rt, aug, run2, derivs, c: _Extremum, i: int, n: int, P:
     return dval, dt, degenerate
 
 
-def _floquet_derivative(dv: RuntimeDerivative, omega: float, orbit: PeriodicOrbit, k: int) -> float:
-    """d|μ|max/dp by Richardson-extrapolated central differences of the multipliers of the orbits
-    of the rebuilt models (shot from the base orbit)."""
-    opts = ShootingOptions(tol=1e-12, warmup_periods=0)
-    d = []
-    for lv, hh in enumerate(dv.steps):
-        vals = []
-        for sg in (1, -1):
-            o = shoot(dv.models[lv, sg], omega, orbit.z0, n_periods=k, options=opts)
-            if not np.array_equal(o.crossings, orbit.crossings):
-                raise NotDifferentiableError(
-                    f"orbit_sensitivity: the orbit's switching signature changes when {dv.name} changes by "
-                    f"{sg * hh:.3g} (near a grazing): floquet_max_abs is not differentiable there"
-                )
-            vals.append(float(np.abs(o.multipliers).max()))
-        d.append(np.array((vals[0] - vals[1]) / (2.0 * hh)))
-    return float(_richardson(d))
+# ------------------------------------------------------------------------------------------------
+# the monodromy along the orbit and the derivative of the Floquet multipliers (closed form)
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class _Segments:
+    """The orbit's regions between crossings over [0, kT] and the crossings' data.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K + 1,)
+        0, the crossing times τ_1 < … < τ_{K-1}, kT: segment i is [t_i, t_{i+1}] in region r_i.
+    r : ndarray of int, shape (K,)
+    z : ndarray, shape (K, n)
+        The state at each segment's start.
+    surface : ndarray of int, shape (K - 1,)
+        The surface crossed at t_{i+1}.
+    w : ndarray, shape (K - 1, n (1 + P))
+        The augmented state (z, s_1, …, s_P) at each crossing (the total sensitivities).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    z: np.ndarray
+    surface: np.ndarray
+    w: np.ndarray
+
+
+def _segments(run2: ExactRun, T: float, n: int) -> _Segments:
+    """The segments of the augmented run ``run2`` over [0, T] with their crossings (every segment
+    boundary must be a logged crossing of a surface: else the region change is not a transversal
+    crossing and nothing is differentiable)."""
+    t_ev, w_ev, s_ev, kinds = run2.raw_events[0], run2.raw_events[1], run2.raw_events[2], run2.raw_events[3]
+    seg_t = np.asarray(run2.seg_t, dtype=float)
+    inner = seg_t[1:]
+    cross = np.flatnonzero(kinds == _KIND_CROSSING)
+    pos = np.searchsorted(t_ev[cross], inner)
+    ok = (pos < cross.size) & (np.take(t_ev[cross], np.minimum(pos, max(cross.size - 1, 0)), mode="clip") == inner)
+    if inner.size and (cross.size == 0 or not np.all(ok)):
+        raise NotDifferentiableError(
+            "orbit_sensitivity: the orbit changes region where no surface is crossed transversally: its "
+            "monodromy is not differentiable there"
+        )
+    e = cross[pos] if inner.size else np.zeros(0, np.int64)
+    return _Segments(
+        t=np.append(seg_t, T),
+        r=np.asarray(run2.seg_r, dtype=np.int64),
+        z=np.asarray(run2.seg_z, dtype=float)[:, :n],
+        surface=np.asarray(s_ev, dtype=np.int64)[e],
+        w=np.asarray(w_ev, dtype=float)[e],
+    )
+
+
+def _crossing_time_derivatives(rt: PWAModel, seg: _Segments, derivs: Sequence[RuntimeDerivative]) -> np.ndarray:
+    """dτ/dp at every crossing, shape (K - 1, P): τ' = −(S_z[j] s + S_z'[j] z + S_phi'[j] φ) / ṡ_j,
+    from differentiating s_j(z(τ(p); p), τ(p); p) = 0 along the orbit (s the total sensitivity)."""
+    n, P = rt.n_states, len(derivs)
+    out = np.zeros((seg.surface.size, P))
+    lam = rt.Lambda
+    for c, j in enumerate(seg.surface):
+        t = float(seg.t[c + 1])
+        z, ph = seg.w[c, :n], rt.phi(t)
+        r = int(seg.r[c])
+        rate = float(rt.S_z[j] @ (rt.M[r] @ z + rt.N[r] @ ph) + rt.S_phi[j] @ (lam @ ph))
+        for i, dv in enumerate(derivs):
+            s = seg.w[c, n * (i + 1) : n * (i + 2)]
+            out[c, i] = -(rt.S_z[j] @ s + dv.dS_z[j] @ z + dv.dS_phi[j] @ ph) / rate
+    return out
+
+
+def _monodromy_derivative(
+    rt: PWAModel, seg: _Segments, derivs: Sequence[RuntimeDerivative], dtau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ, dΦ/dp) with Φ = E_K ⋯ E_1, E_i = expm(M_{r_i} Δt_i) (no saltation: the field is continuous).
+
+    dE_i/dp is the Fréchet derivative of expm at M_{r_i} Δt_i in the direction
+    M'_{r_i} Δt_i + M_{r_i} Δt'_i, Δt'_i = τ'_{i+1} − τ'_i (τ' = 0 at t = 0 and t = kT).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    dPhi : ndarray, shape (P, n, n)
+    """
+    n, P, K = rt.n_states, len(derivs), seg.r.size
+    dt = np.diff(seg.t)
+    dtau_ext = np.zeros((K + 1, P))
+    dtau_ext[1:K] = dtau
+    ddt = np.diff(dtau_ext, axis=0)  # (K, P)
+    Phi = np.eye(n)
+    dPhi = np.zeros((P, n, n))
+    for i in range(K):
+        r = int(seg.r[i])
+        A = rt.M[r] * dt[i]
+        E = None
+        dE = np.empty((P, n, n))
+        for q, dv in enumerate(derivs):
+            E, dE[q] = scipy.linalg.expm_frechet(A, dv.rows(r, r + 1)["M"][0] * dt[i] + rt.M[r] * ddt[i, q])
+        if E is None:
+            E = scipy.linalg.expm(A)
+        dPhi = E @ dPhi + dE @ Phi
+        Phi = E @ Phi
+    return Phi, dPhi
+
+
+def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:
+    """(|μ|max, d|μ|max/dp (P,)) for the largest-modulus eigenvalue μ of Φ (simple, or one of a
+    complex pair): dμ = wᴴ dΦ v / (wᴴ v) with v, w its right and left eigenvectors, and
+    d|μ| = Re(μ̄ dμ) / |μ|."""
+    mu, W, V = scipy.linalg.eig(Phi, left=True, right=True)
+    k = int(np.argmax(np.abs(mu)))
+    v, w = V[:, k], W[:, k]
+    denom = np.conj(w) @ v
+    dmu = np.einsum("i,pij,j->p", np.conj(w), dPhi, v) / denom
+    a = abs(mu[k])
+    return float(a), np.real(np.conj(mu[k]) * dmu) / a
