@@ -257,3 +257,43 @@ def test_the_event_budget_is_an_option_the_message_names(tmp_path):
               "1000", "--out", out])  # fmt: skip
     assert p.returncode == 0, p.stderr
     _one_error(_run([*SIM, "--max-events", "0", "--out", out]), "--max-events")
+
+
+# -- small items (17) ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["simulate", "frc", "study"])
+def test_a_plot_format_matplotlib_cannot_write_is_refused_before_any_work(tmp_path, command):
+    out = tmp_path / ("s.nc" if command == "study" else "t.csv")
+    argv = {
+        "simulate": [*SIM, "--out", str(out)],
+        "frc": [*FRC, "bilinear-damping", "--out", str(out)],
+        "study": ["study", "bilinear-damping", "--grid", "eps=0.05", "--grid", "c_plus=0.1,0.2", "--variant", "min",
+                  "--omega", "1", "--no-progress", "--out", str(out)],  # fmt: skip
+    }[command]
+    t0 = time.perf_counter()
+    _one_error(_run([*argv, "--plot", str(tmp_path / "x.xyz")]), ".xyz is not an image format matplotlib writes")
+    assert not out.exists() and time.perf_counter() - t0 < TIMEOUT
+
+
+def test_reproduce_into_a_read_only_folder_says_it_cannot_write(tmp_path):
+    mnt = tmp_path / "ro"
+    mnt.mkdir()
+    try:
+        p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(mnt)], capture_output=True,
+                           timeout=30)  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"cannot mount a read-only tmpfs: {exc}")
+    if p.returncode != 0:
+        pytest.skip(f"cannot mount a read-only tmpfs: {p.stderr.decode().strip()}")
+    try:
+        r = _run(["reproduce", "--quick", "--out", str(mnt / "rep")])
+        _one_error(r, "cannot write the report's folder")
+        assert "Read-only file system" in r.stderr and "cannot read" not in r.stderr
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=30)
+
+
+def test_a_sweep_that_never_settles_says_so(tmp_path):
+    p = _run(["frc", "bilinear-damping", "--omega", "10000:10002:1", "--out", str(tmp_path / "f.csv")])
+    assert p.returncode == 0, p.stderr
+    assert "no periodic response detected at 3 of 3 frequencies" in p.stdout and "raise --periods" in p.stdout
+    assert "periods: 0:" not in p.stdout

@@ -455,6 +455,25 @@ def _load_system(args, require_eps: bool = True):
 
 
 # -- output files ------------------------------------------------------------------------------
+def check_plot_format(path: str) -> None:
+    """Refuse, before any work, a ``--plot`` path whose suffix matplotlib cannot write.
+
+    Raises
+    ------
+    ParameterError
+        Naming the formats it can write.
+    """
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    if suffix not in formats:
+        raise ParameterError(
+            f"--plot {path!r}: {'.' + suffix if suffix else 'a name without suffix'} is not an image format "
+            f"matplotlib writes; give a path ending in one of {', '.join('.' + f for f in sorted(formats))}"
+        )
+
+
 class _Outputs:
     """The output files of one command, checked before any work is done.
 
@@ -485,6 +504,8 @@ class _Outputs:
                     f"{seen[key]} and {flag} name the same file {path!r}: give each output its own path"
                 )
             seen[key] = flag
+            if flag == "--plot":
+                check_plot_format(path)
             if check_writable(path, f"{flag} file"):
                 self._existed.add(key)
 

@@ -154,7 +154,16 @@ def _cmd_frc(args) -> int:
                 print(f"    Ω = {ip.omega:.10g} (branch {ip.branch}, row {ip.index}): {', '.join(ip.info['surfaces'])}")
     else:
         counts = {int(k): int((res.period == k).sum()) for k in sorted(set(res.period.tolist()))}
-        print("  periods: " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+        unsettled = counts.pop(0, 0)
+        if counts:
+            print("  response periods (forcing periods: frequencies): " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+        if unsettled:
+            where = res.omega[res.period == 0]
+            print(
+                f"  no periodic response detected at {unsettled} of {len(res.omega)} frequencies (Ω = "
+                f"{where.min():.6g} … {where.max():.6g}): the response did not settle within the {args.periods} "
+                f"transient + {args.record} recorded periods (their amplitudes are of a transient); raise --periods"
+            )
     if args.plot:
         import matplotlib
 

@@ -7,6 +7,7 @@ import signal
 import sys
 import warnings
 
+from .._util import check_writable
 from ..errors import ParameterError
 from ..models.catalog import check_no_eps
 from ._common import (
@@ -17,6 +18,7 @@ from ._common import (
     _one_line,
     _set_values,
     _variant,
+    check_plot_format,
 )
 
 HELP = "FRC errors of reduced models over a parameter grid (local process pool or Dask)"
@@ -168,6 +170,11 @@ def _cmd_study(args) -> int:
     from ..studies.store import check_output
 
     check_output(Path(args.out))  # before anything is imported or computed
+    if args.plot:
+        if len(args.grid) < 2:
+            raise ParameterError("--plot needs two grid axes (--grid ... --grid ...)")
+        check_plot_format(args.plot)
+        check_writable(args.plot, "--plot file")
     model, path = _model_choice(args)
     values = _set_values(args)
     check_no_eps(values, "--eps E or --grid eps=...")
@@ -226,8 +233,6 @@ def _cmd_study(args) -> int:
         first = next(str(e) for e, st in zip(ds["error"].values.ravel(), ds["status"].values.ravel()) if st == "failed")
         warnings.warn(f"{n_failed} grid point(s) failed (their messages are in the 'error' variable), e.g.: {first}")
     if args.plot:
-        if len(spec.grid) < 2:
-            raise ParameterError("--plot needs two grid axes (--grid ... --grid ...)")
         import matplotlib
 
         matplotlib.use("Agg")

@@ -58,7 +58,7 @@ from typing import cast
 
 import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is applied)
 
-from .._util import ProgressBar, integer, single_blas
+from .._util import ProgressBar, check_writable, integer, single_blas
 from ..errors import ParameterError
 from . import closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, several, structure
 from ._common import add_note
@@ -375,8 +375,14 @@ def reproduce(
     settings = settings or (Settings.quick() if quick else Settings.full())
     out = Path(out)
     fig_dir, data_dir = out / "figures", out / "data"
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    data_dir.mkdir(parents=True, exist_ok=True)
+    for d in (fig_dir, data_dir):
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OSError(
+                f"cannot write the report's folder {d}: {exc.strerror or exc}; give --out a writable folder"
+            ) from None
+    check_writable(out / "report.md", "the report")
     timings: dict[str, float] = {}
     claims: list[Claim] = []
     notes: list[str] = []
