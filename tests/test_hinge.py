@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -87,6 +88,66 @@ def test_parallel_elements_exclude_a_pattern_and_offsets_are_constants():
     fa = cl.region("+-").K(cl.eps) @ z + cl.region("+-").forcing.matrix(cl.eps, 1.0)[:, 0]
     fb = cl.region("--").K(cl.eps) @ z + cl.region("--").forcing.matrix(cl.eps, 1.0)[:, 0]
     np.testing.assert_allclose(fa, fb, atol=1e-15)
+
+
+def _rescaled(system: HingeSystem, c: float, which: int = 0) -> HingeSystem:
+    """``system`` with element ``which`` written as c·n, c·b and u/c: the same function u max(0, nᵀz + b)."""
+    elements = list(system.elements)
+    e = elements[which]
+    elements[which] = Element(e.name, c * e.normal_coef, e.gain.coef[:, :, 0] / c, c * e.offset)
+    return HingeSystem(system.n_slow, system.K, tuple(elements), system.forcing, system.eps, system.state_names)
+
+
+@pytest.mark.parametrize("c", [1e10, 1e-10, 2.0**40])
+def test_a_rescaled_element_gives_the_same_regions_and_the_same_run(c):
+    # the region search and the event location see normalised normals: the scale of a file is not a model
+    base = clearance(gap=0.2)
+    for which in (0, 1):
+        scaled = _rescaled(base, c, which)
+        assert scaled.patterns == base.patterns
+        e = scaled.elements[which]
+        assert 1.0 <= np.max(np.abs(e.normal)) < 2.0  # normalised by a power of two: exactly
+        a = simulate(full_model(base), (0.0, 30.0), omega=1.3, n_samples=300)
+        b = simulate(full_model(scaled), (0.0, 30.0), omega=1.3, n_samples=300)
+        assert a.n_events == b.n_events > 0
+        np.testing.assert_allclose(b.z, a.z, rtol=0, atol=1e-9 * np.abs(a.z).max())
+    # a power of two is exact: the element is the given one, bit for bit
+    e, f = base.elements[0], _rescaled(base, 2.0**40).elements[0]
+    assert np.array_equal(e.normal, f.normal) and e.offset == f.offset and np.array_equal(e.gain.coef, f.gain.coef)
+
+
+def test_unit_and_moderate_normals_are_kept_as_given():
+    e = Element("e", [0.5, -3.0, 0, 0], [0, 1.0, 0, 0], -0.25)
+    assert np.array_equal(e.normal, [0.5, -3.0, 0, 0]) and e.offset == -0.25
+    big = Element("e", [1e300, 0, 0, 0], [0, 1e-250, 0, 0], -1e300)
+    assert big.normal[0] == pytest.approx(1e300 / 2.0**996) and big.offset == -big.normal[0]
+    with pytest.raises(ElementError, match="'offset' must be finite and at most 1e\\+100 times the normal's"):
+        Element("e", [1e-200, 0, 0, 0], [0, 1.0, 0, 0], 1.0)
+    with pytest.raises(ElementError, match="'gain' entries times the normal's largest entry"):
+        Element("e", [1e60, 0, 0, 0], [0, 1e60, 0, 0])
+
+
+def test_large_offsets_keep_their_regions():
+    # the clearance of gap 1e9: the cells are 1e9 wide, and the LP works in units of the offsets
+    for gap in (1e9, 1e50, 1e99):
+        assert [clearance(gap=gap).label(p) for p in clearance(gap=gap).patterns] == ["--", "+-", "-+"]
+
+
+def test_no_region_is_an_error_that_says_why(monkeypatch):
+    import scipy.optimize
+
+    class Infeasible:
+        status, fun = 2, 0.0
+
+    monkeypatch.setattr(scipy.optimize, "linprog", lambda *a, **k: Infeasible())
+    with pytest.raises(ElementError, match="no region found.*gap\\+, gap-.*give offsets of a moderate size"):
+        clearance(gap=0.2)
+
+
+@pytest.mark.parametrize("name", ["+-", "-+", "+", "--"])
+def test_element_names_like_region_labels_are_refused(name):
+    with pytest.raises(ElementError, match=f"element name '{re.escape(name)}' looks like a region label"):
+        Element(name, [1, 0, 0, 0], [0, 1, 0, 0])
 
 
 def test_element_and_system_errors_name_the_element():

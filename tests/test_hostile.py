@@ -52,6 +52,17 @@ def toml(d: Path, name: str, b10: str = "1", extra: str = "", a: str = "1.0", a0
     return str(path)
 
 
+CLEARANCE_TOML = (SRC / "pwlreduce" / "examples" / "clearance.toml").read_text()
+
+
+def edited_toml(d: Path, name: str, old: str, new: str, base: str = CLEARANCE_TOML) -> str:
+    """A system file: ``base`` (the shipped clearance file, two elements) with ``old`` replaced by ``new``."""
+    assert old in base, old
+    path = d / f"{name}.toml"
+    path.write_text(base.replace(old, new, 1))
+    return str(path)
+
+
 def frc_csv(d: Path, name: str, omegas) -> str:
     path = d / name
     rows = ["omega,period,x1_max,x1_min"] + [f"{w},1,{1 + w},{-1 - w}" for w in omegas]
@@ -129,6 +140,77 @@ def cases(d: Path) -> dict[str, tuple[list[str], str]]:
         "missing-file": (["check", "--system", str(d / "missing.toml")], "missing.toml"),
         "bad-eps": (["check", "bilinear-damping", "--eps", "-1"], "--eps"),
         "simulate-bad-x0": ([*SIM, "--x0", "1,2,3", "--out", out], "--x0"),
+        # round two (issue 25): extreme numbers in elements, element names, ε, options that do not combine
+        "toml-normal-literal-1e308": (
+            ["check", "--system", edited_toml(d, "n308", "normal = { x1 = 1 }", "normal = { x1 = 1e308 }")],
+            "key 'element[0].normal.x1' is too large: 1e+308 is a number of magnitude above 1e100",
+        ),
+        "toml-switching-normal-1e308": (
+            [
+                "check",
+                "--system",
+                edited_toml(d, "s308", "normal = [1, 0, 0]", "normal = [1e308, 0, 0]", BASE_TOML.replace("B10", "1")),
+            ],
+            "key 'switching.normal[0]' is too large",
+        ),
+        "toml-gain-literal-1e200": (
+            [
+                "check",
+                "--system",
+                edited_toml(d, "g200", 'gain = { x2 = "-k_c/m"', 'gain = { x2 = -1e200, y1 = "-k_c/m"'),
+            ],
+            "key 'element[0].gain.x2' is too large",
+        ),
+        "toml-offset-literal-1e200": (
+            ["check", "--system", edited_toml(d, "o200", 'offset = "-gap"', "offset = -1e200")],
+            "key 'element[0].offset' is too large",
+        ),
+        "toml-element-named-like-a-region": (
+            ["check", "--system", edited_toml(d, "pm", 'name = "gap+"', 'name = "+-"')],
+            "key 'element[0].name' is '+-', which looks like a region label",
+        ),
+        "toml-eps-1e-300": (
+            ["check", "--system", edited_toml(d, "e300", "eps = 0.01", "eps = 1e-300")],
+            "key 'eps' must be at least 1e-12",
+        ),
+        "eps-1e-300": (["check", "bilinear-damping", "--eps", "1e-300"], "argument --eps: must be at least 1e-12"),
+        "set-negative-damping": (["check", "bilinear-damping", "--set", "c_plus=-1"], "is a damping: it must be ≥ 0"),
+        "study-workers-and-dask": (
+            [
+                "study",
+                "bilinear-damping",
+                "--grid",
+                "c_plus=0.1:0.2:2",
+                "--omega",
+                "1:1.1:0.1",
+                "--variant",
+                "auto",
+                "--workers",
+                "2",
+                "--dask",
+                "tcp://127.0.0.1:1",
+                "--out",
+                str(d / "s.nc"),
+            ],  # fmt: skip
+            "--workers and --dask cannot be combined",
+        ),
+        "simulate-stiff-stop-stalls": (
+            [
+                "simulate",
+                "clearance",
+                "--set",
+                "k_c=1e14",
+                "--variant",
+                "full",
+                "--omega",
+                "1",
+                "--t-end",
+                "20",
+                "--out",
+                out,
+            ],  # fmt: skip
+            "perturb the initial state (--x0), or make the model less stiff (in the system file or with --set)",
+        ),
     }
 
 
@@ -175,6 +257,48 @@ def test_hostile_input_is_one_error_line(case, results):
 def test_no_output_written_before_a_refused_plot(results):
     d, _, _ = results
     assert not (d / "never.csv").exists()  # the --plot path is checked before the CSV is computed
+
+
+def test_a_clearance_of_gap_1e9_keeps_its_regions(tmp_path):
+    # the region search's LP works in units of the offsets: the three regions of the clearance stay
+    out = tmp_path / "g.csv"
+    code, stdout, err = _run(
+        [
+            "simulate",
+            "clearance",
+            "--set",
+            "gap=1e9",
+            "--variant",
+            "auto",
+            "--omega",
+            "1",
+            "--t-end",
+            "5",
+            "--out",
+            str(out),
+        ]  # fmt: skip
+    )
+    assert code == 0, err
+    assert "empty sequence" not in err and out.read_text().startswith("t,x1,")
+
+
+def test_x0_may_start_with_a_negative_number(tmp_path, capsys):
+    out = tmp_path / "x.csv"
+    assert main([*SIM, "--samples", "5", "--x0", "-0.17,0,0,0", "--out", str(out)]) == 0
+    first = [float(v) for v in out.read_text().splitlines()[1].split(",")]
+    assert first[0] == 0.0 and first[1] == pytest.approx(-0.17, abs=1e-15)
+    capsys.readouterr()
+    assert "--x0 -0.17,0 (or --x0=-0.17,0)" in " ".join(_help(["simulate", "--help"]).split())
+
+
+def _help(argv: list[str]) -> str:
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        main(argv)
+    return buf.getvalue()
 
 
 # -- in-process: the helpers ----------------------------------------------------------------------

@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
+from test_hostile import SIM, SRC, TIMEOUT, toml
 
 from pwlreduce import _util
-from test_hostile import SIM, SRC, TIMEOUT, toml
 
 FRC = ["frc", "--variant", "full", "--omega", "1:1.1:0.1"]
 
@@ -185,7 +185,9 @@ def small_disk(tmp_path):
     mnt = tmp_path / "disk"
     mnt.mkdir()
     try:
-        p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True, timeout=30)
+        p = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True, timeout=30
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f"cannot mount a tmpfs: {exc}")
     if p.returncode != 0:

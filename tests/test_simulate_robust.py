@@ -8,9 +8,10 @@ import pytest
 from pwlreduce.engine import Scipy, simulate
 from pwlreduce.engine._regions import region_data
 from pwlreduce.errors import SlowFastWarning, StateRangeError
-from pwlreduce.models import bilinear_damping
+from pwlreduce.models import bilinear_damping, bilinear_damping_symbolic
 from pwlreduce.periodic import PeriodMap
 from pwlreduce.reduction import build_model
+from pwlreduce.symbolic import to_numeric
 
 
 @pytest.mark.parametrize("scale", [1e-100, 1e100])
@@ -38,7 +39,8 @@ def test_a_state_decaying_below_the_normal_range_stops_with_a_named_error():
 def test_an_unstable_model_stops_with_a_named_error():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SlowFastWarning)
-        model = build_model(bilinear_damping(c_minus=-5.0), "full")
+        # (bilinear_damping refuses a negative damping; the symbolic form builds the unstable model)
+        model = build_model(to_numeric(bilinear_damping_symbolic(), {"c_minus": -5.0}, 0.1), "full")
     with pytest.raises(StateRangeError, match=r"grew without bound.*region 1 \(-\) is unstable.*eigenvalue 53\.0"):
         simulate(model, (0.0, 30.0), omega=1.0)
     with pytest.raises(StateRangeError, match="PeriodMap.run"):

@@ -120,7 +120,8 @@ def test_a_study_whose_every_point_failed_exits_1(tmp_path):
 
 
 def test_an_unreachable_dask_scheduler_fails_without_a_file(tmp_path):
-    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST, "--out", "s.nc",
+    assert FAST[-2:] == ["--workers", "1"]  # (--workers and --dask do not combine)
+    proc = study(tmp_path, "bilinear-damping", "--grid", "eps=0.05", "--variant", "min", *FAST[:-2], "--out", "s.nc",
                  "--dask", "tcp://127.0.0.1:1")  # fmt: skip
     assert proc.returncode == 2
     assert "cannot connect to the Dask scheduler at tcp://127.0.0.1:1" in one_error_line(proc)

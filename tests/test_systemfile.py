@@ -191,7 +191,6 @@ BAD = {
     "name-not-string": (variant({'name = "small"': "name = 3"}), "'name'"),
     "param-not-number": (variant({"k = 2.0": 'k = "two"'}), "'parameters.k'"),
     "param-reserved": (variant({"k = 2.0": "k = 2.0\nt = 1.0"}), "'parameters.t'"),
-    "param-sympy-name": (variant({"k = 2.0": "k = 2.0\nE = 1.0"}), "'parameters.E'"),
     "param-function-name": (variant({"k = 2.0": "k = 2.0\nsqrt = 1.0"}), "'parameters.sqrt'"),
     "parameters-not-table": (
         variant({"[parameters]\nk = 2.0\nc_plus = 0.5\nc_minus = 1.5\n": "parameters = 3\n"}),
@@ -269,6 +268,20 @@ def test_system_file_errors_name_the_key(case):
     assert msg.startswith("system file ex.toml: "), msg
     assert key in msg, msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize("names", [("N", "E", "beta"), ("S", "I", "gamma"), ("Q", "O", "zeta")])
+def test_parameters_may_use_the_names_sympy_predefines(names):
+    # read in a namespace of the file's own: N is the parameter N, not sympy's function N
+    a, b, c = names
+    text = variant(
+        {"k = 2.0": f"{a} = 2.0\n{b} = 3.0\n{c} = 0.25", '["-k", "-c_plus"]': f'["-{a}*{b}", "-c_plus - {c}"]'}
+    )
+    sf = read_system_text(text, source="names.toml")
+    assert {a, b, c} <= {p.name for p in sf.system.params}
+    K = sf.build().K_plus.term(0)
+    assert K[1, 0] == -6.0 and K[1, 1] == -0.75
+    assert sf.build(values={a: 4.0}).K_plus.term(0)[1, 0] == -12.0
 
 
 def test_shape_message_format():

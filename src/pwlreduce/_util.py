@@ -34,6 +34,7 @@ from .errors import ParameterError, WorkLimitError
 
 __all__ = [
     "VARIANTS",
+    "MIN_EPS",
     "FRC_METHODS",
     "positive_float",
     "number_in",
@@ -58,6 +59,9 @@ __all__ = [
     "format_bytes",
     "deadline",
 ]
+
+#: smallest ε of a system (``--eps``): 1/ε scales its fast rows, and round-off grows like 1e-16/ε
+MIN_EPS = 1e-12
 
 #: most points a parsed grid (START:STOP:STEP or START:STOP:COUNT) may have
 MAX_GRID_POINTS = 1_000_000
@@ -86,7 +90,10 @@ def _alternatives(options: Sequence[Any]) -> str:
 
 
 def _as_float(owner: str | None, name: str | None, value, what: str = "a number") -> float:
-    """``float(value)``, or a ParameterError "<owner>: '<name>' must be <what>, got <value>"."""
+    """``float(value)``, or a ParameterError "<owner>: '<name>' must be <what>, got <value>" (also for
+    a bool: ``True`` is not a number one means)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{_who(owner, name)} must be {what}, got {value!r}")
     try:
         return float(value)
     except (TypeError, ValueError):
@@ -126,17 +133,23 @@ def number_in(
 
 
 def parameter_values(
-    model: str, defaults: dict[str, float], values=None, positive: dict[str, str] | None = None
+    model: str,
+    defaults: dict[str, float],
+    values=None,
+    positive: dict[str, str] | None = None,
+    nonnegative: dict[str, str] | None = None,
 ) -> dict[str, float]:
     """A model's parameter defaults overridden by ``values`` (keyed by name or sympy Symbol).
 
-    ``positive`` names the parameters that must be > 0, with what they are (``{"m": "mass"}``).
+    ``positive`` names the parameters that must be > 0, with what they are (``{"m": "mass"}``);
+    ``nonnegative`` those that must be ≥ 0 (``{"c_plus": "damping"}``).
 
     Raises
     ------
     ParameterError
         For a name that is not a parameter of the model (the message lists the valid ones), a value
-        that is not a finite number, or a non-positive value of a ``positive`` parameter.
+        that is not a finite number, a non-positive value of a ``positive`` parameter or a negative
+        value of a ``nonnegative`` one.
     """
     out = dict(defaults)
     for key, value in dict(values or {}).items():
@@ -158,6 +171,11 @@ def parameter_values(
         if positive and name in positive and not number > 0:
             raise ParameterError(
                 f"parameter '{name}' of model '{model}' is a {positive[name]}: it must be > 0, got {value!r}"
+            )
+        if nonnegative and name in nonnegative and not number >= 0:
+            raise ParameterError(
+                f"parameter '{name}' of model '{model}' is a {nonnegative[name]}: it must be ≥ 0, got {value!r} "
+                "(a system file, or pwlreduce.CPWLSystem.from_blocks, builds a model with a negative one)"
             )
         out[name] = number
     return out

@@ -53,7 +53,7 @@ from .files.frc_file import (
     write_error,
     write_frc,
 )
-from .periodic import PeriodMap, check_events_per_period
+from .periodic import PeriodMap, check_events_per_period, check_model
 
 __all__ = [
     "SweepOptions",
@@ -133,7 +133,13 @@ def parse_grid(text: str | Sequence[float]) -> np.ndarray:
     ndarray, shape (n_omega,)
     """
     if not isinstance(text, str):
-        arr = np.asarray(text, dtype=float).reshape(-1)
+        try:
+            arr = np.asarray(text, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.ndim > 1:
+            raise ParameterError(f"frequency grid: expected a vector of frequencies, got an array of shape {arr.shape}")
+        arr = arr.reshape(-1)
         if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
             raise ParameterError("frequency grid: expected finite frequencies > 0")
         return arr
@@ -259,6 +265,7 @@ def sweep(
     -------
     SweepResult
     """
+    check_model(model, who="sweep: ")
     options = options or SweepOptions()
     grid = np.unique(parse_grid(omegas))
     if options.direction == "down":
@@ -360,6 +367,7 @@ def compute_frc(
     """
     grid = parse_grid(omegas)
     if algorithm in ("sweep-up", "sweep-down"):
+        check_model(model, who="compute_frc: ")
         if options is None:
             options = SweepOptions(periods=periods, record=record, direction=algorithm.split("-")[1])
         return sweep(model, grid, options, progress=progress)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-from ._util import single_blas  # re-exported (it was defined here)
+from ._util import positive_float, single_blas  # (single_blas: re-exported, it was defined here)
 from .engine.exact import ExactRun, run_exact
 from .engine.filippov import FilippovRun, run_filippov
 from .engine.strategies import Exact
@@ -318,6 +318,22 @@ def _side_entered(rt: PWAModel, e) -> int:
     return 1 if rate >= 0 else -1
 
 
+def check_model(model, expected: str = "a FullModel or a ReducedModel", who: str = "") -> None:
+    """Refuse a ``model`` without ``runtime(omega)``; a system is told how to make its model.
+
+    Raises
+    ------
+    ParameterError
+        "<who>argument 'model' must be <expected>, got CPWLSystem (…)".
+    """
+    if callable(getattr(model, "runtime", None)):
+        return
+    hint = ""
+    if callable(getattr(model, "region", None)) and hasattr(model, "n_slow"):  # a CPWLSystem or HingeSystem
+        hint = " (a system: pass pwlreduce.full_model(system) or pwlreduce.reduce(system, variant))"
+    raise ParameterError(f"{who}argument 'model' must be {expected}, got {type(model).__name__}{hint}")
+
+
 def as_runtime(model, omega: float | None = None) -> PWAModel:
     """The runtime form of ``model`` (a FullModel/ReducedModel, or a PWAModel) at Ω = ``omega``."""
     if isinstance(model, PWAModel):
@@ -326,13 +342,10 @@ def as_runtime(model, omega: float | None = None) -> PWAModel:
                 f"a PWAModel is built for Ω = {model.omega:g}; got omega = {omega!r} (pass the model itself to vary Ω)"
             )
         return model
-    if not hasattr(model, "runtime"):
-        raise ParameterError(
-            f"argument 'model' must be a FullModel, a ReducedModel or a PWAModel, got {type(model).__name__}"
-        )
+    check_model(model, "a FullModel, a ReducedModel or a PWAModel")
     if omega is None:
         raise ParameterError("argument 'omega' is required for a model that is not a PWAModel")
-    return model.runtime(float(omega))
+    return model.runtime(positive_float(None, "omega", omega))
 
 
 def period_map(

@@ -57,6 +57,7 @@ from ._common import (  # noqa: F401  (the helpers of the module docstring, for 
     _common_model_args,
     _eps_defaults_text,
     _error,
+    _glue_negative_values,
     _HelpFormatter,
     _load_model_system,
     _load_system,
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 2 bad input)."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_glue_negative_values(sys.argv[1:] if argv is None else argv))
     except _UsageError as exc:
         return _error(str(exc))
     except SystemExit as exc:  # --help, --version

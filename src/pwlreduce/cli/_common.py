@@ -14,7 +14,7 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 
-from .._util import atomic_write, check_writable, integer, positive_float
+from .._util import MIN_EPS, atomic_write, check_writable, integer, positive_float
 from ..errors import ParameterError
 from ..models.catalog import LoadedModel, check_no_eps, load
 
@@ -150,6 +150,36 @@ def _positive_float(text: str) -> float:
         return positive_float(None, None, text)
     except ParameterError:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}") from None
+
+
+#: options whose value may start with a minus sign (a negative first number): argparse would read
+#: ``--x0 -0.17,0`` as two options, so :func:`_glue_negative_values` makes it ``--x0=-0.17,0``
+NEGATIVE_VALUE_OPTIONS = ("--x0",)
+_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
+
+
+def _glue_negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with a value that starts with a negative number joined to its option by ``=``, for
+    the options of :data:`NEGATIVE_VALUE_OPTIONS` (``--x0 -0.17,0`` → ``--x0=-0.17,0``); the
+    arguments after ``--`` are left alone."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in NEGATIVE_VALUE_OPTIONS and "--" not in out and _NEGATIVE_NUMBER.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+def _eps(text: str) -> float:
+    """An argparse type: ε, a finite number ≥ :data:`pwlreduce._util.MIN_EPS`."""
+    eps = _positive_float(text)
+    if eps < MIN_EPS:
+        raise argparse.ArgumentTypeError(
+            f"must be at least {MIN_EPS:g}, got {text!r}: below it the fast time scale is beyond what double "
+            "precision separates from the slow one"
+        )
+    return eps
 
 
 def _integer(minimum: int) -> Callable[[str], int]:
@@ -330,7 +360,7 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
         help="override a parameter (repeatable; also comma-separated: a=1,b=2)",
     )
     group.add_argument(
-        "--eps", metavar="E", type=_positive_float, default=None, help="ε (default: the model's, see below)"
+        "--eps", metavar="E", type=_eps, default=None, help=f"ε ≥ {MIN_EPS:g} (default: the model's, see below)"
     )
     if order:
         group.add_argument(
@@ -467,7 +497,10 @@ class _Outputs:
 
     def __init__(self, *outputs: tuple[str, str | None], inputs: Sequence[tuple[str, str | None]] = ()):
         self._existed: set[str] = set()
-        read = {os.path.realpath(path): flag for flag, path in inputs if path is not None}
+        read: dict[str, str] = {}
+        for flag, path in inputs:  # (the first input of a path names it: REF of `error A A`)
+            if path is not None:
+                read.setdefault(os.path.realpath(path), flag)
         seen: dict[str, str] = {}
         for flag, path in outputs:
             if path is None:
@@ -511,7 +544,18 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
 
 
+#: advice of the Python API that a command-line user cannot follow → what to do on the command line
+_CLI_ADVICE = {
+    "perturb the initial state or widen Exact(noise_rtol=…)": (
+        "perturb the initial state (--x0), or make the model less stiff (in the system file or with --set): "
+        "an element's gain far larger than the other entries keeps a switching function within round-off of zero"
+    ),
+}
+
+
 def _error(message: str) -> int:
+    for api, cli in _CLI_ADVICE.items():
+        message = message.replace(api, cli)
     print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
     return 2
 

@@ -64,7 +64,8 @@ def add(subparsers) -> None:
         metavar="v1,v2,...",
         type=_sim_vector,
         default=None,
-        help="initial model state (default: rest); for a ROM its slow states (a full state is accepted: "
+        help="initial model state (default: rest), e.g. --x0 -0.17,0 (or --x0=-0.17,0); for a ROM its slow states "
+        "(a full state is accepted: "
         "its slow components are used); states in the model's order, slow states first, then fast "
         "(a --system file's [regions] order is not kept: x,q,v with q fast gives x,v,q)",
     )

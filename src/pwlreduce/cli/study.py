@@ -167,6 +167,11 @@ def _cmd_study(args) -> int:
     from ..studies import StudySpec, StudyTerminated, plot_error_map, run_study
     from ..studies.store import check_output
 
+    if args.workers is not None and args.dask is not None:
+        raise ParameterError(
+            "--workers and --dask cannot be combined: with --dask the scheduler's workers run the points; "
+            "drop --workers (or --dask, for a local pool)"
+        )
     check_output(Path(args.out))  # before anything is imported or computed
     model, path = _model_choice(args)
     values = _set_values(args)

@@ -16,6 +16,7 @@ import sympy
 from .. import symbolic
 from ..errors import PwlReduceError
 from ..symbolic.hinge import SymbolicElement, SymbolicHingeSystem
+from ..system.hinge import region_like
 
 __all__ = ["ElementTables", "ELEMENT_KEYS", "MAX_FILE_ELEMENTS"]
 
@@ -26,6 +27,9 @@ LINEAR_BLOCK_KEYS = ("slow", "fast", "A", "B", "C", "D")
 LINEAR_REGION_KEYS = ("names", "slow", "fast", "K")
 #: at most this many elements (pwlreduce.system.hinge.MAX_ELEMENTS)
 MAX_FILE_ELEMENTS = 12
+
+#: largest magnitude of a number in a system file's expressions and coefficients
+MAX_NUMBER = 10**100
 
 
 class ElementTables:
@@ -80,6 +84,13 @@ class ElementTables:
             raise self.fail("element", f"has {len(tables)} tables; at most {MAX_FILE_ELEMENTS} elements are supported")
         return tables
 
+    def coefficient(self, value, key: str, allowed: dict, poly_in: tuple = ()) -> sympy.Expr:
+        """:meth:`expression` of an entry of a normal, a gain or an offset, with a number literal
+        (``normal = [1e308, 0]``) held to the limit of the numbers in expression strings."""
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > MAX_NUMBER:
+            raise self.fail(key, f"is too large: {value!r} is a number of magnitude above 1e100")
+        return self.expression(value, key, allowed, poly_in)
+
     def element_vector(self, value, key: str, who: str, states: list, order: str, allowed: dict, poly_in=()):
         """A vector in the file's ordering (a list) or a table {state name: entry} (the rest 0)."""
         n = len(states)
@@ -89,7 +100,7 @@ class ElementTables:
             for name, entry in value.items():
                 if name not in by_name:
                     raise self.fail(key, f"({who}) names an unknown state '{name}'; states: {', '.join(by_name)}")
-                out[by_name[name]] = self.expression(entry, f"{key}.{name}", allowed, poly_in)
+                out[by_name[name]] = self.coefficient(entry, f"{key}.{name}", allowed, poly_in)
             return out
         if not isinstance(value, list):
             raise self.fail(
@@ -98,7 +109,7 @@ class ElementTables:
             )
         if len(value) != n:
             raise self.fail(key, f"({who}) must be a vector of {n} entries ({order}), got {len(value)}")
-        return [self.expression(e, f"{key}[{i}]", allowed, poly_in) for i, e in enumerate(value)]
+        return [self.coefficient(e, f"{key}[{i}]", allowed, poly_in) for i, e in enumerate(value)]
 
     def read_elements(self, states: list, order: str) -> list[SymbolicElement]:
         """The elements, their vectors in the file's state ordering ``states``."""
@@ -113,6 +124,12 @@ class ElementTables:
             if not isinstance(name, str) or not name.strip() or any(c.isspace() or c == "," for c in name):
                 raise self.fail(
                     f"{prefix}.name", f"must be a non-empty name without spaces or commas, got {_describe(name)}"
+                )
+            if region_like(name):
+                raise self.fail(
+                    f"{prefix}.name",
+                    f"is {name!r}, which looks like a region label (one '+' or '-' per element, as in '+-'); "
+                    "give a name with a letter or a digit",
                 )
             if name in seen:
                 raise self.fail(f"{prefix}.name", f"repeats the element name '{name}' of element[{seen[name]}]")
@@ -131,7 +148,7 @@ class ElementTables:
             )
             if all(sympy.expand(e) == 0 for e in gain):
                 raise self.fail(f"{prefix}.gain", f"({who}) must not be zero: the element would do nothing")
-            offset = self.expression(table.get("offset", 0), f"{prefix}.offset", coef)
+            offset = self.coefficient(table.get("offset", 0), f"{prefix}.offset", coef)
             out.append(SymbolicElement(name, tuple(normal), tuple(gain), offset))
         return out
 

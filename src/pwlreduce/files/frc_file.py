@@ -453,9 +453,14 @@ def read_frc(path):
 # ------------------------------------------------------------------------------------------------
 # error metric (Eq. 60)
 # ------------------------------------------------------------------------------------------------
-def _amplitude_columns(src) -> dict:
+def _amplitude_columns(src, name: str) -> dict:
     """{"state", "omega", "maxima", "minima", "period" (or None), "ok", "branched"} of a result,
-    dataset, table or FRC file path."""
+    dataset, table or FRC file path (the argument ``name``: a ParameterError for anything else)."""
+    if not isinstance(src, (str, Path, FrcTable)) and not _is_dataset(src) and not hasattr(src, "maxima"):
+        raise ParameterError(
+            f"argument {name!r} must be an FRC: a SweepResult, a ContinuationResult, an xarray.Dataset or the "
+            f"path of an FRC file, got {type(src).__name__}"
+        )
     if isinstance(src, (str, Path)):
         src = read_frc_table(src) if Path(src).suffix.lower() == ".csv" else read_frc(src)
     if isinstance(src, FrcTable):
@@ -523,7 +528,7 @@ def frc_error_table(ref, other, state: str = "x1", *, rtol: float = 1e-9) -> dic
 
     CSV inputs are read without xarray.
     """
-    cols = [_amplitude_columns(x) for x in (ref, other)]
+    cols = [_amplitude_columns(ref, "ref"), _amplitude_columns(other, "other")]
     a, b = (_amplitude_by_omega(c, state, rtol) for c in cols)
     keys = sorted(set(a) & set(b), key=lambda k: a[k][0])
     if not any(c["branched"] for c in cols) and set(a) != set(b):
@@ -620,7 +625,7 @@ def frc_amplitude_error_table(ref, other, state: str = "x1", *, rtol: float = 1e
         For an unknown state, a reference without the ``period`` column, sweeps on different grids,
         or no period-1 frequency in common.
     """
-    cols = [_amplitude_columns(x) for x in (ref, other)]
+    cols = [_amplitude_columns(ref, "ref"), _amplitude_columns(other, "other")]
     for label, c in (("REF", cols[0]), ("OTHER", cols[1])):
         if state not in c["state"]:
             raise ParameterError(f"state {state!r} is not in the FRC {label}; states: {', '.join(c['state'])}")

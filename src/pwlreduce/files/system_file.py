@@ -52,8 +52,12 @@ Matrix entries are numbers or strings that sympy parses in the parameter names a
 ``epsilon`` (a stiffness k/ε of a fast row is written k, as in Eq. 5).  Functions ``sqrt, exp, log,
 sin, cos, tan, atan, sinh, cosh, tanh, Abs`` and ``pi`` are available; ``**`` and ``^`` are powers.
 A 1 × 1 block may be a bare number or string.  Limits (against runaway work): an expression has at
-most 1000 characters, a number in it at most 10^100 in magnitude, and a power with a numeric
-exponent an exponent of magnitude at most 64 (``x**2``, ``(1 + epsilon)**3``; not ``9**9**9``).
+most 1000 characters, a number in it at most 10^100 in magnitude (so is a number written as such in
+a normal, a gain or an offset), and a power with a numeric exponent an exponent of magnitude at most
+64 (``x**2``, ``(1 + epsilon)**3``; not ``9**9**9``).  Parameter names are read in the file's own
+namespace: ``N``, ``E``, ``I``, ``S``, ``beta`` or ``gamma`` are parameters like any other, not
+sympy's objects; ``t``, ``epsilon``, ``eps``, ``Omega`` and the function names above are reserved.
+``eps``, when given, is at least 1e-12.
 
 The switching hyperplane, in the same ordering of the states (``[blocks]``: slow then fast;
 ``[regions]``: the user's ordering)::
@@ -69,14 +73,17 @@ linear part, no ``K_plus``/``K_minus``) — and each element is one table adding
 ``gain(ε) · max(0, normal · state + offset)`` to the right-hand side::
 
     [[element]]
-    name = "gap+"                 # optional; default e1, e2, …; no spaces or commas
+    name = "gap+"                 # optional; default e1, e2, …; no spaces or commas, and not
+                                  # only '+' and '-' (a region label such as "+-")
     normal = { x1 = 1 }           # a vector in the file's state ordering, or {state = entry} (rest 0);
                                   # entries numbers or expressions in the parameters
     offset = "-delta"             # optional, default 0: active where normal · state + offset ≥ 0
     gain = { x2 = "-ks/m", y2 = "ks/m" }   # vector or table like normal, polynomial in epsilon
 
   At most 12 elements; region labels such as ``"+-"`` have character j ``+`` where element j is
-  active (``clearance.toml`` is a clearance: two elements with offsets −δ and normals ±x1).
+  active (``clearance.toml`` is a clearance: two elements with offsets −δ and normals ±x1).  A
+  normal's scale does not matter: one whose largest entry is outside [1/16, 16] is normalised
+  exactly, by a power of two, with its offset and gain (:class:`~pwlreduce.system.hinge.Element`).
   The file then gives a :class:`~pwlreduce.symbolic.hinge.SymbolicHingeSystem` and
   :meth:`SystemFile.build` a :class:`~pwlreduce.system.hinge.HingeSystem`; ``[switching]`` and
   ``[[element]]`` cannot be combined.
@@ -123,11 +130,12 @@ import sympy
 from sympy.parsing.sympy_parser import convert_xor, parse_expr, rationalize, standard_transformations
 
 from .. import symbolic
+from .._util import MIN_EPS
 from ..errors import ContinuityError, ParameterError, PwlReduceError, SystemFileError
 from ..symbolic import SymbolicSystem, to_numeric
 from ..symbolic.hinge import SymbolicHingeSystem, hinge_to_numeric
 from ..symbolic.system import MAX_HARMONIC
-from .element_tables import ElementTables
+from .element_tables import MAX_NUMBER, ElementTables
 
 __all__ = ["SystemFile", "load_system", "load_system_text", "read_system_file", "read_system_text"]
 
@@ -166,7 +174,6 @@ _TRANSFORMS = standard_transformations + (convert_xor, rationalize)
 #: expression limits (module docstring): characters, |numeric exponent|, |number|
 MAX_EXPRESSION_LENGTH = 1000
 MAX_EXPONENT = 64
-MAX_NUMBER = 10**100
 
 
 # -- result ------------------------------------------------------------------------------------
@@ -232,9 +239,16 @@ def read_system_file(path: str | os.PathLike) -> SystemFile:
         For a malformed file (the message names the key).
     ContinuityError
         If the two regions do not meet continuously on the switching hyperplane.
+    ParameterError
+        If ``path`` is not a path.
     OSError
         If the file cannot be read.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(
+            f"read_system_file: argument 'path' must be the path of a TOML file (str or os.PathLike), "
+            f"got {type(path).__name__}"
+        )
     path = Path(path)
     if path.exists() and not path.is_file():  # (/dev/zero is read until memory runs out, a FIFO waits)
         raise SystemFileError(f"system file {path}: not a regular file; give the path of a TOML file")
@@ -370,6 +384,8 @@ class _Reader(ElementTables):
         if eps is not None:
             if not _is_number(eps) or not math.isfinite(eps) or eps <= 0:
                 raise self.fail("eps", f"must be a number > 0, got {_describe(eps)}")
+            if eps < MIN_EPS:
+                raise self.fail("eps", f"must be at least {MIN_EPS:g} (double precision), got {eps!r}")
             eps = float(eps)
         defaults = self.read_parameters()
 
@@ -452,12 +468,14 @@ class _Reader(ElementTables):
             raise self.fail(key, f"uses the reserved name '{name}' (t, epsilon, eps and Omega are predefined)")
         if name in _FUNCTIONS:
             raise self.fail(key, f"uses the name '{name}' of a function or constant; choose another name")
+        # read in a namespace of its own, as every expression is: a name that sympy predefines (N, S,
+        # E, I, Q, O, beta, gamma, ...) is the file's symbol there, not sympy's object
         try:
-            parsed = sympy.sympify(name)
-        except (sympy.SympifyError, SyntaxError, TypeError):
+            parsed = parse_expr(name, local_dict={name: sympy.Symbol(name)}, transformations=_TRANSFORMS)
+        except Exception:  # noqa: BLE001 - sympy raises many kinds for bad syntax
             parsed = None
         if not (isinstance(parsed, sympy.Symbol) and parsed.name == name):
-            raise self.fail(key, f"uses the name '{name}', which sympy reads as {parsed}; choose another name")
+            raise self.fail(key, f"uses the name '{name}', which cannot be read as a symbol; choose another name")
 
     # -- expressions ------------------------------------------------------------------------
     def expression(self, value, key: str, allowed: dict[str, sympy.Basic], poly_in: tuple = ()) -> sympy.Expr:
@@ -695,7 +713,7 @@ class _Reader(ElementTables):
             raise self.fail("switching.normal", f"must be a vector of {n} entries ({order}), got {_describe(v)}")
         if len(v) != n:
             raise self.fail("switching.normal", f"must be a vector of {n} entries ({order}), got {len(v)}")
-        return [self.expression(e, f"switching.normal[{i}]", dict(self.params)) for i, e in enumerate(v)]
+        return [self.coefficient(e, f"switching.normal[{i}]", dict(self.params)) for i, e in enumerate(v)]
 
     # -- [[forcing]] ------------------------------------------------------------------------
     def read_forcing(self, states: list[sympy.Symbol]) -> list[sympy.Expr]:

@@ -144,12 +144,20 @@ _STIFFNESS_DEFAULTS = {"R": 1.0, "c": 0.1, "k": 1.0, "k_minus": 2.0, "k_plus": 1
 def _values(model: str, defaults: Mapping[str, float], values: Mapping[str, Any] | None) -> dict[str, float]:
     """Defaults overridden by ``values``, checked like :meth:`SymbolicSystem.parameter_values`
     (the same :func:`pwlreduce._util.parameter_values`), and the paper's masses positive."""
-    return parameter_values(model, dict(defaults), values, _POSITIVE)
+    return parameter_values(model, dict(defaults), values, _POSITIVE, _NONNEGATIVE)
 
 
 #: parameters of the paper's models that must be positive for the model to mean anything
-#: (dampings may be negative or zero: an unstable or undamped region is a model one may study)
-_POSITIVE = {"m": "mass"}
+_POSITIVE = {"m": "mass", "k": "stiffness"}
+#: ... and those that may be zero (an undamped region, a missing spring) but not negative, as the
+#: chain's (a model with an unstable region is built from a system file or CPWLSystem.from_blocks)
+_NONNEGATIVE = {
+    "c": "damping",
+    "c_plus": "damping",
+    "c_minus": "damping",
+    "k_plus": "stiffness",
+    "k_minus": "stiffness",
+}
 
 
 def _paper_system(name: str, K_plus: EpsPoly, K_minus: EpsPoly, coef, switch: int, eps: float, p) -> CPWLSystem:

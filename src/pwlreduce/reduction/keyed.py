@@ -97,7 +97,7 @@ def watched_surfaces(factors, keys: np.ndarray, m: int) -> np.ndarray:
     return watched
 
 
-def _static_rows(model: ReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> tuple:
+def _static_rows(model: ReducedModel, pieces: HingePieces, st: _Structure, keys: np.ndarray, m: int) -> dict:
     f = model.normal_form.system.n_fast
     keys = keys.reshape(-1, 1 + f)
     M, L, labels, GN, GK = region_rows(model, pieces, keys)

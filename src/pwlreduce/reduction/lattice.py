@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import CompositionError, ParameterError
-from ..system.hinge import HingeSystem
+from ..system.hinge import HingeSystem, as_hinge
 from .manifolds import AffineManifold, region_manifold
 
 __all__ = ["Composition", "LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
@@ -249,7 +249,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     -------
     tuple of Composition
     """
-    nfo = system.normal_form()
+    nfo = as_hinge(system, "system").normal_form()
     nf = nfo.system
     f = nf.n_fast
     rules = (rules,) * f if isinstance(rules, str) else tuple(rules)

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import ConvergenceError, ParameterError
+from .._util import positive_float
+from ..errors import ConvergenceError, DimensionError, NonFiniteError, ParameterError
 from ..system.cpwl import CPWLSystem, LinearRegion
 from ..system.forcing import OmegaPolynomial, basis, derivative_matrix
 
@@ -78,14 +79,67 @@ class AffineManifold:
     side: str
     order: int | str
 
+    def __post_init__(self):
+        # (non-finite H or V are kept: the checks downstream say where they come from)
+        H = _array_arg("H", self.H, "a matrix of shape (f, s)", finite=False)
+        V = _array_arg("V", self.V, "a matrix of shape (f, 1 + 2K)", finite=False)
+        if H.ndim != 2:
+            raise DimensionError(f"AffineManifold: argument 'H' must be a matrix of shape (f, s), got shape {H.shape}")
+        if V.ndim != 2 or V.shape[0] != H.shape[0] or V.shape[1] % 2 != 1:
+            raise DimensionError(
+                f"AffineManifold: argument 'V' must be a matrix of shape ({H.shape[0]}, 1 + 2K) (H has {H.shape[0]} "
+                f"rows), got shape {V.shape}"
+            )
+        if not isinstance(self.side, str):
+            raise ParameterError(f"AffineManifold: argument 'side' must be a region label (str), got {self.side!r}")
+        object.__setattr__(self, "H", H)
+        object.__setattr__(self, "V", V)
+        object.__setattr__(self, "omega", positive_float("AffineManifold", "omega", self.omega))
+        object.__setattr__(self, "order", parse_order(self.order))
+
     @property
     def n_harmonics(self) -> int:
         return (self.V.shape[1] - 1) // 2
 
     def __call__(self, x, t) -> np.ndarray:
-        """y at slow state x (shape (s,) or (n_t, s)) and time t (scalar or (n_t,))."""
-        x = np.asarray(x, dtype=float)
+        """y at slow state x (shape (s,) or (n_t, s)) and time t (scalar or (n_t,)).
+
+        Raises
+        ------
+        DimensionError
+            For an x that is not s numbers (or rows of s numbers), or a t that is not a number or
+            a vector (of the n_t times of the rows of x).
+        NonFiniteError
+            For NaN or infinite entries of x or t.
+        """
+        s = self.H.shape[1]
+        x = _array_arg("x", x, f"a slow state of {s} numbers, shape ({s},) or (n_t, {s})")
+        t = _array_arg("t", t, "a time or a vector of times, shape (n_t,)")
+        if x.ndim not in (1, 2) or x.shape[-1] != s:
+            raise DimensionError(
+                f"AffineManifold: argument 'x' must be a slow state of {s} numbers, shape ({s},) or (n_t, {s}); "
+                f"got shape {x.shape}"
+            )
+        if t.ndim > 1 or (t.ndim == 1 and x.ndim == 2 and t.shape[0] != x.shape[0]):
+            rows = f" of the {x.shape[0]} rows of x" if x.ndim == 2 else ""
+            raise DimensionError(
+                f"AffineManifold: argument 't' must be a time or a vector of the times{rows}; got shape {t.shape}"
+            )
         return x @ self.H.T + basis(t, self.omega, self.n_harmonics) @ self.V.T
+
+
+def _array_arg(name: str, value, expected: str, finite: bool = True) -> np.ndarray:
+    """``value`` as a float array (finite unless ``finite`` is False), or an error naming the
+    argument of AffineManifold."""
+    try:
+        arr = np.asarray(value, dtype=float) if value is not None else None
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None:
+        raise DimensionError(f"AffineManifold: argument '{name}' must be {expected}, got {value!r}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"AffineManifold: argument '{name}' has NaN or infinite entries")
+    return arr
 
 
 #: Ω-independent parts of the slow manifolds (the blocks' ε-coefficients, the LU of D0 and the H
@@ -232,14 +286,28 @@ def slow_manifold(system, side: str, order=1, omega: float = 1.0) -> AffineManif
     order : int or "exact"
         0 is the critical manifold (Eq. 61), 1 the paper's h_c + ε h_1 (Eq. 19).
     omega : float
-        Forcing frequency Ω.
+        Forcing frequency Ω > 0.
+
+    Raises
+    ------
+    ParameterError
+        For a ``system`` that has no regions, an unknown ``side``, a bad ``order`` or an
+        ``omega`` that is not a finite number > 0.
     """
     return region_manifold(_region_of(system, side), order, omega)
 
 
 def region_manifold(region: LinearRegion, order=1, omega: float = 1.0) -> AffineManifold:
-    """Slow manifold of one linear region (see :func:`slow_manifold`)."""
+    """Slow manifold of one linear region (see :func:`slow_manifold`).
+
+    Raises
+    ------
+    ParameterError
+        For an order that is not a non-negative integer or ``"exact"``, or an ``omega`` that is
+        not a finite number > 0.
+    """
     order = parse_order(order)
+    omega = positive_float(None, "omega", omega)
     if order == "exact":
         H, V = _exact_manifold(region, omega)
     else:

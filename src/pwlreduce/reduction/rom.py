@@ -690,7 +690,14 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
             + (", 'plus', 'minus'" if one else "")
             + f" or a sequence of {f} rules, got {variant!r}"
         )
-    rules = tuple(variant)
+    try:
+        rules = tuple(variant)
+    except TypeError:  # neither a name nor a sequence (None, 3)
+        raise ParameterError(
+            "argument 'variant' must be a string ('auto', 'min', 'max', 'far-field', 'critical', 'discontinuous', "
+            f"...) or a sequence of {f} rules, one per fast variable ({', '.join(hs.fast_names)}); "
+            f"got {type(variant).__name__} {variant!r}"
+        ) from None
     if len(rules) != f:
         raise ParameterError(
             f"argument 'variant' (--variant) as a sequence must hold {f} rules, one per fast variable "

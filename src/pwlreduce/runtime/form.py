@@ -228,6 +228,11 @@ class RuntimeStructure(_RegionSizes):
     rows: RegionRows | None
     #: the shapes of N, S_phi and K at one Ω (None for a keyed selector's: its regions grow)
     omega_shapes: tuple | None
+    #: the region rows of a structure that does not grow (``rows`` None; read through M, L, …)
+    _M: np.ndarray
+    _L: np.ndarray
+    _watched: np.ndarray | None
+    _region_labels: tuple[str, ...]
 
     __slots__ = (
         "n_harmonics",
@@ -350,7 +355,7 @@ class RuntimeStructure(_RegionSizes):
 
     # -- the regions' Ω-independent rows (a keyed selector's grow with its runtime form) ------
     @property
-    def M(self) -> np.ndarray:
+    def M(self) -> np.ndarray:  # type: ignore[override]
         """M_r, shape (n_regions, n, n)."""
         return self._M if self.rows is None else self.rows.M
 
@@ -745,23 +750,23 @@ class GrowingPWAModel(PWAModel):
         return self.structure.M
 
     @property
-    def L(self) -> np.ndarray:  # type: ignore[override]
+    def L(self) -> np.ndarray:
         return self.structure.L
 
     @property
-    def watched(self) -> np.ndarray | None:  # type: ignore[override]
+    def watched(self) -> np.ndarray | None:
         return self.structure.watched
 
     @property
-    def region_labels(self) -> tuple[str, ...]:  # type: ignore[override]
+    def region_labels(self) -> tuple[str, ...]:
         return self.structure.region_labels
 
     @property
-    def N(self) -> np.ndarray:  # type: ignore[override]
+    def N(self) -> np.ndarray:
         return self._rows.N  # type: ignore[attr-defined]
 
     @property
-    def K(self) -> np.ndarray:  # type: ignore[override]
+    def K(self) -> np.ndarray:
         return self._rows.K  # type: ignore[attr-defined]
 
     def sync_regions(self) -> bool:

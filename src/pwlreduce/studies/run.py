@@ -71,7 +71,7 @@ def run_study(
     Raises
     ------
     ParameterError
-        If ``out`` holds a different study, or for bad arguments.
+        If ``out`` holds a different study, or for bad arguments (``workers`` and ``dask`` together).
     KeyboardInterrupt
         Re-raised after the finished points are written.
     StudyTerminated
@@ -90,6 +90,11 @@ def run_study(
     """
     if not isinstance(spec, StudySpec):
         raise ParameterError("run_study: argument 'spec' must be a StudySpec")
+    if workers is not None and dask is not None:
+        raise ParameterError(
+            "run_study: give either 'workers' (a local pool) or 'dask' (a scheduler, whose workers run the points), "
+            "not both"
+        )
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:

@@ -27,7 +27,7 @@ import sympy
 from .._util import parameter_values
 from ..errors import DimensionError, ElementError, ParameterError
 from ..system.forcing import Forcing
-from ..system.hinge import ElementNames
+from ..system.hinge import ElementNames, check_element_name
 from ..system.polynomial import EpsPoly
 from .symbols import epsilon
 from .system import SymbolicStates, SymbolicSystem, _poly_terms
@@ -56,6 +56,7 @@ class SymbolicElement:
     offset: sympy.Expr = sympy.S.Zero
 
     def __post_init__(self):
+        check_element_name(self.name, "SymbolicElement")
         object.__setattr__(self, "normal", tuple(sympy.sympify(e) for e in self.normal))
         object.__setattr__(self, "gain", tuple(sympy.sympify(e) for e in self.gain))
         object.__setattr__(self, "offset", sympy.sympify(self.offset))

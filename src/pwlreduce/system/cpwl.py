@@ -15,6 +15,7 @@ power of ε: the two regions may only differ "along the switching column" (Appen
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -22,6 +23,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .._util import MIN_EPS, positive_float
 from ..errors import (
     ContinuityError,
     DimensionError,
@@ -44,6 +46,31 @@ _SIGN = {"plus": "+", "minus": "-"}
 CONTINUITY_RTOL = 1e-10
 #: largest magnitude of a matrix or forcing entry (products of such entries stay far from overflow)
 MAX_ENTRY = 1e100
+#: a normal whose largest entry lies outside this band is rescaled by a power of two (:func:`normal_exponent`)
+NORMAL_BAND = (1.0 / 16.0, 16.0)
+
+
+def normal_exponent(normal) -> int:
+    """The power of two that normalises a normal: 0 when its largest entry in magnitude lies in
+    [1/16, 16], else the k for which 2**k times that entry lies in [1, 2).
+
+    Scaling by 2**k is exact in floating point (``numpy.ldexp``), so an element or a switching
+    normal rescaled by it is the same function; the band keeps every normal of a moderate size
+    (the unit normals of the shipped models) as given, bit for bit.
+
+    Parameters
+    ----------
+    normal : ndarray, shape (n,)
+        Finite, not zero.
+
+    Returns
+    -------
+    int
+    """
+    big = float(np.max(np.abs(normal)))
+    if NORMAL_BAND[0] <= big <= NORMAL_BAND[1]:
+        return 0
+    return 1 - math.frexp(big)[1]  # big = m 2**e with m in [1/2, 1): 2**(1 - e) big in [1, 2)
 
 
 def _default_names(n_slow: int, n_fast: int) -> tuple[str, ...]:
@@ -163,12 +190,12 @@ def set_common_fields(system, owner: str, n: int) -> None:
     """Validate and normalise the fields a CPWLSystem and a HingeSystem share: ``eps`` (a finite
     float > 0), ``state_names`` (default ``x1..xs, y1..yf``), ``params`` (read-only) and an empty
     region cache."""
-    try:
-        eps = float(system.eps)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{owner}: 'eps' must be a positive number, got {system.eps!r}") from None
-    if not np.isfinite(eps) or eps <= 0:
-        raise ParameterError(f"{owner}: 'eps' must be a finite number > 0, got {system.eps!r}")
+    eps = positive_float(owner, "eps", system.eps)
+    if eps < MIN_EPS:
+        raise ParameterError(
+            f"{owner}: 'eps' = {eps:g} is below {MIN_EPS:g}: the fast time scale would be beyond what double "
+            "precision separates from the slow one (round-off grows like 1e-16/ε); give ε ≥ 1e-12"
+        )
     object.__setattr__(system, "eps", eps)
     names = tuple(system.state_names) or _default_names(system.n_slow, n - system.n_slow)
     if len(names) != n:
@@ -248,6 +275,9 @@ class CPWLSystem(SlowFastNames):
             raise NonFiniteError("CPWLSystem: 'normal' has NaN or infinite entries")
         if not np.any(nrm):
             raise SwitchingNormalError("CPWLSystem: the switching normal 'normal' is zero; expected a nonzero vector")
+        k = normal_exponent(nrm)  # (only its direction matters: normalised exactly, as an Element's)
+        if k:
+            nrm = np.ldexp(nrm, k)
         nrm.setflags(write=False)
         object.__setattr__(self, "normal", nrm)
         set_common_fields(self, "CPWLSystem", n)

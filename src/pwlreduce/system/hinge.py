@@ -23,6 +23,7 @@ components gets its own fast coordinate ỹ_p = n_repᵀ z (:meth:`HingeSystem.n
 
 from __future__ import annotations
 
+import math
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
@@ -30,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._util import positive_float
 from ..errors import (
     DimensionError,
     ElementError,
@@ -43,6 +45,7 @@ from .cpwl import (
     LinearRegion,
     SlowFastNames,
     check_fast_block,
+    normal_exponent,
     normal_form_rows,
     set_common_fields,
     state_matrix,
@@ -57,6 +60,8 @@ __all__ = ["Element", "HingeSystem", "HingeNormalForm", "as_hinge", "clearance_e
 MAX_ELEMENTS = 12
 #: two normals are parallel when |cos| differs from 1 by less than this
 PARALLEL_RTOL = 1e-12
+#: a sign pattern is a region when its cell holds a ball of this radius relative to the offsets
+REGION_RTOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +83,15 @@ class Element:
     inert : bool
         A zero gain is allowed (refused otherwise): the element of a CPWLSystem whose two regions
         coincide (a linear system), which keeps its surface and its two regions.
+    rescale : bool
+        Normalise the normal (default): a normal whose largest entry at ε = 0 lies outside
+        [1/16, 16] is multiplied by the power of two that brings that entry into [1, 2), and the
+        offset with it, while the gain is divided by it (:func:`normal_exponent`).  The element
+        u max(0, nᵀz + b) is the same function, bit for bit in floating point (a power of two
+        scales exactly), and the region search, the event location and the normal form see
+        normals of size about 1 whatever units the file was written in.  A normal inside the band
+        (every shipped model's: unit normals) is kept as given.  False keeps it as given (the
+        coordinates of :meth:`HingeSystem.normal_form`, whose scales refer to the given normals).
     """
 
     name: str
@@ -85,12 +99,12 @@ class Element:
     gain: EpsPoly
     offset: float = 0.0
     inert: bool = field(default=False, repr=False)
+    rescale: bool = field(default=True, repr=False, compare=False)
     #: the normal's ε-coefficients, shape (degree + 1, n) (set by __post_init__ from ``normal``)
     normal_coef: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise ElementError(f"Element: 'name' must be a non-empty string, got {self.name!r}")
+        check_element_name(self.name, "Element")
         try:
             coef = np.array(self.normal, dtype=float)
         except (TypeError, ValueError):
@@ -110,6 +124,9 @@ class Element:
                 f"element {self.name!r}: 'normal' is zero at ε = 0; expected a nonzero vector (its ε⁰ part "
                 "decides where the element switches on the critical manifold)"
             )
+        k = normal_exponent(coef[0]) if self.rescale else 0
+        if k:
+            coef = np.ldexp(coef, k)
         coef.setflags(write=False)
         object.__setattr__(self, "normal_coef", coef)
         nrm = np.array(coef[0])
@@ -128,8 +145,14 @@ class Element:
                 )
             g = EpsPoly(arr.reshape(1 if arr.ndim == 1 else arr.shape[0], -1, 1))
         g = as_eps_poly(g, f"gain of element {self.name!r}", (len(nrm), 1))
+        if k:
+            with np.errstate(over="ignore"):  # (an overflow is refused below)
+                g = EpsPoly(np.ldexp(g.coef, -k))
         if not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY):
-            raise ElementError(f"element {self.name!r}: 'gain' entries must be finite and at most {MAX_ENTRY:g}")
+            scaled = " times the normal's largest entry" if k else ""
+            raise ElementError(
+                f"element {self.name!r}: 'gain' entries{scaled} must be finite and at most {MAX_ENTRY:g} in magnitude"
+            )
         if not np.any(g.coef) and not self.inert:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
@@ -137,8 +160,13 @@ class Element:
             b = float(self.offset)
         except (TypeError, ValueError):
             raise ElementError(f"element {self.name!r}: 'offset' must be a number, got {self.offset!r}") from None
+        if k and np.isfinite(b):
+            b = math.ldexp(b, k)
         if not np.isfinite(b) or abs(b) > MAX_ENTRY:
-            raise ElementError(f"element {self.name!r}: 'offset' must be finite, got {self.offset!r}")
+            raise ElementError(
+                f"element {self.name!r}: 'offset' must be finite and at most {MAX_ENTRY:g} times the normal's "
+                f"largest entry in magnitude, got {self.offset!r}"
+            )
         object.__setattr__(self, "offset", b)
 
     @property
@@ -155,7 +183,7 @@ class Element:
         """The element with :attr:`normal` evaluated at ε (itself if the normal does not depend on ε)."""
         if not self.eps_dependent:
             return self
-        out = Element(self.name, self.normal_coef, self.gain, self.offset, self.inert)
+        out = Element(self.name, self.normal_coef, self.gain, self.offset, self.inert, rescale=False)
         value = np.tensordot(float(eps) ** np.arange(self.normal_coef.shape[0]), self.normal_coef, axes=(0, 0))
         value.setflags(write=False)
         object.__setattr__(out, "normal", value)
@@ -164,6 +192,28 @@ class Element:
     def switching(self, z) -> np.ndarray:
         """s(z) = nᵀz + b; z shape (n,) or (n_t, n)."""
         return np.asarray(z, dtype=float) @ self.normal + self.offset
+
+
+def region_like(name: str) -> bool:
+    """Whether an element name is made of '+' and '-' only, like a region label (``"+-"``)."""
+    return bool(name) and not set(name) - {"+", "-"}
+
+
+def check_element_name(name, owner: str) -> None:
+    """Refuse an element name that is not a non-empty string or that looks like a region label.
+
+    Raises
+    ------
+    ElementError
+        "<owner>: element name '+-' looks like a region label …".
+    """
+    if not isinstance(name, str) or not name:
+        raise ElementError(f"{owner}: 'name' must be a non-empty string, got {name!r}")
+    if region_like(name):
+        raise ElementError(
+            f"{owner}: element name {name!r} looks like a region label (a label is one '+' or '-' per "
+            "element, as in '+-'); give a name with a letter or a digit"
+        )
 
 
 def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, Element]:
@@ -181,8 +231,7 @@ def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, El
     gap : float
         δ > 0.
     """
-    if not np.isfinite(gap) or gap <= 0:
-        raise ElementError(f"clearance {name!r}: 'gap' must be a finite number > 0, got {gap!r}")
+    gap = positive_float(f"clearance {name!r}", "gap", gap)
     nrm = np.asarray(normal, dtype=float)
     g = np.asarray(gain, dtype=float)
     return Element(f"{name}+", nrm, g, -gap), Element(f"{name}-", -nrm, -g, -gap)  # type: ignore[arg-type]
@@ -398,7 +447,19 @@ class HingeSystem(SlowFastNames, ElementNames):
         return z @ np.array([e.normal for e in self.elements]).T + np.array([e.offset for e in self.elements])
 
     def _occurring_patterns(self) -> tuple[int, ...]:
-        """The sign patterns whose open cell {σ_j s_j(z) > 0} is non-empty."""
+        """The sign patterns whose open cell {σ_j s_j(z) > 0} is non-empty.
+
+        Scale-free: each row (n_j, b_j) is divided by |n_j|, so that σ_j s_j ≥ τ says the ball of
+        radius τ lies on side σ_j, and the states by the largest |b_j|/|n_j| (at least 1), so that
+        the LP's data are of size 1; a cell is a region when it holds a ball of radius
+        :data:`REGION_RTOL` in those units.
+
+        Raises
+        ------
+        ElementError
+            When no pattern has a cell (possible only in floating point: the offsets too large for
+            the cells to be told apart).
+        """
         m = self.n_elements
         Nm = np.array([e.normal for e in self.elements])
         b = np.array([e.offset for e in self.elements])
@@ -407,11 +468,14 @@ class HingeSystem(SlowFastNames, ElementNames):
         from scipy.optimize import linprog  # only for parallel or dependent normals
 
         n = self.n_states
+        size = np.linalg.norm(Nm, axis=1)
+        Nm, b = Nm / size[:, None], b / size
         scale = max(1.0, float(np.max(np.abs(b))))
+        b = b / scale  # (the states in units of the largest offset: z = scale·z')
         out = []
         for pat in range(1 << m):
             sg = np.array([1.0 if (pat >> j) & 1 else -1.0 for j in range(m)])
-            # maximise τ subject to σ_j (n_jᵀ z + b_j) ≥ τ, τ ≤ 1
+            # maximise τ subject to σ_j (n_jᵀ z' + b_j) ≥ τ, τ ≤ 1
             A_ub = np.hstack([-sg[:, None] * Nm, np.ones((m, 1))])
             res = linprog(
                 np.r_[np.zeros(n), -1.0],
@@ -420,8 +484,15 @@ class HingeSystem(SlowFastNames, ElementNames):
                 bounds=[(None, None)] * n + [(None, 1.0)],
                 method="highs",
             )
-            if res.status == 0 and -res.fun > 1e-9 * scale:
+            if res.status == 0 and -res.fun > REGION_RTOL:
                 out.append(pat)
+        if not out:
+            raise ElementError(
+                f"HingeSystem: no region found: no sign pattern of the elements {', '.join(self.element_names)} has "
+                f"a cell of width above {REGION_RTOL:g} times the largest offset ({scale:.3g} times the normal's "
+                "length), which happens only when floating point cannot tell the cells apart; give offsets of a "
+                "moderate size (rescale the states, or the parameters, of the system)"
+            )
         return tuple(out)
 
     # -- validation ---------------------------------------------------------------------------
@@ -510,7 +581,7 @@ class HingeSystem(SlowFastNames, ElementNames):
             return coef
 
         elements = tuple(
-            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset, e.inert)
+            Element(e.name, transformed(j, e), e.gain.premultiply([S0, S1]), e.offset, e.inert, rescale=False)
             for j, e in enumerate(self.elements)
         )
         with warnings.catch_warnings():  # the user's system has warned already

@@ -94,11 +94,17 @@ def as_eps_poly(value, name: str, shape: tuple[int, int] | None = None) -> EpsPo
     if isinstance(value, EpsPoly):
         poly = value
     else:
-        arr = (
-            np.array(value, dtype=float)
-            if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2
-            else np.array([np.asarray(v, dtype=float) for v in value])
-        )
+        try:
+            arr = (
+                np.array(value, dtype=float)
+                if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2
+                else np.array([np.asarray(v, dtype=float) for v in value])
+            )
+        except (TypeError, ValueError):  # text, None in a list, ragged rows
+            raise DimensionError(
+                f"argument '{name}' must be a matrix of numbers{f' of shape {shape}' if shape else ''} or a list of "
+                f"such ε-coefficients, got {value!r}"
+            ) from None
         if arr.ndim == 0 and shape is not None and shape == (1, 1):
             arr = arr.reshape(1, 1)
         if arr.ndim == 1 and shape is not None and 1 in shape:
