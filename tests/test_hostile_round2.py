@@ -266,8 +266,21 @@ def test_a_plot_format_matplotlib_cannot_write_is_refused_before_any_work(tmp_pa
     argv = {
         "simulate": [*SIM, "--out", str(out)],
         "frc": [*FRC, "bilinear-damping", "--out", str(out)],
-        "study": ["study", "bilinear-damping", "--grid", "eps=0.05", "--grid", "c_plus=0.1,0.2", "--variant", "min",
-                  "--omega", "1", "--no-progress", "--out", str(out)],  # fmt: skip
+        "study": [
+            "study",
+            "bilinear-damping",
+            "--grid",
+            "eps=0.05",
+            "--grid",
+            "c_plus=0.1,0.2",
+            "--variant",
+            "min",
+            "--omega",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out),
+        ],  # fmt: skip
     }[command]
     t0 = time.perf_counter()
     _one_error(_run([*argv, "--plot", str(tmp_path / "x.xyz")]), ".xyz is not an image format matplotlib writes")

@@ -156,7 +156,10 @@ def _cmd_frc(args) -> int:
         counts = {int(k): int((res.period == k).sum()) for k in sorted(set(res.period.tolist()))}
         unsettled = counts.pop(0, 0)
         if counts:
-            print("  response periods (forcing periods: frequencies): " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
+            print(
+                "  response periods (forcing periods: frequencies): "
+                + ", ".join(f"{k}: {v}" for k, v in counts.items())
+            )
         if unsettled:
             where = res.omega[res.period == 0]
             print(

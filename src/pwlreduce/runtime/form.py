@@ -218,10 +218,6 @@ class RuntimeStructure(_RegionSizes):
     jumps: np.ndarray
     selector: RegionSelector
     region_of_signs: np.ndarray | None
-    _M: np.ndarray
-    _L: np.ndarray
-    _watched: np.ndarray | None
-    _region_labels: tuple[str, ...]
     state_names: tuple[str, ...]
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...]
@@ -232,6 +228,11 @@ class RuntimeStructure(_RegionSizes):
     rows: RegionRows | None
     #: the shapes of N, S_phi and K at one Ω (None for a keyed selector's: its regions grow)
     omega_shapes: tuple | None
+    #: the region rows of a structure that does not grow (``rows`` None; read through M, L, …)
+    _M: np.ndarray
+    _L: np.ndarray
+    _watched: np.ndarray | None
+    _region_labels: tuple[str, ...]
 
     __slots__ = (
         "n_harmonics",
