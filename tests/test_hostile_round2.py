@@ -310,3 +310,49 @@ def test_a_sweep_that_never_settles_says_so(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "no periodic response detected at 3 of 3 frequencies" in p.stdout and "raise --periods" in p.stdout
     assert "periods: 0:" not in p.stdout
+
+
+# -- a saddle fast block (9) ------------------------------------------------------------------------
+SADDLE = """\
+name = "saddle"
+eps = 0.05
+[parameters]
+k = 1.0
+[blocks]
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], [-1, -0.1]]
+B = [[0, -1], [0, 0.1]]
+C = [[0, 0], [1, 0.1]]
+D = [[0, 1], ["-k", -0.1]]
+[[element]]                   # softening: the fast block is a saddle where y1 >= 0
+name = "soft"
+normal = { y1 = 1 }
+gain = { y2 = "2*k" }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-Omega"
+"""
+
+
+def test_no_rom_of_a_system_with_a_saddle_fast_block(tmp_path):
+    from pwlreduce import errors
+    from pwlreduce.files.system_file import read_system_file
+    from pwlreduce.reduction import build_model
+
+    path = tmp_path / "saddle.toml"
+    path.write_text(SADDLE)
+    with pytest.warns(errors.RepellingManifoldWarning):
+        system = read_system_file(path).build()
+    assert list(system.repelling_regions()) == ["+"]
+    for variant in ("auto", "min", "max", "far-field", "critical", "discontinuous"):
+        with pytest.raises(errors.RepellingManifoldError, match=r"region\(s\) \+ does not attract"):
+            build_model(system, variant)
+    build_model(system, "full")  # the full model is what there is
+    for variant in ("min", "auto"):
+        p = _run(["frc", "--system", str(path), "--variant", variant, "--omega", "0.8:1:0.1", "--out",
+                  str(tmp_path / "f.csv")])  # fmt: skip
+        assert p.returncode == 2 and "no reduced model of saddle" in p.stderr and "use the full model" in p.stderr
+    p = _run(["check", "--system", str(path)])
+    assert "feasible" not in "\n".join(line for line in p.stdout.splitlines() if line.startswith("ROM"))

@@ -27,6 +27,7 @@ __all__ = [
     "CompositionError",
     "NotDifferentiableError",
     "DiscontinuousSensitivityError",
+    "RepellingManifoldError",
     "SlowFastWarning",
     "LargeEpsilonWarning",
     "RepellingManifoldWarning",
@@ -118,6 +119,12 @@ class DiscontinuousSensitivityError(PwlReduceError, ValueError):
     system) are not implemented: its sensitivities jump at each crossing (the saltation of the
     sensitivities) and follow the sliding flow, neither of which the continuous-field method
     of :mod:`pwlreduce.sensitivity` has."""
+
+
+class RepellingManifoldError(PwlReduceError):
+    """No reduced model: a region's critical manifold does not attract (its fast block D at
+    ε = 0 has an eigenvalue with real part ≥ 0, such as a saddle), so there is no slow manifold
+    the fast states follow there."""
 
 
 class SlowFastWarning(UserWarning):

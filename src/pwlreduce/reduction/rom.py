@@ -41,7 +41,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._util import number_dtype, user_stacklevel
-from ..errors import CompositionError, CompositionWarning, ElementError, ModelSizeError, ParameterError
+from ..errors import (
+    CompositionError,
+    CompositionWarning,
+    ElementError,
+    ModelSizeError,
+    ParameterError,
+    RepellingManifoldError,
+)
 from ..runtime.form import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 from ..system.forcing import OmegaPolynomial
@@ -677,8 +684,22 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
         variable (``"min"``, ``"max"``, ``"far-field"`` or a region label such as ``"+-"``); the
         paper's ``"plus"``/``"minus"`` are the labels ``"+"``/``"-"`` of one element.
     order : int or "exact"
+
+    Raises
+    ------
+    RepellingManifoldError
+        Where a region's critical manifold does not attract (a reduction needs every region's to).
     """
     hs = as_hinge(system, "system")
+    bad = hs.repelling_regions()
+    if bad:
+        which = "; ".join(f"{lb}: {np.array2string(ev, precision=4)}" for lb, ev in bad.items())
+        raise RepellingManifoldError(
+            f"no reduced model of {hs.name or 'the system'}: the critical manifold of region(s) {', '.join(bad)} does "
+            f"not attract (eigenvalues of the fast block D at ε = 0 with real part ≥ 0: {which}), so the fast states "
+            "follow no slow manifold there and a ROM's response would not be the system's; use the full model "
+            "(variant 'full')"
+        )
     f = hs.n_fast
     one = hs.n_elements == 1
     if isinstance(variant, str):

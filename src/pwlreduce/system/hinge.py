@@ -516,8 +516,18 @@ class HingeSystem(SlowFastNames, ElementNames):
 
     def attracting(self) -> bool:
         """Whether every region's critical manifold attracts (D at ε = 0 Hurwitz)."""
+        return not self.repelling_regions()
+
+    def repelling_regions(self) -> dict[str, np.ndarray]:
+        """The regions whose critical manifold does not attract: {label: eigenvalues of D at ε = 0}
+        for those with an eigenvalue of real part ≥ 0 (empty when every region attracts)."""
         s = self.n_slow
-        return all(np.all(np.linalg.eigvals(self.region_K(p).term(0)[s:, s:]).real < 0) for p in self.patterns)
+        out = {}
+        for p in self.patterns:
+            ev = np.linalg.eigvals(self.region_K(p).term(0)[s:, s:])
+            if np.any(ev.real >= 0):
+                out[self.label(p)] = ev
+        return out
 
     # -- normal form --------------------------------------------------------------------------
     def parallel_classes(self) -> tuple[tuple[int, ...], ...]:
