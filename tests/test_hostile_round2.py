@@ -356,3 +356,16 @@ def test_no_rom_of_a_system_with_a_saddle_fast_block(tmp_path):
         assert p.returncode == 2 and "no reduced model of saddle" in p.stderr and "use the full model" in p.stderr
     p = _run(["check", "--system", str(path)])
     assert "feasible" not in "\n".join(line for line in p.stdout.splitlines() if line.startswith("ROM"))
+
+
+def test_a_variant_that_starts_with_a_region_label_needs_no_equals_sign(tmp_path):
+    p = _run(["frc", "bilinear-damping", "--variant", "-,max", "--omega", "1:1.1:0.1", "--out", str(tmp_path / "f.csv")])
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "f.csv").read_text().startswith("omega")
+
+
+def test_continuation_spells_out_the_special_points(tmp_path):
+    p = _run(["frc", "bilinear-stiffness", "--variant", "full", "--method", "continuation", "--omega", "1.9:2.3:0.05",
+              "--out", str(tmp_path / "c.csv")])  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert "period doubling at Ω = 2.1255" in p.stdout and " pd at" not in p.stdout and " bp at" not in p.stdout

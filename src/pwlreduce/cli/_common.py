@@ -154,17 +154,23 @@ def _positive_float(text: str) -> float:
 
 #: options whose value may start with a minus sign (a negative first number): argparse would read
 #: ``--x0 -0.17,0`` as two options, so :func:`_glue_negative_values` makes it ``--x0=-0.17,0``
-NEGATIVE_VALUE_OPTIONS = ("--x0",)
-_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
+#: options whose value may start with "-", and what such a value looks like: a negative number
+#: (``--x0 -0.17,0``), or a region label of + and - (``--variant --,max``, ``--variant -``)
+NEGATIVE_VALUE_OPTIONS = {
+    "--x0": re.compile(r"^-\.?\d"),
+    "--variant": re.compile(r"^[-+]+([,/].*)?$"),
+}
 
 
 def _glue_negative_values(argv: Sequence[str]) -> list[str]:
-    """``argv`` with a value that starts with a negative number joined to its option by ``=``, for
-    the options of :data:`NEGATIVE_VALUE_OPTIONS` (``--x0 -0.17,0`` → ``--x0=-0.17,0``); the
-    arguments after ``--`` are left alone."""
+    """``argv`` with a value that starts with "-" joined to its option by ``=``, for the options
+    of :data:`NEGATIVE_VALUE_OPTIONS` and the values they take (``--x0 -0.17,0`` →
+    ``--x0=-0.17,0``, ``--variant --,max`` → ``--variant=--,max``); the arguments after ``--``
+    are left alone."""
     out: list[str] = []
     for arg in argv:
-        if out and out[-1] in NEGATIVE_VALUE_OPTIONS and "--" not in out and _NEGATIVE_NUMBER.match(arg):
+        looks = NEGATIVE_VALUE_OPTIONS.get(out[-1]) if out else None
+        if looks is not None and "--" not in out and looks.match(arg):
             out[-1] = f"{out[-1]}={arg}"
         else:
             out.append(arg)

@@ -51,6 +51,10 @@ NOTE_SWEEP_PERIODS = 1_000_000
 _FRC_METHODS = FRC_METHODS
 
 
+#: the special points' kinds (as in the files) spelled out
+_KIND_NAMES = {"bp": "branch point", "pd": "period doubling", "ns": "Neimark-Sacker bifurcation"}
+
+
 def add(subparsers) -> None:
     """Add ``pwlreduce frc`` (a frequency-response curve by sweep or continuation) to ``subparsers``."""
     p = _add_command(subparsers, "frc", _cmd_frc, HELP, DESCRIPTION, model_args=True)
@@ -144,7 +148,8 @@ def _cmd_frc(args) -> int:
         )
         for sp in res.special_points:
             what = f" of {sp.info['element']}" if sp.kind == "grazing" and sp.info.get("element") else ""
-            print(f"  {sp.kind}{what} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
+            kind = _KIND_NAMES.get(sp.kind, sp.kind)
+            print(f"  {kind}{what} at Ω = {sp.omega:.10g} (branch {sp.branch}, row {sp.index})")
         if res.internal_points:
             print(
                 f"  {len(res.internal_points)} point(s) where the ROM's internal surfaces (differences of its pieces) "
