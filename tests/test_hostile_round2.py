@@ -369,3 +369,12 @@ def test_continuation_spells_out_the_special_points(tmp_path):
               "--out", str(tmp_path / "c.csv")])  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert "period doubling at Ω = 2.1255" in p.stdout and " pd at" not in p.stdout and " bp at" not in p.stdout
+
+
+def test_error_names_the_frequencies_it_leaves_out(tmp_path):
+    ref, other = tmp_path / "ref.csv", tmp_path / "rom.csv"
+    ref.write_text("omega,period,x1_max,x1_min\n0.9,1,1.9,-1.9\n1,1,0,0\n1.1,1,2.1,-2.1\n")
+    other.write_text("omega,period,x1_max,x1_min\n0.9,1,1.8,-1.8\n1,1,0.1,-0.1\n1.1,1,2.0,-2.0\n")
+    p = _run(["error", str(ref), str(other), "--out", str(tmp_path / "E.csv")])
+    assert p.returncode == 0, p.stderr
+    assert "E(Ω) is not a number at 1 of 3 frequencies" in p.stderr and "Ω = 1" in p.stderr

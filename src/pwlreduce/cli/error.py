@@ -71,6 +71,15 @@ def _cmd_error(args) -> int:
         )
     else:
         print(f"error: E(Ω) of {args.state} on {E.size} frequencies (no finite value) -> {args.out}")
+    if not np.all(finite):
+        import sys
+
+        listed = ", ".join(f"{w:g}" for w in om[~finite])
+        print(
+            f"{PROG}: note: E(Ω) is not a number at {int(np.sum(~finite))} of {E.size} frequencies (a zero or "
+            f"missing amplitude of REF there), left out of max |E|: Ω = {listed}",
+            file=sys.stderr,
+        )
     return 0
 
 
