@@ -38,6 +38,7 @@ __all__ = [
     "integer",
     "choice",
     "step_range",
+    "frequency_grid",
     "count_range",
     "single_blas",
     "ProgressBar",
@@ -217,6 +218,23 @@ def _number(text: str, what: str) -> float:
     if not math.isfinite(value):
         raise ParameterError(f"{what} must be a finite number, got {text!r}")
     return value
+
+
+def frequency_grid(text: str | Sequence[float]) -> np.ndarray:
+    """A frequency grid: ``START:STOP:STEP`` (:func:`step_range`) or a sequence of numbers
+    (validated: finite, > 0), as an array of shape (n,) (:func:`pwlreduce.frc.parse_grid`).
+
+    Raises
+    ------
+    ParameterError
+        For malformed text, an empty sequence or a frequency that is not finite and > 0.
+    """
+    if not isinstance(text, str):
+        arr = np.asarray(text, dtype=float).reshape(-1)
+        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise ParameterError("frequency grid: expected finite frequencies > 0")
+        return arr
+    return step_range(text, "frequency grid")
 
 
 def step_range(

@@ -132,12 +132,7 @@ def parse_grid(text: str | Sequence[float]) -> np.ndarray:
     -------
     ndarray, shape (n_omega,)
     """
-    if not isinstance(text, str):
-        arr = np.asarray(text, dtype=float).reshape(-1)
-        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ParameterError("frequency grid: expected finite frequencies > 0")
-        return arr
-    return _util.step_range(text, "frequency grid")
+    return _util.frequency_grid(text)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -80,8 +80,12 @@ arrays' differences, shot from z*); a closed form (the derivative of Φ through 
 times and the Fréchet derivative of expm) is left to do.  A tie of two real multipliers of
 largest modulus is not differentiable.
 
+Design (issue 23, item 2): :func:`optimize` minimises a band objective of the FRC (its peak, its
+amplitude, or a weighted band integral, with band constraints) on a ROM with these gradients and
+verifies it on the full model (:mod:`pwlreduce.sensitivity.design`, docs/damper-design.md).
+
 What is not done yet (issue 23): the adjoint of the period map (one objective, many parameters),
-an FRC's peak and peak frequency, special points (fold, period doubling, grazing), design.
+special points (fold, period doubling, grazing).
 See docs/sensitivity.md.
 """
 
@@ -96,6 +100,17 @@ from ._orbit import (
     orbit_values,
     runtime_derivative,
 )
+from .design import (
+    BandConstraint,
+    BandObjective,
+    BandQuantity,
+    DesignResult,
+    landscape,
+    optimize,
+    parse_constraint,
+    parse_quantity,
+    plot_landscape,
+)
 
 __all__ = [
     "OrbitSensitivity",
@@ -105,4 +120,13 @@ __all__ = [
     "runtime_derivative",
     "augmented_model",
     "EPS_NAMES",
+    "optimize",
+    "DesignResult",
+    "BandQuantity",
+    "BandConstraint",
+    "BandObjective",
+    "parse_quantity",
+    "parse_constraint",
+    "landscape",
+    "plot_landscape",
 ]

@@ -1,0 +1,1050 @@
+"""Damper design on the reduced model: gradient-based minimisation of a frequency-band objective
+(issue 23, item 2).
+
+:func:`optimize` minimises, over named parameters p within bounds, an objective of the
+frequency-response curve (FRC) over a band of forcing frequencies Ω, with the gradients of
+:func:`~pwlreduce.sensitivity.orbit_sensitivity` (exact forward sensitivities through the engine),
+on a reduced-order model (ROM) by default, and evaluates the objective of the full model at the
+optimum.
+
+Objectives
+----------
+For an output o (a state, or a ROM's lifted fast variable) and the period-1 orbit at (Ω, p):
+
+* ``peak:o``: P(p) = max over Ω ∈ [Ω_a, Ω_b] of g(Ω, p), g = max over the orbit of o, the FRC's
+  peak as the paper plots it (Fig. 7);
+* ``amplitude:o``: the same with g = (max o − min o) / 2, half the peak-to-peak value;
+* ``integral:peak:o``, ``integral:amplitude:o``: I(p) = Σ_i w_i g(Ω_i, p), the trapezoidal rule
+  on the band grid with weights w(Ω) normalised to Σ w_i = 1 (by default uniform in Ω: the band
+  mean of g).
+
+Constraints ``Q<=L`` bound a band quantity Q (``peak:o`` or ``amplitude:o`` over the same band,
+or an integral) by L, for example a limit on the travel of the suspension.
+
+The gradient of a band maximum
+------------------------------
+g(Ω, p) is evaluated on the grid Ω_1 < … < Ω_N (an orbit solve per Ω, warm-started from the
+orbit at the same Ω of the previous evaluation, or else from the previous Ω's orbit: a
+continuation in Ω).  Every local maximum of the grid values (a band edge included) is refined
+between its neighbours by Brent's method on g (successive parabolic interpolation, safeguarded by
+golden sections; scipy.optimize.minimize_scalar, relative tolerance 1.5e-8 in Ω, the attainable
+one for a maximum located from values), each step an orbit solve.  The Ω-derivative of g is not
+available from the engine, so Newton on ∂g/∂Ω = 0 is not used.  At a refined maximiser Ω*(p)
+with ∂g/∂Ω = 0 (or at a band edge), Danskin's envelope theorem gives
+
+    dP/dp = ∂g/∂p (Ω*, p),
+
+one :func:`~pwlreduce.sensitivity.orbit_sensitivity` at Ω*: the envelope formula of the orbit's
+extremum (``o_max``; ``o_min`` too for an amplitude), exact given the runtime arrays' derivatives.
+The error of Ω* (δΩ ≈ 1.5e-8 Ω) enters P to second order and dP/dp as ∂²g/∂Ω∂p δΩ.
+
+Where P is not differentiable — two local maxima of equal height, which is where a minimax
+design usually ends (equal peaks) — the objective is minimised in epigraph form: minimise t over
+(p, t) subject to t ≥ g(Ω*_k, p) for the K highest local maxima k (K = ``max_peaks``, those at
+least (1 − ``peak_window``) of the highest; missing ones are padded by t ≥ (1 − window) P, which is
+continuous where a peak enters), a smooth problem whose KKT points are the Clarke-stationary
+points of P.  A band constraint Q ≤ L is imposed the same way, L ≥ q(Ω*_k, p) for each of its
+local maxima.  SLSQP (scipy.optimize.minimize) solves it on the parameters scaled to [0, 1].
+An integral objective is smooth and minimised directly (its gradient Σ_i w_i ∂g/∂p(Ω_i) costs an
+orbit sensitivity per grid frequency).
+
+Where a derivative does not exist (the extremum over the orbit at a kink of a ROM's lift or
+reached twice, a grazing orbit, a fold: :class:`~pwlreduce.errors.NotDifferentiableError`),
+the optimisation stops there with a message; no derivative is made up.
+
+Counts
+------
+``evaluations`` counts the model evaluations: orbit solves (:func:`pwlreduce.periodic.shoot`, one
+per grid or refinement frequency) and orbit sensitivities (one per gradient frequency), of the
+optimisation (ROM) and of the verification (full model).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from .._util import frequency_grid
+from ..errors import ConvergenceError, NotDifferentiableError, ParameterError, PwlReduceError
+from ..periodic import ShootingOptions, shoot
+from ..reduction.build import build_model
+from ._orbit import EPS_NAMES, _builder, orbit_sensitivity
+
+__all__ = [
+    "BandQuantity",
+    "BandConstraint",
+    "DesignResult",
+    "BandObjective",
+    "parse_quantity",
+    "parse_constraint",
+    "optimize",
+    "landscape",
+    "plot_landscape",
+]
+
+#: the kinds of a band quantity: the FRC's peak (max over the orbit) or half the peak-to-peak value
+KINDS = ("peak", "amplitude")
+#: the local maxima of a band curve taken into the epigraph form, at most
+MAX_PEAKS = 3
+#: a local maximum lower than (1 − PEAK_WINDOW) × the highest is left out
+PEAK_WINDOW = 0.25
+#: the default start: the centre of the bounds ∓ this fraction of the widths, alternating (0.4, 0.6, 0.4, ...)
+START_STAGGER = 0.1
+#: relative tolerance of a parameter at its bound (``at_bounds``) and of an active peak or constraint
+ACTIVE_RTOL = 1e-6
+
+_QUANTITY = re.compile(r"^(?:(integral):)?(peak|amplitude):([A-Za-z_][A-Za-z0-9_]*)$")
+_CONSTRAINT = re.compile(r"^\s*([^<>=]+?)\s*(<=|>=|<|>|=)\s*(.+?)\s*$")
+
+
+# ------------------------------------------------------------------------------------------------
+# objectives and constraints
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BandQuantity:
+    """A quantity of the FRC over the band.
+
+    Attributes
+    ----------
+    kind : str
+        ``"peak"`` (max over the orbit of the output) or ``"amplitude"`` ((max − min) / 2).
+    output : str
+        The output (a state name, or a ROM's lifted fast variable).
+    integral : bool
+        The weighted band integral Σ w_i g(Ω_i) instead of the band maximum.
+    """
+
+    kind: str
+    output: str
+    integral: bool = False
+
+    @property
+    def name(self) -> str:
+        """The text form, ``[integral:]kind:output``."""
+        return ("integral:" if self.integral else "") + f"{self.kind}:{self.output}"
+
+
+@dataclass(frozen=True)
+class BandConstraint:
+    """``quantity <= limit``: the band quantity (its highest local maxima over the band, each one
+    a smooth inequality, or its integral) bounded by ``limit``."""
+
+    quantity: BandQuantity
+    limit: float
+
+    @property
+    def name(self) -> str:
+        """The text form, ``quantity<=limit``."""
+        return f"{self.quantity.name}<={self.limit:g}"
+
+
+def parse_quantity(text: str | BandQuantity) -> BandQuantity:
+    """``peak:x1``, ``amplitude:x1``, ``integral:peak:x1`` or ``integral:amplitude:x1`` as a
+    :class:`BandQuantity` (one given as such is returned unchanged); any other text is a
+    :class:`~pwlreduce.errors.ParameterError`.  The output is checked against the model later."""
+    if isinstance(text, BandQuantity):
+        return text
+    m = _QUANTITY.match(str(text).strip())
+    if not m:
+        raise ParameterError(
+            f"unknown objective {text!r}: expected peak:OUTPUT, amplitude:OUTPUT, integral:peak:OUTPUT or "
+            "integral:amplitude:OUTPUT (e.g. peak:x1)"
+        )
+    return BandQuantity(m.group(2), m.group(3), m.group(1) is not None)
+
+
+def parse_constraint(text: str | BandConstraint) -> BandConstraint:
+    """``QUANTITY<=LIMIT`` (QUANTITY as :func:`parse_quantity`), e.g. ``amplitude:x1<=0.8``.
+
+    Parameters
+    ----------
+    text : str or BandConstraint
+
+    Returns
+    -------
+    BandConstraint
+
+    Raises
+    ------
+    ParameterError
+        For another form, another relation than ``<=`` (a band maximum bounded from below is a
+        disjunction over the band, not a smooth constraint) or a limit that is not a finite number.
+    """
+    if isinstance(text, BandConstraint):
+        return text
+    m = _CONSTRAINT.match(str(text))
+    if not m:
+        raise ParameterError(f"constraint {text!r}: expected QUANTITY<=LIMIT, e.g. amplitude:x1<=0.8")
+    if m.group(2) != "<=":
+        raise ParameterError(
+            f"constraint {text!r}: only QUANTITY<=LIMIT is supported (a band maximum bounded from below is not a "
+            "smooth constraint)"
+        )
+    try:
+        limit = float(m.group(3))
+    except ValueError:
+        raise ParameterError(f"constraint {text!r}: the limit {m.group(3)!r} is not a number") from None
+    if not math.isfinite(limit):
+        raise ParameterError(f"constraint {text!r}: the limit must be finite")
+    return BandConstraint(parse_quantity(m.group(1)), limit)
+
+
+# ------------------------------------------------------------------------------------------------
+# the band evaluation
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class _Peak:
+    """A refined local maximum of g over the band: Ω*, g(Ω*), the orbit's z0 there."""
+
+    omega: float
+    value: float
+    z0: np.ndarray
+    grad: np.ndarray | None = None
+
+
+@dataclass
+class _Point:
+    """Everything evaluated at one parameter point p."""
+
+    p: np.ndarray
+    maxima: np.ndarray  # (N, n_out)
+    minima: np.ndarray  # (N, n_out)
+    z0: np.ndarray  # (N, n)
+    model: Any
+    peaks: dict = field(default_factory=dict)  # BandQuantity -> list[_Peak]
+    integrals: dict = field(default_factory=dict)  # BandQuantity -> (value, grad or None)
+
+
+class BandObjective:
+    """The band quantities of one model variant as functions of the design parameters.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(eps, values) -> system``.
+    eps : float
+    values : mapping of str to float
+        Fixed parameter values (overrides of the model's defaults).
+    names : sequence of str
+        The design parameters (P of them).
+    grid : ndarray, shape (N,)
+        The band's frequencies, increasing.
+    variant : str or tuple of str
+        The model (``full`` or a continuous ROM).
+    order : int or "exact"
+        Order of a ROM's slow manifolds.
+    weights : ndarray, shape (N,), optional
+        Integral weights (default: the trapezoidal rule, uniform in Ω, normalised to sum 1).
+    options : ShootingOptions, optional
+        Default ``ShootingOptions(tol=1e-12)``.
+
+    Attributes
+    ----------
+    orbit_solves : int
+        Orbit solves (grid and refinement frequencies).
+    sensitivity_solves : int
+        Orbit sensitivities (gradient frequencies).
+    band_evaluations : int
+        Parameter points at which the band was evaluated.
+    output_names : tuple of str
+    """
+
+    def __init__(
+        self,
+        build: Callable,
+        eps: float,
+        values: Mapping[str, float],
+        names: Sequence[str],
+        grid: np.ndarray,
+        variant="auto",
+        order=1,
+        weights: np.ndarray | None = None,
+        options: ShootingOptions | None = None,
+    ):
+        self.build = build
+        self.eps = float(eps)
+        self.values = dict(values)
+        self.names = tuple(names)
+        self.grid = np.asarray(grid, dtype=float)
+        self.variant = variant
+        self.order = order
+        self.options = options or ShootingOptions(tol=1e-12)
+        self.weights = _trapezoid(self.grid) if weights is None else np.asarray(weights, dtype=float)
+        self.orbit_solves = 0
+        self.sensitivity_solves = 0
+        self.band_evaluations = 0
+        self._cache: dict[tuple, _Point] = {}
+        self._warm: np.ndarray | None = None
+        self.output_names: tuple[str, ...] = ()
+
+    # -- counting --------------------------------------------------------------------------
+    @property
+    def evaluations(self) -> int:
+        """Orbit solves and orbit sensitivities so far."""
+        return self.orbit_solves + self.sensitivity_solves
+
+    # -- orbits ----------------------------------------------------------------------------
+    def _shoot(self, model, omega: float, z0):
+        self.orbit_solves += 1
+        try:
+            return shoot(model, omega, z0, options=self.options)
+        except ConvergenceError:
+            if z0 is None:
+                raise
+            self.orbit_solves += 1  # the warm start failed: from rest
+            return shoot(model, omega, None, options=self.options)
+
+    def point(self, p) -> _Point:
+        """The band (the orbit at every grid frequency) at parameter values ``p`` (shape (P,))."""
+        p = np.asarray(p, dtype=float)
+        key = tuple(p.tolist())
+        got = self._cache.get(key)
+        if got is not None:
+            return got
+        vals = {**self.values, **dict(zip(self.names, key))}
+        model = build_model(self.build(self.eps, vals), self.variant, self.order)
+        N = self.grid.size
+        mx, mn, zs = [], [], []
+        z = None
+        for i, w in enumerate(self.grid):
+            guess = self._warm[i] if self._warm is not None else z
+            orb = self._shoot(model, float(w), guess)
+            if orb.n_periods != 1 or orb.least_period != 1:
+                raise NotDifferentiableError(f"the orbit at Ω = {w:g} is not period-1")
+            z = orb.z0
+            mx.append(orb.maxima)
+            mn.append(orb.minima)
+            zs.append(orb.z0)
+            if not self.output_names:
+                self.output_names = tuple(orb.output_names)
+        self.band_evaluations += 1
+        pt = _Point(p, np.array(mx).reshape(N, -1), np.array(mn).reshape(N, -1), np.array(zs), model)
+        self._warm = pt.z0
+        self._cache[key] = pt
+        return pt
+
+    def _index(self, q: BandQuantity) -> int:
+        if q.output not in self.output_names:
+            raise ParameterError(
+                f"unknown output {q.output!r} in {q.name}; the outputs are {', '.join(self.output_names)}"
+            )
+        return self.output_names.index(q.output)
+
+    def _g(self, q: BandQuantity, maxima: np.ndarray, minima: np.ndarray) -> np.ndarray:
+        i = self._index(q)
+        if q.kind == "peak":
+            return maxima[..., i]
+        return 0.5 * (maxima[..., i] - minima[..., i])
+
+    def curve(self, q: BandQuantity, p) -> np.ndarray:
+        """g(Ω_i, p) on the grid, shape (N,)."""
+        pt = self.point(p)
+        return self._g(q, pt.maxima, pt.minima)
+
+    # -- the peaks -------------------------------------------------------------------------
+    def peaks(self, q: BandQuantity, p, max_peaks: int = MAX_PEAKS, window: float = PEAK_WINDOW) -> list[_Peak]:
+        """The refined local maxima of g over the band, highest first (at most ``max_peaks``, those
+        at least (1 − ``window``) of the highest)."""
+        pt = self.point(p)
+        got = pt.peaks.get(q)
+        if got is not None:
+            return got
+        g = self._g(q, pt.maxima, pt.minima)
+        N = g.size
+        idx = [k for k in range(N) if (k == 0 or g[k] >= g[k - 1]) and (k == N - 1 or g[k] > g[k + 1])]
+        if N == 1:
+            idx = [0]
+        refined = [self._refine(q, pt, g, k) for k in idx]
+        refined.sort(key=lambda pk: -pk.value)
+        top = refined[0].value
+        keep = [pk for pk in refined if pk.value >= top - window * abs(top)][:max_peaks]
+        pt.peaks[q] = keep
+        return keep
+
+    def _refine(self, q: BandQuantity, pt: _Point, g: np.ndarray, k: int) -> _Peak:
+        """The maximiser of g(Ω) near grid index k (Brent between the neighbours)."""
+        grid = self.grid
+        best = _Peak(float(grid[k]), float(g[k]), pt.z0[k])
+        if grid.size == 1:
+            return best
+        state = {"z": pt.z0[k]}
+
+        def neg(w: float) -> float:
+            orb = self._shoot(pt.model, float(w), state["z"])
+            val = float(self._g(q, orb.maxima, orb.minima))
+            if val > best.value:
+                best.omega, best.value, best.z0 = float(w), val, orb.z0
+            return -val
+
+        if 0 < k < grid.size - 1:
+            scipy.optimize.minimize_scalar(neg, bracket=(grid[k - 1], grid[k], grid[k + 1]), method="brent")
+        else:  # a band edge: the maximiser is in [edge, neighbour] (the edge itself when g decreases inward)
+            j = 1 if k == 0 else grid.size - 2
+            a, b = sorted((float(grid[k]), float(grid[j])))
+            scipy.optimize.minimize_scalar(neg, bounds=(a, b), method="bounded", options={"xatol": 1.5e-8 * b})
+        return best
+
+    def gradient(self, q: BandQuantity, pk: _Peak, p) -> np.ndarray:
+        """dg/dp at (Ω*, p) by :func:`orbit_sensitivity`, shape (P,)."""
+        if pk.grad is not None:
+            return pk.grad
+        pk.grad = self._sensitivity(q, pk.omega, pk.z0, p)
+        return pk.grad
+
+    def _sensitivity(self, q: BandQuantity, omega: float, z0: np.ndarray, p) -> np.ndarray:
+        vals = {**self.values, **dict(zip(self.names, np.asarray(p, dtype=float).tolist()))}
+        self.sensitivity_solves += 1
+        res = orbit_sensitivity(
+            (self.eps, self.build),
+            omega,
+            self.names,
+            self.variant,
+            eps=self.eps,
+            values=vals,
+            order=self.order,
+            z0=z0,
+            options=self.options,
+        )
+        needed = [f"{q.output}_max"] + ([f"{q.output}_min"] if q.kind == "amplitude" else [])
+        for name in needed:
+            if name in res.not_differentiable:
+                raise NotDifferentiableError(
+                    f"{q.name} at Ω = {omega:.10g}, {_fmt(dict(zip(self.names, p)))}: {name} has no derivative "
+                    f"({res.not_differentiable[name]})"
+                )
+        d = np.array([res.derivatives[n][needed[0]] for n in self.names])
+        if q.kind == "amplitude":
+            d = 0.5 * (d - np.array([res.derivatives[n][needed[1]] for n in self.names]))
+        return d
+
+    # -- values and gradients ----------------------------------------------------------------
+    def value(self, q: BandQuantity, p) -> float:
+        """The band maximum (refined) or the weighted integral of g at p."""
+        if q.integral:
+            return float(self.weights @ self.curve(q, p))
+        return self.peaks(q, p)[0].value
+
+    def integral_gradient(self, q: BandQuantity, p) -> np.ndarray:
+        """Σ_i w_i ∂g/∂p(Ω_i, p), shape (P,): an orbit sensitivity per grid frequency."""
+        pt = self.point(p)
+        got = pt.integrals.get(q)
+        if got is not None:
+            return got
+        grad = np.zeros(len(self.names))
+        for i, w in enumerate(self.grid):
+            grad += self.weights[i] * self._sensitivity(q, float(w), pt.z0[i], p)
+        pt.integrals[q] = grad
+        return grad
+
+    def value_gradient(self, q: BandQuantity, p) -> tuple[float, np.ndarray]:
+        """(value, gradient (P,)) of a quantity at p; for a band maximum that of its highest peak,
+        raising :class:`NotDifferentiableError` if two peaks tie (then P has no gradient)."""
+        if q.integral:
+            return self.value(q, p), self.integral_gradient(q, p)
+        pks = self.peaks(q, p)
+        if len(pks) > 1 and pks[1].value >= pks[0].value - ACTIVE_RTOL * abs(pks[0].value):
+            raise NotDifferentiableError(
+                f"{q.name}: two peaks of equal height (Ω = {pks[0].omega:.8g} and {pks[1].omega:.8g}): the band "
+                "maximum has no gradient there (a kink); the epigraph form handles it"
+            )
+        return pks[0].value, self.gradient(q, pks[0], p)
+
+
+def _trapezoid(grid: np.ndarray) -> np.ndarray:
+    """Trapezoidal weights on ``grid`` normalised to sum 1 (one point: weight 1), shape (N,)."""
+    if grid.size == 1:
+        return np.ones(1)
+    w = np.zeros(grid.size)
+    d = np.diff(grid)
+    w[:-1] += d / 2
+    w[1:] += d / 2
+    return w / w.sum()
+
+
+def _fmt(p: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} = {v:.8g}" for k, v in p.items())
+
+
+# ------------------------------------------------------------------------------------------------
+# the result
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """The result of :func:`optimize`.
+
+    Attributes
+    ----------
+    optimum : dict of str to float
+        The parameters at the optimum found on the optimisation model.
+    objective_rom : float
+        The objective there on the optimisation model (``variant``).
+    objective_full : float or None
+        The objective of the full model at the optimum (None with ``verify=False``).
+    evaluations : int
+        Model evaluations in all: orbit solves and orbit sensitivities of the optimisation and of
+        the verification.
+    path : list of dict
+        The iterates, from the start: ``{param: value, ..., "objective": value}``.
+    messages : list of str
+        What the optimiser and the checks said.
+    success : bool
+        The optimiser converged (and no derivative was missing).
+    objective : str
+        The objective's text form.
+    variant : str
+        The optimisation model.
+    bounds : dict of str to (float, float)
+    omega : ndarray, shape (N,)
+        The band grid.
+    peak_omega : list of float
+        Ω* of the objective's active peaks at the optimum (empty for an integral).
+    constraints_rom, constraints_full : dict of str to float
+        Each constraint's quantity at the optimum (full: None without verification).
+    at_bounds : list of str
+        The parameters at (within 1e-6 of the width of) a bound.
+    kkt_residual : float or None
+        ‖Σ λ_k ∇g_k + Σ μ_j ∇q_j − ν‖ / max ‖∇g_k‖ minimised over the multipliers (λ ≥ 0, Σ λ = 1
+        over the active peaks; μ ≥ 0 over the active constraints; ν the bounds' normal cone):
+        small at a KKT point; None where a gradient was missing.
+    counts : dict of str to int
+        ``orbit_solves``, ``sensitivity_solves``, ``band_evaluations`` of the optimisation and
+        ``full_orbit_solves``, ``full_sensitivity_solves`` of the verification.
+    seconds : float
+        Wall time.
+    """
+
+    optimum: dict[str, float]
+    objective_rom: float
+    objective_full: float | None
+    evaluations: int
+    path: list[dict[str, float]]
+    messages: list[str]
+    success: bool
+    objective: str
+    variant: str
+    bounds: dict[str, tuple[float, float]]
+    omega: np.ndarray
+    peak_omega: list[float]
+    constraints_rom: dict[str, float]
+    constraints_full: dict[str, float] | None
+    at_bounds: list[str]
+    kkt_residual: float | None
+    counts: dict[str, int]
+    seconds: float
+
+    def to_json(self) -> dict:
+        """The JSON object of ``pwlreduce optimize --json``: ``{"optimum", "objective_rom",
+        "objective_full", "evaluations"}`` and the other attributes."""
+        return {
+            "optimum": dict(self.optimum),
+            "objective_rom": self.objective_rom,
+            "objective_full": self.objective_full,
+            "evaluations": self.evaluations,
+            "objective": self.objective,
+            "variant": self.variant,
+            "success": self.success,
+            "bounds": {k: list(v) for k, v in self.bounds.items()},
+            "omega": {"start": float(self.omega[0]), "stop": float(self.omega[-1]), "points": int(self.omega.size)},
+            "peak_omega": list(self.peak_omega),
+            "constraints_rom": dict(self.constraints_rom),
+            "constraints_full": None if self.constraints_full is None else dict(self.constraints_full),
+            "at_bounds": list(self.at_bounds),
+            "kkt_residual": self.kkt_residual,
+            "counts": dict(self.counts),
+            "path": [dict(x) for x in self.path],
+            "messages": list(self.messages),
+            "seconds": self.seconds,
+        }
+
+
+# ------------------------------------------------------------------------------------------------
+# the optimisation
+# ------------------------------------------------------------------------------------------------
+def _bounds(params: Mapping[str, Sequence[float]]) -> dict[str, tuple[float, float]]:
+    if not params:
+        raise ParameterError("optimize: give at least one parameter with bounds, {name: (lo, hi)}")
+    out = {}
+    for name, b in params.items():
+        try:
+            lo, hi = (float(v) for v in b)
+        except (TypeError, ValueError):
+            raise ParameterError(f"optimize: the bounds of {name!r} must be two numbers (lo, hi), got {b!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
+            raise ParameterError(f"optimize: the bounds of {name!r} must be finite with lo < hi, got ({lo:g}, {hi:g})")
+        out[str(name)] = (lo, hi)
+    return out
+
+
+class _Scaled:
+    """The parameters scaled to u ∈ [0, 1]: p = lo + u (hi − lo)."""
+
+    def __init__(self, bounds: Mapping[str, tuple[float, float]]):
+        self.lo = np.array([b[0] for b in bounds.values()])
+        self.width = np.array([b[1] - b[0] for b in bounds.values()])
+
+    def p(self, u) -> np.ndarray:
+        return self.lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * self.width
+
+    def u(self, p) -> np.ndarray:
+        return (np.asarray(p, dtype=float) - self.lo) / self.width
+
+
+def _padded(peaks: list[_Peak], K: int, window: float) -> list[tuple[float, float, _Peak | None]]:
+    """(factor, value, peak) ×K: the peaks, padded by (1 − window) × the highest (a constraint
+    that is continuous where a peak enters the window)."""
+    out: list[tuple[float, float, _Peak | None]] = [(1.0, pk.value, pk) for pk in peaks]
+    while len(out) < K:
+        out.append((1.0 - window, (1.0 - window) * peaks[0].value, peaks[0]))
+    return out[:K]
+
+
+def optimize(
+    model,
+    params: Mapping[str, Sequence[float]],
+    objective: str | BandQuantity = "peak:x1",
+    omega: str | Sequence[float] = "0.5:1.5:0.01",
+    variant="auto",
+    constraints: Sequence[str | BandConstraint] = (),
+    eps: float | None = None,
+    values: Mapping[str, float] | None = None,
+    *,
+    system_file=None,
+    order=1,
+    x0: Mapping[str, float] | None = None,
+    weight: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_iter: int = 60,
+    ftol: float = 1e-10,
+    max_peaks: int = MAX_PEAKS,
+    peak_window: float = PEAK_WINDOW,
+    verify: bool = True,
+    options: ShootingOptions | None = None,
+) -> DesignResult:
+    """Minimise a band objective of the FRC over parameters within bounds (see the module docstring).
+
+    Parameters
+    ----------
+    model : str or callable or (float, callable)
+        A built-in model name, a builder ``build(eps, values) -> system`` (then ``eps`` is
+        required) or ``(eps, build)``; None with ``system_file``.
+    params : mapping of str to (float, float)
+        The design parameters and their bounds ``{name: (lo, hi)}``, lo < hi.
+    objective : str or BandQuantity
+        ``peak:OUTPUT``, ``amplitude:OUTPUT``, ``integral:peak:OUTPUT`` or
+        ``integral:amplitude:OUTPUT``.
+    omega : str or sequence of float
+        The band grid, ``START:STOP:STEP`` or the frequencies (increasing).
+    variant : str or sequence of str
+        The optimisation model: a continuous ROM (default ``auto``) or ``full``.
+    constraints : sequence of str or BandConstraint
+        ``QUANTITY<=LIMIT`` over the same band, e.g. ``amplitude:x1<=0.8``.
+    eps : float, optional
+        ε (default: the model's).
+    values : mapping of str to float, optional
+        Fixed overrides of the other parameters.
+    system_file : str or path, optional
+        A TOML system file instead of ``model``.
+    order : int or "exact"
+        Order of a ROM's slow manifolds.
+    x0 : mapping of str to float, optional
+        The start (default: the centre of the bounds moved by ∓0.1 of the widths, alternating:
+        (0.4, 0.6, 0.4, …) of each width, so that equal bounds of c⁻ and c⁺ do not start at a
+        linear damper, where the ROM's regions degenerate).
+    weight : callable, optional
+        ``w(omega) -> weights`` (shape (N,) from shape (N,)) of an integral objective, multiplied
+        into the trapezoidal rule and normalised to sum 1.
+    max_iter : int
+        SLSQP iterations at most.
+    ftol : float
+        SLSQP's tolerance on the objective.
+    max_peaks : int
+        K: local maxima of a band curve in the epigraph form.
+    peak_window : float
+        Local maxima below (1 − peak_window) × the highest are left out, in (0, 1).
+    verify : bool
+        Evaluate the objective and constraints of the full model at the optimum.
+    options : ShootingOptions, optional
+        Default ``ShootingOptions(tol=1e-12)``.
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    ParameterError
+        For an unknown parameter or output, bad bounds, an unknown objective or constraint, a
+        start outside the bounds, or the discontinuous or near-field variant.
+    """
+    t_start = time.perf_counter()
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError("optimize: give 'eps' (the system sets none)")
+    bounds = _bounds(params)
+    names = tuple(bounds)
+    q_obj = parse_quantity(objective)
+    cons = [parse_constraint(c) for c in constraints]
+    if isinstance(variant, str) and variant in ("discontinuous", "near-field"):
+        raise ParameterError(
+            f"optimize: variant {variant!r} is not supported (no gradients through a Filippov system; near-field "
+            "changes with the parameters): use full or a continuous ROM (auto, min, max, far-field, critical)"
+        )
+    grid = frequency_grid(omega)
+    if np.any(np.diff(grid) <= 0):
+        raise ParameterError("optimize: the band's frequencies must increase")
+    if not (isinstance(max_peaks, int) and max_peaks >= 1) or not (0 < peak_window < 1):
+        raise ParameterError("optimize: 'max_peaks' must be an integer ≥ 1 and 'peak_window' in (0, 1)")
+    fixed = {str(k): float(v) for k, v in dict(values or {}).items()}
+    known = dict(getattr(build(eps, fixed), "params", {}) or {})
+    for name in names:
+        if name in EPS_NAMES:
+            raise ParameterError("optimize: ε is not a design parameter (give it with eps=)")
+        if name not in known:
+            raise ParameterError(f"optimize: unknown parameter {name!r}; the parameters are {', '.join(sorted(known))}")
+        if name in fixed:
+            raise ParameterError(f"optimize: {name!r} is both a design parameter and a fixed value")
+    weights = None
+    if weight is not None:
+        weights = _trapezoid(grid) * np.asarray(weight(grid), dtype=float).reshape(grid.shape)
+        if not np.all(np.isfinite(weights)) or np.any(weights < 0) or weights.sum() <= 0:
+            raise ParameterError("optimize: the weights must be finite, ≥ 0 and not all 0")
+        weights = weights / weights.sum()
+    scale = _Scaled(bounds)
+    if x0 is None:  # the centre, staggered: equal bounds must not start at c⁺ = c⁻ (a linear damper, a degenerate ROM)
+        u0 = 0.5 + START_STAGGER * (-1.0) ** (np.arange(len(names)) + 1)
+    else:
+        unknown = set(x0) - set(names)
+        if unknown:
+            raise ParameterError(f"optimize: x0 names {', '.join(sorted(unknown))}, not design parameters")
+        u0 = scale.u([float(x0.get(n, 0.5 * (bounds[n][0] + bounds[n][1]))) for n in names])
+        if np.any(u0 < 0) or np.any(u0 > 1):
+            raise ParameterError("optimize: x0 must be inside the bounds")
+    vname = variant if isinstance(variant, str) else ",".join(variant)
+    band = BandObjective(build, eps, fixed, names, grid, variant, order, weights, options)
+    p0 = scale.p(u0)
+    band.point(p0)
+    for q in [q_obj, *(c.quantity for c in cons)]:
+        band._index(q)  # unknown outputs: an error before any optimisation
+    messages: list[str] = []
+    path: list[dict[str, float]] = []
+
+    def record(u) -> None:
+        p = scale.p(u)
+        path.append({**dict(zip(names, p.tolist())), "objective": band.value(q_obj, p)})
+
+    record(u0)
+    run = _Run(band, scale, q_obj, cons, max_peaks, peak_window)
+    success = False
+    u_best = u0
+    try:
+        if q_obj.integral:
+            x_init = u0
+        else:
+            x_init = np.append(u0, band.value(q_obj, p0))
+        res = scipy.optimize.minimize(
+            run.fun,
+            x_init,
+            jac=run.jac,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * len(names) + ([] if q_obj.integral else [(None, None)]),
+            constraints=run.constraints(),
+            callback=lambda x: record(x[: len(names)]),
+            options={"maxiter": int(max_iter), "ftol": float(ftol)},
+        )
+        u_best = np.clip(res.x[: len(names)], 0.0, 1.0)
+        success = bool(res.success)
+        messages.append(f"SLSQP: {res.message} ({res.nit} iterations)")
+    except PwlReduceError as exc:
+        u_best = run.last if run.last is not None else u0
+        messages.append(f"stopped: {exc}")
+    p_best = scale.p(u_best)
+    if not path or any(abs(path[-1][n] - v) > 0 for n, v in zip(names, p_best.tolist())):
+        record(u_best)
+    obj_rom = band.value(q_obj, p_best)
+    peak_omega = (
+        [] if q_obj.integral else [pk.omega for pk in _active(band.peaks(q_obj, p_best, max_peaks, peak_window))]
+    )
+    cons_rom = {c.name: band.value(c.quantity, p_best) for c in cons}
+    for c in cons:
+        if cons_rom[c.name] > c.limit * (1 + ACTIVE_RTOL) + ACTIVE_RTOL:
+            success = False
+            messages.append(f"constraint {c.name} violated at the optimum: {cons_rom[c.name]:.8g}")
+    at_bounds = [n for n, u in zip(names, u_best.tolist()) if min(u, 1.0 - u) <= ACTIVE_RTOL]
+    kkt = None
+    try:
+        kkt = run.kkt(u_best)
+    except PwlReduceError as exc:
+        messages.append(f"no KKT residual: {exc}")
+    optimum = dict(zip(names, p_best.tolist()))
+    obj_full = None
+    cons_full = None
+    counts = {
+        "orbit_solves": band.orbit_solves,
+        "sensitivity_solves": band.sensitivity_solves,
+        "band_evaluations": band.band_evaluations,
+    }
+    total = band.evaluations
+    if verify:
+        full = BandObjective(build, eps, fixed, names, grid, "full", order, weights, options)
+        obj_full = full.value(q_obj, p_best)
+        cons_full = {c.name: full.value(c.quantity, p_best) for c in cons}
+        counts["full_orbit_solves"] = full.orbit_solves
+        counts["full_sensitivity_solves"] = full.sensitivity_solves
+        total += full.evaluations
+    return DesignResult(
+        optimum=optimum,
+        objective_rom=obj_rom,
+        objective_full=obj_full,
+        evaluations=total,
+        path=path,
+        messages=messages,
+        success=success,
+        objective=q_obj.name,
+        variant=vname,
+        bounds=bounds,
+        omega=grid,
+        peak_omega=peak_omega,
+        constraints_rom=cons_rom,
+        constraints_full=cons_full,
+        at_bounds=at_bounds,
+        kkt_residual=kkt,
+        counts=counts,
+        seconds=time.perf_counter() - t_start,
+    )
+
+
+def _active(peaks: list[_Peak]) -> list[_Peak]:
+    """The peaks as high as the highest (to ACTIVE_RTOL... and 1e-6 absolute of its scale)."""
+    top = peaks[0].value
+    return [pk for pk in peaks if pk.value >= top - 1e-5 * max(abs(top), 1e-12)]
+
+
+class _Run:
+    """SLSQP's functions on x = (u, t) (the epigraph form) or x = u (an integral objective)."""
+
+    def __init__(self, band: BandObjective, scale: _Scaled, q: BandQuantity, cons, K: int, window: float):
+        self.band, self.scale, self.q, self.cons, self.K, self.window = band, scale, q, cons, K, window
+        self.P = len(band.names)
+        self.last: np.ndarray | None = None
+
+    def _p(self, x) -> np.ndarray:
+        u = np.clip(np.asarray(x[: self.P], dtype=float), 0.0, 1.0)
+        self.last = u
+        return self.scale.p(u)
+
+    def fun(self, x) -> float:
+        if self.q.integral:
+            return self.band.value(self.q, self._p(x))
+        return float(x[-1])
+
+    def jac(self, x) -> np.ndarray:
+        if self.q.integral:
+            return self.band.integral_gradient(self.q, self._p(x)) * self.scale.width
+        g = np.zeros(self.P + 1)
+        g[-1] = 1.0
+        return g
+
+    def _rows(self, q: BandQuantity, p, K: int) -> list[tuple[float, float, _Peak | None]]:
+        if q.integral:
+            return [(1.0, self.band.value(q, p), None)]
+        return _padded(self.band.peaks(q, p, K, self.window), K, self.window)
+
+    def _grad(self, q: BandQuantity, factor: float, pk: _Peak | None, p) -> np.ndarray:
+        if pk is None:
+            return self.band.integral_gradient(q, p) * self.scale.width
+        return factor * self.band.gradient(q, pk, p) * self.scale.width
+
+    def con(self, x) -> np.ndarray:
+        p = self._p(x)
+        out = []
+        if not self.q.integral:
+            out += [x[-1] - v for _, v, _ in self._rows(self.q, p, self.K)]
+        for c in self.cons:
+            out += [c.limit - v for _, v, _ in self._rows(c.quantity, p, 1 if c.quantity.integral else self.K)]
+        return np.array(out, dtype=float)
+
+    def con_jac(self, x) -> np.ndarray:
+        p = self._p(x)
+        rows = []
+        extra = [] if self.q.integral else [0.0]
+        if not self.q.integral:
+            for f, _, pk in self._rows(self.q, p, self.K):
+                rows.append(np.append(-self._grad(self.q, f, pk, p), 1.0))
+        for c in self.cons:
+            for f, _, pk in self._rows(c.quantity, p, 1 if c.quantity.integral else self.K):
+                rows.append(np.append(-self._grad(c.quantity, f, pk, p), extra))
+        return np.array(rows, dtype=float).reshape(len(rows), self.P + len(extra))
+
+    def constraints(self) -> list[dict]:
+        if self.q.integral and not self.cons:
+            return []
+        return [{"type": "ineq", "fun": self.con, "jac": self.con_jac}]
+
+    def kkt(self, u) -> float:
+        """The KKT residual at u (see :class:`DesignResult`)."""
+        p = self.scale.p(u)
+        if self.q.integral:
+            obj = [self.band.integral_gradient(self.q, p) * self.scale.width]
+            fixed_sum = False
+        else:
+            obj = [self.band.gradient(self.q, pk, p) * self.scale.width for pk in _active(self.band.peaks(self.q, p))]
+            fixed_sum = True
+        act = []
+        for c in self.cons:
+            tol = 1e-5 * max(abs(c.limit), 1e-12)
+            rows = self._rows(c.quantity, p, 1 if c.quantity.integral else self.K)
+            for f, v, pk in rows:
+                if v >= c.limit - tol and f == 1.0:
+                    act.append(self._grad(c.quantity, f, pk, p))
+        return _kkt_residual(np.array(obj), np.array(act).reshape(-1, self.P), u, fixed_sum)
+
+
+def _kkt_residual(obj: np.ndarray, act: np.ndarray, u: np.ndarray, convex: bool) -> float:
+    """min ‖Σ λ_k obj_k + Σ μ_j act_j − Σ ν_i (±e_i)‖ / max ‖obj_k‖ over λ ≥ 0 (Σ λ = 1 if
+    ``convex``, else λ = 1 for the one row), μ ≥ 0 and ν ≥ 0 on the bounds that u is at."""
+    P = u.size
+    cols = []
+    if convex:
+        cols += list(obj)
+    cols += list(act)
+    for i in range(P):  # the normal cone of the box: at u_i = 0, −∇ may push below: +e_i; at 1: −e_i
+        e = np.zeros(P)
+        if u[i] <= ACTIVE_RTOL:
+            e[i] = -1.0
+            cols.append(e)
+        elif u[i] >= 1 - ACTIVE_RTOL:
+            e[i] = 1.0
+            cols.append(e)
+    scale = max(float(np.max(np.linalg.norm(obj, axis=1))), 1e-300)
+    if convex:
+        A = np.zeros((P + 1, len(cols)))
+        A[:P] = np.array(cols).T
+        A[P, : len(obj)] = 1.0 * scale
+        b = np.zeros(P + 1)
+        b[P] = scale
+    else:
+        if not cols:
+            return float(np.linalg.norm(obj[0]) / scale)
+        A = -np.array(cols).T
+        b = obj[0].copy()
+    _, r = scipy.optimize.nnls(A, b)
+    return float(r / scale)
+
+
+# ------------------------------------------------------------------------------------------------
+# the landscape
+# ------------------------------------------------------------------------------------------------
+def landscape(
+    model,
+    result: DesignResult,
+    n: int = 9,
+    eps: float | None = None,
+    values: Mapping[str, float] | None = None,
+    *,
+    system_file=None,
+    order=1,
+    constraints: Sequence[str | BandConstraint] = (),
+    options: ShootingOptions | None = None,
+) -> dict:
+    """The objective (and the constraints' quantities) of ``result``'s model on a coarse grid over
+    its first two parameters (the others at the optimum), or along the one parameter.
+
+    Parameters
+    ----------
+    model, eps, values, system_file, order, options
+        As given to :func:`optimize`.
+    result : DesignResult
+    n : int
+        Grid points per parameter (≥ 2).
+    constraints : sequence of str or BandConstraint
+        As given to :func:`optimize`.
+
+    Returns
+    -------
+    dict
+        ``axes`` (list of (name, ndarray (n,))), ``objective`` (ndarray (n,) or (n, n), indexed
+        [i_first, i_second]), ``constraints`` ({name: (limit, ndarray)}), ``evaluations``.
+    """
+    if n < 2:
+        raise ParameterError("landscape: n must be ≥ 2")
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError("landscape: give 'eps' (the system sets none)")
+    names = tuple(result.bounds)
+    shown = names[:2]
+    fixed = {str(k): float(v) for k, v in dict(values or {}).items()}
+    band = BandObjective(build, float(eps), fixed, names, result.omega, result.variant, order, None, options)
+    q = parse_quantity(result.objective)
+    cons = [parse_constraint(c) for c in constraints]
+    axes = [(name, np.linspace(*result.bounds[name], n)) for name in shown]
+    shape = (n,) * len(shown)
+    obj = np.full(shape, np.nan)
+    cvals = {c.name: (c.limit, np.full(shape, np.nan)) for c in cons}
+    for idx in np.ndindex(*shape):
+        p = dict(result.optimum)
+        for (name, ax), i in zip(axes, idx):
+            p[name] = float(ax[i])
+        x = [p[nm] for nm in names]
+        try:
+            obj[idx] = band.value(q, x)
+            for c in cons:
+                cvals[c.name][1][idx] = band.value(c.quantity, x)
+        except PwlReduceError:
+            continue  # left blank (NaN): no orbit there
+    return {"axes": axes, "objective": obj, "constraints": cvals, "evaluations": band.evaluations}
+
+
+def plot_landscape(result: DesignResult, land: Mapping[str, Any], ax=None):
+    """Draw ``land`` (:func:`landscape`) with the optimiser's path and the optimum.
+
+    Parameters
+    ----------
+    result : DesignResult
+    land : dict
+        From :func:`landscape`.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.4, 5.0))
+    axes = land["axes"]
+    path = result.path
+    if len(axes) == 2:
+        (n1, a1), (n2, a2) = axes
+        obj = land["objective"]
+        finite = obj[np.isfinite(obj)]
+        # levels at quantiles of the values: the valley around the optimum is resolved, not just the corners
+        levels = np.unique(np.quantile(finite, np.linspace(0.0, 1.0, 21))) if finite.size else 20
+        cs = ax.contourf(a1, a2, obj.T, levels=levels, cmap="viridis")
+        ax.figure.colorbar(cs, ax=ax, label=result.objective)
+        for cname, (limit, vals) in land["constraints"].items():
+            if np.isfinite(vals).sum() >= 4:
+                ax.contour(a1, a2, vals.T, levels=[limit], colors="w", linestyles="--")
+                ax.plot([], [], "w--", label=f"{cname} (boundary)")
+        ax.plot([x[n1] for x in path], [x[n2] for x in path], "o-", color="tab:red", ms=3, label="optimiser path")
+        ax.plot([result.optimum[n1]], [result.optimum[n2]], "*", color="tab:orange", ms=14, label="optimum")
+        ax.set_xlabel(n1)
+        ax.set_ylabel(n2)
+    else:
+        (n1, a1) = axes[0]
+        ax.plot(a1, land["objective"], "-", color="tab:blue", label=result.objective)
+        ax.plot([x[n1] for x in path], [x["objective"] for x in path], "o-", color="tab:red", ms=3, label="path")
+        ax.plot([result.optimum[n1]], [result.objective_rom], "*", color="tab:orange", ms=14, label="optimum")
+        ax.set_xlabel(n1)
+        ax.set_ylabel(result.objective)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{result.objective} over Ω ∈ [{result.omega[0]:g}, {result.omega[-1]:g}] ({result.variant})")
+    return ax

@@ -1,0 +1,204 @@
+"""Damper design (pwlreduce.sensitivity.design): band-objective gradients against finite
+differences, the optimum's KKT conditions, the honest stop where a derivative does not exist,
+and the command line (``pwlreduce optimize``: its JSON, its one-line errors in a real process).
+
+The finite differences are Richardson-extrapolated central differences of the band objective
+recomputed at p ± h, p ± h/2, p ± h/4 (each value a refined band maximum: Brent locates Ω* to
+≈ 1.5e-8 relative, which moves the value by O(δΩ²) only, and the envelope gradient by
+∂²g/∂Ω∂p · δΩ: a few 1e-9 relative, measured); they must agree to 1e-7 relative.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pwlreduce.cli import main
+from pwlreduce.errors import ParameterError
+from pwlreduce.models.catalog import system_builder
+from pwlreduce.sensitivity import BandObjective, optimize, parse_constraint, parse_quantity
+from pwlreduce.sensitivity._orbit import _richardson
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+def _band(grid, names=("c_minus", "c_plus"), variant="auto"):
+    eps, build = system_builder("bilinear-damping")
+    return BandObjective(build, eps, {}, names, np.asarray(grid, dtype=float), variant)
+
+
+def _fd(band, q, p, h_rel=1e-3):
+    """Richardson-extrapolated central differences of band.value(q, ·) at p, shape (P,)."""
+    out = []
+    for j in range(p.size):
+        h = h_rel * abs(p[j])
+        d = []
+        for hh in (h, h / 2, h / 4):
+            e = np.zeros(p.size)
+            e[j] = hh
+            d.append(np.array((band.value(q, p + e) - band.value(q, p - e)) / (2 * hh)))
+        out.append(float(_richardson(d)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize(
+    "objective, grid, p",
+    [
+        ("peak:x1", np.arange(0.5, 1.5001, 0.05), (0.5, 0.1)),  # the paper's values (42): one interior peak
+        ("amplitude:x2", np.arange(0.5, 1.5001, 0.05), (0.3, 0.7)),
+        ("peak:y1", np.arange(2.0, 3.0001, 0.1), (1.2, 0.5)),  # the band maximum at its upper edge
+    ],
+)
+def test_band_maximum_gradient_matches_finite_differences(objective, grid, p):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        band = _band(grid)
+        q = parse_quantity(objective)
+        p = np.array(p)
+        value, grad = band.value_gradient(q, p)
+        ref = _fd(band, q, p)
+    assert value == band.value(q, p)
+    np.testing.assert_allclose(grad, ref, rtol=1e-7, atol=1e-10 * abs(value))
+    # the refined peak is at least the grid's largest value
+    assert value >= band.curve(q, p).max()
+
+
+def test_band_integral_gradient_matches_finite_differences():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        band = _band([0.8, 0.9, 1.0, 1.1])
+        q = parse_quantity("integral:amplitude:x1")
+        p = np.array([0.5, 0.1])
+        value, grad = band.value_gradient(q, p)
+        ref = _fd(band, q, p)
+    np.testing.assert_allclose(value, band.weights @ band.curve(q, p), rtol=1e-14)
+    np.testing.assert_allclose(grad, ref, rtol=1e-7)
+
+
+def test_interior_optimum_is_a_kkt_point():
+    """peak:y1 over a wide band (docs/damper-design.md): two equal peaks at an interior optimum."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize(
+            "bilinear-damping", {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)}, "peak:y1", "0.3:3:0.05", "auto"
+        )
+    assert res.success, res.messages
+    assert res.at_bounds == []
+    for name, (lo, hi) in res.bounds.items():
+        assert lo + 0.05 * (hi - lo) < res.optimum[name] < hi - 0.05 * (hi - lo)
+    assert res.kkt_residual is not None and res.kkt_residual < 1e-6
+    assert len(res.peak_omega) == 2  # the equal-peak (minimax) optimum
+    assert res.objective_full is not None
+    assert abs(res.objective_full - res.objective_rom) < 0.01 * res.objective_full
+    assert res.path[0]["objective"] > res.objective_rom
+    assert res.evaluations == sum(v for k, v in res.counts.items() if k != "band_evaluations")
+
+
+def test_constraint_is_met_and_active():
+    """amplitude:x1 with peak:y1 <= 1.12: the constraint is active at the optimum, a KKT point."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize(
+            "bilinear-damping",
+            {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)},
+            "amplitude:x1",
+            "0.3:3:0.1",
+            "auto",
+            ["peak:y1<=1.12"],
+            verify=False,
+        )
+    assert res.success, res.messages
+    assert res.objective_full is None
+    c = res.constraints_rom["peak:y1<=1.12"]
+    assert c <= 1.12 * (1 + 1e-8)
+    assert c > 1.12 * (1 - 1e-6)  # active
+    assert res.at_bounds == []
+    assert res.kkt_residual is not None and res.kkt_residual < 1e-6
+
+
+def test_no_derivative_stops_with_a_message():
+    """At Ω = 4.5 the maximum of the ROM's y1 is at a kink of its lift: no gradient, no number."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize(
+            "bilinear-damping",
+            {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)},
+            "peak:y1",
+            "4.3:4.5:0.1",
+            "auto",
+            x0={"c_minus": 0.83, "c_plus": 1.22},
+            verify=False,
+        )
+    assert not res.success
+    assert any(m.startswith("stopped:") and "no derivative" in m for m in res.messages), res.messages
+    assert res.counts["sensitivity_solves"] >= 1
+
+
+def test_parse_errors():
+    assert parse_quantity("integral:amplitude:y2").name == "integral:amplitude:y2"
+    c = parse_constraint("amplitude:x1 <= 0.8")
+    assert (c.quantity.kind, c.quantity.output, c.limit) == ("amplitude", "x1", 0.8)
+    for bad in ("max:x1", "peak:", "peak:x1:x2", "integral:x1"):
+        with pytest.raises(ParameterError, match="unknown objective"):
+            parse_quantity(bad)
+    for bad in ("amplitude:x1>=0.8", "amplitude:x1<=fast", "amplitude:x1", "amplitude:x1<=inf"):
+        with pytest.raises(ParameterError):
+            parse_constraint(bad)
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        optimize("bilinear-damping", {"c_nope": (0.1, 1)}, "peak:x1", "0.9:1.0:0.1", verify=False)
+    with pytest.raises(ParameterError, match="lo < hi"):
+        optimize("bilinear-damping", {"c_plus": (1, 0.1)}, "peak:x1", "0.9:1.0:0.1", verify=False)
+    with pytest.raises(ParameterError, match="unknown output"):
+        optimize("bilinear-damping", {"c_plus": (0.1, 1)}, "peak:x9", "0.9:1.0:0.1", verify=False)
+
+
+def test_cli_json(capsys):
+    argv = ["optimize", "bilinear-damping", "--param", "c_minus=0.2:1", "--param", "c_plus=0.05:0.3"]
+    argv += ["--objective", "peak:x1", "--omega", "0.8:1.0:0.1", "--max-iter", "3", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"optimum", "objective_rom", "objective_full", "evaluations"} <= set(out)
+    assert set(out["optimum"]) == {"c_minus", "c_plus"}
+    assert isinstance(out["evaluations"], int) and out["evaluations"] > 0
+    assert isinstance(out["objective_rom"], float) and isinstance(out["objective_full"], float)
+    for name, v in out["optimum"].items():
+        lo, hi = out["bounds"][name]
+        assert lo <= v <= hi
+
+
+def _run(argv: list[str]) -> tuple[int, str, str]:
+    env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
+    p = subprocess.run([sys.executable, "-m", "pwlreduce", *argv], capture_output=True, text=True, timeout=120, env=env)
+    return p.returncode, p.stdout, p.stderr
+
+
+BASE = ["optimize", "bilinear-damping", "--omega", "0.9:1.0:0.1"]
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--param", "c_nope=0.1:1"], "unknown parameter 'c_nope'"),
+        (["--param", "c_plus=1:0.1"], "LO must be less than HI"),
+        (["--param", "c_plus=0.1"], "expected NAME=LO:HI"),
+        (["--param", "c_plus=0.1:1", "--objective", "max:x1"], "unknown objective 'max:x1'"),
+        (["--param", "c_plus=0.1:1", "--objective", "peak:x9"], "unknown output 'x9'"),
+        (["--param", "c_plus=0.1:1", "--constraint", "amplitude:x1>=0.8"], "only QUANTITY<=LIMIT"),
+    ],
+)
+def test_cli_bad_input_is_one_error_line(extra, needle):
+    code, out, err = _run([*BASE, *extra])
+    assert code == 2, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pwlreduce: error: ") and needle in lines[0], lines[0]
+    assert out == ""
