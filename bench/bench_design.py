@@ -168,6 +168,10 @@ def _design(case, constraints=()) -> dict:
     return r.to_json()
 
 
+def _progress(text: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {text}", file=sys.stderr, flush=True)
+
+
 def _fmt_p(p: dict) -> str:
     return ", ".join(f"{k} = {v:.5g}" for k, v in p.items())
 
@@ -190,6 +194,7 @@ def _quarter(lines: list[str], data: dict) -> None:
         f"points; full-model verification: {rom['counts']['full_orbit_solves']} orbit solves), {rom['seconds']:.3g} s; "
         f"{rom['messages'][-1]}",
     ]
+    _progress("quarter car: dense grid")
     grid = _grid_search(case, 17, 2)
     data["quarter_grid"] = grid
     gap = (rom["objective_full"] - grid["objective"]) / grid["objective"]
@@ -202,6 +207,7 @@ def _quarter(lines: list[str], data: dict) -> None:
         f"  ROM objective at its optimum vs the grid optimum: "
         f"{100 * (rom['objective_rom'] - grid['objective']) / grid['objective']:+.4f} %",
     ]
+    _progress("quarter car: differential evolution")
     de = _de(case, rom["objective_full"], maxiter=60, popsize=10)
     data["quarter_de"] = de
     if de["reached"]:
@@ -222,6 +228,7 @@ def _quarter(lines: list[str], data: dict) -> None:
         f"differential_evolution on the full model (popsize 10, seed 1): {de['seconds']:.3g} s",
         de_line,
     ]
+    _progress("quarter car: command line")
     cli = _cli(case)
     data["quarter_cli"] = cli
     lines += [
@@ -255,6 +262,7 @@ def _constrained(lines: list[str], data: dict) -> None:
 
 def _half(lines: list[str], data: dict) -> None:
     case = HALF
+    _progress("half car: design")
     t0 = time.perf_counter()
     r = optimize(case["model"], case["bounds"], case["objective"], case["omega"], "auto").to_json()
     data["half_rom"] = r
@@ -270,12 +278,14 @@ def _half(lines: list[str], data: dict) -> None:
         f"  objective ROM {r['objective_rom']:.8g}, full {r['objective_full']:.8g}; evaluations {r['evaluations']}, "
         f"{time.perf_counter() - t0:.3g} s; {r['messages'][-1]}",
     ]
+    _progress("half car: grid")
     grid = _grid_search(case, 5, 1)
     data["half_grid"] = grid
     lines.append(
         f"full model, coarse grid 5⁴: best {grid['objective']:.8g} at {_fmt_p(grid['optimum'])} "
         f"({grid['evaluations']} evaluations, {grid['skipped']} points skipped; not a dense grid)"
     )
+    _progress("half car: differential evolution")
     de = _de(case, r["objective_full"], maxiter=30, popsize=8)
     data["half_de"] = de
     lines.append(

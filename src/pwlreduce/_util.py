@@ -340,12 +340,32 @@ def single_blas():
     Every matrix here is tiny: a multi-threaded BLAS only adds synchronisation, and on a busy
     machine its spinning threads make each small solve (the ROMs' manifolds, built once per Ω)
     a hundred times slower.
+
+    Nested inside another such context (the command line's, a sweep's) it does nothing: the
+    limit is already 1, and threadpoolctl's scan of the loaded libraries (a few ms: it reads
+    /proc/self/maps) would otherwise be paid again by every orbit solve.
     """
+    if _BLAS_DEPTH[0]:
+        return contextlib.nullcontext()
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
         return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    return _counted(threadpool_limits(limits=1, user_api="blas"))
+
+
+#: how many single_blas contexts are open (in this process)
+_BLAS_DEPTH = [0]
+
+
+@contextlib.contextmanager
+def _counted(limits):
+    _BLAS_DEPTH[0] += 1
+    try:
+        with limits:
+            yield limits
+    finally:
+        _BLAS_DEPTH[0] -= 1
 
 
 # ------------------------------------------------------------------------------------------------

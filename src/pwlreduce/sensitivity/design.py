@@ -71,7 +71,7 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
-from .._util import frequency_grid
+from .._util import frequency_grid, single_blas
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError, PwlReduceError
 from ..periodic import ShootingOptions, shoot
 from ..reduction.build import build_model
@@ -682,6 +682,17 @@ def optimize(
         For an unknown parameter or output, bad bounds, an unknown objective or constraint, a
         start outside the bounds, or the discontinuous or near-field variant.
     """
+    with single_blas():  # once, not per orbit solve
+        return _optimize(
+            model, params, objective, omega, variant, constraints, eps, values, system_file, order, x0, weight,
+            max_iter, ftol, max_peaks, peak_window, verify, options,
+        )  # fmt: skip
+
+
+def _optimize(
+    model, params, objective, omega, variant, constraints, eps, values, system_file, order, x0, weight,
+    max_iter, ftol, max_peaks, peak_window, verify, options,
+) -> DesignResult:  # fmt: skip
     t_start = time.perf_counter()
     eps0, build = _builder(model, system_file)
     eps = eps0 if eps is None else float(eps)
@@ -734,9 +745,11 @@ def optimize(
         band._index(q)  # unknown outputs: an error before any optimisation
     messages: list[str] = []
     path: list[dict[str, float]] = []
+    accepted: list[np.ndarray] = []
 
     def record(u) -> None:
         p = scale.p(u)
+        accepted.append(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
         path.append({**dict(zip(names, p.tolist())), "objective": band.value(q_obj, p)})
 
     record(u0)
@@ -761,8 +774,8 @@ def optimize(
         u_best = np.clip(res.x[: len(names)], 0.0, 1.0)
         success = bool(res.success)
         messages.append(f"SLSQP: {res.message} ({res.nit} iterations)")
-    except PwlReduceError as exc:
-        u_best = run.last if run.last is not None else u0
+    except PwlReduceError as exc:  # no derivative (or no orbit) at a point tried: the last iterate is the result
+        u_best = accepted[-1]
         messages.append(f"stopped: {exc}")
     p_best = scale.p(u_best)
     if not path or any(abs(path[-1][n] - v) > 0 for n, v in zip(names, p_best.tolist())):
@@ -821,7 +834,7 @@ def optimize(
 
 
 def _active(peaks: list[_Peak]) -> list[_Peak]:
-    """The peaks as high as the highest (to ACTIVE_RTOL... and 1e-6 absolute of its scale)."""
+    """The peaks as high as the highest to 1e-5 relative (the active ones of the epigraph form)."""
     top = peaks[0].value
     return [pk for pk in peaks if pk.value >= top - 1e-5 * max(abs(top), 1e-12)]
 
@@ -832,12 +845,9 @@ class _Run:
     def __init__(self, band: BandObjective, scale: _Scaled, q: BandQuantity, cons, K: int, window: float):
         self.band, self.scale, self.q, self.cons, self.K, self.window = band, scale, q, cons, K, window
         self.P = len(band.names)
-        self.last: np.ndarray | None = None
 
     def _p(self, x) -> np.ndarray:
-        u = np.clip(np.asarray(x[: self.P], dtype=float), 0.0, 1.0)
-        self.last = u
-        return self.scale.p(u)
+        return self.scale.p(np.clip(np.asarray(x[: self.P], dtype=float), 0.0, 1.0))
 
     def fun(self, x) -> float:
         if self.q.integral:
