@@ -4,8 +4,9 @@
 :func:`optimize` minimises, over named parameters p within bounds, an objective of the
 frequency-response curve (FRC) over a band of forcing frequencies Ω, with the gradients of
 :func:`~pwlreduce.sensitivity.orbit_sensitivity` (exact forward sensitivities through the engine),
-on a reduced-order model (ROM) by default, and evaluates the objective of the full model at the
-optimum.
+on a reduced-order model (ROM) by default — the continuous ROM of the paper's Eqs. (39)–(41) for the
+quarter car, or any continuous composition — and evaluates the objective of the full model (Eq. 5)
+at the optimum.
 
 Objectives
 ----------
