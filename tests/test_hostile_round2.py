@@ -359,7 +359,9 @@ def test_no_rom_of_a_system_with_a_saddle_fast_block(tmp_path):
 
 
 def test_a_variant_that_starts_with_a_region_label_needs_no_equals_sign(tmp_path):
-    p = _run(["frc", "bilinear-damping", "--variant", "-,max", "--omega", "1:1.1:0.1", "--out", str(tmp_path / "f.csv")])
+    p = _run(
+        ["frc", "bilinear-damping", "--variant", "-,max", "--omega", "1:1.1:0.1", "--out", str(tmp_path / "f.csv")]
+    )
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "f.csv").read_text().startswith("omega")
 

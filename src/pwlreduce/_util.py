@@ -43,6 +43,7 @@ __all__ = [
     "integer",
     "choice",
     "step_range",
+    "frequency_grid",
     "count_range",
     "single_blas",
     "ProgressBar",
@@ -264,6 +265,29 @@ def _number(text: str, what: str) -> float:
     return value
 
 
+def frequency_grid(text: str | Sequence[float]) -> np.ndarray:
+    """A frequency grid: ``START:STOP:STEP`` (:func:`step_range`) or a sequence of numbers
+    (validated: finite, > 0), as an array of shape (n,) (:func:`pwlreduce.frc.parse_grid`).
+
+    Raises
+    ------
+    ParameterError
+        For malformed text, an empty sequence or a frequency that is not finite and > 0.
+    """
+    if not isinstance(text, str):
+        try:
+            arr = np.asarray(text, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
+        if arr.ndim > 1:
+            raise ParameterError(f"frequency grid: expected a vector of frequencies, got an array of shape {arr.shape}")
+        arr = arr.reshape(-1)
+        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise ParameterError("frequency grid: expected finite frequencies > 0")
+        return arr
+    return step_range(text, "frequency grid")
+
+
 def step_range(
     text: str, what: str = "frequency grid", *, allow_list: bool = False, down_hint: bool = True
 ) -> np.ndarray:
@@ -367,12 +391,32 @@ def single_blas():
     Every matrix here is tiny: a multi-threaded BLAS only adds synchronisation, and on a busy
     machine its spinning threads make each small solve (the ROMs' manifolds, built once per Ω)
     a hundred times slower.
+
+    Nested inside another such context (the command line's, a sweep's) it does nothing: the
+    limit is already 1, and threadpoolctl's scan of the loaded libraries (a few ms: it reads
+    /proc/self/maps) would otherwise be paid again by every orbit solve.
     """
+    if _BLAS_DEPTH[0]:
+        return contextlib.nullcontext()
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
         return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    return _counted(threadpool_limits(limits=1, user_api="blas"))
+
+
+#: how many single_blas contexts are open (in this process)
+_BLAS_DEPTH = [0]
+
+
+@contextlib.contextmanager
+def _counted(limits):
+    _BLAS_DEPTH[0] += 1
+    try:
+        with limits:
+            yield limits
+    finally:
+        _BLAS_DEPTH[0] -= 1
 
 
 # ------------------------------------------------------------------------------------------------

@@ -132,18 +132,7 @@ def parse_grid(text: str | Sequence[float]) -> np.ndarray:
     -------
     ndarray, shape (n_omega,)
     """
-    if not isinstance(text, str):
-        try:
-            arr = np.asarray(text, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.full(1, np.nan)
-        if arr.ndim > 1:
-            raise ParameterError(f"frequency grid: expected a vector of frequencies, got an array of shape {arr.shape}")
-        arr = arr.reshape(-1)
-        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ParameterError("frequency grid: expected finite frequencies > 0")
-        return arr
-    return _util.step_range(text, "frequency grid")
+    return _util.frequency_grid(text)
 
 
 # ------------------------------------------------------------------------------------------------

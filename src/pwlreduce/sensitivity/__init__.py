@@ -116,9 +116,13 @@ e^{M_r Δt} carries λ back to t_a.  One backward pass serves every parameter; p
 traces (and the runtime arrays' derivatives) remain.  The pass ends with λ = Φ_t*ᵀ μ, which is
 checked (μ − λ = ℓ).
 
+Design (issue 23, item 2): :func:`optimize` minimises a band objective of the FRC (its peak, its
+amplitude, or a weighted band integral, with band constraints) on a ROM with these gradients and
+verifies it on the full model (:mod:`pwlreduce.sensitivity.design`, docs/damper-design.md).
+
 What is not done yet (issue 23): exact runtime arrays' derivatives for the ROMs and system files
 (complex steps through their builders), derivatives of all parameters without a rebuild each, an FRC's
-peak and peak frequency, special points (fold, period doubling, grazing), design.  See
+peak and peak frequency, special points (fold, period doubling, grazing).  See
 docs/sensitivity.md.
 """
 
@@ -135,6 +139,17 @@ from ._orbit import (
     orbit_values,
     runtime_derivative,
 )
+from .design import (
+    BandConstraint,
+    BandObjective,
+    BandQuantity,
+    DesignResult,
+    landscape,
+    optimize,
+    parse_constraint,
+    parse_quantity,
+    plot_landscape,
+)
 
 __all__ = [
     "OrbitGradient",
@@ -147,4 +162,13 @@ __all__ = [
     "runtime_derivative",
     "augmented_model",
     "EPS_NAMES",
+    "optimize",
+    "DesignResult",
+    "BandQuantity",
+    "BandConstraint",
+    "BandObjective",
+    "parse_quantity",
+    "parse_constraint",
+    "landscape",
+    "plot_landscape",
 ]
