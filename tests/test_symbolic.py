@@ -384,3 +384,15 @@ def test_to_json_strings_and_latex():
     tex = S.latex(slow_manifold_terms(bilinear_damping_symbolic(), "minus", 1)[1])
     assert "c^{-}" in tex and r"\Omega" in tex and "x_{1}" in tex
     assert S.latex(epsilon * c_plus) in (r"\varepsilon c^{+}", r"c^{+} \varepsilon")
+
+
+def test_latex_keeps_multi_letter_parameters_one_symbol():
+    """issue 25 (closed forms): ``gap`` is \\mathrm{gap}, not g·a·p; ε, c⁺ and the states as before."""
+    import sympy
+
+    from pwlreduce.symbolic.symbols import latex
+
+    gap, k_b, zeta, eps = sympy.symbols("gap k_b zeta_f_minus epsilon")
+    text = latex(2 * gap * k_b + zeta * sympy.Symbol("x1") + eps)
+    assert r"\mathrm{gap}" in text and "k_{b}" in text and r"\zeta_{f}^{-}" in text
+    assert r"\varepsilon" in text and "x_{1}" in text

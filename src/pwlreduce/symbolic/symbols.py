@@ -111,9 +111,38 @@ def _tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
     return sympy.collect(e, list(states) + trig)
 
 
+def _latex_name(name: str) -> str:
+    r"""A parameter's name in LaTeX as one symbol: a multi-letter base upright (``gap`` →
+    ``\mathrm{gap}``, not g·a·p), a Greek one as its letter, the parts after ``_`` a subscript
+    (``plus``/``minus`` a superscript ±): ``zeta_f_minus`` → ``\zeta_{f}^{-}``."""
+    from sympy.printing.latex import greek_letters_set
+
+    base, *subs = name.split("_")
+    if base.lower() in greek_letters_set:
+        out = "\\" + ("var" + base if base == "epsilon" else base)
+    elif len(base) > 1:
+        out = rf"\mathrm{{{base}}}"
+    else:
+        out = base
+    sign = {"plus": "+", "minus": "-"}
+    low = [p for p in subs if p not in sign]
+    high = [sign[p] for p in subs if p in sign]
+    if low:
+        out += "_{" + ",".join(low) + "}"
+    if high:
+        out += "^{" + "".join(high) + "}"
+    return out
+
+
 def latex(expr) -> str:
-    """LaTeX of an expression or matrix in the paper's notation (ε, c⁺, k⁻, …)."""
-    return sympy.latex(expr, symbol_names=_LATEX_NAMES)
+    """LaTeX of an expression or matrix in the paper's notation (ε, c⁺, k⁻, …); a parameter with a
+    multi-letter name (``gap``, ``k_b``, ``zeta_f_minus``) is one symbol (:func:`_latex_name`)."""
+    names = dict(_LATEX_NAMES)
+    atoms = expr.free_symbols if hasattr(expr, "free_symbols") else set()
+    for sym in atoms:
+        if sym not in names and isinstance(sym, sympy.Symbol) and not _STATE_NAME.match(sym.name):
+            names[sym] = _latex_name(sym.name)
+    return sympy.latex(expr, symbol_names=names)
 
 
 def to_json_strings(matrix) -> list:
