@@ -33,3 +33,26 @@ def test_continuity_error_names_the_block_entry():
     text = BASE.replace('C_minus = [["c_minus", 0]]', 'C_minus = [["c_minus", "2*epsilon"]]')
     with pytest.raises(ContinuityError, match=r"C\[0\]\[1\] = K\[2\]\[1\] \(the x2 coefficient times epsilon of"):
         read_system_text(text)
+
+
+def test_every_error_of_the_independent_parts_is_reported_in_one_run():
+    """issue 25: a file with an error in its ε, its name, its switching and its forcing says all four."""
+    text = (
+        BASE.replace("eps = 0.05", "eps = -1")
+        .replace('name = "small"', "name = 3")
+        .replace("normal = [1, 0, 0]", "normal = [1, 0]")
+        .replace('state = "y1"', 'state = "y9"')
+    )
+    with pytest.raises(SystemFileError) as info:
+        read_system_text(text, source="bad.toml")
+    msg = str(info.value)
+    assert msg.startswith("system file bad.toml: 4 errors: ") and msg.count("system file") == 1
+    for key in ("'name'", "'eps'", "'switching.normal'", "'forcing[0].state'"):
+        assert key in msg, (key, msg)
+    # one error stays as it was
+    with pytest.raises(SystemFileError, match=r"^system file bad.toml: key 'eps' must be a number > 0"):
+        read_system_text(BASE.replace("eps = 0.05", "eps = -1"), source="bad.toml")
+    # a part that needs a failed one is not read (no follow-on errors from [parameters])
+    with pytest.raises(SystemFileError) as info:
+        read_system_text(BASE.replace("k = 2.0", 'k = "two"'), source="bad.toml")
+    assert "errors:" not in str(info.value) and "'parameters.k'" in str(info.value)

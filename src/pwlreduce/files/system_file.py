@@ -372,22 +372,31 @@ class _Reader(ElementTables):
 
     # -- top level --------------------------------------------------------------------------
     def read(self) -> SystemFile:
+        """The system of the file.  Its independent parts (the top-level keys, ``[parameters]``, then
+        the system's table, then the forcing and the switching or elements) are each read even when
+        an earlier one failed, so that every error of those parts is reported in one run (one
+        :class:`SystemFileError` listing them); a part that needs a failed one is not read."""
+        errors: list[SystemFileError] = []
+
+        def attempt(read, default=None):
+            try:
+                return read()
+            except SystemFileError as exc:
+                errors.append(exc)
+                return default
+
+        def stop_if_failed() -> None:
+            if errors:
+                raise self._combined(errors)
+
         doc = self.doc
-        self.check_keys(doc, _TOP_KEYS, "")
-        name = doc.get("name", self.default_name)
-        if not isinstance(name, str) or not name.strip():
-            raise self.fail("name", f"must be a non-empty string, got {_describe(name)}")
-        description = doc.get("description", "")
-        if not isinstance(description, str):
-            raise self.fail("description", f"must be a string, got {_describe(description)}")
-        eps = doc.get("eps")
-        if eps is not None:
-            if not _is_number(eps) or not math.isfinite(eps) or eps <= 0:
-                raise self.fail("eps", f"must be a number > 0, got {_describe(eps)}")
-            if eps < MIN_EPS:
-                raise self.fail("eps", f"must be at least {MIN_EPS:g} (double precision), got {eps!r}")
-            eps = float(eps)
-        defaults = self.read_parameters()
+        attempt(lambda: self.check_keys(doc, _TOP_KEYS, ""))
+        name = attempt(self.read_name, self.default_name)
+        description = attempt(self.read_description, "")
+        eps = attempt(self.read_eps)
+        defaults = attempt(self.read_parameters)
+        if defaults is None:  # (the system's tables are read in its parameters)
+            stop_if_failed()
 
         blocks, regions = self.table("blocks"), self.table("regions")
         if blocks is not None and regions is not None:
@@ -400,25 +409,31 @@ class _Reader(ElementTables):
                 "give either [switching] (one switching hyperplane) or [[element]] tables (any number of "
                 "piecewise-linear elements), not both"
             )
-        if blocks is not None:
-            if hinge:
-                self.check_linear_blocks(blocks)
-            states, slow, fast, rows = self.read_blocks(blocks)
-            prefix_order = "slow states first, then fast"
-        else:
-            assert regions is not None  # neither table: refused above
-            if hinge:
-                self.check_linear_regions(regions)
-            states, slow, fast, rows = self.read_regions(regions, ("K",) if hinge else ("K_plus", "K_minus"))
-            prefix_order = "the order of 'regions.names'"
+        try:
+            if blocks is not None:
+                if hinge:
+                    self.check_linear_blocks(blocks)
+                states, slow, fast, rows = self.read_blocks(blocks)
+                prefix_order = "slow states first, then fast"
+            else:
+                assert regions is not None  # neither table: refused above
+                if hinge:
+                    self.check_linear_regions(regions)
+                states, slow, fast, rows = self.read_regions(regions, ("K",) if hinge else ("K_plus", "K_minus"))
+                prefix_order = "the order of 'regions.names'"
+        except SystemFileError as exc:  # (the rest is read in its states)
+            errors.append(exc)
+            stop_if_failed()
         if hinge:
-            forcing = self.read_forcing(states)
+            forcing = attempt(lambda: self.read_forcing(states))
+            stop_if_failed()
             hinge_sys = self.hinge_system(
                 name.strip(), states, slow, fast, rows["plus"], forcing, defaults, prefix_order
             )
             return SystemFile(hinge_sys, eps, self.source, description)
-        normal = self.read_switching(len(states), prefix_order)
-        forcing = self.read_forcing(states)
+        normal = attempt(lambda: self.read_switching(len(states), prefix_order))
+        forcing = attempt(lambda: self.read_forcing(states))
+        stop_if_failed()
         switching = sum((coef * sym for coef, sym in zip(normal, states)), sympy.S.Zero)
         if switching == 0:
             raise self.fail("switching.normal", "must not be zero")
@@ -443,6 +458,36 @@ class _Reader(ElementTables):
         except PwlReduceError as exc:
             raise self.fail_file(str(exc)) from None
         return SystemFile(system, eps, self.source, description)
+
+    def _combined(self, errors: list[SystemFileError]) -> SystemFileError:
+        """One error of several (each without the file's name, which leads once)."""
+        if len(errors) == 1:
+            return errors[0]
+        lead = f"system file {self.source}: "
+        parts = [str(e).removeprefix(lead) for e in errors]
+        return SystemFileError(f"{lead}{len(parts)} errors: " + "; ".join(parts))
+
+    def read_name(self) -> str:
+        name = self.doc.get("name", self.default_name)
+        if not isinstance(name, str) or not name.strip():
+            raise self.fail("name", f"must be a non-empty string, got {_describe(name)}")
+        return name
+
+    def read_description(self) -> str:
+        description = self.doc.get("description", "")
+        if not isinstance(description, str):
+            raise self.fail("description", f"must be a string, got {_describe(description)}")
+        return description
+
+    def read_eps(self) -> float | None:
+        eps = self.doc.get("eps")
+        if eps is not None:
+            if not _is_number(eps) or not math.isfinite(eps) or eps <= 0:
+                raise self.fail("eps", f"must be a number > 0, got {_describe(eps)}")
+            if eps < MIN_EPS:
+                raise self.fail("eps", f"must be at least {MIN_EPS:g} (double precision), got {eps!r}")
+            eps = float(eps)
+        return eps
 
     def read_parameters(self) -> dict[str, float]:
         params = self.table("parameters") or {}
