@@ -409,3 +409,12 @@ def test_fig11_band_and_onset_from_the_run(quick_run):
     assert "ROM onsets against the full model's, in grid steps" in onset["measured"]
     size = next(c for c in _claims(quick_run) if c["id"] == "fig11-error-size")
     assert "critical: max |E|" in size["measured"]
+
+
+def test_the_help_lists_every_step_and_what_skip_beyond_leaves_out():
+    from pwlreduce.cli import reproduce as cli
+    from pwlreduce.reproduce.runner import FIGURE_STEPS, STEPS
+
+    assert cli.STEP_NAMES == tuple(s.name for s in STEPS)
+    assert set(cli.FIGURE_KEYS) == {k for k, v in FIGURE_STEPS.items() if k != v}
+    assert cli.BEYOND_STEPS == tuple(s.name for s in STEPS if s.beyond)

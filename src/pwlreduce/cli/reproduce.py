@@ -19,6 +19,16 @@ DESCRIPTION = (
 )
 
 
+#: the steps of ``--only`` in run order (pwlreduce.reproduce.runner.STEPS, listed here so that
+#: the parser needs no import of the steps; tests/test_reproduce.py checks they agree)
+STEP_NAMES = ("closed_forms", "structure", "fig02", "fig05_06", "fig07", "fig08_09", "fig11", "fig12", "orders",
+              "several", "several_fullcar")  # fmt: skip
+#: the figure keys ``--only`` takes besides the step names
+FIGURE_KEYS = ("fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b")
+#: the steps ``--skip-beyond`` leaves out
+BEYOND_STEPS = ("orders", "several", "several_fullcar")
+
+
 def add(subparsers) -> None:
     """Add ``pwlreduce reproduce`` (every computed figure of the paper, its data and the claims report)."""
     p = _add_command(subparsers, "reproduce", _cmd_reproduce, HELP, DESCRIPTION)
@@ -28,10 +38,15 @@ def add(subparsers) -> None:
     p.add_argument(
         "--only",
         metavar="NAME[,NAME...]",
-        help="write only these steps: closed_forms, structure, fig02, fig05_06, fig07, fig08_09, fig11, "
-        "fig12, orders, or figure keys (fig07a, ...); the steps they need are computed too",
+        help=f"write only these steps: {', '.join(STEP_NAMES)}; or figure keys ({', '.join(FIGURE_KEYS)}); "
+        "the steps they need are computed too",
     )
-    p.add_argument("--skip-beyond", action="store_true", help="skip the order study beyond the paper")
+    p.add_argument(
+        "--skip-beyond",
+        action="store_true",
+        help=f"leave out the steps beyond the paper: {', '.join(BEYOND_STEPS)} (the ROMs of higher order and "
+        "exact manifolds, and the several-element half car and full car)",
+    )
 
 
 def _cmd_reproduce(args) -> int:
