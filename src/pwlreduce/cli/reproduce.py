@@ -45,7 +45,7 @@ def add(subparsers) -> None:
         "--skip-beyond",
         action="store_true",
         help=f"leave out the steps beyond the paper: {', '.join(BEYOND_STEPS)} (the ROMs of higher order and "
-        "exact manifolds, and the several-element half car and full car)",
+        "exact manifolds; the ROMs of several elements: the half car, the clearance and the full car)",
     )
 
 
