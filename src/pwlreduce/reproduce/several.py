@@ -258,10 +258,11 @@ def _fullcar_caption(data: FullCarData) -> str:
 
 #: what bench/bench_fullcar.py measured of the continuous ROMs' cost (bench/results/fullcar.md)
 FULLCAR_SPEED = (
-    "The continuous ROMs are the most accurate of the full car's ROMs and the slowest: `bench/bench_fullcar.py` "
-    "(ε = 0.025, 0.05, 0.1, Ω = 0.3:3.0:0.01) measures the auto ROM within 0.31–0.45 ε in the heave amplitude "
-    "(slope 1.27 in ε; the discontinuous ROM 0.35–0.43 ε, slope 0.96) and its mean offset within 1 % of the peak "
-    "(the discontinuous ROM's 6.5 %), at 0.01× the full model's speed over the sweep (min and max: 0.03–0.05×)."
+    "The continuous auto ROM is as accurate as the discontinuous one in the heave amplitude, more accurate in "
+    "its mean, and the slowest of the full car's ROMs: `bench/bench_fullcar.py` (ε = 0.025, 0.05, 0.1, "
+    "Ω = 0.3:3.0:0.01) measures the auto ROM within 0.31–0.45 ε in the heave amplitude (slope 1.27 in ε; the "
+    "discontinuous ROM 0.35–0.43 ε, slope 0.96) and its mean offset within 1 % of the peak (the discontinuous "
+    "ROM's 6.5 %), at 0.01× the full model's speed over the sweep (min and max: 0.03–0.05×)."
 )
 
 
