@@ -380,3 +380,13 @@ def test_error_names_the_frequencies_it_leaves_out(tmp_path):
     p = _run(["error", str(ref), str(other), "--out", str(tmp_path / "E.csv")])
     assert p.returncode == 0, p.stderr
     assert "E(Ω) is not a number at 1 of 3 frequencies" in p.stderr and "Ω = 1" in p.stderr
+
+
+def test_frc_plot_output_is_chosen_and_checked_before_the_work(tmp_path):
+    out, png = tmp_path / "f.csv", tmp_path / "f.png"
+    _one_error(_run([*FRC, "bilinear-damping", "--out", str(out), "--plot", str(png), "--plot-output", "q"]),
+               "--plot-output 'q' is not an output of the model; expected one of x1, x2, y1, y2")  # fmt: skip
+    assert not out.exists()
+    p = _run([*FRC, "bilinear-damping", "--out", str(out), "--plot", str(png), "--plot-output", "x2"])
+    assert p.returncode == 0, p.stderr
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -76,7 +76,13 @@ def add(subparsers) -> None:
     )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
-    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC of the first state (PNG)")
+    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC (PNG) of --plot-output")
+    out.add_argument(
+        "--plot-output",
+        metavar="NAME",
+        default=None,
+        help="the output the plot shows (a state of the system, e.g. x2; default: the first)",
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -126,6 +132,11 @@ def _cmd_frc(args) -> int:
     grid = parse_grid(args.omega)
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, grid), args.order)
+    if args.plot_output is not None and args.plot_output not in model.output_names:
+        raise ParameterError(
+            f"--plot-output {args.plot_output!r} is not an output of the model; expected one of "
+            + ", ".join(model.output_names)
+        )
     warn_composition(model)
     if args.method != "continuation":
         _sweep_budget(args, grid.size, system.n_states)
@@ -180,7 +191,7 @@ def _cmd_frc(args) -> int:
 
         from ..plot import plot_frc
 
-        state = res.output_names[0]
+        state = args.plot_output or res.output_names[0]
         ax = plot_frc(res, state, label=f"{model.variant} ({args.method})")
         ax.set_title(f"{system.name}, ε = {system.eps:g}")
         ax.figure.tight_layout()

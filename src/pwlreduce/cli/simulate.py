@@ -179,12 +179,12 @@ def _cmd_simulate(args) -> int:
             parts.append(f"{n_internal} of the ROM's internal surfaces (no switching of the system)")
         print("  crossings by element: " + ", ".join(parts))
     if args.plot:
-        _sim_plot(tr, args, model, outputs)
+        _sim_plot(tr, args, model, outputs, system)
         print(f"  plot: {args.plot}")
     return 0
 
 
-def _sim_plot(tr, args, model, outputs) -> None:
+def _sim_plot(tr, args, model, outputs, system) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -197,8 +197,8 @@ def _sim_plot(tr, args, model, outputs) -> None:
         for a, b, _ in tr.sliding_intervals:
             ax.axvspan(a, b, color="tab:red", alpha=0.3, lw=0.8)
         ax.set_ylabel(name)
-    axes[-1, 0].set_xlabel("t")
-    title = f"{model.variant} model, Ω = {args.omega:g}"
+    axes[-1, 0].set_xlabel("t (the model's time unit: pwlreduce models MODEL)")
+    title = f"{system.name}: {model.variant} model, ε = {system.eps:g}, Ω = {args.omega:g}"
     if tr.sliding_intervals:
         title += f" (sliding shaded: {len(tr.sliding_intervals)} intervals)"
     axes[0, 0].set_title(title)
