@@ -62,7 +62,12 @@ def add(subparsers) -> None:
     g.add_argument(
         "--variant", type=_variant, metavar="VARIANT", default="full", help=f"the model (default full): {VARIANT_HELP}"
     )
-    g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help="frequency grid, e.g. 0.4:2.6:0.01")
+    g.add_argument(
+        "--omega",
+        metavar="START:STOP:STEP",
+        required=True,
+        help="frequency grid, e.g. 0.4:2.6:0.01 (rad per the model's time unit (pwlreduce models MODEL))",
+    )
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
     g.add_argument(
         "--periods",

@@ -35,7 +35,13 @@ def add(subparsers) -> None:
     """Add ``pwlreduce sensitivity`` to ``subparsers``."""
     p = _add_command(subparsers, "sensitivity", _cmd_sensitivity, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("sensitivity")
-    g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
+    g.add_argument(
+        "--omega",
+        metavar="W",
+        type=_positive_float,
+        required=True,
+        help="forcing frequency Ω, rad per the model's time unit (pwlreduce models MODEL)",
+    )
     g.add_argument(
         "--param",
         metavar="NAME",

@@ -55,9 +55,19 @@ def add(subparsers) -> None:
     p = _add_command(subparsers, "simulate", _cmd_simulate, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("simulation")
     g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT", help=f"the model: {VARIANT_HELP}")
-    g.add_argument("--omega", metavar="W", type=_positive_float, required=True, help="forcing frequency Ω")
     g.add_argument(
-        "--t-end", metavar="T", type=_positive_float, required=True, help="end time (the run starts at t = 0)"
+        "--omega",
+        metavar="W",
+        type=_positive_float,
+        required=True,
+        help="forcing frequency Ω, rad per the model's time unit (pwlreduce models MODEL)",
+    )
+    g.add_argument(
+        "--t-end",
+        metavar="T",
+        type=_positive_float,
+        required=True,
+        help="end time, in the model's time units (the run starts at t = 0)",
     )
     g.add_argument(
         "--x0",
