@@ -84,3 +84,17 @@ def test_error_of_sweeps_is_that_of_their_datasets(sweeps):
     for key in ("omega", "E", "u_ref", "u_other"):
         np.testing.assert_array_equal(direct[key], via[key])
     assert direct["attrs"] == via["attrs"] and np.all(np.isfinite(direct["E"]))
+
+
+def test_trajectory_to_dataframe_is_the_time_history():
+    """issue 25: ``to_xarray().to_dataframe()`` crosses every dimension (no rows without sliding);
+    ``Trajectory.to_dataframe()`` is one row per sample."""
+    from pwlreduce.engine import simulate
+    from pwlreduce.models.paper import bilinear_damping
+    from pwlreduce.reduction.build import build_model
+
+    tr = simulate(build_model(bilinear_damping(eps=0.05), "full"), (0.0, 10.0), omega=1.0, n_samples=50)
+    df = tr.to_dataframe()
+    assert len(df) == 50 and df.index.name == "t"
+    assert list(df.columns) == [f"z:{n}" for n in tr.state_names] + list(tr.output_names) + ["region"]
+    assert (df["x1"].to_numpy() == tr.y_full[:, 0]).all() and (df.index.to_numpy() == tr.t).all()

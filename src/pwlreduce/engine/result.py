@@ -223,6 +223,23 @@ class Trajectory:
             [e.t for e in self.events if e.kind == "crossing" and (surface is None or e.surface == surface)]
         )
 
+    def to_dataframe(self):
+        """The time history as a ``pandas.DataFrame``: one row per sample, indexed by ``t``, with a
+        column per model state (``z:NAME``), per lifted output (the user's states, by name) and the
+        active ``region``.
+
+        ``to_xarray().to_dataframe()`` is the product of all the dataset's dimensions (samples,
+        events, sliding intervals: no rows when there is no sliding interval), so the time history
+        has this method of its own; the events are :attr:`events` (or ``to_xarray()``'s
+        ``event`` variables).
+        """
+        import pandas as pd
+
+        cols = {f"z:{n}": self.z[:, i] for i, n in enumerate(self.state_names)}
+        cols.update({n: self.y_full[:, i] for i, n in enumerate(self.output_names)})
+        cols["region"] = np.asarray(self.region)
+        return pd.DataFrame(cols, index=pd.Index(np.asarray(self.t), name="t"))
+
     def to_xarray(self):
         """The trajectory as an ``xarray.Dataset`` (xarray is imported here, lazily).
 
@@ -232,7 +249,8 @@ class Trajectory:
         along ``sliding`` (``sliding_start``, ``sliding_end``, ``sliding_surface``).  Every
         variable and coordinate has a ``long_name``, times ``units`` (``"s"``: the model's time
         unit); the states are in the user's units, which a system does not declare (the convention
-        of :mod:`pwlreduce.files.frc_file`).
+        of :mod:`pwlreduce.files.frc_file`).  Its ``to_dataframe()`` crosses every dimension; the
+        time history as a table is :meth:`to_dataframe`.
         """
         try:
             import xarray as xr
