@@ -396,3 +396,15 @@ def test_latex_keeps_multi_letter_parameters_one_symbol():
     text = latex(2 * gap * k_b + zeta * sympy.Symbol("x1") + eps)
     assert r"\mathrm{gap}" in text and "k_{b}" in text and r"\zeta_{f}^{-}" in text
     assert r"\varepsilon" in text and "x_{1}" in text
+
+
+def test_derive_prints_the_form_python_gives(capsys):
+    """issue 25 (closed forms): `derive`'s h_1 is slow_manifold_terms' own form, not another one."""
+    from pwlreduce.cli import main
+    from pwlreduce.models.paper import bilinear_damping_symbolic
+    from pwlreduce.symbolic import slow_manifold_terms
+
+    h1 = slow_manifold_terms(bilinear_damping_symbolic(), "plus", 1)[1]
+    assert main(["derive", "bilinear-damping"]) == 0
+    out = capsys.readouterr().out
+    assert f"h_1+  y1: {h1[0]}" in out and f"y2: {h1[1]}" in out

@@ -16,7 +16,7 @@ from ._common import (
     _print_json,
     _set_values,
 )
-from .derive_tables import MAX_SUMMARY_ROWS, _linear_rows, _substitutions, _tidy, derive_tables, table_summary
+from .derive_tables import MAX_SUMMARY_ROWS, _linear_rows, _substitutions, derive_tables, table_summary
 
 if TYPE_CHECKING:  # sympy is imported by the commands that use it, not at start-up
     import sympy
@@ -86,8 +86,10 @@ def add(subparsers) -> None:
 
 
 def _substitute(expr, subs, slow):
+    from ..symbolic.symbols import tidy
+
     new = expr.xreplace(subs)
-    return expr if new == expr else _tidy(new, slow)
+    return expr if new == expr else tidy(new, slow)
 
 
 def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
@@ -100,10 +102,8 @@ def _derive_terms(sym, order: int, values: dict[str, float]) -> dict[str, list]:
     out = {}
     for side in ("plus", "minus"):
         terms = slow_manifold_terms(sym, side, order)
-        if subs:
+        if subs:  # (without: as slow_manifold_terms gives them, the form Python prints too)
             terms = [sympy.ImmutableMatrix(h.applyfunc(lambda e: _substitute(e, subs, sym.slow))) for h in terms]
-        else:  # collected in the slow states and the harmonics, each coefficient factored
-            terms = [sympy.ImmutableMatrix(h.applyfunc(lambda e: _tidy(e, sym.slow))) for h in terms]
         out[side] = terms
     return out
 

@@ -20,26 +20,6 @@ MAX_SYMBOLIC_HINGE_STATES = 8
 MAX_SUMMARY_ROWS = 16
 
 
-def _tidy(expr, slow):
-    """``expr`` expanded and collected in the slow states and the harmonics, each coefficient factored.
-
-    Parameters
-    ----------
-    expr : sympy.Expr
-    slow : sequence of sympy.Symbol
-        The slow states.
-
-    Returns
-    -------
-    sympy.Expr
-    """
-    import sympy
-
-    e = sympy.expand(expr)
-    trig = sorted(e.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key)
-    return sympy.collect(e, list(slow) + trig, func=sympy.factor)
-
-
 def _substitutions(sym, values: dict) -> dict:
     """{parameter symbol: exact decimal} of the ``--set`` values ``values`` of the symbolic system ``sym``.
 
@@ -108,13 +88,14 @@ def _symbolic_terms(sym, system, order: int, values: dict) -> dict[str, list]:
     import sympy
 
     from ..symbolic import slow_manifold_terms
+    from ..symbolic.symbols import tidy
 
     subs = _substitutions(sym, values)
     out = {}
     for p in system.patterns:
         terms = slow_manifold_terms(sym.region(p), "plus", order)
         out[system.label(p)] = [
-            sympy.ImmutableMatrix(h.applyfunc(lambda e: _tidy(e.xreplace(subs), sym.slow))) for h in terms
+            sympy.ImmutableMatrix(h.applyfunc(lambda e: tidy(e.xreplace(subs), sym.slow))) for h in terms
         ]
     return out
 

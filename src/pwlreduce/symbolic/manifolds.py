@@ -10,7 +10,7 @@ import numpy as np
 import sympy
 
 from ..errors import ParameterError, SingularFastBlockError
-from .symbols import _tidy, epsilon, t
+from .symbols import epsilon, t, tidy
 from .system import SymbolicSystem, _check_side, _column
 
 __all__ = ["critical_manifold", "slow_manifold_terms", "invariance_residual"]
@@ -80,7 +80,7 @@ def slow_manifold_terms(system: SymbolicSystem, side: str, order: int = 1) -> li
                 f"'{system.name}': the critical manifold (Eq. 61) is not isolated"
             )
         h_j = A.LUsolve(-res.xreplace({ui: 0 for ui in u}))
-        h_j = sympy.ImmutableMatrix(h_j.applyfunc(lambda e: _tidy(e, system.slow)))
+        h_j = sympy.ImmutableMatrix(h_j.applyfunc(lambda e: tidy(e, system.slow)))
         terms.append(h_j)
         known = known + epsilon**j * h_j
     return terms

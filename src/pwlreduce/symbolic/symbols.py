@@ -103,7 +103,7 @@ def parse_expression(text: str, system: SymbolicSystem | None = None) -> sympy.E
 
 
 # -- tidy printing -----------------------------------------------------------------------------
-def _tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
+def tidy(expr: sympy.Expr, states: Sequence[sympy.Symbol]) -> sympy.Expr:
     """Expand (trig products into harmonics), then collect on the states and on cos/sin(jΩt):
     coefficients read like the paper's, e.g. ``x1*(c_plus**2/(k*m) - 1)`` in Eq. (17)."""
     e = sympy.expand(TR8(sympy.expand(expr)))
