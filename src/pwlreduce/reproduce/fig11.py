@@ -412,7 +412,7 @@ def plot_fig11a(data: Fig11Data, ax=None):
         if math.isfinite(pd[v]):
             ax.axvline(pd[v], color=COLORS[v], lw=0.8, ls=":")
     ax.set_yscale("log")
-    ax.set_ylim(top=3.0 * float(np.max(u["full"])))
+    ax.set_ylim(top=1.5 * float(np.max(u["full"])))  # (log scale: room for the legend, not 3× the peak)
     ax.set_xlabel("Ω [rad/s]")
     ax.set_ylabel("max x1 over one period")
     zoom = (om >= 2.0) & (om <= 2.45)

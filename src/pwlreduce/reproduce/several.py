@@ -110,13 +110,16 @@ def write_data(data: SeveralData, data_dir: Path) -> dict[str, list[Path]]:
     return {"several": files}
 
 
-def _frc_panel(ax, frcs: dict, styles: dict[str, tuple[str, str]], lw: float, title: str) -> None:
+def _frc_panel(
+    ax, frcs: dict, styles: dict[str, tuple[str, str]], lw: float, title: str, state: str = "the output"
+) -> None:
     """One panel of FRCs: ``frcs[v] = (omega, amplitude)`` of each model ``v`` of ``styles`` (colour, line style)."""
     for v, (color, ls) in styles.items():
         om, amp = frcs[v]
         ax.plot(om, amp, color=color, ls=ls, lw=lw, label=v)
     ax.set_title(title)
-    ax.set_xlabel("Ω")
+    ax.set_xlabel("Ω (rad per the model's time unit)")
+    ax.set_ylabel(f"amplitude of {state} (half peak-to-peak)")
     ax.legend()
 
 
@@ -127,7 +130,7 @@ def plot(data: SeveralData):
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
     for col, (name, state) in enumerate(CASES):
         frcs = {v: data.frcs[(name, v)] for v in STYLES}
-        _frc_panel(axes[0, col], frcs, STYLES, 1.2, f"{name}, ε = 0.01: amplitude of {state}")
+        _frc_panel(axes[0, col], frcs, STYLES, 1.2, f"{name}, ε = 0.01: amplitude of {state}", state)
         ax = axes[1, col]
         rows = [r for r in data.rows if r["model"] == name]
         for v, mk in (("auto", "o-"), ("min", "s--"), ("max", "^--"), ("near-field", "D-")):
@@ -231,7 +234,7 @@ def plot_fullcar(data: FullCarData):
     fig, axes = plt.subplots(1, len(FULLCAR_STATES), figsize=(13, 3.8))
     for ax, (st, label) in zip(axes, FULLCAR_STATES):
         frcs = {v: data.frcs[(v, st)] for v in FULLCAR_STYLES}
-        _frc_panel(ax, frcs, FULLCAR_STYLES, 1.3, f"full car, ε = {data.eps:g}: amplitude of {st} ({label})")
+        _frc_panel(ax, frcs, FULLCAR_STYLES, 1.3, f"full car, ε = {data.eps:g}: amplitude of {st} ({label})", st)
     fig.tight_layout()
     return fig
 
