@@ -342,7 +342,7 @@ def plot_fig06(data: Fig05Data, axes=None):
         plot_line(ax, t6, rom6["max"].y_full[:, 2 + i], "max", label="reconstruction by the CPWL ROM (max)")
         ax.set_ylabel(state)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=9, loc="upper right")
+    axes[0, 0].legend(fontsize=9, loc="lower right")  # (the y1 curves run along the top)
     ax = axes[2, 0]
     ax.semilogy(t6, d_man, color="k", lw=1.5, label="|y − h_s(x, t)| along the full trajectory (min manifold)")
     ax.semilogy(t6, d_rom["min"], color=COLORS["min"], ls="--", lw=1.2, label="|y_full − y_ROM,min|")

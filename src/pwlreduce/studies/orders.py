@@ -101,10 +101,12 @@ def plot_order_study(rows: list[dict], variants: Sequence[str] = ("min", "max"),
     for ax, case in zip(axes[0], cases):
         sub = [r for r in rows if r["case"] == case]
         xs = np.arange(len(sub))
-        for v in variants:
+        for q, v in enumerate(variants):
             c = colours.get(v, None)
-            ax.semilogy(xs, [r[f"{v}_max"] for r in sub], "o-", color=c, label=f"{v}: max |E|")
-            ax.semilogy(xs, [r[f"{v}_mean"] for r in sub], "s--", color=c, label=f"{v}: mean |E|", alpha=0.7)
+            # (the first variant's markers larger and hollow, drawn on top: where two ROMs agree, both show)
+            big = dict(ms=9, mfc="none", mew=1.5, zorder=3) if q == 0 and len(variants) > 1 else dict(ms=5)
+            ax.semilogy(xs, [r[f"{v}_max"] for r in sub], "o-", color=c, label=f"{v}: max |E|", **big)
+            ax.semilogy(xs, [r[f"{v}_mean"] for r in sub], "s--", color=c, label=f"{v}: mean |E|", alpha=0.7, **big)
         ax.semilogy(xs, [r["residual"] for r in sub], "k^:", label="invariance residual")
         ax.set_xticks(xs, [r["order"] for r in sub])
         ax.set_xlabel("order of the slow half-manifolds")
