@@ -271,3 +271,20 @@ def test_system_file_study_and_recorded_warnings(tmp_path):
     )
     np.testing.assert_allclose(ds["u_full"].values[1], direct.u_full, rtol=1e-12)
     assert bilinear_damping().params["c_minus"] == 0.5
+
+
+def test_heat_map_names_the_model_the_band_and_its_ticks(serial):
+    """issue 25: ticks at the grid values, the model, the variant and the Ω range in the title."""
+    import matplotlib.pyplot as plt
+
+    from pwlreduce.studies import plot_error_map
+
+    ds = serial[0]
+    fig, ax = plt.subplots()
+    try:
+        plot_error_map(ds, "max", ax=ax)
+        title = ax.get_title()
+        assert title.startswith("bilinear-damping: max |E(Ω)| of max, Ω = ") and "max over" not in title
+        assert list(ax.get_xticks()) == pytest.approx(list(ds[ds["max_abs_E"].dims[0]].values))
+    finally:
+        plt.close(fig)

@@ -30,7 +30,8 @@ def plot_error_map(
         Default the first.
     x, y : str, optional
         Grid dimensions for the axes (default the first two); other grid dimensions are reduced
-        by the maximum.
+        by the maximum (the title says so).  The ticks are at the grid values (up to 12 of them),
+        the title names the model, the variant and the Ω range.
     ax : matplotlib Axes, optional
     log : bool
         Colour on a log scale.
@@ -79,6 +80,16 @@ def plot_error_map(
         ax.plot(xs[i], ys[j], marker="x", color="k", ms=6, ls="none")
     ax.set_xlabel(ds[x].attrs.get("long_name", x))
     ax.set_ylabel(ds[y].attrs.get("long_name", y))
-    ax.set_title(f"max |E(Ω)|, {variant}")
+    for axis, vals_ in ((ax.xaxis, xs), (ax.yaxis, ys)):  # ticks at the grid values (at most 12 labelled)
+        if np.issubdtype(np.asarray(vals_).dtype, np.number) and len(vals_) <= 12:
+            axis.set_ticks(vals_, [f"{v:g}" for v in vals_])
+    om = ds["omega"].values if "omega" in ds else np.zeros(0)
+    model = ds.attrs.get("model") or ds.attrs.get("system_file") or "study"
+    title = f"{model}: max |E(Ω)| of {variant}"
+    if om.size:
+        title += f", Ω = {om.min():g} … {om.max():g}"
+    if rest:
+        title += f"\n(max over {', '.join(rest)})"
+    ax.set_title(title, fontsize=10)
     ax.figure.colorbar(mesh, ax=ax, label="max |E|")
     return mesh
