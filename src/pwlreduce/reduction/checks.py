@@ -84,14 +84,6 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
     integer(None, "n_samples", n_samples, 1)
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"max_field_jump": 0.0, "max_lift_jump": 0.0, "surfaces": {}}
-    norms: list[list[float]] = [[], [], [], []]  # ‖M_r‖, ‖N_r‖, ‖L_r‖, ‖K_r‖ of the regions built so far
-
-    def region_norms():
-        for r in range(len(norms[0]), rt.n_regions):  # (a keyed model builds regions as they are met)
-            for k, A in enumerate((rt.M, rt.N, rt.L, rt.K)):
-                norms[k].append(float(np.linalg.norm(A[r], 2)))
-        return norms
-
     # the points first (the same random sequence, surface by surface), then the regions on the two
     # sides of every point in two lookups: a keyed model builds the regions it meets in one go
     rows: list[tuple[int, float, np.ndarray]] = []
@@ -116,20 +108,25 @@ def field_jumps(rt, n_samples: int = 64, seed: int = 0, scale: float = 1.0) -> d
         r1s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
         sides[at, js] = False
         r0s = np.atleast_1d(rt.region_of_sides(sides)).astype(np.int64)
-        Mn, Nn, Ln, Kn = region_norms()
-        for j, z, ph, r1, r0 in zip(js.tolist(), zs, phs, r1s.tolist(), r0s.tolist()):
-            if r1 == r0:
-                continue
-            nz, nph = np.linalg.norm(z), np.linalg.norm(ph)
-            df = (rt.M[r1] - rt.M[r0]) @ z + (rt.N[r1] - rt.N[r0]) @ ph
-            sf = max(Mn[r1], Mn[r0]) * nz + max(Nn[r1], Nn[r0]) * nph
-            dl = (rt.L[r1] - rt.L[r0]) @ z + (rt.K[r1] - rt.K[r0]) @ ph
-            sl = max(Ln[r1], Ln[r0]) * nz + max(Kn[r1], Kn[r0]) * nph
-            w = worst[j]
-            if sf > 0:
-                w[0] = max(w[0], float(np.linalg.norm(df) / sf))
-            if sl > 0:
-                w[1] = max(w[1], float(np.linalg.norm(dl) / sl))
+        # ‖M_r‖, ‖N_r‖, ‖L_r‖, ‖K_r‖ (spectral) of every region, one batched SVD each; then every
+        # point's jump at once (a model of several elements has thousands of points)
+        Mn, Nn, Ln, Kn = (np.linalg.norm(A, 2, axis=(1, 2)) for A in (rt.M, rt.N, rt.L, rt.K))
+        k = r1s != r0s
+        j_, z_, ph_, r1, r0 = js[k], zs[k], phs[k], r1s[k], r0s[k]
+        nz, nph = np.linalg.norm(z_, axis=1), np.linalg.norm(ph_, axis=1)
+
+        def rel(A, B, An, Bn):
+            d = np.einsum("kij,kj->ki", A[r1] - A[r0], z_) + np.einsum("kij,kj->ki", B[r1] - B[r0], ph_)
+            size = np.maximum(An[r1], An[r0]) * nz + np.maximum(Bn[r1], Bn[r0]) * nph
+            out = np.zeros(len(size))
+            np.divide(np.linalg.norm(d, axis=1), size, out=out, where=size > 0)
+            return out
+
+        for col, ratio in enumerate((rel(rt.M, rt.N, Mn, Nn), rel(rt.L, rt.K, Ln, Kn))):
+            best = np.zeros(rt.n_surfaces)
+            np.maximum.at(best, j_, ratio)
+            for j in worst:
+                worst[j][col] = max(worst[j][col], float(best[j]))
     for j, (worst_f, worst_l) in worst.items():
         out["surfaces"][rt.surface_names[j]] = {
             "field_jump": worst_f,
