@@ -18,7 +18,8 @@ below; within a layer the graph must still be acyclic):
 4. ``engine/`` — the simulator;
 5. ``periodic`` — period maps and shooting on the engine;
 6. ``branches/`` — continuation, and ``sensitivity/`` — parameter sensitivities of periodic orbits;
-7. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``branches``;
+7. ``frc`` — sweeps and :func:`~pwlreduce.frc.compute_frc`, which dispatches to ``branches``, and
+   ``charts/`` — two-parameter continuation of codim-1 points (on ``branches`` and ``sensitivity``);
 8. ``studies/`` — parameter studies, the order study, the near-field choice and the measures;
 9. ``plot``;
 10. the top: ``reproduce/``, ``cli/`` and the ``python -m`` entry points (``__main__``, and the
@@ -44,7 +45,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("engine",),
     ("periodic",),
     ("branches", "sensitivity"),
-    ("frc",),
+    ("frc", "charts"),
     ("studies",),
     ("plot",),
     ("reproduce", "cli", "__main__"),

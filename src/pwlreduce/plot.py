@@ -1,5 +1,8 @@
 """Figures.  matplotlib is imported lazily, inside each function; every function takes ``ax=``.
 
+:func:`plot_chart` draws stability charts (:func:`pwlreduce.charts.chart`) in the (Ω, parameter)
+plane, one line per model, their ends and codim-2 points marked.
+
 :func:`plot_frc` draws frequency-response curves: sweeps as lines with dots, continuation branches
 with stable parts solid and unstable parts dashed, and the special points marked by kind.
 """
@@ -12,7 +15,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["plot_frc", "SPECIAL_MARKERS"]
+__all__ = ["plot_frc", "plot_chart", "SPECIAL_MARKERS", "CHART_MARKERS"]
 
 #: marker of each kind of special point
 SPECIAL_MARKERS = {
@@ -22,6 +25,15 @@ SPECIAL_MARKERS = {
     "ns": ("^", "Neimark–Sacker"),
     "grazing": ("x", "grazing"),
 }
+
+
+def _axes(ax):
+    """``ax``, or the axes of a new figure of the package's default size."""
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6.4, 4.0))
+    return ax
 
 
 def _values(ds, state: str, kind: str) -> np.ndarray:
@@ -79,10 +91,7 @@ def plot_frc(
     from .files.frc_file import read_frc, to_xarray
 
     ds = read_frc(result) if isinstance(result, (str, Path)) else to_xarray(result)
-    if ax is None:
-        import matplotlib.pyplot as plt
-
-        _, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax = _axes(ax)
     kinds = ("max", "min") if kind == "both" else (kind,)
     om = ds["omega"].values
     is_cont = "branch" in ds and "stable" in ds
@@ -128,6 +137,56 @@ def plot_frc(
         if kind != "amplitude"
         else f"amplitude of {state}"
     )
+    if legend:
+        ax.legend(fontsize="small")
+    return ax
+
+
+#: marker of each kind of end of a chart's curve
+CHART_MARKERS = {
+    kind: (marker, name)
+    for kind, marker, name in (
+        ("fold-flip", "o", "fold–flip"),
+        ("grazing-pd", "s", "grazing–period doubling"),
+        ("grazing-fold", "D", "grazing–fold"),
+        ("double-grazing", "^", "double grazing"),
+        ("curve-end", "x", "curve end"),
+    )
+}
+
+
+def plot_chart(charts, *, ax=None, legend: bool = True, **line_kw):
+    """Plot stability charts: the parameter against Ω along each curve, the codim-2 points and curve
+    ends marked (span ends are not).
+
+    Parameters
+    ----------
+    charts : Chart or sequence of Chart
+        :func:`pwlreduce.charts.chart` results, e.g. the full model's and the ROMs' of one point.
+    ax : matplotlib Axes, optional
+    legend : bool
+    **line_kw
+        Passed to ``ax.plot`` for the curves.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if not isinstance(charts, (list, tuple)):
+        charts = [charts]
+    ax = _axes(ax)
+    seen: set = set()
+    for c in charts:
+        ax.plot(c.omega, c.value, "-", lw=1.2, label=f"{c.variant}: {c.kind}", **line_kw)
+        for sp in c.special_points:
+            if sp.kind not in CHART_MARKERS:
+                continue
+            marker, name = CHART_MARKERS[sp.kind]
+            ax.plot([sp.omega], [sp.value], linestyle="none", marker=marker, ms=7, mfc="none", color="k",
+                    label=None if name in seen else name)  # fmt: skip
+            seen.add(name)
+    ax.set_xlabel(r"$\Omega$ [rad/s]")
+    ax.set_ylabel(charts[0].param if charts else "")
     if legend:
         ax.legend(fontsize="small")
     return ax

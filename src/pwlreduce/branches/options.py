@@ -11,7 +11,21 @@ from .._util import number_in as _pos
 from ..engine.strategies import Exact
 from ..errors import ParameterError
 
-__all__ = ["ContinuationOptions"]
+__all__ = ["ContinuationOptions", "check_steps"]
+
+
+def check_steps(owner: str, opt) -> None:
+    """Check the step options shared by the continuation and the charts: ``ds_min`` ≤ ``ds`` ≤
+    ``ds_max`` (all positive), ``tol`` in (0, 1e-3), ``max_newton`` ≥ 1 and ``method`` an Exact."""
+    ds_min = _pos(owner, "ds_min", opt.ds_min)
+    ds_max = _pos(owner, "ds_max", opt.ds_max)
+    ds = _pos(owner, "ds", opt.ds)
+    if not ds_min <= ds <= ds_max:
+        raise ParameterError(f"{owner}: need ds_min ≤ ds ≤ ds_max, got {ds_min:g}, {ds:g}, {ds_max:g}")
+    _pos(owner, "tol", opt.tol, 0.0, 1e-3)
+    _int(owner, "max_newton", opt.max_newton, 1)
+    if not isinstance(opt.method, Exact):
+        raise ParameterError(f"{owner}: 'method' must be an Exact(...), got {type(opt.method).__name__}")
 
 
 @dataclass(frozen=True)
@@ -79,14 +93,8 @@ class ContinuationOptions:
 
     def __post_init__(self):
         o = "ContinuationOptions"
-        ds_min = _pos(o, "ds_min", self.ds_min)
-        ds_max = _pos(o, "ds_max", self.ds_max)
-        ds = _pos(o, "ds", self.ds)
-        if not ds_min <= ds <= ds_max:
-            raise ParameterError(f"{o}: need ds_min ≤ ds ≤ ds_max, got {ds_min:g}, {ds:g}, {ds_max:g}")
+        check_steps(o, self)
         _int(o, "max_steps", self.max_steps, 1)
-        _pos(o, "tol", self.tol, 0.0, 1e-3)
-        _int(o, "max_newton", self.max_newton, 1)
         _pos(o, "theta", self.theta, 0.0, 1.0)
         _pos(o, "bisection_tol", self.bisection_tol)
         _int(o, "max_bisection", self.max_bisection, 0)
@@ -96,5 +104,3 @@ class ContinuationOptions:
         _pos(o, "natural_fraction", self.natural_fraction, 0.0, 1.0, incl_lo=True)
         _pos(o, "max_angle", self.max_angle, 0.0, math.pi)
         _int(o, "warmup_periods", self.warmup_periods, 0)
-        if not isinstance(self.method, Exact):
-            raise ParameterError(f"{o}: 'method' must be an Exact(...), got {type(self.method).__name__}")

@@ -3,7 +3,7 @@
 Structure (for adding sub-commands)
 -----------------------------------
 One module per sub-command (:mod:`.derive`, :mod:`.study`, :mod:`.check`, :mod:`.simulate`,
-:mod:`.frc`, :mod:`.sensitivity`, :mod:`.error`, :mod:`.reproduce`, :mod:`.warmup`), each with a function ``add(subparsers)`` that adds
+:mod:`.frc`, :mod:`.sensitivity`, :mod:`.chart`, :mod:`.error`, :mod:`.reproduce`, :mod:`.warmup`), each with a function ``add(subparsers)`` that adds
 its parser with :func:`~._common._add_command` (the help, the description, the formatter, the
 function that runs it and, for a command on a model, the model arguments) and then its own options::
 
@@ -47,7 +47,7 @@ from collections.abc import Callable
 
 from .._util import single_blas
 from ..errors import PwlReduceError
-from . import check, derive, error, frc, reproduce, sensitivity, simulate, study, warmup
+from . import chart, check, derive, error, frc, reproduce, sensitivity, simulate, study, warmup
 from ._common import (  # noqa: F401  (the helpers of the module docstring, for extensions and tests)
     _PARSER_KW,
     PROG,
@@ -79,6 +79,7 @@ _SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     simulate.add,
     frc.add,
     sensitivity.add,
+    chart.add,
     error.add,
     reproduce.add,
     warmup.add,

@@ -494,6 +494,22 @@ class _Outputs:
         self.written(path)
         return out
 
+    def save_plot(self, path, draw: Callable) -> None:
+        """Draw with ``draw() -> Axes`` on the Agg backend, save the figure to ``path`` (PNG, atomically)
+        and close it; print ``  plot: path``."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = draw()
+        ax.figure.tight_layout()
+        try:
+            self.write(path, lambda tmp: ax.figure.savefig(tmp, dpi=130))
+        finally:
+            plt.close(ax.figure)
+        print(f"  plot: {path}")
+
     def written(self, path) -> None:
         """Say that ``path`` was replaced, if it existed before the run."""
         if os.path.realpath(path) in self._existed:

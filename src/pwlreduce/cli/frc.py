@@ -156,20 +156,13 @@ def _cmd_frc(args) -> int:
         counts = {int(k): int((res.period == k).sum()) for k in sorted(set(res.period.tolist()))}
         print("  periods: " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
     if args.plot:
-        import matplotlib
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        def draw():
+            from ..plot import plot_frc
 
-        from ..plot import plot_frc
+            ax = plot_frc(res, res.output_names[0], label=f"{model.variant} ({args.method})")
+            ax.set_title(f"{system.name}, ε = {system.eps:g}")
+            return ax
 
-        state = res.output_names[0]
-        ax = plot_frc(res, state, label=f"{model.variant} ({args.method})")
-        ax.set_title(f"{system.name}, ε = {system.eps:g}")
-        ax.figure.tight_layout()
-        try:
-            outputs.write(args.plot, lambda path: ax.figure.savefig(path, dpi=130))
-        finally:
-            plt.close(ax.figure)
-        print(f"  plot: {args.plot}")
+        outputs.save_plot(args.plot, draw)
     return 0

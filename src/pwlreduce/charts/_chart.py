@@ -1,0 +1,756 @@
+"""Two-parameter continuation of codim-1 points of periodic orbits (see the package docstring)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+import numpy as np
+
+from .._util import integer as _int
+from .._util import number_in as _pos
+from .._util import single_blas
+from ..branches import ContinuationOptions, continuation
+from ..branches._continuer import _Problem
+from ..branches.options import check_steps
+from ..engine.exact import run_exact
+from ..engine.strategies import Exact
+from ..errors import ConvergenceError, ParameterError
+from ..periodic import PeriodMap, floquet_multipliers, solve_small
+from ..reduction.build import build_model
+from ..sensitivity._orbit import (
+    AUGMENTED_COND_MAX,
+    EPS_NAMES,
+    _builder,
+    array_derivative,
+    augmented_model,
+)
+from ..sensitivity._orbit import _Problem as _SensProblem
+
+__all__ = ["ChartOptions", "Chart", "CodimTwoPoint", "chart", "CHART_KINDS"]
+
+#: the codim-1 points a chart continues
+CHART_KINDS = ("pd", "fold", "grazing")
+#: the codim-2 point met by a curve of one kind when another kind's test changes sign
+_MEETS = {
+    ("pd", "fold"): "fold-flip",
+    ("fold", "pd"): "fold-flip",
+    ("pd", "grazing"): "grazing-pd",
+    ("grazing", "pd"): "grazing-pd",
+    ("fold", "grazing"): "grazing-fold",
+    ("grazing", "fold"): "grazing-fold",
+    ("grazing", "grazing"): "double-grazing",
+}
+
+
+@dataclass(frozen=True)
+class ChartOptions:
+    """Options of :func:`chart` (validated at construction).
+
+    Parameters
+    ----------
+    omega_window : float
+        Half-width of the Ω range of the one-parameter continuation that finds the start point.
+    max_points : int
+        Points per direction (from the start towards smaller and towards larger p).
+    ds, ds_min, ds_max : float
+        Initial, smallest and largest step along the curve, measured in the (Ω, p) plane.
+    tol : float
+        Converged when ‖F(z) − z‖_∞ ≤ tol · max(1, ‖z‖_∞) and |g| ≤ tol.
+    max_newton : int
+        Corrector iterations per step.
+    fd_rel_step : float
+        Relative step of the forward differences of the test function g in z, Ω and p.
+    bisection_tol : float
+        Codim-2 points are located to this step length along the curve.
+    max_angle : float
+        Largest angle (radians) between successive tangents in the (Ω, p) plane.
+    method : Exact
+        Options of the exact engine.
+    """
+
+    omega_window: float = 0.1
+    max_points: int = 500
+    ds: float = 0.02
+    ds_min: float = 1e-6
+    ds_max: float = 0.05
+    tol: float = 1e-10
+    max_newton: int = 12
+    fd_rel_step: float = 1e-7
+    bisection_tol: float = 1e-8
+    max_angle: float = 0.3
+    method: Exact = field(default_factory=Exact)
+
+    def __post_init__(self):
+        o = "ChartOptions"
+        check_steps(o, self)
+        _int(o, "max_points", self.max_points, 1)
+        _pos(o, "fd_rel_step", self.fd_rel_step, 0.0, 1e-2)
+        _pos(o, "bisection_tol", self.bisection_tol)
+        _pos(o, "omega_window", self.omega_window)
+        _pos(o, "max_angle", self.max_angle, 0.0, math.pi)
+
+
+@dataclass(frozen=True, eq=False)
+class CodimTwoPoint:
+    """A point where a chart's curve ends: a codim-2 point or the end of the curve.
+
+    Attributes
+    ----------
+    kind : str
+        ``fold-flip``, ``grazing-pd``, ``grazing-fold`` (another test function changes sign there),
+        ``double-grazing`` (a grazing curve meets the grazing of another surface),
+        ``span-end`` (the parameter span's end), ``curve-end`` (the corrector fails: the curve ends
+        or turns too sharply) or ``max-points``.
+    omega : float
+    value : float
+        The parameter's value.
+    z0 : ndarray, shape (n,)
+    multipliers : ndarray of complex, shape (n,)
+    info : dict
+        ``direction`` (-1: found towards smaller p, +1: larger), ``reason``; a grazing: ``surface``.
+    """
+
+    kind: str
+    omega: float
+    value: float
+    z0: np.ndarray
+    multipliers: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Chart:
+    """A curve of codim-1 points in the (Ω, p) plane, ordered along the curve (p first decreasing
+    from the start point, then increasing).
+
+    Attributes
+    ----------
+    kind : str
+        ``pd``, ``fold`` or ``grazing``.
+    param : str
+    variant : str
+    omega : ndarray, shape (P,)
+    value : ndarray, shape (P,)
+        The parameter along the curve.
+    z0 : ndarray, shape (P, n)
+        The orbits' states at t = 0.
+    multipliers : ndarray of complex, shape (P, n)
+    stable_side : tuple of str, length P
+        Where in Ω (at fixed p) the orbit is stable next to the curve: ``below``, ``above``,
+        ``both`` or ``none`` (see :func:`chart`).
+    start : int
+        Row of the start point.
+    special_points : list of CodimTwoPoint
+        The ends of the curve (codim-2 points, span ends, curve ends), towards smaller p first.
+    attrs : dict
+        ``n_periods``, ``surface`` (grazing), ``omega0``, ``p0``, ``n_flows``, ``notes``.
+    """
+
+    kind: str
+    param: str
+    variant: str
+    omega: np.ndarray
+    value: np.ndarray
+    z0: np.ndarray
+    multipliers: np.ndarray
+    stable_side: tuple[str, ...]
+    start: int
+    special_points: list[CodimTwoPoint]
+    attrs: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.omega.size)
+
+    def rows(self, curve: str | None = None) -> list[dict]:
+        """One dict per curve point: ``curve``, ``kind``, the parameter, ``omega``, ``stable_side``."""
+        name = self.variant if curve is None else curve
+        return [
+            {"curve": name, "kind": self.kind, self.param: float(p), "omega": float(w), "stable_side": s}
+            for p, w, s in zip(self.value, self.omega, self.stable_side)
+        ]
+
+
+# ------------------------------------------------------------------------------------------------
+# the models along the parameter
+# ------------------------------------------------------------------------------------------------
+class _Family:
+    """The model at each value p of the parameter (cached), its continuation problem (period maps
+    per Ω, ∂F/∂Ω) and ∂F/∂p by the forward sensitivity."""
+
+    def __init__(self, make, eps, values, param, variant, complex_step, copts):
+        self.make, self.eps, self.values, self.param = make, eps, dict(values), param
+        self.variant, self.complex_step, self.copts = variant, complex_step, copts
+        # caches: the model at p, the period map at (Ω, p), the continuation problem at p
+        # (∂F/∂Ω: closed form for the full model)
+        self.model = lru_cache(maxsize=8)(self._model)
+        self.pmap = lru_cache(maxsize=32)(self._pmap)
+        self.prob = lru_cache(maxsize=2)(self._prob)
+        self.n_flows = 0
+
+    def _model(self, p: float):
+        if self.param in EPS_NAMES:
+            return self.make(p, self.values)
+        return self.make(self.eps, {**self.values, self.param: p})
+
+    def _pmap(self, omega: float, p: float, key=None) -> PeriodMap:
+        rt = self.model(p).runtime(omega)
+        if key == "graze":  # the switching functions as extra outputs
+            rt = augmented_model(rt, [])
+        return PeriodMap(rt, self.copts.method)
+
+    def _prob(self, p: float) -> _Problem:
+        return _Problem(self.model(p), self.copts)
+
+    def run(self, z, omega, p, k, record=False, key=None):
+        """The k-period map's run at (z, Ω, p) with its Jacobian (crossings logged)."""
+        self.n_flows += 1
+        pm = self.pmap(omega, p) if key is None else self.pmap(omega, p, key)
+        return pm.run(z, k, jacobian=True, record=k if record else 0, extrema=record)
+
+    def F_p(self, z, omega, p, k) -> np.ndarray:
+        """∂F/∂p at (z, Ω, p), shape (n,): s(kT) from s(0) = 0 on the forward sensitivity system."""
+        rt = self.pmap(omega, p).rt
+        vals = self.values if self.param in EPS_NAMES else {**self.values, self.param: p}
+        eps = p if self.param in EPS_NAMES else self.eps
+        pb = _SensProblem(self.make, self.model(p), rt, eps, vals, (self.param,), {self.param: p}, k, self.complex_step)
+        derivs = [array_derivative(pb, self.param, rt, 1e-3)]
+        aug = augmented_model(rt, derivs)
+        n = rt.n_states
+        w0 = np.zeros(2 * n)
+        w0[:n] = z
+        strategy = replace(self.copts.method, cond_max=min(self.copts.method.cond_max, AUGMENTED_COND_MAX))
+        self.n_flows += 1
+        run = run_exact(aug, 0.0, k * rt.period, w0, strategy, 1000 * k, False, False, "chart")
+        return run.z_end[n:].copy()
+
+
+# ------------------------------------------------------------------------------------------------
+# the augmented system and its curve
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class _Pt:
+    u: np.ndarray  # (z, Ω, p), shape (n + 2,)
+    Phi: np.ndarray
+    g: float
+    crossings: tuple
+    J: np.ndarray | None = None  # (n + 1, n + 2) at this point
+    tangent: np.ndarray | None = None  # (n + 2,), unit in the (Ω, p) plane
+    side: str = ""
+
+
+class _Curve:
+    def __init__(self, fam: _Family, kind: str, k: int, opt: ChartOptions, surface: int, which: int, elements):
+        self.fam, self.kind, self.k, self.opt = fam, kind, k, opt
+        self.surface, self.which = surface, which  # grazing: the surface and its max (+1) / min (−1)
+        self.elements = elements  # mask of the system elements' surfaces (the grazing signature)
+        self.b: np.ndarray | None = None  # the bordering vectors of Φ ± I
+        self.c: np.ndarray | None = None
+        self._out_index = -1  # grazing: the output of the grazed switching function
+        self.grazed: tuple = ()  # grazing: the surfaces grazed at the start (a symmetric orbit grazes several)
+
+    # -- the test function -------------------------------------------------------------------
+    def border(self, Phi: np.ndarray) -> None:
+        """Border Φ + I (pd) or Φ − I (fold) with its singular vectors of the smallest singular value."""
+        if self.kind == "grazing":
+            return
+        U, _, Vt = np.linalg.svd(Phi + self.sigma * np.eye(Phi.shape[0]))
+        b, c = U[:, -1].copy(), Vt[-1].copy()
+        # the signs of the previous bordering (so that g keeps its sign and the chord its g row)
+        if self.b is not None and float(b @ self.b) < 0:
+            b = -b
+        if self.c is not None and float(c @ self.c) < 0:
+            c = -c
+        self.b, self.c = b, c
+
+    @property
+    def sigma(self) -> float:
+        return 1.0 if self.kind == "pd" else -1.0
+
+    def g_of(self, res) -> float:
+        """The test function of a run: the bordered-system value of Φ ± I, or the extremum of the
+        grazed switching function over the orbit."""
+        if self.kind == "grazing":
+            j = self._out_index
+            return float(res.maxima[j] if self.which > 0 else res.minima[j])
+        Phi = res.Phi
+        n = Phi.shape[0]
+        B = np.zeros((n + 1, n + 1))
+        B[:n, :n] = Phi + self.sigma * np.eye(n)
+        B[:n, n] = self.b
+        B[n, :n] = self.c
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0
+        return float(solve_small(B, rhs)[n])
+
+    def evaluate(self, u: np.ndarray):
+        """(F(z) − z, g, Φ, the run) at u = (z, Ω, p)."""
+        n = u.size - 2
+        z, om, p = u[:n], float(u[n]), float(u[n + 1])
+        if self.kind == "grazing":
+            res = self._graze_run(z, om, p)
+        else:
+            res = self.fam.run(z, om, p, self.k)
+        return res.z_end - z, self.g_of(res), res.Phi, res
+
+    def _graze_run(self, z, om, p):
+        """A run on the runtime form with the switching functions as extra outputs (their exact extrema)."""
+        res = self.fam.run(z, om, p, self.k, record=True, key="graze")
+        if self._out_index < 0:
+            self._out_index = len(res.maxima) - self.fam.pmap(om, p).rt.n_surfaces + self.surface
+        return res
+
+    def jacobian(self, u: np.ndarray, g0: float) -> np.ndarray:
+        """The (n + 1, n + 2) Jacobian of (F − z, g) at u: [[Φ − I, ∂F/∂Ω, ∂F/∂p], [∂g/∂z, ∂g/∂Ω, ∂g/∂p]];
+        ∂F/∂Ω closed form (full model) or a forward difference (ROMs), ∂F/∂p by the forward
+        sensitivity, the g row by forward differences of g."""
+        n = u.size - 2
+        z, om, p = u[:n], float(u[n]), float(u[n + 1])
+        prob = self.fam.prob(p)
+        prob._maps[om] = self.fam.pmap(om, p)  # (the family's period map)
+        F0, res = prob.run(z, om, self.k)
+        self.fam.n_flows += 1
+        assert res.Phi is not None  # (run with the Jacobian)
+        J = np.zeros((n + 1, n + 2))
+        J[:n, :n] = res.Phi - np.eye(n)
+        J[:n, n] = prob.F_omega(z, om, self.k, F0, res)
+        J[:n, n + 1] = self.fam.F_p(z, om, p, self.k)
+        h = self.opt.fd_rel_step
+        for i in range(n + 2):
+            d = h * max(1.0, abs(u[i])) if i < n else h * max(1.0, abs(u[i])) * 10
+            v = u.copy()
+            v[i] += d
+            J[n, i] = (self.evaluate(v)[1] - g0) / d
+        return J
+
+    def signature(self, res) -> tuple:
+        counts = res.crossings.sum(axis=1).astype(int)
+        mask = self.elements
+        if mask is None or mask.shape != counts.shape:
+            mask = np.ones(counts.shape, dtype=bool)
+        return tuple(int(c) if e and j not in self.grazed else 0 for j, (c, e) in enumerate(zip(counts, mask)))
+
+    def point(self, u, with_jacobian=True) -> _Pt:
+        F, g, Phi, res = self.evaluate(u)
+        pt = _Pt(u.copy(), Phi, g, self.signature(res))
+        if with_jacobian:
+            pt.J = self.jacobian(u, g)
+        return pt
+
+    def tests(self, pt: _Pt) -> dict:
+        n = pt.Phi.shape[0]
+        out: dict = {"grazing": pt.crossings}
+        if self.kind != "pd":
+            out["pd"] = float(np.linalg.det(pt.Phi + np.eye(n)))
+        if self.kind != "fold":
+            out["fold"] = float(np.linalg.det(pt.Phi - np.eye(n)))
+        return out
+
+    # -- tangent, corrector --------------------------------------------------------------------
+    def tangent(self, pt: _Pt, t_prev: np.ndarray) -> np.ndarray:
+        J = pt.J
+        assert J is not None
+        m = J.shape[1]
+        A = np.vstack([J, t_prev[None, :]])
+        rhs = np.zeros(m)
+        rhs[-1] = 1.0
+        try:
+            t = solve_small(A, rhs)
+        except np.linalg.LinAlgError:
+            t = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        return t / math.hypot(t[-2], t[-1])
+
+    def correct(self, u0: np.ndarray, J0: np.ndarray, a: np.ndarray, c: float, far: float):
+        """Newton on (F − z, g, a·u − c) = 0 from u0, the Jacobian's Φ block exact at every iterate and
+        its other entries those of J0 (a chord method: the converged point solves the exact equations).
+        Returns (u, iterations) or None."""
+        opt = self.opt
+        n = u0.size - 2
+        u = u0.copy()
+        for it in range(1, opt.max_newton + 1):
+            if u[n] <= 0:
+                return None
+            try:
+                F, g, Phi, _ = self.evaluate(u)
+            except (ParameterError, ConvergenceError):
+                return None
+            N = float(a @ u - c)
+            fn = float(np.abs(F).max())
+            if not (math.isfinite(fn) and math.isfinite(g)):
+                return None
+            if fn <= opt.tol * max(1.0, float(np.abs(u[:n]).max())) and abs(g) <= opt.tol and abs(N) <= 1e-12:
+                if math.hypot(u[n] - u0[n], u[n + 1] - u0[n + 1]) > far:
+                    return None
+                return u, it - 1
+            A = np.vstack([J0, a[None, :]])
+            A[:n, :n] = Phi - np.eye(n)
+            rhs = -np.concatenate([F, [g, N]])
+            try:
+                du = solve_small(A, rhs)
+            except np.linalg.LinAlgError:
+                return None
+            u = u + du
+        return None
+
+    # -- stability beside the curve ----------------------------------------------------------
+    def stable_side(self, pt: _Pt) -> str:
+        """Which side of the curve in Ω (at fixed p) the orbit is stable on (see :func:`chart`)."""
+        J = pt.J
+        assert J is not None
+        n = pt.Phi.shape[0]
+        u = pt.u
+        mu = floquet_multipliers(pt.Phi)
+        if self.kind == "grazing":
+            return "both" if np.abs(mu).max() < 1.0 else "none"
+        delta = 1e-4 * max(1.0, abs(u[n]))
+        if self.kind == "fold":
+            # the two orbits exist where w·F_Ω δ and w·F_zz[v, v] have opposite signs (v, w: the
+            # right and left null vectors of Φ − I); one is stable there when the other multipliers are
+            U, _, Vt = np.linalg.svd(pt.Phi - np.eye(n))
+            v, w = Vt[-1], U[:, -1]
+            h = 1e-4 * max(1.0, float(np.abs(u[:n]).max()))
+            Fs = []
+            for s in (1.0, -1.0):
+                uu = u.copy()
+                uu[:n] += s * h * v
+                Fs.append(self.fam.run(uu[:n], uu[n], uu[n + 1], self.k).z_end - uu[:n])
+            F0 = self.fam.run(u[:n], u[n], u[n + 1], self.k).z_end - u[:n]
+            curv = float(w @ (Fs[0] + Fs[1] - 2 * F0)) / (h * h)
+            side = "above" if float(w @ J[:n, n]) * curv < 0 else "below"
+            rest = np.sort(np.abs(mu - 1.0))
+            others = mu[np.argsort(np.abs(mu - 1.0))[1:]]
+            return side if rest.size and np.all(np.abs(others) < 1.0) else "none"
+        out = []
+        for s in (-1.0, 1.0):
+            dz = -np.linalg.solve(J[:n, :n], J[:n, n] * s * delta)
+            res = self.fam.run(u[:n] + dz, u[n] + s * delta, u[n + 1], self.k)
+            out.append(bool(np.abs(floquet_multipliers(res.Phi)).max() < 1.0))
+        return {(True, True): "both", (False, False): "none", (True, False): "below", (False, True): "above"}[
+            (out[0], out[1])
+        ]
+
+    # -- one direction ---------------------------------------------------------------------------
+    def run_direction(self, start: _Pt, direction: int, span: tuple[float, float]):
+        """Continue from ``start`` towards p increasing (+1) or decreasing (−1); returns (points, end)."""
+        opt = self.opt
+        n = start.u.size - 2
+        t0 = np.zeros(n + 2)
+        t0[-1] = float(direction)
+        assert start.J is not None
+        tau = self.tangent(start, t0)
+        if tau[-1] * direction < 0:
+            tau = -tau
+        start.tangent = tau
+        self.border(start.Phi)
+        last = start
+        pts: list[_Pt] = []
+        ds = opt.ds
+        lo, hi = span
+        for _ in range(opt.max_points):
+            assert last.tangent is not None and last.J is not None
+            tau = last.tangent
+            a = np.zeros(n + 2)
+            a[n:] = tau[n:]
+            up = last.u + ds * tau
+            got = self.correct(up, last.J, a, float(a @ last.u) + ds, far=0.5 * ds + 1e-9)
+            if got is None:
+                ds *= 0.5
+                if ds < opt.ds_min:
+                    return pts, self._end("curve-end", last, direction, "the corrector fails (ds < ds_min)")
+                continue
+            u, it = got
+            # border Φ ± I at the new point (g's zeros do not depend on the bordering)
+            self.border(self.evaluate(u)[2])
+            new = self.point(u)
+            new.tangent = self.tangent(new, tau)
+            if float(new.tangent[n:] @ tau[n:]) < math.cos(opt.max_angle) and ds > 2 * opt.ds_min:
+                ds *= 0.5
+                continue
+            # beyond the span: land exactly on its end
+            p_new = float(u[n + 1])
+            if p_new > hi or p_new < lo:
+                edge = hi if p_new > hi else lo
+                f = (edge - last.u[n + 1]) / (p_new - last.u[n + 1])
+                e = np.zeros(n + 2)
+                e[-1] = 1.0
+                got = self.correct(last.u + f * (u - last.u), last.J, e, edge, far=ds + 1e-9)
+                if got is None:
+                    return pts, self._end("curve-end", last, direction, "the corrector fails at the span's end")
+                end = self.point(got[0])
+                end.tangent = self.tangent(end, tau)
+                end.side = self.stable_side(end)
+                pts.append(end)
+                return pts, self._end("span-end", end, direction, "reached the end of the span")
+            # codim-2 points: another test function changes sign
+            ta, tb = self.tests(last), self.tests(new)
+            met = [kd for kd in ta if self._changed(kd, ta[kd], tb[kd])]
+            if met:
+                sp, pt = self.locate(last, new, met[0], ta, ds)
+                pt.side = self.stable_side(pt)
+                pts.append(pt)
+                return pts, sp
+            new.side = self.stable_side(new)
+            pts.append(new)
+            last = new
+            if it <= 3:
+                ds = min(1.5 * ds, opt.ds_max)
+            elif it >= 7:
+                ds = max(0.6 * ds, opt.ds_min)
+        return pts, self._end("max-points", last, direction, "max_points reached")
+
+    @staticmethod
+    def _changed(kind, x, y) -> bool:
+        if kind == "grazing":
+            return x != y
+        return math.isfinite(x) and math.isfinite(y) and x != 0 and y != 0 and (x > 0) != (y > 0)
+
+    def _end(self, kind, pt: _Pt, direction, reason, **info) -> CodimTwoPoint:
+        n = pt.u.size - 2
+        return CodimTwoPoint(
+            kind,
+            float(pt.u[n]),
+            float(pt.u[n + 1]),
+            pt.u[:n].copy(),
+            floquet_multipliers(pt.Phi),
+            {"direction": direction, "reason": reason, **info},
+        )
+
+    def locate(self, a: _Pt, b: _Pt, test: str, ta: dict, ds_b: float):
+        """The codim-2 point between two points of the curve where test ``test`` changes: Illinois
+        (continuous tests) or bisection (the grazing signature) in the step length from ``a``."""
+        opt = self.opt
+        n = a.u.size - 2
+        tau = a.tangent
+        assert tau is not None and a.J is not None
+        av = np.zeros(n + 2)
+        av[n:] = tau[n:]
+        lo, hi = 0.0, ds_b
+        f_lo, f_hi = ta[test], self.tests(b)[test]
+        best = b
+        side = 0
+        u_lo, u_hi = a.u, b.u
+        for _ in range(60):
+            if hi - lo <= opt.bisection_tol:
+                break
+            mid = 0.5 * (lo + hi)
+            if test != "grazing" and f_hi != f_lo:
+                mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+                if not lo < mid < hi:
+                    mid = 0.5 * (lo + hi)
+            guess = u_lo + (mid - lo) / (hi - lo) * (u_hi - u_lo)
+            got = self.correct(guess, a.J, av, float(av @ a.u) + mid, far=ds_b)
+            if got is None:
+                break
+            p = self.point(got[0], with_jacobian=False)
+            v = self.tests(p)[test]
+            if not self._changed(test, ta[test], v):
+                lo, f_lo, u_lo = mid, v, p.u
+                if side == -1 and test != "grazing":
+                    f_hi *= 0.5
+                side = -1
+            else:
+                hi, f_hi, u_hi, best = mid, v, p.u, p
+                if side == 1 and test != "grazing":
+                    f_lo *= 0.5
+                side = 1
+        if best.J is None:
+            best.J = a.J
+        best.tangent = tau
+        kind = _MEETS[(self.kind, test)]
+        info = {}
+        if test == "grazing":
+            after = self.tests(best)["grazing"]
+            info["surfaces"] = [j for j, (x, y) in enumerate(zip(ta["grazing"], after)) if x != y]
+        direction = 1 if tau[-1] > 0 else -1
+        return self._end(kind, best, direction, f"{kind}: the {test} test changes sign", **info), best
+
+
+# ------------------------------------------------------------------------------------------------
+# the entry point
+# ------------------------------------------------------------------------------------------------
+def _start_point(model, kind: str, omega0: float, k: int, opt: ChartOptions):
+    """The special point of ``kind`` nearest Ω0 of a one-parameter continuation over Ω0 ± window."""
+    w = opt.omega_window
+    lo = max(omega0 - w, 0.5 * omega0)
+    copt = ContinuationOptions(tol=opt.tol, method=opt.method, switch_period_doubling=False)
+    res = continuation(model, (lo, omega0 + w), n_periods=k, options=copt, progress=False)
+    cands = [sp for sp in res.special_points if sp.kind == kind and sp.n_periods == k]
+    if not cands:
+        found = ", ".join(f"{sp.kind}@{sp.omega:.6g}" for sp in res.special_points) or "none"
+        raise ParameterError(
+            f"chart: no {kind} point of the period-{k} branch within Ω = {lo:g}…{omega0 + w:g} "
+            f"(the continuation found: {found})"
+        )
+    return min(cands, key=lambda sp: abs(sp.omega - omega0))
+
+
+def chart(
+    model, point, param: str, span, *, variant="full", options: ChartOptions | None = None, n_periods: int = 1,
+    eps: float | None = None, values: Mapping[str, float] | None = None, system_file=None, order=1,
+) -> Chart:  # fmt: skip
+    """Continue a period doubling, fold or grazing point of a periodic orbit in a second parameter.
+
+    The start point is the special point of the given kind nearest Ω0 found by a one-parameter
+    continuation (:func:`pwlreduce.branches.continuation`) over Ω0 ± ``options.omega_window`` at
+    the parameter's base value; from it the curve is continued towards smaller and larger p until
+    the span's ends, a curve end or a codim-2 point.
+
+    Minimally augmented system.  Unknowns u = (z, Ω, p), shape (n + 2,); equations
+
+        F(z, Ω, p) − z = 0  (n rows: the exact k-period map),   g(z, Ω, p) = 0,
+
+    and the pseudo-arclength condition in the (Ω, p) plane, τ_Ω (Ω − Ω₁) + τ_p (p − p₁) = ds.
+    g: ``pd`` the bordered-system function of Φ + I, [[Φ + I, b], [cᵀ, 0]] (v, g) = (0, 1) with b,
+    c the singular vectors of the smallest singular value at the previous point (g = 0 exactly where
+    Φ + I is singular, whatever the bordering); ``fold`` the same of Φ − I (a multiplier +1: a
+    fold of the Ω-branch); ``grazing`` the extremum (max or min, the one at zero at the start) of
+    the grazed surface's switching function over the orbit, the engine's exact output extrema.
+
+    Derivatives.  ∂F/∂z = Φ exact at every iterate; ∂F/∂Ω in closed form for the full model (a
+    forward difference for the ROMs, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
+    sensitivity system (:mod:`pwlreduce.sensitivity`: a complex step of the runtime arrays for a
+    built-in full model, Richardson differences otherwise).  The derivatives of g in z, Ω and p are
+    forward differences of g (relative step ``options.fd_rel_step``).  The corrector is a chord
+    method: the Φ block is exact at each iterate, the other columns and the g row those of the
+    previous point of the curve; the residual that decides convergence is exact, so the located
+    points are exact to ``options.tol``.
+
+    Codim-2 points are sign changes along the curve of the other tests: det(Φ − I) on a pd curve
+    and det(Φ + I) on a fold curve (``fold-flip``), det(Φ ± I) on a grazing curve
+    (``grazing-pd``, ``grazing-fold``), and the crossings per period of the system elements'
+    surfaces on a pd or fold curve (``grazing-pd``, ``grazing-fold``); they are located by
+    Illinois steps or bisection along the curve, and the curve stops there.
+
+    ``stable_side``: pd, at Ω ± 1e-4 max(1, Ω) beside the curve (the orbit moved to first order),
+    which side has all multipliers inside the unit circle; fold, the side where the two orbits
+    exist if the other multipliers are inside the unit circle (one of the pair is stable there),
+    else ``none``; grazing, ``both`` or ``none`` from the multipliers on the curve (the monodromy
+    is continuous across a grazing of a continuous system).
+
+    Parameters
+    ----------
+    model : str or callable or (float, callable)
+        A built-in model name, a builder ``build(eps, values) -> system`` or ``(eps, build)``;
+        None with ``system_file``.
+    point : (str, float)
+        (kind, Ω0): kind one of ``pd``, ``fold``, ``grazing``.
+    param : str
+        The second parameter: a model parameter or ``eps``.
+    span : (float, float)
+        The range of the parameter; it must contain the base value.
+    variant : str or sequence of str
+        ``full`` or a ROM (:func:`pwlreduce.reduction.build_model`).
+    eps : float, optional
+    values : mapping of str to float, optional
+        Parameter overrides; the base value of ``param`` is taken from here or the model.
+    system_file : path, optional
+    order : int or "exact"
+    n_periods : int
+        k of the branch.
+    options : ChartOptions, optional
+
+    Returns
+    -------
+    Chart
+    """
+    opt = options or ChartOptions()
+    try:
+        kind, omega0 = str(point[0]).lower(), float(point[1])
+    except (TypeError, ValueError, IndexError):
+        raise ParameterError(f"chart: 'point' must be (kind, omega), got {point!r}") from None
+    if kind not in CHART_KINDS:
+        raise ParameterError(f"chart: the point's kind must be one of {', '.join(CHART_KINDS)}, got {kind!r}")
+    if not (omega0 > 0 and math.isfinite(omega0)):
+        raise ParameterError(f"chart: the point's Ω must be positive, got {omega0!r}")
+    try:
+        lo, hi = (float(v) for v in span)
+    except (TypeError, ValueError):
+        raise ParameterError(f"chart: 'span' must be a pair (lo, hi), got {span!r}") from None
+    if not (lo < hi and math.isfinite(lo) and math.isfinite(hi)):
+        raise ParameterError(f"chart: need lo < hi in 'span', got {span!r}")
+    k = int(n_periods)
+    if k < 1:
+        raise ParameterError(f"chart: 'n_periods' must be ≥ 1, got {n_periods!r}")
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError("chart: give 'eps' (the system sets none)")
+    values = {str(a): float(b) for a, b in dict(values or {}).items()}
+
+    def make(e, vals):
+        return build_model(build(e, vals), variant, order)
+
+    param = str(param)
+    if param in EPS_NAMES:
+        p0 = eps
+    elif param in values:
+        p0 = values[param]
+    else:
+        known = dict(getattr(build(eps, values), "params", {}) or {})
+        if param not in known:
+            raise ParameterError(
+                f"chart: unknown parameter {param!r}; the parameters are eps, {', '.join(sorted(known))}"
+            )
+        p0 = float(known[param])
+    if not lo <= p0 <= hi:
+        raise ParameterError(f"chart: the span {lo:g}…{hi:g} must contain the base value {param} = {p0:g}")
+    complex_step = variant == "full" and isinstance(model, str) and system_file is None
+    copts = ContinuationOptions(tol=opt.tol, method=opt.method)
+    fam = _Family(make, eps, values, param, variant, complex_step, copts)
+    with single_blas():
+        base = fam.model(p0)
+        sp = _start_point(base, kind, omega0, k, opt)
+        surface, which = -1, 1
+        rt0 = base.runtime(sp.omega)
+        elements = rt0.element_surfaces
+        if kind == "grazing":
+            grazed = [j for j in sp.info.get("surface_indices", []) if 0 <= j < rt0.n_surfaces]
+            if not grazed:
+                raise ParameterError(f"chart: the grazing at Ω = {sp.omega:.6g} names no surface of the model")
+            surface = grazed[0]
+        curve = _Curve(fam, kind, k, opt, surface, which, elements)
+        curve.grazed = tuple(grazed) if kind == "grazing" else ()
+        u0 = np.concatenate([sp.z0, [sp.omega, p0]])
+        n = sp.z0.size
+        if kind == "grazing":
+            res = curve._graze_run(sp.z0, sp.omega, p0)
+            j = curve._out_index
+            curve.which = 1 if abs(res.maxima[j]) <= abs(res.minima[j]) else -1
+        _, _, Phi0, _ = curve.evaluate(u0)
+        curve.border(Phi0)
+        first = curve.point(u0)
+        assert first.J is not None
+        e = np.zeros(n + 2)
+        e[-1] = 1.0
+        got = curve.correct(u0, first.J, e, p0, far=max(opt.omega_window, 1.0))
+        if got is None:
+            raise ConvergenceError(
+                f"chart: the {kind} point near Ω = {sp.omega:.6g} does not converge at {param} = {p0:g}"
+            )
+        start = curve.point(got[0])
+        start.side = curve.stable_side(start)
+        down, end_lo = curve.run_direction(start, -1, (lo, hi))
+        up, end_hi = curve.run_direction(start, 1, (lo, hi))
+    pts = [*reversed(down), start, *up]
+    U = np.array([p.u for p in pts])
+    return Chart(
+        kind=kind,
+        param=param,
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        omega=U[:, n].copy(),
+        value=U[:, n + 1].copy(),
+        z0=U[:, :n].copy(),
+        multipliers=np.array([floquet_multipliers(p.Phi) for p in pts]),
+        stable_side=tuple(p.side for p in pts),
+        start=len(down),
+        special_points=[end_lo, end_hi],
+        attrs={
+            "n_periods": k,
+            "surface": None if surface < 0 else rt0.surface_names[surface],
+            "omega0": float(start.u[n]),
+            "p0": p0,
+            "n_flows": fam.n_flows,
+        },
+    )

@@ -1,0 +1,141 @@
+"""``pwlreduce chart``: a stability chart, a codim-1 point continued in a second parameter (pwlreduce.charts)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+
+from ..errors import ParameterError
+from ._common import VARIANT_HELP, _add_command, _model_choice, _Outputs, _set_values, _variant
+
+HELP = "stability chart: continue a period doubling, fold or grazing point in a second parameter"
+DESCRIPTION = (
+    "Find the period doubling (pd), fold or grazing point nearest --point KIND@OMEGA by a\n"
+    "continuation in Ω at the parameter's base value, and continue it in --param NAME=LO:HI on the\n"
+    "minimally augmented system of the exact period map (docs/charts.md), towards both ends of the\n"
+    "range, until the range's ends, the end of the curve or a codim-2 point (fold-flip, grazing-pd,\n"
+    "grazing-fold).  The full model's chart is always computed; each --variant adds a ROM's chart.\n"
+    "CSV: curve,kind,<param>,omega,stable_side (one row per curve point; curve is the model\n"
+    "variant; stable_side: on which side of the curve in Ω the orbit is stable: below, above, both\n"
+    "or none); the curves' ends and codim-2 points go to FILE.special.csv:\n"
+    "curve,kind,<param>,omega,reason.\n\n"
+    "  pwlreduce chart bilinear-stiffness --point pd@2.1255 --param k_minus=1.5:3 --variant auto \\\n"
+    "      --out chart.csv --plot chart.png"
+)
+
+_POINT = re.compile(r"^\s*(pd|fold|grazing)\s*@\s*([^@\s]+)\s*$", re.IGNORECASE)
+_PARAM = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*([^:]+):([^:]+)\s*$")
+
+
+def _point(text: str) -> tuple[str, float]:
+    m = _POINT.match(text)
+    if m:
+        try:
+            omega = float(m.group(2))
+        except ValueError:
+            omega = float("nan")
+        if omega > 0:
+            return m.group(1).lower(), omega
+    raise argparse.ArgumentTypeError(f"expected KIND@OMEGA with KIND pd, fold or grazing and OMEGA > 0, got {text!r}")
+
+
+def _param(text: str) -> tuple[str, float, float]:
+    m = _PARAM.match(text)
+    if m:
+        try:
+            lo, hi = float(m.group(2)), float(m.group(3))
+        except ValueError:
+            lo = hi = float("nan")
+        if lo < hi:
+            return m.group(1), lo, hi
+    raise argparse.ArgumentTypeError(f"expected NAME=LO:HI with LO < HI (e.g. k_minus=1.5:3), got {text!r}")
+
+
+def add(subparsers) -> None:
+    """Add ``pwlreduce chart`` to ``subparsers``."""
+    p = _add_command(subparsers, "chart", _cmd_chart, HELP, DESCRIPTION, model_args=True)
+    g = p.add_argument_group("chart")
+    g.add_argument("--point", metavar="KIND@OMEGA", type=_point, required=True, help="e.g. pd@2.1255")
+    g.add_argument("--param", metavar="NAME=LO:HI", type=_param, required=True, help="e.g. k_minus=1.5:3")
+    g.add_argument(
+        "--variant",
+        type=_variant,
+        metavar="VARIANT",
+        action="append",
+        default=[],
+        help=f"a ROM whose chart is added to the full model's (repeatable): {VARIANT_HELP}; not near-field",
+    )
+    g.add_argument("--periods", metavar="K", type=int, default=1, help="the branch's period in forcing periods")
+    out = p.add_argument_group("output")
+    out.add_argument("--out", metavar="FILE", required=True, help="the chart: FILE.csv")
+    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the charts (PNG)")
+
+
+def _csv(rows: list[dict], columns: list[str]) -> str:
+    lines = [",".join(columns)]
+    for r in rows:
+        lines.append(",".join(f"{r[c]:.12g}" if isinstance(r[c], float) else str(r[c]) for c in columns))
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_chart(args) -> int:
+    from ..charts import chart
+    from ..models.catalog import check_no_eps
+
+    if os.path.splitext(args.out)[1].lower() != ".csv":
+        raise ParameterError(f"--out must end in .csv, got {args.out!r}")
+    special = os.path.splitext(args.out)[0] + ".special.csv"
+    outputs = _Outputs(("--out", args.out), ("--out's special points", special), ("--plot", args.plot),
+                       inputs=[("--system", args.system)])  # fmt: skip
+    model, path = _model_choice(args)
+    values = _set_values(args)
+    check_no_eps(values)
+    name, lo, hi = args.param
+    variants: list = ["full"]
+    for v in args.variant:
+        if v == "near-field" or (isinstance(v, tuple) and "near-field" in v):
+            raise ParameterError("--variant near-field is chosen from runs at one parameter value; give its rules")
+        if v not in variants:
+            variants.append(v)
+    charts = []
+    for v in variants:
+        charts.append(
+            chart(
+                model,
+                args.point,
+                name,
+                (lo, hi),
+                variant=v,
+                eps=args.eps,
+                values=values,
+                system_file=path,
+                order=args.order,
+                n_periods=args.periods,
+            )
+        )
+    rows = [r for c in charts for r in c.rows()]
+    outputs.write(args.out, _csv(rows, ["curve", "kind", name, "omega", "stable_side"]))
+    ends = [
+        {"curve": c.variant, "kind": sp.kind, name: sp.value, "omega": sp.omega, "reason": sp.info["reason"]}
+        for c in charts
+        for sp in c.special_points
+    ]
+    outputs.write(special, _csv(ends, ["curve", "kind", name, "omega", "reason"]))
+    kind, omega0 = args.point
+    print(f"chart: {kind} point near Ω = {omega0:g} continued in {name} = {lo:g} … {hi:g} -> {args.out}, {special}")
+    for c in charts:
+        print(f"  {c.variant}: {len(c)} points, start Ω = {c.attrs['omega0']:.10g} at {name} = {c.attrs['p0']:g}")
+        for sp in c.special_points:
+            print(f"    {sp.kind} at {name} = {sp.value:.10g}, Ω = {sp.omega:.10g} ({sp.info['reason']})")
+    if args.plot:
+
+        def draw():
+            from ..plot import plot_chart
+
+            ax = plot_chart(charts)
+            ax.set_title(f"{model or path}: {kind} curves")
+            return ax
+
+        outputs.save_plot(args.plot, draw)
+    return 0

@@ -1,0 +1,183 @@
+"""Stability charts (pwlreduce.charts): two-parameter continuation of period-doubling and grazing points.
+
+The period-doubling curve of the paper's bilinear-stiffness oscillator (Sect. 5) through
+Ω = 2.1255 is traced in k⁻ both ways from 2; at points of it a one-parameter continuation in Ω at
+that k⁻ must put its period doubling at the curve's Ω (to 1e-6).  The ROMs' curves are compared
+with the full model's at three ε (their distance is O(ε)).  The clearance's grazing curve in
+(Ω, gap) is checked against the orbit (its maximum of x1 is the gap) and one-parameter
+continuations.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from pwlreduce.branches import continuation
+from pwlreduce.charts import ChartOptions, chart
+from pwlreduce.cli import main
+from pwlreduce.errors import ParameterError
+from pwlreduce.models.catalog import system_builder
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduction import build_model
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+SPAN = (1.5, 3.0)
+
+
+@pytest.fixture(scope="module")
+def pd_full():
+    return chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="full")
+
+
+def _model(name, variant="full", eps=None, **values):
+    e, build = system_builder(name)
+    return build_model(build(e if eps is None else eps, values), variant)
+
+
+def test_pd_curve_is_traced_both_ways_from_two(pd_full):
+    c = pd_full
+    assert c.kind == "pd" and c.param == "k_minus"
+    assert c.value[c.start] == 2.0
+    assert abs(c.omega[c.start] - 2.1255) < 1e-4  # the paper's period doubling
+    # both ways: towards smaller and larger k⁻, each direction ending at the span or a codim-2 point
+    assert c.value.min() < 2.0 < c.value.max()
+    assert np.all(np.diff(c.value) > 0)  # the curve is a graph over k⁻ here
+    lo_end, hi_end = c.special_points
+    assert lo_end.info["direction"] == -1 and hi_end.info["direction"] == 1
+    for end in (lo_end, hi_end):
+        assert end.kind in ("span-end", "fold-flip", "grazing-pd"), end
+    if lo_end.kind == "span-end":
+        assert c.value[0] == SPAN[0]
+    if hi_end.kind == "span-end":
+        assert c.value[-1] == SPAN[1]
+    assert len(c) >= 10
+    # every point: a periodic orbit with a Floquet multiplier −1
+    for i in range(0, len(c), 4):
+        pm = PeriodMap(_model("bilinear-stiffness", k_minus=float(c.value[i])).runtime(float(c.omega[i])))
+        res = pm.run(c.z0[i], 1, jacobian=True)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        mu = np.linalg.eigvals(res.Phi)
+        assert np.min(np.abs(mu + 1.0)) < 1e-8
+    assert set(c.stable_side) <= {"below", "above", "both", "none"}
+
+
+def test_pd_curve_agrees_with_one_parameter_continuations(pd_full):
+    c = pd_full
+    idx = np.unique(np.linspace(0, len(c) - 1, 5).round().astype(int))
+    assert idx.size == 5
+    for i in idx:
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("bilinear-stiffness", k_minus=p), (om - 0.05, om + 0.05), progress=False)
+        pds = [sp.omega for sp in res.special_points if sp.kind == "pd" and sp.n_periods == 1]
+        assert pds, f"no period doubling at k_minus = {p}"
+        assert min(abs(w - om) for w in pds) <= 1e-6, (p, om, pds)
+
+
+def test_stable_side_of_the_period_doubling(pd_full):
+    # the period-1 orbit at k⁻ = 2: stable just below the curve's Ω, unstable just above
+    c = pd_full
+    om = float(c.omega[c.start])
+    m = _model("bilinear-stiffness")
+    for d, stable in ((-0.01, True), (0.01, False)):
+        res = continuation(m, (om + d, om + d + 1e-3), progress=False, z0=c.z0[c.start])
+        assert bool(res.stable[0]) is stable
+    assert c.stable_side[c.start] == "below"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["auto", "min"])
+def test_rom_charts_are_within_order_eps(variant):
+    """At the start k⁻ = 2 and the span's ends (points of both curves at the same k⁻), the ROM's Ω of
+    the period doubling differs from the full model's by at most ε and the difference falls at
+    least linearly in ε (ε = 0.02, 0.01, 0.005)."""
+    opt = ChartOptions(ds=0.05, ds_max=0.1)
+    span = (1.6, 2.6)
+    errs = []
+    epss = (0.02, 0.01, 0.005)
+    for eps in epss:
+        f = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", span, variant="full", eps=eps, options=opt)
+        r = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", span, variant=variant, eps=eps, options=opt)
+        err = 0.0
+        for p in (span[0], 2.0, span[1]):
+            i, j = np.flatnonzero(f.value == p), np.flatnonzero(r.value == p)
+            assert i.size == 1 and j.size == 1, (p, f.special_points, r.special_points)
+            err = max(err, abs(float(f.omega[i[0]] - r.omega[j[0]])))
+        errs.append(err)
+        assert err <= eps, (variant, eps, err)
+    for a, b in zip(errs, errs[1:]):
+        assert np.log2(a / b) >= 0.9, (variant, errs)  # at least first order in ε
+
+
+@pytest.fixture(scope="module")
+def graze():
+    return chart(
+        "clearance", ("grazing", 0.707), "gap", (0.6, 1.6), variant="full", options=ChartOptions(omega_window=0.2)
+    )
+
+
+def test_clearance_grazing_curve(graze):
+    c = graze
+    assert c.kind == "grazing" and c.attrs["surface"] == "gap+"
+    assert c.value.min() < 1.0 < c.value.max()
+    assert len(c) >= 5
+    for i in range(0, len(c), max(1, len(c) // 6)):
+        gap, om = float(c.value[i]), float(c.omega[i])
+        pm = PeriodMap(_model("clearance", gap=gap).runtime(om))
+        res = pm.run(c.z0[i], 1, record=1)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        x1 = list(pm.rt.output_names).index("x1")
+        assert abs(res.maxima[x1] - gap) <= 1e-9 * max(1.0, gap)  # the orbit touches x1 = gap
+
+
+def test_clearance_grazing_agrees_with_one_parameter_continuations(graze):
+    c = graze
+    for i in np.unique(np.linspace(0, len(c) - 1, 3).round().astype(int)):
+        gap, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("clearance", gap=gap), (om - 0.05, om + 0.05), progress=False)
+        gz = [sp.omega for sp in res.special_points if sp.kind == "grazing"]
+        assert gz and min(abs(w - om) for w in gz) <= 1e-6, (gap, om, gz)
+
+
+def test_errors():
+    with pytest.raises(ParameterError, match="kind"):
+        chart("bilinear-stiffness", ("hopf", 2.1), "k_minus", SPAN)
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_nope", SPAN)
+    with pytest.raises(ParameterError, match="contain the base value"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", (2.5, 3.0))
+    with pytest.raises(ParameterError, match="no fold point"):
+        chart("bilinear-stiffness", ("fold", 2.1255), "k_minus", SPAN, options=ChartOptions(omega_window=0.02))
+    with pytest.raises(ParameterError, match="ds_min"):
+        ChartOptions(ds=1.0, ds_max=0.1)
+
+
+def test_cli_chart(tmp_path, capsys):
+    out = tmp_path / "chart.csv"
+    png = tmp_path / "chart.png"
+    argv = ["chart", "bilinear-stiffness", "--point", "pd@2.1255", "--param", "k_minus=1.8:2.2"]
+    assert main([*argv, "--variant", "auto", "--out", str(out), "--plot", str(png)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["curve", "kind", "k_minus", "omega", "stable_side"]
+    assert {r["curve"] for r in rows} == {"full", "auto"}
+    assert {r["kind"] for r in rows} == {"pd"}
+    full = [r for r in rows if r["curve"] == "full"]
+    assert float(full[0]["k_minus"]) == 1.8 and float(full[-1]["k_minus"]) == 2.2
+    special = list(csv.DictReader((tmp_path / "chart.special.csv").open()))
+    assert [r["kind"] for r in special] == ["span-end"] * 4
+    assert png.stat().st_size > 0
+    capsys.readouterr()
+    # errors: one line, non-zero exit
+    for bad in (["--point", "pd2.1"], ["--param", "k_minus=3:1"]):
+        args = [*argv, "--out", str(out), *bad]
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") <= 1 and "error" in err
+    assert (
+        main(["chart", "bilinear-stiffness", "--point", "pd@2.1255", "--param", "k_nope=1:3", "--out", str(out)]) == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "unknown parameter" in err
