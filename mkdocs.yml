@@ -21,6 +21,7 @@ nav:
   - Several elements (max–min ROMs): lattice.md
   - Reading the command line's output: command-line.md
   - Parameter sensitivities: sensitivity.md
+  - Stability charts: charts.md
   - Design: design.md
   - Performance: performance.md
   - API reference: api.md

@@ -11,6 +11,7 @@ continuations.
 from __future__ import annotations
 
 import csv
+from importlib.resources import files
 
 import numpy as np
 import pytest
@@ -65,16 +66,22 @@ def test_pd_curve_is_traced_both_ways_from_two(pd_full):
     assert set(c.stable_side) <= {"below", "above", "both", "none"}
 
 
-def test_pd_curve_agrees_with_one_parameter_continuations(pd_full):
-    c = pd_full
-    idx = np.unique(np.linspace(0, len(c) - 1, 5).round().astype(int))
-    assert idx.size == 5
+def _agrees(c, kind, model_at, n_points, rows=None, **values):
+    """At ``n_points`` points spread along the chart ``c`` (over ``rows``, default all), a one-parameter
+    continuation in Ω at that parameter value puts its point of ``kind`` at the curve's Ω, to 1e-6."""
+    rows = np.arange(len(c)) if rows is None else np.asarray(rows)
+    idx = rows[np.unique(np.linspace(0, rows.size - 1, n_points).round().astype(int))]
+    assert idx.size == n_points
     for i in idx:
         p, om = float(c.value[i]), float(c.omega[i])
-        res = continuation(_model("bilinear-stiffness", k_minus=p), (om - 0.05, om + 0.05), progress=False)
-        pds = [sp.omega for sp in res.special_points if sp.kind == "pd" and sp.n_periods == 1]
-        assert pds, f"no period doubling at k_minus = {p}"
-        assert min(abs(w - om) for w in pds) <= 1e-6, (p, om, pds)
+        res = continuation(model_at(**{**values, c.param: p}), (om - 0.05, om + 0.05), progress=False)
+        found = [sp.omega for sp in res.special_points if sp.kind == kind and sp.n_periods == 1]
+        assert found, f"no {kind} point at {c.param} = {p}"
+        assert min(abs(w - om) for w in found) <= 1e-6, (p, om, found)
+
+
+def test_pd_curve_agrees_with_one_parameter_continuations(pd_full):
+    _agrees(pd_full, "pd", lambda **v: _model("bilinear-stiffness", **v), 5)
 
 
 def test_stable_side_of_the_period_doubling(pd_full):
@@ -134,12 +141,47 @@ def test_clearance_grazing_curve(graze):
 
 
 def test_clearance_grazing_agrees_with_one_parameter_continuations(graze):
-    c = graze
-    for i in np.unique(np.linspace(0, len(c) - 1, 3).round().astype(int)):
-        gap, om = float(c.value[i]), float(c.omega[i])
-        res = continuation(_model("clearance", gap=gap), (om - 0.05, om + 0.05), progress=False)
-        gz = [sp.omega for sp in res.special_points if sp.kind == "grazing"]
-        assert gz and min(abs(w - om) for w in gz) <= 1e-6, (gap, om, gz)
+    _agrees(graze, "grazing", lambda **v: _model("clearance", **v), 3)
+
+
+QC_BUMP = files("pwlreduce.examples") / "quarter_car_bump.toml"
+
+
+def _qc_bump(**values):
+    eps, build = system_builder(None, str(QC_BUMP))
+    return build_model(build(eps, values), "full")
+
+
+def test_quarter_car_bump_stop_grazing_curve():
+    """The bump stop's grazing in (Ω, δ): the orbit's largest −x1 − δ is 0 along the curve."""
+    c = chart(None, ("grazing", 0.5577), "delta", (0.3, 0.8), system_file=QC_BUMP, options=ChartOptions(ds_max=0.05))
+    assert c.attrs["surface"] == "bump"
+    assert [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 0.3 and c.value[-1] == 0.8
+    for i in range(0, len(c), max(1, len(c) // 5)):
+        pm = PeriodMap(_qc_bump(delta=float(c.value[i])).runtime(float(c.omega[i])))
+        res = pm.run(c.z0[i], 1, record=1)
+        x1 = list(pm.rt.output_names).index("x1")
+        assert abs(-res.minima[x1] - c.value[i]) <= 1e-9
+    _agrees(c, "grazing", _qc_bump, 3)
+
+
+def test_quarter_car_bump_stop_fold_curve():
+    """With a stiff bump stop (k_b = 20) the resonance folds; its fold point continued in k_b."""
+    opt = ChartOptions(ds_max=0.5, omega_window=0.01)
+    c = chart(None, ("fold", 0.55823), "k_b", (15.0, 30.0), system_file=QC_BUMP, values={"k_b": 20.0}, options=opt)
+    assert c.kind == "fold" and c.value[c.start] == 20.0
+    assert c.value.min() < 20.0 < c.value.max()
+    for i in range(0, len(c), max(1, len(c) // 5)):
+        mu = c.multipliers[i]
+        assert np.min(np.abs(mu - 1.0)) < 1e-8
+    # towards smaller k_b the two folds of the resonance merge (a cusp near k_b = 16.4, where a
+    # one-parameter continuation at k_b = 16.41 finds none and at 16.5 two 1e-6 apart): the curve ends
+    # there; away from it the points are the folds of one-parameter continuations
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "curve-end" and 16.0 < lo_end.value < 16.5
+    assert hi_end.kind == "span-end" and c.value[-1] == 30.0
+    _agrees(c, "fold", _qc_bump, 3, rows=np.flatnonzero(c.value >= 16.5))
 
 
 def test_errors():

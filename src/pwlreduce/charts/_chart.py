@@ -302,16 +302,21 @@ class _Curve:
             self._out_index = len(res.maxima) - self.fam.pmap(om, p).rt.n_surfaces + self.surface
         return res
 
-    def jacobian(self, u: np.ndarray, g0: float) -> np.ndarray:
+    def jacobian(self, u: np.ndarray, g0: float, ev=None) -> np.ndarray:
         """The (n + 1, n + 2) Jacobian of (F − z, g) at u: [[Φ − I, ∂F/∂Ω, ∂F/∂p], [∂g/∂z, ∂g/∂Ω, ∂g/∂p]];
         ∂F/∂Ω closed form (full model) or a forward difference (ROMs), ∂F/∂p by the forward
-        sensitivity, the g row by forward differences of g."""
+        sensitivity, the g row by forward differences of g.  ``ev``: :meth:`evaluate` at u (its run
+        on the base runtime form, all crossings logged, gives ∂F/∂Ω; a grazing's run is on the
+        form with extra outputs, so the base form is run again)."""
         n = u.size - 2
         z, om, p = u[:n], float(u[n]), float(u[n + 1])
         prob = self.fam.prob(p)
         prob._maps[om] = self.fam.pmap(om, p)  # (the family's period map)
-        F0, res = prob.run(z, om, self.k)
-        self.fam.n_flows += 1
+        if ev is None or self.kind == "grazing":
+            F0, res = prob.run(z, om, self.k)
+            self.fam.n_flows += 1
+        else:
+            F0, res = ev[0], ev[3]
         assert res.Phi is not None  # (run with the Jacobian)
         J = np.zeros((n + 1, n + 2))
         J[:n, :n] = res.Phi - np.eye(n)
@@ -332,11 +337,13 @@ class _Curve:
             mask = np.ones(counts.shape, dtype=bool)
         return tuple(int(c) if e and j not in self.grazed else 0 for j, (c, e) in enumerate(zip(counts, mask)))
 
-    def point(self, u, with_jacobian=True) -> _Pt:
-        F, g, Phi, res = self.evaluate(u)
+    def point(self, u, with_jacobian=True, ev=None) -> _Pt:
+        """The curve's point at u (``ev``: :meth:`evaluate` there, if done)."""
+        ev = self.evaluate(u) if ev is None else ev
+        F, g, Phi, res = ev
         pt = _Pt(u.copy(), Phi, g, self.signature(res))
         if with_jacobian:
-            pt.J = self.jacobian(u, g)
+            pt.J = self.jacobian(u, g, ev)
         return pt
 
     def tests(self, pt: _Pt) -> dict:
@@ -365,7 +372,7 @@ class _Curve:
     def correct(self, u0: np.ndarray, J0: np.ndarray, a: np.ndarray, c: float, far: float):
         """Newton on (F − z, g, a·u − c) = 0 from u0, the Jacobian's Φ block exact at every iterate and
         its other entries those of J0 (a chord method: the converged point solves the exact equations).
-        Returns (u, iterations) or None."""
+        Returns (u, iterations, :meth:`evaluate` at u) or None."""
         opt = self.opt
         n = u0.size - 2
         u = u0.copy()
@@ -373,9 +380,10 @@ class _Curve:
             if u[n] <= 0:
                 return None
             try:
-                F, g, Phi, _ = self.evaluate(u)
+                ev = self.evaluate(u)
             except (ParameterError, ConvergenceError):
                 return None
+            F, g, Phi, _ = ev
             N = float(a @ u - c)
             fn = float(np.abs(F).max())
             if not (math.isfinite(fn) and math.isfinite(g)):
@@ -383,7 +391,7 @@ class _Curve:
             if fn <= opt.tol * max(1.0, float(np.abs(u[:n]).max())) and abs(g) <= opt.tol and abs(N) <= 1e-12:
                 if math.hypot(u[n] - u0[n], u[n + 1] - u0[n + 1]) > far:
                     return None
-                return u, it - 1
+                return u, it - 1, ev
             A = np.vstack([J0, a[None, :]])
             A[:n, :n] = Phi - np.eye(n)
             rhs = -np.concatenate([F, [g, N]])
@@ -460,10 +468,10 @@ class _Curve:
                 if ds < opt.ds_min:
                     return pts, self._end("curve-end", last, direction, "the corrector fails (ds < ds_min)")
                 continue
-            u, it = got
+            u, it, ev = got
             # border Φ ± I at the new point (g's zeros do not depend on the bordering)
-            self.border(self.evaluate(u)[2])
-            new = self.point(u)
+            self.border(ev[2])
+            new = self.point(u, ev=(ev[0], self.g_of(ev[3]), ev[2], ev[3]))
             new.tangent = self.tangent(new, tau)
             if float(new.tangent[n:] @ tau[n:]) < math.cos(opt.max_angle) and ds > 2 * opt.ds_min:
                 ds *= 0.5
@@ -478,7 +486,7 @@ class _Curve:
                 got = self.correct(last.u + f * (u - last.u), last.J, e, edge, far=ds + 1e-9)
                 if got is None:
                     return pts, self._end("curve-end", last, direction, "the corrector fails at the span's end")
-                end = self.point(got[0])
+                end = self.point(got[0], ev=got[2])
                 end.tangent = self.tangent(end, tau)
                 end.side = self.stable_side(end)
                 pts.append(end)
@@ -543,7 +551,7 @@ class _Curve:
             got = self.correct(guess, a.J, av, float(av @ a.u) + mid, far=ds_b)
             if got is None:
                 break
-            p = self.point(got[0], with_jacobian=False)
+            p = self.point(got[0], with_jacobian=False, ev=got[2])
             v = self.tests(p)[test]
             if not self._changed(test, ta[test], v):
                 lo, f_lo, u_lo = mid, v, p.u
@@ -729,7 +737,7 @@ def chart(
             raise ConvergenceError(
                 f"chart: the {kind} point near Ω = {sp.omega:.6g} does not converge at {param} = {p0:g}"
             )
-        start = curve.point(got[0])
+        start = curve.point(got[0], ev=got[2])
         start.side = curve.stable_side(start)
         down, end_lo = curve.run_direction(start, -1, (lo, hi))
         up, end_hi = curve.run_direction(start, 1, (lo, hi))
