@@ -19,7 +19,7 @@ import pytest
 from pwlreduce.branches import continuation
 from pwlreduce.charts import ChartOptions, chart
 from pwlreduce.cli import main
-from pwlreduce.errors import ParameterError
+from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
 from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import PeriodMap
 from pwlreduce.reduction import build_model
@@ -195,6 +195,10 @@ def test_errors():
         chart("bilinear-stiffness", ("fold", 2.1255), "k_minus", SPAN, options=ChartOptions(omega_window=0.02))
     with pytest.raises(ParameterError, match="ds_min"):
         ChartOptions(ds=1.0, ds_max=0.1)
+    with pytest.raises(ParameterError, match="near-field"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="near-field")
+    with pytest.raises(DiscontinuousSensitivityError, match="jump surfaces"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="discontinuous")
 
 
 def test_cli_chart(tmp_path, capsys):

@@ -17,7 +17,7 @@ from ..branches._continuer import _Problem
 from ..branches.options import check_steps
 from ..engine.exact import run_exact
 from ..engine.strategies import Exact
-from ..errors import ConvergenceError, ParameterError
+from ..errors import ConvergenceError, DiscontinuousSensitivityError, ParameterError
 from ..periodic import PeriodMap, floquet_multipliers, solve_small
 from ..reduction.build import build_model
 from ..sensitivity._orbit import (
@@ -110,7 +110,9 @@ class CodimTwoPoint:
     z0 : ndarray, shape (n,)
     multipliers : ndarray of complex, shape (n,)
     info : dict
-        ``direction`` (-1: found towards smaller p, +1: larger), ``reason``; a grazing: ``surface``.
+        ``direction`` (the way the curve left the start point: -1 towards smaller p, +1 larger;
+        the curve may turn in p on the way), ``reason``; a grazing: ``surfaces`` (the surfaces
+        whose crossings change).
     """
 
     kind: str
@@ -123,8 +125,9 @@ class CodimTwoPoint:
 
 @dataclass(frozen=True, eq=False)
 class Chart:
-    """A curve of codim-1 points in the (Ω, p) plane, ordered along the curve (p first decreasing
-    from the start point, then increasing).
+    """A curve of codim-1 points in the (Ω, p) plane, ordered along the curve: the part that left the
+    start point towards smaller p (reversed), the start point, the part that left it towards larger p
+    (each part may turn in p on the way).
 
     Attributes
     ----------
@@ -662,6 +665,15 @@ def chart(
     Returns
     -------
     Chart
+
+    Raises
+    ------
+    ParameterError
+        For a bad point, span, parameter or variant (``near-field``), or no point of the kind near Ω0.
+    DiscontinuousSensitivityError
+        For a model with jump surfaces (the discontinuous ROM).
+    ConvergenceError
+        If the start point does not converge.
     """
     opt = options or ChartOptions()
     try:
@@ -686,6 +698,11 @@ def chart(
     if eps is None:
         raise ParameterError("chart: give 'eps' (the system sets none)")
     values = {str(a): float(b) for a, b in dict(values or {}).items()}
+    if variant == "near-field" or (not isinstance(variant, str) and "near-field" in variant):
+        raise ParameterError(
+            "chart: variant 'near-field' is chosen from runs of the ROM and may change with the parameter; "
+            "give the rules it chose (e.g. max,min)"
+        )
 
     def make(e, vals):
         return build_model(build(e, vals), variant, order)
@@ -709,6 +726,12 @@ def chart(
     fam = _Family(make, eps, values, param, variant, complex_step, copts)
     with single_blas():
         base = fam.model(p0)
+        if np.count_nonzero(base.runtime(omega0).jumps) or not getattr(base, "continuous", True):
+            raise DiscontinuousSensitivityError(
+                f"chart: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): its "
+                "parameter sensitivities are not implemented (pwlreduce.sensitivity); use the full model or a "
+                "continuous ROM (auto, min, max, far-field, critical)"
+            )
         sp = _start_point(base, kind, omega0, k, opt)
         surface, which = -1, 1
         rt0 = base.runtime(sp.omega)
