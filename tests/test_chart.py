@@ -184,6 +184,41 @@ def test_quarter_car_bump_stop_fold_curve():
     _agrees(c, "fold", _qc_bump, 3, rows=np.flatnonzero(c.value >= 16.5))
 
 
+def _nearest(res, kind, omega, element=None):
+    """The special point of ``kind`` (of ``element``) of a continuation nearest ``omega``."""
+    sps = [
+        sp for sp in res.special_points if sp.kind == kind and (element is None or sp.info.get("element") == element)
+    ]
+    assert sps, (kind, element, res.special_points)
+    return min(sps, key=lambda sp: abs(sp.omega - omega))
+
+
+def test_fold_curve_meets_a_grazing_fold_point():
+    """The lower fold of the stiff bump stop's resonance (k_b = 20, Ω ≈ 0.55808), continued in k_b,
+    meets a grazing of the damper's surface at k_b ≈ 43.05 (a grazing–fold point): there a
+    one-parameter continuation has the fold and the damper's grazing at the located Ω (1e-6), and on
+    either side (k_b ± 0.01) they come in opposite orders along the branch (the grazing passes
+    through the fold from one of its two orbits to the other)."""
+    opt = ChartOptions(ds_max=0.5, omega_window=1e-4)
+    c = chart(None, ("fold", 0.55808), "k_b", (19.0, 60.0), system_file=QC_BUMP, values={"k_b": 20.0}, options=opt)
+    lo_end, hi_end = c.special_points
+    for end in (lo_end, hi_end):
+        assert end.kind == "grazing-fold" and end.info["surfaces"] == [0]  # the damper's surface
+    assert 40.0 < hi_end.value < 46.0
+    # the curve's last point is the located codim-2 point
+    assert c.value[-1] == hi_end.value and c.omega[-1] == hi_end.omega
+    om, kb = hi_end.omega, hi_end.value
+    order = []
+    for d in (-0.01, 0.0, 0.01):
+        res = continuation(_qc_bump(k_b=kb + d), (om - 0.01, om + 0.01), progress=False)
+        fold, graze = _nearest(res, "fold", om), _nearest(res, "grazing", om, "damper")
+        if d == 0.0:
+            assert abs(fold.omega - om) <= 1e-6 and abs(graze.omega - om) <= 1e-6, (fold, graze, om)
+        else:
+            order.append(np.sign(fold.index - graze.index))  # rows along the branch
+    assert order[0] * order[1] < 0, order
+
+
 def test_errors():
     with pytest.raises(ParameterError, match="kind"):
         chart("bilinear-stiffness", ("hopf", 2.1), "k_minus", SPAN)
