@@ -177,7 +177,9 @@ def plot_chart(charts, *, ax=None, legend: bool = True, **line_kw):
     ax = _axes(ax)
     seen: set = set()
     for c in charts:
-        ax.plot(c.omega, c.value, "-", lw=1.2, label=f"{c.variant}: {c.kind}", **line_kw)
+        # the full model's curve wide and grey under the ROMs' (which may lie on it)
+        full = {"color": "0.6", "lw": 3.0} if c.variant == "full" else {"lw": 1.2}
+        ax.plot(c.omega, c.value, "-", label=f"{c.variant}: {c.kind}", **{**full, **line_kw})
         for sp in c.special_points:
             if sp.kind not in CHART_MARKERS:
                 continue

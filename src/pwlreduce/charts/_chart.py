@@ -623,7 +623,8 @@ def chart(
     forward difference for the ROMs, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
     sensitivity system (:mod:`pwlreduce.sensitivity`: a complex step of the runtime arrays for a
     built-in full model, Richardson differences otherwise).  The derivatives of g in z, Ω and p are
-    forward differences of g (relative step ``options.fd_rel_step``).  The corrector is a chord
+    forward differences of g (step ``options.fd_rel_step`` · max(1, |u_i|) in z, ten times that in Ω
+    and p): no closed form of the period map's second derivatives.  The corrector is a chord
     method: the Φ block is exact at each iterate, the other columns and the g row those of the
     previous point of the curve; the residual that decides convergence is exact, so the located
     points are exact to ``options.tol``.
@@ -631,7 +632,8 @@ def chart(
     Codim-2 points are sign changes along the curve of the other tests: det(Φ − I) on a pd curve
     and det(Φ + I) on a fold curve (``fold-flip``), det(Φ ± I) on a grazing curve
     (``grazing-pd``, ``grazing-fold``), and the crossings per period of the system elements'
-    surfaces on a pd or fold curve (``grazing-pd``, ``grazing-fold``); they are located by
+    surfaces on a pd or fold curve (``grazing-pd``, ``grazing-fold``) and on a grazing curve (of
+    the surfaces not grazed at the start: ``double-grazing``); they are located by
     Illinois steps or bisection along the curve, and the curve stops there.
 
     ``stable_side``: pd, at Ω ± 1e-4 max(1, Ω) beside the curve (the orbit moved to first order),
