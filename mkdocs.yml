@@ -22,6 +22,7 @@ nav:
   - Reading the command line's output: command-line.md
   - Parameter sensitivities: sensitivity.md
   - Damper design: damper-design.md
+  - Stability charts: charts.md
   - Design: design.md
   - Performance: performance.md
   - API reference: api.md

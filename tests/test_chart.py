@@ -1,0 +1,264 @@
+"""Stability charts (pwlreduce.charts): two-parameter continuation of period-doubling and grazing points.
+
+The period-doubling curve of the paper's bilinear-stiffness oscillator (Sect. 5) through
+Ω = 2.1255 is traced in k⁻ both ways from 2; at points of it a one-parameter continuation in Ω at
+that k⁻ must put its period doubling at the curve's Ω (to 1e-6).  The ROMs' curves are compared
+with the full model's at three ε (their distance is O(ε)).  The clearance's grazing curve in
+(Ω, gap) is checked against the orbit (its maximum of x1 is the gap) and one-parameter
+continuations.
+"""
+
+from __future__ import annotations
+
+import csv
+from importlib.resources import files
+
+import numpy as np
+import pytest
+
+from pwlreduce.branches import continuation
+from pwlreduce.charts import ChartOptions, chart
+from pwlreduce.cli import main
+from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
+from pwlreduce.models.catalog import system_builder
+from pwlreduce.periodic import PeriodMap
+from pwlreduce.reduction import build_model
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+SPAN = (1.5, 3.0)
+
+
+@pytest.fixture(scope="module")
+def pd_full():
+    return chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="full")
+
+
+def _model(name, variant="full", eps=None, **values):
+    e, build = system_builder(name)
+    return build_model(build(e if eps is None else eps, values), variant)
+
+
+def test_pd_curve_is_traced_both_ways_from_two(pd_full):
+    c = pd_full
+    assert c.kind == "pd" and c.param == "k_minus"
+    assert c.value[c.start] == 2.0
+    assert abs(c.omega[c.start] - 2.1255) < 1e-4  # the paper's period doubling
+    # both ways: towards smaller and larger k⁻, each direction ending at the span or a codim-2 point
+    assert c.value.min() < 2.0 < c.value.max()
+    assert np.all(np.diff(c.value) > 0)  # the curve is a graph over k⁻ here
+    lo_end, hi_end = c.special_points
+    assert lo_end.info["direction"] == -1 and hi_end.info["direction"] == 1
+    for end in (lo_end, hi_end):
+        assert end.kind in ("span-end", "fold-flip", "grazing-pd"), end
+    if lo_end.kind == "span-end":
+        assert c.value[0] == SPAN[0]
+    if hi_end.kind == "span-end":
+        assert c.value[-1] == SPAN[1]
+    assert len(c) >= 10
+    # every point: a periodic orbit with a Floquet multiplier −1
+    for i in range(0, len(c), 4):
+        pm = PeriodMap(_model("bilinear-stiffness", k_minus=float(c.value[i])).runtime(float(c.omega[i])))
+        res = pm.run(c.z0[i], 1, jacobian=True)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        mu = np.linalg.eigvals(res.Phi)
+        assert np.min(np.abs(mu + 1.0)) < 1e-8
+    assert set(c.stable_side) <= {"below", "above", "both", "none"}
+
+
+def _agrees(c, kind, model_at, n_points, rows=None, **values):
+    """At ``n_points`` points spread along the chart ``c`` (over ``rows``, default all), a one-parameter
+    continuation in Ω at that parameter value puts its point of ``kind`` at the curve's Ω, to 1e-6."""
+    rows = np.arange(len(c)) if rows is None else np.asarray(rows)
+    idx = rows[np.unique(np.linspace(0, rows.size - 1, n_points).round().astype(int))]
+    assert idx.size == n_points
+    for i in idx:
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(model_at(**{**values, c.param: p}), (om - 0.05, om + 0.05), progress=False)
+        found = [sp.omega for sp in res.special_points if sp.kind == kind and sp.n_periods == 1]
+        assert found, f"no {kind} point at {c.param} = {p}"
+        assert min(abs(w - om) for w in found) <= 1e-6, (p, om, found)
+
+
+def test_pd_curve_agrees_with_one_parameter_continuations(pd_full):
+    _agrees(pd_full, "pd", lambda **v: _model("bilinear-stiffness", **v), 5)
+
+
+def test_stable_side_of_the_period_doubling(pd_full):
+    # the period-1 orbit at k⁻ = 2: stable just below the curve's Ω, unstable just above
+    c = pd_full
+    om = float(c.omega[c.start])
+    m = _model("bilinear-stiffness")
+    for d, stable in ((-0.01, True), (0.01, False)):
+        res = continuation(m, (om + d, om + d + 1e-3), progress=False, z0=c.z0[c.start])
+        assert bool(res.stable[0]) is stable
+    assert c.stable_side[c.start] == "below"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["auto", "min"])
+def test_rom_charts_are_within_order_eps(variant):
+    """At the start k⁻ = 2 and the span's ends (points of both curves at the same k⁻), the ROM's Ω of
+    the period doubling differs from the full model's by at most ε and the difference falls at
+    least linearly in ε (ε = 0.02, 0.01, 0.005)."""
+    opt = ChartOptions(ds=0.05, ds_max=0.1)
+    span = (1.6, 2.6)
+    errs = []
+    epss = (0.02, 0.01, 0.005)
+    for eps in epss:
+        f = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", span, variant="full", eps=eps, options=opt)
+        r = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", span, variant=variant, eps=eps, options=opt)
+        err = 0.0
+        for p in (span[0], 2.0, span[1]):
+            i, j = np.flatnonzero(f.value == p), np.flatnonzero(r.value == p)
+            assert i.size == 1 and j.size == 1, (p, f.special_points, r.special_points)
+            err = max(err, abs(float(f.omega[i[0]] - r.omega[j[0]])))
+        errs.append(err)
+        assert err <= eps, (variant, eps, err)
+    for a, b in zip(errs, errs[1:]):
+        assert np.log2(a / b) >= 0.9, (variant, errs)  # at least first order in ε
+
+
+@pytest.fixture(scope="module")
+def graze():
+    return chart(
+        "clearance", ("grazing", 0.707), "gap", (0.6, 1.6), variant="full", options=ChartOptions(omega_window=0.2)
+    )
+
+
+def test_clearance_grazing_curve(graze):
+    c = graze
+    assert c.kind == "grazing" and c.attrs["surface"] == "gap+"
+    assert c.value.min() < 1.0 < c.value.max()
+    assert len(c) >= 5
+    for i in range(0, len(c), max(1, len(c) // 6)):
+        gap, om = float(c.value[i]), float(c.omega[i])
+        pm = PeriodMap(_model("clearance", gap=gap).runtime(om))
+        res = pm.run(c.z0[i], 1, record=1)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        x1 = list(pm.rt.output_names).index("x1")
+        assert abs(res.maxima[x1] - gap) <= 1e-9 * max(1.0, gap)  # the orbit touches x1 = gap
+
+
+def test_clearance_grazing_agrees_with_one_parameter_continuations(graze):
+    _agrees(graze, "grazing", lambda **v: _model("clearance", **v), 3)
+
+
+QC_BUMP = files("pwlreduce.examples") / "quarter_car_bump.toml"
+
+
+def _qc_bump(**values):
+    eps, build = system_builder(None, str(QC_BUMP))
+    return build_model(build(eps, values), "full")
+
+
+def test_quarter_car_bump_stop_grazing_curve():
+    """The bump stop's grazing in (Ω, δ): the orbit's largest −x1 − δ is 0 along the curve."""
+    c = chart(None, ("grazing", 0.5577), "delta", (0.3, 0.8), system_file=QC_BUMP, options=ChartOptions(ds_max=0.05))
+    assert c.attrs["surface"] == "bump"
+    assert [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 0.3 and c.value[-1] == 0.8
+    for i in range(0, len(c), max(1, len(c) // 5)):
+        pm = PeriodMap(_qc_bump(delta=float(c.value[i])).runtime(float(c.omega[i])))
+        res = pm.run(c.z0[i], 1, record=1)
+        x1 = list(pm.rt.output_names).index("x1")
+        assert abs(-res.minima[x1] - c.value[i]) <= 1e-9
+    _agrees(c, "grazing", _qc_bump, 3)
+
+
+def test_quarter_car_bump_stop_fold_curve():
+    """With a stiff bump stop (k_b = 20) the resonance folds; its fold point continued in k_b."""
+    opt = ChartOptions(ds_max=0.5, omega_window=0.01)
+    c = chart(None, ("fold", 0.55823), "k_b", (15.0, 30.0), system_file=QC_BUMP, values={"k_b": 20.0}, options=opt)
+    assert c.kind == "fold" and c.value[c.start] == 20.0
+    assert c.value.min() < 20.0 < c.value.max()
+    for i in range(0, len(c), max(1, len(c) // 5)):
+        mu = c.multipliers[i]
+        assert np.min(np.abs(mu - 1.0)) < 1e-8
+    # towards smaller k_b the two folds of the resonance merge (a cusp near k_b = 16.4, where a
+    # one-parameter continuation at k_b = 16.41 finds none and at 16.5 two 1e-6 apart): the curve ends
+    # there; away from it the points are the folds of one-parameter continuations
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "curve-end" and 16.0 < lo_end.value < 16.5
+    assert hi_end.kind == "span-end" and c.value[-1] == 30.0
+    _agrees(c, "fold", _qc_bump, 3, rows=np.flatnonzero(c.value >= 16.5))
+
+
+def _nearest(res, kind, omega, element=None):
+    """The special point of ``kind`` (of ``element``) of a continuation nearest ``omega``."""
+    sps = [
+        sp for sp in res.special_points if sp.kind == kind and (element is None or sp.info.get("element") == element)
+    ]
+    assert sps, (kind, element, res.special_points)
+    return min(sps, key=lambda sp: abs(sp.omega - omega))
+
+
+def test_fold_curve_meets_a_grazing_fold_point():
+    """The lower fold of the stiff bump stop's resonance (k_b = 20, Ω ≈ 0.55808), continued in k_b,
+    meets a grazing of the damper's surface at k_b ≈ 43.05 (a grazing–fold point): there a
+    one-parameter continuation has the fold and the damper's grazing at the located Ω (1e-6), and on
+    either side (k_b ± 0.01) they come in opposite orders along the branch (the grazing passes
+    through the fold from one of its two orbits to the other)."""
+    opt = ChartOptions(ds_max=0.5, omega_window=1e-4)
+    c = chart(None, ("fold", 0.55808), "k_b", (19.0, 60.0), system_file=QC_BUMP, values={"k_b": 20.0}, options=opt)
+    lo_end, hi_end = c.special_points
+    for end in (lo_end, hi_end):
+        assert end.kind == "grazing-fold" and end.info["surfaces"] == [0]  # the damper's surface
+    assert 40.0 < hi_end.value < 46.0
+    # the curve's last point is the located codim-2 point
+    assert c.value[-1] == hi_end.value and c.omega[-1] == hi_end.omega
+    om, kb = hi_end.omega, hi_end.value
+    order = []
+    for d in (-0.01, 0.0, 0.01):
+        res = continuation(_qc_bump(k_b=kb + d), (om - 0.01, om + 0.01), progress=False)
+        fold, graze = _nearest(res, "fold", om), _nearest(res, "grazing", om, "damper")
+        if d == 0.0:
+            assert abs(fold.omega - om) <= 1e-6 and abs(graze.omega - om) <= 1e-6, (fold, graze, om)
+        else:
+            order.append(np.sign(fold.index - graze.index))  # rows along the branch
+    assert order[0] * order[1] < 0, order
+
+
+def test_errors():
+    with pytest.raises(ParameterError, match="kind"):
+        chart("bilinear-stiffness", ("hopf", 2.1), "k_minus", SPAN)
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_nope", SPAN)
+    with pytest.raises(ParameterError, match="contain the base value"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", (2.5, 3.0))
+    with pytest.raises(ParameterError, match="no fold point"):
+        chart("bilinear-stiffness", ("fold", 2.1255), "k_minus", SPAN, options=ChartOptions(omega_window=0.02))
+    with pytest.raises(ParameterError, match="ds_min"):
+        ChartOptions(ds=1.0, ds_max=0.1)
+    with pytest.raises(ParameterError, match="near-field"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="near-field")
+    with pytest.raises(DiscontinuousSensitivityError, match="jump surfaces"):
+        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="discontinuous")
+
+
+def test_cli_chart(tmp_path, capsys):
+    out = tmp_path / "chart.csv"
+    png = tmp_path / "chart.png"
+    argv = ["chart", "bilinear-stiffness", "--point", "pd@2.1255", "--param", "k_minus=1.8:2.2"]
+    assert main([*argv, "--variant", "auto", "--out", str(out), "--plot", str(png)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["curve", "kind", "k_minus", "omega", "stable_side"]
+    assert {r["curve"] for r in rows} == {"full", "auto"}
+    assert {r["kind"] for r in rows} == {"pd"}
+    full = [r for r in rows if r["curve"] == "full"]
+    assert float(full[0]["k_minus"]) == 1.8 and float(full[-1]["k_minus"]) == 2.2
+    special = list(csv.DictReader((tmp_path / "chart.special.csv").open()))
+    assert [r["kind"] for r in special] == ["span-end"] * 4
+    assert png.stat().st_size > 0
+    capsys.readouterr()
+    # errors: one line, non-zero exit
+    for bad in (["--point", "pd2.1"], ["--param", "k_minus=3:1"]):
+        args = [*argv, "--out", str(out), *bad]
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") <= 1 and "error" in err
+    assert (
+        main(["chart", "bilinear-stiffness", "--point", "pd@2.1255", "--param", "k_nope=1:3", "--out", str(out)]) == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "unknown parameter" in err
