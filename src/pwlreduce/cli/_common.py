@@ -491,6 +491,17 @@ def _load_system(args, require_eps: bool = True):
 
 
 # -- output files ------------------------------------------------------------------------------
+#: what Ω is measured in, for the options' help
+OMEGA_UNIT = "rad per the model's time unit: pwlreduce models MODEL"
+
+
+def add_omega(group) -> None:
+    """``--omega W``: one forcing frequency Ω (> 0), required (simulate, sensitivity)."""
+    group.add_argument(
+        "--omega", metavar="W", type=_positive_float, required=True, help=f"forcing frequency Ω ({OMEGA_UNIT})"
+    )
+
+
 def check_plot_format(path: str) -> None:
     """Refuse, before any work, a ``--plot`` path whose suffix matplotlib cannot write.
 

@@ -8,6 +8,7 @@ import sys
 from .._util import FRC_METHODS, check_memory
 from ..errors import ParameterError, WorkLimitError
 from ._common import (
+    OMEGA_UNIT,
     PROG,
     VARIANT_HELP,
     _add_command,
@@ -66,7 +67,7 @@ def add(subparsers) -> None:
         "--omega",
         metavar="START:STOP:STEP",
         required=True,
-        help="frequency grid, e.g. 0.4:2.6:0.01 (rad per the model's time unit (pwlreduce models MODEL))",
+        help=f"frequency grid, e.g. 0.4:2.6:0.01 ({OMEGA_UNIT})",
     )
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
     g.add_argument(

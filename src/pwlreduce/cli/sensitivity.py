@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from ._common import _add_command, _model_choice, _positive_float, _print_json, _set_values, _variant
+from ._common import _add_command, _model_choice, _print_json, _set_values, _variant, add_omega
 
 HELP = "derivatives of a periodic orbit's output extrema and Floquet multiplier in named parameters"
 DESCRIPTION = (
@@ -35,13 +35,7 @@ def add(subparsers) -> None:
     """Add ``pwlreduce sensitivity`` to ``subparsers``."""
     p = _add_command(subparsers, "sensitivity", _cmd_sensitivity, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("sensitivity")
-    g.add_argument(
-        "--omega",
-        metavar="W",
-        type=_positive_float,
-        required=True,
-        help="forcing frequency Ω, rad per the model's time unit (pwlreduce models MODEL)",
-    )
+    add_omega(g)
     g.add_argument(
         "--param",
         metavar="NAME",

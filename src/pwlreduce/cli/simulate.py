@@ -15,6 +15,7 @@ from ._common import (
     _positive_float,
     _variant,
     _variant_lines,
+    add_omega,
     resolve_variant,
     warn_composition,
 )
@@ -55,13 +56,7 @@ def add(subparsers) -> None:
     p = _add_command(subparsers, "simulate", _cmd_simulate, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("simulation")
     g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT", help=f"the model: {VARIANT_HELP}")
-    g.add_argument(
-        "--omega",
-        metavar="W",
-        type=_positive_float,
-        required=True,
-        help="forcing frequency Ω, rad per the model's time unit (pwlreduce models MODEL)",
-    )
+    add_omega(g)
     g.add_argument(
         "--t-end",
         metavar="T",
