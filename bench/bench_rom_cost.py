@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 from _engine_probe import engine_work
+from _timing import best_of
 
 from pwlreduce import frc, models
 from pwlreduce.engine import exact
@@ -111,28 +112,18 @@ def plain_sweep(factory: str, variant: str, grid) -> float:
     return time.perf_counter() - t0
 
 
-def best(fn, k: int = 7) -> float:
-    fn()
-    out = np.inf
-    for _ in range(k):
-        t0 = time.perf_counter()
-        fn()
-        out = min(out, time.perf_counter() - t0)
-    return out
-
-
 def at_one(factory: str, variant: str) -> dict:
     m = build(factory, variant)
     rt = m.runtime(1.0)
     z0 = np.zeros(rt.n_states)
     pm = PeriodMap(rt)
     out = dict(
-        run64_extrema=best(lambda: pm.run(z0, 64, record=4)),
-        run64_no_extrema=best(lambda: pm.run(z0, 64, record=4, extrema=False)),
+        run64_extrema=best_of(lambda: pm.run(z0, 64, record=4), 7),
+        run64_no_extrema=best_of(lambda: pm.run(z0, 64, record=4, extrema=False), 7),
     )
     if rt.watched is not None and not rt.watched.all():
         pa = PeriodMap(watching_all(rt))
-        out["run64_watch_all"] = best(lambda: pa.run(z0, 64, record=4))
+        out["run64_watch_all"] = best_of(lambda: pa.run(z0, 64, record=4), 7)
     return out
 
 
