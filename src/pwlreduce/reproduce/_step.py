@@ -8,10 +8,13 @@ the two kinds.  The computations and plots the steps share are in :mod:`._common
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
-from collections.abc import Callable
+import tomllib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -287,12 +290,29 @@ def of_order_eps(value: float, eps: float) -> dict[str, Any]:
     }
 
 
+@functools.cache
+def paper_claims() -> dict[str, dict[str, str]]:
+    """The paper's side of every claim, keyed by claim id: ``claims.toml`` beside this module.
+
+    Each table holds where the paper makes the claim (``source``), what it states (``paper``)
+    and, where they do not depend on the run, how it is measured (``how``) and the rule of its
+    verdict (``criterion``). The steps' code adds what a run measures.
+    """
+    with resources.files(__package__).joinpath("claims.toml").open("rb") as fh:
+        return tomllib.load(fh)
+
+
 class Claims(list[Claim]):
     """The claims of one step, in order; :meth:`add` appends one."""
 
-    def add(self, **fields: Any) -> None:
-        """Append ``Claim(**fields)``."""
-        self.append(Claim(**fields))
+    def add(self, id: str, *, text: Mapping[str, Any] | None = None, **fields: Any) -> None:
+        """Append the claim ``id``: its fields in :func:`paper_claims` (``str.format``-ted with
+        ``text`` where given), completed or overridden by ``fields`` (what the run measured:
+        ``measured``, ``verdict``, ``value``, and any field that depends on the run)."""
+        stated = paper_claims().get(id, {})
+        if text is not None:
+            stated = {name: value.format(**text) for name, value in stated.items()}
+        self.append(Claim(id=id, **{**stated, **fields}))
 
 
 def fmt_g(x, digits: int = 4) -> str:

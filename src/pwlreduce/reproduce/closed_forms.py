@@ -58,12 +58,10 @@ def claims(data: ClosedFormsData) -> list[Claim]:
         "identical means sympy.simplify(derived − paper) == 0 for every component"
     )
 
-    def identity(id: str, source: str, paper: str, measured: str, ok: bool, how: str = "") -> None:
-        """The claim that a derived formula equals the paper's: ``ok``, the sympy comparison."""
+    def identity(id: str, measured: str, ok: bool, how: str = "") -> None:
+        """The claim ``id`` that a derived formula equals the paper's: ``ok``, the sympy comparison."""
         out.add(
-            id=id,
-            source=source,
-            paper=paper,
+            id,
             measured=measured,
             how=how_sym + how,
             criterion="agrees iff simplify(derived − paper) == 0 (exact identity), else disagrees",
@@ -101,8 +99,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok9 = all(same(terms[s][0], paper9[s]) for s in cs)
     identity(
         "eq09",
-        "Eq. (9), Sect. 2",
-        "critical half-manifolds of the bilinear-damping model: h_c± = (x1 + c±/k x2 + r(t), x2)",
         f"derived h_c+ = {show(terms['plus'][0])}; identical to Eq. (9) for both sides: {ok9}",
         ok9,
     )
@@ -116,8 +112,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     }
     identity(
         "eq12",
-        "Eq. (12), Sect. 2",
-        "fast Jacobians B± = ∂g±/∂y at ε = 0 are [[0, −1], [k/m, −c±/m]], stable for k, m, c± > 0",
         f"derived ∂g±/∂y|ε=0 identical to Eq. (12): {ok12}; eigenvalues at (42): "
         + "; ".join(f"{s}: " + ", ".join(f"{complex(e):.3g}" for e in eig[s]) for s in eig),
         ok12,
@@ -133,8 +127,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok17 = all(same(terms[s][1], [h11(cs[s]), h12(cs[s])]) for s in cs)
     identity(
         "eq17",
-        "Eq. (17), Sect. 2",
-        "first-order terms h_1,1±, h_1,2± of the slow half-manifolds of the bilinear-damping model",
         f"derived h_1+ = {show(terms['plus'][1])}; identical to Eq. (17) for both sides: {ok17}",
         ok17,
     )
@@ -144,8 +136,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok34 = sp.simplify(d2 - line34) == 0
     identity(
         "eq34",
-        "Eq. (34), Sect. 4.1",
-        "for c⁺ < c⁻: min(h_s,2⁺, h_s,2⁻) = h_s,2⁺ for x2 ≥ −k/(c⁺ + c⁻) x1, else h_s,2⁻ (and max the other way)",
         f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d2)}, which is negative (min = h_s,2⁺) exactly for "
         f"x2 > −k/(c⁺ + c⁻) x1 when c⁺ < c⁻: {ok34}",
         ok34,
@@ -158,8 +148,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     corrected37 = sp.simplify(d1 - (c_plus - c_minus) / k * x2) == 0
     identity(
         "eq37",
-        "Eq. (37), Sect. 4.1",
-        "h_s,1⁺ − h_s,1⁻ = (c⁻ − c⁺)/k · x2 at ε = 0",
         f"derived h_s,1⁺ − h_s,1⁻ |ε=0 = h_c,1⁺ − h_c,1⁻ = {d1} (from Eq. 9: (x1 + c⁺x2/k + r) − (x1 + c⁻x2/k + r)); "
         f"equal to the paper's (c⁻ − c⁺)/k x2: {ok37}; equal to the corrected (c⁺ − c⁻)/k x2: {corrected37}. "
         "A sign typo: Eq. (38) (min = h_s,1⁺ for x2 ≥ 0 when c⁺ < c⁻) follows from the corrected sign, not the printed one",
@@ -175,8 +163,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok47 = all(same(terms2[s][0], paper47[s]) for s in ks)
     identity(
         "eq47",
-        "Eq. (47), Sect. 5",
-        "critical half-manifolds of the bilinear-stiffness model: h_c± = (k±/k x1 + c/k x2 − cRΩ/k cos Ωt, RΩ cos Ωt)",
         f"derived h_c+ = {show(terms2['plus'][0])}; identical to Eq. (47) for both sides: {ok47}",
         ok47,
     )
@@ -201,15 +187,11 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     ok51 = all(sp.simplify(terms2[s][1][1] - h1_51(ks[s])) == 0 for s in ks)
     identity(
         "eq50",
-        "Eq. (50), Sect. 5",
-        "first-order term h_1,1± of the bilinear-stiffness model",
         f"derived h_1,1+ = {terms2['plus'][1][0]}; identical to Eq. (50) for both sides: {ok50}",
         ok50,
     )
     identity(
         "eq51",
-        "Eq. (51), Sect. 5",
-        "first-order term h_1,2± of the bilinear-stiffness model",
         f"derived h_1,2+ = {terms2['plus'][1][1]}; identical to Eq. (51) for both sides: {ok51}",
         ok51,
     )
@@ -221,8 +203,6 @@ def claims(data: ClosedFormsData) -> list[Claim]:
     corrected55 = sp.simplify(d55 - epsilon * (k_plus - k_minus) / (m * k) * bracket) == 0
     identity(
         "eq55",
-        "Eq. (55), Sect. 5",
-        "h_s,2⁺ − h_s,2⁻ = ε (k⁻ − k⁺)/(mk) (−c x1 + m(x2 − RΩ cos Ωt))",
         f"derived h_s,2⁺ − h_s,2⁻ = {sp.factor(d55)}; equal to the paper's: {ok55}; equal to the corrected "
         f"ε (k⁺ − k⁻)/(mk)(−c x1 + m(x2 − RΩ cos Ωt)): {corrected55}. A sign typo: from Eq. (51) the x1 "
         "coefficient of h_1,2⁺ − h_1,2⁻ is −c(k⁺ − k⁻)/(mk); Eq. (56) (max = h_s,2⁺ for large positive x1, "

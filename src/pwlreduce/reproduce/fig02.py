@@ -148,14 +148,10 @@ def claims(data: Fig02Data) -> list[Claim]:
         per_period = d.sliding_time(t0w, t_end) / st.fig2_shown
         cp, cm = sets[name]
         out.add(
-            id=f"fig02-sliding-{name}",
-            source=f"Fig. 2 ({'caption' if name == 'caption' else 'Sect. 2 text'})",
-            paper=f"the discontinuous ROM (Eq. 20) slides along Σ = {{x2 = 0}} for finite time intervals "
-            f"(Ω = 0.94, ε = 0.01, c⁺ = {cp:g}, c⁻ = {cm:g} as in the {name})",
+            f"fig02-sliding-{name}",
+            text={"c_plus": cp, "c_minus": cm},
             measured=f"{n_sl} sliding intervals in t ∈ [0, {st.fig2_transient + st.fig2_shown}T]; in the window of the "
             f"figure {fmt_g(per_period)} time units of sliding per forcing period ({fmt_g(100 * per_period / T, 3)} % of T)",
-            how="exact event-driven simulation from rest with the Filippov layer (Trajectory.sliding_intervals)",
-            criterion="agrees if at least one sliding interval occurs, else disagrees",
             verdict=verdict_count(int(n_sl > 0), 1),
             value=float(n_sl),
         )
@@ -174,16 +170,10 @@ def claims(data: Fig02Data) -> list[Claim]:
     mirror_ok = rel <= 1e-6 and max(mirror.values()) <= 1e-3
     out.add(
         id="fig02-parameters",
-        source="Fig. 2 caption vs Sect. 2 text",
-        paper="caption: c⁺ = 0.01, c⁻ = 1.8; text: c⁺ = 1.8, c⁻ = 0.01 (the paper contradicts itself)",
         measured=f"both readings slide; steady sliding time per window {fmt_g(pc, 6)} (caption) vs {fmt_g(pt, 6)} (text), "
         f"relative difference {fmt_g(rel)}; caption(t) = −text(t + T/2) to {fmt_g(max(mirror.values()))} "
         "(relative, x1 and x2, with min ↔ max): the two systems are mirror images under z → −z, "
         "t → t + T/2 (r(t + T/2) = −r(t)), so the swap is immaterial",
-        how="both parameter sets simulated as in the fig02 rows; sliding time over the figure's window; "
-        "mirror test on samples shifted by half a forcing period",
-        criterion="agrees if caption and text give the same c±; partly if they differ but the results are mirror "
-        "images (sliding times equal to 1e-6, trajectories to 1e-3); disagrees otherwise",
         verdict="agrees" if identical_params else ("partly" if mirror_ok else "disagrees"),
         value=rel,
     )
@@ -200,13 +190,9 @@ def claims(data: Fig02Data) -> list[Claim]:
     ok_nosl = int(max_jump <= JUMP_RTOL) + int(n_forced == 0)
     out.add(
         id="fig02-no-sliding",
-        source="Sect. 2 (Fig. 2), Sect. 3.2",
-        paper="the CPWL full system and the continuous ROMs (min, max) only cross Σ: no sliding",
         measured=f"largest relative jump of the vector field across any switching surface: {fmt_g(max_jump)} "
         f"(full, min, max; the discontinuous ROM: {fmt_g(disc_jump)}); forced through the Filippov layer with "
         f"every surface declared a jump surface: {n_forced} sliding intervals; events: {kinds_txt}",
-        how="pwlreduce.reduction.checks.field_jumps on the runtime forms; simulate() of the runtime forms with jumps=True on "
-        "every surface (the Filippov layer then classifies each arrival by the normal components, Eq. 22)",
         criterion=f"agrees if the field jump ≤ {JUMP_RTOL:g} and no sliding interval is found, partly if one holds",
         verdict=verdict_count(ok_nosl, 2),
         value=float(n_forced),
@@ -222,16 +208,12 @@ def claims(data: Fig02Data) -> list[Claim]:
     ratio = min(errs[n, "discontinuous"] / max(errs[n, "min"], errs[n, "max"]) for n in sets)
     out.add(
         id="fig02-accuracy",
-        source="Fig. 2 caption, Sect. 2",
-        paper="the discontinuous ROM does not accurately approximate the full model; the continuous ROMs (min, max) are far more accurate",
         measured="largest relative error of x1, x2 in the window: "
         + "; ".join(
             f"{n}: disc. {fmt_g(errs[n, 'discontinuous'], 3)}, min {fmt_g(errs[n, 'min'], 3)}, max {fmt_g(errs[n, 'max'], 3)}"
             for n in sets
         )
         + f"; smallest ratio disc./continuous {fmt_g(ratio, 3)}",
-        how="max over the window of |x_ROM − x_full| / max |x_full| per slow state (same samples, all from rest)",
-        criterion="agrees if the discontinuous ROM's error is ≥ √10 × the continuous ROMs' (half a decade), partly if larger at all",
         verdict=verdict_at_least(ratio, HALF_DECADE, 1.0),
         value=ratio,
     )

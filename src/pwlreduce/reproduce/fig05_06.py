@@ -174,12 +174,9 @@ def claims(data: Fig05Data) -> list[Claim]:
     worst = max(dist.values())
     out.add(
         id="fig05-vicinity",
-        source="Fig. 5, Sect. 4.2",
-        paper="the steady-state solution of the full system lies in the immediate vicinity of the PWL slow manifolds at every time instant (ε = 0.01, Ω = 0.94)",
         measured="max over one period of |y − h_s(x, t)| / max |y| on the full periodic orbit: "
         + ", ".join(f"{v} manifold {fmt_g(dist[v], 3)}" for v in dist)
         + f" (ε = {eps:g})",
-        how="full periodic orbit by exact shooting, simulated over one period; h_s(x, t) = ReducedModel.lift of its slow states",
         **of_order_eps(worst, eps),
     )
 
@@ -192,8 +189,6 @@ def claims(data: Fig05Data) -> list[Claim]:
     err = {v: gap(v, "full") for v in ("min", "max")}
     out.add(
         id="fig05-rom-orbit",
-        source="Fig. 5, Sect. 4.2",
-        paper="the CPWL ROM converges to a periodic solution which approximates the steady state of the full system very accurately",
         measured="max over one period of |x_ROM − x_full| / max |x_full| (x1, x2): "
         + ", ".join(f"{v} {fmt_g(err[v], 3)}" for v in err),
         how="periodic orbits of the full model and the ROMs by exact shooting (Floquet-stable: "
@@ -205,10 +200,7 @@ def claims(data: Fig05Data) -> list[Claim]:
     dmm = gap("min", "max")
     out.add(
         id="fig05-min-max",
-        source="Fig. 5, Sect. 4.2",
-        paper="for ε = 0.01 the difference between the periodic orbits obtained with max and with min is negligible",
         measured=f"max over one period of |x_min − x_max| / max |x_full|: {fmt_g(dmm, 3)}",
-        how="the two ROMs' periodic orbits by exact shooting, compared sample by sample",
         **of_order_eps(dmm, eps),
     )
 
@@ -221,8 +213,6 @@ def claims(data: Fig05Data) -> list[Claim]:
     ratio = sigma_f / sigma_s
     out.add(
         id="fig06-fast",
-        source="Fig. 6, Sect. 4.2",
-        paper="the fast coordinates y1, y2 of the full trajectory converge exponentially fast toward the reduced dynamics",
         measured=f"distance |y − h_s(x, t)| falls by 100× within t = {fmt_g(t100, 3)} (from {fmt_g(d_man[0], 3)}): rate "
         f"{fmt_g(sigma_f, 3)} 1/time, against the slowest decay rate of the ROM's slow dynamics {fmt_g(sigma_s, 3)} "
         f"1/time: ratio {fmt_g(ratio, 3)} (1/ε = {1 / eps:g})",
@@ -230,7 +220,6 @@ def claims(data: Fig05Data) -> list[Claim]:
         + ", ".join(fmt_g(v, 3) for v in z0)
         + "); h_s = min-matched manifold (ReducedModel.lift); slow rate = "
         "min over the ROM's regions of −max Re λ(M_r)",
-        criterion="agrees if the fast rate is ≥ 10 × the slow rate (an order of magnitude), partly if faster at all",
         verdict=verdict_at_least(ratio, 10.0, 1.0),
         value=ratio,
     )

@@ -108,8 +108,6 @@ def claims(data: Fig07Data) -> list[Claim]:
     worst = max(rel.values())
     out.add(
         id="fig07-accuracy",
-        source="Fig. 7, Sect. 4.2",
-        paper="the reduced models capture the forced response of the full system with a great accuracy (ε = 0.1)",
         measured="largest relative error of max |x1| and max |x2| over the grid: "
         + ", ".join(f"{v} {s}: {fmt_g(rel[v, s], 3)}" for (v, s) in rel),
         how=f"sweep-up on Ω = {st.damping_grid} ({st.periods} + {st.record} periods per frequency, exact period map)",
@@ -120,16 +118,12 @@ def claims(data: Fig07Data) -> list[Claim]:
     better = sum(abs(perr["max", s]) < abs(perr["min", s]) for s in ("x1", "x2"))
     out.add(
         id="fig07-peaks",
-        source="Figs. 7–8, Sect. 4.2",
-        paper="with ε = 0.1 the ROM with max gives a slightly better agreement than min with the peak amplitudes of the slow variables around the main resonance",
         measured="peak of max |x1| / max |x2| over Ω: "
         + "; ".join(
             f"{s}: full {fmt_g(peaks['full', s][1])} at Ω = {fmt_g(peaks['full', s][0], 3)}, min {fmt_g(peaks['min', s][1])} "
             f"({100 * perr['min', s]:+.2f} %), max {fmt_g(peaks['max', s][1])} ({100 * perr['max', s]:+.2f} %)"
             for s in ("x1", "x2")
         ),
-        how="largest value of each FRC of Fig. 7 on the sweep grid",
-        criterion="agrees if |error| of max < |error| of min for both x1 and x2, partly for one, disagrees for none",
         verdict=verdict_count(better, 2),
         value=float(better),
     )
@@ -146,14 +140,10 @@ def claims(data: Fig07Data) -> list[Claim]:
     checks = [lmi.feasible, all(n == len(om) for n in n_p1.values()), n_locmax == 1, bool(cont_ok)]
     out.add(
         id="fig07-no-nonlinear-resonance",
-        source="Fig. 7, Sect. 4.2",
-        paper="the bilinear-damping system is convergent (a CQLF exists): a unique period-1 steady state, an FRC like a linear system's, no super- or subharmonic resonances",
         measured=f"LMI at ε = 0.1: {lmi.status} (certified rate {fmt_g(lmi.margin, 3)} 1/time); period-1 responses on "
         + ", ".join(f"{v} {n_p1[v]}/{len(om)}" for v in n_p1)
         + f" grid frequencies; local maxima of the full "
         f"model's max |x1|(Ω): {n_locmax}; {cont_txt}",
-        how="pwlreduce.reduction.convergence.check_convergence; period detection of the sweeps; pseudo-arclength continuation with bifurcation detection",
-        criterion="agrees if all four checks hold (CQLF, period 1 everywhere, one peak, no bifurcation), partly if some do",
         verdict=verdict_count(sum(map(bool, checks)), len(checks)),
         value=float(lmi.margin),
     )

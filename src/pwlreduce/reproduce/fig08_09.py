@@ -57,38 +57,18 @@ def claims(data: Fig08Data) -> list[Claim]:
         for i in range(4)
     }
     out = Claims()
-    for id_, source, paper, better, states, how in (
-        (
-            "fig08-slow",
-            "Fig. 8, Sect. 4.2",
-            "at the main resonance (Ω = 0.94, ε = 0.1) the ROM with max approximates the slow variables slightly better than min",
-            "max",
-            (0, 1),
-            "steady states by exact shooting (full, min, max), sampled on one forcing period; RMS(x_ROM − x_full) / max |x_full|",
-        ),
-        (
-            "fig09-fast",
-            "Fig. 9, Sect. 4.2",
-            "min gives the better overall reconstruction of the fast variables y1 and y2 (Ω = 0.94, ε = 0.1)",
-            "min",
-            (2, 3),
-            "as for Fig. 8, on the reconstructed fast states (ReducedModel lift)",
-        ),
-    ):
+    for id_, better, states in (("fig08-slow", "max", (0, 1)), ("fig09-fast", "min", (2, 3))):
         # the number of the states on which the ROM ``better`` has the smaller error
         worse = "min" if better == "max" else "max"
         n_better = sum(rms[better, i] < rms[worse, i] for i in states)
         a, b = (STATE_NAMES[i] for i in states)
         out.add(
-            id=id_,
-            source=source,
-            paper=paper,
+            id_,
+            text={"better": better, "worse": worse, "a": a, "b": b},
             measured="relative RMS error over one steady period: "
             + "; ".join(
                 f"{STATE_NAMES[i]}: min {fmt_g(rms['min', i], 3)}, max {fmt_g(rms['max', i], 3)}" for i in states
             ),
-            how=how,
-            criterion=f"agrees if {better}'s error < {worse}'s for both {a} and {b}, partly for one, disagrees for none",
             verdict=verdict_count(n_better, 2),
             value=float(n_better),
         )

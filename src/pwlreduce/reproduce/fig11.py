@@ -218,19 +218,11 @@ def claims(data: Fig11Data) -> list[Claim]:
                 f"{fmt_g(w_b)} (the superharmonic and subharmonic peaks sit near ω_b/2 = {fmt_g(w_b / 2, 3)} and "
                 f"2ω_b = {fmt_g(2 * w_b, 3)}), so 1.09 is inconsistent with the paper's own 0.58 and 2.31"
             )
+        sweep = {"grid": st.stiffness_grid, "periods": st.periods, "record": st.record}
         out.add(
-            id=f"fig11-{w}",
-            source="Fig. 11a, Sect. 5",
-            paper=f"{names[w]} resonance peak of the full system around Ω = {paper_w} rad/s",
+            f"fig11-{w}",
+            text={**sweep, "lo": fmt_g(lo, 3), "hi": fmt_g(hi, 3), "agree": FREQ_AGREE, "partly": FREQ_PARTLY},
             measured=f"peak of max x1 (full model) at Ω = {fmt_g(wf, 4)} (max x1 = {fmt_g(uf)}), Δ = {wf - paper_w:+.3f}{extra}",
-            how=f"full model's sweep-up (Ω = {st.stiffness_grid}, {st.periods} + {st.record} periods): "
-            + (
-                "the global maximum of max x1"
-                if w == "main"
-                else f"the highest local maximum of max x1 {'below 0.75' if w == 'super' else 'above 1.5'} × the main "
-                f"resonance frequency (Ω ∈ [{fmt_g(lo, 3)}, {fmt_g(hi, 3)}])"
-            ),
-            criterion=f"agrees if |Δ| ≤ {FREQ_AGREE}, partly if ≤ {FREQ_PARTLY}, else disagrees",
             verdict=verdict_close(wf, paper_w, FREQ_AGREE, FREQ_PARTLY),
             value=wf,
         )
@@ -240,10 +232,7 @@ def claims(data: Fig11Data) -> list[Claim]:
     part_ok = sum(int(abs(dw) <= FREQ_PARTLY and abs(du) <= HALF_DECADE * eps) for dw, du in change.values())
     out.add(
         id="fig11-rom-peaks",
-        source="Fig. 11a, Sect. 5",
-        paper="the main, super- and subharmonic resonance peaks are approximated accurately by the CPWL ROMs using max and min",
         measured="; ".join(parts),
-        how="the peaks of the ROMs' sweeps in the same windows as the full model's",
         criterion=f"agrees if all six peaks have |ΔΩ| ≤ {FREQ_AGREE} and |Δu/u| ≤ ε; partly if all are within "
         f"{FREQ_PARTLY} and √10 ε; else disagrees",
         verdict="agrees" if ok == 6 else ("partly" if part_ok == 6 else "disagrees"),
@@ -254,11 +243,8 @@ def claims(data: Fig11Data) -> list[Claim]:
     epk = {v: float(om[win][int(np.nanargmax(np.abs(E[v][win])))]) for v in ("min", "max")}
     out.add(
         id="fig11-error-peak",
-        source="Fig. 11b, Sect. 5",
-        paper="small peaks in the errors of the CPWL ROMs at Ω = 2.11 rad/s",
         measured="largest |E(Ω)| in [1.9, 2.4] at Ω = "
         + ", ".join(f"{fmt_g(epk[v], 4)} ({v}, E = {fmt_g(E[v][np.argmin(np.abs(om - epk[v]))], 3)})" for v in epk),
-        how="E(Ω) = (u − ũ)/u of Eq. (60) with u = max x1 over the recorded window of the sweeps (pwlreduce.frc.frc_error)",
         criterion=f"agrees if both within {FREQ_AGREE} of 2.11, partly if within {FREQ_PARTLY}, else disagrees",
         verdict=max((verdict_close(epk[v], 2.11, FREQ_AGREE, FREQ_PARTLY) for v in epk), key=VERDICTS.index),
         value=epk["min"],
@@ -272,8 +258,6 @@ def claims(data: Fig11Data) -> list[Claim]:
     shift_v = [verdict_shift(dpd[v], FREQ_AGREE, FREQ_PARTLY) for v in dpd]
     out.add(
         id="fig11-onset",
-        source="Fig. 11b, Sect. 5",
-        paper="the error peaks come from a slightly shifted onset of the subharmonic solution branch in the ROMs compared with the full system",
         measured="period doubling (onset of the period-2 branch) by continuation: "
         + ", ".join(f"{v} {fmt_g(pd[v], 5)}" for v in variants)
         + "; shift of min "
@@ -301,8 +285,6 @@ def claims(data: Fig11Data) -> list[Claim]:
     )
     out.add(
         id="fig11-error-size",
-        source="Fig. 11b, Sect. 5",
-        paper="otherwise the errors of the CPWL ROMs are of the order of ε (read as: |E(Ω)| ≲ ε = 0.01 away from the onset)",
         measured="away from the onset (|Ω − Ω_PD,full| > 0.05): "
         + "; ".join(
             f"{v}: max |E| = {fmt_g(stats[v][0], 3)} ({fmt_g(stats[v][0] / eps, 3)} ε), median {fmt_g(stats[v][1], 3)} "
@@ -311,8 +293,6 @@ def claims(data: Fig11Data) -> list[Claim]:
         )
         + " (the critical ROM for comparison, "
         "not in the verdict)",
-        how="E(Ω) of Eq. (60) on the sweep grid, frequencies within 0.05 of the full model's period doubling excluded",
-        criterion="agrees if max |E| ≤ √10 ε (of order ε: within half a decade), partly if the median is, else disagrees",
         verdict=v_err,
         value=worst_max,
     )
@@ -320,14 +300,10 @@ def claims(data: Fig11Data) -> list[Claim]:
     n_better = sum(stats[v][1] < stats["critical"][1] for v in ("min", "max"))
     out.add(
         id="fig11-critical",
-        source="Fig. 11b, Sect. 5",
-        paper="the ROMs on the slow half-manifolds are more accurate than the reduction along the critical manifold",
         measured="median |E| away from the onset: "
         + ", ".join(f"{v} {fmt_g(stats[v][1], 3)}" for v in ("critical", "min", "max"))
         + "; mean |E| over the whole grid: "
         + ", ".join(f"{v} {fmt_g(np.nanmean(np.abs(E[v])), 3)}" for v in E),
-        how="E(Ω) of Eq. (60) of the critical (Eq. 48), min and max ROMs (Eq. 57–58)",
-        criterion="agrees if both min and max have a smaller median |E| than the critical ROM, partly if one does",
         verdict=verdict_count(n_better, 2),
         value=stats["critical"][1] / max(stats["min"][1], stats["max"][1]),
     )
@@ -339,8 +315,6 @@ def claims(data: Fig11Data) -> list[Claim]:
     n_first = sum(slope[v] >= 0.75 for v in ("min", "max"))
     out.add(
         id="fig11-error-order",
-        source="Fig. 11b, Sect. 5",
-        paper="the errors of the CPWL ROMs are of order ε",
         measured="median |E(Ω)| on Ω ∈ [0.3, 2.0] (below the subharmonic onset): "
         + "; ".join(
             f"ε = {e_:g}: " + ", ".join(f"{v} {fmt_g(med[e_][v], 3)}" for v in ("min", "max", "critical"))
@@ -350,7 +324,6 @@ def claims(data: Fig11Data) -> list[Claim]:
         + ", ".join(f"{v} {slope[v]:.2f}" for v in ("min", "max", "critical")),
         how="sweep-ups of the full model and the ROMs of the bilinear-stiffness oscillator (59) at each ε on the grid "
         f"step {step}, E(Ω) of Eq. (60), least-squares slope of log median |E| against log ε",
-        criterion="agrees if p ≥ 0.75 for both min and max (the errors fall at least linearly with ε), partly for one",
         verdict=verdict_count(n_first, 2),
         value=min(slope["min"], slope["max"]),
     )

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._common import COLORS, OMEGA_SUBHARMONIC, figure_axes, plot_histories, write_csv
-from ._step import Claim, FigureSpec, Settings, StepData, fmt_g, paper_step, verdict_count
+from ._step import Claim, Claims, FigureSpec, Settings, StepData, fmt_g, paper_step, verdict_count
 from .fig11 import EPS, VARIANTS, Fig11Data
 
 if TYPE_CHECKING:
@@ -86,23 +86,20 @@ def claims(data: Fig12Data) -> list[Claim]:
     lp = {v: orbits[v].least_period for v in variants}
     ok = sum(int(lp[v] == 2) for v in variants)
     amp = {v: float(np.max(hist[v].y_full[:, 0])) for v in variants}
-    return [
-        Claim(
-            id="fig12-subharmonic",
-            source="Fig. 12, Sect. 5",
-            paper="at Ω = 2.31 (the peak of the subharmonic resonance) the response of the full system and of the ROMs is subharmonic (period 2T)",
-            measured="least period of the steady state in forcing periods: "
-            + ", ".join(f"{v} {lp[v]}" for v in variants)
-            + "; max x1: "
-            + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
-            how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
-            + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants)
-            + ")",
-            criterion="agrees if every model's least period is 2, partly if some are",
-            verdict=verdict_count(ok, len(variants)),
-            value=float(lp["full"]),
-        )
-    ]
+    out = Claims()
+    out.add(
+        "fig12-subharmonic",
+        measured="least period of the steady state in forcing periods: "
+        + ", ".join(f"{v} {lp[v]}" for v in variants)
+        + "; max x1: "
+        + ", ".join(f"{v} {fmt_g(amp[v])}" for v in variants),
+        how="exact shooting of the 2-period map from the sweep-up state at Ω = 2.31 (Floquet-stable: "
+        + ", ".join(f"{v} |μ|max = {fmt_g(orbits[v].spectral_radius, 3)}" for v in variants)
+        + ")",
+        verdict=verdict_count(ok, len(variants)),
+        value=float(lp["full"]),
+    )
+    return out
 
 
 def write_data(data: Fig12Data, data_dir: Path) -> dict[str, list[Path]]:

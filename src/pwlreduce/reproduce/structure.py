@@ -115,12 +115,7 @@ def claims(data: StructureData) -> list[Claim]:
     worst = max(gaps.values())
     out.add(
         id="prop1",
-        source="Proposition 1, Sect. 3.1",
-        paper="the critical manifold (union of the critical half-manifolds) is continuous at the switching manifold Σ",
         measured="max |h_c⁺ − h_c⁻| on Σ ∩ M_c, relative: " + ", ".join(f"{n} {fmt_g(v)}" for n, v in gaps.items()),
-        how="pwlreduce.reduction.manifolds.critical_continuity_gap: 64 random points (x, t) on Σ ∩ M_c⁺ of each model, "
-        "largest |h_c⁺ − h_c⁻| relative to max(1, |h_c|)",
-        criterion="agrees if ≤ 1e-12 (round-off), partly if ≤ 1e-6",
         verdict=verdict_at_most(worst, 1e-12, 1e-6),
         value=worst,
     )
@@ -128,14 +123,8 @@ def claims(data: StructureData) -> list[Claim]:
     n_forcing, amp_c, amp_f = data.n_forcing, data.amp_critical, data.amp_full
     out.add(
         id="sect2-critical",
-        source="Sect. 2 (after Eq. 12)",
-        paper="the reduced dynamics on the critical manifold (Eq. 11) of the bilinear-damping model is autonomous "
-        "(the forcing cancels at ε = 0) and cannot approximate the forced full system",
         measured=f"largest forcing coefficient of the critical ROM's slow field: {fmt_g(n_forcing)}; its steady-state "
         f"max |x1| at Ω = {OMEGA_DAMPING}, ε = 0.1: {fmt_g(amp_c)} against {fmt_g(amp_f)} for the full model",
-        how="runtime form of reduce(system, 'critical'): max |N_r| over its regions; steady states by exact shooting",
-        criterion="agrees if the forcing coefficients are 0 (≤ 1e-14) and the critical ROM's amplitude is below "
-        "1% of the full model's",
         verdict=verdict_count(int(n_forcing <= 1e-14) + int(amp_c <= 0.01 * amp_f), 2),
         value=n_forcing,
     )
@@ -143,41 +132,19 @@ def claims(data: StructureData) -> list[Claim]:
     n_rows, n_reg = data.n_rows, data.n_regions
     out.add(
         id="tables12",
-        source="Sect. 4.1, Tables 1 and 2",
-        paper="the continuous ROM with min (max) is a CPWL system with eight linear subsystems",
         measured=f"linear subsystems: min {n_rows['min']}, max {n_rows['max']} (runtime regions {n_reg['min']}, {n_reg['max']})",
-        how="ReducedModel.subsystem_table and the region count of the runtime form (bilinear damping, ε = 0.1)",
-        criterion="agrees if both have exactly 8",
         verdict=verdict_count(sum(int(n == 8) for n in n_rows.values()), 2),
         value=float(n_rows["min"]),
     )
 
     # the a priori matching rules against the paper's far-field arguments
-    for id_, source, paper, rules, expect, how in (
-        (
-            "apriori-damping",
-            "Sect. 4.1, Eqs. (35)–(38)",
-            "far-field argument for bilinear damping: min is the better choice for y2 (Eq. 35–36) and for y1 (Eq. 38)",
-            data.rules_damping,
-            {"y1": "min", "y2": "min"},
-            "automated far-field argument: sign of ∇(h_s,i⁺ − h_s,i⁻) along the switching direction on the critical manifold",
-        ),
-        (
-            "apriori-stiffness",
-            "Sect. 5, Eqs. (54)–(56)",
-            "far-field argument for bilinear stiffness: min is the better choice for y1 (Eq. 54), max for y2 (Eq. 56)",
-            data.rules_stiffness,
-            {"y1": "min", "y2": "max"},
-            "automated far-field argument (as above)",
-        ),
+    for id_, rules, expect in (
+        ("apriori-damping", data.rules_damping, {"y1": "min", "y2": "min"}),
+        ("apriori-stiffness", data.rules_stiffness, {"y1": "min", "y2": "max"}),
     ):
         out.add(
-            id=id_,
-            source=source,
-            paper=paper,
+            id_,
             measured="pwlreduce.reduction.a_priori_rules: " + ", ".join(f"{k_}: {v}" for k_, v in rules.items()),
-            how=how,
-            criterion="agrees if the rule equals the paper's for both fast states, partly for one",
             verdict=verdict_count(sum(rules.get(k_) == v for k_, v in expect.items()), 2),
         )
 
@@ -186,12 +153,8 @@ def claims(data: StructureData) -> list[Claim]:
     worst_margin = min(r_[3] for r_ in results)
     out.add(
         id="lmi-damping",
-        source="Sect. 4.2 (after Fig. 8)",
-        paper="the LMI yields a common quadratic Lyapunov function for every combination of positive damping coefficients",
         measured=f"CQLF found for {n_ok} of {len(results)} combinations (c⁺, c⁻) ∈ {{{', '.join(fmt_g(v) for v in vals)}}}², "
         f"ε = 0.1, m = k = R = 1; smallest certified convergence rate {fmt_g(worst_margin)} 1/time",
-        how="pwlreduce.reduction.convergence.check_convergence (cvxpy LMI, verified certificate) on the full model of each combination",
-        criterion="agrees if every combination is feasible, partly if some are (a finite grid cannot prove 'every')",
         verdict=verdict_count(n_ok, len(results)),
         value=float(n_ok),
     )
@@ -199,11 +162,7 @@ def claims(data: StructureData) -> list[Claim]:
     res_s = data.lmi_stiffness
     out.add(
         id="lmi-stiffness",
-        source="Sect. 5 (first paragraph)",
-        paper="with bilinear stiffness the convergence property is lost: no common quadratic Lyapunov function",
         measured=f"LMI status at (59), ε = 0.01: {res_s.status} (best rate {fmt_g(res_s.margin)} 1/time; {res_s.message.split(';')[0]})",
-        how="pwlreduce.reduction.convergence.check_convergence on the full model (pair certificate / dual)",
-        criterion="agrees if proven infeasible, partly if inconclusive, disagrees if a CQLF is found",
         verdict={"infeasible": "agrees", "inconclusive": "partly"}.get(res_s.status, "disagrees"),
         value=float(res_s.margin),
     )
