@@ -962,13 +962,15 @@ def user_stacklevel() -> int:
     return level
 
 
-def lazy_exports(package: str, names: Mapping[str, str]):
-    """``(__getattr__, __dir__)`` for a package whose public names live in its submodules,
-    imported on first access (PEP 562): ``names`` maps each name to its submodule (relative to
-    ``package``).  Keeps ``import pwlreduce.x`` light (the command line starts without sympy)."""
+def lazy_exports(package: str, modules: Mapping[str, str]):
+    """``(__getattr__, __dir__, __all__)`` for a package whose public names live in its
+    submodules, imported on first access (PEP 562): ``modules`` maps each submodule (relative to
+    ``package``) to its public names, separated by white space.  Keeps ``import pwlreduce.x``
+    light (the command line starts without sympy)."""
     import importlib
 
     module = sys.modules[package]
+    names = {name: sub for sub, listed in modules.items() for name in listed.split()}
 
     def __getattr__(name: str):
         sub = names.get(name)
@@ -981,4 +983,4 @@ def lazy_exports(package: str, names: Mapping[str, str]):
     def __dir__():
         return sorted(set(vars(module)) | set(names))
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, list(names)

@@ -9,11 +9,8 @@
 
 from .._util import lazy_exports
 
-_NAMES = {
-    **dict.fromkeys(
-        ("read_system_file", "read_system_text", "load_system", "load_system_text", "SystemFile"), "system_file"
-    ),  # fmt: skip
-    **dict.fromkeys(("write_frc", "read_frc", "frc_error", "to_dataset", "stack_frcs"), "frc_file"),
+_EXPORTS = {
+    "system_file": "read_system_file read_system_text load_system load_system_text SystemFile",
+    "frc_file": "write_frc read_frc frc_error to_dataset stack_frcs",
 }
-__all__ = list(_NAMES)
-__getattr__, __dir__ = lazy_exports(__name__, _NAMES)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

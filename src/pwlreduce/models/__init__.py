@@ -11,21 +11,9 @@ and the chain of n_elements dampers (each also a command-line model name).
 
 from .._util import lazy_exports
 
-_NAMES = {
-    **dict.fromkeys(
-        (
-            "bilinear_damping",
-            "bilinear_damping_symbolic",
-            "bilinear_stiffness",
-            "bilinear_stiffness_symbolic",
-            "ModelSpec",
-            "MODELS",
-            "get_model",
-        ),
-        "paper",
-    ),  # fmt: skip
-    **dict.fromkeys(("half_car", "full_car", "clearance", "VEHICLE_EPS", "CLEARANCE_EPS"), "vehicles"),
-    **dict.fromkeys(("chain_symbolic", "chain_from_values"), "chain"),
+_EXPORTS = {
+    "paper": "bilinear_damping bilinear_damping_symbolic bilinear_stiffness bilinear_stiffness_symbolic ModelSpec MODELS get_model",
+    "vehicles": "half_car full_car clearance VEHICLE_EPS CLEARANCE_EPS",
+    "chain": "chain_symbolic chain_from_values",
 }
-__all__ = list(_NAMES)
-__getattr__, __dir__ = lazy_exports(__name__, _NAMES)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

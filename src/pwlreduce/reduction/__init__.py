@@ -19,23 +19,9 @@
 
 from .._util import lazy_exports
 
-_NAMES = {
-    **dict.fromkeys(
-        (
-            "reduce",
-            "full_model",
-            "build_model",
-            "VARIANTS",
-            "RULES",
-            "RuleChoice",
-            "a_priori_rules",
-            "critical_forcing",
-            "SubsystemTable",
-        ),
-        "build",
-    ),  # fmt: skip
-    **dict.fromkeys(("FullModel", "ReducedModel"), "rom"),
-    **dict.fromkeys(("slow_manifold", "critical_manifold", "region_manifold", "AffineManifold"), "manifolds"),
+_EXPORTS = {
+    "build": "reduce full_model build_model VARIANTS RULES RuleChoice a_priori_rules critical_forcing SubsystemTable",
+    "rom": "FullModel ReducedModel",
+    "manifolds": "slow_manifold critical_manifold region_manifold AffineManifold",
 }
-__all__ = list(_NAMES)
-__getattr__, __dir__ = lazy_exports(__name__, _NAMES)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -14,11 +14,10 @@
 
 from .._util import lazy_exports
 
-_NAMES = {
-    **dict.fromkeys(("CPWLSystem", "LinearRegion", "NormalForm", "SIDES"), "cpwl"),
-    **dict.fromkeys(("HingeSystem", "Element", "HingeNormalForm", "as_hinge", "clearance_elements"), "hinge"),
-    **dict.fromkeys(("Forcing", "OmegaPolynomial", "basis", "basis_labels"), "forcing"),
-    **dict.fromkeys(("EpsPoly", "as_eps_poly"), "polynomial"),
+_EXPORTS = {
+    "cpwl": "CPWLSystem LinearRegion NormalForm SIDES",
+    "hinge": "HingeSystem Element HingeNormalForm as_hinge clearance_elements",
+    "forcing": "Forcing OmegaPolynomial basis basis_labels",
+    "polynomial": "EpsPoly as_eps_poly",
 }
-__all__ = list(_NAMES)
-__getattr__, __dir__ = lazy_exports(__name__, _NAMES)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
