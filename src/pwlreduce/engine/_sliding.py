@@ -262,6 +262,38 @@ def region_with(rt: PWAModel, sigma, j: int, side: int) -> int:
     return rp if side > 0 else rm
 
 
+def sliding_exit(hit: int | None) -> int | None:
+    """How one step of a sliding phase on surface j ended, from its ``hit``: 0 at the end of the
+    time span (``None``), −1 or +1 when the state leaves the surface to that side (hit 0 or 1: a
+    normal component of the two fields changes sign, Eq. 22), None when it reached another surface
+    k = ``others[hit − 2]``, which the driver crosses while sliding."""
+    if hit is None:
+        return 0
+    if hit in (0, 1):
+        return -1 if hit == 0 else 1
+    return None
+
+
+class SlidingRecord:
+    """The end of a sliding phase, as both Filippov drivers (the exact one and the scipy
+    reference) record it; they provide ``rt``, ``intervals`` and ``_add(event)``."""
+
+    rt: PWAModel
+    intervals: list[tuple[float, float, int]]
+
+    def _add(self, ev: Event) -> None:  # pragma: no cover - provided by the driver
+        raise NotImplementedError
+
+    def _end_sliding(self, t_start: float, t: float, z: np.ndarray, j: int, sigma, side: int):
+        """Close the sliding phase on j begun at ``t_start``: its interval and, unless it ends with
+        the span (``side`` 0), its ``sliding-end`` event into ``side``; returns (t, z, side)."""
+        self.intervals.append((t_start, t, j))
+        if side:
+            region = region_with(self.rt, sigma, j, side)
+            self._add(Event(float(t), z.copy(), j, self.rt.surface_names[j], "sliding-end", -1, region))
+        return t, z, side
+
+
 def leave_side(sm_: float, sp_: float) -> tuple[int, bool]:
     """Side (±1) to leave a jump surface with normal components σ⁻, σ⁺ that are not attractive,
     and whether the point is repulsive (larger normal component rule)."""

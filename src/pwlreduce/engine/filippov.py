@@ -77,14 +77,15 @@ from ._regions import compiled, region_data
 from ._sliding import (
     SlidingIntersectionError,
     SlidingModel,
+    SlidingRecord,
     cross_while_sliding,
     filippov_field,
     normal_components,
     phi_of,
     project_on_surface,
-    region_with,
     regions_of,
     repulsive_start,
+    sliding_exit,
     sliding_lift,
     sliding_model,
 )
@@ -179,7 +180,7 @@ def _too_many(who: str, max_events: int, t: float, omega: float, events: list[Ev
 
 
 # -- the exact Filippov driver ----------------------------------------------------------------------
-class _ExactDriver:
+class _ExactDriver(SlidingRecord):
     """The exact Filippov driver: region phases and affine sliding phases are runs of the one
     engine driver (:class:`.exact.Propagation`), on the model and on its sliding models.
 
@@ -382,19 +383,13 @@ class _ExactDriver:
                 t, z, hit = self._slide_affine(sm, t, t1, z, sigma)
             else:
                 t, z, hit = self._slide_ode(sm, t, t1, project_on_surface(rt, j, z, t), sigma)
-            if hit is None:
-                self.intervals.append((t_start, t, j))
-                return t, z, 0
-            if hit in (0, 1):
-                side = -1 if hit == 0 else 1
-                break
-            side = self._other_crossing(sm, hit, t, z, sigma)
-            if side == 0:
-                continue
+            side = sliding_exit(hit)
+            if side is None:
+                side = self._other_crossing(sm, hit, t, z, sigma)
+                if side == 0:
+                    continue
             break
-        self.intervals.append((t_start, t, j))
-        self._add(Event(float(t), z.copy(), j, rt.surface_names[j], "sliding-end", -1, region_with(rt, sigma, j, side)))
-        return t, z, side
+        return self._end_sliding(t_start, t, z, j, sigma, side)
 
     def _other_crossing(self, sm, hit, t, z, sigma):
         """Surface k = sm.others[hit − 2] crossed while sliding; returns 0 (sliding goes on) or the exit side."""

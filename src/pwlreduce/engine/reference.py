@@ -48,13 +48,14 @@ from ..errors import ConvergenceError, ParameterError, TooManyEventsError
 from ..runtime.form import PWAModel
 from ._common import initial_sides, pattern_of, sliding_message, too_many_events_message
 from ._sliding import (
+    SlidingRecord,
     cross_while_sliding,
     filippov_field,
     filippov_jacobian,
     normal_components,
-    region_with,
     regions_of,
     repulsive_start,
+    sliding_exit,
     sliding_lift,
     sliding_model,
 )
@@ -240,7 +241,7 @@ def slide_ivp(rt, j, rm, rp, others, sigma, t, t1, z, Phi, method, rtol, atol, m
     return (sol.sol if dense else None), tend, znew, hit, (y[n:].reshape(n, n).copy() if want_jac else None)
 
 
-class _Driver:
+class _Driver(SlidingRecord):
     def __init__(self, rt, strategy, t_eval, windows, sliding, max_events, region_max_step, who):
         self.rt = rt
         self.st = strategy
@@ -550,11 +551,8 @@ class _Driver:
                     self._extrema(SimpleNamespace(t=sol.ts, sol=sol), t, t_new, -1, j, rm, rp)
             progress = t_new - t > _NO_PROGRESS * max(1.0, abs(t))
             t, z = t_new, z_new
-            if hit is None:
-                self.intervals.append((t_start, t, j))
-                return t, z, 0
-            if hit in (0, 1):
-                side = -1 if hit == 0 else 1
+            side = sliding_exit(hit)
+            if side is not None:
                 break
             skip = (hit - 2,) if (not progress and hit == touched) else ()
             touched = hit if not progress else -1
@@ -566,10 +564,9 @@ class _Driver:
                 self._add(ev)
             if side != 0:
                 break
-        self.intervals.append((t_start, t, j))
-        sigma[j] = side
-        self._add(Event(t, z.copy(), j, rt.surface_names[j], "sliding-end", -1, region_with(rt, sigma, j, side)))
-        return t, z, side
+        if side:
+            sigma[j] = side
+        return self._end_sliding(t_start, t, z, j, sigma, side)
 
     # -- the run --
     def run(self, t0, t1, z0) -> ReferenceRun:

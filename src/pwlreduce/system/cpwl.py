@@ -294,17 +294,7 @@ class CPWLSystem(SlowFastNames):
         self._check_fast_blocks()
 
     @classmethod
-    def from_blocks(
-        cls,
-        A,
-        B,
-        C,
-        D,
-        normal,
-        eps: float,
-        forcing: Forcing | None = None,
-        **kwargs,
-    ) -> CPWLSystem:
+    def from_blocks(cls, A, B, C, D, normal, eps: float, forcing: Forcing | None = None, **kwargs) -> CPWLSystem:
         """Build from the blocks of Eq. (27).
 
         Parameters
