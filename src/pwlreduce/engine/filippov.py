@@ -192,7 +192,17 @@ class _ExactDriver(SlidingRecord):
     """
 
     def __init__(
-        self, rt, strategy, max_events, want_jac, record, who, marks=None, extrema_from=np.inf, log_from=-np.inf
+        self,
+        rt,
+        strategy=_DEFAULT,
+        max_events=100_000,
+        want_jac=False,
+        record=True,
+        who="simulate",
+        *,
+        marks=None,
+        extrema_from=np.inf,
+        log_from=-np.inf,
     ):
         self.rt = rt
         self.strategy = strategy
@@ -461,26 +471,10 @@ class _ExactDriver(SlidingRecord):
         )
 
 
-def run_filippov(
-    rt: PWAModel,
-    t0: float,
-    t1: float,
-    z0: np.ndarray,
-    strategy: Exact = _DEFAULT,
-    max_events: int = 100_000,
-    want_jac: bool = False,
-    record: bool = True,
-    who: str = "simulate",
-    *,
-    marks=None,
-    extrema_from: float = np.inf,
-    log_from: float = -np.inf,
-) -> FilippovRun:
-    """Exact Filippov propagation from (t0, z0) to t1 (arguments already validated).
-
-    ``marks``, ``extrema_from``, ``log_from``: as :class:`.exact.Propagation` (the period map's needs).
-    """
-    return _ExactDriver(rt, strategy, max_events, want_jac, record, who, marks, extrema_from, log_from).run(t0, t1, z0)
+def run_filippov(rt: PWAModel, t0: float, t1: float, z0: np.ndarray, *options, **keywords) -> FilippovRun:
+    """Exact Filippov propagation from (t0, z0) to t1 (arguments already validated): the options
+    of :func:`.exact.run_exact` (the driver's, :class:`_ExactDriver`), through the Filippov layer."""
+    return _ExactDriver(rt, *options, **keywords).run(t0, t1, z0)
 
 
 def _affine_lift_rows(rt: PWAModel, sm: SlidingModel) -> np.ndarray:
