@@ -337,13 +337,7 @@ def _common_model_args(parser: argparse.ArgumentParser, order: bool = True, orde
     """
     models = ", ".join(_models())
     group = parser.add_argument_group("model selection")
-    group.add_argument(
-        "model",
-        nargs="?",
-        metavar="MODEL",
-        type=_model_name,
-        help=f"a built-in model: {models}",
-    )
+    group.add_argument("model", nargs="?", metavar="MODEL", type=_model_name, help=f"a built-in model: {models}")
     group.add_argument(
         "--model",
         dest="model_option",
@@ -493,6 +487,44 @@ def _load_system(args, require_eps: bool = True):
 # -- output files ------------------------------------------------------------------------------
 #: what Ω is measured in, for the options' help
 OMEGA_UNIT = "rad per the model's time unit: pwlreduce models MODEL"
+
+
+def add_variant(group, help: str, *, default=None, required: bool = False, repeat: bool = False, parse=None) -> None:
+    """``--variant VARIANT``: the model a command runs (``repeat``: repeatable, a list), read by
+    ``parse`` (default :func:`_variant`, the syntax of every command: full, a ROM, a list per
+    fast variable)."""
+    options = {"action": "append"} if repeat else {}
+    group.add_argument(
+        "--variant", metavar="VARIANT", type=parse or _variant, default=default, required=required, help=help, **options
+    )
+
+
+def add_sweep_lengths(group, *, defaults: bool = True, prefix: str = "") -> None:
+    """``--periods N``, the transient periods integrated before recording at each Ω (default 60),
+    and ``--record M``, the periods recorded (default 4); ``help`` texts start with ``prefix``.
+    With ``defaults=False`` an option not given stays None (a study tells a resume's options
+    apart so)."""
+    for flag, metavar, minimum, default, what in (
+        ("--periods", "N", 0, 60, "periods integrated before recording at each Ω"),
+        ("--record", "M", 1, 4, "periods recorded at each Ω"),
+    ):
+        group.add_argument(
+            flag,
+            metavar=metavar,
+            type=_integer(minimum),
+            default=default if defaults else None,
+            help=f"{prefix}{what} (default {default})",
+        )
+
+
+def add_json(group, what: str) -> None:
+    """``--json``: print one JSON object, ``what`` it holds, instead of the text output."""
+    group.add_argument("--json", action="store_true", help=f"print one JSON object {what}")
+
+
+def add_plot(group, what: str, metavar: str = "FILE") -> None:
+    """``--plot FILE``: also draw ``what`` (the suffix is checked by :func:`check_plot_format`)."""
+    group.add_argument("--plot", metavar=metavar, default=None, help=f"also {what}")
 
 
 def add_omega(group) -> None:

@@ -7,7 +7,7 @@ import os
 import re
 
 from ..errors import ParameterError
-from ._common import VARIANT_HELP, _add_command, _model_choice, _Outputs, _set_values, _variant
+from ._common import VARIANT_HELP, _add_command, _model_choice, _Outputs, _set_values, add_plot, add_variant
 
 HELP = "stability chart: continue a period doubling, fold or grazing point in a second parameter"
 DESCRIPTION = (
@@ -58,18 +58,16 @@ def add(subparsers) -> None:
     g = p.add_argument_group("chart")
     g.add_argument("--point", metavar="KIND@OMEGA", type=_point, required=True, help="e.g. pd@2.1255")
     g.add_argument("--param", metavar="NAME=LO:HI", type=_param, required=True, help="e.g. k_minus=1.5:3")
-    g.add_argument(
-        "--variant",
-        type=_variant,
-        metavar="VARIANT",
-        action="append",
+    add_variant(
+        g,
+        f"a ROM whose chart is added to the full model's (repeatable): {VARIANT_HELP}; not near-field",
         default=[],
-        help=f"a ROM whose chart is added to the full model's (repeatable): {VARIANT_HELP}; not near-field",
+        repeat=True,
     )
     g.add_argument("--periods", metavar="K", type=int, default=1, help="the branch's period in forcing periods")
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="the chart: FILE.csv")
-    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the charts (PNG)")
+    add_plot(out, "draw the charts (PNG)")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:

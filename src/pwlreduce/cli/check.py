@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import _add_command, _load_system, _print_json
+from ._common import _add_command, _load_system, _print_json, add_json
 
 HELP = "continuity, attractivity and the convergence LMI of a model and its ROMs"
 #: the description of ``pwlreduce check --help`` ({max}: LMI_AUTO_MAX of pwlreduce.reduction.checks)
@@ -34,11 +34,7 @@ def add(subparsers) -> None:
         "skipped); full: the full model only; all: every model (the half car: about 20 s)",
     )
     g = p.add_argument_group("output")
-    g.add_argument(
-        "--json",
-        action="store_true",
-        help='print one JSON object with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details',
-    )
+    add_json(g, 'with keys "continuous", "attracting", "convergent": {"feasible", "margin"} and details')
 
 
 def _cmd_check(args) -> int:

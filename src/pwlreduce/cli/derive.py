@@ -15,6 +15,7 @@ from ._common import (
     _positive_float,
     _print_json,
     _set_values,
+    add_json,
 )
 from .derive_tables import MAX_SUMMARY_ROWS, _linear_rows, _substitutions, derive_tables, table_summary
 
@@ -76,10 +77,9 @@ def add(subparsers) -> None:
     )
     out = group.add_mutually_exclusive_group()
     out.add_argument("--latex", action="store_true", help="print the formulas as LaTeX")
-    out.add_argument(
-        "--json",
-        action="store_true",
-        help="print one JSON object {states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...], "
+    add_json(
+        out,
+        "{states, h_c_plus, h_c_minus, h_1_plus, h_1_minus[, h_2_plus, ...], "
         "subsystems: {min, max}}; with several elements ([[element]] tables) {states, elements, regions, "
         "symbolic, h_c[LABEL], h_1[LABEL], ..., subsystems: {auto, min, max}} per region label such as +-",
     )

@@ -12,11 +12,12 @@ from ._common import (
     PROG,
     VARIANT_HELP,
     _add_command,
-    _integer,
     _load_system,
     _Outputs,
-    _variant,
     _variant_lines,
+    add_plot,
+    add_sweep_lengths,
+    add_variant,
     resolve_variant,
     warn_composition,
 )
@@ -60,9 +61,7 @@ def add(subparsers) -> None:
     """Add ``pwlreduce frc`` (a frequency-response curve by sweep or continuation) to ``subparsers``."""
     p = _add_command(subparsers, "frc", _cmd_frc, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("frequency-response curve")
-    g.add_argument(
-        "--variant", type=_variant, metavar="VARIANT", default="full", help=f"the model (default full): {VARIANT_HELP}"
-    )
+    add_variant(g, f"the model (default full): {VARIANT_HELP}", default="full")
     g.add_argument(
         "--omega",
         metavar="START:STOP:STEP",
@@ -70,19 +69,10 @@ def add(subparsers) -> None:
         help=f"frequency grid, e.g. 0.4:2.6:0.01 ({OMEGA_UNIT})",
     )
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
-    g.add_argument(
-        "--periods",
-        metavar="N",
-        type=_integer(0),
-        default=60,
-        help="sweeps: periods integrated before recording at each Ω (default 60)",
-    )
-    g.add_argument(
-        "--record", metavar="M", type=_integer(1), default=4, help="sweeps: periods recorded at each Ω (default 4)"
-    )
+    add_sweep_lengths(g, prefix="sweeps: ")
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
-    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the FRC (PNG) of --plot-output")
+    add_plot(out, "draw the FRC (PNG) of --plot-output")
     out.add_argument(
         "--plot-output",
         metavar="NAME",

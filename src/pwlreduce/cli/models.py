@@ -3,7 +3,7 @@ meanings and units (pwlreduce.models)."""
 
 from __future__ import annotations
 
-from ._common import _add_command, _print_json
+from ._common import _add_command, _print_json, add_json
 
 HELP = "the built-in models; with MODEL its parameters, defaults, meanings and units"
 DESCRIPTION = (
@@ -19,7 +19,7 @@ def add(subparsers) -> None:
     """Add ``pwlreduce models`` to ``subparsers``."""
     p = _add_command(subparsers, "models", _cmd_models, HELP, DESCRIPTION)
     p.add_argument("model", nargs="?", metavar="MODEL", help="a built-in model (default: list them all)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    add_json(p, "instead of a table")
 
 
 def _cmd_models(args) -> int:

@@ -13,7 +13,9 @@ from ._common import (
     _Outputs,
     _print_json,
     _set_values,
-    _variant,
+    add_json,
+    add_plot,
+    add_variant,
 )
 
 HELP = "damper design: minimise an FRC band objective over parameters on a ROM, verified on the full model"
@@ -56,8 +58,7 @@ _HELPS = {
     "per fast variable) or full",
     "start": "the start of a parameter (repeatable; default: 0.4, 0.6, 0.4, ... of the widths of the bounds)",
     "max-iter": "SLSQP iterations (default 60)",
-    "json": 'print one JSON object {"optimum": {param: value}, "objective_rom": ..., "objective_full": ..., '
-    '"evaluations": N, ...}',
+    "json": '{"optimum": {param: value}, "objective_rom": ..., "objective_full": ..., "evaluations": N, ...}',
     "plot": "draw the objective landscape and the optimiser's path (PNG)",
     "plot-grid": "--plot: grid points per parameter of the landscape (default 9)",
 }
@@ -72,12 +73,12 @@ def add(subparsers) -> None:
     g.add_argument("--objective", metavar="OBJ", default="peak:x1", help=h["objective"])
     g.add_argument("--omega", metavar="START:STOP:STEP", required=True, help=h["omega"])
     g.add_argument("--constraint", metavar="QUANTITY<=LIMIT", action="append", default=[], help=h["constraint"])
-    g.add_argument("--variant", type=_variant, default="auto", metavar="VARIANT", help=h["variant"])
+    add_variant(g, h["variant"], default="auto")
     g.add_argument("--start", metavar="NAME=VALUE", action="append", default=[], help=h["start"])
     g.add_argument("--max-iter", metavar="N", type=_integer(1), default=60, help=h["max-iter"])
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help=h["json"])
-    out.add_argument("--plot", metavar="PATH", default=None, help=h["plot"])
+    add_json(out, h["json"])
+    add_plot(out, h["plot"], metavar="PATH")
     out.add_argument("--plot-grid", metavar="N", type=_integer(2), default=9, help=h["plot-grid"])
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from ._common import _add_command, _model_choice, _print_json, _set_values, _variant, add_omega
+from ._common import _add_command, _model_choice, _print_json, _set_values, add_json, add_omega, add_variant
 
 HELP = "derivatives of a periodic orbit's output extrema and Floquet multiplier in named parameters"
 DESCRIPTION = (
@@ -44,23 +44,17 @@ def add(subparsers) -> None:
         required=True,
         help="a parameter to differentiate in (repeatable): a model parameter (see --set) or eps",
     )
-    g.add_argument(
-        "--variant",
-        type=_variant,
-        default="auto",
-        metavar="VARIANT",
-        help="the model: full or a continuous ROM (auto, the default; min, max, far-field, critical, or rules "
+    add_variant(
+        g,
+        "the model: full or a continuous ROM (auto, the default; min, max, far-field, critical, or rules "
         "per fast variable); not discontinuous",
+        default="auto",
     )
     g.add_argument(
         "--periods", metavar="K", type=int, default=1, help="the orbit is a fixed point of the K-period map (default 1)"
     )
     out = p.add_argument_group("output")
-    out.add_argument(
-        "--json",
-        action="store_true",
-        help='print one JSON object {"omega": W, "values": {name: value}, "derivatives": {param: {name: value}}, ...}',
-    )
+    add_json(out, '{"omega": W, "values": {name: value}, "derivatives": {param: {name: value}}, ...}')
 
 
 def _cmd_sensitivity(args) -> int:

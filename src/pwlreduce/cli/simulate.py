@@ -13,9 +13,10 @@ from ._common import (
     _load_system,
     _Outputs,
     _positive_float,
-    _variant,
     _variant_lines,
     add_omega,
+    add_plot,
+    add_variant,
     resolve_variant,
     warn_composition,
 )
@@ -55,7 +56,7 @@ def add(subparsers) -> None:
     """Add ``pwlreduce simulate`` to ``subparsers``."""
     p = _add_command(subparsers, "simulate", _cmd_simulate, HELP, DESCRIPTION, model_args=True)
     g = p.add_argument_group("simulation")
-    g.add_argument("--variant", required=True, type=_variant, metavar="VARIANT", help=f"the model: {VARIANT_HELP}")
+    add_variant(g, f"the model: {VARIANT_HELP}", required=True)
     add_omega(g)
     g.add_argument(
         "--t-end",
@@ -93,7 +94,7 @@ def add(subparsers) -> None:
         default=None,
         help="events and sliding intervals (CSV t,surface,kind,element; element empty: a surface internal to the ROM)",
     )
-    out.add_argument("--plot", metavar="FILE", default=None, help="also draw the time histories (PNG), sliding shaded")
+    add_plot(out, "draw the time histories (PNG), sliding shaded")
     p.add_argument(
         "--force",
         action="store_true",

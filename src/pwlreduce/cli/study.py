@@ -18,6 +18,9 @@ from ._common import (
     _one_line,
     _set_values,
     _variant,
+    add_plot,
+    add_sweep_lengths,
+    add_variant,
     check_plot_format,
 )
 
@@ -102,16 +105,15 @@ def add(subparsers) -> None:
         help="forcing frequencies of each sweep: STEP is the spacing "
         "(unlike the COUNT of --grid), e.g. 0.5:1.5:0.02 is 51 frequencies",
     )
-    g.add_argument(
-        "--variant",
-        metavar="VARIANT",
-        action="append",
-        required=True,
-        type=_study_variant,
-        help="a reduced model (repeatable), as frc --variant takes it (the full model is always computed): "
+    add_variant(
+        g,
+        "a reduced model (repeatable), as frc --variant takes it (the full model is always computed): "
         + VARIANT_HELP.replace("full, critical", "critical", 1)
         + "; near-field is chosen at each grid point from runs of its ROM at the --omega frequencies; "
         "a/b/... is the same as a,b,...",
+        required=True,
+        repeat=True,
+        parse=_study_variant,
     )
     g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
     g.add_argument(
@@ -120,12 +122,7 @@ def add(subparsers) -> None:
         default=None,
         help="state whose amplitude enters E(Ω) (default: the model's first state, x1 for the built-in models)",
     )
-    g.add_argument(
-        "--periods", metavar="N", type=_integer(0), default=None, help="periods before recording at each Ω (default 60)"
-    )
-    g.add_argument(
-        "--record", metavar="N", type=_integer(1), default=None, help="periods recorded at each Ω (default 4)"
-    )
+    add_sweep_lengths(g, defaults=False)
     g.add_argument("--direction", choices=("up", "down"), default=None, help="sweep direction (default up)")
     run = p.add_argument_group("execution")
     run.add_argument(
@@ -156,9 +153,7 @@ def add(subparsers) -> None:
         default=1,
         help="OpenBLAS threads per worker (default 1: parallelism comes from the workers; 0: leave BLAS alone)",
     )
-    run.add_argument(
-        "--plot", metavar="FILE", default=None, help="also save a heat map of max |E| over the first two grid axes"
-    )
+    add_plot(run, "save a heat map of max |E| over the first two grid axes")
 
 
 def _cmd_study(args) -> int:

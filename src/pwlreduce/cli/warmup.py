@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 
-from ._common import _add_command, _print_json
+from ._common import _add_command, _print_json, add_json
 
 HELP = "compile the kernels ahead of the first command (run once after installing)"
 DESCRIPTION = (
@@ -39,7 +39,7 @@ def add(subparsers) -> None:
     """Add ``pwlreduce warmup`` to ``subparsers``."""
     p = _add_command(subparsers, "warmup", _cmd_warmup, HELP, DESCRIPTION)
     p.add_argument("--no-aot", action="store_true", help="do not build the ahead-of-time module")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    add_json(p, "instead of the table")
 
 
 def _steps():
