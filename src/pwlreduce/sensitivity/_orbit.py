@@ -31,6 +31,8 @@ __all__ = [
     "runtime_derivative",
     "augmented_model",
     "EPS_NAMES",
+    "OMEGA_NAMES",
+    "OmegaDerivative",
 ]
 
 #: the names under which ε is a parameter
@@ -271,10 +273,73 @@ class ComplexStepError(Exception):
     """The builder does not carry a complex step through (see :class:`ComplexStepDerivative`)."""
 
 
+#: the name under which the forcing frequency Ω is a parameter
+OMEGA_NAMES = ("omega",)
+
+
+class OmegaDerivative(RuntimeDerivative):
+    """The runtime arrays' "derivative" in the forcing frequency Ω, at fixed phase θ = Ωt.
+
+    In the phase θ the period is 2πk whatever Ω, and region r's flow is dz/dθ = (M_r z + N_r φ(θ))/Ω
+    with φ(θ) independent of Ω, so Ω is an ordinary parameter of the arrays M_r/Ω, N_r/Ω.  Written
+    back in t = θ/Ω, the sensitivity σ = ∂z/∂Ω at fixed θ obeys
+
+        σ̇ = M_r σ + (∂M_r/∂Ω − M_r/Ω) z + (∂N_r/∂Ω − N_r/Ω) φ(t),
+
+    the forward sensitivity system of :func:`augmented_model` with M' = ∂M/∂Ω − M/Ω,
+    N' = ∂N/∂Ω − N/Ω, L' = ∂L/∂Ω, K' = ∂K/∂Ω, S_z' = ∂S_z/∂Ω, S_phi' = ∂S_phi/∂Ω (the
+    switching functions and outputs are algebraic in (z, φ)).  σ(kT) from σ(0) = 0 is ∂F/∂Ω of the
+    period map, and every formula of :func:`orbit_sensitivity` (the orbit, the extrema' values by
+    the envelope formula, the crossing phases, the monodromy) holds at fixed phase.  The times of
+    the extrema are t* = θ*/Ω, so dt*/dΩ = (the fixed-phase formula) − t*/Ω, and d(kT)/dΩ = −kT/Ω.
+
+    The arrays' own Ω-dependence (a ROM's forced slow manifolds, Eqs. 14–15; the full model's
+    arrays do not depend on Ω unless the forcing's amplitude does) is the Richardson-extrapolated
+    central difference of the runtime forms at Ω ± h, Ω ± h/2, Ω ± h/4 (h = rel_step Ω), as
+    :class:`RuntimeDerivative`: no orbit is differenced.
+
+    Parameters
+    ----------
+    model : FullModel or ReducedModel
+        The base model (its runtime form is taken at the shifted Ω).
+    rt : PWAModel
+        The base runtime form at Ω.
+    rel_step : float
+    """
+
+    def __init__(self, model, rt: PWAModel, rel_step: float):
+        self.name = OMEGA_NAMES[0]
+        self.p0 = float(rt.omega)
+        self.rt = rt
+        h = rel_step * abs(self.p0)
+        self.steps = (h, h / 2.0, h / 4.0)
+        self.models = {}
+        self.forms = {}
+        for lv, hh in enumerate(self.steps):
+            for sg in (1, -1):
+                form = model.runtime(self.p0 + sg * hh)
+                self._check(form, self.p0 + sg * hh)
+                self.models[lv, sg] = model
+                self.forms[lv, sg] = form
+        self.dS_z = self._diff(lambda f: f.S_z)
+        self.dS_phi = self._diff(lambda f: f.S_phi)
+        self._rows = {}
+        self._n = 0
+
+    def rows(self, r0: int, r1: int) -> dict:
+        """M', N', L', K' (see the class) of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
+        d = super().rows(r0, r1)
+        self.rt.sync_regions()
+        w = self.p0
+        return {**d, "M": d["M"] - self.rt.M[r0:r1] / w, "N": d["N"] - self.rt.N[r0:r1] / w}
+
+
 def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDerivative:
     """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step for a
     built-in model's full model (not ε, whose 1/ε rows are built in float), the Richardson
     differences of :class:`RuntimeDerivative` otherwise or when the builder refuses a complex value."""
+    if name in OMEGA_NAMES:
+        return OmegaDerivative(pb.base, rt, rel_step)
     if pb.complex_step and not rt.selector.keyed:
         try:
             return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
@@ -286,7 +351,8 @@ def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDer
 def derivative_note(derivs: Sequence[RuntimeDerivative], rel_step: float) -> str:
     """How the runtime arrays' derivatives of ``derivs`` were taken (for the results' notes)."""
     cs = [d.name for d in derivs if isinstance(d, ComplexStepDerivative)]
-    rich = [d.name for d in derivs if not isinstance(d, ComplexStepDerivative)]
+    om = [d.name for d in derivs if isinstance(d, OmegaDerivative)]
+    rich = [d.name for d in derivs if not isinstance(d, (ComplexStepDerivative, OmegaDerivative))]
     parts = []
     if cs:
         parts.append(f"complex step (h = {COMPLEX_STEP:g} max(|p|, 1), exact to round-off) for {', '.join(cs)}")
@@ -294,6 +360,11 @@ def derivative_note(derivs: Sequence[RuntimeDerivative], rel_step: float) -> str
         parts.append(
             "Richardson-extrapolated central differences of the rebuilt model (steps h, h/2, h/4, "
             f"h = {rel_step:g} |p|) for {', '.join(rich)}"
+        )
+    if om:
+        parts.append(
+            "Ω at fixed phase Ωt (M' = ∂M/∂Ω − M/Ω, N' = ∂N/∂Ω − N/Ω), the arrays' own ∂/∂Ω by Richardson-extrapolated "
+            f"central differences of the runtime form (h, h/2, h/4, h = {rel_step:g} Ω)"
         )
     return "runtime arrays' derivatives: " + "; ".join(parts)
 
@@ -708,6 +779,10 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
     for name in names:
         if name in EPS_NAMES:
             p0[name] = eps
+        elif name in OMEGA_NAMES:
+            if name in known:
+                raise ParameterError(f"{who}: the system's parameter {name!r} is also the name of Ω")
+            p0[name] = float(omega)
         elif name in known:
             p0[name] = float(known[name])
         else:
@@ -860,12 +935,13 @@ def orbit_sensitivity(
         for j, p in enumerate(names):
             derivatives[p][vname] = float(dval[j])
             if not degenerate:
-                derivatives[p][tname] = float(dt[j])
+                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
+                derivatives[p][tname] = float(dt[j]) - (found[0].t / omega if p in OMEGA_NAMES else 0.0)
         if degenerate:
             bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
     values_out["period"] = float(T)
     for p in names:
-        derivatives[p]["period"] = 0.0
+        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
     mu_max, smooth = _floquet_max_abs(orbit)
     values_out["floquet_max_abs"] = mu_max
     if not smooth:
@@ -888,7 +964,7 @@ def orbit_sensitivity(
         derivative_note(derivs, rel_step),
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
         "regions' exponentials along the orbit and the crossing times' derivatives",
-        "period: kT with T = 2π/Ω does not depend on the parameters",
+        "period: kT with T = 2π/Ω does not depend on the parameters (d(kT)/dΩ = −kT/Ω)",
     )
     return OrbitSensitivity(
         omega=float(omega),
