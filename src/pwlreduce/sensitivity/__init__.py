@@ -120,9 +120,17 @@ Design (issue 23, item 2): :func:`optimize` minimises a band objective of the FR
 amplitude, or a weighted band integral, with band constraints) on a ROM with these gradients and
 verifies it on the full model (:mod:`pwlreduce.sensitivity.design`, docs/damper-design.md).
 
+**Ω as a parameter.**  ``"omega"`` among the parameters differentiates at fixed phase Ωt
+(:class:`OmegaDerivative`): M' = ∂M/∂Ω − M/Ω, N' = ∂N/∂Ω − N/Ω, so every formula above holds;
+d(kT)/dΩ = −kT/Ω and the extrema' times get −t*/Ω.
+
+**An FRC's peak over a band** (:func:`frc_peak_sensitivity`): located on ∂g/∂Ω = 0 with the
+exact ∂g/∂Ω, its value's derivative by the envelope theorem, its frequency's by the implicit
+function theorem with second derivatives from differences in Ω of exact first derivatives
+(:mod:`pwlreduce.sensitivity._peak`).
+
 What is not done yet (issue 23): exact runtime arrays' derivatives for the ROMs and system files
-(complex steps through their builders), derivatives of all parameters without a rebuild each, an FRC's
-peak and peak frequency, special points (fold, period doubling, grazing).  See
+(complex steps through their builders), derivatives of all parameters without a rebuild each.  See
 docs/sensitivity.md.
 """
 
@@ -131,7 +139,9 @@ from __future__ import annotations
 from ._adjoint import OrbitGradient, orbit_gradient
 from ._orbit import (
     EPS_NAMES,
+    OMEGA_NAMES,
     ComplexStepDerivative,
+    OmegaDerivative,
     OrbitSensitivity,
     RuntimeDerivative,
     augmented_model,
@@ -139,6 +149,7 @@ from ._orbit import (
     orbit_values,
     runtime_derivative,
 )
+from ._peak import PEAK_QUANTITIES, PeakSensitivity, frc_peak, frc_peak_sensitivity
 from .design import (
     BandConstraint,
     BandObjective,
@@ -162,6 +173,12 @@ __all__ = [
     "runtime_derivative",
     "augmented_model",
     "EPS_NAMES",
+    "OMEGA_NAMES",
+    "OmegaDerivative",
+    "PeakSensitivity",
+    "frc_peak_sensitivity",
+    "frc_peak",
+    "PEAK_QUANTITIES",
     "optimize",
     "DesignResult",
     "BandQuantity",

@@ -1,0 +1,108 @@
+"""Ω as a parameter and the sensitivities of an FRC's peak over a band (pwlreduce.sensitivity).
+
+The Ω-derivatives are compared with Richardson-extrapolated central differences of orbits
+recomputed at Ω ± h; the peak's value and frequency with those of the peak recomputed
+(:func:`frc_peak`, located on the exact ∂g/∂Ω = 0) at p ± h, p ± h/2, p ± h/4, h = 1e-2 |p|
+and 1e-3 |p| (it must match one of them), to 1e-8 relative.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from pwlreduce.errors import ParameterError
+from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity, orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity._orbit import _richardson
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def _rich(f, x0, h):
+    d = []
+    for hh in (h, h / 2, h / 4):
+        up, dn = f(x0 + hh), f(x0 - hh)
+        d.append({k: (up[k] - dn[k]) / (2 * hh) for k in up})
+    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
+
+
+@pytest.mark.parametrize(("model", "omega", "variant"), [("bilinear-damping", 0.9, "full"), ("clearance", 1.0, "min")])
+def test_omega_derivatives(model, omega, variant):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity(model, omega, ["omega"], variant)
+        ref = _rich(lambda w: orbit_values(model, w, variant, z0=res.orbit.z0)[0], omega, 1e-3 * omega)
+    assert res.not_differentiable == {}
+    assert res.derivatives["omega"]["period"] == pytest.approx(-2 * np.pi / omega**2, rel=1e-14)
+    for name, d in res.derivatives["omega"].items():
+        size = res.values["period"] if "_t_" in name else abs(res.values[name])
+        assert abs(d - ref[name]) <= 1e-8 * (abs(ref[name]) + 1e-3 * size), (name, d, ref[name])
+
+
+def _check_peak(model, band, param, output, variant, quantity="peak"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = frc_peak_sensitivity(model, band, [param], output, variant, quantity)
+        assert res.not_differentiable == {}, res.not_differentiable
+        p0 = res.parameter_values[param]
+        errs = []
+        for h_rel in (1e-2, 1e-3):
+
+            def f(p):
+                v, w = frc_peak(model, band, output, variant, quantity, values={param: p})
+                return {"peak": v, "omega": w}
+
+            ref = _rich(f, p0, h_rel * abs(p0))
+            d = res.derivatives[param]
+            errs.append(
+                max(
+                    abs(d[f"{res.key}_peak"] - ref["peak"]) / abs(ref["peak"]),
+                    abs(d[f"{res.key}_peak_omega"] - ref["omega"]) / abs(ref["omega"]),
+                )
+            )
+            if errs[-1] <= 1e-8:
+                break
+    assert min(errs) <= 1e-8, (errs, res.derivatives)
+    # the peak is a stationary point of the FRC, to round-off
+    assert abs(res.partials["g_omega"]) <= 1e-9 * abs(res.partials["g_omega_omega"]) * res.values[f"{res.key}_peak_omega"]
+    return res
+
+
+def test_peak_quarter_car_full_and_auto():
+    res = _check_peak("bilinear-damping", (0.5, 1.5), "c_minus", "x1", "full")
+    assert 0.9 < res.values["x1_peak_omega"] < 1.0 and not res.at_edge
+    _check_peak("bilinear-damping", (0.5, 1.5), "c_plus", "x1", "auto")
+
+
+def test_peak_amplitude_bilinear_stiffness_and_clearance():
+    _check_peak("bilinear-stiffness", (0.5, 1.5), "k_minus", "x1", "full")
+    _check_peak("clearance", (0.5, 1.5), "gap", "x1", "full", "amplitude")
+
+
+def test_peak_not_differentiable():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # a period doubling of the bilinear-stiffness oscillator's branch at Ω ≈ 2.1255 inside the band
+        res = frc_peak_sensitivity("bilinear-stiffness", (1.9, 2.4), ["k_minus"], "x1", "full")
+        assert set(res.not_differentiable) == {"x1_peak", "x1_peak_omega"}
+        assert "period doubling" in res.not_differentiable["x1_peak"]
+        assert res.derivatives["k_minus"] == {}
+        # the FRC still rises at the band's upper edge: the value's derivative exists, the frequency's not
+        res = frc_peak_sensitivity("bilinear-damping", (0.5, 0.8), ["c_minus"], "x1", "full")
+        assert res.at_edge and res.values["x1_peak_omega"] == 0.8
+        assert set(res.not_differentiable) == {"x1_peak_omega"} and "edge" in res.not_differentiable["x1_peak_omega"]
+        o = orbit_sensitivity("bilinear-damping", 0.8, ["c_minus"], "full")
+        assert res.derivatives["c_minus"]["x1_peak"] == pytest.approx(o.derivatives["c_minus"]["x1_max"], rel=1e-12)
+
+
+def test_peak_refuses():
+    with pytest.raises(ParameterError, match="band"):
+        frc_peak_sensitivity("bilinear-damping", (1.5, 0.5), ["c_minus"], "x1", "full")
+    with pytest.raises(ParameterError, match="output"):
+        frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["c_minus"], "nope", "full")
+    with pytest.raises(ParameterError, match="quantity"):
+        frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["c_minus"], "x1", "full", "rms")
+    with pytest.raises(ParameterError, match="band's variable"):
+        frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["omega"], "x1", "full")
