@@ -66,7 +66,9 @@ def _check_peak(model, band, param, output, variant, quantity="peak"):
                 break
     assert min(errs) <= 1e-8, (errs, res.derivatives)
     # the peak is a stationary point of the FRC, to round-off
-    assert abs(res.partials["g_omega"]) <= 1e-9 * abs(res.partials["g_omega_omega"]) * res.values[f"{res.key}_peak_omega"]
+    assert (
+        abs(res.partials["g_omega"]) <= 1e-9 * abs(res.partials["g_omega_omega"]) * res.values[f"{res.key}_peak_omega"]
+    )
     return res
 
 

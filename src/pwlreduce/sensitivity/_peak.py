@@ -368,9 +368,7 @@ def frc_peak_sensitivity(
         raise ParameterError("frc_peak: Ω is the band's variable, not a parameter of the peak")
     options = _options(options)
     k = int(n_periods)
-    pb = _problem(
-        model, a, names or ("omega",), variant, eps, values, system_file, order, k, rel_step, "frc_peak"
-    )
+    pb = _problem(model, a, names or ("omega",), variant, eps, values, system_file, order, k, rel_step, "frc_peak")
     bd = _Band(model, variant, pb.eps, pb.values, system_file, order, k, options, rel_step, output, quantity)
     key = output if quantity == "peak" else f"{output}_amplitude"
     vk, wk = f"{key}_peak", f"{key}_peak_omega"
