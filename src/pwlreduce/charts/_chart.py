@@ -597,6 +597,112 @@ def _start_point(model, kind: str, omega0: float, k: int, opt: ChartOptions):
     return min(cands, key=lambda sp: abs(sp.omega - omega0))
 
 
+@dataclass
+class _Located:
+    """A special point located at the parameter's base value (:func:`_located`)."""
+
+    curve: _Curve
+    fam: _Family
+    start: _Pt
+    n: int
+    k: int
+    kind: str
+    param: str
+    p0: float
+    surface: int
+    rt0: object
+    base: object
+    eps: float
+    values: dict
+    make: object
+
+
+def _located(
+    model, point, param, variant, opt: ChartOptions, n_periods, eps, values, system_file, order, who: str, span=None
+) -> _Located:
+    """Check the arguments of :func:`chart` (without the span's own checks) and locate its start
+    point on the minimally augmented system at the parameter's base value (``span``: check that it
+    holds the base value).  Also used by :func:`pwlreduce.sensitivity.special_point_sensitivity`."""
+    try:
+        kind, omega0 = str(point[0]).lower(), float(point[1])
+    except (TypeError, ValueError, IndexError):
+        raise ParameterError(f"{who}: 'point' must be (kind, omega), got {point!r}") from None
+    if kind not in CHART_KINDS:
+        raise ParameterError(f"{who}: the point's kind must be one of {', '.join(CHART_KINDS)}, got {kind!r}")
+    if not (omega0 > 0 and math.isfinite(omega0)):
+        raise ParameterError(f"{who}: the point's Ω must be positive, got {omega0!r}")
+    k = int(n_periods)
+    if k < 1:
+        raise ParameterError(f"{who}: 'n_periods' must be ≥ 1, got {n_periods!r}")
+    eps0, build = _builder(model, system_file)
+    eps = eps0 if eps is None else float(eps)
+    if eps is None:
+        raise ParameterError(f"{who}: give 'eps' (the system sets none)")
+    values = {str(a): float(b) for a, b in dict(values or {}).items()}
+    if variant == "near-field" or (not isinstance(variant, str) and "near-field" in variant):
+        raise ParameterError(
+            f"{who}: variant 'near-field' is chosen from runs of the ROM and may change with the parameter; "
+            "give the rules it chose (e.g. max,min)"
+        )
+
+    def make(e, vals):
+        return build_model(build(e, vals), variant, order)
+
+    param = str(param)
+    if param in EPS_NAMES:
+        p0 = eps
+    elif param in values:
+        p0 = values[param]
+    else:
+        known = dict(getattr(build(eps, values), "params", {}) or {})
+        if param not in known:
+            raise ParameterError(
+                f"{who}: unknown parameter {param!r}; the parameters are eps, {', '.join(sorted(known))}"
+            )
+        p0 = float(known[param])
+    if span is not None and not span[0] <= p0 <= span[1]:
+        raise ParameterError(f"{who}: the span {span[0]:g}…{span[1]:g} must contain the base value {param} = {p0:g}")
+    complex_step = variant == "full" and isinstance(model, str) and system_file is None
+    copts = ContinuationOptions(tol=opt.tol, method=opt.method)
+    fam = _Family(make, eps, values, param, variant, complex_step, copts)
+    base = fam.model(p0)
+    if np.count_nonzero(base.runtime(omega0).jumps) or not getattr(base, "continuous", True):
+        raise DiscontinuousSensitivityError(
+            f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): its "
+            "parameter sensitivities are not implemented (pwlreduce.sensitivity); use the full model or a "
+            "continuous ROM (auto, min, max, far-field, critical)"
+        )
+    sp = _start_point(base, kind, omega0, k, opt)
+    surface, which = -1, 1
+    rt0 = base.runtime(sp.omega)
+    elements = rt0.element_surfaces
+    if kind == "grazing":
+        grazed = [j for j in sp.info.get("surface_indices", []) if 0 <= j < rt0.n_surfaces]
+        if not grazed:
+            raise ParameterError(f"{who}: the grazing at Ω = {sp.omega:.6g} names no surface of the model")
+        surface = grazed[0]
+    curve = _Curve(fam, kind, k, opt, surface, which, elements)
+    curve.grazed = tuple(grazed) if kind == "grazing" else ()
+    u0 = np.concatenate([sp.z0, [sp.omega, p0]])
+    n = sp.z0.size
+    if kind == "grazing":
+        res = curve._graze_run(sp.z0, sp.omega, p0)
+        j = curve._out_index
+        curve.which = 1 if abs(res.maxima[j]) <= abs(res.minima[j]) else -1
+    _, _, Phi0, _ = curve.evaluate(u0)
+    curve.border(Phi0)
+    first = curve.point(u0)
+    assert first.J is not None
+    e = np.zeros(n + 2)
+    e[-1] = 1.0
+    got = curve.correct(u0, first.J, e, p0, far=max(opt.omega_window, 1.0))
+    if got is None:
+        raise ConvergenceError(f"{who}: the {kind} point near Ω = {sp.omega:.6g} does not converge at {param} = {p0:g}")
+    start = curve.point(got[0], ev=got[2])
+    start.side = curve.stable_side(start)
+    return _Located(curve, fam, start, n, k, kind, param, p0, surface, rt0, base, eps, values, make)
+
+
 def chart(
     model, point, param: str, span, *, variant="full", options: ChartOptions | None = None, n_periods: int = 1,
     eps: float | None = None, values: Mapping[str, float] | None = None, system_file=None, order=1,
@@ -679,91 +785,17 @@ def chart(
     """
     opt = options or ChartOptions()
     try:
-        kind, omega0 = str(point[0]).lower(), float(point[1])
-    except (TypeError, ValueError, IndexError):
-        raise ParameterError(f"chart: 'point' must be (kind, omega), got {point!r}") from None
-    if kind not in CHART_KINDS:
-        raise ParameterError(f"chart: the point's kind must be one of {', '.join(CHART_KINDS)}, got {kind!r}")
-    if not (omega0 > 0 and math.isfinite(omega0)):
-        raise ParameterError(f"chart: the point's Ω must be positive, got {omega0!r}")
-    try:
         lo, hi = (float(v) for v in span)
     except (TypeError, ValueError):
         raise ParameterError(f"chart: 'span' must be a pair (lo, hi), got {span!r}") from None
     if not (lo < hi and math.isfinite(lo) and math.isfinite(hi)):
         raise ParameterError(f"chart: need lo < hi in 'span', got {span!r}")
-    k = int(n_periods)
-    if k < 1:
-        raise ParameterError(f"chart: 'n_periods' must be ≥ 1, got {n_periods!r}")
-    eps0, build = _builder(model, system_file)
-    eps = eps0 if eps is None else float(eps)
-    if eps is None:
-        raise ParameterError("chart: give 'eps' (the system sets none)")
-    values = {str(a): float(b) for a, b in dict(values or {}).items()}
-    if variant == "near-field" or (not isinstance(variant, str) and "near-field" in variant):
-        raise ParameterError(
-            "chart: variant 'near-field' is chosen from runs of the ROM and may change with the parameter; "
-            "give the rules it chose (e.g. max,min)"
-        )
-
-    def make(e, vals):
-        return build_model(build(e, vals), variant, order)
-
-    param = str(param)
-    if param in EPS_NAMES:
-        p0 = eps
-    elif param in values:
-        p0 = values[param]
-    else:
-        known = dict(getattr(build(eps, values), "params", {}) or {})
-        if param not in known:
-            raise ParameterError(
-                f"chart: unknown parameter {param!r}; the parameters are eps, {', '.join(sorted(known))}"
-            )
-        p0 = float(known[param])
-    if not lo <= p0 <= hi:
-        raise ParameterError(f"chart: the span {lo:g}…{hi:g} must contain the base value {param} = {p0:g}")
-    complex_step = variant == "full" and isinstance(model, str) and system_file is None
-    copts = ContinuationOptions(tol=opt.tol, method=opt.method)
-    fam = _Family(make, eps, values, param, variant, complex_step, copts)
     with single_blas():
-        base = fam.model(p0)
-        if np.count_nonzero(base.runtime(omega0).jumps) or not getattr(base, "continuous", True):
-            raise DiscontinuousSensitivityError(
-                f"chart: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): its "
-                "parameter sensitivities are not implemented (pwlreduce.sensitivity); use the full model or a "
-                "continuous ROM (auto, min, max, far-field, critical)"
-            )
-        sp = _start_point(base, kind, omega0, k, opt)
-        surface, which = -1, 1
-        rt0 = base.runtime(sp.omega)
-        elements = rt0.element_surfaces
-        if kind == "grazing":
-            grazed = [j for j in sp.info.get("surface_indices", []) if 0 <= j < rt0.n_surfaces]
-            if not grazed:
-                raise ParameterError(f"chart: the grazing at Ω = {sp.omega:.6g} names no surface of the model")
-            surface = grazed[0]
-        curve = _Curve(fam, kind, k, opt, surface, which, elements)
-        curve.grazed = tuple(grazed) if kind == "grazing" else ()
-        u0 = np.concatenate([sp.z0, [sp.omega, p0]])
-        n = sp.z0.size
-        if kind == "grazing":
-            res = curve._graze_run(sp.z0, sp.omega, p0)
-            j = curve._out_index
-            curve.which = 1 if abs(res.maxima[j]) <= abs(res.minima[j]) else -1
-        _, _, Phi0, _ = curve.evaluate(u0)
-        curve.border(Phi0)
-        first = curve.point(u0)
-        assert first.J is not None
-        e = np.zeros(n + 2)
-        e[-1] = 1.0
-        got = curve.correct(u0, first.J, e, p0, far=max(opt.omega_window, 1.0))
-        if got is None:
-            raise ConvergenceError(
-                f"chart: the {kind} point near Ω = {sp.omega:.6g} does not converge at {param} = {p0:g}"
-            )
-        start = curve.point(got[0], ev=got[2])
-        start.side = curve.stable_side(start)
+        st = _located(model, point, param, variant, opt, n_periods, eps, values, system_file, order, "chart", (lo, hi))
+        curve, start, n, k, kind, param, p0, surface, rt0 = (
+            st.curve, st.start, st.n, st.k, st.kind, st.param, st.p0, st.surface, st.rt0,
+        )  # fmt: skip
+        fam = st.fam
         down, end_lo = curve.run_direction(start, -1, (lo, hi))
         up, end_hi = curve.run_direction(start, 1, (lo, hi))
     pts = [*reversed(down), start, *up]

@@ -129,6 +129,10 @@ exact ∂g/∂Ω, its value's derivative by the envelope theorem, its frequency'
 function theorem with second derivatives from differences in Ω of exact first derivatives
 (:mod:`pwlreduce.sensitivity._peak`).
 
+**Special points** (:func:`special_point_sensitivity`): dΩ*/dp of a fold, period doubling or
+grazing by the implicit function theorem on the charts' minimally augmented system, its Jacobian
+closed form (:mod:`pwlreduce.sensitivity._special`).
+
 What is not done yet (issue 23): exact runtime arrays' derivatives for the ROMs and system files
 (complex steps through their builders), derivatives of all parameters without a rebuild each.  See
 docs/sensitivity.md.
@@ -150,6 +154,7 @@ from ._orbit import (
     runtime_derivative,
 )
 from ._peak import PEAK_QUANTITIES, PeakSensitivity, frc_peak, frc_peak_sensitivity
+from ._special import SpecialPointSensitivity, special_point_sensitivity
 from .design import (
     BandConstraint,
     BandObjective,
@@ -179,6 +184,8 @@ __all__ = [
     "frc_peak_sensitivity",
     "frc_peak",
     "PEAK_QUANTITIES",
+    "SpecialPointSensitivity",
+    "special_point_sensitivity",
     "optimize",
     "DesignResult",
     "BandQuantity",
