@@ -104,3 +104,38 @@ def random_hinge_system(rng, n_elements=3, n_slow=2, n_fast=2, eps=0.01, kinds=N
         terms = {("const", 0): rng.normal(size=n) * 0.2, ("cos", 1): rng.normal(size=n), ("sin", 1): rng.normal(size=n)}
         return HingeSystem(n_slow, K, tuple(elements), Forcing.from_terms(n, terms), eps, name="random")
     raise RuntimeError("no random hinge system with attracting fast blocks")
+
+
+def random_hinge_builder(seed: int, n_elements: int = 2, eps: float = 0.05):
+    """(ε, build) of a seeded random hinge system (:func:`random_hinge_system`) with named parameters:
+    ``b<q>`` element q's offset, ``g<q>`` a factor on its gain, ``a`` a factor on the forcing.
+
+    ``build(eps, values) -> HingeSystem``; a parallel pair's second element follows its first
+    (its offset and gain factor are those of the first).
+    """
+    from pwlreduce.system.hinge import Element, HingeSystem
+
+    rng = np.random.default_rng(seed)
+    base = random_hinge_system(rng, n_elements=n_elements, eps=eps)
+    els = base.elements
+    # the pairs: an element whose normal is minus its predecessor's (random_hinge_system's "pair-")
+    lead = [q - 1 if q > 0 and np.array_equal(els[q].normal, -els[q - 1].normal) else q for q in range(len(els))]
+    defaults = {"a": 1.0}
+    for q, e in enumerate(els):
+        if lead[q] == q:
+            defaults[f"b{q}"] = float(e.offset)
+            defaults[f"g{q}"] = 1.0
+    forcing = base.forcing
+
+    def build(eps_, values=None):
+        p = {**defaults, **dict(values or {})}
+        new = []
+        for q, e in enumerate(els):
+            ql = lead[q]
+            gain = np.asarray(e.gain.coef[0, :, 0]) * p[f"g{ql}"]
+            new.append(Element(e.name, e.normal, gain, p[f"b{ql}"]))
+        return HingeSystem(
+            base.n_slow, base.K, tuple(new), Forcing(p["a"] * forcing.coef), eps_, name=f"random-{seed}", params=p
+        )
+
+    return eps, build
