@@ -108,3 +108,38 @@ def test_peak_refuses():
         frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["c_minus"], "x1", "full", "rms")
     with pytest.raises(ParameterError, match="band's variable"):
         frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["omega"], "x1", "full")
+
+
+def _json(capsys, argv):
+    import json
+
+    from pwlreduce.cli import main
+
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_cli_band_and_special(capsys):
+    base = ["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_minus", "--variant", "full", "--json"]
+    plain = _json(capsys, base)
+    got = _json(capsys, [*base, "--band", "0.5:1.5", "--band-output", "x1"])
+    # the existing names are unchanged, the band's added
+    assert {k: got["values"][k] for k in plain["values"]} == plain["values"]
+    assert {k: got["derivatives"]["c_minus"][k] for k in plain["values"]} == plain["derivatives"]["c_minus"]
+    assert set(got["values"]) - set(plain["values"]) == {"x1_peak", "x1_peak_omega"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = frc_peak_sensitivity("bilinear-damping", (0.5, 1.5), ["c_minus"], "x1", "full")
+    assert got["derivatives"]["c_minus"]["x1_peak_omega"] == ref.derivatives["c_minus"]["x1_peak_omega"]
+    # a period doubling inside the band: null derivatives with the reason
+    pd = _json(
+        capsys,
+        ["sensitivity", "bilinear-stiffness", "--omega", "1", "--param", "k_minus", "--variant", "full", "--json",
+         "--band", "1.9:2.4", "--band-output", "x1", "--special", "pd:2.1255"],
+    )  # fmt: skip
+    assert pd["derivatives"]["k_minus"]["x1_peak"] is None and "period doubling" in pd["not_differentiable"]["x1_peak"]
+    assert abs(pd["values"]["pd_omega"] - 2.1255) < 1e-3 and pd["derivatives"]["k_minus"]["pd_omega"] > 0
+    from pwlreduce.cli import main
+
+    assert main([*base, "--band", "1.5:0.5"]) == 2
+    assert "0 < A < B" in capsys.readouterr().err

@@ -18,7 +18,15 @@ DESCRIPTION = (
     "derivative of the monodromy).  The full model and the continuous ROMs are supported, not the\n"
     "discontinuous ROM (a Filippov system).  A quantity without a derivative (an extremum at a\n"
     "kink of a ROM's lift, a grazing orbit) is reported as such, never as a number.\n\n"
-    "  pwlreduce sensitivity bilinear-damping --omega 0.9 --param c_plus --param c_minus --json"
+    "--param omega differentiates in Ω itself (at fixed phase).  --band A:B adds, for every output\n"
+    "(or each --band-output), the FRC's peak over the band and its frequency (<output>_peak,\n"
+    "<output>_peak_omega): the value's derivative by the envelope theorem, the frequency's by the\n"
+    "implicit function theorem (second derivatives from differences in Ω of exact first ones).\n"
+    "--special KIND:W adds the location <kind>_omega of the fold, pd or grazing point of the branch\n"
+    "nearest W (implicit function theorem on the minimally augmented system, closed form).\n\n"
+    "  pwlreduce sensitivity bilinear-damping --omega 0.9 --param c_plus --param c_minus --json\n"
+    "  pwlreduce sensitivity bilinear-damping --omega 0.9 --param c_minus --band 0.5:1.5 --band-output x1\n"
+    "  pwlreduce sensitivity bilinear-stiffness --omega 1 --param k_minus --special pd:2.1255"
 )
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -29,6 +37,30 @@ def _param_name(text: str) -> str:
     if not _NAME.match(name):
         raise argparse.ArgumentTypeError(f"expected a parameter name (such as c_plus or eps), got {text!r}")
     return name
+
+
+def _band(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A:B (two frequencies, A < B), got {text!r}") from None
+    if not 0 < a < b < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected A:B with 0 < A < B, got {text!r}")
+    return a, b
+
+
+def _special(text: str) -> tuple[str, float]:
+    kind, _, w = text.partition(":")
+    kind = kind.strip().lower()
+    try:
+        omega = float(w)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected KIND:W (fold, pd or grazing, and a frequency), got {text!r}"
+        ) from None
+    if kind not in ("fold", "pd", "grazing") or not omega > 0:
+        raise argparse.ArgumentTypeError(f"expected KIND:W with KIND fold, pd or grazing and W > 0, got {text!r}")
+    return kind, omega
 
 
 def add(subparsers) -> None:
@@ -54,6 +86,25 @@ def add(subparsers) -> None:
     )
     g.add_argument(
         "--periods", metavar="K", type=int, default=1, help="the orbit is a fixed point of the K-period map (default 1)"
+    )
+    g.add_argument(
+        "--band",
+        metavar="A:B",
+        type=_band,
+        help="also the FRC's peak over Ω in [A, B] and its frequency (<output>_peak, <output>_peak_omega)",
+    )
+    g.add_argument(
+        "--band-output",
+        metavar="OUTPUT",
+        action="append",
+        help="the outputs whose peaks --band reports (repeatable; default: every output)",
+    )
+    g.add_argument(
+        "--special",
+        metavar="KIND:W",
+        action="append",
+        type=_special,
+        help="also the location <kind>_omega of the fold, pd or grazing point nearest W (repeatable)",
     )
     out = p.add_argument_group("output")
     out.add_argument(
@@ -81,11 +132,50 @@ def _cmd_sensitivity(args) -> int:
         order=args.order,
         n_periods=args.periods,
     )
+    if args.band is not None or args.special:
+        result = _extended(result, args, model, values, path)
     if args.json:
         _print_json(result.to_json())
         return 0
     print(_table(result))
     return 0
+
+
+def _extended(result, args, model, values, path):
+    """``result`` with the band peaks (--band) and special points (--special) added to its values,
+    derivatives (absent where not differentiable) and notes; the existing names are kept."""
+    from dataclasses import replace
+
+    from ..errors import ParameterError
+    from ..sensitivity import OMEGA_NAMES, frc_peak_sensitivity, special_point_sensitivity
+
+    params = list(result.params)
+    if any(p in OMEGA_NAMES for p in params):
+        raise ParameterError("--param omega with --band or --special: Ω is their variable, not a parameter of theirs")
+    vals, ders, bad = (
+        dict(result.values),
+        {p: dict(d) for p, d in result.derivatives.items()},
+        dict(result.not_differentiable),
+    )
+    notes = list(result.notes)
+    common = dict(eps=args.eps, values=values, system_file=path, order=args.order, n_periods=args.periods)
+    if args.band is not None:
+        outputs = args.band_output or list(result.orbit.output_names)
+        for o in outputs:
+            pk = frc_peak_sensitivity(model, args.band, params, o, args.variant, **common)
+            vals.update(pk.values)
+            bad.update(pk.not_differentiable)
+            for p in params:
+                ders[p].update(pk.derivatives[p])
+        notes += [f"band {args.band[0]:g}…{args.band[1]:g}: {n}" for n in pk.notes]
+    for kind, w in args.special or ():
+        sp = special_point_sensitivity(model, (kind, w), params, args.variant, **common)
+        name = f"{kind}_omega"
+        vals[name] = sp.omega
+        for p in params:
+            ders[p][name] = sp.derivatives[p]
+        notes += [f"{name}: {n}" for n in sp.notes]
+    return replace(result, values=vals, derivatives=ders, not_differentiable=bad, notes=tuple(notes))
 
 
 def _table(result) -> str:
