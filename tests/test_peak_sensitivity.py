@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
-from pwlreduce.errors import ParameterError
+from pwlreduce.errors import NotDifferentiableError, ParameterError
 from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity, orbit_sensitivity, orbit_values
 from pwlreduce.sensitivity._orbit import _richardson
 
@@ -97,6 +97,16 @@ def test_peak_not_differentiable():
         assert set(res.not_differentiable) == {"x1_peak_omega"} and "edge" in res.not_differentiable["x1_peak_omega"]
         o = orbit_sensitivity("bilinear-damping", 0.8, ["c_minus"], "full")
         assert res.derivatives["c_minus"]["x1_peak"] == pytest.approx(o.derivatives["c_minus"]["x1_max"], rel=1e-12)
+
+
+def test_peak_at_a_grazing_raises():
+    """The clearance with its gap at the linear FRC's peak: the orbit at the peak touches gap+."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        P = frc_peak("clearance", (0.8, 1.2), "x1", "full", values={"gap": 50.0}, n_grid=21)[0]
+        for gap in (P, P * (1 - 1e-7)):
+            with pytest.raises(NotDifferentiableError, match="graz"):
+                frc_peak_sensitivity("clearance", (0.8, 1.2), ["k_c"], "x1", "full", values={"gap": gap}, n_grid=21)
 
 
 def test_peak_refuses():

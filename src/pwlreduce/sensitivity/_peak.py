@@ -31,9 +31,10 @@ number is given:
 
 * the period-k branch has a period doubling (a real Floquet multiplier crosses −1) or a fold
   (+1) inside the band: the FRC's peak may jump to another branch (both derivatives);
-* the orbit at the peak grazes a switching surface, or its switching changes within ±δ of Ω*
-  (the FRC is not twice differentiable there): the frequency's derivative, and both if the orbit
-  at Ω* itself is not differentiable;
+* the orbit at the peak grazes a switching surface: a grazing (or nearly grazing) orbit met while
+  the peak is located on ∂g/∂Ω = 0 raises :class:`~pwlreduce.errors.NotDifferentiableError` with
+  the reason; the orbit at Ω* not differentiable in a parameter flags both names; its switching
+  changing within ±δ of Ω* (the FRC is not twice differentiable there) flags the frequency;
 * the peak is at a kink of the FRC (the orbit's maximum switches between two local maxima in
   time, ∂g/∂Ω jumps across 0), or two peaks of the band are of equal height (both);
 * the peak is at the band's edge: Ω* is the edge, not a stationary point, so dΩ*/dp is not
@@ -151,7 +152,15 @@ class _Band:
 
     def sens(self, omega: float, params: Sequence[str], z0):
         self.solves += 1
-        return orbit_sensitivity(self.model, float(omega), list(params), z0=z0, **self.args)
+        try:
+            return orbit_sensitivity(self.model, float(omega), list(params), z0=z0, **self.args)
+        except ConvergenceError as exc:
+            if "switching is not resolved" not in str(exc):
+                raise
+            raise NotDifferentiableError(
+                f"the orbit at Ω = {omega:.12g} nearly grazes a switching surface (its switching is not resolved to the "
+                f"sensitivities' tolerance: {exc})"
+            ) from exc
 
 
 def _check_band(band) -> tuple[float, float]:
@@ -353,6 +362,9 @@ def frc_peak_sensitivity(
     ------
     ParameterError
         For a bad band, output, quantity or parameter.
+    NotDifferentiableError
+        If an orbit met while the peak is located on ∂g/∂Ω = 0 grazes (or nearly grazes) a
+        switching surface: a peak at a grazing.
     ConvergenceError
         If an orbit or the peak is not found.
     """
