@@ -103,3 +103,20 @@ def test_random_hinge_systems_auto_rom():
         assert draws
         for seed, model, res in draws:
             _check(model, res, "auto")
+
+
+@pytest.mark.parametrize("variant", ["full", "auto"])
+def test_random_hinge_system_omega(variant):
+    """∂/∂Ω at fixed phase (OmegaDerivative) on a random 3-element hinge system (keyed regions of the ROM)."""
+    model = random_hinge_builder(1, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity(model, OMEGA, ["omega"], variant)
+        d = []
+        for h in (1e-3, 5e-4, 2.5e-4):
+            v = [orbit_values(model, OMEGA + sg * h, variant, z0=res.orbit.z0)[0] for sg in (1, -1)]
+            d.append({k: (v[0][k] - v[1][k]) / (2 * h) for k in v[0]})
+    for name, dv in res.derivatives["omega"].items():
+        ref = float(_richardson([np.array(x[name]) for x in d]))
+        size = res.values["period"] if "_t_" in name else abs(res.values[name])
+        assert abs(dv - ref) <= 1e-8 * (abs(ref) + 1e-3 * size), (name, dv, ref)
