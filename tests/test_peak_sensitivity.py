@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.errors import NotDifferentiableError, ParameterError
-from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity, orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity, orbit_gradient, orbit_sensitivity, orbit_values
 from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -35,6 +35,9 @@ def test_omega_derivatives(model, omega, variant):
         res = orbit_sensitivity(model, omega, ["omega"], variant)
         ref = _rich(lambda w: orbit_values(model, w, variant, z0=res.orbit.z0)[0], omega, 1e-3 * omega)
     assert res.not_differentiable == {}
+    # the adjoint takes Ω as any parameter (the same fixed-phase arrays' derivatives)
+    g = orbit_gradient(model, omega, "x1_max", ["omega"], variant)
+    assert g.gradient["omega"] == pytest.approx(res.derivatives["omega"]["x1_max"], rel=1e-9)
     assert res.derivatives["omega"]["period"] == pytest.approx(-2 * np.pi / omega**2, rel=1e-14)
     for name, d in res.derivatives["omega"].items():
         size = res.values["period"] if "_t_" in name else abs(res.values[name])
