@@ -86,6 +86,11 @@ def test_peak_amplitude_bilinear_stiffness_and_clearance():
     _check_peak("clearance", (0.5, 1.5), "gap", "x1", "full", "amplitude")
 
 
+def test_peak_half_car():
+    # the resonance of x2 near Ω = 7.1, in the front damper's ζ⁺
+    _check_peak("half-car", (5.0, 10.0), "zeta_f_plus", "x2", "full")
+
+
 def test_peak_not_differentiable():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
