@@ -29,8 +29,10 @@ orbit at the same Ω of the previous evaluation, or else from the previous Ω's 
 continuation in Ω).  Every local maximum of the grid values (a band edge included) is refined
 between its neighbours by Brent's method on g (successive parabolic interpolation, safeguarded by
 golden sections; scipy.optimize.minimize_scalar, relative tolerance 1.5e-8 in Ω, the attainable
-one for a maximum located from values), each step an orbit solve.  The Ω-derivative of g is not
-available from the engine, so Newton on ∂g/∂Ω = 0 is not used.  At a refined maximiser Ω*(p)
+one for a maximum located from values), each step an orbit solve.  (The exact Ω-derivative of g,
+``orbit_sensitivity(..., ["omega"])``, locates a peak to round-off on ∂g/∂Ω = 0, as
+:func:`~pwlreduce.sensitivity.frc_peak_sensitivity` does, at the price of an orbit sensitivity per
+step; the design loop does not use it yet.)  At a refined maximiser Ω*(p)
 with ∂g/∂Ω = 0 (or at a band edge), Danskin's envelope theorem gives
 
     dP/dp = ∂g/∂p (Ω*, p),
