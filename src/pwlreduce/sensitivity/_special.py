@@ -218,7 +218,8 @@ def special_point_sensitivity(
     variant, eps, values, system_file, order, n_periods
         As :func:`~pwlreduce.sensitivity.orbit_sensitivity`.
     options : pwlreduce.charts.ChartOptions, optional
-        The start point's search and corrector (its ``tol`` is tightened to 1e-13 here).
+        The start point's search and the chart's corrector (to its ``tol``); the point is then
+        corrected by Newton with the exact Jacobian to 1e-13.
     rel_step : float
         Step of the Richardson differences of the runtime arrays (relative).
     graze_step : float
@@ -244,7 +245,6 @@ def special_point_sensitivity(
     if any(p in OMEGA_NAMES for p in names):
         raise ParameterError("special_point_sensitivity: Ω is the special point's coordinate, not a parameter")
     opt = options or ChartOptions()
-    opt = replace(opt, tol=min(opt.tol, SPECIAL_TOL))
     who = "special_point_sensitivity"
     with single_blas():
         st = _located(model, point, names[0], variant, opt, n_periods, eps, values, system_file, order, who)
