@@ -219,26 +219,52 @@ def test_test_functions_classify_the_bifurcations():
         assert kinds == ([expected] if expected else []), (mu_a, mu_b, kinds)
 
 
-def test_closed_form_omega_derivative_matches_a_central_difference():
-    """∂z(kT)/∂Ω from the period map's run (full models) against a 4th-order central difference."""
-    from pwlreduce.branches._sensitivity import full_model_family, period_map_omega_derivative
+def _omega_fd(model, z, om, k, h=1e-4):
+    """4th-order central difference of z(kT) in Ω at fixed z."""
+    from pwlreduce.periodic import PeriodMap
+
+    def end(o):
+        return PeriodMap(model.runtime(o)).run(z, k).z_end
+
+    return (8 * (end(om + h) - end(om - h)) - (end(om + 2 * h) - end(om - 2 * h))) / (12 * h)
+
+
+@pytest.mark.parametrize("variant", ["full", "critical", "min", "max", "far-field", ("min", "max")])
+def test_closed_form_omega_derivative_matches_a_central_difference(variant):
+    """∂z(kT)/∂Ω from the period map's run against a 4th-order central difference: the full
+    models and the paper's continuous ROMs (their M_r do not depend on Ω; N_r(Ω) is polynomial)."""
+    from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
     from pwlreduce.models import bilinear_damping
     from pwlreduce.periodic import PeriodMap
 
     for system in (bilinear_stiffness(), bilinear_damping()):
-        model = build_model(system, "full")
-        dN = full_model_family(model)
+        model = build_model(system, variant)
+        dN = omega_family(model)
         assert dN is not None
         for om, k in ((0.6, 1), (1.3, 1), (2.3, 2)):
             rt = model.runtime(om)
             z = shoot(model, om).z0 + 0.01
             w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, k).run, dN(om))
-
-            def end(o):
-                return PeriodMap(model.runtime(o)).run(z, k).z_end
-
-            h = 1e-4
-            fd = (8 * (end(om + h) - end(om - h)) - (end(om + 2 * h) - end(om - 2 * h))) / (12 * h)
+            fd = _omega_fd(model, z, om, k)
             np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
-    # a reduced model's region matrices depend on Ω: no closed form, the continuation differences
-    assert full_model_family(build_model(bilinear_stiffness(), "max")) is None
+
+
+def test_closed_form_omega_derivative_of_a_lattice_rom_and_where_there_is_none():
+    """A tabled lattice ROM of two elements (the clearance, order 2) has the closed form too; the
+    discontinuous ROM (a saltation at its jump surface) and a ROM whose regions are built on first
+    entry (the half car's ``auto``) keep the finite difference."""
+    from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
+    from pwlreduce.models import clearance, half_car
+    from pwlreduce.periodic import PeriodMap
+
+    model = build_model(clearance(), "min", 2)
+    dN = omega_family(model)
+    assert dN is not None
+    om = 1.1
+    rt = model.runtime(om)
+    z = shoot(model, om).z0 + 0.01
+    w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, 1).run, dN(om))
+    fd = _omega_fd(model, z, om, 1)
+    np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
+    assert omega_family(build_model(bilinear_stiffness(), "discontinuous")) is None
+    assert omega_family(build_model(half_car(), "auto")) is None

@@ -21,7 +21,7 @@ from ..periodic import (
     solve_small,
 )
 from ._grazing import _GrazeGap
-from ._sensitivity import full_model_family, period_map_omega_derivative
+from ._sensitivity import omega_family, period_map_omega_derivative
 from .options import ContinuationOptions
 
 _EYES: dict = {}
@@ -52,7 +52,7 @@ class _Problem:
         self.opt = options
         self._maps: OrderedDict = OrderedDict()
         self.n_flows = 0
-        self._dN = None if model is None else full_model_family(model)
+        self._dN = None if model is None else omega_family(model)
 
     def pmap(self, omega: float) -> PeriodMap:
         pm = self._maps.get(omega)
@@ -82,7 +82,8 @@ class _Problem:
     def F_omega(self, z, omega, k, F0, res: PeriodMapResult | None = None):
         """∂F/∂Ω at (z, Ω): from the run ``res`` there when possible, else a forward difference."""
         if self._dN is not None and res is not None and hasattr(res.run, "raw_events"):
-            w = period_map_omega_derivative(self.pmap(omega).rt, res.run, self._dN(omega))
+            dN = self._dN(omega)
+            w = None if dN is None else period_map_omega_derivative(self.pmap(omega).rt, res.run, dN)
             if w is not None:
                 return w
         d = self.opt.fd_rel_step * max(1.0, abs(omega))
@@ -355,8 +356,9 @@ class _Continuer:
         u_lo, u_hi = u_a, u_b
         graze = _GrazeGap(ta[kind], self.tests(b)[kind], k) if kind in ("grazing", "internal") else None
         widths = [hi - lo]
+        tol = opt.internal_tol if kind == "internal" else opt.bisection_tol
         for _ in range(opt.max_bisection):
-            if hi - lo <= opt.bisection_tol:
+            if hi - lo <= tol:
                 break
             mid = 0.5 * (lo + hi)
             if (
@@ -376,7 +378,7 @@ class _Continuer:
                 mid = min(max(mid, lo + margin), hi - margin)
             elif graze is not None and (len(widths) < 3 or widths[-1] <= 0.5 * widths[-3]):
                 # (a bisection step whenever two secant steps did not halve the bracket)
-                mid = graze.next(side, 0.5 * opt.bisection_tol, mid)
+                mid = graze.next(side, 0.5 * tol, mid)
                 if not lo < mid < hi:
                     mid = 0.5 * (lo + hi)
             up = u_lo + ((mid - lo) / (hi - lo)) * (u_hi - u_lo)

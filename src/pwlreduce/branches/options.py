@@ -48,6 +48,11 @@ class ContinuationOptions:
         Detect and locate special points.
     bisection_tol : float
         Special points are located to this arclength.
+    internal_tol : float
+        The points where a reduced model's *internal* surfaces (differences of its pieces, not
+        switchings of the system: ``ContinuationResult.internal_points``) change their crossings
+        are located to this arclength (default 1e-3: they mark kinks of the ROM's lift, not
+        bifurcations; give ``bisection_tol`` to locate them as tightly as grazings).
     max_bisection : int
     switch_period_doubling : bool
         Start and continue the period-2k branch at every period doubling.
@@ -80,6 +85,7 @@ class ContinuationOptions:
     theta: float = 0.5
     detect_bifurcations: bool = True
     bisection_tol: float = 1e-7
+    internal_tol: float = 1e-3
     max_bisection: int = 40
     switch_period_doubling: bool = True
     max_period: int = 2
@@ -97,6 +103,7 @@ class ContinuationOptions:
         _int(o, "max_steps", self.max_steps, 1)
         _pos(o, "theta", self.theta, 0.0, 1.0)
         _pos(o, "bisection_tol", self.bisection_tol)
+        _pos(o, "internal_tol", self.internal_tol)
         _int(o, "max_bisection", self.max_bisection, 0)
         _int(o, "max_period", self.max_period, 1)
         _pos(o, "pd_amplitude", self.pd_amplitude, 0.0, 1.0)

@@ -46,7 +46,7 @@ def _steps():
     """(label, function) of the warm-up computations; each returns (short text, result array)."""
     import numpy as np
 
-    from ..branches._sensitivity import full_model_family, period_map_omega_derivative
+    from ..branches._sensitivity import omega_family, period_map_omega_derivative
     from ..engine import flow, simulate
     from ..models.catalog import load
     from ..periodic import PeriodMap
@@ -66,7 +66,7 @@ def _steps():
     def _period_map():
         res = PeriodMap(rt).run(z0, 3, jacobian=True, record=1)
         # and its Ω-derivative, as the continuation takes it (omega_sensitivity)
-        dz = period_map_omega_derivative(rt, res.run, full_model_family(full)(rt.omega))
+        dz = period_map_omega_derivative(rt, res.run, omega_family(full)(rt.omega))
         values = np.concatenate([res.z_end, res.Phi.ravel(), res.maxima, res.minima, dz])
         return f"max x1 = {res.maxima[0]:.4g}", values
 

@@ -1795,7 +1795,7 @@ def omega_sensitivity(
     """dz(t_end)/dΩ of a run from t = 0 of a continuous model whose M_r do not depend on Ω, into
     ``out`` (see :mod:`pwlreduce.branches._sensitivity`).
 
-    P'_r solves M_r P' − P' ΩΛ = P_r Λ − ∂N/∂Ω (``dN``, the same in every region), by
+    P'_r solves M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω (``dN[r]``, shape (R, n, nb)), by
     :func:`_modal_prepare`.  The segments are the run's logged crossings (events with
     ``ra != rb``, both ≥ 0; ``r_end`` is the region of a run without any, else ignored); over a
     segment [t_a, t_b] of region r
@@ -1813,10 +1813,10 @@ def omega_sensitivity(
     Ym = np.empty(P.shape)
     for r in range(R):
         for i in range(P.shape[1]):
-            Ym[r, i, 0] = dN[i, 0]
+            Ym[r, i, 0] = dN[r, i, 0]
             for h in range(1, nh + 1):
-                Ym[r, i, 2 * h - 1] = dN[i, 2 * h - 1] - h * P[r, i, 2 * h]
-                Ym[r, i, 2 * h] = dN[i, 2 * h] + h * P[r, i, 2 * h - 1]
+                Ym[r, i, 2 * h - 1] = dN[r, i, 2 * h - 1] - h * P[r, i, 2 * h]
+                Ym[r, i, 2 * h] = dN[r, i, 2 * h] + h * P[r, i, 2 * h - 1]
     Pd = np.zeros(P.shape)
     sep = np.empty(R)
     scratch_C = np.empty((R, m, P.shape[1]), dtype=np.complex128)

@@ -505,7 +505,7 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
 
 def omega_sensitivity(rt: PWAModel, d: RegionData, run, dN: np.ndarray) -> np.ndarray | None:
     """dz(t_end)/dΩ of an engine run on the region data ``d`` (all regions modal) from its logged
-    events, with ∂N/∂Ω = ``dN`` (n, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,);
+    events, with ∂N_r/∂Ω = ``dN[r]`` (R, n, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,);
     None when a harmonic of P' is closer to the spectrum than ``d``'s ``sep_min`` allows."""
     t_ev, _, _, _, _, rb, ra = run.raw_events
     out = np.empty(rt.n_states)

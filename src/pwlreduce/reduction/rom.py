@@ -49,7 +49,7 @@ from ..errors import (
     ParameterError,
     RepellingManifoldError,
 )
-from ..runtime.form import FullModelBase, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from ..runtime.form import FullModelBase, OmegaForm, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
 from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 from ..system.forcing import OmegaPolynomial
 from ..system.hinge import HingeNormalForm, HingeSystem, as_hinge
@@ -588,6 +588,17 @@ class ReducedModel(ReducedModelBase):
         rt = self._form[1](omega)
         self._runtime[omega] = rt
         return rt
+
+    def omega_form(self, omega: float) -> OmegaForm | None:
+        """The :class:`~pwlreduce.runtime.OmegaForm` that gives this model's runtime form at Ω
+        (its regions' M are those of every Ω it serves), or None for a model whose regions are
+        built as trajectories enter them (several elements: keyed or bridged)."""
+        structure = self.runtime(omega).structure
+        if self._pair is not None:
+            forms = list(self._pair._forms.values())
+        else:
+            forms = [] if self._bridged is not None or self._form is None else [self._form[1]]
+        return next((f for f in forms if isinstance(f, OmegaForm) and f.structure is structure), None)
 
     def subsystem_table(self, omega: float = 1.0):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.reduction.tables.subsystem_table`."""

@@ -452,6 +452,19 @@ class OmegaForm:
         self.surfaces = OmegaRows(G_s, Y)
         self.regions = OmegaRows(G_r, Y)
 
+    def forcing_derivative(self) -> Callable[[float], np.ndarray] | None:
+        """Ω ↦ ∂N_r/∂Ω of every region, shape (n_regions, n, 1 + 2K), exact; None when Y is not a
+        polynomial in Ω.  The regions' M do not depend on Ω (the structure is shared by every Ω)."""
+        dX = self.regions.derivative()
+        if dX is None:
+            return None
+        e, sN, _ = self._split
+
+        def dN(omega: float) -> np.ndarray:
+            return dX(omega)[:e].reshape(sN)
+
+        return dN
+
     def __call__(self, omega: float) -> PWAModel:
         """The runtime form at Ω."""
         S_phi, X = self.surfaces(omega), self.regions(omega)
@@ -486,6 +499,11 @@ class OmegaRows:
         if self._X is not None:
             return self._X(omega)
         return _rows_times(self.G, self._Y(omega))  # type: ignore[misc]
+
+    def derivative(self) -> OmegaPolynomial | None:
+        """d(G Y)/dΩ as an OmegaPolynomial (exact, :meth:`OmegaPolynomial.derivative`); None when
+        Y is not a polynomial in Ω (the exact manifolds)."""
+        return None if self._X is None else self._X.derivative()
 
 
 #: the fields of a PWAModel that make its RuntimeStructure
