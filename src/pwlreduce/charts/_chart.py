@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from ..engine.strategies import Exact
 from ..errors import ConvergenceError, DiscontinuousSensitivityError, ParameterError
 from ..periodic import PeriodMap, floquet_multipliers, solve_small
 from ..reduction.build import build_model
+from ..runtime.form import PWAModel
 from ..sensitivity._orbit import (
     AUGMENTED_COND_MAX,
     EPS_NAMES,
@@ -272,21 +274,26 @@ class _Curve:
     def sigma(self) -> float:
         return 1.0 if self.kind == "pd" else -1.0
 
+    def bordered(self, Phi: np.ndarray) -> np.ndarray:
+        """[[Φ + σI, b], [cᵀ, 0]], shape (n + 1, n + 1): the bordered matrix of the test function
+        g (the last entry of its solve with the last unit vector; g = 0 ⇔ Φ + σI singular)."""
+        n = Phi.shape[0]
+        B = np.zeros((n + 1, n + 1))
+        B[:n, :n] = Phi + self.sigma * np.eye(n)
+        B[:n, n] = self.b
+        B[n, :n] = self.c
+        return B
+
     def g_of(self, res) -> float:
         """The test function of a run: the bordered-system value of Φ ± I, or the extremum of the
         grazed switching function over the orbit."""
         if self.kind == "grazing":
             j = self._out_index
             return float(res.maxima[j] if self.which > 0 else res.minima[j])
-        Phi = res.Phi
-        n = Phi.shape[0]
-        B = np.zeros((n + 1, n + 1))
-        B[:n, :n] = Phi + self.sigma * np.eye(n)
-        B[:n, n] = self.b
-        B[n, :n] = self.c
+        n = res.Phi.shape[0]
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
-        return float(solve_small(B, rhs)[n])
+        return float(solve_small(self.bordered(res.Phi), rhs)[n])
 
     def evaluate(self, u: np.ndarray):
         """(F(z) − z, g, Φ, the run) at u = (z, Ω, p)."""
@@ -610,11 +617,11 @@ class _Located:
     param: str
     p0: float
     surface: int
-    rt0: object
-    base: object
+    rt0: PWAModel
+    base: Any
     eps: float
     values: dict
-    make: object
+    make: Callable[..., Any]
 
 
 def _located(

@@ -517,6 +517,12 @@ def add_sweep_lengths(group, *, defaults: bool = True, prefix: str = "") -> None
         )
 
 
+def add_out(group, what: str, metavar: str = "FILE") -> None:
+    """``--out FILE`` (required): where the result goes, ``what`` it holds (checked by
+    :class:`_Outputs` before any work)."""
+    group.add_argument("--out", metavar=metavar, required=True, help=what)
+
+
 def add_json(group, what: str) -> None:
     """``--json``: print one JSON object, ``what`` it holds, instead of the text output."""
     group.add_argument("--json", action="store_true", help=f"print one JSON object {what}")

@@ -7,7 +7,7 @@ import os
 import re
 
 from ..errors import ParameterError
-from ._common import VARIANT_HELP, _add_command, _model_choice, _Outputs, _set_values, add_plot, add_variant
+from ._common import VARIANT_HELP, _add_command, _model_choice, _Outputs, _set_values, add_out, add_plot, add_variant
 
 HELP = "stability chart: continue a period doubling, fold or grazing point in a second parameter"
 DESCRIPTION = (
@@ -66,7 +66,7 @@ def add(subparsers) -> None:
     )
     g.add_argument("--periods", metavar="K", type=int, default=1, help="the branch's period in forcing periods")
     out = p.add_argument_group("output")
-    out.add_argument("--out", metavar="FILE", required=True, help="the chart: FILE.csv")
+    add_out(out, "the chart: FILE.csv")
     add_plot(out, "draw the charts (PNG)")
 
 

@@ -6,7 +6,7 @@ import os
 
 from ..errors import ParameterError
 from ..files.frc_file import ERROR_MEASURES
-from ._common import PROG, _add_command, _Outputs
+from ._common import PROG, _add_command, _Outputs, add_out
 
 HELP = "relative amplitude error E(Ω) = (u - ũ)/u (Eq. 60) between two FRCs on one grid"
 DESCRIPTION = (
@@ -39,12 +39,7 @@ def add(subparsers) -> None:
         help="eq60 (default): (u - ũ)/u of Eq. (60), columns omega,E; amplitude: |Ã - A| / max A on the "
         "period-1 frequencies of REF, A = (max - min)/2, columns omega,E,A_ref,A_other",
     )
-    p.add_argument(
-        "--out",
-        metavar="FILE",
-        required=True,
-        help="E(Ω) as CSV (columns omega,E; amplitude: omega,E,A_ref,A_other) or .nc",
-    )
+    add_out(p, "E(Ω) as CSV (columns omega,E; amplitude: omega,E,A_ref,A_other) or .nc")
 
 
 def _cmd_error(args) -> int:

@@ -15,6 +15,7 @@ from ._common import (
     _load_system,
     _Outputs,
     _variant_lines,
+    add_out,
     add_plot,
     add_sweep_lengths,
     add_variant,
@@ -71,7 +72,7 @@ def add(subparsers) -> None:
     g.add_argument("--method", choices=_FRC_METHODS, default="sweep-up", help="default sweep-up")
     add_sweep_lengths(g, prefix="sweeps: ")
     out = p.add_argument_group("output")
-    out.add_argument("--out", metavar="FILE", required=True, help="result: FILE.csv or FILE.nc (netCDF)")
+    add_out(out, "result: FILE.csv or FILE.nc (netCDF)")
     add_plot(out, "draw the FRC (PNG) of --plot-output")
     out.add_argument(
         "--plot-output",

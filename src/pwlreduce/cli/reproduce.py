@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import _add_command
+from ._common import _add_command, add_out
 
 HELP = "reproduce the paper's figures (PNG, PDF, data) and check its claims (report.md, report.html)"
 DESCRIPTION = (
@@ -32,7 +32,7 @@ BEYOND_STEPS = ("orders", "several", "several_fullcar")
 def add(subparsers) -> None:
     """Add ``pwlreduce reproduce`` (every computed figure of the paper, its data and the claims report)."""
     p = _add_command(subparsers, "reproduce", _cmd_reproduce, HELP, DESCRIPTION)
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created if needed)")
+    add_out(p, "output directory (created if needed)", metavar="DIR")
     p.add_argument("--quick", action="store_true", help="coarser frequency grids and shorter transients (for tests)")
     p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
     p.add_argument(

@@ -15,6 +15,7 @@ from ._common import (
     _positive_float,
     _variant_lines,
     add_omega,
+    add_out,
     add_plot,
     add_variant,
     resolve_variant,
@@ -87,7 +88,7 @@ def add(subparsers) -> None:
         "run with a normal switching rate may need more, a chattering one is caught by it)",
     )
     out = p.add_argument_group("output")
-    out.add_argument("--out", metavar="FILE", required=True, help="time history (CSV)")
+    add_out(out, "time history (CSV)")
     out.add_argument(
         "--events",
         metavar="FILE",

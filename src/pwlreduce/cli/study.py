@@ -18,6 +18,7 @@ from ._common import (
     _one_line,
     _set_values,
     _variant,
+    add_out,
     add_plot,
     add_sweep_lengths,
     add_variant,
@@ -115,7 +116,7 @@ def add(subparsers) -> None:
         repeat=True,
         parse=_study_variant,
     )
-    g.add_argument("--out", metavar="FILE", required=True, help="output dataset (.nc, or .zarr); resumed if it exists")
+    add_out(g, "output dataset (.nc, or .zarr); resumed if it exists")
     g.add_argument(
         "--output",
         metavar="STATE",

@@ -140,59 +140,15 @@ docs/sensitivity.md.
 
 from __future__ import annotations
 
-from ._adjoint import OrbitGradient, orbit_gradient
-from ._orbit import (
-    EPS_NAMES,
-    OMEGA_NAMES,
-    ComplexStepDerivative,
-    OmegaDerivative,
-    OrbitSensitivity,
-    RuntimeDerivative,
-    augmented_model,
-    orbit_sensitivity,
-    orbit_values,
-    runtime_derivative,
-)
-from ._peak import PEAK_QUANTITIES, PeakSensitivity, frc_peak, frc_peak_sensitivity
-from ._special import SpecialPointSensitivity, special_point_sensitivity
-from .design import (
-    BandConstraint,
-    BandObjective,
-    BandQuantity,
-    DesignResult,
-    landscape,
-    optimize,
-    parse_constraint,
-    parse_quantity,
-    plot_landscape,
-)
+from .._util import lazy_exports
 
-__all__ = [
-    "OrbitGradient",
-    "orbit_gradient",
-    "OrbitSensitivity",
-    "RuntimeDerivative",
-    "ComplexStepDerivative",
-    "orbit_sensitivity",
-    "orbit_values",
-    "runtime_derivative",
-    "augmented_model",
-    "EPS_NAMES",
-    "OMEGA_NAMES",
-    "OmegaDerivative",
-    "PeakSensitivity",
-    "frc_peak_sensitivity",
-    "frc_peak",
-    "PEAK_QUANTITIES",
-    "SpecialPointSensitivity",
-    "special_point_sensitivity",
-    "optimize",
-    "DesignResult",
-    "BandQuantity",
-    "BandConstraint",
-    "BandObjective",
-    "parse_quantity",
-    "parse_constraint",
-    "landscape",
-    "plot_landscape",
-]
+_EXPORTS = {
+    "_adjoint": "OrbitGradient orbit_gradient",
+    "_orbit": "OrbitSensitivity RuntimeDerivative ComplexStepDerivative orbit_sensitivity orbit_values "
+    "runtime_derivative augmented_model EPS_NAMES OMEGA_NAMES OmegaDerivative",
+    "_peak": "PeakSensitivity frc_peak_sensitivity frc_peak PEAK_QUANTITIES",
+    "_special": "SpecialPointSensitivity special_point_sensitivity",
+    "design": "optimize DesignResult BandQuantity BandConstraint BandObjective parse_quantity parse_constraint "
+    "landscape plot_landscape",
+}
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

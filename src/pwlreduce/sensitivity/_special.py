@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -146,7 +147,7 @@ def _jacobian(st, z, omega, pb: _Problem, names, rel_step):
     rt = base.runtime(float(omega))
     n = rt.n_states
     T = k * rt.period
-    dirs = [_ZeroDerivative(rt, f"z{i}") for i in range(n)]
+    dirs: list[Any] = [_ZeroDerivative(rt, f"z{i}") for i in range(n)]  # (RuntimeDerivative's interface)
     dirs.append(OmegaDerivative(base, rt, rel_step))
     dirs.extend(array_derivative(pb, p, rt, rel_step) for p in names)
     P = len(dirs)
@@ -186,10 +187,7 @@ def _jacobian(st, z, omega, pb: _Problem, names, rel_step):
     else:
         seg = _segments(run, T, n)
         Phi, dPhi = _monodromy_derivative(rt, seg, dirs, _crossing_time_derivatives(rt, seg, dirs))
-        B = np.zeros((n + 1, n + 1))
-        B[:n, :n] = Phi + curve.sigma * np.eye(n)
-        B[:n, n] = curve.b
-        B[n, :n] = curve.c
+        B = curve.bordered(Phi)
         e = np.zeros(n + 1)
         e[n] = 1.0
         vg = solve_small(B, e)
