@@ -7,7 +7,7 @@ Times (best of R after one untimed call, :func:`_timing.best_of`):
 - ``orbit``: one orbit solve at the peak's frequency (build the model, shoot, tol 1e-12);
 - ``peak``: :func:`pwlreduce.sensitivity.frc_peak_sensitivity` over Ω ∈ [0.5, 1.5] (41 grid
   frequencies) of x1's peak with one parameter, and its count of orbit solves and sensitivities;
-- ``special``: :func:`pwlreduce.sensitivity.special_point_sensitivity` of the bilinear-stiffness
+- ``special``: :func:`pwlreduce.charts.special_point_sensitivity` of the bilinear-stiffness
   oscillator's period doubling at Ω ≈ 2.1255 in k⁻ and of the clearance's grazing of gap+ at
   Ω ≈ 0.707 in the gap (the continuation in Ω that finds the start point included).
 
@@ -25,11 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _timing import best_of  # noqa: E402
 
-from pwlreduce.charts import ChartOptions  # noqa: E402
+from pwlreduce.charts import ChartOptions, special_point_sensitivity  # noqa: E402
 from pwlreduce.models.catalog import system_builder  # noqa: E402
 from pwlreduce.periodic import ShootingOptions, shoot  # noqa: E402
 from pwlreduce.reduction.build import build_model  # noqa: E402
-from pwlreduce.sensitivity import frc_peak_sensitivity, special_point_sensitivity  # noqa: E402
+from pwlreduce.sensitivity import frc_peak_sensitivity  # noqa: E402
 
 PEAKS = (
     ("bilinear-damping", "full", "c_minus"),

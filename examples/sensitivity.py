@@ -30,8 +30,7 @@ P1, W1 = moved.values["x1_peak"], moved.values["x1_peak_omega"]
 print(f"c- = {c0 + dc:g}: peak {P1:.6f} at {W1:.6f}; predicted {P + dP * dc:.6f} at {W + dW * dc:.6f}")
 
 # -- the period doubling of the bilinear-stiffness oscillator (Omega ≈ 2.1255) moved by k⁻ --------
-from pwlreduce.charts import ChartOptions
-from pwlreduce.sensitivity import special_point_sensitivity
+from pwlreduce.charts import ChartOptions, special_point_sensitivity
 
 sp = special_point_sensitivity("bilinear-stiffness", ("pd", 2.1255), ["k_minus"], "full")
 k0, dk = sp.parameter_values["k_minus"], sp.derivatives["k_minus"]

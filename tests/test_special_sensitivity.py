@@ -1,4 +1,4 @@
-"""Sensitivities of the location of special points (pwlreduce.sensitivity.special_point_sensitivity).
+"""Sensitivities of the location of special points (pwlreduce.charts.special_point_sensitivity).
 
 dΩ*/dp from the implicit function theorem on the minimally augmented system is compared with a
 Richardson-extrapolated central difference of the special point recomputed at p ± h, p ± h/2,
@@ -15,9 +15,8 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from pwlreduce.charts import ChartOptions
+from pwlreduce.charts import ChartOptions, special_point_sensitivity
 from pwlreduce.errors import ParameterError
-from pwlreduce.sensitivity import special_point_sensitivity
 from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")

@@ -8,10 +8,23 @@ plane.  The curve stops at the span's ends, at a curve end or at a codim-2 point
 grazing–period-doubling, grazing–fold), detected as a sign change of the other test functions.
 The derivatives and what is exact are in :func:`chart`'s docstring and docs/charts.md.
 
+:func:`special_point_sensitivity` gives dΩ*/dp of a located special point by the implicit function
+theorem on the same minimally augmented system, with its Jacobian in closed form
+(:mod:`pwlreduce.charts._special`).
+
 Not done yet (issue 24): switching to the curves that meet at a codim-2 point; the reproduction
 report's chart figure.
 """
 
 from ._chart import CHART_KINDS, Chart, ChartOptions, CodimTwoPoint, chart
+from ._special import SpecialPointSensitivity, special_point_sensitivity
 
-__all__ = ["chart", "Chart", "ChartOptions", "CodimTwoPoint", "CHART_KINDS"]
+__all__ = [
+    "chart",
+    "Chart",
+    "ChartOptions",
+    "CodimTwoPoint",
+    "CHART_KINDS",
+    "special_point_sensitivity",
+    "SpecialPointSensitivity",
+]

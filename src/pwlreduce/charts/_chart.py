@@ -629,7 +629,7 @@ def _located(
 ) -> _Located:
     """Check the arguments of :func:`chart` (without the span's own checks) and locate its start
     point on the minimally augmented system at the parameter's base value (``span``: check that it
-    holds the base value).  Also used by :func:`pwlreduce.sensitivity.special_point_sensitivity`."""
+    holds the base value).  Also used by :func:`pwlreduce.charts.special_point_sensitivity`."""
     try:
         kind, omega0 = str(point[0]).lower(), float(point[1])
     except (TypeError, ValueError, IndexError):

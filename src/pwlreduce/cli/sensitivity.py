@@ -140,8 +140,9 @@ def _extended(result, args, model, values, path):
     derivatives (absent where not differentiable) and notes; the existing names are kept."""
     from dataclasses import replace
 
+    from ..charts import special_point_sensitivity
     from ..errors import ParameterError
-    from ..sensitivity import OMEGA_NAMES, frc_peak_sensitivity, special_point_sensitivity
+    from ..sensitivity import OMEGA_NAMES, frc_peak_sensitivity
 
     params = list(result.params)
     if any(p in OMEGA_NAMES for p in params):

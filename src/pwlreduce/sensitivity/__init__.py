@@ -129,9 +129,9 @@ exact ∂g/∂Ω, its value's derivative by the envelope theorem, its frequency'
 function theorem with second derivatives from differences in Ω of exact first derivatives
 (:mod:`pwlreduce.sensitivity._peak`).
 
-**Special points** (:func:`special_point_sensitivity`): dΩ*/dp of a fold, period doubling or
+**Special points** (:func:`pwlreduce.charts.special_point_sensitivity`): dΩ*/dp of a fold, period doubling or
 grazing by the implicit function theorem on the charts' minimally augmented system, its Jacobian
-closed form (:mod:`pwlreduce.sensitivity._special`).
+closed form (:mod:`pwlreduce.charts._special`: it uses the charts' test functions).
 
 What is not done yet (issue 23): exact runtime arrays' derivatives for the ROMs and system files
 (complex steps through their builders), derivatives of all parameters without a rebuild each.  See
@@ -147,7 +147,6 @@ _EXPORTS = {
     "_orbit": "OrbitSensitivity RuntimeDerivative ComplexStepDerivative orbit_sensitivity orbit_values "
     "runtime_derivative augmented_model EPS_NAMES OMEGA_NAMES OmegaDerivative",
     "_peak": "PeakSensitivity frc_peak_sensitivity frc_peak PEAK_QUANTITIES",
-    "_special": "SpecialPointSensitivity special_point_sensitivity",
     "design": "optimize DesignResult BandQuantity BandConstraint BandObjective parse_quantity parse_constraint "
     "landscape plot_landscape",
 }

@@ -53,7 +53,7 @@ from .._util import single_blas
 from ..engine.exact import run_exact
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
 from ..periodic import solve_small
-from ._orbit import (
+from ..sensitivity._orbit import (
     AUGMENTED_COND_MAX,
     OMEGA_NAMES,
     OmegaDerivative,
@@ -237,7 +237,7 @@ def special_point_sensitivity(
     ConvergenceError
         If the point does not converge.
     """
-    from ..charts._chart import ChartOptions, _located
+    from ._chart import ChartOptions, _located
 
     names = _params(params)
     if any(p in OMEGA_NAMES for p in names):
