@@ -491,3 +491,33 @@ def test_random_filippov_jacobians():
         J = fd_jacobian(rt, z0, 0.0, 12.0)
         np.testing.assert_allclose(fr.Phi, J, rtol=0, atol=1e-6 * max(1.0, np.max(np.abs(J))))
     assert n_sliding >= 5
+
+
+@pytest.mark.parametrize("params", [{}, {"c_plus": 0.01, "c_minus": 1.8}])
+def test_period_map_of_a_discontinuous_rom_equals_the_filippov_layer(params):
+    """A discontinuous ROM's period map runs the one engine call while nothing slides (the kernel
+    crosses its jump surface with the saltation) and the Filippov layer from a sliding onset on:
+    the same numbers as the Filippov layer throughout, with and without sliding."""
+    from pwlreduce.engine.filippov import run_filippov
+    from pwlreduce.periodic import PeriodMap
+
+    model = build_model(bilinear_damping(eps=0.01, **params), "discontinuous")
+    slid = []
+    for om in (0.5, 0.94, 1.6, 2.4):
+        rt = model.runtime(om)
+        z0 = np.full(rt.n_states, 0.1)
+        pm = PeriodMap(rt)
+        res = pm.run(z0, 3, jacobian=True, record=2)
+        T = rt.period
+        ref = run_filippov(
+            rt, 0.0, 3 * T, z0, pm.method, 3 * pm.max_events_per_period, True, False, "test",
+            marks=pm._marks(3, 2), extrema_from=T, log_from=0.0,
+        )  # fmt: skip
+        slid.append(res.sliding)
+        assert res.sliding == bool(ref.intervals)
+        np.testing.assert_array_equal(res.z_end, ref.z_end)
+        np.testing.assert_array_equal(res.Phi, ref.Phi)
+        np.testing.assert_array_equal(res.maxima, ref.maxima)
+        np.testing.assert_array_equal(res.z_periods[:-1], ref.mark_z[:-1])
+        np.testing.assert_array_equal(res.crossings, ref.counts)
+    assert any(slid) == bool(params)  # the Fig. 2 parameters slide, the defaults do not

@@ -232,22 +232,14 @@ class PeriodMap:
         log_from = (n_periods - log_events) * T if log_events else math.inf
         max_events = self.max_events_per_period * n_periods
         try:
-            # one engine run; a model with jump surfaces goes through the Filippov layer on it
-            driver = run_exact if self._continuous else run_filippov
-            run: ExactRun | FilippovRun = driver(
-                rt,
-                0.0,
-                t_end,
-                z0,
-                self.method,
-                max_events,
-                bool(jacobian),
-                False,
-                "PeriodMap.run",
-                marks=marks,
-                extrema_from=ext,
-                log_from=log_from,
-            )
+            # one engine run.  A model with jump surfaces takes it too while nothing slides (the
+            # kernel crosses a jump surface transversally, with its saltation, and stops at a
+            # sliding onset); from a sliding onset the map runs through the Filippov layer, from t = 0
+            options = (self.method, max_events, bool(jacobian), False, "PeriodMap.run")
+            where = {"marks": marks, "extrema_from": ext, "log_from": log_from}
+            run: ExactRun | FilippovRun = run_exact(rt, 0.0, t_end, z0, *options, **where)
+            if run.status == 1 and not self._continuous:
+                run = run_filippov(rt, 0.0, t_end, z0, *options, **where)
             counts, n_ev = run.counts, len(run.events) if isinstance(run, FilippovRun) else run.n_events
             assert counts is not None  # both drivers count the logged crossings per surface and side
             if isinstance(run, ExactRun):
