@@ -262,3 +262,66 @@ def test_cli_chart(tmp_path, capsys):
     )
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "unknown parameter" in err
+
+
+@pytest.fixture(scope="module")
+def switched():
+    """The lower fold of the stiff bump stop's resonance started at k_b = 40 and continued in k_b up to
+    its grazing–fold point (k_b ≈ 43.05), where the damper's grazing curve is switched to."""
+    opt = ChartOptions(ds_max=0.5, omega_window=2e-3)
+    return chart(None, ("fold", 0.55662), "k_b", (38.0, 46.0), system_file=QC_BUMP, values={"k_b": 40.0},
+                 options=opt, switch=True)  # fmt: skip
+
+
+def test_switch_to_the_grazing_curve_at_a_grazing_fold_point(switched):
+    """The switched grazing curve passes through the grazing–fold point (its start is the point, its
+    rows lie on both sides of it in k_b) and at 3 values of k_b a one-parameter continuation puts the
+    damper's grazing at its Ω to 1e-6."""
+    c = switched
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "span-end" and hi_end.kind == "grazing-fold" and 43.0 < hi_end.value < 43.1
+    assert hi_end.info["switched_to"] == "full.1"
+    assert len(c.switched) == 1
+    g = c.switched[0]
+    assert g.kind == "grazing" and g.attrs["surface"] == "damper" and g.curve_id == "full.1"
+    assert g.attrs["link"] == {"curve": "full", "kind": "grazing-fold", "omega": hi_end.omega, "value": hi_end.value}
+    # through the codim-2 point
+    assert g.value[g.start] == hi_end.value and abs(g.omega[g.start] - hi_end.omega) <= 1e-8
+    assert g.value.min() < hi_end.value < g.value.max()
+    assert np.all(np.diff(g.value) > 0)
+    # every point: a periodic orbit
+    for i in range(0, len(g), 5):
+        pm = PeriodMap(_qc_bump(k_b=float(g.value[i])).runtime(float(g.omega[i])))
+        res = pm.run(g.z0[i], 1)
+        assert np.abs(res.z_end - g.z0[i]).max() <= 1e-10 * max(1.0, np.abs(g.z0[i]).max())
+    # one-parameter continuations: below the point (the fold's stable side), near it, above it
+    for kb in (39.0, 42.5, 45.0):
+        i = int(np.argmin(np.abs(g.value - kb)))
+        p, om = float(g.value[i]), float(g.omega[i])
+        res = continuation(_qc_bump(k_b=p), (om - 0.01, om + 0.01), progress=False)
+        assert abs(_nearest(res, "grazing", om, "damper").omega - om) <= 1e-6, (p, om)
+    # the switched curves' rows in the CSV: their own curve ids
+    assert {r["curve"] for r in g.rows()} == {"full.1"}
+    assert [x.curve_id for x in c.curves()] == ["full", "full.1"]
+
+
+def test_cli_chart_switches_at_codim_two_points(tmp_path, capsys):
+    """The CLI starts the curve that meets at a codim-2 point by default (curve id full.1, linked in
+    the special file) and not with --no-switch; the CSV columns stay those of one curve."""
+    out = tmp_path / "sw.csv"
+    argv = ["chart", "--system", str(QC_BUMP), "--set", "k_b=40", "--point", "fold@0.55662", "--param", "k_b=38:46",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["curve", "kind", "k_b", "omega", "stable_side"]
+    assert {(r["curve"], r["kind"]) for r in rows} == {("full", "fold"), ("full.1", "grazing")}
+    special = list(csv.DictReader((tmp_path / "sw.special.csv").open()))
+    assert [(r["curve"], r["kind"]) for r in special] == [
+        ("full", "span-end"), ("full", "grazing-fold"), ("full.1", "grazing-fold"), ("full.1", "span-end"),
+        ("full.1", "span-end"),
+    ]  # fmt: skip
+    assert special[1]["k_b"] == special[2]["k_b"] and special[1]["omega"] == special[2]["omega"]  # the link
+    assert "full.1 starts here" in special[1]["reason"] and "switched from full" in special[2]["reason"]
+    assert "full.1: grazing" in capsys.readouterr().out
+    assert main([*argv, "--no-switch"]) == 0
+    assert {r["curve"] for r in csv.DictReader(out.open())} == {"full"}

@@ -162,7 +162,8 @@ def plot_chart(charts, *, ax=None, legend: bool = True, **line_kw):
     Parameters
     ----------
     charts : Chart or sequence of Chart
-        :func:`pwlreduce.charts.chart` results, e.g. the full model's and the ROMs' of one point.
+        :func:`pwlreduce.charts.chart` results, e.g. the full model's and the ROMs' of one point;
+        the curves switched to at their codim-2 points (:attr:`Chart.switched`) are drawn dashed.
     ax : matplotlib Axes, optional
     legend : bool
     **line_kw
@@ -176,10 +177,12 @@ def plot_chart(charts, *, ax=None, legend: bool = True, **line_kw):
         charts = [charts]
     ax = _axes(ax)
     seen: set = set()
-    for c in charts:
+    # each chart and the curves switched to from it (dashed)
+    for c in [x for ch in charts for x in ch.curves()]:
         # the full model's curve wide and grey under the ROMs' (which may lie on it)
         full = {"color": "0.6", "lw": 3.0} if c.variant == "full" else {"lw": 1.2}
-        ax.plot(c.omega, c.value, "-", label=f"{c.variant}: {c.kind}", **{**full, **line_kw})
+        style = "--" if c.attrs.get("link") else "-"
+        ax.plot(c.omega, c.value, style, label=f"{c.curve_id}: {c.kind}", **{**full, **line_kw})
         for sp in c.special_points:
             if sp.kind not in CHART_MARKERS:
                 continue

@@ -5,11 +5,10 @@
 parameter or ε) on the minimally augmented system of the exact period map: unknowns (z, Ω, p),
 equations F(z, Ω, p) − z = 0 and one scalar test function g = 0, pseudo-arclength in the (Ω, p)
 plane.  The curve stops at the span's ends, at a curve end or at a codim-2 point (fold–flip,
-grazing–period-doubling, grazing–fold), detected as a sign change of the other test functions.
-The derivatives and what is exact are in :func:`chart`'s docstring and docs/charts.md.
-
-Not done yet (issue 24): switching to the curves that meet at a codim-2 point; the reproduction
-report's chart figure.
+grazing–period-doubling, grazing–fold, double grazing), detected as a sign change of the other
+test functions; with ``switch=True`` the other curve through each codim-2 point is started there
+and continued both ways (:attr:`Chart.switched`).  The derivatives and what is exact are in
+:func:`chart`'s docstring and docs/charts.md.
 """
 
 from ._chart import CHART_KINDS, Chart, ChartOptions, CodimTwoPoint, chart

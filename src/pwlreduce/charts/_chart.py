@@ -149,7 +149,12 @@ class Chart:
     special_points : list of CodimTwoPoint
         The ends of the curve (codim-2 points, span ends, curve ends), towards smaller p first.
     attrs : dict
-        ``n_periods``, ``surface`` (grazing), ``omega0``, ``p0``, ``n_flows``, ``notes``.
+        ``n_periods``, ``surface`` (grazing), ``omega0``, ``p0``, ``n_flows``, ``notes``; a curve
+        switched to at a codim-2 point: ``curve`` (its id, e.g. ``full.1``) and ``link`` (the
+        parent's id, the codim-2 point's kind, Ω and parameter value).
+    switched : list of Chart
+        The curves started at the codim-2 points of this one (``chart(..., switch=True)``), in the
+        order of :attr:`special_points`; empty otherwise.
     """
 
     kind: str
@@ -163,13 +168,23 @@ class Chart:
     start: int
     special_points: list[CodimTwoPoint]
     attrs: dict = field(default_factory=dict)
+    switched: list = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.omega.size)
 
+    @property
+    def curve_id(self) -> str:
+        """The curve's id in the CSV: the variant, or ``<variant>.<i>`` for the i-th switched curve."""
+        return str(self.attrs.get("curve", self.variant))
+
+    def curves(self) -> list[Chart]:
+        """This curve and the curves switched to from it (in CSV order)."""
+        return [self, *self.switched]
+
     def rows(self, curve: str | None = None) -> list[dict]:
         """One dict per curve point: ``curve``, ``kind``, the parameter, ``omega``, ``stable_side``."""
-        name = self.variant if curve is None else curve
+        name = self.curve_id if curve is None else curve
         return [
             {"curve": name, "kind": self.kind, self.param: float(p), "omega": float(w), "stable_side": s}
             for p, w, s in zip(self.value, self.omega, self.stable_side)
@@ -242,6 +257,7 @@ class _Pt:
     J: np.ndarray | None = None  # (n + 1, n + 2) at this point
     tangent: np.ndarray | None = None  # (n + 2,), unit in the (Ω, p) plane
     side: str = ""
+    window: tuple | None = None  # grazing of a local extremum: the window at this point
 
 
 class _Curve:
@@ -253,6 +269,9 @@ class _Curve:
         self.c: np.ndarray | None = None
         self._out_index = -1  # grazing: the output of the grazed switching function
         self.grazed: tuple = ()  # grazing: the surfaces grazed at the start (a symmetric orbit grazes several)
+        # grazing at a local extremum of the switching function (not its max or min over the orbit):
+        # the window (phases in [0, 1] of the k periods) in which the extremum lies, else None
+        self.window: tuple[float, float] | None = None
 
     # -- the test function -------------------------------------------------------------------
     def border(self, Phi: np.ndarray) -> None:
@@ -299,11 +318,84 @@ class _Curve:
         return res.z_end - z, self.g_of(res), res.Phi, res
 
     def _graze_run(self, z, om, p):
-        """A run on the runtime form with the switching functions as extra outputs (their exact extrema)."""
+        """A run on the runtime form with the switching functions as extra outputs (their exact
+        extrema over the orbit, or over :attr:`window` for a local extremum)."""
         res = self.fam.run(z, om, p, self.k, record=True, key="graze")
         if self._out_index < 0:
             self._out_index = len(res.maxima) - self.fam.pmap(om, p).rt.n_surfaces + self.surface
+        if self.window is not None:
+            res = replace(res, **self._window_extrema(z, om, p))
         return res
+
+    def _h(self, rt, z, t) -> float:
+        """The grazed surface's switching function s_j = S_z[j]·z + S_phi[j]·φ(t)."""
+        j = self.surface
+        return float(rt.S_z[j] @ z[: rt.S_z.shape[1]] + rt.S_phi[j] @ rt.phi(t))
+
+    def _window_extrema(self, z, om, p) -> dict:
+        """The exact extrema of the outputs over the window (one run from t = 0 to its end); raises
+        ConvergenceError if the switching function's extremum is at the window's edge (it left the
+        window: the corrector then takes a shorter step)."""
+        pm = self.fam.pmap(om, p, "graze")
+        assert self.window is not None
+        T = self.k * pm.rt.period
+        ta, tb = self.window[0] * T, self.window[1] * T
+        self.fam.n_flows += 1
+        z = np.asarray(z, dtype=float)
+        w = run_exact(pm.rt, 0.0, tb, z, self.fam.copts.method, 1000 * self.k + 1000, False, False, "chart",
+                      marks=np.array([ta, tb]), extrema_from=ta)  # fmt: skip
+        if w.status == 1 or w.maxima is None or w.mark_z is None:
+            raise ConvergenceError(f"chart: the run to the grazing's window failed ({w.message})")
+        j = self._out_index
+        v = float(w.maxima[j] if self.which > 0 else w.minima[j])
+        ends = [self._h(pm.rt, w.mark_z[i], t) for i, t in enumerate((ta, tb))]
+        tol = 1e-12 * max(1.0, abs(v))
+        if (self.which > 0 and v <= max(ends) + tol) or (self.which < 0 and v >= min(ends) - tol):
+            raise ConvergenceError("chart: the switching function's local extremum left its window")
+        return {"maxima": w.maxima, "minima": w.minima}
+
+    #: samples per period that locate a local extremum of the switching function, and the window's
+    #: half-width in samples
+    _SAMPLES, _HALF = 1000, 2
+
+    def recenter(self, u: np.ndarray, first: bool = False) -> None:
+        """Grazing at a local extremum: centre :attr:`window` on the extremum of s_j at u (sampled at
+        ``_SAMPLES`` per period): the one of the followed kind (max or min) nearest the window's
+        centre, or (``first``) the local extremum of either kind nearest zero (which fixes the kind)."""
+        n = u.size - 2
+        z, om, p = u[:n], float(u[n]), float(u[n + 1])
+        rt = self.fam.pmap(om, p, "graze").rt
+        N = self._SAMPLES * self.k
+        T = self.k * rt.period
+        t = np.linspace(0.0, T, N + 1)
+        self.fam.n_flows += 1
+        w = run_exact(rt, 0.0, T, np.asarray(z, dtype=float), self.fam.copts.method, 1000 * self.k, False, False,
+                      "chart", marks=t)  # fmt: skip
+        if w.mark_z is None:
+            raise ConvergenceError("chart: the sampled run failed")
+        h = np.array([self._h(rt, w.mark_z[i], t[i]) for i in range(N)])  # (periodic: the last = the first)
+        left, right = h - np.roll(h, 1), np.roll(h, -1) - h
+        kinds = np.where((left > 0) & (right <= 0), 1, np.where((left < 0) & (right >= 0), -1, 0))
+        if first:
+            idx = np.flatnonzero(kinds)
+            if idx.size == 0:
+                raise ConvergenceError("chart: the switching function has no local extremum")
+            i = int(idx[np.argmin(np.abs(h[idx]))])
+            self.which = int(kinds[i])
+        else:
+            assert self.window is not None
+            idx = np.flatnonzero(kinds == self.which)
+            if idx.size == 0:
+                raise ConvergenceError("chart: the switching function's local extremum is gone")
+            c = 0.5 * (self.window[0] + self.window[1]) * N
+            dist = np.abs((idx - c + N / 2) % N - N / 2)
+            if dist.min() > 2 * self._HALF:  # (it merged with its neighbour: another one is not it)
+                raise ConvergenceError("chart: the switching function's local extremum is gone")
+            i = int(idx[np.argmin(dist)])
+        a, b = (i - self._HALF) / N, (i + self._HALF) / N
+        if a < 0:  # (past the period's end instead: the orbit is periodic)
+            a, b = a + 1.0, b + 1.0
+        self.window = (a, b)
 
     def jacobian(self, u: np.ndarray, g0: float, ev=None) -> np.ndarray:
         """The (n + 1, n + 2) Jacobian of (F − z, g) at u: [[Φ − I, ∂F/∂Ω, ∂F/∂p], [∂g/∂z, ∂g/∂Ω, ∂g/∂p]];
@@ -443,8 +535,11 @@ class _Curve:
         ]
 
     # -- one direction ---------------------------------------------------------------------------
-    def run_direction(self, start: _Pt, direction: int, span: tuple[float, float]):
-        """Continue from ``start`` towards p increasing (+1) or decreasing (−1); returns (points, end)."""
+    def run_direction(self, start: _Pt, direction: int, span: tuple[float, float], skip_first=()):
+        """Continue from ``start`` towards p increasing (+1) or decreasing (−1); returns (points, end).
+
+        ``skip_first``: the tests not compared on the first step (a curve switched to at a codim-2
+        point starts where that test is zero, so its sign there is noise)."""
         opt = self.opt
         n = start.u.size - 2
         t0 = np.zeros(n + 2)
@@ -455,6 +550,8 @@ class _Curve:
             tau = -tau
         start.tangent = tau
         self.border(start.Phi)
+        if start.window is not None:  # (the other direction moved it)
+            self.window = start.window
         last = start
         pts: list[_Pt] = []
         ds = opt.ds
@@ -472,8 +569,14 @@ class _Curve:
                     return pts, self._end("curve-end", last, direction, "the corrector fails (ds < ds_min)")
                 continue
             u, it, ev = got
-            # border Φ ± I at the new point (g's zeros do not depend on the bordering)
+            # border Φ ± I at the new point (g's zeros do not depend on the bordering); a local
+            # extremum's window centred on it
             self.border(ev[2])
+            if self.window is not None:
+                try:
+                    self.recenter(u)
+                except ConvergenceError:
+                    return pts, self._end("curve-end", last, direction, "the grazed local extremum is gone")
             new = self.point(u, ev=(ev[0], self.g_of(ev[3]), ev[2], ev[3]))
             new.tangent = self.tangent(new, tau)
             if float(new.tangent[n:] @ tau[n:]) < math.cos(opt.max_angle) and ds > 2 * opt.ds_min:
@@ -496,7 +599,8 @@ class _Curve:
                 return pts, self._end("span-end", end, direction, "reached the end of the span")
             # codim-2 points: another test function changes sign
             ta, tb = self.tests(last), self.tests(new)
-            met = [kd for kd in ta if self._changed(kd, ta[kd], tb[kd])]
+            skip = skip_first if last is start else ()
+            met = [kd for kd in ta if kd not in skip and self._changed(kd, ta[kd], tb[kd])]
             if met:
                 sp, pt = self.locate(last, new, met[0], ta, ds)
                 pt.side = self.stable_side(pt)
@@ -600,6 +704,7 @@ def _start_point(model, kind: str, omega0: float, k: int, opt: ChartOptions):
 def chart(
     model, point, param: str, span, *, variant="full", options: ChartOptions | None = None, n_periods: int = 1,
     eps: float | None = None, values: Mapping[str, float] | None = None, system_file=None, order=1,
+    switch: bool = False,
 ) -> Chart:  # fmt: skip
     """Continue a period doubling, fold or grazing point of a periodic orbit in a second parameter.
 
@@ -636,6 +741,17 @@ def chart(
     the surfaces not grazed at the start: ``double-grazing``); they are located by
     Illinois steps or bisection along the curve, and the curve stops there.
 
+    Switching (``switch=True``).  At each codim-2 point where the curve stops, the other curve
+    through it is started and continued both ways (to the span's ends, its curve ends or its own
+    codim-2 points, where it is not switched again): at ``fold-flip`` the fold curve of a pd curve
+    (the pd curve of a fold curve), at ``grazing-pd`` / ``grazing-fold`` the grazing curve of the
+    surface whose crossings change (from a pd or fold curve) or the pd / fold curve (from a grazing
+    curve), at ``double-grazing`` the grazing curve of the second surface.  Its start is the
+    codim-2 point solved on the new curve's equations at the point's parameter value; the test that
+    is zero there (the parent's) is not compared on the first step.  The new curves are
+    :attr:`Chart.switched`, with ids ``<variant>.1``, ``<variant>.2``, … and the link in
+    ``attrs["link"]`` and the codim-2 point's ``info["switched_to"]``.
+
     ``stable_side``: pd, at Ω ± 1e-4 max(1, Ω) beside the curve (the orbit moved to first order),
     which side has all multipliers inside the unit circle; fold, the side where the two orbits
     exist if the other multipliers are inside the unit circle (one of the pair is stable there),
@@ -663,6 +779,8 @@ def chart(
     n_periods : int
         k of the branch.
     options : ChartOptions, optional
+    switch : bool
+        Also start and continue the curves that meet at the codim-2 points found (see above).
 
     Returns
     -------
@@ -746,44 +864,117 @@ def chart(
         curve = _Curve(fam, kind, k, opt, surface, which, elements)
         curve.grazed = tuple(grazed) if kind == "grazing" else ()
         u0 = np.concatenate([sp.z0, [sp.omega, p0]])
-        n = sp.z0.size
-        if kind == "grazing":
-            res = curve._graze_run(sp.z0, sp.omega, p0)
-            j = curve._out_index
-            curve.which = 1 if abs(res.maxima[j]) <= abs(res.minima[j]) else -1
-        _, _, Phi0, _ = curve.evaluate(u0)
-        curve.border(Phi0)
-        first = curve.point(u0)
-        assert first.J is not None
-        e = np.zeros(n + 2)
-        e[-1] = 1.0
-        got = curve.correct(u0, first.J, e, p0, far=max(opt.omega_window, 1.0))
-        if got is None:
+        start = _start_on(curve, u0, max(opt.omega_window, 1.0))
+        if start is None:
             raise ConvergenceError(
                 f"chart: the {kind} point near Ω = {sp.omega:.6g} does not converge at {param} = {p0:g}"
             )
-        start = curve.point(got[0], ev=got[2])
-        start.side = curve.stable_side(start)
         down, end_lo = curve.run_direction(start, -1, (lo, hi))
         up, end_hi = curve.run_direction(start, 1, (lo, hi))
+        name = variant if isinstance(variant, str) else ",".join(variant)
+        out = _as_chart(curve, param, name, down, start, up, [end_lo, end_hi], p0, surface, rt0)
+        if switch:
+            for sp2 in out.special_points:
+                if sp2.kind in _SWITCH_KINDS:
+                    s = _switch(fam, curve, sp2, param, name, (lo, hi), rt0, f"{name}.{len(out.switched) + 1}")
+                    if s is not None:
+                        out.switched.append(s)
+        out.attrs["n_flows"] = fam.n_flows
+    return out
+
+
+#: the codim-2 points at which :func:`chart` (``switch=True``) starts the curve that meets there
+_SWITCH_KINDS = ("fold-flip", "grazing-pd", "grazing-fold", "double-grazing")
+
+
+def _start_on(curve: _Curve, u0: np.ndarray, far: float) -> _Pt | None:
+    """The point of ``curve`` at u0's parameter from u0 (the test function bordered at u0), with its
+    Jacobian and stable side, or None if the corrector fails."""
+    n = u0.size - 2
+    if curve.kind == "grazing":
+        res = curve._graze_run(u0[:n], float(u0[n]), float(u0[n + 1]))
+        j = curve._out_index
+        hi, lo = float(res.maxima[j]), float(res.minima[j])
+        curve.which = 1 if abs(hi) <= abs(lo) else -1
+        if min(abs(hi), abs(lo)) > 1e-6 * max(1.0, hi - lo):
+            # not its max or min over the orbit: a local extremum grazes (e.g. a damper's relative
+            # velocity in a fast oscillation)
+            try:
+                curve.recenter(u0, first=True)
+            except ConvergenceError:
+                return None
+    _, _, Phi0, _ = curve.evaluate(u0)
+    curve.border(Phi0)
+    first = curve.point(u0)
+    assert first.J is not None
+    e = np.zeros(n + 2)
+    e[-1] = 1.0
+    got = curve.correct(u0, first.J, e, float(u0[n + 1]), far=far)
+    if got is None:
+        return None
+    start = curve.point(got[0], ev=got[2])
+    start.side = curve.stable_side(start)
+    start.window = curve.window
+    return start
+
+
+def _as_chart(curve: _Curve, param, name, down, start, up, ends, p0, surface, rt) -> Chart:
     pts = [*reversed(down), start, *up]
     U = np.array([p.u for p in pts])
+    n = U.shape[1] - 2
     return Chart(
-        kind=kind,
+        kind=curve.kind,
         param=param,
-        variant=variant if isinstance(variant, str) else ",".join(variant),
+        variant=name,
         omega=U[:, n].copy(),
         value=U[:, n + 1].copy(),
         z0=U[:, :n].copy(),
         multipliers=np.array([floquet_multipliers(p.Phi) for p in pts]),
         stable_side=tuple(p.side for p in pts),
         start=len(down),
-        special_points=[end_lo, end_hi],
+        special_points=list(ends),
         attrs={
-            "n_periods": k,
-            "surface": None if surface < 0 else rt0.surface_names[surface],
+            "n_periods": curve.k,
+            "surface": None if surface < 0 else rt.surface_names[surface],
             "omega0": float(start.u[n]),
             "p0": p0,
-            "n_flows": fam.n_flows,
+            "n_flows": curve.fam.n_flows,
         },
     )
+
+
+def _switch(fam: _Family, parent: _Curve, sp: CodimTwoPoint, param, name, span, rt, curve_id) -> Chart | None:
+    """The other curve through the codim-2 point ``sp`` of ``parent``'s curve, continued both ways
+    from it: at ``fold-flip`` the fold (pd) curve of a pd (fold) curve; at ``grazing-pd`` and
+    ``grazing-fold`` the grazing curve of the surfaces in ``sp.info["surfaces"]`` (from a pd or fold
+    curve) or the pd or fold curve (from a grazing curve); at ``double-grazing`` the grazing curve of
+    the other surface.  Returns None (and says why in ``sp.info["switch"]``) if its start does not
+    converge.  The link: ``sp.info["switched_to"]`` is the new curve's id, its ``attrs["curve"]``
+    that id and ``attrs["link"]`` (the parent's curve id, ``sp.kind``)."""
+    other = {"fold-flip": "fold" if parent.kind == "pd" else "pd", "double-grazing": "grazing"}.get(sp.kind)
+    if other is None:  # grazing-pd, grazing-fold
+        other = sp.kind.split("-")[1] if parent.kind == "grazing" else "grazing"
+    surface, grazed = -1, ()
+    if other == "grazing":
+        grazed = tuple(j for j in sp.info.get("surfaces", []) if 0 <= j < rt.n_surfaces)
+        if not grazed:
+            sp.info["switch"] = "no surface named at the point"
+            return None
+        surface = grazed[0]
+    curve = _Curve(fam, other, parent.k, parent.opt, surface, 1, parent.elements)
+    curve.grazed = grazed
+    u0 = np.concatenate([sp.z0, [sp.omega, sp.value]])
+    start = _start_on(curve, u0, 1e-3 * max(1.0, abs(sp.omega)))
+    if start is None:
+        sp.info["switch"] = f"the {other} curve's start does not converge"
+        return None
+    # at the start the parent's test is zero: its sign there is not compared
+    skip = (parent.kind,)
+    down, end_lo = curve.run_direction(start, -1, span, skip_first=skip)
+    up, end_hi = curve.run_direction(start, 1, span, skip_first=skip)
+    out = _as_chart(curve, param, name, down, start, up, [end_lo, end_hi], sp.value, surface, rt)
+    parent_id = name
+    out.attrs.update(curve=curve_id, link={"curve": parent_id, "kind": sp.kind, "omega": sp.omega, "value": sp.value})
+    sp.info["switched_to"] = curve_id
+    sp.info["switch"] = f"the {other} curve {curve_id} starts here"
+    return out

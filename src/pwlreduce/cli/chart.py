@@ -15,11 +15,14 @@ DESCRIPTION = (
     "continuation in Ω at the parameter's base value, and continue it in --param NAME=LO:HI on the\n"
     "minimally augmented system of the exact period map (docs/charts.md), towards both ends of the\n"
     "range, until the range's ends, the end of the curve or a codim-2 point (fold-flip, grazing-pd,\n"
-    "grazing-fold).  The full model's chart is always computed; each --variant adds a ROM's chart.\n"
+    "grazing-fold, double-grazing).  At each codim-2 point the other curve through it is started\n"
+    "and continued both ways (its curve id <variant>.<i>; --no-switch: not).  The full model's\n"
+    "chart is always computed; each --variant adds a ROM's chart.\n"
     "CSV: curve,kind,<param>,omega,stable_side (one row per curve point; curve is the model\n"
     "variant; stable_side: on which side of the curve in Ω the orbit is stable: below, above, both\n"
     "or none); the curves' ends and codim-2 points go to FILE.special.csv:\n"
-    "curve,kind,<param>,omega,reason.\n\n"
+    "curve,kind,<param>,omega,reason (a switched curve's first row is its start, the codim-2\n"
+    "point, and names the curve it was switched from).\n\n"
     "  pwlreduce chart bilinear-stiffness --point pd@2.1255 --param k_minus=1.5:3 --variant auto \\\n"
     "      --out chart.csv --plot chart.png"
 )
@@ -67,6 +70,12 @@ def add(subparsers) -> None:
         help=f"a ROM whose chart is added to the full model's (repeatable): {VARIANT_HELP}; not near-field",
     )
     g.add_argument("--periods", metavar="K", type=int, default=1, help="the branch's period in forcing periods")
+    g.add_argument(
+        "--no-switch",
+        dest="switch",
+        action="store_false",
+        help="do not start the curves that meet at the codim-2 points found (default: start them)",
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", metavar="FILE", required=True, help="the chart: FILE.csv")
     out.add_argument("--plot", metavar="FILE", default=None, help="also draw the charts (PNG)")
@@ -77,6 +86,24 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     for r in rows:
         lines.append(",".join(f"{r[c]:.12g}" if isinstance(r[c], float) else str(r[c]) for c in columns))
     return "\n".join(lines) + "\n"
+
+
+def _reason(sp) -> str:
+    """A special point's reason, with the switched curve that starts there (if any)."""
+    extra = sp.info.get("switch")
+    return sp.info["reason"] + (f"; {extra}" if extra else "")
+
+
+def _ends(c, name: str) -> list[dict]:
+    """The special-file rows of one curve: a switched curve's start (the link), then its two ends."""
+    out = []
+    link = c.attrs.get("link")
+    if link:
+        out.append({"curve": c.curve_id, "kind": link["kind"], name: link["value"], "omega": link["omega"],
+                    "reason": f"the start: switched from {link['curve']} at its {link['kind']} point"})  # fmt: skip
+    for sp in c.special_points:
+        out.append({"curve": c.curve_id, "kind": sp.kind, name: sp.value, "omega": sp.omega, "reason": _reason(sp)})
+    return out
 
 
 def _cmd_chart(args) -> int:
@@ -112,22 +139,24 @@ def _cmd_chart(args) -> int:
                 system_file=path,
                 order=args.order,
                 n_periods=args.periods,
+                switch=args.switch,
             )
         )
-    rows = [r for c in charts for r in c.rows()]
+    curves = [x for c in charts for x in c.curves()]
+    rows = [r for c in curves for r in c.rows()]
     outputs.write(args.out, _csv(rows, ["curve", "kind", name, "omega", "stable_side"]))
-    ends = [
-        {"curve": c.variant, "kind": sp.kind, name: sp.value, "omega": sp.omega, "reason": sp.info["reason"]}
-        for c in charts
-        for sp in c.special_points
-    ]
-    outputs.write(special, _csv(ends, ["curve", "kind", name, "omega", "reason"]))
+    outputs.write(
+        special, _csv([e for c in curves for e in _ends(c, name)], ["curve", "kind", name, "omega", "reason"])
+    )
     kind, omega0 = args.point
     print(f"chart: {kind} point near Ω = {omega0:g} continued in {name} = {lo:g} … {hi:g} -> {args.out}, {special}")
-    for c in charts:
-        print(f"  {c.variant}: {len(c)} points, start Ω = {c.attrs['omega0']:.10g} at {name} = {c.attrs['p0']:g}")
+    for c in curves:
+        link = c.attrs.get("link")
+        via = f" (switched from {link['curve']} at its {link['kind']} point)" if link else ""
+        print(f"  {c.curve_id}: {c.kind}, {len(c)} points, start Ω = {c.attrs['omega0']:.10g} at {name} = "
+              f"{c.attrs['p0']:.10g}{via}")  # fmt: skip
         for sp in c.special_points:
-            print(f"    {sp.kind} at {name} = {sp.value:.10g}, Ω = {sp.omega:.10g} ({sp.info['reason']})")
+            print(f"    {sp.kind} at {name} = {sp.value:.10g}, Ω = {sp.omega:.10g} ({_reason(sp)})")
     if args.plot:
 
         def draw():
