@@ -325,3 +325,43 @@ def test_cli_chart_switches_at_codim_two_points(tmp_path, capsys):
     assert "full.1: grazing" in capsys.readouterr().out
     assert main([*argv, "--no-switch"]) == 0
     assert {r["curve"] for r in csv.DictReader(out.open())} == {"full"}
+
+
+@pytest.fixture(scope="module")
+def clearance_fold():
+    """The clearance's primary resonance folds at a small road amplitude (R = 0.2: the response is a
+    few gaps wide, where the clearance's hardening bends the resonance most); its lower fold
+    (Ω ≈ 1.0956, the jump up) continued in R."""
+    opt = ChartOptions(omega_window=0.2)
+    return chart("clearance", ("fold", 1.0956), "R", (0.15, 0.3), values={"R": 0.2}, options=opt)
+
+
+def test_clearance_fold_curve(clearance_fold):
+    c = clearance_fold
+    assert c.kind == "fold" and c.value[c.start] == 0.2 and abs(c.omega[c.start] - 1.0956) < 1e-4
+    assert [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 0.15 and c.value[-1] == 0.3
+    assert np.all(np.diff(c.omega) > 0)  # the fold moves up in Ω with the amplitude (hardening)
+    for i in range(len(c)):
+        assert np.min(np.abs(c.multipliers[i] - 1.0)) < 1e-8
+    assert set(c.stable_side) == {"above"}  # the jump up: the small orbit exists below, the large above
+    # at 3 points of the curve a one-parameter continuation from Ω = 0.9 (one orbit there: the large
+    # one, followed up to the upper fold, back along the middle one to this fold) has its fold
+    for i in (0, c.start, len(c) - 1):
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("clearance", R=p), (0.9, 1.45), progress=False)
+        assert abs(_nearest(res, "fold", om).omega - om) <= 1e-6, (p, om)
+
+
+@pytest.mark.slow
+def test_clearance_fold_curves_meet_at_a_cusp():
+    """Towards smaller R the clearance's two folds merge (a cusp near R = 0.1063, Ω = 1.0152): both
+    fold curves end there, at the same point (1e-4)."""
+    opt = ChartOptions(omega_window=0.2)
+    ends = []
+    for om in (1.0956, 1.22295):
+        c = chart("clearance", ("fold", om), "R", (0.1, 0.25), values={"R": 0.2}, options=opt)
+        lo_end = c.special_points[0]
+        assert lo_end.kind == "curve-end" and 0.105 < lo_end.value < 0.108, lo_end
+        ends.append((lo_end.value, lo_end.omega))
+    assert abs(ends[0][0] - ends[1][0]) < 1e-4 and abs(ends[0][1] - ends[1][1]) < 1e-4, ends

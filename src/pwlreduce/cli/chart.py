@@ -55,6 +55,16 @@ def _param(text: str) -> tuple[str, float, float]:
     raise argparse.ArgumentTypeError(f"expected NAME=LO:HI with LO < HI (e.g. k_minus=1.5:3), got {text!r}")
 
 
+def _window(text: str) -> float:
+    try:
+        w = float(text)
+    except ValueError:
+        w = float("nan")
+    if w > 0 and w < float("inf"):
+        return w
+    raise argparse.ArgumentTypeError(f"expected a positive half-width, got {text!r}")
+
+
 def add(subparsers) -> None:
     """Add ``pwlreduce chart`` to ``subparsers``."""
     p = _add_command(subparsers, "chart", _cmd_chart, HELP, DESCRIPTION, model_args=True)
@@ -70,6 +80,14 @@ def add(subparsers) -> None:
         help=f"a ROM whose chart is added to the full model's (repeatable): {VARIANT_HELP}; not near-field",
     )
     g.add_argument("--periods", metavar="K", type=int, default=1, help="the branch's period in forcing periods")
+    g.add_argument(
+        "--omega-window",
+        metavar="W",
+        type=_window,
+        default=None,
+        help="half-width of the Ω range of the continuation that finds the start point (default 0.1); "
+        "widen it for a fold whose branch must first turn at the other fold",
+    )
     g.add_argument(
         "--no-switch",
         dest="switch",
@@ -107,7 +125,7 @@ def _ends(c, name: str) -> list[dict]:
 
 
 def _cmd_chart(args) -> int:
-    from ..charts import chart
+    from ..charts import ChartOptions, chart
     from ..models.catalog import check_no_eps
 
     if os.path.splitext(args.out)[1].lower() != ".csv":
@@ -140,6 +158,7 @@ def _cmd_chart(args) -> int:
                 order=args.order,
                 n_periods=args.periods,
                 switch=args.switch,
+                options=None if args.omega_window is None else ChartOptions(omega_window=args.omega_window),
             )
         )
     curves = [x for c in charts for x in c.curves()]
