@@ -10,6 +10,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pwlreduce import cli
@@ -275,6 +276,27 @@ def test_order_study_is_in_the_report(quick_run):
     assert rows[0].startswith("case,order,residual") and len(rows) == 1 + 3 * 5
 
 
+def test_chart_step_draws_the_stability_chart(tmp_path):
+    """``--only chart``: the period-doubling curves of the full model and the continuous ROMs in
+    (Ω, k⁻), their CSV and a section of the report; each ROM's curve within 2ε of the full model's."""
+    from pwlreduce.reproduce import Settings
+    from pwlreduce.reproduce import chart as chart_step
+
+    out = tmp_path / "chart"
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--no-progress", "--only", "chart"]) == 0
+    assert _files(out) == ["claims.csv", "claims.json", "data/chart.csv", "figures/chart.pdf", "figures/chart.png",
+                           "report.html", "report.md"]  # fmt: skip
+    text = (out / "report.md").read_text()
+    assert "Beyond the paper: a stability chart" in text and "max |Ω_ROM − Ω_full| along k⁻" in text
+    rows = (out / "data" / "chart.csv").read_text().splitlines()
+    assert rows[0] == "curve,kind,k_minus,omega,stable_side"
+    assert {r.split(",")[0] for r in rows[1:]} == set(chart_step.VARIANTS)
+    assert chart_step.STEP.beyond and chart_step.STEP.claims(None) == []
+    data = chart_step.compute(Settings.quick())
+    for v in chart_step.VARIANTS[1:]:
+        assert np.abs(chart_step.deviation(data, v)[1]).max() <= 2 * chart_step.EPS, v
+
+
 # -- --only and --skip-beyond ---------------------------------------------------------------------
 def _files(out):
     return sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
@@ -391,7 +413,6 @@ def test_an_error_in_a_worker_process_reaches_the_caller(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_fig11_band_and_onset_from_the_run(quick_run):
-    import numpy as np
 
     from pwlreduce.reproduce.fig11 import period2_band
 

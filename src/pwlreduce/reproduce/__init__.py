@@ -2,7 +2,8 @@
 
 :func:`reproduce` writes, into one output directory, ``figures/figNN.png`` and ``.pdf`` for every
 figure of the paper that shows a computed result (:data:`FIGURES`: Figs. 2, 5, 6, 7a, 7b, 8, 9,
-11a, 11b, 12) and the order study beyond it (:data:`EXTRA_FIGURES`), ``data/*.csv`` (the numbers
+11a, 11b, 12) and the studies beyond it (:data:`EXTRA_FIGURES`: the orders, several elements, a
+stability chart), ``data/*.csv`` (the numbers
 behind each figure and the raw sweeps), ``claims.json`` and ``claims.csv`` (every quantitative
 claim: the paper's statement, the measured value, how, the explicit criterion and the verdict) and
 ``report.md`` / ``report.html`` (:mod:`pwlreduce.reproduce.report`).

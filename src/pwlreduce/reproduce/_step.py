@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
 FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
 
 #: figures beyond the paper, in their own section of the report
-EXTRA_FIGURES = ("orders", "several", "several_fullcar")
+EXTRA_FIGURES = ("orders", "several", "several_fullcar", "chart")
 
 #: the allowed verdicts of a claim
 VERDICTS = ("agrees", "partly", "disagrees")

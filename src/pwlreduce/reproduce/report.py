@@ -160,6 +160,16 @@ def build_blocks(rep) -> list:
                 if "several" not in rep.figures:
                     blocks.append(_Heading(2, "Beyond the paper: several piecewise-linear elements", "several"))
                 blocks.append(_Heading(3, "The full car", "several-fullcar"))
+            if key == "chart":
+                blocks.append(_Heading(2, "Beyond the paper: a stability chart", "chart"))
+                blocks.append(
+                    _Para(
+                        "Where in the (Ω, k⁻) plane the period-1 orbit of Sect. 5's oscillator period-doubles: the "
+                        "subharmonic onset of Fig. 11 continued in the stiffness k⁻ on the exact period map "
+                        "(pwlreduce.charts, docs/charts.md), for the full model and the ROMs. The ROMs' curves follow "
+                        "the full model's within O(ε) over the whole range, as their onsets do at k⁻ = 2 (Fig. 11)."
+                    )
+                )
             blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
             blocks.append(_Para(f"**This reproduction:** {f.caption}"))
             files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)

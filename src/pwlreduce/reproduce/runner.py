@@ -13,7 +13,7 @@
 
 The steps (:data:`STEPS`) are one module each: :mod:`.closed_forms`, :mod:`.structure`,
 :mod:`.fig02`, :mod:`.fig05_06`, :mod:`.fig07`, :mod:`.fig08_09`, :mod:`.fig11`, :mod:`.fig12` and
-:mod:`.orders` and :mod:`.several` (beyond the paper).  Each defines a :class:`~._step.Step`: ``compute(settings,
+:mod:`.orders`, :mod:`.several` and :mod:`.chart` (beyond the paper).  Each defines a :class:`~._step.Step`: ``compute(settings,
 **deps) -> data`` (a dataclass; ``deps`` are the data of the steps it ``needs`` — Fig. 12 starts
 from Fig. 11's sweeps), ``claims(data) -> [Claim]``, ``write_data(data, dir)`` for its CSV files and
 one ``plot(data) -> Figure`` per figure.  The runner computes each needed step once; with ``only`` it
@@ -60,7 +60,7 @@ import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is appli
 
 from .._util import ProgressBar, check_writable, integer, single_blas
 from ..errors import ParameterError
-from . import closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, several, structure
+from . import chart, closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, several, structure
 from ._common import add_note
 from ._step import FIGURES, Claim, FigureOutput, Reproduction, Settings, Step, StepData
 from .report import write_report as _write
@@ -78,6 +78,7 @@ STEPS: tuple[Step, ...] = (
     orders.STEP,
     several.STEP,
     several.FULLCAR_STEP,
+    chart.STEP,
 )
 
 #: the names ``only`` accepts besides the step names: each figure key → its step
@@ -186,6 +187,7 @@ _COST = {
     "orders": 12.4,
     "several": 9.5,
     "several_fullcar": 2.7,
+    "chart": 6.0,
     "fig11": 8.5,
     "fig12": 0.9,
     "fig05_06": 2.6,
