@@ -365,3 +365,31 @@ def test_clearance_fold_curves_meet_at_a_cusp():
         assert lo_end.kind == "curve-end" and 0.105 < lo_end.value < 0.108, lo_end
         ends.append((lo_end.value, lo_end.omega))
     assert abs(ends[0][0] - ends[1][0]) < 1e-4 and abs(ends[0][1] - ends[1][1]) < 1e-4, ends
+
+
+def test_chart_from_a_period_two_branch(tmp_path):
+    """The second period doubling (period 2 → 4): with k⁻ = 20 the paper's oscillator's period-2 branch
+    doubles again at Ω ≈ 4.2521; its pd curve in k⁻ (n_periods = 2) is made of genuine period-2
+    orbits with a multiplier −1 of the 2-period map, and one-parameter continuations of the
+    period-2 branch put the period doubling at the curve's Ω (1e-6); the CLI's --periods 2 draws it."""
+    c = chart("bilinear-stiffness", ("pd", 4.2521), "k_minus", (18.0, 22.0), values={"k_minus": 20.0}, n_periods=2,
+              options=ChartOptions(ds_max=0.2))  # fmt: skip
+    assert c.attrs["n_periods"] == 2 and [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 18.0 and c.value[-1] == 22.0 and abs(c.omega[c.start] - 4.2521) < 1e-3
+    for i in range(0, len(c), 4):
+        pm = PeriodMap(_model("bilinear-stiffness", k_minus=float(c.value[i])).runtime(float(c.omega[i])))
+        assert np.abs(pm.run(c.z0[i], 1).z_end - c.z0[i]).max() > 0.1  # not a period-1 orbit
+        res = pm.run(c.z0[i], 2, jacobian=True)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        assert np.min(np.abs(np.linalg.eigvals(res.Phi) + 1.0)) < 1e-8
+    for i in (0, c.start, len(c) - 1):
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("bilinear-stiffness", k_minus=p), (om - 0.05, om + 0.05), n_periods=2, progress=False)
+        found = [sp.omega for sp in res.special_points if sp.kind == "pd" and sp.n_periods == 2]
+        assert found and min(abs(w - om) for w in found) <= 1e-6, (p, om, found)
+    out = tmp_path / "p2.csv"
+    argv = ["chart", "bilinear-stiffness", "--set", "k_minus=20", "--point", "pd@4.2521", "--param", "k_minus=19:21",
+            "--periods", "2", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert float(rows[0]["k_minus"]) == 19.0 and float(rows[-1]["k_minus"]) == 21.0
