@@ -232,6 +232,12 @@ def test_errors():
         ChartOptions(ds=1.0, ds_max=0.1)
     with pytest.raises(ParameterError, match="near-field"):
         chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="near-field")
+    # a period-2 continuation's point on the period-1 orbit: where the period-2 branch closes on it
+    # (its second period doubling) and a period-1 grazing
+    with pytest.raises(ParameterError, match="orbit of period 1; chart its period doubling: pd@2.6001"):
+        chart("bilinear-stiffness", ("fold", 2.6), "k_minus", SPAN, n_periods=2)
+    with pytest.raises(ParameterError, match="orbit of period 1; chart grazing@0.567"):
+        chart("bilinear-stiffness", ("grazing", 0.567), "k_minus", SPAN, n_periods=2)
     with pytest.raises(DiscontinuousSensitivityError, match="jump surfaces"):
         chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="discontinuous")
 

@@ -855,6 +855,7 @@ def chart(
         sp = _start_point(base, kind, omega0, k, opt)
         surface, which = -1, 1
         rt0 = base.runtime(sp.omega)
+        _check_period(rt0, sp, kind, k, opt)
         elements = rt0.element_surfaces
         if kind == "grazing":
             grazed = [j for j in sp.info.get("surface_indices", []) if 0 <= j < rt0.n_surfaces]
@@ -881,6 +882,24 @@ def chart(
                         out.switched.append(s)
         out.attrs["n_flows"] = fam.n_flows
     return out
+
+
+def _check_period(rt, sp, kind: str, k: int, opt: ChartOptions) -> None:
+    """Refuse a start point of a period-k continuation whose orbit has a smaller period d (a divisor
+    of k): its curve is the period-d orbit's (a grazing), or the k-branch meets the d-orbit there
+    (a ``fold`` of the 2-period map where the period-2 branch closes on the period-1 orbit is the
+    latter's period doubling)."""
+    if k == 1:
+        return
+    pm = PeriodMap(rt, opt.method)
+    scale = max(1.0, float(np.abs(sp.z0).max()))
+    for d in (d for d in range(1, k) if k % d == 0):
+        if float(np.abs(pm.run(sp.z0, d).z_end - sp.z0).max()) <= 1e-7 * scale:
+            hint = "its period doubling: pd" if kind == "fold" and k == 2 * d else kind
+            raise ParameterError(
+                f"chart: the {kind} point at Ω = {sp.omega:.6g} of the period-{k} continuation is on an orbit of "
+                f"period {d}; chart {hint}@{sp.omega:.6g} with n_periods (--periods) {d}"
+            )
 
 
 #: the codim-2 points at which :func:`chart` (``switch=True``) starts the curve that meets there
