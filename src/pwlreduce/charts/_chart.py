@@ -112,7 +112,8 @@ class CodimTwoPoint:
     info : dict
         ``direction`` (the way the curve left the start point: -1 towards smaller p, +1 larger;
         the curve may turn in p on the way), ``reason``; a grazing: ``surfaces`` (the surfaces
-        whose crossings change).
+        whose crossings change); with ``chart(..., switch=True)`` at a codim-2 point: ``switch``
+        (what was done there) and ``switched_to`` (the id of the curve started there).
     """
 
     kind: str
