@@ -333,6 +333,30 @@ def test_cli_chart_switches_at_codim_two_points(tmp_path, capsys):
     assert {r["curve"] for r in csv.DictReader(out.open())} == {"full"}
 
 
+def test_switch_from_a_grazing_curve_to_the_fold_curve(switched):
+    """The other way round: the damper's grazing at k_b = 40 (a local minimum of its relative
+    velocity, found by a one-parameter continuation) continued in k_b meets the same grazing–fold
+    point (the fold test changes sign), where the fold curve is started: it is the fold curve of
+    the fixture below the point (the same Ω at k_b = 38, 1e-8) and continues beyond it, where a
+    one-parameter continuation at k_b = 45 has its fold (1e-6)."""
+    opt = ChartOptions(ds_max=0.5, omega_window=2e-3)
+    g = chart(None, ("grazing", 0.55699), "k_b", (38.0, 46.0), system_file=QC_BUMP, values={"k_b": 40.0},
+              options=opt, switch=True)  # fmt: skip
+    assert g.kind == "grazing" and g.attrs["surface"] == "damper"
+    lo_end, hi_end = g.special_points
+    assert lo_end.kind == "span-end" and hi_end.kind == "grazing-fold"
+    ref = switched.special_points[1]  # the point located from the fold curve
+    assert abs(hi_end.value - ref.value) <= 1e-6 and abs(hi_end.omega - ref.omega) <= 1e-8
+    (f,) = g.switched
+    assert f.kind == "fold" and f.curve_id == "full.1" and f.attrs["link"]["kind"] == "grazing-fold"
+    assert f.value[0] == 38.0 and f.value[-1] == 46.0
+    assert abs(f.omega[0] - switched.omega[0]) <= 1e-8  # (switched: the fold curve from k_b = 40)
+    i = int(np.argmin(np.abs(f.value - 45.0)))
+    p, om = float(f.value[i]), float(f.omega[i])
+    res = continuation(_qc_bump(k_b=p), (om - 0.01, om + 0.01), progress=False)
+    assert abs(_nearest(res, "fold", om).omega - om) <= 1e-6, (p, om)
+
+
 @pytest.fixture(scope="module")
 def clearance_fold():
     """The clearance's primary resonance folds at a small road amplitude (R = 0.2: the response is a
