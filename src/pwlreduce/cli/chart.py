@@ -19,10 +19,10 @@ DESCRIPTION = (
     "and continued both ways (its curve id <variant>.<i>; --no-switch: not).  The full model's\n"
     "chart is always computed; each --variant adds a ROM's chart.\n"
     "CSV: curve,kind,<param>,omega,stable_side (one row per curve point; curve is the model\n"
-    "variant; stable_side: on which side of the curve in Ω the orbit is stable: below, above, both\n"
-    "or none); the curves' ends and codim-2 points go to FILE.special.csv:\n"
-    "curve,kind,<param>,omega,reason (a switched curve's first row is its start, the codim-2\n"
-    "point, and names the curve it was switched from).\n\n"
+    "variant, <variant>.<i> for a switched curve; stable_side: on which side of the curve in Ω\n"
+    "the orbit is stable: below, above, both or none); the curves' ends and codim-2 points go to\n"
+    "FILE.special.csv: curve,kind,<param>,omega,reason (a switched curve's first row is its\n"
+    "start, the codim-2 point, and names the curve it was switched from).\n\n"
     "  pwlreduce chart bilinear-stiffness --point pd@2.1255 --param k_minus=1.5:3 --variant auto \\\n"
     "      --out chart.csv --plot chart.png"
 )
@@ -182,7 +182,8 @@ def _cmd_chart(args) -> int:
             from ..plot import plot_chart
 
             ax = plot_chart(charts)
-            ax.set_title(f"{model or path}: {kind} curves")
+            kinds = list(dict.fromkeys(x.kind for c in charts for x in c.curves()))
+            ax.set_title(f"{model or path}: {' and '.join(kinds)} curves")
             return ax
 
         outputs.save_plot(args.plot, draw)
