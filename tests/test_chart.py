@@ -309,6 +309,15 @@ def test_switch_to_the_grazing_curve_at_a_grazing_fold_point(switched):
     # the switched curves' rows in the CSV: their own curve ids
     assert {r["curve"] for r in g.rows()} == {"full.1"}
     assert [x.curve_id for x in c.curves()] == ["full", "full.1"]
+    # the plot: the switched curve dashed, the codim-2 point marked
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pwlreduce.plot import plot_chart
+
+    ax = plot_chart(c)
+    lines = {ln.get_label(): ln.get_linestyle() for ln in ax.get_lines()}
+    assert lines["full: fold"] == "-" and lines["full.1: grazing"] == "--" and "grazing–fold" in lines
 
 
 def test_cli_chart_switches_at_codim_two_points(tmp_path, capsys):
