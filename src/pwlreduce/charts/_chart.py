@@ -468,10 +468,14 @@ class _Curve:
     def correct(self, u0: np.ndarray, J0: np.ndarray, a: np.ndarray, c: float, far: float):
         """Newton on (F − z, g, a·u − c) = 0 from u0, the Jacobian's Φ block exact at every iterate and
         its other entries those of J0 (a chord method: the converged point solves the exact equations).
-        Returns (u, iterations, :meth:`evaluate` at u) or None."""
+        When an iteration reduces the residual by less than half, those entries are recomputed at the
+        iterate once (the ∂F/∂Ω column varies fast along some curves, e.g. a grazing far above the
+        resonance, where the chord method stalls).  Returns (u, iterations, :meth:`evaluate` at u) or
+        None."""
         opt = self.opt
         n = u0.size - 2
         u = u0.copy()
+        prev, refreshed = math.inf, False
         for it in range(1, opt.max_newton + 1):
             if u[n] <= 0:
                 return None
@@ -488,6 +492,14 @@ class _Curve:
                 if math.hypot(u[n] - u0[n], u[n + 1] - u0[n + 1]) > far:
                     return None
                 return u, it - 1, ev
+            r = max(fn, abs(g))
+            if it > 2 and r > 0.5 * prev and not refreshed:
+                refreshed = True
+                try:
+                    J0 = self.jacobian(u, g, ev)
+                except (ParameterError, ConvergenceError):
+                    return None
+            prev = r
             A = np.vstack([J0, a[None, :]])
             A[:n, :n] = Phi - np.eye(n)
             rhs = -np.concatenate([F, [g, N]])
