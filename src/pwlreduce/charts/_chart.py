@@ -744,7 +744,8 @@ def chart(
     forward differences of g (step ``options.fd_rel_step`` · max(1, |u_i|) in z, ten times that in Ω
     and p): no closed form of the period map's second derivatives.  The corrector is a chord
     method: the Φ block is exact at each iterate, the other columns and the g row those of the
-    previous point of the curve; the residual that decides convergence is exact, so the located
+    previous point of the curve (recomputed once at the iterate when an iteration reduces the
+    residual by less than half); the residual that decides convergence is exact, so the located
     points are exact to ``options.tol``.
 
     Codim-2 points are sign changes along the curve of the other tests: det(Φ − I) on a pd curve
