@@ -232,6 +232,12 @@ def test_errors():
         ChartOptions(ds=1.0, ds_max=0.1)
     with pytest.raises(ParameterError, match="near-field"):
         chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="near-field")
+    # a period-2 continuation's point on the period-1 orbit: where the period-2 branch closes on it
+    # (its second period doubling) and a period-1 grazing
+    with pytest.raises(ParameterError, match="orbit of period 1; chart its period doubling: pd@2.6001"):
+        chart("bilinear-stiffness", ("fold", 2.6), "k_minus", SPAN, n_periods=2)
+    with pytest.raises(ParameterError, match="orbit of period 1; chart grazing@0.567"):
+        chart("bilinear-stiffness", ("grazing", 0.567), "k_minus", SPAN, n_periods=2)
     with pytest.raises(DiscontinuousSensitivityError, match="jump surfaces"):
         chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="discontinuous")
 
@@ -262,3 +268,167 @@ def test_cli_chart(tmp_path, capsys):
     )
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "unknown parameter" in err
+
+
+@pytest.fixture(scope="module")
+def switched():
+    """The lower fold of the stiff bump stop's resonance started at k_b = 40 and continued in k_b up to
+    its grazing–fold point (k_b ≈ 43.05), where the damper's grazing curve is switched to."""
+    opt = ChartOptions(ds_max=0.5, omega_window=2e-3)
+    return chart(None, ("fold", 0.55662), "k_b", (38.0, 46.0), system_file=QC_BUMP, values={"k_b": 40.0},
+                 options=opt, switch=True)  # fmt: skip
+
+
+def test_switch_to_the_grazing_curve_at_a_grazing_fold_point(switched):
+    """The switched grazing curve passes through the grazing–fold point (its start is the point, its
+    rows lie on both sides of it in k_b) and at 3 values of k_b a one-parameter continuation puts the
+    damper's grazing at its Ω to 1e-6."""
+    c = switched
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "span-end" and hi_end.kind == "grazing-fold" and 43.0 < hi_end.value < 43.1
+    assert hi_end.info["switched_to"] == "full.1"
+    assert len(c.switched) == 1
+    g = c.switched[0]
+    assert g.kind == "grazing" and g.attrs["surface"] == "damper" and g.curve_id == "full.1"
+    assert g.attrs["link"] == {"curve": "full", "kind": "grazing-fold", "omega": hi_end.omega, "value": hi_end.value}
+    # through the codim-2 point
+    assert g.value[g.start] == hi_end.value and abs(g.omega[g.start] - hi_end.omega) <= 1e-8
+    assert g.value.min() < hi_end.value < g.value.max()
+    assert np.all(np.diff(g.value) > 0)
+    # every point: a periodic orbit
+    for i in range(0, len(g), 5):
+        pm = PeriodMap(_qc_bump(k_b=float(g.value[i])).runtime(float(g.omega[i])))
+        res = pm.run(g.z0[i], 1)
+        assert np.abs(res.z_end - g.z0[i]).max() <= 1e-10 * max(1.0, np.abs(g.z0[i]).max())
+    # one-parameter continuations: below the point (the fold's stable side), near it, above it
+    for kb in (39.0, 42.5, 45.0):
+        i = int(np.argmin(np.abs(g.value - kb)))
+        p, om = float(g.value[i]), float(g.omega[i])
+        res = continuation(_qc_bump(k_b=p), (om - 0.01, om + 0.01), progress=False)
+        assert abs(_nearest(res, "grazing", om, "damper").omega - om) <= 1e-6, (p, om)
+    # the switched curves' rows in the CSV: their own curve ids
+    assert {r["curve"] for r in g.rows()} == {"full.1"}
+    assert [x.curve_id for x in c.curves()] == ["full", "full.1"]
+    # the plot: the switched curve dashed, the codim-2 point marked
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pwlreduce.plot import plot_chart
+
+    ax = plot_chart(c)
+    lines = {ln.get_label(): ln.get_linestyle() for ln in ax.get_lines()}
+    assert lines["full: fold"] == "-" and lines["full.1: grazing"] == "--" and "grazing–fold" in lines
+
+
+def test_cli_chart_switches_at_codim_two_points(tmp_path, capsys):
+    """The CLI starts the curve that meets at a codim-2 point by default (curve id full.1, linked in
+    the special file) and not with --no-switch; the CSV columns stay those of one curve."""
+    out = tmp_path / "sw.csv"
+    argv = ["chart", "--system", str(QC_BUMP), "--set", "k_b=40", "--point", "fold@0.55662", "--param", "k_b=38:46",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["curve", "kind", "k_b", "omega", "stable_side"]
+    assert {(r["curve"], r["kind"]) for r in rows} == {("full", "fold"), ("full.1", "grazing")}
+    special = list(csv.DictReader((tmp_path / "sw.special.csv").open()))
+    assert [(r["curve"], r["kind"]) for r in special] == [
+        ("full", "span-end"), ("full", "grazing-fold"), ("full.1", "grazing-fold"), ("full.1", "span-end"),
+        ("full.1", "span-end"),
+    ]  # fmt: skip
+    assert special[1]["k_b"] == special[2]["k_b"] and special[1]["omega"] == special[2]["omega"]  # the link
+    assert "full.1 starts here" in special[1]["reason"] and "switched from full" in special[2]["reason"]
+    assert "full.1: grazing" in capsys.readouterr().out
+    assert main([*argv, "--no-switch"]) == 0
+    assert {r["curve"] for r in csv.DictReader(out.open())} == {"full"}
+
+
+def test_switch_from_a_grazing_curve_to_the_fold_curve(switched):
+    """The other way round: the damper's grazing at k_b = 40 (a local minimum of its relative
+    velocity, found by a one-parameter continuation) continued in k_b meets the same grazing–fold
+    point (the fold test changes sign), where the fold curve is started: it is the fold curve of
+    the fixture below the point (the same Ω at k_b = 38, 1e-8) and continues beyond it, where a
+    one-parameter continuation at k_b = 45 has its fold (1e-6)."""
+    opt = ChartOptions(ds_max=0.5, omega_window=2e-3)
+    g = chart(None, ("grazing", 0.55699), "k_b", (38.0, 46.0), system_file=QC_BUMP, values={"k_b": 40.0},
+              options=opt, switch=True)  # fmt: skip
+    assert g.kind == "grazing" and g.attrs["surface"] == "damper"
+    lo_end, hi_end = g.special_points
+    assert lo_end.kind == "span-end" and hi_end.kind == "grazing-fold"
+    ref = switched.special_points[1]  # the point located from the fold curve
+    assert abs(hi_end.value - ref.value) <= 1e-6 and abs(hi_end.omega - ref.omega) <= 1e-8
+    (f,) = g.switched
+    assert f.kind == "fold" and f.curve_id == "full.1" and f.attrs["link"]["kind"] == "grazing-fold"
+    assert f.value[0] == 38.0 and f.value[-1] == 46.0
+    assert abs(f.omega[0] - switched.omega[0]) <= 1e-8  # (switched: the fold curve from k_b = 40)
+    i = int(np.argmin(np.abs(f.value - 45.0)))
+    p, om = float(f.value[i]), float(f.omega[i])
+    res = continuation(_qc_bump(k_b=p), (om - 0.01, om + 0.01), progress=False)
+    assert abs(_nearest(res, "fold", om).omega - om) <= 1e-6, (p, om)
+
+
+@pytest.fixture(scope="module")
+def clearance_fold():
+    """The clearance's primary resonance folds at a small road amplitude (R = 0.2: the response is a
+    few gaps wide, where the clearance's hardening bends the resonance most); its lower fold
+    (Ω ≈ 1.0956, the jump up) continued in R."""
+    opt = ChartOptions(omega_window=0.2)
+    return chart("clearance", ("fold", 1.0956), "R", (0.15, 0.3), values={"R": 0.2}, options=opt)
+
+
+def test_clearance_fold_curve(clearance_fold):
+    c = clearance_fold
+    assert c.kind == "fold" and c.value[c.start] == 0.2 and abs(c.omega[c.start] - 1.0956) < 1e-4
+    assert [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 0.15 and c.value[-1] == 0.3
+    assert np.all(np.diff(c.omega) > 0)  # the fold moves up in Ω with the amplitude (hardening)
+    for i in range(len(c)):
+        assert np.min(np.abs(c.multipliers[i] - 1.0)) < 1e-8
+    assert set(c.stable_side) == {"above"}  # the jump up: the small orbit exists below, the large above
+    # at 3 points of the curve a one-parameter continuation from Ω = 0.9 (one orbit there: the large
+    # one, followed up to the upper fold, back along the middle one to this fold) has its fold
+    for i in (0, c.start, len(c) - 1):
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("clearance", R=p), (0.9, 1.45), progress=False)
+        assert abs(_nearest(res, "fold", om).omega - om) <= 1e-6, (p, om)
+
+
+@pytest.mark.slow
+def test_clearance_fold_curves_meet_at_a_cusp():
+    """Towards smaller R the clearance's two folds merge (a cusp near R = 0.1063, Ω = 1.0152): both
+    fold curves end there, at the same point (1e-4)."""
+    opt = ChartOptions(omega_window=0.2)
+    ends = []
+    for om in (1.0956, 1.22295):
+        c = chart("clearance", ("fold", om), "R", (0.1, 0.25), values={"R": 0.2}, options=opt)
+        lo_end = c.special_points[0]
+        assert lo_end.kind == "curve-end" and 0.105 < lo_end.value < 0.108, lo_end
+        ends.append((lo_end.value, lo_end.omega))
+    assert abs(ends[0][0] - ends[1][0]) < 1e-4 and abs(ends[0][1] - ends[1][1]) < 1e-4, ends
+
+
+def test_chart_from_a_period_two_branch(tmp_path):
+    """The second period doubling (period 2 → 4): with k⁻ = 20 the paper's oscillator's period-2 branch
+    doubles again at Ω ≈ 4.2521; its pd curve in k⁻ (n_periods = 2) is made of genuine period-2
+    orbits with a multiplier −1 of the 2-period map, and one-parameter continuations of the
+    period-2 branch put the period doubling at the curve's Ω (1e-6); the CLI's --periods 2 draws it."""
+    c = chart("bilinear-stiffness", ("pd", 4.2521), "k_minus", (18.0, 22.0), values={"k_minus": 20.0}, n_periods=2,
+              options=ChartOptions(ds_max=0.2))  # fmt: skip
+    assert c.attrs["n_periods"] == 2 and [sp.kind for sp in c.special_points] == ["span-end", "span-end"]
+    assert c.value[0] == 18.0 and c.value[-1] == 22.0 and abs(c.omega[c.start] - 4.2521) < 1e-3
+    for i in range(0, len(c), 4):
+        pm = PeriodMap(_model("bilinear-stiffness", k_minus=float(c.value[i])).runtime(float(c.omega[i])))
+        assert np.abs(pm.run(c.z0[i], 1).z_end - c.z0[i]).max() > 0.1  # not a period-1 orbit
+        res = pm.run(c.z0[i], 2, jacobian=True)
+        assert np.abs(res.z_end - c.z0[i]).max() <= 1e-10 * max(1.0, np.abs(c.z0[i]).max())
+        assert np.min(np.abs(np.linalg.eigvals(res.Phi) + 1.0)) < 1e-8
+    for i in (0, c.start, len(c) - 1):
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("bilinear-stiffness", k_minus=p), (om - 0.05, om + 0.05), n_periods=2, progress=False)
+        found = [sp.omega for sp in res.special_points if sp.kind == "pd" and sp.n_periods == 2]
+        assert found and min(abs(w - om) for w in found) <= 1e-6, (p, om, found)
+    out = tmp_path / "p2.csv"
+    argv = ["chart", "bilinear-stiffness", "--set", "k_minus=20", "--point", "pd@4.2521", "--param", "k_minus=19:21",
+            "--periods", "2", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert float(rows[0]["k_minus"]) == 19.0 and float(rows[-1]["k_minus"]) == 21.0
