@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.branches import continuation
-from pwlreduce.charts import ChartOptions, chart
+from pwlreduce.charts import ChartOptions, chart, special_point_sensitivity
 from pwlreduce.cli import main
 from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
 from pwlreduce.models.catalog import system_builder
@@ -239,7 +239,18 @@ def test_errors():
     with pytest.raises(ParameterError, match="orbit of period 1; chart grazing@0.567"):
         chart("bilinear-stiffness", ("grazing", 0.567), "k_minus", SPAN, n_periods=2)
     with pytest.raises(DiscontinuousSensitivityError, match="jump surfaces"):
-        chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", SPAN, variant="discontinuous")
+        special_point_sensitivity("bilinear-stiffness", ("pd", 2.1255), ["k_minus"], "discontinuous")
+
+
+def test_discontinuous_rom_chart_agrees_with_one_parameter_continuations():
+    """The discontinuous ROM (jump surfaces: ∂F/∂p by differences of its exact period maps) has its
+    period-doubling curve too, and a one-parameter continuation of that ROM puts the period doubling
+    at the curve's Ω to 1e-6."""
+    c = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", (1.8, 2.2), variant="discontinuous")
+    assert len(c) >= 5 and c.value.min() <= 1.8 + 1e-9 and c.value.max() >= 2.2 - 1e-9
+    _agrees(c, "pd", lambda **v: _model("bilinear-stiffness", "discontinuous", **v), 3)
+    full = chart("bilinear-stiffness", ("pd", 2.1255), "k_minus", (1.8, 2.2), variant="full")
+    assert np.max(np.abs(np.interp(c.value, full.value, full.omega) - c.omega)) <= 0.01  # within ε of the full model
 
 
 def test_cli_chart(tmp_path, capsys):

@@ -204,6 +204,9 @@ class _Family:
     def __init__(self, make, eps, values, param, variant, complex_step, copts):
         self.make, self.eps, self.values, self.param = make, eps, dict(values), param
         self.variant, self.complex_step, self.copts = variant, complex_step, copts
+        # a model with jump surfaces (the discontinuous ROM, a Filippov system) has no forward
+        # sensitivity: ∂F/∂p is a difference of its exact period maps (:meth:`F_p`)
+        self.difference = False
         # caches: the model at p, the period map at (Ω, p), the continuation problem at p
         # (∂F/∂Ω: closed form for the full model)
         self.model = lru_cache(maxsize=8)(self._model)
@@ -232,7 +235,14 @@ class _Family:
         return pm.run(z, k, jacobian=True, record=k if record else 0, extrema=record)
 
     def F_p(self, z, omega, p, k) -> np.ndarray:
-        """∂F/∂p at (z, Ω, p), shape (n,): s(kT) from s(0) = 0 on the forward sensitivity system."""
+        """∂F/∂p at (z, Ω, p), shape (n,): s(kT) from s(0) = 0 on the forward sensitivity system; for
+        a model with jump surfaces the fourth-order central difference of the exact k-period maps at
+        p ± h, p ± 2h (h = 10⁻³ max(1, |p|): truncation ~h⁴, round-off ~10⁻¹³)."""
+        if self.difference:
+            h = 1e-3 * max(1.0, abs(p))
+            end = {d: self.pmap(omega, p + d * h).run(z, k).z_end for d in (-2, -1, 1, 2)}
+            self.n_flows += 4
+            return (8.0 * (end[1] - end[-1]) - (end[2] - end[-2])) / (12.0 * h)
         rt = self.pmap(omega, p).rt
         vals = self.values if self.param in EPS_NAMES else {**self.values, self.param: p}
         eps = p if self.param in EPS_NAMES else self.eps
@@ -742,11 +752,15 @@ class _Located:
 
 
 def _located(
-    model, point, param, variant, opt: ChartOptions, n_periods, eps, values, system_file, order, who: str, span=None
-) -> _Located:
+    model, point, param, variant, opt: ChartOptions, n_periods, eps, values, system_file, order, who: str, span=None,
+    differences: bool = False,
+) -> _Located:  # fmt: skip
     """Check the arguments of :func:`chart` (without the span's own checks) and locate its start
     point on the minimally augmented system at the parameter's base value (``span``: check that it
-    holds the base value).  Also used by :func:`pwlreduce.charts.special_point_sensitivity`."""
+    holds the base value).  Also used by :func:`pwlreduce.charts.special_point_sensitivity`.
+
+    ``differences``: a model with jump surfaces is taken, with ∂F/∂p by differences
+    (:meth:`_Family.F_p`); otherwise it is refused (DiscontinuousSensitivityError)."""
     try:
         kind, omega0 = str(point[0]).lower(), float(point[1])
     except (TypeError, ValueError, IndexError):
@@ -790,7 +804,8 @@ def _located(
     copts = ContinuationOptions(tol=opt.tol, method=opt.method)
     fam = _Family(make, eps, values, param, variant, complex_step, copts)
     base = fam.model(p0)
-    if np.count_nonzero(base.runtime(omega0).jumps) or not getattr(base, "continuous", True):
+    fam.difference = bool(np.count_nonzero(base.runtime(omega0).jumps)) or not getattr(base, "continuous", True)
+    if fam.difference and not differences:
         raise DiscontinuousSensitivityError(
             f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): its "
             "parameter sensitivities are not implemented (pwlreduce.sensitivity); use the full model or a "
@@ -842,7 +857,9 @@ def chart(
     Derivatives.  ∂F/∂z = Φ exact at every iterate; ∂F/∂Ω in closed form for the full model (a
     forward difference for the ROMs, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
     sensitivity system (:mod:`pwlreduce.sensitivity`: a complex step of the runtime arrays for a
-    built-in full model, Richardson differences otherwise).  The derivatives of g in z, Ω and p are
+    built-in full model, Richardson differences otherwise; a model with jump surfaces, the
+    discontinuous ROM, has no forward sensitivity: ∂F/∂p is the fourth-order central difference of
+    its exact period maps, through the Filippov layer where it slides).  The derivatives of g in z, Ω and p are
     forward differences of g (step ``options.fd_rel_step`` · max(1, |u_i|) in z, ten times that in Ω
     and p): no closed form of the period map's second derivatives.  The corrector is a chord
     method: the Φ block is exact at each iterate, the other columns and the g row those of the
@@ -906,8 +923,6 @@ def chart(
     ------
     ParameterError
         For a bad point, span, parameter or variant (``near-field``), or no point of the kind near Ω0.
-    DiscontinuousSensitivityError
-        For a model with jump surfaces (the discontinuous ROM).
     ConvergenceError
         If the start point does not converge.
     """
@@ -919,7 +934,9 @@ def chart(
     if not (lo < hi and math.isfinite(lo) and math.isfinite(hi)):
         raise ParameterError(f"chart: need lo < hi in 'span', got {span!r}")
     with single_blas():
-        st = _located(model, point, param, variant, opt, n_periods, eps, values, system_file, order, "chart", (lo, hi))
+        st = _located(
+            model, point, param, variant, opt, n_periods, eps, values, system_file, order, "chart", (lo, hi), True
+        )
         curve, start, param, p0, surface, rt0, fam = st.curve, st.start, st.param, st.p0, st.surface, st.rt0, st.fam
         down, end_lo = curve.run_direction(start, -1, (lo, hi))
         up, end_hi = curve.run_direction(start, 1, (lo, hi))

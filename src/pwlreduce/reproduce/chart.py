@@ -2,9 +2,9 @@
 
 The period doubling of the bilinear-stiffness oscillator at Ω ≈ 2.1255 (k⁻ = 2, ε = 0.01, the
 subharmonic onset of Fig. 11) continued in k⁻ (:func:`pwlreduce.charts.chart`) for the full model
-and the continuous ROMs of Fig. 11 (``critical``, ``min``, ``max``; the discontinuous ROM has jump
-surfaces, whose parameter sensitivities are not implemented), and the distance of each ROM's curve
-from the full model's along k⁻.  No claim of the paper: a figure in its own section of the report.
+and the ROMs of Fig. 11 (``critical``, ``min``, ``max``, and ``discontinuous``, whose jump surfaces
+have no forward sensitivity: its ∂F/∂p is a difference of its exact period maps), and the distance
+of each ROM's curve from the full model's along k⁻.  No claim of the paper: a figure in its own section of the report.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from ._step import FigureSpec, Settings, StepData, beyond_step
 #: the model, its period-doubling point, the parameter and ε (Fig. 11's)
 MODEL, POINT, PARAM, EPS = "bilinear-stiffness", ("pd", 2.1255), "k_minus", 0.01
 #: the models charted: the full model first (the ROMs are compared with it)
-VARIANTS = ("full", "critical", "min", "max")
-_STYLE = {"full": "-", "critical": ":", "min": "--", "max": "-."}
+VARIANTS = ("full", "critical", "min", "max", "discontinuous")
+_STYLE = {"full": "-", "critical": ":", "min": "--", "max": "-.", "discontinuous": (0, (1, 1))}
 
 
 def _plan(settings: Settings) -> tuple[tuple[float, float], float]:
@@ -89,10 +89,10 @@ def plot(data: ChartData, axes=None):
     ax, dx = axes[0, 0], axes[0, 1]
     for v, c in data.charts.items():
         lw = 2.5 if v == "full" else 1.3
-        ax.plot(c.omega, c.value, _STYLE[v], color=COLORS[v], lw=lw, label=v)
+        ax.plot(c.omega, c.value, linestyle=_STYLE[v], color=COLORS[v], lw=lw, label=v)
         if v != "full":
             k, d = deviation(data, v)
-            dx.plot(k, d, _STYLE[v], color=COLORS[v], lw=1.3, label=v)
+            dx.plot(k, d, linestyle=_STYLE[v], color=COLORS[v], lw=1.3, label=v)
     f = data.charts["full"]
     ax.plot([f.omega[f.start]], [f.value[f.start]], "o", color="k", mfc="none", ms=7, label="start (Fig. 11's onset)")
     ax.set_xlabel(r"$\Omega$")
@@ -107,7 +107,7 @@ def plot(data: ChartData, axes=None):
     dx.set_ylabel(r"$\Omega_{\mathrm{ROM}} - \Omega_{\mathrm{full}}$")
     dx.set_title("the ROMs' curves against the full model's")
     dx.grid(alpha=0.3)
-    dx.legend(fontsize=8.5)
+    dx.legend(fontsize=8.5, loc="center right")
     fig.suptitle(f"Beyond the paper — stability chart of Sect. 5's oscillator in (Ω, k⁻), ε = {EPS:g}", fontsize=11)
     return fig
 
@@ -123,8 +123,8 @@ def _caption(data: ChartData) -> str:
         f"The period doubling of the period-1 orbit at Ω = {f.omega[f.start]:.6f} (k⁻ = 2, the subharmonic onset "
         f"of Fig. 11) continued in k⁻ = {lo:g} … {hi:g} by pwlreduce.charts (minimally augmented system of the "
         f"exact period map, {len(f)} points of the full model's curve; {met}), for the full "
-        f"model and the continuous ROMs of Fig. 11 (the discontinuous ROM has jump surfaces: its parameter "
-        f"sensitivities are not implemented).  max |Ω_ROM − Ω_full| along k⁻: {devs} (ε = {EPS:g}).  Time: {secs}."
+        f"model and the ROMs of Fig. 11 (the discontinuous ROM's ∂F/∂p by differences of its exact period maps: "
+        f"it has jump surfaces).  max |Ω_ROM − Ω_full| along k⁻: {devs} (ε = {EPS:g}).  Time: {secs}."
     )
 
 
