@@ -122,7 +122,24 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for adder in _SUBCOMMANDS:
         adder(subparsers)
+    for sub in subparsers.choices.values():
+        _add_force(sub)
     return parser
+
+
+def _add_force(sub: argparse.ArgumentParser) -> None:
+    """``--force`` on every command on a model (the time budget, :data:`pwlreduce._cost.CLI_TIME_BUDGET`);
+    where a command has its own ``--force`` (simulate, frc) that one lifts the time budget too."""
+    from .._cost import CLI_TIME_BUDGET
+
+    if "--system" not in sub._option_string_actions:
+        return
+    budget = f"estimated beyond the time budget ({CLI_TIME_BUDGET:g} s: a system of many elements)"
+    own = sub._option_string_actions.get("--force")
+    if own is not None:
+        own.help = f"{own.help}, or {budget}"
+        return
+    sub.add_argument("--force", action="store_true", help=f"run even a step {budget}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,7 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     # every matrix here is small: BLAS threads only add overhead (parallel studies use processes)
-    with warnings.catch_warnings(), single_blas():
+    from .._cost import CLI_TIME_BUDGET, work_budget
+
+    budget = None if getattr(args, "force", False) else CLI_TIME_BUDGET
+    with warnings.catch_warnings(), single_blas(), work_budget(budget):
         warnings.simplefilter("default")
         warnings.showwarning = _show_warning
         try:

@@ -261,6 +261,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     out: list[Composition] = []
     need_auto = "far-field" in rules or "min" in rules or "max" in rules
     if need_auto:
+        _check_lattice_work(nf, order, [i for i, r in enumerate(rules) if r == "far-field"])
         got = _geometry(nf, order)
         hc, hs, cells = got["hc"], got["hs"], got["cells"]
     for i, rule in enumerate(rules):
@@ -296,6 +297,28 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
 #: per normal-form system: per order its pieces, critical cells and far-field groups (the linear
 #: programs of a system of several elements, computed once for all its ROMs)
 _GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:
+    """Refuse, before any linear program, a lattice estimated beyond the time budget
+    (:func:`pwlreduce._cost.check_work`): its cells and the far-field groups not yet computed."""
+    from .._cost import LP_SECONDS, check_work, lattice_estimate, time_budget
+
+    if time_budget() is None:
+        return
+    got = _GEOMETRY.get(nf, {}).get(order)
+    todo = [i for i in far_field if got is None or i not in got["groups"]]
+    if got is not None and not todo:
+        return
+    seconds, n_lp, counted = lattice_estimate(nf, todo)
+    if got is None and not todo:
+        seconds, n_lp = len(nf.patterns) * LP_SECONDS, len(nf.patterns)
+    check_work(
+        seconds,
+        f"the lattice of the reduced model of {nf.name} ({nf.n_elements} elements, {len(nf.patterns)} regions: "
+        f"{'' if counted else 'about '}{n_lp:.3g} linear programs)",
+        "give fewer elements, or --variant discontinuous (no lattice)",
+    )
 
 
 def _geometry(nf: HingeSystem, order) -> dict:

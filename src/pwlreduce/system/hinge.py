@@ -410,16 +410,33 @@ class HingeSystem(SlowFastNames, ElementNames):
     # -- regions ------------------------------------------------------------------------------
     def region_K(self, pattern: int) -> EpsPoly:
         """K + Σ_j σ_j u_j n_jᵀ, shape (n, n) in ε."""
+        base, terms = self._region_K_parts()
+        c = base.copy()
+        for j, term in enumerate(terms):
+            if (pattern >> j) & 1:
+                c += term
+        return EpsPoly(c)
+
+    def _region_K_parts(self) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """K's coefficients and every element's u_j(ε) n_j(ε)ᵀ, padded to one degree (computed once:
+        :meth:`region_K` of 4096 regions then adds, instead of forming outer products)."""
+        got = self._regions.get("region_K_parts")  # type: ignore[attr-defined]
+        if got is not None:
+            return got
         deg = max([self.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in self.elements])
         parts = [self.K.coef] + [a for e in self.elements for a in (e.gain.coef, e.normal_coef)]
-        c = np.zeros((deg + 1, self.n_states, self.n_states), dtype=number_dtype(*parts))
-        c[: self.K.degree + 1] = self.K.coef
-        for j, e in enumerate(self.elements):
-            if (pattern >> j) & 1:  # u(ε) n(ε)ᵀ: the product of the two polynomials
-                for a in range(e.gain.degree + 1):
-                    for b in range(e.normal_coef.shape[0]):
-                        c[a + b] += np.outer(e.gain.coef[a, :, 0], e.normal_coef[b])
-        return EpsPoly(c)
+        dtype = number_dtype(*parts)
+        base = np.zeros((deg + 1, self.n_states, self.n_states), dtype=dtype)
+        base[: self.K.degree + 1] = self.K.coef
+        terms = []
+        for e in self.elements:  # u(ε) n(ε)ᵀ: the product of the two polynomials
+            t = np.zeros_like(base)
+            for a in range(e.gain.degree + 1):
+                for b in range(e.normal_coef.shape[0]):
+                    t[a + b] += np.outer(e.gain.coef[a, :, 0], e.normal_coef[b])
+            terms.append(t)
+        got = self._regions["region_K_parts"] = (base, tuple(terms))  # type: ignore[attr-defined]
+        return got
 
     def region_forcing(self, pattern: int) -> Forcing:
         """r(t) plus the region's constant Σ_j σ_j u_j(ε) b_j on φ_0 = 1."""
