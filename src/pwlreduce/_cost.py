@@ -15,7 +15,8 @@ it; the Python API has no budget unless a caller sets one):
 
 The constants were measured on a chain of m = 3 … 8 dampers (``chain --set
 n_elements=m,n_fast=m,n_slow=m``, one core of a shared 2-core machine): 2.4 ms a linear program
-(m = 5: 2560 programs in 6.2 s; m = 6: 12288 in 33 s), the full model's LMI 2.9 s (16
+(m = 5: 2560 programs in 6.2 s; m = 6: 12288 in 33–54 s; the constant is the slower), the
+checks over pairs of regions of a lattice 25 µs per pair and fast variable (``min`` of m = 6: 1.2 s), the full model's LMI 2.9 s (16
 subsystems of 16 states), 8.3 s (32 of 20), 55 s (64 of 24), and derive's tables 31 ms per
 region and order at 16 fast variables.  An estimate is of the order of magnitude, not a promise.
 """
@@ -39,12 +40,17 @@ __all__ = [
     "format_seconds",
     "lattice_estimate",
     "lmi_estimate",
+    "rom_estimate",
+    "PAIR_SECONDS",
 ]
 
 #: seconds a command-line command may be estimated to take before it is refused (``--force``: no limit)
 CLI_TIME_BUDGET = 60.0
 #: seconds of one linear program of the far-field lattice (scipy's HiGHS, a few dozen variables)
-LP_SECONDS = 2.4e-3
+LP_SECONDS = 3.5e-3
+#: seconds per (region² × fast variable) of a reduced model's checks over pairs of regions (the
+#: critical lattice at interior points, the deep check; ``min`` of 6 elements: 1.2 s)
+PAIR_SECONDS = 2.5e-5
 #: seconds per (linear subsystem × states³) of the convergence LMI (cvxpy and Clarabel)
 LMI_SECONDS = 6.0e-5
 #: seconds per region, order and fast variable of derive's numeric manifold tables
@@ -107,7 +113,8 @@ def check_work(seconds: float, what: str, how: str | None = None) -> None:
     Raises
     ------
     WorkLimitError
-        "<what> is estimated at about <time>, more than the budget of <budget>; --force runs it[; how]".
+        "<what> is estimated at about <time>, more than the budget of <budget>: --force runs it[; how]" (in
+        Python: leave the work_budget block, or give it None).
     """
     budget = _BUDGET.get()
     if budget is None or seconds <= budget:
@@ -115,7 +122,7 @@ def check_work(seconds: float, what: str, how: str | None = None) -> None:
     tail = f"; {how}" if how else ""
     raise WorkLimitError(
         f"{what} is estimated at about {format_seconds(seconds)}, more than the budget of "
-        f"{format_seconds(budget)}: --force runs it (force=True, or no pwlreduce._cost.work_budget, in Python){tail}"
+        f"{format_seconds(budget)}: --force runs it{tail}"
     )
 
 
@@ -162,3 +169,36 @@ def lattice_estimate(nf, fast_indices) -> tuple[float, int, bool]:
 def lmi_estimate(n_subsystems: int, n_states: int) -> float:
     """Seconds of the convergence LMI of ``n_subsystems`` linear subsystems of ``n_states`` states."""
     return LMI_SECONDS * n_subsystems * float(n_states) ** 3
+
+
+#: the reduced models that build the far-field lattice of the critical manifold (its exact lattice
+#: selects their regions)
+_LATTICE_VARIANTS = ("critical", "discontinuous", "far-field")
+
+
+def rom_estimate(hs, variant) -> tuple[float, str]:
+    """(seconds, what they count) of building a reduced model of a system of several elements.
+
+    Parameters
+    ----------
+    hs : HingeSystem
+    variant : str or sequence of str
+        As for :func:`pwlreduce.reduction.rom.reduce_hinge`.
+
+    Returns
+    -------
+    tuple of (float, str)
+        The estimate and, for the message, the linear programs and pairs of regions it counts.
+    """
+    n_regions = len(hs.patterns)
+    rules = (variant,) if isinstance(variant, str) else tuple(variant)
+    f = hs.n_fast
+    pairs = n_regions * n_regions * f
+    seconds = PAIR_SECONDS * pairs
+    detail = f"{pairs:.3g} region pairs × fast variables"
+    far = [i for i, r in enumerate(rules * (f if len(rules) == 1 else 1)) if r in _LATTICE_VARIANTS]
+    if far:
+        lp_s, n_lp, counted = lattice_estimate(hs.normal_form().system, far)
+        seconds += lp_s
+        detail = f"{'' if counted else 'about '}{n_lp:.3g} linear programs, {detail}"
+    return seconds, detail

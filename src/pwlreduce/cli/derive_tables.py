@@ -189,6 +189,20 @@ def _element_text(system, sym) -> list[str]:
     return out
 
 
+def _check_table_work(system, n_orders: int) -> None:
+    """Refuse, under the time budget, numeric manifold tables of ``n_orders`` orders of every region
+    estimated beyond it (:data:`pwlreduce._cost.DERIVE_ROW_SECONDS` a region, order and fast variable)."""
+    from .._cost import DERIVE_ROW_SECONDS, check_work
+
+    n_rows = len(system.patterns) * n_orders * system.n_fast
+    check_work(
+        DERIVE_ROW_SECONDS * n_rows,
+        f"derive's manifold tables of {system.name} ({len(system.patterns)} regions × {n_orders} orders × "
+        f"{system.n_fast} fast variables: {n_rows} rows)",
+        "give fewer elements, or use check/simulate/frc, which need no tables",
+    )
+
+
 def derive_tables(args, sym, system, n_terms: int, exact: bool) -> int:
     """``pwlreduce derive`` of a system with several elements: print (or ``--json``, ``--latex``) the
     manifolds of every region and the far-field/min/max subsystem tables.
@@ -228,6 +242,7 @@ def derive_tables(args, sym, system, n_terms: int, exact: bool) -> int:
             f"({MAX_SYMBOLIC_ELEMENTS} elements, {MAX_SYMBOLIC_HINGE_STATES} states)"
         )
     values = {k: v for k, v in _set_values(args).items() if symbolic and k in sym.parameter_names}
+    _check_table_work(system, (0 if symbolic else n_terms + 1) + (1 if exact else 0))
     if symbolic:
         terms = _symbolic_terms(sym, system, n_terms, values)
     else:

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .._util import integer
-from ..errors import NonFiniteError, ParameterError, PwlReduceError
+from ..errors import NonFiniteError, ParameterError, PwlReduceError, WorkLimitError
 from ..system.hinge import HingeSystem
 
 __all__ = [
@@ -216,6 +216,17 @@ def check_model(
                tuple(sorted((k, repr(v)) for k, v in lmi_options.items())))  # fmt: skip
     res = lmi_cache.get(key) if lmi_cache is not None else None
     if res is None:
+        from .._cost import check_work, lmi_estimate
+
+        try:
+            check_work(
+                lmi_estimate(n_sub, A.shape[-1]),
+                f"the convergence LMI of {n_sub} linear subsystems of {A.shape[-1]} states",
+            )
+        except WorkLimitError as exc:
+            conv = {"feasible": False, "margin": None, "status": "skipped", "solver": None,
+                    "message": f"skipped: {exc}", "n_regions": n_sub}  # fmt: skip
+            return _model_report(rt, jumps, n_sub, {"feasible": False, "margin": None}, False, conv, enumerated)
         res = _convergence_of(A, info, omega, **lmi_options)
         if lmi_cache is not None:
             lmi_cache[key] = res
@@ -315,10 +326,16 @@ def _checked_roms(
     return roms
 
 
+#: points in all (over the pairs of neighbouring regions) at which :func:`critical_gaps` measures
+#: Proposition 1: ``n_samples`` a pair up to 256 pairs (8 elements), fewer beyond
+GAP_CHECK_POINTS = 16384
+
+
 def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, seed: int = 0) -> dict[str, float]:
     """Proposition 1 per element: max |h_c,σ − h_c,σ'| over random points where the critical manifold
     of σ meets element j's surface, σ' = σ with bit j flipped (both occurring), relative to the size
-    of h_c there; {element name: gap} (0 up to round-off)."""
+    of h_c there; {element name: gap} (0 up to round-off).  ``n_samples`` points a pair of regions, fewer
+    when there are more than 256 pairs (:data:`GAP_CHECK_POINTS` in all)."""
     from ..system.forcing import basis
     from .manifolds import region_manifold
 
@@ -326,6 +343,9 @@ def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, 
     s = system.n_slow
     hc = {p: region_manifold(system.region(p), 0, omega) for p in system.patterns}
     out: dict[str, float] = {}
+    # at most GAP_CHECK_POINTS points in all (12 elements: 24576 pairs of regions), n_samples a pair below
+    pairs = sum(1 for j in range(system.n_elements) for p in hc if (p ^ (1 << j)) in hc and p < (p ^ (1 << j)))
+    per = max(1, min(n_samples, GAP_CHECK_POINTS // max(1, pairs)))
     for j, e in enumerate(system.elements):
         worst = 0.0
         for p in system.patterns:
@@ -335,7 +355,7 @@ def critical_gaps(system: HingeSystem, omega: float = 1.0, n_samples: int = 64, 
             hp, hq = hc[p], hc[q]
             n0 = e.normal0  # s_j on the critical manifold (ε = 0): a·x + b(t) = 0
             a = n0[:s] + n0[s:] @ hp.H
-            for _ in range(n_samples):
+            for _ in range(per):
                 t = rng.uniform(0, 2 * np.pi / omega)
                 ph = basis(t, omega, system.forcing.n_harmonics)
                 b = float(n0[s:] @ hp.V @ ph) + e.offset
@@ -556,7 +576,10 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append("")
     conv = report["convergent"]
     verdict = "convergent" if conv["feasible"] else "no common quadratic Lyapunov function found"
-    lines.append(f"full model: continuous {_yes(report['continuous'])}, {verdict} (margin {conv['margin']:.6g})")
+    if conv["margin"] is None:  # the LMI was not run (skipped: the message says why)
+        verdict = "convergence not checked"
+    margin = "" if conv["margin"] is None else f" (margin {conv['margin']:.6g})"
+    lines.append(f"full model: continuous {_yes(report['continuous'])}, {verdict}{margin}")
     lines.append("  " + report["full"]["convergence"]["message"])
     return "\n".join(lines)
 

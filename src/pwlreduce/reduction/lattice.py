@@ -317,7 +317,7 @@ def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:
         seconds,
         f"the lattice of the reduced model of {nf.name} ({nf.n_elements} elements, {len(nf.patterns)} regions: "
         f"{'' if counted else 'about '}{n_lp:.3g} linear programs)",
-        "give fewer elements, or --variant discontinuous (no lattice)",
+        "give fewer elements, or use the full model (variant 'full')",
     )
 
 
@@ -420,21 +420,37 @@ def _check_critical_lattice(nf: HingeSystem, i: int, groups, hc, cells) -> None:
     """The lattice of the critical pieces equals h_c,σ,i at interior points of each cell."""
     rng = np.random.default_rng(0)
     s = nf.n_slow
+    pieces = list(hc)
+    where = {p: k for k, p in enumerate(pieces)}
+    Hi = np.array([hc[p].H[i] for p in pieces]).reshape(len(pieces), s)
+    Vi = np.array([hc[p].V[i, 0] for p in pieces])
+    # the groups as rows of piece indices, padded with their first member (a min is not changed by it)
+    width = max(len(g) for g in groups)
+    G = np.array([[where[p] for p in g] + [where[g[0]]] * (width - len(g)) for g in groups])
+    owners, points = [], []
     for sig, (A_ub, b_ub, inside) in cells.items():
         if inside is None:
             continue
-        pts = [inside]
+        owners.append(where[sig])
+        points.append(inside)
         for _ in range(6):  # random points of the cell around its centre, pushed outwards
             x = inside + rng.normal(size=s) * (1.0 + np.linalg.norm(inside))
             if np.all(A_ub @ x <= b_ub - 1e-6 * (1 + np.abs(b_ub))):
-                pts.append(x)
-        for x in pts:
-            vals = {p: float(h.H[i] @ x + h.V[i, 0]) for p, h in hc.items()}
-            got, want = lattice_value(groups, vals), vals[sig]
-            if abs(got - want) > 1e-8 * max(1.0, abs(want), float(np.max(np.abs(list(vals.values()))))):
-                raise CompositionError(
-                    f"no max–min composition of the critical pieces of fast variable {nf.fast_names[i]} equals the "
-                    f"critical manifold of region {nf.label(sig)} inside that region (the critical manifold is not the "
-                    "graph of a continuous function of the slow states there); usable choices for "
-                    f"{nf.fast_names[i]}: the rule 'min', 'max' or {nf.label(sig)!r} (that region's manifold)"
-                )
+                owners.append(where[sig])
+                points.append(x)
+    # every piece at every point, a block of points at a time (4096 regions: 28672 points × 4096 pieces)
+    step = max(1, 2_000_000 // max(len(pieces), G.size))
+    for start in range(0, len(points), step):
+        X = np.array(points[start : start + step]).reshape(-1, s)
+        vals = X @ Hi.T + Vi
+        got = vals[:, G].min(axis=2).max(axis=1)
+        want = vals[np.arange(len(X)), owners[start : start + step]]
+        bad = np.abs(got - want) > 1e-8 * np.maximum(np.maximum(1.0, np.abs(want)), np.max(np.abs(vals), axis=1))
+        if np.any(bad):
+            sig = pieces[owners[start + int(np.argmax(bad))]]
+            raise CompositionError(
+                f"no max–min composition of the critical pieces of fast variable {nf.fast_names[i]} equals the "
+                f"critical manifold of region {nf.label(sig)} inside that region (the critical manifold is not the "
+                "graph of a continuous function of the slow states there); usable choices for "
+                f"{nf.fast_names[i]}: the rule 'min', 'max' or {nf.label(sig)!r} (that region's manifold)"
+            )

@@ -670,6 +670,24 @@ def _pair_choices(model: ReducedModel) -> tuple:
     return _with_deep_check(nf, order, out)
 
 
+def _check_rom_work(hs: HingeSystem, variant) -> None:
+    """Refuse, under a time budget (:func:`pwlreduce._cost.work_budget`), a reduced model of several
+    elements estimated beyond it: the far-field lattice's linear programs (critical, discontinuous,
+    far-field) and the checks over pairs of regions every lattice runs (:func:`pwlreduce._cost.rom_estimate`)."""
+    from .._cost import check_work, rom_estimate, time_budget
+
+    if time_budget() is None:
+        return
+    seconds, detail = rom_estimate(hs, variant)
+    name = variant if isinstance(variant, str) else ",".join(map(str, variant))
+    check_work(
+        seconds,
+        f"the {name} reduced model of {hs.name or 'the system'} ({hs.n_elements} elements, {len(hs.patterns)} regions: "
+        f"{detail})",
+        "give fewer elements, or use the full model (variant 'full')",
+    )
+
+
 def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
     """A reduced model of a system of one or several elements (:func:`pwlreduce.reduction.reduce`,
     which also warns where the critical ROM is unforced).
@@ -702,6 +720,8 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
         )
     f = hs.n_fast
     one = hs.n_elements == 1
+    if not one:
+        _check_rom_work(hs, variant)
     if isinstance(variant, str):
         if variant in ("critical", "discontinuous"):
             return ReducedModel(system, variant, 0 if variant == "critical" else order)

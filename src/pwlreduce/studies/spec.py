@@ -319,6 +319,7 @@ class StudySpec:
             raise ParameterError(
                 f"study: output {self.output!r} is not a state of the model ({', '.join(base.state_names)})"
             )
+        self._check_work(base)
         for v in self.variants:
             if "/" in v and len(v.split("/")) != base.n_fast:
                 raise ParameterError(
@@ -326,6 +327,23 @@ class StudySpec:
                     f"state(s), so give {base.n_fast} rule(s) a/b/... (on the command line also a,b,...) or one of "
                     f"{', '.join(VARIANTS)}"
                 )
+
+    def _check_work(self, base) -> None:
+        """Under a time budget (the command line's, :func:`pwlreduce._cost.work_budget`), refuse before
+        any point a study whose reduced models of several elements are each estimated beyond it (at
+        every point: the region structure is that of ``base``)."""
+        from .._cost import time_budget
+        from ..reduction.rom import _check_rom_work
+        from ..system.hinge import as_hinge
+
+        if time_budget() is None or getattr(base, "n_elements", 1) <= 1:
+            return
+        hs = as_hinge(base, "system")
+        for v in self.variants:
+            if v == "full":
+                continue
+            rules = tuple(v.split("/")) if "/" in v else ("min" if v == "near-field" else v)
+            _check_rom_work(hs, rules)
 
     # -- JSON -----------------------------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -59,13 +59,23 @@ def distinct_matrices(matrices, rtol: float = DISTINCT_RTOL) -> np.ndarray:
     tol = rtol * scale
     flat = arr.reshape(len(arr), -1)
     # the first of each group, in order (as comparing each matrix with every kept one would), but
-    # one numpy comparison per matrix: a lattice ROM has a thousand regions
+    # compared only with the kept ones whose projection on a fixed direction v (|v|_1 = 1) is within
+    # tol of its own: max|M − K| ≤ tol implies |v·M − v·K| ≤ tol, so no match is missed (a lattice
+    # ROM has thousands of regions, the full model of 12 elements 4096 of 48 states)
+    v = np.random.default_rng(0).uniform(0.5, 1.5, flat.shape[1])
+    v /= v.sum()
+    proj = flat @ v
+    slack = tol * (1 + 1e-9) + 8 * np.finfo(float).eps * float(np.max(np.abs(flat) @ v))
     kept = np.empty_like(flat)
+    kproj = np.empty(len(flat))
     k = 0
-    for M in flat:
-        if k and float(np.min(np.max(np.abs(kept[:k] - M), axis=1))) <= tol:
-            continue
+    for M, p in zip(flat, proj):
+        if k:
+            near = np.flatnonzero(np.abs(kproj[:k] - p) <= slack)
+            if near.size and float(np.min(np.max(np.abs(kept[near] - M), axis=1))) <= tol:
+                continue
         kept[k] = M
+        kproj[k] = p
         k += 1
     return kept[:k].reshape((k,) + arr.shape[1:])
 
