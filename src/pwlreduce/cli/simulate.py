@@ -130,6 +130,36 @@ def _sim_csv(header, rows):
     return save
 
 
+#: rows of --events formatted and written at a time
+EVENT_CHUNK = 4096
+
+
+def _listed_events(tr):
+    """The events of ``tr`` that --events lists (:data:`_SIM_EVENT_KINDS`), lazily."""
+    return (e for e in tr.events if e.kind in _SIM_EVENT_KINDS)
+
+
+def _events_csv(tr):
+    """A writer of the --events CSV (t,surface,kind,element) for :meth:`_Outputs.write`: the rows are
+    formatted and written :data:`EVENT_CHUNK` at a time, so the text of all the events is never held
+    in memory at once (the file is the same as one ``writerows`` of every row)."""
+    import csv
+
+    def save(path):
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t", "surface", "kind", "element"])
+            chunk: list[tuple[str, str, str, str]] = []
+            for e in _listed_events(tr):
+                chunk.append((repr(float(e.t)), e.surface_name, e.kind, tr.element_of(e) or ""))
+                if len(chunk) >= EVENT_CHUNK:
+                    w.writerows(chunk)
+                    chunk.clear()
+            w.writerows(chunk)
+
+    return save
+
+
 def _cmd_simulate(args) -> int:
     from ..engine import simulate
     from ..reduction.build import build_model
@@ -149,7 +179,6 @@ def _cmd_simulate(args) -> int:
         args.force,
     )
     tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples, max_events=args.max_events)
-    rows = [(e.t, e.surface_name, e.kind, tr.element_of(e)) for e in tr.events if e.kind in _SIM_EVENT_KINDS]
     outputs.write(
         args.out,
         _sim_csv(
@@ -157,17 +186,17 @@ def _cmd_simulate(args) -> int:
         ),
     )
     if args.events:
-        outputs.write(
-            args.events,
-            _sim_csv(
-                ["t", "surface", "kind", "element"],
-                ([repr(float(t)), name, kind, element or ""] for t, name, kind, element in rows),
-            ),
-        )
-    crossed = [r[3] for r in rows if r[2] == "crossing"]
-    n_cross = len(crossed)
-    by_element = {e: crossed.count(e) for e in dict.fromkeys(e for e in crossed if e is not None)}
-    n_internal = crossed.count(None)
+        outputs.write(args.events, _events_csv(tr))
+    by_element: dict[str, int] = {}
+    n_internal = 0
+    for e in _listed_events(tr):  # (one pass, nothing kept: a long run has 1e5 events)
+        if e.kind == "crossing":
+            element = tr.element_of(e)
+            if element is None:
+                n_internal += 1
+            else:
+                by_element[element] = by_element.get(element, 0) + 1
+    n_cross = n_internal + sum(by_element.values())
     print(
         f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}"
     )
