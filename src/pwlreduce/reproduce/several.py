@@ -53,6 +53,66 @@ def _plan(settings: Settings) -> tuple[tuple[float, ...], dict[str, str]]:
     return (0.005, 0.01, 0.02), {"clearance": "0.3:3.0:0.05", "half-car": "0.3:2.5:0.1"}
 
 
+#: the drawn FRCs are refined around each resonance peak of the full model: step / REFINE_FACTOR
+#: within ±REFINE_STEPS coarse steps of it (the peaks are curves, not polygons); the errors are
+#: those of the coarse grid, unchanged
+REFINE_FACTOR = 5
+REFINE_STEPS = 2
+#: how the captions state the refinement
+_REFINED = (
+    f"drawn with the step divided by {REFINE_FACTOR} within {REFINE_STEPS} steps of the full model's peak; "
+    "the errors on the coarse grid"
+)
+
+
+def refine_windows(grid: str, peaks) -> list[tuple[float, float]]:
+    """The windows [Ω* − REFINE_STEPS·step, Ω* + REFINE_STEPS·step] (clipped to the grid) of each
+    peak Ω* of ``peaks`` on the coarse grid ``"START:STOP:STEP"``, overlapping ones merged."""
+    lo, hi, step = (float(v) for v in grid.split(":"))
+    wins = sorted((max(lo, w - REFINE_STEPS * step), min(hi, w + REFINE_STEPS * step)) for w in peaks)
+    out: list[tuple[float, float]] = []
+    for a, b in wins:
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out
+
+
+def refined_frc(model, res, grid: str, peaks, opts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ω, maxima, minima) of the coarse sweep ``res`` with each window of :func:`refine_windows`
+    swept again on points step / :data:`REFINE_FACTOR` apart, continuing the sweep-up from ``res``'s
+    state at the window's first coarse point (the branch a finer sweep-up follows)."""
+    from ..frc import sweep
+
+    step = float(grid.split(":")[2])
+    om, mx, mn = res.omega, res.maxima, res.minima
+    tiny = 1e-9 * step
+    for a, b in refine_windows(grid, peaks):
+        ia = int(np.searchsorted(res.omega, a + tiny)) - 1
+        start = float(res.omega[max(ia, 0)])
+        n = int(round((b - start) / step * REFINE_FACTOR))
+        if ia < 0 or n < 2:
+            continue
+        fine = sweep(model, np.linspace(start, b, n + 1)[1:], opts, z0=res.z_end[ia], progress=False)
+        keep = (om <= start + tiny) | (om > b + tiny)
+        om = np.concatenate([om[keep], fine.omega])
+        order = np.argsort(om, kind="stable")
+        om = om[order]
+        mx = np.concatenate([mx[keep], fine.maxima])[order]
+        mn = np.concatenate([mn[keep], fine.minima])[order]
+    return om, mx, mn
+
+
+def _peak_omegas(res, states) -> list[float]:
+    """Ω of the largest amplitude of each of ``states`` in a sweep result."""
+    out = []
+    for st in states:
+        i = res.output_names.index(st)
+        out.append(float(res.omega[int(np.argmax(res.maxima[:, i] - res.minima[:, i]))]))
+    return sorted(set(out))
+
+
 @dataclass
 class SeveralData(StepData):
     """Rows of :func:`~pwlreduce.studies.measures.hinge_accuracy_study` and the FRCs at ε = 0.01.
@@ -72,6 +132,7 @@ class SeveralData(StepData):
 
 def compute(settings: Settings) -> SeveralData:
     from ..models.vehicles import clearance, half_car
+    from ..reduction.build import build_model
     from ..studies.measures import hinge_accuracy_study
 
     eps_values, grids = _plan(settings)
@@ -88,10 +149,15 @@ def compute(settings: Settings) -> SeveralData:
         variants = VARIANTS[:-1] + ((VARIANTS[-1], near_field),)
         r, f = hinge_accuracy_study(build, name, eps_values, grids[name], variants, state=state, options=opts)
         rows += r
+        system = build(0.01)
+        peaks = _peak_omegas(f[(0.01, "full")], (state,))
         for v in ("full",) + VARIANTS:
             res = f[(0.01, v)]
             i = res.output_names.index(state)
-            frcs[(name, v)] = (res.omega, 0.5 * (res.maxima[:, i] - res.minima[:, i]))
+            chosen = [row["rules"] for row in r if row["eps"] == 0.01 and row["variant"] == v and "rules" in row]
+            spec = tuple(chosen[0].split("/")) if chosen else v
+            om, mx, mn = refined_frc(build_model(system, spec), res, grids[name], peaks, opts)
+            frcs[(name, v)] = (om, 0.5 * (mx[:, i] - mn[:, i]))
     return SeveralData(settings=settings, rows=rows, frcs=frcs)
 
 
@@ -158,7 +224,7 @@ def _caption(data: SeveralData) -> str:
         "min, max and near-field (the a priori choice along the ROM's orbits, docs/lattice.md Sect. 9) ROMs at "
         "ε = 0.01 (sweep-up, "
         f"{data.settings.periods} + {data.settings.record} periods; clearance on Ω = {grids['clearance']}, half car "
-        f"on Ω = {grids['half-car']}). Bottom: the largest peak-normalised error |u − ũ| / max u on the "
+        f"on Ω = {grids['half-car']}, {_REFINED}). Bottom: the largest peak-normalised error |u − ũ| / max u on the "
         "frequencies where every FRC is 1-periodic and away from jumps, against ε = "
         + ", ".join(f"{e:g}" for e in eps_values)
         + ". In units of ε: "
@@ -206,9 +272,12 @@ def compute_fullcar(settings: Settings) -> FullCarData:
         models = {v: build_model(system, v) for v in ("full",) + FULLCAR_VARIANTS}
     res = {v: sweep(models[v], grid, opts, progress=False) for v in models}
     frcs, errors = {}, {}
+    peaks = _peak_omegas(res["full"], [st for st, _ in FULLCAR_STATES])
+    drawn = {v: refined_frc(models[v], r, grid, peaks, opts) for v, r in res.items()}
     for st, _ in FULLCAR_STATES:
         amps = {v: amplitude(r, st) for v, r in res.items()}
-        frcs.update({(v, st): (r.omega, amps[v]) for v, r in res.items()})
+        i = res["full"].output_names.index(st)
+        frcs.update({(v, st): (om, 0.5 * (mx[:, i] - mn[:, i])) for v, (om, mx, mn) in drawn.items()})
         E, ok = peak_errors(
             amps["full"], [amps[v] for v in FULLCAR_VARIANTS], res["full"].period,
             [res[v].period for v in FULLCAR_VARIANTS],
@@ -247,7 +316,7 @@ def _fullcar_caption(data: FullCarData) -> str:
     n_used, n_freq = e[("discontinuous", "x1")][2:]
     return (
         f"The amplitudes (max − min)/2 of heave x1, pitch x3 and roll x5 of the full car (four bilinear dampers, "
-        f"16 regions) at ε = {data.eps:g}, sweep-up on Ω = {_fullcar_grid(data.settings)}, {data.settings.periods} + "
+        f"16 regions) at ε = {data.eps:g}, sweep-up on Ω = {_fullcar_grid(data.settings)} ({_REFINED}), {data.settings.periods} + "
         f"{data.settings.record} periods: the full model, the discontinuous ROM (order 1, Filippov), the critical "
         "ROM (order 0, the exact critical manifold as a max–min lattice) and the order-1 continuous ROM auto (a "
         "max–min lattice of up to 16 pieces per fast variable: the body couples the four dampers at O(ε); 488 "
