@@ -77,24 +77,28 @@ class Event(NamedTuple):
 Event.__hash__ = None  # type: ignore[assignment]
 
 
-#: ``long_name`` and (for times) ``units`` of the variables of :meth:`Trajectory.to_xarray`
+#: ``long_name`` (short: xarray builds axis labels from it), a ``description`` with the details and
+#: (for times) ``units`` of the variables of :meth:`Trajectory.to_xarray`
 _TRAJECTORY_ATTRS = {
     "t": {"long_name": "time", "units": "s"},
-    "state": {"long_name": "state of the model (a ROM: its slow states)"},
-    "output": {"long_name": "output (the lifted full state, in the user's coordinates)"},
+    "state": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
+    "output": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
     "z": {"long_name": "model state"},
-    "y_full": {"long_name": "full state in the user's coordinates"},
-    "region": {"long_name": "active region (-1: sliding)"},
-    "event_t": {"long_name": "time of the event", "units": "s"},
-    "event_surface": {"long_name": "switching surface of the event"},
-    "event_element": {"long_name": "system element whose switching surface it is (empty: internal to a reduced model)"},
-    "event_kind": {"long_name": "kind of the event"},
+    "y_full": {"long_name": "full state", "description": "in the user's coordinates"},
+    "region": {"long_name": "active region", "description": "-1: sliding"},
+    "event_t": {"long_name": "event time", "units": "s"},
+    "event_surface": {"long_name": "event surface", "description": "switching surface of the event"},
+    "event_element": {
+        "long_name": "event element",
+        "description": "system element whose switching surface it is (empty: internal to a reduced model)",
+    },
+    "event_kind": {"long_name": "event kind"},
     "event_region_before": {"long_name": "region before the event"},
-    "event_region_after": {"long_name": "region after the event (-1: sliding)"},
+    "event_region_after": {"long_name": "region after the event", "description": "-1: sliding"},
     "event_z": {"long_name": "model state at the event"},
-    "sliding_start": {"long_name": "start of a sliding motion", "units": "s"},
-    "sliding_end": {"long_name": "end of a sliding motion", "units": "s"},
-    "sliding_surface": {"long_name": "surface of a sliding motion"},
+    "sliding_start": {"long_name": "sliding start", "units": "s", "description": "start of a sliding motion"},
+    "sliding_end": {"long_name": "sliding end", "units": "s", "description": "end of a sliding motion"},
+    "sliding_surface": {"long_name": "sliding surface", "description": "surface of a sliding motion"},
 }
 
 

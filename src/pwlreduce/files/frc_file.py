@@ -108,37 +108,59 @@ def _is_sweep(res) -> bool:
 # ------------------------------------------------------------------------------------------------
 # datasets
 # ------------------------------------------------------------------------------------------------
-#: ``long_name`` and (where known) ``units`` of the variables and coordinates of the FRC datasets
+#: ``long_name`` (short: xarray builds axis labels from it, ``long_name [units]``), a ``description``
+#: with the details and (where known) ``units`` of the variables and coordinates of the FRC datasets
 VARIABLE_ATTRS = {
     "omega": {"long_name": "forcing frequency Ω", "units": "rad/s"},
-    "state": {"long_name": "output (the lifted full state, in the user's coordinates)"},
-    "component": {"long_name": "state of the model (a ROM: its slow states)"},
-    "floquet": {"long_name": "index of the Floquet multiplier"},
-    "variant": {"long_name": "model variant (full, or the reduced model's rule)"},
-    "maxima": {"long_name": "maximum of the output over the recorded window (a continuation: the orbit)"},
-    "minima": {"long_name": "minimum of the output over the recorded window (a continuation: the orbit)"},
-    "period": {"long_name": "least period of the response (0: none detected)", "units": "forcing periods"},
-    "z_end": {"long_name": "model state at the end of the frequency's window"},
-    "z0": {"long_name": "orbit state at t = 0"},
-    "stable": {"long_name": "orbit is stable (all Floquet multipliers inside the unit circle)"},
-    "branch": {"long_name": "branch id"},
-    "on_grid": {"long_name": "point solved at a grid frequency"},
-    "arclength": {"long_name": "pseudo-arclength along the branch"},
-    "multiplier_real": {"long_name": "real part of the Floquet multiplier", "units": "1"},
-    "multiplier_imag": {"long_name": "imaginary part of the Floquet multiplier", "units": "1"},
-    "special_kind": {"long_name": "kind of the special point"},
-    "special_omega": {"long_name": "forcing frequency of the special point", "units": "rad/s"},
-    "special_index": {"long_name": "row of the special point (index along omega)"},
-    "special_branch": {"long_name": "branch of the special point"},
-    "special_element": {"long_name": "system element whose switching surface a grazing grazes (else empty)"},
-    "internal_omega": {
-        "long_name": "forcing frequency where a reduced model's internal surface changes its crossings (no grazing "
-        "of the system)",
-        "units": "rad/s",
+    "state": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
+    "component": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
+    "floquet": {"long_name": "Floquet multiplier index"},
+    "variant": {"long_name": "model variant", "description": "full, or the reduced model's rule"},
+    "maxima": {
+        "long_name": "maximum",
+        "description": "of the output over the recorded window (a continuation: the orbit)",
     },
-    "internal_index": {"long_name": "row of the internal point (index along omega)"},
-    "internal_branch": {"long_name": "branch of the internal point"},
-    "internal_surface": {"long_name": "internal surface(s) of the reduced model (differences of pieces)"},
+    "minima": {
+        "long_name": "minimum",
+        "description": "of the output over the recorded window (a continuation: the orbit)",
+    },
+    "period": {
+        "long_name": "least period",
+        "units": "forcing periods",
+        "description": "of the response (0: none detected)",
+    },
+    "z_end": {"long_name": "end state", "description": "model state at the end of the frequency's window"},
+    "z0": {"long_name": "orbit state at t = 0"},
+    "stable": {"long_name": "stable", "description": "all Floquet multipliers inside the unit circle"},
+    "branch": {"long_name": "branch id"},
+    "on_grid": {"long_name": "on the grid", "description": "point solved at a grid frequency"},
+    "arclength": {"long_name": "pseudo-arclength", "description": "along the branch"},
+    "multiplier_real": {"long_name": "Re(Floquet multiplier)", "units": "1"},
+    "multiplier_imag": {"long_name": "Im(Floquet multiplier)", "units": "1"},
+    "special_kind": {"long_name": "special point kind"},
+    "special_omega": {
+        "long_name": "special point Ω",
+        "units": "rad/s",
+        "description": "forcing frequency of the special point",
+    },
+    "special_index": {"long_name": "special point row", "description": "row of the special point (index along omega)"},
+    "special_branch": {"long_name": "special point branch"},
+    "special_element": {
+        "long_name": "grazed element",
+        "description": "system element whose switching surface a grazing grazes (else empty)",
+    },
+    "internal_omega": {
+        "long_name": "internal point Ω",
+        "units": "rad/s",
+        "description": "forcing frequency where a reduced model's internal surface changes its crossings (no grazing "
+        "of the system)",
+    },
+    "internal_index": {"long_name": "internal point row", "description": "index along omega"},
+    "internal_branch": {"long_name": "internal point branch"},
+    "internal_surface": {
+        "long_name": "internal surface",
+        "description": "internal surface(s) of the reduced model (differences of pieces)",
+    },
 }
 
 
