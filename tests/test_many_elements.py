@@ -185,3 +185,16 @@ def test_distinct_matrices_matches_the_pairwise_scan():
             kept.append(M)
     assert np.array_equal(got, np.array(kept))
     assert len(got) == 40
+
+
+def test_nearest_pattern_table_matches_the_scan():
+    import random
+
+    from pwlreduce.reduction.rom import _nearest_indices, _nearest_pattern
+
+    rng = random.Random(1)
+    for m in (1, 2, 3, 5, 7):
+        for _ in range(4):
+            pats = tuple(rng.sample(range(1 << m), rng.randint(1, 1 << m)))  # any order (one element: +, -)
+            want = [pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)]
+            assert _nearest_indices(m, pats).tolist() == want

@@ -75,6 +75,23 @@ def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
     return min(patterns, key=lambda p: (bin(p ^ pat).count("1"), p))
 
 
+def _nearest_indices(m: int, patterns: Sequence[int]) -> np.ndarray:
+    """For every pattern of m bits, the index in ``patterns`` of :func:`_nearest_pattern`'s choice.
+
+    An occurring pattern is its own; the others are found by one vectorised popcount each
+    (12 elements: 4096 patterns, formerly 16.8 million Python comparisons, 23 s).
+    """
+    arr = np.asarray(patterns, dtype=np.int64)
+    where = {int(p): i for i, p in enumerate(patterns)}
+    out = np.empty(1 << m, dtype=np.int64)
+    for p in range(1 << m):
+        i = where.get(p)
+        if i is None:
+            i = int(np.lexsort((arr, np.bitwise_count(arr ^ p)))[0])
+        out[p] = i
+    return out
+
+
 class FullModel(FullModelBase):
     """The full system in the runtime form: a region per occurring pattern of the elements, one
     surface n_jᵀz + b_j per element (E⁻¹ applied: M_σ = E⁻¹ K_σ, N_σ(Ω) = E⁻¹ R_σ(Ω)).
@@ -123,7 +140,7 @@ class FullModel(FullModelBase):
             [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
             lambda *rows: np.stack(rows) * scale[:, None],
         )
-        table = np.array([pats.index(_nearest_pattern(p, pats)) for p in range(1 << m)])
+        table = _nearest_indices(m, pats)
         S_phi = np.zeros((m, nb), dtype=number_dtype(*[e.offset for e in sys.elements]))
         S_phi[:, 0] = [e.offset for e in sys.elements]
         rt0 = PWAModel(
@@ -369,7 +386,7 @@ def _build_structure(model, sel) -> _Structure:
             "forcing enters the fast rows only at O(ε), as the vehicles' road input does), or a continuous "
             "variant ('auto', 'min', 'max', 'far-field': regions built on first entry)"
         )
-    nearest = np.array([_nearest_pattern(p, pats) for p in range(1 << m)], dtype=np.int64)
+    nearest = np.asarray(pats, dtype=np.int64)[_nearest_indices(m, pats)]
 
     def decode(values: np.ndarray) -> np.ndarray:
         """Per combination of the factors' values (k, n_factors): its element pattern and the region
