@@ -261,6 +261,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     out: list[Composition] = []
     need_auto = "far-field" in rules or "min" in rules or "max" in rules
     if need_auto:
+        _check_lattice_work(nf, order, [i for i, r in enumerate(rules) if r == "far-field"])
         got = _geometry(nf, order)
         hc, hs, cells = got["hc"], got["hs"], got["cells"]
     for i, rule in enumerate(rules):
@@ -296,6 +297,28 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
 #: per normal-form system: per order its pieces, critical cells and far-field groups (the linear
 #: programs of a system of several elements, computed once for all its ROMs)
 _GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:
+    """Refuse, before any linear program, a lattice estimated beyond the time budget
+    (:func:`pwlreduce._cost.check_work`): its cells and the far-field groups not yet computed."""
+    from .._cost import LP_SECONDS, check_work, lattice_estimate, time_budget
+
+    if time_budget() is None:
+        return
+    got = _GEOMETRY.get(nf, {}).get(order)
+    todo = [i for i in far_field if got is None or i not in got["groups"]]
+    if got is not None and not todo:
+        return
+    seconds, n_lp, counted = lattice_estimate(nf, todo)
+    if got is None and not todo:
+        seconds, n_lp = len(nf.patterns) * LP_SECONDS, len(nf.patterns)
+    check_work(
+        seconds,
+        f"the lattice of the reduced model of {nf.name} ({nf.n_elements} elements, {len(nf.patterns)} regions: "
+        f"{'' if counted else 'about '}{n_lp:.3g} linear programs)",
+        "give fewer elements, or use the full model (variant 'full')",
+    )
 
 
 def _geometry(nf: HingeSystem, order) -> dict:
@@ -397,21 +420,37 @@ def _check_critical_lattice(nf: HingeSystem, i: int, groups, hc, cells) -> None:
     """The lattice of the critical pieces equals h_c,σ,i at interior points of each cell."""
     rng = np.random.default_rng(0)
     s = nf.n_slow
+    pieces = list(hc)
+    where = {p: k for k, p in enumerate(pieces)}
+    Hi = np.array([hc[p].H[i] for p in pieces]).reshape(len(pieces), s)
+    Vi = np.array([hc[p].V[i, 0] for p in pieces])
+    # the groups as rows of piece indices, padded with their first member (a min is not changed by it)
+    width = max(len(g) for g in groups)
+    G = np.array([[where[p] for p in g] + [where[g[0]]] * (width - len(g)) for g in groups])
+    owners, points = [], []
     for sig, (A_ub, b_ub, inside) in cells.items():
         if inside is None:
             continue
-        pts = [inside]
+        owners.append(where[sig])
+        points.append(inside)
         for _ in range(6):  # random points of the cell around its centre, pushed outwards
             x = inside + rng.normal(size=s) * (1.0 + np.linalg.norm(inside))
             if np.all(A_ub @ x <= b_ub - 1e-6 * (1 + np.abs(b_ub))):
-                pts.append(x)
-        for x in pts:
-            vals = {p: float(h.H[i] @ x + h.V[i, 0]) for p, h in hc.items()}
-            got, want = lattice_value(groups, vals), vals[sig]
-            if abs(got - want) > 1e-8 * max(1.0, abs(want), float(np.max(np.abs(list(vals.values()))))):
-                raise CompositionError(
-                    f"no max–min composition of the critical pieces of fast variable {nf.fast_names[i]} equals the "
-                    f"critical manifold of region {nf.label(sig)} inside that region (the critical manifold is not the "
-                    "graph of a continuous function of the slow states there); usable choices for "
-                    f"{nf.fast_names[i]}: the rule 'min', 'max' or {nf.label(sig)!r} (that region's manifold)"
-                )
+                owners.append(where[sig])
+                points.append(x)
+    # every piece at every point, a block of points at a time (4096 regions: 28672 points × 4096 pieces)
+    step = max(1, 2_000_000 // max(len(pieces), G.size))
+    for start in range(0, len(points), step):
+        X = np.array(points[start : start + step]).reshape(-1, s)
+        vals = X @ Hi.T + Vi
+        got = vals[:, G].min(axis=2).max(axis=1)
+        want = vals[np.arange(len(X)), owners[start : start + step]]
+        bad = np.abs(got - want) > 1e-8 * np.maximum(np.maximum(1.0, np.abs(want)), np.max(np.abs(vals), axis=1))
+        if np.any(bad):
+            sig = pieces[owners[start + int(np.argmax(bad))]]
+            raise CompositionError(
+                f"no max–min composition of the critical pieces of fast variable {nf.fast_names[i]} equals the "
+                f"critical manifold of region {nf.label(sig)} inside that region (the critical manifold is not the "
+                "graph of a continuous function of the slow states there); usable choices for "
+                f"{nf.fast_names[i]}: the rule 'min', 'max' or {nf.label(sig)!r} (that region's manifold)"
+            )
