@@ -38,3 +38,34 @@ def test_events_file_is_unchanged_and_written_in_chunks(tmp_path, monkeypatch, c
     assert len(want) > 7 and len(want) % 7 and {"crossing", "sliding-start", "sliding-end"} <= {r[2] for r in want}
     n_cross = sum(r[2] == "crossing" for r in want)
     assert f"{n_cross} crossings" in capsys.readouterr().out
+
+
+def test_a_trajectory_keeps_its_events_in_compact_arrays():
+    """The exact engine's trajectory holds its events as an EventLog (arrays; each Event made when
+    read): the same events as the run's Event objects, as a read-only sequence."""
+    import pickle
+
+    import numpy as np
+    import pytest
+
+    from pwlreduce.engine import simulate
+    from pwlreduce.engine.result import EventLog
+    from pwlreduce.models import bilinear_stiffness
+    from pwlreduce.reduction.build import build_model
+
+    model = build_model(bilinear_stiffness(), "full")
+    tr = simulate(model, (0.0, 40.0), omega=1.0, n_samples=50)
+    log = tr.events
+    assert isinstance(log, EventLog) and len(log) > 4
+    from pwlreduce.engine.exact import run_exact
+
+    rt = model.runtime(1.0)
+    run = run_exact(rt, 0.0, 40.0, np.zeros(rt.n_states), record=True)
+    objects = tuple(run.events)
+    assert log == objects and tuple(log) == objects and list(log) == list(objects)
+    assert log[-1] == objects[-1] and log[1:3] == objects[1:3] and log[0].surface_name == objects[0].surface_name
+    with pytest.raises(IndexError):
+        log[len(log)]
+    assert not log[0].z.flags.writeable
+    assert pickle.loads(pickle.dumps(log)) == log
+    assert tr.n_events == len(objects) and tr.crossings().size == sum(e.kind == "crossing" for e in objects)

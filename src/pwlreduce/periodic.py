@@ -235,11 +235,16 @@ class PeriodMap:
             # one engine run.  A model with jump surfaces takes it too while nothing slides (the
             # kernel crosses a jump surface transversally, with its saltation, and stops at a
             # sliding onset); from a sliding onset the map runs through the Filippov layer, from t = 0
-            options = (self.method, max_events, bool(jacobian), False, "PeriodMap.run")
-            where = {"marks": marks, "extrema_from": ext, "log_from": log_from}
-            run: ExactRun | FilippovRun = run_exact(rt, 0.0, t_end, z0, *options, **where)
+            jac, who = bool(jacobian), "PeriodMap.run"
+            run: ExactRun | FilippovRun = run_exact(
+                rt, 0.0, t_end, z0, self.method, max_events, jac, False, who,
+                marks=marks, extrema_from=ext, log_from=log_from,
+            )  # fmt: skip
             if run.status == 1 and not self._continuous:
-                run = run_filippov(rt, 0.0, t_end, z0, *options, **where)
+                run = run_filippov(
+                    rt, 0.0, t_end, z0, self.method, max_events, jac, False, who,
+                    marks=marks, extrema_from=ext, log_from=log_from,
+                )  # fmt: skip
             counts, n_ev = run.counts, len(run.events) if isinstance(run, FilippovRun) else run.n_events
             assert counts is not None  # both drivers count the logged crossings per surface and side
             if isinstance(run, ExactRun):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import operator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, overload
 
 import numpy as np
 
-__all__ = ["Event", "Trajectory", "FlowResult", "EVENT_KINDS", "STATUS_MESSAGES"]
+__all__ = ["Event", "EventLog", "Trajectory", "FlowResult", "EVENT_KINDS", "STATUS_MESSAGES"]
 
 #: kinds of events: a transversal crossing, a touch of a surface without crossing, and the
 #: arrival on a jump surface where the field on the far side points back (Filippov sliding), the
@@ -102,6 +104,79 @@ _TRAJECTORY_ATTRS = {
 }
 
 
+class EventLog(Sequence[Event]):
+    """The events of a run as the kernel logged them, in compact arrays: a read-only sequence of
+    :class:`Event` that makes each event when it is read (indexing, iteration), so that a long run
+    keeps about 8 (n + 5) bytes an event instead of the Event objects (some 400 bytes each).
+
+    It equals the tuple of the same events; ``tuple(log)`` makes them all.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    z : ndarray, shape (N, n)
+    surface, kind, region_before, region_after : ndarray of int, shape (N,)
+        ``kind`` indexes :data:`EVENT_KINDS`.
+    surface_names : sequence of str
+    """
+
+    __slots__ = ("_t", "_z", "_surface", "_kind", "_before", "_after", "_names")
+
+    def __init__(self, t, z, surface, kind, region_before, region_after, surface_names):
+        self._t = np.array(t, dtype=float)
+        self._z = np.array(z, dtype=float)
+        self._surface, self._kind = np.array(surface, dtype=np.int64), np.array(kind, dtype=np.int64)
+        self._before, self._after = np.array(region_before, dtype=np.int64), np.array(region_after, dtype=np.int64)
+        for a in (self._t, self._z, self._surface, self._kind, self._before, self._after):
+            a.setflags(write=False)
+        self._names = tuple(surface_names)
+
+    @classmethod
+    def of(cls, run) -> EventLog:
+        """The events of an exact run (:class:`.exact.ExactRun`: its ``raw_events``, the kernel's
+        buffers, and its model's surface names)."""
+        t, z, surface, kind, _, before, after = run.raw_events
+        return cls(t, z, surface, kind, before, after, run.rt.surface_names)
+
+    def __len__(self) -> int:
+        return int(self._t.size)
+
+    @overload
+    def __getitem__(self, i: int) -> Event: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> tuple[Event, ...]: ...
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[j] for j in range(*i.indices(len(self))))
+        i = operator.index(i)
+        n = len(self)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"EventLog index {i} out of range for {n} events")
+        s = int(self._surface[i])
+        return Event(
+            float(self._t[i]), self._z[i], s, self._names[s], EVENT_KINDS[int(self._kind[i])],
+            int(self._before[i]), int(self._after[i]),
+        )  # fmt: skip
+
+    def __iter__(self) -> Iterator[Event]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, (EventLog, tuple, list)):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"EventLog({len(self)} events)"
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A simulated trajectory, sampled on a time grid (scipy-like).
@@ -120,7 +195,9 @@ class Trajectory:
         simulation was in at ``t`` (:meth:`pwlreduce.runtime.PWAModel.lift`); for a reduced model
         these are the reconstructed fast variables.
     state_names, output_names : tuple of str
-    events : tuple of Event
+    events : sequence of Event
+        A tuple, or for a run of the exact engine an :class:`EventLog` (the same events, kept in
+        compact arrays).
     region : ndarray of int, shape (n_t,)
         Active region at each sample.
     z_end : ndarray, shape (n,)
@@ -146,7 +223,7 @@ class Trajectory:
     y_full: np.ndarray
     state_names: tuple[str, ...]
     output_names: tuple[str, ...]
-    events: tuple[Event, ...]
+    events: Sequence[Event]
     region: np.ndarray
     z_end: np.ndarray
     t_end: float
@@ -179,7 +256,7 @@ class Trajectory:
             y_full=ys,
             state_names=tuple(rt.state_names),
             output_names=tuple(rt.output_names),
-            events=tuple(run.events),
+            events=EventLog.of(run) if hasattr(run, "raw_events") else tuple(run.events),
             region=rs,
             z_end=np.array(run.z_end),
             t_end=float(run.t_end),
