@@ -142,14 +142,27 @@ def _check_bilinear(model: str, p: Mapping[str, float]) -> None:
 
 # -- the delayed road input ------------------------------------------------------------------------
 def _road_forcing(n: int, rows, gains, amps, phases, delays) -> Forcing:
-    """−gain_i · amp_i sin(Ω(t − τ_i) − ψ_i) in state row_i: one delayed part per distinct delay."""
+    """−gain_i · amp_i sin(Ω(t − τ_i) − ψ_i) in state row_i: one delayed part per distinct delay.
+
+    A complex delay τ = τ₀ + iδ (a builder's complex step, δ ≈ 1e-30 τ') is the real delay τ₀ with
+    the first-order term of the shift in its Ω¹ coefficient: sin(x − iΩδ) = sin x − iΩδ cos x + O(δ²),
+    x = Ω(t − τ₀) − ψ, exact for the complex step (the Forcing's delays are real).
+    """
+    cplx = any(np.iscomplexobj(tau) for tau in delays)
+    shape = (1, 2 if cplx else 1, n, 3)
+    dtype = np.complex128 if cplx else number_dtype(gains)
     parts: dict[float, np.ndarray] = {}
     for row, g, amp, psi, tau in zip(rows, gains, amps, phases, delays):
-        c = parts.setdefault(float(tau), np.zeros((1, 1, n, 3), dtype=number_dtype(gains)))
+        t0, delta = (complex(tau).real, complex(tau).imag) if np.iscomplexobj(tau) else (float(tau), 0.0)
+        c = parts.setdefault(t0, np.zeros(shape, dtype=dtype))
         # sin(Ωt' − ψ) = cos ψ sin Ωt' − sin ψ cos Ωt', t' = t − τ
         c[0, 0, row, 2] += -g * amp * math.cos(psi)
         c[0, 0, row, 1] += g * amp * math.sin(psi)
-    base = parts.pop(0.0, np.zeros((1, 1, n, 3), dtype=number_dtype(gains)))
+        if delta:
+            # + iδ Ω g amp cos x, cos x = cos ψ cos Ωt' + sin ψ sin Ωt'
+            c[0, 1, row, 1] += 1j * delta * g * amp * math.cos(psi)
+            c[0, 1, row, 2] += 1j * delta * g * amp * math.sin(psi)
+    base = parts.pop(0.0, np.zeros(shape, dtype=dtype))
     return Forcing(base, tuple(sorted(parts.items())))
 
 
