@@ -627,3 +627,21 @@ def test_watched_surfaces_are_validated():
         chosen = label.split("y2:")[1][0]
         other = {"+": "h_s_y2-", "-": "h_s_y2+"}[chosen]
         assert not rom.watched[r, names.index(other)] and rom.watched[r, names.index(f"h_s_y2{chosen}")]
+
+
+def test_occurring_patterns_remembered_per_normals_and_offsets():
+    """The LP search for the occurring sign patterns is remembered by the real normals and
+    offsets: a complex step's rebuild with the same ones (a complex stiffness) reuses it, a new
+    offset does not."""
+    import pwlreduce.system.hinge as hinge
+    from pwlreduce.models.catalog import system_builder
+
+    eps, build = system_builder("clearance")
+    a = build(eps, {})
+    n0 = len(hinge._PATTERN_CACHE)
+    b = build(eps, {"k": complex(float(a.params["k"]), 1e-30)})
+    assert len(hinge._PATTERN_CACHE) == n0 and b.patterns == a.patterns
+    c = build(eps, {"gap": 1.5 * float(a.params["gap"])})
+    assert c.patterns == a.patterns
+    hinge._PATTERN_CACHE.clear()
+    assert build(eps, {"gap": 1.5 * float(a.params["gap"])}).patterns == c.patterns

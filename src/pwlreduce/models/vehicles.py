@@ -25,7 +25,6 @@ r(t − τ) in the basis φ(t − τ) = D(Ωτ) φ(t) (both the cos and the sin 
 
 from __future__ import annotations
 
-import cmath
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -166,6 +165,35 @@ def _road_forcing(n: int, rows, gains, amps, phases, delays) -> Forcing:
     return Forcing(base, tuple(sorted(parts.items())))
 
 
+def _div(a, b):
+    """a / b; for complex operands a complex step's first order, ar/br + i (ai br − ar bi)/br²
+    (exact to O(h²) = 1e-60 relative), so that the real part is the real quotient to the bit
+    (numpy's and Python's complex divisions multiply by a rounded reciprocal)."""
+    if not (np.iscomplexobj(a) or np.iscomplexobj(b)):
+        return a / b
+    ar, ai, br, bi = np.real(a), np.imag(a), np.real(b), np.imag(b)
+    return ar / br + 1j * ((ai * br - ar * bi) / (br * br))
+
+
+def _sqrt(x):
+    """√x; for a complex x (a complex step) √xr + i xi / (2√xr), the real part the real root's."""
+    if not np.iscomplexobj(x):
+        return np.sqrt(x)
+    r = np.sqrt(np.real(x))
+    return r + 1j * (np.imag(x) / (2.0 * r))
+
+
+def _mm(a, b) -> np.ndarray:
+    """a @ b; for complex operands (a complex step) by real and imaginary parts, so that the real
+    part is the real product's to the bit (a complex BLAS sums in another order, and the pitch
+    couplings s_f a − s_r b cancel)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if not (np.iscomplexobj(a) or np.iscomplexobj(b)):
+        return a @ b
+    ar, ai, br, bi = a.real, np.imag(a), b.real, np.imag(b)
+    return (ar @ br - ai @ bi) + 1j * (ar @ bi + ai @ br)
+
+
 # -- a rigid body on quarter cars ------------------------------------------------------------------
 def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus, mu, kappa, road):
     """The hinge system of a rigid body (dofs q, corner displacements P q) on quarter cars.
@@ -186,12 +214,12 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     s_idx, f_idx = 2 * nq, 2 * nc
     n = s_idx + f_idx
     Minv = np.diag(inv_inertia)
-    G = P @ Minv @ P.T
+    G = _mm(_mm(P, Minv), P.T)
     K0 = np.sum(k) if np.iscomplexobj(k) else float(np.sum(k))
-    s = np.asarray(k, dtype=number_dtype(k)) / K0
+    s = _div(np.asarray(k, dtype=number_dtype(k)), K0)
     rho = np.asarray(share, dtype=number_dtype(share))
-    d_plus = 2.0 * np.asarray(zeta_plus) * np.sqrt(s * rho)
-    d_minus = 2.0 * np.asarray(zeta_minus) * np.sqrt(s * rho)
+    d_plus = 2.0 * np.asarray(zeta_plus) * _sqrt(s * rho)
+    d_minus = 2.0 * np.asarray(zeta_minus) * _sqrt(s * rho)
     w = np.asarray(mu, dtype=number_dtype(mu)) * rho
     kap = np.asarray(kappa, dtype=number_dtype(kappa))
     disp, vel = 2 * np.arange(nq), 2 * np.arange(nq) + 1
@@ -203,33 +231,33 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     Phi[1][np.arange(nc), y1] = -s
     Kc = np.zeros((3, n, n), dtype=dt)
     Kc[0, disp, vel] = 1.0
-    ForceToVel = -Minv @ P.T  # (nq, nc): q'' per unit F_i
+    ForceToVel = -_mm(Minv, P.T)  # (nq, nc): q'' per unit F_i
     for deg in (0, 1):
-        Kc[deg, vel] = ForceToVel @ Phi[deg]
+        Kc[deg, vel] = _mm(ForceToVel, Phi[deg])
     Kc[0][y1[:, None], vel[None, :]] = P
     Kc[0, y1, y2] = -1.0
-    Kc[0, y2] = -Phi[0] / w[:, None]
-    Kc[0, y2, y1] += kap * s / w
-    Kc[1, y2] = -G @ Phi[0] - Phi[1] / w[:, None]
-    Kc[2, y2] = -G @ Phi[1]
+    Kc[0, y2] = -_div(Phi[0], w[:, None])
+    Kc[0, y2, y1] += _div(kap * s, w)
+    Kc[1, y2] = -_mm(G, Phi[0]) - _div(Phi[1], w[:, None])
+    Kc[2, y2] = -_mm(G, Phi[1])
     elements = []
     for i in range(nc):
         normal = np.zeros(n)
         normal[y2[i]] = 1.0
         gain = np.zeros((2, n), dtype=dt)
         gain[0, vel] = ForceToVel[:, i]
-        gain[0, y2[i]] = -1.0 / w[i]
+        gain[0, y2[i]] = _div(-1.0, w[i])
         gain[1, y2] = -G[:, i]
         elements.append(Element(f"damper{i + 1}", normal, (d_plus[i] - d_minus[i]) * gain))
     amps, phases, delays = road
-    forcing = _road_forcing(n, y2, kap * s / w * params["R"], amps, phases, delays)
+    forcing = _road_forcing(n, y2, _div(kap * s, w) * params["R"], amps, phases, delays)
     names = tuple(f"x{i + 1}" for i in range(s_idx)) + tuple(f"y{i + 1}" for i in range(f_idx))
     return HingeSystem(s_idx, EpsPoly(Kc), tuple(elements), forcing, eps, names, dict(params), name)
 
 
 def _time_unit(M: float, K0: float) -> float:
-    r = M / K0
-    return cmath.sqrt(r) if isinstance(r, complex) else math.sqrt(r)  # type: ignore[return-value]
+    r = _div(M, K0)
+    return complex(_sqrt(r)) if isinstance(r, complex) else math.sqrt(r)  # type: ignore[return-value]
 
 
 def half_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
@@ -274,14 +302,14 @@ def half_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
     _check_bilinear("half-car", p)
     M, L = p["M"], p["a"] + p["b"]
     K0 = p["k_f"] + p["k_r"]
-    tau = (L / p["v"]) / _time_unit(M, K0)
+    tau = _div(_div(L, p["v"]), _time_unit(M, K0))
     return _vehicle(
         eps,
         "half-car",
         p,
         P=[[1.0, p["a"]], [1.0, -p["b"]]],
-        inv_inertia=[1.0, M / p["J"]],
-        share=[p["b"] / L, p["a"] / L],
+        inv_inertia=[1.0, _div(M, p["J"])],
+        share=[_div(p["b"], L), _div(p["a"], L)],
         k=[p["k_f"], p["k_r"]],
         zeta_plus=[p["zeta_f_plus"], p["zeta_r_plus"]],
         zeta_minus=[p["zeta_f_minus"], p["zeta_r_minus"]],
@@ -330,7 +358,7 @@ def full_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
     M, a, b = p["M"], p["a"], p["b"]
     L = a + b
     K0 = 2.0 * (p["k_f"] + p["k_r"])
-    tau = (L / p["v"]) / _time_unit(M, K0)
+    tau = _div(_div(L, p["v"]), _time_unit(M, K0))
     wf, wr = p["track_f"] / 2.0, p["track_r"] / 2.0
     lr, psi = p["lr_ratio"], p["lr_phase"]
     return _vehicle(
@@ -338,8 +366,8 @@ def full_car(eps: float = VEHICLE_EPS, **params: float) -> HingeSystem:
         "full-car",
         p,
         P=[[1.0, a, wf], [1.0, a, -wf], [1.0, -b, wr], [1.0, -b, -wr]],
-        inv_inertia=[1.0, M / p["J_pitch"], M / p["J_roll"]],
-        share=[b / (2 * L)] * 2 + [a / (2 * L)] * 2,
+        inv_inertia=[1.0, _div(M, p["J_pitch"]), _div(M, p["J_roll"])],
+        share=[_div(b, 2 * L)] * 2 + [_div(a, 2 * L)] * 2,
         k=[p["k_f"]] * 2 + [p["k_r"]] * 2,
         zeta_plus=[p["zeta_f_plus"]] * 2 + [p["zeta_r_plus"]] * 2,
         zeta_minus=[p["zeta_f_minus"]] * 2 + [p["zeta_r_minus"]] * 2,

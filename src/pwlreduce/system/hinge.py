@@ -62,6 +62,9 @@ MAX_ELEMENTS = 12
 PARALLEL_RTOL = 1e-12
 #: a sign pattern is a region when its cell holds a ball of this radius relative to the offsets
 REGION_RTOL = 1e-9
+#: how many systems' sets of occurring sign patterns are remembered (keyed by their real normals and offsets)
+PATTERN_CACHE_SIZE = 256
+_PATTERN_CACHE: dict = {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -475,8 +478,29 @@ class HingeSystem(SlowFastNames, ElementNames):
         b = np.real(np.array([e.offset for e in self.elements]))
         if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
             return tuple(range(1 << m))
+        # (a pure function of the real normals and offsets: a real build's result is remembered, and a
+        # complex step's build, whose real parts are those of a real build, takes it instead of the LPs)
+        key = (Nm.shape, Nm.tobytes(), b.tobytes())
+        got = _PATTERN_CACHE.get(key) if self._complex() else None
+        if got is None:
+            got = self._cells(Nm, b)
+            if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE:
+                _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
+            _PATTERN_CACHE[key] = got
+        return got
+
+    def _complex(self) -> bool:
+        """Whether any array of the system is complex (a builder's complex step)."""
+        arrays = [self.K.coef, self.forcing.coef, *(c for _, c in self.forcing.delayed)]
+        arrays += [x for e in self.elements for x in (e.normal, e.offset, getattr(e.gain, "coef", e.gain))]
+        return any(np.iscomplexobj(x) for x in arrays)
+
+    def _cells(self, Nm: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
+        """The patterns whose cell holds a ball of radius :data:`REGION_RTOL` (one LP each), for the
+        real normals ``Nm`` (m, n) and offsets ``b`` (m,) (see :meth:`_occurring_patterns`)."""
         from scipy.optimize import linprog  # only for parallel or dependent normals
 
+        m = Nm.shape[0]
         n = self.n_states
         size = np.linalg.norm(Nm, axis=1)
         Nm, b = Nm / size[:, None], b / size
