@@ -26,10 +26,10 @@ parameter and ε checks, the paper models', the vehicles' and the clearance's ma
 form; real inputs build exactly what they built before), and a cast to float on the way raises
 (``ComplexWarning`` as an error, ``float()`` of a complex), which falls back to the Richardson
 differences below (:class:`ComplexStepDerivative`).  These are used for the ROMs (their
-manifolds, matching and lattices are not complex-analytic throughout), for system files and
-builder callables, and for the half car's parameters of the road delay (v, a, b, M, k_f, k_r: the
-delay is a float key): there the model is rebuilt at p ± h, p ± h/2, p ± h/4 and the central
-differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
+manifolds, matching and lattices are not complex-analytic throughout) and for system files and
+builder callables (the half car's road delay, a function of v, a, b, M, k_f, k_r, takes a complex
+step as the real delay plus the shift's first-order term in its Ω¹ coefficient): the model is
+rebuilt at p ± h, p ± h/2, p ± h/4 and the central differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
 R₂ = (4D(h/4) − D(h/2))/3 (error O(h⁶), h = 10⁻³ |p|; the arrays are polynomial or rational in
 their parameters).  A result's notes say which was used for which parameter.  The rebuilt models
 must have the base model's region structure (numbers of regions and surfaces, labels, selector; the
@@ -47,6 +47,15 @@ located by the engine (:func:`pwlreduce.engine.exact.run_exact`) like any model'
 every eigenvalue of M_r twice (a Jordan block where M'_r couples them), so the engine's modal
 formula, which loses about eps·cond(V) digits, is used only where cond(V) ≤ 100 (two uncoupled
 copies of M_r) and the dyadic-expm ladder elsewhere (exact to round-off, slower).
+That is the reference path (``_orbit.SENSITIVITY_PATH = "engine"``, and the one taken for an
+orbit with an excursion across a surface shorter than 10⁻³ kT, a near grazing).  By default the
+block-triangular structure is used instead: on (s_1, …, s_P, z, φ) region r's matrix is
+H_r = [[M_r, …, 0, B_r,1], …, [0, …, M_r, B_r,P], [0, …, 0, G_r]], B_r,p = [M'_r,p, N'_r,p],
+G_r = [[M_r, N_r], [0, ΩΛ]], and one exponential exp(H_r Δt) per segment of the base orbit (one
+engine run of the base model; s does not jump at its crossings, below) holds e^{M_r Δt} and
+X_p = ∫₀^Δt e^{M_r(Δt−u)} B_r,p e^{G_r u} du (Van Loan): s(t_b) = e^{M_r Δt} s(t_a) + X_p (z, φ)(t_a),
+and the first n columns of X_p are the Fréchet derivative of expm at M_r Δt in the direction
+M'_r Δt (the monodromy's derivative below).
 
 **No saltation for a continuous field.**  Let the orbit cross surface j at τ(p), z continuous
 there: z⁻(τ) = z⁺(τ).  Differentiating in p, s⁻(τ) + f⁻ τ' = s⁺(τ) + f⁺ τ', so
@@ -94,7 +103,7 @@ s_j(z(τ(p); p), τ(p); p) = 0 along the orbit (s the total sensitivity, z₀ = 
     τ' = −(S_z[j] s(τ) + S_z'[j] z(τ) + S_phi'[j] φ(τ)) / ṡ_j,
 
 so Δt'_i = τ'_i − τ'_{i−1}, and dE_i/dp is the Fréchet derivative of expm at M_{r_i} Δt_i in the
-direction M'_{r_i} Δt_i + M_{r_i} Δt'_i (:func:`scipy.linalg.expm_frechet`): dΦ/dp =
+direction M'_{r_i} Δt_i + M_{r_i} Δt'_i (from the segments' exponentials, see below; :func:`scipy.linalg.expm_frechet` on the engine's path): dΦ/dp =
 Σ_i E_K ⋯ E_{i+1} (dE_i/dp) E_{i−1} ⋯ E_1.  For the simple multiplier μ of largest modulus (or one
 of a complex pair), with right and left eigenvectors v, w, dμ/dp = wᴴ (dΦ/dp) v / (wᴴ v) and
 d|μ|/dp = Re(μ̄ dμ/dp)/|μ|.  A tie of two real multipliers of largest modulus is not differentiable.

@@ -14,6 +14,7 @@ from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
 from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..runtime.form import PWAModel
 from ._orbit import (
+    _KIND_CROSSING,
     RuntimeDerivative,
     _check_grazing,
     _extrema_values,
@@ -152,11 +153,18 @@ def orbit_gradient(
     rt.sync_regions()
     T = k * rt.period
     n, q = rt.n_states, len(rt.output_names)
-    # the orbit with the switching functions as outputs (their extrema: the grazing check)
-    watch = augmented_model(rt, [])
-    run = run_exact(watch, 0.0, T, orbit.z0, options.method, options.max_events_per_period * k, False, True, who,
-                    extrema_from=0.0)  # fmt: skip
-    _check_grazing(rt, run, run, q, rt.n_surfaces)
+    # the orbit (the base model: its regions' data are the shooting's); the grazing check takes the
+    # switching functions' extrema from a run that watches them only when a surface is not crossed
+    max_events = options.max_events_per_period * k
+    run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
+    crossed = set(s_ev[kinds == _KIND_CROSSING].tolist())
+    if all(j in crossed for j in range(rt.n_surfaces)):
+        _check_grazing(rt, run, None, q, rt.n_surfaces)
+    else:
+        watch = run_exact(augmented_model(rt, []), 0.0, T, orbit.z0, options.method, max_events, False, False, who,
+                          extrema_from=0.0)  # fmt: skip
+        _check_grazing(rt, run, watch, q, rt.n_surfaces)
     orb = _Orbit(rt, run, T, k)
     vals, found_all = _extrema_values(rt, orb, run, outputs=[i_out])
     found = found_all[i_out, rt.output_names[i_out], tag]

@@ -573,15 +573,20 @@ class _Orbit:
         self.phi = rt.phi(self.t)
         self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
         _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
+        self._prev = np.roll(self._do_right, 1, axis=0)
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
         rt = self.rt
-        M, N, L, K = rt.M[region], rt.N[region], rt.L[region], rt.K[region]
-        dz = np.einsum("kij,kj->ki", M, z) + np.einsum("kij,kj->ki", N, phi)
         dphi = phi @ self.lam.T
-        o = np.einsum("kij,kj->ki", L, z) + np.einsum("kij,kj->ki", K, phi)
-        do = np.einsum("kij,kj->ki", L, dz) + np.einsum("kij,kj->ki", K, dphi)
+        o = np.empty((region.size, len(rt.output_names)))
+        do = np.empty_like(o)
+        for r in np.unique(region):  # (region by region: a few matrix products)
+            at = region == r
+            zr, pr = z[at], phi[at]
+            dz = zr @ rt.M[r].T + pr @ rt.N[r].T
+            o[at] = zr @ rt.L[r].T + pr @ rt.K[r].T
+            do[at] = dz @ rt.L[r].T + dphi[at] @ rt.K[r].T
         return o, do
 
     def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -616,22 +621,32 @@ class _Orbit:
         r = self.r[k]
         M, N, L, K = rt.M[r], rt.N[r], rt.L[r, i], rt.K[r, i]
         tol = 4 * np.finfo(float).eps * np.maximum(np.abs(b), self.T)
-        t = 0.5 * (a + b)
+        # (start: the zero of σȯ_i interpolated linearly between the interval's ends, where it has
+        # opposite signs; Newton then takes a few steps)
+        g0 = sg * self._do_left[k, i]
+        g1 = sg * self._do_right[k, i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = a + (b - a) * (g0 / (g0 - g1))
+        t = np.where(np.isfinite(t) & (a < t) & (t < b), t, 0.5 * (a + b))
         live = np.ones(t.size, bool)
+        # ȯ_i = L ż + K φ̇ and ö_i = L z̈ + K φ̈ in region r are linear in (z, φ): their rows, once
+        LM = np.einsum("kj,kjl->kl", L, M)
+        LN = np.einsum("kj,kjl->kl", L, N)
+        LMM = np.einsum("kj,kjl->kl", LM, M)
+        LMN = np.einsum("kj,kjl->kl", LM, N)
+        aLM = np.einsum("kj,kjl->kl", np.abs(L), np.abs(M))
+        aLN = np.einsum("kj,kjl->kl", np.abs(L), np.abs(N))
+        aK = np.abs(K)
         for _ in range(60):
             order = np.argsort(t, kind="stable")  # (the dense output walks the segments forwards)
             z = np.empty((t.size, rt.n_states))
             z[order] = dense_states(rt, run, t[order])[1]
             ph = rt.phi(t)
             dph = ph @ lam.T
-            dz = np.einsum("kij,kj->ki", M, z) + np.einsum("kij,kj->ki", N, ph)
-            ddz = np.einsum("kij,kj->ki", M, dz) + np.einsum("kij,kj->ki", N, dph)
-            g = sg * (np.einsum("kj,kj->k", L, dz) + np.einsum("kj,kj->k", K, dph))
-            dg = sg * (np.einsum("kj,kj->k", L, ddz) + np.einsum("kj,kj->k", K, dph @ lam.T))
+            g = sg * ((LM * z).sum(1) + (LN * ph).sum(1) + (K * dph).sum(1))
+            dg = sg * ((LMM * z).sum(1) + (LMN * ph).sum(1) + (LN * dph).sum(1) + (K * (dph @ lam.T)).sum(1))
             # (at round-off: ȯ's terms, |L| (|M||z| + |N||φ|) + |K||dφ|, times a few ulps; steps are noise there)
-            size = np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(M), np.abs(z)))
-            size += np.einsum("kj,kj->k", np.abs(L), np.einsum("kij,kj->ki", np.abs(N), np.abs(ph)))
-            size += np.einsum("kj,kj->k", np.abs(K), np.abs(dph))
+            size = (aLM * np.abs(z)).sum(1) + (aLN * np.abs(ph)).sum(1) + (aK * np.abs(dph)).sum(1)
             flat = np.abs(g) <= 8 * np.finfo(float).eps * size
             a = np.where(live & (g > 0), t, a)
             b = np.where(live & (g <= 0), t, b)
@@ -647,12 +662,12 @@ class _Orbit:
             live &= ~done
             if not live.any():
                 break
-        out = []
-        for c in range(t.size):
-            zc, phc = self.at(int(k[c]), float(t[c]))
-            o, _, _ = self.derivs(int(r[c]), zc, phc, int(i[c]))
-            out.append(_Extremum(o, float(t[c]), int(r[c]), False, zc))
-        return out
+        # the states at the located times from the engine's dense output (one call), in their regions
+        order = np.argsort(t, kind="stable")
+        z = np.empty((t.size, rt.n_states))
+        z[order] = dense_states(rt, run, t[order])[1]
+        o = np.einsum("kj,kj->k", L, z) + np.einsum("kj,kj->k", K, rt.phi(t))
+        return [_Extremum(float(o[c]), float(t[c]), int(r[c]), False, z[c]) for c in range(t.size)]
 
     def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
@@ -661,7 +676,7 @@ class _Orbit:
         o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
         intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
         points: list[_Extremum] = []
-        prev = np.roll(g1, 1)  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
+        prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
         for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
             kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
             if not kink and (prev[k] > 0 and g0[k] < 0):
@@ -866,49 +881,18 @@ def orbit_sensitivity(
     orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
     T = k * rt.period
-    n = rt.n_states
-    q = len(rt.output_names)
-    m = rt.n_surfaces
-    P = len(names)
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
-    aug = augmented_model(rt, derivs)
-    # the augmented matrices have every eigenvalue of M_r twice: nearly defective (a Jordan block
-    # where M'_r couples them), so the modal formula, which loses eps·cond(V), is taken only where
-    # the eigenvectors are well conditioned (M'_r = 0: two copies of M_r); the ladder elsewhere
-    strategy = replace(options.method, cond_max=min(options.method.cond_max, AUGMENTED_COND_MAX))
-    max_events = options.max_events_per_period * k
     who = "orbit_sensitivity"
-    # ∂F/∂p = s(kT) from s(0) = 0 along the orbit, exactly (the engine on the augmented model)
-    w0 = np.zeros(n * (1 + P))
-    w0[:n] = orbit.z0
-    run1 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, False, who)
-    dF = run1.z_end[n:].reshape(P, n).T.copy()
-    A = np.eye(n) - orbit.monodromy
-    try:
-        dz = np.linalg.solve(A, dF)
-    except np.linalg.LinAlgError:
-        raise NotDifferentiableError(
-            "orbit_sensitivity: I − Φ is singular (a Floquet multiplier 1: a fold of the branch); the orbit is not "
-            "a differentiable function of the parameters there"
-        ) from None
-    if np.linalg.cond(A) > 1e12:
-        raise NotDifferentiableError(
-            f"orbit_sensitivity: I − Φ is singular to working precision (cond {np.linalg.cond(A):.3g}: a Floquet "
-            "multiplier 1, a fold); the orbit is not a differentiable function of the parameters there"
-        )
-    # the orbit with its sensitivities: s(0) = dz*/dp
-    w0[n:] = dz.T.reshape(-1)
-    run2 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, True, who, extrema_from=0.0)
-    s_end = run2.z_end[n:].reshape(P, n).T
-    if not np.allclose(s_end, dz, rtol=1e-6, atol=1e-9 * max(1.0, float(np.max(np.abs(dz))))):
-        raise ConvergenceError(
-            f"orbit_sensitivity: the orbit's sensitivity is not periodic (|s(kT) − s(0)| = "
-            f"{float(np.max(np.abs(s_end - dz))):.3g}): the orbit or its switching is not resolved"
-        )
-    base_run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
-    _check_grazing(rt, base_run, run2, q, m)
+    sens: _EngineSensitivity | _SegmentSensitivity
+    if SENSITIVITY_PATH == "engine":
+        sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
+    else:
+        try:
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
+        except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
+            sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
+    dF, dz, base_run = sens.dF, sens.dz, sens.base_run
     orb = _Orbit(rt, base_run, T, k)
-
     values_out, found_all = _extrema_values(rt, orb, base_run)
     derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
     bad: dict[str, str] = {}
@@ -920,7 +904,7 @@ def orbit_sensitivity(
                 "the lift changes region): not differentiable here"
             )
             continue
-        per = [_extremum_derivative(rt, aug, run2, derivs, c, i, n, P) for c in found]
+        per = [sens.extremum_derivative(c, i) for c in found]
         d_val = np.array([p[0] for p in per])
         if len(found) > 1:
             spread = np.max(np.abs(d_val - d_val[0]), axis=0)
@@ -947,8 +931,7 @@ def orbit_sensitivity(
     if not smooth:
         bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
     else:
-        seg = _segments(run2, T, n)
-        Phi, dPhi = _monodromy_derivative(rt, seg, derivs, _crossing_time_derivatives(rt, seg, derivs))
+        Phi, dPhi = sens.monodromy_derivative()
         scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
         if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
             raise ConvergenceError(
@@ -959,8 +942,8 @@ def orbit_sensitivity(
         for j, p in enumerate(names):
             derivatives[p]["floquet_max_abs"] = float(dmu[j])
     notes = (
-        "orbit and extrema: forward sensitivities through the engine (an augmented PWA model on (z, ∂z/∂p)), "
-        "exact to round-off given the runtime arrays' derivatives",
+        "orbit and extrema: forward sensitivities " + sens.how + ", exact to round-off given the runtime arrays' "
+        "derivatives",
         derivative_note(derivs, rel_step),
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
         "regions' exponentials along the orbit and the crossing times' derivatives",
@@ -979,6 +962,128 @@ def orbit_sensitivity(
         orbit=orbit,
         notes=notes,
     )
+
+
+#: how :func:`orbit_sensitivity` propagates the sensitivities: ``"segments"`` (one exponential of
+#: each base segment's block-triangular sensitivity system, :class:`_Propagated`) or ``"engine"``
+#: (the augmented model of :func:`augmented_model` through the engine: the reference)
+SENSITIVITY_PATH = "segments"
+
+
+def _solve_orbit_derivative(orbit: PeriodicOrbit, dF: np.ndarray) -> np.ndarray:
+    """dz*/dp = (I − Φ)⁻¹ ∂F/∂p, refused at a Floquet multiplier 1."""
+    n = dF.shape[0]
+    A = np.eye(n) - orbit.monodromy
+    try:
+        dz = np.linalg.solve(A, dF)
+    except np.linalg.LinAlgError:
+        raise NotDifferentiableError(
+            "orbit_sensitivity: I − Φ is singular (a Floquet multiplier 1: a fold of the branch); the orbit is not "
+            "a differentiable function of the parameters there"
+        ) from None
+    if np.linalg.cond(A) > 1e12:
+        raise NotDifferentiableError(
+            f"orbit_sensitivity: I − Φ is singular to working precision (cond {np.linalg.cond(A):.3g}: a Floquet "
+            "multiplier 1, a fold); the orbit is not a differentiable function of the parameters there"
+        )
+    return dz
+
+
+def _check_periodic(s_end: np.ndarray, dz: np.ndarray) -> None:
+    if not np.allclose(s_end, dz, rtol=1e-6, atol=1e-9 * max(1.0, float(np.max(np.abs(dz))))):
+        raise ConvergenceError(
+            f"orbit_sensitivity: the orbit's sensitivity is not periodic (|s(kT) − s(0)| = "
+            f"{float(np.max(np.abs(s_end - dz))):.3g}): the orbit or its switching is not resolved"
+        )
+
+
+class _EngineSensitivity:
+    """The forward sensitivities through the engine: the augmented model (z, s_1, …, s_P) of
+    :func:`augmented_model`, run from s(0) = 0 (∂F/∂p) and from s(0) = dz*/dp (the periodic ones)."""
+
+    how = "through the engine (an augmented PWA model on (z, ∂z/∂p))"
+
+    def __init__(self, rt, orbit, derivs, options, T, k, who):
+        n, P = rt.n_states, len(derivs)
+        self.rt, self.derivs, self.T, self.n, self.P = rt, derivs, T, n, P
+        self.aug = aug = augmented_model(rt, derivs)
+        # the augmented matrices have every eigenvalue of M_r twice: nearly defective (a Jordan block
+        # where M'_r couples them), so the modal formula, which loses eps·cond(V), is taken only where
+        # the eigenvectors are well conditioned (M'_r = 0: two copies of M_r); the ladder elsewhere
+        strategy = replace(options.method, cond_max=min(options.method.cond_max, AUGMENTED_COND_MAX))
+        max_events = options.max_events_per_period * k
+        w0 = np.zeros(n * (1 + P))
+        w0[:n] = orbit.z0
+        run1 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, False, who)
+        self.dF = run1.z_end[n:].reshape(P, n).T.copy()
+        self.dz = dz = _solve_orbit_derivative(orbit, self.dF)
+        w0[n:] = dz.T.reshape(-1)
+        self.run2 = run2 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, True, who, extrema_from=0.0)
+        _check_periodic(run2.z_end[n:].reshape(P, n).T, dz)
+        self.base_run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+        q = len(rt.output_names)
+        _check_grazing(rt, self.base_run, run2, q, rt.n_surfaces)
+
+    def extremum_derivative(self, c: _Extremum, i: int):
+        """See :func:`_extremum_derivative`."""
+        return _extremum_derivative(self.rt, self.aug, self.run2, self.derivs, c, i, self.n, self.P)
+
+    def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ, dΦ/dp) along the orbit (:func:`_monodromy_derivative`)."""
+        seg = _segments(self.run2, self.T, self.n)
+        return _monodromy_derivative(self.rt, seg, self.derivs, _crossing_time_derivatives(self.rt, seg, self.derivs))
+
+
+#: a region visited for less than this fraction of kT between two crossings of one surface (an
+#: excursion across it: the orbit nearly grazes it) sends :func:`orbit_sensitivity` to the engine's
+#: augmented run, whose independent location of the crossings then checks their resolution
+NEAR_GRAZING_FRACTION = 1e-3
+
+
+class _NearGrazing(Exception):
+    """The orbit makes a short excursion across a surface (see :data:`NEAR_GRAZING_FRACTION`)."""
+
+
+class _SegmentSensitivity:
+    """The forward sensitivities from each base segment's exponential (:class:`_Propagated`): one
+    engine run (the base orbit, recorded) and one exponential of size n (P + 1) + 1 + 2K per segment,
+    instead of two augmented runs.  The grazing check takes the switching functions' extrema from
+    an engine run that watches them only when a surface is not crossed."""
+
+    how = "by the regions' exponentials of the block-triangular sensitivity system along the base orbit's segments"
+
+    def __init__(self, rt, orbit, derivs, options, T, k, who):
+        self.rt, self.derivs = rt, derivs
+        max_events = options.max_events_per_period * k
+        self.base_run = base = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
+                                         extrema_from=0.0)  # fmt: skip
+        kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
+        t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
+        if np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
+            raise _NearGrazing
+        self.prop = prop = _Propagated(rt, base, T, derivs)
+        self.dF = prop.dF
+        self.dz = dz = _solve_orbit_derivative(orbit, self.dF)
+        self.s_seg = prop.periodic(dz)
+        _check_periodic(self.s_seg[-1], dz)
+        q, m = len(rt.output_names), rt.n_surfaces
+        crossed = set(j_cr.tolist())
+        if all(j in crossed for j in range(m)):
+            _check_grazing(rt, base, None, q, m)
+        else:  # (the switching functions' exact extrema over the orbit: the base orbit watching them)
+            watch = run_exact(augmented_model(rt, []), 0.0, T, orbit.z0, options.method, max_events, False, False,
+                              who, extrema_from=0.0)  # fmt: skip
+            _check_grazing(rt, base, watch, q, m)
+
+    def extremum_derivative(self, c: _Extremum, i: int):
+        """See :func:`_extremum_derivative`."""
+        z, S = self.prop.at(c.t, self.s_seg)
+        return _extremum_derivative_at(self.rt, self.derivs, c, i, z, S)
+
+    def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ, dΦ/dp) along the orbit (:meth:`_Propagated.monodromy_derivative`)."""
+        seg = self.prop.segments(self.base_run, self.s_seg)
+        return self.prop.monodromy_derivative(_crossing_time_derivatives(self.rt, seg, self.derivs))
 
 
 def _extrema_values(
@@ -1061,10 +1166,10 @@ def orbit_values(
     return out, orbit
 
 
-def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun, q: int, m: int) -> None:
+def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: int, m: int) -> None:
     """Raise :class:`NotDifferentiableError` for an orbit that grazes a switching surface: a logged
     grazing event, a crossing with ṡ_j ≈ 0, or a surface not crossed whose switching function's
-    extremum over the orbit is ≈ 0."""
+    extremum over the orbit (outputs q..q+m-1 of ``run2``; None when every surface is crossed) is ≈ 0."""
     kinds = base_run.raw_events[3]
     t_ev, z_ev, s_ev = base_run.raw_events[0], base_run.raw_events[1], base_run.raw_events[2]
     if np.any(kinds == _KIND_GRAZING):
@@ -1086,6 +1191,8 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun, q: int, m: 
                 f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
                 "(a grazing): it is not differentiable in the parameters there"
             )
+    if run2 is None:  # (every surface crossed: the checks above are the whole test)
+        return
     smax, smin = run2.maxima[q : q + m], run2.minima[q : q + m]
     for j in range(m):
         if smax[j] < 0:
@@ -1108,14 +1215,21 @@ def _extremum_derivative(rt, aug, run2, derivs, c: _Extremum, i: int, n: int, P:
     d o/dp = L_r s + L'_r z + K'_r φ (the envelope: ȯ = 0 at t*), and
     dt*/dp = −(L_r ṡ + L'_r ż + K'_r ΩΛ φ) / ö with ṡ = M_r s + M'_r z + N'_r φ.
     """
-    t, r = c.t, c.region
+    t = c.t
     i_seg = int(np.searchsorted(run2.seg_t, t, side="right") - 1)
     ra = int(run2.seg_r[i_seg])
     t_a = float(run2.seg_t[i_seg])
     W0 = np.concatenate([run2.seg_z[i_seg], aug.phi(t_a)])
     W = scipy.linalg.expm(aug.augmented(ra) * (t - t_a)) @ W0
+    return _extremum_derivative_at(rt, derivs, c, i, W[:n], W[n : n * (1 + P)].reshape(P, n).T)
+
+
+def _extremum_derivative_at(rt, derivs, c: _Extremum, i: int, z: np.ndarray, S: np.ndarray):
+    """:func:`_extremum_derivative` given the state z (n,) and the sensitivities S (n, P) at the
+    extremum's time."""
+    t, r = c.t, c.region
+    P = len(derivs)
     ph = rt.phi(t)
-    z = W[:n]
     lam = rt.Lambda
     dph = lam @ ph
     M, N, L, K = rt.M[r], rt.N[r], rt.L[r][i], rt.K[r][i]
@@ -1126,7 +1240,7 @@ def _extremum_derivative(rt, aug, run2, derivs, c: _Extremum, i: int, n: int, P:
     dval = np.empty(P)
     dt = np.empty(P)
     for j, dv in enumerate(derivs):
-        s = W[n * (j + 1) : n * (j + 2)]
+        s = S[:, j]
         d = dv.rows(r, r + 1)
         dL, dK, dM, dN = d["L"][0][i], d["K"][0][i], d["M"][0], d["N"][0]
         dval[j] = L @ s + dL @ z + dK @ ph
@@ -1237,6 +1351,130 @@ def _monodromy_derivative(
         dPhi = E @ dPhi + dE @ Phi
         Phi = E @ Phi
     return Phi, dPhi
+
+
+class _Propagated:
+    """The forward sensitivities along the base orbit's segments, from each region's exponential.
+
+    Region r's sensitivity system is block triangular: on (s_1, …, s_P, z, φ) its matrix is
+
+        H_r = [[M_r, …, 0, B_r,1], …, [0, …, M_r, B_r,P], [0, …, 0, G_r]],
+        B_r,p = [M'_r,p, N'_r,p],  G_r = [[M_r, N_r], [0, ΩΛ]],
+
+    and exp(H_r Δ) holds e^{M_r Δ}, e^{G_r Δ} and X_p = ∫₀^Δ e^{M_r (Δ−u)} B_r,p e^{G_r u} du (Van Loan), whose
+    first n columns are the Fréchet derivative of exp at M_r Δ in the direction M'_r,p Δ.  One exponential
+    per segment of the base run (the crossings are the base orbit's: the field is continuous, so the
+    sensitivities do not jump) gives the particular solution over a segment, s ↦ e^{M_r Δ} s + X_p (z, φ)(t_a),
+    the period map's ∂F/∂p, the periodic sensitivities at every crossing, and the monodromy's derivative.
+
+    Parameters
+    ----------
+    rt : PWAModel
+    run : ExactRun
+        The base orbit over [0, kT] (recorded).
+    T : float
+        kT.
+    derivs : sequence of RuntimeDerivative
+    """
+
+    def __init__(self, rt: PWAModel, run: ExactRun, T: float, derivs: Sequence[RuntimeDerivative]):
+        rt.sync_regions()
+        n, P = rt.n_states, len(derivs)
+        self.rt, self.n, self.P, self.T = rt, n, P, T
+        self.t = np.append(np.asarray(run.seg_t, dtype=float), T)
+        self.r = np.asarray(run.seg_r, dtype=np.int64)
+        self.z = np.asarray(run.seg_z, dtype=float)
+        r_max = int(self.r.max()) + 1 if self.r.size else 0
+        self.rows = [dv.rows(0, r_max) for dv in derivs]
+        self.dS_z = [dv.dS_z for dv in derivs]
+        self.dS_phi = [dv.dS_phi for dv in derivs]
+        K = self.r.size
+        self.Z = np.concatenate([self.z, rt.phi(self.t[:-1])], axis=1)  # (z, φ) at each segment's start
+        self.H: list[np.ndarray] = []
+        self.E = np.empty((K, n, n))
+        self.F = np.empty((K, P, n, n))  # the Fréchet parts L(M Δ, M' Δ)
+        self.J = np.empty((K, P, n))  # the particular solutions over each segment
+        self._H: dict[int, np.ndarray] = {}
+        for i in range(K):
+            X = scipy.linalg.expm(self.matrix(int(self.r[i])) * (self.t[i + 1] - self.t[i]))
+            self.E[i] = X[:n, :n]
+            for q in range(P):
+                Xq = X[q * n : (q + 1) * n, P * n :]
+                self.F[i, q] = Xq[:, :n]
+                self.J[i, q] = Xq @ self.Z[i]
+        # the period map's ∂F/∂p: s(kT) from s(0) = 0
+        d = np.zeros((n, P))
+        for i in range(K):
+            d = self.E[i] @ d + self.J[i].T
+        self.dF = d
+
+    def matrix(self, r: int) -> np.ndarray:
+        """H_r (see the class), built once per region."""
+        H = self._H.get(r)
+        if H is None:
+            rt, n, P = self.rt, self.n, self.P
+            H = np.zeros((P * n + n + rt.n_basis,) * 2)
+            for q, d in enumerate(self.rows):
+                a = q * n
+                H[a : a + n, a : a + n] = rt.M[r]
+                H[a : a + n, P * n : P * n + n] = d["M"][r]
+                H[a : a + n, P * n + n :] = d["N"][r]
+            H[P * n :, P * n :] = rt.augmented(r)
+            self._H[r] = H
+        return H
+
+    def periodic(self, dz: np.ndarray) -> np.ndarray:
+        """The periodic sensitivities s(t_i) (K + 1, n, P) at the segments' ends from s(0) = dz (n, P)."""
+        out = np.empty((self.r.size + 1, self.n, self.P))
+        out[0] = dz
+        for i in range(self.r.size):
+            out[i + 1] = self.E[i] @ out[i] + self.J[i].T
+        return out
+
+    def at(self, t: float, s_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(z(t), s(t) (n, P)) inside the orbit, from the segment's start (``s_seg``: :meth:`periodic`)."""
+        n, P = self.n, self.P
+        i = int(min(max(np.searchsorted(self.t, t, side="right") - 1, 0), self.r.size - 1))
+        X = scipy.linalg.expm(self.matrix(int(self.r[i])) * (t - self.t[i]))
+        z = X[P * n : P * n + n, P * n :] @ self.Z[i]
+        s = np.empty((n, P))
+        for q in range(P):
+            s[:, q] = X[:n, :n] @ s_seg[i][:, q] + X[q * n : (q + 1) * n, P * n :] @ self.Z[i]
+        return z, s
+
+    def segments(self, run: ExactRun, s_seg: np.ndarray) -> _Segments:
+        """The :class:`_Segments` of the base run with the sensitivities ``s_seg`` at the crossings."""
+        n, P = self.n, self.P
+        t_ev, s_ev, kinds = run.raw_events[0], run.raw_events[2], run.raw_events[3]
+        inner = self.t[1:-1]
+        cross = np.flatnonzero(kinds == _KIND_CROSSING)
+        pos = np.searchsorted(t_ev[cross], inner)
+        ok = (pos < cross.size) & (np.take(t_ev[cross], np.minimum(pos, max(cross.size - 1, 0)), mode="clip") == inner)
+        if inner.size and (cross.size == 0 or not np.all(ok)):
+            raise NotDifferentiableError(
+                "orbit_sensitivity: the orbit changes region where no surface is crossed transversally: its "
+                "monodromy is not differentiable there"
+            )
+        e = cross[pos] if inner.size else np.zeros(0, np.int64)
+        w = np.concatenate([self.z[1:], s_seg[1:-1].transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
+        return _Segments(t=self.t, r=self.r, z=self.z, surface=np.asarray(s_ev, dtype=np.int64)[e], w=w)
+
+    def monodromy_derivative(self, dtau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ, dΦ/dp (P, n, n)) with dE_i = L(M Δt_i, M' Δt_i) + Δt'_i M E_i (L(A, A c) = c A e^A),
+        Δt'_i = τ'_{i+1} − τ'_i: as :func:`_monodromy_derivative`, from the segments' exponentials."""
+        n, P, K = self.n, self.P, self.r.size
+        dtau_ext = np.zeros((K + 1, P))
+        dtau_ext[1:K] = dtau
+        ddt = np.diff(dtau_ext, axis=0)
+        Phi = np.eye(n)
+        dPhi = np.zeros((P, n, n))
+        for i in range(K):
+            E = self.E[i]
+            ME = self.rt.M[int(self.r[i])] @ E
+            dE = self.F[i] + ddt[i][:, None, None] * ME[None]
+            dPhi = E @ dPhi + dE @ Phi
+            Phi = E @ Phi
+        return Phi, dPhi
 
 
 def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:

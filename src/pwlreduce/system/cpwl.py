@@ -168,7 +168,12 @@ def warn_if_eps_large(eps: float) -> None:
 def check_fast_block(D0: np.ndarray, owner: str, block: str, where: str) -> None:
     """The fast block ``D0`` (f, f) of one region at ε = 0: invertible, or the critical manifold
     (Eq. 61) is not isolated (SingularFastBlockError); Hurwitz, or it repels (RepellingManifoldWarning).
-    ``block`` names the block (``"D+"``) and ``where`` the region in the messages."""
+    ``block`` names the block (``"D+"``) and ``where`` the region in the messages.
+
+    A complex block (a builder's complex step, whose real part is the real build's, checked
+    there) is not checked again."""
+    if np.iscomplexobj(D0):
+        return
     f = D0.shape[0]
     rank = np.linalg.matrix_rank(D0)
     if rank < f:
