@@ -9,6 +9,9 @@ untimed warm-up round), it times:
 
 - ``orbit``: the orbit solve itself — building the model and shooting the periodic orbit
   (:func:`pwlreduce.periodic.shoot`, tol 1e-12), what every derivative needs;
+- ``build``: building the model and its runtime form at Ω alone (part of ``orbit``), and
+  ``rebuild (cs)``: the runtime arrays' derivative in one parameter (the ``forward`` case's) by
+  one complex-step rebuild (what each parameter of a gradient costs beyond the fixed part);
 - ``values``: :func:`pwlreduce.sensitivity.orbit_values` (the orbit with the extrema of every
   output, their times and the Floquet multipliers: the quantities, no derivative);
 - ``forward``: :func:`pwlreduce.sensitivity.orbit_sensitivity` with one parameter (all outputs'
@@ -34,6 +37,7 @@ from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import ShootingOptions, shoot
 from pwlreduce.reduction.build import build_model
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity._orbit import _problem, array_derivative
 
 try:  # (the adjoint; absent before it was added)
     from pwlreduce.sensitivity import orbit_gradient
@@ -54,8 +58,11 @@ def _cases(model: str, omega: float, param: str) -> dict:
     eps, build = system_builder(model)
     names = ["eps", *sorted(build(eps, {}).params)][:P_MAX]
     opts = ShootingOptions(tol=1e-12)
+    pb = _problem(model, omega, [param], "full", None, None, None, 1, 1, 1e-3, "bench")
     out = {
         "orbit": lambda: shoot(build_model(build(eps, {}), "full", 1), omega, None, n_periods=1, options=opts),
+        "build": lambda: build_model(build(eps, {}), "full", 1).runtime(omega),
+        "rebuild (cs)": lambda: array_derivative(pb, param, pb.rt, 1e-3),
         "values": lambda: orbit_values(model, omega, "full"),
         "forward": lambda: orbit_sensitivity(model, omega, [param], "full"),
     }
