@@ -21,13 +21,15 @@ untimed warm-up round), it times:
   model's parameters in sorted order): :func:`pwlreduce.sensitivity.orbit_gradient` (the adjoint)
   and, for comparison, ``orbit_sensitivity`` with the p parameters (forward).
 
-and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Writes nothing;
+and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Each timed call
+follows an untimed ``gc.collect()``.  Writes nothing;
 the numbers quoted in docs/sensitivity.md and bench/results/sensitivity.md are this script's output.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 import warnings
 
@@ -87,6 +89,7 @@ def main() -> None:
         best = {k: np.inf for k in cases}
         for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
             for k, fn in cases.items():
+                gc.collect()  # (untimed: else the cyclic collector's passes land on whichever case crosses its thresholds)
                 t0 = time.perf_counter()
                 fn()
                 dt = time.perf_counter() - t0
