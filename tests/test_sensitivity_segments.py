@@ -75,3 +75,18 @@ def test_segments_match_the_adjoint(model, omega, params, variant):
                 assert abs(res.derivatives[p][name] - want) <= 1e-10 * max(1.0, abs(want)), (name, p)
             checked += 1
     assert checked >= 4
+
+
+@pytest.mark.parametrize(("model", "omega", "params", "variant"), CASES)
+def test_batched_extrema_match_one_at_a_time(model, omega, params, variant, monkeypatch):
+    # the extrema's derivatives in one stacked exponential (prepare) against one extremum at a time
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batched = orbit_sensitivity(model, omega, params, variant)
+        monkeypatch.setattr(orbit_mod._SegmentSensitivity, "prepare", lambda self, jobs: None)
+        single = orbit_sensitivity(model, omega, params, variant)
+    assert batched.not_differentiable == single.not_differentiable
+    for p in params:
+        assert set(batched.derivatives[p]) == set(single.derivatives[p])
+        for name, want in single.derivatives[p].items():
+            assert abs(batched.derivatives[p][name] - want) <= 1e-12 * max(1.0, abs(want)), (p, name)

@@ -894,6 +894,7 @@ def orbit_sensitivity(
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
     orb = _Orbit(rt, base_run, T, k)
     values_out, found_all = _extrema_values(rt, orb, base_run)
+    sens.prepare([(c, i) for (i, _, _), found in found_all.items() if not any(f.kink for f in found) for c in found])
     derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
     bad: dict[str, str] = {}
     for (i, oname, tag), found in found_all.items():
@@ -1028,6 +1029,9 @@ class _EngineSensitivity:
         """See :func:`_extremum_derivative`."""
         return _extremum_derivative(self.rt, self.aug, self.run2, self.derivs, c, i, self.n, self.P)
 
+    def prepare(self, jobs) -> None:
+        """Nothing: each extremum's derivative is taken on its own."""
+
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:func:`_monodromy_derivative`)."""
         seg = _segments(self.run2, self.T, self.n)
@@ -1065,6 +1069,7 @@ class _SegmentSensitivity:
         self.dF = prop.dF
         self.dz = dz = _solve_orbit_derivative(orbit, self.dF)
         self.s_seg = prop.periodic(dz)
+        self._batch: dict = {}
         _check_periodic(self.s_seg[-1], dz)
         q, m = len(rt.output_names), rt.n_surfaces
         crossed = set(j_cr.tolist())
@@ -1076,9 +1081,53 @@ class _SegmentSensitivity:
             _check_grazing(rt, base, watch, q, m)
 
     def extremum_derivative(self, c: _Extremum, i: int):
-        """See :func:`_extremum_derivative`."""
+        """See :func:`_extremum_derivative` (from :meth:`prepare`'s batch when it holds ``c``)."""
+        got = self._batch.get(id(c))
+        if got is not None:
+            return got
         z, S = self.prop.at(c.t, self.s_seg)
         return _extremum_derivative_at(self.rt, self.derivs, c, i, z, S)
+
+    def prepare(self, jobs: Sequence[tuple[_Extremum, int]]) -> None:
+        """The derivatives of every extremum ``c`` of output ``i`` in ``jobs`` at once: one stacked
+        exponential of the segments' H_r over the times from the segments' starts, then the
+        formulas of :func:`_extremum_derivative_at` vectorised over the extrema and parameters."""
+        self._batch = {}
+        if not jobs:
+            return
+        rt, prop, n, P = self.rt, self.prop, self.prop.n, self.prop.P
+        t = np.array([c.t for c, _ in jobs])
+        r = np.array([c.region for c, _ in jobs], dtype=np.int64)
+        io = np.array([i for _, i in jobs], dtype=np.int64)
+        seg = np.clip(np.searchsorted(prop.t, t, side="right") - 1, 0, prop.r.size - 1)
+        X = scipy.linalg.expm(np.stack([prop.matrix(int(prop.r[g])) * (tt - prop.t[g]) for g, tt in zip(seg, t)]))
+        Zs = prop.Z[seg]
+        z = np.einsum("cij,cj->ci", X[:, P * n : P * n + n, P * n :], Zs)
+        S = np.einsum("cij,cjp->cip", X[:, :n, :n], self.s_seg[seg])
+        for q in range(P):
+            S[:, :, q] += np.einsum("cij,cj->ci", X[:, q * n : (q + 1) * n, P * n :], Zs)
+        ph = rt.phi(t)
+        lam = rt.Lambda
+        dph = ph @ lam.T
+        ddph = dph @ lam.T
+        M, N, L, K = rt.M[r], rt.N[r], rt.L[r, io], rt.K[r, io]
+        dz = np.einsum("cij,cj->ci", M, z) + np.einsum("cij,cj->ci", N, ph)
+        ddz = np.einsum("cij,cj->ci", M, dz) + np.einsum("cij,cj->ci", N, dph)
+        ddo = np.einsum("cj,cj->c", L, ddz) + np.einsum("cj,cj->c", K, ddph)
+        scale = np.einsum("cj,cj->c", np.abs(L), np.abs(ddz)) + np.einsum("cj,cj->c", np.abs(K), np.abs(ddph))
+        dval = np.empty((t.size, P))
+        dts = np.empty((t.size, P))
+        for q, d in enumerate(prop.rows):
+            dL, dK, dM, dN = d["L"][r, io], d["K"][r, io], d["M"][r], d["N"][r]
+            sq = S[:, :, q]
+            dval[:, q] = np.einsum("cj,cj->c", L, sq) + np.einsum("cj,cj->c", dL, z) + np.einsum("cj,cj->c", dK, ph)
+            ds = np.einsum("cij,cj->ci", M, sq) + np.einsum("cij,cj->ci", dM, z) + np.einsum("cij,cj->ci", dN, ph)
+            num = np.einsum("cj,cj->c", L, ds) + np.einsum("cj,cj->c", dL, dz) + np.einsum("cj,cj->c", dK, dph)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dts[:, q] = np.where(ddo != 0, -num / np.where(ddo != 0, ddo, 1.0), math.nan)
+        degenerate = ~(np.abs(ddo) > 1e-9 * np.maximum(scale, 1e-300))
+        for k, (c, _) in enumerate(jobs):
+            self._batch[id(c)] = (dval[k], dts[k], bool(degenerate[k]))
 
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:meth:`_Propagated.monodromy_derivative`)."""
