@@ -9,6 +9,9 @@ untimed warm-up round), it times:
 
 - ``orbit``: the orbit solve itself — building the model and shooting the periodic orbit
   (:func:`pwlreduce.periodic.shoot`, tol 1e-12), what every derivative needs;
+- ``build``: building the model and its runtime form at Ω alone (part of ``orbit``), and
+  ``rebuild (cs)``: the runtime arrays' derivative in one parameter (the ``forward`` case's) by
+  one complex-step rebuild (what each parameter of a gradient costs beyond the fixed part);
 - ``values``: :func:`pwlreduce.sensitivity.orbit_values` (the orbit with the extrema of every
   output, their times and the Floquet multipliers: the quantities, no derivative);
 - ``forward``: :func:`pwlreduce.sensitivity.orbit_sensitivity` with one parameter (all outputs'
@@ -18,13 +21,15 @@ untimed warm-up round), it times:
   model's parameters in sorted order): :func:`pwlreduce.sensitivity.orbit_gradient` (the adjoint)
   and, for comparison, ``orbit_sensitivity`` with the p parameters (forward).
 
-and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Writes nothing;
+and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Each timed call
+follows an untimed ``gc.collect()``.  Writes nothing;
 the numbers quoted in docs/sensitivity.md and bench/results/sensitivity.md are this script's output.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import time
 import warnings
 
@@ -34,6 +39,7 @@ from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import ShootingOptions, shoot
 from pwlreduce.reduction.build import build_model
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity._orbit import _problem, array_derivative
 
 try:  # (the adjoint; absent before it was added)
     from pwlreduce.sensitivity import orbit_gradient
@@ -54,8 +60,11 @@ def _cases(model: str, omega: float, param: str) -> dict:
     eps, build = system_builder(model)
     names = ["eps", *sorted(build(eps, {}).params)][:P_MAX]
     opts = ShootingOptions(tol=1e-12)
+    pb = _problem(model, omega, [param], "full", None, None, None, 1, 1, 1e-3, "bench")
     out = {
         "orbit": lambda: shoot(build_model(build(eps, {}), "full", 1), omega, None, n_periods=1, options=opts),
+        "build": lambda: build_model(build(eps, {}), "full", 1).runtime(omega),
+        "rebuild (cs)": lambda: array_derivative(pb, param, pb.rt, 1e-3),
         "values": lambda: orbit_values(model, omega, "full"),
         "forward": lambda: orbit_sensitivity(model, omega, [param], "full"),
     }
@@ -80,6 +89,7 @@ def main() -> None:
         best = {k: np.inf for k in cases}
         for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
             for k, fn in cases.items():
+                gc.collect()  # (untimed: else the cyclic collector's passes land on whichever case crosses its thresholds)
                 t0 = time.perf_counter()
                 fn()
                 dt = time.perf_counter() - t0
