@@ -130,7 +130,10 @@ def test_result_is_columns_dataset_and_seed(stiffness_full, tmp_path):
     P = len(res)
     assert res.maxima.shape == (P, 4) and res.multipliers.shape == (P, 4) and res.branch.shape == (P,)
     ds = res.to_dataset()
-    assert ds["maxima"].dims == ("omega", "state") and ds["stable"].dtype == bool
+    assert ds["maxima"].dims == ("omega", "output") and ds["stable"].dtype == bool
+    assert ds["z0"].dims == ("omega", "state") and list(ds["state"].values) == list(res.state_names)
+    assert list(ds["output"].values) == list(res.output_names) and "component" not in ds.dims
+    assert str(ds["variant"].values) == "full" and "variant" not in ds.attrs
     assert list(ds["special_kind"].values).count("pd") == 2
     write_frc(res, tmp_path / "c.nc")
     assert (tmp_path / "c.nc").stat().st_size > 0

@@ -129,11 +129,11 @@ def test_detect_period_on_constructed_sequences():
 def _fake_sweep(omega, u, name="x1"):
     return xr.Dataset(
         {
-            "maxima": (("omega", "state"), np.asarray(u, float)[:, None]),
-            "minima": (("omega", "state"), -np.asarray(u, float)[:, None]),
+            "maxima": (("omega", "output"), np.asarray(u, float)[:, None]),
+            "minima": (("omega", "output"), -np.asarray(u, float)[:, None]),
             "period": (("omega",), np.ones(len(omega), int)),
         },
-        coords={"omega": np.asarray(omega, float), "state": [name]},
+        coords={"omega": np.asarray(omega, float), "output": [name]},
     )
 
 
@@ -174,7 +174,7 @@ def test_csv_header_and_round_trip(tmp_path):
     # a ROM lists its slow states and its lifted fast states, under the full model's names
     assert header == "omega,period,x1_max,x1_min,x2_max,x2_min,y1_max,y1_min,y2_max,y2_min"
     ds = read_frc(path)
-    assert set(ds.dims) == {"omega", "state"}
+    assert set(ds.dims) == {"omega", "output"}
     np.testing.assert_array_equal(ds["maxima"].values, res.maxima)
     np.testing.assert_array_equal(ds["period"].values, res.period)
     nc = write_frc(res, tmp_path / "rom.nc")
@@ -188,8 +188,9 @@ def test_csv_header_and_round_trip(tmp_path):
 def test_dataset_of_a_sweep():
     res = sweep(build_model(bilinear_stiffness(), "min"), [1.0], SweepOptions(periods=3, record=1), progress=False)
     ds = res.to_dataset()
-    assert ds["maxima"].dims == ("omega", "state") and list(ds["state"].values) == ["x1", "x2", "y1", "y2"]
-    assert ds.attrs["variant"] == "min" and ds.attrs["eps"] == 0.01
+    assert ds["maxima"].dims == ("omega", "output") and list(ds["output"].values) == ["x1", "x2", "y1", "y2"]
+    assert str(ds["variant"].values) == "min" and "variant" not in ds.attrs and ds.attrs["eps"] == 0.01
+    assert res.attrs["variant"] == "min"  # the result's own metadata keeps it
 
 
 def test_options_are_validated():

@@ -30,7 +30,9 @@ def test_long_names_are_short_and_details_kept():
     for table in (VARIABLE_ATTRS, _TRAJECTORY_ATTRS):
         for name, attrs in table.items():
             assert len(attrs["long_name"]) <= MAX_LONG_NAME, (name, attrs["long_name"])
-    assert "user's coordinates" in VARIABLE_ATTRS["state"]["description"]
+    assert "user's coordinates" in VARIABLE_ATTRS["output"]["description"]
+    assert VARIABLE_ATTRS["state"] == _TRAJECTORY_ATTRS["state"]  # one convention
+    assert VARIABLE_ATTRS["output"] == _TRAJECTORY_ATTRS["output"]
     assert "slow states" in _TRAJECTORY_ATTRS["state"]["description"]
     frc, traj = _datasets()
     for ds in (frc, traj):
@@ -43,7 +45,7 @@ def test_plot_labels_are_readable():
 
     frc, traj = _datasets()
     fig, ax = plt.subplots()
-    frc["maxima"].sel(state="x1").plot(ax=ax)
+    frc["maxima"].sel(output="x1").plot(ax=ax)
     assert ax.get_ylabel() == "maximum" and ax.get_xlabel() == "forcing frequency Ω [rad/s]"
     ax.clear()
     traj["y_full"].sel(output="x1").plot(ax=ax)

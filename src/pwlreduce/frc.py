@@ -23,7 +23,9 @@ Two engines run the same procedure:
 
 Results are :class:`SweepResult` or :class:`~pwlreduce.branches.ContinuationResult`; both
 convert to an ``xarray.Dataset`` (:func:`to_xarray`; ``to_dataset`` is its former name) with
-dimensions ``omega`` and ``state``, :func:`stack_frcs` stacks several along ``variant``, and
+dimensions ``omega`` and ``output`` (the lifted outputs; the model's own states, where stored, on
+``state``: the convention of :meth:`pwlreduce.engine.Trajectory.to_xarray`), :func:`stack_frcs`
+stacks several along ``variant`` (so does a plain ``xr.concat(..., dim="variant")`` of sweeps), and
 :func:`write_frc` writes CSV or netCDF by the file's suffix.  :func:`frc_error` is Eq. (60).
 """
 
@@ -151,15 +153,20 @@ class SweepResult:
     period : ndarray of int, shape (n_omega,)
         Detected period in forcing periods (0: none within the window).
     z_end : ndarray, shape (n_omega, n)
-        Model state at the end of each frequency's window (carried on to the next).
+        Model state at the end of each frequency's window (carried on to the next); in the
+        dataset only on request (``to_xarray(model_states=True)``: ``z_end`` on ``state``).
     output_names : tuple of str
-        Names of the ``state`` dimension (the lifted full state).
+        Names of the ``output`` dimension of the dataset (the lifted full state).
     state_names : tuple of str
-        The model's own states.
+        The model's own states (the ``state`` dimension of ``z_end``).
     method : str
         ``"sweep-up"`` or ``"sweep-down"``.
     attrs : dict
         Metadata (model, variant, ε, periods, record, engine, …).
+    y_end : ndarray, shape (n_omega, n_out), optional
+        The lifted end state: ``z_end`` lifted to the outputs at the window's end (``L_r z + K_r φ``,
+        :meth:`PWAModel.lift`); the same outputs for a model and its ROMs, so it is what the
+        dataset stores (``y_end`` on ``output``).
     """
 
     omega: np.ndarray
@@ -171,6 +178,7 @@ class SweepResult:
     state_names: tuple[str, ...]
     method: str
     attrs: dict = field(default_factory=dict)
+    y_end: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.omega.size)
@@ -179,9 +187,10 @@ class SweepResult:
         """A CSV column by name: ``omega``, ``period``, ``<state>_max``, ``<state>_min``."""
         return result_column(self, name)
 
-    def to_xarray(self):
-        """The sweep as an ``xarray.Dataset`` (:func:`pwlreduce.frc.to_xarray`)."""
-        return to_xarray(self)
+    def to_xarray(self, *, model_states: bool = False):
+        """The sweep as an ``xarray.Dataset`` (:func:`pwlreduce.frc.to_xarray`); ``model_states=True``
+        adds the model state ``z_end`` on ``state``."""
+        return to_xarray(self, model_states=model_states)
 
     #: the former name of :meth:`to_xarray`
     to_dataset = to_xarray
@@ -275,6 +284,7 @@ def sweep(
         minima = np.empty((F, no))
         period = np.zeros(F, dtype=np.int64)
         z_end = np.empty((F, n))
+        y_end = np.empty((F, no))
         for i, om in enumerate(grid):
             rt = model.runtime(float(om))
             if isinstance(method, Exact):
@@ -287,6 +297,7 @@ def sweep(
             else:
                 mx, mn, zb, z = _reference_window(rt, z, options.periods, options.record, method)
             maxima[i], minima[i], z_end[i] = mx, mn, z
+            y_end[i] = rt.lift(z, total * rt.period)  # the window ends at t = total·T
             scale = float(max(np.max(np.abs(mx)), np.max(np.abs(mn))))
             period[i] = detect_period(zb, scale, options.period_rtol)
             bar.advance(1, description=f"{options.algorithm} Ω = {om:.4g}")
@@ -304,6 +315,7 @@ def sweep(
         tuple(rt0.state_names),
         options.algorithm,
         attrs,
+        y_end,
     )
 
 

@@ -37,7 +37,9 @@ def _axes(ax):
 
 
 def _values(ds, state: str, kind: str) -> np.ndarray:
-    states = [str(s) for s in ds["state"].values]
+    from .files.frc_file import _renamed
+
+    states = [str(s) for s in _renamed(ds)["output"].values]
     if state not in states:
         raise ParameterError(f"plot_frc: state {state!r} is not in the FRC; states: {', '.join(states)}")
     i = states.index(state)

@@ -153,7 +153,8 @@ class ContinuationResult:
         return {"z0": self.z0[i].copy(), "omega0": float(self.omega[i]), "n_periods": k}
 
     def to_xarray(self):
-        """``xarray.Dataset`` with dimensions ``omega`` and ``state`` (see :func:`pwlreduce.frc.to_xarray`)."""
+        """``xarray.Dataset`` with dimensions ``omega`` and ``output`` (the lifted outputs; the orbit's
+        initial model state ``z0`` on ``state``; see :func:`pwlreduce.frc.to_xarray`)."""
         import xarray as xr
 
         sp = self.special_points
@@ -164,14 +165,14 @@ class ContinuationResult:
 
         ds = xr.Dataset(
             {
-                "maxima": (("omega", "state"), self.maxima),
-                "minima": (("omega", "state"), self.minima),
+                "maxima": (("omega", "output"), self.maxima),
+                "minima": (("omega", "output"), self.minima),
                 "period": (("omega",), self.period.astype(np.int64)),
                 "stable": (("omega",), self.stable.astype(bool)),
                 "branch": (("omega",), self.branch.astype(np.int64)),
                 "on_grid": (("omega",), self.on_grid.astype(bool)),
                 "arclength": (("omega",), self.arclength),
-                "z0": (("omega", "component"), self.z0),
+                "z0": (("omega", "state"), self.z0),
                 "multiplier_real": (("omega", "floquet"), self.multipliers.real),
                 "multiplier_imag": (("omega", "floquet"), self.multipliers.imag),
                 "special_kind": (("special",), np.array([s.kind for s in sp], dtype=str).astype(object)),
@@ -187,7 +188,7 @@ class ContinuationResult:
                     np.array(["; ".join(s.info.get("surfaces", ())) for s in ip], dtype=str).astype(object),
                 ),
             },
-            coords={"omega": self.omega, "state": list(self.output_names), "component": list(self.state_names)},
+            coords={"omega": self.omega, "output": list(self.output_names), "state": list(self.state_names)},
             attrs=dict(self.attrs),
         )
         ds.attrs["method"] = "continuation"

@@ -1,19 +1,23 @@
 """FRC files and datasets: CSV/netCDF writing and reading, and the error metric E(Ω) of Eq. (60).
 
 Works on any FRC result by duck typing — a sweep (:class:`~pwlreduce.frc.SweepResult`: ``omega``,
-``period``, ``maxima``, ``minima``, ``z_end``, ``output_names``, ``state_names``, ``method``,
-``attrs``) or a continuation (:class:`~pwlreduce.branches.ContinuationResult`, which also has
+``period``, ``maxima``, ``minima``, ``z_end``, ``y_end``, ``output_names``, ``state_names``,
+``method``, ``attrs``) or a continuation (:class:`~pwlreduce.branches.ContinuationResult`, which also has
 ``branch``, ``stable``, ``special_points`` and its own ``to_dataset``) — so it imports neither
 :mod:`pwlreduce.frc` nor :mod:`pwlreduce.branches`.  CSV files are written and read with the
 standard library and numpy; xarray is imported only for netCDF files and for
 :func:`to_xarray`/:func:`stack_frcs`/:func:`read_frc`/:func:`frc_error`, which return datasets.
 
-Datasets follow one convention (also :meth:`pwlreduce.engine.Trajectory.to_xarray`): every
-variable and coordinate has a ``long_name`` attribute and, where the quantity has a unit the
+Datasets follow one convention (also :meth:`pwlreduce.engine.Trajectory.to_xarray`): the lifted
+outputs (the full state in the user's coordinates, the same for a model and its ROMs) are the
+dimension ``output``, the model's own states (fewer for a ROM) the dimension ``state``.  (Before,
+the FRC datasets named these ``state`` and ``component``; :func:`read_frc` renames a netCDF file
+written so.)  Every variable and coordinate has a ``long_name`` attribute and, where the quantity has a unit the
 package knows, ``units`` (``omega``: rad/s, ``period``: forcing periods, multipliers: 1; the states
 are in the user's units, which a system does not declare, so state-valued variables carry no
-``units``); an FRC has a scalar coordinate ``variant`` (``"full"``, ``"min"``, …) so that
-:func:`stack_frcs` can stack several along a ``variant`` dimension.
+``units``); an FRC has a scalar coordinate ``variant`` (``"full"``, ``"min"``, …; no ``variant``
+attribute) so that :func:`stack_frcs`, or a plain ``xr.concat(..., dim="variant")`` of sweep
+datasets, can stack several along a ``variant`` dimension.
 
 CSV header: ``omega,period,<state>_max,<state>_min,...`` (a continuation adds ``branch,stable``
 and writes its special points to ``<stem>.special.csv`` with the header
@@ -112,8 +116,8 @@ def _is_sweep(res) -> bool:
 #: with the details and (where known) ``units`` of the variables and coordinates of the FRC datasets
 VARIABLE_ATTRS = {
     "omega": {"long_name": "forcing frequency Ω", "units": "rad/s"},
-    "state": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
-    "component": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
+    "output": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
+    "state": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
     "floquet": {"long_name": "Floquet multiplier index"},
     "variant": {"long_name": "model variant", "description": "full, or the reduced model's rule"},
     "maxima": {
@@ -130,6 +134,10 @@ VARIABLE_ATTRS = {
         "description": "of the response (0: none detected)",
     },
     "z_end": {"long_name": "end state", "description": "model state at the end of the frequency's window"},
+    "y_end": {
+        "long_name": "lifted end state",
+        "description": "output (lifted full state) at the end of the frequency's window",
+    },
     "z0": {"long_name": "orbit state at t = 0"},
     "stable": {"long_name": "stable", "description": "all Floquet multipliers inside the unit circle"},
     "branch": {"long_name": "branch id"},
@@ -164,47 +172,64 @@ VARIABLE_ATTRS = {
 }
 
 
+def _renamed(ds):
+    """An FRC dataset in the current names: one with the former names (lifted outputs on ``state``,
+    model states on ``component``) renamed to ``output`` and ``state``; else ``ds`` itself."""
+    if "maxima" in ds and "state" in ds["maxima"].dims and "output" not in ds.dims:
+        ds = ds.rename({"state": "output"})
+        if "component" in ds.dims or "component" in ds.variables:
+            ds = ds.rename({"component": "state"})
+        for name, new in (("output", "output"), ("state", "state")):
+            if name in ds.variables:
+                ds[name].attrs.update(VARIABLE_ATTRS[new])
+    return ds
+
+
 def annotate(ds, variant: str | None = None):
     """Add the :data:`VARIABLE_ATTRS` of every variable and coordinate and the scalar coordinate
-    ``variant`` (default: ``ds.attrs["variant"]``, else ``"full"``) to an FRC dataset, in place; returns it."""
+    ``variant`` (default: ``ds.attrs["variant"]``, else ``"full"``) to an FRC dataset; returns it.
+    The ``variant`` attribute is removed (the coordinate holds it)."""
     if "variant" not in ds.coords:
         ds = ds.assign_coords(variant=str(variant if variant is not None else ds.attrs.get("variant", "full")))
+    ds.attrs.pop("variant", None)
     for name in list(ds.variables):
         for k, v in VARIABLE_ATTRS.get(str(name), {}).items():
             ds[name].attrs.setdefault(k, v)
     return ds
 
 
-def to_xarray(result):
-    """An ``xarray.Dataset`` with dimensions ``omega`` and ``state`` (and the coordinate ``variant``).
+def to_xarray(result, *, model_states: bool = False):
+    """An ``xarray.Dataset`` with dimensions ``omega`` and ``output`` (and the coordinate ``variant``).
 
-    Variables: ``maxima``, ``minima`` (omega, state), ``period`` (omega), and the model state
-    ``z_end`` (omega, component) of a sweep; for continuation results ``branch``, ``stable``,
-    ``on_grid``, ``arclength`` (omega), the Floquet multipliers ``multiplier_real``/``multiplier_imag``
-    (omega, floquet), the orbit's initial state ``z0`` (omega, component), and the special points
+    Variables: ``maxima``, ``minima`` (omega, output), ``period`` (omega), and of a sweep the lifted
+    end state ``y_end`` (omega, output) — the outputs are the same for a model and its ROMs, so the
+    datasets of a full model and of its ROMs on one grid concatenate along ``variant`` with a plain
+    ``xr.concat``; with ``model_states=True`` also the model state ``z_end`` (omega, state) of a
+    sweep (a ROM has fewer states).  For continuation results ``branch``, ``stable``, ``on_grid``,
+    ``arclength`` (omega), the Floquet multipliers ``multiplier_real``/``multiplier_imag`` (omega,
+    floquet), the orbit's initial state ``z0`` (omega, state), and the special points
     ``special_kind``, ``special_omega``, ``special_index``, ``special_branch`` (special).  Attributes
-    as in the module docstring.  A dataset is returned as it is.
+    as in the module docstring.  A dataset is returned as it is (one in the former names, ``state``
+    for the outputs and ``component`` for the model states, renamed).
     """
     import xarray as xr
 
     if isinstance(result, xr.Dataset):
-        return result
+        return _renamed(result)
     if hasattr(result, "to_xarray") and not _is_sweep(result):
         return result.to_xarray()
-    ds = xr.Dataset(
-        {
-            "maxima": (("omega", "state"), np.asarray(result.maxima)),
-            "minima": (("omega", "state"), np.asarray(result.minima)),
-            "period": (("omega",), np.asarray(result.period, dtype=np.int64)),
-            "z_end": (("omega", "component"), np.asarray(result.z_end)),
-        },
-        coords={
-            "omega": np.asarray(result.omega, float),
-            "state": list(result.output_names),
-            "component": list(result.state_names),
-        },
-        attrs={k: v for k, v in result.attrs.items()},
-    )
+    data = {
+        "maxima": (("omega", "output"), np.asarray(result.maxima)),
+        "minima": (("omega", "output"), np.asarray(result.minima)),
+        "period": (("omega",), np.asarray(result.period, dtype=np.int64)),
+    }
+    coords: dict[str, Any] = {"omega": np.asarray(result.omega, float), "output": list(result.output_names)}
+    if getattr(result, "y_end", None) is not None:
+        data["y_end"] = (("omega", "output"), np.asarray(result.y_end))
+    if model_states:
+        data["z_end"] = (("omega", "state"), np.asarray(result.z_end))
+        coords["state"] = list(result.state_names)
+    ds = xr.Dataset(data, coords=coords, attrs={k: v for k, v in result.attrs.items()})
     ds.attrs["method"] = result.method
     return annotate(ds)
 
@@ -221,16 +246,16 @@ def stack_frcs(frcs):
     frcs : mapping name → result or dataset
         e.g. ``{"full": sweep_full, "max": sweep_max}``; the names become the ``variant``
         coordinate.  All must share the ``omega`` coordinate (the same grid, in the same order)
-        and the ``state`` names (the lifted outputs are the same for a model and its ROMs).
+        and the ``output`` names (the lifted outputs are the same for a model and its ROMs).
 
     Returns
     -------
     xarray.Dataset
-        The variables on ``omega`` and ``state`` only (``maxima``, ``minima``, ``period``, and a
-        continuation's ``stable``, ``branch``, …), each with a leading ``variant`` dimension.  The
-        model states (``z_end``, ``z0`` on ``component``), the multipliers (``floquet``) and the
-        special points are dropped: a ROM has fewer states than the full model.  Attributes that
-        differ between the inputs are dropped.
+        The variables on ``omega`` and ``output`` only (``maxima``, ``minima``, ``period``, a
+        sweep's ``y_end``, and a continuation's ``stable``, ``branch``, …), each with a leading
+        ``variant`` dimension.  The model states (``z_end``, ``z0`` on ``state``), the multipliers
+        (``floquet``) and the special points are dropped: a ROM has fewer states than the full
+        model.  Attributes that differ between the inputs are dropped.
 
     Raises
     ------
@@ -245,7 +270,7 @@ def stack_frcs(frcs):
     first = None
     for name, res in frcs.items():
         ds = to_xarray(res)
-        keep = [v for v in ds.data_vars if set(ds[v].dims) <= {"omega", "state"}]
+        keep = [v for v in ds.data_vars if set(ds[v].dims) <= {"omega", "output"}]
         ds = ds[keep].drop_vars("variant", errors="ignore")
         if first is None:
             first = (name, ds)
@@ -258,10 +283,10 @@ def stack_frcs(frcs):
                     f"stack_frcs: {name!r} is not on the frequency grid of {ref_name!r}; compute them on one "
                     "grid (or compare with frc_error)"
                 )
-            if list(ds["state"].values) != list(ref["state"].values):
+            if list(ds["output"].values) != list(ref["output"].values):
                 raise ParameterError(
-                    f"stack_frcs: {name!r} has the outputs {list(map(str, ds['state'].values))}, "
-                    f"{ref_name!r} has {list(map(str, ref['state'].values))}"
+                    f"stack_frcs: {name!r} has the outputs {list(map(str, ds['output'].values))}, "
+                    f"{ref_name!r} has {list(map(str, ref['output'].values))}"
                 )
         parts.append(ds)
     out = xr.concat(parts, dim="variant", combine_attrs="drop_conflicts", coords="minimal", compat="override")
@@ -278,9 +303,9 @@ def _table(result) -> dict:
     rows (kind, Ω, index, branch, element), internal: rows (Ω, index, branch, surface), or [])."""
     names = ["omega", "period"]
     if _is_dataset(result):
-        ds = result
+        ds = _renamed(result)
         cols = [ds["omega"].values, ds["period"].values]
-        for i, s in enumerate(ds["state"].values):
+        for i, s in enumerate(ds["output"].values):
             names += [f"{s}_max", f"{s}_min"]
             cols += [ds["maxima"].values[:, i], ds["minima"].values[:, i]]
         if "branch" in ds:
@@ -453,23 +478,30 @@ def read_frc_table(path) -> FrcTable:
 
 
 def read_frc(path):
-    """Read an FRC written by :func:`write_frc` (CSV or netCDF) as an ``xarray.Dataset``."""
+    """Read an FRC written by :func:`write_frc` (CSV or netCDF) as an ``xarray.Dataset``.
+
+    The outputs are the dimension ``output`` (the model states, in a netCDF file, ``state``); a
+    netCDF file written in the former names (outputs on ``state``, model states on ``component``)
+    is renamed to these, and a ``variant`` attribute beside the ``variant`` coordinate is dropped.
+    """
     import xarray as xr
 
     path = Path(path)
     if path.suffix.lower() == ".nc":
-        ds = xr.load_dataset(path, engine="h5netcdf")
+        ds = _renamed(xr.load_dataset(path, engine="h5netcdf"))
+        if "variant" in ds.coords:
+            ds.attrs.pop("variant", None)
         if "stable" in ds:
             ds["stable"] = ds["stable"].astype(bool)
         if "on_grid" in ds:
             ds["on_grid"] = ds["on_grid"].astype(bool)
         return ds
     t = read_frc_table(path)
-    vars_ = {"maxima": (("omega", "state"), t["maxima"]), "minima": (("omega", "state"), t["minima"])}
+    vars_ = {"maxima": (("omega", "output"), t["maxima"]), "minima": (("omega", "output"), t["minima"])}
     for name in ("period", "branch", "stable"):
         if name in t:
             vars_[name] = (("omega",), t[name])
-    return xr.Dataset(vars_, coords={"omega": t["omega"], "state": t["state"]}, attrs={"source": t["source"]})
+    return xr.Dataset(vars_, coords={"omega": t["omega"], "output": t["state"]}, attrs={"source": t["source"]})
 
 
 # ------------------------------------------------------------------------------------------------
@@ -509,14 +541,14 @@ def _amplitude_columns(src, name: str) -> dict:
             "ok": np.ones(omega.size, bool),
             "branched": False,
         }
-    ds = src if _is_dataset(src) else to_xarray(src)
+    ds = _renamed(src) if _is_dataset(src) else to_xarray(src)
     ok = np.ones(ds["omega"].size, bool)
     if "stable" in ds:
         ok &= ds["stable"].values.astype(bool)
     if "on_grid" in ds:
         ok &= ds["on_grid"].values.astype(bool)
     return {
-        "state": [str(s) for s in ds["state"].values],
+        "state": [str(s) for s in ds["output"].values],
         "omega": ds["omega"].values,
         "maxima": ds["maxima"].values,
         "minima": ds["minima"].values,
