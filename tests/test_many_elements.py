@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pwlreduce._cost import check_work, format_seconds, rom_estimate, time_budget, work_budget
 from pwlreduce.errors import WorkLimitError
+from pwlreduce.reduction.cost import check_work, format_seconds, rom_estimate, time_budget, work_budget
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 #: a refusal is "at once": building the 4096 regions of 12 elements takes a few seconds

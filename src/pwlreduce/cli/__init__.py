@@ -128,9 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_force(sub: argparse.ArgumentParser) -> None:
-    """``--force`` on every command on a model (the time budget, :data:`pwlreduce._cost.CLI_TIME_BUDGET`);
+    """``--force`` on every command on a model (the time budget, :data:`pwlreduce.reduction.cost.CLI_TIME_BUDGET`);
     where a command has its own ``--force`` (simulate, frc) that one lifts the time budget too."""
-    from .._cost import CLI_TIME_BUDGET
+    from ..reduction.cost import CLI_TIME_BUDGET
 
     if "--system" not in sub._option_string_actions:
         return
@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     # every matrix here is small: BLAS threads only add overhead (parallel studies use processes)
-    from .._cost import CLI_TIME_BUDGET, work_budget
+    from ..reduction.cost import CLI_TIME_BUDGET, work_budget
 
     budget = None if getattr(args, "force", False) else CLI_TIME_BUDGET
     with warnings.catch_warnings(), single_blas(), work_budget(budget):

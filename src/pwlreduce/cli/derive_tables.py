@@ -191,8 +191,8 @@ def _element_text(system, sym) -> list[str]:
 
 def _check_table_work(system, n_orders: int) -> None:
     """Refuse, under the time budget, numeric manifold tables of ``n_orders`` orders of every region
-    estimated beyond it (:data:`pwlreduce._cost.DERIVE_ROW_SECONDS` a region, order and fast variable)."""
-    from .._cost import DERIVE_ROW_SECONDS, check_work
+    estimated beyond it (:data:`pwlreduce.reduction.cost.DERIVE_ROW_SECONDS` a region, order and fast variable)."""
+    from ..reduction.cost import DERIVE_ROW_SECONDS, check_work
 
     n_rows = len(system.patterns) * n_orders * system.n_fast
     check_work(

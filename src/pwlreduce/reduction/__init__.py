@@ -15,6 +15,8 @@
   (docs/lattice.md);
 * :mod:`~pwlreduce.reduction.convergence` and :mod:`~pwlreduce.reduction.checks` — the
   convergence LMI and the checks of a system and its models.
+* :mod:`~pwlreduce.reduction.cost` — the time budget of the command line and the estimates
+  that refuse, before any work, what would exceed it (many elements).
 """
 
 from .._util import lazy_exports

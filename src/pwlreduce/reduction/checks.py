@@ -216,7 +216,7 @@ def check_model(
                tuple(sorted((k, repr(v)) for k, v in lmi_options.items())))  # fmt: skip
     res = lmi_cache.get(key) if lmi_cache is not None else None
     if res is None:
-        from .._cost import check_work, lmi_estimate
+        from .cost import check_work, lmi_estimate
 
         try:
             check_work(

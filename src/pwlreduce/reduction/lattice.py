@@ -301,8 +301,8 @@ _GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:
     """Refuse, before any linear program, a lattice estimated beyond the time budget
-    (:func:`pwlreduce._cost.check_work`): its cells and the far-field groups not yet computed."""
-    from .._cost import LP_SECONDS, check_work, lattice_estimate, time_budget
+    (:func:`pwlreduce.reduction.cost.check_work`): its cells and the far-field groups not yet computed."""
+    from .cost import LP_SECONDS, check_work, lattice_estimate, time_budget
 
     if time_budget() is None:
         return

@@ -699,10 +699,10 @@ def _pair_choices(model: ReducedModel) -> tuple:
 
 
 def _check_rom_work(hs: HingeSystem, variant) -> None:
-    """Refuse, under a time budget (:func:`pwlreduce._cost.work_budget`), a reduced model of several
+    """Refuse, under a time budget (:func:`pwlreduce.reduction.cost.work_budget`), a reduced model of several
     elements estimated beyond it: the far-field lattice's linear programs (critical, discontinuous,
-    far-field) and the checks over pairs of regions every lattice runs (:func:`pwlreduce._cost.rom_estimate`)."""
-    from .._cost import check_work, rom_estimate, time_budget
+    far-field) and the checks over pairs of regions every lattice runs (:func:`pwlreduce.reduction.cost.rom_estimate`)."""
+    from .cost import check_work, rom_estimate, time_budget
 
     if time_budget() is None:
         return

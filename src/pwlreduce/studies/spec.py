@@ -329,10 +329,10 @@ class StudySpec:
                 )
 
     def _check_work(self, base) -> None:
-        """Under a time budget (the command line's, :func:`pwlreduce._cost.work_budget`), refuse before
+        """Under a time budget (the command line's, :func:`pwlreduce.reduction.cost.work_budget`), refuse before
         any point a study whose reduced models of several elements are each estimated beyond it (at
         every point: the region structure is that of ``base``)."""
-        from .._cost import time_budget
+        from ..reduction.cost import time_budget
         from ..reduction.rom import _check_rom_work
         from ..system.hinge import as_hinge
 

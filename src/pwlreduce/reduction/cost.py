@@ -27,7 +27,7 @@ import contextlib
 import contextvars
 from collections.abc import Iterator
 
-from .errors import WorkLimitError
+from ..errors import WorkLimitError
 
 __all__ = [
     "CLI_TIME_BUDGET",
@@ -73,7 +73,7 @@ def work_budget(seconds: float | None) -> Iterator[None]:
 
     Examples
     --------
-    >>> from pwlreduce._cost import work_budget
+    >>> from pwlreduce.reduction.cost import work_budget
     >>> with work_budget(60):
     ...     pass  # a reduce(...) whose lattice is estimated above a minute raises WorkLimitError
     """
@@ -155,7 +155,7 @@ def lattice_estimate(nf, fast_indices) -> tuple[float, int, bool]:
     if n_regions > _COUNT_PAIRS_MAX_REGIONS:
         n_lp = n_regions + len(fast) * n_regions * n_regions // 4
         return n_lp * LP_SECONDS, n_lp, False
-    from .reduction.manifolds import region_manifold
+    from .manifolds import region_manifold
 
     pieces = [region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns]
     n_lp = n_regions
