@@ -962,6 +962,14 @@ def user_stacklevel() -> int:
     return level
 
 
+#: ``long_name`` and ``description`` of the two dimensions that trajectory and FRC datasets share:
+#: the model's states and the lifted outputs (one convention, issue 25)
+DIMENSION_ATTRS = {
+    "state": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
+    "output": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
+}
+
+
 def lazy_exports(package: str, modules: Mapping[str, str]):
     """``(__getattr__, __dir__, __all__)`` for a package whose public names live in its
     submodules, imported on first access (PEP 562): ``modules`` maps each submodule (relative to

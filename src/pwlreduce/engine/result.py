@@ -9,6 +9,8 @@ from typing import NamedTuple, overload
 
 import numpy as np
 
+from .._util import DIMENSION_ATTRS
+
 __all__ = ["Event", "EventLog", "Trajectory", "FlowResult", "EVENT_KINDS", "STATUS_MESSAGES"]
 
 #: kinds of events: a transversal crossing, a touch of a surface without crossing, and the
@@ -83,8 +85,7 @@ Event.__hash__ = None  # type: ignore[assignment]
 #: (for times) ``units`` of the variables of :meth:`Trajectory.to_xarray`
 _TRAJECTORY_ATTRS = {
     "t": {"long_name": "time", "units": "s"},
-    "state": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
-    "output": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
+    **DIMENSION_ATTRS,
     "z": {"long_name": "model state"},
     "y_full": {"long_name": "full state", "description": "in the user's coordinates"},
     "region": {"long_name": "active region", "description": "-1: sliding"},

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .._util import atomic_write
+from .._util import DIMENSION_ATTRS, atomic_write
 from ..errors import ParameterError
 
 __all__ = [
@@ -116,8 +116,7 @@ def _is_sweep(res) -> bool:
 #: with the details and (where known) ``units`` of the variables and coordinates of the FRC datasets
 VARIABLE_ATTRS = {
     "omega": {"long_name": "forcing frequency Ω", "units": "rad/s"},
-    "output": {"long_name": "output", "description": "the lifted full state, in the user's coordinates"},
-    "state": {"long_name": "model state", "description": "state of the model (a ROM: its slow states)"},
+    **DIMENSION_ATTRS,
     "floquet": {"long_name": "Floquet multiplier index"},
     "variant": {"long_name": "model variant", "description": "full, or the reduced model's rule"},
     "maxima": {

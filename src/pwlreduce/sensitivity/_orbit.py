@@ -1483,7 +1483,7 @@ class _Propagated:
     def at(self, t: float, s_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(z(t), s(t) (n, P)) inside the orbit, from the segment's start (``s_seg``: :meth:`periodic`)."""
         n, P = self.n, self.P
-        i = int(min(max(np.searchsorted(self.t, t, side="right") - 1, 0), self.r.size - 1))
+        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.r.size - 1))
         X = scipy.linalg.expm(self.matrix(int(self.r[i])) * (t - self.t[i]))
         z = X[P * n : P * n + n, P * n :] @ self.Z[i]
         s = np.empty((n, P))
