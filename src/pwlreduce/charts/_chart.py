@@ -854,8 +854,8 @@ def chart(
     fold of the Ω-branch); ``grazing`` the extremum (max or min, the one at zero at the start) of
     the grazed surface's switching function over the orbit, the engine's exact output extrema.
 
-    Derivatives.  ∂F/∂z = Φ exact at every iterate; ∂F/∂Ω in closed form for the full model (a
-    forward difference for the ROMs, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
+    Derivatives.  ∂F/∂z = Φ exact at every iterate; ∂F/∂Ω in closed form for the full model and the
+    continuous ROMs of one structure (a forward difference for the others, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
     sensitivity system (:mod:`pwlreduce.sensitivity`: a complex step of the runtime arrays for a
     built-in full model, Richardson differences otherwise; a model with jump surfaces, the
     discontinuous ROM, has no forward sensitivity: ∂F/∂p is the fourth-order central difference of

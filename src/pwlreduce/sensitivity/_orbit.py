@@ -1326,13 +1326,11 @@ class _Segments:
     w: np.ndarray
 
 
-def _segments(run2: ExactRun, T: float, n: int) -> _Segments:
-    """The segments of the augmented run ``run2`` over [0, T] with their crossings (every segment
-    boundary must be a logged crossing of a surface: else the region change is not a transversal
-    crossing and nothing is differentiable)."""
-    t_ev, w_ev, s_ev, kinds = run2.raw_events[0], run2.raw_events[1], run2.raw_events[2], run2.raw_events[3]
-    seg_t = np.asarray(run2.seg_t, dtype=float)
-    inner = seg_t[1:]
+def _boundary_crossings(run: ExactRun, inner: np.ndarray) -> np.ndarray:
+    """The indices in ``run``'s event log of the crossings at the segment boundaries ``inner``
+    (shape (k,)); every boundary must be a logged transversal crossing of a surface, else the
+    region change is not differentiable (NotDifferentiableError)."""
+    t_ev, kinds = run.raw_events[0], run.raw_events[3]
     cross = np.flatnonzero(kinds == _KIND_CROSSING)
     pos = np.searchsorted(t_ev[cross], inner)
     ok = (pos < cross.size) & (np.take(t_ev[cross], np.minimum(pos, max(cross.size - 1, 0)), mode="clip") == inner)
@@ -1341,7 +1339,16 @@ def _segments(run2: ExactRun, T: float, n: int) -> _Segments:
             "orbit_sensitivity: the orbit changes region where no surface is crossed transversally: its "
             "monodromy is not differentiable there"
         )
-    e = cross[pos] if inner.size else np.zeros(0, np.int64)
+    return cross[pos] if inner.size else np.zeros(0, np.int64)
+
+
+def _segments(run2: ExactRun, T: float, n: int) -> _Segments:
+    """The segments of the augmented run ``run2`` over [0, T] with their crossings (every segment
+    boundary must be a logged crossing of a surface: else the region change is not a transversal
+    crossing and nothing is differentiable)."""
+    w_ev, s_ev = run2.raw_events[1], run2.raw_events[2]
+    seg_t = np.asarray(run2.seg_t, dtype=float)
+    e = _boundary_crossings(run2, seg_t[1:])
     return _Segments(
         t=np.append(seg_t, T),
         r=np.asarray(run2.seg_r, dtype=np.int64),
@@ -1494,17 +1501,9 @@ class _Propagated:
     def segments(self, run: ExactRun, s_seg: np.ndarray) -> _Segments:
         """The :class:`_Segments` of the base run with the sensitivities ``s_seg`` at the crossings."""
         n, P = self.n, self.P
-        t_ev, s_ev, kinds = run.raw_events[0], run.raw_events[2], run.raw_events[3]
+        s_ev = run.raw_events[2]
         inner = self.t[1:-1]
-        cross = np.flatnonzero(kinds == _KIND_CROSSING)
-        pos = np.searchsorted(t_ev[cross], inner)
-        ok = (pos < cross.size) & (np.take(t_ev[cross], np.minimum(pos, max(cross.size - 1, 0)), mode="clip") == inner)
-        if inner.size and (cross.size == 0 or not np.all(ok)):
-            raise NotDifferentiableError(
-                "orbit_sensitivity: the orbit changes region where no surface is crossed transversally: its "
-                "monodromy is not differentiable there"
-            )
-        e = cross[pos] if inner.size else np.zeros(0, np.int64)
+        e = _boundary_crossings(run, inner)
         w = np.concatenate([self.z[1:], s_seg[1:-1].transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
         return _Segments(t=self.t, r=self.r, z=self.z, surface=np.asarray(s_ev, dtype=np.int64)[e], w=w)
 
