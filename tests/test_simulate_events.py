@@ -69,3 +69,46 @@ def test_a_trajectory_keeps_its_events_in_compact_arrays():
     assert not log[0].z.flags.writeable
     assert pickle.loads(pickle.dumps(log)) == log
     assert tr.n_events == len(objects) and tr.crossings().size == sum(e.kind == "crossing" for e in objects)
+
+
+def _cli_run(tmp_path, name, t_end, monkeypatch=None, window_periods=None):
+    if window_periods is not None:
+        monkeypatch.setattr(simulate_cli, "WINDOW_PERIODS", window_periods)
+    out, events = tmp_path / f"{name}.csv", tmp_path / f"{name}.events.csv"
+    argv = ["simulate", "bilinear-damping", "--variant", "discontinuous", "--eps", "0.01", "--set",
+            "c_plus=0.01,c_minus=1.8", "--omega", "0.94", "--t-end", repr(t_end), "--samples", "401",
+            "--out", str(out), "--events", str(events)]  # fmt: skip
+    assert main(argv) == 0
+    with open(out, newline="") as fh:
+        samples = [[float(v) for v in r] for r in list(csv.reader(fh))[1:]]
+    with open(events, newline="") as fh:
+        rows = list(csv.reader(fh))[1:]
+    return samples, rows
+
+
+def test_a_long_run_is_simulated_in_windows_that_join_to_round_off(tmp_path, monkeypatch, capsys):
+    """``simulate`` runs a long span in windows (each from the last one's end state) and streams
+    each window's events to --events: with the boundary inside a sliding motion, the samples and
+    events equal one window's to round-off, and the sliding motion is one interval, not two."""
+    import math
+
+    import numpy as np
+
+    from pwlreduce.engine import simulate
+    from pwlreduce.models import bilinear_damping
+    from pwlreduce.reduction.build import build_model
+
+    model = build_model(bilinear_damping(eps=0.01, c_plus=0.01, c_minus=1.8), "discontinuous", 1)
+    a, b, _ = simulate(model, (0.0, 60.0), omega=0.94, n_samples=10).sliding_intervals[-1]
+    mid = 0.5 * (a + b)
+    T = 2 * math.pi / 0.94
+    one, one_rows = _cli_run(tmp_path, "one", 2 * mid, monkeypatch, 1e9)
+    one_text = capsys.readouterr().out
+    two, two_rows = _cli_run(tmp_path, "two", 2 * mid, monkeypatch, mid / T)  # the boundary at mid
+    two_text = capsys.readouterr().out
+    assert [r[1:] for r in two_rows] == [r[1:] for r in one_rows]
+    np.testing.assert_allclose([float(r[0]) for r in two_rows], [float(r[0]) for r in one_rows], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(two), np.array(one), rtol=0, atol=1e-9)
+    assert not any(abs(float(r[0]) - mid) < 1e-12 for r in two_rows)  # no sliding-start at the boundary
+    line = [s for s in one_text.splitlines() if "sliding intervals" in s][0]
+    assert line.split("->")[0] == [s for s in two_text.splitlines() if "sliding intervals" in s][0].split("->")[0]

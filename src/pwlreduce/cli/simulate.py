@@ -134,36 +134,111 @@ def _sim_csv(header, rows):
 
 #: rows of --events formatted and written at a time
 EVENT_CHUNK = 4096
+#: a long run is simulated in windows of this many forcing periods, each from the state the last
+#: one ended in (the flow is exact, so the windows join to round-off): its events go to --events
+#: window by window and are not all held in memory
+WINDOW_PERIODS = 2000
 
 
-def _listed_events(tr):
-    """The events of ``tr`` that --events lists (:data:`_SIM_EVENT_KINDS`), lazily."""
-    return (e for e in tr.events if e.kind in _SIM_EVENT_KINDS)
+class _Run:
+    """What ``simulate`` reports of a run made in windows: the samples (t, lifted state), the
+    sliding intervals (joined across the windows' boundaries) and the crossings by element."""
+
+    def __init__(self, model, system, args):
+        import numpy as np
+
+        self.model, self.system, self.args = model, system, args
+        self.z0 = _sim_initial_state(args.x0, model, system)  # (checked before any work)
+        self.t_eval = np.linspace(0.0, args.t_end, args.samples)
+        T = 2 * np.pi / args.omega
+        n = max(1, int(np.ceil(args.t_end / (WINDOW_PERIODS * T))))
+        self.edges = np.linspace(0.0, args.t_end, n + 1)
+        self.t: list = []
+        self.y: list = []
+        self.sliding: list[tuple[float, float, int]] = []
+        self.by_element: dict[str, int] = {}
+        self.n_internal = 0
+        self.output_names: tuple[str, ...] = ()
+
+    def run(self, write_rows=None) -> None:
+        """Simulate window by window; ``write_rows(rows)`` gets each window's --events rows
+        (t,surface,kind,element) :data:`EVENT_CHUNK` at a time."""
+        import numpy as np
+
+        from ..engine import simulate
+
+        z = self.z0
+        budget = self.args.max_events  # (for the whole run, as one simulate call has it)
+        last = len(self.edges) - 2
+        for w, (ta, tb) in enumerate(zip(self.edges[:-1], self.edges[1:])):
+            inside = (self.t_eval >= ta) & ((self.t_eval < tb) if w < last else (self.t_eval <= tb))
+            t_eval = self.t_eval[inside] if inside.any() else np.array([tb])
+            tr = simulate(self.model, (ta, tb), z, omega=self.args.omega, t_eval=t_eval, max_events=max(budget, 1))
+            budget -= tr.n_events
+            self.output_names = tr.output_names
+            if inside.any():
+                self.t.append(tr.t)
+                self.y.append(tr.y_full)
+            joined = self._join_sliding(tr, ta, w)
+            chunk: list[tuple[str, str, str, str]] = []
+            for e in tr.events:
+                if e.kind not in _SIM_EVENT_KINDS or (joined and e.kind == "sliding-start" and e.t == ta):
+                    continue  # (a sliding motion that went on across the windows' boundary)
+                if e.kind == "crossing":
+                    element = tr.element_of(e)
+                    if element is None:
+                        self.n_internal += 1
+                    else:
+                        self.by_element[element] = self.by_element.get(element, 0) + 1
+                if write_rows is not None:
+                    chunk.append((repr(float(e.t)), e.surface_name, e.kind, tr.element_of(e) or ""))
+                    if len(chunk) >= EVENT_CHUNK:
+                        write_rows(chunk)
+                        chunk = []
+            if write_rows is not None and chunk:
+                write_rows(chunk)
+            z = tr.z_end
+
+    def _join_sliding(self, tr, ta: float, w: int) -> bool:
+        """Add the window's sliding intervals; True if its first one continues the last window's."""
+        intervals = list(tr.sliding_intervals)
+        joined = bool(
+            w and intervals and self.sliding and self.sliding[-1][1] == ta and intervals[0][0] == ta
+            and intervals[0][2] == self.sliding[-1][2]
+        )  # fmt: skip
+        if joined:
+            a, _, j = self.sliding.pop()
+            intervals[0] = (a, intervals[0][1], j)
+        self.sliding.extend(intervals)
+        return joined
+
+    @property
+    def samples(self):
+        """(t (n_t,), lifted state (n_t, n_out)) of every window."""
+        import numpy as np
+
+        return np.concatenate(self.t), np.concatenate(self.y)
+
+    def sliding_time(self) -> float:
+        return float(sum(b - a for a, b, _ in self.sliding))
 
 
-def _events_csv(tr):
-    """A writer of the --events CSV (t,surface,kind,element) for :meth:`_Outputs.write`: the rows are
-    formatted and written :data:`EVENT_CHUNK` at a time, so the text of all the events is never held
-    in memory at once (the file is the same as one ``writerows`` of every row)."""
+def _events_csv(run: _Run):
+    """A writer of the --events CSV (t,surface,kind,element) for :meth:`_Outputs.write` that runs
+    the simulation: each window's rows are written as the window ends, :data:`EVENT_CHUNK` at a
+    time, so neither the events nor their text are held for the whole run."""
     import csv
 
     def save(path):
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t", "surface", "kind", "element"])
-            chunk: list[tuple[str, str, str, str]] = []
-            for e in _listed_events(tr):
-                chunk.append((repr(float(e.t)), e.surface_name, e.kind, tr.element_of(e) or ""))
-                if len(chunk) >= EVENT_CHUNK:
-                    w.writerows(chunk)
-                    chunk.clear()
-            w.writerows(chunk)
+            run.run(w.writerows)
 
     return save
 
 
 def _cmd_simulate(args) -> int:
-    from ..engine import simulate
     from ..reduction.build import build_model
 
     outputs = _Outputs(
@@ -172,7 +247,6 @@ def _cmd_simulate(args) -> int:
     system = _load_system(args)
     model = build_model(system, resolve_variant(system, args.variant, args.order, [args.omega]), args.order)
     warn_composition(model)
-    z0 = _sim_initial_state(args.x0, model, system)
     # samples of t, the model state and the lifted full state (and one working copy of each)
     check_memory(
         2 * 8 * args.samples * (1 + model.n_states + system.n_states),
@@ -180,63 +254,56 @@ def _cmd_simulate(args) -> int:
         "give fewer --samples (or --force)",
         args.force,
     )
-    tr = simulate(model, (0.0, args.t_end), z0, omega=args.omega, n_samples=args.samples, max_events=args.max_events)
+    run = _Run(model, system, args)
+    if args.events:
+        outputs.write(args.events, _events_csv(run))
+    else:
+        run.run()
+    t, y = run.samples
     outputs.write(
         args.out,
-        _sim_csv(
-            ["t", *tr.output_names], ([repr(float(t)), *(repr(float(v)) for v in y)] for t, y in zip(tr.t, tr.y_full))
-        ),
+        _sim_csv(["t", *run.output_names], ([repr(float(ti)), *(repr(float(v)) for v in yi)] for ti, yi in zip(t, y))),
     )
-    if args.events:
-        outputs.write(args.events, _events_csv(tr))
-    by_element: dict[str, int] = {}
-    n_internal = 0
-    for e in _listed_events(tr):  # (one pass, nothing kept: a long run has 1e5 events)
-        if e.kind == "crossing":
-            element = tr.element_of(e)
-            if element is None:
-                n_internal += 1
-            else:
-                by_element[element] = by_element.get(element, 0) + 1
-    n_cross = n_internal + sum(by_element.values())
+    n_cross = run.n_internal + sum(run.by_element.values())
     print(
         f"simulate: {model.variant} model of {system.name}, Ω = {args.omega:g}, ε = {system.eps:g}, t = 0 … {args.t_end:g}"
     )
     for line in _variant_lines(model):
         print(line)
-    print(f"  {len(tr.t)} samples of {', '.join(tr.output_names)} -> {args.out}")
+    print(f"  {len(t)} samples of {', '.join(run.output_names)} -> {args.out}")
     print(
-        f"  {n_cross} crossings, {len(tr.sliding_intervals)} sliding intervals (total sliding time {tr.sliding_time():.6g})"
+        f"  {n_cross} crossings, {len(run.sliding)} sliding intervals (total sliding time {run.sliding_time():.6g})"
         + (f" -> {args.events}" if args.events else "")
     )
-    if by_element or n_internal:
-        parts = [f"{name} {k}" for name, k in by_element.items()]
-        if n_internal:
-            parts.append(f"{n_internal} of the ROM's internal surfaces (no switching of the system)")
+    if run.by_element or run.n_internal:
+        parts = [f"{name} {k}" for name, k in run.by_element.items()]
+        if run.n_internal:
+            parts.append(f"{run.n_internal} of the ROM's internal surfaces (no switching of the system)")
         print("  crossings by element: " + ", ".join(parts))
     if args.plot:
-        _sim_plot(tr, args, model, outputs, system)
+        _sim_plot(run, args, model, outputs, system)
         print(f"  plot: {args.plot}")
     return 0
 
 
-def _sim_plot(tr, args, model, outputs, system) -> None:
+def _sim_plot(run: _Run, args, model, outputs, system) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = tr.output_names
+    names = run.output_names
+    t, y = run.samples
     fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.7 * len(names) + 0.6), sharex=True, squeeze=False)
     for i, (ax, name) in enumerate(zip(axes[:, 0], names)):
-        ax.plot(tr.t, tr.y_full[:, i], lw=1.0)
-        for a, b, _ in tr.sliding_intervals:
+        ax.plot(t, y[:, i], lw=1.0)
+        for a, b, _ in run.sliding:
             ax.axvspan(a, b, color="tab:red", alpha=0.3, lw=0.8)
         ax.set_ylabel(name)
     axes[-1, 0].set_xlabel("t (the model's time unit: pwlreduce models MODEL)")
     title = f"{system.name}: {model.variant} model, ε = {system.eps:g}, Ω = {args.omega:g}"
-    if tr.sliding_intervals:
-        title += f" (sliding shaded: {len(tr.sliding_intervals)} intervals)"
+    if run.sliding:
+        title += f" (sliding shaded: {len(run.sliding)} intervals)"
     axes[0, 0].set_title(title)
     fig.tight_layout()
     try:
