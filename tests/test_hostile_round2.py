@@ -390,3 +390,30 @@ def test_frc_plot_output_is_chosen_and_checked_before_the_work(tmp_path):
     p = _run([*FRC, "bilinear-damping", "--out", str(out), "--plot", str(png), "--plot-output", "x2"])
     assert p.returncode == 0, p.stderr
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+# -- item 11: --events of a long run is streamed ---------------------------------------------------
+def _peak_kb(tmp_path: Path, t_end: str) -> int:
+    """Peak resident memory (kB) of a ``pwlreduce simulate … --events`` subprocess."""
+    code = (
+        "import resource, sys\n"
+        "from pwlreduce.cli import main\n"
+        "rc = main(sys.argv[1:])\n"
+        "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "sys.exit(rc)\n"
+    )
+    argv = ["simulate", "bilinear-stiffness", "--variant", "full", "--omega", "1", "--t-end", t_end,
+            "--samples", "500", "--out", str(tmp_path / f"{t_end}.csv"), "--events", str(tmp_path / f"{t_end}.e.csv")]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(SRC), OPENBLAS_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=TIMEOUT, env=env)
+    assert p.returncode == 0, p.stderr
+    return int(next(ln.split()[1] for ln in p.stdout.splitlines() if ln.startswith("PEAK")))
+
+
+def test_events_of_a_long_run_do_not_grow_its_memory(tmp_path):
+    """95 thousand events (300 000 time units) peak within 12 MB of a 30-unit run: the events go to
+    --events window by window (holding them all took 41 MB more before, the Event objects 220 MB)."""
+    short, long = _peak_kb(tmp_path, "30"), _peak_kb(tmp_path, "300000")
+    n_events = sum(1 for _ in open(tmp_path / "300000.e.csv")) - 1
+    assert n_events > 90_000
+    assert long - short < 12_000, (short, long)
