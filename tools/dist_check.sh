@@ -23,6 +23,7 @@ smoke() {  # $1: label
         [ "$got" = "pwlreduce $VERSION" ] || { echo "$1: --version printed '$got', expected 'pwlreduce $VERSION'"; exit 1; }
         "$bin/python" -c "import pwlreduce, sys; sys.exit(pwlreduce.__version__ != '$VERSION')"
         "$bin/python" -m pwlreduce.examples mixed_switch.toml > /dev/null
+        "$bin/python" -c "import sys; from pwlreduce.reproduce._step import paper_claims; sys.exit(len(paper_claims()) < 40)"
         "$bin/pwlreduce" derive --system mixed_switch.toml --json > derive.json
         "$bin/pwlreduce" frc bilinear-stiffness --variant max --omega 1.0:1.2:0.1 --out x.csv
         [ "$(wc -l < x.csv)" -ge 4 ] || { echo "$1: x.csv has too few lines"; exit 1; }
