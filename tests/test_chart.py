@@ -443,3 +443,14 @@ def test_chart_from_a_period_two_branch(tmp_path):
     assert main(argv) == 0
     rows = list(csv.DictReader(out.open()))
     assert float(rows[0]["k_minus"]) == 19.0 and float(rows[-1]["k_minus"]) == 21.0
+
+
+def test_a_step_that_would_leave_the_span_lands_on_its_end():
+    """The clearance's upper fold (R = 0.3) continued in the damping c down to c = 0.01: a step
+    whose prediction leaves the span is solved at the span's end, so the model is never built at a
+    damping ≤ 0, where it does not exist (its fast block is singular there)."""
+    c = chart(
+        "clearance", ("fold", 1.2967), "c", (0.01, 0.12), values={"R": 0.3}, options=ChartOptions(omega_window=0.4)
+    )
+    assert [s.kind for s in c.special_points] == ["span-end", "span-end"]
+    assert float(c.value.min()) == 0.01 and float(c.value.max()) == 0.12

@@ -18,7 +18,13 @@ from ..branches._continuer import _Problem
 from ..branches.options import check_steps
 from ..engine.exact import run_exact
 from ..engine.strategies import Exact
-from ..errors import ConvergenceError, DiscontinuousSensitivityError, ParameterError
+from ..errors import (
+    ConvergenceError,
+    DiscontinuousSensitivityError,
+    ParameterError,
+    RepellingManifoldError,
+    SingularFastBlockError,
+)
 from ..periodic import PeriodMap, floquet_multipliers, solve_small
 from ..reduction.build import build_model
 from ..runtime.form import PWAModel
@@ -498,8 +504,8 @@ class _Curve:
                 return None
             try:
                 ev = self.evaluate(u)
-            except (ParameterError, ConvergenceError):
-                return None
+            except (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError):
+                return None  # (no orbit there, or no model: an iterate's parameter where it is not valid)
             F, g, Phi, _ = ev
             N = float(a @ u - c)
             fn = float(np.abs(F).max())
@@ -565,6 +571,22 @@ class _Curve:
         ]
 
     # -- one direction ---------------------------------------------------------------------------
+    def _span_end(self, last: _Pt, u: np.ndarray, edge: float, tau: np.ndarray, ds: float) -> _Pt | None:
+        """The curve's point at p = ``edge`` (the span's end), corrected at fixed p from the point of
+        the chord from ``last`` to ``u`` there; None if the corrector fails."""
+        n = u.size - 2
+        f = (edge - last.u[n + 1]) / (u[n + 1] - last.u[n + 1])
+        e = np.zeros(n + 2)
+        e[-1] = 1.0
+        assert last.J is not None
+        got = self.correct(last.u + f * (u - last.u), last.J, e, edge, far=ds + 1e-9)
+        if got is None:
+            return None
+        end = self.point(got[0], ev=got[2])
+        end.tangent = self.tangent(end, tau)
+        end.side = self.stable_side(end)
+        return end
+
     def run_direction(self, start: _Pt, direction: int, span: tuple[float, float], skip_first=()):
         """Continue from ``start`` towards p increasing (+1) or decreasing (−1); returns (points, end).
 
@@ -592,6 +614,18 @@ class _Curve:
             a = np.zeros(n + 2)
             a[n:] = tau[n:]
             up = last.u + ds * tau
+            # a step whose prediction leaves the span is solved at the span's end instead: the model
+            # is not asked for outside the span (where it may not exist, e.g. at a damping ≤ 0)
+            p_pred = float(up[n + 1])
+            if p_pred > hi or p_pred < lo:
+                end = self._span_end(last, up, hi if p_pred > hi else lo, tau, ds)
+                if end is not None:
+                    pts.append(end)
+                    return pts, self._end("span-end", end, direction, "reached the end of the span")
+                ds *= 0.5
+                if ds < opt.ds_min:
+                    return pts, self._end("curve-end", last, direction, "the corrector fails at the span's end")
+                continue
             got = self.correct(up, last.J, a, float(a @ last.u) + ds, far=0.5 * ds + 1e-9)
             if got is None:
                 ds *= 0.5
@@ -615,16 +649,9 @@ class _Curve:
             # beyond the span: land exactly on its end
             p_new = float(u[n + 1])
             if p_new > hi or p_new < lo:
-                edge = hi if p_new > hi else lo
-                f = (edge - last.u[n + 1]) / (p_new - last.u[n + 1])
-                e = np.zeros(n + 2)
-                e[-1] = 1.0
-                got = self.correct(last.u + f * (u - last.u), last.J, e, edge, far=ds + 1e-9)
-                if got is None:
+                end = self._span_end(last, u, hi if p_new > hi else lo, tau, ds)
+                if end is None:
                     return pts, self._end("curve-end", last, direction, "the corrector fails at the span's end")
-                end = self.point(got[0], ev=got[2])
-                end.tangent = self.tangent(end, tau)
-                end.side = self.stable_side(end)
                 pts.append(end)
                 return pts, self._end("span-end", end, direction, "reached the end of the span")
             # codim-2 points: another test function changes sign
