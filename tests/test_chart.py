@@ -454,3 +454,125 @@ def test_a_step_that_would_leave_the_span_lands_on_its_end():
     )
     assert [s.kind for s in c.special_points] == ["span-end", "span-end"]
     assert float(c.value.min()) == 0.01 and float(c.value.max()) == 0.12
+
+
+#: the paper's bilinear-stiffness oscillator (k⁻ for x1 < 0, Sect. 5) with a second element, a stop
+#: of stiffness k_s beyond the gap g (x1 > g), written for the grazing–period-doubling tests: while
+#: the orbit keeps off the stop its period doubling does not depend on g, so the pd curve in (Ω, g)
+#: is Ω = const until the orbit's largest x1 reaches g, a grazing–pd point known in closed form
+STOP_OSCILLATOR = """
+name = "stiffness-stop"
+eps = 0.01
+[parameters]
+m = 1.0
+k = 1.0
+k_plus = 1.0
+k_minus = 2.0
+c = 0.1
+R = 1.0
+k_s = 3.0
+g = 2.0
+[blocks]
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], ["-k_plus/m", "-c/m"]]
+B = [[0, -1], [0, "c/m"]]
+C = [[0, 0], ["k_plus/m", "c/m"]]
+D = [[0, 1], ["-k/m", "-c/m"]]
+[[element]]
+name = "stiffness"
+normal = { x1 = -1 }
+gain = { x2 = "(k_minus - k_plus)/m", y2 = "-(k_minus - k_plus)/m" }
+[[element]]
+name = "stop"
+normal = { x1 = 1 }
+offset = "-g"
+gain = { x2 = "-k_s/m", y2 = "k_s/m" }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-R*Omega"
+"""
+
+
+@pytest.fixture(scope="module")
+def stop_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("stop") / "stop.toml"
+    path.write_text(STOP_OSCILLATOR)
+    return str(path)
+
+
+def _stop(path, **values):
+    eps, build = system_builder(None, path)
+    return build_model(build(eps, values), "full")
+
+
+def _free_pd(path, omega):
+    """The stop-free oscillator's (g = 10) period doubling nearest ``omega``, located to 1e-10 on the
+    augmented system (the start point of a chart)."""
+    c = chart(None, ("pd", omega), "g", (9.99, 10.0), system_file=path, values={"g": 10.0})
+    return float(c.omega[c.start])
+
+
+@pytest.fixture(scope="module")
+def corner(stop_file):
+    """The period doubling at Ω ≈ 2.1255 (g = 2) continued in g, with switching."""
+    return chart(None, ("pd", 2.1255), "g", (1.4, 2.2), system_file=stop_file, switch=True)
+
+
+def test_pd_curve_meets_a_grazing_pd_point(corner, stop_file):
+    """Towards smaller g the pd curve stays at the stop-free period doubling until the orbit grazes
+    the stop: there the curve turns a corner (the corrector cannot follow it, Φ gains a √depth term)
+    and the grazing–pd point is located where the orbit's largest x1 − g reaches zero.  Checked in
+    closed form: its Ω is the stop-free model's period doubling (g = 10) and its g the largest x1 of
+    that orbit (1e-8); a one-parameter continuation at that g has the pd and the stop's grazing there
+    (1e-6)."""
+    c = corner
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "grazing-pd" and lo_end.info["surfaces"] == [1] and "grazes stop" in lo_end.info["reason"]
+    assert hi_end.kind == "span-end" and c.value[-1] == 2.2
+    assert np.ptp(c.omega) <= 1e-9  # (the stop is not touched: Ω does not depend on g)
+    free = _free_pd(stop_file, 2.1255)
+    assert abs(lo_end.omega - free) <= 1e-8
+    pm = PeriodMap(_stop(stop_file, g=10.0).runtime(free))
+    res = pm.run(lo_end.z0, 1, record=1)
+    assert abs(res.maxima[list(pm.rt.output_names).index("x1")] - lo_end.value) <= 1e-8
+    here = continuation(_stop(stop_file, g=lo_end.value), (lo_end.omega - 0.01, lo_end.omega + 0.01), progress=False)
+    assert abs(_nearest(here, "pd", lo_end.omega).omega - lo_end.omega) <= 1e-6
+    assert abs(_nearest(here, "grazing", lo_end.omega, "stop").omega - lo_end.omega) <= 1e-6
+
+
+def test_switch_to_the_grazing_curve_at_a_grazing_pd_point(corner, stop_file):
+    """The stop's grazing curve started at the corner passes through it and, at 3 values of g, a
+    one-parameter continuation puts the stop's grazing at its Ω (1e-6).  Towards smaller g it meets
+    the second period doubling of the stop-free oscillator (Ω ≈ 2.6001, where its period-2 branch
+    closes) at another grazing–pd point, located from that pd curve's stop-free side: its Ω is the
+    stop-free period doubling (1e-8)."""
+    c = corner
+    (g,) = c.switched
+    sp = c.special_points[0]
+    assert g.kind == "grazing" and g.attrs["surface"] == "stop" and g.attrs["link"]["kind"] == "grazing-pd"
+    assert g.value[g.start] == sp.value and g.omega[g.start] == sp.omega
+    assert g.value.min() < sp.value < g.value.max()
+    for gv in (1.5, 1.6, 1.9):
+        i = int(np.argmin(np.abs(g.value - gv)))
+        p, om = float(g.value[i]), float(g.omega[i])
+        res = continuation(_stop(stop_file, g=p), (om - 0.01, om + 0.01), progress=False)
+        assert abs(_nearest(res, "grazing", om, "stop").omega - om) <= 1e-6, (p, om)
+    lo_end, hi_end = g.special_points
+    assert lo_end.kind == "grazing-pd" and hi_end.kind == "span-end"
+    assert abs(lo_end.omega - _free_pd(stop_file, 2.6001)) <= 1e-8
+
+
+def test_grazing_curve_meets_the_grazing_pd_point(corner, stop_file):
+    """The other way round: the stop's grazing at g = 1.7 continued in g meets the same grazing–pd
+    point (the pd test changes sign along it; located from the pd curve's stop-free side, since on
+    the grazing curve Φ is known only to about √tol), where the pd curve is started: at g above the
+    point it is the stop-free period doubling."""
+    g = chart(None, ("grazing", 2.12), "g", (1.6, 1.8), system_file=stop_file, values={"g": 1.7}, switch=True)
+    ends = {sp.kind: sp for sp in g.special_points}
+    ref = corner.special_points[0]
+    assert abs(ends["grazing-pd"].value - ref.value) <= 1e-8 and abs(ends["grazing-pd"].omega - ref.omega) <= 1e-8
+    (pd,) = g.switched
+    assert pd.kind == "pd" and pd.value.max() == 1.8
+    assert np.abs(pd.omega[pd.value > ref.value] - ref.omega).max() <= 1e-8

@@ -605,6 +605,7 @@ class _Curve:
         if start.window is not None:  # (the other direction moved it)
             self.window = start.window
         last = start
+        ahead_checked: _Pt | None = None
         pts: list[_Pt] = []
         ds = opt.ds
         lo, hi = span
@@ -627,6 +628,15 @@ class _Curve:
                     return pts, self._end("curve-end", last, direction, "the corrector fails at the span's end")
                 continue
             got = self.correct(up, last.J, a, float(a @ last.u) + ds, far=0.5 * ds + 1e-9)
+            if got is None and self.kind != "grazing" and last is not ahead_checked:
+                # the corrector may fail because the curve turns a corner where the orbit grazes a
+                # surface (see :meth:`_grazing_ahead`): then that point is the codim-2 point
+                ahead_checked = last
+                found = self._grazing_ahead(last, tau, ds)
+                if found is not None:
+                    found.side = self.stable_side(found)
+                    pts.append(found)
+                    return pts, found.end  # type: ignore[attr-defined]
             if got is None:
                 ds *= 0.5
                 if ds < opt.ds_min:
@@ -671,6 +681,130 @@ class _Curve:
             elif it >= 7:
                 ds = max(0.6 * ds, opt.ds_min)
         return pts, self._end("max-points", last, direction, "max_points reached")
+
+    def _surface_extrema(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """The max and min over the k periods from u's state of every surface's switching function,
+        shapes (m,), and the crossing signature of the run."""
+        n = u.size - 2
+        om, p = float(u[n]), float(u[n + 1])
+        res = self.fam.run(u[:n], om, p, self.k, record=True, key="graze")
+        m = self.fam.pmap(om, p).rt.n_surfaces
+        hi, lo = np.asarray(res.maxima, dtype=float), np.asarray(res.minima, dtype=float)
+        return hi[hi.size - m :], lo[lo.size - m :], self.signature(res)
+
+    def _grazing_ahead(self, last: _Pt, tau: np.ndarray, ds: float) -> _Pt | None:
+        """The point of a pd or fold curve between ``last`` and the failed step ``ds`` ahead where the
+        orbit grazes a system element's surface, or None if no element's extremum reaches zero there.
+
+        In a continuous piecewise-linear system the period map is C¹ at a grazing, but its Jacobian
+        Φ gains a term of order √d in the depth d of the penetration (the time spent beyond the
+        surface), so the pd or fold test function of Φ ± I has an infinite slope there: the curve
+        turns a corner (beyond it, it follows the grazing curve closely) and the pseudo-arclength
+        corrector fails.  The extremum e of the grazed switching function is smooth along the curve
+        up to the corner; it is driven to zero by a safeguarded secant in the step length s on the
+        corrector's side (a failed or crossed step bounds s from above).  Returns the located point
+        with the attribute ``end``, its :class:`CodimTwoPoint`."""
+        opt = self.opt
+        n = last.u.size - 2
+        mask = self.elements
+        hi0, lo0, sig0 = self._surface_extrema(last.u)
+        hi1, lo1, _ = self._surface_extrema(last.u + ds * tau)
+        if mask is None or mask.shape != hi0.shape:
+            mask = np.ones(hi0.shape, dtype=bool)
+        # candidates: an element's max or min over the orbit that changes sign over the failed step
+        cands = []
+        for i in np.flatnonzero(mask).tolist():
+            for which, e0, e1 in ((1, hi0[i], hi1[i]), (-1, lo0[i], lo1[i])):
+                if e0 != 0.0 and (e0 > 0) != (e1 > 0):
+                    cands.append((abs(e0) / max(abs(e0 - e1), 1e-300), i, which, float(e0), float(e1)))
+        if not cands:
+            return None
+        _, j, which, e_lo, e_hi = min(cands)  # the nearest zero (in the step's fraction)
+        scale = max(1.0, float(hi0[j] - lo0[j]))
+        av = np.zeros(n + 2)
+        av[n:] = tau[n:]
+        assert last.J is not None
+        s_lo, s_hi, best, side = 0.0, ds, None, 0
+        for _ in range(60):
+            if s_hi - s_lo <= opt.bisection_tol or abs(e_lo) <= 1e-12 * scale:
+                break
+            s = s_lo - e_lo * (s_hi - s_lo) / (e_hi - e_lo)  # regula falsi (Illinois)
+            if not s_lo < s < s_hi:
+                s = 0.5 * (s_lo + s_hi)
+            got = self.correct(last.u + s * tau, last.J, av, float(av @ last.u) + s, far=s + 1e-9)
+            e = None
+            if got is not None:
+                h, lw, sig = self._surface_extrema(got[0])
+                e = float(h[j] if which > 0 else lw[j])
+                if sig != sig0 or (e > 0) != (e_lo > 0):
+                    e = None if sig != sig0 else e
+            if e is not None and (e > 0) == (e_lo > 0):
+                s_lo, e_lo, best = s, e, got
+                if side == -1:
+                    e_hi *= 0.5
+                side = -1
+            else:
+                # beyond the corner: the corrector fails or the orbit crosses; e there from the guess
+                h, lw, _ = self._surface_extrema(last.u + s * tau)
+                s_hi, e_hi = s, float(h[j] if which > 0 else lw[j])
+                if (e_hi > 0) == (e_lo > 0):  # (the guess is not past zero: halve towards the bracket)
+                    e_hi = -e_lo
+                if side == 1:
+                    e_lo *= 0.5
+                side = 1
+        if best is None and abs(e_lo) <= 1e-9 * scale:
+            pt = last  # (the curve starts at the corner, e.g. switched to there)
+        elif best is None or abs(e_lo) > 1e-6 * scale:
+            return None
+        else:
+            pt = self.point(best[0], ev=best[2])
+            pt.tangent = self.tangent(pt, tau)
+        kind = _MEETS[(self.kind, "grazing")]
+        direction = 1 if tau[-1] > 0 else -1
+        name = self.fam.pmap(float(pt.u[n]), float(pt.u[n + 1])).rt.surface_names[j]
+        pt.end = self._end(  # type: ignore[attr-defined]
+            kind, pt, direction, f"{kind}: the orbit grazes {name} (the curve turns a corner there)", surfaces=[j]
+        )
+        return pt
+
+    def _refine_corner(self, b: _Pt, test: str) -> _Pt | None:
+        """The grazing-pd or grazing-fold point near ``b`` of a grazing curve, located exactly from the
+        pd or fold curve's side where the orbit does not cross the grazed surface.
+
+        On the grazing curve the orbit touches the surface to the corrector's tolerance, and Φ
+        carries a term of order √d in any residual penetration d (see :meth:`_grazing_ahead`), so
+        the sign change of det(Φ ± I) along it places the point only to about √tol.  Here the
+        ``test`` curve is started at the parameter a little to either side of ``b``; where its
+        orbit keeps off the surface, it is continued towards ``b`` until its corner."""
+        n = b.u.size - 2
+        j = self.surface
+        other = _Curve(self.fam, test, self.k, self.opt, -1, 1, self.elements)
+        dp = 1e-4 * max(1.0, abs(float(b.u[n + 1])))
+        for sign in (1.0, -1.0):
+            u0 = b.u.copy()
+            u0[n + 1] += sign * dp
+            try:
+                start = _start_on(other, u0, 10 * dp)
+            except (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError):
+                continue
+            if start is None:
+                continue
+            hi, lo, _ = other._surface_extrema(start.u)
+            e = float(hi[j] if self.which > 0 else lo[j])
+            if (e > 0) == (self.which > 0):  # (its orbit crosses the surface: the corner's other side)
+                continue
+            t0 = np.zeros(n + 2)
+            t0[-1] = -sign
+            tau = other.tangent(start, t0)
+            if tau[-1] * sign > 0:
+                tau = -tau
+            start.tangent = tau
+            other.border(start.Phi)
+            found = other._grazing_ahead(start, tau, 2 * dp / max(abs(float(tau[-1])), 1e-3))
+            if found is not None:
+                found.tangent = b.tangent
+                return found
+        return None
 
     @staticmethod
     def _changed(kind, x, y) -> bool:
@@ -731,6 +865,10 @@ class _Curve:
             best.J = a.J
         best.tangent = tau
         kind = _MEETS[(self.kind, test)]
+        if self.kind == "grazing" and test != "grazing" and self.window is None:
+            refined = self._refine_corner(best, test)
+            if refined is not None:
+                best = refined
         info = {}
         if test == "grazing":
             after = self.tests(best)["grazing"]
