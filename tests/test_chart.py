@@ -16,7 +16,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from pwlreduce.branches import continuation
+from pwlreduce.branches import ContinuationOptions, continuation
 from pwlreduce.charts import ChartOptions, chart, special_point_sensitivity
 from pwlreduce.cli import main
 from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
@@ -576,3 +576,121 @@ def test_grazing_curve_meets_the_grazing_pd_point(corner, stop_file):
     (pd,) = g.switched
     assert pd.kind == "pd" and pd.value.max() == 1.8
     assert np.abs(pd.omega[pd.value > ref.value] - ref.omega).max() <= 1e-8
+
+
+#: two oscillators coupled by a spring kc between x1 and x3, written for the fold–flip tests (a
+#: fold–flip needs multipliers +1 and −1 at once, so two slow degrees of freedom): the paper's
+#: oscillator with its stiffness k⁻ engaged below x1 = −dA (an offset, so that its period doubling
+#: depends on the amplitude of what drives it), and a clearance oscillator (gap ±1, spring kcB
+#: outside it, road amplitude RB = 0.2) whose frequencies are 1.82 times the first one's, so that
+#: the upper fold of its hardening resonance lies near the first one's period doubling
+TWO_OSCILLATORS = """
+name = "two-oscillators"
+eps = 0.01
+[parameters]
+k_minus = 1.9
+c = 0.1
+kc = 0.1
+dA = 0.3
+kB = 3.3124
+cB = 0.182
+kcB = 3.3124
+gap = 1.0
+RB = 0.2
+[blocks]
+slow = ["x1", "x2", "x3", "x4"]
+fast = ["y1", "y2", "y3", "y4"]
+A = [[0, 1, 0, 0], ["-1 - kc", "-c", "kc", 0], [0, 0, 0, 1], ["kc", 0, "-kB - kc", "-cB"]]
+B = [[0, -1, 0, 0], [0, "c", 0, 0], [0, 0, 0, -1], [0, 0, 0, "cB"]]
+C = [[0, 0, 0, 0], [1, "c", 0, 0], [0, 0, 0, 0], [0, 0, "kB", "cB"]]
+D = [[0, 1, 0, 0], [-1, "-c", 0, 0], [0, 0, 0, 1], [0, 0, "-kB", "-cB"]]
+[[element]]
+name = "stiffness"
+normal = { x1 = -1 }
+offset = "-dA"
+gain = { x2 = "k_minus - 1", y2 = "1 - k_minus" }
+[[element]]
+name = "gap+"
+normal = { x3 = 1 }
+offset = "-gap"
+gain = { x4 = "-kcB", y4 = "kcB" }
+[[element]]
+name = "gap-"
+normal = { x3 = -1 }
+offset = "-gap"
+gain = { x4 = "kcB", y4 = "-kcB" }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-Omega"
+[[forcing]]
+state = "y3"
+kind = "cos"
+amplitude = "-RB*Omega"
+"""
+
+
+@pytest.fixture(scope="module")
+def two_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("two") / "two.toml"
+    path.write_text(TWO_OSCILLATORS)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def flip(two_file):
+    """The first oscillator's period doubling on the upper sheet of the second one's resonance
+    (Ω ≈ 2.18025 at k⁻ = 1.9) continued in k⁻, with switching."""
+    return chart(None, ("pd", 2.180251), "k_minus", (1.8, 2.1), system_file=two_file, options=ChartOptions(omega_window=0.3), switch=True)  # fmt: skip
+
+
+def _upper_sheet(path, k_minus, omega):
+    """The special points of a one-parameter continuation from Ω = 1.9 (one orbit there) up the
+    resonance's upper sheet and past its fold, with steps small enough to separate the pd and the
+    fold that lie 1e-4 apart near the fold–flip point."""
+    opts = ContinuationOptions(switch_period_doubling=False, ds=1e-3, ds_max=2e-3)
+    return continuation(_stop(path, k_minus=k_minus), (1.9, omega + 0.005), options=opts, progress=False)
+
+
+def test_pd_curve_meets_a_fold_flip_point(flip, two_file):
+    """Towards larger k⁻ the period doubling reaches the upper fold of the second oscillator's
+    resonance: a fold–flip point (multipliers −1 and +1).  A one-parameter continuation at its k⁻
+    has the pd and the fold at its Ω (1e-6)."""
+    c = flip
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "span-end" and hi_end.kind == "fold-flip" and 1.95 < hi_end.value < 1.97
+    mu = hi_end.multipliers
+    assert np.min(np.abs(mu + 1.0)) <= 1e-8 and np.min(np.abs(mu - 1.0)) <= 1e-4
+    res = _upper_sheet(two_file, hi_end.value, hi_end.omega)
+    assert abs(_nearest(res, "pd", hi_end.omega).omega - hi_end.omega) <= 1e-6
+    assert abs(_nearest(res, "fold", hi_end.omega).omega - hi_end.omega) <= 1e-6
+
+
+def test_switch_to_the_fold_curve_at_a_fold_flip_point(flip, two_file):
+    """The fold curve started at the fold–flip point passes through it, a multiplier within 1e-8 of
+    +1 along it, and one-parameter continuations at k⁻ = 1.85 and 2.05 put the fold at its Ω (1e-6)."""
+    c = flip
+    sp = c.special_points[1]
+    (f,) = c.switched
+    assert f.kind == "fold" and f.attrs["link"]["kind"] == "fold-flip" and sp.info["switched_to"] == "full.1"
+    assert f.value[f.start] == sp.value and abs(f.omega[f.start] - sp.omega) <= 1e-8
+    assert f.value[0] == 1.8 and f.value[-1] == 2.1
+    assert max(np.min(np.abs(mu - 1.0)) for mu in f.multipliers) <= 1e-8
+    for kv in (1.85, 2.05):
+        i = int(np.argmin(np.abs(f.value - kv)))
+        p, om = float(f.value[i]), float(f.omega[i])
+        res = _upper_sheet(two_file, p, om)
+        assert abs(_nearest(res, "fold", om).omega - om) <= 1e-6, (p, om)
+
+
+@pytest.mark.slow
+def test_fold_curve_meets_the_fold_flip_point(flip, two_file):
+    """The other way round: the upper fold at k⁻ = 1.9 continued in k⁻ meets the same fold–flip
+    point (the pd test changes sign along it, 1e-6) and switches to the pd curve, which is the pd
+    curve of the fixture below it (the same Ω at k⁻ = 1.8, 1e-8)."""
+    g = chart(None, ("fold", 2.182839), "k_minus", (1.8, 2.1), system_file=two_file, options=ChartOptions(omega_window=0.3), switch=True)  # fmt: skip
+    ends = {sp.kind: sp for sp in g.special_points}
+    ref = flip.special_points[1]
+    assert abs(ends["fold-flip"].value - ref.value) <= 1e-6 and abs(ends["fold-flip"].omega - ref.omega) <= 1e-6
+    (pd,) = g.switched
+    assert pd.kind == "pd" and pd.value[0] == 1.8 and abs(pd.omega[0] - flip.omega[0]) <= 1e-8

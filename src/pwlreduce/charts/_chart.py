@@ -937,7 +937,7 @@ def _located(
     k = int(n_periods)
     if k < 1:
         raise ParameterError(f"{who}: 'n_periods' must be ≥ 1, got {n_periods!r}")
-    eps0, build = _builder(model, system_file)
+    eps0, build = _builder(model, system_file, who)
     eps = eps0 if eps is None else float(eps)
     if eps is None:
         raise ParameterError(f"{who}: give 'eps' (the system sets none)")

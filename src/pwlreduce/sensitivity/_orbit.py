@@ -702,10 +702,11 @@ class _Orbit:
 # ------------------------------------------------------------------------------------------------
 # the API
 # ------------------------------------------------------------------------------------------------
-def _builder(model, system_file) -> tuple[float | None, Callable]:
+def _builder(model, system_file, who: str = "orbit_sensitivity") -> tuple[float | None, Callable]:
+    """(ε, build) of a model name, a builder or a system file; ``who`` names the caller in errors."""
     if system_file is not None:
         if model is not None:
-            raise ParameterError("orbit_sensitivity: give either a model or a system file, not both")
+            raise ParameterError(f"{who}: give either a model or a system file, not both")
         return system_builder(None, str(system_file))
     if isinstance(model, str):
         return system_builder(model)
@@ -714,8 +715,7 @@ def _builder(model, system_file) -> tuple[float | None, Callable]:
     if callable(model):
         return None, model
     raise ParameterError(
-        "orbit_sensitivity: 'model' must be a model name, a builder build(eps, values) or (eps, build), "
-        f"got {type(model).__name__}"
+        f"{who}: 'model' must be a model name, a builder build(eps, values) or (eps, build), got {type(model).__name__}"
     )
 
 
@@ -1187,7 +1187,7 @@ def orbit_values(
     values : dict of str to float
     orbit : PeriodicOrbit
     """
-    eps0, build = _builder(model, system_file)
+    eps0, build = _builder(model, system_file, "orbit_values")
     eps = eps0 if eps is None else float(eps)
     if eps is None:
         raise ParameterError("orbit_values: give 'eps' (the system sets none)")

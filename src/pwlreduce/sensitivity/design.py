@@ -697,7 +697,7 @@ def _optimize(
     max_iter, ftol, max_peaks, peak_window, verify, options,
 ) -> DesignResult:  # fmt: skip
     t_start = time.perf_counter()
-    eps0, build = _builder(model, system_file)
+    eps0, build = _builder(model, system_file, "optimize")
     eps = eps0 if eps is None else float(eps)
     if eps is None:
         raise ParameterError("optimize: give 'eps' (the system sets none)")
@@ -987,7 +987,7 @@ def landscape(
     """
     if n < 2:
         raise ParameterError("landscape: n must be ≥ 2")
-    eps0, build = _builder(model, system_file)
+    eps0, build = _builder(model, system_file, "landscape")
     eps = eps0 if eps is None else float(eps)
     if eps is None:
         raise ParameterError("landscape: give 'eps' (the system sets none)")
