@@ -694,3 +694,23 @@ def test_fold_curve_meets_the_fold_flip_point(flip, two_file):
     assert abs(ends["fold-flip"].value - ref.value) <= 1e-6 and abs(ends["fold-flip"].omega - ref.omega) <= 1e-6
     (pd,) = g.switched
     assert pd.kind == "pd" and pd.value[0] == 1.8 and abs(pd.omega[0] - flip.omega[0]) <= 1e-8
+
+
+def test_period_two_grazing_curve_ends_where_its_local_extremum_vanishes():
+    """The paper oscillator's period-2 orbit grazes its surface at Ω ≈ 2.18616 (a local extremum of
+    x1 over the two periods).  Continued in c, the grazing curve turns in c near 0.177 and ends at
+    c ≈ 0.1629 where that local extremum merges with its neighbour (a one-parameter continuation at
+    c = 0.165 has two grazings there, 3e-4 apart).  It used to stop with the ConvergenceError of a
+    forward difference whose extremum reached its window's edge; such a step is now shortened."""
+    c = chart("bilinear-stiffness", ("grazing", 2.186155), "c", (0.05, 0.2), n_periods=2,
+              options=ChartOptions(omega_window=0.05))  # fmt: skip
+    lo_end, hi_end = c.special_points
+    assert lo_end.kind == "span-end" and c.value[0] == 0.05
+    assert hi_end.kind == "curve-end" and 0.162 < hi_end.value < 0.164 and "local extremum" in hi_end.info["reason"]
+    assert c.value.max() > 0.175  # (the turn)
+    for cv, part in ((0.12, c.omega < 2.25), (0.165, c.omega > 2.25)):
+        i = np.flatnonzero(part)[np.argmin(np.abs(c.value[part] - cv))]
+        p, om = float(c.value[i]), float(c.omega[i])
+        res = continuation(_model("bilinear-stiffness", c=p), (om - 0.02, om + 0.02), n_periods=2, progress=False)
+        found = [sp.omega for sp in res.special_points if sp.kind == "grazing" and sp.n_periods == 2]
+        assert found and min(abs(w - om) for w in found) <= 1e-6, (p, om, found)

@@ -582,7 +582,10 @@ class _Curve:
         got = self.correct(last.u + f * (u - last.u), last.J, e, edge, far=ds + 1e-9)
         if got is None:
             return None
-        end = self.point(got[0], ev=got[2])
+        try:
+            end = self.point(got[0], ev=got[2])
+        except ConvergenceError:  # (see :meth:`run_direction`)
+            return None
         end.tangent = self.tangent(end, tau)
         end.side = self.stable_side(end)
         return end
@@ -651,7 +654,15 @@ class _Curve:
                     self.recenter(u)
                 except ConvergenceError:
                     return pts, self._end("curve-end", last, direction, "the grazed local extremum is gone")
-            new = self.point(u, ev=(ev[0], self.g_of(ev[3]), ev[2], ev[3]))
+            try:
+                new = self.point(u, ev=(ev[0], self.g_of(ev[3]), ev[2], ev[3]))
+            except ConvergenceError:
+                # a difference of g whose local extremum reaches the window's edge: the extremum moves
+                # fast, as where it is about to merge with its neighbour; a shorter step
+                ds *= 0.5
+                if ds < opt.ds_min:
+                    return pts, self._end("curve-end", last, direction, "the grazed local extremum leaves its window")
+                continue
             new.tangent = self.tangent(new, tau)
             if float(new.tangent[n:] @ tau[n:]) < math.cos(opt.max_angle) and ds > 2 * opt.ds_min:
                 ds *= 0.5
