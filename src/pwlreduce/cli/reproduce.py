@@ -22,11 +22,11 @@ DESCRIPTION = (
 #: the steps of ``--only`` in run order (pwlreduce.reproduce.runner.STEPS, listed here so that
 #: the parser needs no import of the steps; tests/test_reproduce.py checks they agree)
 STEP_NAMES = ("closed_forms", "structure", "fig02", "fig05_06", "fig07", "fig08_09", "fig11", "fig12", "orders",
-              "several", "several_fullcar", "chart")  # fmt: skip
+              "several", "several_fullcar", "chart", "sensitivity")  # fmt: skip
 #: the figure keys ``--only`` takes besides the step names
 FIGURE_KEYS = ("fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b")
 #: the steps ``--skip-beyond`` leaves out
-BEYOND_STEPS = ("orders", "several", "several_fullcar", "chart")
+BEYOND_STEPS = ("orders", "several", "several_fullcar", "chart", "sensitivity")
 
 
 def add(subparsers) -> None:
@@ -46,7 +46,7 @@ def add(subparsers) -> None:
         action="store_true",
         help=f"leave out the steps beyond the paper: {', '.join(BEYOND_STEPS)} (the ROMs of higher order and "
         "exact manifolds; the ROMs of several elements: the half car, the clearance and the full car; a stability "
-        "chart)",
+        "chart; exact sensitivities and a damper design)",
     )
 
 

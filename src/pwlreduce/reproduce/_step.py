@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
 FIGURES = ("fig02", "fig05", "fig06", "fig07a", "fig07b", "fig08", "fig09", "fig11a", "fig11b", "fig12")
 
 #: figures beyond the paper, in their own section of the report
-EXTRA_FIGURES = ("orders", "several", "several_fullcar", "chart")
+EXTRA_FIGURES = ("orders", "several", "several_fullcar", "chart", "sensitivity")
 
 #: the allowed verdicts of a claim
 VERDICTS = ("agrees", "partly", "disagrees")

@@ -170,6 +170,18 @@ def build_blocks(rep) -> list:
                         "the full model's within O(ε) over the whole range, as their onsets do at k⁻ = 2 (Fig. 11)."
                     )
                 )
+            if key == "sensitivity":
+                blocks.append(_Heading(2, "Beyond the paper: exact sensitivities and damper design", "sensitivity"))
+                blocks.append(
+                    _Para(
+                        "How the quarter car's resonance peak moves with the damper's coefficients, and the damper "
+                        "that minimises the wheel's peak over a wide band: derivatives taken through the exact engine "
+                        "(the forward sensitivity system per region with the saltation at each crossing, "
+                        "pwlreduce.sensitivity, docs/sensitivity.md) and a gradient-based design on the ROM verified "
+                        "on the full model (docs/damper-design.md). The exact derivatives agree with "
+                        "Richardson-extrapolated differences of recomputed peaks."
+                    )
+                )
             blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
             blocks.append(_Para(f"**This reproduction:** {f.caption}"))
             files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)

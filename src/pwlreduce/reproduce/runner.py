@@ -60,7 +60,20 @@ import scipy.linalg  # noqa: F401  (loaded before the BLAS thread limit is appli
 
 from .._util import ProgressBar, check_writable, integer, single_blas
 from ..errors import ParameterError
-from . import chart, closed_forms, fig02, fig05_06, fig07, fig08_09, fig11, fig12, orders, several, structure
+from . import (
+    chart,
+    closed_forms,
+    fig02,
+    fig05_06,
+    fig07,
+    fig08_09,
+    fig11,
+    fig12,
+    orders,
+    sensitivity,
+    several,
+    structure,
+)
 from ._common import add_note
 from ._step import FIGURES, Claim, FigureOutput, Reproduction, Settings, Step, StepData
 from .report import write_report as _write
@@ -79,6 +92,7 @@ STEPS: tuple[Step, ...] = (
     several.STEP,
     several.FULLCAR_STEP,
     chart.STEP,
+    sensitivity.STEP,
 )
 
 #: the names ``only`` accepts besides the step names: each figure key → its step
@@ -188,6 +202,7 @@ _COST = {
     "several": 9.5,
     "several_fullcar": 2.7,
     "chart": 6.0,
+    "sensitivity": 30.0,
     "fig11": 8.5,
     "fig12": 0.9,
     "fig05_06": 2.6,
