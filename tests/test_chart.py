@@ -714,3 +714,14 @@ def test_period_two_grazing_curve_ends_where_its_local_extremum_vanishes():
         res = continuation(_model("bilinear-stiffness", c=p), (om - 0.02, om + 0.02), n_periods=2, progress=False)
         found = [sp.omega for sp in res.special_points if sp.kind == "grazing" and sp.n_periods == 2]
         assert found and min(abs(w - om) for w in found) <= 1e-6, (p, om, found)
+
+
+@pytest.mark.parametrize("variant", ["auto", "min"])
+def test_rom_pd_curve_meets_the_grazing_pd_point(corner, stop_file, variant):
+    """The ROMs' pd curves turn the same corner: their grazing–pd point lies within O(ε) of the full
+    model's (ε = 0.01; `auto` within 1.1e-3 in g, `min` 0.019)."""
+    c = chart(None, ("pd", 2.1255), "g", (1.4, 2.2), system_file=stop_file, variant=variant)
+    lo_end = c.special_points[0]
+    ref = corner.special_points[0]
+    assert lo_end.kind == "grazing-pd" and "grazes stop" in lo_end.info["reason"]
+    assert abs(lo_end.value - ref.value) <= 3 * 0.01 and abs(lo_end.omega - ref.omega) <= 3 * 0.01
