@@ -61,6 +61,30 @@ class _Image:
     caption: str
 
 
+#: the sections of the figures beyond the paper: key → (heading, anchor, introduction or "")
+_BEYOND = {
+    "several": ("Beyond the paper: several piecewise-linear elements", "several", ""),
+    "several_fullcar": ("The full car", "several-fullcar", ""),
+    "chart": (
+        "Beyond the paper: a stability chart",
+        "chart",
+        "Where in the (Ω, k⁻) plane the period-1 orbit of Sect. 5's oscillator period-doubles: the subharmonic "
+        "onset of Fig. 11 continued in the stiffness k⁻ on the exact period map (pwlreduce.charts, docs/charts.md), "
+        "for the full model and the ROMs. The ROMs' curves follow the full model's within O(ε) over the whole range, "
+        "as their onsets do at k⁻ = 2 (Fig. 11).",
+    ),
+    "sensitivity": (
+        "Beyond the paper: exact sensitivities and damper design",
+        "sensitivity",
+        "How the quarter car's resonance peak moves with the damper's coefficients, and the damper that minimises "
+        "the wheel's peak over a wide band: derivatives taken through the exact engine (the forward sensitivity "
+        "system per region with the saltation at each crossing, pwlreduce.sensitivity, docs/sensitivity.md) and a "
+        "gradient-based design on the ROM verified on the full model (docs/damper-design.md). The exact "
+        "derivatives agree with Richardson-extrapolated differences of recomputed peaks.",
+    ),
+}
+
+
 def _fmt_time(seconds: float) -> str:
     return f"{seconds:.1f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
 
@@ -154,34 +178,12 @@ def build_blocks(rep) -> list:
     for key in EXTRA_FIGURES:
         f = rep.figures.get(key)
         if f is not None:
-            if key == "several":
-                blocks.append(_Heading(2, "Beyond the paper: several piecewise-linear elements", "several"))
-            if key == "several_fullcar":
-                if "several" not in rep.figures:
-                    blocks.append(_Heading(2, "Beyond the paper: several piecewise-linear elements", "several"))
-                blocks.append(_Heading(3, "The full car", "several-fullcar"))
-            if key == "chart":
-                blocks.append(_Heading(2, "Beyond the paper: a stability chart", "chart"))
-                blocks.append(
-                    _Para(
-                        "Where in the (Ω, k⁻) plane the period-1 orbit of Sect. 5's oscillator period-doubles: the "
-                        "subharmonic onset of Fig. 11 continued in the stiffness k⁻ on the exact period map "
-                        "(pwlreduce.charts, docs/charts.md), for the full model and the ROMs. The ROMs' curves follow "
-                        "the full model's within O(ε) over the whole range, as their onsets do at k⁻ = 2 (Fig. 11)."
-                    )
-                )
-            if key == "sensitivity":
-                blocks.append(_Heading(2, "Beyond the paper: exact sensitivities and damper design", "sensitivity"))
-                blocks.append(
-                    _Para(
-                        "How the quarter car's resonance peak moves with the damper's coefficients, and the damper "
-                        "that minimises the wheel's peak over a wide band: derivatives taken through the exact engine "
-                        "(the forward sensitivity system per region with the saltation at each crossing, "
-                        "pwlreduce.sensitivity, docs/sensitivity.md) and a gradient-based design on the ROM verified "
-                        "on the full model (docs/damper-design.md). The exact derivatives agree with "
-                        "Richardson-extrapolated differences of recomputed peaks."
-                    )
-                )
+            if key == "several_fullcar" and "several" not in rep.figures:
+                blocks.append(_Heading(2, *_BEYOND["several"][:2]))
+            heading, anchor, intro = _BEYOND[key]
+            blocks.append(_Heading(3 if key == "several_fullcar" else 2, heading, anchor))
+            if intro:
+                blocks.append(_Para(intro))
             blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
             blocks.append(_Para(f"**This reproduction:** {f.caption}"))
             files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)
