@@ -61,7 +61,7 @@ class _Image:
     caption: str
 
 
-#: the sections of the figures beyond the paper: key → (heading, anchor, introduction or "")
+#: the sections of the figures beyond the paper (but the order study's): key → (heading, anchor, introduction or "")
 _BEYOND = {
     "several": ("Beyond the paper: several piecewise-linear elements", "several", ""),
     "several_fullcar": ("The full car", "several-fullcar", ""),
@@ -180,10 +180,11 @@ def build_blocks(rep) -> list:
         if f is not None:
             if key == "several_fullcar" and "several" not in rep.figures:
                 blocks.append(_Heading(2, *_BEYOND["several"][:2]))
-            heading, anchor, intro = _BEYOND[key]
-            blocks.append(_Heading(3 if key == "several_fullcar" else 2, heading, anchor))
-            if intro:
-                blocks.append(_Para(intro))
+            if key in _BEYOND:  # (the order study's figure follows its table's heading)
+                heading, anchor, intro = _BEYOND[key]
+                blocks.append(_Heading(3 if key == "several_fullcar" else 2, heading, anchor))
+                if intro:
+                    blocks.append(_Para(intro))
             blocks.append(_Image(f.png, f"figures/{f.png.name}", f.title, f.caption))
             blocks.append(_Para(f"**This reproduction:** {f.caption}"))
             files = ", ".join(f"`{_rel(p, rep.out)}`" for p in f.data)
