@@ -41,6 +41,9 @@ __all__ = ["ChartOptions", "Chart", "CodimTwoPoint", "chart", "CHART_KINDS"]
 
 #: the codim-1 points a chart continues
 CHART_KINDS = ("pd", "fold", "grazing")
+#: what a run at an iterate or a trial point may raise where there is no orbit or no model (the
+#: corrector then fails, a trial point is discarded)
+_NO_RUN = (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError)
 #: the codim-2 point met by a curve of one kind when another kind's test changes sign
 _MEETS = {
     ("pd", "fold"): "fold-flip",
@@ -504,7 +507,7 @@ class _Curve:
                 return None
             try:
                 ev = self.evaluate(u)
-            except (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError):
+            except _NO_RUN:
                 return None  # (no orbit there, or no model: an iterate's parameter where it is not valid)
             F, g, Phi, _ = ev
             N = float(a @ u - c)
@@ -637,9 +640,10 @@ class _Curve:
                 ahead_checked = last
                 found = self._grazing_ahead(last, tau, ds)
                 if found is not None:
-                    found.side = self.stable_side(found)
-                    pts.append(found)
-                    return pts, found.end  # type: ignore[attr-defined]
+                    corner, end_point = found
+                    corner.side = self.stable_side(corner)
+                    pts.append(corner)
+                    return pts, end_point
             if got is None:
                 ds *= 0.5
                 if ds < opt.ds_min:
@@ -693,17 +697,20 @@ class _Curve:
                 ds = max(0.6 * ds, opt.ds_min)
         return pts, self._end("max-points", last, direction, "max_points reached")
 
-    def _surface_extrema(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+    def _surface_extrema(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple] | None:
         """The max and min over the k periods from u's state of every surface's switching function,
-        shapes (m,), and the crossing signature of the run."""
+        shapes (m,), and the crossing signature of the run; None if the run fails there."""
         n = u.size - 2
         om, p = float(u[n]), float(u[n + 1])
-        res = self.fam.run(u[:n], om, p, self.k, record=True, key="graze")
+        try:
+            res = self.fam.run(u[:n], om, p, self.k, record=True, key="graze")
+        except _NO_RUN:
+            return None
         m = self.fam.pmap(om, p).rt.n_surfaces
         hi, lo = np.asarray(res.maxima, dtype=float), np.asarray(res.minima, dtype=float)
         return hi[hi.size - m :], lo[lo.size - m :], self.signature(res)
 
-    def _grazing_ahead(self, last: _Pt, tau: np.ndarray, ds: float) -> _Pt | None:
+    def _grazing_ahead(self, last: _Pt, tau: np.ndarray, ds: float) -> tuple[_Pt, CodimTwoPoint] | None:
         """The point of a pd or fold curve between ``last`` and the failed step ``ds`` ahead where the
         orbit grazes a system element's surface, or None if no element's extremum reaches zero there.
 
@@ -714,12 +721,14 @@ class _Curve:
         corrector fails.  The extremum e of the grazed switching function is smooth along the curve
         up to the corner; it is driven to zero by a safeguarded secant in the step length s on the
         corrector's side (a failed or crossed step bounds s from above).  Returns the located point
-        with the attribute ``end``, its :class:`CodimTwoPoint`."""
+        and its :class:`CodimTwoPoint`."""
         opt = self.opt
         n = last.u.size - 2
         mask = self.elements
-        hi0, lo0, sig0 = self._surface_extrema(last.u)
-        hi1, lo1, _ = self._surface_extrema(last.u + ds * tau)
+        here, ahead = self._surface_extrema(last.u), self._surface_extrema(last.u + ds * tau)
+        if here is None or ahead is None:
+            return None
+        (hi0, lo0, sig0), (hi1, lo1, _) = here, ahead
         if mask is None or mask.shape != hi0.shape:
             mask = np.ones(hi0.shape, dtype=bool)
         # candidates: an element's max or min over the orbit that changes sign over the failed step
@@ -744,11 +753,9 @@ class _Curve:
                 s = 0.5 * (s_lo + s_hi)
             got = self.correct(last.u + s * tau, last.J, av, float(av @ last.u) + s, far=s + 1e-9)
             e = None
-            if got is not None:
-                h, lw, sig = self._surface_extrema(got[0])
-                e = float(h[j] if which > 0 else lw[j])
-                if sig != sig0 or (e > 0) != (e_lo > 0):
-                    e = None if sig != sig0 else e
+            at = None if got is None else self._surface_extrema(got[0])
+            if at is not None and at[2] == sig0:  # (on the corrector's side: the same crossings)
+                e = float(at[0][j] if which > 0 else at[1][j])
             if e is not None and (e > 0) == (e_lo > 0):
                 s_lo, e_lo, best = s, e, got
                 if side == -1:
@@ -756,8 +763,8 @@ class _Curve:
                 side = -1
             else:
                 # beyond the corner: the corrector fails or the orbit crosses; e there from the guess
-                h, lw, _ = self._surface_extrema(last.u + s * tau)
-                s_hi, e_hi = s, float(h[j] if which > 0 else lw[j])
+                guess = self._surface_extrema(last.u + s * tau)
+                s_hi, e_hi = s, -e_lo if guess is None else float(guess[0][j] if which > 0 else guess[1][j])
                 if (e_hi > 0) == (e_lo > 0):  # (the guess is not past zero: halve towards the bracket)
                     e_hi = -e_lo
                 if side == 1:
@@ -773,10 +780,8 @@ class _Curve:
         kind = _MEETS[(self.kind, "grazing")]
         direction = 1 if tau[-1] > 0 else -1
         name = self.fam.pmap(float(pt.u[n]), float(pt.u[n + 1])).rt.surface_names[j]
-        pt.end = self._end(  # type: ignore[attr-defined]
-            kind, pt, direction, f"{kind}: the orbit grazes {name} (the curve turns a corner there)", surfaces=[j]
-        )
-        return pt
+        reason = f"{kind}: the orbit grazes {name} (the curve turns a corner there)"
+        return pt, self._end(kind, pt, direction, reason, surfaces=[j])
 
     def _refine_corner(self, b: _Pt, test: str) -> _Pt | None:
         """The grazing-pd or grazing-fold point near ``b`` of a grazing curve, located exactly from the
@@ -796,12 +801,14 @@ class _Curve:
             u0[n + 1] += sign * dp
             try:
                 start = _start_on(other, u0, 10 * dp)
-            except (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError):
+            except _NO_RUN:
                 continue
             if start is None:
                 continue
-            hi, lo, _ = other._surface_extrema(start.u)
-            e = float(hi[j] if self.which > 0 else lo[j])
+            ext = other._surface_extrema(start.u)
+            if ext is None:
+                continue
+            e = float(ext[0][j] if self.which > 0 else ext[1][j])
             if (e > 0) == (self.which > 0):  # (its orbit crosses the surface: the corner's other side)
                 continue
             t0 = np.zeros(n + 2)
@@ -813,8 +820,8 @@ class _Curve:
             other.border(start.Phi)
             found = other._grazing_ahead(start, tau, 2 * dp / max(abs(float(tau[-1])), 1e-3))
             if found is not None:
-                found.tangent = b.tangent
-                return found
+                found[0].tangent = b.tangent
+                return found[0]
         return None
 
     @staticmethod
