@@ -101,7 +101,11 @@ def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
     p = process("check", "half-car", "--json")
     assert p.returncode == 0, p.stderr
     doc = json.loads(p.stdout)
-    assert doc["lmi"] == {"policy": "auto", "max_subsystems": LMI_AUTO_MAX}
+    assert doc["lmi"] == {"policy": "auto", "max_subsystems": LMI_AUTO_MAX, "not_checked": [],
+                          "ran": ["full", "ROM critical", "ROM discontinuous"],
+                          "skipped": ["ROM min", "ROM max", "ROM far-field", "ROM auto"]}  # fmt: skip
+    assert doc["full"]["regions_are"] == "elements" and doc["roms"]["discontinuous"]["regions_are"] == "elements"
+    assert doc["roms"]["min"]["regions_are"] == "lattice" and doc["roms"]["auto"]["regions_are"] == "bridged"
     assert doc["convergent"]["feasible"] and doc["full"]["convergence"]["status"] == "feasible"
     for v in ("min", "max", "far-field"):
         rom = doc["roms"][v]
@@ -121,6 +125,56 @@ def test_check_half_car_skips_the_large_lattice_lmis_and_says_so():
     assert "regions" in head and "subsystems" in head
     assert "skipped: 1024 distinct linear subsystems" in text.stdout
     assert "subsystems: its distinct linear parts" in text.stdout
+    # which LMIs ran, and what a lattice ROM's regions are
+    assert "run on: full, ROM critical, ROM discontinuous" in text.stdout
+    assert "skipped: ROM min, ROM max, ROM far-field, ROM auto; --lmi all runs them" in text.stdout
+    assert "regions of ROM critical, min, max, far-field (lattice): an element pattern σ and" in text.stdout
+
+
+def test_check_default_lmi_verdicts_are_those_of_lmi_all():
+    """The LMIs the default runs give what --lmi all gives on the same models; --lmi all adds the
+    others and says so (clearance: the lattice ROMs are small; a two-element chain: skipped by default)."""
+    from pwlreduce.models.chain import chain
+
+    for system, variants in ((clearance(), None), (chain(n_elements=2), ("critical", "discontinuous", "min"))):
+        auto = check_system(system, variants=variants, n_samples=4, rtol=1e-2)
+        every = check_system(system, variants=variants, n_samples=4, rtol=1e-2, lmi="all")
+        assert auto["full"]["convergence"] == every["full"]["convergence"]
+        assert set(auto["lmi"]["ran"]) <= set(every["lmi"]["ran"])
+        assert every["lmi"]["skipped"] == [] and auto["lmi"]["not_checked"] == every["lmi"]["not_checked"]
+        for v, rom in auto["roms"].items():
+            if f"ROM {v}" in auto["lmi"]["ran"]:
+                assert rom["convergence"] == every["roms"][v]["convergence"], v
+            else:
+                assert rom["convergence"]["status"] == "skipped" and f"ROM {v}" in every["lmi"]["ran"]
+        assert {v: r["continuous"] for v, r in auto["roms"].items()} == {
+            v: r["continuous"] for v, r in every["roms"].items()
+        }
+
+
+def test_check_of_the_full_car_says_what_its_lattice_roms_regions_are():
+    """The full car's lattice ROMs (hundreds of surfaces) are built on entry: not checked under any
+    --lmi, and the report says what their regions are (no check run: the notes from a report)."""
+    report = {
+        "elements": ["d1", "d2"],
+        "roms": {"critical": {"regions_are": "lattice"}, "min": {"regions_are": "lattice, built on entry"},
+                 "auto": {"regions_are": "bridged"}, "discontinuous": {"regions_are": "elements"}},
+        "lmi": {"policy": "all", "max_subsystems": None, "ran": ["full", "ROM critical"], "skipped": [],
+                "not_checked": ["ROM min", "ROM auto"]},
+    }  # fmt: skip
+    from pwlreduce.reduction.checks import REGION_KINDS, _lmi_lines, _regions_note
+
+    notes = _regions_note(report)
+    assert [n.split(":")[0] for n in notes] == [
+        "regions of ROM critical (lattice)",
+        "regions of ROM min (lattice, built on entry)",
+        "regions of ROM auto (bridged)",
+    ]
+    assert notes[1].endswith(REGION_KINDS["lattice, built on entry"])
+    lines = _lmi_lines(report)
+    assert lines[0].endswith("run on: full, ROM critical") and "--lmi all: every model with a complete" in lines[0]
+    assert lines[1].startswith("  not checked: ROM min, ROM auto") and len(lines) == 2
+    assert _regions_note(report | {"elements": ["h"]}) == []  # one element: nothing to say
 
 
 @pytest.mark.parametrize("lmi", ["full", "all"])
@@ -502,3 +556,80 @@ def test_study_default_output_is_the_first_state(tmp_path):
     assert xr.load_dataset(out).attrs["output"] == "x"
     code = process("study", "--help")
     assert "default: the model's first state" in code.stdout
+
+
+def test_check_lattice_caches_give_what_a_fresh_computation_gives(monkeypatch):
+    """The critical ROM's lattice (order 0) and the matched ROMs' (order 1) share the linear
+    programs of the O(1) comparisons on the critical cells, and every fast variable each cell's deep
+    direction: order 1 after order 0 solves none of the former and each of the latter once, and gives
+    what order 1 alone gives; a second identical call is the first's result."""
+    from pwlreduce.models.vehicles import half_car
+    from pwlreduce.reduction import lattice
+
+    lps, deeps = [], []
+    lp_min, deep_direction = lattice._lp_min, lattice._deep_direction
+
+    def counted_lp(c, A_ub, b_ub, box=None):
+        lps.append(box)
+        return lp_min(c, A_ub, b_ub, box)
+
+    monkeypatch.setattr(lattice, "_lp_min", counted_lp)
+    monkeypatch.setattr(lattice, "_deep_direction", lambda *a: deeps.append(1) or deep_direction(*a))
+    shared = half_car()
+    first = lattice.lattice_choices(shared, 0, "far-field")
+    assert lattice.lattice_choices(shared, 0, "far-field") is first
+    n_lp = lps.count(None)
+    assert n_lp > 0
+    after = lattice.lattice_choices(shared, 1, "far-field")
+    assert lps.count(None) == n_lp  # the O(1) comparisons: order 0's
+    n_cells = len(lattice._shared(shared.normal_form().system)["cells"])
+    assert 0 < len(deeps) <= n_cells  # once a cell, for every fast variable
+    del lps[:], deeps[:]
+    alone = lattice.lattice_choices(half_car(), 1, "far-field")  # a new system: nothing cached
+    assert after == alone and lps.count(None) == n_lp
+
+
+def test_check_cell_minimum_in_closed_form_is_the_linear_programs():
+    """The far-field groups' O(1) comparisons (min of a piece difference over a critical cell):
+    where the closed form decides (independent rows or one dependent row, no tie), it gives the
+    linear program's answer, unbounded or the value, on random cells with an interior."""
+    from scipy.optimize import linprog
+
+    from pwlreduce.reduction.lattice import _UNDECIDED, _cell_min
+
+    rng = np.random.default_rng(7)
+    decided = 0
+    for _ in range(400):
+        s = int(rng.integers(1, 6))
+        m = int(rng.integers(1, s + 2))
+        A = rng.normal(size=(m, s))
+        if m >= 2 and rng.random() < 0.5:
+            A[-1] = A[:-1].T @ rng.normal(size=m - 1)  # one dependent row (the full car's wheels)
+        b = A @ rng.normal(size=s) + rng.uniform(0.1, 1.0, size=m)  # an interior point
+        c = A.T @ rng.normal(size=m) if rng.random() < 0.8 else rng.normal(size=s)
+        got = _cell_min(c, A, b)
+        if got is _UNDECIDED:
+            continue
+        decided += 1
+        res = linprog(c, A_ub=A, b_ub=b, bounds=[(None, None)] * s, method="highs")
+        if res.status == 0:
+            assert got is not None and abs(got - res.fun) <= 1e-9 * max(1.0, abs(res.fun))
+        else:
+            assert got is None  # (HiGHS: unbounded, or "infeasible" from presolve; _lp_min's None either way)
+    assert decided > 300
+    # a tie (c along one row only, the other multiplier 0) is left to the linear program
+    assert _cell_min(np.array([0.0, 1.0]), np.eye(2), np.zeros(2)) is _UNDECIDED
+
+
+def test_lmi_solver_options_put_clarabel_on_one_thread_where_it_has_threads(monkeypatch):
+    """The SDPs run Clarabel on one thread when the installed version has the setting (the same
+    certificate as on two, faster on a shared machine), and without the setting otherwise."""
+    from pwlreduce.reduction.convergence import sdp
+
+    opts = sdp._options("CLARABEL", 16)
+    assert {k: v for k, v in opts.items() if k != "max_threads"} == sdp._SOLVER_OPTIONS["CLARABEL"]
+    assert opts.get("max_threads") == (1 if sdp._clarabel_has_threads() else None)
+    assert "max_threads" not in sdp._options("SCS", 16)
+    assert sdp._options("CLARABEL", sdp.ONE_THREAD_MAX + 1) == sdp._SOLVER_OPTIONS["CLARABEL"]  # a large SDP
+    monkeypatch.setattr(sdp, "_clarabel_has_threads", lambda: False)  # an older Clarabel
+    assert sdp._options("CLARABEL", 16) == sdp._SOLVER_OPTIONS["CLARABEL"]

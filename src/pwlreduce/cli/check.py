@@ -15,7 +15,9 @@ DESCRIPTION = (
     "LMI runs on the full model and on every ROM with at most {max} distinct linear\n"
     "subsystems; a lattice ROM of several elements has many more (the half car's: 1024) and\n"
     "is listed as skipped, --lmi all runs it too.  The table's 'regions' are the regions of\n"
-    "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes)."
+    "each model's runtime form, 'subsystems' their distinct linear parts (what the LMI takes);\n"
+    "below it the report says what the regions of each kind of ROM are and which models the\n"
+    "LMI ran on."
 )
 
 

@@ -43,6 +43,8 @@ __all__ = [
     "field_jumps",
     "format_report",
     "ROM_VARIANTS",
+    "REGION_KINDS",
+    "regions_are",
     "JUMP_RTOL",
     "LMI_POLICIES",
     "LMI_AUTO_MAX",
@@ -295,6 +297,19 @@ def _lmi_note(lmi) -> dict[str, Any]:
     return {"policy": lmi, "max_subsystems": LMI_AUTO_MAX if lmi == "auto" else (0 if lmi == "full" else None)}
 
 
+def _lmi_ran(full: dict, roms: dict) -> dict[str, list[str]]:
+    """Which models the LMI ran on (``ran``), was skipped for (``skipped``: the policy or the work
+    budget) or could not take (``not_checked``: regions built on entry), as report names
+    (``"full"``, ``"ROM min"``)."""
+    out: dict[str, list[str]] = {"ran": [], "skipped": [], "not_checked": []}
+    for name, c in [("full", full)] + [(f"ROM {v}", c) for v, c in roms.items()]:
+        if "convergence" not in c:  # (a ROM that could not be built)
+            continue
+        status = c["convergence"]["status"]
+        out["skipped" if status == "skipped" else "not_checked" if status == "not checked" else "ran"].append(name)
+    return out
+
+
 def _eigen_json(ev: np.ndarray) -> dict[str, list[float]]:
     ev = np.asarray(ev, dtype=complex)
     order = np.lexsort((ev.imag, ev.real))
@@ -319,11 +334,60 @@ def _checked_roms(
                     model, omega=omega, n_samples=n_samples, seed=seed, lmi_limit=lmi_limit, lmi_cache=cache,
                     **lmi_options,
                 )  # fmt: skip
+            roms[str(variant)]["regions_are"] = regions_are(model, roms[str(variant)])
         except ParameterError:
             raise
         except (PwlReduceError, ValueError, np.linalg.LinAlgError) as exc:
             roms[str(variant)] = {"error": " ".join(str(exc).split())}
     return roms
+
+
+#: what the regions of a model's runtime form are, by :func:`regions_are`'s kind (``pwlreduce check``)
+REGION_KINDS = {
+    "elements": "one per occurring pattern σ of the elements' states (active or not)",
+    "lattice": (
+        "an element pattern σ and, per fast variable, the region τ whose piece its max–min takes ('region σ; "
+        "y1:τ, …'), bounded by the elements' surfaces and those where two pieces are equal (h_c_y1[τ] - "
+        "h_c_y1[τ'] for the critical pieces, h_s_… at order N); every combination is in its table, some empty, "
+        "so the subsystems may over-count those a trajectory meets"
+    ),
+    "lattice, built on entry": (
+        "lattice cells (an element pattern and, per fast variable, the region whose piece its max–min takes), "
+        "too many surfaces to tabulate: each is built when a trajectory, here a sample point of the check, "
+        "first enters it; the count is of those met so far"
+    ),
+    "bridged": (
+        "an element pattern and the band of each bridge and clip of the bridged composition (one factor each), "
+        f"each built when a trajectory first enters it; for the check all of them with at most "
+        f"{KEYED_ENUMERATE_SURFACES} surfaces, else those its sample points meet"
+    ),
+}
+
+
+def regions_are(model, checked: dict) -> str:
+    """The kind of a model's runtime regions, a key of :data:`REGION_KINDS`.
+
+    Parameters
+    ----------
+    model : FullModel or ReducedModel
+    checked : dict
+        Its :func:`check_model` dict.
+
+    Returns
+    -------
+    str
+        ``"elements"`` (the full model, the discontinuous ROM and every ROM of one element),
+        ``"lattice"`` (the critical and the matched ROMs of several elements: min, max,
+        far-field, lists), ``"lattice, built on entry"`` (those whose regions are not all built
+        for the check: more than :data:`KEYED_ENUMERATE_SURFACES` surfaces) or ``"bridged"``
+        (variant ``auto``).
+    """
+    kind = getattr(model, "kind", "full")
+    if kind in ("full", "discontinuous") or model.system.n_elements == 1:
+        return "elements"
+    if kind == "bridged":
+        return "bridged"
+    return "lattice, built on entry" if checked["convergence"]["status"] == "not checked" else "lattice"
 
 
 #: points in all (over the pairs of neighbouring regions) at which :func:`critical_gaps` measures
@@ -409,8 +473,9 @@ def check_system(
     dict (JSON-serialisable)
         ``continuous`` (bool), ``attracting`` (bool), ``convergent`` ({"feasible": bool,
         "margin": float}) — for the full model — and the details ``model``, ``eps``, ``order``,
-        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems"}), ``full``, ``roms`` ({variant:
-        :func:`check_model` dict, or {"error": message}}), ``elements``, ``regions`` (labels,
+        ``omega``, ``params``, ``lmi`` ({"policy", "max_subsystems", and the report names of the models
+        the LMI ``ran`` on, ``skipped`` and ``not_checked``}), ``full``, ``roms`` ({variant:
+        :func:`check_model` dict with ``regions_are`` (:func:`regions_are`), or {"error": message}}), ``elements``, ``regions`` (labels,
         character j for element j), ``eigenvalues`` (of each region's fast block at ε = 0,
         {"real", "imag"}, by region label; for one element by the paper's ``plus``/``minus``),
         ``critical_manifold_gap`` (the largest of) ``critical_manifold_gaps`` ({element: gap},
@@ -444,6 +509,7 @@ def check_system(
         build_model(system, "full"), omega=omega, n_samples=n_samples, seed=seed, lmi_limit=full_limit,
         lmi_cache=cache, **lmi_options,
     )  # fmt: skip
+    full_check["regions_are"] = "elements"
     models: dict[str, Any] = {}
     roms = _checked_roms(system, variants, order, omega, n_samples, seed, rom_limit, cache, models, **lmi_options)
     s = hs.n_slow
@@ -473,7 +539,7 @@ def check_system(
         "order": order,
         "omega": float(omega),
         "params": {str(k): float(v) for k, v in hs.params.items()},
-        "lmi": _lmi_note(lmi),
+        "lmi": _lmi_note(lmi) | _lmi_ran(full_check, roms),
         "elements": list(hs.element_names),
         "regions": labels,
         "continuous": bool(full_check["continuous"]),
@@ -553,6 +619,8 @@ def format_report(report: dict[str, Any]) -> str:
         "(regions: those of the model's runtime form, one per combination of the pieces and element states it "
         "tells apart; subsystems: its distinct linear parts, which the convergence LMI takes)"
     )
+    lines.extend(_regions_note(report))
+    lines.extend(_lmi_lines(report))
     auto = report.get("far_field_rules")
     choices = report.get("auto_choices")
     if isinstance(choices, dict):
@@ -582,6 +650,42 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append(f"full model: continuous {_yes(report['continuous'])}, {verdict}{margin}")
     lines.append("  " + report["full"]["convergence"]["message"])
     return "\n".join(lines)
+
+
+def _regions_note(report: dict[str, Any]) -> list[str]:
+    """What the regions of the table's models are, one line per kind (:data:`REGION_KINDS`) but the
+    element patterns; none for a system of one element."""
+    if len(report.get("elements", ())) < 2:
+        return []
+    kinds: dict[str, list[str]] = {}
+    for name, c in report["roms"].items():
+        kind = c.get("regions_are")
+        if kind in REGION_KINDS and kind != "elements":
+            kinds.setdefault(kind, []).append(name)
+    return [f"regions of ROM {', '.join(names)} ({kind}): {REGION_KINDS[kind]}" for kind, names in kinds.items()]
+
+
+def _lmi_lines(report: dict[str, Any]) -> list[str]:
+    """Which models the LMI ran on, under which ``--lmi`` policy, and what ``--lmi all`` adds."""
+    note = report.get("lmi") or {}
+    if "ran" not in note:
+        return []
+    policy = note.get("policy", "auto")
+    what = {
+        "auto": f"the full model and every ROM with at most {note.get('max_subsystems')} distinct linear subsystems",
+        "full": "the full model only",
+        "all": "every model with a complete list of linear subsystems",
+    }.get(policy, policy)
+    out = [f"convergence LMI (--lmi {policy}: {what}) run on: {', '.join(note['ran']) or 'none'}"]
+    if note["skipped"]:
+        them = "them" if len(note["skipped"]) > 1 else "it"
+        out.append(f"  skipped: {', '.join(note['skipped'])}" + (f"; --lmi all runs {them}" if policy != "all" else ""))
+    if note["not_checked"]:
+        out.append(
+            f"  not checked: {', '.join(note['not_checked'])} (regions built on entry: no complete list of "
+            "subsystems, under any --lmi)"
+        )
+    return out
 
 
 def check_report(system, order=1, lmi: str = "auto") -> dict[str, Any]:

@@ -17,6 +17,7 @@ bridged composition (:mod:`pwlreduce.reduction.bridged`) has none by constructio
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -105,7 +106,7 @@ def deep_mismatches(
     value: Callable[[np.ndarray, np.ndarray], np.ndarray],
     omega: float = 1.0,
     n_points: int = 32,
-    seed: int = 0,
+    seed: int | None = 0,
     left_out: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> dict[int, list[int]]:
     """Per fast variable, the regions deep inside which a composition is not the region's own piece.
@@ -132,11 +133,9 @@ def deep_mismatches(
     dict
         ``fast index → sorted list of patterns`` (only fast variables with a mismatch).
     """
-    rng = np.random.default_rng(seed)
     nh = nf.forcing.n_harmonics
     out: dict[int, list[int]] = {}
-    for p in nf.patterns:
-        X, T = deep_points(nf, p, n_points, rng, omega)
+    for p, X, T in _region_points(nf, omega, n_points, seed):
         if not len(X):
             continue
         want = X @ pieces[p].H.T + basis(T, omega, nh) @ pieces[p].V.T
@@ -148,3 +147,26 @@ def deep_mismatches(
         for i in np.flatnonzero(bad):
             out.setdefault(int(i), []).append(p)
     return out
+
+
+#: per normal-form system: the deep points of :func:`deep_mismatches` by (Ω, n_points, seed), the
+#: same for every composition of that system (its ROMs are checked on one set of points)
+_POINTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _region_points(nf: HingeSystem, omega: float, n_points: int, seed: int | None) -> list:
+    """[(pattern, X, T)] of every occurring pattern, drawn in order from one generator seeded ``seed``
+    (:func:`deep_points`), computed once per system and arguments; the arrays are read-only."""
+    per = _POINTS.setdefault(nf, {}) if seed is not None else {}  # (seed None: fresh points each call)
+    key = (float(omega), int(n_points), seed)
+    got = per.get(key)
+    if got is None:
+        rng = np.random.default_rng(seed)
+        got = []
+        for p in nf.patterns:
+            X, T = deep_points(nf, p, n_points, rng, omega)
+            X.flags.writeable = False
+            T.flags.writeable = False
+            got.append((p, X, T))
+        per[key] = got
+    return got

@@ -114,8 +114,14 @@ def _critical_cells(nf: HingeSystem, hc: dict[int, AffineManifold]):
 
 
 def _lp_min(c, A_ub, b_ub, box: float | None = None):
-    """min c·x over {A_ub x ≤ b_ub} (and |x_i| ≤ box); None when unbounded below."""
+    """min c·x over {A_ub x ≤ b_ub} (and |x_i| ≤ box); None when unbounded below.  Without a box,
+    the closed form :func:`_cell_min` where it decides, else a linear program."""
     from scipy.optimize import linprog
+
+    if box is None:
+        got = _cell_min(np.asarray(c, dtype=float), np.asarray(A_ub, dtype=float), np.asarray(b_ub, dtype=float))
+        if got is not _UNDECIDED:
+            return got
 
     bounds = [(None, None) if box is None else (-box, box)] * len(c)
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
@@ -126,8 +132,79 @@ def _lp_min(c, A_ub, b_ub, box: float | None = None):
     return float(res.fun)
 
 
-def _auto_groups(nf: HingeSystem, i: int, hc, hs, cells):
-    """Ovchinnikov's groups for fast variable i and whether the far field decided every test."""
+#: what :func:`_cell_min` returns when it leaves the minimum to the linear program
+_UNDECIDED = object()
+#: :func:`_cell_min`: relative size below which a part of c, or a multiplier, counts as a tie
+_CELL_TIE = 1e-6
+
+
+def _cell_min(c: np.ndarray, A: np.ndarray, b: np.ndarray):
+    """min c·x over a cell {A x ≤ b} with an interior, by its dual where that is clear-cut.
+
+    The dual is max −b·λ over λ ≥ 0 with Aᵀλ = −c; its solutions of the equation are
+    λ = −μ + t n, μ the least-squares solution of Aᵀμ = c and n spanning the null space of Aᵀ.
+    If c has a part across the rows' span there are none: c·x is unbounded below (``None``).  With
+    independent rows (no n) or one dependent row (a line of solutions, as the full car's four
+    wheels on three body coordinates), λ ≥ 0 is an interval of t: empty, the primal is unbounded
+    (``None``); else the primal minimum is the dual's, b·μ − t* (b·n) at the end t* of the interval
+    that maximises it (the cell is not empty, so that end is finite).  ``_UNDECIDED`` (the linear
+    program decides) for more dependent rows, and where a relative :data:`_CELL_TIE` decides
+    (c's part across the span, an interval of nearly zero length, an end at infinity).
+    """
+    m, s = A.shape
+    norms = np.linalg.norm(A, axis=1)
+    cn = float(np.linalg.norm(c))
+    if cn == 0.0 or np.any(norms == 0.0):
+        return _UNDECIDED
+    A, b = A / norms[:, None], b / norms  # unit rows: λ in units of |c|
+    U, sv, Vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > 1e-9 * sv[0]))
+    if m - rank > 1 or (rank < len(sv) and sv[rank] > 1e-13 * sv[0]):
+        return _UNDECIDED  # (nearly dependent rows beyond one)
+    mu = U[:, :rank] @ ((Vt[:rank] @ c) / sv[:rank])  # Aᵀμ ≈ c, least squares (Aᵀ = V S Uᵀ)
+    across = float(np.linalg.norm(c - A.T @ mu))
+    if across > _CELL_TIE * cn:
+        return None
+    if across > 1e-12 * cn:
+        return _UNDECIDED
+    lam0 = -mu
+    if rank == m:  # λ = −μ is the only candidate
+        if np.any(np.abs(lam0) <= _CELL_TIE * cn):
+            return _UNDECIDED
+        return None if np.any(lam0 < 0) else float(b @ mu)
+    n = U[:, rank]
+    lo, hi = -np.inf, np.inf
+    for lj, nj in zip(lam0, n):
+        if abs(nj) <= 1e-12:
+            if abs(lj) <= _CELL_TIE * cn:
+                return _UNDECIDED
+            if lj < 0:
+                return None
+        elif nj > 0:
+            lo = max(lo, -lj / nj)
+        else:
+            hi = min(hi, -lj / nj)
+    if hi - lo < -_CELL_TIE * cn:
+        return None
+    if hi - lo <= _CELL_TIE * cn:
+        return _UNDECIDED
+    bn = float(b @ n)
+    t = lo if bn > 0 else hi  # the dual objective −b·λ0 − t (b·n), maximised
+    if abs(bn) <= 1e-12 * max(1.0, float(np.max(np.abs(b)))):
+        t = lo if np.isfinite(lo) else hi  # (constant along the line)
+    if not np.isfinite(t):
+        return _UNDECIDED
+    return float(b @ mu - t * bn)
+
+
+def _auto_groups(nf: HingeSystem, i: int, hc, hs, cells, memo: dict | None = None):
+    """Ovchinnikov's groups for fast variable i and whether the far field decided every test.
+
+    ``memo`` (:func:`_shared`) holds the results that depend on the critical pieces and cells
+    only, shared by every order and fast variable: each cell's deep direction and each O(1)
+    comparison (``("lp", i, σ, τ)``), so the ROMs of one system solve each linear program once.
+    """
+    memo = {} if memo is None else memo
     consistent = True
     groups = []
     live = [p for p in hc if cells[p][2] is not None]
@@ -141,8 +218,11 @@ def _auto_groups(nf: HingeSystem, i: int, hc, hs, cells):
             dH = hc[tau].H[i] - hc[sig].H[i]
             dg = hc[tau].V[i, 0] - hc[sig].V[i, 0]
             if np.max(np.abs(dH)) > _TOL * scale or abs(dg) > _TOL * scale:
-                low = _lp_min(dH, A_ub, b_ub)
-                if low is not None and low + dg >= -1e-9 * scale:
+                key = ("lp", i, sig, tau)
+                if key not in memo:
+                    low = _lp_min(dH, A_ub, b_ub)
+                    memo[key] = low is not None and low + dg >= -1e-9 * scale
+                if memo[key]:
                     members.append(tau)
                 continue
             # equal at ε = 0: the O(ε) difference decides, deep inside the cell (the paper's far field)
@@ -151,7 +231,9 @@ def _auto_groups(nf: HingeSystem, i: int, hc, hs, cells):
             if np.max(np.abs(dS)) <= _TOL * scale and abs(dS0) <= _TOL * scale:
                 members.append(tau)  # the same piece: either is the one
                 continue
-            deep, point = _deep_direction(A_ub, b_ub)
+            if ("deep", sig) not in memo:
+                memo["deep", sig] = _deep_direction(A_ub, b_ub)
+            deep, point = memo["deep", sig]
             slope = float(dS @ deep) if deep is not None else float(dS @ point + dS0)
             if abs(slope) <= 1e-9 * max(float(np.max(np.abs(dS))), abs(dS0)):
                 consistent = False  # the far field does not decide: min, as for one element (RuleChoice)
@@ -256,6 +338,10 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     rules = (rules,) * f if isinstance(rules, str) else tuple(rules)
     if len(rules) != f:
         raise ParameterError(f"argument 'rules' must hold {f} rules (one per fast variable), got {len(rules)}")
+    quiet = "min" not in rules and "max" not in rules  # (min and max may warn: composed at every call)
+    done = _GEOMETRY.get(nf, {}).get(order, {}).get("choices", {}).get(rules) if quiet else None
+    if done is not None:  # (the critical and the discontinuous ROM compose the same lattice)
+        return done
     pats = nf.patterns
     labels = [nf.label(p) for p in pats]
     out: list[Composition] = []
@@ -273,7 +359,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
         elif rule == "far-field":
             known = got["groups"]
             if i not in known:
-                known[i] = _auto_groups(nf, i, hc, hs, cells)
+                known[i] = _auto_groups(nf, i, hc, hs, cells, got["memo"])
             groups, consistent = known[i]
             if not consistent and _same_critical_piece(hc, i):
                 # no O(1) structure and a far field that does not decide: the smallest piece, as for
@@ -291,12 +377,18 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
             )
     if "min" in rules or "max" in rules:
         _warn_if_not_critical(nf, rules, out, hc, cells)
-    return _with_deep_check(nf, order, tuple(out))
+    result = _with_deep_check(nf, order, tuple(out))
+    if quiet and need_auto:
+        got["choices"][rules] = result
+    return result
 
 
-#: per normal-form system: per order its pieces, critical cells and far-field groups (the linear
-#: programs of a system of several elements, computed once for all its ROMs)
+#: per normal-form system: per order its pieces, critical cells, far-field groups (the linear
+#: programs of a system of several elements, computed once for all its ROMs) and the compositions
+#: made of them without a warning (``choices``, by rules)
 _GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: per normal-form system: what every order shares (:func:`_shared`)
+_SHARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:
@@ -327,9 +419,20 @@ def _geometry(nf: HingeSystem, order) -> dict:
     per_order = _GEOMETRY.setdefault(nf, {})
     got = per_order.get(order)
     if got is None:
-        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns}
+        shared = _shared(nf)
         hs = {p: region_manifold(nf.region(p), order, 1.0) for p in nf.patterns}
-        got = per_order[order] = {"hc": hc, "hs": hs, "cells": _critical_cells(nf, hc), "groups": {}}
+        got = per_order[order] = {"hc": shared["hc"], "hs": hs, "cells": shared["cells"], "groups": {},
+                                  "memo": shared["memo"], "choices": {}}  # fmt: skip
+    return got
+
+
+def _shared(nf: HingeSystem) -> dict:
+    """What the lattices of every order share: the critical pieces ``hc``, their cells ``cells``
+    (:func:`_critical_cells`) and ``memo``, the linear programs' results on them (:func:`_auto_groups`)."""
+    got = _SHARED.get(nf)
+    if got is None:
+        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns}
+        got = _SHARED[nf] = {"hc": hc, "cells": _critical_cells(nf, hc), "memo": {}}
     return got
 
 

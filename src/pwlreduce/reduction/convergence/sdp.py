@@ -7,6 +7,7 @@ theorem-of-alternatives certificate; both are verified with numpy afterwards
 
 from __future__ import annotations
 
+import functools
 import warnings
 from typing import Any
 
@@ -24,6 +25,34 @@ _SOLVER_OPTIONS = {
     "CLARABEL": {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11, "tol_ktratio": 1e-9, "max_iter": 400},
     "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200000},
 }
+
+
+#: an SDP of at most this many linear subsystems runs Clarabel on one thread (:func:`_options`)
+ONE_THREAD_MAX = 64
+
+
+def _options(name: str, n_regions: int) -> dict:
+    """The options of solver ``name`` for an SDP of ``n_regions`` linear subsystems:
+    :data:`_SOLVER_OPTIONS`, and, for at most :data:`ONE_THREAD_MAX` of them, Clarabel on one
+    thread where it has threads (``max_threads``, Clarabel ≥ 0.10).  Such a small SDP gains nothing
+    from a second thread, which costs wall time on a shared machine (the full car's LMI: the same
+    certificate, bit for bit, in 2.6 s instead of 3.9 s at load 2.5); a large one (a lattice ROM's
+    1024) keeps the solver's threads."""
+    opts = dict(_SOLVER_OPTIONS.get(name, {}))
+    if name == "CLARABEL" and n_regions <= ONE_THREAD_MAX and _clarabel_has_threads():
+        opts["max_threads"] = 1
+    return opts
+
+
+@functools.cache
+def _clarabel_has_threads() -> bool:
+    """Whether the installed Clarabel has the setting ``max_threads``."""
+    try:
+        import clarabel
+
+        return hasattr(clarabel.DefaultSettings(), "max_threads")
+    except (ImportError, AttributeError):
+        return False
 
 
 # -- the SDPs ----------------------------------------------------------------------------------
@@ -73,6 +102,7 @@ class _Primal:
         import cvxpy as cp
 
         n = A.shape[1]
+        self.n_regions = int(A.shape[0])
         eye = np.eye(n)
         W = weight
         self.P = cp.Variable((n, n), symmetric=True)
@@ -99,7 +129,7 @@ class _Primal:
             try:
                 with warnings.catch_warnings():  # "may be inaccurate": the certificate is verified anyway
                     warnings.simplefilter("ignore", UserWarning)
-                    self.problem.solve(solver=name, **_SOLVER_OPTIONS.get(name, {}))
+                    self.problem.solve(solver=name, **_options(name, self.n_regions))
             except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
                 last = (name, f"solver error: {exc}")
                 continue
@@ -131,7 +161,7 @@ def _solve_dual(A: np.ndarray, solvers: list[str], level: float = 0.0):
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=name, **_SOLVER_OPTIONS.get(name, {}))
+                prob.solve(solver=name, **_options(name, R))
         except (cp.error.SolverError, ArithmeticError, ValueError):
             continue
         if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and all(Zi.value is not None for Zi in Z):
