@@ -549,7 +549,7 @@ def test_switch_to_the_grazing_curve_at_a_grazing_pd_point(corner, stop_file):
     closes) at another grazing–pd point, located from that pd curve's stop-free side: its Ω is the
     stop-free period doubling (1e-8)."""
     c = corner
-    (g,) = c.switched
+    g = c.switched[0]
     sp = c.special_points[0]
     assert g.kind == "grazing" and g.attrs["surface"] == "stop" and g.attrs["link"]["kind"] == "grazing-pd"
     assert g.value[g.start] == sp.value and g.omega[g.start] == sp.omega
@@ -562,6 +562,32 @@ def test_switch_to_the_grazing_curve_at_a_grazing_pd_point(corner, stop_file):
     lo_end, hi_end = g.special_points
     assert lo_end.kind == "grazing-pd" and hi_end.kind == "span-end"
     assert abs(lo_end.omega - _free_pd(stop_file, 2.6001)) <= 1e-8
+
+
+def test_switch_to_the_pd_curve_beyond_the_corner(corner, stop_file):
+    """Beyond the corner the pd curve's orbit crosses the stop; that piece leaves the corner tangent
+    to the grazing curve and is started a little way along it (by a continuation in Ω there).  It
+    runs from the corner to the second grazing–pd point (the same two points to 1e-8), every
+    orbit on it crosses the stop, and one-parameter continuations at g = 1.55 and 1.65 put a pd
+    at its Ω (1e-6)."""
+    c = corner
+    sp = c.special_points[0]
+    assert sp.info["corner"] and "full.2" in sp.info["beyond"]
+    b = c.switched[1]
+    assert b.kind == "pd" and b.curve_id == "full.2" and b.attrs["link"]["kind"] == "grazing-pd"
+    ends = sorted(b.special_points, key=lambda e: e.value)
+    other = c.switched[0].special_points[0]  # the grazing curve's second grazing–pd point
+    assert [e.kind for e in ends] == ["grazing-pd", "grazing-pd"]
+    assert abs(ends[0].value - other.value) <= 1e-8 and abs(ends[0].omega - other.omega) <= 1e-8
+    assert abs(ends[1].value - sp.value) <= 1e-8 and abs(ends[1].omega - sp.omega) <= 1e-8
+    for gv in (1.55, 1.65):
+        i = int(np.argmin(np.abs(b.value - gv)))
+        p, om = float(b.value[i]), float(b.omega[i])
+        res = continuation(_stop(stop_file, g=p), (om - 0.01, om + 0.01), progress=False)
+        assert abs(_nearest(res, "pd", om).omega - om) <= 1e-6, (p, om)
+        pm = PeriodMap(_stop(stop_file, g=p).runtime(om))
+        hi = pm.run(b.z0[i], 1, record=1).maxima[list(pm.rt.output_names).index("x1")]
+        assert hi > p  # (the orbit crosses the stop)
 
 
 def test_grazing_curve_meets_the_grazing_pd_point(corner, stop_file):

@@ -41,6 +41,12 @@ __all__ = ["ChartOptions", "Chart", "CodimTwoPoint", "chart", "CHART_KINDS"]
 
 #: the codim-1 points a chart continues
 CHART_KINDS = ("pd", "fold", "grazing")
+#: |extremum| / max(1, its surface function's range over the orbit) below which a falling extremum
+#: counts as a grazing ahead (see :meth:`_Curve._grazing_ahead`)
+_NEAR_GRAZING = 1e-4
+#: a step shorter than this fraction of ``ds_max`` on a pd or fold curve whose orbit crosses a
+#: surface by a near-zero penetration sends the curve to its corner (:meth:`_Curve._refine_corner`)
+_CRAWL = 1e-3
 #: what a run at an iterate or a trial point may raise where there is no orbit or no model (the
 #: corrector then fails, a trial point is discarded)
 _NO_RUN = (ParameterError, ConvergenceError, SingularFastBlockError, RepellingManifoldError)
@@ -123,7 +129,8 @@ class CodimTwoPoint:
     info : dict
         ``direction`` (the way the curve left the start point: -1 towards smaller p, +1 larger;
         the curve may turn in p on the way), ``reason``; a grazing: ``surfaces`` (the surfaces
-        whose crossings change); with ``chart(..., switch=True)`` at a codim-2 point: ``switch``
+        whose crossings change), and ``corner`` True where a pd or fold curve turns a corner there
+        (its piece beyond, whose orbit crosses the surface, is another curve); with ``chart(..., switch=True)`` at a codim-2 point: ``switch``
         (what was done there) and ``switched_to`` (the id of the curve started there).
     """
 
@@ -691,6 +698,19 @@ class _Curve:
             new.side = self.stable_side(new)
             pts.append(new)
             last = new
+            if self.kind != "grazing" and ds < _CRAWL * opt.ds_max:
+                # short steps on the crossing side of a corner, where the penetration vanishes
+                # quadratically and the corrector neither fails nor gets on: the corner from the
+                # side where the orbit keeps off the surface (:meth:`_refine_corner`)
+                near = self._crossing_near_zero(new)
+                turn = None if near is None else self._refine_corner(new, self.kind, *near)
+                if near is not None and turn is not None:
+                    kind = _MEETS[(self.kind, "grazing")]
+                    name_j = self.fam.pmap(float(turn.u[n]), float(turn.u[n + 1])).rt.surface_names[near[0]]
+                    reason = f"{kind}: the orbit grazes {name_j} (the curve turns a corner there)"
+                    turn.side = self.stable_side(turn)
+                    pts.append(turn)
+                    return pts, self._end(kind, turn, direction, reason, surfaces=[near[0]], corner=True)
             if it <= 3:
                 ds = min(1.5 * ds, opt.ds_max)
             elif it >= 7:
@@ -731,11 +751,14 @@ class _Curve:
         (hi0, lo0, sig0), (hi1, lo1, _) = here, ahead
         if mask is None or mask.shape != hi0.shape:
             mask = np.ones(hi0.shape, dtype=bool)
-        # candidates: an element's max or min over the orbit that changes sign over the failed step
+        # candidates: an element's max or min over the orbit that changes sign over the failed step,
+        # or that is already near zero and falls (a curve on the crossing side approaches its corner
+        # tangentially to the grazing curve: the penetration falls quadratically)
         cands = []
         for i in np.flatnonzero(mask).tolist():
+            near = _NEAR_GRAZING * max(1.0, float(hi0[i] - lo0[i]))
             for which, e0, e1 in ((1, hi0[i], hi1[i]), (-1, lo0[i], lo1[i])):
-                if e0 != 0.0 and (e0 > 0) != (e1 > 0):
+                if e0 != 0.0 and ((e0 > 0) != (e1 > 0) or (abs(e0) <= near and abs(e1) < abs(e0))):
                     cands.append((abs(e0) / max(abs(e0 - e1), 1e-300), i, which, float(e0), float(e1)))
         if not cands:
             return None
@@ -777,51 +800,81 @@ class _Curve:
         else:
             pt = self.point(best[0], ev=best[2])
             pt.tangent = self.tangent(pt, tau)
+        if sig0[j] > 0:
+            # the curve's orbit crosses the surface: on this side the corrector fails some way
+            # before the corner (the penetration, and with it the √d term, vanishes there), so
+            # the point is found again from the side where the orbit keeps off the surface
+            refined = self._refine_corner(pt, self.kind, j, which)
+            if refined is None:
+                return None
+            pt = refined
         kind = _MEETS[(self.kind, "grazing")]
         direction = 1 if tau[-1] > 0 else -1
         name = self.fam.pmap(float(pt.u[n]), float(pt.u[n + 1])).rt.surface_names[j]
         reason = f"{kind}: the orbit grazes {name} (the curve turns a corner there)"
-        return pt, self._end(kind, pt, direction, reason, surfaces=[j])
+        return pt, self._end(kind, pt, direction, reason, surfaces=[j], corner=True)
 
-    def _refine_corner(self, b: _Pt, test: str) -> _Pt | None:
-        """The grazing-pd or grazing-fold point near ``b`` of a grazing curve, located exactly from the
-        pd or fold curve's side where the orbit does not cross the grazed surface.
+    def _crossing_near_zero(self, pt: _Pt) -> tuple[int, int] | None:
+        """(j, which) of a system element's surface that the orbit at ``pt`` crosses with its max
+        (``which`` +1) or min (−1) over the orbit beyond the surface near zero (a penetration of at
+        most :data:`_NEAR_GRAZING` of the surface function's range), the smallest; else None."""
+        ext = self._surface_extrema(pt.u)
+        if ext is None:
+            return None
+        hi, lo, sig = ext
+        mask = (
+            self.elements if self.elements is not None and self.elements.shape == hi.shape else np.ones(hi.shape, bool)
+        )
+        best = None
+        for j in np.flatnonzero(mask).tolist():
+            if sig[j] == 0:
+                continue
+            near = _NEAR_GRAZING * max(1.0, float(hi[j] - lo[j]))
+            for which, e in ((1, float(hi[j])), (-1, -float(lo[j]))):
+                if 0.0 < e <= near and (best is None or e < best[0]):
+                    best = (e, j, which)
+        return None if best is None else (best[1], best[2])
 
-        On the grazing curve the orbit touches the surface to the corrector's tolerance, and Φ
-        carries a term of order √d in any residual penetration d (see :meth:`_grazing_ahead`), so
-        the sign change of det(Φ ± I) along it places the point only to about √tol.  Here the
-        ``test`` curve is started at the parameter a little to either side of ``b``; where its
-        orbit keeps off the surface, it is continued towards ``b`` until its corner."""
+    def _refine_corner(self, b: _Pt, kind: str, j: int, which: int) -> _Pt | None:
+        """The grazing-pd or grazing-fold point near ``b`` where surface ``j``'s max (``which`` +1)
+        or min (−1) over the orbit reaches zero, located on the ``kind`` curve (pd or fold) from
+        its side where the orbit keeps off the surface.
+
+        Near the corner the point found on the other side is inexact: on a grazing curve the orbit
+        touches the surface to the corrector's tolerance and Φ carries a term of order √d in any
+        residual penetration d (see :meth:`_grazing_ahead`), so the sign change of det(Φ ± I) along
+        it places the point only to about √tol; a pd or fold curve on the crossing side is lost
+        by its corrector some way before the corner.  Here the ``kind`` curve is started at the
+        parameter 10⁻⁴, 10⁻³, 10⁻² (relative) to either side of ``b``; where its orbit keeps off the
+        surface, it is continued towards ``b`` until its corner."""
         n = b.u.size - 2
-        j = self.surface
-        other = _Curve(self.fam, test, self.k, self.opt, -1, 1, self.elements)
-        dp = 1e-4 * max(1.0, abs(float(b.u[n + 1])))
-        for sign in (1.0, -1.0):
-            u0 = b.u.copy()
-            u0[n + 1] += sign * dp
-            try:
-                start = _start_on(other, u0, 10 * dp)
-            except _NO_RUN:
-                continue
-            if start is None:
-                continue
-            ext = other._surface_extrema(start.u)
-            if ext is None:
-                continue
-            e = float(ext[0][j] if self.which > 0 else ext[1][j])
-            if (e > 0) == (self.which > 0):  # (its orbit crosses the surface: the corner's other side)
-                continue
-            t0 = np.zeros(n + 2)
-            t0[-1] = -sign
-            tau = other.tangent(start, t0)
-            if tau[-1] * sign > 0:
-                tau = -tau
-            start.tangent = tau
-            other.border(start.Phi)
-            found = other._grazing_ahead(start, tau, 2 * dp / max(abs(float(tau[-1])), 1e-3))
-            if found is not None:
-                found[0].tangent = b.tangent
-                return found[0]
+        other = _Curve(self.fam, kind, self.k, self.opt, -1, 1, self.elements)
+        for rel in (1e-4, 1e-3, 1e-2):
+            dp = rel * max(1.0, abs(float(b.u[n + 1])))
+            for sign in (1.0, -1.0):
+                u0 = b.u.copy()
+                u0[n + 1] += sign * dp
+                try:
+                    start = _start_on(other, u0, 10 * dp)
+                except _NO_RUN:
+                    continue
+                ext = None if start is None else other._surface_extrema(start.u)
+                if start is None or ext is None:
+                    continue
+                e = float(ext[0][j] if which > 0 else ext[1][j])
+                if (e > 0) == (which > 0):  # (its orbit crosses the surface: the corner's other side)
+                    continue
+                t0 = np.zeros(n + 2)
+                t0[-1] = -sign
+                tau = other.tangent(start, t0)
+                if tau[-1] * sign > 0:
+                    tau = -tau
+                start.tangent = tau
+                other.border(start.Phi)
+                found = other._grazing_ahead(start, tau, 2 * dp / max(abs(float(tau[-1])), 1e-3))
+                if found is not None and found[1].info["surfaces"] == [j]:
+                    found[0].tangent = b.tangent
+                    return found[0]
         return None
 
     @staticmethod
@@ -884,7 +937,7 @@ class _Curve:
         best.tangent = tau
         kind = _MEETS[(self.kind, test)]
         if self.kind == "grazing" and test != "grazing" and self.window is None:
-            refined = self._refine_corner(best, test)
+            refined = self._refine_corner(best, test, self.surface, self.which)
             if refined is not None:
                 best = refined
         info = {}
@@ -1055,14 +1108,18 @@ def chart(
     (``grazing-pd``, ``grazing-fold``), and the crossings per period of the system elements'
     surfaces on a pd or fold curve (``grazing-pd``, ``grazing-fold``) and on a grazing curve (of
     the surfaces not grazed at the start: ``double-grazing``); they are located by
-    Illinois steps or bisection along the curve, and the curve stops there.
+    Illinois steps or bisection along the curve, and the curve stops there.  A pd or fold curve
+    also stops where it turns a corner at a grazing (the Jacobian's √depth term; ``info["corner"]``,
+    :meth:`_Curve._grazing_ahead`), located where the grazed extremum reaches zero on the side
+    where the orbit keeps off the surface.
 
     Switching (``switch=True``).  At each codim-2 point where the curve stops, the other curve
     through it is started and continued both ways (to the span's ends, its curve ends or its own
     codim-2 points, where it is not switched again): at ``fold-flip`` the fold curve of a pd curve
     (the pd curve of a fold curve), at ``grazing-pd`` / ``grazing-fold`` the grazing curve of the
     surface whose crossings change (from a pd or fold curve) or the pd / fold curve (from a grazing
-    curve), at ``double-grazing`` the grazing curve of the second surface.  Its start is the
+    curve), at ``double-grazing`` the grazing curve of the second surface; at a corner also the
+    pd or fold curve's piece beyond it (:func:`_beyond_corner`).  Its start is the
     codim-2 point solved on the new curve's equations at the point's parameter value; the test that
     is zero there (the parent's) is not compared on the first step.  The new curves are
     :attr:`Chart.switched`, with ids ``<variant>.1``, ``<variant>.2``, … and the link in
@@ -1131,8 +1188,53 @@ def chart(
                     s = _switch(fam, curve, sp2, param, name, (lo, hi), rt0, f"{name}.{len(out.switched) + 1}")
                     if s is not None:
                         out.switched.append(s)
+                    if s is not None and sp2.info.get("corner"):
+                        b = _beyond_corner(
+                            fam, curve, sp2, s, param, name, (lo, hi), rt0, f"{name}.{len(out.switched) + 1}"
+                        )
+                        if b is not None:
+                            out.switched.append(b)
         out.attrs["n_flows"] = fam.n_flows
     return out
+
+
+def _beyond_corner(fam: _Family, parent: _Curve, sp: CodimTwoPoint, graze: Chart, param, name, span, rt, curve_id):
+    """The pd or fold curve beyond the corner ``sp`` of ``parent``'s curve: its piece whose orbit
+    crosses the grazed surface, which leaves the corner tangent to the grazing curve ``graze``.
+
+    The corrector cannot start on it at the corner (there the √d term of Φ is singular), so it is
+    found a little way along the grazing curve: at the grazing curve's first points beyond
+    10⁻² max(1, |p|) from the corner on either side, a continuation in Ω (± ``omega_window``/10)
+    at that p finds the nearest point of the parent's kind whose orbit crosses the surface, and
+    the curve is continued both ways from it (one way ends at the corner).  Returns None (and says
+    why in ``sp.info["beyond"]``) if neither side has one."""
+    j = sp.info["surfaces"][0]
+    gap = 1e-2 * max(1.0, abs(sp.value))
+    w = parent.opt.omega_window / 10
+    for side in (-1, 1):
+        idx = range(graze.start - 1, -1, -1) if side < 0 else range(graze.start + 1, len(graze))
+        far_pts = [i for i in idx if abs(graze.value[i] - sp.value) >= gap]
+        if not far_pts:
+            continue
+        i = far_pts[0]
+        p, om = float(graze.value[i]), float(graze.omega[i])
+        try:
+            cand = _start_point(fam.model(p), parent.kind, om, parent.k, replace(parent.opt, omega_window=w))
+        except _NO_RUN:
+            continue
+        curve = _Curve(fam, parent.kind, parent.k, parent.opt, -1, 1, parent.elements)
+        u0 = np.concatenate([cand.z0, [cand.omega, p]])
+        start = _start_on(curve, u0, 10 * w)
+        if start is None or start.crossings[j] == 0:  # (the piece whose orbit keeps off: the parent's)
+            continue
+        down, end_lo = curve.run_direction(start, -1, span)
+        up, end_hi = curve.run_direction(start, 1, span)
+        out = _as_chart(curve, param, name, down, start, up, [end_lo, end_hi], p, -1, rt)
+        out.attrs.update(curve=curve_id, link={"curve": name, "kind": sp.kind, "omega": sp.omega, "value": sp.value})
+        sp.info["beyond"] = f"the {parent.kind} curve beyond the corner: {curve_id}"
+        return out
+    sp.info["beyond"] = f"no {parent.kind} point on the crossing side found along the grazing curve"
+    return None
 
 
 def _check_period(rt, sp, kind: str, k: int, opt: ChartOptions) -> None:
