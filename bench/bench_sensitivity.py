@@ -1,17 +1,19 @@
 """Cost of the parameter sensitivities against the orbit solve (issue 23, item 1).
 
-    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/bench_sensitivity.py [--rounds R]
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/bench_sensitivity.py [--rounds R] [--variant V]
 
 For the paper's quarter car (bilinear damping, Ω = 0.9), the bilinear-stiffness oscillator
-(Ω = 1), the half car (Ω = 8) and the clearance (Ω = 1), full model, in one process and in
+(Ω = 1), the half car (Ω = 8) and the clearance (Ω = 1), full model (or the ROM ``--variant``), in one process and in
 alternated rounds (each round times every case once; the best of R rounds is kept, after one
 untimed warm-up round), it times:
 
 - ``orbit``: the orbit solve itself — building the model and shooting the periodic orbit
   (:func:`pwlreduce.periodic.shoot`, tol 1e-12), what every derivative needs;
 - ``build``: building the model and its runtime form at Ω alone (part of ``orbit``), and
-  ``rebuild (cs)``: the runtime arrays' derivative in one parameter (the ``forward`` case's) by
-  one complex-step rebuild (what each parameter of a gradient costs beyond the fixed part);
+  ``rebuild (cs)``: the runtime arrays' derivative in one parameter (the ``forward`` case's) as
+  :func:`~pwlreduce.sensitivity._orbit.array_derivative` takes it, one complex-step rebuild where
+  it applies (what each parameter of a gradient costs beyond the fixed part), and
+  ``rebuild (Richardson)``: the same by the Richardson differences (six rebuilds), for comparison;
 - ``values``: :func:`pwlreduce.sensitivity.orbit_values` (the orbit with the extrema of every
   output, their times and the Floquet multipliers: the quantities, no derivative);
 - ``forward``: :func:`pwlreduce.sensitivity.orbit_sensitivity` with one parameter (all outputs'
@@ -39,7 +41,7 @@ from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import ShootingOptions, shoot
 from pwlreduce.reduction.build import build_model
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _problem, array_derivative
+from pwlreduce.sensitivity._orbit import RuntimeDerivative, _problem, array_derivative
 
 try:  # (the adjoint; absent before it was added)
     from pwlreduce.sensitivity import orbit_gradient
@@ -56,23 +58,24 @@ OBJECTIVE = "x1_max"
 P_MAX = 10
 
 
-def _cases(model: str, omega: float, param: str) -> dict:
+def _cases(model: str, omega: float, param: str, variant: str = "full") -> dict:
     eps, build = system_builder(model)
     names = ["eps", *sorted(build(eps, {}).params)][:P_MAX]
     opts = ShootingOptions(tol=1e-12)
-    pb = _problem(model, omega, [param], "full", None, None, None, 1, 1, 1e-3, "bench")
+    pb = _problem(model, omega, [param], variant, None, None, None, 1, 1, 1e-3, "bench")
     out = {
-        "orbit": lambda: shoot(build_model(build(eps, {}), "full", 1), omega, None, n_periods=1, options=opts),
-        "build": lambda: build_model(build(eps, {}), "full", 1).runtime(omega),
+        "orbit": lambda: shoot(build_model(build(eps, {}), variant, 1), omega, None, n_periods=1, options=opts),
+        "build": lambda: build_model(build(eps, {}), variant, 1).runtime(omega),
         "rebuild (cs)": lambda: array_derivative(pb, param, pb.rt, 1e-3),
-        "values": lambda: orbit_values(model, omega, "full"),
-        "forward": lambda: orbit_sensitivity(model, omega, [param], "full"),
+        "rebuild (Richardson)": lambda: RuntimeDerivative(pb.make, pb.eps, pb.values, param, pb.p0[param], pb.rt, 1e-3),
+        "values": lambda: orbit_values(model, omega, variant),
+        "forward": lambda: orbit_sensitivity(model, omega, [param], variant),
     }
     ps = sorted({1, 2, 3, 5, len(names)})
     for p in ps:
         if orbit_gradient is not None:
-            out[f"grad {p} adjoint"] = lambda p=p: orbit_gradient(model, omega, OBJECTIVE, names[:p], "full")
-        out[f"grad {p} forward"] = lambda p=p: orbit_sensitivity(model, omega, names[:p], "full")
+            out[f"grad {p} adjoint"] = lambda p=p: orbit_gradient(model, omega, OBJECTIVE, names[:p], variant)
+        out[f"grad {p} forward"] = lambda p=p: orbit_sensitivity(model, omega, names[:p], variant)
     return out
 
 
@@ -80,12 +83,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--models", nargs="*", default=[c[0] for c in CASES])
+    ap.add_argument("--variant", default="full", help="full (default) or a continuous ROM (min, max, far-field, ...)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     for model, omega, param in CASES:
         if model not in args.models:
             continue
-        cases = _cases(model, omega, param)
+        cases = _cases(model, omega, param, args.variant)
         best = {k: np.inf for k in cases}
         for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
             for k, fn in cases.items():
@@ -95,7 +99,8 @@ def main() -> None:
                 dt = time.perf_counter() - t0
                 if rnd:
                     best[k] = min(best[k], dt)
-        print(f"\n{model}, full model, Ω = {omega:g} (best of {args.rounds} alternated rounds)")
+        what = "full model" if args.variant == "full" else f"{args.variant} ROM"
+        print(f"\n{model}, {what}, Ω = {omega:g} (best of {args.rounds} alternated rounds)")
         print(f"  {'case':<22} {'time [ms]':>10} {'/ orbit':>8} {'/ values':>9}")
         for k, t in best.items():
             print(f"  {k:<22} {1e3 * t:10.2f} {t / best['orbit']:8.2f} {t / best['values']:9.2f}")

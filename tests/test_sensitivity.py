@@ -27,7 +27,7 @@ from pwlreduce.sensitivity._orbit import _richardson
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-def _reference(model, omega, param, variant, p0, eps, z0, h_rel):
+def _reference(model, omega, param, variant, p0, eps, z0, h_rel, system_file=None):
     h = h_rel * abs(p0)
     d = []
     for hh in (h, h / 2, h / 4):
@@ -35,26 +35,28 @@ def _reference(model, omega, param, variant, p0, eps, z0, h_rel):
         for sg in (1, -1):
             p = p0 + sg * hh
             if param == "eps":
-                v.append(orbit_values(model, omega, variant, eps=p, z0=z0)[0])
+                v.append(orbit_values(model, omega, variant, eps=p, z0=z0, system_file=system_file)[0])
             else:
-                v.append(orbit_values(model, omega, variant, eps=eps, values={param: p}, z0=z0)[0])
+                v.append(
+                    orbit_values(model, omega, variant, eps=eps, values={param: p}, z0=z0, system_file=system_file)[0]
+                )
         d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
     return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
 
 
-def _check(model, omega, params, variant, rtol=1e-8, h_rel=(1e-2, 1e-3)):
+def _check(model, omega, params, variant, rtol=1e-8, h_rel=(1e-2, 1e-3), system_file=None):
     """Every derivative against the references with steps ``h_rel`` (relative to |p|): it must
     match one of them (a large step is truncation-limited where the quantity is strongly
     nonlinear in p, a small one noise-limited for the times of flat extrema)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = orbit_sensitivity(model, omega, params, variant)
+        res = orbit_sensitivity(model, omega, params, variant, system_file=system_file)
         eps = res.parameter_values.get("eps")
         worst = {}
         for p in params:
             p0 = res.parameter_values[p]
             steps = h_rel.get(p, (1e-2, 1e-3)) if isinstance(h_rel, dict) else h_rel
-            refs = [_reference(model, omega, p, variant, p0, eps, res.orbit.z0, h) for h in steps]
+            refs = [_reference(model, omega, p, variant, p0, eps, res.orbit.z0, h, system_file) for h in steps]
             assert set(res.derivatives[p]) | set(res.not_differentiable) == set(res.values)
             errs = {}
             for name, d in res.derivatives[p].items():
@@ -75,13 +77,43 @@ def test_quarter_car_full_model():
     assert res.values["x1_max"] > 0 > res.derivatives["c_plus"]["x1_max"]
 
 
+def _complex_stepped(res, params) -> bool:
+    """Whether the result's runtime arrays' derivatives were complex steps for every parameter."""
+    note = next(n for n in res.notes if n.startswith("runtime arrays' derivatives"))
+    return "Richardson" not in note and all(p in note for p in params)
+
+
 def test_quarter_car_min_rom():
-    _check("bilinear-damping", 0.9, ["c_plus", "c_minus"], "min")
+    res, _ = _check("bilinear-damping", 0.9, ["c_plus", "c_minus"], "min")
+    assert _complex_stepped(res, ["c_plus", "c_minus"])
+
+
+def test_quarter_car_far_field_and_plus_roms():
+    # (a tabled ROM's manifolds and matching carry the complex step: exact arrays' derivatives)
+    for variant in ("far-field", "plus"):
+        res, _ = _check("bilinear-damping", 0.9, ["c_plus", "c_minus"], variant)
+        assert _complex_stepped(res, ["c_plus", "c_minus"])
 
 
 def test_bilinear_stiffness_full_and_min():
     _check("bilinear-stiffness", 1.0, ["k_minus"], "full")
-    _check("bilinear-stiffness", 1.0, ["k_minus"], "min")
+    res, _ = _check("bilinear-stiffness", 1.0, ["k_minus"], "min")
+    assert _complex_stepped(res, ["k_minus"])
+    res, _ = _check("bilinear-stiffness", 1.0, ["k_minus", "c"], "critical")
+    assert _complex_stepped(res, ["k_minus", "c"])
+
+
+def test_system_file_full_and_min():
+    # a system file's sympy entries evaluated at a complex parameter: exact arrays' derivatives for
+    # its full model and its ROMs (the bump stop's k_b and δ, the damper's c⁺; the full model's
+    # reference for δ is left out: reshot at some δ ± h its x1 minimum is not found, ConvergenceError)
+    bump = "examples/quarter_car_bump.toml"
+    for variant, params in (("full", ["k_b", "c_plus"]), ("min", ["k_b", "delta", "c_plus"])):
+        res, _ = _check(None, 0.9, params, variant, system_file=bump)
+        assert _complex_stepped(res, params)
+        assert res.derivatives["k_b"]["x1_max"] != 0.0
+    res, _ = _check(None, 0.9, ["c_minus", "R"], "min", system_file="examples/quarter_car.toml")
+    assert _complex_stepped(res, ["c_minus", "R"])
 
 
 def test_clearance_gap_full():
@@ -115,7 +147,8 @@ def test_half_car():
 
 @pytest.mark.slow
 def test_clearance_roms():
-    _check("clearance", 1.0, ["gap", "k_c", "eps"], "min")
+    res, _ = _check("clearance", 1.0, ["gap", "k_c", "eps"], "min")
+    assert _complex_stepped(res, ["gap", "k_c", "eps"])
     _check("clearance", 1.0, ["gap", "k_c"], "auto")
 
 
@@ -253,3 +286,85 @@ def test_complex_step_arrays(model, omega):
                 assert np.max(np.abs(got - want), initial=0) <= 1e-10 * max(1.0, np.max(np.abs(want))), name
     # (the half car's road delay depends on v, a, b, M, k_f, k_r: built in float, Richardson there)
     assert stepped >= {"half-car": 9}.get(model, 1 + len(pb.base.system.params))
+
+
+ROM_CASES = [
+    ("bilinear-damping", 0.9, v, None, ["c_minus", "c_plus", "eps"])
+    for v in ("min", "max", "far-field", "critical", "plus", "minus", "auto")
+]
+ROM_CASES += [
+    ("bilinear-stiffness", 1.0, "min", None, ["k_minus", "eps"]),
+    ("bilinear-stiffness", 1.0, "auto", None, ["k_minus"]),
+    ("half-car", 8.0, "min", None, ["zeta_f_plus"]),
+    ("half-car", 8.0, "auto", None, ["zeta_f_plus"]),
+    ("clearance", 1.0, "min", None, ["gap", "k_c"]),
+    ("clearance", 1.0, "far-field", None, ["gap"]),
+    ("clearance", 1.0, "auto", None, ["gap", "k_c"]),
+    (None, 0.9, "full", "examples/quarter_car.toml", ["c_minus", "R"]),
+    (None, 0.9, "auto", "examples/quarter_car.toml", ["c_minus"]),
+    (None, 0.9, "full", "examples/quarter_car_bump.toml", ["k_b", "delta"]),
+    (None, 0.9, "min", "examples/quarter_car_bump.toml", ["k_b", "delta"]),
+    (None, 0.9, "auto", "examples/quarter_car_bump.toml", ["k_b"]),
+]
+
+
+@pytest.mark.parametrize(("model", "omega", "variant", "system_file", "params", "order"),
+                         [(*c, 1) for c in ROM_CASES] + [("bilinear-damping", 0.9, "min", None, ["c_minus", "eps"], "exact"),
+                          ("clearance", 1.0, "min", None, ["gap"], "exact"), ("half-car", 8.0, "min", None, ["k_f"], 2)])  # fmt: skip
+def test_complex_step_arrays_roms_and_system_files(model, omega, variant, system_file, params, order):
+    # the ROMs' (manifolds of order 1, 2 and exact, matching, lattices, the bridged composition) and
+    # the system files' complex step against the Richardson differences of rebuilt models, as above; a keyed
+    # selector's regions (auto) are aligned as the Richardson differences align them.  The real
+    # part of the complex build is the base model's; array_derivative takes the complex step for
+    # the tabled selectors (a keyed selector keeps the Richardson differences)
+    from pwlreduce.sensitivity._orbit import (
+        ComplexStepDerivative,
+        RuntimeDerivative,
+        _problem,
+        array_derivative,
+    )
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pb = _problem(model, omega, params, variant, None, None, system_file, order, 1, 1e-3, "test")
+        rt = pb.rt
+        for name in params:
+            cs = ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
+            ref = RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, 1e-3)
+            got, want = cs.rows(0, rt.n_regions), ref.rows(0, rt.n_regions)
+            got.update(S_z=cs.dS_z, S_phi=cs.dS_phi)
+            want.update(S_z=ref.dS_z, S_phi=ref.dS_phi)
+            scale = max(1.0, max(np.max(np.abs(w), initial=0) for w in want.values()))
+            for a in got:
+                assert np.max(np.abs(got[a] - want[a]), initial=0) <= 1e-10 * scale, (name, a)
+            form = cs.forms[0, 1]
+            for a in ("M", "N", "L", "K", "S_z", "S_phi"):
+                assert np.allclose(np.real(getattr(form, a)), getattr(rt, a), rtol=1e-14, atol=1e-14), (name, a)
+            kind = RuntimeDerivative if rt.selector.keyed else ComplexStepDerivative
+            assert type(array_derivative(pb, name, rt, 1e-3)) is kind
+
+
+def test_complex_step_refused_by_abs_in_a_system_file(tmp_path):
+    # |·| is not analytic (a complex step through it would be silently wrong): a system file using
+    # abs() refuses the complex value and takes the Richardson differences
+    from pwlreduce.sensitivity._orbit import (
+        ComplexStepDerivative,
+        ComplexStepError,
+        RuntimeDerivative,
+        _problem,
+        array_derivative,
+    )
+
+    with open("examples/quarter_car.toml") as fh:
+        text = fh.read()
+    assert text.count('"-c_minus/m') == 2
+    path = tmp_path / "qc_abs.toml"
+    # (a name of its own: the paper's c_minus is a positive symbol, whose abs() sympy drops)
+    path.write_text(text.replace("c_minus = 0.5", "c_minus = 0.5\nc_x = -0.5").replace('"-c_minus/m', '"-abs(c_x)/m'))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pb = _problem(None, 0.9, ["c_x"], "full", None, None, str(path), 1, 1, 1e-3, "test")
+        assert pb.complex_step
+        with pytest.raises(ComplexStepError, match="abs or sign"):
+            ComplexStepDerivative(pb.make, pb.eps, pb.values, "c_x", -0.5, pb.rt)
+        assert type(array_derivative(pb, "c_x", pb.rt, 1e-3)) is RuntimeDerivative

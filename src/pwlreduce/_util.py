@@ -139,6 +139,25 @@ def number_dtype(*values) -> Any:
     return np.complex128 if any(np.iscomplexobj(v) for v in values) else np.float64
 
 
+def analytic_abs(value) -> Any:
+    """|x| continued analytically from the real line: x · sign(Re x) (equal to ``np.abs`` for real
+    input; for a complex step's x + i h it carries h's part as d|x|/dx does, where ``np.abs`` would not)."""
+    return value * np.sign(np.real(value))
+
+
+def analytic_max(values) -> Any:
+    """The value of the largest real part (``max`` for real values; a complex step keeps the
+    imaginary part of the one chosen)."""
+    values = list(values)
+    return values[int(np.argmax([np.real(v) for v in values]))]
+
+
+def analytic_min(values) -> Any:
+    """The value of the smallest real part (see :func:`analytic_max`)."""
+    values = list(values)
+    return values[int(np.argmin([np.real(v) for v in values]))]
+
+
 def real_or_complex(value) -> Any:
     """``float(value)``, or ``complex(value)`` for a complex value (a builder's complex step)."""
     return complex(value) if np.iscomplexobj(value) else float(value)

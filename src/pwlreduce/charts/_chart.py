@@ -34,6 +34,7 @@ from ..sensitivity._orbit import (
     _builder,
     array_derivative,
     augmented_model,
+    complex_step_builder,
 )
 from ..sensitivity._orbit import _Problem as _SensProblem
 
@@ -976,7 +977,7 @@ def _located(
         p0 = float(known[param])
     if span is not None and not span[0] <= p0 <= span[1]:
         raise ParameterError(f"{who}: the span {span[0]:g}…{span[1]:g} must contain the base value {param} = {p0:g}")
-    complex_step = variant == "full" and isinstance(model, str) and system_file is None
+    complex_step = complex_step_builder(model, system_file)
     copts = ContinuationOptions(tol=opt.tol, method=opt.method)
     fam = _Family(make, eps, values, param, variant, complex_step, copts)
     base = fam.model(p0)
@@ -1033,7 +1034,7 @@ def chart(
     Derivatives.  ∂F/∂z = Φ exact at every iterate; ∂F/∂Ω in closed form for the full model and the
     continuous ROMs of one structure (a forward difference for the others, :mod:`pwlreduce.branches`), ∂F/∂p = s(kT) of the forward
     sensitivity system (:mod:`pwlreduce.sensitivity`: a complex step of the runtime arrays for a
-    built-in full model, Richardson differences otherwise; a model with jump surfaces, the
+    built-in model or a system file, full model or tabled ROM, Richardson differences otherwise; a model with jump surfaces, the
     discontinuous ROM, has no forward sensitivity: ∂F/∂p is the fourth-order central difference of
     its exact period maps, through the Filippov layer where it slides).  The derivatives of g in z, Ω and p are
     forward differences of g (step ``options.fd_rel_step`` · max(1, |u_i|) in z, ten times that in Ω

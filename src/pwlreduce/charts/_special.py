@@ -27,8 +27,8 @@ z₀ (unit initial sensitivities, no array derivatives), Ω (at fixed phase,
 * ∂g/∂u for a grazing: the envelope formula of the switching function's extremum at its time t*,
   S_z[j] s_u(t*) + S_z'[j] z(t*) + S_phi'[j] φ(t*).
 
-Exact to round-off given the runtime arrays' derivatives (a complex step for a built-in full model,
-Richardson differences of the arrays otherwise; the arrays' own Ω-dependence by differences of the
+Exact to round-off given the runtime arrays' derivatives (a complex step for a built-in model or a
+system file, full model or tabled ROM, Richardson differences of the arrays otherwise; the arrays' own Ω-dependence by differences of the
 runtime forms).  The chart's own corrector (whose g row is forward differences) locates the point;
 here it is corrected again with the exact Jacobian to ``tol``.
 

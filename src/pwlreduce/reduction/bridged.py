@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._util import analytic_abs, analytic_max, analytic_min, number_dtype, real_or_complex
 from ..errors import CompositionError, ModelSizeError
 from ..runtime.form import PWAModel
 from ..runtime.selector import RegionIndex, RegionSelector
@@ -101,7 +102,7 @@ class _Atoms:
         self.n = len(self.key)
 
     def vec(self, key, coef: float = 1.0) -> np.ndarray:
-        v = np.zeros(self.n)
+        v = np.zeros(self.n, dtype=number_dtype(coef))
         v[self.of[key]] = coef
         return v
 
@@ -113,7 +114,7 @@ class _Atoms:
 
     def rows(self, h: dict[int, AffineManifold], nb: int) -> np.ndarray:
         """The atoms' rows (H, V) at the pieces ``h`` of one Ω, shape (n_atoms, s + nb)."""
-        out = np.zeros((self.n, self.s + nb))
+        out = np.zeros((self.n, self.s + nb), dtype=number_dtype(*[a for m in h.values() for a in (m.H, m.V)]))
         for a, key in enumerate(self.key):
             if key[0] == "piece":
                 _, p, i = key
@@ -170,7 +171,8 @@ class _Surfaces:
         self.elements: list[str | None] = []
 
     def _unit(self, c: np.ndarray) -> tuple[np.ndarray | None, float]:
-        row = np.concatenate([c @ R for R in self.ref_rows])
+        # (a decision: the real part, the structure at a complex step's real point)
+        row = np.real(np.concatenate([c @ R for R in self.ref_rows]))
         nrm = float(np.linalg.norm(row))
         if nrm <= 1e-300:
             return None, 0.0
@@ -303,7 +305,7 @@ class BridgedComposition:
 
         def assemble(*args):
             """The rows of Y from [V_N per pattern, V_N+1 per pattern (weak columns), R_x, e0]."""
-            out = np.zeros((at.n + s, nb))
+            out = np.zeros((at.n + s, nb), dtype=number_dtype(*args))
             for a, key in enumerate(at.key):
                 if key[0] == "piece":
                     k, i = pos[key[1]], key[2]
@@ -444,7 +446,7 @@ class BridgedComposition:
         gates: list[np.ndarray] = []
         self.class_intervals: dict[int, tuple] = {}
         for p, members in classes.items():
-            betas = sorted({-nf.elements[j].offset / nfo.scales[j] for j in members})
+            betas = sorted({-nf.elements[j].offset / nfo.scales[j] for j in members}, key=np.real)
             pats = []
             for r in range(len(betas) + 1):  # interval r: (β_r, β_{r+1}), β_0 = −∞
                 mid = (
@@ -454,7 +456,7 @@ class BridgedComposition:
                 )
                 pat = 0
                 for j in members:
-                    if nfo.scales[j] * mid + nf.elements[j].offset > 0:
+                    if np.real(nfo.scales[j] * mid + nf.elements[j].offset) > 0:
                         pat |= 1 << j
                 pats.append(pat)
             self.class_intervals[p] = (betas, pats)
@@ -473,7 +475,7 @@ class BridgedComposition:
             else:
                 betas, pats = self.class_intervals[p]
                 beta = -e.offset / nfo.scales[j]
-                r_plus = betas.index(beta) + (1 if nfo.scales[j] > 0 else 0)
+                r_plus = betas.index(beta) + (1 if np.real(nfo.scales[j]) > 0 else 0)
                 piece = pats[r_plus]
                 if piece not in self.patterns:
                     raise CompositionError(
@@ -486,17 +488,18 @@ class BridgedComposition:
         self.gate_surface = [surf.add(g, f"{names[j]}", names[j]) for j, g in enumerate(gates)]
         # κ ingredients: the x-gradients of the gates and of the fast variables
         Rx = self.ref_rows[0][:, :s]
-        grad_g = [np.abs(g @ Rx).sum() for g in gates]
+        # (κ's ingredients are values of the ROM: |·| and max continued analytically for a complex step)
+        grad_g = [analytic_abs(g @ Rx).sum() for g in gates]
 
         def kappa(d: np.ndarray, S: int, i: int) -> float:
             """The ramp's slope per unit of gate: the jump per unit of ε over the gate's gradient
             (a band of O(ε) relative width, whatever the units), and at least twice what saturation
             needs where the gates exceed DEEP_MARGIN times their gradient."""
             js = [j for j in range(m) if (S >> j) & 1]
-            gmin = min(grad_g[j] for j in js)
-            size = max(float(np.abs(d @ R).sum()) for R in self.ref_rows)
-            sat = float(np.abs(d @ Rx).sum()) / (DEEP_MARGIN * gmin)
-            return max(size / (nf.eps * gmin), 2.0 * sat)
+            gmin = analytic_min(grad_g[j] for j in js)
+            size = analytic_max(analytic_abs(d @ R).sum() for R in self.ref_rows)
+            sat = analytic_abs(d @ Rx).sum() / (DEEP_MARGIN * gmin)
+            return real_or_complex(analytic_max([size / (nf.eps * gmin), 2.0 * sat]))
 
         def bridge(d: np.ndarray, S: int, i: int, what: str) -> int:
             """The term B(d, Q_S) = clip(d, −κQ⁺, κQ⁺), Q = min_{j ∈ S} g_j; its index."""
@@ -601,11 +604,11 @@ class BridgedComposition:
                     ks.append(clip(at.piece(pat, i), lo, hi, f"{fn[i]}[{self.labels[pat]}]",
                                    names[min(own)] if len(own) == 1 else None))  # fmt: skip
                     terms.append((1.0, ks[-1]))
-                base -= at.one(sum(betas))
+                base = base - at.one(sum(betas))
                 sc_terms[i] = ks
                 parts.append("SC(" + ", ".join(f"h[{self.labels[p]}]" for p in pats) + ")")
             else:
-                base += at.piece(0, i)
+                base = base + at.piece(0, i)
                 parts.append(f"h[{self.labels[0]}]")
             own_mask = sum(1 << j for j in own)
             for S in range(1, 1 << m):
@@ -646,7 +649,7 @@ class BridgedComposition:
                 k = clip(gate_of[j], 0.0, None, names[j], names[j])
                 terms = [(1.0, k)]
                 for q in np.flatnonzero(e.normal[s:]).tolist():
-                    gated_cross(q, j, 1 << j, float(e.normal[s + q]), terms)
+                    gated_cross(q, j, 1 << j, real_or_complex(e.normal[s + q]), terms)
                 self.activity[j] = (np.zeros(at.n), terms)
                 self.active_when.append((k, (1,)))
                 continue
@@ -655,17 +658,17 @@ class BridgedComposition:
             rb = betas.index(beta)
             ks = sc_terms[p]
             # j is active where the piece of the interval on its active side is beyond β_j
-            self.active_when.append((ks[rb + 1], (1, 2)) if c > 0 else (ks[rb], (0, 1)))
+            self.active_when.append((ks[rb + 1], (1, 2)) if np.real(c) > 0 else (ks[rb], (0, 1)))
             const = np.zeros(at.n)
             terms = []
-            if c > 0:  # active above β_j: c Σ_{r > rb} (clip_r − β_r)
+            if np.real(c) > 0:  # active above β_j: c Σ_{r > rb} (clip_r − β_r)
                 for r in range(rb + 1, len(pats)):
                     terms.append((c, ks[r]))
-                    const -= c * at.one(betas[r - 1])
+                    const = const - c * at.one(betas[r - 1])
             else:  # active below: |c| Σ_{r ≤ rb} (β_{r+1} − clip_r)
                 for r in range(rb + 1):
                     terms.append((c, ks[r]))
-                    const -= c * at.one(betas[r])
+                    const = const - c * at.one(betas[r])
             gated_cross(p, j, sum(1 << q for q in classes[p]), c, terms)
             self.activity[j] = (const, terms)
         if sum(len(t.reads) for t in self.terms) == 0:
@@ -680,7 +683,7 @@ class BridgedComposition:
         AR = self.atoms.rows(h, self.nb)
         Z = np.hstack([np.asarray(X, float).reshape(-1, self.s), basis(np.asarray(T, float).reshape(-1), omega,
                                                                           nf.forcing.n_harmonics)])  # fmt: skip
-        sides = (Z @ np.array([c @ AR for c in self.surf.combos]).T) >= 0
+        sides = np.real(Z @ np.array([c @ AR for c in self.surf.combos]).T) >= 0
         key = np.zeros((len(Z), len(self.terms)), dtype=np.int64)
         for t, term in enumerate(self.terms):
             sub = sides[:, term.reads].astype(np.int64) @ (np.int64(1) << np.arange(len(term.reads), dtype=np.int64))
@@ -705,7 +708,7 @@ class BridgedComposition:
 
         def left_out(pattern: int, X: np.ndarray, T: np.ndarray) -> np.ndarray:
             Z = np.hstack([X, basis(T, 1.0, nf.forcing.n_harmonics)])
-            out = np.zeros((len(X), self.f))
+            out = np.zeros((len(X), self.f), dtype=AR.dtype)
             for i, terms in enumerate(self.dropped):
                 for S, d in terms:
                     if S & ~pattern == 0:
@@ -766,7 +769,7 @@ class BridgedComposition:
             base, terms = spec
             out = np.broadcast_to(base, (len(keys), n_at)).copy()
             for c, t in terms:
-                out += c * self.terms[t].branches[keys[:, t]]
+                out = out + c * self.terms[t].branches[keys[:, t]]
             return out
 
         def compute(r0: int, r1: int) -> dict:

@@ -42,10 +42,10 @@ def _switch_rows(nf: HingeSystem, pattern: int, omega: float) -> tuple[np.ndarra
     for j, e in enumerate(nf.elements):
         sg = 1.0 if (pattern >> j) & 1 else -1.0
         n0 = e.normal0  # switching on the critical manifold: the normal at ε = 0
-        ax = n0[:s] + n0[s:] @ hc.H
-        ap = n0[s:] @ hc.V
-        ap = ap.copy()
-        ap[0] += e.offset
+        # (decisions: the real parts, the structure at a complex step's real point)
+        ax = np.real(n0[:s] + n0[s:] @ hc.H)
+        ap = np.real(n0[s:] @ hc.V).copy()
+        ap[0] += np.real(e.offset)
         rows_x.append(sg * ax)
         rows_p.append(sg * ap)
     return np.array(rows_x), np.array(rows_p)
@@ -142,7 +142,8 @@ def deep_mismatches(
         want = X @ pieces[p].H.T + basis(T, omega, nh) @ pieces[p].V.T
         if left_out is not None:
             want = want - left_out(p, X, T)
-        got = np.asarray(value(X, T)).reshape(want.shape)
+        got = np.real(np.asarray(value(X, T)).reshape(want.shape))
+        want = np.real(want)
         scale = np.maximum(1.0, np.max(np.abs(want), axis=0))
         bad = np.any(np.abs(got - want) > _RTOL * scale[None, :], axis=0)
         for i in np.flatnonzero(bad):

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._util import number_dtype
 from ..runtime.form import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
 from ..runtime.selector import RegionRows
 from ..system.forcing import OmegaPolynomial, basis
@@ -317,7 +318,8 @@ def region_rows(model: ReducedModel, pieces: HingePieces, keys: np.ndarray) -> t
     A = np.array([pieces.blocks[p][0] for p in pats])[p_ix]
     B = np.array([pieces.blocks[p][1] for p in pats])[p_ix]
     L = T_inv @ np.concatenate([np.broadcast_to(np.eye(s), (n_r, s, s)), Hc], axis=1)
-    GN, GK = np.zeros((n_r, s, n_in)), np.zeros((n_r, n_out, n_in))
+    dt = number_dtype(B, T_inv)
+    GN, GK = np.zeros((n_r, s, n_in), dtype=dt), np.zeros((n_r, n_out, n_in), dtype=dt)
     ar = np.arange(n_r)
     for a in range(s):  # N_r = R1 of its pattern + B V_c
         GN[ar, a, r_R1 + p_ix * s + a] = 1.0

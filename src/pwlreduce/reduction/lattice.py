@@ -93,8 +93,8 @@ def _critical_cells(nf: HingeSystem, hc: dict[int, AffineManifold]):
         rows, rhs = [], []
         for j, e in enumerate(nf.elements):
             n0 = e.normal0  # the critical manifold's cells: the normal at ε = 0
-            a = n0[:s] + n0[s:] @ h.H
-            beta = n0[s:] @ h.V[:, 0] + e.offset
+            a = np.real(n0[:s] + n0[s:] @ h.H)  # (decisions: the real parts)
+            beta = np.real(n0[s:] @ h.V[:, 0] + e.offset)
             sg = 1.0 if (pat >> j) & 1 else -1.0
             rows.append(-sg * a)  # σ (a·x + β) ≥ 0  ⇔  −σ a·x ≤ σ β
             rhs.append(sg * beta)
@@ -327,10 +327,18 @@ def _geometry(nf: HingeSystem, order) -> dict:
     per_order = _GEOMETRY.setdefault(nf, {})
     got = per_order.get(order)
     if got is None:
-        hc = {p: region_manifold(nf.region(p), 0, 1.0) for p in nf.patterns}
-        hs = {p: region_manifold(nf.region(p), order, 1.0) for p in nf.patterns}
+        # (decisions only: the real parts, the structure at a complex step's real point)
+        hc = {p: _real(region_manifold(nf.region(p), 0, 1.0)) for p in nf.patterns}
+        hs = {p: _real(region_manifold(nf.region(p), order, 1.0)) for p in nf.patterns}
         got = per_order[order] = {"hc": hc, "hs": hs, "cells": _critical_cells(nf, hc), "groups": {}}
     return got
+
+
+def _real(h: AffineManifold) -> AffineManifold:
+    """The manifold's real part (a complex step's pieces, for decisions)."""
+    if not (np.iscomplexobj(h.H) or np.iscomplexobj(h.V)):
+        return h
+    return AffineManifold(np.real(h.H), np.real(h.V), h.omega, h.side, h.order)
 
 
 def _reproduces(nf: HingeSystem, i: int, groups, hc, cells) -> bool:
@@ -377,7 +385,7 @@ def _with_deep_check(nf: HingeSystem, order, choices: tuple[Composition, ...]) -
     from .deep import deep_mismatches
 
     pats = nf.patterns
-    pieces = {p: region_manifold(nf.region(p), order, 1.0) for p in pats}
+    pieces = {p: _real(region_manifold(nf.region(p), order, 1.0)) for p in pats}
     index = {nf.label(p): k for k, p in enumerate(pats)}
 
     def value(X, T):

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._util import positive_float
+from .._util import number_dtype, positive_float
 from ..errors import ConvergenceError, DimensionError, NonFiniteError, ParameterError
 from ..system.cpwl import CPWLSystem, LinearRegion
 from ..system.forcing import OmegaPolynomial, basis, derivative_matrix
@@ -129,10 +129,10 @@ class AffineManifold:
 
 
 def _array_arg(name: str, value, expected: str, finite: bool = True) -> np.ndarray:
-    """``value`` as a float array (finite unless ``finite`` is False), or an error naming the
-    argument of AffineManifold."""
+    """``value`` as a float array (complex for a builder's complex step; finite unless ``finite``
+    is False), or an error naming the argument of AffineManifold."""
     try:
-        arr = np.asarray(value, dtype=float) if value is not None else None
+        arr = np.asarray(value, dtype=number_dtype(value)) if value is not None else None
     except (TypeError, ValueError):
         arr = None
     if arr is None:
@@ -175,14 +175,14 @@ def _h_series(region: LinearRegion, order: int):
     for k in range(1, order + 1):
         rhs = -blocks[k][2].copy()
         for j in range(1, k + 1):
-            rhs -= blocks[j][3] @ H[k - j]
+            rhs = rhs - blocks[j][3] @ H[k - j]
         for a in range(k):
             for b in range(k - a):
                 Ab, Bb = blocks[b][0], blocks[b][1]
                 c = k - 1 - a - b
                 if c == 0:
-                    rhs += H[a] @ Ab
-                rhs += H[a] @ Bb @ H[c]
+                    rhs = rhs + H[a] @ Ab
+                rhs = rhs + H[a] @ Bb @ H[c]
         H.append(sla.lu_solve(lu, rhs))
     got = per[order] = (blocks, lu, H)
     return got
@@ -223,17 +223,29 @@ def slow_manifold_terms(system, side: str, order: int | str, omega: float) -> li
     for k in range(1, order + 1):
         rhs_V = -R2[k].copy()
         for j in range(1, k + 1):
-            rhs_V -= blocks[j][3] @ V[k - j]
+            rhs_V = rhs_V - blocks[j][3] @ V[k - j]
         # ε^{k-1} coefficient of V ΩΛ + H (B V + R1)
-        rhs_V += V[k - 1] @ lam
+        rhs_V = rhs_V + V[k - 1] @ lam
         for a in range(k):
             for b in range(k - a):
                 c = k - 1 - a - b
                 if c == 0:
-                    rhs_V += H[a] @ R1[b]
-                rhs_V += H[a] @ blocks[b][1] @ V[c]
+                    rhs_V = rhs_V + H[a] @ R1[b]
+                rhs_V = rhs_V + H[a] @ blocks[b][1] @ V[c]
         V.append(sla.lu_solve(lu, rhs_V))
     return list(zip(H, V))
+
+
+def _sylvester(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """X with a X + X b = q: Bartels–Stewart (scipy) for real arrays; for complex ones (a builder's
+    complex step) one LU solve of the Kronecker form, whose real part is the real solve's and whose
+    imaginary part is carried analytically (a complex Schur form would mix the real part's
+    round-off into the imaginary part wherever a or b has complex eigenvalues)."""
+    if not (np.iscomplexobj(a) or np.iscomplexobj(b) or np.iscomplexobj(q)):
+        return sla.solve_sylvester(a, b, q)
+    n, m = q.shape
+    K = np.kron(np.eye(m), a) + np.kron(b.T, np.eye(n))
+    return np.linalg.solve(K, q.reshape(-1, order="F")).reshape(n, m, order="F")
 
 
 def _exact_H(region: LinearRegion, A, B, C, D, tol: float, max_iter: int) -> np.ndarray:
@@ -247,7 +259,7 @@ def _exact_H(region: LinearRegion, A, B, C, D, tol: float, max_iter: int) -> np.
         if np.linalg.norm(F) <= tol * scale:
             break
         # derivative of F in direction Δ: (ε H B − D) Δ + Δ ε (A + B H)
-        delta = sla.solve_sylvester(eps * H @ B - D, eps * (A + B @ H), -F)
+        delta = _sylvester(eps * H @ B - D, eps * (A + B @ H), -F)
         H = H + delta
     else:
         raise ConvergenceError(
@@ -271,7 +283,7 @@ def _exact_manifold(region: LinearRegion, omega: float, tol: float = 1e-13, max_
         H = per["exact"] = _exact_H(region, A, B, C, D, tol, max_iter)
     lam = omega * derivative_matrix(region.forcing.n_harmonics)
     # (D − ε H B) V − V ε ΩΛ = ε H R1 − R2
-    V = sla.solve_sylvester(D - eps * H @ B, -eps * lam, eps * H @ R1 - R2)
+    V = _sylvester(D - eps * H @ B, -eps * lam, eps * H @ R1 - R2)
     return H, V
 
 
@@ -360,9 +372,17 @@ class ManifoldFamily:
         A, Q_poly, eps = self.sylvester
         Q = Q_poly(omega)
         K = (Q.shape[1] - 1) // 2
-        V = np.empty(Q.shape)
+        V = np.empty(Q.shape, dtype=number_dtype(A, Q))
         V[:, 0] = np.linalg.solve(A, Q[:, 0])
-        if K:
+        if K and np.iscomplexobj(V):
+            # a complex step: the real 2f × 2f system per harmonic (cos + i sin would mix in its imaginary part)
+            f = A.shape[0]
+            for j in range(1, K + 1):
+                w = eps * float(omega) * j * np.eye(f)
+                big = np.block([[A, -w], [w, A]])
+                x = np.linalg.solve(big, np.concatenate([Q[:, 2 * j - 1], Q[:, 2 * j]]))
+                V[:, 2 * j - 1], V[:, 2 * j] = x[:f], x[f:]
+        elif K:
             h = np.arange(1, K + 1)
             lhs = A[None].astype(complex) + (1j * eps * float(omega) * h)[:, None, None] * np.eye(A.shape[0])
             rhs = (Q[:, 1::2] + 1j * Q[:, 2::2]).T[:, :, None]  # (K, f, 1)
@@ -396,7 +416,7 @@ def _v_polynomial(region: LinearRegion, order: int) -> OmegaPolynomial:
     def add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         if a.shape[0] < b.shape[0]:
             a, b = b, a
-        out = a.copy()
+        out = a.astype(np.result_type(a, b))
         out[: b.shape[0]] += b
         return out
 
@@ -404,7 +424,7 @@ def _v_polynomial(region: LinearRegion, order: int) -> OmegaPolynomial:
     for tau, c in region.forcing.parts():
 
         def R(k: int, c=c) -> np.ndarray:  # (powers of Ω, n, nb): the ε^k coefficient of this part
-            return c[k] if k < c.shape[0] else np.zeros((1,) + c.shape[2:])
+            return c[k] if k < c.shape[0] else np.zeros((1,) + c.shape[2:], dtype=c.dtype)
 
         V = [-solve(R(0)[:, s:])]
         for k in range(1, order + 1):
@@ -412,7 +432,7 @@ def _v_polynomial(region: LinearRegion, order: int) -> OmegaPolynomial:
             for j in range(1, k + 1):
                 rhs = add(rhs, -(blocks[j][3] @ V[k - j]))
             # Ω V_{k-1} Λ: one power of Ω up
-            rhs = add(rhs, np.concatenate([np.zeros((1, f, nb)), V[k - 1] @ lam]))
+            rhs = add(rhs, np.concatenate([np.zeros((1, f, nb), dtype=V[k - 1].dtype), V[k - 1] @ lam]))
             for a in range(k):
                 for b in range(k - a):
                     cc = k - 1 - a - b

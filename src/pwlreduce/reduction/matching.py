@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._util import number_dtype, real_or_complex
 from ..runtime.form import OmegaForm, PWAModel, RegionSelector, RuntimeStructure
 from ..system.forcing import OmegaPolynomial
 from .manifolds import AffineManifold, manifold_family, region_manifold
@@ -153,15 +154,16 @@ class PairMatching:
         Hp, Hm = hp.H, hm.H
         _, n_in = self._n_inputs()
         one = n_in - 1  # the row of e₀
-        b = float(self.element.offset)
+        b = real_or_complex(self.element.offset)
         name = self.element.name
         surfaces: list[tuple[np.ndarray, np.ndarray, str, str | None]] = []
+        dt = number_dtype(Hp, Hm, b, self.scale, self.element.normal0, *([] if hc is None else [hc.H]))
 
         def add(sz, rows: dict, label, element=name):
-            g = np.zeros(n_in)
+            g = np.zeros(n_in, dtype=dt)
             for k, c in rows.items():
                 g[k] += c
-            surfaces.append((np.asarray(sz, float), g, label, element))
+            surfaces.append((np.asarray(sz, dt), g, label, element))
             return len(surfaces) - 1
 
         label = "h_c" if (model.kind == "critical" or model.order == 0) else "h_s"
@@ -252,7 +254,8 @@ class PairMatching:
         n_out = T_inv.shape[0]
         R = len(keys)
         Ms, Ls, labels = [], [], []
-        GN, GK = np.zeros((R, s, n_in)), np.zeros((R, n_out, n_in))
+        dt = number_dtype(T_inv, eps_f, *[nf.region_K(p).coef for p in (PLUS, MINUS)])
+        GN, GK = np.zeros((R, s, n_in), dtype=dt), np.zeros((R, n_out, n_in), dtype=dt)
         for r, (side, chosen) in enumerate(keys):
             Hc = np.array([H[c][i] for i, c in enumerate(chosen)])
             Kf = self._block_values.get((side, eps_f))
@@ -414,7 +417,7 @@ def a_priori_rules(system, order=1, omega: float = 1.0) -> tuple[RuleChoice, ...
     scale = max(float(np.max(np.abs(hp.H))), 1.0) * max(float(np.linalg.norm(g)), 1e-300)
     for i, name in enumerate(nf.fast_names):
         dH, dV = hp.H[i] - hm.H[i], hp.V[i] - hm.V[i]
-        slope = float(dH @ g)
+        slope = float(np.real(dH @ g))  # (a decision: the real part, as at a complex step's real point)
         if not np.any(np.abs(dH) > 1e-13 * scale) and not np.any(np.abs(dV) > 1e-13 * scale):
             out.append(RuleChoice(name, "plus", 0.0, True))
         elif abs(slope) <= 1e-13 * scale:

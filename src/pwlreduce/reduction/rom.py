@@ -198,7 +198,9 @@ def _term_row(term, sel, nf: HingeSystem, scales, e0) -> np.ndarray:
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, int]:
-    """v/|v| with its leading entry positive, and the sign used."""
+    """v/|v| with its leading entry positive, and the sign used (of the real part: the structure is
+    decided at a complex step's real point)."""
+    v = np.real(v)
     u = v / np.linalg.norm(v)
     sign = 1 if u[np.flatnonzero(np.abs(u) > 1e-12)[0]] > 0 else -1
     return u * sign, sign

@@ -488,7 +488,7 @@ class OmegaRows:
     rows (a keyed model's regions built later equal those of a table)."""
 
     def __init__(self, G: np.ndarray, Y):
-        self.G = np.asarray(G, dtype=float)
+        self.G = np.asarray(G, dtype=number_dtype(G))
         if isinstance(Y, OmegaPolynomial):
             self._X: OmegaPolynomial | None = Y.map(lambda c: _rows_times(self.G, c))
             self._Y = None

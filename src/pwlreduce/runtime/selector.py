@@ -239,6 +239,8 @@ class RegionRows:
             if buf is None:
                 first = np.asarray(rows[name])
                 buf = np.empty((0,) + first.shape[1:], dtype=first.dtype)
+            elif np.iscomplexobj(rows[name]) and not np.iscomplexobj(buf):  # (a builder's complex step)
+                buf = buf.astype(np.result_type(buf, np.complex128))
             new = np.asarray(rows[name], dtype=buf.dtype).reshape((r1 - r0,) + buf.shape[1:])
             if buf.shape[0] < r1:
                 grown = np.empty((max(2 * r1, 8),) + buf.shape[1:], dtype=buf.dtype)

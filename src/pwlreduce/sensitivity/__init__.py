@@ -18,18 +18,22 @@ with φ the harmonic basis (dφ/dt = ΩΛ φ).  For the full model these are the
 forcing of Eq. (5) (with the 1/ε of the fast rows); for a ROM they hold the slow manifolds'
 coefficients (Eqs. 14–15, the min/max matching of Eqs. 32–33, the lattices and bands of several
 elements), so the manifolds' dependence on p is in them.  A' = dA/dp for A ∈ {M, N, S_z, S_phi,
-L, K} is, for a built-in model's full model (its parameters and ε), one complex step: the model
-is built at p + i h, h = 1e-30 max(|p|, 1), and A' = Im A(p + i h)/h, exact to round-off (no
-difference is taken).  The builders on that path keep a complex parameter's imaginary part (the
-parameter and ε checks, the paper models', the vehicles' and the clearance's matrices,
-``EpsPoly``, ``Forcing``, the hinge elements and regions, the 1/ε rows, the full model's runtime
-form; real inputs build exactly what they built before), and a cast to float on the way raises
-(``ComplexWarning`` as an error, ``float()`` of a complex), which falls back to the Richardson
-differences below (:class:`ComplexStepDerivative`).  These are used for the ROMs (their
-manifolds, matching and lattices are not complex-analytic throughout) and for system files and
-builder callables (the half car's road delay, a function of v, a, b, M, k_f, k_r, takes a complex
-step as the real delay plus the shift's first-order term in its Ω¹ coefficient): the model is
-rebuilt at p ± h, p ± h/2, p ± h/4 and the central differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
+L, K} is, for a built-in model or a system file (its parameters and ε) and for its full model
+and every ROM of a tabled selector, one complex step: the model is built at p + i h,
+h = 1e-30 max(|p|, 1), and A' = Im A(p + i h)/h, exact to round-off (no difference is taken).
+The builders on that path keep a complex parameter's imaginary part (the parameter and ε checks,
+the paper models', the vehicles' and the clearance's matrices, a system file's sympy entries,
+``EpsPoly``, ``Forcing``, the hinge elements, regions and normal form, the slow manifolds, the
+matching, the lattices, the bridged composition, the runtime forms; real inputs build exactly what
+they built before); every decision of a build (sign patterns, coinciding pieces, groups,
+thresholds) is taken on real parts, so the complex build has the real one's structure.  A cast to
+float on the way raises (``ComplexWarning`` as an error, ``float()`` of a complex), as does a
+system file whose entries use abs or sign (not analytic), and falls back to the Richardson
+differences below (:class:`ComplexStepDerivative`).  These are used for the ROMs of a keyed selector
+(regions built on first entry: variant 'auto', the bridged composition, and the lattices too large
+for tables) and builder callables (the half car's road delay, a function of v, a, b, M, k_f, k_r,
+takes a complex step as the real delay plus the shift's first-order term in its Ω¹ coefficient):
+the model is rebuilt at p ± h, p ± h/2, p ± h/4 and the central differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
 R₂ = (4D(h/4) − D(h/2))/3 (error O(h⁶), h = 10⁻³ |p|; the arrays are polynomial or rational in
 their parameters).  A result's notes say which was used for which parameter.  The rebuilt models
 must have the base model's region structure (numbers of regions and surfaces, labels, selector; the
@@ -142,9 +146,9 @@ function theorem with second derivatives from differences in Ω of exact first d
 grazing by the implicit function theorem on the charts' minimally augmented system, its Jacobian
 closed form (:mod:`pwlreduce.charts._special`: it uses the charts' test functions).
 
-What is not done yet (issue 23): exact runtime arrays' derivatives for the ROMs and system files
-(complex steps through their builders), derivatives of all parameters without a rebuild each.  See
-docs/sensitivity.md.
+What is not done yet (issue 23): the complex step for the keyed ROMs (it is implemented and
+agrees with the Richardson differences, but not enabled), derivatives of all parameters without a
+rebuild each.  See docs/sensitivity.md.
 """
 
 from __future__ import annotations

@@ -119,6 +119,8 @@ class RuntimeDerivative:
     """
 
     steps: tuple[float, ...]
+    #: why the differences were taken and not a complex step (set by :func:`array_derivative`)
+    why: str | None = None
 
     def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt, rel_step):
         self.name = name
@@ -223,17 +225,23 @@ class ComplexStepDerivative(RuntimeDerivative):
     """dA/dp of the runtime arrays by one complex step: A' = Im A(p + i h) / h, h = 1e-30 max(|p|, 1).
 
     Exact to round-off (no difference is taken) where the builder is complex-analytic in p: the
-    built-in models' full model (the paper models, the vehicles, the clearance: their parameters,
-    hinge elements, forcing and runtime form keep a complex parameter's imaginary part).  The
-    interface is :class:`RuntimeDerivative`'s (``dS_z``, ``dS_phi``, :meth:`rows`); ``steps`` and
-    ``models`` hold the one step and model.
+    built-in models (the paper models, the vehicles, the clearance) and the system files (their
+    sympy entries evaluated at the complex value), and on them the full model and every ROM (the
+    slow manifolds' series and exact Riccati/Sylvester solves, the one-element matching, the
+    lattices, the bridged composition's ramps, the runtime forms).  Every decision of a build
+    (sign patterns, which pieces coincide, groups, thresholds) is taken on real parts, so the
+    structure at p + i h is the one at p (:meth:`_check` verifies it); the numbers carry the
+    imaginary part analytically.  A keyed selector's regions (built on first entry) are aligned
+    with the base form's as :class:`RuntimeDerivative` aligns them.  The interface is
+    :class:`RuntimeDerivative`'s (``dS_z``, ``dS_phi``, :meth:`rows`); ``steps`` and ``models``
+    hold the one step and model.
 
     Raises
     ------
     ComplexStepError
         When the builder does not carry the imaginary part through (it casts the parameter to
-        float on the way, ``ComplexWarning``, or refuses a complex value): then the caller takes
-        the Richardson differences.
+        float on the way, ``ComplexWarning``, or refuses a complex value, as a system file whose
+        entries use abs or sign does): then the caller takes the Richardson differences.
     NotDifferentiableError
         If the region structure differs at p + i h.
     """
@@ -261,12 +269,12 @@ class ComplexStepDerivative(RuntimeDerivative):
         self._h = h
         self.dS_z = np.imag(form.S_z) / h
         self.dS_phi = np.imag(form.S_phi) / h
-        self._rows = {a: np.imag(getattr(form, a)) / h for a in ("M", "N", "L", "K")}
-        self._n = form.n_regions
+        self._rows = {}
+        self._n = 0
 
-    def rows(self, r0: int, r1: int) -> dict:
-        """dM, dN, dL, dK of the base form's regions r0..r1-1 (leading axis r1 - r0)."""
-        return {a: v[r0:r1] for a, v in self._rows.items()}
+    def _diff_rows(self, a: str, idx: dict) -> np.ndarray:
+        # (regions aligned as RuntimeDerivative's: a keyed selector's built in the base form's order)
+        return np.imag(getattr(self.forms[0, 1], a)[idx[0, 1]]) / self._h
 
 
 class ComplexStepError(Exception):
@@ -335,31 +343,40 @@ class OmegaDerivative(RuntimeDerivative):
 
 
 def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDerivative:
-    """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step for a
-    built-in model's full model (not ε, whose 1/ε rows are built in float), the Richardson
-    differences of :class:`RuntimeDerivative` otherwise or when the builder refuses a complex value."""
+    """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step
+    (:class:`ComplexStepDerivative`) for a built-in model or a system file, full model or ROM of a
+    tabled selector; the Richardson differences of :class:`RuntimeDerivative` for a keyed selector
+    (regions built on first entry), a builder callable, or when the build refuses a complex value.
+    The returned object's ``why`` says why the Richardson differences were taken (None for a
+    complex step)."""
     if name in OMEGA_NAMES:
         return OmegaDerivative(pb.base, rt, rel_step)
+    why = "a builder callable" if not pb.complex_step else "regions built on first entry (a keyed selector)"
     if pb.complex_step and not rt.selector.keyed:
         try:
             return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
-        except ComplexStepError:
-            pass
-    return RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+        except ComplexStepError as exc:
+            why = f"the build refused a complex value: {str(exc)[:120]}"
+    out = RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
+    out.why = why
+    return out
 
 
 def derivative_note(derivs: Sequence[RuntimeDerivative], rel_step: float) -> str:
     """How the runtime arrays' derivatives of ``derivs`` were taken (for the results' notes)."""
     cs = [d.name for d in derivs if isinstance(d, ComplexStepDerivative)]
     om = [d.name for d in derivs if isinstance(d, OmegaDerivative)]
-    rich = [d.name for d in derivs if not isinstance(d, (ComplexStepDerivative, OmegaDerivative))]
+    rich: dict = {}  # why → names
+    for d in derivs:
+        if not isinstance(d, (ComplexStepDerivative, OmegaDerivative)):
+            rich.setdefault(getattr(d, "why", None), []).append(d.name)
     parts = []
     if cs:
         parts.append(f"complex step (h = {COMPLEX_STEP:g} max(|p|, 1), exact to round-off) for {', '.join(cs)}")
-    if rich:
+    for why, names in rich.items():
         parts.append(
             "Richardson-extrapolated central differences of the rebuilt model (steps h, h/2, h/4, "
-            f"h = {rel_step:g} |p|) for {', '.join(rich)}"
+            f"h = {rel_step:g} |p|; error O(h⁶)) for {', '.join(names)}" + (f" ({why})" if why else "")
         )
     if om:
         parts.append(
@@ -754,8 +771,17 @@ class _Problem:
     names: tuple[str, ...]
     p0: dict[str, float]
     k: int
-    #: whether the builder is one whose complex step is exact (a built-in model's full model)
+    #: whether the builder is one whose complex step is exact (a built-in model or a system file,
+    #: any variant; not a builder callable, which may take |p| or a branch of p unseen)
     complex_step: bool = False
+
+
+def complex_step_builder(model, system_file) -> bool:
+    """Whether the runtime arrays of a model's builder may be differentiated by a complex step: a
+    built-in model's name or a system file (their builders, reductions and runtime forms are
+    complex-analytic in the parameters; a build that is not refuses the complex value), not a
+    builder callable."""
+    return system_file is not None or isinstance(model, str)
 
 
 def _problem(model, omega, params, variant, eps, values, system_file, order, n_periods, rel_step, who: str) -> _Problem:
@@ -804,8 +830,7 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
             raise ParameterError(
                 f"{who}: unknown parameter {name!r}; the parameters are eps, {', '.join(sorted(known))}"
             )
-    full = isinstance(variant, str) and variant == "full"
-    return _Problem(make, base, rt, eps, values, names, p0, k, full and isinstance(model, str) and system_file is None)
+    return _Problem(make, base, rt, eps, values, names, p0, k, complex_step_builder(model, system_file))
 
 
 def orbit_sensitivity(

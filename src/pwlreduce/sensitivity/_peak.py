@@ -15,8 +15,8 @@ at Ω*(p).
       dP/dp = ∂g/∂p (Ω*, p),
 
   one :func:`~pwlreduce.sensitivity.orbit_sensitivity` at Ω* (exact given the runtime arrays'
-  derivatives: a complex step for a built-in full model, Richardson differences of the arrays
-  otherwise).
+  derivatives: a complex step for a built-in model or a system file, full model or tabled ROM,
+  Richardson differences of the arrays otherwise).
 * **The peak's frequency.**  By the implicit function theorem on ∂g/∂Ω (Ω*(p), p) = 0,
 
       dΩ*/dp = −(∂²g/∂Ω∂p) / (∂²g/∂Ω²).

@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 import sympy
 
-from .._util import parameter_values
+from .._util import number_dtype, parameter_values, real_or_complex
 from ..errors import DimensionError, ElementError, ParameterError
 from ..system.forcing import Forcing
 from ..system.hinge import ElementNames, check_element_name
 from ..system.polynomial import EpsPoly
 from .symbols import epsilon
-from .system import SymbolicStates, SymbolicSystem, _poly_terms
+from .system import SymbolicStates, SymbolicSystem, _poly_terms, analytic, check_analytic
 
 __all__ = ["SymbolicElement", "SymbolicHingeSystem", "hinge_to_numeric"]
 
@@ -72,13 +72,17 @@ class _HingeTemplate:
     n_states: int
     degree: int  # of the gains in ε
     normal_degree: int = 0  # of the normals in ε
+    #: whether every entry is analytic in the parameters (no Abs): a complex step carries through
+    analytic: bool = True
 
     def evaluate(self, values: Sequence[float], m: int):
         """Per element (normal ε-coefficients (normal_degree + 1, n), gain ε-coefficients (degree + 1, n), offset)."""
         n, d, dn = self.n_states, self.degree, self.normal_degree
         k = (dn + 1) * n
-        flat = np.asarray(self.func(*values), dtype=float).reshape(m, k + 1 + (d + 1) * n)
-        return [(row[:k].reshape(dn + 1, n), row[k + 1 :].reshape(d + 1, n), float(row[k])) for row in flat]
+        dtype = number_dtype(*values)
+        check_analytic(self.analytic, dtype)
+        flat = np.asarray(self.func(*values), dtype=dtype).reshape(m, k + 1 + (d + 1) * n)
+        return [(row[:k].reshape(dn + 1, n), row[k + 1 :].reshape(d + 1, n), real_or_complex(row[k])) for row in flat]
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,7 +197,7 @@ class SymbolicHingeSystem(SymbolicStates, ElementNames):
                     coef[p][i] = v
             entries += [v for row in coef for v in row]
         func = sympy.lambdify(tuple(self.params), entries, modules="numpy", cse=True)
-        return _HingeTemplate(func, n, deg, dn)
+        return _HingeTemplate(func, n, deg, dn, analytic(entries))
 
 
 def hinge_to_numeric(system: SymbolicHingeSystem, values: Mapping | None = None, eps: float | None = None):

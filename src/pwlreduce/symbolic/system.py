@@ -18,7 +18,7 @@ import numpy as np
 import sympy
 from sympy.simplify.fu import TR8
 
-from .._util import parameter_values
+from .._util import number_dtype, parameter_values
 from ..errors import ContinuityError, DimensionError, ParameterError
 from ..system.cpwl import SIDES, CPWLSystem
 from ..system.forcing import Forcing, basis_size
@@ -121,9 +121,13 @@ class _NumericTemplate:
     func: Callable[..., Any]
     index: np.ndarray  # flat positions of the lambdified entries in the concatenated output
     shapes: tuple[tuple[int, ...], ...]  # K_plus, K_minus, forcing coef, normal
+    #: whether every entry is analytic in the parameters (no Abs): a complex step carries through
+    analytic: bool = True
 
     def evaluate(self, values: Sequence[float]) -> list[np.ndarray]:
-        out = np.zeros(sum(int(np.prod(s)) for s in self.shapes))
+        dtype = number_dtype(*values)
+        check_analytic(self.analytic, dtype)
+        out = np.zeros(sum(int(np.prod(s)) for s in self.shapes), dtype=dtype)
         if self.index.size:
             out[self.index] = self.func(*values)
         parts, start = [], 0
@@ -391,7 +395,31 @@ class SymbolicSystem(SymbolicStates):
         entries += [(offset + i, e) for i, e in enumerate(st.normal) if e != 0]
         args = tuple(self.params)
         func = sympy.lambdify(args, [e for _, e in entries], modules="numpy", cse=True)
-        return _NumericTemplate(func, np.array([i for i, _ in entries], dtype=int), shapes)
+        return _NumericTemplate(
+            func, np.array([i for i, _ in entries], dtype=int), shapes, analytic([e for _, e in entries])
+        )
+
+
+#: the functions of a system file's expressions that are not analytic (|x| has no complex step)
+_NOT_ANALYTIC = (sympy.Abs, sympy.sign)
+
+
+def analytic(exprs) -> bool:
+    """Whether the expressions are analytic in their symbols (no Abs or sign)."""
+    return not any(sympy.sympify(e).has(*_NOT_ANALYTIC) for e in exprs)
+
+
+def check_analytic(is_analytic: bool, dtype) -> None:
+    """Refuse complex parameter values (a complex step) for expressions that are not analytic.
+
+    Raises
+    ------
+    TypeError
+        A complex value and ``abs``/``sign`` in the expressions (the complex step's caller then
+        takes finite differences).
+    """
+    if not is_analytic and np.issubdtype(dtype, np.complexfloating):
+        raise TypeError("the system's expressions use abs or sign, which a complex step does not carry through")
 
 
 def _check_side(side: str) -> str:

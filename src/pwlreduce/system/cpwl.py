@@ -23,7 +23,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .._util import MIN_EPS, parameter_number, positive_float
+from .._util import MIN_EPS, number_dtype, parameter_number, positive_float
 from ..errors import (
     ContinuityError,
     DimensionError,
@@ -228,7 +228,7 @@ def normal_form_rows(n_slow: int, T: np.ndarray) -> tuple[np.ndarray, np.ndarray
     S0, S1 : ndarray, shape (n, n)
     """
     s = n_slow
-    S0 = np.array(T, dtype=float)
+    S0 = np.array(T, dtype=number_dtype(T))
     S1 = np.zeros_like(S0)
     S1[s:, :s] = S0[s:, :s]
     S0[s:, :s] = 0.0
@@ -281,7 +281,7 @@ class CPWLSystem(SlowFastNames):
             raise ParameterError("CPWLSystem: 'forcing' must be a pwlreduce.Forcing")
         if self.forcing.n_states != n:
             raise DimensionError(f"CPWLSystem: 'forcing' must act on {n} states, it acts on {self.forcing.n_states}")
-        nrm = np.array(self.normal, dtype=float).reshape(-1)
+        nrm = np.array(self.normal, dtype=number_dtype(self.normal)).reshape(-1)
         if nrm.shape != (n,):
             raise DimensionError(f"CPWLSystem: 'normal' must have shape ({n},), got {np.shape(self.normal)}")
         if not np.all(np.isfinite(nrm)):
@@ -345,7 +345,7 @@ class CPWLSystem(SlowFastNames):
 
         def assemble(side):
             deg = max(polys[f"{b}_{side}"].degree for b in "ABCD")
-            K = np.zeros((deg + 1, s + f, s + f))
+            K = np.zeros((deg + 1, s + f, s + f), dtype=number_dtype(*[polys[f"{b}_{side}"].coef for b in "ABCD"]))
             for k in range(deg + 1):
                 K[k, :s, :s] = polys[f"A_{side}"].term(k)
                 K[k, :s, s:] = polys[f"B_{side}"].term(k)
@@ -404,7 +404,7 @@ class CPWLSystem(SlowFastNames):
             EpsPoly(P @ Kp.coef @ P.T),
             EpsPoly(P @ Km.coef @ P.T),
             frc.transformed([P]),
-            P @ np.asarray(normal, dtype=float).reshape(-1),
+            P @ np.asarray(normal, dtype=number_dtype(normal)).reshape(-1),
             eps,
             state_names=names or (),
             **kwargs,

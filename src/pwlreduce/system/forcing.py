@@ -165,7 +165,7 @@ class OmegaPolynomial:
             if out is None:
                 out = acc
             else:
-                out += acc
+                out = out + acc  # (a complex part after a real one: a builder's complex step)
         assert out is not None  # (at least one part)
         return out
 
@@ -182,7 +182,7 @@ class OmegaPolynomial:
         lam = derivative_matrix(self.n_harmonics)
         parts = []
         for tau, C in self.parts:
-            out = np.zeros(C.shape)
+            out = np.zeros(C.shape, dtype=C.dtype)
             for j in range(1, C.shape[0]):
                 out[j - 1] += j * C[j]
             if tau != 0.0:
@@ -411,7 +411,10 @@ class Forcing:
         """Forcing premultiplied by the ε-polynomial matrix Σ ε^i S_i (used by coordinate changes)."""
 
         def apply(coef):
-            c = np.zeros((len(S_coef) + coef.shape[0] - 1, coef.shape[1], S_coef[0].shape[0], coef.shape[3]))
+            c = np.zeros(
+                (len(S_coef) + coef.shape[0] - 1, coef.shape[1], S_coef[0].shape[0], coef.shape[3]),
+                dtype=number_dtype(coef, *S_coef),
+            )
             for i, S in enumerate(S_coef):
                 for j in range(coef.shape[0]):
                     c[i + j] += np.einsum("ab,pbk->pak", S, coef[j])

@@ -341,7 +341,7 @@ class HingeSystem(SlowFastNames, ElementNames):
         nrm = system.normal
         diff = system.K_plus - system.K_minus
         # K⁺ − K⁻ = u nᵀ at every power of ε (the continuity the system checked): u = (K⁺ − K⁻) n / |n|²
-        u = np.einsum("kij,j->ki", diff.coef, nrm) / float(nrm @ nrm)
+        u = np.einsum("kij,j->ki", diff.coef, nrm) / real_or_complex(nrm @ nrm)
         # (K⁺ = K⁻, a linear system: an element of zero gain keeps the surface and the two regions)
         gain = EpsPoly(u[:, :, None]) if np.any(u) else EpsPoly(np.zeros((1, len(nrm), 1)))
         with warnings.catch_warnings():  # the CPWLSystem has warned already (ε, repelling regions)
@@ -366,7 +366,7 @@ class HingeSystem(SlowFastNames, ElementNames):
         f = D0.shape[0]
         polys = [A0, as_eps_poly(B, "B", (s, f)), as_eps_poly(C, "C", (f, s)), D0]
         deg = max(p.degree for p in polys)
-        K = np.zeros((deg + 1, s + f, s + f))
+        K = np.zeros((deg + 1, s + f, s + f), dtype=number_dtype(*[p.coef for p in polys]))
         for k in range(deg + 1):
             K[k, :s, :s], K[k, :s, s:] = polys[0].term(k), polys[1].term(k)
             K[k, s:, :s], K[k, s:, s:] = polys[2].term(k), polys[3].term(k)
@@ -592,7 +592,7 @@ class HingeSystem(SlowFastNames, ElementNames):
         if got is not None:
             return got
         s, n = self.n_slow, self.n_states
-        T = np.eye(n)
+        T = np.eye(n, dtype=number_dtype(*[e.normal for e in self.elements]))
         pivot_of_class: list[int | None] = []
         used: set[int] = set()
         for cl in self.parallel_classes():
@@ -622,12 +622,12 @@ class HingeSystem(SlowFastNames, ElementNames):
         T_inv = np.linalg.inv(T)
         S0, S1 = normal_form_rows(s, T)
         new_names = list(self.state_names)
-        scale_of: list[float] = [1.0] * self.n_elements
+        scale_of: list = [1.0] * self.n_elements
         pivot_of: list[int | None] = [None] * self.n_elements
         for cl, piv in zip(self.parallel_classes(), pivot_of_class):
             rep = self.elements[cl[0]].normal
             for j in cl:
-                scale_of[j] = float(self.elements[j].normal @ rep / (rep @ rep))
+                scale_of[j] = real_or_complex(self.elements[j].normal @ rep / (rep @ rep))
                 pivot_of[j] = piv
             if piv is not None and not np.array_equal(T[s + piv], np.eye(n)[s + piv]):
                 new_names[s + piv] = f"h({new_names[s + piv]})"

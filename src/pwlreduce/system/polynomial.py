@@ -59,7 +59,7 @@ class EpsPoly:
         """M_k (zeros beyond the degree), shape (rows, cols)."""
         if k < self.coef.shape[0]:
             return np.array(self.coef[k])
-        return np.zeros(self.shape)
+        return np.zeros(self.shape, dtype=self.coef.dtype)
 
     def block(self, rows: slice, cols: slice) -> EpsPoly:
         """A sub-block of every coefficient."""
@@ -67,7 +67,9 @@ class EpsPoly:
 
     def premultiply(self, S_coef: list[np.ndarray]) -> EpsPoly:
         """(Σ ε^i S_i) · self."""
-        c = np.zeros((len(S_coef) + self.degree, S_coef[0].shape[0], self.shape[1]))
+        c = np.zeros(
+            (len(S_coef) + self.degree, S_coef[0].shape[0], self.shape[1]), dtype=number_dtype(self.coef, *S_coef)
+        )
         for i, S in enumerate(S_coef):
             for j in range(self.degree + 1):
                 c[i + j] += S @ self.coef[j]
@@ -97,9 +99,9 @@ def as_eps_poly(value, name: str, shape: tuple[int, int] | None = None) -> EpsPo
     else:
         try:
             arr = (
-                np.array(value, dtype=float)
+                np.array(value, dtype=number_dtype(value))
                 if not isinstance(value, (list, tuple)) or not value or np.ndim(value[0]) < 2
-                else np.array([np.asarray(v, dtype=float) for v in value])
+                else np.array([np.asarray(v, dtype=number_dtype(v)) for v in value])
             )
         except (TypeError, ValueError):  # text, None in a list, ragged rows
             raise DimensionError(
