@@ -86,6 +86,27 @@ def test_modal_and_ladder_give_the_same_extrema_and_marks():
     np.testing.assert_array_equal(a.crossings, b.crossings)
 
 
+@pytest.mark.parametrize("factory", [bilinear_stiffness, bilinear_damping])
+@pytest.mark.parametrize("variant", ["min", "max", "full"])
+def test_watches_switched_on_at_a_mark_match_watches_on_from_the_start(factory, variant):
+    # the sweep's window: the kernel makes the watches' modal coefficients only once they are on
+    # (at the mark 60 T, inside a segment); a run started at 60 T has them from its first segment
+    model = build_model(factory(eps=0.01), variant)
+    z = np.zeros(model.runtime(0.6).n_states)
+    for omega in (0.6, 1.0, 1.7, 2.4):
+        rt = model.runtime(omega)
+        T = rt.period
+        res = PeriodMap(rt).run(z, 64, record=4, log_events=0)
+        z60 = res.z_periods[0]
+        marks = np.arange(60, 65) * T
+        ref = run_exact(rt, 60 * T, 64 * T, z60, Exact(), 10**5, False, False, marks=marks, extrema_from=60 * T)
+        scale = max(np.abs(ref.maxima).max(), np.abs(ref.minima).max())
+        np.testing.assert_allclose(res.maxima, ref.maxima, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(res.minima, ref.minima, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(res.z_periods[1:-1], ref.mark_z[1:-1], rtol=0, atol=1e-12 * scale)
+        z = res.z_end
+
+
 def test_marks_inside_segments_and_logging_window():
     rt = build_model(bilinear_damping(eps=0.1), "max").runtime(0.9)
     T = rt.period

@@ -708,11 +708,12 @@ def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
 
 
 @njit(cache=True)
-def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv):
-    """w = V⁻¹ (z − P φ(t_a))."""
+def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv, phi_ok):
+    """w = V⁻¹ (z − P φ(t_a)) (``phi_ok``: ``phi`` already holds φ(t_a))."""
     n = z.shape[0]
     nb = P.shape[2]
-    fill_phi(ta, omega, nh, phi)
+    if not phi_ok:
+        fill_phi(ta, omega, nh, phi)
     for k in range(n):
         wv[k] = 0.0
     for i in range(n):
@@ -721,6 +722,26 @@ def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv):
             zi -= P[r, i, b] * phi[b]
         for k in range(n):
             wv[k] += Vinv[r, k, i] * zi
+
+
+@njit(cache=True)
+def _abs_pairs(c, out):
+    """out[k] = |c[k]|, taken from out[k − 1] where c[k] is exactly conj(c[k − 1]) (the same bits)."""
+    for k in range(c.shape[0]):
+        if k > 0 and c[k].real == c[k - 1].real and c[k].imag == -c[k - 1].imag:
+            out[k] = out[k - 1]
+        else:
+            out[k] = abs(c[k])
+
+
+@njit(cache=True)
+def _watch_coefs(r, wv, WC, OC, cww, acww, coc):
+    """The watches' modal coefficients of a segment with modal coordinates ``wv``."""
+    for q in range(cww.shape[0]):
+        for k in range(wv.shape[0]):
+            cww[q, k] = WC[r, q, k] * wv[k]
+            coc[q, k] = OC[r, q, k] * wv[k]
+        _abs_pairs(cww[q], acww[q])
 
 
 @njit(cache=True)
@@ -1100,12 +1121,14 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     # call: as a call (~25 array arguments) it made the 64-period flow of the full stiffness model
     # ~4 % slower (measured when the tail was made one).
     jx, rx, ox = -1, -1, 0
+    phi_ok = False  # φ, φ' hold their values at t (a crossing's tail)
     if ctr.shape[0] == CTR_LONG and ctr[CTR_RESUME_SURFACE] >= 0:
         jx, rx = ctr[CTR_RESUME_SURFACE], ctr[CTR_RESUME_REGION]
         ox = -sigma[jx]
         ctr[CTR_RESUME_SURFACE] = -1
         fill_phi(t, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
+        phi_ok = True
     while True:
         if jx >= 0:
             j, r, old = jx, rx, ox
@@ -1120,7 +1143,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             # the sliding test of a jump surface, the event, the saltation
             db = 0.0
             da = 0.0
-            for i in range(n):
+            for i in range(n if jumps[j] or want_jac else 0):
                 acc_b = 0.0
                 acc_a = 0.0
                 for l in range(n):
@@ -1133,7 +1156,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 fa[i] = acc_a
                 db += S_z[j, i] * acc_b
                 da += S_z[j, i] * acc_a
-            for b in range(nb):
+            for b in range(nb if jumps[j] or want_jac else 0):
                 db += S_phi[j, b] * dphi[b]
                 da += S_phi[j, b] * dphi[b]
             ctr[CTR_EVENTS] += 1
@@ -1199,21 +1222,18 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             while lev + 1 < NL and hf[r] * 2.0 ** (-lev) > H:
                 lev += 1
         else:
-            _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv)
-            for k in range(n):
-                awv[k] = abs(wv[k])
+            _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv, phi_ok)
+            _abs_pairs(wv, awv)
             for j in range(m):
                 if not act[r, j]:
                     continue
                 for k in range(n):
                     cw[j, k] = C[r, j, k] * wv[k]
-                    acw[j, k] = abs(cw[j, k])
-            for q in range(nq):
-                for k in range(n):
-                    cww[q, k] = WC[r, q, k] * wv[k]
-                    acww[q, k] = abs(cww[q, k])
-                    coc[q, k] = OC[r, q, k] * wv[k]
+                _abs_pairs(cw[j], acw[j])
+        phi_ok = False
         wact = ctr[CTR_WATCHING] == 1
+        if wact and not ladder:
+            _watch_coefs(r, wv, WC, OC, cww, acww, coc)
         if wact:
             # the outputs at the segment start (a lift may jump across a surface) and the watch sides
             if ladder:
@@ -1257,6 +1277,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 if nq > 0 and not wact and marks[mi] >= ext_from:
                     ctr[CTR_WATCHING] = 1
                     wact = True
+                    if not ladder:
+                        _watch_coefs(r, wv, WC, OC, cww, acww, coc)
                     if ladder:
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
@@ -1641,8 +1663,10 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         # a crossing of surface jev at te: the sides flipped and refreshed here, completed at the top of the loop
         jx, rx, ox = jev, r, sigma[jev]
         sigma[jx] = -ox
-        fill_phi(te, omega, nh, phi)
+        if ladder:  # (a modal segment's end state filled φ(te))
+            fill_phi(te, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
+        phi_ok = True
         _refresh_sides(r, jx, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma)
 
 
@@ -1675,7 +1699,7 @@ def dense_modal(t_eval, seg_t, seg_r, seg_z, n_seg, t_end, mode, lam, V, Vinv, P
         if cur != i:
             for l in range(n):
                 za[l] = seg_z[i, l]
-            _modal_coords(r, seg_t[i], za, Vinv, P, omega, nh, phi, wv)
+            _modal_coords(r, seg_t[i], za, Vinv, P, omega, nh, phi, wv, False)
             cur = i
         _modal_state(r, t - seg_t[i], t, wv, lam, V, P, omega, nh, phi, zt)
         for l in range(n):
