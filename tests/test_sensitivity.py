@@ -316,7 +316,7 @@ def test_complex_step_arrays_roms_and_system_files(model, omega, variant, system
     # the system files' complex step against the Richardson differences of rebuilt models, as above; a keyed
     # selector's regions (auto) are aligned as the Richardson differences align them.  The real
     # part of the complex build is the base model's; array_derivative takes the complex step for
-    # the tabled selectors (a keyed selector keeps the Richardson differences)
+    # every selector
     from pwlreduce.sensitivity._orbit import (
         ComplexStepDerivative,
         RuntimeDerivative,
@@ -340,8 +340,7 @@ def test_complex_step_arrays_roms_and_system_files(model, omega, variant, system
             form = cs.forms[0, 1]
             for a in ("M", "N", "L", "K", "S_z", "S_phi"):
                 assert np.allclose(np.real(getattr(form, a)), getattr(rt, a), rtol=1e-14, atol=1e-14), (name, a)
-            kind = RuntimeDerivative if rt.selector.keyed else ComplexStepDerivative
-            assert type(array_derivative(pb, name, rt, 1e-3)) is kind
+            assert type(array_derivative(pb, name, rt, 1e-3)) is ComplexStepDerivative
 
 
 def test_complex_step_refused_by_abs_in_a_system_file(tmp_path):

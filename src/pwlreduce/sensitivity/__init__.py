@@ -29,9 +29,8 @@ they built before); every decision of a build (sign patterns, coinciding pieces,
 thresholds) is taken on real parts, so the complex build has the real one's structure.  A cast to
 float on the way raises (``ComplexWarning`` as an error, ``float()`` of a complex), as does a
 system file whose entries use abs or sign (not analytic), and falls back to the Richardson
-differences below (:class:`ComplexStepDerivative`).  These are used for the ROMs of a keyed selector
-(regions built on first entry: variant 'auto', the bridged composition, and the lattices too large
-for tables) and builder callables (the half car's road delay, a function of v, a, b, M, k_f, k_r,
+differences below (:class:`ComplexStepDerivative`; a keyed selector's regions, built on first
+entry, are aligned with the base form's).  These are used for builder callables (the half car's road delay, a function of v, a, b, M, k_f, k_r,
 takes a complex step as the real delay plus the shift's first-order term in its Ω¹ coefficient):
 the model is rebuilt at p ± h, p ± h/2, p ± h/4 and the central differences D(h) are Richardson-extrapolated, R = (16 R₂ − R₁)/15 with R₁ = (4D(h/2) − D(h))/3,
 R₂ = (4D(h/4) − D(h/2))/3 (error O(h⁶), h = 10⁻³ |p|; the arrays are polynomial or rational in
@@ -146,9 +145,7 @@ function theorem with second derivatives from differences in Ω of exact first d
 grazing by the implicit function theorem on the charts' minimally augmented system, its Jacobian
 closed form (:mod:`pwlreduce.charts._special`: it uses the charts' test functions).
 
-What is not done yet (issue 23): the complex step for the keyed ROMs (it is implemented and
-agrees with the Richardson differences, but not enabled), derivatives of all parameters without a
-rebuild each.  See docs/sensitivity.md.
+What is not done yet (issue 23): derivatives of all parameters without a rebuild each.  See docs/sensitivity.md.
 """
 
 from __future__ import annotations

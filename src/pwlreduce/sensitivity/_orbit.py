@@ -344,15 +344,15 @@ class OmegaDerivative(RuntimeDerivative):
 
 def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDerivative:
     """The runtime arrays' derivative in one parameter of the problem ``pb``: a complex step
-    (:class:`ComplexStepDerivative`) for a built-in model or a system file, full model or ROM of a
-    tabled selector; the Richardson differences of :class:`RuntimeDerivative` for a keyed selector
-    (regions built on first entry), a builder callable, or when the build refuses a complex value.
+    (:class:`ComplexStepDerivative`) for a built-in model or a system file, full model or any ROM
+    (a keyed selector's regions aligned with the base form's); the Richardson differences of
+    :class:`RuntimeDerivative` for a builder callable, or when the build refuses a complex value.
     The returned object's ``why`` says why the Richardson differences were taken (None for a
     complex step)."""
     if name in OMEGA_NAMES:
         return OmegaDerivative(pb.base, rt, rel_step)
-    why = "a builder callable" if not pb.complex_step else "regions built on first entry (a keyed selector)"
-    if pb.complex_step and not rt.selector.keyed:
+    why = "a builder callable"
+    if pb.complex_step:
         try:
             return ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt)
         except ComplexStepError as exc:
