@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +28,8 @@ from pwlreduce.reduction import build_model
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 SPAN = (1.5, 3.0)
+#: system files written for these tests
+DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -456,50 +459,13 @@ def test_a_step_that_would_leave_the_span_lands_on_its_end():
     assert float(c.value.min()) == 0.01 and float(c.value.max()) == 0.12
 
 
-#: the paper's bilinear-stiffness oscillator (k⁻ for x1 < 0, Sect. 5) with a second element, a stop
-#: of stiffness k_s beyond the gap g (x1 > g), written for the grazing–period-doubling tests: while
-#: the orbit keeps off the stop its period doubling does not depend on g, so the pd curve in (Ω, g)
-#: is Ω = const until the orbit's largest x1 reaches g, a grazing–pd point known in closed form
-STOP_OSCILLATOR = """
-name = "stiffness-stop"
-eps = 0.01
-[parameters]
-m = 1.0
-k = 1.0
-k_plus = 1.0
-k_minus = 2.0
-c = 0.1
-R = 1.0
-k_s = 3.0
-g = 2.0
-[blocks]
-slow = ["x1", "x2"]
-fast = ["y1", "y2"]
-A = [[0, 1], ["-k_plus/m", "-c/m"]]
-B = [[0, -1], [0, "c/m"]]
-C = [[0, 0], ["k_plus/m", "c/m"]]
-D = [[0, 1], ["-k/m", "-c/m"]]
-[[element]]
-name = "stiffness"
-normal = { x1 = -1 }
-gain = { x2 = "(k_minus - k_plus)/m", y2 = "-(k_minus - k_plus)/m" }
-[[element]]
-name = "stop"
-normal = { x1 = 1 }
-offset = "-g"
-gain = { x2 = "-k_s/m", y2 = "k_s/m" }
-[[forcing]]
-state = "y1"
-kind = "cos"
-amplitude = "-R*Omega"
-"""
+#: written for the grazing–period-doubling tests: the file's comment says what it is
+STOP_OSCILLATOR = DATA / "stiffness_stop.toml"
 
 
 @pytest.fixture(scope="module")
-def stop_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("stop") / "stop.toml"
-    path.write_text(STOP_OSCILLATOR)
-    return str(path)
+def stop_file():
+    return str(STOP_OSCILLATOR)
 
 
 def _stop(path, **values):
@@ -604,63 +570,13 @@ def test_grazing_curve_meets_the_grazing_pd_point(corner, stop_file):
     assert np.abs(pd.omega[pd.value > ref.value] - ref.omega).max() <= 1e-8
 
 
-#: two oscillators coupled by a spring kc between x1 and x3, written for the fold–flip tests (a
-#: fold–flip needs multipliers +1 and −1 at once, so two slow degrees of freedom): the paper's
-#: oscillator with its stiffness k⁻ engaged below x1 = −dA (an offset, so that its period doubling
-#: depends on the amplitude of what drives it), and a clearance oscillator (gap ±1, spring kcB
-#: outside it, road amplitude RB = 0.2) whose frequencies are 1.82 times the first one's, so that
-#: the upper fold of its hardening resonance lies near the first one's period doubling
-TWO_OSCILLATORS = """
-name = "two-oscillators"
-eps = 0.01
-[parameters]
-k_minus = 1.9
-c = 0.1
-kc = 0.1
-dA = 0.3
-kB = 3.3124
-cB = 0.182
-kcB = 3.3124
-gap = 1.0
-RB = 0.2
-[blocks]
-slow = ["x1", "x2", "x3", "x4"]
-fast = ["y1", "y2", "y3", "y4"]
-A = [[0, 1, 0, 0], ["-1 - kc", "-c", "kc", 0], [0, 0, 0, 1], ["kc", 0, "-kB - kc", "-cB"]]
-B = [[0, -1, 0, 0], [0, "c", 0, 0], [0, 0, 0, -1], [0, 0, 0, "cB"]]
-C = [[0, 0, 0, 0], [1, "c", 0, 0], [0, 0, 0, 0], [0, 0, "kB", "cB"]]
-D = [[0, 1, 0, 0], [-1, "-c", 0, 0], [0, 0, 0, 1], [0, 0, "-kB", "-cB"]]
-[[element]]
-name = "stiffness"
-normal = { x1 = -1 }
-offset = "-dA"
-gain = { x2 = "k_minus - 1", y2 = "1 - k_minus" }
-[[element]]
-name = "gap+"
-normal = { x3 = 1 }
-offset = "-gap"
-gain = { x4 = "-kcB", y4 = "kcB" }
-[[element]]
-name = "gap-"
-normal = { x3 = -1 }
-offset = "-gap"
-gain = { x4 = "kcB", y4 = "-kcB" }
-[[forcing]]
-state = "y1"
-kind = "cos"
-amplitude = "-Omega"
-[[forcing]]
-state = "y3"
-kind = "cos"
-amplitude = "-RB*Omega"
-"""
+#: written for the fold–flip tests: the file's comment says what it is
+TWO_OSCILLATORS = DATA / "two_oscillators.toml"
 
 
 @pytest.fixture(scope="module")
-def two_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("two") / "two.toml"
-    path.write_text(TWO_OSCILLATORS)
-    return str(path)
+def two_file():
+    return str(TWO_OSCILLATORS)
 
 
 @pytest.fixture(scope="module")

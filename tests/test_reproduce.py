@@ -300,33 +300,28 @@ def test_chart_step_draws_the_stability_chart(tmp_path):
 
 def test_sensitivity_step_checks_the_exact_derivatives_and_draws_the_design(tmp_path):
     """``--only sensitivity``: the quarter car's resonance peak with its exact derivatives in c⁻, c⁺
-    for the full model and the auto ROM, each within 1e-8 of a Richardson difference of recomputed
-    peaks; the damper design's optimum inside the bounds, the full model's objective there within
-    1 % of the ROM's; its CSVs and a section of the report."""
+    for the full model and the auto ROM, the full model's within 1e-8 of a Richardson difference of
+    recomputed peaks (quick mode; the full mode checks both and runs the damper design); its CSV and
+    a section of the report."""
     from pwlreduce.reproduce import sensitivity as sens_step
 
     out = tmp_path / "sens"
     assert cli.main(["reproduce", "--out", str(out), "--quick", "--no-progress", "--only", "sensitivity"]) == 0
-    assert _files(out) == ["claims.csv", "claims.json", "data/design_path.csv", "data/sensitivity.csv",
-                           "figures/sensitivity.pdf", "figures/sensitivity.png", "report.html", "report.md"]  # fmt: skip
+    assert _files(out) == ["claims.csv", "claims.json", "data/sensitivity.csv", "figures/sensitivity.pdf",
+                           "figures/sensitivity.png", "report.html", "report.md"]  # fmt: skip
     text = (out / "report.md").read_text()
     assert "Beyond the paper: exact sensitivities and damper design" in text
     rows = list(csv.DictReader((out / "data" / "sensitivity.csv").open()))
     assert {r["variant"] for r in rows} == set(sens_step.VARIANTS)
     peaks = [r for r in rows if r["quantity"] == "x1_peak"]
     assert len(peaks) == len(sens_step.VARIANTS)
-    for r in peaks:
+    checked = [r for r in peaks if r["richardson_d_c_minus"]]
+    assert [r["variant"] for r in checked] == ["full"]  # (quick mode: the full model's check only)
+    for r in checked:
         for name in sens_step.PARAMS:
             exact, ref = float(r[f"d_{name}"]), float(r[f"richardson_d_{name}"])
             assert exact < 0 and abs(exact - ref) <= 1e-8 * abs(ref), (r["variant"], name, exact, ref)
-    path = list(csv.DictReader((out / "data" / "design_path.csv").open()))
-    last = path[-1]
-    for name, (lo, hi) in sens_step.BOUNDS.items():
-        assert lo + 0.05 < float(last[name]) < hi - 0.05  # (an interior optimum)
-    caption = text[text.index("The damper design") :]
-    rom = float(caption.split("objective ")[1].split(" on the ROM")[0])
-    full = float(caption.split("on the ROM and ")[1].split(" on the full model")[0])
-    assert abs(full - rom) <= 0.01 * full
+    assert "The damper design runs in the full mode only" in text  # (quick mode; test_design.py tests it)
     assert sens_step.STEP.beyond and sens_step.STEP.claims(None) == []
 
 

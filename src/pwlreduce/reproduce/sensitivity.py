@@ -36,16 +36,14 @@ CHECK_STEP = 1e-3
 MOVE = 0.1
 
 
-#: grid points bracketing the recomputed peaks of the Richardson check (Brent refines each peak, so
-#: the grid only brackets it), and landscape points per axis (a coarse picture behind the path)
-CHECK_GRID, LANDSCAPE_POINTS = 21, 5
-
-
-def _plan(settings: Settings) -> tuple[int, str]:
-    """(peak grid points of the figure's FRCs, the design's Ω grid); coarser in quick mode."""
+def _plan(settings: Settings) -> tuple[int, int, str, int]:
+    """(peak grid points of the figure's FRCs, grid points bracketing the recomputed peaks of the
+    Richardson check, the design's Ω grid, landscape points per axis); coarser in quick mode, which
+    has no design.  The grids only bracket the peaks (Brent refines each), and the landscape is a
+    coarse picture behind the optimiser's path."""
     if settings.mode == "quick":
-        return 21, "0.3:3:0.05"
-    return 41, "0.3:3:0.02"
+        return 11, 9, "", 0  # (no design: it alone would take a third of the quick run)
+    return 41, 21, "0.3:3:0.02", 5
 
 
 @dataclass
@@ -58,11 +56,13 @@ class SensitivityData(StepData):
     peaks : dict
         Variant → :class:`pwlreduce.sensitivity.PeakSensitivity` at the model's c⁻, c⁺.
     checks : dict
-        Variant → {param: Richardson difference of the recomputed peak value}.
+        Variant → {param: Richardson difference of the recomputed peak value} (quick mode: the
+        full model only).
     moved : PeakSensitivity
         The full model's peak recomputed at c⁻ + :data:`MOVE`.
-    design : DesignResult
-    landscape : dict
+    design : DesignResult or None
+        None in quick mode.
+    landscape : dict or None
         :func:`pwlreduce.sensitivity.design.landscape` of the design's ROM.
     seconds : dict
         ``peaks`` (sensitivities with their checks), ``design``, ``landscape``.
@@ -72,8 +72,8 @@ class SensitivityData(StepData):
     peaks: dict
     checks: dict
     moved: PeakSensitivity
-    design: DesignResult
-    landscape: dict
+    design: DesignResult | None
+    landscape: dict | None
     seconds: dict
 
 
@@ -100,20 +100,22 @@ def compute(settings: Settings) -> SensitivityData:
     from ..sensitivity import frc_peak_sensitivity, optimize
     from ..sensitivity.design import landscape
 
-    n_grid, grid = _plan(settings)
+    n_grid, check_grid, grid, n_land = _plan(settings)
     t0 = time.perf_counter()
     peaks, checks = {}, {}
     for v in VARIANTS:
         pk = frc_peak_sensitivity(MODEL, BAND, list(PARAMS), OUTPUT, v, n_grid=n_grid)
         peaks[v] = pk
         p0 = {k: float(pk.parameter_values[k]) for k in PARAMS}
-        checks[v] = {name: _richardson(v, CHECK_GRID, p0, name) for name in PARAMS}
+        # (quick mode: the full model's check only; each check rebuilds the model 8 times)
+        if v == "full" or settings.mode != "quick":
+            checks[v] = {name: _richardson(v, check_grid, p0, name) for name in PARAMS}
     c0 = float(peaks["full"].parameter_values["c_minus"])
     moved = frc_peak_sensitivity(MODEL, BAND, [], OUTPUT, "full", values={"c_minus": c0 + MOVE}, n_grid=n_grid)
     t1 = time.perf_counter()
-    design = optimize(MODEL, BOUNDS, OBJECTIVE, grid, variant="auto")
+    design = optimize(MODEL, BOUNDS, OBJECTIVE, grid, variant="auto") if grid else None
     t2 = time.perf_counter()
-    land = landscape(MODEL, design, LANDSCAPE_POINTS)
+    land = landscape(MODEL, design, n_land) if design is not None else None
     t3 = time.perf_counter()
     return SensitivityData(
         settings=settings,
@@ -147,15 +149,13 @@ def write_data(data: SensitivityData, data_dir: Path) -> dict[str, list[Path]]:
             cols["value"].append(pk.values[q])
             for name in PARAMS:
                 cols[f"d_{name}"].append(pk.derivatives[name][q])
-                cols[f"richardson_d_{name}"].append(data.checks[v][name] if q.endswith("_peak") else "")
-    path = data.design.path
-    pcols = {k: [row[k] for row in path] for k in (*BOUNDS, "objective")}
-    return {
-        "sensitivity": [
-            write_csv(data_dir / "sensitivity.csv", cols),
-            write_csv(data_dir / "design_path.csv", pcols),
-        ]
-    }
+                ref = data.checks.get(v, {}).get(name) if q.endswith("_peak") else None
+                cols[f"richardson_d_{name}"].append("" if ref is None else ref)
+    files = [write_csv(data_dir / "sensitivity.csv", cols)]
+    if data.design is not None:
+        pcols = {k: [row[k] for row in data.design.path] for k in (*BOUNDS, "objective")}
+        files.append(write_csv(data_dir / "design_path.csv", pcols))
+    return {"sensitivity": files}
 
 
 def plot(data: SensitivityData, axes=None):
@@ -187,30 +187,44 @@ def plot(data: SensitivityData, axes=None):
     ax.set_title("quarter car: the resonance peak and its exact derivative in c⁻")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8.5)
-    plot_landscape(data.design, data.landscape, ax=lx)
+    if data.design is not None and data.landscape is not None:
+        plot_landscape(data.design, data.landscape, ax=lx)
+    else:
+        lx.text(0.5, 0.5, "the damper design: full mode only", ha="center", va="center", transform=lx.transAxes)
+        lx.set_axis_off()
     fig.suptitle("Beyond the paper — exact sensitivities and damper design on the quarter car (Sect. 4)", fontsize=11)
     return fig
 
 
 def _caption(data: SensitivityData) -> str:
     d = data.design
-    parts = []
+    parts: list[str] = []
     for v, pk in data.peaks.items():
         P, W = pk.values[f"{OUTPUT}_peak"], pk.values[f"{OUTPUT}_peak_omega"]
         ders = ", ".join(f"dP/d{n} = {pk.derivatives[n][f'{OUTPUT}_peak']:.6g}" for n in PARAMS)
-        err = max(check_error(data, v, n) for n in PARAMS)
-        parts.append(f"{v}: peak P = {P:.6f} at Ω* = {W:.6f}, {ders} (against Richardson differences: {err:.1e})")
-    opt = ", ".join(f"{k} = {val:.4f}" for k, val in d.optimum.items())
-    return (
+        check = ""
+        if v in data.checks:
+            check = f" (against Richardson differences: {max(check_error(data, v, n) for n in PARAMS):.1e})"
+        parts.append(f"{v}: peak P = {P:.6f} at Ω* = {W:.6f}, {ders}{check}")
+    text = (
         f"The peak of {OUTPUT} over Ω ∈ [{BAND[0]:g}, {BAND[1]:g}] and its exact derivatives "
-        f"(pwlreduce.sensitivity.frc_peak_sensitivity): " + "; ".join(parts) + f".  The damper design "
-        f"{OBJECTIVE} over Ω = {d.omega[0]:g} … {d.omega[-1]:g} with c⁻, c⁺ ∈ [0.05, 2] (pwlreduce.sensitivity.optimize, "
-        f"on the auto ROM): optimum {opt}, objective {d.objective_rom:.6f} on the ROM and "
-        f"{d.objective_full:.6f} on the full model there, {d.evaluations} model evaluations, "
-        f"{data.seconds['design']:.1f} s (landscape: {data.landscape['evaluations']} more).  "
+        f"(pwlreduce.sensitivity.frc_peak_sensitivity): " + "; ".join(parts) + ".  "
+    )
+    if d is not None and data.landscape is not None:
+        opt = ", ".join(f"{k} = {val:.4f}" for k, val in d.optimum.items())
+        text += (
+            f"The damper design {OBJECTIVE} over Ω = {d.omega[0]:g} … {d.omega[-1]:g} with c⁻, c⁺ ∈ [0.05, 2] "
+            f"(pwlreduce.sensitivity.optimize, on the auto ROM): optimum {opt}, objective {d.objective_rom:.6f} on "
+            f"the ROM and {d.objective_full:.6f} on the full model there, {d.evaluations} model evaluations, "
+            f"{data.seconds['design']:.1f} s (landscape: {data.landscape['evaluations']} more).  "
+        )
+    else:
+        text += "The damper design runs in the full mode only.  "
+    full = data.peaks["full"]
+    predicted = full.values[OUTPUT + "_peak"] + MOVE * full.derivatives["c_minus"][OUTPUT + "_peak"]
+    return text + (
         f"Time: sensitivities with their checks {data.seconds['peaks']:.1f} s.  At c⁻ + {MOVE:g} the full model's "
-        f"peak is {data.moved.values[OUTPUT + '_peak']:.6f}; the first-order prediction "
-        f"{data.peaks['full'].values[OUTPUT + '_peak'] + MOVE * data.peaks['full'].derivatives['c_minus'][OUTPUT + '_peak']:.6f}."
+        f"peak is {data.moved.values[OUTPUT + '_peak']:.6f}; the first-order prediction {predicted:.6f}."
     )
 
 
