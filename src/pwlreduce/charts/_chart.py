@@ -460,11 +460,15 @@ class _Curve:
             J[n, i] = (self.evaluate(v)[1] - g0) / d
         return J
 
+    def element_mask(self, m: int) -> np.ndarray:
+        """Mask of the system elements' surfaces among a form's m surfaces, shape (m,) (all of them
+        when the model does not say)."""
+        mask = self.elements
+        return mask if mask is not None and mask.shape == (m,) else np.ones(m, dtype=bool)
+
     def signature(self, res) -> tuple:
         counts = res.crossings.sum(axis=1).astype(int)
-        mask = self.elements
-        if mask is None or mask.shape != counts.shape:
-            mask = np.ones(counts.shape, dtype=bool)
+        mask = self.element_mask(counts.size)
         return tuple(int(c) if e and j not in self.grazed else 0 for j, (c, e) in enumerate(zip(counts, mask)))
 
     def point(self, u, with_jacobian=True, ev=None) -> _Pt:
@@ -706,12 +710,9 @@ class _Curve:
                 near = self._crossing_near_zero(new)
                 turn = None if near is None else self._refine_corner(new, self.kind, *near)
                 if near is not None and turn is not None:
-                    kind = _MEETS[(self.kind, "grazing")]
-                    name_j = self.fam.pmap(float(turn.u[n]), float(turn.u[n + 1])).rt.surface_names[near[0]]
-                    reason = f"{kind}: the orbit grazes {name_j} (the curve turns a corner there)"
                     turn.side = self.stable_side(turn)
                     pts.append(turn)
-                    return pts, self._end(kind, turn, direction, reason, surfaces=[near[0]], corner=True)
+                    return pts, self._corner_end(turn, near[0], direction)
             if it <= 3:
                 ds = min(1.5 * ds, opt.ds_max)
             elif it >= 7:
@@ -745,13 +746,11 @@ class _Curve:
         and its :class:`CodimTwoPoint`."""
         opt = self.opt
         n = last.u.size - 2
-        mask = self.elements
         here, ahead = self._surface_extrema(last.u), self._surface_extrema(last.u + ds * tau)
         if here is None or ahead is None:
             return None
         (hi0, lo0, sig0), (hi1, lo1, _) = here, ahead
-        if mask is None or mask.shape != hi0.shape:
-            mask = np.ones(hi0.shape, dtype=bool)
+        mask = self.element_mask(hi0.size)
         # candidates: an element's max or min over the orbit that changes sign over the failed step,
         # or that is already near zero and falls (a curve on the crossing side approaches its corner
         # tangentially to the grazing curve: the penetration falls quadratically)
@@ -809,11 +808,16 @@ class _Curve:
             if refined is None:
                 return None
             pt = refined
+        return pt, self._corner_end(pt, j, 1 if tau[-1] > 0 else -1)
+
+    def _corner_end(self, pt: _Pt, j: int, direction: int) -> CodimTwoPoint:
+        """The grazing-pd or grazing-fold point ``pt`` where this pd or fold curve turns a corner at
+        surface ``j`` (``info["corner"]`` True)."""
+        n = pt.u.size - 2
         kind = _MEETS[(self.kind, "grazing")]
-        direction = 1 if tau[-1] > 0 else -1
         name = self.fam.pmap(float(pt.u[n]), float(pt.u[n + 1])).rt.surface_names[j]
         reason = f"{kind}: the orbit grazes {name} (the curve turns a corner there)"
-        return pt, self._end(kind, pt, direction, reason, surfaces=[j], corner=True)
+        return self._end(kind, pt, direction, reason, surfaces=[j], corner=True)
 
     def _crossing_near_zero(self, pt: _Pt) -> tuple[int, int] | None:
         """(j, which) of a system element's surface that the orbit at ``pt`` crosses with its max
@@ -823,9 +827,7 @@ class _Curve:
         if ext is None:
             return None
         hi, lo, sig = ext
-        mask = (
-            self.elements if self.elements is not None and self.elements.shape == hi.shape else np.ones(hi.shape, bool)
-        )
+        mask = self.element_mask(hi.size)
         best = None
         for j in np.flatnonzero(mask).tolist():
             if sig[j] == 0:
