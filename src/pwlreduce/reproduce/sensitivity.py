@@ -86,6 +86,8 @@ def _peak_value(variant: str, n_grid: int, values: dict) -> float:
 
 def _richardson(variant: str, n_grid: int, p0: dict, name: str) -> float:
     """(4 D(h/2) − D(h)) / 3 with D(h) the central difference of the recomputed peak value."""
+    from ..sensitivity._orbit import _richardson as extrapolate
+
     h = CHECK_STEP * abs(p0[name])
 
     def central(step: float) -> float:
@@ -93,7 +95,7 @@ def _richardson(variant: str, n_grid: int, p0: dict, name: str) -> float:
         down = _peak_value(variant, n_grid, {**p0, name: p0[name] - step})
         return (up - down) / (2.0 * step)
 
-    return (4.0 * central(h / 2.0) - central(h)) / 3.0
+    return float(extrapolate([central(h), central(h / 2.0)]))
 
 
 def compute(settings: Settings) -> SensitivityData:

@@ -54,12 +54,15 @@ _KIND_CROSSING, _KIND_GRAZING = 0, 1
 # ------------------------------------------------------------------------------------------------
 # the derivatives of the runtime arrays
 # ------------------------------------------------------------------------------------------------
-def _richardson(d: Sequence[np.ndarray]) -> np.ndarray:
-    """Richardson extrapolation of central differences D(h), D(h/2), D(h/4) (error O(h⁶))."""
-    d1, d2, d3 = d
-    r1 = (4.0 * d2 - d1) / 3.0
-    r2 = (4.0 * d3 - d2) / 3.0
-    return (16.0 * r2 - r1) / 15.0
+def _richardson(d: Sequence):
+    """Richardson extrapolation of central differences D(h), D(h/2), …, D(h/2^(k−1)), k ≥ 2 (error
+    O(h^(2k)); the runtime arrays take k = 3: R = (16 R₂ − R₁)/15, R_i = (4 D(h/2^i) − D(h/2^(i−1)))/3)."""
+    rows = list(d)
+    f = 4.0
+    while len(rows) > 1:
+        rows = [(f * b - a) / (f - 1.0) for a, b in zip(rows, rows[1:])]
+        f *= 4.0
+    return rows[0]
 
 
 def _selector_signature(rt: PWAModel) -> tuple:
