@@ -19,9 +19,13 @@ pwlreduce.sensitivity.design).
 4. ``pwlreduce optimize ... --json`` in a fresh process: wall time.
 5. (``--constrained``) amplitude:x1 subject to peak:y1 <= 1.12 on the ROM, verified on the full
    model (no grid or DE comparison).
-6. (``--half-car``) the half car, front and rear ζ⁻, ζ⁺ (4 parameters): peak of the front
-   wheel's y1 over Ω ∈ [0.3, 3]; the ROM's optimum verified on the full model and compared with a
-   coarse full-model grid (5⁴ points) and DE (not a dense 4-D grid: too costly here).
+6. (``--half-car``) the half car, front and rear ζ⁻, ζ⁺ (4 parameters): the sum of the front and
+   the rear wheel's peaks, ``peak:y1+peak:y3`` over Ω ∈ [0.3, 3] (step 0.05; each wheel's own
+   peak has an interior optimum in its axle's ζ⁻, ζ⁺ as the quarter car's, so the sum has one in
+   all four, where the front wheel's peak alone leaves the rear dampers free and one ends at a
+   bound); the ROM's optimum verified on the full model and compared with the full model's optimum
+   on a grid of 5⁴ points over the box, then 5⁴ over ±1 cell around its minimum, twice (spacing
+   1/16 of the box's), and with DE (popsize 8, seed 1, at most 40 generations).
 
 Model evaluations are orbit solves (one per grid or refinement frequency) plus orbit
 sensitivities (one per gradient frequency), as ``DesignResult.evaluations`` counts them.
@@ -48,7 +52,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 
 from pwlreduce.models.catalog import system_builder  # noqa: E402
-from pwlreduce.sensitivity import BandObjective, optimize, parse_quantity  # noqa: E402
+from pwlreduce.sensitivity import BandObjective, optimize, parse_objective  # noqa: E402
 
 QUARTER = {
     "model": "bilinear-damping",
@@ -64,7 +68,7 @@ HALF = {
         "zeta_r_minus": (0.05, 1.0),
         "zeta_r_plus": (0.05, 1.0),
     },
-    "objective": "peak:y1",
+    "objective": "peak:y1+peak:y3",
     "omega": "0.3:3:0.05",
 }
 
@@ -79,7 +83,7 @@ def _full_band(case) -> BandObjective:
 def _grid_search(case, n: int, levels: int) -> dict:
     """The full model's objective on an n^P grid, then on n^P over ±1 cell around the minimum."""
     band = _full_band(case)
-    q = parse_quantity(case["objective"])
+    q = parse_objective(case["objective"])
     lo = np.array([b[0] for b in case["bounds"].values()])
     hi = np.array([b[1] for b in case["bounds"].values()])
     best_p, best = None, np.inf
@@ -90,7 +94,7 @@ def _grid_search(case, n: int, levels: int) -> dict:
         for idx in np.ndindex(*(n,) * lo.size):
             p = np.array([ax[i] for ax, i in zip(axes, idx)])
             try:
-                v = band.value(q, p)
+                v = q.value(band, p)
             except Exception:  # noqa: BLE001 - a point without an orbit (or a refused linear damper) is skipped
                 skipped += 1
                 continue
@@ -112,12 +116,12 @@ def _grid_search(case, n: int, levels: int) -> dict:
 def _de(case, target: float, maxiter: int, popsize: int) -> dict:
     """differential_evolution on the full model until best <= target."""
     band = _full_band(case)
-    q = parse_quantity(case["objective"])
+    q = parse_objective(case["objective"])
     track = {"best": np.inf, "at": None, "band_at": None}
 
     def f(p):
         try:
-            v = band.value(q, p)
+            v = q.value(band, p)
         except Exception:  # noqa: BLE001 - no orbit there: a bad value for DE, honestly infinite
             return np.inf
         if v < track["best"]:
@@ -270,7 +274,7 @@ def _half(lines: list[str], data: dict) -> None:
         "",
         "## Half car (half-car, ε = 0.1): front and rear ζ⁻, ζ⁺",
         "",
-        f"objective {case['objective']} (front wheel) over Ω = {case['omega']}, bounds "
+        f"objective {case['objective']} (the front and the rear wheel's peaks) over Ω = {case['omega']}, bounds "
         + ", ".join(f"{k} ∈ [{a:g}, {b:g}]" for k, (a, b) in case["bounds"].items()),
         "",
         f"ROM (auto) optimum: {_fmt_p(r['optimum'])}; at a bound: {r['at_bounds'] or 'none'}; KKT residual "
@@ -279,20 +283,25 @@ def _half(lines: list[str], data: dict) -> None:
         f"{time.perf_counter() - t0:.3g} s; {r['messages'][-1]}",
     ]
     _progress("half car: grid")
-    grid = _grid_search(case, 5, 1)
+    grid = _grid_search(case, 5, 3)
     data["half_grid"] = grid
-    lines.append(
-        f"full model, coarse grid 5⁴: best {grid['objective']:.8g} at {_fmt_p(grid['optimum'])} "
-        f"({grid['evaluations']} evaluations, {grid['skipped']} points skipped; not a dense grid)"
-    )
+    gap = (r["objective_full"] - grid["objective"]) / grid["objective"]
+    lines += [
+        f"full model, grid (5⁴ over the box, then 5⁴ over ±1 cell around the minimum, twice): optimum "
+        f"{_fmt_p(grid['optimum'])}, objective {grid['objective']:.8g} ({grid['evaluations']} evaluations, "
+        f"{grid['skipped']} points skipped, {grid['seconds']:.3g} s)",
+        f"  full-model objective at the ROM optimum vs the grid optimum: {100 * gap:+.4f} % "
+        f"({'within' if abs(gap) <= 0.01 or gap < 0 else 'NOT within'} 1 %)",
+    ]
     _progress("half car: differential evolution")
-    de = _de(case, r["objective_full"], maxiter=30, popsize=8)
+    de = _de(case, r["objective_full"], maxiter=40, popsize=8)
     data["half_de"] = de
     lines.append(
-        "differential_evolution (popsize 8, 30 generations at most) on the full model: "
+        "differential_evolution (popsize 8, seed 1, 40 generations at most) on the full model: "
         + (
             f"reached {r['objective_full']:.8g} after {de['evaluations_to_target']} evaluations "
-            f"({de['evaluations_to_target'] / r['evaluations']:.3g}× the design's)"
+            f"({de['evaluations_to_target'] / r['evaluations']:.3g}× the design's; "
+            f"{'≥' if de['evaluations_to_target'] >= 10 * r['evaluations'] else '<'} 10×)"
             if de["reached"]
             else f"did not reach {r['objective_full']:.8g}: best {de['best']:.8g} after {de['evaluations']} "
             f"evaluations ({de['evaluations'] / r['evaluations']:.3g}× the design's)"

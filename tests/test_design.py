@@ -23,7 +23,7 @@ import pytest
 from pwlreduce.cli import main
 from pwlreduce.errors import ParameterError
 from pwlreduce.models.catalog import system_builder
-from pwlreduce.sensitivity import BandObjective, optimize, parse_constraint, parse_quantity
+from pwlreduce.sensitivity import BandObjective, optimize, parse_constraint, parse_objective, parse_quantity
 from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -141,6 +141,50 @@ def test_no_derivative_stops_with_a_message():
     assert not res.success
     assert any(m.startswith("stopped:") and "no derivative" in m for m in res.messages), res.messages
     assert res.counts["sensitivity_solves"] >= 1
+
+
+def test_weighted_sum_objective_is_a_local_minimum():
+    """peak:y1 + 0.5 integral:amplitude:x1 (a band maximum, with its epigraph variable, and a band
+    integral): the optimum is interior, a KKT point, and no parameter moved by ±1e-3 of its width
+    lowers the objective, recomputed term by term on a fresh band."""
+    bounds = {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize(
+            "bilinear-damping", bounds, "peak:y1+0.5*integral:amplitude:x1", "0.3:3:0.3", "auto", verify=False
+        )
+        assert res.success, res.messages
+        assert res.objective == "peak:y1+0.5*integral:amplitude:x1"
+        assert res.at_bounds == []
+        assert res.kkt_residual is not None and res.kkt_residual < 1e-6
+        band = _band(np.arange(0.3, 3.0001, 0.3))
+        qp, qi = parse_quantity("peak:y1"), parse_quantity("integral:amplitude:x1")
+        p = np.array([res.optimum["c_minus"], res.optimum["c_plus"]])
+        f0 = band.value(qp, p) + 0.5 * band.value(qi, p)
+        np.testing.assert_allclose(f0, res.objective_rom, rtol=1e-10)
+        for j, (lo, hi) in enumerate(bounds.values()):
+            for sign in (1, -1):
+                e = np.zeros(2)
+                e[j] = sign * 1e-3 * (hi - lo)
+                assert band.value(qp, p + e) + 0.5 * band.value(qi, p + e) > f0 - 1e-9 * f0
+    assert len(res.peak_omega) >= 1
+
+
+def test_parse_objective():
+    obj = parse_objective("peak:y1+0.5*peak:y3")
+    assert [(w, q.name) for w, q in obj.terms] == [(1.0, "peak:y1"), (0.5, "peak:y3")]
+    assert obj.name == "peak:y1+0.5*peak:y3"
+    assert [q.name for _, q in obj.band_maxima] == ["peak:y1", "peak:y3"] and obj.integrals == []
+    assert parse_objective("integral:peak:x1").name == "integral:peak:x1"
+    for bad, needle in [
+        ("peak:y1+", "expected QUANTITY"),
+        ("0*peak:y1", "must be > 0"),
+        ("peak:y1+peak:y1", "appears twice"),
+        ("x*peak:y1", "unknown objective"),
+        ("-1*peak:y1", "unknown objective"),
+    ]:
+        with pytest.raises(ParameterError, match=needle):
+            parse_objective(bad)
 
 
 def test_parse_errors():

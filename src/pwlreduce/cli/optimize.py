@@ -24,7 +24,8 @@ DESCRIPTION = (
     "frequency-response curve over --omega START:STOP:STEP (period-1 orbits):\n"
     "  peak:OUTPUT                the largest over the band of the output's maximum over the orbit;\n"
     "  amplitude:OUTPUT           the same for half the peak-to-peak value (max - min)/2;\n"
-    "  integral:peak:OUTPUT, integral:amplitude:OUTPUT   the band mean (trapezoidal rule) instead,\n"
+    "  integral:peak:OUTPUT, integral:amplitude:OUTPUT   the band mean (trapezoidal rule) instead;\n"
+    "  a weighted sum of them, [W*]QUANTITY+[W*]QUANTITY (e.g. peak:y1+peak:y3: two wheels' peaks),\n"
     "with --constraint QUANTITY<=LIMIT (repeatable) over the same band.  SLSQP on the ROM (--variant,\n"
     "default auto) with exact gradients (orbit sensitivities at the refined peak frequencies; a band\n"
     "maximum in epigraph form), then the objective of the full model at the optimum.  Where a\n"
@@ -51,7 +52,8 @@ def _param_bounds(text: str) -> tuple[str, float, float]:
 #: the help texts of the options
 _HELPS = {
     "param": "a design parameter and its bounds (repeatable), e.g. c_minus=0.05:1",
-    "objective": "peak:OUTPUT, amplitude:OUTPUT, integral:peak:OUTPUT or integral:amplitude:OUTPUT (default peak:x1)",
+    "objective": "peak:OUTPUT, amplitude:OUTPUT, integral:peak:OUTPUT, integral:amplitude:OUTPUT, or a weighted "
+    "sum [W*]QUANTITY+[W*]QUANTITY (e.g. peak:y1+peak:y3; default peak:x1)",
     "omega": "the band grid, e.g. 0.5:1.5:0.01",
     "constraint": "a band constraint (repeatable), e.g. amplitude:x1<=0.8",
     "variant": "the optimisation model: a continuous ROM (auto, the default; min, max, far-field, critical, or rules "

@@ -157,7 +157,8 @@ _EXPORTS = {
     "_orbit": "OrbitSensitivity RuntimeDerivative ComplexStepDerivative orbit_sensitivity orbit_values "
     "runtime_derivative augmented_model EPS_NAMES OMEGA_NAMES OmegaDerivative",
     "_peak": "PeakSensitivity frc_peak_sensitivity frc_peak PEAK_QUANTITIES",
-    "design": "optimize DesignResult BandQuantity BandConstraint BandObjective parse_quantity parse_constraint "
+    "design": "optimize DesignResult DesignObjective BandQuantity BandConstraint BandObjective parse_quantity "
+    "parse_objective parse_constraint "
     "landscape plot_landscape",
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -19,6 +19,10 @@ For an output o (a state, or a ROM's lifted fast variable) and the period-1 orbi
   on the band grid with weights w(Ω) normalised to Σ w_i = 1 (by default uniform in Ω: the band
   mean of g).
 
+A weighted sum of these, ``[W*]Q+[W*]Q…`` (e.g. ``peak:y1+peak:y3``, the front and the rear
+wheel of a half car, whose optimum is interior where each term's own optimum is), is minimised
+with one epigraph variable per band maximum (below).
+
 Constraints ``Q<=L`` bound a band quantity Q (``peak:o`` or ``amplitude:o`` over the same band,
 or an integral) by L, for example a limit on the travel of the suspension.
 
@@ -83,9 +87,11 @@ from ._orbit import EPS_NAMES, _builder, orbit_sensitivity
 __all__ = [
     "BandQuantity",
     "BandConstraint",
+    "DesignObjective",
     "DesignResult",
     "BandObjective",
     "parse_quantity",
+    "parse_objective",
     "parse_constraint",
     "optimize",
     "landscape",
@@ -104,6 +110,7 @@ START_STAGGER = 0.1
 ACTIVE_RTOL = 1e-6
 
 _QUANTITY = re.compile(r"^(?:(integral):)?(peak|amplitude):([A-Za-z_][A-Za-z0-9_]*)$")
+_TERM = re.compile(r"^\s*(?:(\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?(\S+?)\s*$")
 _CONSTRAINT = re.compile(r"^\s*([^<>=]+?)\s*(<=|>=|<|>|=)\s*(.+?)\s*$")
 
 
@@ -161,6 +168,71 @@ def parse_quantity(text: str | BandQuantity) -> BandQuantity:
             "integral:amplitude:OUTPUT (e.g. peak:x1)"
         )
     return BandQuantity(m.group(2), m.group(3), m.group(1) is not None)
+
+
+@dataclass(frozen=True)
+class DesignObjective:
+    """What :func:`optimize` minimises: one band quantity, or a weighted sum Σ_i w_i Q_i of them
+    (for example the front and the rear wheel's peaks of a half car, ``peak:y1+peak:y3``).
+
+    Attributes
+    ----------
+    terms : tuple of (float, BandQuantity)
+        The weights w_i > 0 and the quantities Q_i.
+    """
+
+    terms: tuple[tuple[float, BandQuantity], ...]
+
+    @property
+    def name(self) -> str:
+        """The text form, ``[W*]QUANTITY+[W*]QUANTITY…`` (weights of 1 left out)."""
+        return "+".join(q.name if w == 1.0 else f"{w:g}*{q.name}" for w, q in self.terms)
+
+    @property
+    def band_maxima(self) -> list[tuple[float, BandQuantity]]:
+        """The terms that are band maxima (each one an epigraph variable of the optimisation)."""
+        return [(w, q) for w, q in self.terms if not q.integral]
+
+    @property
+    def integrals(self) -> list[tuple[float, BandQuantity]]:
+        """The terms that are band integrals (smooth: they enter the objective directly)."""
+        return [(w, q) for w, q in self.terms if q.integral]
+
+    def value(self, band: BandObjective, p) -> float:
+        """Σ_i w_i Q_i(p) on ``band``'s model."""
+        return float(sum(w * band.value(q, p) for w, q in self.terms))
+
+
+def parse_objective(text: str | BandQuantity | DesignObjective) -> DesignObjective:
+    """A :class:`DesignObjective` from ``QUANTITY`` or a weighted sum ``[W*]QUANTITY+[W*]QUANTITY…``
+    (QUANTITY as :func:`parse_quantity`, W a positive decimal number, e.g. ``peak:y1+0.5*peak:y3``).
+
+    Raises
+    ------
+    ParameterError
+        For an empty term, a weight that is not a positive decimal number, an unknown quantity, or
+        a quantity given twice.
+    """
+    if isinstance(text, DesignObjective):
+        return text
+    if isinstance(text, BandQuantity):
+        return DesignObjective(((1.0, text),))
+    terms: list[tuple[float, BandQuantity]] = []
+    for part in str(text).split("+"):
+        m = _TERM.match(part)
+        if not m:
+            raise ParameterError(
+                f"objective {text!r}: expected QUANTITY or a sum [W*]QUANTITY+[W*]QUANTITY… (e.g. peak:y1+peak:y3), "
+                f"got the term {part.strip()!r}"
+            )
+        w = 1.0 if m.group(1) is None else float(m.group(1))
+        if not w > 0:
+            raise ParameterError(f"objective {text!r}: the weight of {m.group(2)!r} must be > 0, got {m.group(1)}")
+        q = parse_quantity(m.group(2))
+        if any(q == other for _, other in terms):
+            raise ParameterError(f"objective {text!r}: {q.name} appears twice (give it one weight)")
+        terms.append((w, q))
+    return DesignObjective(tuple(terms))
 
 
 def parse_constraint(text: str | BandConstraint) -> BandConstraint:
@@ -500,22 +572,24 @@ class DesignResult:
     success : bool
         The optimiser converged (and no derivative was missing).
     objective : str
-        The objective's text form.
+        The objective's text form (:attr:`DesignObjective.name`).
     variant : str
         The optimisation model.
     bounds : dict of str to (float, float)
     omega : ndarray, shape (N,)
         The band grid.
     peak_omega : list of float
-        Ω* of the objective's active peaks at the optimum (empty for an integral).
+        Ω* of the active peaks of the objective's band maxima at the optimum, term by term (empty
+        for an integral).
     constraints_rom, constraints_full : dict of str to float
         Each constraint's quantity at the optimum (full: None without verification).
     at_bounds : list of str
         The parameters at (within 1e-6 of the width of) a bound.
     kkt_residual : float or None
-        ‖Σ λ_k ∇g_k + Σ μ_j ∇q_j − ν‖ / max ‖∇g_k‖ minimised over the multipliers (λ ≥ 0, Σ λ = 1
-        over the active peaks; μ ≥ 0 over the active constraints; ν the bounds' normal cone):
-        small at a KKT point; None where a gradient was missing.
+        ‖Σ_i w_i ∇I_i + Σ_j w_j Σ_k λ_jk ∇g_jk + Σ μ ∇q − ν‖ / (the largest gradient's norm)
+        minimised over the multipliers (λ ≥ 0, Σ_k λ_jk = 1 over the active peaks of each band
+        maximum Q_j of the objective; μ ≥ 0 over the active constraints; ν the bounds' normal
+        cone): small at a KKT point; None where a gradient was missing.
     counts : dict of str to int
         ``orbit_solves``, ``sensitivity_solves``, ``band_evaluations`` of the optimisation and
         ``full_orbit_solves``, ``full_sensitivity_solves`` of the verification.
@@ -611,7 +685,7 @@ def _padded(peaks: list[_Peak], K: int, window: float) -> list[tuple[float, floa
 def optimize(
     model,
     params: Mapping[str, Sequence[float]],
-    objective: str | BandQuantity = "peak:x1",
+    objective: str | BandQuantity | DesignObjective = "peak:x1",
     omega: str | Sequence[float] = "0.5:1.5:0.01",
     variant="auto",
     constraints: Sequence[str | BandConstraint] = (),
@@ -638,9 +712,10 @@ def optimize(
         required) or ``(eps, build)``; None with ``system_file``.
     params : mapping of str to (float, float)
         The design parameters and their bounds ``{name: (lo, hi)}``, lo < hi.
-    objective : str or BandQuantity
+    objective : str or BandQuantity or DesignObjective
         ``peak:OUTPUT``, ``amplitude:OUTPUT``, ``integral:peak:OUTPUT`` or
-        ``integral:amplitude:OUTPUT``.
+        ``integral:amplitude:OUTPUT``, or a weighted sum of them, ``[W*]QUANTITY+[W*]QUANTITY…``
+        (:func:`parse_objective`; each band maximum of the sum has its own epigraph variable).
     omega : str or sequence of float
         The band grid, ``START:STOP:STEP`` or the frequencies (increasing).
     variant : str or sequence of str
@@ -703,7 +778,7 @@ def _optimize(
         raise ParameterError("optimize: give 'eps' (the system sets none)")
     bounds = _bounds(params)
     names = tuple(bounds)
-    q_obj = parse_quantity(objective)
+    obj = parse_objective(objective)
     cons = [parse_constraint(c) for c in constraints]
     if isinstance(variant, str) and variant in ("discontinuous", "near-field"):
         raise ParameterError(
@@ -744,7 +819,7 @@ def _optimize(
     band = BandObjective(build, eps, fixed, names, grid, variant, order, weights, options)
     p0 = scale.p(u0)
     band.point(p0)
-    for q in [q_obj, *(c.quantity for c in cons)]:
+    for q in [*(q for _, q in obj.terms), *(c.quantity for c in cons)]:
         band._index(q)  # unknown outputs: an error before any optimisation
     messages: list[str] = []
     path: list[dict[str, float]] = []
@@ -753,23 +828,21 @@ def _optimize(
     def record(u) -> None:
         p = scale.p(u)
         accepted.append(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
-        path.append({**dict(zip(names, p.tolist())), "objective": band.value(q_obj, p)})
+        path.append({**dict(zip(names, p.tolist())), "objective": obj.value(band, p)})
 
     record(u0)
-    run = _Run(band, scale, q_obj, cons, max_peaks, peak_window)
+    run = _Run(band, scale, obj, cons, max_peaks, peak_window)
     success = False
     u_best = u0
     try:
-        if q_obj.integral:
-            x_init = u0
-        else:
-            x_init = np.append(u0, band.value(q_obj, p0))
+        # x = (u, t_1, …, t_J): an epigraph variable per band maximum of the objective, started at its value
+        x_init = np.append(u0, [band.value(q, p0) for _, q in obj.band_maxima])
         res = scipy.optimize.minimize(
             run.fun,
             x_init,
             jac=run.jac,
             method="SLSQP",
-            bounds=[(0.0, 1.0)] * len(names) + ([] if q_obj.integral else [(None, None)]),
+            bounds=[(0.0, 1.0)] * len(names) + [(None, None)] * run.J,
             constraints=run.constraints(),
             callback=lambda x: record(x[: len(names)]),
             options={"maxiter": int(max_iter), "ftol": float(ftol)},
@@ -783,10 +856,8 @@ def _optimize(
     p_best = scale.p(u_best)
     if not path or any(abs(path[-1][n] - v) > 0 for n, v in zip(names, p_best.tolist())):
         record(u_best)
-    obj_rom = band.value(q_obj, p_best)
-    peak_omega = (
-        [] if q_obj.integral else [pk.omega for pk in _active(band.peaks(q_obj, p_best, max_peaks, peak_window))]
-    )
+    obj_rom = obj.value(band, p_best)
+    peak_omega = [pk.omega for _, q in obj.band_maxima for pk in _active(band.peaks(q, p_best, max_peaks, peak_window))]
     cons_rom = {c.name: band.value(c.quantity, p_best) for c in cons}
     for c in cons:
         if cons_rom[c.name] > c.limit * (1 + ACTIVE_RTOL) + ACTIVE_RTOL:
@@ -809,7 +880,7 @@ def _optimize(
     total = band.evaluations
     if verify:
         full = BandObjective(build, eps, fixed, names, grid, "full", order, weights, options)
-        obj_full = full.value(q_obj, p_best)
+        obj_full = obj.value(full, p_best)
         cons_full = {c.name: full.value(c.quantity, p_best) for c in cons}
         counts["full_orbit_solves"] = full.orbit_solves
         counts["full_sensitivity_solves"] = full.sensitivity_solves
@@ -822,7 +893,7 @@ def _optimize(
         path=path,
         messages=messages,
         success=success,
-        objective=q_obj.name,
+        objective=obj.name,
         variant=vname,
         bounds=bounds,
         omega=grid,
@@ -843,25 +914,36 @@ def _active(peaks: list[_Peak]) -> list[_Peak]:
 
 
 class _Run:
-    """SLSQP's functions on x = (u, t) (the epigraph form) or x = u (an integral objective)."""
+    """SLSQP's functions on x = (u, t_1, …, t_J): the scaled parameters and an epigraph variable
+    t_j per band maximum Q_j of the objective, minimising Σ_j w_j t_j + Σ_i w_i I_i(p) (the band
+    integrals I_i) subject to t_j ≥ g_j(Ω*_k, p) for the K highest peaks k of each Q_j and the
+    constraints."""
 
-    def __init__(self, band: BandObjective, scale: _Scaled, q: BandQuantity, cons, K: int, window: float):
-        self.band, self.scale, self.q, self.cons, self.K, self.window = band, scale, q, cons, K, window
+    def __init__(self, band: BandObjective, scale: _Scaled, obj: DesignObjective, cons, K: int, window: float):
+        self.band, self.scale, self.obj, self.cons, self.K, self.window = band, scale, obj, cons, K, window
         self.P = len(band.names)
+        self.maxima = obj.band_maxima
+        self.J = len(self.maxima)
 
     def _p(self, x) -> np.ndarray:
         return self.scale.p(np.clip(np.asarray(x[: self.P], dtype=float), 0.0, 1.0))
 
     def fun(self, x) -> float:
-        if self.q.integral:
-            return self.band.value(self.q, self._p(x))
-        return float(x[-1])
+        p = self._p(x)
+        out = sum(w * self.band.value(q, p) for w, q in self.obj.integrals)
+        return float(out + sum(w * x[self.P + j] for j, (w, _) in enumerate(self.maxima)))
+
+    def _integral_gradient(self, p) -> np.ndarray:
+        """Σ_i w_i ∇I_i (in u) of the objective's band integrals, shape (P,)."""
+        g = np.zeros(self.P)
+        for w, q in self.obj.integrals:
+            g = g + w * self.band.integral_gradient(q, p) * self.scale.width
+        return g
 
     def jac(self, x) -> np.ndarray:
-        if self.q.integral:
-            return self.band.integral_gradient(self.q, self._p(x)) * self.scale.width
-        g = np.zeros(self.P + 1)
-        g[-1] = 1.0
+        g = np.zeros(self.P + self.J)
+        g[: self.P] = self._integral_gradient(self._p(x))
+        g[self.P :] = [w for w, _ in self.maxima]
         return g
 
     def _rows(self, q: BandQuantity, p, K: int) -> list[tuple[float, float, _Peak | None]]:
@@ -877,8 +959,8 @@ class _Run:
     def con(self, x) -> np.ndarray:
         p = self._p(x)
         out = []
-        if not self.q.integral:
-            out += [x[-1] - v for _, v, _ in self._rows(self.q, p, self.K)]
+        for j, (_, q) in enumerate(self.maxima):
+            out += [x[self.P + j] - v for _, v, _ in self._rows(q, p, self.K)]
         for c in self.cons:
             out += [c.limit - v for _, v, _ in self._rows(c.quantity, p, 1 if c.quantity.integral else self.K)]
         return np.array(out, dtype=float)
@@ -886,29 +968,28 @@ class _Run:
     def con_jac(self, x) -> np.ndarray:
         p = self._p(x)
         rows = []
-        extra = [] if self.q.integral else [0.0]
-        if not self.q.integral:
-            for f, _, pk in self._rows(self.q, p, self.K):
-                rows.append(np.append(-self._grad(self.q, f, pk, p), 1.0))
+        for j, (_, q) in enumerate(self.maxima):
+            e = np.zeros(self.J)
+            e[j] = 1.0
+            for f, _, pk in self._rows(q, p, self.K):
+                rows.append(np.append(-self._grad(q, f, pk, p), e))
         for c in self.cons:
             for f, _, pk in self._rows(c.quantity, p, 1 if c.quantity.integral else self.K):
-                rows.append(np.append(-self._grad(c.quantity, f, pk, p), extra))
-        return np.array(rows, dtype=float).reshape(len(rows), self.P + len(extra))
+                rows.append(np.append(-self._grad(c.quantity, f, pk, p), np.zeros(self.J)))
+        return np.array(rows, dtype=float).reshape(len(rows), self.P + self.J)
 
     def constraints(self) -> list[dict]:
-        if self.q.integral and not self.cons:
+        if not self.J and not self.cons:
             return []
         return [{"type": "ineq", "fun": self.con, "jac": self.con_jac}]
 
     def kkt(self, u) -> float:
         """The KKT residual at u (see :class:`DesignResult`)."""
         p = self.scale.p(u)
-        if self.q.integral:
-            obj = [self.band.integral_gradient(self.q, p) * self.scale.width]
-            fixed_sum = False
-        else:
-            obj = [self.band.gradient(self.q, pk, p) * self.scale.width for pk in _active(self.band.peaks(self.q, p))]
-            fixed_sum = True
+        groups = [
+            np.array([w * self.band.gradient(q, pk, p) * self.scale.width for pk in _active(self.band.peaks(q, p))])
+            for w, q in self.maxima
+        ]
         act = []
         for c in self.cons:
             tol = 1e-5 * max(abs(c.limit), 1e-12)
@@ -916,16 +997,16 @@ class _Run:
             for f, v, pk in rows:
                 if v >= c.limit - tol and f == 1.0:
                     act.append(self._grad(c.quantity, f, pk, p))
-        return _kkt_residual(np.array(obj), np.array(act).reshape(-1, self.P), u, fixed_sum)
+        return _kkt_residual(groups, self._integral_gradient(p), np.array(act).reshape(-1, self.P), u)
 
 
-def _kkt_residual(obj: np.ndarray, act: np.ndarray, u: np.ndarray, convex: bool) -> float:
-    """min ‖Σ λ_k obj_k + Σ μ_j act_j − Σ ν_i (±e_i)‖ / max ‖obj_k‖ over λ ≥ 0 (Σ λ = 1 if
-    ``convex``, else λ = 1 for the one row), μ ≥ 0 and ν ≥ 0 on the bounds that u is at."""
+def _kkt_residual(groups: list[np.ndarray], fixed: np.ndarray, act: np.ndarray, u: np.ndarray) -> float:
+    """min ‖fixed + Σ_j Σ_k λ_jk G_jk + Σ μ_i act_i − Σ ν_i (±e_i)‖ / (the largest gradient's norm)
+    over λ ≥ 0 with Σ_k λ_jk = 1 for each group j (the active peaks' gradients of a band maximum of
+    the objective: its subdifferential is their convex hull), μ ≥ 0 (the active constraints) and
+    ν ≥ 0 on the bounds that u is at; ``fixed`` (P,) is the smooth part's gradient (the integrals)."""
     P = u.size
-    cols = []
-    if convex:
-        cols += list(obj)
+    cols = [g for G in groups for g in G]
     cols += list(act)
     for i in range(P):  # the normal cone of the box: at u_i = 0, −∇ may push below: +e_i; at 1: −e_i
         e = np.zeros(P)
@@ -935,18 +1016,20 @@ def _kkt_residual(obj: np.ndarray, act: np.ndarray, u: np.ndarray, convex: bool)
         elif u[i] >= 1 - ACTIVE_RTOL:
             e[i] = 1.0
             cols.append(e)
-    scale = max(float(np.max(np.linalg.norm(obj, axis=1))), 1e-300)
-    if convex:
-        A = np.zeros((P + 1, len(cols)))
-        A[:P] = np.array(cols).T
-        A[P, : len(obj)] = 1.0 * scale
-        b = np.zeros(P + 1)
-        b[P] = scale
-    else:
-        if not cols:
-            return float(np.linalg.norm(obj[0]) / scale)
-        A = -np.array(cols).T
-        b = obj[0].copy()
+    norms = [float(np.linalg.norm(fixed))] + [float(np.max(np.linalg.norm(G, axis=1))) for G in groups if len(G)]
+    scale = max(max(norms), 1e-300)
+    if not cols:
+        return float(np.linalg.norm(fixed) / scale)
+    J = len(groups)
+    A = np.zeros((P + J, len(cols)))
+    A[:P] = np.array(cols).T
+    b = np.zeros(P + J)
+    b[:P] = -fixed
+    k = 0
+    for j, G in enumerate(groups):  # Σ_k λ_jk = 1, as rows weighted like the gradients
+        A[P + j, k : k + len(G)] = scale
+        b[P + j] = scale
+        k += len(G)
     _, r = scipy.optimize.nnls(A, b)
     return float(r / scale)
 
@@ -995,11 +1078,11 @@ def landscape(
     shown = names[:2]
     fixed = {str(k): float(v) for k, v in dict(values or {}).items()}
     band = BandObjective(build, float(eps), fixed, names, result.omega, result.variant, order, None, options)
-    q = parse_quantity(result.objective)
+    obj = parse_objective(result.objective)
     cons = [parse_constraint(c) for c in constraints]
     axes = [(name, np.linspace(*result.bounds[name], n)) for name in shown]
     shape = (n,) * len(shown)
-    obj = np.full(shape, np.nan)
+    land_values = np.full(shape, np.nan)
     cvals = {c.name: (c.limit, np.full(shape, np.nan)) for c in cons}
     for idx in np.ndindex(*shape):
         p = dict(result.optimum)
@@ -1007,12 +1090,12 @@ def landscape(
             p[name] = float(ax[i])
         x = [p[nm] for nm in names]
         try:
-            obj[idx] = band.value(q, x)
+            land_values[idx] = obj.value(band, x)
             for c in cons:
                 cvals[c.name][1][idx] = band.value(c.quantity, x)
         except PwlReduceError:
             continue  # left blank (NaN): no orbit there
-    return {"axes": axes, "objective": obj, "constraints": cvals, "evaluations": band.evaluations}
+    return {"axes": axes, "objective": land_values, "constraints": cvals, "evaluations": band.evaluations}
 
 
 def plot_landscape(result: DesignResult, land: Mapping[str, Any], ax=None):
