@@ -230,6 +230,10 @@ def test_cli_study_with_the_chain(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "4 of 4 grid points ok" in text and "min: max |E(Ω)|" in text
     ds = open_study(out)
+    from pwlreduce.studies.measures import study_peak_errors
+
+    worst = np.nanmax(study_peak_errors(ds)["min"])
+    assert f"peak-normalised max |ũ − u| / max u (away from bifurcations) = {worst:.3g}" in text
     assert ds["u_rom"].dims == ("c_minus", "eps", "variant", "omega")
     assert png.stat().st_size > 1000
     assert main(argv) == 0  # resumes: nothing left to do

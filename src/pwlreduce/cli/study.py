@@ -226,10 +226,20 @@ def _cmd_study(args) -> int:
         print(f"pwlreduce: error: every grid point of the study failed ({n_failed} of {spec.n_points}; their "
               f"messages are in the 'error' variable of {args.out}), e.g.: {_one_line(first)}", file=sys.stderr)  # fmt: skip
         return 1
+    from ..studies.measures import study_peak_errors
+
+    # Eq. (60) divides by u(Ω) itself: beside it the peak-normalised error, which a mean offset
+    # bringing max u near zero (a vehicle's body) does not blow up
+    peak_err = study_peak_errors(ds)
     for v in spec.variants:
         vals = ds["max_abs_E"].sel(variant=v).values
         worst = float(vals[np.isfinite(vals)].max()) if np.any(np.isfinite(vals)) else float("nan")
-        print(f"  {v}: max |E(Ω)| over the grid = {worst:.3g}")
+        pe = peak_err[v]
+        worst_pe = float(pe[np.isfinite(pe)].max()) if np.any(np.isfinite(pe)) else float("nan")
+        print(
+            f"  {v}: max |E(Ω)| over the grid = {worst:.3g}; peak-normalised max |ũ − u| / max u "
+            f"(away from bifurcations) = {worst_pe:.3g}"
+        )
     if n_failed:
         first = next(str(e) for e, st in zip(ds["error"].values.ravel(), ds["status"].values.ravel()) if st == "failed")
         warnings.warn(f"{n_failed} grid point(s) failed (their messages are in the 'error' variable), e.g.: {first}")
