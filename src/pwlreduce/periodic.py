@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-from ._util import positive_float, single_blas  # (single_blas: re-exported, it was defined here)
+from ._util import integer, positive_float, single_blas  # (single_blas: re-exported, it was defined here)
 from .engine.exact import ExactRun, run_exact
 from .engine.filippov import FilippovRun, run_filippov
 from .engine.strategies import Exact
@@ -100,9 +100,7 @@ class ShootingOptions:
 
 
 def check_events_per_period(owner: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ParameterError(f"{owner}: 'max_events_per_period' must be an integer ≥ 1, got {value!r}")
-    return int(value)
+    return integer(owner, "max_events_per_period", value, 1)
 
 
 # ------------------------------------------------------------------------------------------------
