@@ -262,6 +262,28 @@ def choice(owner: str | None, name: str | None, value, options: Sequence[Any]):
     return value
 
 
+def interval(
+    owner: str, name: str, value, labels: tuple[str, str] = ("lo", "hi"), positive: bool = True
+) -> tuple[float, float]:
+    """``value`` as a pair (lo, hi) of finite numbers with lo < hi, and 0 < lo when ``positive``
+    (a frequency span or band); ``labels`` name the two ends in the messages.
+
+    Raises
+    ------
+    ParameterError
+        "<owner>: '<name>' must be a pair (lo, hi), got <value>" or "<owner>: need 0 < lo < hi in
+        '<name>', got <value>" (without "0 < " when not ``positive``).
+    """
+    a, b = labels
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{_who(owner, name)} must be a pair ({a}, {b}), got {value!r}") from None
+    if not (lo < hi and math.isfinite(lo) and math.isfinite(hi) and (lo > 0 or not positive)):
+        raise ParameterError(f"{owner}: need {'0 < ' if positive else ''}{a} < {b} in '{name}', got {value!r}")
+    return lo, hi
+
+
 # ------------------------------------------------------------------------------------------------
 # grid parsers: text → ndarray (shape (n,))
 # ------------------------------------------------------------------------------------------------

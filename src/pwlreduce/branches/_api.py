@@ -4,13 +4,12 @@ started at period doublings) and the assembly of the
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 
-from .._util import progress_bar, single_blas
-from ..errors import ConvergenceError, ParameterError
+from .._util import interval, progress_bar, single_blas
+from ..errors import ConvergenceError
 from ..files.frc_file import model_attrs
 from ..periodic import PeriodMap, ShootingOptions, shoot
 from ._continuer import _Continuer, _Point
@@ -76,12 +75,7 @@ def continuation(
         Branch 0 is the one started at ``omega0``; branches from period doublings follow.
     """
     options = options or ContinuationOptions()
-    try:
-        lo, hi = (float(v) for v in omega_span)
-    except (TypeError, ValueError):
-        raise ParameterError(f"continuation: 'omega_span' must be a pair (lo, hi), got {omega_span!r}") from None
-    if not (0 < lo < hi and math.isfinite(hi)):
-        raise ParameterError(f"continuation: need 0 < lo < hi in 'omega_span', got {omega_span!r}")
+    lo, hi = interval("continuation", "omega_span", omega_span)
     omega0 = lo if omega0 is None else float(omega0)
     k = int(n_periods)
     if grid is not None:

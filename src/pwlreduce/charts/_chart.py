@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from .._util import integer as _int
+from .._util import interval, single_blas
 from .._util import number_in as _pos
-from .._util import single_blas
 from ..branches import ContinuationOptions, continuation
 from ..branches._continuer import _Problem
 from ..branches.options import check_steps
@@ -1170,12 +1170,7 @@ def chart(
         If the start point does not converge.
     """
     opt = options or ChartOptions()
-    try:
-        lo, hi = (float(v) for v in span)
-    except (TypeError, ValueError):
-        raise ParameterError(f"chart: 'span' must be a pair (lo, hi), got {span!r}") from None
-    if not (lo < hi and math.isfinite(lo) and math.isfinite(hi)):
-        raise ParameterError(f"chart: need lo < hi in 'span', got {span!r}")
+    lo, hi = interval("chart", "span", span, positive=False)
     with single_blas():
         st = _located(
             model, point, param, variant, opt, n_periods, eps, values, system_file, order, "chart", (lo, hi), True

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from .._util import single_blas
+from .._util import interval, single_blas
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
 from ..periodic import ShootingOptions, shoot
 from ._orbit import OMEGA_NAMES, _params, _problem, _richardson, orbit_sensitivity
@@ -161,16 +161,6 @@ class _Band:
                 f"the orbit at Ω = {omega:.12g} nearly grazes a switching surface (its switching is not resolved to the "
                 f"sensitivities' tolerance: {exc})"
             ) from exc
-
-
-def _check_band(band) -> tuple[float, float]:
-    try:
-        a, b = (float(v) for v in band)
-    except (TypeError, ValueError):
-        raise ParameterError(f"frc_peak: 'band' must be a pair (Ω_a, Ω_b), got {band!r}") from None
-    if not (0 < a < b and math.isfinite(b)):
-        raise ParameterError(f"frc_peak: need 0 < Ω_a < Ω_b in 'band', got {band!r}")
-    return a, b
 
 
 def _locate(bd: _Band, base, grid: np.ndarray, options: ShootingOptions, k: int):
@@ -368,7 +358,7 @@ def frc_peak_sensitivity(
     ConvergenceError
         If an orbit or the peak is not found.
     """
-    a, b = _check_band(band)
+    a, b = interval("frc_peak", "band", band, ("Ω_a", "Ω_b"))
     if quantity not in PEAK_QUANTITIES:
         raise ParameterError(f"frc_peak: 'quantity' must be one of {', '.join(PEAK_QUANTITIES)}, got {quantity!r}")
     if int(n_grid) < 3:
