@@ -334,6 +334,13 @@ def get_model(name: str) -> ModelSpec:
     return spec
 
 
+def _one_element(name: str, eps: float, params: Mapping[str, float]) -> CPWLSystem:
+    """The registered one-element model ``name`` built at ``eps`` with the overrides ``params``."""
+    system = MODELS[name].build(eps, params)
+    assert isinstance(system, CPWLSystem)  # one element
+    return system
+
+
 def bilinear_damping(eps: float = 0.1, **params: float) -> CPWLSystem:
     """The bilinear-damping quarter car (Eq. 6) as a numeric system.
 
@@ -350,9 +357,7 @@ def bilinear_damping(eps: float = 0.1, **params: float) -> CPWLSystem:
     ParameterError
         For an unknown parameter name.
     """
-    system = MODELS["bilinear-damping"].build(eps, params)
-    assert isinstance(system, CPWLSystem)  # one element
-    return system
+    return _one_element("bilinear-damping", eps, params)
 
 
 def bilinear_stiffness(eps: float = 0.01, **params: float) -> CPWLSystem:
@@ -370,6 +375,4 @@ def bilinear_stiffness(eps: float = 0.01, **params: float) -> CPWLSystem:
     ParameterError
         For an unknown parameter name.
     """
-    system = MODELS["bilinear-stiffness"].build(eps, params)
-    assert isinstance(system, CPWLSystem)  # one element
-    return system
+    return _one_element("bilinear-stiffness", eps, params)
