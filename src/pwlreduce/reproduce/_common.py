@@ -183,6 +183,17 @@ def plot_histories(axes, t, runs: dict, variants, states) -> None:
         ax.grid(alpha=0.3)
 
 
+def label_panel(ax, xlabel: str, ylabel: str, title: str | None = None, **legend) -> None:
+    """A panel's axis labels, its ``title`` (if any) and the figures' light grid, then a legend with
+    the options ``legend`` (e.g. ``fontsize=8.5, loc="lower left"``)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title is not None:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(**legend)
+
+
 def plot_line(ax, t, y, variant: str, label: str | None = None, **kw):
     kw.setdefault("color", COLORS[variant])
     kw.setdefault("ls", _STYLES[variant])

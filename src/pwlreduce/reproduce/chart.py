@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import COLORS, figure_axes, write_csv
+from ._common import COLORS, figure_axes, label_panel, write_csv
 from ._step import FigureSpec, Settings, StepData, beyond_step
 
 #: the model, its period-doubling point, the parameter and ε (Fig. 11's)
@@ -95,19 +95,18 @@ def plot(data: ChartData, axes=None):
             dx.plot(k, d, linestyle=_STYLE[v], color=COLORS[v], lw=1.3, label=v)
     f = data.charts["full"]
     ax.plot([f.omega[f.start]], [f.value[f.start]], "o", color="k", mfc="none", ms=7, label="start (Fig. 11's onset)")
-    ax.set_xlabel(r"$\Omega$")
-    ax.set_ylabel(r"$k^-$")
-    ax.set_title("period doubling of the period-1 orbit (stable at smaller Ω)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8.5)
+    label_panel(ax, r"$\Omega$", r"$k^-$", "period doubling of the period-1 orbit (stable at smaller Ω)", fontsize=8.5)
     dx.axhline(0.0, color="k", lw=0.8)
     dx.axhline(EPS, color="0.5", lw=0.8, ls=":")
     dx.axhline(-EPS, color="0.5", lw=0.8, ls=":", label=r"$\pm\varepsilon$")
-    dx.set_xlabel(r"$k^-$")
-    dx.set_ylabel(r"$\Omega_{\mathrm{ROM}} - \Omega_{\mathrm{full}}$")
-    dx.set_title("the ROMs' curves against the full model's")
-    dx.grid(alpha=0.3)
-    dx.legend(fontsize=8.5, loc="center right")
+    label_panel(
+        dx,
+        r"$k^-$",
+        r"$\Omega_{\mathrm{ROM}} - \Omega_{\mathrm{full}}$",
+        "the ROMs' curves against the full model's",
+        fontsize=8.5,
+        loc="center right",
+    )
     fig.suptitle(f"Beyond the paper — stability chart of Sect. 5's oscillator in (Ω, k⁻), ε = {EPS:g}", fontsize=11)
     return fig
 

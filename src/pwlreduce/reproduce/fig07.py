@@ -15,6 +15,7 @@ import numpy as np
 from ._common import (
     abs_max,
     figure_ax,
+    label_panel,
     local_maxima,
     peak_change,
     plot_line,
@@ -177,10 +178,7 @@ def plot(data: Fig07Data, state: str = "x1", ax=None):
     fig, ax = figure_ax(ax, 7.6, 5.0)
     for v in VARIANTS:
         plot_line(ax, om, amp[v, s], v)
-    ax.set_xlabel("Ω [rad/s]")
-    ax.set_ylabel(f"max |{s}|")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=9, loc="upper left")
+    label_panel(ax, "Ω [rad/s]", f"max |{s}|", fontsize=9, loc="upper left")
     # zoom on the peak
     wf, uf = data.peaks["full", s]
     ins = ax.inset_axes([0.68, 0.47, 0.30, 0.36])

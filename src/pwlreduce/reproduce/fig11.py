@@ -18,6 +18,7 @@ import numpy as np
 from ._common import (
     COLORS,
     figure_ax,
+    label_panel,
     peak_change,
     plot_line,
     quiet_continuation,
@@ -444,10 +445,7 @@ def plot_fig11b(data: Fig11Data, ax=None):
         ins.tick_params(labelsize=7)
         ins.grid(alpha=0.3)
         ins.set_title("period doublings (dotted) and the error peak", fontsize=7.5)
-    ax.set_xlabel("Ω [rad/s]")
-    ax.set_ylabel("E(Ω) = (u − ũ)/u")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8.5, loc="lower left")
+    label_panel(ax, "Ω [rad/s]", "E(Ω) = (u − ũ)/u", fontsize=8.5, loc="lower left")
     ax.set_title(f"Fig. 11b — relative error of max x1 (Eq. 60), ε = {eps:g}", fontsize=10.5)
     return fig
 

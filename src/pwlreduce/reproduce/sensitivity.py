@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ._common import COLORS, figure_axes, write_csv
+from ._common import COLORS, figure_axes, label_panel, write_csv
 from ._step import FigureSpec, Settings, StepData, beyond_step
 
 if TYPE_CHECKING:
@@ -184,11 +184,13 @@ def plot(data: SensitivityData, axes=None):
             label="its peak, recomputed")  # fmt: skip
     ax.plot([W + MOVE * dW], [P + MOVE * dP], "+", color="tab:red", ms=13, mew=2,
             label="first-order prediction from the exact derivatives")  # fmt: skip
-    ax.set_xlabel(r"$\Omega$")
-    ax.set_ylabel(f"max of {OUTPUT} over the orbit")
-    ax.set_title("quarter car: the resonance peak and its exact derivative in c⁻")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8.5)
+    label_panel(
+        ax,
+        r"$\Omega$",
+        f"max of {OUTPUT} over the orbit",
+        "quarter car: the resonance peak and its exact derivative in c⁻",
+        fontsize=8.5,
+    )
     if data.design is not None and data.landscape is not None:
         plot_landscape(data.design, data.landscape, ax=lx)
     else:
