@@ -533,6 +533,13 @@ def add_plot(group, what: str, metavar: str = "FILE") -> None:
     group.add_argument("--plot", metavar=metavar, default=None, help=f"also {what}")
 
 
+def add_output_name(group, flag: str, help: str, *, metavar: str = "NAME", repeat: bool = False) -> None:
+    """``flag NAME``: an output of the model by name (``repeat``: repeatable, a list); None when not
+    given, the command's default (its first output, or every output)."""
+    options = {"action": "append"} if repeat else {}
+    group.add_argument(flag, metavar=metavar, default=None, help=help, **options)
+
+
 def add_omega(group) -> None:
     """``--omega W``: one forcing frequency Ω (> 0), required (simulate, sensitivity)."""
     group.add_argument(

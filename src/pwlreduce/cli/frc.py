@@ -16,6 +16,7 @@ from ._common import (
     _Outputs,
     _variant_lines,
     add_out,
+    add_output_name,
     add_plot,
     add_sweep_lengths,
     add_variant,
@@ -74,11 +75,8 @@ def add(subparsers) -> None:
     out = p.add_argument_group("output")
     add_out(out, "result: FILE.csv or FILE.nc (netCDF)")
     add_plot(out, "draw the FRC (PNG) of --plot-output")
-    out.add_argument(
-        "--plot-output",
-        metavar="NAME",
-        default=None,
-        help="the output the plot shows (a state of the system, e.g. x2; default: the first)",
+    add_output_name(
+        out, "--plot-output", "the output the plot shows (a state of the system, e.g. x2; default: the first)"
     )
     p.add_argument(
         "--force",

@@ -5,7 +5,16 @@ from __future__ import annotations
 import argparse
 import re
 
-from ._common import _add_command, _model_choice, _print_json, _set_values, add_json, add_omega, add_variant
+from ._common import (
+    _add_command,
+    _model_choice,
+    _print_json,
+    _set_values,
+    add_json,
+    add_omega,
+    add_output_name,
+    add_variant,
+)
 
 HELP = "derivatives of a periodic orbit's output extrema and Floquet multiplier in named parameters"
 DESCRIPTION = (
@@ -91,11 +100,12 @@ def add(subparsers) -> None:
         type=_band,
         help="also the FRC's peak over Ω in [A, B] and its frequency (<output>_peak, <output>_peak_omega)",
     )
-    g.add_argument(
+    add_output_name(
+        g,
         "--band-output",
+        "the outputs whose peaks --band reports (repeatable; default: every output)",
         metavar="OUTPUT",
-        action="append",
-        help="the outputs whose peaks --band reports (repeatable; default: every output)",
+        repeat=True,
     )
     g.add_argument(
         "--special",

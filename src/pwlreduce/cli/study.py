@@ -19,6 +19,7 @@ from ._common import (
     _set_values,
     _variant,
     add_out,
+    add_output_name,
     add_plot,
     add_sweep_lengths,
     add_variant,
@@ -117,11 +118,11 @@ def add(subparsers) -> None:
         parse=_study_variant,
     )
     add_out(g, "output dataset (.nc, or .zarr); resumed if it exists")
-    g.add_argument(
+    add_output_name(
+        g,
         "--output",
+        "state whose amplitude enters E(Ω) (default: the model's first state, x1 for the built-in models)",
         metavar="STATE",
-        default=None,
-        help="state whose amplitude enters E(Ω) (default: the model's first state, x1 for the built-in models)",
     )
     add_sweep_lengths(g, defaults=False)
     g.add_argument("--direction", choices=("up", "down"), default=None, help="sweep direction (default up)")
