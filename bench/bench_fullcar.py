@@ -31,6 +31,7 @@ Writes ``bench/results/fullcar.md``, ``fullcar.json`` and ``fullcar.png``.
 
     .venv/bin/python bench/bench_fullcar.py            # everything, ~30 min on 2 cores
     .venv/bin/python bench/bench_fullcar.py --quick    # coarse grids, one ε, no CLI run
+    .venv/bin/python bench/bench_fullcar.py --cli-only # the study from the command line, critical and auto
 """
 
 from __future__ import annotations
@@ -199,14 +200,14 @@ def study_run(omega: str, workers: int = 2) -> dict:
             "omega": omega, "grid": list(STUDY_GRID), "variants": list(spec.variants)}  # fmt: skip
 
 
-def cli_run(omega: str) -> dict:
-    """``pwlreduce study full-car ... --variant critical --workers 2`` in a fresh process."""
+def cli_run(omega: str, variant: str = "critical") -> dict:
+    """``pwlreduce study full-car ... --variant VARIANT --workers 2`` in a fresh process."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "fullcar.nc"
         cmd = [sys.executable, "-m", "pwlreduce", "study", "full-car"]
         for g in STUDY_GRID:
             cmd += ["--grid", g]
-        cmd += ["--omega", omega, "--variant", "critical", "--workers", "2", "--out", str(out), "--no-progress"]
+        cmd += ["--omega", omega, "--variant", variant, "--workers", "2", "--out", str(out), "--no-progress"]
         env = dict(os.environ, PYTHONPATH=str(HERE.parent / "src"))
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
@@ -371,10 +372,56 @@ def write(out: dict, quick: bool) -> None:
     print("\n".join(lines))
 
 
+def cli_only(repeat: int) -> None:
+    """The study from the command line with ``critical`` and ``auto`` (the default ROM), alternated."""
+    load0 = os.getloadavg()
+    runs: dict[str, list[dict]] = {"critical": [], "auto": []}
+    for _ in range(repeat):
+        for v in runs:
+            runs[v].append(cli_run(STUDY_OMEGA, v))
+    load1 = os.getloadavg()
+    lines = [
+        "# The 20-point full-car design study from the command line (bench/bench_fullcar.py --cli-only)",
+        "",
+        f"`.venv/bin/python bench/bench_fullcar.py --cli-only --repeat {repeat}`; each run a fresh process with 2 "
+        f"workers (start-up, imports, kernel loading, the full model's and the ROM's sweeps at each point, the "
+        f"netCDF); runs alternated; load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
+        f"(1 min; {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}).",
+        "",
+        "| variant | command | wall time [s], best (all) | exit | summary |",
+        "|---|---|---|---|---|",
+    ]
+    for v, rs in runs.items():
+        best = min(r["wall_s"] for r in rs)
+        summary = " ".join(rs[0]["stdout"].split())
+        walls = ", ".join(f"{r['wall_s']:.1f}" for r in rs)
+        lines.append(
+            f"| {v} | `{rs[0]['command']}` | {best:.1f} ({walls}) | "
+            f"{', '.join(str(r['returncode']) for r in rs)} | {summary} |"
+        )
+    text = "\n".join(lines) + "\n"
+    print(text)
+    res = HERE / "results"
+    (res / "fullcar_cli.md").write_text(text)
+    (res / "fullcar_cli.json").write_text(
+        json.dumps({"runs": runs, "load": {"start": load0, "end": load1}}, indent=1, default=str)
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="coarse grids, one ε, no command-line run")
+    ap.add_argument(
+        "--cli-only",
+        action="store_true",
+        help="only the 20-point study from the command line, with the critical and the default (auto) ROM, "
+        "best of --repeat, alternated (writes results/fullcar_cli.md); issue 21 asks ≤ 60 s for auto",
+    )
+    ap.add_argument("--repeat", type=int, default=2, help="--cli-only: runs of each variant (default 2)")
     args = ap.parse_args()
+    if args.cli_only:
+        cli_only(args.repeat)
+        return
     grid = QUICK["grid"] if args.quick else GRID
     out: dict = {"grid": grid, "load": {"start": os.getloadavg()}}
     with single_blas():

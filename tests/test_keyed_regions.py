@@ -55,6 +55,9 @@ def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, var
     want = [table.region_labels[r] for r in table.region_of_pattern(pats)]
     got = keyed.region_of_sides(sides)
     assert [keyed.region_labels[r] for r in got] == want
+    # one row at a time (remembered per side pattern after the first look-up): the same regions
+    for _ in range(2):
+        assert [keyed.region_of_sides(row) for row in sides[:300]] == got[:300].tolist()
     # the kernel reads the same program: every combination met gives its region, others their key
     prog = keyed.selector.program()
     for row, r in zip(sides[:400], got[:400]):

@@ -17,6 +17,7 @@ regions of such a model are built on first entry (:meth:`pwlreduce.runtime.PWAMo
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 
@@ -35,6 +36,12 @@ MAX_DENSE_SURFACES = 16
 MAX_SELECTOR_ENTRIES = 1 << 22
 #: a keyed selector's combinations are one int64 key
 MAX_KEY = 1 << 62
+#: a keyed selector remembers the region of at most this many single side patterns (see of_sides)
+MAX_SIDES_MEMO = 1 << 16
+
+# keyed selector → {sides.tobytes(): region}: a registered combination keeps its region for good,
+# so the region of one row of sides (a lift, a run's start) is looked up once per pattern
+_SIDES_MEMO: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def sides_of_patterns(pattern, m: int) -> np.ndarray:
@@ -490,10 +497,22 @@ class RegionSelector:
     def of_sides(self, sides) -> int | np.ndarray:
         """Region of sides (m,) or (k, m) of bool (s_j ≥ 0); a keyed selector registers new keys."""
         sides = np.asarray(sides, dtype=bool)
+        memo = None
+        if sides.ndim == 1 and self.regions is not None:
+            memo = _SIDES_MEMO.get(self)
+            if memo is None:
+                memo = _SIDES_MEMO[self] = {}
+            got = memo.get(sides.tobytes())
+            if got is not None:
+                return got
         rows = sides.reshape(-1, sides.shape[-1]) if sides.size else sides.reshape(-1, max(1, self.n_read))
         values = self.factor_values(rows)
         flat = self.keys_of_values(values)
         out = self.regions.add(flat, values) if self.regions is not None else self.index[flat]
+        if memo is not None:
+            if len(memo) >= MAX_SIDES_MEMO:
+                memo.clear()
+            memo[sides.tobytes()] = int(out[0])
         return int(out[0]) if sides.ndim == 1 else out.reshape(sides.shape[:-1])
 
     def __call__(self, pattern) -> int | np.ndarray:
