@@ -13,9 +13,10 @@ pwlreduce.sensitivity.design).
 2. The full model's optimum on a dense grid: 17 × 17 over the box, then 17 × 17 over ±1 coarse
    cell around the coarse minimum (spacing 1/8 of the coarse one), each point the same refined
    band maximum.
-3. ``scipy.optimize.differential_evolution`` on the full model (popsize 10, seed 1, no polish),
-   stopped when its best value reaches the full-model objective at the ROM's optimum (the same
-   final accuracy) or after 60 generations; its model evaluations at that point.
+3. ``scipy.optimize.differential_evolution`` on the full model (popsize 10, seeds 1, 2, 3, no
+   polish), stopped when its best value reaches the full-model objective at the ROM's optimum (the
+   same final accuracy) or after 60 generations; its model evaluations at that point, per seed and
+   their median (the count varies with the seed).
 4. ``pwlreduce optimize ... --json`` in a fresh process: wall time.
 5. (``--constrained``) amplitude:x1 subject to peak:y1 <= 1.12 on the ROM, verified on the full
    model (no grid or DE comparison).
@@ -25,7 +26,7 @@ pwlreduce.sensitivity.design).
    all four, where the front wheel's peak alone leaves the rear dampers free and one ends at a
    bound); the ROM's optimum verified on the full model and compared with the full model's optimum
    on a grid of 5⁴ points over the box, then 5⁴ over ±1 cell around its minimum, twice (spacing
-   1/16 of the box's), and with DE (popsize 8, seed 1, at most 40 generations).
+   1/16 of the box's), and with DE (popsize 8, seeds 1, 2, 3, at most 40 generations).
 
 Model evaluations are orbit solves (one per grid or refinement frequency) plus orbit
 sensitivities (one per gradient frequency), as ``DesignResult.evaluations`` counts them.
@@ -113,7 +114,11 @@ def _grid_search(case, n: int, levels: int) -> dict:
     }
 
 
-def _de(case, target: float, maxiter: int, popsize: int) -> dict:
+#: the seeds of differential_evolution (its count to a target varies with the seed: the median is reported)
+DE_SEEDS = (1, 2, 3)
+
+
+def _de(case, target: float, maxiter: int, popsize: int, seed: int = 1) -> dict:
     """differential_evolution on the full model until best <= target."""
     band = _full_band(case)
     q = parse_objective(case["objective"])
@@ -135,7 +140,7 @@ def _de(case, target: float, maxiter: int, popsize: int) -> dict:
     res = scipy.optimize.differential_evolution(
         f,
         list(case["bounds"].values()),
-        seed=1,
+        seed=seed,
         popsize=popsize,
         maxiter=maxiter,
         tol=0.0,
@@ -151,7 +156,34 @@ def _de(case, target: float, maxiter: int, popsize: int) -> dict:
         "best": float(track["best"]),
         "x": dict(zip(case["bounds"], np.asarray(res.x).tolist())),
         "seconds": time.perf_counter() - t0,
+        "seed": seed,
     }
+
+
+def _de_lines(des: list[dict], target: float, design_evaluations: int, maxiter: int) -> list[str]:
+    """One line per seed and the median ratio: DE's evaluations to ``target`` over the design's."""
+    out = []
+    ratios = []
+    for de in des:
+        if de["reached"]:
+            ratio = de["evaluations_to_target"] / design_evaluations
+            out.append(
+                f"  seed {de['seed']}: reached {target:.8g} after {de['evaluations_to_target']} evaluations "
+                f"({de['band_evaluations_to_target']} band evaluations), {ratio:.3g}× the design's; {de['seconds']:.3g} s"
+            )
+        else:  # a lower bound on what DE would need
+            ratio = de["evaluations"] / design_evaluations
+            out.append(
+                f"  seed {de['seed']}: did NOT reach {target:.8g} in {maxiter} generations: best {de['best']:.8g} "
+                f"after {de['evaluations']} evaluations ({ratio:.3g}× the design's, a lower bound); {de['seconds']:.3g} s"
+            )
+        ratios.append(ratio)
+    med = float(np.median(ratios))
+    out.append(
+        f"  median over the seeds: {med:.3g}× the design's {design_evaluations} evaluations "
+        f"({'≥' if med >= 10 else '<'} 10×; range {min(ratios):.3g}–{max(ratios):.3g})"
+    )
+    return out
 
 
 def _cli(case) -> dict:
@@ -212,25 +244,13 @@ def _quarter(lines: list[str], data: dict) -> None:
         f"{100 * (rom['objective_rom'] - grid['objective']) / grid['objective']:+.4f} %",
     ]
     _progress("quarter car: differential evolution")
-    de = _de(case, rom["objective_full"], maxiter=60, popsize=10)
-    data["quarter_de"] = de
-    if de["reached"]:
-        ratio = de["evaluations_to_target"] / rom["evaluations"]
-        de_line = (
-            f"  reached the full-model objective of the ROM design ({rom['objective_full']:.8g}) after "
-            f"{de['evaluations_to_target']} evaluations ({de['band_evaluations_to_target']} band evaluations): "
-            f"{ratio:.3g}× the design's {rom['evaluations']} ({'≥' if ratio >= 10 else '<'} 10×)"
-        )
-    else:
-        ratio = de["evaluations"] / rom["evaluations"]
-        de_line = (
-            f"  did NOT reach {rom['objective_full']:.8g} in 60 generations: best {de['best']:.8g} after "
-            f"{de['evaluations']} evaluations ({ratio:.3g}× the design's, a lower bound)"
-        )
+    des = [_de(case, rom["objective_full"], maxiter=60, popsize=10, seed=sd) for sd in DE_SEEDS]
+    data["quarter_de"] = des
     lines += [
         "",
-        f"differential_evolution on the full model (popsize 10, seed 1): {de['seconds']:.3g} s",
-        de_line,
+        f"differential_evolution on the full model (popsize 10, seeds {', '.join(map(str, DE_SEEDS))}, no polish), "
+        f"stopped at the full-model objective of the ROM design ({rom['objective_full']:.8g}):",
+        *_de_lines(des, rom["objective_full"], rom["evaluations"], 60),
     ]
     _progress("quarter car: command line")
     cli = _cli(case)
@@ -294,20 +314,13 @@ def _half(lines: list[str], data: dict) -> None:
         f"({'within' if abs(gap) <= 0.01 or gap < 0 else 'NOT within'} 1 %)",
     ]
     _progress("half car: differential evolution")
-    de = _de(case, r["objective_full"], maxiter=40, popsize=8)
-    data["half_de"] = de
-    lines.append(
-        "differential_evolution (popsize 8, seed 1, 40 generations at most) on the full model: "
-        + (
-            f"reached {r['objective_full']:.8g} after {de['evaluations_to_target']} evaluations "
-            f"({de['evaluations_to_target'] / r['evaluations']:.3g}× the design's; "
-            f"{'≥' if de['evaluations_to_target'] >= 10 * r['evaluations'] else '<'} 10×)"
-            if de["reached"]
-            else f"did not reach {r['objective_full']:.8g}: best {de['best']:.8g} after {de['evaluations']} "
-            f"evaluations ({de['evaluations'] / r['evaluations']:.3g}× the design's)"
-        )
-        + f", {de['seconds']:.3g} s"
-    )
+    des = [_de(case, r["objective_full"], maxiter=40, popsize=8, seed=sd) for sd in DE_SEEDS]
+    data["half_de"] = des
+    lines += [
+        f"differential_evolution on the full model (popsize 8, seeds {', '.join(map(str, DE_SEEDS))}, 40 generations "
+        f"at most, no polish), stopped at the full-model objective of the ROM design ({r['objective_full']:.8g}):",
+        *_de_lines(des, r["objective_full"], r["evaluations"], 40),
+    ]
 
 
 def main() -> int:
