@@ -13,6 +13,7 @@ it uses none) and start-up cheap (one file to import).
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import math
 import os
@@ -421,6 +422,31 @@ def count_range(text: str, what: str) -> np.ndarray:
     if count == 1 and start != stop:
         raise ParameterError(f"{what}: COUNT = 1 needs START = STOP, got {text!r}")
     return np.linspace(start, stop, int(count))
+
+
+# ------------------------------------------------------------------------------------------------
+# a complex step's rebuild
+# ------------------------------------------------------------------------------------------------
+_COMPLEX_STEP_BUILD: contextvars.ContextVar[bool] = contextvars.ContextVar("complex_step_build", default=False)
+
+
+@contextlib.contextmanager
+def complex_step_build():
+    """A context in which a system is rebuilt at a complex parameter p + ih for the complex step of
+    :class:`pwlreduce.sensitivity.ComplexStepDerivative`: its real part is a real build that has
+    been validated already (the base model's), and its structure is checked against that build
+    afterwards, so the systems skip their pure checks there (:func:`in_complex_step_build`: the
+    continuity, magnitude and fast-block checks, which compute nothing the build keeps)."""
+    token = _COMPLEX_STEP_BUILD.set(True)
+    try:
+        yield
+    finally:
+        _COMPLEX_STEP_BUILD.reset(token)
+
+
+def in_complex_step_build() -> bool:
+    """Whether a :func:`complex_step_build` context is open."""
+    return _COMPLEX_STEP_BUILD.get()
 
 
 # ------------------------------------------------------------------------------------------------

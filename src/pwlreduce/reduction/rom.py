@@ -92,6 +92,37 @@ def _nearest_indices(m: int, patterns: Sequence[int]) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class FullModelArrays:
+    """The arrays of a full model's runtime form at one Ω (:meth:`FullModel.runtime_arrays`): those of
+    :class:`~pwlreduce.runtime.PWAModel` of the same names, and the names that fix its structure (the
+    region table is a function of the region labels, i.e. of the occurring sign patterns)."""
+
+    omega: float
+    n_harmonics: int
+    M: np.ndarray
+    N: np.ndarray
+    S_z: np.ndarray
+    S_phi: np.ndarray
+    L: np.ndarray
+    K: np.ndarray
+    state_names: tuple[str, ...]
+    surface_names: tuple[str, ...]
+    region_labels: tuple[str, ...]
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_surfaces(self) -> int:
+        return len(self.surface_names)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return self.state_names
+
+
 class FullModel(FullModelBase):
     """The full system in the runtime form: a region per occurring pattern of the elements, one
     surface n_jᵀz + b_j per element (E⁻¹ applied: M_σ = E⁻¹ K_σ, N_σ(Ω) = E⁻¹ R_σ(Ω)).
@@ -133,27 +164,19 @@ class FullModel(FullModelBase):
         regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)."""
         sys = self.system
         pats = self._regions()
-        m, n, nb = sys.n_elements, sys.n_states, sys.forcing.n_basis
-        scale = np.ones(n, dtype=number_dtype(sys.eps))
-        scale[sys.n_slow :] = 1.0 / sys.eps
-        N = OmegaPolynomial.combine(
-            [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
-            lambda *rows: np.stack(rows) * scale[:, None],
-        )
-        table = _nearest_indices(m, pats)
-        S_phi = np.zeros((m, nb), dtype=number_dtype(*[e.offset for e in sys.elements]))
-        S_phi[:, 0] = [e.offset for e in sys.elements]
+        M, N, S_z, S_phi = self._arrays(pats, omega)
+        n, nb = sys.n_states, sys.forcing.n_basis
         rt0 = PWAModel(
             omega=omega,
             n_harmonics=sys.forcing.n_harmonics,
-            M=np.stack([sys.first_order_matrices(p, omega)[0] for p in pats]),
+            M=M,
             N=N(omega),
-            S_z=np.array([e.normal for e in sys.elements]),
+            S_z=S_z,
             S_phi=S_phi,
-            region_of_signs=table,
+            region_of_signs=_nearest_indices(sys.n_elements, pats),
             L=np.stack([np.eye(n)] * len(pats)),
             K=np.zeros((len(pats), n, nb)),
-            jumps=np.zeros(m, bool),
+            jumps=np.zeros(sys.n_elements, bool),
             state_names=sys.state_names,
             output_names=sys.state_names,
             surface_names=sys.element_names,
@@ -161,6 +184,46 @@ class FullModel(FullModelBase):
         )
         self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
         return rt0
+
+    def _arrays(self, pats: Sequence[int], omega: float) -> tuple:
+        """(M, N as an OmegaPolynomial, S_z, S_phi) of the regions ``pats`` (the arrays of :meth:`_first`)."""
+        sys = self.system
+        n = sys.n_states
+        scale = np.ones(n, dtype=number_dtype(sys.eps))
+        scale[sys.n_slow :] = 1.0 / sys.eps
+        N = OmegaPolynomial.combine(
+            [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
+            lambda *rows: np.stack(rows) * scale[:, None],
+        )
+        S_phi = np.zeros((sys.n_elements, sys.forcing.n_basis), dtype=number_dtype(*[e.offset for e in sys.elements]))
+        S_phi[:, 0] = [e.offset for e in sys.elements]
+        # (M of HingeSystem.first_order_matrices, without its N(Ω), which N above gives for every Ω)
+        M = np.stack([sys.region(p).K(sys.eps) * scale[:, None] for p in pats])
+        return M, N, np.array([e.normal for e in sys.elements]), S_phi
+
+    def runtime_arrays(self, omega: float) -> FullModelArrays:
+        """The arrays of :meth:`runtime` at Ω (M, N, S_z, S_phi; L = I and K = 0) and what names its
+        structure, without the runtime form itself: all that a complex step's rebuild of the model
+        needs (:class:`~pwlreduce.sensitivity.ComplexStepDerivative`), the same numbers as
+        :meth:`runtime`'s, and no PWAModel, region table or engine data built."""
+        omega = check_omega(omega)
+        sys = self.system
+        pats = self._regions()
+        M, N, S_z, S_phi = self._arrays(pats, omega)
+        n, R = sys.n_states, len(pats)
+        return FullModelArrays(
+            omega=omega,
+            n_harmonics=sys.forcing.n_harmonics,
+            M=M,
+            N=N(omega),
+            S_z=S_z,
+            S_phi=S_phi,
+            L=np.stack([np.eye(n)] * R),
+            K=np.zeros((R, n, sys.forcing.n_basis)),
+            state_names=sys.state_names,
+            surface_names=sys.element_names,
+            region_labels=tuple(sys.label(p) for p in pats),
+        )
 
     def forcing_derivative(self) -> OmegaPolynomial:
         """∂N_σ/∂Ω of every region σ as an OmegaPolynomial of shape (n_regions, n, 1 + 2K): the

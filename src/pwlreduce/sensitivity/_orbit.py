@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from .._util import complex_step_build
 from ..engine.exact import ExactRun, dense_states, run_exact
 from ..errors import (
     ConvergenceError,
@@ -21,6 +22,7 @@ from ..errors import (
 from ..models.catalog import check_no_eps, system_builder
 from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..reduction.build import build_model
+from ..reduction.rom import FullModel, FullModelArrays
 from ..runtime.form import PWAModel
 
 __all__ = [
@@ -149,7 +151,7 @@ class RuntimeDerivative:
         self._rows: dict = {}
         self._n = 0
 
-    def _check(self, form: PWAModel, p: float) -> None:
+    def _check(self, form: PWAModel | FullModelArrays, p: float) -> None:
         rt = self.rt
         why = ""
         if form.n_states != rt.n_states or form.n_surfaces != rt.n_surfaces or form.n_harmonics != rt.n_harmonics:
@@ -159,10 +161,12 @@ class RuntimeDerivative:
             )
         elif form.surface_names != rt.surface_names or form.output_names != rt.output_names:
             why = "other switching surfaces"
-        elif form.selector.keyed != rt.selector.keyed:
+        elif (False if isinstance(form, FullModelArrays) else form.selector.keyed) != rt.selector.keyed:
             why = "another kind of region selector"
         elif not rt.selector.keyed and (
-            form.region_labels != rt.region_labels or _selector_signature(form) != _selector_signature(rt)
+            form.region_labels != rt.region_labels
+            # (a full model's region table is a function of its labels: FullModelArrays has none)
+            or (not isinstance(form, FullModelArrays) and _selector_signature(form) != _selector_signature(rt))
         ):
             why = "other regions"
         if why:
@@ -257,11 +261,12 @@ class ComplexStepDerivative(RuntimeDerivative):
         self.steps = (h,)
         p = complex(self.p0, h)
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), complex_step_build():  # (the real build's checks are not repeated)
                 warnings.simplefilter("error", np.exceptions.ComplexWarning)
                 warnings.simplefilter("ignore", UserWarning)
                 model = make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
-                form = model.runtime(rt.omega)
+                # (a full model's arrays alone, without its runtime form: the same numbers)
+                form = model.runtime_arrays(rt.omega) if isinstance(model, FullModel) else model.runtime(rt.omega)
         except Exception as exc:  # (any refusal of the complex value: Richardson instead)
             raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
         if not any(np.iscomplexobj(getattr(form, a)) for a in ("M", "N", "S_z", "S_phi", "L", "K")):

@@ -23,7 +23,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .._util import MIN_EPS, number_dtype, parameter_number, positive_float
+from .._util import MIN_EPS, in_complex_step_build, number_dtype, parameter_number, positive_float
 from ..errors import (
     ContinuityError,
     DimensionError,
@@ -294,6 +294,8 @@ class CPWLSystem(SlowFastNames):
         nrm.setflags(write=False)
         object.__setattr__(self, "normal", nrm)
         set_common_fields(self, "CPWLSystem", n)
+        if in_complex_step_build():  # (a complex step's rebuild: the real build passed these checks)
+            return
         self._check_magnitudes()
         self._check_continuity()
         self._check_fast_blocks()

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._util import number_dtype, positive_float, real_or_complex
+from .._util import in_complex_step_build, number_dtype, positive_float, real_or_complex
 from ..errors import (
     DimensionError,
     ElementError,
@@ -332,7 +332,8 @@ class HingeSystem(SlowFastNames, ElementNames):
             raise DimensionError(f"HingeSystem: 'forcing' must act on {n} states, it acts on {self.forcing.n_states}")
         set_common_fields(self, "HingeSystem", n)
         object.__setattr__(self, "_patterns", self._occurring_patterns())
-        self._check_fast_blocks()
+        if not in_complex_step_build():  # (a complex step's rebuild: the real build passed this check)
+            self._check_fast_blocks()
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
