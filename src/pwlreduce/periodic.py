@@ -192,6 +192,7 @@ class PeriodMap:
         log_events: int | None = None,
         max_logged_events: int | None = None,
         extrema: bool = True,
+        segments: bool = False,
     ) -> PeriodMapResult:
         """Flow ``z0`` from t = 0 over ``n_periods`` forcing periods.
 
@@ -211,6 +212,8 @@ class PeriodMap:
         extrema : bool
             With ``record``: also the extrema of the outputs (False: only the period-boundary
             states, which cost nothing extra; ``maxima``/``minima`` are then None).
+        segments : bool
+            Record the run's segments (``run.seg_t``, ``seg_r``, ``seg_z``: for dense output).
         """
         z0 = np.asarray(z0, dtype=float).reshape(-1)
         n = self.n_states
@@ -235,7 +238,7 @@ class PeriodMap:
             # sliding onset); from a sliding onset the map runs through the Filippov layer, from t = 0
             jac, who = bool(jacobian), "PeriodMap.run"
             run: ExactRun | FilippovRun = run_exact(
-                rt, 0.0, t_end, z0, self.method, max_events, jac, False, who,
+                rt, 0.0, t_end, z0, self.method, max_events, jac, bool(segments), who,
                 marks=marks, extrema_from=ext, log_from=log_from,
             )  # fmt: skip
             if run.status == 1 and not self._continuous:
@@ -458,6 +461,13 @@ def orbit_at(pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int
     return orbit_from(pm.rt, z0, k, pm.run(z0, k, jacobian=True, record=k), residual=residual, n_iter=n_iter)
 
 
+def _orbit_run_at(pm: PeriodMap, z0, k: int, residual: float, n_iter: int) -> tuple[PeriodicOrbit, ExactRun | None]:
+    """:func:`orbit_at` and its run with the segments recorded (None for a Filippov run)."""
+    res = pm.run(z0, k, jacobian=True, record=k, segments=True)
+    orbit = orbit_from(pm.rt, z0, k, res, residual=residual, n_iter=n_iter)
+    return orbit, res.run if isinstance(res.run, ExactRun) and res.run.status == 0 else None
+
+
 def orbit_from(
     rt: PWAModel, z0, k: int, res: PeriodMapResult, *, residual: float = np.nan, n_iter: int = 0
 ) -> PeriodicOrbit:
@@ -580,6 +590,29 @@ def shoot(
     ConvergenceError
         If the residual does not fall below ``options.tol`` (relative to max(1, ‖z₀‖_∞)).
     """
+    return _shoot(model, omega, z0, n_periods, options, False)[0]
+
+
+def shoot_recorded(
+    model,
+    omega: float | None = None,
+    z0=None,
+    *,
+    n_periods: int = 1,
+    options: ShootingOptions | None = None,
+) -> tuple[PeriodicOrbit, ExactRun | None]:
+    """:func:`shoot` and the run of the orbit it evaluates last, from z₀ over the k periods, with its
+    segments recorded (dense output) and the outputs' extrema from t = 0: the orbit's own run, which a
+    caller that needs the orbit's dense states or events takes instead of running the orbit again.
+    The orbit is :func:`shoot`'s; the run is the one :func:`~pwlreduce.engine.exact.run_exact` gives
+    from z₀ over [0, kT] with segments and extrema, to the bit.  None for k > 1 (that run stops at
+    the inner period boundaries, so its segments differ from a plain run's in the last bits) and
+    for a Filippov run."""
+    return _shoot(model, omega, z0, n_periods, options, True)
+
+
+def _shoot(model, omega, z0, n_periods, options, segments: bool) -> tuple[PeriodicOrbit, ExactRun | None]:
+    """:func:`shoot` (and with ``segments`` the last run, see :func:`shoot_recorded`)."""
     options = options or ShootingOptions()
     k = int(n_periods)
     if k < 1:
@@ -602,4 +635,6 @@ def shoot(
             f"shoot: Newton did not converge at Ω = {rt.omega:g} (k = {k}): residual {fn:.3g} after {it} "
             f"iterations (tol {options.tol:g}); give a better 'z0' or raise ShootingOptions(max_iter=...)"
         )
-    return orbit_at(pm, z, k, residual=fn, n_iter=it)
+    if segments and k == 1:
+        return _orbit_run_at(pm, z, k, fn, it)
+    return orbit_at(pm, z, k, residual=fn, n_iter=it), None

@@ -11,7 +11,7 @@ import scipy.linalg
 
 from ..engine.exact import run_exact
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
-from ..periodic import PeriodicOrbit, ShootingOptions, shoot
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot_recorded
 from ..runtime.form import PWAModel
 from ._orbit import (
     _KIND_CROSSING,
@@ -149,14 +149,15 @@ def orbit_gradient(
     rt, k = pb.rt, pb.k
     i_out, tag = _objective(rt, objective)
     options = options or ShootingOptions(tol=1e-12)
-    orbit = shoot(pb.base, omega, z0, n_periods=k, options=options)
+    orbit, run0 = shoot_recorded(pb.base, omega, z0, n_periods=k, options=options)  # (and the orbit's run)
     rt.sync_regions()
     T = k * rt.period
     n, q = rt.n_states, len(rt.output_names)
     # the orbit (the base model: its regions' data are the shooting's); the grazing check takes the
     # switching functions' extrema from a run that watches them only when a surface is not crossed
     max_events = options.max_events_per_period * k
-    run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    run = run0 if run0 is not None else run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
+                                                  extrema_from=0.0)  # fmt: skip
     kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
     crossed = set(s_ev[kinds == _KIND_CROSSING].tolist())
     if all(j in crossed for j in range(rt.n_surfaces)):

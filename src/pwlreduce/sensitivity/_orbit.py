@@ -20,7 +20,7 @@ from ..errors import (
     ParameterError,
 )
 from ..models.catalog import check_no_eps, system_builder
-from ..periodic import PeriodicOrbit, ShootingOptions, shoot
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot_recorded
 from ..reduction.build import build_model
 from ..reduction.rom import FullModel, FullModelArrays
 from ..runtime.form import PWAModel
@@ -911,7 +911,7 @@ def orbit_sensitivity(
     )
     base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
-    orbit = shoot(base, omega, z0, n_periods=k, options=options)
+    orbit, run0 = shoot_recorded(base, omega, z0, n_periods=k, options=options)  # (and the orbit's run)
     rt.sync_regions()
     T = k * rt.period
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
@@ -921,7 +921,7 @@ def orbit_sensitivity(
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     else:
         try:
-            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, run0)
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
@@ -1089,11 +1089,13 @@ class _SegmentSensitivity:
 
     how = "by the regions' exponentials of the block-triangular sensitivity system along the base orbit's segments"
 
-    def __init__(self, rt, orbit, derivs, options, T, k, who):
+    def __init__(self, rt, orbit, derivs, options, T, k, who, base_run: ExactRun | None = None):
         self.rt, self.derivs = rt, derivs
         max_events = options.max_events_per_period * k
-        self.base_run = base = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
-                                         extrema_from=0.0)  # fmt: skip
+        # (the base orbit recorded: the shooting's last run when given, else run again)
+        self.base_run = base = base_run if base_run is not None else run_exact(
+            rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0
+        )  # fmt: skip
         kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
         if np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
@@ -1228,20 +1230,21 @@ def orbit_values(
     rt = m.runtime(float(omega))
     options = options or ShootingOptions(tol=1e-12)
     k = int(n_periods)
-    orbit = shoot(m, omega, z0, n_periods=k, options=options)
+    orbit, run = shoot_recorded(m, omega, z0, n_periods=k, options=options)  # (the orbit's run: segments, extrema)
     T = k * rt.period
-    run = run_exact(
-        rt,
-        0.0,
-        T,
-        orbit.z0,
-        options.method,
-        options.max_events_per_period * k,
-        False,
-        True,
-        "orbit_values",
-        extrema_from=0.0,
-    )
+    if run is None:  # (k > 1: the orbit run again, without the shooting's marks)
+        run = run_exact(
+            rt,
+            0.0,
+            T,
+            orbit.z0,
+            options.method,
+            options.max_events_per_period * k,
+            False,
+            True,
+            "orbit_values",
+            extrema_from=0.0,
+        )
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())

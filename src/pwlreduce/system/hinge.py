@@ -494,17 +494,23 @@ class HingeSystem(SlowFastNames, ElementNames):
         # (which cells are non-empty is decided on the real parts: a complex step does not change it)
         Nm = np.real(np.array([e.normal for e in self.elements]))
         b = np.real(np.array([e.offset for e in self.elements]))
-        if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
-            return tuple(range(1 << m))
         # (a pure function of the real normals and offsets: a real build's result is remembered, and a
-        # complex step's build, whose real parts are those of a real build, takes it instead of the LPs)
+        # complex step's build, whose real parts are those of a real build, takes it instead of the
+        # rank test and the LPs)
         key = (Nm.shape, Nm.tobytes(), b.tobytes())
-        got = _PATTERN_CACHE.get(key) if self._complex() else None
-        if got is None:
-            got = self._cells(Nm, b)
-            if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE:
-                _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
-            _PATTERN_CACHE[key] = got
+        if in_complex_step_build():
+            got = _PATTERN_CACHE.get(key)
+            if got is not None:
+                return got
+        if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
+            got = tuple(range(1 << m))
+        else:
+            got = _PATTERN_CACHE.get(key) if self._complex() else None
+            if got is None:
+                got = self._cells(Nm, b)
+        if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE and key not in _PATTERN_CACHE:
+            _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
+        _PATTERN_CACHE[key] = got
         return got
 
     def _complex(self) -> bool:

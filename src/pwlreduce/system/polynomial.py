@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util import number_dtype, real_or_complex
+from .._util import in_complex_step_build, number_dtype, real_or_complex
 from ..errors import DimensionError, NonFiniteError
 
 __all__ = ["EpsPoly", "as_eps_poly"]
@@ -35,7 +35,7 @@ class EpsPoly:
             c = c[None]
         if c.ndim != 3:
             raise DimensionError(f"EpsPoly: 'coef' must have shape (degree + 1, rows, cols), got {c.shape}")
-        if not np.all(np.isfinite(c)):
+        if not in_complex_step_build() and not np.all(np.isfinite(c)):  # (a complex step: the real build's checked)
             raise NonFiniteError("EpsPoly: 'coef' has NaN or infinite entries")
         # trailing zero coefficients carry no information
         while c.shape[0] > 1 and not np.any(c[-1]):
