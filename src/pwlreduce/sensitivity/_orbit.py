@@ -596,21 +596,28 @@ class _Orbit:
         self.crossing = np.zeros(self.t.size, bool)
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
-        self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
+        o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        assert o is not None  # (values=True)
+        self._o = o
+        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:], values=False)
         self._prev = np.roll(self._do_right, 1, axis=0)
+        self._changes: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
+    def rates(
+        self, region: np.ndarray, z: np.ndarray, phi: np.ndarray, values: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,) (o None
+        without ``values``)."""
         rt = self.rt
         dphi = phi @ self.lam.T
-        o = np.empty((region.size, len(rt.output_names)))
-        do = np.empty_like(o)
+        do = np.empty((region.size, len(rt.output_names)))
+        o = np.empty_like(do) if values else None
         for r in np.unique(region):  # (region by region: a few matrix products)
             at = region == r
             zr, pr = z[at], phi[at]
             dz = zr @ rt.M[r].T + pr @ rt.N[r].T
-            o[at] = zr @ rt.L[r].T + pr @ rt.K[r].T
+            if o is not None:
+                o[at] = zr @ rt.L[r].T + pr @ rt.K[r].T
             do[at] = dz @ rt.L[r].T + dphi[at] @ rt.K[r].T
         return o, do
 
@@ -698,16 +705,28 @@ class _Orbit:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
         changes sign from + to − (to refine), and the grid points where it does so across a
         grid point (a kink at a crossing, or ȯ = 0 there)."""
-        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
-        intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
+        inside, at, strict = self._sign_changes(sign)
+        intervals = [int(k) for k in np.flatnonzero(inside[:, i])]
         points: list[_Extremum] = []
-        prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
-        for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
-            kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
-            if not kink and (prev[k] > 0 and g0[k] < 0):
+        o = self._o
+        for k in np.flatnonzero(at[:, i]):
+            falls = bool(strict[k, i])  # (σȯ > 0 before t_k, < 0 after)
+            kink = bool(self.crossing[k]) and falls
+            if not kink and falls:
                 continue  # (cannot happen where ȯ is continuous)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
+
+    def _sign_changes(self, sign: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For every output at once (columns), computed once per sign: σȯ from + to − inside each grid
+        interval, across each grid point t_k (interval k−1 at its end against interval k at its start;
+        periodic: the last interval ends at T ≡ 0) with σȯ = 0 on one side allowed, and strictly so."""
+        got = self._changes.get(sign)
+        if got is None:
+            g0, g1, prev = sign * self._do_left, sign * self._do_right, sign * self._prev
+            at = (prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))
+            got = self._changes[sign] = ((g0 > 0) & (g1 < 0), at, (prev > 0) & (g0 < 0))
+        return got
 
     def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
         """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
@@ -1263,18 +1282,22 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: i
             f"orbit_sensitivity: the orbit grazes surface {rt.surface_names[int(s_ev[g])]} at t = {t_ev[g]:.12g}: "
             "it is not differentiable in the parameters there"
         )
-    lam = rt.Lambda
-    for e in np.flatnonzero(kinds == _KIND_CROSSING):
-        j, t, z = int(s_ev[e]), float(t_ev[e]), z_ev[e]
+    cross = np.flatnonzero(kinds == _KIND_CROSSING)
+    if cross.size:  # (ṡ_j at every crossing at once, in the region after it)
+        jc, t, z = np.asarray(s_ev, dtype=np.int64)[cross], np.asarray(t_ev, dtype=float)[cross], z_ev[cross]
+        r = np.asarray(base_run.raw_events[6], dtype=np.int64)[cross]
         ph = rt.phi(t)
-        r = int(base_run.raw_events[6][e])
-        f = rt.M[r] @ z + rt.N[r] @ ph
-        rate = float(rt.S_z[j] @ f + rt.S_phi[j] @ (lam @ ph))
-        size = float(np.abs(rt.S_z[j]) @ np.abs(f) + np.abs(rt.S_phi[j]) @ np.abs(lam @ ph))
-        if abs(rate) <= GRAZING_RTOL * max(size, 1e-300):
+        dph = ph @ rt.Lambda.T
+        f = np.einsum("kij,kj->ki", rt.M[r], z) + np.einsum("kij,kj->ki", rt.N[r], ph)
+        Sz, Sp = rt.S_z[jc], rt.S_phi[jc]
+        rate = (Sz * f).sum(1) + (Sp * dph).sum(1)
+        size = (np.abs(Sz) * np.abs(f)).sum(1) + (np.abs(Sp) * np.abs(dph)).sum(1)
+        tangential = np.flatnonzero(np.abs(rate) <= GRAZING_RTOL * np.maximum(size, 1e-300))
+        if tangential.size:
+            e = int(tangential[0])
             raise NotDifferentiableError(
-                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
-                "(a grazing): it is not differentiable in the parameters there"
+                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[int(jc[e])]} tangentially at "
+                f"t = {float(t[e]):.12g} (a grazing): it is not differentiable in the parameters there"
             )
     if run2 is None:  # (every surface crossed: the checks above are the whole test)
         return

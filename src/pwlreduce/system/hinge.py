@@ -107,7 +107,9 @@ class Element:
     normal_coef: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        check_element_name(self.name, "Element")
+        check = not in_complex_step_build()  # (a complex step's rebuild: the real build passed the checks)
+        if check:
+            check_element_name(self.name, "Element")
         try:
             coef = np.array(self.normal, dtype=number_dtype(self.normal))
         except (TypeError, ValueError):
@@ -120,9 +122,9 @@ class Element:
                 f"got shape {coef.shape}"
             )
         coef = coef.reshape(1 if coef.ndim == 1 else coef.shape[0], -1)
-        if not np.all(np.isfinite(coef)):
+        if check and not np.all(np.isfinite(coef)):
             raise ElementError(f"element {self.name!r}: 'normal' has NaN or infinite entries")
-        if not np.any(coef[0]):
+        if check and not np.any(coef[0]):
             raise ElementError(
                 f"element {self.name!r}: 'normal' is zero at ε = 0; expected a nonzero vector (its ε⁰ part "
                 "decides where the element switches on the critical manifold)"
@@ -151,12 +153,12 @@ class Element:
         if k:
             with np.errstate(over="ignore"):  # (an overflow is refused below)
                 g = EpsPoly(np.ldexp(g.coef, -k))
-        if not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY):
+        if check and (not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY)):
             scaled = " times the normal's largest entry" if k else ""
             raise ElementError(
                 f"element {self.name!r}: 'gain' entries{scaled} must be finite and at most {MAX_ENTRY:g} in magnitude"
             )
-        if not np.any(g.coef) and not self.inert:
+        if check and not np.any(g.coef) and not self.inert:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
         try:
@@ -165,7 +167,7 @@ class Element:
             raise ElementError(f"element {self.name!r}: 'offset' must be a number, got {self.offset!r}") from None
         if k and np.isfinite(b):
             b = math.ldexp(b, k)
-        if not np.isfinite(b) or abs(b) > MAX_ENTRY:
+        if check and (not np.isfinite(b) or abs(b) > MAX_ENTRY):
             raise ElementError(
                 f"element {self.name!r}: 'offset' must be finite and at most {MAX_ENTRY:g} times the normal's "
                 f"largest entry in magnitude, got {self.offset!r}"
