@@ -134,10 +134,26 @@ def number_in(
     return x
 
 
+def is_complex(value) -> bool:
+    """``np.iscomplexobj(value)``, without its conversion of a Python number or an array's type
+    lookup (the builders ask it of every value: a complex step's or a real build's)."""
+    if isinstance(value, (float, int)):
+        return False
+    if isinstance(value, complex):
+        return True
+    dt = getattr(value, "dtype", None)
+    if isinstance(dt, np.dtype):
+        return dt.kind == "c"
+    return bool(np.iscomplexobj(value))
+
+
 def number_dtype(*values) -> Any:
     """np.float64, or np.complex128 when any of ``values`` is complex (a builder's complex step:
     arrays built from a complex parameter keep its imaginary part; real inputs stay float64)."""
-    return np.complex128 if any(np.iscomplexobj(v) for v in values) else np.float64
+    for v in values:
+        if is_complex(v):
+            return np.complex128
+    return np.float64
 
 
 def analytic_abs(value) -> Any:
@@ -161,7 +177,7 @@ def analytic_min(values) -> Any:
 
 def real_or_complex(value) -> Any:
     """``float(value)``, or ``complex(value)`` for a complex value (a builder's complex step)."""
-    return complex(value) if np.iscomplexobj(value) else float(value)
+    return complex(value) if is_complex(value) else float(value)
 
 
 def parameter_number(value) -> Any:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .._util import number_dtype, parameter_values
+from .._util import is_complex, number_dtype, parameter_values
 from ..errors import ParameterError
 from ..system.forcing import Forcing
 from ..system.hinge import Element, HingeSystem, clearance_elements
@@ -147,12 +147,12 @@ def _road_forcing(n: int, rows, gains, amps, phases, delays) -> Forcing:
     the first-order term of the shift in its Ω¹ coefficient: sin(x − iΩδ) = sin x − iΩδ cos x + O(δ²),
     x = Ω(t − τ₀) − ψ, exact for the complex step (the Forcing's delays are real).
     """
-    cplx = any(np.iscomplexobj(tau) for tau in delays)
+    cplx = any(is_complex(tau) for tau in delays)
     shape = (1, 2 if cplx else 1, n, 3)
     dtype = np.complex128 if cplx else number_dtype(gains)
     parts: dict[float, np.ndarray] = {}
     for row, g, amp, psi, tau in zip(rows, gains, amps, phases, delays):
-        t0, delta = (complex(tau).real, complex(tau).imag) if np.iscomplexobj(tau) else (float(tau), 0.0)
+        t0, delta = (complex(tau).real, complex(tau).imag) if is_complex(tau) else (float(tau), 0.0)
         c = parts.setdefault(t0, np.zeros(shape, dtype=dtype))
         # sin(Ωt' − ψ) = cos ψ sin Ωt' − sin ψ cos Ωt', t' = t − τ
         c[0, 0, row, 2] += -g * amp * math.cos(psi)
@@ -169,7 +169,7 @@ def _div(a, b):
     """a / b; for complex operands a complex step's first order, ar/br + i (ai br − ar bi)/br²
     (exact to O(h²) = 1e-60 relative), so that the real part is the real quotient to the bit
     (numpy's and Python's complex divisions multiply by a rounded reciprocal)."""
-    if not (np.iscomplexobj(a) or np.iscomplexobj(b)):
+    if not (is_complex(a) or is_complex(b)):
         return a / b
     ar, ai, br, bi = np.real(a), np.imag(a), np.real(b), np.imag(b)
     return ar / br + 1j * ((ai * br - ar * bi) / (br * br))
@@ -177,7 +177,7 @@ def _div(a, b):
 
 def _sqrt(x):
     """√x; for a complex x (a complex step) √xr + i xi / (2√xr), the real part the real root's."""
-    if not np.iscomplexobj(x):
+    if not is_complex(x):
         return np.sqrt(x)
     r = np.sqrt(np.real(x))
     return r + 1j * (np.imag(x) / (2.0 * r))
@@ -188,7 +188,7 @@ def _mm(a, b) -> np.ndarray:
     part is the real product's to the bit (a complex BLAS sums in another order, and the pitch
     couplings s_f a − s_r b cancel)."""
     a, b = np.asarray(a), np.asarray(b)
-    if not (np.iscomplexobj(a) or np.iscomplexobj(b)):
+    if not (is_complex(a) or is_complex(b)):
         return a @ b
     ar, ai, br, bi = a.real, np.imag(a), b.real, np.imag(b)
     return (ar @ br - ai @ bi) + 1j * (ar @ bi + ai @ br)
@@ -215,7 +215,7 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     n = s_idx + f_idx
     Minv = np.diag(inv_inertia)
     G = _mm(_mm(P, Minv), P.T)
-    K0 = np.sum(k) if np.iscomplexobj(k) else float(np.sum(k))
+    K0 = np.sum(k) if is_complex(k) else float(np.sum(k))
     s = _div(np.asarray(k, dtype=number_dtype(k)), K0)
     rho = np.asarray(share, dtype=number_dtype(share))
     d_plus = 2.0 * np.asarray(zeta_plus) * _sqrt(s * rho)

@@ -191,8 +191,14 @@ class FullModel(FullModelBase):
         n = sys.n_states
         scale = np.ones(n, dtype=number_dtype(sys.eps))
         scale[sys.n_slow :] = 1.0 / sys.eps
+        # (regions whose elements have no offset share the system's forcing: its R(Ω) once)
+        polys: dict[int, OmegaPolynomial] = {}
+        for p in pats:
+            f = sys.region(p).forcing
+            if id(f) not in polys:
+                polys[id(f)] = f.omega_polynomial(eps=sys.eps)
         N = OmegaPolynomial.combine(
-            [sys.region(p).forcing.omega_polynomial(eps=sys.eps) for p in pats],
+            [polys[id(sys.region(p).forcing)] for p in pats],
             lambda *rows: np.stack(rows) * scale[:, None],
         )
         S_phi = np.zeros((sys.n_elements, sys.forcing.n_basis), dtype=number_dtype(*[e.offset for e in sys.elements]))

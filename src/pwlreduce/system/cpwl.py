@@ -23,7 +23,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .._util import MIN_EPS, in_complex_step_build, number_dtype, parameter_number, positive_float
+from .._util import MIN_EPS, in_complex_step_build, is_complex, number_dtype, parameter_number, positive_float
 from ..errors import (
     ContinuityError,
     DimensionError,
@@ -195,7 +195,7 @@ def set_common_fields(system, owner: str, n: int) -> None:
     """Validate and normalise the fields a CPWLSystem and a HingeSystem share: ``eps`` (a finite
     float > 0), ``state_names`` (default ``x1..xs, y1..yf``), ``params`` (read-only) and an empty
     region cache."""
-    if np.iscomplexobj(system.eps):  # (a builder's complex step in ε)
+    if is_complex(system.eps):  # (a builder's complex step in ε)
         try:
             eps = parameter_number(system.eps)
         except (TypeError, ValueError):

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._util import in_complex_step_build, number_dtype, positive_float, real_or_complex
+from .._util import in_complex_step_build, is_complex, number_dtype, positive_float, real_or_complex
 from ..errors import (
     DimensionError,
     ElementError,
@@ -162,7 +162,7 @@ class Element:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
         try:
-            b = complex(self.offset) if np.iscomplexobj(self.offset) else float(self.offset)
+            b = complex(self.offset) if is_complex(self.offset) else float(self.offset)
         except (TypeError, ValueError):
             raise ElementError(f"element {self.name!r}: 'offset' must be a number, got {self.offset!r}") from None
         if k and np.isfinite(b):
@@ -238,7 +238,7 @@ def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, El
     gap : float
         δ > 0.
     """
-    if np.iscomplexobj(gap):  # (a builder's complex step in the gap)
+    if is_complex(gap):  # (a builder's complex step in the gap)
         if not np.isfinite(gap) or np.real(gap) <= 0:
             raise ElementError(f"clearance {name!r}: 'gap' must be a finite number > 0, got {gap!r}")
     else:
@@ -519,7 +519,7 @@ class HingeSystem(SlowFastNames, ElementNames):
         """Whether any array of the system is complex (a builder's complex step)."""
         arrays = [self.K.coef, self.forcing.coef, *(c for _, c in self.forcing.delayed)]
         arrays += [x for e in self.elements for x in (e.normal, e.offset, getattr(e.gain, "coef", e.gain))]
-        return any(np.iscomplexobj(x) for x in arrays)
+        return any(is_complex(x) for x in arrays)
 
     def _cells(self, Nm: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
         """The patterns whose cell holds a ball of radius :data:`REGION_RTOL` (one LP each), for the
