@@ -191,20 +191,20 @@ class FullModel(FullModelBase):
         n = sys.n_states
         scale = np.ones(n, dtype=number_dtype(sys.eps))
         scale[sys.n_slow :] = 1.0 / sys.eps
+        regions = [sys.region(p) for p in pats]
         # (regions whose elements have no offset share the system's forcing: its R(Ω) once)
         polys: dict[int, OmegaPolynomial] = {}
-        for p in pats:
-            f = sys.region(p).forcing
-            if id(f) not in polys:
-                polys[id(f)] = f.omega_polynomial(eps=sys.eps)
+        for reg in regions:
+            if id(reg.forcing) not in polys:
+                polys[id(reg.forcing)] = reg.forcing.omega_polynomial(eps=sys.eps)
         N = OmegaPolynomial.combine(
-            [polys[id(sys.region(p).forcing)] for p in pats],
+            [polys[id(reg.forcing)] for reg in regions],
             lambda *rows: np.stack(rows) * scale[:, None],
         )
         S_phi = np.zeros((sys.n_elements, sys.forcing.n_basis), dtype=number_dtype(*[e.offset for e in sys.elements]))
         S_phi[:, 0] = [e.offset for e in sys.elements]
         # (M of HingeSystem.first_order_matrices, without its N(Ω), which N above gives for every Ω)
-        M = np.stack([sys.region(p).K(sys.eps) * scale[:, None] for p in pats])
+        M = np.stack([reg.K(sys.eps) * scale[:, None] for reg in regions])
         return M, N, np.array([e.normal for e in sys.elements]), S_phi
 
     def runtime_arrays(self, omega: float) -> FullModelArrays:

@@ -612,13 +612,16 @@ class _Orbit:
         dphi = phi @ self.lam.T
         do = np.empty((region.size, len(rt.output_names)))
         o = np.empty_like(do) if values else None
-        for r in np.unique(region):  # (region by region: a few matrix products)
-            at = region == r
-            zr, pr = z[at], phi[at]
+        # (run by run of one region: the grid's intervals are in time order, so a region is a few
+        # runs, one per visit, and each run a few matrix products on slices)
+        cut = np.flatnonzero(region[1:] != region[:-1]) + 1
+        for a, b in zip(np.r_[0, cut], np.r_[cut, region.size]):
+            r = int(region[a])
+            zr, pr = z[a:b], phi[a:b]
             dz = zr @ rt.M[r].T + pr @ rt.N[r].T
             if o is not None:
-                o[at] = zr @ rt.L[r].T + pr @ rt.K[r].T
-            do[at] = dz @ rt.L[r].T + dphi[at] @ rt.K[r].T
+                o[a:b] = zr @ rt.L[r].T + pr @ rt.K[r].T
+            do[a:b] = dz @ rt.L[r].T + dphi[a:b] @ rt.K[r].T
         return o, do
 
     def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
