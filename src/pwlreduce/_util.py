@@ -13,6 +13,7 @@ it uses none) and start-up cheap (one file to import).
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import math
 import os
@@ -133,10 +134,26 @@ def number_in(
     return x
 
 
+def is_complex(value) -> bool:
+    """``np.iscomplexobj(value)``, without its conversion of a Python number or an array's type
+    lookup (the builders ask it of every value: a complex step's or a real build's)."""
+    if isinstance(value, (float, int)):
+        return False
+    if isinstance(value, complex):
+        return True
+    dt = getattr(value, "dtype", None)
+    if isinstance(dt, np.dtype):
+        return dt.kind == "c"
+    return bool(np.iscomplexobj(value))
+
+
 def number_dtype(*values) -> Any:
     """np.float64, or np.complex128 when any of ``values`` is complex (a builder's complex step:
     arrays built from a complex parameter keep its imaginary part; real inputs stay float64)."""
-    return np.complex128 if any(np.iscomplexobj(v) for v in values) else np.float64
+    for v in values:
+        if is_complex(v):
+            return np.complex128
+    return np.float64
 
 
 def analytic_abs(value) -> Any:
@@ -160,7 +177,7 @@ def analytic_min(values) -> Any:
 
 def real_or_complex(value) -> Any:
     """``float(value)``, or ``complex(value)`` for a complex value (a builder's complex step)."""
-    return complex(value) if np.iscomplexobj(value) else float(value)
+    return complex(value) if is_complex(value) else float(value)
 
 
 def parameter_number(value) -> Any:
@@ -421,6 +438,31 @@ def count_range(text: str, what: str) -> np.ndarray:
     if count == 1 and start != stop:
         raise ParameterError(f"{what}: COUNT = 1 needs START = STOP, got {text!r}")
     return np.linspace(start, stop, int(count))
+
+
+# ------------------------------------------------------------------------------------------------
+# a complex step's rebuild
+# ------------------------------------------------------------------------------------------------
+_COMPLEX_STEP_BUILD: contextvars.ContextVar[bool] = contextvars.ContextVar("complex_step_build", default=False)
+
+
+@contextlib.contextmanager
+def complex_step_build():
+    """A context in which a system is rebuilt at a complex parameter p + ih for the complex step of
+    :class:`pwlreduce.sensitivity.ComplexStepDerivative`: its real part is a real build that has
+    been validated already (the base model's), and its structure is checked against that build
+    afterwards, so the systems skip their pure checks there (:func:`in_complex_step_build`: the
+    continuity, magnitude and fast-block checks, which compute nothing the build keeps)."""
+    token = _COMPLEX_STEP_BUILD.set(True)
+    try:
+        yield
+    finally:
+        _COMPLEX_STEP_BUILD.reset(token)
+
+
+def in_complex_step_build() -> bool:
+    """Whether a :func:`complex_step_build` context is open."""
+    return _COMPLEX_STEP_BUILD.get()
 
 
 # ------------------------------------------------------------------------------------------------

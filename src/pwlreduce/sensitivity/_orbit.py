@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from .._util import complex_step_build
 from ..engine.exact import ExactRun, dense_states, run_exact
 from ..errors import (
     ConvergenceError,
@@ -19,8 +20,9 @@ from ..errors import (
     ParameterError,
 )
 from ..models.catalog import check_no_eps, system_builder
-from ..periodic import PeriodicOrbit, ShootingOptions, shoot
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot_recorded
 from ..reduction.build import build_model
+from ..reduction.rom import FullModel, FullModelArrays
 from ..runtime.form import PWAModel
 
 __all__ = [
@@ -149,7 +151,7 @@ class RuntimeDerivative:
         self._rows: dict = {}
         self._n = 0
 
-    def _check(self, form: PWAModel, p: float) -> None:
+    def _check(self, form: PWAModel | FullModelArrays, p: float) -> None:
         rt = self.rt
         why = ""
         if form.n_states != rt.n_states or form.n_surfaces != rt.n_surfaces or form.n_harmonics != rt.n_harmonics:
@@ -159,10 +161,12 @@ class RuntimeDerivative:
             )
         elif form.surface_names != rt.surface_names or form.output_names != rt.output_names:
             why = "other switching surfaces"
-        elif form.selector.keyed != rt.selector.keyed:
+        elif (False if isinstance(form, FullModelArrays) else form.selector.keyed) != rt.selector.keyed:
             why = "another kind of region selector"
         elif not rt.selector.keyed and (
-            form.region_labels != rt.region_labels or _selector_signature(form) != _selector_signature(rt)
+            form.region_labels != rt.region_labels
+            # (a full model's region table is a function of its labels: FullModelArrays has none)
+            or (not isinstance(form, FullModelArrays) and _selector_signature(form) != _selector_signature(rt))
         ):
             why = "other regions"
         if why:
@@ -257,11 +261,12 @@ class ComplexStepDerivative(RuntimeDerivative):
         self.steps = (h,)
         p = complex(self.p0, h)
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), complex_step_build():  # (the real build's checks are not repeated)
                 warnings.simplefilter("error", np.exceptions.ComplexWarning)
                 warnings.simplefilter("ignore", UserWarning)
                 model = make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
-                form = model.runtime(rt.omega)
+                # (a full model's arrays alone, without its runtime form: the same numbers)
+                form = model.runtime_arrays(rt.omega) if isinstance(model, FullModel) else model.runtime(rt.omega)
         except Exception as exc:  # (any refusal of the complex value: Richardson instead)
             raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
         if not any(np.iscomplexobj(getattr(form, a)) for a in ("M", "N", "S_z", "S_phi", "L", "K")):
@@ -591,22 +596,32 @@ class _Orbit:
         self.crossing = np.zeros(self.t.size, bool)
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
-        self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
+        o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        assert o is not None  # (values=True)
+        self._o = o
+        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:], values=False)
         self._prev = np.roll(self._do_right, 1, axis=0)
+        self._changes: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
+    def rates(
+        self, region: np.ndarray, z: np.ndarray, phi: np.ndarray, values: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,) (o None
+        without ``values``)."""
         rt = self.rt
         dphi = phi @ self.lam.T
-        o = np.empty((region.size, len(rt.output_names)))
-        do = np.empty_like(o)
-        for r in np.unique(region):  # (region by region: a few matrix products)
-            at = region == r
-            zr, pr = z[at], phi[at]
+        do = np.empty((region.size, len(rt.output_names)))
+        o = np.empty_like(do) if values else None
+        # (run by run of one region: the grid's intervals are in time order, so a region is a few
+        # runs, one per visit, and each run a few matrix products on slices)
+        cut = np.flatnonzero(region[1:] != region[:-1]) + 1
+        for a, b in zip(np.r_[0, cut], np.r_[cut, region.size]):
+            r = int(region[a])
+            zr, pr = z[a:b], phi[a:b]
             dz = zr @ rt.M[r].T + pr @ rt.N[r].T
-            o[at] = zr @ rt.L[r].T + pr @ rt.K[r].T
-            do[at] = dz @ rt.L[r].T + dphi[at] @ rt.K[r].T
+            if o is not None:
+                o[a:b] = zr @ rt.L[r].T + pr @ rt.K[r].T
+            do[a:b] = dz @ rt.L[r].T + dphi[a:b] @ rt.K[r].T
         return o, do
 
     def at(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -693,16 +708,28 @@ class _Orbit:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
         changes sign from + to − (to refine), and the grid points where it does so across a
         grid point (a kink at a crossing, or ȯ = 0 there)."""
-        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
-        intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
+        inside, at, strict = self._sign_changes(sign)
+        intervals = [int(k) for k in np.flatnonzero(inside[:, i])]
         points: list[_Extremum] = []
-        prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
-        for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
-            kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
-            if not kink and (prev[k] > 0 and g0[k] < 0):
+        o = self._o
+        for k in np.flatnonzero(at[:, i]):
+            falls = bool(strict[k, i])  # (σȯ > 0 before t_k, < 0 after)
+            kink = bool(self.crossing[k]) and falls
+            if not kink and falls:
                 continue  # (cannot happen where ȯ is continuous)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
+
+    def _sign_changes(self, sign: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For every output at once (columns), computed once per sign: σȯ from + to − inside each grid
+        interval, across each grid point t_k (interval k−1 at its end against interval k at its start;
+        periodic: the last interval ends at T ≡ 0) with σȯ = 0 on one side allowed, and strictly so."""
+        got = self._changes.get(sign)
+        if got is None:
+            g0, g1, prev = sign * self._do_left, sign * self._do_right, sign * self._prev
+            at = (prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))
+            got = self._changes[sign] = ((g0 > 0) & (g1 < 0), at, (prev > 0) & (g0 < 0))
+        return got
 
     def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
         """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
@@ -906,7 +933,7 @@ def orbit_sensitivity(
     )
     base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
-    orbit = shoot(base, omega, z0, n_periods=k, options=options)
+    orbit, run0 = shoot_recorded(base, omega, z0, n_periods=k, options=options)  # (and the orbit's run)
     rt.sync_regions()
     T = k * rt.period
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
@@ -916,7 +943,7 @@ def orbit_sensitivity(
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     else:
         try:
-            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, run0)
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
@@ -1084,11 +1111,13 @@ class _SegmentSensitivity:
 
     how = "by the regions' exponentials of the block-triangular sensitivity system along the base orbit's segments"
 
-    def __init__(self, rt, orbit, derivs, options, T, k, who):
+    def __init__(self, rt, orbit, derivs, options, T, k, who, base_run: ExactRun | None = None):
         self.rt, self.derivs = rt, derivs
         max_events = options.max_events_per_period * k
-        self.base_run = base = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
-                                         extrema_from=0.0)  # fmt: skip
+        # (the base orbit recorded: the shooting's last run when given, else run again)
+        self.base_run = base = base_run if base_run is not None else run_exact(
+            rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0
+        )  # fmt: skip
         kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
         if np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
@@ -1223,20 +1252,21 @@ def orbit_values(
     rt = m.runtime(float(omega))
     options = options or ShootingOptions(tol=1e-12)
     k = int(n_periods)
-    orbit = shoot(m, omega, z0, n_periods=k, options=options)
+    orbit, run = shoot_recorded(m, omega, z0, n_periods=k, options=options)  # (the orbit's run: segments, extrema)
     T = k * rt.period
-    run = run_exact(
-        rt,
-        0.0,
-        T,
-        orbit.z0,
-        options.method,
-        options.max_events_per_period * k,
-        False,
-        True,
-        "orbit_values",
-        extrema_from=0.0,
-    )
+    if run is None:  # (k > 1: the orbit run again, without the shooting's marks)
+        run = run_exact(
+            rt,
+            0.0,
+            T,
+            orbit.z0,
+            options.method,
+            options.max_events_per_period * k,
+            False,
+            True,
+            "orbit_values",
+            extrema_from=0.0,
+        )
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
@@ -1255,18 +1285,22 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: i
             f"orbit_sensitivity: the orbit grazes surface {rt.surface_names[int(s_ev[g])]} at t = {t_ev[g]:.12g}: "
             "it is not differentiable in the parameters there"
         )
-    lam = rt.Lambda
-    for e in np.flatnonzero(kinds == _KIND_CROSSING):
-        j, t, z = int(s_ev[e]), float(t_ev[e]), z_ev[e]
+    cross = np.flatnonzero(kinds == _KIND_CROSSING)
+    if cross.size:  # (ṡ_j at every crossing at once, in the region after it)
+        jc, t, z = np.asarray(s_ev, dtype=np.int64)[cross], np.asarray(t_ev, dtype=float)[cross], z_ev[cross]
+        r = np.asarray(base_run.raw_events[6], dtype=np.int64)[cross]
         ph = rt.phi(t)
-        r = int(base_run.raw_events[6][e])
-        f = rt.M[r] @ z + rt.N[r] @ ph
-        rate = float(rt.S_z[j] @ f + rt.S_phi[j] @ (lam @ ph))
-        size = float(np.abs(rt.S_z[j]) @ np.abs(f) + np.abs(rt.S_phi[j]) @ np.abs(lam @ ph))
-        if abs(rate) <= GRAZING_RTOL * max(size, 1e-300):
+        dph = ph @ rt.Lambda.T
+        f = np.einsum("kij,kj->ki", rt.M[r], z) + np.einsum("kij,kj->ki", rt.N[r], ph)
+        Sz, Sp = rt.S_z[jc], rt.S_phi[jc]
+        rate = (Sz * f).sum(1) + (Sp * dph).sum(1)
+        size = (np.abs(Sz) * np.abs(f)).sum(1) + (np.abs(Sp) * np.abs(dph)).sum(1)
+        tangential = np.flatnonzero(np.abs(rate) <= GRAZING_RTOL * np.maximum(size, 1e-300))
+        if tangential.size:
+            e = int(tangential[0])
             raise NotDifferentiableError(
-                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
-                "(a grazing): it is not differentiable in the parameters there"
+                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[int(jc[e])]} tangentially at "
+                f"t = {float(t[e]):.12g} (a grazing): it is not differentiable in the parameters there"
             )
     if run2 is None:  # (every surface crossed: the checks above are the whole test)
         return

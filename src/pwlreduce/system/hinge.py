@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._util import number_dtype, positive_float, real_or_complex
+from .._util import in_complex_step_build, is_complex, number_dtype, positive_float, real_or_complex
 from ..errors import (
     DimensionError,
     ElementError,
@@ -107,7 +107,9 @@ class Element:
     normal_coef: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        check_element_name(self.name, "Element")
+        check = not in_complex_step_build()  # (a complex step's rebuild: the real build passed the checks)
+        if check:
+            check_element_name(self.name, "Element")
         try:
             coef = np.array(self.normal, dtype=number_dtype(self.normal))
         except (TypeError, ValueError):
@@ -120,9 +122,9 @@ class Element:
                 f"got shape {coef.shape}"
             )
         coef = coef.reshape(1 if coef.ndim == 1 else coef.shape[0], -1)
-        if not np.all(np.isfinite(coef)):
+        if check and not np.all(np.isfinite(coef)):
             raise ElementError(f"element {self.name!r}: 'normal' has NaN or infinite entries")
-        if not np.any(coef[0]):
+        if check and not np.any(coef[0]):
             raise ElementError(
                 f"element {self.name!r}: 'normal' is zero at ε = 0; expected a nonzero vector (its ε⁰ part "
                 "decides where the element switches on the critical manifold)"
@@ -151,21 +153,21 @@ class Element:
         if k:
             with np.errstate(over="ignore"):  # (an overflow is refused below)
                 g = EpsPoly(np.ldexp(g.coef, -k))
-        if not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY):
+        if check and (not np.all(np.isfinite(g.coef)) or np.any(np.abs(g.coef) > MAX_ENTRY)):
             scaled = " times the normal's largest entry" if k else ""
             raise ElementError(
                 f"element {self.name!r}: 'gain' entries{scaled} must be finite and at most {MAX_ENTRY:g} in magnitude"
             )
-        if not np.any(g.coef) and not self.inert:
+        if check and not np.any(g.coef) and not self.inert:
             raise ElementError(f"element {self.name!r}: 'gain' is zero; the element would do nothing")
         object.__setattr__(self, "gain", g)
         try:
-            b = complex(self.offset) if np.iscomplexobj(self.offset) else float(self.offset)
+            b = complex(self.offset) if is_complex(self.offset) else float(self.offset)
         except (TypeError, ValueError):
             raise ElementError(f"element {self.name!r}: 'offset' must be a number, got {self.offset!r}") from None
         if k and np.isfinite(b):
             b = math.ldexp(b, k)
-        if not np.isfinite(b) or abs(b) > MAX_ENTRY:
+        if check and (not np.isfinite(b) or abs(b) > MAX_ENTRY):
             raise ElementError(
                 f"element {self.name!r}: 'offset' must be finite and at most {MAX_ENTRY:g} times the normal's "
                 f"largest entry in magnitude, got {self.offset!r}"
@@ -236,7 +238,7 @@ def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, El
     gap : float
         δ > 0.
     """
-    if np.iscomplexobj(gap):  # (a builder's complex step in the gap)
+    if is_complex(gap):  # (a builder's complex step in the gap)
         if not np.isfinite(gap) or np.real(gap) <= 0:
             raise ElementError(f"clearance {name!r}: 'gap' must be a finite number > 0, got {gap!r}")
     else:
@@ -332,7 +334,8 @@ class HingeSystem(SlowFastNames, ElementNames):
             raise DimensionError(f"HingeSystem: 'forcing' must act on {n} states, it acts on {self.forcing.n_states}")
         set_common_fields(self, "HingeSystem", n)
         object.__setattr__(self, "_patterns", self._occurring_patterns())
-        self._check_fast_blocks()
+        if not in_complex_step_build():  # (a complex step's rebuild: the real build passed this check)
+            self._check_fast_blocks()
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -493,24 +496,30 @@ class HingeSystem(SlowFastNames, ElementNames):
         # (which cells are non-empty is decided on the real parts: a complex step does not change it)
         Nm = np.real(np.array([e.normal for e in self.elements]))
         b = np.real(np.array([e.offset for e in self.elements]))
-        if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
-            return tuple(range(1 << m))
         # (a pure function of the real normals and offsets: a real build's result is remembered, and a
-        # complex step's build, whose real parts are those of a real build, takes it instead of the LPs)
+        # complex step's build, whose real parts are those of a real build, takes it instead of the
+        # rank test and the LPs)
         key = (Nm.shape, Nm.tobytes(), b.tobytes())
-        got = _PATTERN_CACHE.get(key) if self._complex() else None
-        if got is None:
-            got = self._cells(Nm, b)
-            if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE:
-                _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
-            _PATTERN_CACHE[key] = got
+        if in_complex_step_build():
+            got = _PATTERN_CACHE.get(key)
+            if got is not None:
+                return got
+        if np.linalg.matrix_rank(Nm) == m:  # independent normals: every pattern occurs
+            got = tuple(range(1 << m))
+        else:
+            got = _PATTERN_CACHE.get(key) if self._complex() else None
+            if got is None:
+                got = self._cells(Nm, b)
+        if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE and key not in _PATTERN_CACHE:
+            _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
+        _PATTERN_CACHE[key] = got
         return got
 
     def _complex(self) -> bool:
         """Whether any array of the system is complex (a builder's complex step)."""
         arrays = [self.K.coef, self.forcing.coef, *(c for _, c in self.forcing.delayed)]
         arrays += [x for e in self.elements for x in (e.normal, e.offset, getattr(e.gain, "coef", e.gain))]
-        return any(np.iscomplexobj(x) for x in arrays)
+        return any(is_complex(x) for x in arrays)
 
     def _cells(self, Nm: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
         """The patterns whose cell holds a ball of radius :data:`REGION_RTOL` (one LP each), for the
