@@ -481,15 +481,33 @@ def single_blas():
     """
     if _BLAS_DEPTH[0]:
         return contextlib.nullcontext()
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
+    controller = _blas_controller()
+    if controller is None:  # pragma: no cover - threadpoolctl is a declared dependency
         return contextlib.nullcontext()
-    return _counted(threadpool_limits(limits=1, user_api="blas"))
+    return _counted(controller.limit(limits=1, user_api="blas"))
 
 
 #: how many single_blas contexts are open (in this process)
 _BLAS_DEPTH = [0]
+#: (number of modules loaded when made, ThreadpoolController) for threadpoolctl < 3.6
+_BLAS_CONTROLLER: list = [None]
+
+
+def _blas_controller():
+    """threadpoolctl's controller of the loaded libraries, kept between calls (its scan reads
+    /proc/self/maps: 0.5–1 ms, once per top-level orbit solve before) and made again when more
+    modules were imported since, as threadpoolctl's own ``get_cached_controller`` (3.6+) does."""
+    try:
+        import threadpoolctl
+    except ImportError:  # pragma: no cover
+        return None
+    cached = getattr(threadpoolctl, "get_cached_controller", None)
+    if cached is not None:
+        return cached()
+    got = _BLAS_CONTROLLER[0]
+    if got is None or got[0] != len(sys.modules):
+        got = _BLAS_CONTROLLER[0] = (len(sys.modules), threadpoolctl.ThreadpoolController())
+    return got[1]
 
 
 @contextlib.contextmanager
