@@ -105,15 +105,32 @@ def test_bilinear_stiffness_full_and_min():
 
 def test_system_file_full_and_min():
     # a system file's sympy entries evaluated at a complex parameter: exact arrays' derivatives for
-    # its full model and its ROMs (the bump stop's k_b and δ, the damper's c⁺; the full model's
-    # reference for δ is left out: reshot at some δ ± h its x1 minimum is not found, ConvergenceError)
+    # its full model and its ROMs (the bump stop's k_b and δ, the damper's c⁺ and c⁻)
     bump = "examples/quarter_car_bump.toml"
-    for variant, params in (("full", ["k_b", "c_plus"]), ("min", ["k_b", "delta", "c_plus"])):
+    for variant, params in (("full", ["k_b", "c_plus", "delta", "c_minus"]), ("min", ["k_b", "delta", "c_plus"])):
         res, _ = _check(None, 0.9, params, variant, system_file=bump)
         assert _complex_stepped(res, params)
         assert res.derivatives["k_b"]["x1_max"] != 0.0
     res, _ = _check(None, 0.9, ["c_minus", "R"], "min", system_file="examples/quarter_car.toml")
     assert _complex_stepped(res, ["c_minus", "R"])
+
+
+def test_extremum_at_a_crossing_where_the_rate_vanishes():
+    # regression: x1 = x − z of the bump-stop quarter car has ẋ1 = x2 − y2, the damper's switching
+    # function, so its minimum is at the damper's crossing, where ȯ = 0 on both sides up to round-off
+    # (±0.0 or ±1e-17): at c⁻ − 1e-3 |c⁻| and δ ± 0.25 % the signs came out as (0, 0) or (0, −) and
+    # no candidate was found ("no extremum of output x1 found"); it is a smooth extremum, not a kink
+    bump = "examples/quarter_car_bump.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for variant, name, p in (("full", "c_minus", 0.0999), ("full", "delta", 0.50125), ("full", "delta", 0.49875),
+                                 ("min", "c_minus", 0.10005)):  # fmt: skip
+            base, orbit = orbit_values(None, 0.9, variant, system_file=bump)
+            got, _ = orbit_values(None, 0.9, variant, values={name: p}, z0=orbit.z0, system_file=bump)
+            assert abs(got["x1_min"] - base["x1_min"]) < 1e-2
+            assert abs(got["x1_t_min"] - base["x1_t_min"]) < 1e-2
+        res = orbit_sensitivity(None, 0.9, ["c_minus"], "full", system_file=bump)
+        assert "x1_min" in res.derivatives["c_minus"] and "x1_t_min" in res.derivatives["c_minus"]
 
 
 def test_clearance_gap_full():

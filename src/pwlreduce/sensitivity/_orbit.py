@@ -47,6 +47,9 @@ GRAZING_RTOL = 1e-9
 AUGMENTED_COND_MAX = 1e2
 #: relative tolerance of a tie between two extrema of one output (attained at two times)
 TIE_RTOL = 1e-9
+#: relative size (to the largest |ȯ| of the output on the orbit's grid) below which an output's rate
+#: at a grid point is taken as zero (its sign is round-off)
+RATE_ZERO_RTOL = 1e-11
 
 _KIND_CROSSING, _KIND_GRAZING = 0, 1
 
@@ -691,16 +694,30 @@ class _Orbit:
 
     def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
-        changes sign from + to − (to refine), and the grid points where it does so across a
-        grid point (a kink at a crossing, or ȯ = 0 there)."""
+        changes sign from + to − inside (to refine), and the grid points where it does so across a
+        grid point (a kink at a crossing, or ȯ = 0 there).
+
+        A rate within :data:`RATE_ZERO_RTOL` of the largest |ȯ_i| on the grid counts as zero (its
+        sign is round-off): a zero of ȯ_i at a grid point (an extremum at a crossing where ȯ_i is
+        continuous and vanishes, as x1 = x − z of a damper switching on ẋ1 = 0) is found by the
+        signs of ȯ_i beyond it, at the start of the interval before and the end of the one after,
+        and it is not a kink."""
         o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
-        intervals = [int(k) for k in np.flatnonzero((g0 > 0) & (g1 < 0))]
-        points: list[_Extremum] = []
         prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
-        for k in np.flatnonzero((prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))):
-            kink = bool(self.crossing[k]) and (prev[k] > 0 and g0[k] < 0)
-            if not kink and (prev[k] > 0 and g0[k] < 0):
-                continue  # (cannot happen where ȯ is continuous)
+        tiny = RATE_ZERO_RTOL * max(float(np.max(np.abs(g0), initial=0.0)), float(np.max(np.abs(g1), initial=0.0)))
+
+        def sgn(x: np.ndarray) -> np.ndarray:
+            return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
+
+        s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
+        intervals = [int(k) for k in np.flatnonzero((s0 > 0) & (s1 < 0))]
+        # at grid point k: the sign on its left (interval k-1's end, else its start) and on its right
+        # (interval k's start, else its end)
+        left = np.where(sp != 0, sp, np.roll(s0, 1))
+        right = np.where(s0 != 0, s0, s1)
+        points: list[_Extremum] = []
+        for k in np.flatnonzero((left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | self.crossing[: s0.size])):
+            kink = bool(self.crossing[k]) and bool(sp[k] > 0 and s0[k] < 0)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
 
