@@ -169,9 +169,17 @@ def test_clearance_roms():
     _check("clearance", 1.0, ["gap", "k_c"], "auto")
 
 
-def test_discontinuous_rom_is_refused():
-    with pytest.raises(DiscontinuousSensitivityError, match="Filippov"):
-        orbit_sensitivity("bilinear-damping", 0.9, ["c_plus"], "discontinuous")
+#: the paper's Fig. 2, whose discontinuous ROM's orbit slides once per period for 0.05494
+FIG2 = dict(eps=0.01, values={"c_plus": 0.01, "c_minus": 1.8})
+
+
+def test_discontinuous_rom_sliding_orbit_is_refused():
+    # (the orbits that cross the jump surfaces are differentiated: tests/test_sensitivity_discontinuous.py)
+    match = r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 5\.867431\d* and t = 5\.922375\d*.*not implemented"
+    with pytest.raises(DiscontinuousSensitivityError, match=match):
+        orbit_sensitivity("bilinear-damping", 0.94, ["c_plus"], "discontinuous", **FIG2)
+    with pytest.raises(DiscontinuousSensitivityError, match=match):
+        orbit_values("bilinear-damping", 0.94, "discontinuous", **FIG2)
 
 
 def test_unknown_parameter():
@@ -201,9 +209,9 @@ def test_cli_table_and_bad_input(capsys):
     assert (
         err.startswith("pwlreduce: error:") and "unknown parameter 'nope'" in err and len(err.strip().splitlines()) == 1
     )
-    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_plus", "--variant",
-                 "discontinuous"]) == 2  # fmt: skip
-    assert "Filippov" in capsys.readouterr().err
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.94", "--param", "c_plus", "--variant",
+                 "discontinuous", "--eps", "0.01", "--set", "c_plus=0.01", "--set", "c_minus=1.8"]) == 2  # fmt: skip
+    assert "slides (on surface" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
     assert "--param" in capsys.readouterr().err
 
@@ -269,8 +277,8 @@ def test_gradient_half_car_and_roms():
 def test_gradient_refuses():
     with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
         orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
-    with pytest.raises(DiscontinuousSensitivityError):
-        orbit_gradient("bilinear-damping", 0.9, "x1_max", ["c_plus"], "discontinuous")
+    with pytest.raises(DiscontinuousSensitivityError, match="slides"):
+        orbit_gradient("bilinear-damping", 0.94, "x1_max", ["c_plus"], "discontinuous", **FIG2)
 
 
 @pytest.mark.parametrize(

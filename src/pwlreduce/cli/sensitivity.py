@@ -78,8 +78,8 @@ def add(subparsers) -> None:
     )
     add_variant(
         g,
-        "the model: full or a continuous ROM (auto, the default; min, max, far-field, critical, or rules "
-        "per fast variable); not discontinuous",
+        "the model: full or a ROM (auto, the default; min, max, far-field, critical, rules per fast variable, "
+        "or discontinuous while its orbit crosses the jump surfaces without sliding)",
         default="auto",
     )
     g.add_argument(

@@ -20,9 +20,13 @@ from ._orbit import (
     _extrema_values,
     _Orbit,
     _problem,
+    _Saltation,
     array_derivative,
     augmented_model,
+    base_run,
     derivative_note,
+    jump_saltations,
+    orbit_sensitivity,
 )
 
 __all__ = ["OrbitGradient", "orbit_gradient"]
@@ -156,7 +160,7 @@ def orbit_gradient(
     # the orbit (the base model: its regions' data are the shooting's); the grazing check takes the
     # switching functions' extrema from a run that watches them only when a surface is not crossed
     max_events = options.max_events_per_period * k
-    run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    run = base_run(rt, T, orbit.z0, options, k, who)
     kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
     crossed = set(s_ev[kinds == _KIND_CROSSING].tolist())
     if all(j in crossed for j in range(rt.n_surfaces)):
@@ -175,17 +179,48 @@ def orbit_gradient(
     if len(found) > 1:
         raise NotDifferentiableError(f"{who}: {objective} is reached at {len(found)} times: not differentiable")
     ext = found[0]
+    if ext.jump:
+        # (a one-sided extremum where the output jumps at a crossing of a jump surface: its value
+        # follows the crossing, dτ/dp, which the forward sensitivities at the crossing give)
+        fw = orbit_sensitivity(model, omega, list(pb.names), variant, eps, values, z0=orbit.z0, options=options,
+                               **{a: keywords[a] for a in ("system_file", "order", "n_periods", "rel_step")
+                                  if a in keywords})  # fmt: skip
+        return OrbitGradient(
+            omega=float(omega),
+            variant=variant if isinstance(variant, str) else ",".join(variant),
+            objective=str(objective),
+            value=float(vals[objective]),
+            t=float(ext.t),
+            params=pb.names,
+            parameter_values=dict(pb.p0),
+            gradient={p: float(fw.derivatives[p][objective]) for p in pb.names},
+            adjoint=np.full(n, np.nan),
+            orbit=orbit,
+            notes=(
+                f"gradient: {objective} is at a jump of the output (a crossing of a jump surface at t = {ext.t:.12g}): "
+                "taken from the forward sensitivities (orbit_sensitivity), not the adjoint",
+                *fw.notes[1:2],
+            ),
+        )
     t_star, r_star = ext.t, ext.region
     ph_star = rt.phi(t_star)
     pieces = _pieces(run, T, t_star, ext.z, rt)
+    # the crossings of jump surfaces: the saltation matrix S at the start of a piece (f⁺ − f⁻ ≠ 0)
+    salt = {sa.t: sa for sa in jump_saltations(rt, run, T).values()}
     # the monodromy based at t*: Φ_t* = Φ(t*, 0) Φ(kT, t*)
     E = [scipy.linalg.expm(rt.M[r] * (b - a)) for a, b, r, _ in pieces]
     before, after = np.eye(n), np.eye(n)
     for (a, _b, _r, _z), e in zip(pieces, E):
+        sa = salt.get(a)
         if a < t_star:
-            before = e @ before
+            before = e @ (before if sa is None else sa.S @ before)
         else:
-            after = e @ after
+            after = e @ (after if sa is None or a == t_star else sa.S @ after)
+    # (t* at a crossing of a jump surface, where the output's rate vanishes on both sides: s(t*) is
+    # taken after the crossing, s⁺, so the saltation there closes Φ(t*, 0); L s⁻ = L s⁺ as L f± = 0)
+    at_star = salt.get(t_star)
+    if at_star is not None:
+        before = at_star.S @ before
     scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
     if float(np.max(np.abs(after @ before - orbit.monodromy))) > 1e-9 * scale:
         raise ConvergenceError(
@@ -205,7 +240,12 @@ def orbit_gradient(
     order_back += [c for c in range(len(pieces)) if pieces[c][0] >= t_star][::-1]
     nz = n + rt.n_basis
     W: dict[int, np.ndarray] = {}
+    # per jump crossing: λ(τ⁺)ᵀ (f⁺ − f⁻)/ṡ⁻, the weight of ∂s_j/∂p in the sensitivity's jump
+    jump_w: list[tuple[float, _Saltation]] = []
     lam = mu.copy()
+    if at_star is not None:
+        jump_w.append((float(lam @ (at_star.f_plus - at_star.f_minus)) / at_star.rate, at_star))
+        lam = at_star.S.T @ lam
     C = np.zeros((nz + n, nz + n))
     for c in order_back:
         a, b, r, Za = pieces[c]
@@ -215,6 +255,10 @@ def orbit_gradient(
         X = scipy.linalg.expm(C * (b - a))
         W[r] = W.get(r, 0.0) + X[:nz, nz:]
         lam = X[nz:, nz:].T @ lam
+        sa = salt.get(a)
+        if sa is not None and a != t_star:  # (backwards through the crossing: λ⁻ = Sᵀ λ⁺)
+            jump_w.append((float(lam @ (sa.f_plus - sa.f_minus)) / sa.rate, sa))
+            lam = sa.S.T @ lam
     if not np.allclose(mu - lam, ell, rtol=1e-8, atol=1e-10 * max(1.0, float(np.max(np.abs(mu))))):
         raise ConvergenceError(f"{who}: the adjoint is not periodic: the orbit or its switching is not resolved")
     r_max = max(max(W), r_star) + 1
@@ -227,6 +271,8 @@ def orbit_gradient(
         tot = float(d["L"][r_star][i_out] @ ext.z + d["K"][r_star][i_out] @ ph_star)
         for r, w in W.items():
             tot += float(np.sum(np.concatenate([d["M"][r], d["N"][r]], axis=1) * w.T))
+        for wj, sa in jump_w:
+            tot += wj * float(dv.dS_z[sa.j] @ sa.z + dv.dS_phi[sa.j] @ sa.phi)
         grad[name] = tot
     notes = (
         "gradient: the adjoint of the period map (one backward pass along the orbit, Van Loan exponentials per piece), "

@@ -50,6 +50,9 @@ TIE_RTOL = 1e-9
 #: relative size (to the largest |ȯ| of the output on the orbit's grid) below which an output's rate
 #: at a grid point is taken as zero (its sign is round-off)
 RATE_ZERO_RTOL = 1e-11
+#: relative size (to the largest |o| of the output on the orbit) above which an output is taken to
+#: jump at a crossing (its lift changes across a jump surface)
+OUTPUT_JUMP_RTOL = 1e-12
 
 _KIND_CROSSING, _KIND_GRAZING = 0, 1
 
@@ -570,6 +573,9 @@ class _Extremum:
     region: int
     kink: bool
     z: np.ndarray
+    #: at a crossing where the output jumps (a lift that changes across a jump surface): −1 the
+    #: limit from before the crossing (``region`` is the one left), +1 the value after it; 0 inside
+    jump: int = 0
 
 
 class _Orbit:
@@ -595,7 +601,7 @@ class _Orbit:
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
         self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
+        self._o_right, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
         self._prev = np.roll(self._do_right, 1, axis=0)
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -715,8 +721,22 @@ class _Orbit:
         # (interval k's start, else its end)
         left = np.where(sp != 0, sp, np.roll(s0, 1))
         right = np.where(s0 != 0, s0, s1)
+        # a crossing where the output jumps (a jump surface whose sides lift differently): the
+        # limit from before and the value after are one-sided extrema
+        o_left = sign * np.roll(self._o_right[:, i], 1)  # (interval k-1's end, in its region)
+        o_here = sign * o[:, i]
+        size = max(float(np.max(np.abs(o[:, i]), initial=0.0)), 1e-300)
+        jumps = self.crossing[: s0.size] & (np.abs(o_here - o_left) > OUTPUT_JUMP_RTOL * size)
         points: list[_Extremum] = []
-        for k in np.flatnonzero((left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | self.crossing[: s0.size])):
+        for k in np.flatnonzero(jumps):
+            km = (k - 1) % s0.size
+            if o_left[k] > o_here[k] and left[k] > 0:
+                points.append(
+                    _Extremum(sign * float(o_left[k]), float(self.t[k]), int(self.r[km]), False, self.z[k], -1)
+                )
+            if o_here[k] > o_left[k] and right[k] < 0:
+                points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), False, self.z[k], 1))
+        for k in np.flatnonzero((left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | self.crossing[: s0.size]) & ~jumps):
             kink = bool(self.crossing[k]) and bool(sp[k] > 0 and s0[k] < 0)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
@@ -829,12 +849,6 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
 
     base = make(eps, values)
     rt = base.runtime(float(omega))
-    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
-        raise DiscontinuousSensitivityError(
-            f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
-            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
-            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
-        )
     known = dict(getattr(base.system, "params", {}) or {})
     p0: dict[str, float] = {}
     for name in names:
@@ -929,8 +943,10 @@ def orbit_sensitivity(
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
     who = "orbit_sensitivity"
     sens: _EngineSensitivity | _SegmentSensitivity
-    if SENSITIVITY_PATH == "engine":
+    if SENSITIVITY_PATH == "engine" and not np.count_nonzero(rt.jumps):
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
+    elif np.count_nonzero(rt.jumps):  # (jump surfaces: the saltation of the segments' path only)
+        sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False)
     else:
         try:
             sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
@@ -988,7 +1004,9 @@ def orbit_sensitivity(
         for j, p in enumerate(names):
             derivatives[p]["floquet_max_abs"] = float(dmu[j])
     notes = (
-        "orbit and extrema: forward sensitivities " + sens.how + ", exact to round-off given the runtime arrays' "
+        "orbit and extrema: forward sensitivities "
+        + getattr(sens, "how_full", sens.how)
+        + ", exact to round-off given the runtime arrays' "
         "derivatives",
         derivative_note(derivs, rel_step),
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
@@ -1101,14 +1119,19 @@ class _SegmentSensitivity:
 
     how = "by the regions' exponentials of the block-triangular sensitivity system along the base orbit's segments"
 
-    def __init__(self, rt, orbit, derivs, options, T, k, who):
+    @property
+    def how_full(self) -> str:
+        if np.count_nonzero(self.rt.jumps):
+            return self.how + ", with the saltation of the sensitivities at each crossing of a jump surface"
+        return self.how
+
+    def __init__(self, rt, orbit, derivs, options, T, k, who, near_grazing: bool = True):
         self.rt, self.derivs = rt, derivs
         max_events = options.max_events_per_period * k
-        self.base_run = base = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
-                                         extrema_from=0.0)  # fmt: skip
+        self.base_run = base = base_run(rt, T, orbit.z0, options, k, who)
         kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
-        if np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
+        if near_grazing and np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
             raise _NearGrazing
         self.prop = prop = _Propagated(rt, base, T, derivs)
         self.dF = prop.dF
@@ -1127,6 +1150,8 @@ class _SegmentSensitivity:
 
     def extremum_derivative(self, c: _Extremum, i: int):
         """See :func:`_extremum_derivative` (from :meth:`prepare`'s batch when it holds ``c``)."""
+        if c.jump:
+            return self._jump_derivative(c, i)
         got = self._batch.get(id(c))
         if got is not None:
             return got
@@ -1138,6 +1163,7 @@ class _SegmentSensitivity:
         exponential of the segments' H_r over the times from the segments' starts, then the
         formulas of :func:`_extremum_derivative_at` vectorised over the extrema and parameters."""
         self._batch = {}
+        jobs = [(c, i) for c, i in jobs if not c.jump]
         if not jobs:
             return
         rt, prop, n, P = self.rt, self.prop, self.prop.n, self.prop.P
@@ -1174,10 +1200,40 @@ class _SegmentSensitivity:
         for k, (c, _) in enumerate(jobs):
             self._batch[id(c)] = (dval[k], dts[k], bool(degenerate[k]))
 
+    def crossing_time_derivatives(self) -> np.ndarray:
+        """dτ/dp (K − 1, P) at the segments' boundaries (:func:`_crossing_time_derivatives`), once."""
+        got = getattr(self, "_dtau", None)
+        if got is None:
+            seg = self.prop.segments(self.base_run, self.s_seg)
+            got = self._dtau = _crossing_time_derivatives(self.rt, seg, self.derivs)
+        return got
+
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:meth:`_Propagated.monodromy_derivative`)."""
-        seg = self.prop.segments(self.base_run, self.s_seg)
-        return self.prop.monodromy_derivative(_crossing_time_derivatives(self.rt, seg, self.derivs))
+        return self.prop.monodromy_derivative(self.crossing_time_derivatives())
+
+    def _jump_derivative(self, c: _Extremum, i: int):
+        """(do/dp, dt*/dp, False) at a one-sided extremum at a crossing τ where output i jumps: the
+        value o = L_ρ z(τ) + K_ρ φ(τ) of the side ρ (the region left, or entered) along the orbit,
+        do/dp = L_ρ (s⁻ + f⁻ τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ (s⁻, f⁻ the sensitivities and the
+        field before the crossing), and t* = τ: dt*/dp = τ'."""
+        rt, prop = self.rt, self.prop
+        at = np.flatnonzero(prop.t[1:-1] == c.t)
+        if at.size != 1 or prop.s_minus is None:
+            raise ConvergenceError(f"orbit_sensitivity: the crossing at t = {c.t:.12g} is not a segment boundary")
+        b = int(at[0])
+        dtau = self.crossing_time_derivatives()[b]
+        rm, rho = int(prop.r[b]), c.region
+        z, ph = prop.z[b + 1], rt.phi(c.t)
+        lph = rt.Lambda @ ph
+        fm = rt.M[rm] @ z + rt.N[rm] @ ph
+        L, K = rt.L[rho][i], rt.K[rho][i]
+        P = len(self.derivs)
+        dval = np.empty(P)
+        for q, d in enumerate(prop.rows):
+            sq = prop.s_minus[b][:, q]
+            dval[q] = L @ (sq + fm * dtau[q]) + K @ lph * dtau[q] + d["L"][rho][i] @ z + d["K"][rho][i] @ ph
+        return dval, np.array(dtau, dtype=float), False
 
 
 def _extrema_values(
@@ -1242,22 +1298,41 @@ def orbit_values(
     k = int(n_periods)
     orbit = shoot(m, omega, z0, n_periods=k, options=options)
     T = k * rt.period
-    run = run_exact(
-        rt,
-        0.0,
-        T,
-        orbit.z0,
-        options.method,
-        options.max_events_per_period * k,
-        False,
-        True,
-        "orbit_values",
-        extrema_from=0.0,
-    )
+    run = base_run(rt, T, orbit.z0, options, k, "orbit_values")
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
     return out, orbit
+
+
+def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str) -> ExactRun:
+    """The orbit over [0, kT] from z0, recorded, with the extrema of its outputs (one engine run).
+
+    A model with jump surfaces whose orbit slides (the kernel stops at a sliding onset) raises
+    :class:`DiscontinuousSensitivityError`, naming the surface and the sliding intervals (from the
+    Filippov layer's run of the orbit): the sensitivities of a sliding motion are not implemented."""
+    max_events = options.max_events_per_period * k
+    run = run_exact(rt, 0.0, T, z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    if run.status == 1 and np.count_nonzero(rt.jumps):
+        from ..engine.filippov import run_filippov
+
+        fr = run_filippov(rt, 0.0, T, np.asarray(z0, dtype=float), options.method, max_events, False, False, who)
+        where = (
+            "; ".join(
+                f"on surface {rt.surface_names[int(j)]} between t = {a:.12g} and t = {b:.12g}"
+                for a, b, j in fr.intervals
+            )
+            or f"from t = {run.t_end:.12g}"
+        )
+        raise DiscontinuousSensitivityError(
+            f"{who}: the orbit of the model with jump surfaces slides ({where}, over [0, kT = {T:.12g}]): the "
+            "sensitivities of a sliding motion (the Filippov field's variational equations and the saltation at "
+            "the sliding entry and exit) are not implemented; only orbits that cross the jump surfaces transversally "
+            "are differentiated"
+        )
+    if run.status != 0:
+        raise ConvergenceError(f"{who}: the orbit's run stopped at t = {run.t_end:.12g}: {run.message}")
+    return run
 
 
 def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: int, m: int) -> None:
@@ -1276,15 +1351,19 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: i
     for e in np.flatnonzero(kinds == _KIND_CROSSING):
         j, t, z = int(s_ev[e]), float(t_ev[e]), z_ev[e]
         ph = rt.phi(t)
-        r = int(base_run.raw_events[6][e])
-        f = rt.M[r] @ z + rt.N[r] @ ph
-        rate = float(rt.S_z[j] @ f + rt.S_phi[j] @ (lam @ ph))
-        size = float(np.abs(rt.S_z[j]) @ np.abs(f) + np.abs(rt.S_phi[j]) @ np.abs(lam @ ph))
-        if abs(rate) <= GRAZING_RTOL * max(size, 1e-300):
-            raise NotDifferentiableError(
-                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
-                "(a grazing): it is not differentiable in the parameters there"
-            )
+        # (a jump surface: the normal rates of both sides, each of which must be away from zero;
+        # the one of the region entered at 0 is the boundary of the sliding set)
+        sides = (int(base_run.raw_events[6][e]),) + ((int(base_run.raw_events[5][e]),) if rt.jumps[j] else ())
+        for r in sides:
+            f = rt.M[r] @ z + rt.N[r] @ ph
+            rate = float(rt.S_z[j] @ f + rt.S_phi[j] @ (lam @ ph))
+            size = float(np.abs(rt.S_z[j]) @ np.abs(f) + np.abs(rt.S_phi[j]) @ np.abs(lam @ ph))
+            if abs(rate) <= GRAZING_RTOL * max(size, 1e-300):
+                raise NotDifferentiableError(
+                    f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[j]} tangentially at t = {t:.12g} "
+                    "(a grazing, or the edge of a sliding set on a jump surface): it is not differentiable in the "
+                    "parameters there"
+                )
     if run2 is None:  # (every surface crossed: the checks above are the whole test)
         return
     smax, smin = run2.maxima[q : q + m], run2.minima[q : q + m]
@@ -1503,11 +1582,25 @@ class _Propagated:
                 Xq = X[q * n : (q + 1) * n, P * n :]
                 self.F[i, q] = Xq[:, :n]
                 self.J[i, q] = Xq @ self.Z[i]
+        self.salt = self._saltations(run)
         # the period map's ∂F/∂p: s(kT) from s(0) = 0
         d = np.zeros((n, P))
         for i in range(K):
             d = self.E[i] @ d + self.J[i].T
+            got = self.salt.get(i)
+            if got is not None:
+                d = got.S @ d + got.c
         self.dF = d
+        self.s_minus: np.ndarray | None = None
+
+    def _saltations(self, run: ExactRun) -> dict[int, _Saltation]:
+        """The saltations of the sensitivities at the crossings of jump surfaces, by the index i of
+        the segment that ends there (see :class:`_Saltation`); none in a continuous model."""
+        out = jump_saltations(self.rt, run, self.T)
+        for sa in out.values():
+            gp = np.array([dz[sa.j] @ sa.z + dp[sa.j] @ sa.phi for dz, dp in zip(self.dS_z, self.dS_phi)])
+            sa.c = np.outer((sa.f_plus - sa.f_minus) / sa.rate, gp)
+        return out
 
     def matrix(self, r: int) -> np.ndarray:
         """H_r (see the class), built once per region."""
@@ -1525,11 +1618,16 @@ class _Propagated:
         return H
 
     def periodic(self, dz: np.ndarray) -> np.ndarray:
-        """The periodic sensitivities s(t_i) (K + 1, n, P) at the segments' ends from s(0) = dz (n, P)."""
+        """The periodic sensitivities s(t_i) (K + 1, n, P) at the segments' starts (after the
+        saltation at a jump surface) and s(kT), from s(0) = dz (n, P); their values at the segments'
+        ends (before the saltation) are kept in ``s_minus`` (K, n, P)."""
         out = np.empty((self.r.size + 1, self.n, self.P))
+        self.s_minus = np.empty((self.r.size, self.n, self.P))
         out[0] = dz
         for i in range(self.r.size):
-            out[i + 1] = self.E[i] @ out[i] + self.J[i].T
+            self.s_minus[i] = sm = self.E[i] @ out[i] + self.J[i].T
+            got = self.salt.get(i)
+            out[i + 1] = sm if got is None else got.S @ sm + got.c
         return out
 
     def at(self, t: float, s_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1549,7 +1647,9 @@ class _Propagated:
         s_ev = run.raw_events[2]
         inner = self.t[1:-1]
         e = _boundary_crossings(run, inner)
-        w = np.concatenate([self.z[1:], s_seg[1:-1].transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
+        # (the sensitivities on the crossings' arriving side: before a saltation)
+        s_cr = s_seg[1:-1] if self.s_minus is None else self.s_minus[:-1]
+        w = np.concatenate([self.z[1:], s_cr.transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
         return _Segments(t=self.t, r=self.r, z=self.z, surface=np.asarray(s_ev, dtype=np.int64)[e], w=w)
 
     def monodromy_derivative(self, dtau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1567,7 +1667,90 @@ class _Propagated:
             dE = self.F[i] + ddt[i][:, None, None] * ME[None]
             dPhi = E @ dPhi + dE @ Phi
             Phi = E @ Phi
+            got = self.salt.get(i)
+            if got is not None:
+                assert self.s_minus is not None  # (periodic() ran)
+                dS = got.derivative(self.rt, self.rows, self.dS_z, self.dS_phi, self.s_minus[i], dtau[i])
+                dPhi = got.S @ dPhi + dS @ Phi
+                Phi = got.S @ Phi
         return Phi, dPhi
+
+
+def jump_saltations(rt: PWAModel, run: ExactRun, T: float) -> dict[int, _Saltation]:
+    """The crossings of jump surfaces at the segment boundaries of the recorded run ``run`` over
+    [0, T], by the index i of the segment that ends there, with their saltation matrices S (see
+    :class:`_Saltation`; ``c`` left empty); none in a continuous model."""
+    seg_t = np.append(np.asarray(run.seg_t, dtype=float), T)
+    seg_r, seg_z = np.asarray(run.seg_r, dtype=np.int64), np.asarray(run.seg_z, dtype=float)
+    if not np.count_nonzero(rt.jumps) or seg_r.size < 2:
+        return {}
+    n = rt.n_states
+    e = _boundary_crossings(run, seg_t[1:-1])
+    surf = np.asarray(run.raw_events[2], dtype=np.int64)[e]
+    lam = rt.Lambda
+    out: dict[int, _Saltation] = {}
+    for i, j in enumerate(surf):
+        j = int(j)
+        if not rt.jumps[j]:
+            continue
+        t = float(seg_t[i + 1])
+        z, ph = seg_z[i + 1], rt.phi(t)
+        ra, rb = int(seg_r[i]), int(seg_r[i + 1])
+        fm = rt.M[ra] @ z + rt.N[ra] @ ph
+        fp = rt.M[rb] @ z + rt.N[rb] @ ph
+        a = rt.S_z[j]
+        rate = float(a @ fm + rt.S_phi[j] @ (lam @ ph))
+        S = np.eye(n) + np.outer((fp - fm) / rate, a)
+        out[i] = _Saltation(j, ra, rb, t, z, ph, fm, fp, rate, S, np.zeros((n, 0)))
+    return out
+
+
+@dataclass
+class _Saltation:
+    """The saltation of the sensitivities where the orbit crosses jump surface j at τ from region
+    r⁻ into r⁺ (z continuous, the field jumps from f⁻ to f⁺).
+
+    z(τ(p); p) is the same from both sides; differentiating, s⁺ + f⁺ τ' = s⁻ + f⁻ τ' with
+    τ' = −(∇s_j · s⁻ + ∂s_j/∂p)/ṡ⁻_j (ṡ⁻_j = S_z[j] f⁻ + S_phi[j] ΩΛφ, ∂s_j/∂p = S_z'[j] z + S_phi'[j] φ):
+
+        s⁺ = S s⁻ + (f⁺ − f⁻) ∂s_j/∂p / ṡ⁻_j,   S = I + (f⁺ − f⁻) S_z[j]ᵀ / ṡ⁻_j
+
+    (S the saltation matrix of the monodromy).  ``c`` is the second term (n, P)."""
+
+    j: int
+    r_minus: int
+    r_plus: int
+    t: float
+    z: np.ndarray
+    phi: np.ndarray
+    f_minus: np.ndarray
+    f_plus: np.ndarray
+    rate: float
+    S: np.ndarray
+    c: np.ndarray
+
+    def derivative(self, rt: PWAModel, rows, dS_z, dS_phi, s_minus: np.ndarray, dtau: np.ndarray) -> np.ndarray:
+        """dS/dp (P, n, n) along the orbit: S's entries are functions of (z(τ), φ(τ)) and of the
+        arrays, so with the state's total derivative at the crossing ż_τ = s⁻ + f⁻ τ', φ' = ΩΛφ τ',
+
+            df± = M± ż_τ + N± φ' + M'± z + N'± φ,   dṡ⁻ = S_z'[j] f⁻ + S_z[j] df⁻ + S_phi'[j] ΩΛφ + S_phi[j] ΩΛ φ',
+            dS = ((df⁺ − df⁻) S_z[j]ᵀ + (f⁺ − f⁻) S_z'[j]ᵀ) / ṡ⁻ − (f⁺ − f⁻) S_z[j]ᵀ dṡ⁻ / ṡ⁻²."""
+        j, a, b = self.j, self.r_minus, self.r_plus
+        lam = rt.Lambda
+        lph = lam @ self.phi
+        jump = self.f_plus - self.f_minus
+        sz = rt.S_z[j]
+        out = np.empty((len(rows), sz.size, sz.size))
+        for q, d in enumerate(rows):
+            zt = s_minus[:, q] + self.f_minus * dtau[q]
+            pt = lph * dtau[q]
+            dfm = rt.M[a] @ zt + rt.N[a] @ pt + d["M"][a] @ self.z + d["N"][a] @ self.phi
+            dfp = rt.M[b] @ zt + rt.N[b] @ pt + d["M"][b] @ self.z + d["N"][b] @ self.phi
+            drate = dS_z[q][j] @ self.f_minus + sz @ dfm + dS_phi[q][j] @ lph + rt.S_phi[j] @ (lam @ pt)
+            out[q] = (np.outer(dfp - dfm, sz) + np.outer(jump, dS_z[q][j])) / self.rate - np.outer(jump, sz) * (
+                drate / self.rate**2
+            )
+        return out
 
 
 def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:
