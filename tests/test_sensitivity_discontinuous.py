@@ -26,11 +26,14 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 DISC = "discontinuous"
 
 CASES = [
+    ("bilinear-damping", 0.5, ["c_plus", "c_minus", "eps"], None),
     ("bilinear-damping", 0.9, ["c_plus", "c_minus", "eps"], None),
     ("bilinear-damping", 1.3, ["c_plus", "c_minus"], None),
     ("bilinear-stiffness", 1.0, ["k_minus", "eps"], None),
     ("bilinear-stiffness", 1.5, ["k_minus", "c"], None),
+    ("half-car", 5.0, ["zeta_f_plus", "zeta_r_minus", "eps"], None),
     ("half-car", 8.0, ["zeta_f_plus"], None),
+    ("clearance", 0.8, ["gap", "k_c", "eps"], None),
     ("clearance", 1.0, ["gap", "k_c"], None),
     (None, 0.9, ["c_minus", "R"], "examples/quarter_car.toml"),
     (None, 0.9, ["k_b", "delta"], "examples/quarter_car_bump.toml"),

@@ -116,9 +116,10 @@ class NotDifferentiableError(PwlReduceError, ArithmeticError):
 
 class DiscontinuousSensitivityError(PwlReduceError, ValueError):
     """Sensitivities of a model with jump surfaces (the discontinuous ROM, Eq. 20, a Filippov
-    system) are not implemented: its sensitivities jump at each crossing (the saltation of the
-    sensitivities) and follow the sliding flow, neither of which the continuous-field method
-    of :mod:`pwlreduce.sensitivity` has."""
+    system) that are not implemented: those of an orbit that slides on a jump surface (they follow
+    the sliding flow, with a saltation at the sliding entry and exit; the message names the surface
+    and the interval).  Orbits that cross the jump surfaces transversally are differentiated, with
+    the saltation of the sensitivities at each crossing (:mod:`pwlreduce.sensitivity`)."""
 
 
 class RepellingManifoldError(PwlReduceError):

@@ -67,9 +67,12 @@ s⁺ − s⁻ = (f⁻ − f⁺) τ' with f± the two regions' fields at the cros
 across every surface, internal ones included) have f⁺ = f⁻ on the surface, whatever p, so s is
 continuous across every transversal crossing, however the surface moves with p (that enters τ'
 only).  Only ṡ jumps (by M'-terms), which the augmented model's region change gives; it has no
-jump surfaces and needs no Filippov layer.  The discontinuous ROM (Eq. 20) has f⁺ ≠ f⁻: its s
-jumps by (f⁻ − f⁺) τ' and follows the sliding flow, which is not done here
-(:class:`~pwlreduce.errors.DiscontinuousSensitivityError`).  At a grazing (ṡ_j = 0 at the
+jump surfaces and needs no Filippov layer.  The discontinuous ROM (Eq. 20) has f⁺ ≠ f⁻: where
+its orbit crosses a jump surface transversally, s jumps by (f⁻ − f⁺) τ', i.e.
+s⁺ = S s⁻ + (f⁺ − f⁻) ∂s_j/∂p / ṡ⁻_j with S = I + (f⁺ − f⁻) S_z[j]ᵀ / ṡ⁻_j the monodromy's saltation
+matrix (docs/sensitivity.md, "Jump surfaces"); a sliding orbit, whose s follows the sliding flow,
+is refused (:class:`~pwlreduce.errors.DiscontinuousSensitivityError`, naming the surface and the
+sliding interval).  At a grazing (ṡ_j = 0 at the
 crossing, or a switching function touching 0) τ' is infinite and nothing is differentiable
 (:class:`~pwlreduce.errors.NotDifferentiableError`).
 

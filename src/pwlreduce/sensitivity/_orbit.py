@@ -897,7 +897,8 @@ def orbit_sensitivity(
         Parameter names: the model's parameters (``system.params``) and ``eps``.
     variant : str or sequence of str
         ``full`` or a continuous ROM (see :func:`pwlreduce.reduction.build_model`); not
-        ``discontinuous`` (a Filippov system) nor ``near-field``.
+        ``discontinuous`` (a Filippov system) while its orbit crosses the jump surfaces
+        transversally (the saltation of the sensitivities at each crossing); not ``near-field``.
     eps : float, optional
         ε (default: the model's).
     values : mapping of str to float, optional
@@ -923,7 +924,8 @@ def orbit_sensitivity(
     Raises
     ------
     DiscontinuousSensitivityError
-        For a model with jump surfaces (the discontinuous ROM).
+        For a model with jump surfaces (the discontinuous ROM) whose orbit slides on one (the
+        message names the surface and the sliding interval).
     NotDifferentiableError
         For a grazing orbit, a Floquet multiplier 1 (a fold: I − Φ singular), or a model whose
         region structure changes with a parameter.
