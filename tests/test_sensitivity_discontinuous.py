@@ -119,3 +119,24 @@ def test_cli_json_discontinuous(capsys):
         for k, v in out["derivatives"][p].items():
             assert isinstance(v, float) and np.isclose(v, res.derivatives[p][k], rtol=1e-12, atol=0), (p, k)
     assert out["not_differentiable"] == {}
+
+
+def test_frc_peak_discontinuous():
+    # the FRC's peak over a band and its frequency (the Ω-derivatives through the saltations)
+    from test_peak_sensitivity import _check_peak
+
+    res = _check_peak("bilinear-damping", (0.5, 1.5), "c_minus", "x1", DISC)
+    assert 0.9 < res.values["x1_peak_omega"] < 1.0 and not res.at_edge
+
+
+def test_two_period_orbit_discontinuous():
+    # the 2-period map of the same orbit: the extrema's derivatives agree, the multiplier is squared
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        one = orbit_sensitivity("bilinear-damping", 0.9, ["c_minus"], DISC)
+        two = orbit_sensitivity("bilinear-damping", 0.9, ["c_minus"], DISC, n_periods=2)
+    d1, d2 = one.derivatives["c_minus"], two.derivatives["c_minus"]
+    assert d2["x1_max"] == pytest.approx(d1["x1_max"], rel=1e-10)
+    mu = one.values["floquet_max_abs"]
+    assert two.values["floquet_max_abs"] == pytest.approx(mu**2, rel=1e-10)
+    assert d2["floquet_max_abs"] == pytest.approx(2 * mu * d1["floquet_max_abs"], rel=1e-9)
