@@ -20,6 +20,7 @@ from test_sensitivity import _check, _check_gradient
 import pwlreduce.sensitivity._orbit as orbit_mod
 from pwlreduce.cli import main
 from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -140,3 +141,114 @@ def test_two_period_orbit_discontinuous():
     mu = one.values["floquet_max_abs"]
     assert two.values["floquet_max_abs"] == pytest.approx(mu**2, rel=1e-10)
     assert d2["floquet_max_abs"] == pytest.approx(2 * mu * d1["floquet_max_abs"], rel=1e-9)
+
+
+# ------------------------------------------------------------------------------------------------
+# sliding orbits (the paper's Fig. 2 and its mirror image: one sliding phase per period)
+# ------------------------------------------------------------------------------------------------
+FIG2 = {"c_plus": 0.01, "c_minus": 1.8}
+FIG2_MIRROR = {"c_plus": 1.8, "c_minus": 0.01}
+
+
+def _sliding_reference(omega, base, eps, param, p0, h_rel, z0):
+    h = h_rel * abs(p0)
+    d = []
+    for hh in (h, h / 2, h / 4):
+        v = []
+        for sg in (1, -1):
+            p = p0 + sg * hh
+            e, vals = (p, base) if param == "eps" else (eps, {**base, param: p})
+            v.append(orbit_values("bilinear-damping", omega, DISC, eps=e, values=vals, z0=z0)[0])
+        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
+    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
+
+
+@pytest.mark.parametrize(("omega", "base", "eps"), [(0.94, FIG2, 0.01), (0.94, FIG2_MIRROR, 0.01), (1.2, FIG2, 0.1)])
+def test_sliding_orbit_against_richardson(omega, base, eps):
+    # every derivative (the orbit through the sliding entry's saltation and the sliding field's
+    # variational equations, the extrema, the Floquet multiplier) against Richardson references of
+    # reshot sliding orbits, to 1e-8 with the floor of _check; x1 is held constant by the sliding
+    # motion (stick: x2 = 0), so the time of its extremum there is not differentiable
+    params = ["c_plus", "c_minus", "eps", "R"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity("bilinear-damping", omega, params, DISC, eps=eps, values=base)
+        assert "sliding" in res.notes[0]
+        flat = "x1_t_min" if base is FIG2 else "x1_t_max"
+        assert set(res.not_differentiable) == {flat} and "on an interval" in res.not_differentiable[flat]
+        for p in params:
+            p0 = res.parameter_values[p]
+            refs = [_sliding_reference(omega, base, eps, p, p0, h, res.orbit.z0) for h in (1e-2, 1e-3)]
+            for name, d in res.derivatives[p].items():
+                size = res.values["period"] if "_t_" in name else abs(res.values[name])
+                err = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
+                assert err <= 1e-8, (p, name, d, [ref[name] for ref in refs])
+
+
+def _sliding_orbit(base, eps, omega, params, values=None):
+    from pwlreduce.periodic import ShootingOptions, shoot
+    from pwlreduce.sensitivity._orbit import _problem, _sliding_orbit, array_derivative, solve_sliding
+    from pwlreduce.sensitivity._sliding import SlidingOrbit
+
+    vals = {**base, **(values or {})}
+    pb = _problem("bilinear-damping", omega, params or ["c_plus"], DISC, eps, vals, None, 1, 1, 1e-3, "t")
+    opt = ShootingOptions(tol=1e-12)
+    orbit = shoot(pb.base, omega, None, options=opt)
+    derivs = [array_derivative(pb, p, pb.rt, 1e-3) for p in params]
+    so = _sliding_orbit(SlidingOrbit, pb.rt, pb.rt.period, orbit.z0, opt, 1, "t", derivs, "")
+    if params:
+        solve_sliding(so, orbit)
+    return so
+
+
+def test_sliding_lift_derivatives_inside_and_at_the_entry():
+    # the formulas of an extremum inside a sliding phase and of a one-sided one at a sliding entry
+    # (not reached by the paper's models' extrema), checked where they apply to any time: the
+    # Filippov-weighted lift's value and rate at a fixed time inside the sliding phase, and the
+    # value at the entry along the entry, against Richardson differences of reshot orbits
+    omega, p, p0 = 0.94, "c_minus", 1.8
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        so = _sliding_orbit(FIG2, 0.01, omega, [p])
+        g = next(i for i, s in enumerate(so.segs) if s.kind == "slide")
+        sg = so.segs[g]
+        tm = 0.5 * (sg.t0 + sg.t1)
+        i_out = so.rt.output_names.index("y2")
+        h = 1e-30
+        z, S = so.at(tm, g)
+        o_c, do_c = so.output(sg, i_out, z + 1j * h * S[:, 0], tm, 0, h)
+        got = {"o": float(np.imag(o_c)) / h, "do": float(np.imag(do_c)) / h}
+        entry = so.extremum_derivative((0.0, sg.t0, g, 1, False, False), i_out)[0][0]
+
+        def at(q):
+            o2 = _sliding_orbit(FIG2, 0.01, omega, [], {p: q})
+            g2 = next(i for i, s in enumerate(o2.segs) if s.kind == "slide")
+            s2 = o2.segs[g2]
+            zz = o2.state(tm, g2)
+            o, do = o2.output(s2, i_out, zz, tm)
+            oe, _ = o2.output(s2, i_out, s2.z0, s2.t0)
+            return {"o": float(np.real(o)), "do": float(np.real(do)), "entry": float(np.real(oe))}
+
+        ref = _rich(at, p0, 1e-3 * p0)
+    # ö (the denominator of dt*/dp inside a sliding phase): a complex step in time along the flow
+    F = sg.M @ z + sg.N @ so.rt.phi(tm)
+    ddo = float(np.imag(so.output(sg, i_out, z + 1j * h * F, tm + 1j * h)[1])) / h
+    ref_t = _rich(lambda t: {"do": float(np.real(so.output(sg, i_out, so.state(t, g), t)[1]))}, tm, 1e-3)
+    assert abs(ddo - ref_t["do"]) <= 1e-8 * abs(ref_t["do"]), (ddo, ref_t)
+    assert abs(got["o"] - ref["o"]) <= 1e-8 * abs(ref["o"]), (got, ref)
+    assert abs(got["do"] - ref["do"]) <= 1e-8 * abs(ref["do"]), (got, ref)
+    assert abs(entry - ref["entry"]) <= 1e-8 * abs(ref["entry"]), (entry, ref)
+
+
+def test_sliding_orbit_gradient_and_cli(capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity("bilinear-damping", 0.94, ["c_plus", "c_minus"], DISC, eps=0.01, values=FIG2)
+        g = orbit_gradient("bilinear-damping", 0.94, "y1_max", ["c_plus", "c_minus"], DISC, eps=0.01, values=FIG2)
+    assert g.gradient == {p: res.derivatives[p]["y1_max"] for p in ("c_plus", "c_minus")}
+    assert "slides" in g.notes[0]
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.94", "--param", "c_plus", "--variant", DISC,
+                 "--eps", "0.01", "--set", "c_plus=0.01", "--set", "c_minus=1.8", "--json"]) == 0  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert out["derivatives"]["c_plus"]["x1_t_min"] is None and "x1_t_min" in out["not_differentiable"]
+    assert out["derivatives"]["c_plus"]["y1_max"] == pytest.approx(res.derivatives["c_plus"]["y1_max"], rel=1e-12)

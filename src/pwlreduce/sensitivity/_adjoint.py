@@ -16,6 +16,7 @@ from ..runtime.form import PWAModel
 from ._orbit import (
     _KIND_CROSSING,
     RuntimeDerivative,
+    SlidingOrbitError,
     _check_grazing,
     _extrema_values,
     _Orbit,
@@ -160,7 +161,33 @@ def orbit_gradient(
     # the orbit (the base model: its regions' data are the shooting's); the grazing check takes the
     # switching functions' extrema from a run that watches them only when a surface is not crossed
     max_events = options.max_events_per_period * k
-    run = base_run(rt, T, orbit.z0, options, k, who)
+    try:
+        run = base_run(rt, T, orbit.z0, options, k, who)
+    except SlidingOrbitError as exc:
+        # (a sliding orbit of the discontinuous ROM: the forward sensitivities along its segments)
+        fw = orbit_sensitivity(model, omega, list(pb.names), variant, eps, values, z0=orbit.z0, options=options,
+                               **{a: keywords[a] for a in ("system_file", "order", "n_periods", "rel_step")
+                                  if a in keywords})  # fmt: skip
+        missing = fw.not_differentiable.get(objective)
+        if missing is not None:
+            raise NotDifferentiableError(f"{who}: {objective}: {missing}") from None
+        name, _, tag = objective.rpartition("_")
+        return OrbitGradient(
+            omega=float(omega),
+            variant=variant if isinstance(variant, str) else ",".join(variant),
+            objective=str(objective),
+            value=float(fw.values[objective]),
+            t=float(fw.values[f"{name}_t_{tag}"]),
+            params=pb.names,
+            parameter_values=dict(pb.p0),
+            gradient={p: float(fw.derivatives[p][objective]) for p in pb.names},
+            adjoint=np.full(n, np.nan),
+            orbit=orbit,
+            notes=(
+                f"gradient: {exc}: taken from the forward sensitivities (orbit_sensitivity), not the adjoint",
+                *fw.notes[1:2],
+            ),  # fmt: skip
+        )
     kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
     crossed = set(s_ev[kinds == _KIND_CROSSING].tolist())
     if all(j in crossed for j in range(rt.n_surfaces)):

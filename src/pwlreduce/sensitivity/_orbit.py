@@ -948,7 +948,10 @@ def orbit_sensitivity(
     if SENSITIVITY_PATH == "engine" and not np.count_nonzero(rt.jumps):
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     elif np.count_nonzero(rt.jumps):  # (jump surfaces: the saltation of the segments' path only)
-        sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False)
+        try:
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False)
+        except SlidingOrbitError as exc:
+            return _sliding_sensitivity(pb, orbit, derivs, options, T, float(omega), variant, rel_step, str(exc))
     else:
         try:
             sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
@@ -1300,11 +1303,134 @@ def orbit_values(
     k = int(n_periods)
     orbit = shoot(m, omega, z0, n_periods=k, options=options)
     T = k * rt.period
-    run = base_run(rt, T, orbit.z0, options, k, "orbit_values")
+    try:
+        run = base_run(rt, T, orbit.z0, options, k, "orbit_values")
+    except SlidingOrbitError as exc:
+        from ._sliding import SlidingOrbit
+
+        so = _sliding_orbit(SlidingOrbit, rt, T, orbit.z0, options, k, "orbit_values", [], str(exc))
+        out, _ = so.extrema(RATE_ZERO_RTOL, TIE_RTOL)
+        out["period"] = float(T)
+        out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
+        return out, orbit
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
     return out, orbit
+
+
+class SlidingOrbitError(DiscontinuousSensitivityError):
+    """The orbit of a model with jump surfaces slides (raised by :func:`base_run`; the callers
+    take the sliding orbit's path, :mod:`._sliding`, which names what it does not cover)."""
+
+
+def _sliding_orbit(cls, rt, T, z0, options, k, who, derivs, where: str):
+    """:class:`._sliding.SlidingOrbit` of the orbit, its refusals prefixed by where it slides."""
+    kinds = [
+        "omega"
+        if isinstance(d, OmegaDerivative)
+        else "complex"
+        if isinstance(d, ComplexStepDerivative)
+        else "richardson"
+        for d in derivs
+    ]
+    try:
+        return cls(rt, T, z0, options, k, who, derivs, kinds)
+    except DiscontinuousSensitivityError as exc:
+        raise DiscontinuousSensitivityError(f"{where}: {exc}") from None
+
+
+def solve_sliding(so, orbit) -> None:
+    """∂F/∂p, dz*/dp = (I − Φ)⁻¹ ∂F/∂p and the periodic sensitivities of a sliding orbit ``so``
+    (:class:`._sliding.SlidingOrbit`), checked periodic."""
+    dz = _solve_orbit_derivative(orbit, so.period_map_derivative())
+    _check_periodic(so.periodic(dz), dz)
+
+
+def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step, where) -> OrbitSensitivity:
+    """:func:`orbit_sensitivity` of a sliding orbit (:mod:`._sliding`)."""
+    from ._sliding import SlidingOrbit
+
+    who = "orbit_sensitivity"
+    rt, names = pb.rt, pb.names
+    so = _sliding_orbit(SlidingOrbit, rt, T, orbit.z0, options, pb.k, who, derivs, where)
+    Phi = so.monodromy()
+    scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
+    if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
+        raise ConvergenceError(
+            f"{who}: the product of the segments' exponentials and saltations along the sliding orbit is not the "
+            f"shooting's monodromy (difference {float(np.max(np.abs(Phi - orbit.monodromy))):.3g})"
+        )
+    for bd in so.bounds:
+        if bd.kind != "exit" and abs(bd.rate) <= GRAZING_RTOL * max(1.0, float(np.max(np.abs(bd.jump)))):
+            raise NotDifferentiableError(f"{who}: the orbit reaches surface {rt.surface_names[bd.j]} tangentially "
+                                         f"at t = {bd.t:.12g}: not differentiable")  # fmt: skip
+    solve_sliding(so, orbit)
+    values_out, found_all = so.extrema(RATE_ZERO_RTOL, TIE_RTOL)
+    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
+    bad: dict[str, str] = {}
+    for (i, oname, tag), found in found_all.items():
+        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
+        if any(c[4] for c in found):
+            bad[vname] = bad[tname] = (
+                f"the {tag}imum of {oname} is at a kink of the output (t = {found[0][1]:.12g}): not differentiable here"
+            )
+            continue
+        per = [so.extremum_derivative(c, i) for c in found]
+        if len(found) > 1:
+            d_val = np.array([p_[0] for p_ in per])
+            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
+            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
+                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
+            else:
+                for j, p in enumerate(names):
+                    derivatives[p][vname] = float(d_val[0, j])
+            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
+            continue
+        dval, dt, degenerate = per[0]
+        for j, p in enumerate(names):
+            derivatives[p][vname] = float(dval[j])
+            if not degenerate and not found[0][5]:
+                derivatives[p][tname] = float(dt[j])
+        if found[0][5]:
+            bad[tname] = (
+                f"the {tag}imum of {oname} is reached on an interval (from t = {found[0][1]:.12g}, a sliding motion "
+                "that holds the output constant): its time is not differentiable"
+            )
+        elif degenerate:
+            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
+    values_out["period"] = float(T)
+    for p in names:
+        derivatives[p]["period"] = 0.0
+    mu_max, smooth = _floquet_max_abs(orbit)
+    values_out["floquet_max_abs"] = mu_max
+    if not smooth:
+        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
+    else:
+        _, dPhi = so.monodromy_derivative()
+        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
+        for j, p in enumerate(names):
+            derivatives[p]["floquet_max_abs"] = float(dmu[j])
+    notes = (
+        "orbit and extrema: forward sensitivities along the sliding orbit's segments (regions and the affine "
+        f"Filippov field), with the saltations at the crossings and sliding entries ({where})",
+        derivative_note(derivs, rel_step),
+        "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v), dΦ/dp with the saltation matrices' derivatives",
+        "period: kT with T = 2π/Ω does not depend on the parameters",
+    )
+    return OrbitSensitivity(
+        omega=float(omega),
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        params=names,
+        parameter_values=pb.p0,
+        values=values_out,
+        derivatives=derivatives,
+        not_differentiable=bad,
+        orbit_derivative={p: so.dz[:, j].copy() for j, p in enumerate(names)},
+        period_map_derivative={p: so.dF[:, j].copy() for j, p in enumerate(names)},
+        orbit=orbit,
+        notes=notes,
+    )
 
 
 def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str) -> ExactRun:
@@ -1326,12 +1452,7 @@ def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k
             )
             or f"from t = {run.t_end:.12g}"
         )
-        raise DiscontinuousSensitivityError(
-            f"{who}: the orbit of the model with jump surfaces slides ({where}, over [0, kT = {T:.12g}]): the "
-            "sensitivities of a sliding motion (the Filippov field's variational equations and the saltation at "
-            "the sliding entry and exit) are not implemented; only orbits that cross the jump surfaces transversally "
-            "are differentiated"
-        )
+        raise SlidingOrbitError(f"the orbit of the model with jump surfaces slides ({where}, over [0, kT = {T:.12g}])")
     if run.status != 0:
         raise ConvergenceError(f"{who}: the orbit's run stopped at t = {run.t_end:.12g}: {run.message}")
     return run
