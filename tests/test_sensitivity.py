@@ -176,12 +176,8 @@ FIG2 = dict(eps=0.01, values={"c_plus": 0.01, "c_minus": 1.8})
 def test_discontinuous_rom_sliding_orbit_refusals():
     # (the orbits that cross the jump surfaces or slide are differentiated:
     # tests/test_sensitivity_discontinuous.py; what is not covered says where the orbit slides)
-    match = r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 0 and t = 0\.08194\d*.*through t = 0.*not implemented"
+    match = r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 5\.867431\d* and t = 5\.922375\d*.*derivative in Ω"
     with pytest.raises(DiscontinuousSensitivityError, match=match):
-        orbit_sensitivity("bilinear-damping", 1.6, ["c_plus"], "discontinuous", **FIG2)
-    with pytest.raises(DiscontinuousSensitivityError, match=match):
-        orbit_values("bilinear-damping", 1.6, "discontinuous", **FIG2)
-    with pytest.raises(DiscontinuousSensitivityError, match=r"between t = 5\.867431\d*.*derivative in Ω"):
         orbit_sensitivity("bilinear-damping", 0.94, ["omega"], "discontinuous", **FIG2)
 
 
@@ -212,7 +208,7 @@ def test_cli_table_and_bad_input(capsys):
     assert (
         err.startswith("pwlreduce: error:") and "unknown parameter 'nope'" in err and len(err.strip().splitlines()) == 1
     )
-    assert main(["sensitivity", "bilinear-damping", "--omega", "1.6", "--param", "c_plus", "--variant",
+    assert main(["sensitivity", "bilinear-damping", "--omega", "0.94", "--param", "omega", "--variant",
                  "discontinuous", "--eps", "0.01", "--set", "c_plus=0.01", "--set", "c_minus=1.8"]) == 2  # fmt: skip
     assert "slides (on surface" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
@@ -281,7 +277,7 @@ def test_gradient_refuses():
     with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
         orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
     with pytest.raises(DiscontinuousSensitivityError, match="slides"):
-        orbit_gradient("bilinear-damping", 1.6, "x1_max", ["c_plus"], "discontinuous", **FIG2)
+        orbit_gradient("bilinear-damping", 0.94, "x1_max", ["omega"], "discontinuous", **FIG2)
 
 
 @pytest.mark.parametrize(

@@ -163,7 +163,17 @@ def _sliding_reference(omega, base, eps, param, p0, h_rel, z0):
     return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
 
 
-@pytest.mark.parametrize(("omega", "base", "eps"), [(0.94, FIG2, 0.01), (0.94, FIG2_MIRROR, 0.01), (1.2, FIG2, 0.1)])
+SLIDING_CASES = [
+    (0.94, FIG2, 0.01),
+    (0.94, FIG2_MIRROR, 0.01),
+    (1.2, FIG2, 0.1),
+    # (two sliding phases, one through t = 0; y2's minimum inside a sliding phase)
+    (1.6, FIG2, 0.01),
+    (2.5, FIG2, 0.01),
+]
+
+
+@pytest.mark.parametrize(("omega", "base", "eps"), SLIDING_CASES)
 def test_sliding_orbit_against_richardson(omega, base, eps):
     # every derivative (the orbit through the sliding entry's saltation and the sliding field's
     # variational equations, the extrema, the Floquet multiplier) against Richardson references of
@@ -182,6 +192,14 @@ def test_sliding_orbit_against_richardson(omega, base, eps):
             for name, d in res.derivatives[p].items():
                 size = res.values["period"] if "_t_" in name else abs(res.values[name])
                 err = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
+                if p == "R" and (name == "floquet_max_abs" or "_t_" in name):
+                    # the orbit scales with R (homogeneous surface, linear fields): the multipliers and
+                    # the times do not depend on it, the derivative is 0 and only its round-off is
+                    # measured.  At Ω = 2.5 the sliding starts at t = 0 with a small normal rate
+                    # (ṡ⁻ = −0.0028), whose 1/ṡ⁻² in dS/dp amplifies it to 3.4e-11 |μ| (3.2 × the floor
+                    # above): held to 1e-10 of the quantity instead
+                    assert abs(d) <= 1e-10 * size, (p, name, d)
+                    continue
                 assert err <= 1e-8, (p, name, d, [ref[name] for ref in refs])
 
 

@@ -218,8 +218,23 @@ class SlidingOrbit:
                                  sm.surface, sm.region_minus, sm.region_plus))  # fmt: skip
             else:
                 raise refuse(who, f"the sliding field on {rt.surface_names[ph.surface]} has no constant jump direction")
-        if not segs or segs[0].kind == "slide" or segs[-1].kind == "slide":
-            raise refuse(who, "a sliding phase through t = 0 (the period's start)")
+        # a sliding phase through t = 0 ≡ kT: the orbit starts on the surface, sliding (the Filippov
+        # layer's entry saltation at the start, from the side the start is assigned to)
+        self.start: _Boundary | None = None
+        self.start_seg: _Seg | None = None
+        if (
+            not segs
+            or (segs[0].kind == "slide") != (segs[-1].kind == "slide")
+            or (segs[0].kind == "slide" and segs[0].j != segs[-1].j)
+        ):
+            raise refuse(who, "a sliding phase that begins or ends at the period's start t = 0")
+        if segs[0].kind == "slide":
+            ev0 = fr.events[0] if fr.events else None
+            if ev0 is None or ev0.kind != "sliding-start" or ev0.t != 0.0 or ev0.region_before < 0:
+                raise refuse(who, "a sliding phase through t = 0 whose start is not a sliding onset")
+            r0 = int(ev0.region_before)
+            self.start_seg = _Seg(0.0, 0.0, "region", r0, segs[0].z0, rt.M[r0], rt.N[r0],
+                                  [d["M"][r0] for d in self.rows], [d["N"][r0] for d in self.rows])  # fmt: skip
         for ev in fr.events:
             if ev.kind == "crossing" and ev.region_before < 0:
                 raise refuse(who, f"a crossing of {ev.surface_name} during a sliding motion (t = {ev.t:.12g})")
@@ -227,14 +242,13 @@ class SlidingOrbit:
                 raise refuse(who, f"a repulsive sliding point on {ev.surface_name} (t = {ev.t:.12g})")
         self.segs = segs
         self.n, self.P = n, P
+        if self.start_seg is not None:
+            self.start = self._entry(self.start_seg, segs[0], 0.0, segs[0].j)
         # the boundaries and their saltations
         cross = {float(ev.t): ev for ev in fr.events if ev.kind == "crossing"}
-        lam = rt.Lambda
         self.bounds: list[_Boundary] = []
         for a_, b_ in zip(segs[:-1], segs[1:]):
             t = a_.t1
-            z, ph_ = b_.z0, rt.phi(t)
-            fa = a_.M @ z + a_.N @ ph_
             if a_.kind == "region" and b_.kind == "region":
                 got = cross.get(t)
                 if got is None:
@@ -244,19 +258,10 @@ class SlidingOrbit:
                 j = b_.j
             else:
                 j = a_.j
-            sz = rt.S_z[j]
             if a_.kind == "slide":  # an exit: s continuous, τ' from σ_ρ = 0
                 self.bounds.append(_Boundary("exit", t, j))
                 continue
-            fb = b_.M @ z + b_.N @ ph_
-            rate = float(sz @ fa + rt.S_phi[j] @ (lam @ ph_))
-            kind = "entry" if b_.kind == "slide" else "cross"
-            bd = _Boundary(kind, t, j, rate=rate, jump=fb - fa)
-            if kind == "entry" or rt.jumps[j]:
-                bd.S = np.eye(n) + np.outer((fb - fa) / rate, sz)
-                gp = np.array([dv.dS_z[j] @ z + dv.dS_phi[j] @ ph_ for dv in self.derivs])
-                bd.c = np.outer((fb - fa) / rate, gp) if P else np.zeros((n, 0))
-            self.bounds.append(bd)
+            self.bounds.append(self._entry(a_, b_, t, j))
         # the segments' exponentials
         self.E, self.F, self.J, self.Z = [], [], [], []
         for sg in segs:
@@ -267,6 +272,22 @@ class SlidingOrbit:
             self.E.append(X[:n, :n])
             self.F.append(np.array([X[q * n : (q + 1) * n, P * n : P * n + n] for q in range(P)]).reshape(P, n, n))
             self.J.append(np.array([X[q * n : (q + 1) * n, P * n :] @ Za for q in range(P)]).reshape(P, n))
+
+    def _entry(self, a_: _Seg, b_: _Seg, t: float, j: int) -> _Boundary:
+        """The boundary from a_ into b_ at t on surface j: a crossing (with the saltation of a jump
+        surface) or a sliding entry (the saltation into the sliding field)."""
+        rt, n = self.rt, self.n
+        z, ph = b_.z0, rt.phi(t)
+        fa, fb = a_.M @ z + a_.N @ ph, b_.M @ z + b_.N @ ph
+        sz = rt.S_z[j]
+        rate = float(sz @ fa + rt.S_phi[j] @ (rt.Lambda @ ph))
+        kind = "entry" if b_.kind == "slide" else "cross"
+        bd = _Boundary(kind, t, j, rate=rate, jump=fb - fa)
+        if kind == "entry" or rt.jumps[j]:
+            bd.S = np.eye(n) + np.outer((fb - fa) / rate, sz)
+            gp = np.array([dv.dS_z[j] @ z + dv.dS_phi[j] @ ph for dv in self.derivs])
+            bd.c = np.outer((fb - fa) / rate, gp) if self.P else np.zeros((n, 0))
+        return bd
 
     # -- propagation --
     def matrix(self, sg: _Seg) -> np.ndarray:
@@ -283,7 +304,7 @@ class SlidingOrbit:
         return H
 
     def monodromy(self) -> np.ndarray:
-        Phi = np.eye(self.n)
+        Phi = np.eye(self.n) if self.start is None or self.start.S is None else self.start.S.copy()
         for i, E in enumerate(self.E):
             Phi = E @ Phi
             if i < len(self.bounds) and self.bounds[i].S is not None:
@@ -292,6 +313,8 @@ class SlidingOrbit:
 
     def _run(self, s0: np.ndarray):
         s = s0.copy()
+        if self.start is not None:
+            s = self.start.S @ s + self.start.c
         starts, ends = [], []
         for i in range(len(self.segs)):
             starts.append(s)
@@ -364,34 +387,48 @@ class SlidingOrbit:
         return int(np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(self.segs) - 1))
 
     # -- the monodromy's derivative --
+    def _salt_derivative(self, bd: _Boundary, a_: _Seg, b_: _Seg, s_minus: np.ndarray, dtau: np.ndarray):
+        """dS/dp (P, n, n) of boundary bd's saltation matrix along the orbit (see
+        :meth:`._orbit._Saltation.derivative`), a_ → b_ the fields before and after."""
+        rt, n, P = self.rt, self.n, self.P
+        lam = rt.Lambda
+        z, ph = b_.z0, rt.phi(bd.t)
+        lph = lam @ ph
+        sz, j = rt.S_z[bd.j], bd.j
+        fa = a_.M @ z + a_.N @ ph
+        assert bd.jump is not None
+        dS = np.empty((P, n, n))
+        for q, dv in enumerate(self.derivs):
+            zt = s_minus[:, q] + fa * dtau[q]
+            pt = lph * dtau[q]
+            dfa = a_.M @ zt + a_.N @ pt + a_.dM[q] @ z + a_.dN[q] @ ph
+            dfb = b_.M @ zt + b_.N @ pt + b_.dM[q] @ z + b_.dN[q] @ ph
+            drate = dv.dS_z[j] @ fa + sz @ dfa + dv.dS_phi[j] @ lph + rt.S_phi[j] @ (lam @ pt)
+            dS[q] = (np.outer(dfb - dfa, sz) + np.outer(bd.jump, dv.dS_z[j])) / bd.rate - np.outer(bd.jump, sz) * (
+                drate / bd.rate**2
+            )
+        return dS
+
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ, dΦ/dp): the segments' Fréchet derivatives (with the boundaries' Δt'), the saltation
+        matrices' derivatives at the crossings of jump surfaces and the sliding entries."""
         n, P, K = self.n, self.P, len(self.segs)
         dt_ext = np.zeros((K + 1, P))
         dt_ext[1:K] = self.dtau
         ddt = np.diff(dt_ext, axis=0)
         Phi, dPhi = np.eye(n), np.zeros((P, n, n))
-        lam = self.rt.Lambda
+        if self.start is not None and self.start_seg is not None:  # (at t = 0, fixed: τ' = 0, s⁻ = dz*/dp)
+            assert self.start.S is not None
+            dPhi = self._salt_derivative(self.start, self.start_seg, self.segs[0], self.dz, np.zeros(P))
+            Phi = self.start.S.copy()
         for i in range(K):
             E = self.E[i]
             dE = self.F[i] + ddt[i][:, None, None] * (self.segs[i].M @ E)[None]
             dPhi = E @ dPhi + dE @ Phi
             Phi = E @ Phi
             if i < K - 1 and self.bounds[i].S is not None:
-                bd, a_, b_ = self.bounds[i], self.segs[i], self.segs[i + 1]
-                z, ph = b_.z0, self.rt.phi(bd.t)
-                lph = lam @ ph
-                sz, j = self.rt.S_z[bd.j], bd.j
-                dS = np.empty((P, n, n))
-                for q, dv in enumerate(self.derivs):
-                    zt = self.s_end[i][:, q] + (a_.M @ z + a_.N @ ph) * self.dtau[i, q]
-                    pt = lph * self.dtau[i, q]
-                    dfa = a_.M @ zt + a_.N @ pt + a_.dM[q] @ z + a_.dN[q] @ ph
-                    dfb = b_.M @ zt + b_.N @ pt + b_.dM[q] @ z + b_.dN[q] @ ph
-                    fa = a_.M @ z + a_.N @ ph
-                    drate = dv.dS_z[j] @ fa + sz @ dfa + dv.dS_phi[j] @ lph + self.rt.S_phi[j] @ (lam @ pt)
-                    assert bd.jump is not None
-                    dS[q] = (np.outer(dfb - dfa, sz) + np.outer(bd.jump, dv.dS_z[j])) / bd.rate - np.outer(
-                        bd.jump, sz) * (drate / bd.rate**2)  # fmt: skip
+                bd = self.bounds[i]
+                dS = self._salt_derivative(bd, self.segs[i], self.segs[i + 1], self.s_end[i], self.dtau[i])
                 dPhi = bd.S @ dPhi + dS @ Phi
                 Phi = bd.S @ Phi
         return Phi, dPhi
@@ -491,7 +528,8 @@ class SlidingOrbit:
                     oL, oR = o[-1, i], on[0, i]
                     rL, rR = sign * do[-1, i], sign * don[0, i]
                     tb = ts[-1] if g < K - 1 else 0.0
-                    if abs(oL - oR) > 1e-12 * size:  # the output jumps there
+                    # (the output jumps at an event; T ≡ 0 is none: the shooting's residual there)
+                    if g < K - 1 and abs(oL - oR) > 1e-12 * size:
                         if sign * (oL - oR) > 0 and rL >= -tiny:
                             cands.append((float(oL), float(ts[-1]), g, -1, False, False))
                         if sign * (oR - oL) > 0 and rR <= tiny:
@@ -506,10 +544,13 @@ class SlidingOrbit:
                 # a segment where the output is constant (a sliding motion that holds it, e.g. x2 = 0
                 # sticking): an extremum reached on an interval when the rate before it is of the
                 # one sign and after it of the other; its value follows the segment's start
+                wrap = self.start is not None  # (a sliding phase through t = 0: segments K − 1 and 0)
                 for g, (ts, zz, o, do) in enumerate(per):
-                    if g == 0 or g == K - 1 or np.any(np.abs(do[:, i]) > tiny):
+                    if g == 0 or np.any(np.abs(do[:, i]) > tiny):
                         continue
-                    before, after = sign * per[g - 1][3][:, i], sign * per[g + 1][3][:, i]
+                    if g == K - 1 and not (wrap and K > 2 and not np.any(np.abs(per[0][3][:, i]) > tiny)):
+                        continue
+                    before, after = sign * per[g - 1][3][:, i], sign * per[(g + 1) % K if g < K - 1 else 1][3][:, i]
                     left = next((x for x in before[::-1] if abs(x) > tiny), 0.0)
                     right = next((x for x in after if abs(x) > tiny), 0.0)
                     if left > 0 > right:
@@ -519,7 +560,10 @@ class SlidingOrbit:
                 best = max(sign * c[0] for c in cands)
                 assert self.fr.maxima is not None and self.fr.minima is not None  # (extrema_from = 0)
                 eng = float(self.fr.maxima[i] if sign > 0 else self.fr.minima[i])
-                if abs(best - sign * eng) > 1e-8 * size:
+                # (the engine samples a Filippov-weighted lift along a sliding phase, 257 samples and
+                # a parabola: its extremum there is good to ~1e-7; the one located here is exact)
+                at_slide = any(self.segs[c[2]].kind == "slide" and sign * c[0] >= best - tie_rtol * size for c in cands)
+                if abs(best - sign * eng) > (1e-6 if at_slide else 1e-8) * size:
                     raise ConvergenceError(
                         f"{self.who}: the extremum of {oname} located at {sign * best!r} is not the engine's {eng!r}"
                     )
