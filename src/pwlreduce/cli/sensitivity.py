@@ -79,7 +79,7 @@ def add(subparsers) -> None:
     add_variant(
         g,
         "the model: full or a ROM (auto, the default; min, max, far-field, critical, rules per fast variable, "
-        "or discontinuous while its orbit crosses the jump surfaces without sliding)",
+        "or discontinuous: crossings of its jump surfaces and sliding on them)",
         default="auto",
     )
     g.add_argument(

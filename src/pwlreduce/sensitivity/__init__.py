@@ -70,9 +70,11 @@ only).  Only ṡ jumps (by M'-terms), which the augmented model's region change 
 jump surfaces and needs no Filippov layer.  The discontinuous ROM (Eq. 20) has f⁺ ≠ f⁻: where
 its orbit crosses a jump surface transversally, s jumps by (f⁻ − f⁺) τ', i.e.
 s⁺ = S s⁻ + (f⁺ − f⁻) ∂s_j/∂p / ṡ⁻_j with S = I + (f⁺ − f⁻) S_z[j]ᵀ / ṡ⁻_j the monodromy's saltation
-matrix (docs/sensitivity.md, "Jump surfaces"); a sliding orbit, whose s follows the sliding flow,
-is refused (:class:`~pwlreduce.errors.DiscontinuousSensitivityError`, naming the surface and the
-sliding interval).  At a grazing (ṡ_j = 0 at the
+matrix (docs/sensitivity.md, "Jump surfaces"); along a sliding motion s follows the affine
+Filippov field's variational equation, with the saltation at the sliding entry
+(:mod:`pwlreduce.sensitivity._sliding`); what that does not cover is refused
+(:class:`~pwlreduce.errors.DiscontinuousSensitivityError`, naming the surface and the sliding
+interval).  At a grazing (ṡ_j = 0 at the
 crossing, or a switching function touching 0) τ' is infinite and nothing is differentiable
 (:class:`~pwlreduce.errors.NotDifferentiableError`).
 

@@ -897,8 +897,9 @@ def orbit_sensitivity(
         Parameter names: the model's parameters (``system.params``) and ``eps``.
     variant : str or sequence of str
         ``full`` or a continuous ROM (see :func:`pwlreduce.reduction.build_model`); not
-        ``discontinuous`` (a Filippov system) while its orbit crosses the jump surfaces
-        transversally (the saltation of the sensitivities at each crossing); not ``near-field``.
+        ``discontinuous`` (a Filippov system: the saltation of the sensitivities at each crossing
+        of a jump surface and sliding entry, the sliding field's variational equations); not
+        ``near-field``.
     eps : float, optional
         ε (default: the model's).
     values : mapping of str to float, optional
@@ -924,8 +925,8 @@ def orbit_sensitivity(
     Raises
     ------
     DiscontinuousSensitivityError
-        For a model with jump surfaces (the discontinuous ROM) whose orbit slides on one (the
-        message names the surface and the sliding interval).
+        For a sliding orbit of a model with jump surfaces that :mod:`._sliding` does not cover
+        (the message names the surface and the sliding interval, and what is not covered).
     NotDifferentiableError
         For a grazing orbit, a Floquet multiplier 1 (a fold: I − Φ singular), or a model whose
         region structure changes with a parameter.
