@@ -173,12 +173,24 @@ def test_clearance_roms():
 FIG2 = dict(eps=0.01, values={"c_plus": 0.01, "c_minus": 1.8})
 
 
-def test_discontinuous_rom_sliding_orbit_refusals():
+def test_discontinuous_rom_sliding_orbit_refusals(monkeypatch):
     # (the orbits that cross the jump surfaces or slide are differentiated:
-    # tests/test_sensitivity_discontinuous.py; what is not covered says where the orbit slides)
-    match = r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 5\.867431\d* and t = 5\.922375\d*.*derivative in Ω"
+    # tests/test_sensitivity_discontinuous.py; what is not covered says where the orbit slides and
+    # why): a sliding field without a constant jump direction (the general nonlinear sliding ODE),
+    # forced here on the paper's ROM
+    import dataclasses
+
+    import pwlreduce.engine.filippov as fil
+
+    real = fil.sliding_model
+    monkeypatch.setattr(fil, "sliding_model", lambda *a: dataclasses.replace(real(*a), affine=False, reason="test"))
+    match = (
+        r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 5\.8674\d* and t = 5\.9223\d*.*no constant jump direction"
+    )
     with pytest.raises(DiscontinuousSensitivityError, match=match):
-        orbit_sensitivity("bilinear-damping", 0.94, ["omega"], "discontinuous", **FIG2)
+        orbit_sensitivity("bilinear-damping", 0.94, ["c_plus"], "discontinuous", **FIG2)
+    with pytest.raises(DiscontinuousSensitivityError, match=match):
+        orbit_gradient("bilinear-damping", 0.94, "x1_max", ["c_plus"], "discontinuous", **FIG2)
 
 
 def test_unknown_parameter():
@@ -208,9 +220,6 @@ def test_cli_table_and_bad_input(capsys):
     assert (
         err.startswith("pwlreduce: error:") and "unknown parameter 'nope'" in err and len(err.strip().splitlines()) == 1
     )
-    assert main(["sensitivity", "bilinear-damping", "--omega", "0.94", "--param", "omega", "--variant",
-                 "discontinuous", "--eps", "0.01", "--set", "c_plus=0.01", "--set", "c_minus=1.8"]) == 2  # fmt: skip
-    assert "slides (on surface" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
     assert "--param" in capsys.readouterr().err
 
@@ -276,8 +285,6 @@ def test_gradient_half_car_and_roms():
 def test_gradient_refuses():
     with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
         orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
-    with pytest.raises(DiscontinuousSensitivityError, match="slides"):
-        orbit_gradient("bilinear-damping", 0.94, "x1_max", ["omega"], "discontinuous", **FIG2)
 
 
 @pytest.mark.parametrize(

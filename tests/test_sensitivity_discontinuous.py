@@ -270,3 +270,42 @@ def test_sliding_orbit_gradient_and_cli(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["derivatives"]["c_plus"]["x1_t_min"] is None and "x1_t_min" in out["not_differentiable"]
     assert out["derivatives"]["c_plus"]["y1_max"] == pytest.approx(res.derivatives["c_plus"]["y1_max"], rel=1e-12)
+
+
+@pytest.mark.parametrize(("omega", "eps"), [(0.94, 0.01), (1.6, 0.01)])
+def test_sliding_orbit_omega_derivatives(omega, eps):
+    # Ω at fixed phase through the sliding field too ((M_F, N_F) of the θ-form), against the
+    # Richardson difference in Ω of reshot sliding orbits
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = orbit_sensitivity("bilinear-damping", omega, ["omega"], DISC, eps=eps, values=FIG2)
+        ref = _rich(
+            lambda w: orbit_values("bilinear-damping", w, DISC, eps=eps, values=FIG2, z0=res.orbit.z0)[0],
+            omega,
+            1e-3 * omega,
+        )
+    assert res.derivatives["omega"]["period"] == pytest.approx(-2 * np.pi / omega**2, rel=1e-14)
+    for name, d in res.derivatives["omega"].items():
+        size = res.values["period"] if "_t_" in name else abs(res.values[name])
+        assert abs(d - ref[name]) <= 1e-8 * (abs(ref[name]) + 1e-3 * size), (name, d, ref[name])
+
+
+def test_frc_peak_of_sliding_orbits():
+    # the FRC's peak over a band whose orbits slide (Fig. 2's parameters): value and frequency
+    # against the Richardson difference of the peak recomputed at c⁻ ± h (measured 7e-11, 1.5e-10)
+    from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity
+
+    band = (0.7, 1.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = frc_peak_sensitivity("bilinear-damping", band, ["c_minus"], "x1", DISC, eps=0.01, values=FIG2)
+
+        def f(p):
+            v, w = frc_peak("bilinear-damping", band, "x1", DISC, eps=0.01, values={**FIG2, "c_minus": p})
+            return {"peak": v, "omega": w}
+
+        ref = _rich(f, 1.8, 1e-3 * 1.8)
+    assert res.not_differentiable == {}
+    d = res.derivatives["c_minus"]
+    assert abs(d["x1_peak"] - ref["peak"]) <= 1e-8 * abs(ref["peak"])
+    assert abs(d["x1_peak_omega"] - ref["omega"]) <= 1e-8 * abs(ref["omega"])

@@ -1392,7 +1392,8 @@ def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step
         for j, p in enumerate(names):
             derivatives[p][vname] = float(dval[j])
             if not degenerate and not found[0][5]:
-                derivatives[p][tname] = float(dt[j])
+                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
+                derivatives[p][tname] = float(dt[j]) - (found[0][1] / omega if p in OMEGA_NAMES else 0.0)
         if found[0][5]:
             bad[tname] = (
                 f"the {tag}imum of {oname} is reached on an interval (from t = {found[0][1]:.12g}, a sliding motion "
@@ -1402,7 +1403,7 @@ def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step
             bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
     values_out["period"] = float(T)
     for p in names:
-        derivatives[p]["period"] = 0.0
+        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
     mu_max, smooth = _floquet_max_abs(orbit)
     values_out["floquet_max_abs"] = mu_max
     if not smooth:

@@ -35,9 +35,12 @@ time), and their derivatives (the envelope formula, the time by the implicit fun
 are complex steps of the lift and its rate along (s, p).  An extremum at a sliding entry (where
 the weighted lift jumps) is a one-sided limit, differentiated along the entry (dt*/dp = τ').
 
+A sliding phase through t = 0 starts on the surface: the entry saltation at t = 0 (τ' = 0).  Ω is a
+parameter at fixed phase (:class:`._orbit.OmegaDerivative`): the sliding field of the θ-form.
+
 Not covered (DiscontinuousSensitivityError): a sliding field of non-constant jump direction (the
-general nonlinear sliding ODE), a crossing of another surface during a sliding motion, a sliding
-phase through t = 0, a keyed region selector, and Ω as the parameter.
+general nonlinear sliding ODE), a crossing of another surface during a sliding motion, a
+repulsive sliding point, a keyed region selector.
 """
 
 from __future__ import annotations
@@ -102,11 +105,18 @@ def field_derivatives(rt: PWAModel, derivs, kinds, j: int, rm: int, rp: int, cho
     made them)."""
     Lam = rt.Lambda
     out = []
+    w0 = rt.omega
     for dv, kind in zip(derivs, kinds):
-        if kind == "omega":
-            raise refuse(who, "the derivative in Ω of a sliding orbit")
 
-        def at(form):
+        def at(form, kind=kind):
+            if kind == "omega":
+                # Ω at fixed phase θ = Ωt (OmegaDerivative): the field in θ is
+                # (M_F, N_F)(M/Ω, N/Ω, Λ/Ω) = (M_F, N_F)/Ω (degree 1) with Λ/Ω fixed; its derivative
+                # times Ω is the fixed-phase (M_F', N_F') of the t-form's convention
+                w = form.omega
+                MF, NF = sliding_field(form.M[rm] / w, form.M[rp] / w, form.N[rm] / w, form.N[rp] / w, form.S_z[j],
+                                       form.S_phi[j], Lam / w0, choice)  # fmt: skip
+                return MF * w0, NF * w0
             return sliding_field(form.M[rm], form.M[rp], form.N[rm], form.N[rp], form.S_z[j], form.S_phi[j], Lam,
                                  choice)  # fmt: skip
 
