@@ -309,3 +309,42 @@ def test_frc_peak_of_sliding_orbits():
     d = res.derivatives["c_minus"]
     assert abs(d["x1_peak"] - ref["peak"]) <= 1e-8 * abs(ref["peak"])
     assert abs(d["x1_peak_omega"] - ref["omega"]) <= 1e-8 * abs(ref["omega"])
+
+
+HALF_CAR_SLIDING = [
+    # (asymmetric dampers: the discontinuous ROM's orbit slides on a damper's surface and crosses the
+    # other damper's surface while sliding, front or rear)
+    ({"zeta_f_plus": 0.01, "zeta_f_minus": 1.5, "zeta_r_plus": 0.01, "zeta_r_minus": 1.5}, 2.0),
+    ({"zeta_f_plus": 1.5, "zeta_f_minus": 0.01}, 2.0),
+]
+
+
+@pytest.mark.parametrize(("values", "omega"), HALF_CAR_SLIDING)
+def test_half_car_sliding_with_a_crossing_while_sliding(values, omega):
+    from pwlreduce.sensitivity import _sliding
+
+    p = "zeta_r_plus"
+    seen = []
+    real = _sliding.SlidingOrbit._entry
+
+    def entry(self, a_, b_, t, j):  # (records the boundaries that leave a sliding phase on another surface)
+        if a_.kind == "slide":
+            seen.append((t, j))
+        return real(self, a_, b_, t, j)
+
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
+        warnings.simplefilter("ignore")
+        mp.setattr(_sliding.SlidingOrbit, "_entry", entry)
+        res = orbit_sensitivity("half-car", omega, [p], DISC, values=values)
+        assert seen and "sliding" in res.notes[0]
+        p0 = res.parameter_values[p]
+        refs = [
+            _rich(
+                lambda q: orbit_values("half-car", omega, DISC, values={**values, p: q}, z0=res.orbit.z0)[0], p0, h * p0
+            )
+            for h in (1e-2, 1e-3)
+        ]
+    for name, d in res.derivatives[p].items():
+        size = res.values["period"] if "_t_" in name else abs(res.values[name])
+        err = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
+        assert err <= 1e-8, (name, d, [ref[name] for ref in refs])

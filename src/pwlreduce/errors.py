@@ -117,10 +117,9 @@ class NotDifferentiableError(PwlReduceError, ArithmeticError):
 class DiscontinuousSensitivityError(PwlReduceError, ValueError):
     """Sensitivities of a model with jump surfaces (the discontinuous ROM, Eq. 20, a Filippov
     system) that are not implemented: the sliding orbits not covered (a jump of non-constant
-    direction, a crossing of another surface while sliding, a repulsive point, a keyed selector;
-    the message names the surface and the sliding interval).  Orbits that
-    cross the jump surfaces transversally or slide on them (a constant jump direction, the paper's
-    ROMs) are differentiated (:mod:`pwlreduce.sensitivity`)."""
+    direction, a repulsive point, a keyed selector; the message names the surface and the
+    sliding interval).  Orbits that cross the jump surfaces transversally or slide on them (a
+    constant jump direction, the paper's ROMs) are differentiated (:mod:`pwlreduce.sensitivity`)."""
 
 
 class RepellingManifoldError(PwlReduceError):

@@ -39,8 +39,9 @@ A sliding phase through t = 0 starts on the surface: the entry saltation at t = 
 parameter at fixed phase (:class:`._orbit.OmegaDerivative`): the sliding field of the θ-form.
 
 Not covered (DiscontinuousSensitivityError): a sliding field of non-constant jump direction (the
-general nonlinear sliding ODE), a crossing of another surface during a sliding motion, a
-repulsive sliding point, a keyed region selector.
+general nonlinear sliding ODE), a repulsive sliding point, a keyed region selector.  A crossing
+of another surface k during a sliding motion is a boundary with the saltation on s_k between the
+sliding fields (or into the region the motion leaves to), as the Filippov layer's Jacobian.
 """
 
 from __future__ import annotations
@@ -246,8 +247,6 @@ class SlidingOrbit:
             self.start_seg = _Seg(0.0, 0.0, "region", r0, segs[0].z0, rt.M[r0], rt.N[r0],
                                   [d["M"][r0] for d in self.rows], [d["N"][r0] for d in self.rows])  # fmt: skip
         for ev in fr.events:
-            if ev.kind == "crossing" and ev.region_before < 0:
-                raise refuse(who, f"a crossing of {ev.surface_name} during a sliding motion (t = {ev.t:.12g})")
             if ev.kind == "repulsive":
                 raise refuse(who, f"a repulsive sliding point on {ev.surface_name} (t = {ev.t:.12g})")
         self.segs = segs
@@ -257,8 +256,16 @@ class SlidingOrbit:
         # the boundaries and their saltations
         cross = {float(ev.t): ev for ev in fr.events if ev.kind == "crossing"}
         self.bounds: list[_Boundary] = []
+        # (a crossing of another surface k during a sliding motion: the sliding field changes, or
+        # the motion leaves the surface there; its saltation is on s_k, the Filippov layer's)
+        while_sliding = {
+            float(ev.t): int(ev.surface) for ev in fr.events if ev.kind == "crossing" and ev.region_before < 0
+        }
         for a_, b_ in zip(segs[:-1], segs[1:]):
             t = a_.t1
+            if a_.kind == "slide" and t in while_sliding:
+                self.bounds.append(self._entry(a_, b_, t, while_sliding[t]))
+                continue
             if a_.kind == "region" and b_.kind == "region":
                 got = cross.get(t)
                 if got is None:
@@ -291,9 +298,9 @@ class SlidingOrbit:
         fa, fb = a_.M @ z + a_.N @ ph, b_.M @ z + b_.N @ ph
         sz = rt.S_z[j]
         rate = float(sz @ fa + rt.S_phi[j] @ (rt.Lambda @ ph))
-        kind = "entry" if b_.kind == "slide" else "cross"
+        kind = "entry" if b_.kind == "slide" and a_.kind == "region" else "cross"
         bd = _Boundary(kind, t, j, rate=rate, jump=fb - fa)
-        if kind == "entry" or rt.jumps[j]:
+        if kind == "entry" or rt.jumps[j] or a_.kind == "slide":
             bd.S = np.eye(n) + np.outer((fb - fa) / rate, sz)
             gp = np.array([dv.dS_z[j] @ z + dv.dS_phi[j] @ ph for dv in self.derivs])
             bd.c = np.outer((fb - fa) / rate, gp) if self.P else np.zeros((n, 0))
