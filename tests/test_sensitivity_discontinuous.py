@@ -348,3 +348,18 @@ def test_half_car_sliding_with_a_crossing_while_sliding(values, omega):
         size = res.values["period"] if "_t_" in name else abs(res.values[name])
         err = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
         assert err <= 1e-8, (name, d, [ref[name] for ref in refs])
+
+
+def test_optimize_on_the_discontinuous_rom():
+    # the design's gradients through the discontinuous ROM (its orbits cross or slide): the optimiser
+    # runs on it and the full model is verified at the optimum (peak:x1 of the quarter car has its
+    # optimum at the bounds' corner of largest damping, as on the other models)
+    from pwlreduce.sensitivity.design import optimize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize("bilinear-damping", {"c_minus": (0.05, 1.0), "c_plus": (0.05, 1.0)}, "peak:x1", "0.5:1.5:0.02",
+                       variant=DISC)  # fmt: skip
+    assert res.variant == DISC
+    assert res.optimum == pytest.approx({"c_minus": 1.0, "c_plus": 1.0}, abs=1e-6)
+    assert np.isfinite(res.objective_rom) and np.isfinite(res.objective_full)

@@ -54,8 +54,8 @@ _HELPS = {
     "objective": "peak:OUTPUT, amplitude:OUTPUT, integral:peak:OUTPUT or integral:amplitude:OUTPUT (default peak:x1)",
     "omega": "the band grid, e.g. 0.5:1.5:0.01",
     "constraint": "a band constraint (repeatable), e.g. amplitude:x1<=0.8",
-    "variant": "the optimisation model: a continuous ROM (auto, the default; min, max, far-field, critical, or rules "
-    "per fast variable) or full",
+    "variant": "the optimisation model: a ROM (auto, the default; min, max, far-field, critical, discontinuous, or "
+    "rules per fast variable) or full",
     "start": "the start of a parameter (repeatable; default: 0.4, 0.6, 0.4, ... of the widths of the bounds)",
     "max-iter": "SLSQP iterations (default 60)",
     "json": '{"optimum": {param: value}, "objective_rom": ..., "objective_full": ..., "evaluations": N, ...}',

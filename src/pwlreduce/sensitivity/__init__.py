@@ -2,7 +2,8 @@
 
 :func:`orbit_sensitivity` differentiates, with respect to any named parameter p of a system
 (a model parameter, a system file's ``[parameters]`` entry, or ε), the periodic orbit of the full
-model or of a continuous ROM, the maximum and minimum of every lifted output over the orbit,
+model or of any ROM (the discontinuous one included), the maximum and minimum of every lifted
+output over the orbit,
 the times where they occur, and the largest modulus of the Floquet multipliers.
 :func:`orbit_values` gives the same quantities without derivatives, and :func:`orbit_gradient`
 the gradient of one of the output extrema in many parameters by the adjoint of the period map.

@@ -683,7 +683,7 @@ def optimize(
     ------
     ParameterError
         For an unknown parameter or output, bad bounds, an unknown objective or constraint, a
-        start outside the bounds, or the discontinuous or near-field variant.
+        start outside the bounds, or the near-field variant.
     """
     with single_blas():  # once, not per orbit solve
         return _optimize(
@@ -705,10 +705,10 @@ def _optimize(
     names = tuple(bounds)
     q_obj = parse_quantity(objective)
     cons = [parse_constraint(c) for c in constraints]
-    if isinstance(variant, str) and variant in ("discontinuous", "near-field"):
+    if isinstance(variant, str) and variant == "near-field":
         raise ParameterError(
-            f"optimize: variant {variant!r} is not supported (no gradients through a Filippov system; near-field "
-            "changes with the parameters): use full or a continuous ROM (auto, min, max, far-field, critical)"
+            "optimize: variant 'near-field' is not supported (it changes with the parameters): use full or another "
+            "ROM (auto, min, max, far-field, critical, discontinuous)"
         )
     grid = frequency_grid(omega)
     if np.any(np.diff(grid) <= 0):
