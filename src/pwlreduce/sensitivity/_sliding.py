@@ -513,10 +513,9 @@ class SlidingOrbit:
             zz = (X @ self.Z[i])[:, : self.n]
             o = np.empty((ts.size, no))
             do = np.empty((ts.size, no))
-            for c in range(ts.size):
-                for q in range(no):
-                    a, b = self.output(sg, q, zz[c], ts[c])
-                    o[c, q], do[c, q] = float(np.real(a)), float(np.real(b))
+            for q in range(no):  # (the closed forms take the grid's states as columns)
+                a, b = self.output(sg, q, zz.T, ts)
+                o[:, q], do[:, q] = np.real(a), np.real(b)
             per.append((ts, zz, o, do))
         values: dict = {}
         found_all: dict = {}
