@@ -105,15 +105,32 @@ def test_bilinear_stiffness_full_and_min():
 
 def test_system_file_full_and_min():
     # a system file's sympy entries evaluated at a complex parameter: exact arrays' derivatives for
-    # its full model and its ROMs (the bump stop's k_b and δ, the damper's c⁺; the full model's
-    # reference for δ is left out: reshot at some δ ± h its x1 minimum is not found, ConvergenceError)
+    # its full model and its ROMs (the bump stop's k_b and δ, the damper's c⁺ and c⁻)
     bump = "examples/quarter_car_bump.toml"
-    for variant, params in (("full", ["k_b", "c_plus"]), ("min", ["k_b", "delta", "c_plus"])):
+    for variant, params in (("full", ["k_b", "c_plus", "delta", "c_minus"]), ("min", ["k_b", "delta", "c_plus"])):
         res, _ = _check(None, 0.9, params, variant, system_file=bump)
         assert _complex_stepped(res, params)
         assert res.derivatives["k_b"]["x1_max"] != 0.0
     res, _ = _check(None, 0.9, ["c_minus", "R"], "min", system_file="examples/quarter_car.toml")
     assert _complex_stepped(res, ["c_minus", "R"])
+
+
+def test_extremum_at_a_crossing_where_the_rate_vanishes():
+    # regression: x1 = x − z of the bump-stop quarter car has ẋ1 = x2 − y2, the damper's switching
+    # function, so its minimum is at the damper's crossing, where ȯ = 0 on both sides up to round-off
+    # (±0.0 or ±1e-17): at c⁻ − 1e-3 |c⁻| and δ ± 0.25 % the signs came out as (0, 0) or (0, −) and
+    # no candidate was found ("no extremum of output x1 found"); it is a smooth extremum, not a kink
+    bump = "examples/quarter_car_bump.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for variant, name, p in (("full", "c_minus", 0.0999), ("full", "delta", 0.50125), ("full", "delta", 0.49875),
+                                 ("min", "c_minus", 0.10005)):  # fmt: skip
+            base, orbit = orbit_values(None, 0.9, variant, system_file=bump)
+            got, _ = orbit_values(None, 0.9, variant, values={name: p}, z0=orbit.z0, system_file=bump)
+            assert abs(got["x1_min"] - base["x1_min"]) < 1e-2
+            assert abs(got["x1_t_min"] - base["x1_t_min"]) < 1e-2
+        res = orbit_sensitivity(None, 0.9, ["c_minus"], "full", system_file=bump)
+        assert "x1_min" in res.derivatives["c_minus"] and "x1_t_min" in res.derivatives["c_minus"]
 
 
 def test_clearance_gap_full():
@@ -152,9 +169,28 @@ def test_clearance_roms():
     _check("clearance", 1.0, ["gap", "k_c"], "auto")
 
 
-def test_discontinuous_rom_is_refused():
-    with pytest.raises(DiscontinuousSensitivityError, match="Filippov"):
-        orbit_sensitivity("bilinear-damping", 0.9, ["c_plus"], "discontinuous")
+#: the paper's Fig. 2, whose discontinuous ROM's orbit slides once per period for 0.05494
+FIG2 = dict(eps=0.01, values={"c_plus": 0.01, "c_minus": 1.8})
+
+
+def test_discontinuous_rom_sliding_orbit_refusals(monkeypatch):
+    # (the orbits that cross the jump surfaces or slide are differentiated:
+    # tests/test_sensitivity_discontinuous.py; what is not covered says where the orbit slides and
+    # why): a sliding field without a constant jump direction (the general nonlinear sliding ODE),
+    # forced here on the paper's ROM
+    import dataclasses
+
+    import pwlreduce.engine.filippov as fil
+
+    real = fil.sliding_model
+    monkeypatch.setattr(fil, "sliding_model", lambda *a: dataclasses.replace(real(*a), affine=False, reason="test"))
+    match = (
+        r"slides \(on surface h\(x, h_c\(x, t\)\) between t = 5\.8674\d* and t = 5\.9223\d*.*no constant jump direction"
+    )
+    with pytest.raises(DiscontinuousSensitivityError, match=match):
+        orbit_sensitivity("bilinear-damping", 0.94, ["c_plus"], "discontinuous", **FIG2)
+    with pytest.raises(DiscontinuousSensitivityError, match=match):
+        orbit_gradient("bilinear-damping", 0.94, "x1_max", ["c_plus"], "discontinuous", **FIG2)
 
 
 def test_unknown_parameter():
@@ -184,9 +220,6 @@ def test_cli_table_and_bad_input(capsys):
     assert (
         err.startswith("pwlreduce: error:") and "unknown parameter 'nope'" in err and len(err.strip().splitlines()) == 1
     )
-    assert main(["sensitivity", "bilinear-damping", "--omega", "0.9", "--param", "c_plus", "--variant",
-                 "discontinuous"]) == 2  # fmt: skip
-    assert "Filippov" in capsys.readouterr().err
     assert main(["sensitivity", "bilinear-damping", "--omega", "0.9"]) == 2  # --param is required
     assert "--param" in capsys.readouterr().err
 
@@ -252,8 +285,6 @@ def test_gradient_half_car_and_roms():
 def test_gradient_refuses():
     with pytest.raises(ParameterError, match="unknown objective 'z9_max'.*x1_max"):
         orbit_gradient("bilinear-damping", 0.9, "z9_max", ["c_plus"], "full")
-    with pytest.raises(DiscontinuousSensitivityError):
-        orbit_gradient("bilinear-damping", 0.9, "x1_max", ["c_plus"], "discontinuous")
 
 
 @pytest.mark.parametrize(

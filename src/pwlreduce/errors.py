@@ -116,9 +116,10 @@ class NotDifferentiableError(PwlReduceError, ArithmeticError):
 
 class DiscontinuousSensitivityError(PwlReduceError, ValueError):
     """Sensitivities of a model with jump surfaces (the discontinuous ROM, Eq. 20, a Filippov
-    system) are not implemented: its sensitivities jump at each crossing (the saltation of the
-    sensitivities) and follow the sliding flow, neither of which the continuous-field method
-    of :mod:`pwlreduce.sensitivity` has."""
+    system) that are not implemented: the sliding orbits not covered (a jump of non-constant
+    direction, a repulsive point, a keyed selector; the message names the surface and the
+    sliding interval).  Orbits that cross the jump surfaces transversally or slide on them (a
+    constant jump direction, the paper's ROMs) are differentiated (:mod:`pwlreduce.sensitivity`)."""
 
 
 class RepellingManifoldError(PwlReduceError):

@@ -24,8 +24,9 @@ DESCRIPTION = (
     "occur (<output>_t_max, <output>_t_min), the period and the largest modulus of the Floquet\n"
     "multipliers (floquet_max_abs).  The orbit's derivatives are forward sensitivities through\n"
     "the exact engine (docs/sensitivity.md); floquet_max_abs's is closed form (the Frechet\n"
-    "derivative of the monodromy).  The full model and the continuous ROMs are supported, not the\n"
-    "discontinuous ROM (a Filippov system).  A quantity without a derivative (an extremum at a\n"
+    "derivative of the monodromy).  The full model and every ROM are supported, the discontinuous\n"
+    "ROM (a Filippov system) with the saltation of the sensitivities at its jump surfaces and the\n"
+    "sliding field's variational equations.  A quantity without a derivative (an extremum at a\n"
     "kink of a ROM's lift, a grazing orbit) is reported as such, never as a number.\n\n"
     "--param omega differentiates in Ω itself (at fixed phase).  --band A:B adds, for every output\n"
     "(or each --band-output), the FRC's peak over the band and its frequency (<output>_peak,\n"
@@ -87,8 +88,8 @@ def add(subparsers) -> None:
     )
     add_variant(
         g,
-        "the model: full or a continuous ROM (auto, the default; min, max, far-field, critical, or rules "
-        "per fast variable); not discontinuous",
+        "the model: full or a ROM (auto, the default; min, max, far-field, critical, rules per fast variable, "
+        "or discontinuous: crossings of its jump surfaces and sliding on them)",
         default="auto",
     )
     g.add_argument(

@@ -2,7 +2,8 @@
 
 :func:`orbit_sensitivity` differentiates, with respect to any named parameter p of a system
 (a model parameter, a system file's ``[parameters]`` entry, or ε), the periodic orbit of the full
-model or of a continuous ROM, the maximum and minimum of every lifted output over the orbit,
+model or of any ROM (the discontinuous one included), the maximum and minimum of every lifted
+output over the orbit,
 the times where they occur, and the largest modulus of the Floquet multipliers.
 :func:`orbit_values` gives the same quantities without derivatives, and :func:`orbit_gradient`
 the gradient of one of the output extrema in many parameters by the adjoint of the period map.
@@ -67,9 +68,14 @@ s⁺ − s⁻ = (f⁻ − f⁺) τ' with f± the two regions' fields at the cros
 across every surface, internal ones included) have f⁺ = f⁻ on the surface, whatever p, so s is
 continuous across every transversal crossing, however the surface moves with p (that enters τ'
 only).  Only ṡ jumps (by M'-terms), which the augmented model's region change gives; it has no
-jump surfaces and needs no Filippov layer.  The discontinuous ROM (Eq. 20) has f⁺ ≠ f⁻: its s
-jumps by (f⁻ − f⁺) τ' and follows the sliding flow, which is not done here
-(:class:`~pwlreduce.errors.DiscontinuousSensitivityError`).  At a grazing (ṡ_j = 0 at the
+jump surfaces and needs no Filippov layer.  The discontinuous ROM (Eq. 20) has f⁺ ≠ f⁻: where
+its orbit crosses a jump surface transversally, s jumps by (f⁻ − f⁺) τ', i.e.
+s⁺ = S s⁻ + (f⁺ − f⁻) ∂s_j/∂p / ṡ⁻_j with S = I + (f⁺ − f⁻) S_z[j]ᵀ / ṡ⁻_j the monodromy's saltation
+matrix (docs/sensitivity.md, "Jump surfaces"); along a sliding motion s follows the affine
+Filippov field's variational equation, with the saltation at the sliding entry
+(:mod:`pwlreduce.sensitivity._sliding`); what that does not cover is refused
+(:class:`~pwlreduce.errors.DiscontinuousSensitivityError`, naming the surface and the sliding
+interval).  At a grazing (ṡ_j = 0 at the
 crossing, or a switching function touching 0) τ' is infinite and nothing is differentiable
 (:class:`~pwlreduce.errors.NotDifferentiableError`).
 

@@ -49,6 +49,12 @@ GRAZING_RTOL = 1e-9
 AUGMENTED_COND_MAX = 1e2
 #: relative tolerance of a tie between two extrema of one output (attained at two times)
 TIE_RTOL = 1e-9
+#: relative size (to the largest |ȯ| of the output on the orbit's grid) below which an output's rate
+#: at a grid point is taken as zero (its sign is round-off)
+RATE_ZERO_RTOL = 1e-11
+#: relative size (to the largest |o| of the output on the orbit) above which an output is taken to
+#: jump at a crossing (its lift changes across a jump surface)
+OUTPUT_JUMP_RTOL = 1e-12
 
 _KIND_CROSSING, _KIND_GRAZING = 0, 1
 
@@ -572,6 +578,9 @@ class _Extremum:
     region: int
     kink: bool
     z: np.ndarray
+    #: at a crossing where the output jumps (a lift that changes across a jump surface): −1 the
+    #: limit from before the crossing (``region`` is the one left), +1 the value after it; 0 inside
+    jump: int = 0
 
 
 class _Orbit:
@@ -596,22 +605,16 @@ class _Orbit:
         self.crossing = np.zeros(self.t.size, bool)
         self.crossing[np.searchsorted(self.t, t_ev[(t_ev > 0) & (t_ev < T)])] = True
         self.phi = rt.phi(self.t)
-        o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
-        assert o is not None  # (values=True)
-        self._o = o
-        _, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:], values=False)
+        self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
+        self._o_right, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
         self._prev = np.roll(self._do_right, 1, axis=0)
-        self._changes: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def rates(
-        self, region: np.ndarray, z: np.ndarray, phi: np.ndarray, values: bool = True
-    ) -> tuple[np.ndarray | None, np.ndarray]:
-        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,) (o None
-        without ``values``)."""
+    def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
         rt = self.rt
         dphi = phi @ self.lam.T
         do = np.empty((region.size, len(rt.output_names)))
-        o = np.empty_like(do) if values else None
+        o = np.empty_like(do)
         # (run by run of one region: the grid's intervals are in time order, so a region is a few
         # runs, one per visit, and each run a few matrix products on slices)
         cut = np.flatnonzero(region[1:] != region[:-1]) + 1
@@ -619,8 +622,7 @@ class _Orbit:
             r = int(region[a])
             zr, pr = z[a:b], phi[a:b]
             dz = zr @ rt.M[r].T + pr @ rt.N[r].T
-            if o is not None:
-                o[a:b] = zr @ rt.L[r].T + pr @ rt.K[r].T
+            o[a:b] = zr @ rt.L[r].T + pr @ rt.K[r].T
             do[a:b] = dz @ rt.L[r].T + dphi[a:b] @ rt.K[r].T
         return o, do
 
@@ -706,30 +708,46 @@ class _Orbit:
 
     def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
-        changes sign from + to − (to refine), and the grid points where it does so across a
-        grid point (a kink at a crossing, or ȯ = 0 there)."""
-        inside, at, strict = self._sign_changes(sign)
-        intervals = [int(k) for k in np.flatnonzero(inside[:, i])]
+        changes sign from + to − inside (to refine), and the grid points where it does so across a
+        grid point (a kink at a crossing, or ȯ = 0 there).
+
+        A rate within :data:`RATE_ZERO_RTOL` of the largest |ȯ_i| on the grid counts as zero (its
+        sign is round-off): a zero of ȯ_i at a grid point (an extremum at a crossing where ȯ_i is
+        continuous and vanishes, as x1 = x − z of a damper switching on ẋ1 = 0) is found by the
+        signs of ȯ_i beyond it, at the start of the interval before and the end of the one after,
+        and it is not a kink."""
+        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
+        prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
+        tiny = RATE_ZERO_RTOL * max(float(np.max(np.abs(g0), initial=0.0)), float(np.max(np.abs(g1), initial=0.0)))
+
+        def sgn(x: np.ndarray) -> np.ndarray:
+            return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
+
+        s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
+        intervals = [int(k) for k in np.flatnonzero((s0 > 0) & (s1 < 0))]
+        # at grid point k: the sign on its left (interval k-1's end, else its start) and on its right
+        # (interval k's start, else its end)
+        left = np.where(sp != 0, sp, np.roll(s0, 1))
+        right = np.where(s0 != 0, s0, s1)
+        # a crossing where the output jumps (a jump surface whose sides lift differently): the
+        # limit from before and the value after are one-sided extrema
+        o_left = sign * np.roll(self._o_right[:, i], 1)  # (interval k-1's end, in its region)
+        o_here = sign * o[:, i]
+        size = max(float(np.max(np.abs(o[:, i]), initial=0.0)), 1e-300)
+        jumps = self.crossing[: s0.size] & (np.abs(o_here - o_left) > OUTPUT_JUMP_RTOL * size)
         points: list[_Extremum] = []
-        o = self._o
-        for k in np.flatnonzero(at[:, i]):
-            falls = bool(strict[k, i])  # (σȯ > 0 before t_k, < 0 after)
-            kink = bool(self.crossing[k]) and falls
-            if not kink and falls:
-                continue  # (cannot happen where ȯ is continuous)
+        for k in np.flatnonzero(jumps):
+            km = (k - 1) % s0.size
+            if o_left[k] > o_here[k] and left[k] > 0:
+                points.append(
+                    _Extremum(sign * float(o_left[k]), float(self.t[k]), int(self.r[km]), False, self.z[k], -1)
+                )
+            if o_here[k] > o_left[k] and right[k] < 0:
+                points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), False, self.z[k], 1))
+        for k in np.flatnonzero((left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | self.crossing[: s0.size]) & ~jumps):
+            kink = bool(self.crossing[k]) and bool(sp[k] > 0 and s0[k] < 0)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
-
-    def _sign_changes(self, sign: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For every output at once (columns), computed once per sign: σȯ from + to − inside each grid
-        interval, across each grid point t_k (interval k−1 at its end against interval k at its start;
-        periodic: the last interval ends at T ≡ 0) with σȯ = 0 on one side allowed, and strictly so."""
-        got = self._changes.get(sign)
-        if got is None:
-            g0, g1, prev = sign * self._do_left, sign * self._do_right, sign * self._prev
-            at = (prev >= 0) & (g0 <= 0) & ~((prev == 0) & (g0 == 0))
-            got = self._changes[sign] = ((g0 > 0) & (g1 < 0), at, (prev > 0) & (g0 < 0))
-        return got
 
     def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
         """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
@@ -839,12 +857,6 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
 
     base = make(eps, values)
     rt = base.runtime(float(omega))
-    if np.count_nonzero(rt.jumps) or not getattr(base, "continuous", True):
-        raise DiscontinuousSensitivityError(
-            f"{who}: the {getattr(base, 'variant', variant)} model has jump surfaces (a Filippov system): "
-            "its sensitivities jump at each crossing by the saltation (f⁺ − f⁻) ∂τ/∂p and follow the sliding flow, "
-            "which is not implemented; use the full model or a continuous ROM (auto, min, max, far-field, critical)"
-        )
     known = dict(getattr(base.system, "params", {}) or {})
     p0: dict[str, float] = {}
     for name in names:
@@ -893,7 +905,9 @@ def orbit_sensitivity(
         Parameter names: the model's parameters (``system.params``) and ``eps``.
     variant : str or sequence of str
         ``full`` or a continuous ROM (see :func:`pwlreduce.reduction.build_model`); not
-        ``discontinuous`` (a Filippov system) nor ``near-field``.
+        ``discontinuous`` (a Filippov system: the saltation of the sensitivities at each crossing
+        of a jump surface and sliding entry, the sliding field's variational equations); not
+        ``near-field``.
     eps : float, optional
         ε (default: the model's).
     values : mapping of str to float, optional
@@ -919,7 +933,8 @@ def orbit_sensitivity(
     Raises
     ------
     DiscontinuousSensitivityError
-        For a model with jump surfaces (the discontinuous ROM).
+        For a sliding orbit of a model with jump surfaces that :mod:`._sliding` does not cover
+        (the message names the surface and the sliding interval, and what is not covered).
     NotDifferentiableError
         For a grazing orbit, a Floquet multiplier 1 (a fold: I − Φ singular), or a model whose
         region structure changes with a parameter.
@@ -939,11 +954,16 @@ def orbit_sensitivity(
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
     who = "orbit_sensitivity"
     sens: _EngineSensitivity | _SegmentSensitivity
-    if SENSITIVITY_PATH == "engine":
+    if SENSITIVITY_PATH == "engine" and not np.count_nonzero(rt.jumps):
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
+    elif np.count_nonzero(rt.jumps):  # (jump surfaces: the saltation of the segments' path only)
+        try:
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False, run0=run0)
+        except SlidingOrbitError as exc:
+            return _sliding_sensitivity(pb, orbit, derivs, options, T, float(omega), variant, rel_step, str(exc))
     else:
         try:
-            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, run0)
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, run0=run0)
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
@@ -998,7 +1018,9 @@ def orbit_sensitivity(
         for j, p in enumerate(names):
             derivatives[p]["floquet_max_abs"] = float(dmu[j])
     notes = (
-        "orbit and extrema: forward sensitivities " + sens.how + ", exact to round-off given the runtime arrays' "
+        "orbit and extrema: forward sensitivities "
+        + getattr(sens, "how_full", sens.how)
+        + ", exact to round-off given the runtime arrays' "
         "derivatives",
         derivative_note(derivs, rel_step),
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v) with dΦ/dp from the Fréchet derivatives of the "
@@ -1111,16 +1133,22 @@ class _SegmentSensitivity:
 
     how = "by the regions' exponentials of the block-triangular sensitivity system along the base orbit's segments"
 
-    def __init__(self, rt, orbit, derivs, options, T, k, who, base_run: ExactRun | None = None):
+    @property
+    def how_full(self) -> str:
+        if np.count_nonzero(self.rt.jumps):
+            return self.how + ", with the saltation of the sensitivities at each crossing of a jump surface"
+        return self.how
+
+    def __init__(self, rt, orbit, derivs, options, T, k, who, near_grazing: bool = True, run0: ExactRun | None = None):
         self.rt, self.derivs = rt, derivs
         max_events = options.max_events_per_period * k
-        # (the base orbit recorded: the shooting's last run when given, else run again)
-        self.base_run = base = base_run if base_run is not None else run_exact(
-            rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0
-        )  # fmt: skip
+        # (the base orbit recorded: the shooting's last run when given, the same run to the bit; else run again)
+        self.base_run = base = (
+            run0 if run0 is not None and run0.status == 0 else base_run(rt, T, orbit.z0, options, k, who)
+        )
         kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
-        if np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
+        if near_grazing and np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
             raise _NearGrazing
         self.prop = prop = _Propagated(rt, base, T, derivs)
         self.dF = prop.dF
@@ -1139,6 +1167,8 @@ class _SegmentSensitivity:
 
     def extremum_derivative(self, c: _Extremum, i: int):
         """See :func:`_extremum_derivative` (from :meth:`prepare`'s batch when it holds ``c``)."""
+        if c.jump:
+            return self._jump_derivative(c, i)
         got = self._batch.get(id(c))
         if got is not None:
             return got
@@ -1150,6 +1180,7 @@ class _SegmentSensitivity:
         exponential of the segments' H_r over the times from the segments' starts, then the
         formulas of :func:`_extremum_derivative_at` vectorised over the extrema and parameters."""
         self._batch = {}
+        jobs = [(c, i) for c, i in jobs if not c.jump]
         if not jobs:
             return
         rt, prop, n, P = self.rt, self.prop, self.prop.n, self.prop.P
@@ -1186,10 +1217,40 @@ class _SegmentSensitivity:
         for k, (c, _) in enumerate(jobs):
             self._batch[id(c)] = (dval[k], dts[k], bool(degenerate[k]))
 
+    def crossing_time_derivatives(self) -> np.ndarray:
+        """dτ/dp (K − 1, P) at the segments' boundaries (:func:`_crossing_time_derivatives`), once."""
+        got = getattr(self, "_dtau", None)
+        if got is None:
+            seg = self.prop.segments(self.base_run, self.s_seg)
+            got = self._dtau = _crossing_time_derivatives(self.rt, seg, self.derivs)
+        return got
+
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:meth:`_Propagated.monodromy_derivative`)."""
-        seg = self.prop.segments(self.base_run, self.s_seg)
-        return self.prop.monodromy_derivative(_crossing_time_derivatives(self.rt, seg, self.derivs))
+        return self.prop.monodromy_derivative(self.crossing_time_derivatives())
+
+    def _jump_derivative(self, c: _Extremum, i: int):
+        """(do/dp, dt*/dp, False) at a one-sided extremum at a crossing τ where output i jumps: the
+        value o = L_ρ z(τ) + K_ρ φ(τ) of the side ρ (the region left, or entered) along the orbit,
+        do/dp = L_ρ (s⁻ + f⁻ τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ (s⁻, f⁻ the sensitivities and the
+        field before the crossing), and t* = τ: dt*/dp = τ'."""
+        rt, prop = self.rt, self.prop
+        at = np.flatnonzero(prop.t[1:-1] == c.t)
+        if at.size != 1 or prop.s_minus is None:
+            raise ConvergenceError(f"orbit_sensitivity: the crossing at t = {c.t:.12g} is not a segment boundary")
+        b = int(at[0])
+        dtau = self.crossing_time_derivatives()[b]
+        rm, rho = int(prop.r[b]), c.region
+        z, ph = prop.z[b + 1], rt.phi(c.t)
+        lph = rt.Lambda @ ph
+        fm = rt.M[rm] @ z + rt.N[rm] @ ph
+        L, K = rt.L[rho][i], rt.K[rho][i]
+        P = len(self.derivs)
+        dval = np.empty(P)
+        for q, d in enumerate(prop.rows):
+            sq = prop.s_minus[b][:, q]
+            dval[q] = L @ (sq + fm * dtau[q]) + K @ lph * dtau[q] + d["L"][rho][i] @ z + d["K"][rho][i] @ ph
+        return dval, np.array(dtau, dtype=float), False
 
 
 def _extrema_values(
@@ -1254,23 +1315,161 @@ def orbit_values(
     k = int(n_periods)
     orbit, run = shoot_recorded(m, omega, z0, n_periods=k, options=options)  # (the orbit's run: segments, extrema)
     T = k * rt.period
-    if run is None:  # (k > 1: the orbit run again, without the shooting's marks)
-        run = run_exact(
-            rt,
-            0.0,
-            T,
-            orbit.z0,
-            options.method,
-            options.max_events_per_period * k,
-            False,
-            True,
-            "orbit_values",
-            extrema_from=0.0,
-        )
+    try:
+        if run is None or run.status != 0:  # (k > 1, or a sliding onset: the orbit run again)
+            run = base_run(rt, T, orbit.z0, options, k, "orbit_values")
+    except SlidingOrbitError as exc:
+        from ._sliding import SlidingOrbit
+
+        so = _sliding_orbit(SlidingOrbit, rt, T, orbit.z0, options, k, "orbit_values", [], str(exc))
+        out, _ = so.extrema(RATE_ZERO_RTOL, TIE_RTOL)
+        out["period"] = float(T)
+        out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
+        return out, orbit
     out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
     return out, orbit
+
+
+class SlidingOrbitError(DiscontinuousSensitivityError):
+    """The orbit of a model with jump surfaces slides (raised by :func:`base_run`; the callers
+    take the sliding orbit's path, :mod:`._sliding`, which names what it does not cover)."""
+
+
+def _sliding_orbit(cls, rt, T, z0, options, k, who, derivs, where: str):
+    """:class:`._sliding.SlidingOrbit` of the orbit, its refusals prefixed by where it slides."""
+    kinds = [
+        "omega"
+        if isinstance(d, OmegaDerivative)
+        else "complex"
+        if isinstance(d, ComplexStepDerivative)
+        else "richardson"
+        for d in derivs
+    ]
+    try:
+        return cls(rt, T, z0, options, k, who, derivs, kinds)
+    except DiscontinuousSensitivityError as exc:
+        raise DiscontinuousSensitivityError(f"{where}: {exc}") from None
+
+
+def solve_sliding(so, orbit) -> None:
+    """∂F/∂p, dz*/dp = (I − Φ)⁻¹ ∂F/∂p and the periodic sensitivities of a sliding orbit ``so``
+    (:class:`._sliding.SlidingOrbit`), checked periodic."""
+    dz = _solve_orbit_derivative(orbit, so.period_map_derivative())
+    _check_periodic(so.periodic(dz), dz)
+
+
+def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step, where) -> OrbitSensitivity:
+    """:func:`orbit_sensitivity` of a sliding orbit (:mod:`._sliding`)."""
+    from ._sliding import SlidingOrbit
+
+    who = "orbit_sensitivity"
+    rt, names = pb.rt, pb.names
+    so = _sliding_orbit(SlidingOrbit, rt, T, orbit.z0, options, pb.k, who, derivs, where)
+    Phi = so.monodromy()
+    scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
+    if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
+        raise ConvergenceError(
+            f"{who}: the product of the segments' exponentials and saltations along the sliding orbit is not the "
+            f"shooting's monodromy (difference {float(np.max(np.abs(Phi - orbit.monodromy))):.3g})"
+        )
+    for bd in so.bounds:
+        if bd.kind != "exit" and abs(bd.rate) <= GRAZING_RTOL * max(1.0, float(np.max(np.abs(bd.jump)))):
+            raise NotDifferentiableError(f"{who}: the orbit reaches surface {rt.surface_names[bd.j]} tangentially "
+                                         f"at t = {bd.t:.12g}: not differentiable")  # fmt: skip
+    solve_sliding(so, orbit)
+    values_out, found_all = so.extrema(RATE_ZERO_RTOL, TIE_RTOL)
+    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
+    bad: dict[str, str] = {}
+    for (i, oname, tag), found in found_all.items():
+        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
+        if any(c[4] for c in found):
+            bad[vname] = bad[tname] = (
+                f"the {tag}imum of {oname} is at a kink of the output (t = {found[0][1]:.12g}): not differentiable here"
+            )
+            continue
+        per = [so.extremum_derivative(c, i) for c in found]
+        if len(found) > 1:
+            d_val = np.array([p_[0] for p_ in per])
+            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
+            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
+                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
+            else:
+                for j, p in enumerate(names):
+                    derivatives[p][vname] = float(d_val[0, j])
+            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
+            continue
+        dval, dt, degenerate = per[0]
+        for j, p in enumerate(names):
+            derivatives[p][vname] = float(dval[j])
+            if not degenerate and not found[0][5]:
+                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
+                derivatives[p][tname] = float(dt[j]) - (found[0][1] / omega if p in OMEGA_NAMES else 0.0)
+        if found[0][5]:
+            bad[tname] = (
+                f"the {tag}imum of {oname} is reached on an interval (from t = {found[0][1]:.12g}, a sliding motion "
+                "that holds the output constant): its time is not differentiable"
+            )
+        elif degenerate:
+            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
+    values_out["period"] = float(T)
+    for p in names:
+        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
+    mu_max, smooth = _floquet_max_abs(orbit)
+    values_out["floquet_max_abs"] = mu_max
+    if not smooth:
+        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
+    else:
+        _, dPhi = so.monodromy_derivative()
+        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
+        for j, p in enumerate(names):
+            derivatives[p]["floquet_max_abs"] = float(dmu[j])
+    notes = (
+        "orbit and extrema: forward sensitivities along the sliding orbit's segments (regions and the affine "
+        f"Filippov field), with the saltations at the crossings and sliding entries ({where})",
+        derivative_note(derivs, rel_step),
+        "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v), dΦ/dp with the saltation matrices' derivatives",
+        "period: kT with T = 2π/Ω does not depend on the parameters",
+    )
+    return OrbitSensitivity(
+        omega=float(omega),
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        params=names,
+        parameter_values=pb.p0,
+        values=values_out,
+        derivatives=derivatives,
+        not_differentiable=bad,
+        orbit_derivative={p: so.dz[:, j].copy() for j, p in enumerate(names)},
+        period_map_derivative={p: so.dF[:, j].copy() for j, p in enumerate(names)},
+        orbit=orbit,
+        notes=notes,
+    )
+
+
+def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str) -> ExactRun:
+    """The orbit over [0, kT] from z0, recorded, with the extrema of its outputs (one engine run).
+
+    A model with jump surfaces whose orbit slides (the kernel stops at a sliding onset) raises
+    :class:`DiscontinuousSensitivityError`, naming the surface and the sliding intervals (from the
+    Filippov layer's run of the orbit): the sensitivities of a sliding motion are not implemented."""
+    max_events = options.max_events_per_period * k
+    run = run_exact(rt, 0.0, T, z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    if run.status == 1 and np.count_nonzero(rt.jumps):
+        from ..engine.filippov import run_filippov
+
+        fr = run_filippov(rt, 0.0, T, np.asarray(z0, dtype=float), options.method, max_events, False, False, who)
+        where = (
+            "; ".join(
+                f"on surface {rt.surface_names[int(j)]} between t = {a:.12g} and t = {b:.12g}"
+                for a, b, j in fr.intervals
+            )
+            or f"from t = {run.t_end:.12g}"
+        )
+        raise SlidingOrbitError(f"the orbit of the model with jump surfaces slides ({where}, over [0, kT = {T:.12g}])")
+    if run.status != 0:
+        raise ConvergenceError(f"{who}: the orbit's run stopped at t = {run.t_end:.12g}: {run.message}")
+    return run
 
 
 def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: int, m: int) -> None:
@@ -1290,6 +1489,13 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: i
         jc, t, z = np.asarray(s_ev, dtype=np.int64)[cross], np.asarray(t_ev, dtype=float)[cross], z_ev[cross]
         r = np.asarray(base_run.raw_events[6], dtype=np.int64)[cross]
         ph = rt.phi(t)
+        # (every crossing at once, in the region after it; a jump surface in the region before it too:
+        # the normal rates of both sides must be away from zero, the one of the region entered at 0
+        # is the boundary of the sliding set)
+        rb = np.asarray(base_run.raw_events[5], dtype=np.int64)[cross]
+        jump = np.asarray(rt.jumps, dtype=bool)[jc]
+        e = np.concatenate([np.arange(cross.size), np.flatnonzero(jump)])
+        r, jc, t, z, ph = np.concatenate([r, rb[jump]]), jc[e], t[e], z[e], ph[e]
         dph = ph @ rt.Lambda.T
         f = np.einsum("kij,kj->ki", rt.M[r], z) + np.einsum("kij,kj->ki", rt.N[r], ph)
         Sz, Sp = rt.S_z[jc], rt.S_phi[jc]
@@ -1297,10 +1503,11 @@ def _check_grazing(rt: PWAModel, base_run: ExactRun, run2: ExactRun | None, q: i
         size = (np.abs(Sz) * np.abs(f)).sum(1) + (np.abs(Sp) * np.abs(dph)).sum(1)
         tangential = np.flatnonzero(np.abs(rate) <= GRAZING_RTOL * np.maximum(size, 1e-300))
         if tangential.size:
-            e = int(tangential[0])
+            g = int(tangential[np.argmin(e[tangential])])  # (the first such crossing)
             raise NotDifferentiableError(
-                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[int(jc[e])]} tangentially at "
-                f"t = {float(t[e]):.12g} (a grazing): it is not differentiable in the parameters there"
+                f"orbit_sensitivity: the orbit crosses surface {rt.surface_names[int(jc[g])]} tangentially at "
+                f"t = {float(t[g]):.12g} (a grazing, or the edge of a sliding set on a jump surface): it is not "
+                "differentiable in the parameters there"
             )
     if run2 is None:  # (every surface crossed: the checks above are the whole test)
         return
@@ -1520,11 +1727,25 @@ class _Propagated:
                 Xq = X[q * n : (q + 1) * n, P * n :]
                 self.F[i, q] = Xq[:, :n]
                 self.J[i, q] = Xq @ self.Z[i]
+        self.salt = self._saltations(run)
         # the period map's ∂F/∂p: s(kT) from s(0) = 0
         d = np.zeros((n, P))
         for i in range(K):
             d = self.E[i] @ d + self.J[i].T
+            got = self.salt.get(i)
+            if got is not None:
+                d = got.S @ d + got.c
         self.dF = d
+        self.s_minus: np.ndarray | None = None
+
+    def _saltations(self, run: ExactRun) -> dict[int, _Saltation]:
+        """The saltations of the sensitivities at the crossings of jump surfaces, by the index i of
+        the segment that ends there (see :class:`_Saltation`); none in a continuous model."""
+        out = jump_saltations(self.rt, run, self.T)
+        for sa in out.values():
+            gp = np.array([dz[sa.j] @ sa.z + dp[sa.j] @ sa.phi for dz, dp in zip(self.dS_z, self.dS_phi)])
+            sa.c = np.outer((sa.f_plus - sa.f_minus) / sa.rate, gp)
+        return out
 
     def matrix(self, r: int) -> np.ndarray:
         """H_r (see the class), built once per region."""
@@ -1542,11 +1763,16 @@ class _Propagated:
         return H
 
     def periodic(self, dz: np.ndarray) -> np.ndarray:
-        """The periodic sensitivities s(t_i) (K + 1, n, P) at the segments' ends from s(0) = dz (n, P)."""
+        """The periodic sensitivities s(t_i) (K + 1, n, P) at the segments' starts (after the
+        saltation at a jump surface) and s(kT), from s(0) = dz (n, P); their values at the segments'
+        ends (before the saltation) are kept in ``s_minus`` (K, n, P)."""
         out = np.empty((self.r.size + 1, self.n, self.P))
+        self.s_minus = np.empty((self.r.size, self.n, self.P))
         out[0] = dz
         for i in range(self.r.size):
-            out[i + 1] = self.E[i] @ out[i] + self.J[i].T
+            self.s_minus[i] = sm = self.E[i] @ out[i] + self.J[i].T
+            got = self.salt.get(i)
+            out[i + 1] = sm if got is None else got.S @ sm + got.c
         return out
 
     def at(self, t: float, s_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1566,7 +1792,9 @@ class _Propagated:
         s_ev = run.raw_events[2]
         inner = self.t[1:-1]
         e = _boundary_crossings(run, inner)
-        w = np.concatenate([self.z[1:], s_seg[1:-1].transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
+        # (the sensitivities on the crossings' arriving side: before a saltation)
+        s_cr = s_seg[1:-1] if self.s_minus is None else self.s_minus[:-1]
+        w = np.concatenate([self.z[1:], s_cr.transpose(0, 2, 1).reshape(inner.size, n * P)], axis=1)
         return _Segments(t=self.t, r=self.r, z=self.z, surface=np.asarray(s_ev, dtype=np.int64)[e], w=w)
 
     def monodromy_derivative(self, dtau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1584,7 +1812,90 @@ class _Propagated:
             dE = self.F[i] + ddt[i][:, None, None] * ME[None]
             dPhi = E @ dPhi + dE @ Phi
             Phi = E @ Phi
+            got = self.salt.get(i)
+            if got is not None:
+                assert self.s_minus is not None  # (periodic() ran)
+                dS = got.derivative(self.rt, self.rows, self.dS_z, self.dS_phi, self.s_minus[i], dtau[i])
+                dPhi = got.S @ dPhi + dS @ Phi
+                Phi = got.S @ Phi
         return Phi, dPhi
+
+
+def jump_saltations(rt: PWAModel, run: ExactRun, T: float) -> dict[int, _Saltation]:
+    """The crossings of jump surfaces at the segment boundaries of the recorded run ``run`` over
+    [0, T], by the index i of the segment that ends there, with their saltation matrices S (see
+    :class:`_Saltation`; ``c`` left empty); none in a continuous model."""
+    seg_t = np.append(np.asarray(run.seg_t, dtype=float), T)
+    seg_r, seg_z = np.asarray(run.seg_r, dtype=np.int64), np.asarray(run.seg_z, dtype=float)
+    if not np.count_nonzero(rt.jumps) or seg_r.size < 2:
+        return {}
+    n = rt.n_states
+    e = _boundary_crossings(run, seg_t[1:-1])
+    surf = np.asarray(run.raw_events[2], dtype=np.int64)[e]
+    lam = rt.Lambda
+    out: dict[int, _Saltation] = {}
+    for i, j in enumerate(surf):
+        j = int(j)
+        if not rt.jumps[j]:
+            continue
+        t = float(seg_t[i + 1])
+        z, ph = seg_z[i + 1], rt.phi(t)
+        ra, rb = int(seg_r[i]), int(seg_r[i + 1])
+        fm = rt.M[ra] @ z + rt.N[ra] @ ph
+        fp = rt.M[rb] @ z + rt.N[rb] @ ph
+        a = rt.S_z[j]
+        rate = float(a @ fm + rt.S_phi[j] @ (lam @ ph))
+        S = np.eye(n) + np.outer((fp - fm) / rate, a)
+        out[i] = _Saltation(j, ra, rb, t, z, ph, fm, fp, rate, S, np.zeros((n, 0)))
+    return out
+
+
+@dataclass
+class _Saltation:
+    """The saltation of the sensitivities where the orbit crosses jump surface j at τ from region
+    r⁻ into r⁺ (z continuous, the field jumps from f⁻ to f⁺).
+
+    z(τ(p); p) is the same from both sides; differentiating, s⁺ + f⁺ τ' = s⁻ + f⁻ τ' with
+    τ' = −(∇s_j · s⁻ + ∂s_j/∂p)/ṡ⁻_j (ṡ⁻_j = S_z[j] f⁻ + S_phi[j] ΩΛφ, ∂s_j/∂p = S_z'[j] z + S_phi'[j] φ):
+
+        s⁺ = S s⁻ + (f⁺ − f⁻) ∂s_j/∂p / ṡ⁻_j,   S = I + (f⁺ − f⁻) S_z[j]ᵀ / ṡ⁻_j
+
+    (S the saltation matrix of the monodromy).  ``c`` is the second term (n, P)."""
+
+    j: int
+    r_minus: int
+    r_plus: int
+    t: float
+    z: np.ndarray
+    phi: np.ndarray
+    f_minus: np.ndarray
+    f_plus: np.ndarray
+    rate: float
+    S: np.ndarray
+    c: np.ndarray
+
+    def derivative(self, rt: PWAModel, rows, dS_z, dS_phi, s_minus: np.ndarray, dtau: np.ndarray) -> np.ndarray:
+        """dS/dp (P, n, n) along the orbit: S's entries are functions of (z(τ), φ(τ)) and of the
+        arrays, so with the state's total derivative at the crossing ż_τ = s⁻ + f⁻ τ', φ' = ΩΛφ τ',
+
+            df± = M± ż_τ + N± φ' + M'± z + N'± φ,   dṡ⁻ = S_z'[j] f⁻ + S_z[j] df⁻ + S_phi'[j] ΩΛφ + S_phi[j] ΩΛ φ',
+            dS = ((df⁺ − df⁻) S_z[j]ᵀ + (f⁺ − f⁻) S_z'[j]ᵀ) / ṡ⁻ − (f⁺ − f⁻) S_z[j]ᵀ dṡ⁻ / ṡ⁻²."""
+        j, a, b = self.j, self.r_minus, self.r_plus
+        lam = rt.Lambda
+        lph = lam @ self.phi
+        jump = self.f_plus - self.f_minus
+        sz = rt.S_z[j]
+        out = np.empty((len(rows), sz.size, sz.size))
+        for q, d in enumerate(rows):
+            zt = s_minus[:, q] + self.f_minus * dtau[q]
+            pt = lph * dtau[q]
+            dfm = rt.M[a] @ zt + rt.N[a] @ pt + d["M"][a] @ self.z + d["N"][a] @ self.phi
+            dfp = rt.M[b] @ zt + rt.N[b] @ pt + d["M"][b] @ self.z + d["N"][b] @ self.phi
+            drate = dS_z[q][j] @ self.f_minus + sz @ dfm + dS_phi[q][j] @ lph + rt.S_phi[j] @ (lam @ pt)
+            out[q] = (np.outer(dfp - dfm, sz) + np.outer(jump, dS_z[q][j])) / self.rate - np.outer(jump, sz) * (
+                drate / self.rate**2
+            )
+        return out
 
 
 def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:
