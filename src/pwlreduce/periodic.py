@@ -32,7 +32,7 @@ of the others is sampled densely and refined (see :mod:`pwlreduce.engine.filippo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.linalg import lapack as _lapack
@@ -419,6 +419,14 @@ class PeriodicOrbit:
     z_periods : ndarray, shape (k + 1, n)
         States at t = 0, T, …, kT.
     state_names, output_names : tuple of str
+    run : ExactRun or None
+        With :func:`shoot`'s ``dense_output=True``: the engine's run of the orbit over [0, kT] that
+        the shooting evaluated last, its segments recorded (dense output) and the outputs'
+        extrema from t = 0 (the run :func:`~pwlreduce.engine.exact.run_exact` gives from z₀ with
+        segments and extrema, to the bit), which a caller that needs the orbit's dense states or
+        events takes instead of running the orbit again.  None otherwise, for k > 1 (that run
+        stops at the inner period boundaries, so its segments differ from a plain run's in the
+        last bits) and for a Filippov run.
     """
 
     omega: float
@@ -436,6 +444,7 @@ class PeriodicOrbit:
     z_periods: np.ndarray | None = None
     state_names: tuple[str, ...] = ()
     output_names: tuple[str, ...] = ()
+    run: ExactRun | None = field(default=None, repr=False, compare=False)
 
     @property
     def period(self) -> float:
@@ -461,11 +470,13 @@ def orbit_at(pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int
     return orbit_from(pm.rt, z0, k, pm.run(z0, k, jacobian=True, record=k), residual=residual, n_iter=n_iter)
 
 
-def _orbit_run_at(pm: PeriodMap, z0, k: int, residual: float, n_iter: int) -> tuple[PeriodicOrbit, ExactRun | None]:
-    """:func:`orbit_at` and its run with the segments recorded (None for a Filippov run)."""
+def _orbit_run_at(pm: PeriodMap, z0, k: int, residual: float, n_iter: int) -> PeriodicOrbit:
+    """:func:`orbit_at` with its run, the segments recorded, as the orbit's ``run`` (None for a
+    Filippov run)."""
     res = pm.run(z0, k, jacobian=True, record=k, segments=True)
     orbit = orbit_from(pm.rt, z0, k, res, residual=residual, n_iter=n_iter)
-    return orbit, res.run if isinstance(res.run, ExactRun) and res.run.status == 0 else None
+    run = res.run if isinstance(res.run, ExactRun) and res.run.status == 0 else None
+    return replace(orbit, run=run)
 
 
 def orbit_from(
@@ -567,6 +578,7 @@ def shoot(
     *,
     n_periods: int = 1,
     options: ShootingOptions | None = None,
+    dense_output: bool = False,
 ) -> PeriodicOrbit:
     """A periodic orbit by shooting: Newton on F(z₀) = P_Ω(z₀) − z₀ with the exact monodromy.
 
@@ -580,6 +592,9 @@ def shoot(
     n_periods : int
         k: look for a fixed point of the k-period map (k = 2 for a period-2 subharmonic).
     options : ShootingOptions, optional
+    dense_output : bool
+        Keep the orbit's last run, its segments recorded, as ``run`` of the result (see
+        :class:`PeriodicOrbit`).
 
     Returns
     -------
@@ -590,29 +605,11 @@ def shoot(
     ConvergenceError
         If the residual does not fall below ``options.tol`` (relative to max(1, ‖z₀‖_∞)).
     """
-    return _shoot(model, omega, z0, n_periods, options, False)[0]
+    return _shoot(model, omega, z0, n_periods, options, bool(dense_output))
 
 
-def shoot_recorded(
-    model,
-    omega: float | None = None,
-    z0=None,
-    *,
-    n_periods: int = 1,
-    options: ShootingOptions | None = None,
-) -> tuple[PeriodicOrbit, ExactRun | None]:
-    """:func:`shoot` and the run of the orbit it evaluates last, from z₀ over the k periods, with its
-    segments recorded (dense output) and the outputs' extrema from t = 0: the orbit's own run, which a
-    caller that needs the orbit's dense states or events takes instead of running the orbit again.
-    The orbit is :func:`shoot`'s; the run is the one :func:`~pwlreduce.engine.exact.run_exact` gives
-    from z₀ over [0, kT] with segments and extrema, to the bit.  None for k > 1 (that run stops at
-    the inner period boundaries, so its segments differ from a plain run's in the last bits) and
-    for a Filippov run."""
-    return _shoot(model, omega, z0, n_periods, options, True)
-
-
-def _shoot(model, omega, z0, n_periods, options, segments: bool) -> tuple[PeriodicOrbit, ExactRun | None]:
-    """:func:`shoot` (and with ``segments`` the last run, see :func:`shoot_recorded`)."""
+def _shoot(model, omega, z0, n_periods, options, segments: bool) -> PeriodicOrbit:
+    """:func:`shoot` (with ``segments`` the last run kept as the orbit's ``run``, k = 1 only)."""
     options = options or ShootingOptions()
     k = int(n_periods)
     if k < 1:
@@ -637,4 +634,4 @@ def _shoot(model, omega, z0, n_periods, options, segments: bool) -> tuple[Period
         )
     if segments and k == 1:
         return _orbit_run_at(pm, z, k, fn, it)
-    return orbit_at(pm, z, k, residual=fn, n_iter=it), None
+    return orbit_at(pm, z, k, residual=fn, n_iter=it)

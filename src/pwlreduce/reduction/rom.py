@@ -49,7 +49,16 @@ from ..errors import (
     ParameterError,
     RepellingManifoldError,
 )
-from ..runtime.form import FullModelBase, OmegaForm, OmegaRows, PWAModel, ReducedModelBase, RuntimeCache, check_omega
+from ..runtime.form import (
+    FullModelBase,
+    OmegaForm,
+    OmegaRows,
+    PWAModel,
+    ReducedModelBase,
+    RuntimeArrays,
+    RuntimeCache,
+    check_omega,
+)
 from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 from ..system.forcing import OmegaPolynomial
 from ..system.hinge import HingeNormalForm, HingeSystem, as_hinge
@@ -93,30 +102,16 @@ def _nearest_indices(m: int, patterns: Sequence[int]) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class FullModelArrays:
+class FullModelArrays(RuntimeArrays):
     """The arrays of a full model's runtime form at one Ω (:meth:`FullModel.runtime_arrays`): those of
     :class:`~pwlreduce.runtime.PWAModel` of the same names, and the names that fix its structure (the
     region table is a function of the region labels, i.e. of the occurring sign patterns)."""
 
-    omega: float
-    n_harmonics: int
-    M: np.ndarray
-    N: np.ndarray
-    S_z: np.ndarray
-    S_phi: np.ndarray
     L: np.ndarray
     K: np.ndarray
     state_names: tuple[str, ...]
     surface_names: tuple[str, ...]
     region_labels: tuple[str, ...]
-
-    @property
-    def n_states(self) -> int:
-        return len(self.state_names)
-
-    @property
-    def n_surfaces(self) -> int:
-        return len(self.surface_names)
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -163,32 +158,31 @@ class FullModel(FullModelBase):
         """The runtime form at the first Ω, and the structure and N(Ω) kept for the others: the
         regions' M do not depend on Ω; N(Ω) = Σ Ω^j N_j (delays rotated)."""
         sys = self.system
-        pats = self._regions()
-        M, N, S_z, S_phi = self._arrays(pats, omega)
-        n, nb = sys.n_states, sys.forcing.n_basis
+        a, N = self._full_arrays(omega)
         rt0 = PWAModel(
-            omega=omega,
-            n_harmonics=sys.forcing.n_harmonics,
-            M=M,
-            N=N(omega),
-            S_z=S_z,
-            S_phi=S_phi,
-            region_of_signs=_nearest_indices(sys.n_elements, pats),
-            L=np.stack([np.eye(n)] * len(pats)),
-            K=np.zeros((len(pats), n, nb)),
+            omega=a.omega,
+            n_harmonics=a.n_harmonics,
+            M=a.M,
+            N=a.N,
+            S_z=a.S_z,
+            S_phi=a.S_phi,
+            region_of_signs=_nearest_indices(sys.n_elements, self._regions()),
+            L=a.L,
+            K=a.K,
             jumps=np.zeros(sys.n_elements, bool),
-            state_names=sys.state_names,
-            output_names=sys.state_names,
-            surface_names=sys.element_names,
-            region_labels=tuple(sys.label(p) for p in pats),
+            state_names=a.state_names,
+            output_names=a.output_names,
+            surface_names=a.surface_names,
+            region_labels=a.region_labels,
         )
         self._form = (rt0.structure, N, rt0.S_phi, rt0.K)
         return rt0
 
-    def _arrays(self, pats: Sequence[int], omega: float) -> tuple:
-        """(M, N as an OmegaPolynomial, S_z, S_phi) of the regions ``pats`` (the arrays of :meth:`_first`)."""
+    def _full_arrays(self, omega: float) -> tuple[FullModelArrays, OmegaPolynomial]:
+        """The arrays at Ω of the regions in region order, and N as an OmegaPolynomial (for the other Ω)."""
         sys = self.system
         n = sys.n_states
+        pats = self._regions()
         scale = np.ones(n, dtype=number_dtype(sys.eps))
         scale[sys.n_slow :] = 1.0 / sys.eps
         regions = [sys.region(p) for p in pats]
@@ -203,33 +197,28 @@ class FullModel(FullModelBase):
         )
         S_phi = np.zeros((sys.n_elements, sys.forcing.n_basis), dtype=number_dtype(*[e.offset for e in sys.elements]))
         S_phi[:, 0] = [e.offset for e in sys.elements]
-        # (M of HingeSystem.first_order_matrices, without its N(Ω), which N above gives for every Ω)
-        M = np.stack([reg.K(sys.eps) * scale[:, None] for reg in regions])
-        return M, N, np.array([e.normal for e in sys.elements]), S_phi
+        arrays = FullModelArrays(
+            omega=omega,
+            n_harmonics=sys.forcing.n_harmonics,
+            # (M of HingeSystem.first_order_matrices, without its N(Ω), which N above gives for every Ω)
+            M=np.stack([reg.K(sys.eps) * scale[:, None] for reg in regions]),
+            N=N(omega),
+            S_z=np.array([e.normal for e in sys.elements]),
+            S_phi=S_phi,
+            L=np.stack([np.eye(n)] * len(pats)),
+            K=np.zeros((len(pats), n, sys.forcing.n_basis)),
+            state_names=sys.state_names,
+            surface_names=sys.element_names,
+            region_labels=tuple(sys.label(p) for p in pats),
+        )
+        return arrays, N
 
     def runtime_arrays(self, omega: float) -> FullModelArrays:
         """The arrays of :meth:`runtime` at Ω (M, N, S_z, S_phi; L = I and K = 0) and what names its
         structure, without the runtime form itself: all that a complex step's rebuild of the model
         needs (:class:`~pwlreduce.sensitivity.ComplexStepDerivative`), the same numbers as
         :meth:`runtime`'s, and no PWAModel, region table or engine data built."""
-        omega = check_omega(omega)
-        sys = self.system
-        pats = self._regions()
-        M, N, S_z, S_phi = self._arrays(pats, omega)
-        n, R = sys.n_states, len(pats)
-        return FullModelArrays(
-            omega=omega,
-            n_harmonics=sys.forcing.n_harmonics,
-            M=M,
-            N=N(omega),
-            S_z=S_z,
-            S_phi=S_phi,
-            L=np.stack([np.eye(n)] * R),
-            K=np.zeros((R, n, sys.forcing.n_basis)),
-            state_names=sys.state_names,
-            surface_names=sys.element_names,
-            region_labels=tuple(sys.label(p) for p in pats),
-        )
+        return self._full_arrays(check_omega(omega))[0]
 
     def forcing_derivative(self) -> OmegaPolynomial:
         """∂N_σ/∂Ω of every region σ as an OmegaPolynomial of shape (n_regions, n, 1 + 2K): the

@@ -52,6 +52,7 @@ from .selector import (
 
 __all__ = [
     "PWAModel",
+    "RuntimeArrays",
     "GrowingPWAModel",
     "RuntimeStructure",
     "OmegaForm",
@@ -160,7 +161,7 @@ def _frozen(a, dtype, name: str, shape: tuple, share: bool = False) -> np.ndarra
     return a
 
 
-class _RegionSizes:
+class RegionSizes:
     """The sizes of a piecewise-affine system from its arrays M (regions, n, n), S_z (surfaces, n)
     and its number of harmonics."""
 
@@ -186,7 +187,7 @@ class _RegionSizes:
         return 1 + 2 * self.n_harmonics
 
 
-class RuntimeStructure(_RegionSizes):
+class RuntimeStructure(RegionSizes):
     """The Ω-independent part of a model's runtime forms: regions, surfaces, selector, lift.
 
     A :class:`PWAModel` at one Ω is this object plus the arrays that depend on Ω (``omega``,
@@ -356,7 +357,7 @@ class RuntimeStructure(_RegionSizes):
 
     # -- the regions' Ω-independent rows (a keyed selector's grow with its runtime form) ------
     @property
-    def M(self) -> np.ndarray:  # type: ignore[override]  # (_RegionSizes: an attribute of the classes below)
+    def M(self) -> np.ndarray:  # type: ignore[override]  # (RegionSizes: an attribute of the classes below)
         """M_r, shape (n_regions, n, n)."""
         return self._M if self.rows is None else self.rows.M
 
@@ -516,7 +517,23 @@ _STRUCTURE_FIELDS = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps",
 
 
 @dataclass(frozen=True, eq=False)
-class PWAModel(_RegionSizes):
+class RuntimeArrays(RegionSizes):
+    """The arrays at one Ω that make a piecewise-affine model's dynamics: Ω, the number K of
+    harmonics, the regions' M_r (n_regions, n, n) and N_r (n_regions, n, 1 + 2K) and the surfaces'
+    S_z (n_surfaces, n) and S_phi (n_surfaces, 1 + 2K) (ż = M_r z + N_r φ(t), s = S_z z + S_phi φ):
+    the first fields of :class:`PWAModel` (see there), and of a model's arrays computed without
+    one (:class:`~pwlreduce.reduction.rom.FullModelArrays`)."""
+
+    omega: float
+    n_harmonics: int
+    M: np.ndarray
+    N: np.ndarray
+    S_z: np.ndarray
+    S_phi: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PWAModel(RuntimeArrays):
     """Piecewise-affine model at one forcing frequency.
 
     Attributes
@@ -571,12 +588,6 @@ class PWAModel(_RegionSizes):
         (which ``PWAModel(...)`` makes for a keyed selector); :meth:`sync_regions` appends them.
     """
 
-    omega: float
-    n_harmonics: int
-    M: np.ndarray
-    N: np.ndarray
-    S_z: np.ndarray
-    S_phi: np.ndarray
     region_of_signs: np.ndarray | RegionSelector | None
     L: np.ndarray
     K: np.ndarray

@@ -11,7 +11,7 @@ import scipy.linalg
 
 from ..engine.exact import run_exact
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
-from ..periodic import PeriodicOrbit, ShootingOptions, shoot_recorded
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..runtime.form import PWAModel
 from ._orbit import (
     _KIND_CROSSING,
@@ -154,41 +154,47 @@ def orbit_gradient(
     rt, k = pb.rt, pb.k
     i_out, tag = _objective(rt, objective)
     options = options or ShootingOptions(tol=1e-12)
-    orbit, run0 = shoot_recorded(pb.base, omega, z0, n_periods=k, options=options)  # (and the orbit's run)
+    orbit = shoot(pb.base, omega, z0, n_periods=k, options=options, dense_output=True)
+    run0 = orbit.run  # (the orbit's own run: segments, extrema)
     rt.sync_regions()
     T = k * rt.period
     n, q = rt.n_states, len(rt.output_names)
     # the orbit (the base model: its regions' data are the shooting's); the grazing check takes the
     # switching functions' extrema from a run that watches them only when a surface is not crossed
     max_events = options.max_events_per_period * k
-    try:
-        # (the shooting's own last run where it has one: the same run to the bit; else one run)
-        run = run0 if run0 is not None and run0.status == 0 else base_run(rt, T, orbit.z0, options, k, who)
-    except SlidingOrbitError as exc:
-        # (a sliding orbit of the discontinuous ROM: the forward sensitivities along its segments)
+
+    def forward_gradient(why: str, value: float | None = None, t: float | None = None) -> OrbitGradient:
+        """The gradient from the forward sensitivities along the orbit's segments (no adjoint for
+        this orbit or this extremum: ``why``); ``value`` and ``t`` as found here, else theirs."""
         fw = orbit_sensitivity(model, omega, list(pb.names), variant, eps, values, z0=orbit.z0, options=options,
                                **{a: keywords[a] for a in ("system_file", "order", "n_periods", "rel_step")
                                   if a in keywords})  # fmt: skip
         missing = fw.not_differentiable.get(objective)
         if missing is not None:
             raise NotDifferentiableError(f"{who}: {objective}: {missing}") from None
-        name, _, tag = objective.rpartition("_")
+        name, _, tg = objective.rpartition("_")
         return OrbitGradient(
             omega=float(omega),
             variant=variant if isinstance(variant, str) else ",".join(variant),
             objective=str(objective),
-            value=float(fw.values[objective]),
-            t=float(fw.values[f"{name}_t_{tag}"]),
+            value=float(fw.values[objective]) if value is None else value,
+            t=float(fw.values[f"{name}_t_{tg}"]) if t is None else t,
             params=pb.names,
             parameter_values=dict(pb.p0),
             gradient={p: float(fw.derivatives[p][objective]) for p in pb.names},
             adjoint=np.full(n, np.nan),
             orbit=orbit,
             notes=(
-                f"gradient: {exc}: taken from the forward sensitivities (orbit_sensitivity), not the adjoint",
+                f"gradient: {why}: taken from the forward sensitivities (orbit_sensitivity), not the adjoint",
                 *fw.notes[1:2],
             ),  # fmt: skip
         )
+
+    try:
+        # (the shooting's own last run where it has one: the same run to the bit; else one run)
+        run = run0 if run0 is not None and run0.status == 0 else base_run(rt, T, orbit.z0, options, k, who)
+    except SlidingOrbitError as exc:  # (a sliding orbit of the discontinuous ROM)
+        return forward_gradient(str(exc))
     kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
     crossed = set(s_ev[kinds == _KIND_CROSSING].tolist())
     if all(j in crossed for j in range(rt.n_surfaces)):
@@ -210,25 +216,10 @@ def orbit_gradient(
     if ext.jump:
         # (a one-sided extremum where the output jumps at a crossing of a jump surface: its value
         # follows the crossing, dτ/dp, which the forward sensitivities at the crossing give)
-        fw = orbit_sensitivity(model, omega, list(pb.names), variant, eps, values, z0=orbit.z0, options=options,
-                               **{a: keywords[a] for a in ("system_file", "order", "n_periods", "rel_step")
-                                  if a in keywords})  # fmt: skip
-        return OrbitGradient(
-            omega=float(omega),
-            variant=variant if isinstance(variant, str) else ",".join(variant),
-            objective=str(objective),
-            value=float(vals[objective]),
-            t=float(ext.t),
-            params=pb.names,
-            parameter_values=dict(pb.p0),
-            gradient={p: float(fw.derivatives[p][objective]) for p in pb.names},
-            adjoint=np.full(n, np.nan),
-            orbit=orbit,
-            notes=(
-                f"gradient: {objective} is at a jump of the output (a crossing of a jump surface at t = {ext.t:.12g}): "
-                "taken from the forward sensitivities (orbit_sensitivity), not the adjoint",
-                *fw.notes[1:2],
-            ),
+        return forward_gradient(
+            f"{objective} is at a jump of the output (a crossing of a jump surface at t = {ext.t:.12g})",
+            float(vals[objective]),
+            float(ext.t),
         )
     t_star, r_star = ext.t, ext.region
     ph_star = rt.phi(t_star)

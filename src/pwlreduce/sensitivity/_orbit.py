@@ -20,7 +20,7 @@ from ..errors import (
     ParameterError,
 )
 from ..models.catalog import check_no_eps, system_builder
-from ..periodic import PeriodicOrbit, ShootingOptions, shoot_recorded
+from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..reduction.build import build_model
 from ..reduction.rom import FullModel, FullModelArrays
 from ..runtime.form import PWAModel
@@ -948,7 +948,8 @@ def orbit_sensitivity(
     )
     base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
-    orbit, run0 = shoot_recorded(base, omega, z0, n_periods=k, options=options)  # (and the orbit's run)
+    orbit = shoot(base, omega, z0, n_periods=k, options=options, dense_output=True)
+    run0 = orbit.run  # (the orbit's own run: segments, extrema)
     rt.sync_regions()
     T = k * rt.period
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
@@ -970,43 +971,8 @@ def orbit_sensitivity(
     orb = _Orbit(rt, base_run, T, k)
     values_out, found_all = _extrema_values(rt, orb, base_run)
     sens.prepare([(c, i) for (i, _, _), found in found_all.items() if not any(f.kink for f in found) for c in found])
-    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
-    bad: dict[str, str] = {}
-    for (i, oname, tag), found in found_all.items():
-        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
-        if any(c.kink for c in found):
-            bad[vname] = bad[tname] = (
-                f"the {tag}imum of {oname} is at a kink of the output (a crossing at t = {found[0].t:.12g}, where "
-                "the lift changes region): not differentiable here"
-            )
-            continue
-        per = [sens.extremum_derivative(c, i) for c in found]
-        d_val = np.array([p[0] for p in per])
-        if len(found) > 1:
-            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
-            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
-                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
-            else:
-                for j, p in enumerate(names):
-                    derivatives[p][vname] = float(d_val[0, j])
-            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
-            continue
-        dval, dt, degenerate = per[0]
-        for j, p in enumerate(names):
-            derivatives[p][vname] = float(dval[j])
-            if not degenerate:
-                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
-                derivatives[p][tname] = float(dt[j]) - (found[0].t / omega if p in OMEGA_NAMES else 0.0)
-        if degenerate:
-            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
-    values_out["period"] = float(T)
-    for p in names:
-        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
-    mu_max, smooth = _floquet_max_abs(orbit)
-    values_out["floquet_max_abs"] = mu_max
-    if not smooth:
-        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
-    else:
+
+    def monodromy_derivative() -> np.ndarray:
         Phi, dPhi = sens.monodromy_derivative()
         scale = max(1.0, float(np.max(np.abs(orbit.monodromy))))
         if float(np.max(np.abs(Phi - orbit.monodromy))) > 1e-9 * scale:
@@ -1014,9 +980,12 @@ def orbit_sensitivity(
                 "orbit_sensitivity: the product of the regions' exponentials along the orbit is not the shooting's "
                 f"monodromy (difference {float(np.max(np.abs(Phi - orbit.monodromy))):.3g}): the switching is not resolved"
             )
-        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
-        for j, p in enumerate(names):
-            derivatives[p]["floquet_max_abs"] = float(dmu[j])
+        return dPhi
+
+    derivatives, bad = _quantity_derivatives(
+        found_all, sens.extremum_derivative, monodromy_derivative, names, float(omega), T, orbit, values_out,
+        kink=lambda c: c.kink, t_of=lambda c: c.t, kink_at="a crossing at t = {t:.12g}, where the lift changes region",
+    )  # fmt: skip
     notes = (
         "orbit and extrema: forward sensitivities "
         + getattr(sens, "how_full", sens.how)
@@ -1027,19 +996,7 @@ def orbit_sensitivity(
         "regions' exponentials along the orbit and the crossing times' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters (d(kT)/dΩ = −kT/Ω)",
     )
-    return OrbitSensitivity(
-        omega=float(omega),
-        variant=variant if isinstance(variant, str) else ",".join(variant),
-        params=names,
-        parameter_values=p0,
-        values=values_out,
-        derivatives=derivatives,
-        not_differentiable=bad,
-        orbit_derivative={p: dz[:, j].copy() for j, p in enumerate(names)},
-        period_map_derivative={p: dF[:, j].copy() for j, p in enumerate(names)},
-        orbit=orbit,
-        notes=notes,
-    )
+    return _result(omega, variant, names, p0, values_out, derivatives, bad, dz, dF, orbit, notes)
 
 
 #: how :func:`orbit_sensitivity` propagates the sensitivities: ``"segments"`` (one exponential of
@@ -1313,7 +1270,8 @@ def orbit_values(
     rt = m.runtime(float(omega))
     options = options or ShootingOptions(tol=1e-12)
     k = int(n_periods)
-    orbit, run = shoot_recorded(m, omega, z0, n_periods=k, options=options)  # (the orbit's run: segments, extrema)
+    orbit = shoot(m, omega, z0, n_periods=k, options=options, dense_output=True)
+    run = orbit.run  # (the orbit's own run: segments, extrema)
     T = k * rt.period
     try:
         if run is None or run.status != 0:  # (k > 1, or a sliding onset: the orbit run again)
@@ -1360,6 +1318,97 @@ def solve_sliding(so, orbit) -> None:
     _check_periodic(so.periodic(dz), dz)
 
 
+def _result(omega, variant, names, p0, values, derivatives, bad, dz, dF, orbit, notes) -> OrbitSensitivity:
+    """The :class:`OrbitSensitivity` of an orbit, with dz*/dp and ∂F/∂p (n, P) split by parameter."""
+    return OrbitSensitivity(
+        omega=float(omega),
+        variant=variant if isinstance(variant, str) else ",".join(variant),
+        params=names,
+        parameter_values=p0,
+        values=values,
+        derivatives=derivatives,
+        not_differentiable=bad,
+        orbit_derivative={p: dz[:, j].copy() for j, p in enumerate(names)},
+        period_map_derivative={p: dF[:, j].copy() for j, p in enumerate(names)},
+        orbit=orbit,
+        notes=notes,
+    )
+
+
+def _quantity_derivatives(
+    found_all: Mapping,
+    derivative: Callable,
+    monodromy_derivative: Callable,
+    names,
+    omega: float,
+    T: float,
+    orbit: PeriodicOrbit,
+    values_out: dict,
+    *,
+    kink: Callable,
+    t_of: Callable,
+    held: Callable = lambda c: False,
+    kink_at: str = "t = {t:.12g}",
+) -> tuple[dict[str, dict[str, float]], dict[str, str]]:
+    """(derivatives {p: {name: value}}, bad {name: why not}) of the orbit's quantities, for a smooth
+    or a sliding orbit: every output's extrema ``found_all`` ({(i, name, tag): candidates}) and their
+    times, the period and ``floquet_max_abs`` (whose values go into ``values_out``).
+
+    ``derivative(c, i)`` gives (d value (P,), d t* (P,), degenerate) of a candidate c, ``kink(c)``
+    whether it sits at a kink of the output, ``t_of(c)`` its time and ``held(c)`` whether a sliding
+    motion holds the output there (its time then has no derivative), ``kink_at`` where a kink is
+    (formatted with its time t); ``monodromy_derivative()``
+    gives dΦ/dp (P, n, n).  An extremum reached at several times has the value's derivative where
+    their slopes agree, and no time derivative."""
+    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
+    bad: dict[str, str] = {}
+    for (i, oname, tag), found in found_all.items():
+        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
+        if any(kink(c) for c in found):
+            bad[vname] = bad[tname] = (
+                f"the {tag}imum of {oname} is at a kink of the output ({kink_at.format(t=t_of(found[0]))}): not "
+                "differentiable here"
+            )
+            continue
+        per = [derivative(c, i) for c in found]
+        if len(found) > 1:
+            d_val = np.array([d[0] for d in per])
+            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
+            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
+                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
+            else:
+                for j, p in enumerate(names):
+                    derivatives[p][vname] = float(d_val[0, j])
+            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
+            continue
+        dval, dt, degenerate = per[0]
+        on_hold = bool(held(found[0]))
+        for j, p in enumerate(names):
+            derivatives[p][vname] = float(dval[j])
+            if not degenerate and not on_hold:
+                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
+                derivatives[p][tname] = float(dt[j]) - (t_of(found[0]) / omega if p in OMEGA_NAMES else 0.0)
+        if on_hold:
+            bad[tname] = (
+                f"the {tag}imum of {oname} is reached on an interval (from t = {t_of(found[0]):.12g}, a sliding "
+                "motion that holds the output constant): its time is not differentiable"
+            )
+        elif degenerate:
+            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
+    values_out["period"] = float(T)
+    for p in names:
+        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
+    mu_max, smooth = _floquet_max_abs(orbit)
+    values_out["floquet_max_abs"] = mu_max
+    if not smooth:
+        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
+    else:
+        _, dmu = _multiplier_derivative(orbit.monodromy, monodromy_derivative())
+        for j, p in enumerate(names):
+            derivatives[p]["floquet_max_abs"] = float(dmu[j])
+    return derivatives, bad
+
+
 def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step, where) -> OrbitSensitivity:
     """:func:`orbit_sensitivity` of a sliding orbit (:mod:`._sliding`)."""
     from ._sliding import SlidingOrbit
@@ -1380,51 +1429,10 @@ def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step
                                          f"at t = {bd.t:.12g}: not differentiable")  # fmt: skip
     solve_sliding(so, orbit)
     values_out, found_all = so.extrema(RATE_ZERO_RTOL, TIE_RTOL)
-    derivatives: dict[str, dict[str, float]] = {p: {} for p in names}
-    bad: dict[str, str] = {}
-    for (i, oname, tag), found in found_all.items():
-        vname, tname = f"{oname}_{tag}", f"{oname}_t_{tag}"
-        if any(c[4] for c in found):
-            bad[vname] = bad[tname] = (
-                f"the {tag}imum of {oname} is at a kink of the output (t = {found[0][1]:.12g}): not differentiable here"
-            )
-            continue
-        per = [so.extremum_derivative(c, i) for c in found]
-        if len(found) > 1:
-            d_val = np.array([p_[0] for p_ in per])
-            spread = np.max(np.abs(d_val - d_val[0]), axis=0)
-            if np.any(spread > 1e-6 * np.maximum(np.abs(d_val[0]), 1e-12)):
-                bad[vname] = f"the {tag}imum of {oname} is reached at {len(found)} times with different slopes"
-            else:
-                for j, p in enumerate(names):
-                    derivatives[p][vname] = float(d_val[0, j])
-            bad[tname] = f"the {tag}imum of {oname} is reached at {len(found)} times"
-            continue
-        dval, dt, degenerate = per[0]
-        for j, p in enumerate(names):
-            derivatives[p][vname] = float(dval[j])
-            if not degenerate and not found[0][5]:
-                # (Ω: the fixed-phase formula, and t* = θ*/Ω, see OmegaDerivative)
-                derivatives[p][tname] = float(dt[j]) - (found[0][1] / omega if p in OMEGA_NAMES else 0.0)
-        if found[0][5]:
-            bad[tname] = (
-                f"the {tag}imum of {oname} is reached on an interval (from t = {found[0][1]:.12g}, a sliding motion "
-                "that holds the output constant): its time is not differentiable"
-            )
-        elif degenerate:
-            bad[tname] = f"the {tag}imum of {oname} is degenerate (ö = 0 there): its time is not differentiable"
-    values_out["period"] = float(T)
-    for p in names:
-        derivatives[p]["period"] = -float(T) / float(omega) if p in OMEGA_NAMES else 0.0
-    mu_max, smooth = _floquet_max_abs(orbit)
-    values_out["floquet_max_abs"] = mu_max
-    if not smooth:
-        bad["floquet_max_abs"] = "the largest Floquet multipliers are two of equal modulus (not a complex pair)"
-    else:
-        _, dPhi = so.monodromy_derivative()
-        _, dmu = _multiplier_derivative(orbit.monodromy, dPhi)
-        for j, p in enumerate(names):
-            derivatives[p]["floquet_max_abs"] = float(dmu[j])
+    derivatives, bad = _quantity_derivatives(
+        found_all, so.extremum_derivative, lambda: so.monodromy_derivative()[1], names, float(omega), T, orbit,
+        values_out, kink=lambda c: c[4], t_of=lambda c: c[1], held=lambda c: c[5],
+    )  # fmt: skip
     notes = (
         "orbit and extrema: forward sensitivities along the sliding orbit's segments (regions and the affine "
         f"Filippov field), with the saltations at the crossings and sliding entries ({where})",
@@ -1432,19 +1440,7 @@ def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step
         "floquet_max_abs: closed form, dμ = wᴴ (dΦ/dp) v / (wᴴ v), dΦ/dp with the saltation matrices' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters",
     )
-    return OrbitSensitivity(
-        omega=float(omega),
-        variant=variant if isinstance(variant, str) else ",".join(variant),
-        params=names,
-        parameter_values=pb.p0,
-        values=values_out,
-        derivatives=derivatives,
-        not_differentiable=bad,
-        orbit_derivative={p: so.dz[:, j].copy() for j, p in enumerate(names)},
-        period_map_derivative={p: so.dF[:, j].copy() for j, p in enumerate(names)},
-        orbit=orbit,
-        notes=notes,
-    )
+    return _result(omega, variant, names, pb.p0, values_out, derivatives, bad, so.dz, so.dF, orbit, notes)
 
 
 def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str) -> ExactRun:
