@@ -608,6 +608,7 @@ class _Orbit:
         self._o, self._do_left = self.rates(self.r, self.z[:-1], self.phi[:-1])
         self._o_right, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
         self._prev = np.roll(self._do_right, 1, axis=0)
+        self._sign_cache: dict[float, tuple[np.ndarray, ...]] = {}
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
@@ -706,6 +707,39 @@ class _Orbit:
         o = np.einsum("kj,kj->k", L, z) + np.einsum("kj,kj->k", K, rt.phi(t))
         return [_Extremum(float(o[c]), float(t[c]), int(r[c]), False, z[c]) for c in range(t.size)]
 
+    def _signs(self, sign: float) -> tuple[np.ndarray, ...]:
+        """For every output at once (columns), once per sign (see :meth:`candidates`): the signs
+        s0, sp of σȯ at each interval's start and at the previous one's end (0 within
+        :data:`RATE_ZERO_RTOL` of the output's largest |ȯ|), the signs left and right of each grid
+        point, σ o at the previous interval's end, the intervals where σȯ goes from + to −, the
+        grid points where it does so across the point, and the crossings where the output jumps."""
+        got = self._sign_cache.get(sign)
+        if got is not None:
+            return got
+        g0, g1 = sign * self._do_left, sign * self._do_right
+        prev = sign * self._prev  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
+        tiny = RATE_ZERO_RTOL * np.maximum(
+            np.max(np.abs(g0), axis=0, initial=0.0), np.max(np.abs(g1), axis=0, initial=0.0)
+        )
+
+        def sgn(x: np.ndarray) -> np.ndarray:
+            return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
+
+        s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
+        # at grid point k: the sign on its left (interval k-1's end, else its start) and on its right
+        # (interval k's start, else its end)
+        left = np.where(sp != 0, sp, np.roll(s0, 1, axis=0))
+        right = np.where(s0 != 0, s0, s1)
+        # a crossing where the output jumps (a jump surface whose sides lift differently): the
+        # limit from before and the value after are one-sided extrema
+        o_left = sign * np.roll(self._o_right, 1, axis=0)  # (interval k-1's end, in its region)
+        size = np.maximum(np.max(np.abs(self._o), axis=0, initial=0.0), 1e-300)
+        crossing = self.crossing[: s0.shape[0], None]
+        jumps = crossing & (np.abs(sign * self._o - o_left) > OUTPUT_JUMP_RTOL * size)
+        at_point = (left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | crossing) & ~jumps
+        got = self._sign_cache[sign] = (s0, sp, left, right, o_left, (s0 > 0) & (s1 < 0), at_point, jumps)
+        return got
+
     def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
         """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
         changes sign from + to − inside (to refine), and the grid points where it does so across a
@@ -716,25 +750,11 @@ class _Orbit:
         continuous and vanishes, as x1 = x − z of a damper switching on ẋ1 = 0) is found by the
         signs of ȯ_i beyond it, at the start of the interval before and the end of the one after,
         and it is not a kink."""
-        o, g0, g1 = self._o, sign * self._do_left[:, i], sign * self._do_right[:, i]
-        prev = sign * self._prev[:, i]  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
-        tiny = RATE_ZERO_RTOL * max(float(np.max(np.abs(g0), initial=0.0)), float(np.max(np.abs(g1), initial=0.0)))
-
-        def sgn(x: np.ndarray) -> np.ndarray:
-            return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
-
-        s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
-        intervals = [int(k) for k in np.flatnonzero((s0 > 0) & (s1 < 0))]
-        # at grid point k: the sign on its left (interval k-1's end, else its start) and on its right
-        # (interval k's start, else its end)
-        left = np.where(sp != 0, sp, np.roll(s0, 1))
-        right = np.where(s0 != 0, s0, s1)
-        # a crossing where the output jumps (a jump surface whose sides lift differently): the
-        # limit from before and the value after are one-sided extrema
-        o_left = sign * np.roll(self._o_right[:, i], 1)  # (interval k-1's end, in its region)
-        o_here = sign * o[:, i]
-        size = max(float(np.max(np.abs(o[:, i]), initial=0.0)), 1e-300)
-        jumps = self.crossing[: s0.size] & (np.abs(o_here - o_left) > OUTPUT_JUMP_RTOL * size)
+        o = self._o
+        s0, sp, left, right, o_left_all, inside, at_point, jump_all = self._signs(sign)
+        intervals = [int(k) for k in np.flatnonzero(inside[:, i])]
+        s0, sp, left, right = s0[:, i], sp[:, i], left[:, i], right[:, i]
+        o_left, o_here, jumps = o_left_all[:, i], sign * o[:, i], jump_all[:, i]
         points: list[_Extremum] = []
         for k in np.flatnonzero(jumps):
             km = (k - 1) % s0.size
@@ -744,7 +764,7 @@ class _Orbit:
                 )
             if o_here[k] > o_left[k] and right[k] < 0:
                 points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), False, self.z[k], 1))
-        for k in np.flatnonzero((left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | self.crossing[: s0.size]) & ~jumps):
+        for k in np.flatnonzero(at_point[:, i]):
             kink = bool(self.crossing[k]) and bool(sp[k] > 0 and s0[k] < 0)
             points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
         return intervals, points
