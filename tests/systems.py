@@ -139,3 +139,23 @@ def random_hinge_builder(seed: int, n_elements: int = 2, eps: float = 0.05):
         )
 
     return eps, build
+
+
+def richardson_reference(model, omega, param, variant, p0, eps, z0, h_rel, system_file=None, values=None) -> dict:
+    """Richardson-extrapolated central differences (steps h, h/2, h/4, h = h_rel |p0|) of every
+    quantity of ``orbit_values`` in ``param`` (``"eps"`` or a parameter; ``values`` the other fixed
+    ones), the orbits re-shot from ``z0``: the reference of the sensitivity tests."""
+    from pwlreduce.sensitivity import orbit_values
+    from pwlreduce.sensitivity._orbit import _richardson
+
+    base = dict(values or {})
+    h = h_rel * abs(p0)
+    d = []
+    for hh in (h, h / 2, h / 4):
+        v = []
+        for sg in (1, -1):
+            p = p0 + sg * hh
+            e, vals = (p, base) if param == "eps" else (eps, {**base, param: p})
+            v.append(orbit_values(model, omega, variant, eps=e, values=vals or None, z0=z0, system_file=system_file)[0])
+        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
+    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}

@@ -18,30 +18,13 @@ import warnings
 
 import numpy as np
 import pytest
+from systems import richardson_reference
 
 from pwlreduce.cli import main
 from pwlreduce.errors import DiscontinuousSensitivityError, ParameterError
 from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
-
-
-def _reference(model, omega, param, variant, p0, eps, z0, h_rel, system_file=None):
-    h = h_rel * abs(p0)
-    d = []
-    for hh in (h, h / 2, h / 4):
-        v = []
-        for sg in (1, -1):
-            p = p0 + sg * hh
-            if param == "eps":
-                v.append(orbit_values(model, omega, variant, eps=p, z0=z0, system_file=system_file)[0])
-            else:
-                v.append(
-                    orbit_values(model, omega, variant, eps=eps, values={param: p}, z0=z0, system_file=system_file)[0]
-                )
-        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
-    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
 
 
 def _check(model, omega, params, variant, rtol=1e-8, h_rel=(1e-2, 1e-3), system_file=None):
@@ -56,7 +39,9 @@ def _check(model, omega, params, variant, rtol=1e-8, h_rel=(1e-2, 1e-3), system_
         for p in params:
             p0 = res.parameter_values[p]
             steps = h_rel.get(p, (1e-2, 1e-3)) if isinstance(h_rel, dict) else h_rel
-            refs = [_reference(model, omega, p, variant, p0, eps, res.orbit.z0, h, system_file) for h in steps]
+            refs = [
+                richardson_reference(model, omega, p, variant, p0, eps, res.orbit.z0, h, system_file) for h in steps
+            ]
             assert set(res.derivatives[p]) | set(res.not_differentiable) == set(res.values)
             errs = {}
             for name, d in res.derivatives[p].items():
@@ -241,7 +226,10 @@ def _check_gradient(model, omega, objectives, params, variant, h_rel=(1e-2, 1e-3
         fwd = orbit_sensitivity(model, omega, params, variant)
         eps = fwd.parameter_values.get("eps")
         refs = {
-            p: [_reference(model, omega, p, variant, fwd.parameter_values[p], eps, fwd.orbit.z0, h) for h in h_rel]
+            p: [
+                richardson_reference(model, omega, p, variant, fwd.parameter_values[p], eps, fwd.orbit.z0, h)
+                for h in h_rel
+            ]
             for p in params
         }
         for obj in objectives:

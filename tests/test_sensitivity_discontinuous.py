@@ -14,13 +14,13 @@ import warnings
 
 import numpy as np
 import pytest
+from systems import richardson_reference
 from test_peak_sensitivity import _rich
 from test_sensitivity import _check, _check_gradient
 
 import pwlreduce.sensitivity._orbit as orbit_mod
 from pwlreduce.cli import main
 from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -150,19 +150,6 @@ FIG2 = {"c_plus": 0.01, "c_minus": 1.8}
 FIG2_MIRROR = {"c_plus": 1.8, "c_minus": 0.01}
 
 
-def _sliding_reference(omega, base, eps, param, p0, h_rel, z0):
-    h = h_rel * abs(p0)
-    d = []
-    for hh in (h, h / 2, h / 4):
-        v = []
-        for sg in (1, -1):
-            p = p0 + sg * hh
-            e, vals = (p, base) if param == "eps" else (eps, {**base, param: p})
-            v.append(orbit_values("bilinear-damping", omega, DISC, eps=e, values=vals, z0=z0)[0])
-        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
-    return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
-
-
 SLIDING_CASES = [
     (0.94, FIG2, 0.01),
     (0.94, FIG2_MIRROR, 0.01),
@@ -188,7 +175,10 @@ def test_sliding_orbit_against_richardson(omega, base, eps):
         assert set(res.not_differentiable) == {flat} and "on an interval" in res.not_differentiable[flat]
         for p in params:
             p0 = res.parameter_values[p]
-            refs = [_sliding_reference(omega, base, eps, p, p0, h, res.orbit.z0) for h in (1e-2, 1e-3)]
+            refs = [
+                richardson_reference("bilinear-damping", omega, p, DISC, p0, eps, res.orbit.z0, h, values=base)
+                for h in (1e-2, 1e-3)
+            ]
             for name, d in res.derivatives[p].items():
                 size = res.values["period"] if "_t_" in name else abs(res.values[name])
                 err = min(abs(d - ref[name]) / (abs(ref[name]) + 1e-3 * size / abs(p0)) for ref in refs)
