@@ -497,12 +497,13 @@ class RegionSelector:
     def of_sides(self, sides) -> int | np.ndarray:
         """Region of sides (m,) or (k, m) of bool (s_j ≥ 0); a keyed selector registers new keys."""
         sides = np.asarray(sides, dtype=bool)
-        memo = None
+        memo, key = None, b""
         if sides.ndim == 1 and self.regions is not None:
             memo = _SIDES_MEMO.get(self)
             if memo is None:
                 memo = _SIDES_MEMO[self] = {}
-            got = memo.get(sides.tobytes())
+            key = sides.tobytes()
+            got = memo.get(key)
             if got is not None:
                 return got
         rows = sides.reshape(-1, sides.shape[-1]) if sides.size else sides.reshape(-1, max(1, self.n_read))
@@ -512,7 +513,7 @@ class RegionSelector:
         if memo is not None:
             if len(memo) >= MAX_SIDES_MEMO:
                 memo.clear()
-            memo[sides.tobytes()] = int(out[0])
+            memo[key] = int(out[0])
         return int(out[0]) if sides.ndim == 1 else out.reshape(sides.shape[:-1])
 
     def __call__(self, pattern) -> int | np.ndarray:
