@@ -217,6 +217,29 @@ def test_a_failing_variant_keeps_the_rest_of_the_point():
 
 
 # -- command line and plot ----------------------------------------------------------------------------------------
+def test_cli_study_summary_gives_the_peak_normalised_error(tmp_path, capsys):
+    """The closing summary: Eq. (60)'s max |E| and the peak-normalised error away from
+    bifurcations, the latter equal to study_peak_errors of the dataset written."""
+    from pwlreduce.cli import main
+    from pwlreduce.studies.measures import study_peak_errors
+
+    out = tmp_path / "s.nc"
+    argv = [
+        "study", "bilinear-damping", "--grid", "c_minus=0.3:0.5:2", "--omega", "0.5:1.5:0.02", "--variant", "min",
+        "--out", str(out), "--workers", "1", "--no-progress",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    ds = open_study(out)
+    worst = float(np.nanmax(study_peak_errors(ds)["min"]))
+    assert np.isfinite(worst) and worst > 0
+    eq60 = float(np.nanmax(ds["max_abs_E"].sel(variant="min").values))
+    assert (
+        f"  min: max |E(Ω)| over the grid = {eq60:.3g}; peak-normalised max |ũ − u| / max u "
+        f"(away from bifurcations) = {worst:.3g}"
+    ) in text
+
+
 def test_cli_study_with_the_chain(tmp_path, capsys):
     from pwlreduce.cli import main
 
@@ -230,10 +253,6 @@ def test_cli_study_with_the_chain(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "4 of 4 grid points ok" in text and "min: max |E(Ω)|" in text
     ds = open_study(out)
-    from pwlreduce.studies.measures import study_peak_errors
-
-    worst = np.nanmax(study_peak_errors(ds)["min"])
-    assert f"peak-normalised max |ũ − u| / max u (away from bifurcations) = {worst:.3g}" in text
     assert ds["u_rom"].dims == ("c_minus", "eps", "variant", "omega")
     assert png.stat().st_size > 1000
     assert main(argv) == 0  # resumes: nothing left to do
