@@ -145,8 +145,8 @@ def richardson_reference(model, omega, param, variant, p0, eps, z0, h_rel, syste
     """Richardson-extrapolated central differences (steps h, h/2, h/4, h = h_rel |p0|) of every
     quantity of ``orbit_values`` in ``param`` (``"eps"`` or a parameter; ``values`` the other fixed
     ones), the orbits re-shot from ``z0``: the reference of the sensitivity tests."""
+    from pwlreduce._util import richardson as _richardson
     from pwlreduce.sensitivity import orbit_values
-    from pwlreduce.sensitivity._orbit import _richardson
 
     base = dict(values or {})
     h = h_rel * abs(p0)

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pwlreduce._util import richardson as _richardson
 from pwlreduce.cli import main
 from pwlreduce.errors import ParameterError
 from pwlreduce.models.catalog import system_builder
 from pwlreduce.sensitivity import BandObjective, optimize, parse_constraint, parse_objective, parse_quantity
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

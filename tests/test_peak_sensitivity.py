@@ -13,9 +13,9 @@ import warnings
 import numpy as np
 import pytest
 
+from pwlreduce._util import richardson as _richardson
 from pwlreduce.errors import NotDifferentiableError, ParameterError
 from pwlreduce.sensitivity import frc_peak, frc_peak_sensitivity, orbit_gradient, orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from systems import random_hinge_builder
 
+from pwlreduce._util import richardson as _richardson
 from pwlreduce.errors import ConvergenceError, NotDifferentiableError
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

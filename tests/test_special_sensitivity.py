@@ -15,9 +15,9 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
+from pwlreduce._util import richardson as _richardson
 from pwlreduce.charts import ChartOptions, special_point_sensitivity
 from pwlreduce.errors import ParameterError
-from pwlreduce.sensitivity._orbit import _richardson
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

@@ -440,6 +440,17 @@ def count_range(text: str, what: str) -> np.ndarray:
     return np.linspace(start, stop, int(count))
 
 
+def richardson(d: Sequence):
+    """Richardson extrapolation of central differences D(h), D(h/2), …, D(h/2^(k−1)), k ≥ 2 (error
+    O(h^(2k)); the runtime arrays take k = 3: R = (16 R₂ − R₁)/15, R_i = (4 D(h/2^i) − D(h/2^(i−1)))/3)."""
+    rows = list(d)
+    f = 4.0
+    while len(rows) > 1:
+        rows = [(f * b - a) / (f - 1.0) for a, b in zip(rows, rows[1:])]
+        f *= 4.0
+    return rows[0]
+
+
 # ------------------------------------------------------------------------------------------------
 # a complex step's rebuild
 # ------------------------------------------------------------------------------------------------
@@ -495,7 +506,7 @@ _BLAS_CONTROLLER: list = [None]
 
 def _blas_controller():
     """threadpoolctl's controller of the loaded libraries, kept between calls (its scan reads
-    /proc/self/maps: 0.5–1 ms, once per top-level orbit solve before) and made again when more
+    /proc/self/maps: 2–2.5 ms on this machine, once per top-level orbit solve before) and made again when more
     modules were imported since, as threadpoolctl's own ``get_cached_controller`` (3.6+) does."""
     try:
         import threadpoolctl

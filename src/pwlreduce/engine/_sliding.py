@@ -181,6 +181,17 @@ def _jump_direction(rt: PWAModel, j: int, rm: int, rp: int):
     return d, ""
 
 
+def affine_sliding_field(d, M, N, a, b, Lam) -> tuple[np.ndarray, np.ndarray]:
+    """(M_F, N_F), shapes (n, n) and (n, 1 + 2K), of the affine sliding field F = M_F z + N_F φ on
+    the surface a·z + b·φ = 0 whose jump f⁺ − f⁻ has the constant direction d: one side's field
+    M z + N φ (either side gives the same) minus the part along d that leaves the surface,
+    F = P (M z + N φ) − d (b Λ φ)/(a·d) with P = I − d aᵀ/(a·d).  Complex-analytic in its
+    arguments (a complex step's arrays pass through)."""
+    Sd = a @ d
+    P = np.eye(a.size) - np.outer(d, a) / Sd
+    return P @ M, P @ N - np.outer(d, b @ Lam) / Sd
+
+
 def sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
     """The (cached) :class:`SlidingModel` of surface j for the sign pattern ``pattern``.
 
@@ -206,11 +217,8 @@ def _sliding_model(rt: PWAModel, j: int, pattern: int) -> SlidingModel:
     if d is None:
         return SlidingModel(j, pattern, rm, rp, False, reason, U, Zphi, None, None, None, None, others)
     a = rt.S_z[j]
-    Sd = float(a @ d)
     Lam = rt.Lambda
-    P = np.eye(n) - np.outer(d, a) / Sd
-    MF = P @ rt.M[rm]
-    NF = P @ rt.N[rm] - np.outer(d, rt.S_phi[j] @ Lam) / Sd
+    MF, NF = affine_sliding_field(d, rt.M[rm], rt.N[rm], a, rt.S_phi[j], Lam)
     A_xi = U.T @ MF @ U
     B_xi = U.T @ (MF @ Zphi + NF - Zphi @ Lam)
     Sz_rows, Sphi_rows, names, elements = [], [], [], []

@@ -86,7 +86,7 @@ def _peak_value(variant: str, n_grid: int, values: dict) -> float:
 
 def _richardson(variant: str, n_grid: int, p0: dict, name: str) -> float:
     """(4 D(h/2) − D(h)) / 3 with D(h) the central difference of the recomputed peak value."""
-    from ..sensitivity._orbit import _richardson as extrapolate
+    from .._util import richardson as extrapolate
 
     h = CHECK_STEP * abs(p0[name])
 

@@ -12,6 +12,7 @@ import numpy as np
 import scipy.linalg
 
 from .._util import complex_step_build
+from .._util import richardson as _richardson
 from ..engine.exact import ExactRun, dense_states, run_exact
 from ..errors import (
     ConvergenceError,
@@ -62,17 +63,6 @@ _KIND_CROSSING, _KIND_GRAZING = 0, 1
 # ------------------------------------------------------------------------------------------------
 # the derivatives of the runtime arrays
 # ------------------------------------------------------------------------------------------------
-def _richardson(d: Sequence):
-    """Richardson extrapolation of central differences D(h), D(h/2), …, D(h/2^(k−1)), k ≥ 2 (error
-    O(h^(2k)); the runtime arrays take k = 3: R = (16 R₂ − R₁)/15, R_i = (4 D(h/2^i) − D(h/2^(i−1)))/3)."""
-    rows = list(d)
-    f = 4.0
-    while len(rows) > 1:
-        rows = [(f * b - a) / (f - 1.0) for a, b in zip(rows, rows[1:])]
-        f *= 4.0
-    return rows[0]
-
-
 def _selector_signature(rt: PWAModel) -> tuple:
     """What fixes the regions of a non-keyed selector (tables and factors), as bytes."""
     sel = rt.selector

@@ -51,9 +51,10 @@ import numpy as np
 import scipy.optimize
 
 from .._util import interval, single_blas
+from .._util import richardson as _richardson
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
 from ..periodic import ShootingOptions, shoot
-from ._orbit import OMEGA_NAMES, _params, _problem, _richardson, orbit_sensitivity
+from ._orbit import OMEGA_NAMES, _params, _problem, orbit_sensitivity
 
 __all__ = ["PeakSensitivity", "frc_peak_sensitivity", "frc_peak", "PEAK_QUANTITIES"]
 

@@ -53,6 +53,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from .._util import richardson as _richardson
+from ..engine._sliding import affine_sliding_field
 from ..engine.filippov import FilippovRun, run_filippov
 from ..errors import ConvergenceError, DiscontinuousSensitivityError
 from ..runtime.form import PWAModel
@@ -86,18 +88,7 @@ def sliding_field(Mm, Mp, Nm, Np, a, b, Lam, choice) -> tuple[np.ndarray, np.nda
     St = np.concatenate([a, b])
     J = np.hstack([Mp - Mm, Np - Nm])
     d = J[:, k] - J[:, m] * (St[k] / St[m])
-    Sd = a @ d
-    P = np.eye(a.size) - np.outer(d, a) / Sd
-    return P @ Mm, P @ Nm - np.outer(d, b @ Lam) / Sd
-
-
-def _richardson(d):
-    """Richardson extrapolation of central differences D(h), D(h/2), … (as :mod:`._orbit`'s)."""
-    rows, f = list(d), 4.0
-    while len(rows) > 1:
-        rows = [(f * b - a) / (f - 1.0) for a, b in zip(rows, rows[1:])]
-        f *= 4.0
-    return rows[0]
+    return affine_sliding_field(d, Mm, Nm, a, b, Lam)
 
 
 def field_derivatives(rt: PWAModel, derivs, kinds, j: int, rm: int, rp: int, choice, who: str):
