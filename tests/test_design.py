@@ -19,12 +19,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from systems import richardson_reference
 
 from pwlreduce._util import richardson as _richardson
 from pwlreduce.cli import main
 from pwlreduce.errors import ParameterError
 from pwlreduce.models.catalog import system_builder
-from pwlreduce.sensitivity import BandObjective, optimize, parse_constraint, parse_objective, parse_quantity
+from pwlreduce.sensitivity import (
+    BandObjective,
+    optimize,
+    orbit_sensitivity,
+    parse_constraint,
+    parse_objective,
+    parse_quantity,
+)
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -125,21 +133,52 @@ def test_constraint_is_met_and_active():
     assert res.kkt_residual is not None and res.kkt_residual < 1e-6
 
 
-def test_no_derivative_stops_with_a_message():
-    """At Ω = 4.5 the maximum of the ROM's y1 is at a kink of its lift: no gradient, no number."""
+def test_band_maximum_at_a_kink_has_a_gradient():
+    """At Ω = 4.5 and (c⁻, c⁺) = (0.83, 1.22) the maximum of the auto ROM's y1 over the orbit is at
+    a kink of its lift (a corner at a crossing): it follows the crossing, so it has a derivative,
+    which matches the re-shot orbits' Richardson differences, and the design over a band that
+    holds it converges to a KKT point (it used to stop there)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        values = {"c_minus": 0.83, "c_plus": 1.22}
+        kinked = orbit_sensitivity("bilinear-damping", 4.5, ["c_minus", "c_plus"], "auto", values=values)
+        assert kinked.values["y1_t_max"] in kinked.orbit.run.seg_t[1:]  # (at a crossing: a kink)
+        assert kinked.not_differentiable == {}
+        for name, p0 in values.items():
+            for h in (1e-2, 1e-3):
+                ref = richardson_reference(
+                    "bilinear-damping", 4.5, name, "auto", p0, None, kinked.orbit.z0, h, values=values
+                )
+                if abs(kinked.derivatives[name]["y1_max"] - ref["y1_max"]) <= 1e-8 * abs(ref["y1_max"]) + 1e-12:
+                    break
+            else:
+                raise AssertionError((name, kinked.derivatives[name]["y1_max"], ref["y1_max"]))
         res = optimize(
             "bilinear-damping",
             {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)},
             "peak:y1",
             "4.3:4.5:0.1",
             "auto",
-            x0={"c_minus": 0.83, "c_plus": 1.22},
+            x0=values,
             verify=False,
         )
+    assert res.success, res.messages
+    assert res.kkt_residual is not None and res.kkt_residual < 1e-6
+
+
+def test_no_derivative_stops_with_a_message():
+    """The clearance with its gap at the linear FRC's peak: the orbit at the band's peak grazes the
+    clearance, where nothing is differentiable; the design stops there with the reason, no number."""
+    from pwlreduce.sensitivity._peak import frc_peak
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        P = frc_peak("clearance", (0.8, 1.2), "x1", "full", values={"gap": 50.0}, n_grid=21)[0]
+        res = optimize(
+            "clearance", {"k_c": (0.5, 5.0)}, "peak:x1", "0.8:1.2:0.02", "full", values={"gap": P}, verify=False
+        )
     assert not res.success
-    assert any(m.startswith("stopped:") and "no derivative" in m for m in res.messages), res.messages
+    assert any(m.startswith("stopped:") and "grazes" in m for m in res.messages), res.messages
     assert res.counts["sensitivity_solves"] >= 1
 
 

@@ -136,9 +136,17 @@ def test_bilinear_stiffness_eps_and_auto():
     # it to 1e-8; the h² law of the central differences agrees with the derivative to 1.5e-8
     _check("bilinear-stiffness", 1.0, ["eps"], "full", rtol=1e-6, h_rel=(1e-3, 3e-4))
     res, _ = _check("bilinear-stiffness", 1.0, ["k_minus", "eps"], "auto")
-    # the auto ROM's lifted y2 peaks where its lift changes region: reported, never a number
-    assert "y2_max" in res.not_differentiable and "kink" in res.not_differentiable["y2_max"]
-    assert all("y2_max" not in d for d in res.derivatives.values())
+    # the auto ROM's lifted y2 peaks where its lift changes region (a corner at a crossing, ȯ from
+    # > 0 to < 0 across it): the maximum follows the crossing, so it and its time have derivatives,
+    # which _check matched against the re-shot orbits' Richardson differences above
+    assert res.not_differentiable == {}
+    assert {"y2_max", "y2_t_max"} <= set(res.derivatives["k_minus"])
+    assert res.values["y2_t_max"] in res.orbit.run.seg_t[1:]  # (at a crossing: a kink)
+    # the adjoint takes such a corner from the forward sensitivities, and says so
+    g = orbit_gradient("bilinear-stiffness", 1.0, "y2_max", ["k_minus", "eps"], "auto")
+    assert "kink" in g.notes[0]
+    for p in ("k_minus", "eps"):
+        assert g.gradient[p] == pytest.approx(res.derivatives[p]["y2_max"], rel=1e-12)
 
 
 @pytest.mark.slow

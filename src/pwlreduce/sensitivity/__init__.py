@@ -100,9 +100,11 @@ and differentiating ȯ_i(t*(p); p) = 0,
 (undefined for a degenerate extremum, ö_i = 0).  The extremum's value is the engine's exact one
 (its output watches); its time is found on the orbit's dense output (grid with every crossing,
 then safeguarded Newton on ȯ_i = 0, all extrema at once, on the engine's dense output; the state
-there is the region's closed-form flow from the grid point).  An extremum at a crossing
-where the lift of a ROM changes region (a kink of o: ȯ changes sign across it) or reached at two
-times with different slopes is reported in ``not_differentiable``, never as a number.
+there is the region's closed-form flow from the grid point).  An extremum at a crossing τ
+where the lift of a ROM changes region (a kink of o: σȯ goes from > 0 to < 0 across it) stays at
+the crossing for nearby p: do/dp = L_ρ (s⁻ + f τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ, dt*/dp = τ'
+(τ' below).  One reached at two times with different slopes is reported in
+``not_differentiable``, never as a number.
 
 **Floquet multipliers (closed form).**  With no saltation the monodromy is the product of the
 regions' exponentials along the orbit, Φ = E_K ⋯ E_1, E_i = expm(M_{r_i} Δt_i), Δt_i = τ_i − τ_{i−1}

@@ -138,8 +138,9 @@ def orbit_gradient(
     Raises
     ------
     NotDifferentiableError
-        For a grazing orbit, a Floquet multiplier 1 (I − Φ singular), an extremum at a kink of the
-        output or reached at several times, or a region structure that changes with a parameter.
+        For a grazing orbit, a Floquet multiplier 1 (I − Φ singular), an extremum reached at
+        several times, or a region structure that changes with a parameter.  (An extremum at a
+        kink of the output, a corner at a crossing, is taken from the forward sensitivities.)
     DiscontinuousSensitivityError, ParameterError, ConvergenceError
         As :func:`~pwlreduce.sensitivity.orbit_sensitivity`.
     """
@@ -206,13 +207,15 @@ def orbit_gradient(
     orb = _Orbit(rt, run, T, k)
     vals, found_all = _extrema_values(rt, orb, run, outputs=[i_out])
     found = found_all[i_out, rt.output_names[i_out], tag]
-    if found[0].kink:
-        raise NotDifferentiableError(
-            f"{who}: {objective} is at a kink of the output (a crossing at t = {found[0].t:.12g}): not differentiable"
-        )
     if len(found) > 1:
         raise NotDifferentiableError(f"{who}: {objective} is reached at {len(found)} times: not differentiable")
     ext = found[0]
+    if ext.kink:  # (a corner extremum at a crossing: it follows the crossing, dτ/dp, as at a jump)
+        return forward_gradient(
+            f"{objective} is at a kink of the output (a crossing at t = {ext.t:.12g}, where the lift changes region)",
+            float(vals[objective]),
+            float(ext.t),
+        )
     if ext.jump:
         # (a one-sided extremum where the output jumps at a crossing of a jump surface: its value
         # follows the crossing, dτ/dp, which the forward sensitivities at the crossing give)

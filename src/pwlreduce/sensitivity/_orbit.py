@@ -994,7 +994,9 @@ def orbit_sensitivity(
 
     derivatives, bad = _quantity_derivatives(
         found_all, sens.extremum_derivative, monodromy_derivative, names, float(omega), T, orbit, values_out,
-        kink=lambda c: c.kink, t_of=lambda c: c.t, kink_at="a crossing at t = {t:.12g}, where the lift changes region",
+        # (a kink's corner extremum follows its crossing on the segments' path; the engine's path refuses it)
+        kink=lambda c: c.kink and not isinstance(sens, _SegmentSensitivity), t_of=lambda c: c.t,
+        kink_at="a crossing at t = {t:.12g}, where the lift changes region",
     )  # fmt: skip
     notes = (
         "orbit and extrema: forward sensitivities "
@@ -1133,8 +1135,9 @@ class _SegmentSensitivity:
             _check_grazing(rt, base, watch, q, m)
 
     def extremum_derivative(self, c: _Extremum, i: int):
-        """See :func:`_extremum_derivative` (from :meth:`prepare`'s batch when it holds ``c``)."""
-        if c.jump:
+        """See :func:`_extremum_derivative` (from :meth:`prepare`'s batch when it holds ``c``); at a
+        crossing (a jump of the output, or a kink: a corner extremum) :meth:`_jump_derivative`."""
+        if c.jump or c.kink:
             return self._jump_derivative(c, i)
         got = self._batch.get(id(c))
         if got is not None:
@@ -1197,10 +1200,12 @@ class _SegmentSensitivity:
         return self.prop.monodromy_derivative(self.crossing_time_derivatives())
 
     def _jump_derivative(self, c: _Extremum, i: int):
-        """(do/dp, dt*/dp, False) at a one-sided extremum at a crossing τ where output i jumps: the
-        value o = L_ρ z(τ) + K_ρ φ(τ) of the side ρ (the region left, or entered) along the orbit,
-        do/dp = L_ρ (s⁻ + f⁻ τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ (s⁻, f⁻ the sensitivities and the
-        field before the crossing), and t* = τ: dt*/dp = τ'."""
+        """(do/dp, dt*/dp, False) at an extremum at a crossing τ of output i: one-sided where the
+        output jumps, or a corner (a kink) where it is continuous and σȯ goes from > 0 to < 0
+        across τ, so that the extremum stays at the crossing for every nearby p.  The value
+        o = L_ρ z(τ) + K_ρ φ(τ) of the side ρ (the region left, or entered; either for a kink)
+        along the orbit has do/dp = L_ρ (s⁻ + f⁻ τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ (s⁻, f⁻ the
+        sensitivities and the field before the crossing), and t* = τ: dt*/dp = τ'."""
         rt, prop = self.rt, self.prop
         at = np.flatnonzero(prop.t[1:-1] == c.t)
         if at.size != 1 or prop.s_minus is None:

@@ -55,8 +55,9 @@ local maxima.  SLSQP (scipy.optimize.minimize) solves it on the parameters scale
 An integral objective is smooth and minimised directly (its gradient Σ_i w_i ∂g/∂p(Ω_i) costs an
 orbit sensitivity per grid frequency).
 
-Where a derivative does not exist (the extremum over the orbit at a kink of a ROM's lift or
-reached twice, a grazing orbit, a fold: :class:`~pwlreduce.errors.NotDifferentiableError`),
+Where a derivative does not exist (the extremum over the orbit reached twice with different
+slopes, a grazing orbit, a fold: :class:`~pwlreduce.errors.NotDifferentiableError`; an extremum
+at a kink of a ROM's lift has one, which follows its crossing),
 the optimisation stops there with a message; no derivative is made up.
 
 Counts
