@@ -706,34 +706,40 @@ class _Orbit:
         got = self._sign_cache.get(sign)
         if got is not None:
             return got
-        g0, g1 = sign * self._do_left, sign * self._do_right
-        prev = sign * self._prev  # interval k-1 at its end = t_k (periodic: the last interval ends at T ≡ 0)
-        tiny = RATE_ZERO_RTOL * np.maximum(
-            np.max(np.abs(g0), axis=0, initial=0.0), np.max(np.abs(g1), axis=0, initial=0.0)
-        )
+        if 0.0 not in self._sign_cache:
+            g0, g1, prev = self._do_left, self._do_right, self._prev  # (prev: interval k-1 at its end = t_k;
+            # periodic: the last interval ends at T ≡ 0)
+            tiny = RATE_ZERO_RTOL * np.maximum(
+                np.max(np.abs(g0), axis=0, initial=0.0), np.max(np.abs(g1), axis=0, initial=0.0)
+            )
 
-        def sgn(x: np.ndarray) -> np.ndarray:
-            return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
+            def sgn(x: np.ndarray) -> np.ndarray:
+                return np.where(x > tiny, 1, np.where(x < -tiny, -1, 0))
 
-        s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
-        # at grid point k: the sign on its left (interval k-1's end, else its start) and on its right
-        # (interval k's start, else its end)
-        left = np.where(sp != 0, sp, np.roll(s0, 1, axis=0))
-        right = np.where(s0 != 0, s0, s1)
-        # a crossing where the output jumps (a jump surface whose sides lift differently): the
-        # limit from before and the value after are one-sided extrema
-        o_left = sign * np.roll(self._o_right, 1, axis=0)  # (interval k-1's end, in its region)
-        size = np.maximum(np.max(np.abs(self._o), axis=0, initial=0.0), 1e-300)
-        crossing = self.crossing[: s0.shape[0], None]
-        jumps = crossing & (np.abs(sign * self._o - o_left) > OUTPUT_JUMP_RTOL * size)
-        at_point = (left > 0) & (right < 0) & ((sp == 0) | (s0 == 0) | crossing) & ~jumps
+            s0, s1, sp = sgn(g0), sgn(g1), sgn(prev)
+            # at grid point k: the sign on its left (interval k-1's end, else its start) and on its
+            # right (interval k's start, else its end)
+            left = np.where(sp != 0, sp, np.roll(s0, 1, axis=0))
+            right = np.where(s0 != 0, s0, s1)
+            # a crossing where the output jumps (a jump surface whose sides lift differently): the
+            # limit from before and the value after are one-sided extrema
+            o_left = np.roll(self._o_right, 1, axis=0)  # (interval k-1's end, in its region)
+            size = np.maximum(np.max(np.abs(self._o), axis=0, initial=0.0), 1e-300)
+            crossing = self.crossing[: s0.shape[0], None]
+            jumps = crossing & (np.abs(self._o - o_left) > OUTPUT_JUMP_RTOL * size)
+            # (the signs of σ = +1; those of σ = −1 are their negatives: the zero band is symmetric)
+            self._sign_cache[0.0] = (s0, s1, sp, left, right, o_left, jumps, (sp == 0) | (s0 == 0) | crossing)
+        s0, s1, sp, left, right, o_left, jumps, flat_or_crossing = self._sign_cache[0.0]
+        if sign < 0:
+            s0, s1, sp, left, right, o_left = -s0, -s1, -sp, -left, -right, -o_left
+        at_point = (left > 0) & (right < 0) & flat_or_crossing & ~jumps
         got = self._sign_cache[sign] = (s0, sp, left, right, o_left, (s0 > 0) & (s1 < 0), at_point, jumps)
         return got
 
-    def candidates(self, i: int, sign: float) -> tuple[list[int], list[_Extremum]]:
-        """Where output i may reach its maximum (sign +1) or minimum: the grid intervals where σȯ_i
-        changes sign from + to − inside (to refine), and the grid points where it does so across a
-        grid point (a kink at a crossing, or ȯ = 0 there).
+    def candidates(self, outputs: Sequence[int], sign: float) -> dict[int, tuple[list[int], list[_Extremum]]]:
+        """Where each output i of ``outputs`` may reach its maximum (sign +1) or minimum:
+        {i: (the grid intervals where σȯ_i changes sign from + to − inside (to refine), the grid
+        points where it does so across a grid point (a kink at a crossing, or ȯ = 0 there))}.
 
         A rate within :data:`RATE_ZERO_RTOL` of the largest |ȯ_i| on the grid counts as zero (its
         sign is round-off): a zero of ȯ_i at a grid point (an extremum at a crossing where ȯ_i is
@@ -741,23 +747,34 @@ class _Orbit:
         signs of ȯ_i beyond it, at the start of the interval before and the end of the one after,
         and it is not a kink."""
         o = self._o
-        s0, sp, left, right, o_left_all, inside, at_point, jump_all = self._signs(sign)
-        intervals = [int(k) for k in np.flatnonzero(inside[:, i])]
-        s0, sp, left, right = s0[:, i], sp[:, i], left[:, i], right[:, i]
-        o_left, o_here, jumps = o_left_all[:, i], sign * o[:, i], jump_all[:, i]
-        points: list[_Extremum] = []
-        for k in np.flatnonzero(jumps):
-            km = (k - 1) % s0.size
-            if o_left[k] > o_here[k] and left[k] > 0:
-                points.append(
-                    _Extremum(sign * float(o_left[k]), float(self.t[k]), int(self.r[km]), False, self.z[k], -1)
+        s0, sp, left, right, o_left, inside, at_point, jumps = self._signs(sign)
+        out: dict[int, tuple[list[int], list[_Extremum]]] = {int(i): ([], []) for i in outputs}
+        # (all outputs at once: the (interval, output) pairs in interval order)
+        for k, i in zip(*np.nonzero(inside)):
+            got = out.get(int(i))
+            if got is not None:
+                got[0].append(int(k))
+        size = s0.shape[0]
+        for k, i in zip(*np.nonzero(jumps)):
+            got = out.get(int(i))
+            if got is None:
+                continue
+            km = (k - 1) % size
+            here = sign * o[k, i]
+            if o_left[k, i] > here and left[k, i] > 0:
+                got[1].append(
+                    _Extremum(sign * float(o_left[k, i]), float(self.t[k]), int(self.r[km]), False, self.z[k], -1)
                 )
-            if o_here[k] > o_left[k] and right[k] < 0:
-                points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), False, self.z[k], 1))
-        for k in np.flatnonzero(at_point[:, i]):
-            kink = bool(self.crossing[k]) and bool(sp[k] > 0 and s0[k] < 0)
-            points.append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
-        return intervals, points
+            if here > o_left[k, i] and right[k, i] < 0:
+                got[1].append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), False, self.z[k], 1))
+        for k, i in zip(*np.nonzero(at_point)):
+            got = out.get(int(i))
+            if got is None:
+                continue
+            kink = bool(self.crossing[k]) and bool(sp[k, i] > 0 and s0[k, i] < 0)
+            got[1].append(_Extremum(float(o[k, i]), float(self.t[k]), int(self.r[k]), kink, self.z[k]))
+        # (the points in grid order per output, as one output's scan gave them: jumps, then the others)
+        return out
 
     def select(self, i: int, sign: float, engine_value: float, cands: list[_Extremum]) -> list[_Extremum]:
         """The candidates where output i reaches its maximum (sign +1) or minimum over the orbit,
@@ -1231,13 +1248,14 @@ def _extrema_values(
     """The extrema of the outputs (all, or the indices ``outputs``) and their times, from the
     engine's exact extrema of ``run`` (watched from t = 0) located on ``orb``: (values,
     {(i, output, "max"|"min"): [_Extremum, …]})."""
-    which = range(len(rt.output_names)) if outputs is None else outputs
+    which = list(range(len(rt.output_names))) if outputs is None else [int(i) for i in outputs]
     keys: list = []
     jobs: list[tuple[int, int, float]] = []
     points: list = []
+    per_sign = {sign: orb.candidates(which, sign) for sign in (1.0, -1.0)}
     for i in which:
         for sign, tag in ((1.0, "max"), (-1.0, "min")):
-            intervals, pts = orb.candidates(i, sign)
+            intervals, pts = per_sign[sign][i]
             keys.append((i, sign, tag, len(jobs), len(jobs) + len(intervals)))
             jobs.extend((k, i, sign) for k in intervals)
             points.append(pts)
