@@ -4,7 +4,8 @@ On the two held-out systems (``bench/holdout/seat_car.toml``, ``bench/holdout/st
 not used by any test), for the ``auto``, ``min`` and ``max`` ROMs at Ω = 0.4, 0.6, …, 3.0: every
 output extremum that sits at a crossing of the orbit (its time is a segment boundary) gets its
 derivative in the system's first two parameters compared with the Richardson-extrapolated central
-differences of re-shot orbits (steps 1e-2 and 1e-3 of |p|, the better of the two), as the tests do.
+differences of re-shot orbits (steps 1e-2 and 1e-3 of |p|, the better of the two), as the tests do,
+and the adjoint's gradient (:func:`~pwlreduce.sensitivity.orbit_gradient`) with these derivatives.
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/holdout_kinks.py
 
@@ -25,14 +26,14 @@ sys.path.insert(0, str(ROOT / "tests"))
 from systems import richardson_reference  # noqa: E402
 
 from pwlreduce.models.catalog import system_builder  # noqa: E402
-from pwlreduce.sensitivity import orbit_sensitivity  # noqa: E402
+from pwlreduce.sensitivity import orbit_gradient, orbit_sensitivity  # noqa: E402
 
 FILES = ("bench/holdout/seat_car.toml", "bench/holdout/stiff_damp.toml")
 
 
 def main() -> None:
     warnings.simplefilter("ignore")
-    worst, count, corners = 0.0, 0, 0
+    worst, worst_adj, count, corners = 0.0, 0.0, 0, 0
     for f in FILES:
         path = str(ROOT / f)
         eps, build = system_builder(None, path)
@@ -49,7 +50,10 @@ def main() -> None:
                     if vname in r.not_differentiable:
                         continue
                     corners += 1
+                    g = orbit_gradient(None, float(w), vname, params, variant, system_file=path, z0=r.orbit.z0)
                     for p in params:
+                        adj = abs(g.gradient[p] - r.derivatives[p][vname]) / (abs(r.derivatives[p][vname]) + 1e-12)
+                        worst_adj = max(worst_adj, adj)
                         p0 = r.parameter_values[p]
                         refs = [
                             richardson_reference(None, float(w), p, variant, p0, None, r.orbit.z0, h, system_file=path)
@@ -59,6 +63,7 @@ def main() -> None:
                         worst, count = max(worst, err), count + 1
                         print(f"{Path(f).name} {variant} Ω={w:g} {vname} d/d{p}: relative error {err:.2e}", flush=True)
     print(f"{corners} extrema at a crossing, {count} derivatives: largest relative error {worst:.2e}")
+    print(f"the adjoint (orbit_gradient) against these forward derivatives: largest relative difference {worst_adj:.2e}")
 
 
 if __name__ == "__main__":

@@ -142,11 +142,11 @@ def test_bilinear_stiffness_eps_and_auto():
     assert res.not_differentiable == {}
     assert {"y2_max", "y2_t_max"} <= set(res.derivatives["k_minus"])
     assert res.values["y2_t_max"] in res.orbit.run.seg_t[1:]  # (at a crossing: a kink)
-    # the adjoint takes such a corner from the forward sensitivities, and says so
+    # the adjoint follows the corner's crossing too (ℓ − (ȯ/ṡ_j) S_z[j]), and says so
     g = orbit_gradient("bilinear-stiffness", 1.0, "y2_max", ["k_minus", "eps"], "auto")
-    assert "kink" in g.notes[0]
+    assert "adjoint" in g.notes[0] and "kink" in g.notes[0]
     for p in ("k_minus", "eps"):
-        assert g.gradient[p] == pytest.approx(res.derivatives[p]["y2_max"], rel=1e-12)
+        assert g.gradient[p] == pytest.approx(res.derivatives[p]["y2_max"], rel=1e-10)
 
 
 @pytest.mark.slow

@@ -97,6 +97,25 @@ def _pieces(
     return out
 
 
+def _corner(rt: PWAModel, run, ext, i: int) -> tuple[int, float]:
+    """(j, c) of an extremum of output i at a kink: a crossing τ of surface j where the lift changes
+    region and σȯ_i changes sign.  There the value o = L_ρ z(τ) + K_ρ φ(τ) follows the crossing:
+    do/dp = L_ρ s + ȯ_ρ τ' + L'_ρ z + K'_ρ φ with τ' = −(S_z[j] s + S_z'[j] z + S_phi'[j] φ)/ṡ_j,
+    i.e. (L_ρ − c S_z[j]) s + L'_ρ z + K'_ρ φ − c (S_z'[j] z + S_phi'[j] φ), c = ȯ_ρ/ṡ_j (ρ the
+    region entered; the field is continuous, so ṡ_j and the sum do not depend on the side)."""
+    t_ev, s_ev, kinds = run.raw_events[0], run.raw_events[2], run.raw_events[3]
+    at = np.flatnonzero((np.asarray(t_ev) == ext.t) & (np.asarray(kinds) == _KIND_CROSSING))
+    if at.size != 1:
+        raise ConvergenceError(f"orbit_gradient: the kink at t = {ext.t:.12g} is not one logged crossing")
+    j, r = int(s_ev[at[0]]), int(ext.region)
+    ph = rt.phi(ext.t)
+    dph = rt.Lambda @ ph
+    f = rt.M[r] @ ext.z + rt.N[r] @ ph
+    rate_s = float(rt.S_z[j] @ f + rt.S_phi[j] @ dph)
+    rate_o = float(rt.L[r][i] @ f + rt.K[r][i] @ dph)
+    return j, rate_o / rate_s
+
+
 def orbit_gradient(
     model,
     omega: float,
@@ -140,7 +159,7 @@ def orbit_gradient(
     NotDifferentiableError
         For a grazing orbit, a Floquet multiplier 1 (I − Φ singular), an extremum reached at
         several times, or a region structure that changes with a parameter.  (An extremum at a
-        kink of the output, a corner at a crossing, is taken from the forward sensitivities.)
+        kink of the output, a corner at a crossing, has a gradient: see :func:`_corner`.)
     DiscontinuousSensitivityError, ParameterError, ConvergenceError
         As :func:`~pwlreduce.sensitivity.orbit_sensitivity`.
     """
@@ -210,12 +229,16 @@ def orbit_gradient(
     if len(found) > 1:
         raise NotDifferentiableError(f"{who}: {objective} is reached at {len(found)} times: not differentiable")
     ext = found[0]
-    if ext.kink:  # (a corner extremum at a crossing: it follows the crossing, dτ/dp, as at a jump)
-        return forward_gradient(
-            f"{objective} is at a kink of the output (a crossing at t = {ext.t:.12g}, where the lift changes region)",
-            float(vals[objective]),
-            float(ext.t),
-        )
+    corner = None
+    if ext.kink:  # (a corner extremum at a crossing: it follows the crossing, dτ/dp)
+        if np.count_nonzero(rt.jumps):
+            return forward_gradient(
+                f"{objective} is at a kink of the output (a crossing at t = {ext.t:.12g}) of a model with jump "
+                "surfaces",
+                float(vals[objective]),
+                float(ext.t),
+            )
+        corner = _corner(rt, run, ext, i_out)
     if ext.jump:
         # (a one-sided extremum where the output jumps at a crossing of a jump surface: its value
         # follows the crossing, dτ/dp, which the forward sensitivities at the crossing give)
@@ -251,6 +274,8 @@ def orbit_gradient(
         )
     A = np.eye(n) - before @ after
     ell = rt.L[r_star][i_out]
+    if corner is not None:  # (at a corner: ℓ − c S_z[j], see _corner)
+        ell = ell - corner[1] * rt.S_z[corner[0]]
     if np.linalg.cond(A) > 1e12:
         raise NotDifferentiableError(
             f"{who}: I − Φ is singular to working precision (cond {np.linalg.cond(A):.3g}: a Floquet multiplier 1, "
@@ -295,10 +320,18 @@ def orbit_gradient(
             tot += float(np.sum(np.concatenate([d["M"][r], d["N"][r]], axis=1) * w.T))
         for wj, sa in jump_w:
             tot += wj * float(dv.dS_z[sa.j] @ sa.z + dv.dS_phi[sa.j] @ sa.phi)
+        if corner is not None:
+            j, c = corner
+            tot -= c * float(dv.dS_z[j] @ ext.z + dv.dS_phi[j] @ ph_star)
         grad[name] = tot
     notes = (
         "gradient: the adjoint of the period map (one backward pass along the orbit, Van Loan exponentials per piece), "
-        "the envelope formula at the extremum",
+        + (
+            "the envelope formula at the extremum"
+            if corner is None
+            else f"the extremum at a kink of the output (a crossing of {rt.surface_names[corner[0]]} at t = "
+            f"{ext.t:.12g}) following the crossing: ℓ = L_rᵀ e_i − (ȯ/ṡ_j) S_z[j]ᵀ"
+        ),
         derivative_note(used, rel_step),
     )
     return OrbitGradient(
