@@ -321,8 +321,8 @@ def orbit_gradient(
         for wj, sa in jump_w:
             tot += wj * float(dv.dS_z[sa.j] @ sa.z + dv.dS_phi[sa.j] @ sa.phi)
         if corner is not None:
-            j, c = corner
-            tot -= c * float(dv.dS_z[j] @ ext.z + dv.dS_phi[j] @ ph_star)
+            j_corner, rate_ratio = corner
+            tot -= rate_ratio * float(dv.dS_z[j_corner] @ ext.z + dv.dS_phi[j_corner] @ ph_star)
         grad[name] = tot
     notes = (
         "gradient: the adjoint of the period map (one backward pass along the orbit, Van Loan exponentials per piece), "
