@@ -28,7 +28,11 @@ def _rich(f, x0, h):
     return {k: float(_richardson([np.array(x[k]) for x in d])) for k in d[0]}
 
 
-@pytest.mark.parametrize(("model", "omega", "variant"), [("bilinear-damping", 0.9, "full"), ("clearance", 1.0, "min")])
+@pytest.mark.parametrize(
+    ("model", "omega", "variant"),
+    # (the stiffness oscillator's auto ROM at Ω = 1: its y2 maximum at a kink of the lift, which follows its crossing)
+    [("bilinear-damping", 0.9, "full"), ("clearance", 1.0, "min"), ("bilinear-stiffness", 1.0, "auto")],
+)
 def test_omega_derivatives(model, omega, variant):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
