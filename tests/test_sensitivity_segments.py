@@ -19,6 +19,8 @@ CASES = [
     ("half-car", 8.0, ["zeta_f_plus", "M", "eps"], "full"),
     ("clearance", 1.0, ["gap", "k_c"], "full"),
     ("bilinear-damping", 0.9, ["c_plus", "omega"], "auto"),
+    # (y2's maximum at a kink of the auto ROM's lift: both paths follow its crossing)
+    ("bilinear-stiffness", 1.0, ["k_minus", "eps"], "auto"),
 ]
 
 # where the engine's augmented run itself is off (the ladder of its nearly defective matrices): the

@@ -1011,9 +1011,8 @@ def orbit_sensitivity(
 
     derivatives, bad = _quantity_derivatives(
         found_all, sens.extremum_derivative, monodromy_derivative, names, float(omega), T, orbit, values_out,
-        # (a kink's corner extremum follows its crossing on the segments' path; the engine's path refuses it)
-        kink=lambda c: c.kink and not isinstance(sens, _SegmentSensitivity), t_of=lambda c: c.t,
-        kink_at="a crossing at t = {t:.12g}, where the lift changes region",
+        # (a kink's corner extremum follows its crossing: both paths differentiate it)
+        kink=lambda c: False, t_of=lambda c: c.t,
     )  # fmt: skip
     notes = (
         "orbit and extrema: forward sensitivities "
@@ -1089,16 +1088,37 @@ class _EngineSensitivity:
         _check_grazing(rt, self.base_run, run2, q, rt.n_surfaces)
 
     def extremum_derivative(self, c: _Extremum, i: int):
-        """See :func:`_extremum_derivative`."""
-        return _extremum_derivative(self.rt, self.aug, self.run2, self.derivs, c, i, self.n, self.P)
+        """See :func:`_extremum_derivative`; at a kink (a corner at a crossing) the crossing's
+        :func:`_crossing_value_derivative`, on the augmented run's crossing nearest to it."""
+        if not c.kink:
+            return _extremum_derivative(self.rt, self.aug, self.run2, self.derivs, c, i, self.n, self.P)
+        seg, dtau = self._crossings()
+        inner = seg.t[1:-1]
+        b = int(np.argmin(np.abs(inner - c.t))) if inner.size else -1
+        if b < 0 or abs(inner[b] - c.t) > 1e-9 * self.T:
+            raise ConvergenceError(f"orbit_sensitivity: no crossing of the augmented run at the kink t = {c.t:.12g}")
+        n, P, rho = self.n, self.P, c.region
+        w = seg.w[b]
+        dLK = [(d["L"][0][i], d["K"][0][i]) for d in (dv.rows(rho, rho + 1) for dv in self.derivs)]
+        s_minus = w[n:].reshape(P, n).T
+        dval = _crossing_value_derivative(self.rt, i, int(seg.r[b]), rho, w[:n], float(inner[b]), s_minus, dtau[b], dLK)
+        return dval, np.array(dtau[b], dtype=float), False
+
+    def _crossings(self) -> tuple[_Segments, np.ndarray]:
+        """The augmented run's segments and their crossings' dτ/dp (K − 1, P), once."""
+        got = getattr(self, "_seg", None)
+        if got is None:
+            seg = _segments(self.run2, self.T, self.n)
+            got = self._seg = (seg, _crossing_time_derivatives(self.rt, seg, self.derivs))
+        return got
 
     def prepare(self, jobs) -> None:
         """Nothing: each extremum's derivative is taken on its own."""
 
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:func:`_monodromy_derivative`)."""
-        seg = _segments(self.run2, self.T, self.n)
-        return _monodromy_derivative(self.rt, seg, self.derivs, _crossing_time_derivatives(self.rt, seg, self.derivs))
+        seg, dtau = self._crossings()
+        return _monodromy_derivative(self.rt, seg, self.derivs, dtau)
 
 
 #: a region visited for less than this fraction of kT between two crossings of one surface (an
@@ -1229,17 +1249,25 @@ class _SegmentSensitivity:
             raise ConvergenceError(f"orbit_sensitivity: the crossing at t = {c.t:.12g} is not a segment boundary")
         b = int(at[0])
         dtau = self.crossing_time_derivatives()[b]
-        rm, rho = int(prop.r[b]), c.region
-        z, ph = prop.z[b + 1], rt.phi(c.t)
-        lph = rt.Lambda @ ph
-        fm = rt.M[rm] @ z + rt.N[rm] @ ph
-        L, K = rt.L[rho][i], rt.K[rho][i]
-        P = len(self.derivs)
-        dval = np.empty(P)
-        for q, d in enumerate(prop.rows):
-            sq = prop.s_minus[b][:, q]
-            dval[q] = L @ (sq + fm * dtau[q]) + K @ lph * dtau[q] + d["L"][rho][i] @ z + d["K"][rho][i] @ ph
+        rho = c.region
+        dLK = [(d["L"][rho][i], d["K"][rho][i]) for d in prop.rows]
+        dval = _crossing_value_derivative(rt, i, int(prop.r[b]), rho, prop.z[b + 1], c.t, prop.s_minus[b], dtau, dLK)
         return dval, np.array(dtau, dtype=float), False
+
+
+def _crossing_value_derivative(rt, i: int, rm: int, rho: int, z, t: float, s_minus, dtau, dLK) -> np.ndarray:
+    """do/dp (P,) of o = L_ρ z(τ) + K_ρ φ(τ) (output i, side ρ) at a crossing τ = t that the
+    extremum follows: L_ρ (s⁻ + f⁻ τ') + K_ρ ΩΛφ τ' + L'_ρ z + K'_ρ φ, with z, s⁻ (n, P) the state
+    and the sensitivities arriving at τ, f⁻ the field of the region before it (rm), τ' (P,) the
+    crossing's time derivatives and ``dLK`` the P pairs (L'_ρ[i], K'_ρ[i])."""
+    ph = rt.phi(t)
+    lph = rt.Lambda @ ph
+    fm = rt.M[rm] @ z + rt.N[rm] @ ph
+    L, K = rt.L[rho][i], rt.K[rho][i]
+    dval = np.empty(len(dLK))
+    for q, (dL, dK) in enumerate(dLK):
+        dval[q] = L @ (s_minus[:, q] + fm * dtau[q]) + K @ lph * dtau[q] + dL @ z + dK @ ph
+    return dval
 
 
 def _extrema_values(
