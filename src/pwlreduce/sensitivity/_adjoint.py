@@ -108,9 +108,8 @@ def _corner(rt: PWAModel, run, ext, i: int) -> tuple[int, float]:
     if at.size != 1:
         raise ConvergenceError(f"orbit_gradient: the kink at t = {ext.t:.12g} is not one logged crossing")
     j, r = int(s_ev[at[0]]), int(ext.region)
-    ph = rt.phi(ext.t)
-    dph = rt.Lambda @ ph
-    f = rt.M[r] @ ext.z + rt.N[r] @ ph
+    dph = rt.Lambda @ rt.phi(ext.t)
+    f = rt.field_in(r, ext.t, ext.z)
     rate_s = float(rt.S_z[j] @ f + rt.S_phi[j] @ dph)
     rate_o = float(rt.L[r][i] @ f + rt.K[r][i] @ dph)
     return j, rate_o / rate_s

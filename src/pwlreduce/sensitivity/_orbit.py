@@ -599,6 +599,7 @@ class _Orbit:
         self._o_right, self._do_right = self.rates(self.r, self.z[1:], self.phi[1:])
         self._prev = np.roll(self._do_right, 1, axis=0)
         self._sign_cache: dict[float, tuple[np.ndarray, ...]] = {}
+        self._sign_base: tuple[np.ndarray, ...] | None = None  # (σ = +1's signs, which σ = −1 negates)
 
     def rates(self, region: np.ndarray, z: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(o, ȯ) of every output at states z (k, n), φ (k, nb), each in its region (k,)."""
@@ -706,7 +707,7 @@ class _Orbit:
         got = self._sign_cache.get(sign)
         if got is not None:
             return got
-        if 0.0 not in self._sign_cache:
+        if self._sign_base is None:
             g0, g1, prev = self._do_left, self._do_right, self._prev  # (prev: interval k-1 at its end = t_k;
             # periodic: the last interval ends at T ≡ 0)
             tiny = RATE_ZERO_RTOL * np.maximum(
@@ -728,8 +729,8 @@ class _Orbit:
             crossing = self.crossing[: s0.shape[0], None]
             jumps = crossing & (np.abs(self._o - o_left) > OUTPUT_JUMP_RTOL * size)
             # (the signs of σ = +1; those of σ = −1 are their negatives: the zero band is symmetric)
-            self._sign_cache[0.0] = (s0, s1, sp, left, right, o_left, jumps, (sp == 0) | (s0 == 0) | crossing)
-        s0, s1, sp, left, right, o_left, jumps, flat_or_crossing = self._sign_cache[0.0]
+            self._sign_base = (s0, s1, sp, left, right, o_left, jumps, (sp == 0) | (s0 == 0) | crossing)
+        s0, s1, sp, left, right, o_left, jumps, flat_or_crossing = self._sign_base
         if sign < 0:
             s0, s1, sp, left, right, o_left = -s0, -s1, -sp, -left, -right, -o_left
         at_point = (left > 0) & (right < 0) & flat_or_crossing & ~jumps
@@ -1011,8 +1012,7 @@ def orbit_sensitivity(
 
     derivatives, bad = _quantity_derivatives(
         found_all, sens.extremum_derivative, monodromy_derivative, names, float(omega), T, orbit, values_out,
-        # (a kink's corner extremum follows its crossing: both paths differentiate it)
-        kink=lambda c: False, t_of=lambda c: c.t,
+        t_of=lambda c: c.t,
     )  # fmt: skip
     notes = (
         "orbit and extrema: forward sensitivities "
@@ -1262,7 +1262,7 @@ def _crossing_value_derivative(rt, i: int, rm: int, rho: int, z, t: float, s_min
     crossing's time derivatives and ``dLK`` the P pairs (L'_ρ[i], K'_ρ[i])."""
     ph = rt.phi(t)
     lph = rt.Lambda @ ph
-    fm = rt.M[rm] @ z + rt.N[rm] @ ph
+    fm = rt.field_in(rm, t, z)
     L, K = rt.L[rho][i], rt.K[rho][i]
     dval = np.empty(len(dLK))
     for q, (dL, dK) in enumerate(dLK):
@@ -1406,8 +1406,8 @@ def _quantity_derivatives(
     orbit: PeriodicOrbit,
     values_out: dict,
     *,
-    kink: Callable,
     t_of: Callable,
+    kink: Callable = lambda c: False,
     held: Callable = lambda c: False,
     kink_at: str = "t = {t:.12g}",
 ) -> tuple[dict[str, dict[str, float]], dict[str, str]]:
@@ -1416,7 +1416,8 @@ def _quantity_derivatives(
     times, the period and ``floquet_max_abs`` (whose values go into ``values_out``).
 
     ``derivative(c, i)`` gives (d value (P,), d t* (P,), degenerate) of a candidate c, ``kink(c)``
-    whether it sits at a kink of the output, ``t_of(c)`` its time and ``held(c)`` whether a sliding
+    whether it sits at a kink of the output that ``derivative`` cannot follow (the sliding path's:
+    the smooth paths follow a kink's crossing), ``t_of(c)`` its time and ``held(c)`` whether a sliding
     motion holds the output there (its time then has no derivative), ``kink_at`` where a kink is
     (formatted with its time t); ``monodromy_derivative()``
     gives dΦ/dp (P, n, n).  An extremum reached at several times has the value's derivative where
