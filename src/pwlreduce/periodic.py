@@ -32,7 +32,7 @@ of the others is sampled densely and refined (see :mod:`pwlreduce.engine.filippo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import lapack as _lapack
@@ -465,22 +465,26 @@ def _least_period(zb: np.ndarray, k: int, tol: float = 1e-7) -> int:
     return k
 
 
-def orbit_at(pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int = 0) -> PeriodicOrbit:
-    """Evaluate monodromy, multipliers, extrema and signature of the orbit through z₀ (k periods)."""
-    return orbit_from(pm.rt, z0, k, pm.run(z0, k, jacobian=True, record=k), residual=residual, n_iter=n_iter)
-
-
-def _orbit_run_at(pm: PeriodMap, z0, k: int, residual: float, n_iter: int) -> PeriodicOrbit:
-    """:func:`orbit_at` with its run, the segments recorded, as the orbit's ``run`` (None for a
-    Filippov run)."""
-    res = pm.run(z0, k, jacobian=True, record=k, segments=True)
-    orbit = orbit_from(pm.rt, z0, k, res, residual=residual, n_iter=n_iter)
-    run = res.run if isinstance(res.run, ExactRun) and res.run.status == 0 else None
-    return replace(orbit, run=run)
+def orbit_at(
+    pm: PeriodMap, z0, k: int, *, residual: float = np.nan, n_iter: int = 0, dense_output: bool = False
+) -> PeriodicOrbit:
+    """Evaluate monodromy, multipliers, extrema and signature of the orbit through z₀ (k periods);
+    with ``dense_output`` the run records its segments and becomes the orbit's ``run`` (None for
+    a Filippov run)."""
+    res = pm.run(z0, k, jacobian=True, record=k, segments=dense_output)
+    run = res.run if dense_output and isinstance(res.run, ExactRun) and res.run.status == 0 else None
+    return orbit_from(pm.rt, z0, k, res, residual=residual, n_iter=n_iter, run=run)
 
 
 def orbit_from(
-    rt: PWAModel, z0, k: int, res: PeriodMapResult, *, residual: float = np.nan, n_iter: int = 0
+    rt: PWAModel,
+    z0,
+    k: int,
+    res: PeriodMapResult,
+    *,
+    residual: float = np.nan,
+    n_iter: int = 0,
+    run: ExactRun | None = None,
 ) -> PeriodicOrbit:
     """The :class:`PeriodicOrbit` through z₀ from its k-period map run ``res`` (with the Jacobian
     and ``record=k``; without extrema its maxima and minima are NaN)."""
@@ -505,6 +509,7 @@ def orbit_from(
         z_periods=res.z_periods,
         state_names=rt.state_names,
         output_names=rt.output_names,
+        run=run,
     )
 
 
@@ -632,6 +637,4 @@ def _shoot(model, omega, z0, n_periods, options, segments: bool) -> PeriodicOrbi
             f"shoot: Newton did not converge at Ω = {rt.omega:g} (k = {k}): residual {fn:.3g} after {it} "
             f"iterations (tol {options.tol:g}); give a better 'z0' or raise ShootingOptions(max_iter=...)"
         )
-    if segments and k == 1:
-        return _orbit_run_at(pm, z, k, fn, it)
-    return orbit_at(pm, z, k, residual=fn, n_iter=it)
+    return orbit_at(pm, z, k, residual=fn, n_iter=it, dense_output=segments and k == 1)

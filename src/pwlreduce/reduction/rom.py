@@ -183,8 +183,7 @@ class FullModel(FullModelBase):
         sys = self.system
         n = sys.n_states
         pats = self._regions()
-        scale = np.ones(n, dtype=number_dtype(sys.eps))
-        scale[sys.n_slow :] = 1.0 / sys.eps
+        scale = sys.row_scale()
         regions = [sys.region(p) for p in pats]
         # (regions whose elements have no offset share the system's forcing: its R(Ω) once)
         polys: dict[int, OmegaPolynomial] = {}

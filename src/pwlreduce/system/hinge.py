@@ -466,11 +466,16 @@ class HingeSystem(SlowFastNames, ElementNames):
             self._regions[pat] = got  # type: ignore[attr-defined]
         return got
 
+    def row_scale(self) -> np.ndarray:
+        """E⁻¹ as a row scale, shape (n,): 1 on the slow rows, 1/ε on the fast ones (ż = E⁻¹ K z)."""
+        scale = np.ones(self.n_states, dtype=number_dtype(self.eps))
+        scale[self.n_slow :] = 1.0 / self.eps
+        return scale
+
     def first_order_matrices(self, pattern: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
         """ż = M z + N φ(t) of one region at the system's ε: M (n, n), N (n, 1 + 2K)."""
         reg = self.region(pattern)
-        scale = np.ones(self.n_states, dtype=number_dtype(self.eps))
-        scale[self.n_slow :] = 1.0 / self.eps
+        scale = self.row_scale()
         return reg.K(self.eps) * scale[:, None], reg.forcing.matrix(self.eps, omega) * scale[:, None]
 
     def switching_values(self, z) -> np.ndarray:
