@@ -78,7 +78,8 @@ def _full_band(case) -> BandObjective:
     from pwlreduce._util import frequency_grid
 
     eps, build = system_builder(case["model"])
-    return BandObjective(build, eps, {}, tuple(case["bounds"]), frequency_grid(case["omega"]), "full")
+    return BandObjective(build, eps, {}, tuple(case["bounds"]), frequency_grid(case["omega"]), "full",
+                         source=(case["model"], None))  # fmt: skip
 
 
 def _grid_search(case, n: int, levels: int) -> dict:

@@ -3,9 +3,10 @@ differences, the optimum's KKT conditions, the honest stop where a derivative do
 and the command line (``pwlreduce optimize``: its JSON, its one-line errors in a real process).
 
 The finite differences are Richardson-extrapolated central differences of the band objective
-recomputed at p ± h, p ± h/2, p ± h/4 (each value a refined band maximum: Brent locates Ω* to
-≈ 1.5e-8 relative, which moves the value by O(δΩ²) only, and the envelope gradient by
-∂²g/∂Ω∂p · δΩ: a few 1e-9 relative, measured); they must agree to 1e-7 relative.
+recomputed at p ± h, p ± h/2, p ± h/4 (each value a refined band maximum, located on ∂g/∂Ω = 0
+to round-off); they must agree to 1e-7 relative.  Tracking the peaks between band evaluations
+must reach the optimum of evaluating the band everywhere, and the certification at the optimum
+must find a peak that tracking did not follow.
 """
 
 from __future__ import annotations
@@ -78,6 +79,42 @@ def test_band_maximum_gradient_matches_finite_differences(objective, grid, p):
     np.testing.assert_allclose(grad, ref, rtol=1e-7, atol=1e-10 * abs(value))
     # the refined peak is at least the grid's largest value
     assert value >= band.curve(q, p).max()
+
+
+def test_tracking_reaches_the_same_optimum_with_fewer_evaluations():
+    """The quarter car's design with the peaks tracked (the default) and with the band evaluated
+    at every point (track_radius=0): the same optimum, from fewer band evaluations."""
+    kw = dict(objective="peak:y1", omega="0.3:3:0.02", verify=False)
+    bounds = {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)}
+    every = optimize("bilinear-damping", bounds, track_radius=0.0, **kw)
+    tracked = optimize("bilinear-damping", bounds, **kw)
+    assert every.success and tracked.success
+    np.testing.assert_allclose(list(tracked.optimum.values()), list(every.optimum.values()), rtol=1e-6)
+    assert tracked.objective_rom == pytest.approx(every.objective_rom, rel=1e-9)
+    assert tracked.counts["band_evaluations"] < every.counts["band_evaluations"]
+    assert tracked.evaluations < every.evaluations
+
+
+def test_certification_finds_a_peak_that_tracking_missed():
+    """At c⁻ = 2 the quarter car's y1 FRC over 0.3:3 has its maximum at the band's edge only; at
+    c⁻ = 1 an interior resonance peak is higher.  Tracked from c⁻ = 2 (with a radius that never
+    re-evaluates the band) the edge peak alone is followed; the certification evaluates the band,
+    names the new peak and replaces the tracked value by the band's."""
+    eps, build = system_builder("bilinear-damping")
+    grid = np.arange(0.3, 3.0001, 0.02)
+    q = parse_quantity("peak:y1")
+    band = BandObjective(build, eps, {}, ("c_minus", "c_plus"), grid, "auto", track=(1.0, np.array([2.0, 2.0])),
+                         source=("bilinear-damping", None))  # fmt: skip
+    assert [pk.at_edge for pk in band.peaks(q, [2.0, 0.5])] == [True]
+    tracked = band.peaks(q, [1.0, 0.5])
+    assert band.band_evaluations == 1 and [pk.at_edge for pk in tracked] == [True]
+    reference = _band(grid).peaks(q, [1.0, 0.5])
+    assert not reference[0].at_edge and reference[0].value > tracked[0].value
+    why = band.certify([1.0, 0.5], [q], 3, 0.25)
+    assert why is not None and f"{reference[0].omega:.6g}" in why
+    assert band.band_evaluations == 2
+    assert band.peaks(q, [1.0, 0.5])[0].value == pytest.approx(reference[0].value, rel=1e-12)
+    assert band.certify([1.0, 0.5], [q], 3, 0.25) is None  # (the band is evaluated there now)
 
 
 def test_band_integral_gradient_matches_finite_differences():

@@ -394,3 +394,25 @@ def test_complex_step_refused_by_abs_in_a_system_file(tmp_path):
         with pytest.raises(ComplexStepError, match="abs or sign"):
             ComplexStepDerivative(pb.make, pb.eps, pb.values, "c_x", -0.5, pb.rt)
         assert type(array_derivative(pb, "c_x", pb.rt, 1e-3)) is RuntimeDerivative
+
+
+def test_sensitivities_at_one_point_build_its_models_once(monkeypatch):
+    """Orbit sensitivities at several frequencies of one parameter point (a peak's location, a
+    design's band) build the base model and its complex-step models once (_orbit._built), with
+    the same numbers as when every model is built afresh."""
+    from pwlreduce.sensitivity import _orbit
+
+    names = ["c_minus", "c_plus"]
+    builds = []
+    real = _orbit.build_model
+    monkeypatch.setattr(_orbit, "build_model", lambda *a, **k: builds.append(1) or real(*a, **k))
+    _orbit._BUILT.clear()
+    first = [orbit_sensitivity("bilinear-damping", w, ["omega", *names]) for w in (0.9, 1.0, 1.1)]
+    assert len(builds) == 1 + len(names)  # the base model and one complex-step model per parameter
+    again = orbit_sensitivity("bilinear-damping", 1.0, names, values={"c_minus": 0.3})
+    assert len(builds) == 2 * (1 + len(names))  # another point: built again
+    for w, res in zip((0.9, 1.0, 1.1), first):
+        _orbit._BUILT.clear()
+        fresh = orbit_sensitivity("bilinear-damping", w, ["omega", *names])
+        assert fresh.derivatives == res.derivatives and fresh.values == res.values
+    assert again.derivatives["c_minus"] != first[1].derivatives["c_minus"]

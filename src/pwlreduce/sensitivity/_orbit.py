@@ -852,6 +852,28 @@ class _Problem:
     complex_step: bool = False
 
 
+#: the models built last (:func:`_built`), most recent last
+_BUILT: dict[tuple, Any] = {}
+#: how many of them are kept
+BUILT_CACHE_SIZE = 16
+
+
+def _built(source, build: Callable, eps, values: Mapping[str, Any], variant, order):
+    """``build_model(build(eps, values), variant, order)``, remembered for the last
+    ``BUILT_CACHE_SIZE`` arguments: the orbit sensitivities of one parameter point at several
+    frequencies (a peak's location, a design's band) build the base model and its complex-step
+    or difference models once, not per frequency. ``source`` (a model name, ``("file", path)``
+    or the builder itself) identifies the builder."""
+    key = (source, eps, tuple(sorted(values.items())), variant if isinstance(variant, str) else tuple(variant), order)
+    got = _BUILT.pop(key, None)
+    if got is None:
+        got = build_model(build(eps, values), variant, order)
+        while len(_BUILT) >= BUILT_CACHE_SIZE:
+            _BUILT.pop(next(iter(_BUILT)))
+    _BUILT[key] = got
+    return got
+
+
 def complex_step_builder(model, system_file) -> bool:
     """Whether the runtime arrays of a model's builder may be differentiated by a complex step: a
     built-in model's name or a system file (their builders, reductions and runtime forms are
@@ -880,8 +902,10 @@ def _problem(model, omega, params, variant, eps, values, system_file, order, n_p
     if not (0 < float(rel_step) < 0.1):
         raise ParameterError(f"{who}: 'rel_step' must be in (0, 0.1), got {rel_step!r}")
 
+    source = ("file", str(system_file)) if system_file is not None else model if isinstance(model, str) else build
+
     def make(e, vals):
-        return build_model(build(e, vals), variant, order)
+        return _built(source, build, e, vals, variant, order)
 
     base = make(eps, values)
     rt = base.runtime(float(omega))

@@ -210,24 +210,51 @@ def _locate(bd: _Band, base, grid: np.ndarray, options: ShootingOptions, k: int)
     return curve, zs, why, sig
 
 
-def _refine(bd: _Band, grid, curve, zs, idx: int):
-    """(Ω*, g(Ω*), z0, at_edge, why) of the local maximum at grid index ``idx``."""
+@dataclass
+class _Refined:
+    """A local maximum of g located on ∂g/∂Ω = 0 (or a band edge where g rises outward).
+
+    ``res`` is the orbit sensitivity at Ω* (in ``omega`` and the ``extra`` parameters of
+    :func:`_refine`); ``curvature`` a secant estimate of ∂²g/∂Ω² there (None at an edge);
+    ``why`` the reason Ω* is a kink of the FRC, else None."""
+
+    omega: float
+    value: float
+    z0: np.ndarray
+    at_edge: bool
+    why: str | None
+    res: object
+    curvature: float | None
+
+
+def _refine(bd: _Band, grid, curve, zs, idx: int, extra: Sequence[str] = ()) -> _Refined | None:
+    """The local maximum of g at grid index ``idx`` (None if it is not one after all), with the
+    derivatives of g in the ``extra`` parameters at Ω* (each step an orbit sensitivity in
+    ``omega`` and ``extra``, none repeated at a frequency already evaluated)."""
     N = grid.size
     cache: dict = {}
 
     def g_omega(w, z0):
-        res = bd.sens(w, ["omega"], z0)
-        cache[w] = res
+        res = cache.get(w)
+        if res is None:
+            res = cache[w] = bd.sens(w, ["omega", *extra], z0)
         return bd.dg(res, "omega"), res
+
+    def edge(w, res):
+        return _Refined(w, bd.g(res.values), res.orbit.z0, True, None, res, None)
 
     lo_i, hi_i = max(idx - 1, 0), min(idx + 1, N - 1)
     lo, hi = float(grid[lo_i]), float(grid[hi_i])
-    d_lo, r_lo = g_omega(lo, zs[lo_i])
-    d_hi, r_hi = g_omega(hi, zs[hi_i])
-    if idx == 0 and d_lo <= 0:
-        return lo, bd.g(r_lo.values), r_lo.orbit.z0, True, None
-    if idx == N - 1 and d_hi >= 0:
-        return hi, bd.g(r_hi.values), r_hi.orbit.z0, True, None
+    if idx == 0:  # the edge first: where g rises outward the maximum is the edge itself
+        d_lo, r_lo = g_omega(lo, zs[lo_i])
+        if d_lo <= 0:
+            return edge(lo, r_lo)
+    if idx == N - 1:
+        d_hi, r_hi = g_omega(hi, zs[hi_i])
+        if d_hi >= 0:
+            return edge(hi, r_hi)
+    d_lo, _ = g_omega(lo, zs[lo_i])
+    d_hi, _ = g_omega(hi, zs[hi_i])
     if idx == 0 and d_lo > 0 and d_hi > 0 or idx == N - 1 and d_lo < 0 and d_hi < 0:
         return None  # (not a local maximum after all)
     if not (d_lo > 0 > d_hi):
@@ -247,18 +274,24 @@ def _refine(bd: _Band, grid, curve, zs, idx: int):
         return d
 
     w = scipy.optimize.brentq(f, lo, hi, xtol=4 * np.finfo(float).eps * hi, rtol=4 * np.finfo(float).eps, maxiter=100)
-    res = cache.get(w)
-    if res is None:
-        f(w)
-        res = cache[w]
+    d_star, res = g_omega(w, state["z"])
     why = None
-    d_star = bd.dg(res, "omega")
     if abs(d_star) > KINK_RTOL * max(abs(d_lo), abs(d_hi)):
         why = (
             f"the peak at Ω = {w:.12g} is a kink of the FRC (∂g/∂Ω jumps from {d_lo:.3g} to {d_hi:.3g} without "
             "vanishing: the orbit's maximum switches between two local maxima in time there)"
         )
-    return w, bd.g(res.values), res.orbit.z0, False, why
+    return _Refined(w, bd.g(res.values), res.orbit.z0, False, why, res, _curvature(bd, cache, w))
+
+
+def _curvature(bd: _Band, cache: Mapping[float, object], w: float) -> float | None:
+    """∂²g/∂Ω² at w as the secant of ∂g/∂Ω to the nearest evaluated frequency at least 1e-7 w
+    away (a start for tracking the peak; None if there is none)."""
+    far = [v for v in cache if abs(v - w) >= 1e-7 * abs(w)]
+    if not far:
+        return None
+    v = min(far, key=lambda v: abs(v - w))
+    return (bd.dg(cache[w], "omega") - bd.dg(cache[v], "omega")) / (w - v)
 
 
 def _peak(bd: _Band, base, band, n_grid, options, k):
@@ -276,13 +309,13 @@ def _peak(bd: _Band, base, band, n_grid, options, k):
             found.append(got)
     if not found:
         raise ConvergenceError("frc_peak: no maximum of the FRC found in the band")
-    found.sort(key=lambda x: -x[1])
+    found.sort(key=lambda x: -x.value)
     best = found[0]
-    if why is None and best[4] is not None:
-        why = best[4]
-    if why is None and len(found) > 1 and found[1][1] >= best[1] - PEAK_TIE_RTOL * max(abs(best[1]), 1e-300):
+    if why is None and best.why is not None:
+        why = best.why
+    if why is None and len(found) > 1 and found[1].value >= best.value - PEAK_TIE_RTOL * max(abs(best.value), 1e-300):
         why = (
-            f"two peaks of the band are of equal height (Ω = {best[0]:.12g} and {found[1][0]:.12g}): the band's "
+            f"two peaks of the band are of equal height (Ω = {best.omega:.12g} and {found[1].omega:.12g}): the band's "
             "maximum jumps between them"
         )
     return grid, curve, best, why
@@ -383,7 +416,7 @@ def frc_peak_sensitivity(
             grid, curve, best, why = _peak(bd, pb.base, (a, b), n_grid, options, k)
         except NotDifferentiableError as exc:  # (the orbit near a peak is not differentiable in Ω)
             raise NotDifferentiableError(f"frc_peak: the FRC's peak cannot be located on ∂g/∂Ω = 0: {exc}") from exc
-        w_star, P, z_star, at_edge, _ = best
+        w_star, P, z_star, at_edge = best.omega, best.value, best.z0, best.at_edge
         values_out = {vk: float(P), wk: float(w_star)}
         if why is not None:
             bad[vk] = bad[wk] = why

@@ -30,20 +30,36 @@ The gradient of a band maximum
 ------------------------------
 g(Ω, p) is evaluated on the grid Ω_1 < … < Ω_N (an orbit solve per Ω, warm-started from the
 orbit at the same Ω of the previous evaluation, or else from the previous Ω's orbit: a
-continuation in Ω).  Every local maximum of the grid values (a band edge included) is refined
-between its neighbours by Brent's method on g (successive parabolic interpolation, safeguarded by
-golden sections; scipy.optimize.minimize_scalar, relative tolerance 1.5e-8 in Ω, the attainable
-one for a maximum located from values), each step an orbit solve.  (The exact Ω-derivative of g,
-``orbit_sensitivity(..., ["omega"])``, locates a peak to round-off on ∂g/∂Ω = 0, as
-:func:`~pwlreduce.sensitivity.frc_peak_sensitivity` does, at the price of an orbit sensitivity per
-step; the design loop does not use it yet.)  At a refined maximiser Ω*(p)
-with ∂g/∂Ω = 0 (or at a band edge), Danskin's envelope theorem gives
+continuation in Ω).  Every local maximum of the grid values is located on ∂g/∂Ω = 0 by Brent's
+root finder between its neighbours, with ∂g/∂Ω the exact fixed-phase Ω-derivative of the orbit's
+extremum (``orbit_sensitivity(..., ["omega", *params])``, the code of
+:func:`~pwlreduce.sensitivity.frc_peak`), to round-off; a band edge where g rises outward is
+the maximum itself, one orbit sensitivity.  Where that derivative does not exist (an orbit near
+the peak grazes), the peak is located from values instead (Brent's minimiser on g, relative
+tolerance 1.5e-8 in Ω).  At the maximiser Ω*(p) with ∂g/∂Ω = 0 (or at a band edge), Danskin's
+envelope theorem gives
 
     dP/dp = ∂g/∂p (Ω*, p),
 
-one :func:`~pwlreduce.sensitivity.orbit_sensitivity` at Ω*: the envelope formula of the orbit's
+from the same orbit sensitivity at Ω* that located it: the envelope formula of the orbit's
 extremum (``o_max``; ``o_min`` too for an amplitude), exact given the runtime arrays' derivatives.
-The error of Ω* (δΩ ≈ 1.5e-8 Ω) enters P to second order and dP/dp as ∂²g/∂Ω∂p δΩ.
+The error of Ω* enters P to second order and dP/dp as ∂²g/∂Ω∂p δΩ.
+
+Tracking
+--------
+Near an optimum SLSQP evaluates many nearly equal points, and evaluating the whole band at each
+is most of the cost.  :func:`optimize` therefore evaluates the band only at the start and where
+the parameters (scaled to [0, 1]) have moved more than ρ = ``track_radius`` (default
+``TRACK_RADIUS``, 5 % of each range) from where it was last evaluated.  In between it follows the
+peaks of the previous point (those at least (1 − ``TRACK_MARGIN``) of the highest), each by
+Newton's method on ∂g/∂Ω = 0 from its previous Ω* (secant curvature, a few orbit sensitivities;
+an edge peak by the sign of ∂g/∂Ω there): the local reduction of semi-infinite programming
+(Hettich & Kortanek, SIAM Review 35, 1993).  A peak that is lost (no maximum's curvature, more
+than a grid step away, a grazing) makes the point a band evaluation.  A peak that rises from
+below the tracked ones between band evaluations is not seen there, so the optimum is
+**certified**: the band is evaluated at SLSQP's result, and if its peaks differ from the tracked
+ones SLSQP restarts from there (at most ``MAX_RESTARTS`` times).  The reported objectives are
+those of the whole band at the optimum.
 
 Where P is not differentiable — two local maxima of equal height, which is where a minimax
 design usually ends (equal peaks) — the objective is minimised in epigraph form: minimise t over
@@ -63,8 +79,10 @@ the optimisation stops there with a message; no derivative is made up.
 Counts
 ------
 ``evaluations`` counts the model evaluations: orbit solves (:func:`pwlreduce.periodic.shoot`, one
-per grid or refinement frequency) and orbit sensitivities (one per gradient frequency), of the
-optimisation (ROM) and of the verification (full model).
+per grid frequency, and per step of a peak located from values) and orbit sensitivities (one per
+step of a peak's location or tracking, and per grid frequency of an integral's gradient), of the
+optimisation (ROM) and of the verification (full model).  An orbit sensitivity costs about 2–3
+orbit solves in time (``bench/bench_sensitivity.py``) and counts as one.
 """
 
 from __future__ import annotations
@@ -84,6 +102,7 @@ from ..errors import ConvergenceError, NotDifferentiableError, ParameterError, P
 from ..periodic import ShootingOptions, shoot
 from ..reduction.build import build_model
 from ._orbit import EPS_NAMES, _builder, orbit_sensitivity
+from ._peak import _Band, _refine
 
 __all__ = [
     "BandQuantity",
@@ -107,6 +126,17 @@ MAX_PEAKS = 3
 PEAK_WINDOW = 0.25
 #: the default start: the centre of the bounds ∓ this fraction of the widths, alternating (0.4, 0.6, 0.4, ...)
 START_STAGGER = 0.1
+#: tracking the peaks (optimize): the band is evaluated again once the parameters (scaled to [0, 1])
+#: have moved more than this from where it was last evaluated
+TRACK_RADIUS = 0.05
+#: the peaks tracked: those at least (1 − TRACK_MARGIN) of the highest (twice PEAK_WINDOW), so
+#: that one rising into the window is followed before it enters
+TRACK_MARGIN = 0.5
+#: Newton steps on ∂g/∂Ω = 0 per tracked peak at most, and the relative step that ends them
+TRACK_STEPS = 8
+TRACK_XTOL = 1e-10
+#: SLSQP restarts when the band at its optimum has peaks that tracking had not followed, at most
+MAX_RESTARTS = 3
 #: relative tolerance of a parameter at its bound (``at_bounds``) and of an active peak or constraint
 ACTIVE_RTOL = 1e-6
 
@@ -277,24 +307,30 @@ def parse_constraint(text: str | BandConstraint) -> BandConstraint:
 # ------------------------------------------------------------------------------------------------
 @dataclass
 class _Peak:
-    """A refined local maximum of g over the band: Ω*, g(Ω*), the orbit's z0 there."""
+    """A refined local maximum of g over the band: Ω*, g(Ω*), the orbit's z0 there, dg/dp there
+    (shape (P,); None until computed), whether it is a band edge, and ∂²g/∂Ω² (a secant
+    estimate, None at an edge or when located from values) to start tracking it."""
 
     omega: float
     value: float
     z0: np.ndarray
     grad: np.ndarray | None = None
+    at_edge: bool = False
+    curvature: float | None = None
 
 
 @dataclass
 class _Point:
-    """Everything evaluated at one parameter point p."""
+    """Everything evaluated at one parameter point p: the band (the orbit at every grid
+    frequency; empty arrays, ``scanned`` False, where the peaks were tracked instead) and the
+    peaks of each quantity."""
 
     p: np.ndarray
     maxima: np.ndarray  # (N, n_out)
     minima: np.ndarray  # (N, n_out)
     z0: np.ndarray  # (N, n)
-    model: Any
-    peaks: dict = field(default_factory=dict)  # BandQuantity -> list[_Peak]
+    scanned: bool = True
+    peaks: dict = field(default_factory=dict)  # BandQuantity -> list[_Peak], every local maximum, highest first
     integrals: dict = field(default_factory=dict)  # BandQuantity -> (value, grad or None)
 
 
@@ -320,15 +356,26 @@ class BandObjective:
         Integral weights (default: the trapezoidal rule, uniform in Ω, normalised to sum 1).
     options : ShootingOptions, optional
         Default ``ShootingOptions(tol=1e-12)``.
+    track : (float, ndarray (P,)), optional
+        (ρ, widths): track the peaks of the last point instead of evaluating the whole band at a
+        point p with max_i |p_i − p_scan,i| / width_i ≤ ρ, p_scan the last point where the band
+        was evaluated (the module docstring, "Tracking"). Default: the band at every point.
+    source : (model, system_file), optional
+        The model as given to :func:`optimize` (a name, a builder, ``(eps, build)``; or None and
+        a system file), for the orbit sensitivities: a name or a system file is differentiated by
+        a complex step, a builder by differences (:func:`~pwlreduce.sensitivity.orbit_sensitivity`).
+        Default ``((eps, build), None)``.
 
     Attributes
     ----------
     orbit_solves : int
-        Orbit solves (grid and refinement frequencies).
+        Orbit solves (grid frequencies, and the refinement of peaks an orbit sensitivity could
+        not locate).
     sensitivity_solves : int
-        Orbit sensitivities (gradient frequencies).
+        Orbit sensitivities (the location of peaks on ∂g/∂Ω = 0, their tracking, and the
+        gradients of integrals).
     band_evaluations : int
-        Parameter points at which the band was evaluated.
+        Parameter points at which the whole band was evaluated.
     output_names : tuple of str
     """
 
@@ -343,6 +390,8 @@ class BandObjective:
         order=1,
         weights: np.ndarray | None = None,
         options: ShootingOptions | None = None,
+        track: tuple[float, np.ndarray] | None = None,
+        source: tuple[Any, Any] | None = None,
     ):
         self.build = build
         self.eps = float(eps)
@@ -353,11 +402,15 @@ class BandObjective:
         self.order = order
         self.options = options or ShootingOptions(tol=1e-12)
         self.weights = _trapezoid(self.grid) if weights is None else np.asarray(weights, dtype=float)
+        self.source = ((self.eps, build), None) if source is None else source
+        self.track = None if track is None or track[0] <= 0 else (float(track[0]), np.asarray(track[1], dtype=float))
         self.orbit_solves = 0
         self.sensitivity_solves = 0
         self.band_evaluations = 0
         self._cache: dict[tuple, _Point] = {}
         self._warm: np.ndarray | None = None
+        self._scan_p: np.ndarray | None = None  # the last point where the band was evaluated
+        self._last: dict = {}  # BandQuantity -> the peaks of the last point evaluated
         self.output_names: tuple[str, ...] = ()
 
     # -- counting --------------------------------------------------------------------------
@@ -377,15 +430,20 @@ class BandObjective:
             self.orbit_solves += 1  # the warm start failed: from rest
             return shoot(model, omega, None, options=self.options)
 
+    def _values(self, p) -> dict[str, float]:
+        return {**self.values, **dict(zip(self.names, np.asarray(p, dtype=float).tolist()))}
+
+    def _model(self, p):
+        return build_model(self.build(self.eps, self._values(p)), self.variant, self.order)
+
     def point(self, p) -> _Point:
         """The band (the orbit at every grid frequency) at parameter values ``p`` (shape (P,))."""
         p = np.asarray(p, dtype=float)
         key = tuple(p.tolist())
         got = self._cache.get(key)
-        if got is not None:
+        if got is not None and got.scanned:
             return got
-        vals = {**self.values, **dict(zip(self.names, key))}
-        model = build_model(self.build(self.eps, vals), self.variant, self.order)
+        model = self._model(p)
         N = self.grid.size
         mx, mn, zs = [], [], []
         z = None
@@ -401,8 +459,9 @@ class BandObjective:
             if not self.output_names:
                 self.output_names = tuple(orb.output_names)
         self.band_evaluations += 1
-        pt = _Point(p, np.array(mx).reshape(N, -1), np.array(mn).reshape(N, -1), np.array(zs), model)
+        pt = _Point(p, np.array(mx).reshape(N, -1), np.array(mn).reshape(N, -1), np.array(zs))
         self._warm = pt.z0
+        self._scan_p = p
         self._cache[key] = pt
         return pt
 
@@ -428,35 +487,143 @@ class BandObjective:
     def peaks(self, q: BandQuantity, p, max_peaks: int = MAX_PEAKS, window: float = PEAK_WINDOW) -> list[_Peak]:
         """The refined local maxima of g over the band, highest first (at most ``max_peaks``, those
         at least (1 − ``window``) of the highest)."""
-        pt = self.point(p)
-        got = pt.peaks.get(q)
-        if got is not None:
-            return got
+        p = np.asarray(p, dtype=float)
+        key = tuple(p.tolist())
+        pt = self._cache.get(key)
+        every = None if pt is None else pt.peaks.get(q)
+        if every is None:
+            if (pt is None or not pt.scanned) and self._trackable(q, p):
+                every = self._tracked(q, p)
+            if every is not None:
+                empty = np.zeros((0, 0))
+                pt = self._cache.setdefault(key, _Point(p, empty, empty, empty, scanned=False))
+            else:
+                pt = self.point(p)
+                every = self._located(q, pt)
+            pt.peaks[q] = every
+            self._last[q] = every
+        top = every[0].value
+        return [pk for pk in every if pk.value >= top - window * abs(top)][:max_peaks]
+
+    def _located(self, q: BandQuantity, pt: _Point) -> list[_Peak]:
+        """Every local maximum of the band's grid values refined: on ∂g/∂Ω = 0 with the exact
+        Ω-derivative (:func:`~pwlreduce.sensitivity._peak._refine`, dg/dp in the same orbit
+        sensitivities), or from values (Brent) where that derivative does not exist."""
         g = self._g(q, pt.maxima, pt.minima)
         N = g.size
         idx = [k for k in range(N) if (k == 0 or g[k] >= g[k - 1]) and (k == N - 1 or g[k] > g[k + 1])]
         if N == 1:
             idx = [0]
-        refined = [self._refine(q, pt, g, k) for k in idx]
+        bd = self._band(q, pt.p)
+        refined = []
+        for k in idx if N > 1 else ():
+            try:
+                # (with the design parameters where the peaks are tracked: their gradients are asked for)
+                got = _refine(bd, self.grid, g, pt.z0, k, self.names if self.track is not None else ())
+            except NotDifferentiableError:  # (e.g. a grazing orbit near the peak): located from values
+                refined.append(self._refine_by_value(q, pt, g, k))
+                continue
+            finally:
+                self.sensitivity_solves += bd.solves
+                bd.solves = 0
+            if got is not None:  # (else not a local maximum after all)
+                refined.append(self._peak_from(q, bd, got.omega, got.res, got.at_edge, got.curvature))
+        if not refined:  # one frequency, or every grid maximum a shoulder: the highest grid value
+            k = int(np.argmax(g))
+            refined = [_Peak(float(self.grid[k]), float(g[k]), pt.z0[k], at_edge=k in (0, N - 1))]
         refined.sort(key=lambda pk: -pk.value)
-        top = refined[0].value
-        keep = [pk for pk in refined if pk.value >= top - window * abs(top)][:max_peaks]
-        pt.peaks[q] = keep
-        return keep
+        return refined
 
-    def _refine(self, q: BandQuantity, pt: _Point, g: np.ndarray, k: int) -> _Peak:
-        """The maximiser of g(Ω) near grid index k (Brent between the neighbours)."""
+    def _band(self, q: BandQuantity, p) -> _Band:
+        """The orbit sensitivities of g = q's curve at p (their count ``solves`` is added to
+        ``sensitivity_solves`` by the caller)."""
+        model, system_file = self.source
+        return _Band(model, self.variant, self.eps, self._values(p), system_file, self.order, 1, self.options, 1e-3,
+                     q.output, q.kind)  # fmt: skip
+
+    def _peak_from(self, q: BandQuantity, bd: _Band, omega: float, res, at_edge: bool, curvature) -> _Peak:
+        """A _Peak from an orbit sensitivity at Ω* in ``omega`` (and the design parameters, then
+        with its gradient)."""
+        grad = None  # (else asked for by gradient(), which says why there is none)
+        if all(n in res.derivatives for n in self.names):
+            try:
+                grad = np.array([bd.dg(res, n) for n in self.names])
+            except NotDifferentiableError:
+                pass
+        return _Peak(float(omega), float(bd.g(res.values)), res.orbit.z0, grad, at_edge, curvature)
+
+    def _trackable(self, q: BandQuantity, p: np.ndarray) -> bool:
+        if self.track is None or self._scan_p is None or q not in self._last:
+            return False
+        radius, widths = self.track
+        return bool(np.max(np.abs(p - self._scan_p) / widths) <= radius)
+
+    def _tracked(self, q: BandQuantity, p: np.ndarray) -> list[_Peak] | None:
+        """The peaks of the last point followed to p, each by Newton's method on ∂g/∂Ω = 0 from its
+        Ω* (an edge peak: ∂g/∂Ω still pointing outward); None if one is lost (then the band is
+        evaluated)."""
+        last = self._last[q]
+        top = last[0].value
+        keep = [pk for pk in last if pk.value >= top - TRACK_MARGIN * abs(top)]
+        bd = self._band(q, p)
+        out = []
+        try:
+            for pk in keep:
+                try:
+                    got = self._follow(q, bd, pk)
+                except (NotDifferentiableError, ConvergenceError):  # (a grazing near the peak): the band decides
+                    got = None
+                if got is None:
+                    return None
+                out.append(got)
+        finally:
+            self.sensitivity_solves += bd.solves
+        out.sort(key=lambda pk: -pk.value)
+        return out
+
+    def _follow(self, q: BandQuantity, bd: _Band, pk: _Peak) -> _Peak | None:
         grid = self.grid
-        best = _Peak(float(grid[k]), float(g[k]), pt.z0[k])
+        params = ["omega", *self.names]
+        w, z = pk.omega, pk.z0
+        if pk.at_edge:
+            res = bd.sens(w, params, z)
+            h = bd.dg(res, "omega")
+            outward = h >= 0 if w == grid[-1] else h <= 0
+            return self._peak_from(q, bd, w, res, True, None) if outward else None
+        c = pk.curvature
+        spacing = float(np.min(np.diff(grid))) if grid.size > 1 else 0.0
+        prev = None
+        for _ in range(TRACK_STEPS):
+            res = bd.sens(w, params, z)
+            h = bd.dg(res, "omega")
+            if prev is not None and abs(w - prev[0]) >= 1e-7 * abs(w):
+                secant = (h - prev[1]) / (w - prev[0])
+                c = secant if secant < 0 else c
+            if c is None or not c < 0:
+                return None  # not a maximum's curvature: the band is evaluated
+            step = -h / c
+            if abs(step) <= TRACK_XTOL * abs(w):
+                return self._peak_from(q, bd, w, res, False, c)
+            prev, w, z = (w, h), w + step, res.orbit.z0
+            if not (grid[0] < w < grid[-1]) or abs(w - pk.omega) > spacing:
+                return None  # left the band, or moved by more than a grid step
+        return None
+
+    def _refine_by_value(self, q: BandQuantity, pt: _Point, g: np.ndarray, k: int) -> _Peak:
+        """The maximiser of g(Ω) near grid index k from values (Brent between the neighbours),
+        where the exact Ω-derivative does not exist; its gradient is asked for later."""
+        grid = self.grid
+        best = _Peak(float(grid[k]), float(g[k]), pt.z0[k], at_edge=k in (0, grid.size - 1))
         if grid.size == 1:
             return best
         state = {"z": pt.z0[k]}
+        model = self._model(pt.p)
 
         def neg(w: float) -> float:
-            orb = self._shoot(pt.model, float(w), state["z"])
+            orb = self._shoot(model, float(w), state["z"])
             val = float(self._g(q, orb.maxima, orb.minima))
             if val > best.value:
-                best.omega, best.value, best.z0 = float(w), val, orb.z0
+                best.omega, best.value, best.z0, best.at_edge = float(w), val, orb.z0, False
             return -val
 
         if 0 < k < grid.size - 1:
@@ -467,6 +634,25 @@ class BandObjective:
             scipy.optimize.minimize_scalar(neg, bounds=(a, b), method="bounded", options={"xatol": 1.5e-8 * b})
         return best
 
+    def certify(self, p, quantities: Sequence[BandQuantity], max_peaks: int, window: float) -> str | None:
+        """Evaluate the whole band at p, where the peaks may have been tracked; None if its peaks
+        (those within the window, at most ``max_peaks``) are the tracked ones (values to 1e-9
+        relative), else what differs. The band's peaks replace the tracked ones at p."""
+        p = np.asarray(p, dtype=float)
+        pt = self._cache.get(tuple(p.tolist()))
+        if pt is not None and pt.scanned:
+            return None
+        tracked = {} if pt is None else {q: self.peaks(q, p, max_peaks, window) for q in quantities if not q.integral}
+        self.point(p)
+        for q, old in tracked.items():
+            new = self.peaks(q, p, max_peaks, window)
+            same = len(new) == len(old) and all(
+                abs(a.value - b.value) <= 1e-9 * max(abs(a.value), 1e-300) for a, b in zip(new, old)
+            )
+            if not same:
+                return f"the peaks of {q.name} at Ω = {', '.join(f'{pk.omega:.6g}' for pk in new)}"
+        return None
+
     def gradient(self, q: BandQuantity, pk: _Peak, p) -> np.ndarray:
         """dg/dp at (Ω*, p) by :func:`orbit_sensitivity`, shape (P,)."""
         if pk.grad is not None:
@@ -475,15 +661,16 @@ class BandObjective:
         return pk.grad
 
     def _sensitivity(self, q: BandQuantity, omega: float, z0: np.ndarray, p) -> np.ndarray:
-        vals = {**self.values, **dict(zip(self.names, np.asarray(p, dtype=float).tolist()))}
         self.sensitivity_solves += 1
+        model, system_file = self.source
         res = orbit_sensitivity(
-            (self.eps, self.build),
+            model,
             omega,
             self.names,
             self.variant,
             eps=self.eps,
-            values=vals,
+            values=self._values(p),
+            system_file=system_file,
             order=self.order,
             z0=z0,
             options=self.options,
@@ -703,6 +890,7 @@ def optimize(
     peak_window: float = PEAK_WINDOW,
     verify: bool = True,
     options: ShootingOptions | None = None,
+    track_radius: float = TRACK_RADIUS,
 ) -> DesignResult:
     """Minimise a band objective of the FRC over parameters within bounds (see the module docstring).
 
@@ -750,6 +938,10 @@ def optimize(
         Evaluate the objective and constraints of the full model at the optimum.
     options : ShootingOptions, optional
         Default ``ShootingOptions(tol=1e-12)``.
+    track_radius : float
+        ρ ≥ 0: the peaks are tracked (not the whole band evaluated) at points within ρ of the last
+        point where the band was, in the parameters scaled to [0, 1]; 0 evaluates the band at
+        every point (module docstring, "Tracking").
 
     Returns
     -------
@@ -764,13 +956,13 @@ def optimize(
     with single_blas():  # once, not per orbit solve
         return _optimize(
             model, params, objective, omega, variant, constraints, eps, values, system_file, order, x0, weight,
-            max_iter, ftol, max_peaks, peak_window, verify, options,
+            max_iter, ftol, max_peaks, peak_window, verify, options, track_radius,
         )  # fmt: skip
 
 
 def _optimize(
     model, params, objective, omega, variant, constraints, eps, values, system_file, order, x0, weight,
-    max_iter, ftol, max_peaks, peak_window, verify, options,
+    max_iter, ftol, max_peaks, peak_window, verify, options, track_radius,
 ) -> DesignResult:  # fmt: skip
     t_start = time.perf_counter()
     eps0, build = _builder(model, system_file, "optimize")
@@ -791,6 +983,8 @@ def _optimize(
         raise ParameterError("optimize: the band's frequencies must increase")
     if not (isinstance(max_peaks, int) and max_peaks >= 1) or not (0 < peak_window < 1):
         raise ParameterError("optimize: 'max_peaks' must be an integer ≥ 1 and 'peak_window' in (0, 1)")
+    if not (isinstance(track_radius, (int, float)) and 0 <= track_radius <= 1):
+        raise ParameterError(f"optimize: 'track_radius' must be a number in [0, 1], got {track_radius!r}")
     fixed = {str(k): float(v) for k, v in dict(values or {}).items()}
     known = dict(getattr(build(eps, fixed), "params", {}) or {})
     for name in names:
@@ -817,7 +1011,10 @@ def _optimize(
         if np.any(u0 < 0) or np.any(u0 > 1):
             raise ParameterError("optimize: x0 must be inside the bounds")
     vname = variant if isinstance(variant, str) else ",".join(variant)
-    band = BandObjective(build, eps, fixed, names, grid, variant, order, weights, options)
+    source = (model, system_file)
+    band = BandObjective(
+        build, eps, fixed, names, grid, variant, order, weights, options, (track_radius, scale.width), source
+    )
     p0 = scale.p(u0)
     band.point(p0)
     for q in [*(q for _, q in obj.terms), *(c.quantity for c in cons)]:
@@ -837,23 +1034,33 @@ def _optimize(
     u_best = u0
     try:
         # x = (u, t_1, …, t_J): an epigraph variable per band maximum of the objective, started at its value
-        x_init = np.append(u0, [band.value(q, p0) for _, q in obj.band_maxima])
-        res = scipy.optimize.minimize(
-            run.fun,
-            x_init,
-            jac=run.jac,
-            method="SLSQP",
-            bounds=[(0.0, 1.0)] * len(names) + [(None, None)] * run.J,
-            constraints=run.constraints(),
-            callback=lambda x: record(x[: len(names)]),
-            options={"maxiter": int(max_iter), "ftol": float(ftol)},
-        )
-        u_best = np.clip(res.x[: len(names)], 0.0, 1.0)
-        success = bool(res.success)
-        messages.append(f"SLSQP: {res.message} ({res.nit} iterations)")
+        u_start = u0
+        for attempt in range(1 + MAX_RESTARTS):
+            p_start = scale.p(u_start)
+            x_init = np.append(u_start, [band.value(q, p_start) for _, q in obj.band_maxima])
+            res = scipy.optimize.minimize(
+                run.fun,
+                x_init,
+                jac=run.jac,
+                method="SLSQP",
+                bounds=[(0.0, 1.0)] * len(names) + [(None, None)] * run.J,
+                constraints=run.constraints(),
+                callback=lambda x: record(x[: len(names)]),
+                options={"maxiter": int(max_iter), "ftol": float(ftol)},
+            )
+            u_best = np.clip(res.x[: len(names)], 0.0, 1.0)
+            success = bool(res.success)
+            messages.append(f"SLSQP: {res.message} ({res.nit} iterations)")
+            lost = band.certify(scale.p(u_best), [q for _, q in obj.band_maxima] + [c.quantity for c in cons],
+                                max_peaks, peak_window)  # fmt: skip
+            if lost is None:
+                break
+            messages.append(f"the band at the optimum has {lost}, which tracking had not followed: SLSQP restarted")
+            u_start, success = u_best, False
     except PwlReduceError as exc:  # no derivative (or no orbit) at a point tried: the last iterate is the result
         u_best = accepted[-1]
         messages.append(f"stopped: {exc}")
+        band.certify(scale.p(u_best), (), max_peaks, peak_window)  # its band evaluated, the tracked peaks replaced
     p_best = scale.p(u_best)
     if not path or any(abs(path[-1][n] - v) > 0 for n, v in zip(names, p_best.tolist())):
         record(u_best)
@@ -880,7 +1087,7 @@ def _optimize(
     }
     total = band.evaluations
     if verify:
-        full = BandObjective(build, eps, fixed, names, grid, "full", order, weights, options)
+        full = BandObjective(build, eps, fixed, names, grid, "full", order, weights, options, None, source)
         obj_full = obj.value(full, p_best)
         cons_full = {c.name: full.value(c.quantity, p_best) for c in cons}
         counts["full_orbit_solves"] = full.orbit_solves
@@ -1078,7 +1285,9 @@ def landscape(
     names = tuple(result.bounds)
     shown = names[:2]
     fixed = {str(k): float(v) for k, v in dict(values or {}).items()}
-    band = BandObjective(build, float(eps), fixed, names, result.omega, result.variant, order, None, options)
+    band = BandObjective(
+        build, float(eps), fixed, names, result.omega, result.variant, order, None, options, None, (model, system_file)
+    )
     obj = parse_objective(result.objective)
     cons = [parse_constraint(c) for c in constraints]
     axes = [(name, np.linspace(*result.bounds[name], n)) for name in shown]
