@@ -416,3 +416,24 @@ def test_sensitivities_at_one_point_build_its_models_once(monkeypatch):
         fresh = orbit_sensitivity("bilinear-damping", w, ["omega", *names])
         assert fresh.derivatives == res.derivatives and fresh.values == res.values
     assert again.derivatives["c_minus"] != first[1].derivatives["c_minus"]
+
+
+def test_signs_beyond_a_run_of_zero_rates():
+    """_beyond_zeros: a grid point inside a run of zero rates takes the signs beyond the run, in
+    the periodic sequence of the intervals' start and end signs (found on a held-out system whose
+    x1 minimum sat on two crossings a sliver apart, where ẋ1 = 0 on both: no extremum was found)."""
+    from pwlreduce.sensitivity._orbit import _beyond_zeros
+
+    # column 0: rates −, −, 0, 0, +, + (interval starts) with ends −, 0, 0, +, +, −: a minimum over
+    # the zero run at grid points 2 and 3; column 1: no zeros (unchanged); column 2: all zero
+    s0 = np.array([[-1, 1, 0], [-1, 1, 0], [0, -1, 0], [0, -1, 0], [1, 1, 0], [1, 1, 0]])
+    s1 = np.array([[-1, 1, 0], [0, 1, 0], [0, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    sp = np.roll(s1, 1, axis=0)
+    left = np.where(sp != 0, sp, np.roll(s0, 1, axis=0))
+    right = np.where(s0 != 0, s0, s1)
+    got_left, got_right = _beyond_zeros(s0, s1, left, right)
+    np.testing.assert_array_equal(got_left[:, 0], [-1, -1, -1, -1, 1, 1])
+    np.testing.assert_array_equal(got_right[:, 0], [-1, -1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(got_left[:, 1], left[:, 1])
+    np.testing.assert_array_equal(got_right[:, 1], right[:, 1])
+    assert not got_left[:, 2].any() and not got_right[:, 2].any()

@@ -722,6 +722,10 @@ class _Orbit:
             # right (interval k's start, else its end)
             left = np.where(sp != 0, sp, np.roll(s0, 1, axis=0))
             right = np.where(s0 != 0, s0, s1)
+            # a run of zero rates over several grid points (ȯ = 0 at two crossings a sliver apart, as
+            # a damper's surfaces met together at ẋ = 0): its first point takes the signs beyond the run
+            run_start = left != 0
+            left, right = _beyond_zeros(s0, s1, left, right)
             # a crossing where the output jumps (a jump surface whose sides lift differently): the
             # limit from before and the value after are one-sided extrema
             o_left = np.roll(self._o_right, 1, axis=0)  # (interval k-1's end, in its region)
@@ -729,7 +733,9 @@ class _Orbit:
             crossing = self.crossing[: s0.shape[0], None]
             jumps = crossing & (np.abs(self._o - o_left) > OUTPUT_JUMP_RTOL * size)
             # (the signs of σ = +1; those of σ = −1 are their negatives: the zero band is symmetric)
-            self._sign_base = (s0, s1, sp, left, right, o_left, jumps, (sp == 0) | (s0 == 0) | crossing)
+            self._sign_base = (
+                s0, s1, sp, left, right, o_left, jumps, ((sp == 0) | (s0 == 0) | crossing) & run_start
+            )  # fmt: skip
         s0, s1, sp, left, right, o_left, jumps, flat_or_crossing = self._sign_base
         if sign < 0:
             s0, s1, sp, left, right, o_left = -s0, -s1, -sp, -left, -right, -o_left
@@ -790,6 +796,28 @@ class _Orbit:
                 f"engine's {engine_value!r}"
             )
         return [c for c in cands if sign * c.value >= best - TIE_RTOL * scale]
+
+
+def _beyond_zeros(s0: np.ndarray, s1: np.ndarray, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``left`` and ``right`` (the signs of σȯ either side of each grid point, shape (size, n_out))
+    with each zero replaced by the nearest nonzero sign beyond it, in the periodic sequence s0[0],
+    s1[0], s0[1], s1[1], … of the intervals' start and end signs (left: before the point; right:
+    from it on); a column of zeros stays zero."""
+    if (left != 0).all() and (right != 0).all():
+        return left, right
+    size = s0.shape[0]
+    seq = np.empty((2 * size, s0.shape[1]), dtype=s0.dtype)
+    seq[0::2], seq[1::2] = s0, s1
+    seq3 = np.concatenate([seq, seq, seq])  # (periodic: the middle copy sees both neighbours)
+    pos = np.arange(seq3.shape[0])[:, None]
+    last = np.maximum.accumulate(np.where(seq3 != 0, pos, -1), axis=0)
+    first = np.minimum.accumulate(np.where(seq3 != 0, pos, seq3.shape[0])[::-1], axis=0)[::-1]
+    k = 2 * size + 2 * np.arange(size)  # the middle copy's s0[k] positions
+    cols = np.arange(s0.shape[1])[None, :]
+    li, ri = last[k - 1], first[k]
+    before = np.where(li >= 0, seq3[np.clip(li, 0, None), cols], 0)
+    after = np.where(ri < seq3.shape[0], seq3[np.clip(ri, None, seq3.shape[0] - 1), cols], 0)
+    return np.where(left != 0, left, before), np.where(right != 0, right, after)
 
 
 # ------------------------------------------------------------------------------------------------
