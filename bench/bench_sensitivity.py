@@ -24,7 +24,14 @@ untimed warm-up round), it times:
   and, for comparison, ``orbit_sensitivity`` with the p parameters (forward).
 
 and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Each timed call
-follows an untimed ``gc.collect()``.  Writes nothing;
+follows an untimed ``gc.collect()`` and an untimed clear of the models ``orbit_sensitivity`` keeps
+(``_orbit._BUILT``), so that every case builds its models, as ``orbit`` does.
+
+The ``warm`` cases are the cost at a new frequency of a parameter point whose models are built,
+what each frequency of a design's band or a peak's location costs: ``warm orbit`` shoots a built
+model, ``warm forward`` and ``warm grad p adjoint`` are the same calls as above with the models
+kept; each call takes a new Ω (Ω (1 + 1e-7 n), the n-th call), so that the runtime forms at Ω are
+computed every time.  Their ratios are to ``warm orbit``.  Writes nothing;
 the numbers quoted in docs/sensitivity.md and bench/results/sensitivity.md are this script's output.
 """
 
@@ -41,7 +48,7 @@ from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import ShootingOptions, shoot
 from pwlreduce.reduction.build import build_model
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import RuntimeDerivative, _problem, array_derivative
+from pwlreduce.sensitivity._orbit import _BUILT, RuntimeDerivative, _problem, array_derivative
 
 try:  # (the adjoint; absent before it was added)
     from pwlreduce.sensitivity import orbit_gradient
@@ -76,6 +83,16 @@ def _cases(model: str, omega: float, param: str, variant: str = "full") -> dict:
         if orbit_gradient is not None:
             out[f"grad {p} adjoint"] = lambda p=p: orbit_gradient(model, omega, OBJECTIVE, names[:p], variant)
         out[f"grad {p} forward"] = lambda p=p: orbit_sensitivity(model, omega, names[:p], variant)
+    built = build_model(build(eps, {}), variant, 1)
+    count = iter(range(1, 10**9))
+
+    def new_omega() -> float:
+        return omega * (1 + 1e-7 * next(count))
+
+    out["warm orbit"] = lambda: shoot(built, new_omega(), None, n_periods=1, options=opts)
+    out["warm forward"] = lambda: orbit_sensitivity(model, new_omega(), [param], variant)
+    if orbit_gradient is not None:
+        out[f"warm grad {ps[-1]} adjoint"] = lambda: orbit_gradient(model, new_omega(), OBJECTIVE, names, variant)
     return out
 
 
@@ -93,6 +110,8 @@ def main() -> None:
         best = {k: np.inf for k in cases}
         for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
             for k, fn in cases.items():
+                if not k.startswith("warm"):
+                    _BUILT.clear()  # (untimed: every case but the warm ones builds its models)
                 gc.collect()  # (untimed: else the cyclic collector's passes land on whichever case crosses its thresholds)
                 t0 = time.perf_counter()
                 fn()
@@ -103,7 +122,8 @@ def main() -> None:
         print(f"\n{model}, {what}, Ω = {omega:g} (best of {args.rounds} alternated rounds)")
         print(f"  {'case':<22} {'time [ms]':>10} {'/ orbit':>8} {'/ values':>9}")
         for k, t in best.items():
-            print(f"  {k:<22} {1e3 * t:10.2f} {t / best['orbit']:8.2f} {t / best['values']:9.2f}")
+            ref = best["warm orbit"] if k.startswith("warm") else best["orbit"]
+            print(f"  {k:<22} {1e3 * t:10.2f} {t / ref:8.2f} {t / best['values']:9.2f}")
 
 
 if __name__ == "__main__":

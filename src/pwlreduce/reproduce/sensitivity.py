@@ -39,8 +39,8 @@ MOVE = 0.1
 def _plan(settings: Settings) -> tuple[int, int, str, int]:
     """(peak grid points of the figure's FRCs, grid points bracketing the recomputed peaks of the
     Richardson check, the design's Ω grid, landscape points per axis); coarser in quick mode, which
-    has no design.  The grids only bracket the peaks (Brent refines each), and the landscape is a
-    coarse picture behind the optimiser's path."""
+    has no design.  The grids only bracket the peaks (brentq on ∂g/∂Ω = 0 refines each), and the
+    landscape is a coarse picture behind the optimiser's path."""
     if settings.mode == "quick":
         return 11, 9, "", 0  # (no design: it alone would take a third of the quick run)
     return 41, 21, "0.3:3:0.02", 5

@@ -575,7 +575,8 @@ class BandObjective:
                     got = None
                 if got is None:
                     return None
-                out.append(got)
+                if not any(abs(got.omega - pk2.omega) <= 1e-9 * abs(got.omega) for pk2 in out):  # (merged: one)
+                    out.append(got)
         finally:
             self.sensitivity_solves += bd.solves
         out.sort(key=lambda pk: -pk.value)
