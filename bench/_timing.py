@@ -13,12 +13,15 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 
 
-def best_of(fn, repeat: int, warmup: bool = True) -> float:
-    """The shortest wall time of ``repeat`` calls of ``fn`` (after one untimed call if ``warmup``)."""
+def best_of(fn, repeat: int, warmup: bool = True, setup=None) -> float:
+    """The shortest wall time of ``repeat`` calls of ``fn`` (after one untimed call if ``warmup``),
+    each after an untimed ``setup()`` if given (e.g. clearing a cache the calls would share)."""
     if warmup:
         fn()  # numba cache, per-model set-up
     best = np.inf
     for _ in range(repeat):
+        if setup is not None:
+            setup()
         t0 = time.perf_counter()
         fn()
         best = min(best, time.perf_counter() - t0)

@@ -227,8 +227,8 @@ def _quarter(lines: list[str], data: dict) -> None:
         f"peak frequencies {', '.join(f'{w:.6g}' for w in rom['peak_omega'])}; KKT residual {rom['kkt_residual']:.3g}",
         f"  objective ROM {rom['objective_rom']:.8g}, full model at the ROM optimum {rom['objective_full']:.8g}",
         f"  evaluations {rom['evaluations']} (ROM: {rom['counts']['orbit_solves']} orbit solves, "
-        f"{rom['counts']['sensitivity_solves']} sensitivities at {rom['counts']['band_evaluations']} parameter "
-        f"points; full-model verification: {rom['counts']['full_orbit_solves']} orbit solves), {rom['seconds']:.3g} s; "
+        f"{rom['counts']['sensitivity_solves']} sensitivities at {rom['counts']['parameter_points']} parameter "
+        f"points, the whole band at {rom['counts']['band_evaluations']}; full-model verification: {rom['counts']['full_orbit_solves']} orbit solves), {rom['seconds']:.3g} s; "
         f"{rom['messages'][-1]}",
     ]
     _progress("quarter car: dense grid")

@@ -2,7 +2,9 @@
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/bench_peak.py [--repeat R]
 
-Times (best of R after one untimed call, :func:`_timing.best_of`):
+Times (best of R after one untimed call, :func:`_timing.best_of`; before each timed call the
+models that ``orbit_sensitivity`` keeps, ``_orbit._BUILT``, are cleared, untimed, so that every
+call builds its models as the first one does):
 
 - ``orbit``: one orbit solve at the peak's frequency (build the model, shoot, tol 1e-12);
 - ``peak``: :func:`pwlreduce.sensitivity.frc_peak_sensitivity` over Ω ∈ [0.5, 1.5] (41 grid
@@ -29,7 +31,13 @@ from pwlreduce.charts import ChartOptions, special_point_sensitivity  # noqa: E4
 from pwlreduce.models.catalog import system_builder  # noqa: E402
 from pwlreduce.periodic import ShootingOptions, shoot  # noqa: E402
 from pwlreduce.reduction.build import build_model  # noqa: E402
-from pwlreduce.sensitivity import frc_peak_sensitivity  # noqa: E402
+from pwlreduce.sensitivity import _orbit, frc_peak_sensitivity  # noqa: E402
+
+
+def _cold() -> None:
+    """Forget the models orbit_sensitivity keeps (absent before they were kept)."""
+    getattr(_orbit, "_BUILT", {}).clear()
+
 
 PEAKS = (
     ("bilinear-damping", "full", "c_minus"),
@@ -57,7 +65,7 @@ def main() -> None:
         w = res.values["x1_peak_omega"]
         opts = ShootingOptions(tol=1e-12)
         t_orb = best_of(lambda: shoot(build_model(build(eps, {}), variant, 1), w, None, options=opts), args.repeat)
-        t_pk = best_of(lambda: frc_peak_sensitivity(model, BAND, [param], "x1", variant), args.repeat)
+        t_pk = best_of(lambda: frc_peak_sensitivity(model, BAND, [param], "x1", variant), args.repeat, setup=_cold)
         print(
             f"| {model} | {variant} | {param} | {1e3 * t_orb:.1f} | {t_pk:.2f} | {t_pk / t_orb:.0f} | "
             f"{res.orbit_solves} |"
@@ -67,7 +75,9 @@ def main() -> None:
     print("|---|---|---|---|")
     for model, point, param, window in SPECIAL:
         opt = ChartOptions(omega_window=window)
-        t = best_of(lambda: special_point_sensitivity(model, point, [param], "full", options=opt), args.repeat)
+        t = best_of(
+            lambda: special_point_sensitivity(model, point, [param], "full", options=opt), args.repeat, setup=_cold
+        )
         print(f"| {model} | {point[0]} at {point[1]:g} | {param} | {t:.2f} |")
 
 

@@ -92,6 +92,8 @@ def test_tracking_reaches_the_same_optimum_with_fewer_evaluations():
     np.testing.assert_allclose(list(tracked.optimum.values()), list(every.optimum.values()), rtol=1e-6)
     assert tracked.objective_rom == pytest.approx(every.objective_rom, rel=1e-9)
     assert tracked.counts["band_evaluations"] < every.counts["band_evaluations"]
+    assert every.counts["parameter_points"] == every.counts["band_evaluations"]
+    assert tracked.counts["parameter_points"] > tracked.counts["band_evaluations"]  # (the others tracked)
     assert tracked.evaluations < every.evaluations
 
 

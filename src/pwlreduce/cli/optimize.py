@@ -178,7 +178,7 @@ def _text(result) -> str:
     c = result.counts
     lines.append(
         f"  evaluations: {result.evaluations} ({c['orbit_solves']} orbit solves and {c['sensitivity_solves']} "
-        f"sensitivities at {c['band_evaluations']} parameter points"
+        f"sensitivities at {c['parameter_points']} parameter points, the whole band at {c['band_evaluations']}"
         + (f"; verification: {c['full_orbit_solves']} full-model orbit solves" if "full_orbit_solves" in c else "")
         + f"), {result.seconds:.3g} s"
     )

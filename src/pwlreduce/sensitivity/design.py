@@ -419,6 +419,11 @@ class BandObjective:
         """Orbit solves and orbit sensitivities so far."""
         return self.orbit_solves + self.sensitivity_solves
 
+    @property
+    def parameter_points(self) -> int:
+        """The parameter points evaluated so far (the whole band, or the peaks tracked)."""
+        return len(self._cache)
+
     # -- orbits ----------------------------------------------------------------------------
     def _shoot(self, model, omega: float, z0):
         self.orbit_solves += 1
@@ -780,8 +785,10 @@ class DesignResult:
         maximum Q_j of the objective; μ ≥ 0 over the active constraints; ν the bounds' normal
         cone): small at a KKT point; None where a gradient was missing.
     counts : dict of str to int
-        ``orbit_solves``, ``sensitivity_solves``, ``band_evaluations`` of the optimisation and
-        ``full_orbit_solves``, ``full_sensitivity_solves`` of the verification.
+        ``orbit_solves``, ``sensitivity_solves``, ``band_evaluations`` (points where the whole band
+        was evaluated), ``parameter_points`` (every point evaluated, the band's or its tracked
+        peaks) of the optimisation and ``full_orbit_solves``, ``full_sensitivity_solves`` of the
+        verification.
     seconds : float
         Wall time.
     """
@@ -1085,6 +1092,7 @@ def _optimize(
         "orbit_solves": band.orbit_solves,
         "sensitivity_solves": band.sensitivity_solves,
         "band_evaluations": band.band_evaluations,
+        "parameter_points": band.parameter_points,
     }
     total = band.evaluations
     if verify:
