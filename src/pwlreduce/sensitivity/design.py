@@ -571,7 +571,7 @@ class BandObjective:
         top = last[0].value
         keep = [pk for pk in last if pk.value >= top - TRACK_MARGIN * abs(top)]
         bd = self._band(q, p)
-        out = []
+        out: list[_Peak] = []
         try:
             for pk in keep:
                 try:
