@@ -119,6 +119,22 @@ def test_certification_finds_a_peak_that_tracking_missed():
     assert band.certify([1.0, 0.5], [q], 3, 0.25) is None  # (the band is evaluated there now)
 
 
+def test_a_missed_peak_restarts_the_optimisation():
+    """peak:y2 of the quarter car from c⁻ = c⁺ = 1.95 with a tracking radius that never
+    re-evaluates the band on the way: the band at SLSQP's first result has a peak tracking had not
+    followed, so SLSQP restarts there and ends at a KKT point whose reported objective is the whole
+    band's (recomputed without tracking)."""
+    bounds = {"c_minus": (0.05, 2.0), "c_plus": (0.05, 2.0)}
+    r = optimize("bilinear-damping", bounds, "peak:y2", "0.3:3:0.02", x0={"c_minus": 1.95, "c_plus": 1.95},
+                 track_radius=1.0, verify=False)  # fmt: skip
+    assert any("which tracking had not followed: SLSQP restarted" in m for m in r.messages)
+    assert r.success and r.kkt_residual < 1e-5
+    band = _band(np.arange(0.3, 3.0001, 0.02))
+    assert band.value(parse_quantity("peak:y2"), np.array(list(r.optimum.values()))) == pytest.approx(
+        r.objective_rom, rel=1e-12
+    )
+
+
 def test_band_integral_gradient_matches_finite_differences():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
