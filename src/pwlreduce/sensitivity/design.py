@@ -594,7 +594,8 @@ class BandObjective:
         if pk.at_edge:
             res = bd.sens(w, params, z)
             h = bd.dg(res, "omega")
-            outward = h >= 0 if w == grid[-1] else h <= 0
+            # (a one-frequency band: both edges, its one value the maximum)
+            outward = grid.size == 1 or (h >= 0 if w == grid[-1] else h <= 0)
             return self._peak_from(q, bd, w, res, True, None) if outward else None
         c = pk.curvature
         spacing = float(np.min(np.diff(grid))) if grid.size > 1 else 0.0
