@@ -163,7 +163,7 @@ def test_interior_optimum_is_a_kkt_point():
     assert res.objective_full is not None
     assert abs(res.objective_full - res.objective_rom) < 0.01 * res.objective_full
     assert res.path[0]["objective"] > res.objective_rom
-    assert res.evaluations == sum(v for k, v in res.counts.items() if k != "band_evaluations")
+    assert res.evaluations == sum(v for k, v in res.counts.items() if k not in ("band_evaluations", "parameter_points"))
 
 
 def test_constraint_is_met_and_active():

@@ -101,7 +101,7 @@ from .._util import frequency_grid, single_blas
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError, PwlReduceError
 from ..periodic import ShootingOptions, shoot
 from ..reduction.build import build_model
-from ._orbit import EPS_NAMES, _builder, orbit_sensitivity
+from ._orbit import EPS_NAMES, _builder
 from ._peak import _Band, _refine
 
 __all__ = [
@@ -532,7 +532,7 @@ class BandObjective:
                 self.sensitivity_solves += bd.solves
                 bd.solves = 0
             if got is not None:  # (else not a local maximum after all)
-                refined.append(self._peak_from(q, bd, got.omega, got.res, got.at_edge, got.curvature))
+                refined.append(self._peak_from(bd, got.omega, got.res, got.at_edge, got.curvature))
         if not refined:  # one frequency, or every grid maximum a shoulder: the highest grid value
             k = int(np.argmax(g))
             refined = [_Peak(float(self.grid[k]), float(g[k]), pt.z0[k], at_edge=k in (0, N - 1))]
@@ -546,7 +546,7 @@ class BandObjective:
         return _Band(model, self.variant, self.eps, self._values(p), system_file, self.order, 1, self.options, 1e-3,
                      q.output, q.kind)  # fmt: skip
 
-    def _peak_from(self, q: BandQuantity, bd: _Band, omega: float, res, at_edge: bool, curvature) -> _Peak:
+    def _peak_from(self, bd: _Band, omega: float, res, at_edge: bool, curvature) -> _Peak:
         """A _Peak from an orbit sensitivity at Ω* in ``omega`` (and the design parameters, then
         with its gradient)."""
         grad = None  # (else asked for by gradient(), which says why there is none)
@@ -575,7 +575,7 @@ class BandObjective:
         try:
             for pk in keep:
                 try:
-                    got = self._follow(q, bd, pk)
+                    got = self._follow(bd, pk)
                 except (NotDifferentiableError, ConvergenceError):  # (a grazing near the peak): the band decides
                     got = None
                 if got is None:
@@ -587,7 +587,8 @@ class BandObjective:
         out.sort(key=lambda pk: -pk.value)
         return out
 
-    def _follow(self, q: BandQuantity, bd: _Band, pk: _Peak) -> _Peak | None:
+    def _follow(self, bd: _Band, pk: _Peak) -> _Peak | None:
+        """pk followed to the point of ``bd`` (see :meth:`_tracked`), or None if it is lost."""
         grid = self.grid
         params = ["omega", *self.names]
         w, z = pk.omega, pk.z0
@@ -596,7 +597,7 @@ class BandObjective:
             h = bd.dg(res, "omega")
             # (a one-frequency band: both edges, its one value the maximum)
             outward = grid.size == 1 or (h >= 0 if w == grid[-1] else h <= 0)
-            return self._peak_from(q, bd, w, res, True, None) if outward else None
+            return self._peak_from(bd, w, res, True, None) if outward else None
         c = pk.curvature
         spacing = float(np.min(np.diff(grid))) if grid.size > 1 else 0.0
         prev = None
@@ -610,7 +611,7 @@ class BandObjective:
                 return None  # not a maximum's curvature: the band is evaluated
             step = -h / c
             if abs(step) <= TRACK_XTOL * abs(w):
-                return self._peak_from(q, bd, w, res, False, c)
+                return self._peak_from(bd, w, res, False, c)
             prev, w, z = (w, h), w + step, res.orbit.z0
             if not (grid[0] < w < grid[-1]) or abs(w - pk.omega) > spacing:
                 return None  # left the band, or moved by more than a grid step
@@ -661,38 +662,24 @@ class BandObjective:
         return None
 
     def gradient(self, q: BandQuantity, pk: _Peak, p) -> np.ndarray:
-        """dg/dp at (Ω*, p) by :func:`orbit_sensitivity`, shape (P,)."""
+        """dg/dp at (Ω*, p) by :func:`~pwlreduce.sensitivity.orbit_sensitivity`, shape (P,)."""
         if pk.grad is not None:
             return pk.grad
         pk.grad = self._sensitivity(q, pk.omega, pk.z0, p)
         return pk.grad
 
     def _sensitivity(self, q: BandQuantity, omega: float, z0: np.ndarray, p) -> np.ndarray:
-        self.sensitivity_solves += 1
-        model, system_file = self.source
-        res = orbit_sensitivity(
-            model,
-            omega,
-            self.names,
-            self.variant,
-            eps=self.eps,
-            values=self._values(p),
-            system_file=system_file,
-            order=self.order,
-            z0=z0,
-            options=self.options,
-        )
-        needed = [f"{q.output}_max"] + ([f"{q.output}_min"] if q.kind == "amplitude" else [])
-        for name in needed:
-            if name in res.not_differentiable:
-                raise NotDifferentiableError(
-                    f"{q.name} at Ω = {omega:.10g}, {_fmt(dict(zip(self.names, p)))}: {name} has no derivative "
-                    f"({res.not_differentiable[name]})"
-                )
-        d = np.array([res.derivatives[n][needed[0]] for n in self.names])
-        if q.kind == "amplitude":
-            d = 0.5 * (d - np.array([res.derivatives[n][needed[1]] for n in self.names]))
-        return d
+        """dg/dp at (omega, p), shape (P,): one orbit sensitivity in the design parameters."""
+        bd = self._band(q, p)
+        try:
+            res = bd.sens(omega, self.names, z0)
+            return np.array([bd.dg(res, n) for n in self.names])
+        except NotDifferentiableError as exc:
+            raise NotDifferentiableError(
+                f"{q.name} at Ω = {omega:.10g}, {_fmt(dict(zip(self.names, p)))}: {exc}"
+            ) from exc
+        finally:
+            self.sensitivity_solves += bd.solves
 
     # -- values and gradients ----------------------------------------------------------------
     def value(self, q: BandQuantity, p) -> float:
