@@ -313,6 +313,21 @@ def test_cli_json(capsys):
         assert lo <= v <= hi
 
 
+def test_cli_track_radius(capsys):
+    """--track-radius 0 evaluates the whole band at every point: the same result, every point a
+    band evaluation."""
+    argv = ["optimize", "bilinear-damping", "--param", "c_minus=0.2:1", "--param", "c_plus=0.05:0.3"]
+    argv += ["--objective", "peak:x1", "--omega", "0.8:1.0:0.05", "--max-iter", "4", "--json"]
+    runs = []
+    for extra in ([], ["--track-radius", "0"]):
+        assert main(argv + extra) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    tracked, every = runs
+    assert every["counts"]["parameter_points"] == every["counts"]["band_evaluations"]
+    for name, v in tracked["optimum"].items():
+        assert v == pytest.approx(every["optimum"][name], rel=1e-6)
+
+
 def _run(argv: list[str]) -> tuple[int, str, str]:
     env = dict(os.environ, PYTHONPATH=str(SRC), COLUMNS="200")
     p = subprocess.run([sys.executable, "-m", "pwlreduce", *argv], capture_output=True, text=True, timeout=120, env=env)
@@ -331,6 +346,7 @@ BASE = ["optimize", "bilinear-damping", "--omega", "0.9:1.0:0.1"]
         (["--param", "c_plus=0.1:1", "--objective", "max:x1"], "unknown objective 'max:x1'"),
         (["--param", "c_plus=0.1:1", "--objective", "peak:x9"], "unknown output 'x9'"),
         (["--param", "c_plus=0.1:1", "--constraint", "amplitude:x1>=0.8"], "only QUANTITY<=LIMIT"),
+        (["--param", "c_plus=0.1:1", "--track-radius", "2"], "must be a number in [0, 1]"),
     ],
 )
 def test_cli_bad_input_is_one_error_line(extra, needle):

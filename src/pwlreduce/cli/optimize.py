@@ -28,7 +28,9 @@ DESCRIPTION = (
     "  a weighted sum of them, [W*]QUANTITY+[W*]QUANTITY (e.g. peak:y1+peak:y3: two wheels' peaks),\n"
     "with --constraint QUANTITY<=LIMIT (repeatable) over the same band.  SLSQP on the ROM (--variant,\n"
     "default auto) with exact gradients (orbit sensitivities at the refined peak frequencies; a band\n"
-    "maximum in epigraph form), then the objective of the full model at the optimum.  Where a\n"
+    "maximum in epigraph form; the whole band evaluated where the parameters moved more than\n"
+    "--track-radius, the peaks tracked in between and the band evaluated again at the optimum),\n"
+    "then the objective of the full model at the optimum.  Where a\n"
     "derivative does not exist the optimisation stops there and says why (docs/damper-design.md).\n\n"
     "  pwlreduce optimize bilinear-damping --param c_minus=0.05:1 --param c_plus=0.05:1 \\\n"
     "      --objective peak:x1 --omega 0.5:1.5:0.01 --json"
@@ -49,6 +51,17 @@ def _param_bounds(text: str) -> tuple[str, float, float]:
     return m.group(1), lo, hi
 
 
+def _track_radius(text: str) -> float:
+    """An argparse type: a number in [0, 1]."""
+    try:
+        r = float(text)
+    except ValueError:
+        r = float("nan")
+    if not 0 <= r <= 1:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1], got {text!r}")
+    return r
+
+
 #: the help texts of the options
 _HELPS = {
     "param": "a design parameter and its bounds (repeatable), e.g. c_minus=0.05:1",
@@ -60,6 +73,8 @@ _HELPS = {
     "rules per fast variable) or full",
     "start": "the start of a parameter (repeatable; default: 0.4, 0.6, 0.4, ... of the widths of the bounds)",
     "max-iter": "SLSQP iterations (default 60)",
+    "track-radius": "evaluate the whole band where the parameters, scaled to [0, 1], moved more than R from where it "
+    "was last evaluated, and track the peaks in between (default 0.05; 0: the whole band at every point)",
     "json": '{"optimum": {param: value}, "objective_rom": ..., "objective_full": ..., "evaluations": N, ...}',
     "plot": "draw the objective landscape and the optimiser's path (PNG)",
     "plot-grid": "--plot: grid points per parameter of the landscape (default 9)",
@@ -78,6 +93,7 @@ def add(subparsers) -> None:
     add_variant(g, h["variant"], default="auto")
     g.add_argument("--start", metavar="NAME=VALUE", action="append", default=[], help=h["start"])
     g.add_argument("--max-iter", metavar="N", type=_integer(1), default=60, help=h["max-iter"])
+    g.add_argument("--track-radius", metavar="R", type=_track_radius, default=None, help=h["track-radius"])
     out = p.add_argument_group("output")
     add_json(out, h["json"])
     add_plot(out, h["plot"], metavar="PATH")
@@ -128,6 +144,7 @@ def _cmd_optimize(args) -> int:
         args.constraint,
         x0=x0,
         max_iter=args.max_iter,
+        **({} if args.track_radius is None else {"track_radius": args.track_radius}),
         **source,
     )
     plot_line = _plot(args, model, source, result, outputs) if args.plot else None
