@@ -90,7 +90,8 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -329,6 +330,7 @@ class _Point:
     maxima: np.ndarray  # (N, n_out)
     minima: np.ndarray  # (N, n_out)
     z0: np.ndarray  # (N, n)
+    model: Any = None  # (the band's model; None where the peaks were tracked)
     scanned: bool = True
     peaks: dict = field(default_factory=dict)  # BandQuantity -> list[_Peak], every local maximum, highest first
     integrals: dict = field(default_factory=dict)  # BandQuantity -> (value, grad or None)
@@ -438,9 +440,6 @@ class BandObjective:
     def _values(self, p) -> dict[str, float]:
         return {**self.values, **dict(zip(self.names, np.asarray(p, dtype=float).tolist()))}
 
-    def _model(self, p):
-        return build_model(self.build(self.eps, self._values(p)), self.variant, self.order)
-
     def point(self, p) -> _Point:
         """The band (the orbit at every grid frequency) at parameter values ``p`` (shape (P,))."""
         p = np.asarray(p, dtype=float)
@@ -448,7 +447,7 @@ class BandObjective:
         got = self._cache.get(key)
         if got is not None and got.scanned:
             return got
-        model = self._model(p)
+        model = build_model(self.build(self.eps, self._values(p)), self.variant, self.order)
         N = self.grid.size
         mx, mn, zs = [], [], []
         z = None
@@ -464,7 +463,7 @@ class BandObjective:
             if not self.output_names:
                 self.output_names = tuple(orb.output_names)
         self.band_evaluations += 1
-        pt = _Point(p, np.array(mx).reshape(N, -1), np.array(mn).reshape(N, -1), np.array(zs))
+        pt = _Point(p, np.array(mx).reshape(N, -1), np.array(mn).reshape(N, -1), np.array(zs), model)
         self._warm = pt.z0
         self._scan_p = p
         self._cache[key] = pt
@@ -519,32 +518,34 @@ class BandObjective:
         idx = [k for k in range(N) if (k == 0 or g[k] >= g[k - 1]) and (k == N - 1 or g[k] > g[k + 1])]
         if N == 1:
             idx = [0]
-        bd = self._band(q, pt.p)
         refined = []
-        for k in idx if N > 1 else ():
-            try:
-                # (with the design parameters where the peaks are tracked: their gradients are asked for)
-                got = _refine(bd, self.grid, g, pt.z0, k, self.names if self.track is not None else ())
-            except NotDifferentiableError:  # (e.g. a grazing orbit near the peak): located from values
-                refined.append(self._refine_by_value(q, pt, g, k))
-                continue
-            finally:
-                self.sensitivity_solves += bd.solves
-                bd.solves = 0
-            if got is not None:  # (else not a local maximum after all)
-                refined.append(self._peak_from(bd, got.omega, got.res, got.at_edge, got.curvature))
+        with self._band(q, pt.p) as bd:
+            for k in idx if N > 1 else ():
+                try:
+                    # (with the design parameters where the peaks are tracked: their gradients are asked for)
+                    got = _refine(bd, self.grid, g, pt.z0, k, self.names if self.track is not None else ())
+                except NotDifferentiableError:  # (e.g. a grazing orbit near the peak): located from values
+                    refined.append(self._refine_by_value(q, pt, g, k))
+                    continue
+                if got is not None:  # (else not a local maximum after all)
+                    refined.append(self._peak_from(bd, got.omega, got.res, got.at_edge, got.curvature))
         if not refined:  # one frequency, or every grid maximum a shoulder: the highest grid value
             k = int(np.argmax(g))
             refined = [_Peak(float(self.grid[k]), float(g[k]), pt.z0[k], at_edge=k in (0, N - 1))]
         refined.sort(key=lambda pk: -pk.value)
         return refined
 
-    def _band(self, q: BandQuantity, p) -> _Band:
-        """The orbit sensitivities of g = q's curve at p (their count ``solves`` is added to
-        ``sensitivity_solves`` by the caller)."""
+    @contextmanager
+    def _band(self, q: BandQuantity, p) -> Iterator[_Band]:
+        """The orbit sensitivities of g = q's curve at p, counted in ``sensitivity_solves`` when
+        the block ends (however it ends)."""
         model, system_file = self.source
-        return _Band(model, self.variant, self.eps, self._values(p), system_file, self.order, 1, self.options, 1e-3,
-                     q.output, q.kind)  # fmt: skip
+        bd = _Band(model, self.variant, self.eps, self._values(p), system_file, self.order, 1, self.options, 1e-3,
+                   q.output, q.kind)  # fmt: skip
+        try:
+            yield bd
+        finally:
+            self.sensitivity_solves += bd.solves
 
     def _peak_from(self, bd: _Band, omega: float, res, at_edge: bool, curvature) -> _Peak:
         """A _Peak from an orbit sensitivity at Ω* in ``omega`` (and the design parameters, then
@@ -570,9 +571,8 @@ class BandObjective:
         last = self._last[q]
         top = last[0].value
         keep = [pk for pk in last if pk.value >= top - TRACK_MARGIN * abs(top)]
-        bd = self._band(q, p)
         out: list[_Peak] = []
-        try:
+        with self._band(q, p) as bd:
             for pk in keep:
                 try:
                     got = self._follow(bd, pk)
@@ -582,8 +582,6 @@ class BandObjective:
                     return None
                 if not any(abs(got.omega - pk2.omega) <= 1e-9 * abs(got.omega) for pk2 in out):  # (merged: one)
                     out.append(got)
-        finally:
-            self.sensitivity_solves += bd.solves
         out.sort(key=lambda pk: -pk.value)
         return out
 
@@ -625,10 +623,9 @@ class BandObjective:
         if grid.size == 1:
             return best
         state = {"z": pt.z0[k]}
-        model = self._model(pt.p)
 
         def neg(w: float) -> float:
-            orb = self._shoot(model, float(w), state["z"])
+            orb = self._shoot(pt.model, float(w), state["z"])
             val = float(self._g(q, orb.maxima, orb.minima))
             if val > best.value:
                 best.omega, best.value, best.z0, best.at_edge = float(w), val, orb.z0, False
@@ -670,16 +667,14 @@ class BandObjective:
 
     def _sensitivity(self, q: BandQuantity, omega: float, z0: np.ndarray, p) -> np.ndarray:
         """dg/dp at (omega, p), shape (P,): one orbit sensitivity in the design parameters."""
-        bd = self._band(q, p)
-        try:
-            res = bd.sens(omega, self.names, z0)
-            return np.array([bd.dg(res, n) for n in self.names])
-        except NotDifferentiableError as exc:
-            raise NotDifferentiableError(
-                f"{q.name} at Ω = {omega:.10g}, {_fmt(dict(zip(self.names, p)))}: {exc}"
-            ) from exc
-        finally:
-            self.sensitivity_solves += bd.solves
+        with self._band(q, p) as bd:
+            try:
+                res = bd.sens(omega, self.names, z0)
+                return np.array([bd.dg(res, n) for n in self.names])
+            except NotDifferentiableError as exc:
+                raise NotDifferentiableError(
+                    f"{q.name} at Ω = {omega:.10g}, {_fmt(dict(zip(self.names, p)))}: {exc}"
+                ) from exc
 
     # -- values and gradients ----------------------------------------------------------------
     def value(self, q: BandQuantity, p) -> float:
