@@ -232,42 +232,114 @@ def _omega_fd(model, z, om, k, h=1e-4):
     return (8 * (end(om + h) - end(om - h)) - (end(om + 2 * h) - end(om - 2 * h))) / (12 * h)
 
 
-@pytest.mark.parametrize("variant", ["full", "critical", "min", "max", "far-field", ("min", "max")])
+@pytest.mark.parametrize("variant", ["full", "critical", "discontinuous", "min", "max", "far-field", ("min", "max")])
 def test_closed_form_omega_derivative_matches_a_central_difference(variant):
     """∂z(kT)/∂Ω from the period map's run against a 4th-order central difference: the full
-    models and the paper's continuous ROMs (their M_r do not depend on Ω; N_r(Ω) is polynomial)."""
+    models and the paper's ROMs (their M_r do not depend on Ω; N_r(Ω) is polynomial; the
+    discontinuous ROM's crossings of its jump surface take the saltation)."""
     from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
     from pwlreduce.models import bilinear_damping
     from pwlreduce.periodic import PeriodMap
 
     for system in (bilinear_stiffness(), bilinear_damping()):
         model = build_model(system, variant)
-        dN = omega_family(model)
-        assert dN is not None
+        derivs = omega_family(model)
+        assert derivs is not None
         for om, k in ((0.6, 1), (1.3, 1), (2.3, 2)):
             rt = model.runtime(om)
             z = shoot(model, om).z0 + 0.01
-            w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, k).run, dN(om))
+            run = PeriodMap(rt).run(z, k).run
+            assert np.any(run.raw_events[5] != run.raw_events[6])  # (it crosses)
+            w = period_map_omega_derivative(rt, run, derivs(om))
             fd = _omega_fd(model, z, om, k)
             np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
 
 
+def test_closed_form_omega_derivative_at_jump_surfaces_that_move_with_omega():
+    """The discontinuous ROM of the quarter car with a bump stop (issue 21's file): its jump
+    surfaces lie on forced slow manifolds, so S_phi depends on Ω and the crossings' time
+    derivatives take ∂S_phi/∂Ω φ + t S_phi Λ φ; without that term the derivative is off by 1e-4
+    to 1e-3 relative (checked here, so that the comparison can tell)."""
+    from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
+    from pwlreduce.examples import example_path
+    from pwlreduce.models.catalog import load
+    from pwlreduce.periodic import PeriodMap
+
+    model = build_model(load(system_file=example_path("quarter_car_bump.toml"), symbolic=False).system, "discontinuous")
+    derivs = omega_family(model)
+    assert derivs is not None
+    for om in (0.7, 1.2):
+        rt = model.runtime(om)
+        z = shoot(model, om).z0 + 0.01
+        run = PeriodMap(rt).run(z, 1).run
+        dN, dS_phi = derivs(om)
+        s_ev, rb, ra = run.raw_events[2], run.raw_events[5], run.raw_events[6]
+        crossed = set(s_ev[rb != ra].tolist())
+        assert any(rt.jumps[j] and np.abs(dS_phi[j]).max() > 0 for j in crossed)
+        fd = _omega_fd(model, z, om, 1)
+        w = period_map_omega_derivative(rt, run, (dN, dS_phi))
+        np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
+        without = period_map_omega_derivative(rt, run, (dN, np.zeros_like(dS_phi)))
+        assert np.max(np.abs(without - fd)) > 1e-5 * np.max(np.abs(fd))
+
+
 def test_closed_form_omega_derivative_of_a_lattice_rom_and_where_there_is_none():
-    """A tabled lattice ROM of two elements (the clearance, order 2) has the closed form too; the
-    discontinuous ROM (a saltation at its jump surface) and a ROM whose regions are built on first
-    entry (the half car's ``auto``) keep the finite difference."""
+    """A tabled lattice ROM of two elements (the clearance, order 2) has the closed form too; a
+    ROM whose regions are built on first entry (the half car's ``auto``) keeps the finite
+    difference, and so does a sliding run of a discontinuous ROM (the README's sliding example:
+    its period map's run is the Filippov driver's)."""
     from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
     from pwlreduce.models import clearance, half_car
+    from pwlreduce.models.catalog import load
     from pwlreduce.periodic import PeriodMap
 
     model = build_model(clearance(), "min", 2)
-    dN = omega_family(model)
-    assert dN is not None
+    derivs = omega_family(model)
+    assert derivs is not None
     om = 1.1
     rt = model.runtime(om)
     z = shoot(model, om).z0 + 0.01
-    w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, 1).run, dN(om))
+    w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, 1).run, derivs(om))
     fd = _omega_fd(model, z, om, 1)
     np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
-    assert omega_family(build_model(bilinear_stiffness(), "discontinuous")) is None
     assert omega_family(build_model(half_car(), "auto")) is None
+    damp = load("bilinear-damping", values={"c_plus": 0.01, "c_minus": 1.8}, eps=0.01, symbolic=False).system
+    disc = build_model(damp, "discontinuous", 1)
+    derivs = omega_family(disc)
+    assert derivs is not None
+    rt = disc.runtime(0.94)
+    run = PeriodMap(rt).run(np.zeros(2), 30).run
+    assert not hasattr(run, "raw_events")  # (a Filippov run: the continuation differences)
+    # a run whose events include a sliding onset is refused by the closed form itself
+    from pwlreduce.engine import _kernels as K
+    from pwlreduce.engine._regions import omega_sensitivity
+    from pwlreduce.models import bilinear_damping
+
+    disc = build_model(bilinear_damping(), "discontinuous")
+    derivs = omega_family(disc)
+    rt = disc.runtime(1.3)
+    run = PeriodMap(rt).run(shoot(disc, 1.3).z0, 1).run
+    assert omega_sensitivity(rt, run.data, run, *derivs(1.3)) is not None
+    kinds = np.full(len(run.raw_events[0]), K.KIND_SLIDING)
+    fake = type(run)(**{**run.__dict__, "raw_events": (*run.raw_events[:3], kinds, *run.raw_events[4:])})
+    assert omega_sensitivity(rt, fake.data, fake, *derivs(1.3)) is None
+
+
+def test_continuation_of_a_discontinuous_rom_is_that_of_the_finite_difference(monkeypatch):
+    """The closed-form ∂F/∂Ω at the discontinuous ROM's jump surface changes the continuation's
+    work, not its results: the branch's solutions at the grid frequencies equal those of the
+    forward-difference continuation (omega_family disabled) to the Newton tolerance."""
+    from pwlreduce.branches import _continuer
+
+    model = build_model(bilinear_stiffness(), "discontinuous")
+    grid = parse_grid("0.5:2.0:0.05")
+    closed = continuation(model, (0.5, 2.0), grid=grid, progress=False)
+    monkeypatch.setattr(_continuer, "omega_family", lambda model: None)
+    fd = continuation(model, (0.5, 2.0), grid=grid, progress=False)
+    a, b = closed.rows(branch=0, on_grid=True), fd.rows(branch=0, on_grid=True)
+    assert len(a) == len(b) == len(grid)
+    np.testing.assert_allclose(closed.omega[a], fd.omega[b], rtol=0, atol=1e-12)
+    za, zb = np.asarray(closed.z0)[a], np.asarray(fd.z0)[b]
+    np.testing.assert_allclose(za, zb, rtol=0, atol=1e-9 * np.abs(zb).max())
+    assert [p.kind for p in closed.special_points] == [p.kind for p in fd.special_points]
+    assert closed.attrs["n_flows"] < fd.attrs["n_flows"]

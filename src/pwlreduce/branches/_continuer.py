@@ -43,8 +43,8 @@ class _Problem:
     """F(z, Ω) = P_Ω(z) − z for k periods, with period maps cached for a few recent Ω.
 
     ∂F/∂Ω is computed in closed form from the period map's run where the model allows it
-    (:mod:`._sensitivity`: Ω-independent region matrices, a continuous field), else by a forward
-    difference.
+    (:mod:`._sensitivity`: Ω-independent region matrices; at a jump surface the saltation of a
+    crossing), else by a forward difference.
     """
 
     def __init__(self, model, options: ContinuationOptions):
@@ -52,7 +52,7 @@ class _Problem:
         self.opt = options
         self._maps: OrderedDict = OrderedDict()
         self.n_flows = 0
-        self._dN = None if model is None else omega_family(model)
+        self._derivs = None if model is None else omega_family(model)
 
     def pmap(self, omega: float) -> PeriodMap:
         pm = self._maps.get(omega)
@@ -75,15 +75,15 @@ class _Problem:
         period-boundary states, the crossings and, with ``extrema``, the output extrema).  The
         crossings are logged when ∂F/∂Ω can be taken from the run."""
         self.n_flows += 1
-        log = None if (record or self._dN is not None) else 0
+        log = None if (record or self._derivs is not None) else 0
         res = self.pmap(omega).run(z, k, jacobian=True, record=k if record else 0, log_events=log, extrema=extrema)
         return res.z_end - z, res
 
     def F_omega(self, z, omega, k, F0, res: PeriodMapResult | None = None):
         """∂F/∂Ω at (z, Ω): from the run ``res`` there when possible, else a forward difference."""
-        if self._dN is not None and res is not None and hasattr(res.run, "raw_events"):
-            dN = self._dN(omega)
-            w = None if dN is None else period_map_omega_derivative(self.pmap(omega).rt, res.run, dN)
+        if self._derivs is not None and res is not None and hasattr(res.run, "raw_events"):
+            derivs = self._derivs(omega)
+            w = None if derivs is None else period_map_omega_derivative(self.pmap(omega).rt, res.run, derivs)
             if w is not None:
                 return w
         d = self.opt.fd_rel_step * max(1.0, abs(omega))

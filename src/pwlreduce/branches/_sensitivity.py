@@ -1,29 +1,34 @@
 """∂F/∂Ω of the continuation problem in closed form, from the period map's own run.
 
-For a model whose region matrices M_r do not depend on Ω (only the forcing matrices N_r(Ω) do)
-and whose field is continuous, the period map z₀ ↦ z(kT), T = 2π/Ω, has
+For a model whose region matrices M_r do not depend on Ω (only the forcing matrices N_r(Ω) and
+the surfaces' S_phi(Ω) do), the period map z₀ ↦ z(kT), T = 2π/Ω, has
 
     dz(kT)/dΩ = v(kT) − (kT/Ω) ż(kT),
 
-with v = ∂z/∂Ω at fixed time: v̇ = M_r v + ∂_Ω(N_r φ), v(0) = 0.  A continuous field has no
-saltation, so v is continuous at the crossings (however the surfaces move with Ω) and within a
-segment [t_a, t_b] of region r
+with v = ∂z/∂Ω at fixed time: v̇ = M_r v + ∂_Ω(N_r φ), v(0) = 0.  Within a segment [t_a, t_b] of
+region r
 
     v(t_b) = e^{M_r (t_b − t_a)} (v(t_a) − q_r(t_a)) + q_r(t_b),
     q_r(t) = P'_r φ(t) + t P_r Λ φ(t)                     (∂/∂Ω of the particular solution P_r φ),
 
 where P_r solves M_r P − P ΩΛ = −N_r (the engine's region data) and P'_r solves
-M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω.  The segments are the run's logged crossings, so the cost is a
-few small matrix products per crossing instead of a second period map at Ω + δ; P' and the
-recursion are one call of the compiled kernel (``engine._kernels.omega_sensitivity``).
+M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω.  Where the field is continuous, v is continuous at the
+crossings however the surfaces move with Ω.  At a crossing τ of a jump surface j (a
+discontinuous ROM, Sect. 3) v takes the saltation v⁺ = v⁻ + (f⁻ − f⁺) τ' with the crossing's
+time derivative τ' = −(S_z[j] v⁻ + ∂_Ω(S_phi[j] φ)(τ)) / ṡ_j⁻ (∂φ/∂Ω = t Λ φ at fixed t).  The
+segments are the run's logged crossings, so the cost is a few small matrix products per
+crossing instead of a second period map at Ω + δ (and, for a reduced model, its runtime form and
+region data at Ω + δ); P' and the recursion are one call of the compiled kernel
+(``engine._kernels.omega_sensitivity``).
 
 Which models have it (:func:`omega_family`): every full model (one element or several, delayed
-forcing included), and every continuous reduced model whose runtime forms come from one
-:class:`~pwlreduce.runtime.OmegaForm` with polynomial inputs: the paper's critical, min, max and
-far-field ROMs and the tabled lattice ROMs of several elements, whose slow manifolds (Eqs. 13–17)
-are polynomials in Ω at every order; ∂N_r/∂Ω is then exact.  The others keep the finite
-difference: the discontinuous ROMs (a jump surface has a saltation), the ROMs built on the exact
-manifolds (not polynomial in Ω) and those whose regions are built on first entry (keyed, bridged).
+forcing included), and every reduced model whose runtime forms come from one
+:class:`~pwlreduce.runtime.OmegaForm` with polynomial inputs: the paper's critical,
+discontinuous, min, max and far-field ROMs and the tabled lattice ROMs of several elements, whose
+slow manifolds (Eqs. 13–17) are polynomials in Ω at every order; ∂N_r/∂Ω and ∂S_phi/∂Ω are then
+exact.  A run of a discontinuous ROM that slides or grazes takes the finite difference (its
+saltation is a crossing's), as do the ROMs built on the exact manifolds (not polynomial in Ω) and
+those whose regions are built on first entry (keyed, bridged).
 """
 
 from __future__ import annotations
@@ -36,64 +41,77 @@ from ..engine._regions import omega_sensitivity
 from ..reduction.rom import FullModel, ReducedModel
 
 
-def omega_family(model) -> Callable[[float], np.ndarray | None] | None:
-    """``dN`` with dN(Ω) = ∂N_r/∂Ω of every region of ``model.runtime(Ω)``, shape (R, n, 1 + 2K),
-    for a model whose region matrices do not depend on Ω and whose field is continuous, else
-    None (the caller differences); dN(Ω) is None at an Ω whose form has no exact derivative.
+def omega_family(model) -> Callable[[float], tuple[np.ndarray, np.ndarray | None] | None] | None:
+    """``derivs`` with derivs(Ω) = (∂N_r/∂Ω of every region of ``model.runtime(Ω)``, shape
+    (R, n, 1 + 2K); ∂S_phi/∂Ω of the surfaces, shape (m, 1 + 2K), for a model with jump surfaces,
+    else None), for a model whose region matrices do not depend on Ω, else None (the caller
+    differences); derivs(Ω) is None at an Ω whose form has no exact derivative.
 
     The structure is checked once against the model's own runtime forms: the same M at
-    Ω = 1 ± 10⁻⁴ and ∂N/∂Ω equal to their central difference (any other structure: None).
+    Ω = 1 ± 10⁻⁴, and ∂N/∂Ω (and ∂S_phi/∂Ω) equal to their central differences (any other
+    structure: None).
     """
-    if not getattr(model, "continuous", False):
-        return None
-    if isinstance(model, FullModel):
+    if isinstance(model, FullModel) and model.continuous:
         poly = model.forcing_derivative()
 
-        def dN(omega: float) -> np.ndarray | None:
-            return poly(omega)
+        def derivs(omega: float) -> tuple[np.ndarray, np.ndarray | None] | None:
+            return poly(omega), None
 
     elif isinstance(model, ReducedModel):
-        cache: dict[int, Callable[[float], np.ndarray] | None] = {}
+        jumps = not model.continuous
+        cache: dict[int, tuple | None] = {}
 
-        def dN(omega: float) -> np.ndarray | None:
+        def derivs(omega: float) -> tuple[np.ndarray, np.ndarray | None] | None:
             form = model.omega_form(omega)
             if form is None:
                 return None
             key = id(form)
             if key not in cache:
-                cache[key] = form.forcing_derivative()
+                dN, dS = form.forcing_derivative(), form.surface_derivative() if jumps else None
+                cache[key] = None if dN is None or (jumps and dS is None) else (dN, dS)
             got = cache[key]
-            return None if got is None else got(omega)
+            if got is None:
+                return None
+            return got[0](omega), None if got[1] is None else got[1](omega)
 
     else:
         return None
     h = 1e-4
     a, b = model.runtime(1.0 - h), model.runtime(1.0 + h)
-    d1 = dN(1.0)
-    if d1 is None or a.M.shape != b.M.shape or not np.array_equal(a.M, b.M) or a.jumps.any():
+    d1 = derivs(1.0)
+    if d1 is None or a.M.shape != b.M.shape or not np.array_equal(a.M, b.M):
         return None
-    fd = (b.N - a.N) / (2 * h)
-    if d1.shape != fd.shape or not np.allclose(fd, d1, rtol=0, atol=1e-6 * max(1.0, float(np.max(np.abs(fd))))):
+    if not np.array_equal(a.jumps, b.jumps) or (a.jumps.any() and d1[1] is None):
         return None
-    return dN
+    pairs = [(d1[0], (b.N - a.N) / (2 * h))]
+    if d1[1] is not None:
+        pairs.append((d1[1], (b.S_phi - a.S_phi) / (2 * h)))
+    for exact, fd in pairs:
+        scale = max(1.0, float(np.max(np.abs(fd), initial=0.0)))
+        if exact.shape != fd.shape or not np.allclose(fd, exact, rtol=0, atol=1e-6 * scale):
+            return None
+    return derivs
 
 
-def period_map_omega_derivative(rt, run, dN: np.ndarray) -> np.ndarray | None:
+def period_map_omega_derivative(rt, run, derivs: tuple[np.ndarray, np.ndarray | None]) -> np.ndarray | None:
     """dz(t_end)/dΩ of one engine run from t = 0 (all its events logged), shape (n,); None when
-    a region of the model is not in modal form (the caller falls back to a finite difference).
+    a region of the model is not in modal form, or a run of a model with jump surfaces slides or
+    grazes (the caller falls back to a finite difference).
 
     Parameters
     ----------
     rt : PWAModel
-        Continuous, with Ω-independent region matrices.
+        With Ω-independent region matrices.
     run : ExactRun
         The period map's run, t = 0 … t_end = kT, with its crossings logged.
-    dN : ndarray, shape (R, n, nb)
-        ∂N_r/∂Ω of every region (:func:`omega_family`).
+    derivs : (ndarray, ndarray or None)
+        ∂N_r/∂Ω of every region, shape (R, n, nb), and ∂S_phi/∂Ω, shape (m, nb), for a model with
+        jump surfaces (:func:`omega_family`).
     """
     d = run.data
     if d.family is None and d.mode.any():  # (data on a family's shared arrays is all modal)
         return None
-    # P' by modal_prepare, then segment by segment v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b) and
-    # v − (kT/Ω) ż, all compiled
-    return omega_sensitivity(rt, d, run, dN)
+    # P' by modal_prepare, then segment by segment v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b), the
+    # saltations at jump surfaces, and v − (kT/Ω) ż, all compiled
+    dN, dS_phi = derivs
+    return omega_sensitivity(rt, d, run, dN, dS_phi)

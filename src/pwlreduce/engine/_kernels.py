@@ -1814,22 +1814,30 @@ def _sens_q(r, t, Pd, P, omega, nh, phi, q):
 
 @njit(cache=True)
 def omega_sensitivity(
-    t_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, dN, S_z, S_phi, sep_min, omega, nh, out
-):
-    """dz(t_end)/dΩ of a run from t = 0 of a continuous model whose M_r do not depend on Ω, into
-    ``out`` (see :mod:`pwlreduce.branches._sensitivity`).
+    t_ev, z_ev, s_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, dN, S_z, S_phi, dS_phi, jumps,
+    sep_min, omega, nh, out,
+):  # fmt: skip
+    """dz(t_end)/dΩ of a run from t = 0 of a model whose M_r do not depend on Ω, into ``out``
+    (see :mod:`pwlreduce.branches._sensitivity`).
 
     P'_r solves M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω (``dN[r]``, shape (R, n, nb)), by
     :func:`_modal_prepare`.  The segments are the run's logged crossings (events with
-    ``ra != rb``, both ≥ 0; ``r_end`` is the region of a run without any, else ignored); over a
-    segment [t_a, t_b] of region r
+    ``ra != rb``, both ≥ 0, at times ``t_ev``, states ``z_ev``, of surfaces ``s_ev``; ``r_end`` is
+    the region of a run without any, else ignored); over a segment [t_a, t_b] of region r
 
         v ← Re(V_r e^{λ_r (t_b − t_a)} V_r⁻¹ (v − q_r(t_a))) + q_r(t_b),
         q_r(t) = (P'_r + t P_r Λ) φ(t),
 
-    from v(0) = 0, and ``out`` = v(t_end) − (t_end/Ω) ż(t_end).  Returns 0, or (``out``
+    from v(0) = 0, and ``out`` = v(t_end) − (t_end/Ω) ż(t_end).  At a crossing τ of a jump
+    surface j (``jumps[j]``: the field differs on its two sides) v takes the saltation
+
+        v⁺ = v⁻ + (f⁻ − f⁺) τ',   τ' = −(S_z[j] v⁻ + ∂S_phi[j]/∂Ω φ(τ) + τ S_phi[j] Λ φ(τ)) / ṡ_j⁻,
+
+    f∓ = M z(τ) + N φ(τ) of the regions before and after, ṡ_j⁻ = S_z[j] f⁻ + Ω S_phi[j] Λ φ(τ)
+    (``dS_phi`` = ∂S_phi/∂Ω, shape (m, nb); ∂φ/∂Ω = t Λ φ at fixed t).  Returns 0, or (``out``
     untouched) 1 for a run without crossings and ``r_end < 0``, 2 when a harmonic of P'_r's
-    equation is closer to the spectrum than ``sep_min`` (the separation of :func:`_modal_prepare`).
+    equation is closer to the spectrum than ``sep_min`` (the separation of :func:`_modal_prepare`),
+    3 when a jump surface is crossed with ṡ_j⁻ = 0 (grazing: no τ').
     """
     R = P.shape[0]
     m = S_z.shape[0]
@@ -1852,6 +1860,8 @@ def omega_sensitivity(
     nb = P.shape[2]
     n_ev = t_ev.shape[0]
     phi = np.empty(nb)
+    lphi = np.zeros(nb)  # Λφ
+    jump = np.empty(n)  # f⁻ − f⁺ at a jump surface
     q = np.empty(n)
     v = np.zeros(n)
     w = np.empty(n, dtype=np.complex128)
@@ -1890,6 +1900,35 @@ def omega_sensitivity(
             v[l] = acc.real + q[l]
         if nxt < 0:
             break
+        j = s_ev[i - 1]
+        if jumps[j]:
+            z = z_ev[i - 1]
+            fill_phi(tb, omega, nh, phi)
+            for h in range(1, nh + 1):
+                lphi[2 * h - 1] = -h * phi[2 * h]
+                lphi[2 * h] = h * phi[2 * h - 1]
+            rate = 0.0
+            ds = 0.0
+            for b in range(nb):
+                rate += omega * S_phi[j, b] * lphi[b]
+                ds += dS_phi[j, b] * phi[b] + tb * S_phi[j, b] * lphi[b]
+            for l in range(n):
+                fm = 0.0
+                fp = 0.0
+                for k in range(n):
+                    fm += M[r, l, k] * z[k]
+                    fp += M[nxt, l, k] * z[k]
+                for b in range(nb):
+                    fm += N[r, l, b] * phi[b]
+                    fp += N[nxt, l, b] * phi[b]
+                jump[l] = fm - fp
+                rate += S_z[j, l] * fm
+                ds += S_z[j, l] * v[l]
+            if not (rate != 0.0 and math.isfinite(rate)):
+                return 3
+            tau_d = -ds / rate
+            for l in range(n):
+                v[l] += jump[l] * tau_d
         r = nxt
         ta = tb
     fill_phi(t_end, omega, nh, phi)

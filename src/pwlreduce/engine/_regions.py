@@ -503,17 +503,32 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     return data
 
 
-def omega_sensitivity(rt: PWAModel, d: RegionData, run, dN: np.ndarray) -> np.ndarray | None:
+def omega_sensitivity(
+    rt: PWAModel, d: RegionData, run, dN: np.ndarray, dS_phi: np.ndarray | None = None
+) -> np.ndarray | None:
     """dz(t_end)/dΩ of an engine run on the region data ``d`` (all regions modal) from its logged
-    events, with ∂N_r/∂Ω = ``dN[r]`` (R, n, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,);
-    None when a harmonic of P' is closer to the spectrum than ``d``'s ``sep_min`` allows."""
-    t_ev, _, _, _, _, rb, ra = run.raw_events
+    events, with ∂N_r/∂Ω = ``dN[r]`` (R, n, nb) and, for a model with jump surfaces, ∂S_phi/∂Ω =
+    ``dS_phi`` (m, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,); None when a harmonic
+    of P' is closer to the spectrum than ``d``'s ``sep_min`` allows, and for a model with jump
+    surfaces when the run slides, grazes or is not whole (its saltations are those of crossings)."""
+    t_ev, z_ev, s_ev, kinds, _, rb, ra = run.raw_events
+    jumps = np.array(rt.jumps, dtype=np.bool_)
+    if jumps.any():
+        if dS_phi is None or run.status != 0 or np.any(np.asarray(kinds) != K.KIND_CROSSING):
+            return None
+        dS_phi = np.array(dS_phi, dtype=float)
+    else:
+        dS_phi = np.zeros(d.S_phi.shape)
     out = np.empty(rt.n_states)
     dN = np.ascontiguousarray(dN, dtype=float)
-    args = (d.lam, d.V, d.Vinv, d.M, d.N, d.P, dN, d.S_z, d.S_phi, float(d.options[1]), d.omega, d.nh, out)
-    status = K.omega_sensitivity(t_ev, rb, ra, run.t_end, run.z_end, -1, *args)
+    z_ev = np.ascontiguousarray(z_ev, dtype=float).reshape(len(t_ev), rt.n_states)
+    args = (
+        d.lam, d.V, d.Vinv, d.M, d.N, d.P, dN, d.S_z, d.S_phi, dS_phi, jumps, float(d.options[1]), d.omega, d.nh, out,
+    )  # fmt: skip
+    events = (t_ev, z_ev, s_ev, rb, ra, run.t_end, run.z_end)
+    status = K.omega_sensitivity(*events, -1, *args)
     if status == 1:  # no crossing: one region
-        status = K.omega_sensitivity(t_ev, rb, ra, run.t_end, run.z_end, int(rt.region(run.z_end, run.t_end)), *args)
+        status = K.omega_sensitivity(*events, int(rt.region(run.z_end, run.t_end)), *args)
     return None if status else out
 
 

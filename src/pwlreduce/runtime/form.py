@@ -466,6 +466,11 @@ class OmegaForm:
 
         return dN
 
+    def surface_derivative(self) -> Callable[[float], np.ndarray] | None:
+        """Ω ↦ ∂S_phi/∂Ω of the surfaces, shape (n_surfaces, 1 + 2K), exact; None when Y is not
+        a polynomial in Ω (the saltation at a jump surface that moves with Ω needs it)."""
+        return self.surfaces.derivative()
+
     def __call__(self, omega: float) -> PWAModel:
         """The runtime form at Ω."""
         S_phi, X = self.surfaces(omega), self.regions(omega)
