@@ -283,38 +283,50 @@ def test_closed_form_omega_derivative_at_jump_surfaces_that_move_with_omega():
         assert np.max(np.abs(without - fd)) > 1e-5 * np.max(np.abs(fd))
 
 
-def test_closed_form_omega_derivative_of_a_lattice_rom_and_where_there_is_none():
-    """A tabled lattice ROM of two elements (the clearance, order 2) has the closed form too; a
-    ROM whose regions are built on first entry (the half car's ``auto``) keeps the finite
-    difference, and so does a sliding run of a discontinuous ROM (the README's sliding example:
-    its period map's run is the Filippov driver's)."""
+@pytest.mark.parametrize(
+    ("factory", "variant", "order"),
+    [("clearance", "min", 2), ("clearance", "auto", 1), ("half_car", "auto", 1), ("full_car", "min", 1)],
+)
+def test_closed_form_omega_derivative_of_roms_of_several_elements(factory, variant, order):
+    """A tabled lattice ROM of two elements (the clearance, order 2), the bridged ROMs (``auto``:
+    regions built on first entry) and a keyed lattice (the full car's ``min``, 4 elements) have the
+    closed form too: each region's N(Ω) = G_r Y(Ω) with G_r shared by every Ω, so ∂N/∂Ω = G_r
+    Y'(Ω) for every region met so far."""
+    from pwlreduce import models
     from pwlreduce.branches._sensitivity import omega_family, period_map_omega_derivative
-    from pwlreduce.models import clearance, half_car
-    from pwlreduce.models.catalog import load
     from pwlreduce.periodic import PeriodMap
 
-    model = build_model(clearance(), "min", 2)
+    model = build_model(getattr(models, factory)(), variant, order)
     derivs = omega_family(model)
     assert derivs is not None
-    om = 1.1
-    rt = model.runtime(om)
-    z = shoot(model, om).z0 + 0.01
-    w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, 1).run, derivs(om))
-    fd = _omega_fd(model, z, om, 1)
-    np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
-    assert omega_family(build_model(half_car(), "auto")) is None
-    damp = load("bilinear-damping", values={"c_plus": 0.01, "c_minus": 1.8}, eps=0.01, symbolic=False).system
-    disc = build_model(damp, "discontinuous", 1)
-    derivs = omega_family(disc)
-    assert derivs is not None
-    rt = disc.runtime(0.94)
-    run = PeriodMap(rt).run(np.zeros(2), 30).run
-    assert not hasattr(run, "raw_events")  # (a Filippov run: the continuation differences)
-    # a run whose events include a sliding onset is refused by the closed form itself
+    for om in (1.1, 3.0):
+        rt = model.runtime(om)
+        z = shoot(model, om).z0 + 0.01
+        w = period_map_omega_derivative(rt, PeriodMap(rt).run(z, 1).run, derivs(om))
+        fd = _omega_fd(model, z, om, 1)
+        assert w is not None
+        np.testing.assert_allclose(w, fd, rtol=0, atol=1e-8 * np.max(np.abs(fd)))
+
+
+def test_closed_form_omega_derivative_where_there_is_none():
+    """The ROMs on the exact manifolds (not polynomial in Ω) keep the finite difference, and so
+    does a sliding run of a discontinuous ROM (the README's sliding example: its period map's run
+    is the Filippov driver's); a run whose events include a sliding onset is refused by the
+    closed form itself."""
+    from pwlreduce.branches._sensitivity import omega_family
     from pwlreduce.engine import _kernels as K
     from pwlreduce.engine._regions import omega_sensitivity
     from pwlreduce.models import bilinear_damping
+    from pwlreduce.models.catalog import load
+    from pwlreduce.periodic import PeriodMap
 
+    assert omega_family(build_model(bilinear_stiffness(), "max", "exact")) is None
+    damp = load("bilinear-damping", values={"c_plus": 0.01, "c_minus": 1.8}, eps=0.01, symbolic=False).system
+    disc = build_model(damp, "discontinuous", 1)
+    assert omega_family(disc) is not None
+    rt = disc.runtime(0.94)
+    run = PeriodMap(rt).run(np.zeros(2), 30).run
+    assert not hasattr(run, "raw_events")  # (a Filippov run: the continuation differences)
     disc = build_model(bilinear_damping(), "discontinuous")
     derivs = omega_family(disc)
     rt = disc.runtime(1.3)
@@ -325,17 +337,23 @@ def test_closed_form_omega_derivative_of_a_lattice_rom_and_where_there_is_none()
     assert omega_sensitivity(rt, fake.data, fake, *derivs(1.3)) is None
 
 
-def test_continuation_of_a_discontinuous_rom_is_that_of_the_finite_difference(monkeypatch):
-    """The closed-form ∂F/∂Ω at the discontinuous ROM's jump surface changes the continuation's
-    work, not its results: the branch's solutions at the grid frequencies equal those of the
-    forward-difference continuation (omega_family disabled) to the Newton tolerance."""
+@pytest.mark.parametrize(
+    ("factory", "variant", "span", "step"),
+    [("bilinear_stiffness", "discontinuous", (0.5, 2.0), 0.05), ("clearance", "auto", (0.6, 1.6), 0.05)],
+)
+def test_continuation_with_the_closed_form_is_that_of_the_finite_difference(monkeypatch, factory, variant, span, step):
+    """The closed-form ∂F/∂Ω of a discontinuous ROM (saltations at its jump surface) and of a
+    bridged ROM of two elements changes the continuation's work, not its results: the branch's
+    solutions at the grid frequencies equal those of the forward-difference continuation
+    (omega_family disabled) to the Newton tolerance, with fewer period-map evaluations."""
+    from pwlreduce import models
     from pwlreduce.branches import _continuer
 
-    model = build_model(bilinear_stiffness(), "discontinuous")
-    grid = parse_grid("0.5:2.0:0.05")
-    closed = continuation(model, (0.5, 2.0), grid=grid, progress=False)
+    model = build_model(getattr(models, factory)(), variant)
+    grid = parse_grid(f"{span[0]}:{span[1]}:{step}")
+    closed = continuation(model, span, grid=grid, progress=False)
     monkeypatch.setattr(_continuer, "omega_family", lambda model: None)
-    fd = continuation(model, (0.5, 2.0), grid=grid, progress=False)
+    fd = continuation(build_model(getattr(models, factory)(), variant), span, grid=grid, progress=False)
     a, b = closed.rows(branch=0, on_grid=True), fd.rows(branch=0, on_grid=True)
     assert len(a) == len(b) == len(grid)
     np.testing.assert_allclose(closed.omega[a], fd.omega[b], rtol=0, atol=1e-12)

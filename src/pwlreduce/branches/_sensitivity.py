@@ -22,13 +22,15 @@ region data at Ω + δ); P' and the recursion are one call of the compiled kerne
 (``engine._kernels.omega_sensitivity``).
 
 Which models have it (:func:`omega_family`): every full model (one element or several, delayed
-forcing included), and every reduced model whose runtime forms come from one
-:class:`~pwlreduce.runtime.OmegaForm` with polynomial inputs: the paper's critical,
-discontinuous, min, max and far-field ROMs and the tabled lattice ROMs of several elements, whose
-slow manifolds (Eqs. 13–17) are polynomials in Ω at every order; ∂N_r/∂Ω and ∂S_phi/∂Ω are then
-exact.  A run of a discontinuous ROM that slides or grazes takes the finite difference (its
-saltation is a crossing's), as do the ROMs built on the exact manifolds (not polynomial in Ω) and
-those whose regions are built on first entry (keyed, bridged).
+forcing included), and every reduced model whose slow manifolds are series (Eqs. 13–17: at every
+order polynomials in Ω, so that ∂N_r/∂Ω and ∂S_phi/∂Ω are exact): the paper's critical,
+discontinuous, min, max and far-field ROMs, the tabled and keyed lattice ROMs of several elements
+and the bridged ROMs (``auto``), whose regions are built on first entry with rows G_r shared by
+every Ω (N_r(Ω) = G_r Y(Ω), so ∂N_r/∂Ω = G_r Y'(Ω): :meth:`ReducedModel.omega_derivatives
+<pwlreduce.reduction.rom.ReducedModel.omega_derivatives>`).  P' is computed for the regions the
+run visits.  The forward difference remains for the ROMs built on the exact manifolds (not
+polynomial in Ω), for a run that visits a region not in modal form (the ladder's), and for a run
+of a discontinuous ROM that slides or grazes (its saltation is a crossing's).
 """
 
 from __future__ import annotations
@@ -58,32 +60,19 @@ def omega_family(model) -> Callable[[float], tuple[np.ndarray, np.ndarray | None
             return poly(omega), None
 
     elif isinstance(model, ReducedModel):
-        jumps = not model.continuous
-        cache: dict[int, tuple | None] = {}
-
-        def derivs(omega: float) -> tuple[np.ndarray, np.ndarray | None] | None:
-            form = model.omega_form(omega)
-            if form is None:
-                return None
-            key = id(form)
-            if key not in cache:
-                dN, dS = form.forcing_derivative(), form.surface_derivative() if jumps else None
-                cache[key] = None if dN is None or (jumps and dS is None) else (dN, dS)
-            got = cache[key]
-            if got is None:
-                return None
-            return got[0](omega), None if got[1] is None else got[1](omega)
+        derivs = model.omega_derivatives
 
     else:
         return None
     h = 1e-4
     a, b = model.runtime(1.0 - h), model.runtime(1.0 + h)
     d1 = derivs(1.0)
-    if d1 is None or a.M.shape != b.M.shape or not np.array_equal(a.M, b.M):
+    R = min(a.n_regions, b.n_regions)  # (a form whose regions grow: those built at both Ω)
+    if d1 is None or R == 0 or len(d1[0]) < R or not np.array_equal(a.M[:R], b.M[:R]):
         return None
     if not np.array_equal(a.jumps, b.jumps) or (a.jumps.any() and d1[1] is None):
         return None
-    pairs = [(d1[0], (b.N - a.N) / (2 * h))]
+    pairs = [(d1[0][:R], (b.N[:R] - a.N[:R]) / (2 * h))]
     if d1[1] is not None:
         pairs.append((d1[1], (b.S_phi - a.S_phi) / (2 * h)))
     for exact, fd in pairs:
@@ -95,7 +84,7 @@ def omega_family(model) -> Callable[[float], tuple[np.ndarray, np.ndarray | None
 
 def period_map_omega_derivative(rt, run, derivs: tuple[np.ndarray, np.ndarray | None]) -> np.ndarray | None:
     """dz(t_end)/dΩ of one engine run from t = 0 (all its events logged), shape (n,); None when
-    a region of the model is not in modal form, or a run of a model with jump surfaces slides or
+    a region the run visits is not in modal form, or a run of a model with jump surfaces slides or
     grazes (the caller falls back to a finite difference).
 
     Parameters
@@ -109,8 +98,6 @@ def period_map_omega_derivative(rt, run, derivs: tuple[np.ndarray, np.ndarray | 
         jump surfaces (:func:`omega_family`).
     """
     d = run.data
-    if d.family is None and d.mode.any():  # (data on a family's shared arrays is all modal)
-        return None
     # P' by modal_prepare, then segment by segment v ← e^{M_r Δt}(v − q_r(t_a)) + q_r(t_b), the
     # saltations at jump surfaces, and v − (kT/Ω) ż, all compiled
     dN, dS_phi = derivs

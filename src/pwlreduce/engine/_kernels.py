@@ -1815,13 +1815,14 @@ def _sens_q(r, t, Pd, P, omega, nh, phi, q):
 @njit(cache=True)
 def omega_sensitivity(
     t_ev, z_ev, s_ev, rb, ra, t_end, z_end, r_end, lam, V, Vinv, M, N, P, dN, S_z, S_phi, dS_phi, jumps,
-    sep_min, omega, nh, out,
+    used, sep_min, omega, nh, out,
 ):  # fmt: skip
     """dz(t_end)/dΩ of a run from t = 0 of a model whose M_r do not depend on Ω, into ``out``
     (see :mod:`pwlreduce.branches._sensitivity`).
 
     P'_r solves M_r P' − P' ΩΛ = P_r Λ − ∂N_r/∂Ω (``dN[r]``, shape (R, n, nb)), by
-    :func:`_modal_prepare`.  The segments are the run's logged crossings (events with
+    :func:`_modal_prepare`, for the regions r with ``used[r]`` (those the run visits: the others'
+    data may not be prepared).  The segments are the run's logged crossings (events with
     ``ra != rb``, both ≥ 0, at times ``t_ev``, states ``z_ev``, of surfaces ``s_ev``; ``r_end`` is
     the region of a run without any, else ignored); over a segment [t_a, t_b] of region r
 
@@ -1849,13 +1850,20 @@ def omega_sensitivity(
             for h in range(1, nh + 1):
                 Ym[r, i, 2 * h - 1] = dN[r, i, 2 * h - 1] - h * P[r, i, 2 * h]
                 Ym[r, i, 2 * h] = dN[r, i, 2 * h] + h * P[r, i, 2 * h - 1]
+    rs = np.flatnonzero(used)
+    k = rs.size
+    Pd_used = np.zeros((k, P.shape[1], P.shape[2]))
+    sep = np.empty(k)
+    scratch_C = np.empty((k, m, P.shape[1]), dtype=np.complex128)
+    _modal_prepare(
+        M[rs], Ym[rs], lam[rs], V[rs], S_z, S_phi, omega, nh, Pd_used, sep, scratch_C, np.empty((k, m, P.shape[2])),
+        np.empty(k),
+    )  # fmt: skip
     Pd = np.zeros(P.shape)
-    sep = np.empty(R)
-    scratch_C = np.empty((R, m, P.shape[1]), dtype=np.complex128)
-    _modal_prepare(M, Ym, lam, V, S_z, S_phi, omega, nh, Pd, sep, scratch_C, np.empty((R, m, P.shape[2])), np.empty(R))
-    for r in range(R):
-        if not sep[r] >= sep_min:
+    for q in range(k):
+        if not sep[q] >= sep_min:
             return 2
+        Pd[rs[q]] = Pd_used[q]
     n = z_end.shape[0]
     nb = P.shape[2]
     n_ev = t_ev.shape[0]

@@ -506,11 +506,12 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
 def omega_sensitivity(
     rt: PWAModel, d: RegionData, run, dN: np.ndarray, dS_phi: np.ndarray | None = None
 ) -> np.ndarray | None:
-    """dz(t_end)/dΩ of an engine run on the region data ``d`` (all regions modal) from its logged
-    events, with ∂N_r/∂Ω = ``dN[r]`` (R, n, nb) and, for a model with jump surfaces, ∂S_phi/∂Ω =
-    ``dS_phi`` (m, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,); None when a harmonic
-    of P' is closer to the spectrum than ``d``'s ``sep_min`` allows, and for a model with jump
-    surfaces when the run slides, grazes or is not whole (its saltations are those of crossings)."""
+    """dz(t_end)/dΩ of an engine run on the region data ``d`` from its logged events, with
+    ∂N_r/∂Ω = ``dN[r]`` (at least d's regions: (R, n, nb)) and, for a model with jump surfaces,
+    ∂S_phi/∂Ω = ``dS_phi`` (m, nb) (see :func:`._kernels.omega_sensitivity`), shape (n,).  None
+    when a region the run visits is not in modal form or a harmonic of its P' is closer to the
+    spectrum than ``d``'s ``sep_min`` allows, and for a model with jump surfaces when the run
+    slides, grazes or is not whole (its saltations are those of crossings)."""
     t_ev, z_ev, s_ev, kinds, _, rb, ra = run.raw_events
     jumps = np.array(rt.jumps, dtype=np.bool_)
     if jumps.any():
@@ -519,16 +520,30 @@ def omega_sensitivity(
         dS_phi = np.array(dS_phi, dtype=float)
     else:
         dS_phi = np.zeros(d.S_phi.shape)
+    R = d.mode.shape[0]
+    crossing = (rb != ra) & (rb >= 0) & (ra >= 0)
+    r_end = -1
+    if crossing.any():
+        visited = np.concatenate([rb[crossing], ra[crossing]])
+    else:  # (no crossing: one region)
+        r_end = int(rt.region(run.z_end, run.t_end))
+        visited = np.array([r_end])
+    used = np.zeros(R, dtype=np.bool_)
+    if visited.max() >= min(R, len(dN)) or np.any(d.mode[visited] != K.MODE_MODAL):
+        return None
+    used[visited] = True
     out = np.empty(rt.n_states)
-    dN = np.ascontiguousarray(dN, dtype=float)
+    # (d's rows: a keyed model's data has room for regions not built yet, which the run did not visit)
+    dN_rows = np.zeros((R,) + np.shape(dN)[1:])
+    k = min(R, len(dN))
+    dN_rows[:k] = dN[:k]
+    dN = dN_rows
     z_ev = np.ascontiguousarray(z_ev, dtype=float).reshape(len(t_ev), rt.n_states)
     args = (
-        d.lam, d.V, d.Vinv, d.M, d.N, d.P, dN, d.S_z, d.S_phi, dS_phi, jumps, float(d.options[1]), d.omega, d.nh, out,
+        d.lam, d.V, d.Vinv, d.M, d.N, d.P, dN, d.S_z, d.S_phi, dS_phi, jumps, used, float(d.options[1]), d.omega, d.nh,
+        out,
     )  # fmt: skip
-    events = (t_ev, z_ev, s_ev, rb, ra, run.t_end, run.z_end)
-    status = K.omega_sensitivity(*events, -1, *args)
-    if status == 1:  # no crossing: one region
-        status = K.omega_sensitivity(*events, int(rt.region(run.z_end, run.t_end)), *args)
+    status = K.omega_sensitivity(t_ev, z_ev, s_ev, rb, ra, run.t_end, run.z_end, r_end, *args)
     return None if status else out
 
 

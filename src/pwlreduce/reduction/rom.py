@@ -561,6 +561,8 @@ class ReducedModel(ReducedModelBase):
         self.variant = variant or kind
         f = system.n_fast
         self._bridged: BridgedComposition | None = None
+        #: the Ω-derivatives of the runtime forms' inputs, per form or inputs (id → (the object, its derivatives))
+        self._omega_derivs: dict = {}
         self._pair: PairMatching | None = None
         self._choices: tuple | None = None
         self._runtime = RuntimeCache()
@@ -675,6 +677,48 @@ class ReducedModel(ReducedModelBase):
         else:
             forms = [] if self._bridged is not None or self._form is None else [self._form[1]]
         return next((f for f in forms if isinstance(f, OmegaForm) and f.structure is structure), None)
+
+    def omega_derivatives(self, omega: float) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """The Ω-derivatives of the runtime form's arrays at Ω, exact: (∂N_r/∂Ω of its regions,
+        shape (R, n, 1 + 2K); ∂S_phi/∂Ω, shape (m, 1 + 2K), for a model with jump surfaces, else
+        None), or None where they are not polynomials in Ω (the exact manifolds).  The regions'
+        M do not depend on Ω.  For a form whose regions are built on first entry (keyed or
+        bridged) R is every region met so far, at any Ω: each region's N(Ω) = G_r Y(Ω) with its
+        rows G_r shared by every Ω, so ∂N/∂Ω = G_r Y'(Ω) (the continuation's closed-form ∂F/∂Ω,
+        :mod:`pwlreduce.branches._sensitivity`)."""
+        rt = self.runtime(omega)
+        jumps = bool(np.any(rt.jumps))
+        form = self.omega_form(omega)
+        if form is not None:
+            got = self._omega_derivs.get(id(form))
+            if got is None:
+                got = self._omega_derivs[id(form)] = (
+                    form,
+                    form.forcing_derivative(),
+                    form.surface_derivative() if jumps else None,
+                )
+            _, dN, dS = got
+            if dN is None or (jumps and dS is None):
+                return None
+            return dN(omega), None if dS is None else dS(omega)
+        if self._bridged is not None:
+            Y = self._bridged._inputs()
+            _, G_s, _ = self._bridged._static(self)
+            index = self._bridged.selector().regions
+        elif self._structure is not None and self._structure.keys is None and self._form and self._pieces:
+            Y, G_s, index = self._pieces.inputs, self._form[1][1].G, self._structure.selector.regions
+        else:
+            return None
+        if not isinstance(Y, OmegaPolynomial) or index is None or index.rows is None:
+            return None
+        got = self._omega_derivs.get(id(Y))
+        if got is None:
+            got = self._omega_derivs[id(Y)] = (Y, Y.derivative())
+        dY = got[1](omega)
+        rows = index.rows
+        R, s = rows.n, rt.n_states
+        dN = (rows.GN.reshape(R * s, -1) @ dY).reshape(R, s, -1)
+        return dN, (G_s @ dY if jumps else None)
 
     def subsystem_table(self, omega: float = 1.0):
         """The linear subsystems (Tables 1–2 generalised): :func:`pwlreduce.reduction.tables.subsystem_table`."""
