@@ -126,10 +126,25 @@ class PairMatching:
             else:
                 V = lambda omega: np.concatenate([hp.V(omega), hm.V(omega)])  # noqa: E731
             dH = np.max(np.abs(hp.H[matched] - hm.H[matched]), axis=1, initial=0.0)
-            chk = self._coincide = (matched, dH, float(np.max(np.abs(hp.H))), V)
-        matched, dH, Hmax, V = chk
+            # a bound of max |V⁺(Ω)| (the scale below) by its coefficients, per delay and power of Ω
+            # (a delay rotates each cos/sin pair: √2 at most)
+            f = self.nf.n_fast
+            bound = None
+            if isinstance(V, OmegaPolynomial):
+                bound = [
+                    (1.0 if tau == 0.0 else np.sqrt(2.0)) * float(c)
+                    for tau, C in V.parts
+                    for c in np.max(np.abs(C[:, :f]), axis=tuple(range(1, C.ndim)))
+                ], [j for _, C in V.parts for j in range(C.shape[0])]
+            chk = self._coincide = (matched, dH, float(np.max(np.abs(hp.H))), V, bound)
+        matched, dH, Hmax, V, bound = chk
         if not matched.size:
             return rules
+        if bound is not None and dH.size:
+            w = abs(float(omega))
+            v_max = sum(c * w**j for c, j in zip(*bound))
+            if float(dH.min()) > 1e-13 * max(Hmax, v_max, 1.0):  # (the halves differ at every Ω: no V needed)
+                return rules
         f = self.nf.n_fast
         Vpm = V(omega)
         scale = max(Hmax, float(np.max(np.abs(Vpm[:f]))), 1.0)
