@@ -131,11 +131,14 @@ class PairMatching:
             f = self.nf.n_fast
             bound = None
             if isinstance(V, OmegaPolynomial):
-                bound = [
-                    (1.0 if tau == 0.0 else np.sqrt(2.0)) * float(c)
-                    for tau, C in V.parts
-                    for c in np.max(np.abs(C[:, :f]), axis=tuple(range(1, C.ndim)))
-                ], [j for _, C in V.parts for j in range(C.shape[0])]
+                bound = (
+                    [
+                        (1.0 if tau == 0.0 else np.sqrt(2.0)) * float(c)
+                        for tau, C in V.parts
+                        for c in np.max(np.abs(C[:, :f]), axis=tuple(range(1, C.ndim)))
+                    ],
+                    [j for _, C in V.parts for j in range(C.shape[0])],
+                )
             chk = self._coincide = (matched, dH, float(np.max(np.abs(hp.H))), V, bound)
         matched, dH, Hmax, V, bound = chk
         if not matched.size:
