@@ -1143,19 +1143,11 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             # the sliding test of a jump surface, the event, the saltation
             db = 0.0
             da = 0.0
+            if jumps[j] or want_jac:
+                _fields_both_sides(r, ra, z, phi, M, N, fb, fa)
             for i in range(n if jumps[j] or want_jac else 0):
-                acc_b = 0.0
-                acc_a = 0.0
-                for l in range(n):
-                    acc_b += M[r, i, l] * z[l]
-                    acc_a += M[ra, i, l] * z[l]
-                for b in range(nb):
-                    acc_b += N[r, i, b] * phi[b]
-                    acc_a += N[ra, i, b] * phi[b]
-                fb[i] = acc_b
-                fa[i] = acc_a
-                db += S_z[j, i] * acc_b
-                da += S_z[j, i] * acc_a
+                db += S_z[j, i] * fb[i]
+                da += S_z[j, i] * fa[i]
             for b in range(nb if jumps[j] or want_jac else 0):
                 db += S_phi[j, b] * dphi[b]
                 da += S_phi[j, b] * dphi[b]
@@ -1797,6 +1789,25 @@ def _modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
 
 # -- the Ω-derivative of a period map (continuation) --------------------------------------------
 @njit(cache=True)
+def _fields_both_sides(r, q, z, phi, M, N, f_r, f_q):
+    """The fields of regions r and q at (z, φ), f = M z + N φ, into ``f_r`` and ``f_q`` (the two
+    sides of a crossing: its saltation, a jump surface's sliding test)."""
+    n = z.shape[0]
+    nb = phi.shape[0]
+    for i in range(n):
+        acc_r = 0.0
+        acc_q = 0.0
+        for l in range(n):
+            acc_r += M[r, i, l] * z[l]
+            acc_q += M[q, i, l] * z[l]
+        for b in range(nb):
+            acc_r += N[r, i, b] * phi[b]
+            acc_q += N[q, i, b] * phi[b]
+        f_r[i] = acc_r
+        f_q[i] = acc_q
+
+
+@njit(cache=True)
 def _sens_q(r, t, Pd, P, omega, nh, phi, q):
     """q_r(t) = (P'_r + t P_r Λ) φ(t) into ``q`` (``phi``: scratch)."""
     n = q.shape[0]
@@ -1869,7 +1880,8 @@ def omega_sensitivity(
     n_ev = t_ev.shape[0]
     phi = np.empty(nb)
     lphi = np.zeros(nb)  # Λφ
-    jump = np.empty(n)  # f⁻ − f⁺ at a jump surface
+    f_minus = np.empty(n)  # the fields before and after a jump surface
+    f_plus = np.empty(n)
     q = np.empty(n)
     v = np.zeros(n)
     w = np.empty(n, dtype=np.complex128)
@@ -1920,23 +1932,15 @@ def omega_sensitivity(
             for b in range(nb):
                 rate += omega * S_phi[j, b] * lphi[b]
                 ds += dS_phi[j, b] * phi[b] + tb * S_phi[j, b] * lphi[b]
+            _fields_both_sides(r, nxt, z, phi, M, N, f_minus, f_plus)
             for l in range(n):
-                fm = 0.0
-                fp = 0.0
-                for k in range(n):
-                    fm += M[r, l, k] * z[k]
-                    fp += M[nxt, l, k] * z[k]
-                for b in range(nb):
-                    fm += N[r, l, b] * phi[b]
-                    fp += N[nxt, l, b] * phi[b]
-                jump[l] = fm - fp
-                rate += S_z[j, l] * fm
+                rate += S_z[j, l] * f_minus[l]
                 ds += S_z[j, l] * v[l]
             if not (rate != 0.0 and math.isfinite(rate)):
                 return 3
             tau_d = -ds / rate
             for l in range(n):
-                v[l] += jump[l] * tau_d
+                v[l] += (f_minus[l] - f_plus[l]) * tau_d
         r = nxt
         ta = tb
     fill_phi(t_end, omega, nh, phi)
