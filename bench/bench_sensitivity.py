@@ -14,6 +14,9 @@ untimed warm-up round), it times:
   :func:`~pwlreduce.sensitivity._orbit.array_derivative` takes it, one complex-step rebuild where
   it applies (what each parameter of a gradient costs beyond the fixed part), and
   ``rebuild (Richardson)``: the same by the Richardson differences (six rebuilds), for comparison;
+- ``builder (cs)``: the complex-step rebuild's model build alone (the builder and the model object, under
+  ``complex_step_build``, without the runtime arrays): the part of ``rebuild (cs)`` that only a
+  builder differentiating in several directions at once could share between the parameters;
 - ``values``: :func:`pwlreduce.sensitivity.orbit_values` (the orbit with the extrema of every
   output, their times and the Floquet multipliers: the quantities, no derivative);
 - ``forward``: :func:`pwlreduce.sensitivity.orbit_sensitivity` with one parameter (all outputs'
@@ -44,11 +47,12 @@ import warnings
 
 import numpy as np
 
+from pwlreduce._util import complex_step_build
 from pwlreduce.models.catalog import system_builder
 from pwlreduce.periodic import ShootingOptions, shoot
 from pwlreduce.reduction.build import build_model
 from pwlreduce.sensitivity import orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity._orbit import _BUILT, RuntimeDerivative, _problem, array_derivative
+from pwlreduce.sensitivity._orbit import _BUILT, COMPLEX_STEP, RuntimeDerivative, _problem, array_derivative
 
 try:  # (the adjoint; absent before it was added)
     from pwlreduce.sensitivity import orbit_gradient
@@ -65,6 +69,14 @@ OBJECTIVE = "x1_max"
 P_MAX = 10
 
 
+def _cs_build(pb, param: str):
+    """The model of a complex-step rebuild in ``param`` (ComplexStepDerivative's build, alone)."""
+    with warnings.catch_warnings(), complex_step_build():
+        warnings.simplefilter("ignore")
+        p = complex(pb.p0[param], COMPLEX_STEP * max(abs(pb.p0[param]), 1.0))
+        return pb.make(p, pb.values) if param == "eps" else pb.make(pb.eps, {**pb.values, param: p})
+
+
 def _cases(model: str, omega: float, param: str, variant: str = "full") -> dict:
     eps, build = system_builder(model)
     names = ["eps", *sorted(build(eps, {}).params)][:P_MAX]
@@ -74,6 +86,7 @@ def _cases(model: str, omega: float, param: str, variant: str = "full") -> dict:
         "orbit": lambda: shoot(build_model(build(eps, {}), variant, 1), omega, None, n_periods=1, options=opts),
         "build": lambda: build_model(build(eps, {}), variant, 1).runtime(omega),
         "rebuild (cs)": lambda: array_derivative(pb, param, pb.rt, 1e-3),
+        "builder (cs)": lambda: _cs_build(pb, param),
         "rebuild (Richardson)": lambda: RuntimeDerivative(pb.make, pb.eps, pb.values, param, pb.p0[param], pb.rt, 1e-3),
         "values": lambda: orbit_values(model, omega, variant),
         "forward": lambda: orbit_sensitivity(model, omega, [param], variant),
