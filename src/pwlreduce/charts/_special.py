@@ -58,15 +58,14 @@ from ..sensitivity._orbit import (
     OMEGA_NAMES,
     OmegaDerivative,
     _crossing_time_derivatives,
-    _extrema_values,
     _monodromy_derivative,
-    _Orbit,
     _params,
     _Problem,
     _segments,
     array_derivative,
     augmented_model,
     derivative_note,
+    orbit_extrema,
 )
 
 __all__ = ["SpecialPointSensitivity", "special_point_sensitivity"]
@@ -172,7 +171,9 @@ def _jacobian(st, z, omega, pb: _Problem, names, rel_step):
         )
         sign = 1.0 if curve.which > 0 else -1.0
         tag = "max" if sign > 0 else "min"
-        vals, found = _extrema_values(rt_g, _Orbit(rt_g, base_run, T, k), base_run, outputs=[q + j])
+        vals, found = orbit_extrema(
+            rt_g, base_run, T, k, z, method, 1000 * k, "special_point_sensitivity", outputs=[q + j]
+        )
         c = found[q + j, rt_g.output_names[q + j], tag][0]
         g = float(vals[f"{rt_g.output_names[q + j]}_{tag}"])
         # the augmented state at t* (the region's closed-form flow from its segment's start)

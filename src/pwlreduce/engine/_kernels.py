@@ -117,6 +117,23 @@ REGION_FIELDS = (
     "LAD", "hf", "SGp", "SGn", "mu", "AUG",
     "M", "N", "S_z", "S_phi", "Szn", "Sphin", "Stn", "ros", "jumps", "act", "omega", "nh",
 )  # fmt: skip
+#: the columns of ``ext`` (q, EXT_COLS) in ``track``: where each output's running maximum and minimum
+#: were reached (time, region, EXT_KIND_* of the place) and the runner-up (the best value at a time
+#: more than ``EXT_SEP`` from the record's); ``EXT_BAND`` (input) widens the round-off band of
+#: :func:`_ext_room`, so that every extremum within it of the record is resolved and folded in
+EXT_T_MAX, EXT_R_MAX, EXT_K_MAX, EXT_2ND_MAX = 0, 1, 2, 3
+EXT_T_MIN, EXT_R_MIN, EXT_K_MIN, EXT_2ND_MIN = 4, 5, 6, 7
+EXT_BAND, EXT_SEP = 8, 9
+EXT_COLS = 10
+#: a root of ȯ_q inside a modal step (located to the event tolerance)
+EXT_KIND_ROOT = 0
+#: a segment's start or end (a crossing, the run's ends) or a mark: not a zero of ȯ_q
+EXT_KIND_BOUNDARY = 1
+#: a modal step's start where ȯ_q left its round-off band on the other side (ȯ_q within the band)
+EXT_KIND_ACROSS = 2
+#: anywhere in a ladder (non-modal) region
+EXT_KIND_LADDER = 3
+
 #: the fields of its ``watch`` tuple, in order (:class:`._regions.WatchData`)
 WATCH_FIELDS = ("WC", "WG", "OC", "OG", "Wzn", "Wphin", "WSGp", "WSGn", "Wstn", "OP")
 
@@ -858,18 +875,40 @@ def _watch_sides(D, B, noise_rtol, sw):
 
 
 @njit(cache=True)
-def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin):
-    """Fold the outputs o_q(t_a + τ) of a modal segment into the running extrema."""
-    for q in range(omax.shape[0]):
-        v, _ = _modal_s(r, q, tau, t, coc, lam, OG, omega, nh)
-        if v > omax[q]:
-            omax[q] = v
-        if v < omin[q]:
-            omin[q] = v
+def _ext_fold(q, v, t, r, kind, omax, omin, ext):
+    """Fold the value v of output q at time t (region r, place ``kind``) into its running extrema,
+    their places and runner-ups (``ext``, columns EXT_*)."""
+    sep = ext[q, EXT_SEP]
+    if v > omax[q]:
+        if not abs(t - ext[q, EXT_T_MAX]) <= sep and omax[q] > ext[q, EXT_2ND_MAX]:
+            ext[q, EXT_2ND_MAX] = omax[q]  # (the record it replaces, elsewhere: the runner-up)
+        omax[q] = v
+        ext[q, EXT_T_MAX] = t
+        ext[q, EXT_R_MAX] = r
+        ext[q, EXT_K_MAX] = kind
+    elif v > ext[q, EXT_2ND_MAX] and not abs(t - ext[q, EXT_T_MAX]) <= sep:
+        ext[q, EXT_2ND_MAX] = v
+    if v < omin[q]:
+        if not abs(t - ext[q, EXT_T_MIN]) <= sep and omin[q] < ext[q, EXT_2ND_MIN]:
+            ext[q, EXT_2ND_MIN] = omin[q]
+        omin[q] = v
+        ext[q, EXT_T_MIN] = t
+        ext[q, EXT_R_MIN] = r
+        ext[q, EXT_K_MIN] = kind
+    elif v < ext[q, EXT_2ND_MIN] and not abs(t - ext[q, EXT_T_MIN]) <= sep:
+        ext[q, EXT_2ND_MIN] = v
 
 
 @njit(cache=True)
-def _ext_room(o, size, dv, S0, S1, noise_rtol, omax, omin):
+def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin, kind, ext):
+    """Fold the outputs o_q(t_a + τ) of a modal segment (t = t_a + τ) into the running extrema."""
+    for q in range(omax.shape[0]):
+        v, _ = _modal_s(r, q, tau, t, coc, lam, OG, omega, nh)
+        _ext_fold(q, v, t, r, kind, omax, omin, ext)
+
+
+@njit(cache=True)
+def _ext_room(o, size, dv, S0, S1, noise_rtol, band, omax, omin):
     """Largest H for which an output o_q stays strictly inside its running extrema (omin, omax)
     on (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
 
@@ -877,10 +916,11 @@ def _ext_room(o, size, dv, S0, S1, noise_rtol, omax, omin):
     ȯ_q(τ), ``S0``, ``S1`` bounds of |ȯ_q|, |ö_q| on the step (the watch's B[q, 0], B[q, 1]: the
     terms' moduli at τ, which no mode makes grow): o_q(τ + v) − o_q(τ) lies in [−v S0, v S0] and
     below v ȯ + v² S1/2 (above v ȯ − v² S1/2); a margin of ``noise_rtol`` × ``size`` covers the
-    round-off of o.  Inside that room no extremum of o_q can change the running ones: the step
-    need not resolve the sign of ȯ_q.
+    round-off of o, widened by ``band`` (:data:`EXT_BAND`).  Inside that room no extremum of o_q
+    can change the running ones, or come within ``band`` of them: the step need not resolve the
+    sign of ȯ_q.
     """
-    nu = noise_rtol * size
+    nu = noise_rtol * size + band
     up = omax - nu - o
     dn = o - omin - nu
     if not (up > 0.0 and dn > 0.0):
@@ -917,17 +957,14 @@ def _split_step(sg, nu, sp, H):
 
 
 @njit(cache=True)
-def _ext_ladder(r, Z, OP, omax, omin):
-    """Fold the outputs o_q = OP_r[q]·Z of the augmented state into the running extrema."""
+def _ext_ladder(r, Z, OP, omax, omin, t, ext):
+    """Fold the outputs o_q = OP_r[q]·Z of the augmented state (at about t) into the running extrema."""
     na = Z.shape[0]
     for q in range(omax.shape[0]):
         v = 0.0
         for i in range(na):
             v += OP[r, q, i] * Z[i]
-        if v > omax[q]:
-            omax[q] = v
-        if v < omin[q]:
-            omin[q] = v
+        _ext_fold(q, v, t, r, EXT_KIND_LADDER, omax, omin, ext)
 
 
 @njit(cache=True)
@@ -1030,10 +1067,11 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         ``ctr[CTR_EVENTS]``, whether to advance ``Phi`` and to record segments, the time from
         which events are logged and the extrema tracked.
     track : tuple
-        ``(marks, mark_z, omax, omin, counts, stats)``: the sorted mark times (n_marks,), the
+        ``(marks, mark_z, omax, omin, counts, stats, ext)``: the sorted mark times (n_marks,), the
         state at each mark ``mark_z`` (n_marks, n), the extrema of the outputs (q,), the logged
-        crossings of each surface ``counts`` (m, 2) and the work counters ``stats``
-        (:data:`N_STATS` slots ``STAT_*``).
+        crossings of each surface ``counts`` (m, 2), the work counters ``stats``
+        (:data:`N_STATS` slots ``STAT_*``) and where the extrema were reached ``ext`` (q,
+        :data:`EXT_COLS`; columns ``EXT_*``, with the inputs ``EXT_BAND`` and ``EXT_SEP``).
     events : tuple
         The event buffers ``(ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra)`` of equal length:
         time, state (·, n), surface, kind, side entered, region before and after.
@@ -1065,7 +1103,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     ) = region  # fmt: skip
     WC, WG, OC, OG, Wzn, Wphin, WSGp, WSGn, Wstn, OP = watch
     xrtol, noise_rtol, tscale, max_events, want_jac, record, log_from, ext_from = settings
-    marks, mark_z, omax, omin, counts, stats = track
+    marks, mark_z, omax, omin, counts, stats, ext = track
     seg_t, seg_r, seg_z = segments
     n = z.shape[0]
     m = sigma.shape[0]
@@ -1229,10 +1267,10 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         if wact:
             # the outputs at the segment start (a lift may jump across a surface) and the watch sides
             if ladder:
-                _ext_ladder(r, Z, OP, omax, omin)
+                _ext_ladder(r, Z, OP, omax, omin, ta, ext)
                 _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
             else:
-                _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin)
+                _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 _modal_watch_terms(
                     r, 0.0, ta, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
                 )
@@ -1299,9 +1337,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
                     if ladder:
-                        _ext_ladder(r, Z, OP, omax, omin)
+                        _ext_ladder(r, Z, OP, omax, omin, tnow, ext)
                     else:
-                        _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin)
+                        _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 if not ladder:
                     H = max(H, Hfree)
                 continue
@@ -1409,9 +1447,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         # ȯ_q left its band on the other side at τ: the extremum is here
                         sw[q] = -sw[q]
                         if ladder:
-                            _ext_ladder(r, Z, OP, omax, omin)
+                            _ext_ladder(r, Z, OP, omax, omin, tnow, ext)
                         else:
-                            _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin)
+                            _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_ACROSS, ext)
                         c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                         if c == CLS_ACROSS:
                             c = CLS_UNRESOLVED
@@ -1424,7 +1462,17 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         hroom[q] = hs
                     if c != CLS_CLEAR and fixed_bounds:
                         # o_q cannot leave its running extrema on the step: its extrema there do not count
-                        hr = _ext_room(SPw[q, 6], SPw[q, 7], Dw[q, 0], Bw[q, 0], Bw[q, 1], noise_rtol, omax[q], omin[q])
+                        hr = _ext_room(
+                            SPw[q, 6],
+                            SPw[q, 7],
+                            Dw[q, 0],
+                            Bw[q, 0],
+                            Bw[q, 1],
+                            noise_rtol,
+                            ext[q, EXT_BAND],
+                            omax[q],
+                            omin[q],
+                        )
                         hroom[q] = max(hroom[q], hr)
                         if hr > H:
                             c = CLS_CLEAR
@@ -1567,6 +1615,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                             v = 0.0
                             for i in range(na):
                                 v += OP[r, q, i] * Zw[i]
+                            _ext_fold(q, v, tnow, r, EXT_KIND_LADDER, omax, omin, ext)
                         else:
                             if clsw[q] == CLS_MONOTONE:
                                 tr, _ = _modal_root(
@@ -1575,10 +1624,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                             else:
                                 tr = _modal_bisect(r, q, sw[q], u, tau_end, ta, cww, lam, WG, omega, nh, xtol)
                             v, _ = _modal_s(r, q, tr, ta + tr, coc, lam, OG, omega, nh)
-                        if v > omax[q]:
-                            omax[q] = v
-                        if v < omin[q]:
-                            omin[q] = v
+                            _ext_fold(q, v, ta + tr, r, EXT_KIND_ROOT, omax, omin, ext)
                         sw[q] = -sw[q]
             if ends == 1:
                 code = 1
@@ -1625,12 +1671,12 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             for i in range(n):
                 z[i] = src[i]
             if wact:
-                _ext_ladder(r, src, OP, omax, omin)
+                _ext_ladder(r, src, OP, omax, omin, te, ext)
             H = hf[r] * 2.0 ** (-lev)
         else:
             _modal_state(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z)
             if wact:
-                _ext_modal(r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin)
+                _ext_modal(r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
             if want_jac:
                 _modal_propagator(r, tau_ev, lam, V, Vinv, E)
                 _phi_left_mult(E, Phi, tmp, n)

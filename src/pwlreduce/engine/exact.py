@@ -99,6 +99,10 @@ class ExactRun:
         Logged crossings of each surface downwards (column 0) and upwards (column 1).
     n_events : int
         All events, logged or not.
+    rt : PWAModel
+    extrema_at : ndarray, shape (n_out, _kernels.EXT_COLS)
+        Where each extremum was reached (columns ``_kernels.EXT_*``: its time, region, the kind
+        of place and the runner-up value); see :func:`extrema_ext`.
     """
 
     t_end: float
@@ -118,6 +122,7 @@ class ExactRun:
     counts: np.ndarray
     n_events: int
     rt: PWAModel | None = None
+    extrema_at: np.ndarray | None = None
 
     @property
     def events(self) -> list[Event]:
@@ -199,6 +204,8 @@ class Propagation:
     log_from : float
         Log the events from this time on.
     max_events : int
+    ext_band, ext_sep : ndarray of shape (n_out,) and float, optional
+        The kernel's inputs ``EXT_BAND`` and ``EXT_SEP`` (see :func:`extrema_ext`).
     """
 
     def __init__(
@@ -216,6 +223,8 @@ class Propagation:
         log_from=-np.inf,
         max_events=100_000,
         Phi=None,
+        ext_band=None,
+        ext_sep=0.0,
     ):
         self.rt = rt
         self.strategy = strategy
@@ -241,6 +250,7 @@ class Propagation:
         self.maxima = np.full(q, -np.inf)
         self.minima = np.full(q, np.inf)
         self.counts = np.zeros((rt.n_surfaces, 2), np.int64)
+        self.ext = extrema_ext(q, ext_band, ext_sep)
         self.ctr = _CTR0.copy()
         self.ctr[K.CTR_NEXT_MARK] = first
         self.extrema_from = float(extrema_from)
@@ -266,7 +276,7 @@ class Propagation:
         settings = (
             st.event_rtol, st.noise_rtol, d.tscale, limit, self.want_jac, self.record, self.log_from, self.extrema_from,
         )  # fmt: skip
-        track = (self.marks, self.mark_z, self.maxima, self.minima, self.counts, self.stats)
+        track = (self.marks, self.mark_z, self.maxima, self.minima, self.counts, self.stats, self.ext)
         t_stop = float(t1)
         evs, segs = [], []
         while True:
@@ -314,8 +324,28 @@ class Propagation:
         seg_t, seg_r, seg_z = segments
         return ExactRun(
             self.t, self.z, status, message, raw, self.Phi if self.want_jac else None, seg_t, seg_r, seg_z,
-            self.data, self.stats, self.mark_z, self.maxima, self.minima, self.counts, n_events, self.rt,
+            self.data, self.stats, self.mark_z, self.maxima, self.minima, self.counts, n_events, self.rt, self.ext,
         )  # fmt: skip
+
+
+def extrema_ext(q: int, band=None, sep: float = 0.0) -> np.ndarray:
+    """The kernel's ``ext`` array (q, ``EXT_COLS``) for q outputs at the start of a run: no places
+    yet (NaN times, region and kind −1), runner-ups ∓inf, the band ``band`` (q,) (default 0: the
+    round-off band alone) and ``sep``.
+
+    With a band b_q, every local extremum of output q within b_q of its final maximum (minimum)
+    is resolved and folded in, so that ``EXT_2ND_MAX`` ≥ max − b_q exactly when some other place,
+    more than ``sep`` away in time from the maximum's, reaches within b_q of it (a local extremum,
+    or a segment's end or a mark: both are folded in).
+    """
+    ext = np.empty((q, K.EXT_COLS))
+    ext[:, [K.EXT_T_MAX, K.EXT_T_MIN]] = np.nan
+    ext[:, [K.EXT_R_MAX, K.EXT_K_MAX, K.EXT_R_MIN, K.EXT_K_MIN]] = -1.0
+    ext[:, K.EXT_2ND_MAX] = -np.inf
+    ext[:, K.EXT_2ND_MIN] = np.inf
+    ext[:, K.EXT_BAND] = 0.0 if band is None else np.asarray(band, dtype=float)
+    ext[:, K.EXT_SEP] = float(sep)
+    return ext
 
 
 def _event_buffers(cap: int, n: int) -> tuple:
@@ -353,7 +383,9 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
     return compiled(rt, key, build)
 
 
-def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who):
+def _run_once(
+    rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who, ext_band, ext_sep
+):
     """:func:`run_exact` without segments as one kernel call on fresh buffers (the common case of
     flows and period maps: it saves :class:`Propagation`'s set-up); None when that call stops to
     continue (full event buffers, a region to prepare): then the caller runs it from the start."""
@@ -375,6 +407,7 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
             _CTR0[: K.CTR_SHORT].copy(),  # (no crossing to complete: a call that stops for a region starts over)
             np.zeros((m, 2), np.int64),
             np.zeros(m, np.bool_),
+            extrema_ext(q, None, 0.0),
         )
     ctr = tpl[2].copy()
     if marks is None:
@@ -398,7 +431,8 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
         strategy.event_rtol, strategy.noise_rtol, d.tscale, int(max_events),
         bool(want_jac), False, float(log_from), float(extrema_from),
     )  # fmt: skip
-    track = (mk, mark_z, omax, omin, counts, stats)
+    ext = tpl[5].copy() if ext_band is None else extrema_ext(q, ext_band, ext_sep)
+    track = (mk, mark_z, omax, omin, counts, stats, ext)
     status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
     if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
         return None
@@ -408,7 +442,7 @@ def _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extre
     seg_t, seg_r, seg_z = _no_segments(n)
     return ExactRun(
         float(t), zz, int(status), message, raw, Phi if want_jac else None, seg_t, seg_r, seg_z, d, stats,
-        mark_z, omax, omin, counts, int(ctr[K.CTR_EVENTS]), rt,
+        mark_z, omax, omin, counts, int(ctr[K.CTR_EVENTS]), rt, ext,
     )  # fmt: skip
 
 
@@ -426,13 +460,17 @@ def run_exact(
     marks=None,
     extrema_from: float = np.inf,
     log_from: float = -np.inf,
+    ext_band: np.ndarray | None = None,
+    ext_sep: float = 0.0,
 ) -> ExactRun:
     """Propagate from (t0, z0) to t1 (arguments already validated); see :class:`Propagation`."""
     m = rt.n_surfaces
     z = np.array(z0, dtype=float)
     sigma, slide = initial_sides(rt, t0, z, strategy.noise_rtol)
     if slide is None and not record:
-        got = _run_once(rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who)
+        got = _run_once(
+            rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who, ext_band, ext_sep
+        )
         if got is not None:
             return got
     prop = Propagation(
@@ -447,6 +485,8 @@ def run_exact(
         extrema_from=extrema_from,
         log_from=log_from,
         max_events=max_events,
+        ext_band=ext_band,
+        ext_sep=ext_sep,
     )
     if slide is not None:
         pat = int(sum(1 << j for j in range(m) if sigma[j] > 0))

@@ -18,8 +18,6 @@ from ._orbit import (
     RuntimeDerivative,
     SlidingOrbitError,
     _check_grazing,
-    _extrema_values,
-    _Orbit,
     _problem,
     _Saltation,
     array_derivative,
@@ -27,6 +25,7 @@ from ._orbit import (
     base_run,
     derivative_note,
     jump_saltations,
+    orbit_extrema,
     orbit_sensitivity,
 )
 
@@ -222,8 +221,7 @@ def orbit_gradient(
         watch = run_exact(augmented_model(rt, []), 0.0, T, orbit.z0, options.method, max_events, False, False, who,
                           extrema_from=0.0)  # fmt: skip
         _check_grazing(rt, run, watch, q, rt.n_surfaces)
-    orb = _Orbit(rt, run, T, k)
-    vals, found_all = _extrema_values(rt, orb, run, outputs=[i_out])
+    vals, found_all = orbit_extrema(rt, run, T, k, orbit.z0, options.method, max_events, who, outputs=[i_out])
     found = found_all[i_out, rt.output_names[i_out], tag]
     if len(found) > 1:
         raise NotDifferentiableError(f"{who}: {objective} is reached at {len(found)} times: not differentiable")

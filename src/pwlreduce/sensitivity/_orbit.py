@@ -13,6 +13,18 @@ import scipy.linalg
 
 from .._util import complex_step_build
 from .._util import richardson as _richardson
+from ..engine._kernels import (
+    EXT_2ND_MAX,
+    EXT_2ND_MIN,
+    EXT_K_MAX,
+    EXT_K_MIN,
+    EXT_KIND_ACROSS,
+    EXT_KIND_ROOT,
+    EXT_R_MAX,
+    EXT_R_MIN,
+    EXT_T_MAX,
+    EXT_T_MIN,
+)
 from ..engine.exact import ExactRun, dense_states, run_exact
 from ..errors import (
     ConvergenceError,
@@ -573,6 +585,67 @@ class _Extremum:
     jump: int = 0
 
 
+def _newton_extrema(
+    rt: PWAModel, run: ExactRun, r: np.ndarray, i: np.ndarray, sg: np.ndarray, a, b, t, T: float
+) -> list[_Extremum]:
+    """The extrema of outputs i (sign sg = +1: maximum) of the recorded run ``run``, each in region
+    r inside a bracket (a, b) with σȯ_i > 0 at a and < 0 at b, from the start t: safeguarded
+    Newton on ȯ_i = 0, vectorised over the jobs, on the engine's dense output; the state at the
+    located time is then taken from the region's closed-form flow."""
+    lam = rt.Lambda
+    a, b, t = np.array(a, dtype=float), np.array(b, dtype=float), np.array(t, dtype=float)
+    M, N, L, K = rt.M[r], rt.N[r], rt.L[r, i], rt.K[r, i]
+    tol = 4 * np.finfo(float).eps * np.maximum(np.abs(b), T)
+    live = np.ones(t.size, bool)
+    # ȯ_i = L ż + K φ̇ and ö_i = L z̈ + K φ̈ in region r are linear in (z, φ): their rows, once
+    LM = np.einsum("kj,kjl->kl", L, M)
+    LN = np.einsum("kj,kjl->kl", L, N)
+    LMM = np.einsum("kj,kjl->kl", LM, M)
+    LMN = np.einsum("kj,kjl->kl", LM, N)
+    aLM = np.einsum("kj,kjl->kl", np.abs(L), np.abs(M))
+    aLN = np.einsum("kj,kjl->kl", np.abs(L), np.abs(N))
+    aK = np.abs(K)
+    for _ in range(60):
+        order = np.argsort(t, kind="stable")  # (the dense output walks the segments forwards)
+        z = np.empty((t.size, rt.n_states))
+        z[order] = dense_states(rt, run, t[order])[1]
+        t_z = t
+        ph = rt.phi(t)
+        dph = ph @ lam.T
+        g = sg * ((LM * z).sum(1) + (LN * ph).sum(1) + (K * dph).sum(1))
+        dg = sg * ((LMM * z).sum(1) + (LMN * ph).sum(1) + (LN * dph).sum(1) + (K * (dph @ lam.T)).sum(1))
+        # (at round-off: ȯ's terms, |L| (|M||z| + |N||φ|) + |K||dφ|, times a few ulps; steps are noise there)
+        size = (aLM * np.abs(z)).sum(1) + (aLN * np.abs(ph)).sum(1) + (aK * np.abs(dph)).sum(1)
+        flat = np.abs(g) <= 8 * np.finfo(float).eps * size
+        a = np.where(live & (g > 0), t, a)
+        b = np.where(live & (g <= 0), t, b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = t - g / dg
+        # (converged: ȯ at round-off, or a Newton step below the time's ulps, which may land on
+        # the bracket's end: kept, not bisected)
+        conv = flat | (np.abs(tn - t) <= tol)
+        bad = ~((a < tn) & (tn < b)) | ~np.isfinite(tn)
+        tn = np.where(conv, t, np.where(bad, 0.5 * (a + b), tn))
+        done = conv | (b - a <= tol)
+        t = np.where(live, tn, t)
+        live &= ~done
+        if not live.any():
+            break
+    # (the states at the located times: the last evaluation's, if it was at them)
+    return _extrema_at(rt, run, r, i, t, z if np.array_equal(t, t_z) else None)
+
+
+def _extrema_at(rt: PWAModel, run: ExactRun, r: np.ndarray, i: np.ndarray, t: np.ndarray, z=None) -> list[_Extremum]:
+    """The :class:`_Extremum` of output i (each job) at time t in region r: its state from the
+    engine's dense output of ``run`` (one call; ``z`` (jobs, n) where known), its value."""
+    if z is None:
+        order = np.argsort(t, kind="stable")
+        z = np.empty((t.size, rt.n_states))
+        z[order] = dense_states(rt, run, t[order])[1]
+    o = np.einsum("kj,kj->k", rt.L[r, i], z) + np.einsum("kj,kj->k", rt.K[r, i], rt.phi(t))
+    return [_Extremum(float(o[c]), float(t[c]), int(r[c]), False, z[c]) for c in range(t.size)]
+
+
 class _Orbit:
     """The base orbit's dense states on a grid that holds every crossing, and the closed-form flow
     inside each grid interval (one region)."""
@@ -637,66 +710,20 @@ class _Orbit:
 
     def refine(self, run: ExactRun, jobs: Sequence[tuple[int, int, float]]) -> list[_Extremum]:
         """The extrema of outputs i (sign +1: maximum) inside grid intervals k, for every job
-        (k, i, sign) at once (σȯ_i > 0 at the interval's start, < 0 at its end): safeguarded Newton
-        on ȯ_i = 0, vectorised over the jobs, on the engine's dense output of ``run``; the state at
-        the located time is then taken from the region's closed-form flow."""
+        (k, i, sign) at once (σȯ_i > 0 at the interval's start, < 0 at its end): :func:`_newton_extrema`
+        from the zero of σȯ_i interpolated linearly between the interval's ends."""
         if not jobs:
             return []
-        rt, lam = self.rt, self.lam
         k = np.array([j[0] for j in jobs], dtype=np.int64)
         i = np.array([j[1] for j in jobs], dtype=np.int64)
         sg = np.array([j[2] for j in jobs], dtype=float)
         a, b = self.t[k].copy(), self.t[k + 1].copy()
-        r = self.r[k]
-        M, N, L, K = rt.M[r], rt.N[r], rt.L[r, i], rt.K[r, i]
-        tol = 4 * np.finfo(float).eps * np.maximum(np.abs(b), self.T)
-        # (start: the zero of σȯ_i interpolated linearly between the interval's ends, where it has
-        # opposite signs; Newton then takes a few steps)
         g0 = sg * self._do_left[k, i]
         g1 = sg * self._do_right[k, i]
         with np.errstate(divide="ignore", invalid="ignore"):
             t = a + (b - a) * (g0 / (g0 - g1))
         t = np.where(np.isfinite(t) & (a < t) & (t < b), t, 0.5 * (a + b))
-        live = np.ones(t.size, bool)
-        # ȯ_i = L ż + K φ̇ and ö_i = L z̈ + K φ̈ in region r are linear in (z, φ): their rows, once
-        LM = np.einsum("kj,kjl->kl", L, M)
-        LN = np.einsum("kj,kjl->kl", L, N)
-        LMM = np.einsum("kj,kjl->kl", LM, M)
-        LMN = np.einsum("kj,kjl->kl", LM, N)
-        aLM = np.einsum("kj,kjl->kl", np.abs(L), np.abs(M))
-        aLN = np.einsum("kj,kjl->kl", np.abs(L), np.abs(N))
-        aK = np.abs(K)
-        for _ in range(60):
-            order = np.argsort(t, kind="stable")  # (the dense output walks the segments forwards)
-            z = np.empty((t.size, rt.n_states))
-            z[order] = dense_states(rt, run, t[order])[1]
-            ph = rt.phi(t)
-            dph = ph @ lam.T
-            g = sg * ((LM * z).sum(1) + (LN * ph).sum(1) + (K * dph).sum(1))
-            dg = sg * ((LMM * z).sum(1) + (LMN * ph).sum(1) + (LN * dph).sum(1) + (K * (dph @ lam.T)).sum(1))
-            # (at round-off: ȯ's terms, |L| (|M||z| + |N||φ|) + |K||dφ|, times a few ulps; steps are noise there)
-            size = (aLM * np.abs(z)).sum(1) + (aLN * np.abs(ph)).sum(1) + (aK * np.abs(dph)).sum(1)
-            flat = np.abs(g) <= 8 * np.finfo(float).eps * size
-            a = np.where(live & (g > 0), t, a)
-            b = np.where(live & (g <= 0), t, b)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tn = t - g / dg
-            # (converged: ȯ at round-off, or a Newton step below the time's ulps, which may land on
-            # the bracket's end: kept, not bisected)
-            conv = flat | (np.abs(tn - t) <= tol)
-            bad = ~((a < tn) & (tn < b)) | ~np.isfinite(tn)
-            tn = np.where(conv, t, np.where(bad, 0.5 * (a + b), tn))
-            done = conv | (b - a <= tol)
-            t = np.where(live, tn, t)
-            live &= ~done
-            if not live.any():
-                break
-        # the states at the located times from the engine's dense output (one call), in their regions
-        order = np.argsort(t, kind="stable")
-        z = np.empty((t.size, rt.n_states))
-        z[order] = dense_states(rt, run, t[order])[1]
-        o = np.einsum("kj,kj->k", L, z) + np.einsum("kj,kj->k", K, rt.phi(t))
-        return [_Extremum(float(o[c]), float(t[c]), int(r[c]), False, z[c]) for c in range(t.size)]
+        return _newton_extrema(self.rt, run, self.r[k], i, sg, a, b, t, self.T)
 
     def _signs(self, sign: float) -> tuple[np.ndarray, ...]:
         """For every output at once (columns), once per sign (see :meth:`candidates`): the signs
@@ -1048,8 +1075,9 @@ def orbit_sensitivity(
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
-    orb = _Orbit(rt, base_run, T, k)
-    values_out, found_all = _extrema_values(rt, orb, base_run)
+    values_out, found_all = orbit_extrema(
+        rt, base_run, T, k, orbit.z0, options.method, options.max_events_per_period * k, who
+    )
     sens.prepare([(c, i) for (i, _, _), found in found_all.items() if not any(f.kink for f in found) for c in found])
 
     def monodromy_derivative() -> np.ndarray:
@@ -1352,6 +1380,116 @@ def _extrema_values(
     return values, found_all
 
 
+def orbit_extrema(
+    rt: PWAModel,
+    run: ExactRun,
+    T: float,
+    k: int,
+    z0: np.ndarray,
+    method,
+    max_events: int,
+    who: str,
+    outputs: Sequence[int] | None = None,
+) -> tuple[dict[str, float], dict]:
+    """:func:`_extrema_values` of the orbit recorded in ``run`` (from z0 over [0, T], extrema
+    watched from t = 0): from the places where the engine reached them (:func:`_engine_extrema`),
+    and on the grid of :class:`_Orbit` for the outputs where those do not settle both extrema."""
+    which = list(range(len(rt.output_names))) if outputs is None else [int(i) for i in outputs]
+    values, found_all, left = _engine_extrema(rt, run, T, z0, method, max_events, who, which)
+    if left:
+        more_values, more_found = _extrema_values(rt, _Orbit(rt, run, T, k), run, left)
+        values.update(more_values)
+        found_all.update(more_found)
+    # (in the order of the outputs, as _extrema_values gives them)
+    order = {i: n for n, i in enumerate(which)}
+    values = {f"{rt.output_names[i]}_{w}": values[f"{rt.output_names[i]}_{w}"] for i in which
+              for w in ("max", "t_max", "min", "t_min")}  # fmt: skip
+    found_all = dict(sorted(found_all.items(), key=lambda kv: (order[kv[0][0]], kv[0][2] != "max")))
+    return values, found_all
+
+
+def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dict[str, float], dict, list[int]]:
+    """The extrema of the outputs ``which`` from the engine's own location of them: (values,
+    {(i, output, "max"|"min"): [_Extremum]}, the outputs it does not settle).
+
+    One more run of the orbit (not recorded) folds every local extremum within the tie band
+    b_i = ``TIE_RTOL`` max(|max o_i|, |min o_i|) of the final ones into the running extrema and
+    keeps their places (:func:`pwlreduce.engine.exact.extrema_ext`).  An extremum is settled when
+    the engine reached it at a zero of ȯ_i inside a modal step (a root, or a step's start where
+    ȯ_i changed sign within its round-off band) and no other place comes within b_i of it (not a
+    tie, nor a segment's end or a mark: a kink or a jump of a lift at a crossing, an extremum at
+    t = 0 are left to the grid).  Its time is then polished by :func:`_newton_extrema` in the base
+    run's segment and checked against the engine's value, as :meth:`_Orbit.select` does.
+    """
+    omax, omin = np.asarray(run.maxima, dtype=float), np.asarray(run.minima, dtype=float)
+    if not (np.all(np.isfinite(omax)) and np.all(np.isfinite(omin))) or run.seg_t.size == 0:
+        return {}, {}, list(which)
+    scale = np.maximum(np.maximum(np.abs(omax), np.abs(omin)), 1e-300)
+    band = TIE_RTOL * scale
+    chk = run_exact(
+        rt, 0.0, T, z0, method, max_events, False, False, who,
+        extrema_from=0.0, ext_band=band, ext_sep=16 * np.finfo(float).eps * T,
+    )  # fmt: skip
+    ext = chk.extrema_at
+    if chk.status != 0 or ext is None:
+        return {}, {}, list(which)
+    seg_t = np.append(np.asarray(run.seg_t, dtype=float), T)
+    seg_r = np.asarray(run.seg_r, dtype=np.int64)
+    jobs, left = [], []
+    for i in which:
+        mine = []
+        for sign, tag, (ct, cr, ck, c2), best in (
+            (1.0, "max", (EXT_T_MAX, EXT_R_MAX, EXT_K_MAX, EXT_2ND_MAX), chk.maxima[i]),
+            (-1.0, "min", (EXT_T_MIN, EXT_R_MIN, EXT_K_MIN, EXT_2ND_MIN), chk.minima[i]),
+        ):
+            t, r, kind = float(ext[i, ct]), int(ext[i, cr]), int(ext[i, ck])
+            engine_value = float(omax[i] if sign > 0 else omin[i])
+            g = int(np.searchsorted(seg_t, t, side="right") - 1) if 0.0 < t < T else -1
+            if (
+                kind in (EXT_KIND_ROOT, EXT_KIND_ACROSS)
+                and 0 <= g < seg_r.size
+                and seg_r[g] == r
+                and sign * ext[i, c2] < sign * best - band[i]  # (no tie, no other place near it)
+                and abs(best - engine_value) <= 1e-8 * scale[i]  # (the base run's extremum)
+            ):
+                mine.append((i, sign, tag, t, r, seg_t[g], seg_t[g + 1], engine_value, kind == EXT_KIND_ACROSS))
+        if len(mine) == 2:
+            jobs.extend(mine)
+        else:
+            left.append(i)
+    values: dict[str, float] = {}
+    found_all: dict = {}
+    if not jobs:
+        return values, found_all, left
+    # (a root of ȯ is located to the event tolerance, as Newton would; a step's start where ȯ
+    # changed sign within its round-off band is polished by Newton in its segment)
+    regions = np.array([j[4] for j in jobs], dtype=np.int64)
+    io = np.array([j[0] for j in jobs], dtype=np.int64)
+    t0 = np.array([j[3] for j in jobs])
+    located = _extrema_at(rt, run, regions, io, t0)
+    polish = [n for n, j in enumerate(jobs) if j[8]]
+    if polish:
+        sel = np.array(polish)
+        sg = np.array([jobs[n][1] for n in polish])
+        a, b = [jobs[n][5] for n in polish], [jobs[n][6] for n in polish]
+        for n, c in zip(polish, _newton_extrema(rt, run, regions[sel], io[sel], sg, a, b, t0[sel], T)):
+            located[n] = c
+    for (i, _, tag, t, _, _, _, engine_value, _), c in zip(jobs, located):
+        oname = rt.output_names[i]
+        if abs(c.t - t) > 1e-6 * T or abs(c.value - engine_value) > 1e-8 * scale[i]:
+            left.append(i)  # (not where the engine put it: the grid decides)
+            continue
+        values[f"{oname}_{tag}"] = engine_value
+        values[f"{oname}_t_{tag}"] = float(c.t)
+        found_all[i, oname, tag] = [c]
+    for i in set(left):
+        for tag in ("max", "min"):
+            found_all.pop((i, rt.output_names[i], tag), None)
+            values.pop(f"{rt.output_names[i]}_{tag}", None)
+            values.pop(f"{rt.output_names[i]}_t_{tag}", None)
+    return values, found_all, sorted(set(left))
+
+
 def orbit_values(
     model,
     omega: float,
@@ -1397,7 +1535,7 @@ def orbit_values(
         out["period"] = float(T)
         out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
         return out, orbit
-    out, _ = _extrema_values(rt, _Orbit(rt, run, T, k), run)
+    out, _ = orbit_extrema(rt, run, T, k, orbit.z0, options.method, options.max_events_per_period * k, "orbit_values")
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
     return out, orbit
@@ -1830,8 +1968,10 @@ class _Propagated:
         self.F = np.empty((K, P, n, n))  # the Fréchet parts L(M Δ, M' Δ)
         self.J = np.empty((K, P, n))  # the particular solutions over each segment
         self._H: dict[int, np.ndarray] = {}
+        # (one call for every segment: scipy takes each of the stack as alone, with less overhead)
+        Xs = scipy.linalg.expm(np.stack([self.matrix(int(self.r[i])) * (self.t[i + 1] - self.t[i]) for i in range(K)]))
         for i in range(K):
-            X = scipy.linalg.expm(self.matrix(int(self.r[i])) * (self.t[i + 1] - self.t[i]))
+            X = Xs[i]
             self.E[i] = X[:n, :n]
             for q in range(P):
                 Xq = X[q * n : (q + 1) * n, P * n :]
@@ -2011,11 +2151,12 @@ class _Saltation:
 def _multiplier_derivative(Phi: np.ndarray, dPhi: np.ndarray) -> tuple[float, np.ndarray]:
     """(|μ|max, d|μ|max/dp (P,)) for the largest-modulus eigenvalue μ of Φ (simple, or one of a
     complex pair): dμ = wᴴ dΦ v / (wᴴ v) with v, w its right and left eigenvectors, and
-    d|μ| = Re(μ̄ dμ) / |μ|."""
-    mu, W, V = scipy.linalg.eig(Phi, left=True, right=True)
+    d|μ| = Re(μ̄ dμ) / |μ|; wᴴ/(wᴴ v) is row k of V⁻¹ (V the right eigenvectors), one solve."""
+    mu, V = np.linalg.eig(Phi)
     k = int(np.argmax(np.abs(mu)))
-    v, w = V[:, k], W[:, k]
-    denom = np.conj(w) @ v
-    dmu = np.einsum("i,pij,j->p", np.conj(w), dPhi, v) / denom
+    e = np.zeros(mu.size)
+    e[k] = 1.0
+    u = np.linalg.solve(V.T, e)
+    dmu = (dPhi @ V[:, k]) @ u
     a = abs(mu[k])
     return float(a), np.real(np.conj(mu[k]) * dmu) / a

@@ -1,0 +1,141 @@
+"""Where the engine reached each output's extrema (the kernel's ``ext`` array) and the sensitivities'
+use of it (``_orbit.orbit_extrema``): the same extrema, times and regions as the grid of
+``_orbit._Orbit``, a fall-back to that grid for every output the engine does not settle (a tie, a
+kink or a jump of a lift at a crossing), and a kernel whose results do not change with the band."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from systems import random_hinge_builder
+
+import pwlreduce.sensitivity._orbit as orbit_mod
+from pwlreduce.engine import _kernels as K
+from pwlreduce.engine.exact import dense_states, run_exact
+from pwlreduce.models.catalog import system_builder
+from pwlreduce.periodic import ShootingOptions, shoot
+from pwlreduce.reduction.build import build_model
+
+OPTS = ShootingOptions(tol=1e-12)
+
+
+def _orbit(model, omega, variant="full", k=1):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        eps, build = system_builder(model) if isinstance(model, str) else model
+        built = build_model(build(eps, {}), variant, 1)
+        rt = built.runtime(omega)
+        orbit = shoot(built, omega, None, n_periods=k, options=OPTS)
+    T = k * rt.period
+    run = orbit_mod.base_run(rt, T, orbit.z0, OPTS, k, "test")
+    return rt, orbit, run, T
+
+
+def _both(rt, orbit, run, T, k=1):
+    eng = orbit_mod.orbit_extrema(rt, run, T, k, orbit.z0, OPTS.method, 1000 * k, "test")
+    grid = orbit_mod._extrema_values(rt, orbit_mod._Orbit(rt, run, T, k), run)
+    return eng, grid
+
+
+CASES = [
+    ("bilinear-damping", 0.9, "full"),
+    ("bilinear-stiffness", 1.0, "full"),
+    ("half-car", 8.0, "full"),
+    ("clearance", 1.0, "full"),
+    ("bilinear-damping", 0.9, "auto"),
+    ("half-car", 8.0, "auto"),  # (two lifted fast states have their minima at kinks: the grid decides)
+    (random_hinge_builder(3, n_elements=3), 1.2, "full"),
+]
+
+
+@pytest.mark.parametrize("model, omega, variant", CASES)
+def test_engine_places_match_the_grid(model, omega, variant):
+    rt, orbit, run, T = _orbit(model, omega, variant)
+    (v_eng, f_eng), (v_grid, f_grid) = _both(rt, orbit, run, T)
+    assert list(v_eng) == list(v_grid) and list(f_eng) == list(f_grid)
+    for key, value in v_grid.items():
+        if "_t_" in key:
+            assert abs(v_eng[key] - value) <= 1e-12 * T, key
+        else:
+            assert v_eng[key] == value, key  # (both: the engine's value)
+    for key, found in f_grid.items():
+        assert len(f_eng[key]) == len(found) == 1
+        a, b = f_eng[key][0], found[0]
+        assert (a.region, a.kink, a.jump) == (b.region, b.kink, b.jump)
+        assert abs(a.value - b.value) <= 1e-12 * max(1.0, abs(b.value))
+        np.testing.assert_allclose(a.z, b.z, rtol=0, atol=1e-11 * max(1.0, float(np.max(np.abs(b.z)))))
+
+
+@pytest.mark.parametrize("model, omega, variant", [c for c in CASES if c[2] == "full"])
+def test_the_engine_settles_every_extremum_of_a_full_model(model, omega, variant):
+    """A full model's outputs are its states: no kinks, so every extremum is a root of ȯ (on these
+    orbits none is reached twice), and the grid is not needed."""
+    rt, orbit, run, T = _orbit(model, omega, variant)
+    q = len(rt.output_names)
+    values, found, left = orbit_mod._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 1000, "test", range(q))
+    assert left == [] and len(found) == 2 * q
+
+
+def test_a_tie_is_left_to_the_grid():
+    """Over two periods of a period-1 orbit every extremum is reached twice: the runner-up is
+    within the band, so the engine settles none, and the grid's candidates give both times."""
+    rt, orbit, run, T = _orbit("bilinear-damping", 0.9, "full", k=2)
+    q = len(rt.output_names)
+    _, _, left = orbit_mod._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 2000, "test", range(q))
+    assert left == list(range(q))
+    (v_eng, f_eng), (v_grid, f_grid) = _both(rt, orbit, run, T, k=2)
+    assert v_eng == v_grid
+    assert all(len(f) == 2 for f in f_eng.values())
+
+
+def test_a_kink_is_left_to_the_grid():
+    """The half car's auto ROM: y1's and y3's minima are at crossings where their lifts have a corner."""
+    rt, orbit, run, T = _orbit("half-car", 8.0, "auto")
+    q = len(rt.output_names)
+    _, found, left = orbit_mod._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 1000, "test", range(q))
+    assert left and all(rt.output_names[i].startswith("y") for i in left)
+    grid = orbit_mod._extrema_values(rt, orbit_mod._Orbit(rt, run, T, 1), run, left)[1]
+    assert any(c.kink for f in grid.values() for c in f)
+
+
+@pytest.mark.parametrize("model, omega", [("bilinear-damping", 0.9), ("half-car", 8.0)])
+def test_kernel_places_and_runner_ups(model, omega):
+    """The kernel's ``ext``: the times where the running extrema were reached are where the dense
+    output's outputs reach them, the runner-ups are the best values elsewhere, and neither the
+    extrema nor the events change with the band (it only resolves more candidates)."""
+    rt, orbit, run, T = _orbit(model, omega)
+    q = len(rt.output_names)
+    scale = np.maximum(np.abs(run.maxima), np.abs(run.minima))
+    runs = {}
+    for band in (0.0, 1e-9, 1e-3):
+        runs[band] = run_exact(
+            rt, 0.0, T, orbit.z0, OPTS.method, 1000, False, True, "test", extrema_from=0.0, ext_band=band * scale
+        )
+    for band, r in runs.items():
+        np.testing.assert_array_equal(r.maxima, run.maxima)
+        np.testing.assert_array_equal(r.minima, run.minima)
+        np.testing.assert_array_equal(r.raw_events[0], run.raw_events[0])
+    ext = runs[1e-9].extrema_at
+    tt = np.linspace(0.0, T, 4001)
+    _, z, reg = dense_states(rt, run, tt)
+    o = np.einsum("kij,kj->ki", rt.L[reg], z) + np.einsum("kij,kj->ki", rt.K[reg], rt.phi(tt))
+    for i in range(q):
+        for col_t, col_k, col_2, best, sign in (
+            (K.EXT_T_MAX, K.EXT_K_MAX, K.EXT_2ND_MAX, run.maxima[i], 1.0),
+            (K.EXT_T_MIN, K.EXT_K_MIN, K.EXT_2ND_MIN, run.minima[i], -1.0),
+        ):
+            t_ext = ext[i, col_t]
+            assert ext[i, col_k] == K.EXT_KIND_ROOT
+            # (the dense grid's best is next to the kernel's time, and no better than its value)
+            k_best = int(np.argmax(sign * o[:, i]))
+            assert abs(tt[k_best] - t_ext) <= T / 4000
+            assert sign * o[k_best, i] <= sign * best + 1e-12 * scale[i]
+            # (the runner-up is below the record, and with a wide band the next local extremum
+            # of the same kind counts: for these one-hump outputs, at most the band below)
+            assert sign * ext[i, col_2] < sign * best - 1e-9 * scale[i]
+    # (with the band 0 the runner-up is at most what the wide band finds: fewer candidates resolved)
+    wide, none = runs[1e-3].extrema_at, runs[0.0].extrema_at
+    assert np.all(wide[:, K.EXT_2ND_MAX] >= none[:, K.EXT_2ND_MAX])
+    assert np.all(wide[:, K.EXT_2ND_MIN] <= none[:, K.EXT_2ND_MIN])
