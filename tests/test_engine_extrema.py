@@ -139,3 +139,96 @@ def test_kernel_places_and_runner_ups(model, omega):
     wide, none = runs[1e-3].extrema_at, runs[0.0].extrema_at
     assert np.all(wide[:, K.EXT_2ND_MAX] >= none[:, K.EXT_2ND_MAX])
     assert np.all(wide[:, K.EXT_2ND_MIN] <= none[:, K.EXT_2ND_MIN])
+
+
+# -- the modal exponentials of the sensitivity systems (sensitivity/_modal.py) ----------------------
+def _van_loan(M, N, Lam, B, tau):
+    """exp of the block-triangular [[M, B], [0, G]] (G = [[M, N], [0, Lam]]) by scipy."""
+    import scipy.linalg
+
+    n, nb, P = M.shape[0], Lam.shape[0], B.shape[0]
+    m = n + nb
+    H = np.zeros((P * n + m,) * 2)
+    for q in range(P):
+        H[q * n : (q + 1) * n, q * n : (q + 1) * n] = M
+        H[q * n : (q + 1) * n, P * n :] = B[q]
+    H[P * n : P * n + n, P * n : P * n + n] = M
+    H[P * n : P * n + n, P * n + n :] = N
+    H[P * n + n :, P * n + n :] = Lam
+    Y = scipy.linalg.expm(H * tau)
+    return Y[:n, :n], np.stack([Y[q * n : (q + 1) * n, P * n :] for q in range(P)]), Y[P * n : P * n + n, P * n :]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_modal_blocks_match_the_exponential(seed):
+    """e^{Mτ}, the Van Loan blocks X_p(τ) and e^{Gτ}'s z rows from the modal form against scipy's expm
+    of the whole block matrix, for stable random regions with a stiff mode, at short and long τ
+    (the divided differences' series and closed branches both)."""
+    from pwlreduce.sensitivity import _modal
+    from pwlreduce.system.forcing import derivative_matrix
+
+    rng = np.random.default_rng(seed)
+    n, P = 4, 2
+    M = rng.standard_normal((n, n)) - 1.5 * np.eye(n)
+    M[0, 0] -= 50.0  # (a fast mode)
+    N = rng.standard_normal((n, 3))
+    Lam = 1.3 * derivative_matrix(1)
+    B = rng.standard_normal((P, n, n + 3))
+    md = _modal.ModalForms(M[None], N[None], Lam).get(0)
+    assert md is not None
+    taus = np.array([1e-9, 1e-4, 0.05, 0.7, 4.0])
+    E, X, Gz = _modal.blocks(md, B, taus)
+    for j, tau in enumerate(taus):
+        E0, X0, Gz0 = _van_loan(M, N, Lam, B, tau)
+        np.testing.assert_allclose(E[j], E0, rtol=0, atol=1e-12 * max(1.0, np.abs(E0).max()))
+        np.testing.assert_allclose(X[j], X0, rtol=0, atol=1e-12 * max(tau, np.abs(X0).max()))
+        np.testing.assert_allclose(Gz[j], Gz0, rtol=0, atol=1e-12 * max(1.0, np.abs(Gz0).max()))
+
+
+def test_no_modal_form_where_it_would_be_inaccurate():
+    """A defective M (a Jordan block) and a mode at a forcing frequency have no modal form: the
+    sensitivities then take the exponential (the callers' fall-back)."""
+    from pwlreduce.sensitivity import _modal
+    from pwlreduce.system.forcing import derivative_matrix
+
+    Lam = 2.0 * derivative_matrix(1)
+    jordan = np.array([[-1.0, 1.0], [0.0, -1.0]])
+    resonant = np.array([[0.0, 2.0], [-2.0, 0.0]])  # (eigenvalues ±2i: the forcing's)
+    forms = _modal.ModalForms(np.stack([jordan, resonant, -np.eye(2)]), np.ones((3, 2, 3)), Lam)
+    assert forms.get(0) is None and forms.get(1) is None and forms.get(2) is not None
+
+
+@pytest.mark.parametrize("model, omega, params, variant", [
+    ("bilinear-damping", 0.9, ["c_plus", "eps"], "full"),
+    ("half-car", 8.0, ["zeta_f_plus", "M"], "full"),
+    ("bilinear-stiffness", 1.0, ["k_minus"], "auto"),
+])  # fmt: skip
+def test_sensitivities_the_same_with_and_without_the_modal_form(model, omega, params, variant, monkeypatch):
+    """Every derivative of ``orbit_sensitivity`` from the regions' modal form and, with no region
+    allowed one (cond(V) ≤ 0), from scipy's exponential of the block matrices."""
+    from pwlreduce.sensitivity import _modal, orbit_sensitivity
+
+    got, calls = {}, {}
+    blocks = _modal.blocks
+
+    def counted(*args):
+        calls[cond] = calls.get(cond, 0) + 1
+        return blocks(*args)
+
+    monkeypatch.setattr(_modal, "blocks", counted)
+    for cond in ("modal", 0.0):
+        if cond == 0.0:
+            monkeypatch.setattr(_modal, "COND_MAX", cond)
+        orbit_mod._BUILT.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got[cond] = orbit_sensitivity(model, omega, params, variant)
+    assert calls.get("modal", 0) > 0 and calls.get(0.0, 0) == 0
+    a, b = got["modal"], got[0.0]
+    assert a.not_differentiable == b.not_differentiable
+    for p in params:
+        scale = max(abs(v) for v in b.derivatives[p].values())
+        for key, value in b.derivatives[p].items():
+            assert abs(a.derivatives[p][key] - value) <= 1e-9 * scale, (p, key)
+        np.testing.assert_allclose(a.orbit_derivative[p], b.orbit_derivative[p], rtol=0,
+                                   atol=1e-11 * np.abs(b.orbit_derivative[p]).max())  # fmt: skip

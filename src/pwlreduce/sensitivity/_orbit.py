@@ -37,6 +37,7 @@ from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..reduction.build import build_model
 from ..reduction.rom import FullModel, FullModelArrays
 from ..runtime.form import PWAModel
+from . import _modal
 
 __all__ = [
     "OrbitSensitivity",
@@ -1270,17 +1271,15 @@ class _SegmentSensitivity:
         jobs = [(c, i) for c, i in jobs if not c.jump]
         if not jobs:
             return
-        rt, prop, n, P = self.rt, self.prop, self.prop.n, self.prop.P
+        rt, prop, P = self.rt, self.prop, self.prop.P
         t = np.array([c.t for c, _ in jobs])
         r = np.array([c.region for c, _ in jobs], dtype=np.int64)
         io = np.array([i for _, i in jobs], dtype=np.int64)
         seg = np.clip(np.searchsorted(prop.t, t, side="right") - 1, 0, prop.r.size - 1)
-        X = scipy.linalg.expm(np.stack([prop.matrix(int(prop.r[g])) * (tt - prop.t[g]) for g, tt in zip(seg, t)]))
+        E, X, Gz = prop.exponentials(seg, t - prop.t[seg])
         Zs = prop.Z[seg]
-        z = np.einsum("cij,cj->ci", X[:, P * n : P * n + n, P * n :], Zs)
-        S = np.einsum("cij,cjp->cip", X[:, :n, :n], self.s_seg[seg])
-        for q in range(P):
-            S[:, :, q] += np.einsum("cij,cj->ci", X[:, q * n : (q + 1) * n, P * n :], Zs)
+        z = np.einsum("cij,cj->ci", Gz, Zs)
+        S = np.einsum("cij,cjp->cip", E, self.s_seg[seg]) + np.einsum("cqim,cm->ciq", X, Zs)
         ph = rt.phi(t)
         lam = rt.Lambda
         dph = ph @ lam.T
@@ -1963,20 +1962,12 @@ class _Propagated:
         self.dS_phi = [dv.dS_phi for dv in derivs]
         K = self.r.size
         self.Z = np.concatenate([self.z, rt.phi(self.t[:-1])], axis=1)  # (z, φ) at each segment's start
-        self.H: list[np.ndarray] = []
-        self.E = np.empty((K, n, n))
-        self.F = np.empty((K, P, n, n))  # the Fréchet parts L(M Δ, M' Δ)
-        self.J = np.empty((K, P, n))  # the particular solutions over each segment
         self._H: dict[int, np.ndarray] = {}
-        # (one call for every segment: scipy takes each of the stack as alone, with less overhead)
-        Xs = scipy.linalg.expm(np.stack([self.matrix(int(self.r[i])) * (self.t[i + 1] - self.t[i]) for i in range(K)]))
-        for i in range(K):
-            X = Xs[i]
-            self.E[i] = X[:n, :n]
-            for q in range(P):
-                Xq = X[q * n : (q + 1) * n, P * n :]
-                self.F[i, q] = Xq[:, :n]
-                self.J[i, q] = Xq @ self.Z[i]
+        self._modes = _modal.ModalForms(rt.M, rt.N, rt.Lambda)
+        E, X, _ = self.exponentials(np.arange(K), np.diff(self.t))
+        self.E = E
+        self.F = X[..., :n]  # (K, P, n, n): the Fréchet parts L(M Δ, M' Δ)
+        self.J = np.einsum("kpim,km->kpi", X, self.Z)  # (K, P, n): the particular solutions over each segment
         self.salt = self._saltations(run)
         # the period map's ∂F/∂p: s(kT) from s(0) = 0
         d = np.zeros((n, P))
@@ -1996,6 +1987,33 @@ class _Propagated:
             gp = np.array([dz[sa.j] @ sa.z + dp[sa.j] @ sa.phi for dz, dp in zip(self.dS_z, self.dS_phi)])
             sa.c = np.outer((sa.f_plus - sa.f_minus) / sa.rate, gp)
         return out
+
+    def exponentials(self, seg: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(e^{M τ} (J, n, n), X_p(τ) (J, P, n, n + nb), the z rows of e^{G τ} (J, n, n + nb)) in the
+        regions of the segments ``seg`` (J,) over the times τ (J,): from the regions' modal form
+        (:mod:`._modal`) where every one of them has one, else from one stacked exponential of the
+        H_r τ (scipy takes each of the stack as alone)."""
+        n, P, m = self.n, self.P, self.n + self.rt.n_basis
+        regions = self.r[seg]
+        E, X, Gz = np.empty((seg.size, n, n)), np.empty((seg.size, P, n, m)), np.empty((seg.size, n, m))
+        modes = {int(r): self._modes.get(int(r)) for r in np.unique(regions)}
+        if all(md is not None for md in modes.values()):
+            for r, md in modes.items():
+                assert md is not None
+                idx = np.flatnonzero(regions == r)
+                B = (
+                    np.stack([np.concatenate([d["M"][r], d["N"][r]], axis=1) for d in self.rows])
+                    if P
+                    else np.zeros((0, n, m))
+                )
+                E[idx], X[idx], Gz[idx] = _modal.blocks(md, B, tau[idx])
+            return E, X, Gz
+        Y = scipy.linalg.expm(np.stack([self.matrix(int(r)) * tt for r, tt in zip(regions, tau)]))
+        E[:] = Y[:, :n, :n]
+        for q in range(P):
+            X[:, q] = Y[:, q * n : (q + 1) * n, P * n :]
+        Gz[:] = Y[:, P * n : P * n + n, P * n :]
+        return E, X, Gz
 
     def matrix(self, r: int) -> np.ndarray:
         """H_r (see the class), built once per region."""
@@ -2027,14 +2045,9 @@ class _Propagated:
 
     def at(self, t: float, s_seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(z(t), s(t) (n, P)) inside the orbit, from the segment's start (``s_seg``: :meth:`periodic`)."""
-        n, P = self.n, self.P
         i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.r.size - 1))
-        X = scipy.linalg.expm(self.matrix(int(self.r[i])) * (t - self.t[i]))
-        z = X[P * n : P * n + n, P * n :] @ self.Z[i]
-        s = np.empty((n, P))
-        for q in range(P):
-            s[:, q] = X[:n, :n] @ s_seg[i][:, q] + X[q * n : (q + 1) * n, P * n :] @ self.Z[i]
-        return z, s
+        E, X, Gz = self.exponentials(np.array([i]), np.array([t - self.t[i]]))
+        return Gz[0] @ self.Z[i], E[0] @ s_seg[i] + (X[0] @ self.Z[i]).T
 
     def segments(self, run: ExactRun, s_seg: np.ndarray) -> _Segments:
         """The :class:`_Segments` of the base run with the sensitivities ``s_seg`` at the crossings."""
