@@ -159,12 +159,40 @@ def _van_loan(M, N, Lam, B, tau):
     return Y[:n, :n], np.stack([Y[q * n : (q + 1) * n, P * n :] for q in range(P)]), Y[P * n : P * n + n, P * n :]
 
 
+def _modal_exponentials(M, N, omega, B, taus):
+    """_modal.exponentials of one region ż = M z + N φ (one harmonic at Ω) from the engine's
+    region data, at the times taus; None where it has no modal form."""
+    from pwlreduce.engine._regions import region_data
+    from pwlreduce.runtime.form import PWAModel
+    from pwlreduce.sensitivity import _modal
+
+    n, nb = N.shape
+    rt = PWAModel(
+        omega=omega, n_harmonics=1, M=M[None], N=N[None], S_z=np.zeros((1, n)),
+        S_phi=np.ones((1, nb)), region_of_signs=np.array([0, 0]), L=np.eye(n)[None], K=np.zeros((1, n, nb)),
+        jumps=np.array([False]), state_names=tuple(f"z{i}" for i in range(n)),
+        output_names=tuple(f"z{i}" for i in range(n)),
+    )  # fmt: skip
+    J = len(taus)
+    Bs = np.broadcast_to(B, (J, *B.shape))
+    data = region_data(rt, 1e7, 1e-6, "auto")
+    return _modal.exponentials(data, *_modal.forcing_modes(omega, 1), np.zeros(J, np.int64), Bs, np.asarray(taus))
+
+
+def test_forcing_modes_diagonalise_the_basis_generator():
+    from pwlreduce.sensitivity import _modal
+    from pwlreduce.system.forcing import derivative_matrix
+
+    nu, U = _modal.forcing_modes(1.7, 3)
+    np.testing.assert_allclose(U @ np.diag(nu) @ U.conj().T, 1.7 * derivative_matrix(3), atol=1e-15)
+    np.testing.assert_allclose(U.conj().T @ U, np.eye(7), atol=1e-15)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_modal_blocks_match_the_exponential(seed):
     """e^{Mτ}, the Van Loan blocks X_p(τ) and e^{Gτ}'s z rows from the modal form against scipy's expm
     of the whole block matrix, for stable random regions with a stiff mode, at short and long τ
     (the divided differences' series and closed branches both)."""
-    from pwlreduce.sensitivity import _modal
     from pwlreduce.system.forcing import derivative_matrix
 
     rng = np.random.default_rng(seed)
@@ -172,30 +200,42 @@ def test_modal_blocks_match_the_exponential(seed):
     M = rng.standard_normal((n, n)) - 1.5 * np.eye(n)
     M[0, 0] -= 50.0  # (a fast mode)
     N = rng.standard_normal((n, 3))
-    Lam = 1.3 * derivative_matrix(1)
     B = rng.standard_normal((P, n, n + 3))
-    md = _modal.ModalForms(M[None], N[None], Lam).get(0)
-    assert md is not None
     taus = np.array([1e-9, 1e-4, 0.05, 0.7, 4.0])
-    E, X, Gz = _modal.blocks(md, B, taus)
+    got = _modal_exponentials(M, N, 1.3, B, taus)
+    assert got is not None
+    E, X, Gz = got
     for j, tau in enumerate(taus):
-        E0, X0, Gz0 = _van_loan(M, N, Lam, B, tau)
+        E0, X0, Gz0 = _van_loan(M, N, 1.3 * derivative_matrix(1), B, tau)
         np.testing.assert_allclose(E[j], E0, rtol=0, atol=1e-12 * max(1.0, np.abs(E0).max()))
         np.testing.assert_allclose(X[j], X0, rtol=0, atol=1e-12 * max(tau, np.abs(X0).max()))
         np.testing.assert_allclose(Gz[j], Gz0, rtol=0, atol=1e-12 * max(1.0, np.abs(Gz0).max()))
 
 
-def test_no_modal_form_where_it_would_be_inaccurate():
-    """A defective M (a Jordan block) and a mode at a forcing frequency have no modal form: the
-    sensitivities then take the exponential (the callers' fall-back)."""
-    from pwlreduce.sensitivity import _modal
+def test_near_coincident_eigenvalues_take_the_series():
+    """A lightly split pair (λ₁ − λ₂ = 1e-7): the divided differences F_12 near coincidence."""
     from pwlreduce.system.forcing import derivative_matrix
 
-    Lam = 2.0 * derivative_matrix(1)
+    M = np.array([[-1.0, 0.3, 0.0], [0.0, -1.0 - 1e-7, 0.2], [0.1, 0.0, -3.0]])
+    N = np.arange(9.0).reshape(3, 3) / 10
+    B = np.ones((1, 3, 6))
+    got = _modal_exponentials(M, N, 0.8, B, [0.5, 2.0])
+    if got is None:  # (the engine may find it too close to defective: nothing to test then)
+        pytest.skip("no modal form for this region")
+    for j, tau in enumerate((0.5, 2.0)):
+        E0, X0, _ = _van_loan(M, N, 0.8 * derivative_matrix(1), B, tau)
+        np.testing.assert_allclose(got[1][j], X0, rtol=0, atol=1e-6 * np.abs(X0).max())
+
+
+def test_no_modal_form_where_it_would_be_inaccurate():
+    """A defective M (a Jordan block) and a mode at a forcing frequency have no modal form (the
+    engine runs them on its ladder): the sensitivities then take the exponential."""
+    N, B = np.ones((2, 3)), np.ones((1, 2, 5))
     jordan = np.array([[-1.0, 1.0], [0.0, -1.0]])
-    resonant = np.array([[0.0, 2.0], [-2.0, 0.0]])  # (eigenvalues ±2i: the forcing's)
-    forms = _modal.ModalForms(np.stack([jordan, resonant, -np.eye(2)]), np.ones((3, 2, 3)), Lam)
-    assert forms.get(0) is None and forms.get(1) is None and forms.get(2) is not None
+    resonant = np.array([[-1e-9, 2.0], [-2.0, -1e-9]])  # (eigenvalues ≈ ±2i: the forcing's)
+    assert _modal_exponentials(jordan, N, 2.0, B, [1.0]) is None
+    assert _modal_exponentials(resonant, N, 2.0, B, [1.0]) is None
+    assert _modal_exponentials(np.array([[-1.0, 0.5], [0.0, -2.0]]), N, 2.0, B, [1.0]) is not None
 
 
 @pytest.mark.parametrize("model, omega, params, variant", [
@@ -209,13 +249,15 @@ def test_sensitivities_the_same_with_and_without_the_modal_form(model, omega, pa
     from pwlreduce.sensitivity import _modal, orbit_sensitivity
 
     got, calls = {}, {}
-    blocks = _modal.blocks
+    exponentials = _modal.exponentials
 
     def counted(*args):
-        calls[cond] = calls.get(cond, 0) + 1
-        return blocks(*args)
+        got_ = exponentials(*args)
+        if got_ is not None:
+            calls[cond] = calls.get(cond, 0) + 1
+        return got_
 
-    monkeypatch.setattr(_modal, "blocks", counted)
+    monkeypatch.setattr(_modal, "exponentials", counted)
     for cond in ("modal", 0.0):
         if cond == 0.0:
             monkeypatch.setattr(_modal, "COND_MAX", cond)

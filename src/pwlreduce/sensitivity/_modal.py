@@ -22,9 +22,9 @@ callers then take the exponential.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from ..engine._kernels import MODE_MODAL
 
 #: cond(V) above which a region's exponentials are not taken from its modal form (the modal
 #: formulas lose about cond(V) · eps relative)
@@ -35,89 +35,71 @@ SERIES_BELOW = 0.1
 _PHI1 = 1.0 / np.cumprod(np.arange(1.0, 11.0))  # 1/1!, 1/2!, …, 1/10!
 
 
-@dataclass(frozen=True)
-class Modes:
-    """One region's modal form: M = V diag(λ) V⁻¹, the particular solution P (n, nb) and the
-    augmented G's eigenvalues μ = (λ, ν) and inverse eigenvector matrix W⁻¹ (n + nb, n + nb)."""
-
-    lam: np.ndarray
-    V: np.ndarray
-    Vi: np.ndarray
-    P: np.ndarray
-    mu: np.ndarray
-    Wi: np.ndarray
-    U: np.ndarray
-    Ui: np.ndarray
-    nu: np.ndarray
-
-
-class ModalForms:
-    """The modal forms of a runtime form's regions, made on first use (None: no modal form).
-
-    Parameters
-    ----------
-    M : ndarray, shape (R, n, n)
-    N : ndarray, shape (R, n, nb)
-    Lambda : ndarray, shape (nb, nb)
-        ΩΛ, the forcing basis' generator (dφ/dt = ΩΛ φ).
-    """
-
-    def __init__(self, M: np.ndarray, N: np.ndarray, Lambda: np.ndarray):
-        self.M, self.N = M, N
-        self.nu, self.U = np.linalg.eig(Lambda)  # (a normal matrix: U is unitary up to scaling)
-        self.Ui = np.linalg.inv(self.U)
-        self._got: dict[int, Modes | None] = {}
-
-    def get(self, r: int) -> Modes | None:
-        if r not in self._got:
-            self._got[r] = self._make(r)
-        return self._got[r]
-
-    def _make(self, r: int) -> Modes | None:
-        M, N, nu, U, Ui = self.M[r], self.N[r], self.nu, self.U, self.Ui
-        lam, V = np.linalg.eig(M)
-        if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(V))) or np.linalg.cond(V) > COND_MAX:
-            return None
-        Vi = np.linalg.inv(V)
-        den = lam[:, None] - nu[None, :]
-        size = max(1.0, float(np.max(np.abs(lam), initial=0.0)), float(np.max(np.abs(nu), initial=0.0)))
-        if den.size and float(np.min(np.abs(den))) <= 1e-9 * size:
-            return None  # (a mode at a forcing frequency: no periodic particular solution)
-        P = (V @ (-(Vi @ N @ U) / den) @ Ui).real
-        n, nb = M.shape[0], nu.size
-        Wi = np.zeros((n + nb, n + nb), dtype=complex)
-        Wi[:n, :n] = Vi
-        Wi[:n, n:] = -Vi @ P
-        Wi[n:, n:] = Ui
-        return Modes(lam, V, Vi, P, np.concatenate([lam, nu]), Wi, U, Ui, nu)
+def forcing_modes(omega: float, n_harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """(ν (nb,), U (nb, nb)) with ΩΛ = U diag(ν) Uᴴ, U unitary: the forcing basis
+    (1, cos Ωt, sin Ωt, …, sin KΩt) has ν = 0 and ±i hΩ, with the eigenvectors (e_cos ∓ i e_sin)/√2
+    of each harmonic's rotation block (:func:`pwlreduce.system.forcing.derivative_matrix`)."""
+    nb = 1 + 2 * n_harmonics
+    nu = np.zeros(nb, dtype=complex)
+    U = np.zeros((nb, nb), dtype=complex)
+    U[0, 0] = 1.0
+    for h in range(1, n_harmonics + 1):
+        c, sn = 2 * h - 1, 2 * h
+        nu[c], nu[sn] = 1j * h * omega, -1j * h * omega
+        U[c, c], U[sn, c] = 1 / np.sqrt(2), -1j / np.sqrt(2)
+        U[c, sn], U[sn, sn] = 1 / np.sqrt(2), 1j / np.sqrt(2)
+    return nu, U
 
 
 def divided_differences(lam: np.ndarray, mu: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """F_ij(τ) = ∫₀^τ e^{λ_i (τ−u)} e^{μ_j u} du for every τ: shape (J, n, m)."""
-    tau = np.asarray(tau, dtype=float)
-    d = lam[:, None] - mu[None, :]
-    x = d[None] * tau[:, None, None]
-    el = np.exp(lam[None, :, None] * tau[:, None, None])
-    em = np.exp(mu[None, None, :] * tau[:, None, None])
-    small = np.abs(x) < SERIES_BELOW
-    phi1 = np.zeros_like(x)
-    for c in _PHI1[::-1]:  # (Horner)
-        phi1 = phi1 * x + c
+    """F_ij(τ) = ∫₀^τ e^{λ_i (τ−u)} e^{μ_j u} du for each job: λ (J, n), μ (J, m) whose first n
+    are λ (the augmented G's), τ (J,); shape (J, n, m)."""
+    n = lam.shape[1]
+    d = lam[:, :, None] - mu[:, None, :]
+    el = np.exp(tau[:, None] * lam)[:, :, None]
+    em = np.exp(tau[:, None] * mu)[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
-        far = (el - em) / d[None]
-    return np.where(small, tau[:, None, None] * em * phi1, far)
+        F = (el - em) / d
+    i = np.arange(n)
+    F[:, i, i] = tau[:, None] * el[:, :, 0]  # (μ_i = λ_i: τ e^{λ_i τ})
+    # (other pairs near coincidence, λ_i ≈ μ_j: the series, on those entries alone)
+    x = d * tau[:, None, None]
+    small = np.abs(x) < SERIES_BELOW
+    small[:, i, i] = False
+    if small.any():
+        xs = x[small]
+        phi1 = np.zeros_like(xs)
+        for c in _PHI1[::-1]:  # (Horner)
+            phi1 = phi1 * xs + c
+        F[small] = np.broadcast_to(tau[:, None, None] * em, F.shape)[small] * phi1
+    return F
 
 
-def blocks(md: Modes, B: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(e^{M τ} (J, n, n), X_p(τ) (J, P, n, n + nb), the z rows of e^{G τ} (J, n, n + nb)) at the
-    times τ (J,), for the blocks B (P, n, n + nb) = [M'_p, N'_p] (see the module)."""
+def exponentials(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, B: np.ndarray, tau: np.ndarray):
+    """(e^{M τ} (J, n, n), X_p(τ) (J, P, n, n + nb), the z rows of e^{G τ} (J, n, n + nb)) for jobs
+    in the regions ``regions`` (J,) over the times τ (J,), with B (J, P, n, n + nb) = [M'_p, N'_p]
+    of each job's region (see the module), from the engine's region data ``data``
+    (``ExactRun.data``) and the forcing modes (ν, U) (:func:`forcing_modes`); None if one of the
+    regions is not modal there or has cond(V) > :data:`COND_MAX`."""
+    if not (np.all(data.mode[regions] == MODE_MODAL) and np.all(data.cond[regions] <= COND_MAX)):
+        return None
     tau = np.asarray(tau, dtype=float)
-    n = md.V.shape[0]
-    BW = np.concatenate([B[:, :, :n] @ md.V, (B[:, :, :n] @ md.P + B[:, :, n:]) @ md.U], axis=2)
-    C = md.Vi @ BW  # (P, n, m): V⁻¹ B_p W
-    F = divided_differences(md.lam, md.mu, tau)  # (J, n, m)
-    X = (md.V @ (C[None] * F[:, None]) @ md.Wi).real
-    E = ((md.V[None] * np.exp(np.outer(tau, md.lam))[:, None, :]) @ md.Vi).real
-    eL = ((md.U[None] * np.exp(np.outer(tau, md.nu))[:, None, :]) @ md.Ui).real
-    Gz = np.concatenate([E, md.P @ eL - E @ md.P], axis=2)
+    lam, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
+    J, n = lam.shape
+    nb = nu.size
+    Ui = U.conj().T
+    # G = W diag(μ) W⁻¹: μ = (λ, ν), W = [[V, P U], [0, U]], W⁻¹ = [[V⁻¹, −V⁻¹ P], [0, Uᴴ]]
+    mu = np.concatenate([lam, np.broadcast_to(nu, (J, nb))], axis=1)
+    Wi = np.zeros((J, n + nb, n + nb), dtype=complex)
+    Wi[:, :n, :n] = Vi
+    Wi[:, :n, n:] = -Vi @ P
+    Wi[:, n:, n:] = Ui
+    BM = B[..., :n]
+    BW = np.concatenate([BM @ V[:, None], (BM @ P[:, None] + B[..., n:]) @ U], axis=3)
+    C = Vi[:, None] @ BW  # (J, P, n, m): V⁻¹ B_p W
+    F = divided_differences(lam, mu, tau)
+    X = (V[:, None] @ (C * F[:, None]) @ Wi[:, None]).real
+    E = ((V * np.exp(tau[:, None] * lam)[:, None, :]) @ Vi).real
+    eL = ((U * np.exp(tau[:, None] * nu)[:, None, :]) @ Ui).real
+    Gz = np.concatenate([E, P @ eL - E @ P], axis=2)
     return E, X, Gz

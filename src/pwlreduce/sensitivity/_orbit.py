@@ -1963,7 +1963,8 @@ class _Propagated:
         K = self.r.size
         self.Z = np.concatenate([self.z, rt.phi(self.t[:-1])], axis=1)  # (z, φ) at each segment's start
         self._H: dict[int, np.ndarray] = {}
-        self._modes = _modal.ModalForms(rt.M, rt.N, rt.Lambda)
+        self._data = run.data  # (the engine's region data: the modal regions' eigen-decompositions)
+        self._forcing_modes = _modal.forcing_modes(rt.omega, rt.n_harmonics)
         E, X, _ = self.exponentials(np.arange(K), np.diff(self.t))
         self.E = E
         self.F = X[..., :n]  # (K, P, n, n): the Fréchet parts L(M Δ, M' Δ)
@@ -1995,19 +1996,13 @@ class _Propagated:
         H_r τ (scipy takes each of the stack as alone)."""
         n, P, m = self.n, self.P, self.n + self.rt.n_basis
         regions = self.r[seg]
+        B = np.zeros((seg.size, P, n, m))
+        for q, d in enumerate(self.rows):
+            B[:, q, :, :n], B[:, q, :, n:] = d["M"][regions], d["N"][regions]
+        got = _modal.exponentials(self._data, *self._forcing_modes, regions, B, tau)
+        if got is not None:
+            return got
         E, X, Gz = np.empty((seg.size, n, n)), np.empty((seg.size, P, n, m)), np.empty((seg.size, n, m))
-        modes = {int(r): self._modes.get(int(r)) for r in np.unique(regions)}
-        if all(md is not None for md in modes.values()):
-            for r, md in modes.items():
-                assert md is not None
-                idx = np.flatnonzero(regions == r)
-                B = (
-                    np.stack([np.concatenate([d["M"][r], d["N"][r]], axis=1) for d in self.rows])
-                    if P
-                    else np.zeros((0, n, m))
-                )
-                E[idx], X[idx], Gz[idx] = _modal.blocks(md, B, tau[idx])
-            return E, X, Gz
         Y = scipy.linalg.expm(np.stack([self.matrix(int(r)) * tt for r, tt in zip(regions, tau)]))
         E[:] = Y[:, :n, :n]
         for q in range(P):
