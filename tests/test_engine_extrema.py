@@ -21,6 +21,13 @@ from pwlreduce.reduction.build import build_model
 OPTS = ShootingOptions(tol=1e-12)
 
 
+def _example(name):
+    """(ε, build) of a shipped example system file."""
+    from pwlreduce.examples import example_path
+
+    return orbit_mod._builder(None, str(example_path(name)))
+
+
 def _orbit(model, omega, variant="full", k=1):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -47,6 +54,10 @@ CASES = [
     ("bilinear-damping", 0.9, "auto"),
     ("half-car", 8.0, "auto"),  # (two lifted fast states have their minima at kinks: the grid decides)
     (random_hinge_builder(3, n_elements=3), 1.2, "full"),
+    # (the deflection x1's extrema are at the damper's crossings, where ẋ1 = x2 − y2 is the switching
+    # function itself: smooth extrema at a crossing; the auto ROM's y2 has a corner at one)
+    (_example("quarter_car_bump.toml"), 0.9, "full"),
+    (_example("quarter_car_bump.toml"), 0.9, "auto"),
 ]
 
 
@@ -90,14 +101,37 @@ def test_a_tie_is_left_to_the_grid():
     assert all(len(f) == 2 for f in f_eng.values())
 
 
-def test_a_kink_is_left_to_the_grid():
-    """The half car's auto ROM: y1's and y3's minima are at crossings where their lifts have a corner."""
+def test_extrema_at_crossings_are_the_grids():
+    """The example quarter car with a bump stop: x1's extrema where the damper switches (ȯ = 0 on
+    both sides: not kinks) and, on the auto ROM, y2's maximum at a corner of its lift (a kink), all
+    settled by the engine with the grid's kind, region and time."""
+    for variant, kinks, at_crossing in (("full", set(), {"x1_max", "x1_min"}), ("auto", {"y2_max"}, {"y2_max"})):
+        rt, orbit, run, T = _orbit(_example("quarter_car_bump.toml"), 0.9, variant)
+        q = len(rt.output_names)
+        _, found, left = orbit_mod._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 1000, "test", range(q))
+        assert left == []
+        assert {f"{key[1]}_{key[2]}" for key, c in found.items() if c[0].kink} == kinks
+        grid = orbit_mod._extrema_values(rt, orbit_mod._Orbit(rt, run, T, 1), run)[1]
+        on_crossing = {key for key, c in found.items() if np.any(run.seg_t == c[0].t)}
+        assert {f"{key[1]}_{key[2]}" for key in on_crossing} == at_crossing
+        for key in on_crossing:
+            assert (found[key][0].kink, found[key][0].region, found[key][0].t) == (
+                grid[key][0].kink, grid[key][0].region, grid[key][0].t,
+            )  # fmt: skip
+
+
+def test_corners_of_the_lifts_are_kinks_as_on_the_grid():
+    """The half car's auto ROM: y1's and y3's minima are at crossings where their lifts have a
+    corner: kinks, at the crossing, in the region entered, as the grid's candidates."""
     rt, orbit, run, T = _orbit("half-car", 8.0, "auto")
     q = len(rt.output_names)
     _, found, left = orbit_mod._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 1000, "test", range(q))
-    assert left and all(rt.output_names[i].startswith("y") for i in left)
-    grid = orbit_mod._extrema_values(rt, orbit_mod._Orbit(rt, run, T, 1), run, left)[1]
-    assert any(c.kink for f in grid.values() for c in f)
+    assert left == []
+    kinks = {key: c[0] for key, c in found.items() if c[0].kink}
+    assert {key[1] for key in kinks} == {"y1", "y3"}
+    grid = orbit_mod._extrema_values(rt, orbit_mod._Orbit(rt, run, T, 1), run)[1]
+    for key, c in kinks.items():
+        assert grid[key][0].kink and (grid[key][0].t, grid[key][0].region) == (c.t, c.region)
 
 
 @pytest.mark.parametrize("model, omega", [("bilinear-damping", 0.9), ("half-car", 8.0)])

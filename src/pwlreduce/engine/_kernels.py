@@ -102,6 +102,11 @@ STATUS_UNBOUNDED = -3
 Z_MAX = 1e290
 Z_MIN = 1e-290
 
+#: the distance |λ_k ∓ i hΩ| of a mode from an excited harmonic, relative to max(ρ, hΩ), at or
+#: below which :func:`modal_prepare` gives the region no modal form (its particular solution
+#: would be a solve with a matrix singular to round-off)
+RESONANT_RATIO = 1e-12
+
 CLS_CLEAR = 0
 CLS_MONOTONE = 1
 CLS_UNRESOLVED = 2
@@ -1793,12 +1798,17 @@ def _modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
                 continue
             w = h * omega
             ratio = np.inf
+            near = np.inf
             for k in range(n):
                 den = max(abs(lam[r, k]), w, 1e-9 * rho)
                 dist = min(abs(lam[r, k] - 1j * w), abs(lam[r, k] + 1j * w))
                 ratio = min(ratio, dist / den if den > 0.0 else 0.0)
+                near = min(near, dist)
             sep[r] = min(sep[r], ratio)
-            if not sep[r] > 0.0:
+            if not (sep[r] > 0.0 and near > RESONANT_RATIO * max(rho, w)):
+                # (a mode at the harmonic to round-off, as a singular M_r with a constant term: no
+                # particular solution to solve for; sep 0 sends the region to the ladder)
+                sep[r] = 0.0
                 continue
             for i in range(n):
                 for l in range(n):

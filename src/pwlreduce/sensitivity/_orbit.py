@@ -19,6 +19,7 @@ from ..engine._kernels import (
     EXT_K_MAX,
     EXT_K_MIN,
     EXT_KIND_ACROSS,
+    EXT_KIND_BOUNDARY,
     EXT_KIND_ROOT,
     EXT_R_MAX,
     EXT_R_MIN,
@@ -1434,32 +1435,45 @@ def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dic
         return {}, {}, list(which)
     seg_t = np.append(np.asarray(run.seg_t, dtype=float), T)
     seg_r = np.asarray(run.seg_r, dtype=np.int64)
-    jobs, left = [], []
+    jobs, points, left = [], [], []
     for i in which:
-        mine = []
+        mine, at = [], []
         for sign, tag, (ct, cr, ck, c2), best in (
             (1.0, "max", (EXT_T_MAX, EXT_R_MAX, EXT_K_MAX, EXT_2ND_MAX), chk.maxima[i]),
             (-1.0, "min", (EXT_T_MIN, EXT_R_MIN, EXT_K_MIN, EXT_2ND_MIN), chk.minima[i]),
         ):
             t, r, kind = float(ext[i, ct]), int(ext[i, cr]), int(ext[i, ck])
             engine_value = float(omax[i] if sign > 0 else omin[i])
-            g = int(np.searchsorted(seg_t, t, side="right") - 1) if 0.0 < t < T else -1
-            if (
-                kind in (EXT_KIND_ROOT, EXT_KIND_ACROSS)
-                and 0 <= g < seg_r.size
-                and seg_r[g] == r
+            if not (
+                0.0 < t < T
                 and sign * ext[i, c2] < sign * best - band[i]  # (no tie, no other place near it)
                 and abs(best - engine_value) <= 1e-8 * scale[i]  # (the base run's extremum)
             ):
+                continue
+            if kind == EXT_KIND_BOUNDARY:  # (at a crossing: a zero of ȯ there, or a corner)
+                c = _extremum_at_crossing(rt, run, i, sign, t, T)
+                if c is not None:
+                    at.append((i, tag, c, engine_value))
+                continue
+            g = int(np.searchsorted(seg_t, t, side="right") - 1)
+            if kind in (EXT_KIND_ROOT, EXT_KIND_ACROSS) and 0 <= g < seg_r.size and seg_r[g] == r:
                 mine.append((i, sign, tag, t, r, seg_t[g], seg_t[g + 1], engine_value, kind == EXT_KIND_ACROSS))
-        if len(mine) == 2:
+        if len(mine) + len(at) == 2:
             jobs.extend(mine)
+            points.extend(at)
         else:
             left.append(i)
     values: dict[str, float] = {}
     found_all: dict = {}
+    for i, tag, c, engine_value in points:
+        if abs(c.value - engine_value) > 1e-8 * scale[i]:
+            left.append(i)
+            continue
+        values[f"{rt.output_names[i]}_{tag}"] = engine_value
+        values[f"{rt.output_names[i]}_t_{tag}"] = float(c.t)
+        found_all[i, rt.output_names[i], tag] = [c]
     if not jobs:
-        return values, found_all, left
+        return _settled(rt, values, found_all, left)
     # (a root of ȯ is located to the event tolerance, as Newton would; a step's start where ȯ
     # changed sign within its round-off band is polished by Newton in its segment)
     regions = np.array([j[4] for j in jobs], dtype=np.int64)
@@ -1481,12 +1495,57 @@ def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dic
         values[f"{oname}_{tag}"] = engine_value
         values[f"{oname}_t_{tag}"] = float(c.t)
         found_all[i, oname, tag] = [c]
+    return _settled(rt, values, found_all, left)
+
+
+def _settled(rt, values: dict, found_all: dict, left: list) -> tuple[dict, dict, list[int]]:
+    """(values, found_all, left) without the outputs ``left`` (both of their extrema go to the grid)."""
     for i in set(left):
         for tag in ("max", "min"):
             found_all.pop((i, rt.output_names[i], tag), None)
             values.pop(f"{rt.output_names[i]}_{tag}", None)
             values.pop(f"{rt.output_names[i]}_t_{tag}", None)
     return values, found_all, sorted(set(left))
+
+
+def _extremum_at_crossing(rt: PWAModel, run: ExactRun, i: int, sign: float, t: float, T: float) -> _Extremum | None:
+    """The extremum (sign +1: maximum) of output i that the engine reached at the crossing of the
+    base run ``run`` at about t, as the grid's candidates at a crossing have it: the state at the
+    crossing and the region entered; a corner (``kink``) where σȯ goes from > 0 to < 0 across it,
+    a smooth extremum where ȯ is zero to round-off on both sides (ȯ_i is the switching function
+    itself, as the deflection of a damper switching on its rate).  None (the grid decides) where the
+    output jumps there, or its rates are neither."""
+    seg_t = np.asarray(run.seg_t, dtype=float)
+    if seg_t.size < 2:
+        return None
+    k = int(np.argmin(np.abs(seg_t[1:] - t))) + 1
+    if abs(seg_t[k] - t) > 1e-9 * T:
+        return None
+    tc, rb, ra = float(seg_t[k]), int(run.seg_r[k - 1]), int(run.seg_r[k])
+    z = np.asarray(run.seg_z[k], dtype=float)
+    ph = rt.phi(tc)
+    dph = rt.Lambda @ ph
+    side = {}
+    for r in (rb, ra):
+        L, K = rt.L[r, i], rt.K[r, i]
+        f = rt.M[r] @ z + rt.N[r] @ ph
+        size = float(np.abs(L) @ np.abs(z) + np.abs(K) @ np.abs(ph))
+        # (the rate's terms before they cancel: ȯ = L (M z + N φ) + K ΩΛ φ)
+        rate_size = float(
+            np.abs(L) @ (np.abs(rt.M[r]) @ np.abs(z) + np.abs(rt.N[r]) @ np.abs(ph)) + np.abs(K) @ np.abs(dph)
+        )
+        side[r] = (float(L @ z + K @ ph), sign * float(L @ f + K @ dph), size, rate_size)
+    (ob, db, sb, rsb), (oa, da, sa, rsa) = side[rb], side[ra]
+    if abs(oa - ob) > OUTPUT_JUMP_RTOL * max(sa, sb, 1e-300):
+        return None  # (a jump of the lift: one-sided extrema, the grid's)
+    round_off = 1e3 * np.finfo(float).eps
+    if abs(db) <= round_off * rsb and abs(da) <= round_off * rsa:
+        kink = False
+    elif db > 1e-8 * rsb and da < -1e-8 * rsa:
+        kink = True
+    else:
+        return None
+    return _Extremum(oa, tc, ra, kink, z.copy())
 
 
 def orbit_values(

@@ -1,0 +1,135 @@
+"""Held-out check of the sensitivities' engine-located extrema and modal exponentials.
+
+On ``bench/holdout/payload_car.toml`` (a quarter car carrying a payload on a soft mount with a
+stop: four slow and two fast states, two elements; written for this check and used by no test),
+for the full model and the ``auto`` and ``min`` ROMs at Ω = 0.6, 1.0, 1.5, 2.2:
+
+- the extrema from the engine's places (``_orbit.orbit_extrema``) against the 400-point grid's
+  (``_orbit._extrema_values``): the values (the engine's, both) and the largest difference of
+  their times, and the outputs the engine leaves to the grid (ties, kinks, jumps);
+- every derivative of :func:`pwlreduce.sensitivity.orbit_sensitivity` in ``k_b``, ``c_plus``,
+  ``gap`` and ε against Richardson-extrapolated central differences of re-shot orbits (steps h,
+  h/2, h/4, h = 1e-3 |p|): the largest difference relative to the largest derivative of that
+  parameter, for the extrema's values and the Floquet multiplier, and for the extrema's times;
+- the same derivatives with the regions' modal exponentials and with scipy's exponential of the
+  block matrices (``_modal.COND_MAX = 0``): their largest relative difference;
+- the cost: ``orbit_sensitivity`` (one parameter) / the orbit solve (build from the file's builder +
+  shoot), best of 15 alternated calls each.
+
+It also found that ``modal_prepare`` raised numpy's ``LinAlgError`` on the ``auto`` ROM's regions
+whose M is singular with a constant term in the forcing (a traceback from ``shoot``): such a
+region now has no modal form and runs on the engine's ladder.
+
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/holdout_sensitivity_extrema.py
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from pwlreduce._util import richardson
+from pwlreduce.models.catalog import load
+from pwlreduce.periodic import ShootingOptions, shoot
+from pwlreduce.reduction import build_model
+from pwlreduce.sensitivity import _modal, orbit_sensitivity, orbit_values
+from pwlreduce.sensitivity import _orbit as O
+
+SYSTEM = Path(__file__).resolve().parent / "holdout" / "payload_car.toml"
+OMEGAS = (0.6, 1.0, 1.5, 2.2)
+VARIANTS = ("full", "auto", "min")
+PARAMS = ("k_b", "c_plus", "gap", "eps")
+OPTS = ShootingOptions(tol=1e-12)
+
+
+def _reference(omega, variant, param, p0, eps, z0, h_rel=1e-3) -> dict:
+    h = h_rel * abs(p0)
+    d = []
+    for hh in (h, h / 2, h / 4):
+        v = []
+        for sg in (1, -1):
+            p = p0 + sg * hh
+            e, vals = (p, None) if param == "eps" else (eps, {param: p})
+            v.append(orbit_values(None, omega, variant, eps=e, values=vals, z0=z0, system_file=SYSTEM)[0])
+        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
+    return {k: float(richardson([np.array(x[k]) for x in d])) for k in d[0]}
+
+
+def _system():
+    """The held-out system, read from its file (what the orbit solve of the cost includes too)."""
+    return load(system_file=str(SYSTEM), symbolic=False).system
+
+
+def _places(omega, variant):
+    model = build_model(_system(), variant, 1)
+    rt = model.runtime(omega)
+    orbit = shoot(model, omega, None, options=OPTS)
+    T = rt.period
+    run = O.base_run(rt, T, orbit.z0, OPTS, 1, "holdout")
+    eng_v, _ = O.orbit_extrema(rt, run, T, 1, orbit.z0, OPTS.method, 1000, "holdout")
+    grid_v, _ = O._extrema_values(rt, O._Orbit(rt, run, T, 1), run)
+    _, _, left = O._engine_extrema(rt, run, T, orbit.z0, OPTS.method, 1000, "holdout", range(len(rt.output_names)))
+    same = all(eng_v[k] == grid_v[k] for k in grid_v if "_t_" not in k)
+    dt = max(abs(eng_v[k] - grid_v[k]) for k in grid_v if "_t_" in k) / T
+    return same, dt, [rt.output_names[i] for i in left]
+
+
+def _cost(omega, variant) -> float:
+    eps, build = O._builder(None, SYSTEM)  # (the sensitivities' builder: the file read once)
+    best = {"orbit": np.inf, "forward": np.inf}
+    for _ in range(15):
+        O._BUILT.clear()
+        t0 = time.perf_counter()
+        shoot(build_model(build(eps, {}), variant, 1), omega, None, options=OPTS)
+        best["orbit"] = min(best["orbit"], time.perf_counter() - t0)
+        O._BUILT.clear()
+        t0 = time.perf_counter()
+        orbit_sensitivity(None, omega, ["c_plus"], variant, system_file=SYSTEM)
+        best["forward"] = min(best["forward"], time.perf_counter() - t0)
+    return best["forward"] / best["orbit"]
+
+
+def main() -> None:
+    warnings.simplefilter("ignore")
+    print(f"held out: {SYSTEM.name}\n")
+    print(
+        "| Ω | variant | extrema: values equal, max |Δt|/T, left to the grid | max rel. error: values, Floquet | times | modal vs expm | forward / orbit |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for omega in OMEGAS:
+        for variant in VARIANTS:
+            same, dt, left = _places(omega, variant)
+            O._BUILT.clear()
+            s = orbit_sensitivity(None, omega, list(PARAMS), variant, system_file=SYSTEM)
+            keep = _modal.COND_MAX
+            _modal.COND_MAX = 0.0
+            O._BUILT.clear()
+            s_expm = orbit_sensitivity(None, omega, list(PARAMS), variant, system_file=SYSTEM)
+            _modal.COND_MAX = keep
+            err_v = err_t = err_m = 0.0
+            eps = s.parameter_values["eps"]
+            for p in PARAMS:
+                ref = _reference(omega, variant, p, s.parameter_values[p], eps, s.orbit.z0)
+                got = s.derivatives[p]
+                scale = max(abs(ref[k]) for k in got if "_t_" not in k and k != "period")
+                tscale = max([abs(ref[k]) for k in got if "_t_" in k] + [1e-300])
+                for k, v in got.items():
+                    if k == "period":
+                        continue
+                    if "_t_" in k:
+                        err_t = max(err_t, abs(v - ref[k]) / tscale)
+                    else:
+                        err_v = max(err_v, abs(v - ref[k]) / scale)
+                    err_m = max(err_m, abs(v - s_expm.derivatives[p][k]) / (tscale if "_t_" in k else scale))
+            ratio = _cost(omega, variant)
+            print(
+                f"| {omega:g} | {variant} | {same}, {dt:.1e}, {', '.join(left) or '—'} | {err_v:.1e} | {err_t:.1e} "
+                f"| {err_m:.1e} | {ratio:.2f} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
