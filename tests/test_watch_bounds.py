@@ -95,11 +95,14 @@ def test_output_room_holds_on_dense_samples(seed):
         tau = taus[i]
         D, B, sp = _terms(lam, c * lam, dg, c, g, omega, nh, tau, t + tau, 1.0)
         assert sp[6] == pytest.approx(o[i], rel=1e-12, abs=1e-12)
-        hr = K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, omax[0], omin[0])
-        if hr > 0.0:
-            hits += 1
-            seg = o[(taus > tau) & (taus <= tau + min(hr, 2.0 - tau))]
-            assert np.all(seg < omax[0]) and np.all(seg > omin[0])
-        # a range the output already touches leaves no room
-        assert K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, o[i], omin[0]) == 0.0
+        # (band 0: the round-off band alone; a band b: o stays b inside the range, where no candidate
+        # within b of the running extrema can hide)
+        for band in (0.0, 0.05 * (omax[0] - omin[0])):
+            hr = K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, band, omax[0], omin[0])
+            if hr > 0.0:
+                hits += 1
+                seg = o[(taus > tau) & (taus <= tau + min(hr, 2.0 - tau))]
+                assert np.all(seg < omax[0] - band) and np.all(seg > omin[0] + band)
+            # a range the output already touches leaves no room
+            assert K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, band, o[i], omin[0]) == 0.0
     assert hits > 0
