@@ -54,24 +54,16 @@ def forcing_modes(omega: float, n_harmonics: int) -> tuple[np.ndarray, np.ndarra
 def divided_differences(lam: np.ndarray, mu: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """F_ij(τ) = ∫₀^τ e^{λ_i (τ−u)} e^{μ_j u} du for each job: λ (J, n), μ (J, m) whose first n
     are λ (the augmented G's), τ (J,); shape (J, n, m)."""
-    n = lam.shape[1]
     d = lam[:, :, None] - mu[:, None, :]
-    el = np.exp(tau[:, None] * lam)[:, :, None]
     em = np.exp(tau[:, None] * mu)[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
-        F = (el - em) / d
-    i = np.arange(n)
-    F[:, i, i] = tau[:, None] * el[:, :, 0]  # (μ_i = λ_i: τ e^{λ_i τ})
-    # (other pairs near coincidence, λ_i ≈ μ_j: the series, on those entries alone)
+        F = (np.exp(tau[:, None] * lam)[:, :, None] - em) / d
+    # (near λ_i = μ_j, as on the diagonal of the (λ, λ) block or over a short τ: the series)
     x = d * tau[:, None, None]
-    small = np.abs(x) < SERIES_BELOW
-    small[:, i, i] = False
-    if small.any():
-        xs = x[small]
-        phi1 = np.zeros_like(xs)
-        for c in _PHI1[::-1]:  # (Horner)
-            phi1 = phi1 * xs + c
-        F[small] = np.broadcast_to(tau[:, None, None] * em, F.shape)[small] * phi1
+    phi1 = np.full_like(x, _PHI1[-1])
+    for c in _PHI1[-2::-1]:  # (Horner)
+        phi1 = phi1 * x + c
+    F = np.where(np.abs(x) < SERIES_BELOW, tau[:, None, None] * em * phi1, F)
     return F
 
 

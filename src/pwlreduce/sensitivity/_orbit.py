@@ -1135,7 +1135,8 @@ def _solve_orbit_derivative(orbit: PeriodicOrbit, dF: np.ndarray) -> np.ndarray:
 
 
 def _check_periodic(s_end: np.ndarray, dz: np.ndarray) -> None:
-    if not np.allclose(s_end, dz, rtol=1e-6, atol=1e-9 * max(1.0, float(np.max(np.abs(dz))))):
+    atol = 1e-9 * max(1.0, float(np.max(np.abs(dz))))
+    if not np.all(np.abs(s_end - dz) <= atol + 1e-6 * np.abs(dz)):  # (np.allclose's test, without its overhead)
         raise ConvergenceError(
             f"orbit_sensitivity: the orbit's sensitivity is not periodic (|s(kT) − s(0)| = "
             f"{float(np.max(np.abs(s_end - dz))):.3g}): the orbit or its switching is not resolved"
