@@ -21,10 +21,16 @@ whose M is singular with a constant term in the forcing (a traceback from ``shoo
 region now has no modal form and runs on the engine's ladder.
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/holdout_sensitivity_extrema.py
+        [--system FILE --params P …]
+
+(the other held-out files, written for earlier checks and in no test: ``--system
+bench/holdout/stiff_damp.toml --params k_minus c_plus delta eps`` and ``--system
+bench/holdout/deadzone_mount.toml --params k_b c_plus delta eps``).
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 import warnings
 from pathlib import Path
@@ -93,6 +99,12 @@ def _cost(omega, variant) -> float:
 
 
 def main() -> None:
+    global SYSTEM, PARAMS
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--system", default=str(SYSTEM))
+    ap.add_argument("--params", nargs="+", default=list(PARAMS))
+    args = ap.parse_args()
+    SYSTEM, PARAMS = Path(args.system), tuple(args.params)
     warnings.simplefilter("ignore")
     print(f"held out: {SYSTEM.name}\n")
     print(
