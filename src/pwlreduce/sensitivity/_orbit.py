@@ -1415,12 +1415,13 @@ def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dic
 
     One more run of the orbit (not recorded) folds every local extremum within the tie band
     b_i = ``TIE_RTOL`` max(|max o_i|, |min o_i|) of the final ones into the running extrema and
-    keeps their places (:func:`pwlreduce.engine.exact.extrema_ext`).  An extremum is settled when
-    the engine reached it at a zero of ȯ_i inside a modal step (a root, or a step's start where
-    ȯ_i changed sign within its round-off band) and no other place comes within b_i of it (not a
-    tie, nor a segment's end or a mark: a kink or a jump of a lift at a crossing, an extremum at
-    t = 0 are left to the grid).  Its time is then polished by :func:`_newton_extrema` in the base
-    run's segment and checked against the engine's value, as :meth:`_Orbit.select` does.
+    keeps their places (:func:`pwlreduce.engine.exact.extrema_ext`).  An extremum is settled when no
+    other place comes within b_i of it (no tie) and the engine reached it either at a zero of ȯ_i
+    inside a modal step (a root, or a step's start where ȯ_i changed sign within its round-off
+    band: then polished by :func:`_newton_extrema` in the base run's segment) or at a crossing of
+    the base run where :func:`_extremum_at_crossing` classifies it (a smooth extremum or a corner).
+    Both are checked against the engine's value, as :meth:`_Orbit.select` does.  A tie, a jump of a
+    lift, an extremum at t = 0 or in a ladder region is left to the grid.
     """
     omax, omin = np.asarray(run.maxima, dtype=float), np.asarray(run.minima, dtype=float)
     if not (np.all(np.isfinite(omax)) and np.all(np.isfinite(omin))) or run.seg_t.size == 0:
