@@ -31,37 +31,28 @@ bench/holdout/deadzone_mount.toml --params k_b c_plus delta eps``).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from pwlreduce._util import richardson
-from pwlreduce.models.catalog import load
-from pwlreduce.periodic import ShootingOptions, shoot
-from pwlreduce.reduction import build_model
-from pwlreduce.sensitivity import _modal, orbit_sensitivity, orbit_values
-from pwlreduce.sensitivity import _orbit as O
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+from systems import richardson_reference  # noqa: E402  (the sensitivity tests' reference)
+
+from pwlreduce.models.catalog import load  # noqa: E402
+from pwlreduce.periodic import ShootingOptions, shoot  # noqa: E402
+from pwlreduce.reduction import build_model  # noqa: E402
+from pwlreduce.sensitivity import _modal, orbit_sensitivity  # noqa: E402
+from pwlreduce.sensitivity import _orbit as O  # noqa: E402
 
 SYSTEM = Path(__file__).resolve().parent / "holdout" / "payload_car.toml"
 OMEGAS = (0.6, 1.0, 1.5, 2.2)
 VARIANTS = ("full", "auto", "min")
 PARAMS = ("k_b", "c_plus", "gap", "eps")
 OPTS = ShootingOptions(tol=1e-12)
-
-
-def _reference(omega, variant, param, p0, eps, z0, h_rel=1e-3) -> dict:
-    h = h_rel * abs(p0)
-    d = []
-    for hh in (h, h / 2, h / 4):
-        v = []
-        for sg in (1, -1):
-            p = p0 + sg * hh
-            e, vals = (p, None) if param == "eps" else (eps, {param: p})
-            v.append(orbit_values(None, omega, variant, eps=e, values=vals, z0=z0, system_file=SYSTEM)[0])
-        d.append({k: (v[0][k] - v[1][k]) / (2 * hh) for k in v[0]})
-    return {k: float(richardson([np.array(x[k]) for x in d])) for k in d[0]}
 
 
 def _system():
@@ -124,7 +115,9 @@ def main() -> None:
             err_v = err_t = err_m = 0.0
             eps = s.parameter_values["eps"]
             for p in PARAMS:
-                ref = _reference(omega, variant, p, s.parameter_values[p], eps, s.orbit.z0)
+                ref = richardson_reference(
+                    None, omega, p, variant, s.parameter_values[p], eps, s.orbit.z0, 1e-3, system_file=SYSTEM
+                )
                 got = s.derivatives[p]
                 scale = max(abs(ref[k]) for k in got if "_t_" not in k and k != "period")
                 tscale = max([abs(ref[k]) for k in got if "_t_" in k] + [1e-300])
