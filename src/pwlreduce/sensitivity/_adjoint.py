@@ -27,6 +27,7 @@ from ._orbit import (
     jump_saltations,
     orbit_extrema,
     orbit_sensitivity,
+    with_run,
 )
 
 __all__ = ["OrbitGradient", "orbit_gradient"]
@@ -172,8 +173,7 @@ def orbit_gradient(
     rt, k = pb.rt, pb.k
     i_out, tag = _objective(rt, objective)
     options = options or ShootingOptions(tol=1e-12)
-    orbit = shoot(pb.base, omega, z0, n_periods=k, options=options, dense_output=True)
-    run0 = orbit.run  # (the orbit's own run: segments, extrema)
+    orbit = shoot(pb.base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
     T = k * rt.period
     n, q = rt.n_states, len(rt.output_names)
@@ -210,7 +210,8 @@ def orbit_gradient(
 
     try:
         # (the shooting's own last run where it has one: the same run to the bit; else one run)
-        run = run0 if run0 is not None and run0.status == 0 else base_run(rt, T, orbit.z0, options, k, who)
+        # (the orbit recorded, with the extrema's places)
+        run = base_run(rt, T, orbit.z0, options, k, who, extrema=(orbit.maxima, orbit.minima))
     except SlidingOrbitError as exc:  # (a sliding orbit of the discontinuous ROM)
         return forward_gradient(str(exc))
     kinds, s_ev = run.raw_events[3], np.asarray(run.raw_events[2], dtype=np.int64)
@@ -341,6 +342,6 @@ def orbit_gradient(
         parameter_values=dict(pb.p0),
         gradient=grad,
         adjoint=mu,
-        orbit=orbit,
+        orbit=with_run(orbit, run),
         notes=notes,
     )

@@ -16,6 +16,7 @@ from .._util import richardson as _richardson
 from ..engine._kernels import (
     EXT_2ND_MAX,
     EXT_2ND_MIN,
+    EXT_BAND,
     EXT_K_MAX,
     EXT_K_MIN,
     EXT_KIND_ACROSS,
@@ -23,6 +24,7 @@ from ..engine._kernels import (
     EXT_KIND_ROOT,
     EXT_R_MAX,
     EXT_R_MIN,
+    EXT_SEP,
     EXT_T_MAX,
     EXT_T_MIN,
 )
@@ -1057,8 +1059,7 @@ def orbit_sensitivity(
     )
     base, rt, eps, values, names, p0, k = pb.base, pb.rt, pb.eps, pb.values, pb.names, pb.p0, pb.k
     options = options or ShootingOptions(tol=1e-12)
-    orbit = shoot(base, omega, z0, n_periods=k, options=options, dense_output=True)
-    run0 = orbit.run  # (the orbit's own run: segments, extrema)
+    orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
     T = k * rt.period
     derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
@@ -1068,12 +1069,12 @@ def orbit_sensitivity(
         sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     elif np.count_nonzero(rt.jumps):  # (jump surfaces: the saltation of the segments' path only)
         try:
-            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False, run0=run0)
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, near_grazing=False)
         except SlidingOrbitError as exc:
             return _sliding_sensitivity(pb, orbit, derivs, options, T, float(omega), variant, rel_step, str(exc))
     else:
         try:
-            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who, run0=run0)
+            sens = _SegmentSensitivity(rt, orbit, derivs, options, T, k, who)
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
@@ -1106,7 +1107,13 @@ def orbit_sensitivity(
         "regions' exponentials along the orbit and the crossing times' derivatives",
         "period: kT with T = 2π/Ω does not depend on the parameters (d(kT)/dΩ = −kT/Ω)",
     )
-    return _result(omega, variant, names, p0, values_out, derivatives, bad, dz, dF, orbit, notes)
+    return _result(omega, variant, names, p0, values_out, derivatives, bad, dz, dF, with_run(orbit, base_run), notes)
+
+
+def with_run(orbit: PeriodicOrbit, run: ExactRun) -> PeriodicOrbit:
+    """The orbit with ``run`` (its recorded run over [0, kT] from z₀, extrema from t = 0: the base
+    run of the sensitivities) as its ``run``, as ``shoot(..., dense_output=True)`` gives it."""
+    return orbit if orbit.run is not None or run.status != 0 else replace(orbit, run=run)
 
 
 #: how :func:`orbit_sensitivity` propagates the sensitivities: ``"segments"`` (one exponential of
@@ -1166,7 +1173,11 @@ class _EngineSensitivity:
         w0[n:] = dz.T.reshape(-1)
         self.run2 = run2 = run_exact(aug, 0.0, T, w0, strategy, max_events, False, True, who, extrema_from=0.0)
         _check_periodic(run2.z_end[n:].reshape(P, n).T, dz)
-        self.base_run = run_exact(rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who, extrema_from=0.0)
+        # (the segments' path's base run: the same run, with the extrema's places)
+        self.base_run = run_exact(
+            rt, 0.0, T, orbit.z0, options.method, max_events, False, True, who,
+            extrema_from=0.0, ext_band=_tie_band(orbit.maxima, orbit.minima), ext_sep=_ext_sep(T),
+        )  # fmt: skip
         q = len(rt.output_names)
         _check_grazing(rt, self.base_run, run2, q, rt.n_surfaces)
 
@@ -1228,13 +1239,11 @@ class _SegmentSensitivity:
             return self.how + ", with the saltation of the sensitivities at each crossing of a jump surface"
         return self.how
 
-    def __init__(self, rt, orbit, derivs, options, T, k, who, near_grazing: bool = True, run0: ExactRun | None = None):
+    def __init__(self, rt, orbit, derivs, options, T, k, who, near_grazing: bool = True):
         self.rt, self.derivs = rt, derivs
         max_events = options.max_events_per_period * k
-        # (the base orbit recorded: the shooting's last run when given, the same run to the bit; else run again)
-        self.base_run = base = (
-            run0 if run0 is not None and run0.status == 0 else base_run(rt, T, orbit.z0, options, k, who)
-        )
+        # (the base orbit recorded, with the places of its extrema for orbit_extrema)
+        self.base_run = base = base_run(rt, T, orbit.z0, options, k, who, extrema=(orbit.maxima, orbit.minima))
         kinds, s_ev = base.raw_events[3], np.asarray(base.raw_events[2], dtype=np.int64)
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
         if near_grazing and np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
@@ -1424,14 +1433,18 @@ def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dic
     lift, an extremum at t = 0 or in a ladder region is left to the grid.
     """
     omax, omin = np.asarray(run.maxima, dtype=float), np.asarray(run.minima, dtype=float)
-    if not (np.all(np.isfinite(omax)) and np.all(np.isfinite(omin))) or run.seg_t.size == 0:
+    band = _tie_band(omax, omin, margin=1.0)
+    if band is None or run.seg_t.size == 0:
         return {}, {}, list(which)
-    scale = np.maximum(np.maximum(np.abs(omax), np.abs(omin)), 1e-300)
-    band = TIE_RTOL * scale
-    chk = run_exact(
-        rt, 0.0, T, z0, method, max_events, False, False, who,
-        extrema_from=0.0, ext_band=band, ext_sep=16 * np.finfo(float).eps * T,
-    )  # fmt: skip
+    scale = band / TIE_RTOL
+    ext = run.extrema_at
+    if ext is not None and np.all(ext[:, EXT_BAND] >= band) and np.all(ext[:, EXT_SEP] >= _ext_sep(T)):
+        chk = run  # (the base run was made with the band: :func:`base_run` with the orbit's extrema)
+    else:
+        chk = run_exact(
+            rt, 0.0, T, z0, method, max_events, False, False, who,
+            extrema_from=0.0, ext_band=band, ext_sep=_ext_sep(T),
+        )  # fmt: skip
     ext = chk.extrema_at
     if chk.status != 0 or ext is None:
         return {}, {}, list(which)
@@ -1498,6 +1511,21 @@ def _engine_extrema(rt, run, T, z0, method, max_events, who, which) -> tuple[dic
         values[f"{oname}_t_{tag}"] = float(c.t)
         found_all[i, oname, tag] = [c]
     return _settled(rt, values, found_all, left)
+
+
+def _tie_band(maxima, minima, margin: float = 1.0 + 1e-6) -> np.ndarray | None:
+    """The tie band b_i = ``TIE_RTOL`` max(|max o_i|, |min o_i|) (times ``margin``: a run made with
+    the band of another run's extrema of the same orbit, which may differ in the last bits, still
+    covers its own), or None without finite extrema."""
+    omax, omin = np.asarray(maxima, dtype=float), np.asarray(minima, dtype=float)
+    if not (np.all(np.isfinite(omax)) and np.all(np.isfinite(omin))):
+        return None
+    return margin * TIE_RTOL * np.maximum(np.maximum(np.abs(omax), np.abs(omin)), 1e-300)
+
+
+def _ext_sep(T: float) -> float:
+    """Places closer than this in time are one place (``EXT_SEP``): a few ulps of kT."""
+    return 16 * np.finfo(float).eps * T
 
 
 def _settled(rt, values: dict, found_all: dict, left: list) -> tuple[dict, dict, list[int]]:
@@ -1581,12 +1609,10 @@ def orbit_values(
     rt = m.runtime(float(omega))
     options = options or ShootingOptions(tol=1e-12)
     k = int(n_periods)
-    orbit = shoot(m, omega, z0, n_periods=k, options=options, dense_output=True)
-    run = orbit.run  # (the orbit's own run: segments, extrema)
+    orbit = shoot(m, omega, z0, n_periods=k, options=options)
     T = k * rt.period
-    try:
-        if run is None or run.status != 0:  # (k > 1, or a sliding onset: the orbit run again)
-            run = base_run(rt, T, orbit.z0, options, k, "orbit_values")
+    try:  # (the orbit recorded, with the extrema's places)
+        run = base_run(rt, T, orbit.z0, options, k, "orbit_values", extrema=(orbit.maxima, orbit.minima))
     except SlidingOrbitError as exc:
         from ._sliding import SlidingOrbit
 
@@ -1598,7 +1624,7 @@ def orbit_values(
     out, _ = orbit_extrema(rt, run, T, k, orbit.z0, options.method, options.max_events_per_period * k, "orbit_values")
     out["period"] = float(T)
     out["floquet_max_abs"] = float(np.abs(orbit.multipliers).max())
-    return out, orbit
+    return out, with_run(orbit, run)
 
 
 class SlidingOrbitError(DiscontinuousSensitivityError):
@@ -1755,14 +1781,22 @@ def _sliding_sensitivity(pb, orbit, derivs, options, T, omega, variant, rel_step
     return _result(omega, variant, names, pb.p0, values_out, derivatives, bad, so.dz, so.dF, orbit, notes)
 
 
-def base_run(rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str) -> ExactRun:
-    """The orbit over [0, kT] from z0, recorded, with the extrema of its outputs (one engine run).
+def base_run(
+    rt: PWAModel, T: float, z0: np.ndarray, options: ShootingOptions, k: int, who: str, extrema=None
+) -> ExactRun:
+    """The orbit over [0, kT] from z0, recorded, with the extrema of its outputs (one engine run);
+    with ``extrema`` = (maxima, minima) of the orbit (the shooting's) also where the engine reached
+    them, with the tie band (:func:`_tie_band`), so that :func:`orbit_extrema` needs no other run.
 
     A model with jump surfaces whose orbit slides (the kernel stops at a sliding onset) raises
     :class:`DiscontinuousSensitivityError`, naming the surface and the sliding intervals (from the
     Filippov layer's run of the orbit): the sensitivities of a sliding motion are not implemented."""
     max_events = options.max_events_per_period * k
-    run = run_exact(rt, 0.0, T, z0, options.method, max_events, False, True, who, extrema_from=0.0)
+    band = None if extrema is None else _tie_band(*extrema)
+    run = run_exact(
+        rt, 0.0, T, z0, options.method, max_events, False, True, who,
+        extrema_from=0.0, ext_band=band, ext_sep=_ext_sep(T),
+    )  # fmt: skip
     if run.status == 1 and np.count_nonzero(rt.jumps):
         from ..engine.filippov import run_filippov
 
