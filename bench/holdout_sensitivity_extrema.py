@@ -14,7 +14,9 @@ for the full model and the ``auto`` and ``min`` ROMs at Ω = 0.6, 1.0, 1.5, 2.2:
 - the same derivatives with the regions' modal exponentials and with scipy's exponential of the
   block matrices (``_modal.COND_MAX = 0``): their largest relative difference;
 - the cost: ``orbit_sensitivity`` (one parameter) / the orbit solve (build from the file's builder +
-  shoot), best of 15 alternated calls each.
+  shoot), best of 15 alternated calls each, each after an untimed ``gc.collect()`` (as in
+  bench_sensitivity.py: else the cyclic collector's passes, over the objects the accuracy checks
+  left, land on whichever call crosses its thresholds).
 
 It also found that ``modal_prepare`` raised numpy's ``LinAlgError`` on the ``auto`` ROM's regions
 whose M is singular with a constant term in the forcing (a traceback from ``shoot``): such a
@@ -31,6 +33,7 @@ bench/holdout/deadzone_mount.toml --params k_b c_plus delta eps``).
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import time
 import warnings
@@ -79,10 +82,12 @@ def _cost(omega, variant) -> float:
     best = {"orbit": np.inf, "forward": np.inf}
     for _ in range(15):
         O._BUILT.clear()
+        gc.collect()  # (untimed, as in bench_sensitivity.py: the collector's passes not on one case)
         t0 = time.perf_counter()
         shoot(build_model(build(eps, {}), variant, 1), omega, None, options=OPTS)
         best["orbit"] = min(best["orbit"], time.perf_counter() - t0)
         O._BUILT.clear()
+        gc.collect()
         t0 = time.perf_counter()
         orbit_sensitivity(None, omega, ["c_plus"], variant, system_file=SYSTEM)
         best["forward"] = min(best["forward"], time.perf_counter() - t0)

@@ -193,20 +193,26 @@ def _van_loan(M, N, Lam, B, tau):
     return Y[:n, :n], np.stack([Y[q * n : (q + 1) * n, P * n :] for q in range(P)]), Y[P * n : P * n + n, P * n :]
 
 
-def _modal_exponentials(M, N, omega, B, taus):
-    """_modal.exponentials of one region ż = M z + N φ (one harmonic at Ω) from the engine's
-    region data, at the times taus; None where it has no modal form."""
-    from pwlreduce.engine._regions import region_data
+def _one_region(M, N, omega):
+    """The runtime form of one region ż = M z + N φ (one harmonic at Ω), no surface crossed."""
     from pwlreduce.runtime.form import PWAModel
-    from pwlreduce.sensitivity import _modal
 
     n, nb = N.shape
-    rt = PWAModel(
+    return PWAModel(
         omega=omega, n_harmonics=1, M=M[None], N=N[None], S_z=np.zeros((1, n)),
         S_phi=np.ones((1, nb)), region_of_signs=np.array([0, 0]), L=np.eye(n)[None], K=np.zeros((1, n, nb)),
         jumps=np.array([False]), state_names=tuple(f"z{i}" for i in range(n)),
         output_names=tuple(f"z{i}" for i in range(n)),
     )  # fmt: skip
+
+
+def _modal_exponentials(M, N, omega, B, taus):
+    """_modal.exponentials of one region ż = M z + N φ (one harmonic at Ω) from the engine's
+    region data, at the times taus; None where it has no modal form."""
+    from pwlreduce.engine._regions import region_data
+    from pwlreduce.sensitivity import _modal
+
+    rt = _one_region(M, N, omega)
     J = len(taus)
     Bs = np.broadcast_to(B, (J, *B.shape))
     data = region_data(rt, 1e7, 1e-6, "auto")
@@ -244,6 +250,75 @@ def test_modal_blocks_match_the_exponential(seed):
         np.testing.assert_allclose(E[j], E0, rtol=0, atol=1e-12 * max(1.0, np.abs(E0).max()))
         np.testing.assert_allclose(X[j], X0, rtol=0, atol=1e-12 * max(tau, np.abs(X0).max()))
         np.testing.assert_allclose(Gz[j], Gz0, rtol=0, atol=1e-12 * max(1.0, np.abs(Gz0).max()))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_modal_adjoint_weights_match_the_exponential(seed):
+    """The adjoint's weights ∫₀^τ e^{G(τ−u)} Z λᵀ e^{Mu} du and e^{Mτ} from the modal form against
+    the upper-right block of scipy's expm of [[G, Z λᵀ], [0, M]] τ, for stable random regions with
+    a stiff mode, at short and long τ."""
+    import scipy.linalg
+
+    from pwlreduce.engine._regions import region_data
+    from pwlreduce.sensitivity import _modal
+    from pwlreduce.system.forcing import derivative_matrix
+
+    rng = np.random.default_rng(100 + seed)
+    n, omega = 4, 1.1
+    M = rng.standard_normal((n, n)) - 1.5 * np.eye(n)
+    M[1, 1] -= 80.0  # (a fast mode)
+    N = rng.standard_normal((n, 3))
+    taus = np.array([1e-9, 1e-3, 0.3, 2.5])
+    J = taus.size
+    Z, lam = rng.standard_normal((J, n + 3)), rng.standard_normal((J, n))
+    rt = _one_region(M, N, omega)
+    data = region_data(rt, 1e7, 1e-6, "auto")
+    regions = np.zeros(J, np.int64)
+    got = _modal.adjoint_integrals(data, *_modal.forcing_modes(omega, 1), regions, taus, Z, lam)
+    E = _modal.state_exponentials(data, regions, taus)
+    assert got is not None and E is not None
+    G = np.block([[M, N], [np.zeros((3, n)), omega * derivative_matrix(1)]])
+    for j, tau in enumerate(taus):
+        C = np.zeros((n + 3 + n,) * 2)
+        C[: n + 3, : n + 3], C[: n + 3, n + 3 :], C[n + 3 :, n + 3 :] = G, np.outer(Z[j], lam[j]), M
+        X = scipy.linalg.expm(C * tau)
+        np.testing.assert_allclose(got[j], X[: n + 3, n + 3 :], rtol=0, atol=1e-12 * max(tau, np.abs(X).max()))
+        np.testing.assert_allclose(E[j], X[n + 3 :, n + 3 :], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("model, omega, params, variant, objective", [
+    ("bilinear-damping", 0.9, ["c_plus", "eps", "c_minus"], "full", "x1_max"),
+    ("half-car", 8.0, ["zeta_f_plus", "M", "eps"], "full", "x2_min"),
+    ("clearance", 1.0, ["gap", "eps"], "min", "x1_max"),
+])  # fmt: skip
+def test_adjoint_the_same_with_and_without_the_modal_form(model, omega, params, variant, objective, monkeypatch):
+    """The adjoint's gradient from the regions' modal form and, with no region allowed one
+    (cond(V) ≤ 0), from scipy's exponentials of the pieces' block matrices."""
+    from pwlreduce.sensitivity import _modal, orbit_gradient
+
+    got, calls = {}, {}
+    integrals = _modal.adjoint_integrals
+
+    def counted(*args):
+        got_ = integrals(*args)
+        if got_ is not None:
+            calls[cond] = calls.get(cond, 0) + 1
+        return got_
+
+    monkeypatch.setattr(_modal, "adjoint_integrals", counted)
+    for cond in ("modal", 0.0):
+        if cond == 0.0:
+            monkeypatch.setattr(_modal, "COND_MAX", cond)
+        orbit_mod._BUILT.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got[cond] = orbit_gradient(model, omega, objective, params, variant)
+    assert calls.get("modal", 0) > 0 and calls.get(0.0, 0) == 0
+    a, b = got["modal"], got[0.0]
+    assert a.value == b.value and a.t == b.t
+    scale = max(abs(v) for v in b.gradient.values())
+    for p in params:
+        assert abs(a.gradient[p] - b.gradient[p]) <= 1e-9 * scale, p
 
 
 def test_near_coincident_eigenvalues_take_the_series():

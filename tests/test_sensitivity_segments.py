@@ -81,11 +81,12 @@ def test_segments_match_the_adjoint(model, omega, params, variant):
 
 @pytest.mark.parametrize(("model", "omega", "params", "variant"), CASES)
 def test_batched_extrema_match_one_at_a_time(model, omega, params, variant, monkeypatch):
-    # the extrema's derivatives in one stacked exponential (prepare) against one extremum at a time
+    # the extrema's derivatives from the segments' stacked exponential (_extremum_derivatives)
+    # against one extremum at a time
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         batched = orbit_sensitivity(model, omega, params, variant)
-        monkeypatch.setattr(orbit_mod._SegmentSensitivity, "prepare", lambda self, jobs: None)
+        monkeypatch.setattr(orbit_mod._SegmentSensitivity, "_extremum_derivatives", lambda self, jobs: {})
         single = orbit_sensitivity(model, omega, params, variant)
     assert batched.not_differentiable == single.not_differentiable
     for p in params:

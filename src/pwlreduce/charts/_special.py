@@ -62,7 +62,7 @@ from ..sensitivity._orbit import (
     _params,
     _Problem,
     _segments,
-    array_derivative,
+    array_derivatives,
     augmented_model,
     derivative_note,
     orbit_extrema,
@@ -148,7 +148,7 @@ def _jacobian(st, z, omega, pb: _Problem, names, rel_step):
     T = k * rt.period
     dirs: list[Any] = [_ZeroDerivative(rt, f"z{i}") for i in range(n)]  # (RuntimeDerivative's interface)
     dirs.append(OmegaDerivative(base, rt, rel_step))
-    dirs.extend(array_derivative(pb, p, rt, rel_step) for p in names)
+    dirs.extend(array_derivatives(pb, names, rt, rel_step))
     P = len(dirs)
     aug = augmented_model(rt, dirs)
     w0 = np.zeros(n * (1 + P))

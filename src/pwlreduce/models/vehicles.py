@@ -158,9 +158,11 @@ def _road_forcing(n: int, rows, gains, amps, phases, delays) -> Forcing:
         c[0, 0, row, 2] += -g * amp * math.cos(psi)
         c[0, 0, row, 1] += g * amp * math.sin(psi)
         if delta:
-            # + iδ Ω g amp cos x, cos x = cos ψ cos Ωt' + sin ψ sin Ωt'
-            c[0, 1, row, 1] += 1j * delta * g * amp * math.cos(psi)
-            c[0, 1, row, 2] += 1j * delta * g * amp * math.sin(psi)
+            # + iδ Ω g amp cos x, cos x = cos ψ cos Ωt' + sin ψ sin Ωt' (g's real part: δ Im g is of
+            # the step's second order, and would give the term a real part the real build has not)
+            gr = float(np.real(g))
+            c[0, 1, row, 1] += 1j * delta * gr * amp * math.cos(psi)
+            c[0, 1, row, 2] += 1j * delta * gr * amp * math.sin(psi)
     base = parts.pop(0.0, np.zeros(shape, dtype=dtype))
     return Forcing(base, tuple(sorted(parts.items())))
 

@@ -56,7 +56,7 @@ from ..runtime.form import PWAModel
 from ..runtime.selector import RegionIndex, RegionSelector
 from ..system.cpwl import LinearRegion
 from ..system.forcing import OmegaPolynomial, basis
-from ..system.hinge import HingeSystem
+from ..system.hinge import HingeSystem, RealPartDecisions
 from .deep import DEEP_MARGIN, deep_mismatches
 from .keyed import growing_form
 from .lattice import Composition
@@ -204,6 +204,11 @@ def _table(n_bits: int, rule) -> np.ndarray:
                     dtype=np.int64)  # fmt: skip
 
 
+#: the real builds' weak columns and truncation sizes (by order) and compositions (by order,
+#: "choices"), for the complex-step rebuilds at their point
+_DECIDED = RealPartDecisions(32)
+
+
 class BridgedComposition:
     """The Ω-independent structure of the bridged ROM of a hinge system (see the module docstring).
 
@@ -229,20 +234,25 @@ class BridgedComposition:
         self.nb = nf.forcing.n_basis
         self._regions: dict[int, LinearRegion | None] = {}
         self.patterns = [p for p in range(1 << m) if self._region(p) is not None]
+        # (a complex step's rebuild: the weak columns and the truncation sizes, thresholds decided on
+        # real parts, from the real build of the same real parts; its checks not repeated)
+        decided = _DECIDED.get(nf, order)
         self.weak_columns = np.zeros(self.nb, dtype=bool)
-        self.weak_columns = self._weak_columns()
+        self.weak_columns = self._weak_columns() if decided is None else decided[0]
         if 0 not in self.patterns:
             raise CompositionError(
                 f"bridged composition of {system.name}: the pattern with every element inactive has a singular fast "
                 "block, so it cannot be the reference of the Möbius coefficients; use a lattice rule ('min', 'max', "
                 "'far-field') or 'discontinuous'"
             )
-        self._check_ties(system)
+        if decided is None:
+            self._check_ties(system)
         ref = {p: [self._piece(p, w) for w in _OMEGA_REF] for p in self.patterns}
         atoms = self.atoms = _Atoms(s, f, {p: [np.c_[h.H, h.V] for h in ref[p]] for p in self.patterns})
         self.ref_rows = [atoms.rows({p: ref[p][k] for p in self.patterns}, self.nb) for k in range(len(_OMEGA_REF))]
         self.surf = _Surfaces(atoms, self.ref_rows)
-        self.truncation = self._truncation()
+        self.truncation = self._truncation() if decided is None else decided[1]
+        _DECIDED.put(nf, order, (self.weak_columns, self.truncation))
         self.dropped: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(f)]
         self.terms: list[_Term] = []
         self.labels = [nf.label(p) if p in nf.patterns else _label(p, m) for p in range(1 << m)]
@@ -701,7 +711,16 @@ class BridgedComposition:
         return np.array([total(v) for v in self.value]).T, np.array([total(a) for a in self.activity]).T
 
     def choices(self) -> tuple[Composition, ...]:
-        """The composition of each fast variable; ``consistent`` from :func:`deep_mismatches`."""
+        """The composition of each fast variable; ``consistent`` from :func:`deep_mismatches` (in a
+        complex step's rebuild, the real build's of the same real parts)."""
+        nf = self.normal_form.system
+        got = _DECIDED.get(nf, self.order, "choices")
+        if got is None:
+            got = self._choices()
+            _DECIDED.put(nf, self.order, "choices", got)
+        return got
+
+    def _choices(self) -> tuple[Composition, ...]:
         nf = self.normal_form.system
         pieces = {p: self._piece(p, 1.0) for p in nf.patterns}
         AR = self.atoms.rows({p: self._piece(p, 1.0) for p in self.patterns}, self.nb)

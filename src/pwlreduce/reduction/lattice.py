@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import CompositionError, ParameterError
-from ..system.hinge import HingeSystem, as_hinge
+from ..system.hinge import HingeSystem, RealPartDecisions, as_hinge
 from .manifolds import AffineManifold, region_manifold
 
 __all__ = ["Composition", "LatticeChoice", "lattice_choices", "lattice_value", "HINGE_RULES"]
@@ -342,6 +342,9 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     done = _GEOMETRY.get(nf, {}).get(order, {}).get("choices", {}).get(rules) if quiet else None
     if done is not None:  # (the critical and the discontinuous ROM compose the same lattice)
         return done
+    done = _CHOICES.get(nf, order, rules)  # (a complex step's rebuild: the real build's, on the same real parts)
+    if done is not None:
+        return done
     pats = nf.patterns
     labels = [nf.label(p) for p in pats]
     out: list[Composition] = []
@@ -380,6 +383,7 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
     result = _with_deep_check(nf, order, tuple(out))
     if quiet and need_auto:
         got["choices"][rules] = result
+    _CHOICES.put(nf, order, rules, result)
     return result
 
 
@@ -389,6 +393,8 @@ def lattice_choices(system: HingeSystem, order=1, rules: Sequence[str] | str = "
 _GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: per normal-form system: what every order shares (:func:`_shared`)
 _SHARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: the real builds' compositions by (order, rules), for the complex-step rebuilds at their point
+_CHOICES = RealPartDecisions(64)
 
 
 def _check_lattice_work(nf: HingeSystem, order, far_field: list[int]) -> None:

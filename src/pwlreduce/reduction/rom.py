@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util import number_dtype, user_stacklevel
+from .._util import number_dtype, real_or_complex, user_stacklevel
 from ..errors import (
     CompositionError,
     CompositionWarning,
@@ -61,7 +61,7 @@ from ..runtime.form import (
 )
 from ..runtime.selector import MAX_SURFACES, LatticeFactor, RegionIndex, RegionSelector, values_of_keys
 from ..system.forcing import OmegaPolynomial
-from ..system.hinge import HingeNormalForm, HingeSystem, as_hinge
+from ..system.hinge import HingeNormalForm, HingeSystem, RealPartDecisions, as_hinge, region_matrices
 from .bridged import BridgedComposition
 from .keyed import HingePieces, keyed_runtime, omega_form, surface_rows, watched_surfaces
 from .lattice import HINGE_RULES, Composition, lattice_choices
@@ -180,37 +180,8 @@ class FullModel(FullModelBase):
 
     def _full_arrays(self, omega: float) -> tuple[FullModelArrays, OmegaPolynomial]:
         """The arrays at Ω of the regions in region order, and N as an OmegaPolynomial (for the other Ω)."""
-        sys = self.system
-        n = sys.n_states
-        pats = self._regions()
-        scale = sys.row_scale()
-        regions = [sys.region(p) for p in pats]
-        # (regions whose elements have no offset share the system's forcing: its R(Ω) once)
-        polys: dict[int, OmegaPolynomial] = {}
-        for reg in regions:
-            if id(reg.forcing) not in polys:
-                polys[id(reg.forcing)] = reg.forcing.omega_polynomial(eps=sys.eps)
-        N = OmegaPolynomial.combine(
-            [polys[id(reg.forcing)] for reg in regions],
-            lambda *rows: np.stack(rows) * scale[:, None],
-        )
-        S_phi = np.zeros((sys.n_elements, sys.forcing.n_basis), dtype=number_dtype(*[e.offset for e in sys.elements]))
-        S_phi[:, 0] = [e.offset for e in sys.elements]
-        arrays = FullModelArrays(
-            omega=omega,
-            n_harmonics=sys.forcing.n_harmonics,
-            # (M of HingeSystem.first_order_matrices, without its N(Ω), which N above gives for every Ω)
-            M=np.stack([reg.K(sys.eps) * scale[:, None] for reg in regions]),
-            N=N(omega),
-            S_z=np.array([e.normal for e in sys.elements]),
-            S_phi=S_phi,
-            L=np.stack([np.eye(n)] * len(pats)),
-            K=np.zeros((len(pats), n, sys.forcing.n_basis)),
-            state_names=sys.state_names,
-            surface_names=sys.element_names,
-            region_labels=tuple(sys.label(p) for p in pats),
-        )
-        return arrays, N
+        (arrays,), N = full_arrays([self], omega)
+        return arrays, N.map(lambda c: c[0])
 
     def runtime_arrays(self, omega: float) -> FullModelArrays:
         """The arrays of :meth:`runtime` at Ω (M, N, S_z, S_phi; L = I and K = 0) and what names its
@@ -233,7 +204,71 @@ class FullModel(FullModelBase):
         return f"FullModel({self.system.name}, {self.system.n_elements} element(s), eps={self.system.eps:g})"
 
 
+def full_arrays(models: Sequence[FullModel], omega: float) -> tuple[list[FullModelArrays], OmegaPolynomial]:
+    """The runtime arrays at Ω of B full models of one structure (a model and its complex-step
+    rebuilds: the same states, elements, regions and forcing delays) and their N as one
+    OmegaPolynomial of shape (B, R, n, 1 + 2K), in one stacked pass over the models
+    (:func:`~pwlreduce.system.hinge.region_matrices`): M_σ = E⁻¹ K_σ(ε), N_σ(Ω) = E⁻¹ (R(Ω) +
+    c_σ φ_0ᵀ), each model at its own ε."""
+    pats = models[0]._regions()
+    systems = [m.system for m in models]
+    sy0 = systems[0]
+    n, R, nb = sy0.n_states, len(pats), sy0.forcing.n_basis
+    forcings = [sy.forcing.parts() for sy in systems]
+    taus = [tau for tau, _ in forcings[0]]
+    for m, f in zip(models, forcings):
+        if m._regions() != pats or [tau for tau, _ in f] != taus or m.system.n_states != n:
+            raise ParameterError("full_arrays: the models are not of one structure (regions, states, forcing delays)")
+    K, const = region_matrices(systems, pats)
+    eps = np.array([real_or_complex(sy.eps) for sy in systems])
+    scale = np.ones((len(systems), n), dtype=eps.dtype)
+    scale[:, sy0.n_slow :] = (1.0 / eps)[:, None]
+    # R(Ω) at each ε (the forcing's ε-coefficients summed), the regions' constants on φ_0 = 1, E⁻¹
+    parts = []
+    for q, tau in enumerate(taus):
+        cs = [f[q][1] for f in forcings]  # (n_eps, n_pow, n, nb) each
+        d_eps, d_pow = max(c.shape[0] for c in cs), max(c.shape[1] for c in cs)
+        C = np.zeros((len(systems), d_eps, d_pow, n, nb), dtype=number_dtype(*cs))
+        for b, c in enumerate(cs):
+            C[b, : c.shape[0], : c.shape[1]] = c
+        C = np.einsum("bi,bijxk->jbxk", eps[:, None] ** np.arange(d_eps), C)  # (n_pow, B, n, nb)
+        C = np.repeat(C[:, :, None], R, axis=2)  # (n_pow, B, R, n, nb)
+        if tau == 0.0 and np.any(const):
+            C = C.astype(np.result_type(C.dtype, const.dtype))
+            C[0, :, :, :, 0] += const
+        parts.append((tau, C * scale[:, None, :, None]))
+    N = OmegaPolynomial(tuple(parts))
+    NO = N(omega)
+    L, Kout = np.stack([np.eye(n)] * R), np.zeros((R, n, nb))
+    L.setflags(write=False)
+    Kout.setflags(write=False)
+    M = K * scale[:, None, :, None]
+    out = []
+    for b, sy in enumerate(systems):
+        S_phi = np.zeros((sy.n_elements, nb), dtype=number_dtype(*[e.offset for e in sy.elements]))
+        S_phi[:, 0] = [e.offset for e in sy.elements]
+        out.append(
+            FullModelArrays(
+                omega=omega,
+                n_harmonics=sy.forcing.n_harmonics,
+                # (M of HingeSystem.first_order_matrices, without its N(Ω), which N gives for every Ω)
+                M=M[b],
+                N=NO[b],
+                S_z=np.array([e.normal for e in sy.elements]),
+                S_phi=S_phi,
+                L=L,
+                K=Kout,
+                state_names=sy.state_names,
+                surface_names=sy.element_names,
+                region_labels=tuple(sy.label(p) for p in pats),
+            )
+        )
+    return out, N
+
+
 # -- the structure of a reduced model's runtime form -------------------------------------------------
+
+
 def _term_row(term, sel, nf: HingeSystem, scales, e0) -> np.ndarray:
     """The row (S_z, S_phi) of a surface term at the pieces ``sel`` of one Ω.
 
@@ -525,6 +560,11 @@ def _build_structure(model, sel) -> _Structure:
     return _Structure(merged, terms, first, names, jumps, selector, keys, watched, factors)
 
 
+#: the real builds' tabled runtime structures by (kind, order, compositions), for the complex-step
+#: rebuilds at their point (ReducedModel._decided_structure)
+_STRUCTURES = RealPartDecisions(32)
+
+
 class ReducedModel(ReducedModelBase):
     """A reduced model of a system with one or several elements (see the module docstring); build
     with :func:`reduce`.
@@ -650,7 +690,7 @@ class ReducedModel(ReducedModelBase):
         e0[0] = 1.0
         st = self._structure
         if st is None or not st.holds(sel, nf, nfo.scales, e0):  # Ω-independent but for coincidences
-            st = self._structure = _build_structure(self, sel)
+            st = self._structure = self._decided_structure(sel, e0)
         if st.keys is None:  # regions built on first entry
             if self._form is None or self._form[0] is not st:  # the surfaces as a tabled structure's
                 S_z, G_s = surface_rows(self, st, pieces, _term_row)
@@ -666,6 +706,22 @@ class ReducedModel(ReducedModelBase):
         rt = self._form[1](omega)
         self._runtime[omega] = rt
         return rt
+
+    def _decided_structure(self, sel: dict, e0: np.ndarray) -> _Structure:
+        """:func:`_build_structure` at the pieces ``sel``, or, in a complex step's rebuild, the
+        tabled structure that a real build of the same real parts made for the same kind, order
+        and compositions (:class:`~pwlreduce.system.hinge.RealPartDecisions`), where it holds at
+        these pieces.  A keyed structure, whose regions are added as they are met, is not shared."""
+        nfo = self.normal_form
+        nf = nfo.system
+        what = (self.kind, self.order, self.choices)
+        st = _STRUCTURES.get(nf, *what)
+        if st is not None and st.holds(sel, nf, nfo.scales, e0):
+            return st
+        st = _build_structure(self, sel)
+        if st.keys is not None:
+            _STRUCTURES.put(nf, *what, st)
+        return st
 
     def omega_form(self, omega: float) -> OmegaForm | None:
         """The :class:`~pwlreduce.runtime.OmegaForm` that gives this model's runtime form at Ω

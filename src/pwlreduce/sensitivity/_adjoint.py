@@ -13,6 +13,7 @@ from ..engine.exact import run_exact
 from ..errors import ConvergenceError, NotDifferentiableError, ParameterError
 from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..runtime.form import PWAModel
+from . import _modal
 from ._orbit import (
     _KIND_CROSSING,
     RuntimeDerivative,
@@ -20,7 +21,7 @@ from ._orbit import (
     _check_grazing,
     _problem,
     _Saltation,
-    array_derivative,
+    array_derivatives,
     augmented_model,
     base_run,
     derivative_note,
@@ -251,7 +252,12 @@ def orbit_gradient(
     # the crossings of jump surfaces: the saltation matrix S at the start of a piece (f⁺ − f⁻ ≠ 0)
     salt = {sa.t: sa for sa in jump_saltations(rt, run, T).values()}
     # the monodromy based at t*: Φ_t* = Φ(t*, 0) Φ(kT, t*)
-    E = [scipy.linalg.expm(rt.M[r] * (b - a)) for a, b, r, _ in pieces]
+    # (from the regions' modal form where the engine has one, else one stacked exponential)
+    regions = np.array([r for _a, _b, r, _z in pieces], dtype=np.int64)
+    taus = np.array([b - a for a, b, _r, _z in pieces])
+    E = _modal.state_exponentials(run.data, regions, taus)
+    if E is None:
+        E = scipy.linalg.expm(rt.M[regions] * taus[:, None, None])
     before, after = np.eye(n), np.eye(n)
     for (a, _b, _r, _z), e in zip(pieces, E):
         sa = salt.get(a)
@@ -291,26 +297,33 @@ def orbit_gradient(
     if at_star is not None:
         jump_w.append((float(lam @ (at_star.f_plus - at_star.f_minus)) / at_star.rate, at_star))
         lam = at_star.S.T @ lam
-    C = np.zeros((nz + n, nz + n))
+    lam_end = np.empty((len(pieces), n))  # λ at each piece's end
     for c in order_back:
-        a, b, r, Za = pieces[c]
-        C[:nz, :nz] = rt.augmented(r)
-        C[:nz, nz:] = np.outer(Za, lam)
-        C[nz:, nz:] = rt.M[r]
-        X = scipy.linalg.expm(C * (b - a))
-        W[r] = W.get(r, 0.0) + X[:nz, nz:]
-        lam = X[nz:, nz:].T @ lam
+        a = pieces[c][0]
+        lam_end[c] = lam
+        lam = E[c].T @ lam
         sa = salt.get(a)
         if sa is not None and a != t_star:  # (backwards through the crossing: λ⁻ = Sᵀ λ⁺)
             jump_w.append((float(lam @ (sa.f_plus - sa.f_minus)) / sa.rate, sa))
             lam = sa.S.T @ lam
+    # W_r: every piece's ∫ (z, φ) λᵀ dt, modal where the regions are, else the Van Loan exponential
+    Z = np.stack([za for _a, _b, _r, za in pieces])
+    Y = _modal.adjoint_integrals(run.data, *_modal.forcing_modes(rt.omega, rt.n_harmonics), regions, taus, Z, lam_end)
+    if Y is None:
+        C = np.zeros((len(pieces), nz + n, nz + n))
+        for c, r in enumerate(regions):
+            C[c, :nz, :nz] = rt.augmented(int(r))
+            C[c, :nz, nz:] = np.outer(Z[c], lam_end[c])
+            C[c, nz:, nz:] = rt.M[r]
+        Y = scipy.linalg.expm(C * taus[:, None, None])[:, :nz, nz:]
+    for c, r in enumerate(regions.tolist()):
+        W[r] = W.get(r, 0.0) + Y[c]
     if not np.allclose(mu - lam, ell, rtol=1e-8, atol=1e-10 * max(1.0, float(np.max(np.abs(mu))))):
         raise ConvergenceError(f"{who}: the adjoint is not periodic: the orbit or its switching is not resolved")
     r_max = max(max(W), r_star) + 1
     grad: dict[str, float] = {}
     used: list[RuntimeDerivative] = []
-    for name in pb.names:
-        dv = array_derivative(pb, name, rt, rel_step)
+    for name, dv in zip(pb.names, array_derivatives(pb, pb.names, rt, rel_step)):
         used.append(dv)
         d = dv.rows(0, r_max)
         tot = float(d["L"][r_star][i_out] @ ext.z + d["K"][r_star][i_out] @ ph_star)

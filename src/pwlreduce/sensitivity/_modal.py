@@ -52,8 +52,9 @@ def forcing_modes(omega: float, n_harmonics: int) -> tuple[np.ndarray, np.ndarra
 
 
 def divided_differences(lam: np.ndarray, mu: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """F_ij(τ) = ∫₀^τ e^{λ_i (τ−u)} e^{μ_j u} du for each job: λ (J, n), μ (J, m) whose first n
-    are λ (the augmented G's), τ (J,); shape (J, n, m)."""
+    """F_ij(τ) = ∫₀^τ e^{λ_i (τ−u)} e^{μ_j u} du for each job: λ (J, a), μ (J, b), τ (J,);
+    shape (J, a, b) (for the sensitivities' X_p, λ the region's eigenvalues and μ the augmented
+    G's, whose first a are λ; for the adjoint's weights the other way round)."""
     d = lam[:, :, None] - mu[:, None, :]
     em = np.exp(tau[:, None] * mu)[:, None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -67,13 +68,64 @@ def divided_differences(lam: np.ndarray, mu: np.ndarray, tau: np.ndarray) -> np.
     return F
 
 
+def is_modal(data, regions: np.ndarray) -> bool:
+    """Whether every one of ``regions`` has a modal form accurate enough here (see the module)."""
+    return bool(np.all(data.mode[regions] == MODE_MODAL) and np.all(data.cond[regions] <= COND_MAX))
+
+
+def _augmented_inverse(Vi: np.ndarray, P: np.ndarray, Ui: np.ndarray) -> np.ndarray:
+    """W⁻¹ = [[V⁻¹, −V⁻¹ P], [0, Uᴴ]] of G = W diag(λ, ν) W⁻¹ for each job, (J, n + nb, n + nb)."""
+    J, n = Vi.shape[:2]
+    nb = Ui.shape[0]
+    Wi = np.zeros((J, n + nb, n + nb), dtype=complex)
+    Wi[:, :n, :n] = Vi
+    Wi[:, :n, n:] = -Vi @ P
+    Wi[:, n:, n:] = Ui
+    return Wi
+
+
+def state_exponentials(data, regions: np.ndarray, tau: np.ndarray) -> np.ndarray | None:
+    """e^{M τ} (J, n, n) = V diag(e^{λ τ}) V⁻¹ in the regions ``regions`` (J,) over the times τ
+    (J,); None if one of the regions has no modal form here (:func:`is_modal`)."""
+    if not is_modal(data, regions):
+        return None
+    tau = np.asarray(tau, dtype=float)
+    V, Vi = data.V[regions], data.Vinv[regions]
+    return ((V * np.exp(tau[:, None] * data.lam[regions])[:, None, :]) @ Vi).real
+
+
+def adjoint_integrals(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, tau: np.ndarray,
+                      Z: np.ndarray, lam: np.ndarray) -> np.ndarray | None:  # fmt: skip
+    """∫₀^τ e^{G (τ−u)} Z λᵀ e^{M u} du (J, n + nb, n) for jobs in the regions ``regions`` (J,)
+    over τ (J,), with Z (J, n + nb) the augmented state (z, φ) at a piece's start and λ (J, n) the
+    adjoint at its end: the weights of the adjoint's gradient (the upper-right block of the Van
+    Loan exponential of [[G, Z λᵀ], [0, M]]).  With G = W diag(μ) W⁻¹ and M = V diag(λ) V⁻¹ it is
+    W [(W⁻¹ Z)(Vᵀ λ)ᵀ ∘ F'] V⁻¹, F'_ij = ∫₀^τ e^{μ_i (τ−u)} e^{λ_j u} du; None if one of the
+    regions has no modal form here."""
+    if not is_modal(data, regions):
+        return None
+    tau = np.asarray(tau, dtype=float)
+    ev, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
+    J, n = ev.shape
+    nb = nu.size
+    mu = np.concatenate([ev, np.broadcast_to(nu, (J, nb))], axis=1)
+    a = np.einsum("jab,jb->ja", _augmented_inverse(Vi, P, U.conj().T), Z)  # W⁻¹ Z
+    b = np.einsum("jba,jb->ja", V, lam)  # Vᵀ λ
+    F = divided_differences(mu, ev, tau)  # (J, m, n)
+    Y = (a[:, :, None] * b[:, None, :]) * F
+    # W Y V⁻¹, W = [[V, P U], [0, U]]
+    top = V @ Y[:, :n] + (P @ U) @ Y[:, n:]
+    out = np.concatenate([top, np.broadcast_to(U, (J, nb, nb)) @ Y[:, n:]], axis=1) @ Vi
+    return out.real
+
+
 def exponentials(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, B: np.ndarray, tau: np.ndarray):
     """(e^{M τ} (J, n, n), X_p(τ) (J, P, n, n + nb), the z rows of e^{G τ} (J, n, n + nb)) for jobs
     in the regions ``regions`` (J,) over the times τ (J,), with B (J, P, n, n + nb) = [M'_p, N'_p]
     of each job's region (see the module), from the engine's region data ``data``
     (``ExactRun.data``) and the forcing modes (ν, U) (:func:`forcing_modes`); None if one of the
     regions is not modal there or has cond(V) > :data:`COND_MAX`."""
-    if not (np.all(data.mode[regions] == MODE_MODAL) and np.all(data.cond[regions] <= COND_MAX)):
+    if not is_modal(data, regions):
         return None
     tau = np.asarray(tau, dtype=float)
     lam, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
@@ -82,16 +134,13 @@ def exponentials(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, B: np
     Ui = U.conj().T
     # G = W diag(μ) W⁻¹: μ = (λ, ν), W = [[V, P U], [0, U]], W⁻¹ = [[V⁻¹, −V⁻¹ P], [0, Uᴴ]]
     mu = np.concatenate([lam, np.broadcast_to(nu, (J, nb))], axis=1)
-    Wi = np.zeros((J, n + nb, n + nb), dtype=complex)
-    Wi[:, :n, :n] = Vi
-    Wi[:, :n, n:] = -Vi @ P
-    Wi[:, n:, n:] = Ui
+    Wi = _augmented_inverse(Vi, P, Ui)
     BM = B[..., :n]
     BW = np.concatenate([BM @ V[:, None], (BM @ P[:, None] + B[..., n:]) @ U], axis=3)
     C = Vi[:, None] @ BW  # (J, P, n, m): V⁻¹ B_p W
     F = divided_differences(lam, mu, tau)
     X = (V[:, None] @ (C * F[:, None]) @ Wi[:, None]).real
-    E = ((V * np.exp(tau[:, None] * lam)[:, None, :]) @ Vi).real
+    E = state_exponentials(data, regions, tau)
     eL = ((U * np.exp(tau[:, None] * nu)[:, None, :]) @ Ui).real
     Gz = np.concatenate([E, P @ eL - E @ P], axis=2)
     return E, X, Gz

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -38,7 +39,7 @@ from ..errors import (
 from ..models.catalog import check_no_eps, system_builder
 from ..periodic import PeriodicOrbit, ShootingOptions, shoot
 from ..reduction.build import build_model
-from ..reduction.rom import FullModel, FullModelArrays
+from ..reduction.rom import FullModel, FullModelArrays, full_arrays
 from ..runtime.form import PWAModel
 from . import _modal
 
@@ -253,7 +254,8 @@ class ComplexStepDerivative(RuntimeDerivative):
     imaginary part analytically.  A keyed selector's regions (built on first entry) are aligned
     with the base form's as :class:`RuntimeDerivative` aligns them.  The interface is
     :class:`RuntimeDerivative`'s (``dS_z``, ``dS_phi``, :meth:`rows`); ``steps`` and ``models``
-    hold the one step and model.
+    hold the one step and model.  ``built``, when given, is the (model, runtime arrays) of the
+    step already made (:func:`array_derivatives` makes those of several parameters at once).
 
     Raises
     ------
@@ -265,22 +267,14 @@ class ComplexStepDerivative(RuntimeDerivative):
         If the region structure differs at p + i h.
     """
 
-    def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt):
+    def __init__(self, make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, rt, built=None):
         self.name = name
         self.p0 = float(p0)
         self.rt = rt
-        h = COMPLEX_STEP * max(abs(self.p0), 1.0)
+        h = _complex_step(self.p0)
         self.steps = (h,)
-        p = complex(self.p0, h)
-        try:
-            with warnings.catch_warnings(), complex_step_build():  # (the real build's checks are not repeated)
-                warnings.simplefilter("error", np.exceptions.ComplexWarning)
-                warnings.simplefilter("ignore", UserWarning)
-                model = make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
-                # (a full model's arrays alone, without its runtime form: the same numbers)
-                form = model.runtime_arrays(rt.omega) if isinstance(model, FullModel) else model.runtime(rt.omega)
-        except Exception as exc:  # (any refusal of the complex value: Richardson instead)
-            raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
+        # (``built``: the (model, form) of this step from array_derivatives' stacked pass)
+        model, form = _complex_build(make, eps, values, name, self.p0, rt.omega) if built is None else built
         if not any(np.iscomplexobj(getattr(form, a)) for a in ("M", "N", "S_z", "S_phi", "L", "K")):
             raise ComplexStepError("the runtime form is real: the parameter was cast to float on the way")
         self._check(form, self.p0)
@@ -299,6 +293,41 @@ class ComplexStepDerivative(RuntimeDerivative):
 
 class ComplexStepError(Exception):
     """The builder does not carry a complex step through (see :class:`ComplexStepDerivative`)."""
+
+
+def _complex_step(p0: float) -> float:
+    """The complex step's h for a parameter of value p0."""
+    return COMPLEX_STEP * max(abs(p0), 1.0)
+
+
+@contextmanager
+def _complex_context():
+    """A complex step's build: the real build's checks not repeated, a ComplexWarning an error,
+    and any refusal of the complex value a :class:`ComplexStepError`."""
+    try:
+        with warnings.catch_warnings(), complex_step_build():
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            warnings.simplefilter("ignore", UserWarning)
+            yield
+    except ComplexStepError:
+        raise
+    except Exception as exc:  # (any refusal of the complex value: Richardson instead)
+        raise ComplexStepError(f"{type(exc).__name__}: {exc}") from exc
+
+
+def _complex_model(make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float):
+    """The model rebuilt at p0 + i h in the parameter ``name`` (h = :func:`_complex_step`)."""
+    p = complex(p0, _complex_step(p0))
+    with _complex_context():
+        return make(p, values) if name in EPS_NAMES else make(eps, {**values, name: p})
+
+
+def _complex_build(make: Callable, eps: float, values: Mapping[str, float], name: str, p0: float, omega: float):
+    """(model, runtime arrays at Ω) of the complex-step rebuild in ``name``."""
+    model = _complex_model(make, eps, values, name, p0)
+    with _complex_context():
+        # (a full model's arrays alone, without its runtime form: the same numbers)
+        return model, (model.runtime_arrays(omega) if isinstance(model, FullModel) else model.runtime(omega))
 
 
 #: the name under which the forcing frequency Ω is a parameter
@@ -379,6 +408,41 @@ def array_derivative(pb, name: str, rt: PWAModel, rel_step: float) -> RuntimeDer
             why = f"the build refused a complex value: {str(exc)[:120]}"
     out = RuntimeDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, rel_step)
     out.why = why
+    return out
+
+
+def array_derivatives(pb, names: Sequence[str], rt: PWAModel, rel_step: float) -> list[RuntimeDerivative]:
+    """:func:`array_derivative` of each of ``names``; where the base model is a full model, the
+    complex-step rebuilds' runtime arrays are taken in one stacked pass over the parameters
+    (:func:`~pwlreduce.reduction.rom.full_arrays`): a gradient in many parameters builds each
+    rebuilt system, and computes their regions' arrays at once."""
+    built: dict[str, tuple] = {}
+    if pb.complex_step and isinstance(pb.base, FullModel):
+        models = {}
+        for name in names:
+            if name not in OMEGA_NAMES:
+                try:
+                    models[name] = _complex_model(pb.make, pb.eps, pb.values, name, pb.p0[name])
+                except ComplexStepError:
+                    pass  # (array_derivative below says why)
+        full = [name for name, m in models.items() if isinstance(m, FullModel)]
+        if full:
+            try:
+                with _complex_context():
+                    forms, _ = full_arrays([models[name] for name in full], rt.omega)
+                built = {name: (models[name], form) for name, form in zip(full, forms)}
+            except ComplexStepError:
+                built = {}
+    out = []
+    for name in names:
+        got = built.get(name)
+        if got is not None:
+            try:
+                out.append(ComplexStepDerivative(pb.make, pb.eps, pb.values, name, pb.p0[name], rt, got))
+                continue
+            except ComplexStepError:
+                pass
+        out.append(array_derivative(pb, name, rt, rel_step))
     return out
 
 
@@ -1062,7 +1126,7 @@ def orbit_sensitivity(
     orbit = shoot(base, omega, z0, n_periods=k, options=options)
     rt.sync_regions()
     T = k * rt.period
-    derivs = [array_derivative(pb, name, rt, rel_step) for name in names]
+    derivs = array_derivatives(pb, names, rt, rel_step)
     who = "orbit_sensitivity"
     sens: _EngineSensitivity | _SegmentSensitivity
     if SENSITIVITY_PATH == "engine" and not np.count_nonzero(rt.jumps):
@@ -1078,10 +1142,7 @@ def orbit_sensitivity(
         except _NearGrazing:  # (the engine's augmented run, with its own location of the crossings)
             sens = _EngineSensitivity(rt, orbit, derivs, options, T, k, who)
     dF, dz, base_run = sens.dF, sens.dz, sens.base_run
-    values_out, found_all = orbit_extrema(
-        rt, base_run, T, k, orbit.z0, options.method, options.max_events_per_period * k, who
-    )
-    sens.prepare([(c, i) for (i, _, _), found in found_all.items() if not any(f.kink for f in found) for c in found])
+    values_out, found_all = sens.extrema
 
     def monodromy_derivative() -> np.ndarray:
         Phi, dPhi = sens.monodromy_derivative()
@@ -1180,6 +1241,7 @@ class _EngineSensitivity:
         )  # fmt: skip
         q = len(rt.output_names)
         _check_grazing(rt, self.base_run, run2, q, rt.n_surfaces)
+        self.extrema = orbit_extrema(rt, self.base_run, T, k, orbit.z0, options.method, max_events, who)
 
     def extremum_derivative(self, c: _Extremum, i: int):
         """See :func:`_extremum_derivative`; at a kink (a corner at a crossing) the crossing's
@@ -1206,8 +1268,6 @@ class _EngineSensitivity:
             got = self._seg = (seg, _crossing_time_derivatives(self.rt, seg, self.derivs))
         return got
 
-    def prepare(self, jobs) -> None:
-        """Nothing: each extremum's derivative is taken on its own."""
 
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:func:`_monodromy_derivative`)."""
@@ -1223,6 +1283,12 @@ NEAR_GRAZING_FRACTION = 1e-3
 
 class _NearGrazing(Exception):
     """The orbit makes a short excursion across a surface (see :data:`NEAR_GRAZING_FRACTION`)."""
+
+
+def _smooth_extrema(found_all: Mapping) -> list[tuple[_Extremum, int]]:
+    """(extremum, output index) of the outputs whose extrema are all smooth (none at a kink: the
+    derivatives of a corner follow its crossing instead), from :func:`orbit_extrema`'s places."""
+    return [(c, i) for (i, _, _), found in found_all.items() if not any(f.kink for f in found) for c in found]
 
 
 class _SegmentSensitivity:
@@ -1248,12 +1314,15 @@ class _SegmentSensitivity:
         t_cr, j_cr = np.asarray(base.raw_events[0], dtype=float)[kinds == _KIND_CROSSING], s_ev[kinds == _KIND_CROSSING]
         if near_grazing and np.any((np.diff(t_cr) < NEAR_GRAZING_FRACTION * T) & (j_cr[1:] == j_cr[:-1])):
             raise _NearGrazing
-        self.prop = prop = _Propagated(rt, base, T, derivs)
+        self.extrema = orbit_extrema(rt, base, T, k, orbit.z0, options.method, max_events, who)
+        # (the smooth extrema's exponentials in the segments' pass: one stacked exponential)
+        jobs = [(c, i) for c, i in _smooth_extrema(self.extrema[1]) if not c.jump]
+        self.prop = prop = _Propagated(rt, base, T, derivs, at=np.array([c.t for c, _ in jobs]))
         self.dF = prop.dF
         self.dz = dz = _solve_orbit_derivative(orbit, self.dF)
         self.s_seg = prop.periodic(dz)
-        self._batch: dict = {}
         _check_periodic(self.s_seg[-1], dz)
+        self._batch = self._extremum_derivatives(jobs)
         q, m = len(rt.output_names), rt.n_surfaces
         crossed = set(j_cr.tolist())
         if all(j in crossed for j in range(m)):
@@ -1274,20 +1343,18 @@ class _SegmentSensitivity:
         z, S = self.prop.at(c.t, self.s_seg)
         return _extremum_derivative_at(self.rt, self.derivs, c, i, z, S)
 
-    def prepare(self, jobs: Sequence[tuple[_Extremum, int]]) -> None:
-        """The derivatives of every extremum ``c`` of output ``i`` in ``jobs`` at once: one stacked
-        exponential of the segments' H_r over the times from the segments' starts, then the
-        formulas of :func:`_extremum_derivative_at` vectorised over the extrema and parameters."""
-        self._batch = {}
-        jobs = [(c, i) for c, i in jobs if not c.jump]
+    def _extremum_derivatives(self, jobs: Sequence[tuple[_Extremum, int]]) -> dict:
+        """The derivatives of every extremum ``c`` of output ``i`` in ``jobs`` at once, by ``id(c)``:
+        the exponentials of the segments' H_r over the times from the segments' starts (taken in the
+        segments' pass, :class:`_Propagated`'s ``at``), then the formulas of
+        :func:`_extremum_derivative_at` vectorised over the extrema and parameters."""
         if not jobs:
-            return
+            return {}
         rt, prop, P = self.rt, self.prop, self.prop.P
         t = np.array([c.t for c, _ in jobs])
         r = np.array([c.region for c, _ in jobs], dtype=np.int64)
         io = np.array([i for _, i in jobs], dtype=np.int64)
-        seg = np.clip(np.searchsorted(prop.t, t, side="right") - 1, 0, prop.r.size - 1)
-        E, X, Gz = prop.exponentials(seg, t - prop.t[seg])
+        seg, (E, X, Gz) = prop.at_seg, prop.at_exponentials
         Zs = prop.Z[seg]
         z = np.einsum("cij,cj->ci", Gz, Zs)
         S = np.einsum("cij,cjp->cip", E, self.s_seg[seg]) + np.einsum("cqim,cm->ciq", X, Zs)
@@ -1311,8 +1378,7 @@ class _SegmentSensitivity:
             with np.errstate(divide="ignore", invalid="ignore"):
                 dts[:, q] = np.where(ddo != 0, -num / np.where(ddo != 0, ddo, 1.0), math.nan)
         degenerate = ~(np.abs(ddo) > 1e-9 * np.maximum(scale, 1e-300))
-        for k, (c, _) in enumerate(jobs):
-            self._batch[id(c)] = (dval[k], dts[k], bool(degenerate[k]))
+        return {id(c): (dval[k], dts[k], bool(degenerate[k])) for k, (c, _) in enumerate(jobs)}
 
     def crossing_time_derivatives(self) -> np.ndarray:
         """dτ/dp (K − 1, P) at the segments' boundaries (:func:`_crossing_time_derivatives`), once."""
@@ -2042,9 +2108,12 @@ class _Propagated:
     T : float
         kT.
     derivs : sequence of RuntimeDerivative
+    at : ndarray, shape (J,), optional
+        Times inside [0, kT] whose exponentials from their segments' starts are taken in the same
+        stacked pass (the smooth extrema's): ``at_seg`` (J,) and ``at_exponentials`` (E, X, Gz).
     """
 
-    def __init__(self, rt: PWAModel, run: ExactRun, T: float, derivs: Sequence[RuntimeDerivative]):
+    def __init__(self, rt: PWAModel, run: ExactRun, T: float, derivs: Sequence[RuntimeDerivative], at=None):
         rt.sync_regions()
         n, P = rt.n_states, len(derivs)
         self.rt, self.n, self.P, self.T = rt, n, P, T
@@ -2060,7 +2129,13 @@ class _Propagated:
         self._H: dict[int, np.ndarray] = {}
         self._data = run.data  # (the engine's region data: the modal regions' eigen-decompositions)
         self._forcing_modes = _modal.forcing_modes(rt.omega, rt.n_harmonics)
-        E, X, _ = self.exponentials(np.arange(K), np.diff(self.t))
+        # (with the times ``at`` inside the orbit: their segments and exponentials from the segments' starts)
+        at = np.zeros(0) if at is None else np.asarray(at, dtype=float)
+        self.at_seg = np.clip(np.searchsorted(self.t, at, side="right") - 1, 0, K - 1)
+        E, X, Gz = self.exponentials(np.concatenate([np.arange(K), self.at_seg]),
+                                     np.concatenate([np.diff(self.t), at - self.t[self.at_seg]]))  # fmt: skip
+        self.at_exponentials = (E[K:], X[K:], Gz[K:])
+        E, X = E[:K], X[:K]
         self.E = E
         self.F = X[..., :n]  # (K, P, n, n): the Fréchet parts L(M Δ, M' Δ)
         self.J = np.einsum("kpim,km->kpi", X, self.Z)  # (K, P, n): the particular solutions over each segment

@@ -23,6 +23,7 @@ components gets its own fast coordinate ỹ_p = n_repᵀ z (:meth:`HingeSystem.n
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 import weakref
@@ -65,6 +66,52 @@ REGION_RTOL = 1e-9
 #: how many systems' sets of occurring sign patterns are remembered (keyed by their real normals and offsets)
 PATTERN_CACHE_SIZE = 256
 _PATTERN_CACHE: dict = {}
+def _real_bytes(x) -> tuple:
+    """(shape, bytes) of the real part of x, its trailing coefficients (the leading axes of a
+    polynomial's coefficients: powers of ε, of Ω) dropped where their real part is zero (a complex
+    step may add a coefficient whose real part is zero, as a complex delay's Ω term)."""
+    r = np.real(np.asarray(x))
+    for axis in range(min(r.ndim - 2, 2)):
+        while r.shape[axis] > 1 and not np.take(r, -1, axis=axis).any():
+            r = np.take(r, np.arange(r.shape[axis] - 1), axis=axis)
+    return r.shape, np.ascontiguousarray(r).tobytes()
+
+
+class RealPartDecisions:
+    """Structural decisions of real builds, by the real parts of their system
+    (:meth:`HingeSystem.real_key`) and what was decided, for the complex-step rebuilds at the
+    same point (the sensitivities' :class:`~pwlreduce.sensitivity.ComplexStepDerivative`).
+
+    Every decision of a reduction (the sign patterns, which pieces coincide, the lattice's groups,
+    the runtime structure's surfaces and tables) is taken on real parts, so a rebuild at p + i h
+    whose real parts are bit for bit those of the build at p takes the same ones: it takes them
+    from here (the linear programs, deep checks and structure tables not repeated) instead of
+    computing them again.  A rebuild whose real parts differ in a bit (a builder whose complex
+    arithmetic rounds its real part otherwise) finds nothing and decides for itself.  Real builds
+    store and never look up; the last ``size`` decisions are kept.
+    """
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        self._got: dict = {}
+
+    def get(self, system: HingeSystem, *what):
+        """The decision ``what`` of a real build of the same real parts, in a complex step's
+        rebuild; else None."""
+        if not in_complex_step_build():
+            return None
+        return self._got.get((system.real_key(), *what))
+
+    def put(self, system: HingeSystem, *what_and_value) -> None:
+        """Remember a real build's decision (``*what, value``); nothing in a complex step's rebuild."""
+        if in_complex_step_build() or self.size < 1:
+            return
+        *what, value = what_and_value
+        key = (system.real_key(), *what)
+        self._got.pop(key, None)
+        while len(self._got) >= self.size:
+            self._got.pop(next(iter(self._got)))
+        self._got[key] = value
 
 
 @dataclass(frozen=True, eq=False)
@@ -248,8 +295,65 @@ def clearance_elements(name: str, normal, gain, gap: float) -> tuple[Element, El
     return Element(f"{name}+", nrm, g, -gap), Element(f"{name}-", -nrm, -g, -gap)  # type: ignore[arg-type]
 
 
+@functools.lru_cache(maxsize=4096)
 def _label(pattern: int, m: int) -> str:
     return "".join("+" if (pattern >> j) & 1 else "-" for j in range(m))
+
+
+def hinge_parts(systems: Sequence[HingeSystem]) -> tuple[np.ndarray, np.ndarray]:
+    """K's ε-coefficients (B, d, n, n) and every element's u_j(ε) n_j(ε)ᵀ (B, m, d, n, n), padded
+    to one degree d, of each of B systems of one structure (the same states and elements)."""
+    deg = max(
+        max([sy.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in sy.elements]) for sy in systems
+    ) + 1
+    B, n, m = len(systems), systems[0].n_states, systems[0].n_elements
+    dg = max(e.gain.coef.shape[0] for sy in systems for e in sy.elements)
+    dn = max(e.normal_coef.shape[0] for sy in systems for e in sy.elements)
+    deg = max(deg, dg + dn - 1)  # (zero rows where the largest degrees are other elements')
+    K = [sy.K.coef for sy in systems]
+    dtype = number_dtype(*K, *[a for sy in systems for e in sy.elements for a in (e.gain.coef, e.normal_coef)])
+    base = np.zeros((B, deg, n, n), dtype=dtype)
+    u = np.zeros((B, m, dg, n), dtype=dtype)
+    nrm = np.zeros((B, m, dn, n), dtype=dtype)
+    for i, sy in enumerate(systems):
+        base[i, : K[i].shape[0]] = K[i]
+        for j, e in enumerate(sy.elements):
+            u[i, j, : e.gain.coef.shape[0]] = e.gain.coef[:, :, 0]
+            nrm[i, j, : e.normal_coef.shape[0]] = e.normal_coef
+    terms = np.zeros((B, m, deg, n, n), dtype=dtype)
+    for a in range(dg):  # u(ε) n(ε)ᵀ: the product of the two polynomials
+        for b in range(dn):
+            terms[:, :, a + b] += u[:, :, a, :, None] * nrm[:, :, b, None, :]
+    return base, terms
+
+
+def region_matrices(systems: Sequence[HingeSystem], patterns: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """K_σ(ε) (B, R, n, n) and the constants c_σ(ε) = Σ_j σ_j u_j(ε) b_j (B, R, n) of the regions
+    ``patterns`` (R,) of each of B systems of one structure (the same states and elements: a
+    system and its complex-step rebuilds), each at its own ε, in one pass: the numbers of
+    :meth:`HingeSystem.region_K` and :meth:`HingeSystem.region_forcing` without a LinearRegion per
+    region (the full models' runtime arrays)."""
+    if len(systems) == 1:  # (the parts a system keeps)
+        b0, t0 = systems[0]._region_K_parts()
+        base, terms = b0[None], t0[None]
+    else:
+        base, terms = hinge_parts(systems)
+    B, m, deg, n = terms.shape[:4]
+    pats = np.asarray(patterns, dtype=np.int64)
+    eps = np.array([real_or_complex(sy.eps) for sy in systems])
+    dtype = np.result_type(base.dtype, eps.dtype)
+    coef = np.repeat(base[:, None], pats.size, axis=1).astype(dtype, copy=False)  # (B, R, d, n, n)
+    for j in range(m):  # (added in element order, as region_K does)
+        coef[:, (pats >> j) & 1 == 1] += terms[:, j, None]
+    K = coef[:, :, 0].copy()
+    for d in range(1, deg):  # (Σ_d ε^d K_d, the few powers of ε one by one)
+        K += (eps**d)[:, None, None, None] * coef[:, :, d]
+    offsets = np.array([[e.offset for e in sy.elements] for sy in systems])
+    const = np.zeros((B, pats.size, n), dtype=np.result_type(K.dtype, offsets.dtype))
+    for j in np.flatnonzero(np.any(offsets != 0.0, axis=0)):
+        u = np.stack([sy.elements[j].gain(sy.eps)[:, 0] for sy in systems])  # (B, n)
+        const[:, (pats >> j) & 1 == 1] += (u * offsets[:, j, None])[:, None]
+    return K, const
 
 
 class ElementNames:
@@ -423,25 +527,14 @@ class HingeSystem(SlowFastNames, ElementNames):
                 c += term
         return EpsPoly(c)
 
-    def _region_K_parts(self) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """K's coefficients and every element's u_j(ε) n_j(ε)ᵀ, padded to one degree (computed once:
+    def _region_K_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """K's coefficients (d, n, n) and every element's u_j(ε) n_j(ε)ᵀ (m, d, n, n), padded to one degree (computed once:
         :meth:`region_K` of 4096 regions then adds, instead of forming outer products)."""
         got = self._regions.get("region_K_parts")  # type: ignore[attr-defined]
         if got is not None:
             return got
-        deg = max([self.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in self.elements])
-        parts = [self.K.coef] + [a for e in self.elements for a in (e.gain.coef, e.normal_coef)]
-        dtype = number_dtype(*parts)
-        base = np.zeros((deg + 1, self.n_states, self.n_states), dtype=dtype)
-        base[: self.K.degree + 1] = self.K.coef
-        terms = []
-        for e in self.elements:  # u(ε) n(ε)ᵀ: the product of the two polynomials
-            t = np.zeros_like(base)
-            for a in range(e.gain.degree + 1):
-                for b in range(e.normal_coef.shape[0]):
-                    t[a + b] += np.outer(e.gain.coef[a, :, 0], e.normal_coef[b])
-            terms.append(t)
-        got = self._regions["region_K_parts"] = (base, tuple(terms))  # type: ignore[attr-defined]
+        base, terms = hinge_parts([self])
+        got = self._regions["region_K_parts"] = (base[0], terms[0])  # type: ignore[attr-defined]
         return got
 
     def region_forcing(self, pattern: int) -> Forcing:
@@ -518,6 +611,19 @@ class HingeSystem(SlowFastNames, ElementNames):
         if len(_PATTERN_CACHE) >= PATTERN_CACHE_SIZE and key not in _PATTERN_CACHE:
             _PATTERN_CACHE.pop(next(iter(_PATTERN_CACHE)))
         _PATTERN_CACHE[key] = got
+        return got
+
+    def real_key(self) -> tuple:
+        """The real parts of every number of the system (its ε, K, elements and forcing), as bytes:
+        equal for a real build and a complex step's rebuild at its point (whose builder keeps the
+        real parts those of the real build, :func:`decision_twin`)."""
+        got = self._regions.get("real_key")  # type: ignore[attr-defined]
+        if got is None:
+            parts = [np.real(self.eps), self.n_slow, self.K.coef, self.forcing.coef]
+            parts += [x for tau, c in self.forcing.delayed for x in (tau, c)]
+            parts += [x for e in self.elements for x in (e.normal_coef, e.gain.coef, e.offset)]
+            got = tuple(_real_bytes(x) for x in parts)
+            self._regions["real_key"] = got  # type: ignore[attr-defined]
         return got
 
     def _complex(self) -> bool:

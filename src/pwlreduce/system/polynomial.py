@@ -52,8 +52,15 @@ class EpsPoly:
         return self.coef.shape[0] - 1
 
     def __call__(self, eps: float) -> np.ndarray:
-        """Value at ε, shape (rows, cols)."""
-        return np.tensordot(real_or_complex(eps) ** np.arange(self.coef.shape[0]), self.coef, axes=(0, 0))
+        """Value at ε, shape (rows, cols) (a new array)."""
+        c = self.coef
+        e = real_or_complex(eps)
+        out = c[0] * (1.0 if isinstance(e, float) else complex(1.0))  # (a copy, complex at a complex ε)
+        p = 1.0
+        for k in range(1, c.shape[0]):  # (Σ_k ε^k M_k: a few powers, term by term)
+            p = p * e
+            out = out + p * c[k]
+        return out
 
     def term(self, k: int) -> np.ndarray:
         """M_k (zeros beyond the degree), shape (rows, cols)."""
