@@ -26,7 +26,10 @@ untimed warm-up round), it times:
   model's parameters in sorted order): :func:`pwlreduce.sensitivity.orbit_gradient` (the adjoint)
   and, for comparison, ``orbit_sensitivity`` with the p parameters (forward).
 
-and prints each time and its ratio to ``orbit`` and to ``values`` of the same run.  Each timed call
+and prints each time (the best of the rounds) and its ratio to ``orbit`` and to ``values`` of
+the same run, and ``paired``: the median over the rounds of each round's time over that round's
+``orbit`` (``warm orbit`` for the warm cases), which the machine's drift between rounds does not
+move (the best times of two cases may come from rounds at different speeds).  Each timed call
 follows an untimed ``gc.collect()`` and an untimed clear of the models ``orbit_sensitivity`` keeps
 (``_orbit._BUILT``), so that every case builds its models, as ``orbit`` does.
 
@@ -120,7 +123,7 @@ def main() -> None:
         if model not in args.models:
             continue
         cases = _cases(model, omega, param, args.variant)
-        best = {k: np.inf for k in cases}
+        times: dict[str, list[float]] = {k: [] for k in cases}
         for rnd in range(args.rounds + 1):  # round 0: warm-up, untimed
             for k, fn in cases.items():
                 if not k.startswith("warm"):
@@ -130,13 +133,17 @@ def main() -> None:
                 fn()
                 dt = time.perf_counter() - t0
                 if rnd:
-                    best[k] = min(best[k], dt)
+                    times[k].append(dt)
+        best = {k: min(v) for k, v in times.items()}
         what = "full model" if args.variant == "full" else f"{args.variant} ROM"
         print(f"\n{model}, {what}, Ω = {omega:g} (best of {args.rounds} alternated rounds)")
-        print(f"  {'case':<22} {'time [ms]':>10} {'/ orbit':>8} {'/ values':>9}")
+        print(f"  {'case':<22} {'time [ms]':>10} {'/ orbit':>8} {'/ values':>9} {'paired':>7}")
         for k, t in best.items():
-            ref = best["warm orbit"] if k.startswith("warm") else best["orbit"]
-            print(f"  {k:<22} {1e3 * t:10.2f} {t / ref:8.2f} {t / best['values']:9.2f}")
+            ref = "warm orbit" if k.startswith("warm") else "orbit"
+            # (the median over the rounds of the case's time over its round's reference: the
+            # machine's drift between rounds cancels in each round's ratio)
+            paired = float(np.median(np.array(times[k]) / np.array(times[ref])))
+            print(f"  {k:<22} {1e3 * t:10.2f} {t / best[ref]:8.2f} {t / best['values']:9.2f} {paired:7.2f}")
 
 
 if __name__ == "__main__":

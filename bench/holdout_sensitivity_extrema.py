@@ -13,7 +13,7 @@ for the full model and the ``auto`` and ``min`` ROMs at Ω = 0.6, 1.0, 1.5, 2.2:
   parameter, for the extrema's values and the Floquet multiplier, and for the extrema's times;
 - the same derivatives with the regions' modal exponentials and with scipy's exponential of the
   block matrices (``_modal.COND_MAX = 0``): their largest relative difference;
-- the cost: ``orbit_sensitivity`` (one parameter) / the orbit solve (build from the file's builder +
+- the cost: ``orbit_sensitivity`` (one parameter: the second of ``--params``, the damper's) / the orbit solve (build from the file's builder +
   shoot), best of 15 alternated calls each, each after an untimed ``gc.collect()`` (as in
   bench_sensitivity.py: else the cyclic collector's passes, over the objects the accuracy checks
   left, land on whichever call crosses its thresholds).
@@ -26,8 +26,10 @@ region now has no modal form and runs on the engine's ladder.
         [--system FILE --params P …]
 
 (the other held-out files, written for earlier checks and in no test: ``--system
-bench/holdout/stiff_damp.toml --params k_minus c_plus delta eps`` and ``--system
-bench/holdout/deadzone_mount.toml --params k_b c_plus delta eps``).
+bench/holdout/stiff_damp.toml --params k_minus c_plus delta eps``, ``--system
+bench/holdout/deadzone_mount.toml --params k_b c_plus delta eps`` and, written for the cost check of
+the batched and shared complex-step rebuilds, ``--system bench/holdout/absorber_stop.toml --params
+k_b c_a_plus gap eps``).
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ def _cost(omega, variant) -> float:
         O._BUILT.clear()
         gc.collect()
         t0 = time.perf_counter()
-        orbit_sensitivity(None, omega, ["c_plus"], variant, system_file=SYSTEM)
+        orbit_sensitivity(None, omega, [PARAMS[1]], variant, system_file=SYSTEM)
         best["forward"] = min(best["forward"], time.perf_counter() - t0)
     return best["forward"] / best["orbit"]
 

@@ -186,14 +186,20 @@ def _sqrt(x):
 
 
 def _mm(a, b) -> np.ndarray:
-    """a @ b; for complex operands (a complex step) by real and imaginary parts, so that the real
-    part is the real product's to the bit (a complex BLAS sums in another order, and the pitch
-    couplings s_f a − s_r b cancel)."""
+    """a @ b; for complex operands (a complex step) by real and imaginary parts to first order in
+    the step, ar br + i (ar bi + ai br), so that the real part is the real product's to the bit (a
+    complex BLAS sums in another order, and the pitch couplings s_f a − s_r b cancel; the second
+    order ai bi, 1e-60 relative, would move a cancelled 0 off it)."""
     a, b = np.asarray(a), np.asarray(b)
-    if not (is_complex(a) or is_complex(b)):
+    ca, cb = a.dtype.kind == "c", b.dtype.kind == "c"
+    if not (ca or cb):
         return a @ b
-    ar, ai, br, bi = a.real, np.imag(a), b.real, np.imag(b)
-    return (ar @ br - ai @ bi) + 1j * (ar @ bi + ai @ br)
+    ar, br = a.real, b.real
+    if ca and cb:
+        im = ar @ b.imag + a.imag @ br
+    else:
+        im = ar @ b.imag if cb else a.imag @ br
+    return ar @ br + 1j * im
 
 
 # -- a rigid body on quarter cars ------------------------------------------------------------------
@@ -209,9 +215,11 @@ def _vehicle(eps, name, params, P, inv_inertia, share, k, zeta_plus, zeta_minus,
     ``road``: (amplitudes, phases, delays) per corner; the road at corner i is ε r_i(t) with
     r_i = R amp_i sin(Ω(t − τ_i) − ψ_i).
     """
-    # (float; complex for a complex step in one of the parameters)
+    # (float; complex for a complex step in one of the parameters: numpy's own type of each list)
+    P, inv_inertia, share, k, zeta_plus, zeta_minus, mu, kappa = (
+        np.asarray(x) for x in (P, inv_inertia, share, k, zeta_plus, zeta_minus, mu, kappa)
+    )
     dt = number_dtype(P, inv_inertia, share, k, zeta_plus, zeta_minus, mu, kappa)
-    P = np.asarray(P, dtype=number_dtype(P))
     nc, nq = P.shape
     s_idx, f_idx = 2 * nq, 2 * nc
     n = s_idx + f_idx
