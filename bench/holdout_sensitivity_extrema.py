@@ -14,7 +14,8 @@ for the full model and the ``auto`` and ``min`` ROMs at Ω = 0.6, 1.0, 1.5, 2.2:
 - the same derivatives with the regions' modal exponentials and with scipy's exponential of the
   block matrices (``_modal.COND_MAX = 0``): their largest relative difference;
 - the cost: ``orbit_sensitivity`` (one parameter: the second of ``--params``, the damper's) / the orbit solve (build from the file's builder +
-  shoot), best of 15 alternated calls each, each after an untimed ``gc.collect()`` (as in
+  shoot): the best of 15 alternated calls of each, and the median over the 15 pairs of their
+  ratio (which the machine's drift between pairs does not move), each call after an untimed ``gc.collect()`` (as in
   bench_sensitivity.py: else the cyclic collector's passes, over the objects the accuracy checks
   left, land on whichever call crosses its thresholds).
 
@@ -79,21 +80,23 @@ def _places(omega, variant):
     return same, dt, [rt.output_names[i] for i in left]
 
 
-def _cost(omega, variant) -> float:
+def _cost(omega, variant) -> tuple[float, float]:
+    """(best forward / best orbit, the median over the 15 pairs of forward / orbit)."""
     eps, build = O._builder(None, SYSTEM)  # (the sensitivities' builder: the file read once)
-    best = {"orbit": np.inf, "forward": np.inf}
+    times: dict[str, list[float]] = {"orbit": [], "forward": []}
     for _ in range(15):
         O._BUILT.clear()
         gc.collect()  # (untimed, as in bench_sensitivity.py: the collector's passes not on one case)
         t0 = time.perf_counter()
         shoot(build_model(build(eps, {}), variant, 1), omega, None, options=OPTS)
-        best["orbit"] = min(best["orbit"], time.perf_counter() - t0)
+        times["orbit"].append(time.perf_counter() - t0)
         O._BUILT.clear()
         gc.collect()
         t0 = time.perf_counter()
         orbit_sensitivity(None, omega, [PARAMS[1]], variant, system_file=SYSTEM)
-        best["forward"] = min(best["forward"], time.perf_counter() - t0)
-    return best["forward"] / best["orbit"]
+        times["forward"].append(time.perf_counter() - t0)
+    paired = float(np.median(np.array(times["forward"]) / np.array(times["orbit"])))
+    return min(times["forward"]) / min(times["orbit"]), paired
 
 
 def main() -> None:
@@ -106,7 +109,7 @@ def main() -> None:
     warnings.simplefilter("ignore")
     print(f"held out: {SYSTEM.name}\n")
     print(
-        "| Ω | variant | extrema: values equal, max |Δt|/T, left to the grid | max rel. error: values, Floquet | times | modal vs expm | forward / orbit |"
+        "| Ω | variant | extrema: values equal, max |Δt|/T, left to the grid | max rel. error: values, Floquet | times | modal vs expm | forward / orbit: best; paired |"
     )
     print("|---|---|---|---|---|---|---|")
     for omega in OMEGAS:
@@ -136,10 +139,10 @@ def main() -> None:
                     else:
                         err_v = max(err_v, abs(v - ref[k]) / scale)
                     err_m = max(err_m, abs(v - s_expm.derivatives[p][k]) / (tscale if "_t_" in k else scale))
-            ratio = _cost(omega, variant)
+            ratio, paired = _cost(omega, variant)
             print(
                 f"| {omega:g} | {variant} | {same}, {dt:.1e}, {', '.join(left) or '—'} | {err_v:.1e} | {err_t:.1e} "
-                f"| {err_m:.1e} | {ratio:.2f} |"
+                f"| {err_m:.1e} | {ratio:.2f}; {paired:.2f} |"
             )
 
 
