@@ -84,6 +84,15 @@ def _augmented_inverse(Vi: np.ndarray, P: np.ndarray, Ui: np.ndarray) -> np.ndar
     return Wi
 
 
+def _modes(data, nu: np.ndarray, regions: np.ndarray, tau) -> tuple:
+    """(τ (J,), λ (J, n), V, V⁻¹, P, μ = (λ, ν) (J, n + nb)) of the jobs' regions: M's modes and
+    the augmented G's (see the module)."""
+    tau = np.asarray(tau, dtype=float)
+    lam, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
+    mu = np.concatenate([lam, np.broadcast_to(nu, (lam.shape[0], nu.size))], axis=1)
+    return tau, lam, V, Vi, P, mu
+
+
 def state_exponentials(data, regions: np.ndarray, tau: np.ndarray) -> np.ndarray | None:
     """e^{M τ} (J, n, n) = V diag(e^{λ τ}) V⁻¹ in the regions ``regions`` (J,) over the times τ
     (J,); None if one of the regions has no modal form here (:func:`is_modal`)."""
@@ -104,11 +113,9 @@ def adjoint_integrals(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, 
     regions has no modal form here."""
     if not is_modal(data, regions):
         return None
-    tau = np.asarray(tau, dtype=float)
-    ev, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
+    tau, ev, V, Vi, P, mu = _modes(data, nu, regions, tau)
     J, n = ev.shape
     nb = nu.size
-    mu = np.concatenate([ev, np.broadcast_to(nu, (J, nb))], axis=1)
     a = np.einsum("jab,jb->ja", _augmented_inverse(Vi, P, U.conj().T), Z)  # W⁻¹ Z
     b = np.einsum("jba,jb->ja", V, lam)  # Vᵀ λ
     F = divided_differences(mu, ev, tau)  # (J, m, n)
@@ -127,13 +134,10 @@ def exponentials(data, nu: np.ndarray, U: np.ndarray, regions: np.ndarray, B: np
     regions is not modal there or has cond(V) > :data:`COND_MAX`."""
     if not is_modal(data, regions):
         return None
-    tau = np.asarray(tau, dtype=float)
-    lam, V, Vi, P = data.lam[regions], data.V[regions], data.Vinv[regions], data.P[regions]
-    J, n = lam.shape
-    nb = nu.size
-    Ui = U.conj().T
     # G = W diag(μ) W⁻¹: μ = (λ, ν), W = [[V, P U], [0, U]], W⁻¹ = [[V⁻¹, −V⁻¹ P], [0, Uᴴ]]
-    mu = np.concatenate([lam, np.broadcast_to(nu, (J, nb))], axis=1)
+    tau, lam, V, Vi, P, mu = _modes(data, nu, regions, tau)
+    n = lam.shape[1]
+    Ui = U.conj().T
     Wi = _augmented_inverse(Vi, P, Ui)
     BM = B[..., :n]
     BW = np.concatenate([BM @ V[:, None], (BM @ P[:, None] + B[..., n:]) @ U], axis=3)

@@ -433,7 +433,7 @@ def array_derivatives(pb, names: Sequence[str], rt: PWAModel, rel_step: float) -
                 built = {name: (models[name], form) for name, form in zip(full, forms)}
             except ComplexStepError:
                 built = {}
-    out = []
+    out: list[RuntimeDerivative] = []
     for name in names:
         got = built.get(name)
         if got is not None:
@@ -1267,7 +1267,6 @@ class _EngineSensitivity:
             seg = _segments(self.run2, self.T, self.n)
             got = self._seg = (seg, _crossing_time_derivatives(self.rt, seg, self.derivs))
         return got
-
 
     def monodromy_derivative(self) -> tuple[np.ndarray, np.ndarray]:
         """(Φ, dΦ/dp) along the orbit (:func:`_monodromy_derivative`)."""

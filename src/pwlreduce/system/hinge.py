@@ -66,6 +66,8 @@ REGION_RTOL = 1e-9
 #: how many systems' sets of occurring sign patterns are remembered (keyed by their real normals and offsets)
 PATTERN_CACHE_SIZE = 256
 _PATTERN_CACHE: dict = {}
+
+
 def _real_bytes(x) -> tuple:
     """(shape, bytes) of the real part of x, its trailing coefficients (the leading axes of a
     polynomial's coefficients: powers of ε, of Ω) dropped where their real part is zero (a complex
@@ -303,9 +305,10 @@ def _label(pattern: int, m: int) -> str:
 def hinge_parts(systems: Sequence[HingeSystem]) -> tuple[np.ndarray, np.ndarray]:
     """K's ε-coefficients (B, d, n, n) and every element's u_j(ε) n_j(ε)ᵀ (B, m, d, n, n), padded
     to one degree d, of each of B systems of one structure (the same states and elements)."""
-    deg = max(
-        max([sy.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in sy.elements]) for sy in systems
-    ) + 1
+    deg = (
+        max(max([sy.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in sy.elements]) for sy in systems)
+        + 1
+    )
     B, n, m = len(systems), systems[0].n_states, systems[0].n_elements
     dg = max(e.gain.coef.shape[0] for sy in systems for e in sy.elements)
     dn = max(e.normal_coef.shape[0] for sy in systems for e in sy.elements)
@@ -350,9 +353,9 @@ def region_matrices(systems: Sequence[HingeSystem], patterns: Sequence[int]) -> 
         K += (eps**d)[:, None, None, None] * coef[:, :, d]
     offsets = np.array([[e.offset for e in sy.elements] for sy in systems])
     const = np.zeros((B, pats.size, n), dtype=np.result_type(K.dtype, offsets.dtype))
-    for j in np.flatnonzero(np.any(offsets != 0.0, axis=0)):
-        u = np.stack([sy.elements[j].gain(sy.eps)[:, 0] for sy in systems])  # (B, n)
-        const[:, (pats >> j) & 1 == 1] += (u * offsets[:, j, None])[:, None]
+    for jo in np.flatnonzero(np.any(offsets != 0.0, axis=0)).tolist():
+        u = np.stack([sy.elements[jo].gain(sy.eps)[:, 0] for sy in systems])  # (B, n)
+        const[:, (pats >> jo) & 1 == 1] += (u * offsets[:, jo, None])[:, None]
     return K, const
 
 
