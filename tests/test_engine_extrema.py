@@ -286,6 +286,32 @@ def test_modal_adjoint_weights_match_the_exponential(seed):
         np.testing.assert_allclose(E[j], X[n + 3 :, n + 3 :], rtol=0, atol=1e-12)
 
 
+def _with_and_without_modal(function: str, compute, monkeypatch) -> dict:
+    """``compute()`` with the regions' modal form ("modal") and with none allowed (cond(V) ≤ 0:
+    0.0), checking that ``_modal.<function>`` served the first and not the second."""
+    from pwlreduce.sensitivity import _modal
+
+    got, calls = {}, {}
+    original = getattr(_modal, function)
+
+    def counted(*args):
+        got_ = original(*args)
+        if got_ is not None:
+            calls[cond] = calls.get(cond, 0) + 1
+        return got_
+
+    monkeypatch.setattr(_modal, function, counted)
+    for cond in ("modal", 0.0):
+        if cond == 0.0:
+            monkeypatch.setattr(_modal, "COND_MAX", cond)
+        orbit_mod._BUILT.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got[cond] = compute()
+    assert calls.get("modal", 0) > 0 and calls.get(0.0, 0) == 0
+    return got
+
+
 @pytest.mark.parametrize("model, omega, params, variant, objective", [
     ("bilinear-damping", 0.9, ["c_plus", "eps", "c_minus"], "full", "x1_max"),
     ("half-car", 8.0, ["zeta_f_plus", "M", "eps"], "full", "x2_min"),
@@ -294,26 +320,11 @@ def test_modal_adjoint_weights_match_the_exponential(seed):
 def test_adjoint_the_same_with_and_without_the_modal_form(model, omega, params, variant, objective, monkeypatch):
     """The adjoint's gradient from the regions' modal form and, with no region allowed one
     (cond(V) ≤ 0), from scipy's exponentials of the pieces' block matrices."""
-    from pwlreduce.sensitivity import _modal, orbit_gradient
+    from pwlreduce.sensitivity import orbit_gradient
 
-    got, calls = {}, {}
-    integrals = _modal.adjoint_integrals
-
-    def counted(*args):
-        got_ = integrals(*args)
-        if got_ is not None:
-            calls[cond] = calls.get(cond, 0) + 1
-        return got_
-
-    monkeypatch.setattr(_modal, "adjoint_integrals", counted)
-    for cond in ("modal", 0.0):
-        if cond == 0.0:
-            monkeypatch.setattr(_modal, "COND_MAX", cond)
-        orbit_mod._BUILT.clear()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            got[cond] = orbit_gradient(model, omega, objective, params, variant)
-    assert calls.get("modal", 0) > 0 and calls.get(0.0, 0) == 0
+    got = _with_and_without_modal(
+        "adjoint_integrals", lambda: orbit_gradient(model, omega, objective, params, variant), monkeypatch
+    )
     a, b = got["modal"], got[0.0]
     assert a.value == b.value and a.t == b.t
     scale = max(abs(v) for v in b.gradient.values())
@@ -355,26 +366,9 @@ def test_no_modal_form_where_it_would_be_inaccurate():
 def test_sensitivities_the_same_with_and_without_the_modal_form(model, omega, params, variant, monkeypatch):
     """Every derivative of ``orbit_sensitivity`` from the regions' modal form and, with no region
     allowed one (cond(V) ≤ 0), from scipy's exponential of the block matrices."""
-    from pwlreduce.sensitivity import _modal, orbit_sensitivity
+    from pwlreduce.sensitivity import orbit_sensitivity
 
-    got, calls = {}, {}
-    exponentials = _modal.exponentials
-
-    def counted(*args):
-        got_ = exponentials(*args)
-        if got_ is not None:
-            calls[cond] = calls.get(cond, 0) + 1
-        return got_
-
-    monkeypatch.setattr(_modal, "exponentials", counted)
-    for cond in ("modal", 0.0):
-        if cond == 0.0:
-            monkeypatch.setattr(_modal, "COND_MAX", cond)
-        orbit_mod._BUILT.clear()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            got[cond] = orbit_sensitivity(model, omega, params, variant)
-    assert calls.get("modal", 0) > 0 and calls.get(0.0, 0) == 0
+    got = _with_and_without_modal("exponentials", lambda: orbit_sensitivity(model, omega, params, variant), monkeypatch)
     a, b = got["modal"], got[0.0]
     assert a.not_differentiable == b.not_differentiable
     for p in params:
