@@ -221,8 +221,7 @@ def full_arrays(models: Sequence[FullModel], omega: float) -> tuple[list[FullMod
             raise ParameterError("full_arrays: the models are not of one structure (regions, states, forcing delays)")
     K, const = region_matrices(systems, pats)
     eps = np.array([real_or_complex(sy.eps) for sy in systems])
-    scale = np.ones((len(systems), n), dtype=eps.dtype)
-    scale[:, sy0.n_slow :] = (1.0 / eps)[:, None]
+    scale = np.stack([sy.row_scale() for sy in systems])  # E⁻¹ of each system, (B, n)
     # R(Ω) at each ε (the forcing's ε-coefficients summed), the regions' constants on φ_0 = 1, E⁻¹
     parts = []
     for q, tau in enumerate(taus):

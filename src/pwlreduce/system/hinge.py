@@ -305,14 +305,11 @@ def _label(pattern: int, m: int) -> str:
 def hinge_parts(systems: Sequence[HingeSystem]) -> tuple[np.ndarray, np.ndarray]:
     """K's ε-coefficients (B, d, n, n) and every element's u_j(ε) n_j(ε)ᵀ (B, m, d, n, n), padded
     to one degree d, of each of B systems of one structure (the same states and elements)."""
-    deg = (
-        max(max([sy.K.degree] + [e.gain.degree + e.normal_coef.shape[0] - 1 for e in sy.elements]) for sy in systems)
-        + 1
-    )
     B, n, m = len(systems), systems[0].n_states, systems[0].n_elements
     dg = max(e.gain.coef.shape[0] for sy in systems for e in sy.elements)
     dn = max(e.normal_coef.shape[0] for sy in systems for e in sy.elements)
-    deg = max(deg, dg + dn - 1)  # (zero rows where the largest degrees are other elements')
+    # (the products' degree; zero rows where the largest degrees are other elements')
+    deg = max(max(sy.K.coef.shape[0] for sy in systems), dg + dn - 1)
     K = [sy.K.coef for sy in systems]
     dtype = number_dtype(*K, *[a for sy in systems for e in sy.elements for a in (e.gain.coef, e.normal_coef)])
     base = np.zeros((B, deg, n, n), dtype=dtype)
@@ -619,7 +616,7 @@ class HingeSystem(SlowFastNames, ElementNames):
     def real_key(self) -> tuple:
         """The real parts of every number of the system (its ε, K, elements and forcing), as bytes:
         equal for a real build and a complex step's rebuild at its point (whose builder keeps the
-        real parts those of the real build, :func:`decision_twin`)."""
+        real parts those of the real build): the key of :class:`RealPartDecisions`."""
         got = self._regions.get("real_key")  # type: ignore[attr-defined]
         if got is None:
             parts = [np.real(self.eps), self.n_slow, self.K.coef, self.forcing.coef]
