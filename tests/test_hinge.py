@@ -345,9 +345,9 @@ def test_factored_selector_matches_its_program():
             + 3 * tables[1][((pat >> 1) & 1) | ((pat >> 2) & 1) << 1 | ((pat >> 4) & 1) << 2]
         ]
         assert sel(pat) == want
-        assert region_of(prog, _sides(pat, 5)) == want
+        assert region_of(prog, _sides(pat, 5), np.empty(64, dtype=np.int64)) == want
     dense = RegionSelector.dense(np.array([1, 0, 1, 1]))
-    assert [region_of(dense.program(), _sides(p, 2)) for p in range(4)] == [1, 0, 1, 1]
+    assert [region_of(dense.program(), _sides(p, 2), np.empty(0, dtype=np.int64)) for p in range(4)] == [1, 0, 1, 1]
 
 
 def _sides(pat: int, m: int) -> np.ndarray:

@@ -60,15 +60,19 @@ def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, var
         assert [keyed.region_of_sides(row) for row in sides[:300]] == got[:300].tolist()
     # the kernel reads the same program: every combination met gives its region, others their key
     prog = keyed.selector.program()
+    scratch = np.empty(64, dtype=np.int64)  # (the lattice factors' group minima)
     for row, r in zip(sides[:400], got[:400]):
-        assert region_of(prog, np.where(row, 1, -1).astype(np.int64)) == r
+        side = np.where(row, 1, -1).astype(np.int64)
+        assert region_of(prog, side, scratch) == r
+        # a scratch too short for the groups' minima: each one taken again where compared, the same region
+        assert region_of(prog, side, scratch[:0]) == r
     fresh = reduce(make(0.01), variant)
     with monkeypatch.context() as mp:
         mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
         sel = fresh.runtime(0.9).selector
     prog = sel.program()
     for row in sides[:200]:
-        r = region_of(prog, np.where(row, 1, -1).astype(np.int64))
+        r = region_of(prog, np.where(row, 1, -1).astype(np.int64), scratch)
         key = int(sel.keys(row[None])[0])
         assert r == -2 - key or r == int(sel.regions.find([key])[0])
 

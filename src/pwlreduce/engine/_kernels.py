@@ -169,7 +169,11 @@ N_STATS = 4
 
 
 # -- small helpers ------------------------------------------------------------------------------
-@njit(cache=True)
+# Every helper is compiled without numba's reference counting (``_nrt=False``: none allocates, and
+# ``propagate`` owns every array): with it each call of a helper took and released a reference to
+# each array argument (two atomic operations apiece), about a quarter of the kernel's time on a
+# reduced model of several elements, whose many events make many such calls.
+@njit(cache=True, _nrt=False)
 def fill_phi(t, omega, nh, out):
     """φ(t) into ``out`` (same arithmetic as :func:`pwlreduce.system.forcing.basis`)."""
     out[0] = 1.0
@@ -179,7 +183,7 @@ def fill_phi(t, omega, nh, out):
         out[2 * h] = math.sin(a)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _holds(sigma, code):
     """The coded statement of a lattice factor: s ≥ 0 (code 2s + 1) or s < 0 (code 2s)."""
     if code & 1:
@@ -187,7 +191,7 @@ def _holds(sigma, code):
     return sigma[code >> 1] <= 0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ge(prog, off_pair, n_u, sigma, a, b):
     """h_a ≥ h_b for the pieces a, b of a lattice factor."""
     if a == b:
@@ -197,40 +201,55 @@ def _ge(prog, off_pair, n_u, sigma, a, b):
     return not _holds(sigma, prog[off_pair + b * n_u + a])
 
 
-@njit(cache=True)
-def _lattice_value(prog, pos, sigma):
-    """Value of the lattice factor at ``prog[pos]`` (runtime.LatticeFactor): its piece and elements' sides."""
+@njit(cache=True, _nrt=False)
+def _group_least(prog, off_pair, n_u, sigma, gp):
+    """The least piece of the lattice group at ``prog[gp]`` (its size, then its pieces): the first
+    piece below all the others, else the first piece."""
+    size = prog[gp]
+    for ia in range(size):
+        a = prog[gp + 1 + ia]
+        least = True
+        for ib in range(size):
+            if not _ge(prog, off_pair, n_u, sigma, prog[gp + 1 + ib], a):
+                least = False
+                break
+        if least:
+            return a
+    return prog[gp + 1]
+
+
+@njit(cache=True, _nrt=False)
+def _lattice_value(prog, pos, sigma, scratch):
+    """Value of the lattice factor at ``prog[pos]`` (runtime.LatticeFactor): its piece and elements' sides.
+
+    The max over the groups of each group's least piece: the first group minimum above all the
+    others.  ``scratch`` (int64) holds the groups' minima; a factor of more groups than it holds
+    takes each minimum again where it is compared (the same value, no allocation)."""
     n_u = prog[pos + 2]
     n_e = prog[pos + 3]
     n_g = prog[pos + 4]
     off_pair = prog[pos + 5]
-    mins = np.empty(n_g, dtype=np.int64)
+    stored = n_g <= scratch.shape[0]
     gp = prog[pos + 7]
-    for g in range(n_g):
-        size = prog[gp]
-        pick = prog[gp + 1]
-        for ia in range(size):
-            a = prog[gp + 1 + ia]
-            least = True
-            for ib in range(size):
-                if not _ge(prog, off_pair, n_u, sigma, prog[gp + 1 + ib], a):
-                    least = False
-                    break
-            if least:
-                pick = a
-                break
-        mins[g] = pick
-        gp += 1 + size
-    top = mins[0]
+    for g in range(n_g if stored else 0):
+        scratch[g] = _group_least(prog, off_pair, n_u, sigma, gp)
+        gp += 1 + prog[gp]
+    top = scratch[0] if stored else _group_least(prog, off_pair, n_u, sigma, prog[pos + 7])
+    ga = prog[pos + 7]
     for ia in range(n_g):
+        ma = scratch[ia] if stored else _group_least(prog, off_pair, n_u, sigma, ga)
         largest = True
+        gb = prog[pos + 7]
         for ib in range(n_g):
-            if not _ge(prog, off_pair, n_u, sigma, mins[ia], mins[ib]):
+            mb = scratch[ib] if stored else _group_least(prog, off_pair, n_u, sigma, gb)
+            gb += 1 + prog[gb]
+            if not _ge(prog, off_pair, n_u, sigma, ma, mb):
                 largest = False
                 break
         if largest:
-            top = mins[ia]
+            top = ma
             break
+        ga += 1 + prog[ga]
     eb = 0
     for q in range(n_e):
         if _holds(sigma, prog[prog[pos + 6] + q * n_u + top]):
@@ -238,8 +257,8 @@ def _lattice_value(prog, pos, sigma):
     return top + n_u * eb
 
 
-@njit(cache=True)
-def region_of(prog, sigma):
+@njit(cache=True, _nrt=False)
+def region_of(prog, sigma, scratch):
     """Region of the sides ``sigma`` (±1) from a RegionSelector's program (runtime.RegionSelector.program).
 
     A keyed selector's combination not met yet gives ``-2 - key`` (the driver builds its region).
@@ -265,11 +284,11 @@ def region_of(prog, sigma):
             mul *= prog[pos + 1]
             pos += 3 + nbk
         return prog[prog[1] + flat]
-    return _region_keyed(prog, sigma)
+    return _region_keyed(prog, sigma, scratch)
 
 
-@njit(cache=True)
-def _factor_value(prog, pos, sigma):
+@njit(cache=True, _nrt=False)
+def _factor_value(prog, pos, sigma, scratch):
     """(value, position of the next entry) of one factor of a keyed or hashed selector's program."""
     if prog[pos] == 0:
         nbk = prog[pos + 2]
@@ -278,11 +297,11 @@ def _factor_value(prog, pos, sigma):
             if sigma[prog[pos + 4 + q]] > 0:
                 sub |= 1 << q
         return prog[prog[pos + 3] + sub], pos + 4 + nbk
-    return _lattice_value(prog, pos, sigma), pos + 8
+    return _lattice_value(prog, pos, sigma, scratch), pos + 8
 
 
-@njit(cache=True)
-def _region_keyed(prog, sigma):
+@njit(cache=True, _nrt=False)
+def _region_keyed(prog, sigma, scratch):
     """:func:`region_of` for a keyed selector: the factors' combination, then its region among the
     sorted keys met so far (``-2 - key`` for a combination not met yet).
 
@@ -296,7 +315,7 @@ def _region_keyed(prog, sigma):
     mul = 1
     for k in range(F):
         radix = prog[pos + 1]
-        v, pos = _factor_value(prog, pos, sigma)
+        v, pos = _factor_value(prog, pos, sigma, scratch)
         if hashed:
             key += v * prog[prog[4] + k]  # wraps modulo 2**64
         else:
@@ -318,14 +337,14 @@ def _region_keyed(prog, sigma):
             at = prog[5] + (lo - prog[2]) * F
             pos = 6
             for k in range(F):
-                v, pos = _factor_value(prog, pos, sigma)
+                v, pos = _factor_value(prog, pos, sigma, scratch)
                 if v != prog[at + k]:
                     return -2 - key
         return prog[lo + n_keys]
     return -2 - key
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fill_dphi(phi, omega, nh, out):
     """dφ/dt = ΩΛ φ into ``out``."""
     out[0] = 0.0
@@ -335,7 +354,7 @@ def _fill_dphi(phi, omega, nh, out):
         out[2 * h] = w * phi[2 * h - 1]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _cubic_positive(c0, c1, c2, c3, H):
     """Whether c0 + c1 v + c2 v² + c3 v³ > 0 for every v in (0, H], given c0 ≥ 0."""
     pH = c0 + H * (c1 + H * (c2 + H * c3))
@@ -367,7 +386,7 @@ def _cubic_positive(c0, c1, c2, c3, H):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _unit(s0, s1, s2, nu, K2, K3):
     """A positive divisor that brings the size of a switching function's Taylor data to ~1.
 
@@ -381,7 +400,7 @@ def _unit(s0, s1, s2, nu, K2, K3):
     return 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
     """Classify surface j on (τ, τ + H]; see the module docstring.
 
@@ -421,7 +440,7 @@ def classify(sg, s0, s1, s2, nu, nu1, K2, K3, H):
     return CLS_UNRESOLVED
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _clear_step(sg, s0, s1, nu, K2):
     """Largest H with a0 + a1 H − K2 H²/2 > 0 (the order-2 certificate), a0 = σ s0 + ν."""
     sc = _unit(s0, s1, 0.0, nu, K2, 0.0)
@@ -438,7 +457,7 @@ def _clear_step(sg, s0, s1, nu, K2):
     return np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _graze_point(sg, s0, s1, s2, nu, H):
     """τ-offset of a touch of the band inside (0, H], or −1."""
     a1 = sg * s1
@@ -453,10 +472,11 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 
 # -- modal representation -------------------------------------------------------------------------
-@njit(cache=True)
-def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
-    """The watched surfaces at τ (``act[j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
-    K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|)."""
+@njit(cache=True, _nrt=False)
+def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
+    """The watched surfaces at τ (``act[r, j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
+    K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|),
+    ``alam`` = |λ_k| of region r's modes."""
     m = cw.shape[0]
     n = cw.shape[1]
     for j in range(m):
@@ -476,11 +496,11 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
             ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
-        al = abs(lk)
+        al = alam[k]  # |λ_k| (taken once per segment)
         g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
         l2 = lk * lk
         for j in range(m):
-            if not act[j]:
+            if not act[r, j]:
                 continue
             a = cw[j, k] * e
             D[j, 0] += a.real
@@ -495,7 +515,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
     # ‖z‖ is at most Σ|w_k e^{λ_k τ}| (unit eigenvectors) + ‖P‖_F ‖φ‖
     zmag += Pn[r] * math.sqrt(phin)
     for j in range(m):
-        if not act[j]:
+        if not act[r, j]:
             continue
         g0 = Gs[r, j, 0]
         D[j, 0] += g0
@@ -507,7 +527,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
         c = math.cos(a)
         sn = math.sin(a)
         for j in range(m):
-            if not act[j]:
+            if not act[r, j]:
                 continue
             gc = Gs[r, j, 2 * h - 1]
             gs = Gs[r, j, 2 * h]
@@ -524,8 +544,8 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, ome
     return zmag
 
 
-@njit(cache=True)
-def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP):
+@njit(cache=True, _nrt=False)
+def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, alam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP):
     """The watch functions ȯ_q at τ as :func:`_modal_surfaces` gives the surfaces' D and B (every
     watch), and SP[q] = (S, S', S'', K2, K3, A, o_q, |o_q|-size) in the same pass: S is ȯ_q without
     its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``), with its derivatives at τ and the bounds
@@ -553,7 +573,7 @@ def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, WG, OG, Pn, Wzn, Wp
             ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
-        al = abs(lk)
+        al = alam[k]  # |λ_k| (taken once per segment)
         g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
         l2 = lk * lk
         fast = lr < 0.0 and al > thr
@@ -623,7 +643,7 @@ def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, WG, OG, Pn, Wzn, Wp
     return zmag
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
     """(s_j, s_j') at τ."""
     n = cw.shape[1]
@@ -652,7 +672,7 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
     return s, ds
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_root(r, j, sg, lo, hi, fa, fb, ta, cw, lam, Gs, omega, nh, xtol):
     """The crossing in (lo, hi] of a surface that is monotone there (safeguarded Newton); ``fa``
     and ``fb`` are s_j at ``lo`` and ``hi`` (the caller has them).
@@ -695,7 +715,7 @@ def _modal_root(r, j, sg, lo, hi, fa, fb, ta, cw, lam, Gs, omega, nh, xtol):
     return b, 200
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_bisect(r, j, sg, lo, hi, ta, cw, lam, Gs, omega, nh, xtol):
     """Bisection for a sign change of surface j in (lo, hi] (no monotonicity known)."""
     a = lo
@@ -712,7 +732,7 @@ def _modal_bisect(r, j, sg, lo, hi, ta, cw, lam, Gs, omega, nh, xtol):
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
     """z(t_a + τ) = P φ(t) + Re(V e^{λτ} w) into ``out``."""
     n = out.shape[0]
@@ -723,13 +743,19 @@ def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
         for b in range(nb):
             acc += P[r, i, b] * phi[b]
         out[i] = acc
+    ek = 0.0j
     for k in range(n):
-        e = cmath.exp(lam[r, k] * tau) * wv[k]
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            ek = complex(ek.real, -ek.imag)  # (as in _modal_surfaces)
+        else:
+            ek = cmath.exp(lk * tau)
+        e = ek * wv[k]
         for i in range(n):
             out[i] += (V[r, i, k] * e).real
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv, phi_ok):
     """w = V⁻¹ (z − P φ(t_a)) (``phi_ok``: ``phi`` already holds φ(t_a))."""
     n = z.shape[0]
@@ -746,7 +772,7 @@ def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv, phi_ok):
             wv[k] += Vinv[r, k, i] * zi
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _abs_pairs(c, out):
     """out[k] = |c[k]|, taken from out[k − 1] where c[k] is exactly conj(c[k − 1]) (the same bits)."""
     for k in range(c.shape[0]):
@@ -756,7 +782,7 @@ def _abs_pairs(c, out):
             out[k] = abs(c[k])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _watch_coefs(r, wv, WC, OC, cww, acww, coc):
     """The watches' modal coefficients of a segment with modal coordinates ``wv``."""
     for q in range(cww.shape[0]):
@@ -766,7 +792,7 @@ def _watch_coefs(r, wv, WC, OC, cww, acww, coc):
         _abs_pairs(cww[q], acww[q])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _modal_propagator(r, tau, lam, V, Vinv, out):
     """e^{M_r τ} = Re(V diag(e^{λτ}) V⁻¹) into ``out``."""
     n = out.shape[0]
@@ -779,7 +805,7 @@ def _modal_propagator(r, tau, lam, V, Vinv, out):
 
 
 # -- ladder representation ------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act):
     """The watched surfaces (``act[j]``) at the ladder state Z, as :func:`_modal_surfaces`; returns ‖Z‖."""
     m = SGp.shape[1]
@@ -808,7 +834,7 @@ def _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act):
     return nz
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _matvec(A, x, out):
     n = out.shape[0]
     k = x.shape[0]
@@ -819,7 +845,7 @@ def _matvec(A, x, out):
         out[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _phi_left_mult(E, Phi, tmp, n):
     """Phi ← E[:n, :n] Phi."""
     for i in range(n):
@@ -833,7 +859,7 @@ def _phi_left_mult(E, Phi, tmp, n):
             Phi[i, l] = tmp[i, l]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zout, Zm, want_jac, Phi, tmp, n):
     """Dyadic bisection of a sign change of surface j in (0, h_f 2^-lev]; Z at the left end.
 
@@ -867,7 +893,7 @@ def _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zout, Zm, want_jac, Phi, 
 
 
 # -- watches: output extrema ----------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _watch_sides(D, B, noise_rtol, sw):
     """Side of each watch function ȯ_q at the current point: its sign, or the sign of its derivative
     where it lies within its round-off band."""
@@ -879,7 +905,7 @@ def _watch_sides(D, B, noise_rtol, sw):
         sw[q] = 1 if v >= 0.0 else -1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ext_fold(q, v, t, r, kind, omax, omin, ext):
     """Fold the value v of output q at time t (region r, place ``kind``) into its running extrema,
     their places and runner-ups (``ext``, columns EXT_*)."""
@@ -904,7 +930,7 @@ def _ext_fold(q, v, t, r, kind, omax, omin, ext):
         ext[q, EXT_2ND_MIN] = v
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin, kind, ext):
     """Fold the outputs o_q(t_a + τ) of a modal segment (t = t_a + τ) into the running extrema."""
     for q in range(omax.shape[0]):
@@ -912,7 +938,7 @@ def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin, kind, ext):
         _ext_fold(q, v, t, r, kind, omax, omin, ext)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ext_room(o, size, dv, S0, S1, noise_rtol, band, omax, omin):
     """Largest H for which an output o_q stays strictly inside its running extrema (omin, omax)
     on (τ, τ + H] in a modal region without growing modes (0 if it is not inside at τ).
@@ -941,7 +967,7 @@ def _ext_room(o, size, dv, S0, S1, noise_rtol, band, omax, omin):
     return max(h1, h2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _split_step(sg, nu, sp, H):
     """(clear on (0, H], the longest step the order-2 test allows) for a watch split by
     :func:`_modal_watch_terms` (``sp``: S, S', S'', K2, K3, A): σ ȯ + ν > 0 holds where
@@ -961,7 +987,7 @@ def _split_step(sg, nu, sp, H):
     return ok, h2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ext_ladder(r, Z, OP, omax, omin, t, ext):
     """Fold the outputs o_q = OP_r[q]·Z of the augmented state (at about t) into the running extrema."""
     na = Z.shape[0]
@@ -972,7 +998,7 @@ def _ext_ladder(r, Z, OP, omax, omin, t, ext):
         _ext_fold(q, v, t, r, EXT_KIND_LADDER, omax, omin, ext)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _refresh_sides(r, skip, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noise_rtol, sigma):
     """The sides of the surfaces region r does not watch, from their values at (z, φ).
 
@@ -983,17 +1009,19 @@ def _refresh_sides(r, skip, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noi
     m = S_z.shape[0]
     n = z.shape[0]
     nb = phi.shape[0]
-    zn = 0.0
-    for i in range(n):
-        zn += z[i] * z[i]
-    zn = math.sqrt(zn)
+    zn = -1.0  # ‖z‖ and ‖φ‖, taken at the first surface to refresh
     pn = 0.0
-    for b in range(nb):
-        pn += phi[b] * phi[b]
-    pn = math.sqrt(pn)
     for j in range(m):
         if act[r, j] or j == skip:
             continue
+        if zn < 0.0:
+            zn = 0.0
+            for i in range(n):
+                zn += z[i] * z[i]
+            zn = math.sqrt(zn)
+            for b in range(nb):
+                pn += phi[b] * phi[b]
+            pn = math.sqrt(pn)
         s = 0.0
         for i in range(n):
             s += S_z[j, i] * z[i]
@@ -1021,7 +1049,7 @@ def _refresh_sides(r, skip, act, z, phi, dphi, M, N, S_z, S_phi, Szn, Sphin, noi
                 sigma[j] = -1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _log_event(i, te, z, j, kind, side, rb, ra, events):
     """Write event i of the event buffers ``events`` (see :func:`propagate`)."""
     ev_t, ev_z, ev_s, ev_k, ev_d, ev_rb, ev_ra = events
@@ -1128,6 +1156,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     cand_se = np.empty(m)  # their values at its end
     cand_est = np.empty(m)  # and the secant estimate of their crossing
     awv = np.empty(n)
+    alam = np.empty(n)  # |λ_k| of the segment's region
+    lat = np.empty(64, dtype=np.int64)  # the lattice factors' group minima (region_of)
     coc = np.empty((nq, n), dtype=np.complex128)
     D = np.empty((m, 4))
     B = np.empty((m, 5))
@@ -1172,11 +1202,13 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         fill_phi(t, omega, nh, phi)
         _fill_dphi(phi, omega, nh, dphi)
         phi_ok = True
+    r_known = -1  # the region of ``sigma`` where the crossing's tail found it (-1: not known)
     while True:
         if jx >= 0:
             j, r, old = jx, rx, ox
             jx = -1
-            ra = region_of(ros, sigma)
+            ra = region_of(ros, sigma, lat)
+            r_known = ra
             if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
                 ctr[CTR_REGION] = ra
                 if ctr.shape[0] == CTR_LONG:  # (a caller without these slots runs again from its start)
@@ -1217,7 +1249,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 return STATUS_TOO_MANY, n_ev, n_seg, t, H
         if n_ev >= cap:
             return STATUS_BUFFER, n_ev, n_seg, t, H
-        r = region_of(ros, sigma)
+        r = r_known if r_known >= 0 else region_of(ros, sigma, lat)
+        r_known = -1
         if r < 0 or mode[r] == MODE_PENDING:
             ctr[CTR_REGION] = r
             return STATUS_REGION, n_ev, n_seg, t, H
@@ -1244,7 +1277,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         if not ladder:
             lmin = np.inf
             for k in range(n):
-                lmin = min(lmin, abs(lam[r, k]))
+                alam[k] = abs(lam[r, k])
+                lmin = min(lmin, alam[k])
             thr = 16.0 * max(nh * omega, lmin if lmin < np.inf else 0.0)
         reuse = False
         if ladder:
@@ -1277,7 +1311,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             else:
                 _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 _modal_watch_terms(
-                    r, 0.0, ta, H, cww, acww, coc, awv, lam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
+                    r, 0.0, ta, H, cww, acww, coc, awv, lam, alam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
                 )
             _watch_sides(Dw, Bw, noise_rtol, sw)
             for q in range(nq):
@@ -1327,6 +1361,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                             coc,
                             awv,
                             lam,
+                            alam,
                             WG,
                             OG,
                             Pn,
@@ -1378,7 +1413,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act[r])
             elif not reuse:
                 zmag = _modal_surfaces(
-                    r, u, tnow, H, cw, acw, wv, awv, lam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act[r]
+                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act
                 )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
@@ -1427,6 +1462,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         coc,
                         awv,
                         lam,
+                        alam,
                         WG,
                         OG,
                         Pn,
@@ -1844,7 +1880,7 @@ def _modal_prepare(M, N, lam, V, S_z, S_phi, omega, nh, P, sep, C, Gs, Pn):
 
 
 # -- the Ω-derivative of a period map (continuation) --------------------------------------------
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fields_both_sides(r, q, z, phi, M, N, f_r, f_q):
     """The fields of regions r and q at (z, φ), f = M z + N φ, into ``f_r`` and ``f_q`` (the two
     sides of a crossing: its saltation, a jump surface's sliding test)."""
@@ -1863,7 +1899,7 @@ def _fields_both_sides(r, q, z, phi, M, N, f_r, f_q):
         f_q[i] = acc_q
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _sens_q(r, t, Pd, P, omega, nh, phi, q):
     """q_r(t) = (P'_r + t P_r Λ) φ(t) into ``q`` (``phi``: scratch)."""
     n = q.shape[0]

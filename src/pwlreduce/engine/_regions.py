@@ -576,15 +576,26 @@ def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
         _rows_like(d.M, rs), _rows_like(d.N, rs), _rows_like(d.lam, rs), _rows_like(d.V, rs), d.S_z, d.S_phi,
         d.omega, d.nh, P1, sep1, C1, Gs1, Pn1,
     )  # fmt: skip
-    for q, r in enumerate(rs.tolist()):
-        d.sep[r] = sep1[q]
+    d.sep[rs] = sep1
+    cond_max, sep_min, fallback = d.options
+    cond = d.cond[rs]
+    # the regions _fallback_reason passes, all at once (it is asked only about the others)
+    modal = (cond <= cond_max) & (sep1 >= sep_min) & np.isfinite(P1).all(axis=(1, 2))
+    if fallback == "always":
+        modal[:] = False
+    for q in np.flatnonzero(~modal).tolist():
+        r = int(rs[q])
         reason = _fallback_reason(rt, r, d.cond[r], sep1[q], P1[q], d.options)
         d.reasons[r] = reason
         if reason:
             _make_ladder(d, rt, r)
-            continue
-        d.P[r], d.C[r], d.Gs[r], d.Pn[r] = P1[q], C1[q], Gs1[q], Pn1[q]
-        d.mode[r] = K.MODE_MODAL
+        else:  # (a separation the mask does not pass but _fallback_reason does: NaN)
+            modal[q] = True
+    ok = rs[modal]
+    d.P[ok], d.C[ok], d.Gs[ok], d.Pn[ok] = P1[modal], C1[modal], Gs1[modal], Pn1[modal]
+    d.mode[ok] = K.MODE_MODAL
+    for r in ok.tolist():
+        d.reasons[r] = ""
     if rt.selector.keyed:  # (a family per runtime form: noted with the regions' index, shared by every Ω)
         idx = rt.selector.regions
         got = _KEYED_ENTERED.get(idx)

@@ -1,0 +1,124 @@
+"""Two versions of the compiled kernel against each other, in one process: the same runs, alternated.
+
+    git show REV:src/pwlreduce/engine/_kernels.py > /tmp/kernel_before.py
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src .venv/bin/python bench/kernel_ab.py /tmp/kernel_before.py \\
+        src/pwlreduce/engine/_kernels.py [--models half-car:auto,bilinear-stiffness:min,...] [--blocks 40]
+
+Each kernel file is loaded as a module of its own under numba's JIT (``PWLREDUCE_NO_AOT=1``, set
+here) and its ``propagate`` replaces the engine's in turn.  For each model (``NAME:VARIANT``; NAME a
+catalogue model, an example system file or a file under ``bench/holdout/`` without its ``.toml``;
+ε = 0.01) the job is ``PeriodMap.run`` over 64 periods from rest at the model's Ω with the
+extrema of the last 4 (the sweep's job at one frequency).  First the two kernels' results are
+compared (the end state and the extrema, bit for bit), then ``--blocks`` blocks of 3 runs are
+timed, the kernels alternated block by block (in the order A B, then B A).  It prints each
+kernel's best block (µs per forcing period) and the ratio of the bests.  This machine's speed
+drifts between minutes: the same kernel against itself gives ratios within about ±5 %.  Both
+kernels are compiled anew in a numba cache directory of the run's own (about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+os.environ["PWLREDUCE_NO_AOT"] = "1"  # both kernels under numba's JIT, the engine's module too
+# numba's on-disk cache of its own: one entry per module name, and these modules' names are not
+# the engine's (the engine's cache of _kernels.py stays as it is)
+os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="pwlreduce_kernel_ab_")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+#: NAME:VARIANT of the default comparison, with the frequency of its runs
+DEFAULT = (
+    "bilinear-stiffness:full,bilinear-stiffness:min,bilinear-stiffness:auto,"
+    "bilinear-damping:full,bilinear-damping:min,bilinear-damping:auto,"
+    "half-car:full,half-car:auto,clearance:full,clearance:auto,quarter_car_bump:full,quarter_car_bump:auto,"
+    "absorber_stop:full,absorber_stop:auto,full-car:full,full-car:auto"
+)
+OMEGA = {"half-car": 0.95, "clearance": 1.375, "quarter_car_bump": 1.38, "full-car": 1.0}
+PERIODS, RECORD, RUNS = 64, 4, 3
+
+
+def _system(name: str):
+    from pwlreduce.examples import example_path
+    from pwlreduce.files.system_file import read_system_file
+    from pwlreduce.models.catalog import system_builder
+
+    held_out = HERE / "holdout" / f"{name}.toml"
+    if held_out.exists():
+        return read_system_file(held_out).build(0.01)
+    try:
+        return read_system_file(example_path(f"{name}.toml")).build(0.01)
+    except Exception:  # not an example file: a catalogue model
+        eps, build = system_builder(name)
+        return build(0.01, {})
+
+
+def _load(i: int, path: str):
+    spec = importlib.util.spec_from_file_location(f"pwlreduce.engine._kernel_ab_{i}", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"kernel_ab: cannot load {path}")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("kernel_a")
+    ap.add_argument("kernel_b")
+    ap.add_argument("--models", default=DEFAULT)
+    ap.add_argument("--blocks", type=int, default=40)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    import pwlreduce.engine._kernels as engine_kernels
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.reduction import build_model
+
+    kernels = [_load(i, p).propagate for i, p in enumerate((args.kernel_a, args.kernel_b))]
+
+    def use(i: int) -> None:
+        engine_kernels.propagate = kernels[i]
+
+    print(f"kernel A: {args.kernel_a}\nkernel B: {args.kernel_b}")
+    print("| model | A [µs/period] | B [µs/period] | B / A | results |")
+    print("|---|---|---|---|---|")
+    for spec in args.models.split(","):
+        name, variant = spec.split(":")
+        model = build_model(_system(name), variant)
+        rt = model.runtime(OMEGA.get(name, 1.1))
+        pm = PeriodMap(rt)
+        z0 = np.zeros(rt.n_states)
+        got = []
+        for i in range(2):
+            use(i)
+            got.append(pm.run(z0, PERIODS, record=RECORD))
+        same = np.array_equal(got[0].z_end, got[1].z_end) and np.array_equal(got[0].maxima, got[1].maxima)
+        if same:
+            verdict = "bit-identical"
+        else:
+            verdict = f"differ by {float(np.max(np.abs(got[0].z_end - got[1].z_end))):.1e}"
+        times: list[list[float]] = [[], []]
+        for b in range(args.blocks):
+            for i in (0, 1) if b % 2 == 0 else (1, 0):
+                use(i)
+                t0 = time.perf_counter()
+                for _ in range(RUNS):
+                    pm.run(z0, PERIODS, record=RECORD)
+                times[i].append((time.perf_counter() - t0) / RUNS / PERIODS * 1e6)
+        a, b = min(times[0]), min(times[1])
+        print(f"| {spec} | {a:.2f} | {b:.2f} | {b / a:.3f} | {verdict} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
