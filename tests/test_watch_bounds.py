@@ -44,8 +44,9 @@ def _terms(lam, c, g, co, og, omega, nh, tau, t, H, thr=10.0):
     D, B, SP = np.empty((1, 4)), np.empty((1, 5)), np.empty((1, 8))
     z1 = np.zeros(1)
     K._modal_watch_terms(
-        0, tau, t, H, c, np.abs(c), co, np.ones(lam.shape[1]), lam, np.abs(lam[0]), g, og, z1, z1, z1, omega, nh, thr, D, B, SP
-    )
+        0, tau, t, H, c, np.abs(c), co, np.ones(lam.shape[1]), lam, np.abs(lam[0]), g, og,
+        z1, z1, z1, omega, nh, thr, D, B, SP,
+    )  # fmt: skip
     return D[0], B[0], SP[0]
 
 

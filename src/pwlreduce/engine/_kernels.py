@@ -1311,8 +1311,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             else:
                 _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 _modal_watch_terms(
-                    r, 0.0, ta, H, cww, acww, coc, awv, lam, alam, WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw
-                )
+                    r, 0.0, ta, H, cww, acww, coc, awv, lam, alam,
+                    WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
+                )  # fmt: skip
             _watch_sides(Dw, Bw, noise_rtol, sw)
             for q in range(nq):
                 wst[q] = False
@@ -1352,28 +1353,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                     else:
                         _modal_watch_terms(
-                            r,
-                            u,
-                            tnow,
-                            H,
-                            cww,
-                            acww,
-                            coc,
-                            awv,
-                            lam,
-                            alam,
-                            WG,
-                            OG,
-                            Pn,
-                            Wzn[r],
-                            Wphin[r],
-                            omega,
-                            nh,
-                            thr,
-                            Dw,
-                            Bw,
-                            SPw,
-                        )
+                            r, u, tnow, H, cww, acww, coc, awv, lam, alam,
+                            WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
+                        )  # fmt: skip
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
                     if ladder:
@@ -1453,28 +1435,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
                 elif not reuse:
                     _modal_watch_terms(
-                        r,
-                        u,
-                        tnow,
-                        H,
-                        cww,
-                        acww,
-                        coc,
-                        awv,
-                        lam,
-                        alam,
-                        WG,
-                        OG,
-                        Pn,
-                        Wzn[r],
-                        Wphin[r],
-                        omega,
-                        nh,
-                        thr,
-                        Dw,
-                        Bw,
-                        SPw,
-                    )
+                        r, u, tnow, H, cww, acww, coc, awv, lam, alam,
+                        WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
+                    )  # fmt: skip
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
                     nu1 = noise_rtol * Bw[q, 1]
