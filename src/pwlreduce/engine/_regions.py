@@ -585,17 +585,15 @@ def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
         modal[:] = False
     for q in np.flatnonzero(~modal).tolist():
         r = int(rs[q])
-        reason = _fallback_reason(rt, r, d.cond[r], sep1[q], P1[q], d.options)
+        reason = _fallback_reason(rt, r, cond[q], sep1[q], P1[q], d.options)
         d.reasons[r] = reason
         if reason:
             _make_ladder(d, rt, r)
         else:  # (a separation the mask does not pass but _fallback_reason does: NaN)
             modal[q] = True
-    ok = rs[modal]
+    ok = rs[modal]  # (a pending region's reason is "" already)
     d.P[ok], d.C[ok], d.Gs[ok], d.Pn[ok] = P1[modal], C1[modal], Gs1[modal], Pn1[modal]
     d.mode[ok] = K.MODE_MODAL
-    for r in ok.tolist():
-        d.reasons[r] = ""
     if rt.selector.keyed:  # (a family per runtime form: noted with the regions' index, shared by every Ω)
         idx = rt.selector.regions
         got = _KEYED_ENTERED.get(idx)
