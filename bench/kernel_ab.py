@@ -10,10 +10,12 @@ catalogue model, an example system file or a file under ``bench/holdout/`` witho
 ε = 0.01) the job is ``PeriodMap.run`` over 64 periods from rest at the model's Ω with the
 extrema of the last 4 (the sweep's job at one frequency).  First the two kernels' results are
 compared (the end state and the extrema, bit for bit), then ``--blocks`` blocks of 3 runs are
-timed, the kernels alternated block by block (in the order A B, then B A).  It prints each
-kernel's best block (µs per forcing period) and the ratio of the bests.  This machine's speed
-drifts between minutes: the same kernel against itself gives ratios within about ±5 %.  Both
-kernels are compiled anew in a numba cache directory of the run's own (about a minute).
+timed, the kernels alternated block by block (A B A', then A' B A).  A' is a copy of A at another
+path, loaded last: the module loaded first runs up to ~9 % faster on this machine for the same
+code, so the control A' / A shows that bias and the noise, and B / A' is the comparison of two
+modules loaded later.  It prints each kernel's best block (µs per forcing period) and the ratios
+of the bests.  The three kernels are compiled anew in a numba cache directory of the run's own
+(about a minute and a half).
 """
 
 from __future__ import annotations
@@ -85,14 +87,21 @@ def main() -> None:
     from pwlreduce.periodic import PeriodMap
     from pwlreduce.reduction import build_model
 
-    kernels = [_load(i, p).propagate for i, p in enumerate((args.kernel_a, args.kernel_b))]
+    # a third module, a copy of A at another path, loaded last: the control.  The module loaded
+    # first runs up to ~9 % faster here for the same code (seen with two copies of one kernel), so
+    # B is compared with that copy too, and the copy with A shows the bias and the noise
+    copy = Path(os.environ["NUMBA_CACHE_DIR"]) / "kernel_a_copy.py"
+    copy.write_text(Path(args.kernel_a).read_text())
+    kernels = [_load(i, str(p)).propagate for i, p in enumerate((args.kernel_a, args.kernel_b, copy))]
 
     def use(i: int) -> None:
         engine_kernels.propagate = kernels[i]
 
     print(f"kernel A: {args.kernel_a}\nkernel B: {args.kernel_b}")
-    print("| model | A [µs/period] | B [µs/period] | B / A | results |")
-    print("|---|---|---|---|---|")
+    print(
+        "| model | A [µs/period] | B [µs/period] | A' (A's copy) [µs/period] | B / A | B / A' | A' / A (control) | results |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for spec in args.models.split(","):
         name, variant = spec.split(":")
         model = build_model(_system(name), variant)
@@ -108,16 +117,17 @@ def main() -> None:
             verdict = "bit-identical"
         else:
             verdict = f"differ by {float(np.max(np.abs(got[0].z_end - got[1].z_end))):.1e}"
-        times: list[list[float]] = [[], []]
+        times: list[list[float]] = [[], [], []]
         for b in range(args.blocks):
-            for i in (0, 1) if b % 2 == 0 else (1, 0):
+            for i in (0, 1, 2) if b % 2 == 0 else (2, 1, 0):
                 use(i)
                 t0 = time.perf_counter()
                 for _ in range(RUNS):
                     pm.run(z0, PERIODS, record=RECORD)
                 times[i].append((time.perf_counter() - t0) / RUNS / PERIODS * 1e6)
-        a, b = min(times[0]), min(times[1])
-        print(f"| {spec} | {a:.2f} | {b:.2f} | {b / a:.3f} | {verdict} |", flush=True)
+        a, b, c = (min(t) for t in times)
+        row = f"| {spec} | {a:.2f} | {b:.2f} | {c:.2f} | {b / a:.3f} | {b / c:.3f} | {c / a:.3f} | {verdict} |"
+        print(row, flush=True)
 
 
 if __name__ == "__main__":
