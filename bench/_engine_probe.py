@@ -2,7 +2,8 @@
 
     PYTHONPATH=<checkout>/src python bench/_engine_probe.py [--lsoda N]
 
-Prints one JSON object: for each model (full stiffness, max ROM, min ROM, full damping; ε = 0.01)
+Prints one JSON object: for each model (the full models and the critical, discontinuous, min, max
+and ``auto`` ROMs of both paper models; ε = 0.01)
 the best-of-5 time of the 64-period run from rest at Ω = 1 by ``PeriodMap(rt).run(z0, 64,
 record=4)`` (``period_map``; with the ``PeriodMap`` construction: ``period_map_built``; without
 recording, end state only: ``period_map_end``) and by
@@ -35,11 +36,13 @@ MODELS = (
     ("stiffness-min", "bilinear_stiffness", "min"),
     ("stiffness-critical", "bilinear_stiffness", "critical"),
     ("stiffness-discontinuous", "bilinear_stiffness", "discontinuous"),
+    ("stiffness-auto", "bilinear_stiffness", "auto"),
     ("damping-full", "bilinear_damping", "full"),
     ("damping-max", "bilinear_damping", "max"),
     ("damping-min", "bilinear_damping", "min"),
     ("damping-critical", "bilinear_damping", "critical"),
     ("damping-discontinuous", "bilinear_damping", "discontinuous"),
+    ("damping-auto", "bilinear_damping", "auto"),
 )
 N_PERIODS = 64
 GRID = "0.4:2.6:0.01"

@@ -4,7 +4,7 @@
         [--continuation-rounds 5] [--out PATH]
 
 For the paper's two one-element models (bilinear stiffness, bilinear damping; ε = 0.01) and each
-variant (full, critical, discontinuous, min, max): the 221-frequency sweep (Ω = 0.4:2.6:0.01,
+variant (full, critical, discontinuous, min, max, auto): the 221-frequency sweep (Ω = 0.4:2.6:0.01,
 60 + 4 periods, extrema of the lifted outputs over the last 4) of a new model object whose
 Ω-independent set-up is done (one runtime form at an Ω off the grid, untimed), split by timers
 wrapped around
@@ -54,7 +54,7 @@ from pwlreduce.runtime import PWAModel
 
 HERE = Path(__file__).resolve().parent
 SYSTEMS = ("bilinear_stiffness", "bilinear_damping")
-VARIANTS = ("full", "critical", "discontinuous", "min", "max")
+VARIANTS = ("full", "critical", "discontinuous", "min", "max", "auto")
 GRID = "0.4:2.6:0.01"
 OPT = SweepOptions(periods=60, record=4)
 
@@ -121,7 +121,7 @@ def at_one(factory: str, variant: str) -> dict:
         run64_extrema=best_of(lambda: pm.run(z0, 64, record=4), 7),
         run64_no_extrema=best_of(lambda: pm.run(z0, 64, record=4, extrema=False), 7),
     )
-    if rt.watched is not None and not rt.watched.all():
+    if rt.watched is not None and not rt.watched.all() and not rt.selector.keyed:
         pa = PeriodMap(watching_all(rt))
         out["run64_watch_all"] = best_of(lambda: pa.run(z0, 64, record=4), 7)
     return out

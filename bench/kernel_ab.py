@@ -36,6 +36,8 @@ os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="pwlreduce_kernel_ab_")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _systems import OMEGA  # noqa: E402
+from _systems import system as _system  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
@@ -46,23 +48,7 @@ DEFAULT = (
     "half-car:full,half-car:auto,clearance:full,clearance:auto,quarter_car_bump:full,quarter_car_bump:auto,"
     "absorber_stop:full,absorber_stop:auto,full-car:full,full-car:auto"
 )
-OMEGA = {"half-car": 0.95, "clearance": 1.375, "quarter_car_bump": 1.38, "full-car": 1.0}
 PERIODS, RECORD, RUNS = 64, 4, 3
-
-
-def _system(name: str):
-    from pwlreduce.examples import example_path
-    from pwlreduce.files.system_file import read_system_file
-    from pwlreduce.models.catalog import system_builder
-
-    held_out = HERE / "holdout" / f"{name}.toml"
-    if held_out.exists():
-        return read_system_file(held_out).build(0.01)
-    try:
-        return read_system_file(example_path(f"{name}.toml")).build(0.01)
-    except Exception:  # not an example file: a catalogue model
-        eps, build = system_builder(name)
-        return build(0.01, {})
 
 
 def _load(i: int, path: str):

@@ -113,14 +113,26 @@ def pattern_of(sigma: np.ndarray) -> int:
 
 def _departure_sign(rt: PWAModel, r: int, j: int, Z0: np.ndarray) -> int:
     """Sign of the first non-vanishing time derivative of s_j at Z0 = (z, φ) under region r."""
-    G = compiled(rt, ("augmented", int(r)), lambda: rt.augmented(int(r)))
-    v = np.concatenate([rt.S_z[j], rt.S_phi[j]])
-    for _ in range(G.shape[0]):
-        v = v @ G
-        d = float(v @ Z0)
-        if abs(d) > 64 * _EPS * float(np.abs(v) @ np.abs(Z0)):
+    V, AV = compiled(rt, ("departure", int(r), int(j)), lambda: _derivative_rows(rt, int(r), int(j)))
+    aZ0 = np.abs(Z0)
+    for k in range(V.shape[0]):
+        d = float(V[k] @ Z0)
+        if abs(d) > 64 * _EPS * float(AV[k] @ aZ0):
             return 1 if d > 0 else -1
     return 0
+
+
+def _derivative_rows(rt: PWAModel, r: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows v_k = (S_z,j, S_phi,j) G_r^k, k = 1..n + nb, of the time derivatives of s_j under
+    region r's autonomous form G_r (:meth:`PWAModel.augmented`), and their moduli."""
+    G = compiled(rt, ("augmented", r), lambda: rt.augmented(r))
+    v = np.concatenate([rt.S_z[j], rt.S_phi[j]])
+    rows = []
+    for _ in range(G.shape[0]):
+        v = v @ G
+        rows.append(v)
+    V = np.array(rows)
+    return V, np.abs(V)
 
 
 #: starts from rest whose sides are kept per model (a start from rest is the common case)

@@ -553,10 +553,11 @@ def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
 
 
 def _rows_like(a: np.ndarray, rs: np.ndarray) -> np.ndarray:
-    """The rows ``rs`` of ``a`` as a new array with ``a``'s writeability (one kernel signature)."""
+    """The rows ``rs`` of ``a`` as a new read-only array: the kernel's one signature takes its
+    inputs read-only (a keyed model's grown rows are writable; without this, numba's JIT made a
+    second specialisation of ``modal_prepare`` for them)."""
     out = a[rs]
-    if not a.flags.writeable:
-        out.setflags(write=False)
+    out.setflags(write=False)
     return out
 
 

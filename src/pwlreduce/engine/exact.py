@@ -27,6 +27,7 @@ from ._common import (
     too_many_events_message,
 )
 from ._grow import sync_region_data
+from ._quiet import quiet_watched, with_watches
 from ._regions import RegionData, WatchData, compiled, no_watches, prepare_region, region_data, sync_watches, watch_data
 from .result import STATUS_MESSAGES, Event, FlowResult
 from .strategies import Exact
@@ -367,8 +368,8 @@ def _kernel_args(d: RegionData, w: WatchData) -> tuple:
 
 def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
     """[region data, watches (or none), the kernel's ``region`` and ``watch`` tuples made of them
-    (:func:`_kernel_args`)]; cached per model and strategy (a list: a lazily prepared model may
-    replace its tuples)."""
+    (:func:`_kernel_args`), the watches of a quiet run (:func:`_quiet_region`; None until asked)];
+    cached per model and strategy (a list: a lazily prepared model may replace its tuples)."""
 
     def build():
         d = region_data(rt, strategy.cond_max, strategy.sep_min, strategy.fallback)
@@ -377,10 +378,30 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
         else:  # (the family's empty watches, without looking the family up again)
             nw = None if d.family is None else d.family.no_watch
             w = nw if nw is not None else no_watches(rt, d.mode.shape[0])
-        return [d, w, _kernel_args(d, w)]
+        return [d, w, _kernel_args(d, w), None]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)
     return compiled(rt, key, build)
+
+
+def _pending(d: RegionData, w: WatchData) -> bool:
+    """Whether a region of the model is still pending or lacks its watch rows (a keyed model: of
+    the regions met so far; its data's spare rows are never entered)."""
+    R = d.mode.shape[0] if d.grown is None else d.grown[0]
+    return bool(np.count_nonzero(d.mode[:R] == K.MODE_PENDING)) or not w.ready[:R].all()
+
+
+def _quiet_region(rt, kd: list):
+    """The kernel's ``region`` tuple without the quiet surfaces' watches (:mod:`._quiet`), or None;
+    their ``act_q`` kept in ``kd[3]`` with what it was made from (the watches, the regions met,
+    the regions pending)."""
+    d = kd[0]
+    stamp = (None if d.grown is None else tuple(d.grown), int(np.count_nonzero(d.mode == K.MODE_PENDING)))
+    got = kd[3]
+    if got is None or got[0] is not d.act or got[1] != stamp:
+        act_q = quiet_watched(rt, d)
+        got = kd[3] = (d.act, stamp, None if act_q is None else np.ascontiguousarray(act_q))
+    return None if got[2] is None else with_watches(kd[2][0], got[2])
 
 
 def _run_once(
@@ -395,7 +416,7 @@ def _run_once(
     if d.grown is not None:  # a keyed model: regions met elsewhere since, or its data's arrays replaced
         sync_region_data(rt, d, w)  # by a run with another set of watches (the tuples packed again)
         kd[2] = _kernel_args(d, w)
-    if d.family is None and (d.lazy or not w.ready.all()):
+    if d.family is None and _pending(d, w):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
     q = w.WC.shape[1]
     m = rt.n_surfaces
@@ -433,7 +454,20 @@ def _run_once(
     )  # fmt: skip
     ext = tpl[5].copy() if ext_band is None else extrema_ext(q, ext_band, ext_sep)
     track = (mk, mark_z, omax, omin, counts, stats, ext)
-    status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
+    # a run that logs nothing runs up to the first output watch (or to its end) without stopping at
+    # the quiet surfaces' crossings; the kernel leaves the sides right where it stops
+    t_quiet = min(float(t1), float(extrema_from))
+    quiet = None
+    if strategy.skip_quiet and log_from == math.inf and t_quiet > t0:
+        quiet = _quiet_region(rt, kd)
+    if quiet is not None:
+        settings_q = settings[:-1] + (math.inf,)
+        status, n_ev, _, t, H = K.propagate(t_quiet, state, quiet, watch, settings_q, track, ev, _seg1(n))
+        if status == K.STATUS_DONE and t_quiet < t1:
+            state = (float(t), float(H), zz, sg, state[4], Phi, ctr)
+            status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
+    else:
+        status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
     if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
         return None
     raw = _logged(ev, n_ev)

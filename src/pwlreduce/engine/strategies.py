@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._util import positive_float as _positive
 from ..errors import ParameterError
 
@@ -41,6 +43,12 @@ class Exact:
     noise_rtol : float
         Round-off band of a switching function, relative to the size of its terms: a sign change
         smaller than this is not a crossing (a touch within it is reported as "grazing").
+    skip_quiet : bool
+        While a run logs no event and tracks no output extremum (a sweep's transient periods, a
+        continuation's Newton maps), do not stop at the crossings of *quiet* surfaces, those
+        between regions with the same closed-form flow (a reduced model's piece that only the
+        lift reads; :mod:`pwlreduce.engine._quiet`).  The state is then the same to round-off,
+        not bit for bit; False stops at every crossing.
     """
 
     cond_max: float = 1e7
@@ -48,6 +56,7 @@ class Exact:
     fallback: str = "auto"
     event_rtol: float = 2.0**-50
     noise_rtol: float = 2.0**-46
+    skip_quiet: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "cond_max", _positive("Exact", "cond_max", self.cond_max))
@@ -56,6 +65,9 @@ class Exact:
         object.__setattr__(self, "noise_rtol", _positive("Exact", "noise_rtol", self.noise_rtol, 1e-3))
         if self.fallback not in ("auto", "always", "never"):
             raise ParameterError(f"Exact: 'fallback' must be 'auto', 'always' or 'never', got {self.fallback!r}")
+        if not isinstance(self.skip_quiet, (bool, np.bool_)):
+            raise ParameterError(f"Exact: 'skip_quiet' must be True or False, got {self.skip_quiet!r}")
+        object.__setattr__(self, "skip_quiet", bool(self.skip_quiet))
 
     @property
     def name(self) -> str:

@@ -811,8 +811,33 @@ class BridgedComposition:
             labels = tuple(self._region_label(key) for key in keys.tolist())
             return {"M": M, "L": L, "watched": watched, "labels": labels, "GN": GN, "GK": GK}
 
-        got = self._shared = (S_z, G_s, compute)
+        got = self._shared = (S_z, G_s, compute, self._lift_only(Kxy, U))
         return got
+
+    def _lift_only(self, Kxy: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Per surface: True where only terms that the slow rows do not read look at it (their
+        values change the lift alone), shape (n_surfaces,).
+
+        M = K_xx + K_xy Ĥ + U A_x and N = GN Y with GN = [K_xy C + U D, I] (:meth:`_static`) read
+        fast variable i's value through the column K_xy[:, i] and element j's activity through
+        U[:, j]: a term in no value with a nonzero column and in no activity with a nonzero gain
+        changes neither M nor N, and nor does flipping a surface that only such terms read.
+        """
+        read = set()
+        for i, (_, terms) in enumerate(self.value):
+            if np.count_nonzero(Kxy[:, i]):
+                read.update(t for _, t in terms)
+        for j, (_, terms) in enumerate(self.activity):
+            if np.count_nonzero(U[:, j]):
+                read.update(t for _, t in terms)
+        n_surf = len(self.surf.combos)
+        looked_at = np.zeros(n_surf, dtype=bool)
+        by_slow = np.zeros(n_surf, dtype=bool)
+        for t, term in enumerate(self.terms):
+            looked_at[term.reads] = True
+            if t in read:
+                by_slow[term.reads] = True
+        return looked_at & ~by_slow
 
     def runtime(self, omega: float, model) -> PWAModel:
         """The runtime form at Ω: the regions the index has met (at any Ω) built now, the others
@@ -820,7 +845,7 @@ class BridgedComposition:
         shared by the forms at every Ω (:meth:`_static`); a new Ω evaluates only S_phi and the
         regions' N and K, linear in the inputs Y(Ω) (:meth:`_inputs`)."""
         nf = self.normal_form.system
-        S_z, G_s, compute = self._static(model)
+        S_z, G_s, compute, lift_only = self._static(model)
         Y = self._inputs()(omega)  # (evaluated once: every Ω-dependent row is G Y)
         S_phi = G_s @ Y
         sel = self.selector()
@@ -840,6 +865,7 @@ class BridgedComposition:
             np.zeros(m, dtype=bool),
             tuple(self.surf.names),
             tuple(self.surf.elements),
+            lift_only=lift_only,
         )
 
     def _region_label(self, key: Sequence[int]) -> str:

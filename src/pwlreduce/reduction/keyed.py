@@ -37,6 +37,7 @@ __all__ = [
     "region_rows",
     "omega_form",
     "surface_elements",
+    "lattice_lift_only",
 ]
 
 
@@ -138,10 +139,46 @@ def keyed_runtime(model: ReducedModel, omega: float, st: _Structure, rows: np.nd
         np.array(st.jumps, dtype=bool),
         tuple(st.names),
         surface_elements(st, nf),
+        lift_only=lattice_lift_only(model, st, pieces),
     )
 
 
-def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, surface_names, elements):
+def lattice_lift_only(model: ReducedModel, st: _Structure, pieces: HingePieces) -> np.ndarray | None:
+    """``PWAModel.lift_only`` of a lattice ROM: the surfaces read only by factors whose value
+    changes the lift alone, shape (n_surfaces,); None for a discontinuous ROM.
+
+    A fast variable's factor gives the piece it takes and the sides of the elements of its normal-
+    form coordinate on that piece.  M_r = A_p + B_p H_c and N_r = R1_p + B_p V_c (:func:`region_rows`)
+    read the piece of fast variable i through the column B_p[:, i] only, so a factor of a
+    variable with no element of its own and B_p[:, i] = 0 in every pattern p changes neither.
+    """
+    if model.kind != "matched":
+        return None
+    got = _LIFT_ONLY.get(st)
+    if got is not None:  # (the structure is Ω-independent: one pass per structure, not per Ω)
+        return got
+    m = len(st.first)
+    lift = np.zeros(m, dtype=bool)
+    read = np.zeros(m, dtype=bool)
+    for bits, _, _, dec, _ in st.factors:
+        bits = np.asarray(bits, dtype=np.int64)
+        if (
+            dec[0] == "fast"
+            and not dec[3]
+            and all(not np.count_nonzero(pieces.blocks[p][1][:, dec[1]]) for p in pieces.patterns)
+        ):
+            lift[bits] = True
+        else:
+            read[bits] = True
+    got = _LIFT_ONLY[st] = lift & ~read
+    return got
+
+
+#: lattice_lift_only per structure (weak, as _ELEMENTS)
+_LIFT_ONLY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, surface_names, elements, lift_only=None):
     """A runtime form at Ω with no regions yet, each built when a trajectory first enters it
     (``PWAModel.grow``): its Ω-independent rows from the selector's
     :attr:`RegionIndex.rows <pwlreduce.runtime.selector.RegionIndex.rows>` (shared by the forms at
@@ -161,6 +198,8 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
         Keyed: its RegionIndex orders the regions.
     jumps : ndarray of bool, shape (m,)
     surface_names, elements : tuple of str
+    lift_only : ndarray of bool, shape (m,), optional
+        The surfaces whose crossing changes only the lift (``PWAModel.lift_only``).
     """
     nf = model.normal_form.system
     s, nb = nf.n_slow, nf.forcing.n_basis
@@ -200,6 +239,7 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
         surface_elements=elements,
         region_labels=(),
         watched=np.zeros((0, m), dtype=bool),
+        lift_only=lift_only,
         grow=grow,
     )
 
@@ -362,5 +402,6 @@ def omega_form(model: ReducedModel, st: _Structure, pieces: HingePieces, term_ro
         region_labels=labels,
         surface_elements=surface_elements(st, model.normal_form.system),
         watched=st.watched,
+        lift_only=lattice_lift_only(model, st, pieces),
     )
     return OmegaForm(structure, G_s, G_r, pieces.inputs)

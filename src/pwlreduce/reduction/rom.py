@@ -758,7 +758,7 @@ class ReducedModel(ReducedModelBase):
             return dN(omega), None if dS is None else dS(omega)
         if self._bridged is not None:
             Y = self._bridged._inputs()
-            _, G_s, _ = self._bridged._static(self)
+            G_s = self._bridged._static(self)[1]
             index = self._bridged.selector().regions
         elif self._structure is not None and self._structure.keys is None and self._form and self._pieces:
             Y, G_s, index = self._pieces.inputs, self._form[1][1].G, self._structure.selector.regions

@@ -202,7 +202,7 @@ class RuntimeStructure(RegionSizes):
     Parameters
     ----------
     n_harmonics, M, S_z, region_of_signs, L, jumps, state_names, output_names, surface_names,
-    region_labels, surface_elements, watched
+    region_labels, surface_elements, watched, lift_only
         As for :class:`PWAModel` (validated the same way).
 
     Notes
@@ -223,6 +223,7 @@ class RuntimeStructure(RegionSizes):
     output_names: tuple[str, ...]
     surface_names: tuple[str, ...]
     surface_elements: tuple[str | None, ...]
+    lift_only: np.ndarray | None
     fields: dict
     #: a keyed selector's regions, appended as they are met (M, L, watched, region_labels read
     #: them), or None
@@ -249,6 +250,7 @@ class RuntimeStructure(RegionSizes):
         "surface_names",
         "_region_labels",
         "surface_elements",
+        "lift_only",
         "fields",
         "omega_shapes",
         "rows",
@@ -270,6 +272,7 @@ class RuntimeStructure(RegionSizes):
         region_labels=(),
         surface_elements=(),
         watched=None,
+        lift_only=None,
     ):
         set_ = object.__setattr__
         R, n, _ = np.shape(M)
@@ -337,6 +340,15 @@ class RuntimeStructure(RegionSizes):
                 "internal to a reduced model)"
             )
         set_(self, "surface_elements", elements)
+        if lift_only is not None:
+            lift_only = _frozen(lift_only, bool, "lift_only", (m,))
+            if np.any(lift_only & jumps):
+                raise DimensionError(
+                    "PWAModel: 'lift_only' marks a surface across which the field jumps "
+                    f"({[self.surface_names[j] for j in np.flatnonzero(lift_only & jumps)]}): a lift-only "
+                    "surface changes neither M nor N"
+                )
+        set_(self, "lift_only", lift_only)
         if keyed:  # (its regions are appended as they are met: GrowingPWAModel.sync_regions)
             first = {"M": self._M, "L": self._L} | ({} if watched is None else {"watched": watched})
             set_(self, "rows", RegionRows(first, self._region_labels))
@@ -518,6 +530,7 @@ _STRUCTURE_FIELDS = ("n_harmonics", "M", "S_z", "region_of_signs", "L", "jumps",
     "region_labels",
     "surface_elements",
     "watched",
+    "lift_only",
 )
 
 
@@ -586,6 +599,14 @@ class PWAModel(RuntimeArrays):
         surface that changes no region still reports its crossings as events;
         :meth:`RegionSelector.relevance` gives the surfaces the selector can change a region
         by.  Surfaces across which the field jumps are watched everywhere.
+    lift_only : ndarray of bool, shape (n_surfaces,), or None
+        ``lift_only[j]``: flipping the side of surface j, in any sign pattern, changes neither
+        M_r nor N_r, only the lift (L_r, K_r): a reduced model's piece that the slow field does not
+        read.  While a run logs no event and tracks no output, the engine does not stop at such
+        crossings (:attr:`~pwlreduce.engine.Exact.skip_quiet`).  Where it can enumerate the sign
+        patterns (a selector that is not keyed, at most 14 surfaces) it finds them itself and does
+        not read this; otherwise it takes this statement on trust (the reduced models' builders
+        prove theirs from the structure, docs/lattice.md).  None (the default): no such surface.
     grow : callable, optional
         For a keyed selector (regions built on first entry, :class:`RegionIndex`): ``grow(r0, r1)``
         gives the rows of regions r0..r1-1 as a dict of ``M``, ``N``, ``L``, ``K`` (leading axis
@@ -603,6 +624,7 @@ class PWAModel(RuntimeArrays):
     region_labels: tuple[str, ...] = ()
     surface_elements: tuple[str | None, ...] = ()
     watched: np.ndarray | None = None
+    lift_only: np.ndarray | None = None
     grow: Callable[[int, int], dict] | None = field(default=None, repr=False)
     #: the region of each sign pattern (set by __post_init__ from ``region_of_signs``)
     selector: RegionSelector = field(init=False, repr=False)
