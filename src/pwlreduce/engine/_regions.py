@@ -56,6 +56,8 @@ _FAMILIES: weakref.WeakKeyDictionary[RuntimeStructure, _Family] = weakref.WeakKe
 #: per keyed selector's RegionIndex (shared by a model's runtime forms at every Ω) the regions some
 #: runtime form has entered: a new Ω's form prepares them up front (see _region_data)
 _KEYED_ENTERED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: per keyed selector's RegionIndex: ((regions, version of its keys), the _Family of those regions)
+_KEYED_FAMILIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -270,7 +272,14 @@ def _family(rt: PWAModel) -> _Family:
     structure; a runtime form whose regions grow, a keyed selector's, is a family of its own,
     kept with it)."""
     if rt.selector.keyed:
-        return compiled(rt, ("family",), lambda: _new_family(rt, True))
+        # the regions met so far, at any Ω: the same family while the index has met no other
+        # (its M, eigen-decompositions, watched rows and program do not depend on Ω)
+        idx = rt.selector.regions
+        got = _KEYED_FAMILIES.get(idx)
+        stamp = (rt.n_regions, idx.version)
+        if got is None or got[0] != stamp:
+            got = _KEYED_FAMILIES[idx] = (stamp, _new_family(rt, True))
+        return got[1]
     st = rt.structure
     got = _FAMILIES.get(st)
     if got is None:

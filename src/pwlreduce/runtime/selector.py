@@ -585,8 +585,12 @@ class RegionSelector:
         values, the factors as above, their data, the multipliers, the sorted keys, their
         regions, each key's factor values]``.
         """
-        if self.keyed:
-            return self._keyed_program()
+        if self.keyed:  # (the same keys give the same program: kept per version of the index)
+            idx = self.regions
+            got = idx.__dict__.get("_program")
+            if got is None or got[0] is not self or got[1] != idx.version:
+                got = idx.__dict__["_program"] = (self, idx.version, self._keyed_program())
+            return got[2]
         if self.is_dense:
             return np.concatenate([[-1, 2], self.tables[0]]).astype(np.int64)
         head = [len(self.bits), 0]
