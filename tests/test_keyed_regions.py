@@ -235,3 +235,41 @@ def test_a_keyed_model_runs_with_and_without_watches_in_turn(tmp_path):
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, preexec_fn=limit)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.startswith("ok")
+
+
+def test_keyed_model_shares_its_engine_family_across_frequencies_and_takes_the_one_call_path():
+    # the Ω-independent engine data of a keyed model (M, eigen-decompositions, watched rows, the
+    # selector's program) is kept per RegionIndex while it meets no new region; a run whose regions
+    # are all met and prepared is one kernel call (engine.exact._run_once), not the resumable driver
+    import warnings
+
+    from pwlreduce import models
+    from pwlreduce.engine import exact
+    from pwlreduce.engine._regions import _family
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.reduction import build_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = build_model(models.bilinear_stiffness(eps=0.01), "auto")
+    rt1 = m.runtime(1.0)
+    PeriodMap(rt1).run(np.zeros(2), 40)  # every region of the orbit met
+    rt2, rt3 = m.runtime(1.0001), m.runtime(1.0002)
+    assert rt2.selector.keyed and rt2.n_regions == rt3.n_regions
+    assert _family(rt2) is _family(rt3)
+    assert rt2.selector.program() is rt3.selector.program()
+    calls = []
+    original = exact._run_once
+
+    def spy(*args):
+        got = original(*args)
+        calls.append(got is not None)
+        return got
+
+    exact._run_once = spy
+    try:
+        PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
+        PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
+    finally:
+        exact._run_once = original
+    assert calls[-1]

@@ -83,13 +83,14 @@ def test_a_lift_only_surface_of_a_hand_made_model():
     assert np.allclose(b.minima, a.minima, rtol=1e-12, atol=1e-13)
 
 
-@pytest.mark.parametrize("variant", ["min", "max"])
+@pytest.mark.parametrize("variant", ["min", "max", "auto"])
 def test_sweep_with_quiet_crossings_skipped_matches_every_crossing(variant):
+    # min, max: the engine finds the quiet surface; auto (bridged, keyed): its builder's lift_only
     m = _rom("bilinear_stiffness", variant)
     grid = parse_grid("0.6:1.6:0.05")
     opt = SweepOptions(periods=40, record=4)
     a = sweep(m, grid, opt, method=OFF, progress=False)
-    b = sweep(m, grid, opt, method=ON, progress=False)
+    b = sweep(_rom("bilinear_stiffness", variant), grid, opt, method=ON, progress=False)
     scale = np.max(np.abs(a.maxima), axis=1, keepdims=True)
     assert np.max(np.abs(b.maxima - a.maxima) / scale) < 1e-12
     assert np.max(np.abs(b.minima - a.minima) / scale) < 1e-12
@@ -124,18 +125,6 @@ def test_bridged_rom_declares_the_bands_of_a_fast_variable_the_slow_field_does_n
     names = [rt.surface_names[j] for j in np.flatnonzero(rt.lift_only)]
     assert names == ["band h on y1 h+", "band h on y1 h−"]
     assert not _rom("bilinear_damping", "auto").runtime(1.0).lift_only.any()
-
-
-def test_bridged_stiffness_sweep_with_quiet_crossings_skipped():
-    m = _rom("bilinear_stiffness", "auto")
-    grid = parse_grid("0.6:1.6:0.05")
-    opt = SweepOptions(periods=40, record=4)
-    a = sweep(m, grid, opt, method=OFF, progress=False)
-    b = sweep(m, grid, opt, method=ON, progress=False)
-    scale = np.max(np.abs(a.maxima), axis=1, keepdims=True)
-    assert np.max(np.abs(b.maxima - a.maxima) / scale) < 1e-12
-    assert np.max(np.abs(b.z_end - a.z_end) / np.max(np.abs(a.z_end), axis=1, keepdims=True)) < 1e-12
-    assert np.array_equal(a.period, b.period)
 
 
 def _free_fast_system(seed: int):

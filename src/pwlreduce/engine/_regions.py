@@ -56,8 +56,10 @@ _FAMILIES: weakref.WeakKeyDictionary[RuntimeStructure, _Family] = weakref.WeakKe
 #: per keyed selector's RegionIndex (shared by a model's runtime forms at every Ω) the regions some
 #: runtime form has entered: a new Ω's form prepares them up front (see _region_data)
 _KEYED_ENTERED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-#: per keyed selector's RegionIndex: ((regions, version of its keys), the _Family of those regions)
+#: per keyed selector's RegionIndex: [((regions, version of its keys, states), the _Family of those
+#: regions)], the latest first (a model and its sensitivities' augmented models share the index)
 _KEYED_FAMILIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_KEYED_FAMILIES_KEPT = 4
 
 
 def compiled(rt: PWAModel, key: tuple, build: Callable[[], _T]) -> _T:
@@ -273,18 +275,35 @@ def _family(rt: PWAModel) -> _Family:
     kept with it)."""
     if rt.selector.keyed:
         # the regions met so far, at any Ω: the same family while the index has met no other
-        # (its M, eigen-decompositions, watched rows and program do not depend on Ω)
+        # (its M, eigen-decompositions, watched rows and program do not depend on Ω).  Other models
+        # share the index (a sensitivity's augmented model): a family serves a form whose M, S_z
+        # and watched rows are its own
         idx = rt.selector.regions
-        got = _KEYED_FAMILIES.get(idx)
-        stamp = (rt.n_regions, idx.version)
-        if got is None or got[0] != stamp:
-            got = _KEYED_FAMILIES[idx] = (stamp, _new_family(rt, True))
-        return got[1]
+        kept = _KEYED_FAMILIES.setdefault(idx, [])
+        stamp = (rt.n_regions, idx.version, rt.n_states)
+        for st_k, fam in kept:
+            if st_k == stamp and _same_rows(fam, rt):
+                return fam
+        fam = _new_family(rt, True)
+        kept.insert(0, (stamp, fam))
+        del kept[_KEYED_FAMILIES_KEPT:]
+        return fam
     st = rt.structure
     got = _FAMILIES.get(st)
     if got is None:
         got = _FAMILIES[st] = _new_family(rt, False)
     return got
+
+
+def _same_rows(fam: _Family, rt: PWAModel) -> bool:
+    """Whether ``fam`` was made from the same M, S_z and watched rows as ``rt`` has."""
+    sh = fam.modal
+    act = sh["act"]
+    return (
+        np.array_equal(sh["M"], rt.M)
+        and np.array_equal(sh["S_z"], rt.S_z)
+        and (act.all() if rt.watched is None else np.array_equal(act, rt.watched))
+    )
 
 
 def _new_family(rt: PWAModel, keyed: bool) -> _Family:
