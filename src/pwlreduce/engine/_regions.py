@@ -279,6 +279,7 @@ def _family(rt: PWAModel) -> _Family:
         # share the index (a sensitivity's augmented model): a family serves a form whose M, S_z
         # and watched rows are its own
         idx = rt.selector.regions
+        assert idx is not None  # (a keyed selector has its index)
         kept = _KEYED_FAMILIES.setdefault(idx, [])
         stamp = (rt.n_regions, idx.version, rt.n_states)
         for st_k, fam in kept:

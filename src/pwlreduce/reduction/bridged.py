@@ -823,7 +823,7 @@ class BridgedComposition:
         U[:, j]: a term in no value with a nonzero column and in no activity with a nonzero gain
         changes neither M nor N, and nor does flipping a surface that only such terms read.
         """
-        read = set()
+        read: set[int] = set()
         for i, (_, terms) in enumerate(self.value):
             if np.count_nonzero(Kxy[:, i]):
                 read.update(t for _, t in terms)

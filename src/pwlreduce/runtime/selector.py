@@ -587,6 +587,7 @@ class RegionSelector:
         """
         if self.keyed:  # (the same keys give the same program: kept per version of the index)
             idx = self.regions
+            assert idx is not None  # (a keyed selector has its index)
             got = idx.__dict__.get("_program")
             if got is None or got[0] is not self or got[1] != idx.version:
                 got = idx.__dict__["_program"] = (self, idx.version, self._keyed_program())
