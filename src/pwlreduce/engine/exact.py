@@ -396,8 +396,11 @@ def _quiet_region(rt, kd: list):
     their ``act_q`` kept in ``kd[3]`` with what it was made from (the watches, the regions met,
     the regions pending)."""
     d = kd[0]
-    stamp = (None if d.grown is None else tuple(d.grown), int(np.count_nonzero(d.mode == K.MODE_PENDING)))
     got = kd[3]
+    if got is not None and got[1] == "final":  # (all regions prepared, none to come: as it is)
+        return None if got[2] is None else with_watches(kd[2][0], got[2])
+    pending = int(np.count_nonzero(d.mode == K.MODE_PENDING))
+    stamp = "final" if d.grown is None and not pending else (None if d.grown is None else tuple(d.grown), pending)
     if got is None or got[0] is not d.act or got[1] != stamp:
         act_q = quiet_watched(rt, d)
         got = kd[3] = (d.act, stamp, None if act_q is None else np.ascontiguousarray(act_q))
