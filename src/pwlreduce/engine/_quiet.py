@@ -1,7 +1,7 @@
 """Quiet surfaces: switching surfaces whose crossing changes only what the engine does not compute.
 
 A reduced model's regions differ in the lift and in the slow field.  Where two regions that
-differ only in the side of surface j have the same M_r and N_r (bit for bit, and so every modal
+differ only in the side of surface j have equal M_r and N_r (and so, to round-off, every modal
 array the kernel derives from them), crossing j changes the lifted outputs and the region's
 label, not the state: the flow on both sides is the same closed form.  The stiffness model's
 min/max ROMs have such a surface (the piece difference of y1, which the slow field does not read:
@@ -52,7 +52,7 @@ def quiet_watched(rt, data) -> np.ndarray | None:
     -----
     Where the selector is not keyed and has at most :data:`MAX_QUIET_SURFACES` surfaces, the sign
     patterns are enumerated: surface j is quiet where every pair of patterns that differ in j alone
-    has regions with the same propagation data, and a class (the patterns that differ in quiet
+    has modal regions with equal M and N, and a class (the patterns that differ in quiet
     sides only) watches the union of its regions' watches.  Otherwise the model's own
     ``lift_only`` is taken (its builder's statement); a region then watches, beside its own
     surfaces, every surface read by a factor of the selector that reads a quiet one (the factors
@@ -79,7 +79,7 @@ def quiet_watched(rt, data) -> np.ndarray | None:
 
 class _Candidates:
     """What the enumeration of a structure's sign patterns gives once for every Ω: per surface
-    whose flip never changes M (bit for bit), the pairs of regions (a, b) on its two sides; and the
+    whose flip never changes M (equal entries), the pairs of regions (a, b) on its two sides; and the
     watches of each set of quiet surfaces met so far."""
 
     def __init__(self, rt):
