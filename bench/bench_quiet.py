@@ -11,7 +11,8 @@ with and without the skip: the engine's events per period and the best of ``--bl
 blocks of 3 runs (µs per forcing period); and the sweep (60 + 4 periods, sweep-up over
 ``--grid``) both ways: the largest difference of the extrema and end states relative to the
 frequency's largest extremum, whether the detected periods agree, the two sweeps' times, and the
-sweep without the skip once more (the run-to-run difference: 0, every sweep on a new model).
+sweep without the skip once more (the run-to-run difference: 0, every sweep on a new model) and
+with the event tolerance at 16 ulp instead of 4 (the scale of the engine's own round-off).
 
 Writes ``bench/results/quiet.md`` and ``bench/results/quiet.json``.
 """
@@ -43,6 +44,8 @@ DEFAULT = (
     "absorber_stop:auto,deadzone_mount:auto,payload_car:auto,seat_car:auto,stiff_damp:auto"
 )
 ON, OFF = Exact(), Exact(skip_quiet=False)
+#: every crossing stopped at, the event tolerance 16 ulp instead of 4: the engine's own round-off
+COARSER = Exact(skip_quiet=False, event_rtol=2.0**-48)
 
 
 def _model(name: str, variant: str):
@@ -77,11 +80,14 @@ def sweeps(model, grid) -> dict:
     order)."""
     opt = SweepOptions(periods=60, record=4)
     out, res = {}, {}
-    for k, method in (("off", OFF), ("on", ON), ("again", OFF)):
+    for k, method in (("off", OFF), ("on", ON), ("again", OFF), ("tolerance", COARSER)):
         t = time.perf_counter()
         res[k] = sweep(model(), grid, opt, method=method, progress=False)
         out[f"sweep_{k}_s"] = time.perf_counter() - t
     a, b = res["off"], res["on"]
+    out["rel_tolerance"] = float(
+        np.max(np.abs(res["tolerance"].maxima - a.maxima) / np.max(np.abs(a.maxima), axis=1, keepdims=True))
+    )
     out["rel_again"] = float(
         np.max(np.abs(res["again"].z_end - a.z_end) / np.max(np.abs(a.z_end), axis=1, keepdims=True))
     )
@@ -141,15 +147,16 @@ def main() -> None:
         "extremum (extrema) or end state (z_end), skip against no skip.",
         "",
         "| model | quiet surfaces | events / period, every crossing → quiet skipped | µs / period | ratio "
-        "| sweep (s) | rel. diff, extrema | rel. diff, z_end | periods equal | again, z_end |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| sweep (s) | rel. diff, extrema | rel. diff, z_end | periods equal | again, z_end "
+        "| event tolerance 16 ulp, extrema |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['model']} {r['variant']} | {len(r['quiet'])} of {r['surfaces']} | {r['events_off']:.2f} → "
             f"{r['events_on']:.2f} | {r['us_off']:.2f} → {r['us_on']:.2f} | {r['us_on'] / r['us_off']:.2f} | "
             f"{r['sweep_off_s']:.2f} → {r['sweep_on_s']:.2f} | {r['rel_extrema']:.1e} | {r['rel_z_end']:.1e} | "
-            f"{r['periods_equal']}/{r['n_omega']} | {r['rel_again']:.0e} |"
+            f"{r['periods_equal']}/{r['n_omega']} | {r['rel_again']:.0e} | {r['rel_tolerance']:.1e} |"
         )
     Path(args.out + ".md").write_text("\n".join(lines) + "\n")
     Path(args.out + ".json").write_text(json.dumps(rows, indent=1) + "\n")
