@@ -271,8 +271,8 @@ class _Family:
 
 def _family(rt: PWAModel) -> _Family:
     """The :class:`_Family` of ``rt``: its structure's (built on the first runtime form of the
-    structure; a runtime form whose regions grow, a keyed selector's, is a family of its own,
-    kept with it)."""
+    structure); for a keyed selector's forms, whose regions grow, the family of the regions its
+    RegionIndex has met, shared by the forms at every Ω until the index meets another."""
     if rt.selector.keyed:
         # the regions met so far, at any Ω: the same family while the index has met no other
         # (its M, eigen-decompositions, watched rows and program do not depend on Ω).  Other models
@@ -581,7 +581,7 @@ def prepare_region(rt: PWAModel, d: RegionData, r: int) -> None:
     prepare_regions(rt, d, [r])
 
 
-def _rows_like(a: np.ndarray, rs: np.ndarray) -> np.ndarray:
+def _rows_read_only(a: np.ndarray, rs: np.ndarray) -> np.ndarray:
     """The rows ``rs`` of ``a`` as a new read-only array: the kernel's one signature takes its
     inputs read-only (a keyed model's grown rows are writable; without this, numba's JIT made a
     second specialisation of ``modal_prepare`` for them)."""
@@ -602,10 +602,8 @@ def prepare_regions(rt: PWAModel, d: RegionData, regions) -> None:
     n, m, nb = rt.n_states, rt.n_surfaces, rt.n_basis
     P1, sep1, Pn1 = np.zeros((k, n, nb)), np.zeros(k), np.zeros(k)
     C1, Gs1 = np.zeros((k, m, n), complex), np.zeros((k, m, nb))
-    K.modal_prepare(
-        _rows_like(d.M, rs), _rows_like(d.N, rs), _rows_like(d.lam, rs), _rows_like(d.V, rs), d.S_z, d.S_phi,
-        d.omega, d.nh, P1, sep1, C1, Gs1, Pn1,
-    )  # fmt: skip
+    M, N, lam, V = (_rows_read_only(a, rs) for a in (d.M, d.N, d.lam, d.V))
+    K.modal_prepare(M, N, lam, V, d.S_z, d.S_phi, d.omega, d.nh, P1, sep1, C1, Gs1, Pn1)
     d.sep[rs] = sep1
     cond_max, sep_min, fallback = d.options
     cond = d.cond[rs]
