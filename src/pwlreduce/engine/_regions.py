@@ -174,9 +174,15 @@ class RegionData:
     grown: list | None = None
 
     @property
+    def n_met(self) -> int:
+        """The regions with rows: all of them, or a keyed model's met so far (its spare rows are
+        never entered)."""
+        return self.mode.shape[0] if self.grown is None else self.grown[0]
+
+    @property
     def lazy(self) -> bool:
-        """Whether some region is still pending."""
-        return bool(np.any(self.mode == K.MODE_PENDING))
+        """Whether some region (of those met) is still pending."""
+        return bool(np.count_nonzero(self.mode[: self.n_met] == K.MODE_PENDING))
 
     @property
     def n_ladder(self) -> int:

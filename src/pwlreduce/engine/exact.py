@@ -385,10 +385,8 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 
 
 def _pending(d: RegionData, w: WatchData) -> bool:
-    """Whether a region of the model is still pending or lacks its watch rows (a keyed model: of
-    the regions met so far; its data's spare rows are never entered)."""
-    R = d.mode.shape[0] if d.grown is None else d.grown[0]
-    return bool(np.count_nonzero(d.mode[:R] == K.MODE_PENDING)) or not w.ready[:R].all()
+    """Whether a region met is still pending or lacks its watch rows."""
+    return d.lazy or not w.ready[: d.n_met].all()
 
 
 def _quiet_region(rt, kd: list):
@@ -399,8 +397,10 @@ def _quiet_region(rt, kd: list):
     got = kd[3]
     if got is not None and got[1] == "final":  # (all regions prepared, none to come: as it is)
         return None if got[2] is None else with_watches(kd[2][0], got[2])
-    pending = int(np.count_nonzero(d.mode == K.MODE_PENDING))
-    stamp = "final" if d.grown is None and not pending else (None if d.grown is None else tuple(d.grown), pending)
+    if d.grown is None and not d.lazy:
+        stamp: object = "final"
+    else:
+        stamp = (None if d.grown is None else tuple(d.grown), int(np.count_nonzero(d.mode == K.MODE_PENDING)))
     if got is None or got[0] is not d.act or got[1] != stamp:
         act_q = quiet_watched(rt, d)
         got = kd[3] = (d.act, stamp, None if act_q is None else np.ascontiguousarray(act_q))
