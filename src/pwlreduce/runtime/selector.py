@@ -291,6 +291,8 @@ class RegionIndex:
         #: the Ω-independent rows of the regions met (a :class:`RegionRows`, set by the model that
         #: builds them: one index serves every Ω of a model, so its regions' rows do too)
         self.rows: RegionRows | None = None
+        #: (selector, version, its kernel program): :meth:`RegionSelector.program` of these keys
+        self.program_of: tuple | None = None
 
     @property
     def n_regions(self) -> int:
@@ -588,9 +590,9 @@ class RegionSelector:
         if self.keyed:  # (the same keys give the same program: kept per version of the index)
             idx = self.regions
             assert idx is not None  # (a keyed selector has its index)
-            got = idx.__dict__.get("_program")
+            got = idx.program_of
             if got is None or got[0] is not self or got[1] != idx.version:
-                got = idx.__dict__["_program"] = (self, idx.version, self._keyed_program())
+                got = idx.program_of = (self, idx.version, self._keyed_program())
             return got[2]
         if self.is_dense:
             return np.concatenate([[-1, 2], self.tables[0]]).astype(np.int64)
