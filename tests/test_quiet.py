@@ -164,3 +164,14 @@ def test_random_systems_with_a_lift_only_fast_variable(seed):
     for j in np.flatnonzero(rt.lift_only).tolist():
         other = np.asarray(rt.region_of_pattern(pats ^ (1 << j)))
         assert np.array_equal(rt.M[reg], rt.M[other]) and np.array_equal(rt.N[reg], rt.N[other])
+
+
+def test_lift_only_is_validated():
+    from pwlreduce.errors import DimensionError
+
+    rt = _rom("bilinear_damping", "discontinuous").runtime(1.0)  # (its surface is a jump)
+    fields = {f: getattr(rt, f) for f in rt.__dataclass_fields__ if f not in ("selector", "lift_only")}
+    with pytest.raises(DimensionError, match="lift_only.*jumps"):
+        PWAModel(**fields, lift_only=np.ones(rt.n_surfaces, bool))
+    with pytest.raises(DimensionError, match="'lift_only' must have shape"):
+        PWAModel(**fields, lift_only=np.zeros(rt.n_surfaces + 1, bool))
