@@ -466,12 +466,19 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     opts = (cond_max, sep_min, fallback)
     fam = _family(rt)
     keyed = rt.selector.keyed
+    entered = None
     if keyed:  # the regions of the family (sync_region_data adds those built since)
         R = fam.modal["shapes"][0]
+        entered = _KEYED_ENTERED.get(rt.selector.regions)
     lazy = R > LAZY_REGIONS or keyed
-    if not lazy and fallback != "always" and fam.cond_worst <= cond_max:
+    # a keyed model whose every region met has been entered (at this Ω or another: prepared up
+    # front below) is prepared as a model of R regions would be; it grows from there
+    whole = keyed and R > 0 and entered is not None and entered.shape[0] >= R and bool(entered[:R].all())
+    if (whole or not lazy) and fallback != "always" and fam.cond_worst <= cond_max:
         got = _modal_region_data(rt, fam, opts)
         if got is not None:
+            if keyed:  # (the keys of the program: taken again on the first run, as below)
+                got.grown = [R, -1]
             return got
     sh = fam.modal
     sf = _sphi_fields(rt, fam)
@@ -530,7 +537,8 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
     rates += [1.0 / data.hf[r] for r in np.flatnonzero(mode == K.MODE_LADDER).tolist()]
     rate = max(rates)
     data.tscale = 1.0 / rate if rate > 0 else 1.0
-    entered = _KEYED_ENTERED.get(rt.selector.regions) if keyed else fam.entered
+    if not keyed:
+        entered = fam.entered
     if lazy and entered is not None:
         # the regions entered at other frequencies, prepared now as on their first entry (the
         # same data; the kernel then need not stop there)

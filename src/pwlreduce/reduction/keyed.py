@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._util import number_dtype
-from ..runtime.form import OmegaForm, OmegaRows, PWAModel, RuntimeStructure
+from ..runtime.form import GrowingPWAModel, OmegaForm, OmegaRows, PWAModel, RuntimeStructure
 from ..runtime.selector import RegionRows
 from ..system.forcing import OmegaPolynomial, basis
 from .manifolds import AffineManifold, manifold_family
@@ -222,16 +222,14 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
             "labels": tuple(static.labels[r0:r1]),
         }
 
-    return PWAModel(
-        omega=omega,
+    # the Ω-independent part: one RuntimeStructure per index and these fields, shared by the
+    # forms at every Ω (its region rows those of the form that has met the most regions)
+    fields = dict(
         n_harmonics=nf.forcing.n_harmonics,
         M=np.zeros((0, s, s)),
-        N=np.zeros((0, s, nb)),
         S_z=S_z,
-        S_phi=S_phi,
         region_of_signs=selector,
         L=np.zeros((0, n_out, s)),
-        K=np.zeros((0, n_out, nb)),
         jumps=jumps,
         state_names=model.state_names,
         output_names=model.output_names,
@@ -240,8 +238,34 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
         region_labels=(),
         watched=np.zeros((0, m), dtype=bool),
         lift_only=lift_only,
-        grow=grow,
     )
+    st = _shared_structure(idx, fields)
+    return GrowingPWAModel(
+        structure=st, omega=omega, N=np.zeros((0, s, nb)), S_phi=S_phi, K=np.zeros((0, n_out, nb)), grow=grow
+    )
+
+
+#: per RegionIndex: (the fields, their RuntimeStructure) of the forms growing_form made last
+_STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _same_field(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return a is b or (
+            isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b)
+        )
+    return a is b or a == b
+
+
+def _shared_structure(idx, fields: dict) -> RuntimeStructure:
+    """The keyed :class:`RuntimeStructure` of ``fields`` kept with the index ``idx`` (made again
+    when a field differs: the index is shared by models that grow other rows)."""
+    got = _STRUCTURES.get(idx)
+    if got is not None and all(_same_field(got[0][k], v) for k, v in fields.items() if k not in ("M", "L", "watched")):
+        return got[1]
+    st = RuntimeStructure(**fields)
+    _STRUCTURES[idx] = (fields, st)
+    return st
 
 
 @dataclass(frozen=True, eq=False)

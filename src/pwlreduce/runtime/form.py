@@ -395,10 +395,15 @@ class RuntimeStructure(RegionSizes):
         return self.selector.keyed
 
     # -- the runtime form at one Ω -------------------------------------------------------------
-    def omega_arrays(self, N, S_phi, K, share: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def omega_arrays(
+        self, N, S_phi, K, share: bool = False, n_regions: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(N, S_phi, K) validated against this structure: read-only float copies (with ``share``,
-        arrays that already are read-only float arrays are taken as they are)."""
+        arrays that already are read-only float arrays are taken as they are).  ``n_regions``:
+        the rows N and K have (default the structure's regions; a keyed structure shared by the
+        forms at every Ω has the rows of the form that has met the most)."""
         R, n, _ = self.M.shape
+        R = R if n_regions is None else n_regions
         nb = 1 + 2 * self.n_harmonics
         return (
             _frozen(N, number_dtype(N), "N", (R, n, nb), share),
@@ -779,44 +784,65 @@ class GrowingPWAModel(PWAModel):
     regions 0..n_regions-1), so a model's arrays are never replaced; indices of the regions
     already there do not change.
 
+    A structure may be shared by the forms at every Ω (``structure``, as
+    :func:`~pwlreduce.reduction.keyed.growing_form` does): its rows are then those of the form that has met the
+    most regions, and each form reads the first of them, as many as it has synced.
+
     Parameters
     ----------
+    structure : RuntimeStructure, optional
+        A keyed structure to share (its fields then are not given again).
     **fields
         As for :class:`PWAModel`, with ``region_of_signs`` a keyed :class:`RegionSelector` and
         ``grow`` given; the arrays (usually of no region yet) are the first rows.
     """
 
-    def __init__(self, **fields):
+    def __init__(self, structure: RuntimeStructure | None = None, **fields):
         grow = fields.pop("grow", None)
         unknown = set(fields) - set(_STRUCTURE_FIELDS) - {"omega", "N", "S_phi", "K"}
+        if structure is not None:  # (its fields are the structure's)
+            unknown |= set(fields) & set(_STRUCTURE_FIELDS)
         if unknown:
             raise TypeError(f"GrowingPWAModel: unexpected fields {sorted(unknown)}")
         if grow is None:
             raise DimensionError("PWAModel: a keyed RegionSelector needs 'grow' (the rows of its regions)")
-        st = RuntimeStructure(**{k: fields[k] for k in _STRUCTURE_FIELDS if k in fields})
+        st = structure
+        if st is None:
+            st = RuntimeStructure(**{k: fields[k] for k in _STRUCTURE_FIELDS if k in fields})
         if not st.keyed:
             raise DimensionError("GrowingPWAModel: 'region_of_signs' must be a keyed RegionSelector")
-        N, S_phi, K = st.omega_arrays(fields["N"], fields["S_phi"], fields["K"])
+        N, K = np.asarray(fields["N"]), np.asarray(fields["K"])
+        if structure is not None and (N.shape[0] or K.shape[0]):
+            raise DimensionError("GrowingPWAModel: a form on a shared structure starts with no regions (N, K of 0 rows)")
+        N, S_phi, K = st.omega_arrays(N, fields["S_phi"], K, n_regions=N.shape[0])
         self.__dict__.update(
             st.fields, omega=fields["omega"], S_phi=S_phi, grow=grow, _structure=st, _rows=RegionRows({"N": N, "K": K})
         )
         self.sync_regions()
 
+    def _own(self, a):
+        """The rows of this form's regions of a structure's array (shared: it may have more)."""
+        n = self._rows.n  # type: ignore[attr-defined]
+        return a if a.shape[0] == n else a[:n]
+
     @property
     def M(self) -> np.ndarray:  # type: ignore[override]
-        return self.structure.M
+        return self._own(self.structure.M)
 
     @property
     def L(self) -> np.ndarray:
-        return self.structure.L
+        return self._own(self.structure.L)
 
     @property
     def watched(self) -> np.ndarray | None:
-        return self.structure.watched
+        w = self.structure.watched
+        return None if w is None else self._own(w)
 
     @property
     def region_labels(self) -> tuple[str, ...]:
-        return self.structure.region_labels
+        labels = self.structure.region_labels
+        n = self._rows.n  # type: ignore[attr-defined]
+        return labels if len(labels) == n else labels[:n]
 
     @property
     def N(self) -> np.ndarray:
@@ -840,6 +866,12 @@ class GrowingPWAModel(PWAModel):
             w = np.ones((idx.n_regions - rows.n, self.n_surfaces), bool) if w is None else np.array(w, dtype=bool)
             w[:, self.jumps] = True
             got = {**got, "watched": w}
-        static.extend(idx.n_regions, lambda r0, r1: got)
+        base = rows.n
+
+        def part(r0: int, r1: int) -> dict:
+            # (a shared structure may have rows beyond this form's: those of another form's syncs)
+            return {k: v[r0 - base : r1 - base] for k, v in got.items() if v is not None}
+
+        static.extend(idx.n_regions, part)
         rows.extend(idx.n_regions, lambda r0, r1: got)
         return True
