@@ -813,7 +813,9 @@ class GrowingPWAModel(PWAModel):
             raise DimensionError("GrowingPWAModel: 'region_of_signs' must be a keyed RegionSelector")
         N, K = np.asarray(fields["N"]), np.asarray(fields["K"])
         if structure is not None and (N.shape[0] or K.shape[0]):
-            raise DimensionError("GrowingPWAModel: a form on a shared structure starts with no regions (N, K of 0 rows)")
+            raise DimensionError(
+                "GrowingPWAModel: a form on a shared structure starts with no regions (N, K of 0 rows)"
+            )
         N, S_phi, K = st.omega_arrays(N, fields["S_phi"], K, n_regions=N.shape[0])
         self.__dict__.update(
             st.fields, omega=fields["omega"], S_phi=S_phi, grow=grow, _structure=st, _rows=RegionRows({"N": N, "K": K})
