@@ -273,3 +273,60 @@ def test_keyed_model_shares_its_engine_family_across_frequencies_and_takes_the_o
     finally:
         exact._run_once = original
     assert calls[-1]
+
+
+def test_keyed_forms_share_one_structure_and_each_reads_the_regions_it_has_synced():
+    # growing_form keeps one RuntimeStructure per RegionIndex: a form made before another form
+    # met more regions reads only its own rows until it syncs, and then runs as a form made after
+    import warnings
+
+    from pwlreduce.engine._regions import region_data
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.reduction import build_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = build_model(half_car(0.01), "auto")
+    old = m.runtime(1.0)
+    n_old = old.n_regions
+    new = m.runtime(1.3)
+    assert new.structure is old.structure
+    z0 = np.zeros(new.n_states)
+    PeriodMap(new).run(z0, 30)  # meets the orbit's regions
+    assert new.n_regions > n_old
+    # the old form: its own rows only (M, L, watched and labels sliced to its N and K)
+    assert old.n_regions == n_old == old.N.shape[0] == old.K.shape[0] == old.L.shape[0]
+    assert old.watched is None or old.watched.shape[0] == n_old
+    assert len(old.region_labels) == n_old
+    np.testing.assert_array_equal(old.M, new.M[:n_old])
+    assert old.sync_regions()
+    fresh = m.runtime(1.0)
+    assert fresh.structure is old.structure and fresh.n_regions == old.n_regions == new.n_regions
+    for name in ("M", "N", "L", "K"):
+        np.testing.assert_array_equal(getattr(old, name), getattr(fresh, name))
+    assert old.region_labels == fresh.region_labels
+    a = PeriodMap(old).run(z0, 12, record=2)
+    b = PeriodMap(fresh).run(z0, 12, record=2)
+    np.testing.assert_array_equal(a.z_end, b.z_end)
+    # every region met was entered: the data of a new Ω is prepared up front, on the shared arrays
+    d = region_data(m.runtime(1.31))
+    assert d.family is not None and d.grown is not None and not d.lazy
+
+
+def test_a_form_on_a_shared_structure_refuses_rows_and_structure_fields():
+    import warnings
+
+    from pwlreduce.errors import DimensionError
+    from pwlreduce.reduction import build_model
+    from pwlreduce.runtime.form import GrowingPWAModel
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = build_model(half_car(0.01), "auto")
+    rt = m.runtime(1.0)
+    s, nb, q = rt.n_states, rt.n_basis, len(rt.output_names)
+    common = dict(structure=rt.structure, omega=1.1, S_phi=rt.S_phi, grow=rt.grow)
+    with pytest.raises(TypeError, match="M"):
+        GrowingPWAModel(**common, N=np.zeros((0, s, nb)), K=np.zeros((0, q, nb)), M=np.zeros((0, s, s)))
+    with pytest.raises(DimensionError, match="0 rows"):
+        GrowingPWAModel(**common, N=np.zeros((1, s, nb)), K=np.zeros((1, q, nb)))
