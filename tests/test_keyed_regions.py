@@ -330,3 +330,51 @@ def test_a_form_on_a_shared_structure_refuses_rows_and_structure_fields():
         GrowingPWAModel(**common, N=np.zeros((0, s, nb)), K=np.zeros((0, q, nb)), M=np.zeros((0, s, s)))
     with pytest.raises(DimensionError, match="0 rows"):
         GrowingPWAModel(**common, N=np.zeros((1, s, nb)), K=np.zeros((1, q, nb)))
+
+
+def test_a_ladder_bound_region_is_prepared_when_a_run_enters_it_and_the_run_goes_on():
+    # the bump-stop quarter car's `auto` ROM has a region whose M is defective (no eigenbasis: the
+    # ladder at every Ω).  A new Ω's data leaves it pending even once entered at other frequencies;
+    # a run that enters it stops, the region is prepared, and the same kernel run goes on
+    import warnings
+
+    from pwlreduce.engine import exact
+    from pwlreduce.engine._regions import ladder_bound, region_data
+    from pwlreduce.examples import example_path
+    from pwlreduce.files.system_file import read_system_file
+    from pwlreduce.frc import SweepOptions, parse_grid, sweep
+    from pwlreduce.periodic import PeriodMap
+    from pwlreduce.reduction import build_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = build_model(read_system_file(example_path("quarter_car_bump.toml")).build(0.01), "auto")
+    sweep(m, parse_grid("0.30:0.34:0.02"), SweepOptions(periods=30, record=2), progress=False)
+    rt = m.runtime(0.31)
+    d = region_data(rt)
+    bound = ladder_bound(d)[: d.n_met]
+    assert bound.any()
+    assert np.all(d.mode[: d.n_met][bound] == -1)  # pending: not prepared up front
+    assert np.all(d.mode[: d.n_met][~bound] != -1)
+    calls = []
+    original = exact._run_once
+
+    def spy(*args):
+        got = original(*args)
+        calls.append(got is not None)
+        return got
+
+    z0 = np.zeros(rt.n_states)
+    exact._run_once = spy
+    try:
+        first = PeriodMap(rt).run(z0, 30, record=2)  # enters it from rest: prepared on the way
+        second = PeriodMap(rt).run(z0, 30, record=2)  # prepared already: no stop
+    finally:
+        exact._run_once = original
+    assert calls == [True, True]  # (one kernel run each, none started again on the resumable path)
+    assert np.all(d.mode[: d.n_met][bound] == 1)  # on the ladder now
+    np.testing.assert_array_equal(first.z_end, second.z_end)
+    np.testing.assert_array_equal(first.maxima, second.maxima)
+    # and as the resumable driver (every crossing, segments recorded) runs it
+    ref = exact.run_exact(rt, 0.0, 30 * 2 * np.pi / 0.31, z0, exact.Exact(skip_quiet=False), record=True)
+    np.testing.assert_allclose(first.z_end, ref.z_end, rtol=1e-12, atol=1e-12 * np.abs(ref.z_end).max())

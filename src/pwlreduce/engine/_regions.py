@@ -541,9 +541,21 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         entered = fam.entered
     if lazy and entered is not None:
         # the regions entered at other frequencies, prepared now as on their first entry (the
-        # same data; the kernel then need not stop there)
-        prepare_regions(rt, data, np.flatnonzero(entered[:R]).tolist())
+        # same data; the kernel then need not stop there), but for the ladder-bound ones: their
+        # ladder costs ~0.3 ms a frequency, and the region a sweep starts in at rest may never be
+        # met again (the kernel stops where a run enters one, and the run goes on: _run_once)
+        prepare_regions(rt, data, np.flatnonzero(entered[:R] & ~ladder_bound(data)).tolist())
     return data
+
+
+def ladder_bound(d: RegionData) -> np.ndarray:
+    """Per region of ``d``: whether it runs on the ladder at every Ω (its M has no usable
+    eigenbasis: cond(V) > cond_max), shape (n_regions of d,); none with fallback='always', where
+    every region is (and is prepared up front)."""
+    cond_max, _, fallback = d.options
+    if fallback == "always":
+        return np.zeros(d.cond.shape[0], dtype=bool)
+    return ~(d.cond <= cond_max)
 
 
 def omega_sensitivity(

@@ -28,7 +28,17 @@ from ._common import (
 )
 from ._grow import sync_region_data
 from ._quiet import quiet_watched, with_watches
-from ._regions import RegionData, WatchData, compiled, no_watches, prepare_region, region_data, sync_watches, watch_data
+from ._regions import (
+    RegionData,
+    WatchData,
+    compiled,
+    ladder_bound,
+    no_watches,
+    prepare_region,
+    region_data,
+    sync_watches,
+    watch_data,
+)
 from .result import STATUS_MESSAGES, Event, FlowResult
 from .strategies import Exact
 
@@ -385,8 +395,14 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 
 
 def _pending(d: RegionData, w: WatchData) -> bool:
-    """Whether a region met is still pending or lacks its watch rows."""
-    return d.lazy or not w.ready[: d.n_met].all()
+    """Whether a region met is still pending or a prepared one lacks its watch rows; pending
+    ladder-bound regions (:func:`._regions.ladder_bound`) do not count: they are prepared when a
+    run enters them (the kernel stops there and the run starts again on the resumable path)."""
+    n = d.n_met
+    if not d.lazy:
+        return not w.ready[:n].all()
+    pending = d.mode[:n] == K.MODE_PENDING
+    return bool(np.any(pending & ~ladder_bound(d)[:n]) or not np.all(w.ready[:n] | pending))
 
 
 def _quiet_region(rt, kd: list):
@@ -428,7 +444,7 @@ def _run_once(
         tpl = _TEMPLATES[(n, q, m)] = (
             np.full(q, -np.inf),
             np.full(q, np.inf),
-            _CTR0[: K.CTR_SHORT].copy(),  # (no crossing to complete: a call that stops for a region starts over)
+            _CTR0.copy(),  # (with the slots of a crossing into a region the next call completes)
             np.zeros((m, 2), np.int64),
             np.zeros(m, np.bool_),
             extrema_ext(q, None, 0.0),
@@ -448,7 +464,6 @@ def _run_once(
     sg = sigma.copy()
     cap = 512
     ev = _event_buffers(cap, n)
-    region, watch = kd[2]
     # the tuples of _kernels.propagate, of the types Propagation.run gives them (one signature)
     state = (float(t0), float(d.tscale), zz, sg, tpl[4].copy(), Phi, ctr)
     settings = (
@@ -460,20 +475,38 @@ def _run_once(
     # a run that logs nothing runs up to the first output watch (or to its end) without stopping at
     # the quiet surfaces' crossings; the kernel leaves the sides right where it stops
     t_quiet = min(float(t1), float(extrema_from))
-    quiet = None
-    if strategy.skip_quiet and log_from == math.inf and t_quiet > t0:
-        quiet = _quiet_region(rt, kd)
-    if quiet is not None:
-        settings_q = settings[:-1] + (math.inf,)
-        status, n_ev, _, t, H = K.propagate(t_quiet, state, quiet, watch, settings_q, track, ev, _seg1(n))
-        if status == K.STATUS_DONE and t_quiet < t1:
+    phases = [(float(t1), False)]
+    if strategy.skip_quiet and log_from == math.inf and t_quiet > t0 and _quiet_region(rt, kd) is not None:
+        phases = [(t_quiet, True)] + ([(float(t1), False)] if t_quiet < t1 else [])
+    settings_q = settings[:-1] + (math.inf,)
+    parts = []
+    for t_end, is_quiet in phases:
+        while True:
+            region = _quiet_region(rt, kd) if is_quiet else None
+            region = kd[2][0] if region is None else region
+            status, n_ev, _, t, H = K.propagate(
+                t_end, state, region, kd[2][1], settings_q if is_quiet else settings, track, ev, _seg1(n)
+            )
             state = (float(t), float(H), zz, sg, state[4], Phi, ctr)
-            status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
-    else:
-        status, n_ev, _, t, _ = K.propagate(float(t1), state, region, watch, settings, track, ev, _seg1(n))
-    if status == K.STATUS_BUFFER or status == K.STATUS_REGION:
+            if status != K.STATUS_REGION:
+                break
+            # a pending region entered (a ladder-bound one, see _pending): prepared, the run goes on
+            r = int(ctr[K.CTR_REGION])
+            if r < 0:
+                return None  # (a keyed combination not met yet: Propagation.run builds it)
+            prepare_region(rt, d, r)
+            sync_watches(rt, d, w)
+            kd[2] = _kernel_args(d, w)
+            if n_ev:  # (the next call writes its events from the start of new buffers)
+                parts.append(_logged(ev, n_ev))
+                ev = _event_buffers(cap, n)
+        if status != K.STATUS_DONE:
+            break
+    if status == K.STATUS_BUFFER:
         return None
     raw = _logged(ev, n_ev)
+    if parts:
+        raw = tuple(np.concatenate(p) for p in zip(*parts, raw))
     raise_for_status(int(status), who, float(t), max_events, rt, raw, sg, zz)
     message = sliding_message(float(t), rt, int(raw[2][-1])) if status == K.STATUS_SLIDING else STATUS_MESSAGES[0]
     seg_t, seg_r, seg_z = _no_segments(n)

@@ -822,6 +822,14 @@ class GrowingPWAModel(PWAModel):
         )
         self.sync_regions()
 
+    @property
+    def n_regions(self) -> int:
+        return self._rows.n  # type: ignore[attr-defined]
+
+    @property
+    def n_states(self) -> int:
+        return self.structure.S_z.shape[1]
+
     def _own(self, a):
         """The rows of this form's regions of a structure's array (shared: it may have more)."""
         n = self._rows.n  # type: ignore[attr-defined]
