@@ -71,6 +71,7 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
         _enlarge(w, _WATCH_ROWS, cap, new, prepared)
         d.reasons = d.reasons + [""] * (new - cap)
     if R > have:
+        d.family = None  # (no longer the family's data: the new regions are its own, pending)
         rows = slice(have, R)
         for name, src in (("M", rt.M), ("N", rt.N)):  # read-only, as for every model (one kernel signature)
             a = np.array(getattr(d, name))
