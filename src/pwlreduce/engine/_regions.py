@@ -544,7 +544,8 @@ def _region_data(rt: PWAModel, cond_max: float, sep_min: float, fallback: str) -
         # same data; the kernel then need not stop there), but for the ladder-bound ones: their
         # ladder costs ~0.3 ms a frequency, and the region a sweep starts in at rest may never be
         # met again (the kernel stops where a run enters one, and the run goes on: _run_once)
-        prepare_regions(rt, data, np.flatnonzero(entered[:R] & ~ladder_bound(data)).tolist())
+        k = min(R, entered.shape[0])  # (the regions entered: a prefix of the data's)
+        prepare_regions(rt, data, np.flatnonzero(entered[:k] & ~ladder_bound(data)[:k]).tolist())
     return data
 
 
