@@ -667,32 +667,38 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
 
 
 @njit(cache=True, _nrt=False)
-def _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key):
+def _modal_exps(r, tau, t, lam, omega, nh, ex, aex, cs):
     """e^{λ_k τ} into ``ex`` and |e^{λ_k τ}| into ``aex`` for region r's modes (a conjugate pair's
     second from its first, bit for bit), cos and sin of hΩt into ``cs[h - 1]``: the terms every
-    modal function of the kernel evaluates at one (τ, t).  ``key`` = (r, τ, t) they were taken at:
-    each part is computed again only where its arguments changed (a step's end is its successor's
-    start, and a crossing's time the next segment's start: the same numbers, computed once)."""
-    if not (key[0] == r and key[1] == tau):
-        e = 0.0j
-        ae = 0.0
-        for k in range(ex.shape[0]):
-            lk = lam[r, k]
-            if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-                e = complex(e.real, -e.imag)  # λ_k = conj(λ_{k-1}): e^{λ_k τ} = conj(e^{λ_{k-1} τ}), bit for bit
-            else:
-                e = cmath.exp(lk * tau)
-                ae = abs(e)
-            ex[k] = e
-            aex[k] = ae
-        key[0] = r
-        key[1] = tau
-    if not key[2] == t:
-        for h in range(1, nh + 1):
-            a = t * (h * omega)
-            cs[h - 1, 0] = math.cos(a)
-            cs[h - 1, 1] = math.sin(a)
-        key[2] = t
+    modal function of the kernel evaluates at one (τ, t)."""
+    e = 0.0j
+    ae = 0.0
+    for k in range(ex.shape[0]):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)  # λ_k = conj(λ_{k-1}): e^{λ_k τ} = conj(e^{λ_{k-1} τ}), bit for bit
+        else:
+            e = cmath.exp(lk * tau)
+            ae = abs(e)
+        ex[k] = e
+        aex[k] = ae
+    for h in range(1, nh + 1):
+        a = t * (h * omega)
+        cs[h - 1, 0] = math.cos(a)
+        cs[h - 1, 1] = math.sin(a)
+
+
+@njit(cache=True, _nrt=False)
+def _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key):
+    """:func:`_modal_exps` at (r, τ, t) unless ``key`` = (r, τ, t) says they are there already: a
+    step's end is its successor's start, where the surfaces, the watches and the outputs are all
+    evaluated (the same numbers, computed once)."""
+    if key[0] == r and key[1] == tau and key[2] == t:
+        return
+    _modal_exps(r, tau, t, lam, omega, nh, ex, aex, cs)
+    key[0] = r
+    key[1] = tau
+    key[2] = t
 
 
 @njit(cache=True, _nrt=False)
@@ -802,28 +808,6 @@ def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
 
 
 @njit(cache=True, _nrt=False)
-def _modal_state_at(r, tau, t, wv, lam, V, P, omega, nh, phi, out, ex, aex, cs, key):
-    """:func:`_modal_state` on the terms kept at (r, τ, t) (``_exps_at``): the same numbers, and φ(t)
-    in ``phi`` as :func:`fill_phi` gives it."""
-    _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key)
-    n = out.shape[0]
-    nb = P.shape[2]
-    phi[0] = 1.0
-    for h in range(1, nh + 1):
-        phi[2 * h - 1] = cs[h - 1, 0]
-        phi[2 * h] = cs[h - 1, 1]
-    for i in range(n):
-        acc = 0.0
-        for b in range(nb):
-            acc += P[r, i, b] * phi[b]
-        out[i] = acc
-    for k in range(n):
-        e = ex[k] * wv[k]
-        for i in range(n):
-            out[i] += (V[r, i, k] * e).real
-
-
-@njit(cache=True, _nrt=False)
 def _modal_coords(r, ta, z, Vinv, P, omega, nh, phi, wv, phi_ok):
     """w = V⁻¹ (z − P φ(t_a)) (``phi_ok``: ``phi`` already holds φ(t_a))."""
     n = z.shape[0]
@@ -861,17 +845,14 @@ def _watch_coefs(r, wv, WC, OC, cww, acww, coc):
 
 
 @njit(cache=True, _nrt=False)
-def _modal_propagator(r, tau, lam, V, Vinv, out, ex, aex, cs, key):
-    """e^{M_r τ} = Re(V diag(e^{λτ}) V⁻¹) into ``out`` (the exponentials of :func:`_exps_at`; a
-    conjugate pair's second is exp(conj(λ) τ) = conj(exp(λ τ)) bit for bit, as libm's cos is even
-    and its sin odd)."""
-    _exps_at(r, tau, key[2], lam, 0.0, 0, ex, aex, cs, key)
+def _modal_propagator(r, tau, lam, V, Vinv, out):
+    """e^{M_r τ} = Re(V diag(e^{λτ}) V⁻¹) into ``out``."""
     n = out.shape[0]
     for i in range(n):
         for l in range(n):
             acc = 0.0 + 0.0j
             for k in range(n):
-                acc += V[r, i, k] * ex[k] * Vinv[r, k, l]
+                acc += V[r, i, k] * cmath.exp(lam[r, k] * tau) * Vinv[r, k, l]
             out[i, l] = acc.real
 
 
@@ -1418,7 +1399,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     for i in range(n):
                         mark_z[mi, i] = Z[i]
                 else:
-                    _modal_state_at(r, u, tnow, wv, lam, V, P, omega, nh, phi, zt, ex_c, aex_c, cs_c, ckey)
+                    _modal_state(r, u, tnow, wv, lam, V, P, omega, nh, phi, zt)
                     for i in range(n):
                         mark_z[mi, i] = zt[i]
                 ctr[CTR_NEXT_MARK] = mi + 1
@@ -1793,13 +1774,13 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 _ext_ladder(r, src, OP, omax, omin, te, ext)
             H = hf[r] * 2.0 ** (-lev)
         else:
-            _modal_state_at(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z, ex_c, aex_c, cs_c, ckey)
+            _modal_state(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z)
             if wact:
                 _ext_modal(
                     r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext, ex_c, aex_c, cs_c, ckey
                 )
             if want_jac:
-                _modal_propagator(r, tau_ev, lam, V, Vinv, E, ex_c, aex_c, cs_c, ckey)
+                _modal_propagator(r, tau_ev, lam, V, Vinv, E)
                 _phi_left_mult(E, Phi, tmp, n)
         for i in range(n):
             if not abs(z[i]) < Z_MAX:
