@@ -473,25 +473,27 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 # -- modal representation -------------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
-def _modal_surfaces(
-    r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act, ex, aex, cs, key
-):
+def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
     """The watched surfaces at τ (``act[r, j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
     K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|),
-    ``alam`` = |λ_k| of region r's modes; the exponentials and harmonics from :func:`_exps_at`."""
+    ``alam`` = |λ_k| of region r's modes."""
     m = cw.shape[0]
     n = cw.shape[1]
-    _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key)
     for j in range(m):
         for q in range(4):
             D[j, q] = 0.0
         for q in range(5):
             B[j, q] = 0.0
     zmag = 0.0
+    e = 0.0j
+    ae = 0.0
     for k in range(n):
         lk = lam[r, k]
-        e = ex[k]
-        ae = aex[k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)  # λ_k = conj(λ_{k-1}): e^{λ_k τ} = conj(e^{λ_{k-1} τ}), bit for bit
+        else:
+            e = cmath.exp(lk * tau)
+            ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
         al = alam[k]  # |λ_k| (taken once per segment)
@@ -521,8 +523,9 @@ def _modal_surfaces(
         B[j, 4] = Szn[j] * zmag + Sphin[j] * math.sqrt(phin)
     for h in range(1, nh + 1):
         wh = h * omega
-        c = cs[h - 1, 0]
-        sn = cs[h - 1, 1]
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
         for j in range(m):
             if not act[r, j]:
                 continue
@@ -542,9 +545,7 @@ def _modal_surfaces(
 
 
 @njit(cache=True, _nrt=False)
-def _modal_watch_terms(
-    r, tau, t, H, cw, acw, coc, awv, lam, alam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP, ex, aex, cs, key
-):
+def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, alam, WG, OG, Pn, Wzn, Wphin, omega, nh, thr, D, B, SP):
     """The watch functions ȯ_q at τ as :func:`_modal_surfaces` gives the surfaces' D and B (every
     watch), and SP[q] = (S, S', S'', K2, K3, A, o_q, |o_q|-size) in the same pass: S is ȯ_q without
     its fast decaying modes (Re λ_k < 0, |λ_k| > ``thr``), with its derivatives at τ and the bounds
@@ -553,7 +554,6 @@ def _modal_watch_terms(
     terms' moduli (the round-off band of :func:`_ext_room`)."""
     nq = cw.shape[0]
     n = cw.shape[1]
-    _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key)
     for q in range(nq):
         for i in range(4):
             D[q, i] = 0.0
@@ -562,10 +562,15 @@ def _modal_watch_terms(
         for i in range(8):
             SP[q, i] = 0.0
     zmag = 0.0
+    e = 0.0j
+    ae = 0.0
     for k in range(n):
         lk = lam[r, k]
-        e = ex[k]
-        ae = aex[k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)  # (as in _modal_surfaces)
+        else:
+            e = cmath.exp(lk * tau)
+            ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
         al = alam[k]  # |λ_k| (taken once per segment)
@@ -610,8 +615,9 @@ def _modal_watch_terms(
         SP[q, 7] += abs(OG[r, q, 0])
     for h in range(1, nh + 1):
         wh = h * omega
-        c = cs[h - 1, 0]
-        sn = cs[h - 1, 1]
+        a = t * wh
+        c = math.cos(a)
+        sn = math.sin(a)
         for q in range(nq):
             gc = WG[r, q, 2 * h - 1]
             gs = WG[r, q, 2 * h]
@@ -659,64 +665,6 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
         a = t * wh
         c = math.cos(a)
         sn = math.sin(a)
-        gc = Gs[r, j, 2 * h - 1]
-        gs = Gs[r, j, 2 * h]
-        s += gc * c + gs * sn
-        ds += wh * (-gc * sn + gs * c)
-    return s, ds
-
-
-@njit(cache=True, _nrt=False)
-def _modal_exps(r, tau, t, lam, omega, nh, ex, aex, cs):
-    """e^{λ_k τ} into ``ex`` and |e^{λ_k τ}| into ``aex`` for region r's modes (a conjugate pair's
-    second from its first, bit for bit), cos and sin of hΩt into ``cs[h - 1]``: the terms every
-    modal function of the kernel evaluates at one (τ, t)."""
-    e = 0.0j
-    ae = 0.0
-    for k in range(ex.shape[0]):
-        lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)  # λ_k = conj(λ_{k-1}): e^{λ_k τ} = conj(e^{λ_{k-1} τ}), bit for bit
-        else:
-            e = cmath.exp(lk * tau)
-            ae = abs(e)
-        ex[k] = e
-        aex[k] = ae
-    for h in range(1, nh + 1):
-        a = t * (h * omega)
-        cs[h - 1, 0] = math.cos(a)
-        cs[h - 1, 1] = math.sin(a)
-
-
-@njit(cache=True, _nrt=False)
-def _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key):
-    """:func:`_modal_exps` at (r, τ, t) unless ``key`` = (r, τ, t) says they are there already: a
-    step's end is its successor's start, where the surfaces, the watches and the outputs are all
-    evaluated (the same numbers, computed once)."""
-    if key[0] == r and key[1] == tau and key[2] == t:
-        return
-    _modal_exps(r, tau, t, lam, omega, nh, ex, aex, cs)
-    key[0] = r
-    key[1] = tau
-    key[2] = t
-
-
-@njit(cache=True, _nrt=False)
-def _modal_s_at(r, j, tau, t, cw, lam, Gs, omega, nh, ex, aex, cs, key):
-    """:func:`_modal_s` on the terms kept at (r, τ, t) (``_exps_at``): the same numbers."""
-    _exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key)
-    n = cw.shape[1]
-    s = 0.0
-    ds = 0.0
-    for k in range(n):
-        a = cw[j, k] * ex[k]
-        s += a.real
-        ds += (a * lam[r, k]).real
-    s += Gs[r, j, 0]
-    for h in range(1, nh + 1):
-        wh = h * omega
-        c = cs[h - 1, 0]
-        sn = cs[h - 1, 1]
         gc = Gs[r, j, 2 * h - 1]
         gs = Gs[r, j, 2 * h]
         s += gc * c + gs * sn
@@ -983,10 +931,10 @@ def _ext_fold(q, v, t, r, kind, omax, omin, ext):
 
 
 @njit(cache=True, _nrt=False)
-def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin, kind, ext, ex, aex, cs, key):
+def _ext_modal(r, tau, t, coc, lam, OG, omega, nh, omax, omin, kind, ext):
     """Fold the outputs o_q(t_a + τ) of a modal segment (t = t_a + τ) into the running extrema."""
     for q in range(omax.shape[0]):
-        v, _ = _modal_s_at(r, q, tau, t, coc, lam, OG, omega, nh, ex, aex, cs, key)
+        v, _ = _modal_s(r, q, tau, t, coc, lam, OG, omega, nh)
         _ext_fold(q, v, t, r, kind, omax, omin, ext)
 
 
@@ -1233,11 +1181,6 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     fa = np.empty(n)
     E = np.empty((n, n))
     tmp = np.empty((n, n))
-    # the exponentials and harmonics at the last (region, τ, t) evaluated (_exps_at)
-    ex_c = np.empty(n, dtype=np.complex128)
-    aex_c = np.empty(n)
-    cs_c = np.empty((max(nh, 1), 2))
-    ckey = np.full(3, np.nan)
     t = t_start
     H = H0
     n_ev = 0
@@ -1366,12 +1309,10 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 _ext_ladder(r, Z, OP, omax, omin, ta, ext)
                 _ladder_surfaces(r, Z, H, WSGp, WSGn, Wstn[r], mu, Dw, Bw, wall)
             else:
-                _ext_modal(
-                    r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext, ex_c, aex_c, cs_c, ckey
-                )
+                _ext_modal(r, 0.0, ta, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 _modal_watch_terms(
                     r, 0.0, ta, H, cww, acww, coc, awv, lam, alam,
-                    WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw, ex_c, aex_c, cs_c, ckey,
+                    WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
                 )  # fmt: skip
             _watch_sides(Dw, Bw, noise_rtol, sw)
             for q in range(nq):
@@ -1413,31 +1354,14 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     else:
                         _modal_watch_terms(
                             r, u, tnow, H, cww, acww, coc, awv, lam, alam,
-                            WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw, ex_c, aex_c, cs_c, ckey,
+                            WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
                         )  # fmt: skip
                     _watch_sides(Dw, Bw, noise_rtol, sw)
                 if wact:
                     if ladder:
                         _ext_ladder(r, Z, OP, omax, omin, tnow, ext)
                     else:
-                        _ext_modal(
-                            r,
-                            u,
-                            tnow,
-                            coc,
-                            lam,
-                            OG,
-                            omega,
-                            nh,
-                            omax,
-                            omin,
-                            EXT_KIND_BOUNDARY,
-                            ext,
-                            ex_c,
-                            aex_c,
-                            cs_c,
-                            ckey,
-                        )
+                        _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
                 if not ladder:
                     H = max(H, Hfree)
                 continue
@@ -1471,9 +1395,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act[r])
             elif not reuse:
                 zmag = _modal_surfaces(
-                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act,
-                    ex_c, aex_c, cs_c, ckey,
-                )  # fmt: skip
+                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act
+                )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
             stats[STAT_STEPS] += 1
@@ -1513,7 +1436,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 elif not reuse:
                     _modal_watch_terms(
                         r, u, tnow, H, cww, acww, coc, awv, lam, alam,
-                        WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw, ex_c, aex_c, cs_c, ckey,
+                        WG, OG, Pn, Wzn[r], Wphin[r], omega, nh, thr, Dw, Bw, SPw,
                     )  # fmt: skip
                 for q in range(nq):
                     nu = noise_rtol * (Bw[q, 0] + Bw[q, 4])
@@ -1530,24 +1453,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         if ladder:
                             _ext_ladder(r, Z, OP, omax, omin, tnow, ext)
                         else:
-                            _ext_modal(
-                                r,
-                                u,
-                                tnow,
-                                coc,
-                                lam,
-                                OG,
-                                omega,
-                                nh,
-                                omax,
-                                omin,
-                                EXT_KIND_ACROSS,
-                                ext,
-                                ex_c,
-                                aex_c,
-                                cs_c,
-                                ckey,
-                            )
+                            _ext_modal(r, u, tnow, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_ACROSS, ext)
                         c = classify(sw[q], Dw[q, 0], Dw[q, 1], Dw[q, 2], nu, nu1, Bw[q, 2], Bw[q, 3], H)
                         if c == CLS_ACROSS:
                             c = CLS_UNRESOLVED
@@ -1641,7 +1547,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     for i in range(na):
                         se += SGp[r, j, 0, i] * Zn[i]
                 else:
-                    se, _ = _modal_s_at(r, j, u + H, ta + (u + H), cw, lam, Gs, omega, nh, ex_c, aex_c, cs_c, ckey)
+                    se, _ = _modal_s(r, j, u + H, ta + (u + H), cw, lam, Gs, omega, nh)
                 if sg * se < -nu:
                     if ladder:
                         tr = u + _ladder_root(r, j, sg, Z, lev, LAD, hf, SGp, xtol, Zb, Zm, False, Phi, tmp, n)
@@ -1674,7 +1580,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         sg = sigma[j]
                         if pass_ == 1 and best < np.inf:
                             nu = noise_rtol * (B[j, 0] + B[j, 4])
-                            sb, _ = _modal_s_at(r, j, best, ta + best, cw, lam, Gs, omega, nh, ex_c, aex_c, cs_c, ckey)
+                            sb, _ = _modal_s(r, j, best, ta + best, cw, lam, Gs, omega, nh)
                             if sg * sb > nu:
                                 continue  # still on its old side at the earliest so far: crosses later
                         stats[STAT_NEWTON] += 1
@@ -1706,9 +1612,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         for i in range(na):
                             se += WSGp[r, q, 0, i] * src[i]
                     else:
-                        se, _ = _modal_s_at(
-                            r, q, tau_end, ta + tau_end, cww, lam, WG, omega, nh, ex_c, aex_c, cs_c, ckey
-                        )
+                        se, _ = _modal_s(r, q, tau_end, ta + tau_end, cww, lam, WG, omega, nh)
                     if sw[q] * se < -nu:
                         if ladder:
                             _ladder_root(r, q, sw[q], Z, lev, LAD, hf, WSGp, xtol, Zw, Zm, False, Phi, tmp, n)
@@ -1723,7 +1627,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                                 )
                             else:
                                 tr = _modal_bisect(r, q, sw[q], u, tau_end, ta, cww, lam, WG, omega, nh, xtol)
-                            v, _ = _modal_s_at(r, q, tr, ta + tr, coc, lam, OG, omega, nh, ex_c, aex_c, cs_c, ckey)
+                            v, _ = _modal_s(r, q, tr, ta + tr, coc, lam, OG, omega, nh)
                             _ext_fold(q, v, ta + tr, r, EXT_KIND_ROOT, omax, omin, ext)
                         sw[q] = -sw[q]
             if ends == 1:
@@ -1776,9 +1680,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         else:
             _modal_state(r, tau_ev, te, wv, lam, V, P, omega, nh, phi, z)
             if wact:
-                _ext_modal(
-                    r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext, ex_c, aex_c, cs_c, ckey
-                )
+                _ext_modal(r, tau_ev, te, coc, lam, OG, omega, nh, omax, omin, EXT_KIND_BOUNDARY, ext)
             if want_jac:
                 _modal_propagator(r, tau_ev, lam, V, Vinv, E)
                 _phi_left_mult(E, Phi, tmp, n)
