@@ -4,7 +4,6 @@ dense evaluations of the same exponential polynomials (the period-map extrema th
 tests/test_engine.py)."""
 
 import cmath
-import math
 
 import numpy as np
 import pytest
@@ -44,12 +43,9 @@ def _terms(lam, c, g, co, og, omega, nh, tau, t, H, thr=10.0):
     rows ``g`` (of ȯ) and ``og`` (of o), at τ with t the time at τ."""
     D, B, SP = np.empty((1, 4)), np.empty((1, 5)), np.empty((1, 8))
     z1 = np.zeros(1)
-    n = lam.shape[1]
-    # (the exponentials and harmonics at (0, τ, t), taken by the kernel's _exps_at from a key of none)
-    kept = np.empty(n, complex), np.empty(n), np.empty((max(nh, 1), 2)), np.full(3, np.nan)
     K._modal_watch_terms(
-        0, tau, t, H, c, np.abs(c), co, np.ones(n), lam, np.abs(lam[0]), g, og,
-        z1, z1, z1, omega, nh, thr, D, B, SP, *kept,
+        0, tau, t, H, c, np.abs(c), co, np.ones(lam.shape[1]), lam, np.abs(lam[0]), g, og,
+        z1, z1, z1, omega, nh, thr, D, B, SP,
     )  # fmt: skip
     return D[0], B[0], SP[0]
 
@@ -111,30 +107,3 @@ def test_output_room_holds_on_dense_samples(seed):
             # a range the output already touches leaves no room
             assert K._ext_room(sp[6], sp[7], D[0], B[0], B[1], 2.0**-46, band, o[i], omin[0]) == 0.0
     assert hits > 0
-
-
-def test_the_kernels_exponentials_are_kept_per_region_tau_and_time_and_a_pairs_second_is_its_conjugate():
-    # _exps_at: e^{λ_k τ}, |e^{λ_k τ}| and cos, sin(hΩt), recomputed only where (r, τ) or t changed;
-    # a conjugate pair's second taken as the conjugate of its first is exp(conj(λ) τ) bit for bit
-    # (the propagator of the Jacobian relies on it)
-    rng = np.random.default_rng(3)
-    lam = np.zeros((2, 4), complex)
-    for r in range(2):
-        a, b = -rng.uniform(0.1, 5.0, 2), rng.uniform(0.5, 40.0, 2)
-        lam[r] = [a[0] + 1j * b[0], a[0] - 1j * b[0], a[1] + 1j * b[1], a[1] - 1j * b[1]]
-    ex, aex, cs, key = np.empty(4, complex), np.empty(4), np.empty((2, 2)), np.full(3, np.nan)
-    omega, nh = 1.3, 2
-    for tau in rng.uniform(0.0, 3.0, 200):
-        t = float(rng.uniform(-10.0, 10.0))
-        r = int(rng.integers(2))
-        K._exps_at(r, tau, t, lam, omega, nh, ex, aex, cs, key)
-        direct = np.array([cmath.exp(lam[r, k] * tau) for k in range(4)])
-        np.testing.assert_array_equal(ex, direct)  # (bit for bit, pairs included)
-        np.testing.assert_allclose(aex, np.abs(direct), rtol=1e-15)
-        np.testing.assert_array_equal(cs, [[math.cos(t * (h * omega)), math.sin(t * (h * omega))] for h in (1, 2)])
-        assert list(key) == [r, tau, t]
-    # kept: another time recomputes the harmonics alone, the same (r, τ) leaves the modes as they are
-    ex[:] = 0.0
-    K._exps_at(int(key[0]), key[1], key[2] + 1.0, lam, omega, nh, ex, aex, cs, key)
-    assert np.all(ex == 0.0)
-    assert cs[0, 0] == math.cos(key[2] * (1 * omega))
