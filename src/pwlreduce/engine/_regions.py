@@ -273,6 +273,8 @@ class _Family:
     sides0: tuple | None = None
     #: a lazily prepared structure's regions entered at some Ω (prepared up front at the next), or None
     entered: np.ndarray | None = None
+    #: the RuntimeStructure it was made from
+    structure: RuntimeStructure | None = None
 
 
 def _family(rt: PWAModel) -> _Family:
@@ -289,7 +291,9 @@ def _family(rt: PWAModel) -> _Family:
         kept = _KEYED_FAMILIES.setdefault(idx, [])
         stamp = (rt.n_regions, idx.version, rt.n_states)
         for st_k, fam in kept:
-            if st_k == stamp and _same_rows(fam, rt):
+            # (a form of the structure the family was made from has the same rows: they are only
+            # appended to; another structure's, e.g. a sensitivity's augmented model, is compared)
+            if st_k == stamp and (fam.structure is rt.structure or _same_rows(fam, rt)):
                 return fam
         fam = _new_family(rt, True)
         kept.insert(0, (stamp, fam))
@@ -344,6 +348,7 @@ def _new_family(rt: PWAModel, keyed: bool) -> _Family:
         lam_max=float(np.max(np.abs(lam))) if R and n else None,
         modal=modal,
         fields={k: v for k, v in modal.items() if k != "shapes"},
+        structure=rt.structure,
     )
     return got
 
@@ -355,10 +360,11 @@ def _sphi_fields(rt: PWAModel, fam: _Family) -> dict:
     got = fam.sphi
     if got is None or got[0] is not rt.S_phi:
         S_phi = np.ascontiguousarray(rt.S_phi, dtype=float)
-        fields = dict(
+        St = np.concatenate([fam.modal["S_z"], S_phi], axis=1)
+        fields = dict(  # (the row norms as np.linalg.norm computes them: every Ω of a reduced model)
             S_phi=S_phi,
-            Sphin=np.linalg.norm(S_phi, axis=1),
-            Stn=np.linalg.norm(np.hstack([fam.modal["S_z"], S_phi]), axis=1),
+            Sphin=np.sqrt(np.add.reduce(S_phi * S_phi, axis=1)),
+            Stn=np.sqrt(np.add.reduce(St * St, axis=1)),
         )
         got = fam.sphi = (rt.S_phi, fields)
     return got[1]

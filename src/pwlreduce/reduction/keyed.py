@@ -212,7 +212,7 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
     def grow(r0: int, r1: int) -> dict:
         static.extend(r1, compute)
         k = r1 - r0
-        X = evaluate(np.concatenate([static.GN[r0:r1].reshape(k * s, -1), static.GK[r0:r1].reshape(k * n_out, -1)]))
+        X = evaluate(_stacked_rows(static, r0, r1, s, n_out))
         return {
             "M": static.M[r0:r1],
             "N": X[: k * s].reshape(k, s, nb),
@@ -243,6 +243,23 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
     return GrowingPWAModel(
         structure=st, omega=omega, N=np.zeros((0, s, nb)), S_phi=S_phi, K=np.zeros((0, n_out, nb)), grow=grow
     )
+
+
+#: per RegionRows of an index: (regions, [GN; GK] of regions 0..regions-1) for the forms at a new Ω
+_STACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _stacked_rows(static: RegionRows, r0: int, r1: int, s: int, n_out: int) -> np.ndarray:
+    """[GN; GK] of regions r0..r1-1, shape ((r1 - r0)(s + n_out), ·): a form's N and K rows are
+    these times Y(Ω); a new form's (r0 = 0, the regions met so far) kept until the index meets more."""
+    got = _STACKED.get(static) if r0 == 0 else None
+    if got is not None and got[0] == r1:
+        return got[1]
+    k = r1 - r0
+    G = np.concatenate([static.GN[r0:r1].reshape(k * s, -1), static.GK[r0:r1].reshape(k * n_out, -1)])
+    if r0 == 0:
+        _STACKED[static] = (r1, G)
+    return G
 
 
 #: per RegionIndex: (the fields, their RuntimeStructure) of the forms growing_form made last
