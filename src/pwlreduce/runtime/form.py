@@ -871,17 +871,18 @@ class GrowingPWAModel(PWAModel):
         got = self.grow(rows.n, idx.n_regions)  # type: ignore[misc]
         static = self.structure.rows
         assert static is not None
-        if "watched" in static.names:  # (the Filippov layer needs every jump surface)
-            w = got.get("watched")
-            w = np.ones((idx.n_regions - rows.n, self.n_surfaces), bool) if w is None else np.array(w, dtype=bool)
-            w[:, self.jumps] = True
-            got = {**got, "watched": w}
         base = rows.n
+        if static.n < idx.n_regions:  # (a shared structure may have them: another form's syncs)
+            if "watched" in static.names:  # (the Filippov layer needs every jump surface)
+                w = got.get("watched")
+                w = np.ones((idx.n_regions - base, self.n_surfaces), bool) if w is None else np.array(w, dtype=bool)
+                w[:, self.jumps] = True
+                got = {**got, "watched": w}
 
-        def part(r0: int, r1: int) -> dict:
-            # (a shared structure may have rows beyond this form's: those of another form's syncs)
-            return {k: v[r0 - base : r1 - base] for k, v in got.items() if v is not None}
+            def part(r0: int, r1: int) -> dict:
+                # (the rows r0..r1-1 of those grown, base..n_regions-1: the structure may have more than this form)
+                return {k: v[r0 - base : r1 - base] for k, v in got.items() if v is not None}
 
-        static.extend(idx.n_regions, part)
+            static.extend(idx.n_regions, part)
         rows.extend(idx.n_regions, lambda r0, r1: got)
         return True
