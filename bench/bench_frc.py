@@ -27,7 +27,7 @@
   shared: alternating call by call keeps the ratios fair when the load drifts.
 * ``--roms``: every reduced model's sweep beside its full model's (issue 26: a reduced model
   is never slower than its full model): the paper's two one-element models (ε = 0.01; the
-  critical, discontinuous, min and max ROMs; Ω = 0.4:2.6:0.01) and the hinge models
+  critical, discontinuous, min, max and auto ROMs; Ω = 0.4:2.6:0.01) and the hinge models
   ``half_car`` and ``clearance`` (their critical, discontinuous, min, max and auto ROMs; Ω =
   0.4:2.6:0.05), 60 + 4 periods, with the engine's work per forcing period (events: crossings
   and grazings; steps: the kernel's look-ahead tests), timed in one worker process per version
@@ -317,8 +317,14 @@ def compare_versions(commits: list[str], repeat: int) -> dict:
 #: the models of --roms: (system, its factory's module and name, its ε or None for the default,
 #: the frequency grid, the variants besides "full")
 ROM_SYSTEMS = (
-    ("bilinear_stiffness", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
-    ("bilinear_damping", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max")),
+    (
+        "bilinear_stiffness",
+        "pwlreduce.models",
+        0.01,
+        "0.4:2.6:0.01",
+        ("critical", "discontinuous", "min", "max", "auto"),
+    ),
+    ("bilinear_damping", "pwlreduce.models", 0.01, "0.4:2.6:0.01", ("critical", "discontinuous", "min", "max", "auto")),
     (
         "half_car",
         "pwlreduce.models.vehicles",
