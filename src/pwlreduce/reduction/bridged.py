@@ -853,7 +853,9 @@ class BridgedComposition:
         assert idx is not None
         if not idx.n_regions:  # the region at rest at t = 0 first
             sel.of_sides(S_phi @ basis(0.0, omega, nf.forcing.n_harmonics) >= 0)
-        m = len(S_z)
+        no_jumps = self.__dict__.get("_no_jumps")  # (one array for every Ω: the structure is shared)
+        if no_jumps is None:
+            no_jumps = self.__dict__["_no_jumps"] = np.zeros(len(S_z), dtype=bool)
         return growing_form(
             model,
             omega,
@@ -862,7 +864,7 @@ class BridgedComposition:
             S_z,
             S_phi,
             sel,
-            np.zeros(m, dtype=bool),
+            no_jumps,
             tuple(self.surf.names),
             tuple(self.surf.elements),
             lift_only=lift_only,

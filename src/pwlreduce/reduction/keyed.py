@@ -224,22 +224,28 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
 
     # the Ω-independent part: one RuntimeStructure per index and these fields, shared by the
     # forms at every Ω (its region rows those of the form that has met the most regions)
-    fields = dict(
-        n_harmonics=nf.forcing.n_harmonics,
-        M=np.zeros((0, s, s)),
-        S_z=S_z,
-        region_of_signs=selector,
-        L=np.zeros((0, n_out, s)),
-        jumps=jumps,
-        state_names=model.state_names,
-        output_names=model.output_names,
-        surface_names=surface_names,
-        surface_elements=elements,
-        region_labels=(),
-        watched=np.zeros((0, m), dtype=bool),
-        lift_only=lift_only,
-    )
-    st = _shared_structure(idx, fields)
+    arrays = (S_z, jumps, lift_only)
+    names = (nf.forcing.n_harmonics, model.state_names, model.output_names, tuple(surface_names), tuple(elements))
+    got = _STRUCTURES.get(idx)
+    if got is not None and got[1] == names and all(_same_array(a, b) for a, b in zip(got[0], arrays)):
+        st = got[2]
+    else:
+        st = RuntimeStructure(
+            n_harmonics=names[0],
+            M=np.zeros((0, s, s)),
+            S_z=S_z,
+            region_of_signs=selector,
+            L=np.zeros((0, n_out, s)),
+            jumps=jumps,
+            state_names=names[1],
+            output_names=names[2],
+            surface_names=names[3],
+            surface_elements=names[4],
+            region_labels=(),
+            watched=np.zeros((0, m), dtype=bool),
+            lift_only=lift_only,
+        )
+        _STRUCTURES[idx] = (arrays, names, st)
     return GrowingPWAModel(
         structure=st, omega=omega, N=np.zeros((0, s, nb)), S_phi=S_phi, K=np.zeros((0, n_out, nb)), grow=grow
     )
@@ -262,27 +268,18 @@ def _stacked_rows(static: RegionRows, r0: int, r1: int, s: int, n_out: int) -> n
     return G
 
 
-#: per RegionIndex: (the fields, their RuntimeStructure) of the forms growing_form made last
+#: per RegionIndex: (S_z, jumps, lift_only; the sizes and names; their RuntimeStructure) of the
+#: forms growing_form made last (made again where one differs)
 _STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _same_field(a, b) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return a is b or (
-            isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b)
-        )
-    return a is b or a == b
-
-
-def _shared_structure(idx, fields: dict) -> RuntimeStructure:
-    """The keyed :class:`RuntimeStructure` of ``fields`` kept with the index ``idx`` (made again
-    when a field differs: the index is shared by models that grow other rows)."""
-    got = _STRUCTURES.get(idx)
-    if got is not None and all(_same_field(got[0][k], v) for k, v in fields.items() if k not in ("M", "L", "watched")):
-        return got[1]
-    st = RuntimeStructure(**fields)
-    _STRUCTURES[idx] = (fields, st)
-    return st
+def _same_array(a, b) -> bool:
+    """Whether two arrays (or Nones) are the same object or equal in shape and entries."""
+    if a is b:
+        return True
+    if a is None or b is None:
+        return False
+    return a.shape == b.shape and bool(np.array_equal(a, b))
 
 
 @dataclass(frozen=True, eq=False)
