@@ -830,7 +830,7 @@ class GrowingPWAModel(PWAModel):
     def n_states(self) -> int:
         return self.structure.S_z.shape[1]
 
-    def _own(self, a):
+    def _own(self, a: np.ndarray) -> np.ndarray:
         """The rows of this form's regions of a structure's array (shared: it may have more)."""
         n = self._rows.n  # type: ignore[attr-defined]
         return a if a.shape[0] == n else a[:n]
