@@ -63,7 +63,9 @@ def main() -> None:
                         worst, count = max(worst, err), count + 1
                         print(f"{Path(f).name} {variant} Ω={w:g} {vname} d/d{p}: relative error {err:.2e}", flush=True)
     print(f"{corners} extrema at a crossing, {count} derivatives: largest relative error {worst:.2e}")
-    print(f"the adjoint (orbit_gradient) against these forward derivatives: largest relative difference {worst_adj:.2e}")
+    print(
+        f"the adjoint (orbit_gradient) against these forward derivatives: largest relative difference {worst_adj:.2e}"
+    )
 
 
 if __name__ == "__main__":

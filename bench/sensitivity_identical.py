@@ -108,10 +108,15 @@ def compare(a_path: str, b_path: str) -> None:
     )
 
 
-if __name__ == "__main__":
+def cli(dump_fn, usage: str) -> None:
+    """``dump OUT.pkl`` or ``compare BEFORE.pkl AFTER.pkl`` from the command line (else the usage)."""
     if len(sys.argv) == 3 and sys.argv[1] == "dump":
-        dump(sys.argv[2])
+        dump_fn(sys.argv[2])
     elif len(sys.argv) == 4 and sys.argv[1] == "compare":
         compare(sys.argv[2], sys.argv[3])
     else:
-        raise SystemExit(__doc__)
+        raise SystemExit(usage)
+
+
+if __name__ == "__main__":
+    cli(dump, __doc__)

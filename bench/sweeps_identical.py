@@ -18,12 +18,11 @@ relative difference of all the numbers (0 for bit-identical results) and fails o
 from __future__ import annotations
 
 import pickle
-import sys
 import warnings
 
 import numpy as np
 from _systems import system
-from sensitivity_identical import compare
+from sensitivity_identical import cli
 
 #: (system for bench/_systems.py, variant, grid, periods, continuation range or None)
 CASES = (
@@ -79,9 +78,4 @@ def dump(path: str) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "dump":
-        dump(sys.argv[2])
-    elif len(sys.argv) == 4 and sys.argv[1] == "compare":
-        compare(sys.argv[2], sys.argv[3])
-    else:
-        raise SystemExit(__doc__)
+    cli(dump, __doc__)

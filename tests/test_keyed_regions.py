@@ -16,6 +16,23 @@ from pwlreduce.reduction.checks import field_jumps
 TIGHT = Scipy(method="DOP853", rtol=1e-12, atol=1e-14)
 
 
+def _one_call_runs(monkeypatch) -> list:
+    """For each engine run from now on (in this test), whether it was one kernel call: the result
+    of ``engine.exact._run_once`` (None: the run went to the resumable driver)."""
+    from pwlreduce.engine import exact
+
+    calls: list = []
+    original = exact._run_once
+
+    def spy(*args):
+        got = original(*args)
+        calls.append(got is not None)
+        return got
+
+    monkeypatch.setattr(exact, "_run_once", spy)
+    return calls
+
+
 def _both(monkeypatch, system, variant, omega):
     """The runtime form of a ROM with its factor tables, and the same ROM with lattice factors
     and regions built on first entry (forced by a factor limit of 0 surfaces)."""
@@ -237,14 +254,13 @@ def test_a_keyed_model_runs_with_and_without_watches_in_turn(tmp_path):
     assert proc.stdout.startswith("ok")
 
 
-def test_keyed_model_shares_its_engine_family_across_frequencies_and_takes_the_one_call_path():
+def test_keyed_model_shares_its_engine_family_across_frequencies_and_takes_the_one_call_path(monkeypatch):
     # the Ω-independent engine data of a keyed model (M, eigen-decompositions, watched rows, the
     # selector's program) is kept per RegionIndex while it meets no new region; a run whose regions
     # are all met and prepared is one kernel call (engine.exact._run_once), not the resumable driver
     import warnings
 
     from pwlreduce import models
-    from pwlreduce.engine import exact
     from pwlreduce.engine._regions import _family
     from pwlreduce.periodic import PeriodMap
     from pwlreduce.reduction import build_model
@@ -258,20 +274,9 @@ def test_keyed_model_shares_its_engine_family_across_frequencies_and_takes_the_o
     assert rt2.selector.keyed and rt2.n_regions == rt3.n_regions
     assert _family(rt2) is _family(rt3)
     assert rt2.selector.program() is rt3.selector.program()
-    calls = []
-    original = exact._run_once
-
-    def spy(*args):
-        got = original(*args)
-        calls.append(got is not None)
-        return got
-
-    exact._run_once = spy
-    try:
-        PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
-        PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
-    finally:
-        exact._run_once = original
+    calls = _one_call_runs(monkeypatch)
+    PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
+    PeriodMap(rt2).run(np.zeros(2), 4, log_events=0)
     assert calls[-1]
 
 
@@ -332,7 +337,7 @@ def test_a_form_on_a_shared_structure_refuses_rows_and_structure_fields():
         GrowingPWAModel(**common, N=np.zeros((1, s, nb)), K=np.zeros((1, q, nb)))
 
 
-def test_a_ladder_bound_region_is_prepared_when_a_run_enters_it_and_the_run_goes_on():
+def test_a_ladder_bound_region_is_prepared_when_a_run_enters_it_and_the_run_goes_on(monkeypatch):
     # the bump-stop quarter car's `auto` ROM has a region whose M is defective (no eigenbasis: the
     # ladder at every Ω).  A new Ω's data leaves it pending even once entered at other frequencies;
     # a run that enters it stops, the region is prepared, and the same kernel run goes on
@@ -356,21 +361,10 @@ def test_a_ladder_bound_region_is_prepared_when_a_run_enters_it_and_the_run_goes
     assert bound.any()
     assert np.all(d.mode[: d.n_met][bound] == -1)  # pending: not prepared up front
     assert np.all(d.mode[: d.n_met][~bound] != -1)
-    calls = []
-    original = exact._run_once
-
-    def spy(*args):
-        got = original(*args)
-        calls.append(got is not None)
-        return got
-
+    calls = _one_call_runs(monkeypatch)
     z0 = np.zeros(rt.n_states)
-    exact._run_once = spy
-    try:
-        first = PeriodMap(rt).run(z0, 30, record=2)  # enters it from rest: prepared on the way
-        second = PeriodMap(rt).run(z0, 30, record=2)  # prepared already: no stop
-    finally:
-        exact._run_once = original
+    first = PeriodMap(rt).run(z0, 30, record=2)  # enters it from rest: prepared on the way
+    second = PeriodMap(rt).run(z0, 30, record=2)  # prepared already: no stop
     assert calls == [True, True]  # (one kernel run each, none started again on the resumable path)
     assert np.all(d.mode[: d.n_met][bound] == 1)  # on the ladder now
     np.testing.assert_array_equal(first.z_end, second.z_end)
