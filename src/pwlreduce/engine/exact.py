@@ -397,7 +397,7 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
 def _pending(d: RegionData, w: WatchData) -> bool:
     """Whether a region met is still pending or a prepared one lacks its watch rows; pending
     ladder-bound regions (:func:`._regions.ladder_bound`) do not count: they are prepared when a
-    run enters them (the kernel stops there and the run starts again on the resumable path)."""
+    run enters them (the kernel stops there, and :func:`_run_once` prepares it and goes on)."""
     n = d.n_met
     if not d.lazy:
         return not w.ready[:n].all()
@@ -427,8 +427,11 @@ def _run_once(
     rt, t0, t1, z, sigma, strategy, max_events, want_jac, marks, extrema_from, log_from, who, ext_band, ext_sep
 ):
     """:func:`run_exact` without segments as one kernel call on fresh buffers (the common case of
-    flows and period maps: it saves :class:`Propagation`'s set-up); None when that call stops to
-    continue (full event buffers, a region to prepare): then the caller runs it from the start."""
+    flows and period maps: it saves :class:`Propagation`'s set-up), or two where quiet crossings
+    are skipped up to the first output watch (:mod:`._quiet`).  A pending region the kernel enters
+    (a ladder-bound one: :func:`_pending`) is prepared and the call goes on from there; None when
+    the kernel stops otherwise to continue (full event buffers, a keyed combination without a
+    region yet): then the caller runs it from the start."""
     n = z.shape[0]
     kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
     d, w = kd[0], kd[1]
