@@ -148,3 +148,48 @@ def test_kernel_interface_tuples_follow_the_field_lists():
     rt = build_model(bilinear_stiffness(eps=0.01), "max").runtime(1.0)
     run = run_exact(rt, 0.0, rt.period, np.zeros(rt.n_states), record=False, extrema_from=0.0)
     assert run.n_events == len(run.raw_events[0]) > 0 and run.stats[K.STAT_STEPS] > 0
+
+
+def _lazy_oscillator_with_a_defective_region():
+    """A forced oscillator whose region x1 ≥ 0.3 has a defective M (a Jordan block: the ladder)."""
+    from pwlreduce.runtime import PWAModel
+
+    M = np.array([[[0.0, 1.0], [-1.0, -0.2]], [[-1.0, 1.0], [0.0, -1.0]]])
+    N = np.zeros((2, 2, 3))
+    N[:, 1, 1] = 1.0
+    return PWAModel(
+        omega=1.0, n_harmonics=1, M=M, N=N, S_z=np.array([[1.0, 0.0]]), S_phi=np.array([[-0.3, 0.0, 0.0]]),
+        region_of_signs=np.array([0, 1]), L=np.broadcast_to(np.eye(2), (2, 2, 2)).copy(), K=np.zeros((2, 2, 3)),
+        jumps=np.zeros(1, bool), state_names=("x1", "x2"), output_names=("x1", "x2"),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("first_watched", [False, True])
+def test_runs_with_and_without_watches_share_a_lazily_prepared_ladder_region(monkeypatch, first_watched):
+    # a lazily prepared model's region data is shared by its runs with and without output watches,
+    # each with its kernel tuples; the first ladder region a run prepares makes new ladder arrays,
+    # which the other runs' tuples must take up (at 7550dc0 the unwatched run after a watched one
+    # kept the old ones: its end state was 0)
+    from pwlreduce.engine import _regions
+
+    monkeypatch.setattr(_regions, "LAZY_REGIONS", 0)
+    rt, ref_rt = _lazy_oscillator_with_a_defective_region(), _lazy_oscillator_with_a_defective_region()
+    z0 = np.zeros(2)
+
+    def run(model, watched):
+        return PeriodMap(model).run(z0, 20, record=2) if watched else PeriodMap(model).run(z0, 20)
+
+    # both kinds of run made (their tuples packed) while the region is still pending: a short run
+    # that stays in region 0, with and without watches
+    run_exact(rt, 0.0, 0.1, z0, record=False)
+    run_exact(rt, 0.0, 0.1, z0, record=False, extrema_from=0.0)
+    assert _regions.region_data(rt).mode[1] == K.MODE_PENDING
+    first = run(rt, first_watched)  # enters region 1: its ladder built
+    assert _regions.region_data(rt).mode[1] == K.MODE_LADDER
+    second = run(rt, not first_watched)
+    np.testing.assert_array_equal(second.z_end, run(ref_rt, not first_watched).z_end)
+    np.testing.assert_allclose(first.z_end, second.z_end, rtol=1e-12)
+    if first_watched:
+        assert np.isfinite(first.maxima).all()
+    else:
+        assert np.isfinite(second.maxima).all()

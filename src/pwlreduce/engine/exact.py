@@ -56,6 +56,7 @@ _CTR0 = np.full(K.CTR_LONG, -1, np.int64)
 _CTR0[[K.CTR_EVENTS, K.CTR_NEXT_MARK, K.CTR_WATCHING]] = 0
 #: where the region tuple of the kernel's arguments has the ladder propagators (see Propagation.run)
 _LAD = K.REGION_FIELDS.index("LAD")
+_OP = K.WATCH_FIELDS.index("OP")
 
 
 def _seg1(n: int) -> tuple:
@@ -281,6 +282,7 @@ class Propagation:
             self._kernel[2] = _kernel_args(d, w)
         if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
+        _current_args(self._kernel)
         n = self.z.shape[0]
         limit = self.max_events if max_events is None else int(max_events)
         # the kernel's settings and what it tracks (the tuples of _kernels.propagate), for every call
@@ -313,8 +315,9 @@ class Propagation:
                     repack = sync_region_data(self.rt, d, w)
                 prepare_region(self.rt, d, r)
                 sync_watches(self.rt, d, w)
-                if repack or self._kernel[2][0][_LAD] is not d.LAD:  # new rows, or the first ladder region
+                if repack:  # (new rows)
                     self._kernel[2] = _kernel_args(d, w)
+                _current_args(self._kernel)  # (the first ladder region: new ladder arrays)
                 continue
             break
         raw = evs[0] if len(evs) == 1 else tuple(np.concatenate(parts) for parts in zip(*evs))
@@ -374,6 +377,17 @@ def _kernel_args(d: RegionData, w: WatchData) -> tuple:
     """The kernel's ``region`` and ``watch`` tuples (:func:`._kernels.propagate`), built once per
     data (again only where a lazily prepared model replaces arrays)."""
     return d.arrays, w.arrays
+
+
+def _current_args(kd: list) -> tuple:
+    """``kd``'s kernel tuples (:func:`_kernel_data`), packed again where its data or watches
+    replaced the arrays they hold: a lazily prepared model's first ladder region makes new ladder
+    arrays (``_regions._make_ladder``, and ``sync_watches`` for the watches), and the region data
+    is shared by the runs with and without watches, whose tuples would otherwise keep the old ones."""
+    d, w, args = kd[0], kd[1], kd[2]
+    if args[0][_LAD] is not d.LAD or args[1][_OP] is not w.OP:
+        args = kd[2] = _kernel_args(d, w)
+    return args
 
 
 def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
@@ -440,6 +454,7 @@ def _run_once(
         kd[2] = _kernel_args(d, w)
     if d.family is None and _pending(d, w):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
+    _current_args(kd)
     q = w.WC.shape[1]
     m = rt.n_surfaces
     tpl = _TEMPLATES.get((n, q, m))
