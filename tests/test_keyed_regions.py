@@ -372,3 +372,22 @@ def test_a_ladder_bound_region_is_prepared_when_a_run_enters_it_and_the_run_goes
     # and as the resumable driver (every crossing, segments recorded) runs it
     ref = exact.run_exact(rt, 0.0, 30 * 2 * np.pi / 0.31, z0, exact.Exact(skip_quiet=False), record=True)
     np.testing.assert_allclose(first.z_end, ref.z_end, rtol=1e-12, atol=1e-12 * np.abs(ref.z_end).max())
+
+
+def test_a_form_with_a_structure_of_its_own_checks_its_rows_against_it():
+    import warnings
+
+    from pwlreduce.errors import DimensionError
+    from pwlreduce.reduction import build_model
+    from pwlreduce.runtime.form import _STRUCTURE_FIELDS, GrowingPWAModel
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rt = build_model(half_car(0.01), "auto").runtime(1.0)
+    s, nb, q, m = rt.n_states, rt.n_basis, len(rt.output_names), rt.n_surfaces
+    fields = {k: getattr(rt, k) for k in _STRUCTURE_FIELDS if k not in ("M", "L", "watched", "region_labels")}
+    fields.update(region_of_signs=rt.selector, M=np.zeros((0, s, s)), L=np.zeros((0, q, s)))
+    fields.update(watched=np.zeros((0, m), bool), region_labels=(), omega=1.0, S_phi=rt.S_phi, grow=rt.grow)
+    with pytest.raises(DimensionError, match="'N' must have shape"):
+        GrowingPWAModel(**fields, N=np.zeros((1, s, nb)), K=np.zeros((1, q, nb)))  # (its structure has 0 regions)
+    assert GrowingPWAModel(**fields, N=np.zeros((0, s, nb)), K=np.zeros((0, q, nb))).n_regions == rt.n_regions

@@ -816,7 +816,8 @@ class GrowingPWAModel(PWAModel):
             raise DimensionError(
                 "GrowingPWAModel: a form on a shared structure starts with no regions (N, K of 0 rows)"
             )
-        N, S_phi, K = st.omega_arrays(N, fields["S_phi"], K, n_regions=N.shape[0])
+        # (a form's own structure has its rows, N and K one per region; a shared one may have more)
+        N, S_phi, K = st.omega_arrays(N, fields["S_phi"], K, n_regions=None if structure is None else 0)
         self.__dict__.update(
             st.fields, omega=fields["omega"], S_phi=S_phi, grow=grow, _structure=st, _rows=RegionRows({"N": N, "K": K})
         )
