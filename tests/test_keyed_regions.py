@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pwlreduce.engine import Scipy, simulate
-from pwlreduce.engine._kernels import region_of
+from pwlreduce.engine._kernels import _MEMO_SIZE, _region_memo, region_of
 from pwlreduce.models.chain import chain
 from pwlreduce.models.vehicles import clearance, full_car, half_car
 from pwlreduce.periodic import PeriodMap
@@ -83,15 +83,31 @@ def test_lattice_factors_equal_the_tables_on_random_sides(monkeypatch, make, var
         assert region_of(prog, side, scratch) == r
         # a scratch too short for the groups' minima: each one taken again where compared, the same region
         assert region_of(prog, side, scratch[:0]) == r
+    # the kernel's table of the regions a run has looked up (by side pattern): the same regions,
+    # in a table small enough to fill up and to collide (then the program answers)
+    for size in (_MEMO_SIZE, 7):
+        memo_key, memo_region = np.empty(size, np.int64), np.full(size, -2, np.int64)
+        for _ in range(2):
+            for row, r in zip(sides[:400], got[:400]):
+                assert _region_memo(prog, np.where(row, 1, -1).astype(np.int64), scratch, memo_key, memo_region) == r
+        assert (memo_region >= 0).sum() == min(size, len(set(pats[:400].tolist())))
     fresh = reduce(make(0.01), variant)
     with monkeypatch.context() as mp:
         mp.setattr(hinge_reduce, "MAX_FACTOR_BITS", 0)
         sel = fresh.runtime(0.9).selector
     prog = sel.program()
-    for row in sides[:200]:
-        r = region_of(prog, np.where(row, 1, -1).astype(np.int64), scratch)
+    memo_key, memo_region = np.empty(_MEMO_SIZE, np.int64), np.full(_MEMO_SIZE, -2, np.int64)
+    met = set()
+    for row, pat in zip(sides[:200], pats[:200]):
+        side = np.where(row, 1, -1).astype(np.int64)
+        r = region_of(prog, side, scratch)
         key = int(sel.keys(row[None])[0])
         assert r == -2 - key or r == int(sel.regions.find([key])[0])
+        # a combination not met yet is not kept: the kernel stops for it, and the driver builds it
+        assert _region_memo(prog, side, scratch, memo_key, memo_region) == r
+        if r >= 0:
+            met.add(int(pat))
+    assert (memo_region >= 0).sum() == len(met)
 
 
 def test_regions_built_on_first_entry_give_the_run_of_regions_built_up_front(monkeypatch):

@@ -287,6 +287,41 @@ def region_of(prog, sigma, scratch):
     return _region_keyed(prog, sigma, scratch)
 
 
+#: the slots of a propagate call's table of the keyed regions it has looked up (a prime)
+_MEMO_SIZE = 509
+
+
+@njit(cache=True, _nrt=False)
+def _region_memo(prog, sigma, scratch, memo_key, memo_region):
+    """:func:`region_of`, with a keyed selector's regions kept by their side pattern.
+
+    A keyed selector evaluates every factor of its program at each lookup (a quarter of the full
+    car's ``auto`` ROM's kernel time), while a run meets few patterns.  Up to 63 surfaces the
+    pattern is one int64 key; the table (``memo_key``, ``memo_region``: -2 where empty; open
+    addressing) keeps the regions built (a combination not met yet is looked up again).
+    """
+    m = sigma.shape[0]
+    if prog[0] >= -1 or m > 63:
+        return region_of(prog, sigma, scratch)
+    key = 0
+    for j in range(m):
+        if sigma[j] > 0:
+            key |= 1 << j
+    size = memo_key.shape[0]
+    i = key % size
+    for _ in range(size):
+        if memo_region[i] == -2:
+            r = region_of(prog, sigma, scratch)
+            if r >= 0:
+                memo_key[i] = key
+                memo_region[i] = r
+            return r
+        if memo_key[i] == key:
+            return memo_region[i]
+        i = i + 1 if i + 1 < size else 0
+    return region_of(prog, sigma, scratch)
+
+
 @njit(cache=True, _nrt=False)
 def _factor_value(prog, pos, sigma, scratch):
     """(value, position of the next entry) of one factor of a keyed or hashed selector's program."""
@@ -473,8 +508,8 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 # -- modal representation -------------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
-def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
-    """The watched surfaces at τ (``act[r, j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
+def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, live):
+    """The live surfaces at τ (``live[j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
     K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|),
     ``alam`` = |λ_k| of region r's modes."""
     m = cw.shape[0]
@@ -500,7 +535,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
         g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
         l2 = lk * lk
         for j in range(m):
-            if not act[r, j]:
+            if not live[j]:
                 continue
             a = cw[j, k] * e
             D[j, 0] += a.real
@@ -515,7 +550,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
     # ‖z‖ is at most Σ|w_k e^{λ_k τ}| (unit eigenvectors) + ‖P‖_F ‖φ‖
     zmag += Pn[r] * math.sqrt(phin)
     for j in range(m):
-        if not act[r, j]:
+        if not live[j]:
             continue
         g0 = Gs[r, j, 0]
         D[j, 0] += g0
@@ -527,7 +562,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
         c = math.cos(a)
         sn = math.sin(a)
         for j in range(m):
-            if not act[r, j]:
+            if not live[j]:
                 continue
             gc = Gs[r, j, 2 * h - 1]
             gs = Gs[r, j, 2 * h]
@@ -670,6 +705,37 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
         s += gc * c + gs * sn
         ds += wh * (-gc * sn + gs * c)
     return s, ds
+
+
+@njit(cache=True, _nrt=False)
+def _modal_exps(r, tau, t, lam, omega, nh, ek, cs):
+    """e^{λ_k τ} into ``ek`` (n,) and cos, sin of h ω t (h = 1..nh) into ``cs`` (2 nh,), as
+    :func:`_modal_s` takes them: computed once where several surfaces (or watches) are evaluated
+    at one point (:func:`_modal_s_at`)."""
+    e = 0.0j
+    for k in range(ek.shape[0]):
+        lk = lam[r, k]
+        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+            e = complex(e.real, -e.imag)
+        else:
+            e = cmath.exp(lk * tau)
+        ek[k] = e
+    for h in range(1, nh + 1):
+        a = t * (h * omega)
+        cs[2 * h - 2] = math.cos(a)
+        cs[2 * h - 1] = math.sin(a)
+
+
+@njit(cache=True, _nrt=False)
+def _modal_s_at(r, j, cw, Gs, ek, cs, nh):
+    """s_j at the point of :func:`_modal_exps` ``ek``, ``cs`` (the arithmetic of :func:`_modal_s`)."""
+    s = 0.0
+    for k in range(ek.shape[0]):
+        s += (cw[j, k] * ek[k]).real
+    s += Gs[r, j, 0]
+    for h in range(1, nh + 1):
+        s += Gs[r, j, 2 * h - 1] * cs[2 * h - 2] + Gs[r, j, 2 * h] * cs[2 * h - 1]
+    return s
 
 
 @njit(cache=True, _nrt=False)
@@ -1156,14 +1222,20 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     cand_se = np.empty(m)  # their values at its end
     cand_est = np.empty(m)  # and the secant estimate of their crossing
     awv = np.empty(n)
+    ek = np.empty(n, dtype=np.complex128)  # e^{λ_k τ} and the harmonics at τ = tau_x (_modal_exps)
+    cs = np.empty(max(2 * nh, 1))
     alam = np.empty(n)  # |λ_k| of the segment's region
     lat = np.empty(64, dtype=np.int64)  # the lattice factors' group minima (region_of)
+    memo_key = np.empty(_MEMO_SIZE, dtype=np.int64)  # the keyed regions looked up (_region_memo)
+    memo_region = np.full(_MEMO_SIZE, -2, dtype=np.int64)
     coc = np.empty((nq, n), dtype=np.complex128)
     D = np.empty((m, 4))
     B = np.empty((m, 5))
     Dw = np.empty((nq, 4))
     Bw = np.empty((nq, 5))
     cls = np.empty(m, dtype=np.int64)
+    live = np.zeros(m, dtype=np.bool_)  # the surfaces evaluated on a step: act[r] but those in ``safe``
+    safe = np.empty(m)  # the time in the segment up to which each surface is certified clear
     clsw = np.empty(nq, dtype=np.int64)
     sw = np.ones(nq, dtype=np.int64)
     wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
@@ -1207,7 +1279,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         if jx >= 0:
             j, r, old = jx, rx, ox
             jx = -1
-            ra = region_of(ros, sigma, lat)
+            ra = _region_memo(ros, sigma, lat, memo_key, memo_region)
             r_known = ra
             if ra < 0:  # a region not built yet: the driver builds it, the next call completes the crossing
                 ctr[CTR_REGION] = ra
@@ -1249,7 +1321,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 return STATUS_TOO_MANY, n_ev, n_seg, t, H
         if n_ev >= cap:
             return STATUS_BUFFER, n_ev, n_seg, t, H
-        r = r_known if r_known >= 0 else region_of(ros, sigma, lat)
+        r = r_known if r_known >= 0 else _region_memo(ros, sigma, lat, memo_key, memo_region)
         r_known = -1
         if r < 0 or mode[r] == MODE_PENDING:
             ctr[CTR_REGION] = r
@@ -1262,6 +1334,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             n_seg += 1
         ta = t
         u = 0.0
+        tau_x = -1.0  # (ek, cs hold nothing of this segment)
+        for j in range(m):
+            safe[j] = -1.0  # (no surface certified clear yet)
         ladder = mode[r] == MODE_LADDER
         # in a modal region without growing modes the bounds do not depend on H: a rejected
         # look-ahead is retested from the same Taylor data (no new evaluation at the same point)
@@ -1392,10 +1467,14 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             xtol = xrtol * max(abs(tnow), tscale)
             hmin = 64.0 * xtol
             if ladder:
+                for j in range(m):
+                    live[j] = act[r, j]
                 zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act[r])
             elif not reuse:
+                for j in range(m):
+                    live[j] = act[r, j] and not u + H <= safe[j]
                 zmag = _modal_surfaces(
-                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act
+                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, live
                 )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
@@ -1408,14 +1487,24 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             h_clear = np.inf
             # only worth its cost where the march is far below the forcing's time scale
             propose = not ladder and H * omega < 0.01
+            n_open = 0  # the live surfaces that the step can bring to zero
             for j in range(m):
-                if not act[r, j]:
+                if not live[j]:
                     cls[j] = CLS_CLEAR
                     continue
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
                 nu1 = noise_rtol * B[j, 1]
                 c = classify(sigma[j], D[j, 0], D[j, 1], D[j, 2], nu, nu1, B[j, 2], B[j, 3], H)
                 cls[j] = c
+                if c != CLS_CLEAR:
+                    n_open += 1
+                elif fixed_bounds:
+                    a0 = sigma[j] * D[j, 0]
+                    if a0 > 2e4 * nu:
+                        # every mode decays, so |s_j'| ≤ B[j, 1] and the band ν only shrinks from here
+                        # on: s_j stays 1e4 ν clear of zero up to ``safe[j]``, which certifies every
+                        # step that ends before it for s_j, and s_j is not evaluated there
+                        safe[j] = u + (a0 - 1e4 * nu) / B[j, 1] if B[j, 1] > 0.0 else np.inf
                 if c == CLS_ACROSS:
                     across = j
                 elif c == CLS_UNRESOLVED:
@@ -1526,7 +1615,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             vgraze = 0.0
             nc = 0
             for j in range(m):
-                if not act[r, j]:
+                if not live[j]:
                     continue
                 c = cls[j]
                 sg = sigma[j]
@@ -1546,6 +1635,11 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     se = 0.0
                     for i in range(na):
                         se += SGp[r, j, 0, i] * Zn[i]
+                elif n_open > 1:  # (the exponentials at the step's end, once for every surface)
+                    if tau_x != u + H:
+                        tau_x = u + H
+                        _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, cs)
+                    se = _modal_s_at(r, j, cw, Gs, ek, cs, nh)
                 else:
                     se, _ = _modal_s(r, j, u + H, ta + (u + H), cw, lam, Gs, omega, nh)
                 if sg * se < -nu:
@@ -1612,7 +1706,10 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                         for i in range(na):
                             se += WSGp[r, q, 0, i] * src[i]
                     else:
-                        se, _ = _modal_s(r, q, tau_end, ta + tau_end, cww, lam, WG, omega, nh)
+                        if tau_x != tau_end:  # (once for every watch and surface evaluated there)
+                            tau_x = tau_end
+                            _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, cs)
+                        se = _modal_s_at(r, q, cww, WG, ek, cs, nh)
                     if sw[q] * se < -nu:
                         if ladder:
                             _ladder_root(r, q, sw[q], Z, lev, LAD, hf, WSGp, xtol, Zw, Zm, False, Phi, tmp, n)
