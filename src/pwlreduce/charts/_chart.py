@@ -1244,8 +1244,12 @@ def _check_period(rt, sp, kind: str, k: int, opt: ChartOptions) -> None:
         return
     pm = PeriodMap(rt, opt.method)
     scale = max(1.0, float(np.abs(sp.z0).max()))
+    # where the k-branch closes on the d-orbit it is a pitchfork of the k-map: a point located to
+    # tol in Ω lies only ~√tol from the d-orbit (4e-5 at tol = 1e-10 on the stiffness model's
+    # pd@2.6001, from engine changes at round-off; 9e-8 before them), so the test allows 10 √tol
+    near = max(1e-7, 10.0 * float(np.sqrt(opt.tol)))
     for d in (d for d in range(1, k) if k % d == 0):
-        if float(np.abs(pm.run(sp.z0, d).z_end - sp.z0).max()) <= 1e-7 * scale:
+        if float(np.abs(pm.run(sp.z0, d).z_end - sp.z0).max()) <= near * scale:
             hint = "its period doubling: pd" if kind == "fold" and k == 2 * d else kind
             raise ParameterError(
                 f"chart: the {kind} point at Ω = {sp.omega:.6g} of the period-{k} continuation is on an orbit of "
