@@ -508,8 +508,8 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 # -- modal representation -------------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
-def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, live):
-    """The live surfaces at τ (``live[j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
+def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
+    """The watched surfaces at τ (``act[r, j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
     K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|),
     ``alam`` = |λ_k| of region r's modes."""
     m = cw.shape[0]
@@ -535,7 +535,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
         g = 1.0 if lr <= 0.0 else math.exp(min(lr * H, 700.0))
         l2 = lk * lk
         for j in range(m):
-            if not live[j]:
+            if not act[r, j]:
                 continue
             a = cw[j, k] * e
             D[j, 0] += a.real
@@ -550,7 +550,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
     # ‖z‖ is at most Σ|w_k e^{λ_k τ}| (unit eigenvectors) + ‖P‖_F ‖φ‖
     zmag += Pn[r] * math.sqrt(phin)
     for j in range(m):
-        if not live[j]:
+        if not act[r, j]:
             continue
         g0 = Gs[r, j, 0]
         D[j, 0] += g0
@@ -562,7 +562,7 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
         c = math.cos(a)
         sn = math.sin(a)
         for j in range(m):
-            if not live[j]:
+            if not act[r, j]:
                 continue
             gc = Gs[r, j, 2 * h - 1]
             gs = Gs[r, j, 2 * h]
@@ -1234,8 +1234,6 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     Dw = np.empty((nq, 4))
     Bw = np.empty((nq, 5))
     cls = np.empty(m, dtype=np.int64)
-    live = np.zeros(m, dtype=np.bool_)  # the surfaces evaluated on a step: act[r] but those in ``safe``
-    safe = np.empty(m)  # the time in the segment up to which each surface is certified clear
     clsw = np.empty(nq, dtype=np.int64)
     sw = np.ones(nq, dtype=np.int64)
     wall = np.ones(nq, dtype=np.bool_)  # every watch is watched
@@ -1335,8 +1333,6 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
         ta = t
         u = 0.0
         tau_x = -1.0  # (ek, cs hold nothing of this segment)
-        for j in range(m):
-            safe[j] = -1.0  # (no surface certified clear yet)
         ladder = mode[r] == MODE_LADDER
         # in a modal region without growing modes the bounds do not depend on H: a rejected
         # look-ahead is retested from the same Taylor data (no new evaluation at the same point)
@@ -1467,14 +1463,10 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             xtol = xrtol * max(abs(tnow), tscale)
             hmin = 64.0 * xtol
             if ladder:
-                for j in range(m):
-                    live[j] = act[r, j]
                 zmag = _ladder_surfaces(r, Z, H, SGp, SGn, Stn, mu, D, B, act[r])
             elif not reuse:
-                for j in range(m):
-                    live[j] = act[r, j] and not u + H <= safe[j]
                 zmag = _modal_surfaces(
-                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, live
+                    r, u, tnow, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act
                 )
             if not zmag < Z_MAX or 0.0 < zmag < Z_MIN:
                 return STATUS_UNBOUNDED, n_ev, n_seg, tnow, H
@@ -1487,9 +1479,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             h_clear = np.inf
             # only worth its cost where the march is far below the forcing's time scale
             propose = not ladder and H * omega < 0.01
-            n_open = 0  # the live surfaces that the step can bring to zero
+            n_open = 0  # the watched surfaces that the step can bring to zero
             for j in range(m):
-                if not live[j]:
+                if not act[r, j]:
                     cls[j] = CLS_CLEAR
                     continue
                 nu = noise_rtol * (B[j, 0] + B[j, 4])
@@ -1498,13 +1490,6 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 cls[j] = c
                 if c != CLS_CLEAR:
                     n_open += 1
-                elif fixed_bounds:
-                    a0 = sigma[j] * D[j, 0]
-                    if a0 > 2e4 * nu:
-                        # every mode decays, so |s_j'| ≤ B[j, 1] and the band ν only shrinks from here
-                        # on: s_j stays 1e4 ν clear of zero up to ``safe[j]``, which certifies every
-                        # step that ends before it for s_j, and s_j is not evaluated there
-                        safe[j] = u + (a0 - 1e4 * nu) / B[j, 1] if B[j, 1] > 0.0 else np.inf
                 if c == CLS_ACROSS:
                     across = j
                 elif c == CLS_UNRESOLVED:
@@ -1615,7 +1600,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             vgraze = 0.0
             nc = 0
             for j in range(m):
-                if not live[j]:
+                if not act[r, j]:
                     continue
                 c = cls[j]
                 sg = sigma[j]
