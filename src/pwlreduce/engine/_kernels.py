@@ -508,6 +508,16 @@ def _graze_point(sg, s0, s1, s2, nu, H):
 
 # -- modal representation -------------------------------------------------------------------------
 @njit(cache=True, _nrt=False)
+def _mode_exp(lam, r, k, tau, e):
+    """(e^{λ_k τ} of region r's mode k, whether it was computed): a mode that is exactly
+    conj(λ_{k−1}) takes the conjugate of ``e``, mode k − 1's (bit for bit, and its modulus too)."""
+    lk = lam[r, k]
+    if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
+        return complex(e.real, -e.imag), False
+    return cmath.exp(lk * tau), True
+
+
+@njit(cache=True, _nrt=False)
 def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphin, omega, nh, D, B, act):
     """The watched surfaces at τ (``act[r, j]``): D[j] = (s, s', s'', —), B[j] = (ν-size, |s'|-size,
     K2, K3, scale); ``acw`` = |cw| and ``awv`` = |wv| (the sizes |cw_jk e^{λ_k τ}| as |cw_jk| |e^{λ_k τ}|),
@@ -524,10 +534,8 @@ def _modal_surfaces(r, tau, t, H, cw, acw, wv, awv, lam, alam, Gs, Pn, Szn, Sphi
     ae = 0.0
     for k in range(n):
         lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)  # λ_k = conj(λ_{k-1}): e^{λ_k τ} = conj(e^{λ_{k-1} τ}), bit for bit
-        else:
-            e = cmath.exp(lk * tau)
+        e, fresh = _mode_exp(lam, r, k, tau, e)
+        if fresh:
             ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
@@ -601,10 +609,8 @@ def _modal_watch_terms(r, tau, t, H, cw, acw, coc, awv, lam, alam, WG, OG, Pn, W
     ae = 0.0
     for k in range(n):
         lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)  # (as in _modal_surfaces)
-        else:
-            e = cmath.exp(lk * tau)
+        e, fresh = _mode_exp(lam, r, k, tau, e)
+        if fresh:
             ae = abs(e)
         zmag += awv[k] * ae
         lr = lk.real
@@ -687,10 +693,7 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
     e = 0.0j
     for k in range(n):
         lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)
-        else:
-            e = cmath.exp(lk * tau)
+        e, _ = _mode_exp(lam, r, k, tau, e)
         a = cw[j, k] * e
         s += a.real
         ds += (a * lk).real
@@ -714,11 +717,7 @@ def _modal_exps(r, tau, t, lam, omega, nh, ek, cs):
     at one point (:func:`_modal_s_at`)."""
     e = 0.0j
     for k in range(ek.shape[0]):
-        lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            e = complex(e.real, -e.imag)
-        else:
-            e = cmath.exp(lk * tau)
+        e, _ = _mode_exp(lam, r, k, tau, e)
         ek[k] = e
     for h in range(1, nh + 1):
         a = t * (h * omega)
@@ -811,11 +810,7 @@ def _modal_state(r, tau, t, wv, lam, V, P, omega, nh, phi, out):
         out[i] = acc
     ek = 0.0j
     for k in range(n):
-        lk = lam[r, k]
-        if k > 0 and lk.imag < 0.0 and lk.real == lam[r, k - 1].real and lk.imag == -lam[r, k - 1].imag:
-            ek = complex(ek.real, -ek.imag)  # (as in _modal_surfaces)
-        else:
-            ek = cmath.exp(lk * tau)
+        ek, _ = _mode_exp(lam, r, k, tau, ek)
         e = ek * wv[k]
         for i in range(n):
             out[i] += (V[r, i, k] * e).real
@@ -1226,8 +1221,9 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     cs = np.empty(max(2 * nh, 1))
     alam = np.empty(n)  # |λ_k| of the segment's region
     lat = np.empty(64, dtype=np.int64)  # the lattice factors' group minima (region_of)
-    memo_key = np.empty(_MEMO_SIZE, dtype=np.int64)  # the keyed regions looked up (_region_memo)
-    memo_region = np.full(_MEMO_SIZE, -2, dtype=np.int64)
+    n_memo = _MEMO_SIZE if ros[0] < -1 else 1  # the keyed regions looked up (_region_memo; keyed selectors)
+    memo_key = np.empty(n_memo, dtype=np.int64)
+    memo_region = np.full(n_memo, -2, dtype=np.int64)
     coc = np.empty((nq, n), dtype=np.complex128)
     D = np.empty((m, 4))
     B = np.empty((m, 5))
