@@ -295,8 +295,8 @@ _MEMO_SIZE = 509
 def _region_memo(prog, sigma, scratch, memo_key, memo_region):
     """:func:`region_of`, with a keyed selector's regions kept by their side pattern.
 
-    A keyed selector evaluates every factor of its program at each lookup (a quarter of the full
-    car's ``auto`` ROM's kernel time), while a run meets few patterns.  Up to 63 surfaces the
+    A keyed selector evaluates every factor of its program at each lookup (a fifth of the full
+    car's ``auto`` ROM's kernel instructions), while a run meets few patterns.  Up to 63 surfaces the
     pattern is one int64 key; the table (``memo_key``, ``memo_region``: -2 where empty; open
     addressing) keeps the regions built (a combination not met yet is looked up again).
     """
@@ -711,29 +711,26 @@ def _modal_s(r, j, tau, t, cw, lam, Gs, omega, nh):
 
 
 @njit(cache=True, _nrt=False)
-def _modal_exps(r, tau, t, lam, omega, nh, ek, cs):
-    """e^{λ_k τ} into ``ek`` (n,) and cos, sin of h ω t (h = 1..nh) into ``cs`` (2 nh,), as
-    :func:`_modal_s` takes them: computed once where several surfaces (or watches) are evaluated
-    at one point (:func:`_modal_s_at`)."""
+def _modal_exps(r, tau, t, lam, omega, nh, ek, ph):
+    """e^{λ_k τ} into ``ek`` (n,) and φ(t) into ``ph`` (:func:`fill_phi`), as :func:`_modal_s` takes
+    them: computed once where several surfaces (or watches) are evaluated at one point
+    (:func:`_modal_s_at`)."""
     e = 0.0j
     for k in range(ek.shape[0]):
         e, _ = _mode_exp(lam, r, k, tau, e)
         ek[k] = e
-    for h in range(1, nh + 1):
-        a = t * (h * omega)
-        cs[2 * h - 2] = math.cos(a)
-        cs[2 * h - 1] = math.sin(a)
+    fill_phi(t, omega, nh, ph)
 
 
 @njit(cache=True, _nrt=False)
-def _modal_s_at(r, j, cw, Gs, ek, cs, nh):
-    """s_j at the point of :func:`_modal_exps` ``ek``, ``cs`` (the arithmetic of :func:`_modal_s`)."""
+def _modal_s_at(r, j, cw, Gs, ek, ph, nh):
+    """s_j at the point of :func:`_modal_exps` ``ek``, ``ph`` (the arithmetic of :func:`_modal_s`)."""
     s = 0.0
     for k in range(ek.shape[0]):
         s += (cw[j, k] * ek[k]).real
     s += Gs[r, j, 0]
     for h in range(1, nh + 1):
-        s += Gs[r, j, 2 * h - 1] * cs[2 * h - 2] + Gs[r, j, 2 * h] * cs[2 * h - 1]
+        s += Gs[r, j, 2 * h - 1] * ph[2 * h - 1] + Gs[r, j, 2 * h] * ph[2 * h]
     return s
 
 
@@ -1217,8 +1214,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
     cand_se = np.empty(m)  # their values at its end
     cand_est = np.empty(m)  # and the secant estimate of their crossing
     awv = np.empty(n)
-    ek = np.empty(n, dtype=np.complex128)  # e^{λ_k τ} and the harmonics at τ = tau_x (_modal_exps)
-    cs = np.empty(max(2 * nh, 1))
+    ek = np.empty(n, dtype=np.complex128)  # e^{λ_k τ} and φ at τ = tau_x of the segment (_modal_exps)
+    phx = np.empty(nb)
     alam = np.empty(n)  # |λ_k| of the segment's region
     lat = np.empty(64, dtype=np.int64)  # the lattice factors' group minima (region_of)
     n_memo = _MEMO_SIZE if ros[0] < -1 else 1  # the keyed regions looked up (_region_memo; keyed selectors)
@@ -1328,7 +1325,7 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
             n_seg += 1
         ta = t
         u = 0.0
-        tau_x = -1.0  # (ek, cs hold nothing of this segment)
+        tau_x = -1.0  # (ek, phx hold nothing of this segment)
         ladder = mode[r] == MODE_LADDER
         # in a modal region without growing modes the bounds do not depend on H: a rejected
         # look-ahead is retested from the same Taylor data (no new evaluation at the same point)
@@ -1619,8 +1616,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                 elif n_open > 1:  # (the exponentials at the step's end, once for every surface)
                     if tau_x != u + H:
                         tau_x = u + H
-                        _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, cs)
-                    se = _modal_s_at(r, j, cw, Gs, ek, cs, nh)
+                        _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, phx)
+                    se = _modal_s_at(r, j, cw, Gs, ek, phx, nh)
                 else:
                     se, _ = _modal_s(r, j, u + H, ta + (u + H), cw, lam, Gs, omega, nh)
                 if sg * se < -nu:
@@ -1689,8 +1686,8 @@ def propagate(t_stop, state, region, watch, settings, track, events, segments):
                     else:
                         if tau_x != tau_end:  # (once for every watch and surface evaluated there)
                             tau_x = tau_end
-                            _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, cs)
-                        se = _modal_s_at(r, q, cww, WG, ek, cs, nh)
+                            _modal_exps(r, tau_x, ta + tau_x, lam, omega, nh, ek, phx)
+                        se = _modal_s_at(r, q, cww, WG, ek, phx, nh)
                     if sw[q] * se < -nu:
                         if ladder:
                             _ladder_root(r, q, sw[q], Z, lev, LAD, hf, WSGp, xtol, Zw, Zm, False, Phi, tmp, n)
