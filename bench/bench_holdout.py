@@ -1,17 +1,35 @@
-"""A held-out system: the default continuous ROM (``auto``) on a model nothing was tuned on.
+"""Held-out systems: the default continuous ROM (``auto``) on models nothing was tuned on.
 
-``bench/holdout/seat_car.toml`` was written from the docs after the bridged composition, its band
-width and its rules were fixed, and was not used by any test or other benchmark: a quarter car in
-the paper's Sect. 2 coordinates with a seat (two more slow states) on the body, a bilinear
-suspension damper (an element of a fast coordinate), a bilinear seat damper (an element of the
-slow states) and a bump stop on the suspension deflection x − z = x1 − ε y1 (a normal that depends
-on ε), forced by the road at O(ε) like the paper's quarter car.  At ε = 0.005, 0.01, 0.02:
-sweep-up FRCs (60 + 4 periods) of the full model and of the ``auto``, ``discontinuous`` and
-``critical`` ROMs on Ω = 0.3:2.5:0.05, the error of issue 21 (max over the frequencies where the
+Each file in ``SYSTEMS`` was written from the docs after the rules it checks were fixed, and no
+test or other benchmark was tuned on it:
+
+* ``bench/holdout/seat_car.toml`` (after the bridged composition, its band width and its rules):
+  a quarter car in the paper's Sect. 2 coordinates with a seat (two more slow states) on the body,
+  a bilinear suspension damper (an element of a fast coordinate), a bilinear seat damper (an
+  element of the slow states) and a bump stop on the suspension deflection x − z = x1 − ε y1 (a
+  normal that depends on ε), forced by the road at O(ε) like the paper's quarter car.  (The
+  lattice rules refuse the bump stop's O(ε) fast normal part.)
+* ``bench/holdout/double_stop_car.toml`` (stop 39): issue 21's quarter car with a bilinear damper,
+  a bump stop and a rebound stop.  It showed the old rule for leaving Möbius terms out to be
+  wrong (``auto`` 0.85 ε against the discontinuous ROM's 0.36 ε at ε = 0.01); it was used to find
+  that, so it is no longer held out for the rule that replaced it.
+* ``bench/holdout/engine_mount_car.toml`` (stop 41, written to check a first replacement, "an
+  order below the truncation error", and looked at while the rule was settled): the quarter car
+  with an engine on a mount that stiffens beyond a gap, a bilinear damper and a bump stop.
+* ``bench/holdout/skyhook_car.toml`` (stop 41, written after the rule was settled: "below the
+  truncation error of every region where the term acts"; the check of that rule): the quarter
+  car with a bilinear damper, an on/off skyhook damper on the body's velocity and a rebound stop.
+* ``bench/holdout/soft_tyre_car.toml`` (stop 41): a bilinear damper, a tyre that goes soft as it
+  unloads and a bump stop.  The damper and the tyre both act in the wheel's equation, so the
+  critical manifold couples them, the bridged composition refuses and ``auto`` is the far-field
+  lattice (with a warning): the case the bridged composition does not cover.
+
+At ε = 0.005, 0.01, 0.02: sweep-up FRCs (60 + 4 periods) of the full model and of the ``auto``,
+``discontinuous`` and ``critical`` ROMs, the error of issue 21 (max over the frequencies where the
 full model is 1-periodic of |A_rom − A_full| / max A_full, A half the peak-to-peak value of x1),
-and the sweeps' wall times (fresh models, after one warm-up sweep per variant).  (The lattice rules refuse the bump stop's O(ε) fast normal part.)
+and the sweeps' wall times (fresh models, after one warm-up sweep per variant).
 
-    .venv/bin/python bench/bench_holdout.py
+    .venv/bin/python bench/bench_holdout.py            # ~3 min
 
 Writes ``bench/results/holdout.md`` and ``holdout.json``.
 """
@@ -37,42 +55,52 @@ from pwlreduce.frc import SweepOptions, sweep  # noqa: E402
 from pwlreduce.reduction import build_model  # noqa: E402
 from pwlreduce.studies.measures import amplitude  # noqa: E402
 
-GRID = "0.3:2.5:0.05"
+#: each held-out system file and its grid
+SYSTEMS = {
+    "seat_car": "0.3:2.5:0.05",
+    "double_stop_car": "0.3:2.0:0.02",
+    "engine_mount_car": "0.3:2.5:0.02",
+    "skyhook_car": "0.3:2.5:0.02",
+    "soft_tyre_car": "0.3:2.5:0.05",
+}
 EPS = (0.005, 0.01, 0.02)
 VARIANTS = ("auto", "discontinuous", "critical")
 
 
+def _quiet_model(system, variant):
+    with warnings.catch_warnings():  # the critical ROM says it is unforced: measured below
+        warnings.simplefilter("ignore")
+        return build_model(system, variant)
+
+
 def run() -> list[dict]:
-    sf = read_system_file(HERE / "holdout" / "seat_car.toml")
-    warm = sf.build(
-        EPS[0]
-    )  # the process's one-time costs (the compiled kernel's import, first calls) outside the timings
-    for v in ("full",) + VARIANTS:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sweep(build_model(warm, v), "0.5:0.7:0.1", SweepOptions(), progress=False)
     rows = []
-    for eps in EPS:
-        system = sf.build(eps)
-        t0 = time.perf_counter()
-        full = sweep(build_model(system, "full"), GRID, SweepOptions(), progress=False)
-        t_full = time.perf_counter() - t0
-        u = amplitude(full, "x1")
-        ok = np.asarray(full.period) == 1
-        for v in VARIANTS:
-            with warnings.catch_warnings():  # the critical ROM says it is unforced: measured below
-                warnings.simplefilter("ignore")
-                model = build_model(system, v)
+    for name, grid in SYSTEMS.items():
+        sf = read_system_file(HERE / "holdout" / f"{name}.toml")
+        warm = sf.build(EPS[0])  # the process's one-time costs (first calls) outside the timings
+        for v in ("full",) + VARIANTS:
+            sweep(_quiet_model(warm, v), "0.5:0.7:0.1", SweepOptions(), progress=False)
+        for eps in EPS:
+            system = sf.build(eps)
             t0 = time.perf_counter()
-            res = sweep(model, GRID, SweepOptions(), progress=False)
-            t_rom = time.perf_counter() - t0
-            err = float(np.max(np.abs(amplitude(res, "x1") - u)[ok]) / np.max(u))
-            rows.append({"eps": eps, "variant": v, "max_E": err, "max_E_over_eps": err / eps, "n_period1": int(ok.sum()),
-                         "n_freq": int(ok.size), "t_full": t_full, "t_rom": t_rom, "speed": t_full / t_rom})  # fmt: skip
-            print(
-                f"ε = {eps:<6g} {v:14s} max E = {err / eps:8.3f} ε   sweep {t_rom:.2f} s, full {t_full:.2f} s",
-                flush=True,
-            )
+            full = sweep(build_model(system, "full"), grid, SweepOptions(), progress=False)
+            t_full = time.perf_counter() - t0
+            u = amplitude(full, "x1")
+            ok = np.asarray(full.period) == 1
+            for v in VARIANTS:
+                model = _quiet_model(system, v)
+                t0 = time.perf_counter()
+                res = sweep(model, grid, SweepOptions(), progress=False)
+                t_rom = time.perf_counter() - t0
+                err = float(np.max(np.abs(amplitude(res, "x1") - u)[ok]) / np.max(u[ok]))
+                rows.append({"system": name, "grid": grid, "eps": eps, "variant": v, "max_E": err,
+                             "max_E_over_eps": err / eps, "n_period1": int(ok.sum()), "n_freq": int(ok.size),
+                             "t_full": t_full, "t_rom": t_rom, "speed": t_full / t_rom})  # fmt: skip
+                print(
+                    f"{name:18s} ε = {eps:<6g} {v:14s} max E = {err / eps:8.3f} ε   sweep {t_rom:.2f} s, "
+                    f"full {t_full:.2f} s",
+                    flush=True,
+                )
     return rows
 
 
@@ -80,21 +108,29 @@ def write(rows: list[dict]) -> None:
     out = HERE / "results"
     out.mkdir(exist_ok=True)
     (out / "holdout.json").write_text(
-        json.dumps({"rows": rows, "grid": GRID, "python": platform.python_version()}, indent=1)
+        json.dumps({"rows": rows, "systems": SYSTEMS, "python": platform.python_version()}, indent=1)
     )
     lines = [
-        "| variant | max E / ε at ε = " + ", ".join(f"{e:g}" for e in EPS) + " | full sweep / ROM sweep |",
-        "|---|---|---|",
-    ]
-    for v in VARIANTS:
-        rs = [r for r in rows if r["variant"] == v]
-        lines.append(
-            f"| {v} | " + ", ".join(f"{r['max_E_over_eps']:.3g}" for r in rs) + " | "
-            + ", ".join(f"{r['speed']:.2f}×" for r in rs) + " |"
-        )  # fmt: skip
-    lines += ["", f"bench/holdout/seat_car.toml, sweep-up 60 + 4 periods on Ω = {GRID}; E = max over the full model's "
-              "1-periodic frequencies of |A_rom − A_full| / max A_full (A: half the peak-to-peak value of x1); "
-              f"{platform.machine()}, Python {platform.python_version()}."]  # fmt: skip
+        "| system | variant | max E / ε at ε = " + ", ".join(f"{e:g}" for e in EPS)
+        + " | auto / discontinuous | full sweep / ROM sweep |",
+        "|---|---|---|---|---|",
+    ]  # fmt: skip
+    for name in SYSTEMS:
+        by = {v: [r for r in rows if r["system"] == name and r["variant"] == v] for v in VARIANTS}
+        for v in VARIANTS:
+            ratio = (
+                ", ".join(f"{a['max_E'] / d['max_E']:.2f}" for a, d in zip(by["auto"], by["discontinuous"]))
+                if v == "auto"
+                else ""
+            )
+            lines.append(
+                f"| {name} | {v} | " + ", ".join(f"{r['max_E_over_eps']:.3g}" for r in by[v]) + f" | {ratio} | "
+                + ", ".join(f"{r['speed']:.2f}×" for r in by[v]) + " |"
+            )  # fmt: skip
+    lines += ["", "bench/holdout/<system>.toml, sweep-up 60 + 4 periods on the grids Ω = "
+              + "; ".join(f"{k}: {g}" for k, g in SYSTEMS.items())
+              + "; E = max over the full model's 1-periodic frequencies of |A_rom − A_full| / max A_full "
+              f"(A: half the peak-to-peak value of x1); {platform.machine()}, Python {platform.python_version()}."]  # fmt: skip
     (out / "holdout.md").write_text("\n".join(lines) + "\n")
 
 

@@ -39,7 +39,7 @@ SHIPPED = {
 
 
 def _own_minus_left_out(comp: BridgedComposition, pattern: int, X, T, omega):
-    """The region's own piece minus the Möbius terms the composition leaves out (below truncation)."""
+    """The region's own piece minus the Möbius terms the composition leaves out (below the truncation error where they act)."""
     nf = comp.normal_form.system
     h = comp._piece(pattern, omega)
     Z = np.hstack([X, basis(T, omega, nf.forcing.n_harmonics)])
@@ -72,10 +72,10 @@ def _assert_deep_is_own_piece(system: HingeSystem, omega=1.3, seed=7):
             np.testing.assert_allclose(z, ref, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(ref))))
             seen += 1
     assert seen > 0
-    # the terms left out are below the pieces' truncation error
+    # the terms left out are below the truncation error of the regions where they act
     for i, dropped in enumerate(comp.dropped):
-        for _, d in dropped:
-            assert comp._negligible(d, i)
+        for S, d in dropped:
+            assert comp._negligible(d, S, i)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -208,6 +208,32 @@ def test_forcing_columns_seen_only_at_order_eps_are_taken_one_order_further():
     assert hc.weak_columns[1:].all()
     qb = BridgedComposition(qc_bump(), 1)
     assert not qb.weak_columns[1] and not qb.weak_columns[2]  # cos forced at O(1): the harmonic pair stays
+
+
+def test_a_term_is_left_out_only_below_the_truncation_error_of_every_region_where_it_acts():
+    """δ_S enters the lift of the regions σ ⊇ S only: a term of the full car is left out exactly
+    when both its parts are below the truncation error of each of those regions' pieces.  Some
+    are left out, and some that are below the largest truncation error over all regions (the rule
+    before stop 41 left those out) are kept."""
+    comp = BridgedComposition(full_car(0.02), 1)
+    s = comp.s
+    dropped = {(i, S) for i, dr in enumerate(comp.dropped) for S, _ in dr}
+    kept_below_largest = 0
+    for i in range(comp.f):
+        own = sum(1 << j for j in comp.classes.get(i, []))
+        for S in range(1, 1 << comp.m):
+            if own and not (S & ~own):
+                continue  # the own elements alone: in the self-consistent value, never a term
+            d = comp._mobius(S, i)
+            if d is None:
+                continue
+            part = np.max([[np.abs((d @ R)[:s]).sum(), np.abs((d @ R)[s:]).sum()] for R in comp.ref_rows], axis=0)
+            acting = [comp.truncation[p, i] for p in comp.patterns if p & S == S]
+            below_where_it_acts = all(bool(np.all(part <= t)) for t in acting)
+            assert ((i, S) in dropped) == below_where_it_acts, (i, S, part, acting)
+            largest = np.max(comp.truncation[:, i], axis=0)
+            kept_below_largest += (not below_where_it_acts) and bool(np.all(part <= largest))
+    assert dropped and kept_below_largest > 0
 
 
 def test_refusal_names_the_coupled_elements():

@@ -400,35 +400,44 @@ class BridgedComposition:
                     )
 
     def _truncation(self) -> np.ndarray:
-        """Per fast variable the size of the pieces' truncation error, (‖·‖₁ of the slow-state
-        part, of the forcing part), shape (f, 2): the largest next-order term over the patterns
-        (zero for exact manifolds).  A Möbius coefficient below it in both parts is left out: it
-        cannot change the ROM's accuracy, and each bridge costs crossings."""
-        out = np.zeros((self.f, 2))
+        """Per pattern and fast variable the size of the pieces' truncation error, (‖·‖₁ of the
+        slow-state part, of the forcing part), shape (2^m, f, 2): the next-order term over the
+        reference frequencies (zero for exact manifolds, and for patterns without a piece)."""
+        out = np.zeros((1 << self.m, self.f, 2))
         if self.order == "exact":
             return out
-        s = self.s
-        for w in _OMEGA_REF:
-            for p in self.patterns:
-                reg = self._linear(p)
+        for p in self.patterns:
+            reg = self._linear(p)
+            for w in _OMEGA_REF:
                 now = self._piece(p, w)
                 nxt = region_manifold(reg, self.order + 1, w)
                 V = nxt.V.copy()
                 if self.weak_columns.any():
                     V[:, self.weak_columns] = region_manifold(reg, self.order + 2, w).V[:, self.weak_columns]
-                out[:, 0] = np.maximum(out[:, 0], np.abs(nxt.H - now.H).sum(axis=1))
-                out[:, 1] = np.maximum(out[:, 1], np.abs(V - now.V).sum(axis=1))
-        del s
+                out[p, :, 0] = np.maximum(out[p, :, 0], np.abs(nxt.H - now.H).sum(axis=1))
+                out[p, :, 1] = np.maximum(out[p, :, 1], np.abs(V - now.V).sum(axis=1))
         return out
 
-    def _negligible(self, d: np.ndarray, i: int) -> bool:
-        """Whether the Möbius coefficient d of fast variable i is below the pieces' truncation error."""
+    def _negligible(self, d: np.ndarray, S: int, i: int) -> bool:
+        """Whether the Möbius coefficient d = δ_S of fast variable i is below the pieces'
+        truncation error in every region where it acts.
+
+        δ_S enters the lift of the regions σ ⊇ S only (h_σ = Σ_{T ⊆ σ} δ_T), so leaving it out
+        (one bridge and its crossings fewer) changes nothing the ROM resolves where its slow-state
+        part and its forcing part are both below the truncation error of each of those regions'
+        own pieces.  The rule until stop 41 compared it with the largest truncation error over all
+        the regions, which a stiff region far from S can set: it left out terms several times a
+        region's own truncation error, and a held-out system's error rose 2.7-fold
+        (``bench/holdout/double_stop_car.toml`` at ε = 0.01: 0.32 ε → 0.85 ε, its damper ∧
+        rebound-stop term of the wheel's velocity at 3.4 times the truncation error of the regions
+        where it acts, 0.8 of the largest; docs/lattice.md, Sect. 6)."""
         s = self.s
         part = np.zeros(2)
         for R in self.ref_rows:
             row = d @ R
             part = np.maximum(part, [np.abs(row[:s]).sum(), np.abs(row[s:]).sum()])
-        return bool(np.all(part <= self.truncation[i]))
+        where = [p for p in self.patterns if p & S == S]
+        return bool(np.all(part <= np.min(self.truncation[where, i], axis=0)))
 
     def _mobius(self, S: int, i: int) -> np.ndarray | None:
         """δ_S,i over the atoms (None if a subset's pattern has no piece, or δ vanishes)."""
@@ -627,7 +636,7 @@ class BridgedComposition:
                 d = self._mobius(S, i)
                 if d is None:
                     continue
-                if self._negligible(d, i):
+                if self._negligible(d, S, i):
                     self.dropped[i].append((S, d))
                     continue
                 what = "∧".join(names[j] for j in range(m) if (S >> j) & 1)
@@ -644,7 +653,7 @@ class BridgedComposition:
                 if not (S & ~keep_out):
                     continue
                 d = self._mobius(S, i)
-                if d is None or self._negligible(d, i):
+                if d is None or self._negligible(d, S, i):
                     continue
                 T = S | (1 << j)
                 gated[T] = gated.get(T, 0.0) + d

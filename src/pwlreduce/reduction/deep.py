@@ -125,7 +125,7 @@ def deep_mismatches(
         Deep points drawn per region.
     left_out : callable, optional
         ``left_out(pattern, X, T)``: the part of the region's piece a composition leaves out by
-        design (the bridged composition's Möbius terms below the pieces' truncation error),
+        design (the bridged composition's Möbius terms below the pieces' truncation error where they act),
         shape (k, f); the composition must equal the piece minus it.
 
     Returns
