@@ -309,3 +309,51 @@ def test_a_keyed_structure_shares_its_regions_rows_across_frequencies(monkeypatc
             np.testing.assert_array_equal(getattr(rt_b, field)[order[lab]], getattr(rt_a, field)[r])
     shared = [lab for lab in rt_0.region_labels if lab in order]
     assert shared and all(np.array_equal(rt_0.M[rt_0.region_labels.index(lab)], rt_b.M[order[lab]]) for lab in shared)
+
+
+def _lattice_table_reference(n_bits, groups, n_u, mine, pair_bit, elem_bit):
+    """The lattice rule pattern by pattern (the loop that _lattice_table replaced)."""
+    table = np.zeros(1 << n_bits, dtype=np.int64)
+    for sub in range(1 << n_bits):
+
+        def bit(pos_sign, sub=sub):
+            pos, sg = pos_sign
+            v = (sub >> pos) & 1
+            return v if sg > 0 else 1 - v
+
+        def ge(a, b):
+            if a == b:
+                return True
+            return bool(bit(pair_bit[(a, b)])) if a < b else not bit(pair_bit[(b, a)])
+
+        mins = [next((a for a in g if all(ge(b, a) for b in g)), g[0]) for g in groups]
+        top = next((a for a in mins if all(ge(a, b) for b in mins)), mins[0])
+        ebits = 0
+        for q, j in enumerate(mine):
+            ebits |= bit(elem_bit[(j, top)]) << q
+        table[sub] = top + n_u * ebits
+    return table
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lattice_table_is_the_max_min_rule_for_every_side_pattern(seed):
+    """The vectorised factor table of a lattice ROM's fast variable equals the pattern-by-pattern
+    rule, over random groups, surface orders, signs and chunk sizes (a discontinuous ROM of three
+    elements read 17 surfaces: 2^17 patterns took 1.6 s pattern by pattern, 40 ms now)."""
+    rng = np.random.default_rng(seed)
+    n_u = int(rng.integers(2, 6))
+    live = sorted(rng.choice(n_u, size=int(rng.integers(2, n_u + 1)), replace=False).tolist())
+    groups = [sorted(rng.choice(live, size=int(rng.integers(1, len(live) + 1)), replace=False).tolist())
+              for _ in range(int(rng.integers(1, 4)))]  # fmt: skip
+    live = sorted({a for g in groups for a in g})
+    mine = list(range(int(rng.integers(0, 3))))
+    keys = [("pair", a, b) for a in live for b in live if a < b] + [("elem", j, u) for j in mine for u in live]
+    order = rng.permutation(len(keys))
+    signs = rng.choice([-1.0, 1.0], size=len(keys))
+    pair_bit, elem_bit = {}, {}
+    for pos, key in zip(order.tolist(), keys):
+        (pair_bit if key[0] == "pair" else elem_bit)[key[1:]] = (pos, signs[pos])
+    want = _lattice_table_reference(len(keys), groups, n_u, mine, pair_bit, elem_bit)
+    for chunk in (7, 1 << 15):
+        got = hinge_reduce._lattice_table(len(keys), groups, n_u, mine, pair_bit, elem_bit, chunk=chunk)
+        np.testing.assert_array_equal(got, want)

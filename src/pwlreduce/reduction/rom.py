@@ -366,6 +366,57 @@ def _unique_pieces(pats, h: dict[int, AffineManifold], i: int):
     return reps, index
 
 
+def _lattice_table(n_bits: int, groups, n_u: int, mine, pair_bit, elem_bit, chunk: int = 1 << 15) -> np.ndarray:
+    """A fast variable's factor table: for every side pattern ``sub`` of its ``n_bits`` surfaces
+    (bit q: the side of its q-th surface), the piece the max–min lattice takes and its own
+    elements' sides on that piece, as ``top + n_u * element bits``; shape (2**n_bits,).
+
+    The lattice is max over ``groups`` of the min over each group (h_a ≥ h_b read from the pair
+    surfaces ``pair_bit[(a, b)]``, a < b; the first piece that is ≤ every other of its group, then
+    the first group minimum ≥ every other), ``elem_bit[(j, u)]`` the side of element j on piece u.
+    Evaluated for all patterns at once, ``chunk`` at a time (2**20 patterns at most)."""
+    out = np.empty(1 << n_bits, dtype=np.int64)
+    live = sorted({a for g in groups for a in g})
+    for start in range(0, out.size, chunk):
+        sub = np.arange(start, min(out.size, start + chunk), dtype=np.int64)
+
+        def bit(pos_sign, sub=sub):
+            pos, sg = pos_sign
+            v = (sub >> pos) & 1
+            return v if sg > 0 else 1 - v
+
+        ge = np.ones((n_u, n_u, sub.size), dtype=bool)  # ge[a, b]: h_a ≥ h_b
+        for a in live:
+            for b in live:
+                if a < b:
+                    ge[a, b] = bit(pair_bit[(a, b)]).astype(bool)
+                    ge[b, a] = ~ge[a, b]
+        cols = np.arange(sub.size)
+        mins = []
+        for g in groups:
+            pick = np.full(sub.size, g[0], dtype=np.int64)
+            found = np.zeros(sub.size, dtype=bool)
+            for a in g:
+                take = ~found & np.all([ge[b, a] for b in g], axis=0)
+                pick[take] = a
+                found |= take
+            mins.append(pick)
+        top = mins[0].copy()
+        found = np.zeros(sub.size, dtype=bool)
+        for ma in mins:
+            take = ~found & np.all([ge[ma, mb, cols] for mb in mins], axis=0)
+            top[take] = ma[take]
+            found |= take
+        ebits = np.zeros(sub.size, dtype=np.int64)
+        for q, j in enumerate(mine):
+            side = np.zeros((n_u, sub.size), dtype=np.int64)
+            for u in live:
+                side[u] = bit(elem_bit[(j, u)])
+            ebits |= side[top, cols] << q
+        out[sub] = top + n_u * ebits
+    return out
+
+
 def _build_structure(model, sel) -> _Structure:
     """Surfaces, factor tables and regions of a hinge ROM from its selecting pieces at one Ω."""
     nfo = model.normal_form
@@ -515,27 +566,7 @@ def _build_structure(model, sel) -> _Structure:
         return _Structure(merged, terms, first, names, jumps, selector, None, None, factors)
     for bits, _, _, dec, _ in factors[:f]:
         _, i, reps, mine, pair_bit, elem_bit = dec
-        groups = [list(g) for g in lattices[i].groups]
-        n_u = len(reps)
-        table = np.zeros(1 << len(bits), dtype=np.int64)
-        for sub in range(1 << len(bits)):
-
-            def bit(pos_sign, sub=sub):
-                pos, sg = pos_sign
-                v = (sub >> pos) & 1
-                return v if sg > 0 else 1 - v
-
-            def ge(a, b):  # h_a ≥ h_b
-                if a == b:
-                    return True
-                return bool(bit(pair_bit[(a, b)])) if a < b else not bit(pair_bit[(b, a)])
-
-            mins = [next((a for a in g if all(ge(b, a) for b in g)), g[0]) for g in groups]
-            top = next((a for a in mins if all(ge(a, b) for b in mins)), mins[0])
-            ebits = 0
-            for q, j in enumerate(mine):
-                ebits |= bit(elem_bit[(j, top)]) << q
-            table[sub] = top + n_u * ebits
+        table = _lattice_table(len(bits), [list(g) for g in lattices[i].groups], len(reps), mine, pair_bit, elem_bit)
         factors[i] = (bits, table) + factors[i][2:]
     if n_combos > MAX_REGIONS * 16:
         raise ModelSizeError(
