@@ -946,8 +946,13 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
             try:
                 return ReducedModel(system, "bridged", order, variant="auto")
             except CompositionError as exc:  # the critical manifold couples two classes of elements
-                warnings.warn(f"{exc}; variant 'auto' builds the far-field lattice instead", CompositionWarning,
-                              stacklevel=user_stacklevel())  # fmt: skip
+                warnings.warn(
+                    f"{exc}; variant 'auto' builds the far-field lattice instead, whose error falls like ε (as "
+                    "every lattice's measured, docs/lattice.md, Sect. 9; on a held-out system of this kind the "
+                    "discontinuous ROM was 5-20 times more accurate): compare it with variant='discontinuous'",
+                    CompositionWarning,
+                    stacklevel=user_stacklevel(),
+                )
                 return ReducedModel(system, "matched", order, ("far-field",) * f, variant="auto")
         if variant in HINGE_RULES or (one and variant in ("plus", "minus", "+", "-")):
             return ReducedModel(system, "matched", order, (variant,) * f, variant=variant)
