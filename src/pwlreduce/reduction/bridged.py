@@ -427,8 +427,8 @@ class BridgedComposition:
         part and its forcing part are both below the truncation error of each of those regions'
         own pieces.  The rule until stop 41 compared it with the largest truncation error over all
         the regions, which a stiff region far from S can set: it left out terms several times a
-        region's own truncation error, and a held-out system's error rose 2.7-fold
-        (``bench/holdout/double_stop_car.toml`` at ε = 0.01: 0.32 ε → 0.85 ε, its damper ∧
+        region's own truncation error, and a held-out system's error rose 2.5-fold
+        (``bench/holdout/double_stop_car.toml`` at ε = 0.01: 0.33 ε → 0.85 ε, its damper ∧
         rebound-stop term of the wheel's velocity at 3.4 times the truncation error of the regions
         where it acts, 0.8 of the largest; docs/lattice.md, Sect. 6)."""
         s = self.s
