@@ -311,6 +311,54 @@ def test_a_keyed_structure_shares_its_regions_rows_across_frequencies(monkeypatc
     assert shared and all(np.array_equal(rt_0.M[rt_0.region_labels.index(lab)], rt_b.M[order[lab]]) for lab in shared)
 
 
+def test_a_keyed_form_at_a_new_frequency_is_what_the_constructor_makes():
+    """The bridged ROM's form at a new Ω on its shared structure (GrowingPWAModel.on_shared: every
+    region met has its rows) has the arrays the constructor's first sync gives, and grows as it does."""
+    from pwlreduce.runtime.form import GrowingPWAModel
+
+    model = reduce(half_car(0.01), "auto")
+    rt0 = model.runtime(1.0)
+    PeriodMap(rt0).run(np.zeros(rt0.n_states), 8)
+    rt = model.runtime(1.05)
+    assert rt.n_regions == rt0.n_regions > 1 and rt.structure is rt0.structure
+    nb, s = rt.n_basis, rt.n_states
+    ref = GrowingPWAModel(
+        structure=rt.structure, omega=1.05, N=np.zeros((0, s, nb)), S_phi=rt.S_phi,
+        K=np.zeros((0, len(rt.output_names), nb)), grow=rt.grow,
+    )  # fmt: skip
+    for field in ("N", "K", "S_phi", "M", "L", "watched"):
+        np.testing.assert_array_equal(getattr(rt, field), getattr(ref, field))
+    assert not rt.S_phi.flags.writeable and not rt.N.flags.writeable
+    z = 2.0 * np.ones(s)  # (a start far from rest meets regions the first runs did not)
+    runs = [PeriodMap(form).run(z, 3, record=3) for form in (rt, ref)]
+    assert rt.n_regions == ref.n_regions
+    np.testing.assert_array_equal(runs[0].z_periods, runs[1].z_periods)
+
+
+def test_a_keyed_models_kernel_tuples_follow_its_regions_across_watched_and_plain_runs():
+    """The runs with and without output watches share a keyed model's region data; a run of one
+    kind that meets new regions (the data's arrays grow: the bump-stop quarter car from rest meets
+    6 regions, from a large deflection 19) leaves the other kind's kernel tuples to be packed
+    again: each run equals the same run on a fresh model."""
+    from pwlreduce.examples import example_path
+    from pwlreduce.files.system_file import read_system_file
+
+    system = read_system_file(example_path("quarter_car_bump.toml")).build(0.01)
+    starts = [np.zeros(2), np.array([-3.0, 0.0]), np.array([3.0, 2.0]), np.array([-4.0, -3.0])]
+    rt = reduce(system, "auto").runtime(0.3)
+    pm = PeriodMap(rt)
+    met = []
+    for k, z in enumerate(starts):
+        got = pm.run(z, 1, record=1, extrema=k % 2 == 0)
+        met.append(rt.n_regions)
+        fresh = reduce(system, "auto").runtime(0.3)
+        want = PeriodMap(fresh).run(z, 1, record=1, extrema=k % 2 == 0)
+        np.testing.assert_allclose(got.z_periods, want.z_periods, rtol=0, atol=1e-12 * np.abs(want.z_periods).max())
+        if k % 2 == 0:
+            np.testing.assert_allclose(got.maxima, want.maxima, rtol=0, atol=1e-12 * np.abs(want.maxima).max())
+    assert met[0] < met[1]  # (the plain run met regions after the watched one had packed its tuples)
+
+
 def _lattice_table_reference(n_bits, groups, n_u, mine, pair_bit, elem_bit):
     """The lattice rule pattern by pattern (the loop that _lattice_table replaced)."""
     table = np.zeros(1 << n_bits, dtype=np.int64)

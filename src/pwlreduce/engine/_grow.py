@@ -50,8 +50,17 @@ def sync_region_data(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
     New regions get their rows (M, N, watched surfaces, eigen-decomposition) and stay pending until
     :func:`prepare_region`; the arrays grow by doubling (rows beyond the model's regions are never
     entered: the selector's program maps no key to them).  Returns True when the kernel's
-    arguments must be packed again.
+    arguments must be packed again, and then counts a new ``d.revision`` (the data is shared by
+    the runs with and without watches: each packs its tuples again at a new revision).
     """
+    changed = _sync(rt, d, w)
+    if changed:
+        d.revision += 1
+    return changed
+
+
+def _sync(rt: PWAModel, d: RegionData, w: WatchData) -> bool:
+    """:func:`sync_region_data` but for the revision."""
     idx = rt.selector.regions
     if d.grown is None or idx is None:
         return False

@@ -24,6 +24,7 @@ so a model's runtime forms at every Ω share it.
 from __future__ import annotations
 
 import hashlib
+import operator
 import weakref
 from collections import OrderedDict
 from collections.abc import Callable
@@ -129,6 +130,11 @@ def keyed_eig(rt: PWAModel, r0: int, r1: int):
     return tuple(a[r0:r1] for a in got[1:])
 
 
+#: the kernel's ``region`` and ``watch`` tuples of a RegionData and a WatchData (in C: packed every run)
+_REGION_TUPLE = operator.attrgetter(*K.REGION_FIELDS)
+_WATCH_TUPLE = operator.attrgetter(*K.WATCH_FIELDS)
+
+
 @dataclass(eq=False)
 class RegionData:
     """Stacked per-region arrays consumed by :func:`._kernels.propagate` (its ``region`` tuple:
@@ -172,6 +178,9 @@ class RegionData:
     family: _Family | None = None
     #: a keyed model's data: [regions filled, version of the keys in ``ros``] (see sync_region_data)
     grown: list | None = None
+    #: how many times :func:`._grow.sync_region_data` replaced arrays of this data or of its
+    #: watches: the kernel's tuples packed at another revision are packed again
+    revision: int = 0
 
     @property
     def n_met(self) -> int:
@@ -191,7 +200,7 @@ class RegionData:
     @property
     def arrays(self) -> tuple:
         """The kernel's ``region`` tuple: the fields ``_kernels.REGION_FIELDS``, in that order."""
-        return tuple(getattr(self, f) for f in K.REGION_FIELDS)
+        return _REGION_TUPLE(self)
 
 
 def _eig_stack(M: np.ndarray):
@@ -698,7 +707,7 @@ class WatchData:
     @property
     def arrays(self) -> tuple:
         """The kernel's ``watch`` tuple: the fields ``_kernels.WATCH_FIELDS``, in that order."""
-        return tuple(getattr(self, f) for f in K.WATCH_FIELDS)
+        return _WATCH_TUPLE(self)
 
 
 def no_watches(rt: PWAModel, rows: int | None = None) -> WatchData:

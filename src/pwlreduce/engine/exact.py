@@ -278,8 +278,8 @@ class Propagation:
         """
         d, w, st = self.data, self.watch, self.strategy
         if d.grown is not None:  # a keyed model: regions met elsewhere since, or its data's arrays
-            sync_region_data(self.rt, d, w)  # replaced by a run with another set of watches
-            self._kernel[2] = _kernel_args(d, w)
+            sync_region_data(self.rt, d, w)  # replaced by a run with another set of watches (the
+            # tuples packed again by _current_args at a new revision)
         if d.family is None and not w.ready.all():  # (all-modal data has every watch row from the start)
             sync_watches(self.rt, d, w)
         _current_args(self._kernel)
@@ -385,8 +385,9 @@ def _current_args(kd: list) -> tuple:
     arrays (``_regions._make_ladder``, and ``sync_watches`` for the watches), and the region data
     is shared by the runs with and without watches, whose tuples would otherwise keep the old ones."""
     d, w, args = kd[0], kd[1], kd[2]
-    if args[0][_LAD] is not d.LAD or args[1][_OP] is not w.OP:
+    if args[0][_LAD] is not d.LAD or args[1][_OP] is not w.OP or kd[4] != d.revision:
         args = kd[2] = _kernel_args(d, w)
+        kd[4] = d.revision
     return args
 
 
@@ -402,7 +403,7 @@ def _kernel_data(rt: PWAModel, strategy: Exact, watched: bool) -> list:
         else:  # (the family's empty watches, without looking the family up again)
             nw = None if d.family is None else d.family.no_watch
             w = nw if nw is not None else no_watches(rt, d.mode.shape[0])
-        return [d, w, _kernel_args(d, w), None]
+        return [d, w, _kernel_args(d, w), None, d.revision]
 
     key = ("kernel-data", strategy.cond_max, strategy.sep_min, strategy.fallback, watched)
     return compiled(rt, key, build)
@@ -450,8 +451,8 @@ def _run_once(
     kd = _kernel_data(rt, strategy, math.isfinite(extrema_from))
     d, w = kd[0], kd[1]
     if d.grown is not None:  # a keyed model: regions met elsewhere since, or its data's arrays replaced
-        sync_region_data(rt, d, w)  # by a run with another set of watches (the tuples packed again)
-        kd[2] = _kernel_args(d, w)
+        sync_region_data(rt, d, w)  # by a run with another set of watches (the tuples packed again
+        # by _current_args at a new revision)
     if d.family is None and _pending(d, w):
         return None  # (regions to prepare or watch rows to fill on the way: Propagation.run does it)
     _current_args(kd)

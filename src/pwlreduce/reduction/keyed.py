@@ -246,6 +246,13 @@ def growing_form(model, omega, compute, evaluate, S_z, S_phi, selector, jumps, s
             lift_only=lift_only,
         )
         _STRUCTURES[idx] = (arrays, names, st)
+    n0 = idx.n_regions
+    if n0 and static.n >= n0 and st.rows is not None and st.rows.n >= n0:
+        # every region met has its Ω-independent rows: this Ω's N and K of all of them in one product
+        # (the first sync_regions of a new form, without its checks: a continuation makes one per Ω)
+        X = evaluate(_stacked_rows(static, 0, n0, s, n_out))
+        N, K = X[: n0 * s].reshape(n0, s, nb), X[n0 * s :].reshape(n0, n_out, nb)
+        return GrowingPWAModel.on_shared(st, omega, S_phi, N, K, grow)
     return GrowingPWAModel(
         structure=st, omega=omega, N=np.zeros((0, s, nb)), S_phi=S_phi, K=np.zeros((0, n_out, nb)), grow=grow
     )

@@ -823,6 +823,48 @@ class GrowingPWAModel(PWAModel):
         )
         self.sync_regions()
 
+    @classmethod
+    def on_shared(cls, structure: RuntimeStructure, omega: float, S_phi, N, K, grow) -> GrowingPWAModel:
+        """A form at Ω on a shared keyed ``structure`` whose rows hold every region its index has
+        met, with those regions' N and K given: what ``GrowingPWAModel(structure, ..., grow=grow)``
+        makes after its first :meth:`sync_regions`, without checking the structure's fields again
+        (a continuation makes one per Ω it evaluates).
+
+        Parameters
+        ----------
+        structure : RuntimeStructure
+            Keyed, shared by the forms at every Ω; ``structure.rows`` has at least ``len(N)`` regions.
+        omega : float
+        S_phi : ndarray, shape (n_surfaces, 1 + 2K)
+        N : ndarray, shape (n_regions, n, 1 + 2K)
+        K : ndarray, shape (n_regions, n_out, 1 + 2K)
+            The rows of regions 0..n_regions-1 of the index (copied).
+        grow : callable
+            As for the constructor: the rows of regions met later.
+        """
+        nb = 1 + 2 * structure.n_harmonics
+        R, n = N.shape[0], structure.S_z.shape[1]
+        rows, index = structure.rows, structure.selector.regions
+        if (
+            not structure.keyed
+            or rows is None
+            or index is None
+            or rows.n < R
+            or index.n_regions != R
+            or N.shape != (R, n, nb)
+            or K.shape != (R, len(structure.output_names), nb)
+            or S_phi.shape != (structure.S_z.shape[0], nb)
+        ):
+            raise DimensionError("GrowingPWAModel.on_shared: rows that do not fit the shared structure")
+        S_phi = np.array(S_phi, dtype=number_dtype(S_phi))
+        S_phi.setflags(write=False)
+        rt = object.__new__(cls)
+        rt.__dict__.update(
+            structure.fields, omega=omega, S_phi=S_phi, grow=grow, _structure=structure,
+            _rows=RegionRows({"N": N, "K": K}),
+        )  # fmt: skip
+        return rt
+
     @property
     def n_regions(self) -> int:
         return self._rows.n  # type: ignore[attr-defined]
