@@ -21,15 +21,29 @@ test or other benchmark was tuned on it:
   car with a bilinear damper, an on/off skyhook damper on the body's velocity and a rebound stop.
 * ``bench/holdout/soft_tyre_car.toml`` (stop 41): a bilinear damper, a tyre that goes soft as it
   unloads and a bump stop.  The damper and the tyre both act in the wheel's equation, so the
-  critical manifold couples them, the bridged composition refuses and ``auto`` is the far-field
-  lattice (with a warning): the case the bridged composition does not cover.
+  critical manifold couples them: the case the bridged composition's premise does not cover.
+  Until stop 42 ``auto`` was the far-field lattice there; since, it is the bridged composition
+  built all the same (with a warning), a rule settled on this system and on
+  ``progressive_tyre_car.toml`` (stop 42: a damper, a tyre that stiffens when compressed far, a
+  rebound stop) and checked on ``stop_tyre_car.toml`` (stop 42, written before the rule and run
+  only after it: a bump stop and a stiffening tyre, linear damping).  The ``far-field`` rows are
+  the old fallback.
+* Five systems written in earlier stops as checks of other things, and run against ``auto``'s
+  accuracy first in stop 42, after its rules were settled (no rule of ``auto`` was looked at on
+  them): ``absorber_stop`` (a tuned-mass absorber with a bilinear damper and a bump stop; the
+  sensitivities' complex-step rebuilds), ``deadzone_mount`` (a force-driven mount with a bilinear
+  damper and a two-sided stop; the continuation's dF/dΩ), ``payload_car`` (a payload on a soft
+  mount hitting the body through a stop, with the bilinear damper; the sensitivities' extrema),
+  ``sensor_car`` (issue 21's quarter car with a fast filter that nothing feeds back; the quiet
+  crossings) and ``stiff_damp`` (the bilinear-stiffness oscillator with an offset stop and a
+  bilinear damper; the ROMs' dF/dΩ).
 
 At ε = 0.005, 0.01, 0.02: sweep-up FRCs (60 + 4 periods) of the full model and of the ``auto``,
 ``discontinuous`` and ``critical`` ROMs, the error of issue 21 (max over the frequencies where the
 full model is 1-periodic of |A_rom − A_full| / max A_full, A half the peak-to-peak value of x1),
 and the sweeps' wall times (fresh models, after one warm-up sweep per variant).
 
-    .venv/bin/python bench/bench_holdout.py            # ~3 min
+    .venv/bin/python bench/bench_holdout.py            # ~8 min
 
 Writes ``bench/results/holdout.md`` and ``holdout.json``.
 """
@@ -50,6 +64,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from pwlreduce.errors import ElementError  # noqa: E402
 from pwlreduce.files.system_file import read_system_file  # noqa: E402
 from pwlreduce.frc import SweepOptions, sweep  # noqa: E402
 from pwlreduce.reduction import build_model  # noqa: E402
@@ -62,9 +77,16 @@ SYSTEMS = {
     "engine_mount_car": "0.3:2.5:0.02",
     "skyhook_car": "0.3:2.5:0.02",
     "soft_tyre_car": "0.3:2.5:0.05",
+    "absorber_stop": "0.3:2.0:0.02",
+    "deadzone_mount": "0.3:2.0:0.02",
+    "payload_car": "0.3:2.0:0.02",
+    "sensor_car": "0.3:2.0:0.02",
+    "stiff_damp": "0.3:2.0:0.02",
+    "progressive_tyre_car": "0.3:2.5:0.05",
+    "stop_tyre_car": "0.3:2.5:0.05",
 }
 EPS = (0.005, 0.01, 0.02)
-VARIANTS = ("auto", "discontinuous", "critical")
+VARIANTS = ("auto", "discontinuous", "critical", "far-field")
 
 
 def _quiet_model(system, variant):
@@ -78,8 +100,15 @@ def run() -> list[dict]:
     for name, grid in SYSTEMS.items():
         sf = read_system_file(HERE / "holdout" / f"{name}.toml")
         warm = sf.build(EPS[0])  # the process's one-time costs (first calls) outside the timings
+        variants = []
         for v in ("full",) + VARIANTS:
-            sweep(_quiet_model(warm, v), "0.5:0.7:0.1", SweepOptions(), progress=False)
+            try:
+                model = _quiet_model(warm, v)
+            except ElementError as exc:  # (the lattices refuse a normal with an O(ε) fast part)
+                print(f"{name:18s} {v}: refused ({str(exc)[:80]}…)", flush=True)
+                continue
+            sweep(model, "0.5:0.7:0.1", SweepOptions(), progress=False)
+            variants += [v] if v != "full" else []
         for eps in EPS:
             system = sf.build(eps)
             t0 = time.perf_counter()
@@ -87,7 +116,7 @@ def run() -> list[dict]:
             t_full = time.perf_counter() - t0
             u = amplitude(full, "x1")
             ok = np.asarray(full.period) == 1
-            for v in VARIANTS:
+            for v in variants:
                 model = _quiet_model(system, v)
                 t0 = time.perf_counter()
                 res = sweep(model, grid, SweepOptions(), progress=False)
@@ -112,19 +141,26 @@ def write(rows: list[dict]) -> None:
     )
     lines = [
         "| system | variant | max E / ε at ε = " + ", ".join(f"{e:g}" for e in EPS)
-        + " | auto / discontinuous | full sweep / ROM sweep |",
-        "|---|---|---|---|---|",
+        + " | auto / discontinuous | auto / far-field | full sweep / ROM sweep |",
+        "|---|---|---|---|---|---|",
     ]  # fmt: skip
     for name in SYSTEMS:
         by = {v: [r for r in rows if r["system"] == name and r["variant"] == v] for v in VARIANTS}
         for v in VARIANTS:
-            ratio = (
-                ", ".join(f"{a['max_E'] / d['max_E']:.2f}" for a, d in zip(by["auto"], by["discontinuous"]))
-                if v == "auto"
-                else ""
+            if not by[v]:
+                lines.append(f"| {name} | {v} | refused (a normal with an O(ε) fast part) | | | |")
+                continue
+            ratio, ratio_ff = (
+                (
+                    ", ".join(f"{a['max_E'] / d['max_E']:.2f}" for a, d in zip(by["auto"], by[other]))
+                    if v == "auto" and by[other]
+                    else ""
+                )
+                for other in ("discontinuous", "far-field")
             )
             lines.append(
-                f"| {name} | {v} | " + ", ".join(f"{r['max_E_over_eps']:.3g}" for r in by[v]) + f" | {ratio} | "
+                f"| {name} | {v} | " + ", ".join(f"{r['max_E_over_eps']:.3g}" for r in by[v])
+                + f" | {ratio} | {ratio_ff} | "
                 + ", ".join(f"{r['speed']:.2f}×" for r in by[v]) + " |"
             )  # fmt: skip
     lines += ["", "bench/holdout/<system>.toml, sweep-up 60 + 4 periods on the grids Ω = "

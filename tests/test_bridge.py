@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from systems import random_hinge_system
 
-from pwlreduce.errors import CompositionError, CompositionWarning
+from pwlreduce.errors import CompositionError, CompositionWarning, CoupledClassesError
 from pwlreduce.examples import example_path
 from pwlreduce.files.system_file import read_system_file
 from pwlreduce.frc import SweepOptions, sweep
@@ -91,20 +91,23 @@ def test_deep_inside_each_region_on_the_full_car():
 def test_random_hinge_systems_own_piece_deep_inside_or_marked(seed):
     """Random systems of 2–4 elements (slow, fast and mixed normals, clearance pairs, offsets): the
     bridged composition gives every region's own piece deep inside it; where the critical manifold
-    couples two classes of elements it is refused, ``auto`` warns and builds the far-field lattice,
-    whose deep mismatches are marked (consistent = False, naming the regions)."""
+    couples two classes of elements it is refused, and ``auto`` warns and builds it all the same,
+    with the couplings named and its deep mismatches marked (consistent = False, naming the regions)."""
     rng = np.random.default_rng(1000 + seed)
     system = random_hinge_system(rng, n_elements=int(rng.integers(2, 5)))
     try:
         BridgedComposition(system, 1)
-    except CompositionError as exc:
-        assert "couples the elements" in str(exc)
-        with pytest.warns(CompositionWarning, match="far-field lattice instead"):
+    except CoupledClassesError as exc:
+        assert "couples elements of two classes" in str(exc)
+        with pytest.warns(CompositionWarning, match="builds the bridged composition all the same"):
             rom = reduce(system, "auto")
-        assert rom.kind == "matched" and rom.variant == "auto"
+        assert rom.kind == "bridged" and rom.variant == "auto"
+        assert rom.couplings == BridgedComposition(system, 1, coupled=True).couplings
+        assert rom.couplings and all(str(exc).count(c) for c in rom.couplings)
         for c in rom.choices:
-            assert c.consistent or c.wrong_regions or c.rule == "far-field"
+            assert c.consistent or c.wrong_regions
         return
+    assert not BridgedComposition(system, 1).couplings
     _assert_deep_is_own_piece(system)
 
 
@@ -242,8 +245,14 @@ def test_refusal_names_the_coupled_elements():
         system = random_hinge_system(rng, n_elements=3, kinds=("fast", "slow", "slow"))
         try:
             BridgedComposition(system, 1)
-        except CompositionError as exc:
-            assert "couples the elements" in str(exc) and "far-field" in str(exc)
+        except CoupledClassesError as exc:
+            assert isinstance(exc, CompositionError)
+            msg = str(exc)
+            assert "couples elements of two classes" in msg and "far-field" in msg and "discontinuous" in msg
+            couplings = BridgedComposition(system, 1, coupled=True).couplings
+            assert couplings and all(c in msg for c in couplings)
+            names = {e.name for e in system.elements}
+            assert all(set(c.split(": ")[1].split(", ")) <= names for c in couplings)
             return
     pytest.fail("no coupled random system found")
 

@@ -141,12 +141,17 @@ def _free_fast_system(seed: int):
     return HingeSystem(2, K, base.elements, base.forcing, base.eps, name=f"free-fast-{seed}")
 
 
+@pytest.mark.parametrize("variant", ["far-field", "auto"])
 @pytest.mark.parametrize("seed", [3, 11, 13])
-def test_random_systems_with_a_lift_only_fast_variable(seed):
+def test_random_systems_with_a_lift_only_fast_variable(seed, variant):
+    """The far-field lattice and ``auto`` (on these systems, whose critical manifold couples their
+    two classes of elements, the bridged composition built all the same) skip the crossings that
+    change only the lift, with the same orbits; the lattice's declaration is checked on every sign
+    pattern (the bridged one's regions are built on first entry)."""
     system = _free_fast_system(seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        m = build_model(system, "auto")
+        m = build_model(system, variant)
     rt = m.runtime(0.9)
     assert rt.lift_only is not None and rt.lift_only.any()
     z0 = np.zeros(rt.n_states)
@@ -157,6 +162,9 @@ def test_random_systems_with_a_lift_only_fast_variable(seed):
     scale = max(1.0, float(np.max(np.abs(a.z_periods))))
     assert np.max(np.abs(b.z_periods - a.z_periods)) < 1e-11 * scale
     assert np.allclose(b.maxima, a.maxima, rtol=1e-11, atol=1e-12 * scale)
+    if variant == "auto":
+        assert m.kind == "bridged" and m.couplings and rt.selector.keyed
+        return
     # the declaration, checked on every sign pattern: flipping a lift-only surface keeps M and N
     assert not rt.selector.keyed
     pats = np.arange(1 << rt.n_surfaces, dtype=np.int64)

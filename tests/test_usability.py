@@ -633,3 +633,53 @@ def test_lmi_solver_options_put_clarabel_on_one_thread_where_it_has_threads(monk
     assert sdp._options("CLARABEL", sdp.ONE_THREAD_MAX + 1) == sdp._SOLVER_OPTIONS["CLARABEL"]  # a large SDP
     monkeypatch.setattr(sdp, "_clarabel_has_threads", lambda: False)  # an older Clarabel
     assert sdp._options("CLARABEL", 16) == sdp._SOLVER_OPTIONS["CLARABEL"]
+
+
+# -- coupled classes: `auto` is the bridged composition all the same, and says so ----------------
+COUPLED = """
+name = "tyre-stop"
+eps = 0.01
+[parameters]
+k_t = 1.8
+k_s = 0.9
+c = 0.25
+[blocks]
+slow = ["x1", "x2"]
+fast = ["y1", "y2"]
+A = [[0, 1], ["-k_s", "-c"]]
+B = [[0, -1], [0, "c"]]
+C = [[0, 0], ["k_s", "c"]]
+D = [[0, 1], ["-k_t", "-c"]]
+[[element]]                   # a stop on the slow deflection, acting in the wheel's equation too
+name = "stop"
+normal = { x1 = -1 }
+offset = "-0.4"
+gain = { x2 = 2.0, y2 = -2.0 }
+[[element]]                   # a tyre that stiffens beyond a compression (an element of y1)
+name = "tyre"
+normal = { y1 = -1 }
+offset = "-0.3"
+gain = { y2 = 1.2 }
+[[forcing]]
+state = "y1"
+kind = "cos"
+amplitude = "-Omega"
+"""
+
+
+def test_auto_on_coupled_classes_warns_names_the_couplings_and_points_to_the_discontinuous_rom(tmp_path):
+    """Where a slow element and an element of a fast coordinate both act in the wheel's equation, the
+    critical manifold couples them: `frc --variant auto` runs the bridged composition all the same,
+    with one warning line naming the coupling and one naming the fast variables and the region deep
+    inside which the lift is not the region's own piece, pointing to the discontinuous ROM."""
+    path = tmp_path / "coupled.toml"
+    path.write_text(COUPLED)
+    p = process("frc", "--system", path, "--variant", "auto", "--omega", "0.8:1.2:0.2", "--out", tmp_path / "o.csv")
+    assert p.returncode == 0, p.stderr
+    warn = [ln for ln in p.stderr.splitlines() if ln.startswith("pwlreduce: warning: ")]
+    assert "Traceback" not in p.stderr
+    coupled = [ln for ln in warn if "couples elements of two classes" in ln]
+    assert len(coupled) == 1 and "h(y1): stop, tyre" in coupled[0] and "all the same" in coupled[0]
+    deep = [ln for ln in warn if "deep inside some regions" in ln]
+    assert len(deep) == 1 and "region ++" in deep[0] and "variant 'discontinuous'" in deep[0], warn
+    assert (tmp_path / "o.csv").exists()

@@ -25,6 +25,7 @@ __all__ = [
     "ModelSizeError",
     "ElementError",
     "CompositionError",
+    "CoupledClassesError",
     "NotDifferentiableError",
     "DiscontinuousSensitivityError",
     "RepellingManifoldError",
@@ -106,6 +107,13 @@ class ElementError(PwlReduceError, ValueError):
 class CompositionError(PwlReduceError, ValueError):
     """No continuous max–min composition of the regions' slow manifolds meets the requested
     property; the message names the fast variable and region and offers a usable choice."""
+
+
+class CoupledClassesError(CompositionError):
+    """The critical manifold couples two classes of elements (a slow element acting at O(1) on a
+    fast element's coordinate), the premise of the bridged composition's gates and self-consistent
+    values; the message names the fast variable and the elements (``reduce(system, "auto")`` then
+    builds the bridged composition with those couplings named and warns)."""
 
 
 class NotDifferentiableError(PwlReduceError, ArithmeticError):

@@ -303,9 +303,15 @@ def warn_composition(model) -> None:
         else f"{c.fast_name} (far field undecided)"
         for c in bad
     )
+    fix = (
+        "variant 'discontinuous' keeps every region's own manifold there (the bridged composition is built across "
+        "coupled classes here: " + "; ".join(model.couplings) + ")"
+        if getattr(model, "couplings", ())
+        else "variant 'auto' (the bridged composition) keeps every region's own manifold there"
+    )
     warnings.warn(
         f"the {model.variant} composition follows another region's slow manifold deep inside some regions: {where}; "
-        "variant 'auto' (the bridged composition) keeps every region's own manifold there",
+        + fix,
         CompositionWarning,
         stacklevel=2,
     )

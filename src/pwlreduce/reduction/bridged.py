@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._util import analytic_abs, analytic_max, analytic_min, number_dtype, real_or_complex
-from ..errors import CompositionError, ModelSizeError
+from ..errors import CompositionError, CoupledClassesError, ModelSizeError
 from ..runtime.form import PWAModel
 from ..runtime.selector import RegionIndex, RegionSelector
 from ..system.cpwl import LinearRegion
@@ -217,9 +217,19 @@ class BridgedComposition:
     system : HingeSystem
     order : int or "exact"
         Order of the regions' slow manifolds.
+    coupled : bool
+        Build it where the critical manifold couples two classes of elements too (their gates and
+        self-consistent values then taken with the other classes inactive all the same; the
+        couplings in :attr:`couplings`); False: :class:`~pwlreduce.errors.CoupledClassesError`.
+
+    Attributes
+    ----------
+    couplings : tuple of str
+        Per coupling found, the fast variable and the elements it couples (empty for a system
+        whose critical manifold couples no two classes).
     """
 
-    def __init__(self, system: HingeSystem, order):
+    def __init__(self, system: HingeSystem, order, coupled: bool = False):
         nfo = system.normal_form()
         nf = nfo.system
         self.system, self.normal_form, self.order = system, nfo, order
@@ -245,8 +255,16 @@ class BridgedComposition:
                 "block, so it cannot be the reference of the Möbius coefficients; use a lattice rule ('min', 'max', "
                 "'far-field') or 'discontinuous'"
             )
+        self.couplings: tuple[str, ...] = ()
         if decided is None:
-            self._check_ties(system)
+            self.couplings = self._couplings()
+            if self.couplings and not coupled:
+                raise CoupledClassesError(
+                    f"bridged composition of {system.name}: the critical manifold couples elements of two classes "
+                    f"({'; '.join(self.couplings)}: their critical Möbius coefficient is not zero), so the gates and "
+                    "self-consistent values, taken with the other elements inactive, are not the critical "
+                    "manifold's where those are active; use 'discontinuous' or the far-field lattice ('far-field')"
+                )
         ref = {p: [self._piece(p, w) for w in _OMEGA_REF] for p in self.patterns}
         atoms = self.atoms = _Atoms(s, f, {p: [np.c_[h.H, h.V] for h in ref[p]] for p in self.patterns})
         self.ref_rows = [atoms.rows({p: ref[p][k] for p in self.patterns}, self.nb) for k in range(len(_OMEGA_REF))]
@@ -365,22 +383,23 @@ class BridgedComposition:
         weak[1::2] = weak[2::2] = weak[1::2] & weak[2::2]
         return weak
 
-    def _check_ties(self, system: HingeSystem) -> None:
-        """The composition's premise: the critical manifold couples no two classes of elements.
+    def _couplings(self) -> tuple[str, ...]:
+        """Where the composition's premise fails: the critical manifold couples two classes of elements.
 
-        The critical Möbius coefficients δ_c,S of every fast variable vanish for every set S of
-        elements from two or more classes, and an element coordinate's critical piece does not
-        depend on the elements of other classes (a tie across them: the dampers of a vehicle, a bump
-        stop on a slow deflection beside a damper).  Where one does, the gates and the
-        self-consistent values, taken with the other elements inactive, would be O(1) off in the
-        other regions: :class:`CompositionError` says so (``reduce(system, "auto")`` then builds
-        the far-field lattice and warns)."""
+        The premise: the critical Möbius coefficients δ_c,S of every fast variable vanish for every
+        set S of elements from two or more classes, and an element coordinate's critical piece does
+        not depend on the elements of other classes (a tie across them: the dampers of a vehicle, a
+        bump stop on a slow deflection beside a damper).  Where one does, the gates and the
+        self-consistent values, taken with the other elements inactive, are O(1) off in the regions
+        where those are active.  Returns ``"fast variable: element, element"`` per fast variable and
+        set S where it fails (empty: the premise holds)."""
         nfo = self.normal_form
         nf = nfo.system
         m = self.m
         cls = [nfo.pivots[j] if nfo.pivots[j] is not None else ("slow", j) for j in range(m)]
         hc = {p: region_manifold(self._linear(p), 0, 1.0) for p in self.patterns}
         scale = max(1.0, max(float(np.max(np.abs(np.c_[h.H, h.V]))) for h in hc.values()))
+        found: list[str] = []
         for S in range(1, 1 << m):
             js = [j for j in range(m) if (S >> j) & 1]
             subs = [T for T in range(1 << m) if T & ~S == 0]
@@ -391,13 +410,8 @@ class BridgedComposition:
                 own = {j for j in js if nfo.pivots[j] == i}
                 coupled = len({cls[j] for j in js}) > 1 or (own and len(own) < len(js))
                 if coupled and np.max(np.abs(d[i])) > 1e-9 * scale:
-                    names = ", ".join(nf.elements[j].name for j in js)
-                    raise CompositionError(
-                        f"bridged composition of {system.name}: the critical manifold of fast variable "
-                        f"{nf.fast_names[i]} couples the elements {names} (their critical Möbius coefficient is not "
-                        "zero), so the gates and self-consistent values taken with the other elements inactive "
-                        "would be O(1) off; use the far-field lattice ('far-field') or 'discontinuous'"
-                    )
+                    found.append(f"{nf.fast_names[i]}: {', '.join(nf.elements[j].name for j in js)}")
+        return tuple(found)
 
     def _truncation(self) -> np.ndarray:
         """Per pattern and fast variable the size of the pieces' truncation error, (‖·‖₁ of the
@@ -745,7 +759,13 @@ class BridgedComposition:
 
         bad = deep_mismatches(nf, pieces, lambda X, T: self.values(X, T, 1.0)[0], left_out=left_out)
         return tuple(
-            Composition(nf.fast_names[i], "auto", consistent=i not in bad, parts=tuple(self.parts[i]))
+            Composition(
+                nf.fast_names[i],
+                "auto",
+                consistent=i not in bad,
+                wrong_regions=tuple(nf.label(p) for p in bad.get(i, ())),
+                parts=tuple(self.parts[i]),
+            )
             for i in range(self.f)
         )
 

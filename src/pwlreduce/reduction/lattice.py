@@ -480,8 +480,9 @@ def _warn_if_not_critical(nf: HingeSystem, rules, choices, hc, cells) -> None:
         warnings.warn(
             "the composition is not the critical manifold for the fast variable(s) "
             + "; ".join(bad)
-            + ": it follows another region's slow manifold at O(1) inside some regions; variant 'auto' (the bridged "
-            "composition) or the rules named reproduce it",
+            + ": it follows another region's slow manifold at O(1) inside some regions; the rules named reproduce "
+            "it, and so does variant 'auto' (the bridged composition) where the critical manifold couples no two "
+            "classes of elements",
             CompositionWarning,
             stacklevel=user_stacklevel(),
         )

@@ -44,6 +44,7 @@ from .._util import number_dtype, real_or_complex, user_stacklevel
 from ..errors import (
     CompositionError,
     CompositionWarning,
+    CoupledClassesError,
     ElementError,
     ModelSizeError,
     ParameterError,
@@ -77,6 +78,12 @@ MAX_REGIONS = 4096
 #: runtime forms a model with regions built on first entry keeps (each holds the engine data of the
 #: regions met at its Ω, about 60 kB a region for the full car's 488 surfaces)
 KEYED_RUNTIME_FORMS = 8
+#: what the warning of ``reduce(system, "auto")`` on a system whose critical manifold couples two
+#: classes of elements says was measured (bench/bench_holdout.py, bench/results/holdout.md)
+COUPLED_MEASURED = (
+    "on three held-out systems of this kind (bench/results/holdout.md) its error was 0.02-0.37 of the "
+    "far-field lattice's and 0.15-54 times the discontinuous ROM's"
+)
 
 
 def _nearest_pattern(pat: int, patterns: Sequence[int]) -> int:
@@ -622,7 +629,7 @@ class ReducedModel(ReducedModelBase):
 
     system: HingeSystem
 
-    def __init__(self, system, kind: str, order, rules=None, variant: str | None = None):
+    def __init__(self, system, kind: str, order, rules=None, variant: str | None = None, coupled: bool = False):
         self.source = system
         system = self.system = as_hinge(system, "system")
         self.normal_form: HingeNormalForm = system.normal_form()
@@ -652,7 +659,7 @@ class ReducedModel(ReducedModelBase):
                     "or 'critical'"
                 )
         if kind == "bridged":
-            self._bridged = BridgedComposition(system, self.order)
+            self._bridged = BridgedComposition(system, self.order, coupled=coupled)
             self._choices = self._bridged.choices()
             self.rules = tuple(c.rule for c in self._choices)
         elif system.n_elements == 1:  # the paper's closed forms
@@ -674,6 +681,13 @@ class ReducedModel(ReducedModelBase):
         if self._choices is None:
             self._choices = _pair_choices(self)
         return self._choices
+
+    @property
+    def couplings(self) -> tuple[str, ...]:
+        """Where the critical manifold couples two classes of elements and the bridged composition
+        (variant ``"auto"``) was built all the same: per coupling the fast variable and the
+        elements (empty otherwise; see docs/lattice.md, Sect. 6)."""
+        return () if self._bridged is None else self._bridged.couplings
 
     def __repr__(self) -> str:
         extra = f", rules={self.rules}" if self.rules else ""
@@ -774,7 +788,7 @@ class ReducedModel(ReducedModelBase):
         :mod:`pwlreduce.branches._sensitivity`)."""
         rt = self.runtime(omega)
         jumps = bool(np.any(rt.jumps))
-        form = self.omega_form(omega)
+        form = None if self._bridged is not None else self.omega_form(omega)  # (bridged: none)
         if form is not None:
             got = self._omega_derivs.get(id(form))
             if got is None:
@@ -944,12 +958,21 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
             return ReducedModel(system, variant, 0 if variant == "critical" else order)
         if variant == "auto":
             try:
-                return ReducedModel(system, "bridged", order, variant="auto")
-            except CompositionError as exc:  # the critical manifold couples two classes of elements
+                try:
+                    return ReducedModel(system, "bridged", order, variant="auto")
+                except CoupledClassesError as exc:  # the critical manifold couples two classes of elements
+                    model = ReducedModel(system, "bridged", order, variant="auto", coupled=True)
+                    warnings.warn(
+                        f"{exc}. Variant 'auto' builds the bridged composition all the same, with the couplings "
+                        f"named in model.couplings; {COUPLED_MEASURED}: compare it with variant='discontinuous'",
+                        CompositionWarning,
+                        stacklevel=user_stacklevel(),
+                    )
+                    return model
+            except CompositionError as exc:  # (a singular fast block at the reference pattern)
                 warnings.warn(
                     f"{exc}; variant 'auto' builds the far-field lattice instead, whose error falls like ε (as "
-                    "every lattice's measured, docs/lattice.md, Sect. 9; on a held-out system of this kind the "
-                    "discontinuous ROM was 5-20 times more accurate): compare it with variant='discontinuous'",
+                    "every lattice's measured, docs/lattice.md, Sect. 9): compare it with variant='discontinuous'",
                     CompositionWarning,
                     stacklevel=user_stacklevel(),
                 )
