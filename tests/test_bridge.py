@@ -20,6 +20,7 @@ from pwlreduce.reduction import build_model, reduce
 from pwlreduce.reduction.bridged import BridgedComposition
 from pwlreduce.reduction.checks import field_jumps as check_continuity
 from pwlreduce.reduction.deep import DEEP_MARGIN, deep_points
+from pwlreduce.reduction.rom import MAX_COUPLED_ELEMENTS
 from pwlreduce.studies.measures import amplitude
 from pwlreduce.system.forcing import basis
 from pwlreduce.system.hinge import HingeSystem
@@ -92,13 +93,21 @@ def test_random_hinge_systems_own_piece_deep_inside_or_marked(seed):
     """Random systems of 2–4 elements (slow, fast and mixed normals, clearance pairs, offsets): the
     bridged composition gives every region's own piece deep inside it; where the critical manifold
     couples two classes of elements it is refused, and ``auto`` warns and builds it all the same,
-    with the couplings named and its deep mismatches marked (consistent = False, naming the regions)."""
+    with the couplings named and its deep mismatches marked (consistent = False, naming the regions);
+    beyond MAX_COUPLED_ELEMENTS elements ``auto`` is the far-field lattice, its mismatches marked."""
     rng = np.random.default_rng(1000 + seed)
     system = random_hinge_system(rng, n_elements=int(rng.integers(2, 5)))
     try:
         BridgedComposition(system, 1)
     except CoupledClassesError as exc:
         assert "couples elements of two classes" in str(exc)
+        if system.n_elements > MAX_COUPLED_ELEMENTS:  # (every Möbius term kept: slow) the far-field lattice
+            with pytest.warns(CompositionWarning, match="far-field lattice instead"):
+                rom = reduce(system, "auto")
+            assert rom.kind == "matched" and rom.variant == "auto" and not rom.couplings
+            for c in rom.choices:
+                assert c.consistent or c.wrong_regions or c.rule == "far-field"
+            return
         with pytest.warns(CompositionWarning, match="builds the bridged composition all the same"):
             rom = reduce(system, "auto")
         assert rom.kind == "bridged" and rom.variant == "auto"

@@ -78,6 +78,11 @@ MAX_REGIONS = 4096
 #: runtime forms a model with regions built on first entry keeps (each holds the engine data of the
 #: regions met at its Ω, about 60 kB a region for the full car's 488 surfaces)
 KEYED_RUNTIME_FORMS = 8
+#: at most this many elements for the bridged composition across coupled classes (``auto``): it keeps
+#: every Möbius term there (none is a tie), and on random systems of 4 coupled elements it took
+#: seconds to build and seconds a period to run where the far-field lattice took a fraction of one
+#: (stop 42), so beyond it ``auto`` is the far-field lattice
+MAX_COUPLED_ELEMENTS = 3
 #: what the warning of ``reduce(system, "auto")`` on a system whose critical manifold couples two
 #: classes of elements says was measured (bench/bench_holdout.py, bench/results/holdout.md)
 COUPLED_MEASURED = (
@@ -961,6 +966,11 @@ def reduce_hinge(system, variant="auto", order=1) -> ReducedModel:
                 try:
                     return ReducedModel(system, "bridged", order, variant="auto")
                 except CoupledClassesError as exc:  # the critical manifold couples two classes of elements
+                    if hs.n_elements > MAX_COUPLED_ELEMENTS:
+                        raise CompositionError(
+                            f"{exc}; with {hs.n_elements} elements (more than {MAX_COUPLED_ELEMENTS}) the bridged "
+                            "composition across coupled classes keeps every Möbius term and is slow to build and run"
+                        ) from exc
                     model = ReducedModel(system, "bridged", order, variant="auto", coupled=True)
                     warnings.warn(
                         f"{exc}. Variant 'auto' builds the bridged composition all the same, with the couplings "
