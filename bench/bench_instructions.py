@@ -8,7 +8,9 @@ under valgrind's callgrind with its instrumentation off (the imports, the model'
 warm-up job run at native speed), switched on by ``callgrind_control`` around ``--repeat`` more
 jobs on fresh models (Ω-independent set-up done: the ``build`` of ``bench/bench_rom_cost.py``).
 It prints the user-space instructions per job, Python and kernel together, and each one's
-ratio to its full model's.  The job is ``bench/bench_rom_cost.py``'s: the continuation over
+ratio to its full model's; with ``--kernel`` also those inside the compiled kernel's
+``propagate`` (a second run of the case, collecting there only) and the rest (Python, numpy and
+the other compiled helpers).  The job is ``bench/bench_rom_cost.py``'s: the continuation over
 [0.4, 2.6] with the exact solves at the 221 frequencies of Ω = 0.4:2.6:0.01, or the sweep-up
 on that grid (60 + 4 periods).
 
@@ -60,13 +62,15 @@ toggle("off")
 """
 
 
-def instructions(case: str, job: str, repeat: int) -> float:
-    """User-space instructions per job of one case."""
+def instructions(case: str, job: str, repeat: int, kernel: bool = False) -> float:
+    """User-space instructions per job of one case (``kernel``: only those inside the compiled
+    kernel's ``propagate`` and what it calls)."""
     with tempfile.TemporaryDirectory(prefix="pwlreduce_ci_") as tmp:
         out = Path(tmp) / "callgrind.out"
         child = Path(tmp) / "child.py"
         child.write_text(_CHILD.format(bench=str(HERE), case=case, job=job, repeat=repeat))
-        cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
+        only = ["--collect-atstart=no", "--toggle-collect=*9propagate*"] if kernel else []
+        cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", *only, f"--callgrind-out-file={out}",
                sys.executable, str(child)]  # fmt: skip
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
         if proc.returncode != 0 or not out.exists():
@@ -82,6 +86,7 @@ def main() -> None:
     ap.add_argument("--job", choices=("continuation", "sweep"), default="continuation")
     ap.add_argument("--cases", default=DEFAULT_CASES, help="FACTORY:VARIANT,... (pwlreduce.models)")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--kernel", action="store_true", help="also count the kernel's part (a second run per case)")
     args = ap.parse_args()
     for tool in ("valgrind", "callgrind_control"):
         if shutil.which(tool) is None:
@@ -94,7 +99,11 @@ def main() -> None:
         got[case] = instructions(case, args.job, args.repeat)
         full = got.get(case.split(":")[0] + ":full")
         ratio = f"{got[case] / full:.3f}" if full else "—"
-        print(f"  {case:36s} {got[case] / 1e6:9.1f} M   {ratio}", flush=True)
+        part = ""
+        if args.kernel:
+            k = instructions(case, args.job, args.repeat, kernel=True)
+            part = f"   kernel {k / 1e6:9.1f} M ({100 * k / got[case]:.0f} %), the rest {(got[case] - k) / 1e6:9.1f} M"
+        print(f"  {case:36s} {got[case] / 1e6:9.1f} M   {ratio}{part}", flush=True)
 
 
 if __name__ == "__main__":
